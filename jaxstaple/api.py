@@ -1,0 +1,140 @@
+"""The public entry points: `make_tracker`, `track`, and an OpenCV-style wrapper.
+
+    tracker = make_tracker(configs.staple())
+    state = tracker.init(frame, box_xywh)       # frame uint8[H, W, 3] RGB; box (x, y, w, h) 0-based
+    state, out = tracker.step(state, frame)     # out.box_xywh f32[4] + diagnostics
+
+`tracker.init` and `tracker.step` are jitted pure functions of arrays, so `jax.jit(tracker.step)` and
+`jax.vmap(tracker.step)` work as they would on any JAX function.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Iterable
+
+import jax
+import numpy as np
+
+from . import tracker as _tracker
+from .config import StapleConfig
+from .geometry import Geometry, exact_geometry, fixed_geometry
+from .validation import as_rgb_uint8, check_box, check_frame
+
+__all__ = ["Tracker", "make_tracker", "track", "CvTracker"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Tracker:
+    """A config and a geometry bound to the jitted `init(frame, box_xywh, key=None)` and `step(state, frame)`."""
+
+    config: StapleConfig
+    geometry: Geometry
+
+    @functools.cached_property
+    def _init_jit(self):
+        return jax.jit(functools.partial(_tracker.init, self.config, self.geometry))
+
+    @functools.cached_property
+    def _step_jit(self):
+        def checked_step(state, frame):
+            check_frame(frame, state.frame_hw_marker.shape[-2:])   # static shapes: runs at trace time only
+            return _tracker.step(self.config, self.geometry, state, frame)
+        return jax.jit(checked_step)
+
+    def init(self, frame, box_xywh, key=None) -> _tracker.TrackerState:
+        """Start tracking `box_xywh` in `frame` (validated on the host when concrete)."""
+        check_frame(frame)
+        if not isinstance(box_xywh, jax.core.Tracer):
+            box_xywh = check_box(box_xywh, frame.shape[:2])
+        if key is None:
+            key = jax.random.PRNGKey(0)
+        return self._init_jit(frame, box_xywh, key)
+
+    def step(self, state, frame):
+        """Track one frame: (state, frame) -> (state, StepOutput)."""
+        return self._step_jit(state, frame)
+
+    def __hash__(self):
+        return hash((self.config, self.geometry))
+
+
+def make_tracker(config: StapleConfig | None = None, geometry: Geometry | None = None) -> Tracker:
+    """A Tracker for `config` (default: Staple). With `config.geometry == "exact"` pass the geometry of the
+    sequence (`jaxstaple.geometry.exact_geometry(config, box, frame_hw)`); `track` does that for you."""
+    if config is None:
+        from .configs import staple
+        config = staple()
+    if geometry is None:
+        if config.geometry == "exact":
+            raise ValueError('geometry="exact" depends on the first box: pass '
+                             'geometry=exact_geometry(config, box_xywh, frame_hw), or use js.track')
+        geometry = fixed_geometry(config)
+    return Tracker(config, geometry)
+
+
+def track(config: StapleConfig | None, frames: Iterable, box_xywh, *, key=None, return_outputs: bool = False):
+    """Track `box_xywh` through `frames` (uint8[T, H, W, 3] or any iterable of uint8[H, W, 3] RGB).
+    Returns float32[T, 4] boxes (x, y, w, h), row 0 = the given box; with return_outputs, also the list
+    of per-frame StepOutputs (frames 1..T-1)."""
+    it = iter(frames)
+    try:
+        first = np.asarray(next(it))
+    except StopIteration:
+        raise ValueError("frames is empty: need at least one frame") from None
+    check_frame(first, what="frame 0")
+    box = check_box(box_xywh, first.shape[:2])
+    if config is None:
+        from .configs import staple
+        config = staple()
+    geometry = exact_geometry(config, box, first.shape[:2]) if config.geometry == "exact" else None
+    trk = make_tracker(config, geometry)
+    state = trk.init(first, box, key)
+    boxes = [box]
+    outs = []
+    for t, frame in enumerate(it, start=1):
+        frame = np.asarray(frame)
+        check_frame(frame, first.shape[:2], what=f"frame {t}")
+        state, out = trk.step(state, frame)
+        boxes.append(out.box_xywh)
+        if return_outputs:
+            outs.append(out)
+    result = np.stack([np.asarray(b, np.float32) for b in boxes])
+    return (result, outs) if return_outputs else result
+
+
+class CvTracker:
+    """OpenCV tracker interface: `init(frame, box)` then `update(frame) -> (ok, box)`, BGR frames as cv2
+    gives them (grey and BGRA accepted), boxes as (x, y, w, h) tuples in pixels.
+
+    Replace `cv2.TrackerCSRT_create()` by `jaxstaple.CvTracker()`. `ok` is False when the tracker
+    reports the target lost (the confidence test of the 'ours' tracker; always True for plain Staple).
+    """
+
+    def __init__(self, config: StapleConfig | None = None):
+        self._config = config
+        self._tracker = None
+        self._state = None
+        self.last_output = None
+
+    def init(self, frame, box) -> bool:
+        rgb = as_rgb_uint8(frame)
+        box = check_box(box, rgb.shape[:2])
+        cfg = self._config
+        if cfg is None:
+            from .configs import staple
+            cfg = staple()
+        geometry = exact_geometry(cfg, box, rgb.shape[:2]) if cfg.geometry == "exact" else None
+        self._tracker = make_tracker(cfg, geometry)
+        self._state = self._tracker.init(rgb, box)
+        return True
+
+    def update(self, frame):
+        if self._state is None:
+            raise RuntimeError("CvTracker.update called before init")
+        rgb = as_rgb_uint8(frame)
+        self._state, out = self._tracker.step(self._state, rgb)
+        self.last_output = out
+        ok = bool(np.asarray(getattr(out, "reliable", True)))
+        x, y, w, h = (float(v) for v in np.asarray(out.box_xywh))
+        return ok, (x, y, w, h)

@@ -1,0 +1,94 @@
+"""Static array shapes of the tracker (host-side, hashable), and the per-sequence quantities derived from the box.
+
+Staple's shapes depend on the first box's aspect ratio (initializeAllAreas.m). Batched tracking needs
+one set of shapes, so `geometry="fixed"` maps every background area onto the same square normalised
+patch (anisotropic resampling; the aspect ratio lives in traced per-axis factors), while
+`geometry="exact"` reproduces Staple's per-sequence shapes (one compile per distinct geometry).
+docs/design.md ("Fixed shapes") records the choice and its measured cost.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .config import StapleConfig
+
+__all__ = ["Geometry", "fixed_geometry", "exact_geometry", "geometry_for", "round_half_up"]
+
+
+def round_half_up(x: float) -> int:
+    """MATLAB's round for non-negative x (docs/conventions.md)."""
+    return int(math.floor(x + 0.5))
+
+
+def _floor_odd(x: float) -> int:
+    n = int(math.floor(x))
+    return n if n % 2 == 1 else n - 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    """Shapes fixed at trace time. All sizes are (height, width) in pixels of the normalised patch.
+
+    norm_bg_hw:      size of the normalised background patch; a multiple of hog_cell_size.
+    cf_response_hw:  correlation-filter grid in cells, norm_bg_hw // hog_cell_size.
+    norm_delta_hw:   odd size of the merged response (the translation search window).
+    scale_model_hw:  size each scale sample is resampled to before its FHOG; a multiple of hog_scale_cell_size.
+    """
+
+    norm_bg_hw: tuple[int, int]
+    cf_response_hw: tuple[int, int]
+    norm_delta_hw: tuple[int, int]
+    scale_model_hw: tuple[int, int]
+
+    def num_scale_features(self, config: StapleConfig) -> int:
+        """Length of one scale sample's feature vector: scale-model cells x 31 FHOG channels."""
+        c = config.hog_scale_cell_size
+        return (self.scale_model_hw[0] // c) * (self.scale_model_hw[1] // c) * 31
+
+
+def fixed_geometry(config: StapleConfig) -> Geometry:
+    """One geometry for every sequence: a square patch of about `fixed_area`, a square scale model of about
+    `scale_model_max_area`, and Staple's search radius for a square target (half the patch side)."""
+    cell = config.hog_cell_size
+    side = cell * max(2, round_half_up(math.sqrt(config.fixed_area) / cell))
+    norm_target = side / 2.0      # bg = target + avg_dim = 2 x target per axis for a square target
+    radius = int(math.floor((side - norm_target) / 2))
+    scell = config.hog_scale_cell_size
+    sside = scell * max(2, round_half_up(math.sqrt(config.scale_model_max_area) / scell))
+    return Geometry(norm_bg_hw=(side, side), cf_response_hw=(side // cell, side // cell),
+                    norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(sside, sside))
+
+
+def exact_geometry(config: StapleConfig, box_xywh, frame_hw) -> Geometry:
+    """Staple's own shapes for this first box on frames of size `frame_hw` (initializeAllAreas.m), with the
+    normalised patch floored to whole cells (Staple's fhog drops the remainder pixels anyway)."""
+    _, _, w, h = (float(v) for v in box_xywh)
+    target = (max(1.0, h), max(1.0, w))
+    avg_dim = (target[0] + target[1]) / 2
+    bg = [round_half_up(t + avg_dim) for t in target]
+    bg = [min(b, int(n) - 1) for b, n in zip(bg, frame_hw)]
+    bg = [max(2, b - (b - round_half_up(t)) % 2) for b, t in zip(bg, target)]
+    factor = math.sqrt(config.fixed_area / (bg[0] * bg[1]))
+    cell = config.hog_cell_size
+    norm_bg = [cell * max(2, int(math.floor(round_half_up(b * factor) / cell))) for b in bg]
+    norm_target = [round_half_up(0.75 * norm_bg[0] - 0.25 * norm_bg[1]),
+                   round_half_up(0.75 * norm_bg[1] - 0.25 * norm_bg[0])]
+    norm_target = [max(1, t) for t in norm_target]
+    radius = max(1, min(int(math.floor((b - t) / 2)) for b, t in zip(norm_bg, norm_target)))
+    scale_factor = 1.0
+    if target[0] * target[1] > config.scale_model_max_area:
+        scale_factor = math.sqrt(config.scale_model_max_area / (target[0] * target[1]))
+    scell = config.hog_scale_cell_size
+    smodel = [scell * max(2, int(math.floor(t * scale_factor * config.scale_model_factor / scell))) for t in target]
+    return Geometry(norm_bg_hw=tuple(norm_bg), cf_response_hw=(norm_bg[0] // cell, norm_bg[1] // cell),
+                    norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=tuple(smodel))
+
+
+def geometry_for(config: StapleConfig, box_xywh=None, frame_hw=None) -> Geometry:
+    """The geometry `config.geometry` asks for; "exact" needs the first box and the frame size."""
+    if config.geometry == "fixed":
+        return fixed_geometry(config)
+    if box_xywh is None or frame_hw is None:
+        raise ValueError('geometry="exact" needs the first box and frame size: use exact_geometry(config, box, frame_hw)')
+    return exact_geometry(config, box_xywh, frame_hw)

@@ -1,0 +1,72 @@
+"""DSST scale filter as Staple uses it: 1-D correlation over `num_scales` resampled target patches.
+
+Scale samples are (D, S) matrices: D features (FHOG of the resampled patch, flattened) by S scales.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .features.translation import scale_sample_features
+from .subwindow import get_subwindow
+
+__all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_samples",
+           "train", "update", "detect"]
+
+
+def scale_exponents(num_scales: int):
+    """Signed offsets ceil(S/2) - (1..S) = S//2, ..., 0, ..., -S//2 (float32[S]); scale i is step^offset_i."""
+    return (num_scales // 2 - jnp.arange(num_scales)).astype(jnp.float32)
+
+
+def scale_factors(num_scales: int, scale_step: float):
+    """Relative sizes of the scale samples, scale_step ** scale_exponents (float32[S]); the middle one is 1."""
+    return jnp.asarray(scale_step, jnp.float32) ** scale_exponents(num_scales)
+
+
+def scale_window(num_scales: int):
+    """Hann window over scales, hann(S) (float32[S])."""
+    i = jnp.arange(num_scales, dtype=jnp.float32)
+    return 0.5 * (1 - jnp.cos(2 * jnp.pi * i / max(num_scales - 1, 1)))
+
+
+def scale_labels_f(num_scales: int, scale_sigma_factor: float):
+    """rfft of the Gaussian scale label exp(-ss^2 / (2 sigma^2)), sigma = sqrt(S) * scale_sigma_factor,
+    ss = (1..S) - ceil(S/2) (peak at the middle scale, as in DSST). Returns complex64[S // 2 + 1]."""
+    ss = -scale_exponents(num_scales)
+    sigma = jnp.sqrt(float(num_scales)) * scale_sigma_factor
+    return jnp.fft.rfft(jnp.exp(-0.5 * ss**2 / sigma**2))
+
+
+def scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, window, model_hw: tuple[int, int],
+                  cell_size: int, taps: int):
+    """Features of the target at every scale: patch floor(base_target * scale_factor * factors[s]) around
+    `center_yx`, resampled to `model_hw`, FHOG, flattened, times window[s].
+
+    frame: uint8[H, W, 3]; base_target_hw: float32[2]; scale_factor: float32[]; factors, window: float32[S].
+    Returns float32[D, S] with D = (model_h // c) * (model_w // c) * 31."""
+    def one(f, wgt):
+        size = jnp.maximum(jnp.floor(base_target_hw * scale_factor * f), 2.0)
+        patch = get_subwindow(frame, center_yx, size, model_hw, taps)
+        return scale_sample_features(patch, cell_size) * wgt
+    return jax.vmap(one, out_axes=1)(factors, window)
+
+
+def train(samples, labels_f):
+    """New scale filter: numerator Y conj(X) per feature row and denominator sum_d |X_d|^2.
+    samples: float32[D, S]; labels_f: complex64[S//2+1]. Returns (complex64[D, S//2+1], float32[S//2+1])."""
+    x_f = jnp.fft.rfft(samples, axis=1)
+    return labels_f[None] * jnp.conj(x_f), jnp.sum(jnp.real(x_f * jnp.conj(x_f)), axis=0)
+
+
+def update(num_f, den_f, new_num_f, new_den_f, learning_rate):
+    """(1 - lr) old + lr new, for both parts of the scale filter."""
+    return ((1 - learning_rate) * num_f + learning_rate * new_num_f,
+            (1 - learning_rate) * den_f + learning_rate * new_den_f)
+
+
+def detect(num_f, den_f, samples, lambda_):
+    """Scale response irfft(sum_d num_d X_d / (den + lambda)). samples: float32[D, S]. Returns float32[S]."""
+    num_scales = samples.shape[1]
+    x_f = jnp.fft.rfft(samples, axis=1)
+    return jnp.fft.irfft(jnp.sum(num_f * x_f, axis=0) / (den_f + lambda_), n=num_scales)

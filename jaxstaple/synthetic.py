@@ -1,0 +1,71 @@
+"""Deterministic synthetic sequences (in-process, no files): a textured target moving over a textured
+background, with optional zoom and a full occlusion after which the target reappears elsewhere.
+Used by the demo and the tests."""
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+
+__all__ = ["SyntheticSequence", "make_sequence"]
+
+
+@dataclasses.dataclass(frozen=True)
+class SyntheticSequence:
+    frames: np.ndarray        # uint8[T, H, W, 3] RGB
+    boxes_xywh: np.ndarray    # float32[T, 4] ground truth, 0-based; NaN rows while fully occluded
+    name: str = "synthetic"
+
+
+def _texture(rng, h, w, scale, colours):
+    """Smooth random colour texture: low-res noise upsampled, mapped onto a small palette mix."""
+    small = rng.random((max(2, h // scale), max(2, w // scale), 3)).astype(np.float32)
+    big = cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
+    big = np.clip(big, 0, 1)
+    base = np.asarray(colours, np.float32)
+    img = base[0] * (1 - big) + base[1] * big
+    return np.clip(img, 0, 255)
+
+
+def make_sequence(num_frames: int = 60, frame_hw=(240, 320), target_hw=(40, 32), *, seed: int = 0,
+                  speed: float = 2.0, zoom_per_frame: float = 1.0, occlusion=None, reappear_offset=(0.0, 0.0),
+                  noise: float = 4.0) -> SyntheticSequence:
+    """A sequence of `num_frames` frames.
+
+    The target (a red/yellow texture) moves on a smooth Lissajous path of about `speed` px/frame over a
+    blue/green background texture, its size multiplied by `zoom_per_frame` each frame. `occlusion` =
+    (start, end) hides the target behind a background-coloured patch for frames start..end-1 (ground
+    truth NaN) and from frame `end` on the path is shifted by `reappear_offset` (dy, dx) pixels.
+    """
+    rng = np.random.default_rng(seed)
+    H, W = frame_hw
+    background = _texture(rng, H, W, 16, [(30, 60, 160), (60, 170, 80)])
+    target_tex = _texture(rng, 256, 256, 6, [(220, 40, 30), (250, 220, 60)])
+    frames = np.empty((num_frames, H, W, 3), np.uint8)
+    boxes = np.empty((num_frames, 4), np.float32)
+    cy0, cx0 = H / 2, W / 2
+    amp_y, amp_x = (H - 2.5 * target_hw[0]) / 2, (W - 2.5 * target_hw[1]) / 2
+    period = max(1.0, 2 * np.pi * max(amp_x, 1.0) / max(speed, 1e-3))
+    for t in range(num_frames):
+        s = zoom_per_frame ** t
+        th, tw = target_hw[0] * s, target_hw[1] * s
+        phase = 2 * np.pi * t / period
+        cy = cy0 + 0.6 * amp_y * np.sin(2 * phase)
+        cx = cx0 + amp_x * np.sin(phase)
+        if occlusion is not None and t >= occlusion[1]:
+            cy, cx = cy + reappear_offset[0], cx + reappear_offset[1]
+        img = background.copy()
+        x0, y0 = cx - tw / 2, cy - th / 2
+        # paste the target with sub-pixel placement via an affine warp of its texture
+        m = np.float32([[256 / tw, 0, -x0 * 256 / tw], [0, 256 / th, -y0 * 256 / th]])
+        tgt = cv2.warpAffine(target_tex, m, (W, H), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=(-1, -1, -1))
+        inside = tgt[..., 0] >= 0
+        hidden = occlusion is not None and occlusion[0] <= t < occlusion[1]
+        if not hidden:
+            img[inside] = tgt[inside]
+        img = img + rng.normal(0, noise, img.shape).astype(np.float32)
+        frames[t] = np.clip(img, 0, 255).astype(np.uint8)
+        boxes[t] = (np.nan,) * 4 if hidden else (x0, y0, tw, th)
+    return SyntheticSequence(frames=frames, boxes_xywh=boxes)
