@@ -1,0 +1,21 @@
+"""Host-side evaluation (NumPy + OpenCV, no JAX): OPE metrics, result files, reports and plots.
+
+- `metrics`: centre error, IoU, precision/success curves, per-sequence/overall/per-attribute scores.
+- `results`: OUT/<tracker>/<seq>.txt and OUT/<tracker>/times/<seq>_time.txt, written atomically.
+- `report`: `build_report(out_dir, root)` -> report.json, report.md, plots/*.png; `report_main` for the CLI.
+- `plots`: precision/success plots drawn with OpenCV.
+Definitions and layouts: docs/evaluation.md.
+"""
+from .metrics import (PRECISION_AT_PX, PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS, SequenceScore,  # noqa: F401
+                      Summary, auc, center_error, evaluate_sequence, iou, per_attribute, precision_at,
+                      precision_curve, success_curve, summarize, valid_frames)
+from .results import is_done, read_boxes, read_times, write_boxes, write_result, write_times  # noqa: F401
+from .report import build_report, format_table, report_main  # noqa: F401
+
+__all__ = [
+    "PRECISION_THRESHOLDS", "SUCCESS_THRESHOLDS", "PRECISION_AT_PX",
+    "center_error", "iou", "valid_frames", "precision_curve", "success_curve", "precision_at", "auc",
+    "SequenceScore", "Summary", "evaluate_sequence", "summarize", "per_attribute",
+    "write_boxes", "write_times", "write_result", "is_done", "read_boxes", "read_times",
+    "build_report", "report_main", "format_table",
+]

@@ -1,0 +1,351 @@
+"""Shared file readers of the dataset loaders: box/polygon text files, frame folders,
+start/end frame tables and attribute files. Every error is a `DatasetError` naming the file."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import re
+
+import numpy as np
+
+from .sequence import DatasetError
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
+
+_SEPARATORS = re.compile(r"[,;\s]+")
+_DIGITS = re.compile(r"(\d+)")
+
+
+# --------------------------------------------------------------------------- numeric text files
+
+def read_rows(path: pathlib.Path) -> list[list[float]]:
+    """Numeric rows of a text file; values separated by commas, tabs, spaces or semicolons.
+
+    'NaN' (any case) parses as NaN. Trailing blank lines are ignored; a blank line followed by
+    more data, or a token that is not a number, is an error naming the file and line.
+    """
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise DatasetError(f"missing file {path}")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"cannot read {path}: {exc}") from exc
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    rows = []
+    for number, line in enumerate(lines, start=1):
+        tokens = [t for t in _SEPARATORS.split(line.strip()) if t]
+        if not tokens:
+            raise DatasetError(f"{path}: line {number} is empty (one row per frame expected)")
+        try:
+            rows.append([float(t) for t in tokens])
+        except ValueError:
+            raise DatasetError(f"{path}: line {number}: cannot parse {line.strip()[:60]!r} as numbers") from None
+    return rows
+
+
+def read_boxes_xywh(path: pathlib.Path, *, allow_polygons: bool = False) -> np.ndarray:
+    """float64[T, 4] (x, y, w, h) rows of a ground-truth file, in the file's own convention.
+
+    With allow_polygons, a row of 2k >= 6 values (x1, y1, ..., xk, yk; VOT's 8-value rotated boxes)
+    becomes its axis-aligned min/max box (x_min, y_min, x_max - x_min, y_max - y_min), no offset.
+    A row with any NaN becomes a NaN row.
+    """
+    rows = read_rows(path)
+    if not rows:
+        raise DatasetError(f"{path} holds no boxes (empty file)")
+    out = np.empty((len(rows), 4), dtype=np.float64)
+    for i, row in enumerate(rows):
+        if len(row) == 4:
+            out[i] = row
+        elif allow_polygons and len(row) >= 6 and len(row) % 2 == 0:
+            pts = np.asarray(row, dtype=np.float64).reshape(-1, 2)
+            if np.isnan(pts).any():
+                out[i] = np.nan
+            else:
+                lo, hi = pts.min(axis=0), pts.max(axis=0)
+                out[i] = (lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1])
+        else:
+            kind = "4 values (x,y,w,h) or a polygon of 2k >= 6 values" if allow_polygons else "4 values (x,y,w,h)"
+            raise DatasetError(f"{path}: line {i + 1} has {len(row)} values, expected {kind}")
+    out[np.isnan(out).any(axis=1)] = np.nan
+    return out
+
+
+# --------------------------------------------------------------------------- frames
+
+def natural_key(name: str):
+    """Sort key that orders embedded numbers numerically ('img2' < 'img10')."""
+    return [int(t) if t.isdigit() else t.lower() for t in _DIGITS.split(name)]
+
+
+def list_frames(folder: pathlib.Path) -> list[pathlib.Path]:
+    """Image files of a folder in natural order (equal to plain sorted order for zero-padded names)."""
+    folder = pathlib.Path(folder)
+    if not folder.is_dir():
+        raise DatasetError(f"missing frame folder {folder}")
+    frames = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES]
+    return sorted(frames, key=lambda p: natural_key(p.name))
+
+
+def has_frames(folder: pathlib.Path) -> bool:
+    folder = pathlib.Path(folder)
+    return folder.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in folder.iterdir())
+
+
+def frame_number(path: pathlib.Path) -> int | None:
+    """The last integer in a frame's file stem ('img000303' -> 303), or None."""
+    found = _DIGITS.findall(pathlib.Path(path).stem)
+    return int(found[-1]) if found else None
+
+
+def select_frames(frames: list[pathlib.Path], start: int, count: int, source: str,
+                  end: int | None = None) -> list[pathlib.Path]:
+    """`count` frames starting at frame number `start` (1-based, as in the toolkits' tables).
+
+    Frames are matched by the number in their file name when every file has one, else by position.
+    When `end` is given the range [start, end] must hold exactly `count` frames.
+    """
+    numbers = [frame_number(p) for p in frames]
+    if frames and all(n is not None for n in numbers):
+        chosen = [p for p, n in zip(frames, numbers) if n >= start and (end is None or n <= end)]
+    else:
+        chosen = frames[start - 1:] if end is None else frames[start - 1:end]
+    if end is not None and len(chosen) != count:
+        raise DatasetError(
+            f"{source}: frames {start}..{end} give {len(chosen)} images but the ground truth has "
+            f"{count} boxes")
+    if len(chosen) < count:
+        raise DatasetError(
+            f"{source}: fewer frames than boxes ({len(chosen)} images from frame {start} on, "
+            f"{count} boxes)")
+    return chosen[:count]
+
+
+# --------------------------------------------------------------------------- start/end frame tables
+
+@dataclasses.dataclass(frozen=True)
+class FrameRange:
+    """Where a sequence lives in its video: frame numbers start..end (1-based, inclusive)."""
+
+    name: str
+    folder: str | None
+    start: int
+    end: int | None
+    group: str = ""
+
+
+def _group_key(text: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", text.lower())
+
+
+def _folder_of(path_text: str | None) -> str | None:
+    if not path_text:
+        return None
+    parts = [p for p in re.split(r"[\\/]+", path_text) if p and p.lower() != "img"]
+    return parts[-1] if parts else None
+
+
+def _range_from_mapping(name: str, entry: dict, source: pathlib.Path, group: str) -> FrameRange:
+    def pick(*keys):
+        for k in keys:
+            if k in entry:
+                return entry[k]
+        return None
+
+    start = pick("start_frame", "startFrame", "start")
+    end = pick("end_frame", "endFrame", "end")
+    folder = pick("folder_name", "folder", "video", "path")
+    if start is None:
+        raise DatasetError(f"{source}: entry {name!r} has no start_frame")
+    try:
+        return FrameRange(name, _folder_of(str(folder)) if folder is not None else None, int(start),
+                          None if end is None else int(end), group)
+    except (TypeError, ValueError):
+        raise DatasetError(f"{source}: entry {name!r}: start/end frames must be integers") from None
+
+
+def _ranges_json(path: pathlib.Path) -> list[FrameRange]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"cannot read frame-range table {path}: {exc}") from exc
+    if not isinstance(data, dict):
+        raise DatasetError(f"{path}: expected a JSON object {{sequence: {{start_frame, end_frame}}}}")
+    out = []
+    for key, value in data.items():
+        if isinstance(value, dict) and value and all(isinstance(v, dict) for v in value.values()):
+            out.extend(_range_from_mapping(k, v, path, key) for k, v in value.items())  # {group: {seq: ...}}
+        elif isinstance(value, dict):
+            out.append(_range_from_mapping(key, value, path, ""))
+        else:
+            raise DatasetError(f"{path}: entry {key!r} is not an object")
+    return out
+
+
+_STRUCT = re.compile(r"struct\s*\(", re.IGNORECASE)
+_ASSIGN = re.compile(r"(\w+)\s*=\s*\{")
+_MTOKEN = re.compile(r"'((?:[^']|'')*)'|\[[^\]]*\]|([-+]?\d+(?:\.\d+)?)")
+
+
+def _until_close(text: str, begin: int) -> str:
+    """Text from `begin` up to the first ')' outside a quoted MATLAB string."""
+    quoted = False
+    for i in range(begin, len(text)):
+        ch = text[i]
+        if ch == "'":
+            quoted = not quoted
+        elif ch == ")" and not quoted:
+            return text[begin:i]
+    return text[begin:]
+
+
+def _ranges_matlab(path: pathlib.Path) -> list[FrameRange]:
+    """The toolkits' configSeqs*.m: struct('name','car1_1','path','...\\car1\\','startFrame',1,'endFrame',751,...)."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise DatasetError(f"cannot read frame-range table {path}: {exc}") from exc
+    assigns = [(m.start(), m.group(1)) for m in _ASSIGN.finditer(text)]
+    out = []
+    for match in _STRUCT.finditer(text):
+        body = _until_close(text, match.end())
+        tokens = []
+        for m in _MTOKEN.finditer(body):
+            if m.group(1) is not None:
+                tokens.append(m.group(1).replace("''", "'"))
+            else:
+                tokens.append(m.group(2))  # None for a [..] array: its key is kept, the value unused
+        fields = {k: v for k, v in zip(tokens[0::2], tokens[1::2]) if k is not None}
+        if "name" not in fields or "startFrame" not in fields:
+            continue
+        group = ""
+        for pos, var in assigns:
+            if pos < match.start():
+                group = var[3:] if var.lower().startswith("seq") else var
+        out.append(_range_from_mapping(fields["name"], fields, path, group))
+    if not out:
+        raise DatasetError(f"{path}: no struct('name',...,'startFrame',...,'endFrame',...) entries found")
+    return out
+
+
+def _ranges_text(path: pathlib.Path) -> list[FrameRange]:
+    """Rows 'name,start,end' or 'name,folder,start,end' (commas or whitespace; '#' comments; optional header)."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise DatasetError(f"cannot read frame-range table {path}: {exc}") from exc
+    out = []
+    seen_row = False
+    for number, line in enumerate(lines, start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        first, seen_row = not seen_row, True
+        tokens = [t for t in _SEPARATORS.split(line) if t]
+        if len(tokens) not in (3, 4):
+            raise DatasetError(f"{path}: line {number}: expected 'name,start,end' or 'name,folder,start,end'")
+        try:
+            start, end = int(tokens[-2]), int(tokens[-1])
+        except ValueError:
+            if first:
+                continue  # a header row such as 'name,start_frame,end_frame'
+            raise DatasetError(f"{path}: line {number}: start/end frames must be integers") from None
+        out.append(FrameRange(tokens[0], tokens[1] if len(tokens) == 4 else None, start, end))
+    return out
+
+
+def read_ranges(path: pathlib.Path) -> list[FrameRange]:
+    """Read a start/end frame table: JSON (got-10k style), MATLAB configSeqs*.m, or CSV/text."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise DatasetError(f"missing frame-range table {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        return _ranges_json(path)
+    if suffix == ".m":
+        return _ranges_matlab(path)
+    return _ranges_text(path)
+
+
+RANGE_FILE_NAMES = ("sequence_ranges.json", "sequence_ranges.csv", "sequence_ranges.txt")
+
+
+def discover_range_files(*folders: pathlib.Path) -> list[pathlib.Path]:
+    """Frame-range tables found in the given folders: sequence_ranges.{json,csv,txt} and configSeqs*.m."""
+    found = []
+    for folder in folders:
+        folder = pathlib.Path(folder)
+        if not folder.is_dir():
+            continue
+        found.extend(sorted(folder.glob("configSeqs*.m")))
+        found.extend(folder / n for n in RANGE_FILE_NAMES if (folder / n).is_file())
+    seen, unique = set(), []
+    for p in found:
+        if p.resolve() not in seen:
+            seen.add(p.resolve())
+            unique.append(p)
+    return unique
+
+
+def resolve_ranges(files: list[pathlib.Path], explicit: pathlib.Path | None, group: str) -> dict[str, FrameRange]:
+    """Merge range tables into {sequence: FrameRange}.
+
+    Later files override earlier ones and the explicit file overrides everything; within a file, an
+    entry whose group (JSON top-level key or MATLAB variable, e.g. 'UAV20L') matches `group` wins
+    over one from another group.
+    """
+    wanted = _group_key(group)
+    merged: dict[str, FrameRange] = {}
+    for path in list(files) + ([pathlib.Path(explicit)] if explicit is not None else []):
+        entries = read_ranges(path)
+        groups = {_group_key(e.group) for e in entries if e.group}
+        if wanted and wanted in groups:
+            entries = [e for e in entries if _group_key(e.group) in ("", wanted)]
+        for e in entries:
+            merged[e.name] = e
+    return merged
+
+
+# --------------------------------------------------------------------------- attributes
+
+def normalise_attribute(code: str) -> str:
+    """Strip explanations in parentheses and whitespace: 'FOC/OV(NaN rows)' -> 'FOC/OV'."""
+    return re.sub(r"\(.*?\)", "", str(code)).strip()
+
+
+def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tuple[str, ...]:
+    """Attributes of one sequence from a file holding either codes ('SV, FM') or a 0/1 vector.
+
+    A 0/1 vector is mapped to names by `order` (the dataset's documented attribute order); its length
+    must equal len(order).
+    """
+    try:
+        text = pathlib.Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DatasetError(f"cannot read attribute file {path}: {exc}") from exc
+    tokens = [t for t in _SEPARATORS.split(text.strip()) if t]
+    if not tokens:
+        return ()
+    if all(re.fullmatch(r"[-+]?\d+(\.0*)?", t) for t in tokens):
+        flags = [float(t) for t in tokens]
+        if order is None:
+            raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
+        if len(flags) != len(order):
+            raise DatasetError(f"{path}: {len(flags)} attribute flags, expected {len(order)} ({', '.join(order)})")
+        return tuple(name for name, flag in zip(order, flags) if flag > 0)
+    return tuple(dict.fromkeys(normalise_attribute(t) for t in tokens if normalise_attribute(t)))
+
+
+def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
+    """attributes.json: {sequence: ["SV", "FM", ...]} (an override for any format)."""
+    try:
+        data = json.loads(pathlib.Path(path).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"cannot read attribute table {path}: {exc}") from exc
+    if not isinstance(data, dict) or not all(isinstance(v, (list, tuple)) for v in data.values()):
+        raise DatasetError(f"{path}: expected a JSON object {{sequence: [attribute, ...]}}")
+    return {str(k): tuple(normalise_attribute(a) for a in v) for k, v in data.items()}

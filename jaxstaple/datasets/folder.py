@@ -1,0 +1,95 @@
+"""`folder`: one folder per sequence, as in ../shared/data/sequences.
+
+    <root>/<seq>/img/*.jpg            frames; line i of groundtruth.txt belongs to the i-th sorted file
+    <root>/<seq>/groundtruth.txt      one x,y,w,h row per frame (8-value polygons accepted -> min/max box)
+    <root>/<seq>/meta.json            optional: {"dataset": ..., "official_attributes": ..., "derived": {...}}
+
+Convention: meta.json's "dataset" decides. A label starting with OTB, UAV (UAV123, UAV123_10fps,
+UAV20L, UAVDT) or DTB means 1-based MATLAB pixels (x, y minus 1 on the way in); any other label
+(VOT: the shared data's VOT boxes are min/max of the polygon, no offset) means 0-based. Without
+meta.json (or without a "dataset" entry) the boxes are taken as they are (0-based) and the
+dataset label is 'unknown'; pass one_based=True to load_dataset to say otherwise.
+
+Attributes: meta.json's "official_attributes" (codes before any parenthesis, comma separated) when
+given, otherwise "derived"."derived_tags" (explanations in parentheses dropped: 'FOC/OV').
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+
+from ._io import list_frames, normalise_attribute, read_boxes_xywh
+from .registry import DatasetFormat, LoadOptions, register_format
+from .sequence import DatasetError, Sequence, from_dataset_convention
+
+GROUNDTRUTH = "groundtruth.txt"
+META = "meta.json"
+_ONE_BASED_PREFIXES = ("otb", "uav", "dtb")
+
+
+def dataset_is_one_based(label: str) -> bool:
+    """Whether a dataset label names a benchmark with 1-based MATLAB boxes (OTB, UAV*, DTB70)."""
+    return str(label).strip().lower().startswith(_ONE_BASED_PREFIXES)
+
+
+def _meta_attributes(meta: dict) -> tuple[str, ...]:
+    official = meta.get("official_attributes")
+    if isinstance(official, str) and official.strip():
+        codes = official.split("(", 1)[0]
+        return tuple(dict.fromkeys(c.strip() for c in codes.split(",") if c.strip()))
+    if isinstance(official, (list, tuple)):
+        return tuple(dict.fromkeys(normalise_attribute(c) for c in official if str(c).strip()))
+    derived = meta.get("derived") or {}
+    tags = derived.get("derived_tags") or ()
+    return tuple(dict.fromkeys(normalise_attribute(t) for t in tags if normalise_attribute(t)))
+
+
+class FolderFormat(DatasetFormat):
+    name = "folder"
+    dataset = "unknown"
+    one_based = False
+
+    def _is_sequence(self, folder: pathlib.Path) -> bool:
+        return (folder / GROUNDTRUTH).is_file() and (folder / "img").is_dir()
+
+    def detect(self, root):
+        subdirs = [d for d in root.iterdir() if d.is_dir()]
+        return bool(subdirs) and any(self._is_sequence(d) for d in subdirs) and not any(
+            (d / "img").is_dir() and list(d.glob("groundtruth_rect*.txt")) for d in subdirs)
+
+    def list_sequences(self, root, options):
+        return sorted((d.name for d in root.iterdir() if d.is_dir() and self._is_sequence(d)), key=str.lower)
+
+    def load_sequence(self, root, name, options: LoadOptions):
+        folder = root / name
+        meta: dict = {}
+        meta_path = folder / META
+        if meta_path.is_file():
+            try:
+                meta = json.loads(meta_path.read_text(encoding="utf-8"))
+            except (OSError, json.JSONDecodeError) as exc:
+                raise DatasetError(f"cannot read {meta_path}: {exc}") from exc
+            if not isinstance(meta, dict):
+                raise DatasetError(f"{meta_path}: expected a JSON object")
+        # 'VOT (bag; GT likely VOT2016+ re-annotation)' -> 'VOT': the label is a short dataset name
+        label = str(meta.get("dataset") or "unknown").split("(", 1)[0].strip() or "unknown"
+        one_based = dataset_is_one_based(label) if "dataset" in meta else False
+        if options.one_based is not None:
+            one_based = bool(options.one_based)
+        gt_path = folder / GROUNDTRUTH
+        boxes = read_boxes_xywh(gt_path, allow_polygons=True)
+        frames = list_frames(folder / "img")
+        if len(frames) < len(boxes):
+            raise DatasetError(f"{gt_path}: fewer frames than boxes ({len(frames)} images in "
+                               f"{folder / 'img'}, {len(boxes)} boxes)")
+        return Sequence(
+            name=name,
+            frame_paths=tuple(str(p) for p in frames[:len(boxes)]),
+            gt_xywh=from_dataset_convention(boxes, one_based),
+            attributes=_meta_attributes(meta),
+            one_based=one_based,
+            dataset=label,
+        )
+
+
+register_format(FolderFormat())

@@ -1,0 +1,157 @@
+"""`otb` (OTB100 / OTB2015 / OTB2013) and `dtb70` (Li and Yeung, AAAI 2017): one folder per video.
+
+    <root>/<seq>/img/0001.jpg ...              frames (DTB70: 00001.jpg)
+    <root>/<seq>/groundtruth_rect.txt          x,y,w,h per frame; tab, space or comma separated; 1-based
+    <root>/<seq>/groundtruth_rect.<k>.txt      OTB videos with several targets (Jogging, Skating2, Human4)
+    <root>/anno/att/<seq>.txt                  optional attributes (codes or a 0/1 vector)
+
+Names follow got-10k: a video with one non-empty ground-truth file is named after its folder
+(Human4, whose groundtruth_rect.1.txt is empty, is 'Human4'); a video with several is split into
+'<seq>.<k>' (Jogging.1, Jogging.2, Skating2.1, Skating2.2).
+
+Frame offsets (OTB): the ground truth of some videos covers a later stretch of the frames. The start
+frame comes from, in order: the `ranges=` table of load_dataset or a table in <root> (configSeqs*.m
+from the OTB toolkit, sequence_ranges.{json,csv,txt}; names may also be written Jogging-1 or
+Jogging_1); the known OTB100 start frames below; else the first frame. Frames are matched by the
+number in their file names. Videos whose ground truth is shorter than the folder (Football1, Freeman3,
+Freeman4, Diving) use the first T frames from the start. For a known start frame (not a table), a
+folder holding exactly T frames is paired as it is (a copy that kept only the annotated frames).
+
+Attribute vectors: OTB order IV, SV, OCC, DEF, MB, FM, IPR, OPR, OV, BC, LR (the OTB toolkit's);
+DTB70 order SV, ARV, OCC, DEF, FCM, IPR, OPR, OV, BC, SOA, MB (the DTB70 paper's; it matches the
+official att file of Gull2 in ../shared/data).
+"""
+from __future__ import annotations
+
+import pathlib
+import re
+
+from ._io import (discover_range_files, frame_number, list_frames, read_attribute_file, read_boxes_xywh,
+                  resolve_ranges, select_frames)
+from .registry import DatasetFormat, LoadOptions, register_format
+from .sequence import DatasetError, Sequence, from_dataset_convention
+
+# First annotated frame of OTB100 videos whose ground truth does not start at frame 1 (OTB toolkit
+# configSeqs100; David is also handled this way by got-10k).
+OTB_START_FRAMES = {"David": 300, "BlurCar1": 247, "BlurCar3": 3, "BlurCar4": 18}
+OTB_ATTRIBUTES = ("IV", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OPR", "OV", "BC", "LR")
+DTB70_ATTRIBUTES = ("SV", "ARV", "OCC", "DEF", "FCM", "IPR", "OPR", "OV", "BC", "SOA", "MB")
+
+_GT_FILE = re.compile(r"^groundtruth_rect(?:\.(\d+))?\.txt$")
+_TARGET = re.compile(r"^(.+)\.(\d+)$")
+
+
+def _gt_files(folder: pathlib.Path) -> list[tuple[int | None, pathlib.Path]]:
+    """(target index or None, path) of the non-empty ground-truth files of a video folder."""
+    out = []
+    for p in folder.iterdir():
+        m = _GT_FILE.match(p.name)
+        if m and p.is_file() and p.stat().st_size > 0 and p.read_text(encoding="utf-8-sig").strip():
+            out.append((None if m.group(1) is None else int(m.group(1)), p))
+    return sorted(out, key=lambda t: (-1 if t[0] is None else t[0]))
+
+
+def _is_video(folder: pathlib.Path) -> bool:
+    return (folder / "img").is_dir() and any(_GT_FILE.match(p.name) for p in folder.iterdir())
+
+
+def _first_frame_digits(folder: pathlib.Path) -> int:
+    try:
+        frames = list_frames(folder / "img")
+    except DatasetError:
+        return 0
+    return len(frames[0].stem) if frames and frames[0].stem.isdigit() else 0
+
+
+def _looks_like_dtb70(root: pathlib.Path) -> bool | None:
+    videos = [d for d in root.iterdir() if d.is_dir() and _is_video(d)]
+    if not videos:
+        return None
+    five = sum(_first_frame_digits(d) == 5 for d in videos)
+    return five * 2 > len(videos)
+
+
+class _VideoFolders(DatasetFormat):
+    one_based = True
+    attribute_order: tuple[str, ...] = ()
+    split_targets = True
+
+    def list_sequences(self, root, options):
+        names = []
+        for d in sorted((d for d in root.iterdir() if d.is_dir() and _is_video(d)), key=lambda d: d.name.lower()):
+            files = _gt_files(d)
+            if len(files) == 1 or not self.split_targets:
+                names.append(d.name)
+            else:
+                names.extend(d.name if k is None else f"{d.name}.{k}" for k, _ in files)
+        if not names:
+            raise DatasetError(f"no <seq>/img/ + <seq>/groundtruth_rect*.txt folders under {root}")
+        return names
+
+    def _locate(self, root, name) -> tuple[pathlib.Path, pathlib.Path]:
+        """(video folder, ground-truth file) of a sequence name."""
+        folder = root / name
+        if folder.is_dir():
+            files = _gt_files(folder)
+            if not files:
+                raise DatasetError(f"missing ground truth: no non-empty groundtruth_rect*.txt in {folder}")
+            plain = [p for k, p in files if k is None]
+            return folder, plain[0] if plain else files[0][1]
+        m = _TARGET.match(name)
+        if m and (root / m.group(1)).is_dir():
+            path = root / m.group(1) / f"groundtruth_rect.{m.group(2)}.txt"
+            if not path.is_file():
+                raise DatasetError(f"missing ground truth {path}")
+            return root / m.group(1), path
+        raise DatasetError(f"missing sequence folder {folder}")
+
+    def _attributes(self, root, folder, name) -> tuple[str, ...]:
+        for att in (root / "anno" / "att" / f"{name}.txt", root / "att" / f"{name}.txt",
+                    root / "anno" / "att" / f"{folder.name}.txt", folder / "attributes.txt"):
+            if att.is_file():
+                return read_attribute_file(att, self.attribute_order)
+        return ()
+
+    def _start(self, root, name, folder, frames, count, options) -> tuple[int, int | None]:
+        """(start frame number, end frame or None) of this sequence."""
+        tables = resolve_ranges(discover_range_files(root), options.ranges, self.dataset)
+        for alias in (name, name.replace(".", "-"), name.replace(".", "_")):
+            if alias in tables:
+                return tables[alias].start, tables[alias].end
+        known = OTB_START_FRAMES.get(folder.name) if self.name == "otb" else None
+        if known is not None and len(frames) != count:
+            return known, None
+        first = frame_number(frames[0]) if frames else None
+        return (first if first is not None else 1), None
+
+    def load_sequence(self, root, name, options: LoadOptions):
+        folder, gt_path = self._locate(root, name)
+        boxes = read_boxes_xywh(gt_path)
+        frames = list_frames(folder / "img")
+        start, end = self._start(root, name, folder, frames, len(boxes), options)
+        chosen = select_frames(frames, start, len(boxes), f"{gt_path} ({folder / 'img'})", end)
+        one_based = self.convention(options)
+        return Sequence(name, tuple(str(p) for p in chosen), from_dataset_convention(boxes, one_based),
+                        self._attributes(root, folder, name), one_based, self.dataset)
+
+
+class OTBFormat(_VideoFolders):
+    name = "otb"
+    dataset = "OTB100"
+    attribute_order = OTB_ATTRIBUTES
+
+    def detect(self, root):
+        return _looks_like_dtb70(root) is False
+
+
+class DTB70Format(_VideoFolders):
+    name = "dtb70"
+    dataset = "DTB70"
+    attribute_order = DTB70_ATTRIBUTES
+
+    def detect(self, root):
+        return _looks_like_dtb70(root) is True
+
+
+register_format(DTB70Format())
+register_format(OTBFormat())

@@ -1,0 +1,173 @@
+"""Registry of dataset formats and `load_dataset`, the one entry point that never downloads.
+
+A format is a `DatasetFormat` object registered under its name. `load_dataset` turns every bad
+input into a `Failure` (naming the file) and keeps loading the other sequences.
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+from ._io import read_attribute_table
+from .sequence import DatasetError, Failure, Sequence
+
+__all__ = [
+    "LoadOptions",
+    "DatasetFormat",
+    "register_format",
+    "get_format",
+    "format_names",
+    "detect_format",
+    "load_dataset",
+    "ATTRIBUTE_TABLE",
+]
+
+ATTRIBUTE_TABLE = "attributes.json"  # optional {sequence: [codes]} in a dataset root; overrides any format
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadOptions:
+    """Options shared by the loaders.
+
+    ranges: a start/end frame table (JSON, configSeqs*.m or CSV) overriding what a loader finds or infers.
+    one_based: force the box convention of the files (None: the format's own, or meta.json for `folder`).
+    """
+
+    ranges: pathlib.Path | None = None
+    one_based: bool | None = None
+
+
+class DatasetFormat:
+    """One on-disk layout. Subclasses set `name`, `dataset` (a label) and `one_based` (the files' convention)."""
+
+    name: str = ""
+    dataset: str = ""
+    one_based: bool = False
+
+    def detect(self, root: pathlib.Path) -> bool:
+        """Whether `root` looks like this layout (used by format='auto')."""
+        raise NotImplementedError
+
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
+        """Sequence names found under `root`, sorted."""
+        raise NotImplementedError
+
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
+        """One sequence; raises DatasetError (naming the file) on bad input."""
+        raise NotImplementedError
+
+    def convention(self, options: LoadOptions) -> bool:
+        return self.one_based if options.one_based is None else bool(options.one_based)
+
+
+_FORMATS: dict[str, DatasetFormat] = {}
+# format='auto' tries these in order; the first whose detect() says yes wins.
+_DETECT_ORDER: list[str] = []
+
+
+def register_format(fmt: DatasetFormat, *, detect_priority: int | None = None) -> DatasetFormat:
+    """Add a format to the registry (by fmt.name); detect_priority places it in the auto-detect order."""
+    if not fmt.name:
+        raise ValueError("a dataset format needs a name")
+    _FORMATS[fmt.name] = fmt
+    if fmt.name in _DETECT_ORDER:
+        _DETECT_ORDER.remove(fmt.name)
+    if detect_priority is None:
+        _DETECT_ORDER.append(fmt.name)
+    else:
+        _DETECT_ORDER.insert(detect_priority, fmt.name)
+    return fmt
+
+
+def get_format(name: str) -> DatasetFormat:
+    """The registered format called `name`; KeyError listing the known names otherwise."""
+    try:
+        return _FORMATS[name]
+    except KeyError:
+        raise KeyError(f"unknown dataset format {name!r}; known: auto, {', '.join(format_names())}") from None
+
+
+def format_names() -> list[str]:
+    """Registered format names (without 'auto')."""
+    return sorted(_FORMATS)
+
+
+def detect_format(root) -> str | None:
+    """The name of the first registered format whose layout matches `root`, or None."""
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        return None
+    for name in _DETECT_ORDER:
+        try:
+            if _FORMATS[name].detect(root):
+                return name
+        except OSError:
+            continue
+    return None
+
+
+def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
+                 one_based: bool | None = None) -> tuple[list[Sequence], list[Failure]]:
+    """Load the sequences of a dataset tree; never downloads anything.
+
+    Args:
+      root: the dataset folder (layouts in docs/evaluation.md).
+      format: a registered format name or 'auto' (detect from the tree).
+      names: optional iterable of sequence names to load (default: all found); a name that is not
+        found gives a Failure.
+      ranges: optional start/end frame table (see `LoadOptions`).
+      one_based: optional override of the files' box convention.
+
+    Returns:
+      (sequences, failures): the loaded `Sequence`s in name order, and one `Failure(name, message)`
+      per sequence that could not be loaded (or a single failure named after the root or the format
+      when the whole dataset cannot be read). Boxes are converted to 0-based pixels.
+    """
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        return [], [Failure(str(root), f"dataset root {root} is not a folder")]
+    if format == "auto":
+        detected = detect_format(root)
+        if detected is None:
+            return [], [Failure(str(root), f"cannot detect the dataset format of {root}; pass one of: "
+                                           f"{', '.join(format_names())}")]
+        format = detected
+    try:
+        fmt = get_format(format)
+    except KeyError as exc:
+        return [], [Failure(str(format), str(exc.args[0]))]
+    options = LoadOptions(ranges=None if ranges is None else pathlib.Path(ranges), one_based=one_based)
+
+    try:
+        available = fmt.list_sequences(root, options)
+    except (DatasetError, OSError) as exc:
+        return [], [Failure(str(root), f"{fmt.name}: {exc}")]
+    failures: list[Failure] = []
+    if names is None:
+        wanted = list(available)
+    else:
+        wanted = list(dict.fromkeys(str(n) for n in names))
+        for n in wanted:
+            if n not in available:
+                failures.append(Failure(n, f"sequence {n!r} not found in {root} (format {fmt.name})"))
+        wanted = [n for n in wanted if n in available]
+
+    overrides: dict[str, tuple[str, ...]] = {}
+    table = root / ATTRIBUTE_TABLE
+    if table.is_file():
+        try:
+            overrides = read_attribute_table(table)
+        except DatasetError as exc:
+            failures.append(Failure(str(table), str(exc)))
+
+    sequences: list[Sequence] = []
+    for n in wanted:
+        try:
+            seq = fmt.load_sequence(root, n, options)
+        except (DatasetError, OSError, ValueError) as exc:
+            failures.append(Failure(n, str(exc)))
+            continue
+        if n in overrides:
+            seq = dataclasses.replace(seq, attributes=overrides[n])
+        sequences.append(seq)
+    return sequences, failures

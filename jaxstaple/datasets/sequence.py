@@ -1,0 +1,111 @@
+"""The `Sequence` record, load `Failure`s and the box-convention conversions.
+
+Boxes inside jaxstaple are `box_xywh` = (x, y, w, h) in 0-based continuous pixel coordinates
+(pixel column i spans [i, i+1), docs/conventions.md). OTB, UAV123 (incl. UAV123@10fps, UAV20L),
+UAVDT and DTB70 publish 1-based MATLAB boxes (the top-left pixel is (1, 1)): their loaders subtract
+1 from x and y on the way in, and `to_dataset_convention` adds it back on the way out, so result
+files are written in the dataset's own convention and can be scored by the official toolkits.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = [
+    "Sequence",
+    "Failure",
+    "DatasetError",
+    "to_dataset_convention",
+    "from_dataset_convention",
+]
+
+
+class DatasetError(ValueError):
+    """Bad dataset input (missing or unparseable file, frame/box mismatch); the message names the file."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Sequence:
+    """One tracking sequence, ground truth already in the library's 0-based convention.
+
+    Fields:
+      name: sequence name; result files are named after it (`<name>.txt`).
+      frame_paths: tuple of T image paths; frame t belongs to `gt_xywh[t]`.
+      gt_xywh: float64[T, 4] (x, y, w, h), 0-based continuous pixels; a NaN row marks a frame
+        whose target is fully occluded or out of view (left out by the metrics). Read-only.
+      attributes: sequence-level attribute codes (e.g. 'SV', 'FM'), possibly empty.
+      one_based: True when the dataset's own files use 1-based MATLAB pixels.
+      dataset: label of the dataset the sequence comes from (e.g. 'UAV123', 'OTB100', 'VOT').
+    """
+
+    name: str
+    frame_paths: tuple[str, ...]
+    gt_xywh: np.ndarray
+    attributes: tuple[str, ...] = ()
+    one_based: bool = False
+    dataset: str = ""
+
+    def __post_init__(self):
+        gt = np.array(self.gt_xywh, dtype=np.float64, copy=True)
+        if gt.ndim != 2 or gt.shape[1] != 4:
+            raise ValueError(f"sequence {self.name}: gt_xywh must be [T, 4], got shape {gt.shape}")
+        if gt.shape[0] != len(self.frame_paths):
+            raise ValueError(
+                f"sequence {self.name}: {len(self.frame_paths)} frames but {gt.shape[0]} boxes")
+        gt.setflags(write=False)
+        object.__setattr__(self, "gt_xywh", gt)
+        object.__setattr__(self, "frame_paths", tuple(str(p) for p in self.frame_paths))
+        object.__setattr__(self, "attributes", tuple(self.attributes))
+
+    @property
+    def num_frames(self) -> int:
+        """T, the number of frames (= number of ground-truth rows)."""
+        return len(self.frame_paths)
+
+    @property
+    def init_box_xywh(self) -> np.ndarray:
+        """float64[4], the 0-based box of frame 0 (the tracker's initial box)."""
+        return self.gt_xywh[0].copy()
+
+    def to_dataset_convention(self, box_xywh) -> np.ndarray:
+        """0-based boxes [..., 4] -> this dataset's own convention (adds 1 to x, y when 1-based)."""
+        return to_dataset_convention(box_xywh, self.one_based)
+
+    def from_dataset_convention(self, box_xywh) -> np.ndarray:
+        """Boxes [..., 4] in this dataset's own convention -> 0-based."""
+        return from_dataset_convention(box_xywh, self.one_based)
+
+
+@dataclasses.dataclass(frozen=True)
+class Failure:
+    """A sequence (or a whole dataset) that could not be loaded, with a one-line reason."""
+
+    name: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.name}: {self.message}"
+
+
+def to_dataset_convention(box_xywh, one_based: bool) -> np.ndarray:
+    """0-based (x, y, w, h) boxes [..., 4] -> the dataset's convention: x + 1, y + 1 when one_based.
+
+    NaN rows stay NaN; w and h never change (a box's size does not depend on the origin).
+    """
+    box = np.array(box_xywh, dtype=np.float64, copy=True)
+    if box.shape[-1] != 4:
+        raise ValueError(f"boxes must end in 4 values (x, y, w, h), got shape {box.shape}")
+    if one_based:
+        box[..., :2] += 1.0
+    return box
+
+
+def from_dataset_convention(box_xywh, one_based: bool) -> np.ndarray:
+    """(x, y, w, h) boxes [..., 4] in the dataset's convention -> 0-based: x - 1, y - 1 when one_based."""
+    box = np.array(box_xywh, dtype=np.float64, copy=True)
+    if box.shape[-1] != 4:
+        raise ValueError(f"boxes must end in 4 values (x, y, w, h), got shape {box.shape}")
+    if one_based:
+        box[..., :2] -= 1.0
+    return box

@@ -1,0 +1,74 @@
+"""`vot`: VOT short-term sequences (VOT2013-VOT2019 layouts).
+
+    <root>/list.txt                          optional: sequence names, one per line (their order is kept)
+    <root>/<seq>/groundtruth.txt             per frame: x1,y1,x2,y2,x3,y3,x4,y4 (a polygon) or x,y,w,h
+    <root>/<seq>/color/00000001.jpg ...      frames (VOT2017+); or <root>/<seq>/00000001.jpg (VOT2013-16)
+    <root>/<seq>/*.tag, *.label              optional per-frame 0/1 tags (camera_motion, occlusion, ...)
+
+A polygon becomes its axis-aligned min/max box (x_min, y_min, x_max - x_min, y_max - y_min), no
+offset: VOT coordinates are taken as 0-based. A sequence-level attribute is every tag file with at
+least one frame tagged 1 (its file stem: camera_motion, illum_change, motion_change, occlusion,
+size_change). VOT2020+ mask annotations (rows starting with 'm') are not supported (a Failure).
+"""
+from __future__ import annotations
+
+import pathlib
+
+from ._io import has_frames, list_frames, read_boxes_xywh, read_rows
+from .registry import DatasetFormat, LoadOptions, register_format
+from .sequence import DatasetError, Sequence, from_dataset_convention
+
+GROUNDTRUTH = "groundtruth.txt"
+
+
+def _frame_dir(folder: pathlib.Path) -> pathlib.Path:
+    for d in (folder / "color", folder):
+        if has_frames(d):
+            return d
+    raise DatasetError(f"missing frames: no images in {folder / 'color'} or {folder}")
+
+
+def _is_sequence(folder: pathlib.Path) -> bool:
+    return (folder / GROUNDTRUTH).is_file() and not (folder / "img").is_dir() and (
+        has_frames(folder / "color") or has_frames(folder))
+
+
+class VOTFormat(DatasetFormat):
+    name = "vot"
+    dataset = "VOT"
+    one_based = False
+
+    def detect(self, root):
+        subdirs = [d for d in root.iterdir() if d.is_dir()]
+        return any(_is_sequence(d) for d in subdirs)
+
+    def list_sequences(self, root, options):
+        listing = root / "list.txt"
+        if listing.is_file():
+            names = [line.strip() for line in listing.read_text(encoding="utf-8").splitlines() if line.strip()]
+            return [n for n in names if (root / n).is_dir()] + sorted(
+                d.name for d in root.iterdir() if d.is_dir() and d.name not in names and _is_sequence(d))
+        return sorted((d.name for d in root.iterdir() if d.is_dir() and _is_sequence(d)), key=str.lower)
+
+    def load_sequence(self, root, name, options: LoadOptions):
+        folder = root / name
+        gt_path = folder / GROUNDTRUTH
+        if gt_path.is_file():
+            head = gt_path.read_text(encoding="utf-8-sig").lstrip()[:1]
+            if head in ("m", "M"):
+                raise DatasetError(f"{gt_path}: VOT mask annotations (rows starting with 'm') are not supported")
+        boxes = read_boxes_xywh(gt_path, allow_polygons=True)
+        frames = list_frames(_frame_dir(folder))
+        if len(frames) < len(boxes):
+            raise DatasetError(f"{gt_path}: fewer frames than boxes ({len(frames)} images, {len(boxes)} boxes)")
+        attributes = []
+        for tag in sorted(list(folder.glob("*.tag")) + list(folder.glob("*.label"))):
+            flags = read_rows(tag) if tag.stat().st_size else []
+            if any(row and row[0] > 0 for row in flags):
+                attributes.append(tag.stem)
+        one_based = self.convention(options)
+        return Sequence(name, tuple(str(p) for p in frames[:len(boxes)]),
+                        from_dataset_convention(boxes, one_based), tuple(attributes), one_based, self.dataset)
+
+
+register_format(VOTFormat())

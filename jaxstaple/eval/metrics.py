@@ -1,0 +1,222 @@
+"""One-pass evaluation (OPE) metrics of the OTB / UAV123 toolkits, in NumPy (SPEC.md section 7).
+
+Box format everywhere: `box_xywh` = (x, y, w, h), 0-based continuous pixel coordinates (pixel column
+i spans [i, i+1)); arrays are float64[T, 4], one row per frame. A ground-truth row holding a NaN
+marks a frame whose target is fully occluded or out of view: such frames are left out of every
+metric, as got-10k does for UAV123. Frame 0 (the initial box) counts like any other frame.
+A prediction row holding a NaN (a tracker that reports no box) on a frame with valid ground truth
+counts as a miss: infinite centre error and IoU 0.
+
+- centre error: Euclidean distance between box centres (x + w/2, y + h/2), in pixels.
+- IoU: area of intersection / area of union of the two rectangles; 0 when the union is empty.
+- precision curve: for t = 0, 1, ..., 50 px, the fraction of valid frames with centre error <= t;
+  "precision" is its value at 20 px.
+- success curve: for the 21 thresholds t = np.linspace(0, 1, 21), the fraction of valid frames with
+  IoU > t; "AUC" is the mean of the curve.
+- overall / per-attribute: the mean of per-sequence curves over the sequences (having the attribute),
+  each sequence weighted equally; sequences without any valid frame are left out.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+__all__ = [
+    "PRECISION_THRESHOLDS",
+    "SUCCESS_THRESHOLDS",
+    "PRECISION_AT_PX",
+    "centers_xy",
+    "center_error",
+    "iou",
+    "valid_frames",
+    "precision_curve",
+    "success_curve",
+    "precision_at",
+    "auc",
+    "SequenceScore",
+    "Summary",
+    "evaluate_sequence",
+    "summarize",
+    "per_attribute",
+]
+
+PRECISION_THRESHOLDS = np.arange(51, dtype=np.float64)  # centre-error thresholds 0..50 px
+SUCCESS_THRESHOLDS = np.linspace(0.0, 1.0, 21)  # IoU thresholds 0, 0.05, ..., 1
+PRECISION_AT_PX = 20
+
+
+def _boxes(box_xywh) -> np.ndarray:
+    box = np.asarray(box_xywh, dtype=np.float64)
+    if box.shape[-1] != 4:
+        raise ValueError(f"boxes must end in 4 values (x, y, w, h), got shape {box.shape}")
+    return box
+
+
+def _pair(pred_xywh, gt_xywh) -> tuple[np.ndarray, np.ndarray]:
+    pred, gt = _boxes(pred_xywh), _boxes(gt_xywh)
+    if pred.shape != gt.shape:
+        raise ValueError(f"predicted boxes {pred.shape} and ground truth {gt.shape} differ in shape")
+    return pred, gt
+
+
+def centers_xy(box_xywh) -> np.ndarray:
+    """Box centres (x + w/2, y + h/2), float64[..., 2], of 0-based (x, y, w, h) boxes [..., 4]."""
+    box = _boxes(box_xywh)
+    return box[..., :2] + 0.5 * box[..., 2:]
+
+
+def center_error(pred_xywh, gt_xywh) -> np.ndarray:
+    """Centre distance in px, float64[T], of 0-based (x, y, w, h) boxes [T, 4].
+
+    NaN where the ground truth is NaN; +inf where only the prediction is NaN (a miss).
+    """
+    pred, gt = _pair(pred_xywh, gt_xywh)
+    err = np.linalg.norm(centers_xy(pred) - centers_xy(gt), axis=-1)
+    pred_bad = np.isnan(pred).any(axis=-1)
+    gt_bad = np.isnan(gt).any(axis=-1)
+    err = np.where(pred_bad, np.inf, err)
+    return np.where(gt_bad, np.nan, err)
+
+
+def iou(pred_xywh, gt_xywh) -> np.ndarray:
+    """Intersection over union, float64[T] in [0, 1], of 0-based continuous (x, y, w, h) boxes [T, 4].
+
+    Negative widths/heights count as 0. NaN where the ground truth is NaN; 0 where only the
+    prediction is NaN; 0 where both boxes have zero area.
+    """
+    pred, gt = _pair(pred_xywh, gt_xywh)
+    pw, ph = np.maximum(pred[..., 2], 0.0), np.maximum(pred[..., 3], 0.0)
+    gw, gh = np.maximum(gt[..., 2], 0.0), np.maximum(gt[..., 3], 0.0)
+    ix = np.minimum(pred[..., 0] + pw, gt[..., 0] + gw) - np.maximum(pred[..., 0], gt[..., 0])
+    iy = np.minimum(pred[..., 1] + ph, gt[..., 1] + gh) - np.maximum(pred[..., 1], gt[..., 1])
+    inter = np.maximum(ix, 0.0) * np.maximum(iy, 0.0)
+    union = pw * ph + gw * gh - inter
+    # union is 0 only when both boxes are empty; the max() keeps the division finite and the result 0
+    out = np.where(union > 0.0, inter / np.maximum(union, np.finfo(np.float64).tiny), 0.0)
+    # rounding can push inter/union of (nearly) identical boxes a hair above 1; IoU > 1.0 must never count
+    out = np.clip(out, 0.0, 1.0)
+    out = np.where(np.isnan(pred).any(axis=-1), 0.0, out)
+    return np.where(np.isnan(gt).any(axis=-1), np.nan, out)
+
+
+def valid_frames(gt_xywh) -> np.ndarray:
+    """bool[T]: frames whose ground-truth row has no NaN (the frames the metrics count)."""
+    return ~np.isnan(_boxes(gt_xywh)).any(axis=-1)
+
+
+def precision_curve(pred_xywh, gt_xywh, thresholds=PRECISION_THRESHOLDS) -> np.ndarray:
+    """Fraction of valid frames with centre error <= t, float64[len(thresholds)]; NaN if no valid frame."""
+    err = center_error(pred_xywh, gt_xywh)
+    err = err[~np.isnan(err)]
+    thr = np.asarray(thresholds, dtype=np.float64)
+    if err.size == 0:
+        return np.full(thr.shape, np.nan)
+    return (err[:, None] <= thr[None, :]).mean(axis=0)
+
+
+def success_curve(pred_xywh, gt_xywh, thresholds=SUCCESS_THRESHOLDS) -> np.ndarray:
+    """Fraction of valid frames with IoU > t, float64[len(thresholds)]; NaN if no valid frame."""
+    ov = iou(pred_xywh, gt_xywh)
+    ov = ov[~np.isnan(ov)]
+    thr = np.asarray(thresholds, dtype=np.float64)
+    if ov.size == 0:
+        return np.full(thr.shape, np.nan)
+    return (ov[:, None] > thr[None, :]).mean(axis=0)
+
+
+def precision_at(curve, px: int = PRECISION_AT_PX) -> float:
+    """Value of a precision curve over PRECISION_THRESHOLDS at `px` pixels (default 20)."""
+    curve = np.asarray(curve, dtype=np.float64)
+    if curve.shape != PRECISION_THRESHOLDS.shape:
+        raise ValueError(f"precision curve must have {PRECISION_THRESHOLDS.size} values, got {curve.shape}")
+    return float(curve[int(px)])
+
+
+def auc(curve) -> float:
+    """Area under a success curve over SUCCESS_THRESHOLDS: the mean of its values."""
+    return float(np.mean(np.asarray(curve, dtype=np.float64)))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SequenceScore:
+    """Scores of one sequence.
+
+    name: sequence name; num_frames: T; num_valid: frames with valid ground truth;
+    precision_curve: float64[51] over PRECISION_THRESHOLDS; success_curve: float64[21] over
+    SUCCESS_THRESHOLDS (both NaN when num_valid == 0).
+    """
+
+    name: str
+    num_frames: int
+    num_valid: int
+    precision_curve: np.ndarray
+    success_curve: np.ndarray
+
+    @property
+    def precision(self) -> float:
+        """Precision at 20 px."""
+        return precision_at(self.precision_curve)
+
+    @property
+    def auc(self) -> float:
+        """Success AUC."""
+        return auc(self.success_curve)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Summary:
+    """Mean scores over sequences: num_sequences counted, curves float64[51] / float64[21]."""
+
+    num_sequences: int
+    precision_curve: np.ndarray
+    success_curve: np.ndarray
+
+    @property
+    def precision(self) -> float:
+        """Precision at 20 px of the mean curve (= mean of the per-sequence values)."""
+        return precision_at(self.precision_curve)
+
+    @property
+    def auc(self) -> float:
+        """AUC of the mean success curve (= mean of the per-sequence AUCs)."""
+        return auc(self.success_curve)
+
+
+def evaluate_sequence(pred_xywh, gt_xywh, name: str = "") -> SequenceScore:
+    """Curves of one sequence from predicted and ground-truth 0-based (x, y, w, h) boxes [T, 4]."""
+    pred, gt = _pair(pred_xywh, gt_xywh)
+    return SequenceScore(
+        name=name,
+        num_frames=int(gt.shape[0]),
+        num_valid=int(valid_frames(gt).sum()),
+        precision_curve=precision_curve(pred, gt),
+        success_curve=success_curve(pred, gt),
+    )
+
+
+def summarize(scores: Iterable[SequenceScore]) -> Summary:
+    """Mean curves over the sequences with at least one valid frame (NaN curves when there are none)."""
+    kept = [s for s in scores if s.num_valid > 0]
+    if not kept:
+        return Summary(0, np.full(PRECISION_THRESHOLDS.shape, np.nan), np.full(SUCCESS_THRESHOLDS.shape, np.nan))
+    return Summary(
+        num_sequences=len(kept),
+        precision_curve=np.mean([s.precision_curve for s in kept], axis=0),
+        success_curve=np.mean([s.success_curve for s in kept], axis=0),
+    )
+
+
+def per_attribute(scores: Iterable[SequenceScore],
+                  attributes: Mapping[str, Iterable[str]]) -> dict[str, Summary]:
+    """{attribute: Summary over the sequences having it}, attributes sorted by name.
+
+    attributes maps a sequence name to its attribute codes; sequences missing from it have none.
+    """
+    scores = list(scores)
+    by_attr: dict[str, list[SequenceScore]] = {}
+    for s in scores:
+        for a in dict.fromkeys(attributes.get(s.name, ())):
+            by_attr.setdefault(a, []).append(s)
+    return {a: summarize(by_attr[a]) for a in sorted(by_attr)}

@@ -1,0 +1,170 @@
+"""Result files in the got-10k / pysot-toolkit layout.
+
+    OUT/<tracker>/<seq>.txt               one 'x,y,w,h' line per frame, '%.3f', comma separated, in the
+                                          DATASET'S own box convention (1-based for OTB/UAV123/DTB70/UAVDT)
+    OUT/<tracker>/times/<seq>_time.txt    one per-frame time in seconds per line
+
+Every file is written atomically: a temporary file in the same folder, flushed and fsync-ed, then
+`os.replace`d over the target, so a crash never leaves a half-written result that looks complete.
+Functions take a `Sequence` (only .name, .num_frames and .one_based are used); boxes passed in and
+returned are 0-based (x, y, w, h) float64[T, 4].
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import re
+import tempfile
+
+import numpy as np
+
+from ..datasets.sequence import Sequence, from_dataset_convention, to_dataset_convention
+
+__all__ = [
+    "result_path",
+    "times_path",
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "write_boxes",
+    "write_times",
+    "write_result",
+    "is_done",
+    "read_boxes",
+    "read_times",
+    "list_trackers",
+]
+
+TIMES_DIR = "times"
+_SEPARATORS = re.compile(r"[,;\s]+")
+
+
+def result_path(out, tracker: str, seq_name: str) -> pathlib.Path:
+    """OUT/<tracker>/<seq>.txt"""
+    return pathlib.Path(out) / tracker / f"{seq_name}.txt"
+
+
+def times_path(out, tracker: str, seq_name: str) -> pathlib.Path:
+    """OUT/<tracker>/times/<seq>_time.txt"""
+    return pathlib.Path(out) / tracker / TIMES_DIR / f"{seq_name}_time.txt"
+
+
+def atomic_write_bytes(path, data: bytes) -> pathlib.Path:
+    """Write `data` to `path` atomically (temp file in the same folder, fsync, os.replace)."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    try:  # make the rename itself durable; not every platform can open a folder
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return path
+    try:
+        os.fsync(dir_fd)
+    except OSError:
+        pass
+    finally:
+        os.close(dir_fd)
+    return path
+
+
+def atomic_write_text(path, text: str) -> pathlib.Path:
+    """Write UTF-8 `text` to `path` atomically."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def write_boxes(out, tracker: str, seq: Sequence, boxes_xywh) -> pathlib.Path:
+    """Write T 0-based boxes [T, 4] as OUT/<tracker>/<seq>.txt in the dataset's convention."""
+    boxes = np.asarray(boxes_xywh, dtype=np.float64)
+    if boxes.shape != (seq.num_frames, 4):
+        raise ValueError(f"{seq.name}: expected boxes of shape ({seq.num_frames}, 4), got {boxes.shape}")
+    native = to_dataset_convention(boxes, seq.one_based)
+    text = "".join(f"{x:.3f},{y:.3f},{w:.3f},{h:.3f}\n" for x, y, w, h in native)
+    return atomic_write_text(result_path(out, tracker, seq.name), text)
+
+
+def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
+    """Write T per-frame times in seconds as OUT/<tracker>/times/<seq>_time.txt."""
+    times = np.asarray(times_s, dtype=np.float64).reshape(-1)
+    if times.shape != (seq.num_frames,):
+        raise ValueError(f"{seq.name}: expected {seq.num_frames} frame times, got {times.shape[0]}")
+    return atomic_write_text(times_path(out, tracker, seq.name), "".join(f"{t:.6f}\n" for t in times))
+
+
+def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None) -> pathlib.Path:
+    """Write the boxes (and the times when given; times first, so a complete box file means done)."""
+    if times_s is not None:
+        write_times(out, tracker, seq, times_s)
+    return write_boxes(out, tracker, seq, boxes_xywh)
+
+
+def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
+    lines = path.read_text(encoding="utf-8-sig").splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    out = np.empty((len(lines), width), dtype=np.float64)
+    for i, line in enumerate(lines):
+        tokens = [t for t in _SEPARATORS.split(line.strip()) if t]
+        if len(tokens) != width:
+            raise ValueError(f"{path}: line {i + 1} has {len(tokens)} values, expected {width}")
+        try:
+            out[i] = [float(t) for t in tokens]
+        except ValueError:
+            raise ValueError(f"{path}: line {i + 1}: cannot parse {line.strip()[:60]!r}") from None
+    return out
+
+
+def read_boxes(out, tracker: str, seq: Sequence) -> np.ndarray:
+    """0-based boxes float64[T, 4] from OUT/<tracker>/<seq>.txt (commas, tabs or spaces accepted).
+
+    Raises FileNotFoundError when the file is missing and ValueError when it does not hold exactly
+    T parseable 4-value lines.
+    """
+    path = result_path(out, tracker, seq.name)
+    if not path.is_file():
+        raise FileNotFoundError(f"missing result file {path}")
+    boxes = _read_table(path, 4)
+    if boxes.shape[0] != seq.num_frames:
+        raise ValueError(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame)")
+    return from_dataset_convention(boxes, seq.one_based)
+
+
+def read_times(out, tracker: str, seq: Sequence) -> np.ndarray | None:
+    """Per-frame times float64[T] from OUT/<tracker>/times/<seq>_time.txt, or None when absent or
+    not exactly T numbers."""
+    path = times_path(out, tracker, seq.name)
+    if not path.is_file():
+        return None
+    try:
+        times = _read_table(path, 1)[:, 0]
+    except ValueError:
+        return None
+    return times if times.shape[0] == seq.num_frames else None
+
+
+def is_done(out, tracker: str, seq: Sequence) -> bool:
+    """Whether OUT/<tracker>/<seq>.txt is complete: exactly T parseable 'x,y,w,h' lines."""
+    try:
+        read_boxes(out, tracker, seq)
+    except (OSError, ValueError):
+        return False
+    return True
+
+
+def list_trackers(out) -> list[str]:
+    """Tracker folders of OUT: sub-folders holding at least one .txt result (plots/ and hidden ones excluded)."""
+    out = pathlib.Path(out)
+    if not out.is_dir():
+        return []
+    return sorted(d.name for d in out.iterdir()
+                  if d.is_dir() and not d.name.startswith(".") and d.name != "plots" and any(d.glob("*.txt")))
