@@ -1,0 +1,36 @@
+"""NumPy twin of `jaxstaple.features.color_names.color_names_map` (float64, readable).
+
+Only the per-pixel map is twinned; loading the table is host-side NumPy code that lives in the
+JAX module (see its HOST_API) and is used by both.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["color_names_map"]
+
+COLOR_NAMES = ("black", "blue", "brown", "grey", "green", "orange", "pink", "purple", "red",
+               "white", "yellow")
+
+
+def color_names_map(image, table, *, num_out=10, drop="grey"):
+    """Per-pixel Color Names lookup, float64[H, W, num_out]; drops column `drop` when num_out == 10.
+
+    Row of `table` for a pixel: floor(R/8) + 32 floor(G/8) + 1024 floor(B/8), values clipped to
+    [0, 255] first.
+    """
+    if num_out == len(COLOR_NAMES):
+        columns = list(range(len(COLOR_NAMES)))
+    elif num_out == len(COLOR_NAMES) - 1 and drop in COLOR_NAMES:
+        columns = [i for i, name in enumerate(COLOR_NAMES) if name != drop]
+    else:
+        raise ValueError(f"color_names_map: bad num_out={num_out} / drop={drop!r}")
+    image = np.asarray(image)
+    table = np.asarray(table, np.float64)
+    height, width = image.shape[:2]
+    out = np.empty((height, width, num_out), np.float64)
+    for y in range(height):
+        for x in range(width):
+            r, g, b = (int(np.floor(min(max(float(v), 0.0), 255.0) / 8.0)) for v in image[y, x, :3])
+            out[y, x] = table[r + 32 * g + 1024 * b, columns]
+    return out
