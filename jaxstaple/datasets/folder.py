@@ -49,16 +49,14 @@ class FolderFormat(DatasetFormat):
     dataset = "unknown"
     one_based = False
 
-    def _is_sequence(self, folder: pathlib.Path) -> bool:
-        return (folder / GROUNDTRUTH).is_file() and (folder / "img").is_dir()
-
     def detect(self, root):
         subdirs = [d for d in root.iterdir() if d.is_dir()]
-        return bool(subdirs) and any(self._is_sequence(d) for d in subdirs) and not any(
+        return any((d / GROUNDTRUTH).is_file() and (d / "img").is_dir() for d in subdirs) and not any(
             (d / "img").is_dir() and list(d.glob("groundtruth_rect*.txt")) for d in subdirs)
 
     def list_sequences(self, root, options):
-        return sorted((d.name for d in root.iterdir() if d.is_dir() and self._is_sequence(d)), key=str.lower)
+        # every folder with img/ is a sequence; one without groundtruth.txt then fails to load, by name
+        return sorted((d.name for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=str.lower)
 
     def load_sequence(self, root, name, options: LoadOptions):
         folder = root / name

@@ -78,14 +78,15 @@ class _VideoFolders(DatasetFormat):
 
     def list_sequences(self, root, options):
         names = []
-        for d in sorted((d for d in root.iterdir() if d.is_dir() and _is_video(d)), key=lambda d: d.name.lower()):
+        # every folder with img/ is listed; one without ground truth then fails to load, by name
+        for d in sorted((d for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=lambda d: d.name.lower()):
             files = _gt_files(d)
-            if len(files) == 1 or not self.split_targets:
+            if len(files) <= 1 or not self.split_targets:
                 names.append(d.name)
             else:
                 names.extend(d.name if k is None else f"{d.name}.{k}" for k, _ in files)
         if not names:
-            raise DatasetError(f"no <seq>/img/ + <seq>/groundtruth_rect*.txt folders under {root}")
+            raise DatasetError(f"no <seq>/img/ folders under {root}")
         return names
 
     def _locate(self, root, name) -> tuple[pathlib.Path, pathlib.Path]:
@@ -94,7 +95,8 @@ class _VideoFolders(DatasetFormat):
         if folder.is_dir():
             files = _gt_files(folder)
             if not files:
-                raise DatasetError(f"missing ground truth: no non-empty groundtruth_rect*.txt in {folder}")
+                raise DatasetError(f"missing ground truth {folder / 'groundtruth_rect.txt'} "
+                                   f"(no non-empty groundtruth_rect*.txt in {folder})")
             plain = [p for k, p in files if k is None]
             return folder, plain[0] if plain else files[0][1]
         m = _TARGET.match(name)

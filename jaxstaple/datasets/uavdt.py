@@ -46,7 +46,10 @@ class UAVDTFormat(DatasetFormat):
         anno = self._anno_dir(root)
         if not (root / FRAMES_DIR).is_dir() or anno is None:
             raise DatasetError(f"no UAVDT layout under {root} (expected {FRAMES_DIR}/ and anno/*{GT_SUFFIX})")
-        return sorted(p.name[:-len(GT_SUFFIX)] for p in anno.glob(f"*{GT_SUFFIX}"))
+        names = {p.name[:-len(GT_SUFFIX)] for p in anno.glob(f"*{GT_SUFFIX}")}
+        # a frame folder without ground truth is listed too, and then fails to load by name
+        names |= {d.name for d in (root / FRAMES_DIR).iterdir() if d.is_dir() and d.name != "anno"}
+        return sorted(names)
 
     def load_sequence(self, root, name, options: LoadOptions):
         anno = self._anno_dir(root)

@@ -28,9 +28,12 @@ def _frame_dir(folder: pathlib.Path) -> pathlib.Path:
     raise DatasetError(f"missing frames: no images in {folder / 'color'} or {folder}")
 
 
+def _has_vot_frames(folder: pathlib.Path) -> bool:
+    return not (folder / "img").is_dir() and (has_frames(folder / "color") or has_frames(folder))
+
+
 def _is_sequence(folder: pathlib.Path) -> bool:
-    return (folder / GROUNDTRUTH).is_file() and not (folder / "img").is_dir() and (
-        has_frames(folder / "color") or has_frames(folder))
+    return (folder / GROUNDTRUTH).is_file() and _has_vot_frames(folder)
 
 
 class VOTFormat(DatasetFormat):
@@ -47,8 +50,9 @@ class VOTFormat(DatasetFormat):
         if listing.is_file():
             names = [line.strip() for line in listing.read_text(encoding="utf-8").splitlines() if line.strip()]
             return [n for n in names if (root / n).is_dir()] + sorted(
-                d.name for d in root.iterdir() if d.is_dir() and d.name not in names and _is_sequence(d))
-        return sorted((d.name for d in root.iterdir() if d.is_dir() and _is_sequence(d)), key=str.lower)
+                d.name for d in root.iterdir() if d.is_dir() and d.name not in names and _has_vot_frames(d))
+        # a folder of frames without groundtruth.txt is listed too, and then fails to load by name
+        return sorted((d.name for d in root.iterdir() if d.is_dir() and _has_vot_frames(d)), key=str.lower)
 
     def load_sequence(self, root, name, options: LoadOptions):
         folder = root / name
