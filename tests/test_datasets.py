@@ -234,6 +234,15 @@ def test_uav123_table_found_next_to_data_and_length_checked(tmp_path):
         "seqUAV123 = {struct('name','bird1_2','path','x\\bird1\\','startFrame',6,'endFrame',10,'nz',6)};\n")
     seqs, fails = load_dataset(tmp_path, "uav123", names=["bird1_2"])
     assert seqs == [] and "6..10 give 5 images" in fails[0].message and "bird1_2.txt" in fails[0].message
+    # a table of another benchmark beside the data is not applied to this one
+    (tmp_path / "configSeqs.m").unlink()
+    (tmp_path / "configSeqs_UAV20L.m").write_text(
+        "seqUAV20L = {struct('name','bird1_2','path','x\\bird1\\','startFrame',6,'endFrame',9,'nz',6)};\n")
+    seqs, fails = load_dataset(tmp_path, "uav123", names=["bird1_2"])
+    assert seqs == [] and "cannot infer" in fails[0].message
+    (tmp_path / "configSeqs_UAV123.m").write_text(
+        "seqUAV123 = {struct('name','bird1_2','path','x\\bird1\\','startFrame',6,'endFrame',9,'nz',6)};\n")
+    assert frame_names(load_one(tmp_path, "uav123", "bird1_2")) == numbered(6, 9, 6)
 
 
 def test_uav123_10fps_and_uav20l(tmp_path):
@@ -249,6 +258,12 @@ def test_uav123_10fps_and_uav20l(tmp_path):
     assert detect_format(long) == "uav20l"
     seq = load_one(long, "auto", "car1")
     assert seq.dataset == "UAV20L" and seq.num_frames == 10 and frame_names(seq)[0] == "000001.jpg"
+
+    flat = tmp_path / "UAV123_10fps"  # a flat copy (data_seq/<video>, anno/<seq>.txt), as in tracker repos
+    write_frames(flat / "data_seq" / "building5", numbered(1, 3, 6))
+    write_boxes(flat / "anno" / "building5.txt", boxes(3))
+    assert detect_format(flat) == "uav123_10fps"
+    assert load_one(flat, "auto", "building5").num_frames == 3
 
 
 def test_uav123_attributes(tmp_path):

@@ -296,18 +296,30 @@ def resolve_ranges(files: list[pathlib.Path], explicit: pathlib.Path | None, gro
 
     Later files override earlier ones and the explicit file overrides everything; within a file, an
     entry whose group (JSON top-level key or MATLAB variable, e.g. 'UAV20L') matches `group` wins
-    over one from another group.
+    over one from another group, and a discovered file whose groups all name other benchmarks adds
+    nothing.
     """
     wanted = _group_key(group)
     merged: dict[str, FrameRange] = {}
-    for path in list(files) + ([pathlib.Path(explicit)] if explicit is not None else []):
+    sources = [(pathlib.Path(p), False) for p in files]
+    if explicit is not None:
+        sources.append((pathlib.Path(explicit), True))
+    for path, is_explicit in sources:
         entries = read_ranges(path)
         groups = {_group_key(e.group) for e in entries if e.group}
         if wanted and wanted in groups:
             entries = [e for e in entries if _group_key(e.group) in ("", wanted)]
+        elif not is_explicit and groups and groups <= _KNOWN_GROUPS:
+            # a table found next to the data that only describes other benchmarks (configSeqs_UAV20L.m
+            # beside UAV123): its entries are not for this dataset
+            entries = [e for e in entries if not e.group]
         for e in entries:
             merged[e.name] = e
     return merged
+
+
+_KNOWN_GROUPS = {_group_key(g) for g in (
+    "UAV123", "UAV123_10fps", "UAV20L", "UAVDT", "DTB70", "OTB100", "OTB50", "OTB2013", "OTB2015", "TB100", "TB50")}
 
 
 # --------------------------------------------------------------------------- attributes
