@@ -157,7 +157,7 @@ def test_precision_counts_threshold_inclusively():
     pred = gt + np.array([[20.0, 0, 0, 0], [20.5, 0, 0, 0], [0, 0, 0, 0]])
     curve = metrics.precision_curve(pred, gt)
     assert curve[20] == pytest.approx(2 / 3, abs=1e-15)  # error exactly 20 px counts (<= 20)
-    assert curve[19] == pytest.approx(1 / 3, abs=1e-15)
+    assert curve[19] == pytest.approx(1 / 3, abs=1e-15)  # a count over 3: exact up to the one division
 
 
 def test_summary_and_attributes_are_means_over_sequences():

@@ -173,14 +173,17 @@ def test_report_numbers_equal_recomputation(built):
             assert entry["attributes"][a]["num_sequences"] == summary.num_sequences
         assert entry["missing"] == [] and entry["incomplete"] == []
     assert report["trackers"]["perfect"]["precision_20"] == 1.0
-    assert report["trackers"]["perfect"]["auc"] == pytest.approx(20 / 21, abs=1e-12)  # IoU 1 passes 20 of 21
+    # IoU 1 passes 20 of the 21 thresholds (never "> 1"); 1e-12 covers the rounding of the mean
+    assert report["trackers"]["perfect"]["auc"] == pytest.approx(20 / 21, abs=1e-12)
     assert report["trackers"]["perfect"]["sequences"]["beta"]["num_valid"] == 13  # two NaN rows left out
     # fps from the times files: frames / seconds
-    assert report["trackers"]["perfect"]["fps"] == pytest.approx(100.0, rel=1e-9)  # 0.01 s per frame
+    # 0.01 s (0.04 s) per frame written as %.6f: only float summation error remains, far below 1e-9
+    assert report["trackers"]["perfect"]["fps"] == pytest.approx(100.0, rel=1e-9)
     assert report["trackers"]["noisy"]["fps"] == pytest.approx(25.0, rel=1e-9)
     partial = report["trackers"]["partial"]
     assert partial["missing"] == ["alpha"] and partial["incomplete"] == ["beta"]
     assert partial["num_sequences"] == 1 and partial["fps"] is None
+    # one sequence: the same mean of 21 fractions on both sides, up to the JSON float round trip
     assert partial["auc"] == pytest.approx(recompute(out, "partial", seqs[2]).auc, abs=1e-12)
 
 
