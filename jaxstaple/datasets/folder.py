@@ -16,7 +16,6 @@ given, otherwise "derived"."derived_tags" (explanations in parentheses dropped: 
 from __future__ import annotations
 
 import json
-import pathlib
 
 from ._io import list_frames, normalise_attribute, read_boxes_xywh
 from .registry import DatasetFormat, LoadOptions, register_format
