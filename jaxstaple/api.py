@@ -24,6 +24,16 @@ from .validation import as_rgb_uint8, check_box, check_frame
 __all__ = ["Tracker", "make_tracker", "track", "CvTracker"]
 
 
+@functools.lru_cache(maxsize=64)
+def _jitted_functions(config: StapleConfig, geometry: Geometry):
+    """One pair of jitted (init, step) per (config, geometry), shared by every Tracker built from them,
+    so a new Tracker (or a new sequence in `track`) reuses the compiled programs."""
+    def checked_step(state, frame):
+        check_frame(frame, state.frame_hw_marker.shape[-2:])   # static shapes: runs at trace time only
+        return _tracker.step(config, geometry, state, frame)
+    return jax.jit(functools.partial(_tracker.init, config, geometry)), jax.jit(checked_step)
+
+
 @dataclasses.dataclass(frozen=True)
 class Tracker:
     """A config and a geometry bound to the jitted `init(frame, box_xywh, key=None)` and `step(state, frame)`."""
@@ -31,16 +41,13 @@ class Tracker:
     config: StapleConfig
     geometry: Geometry
 
-    @functools.cached_property
+    @property
     def _init_jit(self):
-        return jax.jit(functools.partial(_tracker.init, self.config, self.geometry))
+        return _jitted_functions(self.config, self.geometry)[0]
 
-    @functools.cached_property
+    @property
     def _step_jit(self):
-        def checked_step(state, frame):
-            check_frame(frame, state.frame_hw_marker.shape[-2:])   # static shapes: runs at trace time only
-            return _tracker.step(self.config, self.geometry, state, frame)
-        return jax.jit(checked_step)
+        return _jitted_functions(self.config, self.geometry)[1]
 
     def init(self, frame, box_xywh, key=None) -> _tracker.TrackerState:
         """Start tracking `box_xywh` in `frame` (validated on the host when concrete)."""
@@ -54,9 +61,6 @@ class Tracker:
     def step(self, state, frame):
         """Track one frame: (state, frame) -> (state, StepOutput)."""
         return self._step_jit(state, frame)
-
-    def __hash__(self):
-        return hash((self.config, self.geometry))
 
 
 def make_tracker(config: StapleConfig | None = None, geometry: Geometry | None = None) -> Tracker:

@@ -41,7 +41,7 @@ class StapleConfig:
     # --- jaxstaple: static shapes (docs/design.md, "Fixed shapes") ------------------------------
     geometry: str = "fixed"                # "fixed": one square normalised patch for every sequence
                                            # "exact": Staple's per-sequence shapes (recompiles per aspect)
-    subwindow_taps: int = 2                # samples per output pixel and axis when a crop is shrunk
+    subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
 
     def __post_init__(self):

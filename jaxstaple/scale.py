@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from .features.translation import scale_sample_features
-from .subwindow import get_subwindow
+from .subwindow import get_subwindows
 
 __all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_samples",
            "train", "update", "detect"]
@@ -39,17 +39,16 @@ def scale_labels_f(num_scales: int, scale_sigma_factor: float):
 
 
 def scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, window, model_hw: tuple[int, int],
-                  cell_size: int, taps: int):
+                  cell_size: int, taps: int, valid_hw=None):
     """Features of the target at every scale: patch floor(base_target * scale_factor * factors[s]) around
     `center_yx`, resampled to `model_hw`, FHOG, flattened, times window[s].
 
-    frame: uint8[H, W, 3]; base_target_hw: float32[2]; scale_factor: float32[]; factors, window: float32[S].
+    frame: uint8[H, W, 3] (valid_hw: its real size inside a padded canvas, or None); base_target_hw: float32[2]; scale_factor: float32[]; factors, window: float32[S].
     Returns float32[D, S] with D = (model_h // c) * (model_w // c) * 31."""
-    def one(f, wgt):
-        size = jnp.maximum(jnp.floor(base_target_hw * scale_factor * f), 2.0)
-        patch = get_subwindow(frame, center_yx, size, model_hw, taps)
-        return scale_sample_features(patch, cell_size) * wgt
-    return jax.vmap(one, out_axes=1)(factors, window)
+    sizes = jnp.maximum(jnp.floor(base_target_hw[None] * scale_factor * factors[:, None]), 2.0)
+    patches = get_subwindows(frame, center_yx, sizes, model_hw, taps, valid_hw)
+    feats = jax.vmap(scale_sample_features, in_axes=(0, None), out_axes=1)(patches, cell_size)
+    return feats * window[None]
 
 
 def train(samples, labels_f):

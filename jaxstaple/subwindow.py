@@ -6,9 +6,10 @@ bilinear samples per output pixel, in place of OpenCV's INTER_AREA.
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
-__all__ = ["sample_positions", "get_subwindow"]
+__all__ = ["sample_positions", "get_subwindow", "get_subwindows"]
 
 
 def sample_positions(center, size, num_out: int, taps: int, tap: int):
@@ -24,23 +25,27 @@ def sample_positions(center, size, num_out: int, taps: int, tap: int):
     return center - size / 2 + (j + (tap + 0.5) / taps) * f
 
 
-def _bilinear_taps(pos, n: int):
-    """Bilinear neighbours along one axis with border replication: (i0, i1, w1), each [len(pos)]."""
-    p = jnp.clip(pos, 0.0, n - 1.0)
+def _bilinear_taps(pos, n):
+    """Bilinear neighbours along one axis with border replication at the valid extent `n` (int or
+    traced float32[]): (i0, i1, w1), each [len(pos)]."""
+    last = jnp.asarray(n, jnp.float32) - 1.0
+    p = jnp.clip(pos, 0.0, last)
     i0f = jnp.floor(p)
-    i0 = i0f.astype(jnp.int32)
-    return i0, jnp.minimum(i0 + 1, n - 1), p - i0f
+    i1f = jnp.minimum(i0f + 1.0, last)
+    return i0f.astype(jnp.int32), i1f.astype(jnp.int32), p - i0f
 
 
-def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 2):
+def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):
     """Crop `source_hw` pixels around `center_yx` and resample them to `out_hw`.
 
-    frame: uint8[H, W, C] (or float32); center_yx: float32[2]; source_hw: float32[2] (> 0).
+    frame: uint8[H, W, C] (or float32); center_yx: float32[2]; source_hw: float32[2] (> 0);
+    valid_hw: float32[2], the frame's real size when it is padded into a larger canvas (batched runs over
+    frames of several sizes); borders replicate at that size. Default: the frame's shape.
     Returns float32[out_h, out_w, C] in the frame's value range (0..255 for uint8).
     Cost: 4 * taps^2 gathers of out_h x out_w pixels, independent of the frame size (one 2-D gather per
     sub-sample was measured ~20x faster on CPU than one gather of all sub-samples at once).
     """
-    H, W = frame.shape[0], frame.shape[1]
+    H, W = (frame.shape[0], frame.shape[1]) if valid_hw is None else (valid_hw[0], valid_hw[1])
     oh, ow = out_hw
     acc = jnp.zeros((oh, ow, frame.shape[2]), jnp.float32)
     for ty in range(taps):
@@ -53,4 +58,30 @@ def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: in
             top = px(y0, x0) * (1 - wx) + px(y0, x1) * wx
             bottom = px(y1, x0) * (1 - wx) + px(y1, x1) * wx
             acc = acc + top * (1 - wy) + bottom * wy
-    return acc / (taps * taps)
+    # The barrier materialises the patch: otherwise XLA fuses the gathers into every consumer (FHOG
+    # reads each pixel several times) and recomputes them, measured 3-10x slower in the full step.
+    return jax.lax.optimization_barrier(acc / (taps * taps))
+
+
+def get_subwindows(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):
+    """`get_subwindow` for S regions sharing one centre (the scale samples), as explicit batched gathers.
+
+    source_hw: float32[S, 2]. Returns float32[S, out_h, out_w, C]. (Measured: vmapping `get_subwindow`
+    inside the jitted step was several times slower than these explicit gathers on CPU.)"""
+    H, W = (frame.shape[0], frame.shape[1]) if valid_hw is None else (valid_hw[0], valid_hw[1])
+    oh, ow = out_hw
+    pos = jax.vmap(sample_positions, in_axes=(None, 0, None, None, None))
+    acc = jnp.zeros((source_hw.shape[0], oh, ow, frame.shape[2]), jnp.float32)
+    for ty in range(taps):
+        y0, y1, wy = _bilinear_taps(pos(center_yx[0], source_hw[:, 0], oh, taps, ty), H)   # [S, oh]
+        wy = wy[:, :, None, None]
+        for tx in range(taps):
+            x0, x1, wx = _bilinear_taps(pos(center_yx[1], source_hw[:, 1], ow, taps, tx), W)  # [S, ow]
+            wx = wx[:, None, :, None]
+            px = lambda yi, xi: frame[yi[:, :, None], xi[:, None, :]].astype(jnp.float32)
+            top = px(y0, x0) * (1 - wx) + px(y0, x1) * wx
+            bottom = px(y1, x0) * (1 - wx) + px(y1, x1) * wx
+            acc = acc + top * (1 - wy) + bottom * wy
+    # The barrier materialises the patch: otherwise XLA fuses the gathers into every consumer (FHOG
+    # reads each pixel several times) and recomputes them, measured 3-10x slower in the full step.
+    return jax.lax.optimization_barrier(acc / (taps * taps))

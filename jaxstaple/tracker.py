@@ -45,6 +45,7 @@ class TrackerState(NamedTuple):
     scale_den_f: jax.Array        # f32[sf]     scale-filter denominator
     frame_index: jax.Array        # i32[]       index of the last frame seen (0 after init)
     key: jax.Array                # u32[2]      PRNG key carried for stochastic parts (re-detection)
+    frame_hw: jax.Array           # f32[2]      real frame size (<= the array's H, W when padded in a batch)
     frame_hw_marker: jax.Array    # f32[0, H, W] empty: its static shape records the frame size
 
 
@@ -88,8 +89,8 @@ def areas(target_hw, frame_hw, inner_padding: float):
     return bg, fg
 
 
-def _train_features(frame, center_yx, bg_area, config: StapleConfig, geometry: Geometry, window):
-    patch = get_subwindow(frame, center_yx, bg_area, geometry.norm_bg_hw, config.subwindow_taps)
+def _train_features(frame, frame_hw, center_yx, bg_area, config: StapleConfig, geometry: Geometry, window):
+    patch = get_subwindow(frame, center_yx, bg_area, geometry.norm_bg_hw, config.subwindow_taps, frame_hw)
     feats = translation_features(patch, config.hog_cell_size) * window[..., None]
     return patch, feats
 
@@ -111,17 +112,20 @@ def _constants(config: StapleConfig, geometry: Geometry):
     return window, factors, swindow, slabels_f
 
 
-def _scale_samples(frame, center_yx, state_base, scale_factor, config, geometry, factors, swindow):
-    return scale.scale_samples(frame, center_yx, state_base, scale_factor, factors, swindow,
-                               geometry.scale_model_hw, config.hog_scale_cell_size, config.subwindow_taps)
+def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, config, geometry, factors, swindow):
+    return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, swindow,
+                               geometry.scale_model_hw, config.hog_scale_cell_size, config.subwindow_taps, frame_hw)
 
 
-def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None) -> TrackerState:
+def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, frame_hw=None) -> TrackerState:
     """Train every model on the first frame. frame: uint8[H, W, 3]; box_xywh: f32[4]; key: PRNG key
-    (default PRNGKey(0)). Returns the TrackerState (frame_index 0)."""
+    (default PRNGKey(0)); frame_hw: f32[2] real size of a frame padded into a larger canvas (default:
+    the frame's shape). Returns the TrackerState (frame_index 0)."""
     if key is None:
         key = jax.random.PRNGKey(0)
-    frame_hw = jnp.asarray(frame.shape[:2], jnp.float32)
+    if frame_hw is None:
+        frame_hw = frame.shape[:2]
+    frame_hw = jnp.asarray(frame_hw, jnp.float32)
     center_yx, target_hw = box_to_center(box_xywh)
     target_hw = jnp.maximum(_round(target_hw), 1.0)
     bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding)
@@ -135,24 +139,24 @@ def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None) ->
     labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
 
     window, factors, swindow, slabels_f = _constants(config, geometry)
-    patch, feats = _train_features(frame, center_yx, bg_area, config, geometry, window)
+    patch, feats = _train_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
     num_f, den_f = dcf.train(feats, labels_f)
     grey = jnp.all(patch[..., 0] == patch[..., 1]) & jnp.all(patch[..., 1] == patch[..., 2])
     fg_hist, bg_hist = _histograms(patch, grey, norm_target_hw, fg_area * factor_yx, config, geometry)
-    samples = _scale_samples(frame, center_yx, target_hw, jnp.float32(1.0), config, geometry, factors, swindow)
+    samples = _scale_samples(frame, frame_hw, center_yx, target_hw, jnp.float32(1.0), config, geometry, factors, swindow)
     snum_f, sden_f = scale.train(samples, slabels_f)
     return TrackerState(
         center_yx=center_yx, base_target_hw=target_hw, scale_factor=jnp.float32(1.0),
         min_scale_factor=min_sf.astype(jnp.float32), max_scale_factor=max_sf.astype(jnp.float32),
         norm_target_hw=norm_target_hw, cf_labels_f=labels_f, cf_num_f=num_f, cf_den_f=den_f,
         fg_hist=fg_hist, bg_hist=bg_hist, grey=grey, scale_num_f=snum_f, scale_den_f=sden_f,
-        frame_index=jnp.int32(0), key=key,
+        frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
         frame_hw_marker=jnp.zeros((0,) + tuple(frame.shape[:2]), jnp.float32))
 
 
 def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame):
     """Track one frame: returns (new TrackerState, StepOutput). frame: uint8[H, W, 3], same size as at init."""
-    frame_hw = jnp.asarray(frame.shape[:2], jnp.float32)
+    frame_hw = state.frame_hw
     window, factors, swindow, slabels_f = _constants(config, geometry)
     norm_bg = jnp.asarray(geometry.norm_bg_hw, jnp.float32)
     target_hw = _round(state.base_target_hw * state.scale_factor)
@@ -160,7 +164,7 @@ def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame):
     factor_yx = norm_bg / bg_area
 
     # --- translation: CF and colour responses on the same background patch
-    patch, feats = _train_features(frame, state.center_yx, bg_area, config, geometry, window)
+    patch, feats = _train_features(frame, frame_hw, state.center_yx, bg_area, config, geometry, window)
     response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, config.lambda_)
     response_cf = dcf.search_window_response(response_cf, geometry.norm_delta_hw, config.hog_cell_size)
     idx = histogram.bin_indices(patch, config.n_bins, state.grey)
@@ -177,7 +181,7 @@ def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame):
     scale_factor = state.scale_factor
     scale_index = jnp.int32(config.num_scales // 2)
     if config.scale_adaptation:
-        samples = _scale_samples(frame, center_yx, state.base_target_hw, scale_factor, config, geometry, factors, swindow)
+        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry, factors, swindow)
         scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)
         scale_index = jnp.argmax(scale_response).astype(jnp.int32)
         scale_factor = jnp.clip(scale_factor * factors[scale_index], state.min_scale_factor, state.max_scale_factor)
@@ -186,7 +190,7 @@ def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame):
     factor_yx = norm_bg / bg_area
 
     # --- training at the new position and size
-    patch, feats = _train_features(frame, center_yx, bg_area, config, geometry, window)
+    patch, feats = _train_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
     new_num_f, new_den_f = dcf.train(feats, state.cf_labels_f)
     cf_num_f, cf_den_f = dcf.update(state.cf_num_f, state.cf_den_f, new_num_f, new_den_f, config.learning_rate_cf)
     new_fg, new_bg = _histograms(patch, state.grey, target_hw * factor_yx, fg_area * factor_yx, config, geometry)
@@ -195,7 +199,7 @@ def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame):
     bg_hist = (1 - lr) * state.bg_hist + lr * new_bg
     scale_num_f, scale_den_f = state.scale_num_f, state.scale_den_f
     if config.scale_adaptation:
-        samples = _scale_samples(frame, center_yx, state.base_target_hw, scale_factor, config, geometry, factors, swindow)
+        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry, factors, swindow)
         new_snum, new_sden = scale.train(samples, slabels_f)
         scale_num_f, scale_den_f = scale.update(scale_num_f, scale_den_f, new_snum, new_sden, config.learning_rate_scale)
 

@@ -1,0 +1,84 @@
+"""Frames/s of the jitted Staple step on this machine, beside OpenCV's CSRT and KCF when available.
+
+    python experiments/bench_speed.py [--frames 60] [--repeats 5]
+
+Frames are preloaded (synthetic, deterministic); each figure is the median over `repeats` runs of
+`frames` steps after a warm-up, timed with the result blocked on. Ratios are measured in the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import cv2
+import jax
+import numpy as np
+
+import jaxstaple as js
+from jaxstaple.synthetic import make_sequence
+
+
+def _time(fn, repeats):
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        runs.append(time.perf_counter() - t0)
+    return statistics.median(runs)
+
+
+def bench_jax(tracker, frames, box, repeats):
+    state = tracker.init(frames[0], box)
+    jax.block_until_ready(tracker.step(state, frames[1]))   # compile + warm-up
+
+    def run():
+        s = state
+        for f in frames[1:]:
+            s, out = tracker.step(s, f)
+        jax.block_until_ready(out.box_xywh)
+    return (len(frames) - 1) / _time(run, repeats)
+
+
+def bench_cv(factory, frames, box, repeats):
+    bgr = [np.ascontiguousarray(f[..., ::-1]) for f in frames]
+
+    def run():
+        trk = factory()
+        trk.init(bgr[0], tuple(int(v) for v in box))
+        for f in bgr[1:]:
+            trk.update(f)
+    return (len(frames) - 1) / _time(run, repeats)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--trackers", default="staple", help="comma-separated jaxstaple presets")
+    args = ap.parse_args(argv)
+    cv_factories = {}
+    for name in ("CSRT", "KCF"):
+        f = getattr(cv2, f"Tracker{name}_create", None) or getattr(getattr(cv2, "legacy", None), f"Tracker{name}_create", None)
+        if f is not None:
+            cv_factories[name] = f
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}, opencv {cv2.__version__}"
+          f"{'' if cv_factories else ' (no contrib: CSRT/KCF skipped; pip install opencv-contrib-python-headless)'}")
+    print(f"{'frame':>9} {'target':>6} {'tracker':>12} {'fps':>8} {'ratio':>24}")
+    for frame_hw in ((360, 640), (720, 1280)):
+        for side in (40, 100):
+            seq = make_sequence(args.frames, frame_hw, (side, side), seed=3)
+            box = seq.boxes_xywh[0]
+            results = {}
+            for name in args.trackers.split(","):
+                results[name] = bench_jax(js.make_tracker(js.configs.by_name(name)), seq.frames, box, args.repeats)
+            for name, fac in cv_factories.items():
+                results["opencv_" + name.lower()] = bench_cv(fac, seq.frames, box, args.repeats)
+            base = results[args.trackers.split(",")[0]]
+            for name, fps in results.items():
+                ratio = "" if name == args.trackers.split(",")[0] else f"{args.trackers.split(',')[0]} / {name} = {base / fps:.2f}x"
+                print(f"{frame_hw[1]:>4}x{frame_hw[0]:<4} {side:>4}px {name:>12} {fps:8.1f} {ratio:>24}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
