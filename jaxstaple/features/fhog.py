@@ -78,7 +78,8 @@ def _bin_axis(values, axis: int, num_cells: int, cell_size: int):
     the static share it gives to cell ``k - 1`` (``to_lower[t]``) or cell ``k`` (``to_upper[t]``).
     Shares falling outside the grid land on the virtual cells -1 and ``num_cells`` and are dropped.
     Strided slices + adds fuse into one XLA loop; on this CPU that beat both the reshape-and-reduce
-    form (about 15x slower) and a dense interpolation matmul (about 2x slower, O(cells) more work).
+    form (XLA:CPU reductions, several times slower) and a dense interpolation matmul (about
+    2x slower, O(cells) more work).
     """
     start = cell_size // 2  # first pixel at or past the centre of cell 0
     pad = [(0, 0)] * values.ndim

@@ -1,8 +1,9 @@
 """NumPy twin of ``jaxstaple.features.fhog``: FHOG features (Dollar's ``fhog``), float64, readable.
 
 Written directly from the algorithm, not from the JAX code: ``np.gradient`` for the derivatives,
-``np.add.at`` scatter of every pixel's (up to) 2 orientation x 4 cell votes, explicit loops over
-cells for the block normalisation, border cells clamped to their nearest complete 2x2 block.
+``np.arctan2`` for the orientation, a loop over pixels adding each pixel's (up to) 2 orientation x
+4 cell votes, a loop over cells for the block normalisation, border cells clamped to their nearest
+complete 2x2 block.
 See the JAX module's docstring for the definition and the one documented difference from Dollar
 (linear orientation interpolation instead of his hard orientation bins).
 """
@@ -43,7 +44,7 @@ def fhog(image, cell_size: int = 4, num_orients: int = 9, clip: float = 0.2):
     lo = lo.astype(np.int64) % num_bins
     hi = (lo + 1) % num_bins
 
-    # 3. spatial bilinear binning of whole cells only, one pixel at a time via np.add.at
+    # 3. spatial bilinear binning of whole cells only, one pixel at a time
     hist = np.zeros((num_rows, num_cols, num_bins))
     for r in range(num_rows * cell_size):
         fr = (r + 0.5) / cell_size - 0.5  # row position in cell units (cell i centred at i)
@@ -56,8 +57,8 @@ def fhog(image, cell_size: int = 4, num_orients: int = 9, clip: float = 0.2):
             for ci, wr in row_shares:
                 for cj, wc in col_shares:
                     if 0 <= ci < num_rows and 0 <= cj < num_cols:
-                        np.add.at(hist, (ci, cj, lo[r, c]), wr * wc * mag[r, c] * (1.0 - frac[r, c]))
-                        np.add.at(hist, (ci, cj, hi[r, c]), wr * wc * mag[r, c] * frac[r, c])
+                        hist[ci, cj, lo[r, c]] += wr * wc * mag[r, c] * (1.0 - frac[r, c])
+                        hist[ci, cj, hi[r, c]] += wr * wc * mag[r, c] * frac[r, c]
 
     # 4. block normalisation
     hist_insens = hist[:, :, :num_orients] + hist[:, :, num_orients:]
