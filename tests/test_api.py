@@ -1,0 +1,172 @@
+"""The public API contract: make_tracker/init/step/track, one compile, jit == eager, vmap == loop,
+clear errors on bad input, the OpenCV-style wrapper and the CLI."""
+import dataclasses
+
+import cv2
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxstaple as js
+from jaxstaple import cli
+from jaxstaple import tracker as core
+from jaxstaple.synthetic import make_sequence
+
+SMALL = dict(fixed_area=64.0**2)
+
+
+@pytest.fixture(scope="module")
+def trk():
+    return js.make_tracker(js.configs.staple(**SMALL))
+
+
+@pytest.fixture(scope="module")
+def seqs():
+    return (make_sequence(12, (96, 128), (20, 16), seed=11, speed=2.0),
+            make_sequence(12, (96, 128), (14, 30), seed=12, speed=2.0))
+
+
+def test_step_compiles_once_across_frames_and_box_shapes(trk, seqs):
+    step = jax.jit(trk.step)
+    for seq in seqs:                       # two sequences, different box sizes and aspect ratios
+        state = trk.init(seq.frames[0], seq.boxes_xywh[0])
+        for f in seq.frames[1:4]:
+            state, out = step(state, f)
+    assert step._cache_size() == 1
+    for seq in seqs:                       # the library's own jitted step, called directly
+        state = trk.init(seq.frames[0], seq.boxes_xywh[0])
+        for f in seq.frames[1:4]:
+            state, out = trk.step(state, f)
+    assert trk._step_jit._cache_size() == 1
+    assert trk._init_jit._cache_size() == 1
+
+
+def test_jit_equals_eager(trk, seqs):
+    seq = seqs[0]
+    state = trk.init(seq.frames[0], seq.boxes_xywh[0])
+    s_jit, o_jit = trk.step(state, seq.frames[1])
+    with jax.disable_jit():
+        s_eager, o_eager = core.step(trk.config, trk.geometry, state, jnp.asarray(seq.frames[1]))
+    # same float32 program, op by op instead of fused: differences are rounding only (~1e-6 relative)
+    np.testing.assert_allclose(o_jit.box_xywh, o_eager.box_xywh, atol=1e-3)
+    np.testing.assert_allclose(np.abs(s_jit.cf_num_f), np.abs(s_eager.cf_num_f), rtol=1e-4, atol=1e-6)
+
+
+def test_vmap_equals_loop(trk, seqs):
+    states = [trk.init(s.frames[0], s.boxes_xywh[0]) for s in seqs]
+    frames = np.stack([s.frames for s in seqs])                        # [B, T, H, W, 3]
+    batched = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *states)
+    vstep = jax.jit(jax.vmap(trk.step))
+    loop_boxes, vmap_boxes = [], []
+    for t in range(1, frames.shape[1]):
+        batched, out = vstep(batched, frames[:, t])
+        vmap_boxes.append(np.asarray(out.box_xywh))
+        row = []
+        for b in range(len(states)):
+            states[b], o = trk.step(states[b], frames[b, t])
+            row.append(np.asarray(o.box_xywh))
+        loop_boxes.append(np.stack(row))
+    # vmap changes only the batching of the same float32 ops: boxes agree to rounding
+    np.testing.assert_allclose(np.stack(vmap_boxes), np.stack(loop_boxes), atol=1e-2)
+
+
+def test_track_returns_one_box_per_frame(trk, seqs):
+    seq = seqs[0]
+    boxes = js.track(trk.config, seq.frames, seq.boxes_xywh[0])
+    assert boxes.shape == (len(seq.frames), 4) and boxes.dtype == np.float32
+    np.testing.assert_allclose(boxes[0], seq.boxes_xywh[0])
+
+
+def test_exact_geometry_tracks(seqs):
+    seq = seqs[1]
+    boxes = js.track(js.configs.staple(geometry="exact", **SMALL), seq.frames, seq.boxes_xywh[0])
+    assert np.all(np.isfinite(boxes))
+    with pytest.raises(ValueError, match="exact"):
+        js.make_tracker(js.configs.staple(geometry="exact"))
+
+
+@pytest.mark.parametrize("box, message", [
+    ((10, 10, 0, 5), "width and height"),
+    ((10, 10, 5, -1), "width and height"),
+    ((np.nan, 10, 5, 5), "non-finite"),
+    ((500, 10, 5, 5), "outside"),
+    ((-50, -50, 10, 10), "outside"),
+    ((1, 2, 3), "4 numbers"),
+])
+def test_bad_boxes(trk, seqs, box, message):
+    with pytest.raises(ValueError, match=message):
+        trk.init(seqs[0].frames[0], box)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda f: f[..., 0], "greyscale"),
+    (lambda f: np.concatenate([f, f[..., :1]], axis=-1), "RGBA"),
+    (lambda f: f.astype(np.float32) / 255, "uint8"),
+])
+def test_bad_frames(trk, seqs, make, message):
+    f = seqs[0].frames[0]
+    with pytest.raises(ValueError, match=message):
+        trk.init(make(f), (10, 10, 20, 20))
+    state = trk.init(f, (10, 10, 20, 20))
+    with pytest.raises(ValueError, match=message):
+        trk.step(state, make(f))
+
+
+def test_frame_of_another_size(trk, seqs):
+    state = trk.init(seqs[0].frames[0], (10, 10, 20, 20))
+    with pytest.raises(ValueError, match="size"):
+        trk.step(state, np.zeros((64, 64, 3), np.uint8))
+    with pytest.raises(ValueError, match="frame 2"):
+        js.track(trk.config, [seqs[0].frames[0], seqs[0].frames[1], np.zeros((64, 64, 3), np.uint8)], (10, 10, 20, 20))
+    with pytest.raises(ValueError, match="empty"):
+        js.track(trk.config, [], (10, 10, 20, 20))
+
+
+def test_cv_tracker_matches_track(seqs):
+    seq = seqs[0]
+    cfg = js.configs.staple(**SMALL)
+    cvt = js.CvTracker(cfg)
+    assert cvt.init(np.ascontiguousarray(seq.frames[0][..., ::-1]), tuple(seq.boxes_xywh[0]))
+    got = [cvt.update(np.ascontiguousarray(f[..., ::-1])) for f in seq.frames[1:]]
+    assert all(ok for ok, _ in got)
+    ref = js.track(cfg, seq.frames, seq.boxes_xywh[0])
+    np.testing.assert_allclose(np.array([b for _, b in got]), ref[1:], atol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def frame_folder(tmp_path_factory, seqs):
+    folder = tmp_path_factory.mktemp("frames")
+    for i, f in enumerate(seqs[0].frames):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), f[..., ::-1])
+    return folder
+
+
+def test_cli_track_writes_boxes_and_diagnostics(frame_folder, tmp_path, seqs, monkeypatch):
+    monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", "")
+    out = tmp_path / "boxes.txt"
+    diag = tmp_path / "diag.csv"
+    b = ",".join(f"{v:.3f}" for v in seqs[0].boxes_xywh[0])
+    rc = cli.main(["track", str(frame_folder), "--box", b, "--out", str(out), "--diagnostics", str(diag),
+                   "--render", str(tmp_path / "r.png")])
+    assert rc == 0
+    boxes = np.loadtxt(out, delimiter=",")
+    assert boxes.shape == (len(seqs[0].frames), 4)
+    assert diag.read_text().splitlines()[0].startswith("frame,")
+    assert (tmp_path / "r.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["track", "/no/such/video.mp4", "--box", "1,2,3,4"], "no such file"),
+    (["track", "{folder}", "--box", "1,2,3"], "four numbers"),
+    (["track", "{folder}", "--box", "1,2,0,4"], "width and height"),
+    (["track", "{empty}", "--box", "1,2,3,4"], "no images"),
+    (["track", "{notvideo}", "--box", "1,2,3,4"], "cannot read video"),
+])
+def test_cli_errors_are_one_line_exit_2(argv, message, frame_folder, tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "notvideo.mp4").write_bytes(b"not a video")
+    argv = [a.format(folder=frame_folder, empty=tmp_path / "empty", notvideo=tmp_path / "notvideo.mp4") for a in argv]
+    rc = cli.main(argv + ["--out", str(tmp_path / "b.txt")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and message in err and len(err.splitlines()) == 1
