@@ -21,17 +21,34 @@ from .config import StapleConfig
 from .geometry import Geometry, exact_geometry, fixed_geometry
 from .validation import as_rgb_uint8, check_box, check_frame
 
-__all__ = ["Tracker", "make_tracker", "track", "CvTracker"]
+__all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for"]
+
+
+@functools.lru_cache(maxsize=8)
+def color_table_for(config: StapleConfig):
+    """(table f32[32768, 11] or None, source) for a config: the Color Names table the 42-dim template
+    needs (config.color_names_path, else $JAXSTAPLE_COLOR_NAMES, else jaxstaple's fallback, which warns
+    once). None when the config does not use Color Names."""
+    if not (config.redetection and config.template_kind == "cn_grey_hog"):
+        return None, "unused"
+    from .features.color_names import load_color_names
+    loaded = load_color_names(config.color_names_path)
+    return jax.numpy.asarray(loaded.table), loaded.source
 
 
 @functools.lru_cache(maxsize=64)
 def _jitted_functions(config: StapleConfig, geometry: Geometry):
     """One pair of jitted (init, step) per (config, geometry), shared by every Tracker built from them,
     so a new Tracker (or a new sequence in `track`) reuses the compiled programs."""
+    table, _ = color_table_for(config)
+
+    def checked_init(frame, box_xywh, key):
+        return _tracker.init(config, geometry, frame, box_xywh, key, color_table=table)
+
     def checked_step(state, frame):
         check_frame(frame, state.frame_hw_marker.shape[-2:])   # static shapes: runs at trace time only
-        return _tracker.step(config, geometry, state, frame)
-    return jax.jit(functools.partial(_tracker.init, config, geometry)), jax.jit(checked_step)
+        return _tracker.step(config, geometry, state, frame, table)
+    return jax.jit(checked_init), jax.jit(checked_step)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +57,11 @@ class Tracker:
 
     config: StapleConfig
     geometry: Geometry
+
+    @property
+    def color_names_source(self) -> str:
+        """Which Color Names table the template uses: 'w2c:<path>', 'fallback', or 'unused'."""
+        return color_table_for(self.config)[1]
 
     @property
     def _init_jit(self):

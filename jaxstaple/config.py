@@ -41,6 +41,31 @@ class StapleConfig:
     # --- jaxstaple: static shapes (docs/design.md, "Fixed shapes") ------------------------------
     geometry: str = "fixed"                # "fixed": one square normalised patch for every sequence
                                            # "exact": Staple's per-sequence shapes (recompiles per aspect)
+    # --- the paper: confidence, fusion, re-detection (SPEC 2-4); all off in Staple -----------------
+    adaptive_fusion: bool = False          # SPEC 3: APCE*Fmax-weighted merge instead of merge_factor
+    fusion_delta: float = 0.045            # learning rate of the fusion weight
+    redetection: bool = False              # SPEC 4: MFO re-detection when the CF result is unreliable
+    lambda_apce: float = 0.4               # R = 1 iff APCE > lambda_apce * mean APCE ...
+    lambda_f: float = 0.6                  # ... and Fmax > lambda_f * mean Fmax (SPEC 2; OPEN, tuned)
+    history_reliable_only: bool = True     # means over reliable frames only (OPEN in SPEC 2)
+    mfo_num_moths: int = 25
+    mfo_num_iters: int = 25
+    mfo_spiral_b: float = 1.0
+    mfo_pheromone: bool = False            # paper's change 1: tau ~ U[a1, 1], a1 from the moths' fitness
+    mfo_gaussian_init: bool = False        # paper's change 2: moths ~ N(P_{t-1} + v (P_{t-1} - P_{t-2}), Sigma)
+    mfo_velocity_factor: float = 1.0       # v (its value is lost in the paper's text; OPEN)
+    mfo_sigma_factor: float = 0.5          # Sigma = diag((mfo_sigma_factor * target_hw)^2) (OPEN)
+    redetect_search_factor: int = 6        # search region = this many target sizes per axis
+    template_cells: int = 10               # template grid, cells per axis over the target box
+    template_kind: str = "hog"             # "cn_grey_hog" (42-dim, the paper) or "hog" (31-dim FHOG)
+    template_interval: int = 4             # sparse template update every this many frames
+    template_lr_stable: float = 0.03       # a_sta
+    template_ano_gammas: tuple = (0.04, 0.1, -45.0, 0.75)   # g1..g4 of a_ano (SPEC 4.2)
+    redetect_accept_margin: float = 0.0    # take the MFO box only if it beats the CF box's fitness by this
+    redetect_min_fitness: float = 0.5      # ... and its cosine similarity to the template exceeds this
+    unreliable_update: str = "freeze"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
+    unreliable_lr_factor: float = 0.1      # learning-rate multiplier for "slow"
+    color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
 
@@ -52,6 +77,12 @@ class StapleConfig:
         for name in ("hog_cell_size", "n_bins", "num_scales", "hog_scale_cell_size", "subwindow_taps"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
+        if self.unreliable_update not in ("normal", "slow", "freeze"):
+            raise ValueError(f"unreliable_update must be normal, slow or freeze, got {self.unreliable_update!r}")
+        if self.template_kind not in ("cn_grey_hog", "hog"):
+            raise ValueError(f"template_kind must be 'cn_grey_hog' or 'hog', got {self.template_kind!r}")
+        if self.redetect_search_factor < 2 or self.template_cells < 2:
+            raise ValueError("redetect_search_factor and template_cells must be >= 2")
         if self.num_scales % 2 != 1:
             raise ValueError(f"num_scales must be odd (a middle scale of 1.0), got {self.num_scales}")
         for name in ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor"):

@@ -3,15 +3,32 @@ from __future__ import annotations
 
 from .config import StapleConfig
 
-__all__ = ["staple", "PRESETS", "by_name"]
+__all__ = ["staple", "staple_mf", "ours", "PRESETS", "by_name"]
 
 
 def staple(**overrides) -> StapleConfig:
-    """Staple (Bertinetto et al. 2016) with its params.txt defaults; fixed merge, no re-detection."""
-    return StapleConfig(**overrides)
+    """Staple (Bertinetto et al. 2016) with its params.txt defaults; fixed merge, no re-detection,
+    models updated every frame as Staple does (its confidence R is still reported)."""
+    return StapleConfig(**{"unreliable_update": "normal", **overrides})
 
 
-PRESETS = {"staple": staple}
+def staple_mf(**overrides) -> StapleConfig:
+    """Staple + plain MFO re-detection (SPEC 6): confidence-gated, uniform initialisation over the
+    search region, standard tau schedule, FHOG-only template, fixed merge factor."""
+    base = dict(redetection=True, mfo_pheromone=False, mfo_gaussian_init=False, template_kind="hog")
+    return StapleConfig(**{**base, **overrides})
+
+
+def ours(**overrides) -> StapleConfig:
+    """The paper's full tracker (SPEC 6): adaptive fusion, APCE/Fmax confidence, MFO re-detection with
+    trajectory-guided Gaussian initialisation and the pheromone-driven step, over the 42-dim
+    CN + grey + FHOG template with its sparse update."""
+    base = dict(adaptive_fusion=True, redetection=True, mfo_pheromone=True, mfo_gaussian_init=True,
+                template_kind="cn_grey_hog")
+    return StapleConfig(**{**base, **overrides})
+
+
+PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours}
 
 
 def by_name(name: str, **overrides) -> StapleConfig:

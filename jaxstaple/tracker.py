@@ -1,9 +1,12 @@
-"""The Staple tracker as two pure functions, `init` and `step`, over an explicit state pytree.
+"""The tracker as pure functions, `init` and `step`, over an explicit state pytree.
 
 Everything here is written for ONE sequence; `jax.vmap` adds the batch axis (jaxstaple.batch).
-Per frame (SPEC section 1 / Staple's trackerMain.m): crop the background patch at the last
-position, CF response and colour centre-likelihood, merge, peak -> new position, DSST scale search,
-then train the CF, the colour histograms and the scale filter at the new position.
+A step has three phases (SPEC section 1), exposed separately so a batched caller can skip the
+re-detection phase with one `lax.cond` when no lane needs it:
+  locate   - crop at the last position, CF response and colour centre-likelihood, merge (fixed or
+             adaptive weights), peak -> candidate position; APCE/Fmax and the reliability R;
+  redetect - only when R = 0 and re-detection is on: MFO over the template fitness map;
+  finish   - DSST scale search at the chosen position, then the model updates.
 """
 from __future__ import annotations
 
@@ -12,24 +15,29 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import dcf, scale
+from . import confidence, dcf, fusion, mfo, redetect, scale
 from .config import StapleConfig
 from .features import histogram
+from .features.template import num_template_channels
 from .features.translation import translation_features
 from .geometry import Geometry
+from .schedules import MFOParams
 from .subwindow import get_subwindow
 
-__all__ = ["TrackerState", "StepOutput", "init", "step", "box_to_center", "center_to_box", "areas"]
+__all__ = ["TrackerState", "StepOutput", "Located", "init", "step", "locate", "redetect_phase", "finish",
+           "box_to_center", "center_to_box", "areas", "mfo_params", "template_ano_rate"]
 
 
 class TrackerState(NamedTuple):
     """State of one sequence (add a leading axis B for a batch). f32 = float32, c64 = complex64.
 
     (h, w) = geometry.cf_response_hw, wf = w // 2 + 1, C = 28 translation channels,
-    D = geometry.num_scale_features(config), S = num_scales, sf = S // 2 + 1, NB = n_bins ** 3.
+    D = geometry.num_scale_features(config), S = num_scales, sf = S // 2 + 1, NB = n_bins ** 3,
+    T = template_cells, CT = 42 ('cn_grey_hog') or 31 ('hog').
     """
 
     center_yx: jax.Array          # f32[2]      target centre, pixel-index coordinates
+    prev_center_yx: jax.Array     # f32[2]      centre one frame earlier (trajectory of the MFO init)
     base_target_hw: jax.Array     # f32[2]      first box size; target size = round(base * scale_factor)
     scale_factor: jax.Array       # f32[]       current scale relative to the first box
     min_scale_factor: jax.Array   # f32[]       Staple's bounds on scale_factor (from frame 0)
@@ -43,8 +51,13 @@ class TrackerState(NamedTuple):
     grey: jax.Array               # bool[]      grey sequence: 1-D intensity histograms
     scale_num_f: jax.Array        # c64[D, sf]  scale-filter numerator
     scale_den_f: jax.Array        # f32[sf]     scale-filter denominator
+    w_pwp: jax.Array              # f32[]       weight of the colour response (adaptive fusion, SPEC 3)
+    apce_sum: jax.Array           # f32[]       running sum of the CF APCE history (SPEC 2)
+    fmax_sum: jax.Array           # f32[]       running sum of the CF Fmax history
+    history_count: jax.Array      # i32[]       frames in that history
+    template: jax.Array           # f32[T, T, CT] re-detection template phi (SPEC 4.2)
     frame_index: jax.Array        # i32[]       index of the last frame seen (0 after init)
-    key: jax.Array                # u32[2]      PRNG key carried for stochastic parts (re-detection)
+    key: jax.Array                # u32[2]      PRNG key for the MFO draws, split every frame
     frame_hw: jax.Array           # f32[2]      real frame size (<= the array's H, W when padded in a batch)
     frame_hw_marker: jax.Array    # f32[0, H, W] empty: its static shape records the frame size
 
@@ -54,10 +67,32 @@ class StepOutput(NamedTuple):
 
     box_xywh: jax.Array           # f32[4]   (x, y, w, h), 0-based pixels
     center_yx: jax.Array          # f32[2]
+    reliable: jax.Array           # bool[]   R of SPEC 2 (False: the CF result looked unreliable)
+    apce: jax.Array               # f32[]    APCE of the CF response
+    fmax: jax.Array               # f32[]    Fmax of the CF response
+    w_pwp: jax.Array              # f32[]    fusion weight of the colour response used this frame
+    redetected: jax.Array         # bool[]   MFO ran this frame
+    redetect_accepted: jax.Array  # bool[]   ... and its position replaced the CF's
+    mfo_fitness: jax.Array        # f32[]    best MFO fitness (NaN when MFO did not run)
     scale_index: jax.Array        # i32[]    chosen scale sample (num_scales // 2 = no change)
     response_peak: jax.Array      # f32[]    maximum of the merged response
-    cf_peak: jax.Array            # f32[]    maximum of the CF response in the search window
-    pwp_peak: jax.Array           # f32[]    maximum of the colour response
+
+
+class Located(NamedTuple):
+    """What `locate` hands to `redetect_phase` and `finish` (per sequence)."""
+
+    center_yx: jax.Array          # f32[2] position after the translation step (and re-detection)
+    reliable: jax.Array           # bool[]
+    apce: jax.Array               # f32[]
+    fmax: jax.Array               # f32[]
+    w_pwp: jax.Array              # f32[] weight used this frame
+    w_pwp_next: jax.Array         # f32[] updated weight for the next frame
+    response_peak: jax.Array      # f32[]
+    redetected: jax.Array         # bool[]
+    redetect_accepted: jax.Array  # bool[]
+    mfo_fitness: jax.Array        # f32[]
+    mfo_mean_fitness: jax.Array   # f32[]
+    key: jax.Array                # u32[2] key for this frame's draws
 
 
 def box_to_center(box_xywh):
@@ -89,7 +124,19 @@ def areas(target_hw, frame_hw, inner_padding: float):
     return bg, fg
 
 
-def _train_features(frame, frame_hw, center_yx, bg_area, config: StapleConfig, geometry: Geometry, window):
+def mfo_params(config: StapleConfig) -> MFOParams:
+    """The static MFO sizes and tau flavour of a config."""
+    return MFOParams(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters,
+                     spiral_b=config.mfo_spiral_b, pheromone=config.mfo_pheromone)
+
+
+def template_ano_rate(mean_fitness, gammas):
+    """a_ano = g1 / (1 + g2 exp(g3 (mean_fitness - g4))) (SPEC 4.2). f32[] -> f32[]."""
+    g1, g2, g3, g4 = gammas
+    return g1 / (1 + g2 * jnp.exp(g3 * (mean_fitness - g4)))
+
+
+def _patch_features(frame, frame_hw, center_yx, bg_area, config: StapleConfig, geometry: Geometry, window):
     patch = get_subwindow(frame, center_yx, bg_area, geometry.norm_bg_hw, config.subwindow_taps, frame_hw)
     feats = translation_features(patch, config.hog_cell_size) * window[..., None]
     return patch, feats
@@ -104,23 +151,31 @@ def _histograms(patch, grey, norm_target_hw, norm_fg_hw, config: StapleConfig, g
     return fg, bg
 
 
-def _constants(config: StapleConfig, geometry: Geometry):
-    window = dcf.hann_window(*geometry.cf_response_hw)
+def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, config, geometry):
     factors = scale.scale_factors(config.num_scales, config.scale_step)
-    swindow = scale.scale_window(config.num_scales)
-    slabels_f = scale.scale_labels_f(config.num_scales, config.scale_sigma_factor)
-    return window, factors, swindow, slabels_f
+    return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor, factors,
+                               scale.scale_window(config.num_scales), geometry.scale_model_hw,
+                               config.hog_scale_cell_size, config.subwindow_taps, frame_hw)
 
 
-def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, config, geometry, factors, swindow):
-    return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, swindow,
-                               geometry.scale_model_hw, config.hog_scale_cell_size, config.subwindow_taps, frame_hw)
+def _template(config, frame, frame_hw, center_yx, target_hw, color_table):
+    return redetect.extract_template(frame, center_yx, target_hw, config.template_cells, config.hog_cell_size,
+                                     color_table, config.template_kind, frame_hw)
 
 
-def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, frame_hw=None) -> TrackerState:
+def _check_color_table(config: StapleConfig, color_table):
+    if config.template_kind == "cn_grey_hog" and color_table is None:
+        raise ValueError("template_kind 'cn_grey_hog' needs a Color Names table: pass color_table "
+                         "(jaxstaple.features.color_names.load_color_names(...).table)")
+
+
+def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, frame_hw=None,
+         color_table=None) -> TrackerState:
     """Train every model on the first frame. frame: uint8[H, W, 3]; box_xywh: f32[4]; key: PRNG key
     (default PRNGKey(0)); frame_hw: f32[2] real size of a frame padded into a larger canvas (default:
-    the frame's shape). Returns the TrackerState (frame_index 0)."""
+    the frame's shape); color_table: f32[32768, 11], needed by the 42-dim template.
+    Returns the TrackerState (frame_index 0)."""
+    _check_color_table(config, color_table)
     if key is None:
         key = jax.random.PRNGKey(0)
     if frame_hw is None:
@@ -129,8 +184,7 @@ def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, fr
     center_yx, target_hw = box_to_center(box_xywh)
     target_hw = jnp.maximum(_round(target_hw), 1.0)
     bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding)
-    norm_bg = jnp.asarray(geometry.norm_bg_hw, jnp.float32)
-    factor_yx = norm_bg / bg_area
+    factor_yx = jnp.asarray(geometry.norm_bg_hw, jnp.float32) / bg_area
     norm_target_hw = target_hw * factor_yx
     step_log = jnp.log(config.scale_step)
     min_sf = config.scale_step ** jnp.ceil(jnp.log(jnp.max(5.0 / bg_area)) / step_log)
@@ -138,75 +192,164 @@ def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, fr
     sigma = jnp.sqrt(jnp.prod(norm_target_hw)) * config.output_sigma_factor / config.hog_cell_size
     labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
 
-    window, factors, swindow, slabels_f = _constants(config, geometry)
-    patch, feats = _train_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
+    window = dcf.hann_window(*geometry.cf_response_hw)
+    patch, feats = _patch_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
     num_f, den_f = dcf.train(feats, labels_f)
     grey = jnp.all(patch[..., 0] == patch[..., 1]) & jnp.all(patch[..., 1] == patch[..., 2])
     fg_hist, bg_hist = _histograms(patch, grey, norm_target_hw, fg_area * factor_yx, config, geometry)
-    samples = _scale_samples(frame, frame_hw, center_yx, target_hw, jnp.float32(1.0), config, geometry, factors, swindow)
-    snum_f, sden_f = scale.train(samples, slabels_f)
+    samples = _scale_samples(frame, frame_hw, center_yx, target_hw, jnp.float32(1.0), config, geometry)
+    snum_f, sden_f = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
+    if config.redetection:
+        template = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
+    else:   # unused: keep the state small
+        template = jnp.zeros((1, 1, num_template_channels(config.template_kind)), jnp.float32)
     return TrackerState(
-        center_yx=center_yx, base_target_hw=target_hw, scale_factor=jnp.float32(1.0),
+        center_yx=center_yx, prev_center_yx=center_yx, base_target_hw=target_hw, scale_factor=jnp.float32(1.0),
         min_scale_factor=min_sf.astype(jnp.float32), max_scale_factor=max_sf.astype(jnp.float32),
         norm_target_hw=norm_target_hw, cf_labels_f=labels_f, cf_num_f=num_f, cf_den_f=den_f,
         fg_hist=fg_hist, bg_hist=bg_hist, grey=grey, scale_num_f=snum_f, scale_den_f=sden_f,
-        frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
+        w_pwp=jnp.float32(config.merge_factor), apce_sum=jnp.float32(0.0), fmax_sum=jnp.float32(0.0),
+        history_count=jnp.int32(0), template=template, frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
         frame_hw_marker=jnp.zeros((0,) + tuple(frame.shape[:2]), jnp.float32))
 
 
-def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame):
-    """Track one frame: returns (new TrackerState, StepOutput). frame: uint8[H, W, 3], same size as at init."""
+def locate(config: StapleConfig, geometry: Geometry, state: TrackerState, frame) -> Located:
+    """Phase 1: the translation estimate and its confidence (SPEC 1 steps 1-3)."""
     frame_hw = state.frame_hw
-    window, factors, swindow, slabels_f = _constants(config, geometry)
-    norm_bg = jnp.asarray(geometry.norm_bg_hw, jnp.float32)
     target_hw = _round(state.base_target_hw * state.scale_factor)
     bg_area, _ = areas(target_hw, frame_hw, config.inner_padding)
-    factor_yx = norm_bg / bg_area
+    factor_yx = jnp.asarray(geometry.norm_bg_hw, jnp.float32) / bg_area
+    window = dcf.hann_window(*geometry.cf_response_hw)
 
-    # --- translation: CF and colour responses on the same background patch
-    patch, feats = _train_features(frame, frame_hw, state.center_yx, bg_area, config, geometry, window)
+    patch, feats = _patch_features(frame, frame_hw, state.center_yx, bg_area, config, geometry, window)
     response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, config.lambda_)
     response_cf = dcf.search_window_response(response_cf, geometry.norm_delta_hw, config.hog_cell_size)
     idx = histogram.bin_indices(patch, config.n_bins, state.grey)
     likelihood = histogram.likelihood_map(idx, state.fg_hist, state.bg_hist)
     response_pwp = histogram.center_likelihood(likelihood, state.norm_target_hw, geometry.norm_delta_hw)
-    response = (1 - config.merge_factor) * response_cf + config.merge_factor * response_pwp
+
+    apce_cf, fmax_cf = confidence.apce(response_cf), confidence.fmax(response_cf)
+    if config.adaptive_fusion:
+        w_raw = fusion.raw_pwp_weight(confidence.fmax(response_pwp), confidence.apce(response_pwp), fmax_cf, apce_cf)
+        w_next = fusion.update_pwp_weight(state.w_pwp, w_raw, delta=config.fusion_delta)
+    else:
+        w_next = state.w_pwp
+    w_used = state.w_pwp
+    response = fusion.fuse(response_cf, response_pwp, w_used)
     peak = jnp.argmax(response.reshape(-1))
     dh, dw = geometry.norm_delta_hw
     disp = jnp.stack([peak // dw, peak % dw]).astype(jnp.float32) - jnp.asarray([(dh - 1) / 2, (dw - 1) / 2])
-    center_yx = state.center_yx + disp / factor_yx
-    center_yx = jnp.clip(center_yx, 0.0, frame_hw - 1)   # keep the centre on the frame (Staple does not)
+    center_yx = jnp.clip(state.center_yx + disp / factor_yx, 0.0, frame_hw - 1)   # Staple lets it leave the frame
+    reliable = confidence.reliability(apce_cf, fmax_cf, state.apce_sum, state.fmax_sum, state.history_count,
+                                      config.lambda_apce, config.lambda_f)
+    key, frame_key = jax.random.split(state.key)
+    return Located(center_yx=center_yx, reliable=reliable, apce=apce_cf, fmax=fmax_cf, w_pwp=w_used,
+                   w_pwp_next=w_next, response_peak=jnp.max(response), redetected=jnp.bool_(False),
+                   redetect_accepted=jnp.bool_(False), mfo_fitness=jnp.float32(jnp.nan),
+                   mfo_mean_fitness=jnp.float32(jnp.nan), key=jnp.stack([key, frame_key]))
 
-    # --- scale search at the new position
+
+def redetect_phase(config: StapleConfig, geometry: Geometry, state: TrackerState, frame, located: Located,
+                   color_table=None) -> Located:
+    """Phase 2: MFO re-detection around the predicted position (SPEC 4). Call it only when it is needed
+    (`step` gates it with lax.cond on R); it always runs the search when called."""
+    params = mfo_params(config)
+    target_hw = _round(state.base_target_hw * state.scale_factor)
+    k_init, k_normal, k_iter = jax.random.split(located.key[1], 3)
+    velocity = state.center_yx - state.prev_center_yx
+    predicted = jnp.clip(state.center_yx + config.mfo_velocity_factor * velocity, 0.0, state.frame_hw - 1)
+    region_center = predicted if config.mfo_gaussian_init else state.center_yx
+    result = redetect.search(
+        frame, state.template, target_hw, region_center, located.center_yx, predicted,
+        config.mfo_sigma_factor * target_hw,
+        mfo.draw_init_uniform(k_init, params, 2), mfo.draw_init_normal(k_normal, params, 2),
+        mfo.draw_uniform(k_iter, params, 2), params=params, gaussian_init=config.mfo_gaussian_init,
+        search_factor=config.redetect_search_factor, cell_size=config.hog_cell_size, color_table=color_table,
+        kind=config.template_kind, frame_hw=state.frame_hw)
+    accept = ((result.best_fitness > result.candidate_fitness + config.redetect_accept_margin)
+              & (result.best_fitness > config.redetect_min_fitness))
+    return located._replace(center_yx=jnp.where(accept, result.center_yx, located.center_yx),
+                            redetected=jnp.bool_(True), redetect_accepted=accept,
+                            mfo_fitness=result.best_fitness, mfo_mean_fitness=result.mean_fitness)
+
+
+def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame, located: Located,
+           color_table=None):
+    """Phase 3: scale search at the chosen position, then every model update (SPEC 1 step 5).
+    Returns (new TrackerState, StepOutput)."""
+    frame_hw = state.frame_hw
+    center_yx = located.center_yx
+    reliable = located.reliable
+    # learning-rate multiplier while the result is unreliable (OPEN in SPEC 1 step 5)
+    if config.unreliable_update == "normal":
+        lr_mult = jnp.float32(1.0)
+    else:
+        off = 0.0 if config.unreliable_update == "freeze" else config.unreliable_lr_factor
+        lr_mult = jnp.where(reliable, 1.0, off).astype(jnp.float32)
+
     scale_factor = state.scale_factor
     scale_index = jnp.int32(config.num_scales // 2)
     if config.scale_adaptation:
-        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry, factors, swindow)
+        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry)
         scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)
         scale_index = jnp.argmax(scale_response).astype(jnp.int32)
+        factors = scale.scale_factors(config.num_scales, config.scale_step)
         scale_factor = jnp.clip(scale_factor * factors[scale_index], state.min_scale_factor, state.max_scale_factor)
     target_hw = _round(state.base_target_hw * scale_factor)
     bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding)
-    factor_yx = norm_bg / bg_area
+    factor_yx = jnp.asarray(geometry.norm_bg_hw, jnp.float32) / bg_area
 
-    # --- training at the new position and size
-    patch, feats = _train_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
+    window = dcf.hann_window(*geometry.cf_response_hw)
+    patch, feats = _patch_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
     new_num_f, new_den_f = dcf.train(feats, state.cf_labels_f)
-    cf_num_f, cf_den_f = dcf.update(state.cf_num_f, state.cf_den_f, new_num_f, new_den_f, config.learning_rate_cf)
+    cf_num_f, cf_den_f = dcf.update(state.cf_num_f, state.cf_den_f, new_num_f, new_den_f,
+                                    config.learning_rate_cf * lr_mult)
     new_fg, new_bg = _histograms(patch, state.grey, target_hw * factor_yx, fg_area * factor_yx, config, geometry)
-    lr = config.learning_rate_pwp
+    lr = config.learning_rate_pwp * lr_mult
     fg_hist = (1 - lr) * state.fg_hist + lr * new_fg
     bg_hist = (1 - lr) * state.bg_hist + lr * new_bg
     scale_num_f, scale_den_f = state.scale_num_f, state.scale_den_f
     if config.scale_adaptation:
-        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry, factors, swindow)
-        new_snum, new_sden = scale.train(samples, slabels_f)
-        scale_num_f, scale_den_f = scale.update(scale_num_f, scale_den_f, new_snum, new_sden, config.learning_rate_scale)
+        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry)
+        new_snum, new_sden = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
+        scale_num_f, scale_den_f = scale.update(scale_num_f, scale_den_f, new_snum, new_sden,
+                                                config.learning_rate_scale * lr_mult)
+
+    apce_sum, fmax_sum, count = confidence.update_history(
+        state.apce_sum, state.fmax_sum, state.history_count, located.apce, located.fmax, reliable,
+        reliable_only=config.history_reliable_only)
+
+    template = state.template
+    frame_index = state.frame_index + 1
+    if config.redetection:
+        # sparse update every template_interval frames: a_sta when reliable, a_ano after a re-detection
+        ano = template_ano_rate(jnp.nan_to_num(located.mfo_mean_fitness, nan=0.0), config.template_ano_gammas)
+        rate = jnp.where(reliable, config.template_lr_stable, jnp.where(located.redetected, ano, 0.0))
+        rate = jnp.where(frame_index % config.template_interval == 0, rate, 0.0)
+        phi_new = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
+        template = (1 - rate) * template + rate * phi_new
 
     new_state = state._replace(
-        center_yx=center_yx, scale_factor=scale_factor, cf_num_f=cf_num_f, cf_den_f=cf_den_f,
-        fg_hist=fg_hist, bg_hist=bg_hist, scale_num_f=scale_num_f, scale_den_f=scale_den_f,
-        frame_index=state.frame_index + 1)
-    out = StepOutput(box_xywh=center_to_box(center_yx, target_hw), center_yx=center_yx, scale_index=scale_index,
-                     response_peak=jnp.max(response), cf_peak=jnp.max(response_cf), pwp_peak=jnp.max(response_pwp))
+        center_yx=center_yx, prev_center_yx=state.center_yx, scale_factor=scale_factor,
+        cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist,
+        scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=located.w_pwp_next,
+        apce_sum=apce_sum, fmax_sum=fmax_sum, history_count=count, template=template,
+        frame_index=frame_index, key=located.key[0])
+    out = StepOutput(box_xywh=center_to_box(center_yx, target_hw), center_yx=center_yx, reliable=reliable,
+                     apce=located.apce, fmax=located.fmax, w_pwp=located.w_pwp, redetected=located.redetected,
+                     redetect_accepted=located.redetect_accepted, mfo_fitness=located.mfo_fitness,
+                     scale_index=scale_index, response_peak=located.response_peak)
     return new_state, out
+
+
+def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame, color_table=None):
+    """Track one frame: returns (new TrackerState, StepOutput). frame: uint8[H, W, 3], same size as at init.
+    Re-detection runs under `lax.cond` on R, so a reliable frame does not pay for it (under `vmap` a
+    cond on a batched predicate runs both branches: jaxstaple.batch gates on "any lane" instead)."""
+    _check_color_table(config, color_table)
+    located = locate(config, geometry, state, frame)
+    if config.redetection:
+        located = jax.lax.cond(
+            located.reliable, lambda l: l,
+            lambda l: redetect_phase(config, geometry, state, frame, l, color_table), located)
+    return finish(config, geometry, state, frame, located, color_table)

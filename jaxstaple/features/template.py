@@ -1,0 +1,35 @@
+"""The re-detection feature map of the paper (SPEC 4.2): per cell 31 FHOG + 10 Color Names + 1 grey."""
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .color_names import color_names_map
+from .fhog import fhog
+from .translation import cell_mean, grey
+
+__all__ = ["template_features", "num_template_channels"]
+
+TEMPLATE_KINDS = ("cn_grey_hog", "hog")
+
+
+def num_template_channels(kind: str) -> int:
+    """42 for the paper's 'cn_grey_hog' template, 31 for the FHOG-only ablation 'hog'."""
+    if kind not in TEMPLATE_KINDS:
+        raise ValueError(f"template kind must be one of {TEMPLATE_KINDS}, got {kind!r}")
+    return 42 if kind == "cn_grey_hog" else 31
+
+
+def template_features(patch, cell_size: int, color_table, kind: str = "cn_grey_hog"):
+    """Cell features of a patch for the re-detection fitness.
+
+    patch: float32[h, w, 3] in 0..255; color_table: float32[32768, 11] (w2c or the fallback; unused for
+    kind 'hog'). Returns float32[h // c, w // c, 42] (FHOG 0..30, Color Names without 'grey' 31..40 as
+    cell means, grey / 255 as cell mean 41) or [..., 31] for kind 'hog'."""
+    hog = fhog(patch, cell_size)
+    if kind == "hog":
+        return hog
+    num_template_channels(kind)
+    cn = color_names_map(patch, color_table)                       # [h, w, 10]
+    cn_cells = jnp.stack([cell_mean(cn[..., i], cell_size) for i in range(cn.shape[-1])], axis=-1)
+    g = cell_mean(grey(patch), cell_size) / 255.0
+    return jnp.concatenate([hog, cn_cells, g[..., None]], axis=-1)

@@ -1,0 +1,103 @@
+"""MFO re-detection over a dense fitness map (SPEC 4).
+
+Instead of re-extracting features from pixels for each of the (K + 1) N = 650 fitness evaluations,
+the 42-channel cell features of the whole search region are computed once, and the cosine similarity
+with the template is computed at every cell offset at once (an FFT correlation for the numerator, an
+integral image of the squared feature norm for the denominator). A moth's fitness is then a bilinear
+lookup in that map: exact at cell offsets, interpolated between them.
+
+Geometry of the search region (all static in cells): the template covers `T = template_cells` cells
+per axis over the target box, the region covers `M = T * redetect_search_factor` cells per axis over
+`redetect_search_factor` target sizes around its centre, so a window of T cells in the map has exactly
+the template's scale. Window a (top-left cell, float) is centred at frame coordinate
+region_center - R/2 + (a + T/2) R / M, R = region size in frame pixels.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import mfo
+from .features.template import template_features
+from .subwindow import get_subwindow
+
+__all__ = ["cosine_fitness_map", "lookup", "region_to_window", "extract_template", "search", "SearchResult"]
+
+
+def cosine_fitness_map(feature_map, template):
+    """Cosine similarity between `template` and every window of `feature_map` of the template's size.
+
+    feature_map: float32[M_h, M_w, C]; template: float32[T_h, T_w, C].
+    Returns float32[M_h - T_h + 1, M_w - T_w + 1]; entry (a, b) is the window with top-left cell (a, b)."""
+    mh, mw, _ = feature_map.shape
+    th, tw, _ = template.shape
+    fm = jnp.moveaxis(feature_map, -1, 0)
+    tp = jnp.pad(jnp.moveaxis(template, -1, 0), ((0, 0), (0, mh - th), (0, mw - tw)))
+    # circular cross-correlation; windows that do not wrap are the valid ones kept below
+    corr = jnp.fft.irfft2(jnp.sum(jnp.fft.rfft2(fm) * jnp.conj(jnp.fft.rfft2(tp)), axis=0), s=(mh, mw))
+    corr = corr[: mh - th + 1, : mw - tw + 1]
+    energy = jnp.sum(feature_map**2, axis=-1)
+    sat = jnp.pad(jnp.cumsum(jnp.cumsum(energy, axis=0), axis=1), ((1, 0), (1, 0)))
+    window_energy = sat[th:, tw:] - sat[:-th, tw:] - sat[th:, :-tw] + sat[:-th, :-tw]
+    # eps: a window or template of all-zero features (flat region) has no direction; give it 0
+    norm = jnp.sqrt(jnp.maximum(window_energy, 0.0) * jnp.sum(template**2)) + 1e-12
+    return corr / norm
+
+
+def lookup(fitness_map, a_yx):
+    """Bilinear value of the map at fractional window index a_yx (float32[2]), clamped to the map."""
+    h, w = fitness_map.shape
+    a = jnp.clip(a_yx, 0.0, jnp.asarray([h - 1, w - 1], jnp.float32))
+    a0 = jnp.floor(a)
+    f = a - a0
+    i0 = a0.astype(jnp.int32)
+    i1 = jnp.minimum(i0 + 1, jnp.asarray([h - 1, w - 1]))
+    top = fitness_map[i0[0], i0[1]] * (1 - f[1]) + fitness_map[i0[0], i1[1]] * f[1]
+    bottom = fitness_map[i1[0], i0[1]] * (1 - f[1]) + fitness_map[i1[0], i1[1]] * f[1]
+    return top * (1 - f[0]) + bottom * f[0]
+
+
+def region_to_window(position_yx, region_center_yx, region_hw, map_cells: int, template_cells: int):
+    """Fractional window index (float32[2]) whose window is centred at frame position `position_yx`."""
+    return (position_yx - region_center_yx + region_hw / 2) * map_cells / region_hw - template_cells / 2
+
+
+def extract_template(frame, center_yx, target_hw, template_cells: int, cell_size: int, color_table, kind: str,
+                     frame_hw):
+    """Template features of the target box: float32[T, T, C] (the box resampled to T cells per axis)."""
+    patch = get_subwindow(frame, center_yx, target_hw, (template_cells * cell_size,) * 2, 1, frame_hw)
+    return template_features(patch, cell_size, color_table, kind)
+
+
+class SearchResult(NamedTuple):
+    center_yx: jax.Array      # f32[2]  best moth position
+    best_fitness: jax.Array   # f32[]   its cosine similarity
+    mean_fitness: jax.Array   # f32[]   mean fitness of the final moths (for a_ano)
+    candidate_fitness: jax.Array  # f32[] fitness of the position the CF proposed (same map)
+
+
+def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean_yx, init_std_yx,
+           uniform_init01, normal_init, uniform_draws, *, params: mfo.MFOParams, gaussian_init: bool,
+           search_factor: int, cell_size: int, color_table, kind: str, frame_hw) -> SearchResult:
+    """One MFO re-detection. Moths are frame positions (y, x); the region is `search_factor` target sizes
+    around `region_center_yx`; moths stay inside it (and on the frame).
+
+    template: float32[T, T, C]; draws: uniform_init01/normal_init float32[N, 2], uniform_draws float32[K, N, 2]
+    (injected, see jaxstaple.mfo). Gaussian init: mean init_mean_yx, std init_std_yx; else uniform in bounds."""
+    t_cells = template.shape[0]
+    m_cells = t_cells * search_factor
+    region_hw = target_hw * search_factor
+    patch = get_subwindow(frame, region_center_yx, region_hw, (m_cells * cell_size,) * 2, 1, frame_hw)
+    fmap = cosine_fitness_map(template_features(patch, cell_size, color_table, kind), template)
+    half = region_hw / 2 * (1 - t_cells / m_cells)
+    lower = jnp.maximum(region_center_yx - half, 0.0)
+    upper = jnp.maximum(jnp.minimum(region_center_yx + half, frame_hw - 1), lower)
+    fitness_fn = lambda p: lookup(fmap, region_to_window(p, region_center_yx, region_hw, m_cells, t_cells))
+    if gaussian_init:
+        init_positions = mfo.gaussian_init(normal_init, init_mean_yx, init_std_yx, lower, upper)
+    else:
+        init_positions = mfo.uniform_init(uniform_init01, lower, upper)
+    result = mfo.run(fitness_fn, init_positions, uniform_draws, lower, upper, params)
+    return SearchResult(result.best_position, result.best_fitness, result.mean_fitness, fitness_fn(candidate_yx))
