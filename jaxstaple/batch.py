@@ -1,0 +1,370 @@
+"""Batched tracking: B lanes advanced together by ONE jitted program (the only module with a batch axis).
+
+Everything else in jaxstaple is written for one sequence; here `jax.vmap` adds the leading axis B.
+
+    scheduler = LaneScheduler(config, batch_size=8, canvas_hw=(720, 1280))
+    for result in scheduler.run(jobs):          # jobs: an iterable of `Job`, pulled as lanes free up
+        result.job, result.boxes_xywh, result.times_s, result.error
+
+The lane scheduler. The state is one `TrackerState` whose every leaf has a leading axis B. Each call
+of the jitted `advance` function moves every lane on by one frame:
+
+  - lanes flagged `reset` start a new sequence on this frame: `jax.vmap(tracker.init)` runs inside
+    `lax.cond(jnp.any(reset), ...)`, so the init is computed only on calls where some lane needs it,
+    and its result is taken per lane with `jnp.where(reset, ...)`;
+  - the other `active` lanes take `jax.vmap(tracker.step)`; inactive lanes (nothing left to run)
+    keep their state (the step is computed for them too, on an empty frame, and thrown away).
+
+When a sequence ends, its lane takes the next job on the very next call, so lanes do not wait for
+the longest sequence of a group. Frames of every size are padded (bottom/right, zeros) into one
+canvas of static size `canvas_hw` (the largest frame of the run) and each lane's real `frame_hw`
+goes to `tracker.init`, which clamps and replicates borders at that traced size: the padding never
+reaches a patch. So there is exactly one compiled program for the whole benchmark, whatever the
+sequences' lengths, frame sizes and boxes; its static arguments are (config, geometry, canvas_hw,
+batch_size, sharding). A lane's boxes equal those of tracking its sequence alone with the same
+config and geometry, up to float32 rounding (tests/test_batch.py).
+
+Sharding (`shard=True`): the batch axis is split over all local devices with a `NamedSharding` over
+a one-axis `Mesh(devices, ('batch',))`; B must be a multiple of the device count. Every leaf of the
+state, the frames and the outputs is sharded on its leading axis; the `jnp.any(reset)` predicate is
+the one cross-device reduction.
+
+Timing: `LaneResult.times_s[t]` is the wall time of the call that produced frame t (from handing
+the padded batch to the device to the boxes being back on the host) divided by the number of lanes
+active in that call; frame 0 gets its share of the call that ran its init. Time spent waiting for
+frames (decoding) is not in it; it is in `LaneScheduler.stats`. docs/batch.md has the details.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+import functools
+import time
+from typing import Any, Iterable, Iterator, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import tracker as _tracker
+from .config import StapleConfig
+from .geometry import Geometry, fixed_geometry
+from .validation import check_box
+
+__all__ = ["Job", "LaneResult", "LaneScheduler", "advance_fn", "empty_state", "default_key", "track_batch",
+           "num_traces"]
+
+BATCH_AXIS = "batch"
+
+
+@dataclasses.dataclass
+class Job:
+    """One sequence to track.
+
+    name: label used in messages; frames: an iterator over the T frames, uint8[h, w, 3] RGB, frame 0
+    first (it may raise: the job then fails with that message and its lane moves on); frame_hw: (h, w)
+    of every frame, at most the canvas; init_box_xywh: (x, y, w, h) 0-based box of frame 0;
+    num_frames: T; key: raw PRNG key u32[2] (default: `default_key()`, as `api.Tracker.init` uses);
+    payload: anything the caller wants back with the result (e.g. the dataset's Sequence).
+    """
+
+    name: str
+    frames: Iterator[np.ndarray]
+    frame_hw: tuple[int, int]
+    init_box_xywh: Any
+    num_frames: int
+    key: Any = None
+    payload: Any = None
+
+
+class LaneResult(NamedTuple):
+    """A finished (or failed) job. boxes_xywh: f32[T, 4] (row 0 = the initial box) and times_s: f64[T],
+    both None when `error` (a one-line message) is set."""
+
+    job: Job
+    boxes_xywh: np.ndarray | None
+    times_s: np.ndarray | None
+    error: str | None = None
+
+
+# ----------------------------------------------------------------------------- the jitted program
+
+_TRACES: collections.Counter = collections.Counter()
+
+
+def num_traces(config: StapleConfig, geometry: Geometry, canvas_hw, batch_size: int, shard: bool = False) -> int:
+    """How many times the `advance` program for these static arguments has been traced (= compiled)."""
+    return _TRACES[_static_key(config, geometry, canvas_hw, batch_size, shard)]
+
+
+def _static_key(config, geometry, canvas_hw, batch_size, shard):
+    return (config, geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
+
+
+def _lane_select(mask, new, old):
+    """Per-lane choice between two batched pytrees: lane b takes `new` where mask[b] (bool[B])."""
+    def pick(a, b):
+        return jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
+    return jax.tree.map(pick, new, old)
+
+
+def _mesh_sharding(batch_size: int):
+    devices = jax.local_devices()
+    if batch_size % len(devices):
+        raise ValueError(f"shard=True splits the batch over {len(devices)} local devices: batch_size "
+                         f"{batch_size} must be a multiple of {len(devices)}")
+    mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
+
+
+@functools.lru_cache(maxsize=16)
+def advance_fn(config: StapleConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
+               shard: bool = False):
+    """The jitted lane step for these static arguments (cached: one program per combination).
+
+    advance(state, frames, frame_hw, init_box_xywh, keys, reset, active) -> (state, StepOutput)
+      state: TrackerState with leading axis B; frames: uint8[B, H, W, 3] (H, W = canvas_hw);
+      frame_hw: f32[B, 2] real frame sizes; init_box_xywh: f32[B, 4]; keys: u32[B, 2];
+      reset: bool[B] lanes starting a sequence on this frame; active: bool[B] lanes stepping.
+    Only the reset lanes read frame_hw, init_box_xywh and keys. The StepOutput rows of reset and
+    inactive lanes are meaningless.
+    """
+    key = _static_key(config, geometry, canvas_hw, batch_size, shard)
+    init_one = functools.partial(_tracker.init, config, geometry)
+    step_one = functools.partial(_tracker.step, config, geometry)
+
+    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active):
+        _TRACES[key] += 1           # runs at trace time only: counts compilations
+        stepped, out = jax.vmap(step_one)(state, frames)
+        state = _lane_select(active & ~reset, stepped, state)
+
+        def start(s):
+            fresh = jax.vmap(init_one)(frames, init_box_xywh, keys, frame_hw)
+            return _lane_select(reset, fresh, s)
+        state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
+        return state, out
+
+    if not shard:
+        return jax.jit(advance)
+    sharding = _mesh_sharding(batch_size)
+    return jax.jit(advance, in_shardings=sharding, out_shardings=sharding)
+
+
+def empty_state(config: StapleConfig, geometry: Geometry, canvas_hw, batch_size: int) -> _tracker.TrackerState:
+    """A TrackerState of zeros with leading axis B (host NumPy arrays: building it compiles nothing).
+    Its values are never used: a lane is reset before it steps."""
+    B, (H, W) = int(batch_size), canvas_hw
+    spec = jax.eval_shape(jax.vmap(functools.partial(_tracker.init, config, geometry)),
+                          jax.ShapeDtypeStruct((B, H, W, 3), jnp.uint8), jax.ShapeDtypeStruct((B, 4), jnp.float32),
+                          jax.ShapeDtypeStruct((B, 2), jnp.uint32), jax.ShapeDtypeStruct((B, 2), jnp.float32))
+    return jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), spec)
+
+
+@functools.lru_cache(maxsize=None)
+def default_key(seed: int = 0) -> np.ndarray:
+    """Raw PRNG key u32[2] of `jax.random.PRNGKey(seed)` (what `api.Tracker.init` uses by default)."""
+    return np.asarray(jax.random.key_data(jax.random.PRNGKey(seed)), np.uint32)
+
+
+# ----------------------------------------------------------------------------- host-side scheduler
+
+@dataclasses.dataclass
+class _Lane:
+    job: Job
+    t: int                    # index of the frame this lane handles in the current call
+    boxes: np.ndarray         # f32[T, 4]
+    times: np.ndarray         # f64[T]
+
+
+class LaneScheduler:
+    """B lanes over one jitted `advance` program; `run(jobs)` yields a `LaneResult` per job as it ends.
+
+    config: a StapleConfig with geometry="fixed" (one set of shapes for every sequence);
+    batch_size: B; canvas_hw: (H, W) static canvas, at least every job's frame_hw;
+    geometry: default `fixed_geometry(config)`; shard: split B over all local devices.
+    `stats` accumulates: calls, lane_frames (frames tracked), device_s (time in `advance`, boxes
+    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas).
+    """
+
+    def __init__(self, config: StapleConfig, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
+                 shard: bool = False):
+        if config.geometry != "fixed" and geometry is None:
+            raise ValueError('batched tracking needs one geometry for every sequence: use a config with '
+                             'geometry="fixed" or pass geometry=')
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        self.config = config
+        self.geometry = fixed_geometry(config) if geometry is None else geometry
+        self.batch_size = int(batch_size)
+        self.canvas_hw = (int(canvas_hw[0]), int(canvas_hw[1]))
+        self.shard = bool(shard)
+        self._advance = advance_fn(config, self.geometry, self.canvas_hw, self.batch_size, self.shard)
+        state = empty_state(config, self.geometry, self.canvas_hw, self.batch_size)
+        # placed as the program's outputs will be, so the second call sees the same input types as the
+        # first (a host array there and sharded arrays later would trace the program twice)
+        self._state = jax.device_put(state, _mesh_sharding(self.batch_size) if self.shard else None)
+        self._key0 = default_key(0)
+        self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
+
+    @property
+    def state(self) -> _tracker.TrackerState:
+        """The lanes' TrackerState (leading axis B; sharded over the devices with shard=True)."""
+        return self._state
+
+    @property
+    def num_traces(self) -> int:
+        """Compilations of this scheduler's program so far (shared with every scheduler of the same statics)."""
+        return num_traces(self.config, self.geometry, self.canvas_hw, self.batch_size, self.shard)
+
+    def _next_frame(self, lane: _Lane):
+        t0 = time.perf_counter()
+        try:
+            frame = next(lane.job.frames)
+        except StopIteration:
+            raise ValueError(f"{lane.job.name}: the frame source ended after {lane.t} of "
+                             f"{lane.job.num_frames} frames") from None
+        finally:
+            self.stats["wait_s"] += time.perf_counter() - t0
+        frame = np.asarray(frame)
+        h, w = lane.job.frame_hw
+        if frame.dtype != np.uint8 or frame.shape != (h, w, 3):
+            raise ValueError(f"{lane.job.name}: frame {lane.t} is {frame.dtype}{list(frame.shape)}, "
+                             f"expected uint8[{h}, {w}, 3] like frame 0")
+        return frame
+
+    def _start(self, job: Job):
+        """Validate a job and fetch its frame 0: (lane, frame0, box f32[4])."""
+        h, w = (int(v) for v in job.frame_hw)
+        if h > self.canvas_hw[0] or w > self.canvas_hw[1]:
+            raise ValueError(f"{job.name}: frames of {w}x{h} do not fit the {self.canvas_hw[1]}x"
+                             f"{self.canvas_hw[0]} canvas (WxH)")
+        if int(job.num_frames) < 1:
+            raise ValueError(f"{job.name}: no frames")
+        try:
+            box = check_box(job.init_box_xywh, (h, w))
+        except ValueError as exc:
+            raise ValueError(f"{job.name}: initial box: {exc}") from None
+        job.frame_hw = (h, w)
+        lane = _Lane(job, 0, np.empty((job.num_frames, 4), np.float32), np.zeros(job.num_frames))
+        lane.boxes[0] = box
+        return lane, self._next_frame(lane), box
+
+    def run(self, jobs: Iterable[Job], *, lookahead: int = 1) -> Iterator[LaneResult]:
+        """Track every job; yields one LaneResult per job, in the order they finish.
+
+        Jobs are pulled from `jobs` lazily, `lookahead` ahead of a free lane (so a frame source that
+        decodes ahead can start before its lane frees up). A job whose frames or box are bad ends
+        with `error` set and the others go on."""
+        B, (H, W) = self.batch_size, self.canvas_hw
+        source = iter(jobs)
+        queue: collections.deque = collections.deque()
+        lanes: list[_Lane | None] = [None] * B
+
+        def pull():
+            while len(queue) < lookahead + 1:
+                job = next(source, None)
+                if job is None:
+                    return
+                queue.append(job)
+
+        while True:
+            pull()
+            frames = np.zeros((B, H, W, 3), np.uint8)
+            frame_hw = np.ones((B, 2), np.float32)
+            boxes0 = np.zeros((B, 4), np.float32)
+            keys = np.zeros((B, 2), np.uint32)
+            reset = np.zeros(B, bool)
+            failed: list[LaneResult] = []
+            for b in range(B):
+                lane = lanes[b]
+                if lane is not None:
+                    try:
+                        frame = self._next_frame(lane)
+                    except Exception as exc:   # a bad frame ends this job only
+                        _close(lane.job)
+                        failed.append(LaneResult(lane.job, None, None, _one_line(exc)))
+                        lanes[b] = lane = None
+                    else:
+                        t0 = time.perf_counter()
+                        h, w = lane.job.frame_hw
+                        frames[b, :h, :w] = frame
+                        self.stats["pack_s"] += time.perf_counter() - t0
+                while lane is None:
+                    pull()
+                    if not queue:
+                        break
+                    job = queue.popleft()
+                    try:
+                        lane, frame, box = self._start(job)
+                    except Exception as exc:   # bad box or frame 0: this job fails, the lane tries the next
+                        _close(job)
+                        failed.append(LaneResult(job, None, None, _one_line(exc)))
+                        continue
+                    t0 = time.perf_counter()
+                    h, w = job.frame_hw
+                    frames[b, :h, :w] = frame
+                    frame_hw[b] = (h, w)
+                    boxes0[b] = box
+                    keys[b] = self._key0 if job.key is None else np.asarray(job.key, np.uint32).reshape(2)
+                    reset[b] = True
+                    lanes[b] = lane
+                    self.stats["pack_s"] += time.perf_counter() - t0
+            yield from failed
+            active = np.array([lane is not None for lane in lanes])
+            num_active = int(active.sum())
+            if num_active == 0:       # every lane looked for a job and none is left
+                return
+
+            t0 = time.perf_counter()
+            self._state, out = self._advance(self._state, frames, frame_hw, boxes0, keys, reset, active)
+            out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
+            elapsed = time.perf_counter() - t0
+            self.stats["device_s"] += elapsed
+            self.stats["calls"] += 1
+            self.stats["lane_frames"] += num_active
+            share = elapsed / num_active
+
+            for b in range(B):
+                lane = lanes[b]
+                if lane is None:
+                    continue
+                if not reset[b]:
+                    lane.boxes[lane.t] = out_boxes[b]
+                lane.times[lane.t] = share
+                lane.t += 1
+                if lane.t == lane.job.num_frames:
+                    lanes[b] = None
+                    _close(lane.job)
+                    yield LaneResult(lane.job, lane.boxes, lane.times, None)
+
+
+def _close(job: Job) -> None:
+    """Release a job's frame source (e.g. cancel frames decoded ahead) when it has one to close."""
+    close = getattr(job.frames, "close", None)
+    if close is not None:
+        close()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return " ".join(text.split())
+
+
+def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometry: Geometry | None = None,
+                shard: bool = False, canvas_hw=None) -> list[np.ndarray]:
+    """Track in-memory sequences through the lane scheduler.
+
+    sequences: list of (frames, box_xywh); frames uint8[T, h, w, 3] RGB (sizes may differ between
+    sequences), box_xywh the 0-based box of frame 0. Returns a list of f32[T, 4] boxes in the input
+    order (row 0 = the given box). Raises ValueError on the first sequence that fails."""
+    sequences = [(np.asarray(f), b) for f, b in sequences]
+    if canvas_hw is None:
+        canvas_hw = (max(f.shape[1] for f, _ in sequences), max(f.shape[2] for f, _ in sequences))
+    sched = LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, geometry=geometry, shard=shard)
+    jobs = [Job(str(i), iter(f), f.shape[1:3], b, f.shape[0], payload=i) for i, (f, b) in enumerate(sequences)]
+    out: list[np.ndarray | None] = [None] * len(jobs)
+    for res in sched.run(jobs):
+        if res.error:
+            raise ValueError(f"sequence {res.job.payload}: {res.error}")
+        out[res.job.payload] = res.boxes_xywh
+    return out

@@ -1,0 +1,231 @@
+"""The lane scheduler (jaxstaple.batch): one compiled program, boxes equal to tracking alone, lanes
+re-used as sequences end, bad jobs isolated, and the sharded path equal to the unsharded one."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+import jaxstaple as js
+from jaxstaple import batch
+from jaxstaple.geometry import fixed_geometry
+from jaxstaple.synthetic import make_sequence
+
+B = 2
+CANVAS = (96, 128)
+# (num_frames, frame_hw, target_hw, seed): two frame sizes (the smaller padded into the canvas),
+# lengths 3..9, several box shapes; 5 sequences on 2 lanes, so lanes re-init mid-run
+CASES = [(6, (96, 128), (20, 16), 0), (9, (72, 96), (14, 22), 1), (3, (96, 128), (18, 18), 2),
+         (7, (72, 96), (12, 10), 3), (4, (96, 128), (26, 14), 4)]
+# vmap may reorder float32 reductions (FFT, channel sums) against the single-sequence program: boxes
+# may then differ in their last bits (coordinates < 200 px: float32 spacing ~1.5e-5). 1e-3 px is far
+# above that and far below any changed decision (one response cell is 4 px / scale), which fails.
+BOX_ATOL = 1e-3
+
+
+def small_config():
+    return dataclasses.replace(js.configs.staple(), fixed_area=64.0**2)   # 16x16 cells: fast compiles
+
+
+def make_cases(cases=CASES):
+    return [make_sequence(t, hw, target, seed=seed) for t, hw, target, seed in cases]
+
+
+def jobs_of(seqs, names=None):
+    names = names or [str(i) for i in range(len(seqs))]
+    return [batch.Job(n, iter(s.frames), s.frames.shape[1:3], s.boxes_xywh[0], len(s.frames), payload=i)
+            for i, (n, s) in enumerate(zip(names, seqs))]
+
+
+class CompileCounter:
+    """Counts XLA backend compilations (jax.monitoring) while active."""
+
+    EVENT = "/jax/core/compile/backend_compile_duration"
+
+    def __init__(self):
+        self.count = 0
+
+    def __call__(self, event, duration, **kwargs):
+        if event == self.EVENT:
+            self.count += 1
+
+    def __enter__(self):
+        jax.monitoring.register_event_duration_secs_listener(self)
+        return self
+
+    def __exit__(self, *exc):
+        jax.monitoring.unregister_event_duration_listener(self)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return small_config()
+
+
+@pytest.fixture(scope="module")
+def seqs():
+    return make_cases()
+
+
+@pytest.fixture(scope="module")
+def sharded_run(tmp_path_factory):
+    """The sharded run, started first in a subprocess (2 host devices) so it compiles while this
+    process compiles the unsharded program; test_sharded_equals_unsharded collects it."""
+    out = tmp_path_factory.mktemp("sharded") / "boxes.npz"
+    script = SHARDED_SCRIPT.format(tests=str(pathlib.Path(__file__).parent), out=str(out))
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    yield proc, out
+    if proc.poll() is None:
+        proc.kill()
+        proc.communicate()
+
+
+@pytest.fixture(scope="module")
+def first_run(config, seqs, sharded_run):
+    scheduler = batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS)
+    with CompileCounter() as compiles:
+        results = list(scheduler.run(jobs_of(seqs)))
+    return scheduler, results, compiles.count
+
+
+def boxes_by_index(results):
+    return {r.job.payload: r.boxes_xywh for r in results}
+
+
+def test_every_job_finishes_with_one_compilation(first_run, seqs, config):
+    scheduler, results, compiles = first_run
+    assert all(r.error is None for r in results)
+    assert sorted(r.job.payload for r in results) == list(range(len(seqs)))
+    for r in results:
+        t = len(seqs[r.job.payload].frames)
+        assert r.boxes_xywh.shape == (t, 4) and r.times_s.shape == (t,)
+        assert np.all(r.times_s > 0)
+        np.testing.assert_array_equal(r.boxes_xywh[0], seqs[r.job.payload].boxes_xywh[0])
+    assert compiles == 1                     # one program for two frame sizes, five lengths and box shapes
+    assert scheduler.num_traces == 1
+    # a second benchmark on the same statics: other lengths, order and boxes, no new compilation
+    other = make_cases([(5, (72, 96), (16, 16), 7), (2, (96, 128), (10, 30), 8), (8, (96, 120), (24, 20), 9)])
+    with CompileCounter() as again:
+        more = list(batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS).run(jobs_of(other)))
+    assert again.count == 0 and scheduler.num_traces == 1
+    assert all(r.error is None for r in more) and len(more) == 3
+
+
+def test_lanes_do_not_idle(first_run, seqs):
+    """A lane takes the next sequence on the call after its sequence ends: the number of calls is the
+    greedy list-scheduling makespan, and every call but the tail steps all B lanes."""
+    scheduler, results, _ = first_run
+    lengths = [len(s.frames) for s in seqs]
+    free_at = [0] * B
+    for t in lengths:                        # each job goes to the lane that frees first
+        b = int(np.argmin(free_at))
+        free_at[b] += t
+    assert scheduler.stats["calls"] == max(free_at)
+    assert scheduler.stats["lane_frames"] == sum(lengths)
+    # finishing order follows the lanes' timelines
+    assert [r.job.payload for r in results][:2] == [0, 2]
+
+
+def test_boxes_equal_tracking_alone(first_run, seqs, config):
+    """Each lane's boxes equal tracking its sequence alone (api, unpadded frames, same config/geometry)."""
+    _, results, _ = first_run
+    got = boxes_by_index(results)
+    tracker = js.make_tracker(config, fixed_geometry(config))
+    for i, seq in enumerate(seqs):
+        state = tracker.init(seq.frames[0], seq.boxes_xywh[0])
+        alone = [seq.boxes_xywh[0]]
+        for frame in seq.frames[1:]:
+            state, out = tracker.step(state, frame)
+            alone.append(np.asarray(out.box_xywh))
+        np.testing.assert_allclose(got[i], np.stack(alone), rtol=0, atol=BOX_ATOL, err_msg=f"sequence {i}")
+        # and the tracker does track: within a few pixels of the synthetic ground truth
+        gt = seq.boxes_xywh
+        err = np.hypot(*(got[i][:, :2] + got[i][:, 2:] / 2 - gt[:, :2] - gt[:, 2:] / 2).T)
+        assert err.max() < 8.0, (i, err)
+
+
+def test_bad_jobs_fail_alone(first_run, seqs, config):
+    """A frame source that raises, a frame of the wrong size, a box outside the frame and frames that
+    do not fit the canvas each end their own job with a message; the others match the first run."""
+    _, results, _ = first_run
+    expected = boxes_by_index(results)
+
+    def broken(frames, at):
+        for t, f in enumerate(frames):
+            if t == at:
+                raise OSError(f"cannot read frame {t:04d}.jpg")
+            yield f
+
+    s0, s1 = seqs[0], seqs[1]
+    jobs = [
+        batch.Job("raises", broken(s0.frames, 2), s0.frames.shape[1:3], s0.boxes_xywh[0], len(s0.frames)),
+        batch.Job("good0", iter(s0.frames), s0.frames.shape[1:3], s0.boxes_xywh[0], len(s0.frames), payload=0),
+        batch.Job("resized", iter([s0.frames[0], s0.frames[1][:50]]), s0.frames.shape[1:3], s0.boxes_xywh[0], 2),
+        batch.Job("outside", iter(s0.frames), s0.frames.shape[1:3], [500.0, 10.0, 5.0, 5.0], len(s0.frames)),
+        batch.Job("too_big", iter(s0.frames), (200, 128), s0.boxes_xywh[0], len(s0.frames)),
+        batch.Job("good1", iter(s1.frames), s1.frames.shape[1:3], s1.boxes_xywh[0], len(s1.frames), payload=1),
+    ]
+    with CompileCounter() as compiles:
+        out = {r.job.name: r for r in batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS).run(jobs)}
+    assert compiles.count == 0
+    assert set(out) == {j.name for j in jobs}
+    assert "0002.jpg" in out["raises"].error
+    assert "frame 1" in out["resized"].error and "uint8[96, 128, 3]" in out["resized"].error
+    assert "outside" in out["outside"].error and "initial box" in out["outside"].error
+    assert "canvas" in out["too_big"].error
+    for name, i in (("good0", 0), ("good1", 1)):
+        assert out[name].error is None
+        np.testing.assert_allclose(out[name].boxes_xywh, expected[i], rtol=0, atol=BOX_ATOL)
+
+
+def test_exact_geometry_needs_one_geometry():
+    with pytest.raises(ValueError, match="geometry"):
+        batch.LaneScheduler(js.configs.staple(geometry="exact"), batch_size=2, canvas_hw=CANVAS)
+
+
+SHARDED_SCRIPT = textwrap.dedent("""
+    import json, sys
+    import jax, numpy as np
+    sys.path.insert(0, {tests!r})
+    from test_batch import B, CANVAS, jobs_of, make_cases, small_config
+    from jaxstaple import batch
+    assert len(jax.local_devices()) == 2, jax.local_devices()
+    try:
+        batch.LaneScheduler(small_config(), batch_size=3, canvas_hw=CANVAS, shard=True)
+        odd = "no error"
+    except ValueError as exc:
+        odd = str(exc)
+    scheduler = batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, shard=True)
+    results = list(scheduler.run(jobs_of(make_cases())))
+    leaf = scheduler.state.cf_num_f
+    np.savez({out!r}, **{{str(r.job.payload): r.boxes_xywh for r in results}})
+    print(json.dumps({{"odd": odd, "devices": len(leaf.sharding.device_set),
+                       "shard_shape": list(leaf.sharding.shard_shape(leaf.shape)), "traces": scheduler.num_traces}}))
+""")
+
+
+def test_sharded_equals_unsharded(first_run, sharded_run):
+    """Lanes split over 2 host devices (a subprocess with --xla_force_host_platform_device_count=2)."""
+    _, results, _ = first_run
+    proc, out = sharded_run
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr[-3000:]
+    info = json.loads(stdout.strip().splitlines()[-1])
+    assert "multiple of 2" in info["odd"]
+    assert info["devices"] == 2 and info["shard_shape"][0] == B // 2   # each device holds one lane
+    assert info["traces"] == 1
+    sharded = np.load(out)
+    expected = boxes_by_index(results)
+    assert sorted(sharded.files) == sorted(str(i) for i in expected)
+    for i, boxes in expected.items():
+        np.testing.assert_allclose(sharded[str(i)], boxes, rtol=0, atol=BOX_ATOL, err_msg=f"sequence {i}")
