@@ -1,0 +1,268 @@
+"""`jaxstaple eval` (jaxstaple.eval.runner) on tiny synthetic fixture trees in the `folder` layout:
+results written per sequence in the dataset's convention, reruns skip finished sequences, a run
+killed with SIGKILL loses nothing it finished, bad input fails alone, unusable arguments exit 2."""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from jaxstaple import batch, configs
+from jaxstaple.datasets import load_dataset
+from jaxstaple.eval import results, runner
+from jaxstaple.synthetic import make_sequence
+
+B = 2
+SMALL = {"fixed_area": 64.0**2}        # 16x16 cells: the batched program compiles in seconds
+# (name, num_frames, frame_hw, target_hw, seed, dataset label): 'synthetic' is 0-based, 'OTB100' 1-based
+GOOD = [("alpha", 8, (96, 128), (20, 16), 0, "synthetic"), ("beta", 12, (72, 96), (14, 20), 1, "synthetic"),
+        ("gamma", 5, (96, 128), (18, 18), 2, "synthetic"), ("otbseq", 7, (96, 128), (16, 24), 3, "OTB100")]
+KILL = [("k1", 4, (96, 128), (20, 16), 5, "synthetic"), ("k2", 40, (72, 96), (14, 20), 6, "synthetic"),
+        ("k3", 50, (96, 128), (18, 18), 7, "synthetic"), ("k4", 30, (96, 128), (16, 24), 8, "synthetic")]
+
+
+def write_sequence(root: pathlib.Path, name, num_frames, frame_hw, target_hw, seed, label, *, gt_rows=None):
+    seq = make_sequence(num_frames, frame_hw, target_hw, seed=seed)
+    folder = root / name
+    (folder / "img").mkdir(parents=True)
+    for t, frame in enumerate(seq.frames):
+        cv2.imwrite(str(folder / "img" / f"{t + 1:04d}.jpg"), frame[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    boxes = seq.boxes_xywh.astype(np.float64) + ([1, 1, 0, 0] if label.startswith("OTB") else 0)
+    rows = boxes if gt_rows is None else boxes[:gt_rows]
+    (folder / "groundtruth.txt").write_text("".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in rows))
+    (folder / "meta.json").write_text(json.dumps({"dataset": label}))
+    return folder
+
+
+def make_tree(root: pathlib.Path, specs, *, bad: bool = False) -> pathlib.Path:
+    for spec in specs:
+        write_sequence(root, *spec)
+    if bad:
+        write_sequence(root, "corrupt", 6, (96, 128), (20, 16), 10, "synthetic")
+        (root / "corrupt" / "img" / "0004.jpg").write_bytes(b"not a jpeg")     # an unreadable frame
+        write_sequence(root, "nogt", 4, (96, 128), (20, 16), 11, "synthetic")
+        (root / "nogt" / "groundtruth.txt").unlink()                              # missing ground truth
+        write_sequence(root, "short", 5, (96, 128), (20, 16), 12, "synthetic")
+        for p in sorted((root / "short" / "img").iterdir())[3:]:
+            p.unlink()                                                            # fewer frames than boxes
+    return root
+
+
+# ----------------------------------------------------------------------------- the SIGKILL run
+
+KILL_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from jaxstaple.eval import runner
+    decode = runner._decode
+    def slow_decode(*args):              # slow frames down so the kill lands while lanes are still running
+        time.sleep(0.02)
+        return decode(*args)
+    runner._decode = slow_decode
+    runner.evaluate({root!r}, trackers=("staple",), out={out!r}, batch_size={b}, progress=False,
+                    config_overrides={small!r}, workers=1, report=False)
+""")
+
+
+@pytest.fixture(scope="module")
+def killed_run(tmp_path_factory):
+    """A real run in a subprocess (started first, so it compiles while this process does), killed with
+    SIGKILL by a watcher thread as soon as the first result file appears."""
+    base = tmp_path_factory.mktemp("kill")
+    root, out = make_tree(base / "data", KILL), base / "out"
+    script = KILL_SCRIPT.format(root=str(root), out=str(out), b=B, small=SMALL)
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen: dict = {}
+
+    def watch():
+        deadline = time.monotonic() + 240
+        while proc.poll() is None and time.monotonic() < deadline:
+            done = sorted((out / "staple").glob("*.txt")) if (out / "staple").is_dir() else []
+            if done:
+                os.kill(proc.pid, signal.SIGKILL)
+                seen["at_kill"] = [p.name for p in done]
+                return
+            time.sleep(0.005)
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    yield root, out, proc, watcher, seen
+    if proc.poll() is None:
+        proc.kill()
+    proc.communicate()
+
+
+# ----------------------------------------------------------------------------- the main run
+
+@pytest.fixture(scope="module")
+def tree(tmp_path_factory):
+    return make_tree(tmp_path_factory.mktemp("data"), GOOD, bad=True)
+
+
+@pytest.fixture(scope="module")
+def evaluated(tree, tmp_path_factory, killed_run):
+    out = tmp_path_factory.mktemp("out")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        summary = runner.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL)
+    return out, summary, err.getvalue()
+
+
+def test_results_written_in_dataset_convention(tree, evaluated):
+    out, summary, _ = evaluated
+    staple = summary["trackers"]["staple"]
+    assert sorted(staple["done"]) == sorted(s[0] for s in GOOD) and staple["skipped"] == []
+    seqs, _ = load_dataset(tree, names=[s[0] for s in GOOD])
+    # the same lanes on frames decoded the same way (same statics: no new compilation)
+    frames = [np.stack([cv2.imread(p)[..., ::-1] for p in s.frame_paths]) for s in seqs]
+    config = dataclasses.replace(configs.by_name("staple"), **SMALL)
+    expected = batch.track_batch(config, [(f, s.init_box_xywh) for f, s in zip(frames, seqs)], batch_size=B,
+                                 canvas_hw=(96, 128))
+    for seq, boxes in zip(seqs, expected):
+        assert results.is_done(out, "staple", seq)
+        # files hold %.3f: half a 1e-3 step of rounding
+        np.testing.assert_allclose(results.read_boxes(out, "staple", seq), boxes, rtol=0, atol=5e-4)
+        times = results.read_times(out, "staple", seq)
+        assert times is not None and times.shape == (seq.num_frames,) and np.all(times > 0)
+    otb = next(s for s in seqs if s.name == "otbseq")
+    first = (out / "staple" / "otbseq.txt").read_text().splitlines()[0].split(",")
+    gt_line = (tree / "otbseq" / "groundtruth.txt").read_text().splitlines()[0].split(",")
+    np.testing.assert_allclose([float(v) for v in first], [float(v) for v in gt_line], atol=5e-3)  # 1-based kept
+    assert otb.one_based
+
+
+def test_bad_input_fails_alone_with_a_message(tree, evaluated):
+    _, summary, stderr = evaluated
+    failed = summary["trackers"]["staple"]["failed"]
+    assert set(failed) == {"corrupt"}
+    assert str(tree / "corrupt" / "img" / "0004.jpg") in failed["corrupt"]
+    loads = {f["name"]: f["message"] for f in summary["load_failures"]}
+    assert set(loads) == {"nogt", "short"}
+    assert "groundtruth.txt" in loads["nogt"]
+    assert "fewer frames than boxes" in loads["short"]
+    assert len(summary["failed"]) == 3 and any("0004.jpg" in line for line in summary["failed"])
+    assert "0004.jpg" in stderr and "nogt" in stderr
+
+
+def test_report_and_progress(evaluated):
+    out, summary, stderr = evaluated
+    assert summary["report_error"] is None
+    report = json.loads((out / "report.json").read_text())
+    assert report["trackers"]["staple"]["num_sequences"] == len(GOOD)
+    assert (out / "plots" / "precision.png").is_file() and (out / "plots" / "success.png").is_file()
+    assert report["trackers"]["staple"]["auc"] > 0.5      # the synthetic target is easy to follow
+    assert f"{len(GOOD) + 1}/{len(GOOD) + 1} sequences" in stderr and "frames/s" in stderr
+
+
+def test_rerun_skips_finished_sequences(tree, evaluated):
+    out, _, _ = evaluated
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("*.txt")}
+    summary = runner.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL,
+                              progress=False, report=False)
+    staple = summary["trackers"]["staple"]
+    assert staple["done"] == [] and sorted(staple["skipped"]) == sorted(s[0] for s in GOOD)
+    assert list(staple["failed"]) == ["corrupt"]          # still bad, tried again
+    after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("*.txt")}
+    assert after == before
+
+
+def test_killed_run_loses_nothing(killed_run):
+    root, out, proc, watcher, seen = killed_run
+    watcher.join(timeout=300)
+    proc.wait(timeout=60)
+    assert "at_kill" in seen, f"no result file appeared; stderr: {proc.stderr.read()[-2000:]!r}"
+    assert proc.returncode == -signal.SIGKILL
+    seqs, _ = load_dataset(root)
+    finished = [s for s in seqs if results.is_done(out, "staple", s)]
+    assert 1 <= len(finished) < len(seqs), "the kill should land midway"
+    # every visible result file is complete (atomic writes); leftovers are hidden temp files only
+    assert all(results.is_done(out, "staple", s) for s in seqs if results.result_path(out, "staple", s.name).exists())
+    before = {s.name: (results.result_path(out, "staple", s.name).stat().st_mtime_ns,
+                       results.result_path(out, "staple", s.name).read_bytes()) for s in finished}
+    summary = runner.evaluate(root, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL,
+                              progress=False)
+    staple = summary["trackers"]["staple"]
+    assert sorted(staple["skipped"]) == sorted(before) and not staple["failed"]
+    assert sorted(staple["done"] + staple["skipped"]) == sorted(s.name for s in seqs)
+    assert all(results.is_done(out, "staple", s) for s in seqs)
+    for name, (mtime, data) in before.items():
+        path = results.result_path(out, "staple", name)
+        assert path.stat().st_mtime_ns == mtime and path.read_bytes() == data
+    assert summary["report"]["trackers"]["staple"]["num_sequences"] == len(seqs)
+
+
+# ----------------------------------------------------------------------------- CLI and baselines
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = runner.eval_main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["/nonexistent/root", "--out", "X"], "is not a folder"),
+    (["ROOT", "--out", "OUT", "--trackers", "staple,nosuch"], "unknown tracker 'nosuch'"),
+    (["ROOT", "--out", "OUT", "--format", "lasot"], "unknown format 'lasot'"),
+    (["ROOT", "--out", "OUT", "--batch-size", "0"], "batch size must be >= 1"),
+    (["ROOT"], "--out"),
+])
+def test_unusable_arguments_exit_2_with_one_line(tree, tmp_path, argv, words):
+    argv = [str(tree) if a == "ROOT" else str(tmp_path / "o") if a == "OUT" else a for a in argv]
+    code, _, err = run_cli(argv)
+    assert code == 2
+    assert err.count("\n") == 1 and words in err, err
+    assert not (tmp_path / "o").exists()                   # nothing was run
+
+
+def test_missing_opencv_tracker_is_one_line(tree, tmp_path):
+    if runner.opencv_factory("csrt") is not None:
+        pytest.skip("this cv2 has CSRT (opencv-contrib installed)")
+    code, _, err = run_cli([str(tree), "--out", str(tmp_path / "o"), "--trackers", "staple,opencv_csrt"])
+    assert code == 2 and err.count("\n") == 1
+    assert "opencv_csrt" in err and "opencv-contrib" in err
+
+
+def test_opencv_baseline_through_the_cli(tree, tmp_path):
+    """An OpenCV tracker this cv2 has (MIL is in the main modules) runs per sequence, same layout."""
+    if runner.opencv_factory("mil") is None:
+        pytest.skip("this cv2 has no TrackerMIL")
+    out = tmp_path / "o"
+    code, stdout, err = run_cli([str(tree), "--out", str(out), "--trackers", "opencv_mil",
+                                 "--sequences", "gamma,otbseq,corrupt,nosuch", "--no-progress"])
+    assert code == 1                                          # corrupt and nosuch failed, the rest ran
+    seqs, _ = load_dataset(tree, names=["gamma", "otbseq"])
+    for seq in seqs:
+        assert results.is_done(out, "opencv_mil", seq)
+        boxes = results.read_boxes(out, "opencv_mil", seq)
+        np.testing.assert_allclose(boxes[0], seq.gt_xywh[0], atol=5e-3)   # frame 0 = the given box
+        assert results.read_times(out, "opencv_mil", seq) is not None
+    assert "0004.jpg" in stdout and "nosuch" in stdout and "opencv_mil" in stdout
+    assert (out / "report.json").is_file()
+
+
+def test_progress_bar_redraws_on_a_terminal():
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    stream = Tty()
+    bar = runner.Progress("staple", 3, stream=stream)
+    bar.update(frames=10, force=True)
+    bar.update(frames=5, done=1)
+    bar.note("error: x")
+    bar.close()
+    text = stream.getvalue()
+    assert text.count("\r") >= 3 and "1/3 sequences" in text and "15 frames" in text and "error: x\n" in text
+    assert text.endswith("\n")
