@@ -62,7 +62,8 @@ class StapleConfig:
     template_lr_stable: float = 0.03       # a_sta
     template_ano_gammas: tuple = (0.04, 0.1, -45.0, 0.75)   # g1..g4 of a_ano (SPEC 4.2)
     redetect_accept_margin: float = 0.0    # take the MFO box only if it beats the CF box's fitness by this
-    redetect_min_fitness: float = 0.5      # ... and its cosine similarity to the template exceeds this
+    redetect_min_ratio: float = 0.9        # ... and reaches this fraction of a true match's fitness
+    match_fitness_rate: float = 0.1        # learning rate of that running true-match fitness
     unreliable_update: str = "freeze"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
     unreliable_lr_factor: float = 0.1      # learning-rate multiplier for "slow"
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback

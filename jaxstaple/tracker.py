@@ -56,6 +56,8 @@ class TrackerState(NamedTuple):
     fmax_sum: jax.Array           # f32[]       running sum of the CF Fmax history
     history_count: jax.Array      # i32[]       frames in that history
     template: jax.Array           # f32[T, T, CT] re-detection template phi (SPEC 4.2)
+    match_fitness: jax.Array      # f32[]       running mean of cos(template, features at the tracked box)
+                                  #             on reliable frames: what a true match scores
     frame_index: jax.Array        # i32[]       index of the last frame seen (0 after init)
     key: jax.Array                # u32[2]      PRNG key for the MFO draws, split every frame
     frame_hw: jax.Array           # f32[2]      real frame size (<= the array's H, W when padded in a batch)
@@ -74,6 +76,7 @@ class StepOutput(NamedTuple):
     redetected: jax.Array         # bool[]   MFO ran this frame
     redetect_accepted: jax.Array  # bool[]   ... and its position replaced the CF's
     mfo_fitness: jax.Array        # f32[]    best MFO fitness (NaN when MFO did not run)
+    match_fitness: jax.Array      # f32[]    running fitness of a true match (acceptance reference)
     scale_index: jax.Array        # i32[]    chosen scale sample (num_scales // 2 = no change)
     response_peak: jax.Array      # f32[]    maximum of the merged response
 
@@ -209,7 +212,7 @@ def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, fr
         norm_target_hw=norm_target_hw, cf_labels_f=labels_f, cf_num_f=num_f, cf_den_f=den_f,
         fg_hist=fg_hist, bg_hist=bg_hist, grey=grey, scale_num_f=snum_f, scale_den_f=sden_f,
         w_pwp=jnp.float32(config.merge_factor), apce_sum=jnp.float32(0.0), fmax_sum=jnp.float32(0.0),
-        history_count=jnp.int32(0), template=template, frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
+        history_count=jnp.int32(0), template=template, match_fitness=jnp.float32(1.0), frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
         frame_hw_marker=jnp.zeros((0,) + tuple(frame.shape[:2]), jnp.float32))
 
 
@@ -266,8 +269,10 @@ def redetect_phase(config: StapleConfig, geometry: Geometry, state: TrackerState
         mfo.draw_uniform(k_iter, params, 2), params=params, gaussian_init=config.mfo_gaussian_init,
         search_factor=config.redetect_search_factor, cell_size=config.hog_cell_size, color_table=color_table,
         kind=config.template_kind, frame_hw=state.frame_hw)
+    # accept only a candidate that beats the CF's position and looks like a true match: its fitness
+    # must reach redetect_min_ratio of what the tracked target scored on reliable frames
     accept = ((result.best_fitness > result.candidate_fitness + config.redetect_accept_margin)
-              & (result.best_fitness > config.redetect_min_fitness))
+              & (result.best_fitness > config.redetect_min_ratio * state.match_fitness))
     return located._replace(center_yx=jnp.where(accept, result.center_yx, located.center_yx),
                             redetected=jnp.bool_(True), redetect_accepted=accept,
                             mfo_fitness=result.best_fitness, mfo_mean_fitness=result.mean_fitness)
@@ -294,6 +299,8 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
         scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)
         scale_index = jnp.argmax(scale_response).astype(jnp.int32)
         factors = scale.scale_factors(config.num_scales, config.scale_step)
+        if config.unreliable_update == "freeze":   # an unreliable frame's scale estimate is not trusted either
+            scale_index = jnp.where(reliable, scale_index, config.num_scales // 2)
         scale_factor = jnp.clip(scale_factor * factors[scale_index], state.min_scale_factor, state.max_scale_factor)
     target_hw = _round(state.base_target_hw * scale_factor)
     bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding)
@@ -320,6 +327,7 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
         reliable_only=config.history_reliable_only)
 
     template = state.template
+    match_fitness = state.match_fitness
     frame_index = state.frame_index + 1
     if config.redetection:
         # sparse update every template_interval frames: a_sta when reliable, a_ano after a re-detection
@@ -327,15 +335,19 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
         rate = jnp.where(reliable, config.template_lr_stable, jnp.where(located.redetected, ano, 0.0))
         rate = jnp.where(frame_index % config.template_interval == 0, rate, 0.0)
         phi_new = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
+        match = jnp.sum(phi_new * template) / (jnp.sqrt(jnp.sum(phi_new**2) * jnp.sum(template**2)) + 1e-12)
+        match_fitness = jnp.where(reliable, (1 - config.match_fitness_rate) * match_fitness
+                                  + config.match_fitness_rate * match, match_fitness)
         template = (1 - rate) * template + rate * phi_new
 
     new_state = state._replace(
         center_yx=center_yx, prev_center_yx=state.center_yx, scale_factor=scale_factor,
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist,
         scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=located.w_pwp_next,
-        apce_sum=apce_sum, fmax_sum=fmax_sum, history_count=count, template=template,
+        apce_sum=apce_sum, fmax_sum=fmax_sum, history_count=count, template=template, match_fitness=match_fitness,
         frame_index=frame_index, key=located.key[0])
     out = StepOutput(box_xywh=center_to_box(center_yx, target_hw), center_yx=center_yx, reliable=reliable,
+                     match_fitness=match_fitness,
                      apce=located.apce, fmax=located.fmax, w_pwp=located.w_pwp, redetected=located.redetected,
                      redetect_accepted=located.redetect_accepted, mfo_fitness=located.mfo_fitness,
                      scale_index=scale_index, response_peak=located.response_peak)

@@ -1,0 +1,109 @@
+"""Precision, success, re-detection rate and frames/s of trackers and ablations on a benchmark root.
+
+    python experiments/run_variants.py ROOT [--set variants|geometry|lambdas|updates] [--out table.md]
+                                            [--sequences a,b] [--format auto]
+
+Each sequence is tracked alone (js.track), one after another; frames are decoded before timing, and
+frames/s counts the steps after the first one of each sequence (compilation excluded). Numbers are
+means over sequences (frames with NaN ground truth left out), as `jaxstaple report` computes them.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import pathlib
+import sys
+import time
+
+import cv2
+import numpy as np
+
+import jaxstaple as js
+from jaxstaple import configs
+from jaxstaple.datasets import load_dataset
+from jaxstaple.eval import metrics
+
+
+def variant_set(name: str) -> dict:
+    """name -> StapleConfig for one experiment set."""
+    staple, mf, ours = configs.staple(), configs.staple_mf(), configs.ours()
+    r = dataclasses.replace
+    if name == "variants":
+        return {
+            "staple": staple,
+            "staple_mf": mf,
+            "ours": ours,
+            "staple + adaptive fusion": r(staple, adaptive_fusion=True),
+            "staple + freeze while R=0": r(staple, unreliable_update="freeze"),
+            "staple_mf + gaussian init": r(mf, mfo_gaussian_init=True),
+            "staple_mf + pheromone": r(mf, mfo_pheromone=True),
+            "staple_mf + 42-dim template": r(mf, template_kind="cn_grey_hog"),
+            "ours - adaptive fusion": r(ours, adaptive_fusion=False),
+            "ours - gaussian init": r(ours, mfo_gaussian_init=False),
+            "ours - pheromone": r(ours, mfo_pheromone=False),
+            "ours, HOG-only template": r(ours, template_kind="hog"),
+        }
+    if name == "geometry":
+        return {"staple fixed": staple, "staple exact": r(staple, geometry="exact"),
+                "staple fixed, taps 2": r(staple, subwindow_taps=2)}
+    if name == "lambdas":
+        return {f"ours lambda_apce={a} lambda_f={f}": r(ours, lambda_apce=a, lambda_f=f)
+                for a in (0.3, 0.4, 0.5) for f in (0.5, 0.6, 0.7)}
+    if name == "updates":
+        return {f"ours unreliable_update={u}": r(ours, unreliable_update=u) for u in ("normal", "slow", "freeze")}
+    raise SystemExit(f"unknown set {name!r}")
+
+
+def run(cfg, frames, gt):
+    t_steps = 0.0
+    boxes, outs = None, []
+    t0 = time.perf_counter()
+    boxes, outs = js.track(cfg, frames, gt[0], return_outputs=True)
+    total = time.perf_counter() - t0
+    return boxes, outs, total
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("root")
+    ap.add_argument("--set", default="variants")
+    ap.add_argument("--format", default="auto")
+    ap.add_argument("--sequences")
+    ap.add_argument("--out")
+    args = ap.parse_args(argv)
+    names = args.sequences.split(",") if args.sequences else None
+    seqs, failures = load_dataset(args.root, args.format, names)
+    for f in failures:
+        print(f"skipped {f.name}: {f.message}", file=sys.stderr)
+    frames = {s.name: [np.ascontiguousarray(cv2.imread(p)[..., ::-1]) for p in s.frame_paths] for s in seqs}
+    rows = []
+    for label, cfg in variant_set(args.set).items():
+        scores, redet, n_steps, t_steps = [], 0, 0, 0.0
+        for s in seqs:
+            fr = frames[s.name]
+            gt = np.asarray(s.gt_xywh, np.float64)
+            # time the steps only: a warm call compiles (cached per config and frame size) first
+            js.track(cfg, fr[:2], gt[0])
+            t0 = time.perf_counter()
+            boxes, outs = js.track(cfg, fr, gt[0], return_outputs=True)
+            t_steps += time.perf_counter() - t0
+            n_steps += len(fr)
+            redet += sum(bool(o.redetected) for o in outs)
+            scores.append(metrics.evaluate_sequence(boxes, gt, s.name))
+        summ = metrics.summarize(scores)
+        per_seq = " ".join(f"{sc.name}:{sc.precision:.2f}" for sc in scores)
+        rows.append((label, summ.precision, summ.auc, redet / max(n_steps - len(seqs), 1), n_steps / t_steps, per_seq))
+        print(f"{label:34s} prec {summ.precision:.3f} auc {summ.auc:.3f} redet {rows[-1][3]:.3f} "
+              f"{rows[-1][4]:6.1f} fps | {per_seq}", flush=True)
+    table = ["| tracker | precision@20 | success AUC | re-detection frames | frames/s |", "|---|---|---|---|---|"]
+    table += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.3f} | {r[3]:.1%} | {r[4]:.1f} |" for r in rows]
+    text = "\n".join(table)
+    print(text)
+    if args.out:
+        pathlib.Path(args.out).write_text(text + "\n\nPer-sequence precision:\n\n" +
+                                          "\n".join(f"- {r[0]}: {r[5]}" for r in rows) + "\n")
+
+
+if __name__ == "__main__":
+    main()
