@@ -1,0 +1,436 @@
+"""The Staple core in JAX (float32) against its NumPy twin (float64, `jaxstaple.reference`).
+
+One case table (CASES) drives three checks, after jax's lax_reference tests: every function matches
+its twin fetched BY NAME; selected ones give the same result under `jax.jit` as eagerly. Then the whole
+tracker: a synthetic sequence through the jitted `init`/`step` and through the twin's, frame by frame;
+and `vmap(step)` over two stacked sequences equals stepping each alone.
+
+Inputs are float32 (what the JAX side sees); the twin gets the very same values and computes in
+float64, so a difference is float32 rounding (or a bug), never different inputs. Patches fed to FHOG
+directly are integer-valued (as uint8 frames are) so the strongest-channel argmax inside FHOG cannot
+flip on rounding (see tests/test_fhog.py).
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxstaple import configs, synthetic
+from jaxstaple.geometry import fixed_geometry
+from jaxstaple.reference import dcf as rdcf
+from jaxstaple.reference import scale as rscale
+
+F32 = np.float32
+
+
+def _frame(rng, h, w):
+    return rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8)
+
+
+def _integer_patch(rng, h, w):
+    return rng.integers(0, 256, size=(h, w, 3)).astype(F32)
+
+
+def _complex(rng, *shape):
+    return (rng.normal(size=shape) + 1j * rng.normal(size=shape)).astype(np.complex64)
+
+
+def _labels_f(hw, sigma):
+    return rdcf.gaussian_labels_f(hw, sigma).astype(np.complex64)
+
+
+def _trained_cf(rng, h, w, c):
+    """A filter trained on one random sample, and a second sample to detect on."""
+    x = rng.normal(size=(h, w, c)).astype(F32)
+    num_f, den_f = rdcf.train(x, _labels_f((h, w), 1.2))
+    z = (x + 0.3 * rng.normal(size=x.shape)).astype(F32)
+    return num_f.astype(np.complex64), den_f.astype(F32), z
+
+
+def _trained_scale(rng, d, s):
+    x = rng.normal(size=(d, s)).astype(F32)
+    num_f, den_f = rscale.train(x, rscale.scale_labels_f(s, 0.25).astype(np.complex64))
+    z = (x + 0.3 * rng.normal(size=x.shape)).astype(F32)
+    return num_f.astype(np.complex64), den_f.astype(F32), z
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One parity case: `module.name(*args, **kwargs)` on both sides.
+
+    make: rng -> (args, kwargs) of float32 / int32 / complex64 NumPy values and static Python values.
+    atol, rtol: tolerance on every output (comment at the case says why that size).
+    static: argument names that are static under jit; jit: also check jit == eager for this case;
+    host: a host-side function of static values (called as is, not jitted).
+    """
+
+    module: str
+    name: str
+    make: Callable
+    atol: float
+    rtol: float = 0.0
+    static: tuple = ()
+    jit: bool = False
+    host: bool = False
+    tag: str = ""
+
+    @property
+    def id(self):
+        return f"{self.module}.{self.name}" + (f"[{self.tag}]" if self.tag else "")
+
+
+CASES = [
+    # --- subwindow: bilinear crops, values 0..255. A sample position carries a few float32 ulps of
+    # error (~4e-6 px at coordinates < 64) and a random uint8 frame changes by up to 255 per px, so
+    # values differ by up to ~1e-3 (measured 4.6e-4 vs the twin, 7.9e-4 jit vs eager); 5e-3 bounds
+    # that, while a wrong pixel, weight or border rule moves values by whole grey levels.
+    Case("subwindow", "sample_positions", lambda r: ((F32(37.3), F32(51.7), 16, 2, 1), {}), atol=1e-4,
+         static=("num_out", "taps", "tap")),  # positions <= 70 px, float32 ulp there ~8e-6
+    Case("subwindow", "get_subwindow",
+         lambda r: ((_frame(r, 30, 40), np.array([12.3, 25.7], F32), np.array([18.5, 22.2], F32), (16, 16)), {}),
+         atol=5e-3, static=("out_hw", "taps"), jit=True, tag="taps1"),
+    Case("subwindow", "get_subwindow",  # region leaving the frame: border replication
+         lambda r: ((_frame(r, 30, 40), np.array([2.6, 37.1], F32), np.array([29.3, 17.9], F32), (12, 20), 2), {}),
+         atol=5e-3, static=("out_hw", "taps"), tag="taps2-border"),
+    Case("subwindow", "get_subwindow",  # padded canvas: replicate at the valid 25 x 33, not at 30 x 40
+         lambda r: ((_frame(r, 30, 40), np.array([22.4, 30.8], F32), np.array([14.2, 16.6], F32), (10, 10)),
+                    {"valid_hw": np.array([25.0, 33.0], F32)}), atol=5e-3, static=("out_hw", "taps"), tag="valid_hw"),
+    Case("subwindow", "get_subwindows",
+         lambda r: ((_frame(r, 30, 40), np.array([14.2, 19.9], F32),
+                     np.array([[9.5, 12.2], [21.3, 7.7], [40.1, 50.6]], F32), (8, 12), 2),
+                    {"valid_hw": np.array([28.0, 37.0], F32)}), atol=5e-3, static=("out_hw", "taps")),
+    # --- dcf. Cosine window and labels: values <= 1 (labels' spectrum <= 2 pi sigma^2 ~ 9), float32
+    # cos/exp/FFT error ~1e-6 relative.
+    Case("dcf", "hann_window", lambda r: ((16, 12), {}), atol=1e-6, static=("h", "w")),
+    Case("dcf", "gaussian_labels_f", lambda r: (((16, 12), F32(1.3)), {}), atol=1e-5, static=("response_hw",)),
+    # train: |X|^2 / (h w) of unit normals is ~1 per bin (up to ~10); FFT of 192 terms in float32
+    # gives ~1e-6 relative error; atol 1e-5 + rtol 1e-5 is 10x above what float32 reaches.
+    Case("dcf", "train",
+         lambda r: ((r.normal(size=(16, 12, 5)).astype(F32), _labels_f((16, 12), 1.3)), {}), atol=1e-5, rtol=1e-5),
+    Case("dcf", "update",  # one multiply-add per element of O(1) values: float32 ulp
+         lambda r: ((_complex(r, 3, 8, 5), r.random((8, 5)).astype(F32), _complex(r, 3, 8, 5),
+                     r.random((8, 5)).astype(F32), 0.01), {}), atol=1e-6),
+    # detect: response values O(1); num / (den + lambda) with den ~1 (from the training sample)
+    # and two FFTs in float32: ~1e-6; 1e-5 for margin.
+    Case("dcf", "detect", lambda r: (_trained_cf(r, 16, 12, 5) + (1e-3,), {}), atol=1e-5, jit=True),
+    Case("dcf", "search_window_response",  # 4-tap convex combinations of O(1) values
+         lambda r: ((r.normal(size=(16, 12)).astype(F32), (21, 17), 4), {}), atol=1e-5,
+         static=("delta_hw", "cell_size")),
+    # --- histogram: bins are exact (v * 32 / 256 is a power-of-two scaling, exact in float32 too)
+    Case("features.histogram", "bin_indices", lambda r: ((r.uniform(0, 256, (12, 10, 3)).astype(F32), 32, False), {}),
+         atol=0, static=("n_bins",), tag="rgb"),
+    Case("features.histogram", "bin_indices", lambda r: ((r.uniform(0, 256, (12, 10, 3)).astype(F32), 16, True), {}),
+         atol=0, static=("n_bins",), tag="grey"),
+    Case("features.histogram", "box_mask", lambda r: (((20, 16), np.array([9.3, 7.1], F32)), {}), atol=0,
+         static=("patch_hw",)),
+    # histogram entries are k / n with n <= 120 counted pixels: float32 division error ~6e-8
+    Case("features.histogram", "compute_histogram",
+         lambda r: ((r.integers(0, 64, (12, 10)).astype(np.int32), (r.random((12, 10)) < 0.6).astype(F32), 64), {}),
+         atol=1e-6, static=("num_bins_total",)),
+    Case("features.histogram", "compute_histogram",  # empty mask: all zeros, not NaN
+         lambda r: ((r.integers(0, 64, (12, 10)).astype(np.int32), np.zeros((12, 10), F32), 64), {}),
+         atol=0, static=("num_bins_total",), tag="empty"),
+    Case("features.histogram", "likelihood_map",  # one division per pixel of values in [0, 1]
+         lambda r: ((r.integers(0, 40, (12, 10)).astype(np.int32),
+                     (r.random(40) * (r.random(40) < 0.7)).astype(F32),
+                     (r.random(40) * (r.random(40) < 0.7)).astype(F32)), {}), atol=1e-6),
+    # centre likelihood: the JAX side differences an integral image whose entries reach ~400 (780
+    # values <= 1), so float32 cancellation costs ~400 * 6e-8 = 2.4e-5 before the division by the
+    # box area (>= 30 px); 1e-5 covers the quotient.
+    Case("features.histogram", "center_likelihood",
+         lambda r: ((r.random((30, 26)).astype(F32), np.array([9.3, 6.6], F32), (11, 9)), {}), atol=1e-5,
+         static=("delta_hw",)),
+    Case("features.histogram", "center_likelihood",  # box larger than the patch: clipped boxes
+         lambda r: ((r.random((14, 12)).astype(F32), np.array([17.2, 12.5], F32), (9, 7)), {}), atol=1e-5,
+         static=("delta_hw",), tag="clipped"),
+    # --- translation features. grey: 3-term dot product of values <= 255 (float32 ulp 1.5e-5 there).
+    Case("features.translation", "grey", lambda r: ((_integer_patch(r, 10, 12),), {}), atol=1e-4),
+    Case("features.translation", "cell_mean", lambda r: ((r.uniform(0, 255, (18, 14)).astype(F32), 4), {}),
+         atol=1e-4, static=("cell_size",)),  # means of 16 values <= 255
+    # FHOG channels (<= ~0.5): tests/test_fhog.py measured ~7e-7 float32 error, bound 1e-5;
+    # the grey channel is a mean / 255, error ~1e-7.
+    Case("features.translation", "translation_features", lambda r: ((_integer_patch(r, 32, 24), 4), {}),
+         atol=1e-5, static=("cell_size",)),
+    Case("features.translation", "scale_sample_features", lambda r: ((_integer_patch(r, 16, 16), 4), {}),
+         atol=1e-5, static=("cell_size",)),
+    # --- scale filter
+    Case("scale", "scale_exponents", lambda r: ((33,), {}), atol=0, static=("num_scales",)),
+    Case("scale", "scale_factors", lambda r: ((33, 1.02), {}), atol=0, rtol=1e-6,  # float32 pow, ~1 ulp
+         static=("num_scales", "scale_step")),
+    Case("scale", "scale_window", lambda r: ((33,), {}), atol=1e-6, static=("num_scales",)),
+    Case("scale", "scale_labels_f", lambda r: ((33, 0.25), {}), atol=1e-5,  # |Y| <= sum y ~ 3.6
+         static=("num_scales", "scale_sigma_factor")),
+    # scale_samples: the patches are bilinear (not integer-valued); their float32 error (~3e-5
+    # grey levels) passes through FHOG's normalised gradients as ~1e-6 on features <= 0.5. Sizes
+    # floor(17 * 1.013 * 1.05^k) etc. stay >= 0.02 px from an integer, so the floor is the same on
+    # both sides (at an integer it is not: see test_scale_sample_sizes_on_the_scale_lattice).
+    Case("scale", "scale_samples",
+         lambda r: ((_frame(r, 40, 50), np.array([19.3, 24.6], F32), np.array([17.0, 13.0], F32), F32(1.013),
+                     rscale.scale_factors(5, 1.05).astype(F32), rscale.scale_window(5).astype(F32), (12, 12), 4, 1),
+                    {}), atol=1e-4, static=("model_hw", "cell_size", "taps")),
+    Case("scale", "scale_samples",  # taps 2, region leaving a padded canvas
+         lambda r: ((_frame(r, 40, 50), np.array([3.3, 30.6], F32), np.array([17.0, 13.0], F32), F32(0.93),
+                     rscale.scale_factors(3, 1.1).astype(F32), np.array([0.5, 1.0, 0.5], F32), (12, 16), 4, 2),
+                    {"valid_hw": np.array([36.0, 45.0], F32)}), atol=1e-4, static=("model_hw", "cell_size", "taps"),
+         tag="taps2-valid_hw"),
+    # scale train: |X|^2 summed over 40 rows of unit normals ~ 40 * 33: rtol 1e-5 (float32 sums)
+    Case("scale", "train",
+         lambda r: ((r.normal(size=(40, 33)).astype(F32), rscale.scale_labels_f(33, 0.25).astype(np.complex64)), {}),
+         atol=1e-4, rtol=1e-5),
+    Case("scale", "update", lambda r: ((_complex(r, 6, 17), r.random(17).astype(F32), _complex(r, 6, 17),
+                                        r.random(17).astype(F32), 0.025), {}), atol=1e-6),
+    Case("scale", "detect", lambda r: (_trained_scale(r, 40, 33) + (1e-3,), {}), atol=1e-5, jit=True),  # O(1)
+    # --- tracker helpers: sums of a few integers and halves, exact in float32
+    Case("tracker", "box_to_center", lambda r: ((np.array([10.3, 20.6, 31.0, 17.0], F32),), {}), atol=1e-5),
+    Case("tracker", "center_to_box", lambda r: ((np.array([29.1, 25.8], F32), np.array([17.0, 31.0], F32)), {}),
+         atol=1e-5),
+    Case("tracker", "areas", lambda r: ((np.array([30.0, 24.0], F32), np.array([120.0, 160.0], F32), 0.2), {}),
+         atol=0, static=("inner_padding",)),
+    Case("tracker", "template_ano_rate",  # float32 exp of an argument <= 34: relative error ~1e-6
+         lambda r: ((F32(0.62), (0.04, 0.1, -45.0, 0.75)), {}), atol=0, rtol=1e-5, static=("gammas",)),
+    Case("tracker", "mfo_params",  # host-side: the same static MFOParams
+         lambda r: ((configs.staple(mfo_num_moths=7, mfo_num_iters=5, mfo_pheromone=True),), {}), atol=0,
+         host=True),
+    Case("tracker", "areas",  # background clamped by a narrow frame
+         lambda r: ((np.array([41.0, 24.0], F32), np.array([60.0, 160.0], F32), 0.2), {}), atol=0,
+         static=("inner_padding",), tag="clamped"),
+]
+_CASE_IDS = [c.id for c in CASES]
+
+
+def _pair(case: Case):
+    return (getattr(importlib.import_module(f"jaxstaple.{case.module}"), case.name),
+            getattr(importlib.import_module(f"jaxstaple.reference.{case.module}"), case.name))
+
+
+def _jit(fn, static):
+    return jax.jit(fn, static_argnames=static)
+
+
+def _to_jax(value):
+    return jnp.asarray(value) if isinstance(value, (np.ndarray, np.generic)) else value
+
+
+def _leaves(out):
+    return list(out) if isinstance(out, tuple) else [out]
+
+
+def _assert_close(got, want, case: Case, what: str):
+    got, want = _leaves(got), _leaves(want)
+    assert len(got) == len(want), f"{case.id}: {len(got)} outputs vs {len(want)}"
+    for k, (g, w) in enumerate(zip(got, want)):
+        if dataclasses.is_dataclass(w):   # static host-side values (MFOParams) compare exactly
+            assert g == w, f"{case.id} output {k}: {g} vs {w}"
+            continue
+        g, w = np.asarray(g), np.asarray(w)
+        assert g.shape == w.shape, f"{case.id} output {k}: shape {g.shape} vs {w.shape} ({what})"
+        assert np.iscomplexobj(g) == np.iscomplexobj(w), f"{case.id} output {k}: real vs complex ({what})"
+        np.testing.assert_allclose(g, w, atol=case.atol, rtol=case.rtol, err_msg=f"{case.id} output {k} ({what})")
+
+
+@pytest.mark.parametrize("case", CASES, ids=_CASE_IDS)
+def test_matches_twin(case):
+    jax_fn, ref_fn = _pair(case)
+    args, kwargs = case.make(np.random.default_rng(0))
+    # jitted: one compile per case is cheaper than op-by-op dispatch of FHOG's many small ops
+    fn = jax_fn if case.host else _jit(jax_fn, case.static)
+    got = fn(*map(_to_jax, args), **{k: _to_jax(v) for k, v in kwargs.items()})
+    want = ref_fn(*args, **kwargs)
+    _assert_close(got, want, case, "JAX vs twin")
+
+
+@pytest.mark.parametrize("case", [c for c in CASES if c.jit], ids=[c.id for c in CASES if c.jit])
+def test_jit_equals_eager(case):
+    jax_fn, _ = _pair(case)
+    args, kwargs = case.make(np.random.default_rng(1))
+    args, kwargs = list(map(_to_jax, args)), {k: _to_jax(v) for k, v in kwargs.items()}
+    eager = jax_fn(*args, **kwargs)
+    jitted = _jit(jax_fn, case.static)(*args, **kwargs)
+    # Same float32 maths, but XLA fuses and contracts (a*b+c -> fma) differently under jit, so the
+    # results differ by float32 rounding like the twin's do: the case's own tolerance applies.
+    _assert_close(jitted, eager, case, "jit vs eager")
+
+
+def test_case_table_covers_every_public_function():
+    """Every array function of the twinned core modules has a parity case (init/step: end to end below)."""
+    covered = {(c.module, c.name) for c in CASES}
+    # step = locate + finish (no re-detection); redetect_phase has no twin yet (test below)
+    end_to_end = {("tracker", "init"), ("tracker", "step"), ("tracker", "locate"), ("tracker", "finish"),
+                  ("tracker", "redetect_phase")}
+    for module in ("subwindow", "dcf", "scale", "tracker", "features.histogram", "features.translation"):
+        mod = importlib.import_module(f"jaxstaple.{module}")
+        for name in mod.__all__:
+            if isinstance(getattr(mod, name), type):   # state NamedTuples: compared field by field below
+                continue
+            assert (module, name) in covered | end_to_end, f"no parity case for {module}.{name}"
+
+
+def test_twin_refuses_redetection():
+    """The twin covers the Staple path only; a re-detection config must fail loudly, not run Staple."""
+    from jaxstaple.reference import tracker as rtracker
+    config = configs.staple(redetection=True)
+    frame = np.zeros((40, 40, 3), np.uint8)
+    with pytest.raises(NotImplementedError, match="re-detection"):
+        rtracker.init(config, fixed_geometry(config), frame, np.array([10.0, 10.0, 12.0, 12.0], F32))
+
+
+@pytest.mark.parametrize("impl", ["jax", "twin"])
+@pytest.mark.xfail(strict=True, reason=(
+    "floor(base_target * scale_factor * factors[s]) on a product that is mathematically the integer "
+    "base_target (scale_factor = 1.02^k, factors[s] = 1.02^-k) lands on either side of it through "
+    "rounding, in float32 and float64 alike: the 'current size' scale sample is then cropped 1 px smaller"))
+def test_scale_sample_sizes_on_the_scale_lattice(impl):
+    """The scale sample whose relative factor cancels the current scale factor is the crop of the current
+    target size, at every scale factor the tracker can reach (scale_step ** integer)."""
+    module = importlib.import_module("jaxstaple.scale" if impl == "jax" else "jaxstaple.reference.scale")
+    cast = jnp.asarray if impl == "jax" else np.asarray
+    frame = cast(_frame(np.random.default_rng(2), 40, 50))
+    center, base = cast(np.array([19.5, 24.5], F32)), cast(np.array([30.0, 24.0], F32))
+    samples = module.scale_samples
+    if impl == "jax":
+        samples = _jit(samples, ("model_hw", "cell_size", "taps"))
+    factors = module.scale_factors(33, 1.02)
+    one = cast(np.ones(1, F32))
+    current = samples(frame, center, base, cast(F32(1.0)), one, one, (8, 8), 4, 1)
+    for k in range(33):
+        sample = samples(frame, center, base, factors[k], factors[32 - k: 33 - k], one, (8, 8), 4, 1)
+        np.testing.assert_array_equal(np.asarray(sample), np.asarray(current), err_msg=f"scale_factor index {k}")
+
+
+# ------------------------------------------------------------------------------------------------
+# End to end: the jitted JAX tracker against the twin tracker on a synthetic sequence.
+#
+# Staple's config on a small fixed geometry (64 x 64 patch: cheap compiles and a cheap twin), with one
+# change: scale_step = 2 (5 scales) instead of 1.02 (33). Powers of two are exact in float32 and float64,
+# so floor(base_target * scale_factor * factor) cannot come out differently on the two sides; with 1.02
+# it does, about every other frame after the first scale change (see the xfail test above), and the
+# runs then part. The translation path (CF, histograms, centre likelihood, merge, peak), the scale
+# filter, the confidence history and every update are exercised as in Staple.
+E2E_CONFIG = configs.staple(fixed_area=64.0**2, scale_step=2.0, num_scales=5)
+E2E_FRAMES = 41   # 40 tracked frames
+_IGNORED_FIELDS = ("key",)   # the twin draws no random numbers and carries the key unchanged
+
+# Per-field tolerances of the state after every frame, as (atol, rtol). Measured over 44 tracked frames:
+# centre identical (both land on the same multiples of 1/factor); filters ~1e-6 relative to their
+# largest entry, histograms ~2e-8: float32 rounding through FFTs, accumulated by the running averages.
+# The bounds keep >= 10x headroom; a wrong bin, mask, window or learning rate moves them by >= 1e-3.
+_STATE_TOL = {
+    "center_yx": (1e-3, 0), "prev_center_yx": (1e-3, 0),      # px; float32 ulp at 160 px is 1.5e-5
+    "base_target_hw": (0, 0), "scale_factor": (0, 1e-6),       # integers; powers of two
+    "min_scale_factor": (0, 1e-6), "max_scale_factor": (0, 1e-6),
+    "norm_target_hw": (1e-4, 0),                               # target * 64 / bg in float32
+    "cf_labels_f": (1e-5, 0),                                  # |Y| <= 2 pi sigma^2 ~ 2
+    "cf_num_f": (1e-6, 0),                                     # entries <= 0.1, measured 1e-7
+    "cf_den_f": (1e-5, 1e-5),                                  # entries <= 8, measured 3e-7
+    "fg_hist": (1e-6, 0), "bg_hist": (1e-6, 0),                # bins <= 0.04, measured 2e-8
+    "grey": (0, 0), "history_count": (0, 0), "frame_index": (0, 0),
+    "scale_num_f": (1e-5, 0),                                  # entries <= 1, measured 1e-6
+    "scale_den_f": (0, 1e-5),                                  # entries <= 160, measured 1e-4 abs
+    "w_pwp": (1e-7, 0), "apce_sum": (0, 1e-5), "fmax_sum": (0, 1e-5),  # float32 sums of 45 terms
+    "template": (0, 0), "match_fitness": (0, 0),               # re-detection off: constants
+    "frame_hw": (0, 0), "frame_hw_marker": (0, 0),
+}
+# StepOutput: the box is what users see (the brief: within 0.5 px); APCE / Fmax are maxima and
+# ratios of float32 responses (relative error ~1e-6).
+_OUTPUT_TOL = {
+    "box_xywh": (0.5, 0), "center_yx": (0.5, 0), "reliable": (0, 0), "apce": (0, 1e-4), "fmax": (1e-5, 0),
+    "w_pwp": (1e-7, 0), "redetected": (0, 0), "redetect_accepted": (0, 0), "mfo_fitness": (0, 0),
+    "match_fitness": (0, 0), "scale_index": (0, 0), "response_peak": (1e-5, 0),
+}
+
+
+def _sequence(seed, target_hw, num_frames):
+    return synthetic.make_sequence(num_frames, (120, 160), target_hw, seed=seed, zoom_per_frame=1.004)
+
+
+@pytest.fixture(scope="module")
+def jax_tracker():
+    """(init, step) jitted once for the module; vmapped step compiled on first use."""
+    from jaxstaple import tracker
+    geometry = fixed_geometry(E2E_CONFIG)
+    return (jax.jit(functools.partial(tracker.init, E2E_CONFIG, geometry)),
+            jax.jit(functools.partial(tracker.step, E2E_CONFIG, geometry)),
+            jax.jit(jax.vmap(functools.partial(tracker.step, E2E_CONFIG, geometry))))
+
+
+def _run_jax(init, step, seq):
+    state = init(seq.frames[0], seq.boxes_xywh[0])
+    states, outs = [jax.device_get(state)], []
+    for frame in seq.frames[1:]:
+        state, out = step(state, frame)
+        states.append(jax.device_get(state))
+        outs.append(jax.device_get(out))
+    return states, outs
+
+
+def _run_twin(seq):
+    from jaxstaple.reference import tracker as rtracker
+    geometry = fixed_geometry(E2E_CONFIG)
+    state = rtracker.init(E2E_CONFIG, geometry, seq.frames[0], seq.boxes_xywh[0])
+    states, outs = [state], []
+    for frame in seq.frames[1:]:
+        state, out = rtracker.step(E2E_CONFIG, geometry, state, frame)
+        states.append(state)
+        outs.append(out)
+    return states, outs
+
+
+@pytest.fixture(scope="module")
+def end_to_end(jax_tracker):
+    seq = _sequence(1, (30, 24), E2E_FRAMES)
+    return seq, _run_jax(*jax_tracker[:2], seq), _run_twin(seq)
+
+
+def _compare(got, want, tolerances, what):
+    assert got._fields == want._fields
+    for field in got._fields:
+        if field in _IGNORED_FIELDS:
+            continue
+        g, w = np.asarray(getattr(got, field)), np.asarray(getattr(want, field))
+        assert g.shape == w.shape, f"{what}: {field} shape {g.shape} vs {w.shape}"
+        atol, rtol = tolerances[field]
+        np.testing.assert_allclose(g, w, atol=atol, rtol=rtol, equal_nan=True, err_msg=f"{what}: {field}")
+
+
+def test_end_to_end_boxes_and_outputs(end_to_end):
+    seq, (_, jax_outs), (_, twin_outs) = end_to_end
+    assert len(jax_outs) == len(twin_outs) == E2E_FRAMES - 1
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        _compare(got, want, _OUTPUT_TOL, f"frame {t} output")
+    # the run must be a real track, not two trackers agreeing on a lost target
+    errors = [np.abs(np.asarray(o.center_yx) - (b[[1, 0]] + b[[3, 2]] / 2 - 0.5)).max()
+              for o, b in zip(jax_outs, seq.boxes_xywh[1:])]
+    assert max(errors) < 8.0, max(errors)
+
+
+def test_end_to_end_states(end_to_end):
+    _, (jax_states, _), (twin_states, _) = end_to_end
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        _compare(got, want, _STATE_TOL, f"state after frame {t}")
+
+
+def test_vmap_step_equals_loop(jax_tracker):
+    """Two different sequences (boxes, content) stacked on a batch axis step like each one alone."""
+    init, step, batched_step = jax_tracker
+    seqs = [_sequence(1, (30, 24), 4), _sequence(2, (22, 34), 4)]
+    singles = [_run_jax(init, step, s) for s in seqs]
+    state = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[init(s.frames[0], s.boxes_xywh[0]) for s in seqs])
+    for t in range(1, 4):
+        state, out = batched_step(state, jnp.stack([s.frames[t] for s in seqs]))
+        for b, (states, outs) in enumerate(singles):
+            lane = jax.tree_util.tree_map(lambda x: np.asarray(x)[b], (state, out))
+            # Same float32 maths; batching may only reorder XLA's reductions, so states agree to
+            # float32 rounding (filters ~1e-7 of their scale) and every discrete choice is the same.
+            for got, want in zip(lane, (states[t], outs[t - 1])):
+                for field in got._fields:
+                    g, w = np.asarray(getattr(got, field)), np.asarray(getattr(want, field))
+                    scale_ = max(float(np.max(np.abs(w))), 1.0) if w.size and w.dtype.kind in "fc" else 1.0
+                    np.testing.assert_allclose(g, w, atol=1e-5 * scale_, rtol=0, equal_nan=True,
+                                               err_msg=f"frame {t} lane {b}: {field}")
