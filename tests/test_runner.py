@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 import cv2
@@ -68,7 +67,7 @@ KILL_SCRIPT = textwrap.dedent("""
     from jaxstaple.eval import runner
     decode = runner._decode
     def slow_decode(*args):              # slow frames down so the kill lands while lanes are still running
-        time.sleep(0.02)
+        time.sleep(0.03)
         return decode(*args)
     runner._decode = slow_decode
     runner.evaluate({root!r}, trackers=("staple",), out={out!r}, batch_size={b}, progress=False,
@@ -76,32 +75,36 @@ KILL_SCRIPT = textwrap.dedent("""
 """)
 
 
+WATCH_SCRIPT = textwrap.dedent("""
+    import os, pathlib, signal, sys, time
+    pid, folder = int(sys.argv[1]), pathlib.Path(sys.argv[2])
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        done = sorted(p.name for p in folder.glob("*.txt")) if folder.is_dir() else []
+        if done:
+            os.kill(pid, signal.SIGKILL)
+            print(",".join(done))
+            break
+        time.sleep(0.005)
+""")
+
+
 @pytest.fixture(scope="module")
 def killed_run(tmp_path_factory):
     """A real run in a subprocess (started first, so it compiles while this process does), killed with
-    SIGKILL by a watcher thread as soon as the first result file appears."""
+    SIGKILL by a watchdog process (its own interpreter: this one may be busy compiling) as soon as the
+    first result file appears."""
     base = tmp_path_factory.mktemp("kill")
     root, out = make_tree(base / "data", KILL), base / "out"
     script = KILL_SCRIPT.format(root=str(root), out=str(out), b=B, small=SMALL)
     proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    seen: dict = {}
-
-    def watch():
-        deadline = time.monotonic() + 240
-        while proc.poll() is None and time.monotonic() < deadline:
-            done = sorted((out / "staple").glob("*.txt")) if (out / "staple").is_dir() else []
-            if done:
-                os.kill(proc.pid, signal.SIGKILL)
-                seen["at_kill"] = [p.name for p in done]
-                return
-            time.sleep(0.005)
-
-    watcher = threading.Thread(target=watch, daemon=True)
-    watcher.start()
-    yield root, out, proc, watcher, seen
-    if proc.poll() is None:
-        proc.kill()
-    proc.communicate()
+    watchdog = subprocess.Popen([sys.executable, "-c", WATCH_SCRIPT, str(proc.pid), str(out / "staple")],
+                                stdout=subprocess.PIPE, text=True)
+    yield root, out, proc, watchdog
+    for p in (watchdog, proc):
+        if p.poll() is None:
+            p.kill()
+        p.communicate()
 
 
 # ----------------------------------------------------------------------------- the main run
@@ -179,14 +182,14 @@ def test_rerun_skips_finished_sequences(tree, evaluated):
 
 
 def test_killed_run_loses_nothing(killed_run):
-    root, out, proc, watcher, seen = killed_run
-    watcher.join(timeout=300)
-    proc.wait(timeout=60)
-    assert "at_kill" in seen, f"no result file appeared; stderr: {proc.stderr.read()[-2000:]!r}"
-    assert proc.returncode == -signal.SIGKILL
+    root, out, proc, watchdog = killed_run
+    at_kill = watchdog.communicate(timeout=300)[0].strip()
+    _, stderr = proc.communicate(timeout=60)
+    assert at_kill, f"no result file appeared; stderr: {stderr[-2000:]!r}"
+    assert proc.returncode == -signal.SIGKILL, (proc.returncode, stderr[-2000:])
     seqs, _ = load_dataset(root)
     finished = [s for s in seqs if results.is_done(out, "staple", s)]
-    assert 1 <= len(finished) < len(seqs), "the kill should land midway"
+    assert 1 <= len(finished) < len(seqs), f"the kill should land midway: {at_kill} at the kill"
     # every visible result file is complete (atomic writes); leftovers are hidden temp files only
     assert all(results.is_done(out, "staple", s) for s in seqs if results.result_path(out, "staple", s.name).exists())
     before = {s.name: (results.result_path(out, "staple", s.name).stat().st_mtime_ns,
