@@ -22,10 +22,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxstaple import configs, synthetic
+from jaxstaple import configs, synthetic, tracker
 from jaxstaple.geometry import fixed_geometry
 from jaxstaple.reference import dcf as rdcf
 from jaxstaple.reference import scale as rscale
+from jaxstaple.reference import tracker as rtracker
 
 F32 = np.float32
 
@@ -274,7 +275,6 @@ def test_case_table_covers_every_public_function():
 
 def test_twin_refuses_redetection():
     """The twin covers the Staple path only; a re-detection config must fail loudly, not run Staple."""
-    from jaxstaple.reference import tracker as rtracker
     config = configs.staple(redetection=True)
     frame = np.zeros((40, 40, 3), np.uint8)
     with pytest.raises(NotImplementedError, match="re-detection"):
@@ -331,7 +331,10 @@ _STATE_TOL = {
     "cf_den_f": (1e-5, 1e-5),                                  # entries <= 8, measured 3e-7
     "fg_hist": (1e-6, 0), "bg_hist": (1e-6, 0),                # bins <= 0.04, measured 2e-8
     "grey": (0, 0), "history_count": (0, 0), "frame_index": (0, 0),
-    "scale_num_f": (1e-5, 0),                                  # entries <= 1, measured 1e-6
+    # entries <= 1.2. Bilinear crops of a noisy frame differ by up to ~1e-3 grey levels (position
+    # rounding x 255/px steps), which FHOG's normalised gradients turn into up to ~2e-5 on features
+    # <= 0.5 (measured 1e-6 on the main run, 1.7e-5 on the adaptive-fusion run, already at frame 0)
+    "scale_num_f": (1e-4, 0),
     "scale_den_f": (0, 1e-5),                                  # entries <= 160, measured 1e-4 abs
     "w_pwp": (1e-7, 0), "apce_sum": (0, 1e-5), "fmax_sum": (0, 1e-5),  # float32 sums of 45 terms
     "template": (0, 0), "match_fitness": (0, 0),               # re-detection off: constants
@@ -350,14 +353,18 @@ def _sequence(seed, target_hw, num_frames):
     return synthetic.make_sequence(num_frames, (120, 160), target_hw, seed=seed, zoom_per_frame=1.004)
 
 
+def _jitted(config):
+    """(init, step, vmapped step), each jitted; compiles happen on first call."""
+    geometry = fixed_geometry(config)
+    return (jax.jit(functools.partial(tracker.init, config, geometry)),
+            jax.jit(functools.partial(tracker.step, config, geometry)),
+            jax.jit(jax.vmap(functools.partial(tracker.step, config, geometry))))
+
+
 @pytest.fixture(scope="module")
 def jax_tracker():
-    """(init, step) jitted once for the module; vmapped step compiled on first use."""
-    from jaxstaple import tracker
-    geometry = fixed_geometry(E2E_CONFIG)
-    return (jax.jit(functools.partial(tracker.init, E2E_CONFIG, geometry)),
-            jax.jit(functools.partial(tracker.step, E2E_CONFIG, geometry)),
-            jax.jit(jax.vmap(functools.partial(tracker.step, E2E_CONFIG, geometry))))
+    """The E2E_CONFIG tracker, compiled once for the module."""
+    return _jitted(E2E_CONFIG)
 
 
 def _run_jax(init, step, seq):
@@ -370,13 +377,12 @@ def _run_jax(init, step, seq):
     return states, outs
 
 
-def _run_twin(seq):
-    from jaxstaple.reference import tracker as rtracker
-    geometry = fixed_geometry(E2E_CONFIG)
-    state = rtracker.init(E2E_CONFIG, geometry, seq.frames[0], seq.boxes_xywh[0])
+def _run_twin(seq, config=E2E_CONFIG):
+    geometry = fixed_geometry(config)
+    state = rtracker.init(config, geometry, seq.frames[0], seq.boxes_xywh[0])
     states, outs = [state], []
     for frame in seq.frames[1:]:
-        state, out = rtracker.step(E2E_CONFIG, geometry, state, frame)
+        state, out = rtracker.step(config, geometry, state, frame)
         states.append(state)
         outs.append(out)
     return states, outs
@@ -414,6 +420,23 @@ def test_end_to_end_states(end_to_end):
     _, (jax_states, _), (twin_states, _) = end_to_end
     for t, (got, want) in enumerate(zip(jax_states, twin_states)):
         _compare(got, want, _STATE_TOL, f"state after frame {t}")
+
+
+def test_end_to_end_adaptive_fusion_and_slow_updates():
+    """The paper's branches that the twin covers: adaptive fusion weights (SPEC 3) and slowed learning
+    while R = 0. Thresholds of 1 make R = 0 whenever APCE or Fmax falls below its running mean, so
+    both R values occur; tolerances as above (the weight is a float32 running average, ~1e-7)."""
+    config = dataclasses.replace(E2E_CONFIG, adaptive_fusion=True, unreliable_update="slow",
+                                 lambda_apce=1.0, lambda_f=1.0)
+    seq = _sequence(3, (26, 28), 10)
+    init, step, _ = _jitted(config)
+    (jax_states, jax_outs), (twin_states, twin_outs) = _run_jax(init, step, seq), _run_twin(seq, config)
+    reliable = [bool(o.reliable) for o in twin_outs]
+    assert any(reliable) and not all(reliable), reliable
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        _compare(got, want, {**_OUTPUT_TOL, "w_pwp": (1e-6, 0)}, f"frame {t} output")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        _compare(got, want, {**_STATE_TOL, "w_pwp": (1e-6, 0)}, f"state after frame {t}")
 
 
 def test_vmap_step_equals_loop(jax_tracker):

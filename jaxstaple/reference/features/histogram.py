@@ -17,13 +17,11 @@ __all__ = ["bin_indices", "box_mask", "compute_histogram", "likelihood_map", "ce
 def bin_indices(patch, n_bins: int, grey):
     """Histogram bin of every pixel. patch: float[h, w, 3] in 0..255. Returns int64[h, w]."""
     patch = np.asarray(patch, np.float64)
-    h, w = patch.shape[:2]
-    out = np.zeros((h, w), np.int64)
-    for r in range(h):
-        for c in range(w):
-            q = [min(max(math.floor(float(v) * n_bins / 256.0), 0), n_bins - 1) for v in patch[r, c, :3]]
-            out[r, c] = q[0] if bool(grey) else q[0] + n_bins * q[1] + n_bins * n_bins * q[2]
-    return out
+    channel_bins = np.clip(np.floor(patch[:, :, :3] * n_bins / 256.0), 0, n_bins - 1).astype(np.int64)
+    red, green, blue = channel_bins[:, :, 0], channel_bins[:, :, 1], channel_bins[:, :, 2]
+    if bool(grey):
+        return red
+    return red + n_bins * green + n_bins * n_bins * blue
 
 
 def box_mask(patch_hw: tuple[int, int], box_hw):
