@@ -1,9 +1,10 @@
 """The Staple core in JAX (float32) against its NumPy twin (float64, `jaxstaple.reference`).
 
-One case table (CASES) drives three checks, after jax's lax_reference tests: every function matches
-its twin fetched BY NAME; selected ones give the same result under `jax.jit` as eagerly. Then the whole
-tracker: a synthetic sequence through the jitted `init`/`step` and through the twin's, frame by frame;
-and `vmap(step)` over two stacked sequences equals stepping each alone.
+One case table (CASES) drives the per-function checks, after jax's lax_reference tests: every public
+function matches its twin fetched BY NAME (and the table must cover every one); selected ones give the
+same result under `jax.jit` as eagerly. Then the whole tracker: synthetic sequences through the jitted
+`init`/`step` and through the twin's, frame by frame, comparing every output and state field; and
+`vmap(step)` over two stacked sequences equals stepping each alone.
 
 Inputs are float32 (what the JAX side sees); the twin gets the very same values and computes in
 float64, so a difference is float32 rounding (or a bug), never different inputs. Patches fed to FHOG
