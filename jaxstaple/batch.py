@@ -117,47 +117,76 @@ def _mesh_sharding(batch_size: int):
     return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
 
 
+def _batched_step(config: StapleConfig, geometry: Geometry, state, frames, color_table, stepping):
+    """`tracker.step` for B lanes: vmapped locate, re-detection, finish, with the re-detection gate
+    lifted out of the vmap. Alone, `step` runs `redetect_phase` under `lax.cond(reliable, ...)`; under
+    `vmap` that cond would become a select and run the (costly) MFO search on every frame. Here it runs
+    under `lax.cond(any lane that steps is unreliable)` and each lane takes its result only when it
+    was unreliable, so every lane gets exactly what `step` gives it. stepping: bool[B]."""
+    located = jax.vmap(functools.partial(_tracker.locate, config, geometry))(state, frames)
+    if config.redetection:
+        need = stepping & ~located.reliable
+
+        def redetect(loc):
+            found = jax.vmap(lambda s, f, l: _tracker.redetect_phase(config, geometry, s, f, l, color_table))(
+                state, frames, loc)
+            return _lane_select(need, found, loc)
+        located = jax.lax.cond(jnp.any(need), redetect, lambda loc: loc, located)
+    return jax.vmap(lambda s, f, l: _tracker.finish(config, geometry, s, f, l, color_table))(state, frames, located)
+
+
 @functools.lru_cache(maxsize=16)
 def advance_fn(config: StapleConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
                shard: bool = False):
     """The jitted lane step for these static arguments (cached: one program per combination).
 
-    advance(state, frames, frame_hw, init_box_xywh, keys, reset, active) -> (state, StepOutput)
+    advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table) -> (state, StepOutput)
       state: TrackerState with leading axis B; frames: uint8[B, H, W, 3] (H, W = canvas_hw);
       frame_hw: f32[B, 2] real frame sizes; init_box_xywh: f32[B, 4]; keys: u32[B, 2];
-      reset: bool[B] lanes starting a sequence on this frame; active: bool[B] lanes stepping.
+      reset: bool[B] lanes starting a sequence on this frame; active: bool[B] lanes tracking;
+      color_table: f32[32768, 11] Color Names table (not batched) or None when the config needs none.
     Only the reset lanes read frame_hw, init_box_xywh and keys. The StepOutput rows of reset and
     inactive lanes are meaningless.
     """
     key = _static_key(config, geometry, canvas_hw, batch_size, shard)
-    init_one = functools.partial(_tracker.init, config, geometry)
-    step_one = functools.partial(_tracker.step, config, geometry)
 
-    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active):
+    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table):
         _TRACES[key] += 1           # runs at trace time only: counts compilations
-        stepped, out = jax.vmap(step_one)(state, frames)
-        state = _lane_select(active & ~reset, stepped, state)
+        stepping = active & ~reset
+        stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping)
+        state = _lane_select(stepping, stepped, state)
 
         def start(s):
-            fresh = jax.vmap(init_one)(frames, init_box_xywh, keys, frame_hw)
+            fresh = jax.vmap(lambda f, b, k, hw: _tracker.init(config, geometry, f, b, k, hw, color_table))(
+                frames, init_box_xywh, keys, frame_hw)
             return _lane_select(reset, fresh, s)
         state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
         return state, out
 
     if not shard:
         return jax.jit(advance)
-    sharding = _mesh_sharding(batch_size)
-    return jax.jit(advance, in_shardings=sharding, out_shardings=sharding)
+    lanes = _mesh_sharding(batch_size)
+    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
+    return jax.jit(advance, in_shardings=(lanes,) * 7 + (replicated,), out_shardings=lanes)
 
 
 def empty_state(config: StapleConfig, geometry: Geometry, canvas_hw, batch_size: int) -> _tracker.TrackerState:
     """A TrackerState of zeros with leading axis B (host NumPy arrays: building it compiles nothing).
     Its values are never used: a lane is reset before it steps."""
     B, (H, W) = int(batch_size), canvas_hw
-    spec = jax.eval_shape(jax.vmap(functools.partial(_tracker.init, config, geometry)),
+    table = _color_table(config)
+    table = None if table is None else jax.ShapeDtypeStruct(table.shape, table.dtype)
+    spec = jax.eval_shape(jax.vmap(lambda f, b, k, hw, t: _tracker.init(config, geometry, f, b, k, hw, t),
+                                   in_axes=(0, 0, 0, 0, None)),
                           jax.ShapeDtypeStruct((B, H, W, 3), jnp.uint8), jax.ShapeDtypeStruct((B, 4), jnp.float32),
-                          jax.ShapeDtypeStruct((B, 2), jnp.uint32), jax.ShapeDtypeStruct((B, 2), jnp.float32))
+                          jax.ShapeDtypeStruct((B, 2), jnp.uint32), jax.ShapeDtypeStruct((B, 2), jnp.float32), table)
     return jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), spec)
+
+
+def _color_table(config: StapleConfig):
+    """The Color Names table the config's template needs (as `api` loads it), or None."""
+    from .api import color_table_for
+    return color_table_for(config)[0]
 
 
 @functools.lru_cache(maxsize=None)
@@ -204,6 +233,10 @@ class LaneScheduler:
         # first (a host array there and sharded arrays later would trace the program twice)
         self._state = jax.device_put(state, _mesh_sharding(self.batch_size) if self.shard else None)
         self._key0 = default_key(0)
+        self._color_table = _color_table(config)
+        if self.shard and self._color_table is not None:
+            self._color_table = jax.device_put(self._color_table, jax.sharding.NamedSharding(
+                _mesh_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
         self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
 
     @property
@@ -316,7 +349,8 @@ class LaneScheduler:
                 return
 
             t0 = time.perf_counter()
-            self._state, out = self._advance(self._state, frames, frame_hw, boxes0, keys, reset, active)
+            self._state, out = self._advance(self._state, frames, frame_hw, boxes0, keys, reset, active,
+                                             self._color_table)
             out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
             elapsed = time.perf_counter() - t0
             self.stats["device_s"] += elapsed

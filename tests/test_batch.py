@@ -9,8 +9,10 @@ import pathlib
 import subprocess
 import sys
 import textwrap
+from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -186,6 +188,85 @@ def test_bad_jobs_fail_alone(first_run, seqs, config):
     for name, i in (("good0", 0), ("good1", 1)):
         assert out[name].error is None
         np.testing.assert_allclose(out[name].boxes_xywh, expected[i], rtol=0, atol=BOX_ATOL)
+
+
+class ToyState(NamedTuple):
+    value: jax.Array              # f32[]  last frame value
+    redetections: jax.Array       # i32[]  re-detections so far
+
+
+class ToyLocated(NamedTuple):
+    value: jax.Array              # f32[]
+    reliable: jax.Array           # bool[]
+    redetected: jax.Array         # bool[]
+
+
+class ToyOut(NamedTuple):
+    box_xywh: jax.Array           # f32[4] (value, redetections, redetected, 0)
+
+
+def test_redetection_gate_per_lane(monkeypatch):
+    """The MFO phase runs under one cond on "any stepping lane unreliable" and each lane takes its
+    result only when it was unreliable itself, as `tracker.step`'s own cond does for one sequence.
+    Toy phases stand in for locate/redetect/finish (a frame value of 255 means unreliable); a debug
+    callback counts how often the re-detection branch actually executes."""
+    from jaxstaple import tracker
+    executed = []
+    toy_init = lambda config, geometry, frame, box, key=None, frame_hw=None, color_table=None: ToyState(
+        frame[0, 0, 0].astype(jnp.float32), jnp.int32(0))
+
+    def toy_locate(config, geometry, state, frame):
+        v = frame[0, 0, 0].astype(jnp.float32)
+        return ToyLocated(v, v < 255, jnp.bool_(False))
+
+    def toy_redetect(config, geometry, state, frame, located, color_table=None):
+        jax.debug.callback(lambda: executed.append(1))
+        return located._replace(redetected=jnp.bool_(True))
+
+    def toy_finish(config, geometry, state, frame, located, color_table=None):
+        n = state.redetections + located.redetected.astype(jnp.int32)
+        box = jnp.stack([located.value, n.astype(jnp.float32), located.redetected.astype(jnp.float32), 0.0])
+        return ToyState(located.value, n), ToyOut(box)
+
+    for name, fn in (("init", toy_init), ("locate", toy_locate), ("redetect_phase", toy_redetect),
+                     ("finish", toy_finish)):
+        monkeypatch.setattr(tracker, name, fn)
+    config = js.configs.staple_mf(fixed_area=40.0**2)   # a config no other test compiles: its own program
+    assert config.redetection
+
+    def job(name, values):
+        frames = [np.full((16, 16, 3), v, np.uint8) for v in values]
+        return batch.Job(name, iter(frames), (16, 16), [4.0, 4.0, 6.0, 6.0], len(frames))
+
+    jobs = [job("a", [0, 255, 0, 255, 0]), job("b", [0, 0, 0, 0, 0]), job("c", [10, 20, 30])]
+    out = {r.job.name: r.boxes_xywh for r in batch.LaneScheduler(config, batch_size=2, canvas_hw=(16, 16)).run(jobs)}
+    np.testing.assert_array_equal(out["a"][1:, 2], [1, 0, 1, 0])      # re-detected exactly when unreliable
+    np.testing.assert_array_equal(out["a"][1:, 1], [1, 1, 2, 2])
+    np.testing.assert_array_equal(out["b"][1:, 2], 0)                 # its neighbour's MFO result not taken
+    np.testing.assert_array_equal(out["c"][1:, :2], [[20, 0], [30, 0]])
+    jax.effects_barrier()
+    assert len(executed) == 2      # only the two calls where lane a was unreliable ran the search
+
+
+@pytest.mark.skipif(not os.environ.get("JAXSTAPLE_SLOW_TESTS"),
+                    reason="compiles the full 'ours' tracker twice (~2 min on 2 cores): set JAXSTAPLE_SLOW_TESTS=1")
+def test_ours_with_redetection_equals_tracking_alone():
+    config = js.configs.ours(fixed_area=64.0**2)
+    seqs = [make_sequence(14, (96, 128), (20, 16), seed=0, occlusion=(5, 8), reappear_offset=(10, -20)),
+            make_sequence(9, (96, 128), (14, 22), seed=1),
+            make_sequence(12, (96, 128), (18, 18), seed=2, occlusion=(3, 6), reappear_offset=(-8, 15))]
+    got = batch.track_batch(config, [(s.frames, s.boxes_xywh[0]) for s in seqs], batch_size=2)
+    tracker = js.make_tracker(config, fixed_geometry(config))
+    redetected = 0
+    for seq, boxes in zip(seqs, got):
+        state = tracker.init(seq.frames[0], seq.boxes_xywh[0])
+        alone = [seq.boxes_xywh[0]]
+        for frame in seq.frames[1:]:
+            state, out = tracker.step(state, frame)
+            alone.append(np.asarray(out.box_xywh))
+            redetected += int(out.redetected)
+        np.testing.assert_allclose(boxes, np.stack(alone), rtol=0, atol=BOX_ATOL)
+    assert redetected > 0          # the occlusions did trigger re-detection
 
 
 def test_exact_geometry_needs_one_geometry():
