@@ -45,7 +45,9 @@ def scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, windo
 
     frame: uint8[H, W, 3] (valid_hw: its real size inside a padded canvas, or None); base_target_hw: float32[2]; scale_factor: float32[]; factors, window: float32[S].
     Returns float32[D, S] with D = (model_h // c) * (model_w // c) * 31."""
-    sizes = jnp.maximum(jnp.floor(base_target_hw[None] * scale_factor * factors[:, None]), 2.0)
+    # +1e-3 before the floor: scale_factor is a power of scale_step, so one product is mathematically the
+    # integer target size and float rounding must not put it 1 px below (the twin does the same)
+    sizes = jnp.maximum(jnp.floor(base_target_hw[None] * scale_factor * factors[:, None] + 1e-3), 2.0)
     patches = get_subwindows(frame, center_yx, sizes, model_hw, taps, valid_hw)
     feats = jax.vmap(scale_sample_features, in_axes=(0, None), out_axes=1)(patches, cell_size)
     return feats * window[None]

@@ -283,10 +283,6 @@ def test_twin_refuses_redetection():
 
 
 @pytest.mark.parametrize("impl", ["jax", "twin"])
-@pytest.mark.xfail(strict=True, reason=(
-    "floor(base_target * scale_factor * factors[s]) on a product that is mathematically the integer "
-    "base_target (scale_factor = 1.02^k, factors[s] = 1.02^-k) lands on either side of it through "
-    "rounding, in float32 and float64 alike: the 'current size' scale sample is then cropped 1 px smaller"))
 def test_scale_sample_sizes_on_the_scale_lattice(impl):
     """The scale sample whose relative factor cancels the current scale factor is the crop of the current
     target size, at every scale factor the tracker can reach (scale_step ** integer)."""
@@ -308,13 +304,11 @@ def test_scale_sample_sizes_on_the_scale_lattice(impl):
 # ------------------------------------------------------------------------------------------------
 # End to end: the jitted JAX tracker against the twin tracker on a synthetic sequence.
 #
-# Staple's config on a small fixed geometry (64 x 64 patch: cheap compiles and a cheap twin), with one
-# change: scale_step = 2 (5 scales) instead of 1.02 (33). Powers of two are exact in float32 and float64,
-# so floor(base_target * scale_factor * factor) cannot come out differently on the two sides; with 1.02
-# it does, about every other frame after the first scale change (see the xfail test above), and the
-# runs then part. The translation path (CF, histograms, centre likelihood, merge, peak), the scale
+# Staple's config on a small fixed geometry (64 x 64 patch: cheap compiles and a cheap twin), Staple's
+# own 33 scales of step 1.02. The scale-sample sizes are floored with a 1e-3 guard on both sides (see
+# test_scale_sample_sizes_on_the_scale_lattice), so the two precisions crop the same integer sizes. The translation path (CF, histograms, centre likelihood, merge, peak), the scale
 # filter, the confidence history and every update are exercised as in Staple.
-E2E_CONFIG = configs.staple(fixed_area=64.0**2, scale_step=2.0, num_scales=5)
+E2E_CONFIG = configs.staple(fixed_area=64.0**2)
 E2E_FRAMES = 41   # 40 tracked frames
 _IGNORED_FIELDS = ("key",)   # the twin draws no random numbers and carries the key unchanged
 
@@ -324,8 +318,10 @@ _IGNORED_FIELDS = ("key",)   # the twin draws no random numbers and carries the 
 # The bounds keep >= 10x headroom; a wrong bin, mask, window or learning rate moves them by >= 1e-3.
 _STATE_TOL = {
     "center_yx": (1e-3, 0), "prev_center_yx": (1e-3, 0),      # px; float32 ulp at 160 px is 1.5e-5
-    "base_target_hw": (0, 0), "scale_factor": (0, 1e-6),       # integers; powers of two
-    "min_scale_factor": (0, 1e-6), "max_scale_factor": (0, 1e-6),
+    # scale factors are products/powers of 1.02 with exponents up to ~120: float32 pow and repeated
+    # products carry ~exponent * 6e-8 relative error, so 2e-5 relative
+    "base_target_hw": (0, 0), "scale_factor": (0, 2e-5),
+    "min_scale_factor": (0, 2e-5), "max_scale_factor": (0, 2e-5),
     "norm_target_hw": (1e-4, 0),                               # target * 64 / bg in float32
     "cf_labels_f": (1e-5, 0),                                  # |Y| <= 2 pi sigma^2 ~ 2
     "cf_num_f": (1e-6, 0),                                     # entries <= 0.1, measured 1e-7
@@ -335,8 +331,10 @@ _STATE_TOL = {
     # entries <= 1.2. Bilinear crops of a noisy frame differ by up to ~1e-3 grey levels (position
     # rounding x 255/px steps), which FHOG's normalised gradients turn into up to ~2e-5 on features
     # <= 0.5 (measured 1e-6 on the main run, 1.7e-5 on the adaptive-fusion run, already at frame 0)
-    "scale_num_f": (1e-4, 0),
-    "scale_den_f": (0, 1e-5),                                  # entries <= 160, measured 1e-4 abs
+    # With Staple's 1.02 scale step the scale crops are many small non-integer resamplings; a feature on a
+    # gradient-orientation bin edge then moves by up to ~2.7e-3 (measured, frame 20) on entries ~3, 0.1%.
+    "scale_num_f": (5e-3, 0),
+    "scale_den_f": (0, 1e-4),       # entries <= 160; with 1.02 scales measured 2.6e-5 relative (frame 20)
     "w_pwp": (1e-7, 0), "apce_sum": (0, 1e-5), "fmax_sum": (0, 1e-5),  # float32 sums of 45 terms
     "template": (0, 0), "match_fitness": (0, 0),               # re-detection off: constants
     "frame_hw": (0, 0), "frame_hw_marker": (0, 0),

@@ -30,6 +30,8 @@ def template_features(patch, cell_size: int, color_table, kind: str = "cn_grey_h
         return hog
     num_template_channels(kind)
     cn = color_names_map(patch, color_table)                       # [h, w, 10]
-    cn_cells = jnp.stack([cell_mean(cn[..., i], cell_size) for i in range(cn.shape[-1])], axis=-1)
+    h, w = hog.shape[0], hog.shape[1]
+    # one block-mean over all ten channels: per-channel means made XLA re-run the table gather ten times
+    cn_cells = cn[: h * cell_size, : w * cell_size].reshape(h, cell_size, w, cell_size, -1).mean(axis=(1, 3))
     g = cell_mean(grey(patch), cell_size) / 255.0
     return jnp.concatenate([hog, cn_cells, g[..., None]], axis=-1)

@@ -62,7 +62,7 @@ def scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, windo
     (at least 2) pixel patch around `center_yx`, resampled to `model_hw`. Returns float64[D, S]."""
     columns = []
     for s in range(len(factors)):
-        size = [max(math.floor(float(base_target_hw[a]) * float(scale_factor) * float(factors[s])), 2.0)
+        size = [max(math.floor(float(base_target_hw[a]) * float(scale_factor) * float(factors[s]) + 1e-3), 2.0)
                 for a in range(2)]
         patch = get_subwindow(frame, center_yx, size, model_hw, taps, valid_hw)
         columns.append(float(window[s]) * scale_sample_features(patch, cell_size))
