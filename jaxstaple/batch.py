@@ -12,8 +12,10 @@ of the jitted `advance` function moves every lane on by one frame:
   - lanes flagged `reset` start a new sequence on this frame: `jax.vmap(tracker.init)` runs inside
     `lax.cond(jnp.any(reset), ...)`, so the init is computed only on calls where some lane needs it,
     and its result is taken per lane with `jnp.where(reset, ...)`;
-  - the other `active` lanes take `jax.vmap(tracker.step)`; inactive lanes (nothing left to run)
-    keep their state (the step is computed for them too, on an empty frame, and thrown away).
+  - the other `active` lanes take the vmapped step (`tracker.locate`, `redetect_phase`, `finish`,
+    with the re-detection's `lax.cond` lifted out of the vmap: it runs when any stepping lane is
+    unreliable, and only those lanes take its result); inactive lanes (nothing left to run) keep
+    their state (the step is computed for them too, on an empty frame, and thrown away).
 
 When a sequence ends, its lane takes the next job on the very next call, so lanes do not wait for
 the longest sequence of a group. Frames of every size are padded (bottom/right, zeros) into one
@@ -26,8 +28,8 @@ config and geometry, up to float32 rounding (tests/test_batch.py).
 
 Sharding (`shard=True`): the batch axis is split over all local devices with a `NamedSharding` over
 a one-axis `Mesh(devices, ('batch',))`; B must be a multiple of the device count. Every leaf of the
-state, the frames and the outputs is sharded on its leading axis; the `jnp.any(reset)` predicate is
-the one cross-device reduction.
+state, the frames and the outputs is sharded on its leading axis (the Color Names table is
+replicated); the `jnp.any(...)` predicates of the two conds are the only cross-device reductions.
 
 Timing: `LaneResult.times_s[t]` is the wall time of the call that produced frame t (from handing
 the padded batch to the device to the boxes being back on the host) divided by the number of lanes
@@ -40,7 +42,7 @@ import collections
 import dataclasses
 import functools
 import time
-from typing import Any, Iterable, Iterator, NamedTuple
+from typing import Any, Callable, Iterable, Iterator, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -282,12 +284,14 @@ class LaneScheduler:
         lane.boxes[0] = box
         return lane, self._next_frame(lane), box
 
-    def run(self, jobs: Iterable[Job], *, lookahead: int = 1) -> Iterator[LaneResult]:
+    def run(self, jobs: Iterable[Job], *, lookahead: int = 1,
+            on_step: Callable[[int], None] | None = None) -> Iterator[LaneResult]:
         """Track every job; yields one LaneResult per job, in the order they finish.
 
         Jobs are pulled from `jobs` lazily, `lookahead` ahead of a free lane (so a frame source that
         decodes ahead can start before its lane frees up). A job whose frames or box are bad ends
-        with `error` set and the others go on."""
+        with `error` set and the others go on. on_step(num_active) is called after every call
+        (progress bars)."""
         B, (H, W) = self.batch_size, self.canvas_hw
         source = iter(jobs)
         queue: collections.deque = collections.deque()
@@ -357,6 +361,8 @@ class LaneScheduler:
             self.stats["calls"] += 1
             self.stats["lane_frames"] += num_active
             share = elapsed / num_active
+            if on_step is not None:
+                on_step(num_active)
 
             for b in range(B):
                 lane = lanes[b]

@@ -227,21 +227,18 @@ def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, 
     depth = max(2, min(8, 64 // max(batch_size, 1)))   # bounded memory: about 64 decoded frames in flight
 
     def jobs():
-        for seq in todo:
+        # longest first (LPT): the lanes then run out of work close together, so few calls at the end
+        # step a part-empty batch
+        for seq in sorted(todo, key=lambda s: -s.num_frames):
             yield Job(seq.name, FrameReader(pool, seq.frame_paths, sizes[seq.name], rgb=True, depth=depth),
                       sizes[seq.name], seq.init_box_xywh, seq.num_frames, payload=seq)
 
-    frames_before = 0
-    for res in scheduler.run(jobs()):
+    for res in scheduler.run(jobs(), on_step=lambda n: progress.update(frames=n)):
         seq = res.job.payload
-        lane_frames = scheduler.stats["lane_frames"]
-        progress.update(frames=lane_frames - frames_before)
-        frames_before = lane_frames
         if res.error:
             record(seq, None, None, res.error)
         else:
             record(seq, res.boxes_xywh, res.times_s, None)
-    progress.update(frames=scheduler.stats["lane_frames"] - frames_before)
     return dict(scheduler.stats)
 
 
@@ -250,17 +247,17 @@ def _run_opencv(spec, todo, sizes, out, pool, *, progress, record):
     for seq in todo:
         reader = FrameReader(pool, seq.frame_paths, sizes[seq.name], rgb=False, depth=8)
         try:
-            boxes, times = _track_opencv(spec.factory, reader, seq, sizes[seq.name], stats)
+            boxes, times = _track_opencv(spec.factory, reader, seq, sizes[seq.name], stats,
+                                         lambda: progress.update(frames=1))
         except Exception as exc:
             reader.close()
             record(seq, None, None, " ".join(str(exc).split()))
             continue
-        progress.update(frames=seq.num_frames)
         record(seq, boxes, times, None)
     return stats
 
 
-def _track_opencv(factory, reader, seq: Sequence, frame_hw, stats):
+def _track_opencv(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
     """One sequence through an OpenCV tracker. A frame where `update` reports failure keeps the previous
     box (OpenCV's box is then undefined). Boxes are 0-based like ours: OpenCV's Rect is 0-based too."""
     from ..validation import check_box
@@ -286,6 +283,7 @@ def _track_opencv(factory, reader, seq: Sequence, frame_hw, stats):
         stats["wait_s"] += t1 - t0
         stats["device_s"] += times[t]
         stats["lane_frames"] += 1
+        on_frame()
     return boxes, times
 
 

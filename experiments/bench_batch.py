@@ -1,0 +1,184 @@
+"""Aggregate frames/s of batched evaluation (jaxstaple.batch) against tracking sequences one by one.
+
+    python experiments/bench_batch.py [ROOT] [--batch-sizes 1,4,16,64] [--tracker staple]
+                                      [--max-frames N] [--workers 4]
+
+ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks the same frames
+(the first --max-frames of each sequence, all by default), in one run:
+
+  sequential/preloaded  each sequence alone through `make_tracker` (unpadded frames), one after
+                        another, frames already in memory: the tracker alone
+  sequential/e2e        the same, each frame decoded (cv2.imread + BGR->RGB) right before its step:
+                        decode not overlapped
+  batch B/preloaded     the lane scheduler with B lanes, frames in memory
+  batch B/e2e           the lane scheduler fed by `eval.runner.FrameReader` (a decode thread pool)
+
+Compilation is done before timing (a warm-up per program) and reported apart. The columns say where
+the time goes: compute (time in the tracker: `advance` calls, or init/step with the box fetched),
+decode (time spent decoding, or waiting for decoded frames in the batched e2e runs, i.e. what the
+pool did not hide) and pack (padding frames into the canvas). The ratio compares a mode with the
+sequential run of the same kind (preloaded with preloaded, e2e with e2e).
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import dataclasses
+import os
+import pathlib
+import sys
+import time
+
+import cv2
+import jax
+import numpy as np
+
+import jaxstaple as js
+from jaxstaple import batch
+from jaxstaple.datasets import load_dataset
+from jaxstaple.eval.runner import FrameReader
+from jaxstaple.geometry import fixed_geometry
+
+DEFAULT_ROOT = pathlib.Path("..") / "shared" / "data" / "sequences"
+
+
+def decode_rgb(path: str) -> np.ndarray:
+    frame = cv2.imread(path, cv2.IMREAD_COLOR)
+    if frame is None:
+        raise OSError(f"cannot read frame {path}")
+    return cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+
+
+def load(root, max_frames):
+    seqs, failures = load_dataset(root)
+    for f in failures:
+        print(f"skipped {f}", file=sys.stderr)
+    if max_frames:
+        seqs = [dataclasses.replace(s, frame_paths=s.frame_paths[:max_frames], gt_xywh=s.gt_xywh[:max_frames])
+                for s in seqs]
+    return seqs
+
+
+def sequential(tracker, seqs, frames=None):
+    """Each sequence alone, one after another. frames: preloaded list per sequence, or None to decode
+    each frame just before its step. Returns (wall_s, compute_s, decode_s)."""
+    compute = decode = 0.0
+    t_start = time.perf_counter()
+    for i, seq in enumerate(seqs):
+        for t, path in enumerate(seq.frame_paths):
+            t0 = time.perf_counter()
+            frame = frames[i][t] if frames is not None else decode_rgb(path)
+            t1 = time.perf_counter()
+            if t == 0:
+                state = tracker.init(frame, seq.init_box_xywh)
+                jax.block_until_ready(state.center_yx)
+            else:
+                state, out = tracker.step(state, frame)
+                np.asarray(out.box_xywh)           # the box on the host, as an evaluation needs it
+            decode += t1 - t0
+            compute += time.perf_counter() - t1
+    return time.perf_counter() - t_start, compute, decode
+
+
+def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8):
+    """All sequences through the lane scheduler. Returns (wall_s, stats)."""
+    scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw)
+    order = sorted(range(len(seqs)), key=lambda i: -seqs[i].num_frames)   # longest first, as eval.runner does
+    seqs = [seqs[i] for i in order]
+    frames = None if frames is None else [frames[i] for i in order]
+    if frames is not None:
+        jobs = [batch.Job(s.name, iter(f), sizes[s.name], s.init_box_xywh, s.num_frames) for s, f in zip(seqs, frames)]
+    else:
+        jobs = (batch.Job(s.name, FrameReader(pool, s.frame_paths, sizes[s.name], depth=depth), sizes[s.name],
+                          s.init_box_xywh, s.num_frames) for s in seqs)
+    t0 = time.perf_counter()
+    for res in scheduler.run(jobs):
+        if res.error:
+            raise RuntimeError(f"{res.job.name}: {res.error}")
+    return time.perf_counter() - t0, scheduler.stats
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("root", nargs="?", default=str(DEFAULT_ROOT))
+    ap.add_argument("--batch-sizes", default="1,4,16,64")
+    ap.add_argument("--tracker", default="staple", help="a jaxstaple preset (configs.by_name)")
+    ap.add_argument("--max-frames", type=int, default=0, help="first N frames of each sequence (0: all)")
+    ap.add_argument("--fixed-area", type=float, default=None, help="override the config's fixed_area (quick runs)")
+    ap.add_argument("--workers", type=int, default=min(4, os.cpu_count() or 1), help="decode threads")
+    args = ap.parse_args(argv)
+    sizes_b = [int(b) for b in args.batch_sizes.split(",") if b.strip()]
+    config = js.configs.by_name(args.tracker)
+    if args.fixed_area:
+        config = dataclasses.replace(config, fixed_area=args.fixed_area)
+    seqs = load(args.root, args.max_frames)
+    if not seqs:
+        raise SystemExit(f"no sequences under {args.root}")
+    num_frames = sum(s.num_frames for s in seqs)
+    load0 = os.getloadavg()
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform} ({os.cpu_count()} cpus), tracker {args.tracker}, "
+          f"{len(seqs)} sequences, {num_frames} frames, {args.workers} decode threads; "
+          f"load average {load0[0]:.1f} / {load0[1]:.1f} / {load0[2]:.1f} (1/5/15 min) at start", flush=True)
+
+    t0 = time.perf_counter()
+    frames = [[decode_rgb(p) for p in s.frame_paths] for s in seqs]
+    decode_1t = time.perf_counter() - t0
+    sizes = {s.name: f[0].shape[:2] for s, f in zip(seqs, frames)}
+    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    pixels = sum(f[0].shape[0] * f[0].shape[1] * len(f) for f in frames)
+    with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
+        t0 = time.perf_counter()
+        list(pool.map(decode_rgb, [p for s in seqs for p in s.frame_paths]))
+        decode_pool = time.perf_counter() - t0
+    print(f"decode: {num_frames / decode_1t:.0f} frames/s on one thread, {num_frames / decode_pool:.0f} frames/s "
+          f"on {args.workers} threads ({pixels / num_frames / 1e6:.2f} Mpixel per frame on average); "
+          f"canvas {canvas[1]}x{canvas[0]}", flush=True)
+
+    rows = []
+    tracker = js.make_tracker(config, fixed_geometry(config))
+    t0 = time.perf_counter()
+    for hw in sorted(set(sizes.values())):      # warm-up: one (init, step) compile per frame size
+        s, f = next((s, f) for s, f in zip(seqs, frames) if sizes[s.name] == hw)
+        jax.block_until_ready(tracker.step(tracker.init(f[0], s.init_box_xywh), f[1 % len(f)]))
+    print(f"sequential: compiled {len(set(sizes.values()))} frame sizes in {time.perf_counter() - t0:.1f} s", flush=True)
+    wall, compute, decode = sequential(tracker, seqs, frames)
+    rows.append(("sequential", "-", "preloaded", wall, compute, decode, 0.0))
+    wall, compute, decode = sequential(tracker, seqs, None)
+    rows.append(("sequential", "-", "e2e", wall, compute, decode, 0.0))
+    base = {"preloaded": rows[0][3], "e2e": rows[1][3]}
+    _print_rows(rows[:2], num_frames, base)
+
+    with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
+        for b in sizes_b:
+            t0 = time.perf_counter()     # warm-up: compile this B's program on a two-frame job
+            s0, f0 = seqs[0], frames[0]
+            batched(config, [dataclasses.replace(s0, frame_paths=s0.frame_paths[:2], gt_xywh=s0.gt_xywh[:2])],
+                    b, canvas, sizes, [f0[:2]])
+            print(f"batch {b}: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
+            new = []
+            wall, st = batched(config, seqs, b, canvas, sizes, frames)
+            new.append(("batch", b, "preloaded", wall, st["device_s"], st["wait_s"], st["pack_s"]))
+            depth = max(2, min(8, 64 // b))
+            wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth)
+            new.append(("batch", b, "e2e", wall, st["device_s"], st["wait_s"], st["pack_s"]))
+            _print_rows(new, num_frames, base)
+            print(f"           {st['calls']} calls x {b} lanes = {st['calls'] * b} lane slots for {num_frames} "
+                  f"frames ({1 - num_frames / (st['calls'] * b):.0%} of the slots idle: the tail)", flush=True)
+            rows += new
+    load1 = os.getloadavg()
+    print(f"\nload average {load1[0]:.1f} / {load1[1]:.1f} / {load1[2]:.1f} at the end")
+    print("\nsummary")
+    _print_rows(rows, num_frames, base, header=True)
+
+
+def _print_rows(rows, num_frames, base, header=True):
+    if header:
+        print(f"{'mode':>10} {'B':>3} {'kind':>9} {'wall s':>8} {'frames/s':>9} {'ratio':>6} "
+              f"{'compute s':>10} {'decode s':>9} {'pack s':>7}")
+    for mode, b, kind, wall, compute, decode, pack in rows:
+        print(f"{mode:>10} {b!s:>3} {kind:>9} {wall:8.1f} {num_frames / wall:9.1f} {base[kind] / wall:6.2f} "
+              f"{compute:10.1f} {decode:9.1f} {pack:7.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
