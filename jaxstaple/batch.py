@@ -214,7 +214,8 @@ class LaneScheduler:
     batch_size: B; canvas_hw: (H, W) static canvas, at least every job's frame_hw;
     geometry: default `fixed_geometry(config)`; shard: split B over all local devices.
     `stats` accumulates: calls, lane_frames (frames tracked), device_s (time in `advance`, boxes
-    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas).
+    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas),
+    warm_up_s (the first, empty call: compilation when the program is new).
     """
 
     def __init__(self, config: StapleConfig, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
@@ -239,7 +240,8 @@ class LaneScheduler:
         if self.shard and self._color_table is not None:
             self._color_table = jax.device_put(self._color_table, jax.sharding.NamedSharding(
                 _mesh_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
-        self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
+        self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0, "warm_up_s": 0.0}
+        self._warm = False
 
     @property
     def state(self) -> _tracker.TrackerState:
@@ -250,6 +252,23 @@ class LaneScheduler:
     def num_traces(self) -> int:
         """Compilations of this scheduler's program so far (shared with every scheduler of the same statics)."""
         return num_traces(self.config, self.geometry, self.canvas_hw, self.batch_size, self.shard)
+
+    def warm_up(self) -> float:
+        """Compile the program (when not compiled yet) with one call in which no lane is active, so
+        that no frame's time includes the compilation. The state is unchanged. Returns the seconds
+        it took; `run` calls it first."""
+        if self._warm:
+            return 0.0
+        B, (H, W) = self.batch_size, self.canvas_hw
+        none = np.zeros(B, bool)
+        t0 = time.perf_counter()
+        self._state, out = self._advance(self._state, np.zeros((B, H, W, 3), np.uint8), np.ones((B, 2), np.float32),
+                                         np.zeros((B, 4), np.float32), np.zeros((B, 2), np.uint32), none, none,
+                                         self._color_table)
+        jax.block_until_ready(out.box_xywh)
+        self._warm = True
+        self.stats["warm_up_s"] = time.perf_counter() - t0
+        return self.stats["warm_up_s"]
 
     def _next_frame(self, lane: _Lane):
         t0 = time.perf_counter()
@@ -292,6 +311,7 @@ class LaneScheduler:
         decodes ahead can start before its lane frees up). A job whose frames or box are bad ends
         with `error` set and the others go on. on_step(num_active) is called after every call
         (progress bars)."""
+        self.warm_up()
         B, (H, W) = self.batch_size, self.canvas_hw
         source = iter(jobs)
         queue: collections.deque = collections.deque()

@@ -179,6 +179,10 @@ class Progress:
         self.start = time.perf_counter()
         self._last = 0.0
 
+    def restart(self):
+        """Restart the frames/s clock (after a compilation)."""
+        self.start = time.perf_counter()
+
     def line(self) -> str:
         elapsed = max(time.perf_counter() - self.start, 1e-9)
         width = 20
@@ -224,6 +228,11 @@ class Progress:
 def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, progress, record):
     from ..batch import Job, LaneScheduler
     scheduler = LaneScheduler(spec.config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
+    seconds = scheduler.warm_up()          # compile before the clock of the progress bar starts
+    progress.restart()
+    if seconds > 1.0:
+        progress.note(f"{spec.name}: compiled the batched program (B={batch_size}, canvas "
+                      f"{canvas_hw[1]}x{canvas_hw[0]}) in {seconds:.1f} s")
     depth = max(2, min(8, 64 // max(batch_size, 1)))   # bounded memory: about 64 decoded frames in flight
 
     def jobs():
@@ -303,7 +312,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
       workers: decoding threads (default min(4, cpu count)). report: build report.json and plots.
 
     Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
-    failed ({name: message}), frames, seconds and stats; `load_failures`; `failed` (one line each);
+    failed ({name: message}), frames (of the sequences done), seconds (wall time of the run, without
+    compile_s, the compilation) and the scheduler's stats; `load_failures`; `failed` (one line each);
     `report` (the report dict, or None) and `report_error`.
     Raises UsageError (a ValueError, one line) for unusable arguments, before any work.
     """
@@ -344,7 +354,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
         for spec in specs:
             todo = [s for s in seqs if not results.is_done(out, spec.name, s)]
             entry = {"done": [], "skipped": [s.name for s in seqs if s not in todo], "failed": {},
-                     "frames": 0, "seconds": 0.0, "stats": {}}
+                     "frames": 0, "seconds": 0.0, "compile_s": 0.0, "stats": {}}
             summary["trackers"][spec.name] = entry
             if todo and sizes is None:
                 # every selected sequence, done or not, so that a rerun uses the same canvas (and program)
@@ -375,7 +385,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
                                               shard=shard, progress=bar, record=record)
             elif runnable:
                 entry["stats"] = _run_opencv(spec, runnable, sizes, out, pool, progress=bar, record=record)
-            entry["seconds"] = time.perf_counter() - t0
+            entry["compile_s"] = float(entry["stats"].get("warm_up_s", 0.0))
+            entry["seconds"] = time.perf_counter() - t0 - entry["compile_s"]
             entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
             bar.close()
     if report:
@@ -430,8 +441,9 @@ def eval_main(argv=None) -> int:
         return int(exc.code or 0)
     for name, t in summary["trackers"].items():
         fps = f", {t['frames'] / t['seconds']:.1f} frames/s" if t["seconds"] > 0 and t["frames"] else ""
+        compiled = f" (+ {t['compile_s']:.1f} s compiling)" if t["compile_s"] > 1.0 else ""
         print(f"{name}: {len(t['done'])} done, {len(t['skipped'])} already complete, "
-              f"{len(t['failed'])} failed{fps}" + (" (compilation included)" if fps else ""))
+              f"{len(t['failed'])} failed{fps}{compiled}")
     if summary["failed"]:
         print(f"{len(summary['failed'])} failed:")
         for line in summary["failed"]:
