@@ -7,13 +7,11 @@ import contextlib
 import dataclasses
 import io
 import json
-import os
 import pathlib
 import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import cv2
 import numpy as np
