@@ -50,6 +50,17 @@ def variant_set(name: str) -> dict:
     if name == "lambdas":
         return {f"ours lambda_apce={a} lambda_f={f}": r(ours, lambda_apce=a, lambda_f=f)
                 for a in (0.3, 0.4, 0.5) for f in (0.5, 0.6, 0.7)}
+    if name == "tune":
+        out = {}
+        for a, f in ((0.2, 0.3), (0.3, 0.4), (0.4, 0.5)):
+            for u in ("normal", "slow", "freeze"):
+                out[f"ours all-frame history, lambda_apce={a} lambda_f={f}, {u} updates"] = r(
+                    ours, history_reliable_only=False, lambda_apce=a, lambda_f=f, unreliable_update=u)
+        return out
+    if name == "tune2":
+        return {f"ours all-frame history, lambda_apce={a} lambda_f={f}, {u} updates": r(
+                    ours, history_reliable_only=False, lambda_apce=a, lambda_f=f, unreliable_update=u)
+                for a, f, u in ((0.4, 0.5, "freeze"), (0.4, 0.5, "normal"), (0.3, 0.4, "freeze"))}
     if name == "updates":
         return {f"ours unreliable_update={u}": r(ours, unreliable_update=u) for u in ("normal", "slow", "freeze")}
     raise SystemExit(f"unknown set {name!r}")
