@@ -34,14 +34,12 @@ def variant_set(name: str) -> dict:
             "staple": staple,
             "staple_mf": mf,
             "ours": ours,
+            "ours_occlusion": configs.ours_occlusion(),
             "staple + adaptive fusion": r(staple, adaptive_fusion=True),
-            "staple + freeze while R=0": r(staple, unreliable_update="freeze"),
             "staple_mf + gaussian init": r(mf, mfo_gaussian_init=True),
             "staple_mf + pheromone": r(mf, mfo_pheromone=True),
             "staple_mf + 42-dim template": r(mf, template_kind="cn_grey_hog"),
             "ours - adaptive fusion": r(ours, adaptive_fusion=False),
-            "ours - gaussian init": r(ours, mfo_gaussian_init=False),
-            "ours - pheromone": r(ours, mfo_pheromone=False),
             "ours, HOG-only template": r(ours, template_kind="hog"),
         }
     if name == "geometry":
@@ -60,7 +58,12 @@ def variant_set(name: str) -> dict:
     if name == "tune2":
         return {f"ours all-frame history, lambda_apce={a} lambda_f={f}, {u} updates": r(
                     ours, history_reliable_only=False, lambda_apce=a, lambda_f=f, unreliable_update=u)
-                for a, f, u in ((0.4, 0.5, "freeze"), (0.4, 0.5, "normal"), (0.3, 0.4, "freeze"))}
+                for a, f, u in ((0.4, 0.5, "freeze"), (0.3, 0.4, "freeze"), (0.4, 0.5, "slow"))}
+    if name == "tune3":
+        return {f"ours reliable-only history, lambda_apce={a} lambda_f={f}, {u}, scale frozen": r(
+                    ours, history_reliable_only=True, lambda_apce=a, lambda_f=f, unreliable_update=u,
+                    freeze_scale_while_unreliable=True)
+                for a, f, u in ((0.3, 0.4, "freeze"), (0.2, 0.3, "freeze"), (0.3, 0.4, "slow"))}
     if name == "updates":
         return {f"ours unreliable_update={u}": r(ours, unreliable_update=u) for u in ("normal", "slow", "freeze")}
     raise SystemExit(f"unknown set {name!r}")

@@ -45,9 +45,10 @@ class StapleConfig:
     adaptive_fusion: bool = False          # SPEC 3: APCE*Fmax-weighted merge instead of merge_factor
     fusion_delta: float = 0.045            # learning rate of the fusion weight
     redetection: bool = False              # SPEC 4: MFO re-detection when the CF result is unreliable
-    lambda_apce: float = 0.4               # R = 1 iff APCE > lambda_apce * mean APCE ...
-    lambda_f: float = 0.6                  # ... and Fmax > lambda_f * mean Fmax (SPEC 2; OPEN, tuned)
-    history_reliable_only: bool = True     # means over reliable frames only (OPEN in SPEC 2)
+    lambda_apce: float = 0.2               # R = 1 iff APCE > lambda_apce * mean APCE ...
+    lambda_f: float = 0.3                  # ... and Fmax > lambda_f * mean Fmax (SPEC 2; OPEN, tuned on the
+                                           # dev sequences: docs/results.md)
+    history_reliable_only: bool = False    # means over all past frames, the paper's literal rule (OPEN in SPEC 2)
     mfo_num_moths: int = 25
     mfo_num_iters: int = 25
     mfo_spiral_b: float = 1.0
@@ -64,8 +65,9 @@ class StapleConfig:
     redetect_accept_margin: float = 0.0    # take the MFO box only if it beats the CF box's fitness by this
     redetect_min_ratio: float = 0.9        # ... and reaches this fraction of a true match's fitness
     match_fitness_rate: float = 0.1        # learning rate of that running true-match fitness
-    unreliable_update: str = "freeze"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
+    unreliable_update: str = "normal"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
     unreliable_lr_factor: float = 0.1      # learning-rate multiplier for "slow"
+    freeze_scale_while_unreliable: bool = False   # keep the scale when R = 0 (measured: hurts scale-varying clips)
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)

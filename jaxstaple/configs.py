@@ -3,13 +3,13 @@ from __future__ import annotations
 
 from .config import StapleConfig
 
-__all__ = ["staple", "staple_mf", "ours", "PRESETS", "by_name"]
+__all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "PRESETS", "by_name"]
 
 
 def staple(**overrides) -> StapleConfig:
     """Staple (Bertinetto et al. 2016) with its params.txt defaults; fixed merge, no re-detection,
     models updated every frame as Staple does (its confidence R is still reported)."""
-    return StapleConfig(**{"unreliable_update": "normal", **overrides})
+    return StapleConfig(**overrides)
 
 
 def staple_mf(**overrides) -> StapleConfig:
@@ -28,7 +28,17 @@ def ours(**overrides) -> StapleConfig:
     return StapleConfig(**{**base, **overrides})
 
 
-PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours}
+def ours_occlusion(**overrides) -> StapleConfig:
+    """`ours` with a gate tuned for full occlusions instead of the dev sequences: means over reliable
+    frames only, lambda_apce 0.4 / lambda_f 0.5, and the CF, colour and scale models frozen while R = 0
+    (LMCF-style). It recovers targets that vanish and reappear (tests/test_redetect.py) but loses
+    precision on the dev sequences, where it keeps ~20-60% of frames unreliable (docs/results.md)."""
+    base = dict(history_reliable_only=True, lambda_apce=0.4, lambda_f=0.5, unreliable_update="freeze",
+                freeze_scale_while_unreliable=True)
+    return ours(**{**base, **overrides})
+
+
+PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusion": ours_occlusion}
 
 
 def by_name(name: str, **overrides) -> StapleConfig:

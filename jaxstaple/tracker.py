@@ -299,7 +299,7 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
         scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)
         scale_index = jnp.argmax(scale_response).astype(jnp.int32)
         factors = scale.scale_factors(config.num_scales, config.scale_step)
-        if config.unreliable_update == "freeze":   # an unreliable frame's scale estimate is not trusted either
+        if config.freeze_scale_while_unreliable:   # do not trust an unreliable frame's scale estimate
             scale_index = jnp.where(reliable, scale_index, config.num_scales // 2)
         scale_factor = jnp.clip(scale_factor * factors[scale_index], state.min_scale_factor, state.max_scale_factor)
     target_hw = _round(state.base_target_hw * scale_factor)
