@@ -263,7 +263,7 @@ def test_jit_equals_eager(case):
 def test_case_table_covers_every_public_function():
     """Every array function of the twinned core modules has a parity case (init/step: end to end below)."""
     covered = {(c.module, c.name) for c in CASES}
-    # step = locate + finish (no re-detection); redetect_phase has no twin yet (test below)
+    # step = locate + finish (no re-detection here); redetect_phase: tests/test_parity_redetect.py
     end_to_end = {("tracker", "init"), ("tracker", "step"), ("tracker", "locate"), ("tracker", "finish"),
                   ("tracker", "redetect_phase")}
     for module in ("subwindow", "dcf", "scale", "tracker", "features.histogram", "features.translation"):
@@ -272,14 +272,6 @@ def test_case_table_covers_every_public_function():
             if isinstance(getattr(mod, name), type):   # state NamedTuples: compared field by field below
                 continue
             assert (module, name) in covered | end_to_end, f"no parity case for {module}.{name}"
-
-
-def test_twin_refuses_redetection():
-    """The twin covers the Staple path only; a re-detection config must fail loudly, not run Staple."""
-    config = configs.staple(redetection=True)
-    frame = np.zeros((40, 40, 3), np.uint8)
-    with pytest.raises(NotImplementedError, match="re-detection"):
-        rtracker.init(config, fixed_geometry(config), frame, np.array([10.0, 10.0, 12.0, 12.0], F32))
 
 
 @pytest.mark.parametrize("impl", ["jax", "twin"])
@@ -310,7 +302,7 @@ def test_scale_sample_sizes_on_the_scale_lattice(impl):
 # filter, the confidence history and every update are exercised as in Staple.
 E2E_CONFIG = configs.staple(fixed_area=64.0**2)
 E2E_FRAMES = 41   # 40 tracked frames
-_IGNORED_FIELDS = ("key",)   # the twin draws no random numbers and carries the key unchanged
+_IGNORED_FIELDS = ("key",)   # the twin's key split is compared bit-exactly in tests/test_parity_redetect.py
 
 # Per-field tolerances of the state after every frame, as (atol, rtol). Measured over 44 tracked frames:
 # centre identical (both land on the same multiples of 1/factor); filters ~1e-6 relative to their

@@ -25,6 +25,8 @@ TWINS = [
     ("jaxstaple.features.translation", "jaxstaple.reference.features.translation"),
     ("jaxstaple.features.fhog", "jaxstaple.reference.features.fhog"),
     ("jaxstaple.features.color_names", "jaxstaple.reference.features.color_names"),
+    ("jaxstaple.features.template", "jaxstaple.reference.features.template"),
+    ("jaxstaple.redetect", "jaxstaple.reference.redetect"),
     ("jaxstaple.confidence", "jaxstaple.reference.confidence"),
     ("jaxstaple.fusion", "jaxstaple.reference.fusion"),
     ("jaxstaple.mfo", "jaxstaple.reference.mfo"),

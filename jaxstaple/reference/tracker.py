@@ -5,13 +5,28 @@ contract), built from the other twins only. `locate`: crop the background patch 
 CF response resampled to the search window, colour centre likelihood, fixed or adaptive merge
 (reference.fusion), first-index peak -> new position (clipped to the frame), APCE / Fmax and R
 (reference.confidence). `finish`: DSST scale search, then the CF, histogram and scale-filter updates
-(learning rates scaled while R = 0 as `unreliable_update` says) and the confidence history.
+(learning rates scaled while R = 0 as `unreliable_update` says, the scale kept while R = 0 when
+`freeze_scale_while_unreliable`) and the confidence history. Where the scale does not change, the
+scale samples of the search are reused for the update (the same crops; the JAX side computes them twice).
 
-Not twinned here: the MFO re-detection and its template (SPEC 4), which need NumPy twins of
-`jaxstaple.redetect` and `jaxstaple.features.template` that do not exist yet; `redetect_phase`, and
-`init` / `finish` with `config.redetection`, raise NotImplementedError. The PRNG `key` is carried
-unchanged (this twin draws no random numbers; the JAX side splits it every frame), and defaults to
-the two zero words of `jax.random.PRNGKey(0)`, built without importing jax.
+With `config.redetection`: `init` extracts the template (reference.redetect.extract_template);
+`redetect_phase` runs MFO (reference.redetect.search) around the predicted position and accepts its
+box by the same rule; `finish` updates the running true-match fitness on reliable frames and the
+template every `template_interval` frames (a_sta when R = 1, a_ano after a re-detection).
+
+Keys and random draws. The PRNG key (u32[2], raw `jax.random.PRNGKey` data; default the two zero
+words of PRNGKey(0)) is carried exactly as on the JAX side: `locate` splits it,
+`key, frame_key = split(state.key)`, `Located.key = [key, frame_key]`, and `finish` stores `key`
+back. `split` is mirrored in plain integer arithmetic (`_threefry2x32`, `_split`): JAX's threefry2x32
+hash and its split under `jax_threefry_partitionable=True`, the default since JAX 0.5 (the parity
+tests check it against `jax.random.split`). The MFO draws themselves (jax.random.uniform / normal)
+are not mirrored: `redetect_phase` asks a module-level draw provider for them,
+`provider(frame_key, params) -> (uniform_init01 [N, 2], normal_init [N, 2], uniform_draws [K, N, 2])`
+(params: the config's MFOParams), where frame_key = `located.key[1]` (u32[2]) is the key the JAX side splits into
+k_init, k_normal, k_iter = split(frame_key, 3) before calling mfo.draw_init_uniform / draw_init_normal /
+draw_uniform. Install one with `set_draw_provider` (HOST_API); a parity test feeds it from JAX. The
+default, `numpy_draws`, splits the frame key the same way and draws from NumPy generators seeded with
+the subkeys: a reproducible twin on its own, but not JAX's numbers.
 
 States are NamedTuples with the JAX field names holding float64 / complex128 NumPy arrays and
 Python scalars as NumPy scalars.
@@ -25,18 +40,74 @@ import numpy as np
 
 from jaxstaple.schedules import MFOParams
 
-from . import confidence, dcf, fusion, scale
+from . import confidence, dcf, fusion, mfo, redetect, scale
 from .features import histogram
+from .features.template import num_template_channels
 from .features.translation import translation_features
 from .subwindow import get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "init", "step", "locate", "redetect_phase", "finish",
            "box_to_center", "center_to_box", "areas", "mfo_params", "template_ano_rate"]
+# Host-side hooks of this twin (no JAX counterpart): where the MFO draws come from.
+HOST_API = ("set_draw_provider", "numpy_draws")
 
-# Channels of the re-detection template per kind (SPEC 4.2): 31 FHOG + 10 Color Names + 1 grey, or FHOG.
-_TEMPLATE_CHANNELS = {"cn_grey_hog": 42, "hog": 31}
-_NO_REDETECTION = ("MFO re-detection has no NumPy twin yet (it needs jaxstaple/reference/redetect.py and "
-                   "jaxstaple/reference/features/template.py); the twin covers config.redetection=False")
+_MASK32 = 0xFFFFFFFF
+_THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+_THREEFRY_PARITY = 0x1BD11BDA
+
+
+def _rotate_left(x: int, d: int) -> int:
+    return ((x << d) | (x >> (32 - d))) & _MASK32
+
+
+def _threefry2x32(key, x0: int, x1: int):
+    """Threefry-2x32 (20 rounds, Salmon et al. 2011) of the counter (x0, x1) under key (k0, k1), as JAX
+    computes it: key schedule (k0, k1, k0 ^ k1 ^ 0x1BD11BDA), 5 groups of 4 rounds with the rotation
+    sets alternating, key injection plus the group number after each group. Returns two Python ints."""
+    k0, k1 = int(key[0]), int(key[1])
+    schedule = (k0, k1, k0 ^ k1 ^ _THREEFRY_PARITY)
+    x0 = (x0 + schedule[0]) & _MASK32
+    x1 = (x1 + schedule[1]) & _MASK32
+    for group in range(5):
+        for rotation in _THREEFRY_ROTATIONS[group % 2]:
+            x0 = (x0 + x1) & _MASK32
+            x1 = _rotate_left(x1, rotation) ^ x0
+        x0 = (x0 + schedule[(group + 1) % 3]) & _MASK32
+        x1 = (x1 + schedule[(group + 2) % 3] + group + 1) & _MASK32
+    return x0, x1
+
+
+def _split(key, num: int = 2):
+    """`jax.random.split(key, num)` of a raw u32[2] key (partitionable threefry: subkey i is the hash of
+    the 64-bit counter i, high word first). Returns uint32[num, 2]."""
+    return np.array([_threefry2x32(key, i >> 32, i & _MASK32) for i in range(num)], np.uint32)
+
+
+def numpy_draws(key, params: MFOParams):
+    """Default draw provider: split `key` into (k_init, k_normal, k_iter) as the JAX side does, and
+    draw from NumPy generators seeded with those subkeys (reference.mfo.draw_*). Reproducible, but not
+    the numbers jax.random would give. Returns (uniform_init01 f64[N, 2], normal_init f64[N, 2],
+    uniform_draws f64[K, N, 2])."""
+    k_init, k_normal, k_iter = (np.random.default_rng([int(w) for w in k]) for k in _split(key, 3))
+    return (mfo.draw_init_uniform(k_init, params, 2), mfo.draw_init_normal(k_normal, params, 2),
+            mfo.draw_uniform(k_iter, params, 2))
+
+
+_draw_provider = None   # None: numpy_draws
+
+
+def set_draw_provider(fn):
+    """Install the source of the MFO draws used by `redetect_phase`; returns the previous one.
+
+    fn(frame_key, params) -> (uniform_init01 [N, 2], normal_init [N, 2], uniform_draws [K, N, 2]),
+    frame_key = located.key[1] (uint32[2]), params the config's MFOParams; None restores
+    `numpy_draws`. To reproduce the JAX tracker, give the draws JAX makes from that key:
+      k_init, k_normal, k_iter = jax.random.split(frame_key, 3)
+      mfo.draw_init_uniform(k_init, params, 2), mfo.draw_init_normal(k_normal, params, 2),
+      mfo.draw_uniform(k_iter, params, 2)       (jaxstaple.mfo)."""
+    global _draw_provider
+    previous, _draw_provider = _draw_provider, fn
+    return previous
 
 
 class TrackerState(NamedTuple):
@@ -61,10 +132,10 @@ class TrackerState(NamedTuple):
     apce_sum: np.ndarray          # f64[]
     fmax_sum: np.ndarray          # f64[]
     history_count: np.ndarray     # int64[]
-    template: np.ndarray          # f64[1, 1, CT] (re-detection off: unused placeholder)
-    match_fitness: np.ndarray     # f64[] (re-detection off: stays 1)
+    template: np.ndarray          # f64[T, T, CT] (re-detection off: f64[1, 1, CT] unused placeholder)
+    match_fitness: np.ndarray     # f64[] running true-match fitness (re-detection off: stays 1)
     frame_index: np.ndarray       # int64[]
-    key: np.ndarray               # u32[2] carried unchanged
+    key: np.ndarray               # u32[2] raw PRNG key, split every frame as on the JAX side
     frame_hw: np.ndarray          # f64[2]
     frame_hw_marker: np.ndarray   # f64[0, H, W]
 
@@ -87,7 +158,7 @@ class StepOutput(NamedTuple):
 
 
 class Located(NamedTuple):
-    """What `locate` hands to `finish`."""
+    """What `locate` hands to `redetect_phase` and `finish`."""
 
     center_yx: np.ndarray         # f64[2]
     reliable: np.ndarray          # bool[]
@@ -100,7 +171,7 @@ class Located(NamedTuple):
     redetect_accepted: np.ndarray  # bool[]
     mfo_fitness: np.ndarray       # f64[]
     mfo_mean_fitness: np.ndarray  # f64[]
-    key: np.ndarray               # u32[2, 2] the state's key twice (no PRNG in the twin)
+    key: np.ndarray               # u32[2, 2] split(state.key): [next state key, this frame's key]
 
 
 def box_to_center(box_xywh):
@@ -171,6 +242,11 @@ def template_ano_rate(mean_fitness, gammas):
     return g1 / (1.0 + g2 * math.exp(g3 * (float(mean_fitness) - g4)))
 
 
+def _template(config, frame, frame_hw, center_yx, target_hw, color_table):
+    return redetect.extract_template(frame, center_yx, target_hw, config.template_cells, config.hog_cell_size,
+                                     color_table, config.template_kind, frame_hw)
+
+
 def _check_color_table(config, color_table):
     if config.template_kind == "cn_grey_hog" and color_table is None:
         raise ValueError("template_kind 'cn_grey_hog' needs a Color Names table: pass color_table "
@@ -187,8 +263,6 @@ def _target_and_factor(base_target_hw, scale_factor, frame_hw, config, geometry)
 def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table=None) -> TrackerState:
     """Train every model on the first frame (uint8[H, W, 3]); see the JAX `init`. Returns TrackerState."""
     _check_color_table(config, color_table)
-    if config.redetection:
-        raise NotImplementedError(_NO_REDETECTION)
     frame = np.asarray(frame)
     if key is None:
         key = np.zeros(2, np.uint32)  # the data of jax.random.PRNGKey(0)
@@ -214,6 +288,10 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
     fg_hist, bg_hist = _histograms(patch, grey, norm_target_hw, fg_area * factor_yx, config, geometry)
     samples = _scale_samples(frame, frame_hw, center_yx, target_hw, 1.0, config, geometry)
     scale_num_f, scale_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
+    if config.redetection:
+        template = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
+    else:   # unused placeholder, as on the JAX side
+        template = np.zeros((1, 1, num_template_channels(config.template_kind)))
     return TrackerState(
         center_yx=center_yx, prev_center_yx=center_yx.copy(), base_target_hw=target_hw,
         scale_factor=np.float64(1.0), min_scale_factor=np.float64(min_scale_factor),
@@ -221,9 +299,8 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist, grey=np.bool_(grey),
         scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=np.float64(config.merge_factor),
         apce_sum=np.float64(0.0), fmax_sum=np.float64(0.0), history_count=np.int64(0),
-        template=np.zeros((1, 1, _TEMPLATE_CHANNELS[config.template_kind])), match_fitness=np.float64(1.0),
-        frame_index=np.int64(0),
-        key=np.asarray(key), frame_hw=frame_hw, frame_hw_marker=np.zeros((0,) + tuple(frame.shape[:2])))
+        template=template, match_fitness=np.float64(1.0), frame_index=np.int64(0),
+        key=np.asarray(key, np.uint32), frame_hw=frame_hw, frame_hw_marker=np.zeros((0,) + tuple(frame.shape[:2])))
 
 
 def locate(config, geometry, state: TrackerState, frame) -> Located:
@@ -254,23 +331,47 @@ def locate(config, geometry, state: TrackerState, frame) -> Located:
     center_yx = np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])  # stay on the frame
     reliable = confidence.reliability(apce_cf, fmax_cf, state.apce_sum, state.fmax_sum, state.history_count,
                                       config.lambda_apce, config.lambda_f)
+    key, frame_key = _split(state.key)   # as jax.random.split on the JAX side
     return Located(center_yx=center_yx, reliable=np.bool_(reliable), apce=np.float64(apce_cf),
                    fmax=np.float64(fmax_cf), w_pwp=np.float64(w_used), w_pwp_next=np.float64(w_next),
                    response_peak=np.float64(response.max()), redetected=np.bool_(False),
                    redetect_accepted=np.bool_(False), mfo_fitness=np.float64(np.nan),
-                   mfo_mean_fitness=np.float64(np.nan), key=np.stack([state.key, state.key]))
+                   mfo_mean_fitness=np.float64(np.nan), key=np.stack([key, frame_key]))
 
 
 def redetect_phase(config, geometry, state: TrackerState, frame, located: Located, color_table=None) -> Located:
-    """Phase 2 (MFO re-detection): not twinned yet, see the module docstring."""
-    raise NotImplementedError(_NO_REDETECTION)
+    """Phase 2: MFO re-detection around the predicted position (SPEC 4); see the JAX `redetect_phase`.
+    Always searches when called (`step` calls it only when R = 0). The draws come from the installed
+    draw provider (see `set_draw_provider`), given the frame key located.key[1]."""
+    params = mfo_params(config)
+    frame = np.asarray(frame)
+    frame_hw = state.frame_hw
+    target_hw = np.array([_round(float(v) * float(state.scale_factor)) for v in state.base_target_hw], np.float64)
+    provider = _draw_provider if _draw_provider is not None else numpy_draws
+    uniform_init01, normal_init, uniform_draws = provider(np.asarray(located.key, np.uint32)[1], params)
+    # constant-velocity prediction mu_t = P_{t-1} + v (P_{t-1} - P_{t-2}), kept on the frame
+    velocity = state.center_yx - state.prev_center_yx
+    moved = state.center_yx + config.mfo_velocity_factor * velocity
+    predicted = np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])
+    region_center = predicted if config.mfo_gaussian_init else np.asarray(state.center_yx, np.float64)
+    result = redetect.search(
+        frame, state.template, target_hw, region_center, located.center_yx, predicted,
+        config.mfo_sigma_factor * target_hw, uniform_init01, normal_init, uniform_draws, params=params,
+        gaussian_init=config.mfo_gaussian_init, search_factor=config.redetect_search_factor,
+        cell_size=config.hog_cell_size, color_table=color_table, kind=config.template_kind, frame_hw=frame_hw)
+    # accept only a box that beats the CF position in the same map and reaches redetect_min_ratio of
+    # what the tracked target scored on reliable frames
+    best = float(result.best_fitness)
+    accept = (best > float(result.candidate_fitness) + config.redetect_accept_margin
+              and best > config.redetect_min_ratio * float(state.match_fitness))
+    center_yx = np.array(result.center_yx if accept else located.center_yx, np.float64)
+    return located._replace(center_yx=center_yx, redetected=np.bool_(True), redetect_accepted=np.bool_(accept),
+                            mfo_fitness=np.float64(best), mfo_mean_fitness=np.float64(result.mean_fitness))
 
 
 def finish(config, geometry, state: TrackerState, frame, located: Located, color_table=None):
     """Phase 3: scale search at the located position, then every model update; see the JAX `finish`.
     Returns (new TrackerState, StepOutput)."""
-    if config.redetection:
-        raise NotImplementedError(_NO_REDETECTION)
     frame = np.asarray(frame)
     frame_hw = state.frame_hw
     center_yx = np.asarray(located.center_yx, np.float64)
@@ -284,15 +385,19 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
 
     scale_factor = float(state.scale_factor)
     scale_index = config.num_scales // 2
+    samples = None
     if config.scale_adaptation:
         samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry)
         scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)
         scale_index = int(np.argmax(scale_response))  # first index on ties
         factors = scale.scale_factors(config.num_scales, config.scale_step)
-        if config.unreliable_update == "freeze" and not reliable:   # nor is its scale estimate trusted
+        if config.freeze_scale_while_unreliable and not reliable:   # an unreliable scale estimate is not trusted
             scale_index = config.num_scales // 2
+        detect_scale_factor = scale_factor
         scale_factor = min(max(scale_factor * factors[scale_index], float(state.min_scale_factor)),
                            float(state.max_scale_factor))
+        if scale_factor != detect_scale_factor:   # unchanged scale: the same crops, computed once
+            samples = None
     target_hw, bg_area, fg_area, factor_yx = _target_and_factor(state.base_target_hw, scale_factor, frame_hw,
                                                                 config, geometry)
 
@@ -307,7 +412,9 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
     bg_hist = (1.0 - lr) * state.bg_hist + lr * new_bg
     scale_num_f, scale_den_f = state.scale_num_f, state.scale_den_f
     if config.scale_adaptation:
-        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry)
+        if samples is None:
+            samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config,
+                                     geometry)
         new_num, new_den = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
         scale_num_f, scale_den_f = scale.update(scale_num_f, scale_den_f, new_num, new_den,
                                                 config.learning_rate_scale * lr_mult)
@@ -315,12 +422,34 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
         state.apce_sum, state.fmax_sum, state.history_count, located.apce, located.fmax, reliable,
         reliable_only=config.history_reliable_only)
 
+    template = state.template
+    match_fitness = float(state.match_fitness)
+    frame_index = int(state.frame_index) + 1
+    if config.redetection:
+        # sparse template update every template_interval frames: a_sta when reliable, a_ano(mean MFO
+        # fitness) after a re-detection, otherwise none
+        rate = 0.0
+        if frame_index % config.template_interval == 0:
+            if reliable:
+                rate = config.template_lr_stable
+            elif bool(located.redetected):
+                rate = template_ano_rate(float(located.mfo_mean_fitness), config.template_ano_gammas)
+        phi_new = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
+        template = np.asarray(template, np.float64)
+        # cosine of the template with the tracked box; eps as in reference.redetect (zero features -> 0)
+        match = float(np.sum(phi_new * template)) / (
+            math.sqrt(float(np.sum(phi_new * phi_new)) * float(np.sum(template * template))) + 1e-12)
+        if reliable:   # the running fitness of a true match learns on reliable frames only
+            match_fitness = (1.0 - config.match_fitness_rate) * match_fitness + config.match_fitness_rate * match
+        template = (1.0 - rate) * template + rate * phi_new
+
     new_state = state._replace(
         center_yx=center_yx, prev_center_yx=state.center_yx, scale_factor=np.float64(scale_factor),
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist,
         scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=np.float64(located.w_pwp_next),
         apce_sum=np.float64(apce_sum), fmax_sum=np.float64(fmax_sum), history_count=np.int64(count),
-        frame_index=np.int64(state.frame_index + 1), key=np.asarray(located.key)[0])
+        template=template, match_fitness=np.float64(match_fitness), frame_index=np.int64(frame_index),
+        key=np.asarray(located.key, np.uint32)[0])
     out = StepOutput(box_xywh=center_to_box(center_yx, target_hw), center_yx=center_yx,
                      reliable=np.bool_(reliable), apce=located.apce, fmax=located.fmax, w_pwp=located.w_pwp,
                      redetected=located.redetected, redetect_accepted=located.redetect_accepted,
