@@ -41,9 +41,15 @@ def cosine_fitness_map(feature_map, template):
     energy = jnp.sum(feature_map**2, axis=-1)
     sat = jnp.pad(jnp.cumsum(jnp.cumsum(energy, axis=0), axis=1), ((1, 0), (1, 0)))
     window_energy = sat[th:, tw:] - sat[:-th, tw:] - sat[th:, :-tw] + sat[:-th, :-tw]
-    # eps: a window or template of all-zero features (flat region) has no direction; give it 0
-    norm = jnp.sqrt(jnp.maximum(window_energy, 0.0) * jnp.sum(template**2)) + 1e-12
-    return corr / norm
+    # A window (or template) of all-zero features (a flat region) has no direction: fitness 0. Its
+    # energy from the integral image and its FFT correlation are float32 rounding noise, so "zero" is
+    # an energy below 1e-6 of the mean window energy (the twin applies the same rule to exact sums).
+    window_energy = jnp.maximum(window_energy, 0.0)
+    template_energy = jnp.sum(template**2)
+    floor = 1e-6 * jnp.mean(window_energy)
+    valid = (window_energy > floor) & (template_energy > 0)
+    norm = jnp.sqrt(jnp.where(valid, window_energy * template_energy, 1.0))
+    return jnp.where(valid, corr / norm, 0.0)
 
 
 def lookup(fitness_map, a_yx):

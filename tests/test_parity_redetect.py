@@ -234,9 +234,6 @@ def test_search_finds_the_planted_window():
     np.testing.assert_allclose(result.center_yx, true_center, atol=0.5)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG in jaxstaple.redetect.cosine_fitness_map: a window of all-zero "
-                   "features (flat image content under the FHOG-only template) gets FFT rounding noise divided "
-                   "by the 1e-12 epsilon, ~1e6 instead of 0; the twin's direct sums give 0")
 def test_flat_window_has_zero_fitness():
     rng = np.random.default_rng(0)
     feature_map = (0.3 * rng.random((36, 36, 31))).astype(F32)

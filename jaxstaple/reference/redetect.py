@@ -25,7 +25,6 @@ __all__ = ["cosine_fitness_map", "lookup", "region_to_window", "extract_template
 
 # Same epsilon as the JAX side: a window (or template) of all-zero features has no direction, and the
 # epsilon gives it fitness 0 instead of 0 / 0.
-_NORM_EPS = 1e-12
 
 
 def cosine_fitness_map(feature_map, template):
@@ -38,13 +37,20 @@ def cosine_fitness_map(feature_map, template):
     rows = feature_map.shape[0] - th + 1
     cols = feature_map.shape[1] - tw + 1
     template_energy = float(np.sum(template * template))
-    out = np.empty((rows, cols), np.float64)
+    dots = np.empty((rows, cols), np.float64)
+    energies = np.empty((rows, cols), np.float64)
     for a in range(rows):
         for b in range(cols):
             window = feature_map[a:a + th, b:b + tw]
-            dot = float(np.sum(window * template))
-            window_energy = float(np.sum(window * window))
-            out[a, b] = dot / (math.sqrt(window_energy * template_energy) + _NORM_EPS)
+            dots[a, b] = float(np.sum(window * template))
+            energies[a, b] = float(np.sum(window * window))
+    # a flat window (energy below 1e-6 of the mean window energy) or an empty template: fitness 0
+    floor = 1e-6 * float(np.mean(energies))
+    out = np.zeros((rows, cols), np.float64)
+    for a in range(rows):
+        for b in range(cols):
+            if energies[a, b] > floor and template_energy > 0:
+                out[a, b] = dots[a, b] / math.sqrt(energies[a, b] * template_energy)
     return out
 
 
