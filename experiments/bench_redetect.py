@@ -37,8 +37,12 @@ def _median_ms(fn, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--search-factor", type=int, default=None, help="redetect_search_factor (default: the preset's)")
     args = ap.parse_args(argv)
     cfg = js.configs.ours()
+    if args.search_factor:
+        cfg = js.configs.ours(redetect_search_factor=args.search_factor)
+    print(f"search region: {cfg.redetect_search_factor} target sizes, template {cfg.template_cells} cells")
     geo = fixed_geometry(cfg)
     table, source = color_table_for(cfg)
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}; colour names: {source}")

@@ -64,6 +64,8 @@ def variant_set(name: str) -> dict:
                     ours, history_reliable_only=True, lambda_apce=a, lambda_f=f, unreliable_update=u,
                     freeze_scale_while_unreliable=True)
                 for a, f, u in ((0.3, 0.4, "freeze"), (0.2, 0.3, "freeze"), (0.3, 0.4, "slow"))}
+    if name == "search":
+        return {f"ours, search region {k} target sizes": r(ours, redetect_search_factor=k) for k in (4,)}
     if name == "updates":
         return {f"ours unreliable_update={u}": r(ours, unreliable_update=u) for u in ("normal", "slow", "freeze")}
     raise SystemExit(f"unknown set {name!r}")
