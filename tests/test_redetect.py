@@ -114,3 +114,24 @@ def test_ours_step_compiles_once_and_vmaps(ours_config, occlusion_sequence):
             # vmap batches the same float32 ops; the cond becomes a select: same values to rounding
             np.testing.assert_allclose(np.asarray(out.box_xywh[b]), np.asarray(o.box_xywh), atol=1e-2)
     assert trk._step_jit._cache_size() == 1 and vstep._cache_size() == 1
+
+
+def test_redetect_phase_jit_equals_eager(ours_config, occlusion_sequence):
+    from jaxstaple import tracker as core
+    from jaxstaple.api import color_table_for
+    from jaxstaple.geometry import fixed_geometry
+    seq = occlusion_sequence
+    geo = fixed_geometry(ours_config)
+    table, _ = color_table_for(ours_config)
+    trk = js.make_tracker(ours_config)
+    state = trk.init(seq.frames[0], seq.boxes_xywh[0])
+    frame = jnp.asarray(seq.frames[25])                       # occluded: the phase has work to do
+    located = jax.jit(lambda s, f: core.locate(ours_config, geo, s, f))(state, frame)
+    red = lambda s, f, l: core.redetect_phase(ours_config, geo, s, f, l, table)
+    got = jax.jit(red)(state, frame, located)
+    with jax.disable_jit():
+        want = red(state, frame, located)
+    # the same float32 ops fused or one by one: the MFO trajectory agrees to rounding (~1e-4 px)
+    np.testing.assert_allclose(np.asarray(got.center_yx), np.asarray(want.center_yx), atol=1e-2)
+    np.testing.assert_allclose(float(got.mfo_fitness), float(want.mfo_fitness), atol=1e-4)
+    assert bool(got.redetected) and bool(got.redetect_accepted) == bool(want.redetect_accepted)
