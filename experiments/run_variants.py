@@ -66,6 +66,9 @@ def variant_set(name: str) -> dict:
                 for a, f, u in ((0.3, 0.4, "freeze"), (0.2, 0.3, "freeze"), (0.3, 0.4, "slow"))}
     if name == "search":
         return {f"ours, search region {k} target sizes": r(ours, redetect_search_factor=k) for k in (4,)}
+    if name == "accept":
+        return {f"ours, accept ratio {q} margin {m}": r(ours, redetect_min_ratio=q, redetect_accept_margin=m)
+                for q, m in ((0.95, 0.05), (0.9, 0.1))}
     if name == "updates":
         return {f"ours unreliable_update={u}": r(ours, unreliable_update=u) for u in ("normal", "slow", "freeze")}
     raise SystemExit(f"unknown set {name!r}")
