@@ -106,6 +106,13 @@ def _sort_desc(positions, fitness, num_keep):
     return positions[order], fitness[order]
 
 
+def _merged_state(moths, moth_fitness, candidates, candidate_fitness, iteration, params: MFOParams) -> MFOState:
+    """State whose flames are the best N of `candidates` (shared by `init` and `tell`)."""
+    flames, flame_fitness = _sort_desc(candidates, candidate_fitness, params.num_moths)
+    return MFOState(moths=moths, moth_fitness=moth_fitness, flames=flames, flame_fitness=flame_fitness,
+                    best_position=flames[0], best_fitness=flame_fitness[0], iteration=iteration)
+
+
 def pheromone_tau_lower(fitness):
     """The paper's pheromone-driven lower bound of tau (SPEC 4.1, change 1).
 
@@ -152,16 +159,7 @@ def init(positions, fitness, params: MFOParams) -> MFOState:
     """
     positions = jnp.asarray(positions, jnp.float32)
     fitness = _clean_fitness(fitness)
-    flames, flame_fitness = _sort_desc(positions, fitness, params.num_moths)
-    return MFOState(
-        moths=positions,
-        moth_fitness=fitness,
-        flames=flames,
-        flame_fitness=flame_fitness,
-        best_position=flames[0],
-        best_fitness=flame_fitness[0],
-        iteration=jnp.zeros((), jnp.int32),
-    )
+    return _merged_state(positions, fitness, positions, fitness, jnp.zeros((), jnp.int32), params)
 
 
 def _move_moth(moth, flame, uniform01, tau_lower, spiral_b):
@@ -210,16 +208,7 @@ def tell(state: MFOState, positions, fitness, params: MFOParams) -> MFOState:
     fitness = _clean_fitness(fitness)
     merged_positions = jnp.concatenate([state.flames, positions], axis=0)
     merged_fitness = jnp.concatenate([state.flame_fitness, fitness], axis=0)
-    flames, flame_fitness = _sort_desc(merged_positions, merged_fitness, params.num_moths)
-    return MFOState(
-        moths=positions,
-        moth_fitness=fitness,
-        flames=flames,
-        flame_fitness=flame_fitness,
-        best_position=flames[0],
-        best_fitness=flame_fitness[0],
-        iteration=state.iteration + 1,
-    )
+    return _merged_state(positions, fitness, merged_positions, merged_fitness, state.iteration + 1, params)
 
 
 def run(fitness_fn: Callable, init_positions, uniform_draws, lower, upper,

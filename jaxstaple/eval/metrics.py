@@ -139,8 +139,21 @@ def auc(curve) -> float:
     return float(np.mean(np.asarray(curve, dtype=np.float64)))
 
 
+class _CurveScores:
+    """`precision` (at 20 px) and `auc` read off `precision_curve` / `success_curve`; for a Summary
+    these are the mean curves, so the values equal the means of the per-sequence values."""
+
+    @property
+    def precision(self) -> float:
+        return precision_at(self.precision_curve)
+
+    @property
+    def auc(self) -> float:
+        return auc(self.success_curve)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
-class SequenceScore:
+class SequenceScore(_CurveScores):
     """Scores of one sequence.
 
     name: sequence name; num_frames: T; num_valid: frames with valid ground truth;
@@ -154,34 +167,14 @@ class SequenceScore:
     precision_curve: np.ndarray
     success_curve: np.ndarray
 
-    @property
-    def precision(self) -> float:
-        """Precision at 20 px."""
-        return precision_at(self.precision_curve)
-
-    @property
-    def auc(self) -> float:
-        """Success AUC."""
-        return auc(self.success_curve)
-
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Summary:
+class Summary(_CurveScores):
     """Mean scores over sequences: num_sequences counted, curves float64[51] / float64[21]."""
 
     num_sequences: int
     precision_curve: np.ndarray
     success_curve: np.ndarray
-
-    @property
-    def precision(self) -> float:
-        """Precision at 20 px of the mean curve (= mean of the per-sequence values)."""
-        return precision_at(self.precision_curve)
-
-    @property
-    def auc(self) -> float:
-        """AUC of the mean success curve (= mean of the per-sequence AUCs)."""
-        return auc(self.success_curve)
 
 
 def evaluate_sequence(pred_xywh, gt_xywh, name: str = "") -> SequenceScore:
