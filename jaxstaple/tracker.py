@@ -294,6 +294,7 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
 
     scale_factor = state.scale_factor
     scale_index = jnp.int32(config.num_scales // 2)
+    samples = None
     if config.scale_adaptation:
         samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry)
         scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)
@@ -301,6 +302,7 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
         factors = scale.scale_factors(config.num_scales, config.scale_step)
         if config.freeze_scale_while_unreliable:   # do not trust an unreliable frame's scale estimate
             scale_index = jnp.where(reliable, scale_index, config.num_scales // 2)
+        detect_scale_factor = scale_factor
         scale_factor = jnp.clip(scale_factor * factors[scale_index], state.min_scale_factor, state.max_scale_factor)
     target_hw = _round(state.base_target_hw * scale_factor)
     bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding)
@@ -317,7 +319,12 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
     bg_hist = (1 - lr) * state.bg_hist + lr * new_bg
     scale_num_f, scale_den_f = state.scale_num_f, state.scale_den_f
     if config.scale_adaptation:
-        samples = _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry)
+        # the update's samples are the search's crops when the scale did not change (about 60% of the
+        # dev frames): skip the second extraction then (1.7 ms of a 9 ms step). Under vmap this cond
+        # becomes a select and both branches run, which costs what computing them twice always did.
+        samples = jax.lax.cond(
+            scale_factor == detect_scale_factor, lambda: samples,
+            lambda: _scale_samples(frame, frame_hw, center_yx, state.base_target_hw, scale_factor, config, geometry))
         new_snum, new_sden = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
         scale_num_f, scale_den_f = scale.update(scale_num_f, scale_den_f, new_snum, new_sden,
                                                 config.learning_rate_scale * lr_mult)

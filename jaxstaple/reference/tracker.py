@@ -7,7 +7,7 @@ CF response resampled to the search window, colour centre likelihood, fixed or a
 (reference.confidence). `finish`: DSST scale search, then the CF, histogram and scale-filter updates
 (learning rates scaled while R = 0 as `unreliable_update` says, the scale kept while R = 0 when
 `freeze_scale_while_unreliable`) and the confidence history. Where the scale does not change, the
-scale samples of the search are reused for the update (the same crops; the JAX side computes them twice).
+scale samples of the search are reused for the update (the same crops; the JAX side does the same under `lax.cond`).
 
 With `config.redetection`: `init` extracts the template (reference.redetect.extract_template);
 `redetect_phase` runs MFO (reference.redetect.search) around the predicted position and accepts its
