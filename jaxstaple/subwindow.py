@@ -25,6 +25,13 @@ def sample_positions(center, size, num_out: int, taps: int, tap: int):
     return center - size / 2 + (j + (tap + 0.5) / taps) * f
 
 
+def _materialised(x):
+    """x, bit-exact, computed once into its own buffer. XLA:CPU drops `optimization_barrier` before
+    fusion and duplicates cheap producers (here: the gathers) into every consumer; a divide counts as
+    expensive and is not duplicated, so divide by a runtime 1 (as features/fhog.py does)."""
+    return x / (x == x).astype(x.dtype)
+
+
 def _bilinear_taps(pos, n):
     """Bilinear neighbours along one axis with border replication at the valid extent `n` (int or
     traced float32[]): (i0, i1, w1), each [len(pos)]."""
@@ -58,9 +65,10 @@ def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: in
             top = px(y0, x0) * (1 - wx) + px(y0, x1) * wx
             bottom = px(y1, x0) * (1 - wx) + px(y1, x1) * wx
             acc = acc + top * (1 - wy) + bottom * wy
-    # The barrier materialises the patch: otherwise XLA fuses the gathers into every consumer (FHOG
-    # reads each pixel several times) and recomputes them, measured 3-10x slower in the full step.
-    return jax.lax.optimization_barrier(acc / (taps * taps))
+    # Materialise the patch: otherwise XLA fuses the gathers into every consumer (FHOG reads each pixel
+    # several times, the colour features again) and recomputes them. The barrier alone was not enough:
+    # measured, the step took 9.0 ms on 1.8 cores with it, 7.5 ms on one core with `_materialised`.
+    return _materialised(jax.lax.optimization_barrier(acc / (taps * taps)))
 
 
 def get_subwindows(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):
@@ -82,6 +90,7 @@ def get_subwindows(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: i
             top = px(y0, x0) * (1 - wx) + px(y0, x1) * wx
             bottom = px(y1, x0) * (1 - wx) + px(y1, x1) * wx
             acc = acc + top * (1 - wy) + bottom * wy
-    # The barrier materialises the patch: otherwise XLA fuses the gathers into every consumer (FHOG
-    # reads each pixel several times) and recomputes them, measured 3-10x slower in the full step.
-    return jax.lax.optimization_barrier(acc / (taps * taps))
+    # Materialise the patch: otherwise XLA fuses the gathers into every consumer (FHOG reads each pixel
+    # several times, the colour features again) and recomputes them. The barrier alone was not enough:
+    # measured, the step took 9.0 ms on 1.8 cores with it, 7.5 ms on one core with `_materialised`.
+    return _materialised(jax.lax.optimization_barrier(acc / (taps * taps)))
