@@ -79,7 +79,20 @@ def color_names_map(image, table, *, num_out=10, drop="grey"):
     bins = jnp.floor(rgb / 8.0).astype(jnp.int32)
     index = bins[..., 0] + 32 * bins[..., 1] + 1024 * bins[..., 2]
     rows = jnp.take(jnp.asarray(table, jnp.float32), index, axis=0)  # [H, W, 11]
-    return rows[..., np.asarray(columns)]
+    return select_columns(rows, columns)
+
+
+def select_columns(x, columns):
+    """x[..., columns] for static, increasing `columns`, as slices of contiguous runs: indexing with an
+    index array compiles to a gather, which XLA:CPU ran far slower than these copies."""
+    runs, start = [], None
+    for i, c in enumerate(columns):
+        if start is None:
+            start = c
+        if i + 1 == len(columns) or columns[i + 1] != c + 1:
+            runs.append(x[..., start:c + 1])
+            start = None
+    return runs[0] if len(runs) == 1 else jnp.concatenate(runs, axis=-1)
 
 
 def _kept_columns(num_out, drop):
