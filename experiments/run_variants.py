@@ -65,7 +65,7 @@ def variant_set(name: str) -> dict:
                     freeze_scale_while_unreliable=True)
                 for a, f, u in ((0.3, 0.4, "freeze"), (0.2, 0.3, "freeze"), (0.3, 0.4, "slow"))}
     if name == "search":
-        return {f"ours, search region {k} target sizes": r(ours, redetect_search_factor=k) for k in (4,)}
+        return {f"ours, search region {k} target sizes": r(ours, redetect_search_factor=k) for k in (4, 5, 6)}
     if name == "accept":
         return {f"ours, accept ratio {q} margin {m}": r(ours, redetect_min_ratio=q, redetect_accept_margin=m)
                 for q, m in ((0.95, 0.05), (0.9, 0.1))}

@@ -56,7 +56,9 @@ class StapleConfig:
     mfo_gaussian_init: bool = False        # paper's change 2: moths ~ N(P_{t-1} + v (P_{t-1} - P_{t-2}), Sigma)
     mfo_velocity_factor: float = 1.0       # v (its value is lost in the paper's text; OPEN)
     mfo_sigma_factor: float = 0.5          # Sigma = diag((mfo_sigma_factor * target_hw)^2) (OPEN)
-    redetect_search_factor: int = 6        # search region = this many target sizes per axis
+    redetect_search_factor: int = 5        # search region = this many target sizes per axis (OPEN in SPEC 4;
+                                           # 4/5/6 measured in docs/results.md: 5 is as precise as 6, cheaper,
+                                           # and unlike 4 finds a target reappearing 1.4 sizes away)
     template_cells: int = 10               # template grid, cells per axis over the target box
     template_kind: str = "hog"             # "cn_grey_hog" (42-dim, the paper) or "hog" (31-dim FHOG)
     template_interval: int = 4             # sparse template update every this many frames
