@@ -1,7 +1,7 @@
 """Aggregate frames/s of batched evaluation (jaxstaple.batch) against tracking sequences one by one.
 
     python experiments/bench_batch.py [ROOT] [--batch-sizes 1,4,16,64] [--tracker staple]
-                                      [--max-frames N] [--workers 4]
+                                      [--max-frames N] [--workers 4] [--procs 1,2] [--proc-workers N]
 
 ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks the same frames
 (the first --max-frames of each sequence, all by default), in one run:
@@ -12,12 +12,18 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
                         decode not overlapped
   batch B/preloaded     the lane scheduler with B lanes, frames in memory
   batch B/e2e           the lane scheduler fed by `eval.runner.FrameReader` (a decode thread pool)
+  procs P/e2e           P worker processes, each pinned to its own cores, each a lane scheduler with
+                        B = 1 and its own decode pool (--proc-workers threads), pulling sequences
+                        longest first from a shared queue and writing result files into a temporary
+                        folder: what `jaxstaple eval --procs P --batch-size 1` runs (eval.procs)
 
 Compilation is done before timing (a warm-up per program) and reported apart. The columns say where
 the time goes: compute (time in the tracker: `advance` calls, or init/step with the box fetched),
 decode (time spent decoding, or waiting for decoded frames in the batched e2e runs, i.e. what the
-pool did not hide) and pack (padding frames into the canvas). The ratio compares a mode with the
-sequential run of the same kind (preloaded with preloaded, e2e with e2e).
+pool did not hide) and pack (padding frames into the canvas); for procs rows these are summed over
+the workers (so compute can exceed the wall time). The ratio compares a mode with the sequential
+run of the same kind (preloaded with preloaded, e2e with e2e). Worker processes compile (spawn,
+import, compile) before they all start together: that time is reported apart.
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ import dataclasses
 import os
 import pathlib
 import sys
+import tempfile
 import time
 
 import cv2
@@ -98,6 +105,25 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
     return time.perf_counter() - t0, scheduler.stats
 
 
+def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
+    """All sequences on `procs` pinned worker processes (eval.procs.run_workers, B = 1 each), results
+    into a temporary folder. Returns the stats (warm_up_s: spawn + compile; run_s: the tracking wall)."""
+    from jaxstaple.eval import procs as eval_procs
+    from jaxstaple.eval.runner import Progress
+    failures = []
+
+    def record(seq, boxes, times, error, written=False):
+        if error:
+            failures.append(f"{seq.name}: {error}")
+    with tempfile.TemporaryDirectory(prefix="bench_procs_") as out:
+        stats = eval_procs.run_workers(name, config, seqs, sizes, canvas_hw, out, procs=procs, batch_size=1,
+                                       decode_threads=decode_threads, progress=Progress(name, len(seqs), enabled=False),
+                                       record=record)
+    if failures:
+        raise RuntimeError("; ".join(failures))
+    return stats
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", nargs="?", default=str(DEFAULT_ROOT))
@@ -106,8 +132,12 @@ def main(argv=None):
     ap.add_argument("--max-frames", type=int, default=0, help="first N frames of each sequence (0: all)")
     ap.add_argument("--fixed-area", type=float, default=None, help="override the config's fixed_area (quick runs)")
     ap.add_argument("--workers", type=int, default=min(4, os.cpu_count() or 1), help="decode threads")
+    ap.add_argument("--procs", default="", help="worker-process counts for the 'procs P' e2e rows, e.g. 1,2")
+    ap.add_argument("--proc-workers", type=int, default=None,
+                    help="decode threads per worker process (default: eval.procs' default)")
     args = ap.parse_args(argv)
     sizes_b = [int(b) for b in args.batch_sizes.split(",") if b.strip()]
+    procs_list = [int(p) for p in args.procs.split(",") if p.strip()]
     config = js.configs.by_name(args.tracker)
     if args.fixed_area:
         config = dataclasses.replace(config, fixed_area=args.fixed_area)
@@ -165,6 +195,16 @@ def main(argv=None):
             print(f"           {st['calls']} calls x {b} lanes = {st['calls'] * b} lane slots for {num_frames} "
                   f"frames ({1 - num_frames / (st['calls'] * b):.0%} of the slots idle: the tail)", flush=True)
             rows += new
+
+    for p in procs_list:
+        st = in_procs(args.tracker, config, seqs, p, canvas, sizes, args.proc_workers)
+        cores = " | ".join("all" if c is None else ",".join(map(str, c)) for c in st["cores"])
+        print(f"procs {p}: {st['procs']} workers on cores {cores}, {st['decode_threads']} decode thread(s) each; "
+              f"spawn + compile {st['warm_up_s']:.1f} s (excluded); workers ran dry at "
+              f"{', '.join('%.1f' % w['end_s'] for w in st['workers'])} s", flush=True)
+        new = [(f"procs {p}", 1, "e2e", st["run_s"], st["device_s"], st["wait_s"], st["pack_s"])]
+        _print_rows(new, num_frames, base)
+        rows += new
     load1 = os.getloadavg()
     print(f"\nload average {load1[0]:.1f} / {load1[1]:.1f} / {load1[2]:.1f} at the end")
     print("\nsummary")

@@ -307,25 +307,27 @@ class LaneScheduler:
             on_step: Callable[[int], None] | None = None) -> Iterator[LaneResult]:
         """Track every job; yields one LaneResult per job, in the order they finish.
 
-        Jobs are pulled from `jobs` lazily, `lookahead` ahead of a free lane (so a frame source that
-        decodes ahead can start before its lane frees up). A job whose frames or box are bad ends
-        with `error` set and the others go on. on_step(num_active) is called after every call
-        (progress bars)."""
+        Jobs are pulled from `jobs` lazily: up to `lookahead + 1` wait ahead of the lanes (so a frame
+        source that decodes ahead can start before its lane frees up); `lookahead=0` pulls a job only
+        when a lane is free and the queue is empty (workers sharing one job queue then take no more
+        than they can start: eval.procs). A job whose frames or box are bad ends with `error` set
+        and the others go on. on_step(num_active) is called after every call (progress bars)."""
         self.warm_up()
         B, (H, W) = self.batch_size, self.canvas_hw
         source = iter(jobs)
         queue: collections.deque = collections.deque()
         lanes: list[_Lane | None] = [None] * B
 
-        def pull():
-            while len(queue) < lookahead + 1:
+        def pull(target):
+            while len(queue) < target:
                 job = next(source, None)
                 if job is None:
                     return
                 queue.append(job)
 
+        ahead = lookahead + 1 if lookahead > 0 else 0
         while True:
-            pull()
+            pull(ahead)
             frames = np.zeros((B, H, W, 3), np.uint8)
             frame_hw = np.ones((B, 2), np.float32)
             boxes0 = np.zeros((B, 4), np.float32)
@@ -347,7 +349,7 @@ class LaneScheduler:
                         frames[b, :h, :w] = frame
                         self.stats["pack_s"] += time.perf_counter() - t0
                 while lane is None:
-                    pull()
+                    pull(max(ahead, 1))
                     if not queue:
                         break
                     job = queue.popleft()

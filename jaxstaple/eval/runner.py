@@ -1,13 +1,16 @@
 """`jaxstaple eval`: run trackers over a dataset, write result files as sequences finish, then the report.
 
     jaxstaple eval ROOT --trackers staple[,staple_mf,ours] --out OUT [--format auto|folder|uav123|...]
-                        [--batch-size N] [--sequences a,b,...] [--shard] [--workers N]
+                        [--batch-size N] [--sequences a,b,...] [--shard] [--workers N] [--procs N|auto]
 
     summary = evaluate("/data/UAV123", trackers=("staple",), out="/tmp/out", batch_size=8)
 
 - jaxstaple trackers (any name `jaxstaple.configs.by_name` knows) run through the lane scheduler of
   `jaxstaple.batch`: B lanes, one compiled program per tracker for the whole run (frames padded into a
   canvas of the largest frame size among the selected sequences).
+- `procs=N` (`--procs N|auto`) > 1: jaxstaple trackers run on N worker processes, each pinned to
+  its own CPU cores, each a lane scheduler pulling sequences (longest first) from a shared queue
+  (`eval.procs`; on a CPU this beats one process's intra-op threads). OpenCV baselines stay here.
 - `opencv_<name>` (opencv_csrt, opencv_kcf, opencv_mil, ...) runs OpenCV's `cv2.Tracker<NAME>_create`
   per sequence, one after another, when the installed cv2 has it (CSRT and KCF need opencv-contrib).
 - Frames are decoded ahead by a thread pool (cv2.imread, BGR -> RGB for jaxstaple) while the tracker
@@ -43,7 +46,8 @@ from ..datasets.sequence import DatasetError, Sequence
 from . import results
 from .report import build_report, format_table
 
-__all__ = ["evaluate", "eval_main", "UsageError", "FrameReader", "opencv_factory", "BASELINE_PREFIX"]
+__all__ = ["evaluate", "eval_main", "UsageError", "FrameReader", "opencv_factory", "BASELINE_PREFIX",
+           "parse_procs"]
 
 BASELINE_PREFIX = "opencv_"
 
@@ -100,6 +104,25 @@ def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
             config = dataclasses.replace(config, **dict(config_overrides))
         specs.append(_TrackerSpec(name, config=config))
     return specs
+
+
+def parse_procs(value) -> int:
+    """Worker processes from an int or 'auto' (the usable cores, os.sched_getaffinity). UsageError
+    for anything else or a number < 1."""
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text == "auto":
+            from .procs import usable_cores
+            return len(usable_cores())
+        try:
+            value = int(text)
+        except ValueError:
+            raise UsageError(f"procs must be a positive integer or 'auto', got {value!r}") from None
+    elif isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise UsageError(f"procs must be a positive integer or 'auto', got {value!r}")
+    if int(value) < 1:
+        raise UsageError(f"procs must be >= 1, got {value}")
+    return int(value)
 
 
 # ----------------------------------------------------------------------------- frame decoding
@@ -298,7 +321,8 @@ def _track_opencv(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
 
 def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format: str = "auto",
              batch_size: int = 8, sequences=None, shard: bool = False, progress: bool = True, *,
-             config_overrides: dict | None = None, workers: int | None = None, report: bool = True) -> dict:
+             config_overrides: dict | None = None, workers: int | None = None, report: bool = True,
+             procs: int | str = 1) -> dict:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
 
     Args:
@@ -309,13 +333,18 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
       shard: split the lanes over all local devices (B a multiple of the device count).
       progress: draw a progress bar on stderr.
       config_overrides: {field: value} applied to every jaxstaple preset (dataclasses.replace).
-      workers: decoding threads (default min(4, cpu count)). report: build report.json and plots.
+      workers: decoding threads (default min(4, cpu count); with procs > 1: per worker process,
+        default 1). report: build report.json and plots.
+      procs: worker processes for the jaxstaple trackers (an int or 'auto' = the usable cores), each
+        pinned to its own cores and pulling sequences from a shared queue (`eval.procs`); 1 (the
+        default) runs them in this process. OpenCV baselines always run in this process.
 
     Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
     failed ({name: message}), frames (of the sequences done), seconds (wall time of the run, without
     compile_s, the compilation) and the scheduler's stats; `load_failures`; `failed` (one line each);
     `report` (the report dict, or None) and `report_error`.
-    Raises UsageError (a ValueError, one line) for unusable arguments, before any work.
+    Raises UsageError (a ValueError, one line) for unusable arguments, before any work; with procs > 1,
+    eval.procs.WorkerError when a worker process dies (every worker stopped, finished results kept).
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
     if not root.is_dir():
@@ -329,6 +358,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
         raise UsageError("no tracker given")
     if int(batch_size) < 1:
         raise UsageError(f"batch size must be >= 1, got {batch_size}")
+    procs = parse_procs(procs)
     if isinstance(sequences, str):
         sequences = [s for s in sequences.split(",") if s.strip()]
     specs = _resolve_trackers(trackers, config_overrides)
@@ -346,6 +376,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
                "report": None, "report_error": None}
     for f in load_failures:
         _note(progress, f"error: {f.name}: {f.message}")
+    proc_workers = workers                 # decode threads per worker process (None: procs' default)
     workers = workers or min(4, os.cpu_count() or 1)
     sizes: dict | None = None
     size_errors: dict = {}
@@ -361,14 +392,15 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
                 sizes, size_errors = _scan_sizes(pool, seqs)
             bar = Progress(spec.name, len(todo), enabled=progress)
 
-            def record(seq, boxes, times, error, entry=entry, spec=spec, bar=bar):
+            def record(seq, boxes, times, error, written=False, entry=entry, spec=spec, bar=bar):
                 if error is not None:
                     entry["failed"][seq.name] = error
                     summary["failed"].append(f"{spec.name}/{seq.name}: {error}")
                     bar.note(f"error: {spec.name}/{seq.name}: {error}")
                     bar.update(failed=1)
                     return
-                results.write_result(out, spec.name, seq, boxes, times)
+                if not written:            # a worker process writes its own result files
+                    results.write_result(out, spec.name, seq, boxes, times)
                 entry["done"].append(seq.name)
                 bar.update(done=1)
 
@@ -379,7 +411,13 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
                 else:
                     runnable.append(seq)
             t0 = time.perf_counter()
-            if runnable and spec.config is not None:
+            if runnable and spec.config is not None and min(procs, len(runnable)) > 1:
+                from .procs import run_workers
+                canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+                entry["stats"] = run_workers(spec.name, spec.config, runnable, sizes, canvas, out, procs=procs,
+                                             batch_size=int(batch_size), shard=shard,
+                                             decode_threads=proc_workers, progress=bar, record=record)
+            elif runnable and spec.config is not None:
                 canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
                 entry["stats"] = _run_batched(spec, runnable, sizes, canvas, out, pool, batch_size=int(batch_size),
                                               shard=shard, progress=bar, record=record)
@@ -421,9 +459,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=8, metavar="N", help="lanes tracked together (default 8)")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="frame-decoding threads")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
+    p.add_argument("--procs", default="1", metavar="N|auto",
+                   help="worker processes for jaxstaple trackers, each pinned to its own CPU cores "
+                        "(auto: one per usable core; default 1: this process)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     return p
+
+
+def _fresh_line() -> str:
+    """A newline when a progress bar may be half drawn on a terminal stderr."""
+    return "\n" if getattr(sys.stderr, "isatty", lambda: False)() else ""
 
 
 def eval_main(argv=None) -> int:
@@ -433,12 +480,22 @@ def eval_main(argv=None) -> int:
         args = _parser().parse_args(argv)
         summary = evaluate(args.root, trackers=args.trackers, out=args.out, format=args.format,
                            batch_size=args.batch_size, sequences=args.sequences, shard=args.shard,
-                           progress=not args.no_progress, workers=args.workers)
+                           progress=not args.no_progress, workers=args.workers, procs=args.procs)
     except UsageError as exc:
         print(f"jaxstaple eval: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except SystemExit as exc:    # --help
         return int(exc.code or 0)
+    except KeyboardInterrupt:
+        print(f"{_fresh_line()}jaxstaple eval: interrupted; finished sequences are kept in {args.out} "
+              f"(rerun to resume)", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        from .procs import WorkerError
+        if not isinstance(exc, WorkerError):
+            raise
+        print(f"{_fresh_line()}jaxstaple eval: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     for name, t in summary["trackers"].items():
         fps = f", {t['frames'] / t['seconds']:.1f} frames/s" if t["seconds"] > 0 and t["frames"] else ""
         compiled = f" (+ {t['compile_s']:.1f} s compiling)" if t["compile_s"] > 1.0 else ""

@@ -1,0 +1,358 @@
+"""Worker processes for `jaxstaple eval --procs N`: one pinned process per group of CPU cores.
+
+On a CPU, XLA's intra-op parallelism is inefficient on the tracker's small ops (measured on the
+2-core dev machine: 9.0 ms per frame on both cores, 12.0 ms pinned to one), so N processes, each
+pinned to its own cores and each tracking its own sequences, beat one process using all of them.
+
+    stats = run_workers("staple", config, seqs, sizes, canvas_hw, out, procs=2, batch_size=1,
+                        shard=False, decode_threads=1, progress=bar, record=record)
+
+- Processes: the "spawn" start method (no fork of a process that runs XLA's threads). The usable
+  cores (`os.sched_getaffinity(0)`) are split into N disjoint groups (`core_groups`; round-robin
+  single cores when N exceeds them). The parent pins its own thread to a worker's group while it
+  starts that worker, so the new interpreter carries the affinity from its first instruction,
+  before it imports jax, and the worker sets it again first thing. Where `os.sched_setaffinity`
+  is missing nothing is pinned.
+- Work: every worker holds the full list of sequences, longest first, and takes the next index
+  from a shared counter whenever one of its lanes is free (`LaneScheduler.run(lookahead=0)`), so
+  the workers run dry together. Each runs the lane scheduler with its own B lanes, its own canvas
+  (the same for all: the parent's, so every worker compiles the program a single process would) and
+  its own decode thread pool.
+- Results: each worker writes its result files itself with `results.write_result` (atomic), so a
+  rerun skips them and a kill -9 keeps them. It reports over a pipe: ready (compiled), the
+  sequences it took, frames tracked (every 0.25 s), done / failed per sequence, its stats at the end.
+- Compile: a worker compiles (or loads from the persistent compilation cache the parent has set up,
+  e.g. the `jaxstaple` CLI's) before the clock starts; all start tracking together once all are
+  ready, and that time is reported apart (`warm_up_s`).
+- Stops: Ctrl-C in the parent, or a worker that dies or raises outside one sequence, terminates
+  every worker (SIGTERM, then SIGKILL after 5 s), keeps what was written and raises
+  (KeyboardInterrupt / `WorkerError`, one line). Workers ignore SIGINT (the parent decides) and
+  exit on their own when the parent dies.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import dataclasses
+import multiprocessing
+import multiprocessing.connection
+import os
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+__all__ = ["WorkerError", "usable_cores", "core_groups", "run_workers", "DEFAULT_DECODE_THREADS"]
+
+# decode threads per worker process (measured on the 2-core machine: docs/batch.md)
+DEFAULT_DECODE_THREADS = 1
+_FRAMES_EVERY_S = 0.25
+_STOP_GRACE_S = 5.0
+
+
+class WorkerError(RuntimeError):
+    """A worker process died or raised outside any one sequence; every worker was stopped and the
+    finished sequences' result files are kept (a rerun resumes)."""
+
+
+def usable_cores() -> list[int]:
+    """The cores this process may run on (os.sched_getaffinity), else range(os.cpu_count())."""
+    get = getattr(os, "sched_getaffinity", None)
+    if get is not None:
+        try:
+            return sorted(get(0))
+        except OSError:
+            pass
+    return list(range(os.cpu_count() or 1))
+
+
+def core_groups(n: int, cores=None) -> list[frozenset | None]:
+    """N core sets for N workers: `cores` (default `usable_cores()`) split into N disjoint contiguous
+    groups when N <= len(cores), else one core each, round-robin. All None (no pinning) where this
+    platform has no os.sched_setaffinity."""
+    if not hasattr(os, "sched_setaffinity"):
+        return [None] * n
+    cores = usable_cores() if cores is None else sorted(int(c) for c in cores)
+    if not cores:
+        return [None] * n
+    if n <= len(cores):
+        return [frozenset(int(c) for c in part) for part in np.array_split(np.asarray(cores), n)]
+    return [frozenset({cores[i % len(cores)]}) for i in range(n)]
+
+
+@contextlib.contextmanager
+def _pinned(cores):
+    """Pin the calling thread to `cores` for the duration (a process started inside inherits it)."""
+    if not cores or not hasattr(os, "sched_setaffinity"):
+        yield
+        return
+    try:
+        before = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, cores)
+    except OSError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def _cache_settings():
+    """The parent's persistent compilation cache (folder, min compile seconds), or None."""
+    jax = sys.modules.get("jax")
+    if jax is None:
+        return None
+    try:
+        folder = jax.config.jax_compilation_cache_dir
+        min_s = jax.config.jax_persistent_cache_min_compile_time_secs
+    except AttributeError:
+        return None
+    return (folder, min_s) if folder else None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if isinstance(exc, (ValueError, OSError)) else f"{type(exc).__name__}: {text}"
+
+
+# ----------------------------------------------------------------------------- worker side
+
+def _exit_with_parent():
+    """A daemon thread that ends this worker when the parent process goes away (a kill -9 of the
+    parent must not leave workers tracking on)."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch():
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+@dataclasses.dataclass
+class _Task:
+    tracker: str
+    config: object
+    order: list            # Sequences, longest first
+    sizes: dict            # name -> (h, w)
+    canvas_hw: tuple
+    out: str
+    batch_size: int
+    shard: bool
+    decode_threads: int
+    cache: tuple | None
+
+
+def _worker_main(index: int, cores, conn, counter, go, task: _Task):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # Ctrl-C is the parent's to handle
+    if cores and hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, cores)
+        except OSError:
+            pass
+    _exit_with_parent()
+    try:
+        _work(index, conn, counter, go, task)
+    except BaseException as exc:     # anything outside one sequence: the parent stops the run
+        with contextlib.suppress(Exception):
+            conn.send(("crash", index, _one_line(exc)))
+        sys.exit(1)
+
+
+def _work(index, conn, counter, go, task: _Task):
+    if task.cache is not None:
+        import jax
+        jax.config.update("jax_compilation_cache_dir", task.cache[0])
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
+    from ..batch import Job, LaneScheduler
+    from . import results
+    from .runner import FrameReader
+
+    scheduler = LaneScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
+                              shard=task.shard)
+    conn.send(("ready", index, scheduler.warm_up()))
+    go.wait()
+    depth = max(2, min(8, 64 // max(task.batch_size, 1)))
+    frames = [0, time.perf_counter()]
+
+    def flush_frames():
+        if frames[0]:
+            conn.send(("frames", index, frames[0]))
+            frames[0], frames[1] = 0, time.perf_counter()
+
+    def on_step(n):
+        frames[0] += n
+        if time.perf_counter() - frames[1] >= _FRAMES_EVERY_S:
+            flush_frames()
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=task.decode_threads,
+                                               thread_name_prefix="decode") as pool:
+        def jobs():
+            while True:
+                with counter.get_lock():
+                    k = counter.value
+                    if k >= len(task.order):
+                        return
+                    counter.value = k + 1
+                seq = task.order[k]
+                conn.send(("took", index, seq.name))
+                hw = task.sizes[seq.name]
+                yield Job(seq.name, FrameReader(pool, seq.frame_paths, hw, rgb=True, depth=depth), hw,
+                          seq.init_box_xywh, seq.num_frames, payload=seq)
+
+        for res in scheduler.run(jobs(), lookahead=0, on_step=on_step):
+            seq = res.job.payload
+            flush_frames()
+            if res.error:
+                conn.send(("failed", index, seq.name, res.error))
+            else:
+                results.write_result(task.out, task.tracker, seq, res.boxes_xywh, res.times_s)
+                conn.send(("done", index, seq.name))
+    conn.send(("bye", index, dict(scheduler.stats)))
+    conn.close()
+
+
+# ----------------------------------------------------------------------------- parent side
+
+@dataclasses.dataclass
+class _Worker:
+    index: int
+    cores: frozenset | None
+    process: object
+    conn: object
+    current: list = dataclasses.field(default_factory=list)
+    stats: dict | None = None
+    crash: str | None = None
+    eof: bool = False
+
+    def label(self) -> str:
+        cores = "" if self.cores is None else f" (cores {','.join(str(c) for c in sorted(self.cores))})"
+        return f"worker {self.index}{cores}"
+
+
+def _stop(workers):
+    """Terminate the workers still running (SIGTERM, then SIGKILL after a grace period) and reap them."""
+    for w in workers:
+        if w.process.is_alive():
+            w.process.terminate()
+    deadline = time.monotonic() + _STOP_GRACE_S
+    for w in workers:
+        w.process.join(max(0.0, deadline - time.monotonic()))
+        if w.process.is_alive():
+            w.process.kill()
+            w.process.join(1.0)
+        with contextlib.suppress(Exception):
+            w.conn.close()
+
+
+def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, batch_size: int,
+                shard: bool = False, decode_threads: int | None = None, progress, record) -> dict:
+    """Track `seqs` (dataset Sequences) with the jaxstaple tracker `config`, results under
+    OUT/<name>/, on min(procs, len(seqs)) pinned worker processes; each writes its result files.
+    sizes: {seq name: (h, w)}; canvas_hw: the padded frame size (the same for every worker).
+    record(seq, boxes, times, error, written=True) is called in this process as each sequence ends
+    (boxes and times None: the files are written); progress: a runner.Progress.
+
+    Returns the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s) plus warm_up_s
+    (from the start until every worker has compiled), run_s (from then until every worker is done),
+    procs, cores, decode_threads and `workers` (each worker's own stats, with end_s: when it ran
+    dry, seconds after the start of tracking). Raises WorkerError (every worker stopped) when a
+    worker dies or fails outside one sequence; KeyboardInterrupt stops every worker too."""
+    n = max(1, min(int(procs), len(seqs)))
+    order = sorted(seqs, key=lambda s: -s.num_frames)     # longest first: the workers run dry together
+    by_name = {s.name: s for s in seqs}
+    task = _Task(name, config, order, {s.name: tuple(sizes[s.name]) for s in seqs},
+                 tuple(canvas_hw), str(out), int(batch_size), bool(shard),
+                 int(decode_threads or DEFAULT_DECODE_THREADS), _cache_settings())
+    ctx = multiprocessing.get_context("spawn")
+    counter, go = ctx.Value("i", 0), ctx.Event()      # made before any pinning (their helper process)
+    groups = core_groups(n)
+    workers: list[_Worker] = []
+    t_start = time.perf_counter()
+    try:
+        for i in range(n):
+            reader, writer = ctx.Pipe(duplex=False)
+            process = ctx.Process(target=_worker_main, args=(i, groups[i], writer, counter, go, task),
+                                  name=f"jaxstaple-eval-{i}", daemon=True)
+            with _pinned(groups[i]):
+                process.start()
+            writer.close()
+            workers.append(_Worker(i, groups[i], process, reader))
+        def on_ready(seconds):
+            if seconds > 1.0:
+                cores = " | ".join("all" if g is None else ",".join(str(c) for c in sorted(g)) for g in groups)
+                progress.note(f"{name}: {n} worker processes (cores {cores}) compiled the batched program "
+                              f"(B={batch_size} each, canvas {canvas_hw[1]}x{canvas_hw[0]}) in {seconds:.1f} s")
+        compile_s, run_s = _supervise(workers, go, progress, record, by_name, t_start, on_ready)
+    finally:
+        _stop(workers)
+    stats: dict = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
+    for w in workers:
+        for key in stats:
+            stats[key] += (w.stats or {}).get(key, 0)
+    stats.update(warm_up_s=float(compile_s), run_s=float(run_s), procs=n,
+                 cores=[None if w.cores is None else sorted(w.cores) for w in workers],
+                 decode_threads=task.decode_threads, workers=[w.stats for w in workers])
+    return stats
+
+
+def _supervise(workers, go, progress, record, by_name, t_start, on_ready) -> tuple[float, float]:
+    """Relay the workers' messages until all have exited. Returns (seconds until all were ready,
+    seconds from then until the last one was done)."""
+    running = list(workers)
+    ready, ready_after = 0, 0.0
+
+    def handle(w, msg):
+        nonlocal ready, ready_after
+        kind = msg[0]
+        if kind == "ready":
+            ready += 1
+            if ready == len(workers):
+                ready_after = time.perf_counter() - t_start
+                go.set()
+                on_ready(ready_after)
+                progress.restart()
+        elif kind == "took":
+            w.current.append(msg[2])
+        elif kind == "frames":
+            progress.update(frames=msg[2])
+        elif kind in ("done", "failed"):
+            name = msg[2]
+            if name in w.current:
+                w.current.remove(name)
+            record(by_name[name], None, None, msg[3] if kind == "failed" else None, written=True)
+        elif kind == "bye":
+            w.stats = dict(msg[2], end_s=time.perf_counter() - t_start - ready_after)
+        elif kind == "crash":
+            w.crash = msg[2]
+
+    def drain(w):
+        while not w.eof:
+            try:
+                if not w.conn.poll():
+                    return
+                msg = w.conn.recv()
+            except (EOFError, OSError):
+                w.eof = True
+                return
+            handle(w, msg)
+
+    while running:
+        waitables = [w.conn for w in running if not w.eof] + [w.process.sentinel for w in running]
+        multiprocessing.connection.wait(waitables, timeout=1.0)
+        for w in list(running):
+            drain(w)
+            if w.process.exitcode is None:
+                continue
+            drain(w)          # everything it sent before exiting is in the pipe (sends are synchronous)
+            running.remove(w)
+            if w.stats is None or w.process.exitcode != 0:
+                doing = f" while tracking {', '.join(w.current)}" if w.current else ""
+                why = f"failed: {w.crash}" if w.crash else f"died with exit code {w.process.exitcode}"
+                raise WorkerError(f"{w.label()} {why}{doing}; every worker was stopped, finished sequences "
+                                  f"are kept (rerun to resume)")
+    return ready_after, time.perf_counter() - t_start - ready_after
