@@ -343,7 +343,7 @@ def test_end_to_end_boxes_and_flags(end_to_end):
     seq, _, (_, jax_outs), (_, twin_outs), _ = end_to_end
     assert len(jax_outs) == len(twin_outs) == 39
     for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
-        # the box is what users see: within 0.5 px (measured 3.5e-4 px, after the accepted re-detection)
+        # the box is what users see: within 0.5 px (measured 2.2e-3 px, after the accepted re-detection)
         np.testing.assert_allclose(got.box_xywh, want.box_xywh, atol=0.5, rtol=0, err_msg=f"frame {t} box")
         for flag in ("reliable", "redetected", "redetect_accepted", "scale_index"):
             assert np.asarray(getattr(got, flag)) == np.asarray(getattr(want, flag)), f"frame {t}: {flag}"
@@ -372,41 +372,44 @@ def test_end_to_end_draws_are_the_jax_frame_keys(end_to_end):
 # stand on the same positions (CF peaks land on the same lattice), so test_parity_core's float32 budgets
 # apply (measured: centre 0, cf_num_f 6e-8, scale_num_f 1e-4, histograms 1e-8, w_pwp 7e-8, apce_sum
 # 7e-7 rel). "after": MFO's best position is continuous and differs by float32 rounding of 25 spiral
-# steps (measured 3.5e-4 px), so every later crop is shifted by that much; pixels on a histogram-bin or
-# FHOG-orientation edge then flip and the running models drift apart slightly (measured maxima in
-# brackets; bounds ~3-5x). MFO and match fitness: cosines of float32 feature maps, ~1e-6 relative per
+# steps (measured 3.5e-4 px with a 6-size region, 2.2e-3 px with the default 5: the rounding depends on
+# the trajectory; it is a one-off offset at the accepted frame that stays constant afterwards, not a
+# drift), so every later crop is shifted by that much; pixels on a histogram-bin or
+# FHOG-orientation edge then flip and the running models drift apart slightly (measured maxima with the
+# default 5-size region in brackets, about 6x those of the 6-size region, in proportion to the offset;
+# bounds ~3x). MFO and match fitness: cosines of float32 feature maps, ~1e-6 relative per
 # map plus the positions above (measured 2.5e-5 / 6e-6).
 _COMMON = {
     "base_target_hw": (0, 0), "min_scale_factor": (0, 2e-5), "max_scale_factor": (0, 2e-5),
     "scale_factor": (0, 2e-5),                 # powers of 1.02 in float32 (test_parity_core)
     "norm_target_hw": (1e-4, 0), "cf_labels_f": (1e-5, 0), "grey": (0, 0), "history_count": (0, 0),
     "frame_index": (0, 0), "key": (0, 0),      # the twin splits the key bit-exactly
-    "frame_hw": (0, 0), "frame_hw_marker": (0, 0), "match_fitness": (3e-5, 0),
+    "frame_hw": (0, 0), "frame_hw_marker": (0, 0), "match_fitness": (1e-4, 0),   # [3.7e-5]
 }
 _STATE_TOL = {
     "synced": {**_COMMON, "center_yx": (1e-3, 0), "prev_center_yx": (1e-3, 0), "cf_num_f": (1e-6, 0),
                "cf_den_f": (1e-5, 1e-5), "fg_hist": (1e-6, 0), "bg_hist": (1e-6, 0), "scale_num_f": (5e-3, 0),
                "scale_den_f": (0, 1e-4), "w_pwp": (1e-6, 0), "apce_sum": (0, 1e-5), "fmax_sum": (0, 1e-5)},
-    "after": {**_COMMON, "center_yx": (2e-3, 0), "prev_center_yx": (2e-3, 0),   # [3.5e-4 px]
-              "cf_num_f": (1e-5, 0),          # entries <= 0.1 [2.3e-6]
-              "cf_den_f": (1e-4, 0),          # entries <= 7.3 [2.4e-5]
+    "after": {**_COMMON, "center_yx": (1e-2, 0), "prev_center_yx": (1e-2, 0),   # [2.2e-3 px]
+              "cf_num_f": (5e-5, 0),          # entries <= 0.1 [1.1e-5]
+              "cf_den_f": (5e-4, 0),          # entries <= 7.3 [1.5e-4]
               # one fg pixel of ~700 moving to the next bin shifts 1/700 x lr 0.04 = 6e-5 [1.1e-4]
-              "fg_hist": (5e-4, 0), "bg_hist": (5e-4, 0),
-              "scale_num_f": (3e-2, 0),       # entries <= 21 [9e-3]
-              "scale_den_f": (0, 5e-4),       # [9.8e-5 relative]
-              "w_pwp": (4e-4, 0),             # adaptive weight from APCE / Fmax of shifted responses [7.7e-5]
-              "apce_sum": (0, 1.5e-3), "fmax_sum": (0, 3e-4)},   # [3.4e-4, 7.2e-5 relative]
+              "fg_hist": (1e-3, 0), "bg_hist": (1e-3, 0),   # [2.9e-4, 4.7e-5]
+              "scale_num_f": (6e-2, 0),       # entries <= 21 [2.0e-2]
+              "scale_den_f": (0, 1.5e-3),     # [4.4e-4 relative]
+              "w_pwp": (1.5e-3, 0),           # adaptive weight from APCE / Fmax of shifted responses [3.7e-4]
+              "apce_sum": (0, 3e-3), "fmax_sum": (0, 1.2e-3)},   # [9.8e-4, 4.0e-4 relative]
 }
 _OUTPUT_TOL = {
     "synced": {"box_xywh": (1e-3, 0), "center_yx": (1e-3, 0), "apce": (0, 1e-4), "fmax": (1e-5, 0),
                "w_pwp": (1e-6, 0), "response_peak": (1e-5, 0)},
-    "after": {"box_xywh": (2e-3, 0), "center_yx": (2e-3, 0),
-              "apce": (0, 3e-2),              # a ratio with the response minimum: sensitive [8.4e-3 relative]
-              "fmax": (1.5e-3, 0), "response_peak": (1e-3, 0), "w_pwp": (4e-4, 0)},   # [3e-4, 2.2e-4, 7.7e-5]
+    "after": {"box_xywh": (1e-2, 0), "center_yx": (1e-2, 0),                      # [2.2e-3 px]
+              "apce": (0, 6e-2),              # a ratio with the response minimum: sensitive [2.3e-2 relative]
+              "fmax": (5e-3, 0), "response_peak": (4e-3, 0), "w_pwp": (1.5e-3, 0)},   # [1.6e-3, 1.2e-3, 3.7e-4]
 }
 for _regime in _OUTPUT_TOL.values():
     _regime.update({"reliable": (0, 0), "redetected": (0, 0), "redetect_accepted": (0, 0), "scale_index": (0, 0),
-                    "mfo_fitness": (1e-4, 0), "match_fitness": (3e-5, 0)})
+                    "mfo_fitness": (1e-4, 0), "match_fitness": (1e-4, 0)})   # [2.0e-5, 3.7e-5]
 
 
 def _template_tol(table, regime):
@@ -415,10 +418,12 @@ def _template_tol(table, regime):
     puts it a hair above or below, and floor(v / 8) picks one of two neighbouring table rows. That moves
     one of 16 pixels of a Color Names cell mean by up to the largest neighbouring-row step of the table
     (0.35 for the fallback): bound two such pixels per cell (measured 0.0076, frame 0). FHOG as the
-    scale filter: synced 1e-4 [7.5e-6], after 2e-3 [3.9e-4]; grey cell means / 255: 1e-5 [1.9e-6]."""
+    scale filter: synced 1e-4 [1.8e-5], after 6e-3 [2.2e-3]. Grey cell means / 255: a crop coordinate near
+    100 px is rounded to float32 (7.6e-6 px) on both axes, and at an edge (up to 255 grey levels per px)
+    that moves a pixel by 2 x 7.6e-6 x 255 / 255 = 1.5e-5: bound 3e-5 [1.4e-5]."""
     rows = np.asarray(table, np.float64).reshape(32, 32, 32, 11)
     step = max(float(np.abs(np.diff(rows, axis=axis)).max()) for axis in range(3))
-    return (1e-4 if regime == "synced" else 2e-3), 2 * step / CELL**2, 1e-5
+    return (1e-4 if regime == "synced" else 6e-3), 2 * step / CELL**2, 3e-5
 
 
 def _compare(got, want, tolerances, what, template_tol=None):

@@ -79,10 +79,10 @@ def color_names_map(image, table, *, num_out=10, drop="grey"):
     bins = jnp.floor(rgb / 8.0).astype(jnp.int32)
     index = bins[..., 0] + 32 * bins[..., 1] + 1024 * bins[..., 2]
     rows = jnp.take(jnp.asarray(table, jnp.float32), index, axis=0)  # [H, W, 11]
-    return select_columns(rows, columns)
+    return _select_columns(rows, columns)
 
 
-def select_columns(x, columns):
+def _select_columns(x, columns):
     """x[..., columns] for static, increasing `columns`, as slices of contiguous runs: indexing with an
     index array compiles to a gather, which XLA:CPU ran far slower than these copies."""
     runs, start = [], None

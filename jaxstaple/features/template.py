@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .color_names import _kept_columns, color_names_map, select_columns
+from .color_names import _kept_columns, color_names_map, _select_columns
 from .fhog import fhog
 from .translation import cell_mean, grey
 
@@ -34,6 +34,6 @@ def template_features(patch, cell_size: int, color_table, kind: str = "cn_grey_h
     # one block-mean over all channels: per-channel means made XLA re-run the table gather per channel;
     # the dropped name goes after the mean, on 1/16 of the values (the same numbers: means are per channel)
     cn_cells = cn[: h * cell_size, : w * cell_size].reshape(h, cell_size, w, cell_size, -1).mean(axis=(1, 3))
-    cn_cells = select_columns(cn_cells, _kept_columns(10, "grey"))
+    cn_cells = _select_columns(cn_cells, _kept_columns(10, "grey"))
     g = cell_mean(grey(patch), cell_size) / 255.0
     return jnp.concatenate([hog, cn_cells, g[..., None]], axis=-1)
