@@ -205,7 +205,8 @@ class ToyOut(NamedTuple):
     box_xywh: jax.Array           # f32[4] (value, redetections, redetected, 0)
 
 
-def test_redetection_gate_per_lane(monkeypatch):
+@pytest.mark.parametrize("batch_size", [2, 1])   # B = 1 takes the unbatched path (batch._batched_step)
+def test_redetection_gate_per_lane(monkeypatch, batch_size):
     """The MFO phase runs under one cond on "any stepping lane unreliable" and each lane takes its
     result only when it was unreliable itself, as `tracker.step`'s own cond does for one sequence.
     Toy phases stand in for locate/redetect/finish (a frame value of 255 means unreliable); a debug
@@ -239,7 +240,8 @@ def test_redetection_gate_per_lane(monkeypatch):
         return batch.Job(name, iter(frames), (16, 16), [4.0, 4.0, 6.0, 6.0], len(frames))
 
     jobs = [job("a", [0, 255, 0, 255, 0]), job("b", [0, 0, 0, 0, 0]), job("c", [10, 20, 30])]
-    out = {r.job.name: r.boxes_xywh for r in batch.LaneScheduler(config, batch_size=2, canvas_hw=(16, 16)).run(jobs)}
+    out = {r.job.name: r.boxes_xywh
+           for r in batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=(16, 16)).run(jobs)}
     np.testing.assert_array_equal(out["a"][1:, 2], [1, 0, 1, 0])      # re-detected exactly when unreliable
     np.testing.assert_array_equal(out["a"][1:, 1], [1, 1, 2, 2])
     np.testing.assert_array_equal(out["b"][1:, 2], 0)                 # its neighbour's MFO result not taken
@@ -250,12 +252,13 @@ def test_redetection_gate_per_lane(monkeypatch):
 
 @pytest.mark.skipif(not os.environ.get("JAXSTAPLE_SLOW_TESTS"),
                     reason="compiles the full 'ours' tracker twice (~2 min on 2 cores): set JAXSTAPLE_SLOW_TESTS=1")
-def test_ours_with_redetection_equals_tracking_alone():
+@pytest.mark.parametrize("batch_size", [2, 1])
+def test_ours_with_redetection_equals_tracking_alone(batch_size):
     config = js.configs.ours(fixed_area=64.0**2)
     seqs = [make_sequence(14, (96, 128), (20, 16), seed=0, occlusion=(5, 8), reappear_offset=(10, -20)),
             make_sequence(9, (96, 128), (14, 22), seed=1),
             make_sequence(12, (96, 128), (18, 18), seed=2, occlusion=(3, 6), reappear_offset=(-8, 15))]
-    got = batch.track_batch(config, [(s.frames, s.boxes_xywh[0]) for s in seqs], batch_size=2)
+    got = batch.track_batch(config, [(s.frames, s.boxes_xywh[0]) for s in seqs], batch_size=batch_size)
     tracker = js.make_tracker(config, fixed_geometry(config))
     redetected = 0
     for seq, boxes in zip(seqs, got):
