@@ -34,7 +34,9 @@ BOX_ATOL = 1e-3
 
 
 def small_config():
-    return dataclasses.replace(js.configs.staple(), fixed_area=64.0**2)   # 16x16 cells: fast compiles
+    # 16x16 cells: fast compiles. n_bins=16 makes it a config no other test module compiles, so the
+    # compilation counts below do not depend on which tests ran before in the same session
+    return dataclasses.replace(js.configs.staple(), fixed_area=64.0**2, n_bins=16)
 
 
 def make_cases(cases=CASES):
