@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import pytest
 
+import jaxstaple as js
 from jaxstaple import batch, configs
 from jaxstaple.datasets import load_dataset
 from jaxstaple.eval import results, runner
@@ -117,7 +118,8 @@ def evaluated(tree, tmp_path_factory, killed_run):
     out = tmp_path_factory.mktemp("out")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        summary = runner.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL)
+        # through the public name of issue 4's contract, `jaxstaple.evaluate`
+        summary = js.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL)
     return out, summary, err.getvalue()
 
 
