@@ -14,6 +14,7 @@ import sys
 import textwrap
 
 import cv2
+import jax
 import numpy as np
 import pytest
 
@@ -194,9 +195,11 @@ def test_killed_run_loses_nothing(killed_run):
     assert all(results.is_done(out, "staple", s) for s in seqs if results.result_path(out, "staple", s.name).exists())
     before = {s.name: (results.result_path(out, "staple", s.name).stat().st_mtime_ns,
                        results.result_path(out, "staple", s.name).read_bytes()) for s in finished}
-    summary = runner.evaluate(root, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL,
-                              progress=False)
+    # the rerun leaves batch_size to its default: one lane on a CPU (docs/batch.md), B = 8 elsewhere
+    summary = runner.evaluate(root, trackers=("staple",), out=out, config_overrides=SMALL, progress=False)
     staple = summary["trackers"]["staple"]
+    lanes = 1 if jax.default_backend() == "cpu" else 8
+    assert staple["stats"]["calls"] * lanes >= staple["stats"]["lane_frames"] > (staple["stats"]["calls"] - 1) * lanes
     assert sorted(staple["skipped"]) == sorted(before) and not staple["failed"]
     assert sorted(staple["done"] + staple["skipped"]) == sorted(s.name for s in seqs)
     assert all(results.is_done(out, "staple", s) for s in seqs)

@@ -3,7 +3,7 @@
     jaxstaple eval ROOT --trackers staple[,staple_mf,ours] --out OUT [--format auto|folder|uav123|...]
                         [--batch-size N] [--sequences a,b,...] [--shard] [--workers N] [--procs N|auto]
 
-    summary = evaluate("/data/UAV123", trackers=("staple",), out="/tmp/out", batch_size=8)
+    summary = evaluate("/data/UAV123", trackers=("staple",), out="/tmp/out")
 
 - jaxstaple trackers (any name `jaxstaple.configs.by_name` knows) run through the lane scheduler of
   `jaxstaple.batch`: B lanes, one compiled program per tracker for the whole run (frames padded into a
@@ -47,7 +47,7 @@ from . import results
 from .report import build_report, format_table
 
 __all__ = ["evaluate", "eval_main", "UsageError", "FrameReader", "opencv_factory", "BASELINE_PREFIX",
-           "parse_procs"]
+           "parse_procs", "default_batch_size"]
 
 BASELINE_PREFIX = "opencv_"
 
@@ -319,8 +319,15 @@ def _track_opencv(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
     return boxes, times
 
 
+def default_batch_size() -> int:
+    """Lanes per batched call when none is given: 1 on a CPU (measured in docs/batch.md: B = 4 is slower
+    per frame than B = 1 there), 8 on an accelerator, where one call for B lanes costs about one lane."""
+    import jax
+    return 1 if jax.default_backend() == "cpu" else 8
+
+
 def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format: str = "auto",
-             batch_size: int = 8, sequences=None, shard: bool = False, progress: bool = True, *,
+             batch_size: int | None = None, sequences=None, shard: bool = False, progress: bool = True, *,
              config_overrides: dict | None = None, workers: int | None = None, report: bool = True,
              procs: int | str = 1) -> dict:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
@@ -329,7 +336,9 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
       root: dataset folder; format: 'auto' or a registered format name (jaxstaple.datasets).
       trackers: jaxstaple preset names (`configs.by_name`) and/or `opencv_<name>` baselines.
       out: results folder OUT.
-      batch_size: lanes B of the batched jaxstaple run; sequences: optional names to run (default all).
+      batch_size: lanes B of the batched jaxstaple run (default `default_batch_size()`: 1 on a CPU, where
+        lanes do not run faster than one sequence at a time, 8 on an accelerator);
+        sequences: optional names to run (default all).
       shard: split the lanes over all local devices (B a multiple of the device count).
       progress: draw a progress bar on stderr.
       config_overrides: {field: value} applied to every jaxstaple preset (dataclasses.replace).
@@ -356,6 +365,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     trackers = [t.strip() for t in trackers]
     if not trackers:
         raise UsageError("no tracker given")
+    if batch_size is None:
+        batch_size = default_batch_size()
     if int(batch_size) < 1:
         raise UsageError(f"batch size must be >= 1, got {batch_size}")
     procs = parse_procs(procs)
@@ -456,7 +467,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="comma-separated: jaxstaple presets (staple, ...) and/or opencv_csrt, opencv_kcf, ...")
     p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<tracker>/<seq>.txt)")
     p.add_argument("--format", default="auto", help="auto or one of: " + ", ".join(format_names()))
-    p.add_argument("--batch-size", type=int, default=8, metavar="N", help="lanes tracked together (default 8)")
+    p.add_argument("--batch-size", type=int, default=None, metavar="N",
+                   help="lanes tracked together (default 1 on a CPU, 8 on an accelerator)")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
     p.add_argument("--workers", type=int, default=None, metavar="N",
