@@ -1,10 +1,12 @@
-"""A small progress bar on stderr (no dependency): items done, rate, elapsed."""
+"""Progress bars on stderr (no dependency): `Progress` counts items of one job (the frames of
+`jaxstaple track`), `SequenceProgress` the sequences of a benchmark run (`jaxstaple eval`), with
+messages printed between redraws."""
 from __future__ import annotations
 
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "SequenceProgress"]
 
 
 class Progress:
@@ -46,4 +48,61 @@ class Progress:
         if self.enabled:
             self._draw(time.perf_counter(), "")
             self.stream.write("\n")
+            self.stream.flush()
+
+
+class SequenceProgress:
+    """The benchmark bar of `jaxstaple eval` (`eval.runner.Progress`): sequences done out of the total,
+    frames tracked and frames/s, on a stream (stderr).
+    On a terminal the line is redrawn at most every 0.2 s; elsewhere one line per finished sequence."""
+
+    def __init__(self, label: str, total: int, *, enabled: bool = True, stream=None):
+        self.label, self.total, self.enabled = label, int(total), bool(enabled)
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.done = self.failed = self.frames = 0
+        self.start = time.perf_counter()
+        self._last = 0.0
+
+    def restart(self):
+        """Restart the frames/s clock (after a compilation)."""
+        self.start = time.perf_counter()
+
+    def line(self) -> str:
+        elapsed = max(time.perf_counter() - self.start, 1e-9)
+        width = 20
+        filled = int(width * (self.done + self.failed) / self.total) if self.total else width
+        bar = "#" * filled + "." * (width - filled)
+        failed = f", {self.failed} failed" if self.failed else ""
+        return (f"{self.label} [{bar}] {self.done + self.failed}/{self.total} sequences{failed}, "
+                f"{self.frames} frames, {self.frames / elapsed:.1f} frames/s")
+
+    def update(self, *, frames: int = 0, done: int = 0, failed: int = 0, force: bool = False):
+        self.frames += frames
+        self.done += done
+        self.failed += failed
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if self.tty:
+            if force or done or failed or now - self._last >= 0.2:
+                self.stream.write("\r" + self.line() + "\033[K")
+                self.stream.flush()
+                self._last = now
+        elif done or failed:
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+
+    def note(self, message: str):
+        """A message on its own line (the bar is redrawn after it)."""
+        if not self.enabled:
+            return
+        self.stream.write(("\r\033[K" if self.tty else "") + message + "\n")
+        self.stream.flush()
+        if self.tty:
+            self.update(force=True)
+
+    def close(self):
+        if self.enabled and self.tty:
+            self.stream.write("\r" + self.line() + "\033[K\n")
             self.stream.flush()

@@ -255,7 +255,7 @@ def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, b
     OUT/<name>/, on min(procs, len(seqs)) pinned worker processes; each writes its result files.
     sizes: {seq name: (h, w)}; canvas_hw: the padded frame size (the same for every worker).
     record(seq, boxes, times, error, written=True) is called in this process as each sequence ends
-    (boxes and times None: the files are written); progress: a runner.Progress.
+    (boxes and times None: the files are written); progress: a runner.Progress (progress.SequenceProgress).
 
     Returns the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s) plus warm_up_s
     (from the start until every worker has compiled), run_s (from then until every worker is done),
