@@ -125,18 +125,12 @@ def _batched_step(config: StapleConfig, geometry: Geometry, state, frames, color
     `vmap` that cond would become a select and run the (costly) MFO search on every frame. Here it runs
     under `lax.cond(any lane that steps is unreliable)` and each lane takes its result only when it
     was unreliable, so every lane gets exactly what `step` gives it. stepping: bool[B].
-    B = 1 runs the unbatched phases (so the conds inside `step`, re-detection and the DSST sample
-    reuse, stay real branches instead of selects: measured faster, the way `--procs` workers run)."""
+    B = 1 runs `tracker.step` itself, unbatched, so its conds (re-detection, the DSST sample reuse)
+    stay real branches instead of selects (measured faster; how `--procs` workers run). A lane that
+    is not stepping may then run MFO on its throw-away frame: a cost, never a result."""
     if frames.shape[0] == 1:
         lane = jax.tree.map(lambda x: x[0], state)
-        located = _tracker.locate(config, geometry, lane, frames[0])
-        if config.redetection:
-            located = jax.lax.cond(
-                stepping[0] & ~located.reliable,
-                lambda l: _tracker.redetect_phase(config, geometry, lane, frames[0], l, color_table),
-                lambda l: l, located)
-        return jax.tree.map(lambda x: x[None],
-                            _tracker.finish(config, geometry, lane, frames[0], located, color_table))
+        return jax.tree.map(lambda x: x[None], _tracker.step(config, geometry, lane, frames[0], color_table))
     located = jax.vmap(functools.partial(_tracker.locate, config, geometry))(state, frames)
     if config.redetection:
         need = stepping & ~located.reliable
