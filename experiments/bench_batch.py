@@ -43,7 +43,7 @@ import numpy as np
 import jaxstaple as js
 from jaxstaple import batch
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval.runner import FrameReader
+from jaxstaple.eval.runner import FrameReader, read_ahead_depth
 from jaxstaple.geometry import fixed_geometry
 
 DEFAULT_ROOT = pathlib.Path("..") / "shared" / "data" / "sequences"
@@ -188,7 +188,7 @@ def main(argv=None):
             new = []
             wall, st = batched(config, seqs, b, canvas, sizes, frames)
             new.append(("batch", b, "preloaded", wall, st["device_s"], st["wait_s"], st["pack_s"]))
-            depth = max(2, min(8, 64 // b))
+            depth = read_ahead_depth(b)
             wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth)
             new.append(("batch", b, "e2e", wall, st["device_s"], st["wait_s"], st["pack_s"]))
             _print_rows(new, num_frames, base)

@@ -170,13 +170,13 @@ def _work(index, conn, counter, go, task: _Task):
         jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
     from ..batch import Job, LaneScheduler
     from . import results
-    from .runner import FrameReader
+    from .runner import FrameReader, read_ahead_depth
 
     scheduler = LaneScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                               shard=task.shard)
     conn.send(("ready", index, scheduler.warm_up()))
     go.wait()
-    depth = max(2, min(8, 64 // max(task.batch_size, 1)))
+    depth = read_ahead_depth(task.batch_size)
     frames = [0, time.perf_counter()]
 
     def flush_frames():

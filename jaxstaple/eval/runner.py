@@ -48,7 +48,7 @@ from . import results
 from .report import build_report, format_table
 
 __all__ = ["evaluate", "eval_main", "UsageError", "FrameReader", "opencv_factory", "BASELINE_PREFIX",
-           "parse_procs", "default_batch_size"]
+           "parse_procs", "default_batch_size", "read_ahead_depth"]
 
 BASELINE_PREFIX = "opencv_"
 
@@ -128,6 +128,11 @@ def parse_procs(value) -> int:
 
 # ----------------------------------------------------------------------------- frame decoding
 
+def read_ahead_depth(batch_size: int) -> int:
+    """Frames decoded ahead per lane: 2..8, about 64 decoded frames in flight over all lanes (bounded memory)."""
+    return max(2, min(8, 64 // max(int(batch_size), 1)))
+
+
 def _decode(path: str, rgb: bool, expected_hw):
     frame = cv2.imread(path, cv2.IMREAD_COLOR)
     if frame is None:
@@ -189,8 +194,6 @@ def _scan_sizes(pool, sequences: list[Sequence]):
     return sizes, errors
 
 
-# ----------------------------------------------------------------------------- progress
-
 # ----------------------------------------------------------------------------- running
 
 def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, progress, record):
@@ -201,7 +204,7 @@ def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, 
     if seconds > 1.0:
         progress.note(f"{spec.name}: compiled the batched program (B={batch_size}, canvas "
                       f"{canvas_hw[1]}x{canvas_hw[0]}) in {seconds:.1f} s")
-    depth = max(2, min(8, 64 // max(batch_size, 1)))   # bounded memory: about 64 decoded frames in flight
+    depth = read_ahead_depth(batch_size)
 
     def jobs():
         # longest first (LPT): the lanes then run out of work close together, so few calls at the end
