@@ -18,7 +18,7 @@ import numpy as np
 
 from . import tracker as _tracker
 from .config import StapleConfig
-from .geometry import Geometry, exact_geometry, fixed_geometry
+from .geometry import Geometry, fixed_geometry, geometry_for
 from .validation import as_rgb_uint8, check_box, check_frame
 
 __all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for"]
@@ -86,15 +86,15 @@ class Tracker:
 
 
 def make_tracker(config: StapleConfig | None = None, geometry: Geometry | None = None) -> Tracker:
-    """A Tracker for `config` (default: Staple). With `config.geometry == "exact"` pass the geometry of the
-    sequence (`jaxstaple.geometry.exact_geometry(config, box, frame_hw)`); `track` does that for you."""
+    """A Tracker for `config` (default: Staple). With `config.geometry` "exact" or "bucketed" pass the geometry
+    of the sequence (`jaxstaple.geometry.geometry_for(config, box, frame_hw)`); `track` does that for you."""
     if config is None:
         from .configs import staple
         config = staple()
     if geometry is None:
-        if config.geometry == "exact":
-            raise ValueError('geometry="exact" depends on the first box: pass '
-                             'geometry=exact_geometry(config, box_xywh, frame_hw), or use js.track')
+        if config.geometry != "fixed":
+            raise ValueError(f'geometry="{config.geometry}" depends on the first box: pass '
+                             'geometry=geometry_for(config, box_xywh, frame_hw), or use js.track')
         geometry = fixed_geometry(config)
     return Tracker(config, geometry)
 
@@ -113,7 +113,7 @@ def track(config: StapleConfig | None, frames: Iterable, box_xywh, *, key=None, 
     if config is None:
         from .configs import staple
         config = staple()
-    geometry = exact_geometry(config, box, first.shape[:2]) if config.geometry == "exact" else None
+    geometry = geometry_for(config, box, first.shape[:2])
     trk = make_tracker(config, geometry)
     state = trk.init(first, box, key)
     boxes = [box]
@@ -150,7 +150,7 @@ class CvTracker:
         if cfg is None:
             from .configs import staple
             cfg = staple()
-        geometry = exact_geometry(cfg, box, rgb.shape[:2]) if cfg.geometry == "exact" else None
+        geometry = geometry_for(cfg, box, rgb.shape[:2])
         self._tracker = make_tracker(cfg, geometry)
         self._state = self._tracker.init(rgb, box)
         return True

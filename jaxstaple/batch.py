@@ -133,7 +133,7 @@ def _batched_step(config: StapleConfig, geometry: Geometry, state, frames, color
         return jax.tree.map(lambda x: x[None], _tracker.step(config, geometry, lane, frames[0], color_table))
     located = jax.vmap(functools.partial(_tracker.locate, config, geometry))(state, frames)
     if config.redetection:
-        need = stepping & ~located.reliable
+        need = stepping & _tracker.wants_redetection(located)
 
         def redetect(loc):
             found = jax.vmap(lambda s, f, l: _tracker.redetect_phase(config, geometry, s, f, l, color_table))(

@@ -65,10 +65,8 @@ def cmd_track(args) -> int:
     except StopIteration:
         raise CliError(f"{args.source}: no frames") from None
     box = check_box(box, first.shape[:2])
-    geometry = None
-    if cfg.geometry == "exact":
-        from .geometry import exact_geometry
-        geometry = exact_geometry(cfg, box, first.shape[:2])
+    from .geometry import geometry_for
+    geometry = geometry_for(cfg, box, first.shape[:2])
     tracker = js.make_tracker(cfg, geometry)
     out_path = pathlib.Path(args.out)
     out_path.parent.mkdir(parents=True, exist_ok=True)

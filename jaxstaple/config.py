@@ -9,7 +9,7 @@ import dataclasses
 
 __all__ = ["StapleConfig"]
 
-_GEOMETRIES = ("fixed", "exact")
+_GEOMETRIES = ("fixed", "exact", "bucketed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +41,8 @@ class StapleConfig:
     # --- jaxstaple: static shapes (docs/design.md, "Fixed shapes") ------------------------------
     geometry: str = "fixed"                # "fixed": one square normalised patch for every sequence
                                            # "exact": Staple's per-sequence shapes (recompiles per aspect)
+                                           # "bucketed": Staple's shapes for the box's aspect bucket
+    aspect_bucket_ratio: float = 2.0 ** 0.25   # "bucketed": neighbouring buckets' h/w differ by this factor
     # --- the paper: confidence, fusion, re-detection (SPEC 2-4); all off in Staple -----------------
     adaptive_fusion: bool = False          # SPEC 3: APCE*Fmax-weighted merge instead of merge_factor
     fusion_delta: float = 0.045            # learning rate of the fusion weight
@@ -67,6 +69,21 @@ class StapleConfig:
     redetect_accept_margin: float = 0.0    # take the MFO box only if it beats the CF box's fitness by this
     redetect_min_ratio: float = 0.9        # ... and reaches this fraction of a true match's fitness
     match_fitness_rate: float = 0.1        # learning rate of that running true-match fitness
+    redetect_verify: bool = False          # take a jump only if the translation step re-run at the candidate is
+                                           # itself reliable (the R test) and its merged peak beats the current
+                                           # one; the position is then that step's refined peak (issue 8)
+    redetect_min_unreliable: int = 1       # ... and only after this many consecutive unreliable frames
+    redetect_motion_prior: bool = False    # centre the search on the last reliable position moved on by the
+                                           # last reliable velocity for the frames lost (a target moving while
+                                           # hidden), instead of the last two positions' motion
+    redetect_max_coast: int = 30           # frames of extrapolation at most (a prior, not a trajectory)
+    redetect_sigma_growth: float = 0.05    # Gaussian-init sigma grows by this fraction per frame lost ...
+    redetect_sigma_max_growth: float = 2.0 # ... up to this factor
+    velocity_rate: float = 0.3             # learning rate of the reliable-frame velocity
+    skip_degenerate_frames: bool = True    # a search patch without texture (black, white or constant frame:
+                                           # a dropped frame, an exposure glitch) moves nothing and trains nothing
+    degenerate_std: float = 2.0            # ... "without texture": grey-level std below this (0-255 scale)
+    fusion_weight_bounds: tuple = (0.0, 1.0)   # adaptive fusion: w_pwp clipped to [lo, hi]
     unreliable_update: str = "normal"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
     unreliable_lr_factor: float = 0.1      # learning-rate multiplier for "slow"
     freeze_scale_while_unreliable: bool = False   # keep the scale when R = 0 (measured: hurts scale-varying clips)
@@ -88,6 +105,8 @@ class StapleConfig:
             raise ValueError(f"template_kind must be 'cn_grey_hog' or 'hog', got {self.template_kind!r}")
         if self.redetect_search_factor < 2 or self.template_cells < 2:
             raise ValueError("redetect_search_factor and template_cells must be >= 2")
+        if not self.aspect_bucket_ratio > 1.0:
+            raise ValueError(f"aspect_bucket_ratio must be > 1, got {self.aspect_bucket_ratio!r}")
         if self.num_scales % 2 != 1:
             raise ValueError(f"num_scales must be odd (a middle scale of 1.0), got {self.num_scales}")
         for name in ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor"):

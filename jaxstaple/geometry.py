@@ -13,7 +13,8 @@ import math
 
 from .config import StapleConfig
 
-__all__ = ["Geometry", "fixed_geometry", "exact_geometry", "geometry_for", "round_half_up"]
+__all__ = ["Geometry", "fixed_geometry", "exact_geometry", "bucketed_geometry", "aspect_bucket", "geometry_for",
+           "round_half_up"]
 
 
 def round_half_up(x: float) -> int:
@@ -85,10 +86,37 @@ def exact_geometry(config: StapleConfig, box_xywh, frame_hw) -> Geometry:
                     norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=tuple(smodel))
 
 
+# The representative box of an aspect bucket: large enough that Staple's scale model is area-capped
+# (scale_model_max_area) and its rounding is negligible, as it is for most benchmark targets.
+_BUCKET_AREA = 100.0 * 100.0
+
+
+def aspect_bucket(config: StapleConfig, box_xywh) -> int:
+    """Index k of the aspect bucket of a box: round(log(h / w) / log(aspect_bucket_ratio))."""
+    _, _, w, h = (float(v) for v in box_xywh)
+    return int(round(math.log(max(h, 1.0) / max(w, 1.0)) / math.log(config.aspect_bucket_ratio)))
+
+
+def bucketed_geometry(config: StapleConfig, box_xywh) -> Geometry:
+    """Staple's shapes for the representative box of the box's aspect bucket: h / w = ratio^k, area
+    `_BUCKET_AREA`. Within a bucket the per-axis factors absorb the remaining aspect difference (at most
+    a factor sqrt(ratio)), so every sequence of a bucket shares one compiled program; across buckets the
+    patch keeps Staple's shape (docs/design.md, "Aspect buckets")."""
+    k = aspect_bucket(config, box_xywh)
+    r = config.aspect_bucket_ratio ** k
+    side = math.sqrt(_BUCKET_AREA)
+    w, h = side / math.sqrt(r), side * math.sqrt(r)
+    return exact_geometry(config, (0.0, 0.0, w, h), (1e6, 1e6))
+
+
 def geometry_for(config: StapleConfig, box_xywh=None, frame_hw=None) -> Geometry:
-    """The geometry `config.geometry` asks for; "exact" needs the first box and the frame size."""
+    """The geometry `config.geometry` asks for; "exact" needs the first box and the frame size,
+    "bucketed" the first box."""
     if config.geometry == "fixed":
         return fixed_geometry(config)
-    if box_xywh is None or frame_hw is None:
-        raise ValueError('geometry="exact" needs the first box and frame size: use exact_geometry(config, box, frame_hw)')
+    if box_xywh is None or (frame_hw is None and config.geometry == "exact"):
+        raise ValueError(f'geometry="{config.geometry}" needs the first box (and for "exact" the frame size): '
+                         'use geometry_for(config, box, frame_hw)')
+    if config.geometry == "bucketed":
+        return bucketed_geometry(config, box_xywh)
     return exact_geometry(config, box_xywh, frame_hw)

@@ -8,7 +8,7 @@ import dataclasses
 import cv2
 import numpy as np
 
-__all__ = ["SyntheticSequence", "make_sequence"]
+__all__ = ["SyntheticSequence", "make_sequence", "make_crossing", "blank_frames"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,3 +69,45 @@ def make_sequence(num_frames: int = 60, frame_hw=(240, 320), target_hw=(40, 32),
         frames[t] = np.clip(img, 0, 255).astype(np.uint8)
         boxes[t] = (np.nan,) * 4 if hidden else (x0, y0, tw, th)
     return SyntheticSequence(frames=frames, boxes_xywh=boxes)
+
+
+def make_crossing(num_frames: int = 90, frame_hw=(120, 200), target_hw=(20, 16), *, seed: int = 0,
+                  velocity_yx=(0.0, 2.0), start_yx=(60.0, 24.0), occluder_x=(80, 136),
+                  noise: float = 4.0) -> SyntheticSequence:
+    """A target moving at constant velocity that passes behind a static occluder.
+
+    The occluder is a grey textured band covering columns occluder_x[0]..occluder_x[1]-1 over the whole
+    height, drawn over the target; ground truth is NaN while the target is completely behind it. With the
+    defaults the band is 56 px wide, the target 16 px and the speed 2 px/frame: 20 frames fully hidden.
+    """
+    rng = np.random.default_rng(seed)
+    H, W = frame_hw
+    background = _texture(rng, H, W, 16, [(30, 60, 160), (60, 170, 80)])
+    target_tex = _texture(rng, 256, 256, 6, [(220, 40, 30), (250, 220, 60)])
+    band = _texture(rng, H, occluder_x[1] - occluder_x[0], 8, [(90, 90, 90), (180, 180, 180)])
+    frames = np.empty((num_frames, H, W, 3), np.uint8)
+    boxes = np.empty((num_frames, 4), np.float32)
+    th, tw = target_hw
+    for t in range(num_frames):
+        cy, cx = start_yx[0] + velocity_yx[0] * t, start_yx[1] + velocity_yx[1] * t
+        x0, y0 = cx - tw / 2, cy - th / 2
+        m = np.float32([[256 / tw, 0, -x0 * 256 / tw], [0, 256 / th, -y0 * 256 / th]])
+        tgt = cv2.warpAffine(target_tex, m, (W, H), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=(-1, -1, -1))
+        inside = tgt[..., 0] >= 0
+        img = background.copy()
+        img[inside] = tgt[inside]
+        img[:, occluder_x[0]:occluder_x[1]] = band
+        img = img + rng.normal(0, noise, img.shape).astype(np.float32)
+        frames[t] = np.clip(img, 0, 255).astype(np.uint8)
+        hidden = x0 >= occluder_x[0] and x0 + tw <= occluder_x[1]
+        boxes[t] = (np.nan,) * 4 if hidden else (x0, y0, tw, th)
+    return SyntheticSequence(frames=frames, boxes_xywh=boxes, name="crossing")
+
+
+def blank_frames(sequence: SyntheticSequence, frames, value: int = 0) -> SyntheticSequence:
+    """A copy of `sequence` whose frames at the given indices are constant `value` (a dropped frame or
+    an exposure glitch); their ground truth is kept (the target is still there, only not seen)."""
+    out = sequence.frames.copy()
+    out[list(frames)] = value
+    return dataclasses.replace(sequence, frames=out)

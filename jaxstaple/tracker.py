@@ -25,7 +25,8 @@ from .schedules import MFOParams
 from .subwindow import get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "init", "step", "locate", "redetect_phase", "finish",
-           "box_to_center", "center_to_box", "areas", "mfo_params", "template_ano_rate"]
+           "box_to_center", "center_to_box", "areas", "mfo_params", "template_ano_rate", "patch_has_texture",
+           "wants_redetection", "search_prior"]
 
 
 class TrackerState(NamedTuple):
@@ -58,6 +59,10 @@ class TrackerState(NamedTuple):
     template: jax.Array           # f32[T, T, CT] re-detection template phi (SPEC 4.2)
     match_fitness: jax.Array      # f32[]       running mean of cos(template, features at the tracked box)
                                   #             on reliable frames: what a true match scores
+    unreliable_run: jax.Array     # i32[]       consecutive unreliable frames up to the last one (0: reliable)
+    anchor_center_yx: jax.Array   # f32[2]      centre on the last reliable frame
+    anchor_velocity_yx: jax.Array # f32[2]      smoothed motion per frame over reliable frames (the motion
+                                  #             prior of the re-detection while the target is lost)
     frame_index: jax.Array        # i32[]       index of the last frame seen (0 after init)
     key: jax.Array                # u32[2]      PRNG key for the MFO draws, split every frame
     frame_hw: jax.Array           # f32[2]      real frame size (<= the array's H, W when padded in a batch)
@@ -79,6 +84,9 @@ class StepOutput(NamedTuple):
     match_fitness: jax.Array      # f32[]    running fitness of a true match (acceptance reference)
     scale_index: jax.Array        # i32[]    chosen scale sample (num_scales // 2 = no change)
     response_peak: jax.Array      # f32[]    maximum of the merged response
+    candidate_center_yx: jax.Array  # f32[2] where the translation step alone put the target (before re-detection)
+    usable: jax.Array             # bool[]   False: the search patch had no texture (black / constant frame);
+                                  #          nothing moved and nothing learned on it
 
 
 class Located(NamedTuple):
@@ -96,6 +104,8 @@ class Located(NamedTuple):
     mfo_fitness: jax.Array        # f32[]
     mfo_mean_fitness: jax.Array   # f32[]
     key: jax.Array                # u32[2] key for this frame's draws
+    candidate_center_yx: jax.Array  # f32[2] the translation step's own position (kept through re-detection)
+    usable: jax.Array             # bool[] the search patch has texture (see `patch_has_texture`)
 
 
 def box_to_center(box_xywh):
@@ -212,19 +222,36 @@ def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, fr
         norm_target_hw=norm_target_hw, cf_labels_f=labels_f, cf_num_f=num_f, cf_den_f=den_f,
         fg_hist=fg_hist, bg_hist=bg_hist, grey=grey, scale_num_f=snum_f, scale_den_f=sden_f,
         w_pwp=jnp.float32(config.merge_factor), apce_sum=jnp.float32(0.0), fmax_sum=jnp.float32(0.0),
-        history_count=jnp.int32(0), template=template, match_fitness=jnp.float32(1.0), frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
+        history_count=jnp.int32(0), template=template, match_fitness=jnp.float32(1.0),
+        unreliable_run=jnp.int32(0), anchor_center_yx=center_yx, anchor_velocity_yx=jnp.zeros(2, jnp.float32),
+        frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
         frame_hw_marker=jnp.zeros((0,) + tuple(frame.shape[:2]), jnp.float32))
 
 
-def locate(config: StapleConfig, geometry: Geometry, state: TrackerState, frame) -> Located:
-    """Phase 1: the translation estimate and its confidence (SPEC 1 steps 1-3)."""
+def patch_has_texture(patch, min_std: float):
+    """False for a patch without texture (a black, white or constant frame). patch: f32[h, w, 3] in
+    0..255. Its grey-level standard deviation must reach `min_std`."""
+    return jnp.std(jnp.mean(patch, axis=-1)) >= min_std
+
+
+class _Translation(NamedTuple):
+    center_yx: jax.Array      # f32[2] the merged response's peak as a frame position
+    apce: jax.Array           # f32[]  of the CF response
+    fmax: jax.Array           # f32[]
+    peak: jax.Array           # f32[]  maximum of the merged response
+    w_next: jax.Array         # f32[]  adaptive fusion weight for the next frame
+    usable: jax.Array         # bool[] the patch had texture
+
+
+def _translation(config: StapleConfig, geometry: Geometry, state: TrackerState, frame, center_yx) -> _Translation:
+    """Staple's translation step around `center_yx` with the current models (SPEC 1 steps 1-2)."""
     frame_hw = state.frame_hw
     target_hw = _round(state.base_target_hw * state.scale_factor)
     bg_area, _ = areas(target_hw, frame_hw, config.inner_padding)
     factor_yx = jnp.asarray(geometry.norm_bg_hw, jnp.float32) / bg_area
     window = dcf.hann_window(*geometry.cf_response_hw)
 
-    patch, feats = _patch_features(frame, frame_hw, state.center_yx, bg_area, config, geometry, window)
+    patch, feats = _patch_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
     response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, config.lambda_)
     response_cf = dcf.search_window_response(response_cf, geometry.norm_delta_hw, config.hog_cell_size)
     idx = histogram.bin_indices(patch, config.n_bins, state.grey)
@@ -235,45 +262,89 @@ def locate(config: StapleConfig, geometry: Geometry, state: TrackerState, frame)
     if config.adaptive_fusion:
         w_raw = fusion.raw_pwp_weight(confidence.fmax(response_pwp), confidence.apce(response_pwp), fmax_cf, apce_cf)
         w_next = fusion.update_pwp_weight(state.w_pwp, w_raw, delta=config.fusion_delta)
+        w_next = jnp.clip(w_next, *config.fusion_weight_bounds)
     else:
         w_next = state.w_pwp
-    w_used = state.w_pwp
-    response = fusion.fuse(response_cf, response_pwp, w_used)
+    response = fusion.fuse(response_cf, response_pwp, state.w_pwp)
     peak = jnp.argmax(response.reshape(-1))
     dh, dw = geometry.norm_delta_hw
     disp = jnp.stack([peak // dw, peak % dw]).astype(jnp.float32) - jnp.asarray([(dh - 1) / 2, (dw - 1) / 2])
-    center_yx = jnp.clip(state.center_yx + disp / factor_yx, 0.0, frame_hw - 1)   # Staple lets it leave the frame
-    reliable = confidence.reliability(apce_cf, fmax_cf, state.apce_sum, state.fmax_sum, state.history_count,
-                                      config.lambda_apce, config.lambda_f)
+    moved = jnp.clip(center_yx + disp / factor_yx, 0.0, frame_hw - 1)   # Staple lets it leave the frame
+    usable = patch_has_texture(patch, config.degenerate_std) if config.skip_degenerate_frames else jnp.bool_(True)
+    return _Translation(moved, apce_cf, fmax_cf, jnp.max(response), w_next, usable)
+
+
+def locate(config: StapleConfig, geometry: Geometry, state: TrackerState, frame) -> Located:
+    """Phase 1: the translation estimate and its confidence (SPEC 1 steps 1-3). On a frame without texture
+    (`usable` False) the result is marked unreliable and `finish` keeps the state as it was."""
+    tr = _translation(config, geometry, state, frame, state.center_yx)
+    reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
+                                      config.lambda_apce, config.lambda_f) & tr.usable
     key, frame_key = jax.random.split(state.key)
-    return Located(center_yx=center_yx, reliable=reliable, apce=apce_cf, fmax=fmax_cf, w_pwp=w_used,
-                   w_pwp_next=w_next, response_peak=jnp.max(response), redetected=jnp.bool_(False),
+    return Located(center_yx=tr.center_yx, reliable=reliable, apce=tr.apce, fmax=tr.fmax, w_pwp=state.w_pwp,
+                   w_pwp_next=tr.w_next, response_peak=tr.peak, redetected=jnp.bool_(False),
                    redetect_accepted=jnp.bool_(False), mfo_fitness=jnp.float32(jnp.nan),
-                   mfo_mean_fitness=jnp.float32(jnp.nan), key=jnp.stack([key, frame_key]))
+                   mfo_mean_fitness=jnp.float32(jnp.nan), key=jnp.stack([key, frame_key]),
+                   candidate_center_yx=tr.center_yx, usable=tr.usable)
+
+
+def wants_redetection(located: Located):
+    """R = 0 on a frame with texture: the frames `redetect_phase` runs on (bool[])."""
+    return ~located.reliable & located.usable
+
+
+def search_prior(config: StapleConfig, state: TrackerState):
+    """Where the lost target is expected this frame: (centre f32[2], sigma scale f32[]).
+
+    Default (the paper): P_{t-1} + v (P_{t-1} - P_{t-2}). With `redetect_motion_prior`: the last reliable
+    position moved on by the reliable-frame velocity for the frames lost so far (capped at
+    `redetect_max_coast`), with a Gaussian sigma that widens by `redetect_sigma_growth` per frame lost."""
+    if config.redetect_motion_prior:
+        lost = jnp.minimum(state.unreliable_run + 1, config.redetect_max_coast).astype(jnp.float32)
+        moved = state.anchor_center_yx + state.anchor_velocity_yx * lost
+        growth = jnp.minimum(1.0 + config.redetect_sigma_growth * lost, config.redetect_sigma_max_growth)
+    else:
+        moved = state.center_yx + config.mfo_velocity_factor * (state.center_yx - state.prev_center_yx)
+        growth = jnp.float32(1.0)
+    return jnp.clip(moved, 0.0, state.frame_hw - 1), growth
 
 
 def redetect_phase(config: StapleConfig, geometry: Geometry, state: TrackerState, frame, located: Located,
                    color_table=None) -> Located:
     """Phase 2: MFO re-detection around the predicted position (SPEC 4). Call it only when it is needed
-    (`step` gates it with lax.cond on R); it always runs the search when called."""
+    (`step` gates it with lax.cond on `wants_redetection`); it always runs the search when called.
+
+    Acceptance (OPEN in SPEC 4, measured in docs/results.md): the best moth must beat the CF position's
+    fitness and reach `redetect_min_ratio` of what a true match scores; with `redetect_verify` the
+    translation step re-run at the candidate must also pass the R test and beat the current merged peak
+    (then its own peak is the new position); and the tracker must have been unreliable for
+    `redetect_min_unreliable` frames in a row."""
     params = mfo_params(config)
     target_hw = _round(state.base_target_hw * state.scale_factor)
     k_init, k_normal, k_iter = jax.random.split(located.key[1], 3)
-    velocity = state.center_yx - state.prev_center_yx
-    predicted = jnp.clip(state.center_yx + config.mfo_velocity_factor * velocity, 0.0, state.frame_hw - 1)
-    region_center = predicted if config.mfo_gaussian_init else state.center_yx
+    predicted, growth = search_prior(config, state)
+    use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
+    region_center = predicted if use_prior else state.center_yx
     result = redetect.search(
         frame, state.template, target_hw, region_center, located.center_yx, predicted,
-        config.mfo_sigma_factor * target_hw,
+        config.mfo_sigma_factor * growth * target_hw,
         mfo.draw_init_uniform(k_init, params, 2), mfo.draw_init_normal(k_normal, params, 2),
         mfo.draw_uniform(k_iter, params, 2), params=params, gaussian_init=config.mfo_gaussian_init,
         search_factor=config.redetect_search_factor, cell_size=config.hog_cell_size, color_table=color_table,
         kind=config.template_kind, frame_hw=state.frame_hw)
-    # accept only a candidate that beats the CF's position and looks like a true match: its fitness
-    # must reach redetect_min_ratio of what the tracked target scored on reliable frames
+    # the candidate must beat the CF's position and look like a true match: its fitness must reach
+    # redetect_min_ratio of what the tracked target scored on reliable frames
     accept = ((result.best_fitness > result.candidate_fitness + config.redetect_accept_margin)
-              & (result.best_fitness > config.redetect_min_ratio * state.match_fitness))
-    return located._replace(center_yx=jnp.where(accept, result.center_yx, located.center_yx),
+              & (result.best_fitness > config.redetect_min_ratio * state.match_fitness)
+              & (state.unreliable_run + 1 >= config.redetect_min_unreliable))
+    new_center = result.center_yx
+    if config.redetect_verify:
+        check = _translation(config, geometry, state, frame, result.center_yx)
+        confident = confidence.reliability(check.apce, check.fmax, state.apce_sum, state.fmax_sum,
+                                           state.history_count, config.lambda_apce, config.lambda_f)
+        accept = accept & confident & (check.peak > located.response_peak)
+        new_center = check.center_yx
+    return located._replace(center_yx=jnp.where(accept, new_center, located.center_yx),
                             redetected=jnp.bool_(True), redetect_accepted=accept,
                             mfo_fitness=result.best_fitness, mfo_mean_fitness=result.mean_fitness)
 
@@ -347,7 +418,16 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
                                   + config.match_fitness_rate * match, match_fitness)
         template = (1 - rate) * template + rate * phi_new
 
+    # reliable-frame motion: the prior of a later re-detection (a target that moves while hidden)
+    step_motion = center_yx - state.center_yx
+    anchor_velocity = jnp.where(reliable, (1 - config.velocity_rate) * state.anchor_velocity_yx
+                                + config.velocity_rate * step_motion, state.anchor_velocity_yx)
+    anchor_center = jnp.where(reliable | located.redetect_accepted, center_yx, state.anchor_center_yx)
+    unreliable_run = jnp.where(reliable | located.redetect_accepted, 0, state.unreliable_run + 1)
+
     new_state = state._replace(
+        unreliable_run=unreliable_run.astype(jnp.int32), anchor_center_yx=anchor_center,
+        anchor_velocity_yx=anchor_velocity,
         center_yx=center_yx, prev_center_yx=state.center_yx, scale_factor=scale_factor,
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist,
         scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=located.w_pwp_next,
@@ -357,7 +437,17 @@ def finish(config: StapleConfig, geometry: Geometry, state: TrackerState, frame,
                      match_fitness=match_fitness,
                      apce=located.apce, fmax=located.fmax, w_pwp=located.w_pwp, redetected=located.redetected,
                      redetect_accepted=located.redetect_accepted, mfo_fitness=located.mfo_fitness,
-                     scale_index=scale_index, response_peak=located.response_peak)
+                     scale_index=scale_index, response_peak=located.response_peak,
+                     candidate_center_yx=located.candidate_center_yx, usable=located.usable)
+    if config.skip_degenerate_frames:
+        # a frame without texture (black, white, constant): no scale step, no learning, no move; only the
+        # frame counter and the key advance
+        keep = lambda new, old: jnp.where(located.usable, new, old)
+        frozen = jax.tree.map(keep, new_state, state)
+        new_state = frozen._replace(frame_index=new_state.frame_index, key=new_state.key)
+        old_box = center_to_box(state.center_yx, _round(state.base_target_hw * state.scale_factor))
+        out = out._replace(box_xywh=keep(out.box_xywh, old_box), center_yx=keep(out.center_yx, state.center_yx),
+                           scale_index=keep(out.scale_index, jnp.int32(config.num_scales // 2)))
     return new_state, out
 
 
@@ -369,6 +459,6 @@ def step(config: StapleConfig, geometry: Geometry, state: TrackerState, frame, c
     located = locate(config, geometry, state, frame)
     if config.redetection:
         located = jax.lax.cond(
-            located.reliable, lambda l: l,
-            lambda l: redetect_phase(config, geometry, state, frame, l, color_table), located)
+            wants_redetection(located),
+            lambda l: redetect_phase(config, geometry, state, frame, l, color_table), lambda l: l, located)
     return finish(config, geometry, state, frame, located, color_table)

@@ -1,0 +1,232 @@
+"""Accuracy of tracker variants on the dev sequences, sequence by sequence, with paired intervals.
+
+    python experiments/accuracy.py --trackers staple,ours,exact=staple:geometry=exact \
+        [--roots ../shared/data/sequences,$JAXSTAPLE_EXTRA_DATA] [--out /tmp/jaxstaple-acc] [--procs 2]
+        [--compare ours:staple,staple:port] [--half a|b|all] [--table out.md]
+
+A tracker spec is `preset`, or `label=preset:field=value;field=value` (values parsed as Python literals).
+Each (tracker, sequence) runs alone (js.track) in one of `--procs` worker processes, each pinned to its
+own core; results are cached under OUT/<label>/<seq>.npz (boxes, per-frame diagnostics, step time), so a
+rerun only tracks what is missing (delete the folder to redo it). `port` is pyCFTrackers' Staple from
+../shared/data/reference. The halves: sequences sorted by name, alternating (a = even index, b = odd),
+so tuning on one half and reporting the other is one flag.
+
+Re-detection jumps: every frame whose re-detection was accepted is logged with the IoU (vs the ground
+truth) of the box the CF alone proposed and of the accepted box; a jump "helped" when the IoU rose by
+more than 0.1, "hurt" when it fell by more than 0.1.
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import concurrent.futures
+import multiprocessing
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+HERE = pathlib.Path(__file__).resolve().parent
+DEFAULT_ROOTS = [str(HERE.parent.parent / "shared" / "data" / "sequences"),
+                 os.environ.get("JAXSTAPLE_EXTRA_DATA", str(pathlib.Path.home() / "jaxstaple-data" / "extra"))]
+REFERENCE = HERE.parent.parent / "shared" / "data" / "reference" / "pycftrackers_staple"
+# the paper's 42-dim template needs van de Weijer's table; without it the built-in approximation runs
+_W2C = HERE.parent.parent / "shared" / "data" / "color_names" / "w2c.npy"
+if "JAXSTAPLE_COLOR_NAMES" not in os.environ and _W2C.is_file():
+    os.environ["JAXSTAPLE_COLOR_NAMES"] = str(_W2C)
+
+
+def parse_spec(spec: str):
+    """'label=preset:a=1;b=x' -> (label, preset, overrides)."""
+    label, _, rest = spec.partition("=") if "=" in spec.split(":")[0] else (spec.split(":")[0], "", spec)
+    preset, _, over = rest.partition(":")
+    overrides = {}
+    for item in filter(None, over.split(";")):
+        k, _, v = item.partition("=")
+        try:
+            overrides[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            overrides[k] = v
+    return label, preset, overrides
+
+
+def _pin(cores):
+    if hasattr(os, "sched_setaffinity"):
+        core = cores.get()
+        os.sched_setaffinity(0, {core})
+
+
+def track_job(preset, overrides, frame_paths, init_box, out_path):
+    """Worker: track one sequence, save boxes and diagnostics to out_path (.npz)."""
+    import cv2
+    import jaxstaple as js
+    cfg = js.configs.by_name(preset, **overrides)
+    frames = [np.ascontiguousarray(cv2.imread(p)[..., ::-1]) for p in frame_paths]
+    js.track(cfg, frames[:2], init_box)            # compile outside the timed run
+    t0 = time.perf_counter()
+    boxes, outs = js.track(cfg, frames, init_box, return_outputs=True)
+    elapsed = time.perf_counter() - t0
+    fields = {k: np.stack([np.asarray(getattr(o, k)) for o in outs]) for k in outs[0]._fields} if outs else {}
+    tmp = out_path.with_suffix(".tmp.npz")
+    np.savez(tmp, boxes=boxes, seconds=elapsed, **fields)
+    os.replace(tmp, out_path)
+    return out_path.name
+
+
+def load_sequences(roots):
+    from jaxstaple.datasets import load_dataset
+    seqs = {}
+    for root in roots:
+        if not pathlib.Path(root).is_dir():
+            print(f"skipped root {root}: not a folder", file=sys.stderr)
+            continue
+        found, failures = load_dataset(root, "auto", None)
+        for f in failures:
+            print(f"skipped {f.name}: {f.message}", file=sys.stderr)
+        for s in found:
+            seqs[s.name] = (s, pathlib.Path(root).name)
+    return dict(sorted(seqs.items()))
+
+
+def port_boxes(name, set_name):
+    path = REFERENCE / set_name / f"{name}.txt"
+    if not path.is_file():
+        return None
+    return np.loadtxt(path, delimiter=",", ndmin=2) - np.array([1.0, 1.0, 0.0, 0.0])
+
+
+def jumps(result, gt):
+    """(iou_cf, iou_after) for each accepted re-detection frame of a result."""
+    from jaxstaple.eval import metrics
+    if "redetect_accepted" not in result.files or "candidate_center_yx" not in result.files:
+        return []
+    acc = np.nonzero(result["redetect_accepted"])[0]
+    out = []
+    for i in acc:
+        t = i + 1
+        if np.isnan(gt[t]).any():
+            continue
+        box = result["boxes"][t]
+        c = result["candidate_center_yx"][i]
+        cf_box = np.array([c[1] + 0.5 - box[2] / 2, c[0] + 0.5 - box[3] / 2, box[2], box[3]])
+        out.append((float(metrics.iou(cf_box[None], gt[t][None])[0]), float(metrics.iou(box[None], gt[t][None])[0])))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trackers", default="staple")
+    ap.add_argument("--roots", default=",".join(DEFAULT_ROOTS))
+    ap.add_argument("--out", default="/tmp/jaxstaple-acc")
+    ap.add_argument("--procs", type=int, default=2)
+    ap.add_argument("--compare", default="", help="A:B pairs, comma-separated (port = the reference Staple)")
+    ap.add_argument("--half", default="all", choices=("a", "b", "all"))
+    ap.add_argument("--sequences", default="")
+    ap.add_argument("--table", help="also write the Markdown tables here")
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(HERE.parent))
+    from jaxstaple.eval import compare, metrics
+
+    seqs = load_sequences(args.roots.split(","))
+    names = list(seqs)
+    if args.sequences:
+        names = [n for n in names if n in args.sequences.split(",")]
+    if args.half != "all":
+        names = names[0 if args.half == "a" else 1::2]
+    specs = [parse_spec(s) for s in args.trackers.split(",") if s]
+    out = pathlib.Path(args.out)
+    todo = []
+    for label, preset, over in specs:
+        if label == "port":
+            continue
+        (out / label).mkdir(parents=True, exist_ok=True)
+        for n in names:
+            p = out / label / f"{n}.npz"
+            if not p.is_file():
+                s = seqs[n][0]
+                todo.append((len(s.frame_paths), label, preset, over, list(s.frame_paths), s.gt_xywh[0], p))
+    todo.sort(key=lambda j: -j[0])
+    if todo:
+        ctx = multiprocessing.get_context("spawn")
+        cores = ctx.Queue()
+        for c in sorted(os.sched_getaffinity(0))[: args.procs] if hasattr(os, "sched_getaffinity") else []:
+            cores.put(c)
+        t0 = time.time()
+        with concurrent.futures.ProcessPoolExecutor(args.procs, mp_context=ctx, initializer=_pin,
+                                                    initargs=(cores,)) as pool:
+            futs = {pool.submit(track_job, *j[2:]): j for j in todo}
+            for i, f in enumerate(concurrent.futures.as_completed(futs), 1):
+                j = futs[f]
+                try:
+                    f.result()
+                except Exception as e:  # report and go on: one broken sequence must not lose the others
+                    print(f"FAILED {j[1]} {j[6].stem}: {e}", file=sys.stderr)
+                print(f"[{i}/{len(todo)}] {j[1]} {j[6].stem} ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)
+
+    scores, fps, jump_log, redet = {}, {}, {}, {}
+    for label, _, _ in specs:
+        scores[label] = {}
+        frames_total, secs, jl, nre = 0, 0.0, [], 0
+        for n in names:
+            s, set_name = seqs[n]
+            gt = s.gt_xywh
+            if label == "port":
+                boxes = port_boxes(n, set_name)
+                if boxes is None:
+                    continue
+            else:
+                p = out / label / f"{n}.npz"
+                if not p.is_file():
+                    continue
+                r = np.load(p)
+                boxes = r["boxes"]
+                frames_total += len(boxes)
+                secs += float(r["seconds"])
+                jl += [(n,) + j for j in jumps(r, gt)]
+                if "redetected" in r.files:
+                    nre += int(r["redetected"].sum())
+            sc = metrics.evaluate_sequence(boxes, gt, n)
+            scores[label][n] = (sc.precision, sc.auc)
+        fps[label] = frames_total / secs if secs else float("nan")
+        jump_log[label], redet[label] = jl, nre
+
+    lines = [f"{len(names)} sequences ({args.half}); precision@20 / AUC, means over sequences", "",
+             "| tracker | precision | AUC | frames/s | re-det. frames | accepted | helped | hurt |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for label, _, _ in specs:
+        sc = scores[label]
+        if not sc:
+            continue
+        p = np.mean([v[0] for v in sc.values()]); a = np.mean([v[1] for v in sc.values()])
+        jl = jump_log[label]
+        helped = sum(after - before > 0.1 for _, before, after in jl)
+        hurt = sum(before - after > 0.1 for _, before, after in jl)
+        lines.append(f"| {label} ({len(sc)}) | {p:.3f} | {a:.3f} | {fps[label]:.1f} | {redet[label]} | {len(jl)} | "
+                     f"{helped} | {hurt} |")
+    lines += ["", "Per-sequence precision:", "",
+              "| sequence | " + " | ".join(l for l, _, _ in specs) + " |",
+              "|---|" + "---:|" * len(specs)]
+    for n in names:
+        lines.append(f"| {n} | " + " | ".join(f"{scores[l][n][0]:.2f}" if n in scores[l] else "-"
+                                              for l, _, _ in specs) + " |")
+    for pair in filter(None, args.compare.split(",")):
+        a, b = pair.split(":")
+        lines += ["", compare.format_comparison(compare.compare_scores(a, scores[a], b, scores[b]))]
+        if b == "port" or a == "port":
+            pa = {n: v[0] for n, v in scores[a].items()}; pb = {n: v[0] for n, v in scores[b].items()}
+            close = sum(abs(pa[n] - pb[n]) <= 0.10 for n in pa if n in pb)
+            lines.append(f"Per-sequence precision within 0.10: {close} of {len(set(pa) & set(pb))}.")
+    for label, _, _ in specs:
+        bad = [(n, round(b, 2), round(a, 2)) for n, b, a in jump_log[label] if b - a > 0.1]
+        if bad:
+            lines.append(f"\n{label}: jumps that hurt (sequence, IoU of the CF box, IoU after): {bad}")
+    text = "\n".join(lines)
+    print(text)
+    if args.table:
+        pathlib.Path(args.table).write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
