@@ -137,7 +137,7 @@ def cmd_demo(args) -> int:
 
 def cmd_report(args) -> int:
     from .eval.report import report_main
-    return report_main(args.out, args.root, args.format)
+    return report_main(args.out, args.root, args.format, compare=args.compare)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -163,6 +163,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("out", help="results folder written by `jaxstaple eval`")
     r.add_argument("--root", required=True, help="dataset root (for the ground truth)")
     r.add_argument("--format", default="auto")
+    r.add_argument("--compare", action="append", metavar="A,B",
+                   help="paired comparison of tracker A minus tracker B over their common sequences: mean "
+                        "difference of precision and AUC with a bootstrap 95%% interval, sequences won / "
+                        "lost / tied, sequences that flipped; added to report.md, report.json and stdout. "
+                        "Repeat the flag or separate pairs with ';' (--compare 'A,B;C,D')")
     r.set_defaults(func=cmd_report)
     sub.add_parser("eval", help="batched evaluation over a benchmark (see `jaxstaple eval -h`)", add_help=False)
     return p

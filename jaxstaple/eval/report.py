@@ -11,9 +11,15 @@
 A tracker is scored on the sequences whose result file is complete (`results.is_done`); the others
 are listed as missing or incomplete, and the table shows how many sequences each tracker covers.
 fps = frames / seconds summed over the sequences that have a complete times file.
+
+`compare=[("A", "B"), ...]` adds paired comparisons (`eval.compare.compare_scores`: mean of the
+per-sequence difference A - B of precision and AUC, bootstrap 95% interval, won / lost / tied, the
+sequences that flipped) over the sequences both trackers scored: a "comparisons" list in report.json
+and a "Comparisons" section in report.md. They are empty when nothing is compared.
 """
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import pathlib
@@ -22,11 +28,13 @@ import re
 import numpy as np
 
 from ..datasets import detect_format, load_dataset
+from . import compare as _compare
 from . import metrics
 from .plots import precision_plot, success_plot
 from .results import atomic_write_text, is_done, read_boxes, read_times, result_path, list_trackers
 
-__all__ = ["build_report", "report_main", "format_table", "attribute_file_stem"]
+__all__ = ["build_report", "report_main", "format_table", "format_comparisons", "parse_compare_pairs",
+           "attribute_file_stem"]
 
 REPORT_JSON = "report.json"
 REPORT_MD = "report.md"
@@ -121,22 +129,104 @@ def _markdown(report: dict) -> str:
                 r = report["trackers"][name]["sequences"].get(s)
                 cells.append("-" if r is None else f"{_fmt(r['precision_20'])} / {_fmt(r['auc'])}")
             parts.append(f"| {s} | " + " | ".join(cells) + " |")
+    if report.get("comparisons"):
+        parts += ["", format_comparisons(report)]
     return "\n".join(parts) + "\n"
 
 
+def parse_compare_pairs(values) -> list[tuple[str, str]]:
+    """`--compare` values -> [(A, B), ...]. Each value is one pair 'A,B' or several 'A,B;C,D'; a list
+    of values (the flag repeated) is concatenated. Raises ValueError (one line) on a malformed pair."""
+    if values is None:
+        return []
+    if isinstance(values, str):
+        values = [values]
+    pairs = []
+    for value in values:
+        if not isinstance(value, str):          # already a pair
+            a, b = value
+            pairs.append((str(a), str(b)))
+            continue
+        for item in value.split(";"):
+            if not item.strip():
+                continue
+            names = [n.strip() for n in item.split(",")]
+            if len(names) != 2 or not all(names):
+                raise ValueError(f"--compare takes A,B (two tracker names), got {item.strip()!r}")
+            pairs.append((names[0], names[1]))
+    return pairs
+
+
+def _per_sequence_scores(entry: dict) -> dict[str, tuple[float, float]]:
+    """{sequence: (precision_20, auc)} of one tracker's report entry; sequences without a score (no
+    valid ground-truth frame) are left out."""
+    return {s: (r["precision_20"], r["auc"]) for s, r in entry["sequences"].items()
+            if r["precision_20"] is not None and r["auc"] is not None}
+
+
+def _bootstrap_settings() -> dict:
+    """The resampling `compare_scores` uses (paired_bootstrap's defaults, its own seed)."""
+    boot = inspect.signature(_compare.paired_bootstrap).parameters
+    return {"num_resamples": boot["num_resamples"].default, "level": boot["level"].default,
+            "seed": inspect.signature(_compare.compare_scores).parameters["seed"].default}
+
+
+def _comparisons(report: dict, pairs, skipped) -> list[dict]:
+    """The "comparisons" list of report.json. Raises ValueError (one line) for a name that is not a
+    scored tracker and for a pair without a common sequence, before anything is written."""
+    trackers = report["trackers"]
+    out = []
+    for a, b in pairs:
+        if a == b:
+            raise ValueError(f"--compare {a},{b} compares a tracker with itself")
+        for name in (a, b):
+            if name in skipped:
+                raise ValueError(f"--compare: tracker {name!r} has no complete result to compare")
+            if name not in trackers:
+                raise ValueError(f"--compare: unknown tracker {name!r} (trackers: {', '.join(sorted(trackers))})")
+        c = _compare.compare_scores(a, _per_sequence_scores(trackers[a]), b, _per_sequence_scores(trackers[b]))
+        entry = c.as_dict()
+        entry.update({"sequences": list(c.sequences), "tie_tolerance": _compare.TIE_TOLERANCE,
+                      "flip_threshold": _compare.FLIP_THRESHOLD, "bootstrap": _bootstrap_settings(),
+                      "markdown": _compare.format_comparison(c)})
+        out.append(entry)
+    return out
+
+
+def format_comparisons(report: dict) -> str:
+    """The "Comparisons" Markdown section of a report dict ('' when it has no comparison)."""
+    comps = report.get("comparisons") or []
+    if not comps:
+        return ""
+    boot = _bootstrap_settings()
+    parts = ["## Comparisons", "",
+             "Paired over the sequences both trackers scored: difference = A - B per sequence, its mean, "
+             "a percentile bootstrap 95% interval of the mean (sequences resampled with replacement, "
+             f"{boot['num_resamples']} resamples, seed {boot['seed']}). Won / lost / tied counts sequences "
+             f"(a tie is |difference| <= {_compare.TIE_TOLERANCE}). Per-sequence outcomes are bimodal "
+             "(a track is kept or lost), so an interval that contains 0 means the difference is not resolved by these sequences."]
+    for c in comps:
+        parts += ["", c["markdown"]]
+    return "\n".join(parts)
+
+
 def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=None,
-                 one_based: bool | None = None) -> dict:
+                 one_based: bool | None = None, compare=None) -> dict:
     """Score every tracker under `out_dir` on the dataset at `root`; write report.json/.md and plots.
 
     Args:
       out_dir: results folder OUT (OUT/<tracker>/<seq>.txt in the dataset's convention).
       root, format, ranges, one_based: the dataset, as for `load_dataset`.
       trackers: tracker folder names to include (default: every tracker folder of OUT).
+      compare: pairs (A, B) of tracker names to compare, or `--compare` strings ('A,B', 'A,B;C,D');
+        see `parse_compare_pairs`. Default none.
 
     Returns the report dict (the content of report.json). Raises ValueError with a one-line message
-    when OUT or ROOT is missing, no sequence loads, a named tracker has no folder, or there are no
-    complete results at all.
+    when OUT or ROOT is missing, no sequence loads, a named tracker has no folder, there are no
+    complete results at all, or a comparison names an unknown tracker or a pair without a common
+    sequence (then nothing is written).
     """
+    pairs = parse_compare_pairs(compare)
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     if not out_dir.is_dir():
         raise ValueError(f"results folder {out_dir} does not exist")
@@ -216,6 +306,7 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
     if not report["trackers"]:
         raise ValueError(f"no complete results in {out_dir} for the {len(sequences)} sequences of {root}")
     report["skipped_trackers"] = empty
+    report["comparisons"] = _comparisons(report, pairs, empty)
 
     atomic_write_text(out_dir / REPORT_JSON, json.dumps(report, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out_dir / REPORT_MD, _markdown(report))
@@ -244,13 +335,17 @@ def _plots(folder: pathlib.Path, report: dict) -> None:
                      title=f"Success plots of OPE - {a} ({n_seq})")
 
 
-def report_main(out_dir, root, format: str = "auto") -> int:
-    """CLI body of `jaxstaple report OUT --root ROOT`: build the report, print the table, return 0.
+def report_main(out_dir, root, format: str = "auto", compare=None) -> int:
+    """CLI body of `jaxstaple report OUT --root ROOT [--compare A,B ...]`: build the report, print the
+    table (and the Comparisons section when `compare` names pairs), return 0.
 
-    Raises ValueError with a one-line message on bad input (missing folder, no results).
+    Raises ValueError with a one-line message on bad input (missing folder, no results, unknown
+    tracker or no common sequence in a comparison).
     """
-    report = build_report(out_dir, root, format)
+    report = build_report(out_dir, root, format, compare=compare)
     print(format_table(report))
+    if report["comparisons"]:
+        print("\n" + format_comparisons(report))
     print(f"\nwrote {pathlib.Path(out_dir) / REPORT_JSON}, {pathlib.Path(out_dir) / REPORT_MD} and "
           f"{pathlib.Path(out_dir) / PLOTS_DIR}/")
     return 0
