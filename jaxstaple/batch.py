@@ -50,10 +50,10 @@ import numpy as np
 
 from . import tracker as _tracker
 from .config import StapleConfig
-from .geometry import Geometry, fixed_geometry
+from .geometry import Geometry, fixed_geometry, geometry_for
 from .validation import check_box
 
-__all__ = ["Job", "LaneResult", "LaneScheduler", "advance_fn", "empty_state", "default_key", "track_batch",
+__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "advance_fn", "empty_state", "default_key", "track_batch",
            "num_traces"]
 
 BATCH_AXIS = "batch"
@@ -436,3 +436,74 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
             raise ValueError(f"sequence {res.job.payload}: {res.error}")
         out[res.job.payload] = res.boxes_xywh
     return out
+
+
+class GeometryScheduler:
+    """`LaneScheduler.run` for any `config.geometry`: one LaneScheduler (one compiled program) per
+    distinct geometry, each made when its first job arrives.
+
+    "fixed": a single program for everything (this is then a LaneScheduler). "bucketed": one program per
+    aspect bucket met (a benchmark of 31 sequences met 7: docs/design.md); "exact": one per sequence
+    geometry. With B = 1 (the CPU default, `eval --procs` workers) each job runs as it is pulled, in its
+    geometry's program; with B > 1 the jobs are grouped by geometry first (all jobs are pulled), so the
+    lanes of one call share a program. `stats` sums the schedulers' stats; `num_programs` counts them."""
+
+    def __init__(self, config: StapleConfig, *, batch_size: int = 8, canvas_hw, shard: bool = False):
+        self.config, self.batch_size, self.canvas_hw, self.shard = config, int(batch_size), canvas_hw, shard
+        self._schedulers: dict[Geometry, LaneScheduler] = {}
+        if config.geometry == "fixed":
+            self._scheduler(fixed_geometry(config))
+
+    def _scheduler(self, geometry: Geometry) -> LaneScheduler:
+        if geometry not in self._schedulers:
+            self._schedulers[geometry] = LaneScheduler(self.config, batch_size=self.batch_size,
+                                                       canvas_hw=self.canvas_hw, geometry=geometry, shard=self.shard)
+        return self._schedulers[geometry]
+
+    @property
+    def num_programs(self) -> int:
+        return len(self._schedulers)
+
+    @property
+    def stats(self) -> dict:
+        total: dict = {}
+        for sch in self._schedulers.values():
+            for k, v in sch.stats.items():
+                total[k] = total.get(k, 0) + v
+        return total
+
+    def warm_up(self) -> float:
+        """Compile what is known before the first job: the single program of "fixed" (others compile as
+        their first job arrives, outside every frame time). Returns the seconds it took."""
+        return sum(sch.warm_up() for sch in self._schedulers.values())
+
+    def _geometry_of(self, job: Job):
+        try:
+            box = check_box(job.init_box_xywh, tuple(int(v) for v in job.frame_hw))
+            return geometry_for(self.config, box, tuple(int(v) for v in job.frame_hw)), None
+        except ValueError as exc:
+            return None, f"{job.name}: initial box: {exc}"
+
+    def run(self, jobs: Iterable[Job], *, lookahead: int = 1,
+            on_step: Callable[[int], None] | None = None) -> Iterator[LaneResult]:
+        """As `LaneScheduler.run`; results of different geometries come out group by group."""
+        if self.config.geometry == "fixed":
+            yield from self._scheduler(fixed_geometry(self.config)).run(jobs, lookahead=lookahead, on_step=on_step)
+            return
+        if self.batch_size == 1:
+            for job in jobs:
+                geometry, error = self._geometry_of(job)
+                if error:
+                    yield LaneResult(job, None, None, error)
+                    continue
+                yield from self._scheduler(geometry).run([job], lookahead=0, on_step=on_step)
+            return
+        groups: dict = {}
+        for job in jobs:
+            geometry, error = self._geometry_of(job)
+            if error:
+                yield LaneResult(job, None, None, error)
+                continue
+            groups.setdefault(geometry, []).append(job)
+        for geometry, group in groups.items():
+            yield from self._scheduler(geometry).run(group, lookahead=lookahead, on_step=on_step)

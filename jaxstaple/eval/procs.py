@@ -168,11 +168,11 @@ def _work(index, conn, counter, go, task: _Task):
         import jax
         jax.config.update("jax_compilation_cache_dir", task.cache[0])
         jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
-    from ..batch import Job, LaneScheduler
+    from ..batch import GeometryScheduler, Job
     from . import results
     from .runner import FrameReader, read_ahead_depth
 
-    scheduler = LaneScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
+    scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                               shard=task.shard)
     conn.send(("ready", index, scheduler.warm_up()))
     go.wait()

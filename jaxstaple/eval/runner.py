@@ -197,8 +197,8 @@ def _scan_sizes(pool, sequences: list[Sequence]):
 # ----------------------------------------------------------------------------- running
 
 def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, progress, record):
-    from ..batch import Job, LaneScheduler
-    scheduler = LaneScheduler(spec.config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
+    from ..batch import GeometryScheduler, Job
+    scheduler = GeometryScheduler(spec.config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
     seconds = scheduler.warm_up()          # compile before the clock of the progress bar starts
     progress.restart()
     if seconds > 1.0:

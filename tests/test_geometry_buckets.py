@@ -1,0 +1,72 @@
+"""geometry="bucketed": Staple's own patch shapes for the box's aspect bucket, one compiled program per
+bucket (issue 8, point 6), through js.track and through the batched scheduler of `jaxstaple eval`."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import jaxstaple as js
+from jaxstaple import batch
+from jaxstaple.geometry import aspect_bucket, bucketed_geometry, exact_geometry, geometry_for
+from jaxstaple.synthetic import make_sequence
+
+SMALL = dict(fixed_area=64.0**2, geometry="bucketed")
+
+
+def test_bucket_index_follows_log_aspect():
+    cfg = js.configs.staple(**SMALL)
+    r = cfg.aspect_bucket_ratio
+    assert aspect_bucket(cfg, (0, 0, 40, 40)) == 0
+    assert aspect_bucket(cfg, (0, 0, 40, 40 * r)) == 1
+    assert aspect_bucket(cfg, (0, 0, 40 * r * r, 40)) == -2
+    # half a step either side rounds to the nearest bucket
+    assert aspect_bucket(cfg, (0, 0, 40, 40 * r ** 0.49)) == 0
+    assert aspect_bucket(cfg, (0, 0, 40, 40 * r ** 0.51)) == 1
+
+
+def test_same_bucket_same_geometry_and_staple_shapes():
+    cfg = js.configs.staple(**SMALL)
+    a = bucketed_geometry(cfg, (5, 5, 30, 61))         # h/w 2.03
+    b = bucketed_geometry(cfg, (90, 12, 20, 42))       # h/w 2.10, another size and place
+    assert a == b
+    # the bucket's shapes are Staple's for a box of the bucket's aspect (2^(4/4) = 2)
+    assert a == exact_geometry(cfg, (0, 0, 100 / math.sqrt(2), 100 * math.sqrt(2)), (10_000, 10_000))
+    assert a.norm_bg_hw[0] > a.norm_bg_hw[1]          # a tall target keeps a tall patch
+    assert bucketed_geometry(cfg, (0, 0, 40, 40)) != a
+    assert geometry_for(cfg, (5, 5, 30, 61), (120, 160)) == a
+
+
+@pytest.fixture(scope="module")
+def sequences():
+    # two boxes in the square bucket, one tall box (h/w 2): two buckets, two programs
+    return [make_sequence(10, (96, 128), (20, 20), seed=31, speed=1.5),
+            make_sequence(8, (96, 128), (18, 19), seed=32, speed=1.0),
+            make_sequence(9, (96, 128), (28, 14), seed=33, speed=1.5)]
+
+
+def test_scheduler_runs_one_program_per_bucket_and_matches_track(sequences):
+    cfg = js.configs.staple(**SMALL)
+    sch = batch.GeometryScheduler(cfg, batch_size=1, canvas_hw=(96, 128))
+    jobs = [batch.Job(f"s{i}", iter(s.frames), (96, 128), s.boxes_xywh[0], len(s.frames))
+            for i, s in enumerate(sequences)]
+    results = {r.job.name: r for r in sch.run(jobs)}
+    assert sch.num_programs == 2
+    for i, s in enumerate(sequences):
+        assert results[f"s{i}"].error is None
+        alone = js.track(cfg, s.frames, s.boxes_xywh[0])
+        # the same program on the same frames; only the canvas padding differs (none here), so the boxes
+        # agree to float32 rounding of a few steps (1e-3 px)
+        np.testing.assert_allclose(results[f"s{i}"].boxes_xywh, alone, atol=1e-3)
+
+
+def test_scheduler_reports_a_bad_box_as_that_jobs_error(sequences):
+    cfg = js.configs.staple(**SMALL)
+    sch = batch.GeometryScheduler(cfg, batch_size=2, canvas_hw=(96, 128))
+    s = sequences[0]
+    jobs = [batch.Job("bad", iter(s.frames), (96, 128), (10, 10, 0, 5), len(s.frames)),
+            batch.Job("good", iter(s.frames), (96, 128), s.boxes_xywh[0], len(s.frames))]
+    results = {r.job.name: r for r in sch.run(jobs)}
+    assert results["bad"].error and "initial box" in results["bad"].error
+    assert results["good"].error is None
