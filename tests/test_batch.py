@@ -201,6 +201,7 @@ class ToyLocated(NamedTuple):
     value: jax.Array              # f32[]
     reliable: jax.Array           # bool[]
     redetected: jax.Array         # bool[]
+    usable: jax.Array             # bool[] (tracker.wants_redetection reads it: always True here)
 
 
 class ToyOut(NamedTuple):
@@ -220,7 +221,7 @@ def test_redetection_gate_per_lane(monkeypatch, batch_size):
 
     def toy_locate(config, geometry, state, frame):
         v = frame[0, 0, 0].astype(jnp.float32)
-        return ToyLocated(v, v < 255, jnp.bool_(False))
+        return ToyLocated(v, v < 255, jnp.bool_(False), jnp.bool_(True))
 
     def toy_redetect(config, geometry, state, frame, located, color_table=None):
         jax.debug.callback(lambda: executed.append(1))

@@ -56,6 +56,25 @@ def _trained_cf(rng, h, w, c):
     return num_f.astype(np.complex64), den_f.astype(F32), z
 
 
+def _dummy(cls, **fields):
+    """A twin NamedTuple (TrackerState / Located) with the given float32 / int32 / bool fields and every
+    other field a float32 zero: for the tracker functions that read a few fields only (both sides get
+    the same tuple; jit traces it as a pytree)."""
+    return cls(**{**{f: F32(0.0) for f in cls._fields}, **fields})
+
+
+def _prior_state(rng, unreliable_run, anchor_center_yx=(60.3, 71.8), anchor_velocity_yx=(1.37, -2.21)):
+    """What `search_prior` reads: centre, previous centre, the reliable-frame anchor, the run, the frame."""
+    return _dummy(rtracker.TrackerState, center_yx=np.array([58.6, 74.2], F32),
+                  prev_center_yx=np.array([57.1, 76.9], F32), unreliable_run=np.int32(unreliable_run),
+                  anchor_center_yx=np.array(anchor_center_yx, F32),
+                  anchor_velocity_yx=np.array(anchor_velocity_yx, F32), frame_hw=np.array([120.0, 160.0], F32))
+
+
+def _flat_patch(rng, h, w, level, noise):
+    return (np.full((h, w, 3), level, F32) + rng.normal(0.0, noise, (h, w, 3)).astype(F32)).clip(0, 255)
+
+
 def _trained_scale(rng, d, s):
     x = rng.normal(size=(d, s)).astype(F32)
     num_f, den_f = rscale.train(x, rscale.scale_labels_f(s, 0.25).astype(np.complex64))
@@ -203,6 +222,31 @@ CASES = [
     Case("tracker", "areas",  # background clamped by a narrow frame
          lambda r: ((np.array([41.0, 24.0], F32), np.array([60.0, 160.0], F32), 0.2), {}), atol=0,
          static=("inner_padding",), tag="clamped"),
+    # --- the degenerate-frame test: a bool, exact. The grey-level std is far from the 2.0 floor in
+    # every case (float32 vs float64 std differ by ~1e-5 grey levels): ~74 (uniform noise), ~0.3
+    # (constant 40 + sensor noise of std 0.5, averaged over 3 channels), 0 (black), 3.5 (a faint texture)
+    Case("tracker", "patch_has_texture", lambda r: ((_integer_patch(r, 20, 24), 2.0), {}), atol=0, tag="textured"),
+    Case("tracker", "patch_has_texture", lambda r: ((_flat_patch(r, 20, 24, 40.0, 0.5), 2.0), {}), atol=0,
+         tag="flat-noisy"),
+    Case("tracker", "patch_has_texture", lambda r: ((np.zeros((20, 24, 3), F32), 2.0), {}), atol=0, tag="black"),
+    Case("tracker", "patch_has_texture", lambda r: ((_flat_patch(r, 20, 24, 128.0, 6.0), 2.0), {}), atol=0,
+         tag="faint"),
+    # the re-detection gate: all four (reliable, usable) pairs at once (the JAX side is elementwise, as
+    # jaxstaple.batch uses it on a batch of Located)
+    Case("tracker", "wants_redetection",
+         lambda r: ((_dummy(rtracker.Located, reliable=np.array([True, True, False, False]),
+                            usable=np.array([True, False, True, False])),), {}), atol=0),
+    # the search prior: a few float32 operations on positions <= 160 px (ulp 1.5e-5); growth 1 + 0.05 k
+    Case("tracker", "search_prior",   # the paper's P_{t-1} + v (P_{t-1} - P_{t-2})
+         lambda r: ((configs.ours(mfo_velocity_factor=0.8), _prior_state(r, 3)), {}), atol=1e-4,
+         static=("config",), tag="velocity"),
+    Case("tracker", "search_prior",   # anchor + velocity * 4 frames lost, sigma x 1.2
+         lambda r: ((configs.ours(redetect_motion_prior=True), _prior_state(r, 3)), {}), atol=1e-4,
+         static=("config",), tag="motion-prior"),
+    Case("tracker", "search_prior",   # 51 frames lost: coasting capped at 30, growth at 2, clipped to the frame
+         lambda r: ((configs.ours(redetect_motion_prior=True), _prior_state(r, 50, anchor_center_yx=(100.2, 20.6),
+                                                                             anchor_velocity_yx=(1.37, -2.21))), {}),
+         atol=1e-4, static=("config",), tag="motion-prior-capped"),
 ]
 _CASE_IDS = [c.id for c in CASES]
 
@@ -330,6 +374,9 @@ _STATE_TOL = {
     "w_pwp": (1e-7, 0), "apce_sum": (0, 1e-5), "fmax_sum": (0, 1e-5),  # float32 sums of 45 terms
     "template": (0, 0), "match_fitness": (0, 0),               # re-detection off: constants
     "frame_hw": (0, 0), "frame_hw_marker": (0, 0),
+    # the reliable-frame anchor: a centre (as center_yx) and a running average of centre steps (px per
+    # frame; float32 rounding of positions, ~1e-5); the unreliable-run counter follows R exactly
+    "unreliable_run": (0, 0), "anchor_center_yx": (1e-3, 0), "anchor_velocity_yx": (1e-3, 0),
 }
 # StepOutput: the box is what users see (the brief: within 0.5 px); APCE / Fmax are maxima and
 # ratios of float32 responses (relative error ~1e-6).
@@ -337,6 +384,7 @@ _OUTPUT_TOL = {
     "box_xywh": (0.5, 0), "center_yx": (0.5, 0), "reliable": (0, 0), "apce": (0, 1e-4), "fmax": (1e-5, 0),
     "w_pwp": (1e-7, 0), "redetected": (0, 0), "redetect_accepted": (0, 0), "mfo_fitness": (0, 0),
     "match_fitness": (0, 0), "scale_index": (0, 0), "response_peak": (1e-5, 0),
+    "candidate_center_yx": (1e-3, 0), "usable": (0, 0),     # the translation step's centre, as the state's
 }
 
 
@@ -413,17 +461,63 @@ def test_end_to_end_states(end_to_end):
         _compare(got, want, _STATE_TOL, f"state after frame {t}")
 
 
+# Frames without texture (skip_degenerate_frames, on in every preset): a black frame, then two white ones,
+# in a short sequence through the same compiled E2E_CONFIG tracker. On them `locate` reports usable =
+# R = False and `finish` keeps the whole state but frame_index and key, and shows the old box; tracking
+# then goes on from the old position. Same tolerances as the main run (nothing else differs).
+DEGENERATE_FRAMES = {6: 0, 11: 255, 12: 255}   # frame index -> constant grey value
+
+
+@pytest.fixture(scope="module")
+def degenerate_end_to_end(jax_tracker):
+    seq = _sequence(5, (28, 26), 16)
+    for t, value in DEGENERATE_FRAMES.items():
+        seq = synthetic.blank_frames(seq, (t,), value)
+    return seq, _run_jax(*jax_tracker[:2], seq), _run_twin(seq)
+
+
+def test_end_to_end_degenerate_frames(degenerate_end_to_end):
+    seq, (jax_states, jax_outs), (twin_states, twin_outs) = degenerate_end_to_end
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        _compare(got, want, _OUTPUT_TOL, f"frame {t} output")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        _compare(got, want, _STATE_TOL, f"state after frame {t}")
+    # non-vacuous: exactly the constant frames are unusable, and on them the twin froze its state and box
+    usable = [bool(o.usable) for o in twin_outs]
+    assert usable == [t not in DEGENERATE_FRAMES for t in range(1, len(seq.frames))], usable
+    for t in DEGENERATE_FRAMES:
+        out, before, after = twin_outs[t - 1], twin_states[t - 1], twin_states[t]
+        assert not bool(out.reliable) and int(out.scale_index) == E2E_CONFIG.num_scales // 2
+        for field in before._fields:
+            if field not in ("frame_index", "key"):
+                np.testing.assert_array_equal(getattr(after, field), getattr(before, field),
+                                              err_msg=f"twin {field} changed on constant frame {t}")
+        assert int(after.frame_index) == t
+        last_seen = max(k for k in range(t) if k not in DEGENERATE_FRAMES)
+        np.testing.assert_array_equal(out.box_xywh, twin_outs[last_seen - 1].box_xywh)
+    # and the track goes on after them (the target moves ~2 px per frame, within the search window)
+    errors = [np.abs(np.asarray(o.center_yx) - (b[[1, 0]] + b[[3, 2]] / 2 - 0.5)).max()
+              for t, (o, b) in enumerate(zip(jax_outs, seq.boxes_xywh[1:]), start=1) if t not in DEGENERATE_FRAMES]
+    assert max(errors) < 8.0, max(errors)
+
+
 def test_end_to_end_adaptive_fusion_and_slow_updates():
     """The paper's branches that the twin covers: adaptive fusion weights (SPEC 3) and slowed learning
     while R = 0. Thresholds of 1 make R = 0 whenever APCE or Fmax falls below its running mean, so
-    both R values occur; tolerances as above (the weight is a float32 running average, ~1e-7)."""
+    both R values occur; tolerances as above (the weight is a float32 running average, ~1e-7).
+    `fusion_weight_bounds` caps the weight at 0.312: unclipped it climbs from 0.3 to ~0.35 over these
+    frames (0.309, 0.306, then 0.315 on frame 3: >= 3e-3 from the cap), so the first updates pass
+    through and the later ones are clipped."""
+    cap = 0.312
     config = dataclasses.replace(E2E_CONFIG, adaptive_fusion=True, unreliable_update="slow",
-                                 lambda_apce=1.0, lambda_f=1.0)
+                                 lambda_apce=1.0, lambda_f=1.0, fusion_weight_bounds=(0.1, cap))
     seq = _sequence(3, (26, 28), 10)
     init, step, _ = _jitted(config)
     (jax_states, jax_outs), (twin_states, twin_outs) = _run_jax(init, step, seq), _run_twin(seq, config)
     reliable = [bool(o.reliable) for o in twin_outs]
     assert any(reliable) and not all(reliable), reliable
+    weights = [float(s.w_pwp) for s in twin_states[1:]]
+    assert max(weights[:2]) < cap and weights[-1] == cap, weights
     for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
         _compare(got, want, {**_OUTPUT_TOL, "w_pwp": (1e-6, 0)}, f"frame {t} output")
     for t, (got, want) in enumerate(zip(jax_states, twin_states)):

@@ -1,7 +1,9 @@
 """MFO re-detection in JAX (float32) against its NumPy twins (float64): template features, the dense
 cosine fitness map, the moth lookup, the region geometry, template extraction, one whole MFO search
 with injected draws, and the paper's tracker (`configs.ours`) end to end with the twin fed the very
-draws JAX makes (`reference.tracker.set_draw_provider`).
+draws JAX makes (`reference.tracker.set_draw_provider`): once as configured, once with the issue-8
+acceptance rules (verification at the candidate, a minimum unreliable run, the reliable-motion prior)
+and two constant frames.
 
 As in tests/test_parity_core.py, inputs are float32 and both sides get the same values, so a
 difference is float32 rounding (or a bug). Patches that reach FHOG or the Color Names lookup are
@@ -12,7 +14,8 @@ then neither FHOG's strongest-channel argmax nor Color Names' floor(v / 8) can f
 Runtime: the end-to-end twin (~35 s CPU for 39 frames, mostly Staple's scale-sample FHOGs in the
 NumPy FHOG twin) runs in the main thread while the JAX tracker compiles and runs in a worker thread
 (XLA compiles without the GIL; ~25 s CPU, nearly all compile), so on two free cores the compile hides
-behind the twin. The case table costs ~15 s, mostly compiles of `search` and `extract_template`.
+behind the twin. The second end-to-end run costs as much again (its own compile, its own twin run).
+The case table costs ~15 s, mostly compiles of `search` and `extract_template`.
 
 The end-to-end run compares in two regimes, split at the first accepted re-detection (see _STATE_TOL).
 Before it both trackers stand on the same positions and every field agrees to float32 rounding; MFO's
@@ -293,10 +296,10 @@ def _jax_draws(key, params):
             mfo.draw_uniform(k_iter, params, 2))
 
 
-def _run_jax(seq, table):
-    geometry = fixed_geometry(E2E_CONFIG)
-    init = jax.jit(functools.partial(tracker.init, E2E_CONFIG, geometry))
-    step = jax.jit(functools.partial(tracker.step, E2E_CONFIG, geometry))
+def _run_jax(seq, table, config=E2E_CONFIG):
+    geometry = fixed_geometry(config)
+    init = jax.jit(functools.partial(tracker.init, config, geometry))
+    step = jax.jit(functools.partial(tracker.step, config, geometry))
     state = init(seq.frames[0], seq.boxes_xywh[0], color_table=table)
     states, outs = [jax.device_get(state)], []
     for frame in seq.frames[1:]:
@@ -306,35 +309,45 @@ def _run_jax(seq, table):
     return states, outs
 
 
-def _run_twin(seq, table):
-    geometry = fixed_geometry(E2E_CONFIG)
-    state = rtracker.init(E2E_CONFIG, geometry, seq.frames[0], seq.boxes_xywh[0], color_table=table)
+def _run_twin(seq, table, config=E2E_CONFIG):
+    geometry = fixed_geometry(config)
+    state = rtracker.init(config, geometry, seq.frames[0], seq.boxes_xywh[0], color_table=table)
     states, outs = [state], []
     for frame in seq.frames[1:]:
-        state, out = rtracker.step(E2E_CONFIG, geometry, state, frame, color_table=table)
+        state, out = rtracker.step(config, geometry, state, frame, color_table=table)
         states.append(state)
         outs.append(out)
     return states, outs
+
+
+def _jax_draw_provider(asked):
+    """A twin draw provider giving JAX's draws, recording each frame key asked for in `asked`."""
+    def provider(frame_key, params):
+        asked.append(np.array(frame_key))
+        return tuple(np.asarray(d, np.float64) for d in _jax_draws(jnp.asarray(frame_key, jnp.uint32), params))
+    return provider
+
+
+def _run_both(seq, table, config):
+    """(JAX run, twin run, frame keys the twin asked draws for): the JAX tracker in a worker thread
+    while the twin runs here, fed JAX's draws."""
+    asked = []   # the frame key of every twin re-detection, in order
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        jax_future = pool.submit(_run_jax, seq, table, config)
+        previous = rtracker.set_draw_provider(_jax_draw_provider(asked))
+        try:
+            twin = _run_twin(seq, table, config)
+        finally:
+            rtracker.set_draw_provider(previous)
+        jax_run = jax_future.result()
+    return jax_run, twin, asked
 
 
 @pytest.fixture(scope="module")
 def end_to_end():
     seq = _e2e_sequence()
     table = fallback_table().astype(F32)
-    asked = []   # the frame key of every twin re-detection, in order
-
-    def provider(frame_key, params):
-        asked.append(np.array(frame_key))
-        return tuple(np.asarray(d, np.float64) for d in _jax_draws(jnp.asarray(frame_key, jnp.uint32), params))
-
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        jax_future = pool.submit(_run_jax, seq, table)
-        previous = rtracker.set_draw_provider(provider)
-        try:
-            twin = _run_twin(seq, table)
-        finally:
-            rtracker.set_draw_provider(previous)
-        jax_run = jax_future.result()
+    jax_run, twin, asked = _run_both(seq, table, E2E_CONFIG)
     return seq, table, jax_run, twin, asked
 
 
@@ -385,12 +398,17 @@ _COMMON = {
     "norm_target_hw": (1e-4, 0), "cf_labels_f": (1e-5, 0), "grey": (0, 0), "history_count": (0, 0),
     "frame_index": (0, 0), "key": (0, 0),      # the twin splits the key bit-exactly
     "frame_hw": (0, 0), "frame_hw_marker": (0, 0), "match_fitness": (1e-4, 0),   # [3.7e-5]
+    "unreliable_run": (0, 0),                  # follows R and the acceptance, compared exactly
 }
 _STATE_TOL = {
+    # the reliable-frame anchor: a centre and a running average of centre steps, so it takes the
+    # centre's tolerance in both regimes
     "synced": {**_COMMON, "center_yx": (1e-3, 0), "prev_center_yx": (1e-3, 0), "cf_num_f": (1e-6, 0),
+               "anchor_center_yx": (1e-3, 0), "anchor_velocity_yx": (1e-3, 0),
                "cf_den_f": (1e-5, 1e-5), "fg_hist": (1e-6, 0), "bg_hist": (1e-6, 0), "scale_num_f": (5e-3, 0),
                "scale_den_f": (0, 1e-4), "w_pwp": (1e-6, 0), "apce_sum": (0, 1e-5), "fmax_sum": (0, 1e-5)},
     "after": {**_COMMON, "center_yx": (1e-2, 0), "prev_center_yx": (1e-2, 0),   # [2.2e-3 px]
+              "anchor_center_yx": (1e-2, 0), "anchor_velocity_yx": (1e-2, 0),
               "cf_num_f": (5e-5, 0),          # entries <= 0.1 [1.1e-5]
               "cf_den_f": (5e-4, 0),          # entries <= 7.3 [1.5e-4]
               # one fg pixel of ~700 moving to the next bin shifts 1/700 x lr 0.04 = 6e-5 [1.1e-4]
@@ -401,14 +419,15 @@ _STATE_TOL = {
               "apce_sum": (0, 3e-3), "fmax_sum": (0, 1.2e-3)},   # [9.8e-4, 4.0e-4 relative]
 }
 _OUTPUT_TOL = {
-    "synced": {"box_xywh": (1e-3, 0), "center_yx": (1e-3, 0), "apce": (0, 1e-4), "fmax": (1e-5, 0),
+    "synced": {"box_xywh": (1e-3, 0), "center_yx": (1e-3, 0), "candidate_center_yx": (1e-3, 0), "apce": (0, 1e-4), "fmax": (1e-5, 0),
                "w_pwp": (1e-6, 0), "response_peak": (1e-5, 0)},
-    "after": {"box_xywh": (1e-2, 0), "center_yx": (1e-2, 0),                      # [2.2e-3 px]
+    "after": {"box_xywh": (1e-2, 0), "center_yx": (1e-2, 0), "candidate_center_yx": (1e-2, 0),   # [2.2e-3 px]
               "apce": (0, 6e-2),              # a ratio with the response minimum: sensitive [2.3e-2 relative]
               "fmax": (5e-3, 0), "response_peak": (4e-3, 0), "w_pwp": (1.5e-3, 0)},   # [1.6e-3, 1.2e-3, 3.7e-4]
 }
 for _regime in _OUTPUT_TOL.values():
     _regime.update({"reliable": (0, 0), "redetected": (0, 0), "redetect_accepted": (0, 0), "scale_index": (0, 0),
+                    "usable": (0, 0),
                     "mfo_fitness": (1e-4, 0), "match_fitness": (1e-4, 0)})   # [2.0e-5, 3.7e-5]
 
 
@@ -461,3 +480,89 @@ def test_end_to_end_states(end_to_end):
     for t, (got, want) in enumerate(zip(jax_states, twin_states)):
         regime = "synced" if t < split else "after"
         _compare(got, want, _STATE_TOL[regime], f"state after frame {t} ({regime})", _template_tol(table, regime))
+
+
+# ------------------------------------------------------------------------------------------------
+# End to end with the issue-8 acceptance rules (a second, separately compiled tracker on the same
+# occlusion sequence): `redetect_verify` (the translation step re-run at the MFO candidate must pass the
+# R test and beat the current merged peak; its peak is then the position), `redetect_min_unreliable` = 2
+# and `redetect_motion_prior` (search centred on the last reliable centre moved on by the reliable-frame
+# velocity, sigma widening per frame lost), with `redetect_min_ratio` lowered to 0.8 so that the MFO
+# candidate passes the fitness rules on every occluded frame (its fitness there is ~0.75-0.76 of a true
+# match's ~0.92) and the new gates are what rejects it: on frame 16 (the first unreliable one) the
+# minimum run, on frames 17-25 the verification; on frame 26 (the target back) it is accepted. Two
+# constant frames: a black one at 8 (a reliable stretch: everything frozen, template and anchor included)
+# and one at 20, inside the occlusion (no re-detection on it, the unreliable run does not grow).
+# Tolerances: the two regimes above, split at the first accepted re-detection (measured maxima after it:
+# centre, candidate centre and anchor 3.4e-3 px, the verified position being the translation peak
+# around MFO's continuous one; anchor velocity 6e-8 px/frame, the offset cancelling in the steps).
+VERIFY_CONFIG = dataclasses.replace(E2E_CONFIG, redetect_verify=True, redetect_min_unreliable=2,
+                                    redetect_motion_prior=True, redetect_min_ratio=0.8)
+VERIFY_BLANK = (8, 20)
+
+
+@pytest.fixture(scope="module")
+def verify_end_to_end():
+    seq = synthetic.blank_frames(_e2e_sequence(), VERIFY_BLANK, 0)
+    table = fallback_table().astype(F32)
+    jax_run, twin, asked = _run_both(seq, table, VERIFY_CONFIG)
+    return seq, table, jax_run, twin, asked
+
+
+@pytest.mark.slow
+def test_verify_end_to_end_matches_twin(verify_end_to_end):
+    _, table, (jax_states, jax_outs), (twin_states, twin_outs), asked = verify_end_to_end
+    assert len(jax_outs) == len(twin_outs) == 39
+    split = _first_accepted(twin_outs)
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        regime = "synced" if t < split else "after"
+        _compare(got, want, _OUTPUT_TOL[regime], f"frame {t} output ({regime})")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        regime = "synced" if t < split else "after"
+        _compare(got, want, _STATE_TOL[regime], f"state after frame {t} ({regime})", _template_tol(table, regime))
+    frames = [t for t, o in enumerate(jax_outs, start=1) if bool(o.redetected)]
+    assert len(asked) == len(frames)
+    for t, key in zip(frames, asked):
+        np.testing.assert_array_equal(key, np.asarray(jax.random.split(jax_states[t - 1].key)[1]))
+
+
+@pytest.mark.slow
+def test_verify_end_to_end_gates(verify_end_to_end):
+    """Non-vacuous: the constant frames are skipped, MFO runs on exactly the unreliable usable frames, the
+    minimum run and the verification each reject a candidate the fitness rules alone would take, and the
+    verified re-detection finds the target when it is back."""
+    seq, table, _, (twin_states, twin_outs), _ = verify_end_to_end
+    usable = np.array([bool(o.usable) for o in twin_outs])
+    reliable = np.array([bool(o.reliable) for o in twin_outs])
+    redetected = np.array([bool(o.redetected) for o in twin_outs])
+    accepted = np.array([bool(o.redetect_accepted) for o in twin_outs])
+    assert list(np.flatnonzero(~usable) + 1) == list(VERIFY_BLANK)
+    assert np.array_equal(redetected, ~reliable & usable) and redetected[15:25].sum() == 9   # frames 16..25 but 20
+    for t in VERIFY_BLANK:   # frozen: the unreliable run and the anchor too
+        for field in ("unreliable_run", "anchor_center_yx", "anchor_velocity_yx", "template", "match_fitness"):
+            np.testing.assert_array_equal(getattr(twin_states[t], field), getattr(twin_states[t - 1], field))
+    runs = [int(s.unreliable_run) for s in twin_states]
+    assert runs[15:26] == [0, 1, 2, 3, 4, 4, 5, 6, 7, 8, 9] and runs[26] == 0   # state after frame t = runs[t]
+    assert list(np.flatnonzero(accepted) + 1) == [26]
+    truth = seq.boxes_xywh[26]
+    assert np.abs(np.asarray(twin_outs[25].center_yx) - (truth[[1, 0]] + truth[[3, 2]] / 2 - 0.5)).max() < 2.0
+    # each new gate rejects a candidate on its own (same state, same draws): with both off the twin would
+    # have jumped on frames 16 and 17; on 16 (run 0 + 1 < 2) the minimum run alone stops it, on 17 (run
+    # 1 + 1 = 2: the run gate lets it through) the verification alone does
+    geometry = fixed_geometry(VERIFY_CONFIG)
+    loose = dataclasses.replace(VERIFY_CONFIG, redetect_verify=False, redetect_min_unreliable=1)
+    only_run_gate = dataclasses.replace(VERIFY_CONFIG, redetect_verify=False)
+    only_verify = dataclasses.replace(VERIFY_CONFIG, redetect_min_unreliable=1)
+    expected = {16: {loose: True, only_run_gate: False}, 17: {loose: True, only_run_gate: True, only_verify: False}}
+    previous = rtracker.set_draw_provider(_jax_draw_provider([]))
+    try:
+        for t, outcomes in expected.items():
+            state, frame = twin_states[t - 1], seq.frames[t]
+            located = rtracker.locate(VERIFY_CONFIG, geometry, state, frame)
+            assert bool(rtracker.wants_redetection(located))
+            for config, accept in outcomes.items():
+                found = rtracker.redetect_phase(config, geometry, state, frame, located, table)
+                assert bool(found.redetect_accepted) == accept, (t, config.redetect_verify,
+                                                                 config.redetect_min_unreliable)
+    finally:
+        rtracker.set_draw_provider(previous)

@@ -1,18 +1,29 @@
 """NumPy twin of `jaxstaple.tracker` (float64, readable): the tracker's `init` and `step` for one sequence.
 
 Same algorithm, names and signatures as the JAX module (whose docstring and field comments hold the
-contract), built from the other twins only. `locate`: crop the background patch at the last position,
-CF response resampled to the search window, colour centre likelihood, fixed or adaptive merge
-(reference.fusion), first-index peak -> new position (clipped to the frame), APCE / Fmax and R
-(reference.confidence). `finish`: DSST scale search, then the CF, histogram and scale-filter updates
-(learning rates scaled while R = 0 as `unreliable_update` says, the scale kept while R = 0 when
-`freeze_scale_while_unreliable`) and the confidence history. Where the scale does not change, the
-scale samples of the search are reused for the update (the same crops; the JAX side does the same under `lax.cond`).
+contract), built from the other twins only. `_translation` (shared by `locate` and
+`redetect_phase`): crop the background patch at a position, CF response resampled to the search
+window, colour centre likelihood, fixed or adaptive merge (reference.fusion; the adaptive weight
+clipped to `fusion_weight_bounds`), first-index peak -> new position (clipped to the frame), APCE /
+Fmax, and whether the patch has texture (`patch_has_texture`, with `skip_degenerate_frames`).
+`locate`: that step at the last position and R (reference.confidence) & usable. `finish`: DSST scale
+search, then the CF, histogram and scale-filter updates (learning rates scaled while R = 0 as
+`unreliable_update` says, the scale kept while R = 0 when `freeze_scale_while_unreliable`), the
+confidence history, and the reliable-frame anchor (centre, smoothed velocity) and unreliable-run
+counter. Where the scale does not change, the scale samples of the search are reused for the update
+(the same crops; the JAX side does the same under `lax.cond`). With `skip_degenerate_frames`, a
+frame whose search patch has no texture keeps the whole old state but frame_index and key, and
+reports the old box and centre (the JAX side computes everything and selects; so does the twin).
 
 With `config.redetection`: `init` extracts the template (reference.redetect.extract_template);
-`redetect_phase` runs MFO (reference.redetect.search) around the predicted position and accepts its
-box by the same rule; `finish` updates the running true-match fitness on reliable frames and the
-template every `template_interval` frames (a_sta when R = 1, a_ano after a re-detection).
+`step` calls `redetect_phase` when `wants_redetection` (R = 0 on a usable frame); it runs MFO
+(reference.redetect.search) around `search_prior` (the paper's constant-velocity prediction, or with
+`redetect_motion_prior` the last reliable centre moved on by the reliable-frame velocity, with a
+widening sigma) and accepts its box by the same rule (fitness margins, `redetect_min_unreliable`, and
+with `redetect_verify` the translation step re-run at the candidate passing R and beating the
+current merged peak, its own peak then the new position); `finish` updates the running true-match
+fitness on reliable frames and the template every `template_interval` frames (a_sta when R = 1,
+a_ano after a re-detection).
 
 Keys and random draws. The PRNG key (u32[2], raw `jax.random.PRNGKey` data; default the two zero
 words of PRNGKey(0)) is carried exactly as on the JAX side: `locate` splits it,
@@ -47,7 +58,8 @@ from .features.translation import translation_features
 from .subwindow import get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "init", "step", "locate", "redetect_phase", "finish",
-           "box_to_center", "center_to_box", "areas", "mfo_params", "template_ano_rate"]
+           "box_to_center", "center_to_box", "areas", "mfo_params", "template_ano_rate", "patch_has_texture",
+           "wants_redetection", "search_prior"]
 # Host-side hooks of this twin (no JAX counterpart): where the MFO draws come from.
 HOST_API = ("set_draw_provider", "numpy_draws")
 
@@ -134,6 +146,9 @@ class TrackerState(NamedTuple):
     history_count: np.ndarray     # int64[]
     template: np.ndarray          # f64[T, T, CT] (re-detection off: f64[1, 1, CT] unused placeholder)
     match_fitness: np.ndarray     # f64[] running true-match fitness (re-detection off: stays 1)
+    unreliable_run: np.ndarray    # int64[] consecutive unreliable frames up to the last one (0: reliable)
+    anchor_center_yx: np.ndarray  # f64[2] centre on the last reliable frame (or accepted re-detection)
+    anchor_velocity_yx: np.ndarray  # f64[2] smoothed per-frame motion over reliable frames
     frame_index: np.ndarray       # int64[]
     key: np.ndarray               # u32[2] raw PRNG key, split every frame as on the JAX side
     frame_hw: np.ndarray          # f64[2]
@@ -155,6 +170,8 @@ class StepOutput(NamedTuple):
     match_fitness: np.ndarray     # f64[]
     scale_index: np.ndarray       # int64[]
     response_peak: np.ndarray     # f64[]
+    candidate_center_yx: np.ndarray  # f64[2] the translation step's own position (before re-detection)
+    usable: np.ndarray            # bool[] False: the search patch had no texture; nothing moved or learned
 
 
 class Located(NamedTuple):
@@ -172,6 +189,8 @@ class Located(NamedTuple):
     mfo_fitness: np.ndarray       # f64[]
     mfo_mean_fitness: np.ndarray  # f64[]
     key: np.ndarray               # u32[2, 2] split(state.key): [next state key, this frame's key]
+    candidate_center_yx: np.ndarray  # f64[2] the translation step's own position (kept through re-detection)
+    usable: np.ndarray            # bool[] the search patch has texture (see `patch_has_texture`)
 
 
 def box_to_center(box_xywh):
@@ -299,18 +318,36 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist, grey=np.bool_(grey),
         scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=np.float64(config.merge_factor),
         apce_sum=np.float64(0.0), fmax_sum=np.float64(0.0), history_count=np.int64(0),
-        template=template, match_fitness=np.float64(1.0), frame_index=np.int64(0),
+        template=template, match_fitness=np.float64(1.0), unreliable_run=np.int64(0),
+        anchor_center_yx=center_yx.copy(), anchor_velocity_yx=np.zeros(2), frame_index=np.int64(0),
         key=np.asarray(key, np.uint32), frame_hw=frame_hw, frame_hw_marker=np.zeros((0,) + tuple(frame.shape[:2])))
 
 
-def locate(config, geometry, state: TrackerState, frame) -> Located:
-    """Phase 1: translation estimate and its confidence; see the JAX `locate`."""
+def patch_has_texture(patch, min_std: float):
+    """False for a patch without texture (a black, white or constant frame): the population standard
+    deviation of its grey level (the mean over the 3 channels, 0..255) is below `min_std`. np.bool_."""
+    grey = np.mean(np.asarray(patch, np.float64), axis=-1)
+    return np.bool_(float(np.std(grey)) >= min_std)
+
+
+class _Translation(NamedTuple):
+    center_yx: np.ndarray     # f64[2] the merged response's peak as a frame position
+    apce: np.ndarray          # f64[]  of the CF response
+    fmax: np.ndarray          # f64[]
+    peak: np.ndarray          # f64[]  maximum of the merged response
+    w_next: np.ndarray        # f64[]  adaptive fusion weight for the next frame
+    usable: np.ndarray        # bool[] the patch had texture
+
+
+def _translation(config, geometry, state: TrackerState, frame, center_yx) -> _Translation:
+    """Staple's translation step around `center_yx` with the current models; see the JAX `_translation`."""
     frame = np.asarray(frame)
     frame_hw = state.frame_hw
+    center_yx = np.asarray(center_yx, np.float64)
     _, bg_area, _, factor_yx = _target_and_factor(state.base_target_hw, state.scale_factor, frame_hw, config, geometry)
     window = dcf.hann_window(*geometry.cf_response_hw)
 
-    patch, feats = _patch_features(frame, frame_hw, state.center_yx, bg_area, config, geometry, window)
+    patch, feats = _patch_features(frame, frame_hw, center_yx, bg_area, config, geometry, window)
     response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, config.lambda_)
     response_cf = dcf.search_window_response(response_cf, geometry.norm_delta_hw, config.hog_cell_size)
     likelihood = histogram.likelihood_map(histogram.bin_indices(patch, config.n_bins, state.grey),
@@ -323,25 +360,60 @@ def locate(config, geometry, state: TrackerState, frame) -> Located:
     if config.adaptive_fusion:
         w_raw = fusion.raw_pwp_weight(confidence.fmax(response_pwp), confidence.apce(response_pwp), fmax_cf, apce_cf)
         w_next = fusion.update_pwp_weight(w_used, w_raw, delta=config.fusion_delta)
+        lo, hi = (float(b) for b in config.fusion_weight_bounds)
+        w_next = min(max(w_next, lo), hi)   # as jnp.clip
     response = fusion.fuse(response_cf, response_pwp, w_used)
     peak_row, peak_col = np.unravel_index(int(np.argmax(response)), response.shape)  # first in C order
     dh, dw = geometry.norm_delta_hw
     displacement = np.array([peak_row - (dh - 1) / 2.0, peak_col - (dw - 1) / 2.0])
-    moved = state.center_yx + displacement / factor_yx
-    center_yx = np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])  # stay on the frame
-    reliable = confidence.reliability(apce_cf, fmax_cf, state.apce_sum, state.fmax_sum, state.history_count,
-                                      config.lambda_apce, config.lambda_f)
+    moved = center_yx + displacement / factor_yx
+    moved = np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])  # stay on the frame
+    usable = patch_has_texture(patch, config.degenerate_std) if config.skip_degenerate_frames else np.bool_(True)
+    return _Translation(center_yx=moved, apce=np.float64(apce_cf), fmax=np.float64(fmax_cf),
+                        peak=np.float64(response.max()), w_next=np.float64(w_next), usable=np.bool_(usable))
+
+
+def locate(config, geometry, state: TrackerState, frame) -> Located:
+    """Phase 1: translation estimate and its confidence; see the JAX `locate`. R is the reliability test
+    AND `usable` (a frame without texture is never reliable; `finish` then keeps the state)."""
+    tr = _translation(config, geometry, state, frame, state.center_yx)
+    reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
+                                      config.lambda_apce, config.lambda_f) and bool(tr.usable)
     key, frame_key = _split(state.key)   # as jax.random.split on the JAX side
-    return Located(center_yx=center_yx, reliable=np.bool_(reliable), apce=np.float64(apce_cf),
-                   fmax=np.float64(fmax_cf), w_pwp=np.float64(w_used), w_pwp_next=np.float64(w_next),
-                   response_peak=np.float64(response.max()), redetected=np.bool_(False),
-                   redetect_accepted=np.bool_(False), mfo_fitness=np.float64(np.nan),
-                   mfo_mean_fitness=np.float64(np.nan), key=np.stack([key, frame_key]))
+    return Located(center_yx=tr.center_yx, reliable=np.bool_(reliable), apce=tr.apce, fmax=tr.fmax,
+                   w_pwp=np.float64(state.w_pwp), w_pwp_next=tr.w_next, response_peak=tr.peak,
+                   redetected=np.bool_(False), redetect_accepted=np.bool_(False), mfo_fitness=np.float64(np.nan),
+                   mfo_mean_fitness=np.float64(np.nan), key=np.stack([key, frame_key]),
+                   candidate_center_yx=tr.center_yx.copy(), usable=tr.usable)
+
+
+def wants_redetection(located: Located):
+    """R = 0 on a frame with texture: the frames `redetect_phase` runs on. np.bool_ (elementwise, like
+    the JAX side, for flags with a leading batch axis)."""
+    return np.logical_and(np.logical_not(located.reliable), located.usable)
+
+
+def search_prior(config, state: TrackerState):
+    """Where the lost target is expected this frame: (centre f64[2] clipped to the frame, sigma scale f64[]).
+
+    Default (the paper): P_{t-1} + v (P_{t-1} - P_{t-2}), scale 1. With `redetect_motion_prior`:
+    anchor + anchor_velocity * lost, lost = min(unreliable_run + 1, redetect_max_coast), scale
+    min(1 + redetect_sigma_growth * lost, redetect_sigma_max_growth)."""
+    frame_hw = np.asarray(state.frame_hw, np.float64)
+    if config.redetect_motion_prior:
+        lost = float(min(int(state.unreliable_run) + 1, config.redetect_max_coast))
+        moved = np.asarray(state.anchor_center_yx, np.float64) + np.asarray(state.anchor_velocity_yx, np.float64) * lost
+        growth = min(1.0 + config.redetect_sigma_growth * lost, config.redetect_sigma_max_growth)
+    else:
+        center = np.asarray(state.center_yx, np.float64)
+        moved = center + config.mfo_velocity_factor * (center - np.asarray(state.prev_center_yx, np.float64))
+        growth = 1.0
+    return np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)]), np.float64(growth)
 
 
 def redetect_phase(config, geometry, state: TrackerState, frame, located: Located, color_table=None) -> Located:
     """Phase 2: MFO re-detection around the predicted position (SPEC 4); see the JAX `redetect_phase`.
-    Always searches when called (`step` calls it only when R = 0). The draws come from the installed
+    Always searches when called (`step` calls it only when `wants_redetection`). The draws come from the installed
     draw provider (see `set_draw_provider`), given the frame key located.key[1]."""
     params = mfo_params(config)
     frame = np.asarray(frame)
@@ -349,22 +421,32 @@ def redetect_phase(config, geometry, state: TrackerState, frame, located: Locate
     target_hw = np.array([_round(float(v) * float(state.scale_factor)) for v in state.base_target_hw], np.float64)
     provider = _draw_provider if _draw_provider is not None else numpy_draws
     uniform_init01, normal_init, uniform_draws = provider(np.asarray(located.key, np.uint32)[1], params)
-    # constant-velocity prediction mu_t = P_{t-1} + v (P_{t-1} - P_{t-2}), kept on the frame
-    velocity = state.center_yx - state.prev_center_yx
-    moved = state.center_yx + config.mfo_velocity_factor * velocity
-    predicted = np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])
-    region_center = predicted if config.mfo_gaussian_init else np.asarray(state.center_yx, np.float64)
+    predicted, growth = search_prior(config, state)
+    use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
+    region_center = predicted if use_prior else np.asarray(state.center_yx, np.float64)
     result = redetect.search(
         frame, state.template, target_hw, region_center, located.center_yx, predicted,
-        config.mfo_sigma_factor * target_hw, uniform_init01, normal_init, uniform_draws, params=params,
-        gaussian_init=config.mfo_gaussian_init, search_factor=config.redetect_search_factor,
+        config.mfo_sigma_factor * float(growth) * target_hw, uniform_init01, normal_init, uniform_draws,
+        params=params, gaussian_init=config.mfo_gaussian_init, search_factor=config.redetect_search_factor,
         cell_size=config.hog_cell_size, color_table=color_table, kind=config.template_kind, frame_hw=frame_hw)
-    # accept only a box that beats the CF position in the same map and reaches redetect_min_ratio of
-    # what the tracked target scored on reliable frames
+    # accept only a box that beats the CF position in the same map, reaches redetect_min_ratio of
+    # what the tracked target scored on reliable frames, and comes after redetect_min_unreliable
+    # unreliable frames in a row (this one included)
     best = float(result.best_fitness)
     accept = (best > float(result.candidate_fitness) + config.redetect_accept_margin
-              and best > config.redetect_min_ratio * float(state.match_fitness))
-    center_yx = np.array(result.center_yx if accept else located.center_yx, np.float64)
+              and best > config.redetect_min_ratio * float(state.match_fitness)
+              and int(state.unreliable_run) + 1 >= config.redetect_min_unreliable)
+    new_center = np.asarray(result.center_yx, np.float64)
+    if config.redetect_verify:
+        # the translation step re-run at the candidate (computed whether or not the rules above hold,
+        # as on the JAX side) must itself pass the R test and beat the current merged peak; its peak
+        # is then the new position
+        check = _translation(config, geometry, state, frame, result.center_yx)
+        confident = confidence.reliability(check.apce, check.fmax, state.apce_sum, state.fmax_sum,
+                                           state.history_count, config.lambda_apce, config.lambda_f)
+        accept = accept and confident and float(check.peak) > float(located.response_peak)
+        new_center = check.center_yx
+    center_yx = np.array(new_center if accept else located.center_yx, np.float64)
     return located._replace(center_yx=center_yx, redetected=np.bool_(True), redetect_accepted=np.bool_(accept),
                             mfo_fitness=np.float64(best), mfo_mean_fitness=np.float64(result.mean_fitness))
 
@@ -443,7 +525,17 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
             match_fitness = (1.0 - config.match_fitness_rate) * match_fitness + config.match_fitness_rate * match
         template = (1.0 - rate) * template + rate * phi_new
 
+    # reliable-frame motion: the prior of a later re-detection
+    accepted = bool(located.redetect_accepted)
+    anchor_velocity = np.asarray(state.anchor_velocity_yx, np.float64)
+    if reliable:
+        step_motion = center_yx - np.asarray(state.center_yx, np.float64)
+        anchor_velocity = (1.0 - config.velocity_rate) * anchor_velocity + config.velocity_rate * step_motion
+    anchor_center = center_yx.copy() if reliable or accepted else np.asarray(state.anchor_center_yx, np.float64)
+    unreliable_run = 0 if reliable or accepted else int(state.unreliable_run) + 1
+
     new_state = state._replace(
+        unreliable_run=np.int64(unreliable_run), anchor_center_yx=anchor_center, anchor_velocity_yx=anchor_velocity,
         center_yx=center_yx, prev_center_yx=state.center_yx, scale_factor=np.float64(scale_factor),
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist,
         scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=np.float64(located.w_pwp_next),
@@ -453,8 +545,18 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
     out = StepOutput(box_xywh=center_to_box(center_yx, target_hw), center_yx=center_yx,
                      reliable=np.bool_(reliable), apce=located.apce, fmax=located.fmax, w_pwp=located.w_pwp,
                      redetected=located.redetected, redetect_accepted=located.redetect_accepted,
-                     mfo_fitness=located.mfo_fitness, match_fitness=new_state.match_fitness, scale_index=np.int64(scale_index),
-                     response_peak=located.response_peak)
+                     mfo_fitness=located.mfo_fitness, match_fitness=np.float64(match_fitness),
+                     scale_index=np.int64(scale_index), response_peak=located.response_peak,
+                     candidate_center_yx=located.candidate_center_yx, usable=located.usable)
+    if config.skip_degenerate_frames and not bool(located.usable):
+        # a frame without texture: no scale step, no learning, no move; only the frame counter and the
+        # key advance, and the output shows the old box (its other fields are this frame's, as in JAX)
+        old_target_hw = np.array([_round(float(v) * float(state.scale_factor)) for v in state.base_target_hw],
+                                 np.float64)
+        new_state = state._replace(frame_index=new_state.frame_index, key=new_state.key)
+        out = out._replace(box_xywh=center_to_box(state.center_yx, old_target_hw),
+                           center_yx=np.asarray(state.center_yx, np.float64),
+                           scale_index=np.int64(config.num_scales // 2))
     return new_state, out
 
 
@@ -462,6 +564,6 @@ def step(config, geometry, state: TrackerState, frame, color_table=None):
     """Track one frame: (new TrackerState, StepOutput); see the JAX `step`."""
     _check_color_table(config, color_table)
     located = locate(config, geometry, state, frame)
-    if config.redetection and not bool(located.reliable):
+    if config.redetection and bool(wants_redetection(located)):
         located = redetect_phase(config, geometry, state, frame, located, color_table)
     return finish(config, geometry, state, frame, located, color_table)
