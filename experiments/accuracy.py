@@ -38,6 +38,20 @@ if "JAXSTAPLE_COLOR_NAMES" not in os.environ and _W2C.is_file():
     os.environ["JAXSTAPLE_COLOR_NAMES"] = str(_W2C)
 
 
+def split_specs(text: str):
+    """Split a comma-separated list of specs, keeping commas inside parentheses (tuple values)."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        depth += ch == "("
+        depth -= ch == ")"
+        if ch == "," and depth == 0:
+            out.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    return [s for s in out + [cur] if s]
+
+
 def parse_spec(spec: str):
     """'label=preset:a=1;b=x' -> (label, preset, overrides)."""
     label, _, rest = spec.partition("=") if "=" in spec.split(":")[0] else (spec.split(":")[0], "", spec)
@@ -61,6 +75,8 @@ def _pin(cores):
 def track_job(preset, overrides, frame_paths, init_box, out_path):
     """Worker: track one sequence, save boxes and diagnostics to out_path (.npz)."""
     import cv2
+    if preset.startswith("opencv_"):
+        return _opencv_job(preset, frame_paths, init_box, out_path)
     import jaxstaple as js
     cfg = js.configs.by_name(preset, **overrides)
     frames = [np.ascontiguousarray(cv2.imread(p)[..., ::-1]) for p in frame_paths]
@@ -71,6 +87,30 @@ def track_job(preset, overrides, frame_paths, init_box, out_path):
     fields = {k: np.stack([np.asarray(getattr(o, k)) for o in outs]) for k in outs[0]._fields} if outs else {}
     tmp = out_path.with_suffix(".tmp.npz")
     np.savez(tmp, boxes=boxes, seconds=elapsed, **fields)
+    os.replace(tmp, out_path)
+    return out_path.name
+
+
+def _opencv_job(preset, frame_paths, init_box, out_path):
+    """An OpenCV baseline (opencv_csrt, opencv_kcf: needs opencv-contrib) on BGR frames, timed per update;
+    a failed update keeps the previous box, as `jaxstaple eval` does."""
+    import cv2
+    from jaxstaple.eval.runner import opencv_factory
+    factory = opencv_factory(preset[len("opencv_"):])
+    if factory is None:
+        raise ValueError(f"this cv2 has no {preset} (install opencv-contrib-python-headless)")
+    frames = [cv2.imread(p) for p in frame_paths]
+    boxes = np.empty((len(frames), 4))
+    boxes[0] = init_box
+    tracker = factory()
+    tracker.init(frames[0], tuple(int(np.floor(v + 0.5)) for v in init_box))
+    t0 = time.perf_counter()
+    for t in range(1, len(frames)):
+        ok, rect = tracker.update(frames[t])
+        boxes[t] = rect if ok else boxes[t - 1]
+    elapsed = time.perf_counter() - t0
+    tmp = out_path.with_suffix(".tmp.npz")
+    np.savez(tmp, boxes=boxes, seconds=elapsed)
     os.replace(tmp, out_path)
     return out_path.name
 
@@ -135,7 +175,7 @@ def main(argv=None):
         names = [n for n in names if n in args.sequences.split(",")]
     if args.half != "all":
         names = names[0 if args.half == "a" else 1::2]
-    specs = [parse_spec(s) for s in args.trackers.split(",") if s]
+    specs = [parse_spec(s) for s in split_specs(args.trackers)]
     out = pathlib.Path(args.out)
     todo = []
     for label, preset, over in specs:

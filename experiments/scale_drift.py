@@ -19,7 +19,7 @@ import numpy as np
 
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from accuracy import parse_spec  # noqa: E402  (same tracker-spec syntax as the accuracy harness)
+from accuracy import parse_spec, split_specs  # noqa: E402  (same tracker-spec syntax as the accuracy harness)
 
 
 def main(argv=None):
@@ -41,7 +41,7 @@ def main(argv=None):
     gt = seq.gt_xywh
     print(f"{root.name}: {n} frames, first box {gt[0][2]:.0f}x{gt[0][3]:.0f}, truth at most "
           f"{np.nanmax(gt[:, 2]):.0f}x{np.nanmax(gt[:, 3]):.0f}; ping-pong to {len(order)} frames")
-    for spec in args.trackers.split(","):
+    for spec in split_specs(args.trackers):
         label, preset, over = parse_spec(spec)
         cfg = js.configs.by_name(preset, **over)
         t0 = time.perf_counter()

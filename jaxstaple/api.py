@@ -53,10 +53,15 @@ def _jitted_functions(config: StapleConfig, geometry: Geometry):
 
 @dataclasses.dataclass(frozen=True)
 class Tracker:
-    """A config and a geometry bound to the jitted `init(frame, box_xywh, key=None)` and `step(state, frame)`."""
+    """A config and a geometry bound to the jitted `init(frame, box_xywh, key=None)` and `step(state, frame)`.
+
+    With geometry None (a config whose shapes depend on the first box: geometry "bucketed" or "exact"),
+    `init` computes the geometry of its box and binds it; `step` then runs in that geometry and refuses a
+    state made in another one. Use one Tracker per sequence, or `track` / the batched scheduler."""
 
     config: StapleConfig
-    geometry: Geometry
+    geometry: Geometry | None
+    _bound: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     @property
     def color_names_source(self) -> str:
@@ -64,37 +69,53 @@ class Tracker:
         return color_table_for(self.config)[1]
 
     @property
+    def active_geometry(self) -> Geometry:
+        """The geometry `step` runs in: the given one, or the one bound by the last `init`."""
+        geometry = self.geometry if self.geometry is not None else self._bound.get("geometry")
+        if geometry is None:
+            raise RuntimeError(f'geometry="{self.config.geometry}" is set by the first box: call init first')
+        return geometry
+
+    @property
     def _init_jit(self):
-        return _jitted_functions(self.config, self.geometry)[0]
+        return _jitted_functions(self.config, self.active_geometry)[0]
 
     @property
     def _step_jit(self):
-        return _jitted_functions(self.config, self.geometry)[1]
+        return _jitted_functions(self.config, self.active_geometry)[1]
 
     def init(self, frame, box_xywh, key=None) -> _tracker.TrackerState:
         """Start tracking `box_xywh` in `frame` (validated on the host when concrete)."""
         check_frame(frame)
         if not isinstance(box_xywh, jax.core.Tracer):
             box_xywh = check_box(box_xywh, frame.shape[:2])
+        if self.geometry is None:
+            if isinstance(box_xywh, jax.core.Tracer):
+                raise ValueError(f'geometry="{self.config.geometry}" needs a concrete first box: pass geometry= '
+                                 'to make_tracker to trace init')
+            self._bound["geometry"] = geometry_for(self.config, box_xywh, frame.shape[:2])
         if key is None:
             key = jax.random.PRNGKey(0)
         return self._init_jit(frame, box_xywh, key)
 
     def step(self, state, frame):
         """Track one frame: (state, frame) -> (state, StepOutput)."""
+        geometry = self.active_geometry
+        h, w = geometry.cf_response_hw
+        if tuple(state.cf_num_f.shape[-2:]) != (h, w // 2 + 1) or \
+                state.scale_num_f.shape[-2] != geometry.num_scale_features(self.config):
+            raise ValueError("this state was made in another geometry than the Tracker's (a box of another "
+                             "aspect bucket): use one Tracker per sequence, or js.track")
         return self._step_jit(state, frame)
 
 
 def make_tracker(config: StapleConfig | None = None, geometry: Geometry | None = None) -> Tracker:
-    """A Tracker for `config` (default: Staple). With `config.geometry` "exact" or "bucketed" pass the geometry
-    of the sequence (`jaxstaple.geometry.geometry_for(config, box, frame_hw)`); `track` does that for you."""
+    """A Tracker for `config` (default: Staple). With `config.geometry` "exact" or "bucketed" and no geometry,
+    the Tracker takes its geometry from the box given to `init` (`jaxstaple.geometry.geometry_for`)."""
     if config is None:
         from .configs import staple
         config = staple()
-    if geometry is None:
-        if config.geometry != "fixed":
-            raise ValueError(f'geometry="{config.geometry}" depends on the first box: pass '
-                             'geometry=geometry_for(config, box_xywh, frame_hw), or use js.track')
+    if geometry is None and config.geometry == "fixed":
         geometry = fixed_geometry(config)
     return Tracker(config, geometry)
 

@@ -39,9 +39,10 @@ class StapleConfig:
     scale_step: float = 1.02
     scale_model_max_area: float = 32.0 * 16
     # --- jaxstaple: static shapes (docs/design.md, "Fixed shapes") ------------------------------
-    geometry: str = "fixed"                # "fixed": one square normalised patch for every sequence
+    geometry: str = "bucketed"             # "bucketed": Staple's shapes for the box's aspect bucket (one
+                                           #   program per bucket; reproduces Staple: docs/results.md)
+                                           # "fixed": one square normalised patch for every sequence
                                            # "exact": Staple's per-sequence shapes (recompiles per aspect)
-                                           # "bucketed": Staple's shapes for the box's aspect bucket
     aspect_bucket_ratio: float = 2.0 ** 0.25   # "bucketed": neighbouring buckets' h/w differ by this factor
     # --- the paper: confidence, fusion, re-detection (SPEC 2-4); all off in Staple -----------------
     adaptive_fusion: bool = False          # SPEC 3: APCE*Fmax-weighted merge instead of merge_factor
@@ -90,12 +91,35 @@ class StapleConfig:
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
+    scale_subwindow_taps: int | None = 2   # the same for the DSST scale samples (None: subwindow_taps).
+                                           # They shrink the target 2-6x onto the 32x16-area scale model,
+                                           # where one tap aliases (Staple's mexResize averages the area)
+
+    @property
+    def initial_pwp_weight(self) -> float:
+        """w_pwp of frame 1: merge_factor (SPEC 3), inside fusion_weight_bounds when the fusion is adaptive."""
+        if not self.adaptive_fusion:
+            return float(self.merge_factor)
+        lo, hi = self.fusion_weight_bounds
+        return float(min(max(self.merge_factor, lo), hi))
+
+    @property
+    def scale_taps(self) -> int:
+        """Samples per output pixel and axis of the scale samples."""
+        return self.subwindow_taps if self.scale_subwindow_taps is None else int(self.scale_subwindow_taps)
 
     def __post_init__(self):
         if self.geometry not in _GEOMETRIES:
             raise ValueError(f"geometry must be one of {_GEOMETRIES}, got {self.geometry!r}")
         if self.den_per_channel:
             raise ValueError("den_per_channel=True is not implemented (Staple's default is False)")
+        if self.scale_subwindow_taps is not None and int(self.scale_subwindow_taps) < 1:
+            raise ValueError(f"scale_subwindow_taps must be a positive integer or None, got {self.scale_subwindow_taps!r}")
+        lo, hi = self.fusion_weight_bounds
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ValueError(f"fusion_weight_bounds must satisfy 0 <= lo <= hi <= 1, got {self.fusion_weight_bounds!r}")
+        if self.redetect_min_unreliable < 1 or self.redetect_max_coast < 0:
+            raise ValueError("redetect_min_unreliable must be >= 1 and redetect_max_coast >= 0")
         for name in ("hog_cell_size", "n_bins", "num_scales", "hog_scale_cell_size", "subwindow_taps"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")

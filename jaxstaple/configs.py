@@ -12,11 +12,26 @@ def staple(**overrides) -> StapleConfig:
     return StapleConfig(**overrides)
 
 
+# Acceptance of a re-detection (OPEN in SPEC 4; issue 8): a jump is taken only when the translation
+# step re-run at the candidate is itself reliable and beats the current peak, after two unreliable
+# frames in a row. Over the 31 dev sequences this cut the jumps that lowered the IoU by more than 0.1
+# from 27 (of 608 accepted) to 1-2 (of ~45), keeping most of the ones that helped (docs/results.md).
+_VERIFIED_JUMPS = dict(redetect_verify=True, redetect_min_unreliable=2)
+
+
 def staple_mf(**overrides) -> StapleConfig:
     """Staple + plain MFO re-detection (SPEC 6): confidence-gated, uniform initialisation over the
     search region, standard tau schedule, FHOG-only template, fixed merge factor."""
-    base = dict(redetection=True, mfo_pheromone=False, mfo_gaussian_init=False, template_kind="hog")
+    base = dict(redetection=True, mfo_pheromone=False, mfo_gaussian_init=False, template_kind="hog",
+                **_VERIFIED_JUMPS)
     return StapleConfig(**{**base, **overrides})
+
+
+# The paper's OPEN gate and update decisions, settled on half a of the 31 dev sequences (docs/results.md):
+# the search follows the last reliable motion while the target is lost; the APCE / Fmax means run over
+# reliable frames only (an occlusion cannot lower the reference and make the occluder look reliable);
+# the models learn at a tenth of their rate while R = 0 (not frozen: appearance keeps changing).
+_OURS_GATE = dict(redetect_motion_prior=True, history_reliable_only=True, unreliable_update="slow")
 
 
 def ours(**overrides) -> StapleConfig:
@@ -24,7 +39,7 @@ def ours(**overrides) -> StapleConfig:
     trajectory-guided Gaussian initialisation and the pheromone-driven step, over the 42-dim
     CN + grey + FHOG template with its sparse update."""
     base = dict(adaptive_fusion=True, redetection=True, mfo_pheromone=True, mfo_gaussian_init=True,
-                template_kind="cn_grey_hog")
+                template_kind="cn_grey_hog", **_VERIFIED_JUMPS, **_OURS_GATE)
     return StapleConfig(**{**base, **overrides})
 
 

@@ -168,7 +168,7 @@ def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, con
     factors = scale.scale_factors(config.num_scales, config.scale_step)
     return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor, factors,
                                scale.scale_window(config.num_scales), geometry.scale_model_hw,
-                               config.hog_scale_cell_size, config.subwindow_taps, frame_hw)
+                               config.hog_scale_cell_size, config.scale_taps, frame_hw)
 
 
 def _template(config, frame, frame_hw, center_yx, target_hw, color_table):
@@ -221,7 +221,7 @@ def init(config: StapleConfig, geometry: Geometry, frame, box_xywh, key=None, fr
         min_scale_factor=min_sf.astype(jnp.float32), max_scale_factor=max_sf.astype(jnp.float32),
         norm_target_hw=norm_target_hw, cf_labels_f=labels_f, cf_num_f=num_f, cf_den_f=den_f,
         fg_hist=fg_hist, bg_hist=bg_hist, grey=grey, scale_num_f=snum_f, scale_den_f=sden_f,
-        w_pwp=jnp.float32(config.merge_factor), apce_sum=jnp.float32(0.0), fmax_sum=jnp.float32(0.0),
+        w_pwp=jnp.float32(config.initial_pwp_weight), apce_sum=jnp.float32(0.0), fmax_sum=jnp.float32(0.0),
         history_count=jnp.int32(0), template=template, match_fitness=jnp.float32(1.0),
         unreliable_run=jnp.int32(0), anchor_center_yx=center_yx, anchor_velocity_yx=jnp.zeros(2, jnp.float32),
         frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,

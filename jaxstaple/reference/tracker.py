@@ -246,7 +246,7 @@ def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, con
     return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor,
                                scale.scale_factors(config.num_scales, config.scale_step),
                                scale.scale_window(config.num_scales), geometry.scale_model_hw,
-                               config.hog_scale_cell_size, config.subwindow_taps, frame_hw)
+                               config.hog_scale_cell_size, config.scale_taps, frame_hw)
 
 
 def mfo_params(config) -> MFOParams:
@@ -316,7 +316,7 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
         scale_factor=np.float64(1.0), min_scale_factor=np.float64(min_scale_factor),
         max_scale_factor=np.float64(max_scale_factor), norm_target_hw=norm_target_hw, cf_labels_f=labels_f,
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist, grey=np.bool_(grey),
-        scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=np.float64(config.merge_factor),
+        scale_num_f=scale_num_f, scale_den_f=scale_den_f, w_pwp=np.float64(config.initial_pwp_weight),
         apce_sum=np.float64(0.0), fmax_sum=np.float64(0.0), history_count=np.int64(0),
         template=template, match_fitness=np.float64(1.0), unreliable_run=np.int64(0),
         anchor_center_yx=center_yx.copy(), anchor_velocity_yx=np.zeros(2), frame_index=np.int64(0),
