@@ -227,8 +227,8 @@ class LaneScheduler:
     def __init__(self, config: StapleConfig, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
                  shard: bool = False):
         if config.geometry != "fixed" and geometry is None:
-            raise ValueError('batched tracking needs one geometry for every sequence: use a config with '
-                             'geometry="fixed" or pass geometry=')
+            raise ValueError(f'a LaneScheduler runs one geometry: pass geometry= for geometry='
+                             f'"{config.geometry}", or use GeometryScheduler (one program per geometry)')
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.config = config
@@ -428,7 +428,10 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
     sequences = [(np.asarray(f), b) for f, b in sequences]
     if canvas_hw is None:
         canvas_hw = (max(f.shape[1] for f, _ in sequences), max(f.shape[2] for f, _ in sequences))
-    sched = LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, geometry=geometry, shard=shard)
+    if geometry is None and config.geometry != "fixed":     # one program per geometry met
+        sched = GeometryScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
+    else:
+        sched = LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, geometry=geometry, shard=shard)
     jobs = [Job(str(i), iter(f), f.shape[1:3], b, f.shape[0], payload=i) for i, (f, b) in enumerate(sequences)]
     out: list[np.ndarray | None] = [None] * len(jobs)
     for res in sched.run(jobs):
@@ -443,7 +446,7 @@ class GeometryScheduler:
     distinct geometry, each made when its first job arrives.
 
     "fixed": a single program for everything (this is then a LaneScheduler). "bucketed": one program per
-    aspect bucket met (a benchmark of 31 sequences met 7: docs/design.md); "exact": one per sequence
+    aspect bucket met (the 31 dev sequences meet 12: docs/design.md); "exact": one per sequence
     geometry. With B = 1 (the CPU default, `eval --procs` workers) each job runs as it is pulled, in its
     geometry's program; with B > 1 the jobs are grouped by geometry first (all jobs are pulled), so the
     lanes of one call share a program. `stats` sums the schedulers' stats; `num_programs` counts them."""

@@ -9,16 +9,18 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
+from jaxstaple.geometry import geometry_for
 from jaxstaple import cli
 from jaxstaple import tracker as core
 from jaxstaple.synthetic import make_sequence
 
 SMALL = dict(fixed_area=64.0**2)
+FIXED = dict(SMALL, geometry="fixed")   # one program for every box: the compile-once and vmap tests
 
 
 @pytest.fixture(scope="module")
 def trk():
-    return js.make_tracker(js.configs.staple(**SMALL))
+    return js.make_tracker(js.configs.staple(**FIXED))
 
 
 @pytest.fixture(scope="module")
@@ -82,8 +84,21 @@ def test_exact_geometry_tracks(seqs):
     seq = seqs[1]
     boxes = js.track(js.configs.staple(geometry="exact", **SMALL), seq.frames, seq.boxes_xywh[0])
     assert np.all(np.isfinite(boxes))
-    with pytest.raises(ValueError, match="exact"):
-        js.make_tracker(js.configs.staple(geometry="exact"))
+
+
+def test_default_tracker_binds_the_geometry_of_its_first_box(seqs):
+    trk = js.make_tracker(js.configs.staple(**SMALL))        # default geometry: "bucketed"
+    assert trk.geometry is None
+    with pytest.raises(RuntimeError, match="init first"):
+        trk.active_geometry
+    a, b = seqs                                               # 20x16 and 14x30 boxes: two aspect buckets
+    state_a = trk.init(a.frames[0], a.boxes_xywh[0])
+    assert trk.active_geometry == geometry_for(trk.config, a.boxes_xywh[0], a.frames[0].shape[:2])
+    state_a, out = trk.step(state_a, a.frames[1])
+    np.testing.assert_allclose(out.box_xywh, js.track(trk.config, a.frames[:2], a.boxes_xywh[0])[1], atol=1e-4)
+    trk.init(b.frames[0], b.boxes_xywh[0])                   # rebinds to b's bucket
+    with pytest.raises(ValueError, match="another geometry"):
+        trk.step(state_a, a.frames[2])
 
 
 @pytest.mark.parametrize("box, message", [

@@ -36,7 +36,7 @@ BOX_ATOL = 1e-3
 def small_config():
     # 16x16 cells: fast compiles. n_bins=16 makes it a config no other test module compiles, so the
     # compilation counts below do not depend on which tests ran before in the same session
-    return dataclasses.replace(js.configs.staple(), fixed_area=64.0**2, n_bins=16)
+    return dataclasses.replace(js.configs.staple(), fixed_area=64.0**2, n_bins=16, geometry="fixed")
 
 
 def make_cases(cases=CASES):
@@ -235,7 +235,7 @@ def test_redetection_gate_per_lane(monkeypatch, batch_size):
     for name, fn in (("init", toy_init), ("locate", toy_locate), ("redetect_phase", toy_redetect),
                      ("finish", toy_finish)):
         monkeypatch.setattr(tracker, name, fn)
-    config = js.configs.staple_mf(fixed_area=40.0**2)   # a config no other test compiles: its own program
+    config = js.configs.staple_mf(fixed_area=40.0**2, geometry="fixed")   # a config no other test compiles: its own program
     assert config.redetection
 
     def job(name, values):
@@ -257,7 +257,7 @@ def test_redetection_gate_per_lane(monkeypatch, batch_size):
                     reason="compiles the full 'ours' tracker twice (~2 min on 2 cores): set JAXSTAPLE_SLOW_TESTS=1")
 @pytest.mark.parametrize("batch_size", [2, 1])
 def test_ours_with_redetection_equals_tracking_alone(batch_size):
-    config = js.configs.ours(fixed_area=64.0**2)
+    config = js.configs.ours(fixed_area=64.0**2, geometry="fixed")
     seqs = [make_sequence(14, (96, 128), (20, 16), seed=0, occlusion=(5, 8), reappear_offset=(10, -20)),
             make_sequence(9, (96, 128), (14, 22), seed=1),
             make_sequence(12, (96, 128), (18, 18), seed=2, occlusion=(3, 6), reappear_offset=(-8, 15))]

@@ -14,7 +14,7 @@ from jaxstaple.schedules import MFOParams
 from jaxstaple.synthetic import make_sequence
 from jaxstaple.tracker import template_ano_rate
 
-SMALL = dict(fixed_area=64.0**2, template_cells=6)
+SMALL = dict(fixed_area=64.0**2, template_cells=6, geometry="fixed")   # one program for both boxes
 
 
 def _brute_cosine(fm, tp):
