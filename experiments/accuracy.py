@@ -67,9 +67,11 @@ def parse_spec(spec: str):
 
 
 def _pin(cores):
+    """Pin this worker to the next free core of the pool's queue (one core per worker)."""
     if hasattr(os, "sched_setaffinity"):
         core = cores.get()
-        os.sched_setaffinity(0, {core})
+        if core is not None:
+            os.sched_setaffinity(0, {core})
 
 
 def track_job(preset, overrides, frame_paths, init_box, out_path):
@@ -190,20 +192,29 @@ def main(argv=None):
     todo.sort(key=lambda j: -j[0])
     if todo:
         ctx = multiprocessing.get_context("spawn")
-        cores = ctx.Queue()
-        for c in sorted(os.sched_getaffinity(0))[: args.procs] if hasattr(os, "sched_getaffinity") else []:
-            cores.put(c)
+        usable = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
         t0 = time.time()
-        with concurrent.futures.ProcessPoolExecutor(args.procs, mp_context=ctx, initializer=_pin,
-                                                    initargs=(cores,)) as pool:
-            futs = {pool.submit(track_job, *j[2:]): j for j in todo}
-            for i, f in enumerate(concurrent.futures.as_completed(futs), 1):
-                j = futs[f]
-                try:
-                    f.result()
-                except Exception as e:  # report and go on: one broken sequence must not lose the others
-                    print(f"FAILED {j[1]} {j[6].stem}: {e}", file=sys.stderr)
-                print(f"[{i}/{len(todo)}] {j[1]} {j[6].stem} ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)
+        # fresh workers every few jobs: each (config, aspect bucket, frame size) compiles its own program,
+        # and workers that kept them all ran out of memory (LLVM "Cannot allocate memory") on 2 x 12 GB.
+        # (max_tasks_per_child hung on Python 3.11 here, so: one pool per chunk of jobs.)
+        chunk = 6 * args.procs
+        done = 0
+        for start in range(0, len(todo), chunk):
+            cores = ctx.Queue()
+            for i in range(args.procs):
+                cores.put(usable[i % len(usable)] if usable else None)
+            with concurrent.futures.ProcessPoolExecutor(args.procs, mp_context=ctx, initializer=_pin,
+                                                        initargs=(cores,)) as pool:
+                futs = {pool.submit(track_job, *j[2:]): j for j in todo[start:start + chunk]}
+                for f in concurrent.futures.as_completed(futs):
+                    j = futs[f]
+                    done += 1
+                    try:
+                        f.result()
+                    except Exception as e:  # report and go on: one broken sequence must not lose the others
+                        print(f"FAILED {j[1]} {j[6].stem}: {e}", file=sys.stderr)
+                    print(f"[{done}/{len(todo)}] {j[1]} {j[6].stem} ({time.time() - t0:.0f} s)", file=sys.stderr,
+                          flush=True)
 
     scores, fps, jump_log, redet = {}, {}, {}, {}
     for label, _, _ in specs:

@@ -138,7 +138,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     sizes_b = [int(b) for b in args.batch_sizes.split(",") if b.strip()]
     procs_list = [int(p) for p in args.procs.split(",") if p.strip()]
-    config = js.configs.by_name(args.tracker)
+    # one geometry for every lane: this benchmark measures the batched program itself (with the default
+    # "bucketed" geometry, eval runs one such program per aspect bucket: docs/design.md)
+    config = js.configs.by_name(args.tracker, geometry="fixed")
     if args.fixed_area:
         config = dataclasses.replace(config, fixed_area=args.fixed_area)
     seqs = load(args.root, args.max_frames)
