@@ -21,8 +21,9 @@ When a sequence ends, its lane takes the next job on the very next call, so lane
 the longest sequence of a group. Frames of every size are padded (bottom/right, zeros) into one
 canvas of static size `canvas_hw` (the largest frame of the run) and each lane's real `frame_hw`
 goes to `tracker.init`, which clamps and replicates borders at that traced size: the padding never
-reaches a patch. So there is exactly one compiled program for the whole benchmark, whatever the
-sequences' lengths, frame sizes and boxes; its static arguments are (config, geometry, canvas_hw,
+reaches a patch. So there is exactly one compiled program per geometry (one for the whole benchmark
+with geometry="fixed"; one per aspect bucket with the default "bucketed", `GeometryScheduler`), whatever
+the sequences' lengths, frame sizes and boxes; its static arguments are (config, geometry, canvas_hw,
 batch_size, sharding). A lane's boxes equal those of tracking its sequence alone with the same
 config and geometry, up to float32 rounding (tests/test_batch.py).
 

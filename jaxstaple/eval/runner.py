@@ -6,8 +6,9 @@
     summary = evaluate("/data/UAV123", trackers=("staple",), out="/tmp/out")
 
 - jaxstaple trackers (any name `jaxstaple.configs.by_name` knows) run through the lane scheduler of
-  `jaxstaple.batch`: B lanes, one compiled program per tracker for the whole run (frames padded into a
-  canvas of the largest frame size among the selected sequences).
+  `jaxstaple.batch`: B lanes, one compiled program per tracker and geometry (one per aspect bucket with
+  the default geometry, `batch.GeometryScheduler`; frames padded into a canvas of the largest frame size
+  among the selected sequences).
 - `procs=N` (`--procs N|auto`) > 1: jaxstaple trackers run on N worker processes, each pinned to
   its own CPU cores, each a lane scheduler pulling sequences (longest first) from a shared queue
   (`eval.procs`; on a CPU this beats one process's intra-op threads). OpenCV baselines stay here.
