@@ -476,9 +476,15 @@ class GeometryScheduler:
                 total[k] = total.get(k, 0) + v
         return total
 
-    def warm_up(self) -> float:
-        """Compile what is known before the first job: the single program of "fixed" (others compile as
-        their first job arrives, outside every frame time). Returns the seconds it took."""
+    def warm_up(self, boxes_and_sizes=()) -> float:
+        """Compile before the first job: the single program of "fixed", and the program of every geometry
+        that the given (init_box_xywh, frame_hw) pairs need (a bad box is skipped: its job fails later with
+        the message). Programs not compiled here compile when their first job arrives, outside every
+        frame's time but inside the run's wall time. Returns the seconds it took."""
+        for box, hw in boxes_and_sizes:
+            geometry, error = self._geometry_of(Job("warm-up", iter(()), hw, box, 1))
+            if error is None:
+                self._scheduler(geometry)
         return sum(sch.warm_up() for sch in self._schedulers.values())
 
     def _geometry_of(self, job: Job):

@@ -70,3 +70,14 @@ def test_scheduler_reports_a_bad_box_as_that_jobs_error(sequences):
     results = {r.job.name: r for r in sch.run(jobs)}
     assert results["bad"].error and "initial box" in results["bad"].error
     assert results["good"].error is None
+
+
+def test_warm_up_compiles_every_bucket_of_the_run(sequences):
+    cfg = js.configs.staple(**SMALL)
+    sch = batch.GeometryScheduler(cfg, batch_size=1, canvas_hw=(96, 128))
+    sch.warm_up([(s.boxes_xywh[0], (96, 128)) for s in sequences] + [((10, 10, 0, 5), (96, 128))])
+    assert sch.num_programs == 2                       # the bad box is left to fail with its job
+    jobs = [batch.Job(f"s{i}", iter(s.frames), (96, 128), s.boxes_xywh[0], len(s.frames))
+            for i, s in enumerate(sequences)]
+    assert all(r.error is None for r in sch.run(jobs))
+    assert sch.num_programs == 2                       # nothing new compiled during the run

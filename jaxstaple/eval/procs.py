@@ -174,7 +174,8 @@ def _work(index, conn, counter, go, task: _Task):
 
     scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                               shard=task.shard)
-    conn.send(("ready", index, scheduler.warm_up()))
+    # every program this run can need compiles before "ready", so the run's wall time is tracking time
+    conn.send(("ready", index, scheduler.warm_up([(s.init_box_xywh, task.sizes[s.name]) for s in task.order])))
     go.wait()
     depth = read_ahead_depth(task.batch_size)
     frames = [0, time.perf_counter()]

@@ -200,7 +200,8 @@ def _scan_sizes(pool, sequences: list[Sequence]):
 def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, progress, record):
     from ..batch import GeometryScheduler, Job
     scheduler = GeometryScheduler(spec.config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
-    seconds = scheduler.warm_up()          # compile before the clock of the progress bar starts
+    # compile every program the run needs (one per geometry) before the clock of the progress bar starts
+    seconds = scheduler.warm_up([(s.init_box_xywh, sizes[s.name]) for s in todo])
     progress.restart()
     if seconds > 1.0:
         progress.note(f"{spec.name}: compiled the batched program (B={batch_size}, canvas "
