@@ -136,12 +136,14 @@ def port_boxes(name, set_name):
     path = REFERENCE / set_name / f"{name}.txt"
     if not path.is_file():
         return None
-    return np.loadtxt(path, delimiter=",", ndmin=2) - np.array([1.0, 1.0, 0.0, 0.0])
+    from jaxstaple.datasets.sequence import from_dataset_convention
+    return from_dataset_convention(np.loadtxt(path, delimiter=",", ndmin=2), one_based=True)   # files are 1-based
 
 
 def jumps(result, gt):
     """(iou_cf, iou_after) for each accepted re-detection frame of a result."""
     from jaxstaple.eval import metrics
+    from jaxstaple.reference.tracker import center_to_box
     if "redetect_accepted" not in result.files or "candidate_center_yx" not in result.files:
         return []
     acc = np.nonzero(result["redetect_accepted"])[0]
@@ -152,7 +154,7 @@ def jumps(result, gt):
             continue
         box = result["boxes"][t]
         c = result["candidate_center_yx"][i]
-        cf_box = np.array([c[1] + 0.5 - box[2] / 2, c[0] + 0.5 - box[3] / 2, box[2], box[3]])
+        cf_box = center_to_box(c, box[[3, 2]])     # the CF's position with the accepted box's size
         out.append((float(metrics.iou(cf_box[None], gt[t][None])[0]), float(metrics.iou(box[None], gt[t][None])[0])))
     return out
 
