@@ -17,7 +17,7 @@ def color_table_for(config):
     the 42-dim template needs (config.color_names_path, else $JAXSTAPLE_COLOR_NAMES, else jaxstaple's
     fallback, which warns once). None when the config does not use Color Names (no re-detection, or
     the FHOG-only template)."""
-    if not (config.redetection and config.template_kind == "cn_grey_hog"):
+    if not config.needs_color_table:
         return None, "unused"
     from .features.color_names_table import load_color_names
     loaded = load_color_names(config.color_names_path)

@@ -23,6 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .features.channels import HOG, TEMPLATE_KINDS, uses_color_names
+
 __all__ = ["StapleConfig", "StaticConfig", "TrackerParams", "TRACED_FIELDS", "STATIC_FIELDS"]
 
 _GEOMETRIES = ("fixed", "exact", "bucketed")
@@ -87,7 +89,6 @@ class StapleConfig:
     output_sigma_factor: float = 1.0 / 16
     lambda_: float = 1e-3                  # `lambda` in params.txt (a Python keyword)
     learning_rate_cf: float = 0.01
-    den_per_channel: bool = False          # only False is implemented (Staple's default)
     # --- Staple: colour model and merge ---------------------------------------------------------
     learning_rate_pwp: float = 0.04
     merge_factor: float = 0.3              # weight of the histogram response (fixed fusion)
@@ -125,7 +126,7 @@ class StapleConfig:
                                            # 4/5/6 measured in docs/results.md: 5 is as precise as 6, cheaper,
                                            # and unlike 4 finds a target reappearing 1.4 sizes away)
     template_cells: int = 10               # template grid, cells per axis over the target box
-    template_kind: str = "hog"             # "cn_grey_hog" (42-dim, the paper) or "hog" (31-dim FHOG)
+    template_kind: str = HOG               # "cn_grey_hog" (42-dim, the paper) or "hog" (31-dim FHOG)
     template_interval: int = 4             # sparse template update every this many frames
     template_lr_stable: float = 0.03       # a_sta
     template_ano_gammas: tuple = (0.04, 0.1, -45.0, 0.75)   # g1..g4 of a_ano (method.md §4.2)
@@ -170,6 +171,11 @@ class StapleConfig:
         """Samples per output pixel and axis of the scale samples."""
         return _scale_taps(self)
 
+    @property
+    def needs_color_table(self) -> bool:
+        """Whether the tracker reads the Color Names table: re-detection with the 42-dim template."""
+        return _needs_color_table(self)
+
     def static(self) -> StaticConfig:
         """The fields that fix shapes and code paths: the hashable static argument of the jitted tracker."""
         return StaticConfig(**{name: getattr(self, name) for name in STATIC_FIELDS})
@@ -193,8 +199,6 @@ class StapleConfig:
     def __post_init__(self):
         if self.geometry not in _GEOMETRIES:
             raise ValueError(f"geometry must be one of {_GEOMETRIES}, got {self.geometry!r}")
-        if self.den_per_channel:
-            raise ValueError("den_per_channel=True is not implemented (Staple's default is False)")
         if self.scale_subwindow_taps is not None and int(self.scale_subwindow_taps) < 1:
             raise ValueError(f"scale_subwindow_taps must be a positive integer or None, got {self.scale_subwindow_taps!r}")
         lo, hi = self.fusion_weight_bounds
@@ -207,8 +211,8 @@ class StapleConfig:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
         if self.unreliable_update not in ("normal", "slow", "freeze"):
             raise ValueError(f"unreliable_update must be normal, slow or freeze, got {self.unreliable_update!r}")
-        if self.template_kind not in ("cn_grey_hog", "hog"):
-            raise ValueError(f"template_kind must be 'cn_grey_hog' or 'hog', got {self.template_kind!r}")
+        if self.template_kind not in TEMPLATE_KINDS:
+            raise ValueError(f"template_kind must be one of {TEMPLATE_KINDS}, got {self.template_kind!r}")
         if self.redetect_search_factor < 2 or self.template_cells < 2:
             raise ValueError("redetect_search_factor and template_cells must be >= 2")
         if not self.aspect_bucket_ratio > 1.0:
@@ -225,6 +229,10 @@ def _scale_taps(config) -> int:
     return config.subwindow_taps if config.scale_subwindow_taps is None else int(config.scale_subwindow_taps)
 
 
+def _needs_color_table(config) -> bool:
+    return bool(config.redetection) and uses_color_names(config.template_kind)
+
+
 STATIC_FIELDS = tuple(f.name for f in dataclasses.fields(StapleConfig) if f.name not in TRACED_FIELDS)
 
 assert set(TRACED_FIELDS) <= {f.name for f in dataclasses.fields(StapleConfig)}, "TrackerParams names a non-field"
@@ -233,6 +241,8 @@ StaticConfig = dataclasses.make_dataclass(
     "StaticConfig", [(f.name, f.type) for f in dataclasses.fields(StapleConfig) if f.name in STATIC_FIELDS],
     frozen=True,
     namespace={"scale_taps": property(_scale_taps, doc="Samples per output pixel and axis of the scale samples."),
+               "needs_color_table": property(_needs_color_table, doc="Whether the tracker reads the Color Names "
+                                             "table: re-detection with the 42-dim template."),
                "__doc__": "The static part of a StapleConfig (`StapleConfig.static()`): the fields that fix array "
                           "shapes or select code, and nothing else (no numbers: those are `TrackerParams`). Frozen "
                           "and hashable: the static argument of the jitted tracker. Same field names and meanings "

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from .config import StapleConfig
+from .features.channels import CN_GREY_HOG, HOG
 
 __all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "PRESETS", "by_name"]
 
@@ -22,7 +23,7 @@ _VERIFIED_JUMPS = dict(redetect_verify=True, redetect_min_unreliable=2)
 def staple_mf(**overrides) -> StapleConfig:
     """Staple + plain MFO re-detection (method.md §6): confidence-gated, uniform initialisation over the
     search region, standard tau schedule, FHOG-only template, fixed merge factor."""
-    base = dict(redetection=True, mfo_pheromone=False, mfo_gaussian_init=False, template_kind="hog",
+    base = dict(redetection=True, mfo_pheromone=False, mfo_gaussian_init=False, template_kind=HOG,
                 **_VERIFIED_JUMPS)
     return StapleConfig(**{**base, **overrides})
 
@@ -39,7 +40,7 @@ def ours(**overrides) -> StapleConfig:
     trajectory-guided Gaussian initialisation and the pheromone-driven step, over the 42-dim
     CN + grey + FHOG template with its sparse update."""
     base = dict(adaptive_fusion=True, redetection=True, mfo_pheromone=True, mfo_gaussian_init=True,
-                template_kind="cn_grey_hog", **_VERIFIED_JUMPS, **_OURS_GATE)
+                template_kind=CN_GREY_HOG, **_VERIFIED_JUMPS, **_OURS_GATE)
     return StapleConfig(**{**base, **overrides})
 
 

@@ -1,4 +1,5 @@
-"""Discriminative correlation filter of Staple in the Fourier domain (den_per_channel = false).
+"""Discriminative correlation filter of Staple in the Fourier domain: one denominator summed over the
+channels (Staple's params.txt `den_per_channel = false`, the only variant here).
 
 Features are channel-last (h, w, C); the FFTs run channel-first with `rfft2`, which was measured
 several times faster than complex `fft2` on CPU (method.md §8). Responses are circular: index

@@ -12,6 +12,7 @@ import dataclasses
 import math
 
 from .config import StapleConfig
+from .features.channels import FHOG_CHANNELS
 
 __all__ = ["Geometry", "fixed_geometry", "exact_geometry", "bucketed_geometry", "aspect_bucket", "geometry_for",
            "round_half_up"]
@@ -45,7 +46,7 @@ class Geometry:
     def num_scale_features(self, config: StapleConfig) -> int:
         """Length of one scale sample's feature vector: scale-model cells x 31 FHOG channels."""
         c = config.hog_scale_cell_size
-        return (self.scale_model_hw[0] // c) * (self.scale_model_hw[1] // c) * 31
+        return (self.scale_model_hw[0] // c) * (self.scale_model_hw[1] // c) * FHOG_CHANNELS
 
 
 def fixed_geometry(config: StapleConfig) -> Geometry:

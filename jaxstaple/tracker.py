@@ -32,7 +32,7 @@ import optax
 from . import confidence, dcf, fusion, mfo, redetect, scale
 from .config import StapleConfig, StaticConfig, TrackerParams
 from .features import histogram
-from .features.template import num_template_channels
+from .features.channels import num_template_channels
 from .features.translation import translation_features
 from .geometry import Geometry
 from .schedules import MFOParams
@@ -253,7 +253,7 @@ def _template(config, frame, frame_hw, center_yx, target_hw, color_table):
 
 def _check_color_table(config: Config, color_table):
     """The Color Names table is needed by the 42-dim template only, i.e. only with re-detection on."""
-    if config.redetection and config.template_kind == "cn_grey_hog" and color_table is None:
+    if config.needs_color_table and color_table is None:
         raise ValueError("template_kind 'cn_grey_hog' with redetection needs a Color Names table: pass "
                          "color_table (jaxstaple.features.color_names_table.load_color_names(...).table)")
 

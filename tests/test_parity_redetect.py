@@ -116,9 +116,7 @@ class Case:
 _SEARCH_STATIC = ("params", "gaussian_init", "search_factor", "cell_size", "kind")
 
 CASES = [
-    # --- template features. num_template_channels: host-side constant.
-    Case("features.template", "num_template_channels", lambda r: (("cn_grey_hog",), {}), atol=0, host=True),
-    Case("features.template", "num_template_channels", lambda r: (("hog",), {}), atol=0, host=True, tag="hog"),
+    # --- template features (their channel counts are one host-side table, features.channels)
     # Integer patch: FHOG channels (<= ~0.5) carry ~1e-6 float32 error (tests/test_fhog.py bound 1e-5);
     # the Color Names cell means average 16 float32 table entries <= 1 (~1e-7), grey / 255 ~1e-7.
     Case("features.template", "template_features", lambda r: ((_integer_patch(r, 24, 28), CELL, _table(r)), {}),
@@ -217,7 +215,18 @@ def test_case_table_covers_every_public_function():
             if isinstance(getattr(mod, name), type):   # SearchResult: compared field by field via search
                 continue
             assert (module, name) in covered, f"no parity case for {module}.{name}"
-    assert rtemplate.num_template_channels("cn_grey_hog") == 42
+
+def test_template_channel_counts():
+    """The paper's 31 FHOG + 10 Color Names + 1 grey, the FHOG-only 31, and both twins' maps that wide."""
+    from jaxstaple.features import channels
+    assert channels.num_template_channels("cn_grey_hog") == 42
+    assert channels.num_template_channels("hog") == 31
+    with pytest.raises(ValueError, match="template kind"):
+        channels.num_template_channels("cn")
+    rng = np.random.default_rng(0)
+    patch = _integer_patch(rng, 20, 24)
+    for kind, table in (("cn_grey_hog", _table(rng)), ("hog", None)):
+        assert rtemplate.template_features(patch, CELL, table, kind).shape[-1] == channels.num_template_channels(kind)
 
 
 def test_search_finds_the_planted_window():

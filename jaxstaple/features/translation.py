@@ -3,11 +3,10 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from .channels import FHOG_ORIENTATION_CHANNELS
 from .fhog import fhog
 
 __all__ = ["grey", "cell_mean", "translation_features", "scale_sample_features"]
-
-NUM_TRANSLATION_CHANNELS = 28
 
 
 def grey(patch):
@@ -27,7 +26,7 @@ def translation_features(patch, cell_size: int):
     """Staple's 'fhog' feature map: channel 0 = cell-mean grey / 255 - 0.5, channels 1..27 = the 18
     contrast-sensitive and 9 insensitive FHOG orientation channels.
     patch: float32[h, w, 3] in 0..255. Returns float32[h // c, w // c, 28]."""
-    hog = fhog(patch, cell_size)[..., :27]
+    hog = fhog(patch, cell_size)[..., :FHOG_ORIENTATION_CHANNELS]
     g = cell_mean(grey(patch), cell_size) / 255.0 - 0.5
     return jnp.concatenate([g[..., None], hog], axis=-1)
 

@@ -1,4 +1,5 @@
-"""NumPy twin of `jaxstaple.dcf` (float64, readable): Staple's correlation filter, den_per_channel = false.
+"""NumPy twin of `jaxstaple.dcf` (float64, readable): Staple's correlation filter, one denominator summed
+over the channels.
 
 Written with full complex `np.fft.fft2` / `ifft2`. The JAX module stores rfft2 half-spectra
 [..., h, w // 2 + 1]; this twin returns the same arrays (the first w // 2 + 1 columns of the full

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxstaple.features.channels import CN_GREY_HOG, FHOG_CHANNELS, HOG, num_template_channels
+
 from .color_names import color_names_map
 from .fhog import fhog
 from .translation import grey
 
-__all__ = ["template_features", "num_template_channels"]
+__all__ = ["template_features"]
 
-_CHANNELS = {"cn_grey_hog": 42, "hog": 31}   # 31 FHOG + 10 Color Names + 1 grey; FHOG only
 
 
 def _cell_means(image, cell_size: int):
@@ -32,14 +33,7 @@ def _cell_means(image, cell_size: int):
     return total / (cell_size * cell_size)
 
 
-def num_template_channels(kind: str) -> int:
-    """42 for the paper's 'cn_grey_hog' template, 31 for the FHOG-only ablation 'hog'."""
-    if kind not in _CHANNELS:
-        raise ValueError(f"template kind must be one of {tuple(_CHANNELS)}, got {kind!r}")
-    return _CHANNELS[kind]
-
-
-def template_features(patch, cell_size: int, color_table, kind: str = "cn_grey_hog"):
+def template_features(patch, cell_size: int, color_table, kind: str = CN_GREY_HOG):
     """Cell features of a patch (float[h, w, 3], 0..255) for the re-detection fitness.
 
     Returns float64[h // c, w // c, 42]: FHOG channels 0..30, the cell mean of each of the ten Color
@@ -48,11 +42,12 @@ def template_features(patch, cell_size: int, color_table, kind: str = "cn_grey_h
     num_channels = num_template_channels(kind)
     patch = np.asarray(patch, np.float64)
     hog = fhog(patch, cell_size)
-    if kind == "hog":
+    if kind == HOG:
         return hog
     names = color_names_map(patch, color_table)                 # float64[h, w, 10] per pixel
     out = np.empty(hog.shape[:2] + (num_channels,), np.float64)
-    out[:, :, :31] = hog
-    out[:, :, 31:41] = _cell_means(names, cell_size)
-    out[:, :, 41] = _cell_means(grey(patch), cell_size) / 255.0
+    names_end = FHOG_CHANNELS + names.shape[2]
+    out[:, :, :FHOG_CHANNELS] = hog
+    out[:, :, FHOG_CHANNELS:names_end] = _cell_means(names, cell_size)
+    out[:, :, names_end] = _cell_means(grey(patch), cell_size) / 255.0
     return out

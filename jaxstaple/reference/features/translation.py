@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxstaple.features.channels import FHOG_ORIENTATION_CHANNELS
+
 from .fhog import fhog
 
 __all__ = ["grey", "cell_mean", "translation_features", "scale_sample_features"]
@@ -32,7 +34,7 @@ def cell_mean(image, cell_size: int):
 def translation_features(patch, cell_size: int):
     """28 channels per cell: cell-mean grey / 255 - 0.5, then the 27 FHOG orientation channels.
     patch: float[h, w, 3] in 0..255. Returns float64[h // c, w // c, 28]."""
-    orientation_channels = fhog(patch, cell_size)[:, :, :27]
+    orientation_channels = fhog(patch, cell_size)[:, :, :FHOG_ORIENTATION_CHANNELS]
     intensity = cell_mean(grey(patch), cell_size) / 255.0 - 0.5
     return np.concatenate([intensity[:, :, None], orientation_channels], axis=2)
 
