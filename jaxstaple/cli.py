@@ -1,6 +1,6 @@
 """The `jaxstaple` command: track, demo, eval, sweep, report, show, export. Every command is parsed here
-(`sweep`, `show` and `export` add their arguments through `add_sweep_parser`, `add_show_parser` and
-`add_export_parser` of their modules).
+(`add_sweep_parser`, `add_show_parser` and `add_export_parser` build those three subcommands for a
+caller's own argparse too).
 
 Bad input ends with a one-line message on stderr and exit code 2 (`errors.UserError`, an OSError
 named by path, or an argument error); Ctrl-C keeps what was written. Outputs are staged
@@ -273,6 +273,146 @@ def _add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
+# ----------------------------------------------------------------------------- sweep, show, export
+
+def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
+    """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
+    from .configs import PRESETS
+    from .datasets import format_names
+    p = subparsers.add_parser(
+        "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
+        description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
+                    "compiled program per geometry, writing OUT/<tracker>@<field>=<value>+.../<seq>.txt for each "
+                    "setting (as `jaxstaple eval` writes OUT/<tracker>/), then the report that compares them. "
+                    "Only traced numbers can be set; resumable.")
+    p.add_argument("root", metavar="ROOT", help="dataset folder")
+    p.add_argument("--set", dest="settings", action="append", required=True, metavar="FIELD=V1,V2,...",
+                   help="a config number and its values (repeat for a grid: the cartesian product), "
+                        "e.g. --set lambda_apce=0.2,0.3 --set lambda_f=0.3,0.5")
+    p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<setting>/<seq>.txt)")
+    p.add_argument("--tracker", default="ours", choices=sorted(PRESETS), help="preset (default ours)")
+    p.add_argument("--format", default="auto", choices=["auto", *format_names()],
+                   help="dataset format (default auto: detected from the tree)")
+    p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
+    p.add_argument("--batch-size", type=int, default=None, metavar="N",
+                   help="lanes tracked together (default 1 on a CPU, 8 on an accelerator); with N >= the number "
+                        "of settings a sequence's settings share its decoded frames")
+    p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="frame-decoding threads")
+    p.add_argument("--accept-damaged-frames", action="store_true",
+                   help="track frames whose file ends early (a truncated JPEG) instead of failing the sequence")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=cmd_sweep)
+    return p
+
+
+def cmd_sweep(args) -> int:
+    """0 when every setting x sequence ran, 1 when some failed (the others have their results);
+    unusable arguments raise UserError (the CLI prints one line and exits 2)."""
+    from .eval.report import print_run_end
+    from .eval.sweep import sweep
+    try:
+        summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
+                        sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
+                        progress=not args.no_progress, workers=args.workers,
+                        accept_damaged_frames=args.accept_damaged_frames)
+    except KeyboardInterrupt:
+        print(f"\njaxstaple sweep: interrupted; finished results are kept in {args.out} (rerun to resume)",
+              file=sys.stderr)
+        return 130
+    fps = f", {summary['frames'] / summary['seconds']:.1f} frames/s wall clock" if summary["seconds"] > 0 and \
+        summary["frames"] else ""
+    print(f"{summary['tracker']}: {len(summary['settings'])} settings, {summary['frames']} frames tracked{fps}; "
+          f"{summary['programs']} compiled program(s), traced {summary['traces']} time(s)"
+          + (f" (+ {summary['compile_s']:.1f} s compiling)" if summary["compile_s"] > 1.0 else ""))
+    for s in summary["settings"]:
+        print(f"  {s['name']}: {len(s['done'])} done, {len(s['skipped'])} already complete, {len(s['failed'])} failed")
+    return print_run_end(summary, args.out)
+
+
+def cmd_show(args) -> int:
+    """The `show` subcommand: draw, print where the output went, return 0."""
+    from .eval.viewer import show
+    trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
+    path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
+                diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
+                fps=args.fps)
+    print(f"wrote {path}")
+    return 0
+
+
+def add_show_parser(subparsers) -> argparse.ArgumentParser:
+    """Add `show` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_show."""
+    from .datasets import format_names
+    from .eval.viewer import DEFAULT_TILES
+    p = subparsers.add_parser(
+        "show", help="draw the ground truth and trackers' boxes on one sequence (video or montage)",
+        description="Draw the ground truth and each tracker's boxes (OUT/<tracker>/<seq>.txt) on the "
+                    "frames of one sequence, with a legend, the frame number and, with --diagnostics, "
+                    "the per-frame state of our tracker. Writes a montage PNG (default "
+                    "OUT/show_<seq>.png) or, with --render x.mp4, a video.")
+    p.add_argument("out", metavar="OUT", help="results folder (OUT/<tracker>/<seq>.txt, as `jaxstaple eval` writes)")
+    p.add_argument("--root", required=True, help="dataset root (frames and ground truth)")
+    p.add_argument("--seq", required=True, metavar="NAME", help="the sequence to show")
+    p.add_argument("--trackers", metavar="a,b,...",
+                   help="trackers to draw (default: every tracker under OUT with results for NAME)")
+    p.add_argument("--render", metavar="PATH",
+                   help="output: a .mp4/.avi/.mov/.mkv video of every frame, or a .png/.jpg montage "
+                        "(default OUT/show_<seq>.png)")
+    p.add_argument("--format", default="auto", choices=["auto", *format_names()],
+                   help="dataset format (default auto: detected from the tree)")
+    p.add_argument("--diagnostics", metavar="CSV",
+                   help="per-frame diagnostics written by `jaxstaple track --diagnostics` for this sequence")
+    p.add_argument("--diagnostics-of", default="ours", metavar="NAME",
+                   help="the tracker the diagnostics belong to (default ours; drawn on top)")
+    p.add_argument("--tiles", type=int, default=DEFAULT_TILES, metavar="N",
+                   help=f"frames in the montage (default {DEFAULT_TILES})")
+    p.add_argument("--fps", type=float, default=25.0, help="frame rate of the video (default 25)")
+    p.set_defaults(func=cmd_show)
+    return p
+
+
+def cmd_export(args) -> int:
+    """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
+    Raises UserError with a one-line message on bad input."""
+    from .eval.export import export_results
+    summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
+                             format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
+    for name, entry in summary["trackers"].items():
+        note = f", {len(entry['missing'])} without a complete result" if entry["missing"] else ""
+        print(f"{name}: {len(entry['exported'])} sequences{note}")
+    if summary["no_times"]:
+        print(f"note: {len(summary['no_times'])} results have no times file (no time file written for them)",
+              file=sys.stderr)
+    for z in summary["zips"]:
+        print(f"packed {z}")
+    print(f"wrote {summary['files']} files for {summary['target']} under {summary['dest']}")
+    return 0
+
+
+def add_export_parser(subparsers) -> argparse.ArgumentParser:
+    """Add `export` to an argparse subparsers object (`parser.add_subparsers()`); sets func=cmd_export."""
+    from .eval.export import TARGETS
+    p = subparsers.add_parser(
+        "export", help="write results in the layout of pysot, pytracking, got10k, the UAV123 MATLAB toolkit, "
+                       "VOT, LaSOT or TrackingNet",
+        description="Write the complete results of OUT (OUT/<tracker>/<seq>.txt) in the layout and naming "
+                    "another toolkit reads; boxes keep the dataset's own convention.")
+    p.add_argument("out", help="results folder OUT of jaxstaple eval")
+    p.add_argument("--to", required=True, choices=TARGETS, help="the target toolkit")
+    p.add_argument("--root", required=True, help="the dataset the results belong to")
+    p.add_argument("--format", default="auto", help="dataset format (default: auto)")
+    p.add_argument("--dest", default=None, help="output folder (default OUT/export/<target>)")
+    p.add_argument("--trackers", default=None, help="comma-separated tracker folders (default: all)")
+    p.add_argument("--dataset-name", default=None,
+                   help="the toolkit's dataset folder name (default from the dataset, e.g. OTB2015 for got10k)")
+    p.add_argument("--zip", action="store_true",
+                   help="also pack the server zip (GOT-10k with --to got10k, TrackingNet with --to trackingnet)")
+    p.add_argument("--param", default="default", help="pytracking's parameter folder name (default: default)")
+    p.set_defaults(func=cmd_export)
+    return p
+
+
 def _parser() -> argparse.ArgumentParser:
     from .configs import PRESETS
     from .datasets import format_names
@@ -324,9 +464,6 @@ def _parser() -> argparse.ArgumentParser:
                         "lost / tied, sequences that flipped; added to report.md, report.json and stdout. "
                         "Repeat the flag or separate pairs with ';' (--compare 'A,B;C,D')")
     r.set_defaults(func=cmd_report)
-    from .eval.export import add_export_parser
-    from .eval.sweep import add_sweep_parser
-    from .eval.viewer import add_show_parser
     add_sweep_parser(sub)
     add_show_parser(sub)
     add_export_parser(sub)
@@ -348,7 +485,7 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 def _enable_compilation_cache() -> None:
-    """Persist compiled programs between CLI runs (first call ~5 s -> ~1.5 s on 2 cores).
+    """Persist compiled programs between CLI runs, so a second run skips most of the compile.
     JAXSTAPLE_CACHE_DIR overrides the folder; set it to an empty string to disable."""
     import os
     folder = os.environ.get("JAXSTAPLE_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "jaxstaple", "jax"))

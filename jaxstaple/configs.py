@@ -13,10 +13,10 @@ def staple(**overrides) -> StapleConfig:
     return StapleConfig(**overrides)
 
 
-# Acceptance of a re-detection (OPEN in method.md §4; issue 8): a jump is taken only when the translation
-# step re-run at the candidate is itself reliable and beats the current peak, after two unreliable
-# frames in a row. Over the 31 dev sequences this cut the jumps that lowered the IoU by more than 0.1
-# from 27 (of 608 accepted) to 1-2 (of ~45), keeping most of the ones that helped (docs/results.md).
+# Acceptance of a re-detection (OPEN in method.md §4, settled as D14 there): a jump is taken only
+# when the translation step re-run at the candidate is itself reliable and beats the current peak, after
+# two unreliable frames in a row: most jumps that lost the target go, most that helped stay (the counts
+# are in docs/results.md).
 _VERIFIED_JUMPS = dict(redetect_verify=True, redetect_min_unreliable=2)
 
 
@@ -48,7 +48,7 @@ def ours_occlusion(**overrides) -> StapleConfig:
     """`ours` with a gate tuned for full occlusions instead of the dev sequences: means over reliable
     frames only, lambda_apce 0.4 / lambda_f 0.5, and the CF, colour and scale models frozen while R = 0
     (LMCF-style). It recovers targets that vanish and reappear (tests/test_redetect.py) but loses
-    precision on the dev sequences, where it keeps ~20-60% of frames unreliable (docs/results.md)."""
+    precision on the dev sequences, where it calls many ordinary frames unreliable (docs/results.md)."""
     base = dict(history_reliable_only=True, lambda_apce=0.4, lambda_f=0.5, unreliable_update="freeze",
                 freeze_scale_while_unreliable=True)
     return ours(**{**base, **overrides})

@@ -1,8 +1,8 @@
 """Discriminative correlation filter of Staple in the Fourier domain: one denominator summed over the
 channels (Staple's params.txt `den_per_channel = false`, the only variant here).
 
-Features are channel-last (h, w, C); the FFTs run channel-first with `rfft2`, which was measured
-several times faster than complex `fft2` on CPU (method.md §8). Responses are circular: index
+Features are channel-last (h, w, C); the FFTs run channel-first with `rfft2`, which is faster than
+complex `fft2` on CPU (method.md §8). Responses are circular: index
 [0, 0] is zero displacement.
 """
 from __future__ import annotations

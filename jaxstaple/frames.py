@@ -53,8 +53,8 @@ def is_complete_image(data: bytes) -> bool:
 
 def _simplejpeg():
     """The simplejpeg module when it is installed and not switched off (JAXSTAPLE_JPEG_DECODER=cv2), else None.
-    Same libjpeg-turbo settings as cv2 (accurate DCT, fancy upsampling): identical pixels, ~1.4x faster
-    on 1280x720 frames (experiments/bench_decode.py, docs/batch.md)."""
+    Same libjpeg-turbo settings as cv2 (accurate DCT, fancy upsampling): identical pixels, faster
+    (experiments/bench_decode.py; figures in docs/batch.md)."""
     if os.environ.get("JAXSTAPLE_JPEG_DECODER", "auto").lower() == "cv2":
         return None
     try:

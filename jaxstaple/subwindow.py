@@ -50,7 +50,7 @@ def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: in
     frames of several sizes); borders replicate at that size. Default: the frame's shape.
     Returns float32[out_h, out_w, C] in the frame's value range (0..255 for uint8).
     Cost: 4 * taps^2 gathers of out_h x out_w pixels, independent of the frame size (one 2-D gather per
-    sub-sample was measured ~20x faster on CPU than one gather of all sub-samples at once).
+    sub-sample, not one gather of all sub-samples at once: much faster on CPU; docs/results.md, "Implementation measurements").
     """
     H, W = (frame.shape[0], frame.shape[1]) if valid_hw is None else (valid_hw[0], valid_hw[1])
     oh, ow = out_hw
@@ -66,16 +66,16 @@ def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: in
             bottom = px(y1, x0) * (1 - wx) + px(y1, x1) * wx
             acc = acc + top * (1 - wy) + bottom * wy
     # Materialise the patch: otherwise XLA fuses the gathers into every consumer (FHOG reads each pixel
-    # several times, the colour features again) and recomputes them. The barrier alone was not enough:
-    # measured, the step took 9.0 ms on 1.8 cores with it, 7.5 ms on one core with `_materialised`.
+    # several times, the colour features again) and recomputes them. The barrier alone does not stop
+    # that (XLA drops it before fusion); `_materialised` does (docs/results.md, "Implementation measurements").
     return _materialised(jax.lax.optimization_barrier(acc / (taps * taps)))
 
 
 def get_subwindows(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):
     """`get_subwindow` for S regions sharing one centre (the scale samples), as explicit batched gathers.
 
-    source_hw: float32[S, 2]. Returns float32[S, out_h, out_w, C]. (Measured: vmapping `get_subwindow`
-    inside the jitted step was several times slower than these explicit gathers on CPU.)"""
+    source_hw: float32[S, 2]. Returns float32[S, out_h, out_w, C]. (Explicit gathers, not a vmap of
+    `get_subwindow`, which is slower inside the jitted step on CPU.)"""
     H, W = (frame.shape[0], frame.shape[1]) if valid_hw is None else (valid_hw[0], valid_hw[1])
     oh, ow = out_hw
     pos = jax.vmap(sample_positions, in_axes=(None, 0, None, None, None))
@@ -91,6 +91,6 @@ def get_subwindows(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: i
             bottom = px(y1, x0) * (1 - wx) + px(y1, x1) * wx
             acc = acc + top * (1 - wy) + bottom * wy
     # Materialise the patch: otherwise XLA fuses the gathers into every consumer (FHOG reads each pixel
-    # several times, the colour features again) and recomputes them. The barrier alone was not enough:
-    # measured, the step took 9.0 ms on 1.8 cores with it, 7.5 ms on one core with `_materialised`.
+    # several times, the colour features again) and recomputes them. The barrier alone does not stop
+    # that (XLA drops it before fusion); `_materialised` does (docs/results.md, "Implementation measurements").
     return _materialised(jax.lax.optimization_barrier(acc / (taps * taps)))

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
+from jaxstaple import cli
 from jaxstaple.datasets import load_dataset, withheld_ground_truth
 from jaxstaple.errors import UserError
 from jaxstaple.eval import export, metrics, results
@@ -378,9 +379,9 @@ def test_add_export_parser_and_bad_input(tmp_path, capsys):
     by, out, _ = fake_run(make_otb(tmp_path / "OTB"), times=False)
     parser = argparse.ArgumentParser(prog="jaxstaple")
     sub = parser.add_subparsers(dest="command")
-    export.add_export_parser(sub)
+    cli.add_export_parser(sub)
     args = parser.parse_args(["export", str(out), "--to", "pysot", "--root", str(tmp_path / "OTB")])
-    assert args.func is export.export_main and args.func(args) == 0
+    assert args.func is cli.cmd_export and args.func(args) == 0
     printed = capsys.readouterr()
     assert "trk: 4 sequences" in printed.out and "no times file" in printed.err
     with pytest.raises(SystemExit):

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 import pytest
 
+from jaxstaple import cli
 from jaxstaple.errors import UserError
 from jaxstaple.eval import results, runner
 from jaxstaple.eval import sweep as sw
@@ -77,10 +78,10 @@ def test_unusable_settings_are_one_line_errors(items, words):
 
 def test_cli_parser_and_a_static_field(tmp_path):
     parser = argparse.ArgumentParser()
-    sw.add_sweep_parser(parser.add_subparsers(dest="command"))
+    cli.add_sweep_parser(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["sweep", str(tmp_path), "--set", "lambda_apce=0.2,0.3", "--set", "lambda_f=0.3",
                               "--out", str(tmp_path / "out")])
-    assert args.func is sw.cmd_sweep and args.tracker == "ours" and args.settings == ["lambda_apce=0.2,0.3",
+    assert args.func is cli.cmd_sweep and args.tracker == "ours" and args.settings == ["lambda_apce=0.2,0.3",
                                                                                       "lambda_f=0.3"]
     args = parser.parse_args(["sweep", str(tmp_path), "--set", "num_scales=17", "--out", str(tmp_path / "out")])
     with pytest.raises(UserError, match="num_scales: a static field"):

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
+from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.errors import UserError
 from jaxstaple.eval import results, viewer
@@ -241,12 +242,12 @@ def test_add_show_parser_and_cmd(tree, capsys, tmp_path):
     root, out, _ = tree
     parser = argparse.ArgumentParser(prog="jaxstaple")
     sub = parser.add_subparsers(dest="command", required=True)
-    viewer.add_show_parser(sub)
+    cli.add_show_parser(sub)
     diag = write_diagnostics(tmp_path / "d.csv")
     args = parser.parse_args(["show", str(out), "--root", str(root), "--seq", "alpha",
                               "--trackers", "ours,staple", "--render", str(tmp_path / "m.png"),
                               "--diagnostics", str(diag), "--format", "folder"])
-    assert args.func is viewer.cmd_show and args.diagnostics_of == "ours" and args.tiles == viewer.DEFAULT_TILES
+    assert args.func is cli.cmd_show and args.diagnostics_of == "ours" and args.tiles == viewer.DEFAULT_TILES
     assert args.func(args) == 0
     assert f"wrote {tmp_path / 'm.png'}" in capsys.readouterr().out
     img = read_png(tmp_path / "m.png")

@@ -27,10 +27,8 @@ Every file is written atomically (`results.atomic_write_text` / `atomic_write_by
 """
 from __future__ import annotations
 
-import argparse
 import io
 import pathlib
-import sys
 import zipfile
 
 import numpy as np
@@ -40,7 +38,7 @@ from ..datasets.sequence import Sequence, to_dataset_convention
 from ..errors import UserError
 from .results import atomic_write_bytes, atomic_write_text, is_done, list_trackers, read_boxes, read_times, result_path
 
-__all__ = ["TARGETS", "export_results", "add_export_parser", "export_main", "pack_zip", "pysot_name",
+__all__ = ["TARGETS", "export_results", "pack_zip", "pysot_name",
            "pytracking_name", "toolkit_dataset_name"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
@@ -263,42 +261,3 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
     if not any(e["exported"] for e in summary["trackers"].values()):
         raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
     return summary
-
-
-def export_main(args) -> int:
-    """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
-    Raises UserError with a one-line message on bad input."""
-    summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
-                             format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
-    for name, entry in summary["trackers"].items():
-        note = f", {len(entry['missing'])} without a complete result" if entry["missing"] else ""
-        print(f"{name}: {len(entry['exported'])} sequences{note}")
-    if summary["no_times"]:
-        print(f"note: {len(summary['no_times'])} results have no times file (no time file written for them)",
-              file=sys.stderr)
-    for z in summary["zips"]:
-        print(f"packed {z}")
-    print(f"wrote {summary['files']} files for {summary['target']} under {summary['dest']}")
-    return 0
-
-
-def add_export_parser(subparsers) -> argparse.ArgumentParser:
-    """Add `export` to an argparse subparsers object (`parser.add_subparsers()`); sets func=export_main."""
-    p = subparsers.add_parser(
-        "export", help="write results in the layout of pysot, pytracking, got10k, the UAV123 MATLAB toolkit, "
-                       "VOT, LaSOT or TrackingNet",
-        description="Write the complete results of OUT (OUT/<tracker>/<seq>.txt) in the layout and naming "
-                    "another toolkit reads; boxes keep the dataset's own convention.")
-    p.add_argument("out", help="results folder OUT of jaxstaple eval")
-    p.add_argument("--to", required=True, choices=TARGETS, help="the target toolkit")
-    p.add_argument("--root", required=True, help="the dataset the results belong to")
-    p.add_argument("--format", default="auto", help="dataset format (default: auto)")
-    p.add_argument("--dest", default=None, help="output folder (default OUT/export/<target>)")
-    p.add_argument("--trackers", default=None, help="comma-separated tracker folders (default: all)")
-    p.add_argument("--dataset-name", default=None,
-                   help="the toolkit's dataset folder name (default from the dataset, e.g. OTB2015 for got10k)")
-    p.add_argument("--zip", action="store_true",
-                   help="also pack the server zip (GOT-10k with --to got10k, TrackingNet with --to trackingnet)")
-    p.add_argument("--param", default="default", help="pytracking's parameter folder name (default: default)")
-    p.set_defaults(func=export_main)
-    return p

@@ -1,8 +1,8 @@
 """Worker processes for `jaxstaple eval --procs N`: one pinned process per group of CPU cores.
 
-On a CPU, XLA's intra-op parallelism is inefficient on the tracker's small ops (measured on the
-2-core dev machine: 9.0 ms per frame on both cores, 12.0 ms pinned to one), so N processes, each
-pinned to its own cores and each tracking its own sequences, beat one process using all of them.
+On a CPU, XLA's intra-op parallelism is inefficient on the tracker's small ops (two cores give one
+sequence little over one core's speed: docs/batch.md), so N processes, each pinned to its own cores
+and each tracking its own sequences, beat one process using all of them.
 
     stats = run_workers("staple", config, seqs, sizes, canvas_hw, out, procs=2, batch_size=1,
                         shard=False, decode_threads=1, progress=bar, record=record)

@@ -28,13 +28,11 @@
 """
 from __future__ import annotations
 
-import argparse
 import concurrent.futures
 import dataclasses
 import itertools
 import json
 import pathlib
-import sys
 import time
 from collections.abc import Callable, Iterator
 from typing import NamedTuple
@@ -42,7 +40,7 @@ from typing import NamedTuple
 from ..errors import UserError, one_line
 from . import results
 
-__all__ = ["sweep", "add_sweep_parser", "parse_settings", "grid", "setting_name", "Setting"]
+__all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
 TRACKER_SEP = "@"       # <tracker>@<settings>
 FIELD_SEP = "+"         # <field>=<value>+<field>=<value>
@@ -433,59 +431,3 @@ def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size,
     if report:
         summary["report"], summary["report_error"] = report_or_error(out, root, format)
     return summary
-
-
-# ----------------------------------------------------------------------------- the command line
-
-def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
-    """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
-    from ..configs import PRESETS
-    from ..datasets import format_names
-    p = subparsers.add_parser(
-        "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
-        description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
-                    "compiled program per geometry, writing OUT/<tracker>@<field>=<value>+.../<seq>.txt for each "
-                    "setting (as `jaxstaple eval` writes OUT/<tracker>/), then the report that compares them. "
-                    "Only traced numbers can be set; resumable.")
-    p.add_argument("root", metavar="ROOT", help="dataset folder")
-    p.add_argument("--set", dest="settings", action="append", required=True, metavar="FIELD=V1,V2,...",
-                   help="a config number and its values (repeat for a grid: the cartesian product), "
-                        "e.g. --set lambda_apce=0.2,0.3 --set lambda_f=0.3,0.5")
-    p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<setting>/<seq>.txt)")
-    p.add_argument("--tracker", default="ours", choices=sorted(PRESETS), help="preset (default ours)")
-    p.add_argument("--format", default="auto", choices=["auto", *format_names()],
-                   help="dataset format (default auto: detected from the tree)")
-    p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
-    p.add_argument("--batch-size", type=int, default=None, metavar="N",
-                   help="lanes tracked together (default 1 on a CPU, 8 on an accelerator); with N >= the number "
-                        "of settings a sequence's settings share its decoded frames")
-    p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="frame-decoding threads")
-    p.add_argument("--accept-damaged-frames", action="store_true",
-                   help="track frames whose file ends early (a truncated JPEG) instead of failing the sequence")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.set_defaults(func=cmd_sweep)
-    return p
-
-
-def cmd_sweep(args) -> int:
-    """0 when every setting x sequence ran, 1 when some failed (the others have their results);
-    unusable arguments raise UserError (the CLI prints one line and exits 2)."""
-    from .report import print_run_end
-    try:
-        summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
-                        sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
-                        progress=not args.no_progress, workers=args.workers,
-                        accept_damaged_frames=args.accept_damaged_frames)
-    except KeyboardInterrupt:
-        print(f"\njaxstaple sweep: interrupted; finished results are kept in {args.out} (rerun to resume)",
-              file=sys.stderr)
-        return 130
-    fps = f", {summary['frames'] / summary['seconds']:.1f} frames/s wall clock" if summary["seconds"] > 0 and \
-        summary["frames"] else ""
-    print(f"{summary['tracker']}: {len(summary['settings'])} settings, {summary['frames']} frames tracked{fps}; "
-          f"{summary['programs']} compiled program(s), traced {summary['traces']} time(s)"
-          + (f" (+ {summary['compile_s']:.1f} s compiling)" if summary["compile_s"] > 1.0 else ""))
-    for s in summary["settings"]:
-        print(f"  {s['name']}: {len(s['done'])} done, {len(s['skipped'])} already complete, {len(s['failed'])} failed")
-    return print_run_end(summary, args.out)

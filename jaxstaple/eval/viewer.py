@@ -18,7 +18,6 @@ one is complete. Bad input raises jaxstaple.errors.UserError with one line namin
 """
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
 
@@ -40,7 +39,7 @@ from ..render import (
 )
 from .plots import assign_colours
 
-__all__ = ["show", "read_diagnostics", "add_show_parser", "cmd_show", "DEFAULT_TILES"]
+__all__ = ["show", "read_diagnostics", "DEFAULT_TILES"]
 
 DEFAULT_TILES = 8
 MONTAGE_COLUMNS = 4
@@ -335,45 +334,3 @@ def _montage(seq, boxes, colours, order, diag, owner, entries, tiles: int) -> np
     dataset = f", {seq.dataset}" if seq.dataset else ""
     title = f"{seq.name}{dataset}: {seq.num_frames} frames, {len(picks)} shown"
     return np.concatenate([_header(grid.shape[1], title, entries), grid], axis=0)
-
-
-# ----------------------------------------------------------------------------- command line
-
-def cmd_show(args) -> int:
-    """The `show` subcommand: draw, print where the output went, return 0."""
-    trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
-    path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
-                diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
-                fps=args.fps)
-    print(f"wrote {path}")
-    return 0
-
-
-def add_show_parser(subparsers) -> argparse.ArgumentParser:
-    """Add `show` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_show."""
-    from ..datasets import format_names
-    p = subparsers.add_parser(
-        "show", help="draw the ground truth and trackers' boxes on one sequence (video or montage)",
-        description="Draw the ground truth and each tracker's boxes (OUT/<tracker>/<seq>.txt) on the "
-                    "frames of one sequence, with a legend, the frame number and, with --diagnostics, "
-                    "the per-frame state of our tracker. Writes a montage PNG (default "
-                    "OUT/show_<seq>.png) or, with --render x.mp4, a video.")
-    p.add_argument("out", metavar="OUT", help="results folder (OUT/<tracker>/<seq>.txt, as `jaxstaple eval` writes)")
-    p.add_argument("--root", required=True, help="dataset root (frames and ground truth)")
-    p.add_argument("--seq", required=True, metavar="NAME", help="the sequence to show")
-    p.add_argument("--trackers", metavar="a,b,...",
-                   help="trackers to draw (default: every tracker under OUT with results for NAME)")
-    p.add_argument("--render", metavar="PATH",
-                   help="output: a .mp4/.avi/.mov/.mkv video of every frame, or a .png/.jpg montage "
-                        "(default OUT/show_<seq>.png)")
-    p.add_argument("--format", default="auto", choices=["auto", *format_names()],
-                   help="dataset format (default auto: detected from the tree)")
-    p.add_argument("--diagnostics", metavar="CSV",
-                   help="per-frame diagnostics written by `jaxstaple track --diagnostics` for this sequence")
-    p.add_argument("--diagnostics-of", default="ours", metavar="NAME",
-                   help="the tracker the diagnostics belong to (default ours; drawn on top)")
-    p.add_argument("--tiles", type=int, default=DEFAULT_TILES, metavar="N",
-                   help=f"frames in the montage (default {DEFAULT_TILES})")
-    p.add_argument("--fps", type=float, default=25.0, help="frame rate of the video (default 25)")
-    p.set_defaults(func=cmd_show)
-    return p

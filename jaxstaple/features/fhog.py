@@ -25,12 +25,12 @@ Pipeline (one image ``float32[H, W]`` or ``float32[H, W, C]``, values 0..255):
 Output ``float32[H // cell_size, W // cell_size, 3 * num_orients + 4]``, Dollar's channel order
 without his all-zero 32nd channel.
 
-Implementation notes (performance, measured on the 2-core CPU; see experiments/bench_fhog.py):
+Implementation notes (performance on CPU; experiments/bench_fhog.py, figures in docs/results.md):
 no scatter and no ``jnp.sum`` reductions. The dense per-pixel votes ``[H, W, 2n]`` are a circular
 tent over the bins; the spatial binning along each axis is ``cell_size`` strided slices of the
 padded votes with static weights, O(pixels * bins) work instead of the O(pixels * bins * cells) of
-a dense interpolation matmul (which was about 2x slower here); XLA:CPU's reductions were 2-20x
-slower than unrolled adds on these small shapes, so channel sums are unrolled. ``atan2`` is an
+a dense interpolation matmul (slower); XLA:CPU's reductions are slower than unrolled adds on these
+small shapes, so channel sums are unrolled. ``atan2`` is an
 octant reduction plus a polynomial (XLA:CPU's atan2 is not vectorised), and the per-pixel
 gradient and orientation are forced into their own buffers (see ``_materialised``) so that they
 are not recomputed for each of the 2n bins. All sizes are static (shapes), so ``jax.jit`` and
@@ -77,9 +77,8 @@ def _bin_axis(values, axis: int, num_cells: int, cell_size: int):
     of ``cell_size`` consecutive entries; pixel ``t`` of every run is one strided slice, weighted by
     the static share it gives to cell ``k - 1`` (``to_lower[t]``) or cell ``k`` (``to_upper[t]``).
     Shares falling outside the grid land on the virtual cells -1 and ``num_cells`` and are dropped.
-    Strided slices + adds fuse into one XLA loop; on this CPU that beat both the reshape-and-reduce
-    form (XLA:CPU reductions, several times slower) and a dense interpolation matmul (about
-    2x slower, O(cells) more work).
+    Strided slices + adds fuse into one XLA loop, which beats both the reshape-and-reduce form
+    (XLA:CPU reductions) and a dense interpolation matmul (O(cells) more work) on CPU.
     """
     start = cell_size // 2  # first pixel at or past the centre of cell 0
     pad = [(0, 0)] * values.ndim
@@ -112,8 +111,7 @@ def _derivative(image, axis: int):
 def _channel_sum(x, start: int, stop: int):
     """x[..., start:stop].sum(-1) as unrolled adds of slices.
 
-    XLA's CPU reductions (YNNPACK fusions) were 2-20x slower than plain fused adds for these small
-    grids (1.4 ms for a sum over a leading axis of size 4 on [4, 38, 38, 18]).
+    XLA's CPU reductions (YNNPACK fusions) are slower than plain fused adds for these small grids.
     """
     total = x[..., start]
     for k in range(start + 1, stop):
@@ -126,7 +124,7 @@ def _atan_coeffs(degree: int = 7) -> tuple[float, ...]:
     """Coefficients c of atan(a) ~= a * sum_k c_k * a**(2k) on a in [0, 1] (least squares, NumPy).
 
     Degree 7 in a**2 has a maximum error of about 4e-8 rad, below float32 resolution of an angle
-    near 2*pi (about 5e-7); XLA's CPU atan2 is not vectorised and cost about 0.7 ms on 152 x 152.
+    near 2*pi (about 5e-7); XLA's CPU atan2 is not vectorised.
     """
     s = (1.0 - np.cos(np.linspace(0.0, np.pi, 2000))) / 2.0  # a**2 nodes, dense near the ends
     a = np.sqrt(s)
@@ -156,7 +154,7 @@ def _materialised(x):
 
     XLA:CPU fuses cheap elementwise producers into every consumer; the orientation (gradients,
     colour-channel selection, polynomial, quadrant selects) was recomputed for each of the 2n bins
-    of the vote tensor: 2.2x slower for RGB input. ``lax.optimization_barrier`` is dropped before
+    of the vote tensor. ``lax.optimization_barrier`` is dropped before
     fusion, but a float divide counts as expensive and is not duplicated, so divide by a runtime 1
     (``x == x`` is true for every non-NaN value; a NaN stays NaN).
     """
