@@ -16,7 +16,7 @@ import numpy as np
 from ._io import read_rows
 from .sequence import DatasetError, Sequence
 
-__all__ = ["read_flags", "pad_first_box", "pair_frames", "withheld_ground_truth", "mask_frames"]
+__all__ = ["read_flags", "pad_first_box", "pair_frames", "withheld_ground_truth", "mask_frames", "hide_flagged_frames"]
 
 
 def read_flags(path: pathlib.Path, count: int) -> np.ndarray:
@@ -40,6 +40,20 @@ def mask_frames(boxes: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     hidden[0] = False
     out[hidden] = np.nan
     return out
+
+
+def hide_flagged_frames(boxes: np.ndarray, folder: pathlib.Path, flag_files: dict[str, bool]) -> np.ndarray:
+    """`boxes` [T, 4] with NaN rows for the frames that any present per-frame flag file hides.
+    flag_files: file name in `folder` -> True when a value > 0 hides the frame (LaSOT's full_occlusion.txt,
+    GOT-10k's absence.label), False when a value of 0 hides it (GOT-10k's cover.label). Absent files are
+    skipped; a file with the wrong count is a DatasetError naming it."""
+    hidden = np.zeros(len(boxes), dtype=bool)
+    for name, positive_hides in flag_files.items():
+        path = pathlib.Path(folder) / name
+        if path.is_file():
+            flags = read_flags(path, len(boxes))
+            hidden |= flags if positive_hides else ~flags
+    return mask_frames(boxes, hidden) if hidden.any() else boxes
 
 
 def pad_first_box(boxes: np.ndarray, num_frames: int) -> np.ndarray:

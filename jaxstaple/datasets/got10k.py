@@ -29,7 +29,7 @@ from __future__ import annotations
 import pathlib
 import re
 
-from ._benchmarks import mask_frames, pair_frames, read_flags
+from ._benchmarks import hide_flagged_frames, pair_frames
 from ._io import has_frames, list_frames, read_boxes_xywh, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
@@ -114,15 +114,7 @@ class GOT10kFormat(DatasetFormat):
         gt_path = folder / GROUNDTRUTH
         boxes = read_boxes_xywh(gt_path)
         frames, boxes = pair_frames(list_frames(folder), boxes, gt_path, folder)
-        hidden = None
-        for label in LABELS:
-            path = folder / label
-            if path.is_file():
-                flags = read_flags(path, len(frames))           # absence 1, or cover > 0
-                flags = flags if label == "absence.label" else ~flags
-                hidden = flags if hidden is None else hidden | flags
-        if hidden is not None:
-            boxes = mask_frames(boxes, hidden)
+        boxes = hide_flagged_frames(boxes, folder, {"absence.label": True, "cover.label": False})
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames), from_dataset_convention(boxes, one_based),
                         (), one_based, self.dataset)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import pathlib
 import re
 
-from ._benchmarks import mask_frames, pair_frames, read_flags
+from ._benchmarks import hide_flagged_frames, pair_frames
 from ._io import list_frames, read_boxes_xywh, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
@@ -153,14 +153,7 @@ class LaSOTFormat(DatasetFormat):
         boxes = read_boxes_xywh(gt_path)
         frames, boxes = pair_frames(list_frames(folder / "img"), boxes, gt_path, folder / "img",
                                     first_box_only_ok=False)
-        hidden = None
-        for flag_file in FLAG_FILES:
-            path = folder / flag_file
-            if path.is_file():
-                flags = read_flags(path, len(frames))
-                hidden = flags if hidden is None else hidden | flags
-        if hidden is not None:
-            boxes = mask_frames(boxes, hidden)
+        boxes = hide_flagged_frames(boxes, folder, dict.fromkeys(FLAG_FILES, True))
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames), from_dataset_convention(boxes, one_based),
                         (), one_based, self.dataset)
