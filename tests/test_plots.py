@@ -5,13 +5,12 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import cv2
 import numpy as np
 import pytest
+from _fixtures import run_python
 
 from jaxstaple.errors import UserError
 from jaxstaple.eval import plots
@@ -31,6 +30,13 @@ def _precision_curves():
 def _success_curves():
     return [(name, np.clip(1.0 - SUCCESS_THRESHOLDS ** (2.4 - 0.4 * i), 0.0, 1.0))
             for i, name in enumerate(TRACKERS)]
+
+
+def _plot_of(kind: str):
+    """(the plot function, its synthetic curves) of `kind`, 'precision' or 'success'."""
+    if kind == "precision":
+        return plots.precision_plot, _precision_curves()
+    return plots.success_plot, _success_curves()
 
 
 def _png(path: pathlib.Path) -> np.ndarray:
@@ -93,8 +99,7 @@ def test_tracker_colour_is_the_same_in_another_process(tmp_path):
             "print(json.dumps([plots.tracker_colour(n) for n in names]))\n"
             f"plots.success_plot({str(tmp_path / 's.png')!r}, [('ours', [1.0] * 11 + [0.0] * 10)])\n"
             "print(json.dumps('matplotlib.pyplot' in sys.modules))\n")
-    env = dict(os.environ, PYTHONHASHSEED="12345", JAXSTAPLE_PLOTS="auto")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    done = run_python(code, dict(os.environ, PYTHONHASHSEED="12345", JAXSTAPLE_PLOTS="auto"))
     assert done.returncode == 0, done.stderr
     colours, pyplot_loaded = (json.loads(line) for line in done.stdout.splitlines()[-2:])
     assert [tuple(c) for c in colours] == [plots.tracker_colour(n) for n in names]
@@ -174,8 +179,7 @@ def _check_png_curves(img, highlight=None):
 
 @pytest.mark.parametrize("kind", ["precision", "success"])
 def test_opencv_backend(kind, tmp_path, opencv):
-    fn = plots.precision_plot if kind == "precision" else plots.success_plot
-    curves = _precision_curves() if kind == "precision" else _success_curves()
+    fn, curves = _plot_of(kind)
     target = tmp_path / f"{kind}.png"
     written = fn(target, curves, dataset="UAV123", highlight="ours", marked={"opencv_kcf"})
     assert written == [target]                            # PNG only: no vector output without matplotlib
@@ -195,8 +199,7 @@ def test_opencv_highlight_is_thicker_and_marked_is_dashed(tmp_path, opencv):
 
 @pytest.mark.parametrize("kind", ["precision", "success"])
 def test_matplotlib_backend(kind, tmp_path, mpl):
-    fn = plots.precision_plot if kind == "precision" else plots.success_plot
-    curves = _precision_curves() if kind == "precision" else _success_curves()
+    fn, curves = _plot_of(kind)
     target = tmp_path / f"{kind}.png"
     written = fn(target, curves, dataset="UAV123", highlight="ours", marked={"opencv_kcf"})
     assert written == [target, target.with_suffix(".pdf"), target.with_suffix(".svg")]
@@ -259,8 +262,7 @@ def test_without_matplotlib_installed_the_fallback_draws(tmp_path):
             "assert plots.plot_backend() == 'opencv'\n"
             f"print(plots.success_plot({str(tmp_path / 's.png')!r}, [('ours', [1.0] * 11 + [0.0] * 10)], "
             "dataset='UAV123'))\n")
-    env = {k: v for k, v in os.environ.items() if k != "JAXSTAPLE_PLOTS"}
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    done = run_python(code, {k: v for k, v in os.environ.items() if k != "JAXSTAPLE_PLOTS"})
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.png"]
     _check = _png(tmp_path / "s.png")

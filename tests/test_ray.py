@@ -20,10 +20,9 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
-from test_runner import GOOD, KILL, make_tree
+from _fixtures import GOOD, KILL, make_tree, wait_until
 
 from jaxstaple.datasets import load_dataset
 from jaxstaple.eval import ray_engine, results, runner
@@ -87,14 +86,19 @@ def local(tree, tmp_path_factory, jax_cache):
     return out
 
 
+def good_seqs(tree):
+    """The Sequences every run tracks (GOOD + KILL), in name order."""
+    seqs, _ = load_dataset(tree, names=GOOD_NAMES)
+    return seqs
+
+
 def box_bytes(out, names=GOOD_NAMES):
     return {n: results.result_path(out, "staple", n).read_bytes() for n in names}
 
 
 def assert_same_as_local(out, local_out, tree):
     assert box_bytes(out) == box_bytes(local_out)
-    seqs, _ = load_dataset(tree, names=GOOD_NAMES)
-    for seq in seqs:
+    for seq in good_seqs(tree):
         times = results.read_times(out, "staple", seq)
         assert times is not None and times.shape == (seq.num_frames,) and (times > 0).all()
 
@@ -105,22 +109,20 @@ def free_cpus():
 
 def wait_for_free_cpus(n=2.0, timeout=60.0):
     """Until the cluster has n CPUs free again (every actor of the runs so far is gone)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if free_cpus() >= n:
-            return True
-        time.sleep(0.1)
-    return False
+    return bool(wait_until(lambda: free_cpus() >= n, timeout, 0.1))
 
 
 def wait_for_result(folder: pathlib.Path, timeout: float = 240.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        found = sorted(folder.glob("*.txt")) if folder.is_dir() else []
-        if found:
-            return found
-        time.sleep(0.005)
-    return []
+    """The result files in `folder`, as soon as there is one ([] after `timeout`)."""
+    return wait_until(lambda: sorted(folder.glob("*.txt")) if folder.is_dir() else [], timeout, 0.005) or []
+
+
+def after_the_stop(out, tree):
+    """(every tracked Sequence, the finished ones, the ones with a result file) of a stopped run."""
+    seqs = good_seqs(tree)
+    finished = [s for s in seqs if results.is_done(out, "staple", s)]
+    written = [s for s in seqs if results.result_path(out, "staple", s.name).exists()]
+    return seqs, finished, written
 
 
 # ----------------------------------------------------------------------------- the same files
@@ -158,7 +160,7 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path, mon
 
     marker = tmp_path / "k3-killed"
     monkeypatch.setenv(ray_engine._TEST_EXIT_ENV, f"k3:{marker}")     # os._exit on k3's 3rd frame, once
-    seqs, _ = load_dataset(tree, names=GOOD_NAMES)
+    seqs = good_seqs(tree)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         sizes, errors = first_frame_sizes(pool, seqs)
     assert not errors
@@ -227,11 +229,10 @@ def test_resume_after_the_driver_is_killed(cluster, tree, local, jax_cache, tmp_
     stderr = stop_driver(proc, signal.SIGKILL, out)
     assert proc.returncode == -signal.SIGKILL, (proc.returncode, stderr[-2000:])
     assert wait_for_free_cpus(), "the killed driver's actors were left running"
-    seqs, _ = load_dataset(tree, names=GOOD_NAMES)
-    finished = [s.name for s in seqs if results.is_done(out, "staple", s)]
+    seqs, done, written = after_the_stop(out, tree)
+    finished = [s.name for s in done]
     assert 1 <= len(finished) < len(seqs)
-    assert all(results.is_done(out, "staple", s) for s in seqs
-               if results.result_path(out, "staple", s.name).exists())   # atomic writes
+    assert all(results.is_done(out, "staple", s) for s in written)      # atomic writes
     stamps = {n: results.result_path(out, "staple", n).stat().st_mtime_ns for n in finished}
 
     summary = evaluate(tree, out, engine="ray", address=cluster)
@@ -251,11 +252,9 @@ def test_ctrl_c_kills_the_actors_and_keeps_what_was_finished(cluster, tree, loca
     assert proc.returncode == 130, (proc.returncode, stderr[-2000:])
     assert stderr.strip().splitlines()[-1].startswith("jaxstaple eval: interrupted; finished sequences are kept")
     assert wait_for_free_cpus(timeout=10), "Ctrl-C left actors running"
-    seqs, _ = load_dataset(tree, names=GOOD_NAMES)
-    finished = [s for s in seqs if results.is_done(out, "staple", s)]
+    seqs, finished, written = after_the_stop(out, tree)
     assert 1 <= len(finished) < len(seqs)
-    assert all(results.is_done(out, "staple", s) for s in seqs
-               if results.result_path(out, "staple", s.name).exists())
+    assert all(results.is_done(out, "staple", s) for s in written)
     assert box_bytes(out, [s.name for s in finished]) == box_bytes(local, [s.name for s in finished])
 
 

@@ -2,32 +2,24 @@
 one FPS definition, the report command's options, CSV and LaTeX outputs, rounded JSON numbers."""
 from __future__ import annotations
 
-import csv
-import io
 import json
 import re
 
 import numpy as np
 import pytest
-from test_reliability import write_folder_sequence  # 96x128 synthetic frames
-from test_results_report import make_dataset, make_results  # the same 3-sequence fixture tree
+from _fixtures import report_csv_rows, report_tree, write_folder_sequence, write_gt_result
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import results, runner
+from jaxstaple.eval import runner
 from jaxstaple.eval.report import build_report, format_latex, ranked
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    root = tmp_path_factory.mktemp("data")
-    out = tmp_path_factory.mktemp("out")
-    make_dataset(root)
-    seqs, _ = load_dataset(root)
-    make_results(out, seqs)
+    root, out, seqs = report_tree(tmp_path_factory)     # the same 3-sequence tree as test_results_report
     # 'solo' is perfect on the one sequence it has: before, a tracker like it was ranked first
-    gamma = next(s for s in seqs if s.name == "gamma")
-    results.write_result(out, "solo", gamma, gamma.gt_xywh, np.full(gamma.num_frames, 0.01))
+    write_gt_result(out, "solo", next(s for s in seqs if s.name == "gamma"))
     return root, out, seqs, build_report(out, root)
 
 
@@ -53,7 +45,7 @@ def test_json_numbers_are_rounded(built):
 
 def test_csv_has_a_row_per_sequence_and_overall(built):
     _, out, seqs, report = built
-    rows = list(csv.DictReader(io.StringIO((out / "report.csv").read_text())))
+    rows = report_csv_rows(out)
     noisy = [r for r in rows if r["tracker"] == "noisy"]
     assert [r["sequence"] for r in noisy] == sorted((s.name for s in seqs), key=str.lower) + ["OVERALL"]
     overall = noisy[-1]
@@ -96,7 +88,7 @@ def test_eval_report_keeps_earlier_trackers(tmp_path):
         write_folder_sequence(root, name, 5, i)
     seqs, _ = load_dataset(root)
     for s in seqs:                         # an earlier run's results
-        results.write_result(out, "earlier", s, s.gt_xywh, np.full(s.num_frames, 0.01))
+        write_gt_result(out, "earlier", s)
     if runner.opencv_factory("mil") is None:
         pytest.skip("this cv2 has no TrackerMIL (the run needs some tracker that compiles nothing)")
     summary = runner.evaluate(root, trackers=("opencv_mil",), out=out, progress=False)
@@ -131,7 +123,7 @@ def test_include_published_results_and_benchmark_metrics(built, tmp_path, capsys
     md = (out / "report.md").read_text()
     assert "| Norm. precision@0.2 |" in md and "| eco_hc |" in md
     assert (out / "plots" / "norm_precision.png").is_file()
-    rows = list(csv.DictReader(io.StringIO((out / "report.csv").read_text())))
+    rows = report_csv_rows(out)
     assert {"ao", "sr50", "sr75", "norm_precision"} <= set(rows[0])
     capsys.readouterr()
     assert cli.main(["report", str(out), "--root", str(root), "--include", "broken"]) == 2

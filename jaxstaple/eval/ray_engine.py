@@ -333,238 +333,328 @@ def run_ray(name: str, config, seqs, sizes, canvas_hw, out, *, address: str | No
 
 def _drive(ray, name, config, seqs, sizes, canvas_hw, out, *, num_workers, batch_size, shard, decode_threads,
            progress, record, accept_damaged, t_call, ray_init_s) -> dict:
+    """The body of `run_ray` once Ray is up: start the actors, hand out `seqs`, write the results
+    under OUT/<name>/ and return `run_ray`'s stats (less ray_shutdown_s). Every actor is killed on the
+    way out, whether the run ended or raised (WorkerError, KeyboardInterrupt, any driver error)."""
     options, capacity = _actor_options(ray, shard)
     n = max(1, min(int(num_workers) if num_workers else capacity, len(seqs)))
     if num_workers and int(num_workers) > capacity:
         progress.note(f"{name}: {num_workers} Ray workers asked for, the cluster runs {capacity} at once; "
                       f"the others start as resources free up")
     order = sorted(seqs, key=lambda s: -s.num_frames)          # longest first
-    by_name = {s.name: s for s in seqs}
-    rank = {s.name: i for i, s in enumerate(order)}
-    task = _Task(name, config, {s.name: tuple(int(v) for v in sizes[s.name]) for s in seqs},
+    task = _make_task(name, config, seqs, order, sizes, canvas_hw, batch_size=batch_size, shard=shard,
+                      decode_threads=decode_threads, accept_damaged=accept_damaged)
+    driver = _Driver(ray, name, task, seqs, order, n, options, out, progress=progress, record=record,
+                     t_call=t_call, ray_init_s=ray_init_s, batch_size=batch_size, canvas_hw=canvas_hw)
+    driver.run()
+    return driver.stats(time.perf_counter())
+
+
+def _make_task(name, config, seqs, order, sizes, canvas_hw, *, batch_size, shard, decode_threads,
+               accept_damaged) -> _Task:
+    """What every actor is given: sizes {name: (h, w)} of `seqs`, the warm-up list in `order`
+    ((init box, (h, w)) per sequence), the canvas (h, w), the driver's compilation cache settings and
+    the test hooks read from the environment."""
+    return _Task(name, config, {s.name: tuple(int(v) for v in sizes[s.name]) for s in seqs},
                  [(s.init_box_xywh, tuple(int(v) for v in sizes[s.name])) for s in order],
                  tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard),
                  int(decode_threads or DEFAULT_DECODE_THREADS), _cache_settings(), bool(accept_damaged),
                  os.environ.get(_TEST_EXIT_ENV) or None, float(os.environ.get(_TEST_DELAY_ENV) or 0.0))
-    pin = "num_gpus" not in options
-    Actor = ray.remote(max_concurrency=_ACTOR_CONCURRENCY, max_restarts=0, max_task_retries=0)(_Worker)
 
-    todo: deque = deque(order)
-    tries: dict = {}
-    retried: dict = {}
-    slots: list[_Slot] = []
-    pending: dict = {}                   # ObjectRef -> (slot, kind)
-    go_at: float | None = None
-    lost = restarts = 0
-    clock = {"first_where": None, "placed_initial": False}
 
-    def start_actor() -> _Slot:
-        # actors started before the go are waited for (the barrier); later ones join when ready
-        slot = _Slot(len(slots), Actor.options(**options).remote(len(slots), task), initial=go_at is None)
-        slots.append(slot)
-        pending[slot.actor.where.remote()] = (slot, "where")
+class _Driver:
+    """The driver's side of one run: the actors' slots, the queue of sequences and the Ray calls in
+    flight. `run()` drives it to the end; `stats(t_end)` sums it up.
+
+    Each call on an actor is kept in `pending` ({ObjectRef: (slot, kind)}, kind one of where, prepare,
+    run, poll); its answer goes to the `_on_<kind>` method of that name. A slot's phase follows
+    where -> placed -> prepare -> ready -> run <-> idle, or ends in lost."""
+
+    def __init__(self, ray, name, task, seqs, order, n, options, out, *, progress, record, t_call, ray_init_s,
+                 batch_size, canvas_hw):
+        self.ray, self.name, self.task, self.n, self.options, self.out = ray, name, task, n, options, out
+        self.progress, self.record, self.t_call, self.ray_init_s = progress, record, t_call, ray_init_s
+        self.batch_size, self.canvas_hw = batch_size, canvas_hw       # as given: the ready note prints them
+        self.pin = "num_gpus" not in options
+        self.Actor = ray.remote(max_concurrency=_ACTOR_CONCURRENCY, max_restarts=0, max_task_retries=0)(_Worker)
+        self.by_name = {s.name: s for s in seqs}
+        self.rank = {s.name: i for i, s in enumerate(order)}
+        self.todo: deque = deque(order)
+        self.tries: dict = {}
+        self.retried: dict = {}
+        self.slots: list[_Slot] = []
+        self.pending: dict = {}                   # ObjectRef -> (slot, kind)
+        self.go_at: float | None = None
+        self.lost = self.restarts = 0
+        self.first_where: float | None = None
+        self.placed_initial = False
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self) -> None:
+        """Start `n` actors and answer their calls until every sequence is written or failed. Raises
+        WorkerError (no actor left, or an actor raised outside one sequence); kills every actor on the
+        way out, also on KeyboardInterrupt."""
+        try:
+            for _ in range(self.n):
+                self.start_actor()
+            while True:
+                if self.go_at is None:
+                    self.place_initial()
+                    self.maybe_go()
+                if self.finished():
+                    break
+                if not self.pending:
+                    raise WorkerError(f"{self.name}: no Ray worker is left; finished sequences are kept "
+                                      f"(rerun to resume)")
+                self.collect()
+        finally:
+            self.kill_all()
+
+    def collect(self) -> None:
+        """Wait up to 1 s for one answer in `pending` and handle it: a lost actor goes to `on_lost`,
+        an exception the actor raised ends the run (WorkerError, one line)."""
+        done, _ = self.ray.wait(list(self.pending), num_returns=1, timeout=1.0)
+        for ref in done:
+            if ref not in self.pending:
+                continue
+            slot, kind = self.pending.pop(ref)
+            try:
+                value = self.ray.get(ref)
+            except Exception as exc:  # noqa: BLE001 (sorted below)
+                if _lost_error(exc, self.ray):
+                    self.on_lost(slot, exc)
+                    continue
+                doing = f" while tracking {', '.join(slot.current)}" if slot.current else ""
+                raise WorkerError(f"{slot.label()} failed: {_task_message(exc)}{doing}; every worker was "
+                                  f"stopped, finished sequences are kept (rerun to resume)") from None
+            getattr(self, f"_on_{kind}")(slot, value)
+
+    def finished(self) -> bool:
+        """Whether tracking started, nothing is queued or being tracked, and no session still runs."""
+        return (self.go_at is not None and not self.todo and not any(s.current for s in self.slots)
+                and not any(s.phase == "run" for s in self.slots))
+
+    def kill_all(self) -> None:
+        """Kill every actor not already lost (one that is gone already is ignored)."""
+        for s in self.slots:
+            if s.alive:
+                try:
+                    self.ray.kill(s.actor, no_restart=True)
+                except Exception:  # noqa: BLE001 (already gone)
+                    pass
+
+    # ------------------------------------------------------------------ calls on the actors
+
+    def start_actor(self) -> _Slot:
+        """A new actor and its slot, asked where it runs. Actors started before the go are waited for
+        (the barrier: initial=True); later ones join when ready."""
+        slot = _Slot(len(self.slots), self.Actor.options(**self.options).remote(len(self.slots), self.task),
+                     initial=self.go_at is None)
+        self.slots.append(slot)
+        self.pending[slot.actor.where.remote()] = (slot, "where")
         return slot
 
-    def prepare(slot, cores):
+    def prepare(self, slot, cores) -> None:
+        """Ask `slot`'s actor to pin itself to `cores` (None: no pinning) and compile."""
         slot.cores, slot.phase = cores, "prepare"
-        pending[slot.actor.prepare.remote(None if cores is None else sorted(cores))] = (slot, "prepare")
+        self.pending[slot.actor.prepare.remote(None if cores is None else sorted(cores))] = (slot, "prepare")
 
-    def place(group):
+    def poll(self, slot) -> None:
+        self.pending[slot.actor.poll.remote(_POLL_S)] = (slot, "poll")
+
+    def start_session(self, slot) -> None:
+        slot.phase = "run"
+        self.pending[slot.actor.run.remote()] = (slot, "run")
+
+    def hand_out(self, slot) -> None:
+        """Answer a worker's request for a sequence: the next one, or None (this session ends)."""
+        seq = self.todo.popleft() if self.todo else None
+        if seq is not None:
+            slot.current.append(seq.name)
+        slot.actor.give.remote(seq)
+
+    def wake_idle(self) -> None:
+        """Start a session on every idle actor while sequences are queued."""
+        for s in self.slots:
+            if self.todo and s.phase == "idle":
+                self.start_session(s)
+
+    # ------------------------------------------------------------------ placement and the start
+
+    def place(self, group) -> None:
         """Pin the placed actors of `group` to disjoint groups of their node's free cores, and compile."""
         by_node: dict = {}
         for s in group:
             by_node.setdefault(s.node, []).append(s)
         for node, members in by_node.items():
             cores = None
-            if pin and members[0].node_cores:
+            if self.pin and members[0].node_cores:
                 taken = set()
-                for s in slots:
+                for s in self.slots:
                     if s.alive and s.node == node and s.cores and s not in members:
                         taken |= s.cores
                 cores = [c for c in members[0].node_cores if c not in taken]
             parts = core_groups(len(members), cores) if cores else [None] * len(members)
             for s, part in zip(members, parts):
-                prepare(s, part)
+                self.prepare(s, part)
 
-    def place_initial():
+    def place_initial(self) -> None:
         """The first actors are pinned together, once all are placed (or the late ones given up on)."""
-        if clock["placed_initial"]:
+        if self.placed_initial:
             return
-        initial = [s for s in slots if s.initial and s.alive]
+        initial = [s for s in self.slots if s.initial and s.alive]
         unplaced = [s for s in initial if s.phase == "where"]
-        late = clock["first_where"] is not None and time.perf_counter() - clock["first_where"] > _LATE_WORKER_S
+        late = self.first_where is not None and time.perf_counter() - self.first_where > _LATE_WORKER_S
         if unplaced and not late:
             return
         placed = [s for s in initial if s.phase == "placed"]
         if placed:
-            clock["placed_initial"] = True
-            place(placed)
+            self.placed_initial = True
+            self.place(placed)
 
-    def poll(slot):
-        pending[slot.actor.poll.remote(_POLL_S)] = (slot, "poll")
-
-    def start_session(slot):
-        slot.phase = "run"
-        pending[slot.actor.run.remote()] = (slot, "run")
-
-    def hand_out(slot):
-        """Answer a worker's request for a sequence: the next one, or None (this session ends)."""
-        seq = todo.popleft() if todo else None
-        if seq is not None:
-            slot.current.append(seq.name)
-        slot.actor.give.remote(seq)
-
-    def maybe_go():
-        nonlocal go_at
-        if go_at is not None:
+    def maybe_go(self) -> None:
+        """Start tracking (go_at, the progress clock, a session on every ready actor) once every
+        initial actor has compiled; one the cluster has not placed holds the others back at most
+        _LATE_WORKER_S after the last became ready."""
+        if self.go_at is not None:
             return
-        barrier = [s for s in slots if s.initial and s.alive]
+        barrier = [s for s in self.slots if s.initial and s.alive]
         ready = [s for s in barrier if s.phase == "ready"]
         if not ready or any(s.phase in ("placed", "prepare") for s in barrier):
             return
-        if any(s.phase == "where" for s in barrier) and time.perf_counter() - max(s.ready_at for s in ready) < _LATE_WORKER_S:
+        if (any(s.phase == "where" for s in barrier)
+                and time.perf_counter() - max(s.ready_at for s in ready) < _LATE_WORKER_S):
             return      # an actor the cluster has not placed yet (no free CPU / GPU) holds the others back briefly
-        go_at = time.perf_counter()
+        self.go_at = time.perf_counter()
+        self._note_ready(ready)
+        self.progress.restart()
+        for s in ready:
+            self.start_session(s)
+
+    def _note_ready(self, ready) -> None:
+        """The one-line note of how long the actors took to be ready (only when it was over 1 s)."""
         compile_s = max(s.compile_s for s in ready)
         nodes = len({s.node for s in ready})
-        if go_at - t_call > 1.0:
-            progress.note(f"{name}: {len(ready)} Ray workers on {nodes} node(s) ready in {go_at - t_call:.1f} s "
-                          f"(Ray {ray_init_s:.1f} s; compiled the batched program, B={batch_size} each, canvas "
-                          f"{canvas_hw[1]}x{canvas_hw[0]}, in {compile_s:.1f} s)")
-        progress.restart()
-        for s in ready:
-            start_session(s)
+        wait = self.go_at - self.t_call
+        if wait > 1.0:
+            self.progress.note(f"{self.name}: {len(ready)} Ray workers on {nodes} node(s) ready in {wait:.1f} s "
+                               f"(Ray {self.ray_init_s:.1f} s; compiled the batched program, B={self.batch_size} "
+                               f"each, canvas {self.canvas_hw[1]}x{self.canvas_hw[0]}, in {compile_s:.1f} s)")
 
-    def wake_idle():
-        for s in slots:
-            if todo and s.phase == "idle":
-                start_session(s)
+    # ------------------------------------------------------------------ a lost actor
 
-    def on_lost(slot, exc):
-        nonlocal lost, restarts
+    def on_lost(self, slot, exc) -> None:
+        """`slot`'s actor is gone: drop its calls, kill it, queue its sequences again (longest first,
+        before the rest; one lost MAX_TRIES times fails alone) and start a replacement while work is
+        queued (at most n in a run). Raises WorkerError when work is left and no actor is."""
         if not slot.alive:
             return
         was = slot.phase
         slot.phase = "lost"
-        lost += 1
-        for ref in [r for r, (s, _) in pending.items() if s is slot]:
-            del pending[ref]
+        self.lost += 1
+        for ref in [r for r, (s, _) in self.pending.items() if s is slot]:
+            del self.pending[ref]
         try:
-            ray.kill(slot.actor, no_restart=True)
+            self.ray.kill(slot.actor, no_restart=True)
         except Exception:      # noqa: BLE001 (already gone)
             pass
-        again = []
-        for seq_name in slot.current:
-            tries[seq_name] = tries.get(seq_name, 1) + 1
-            if tries[seq_name] > MAX_TRIES:
-                record(by_name[seq_name], None, None,
-                       f"its Ray worker was lost {MAX_TRIES} times while tracking it (last: {one_line(exc)})",
-                       written=True)
-            else:
-                retried[seq_name] = retried.get(seq_name, 0) + 1
-                again.append(by_name[seq_name])
+        again = self._requeue(slot, exc)
         doing = f" while tracking {', '.join(slot.current)}" if slot.current else f" ({was})"
         slot.current = []
-        for seq in sorted(again, key=lambda s: rank[s.name], reverse=True):
-            todo.appendleft(seq)            # the longest of them first, before the rest
-        progress.note(f"warning: {name}: {slot.label()} was lost{doing}: {one_line(exc)}"
-                      + (f"; {', '.join(s.name for s in again)} handed out again" if again else ""))
-        work_left = bool(todo) or any(s.alive and s.current for s in slots)
-        if todo and restarts < n:
-            restarts += 1
-            start_actor()
-        if work_left and not any(s.alive for s in slots):
-            raise WorkerError(f"{name}: every Ray worker was lost ({lost} lost, {restarts} replaced){doing}; "
-                              f"finished sequences are kept (rerun to resume)")
-        wake_idle()
+        for seq in sorted(again, key=lambda s: self.rank[s.name], reverse=True):
+            self.todo.appendleft(seq)            # the longest of them first, before the rest
+        self.progress.note(f"warning: {self.name}: {slot.label()} was lost{doing}: {one_line(exc)}"
+                           + (f"; {', '.join(s.name for s in again)} handed out again" if again else ""))
+        work_left = bool(self.todo) or any(s.alive and s.current for s in self.slots)
+        if self.todo and self.restarts < self.n:
+            self.restarts += 1
+            self.start_actor()
+        if work_left and not any(s.alive for s in self.slots):
+            raise WorkerError(f"{self.name}: every Ray worker was lost ({self.lost} lost, {self.restarts} replaced)"
+                              f"{doing}; finished sequences are kept (rerun to resume)")
+        self.wake_idle()
 
-    def handle(slot, kind, value):
-        if kind == "where":
-            slot.node, slot.node_cores, _, slot.host = value[0], list(value[1]), value[2], value[3]
-            slot.phase, slot.placed_at = "placed", time.perf_counter()
-            if clock["first_where"] is None:
-                clock["first_where"] = time.perf_counter()
-            if clock["placed_initial"] or not slot.initial:
-                place([slot])
-        elif kind == "prepare":
-            slot.phase, slot.compile_s, slot.ready_at = "ready", float(value), time.perf_counter()
-            poll(slot)
-            if go_at is not None:
-                if todo:
-                    start_session(slot)
-                else:
-                    slot.phase = "idle"
-        elif kind == "run":
-            slot.stats = dict(value)
-            slot.stats.update(end_s=time.perf_counter() - (go_at or t_call), placed_s=slot.placed_at - t_call,
-                              compile_s=slot.compile_s)
-            slot.phase = "idle"
-            wake_idle()
-        elif kind == "poll":
-            frames, events = value
-            if frames:
-                progress.update(frames=int(frames))
-            for event in events:
-                if event[0] == "want":
-                    hand_out(slot)
-                    continue
-                seq = by_name[event[1]]
-                if event[1] in slot.current:
-                    slot.current.remove(event[1])
-                if event[0] == "failed":
-                    record(seq, None, None, event[2], written=True)
-                else:
-                    results.write_result(out, name, seq, event[2], event[3])
-                    record(seq, None, None, None, written=True, damaged=event[4])
-            poll(slot)
+    def _requeue(self, slot, exc) -> list:
+        """The Sequences `slot` was tracking that may be tried again (counted in `retried`); the
+        others, lost MAX_TRIES times, are recorded as failed."""
+        again = []
+        for seq_name in slot.current:
+            self.tries[seq_name] = self.tries.get(seq_name, 1) + 1
+            if self.tries[seq_name] > MAX_TRIES:
+                self.record(self.by_name[seq_name], None, None,
+                            f"its Ray worker was lost {MAX_TRIES} times while tracking it (last: {one_line(exc)})",
+                            written=True)
+            else:
+                self.retried[seq_name] = self.retried.get(seq_name, 0) + 1
+                again.append(self.by_name[seq_name])
+        return again
 
-    def finished() -> bool:
-        return (go_at is not None and not todo and not any(s.current for s in slots)
-                and not any(s.phase == "run" for s in slots))
+    # ------------------------------------------------------------------ the actors' answers
 
-    try:
-        for _ in range(n):
-            start_actor()
-        while True:
-            if go_at is None:
-                place_initial()
-                maybe_go()
-            if finished():
-                break
-            if not pending:
-                raise WorkerError(f"{name}: no Ray worker is left; finished sequences are kept (rerun to resume)")
-            done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
-            for ref in done:
-                if ref not in pending:
-                    continue
-                slot, kind = pending.pop(ref)
-                try:
-                    value = ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 (sorted below)
-                    if _lost_error(exc, ray):
-                        on_lost(slot, exc)
-                        continue
-                    doing = f" while tracking {', '.join(slot.current)}" if slot.current else ""
-                    raise WorkerError(f"{slot.label()} failed: {_task_message(exc)}{doing}; every worker was "
-                                      f"stopped, finished sequences are kept (rerun to resume)") from None
-                handle(slot, kind, value)
-    finally:
-        for s in slots:
-            if s.alive:
-                try:
-                    ray.kill(s.actor, no_restart=True)
-                except Exception:  # noqa: BLE001 (already gone)
-                    pass
-    t_end = time.perf_counter()
-    stats: dict = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
-    for s in slots:
-        for key in stats:
-            stats[key] += (s.stats or {}).get(key, 0)
-    started = [s for s in slots if s.initial]
-    stats.update(warm_up_s=float((go_at or t_end) - t_call), ray_init_s=float(ray_init_s),
-                 run_s=float(t_end - (go_at or t_end)), engine="ray", procs=len(started),
-                 nodes=len({s.node for s in slots if s.node is not None}),
-                 cores=[None if s.cores is None else sorted(s.cores) for s in started],
-                 decode_threads=task.decode_threads, lost=lost, restarts=restarts, retried=retried,
-                 workers=[s.stats for s in slots if s.stats is not None])
-    return stats
+    def _on_where(self, slot, value) -> None:
+        """value: (node id, usable cores, pid, host). Initial actors are placed together by
+        `place_initial`; any other is placed (pinned and compiled) at once."""
+        slot.node, slot.node_cores, _, slot.host = value[0], list(value[1]), value[2], value[3]
+        slot.phase, slot.placed_at = "placed", time.perf_counter()
+        if self.first_where is None:
+            self.first_where = time.perf_counter()
+        if self.placed_initial or not slot.initial:
+            self.place([slot])
+
+    def _on_prepare(self, slot, value) -> None:
+        """value: the compile seconds. The actor is ready; after the go it starts a session at once
+        (or idles when nothing is queued)."""
+        slot.phase, slot.compile_s, slot.ready_at = "ready", float(value), time.perf_counter()
+        self.poll(slot)
+        if self.go_at is not None:
+            if self.todo:
+                self.start_session(slot)
+            else:
+                slot.phase = "idle"
+
+    def _on_run(self, slot, value) -> None:
+        """value: the session's scheduler stats; kept with end_s, placed_s and compile_s."""
+        slot.stats = dict(value)
+        slot.stats.update(end_s=time.perf_counter() - (self.go_at or self.t_call),
+                          placed_s=slot.placed_at - self.t_call, compile_s=slot.compile_s)
+        slot.phase = "idle"
+        self.wake_idle()
+
+    def _on_poll(self, slot, value) -> None:
+        """value: (frames, events). Frames go to the progress bar; "want" is answered with a sequence,
+        "done" is written (results.write_result) and recorded, "failed" recorded; then poll again."""
+        frames, events = value
+        if frames:
+            self.progress.update(frames=int(frames))
+        for event in events:
+            if event[0] == "want":
+                self.hand_out(slot)
+                continue
+            seq = self.by_name[event[1]]
+            if event[1] in slot.current:
+                slot.current.remove(event[1])
+            if event[0] == "failed":
+                self.record(seq, None, None, event[2], written=True)
+            else:
+                results.write_result(self.out, self.name, seq, event[2], event[3])
+                self.record(seq, None, None, None, written=True, damaged=event[4])
+        self.poll(slot)
+
+    # ------------------------------------------------------------------ the summary
+
+    def stats(self, t_end: float) -> dict:
+        """`run_ray`'s stats (less ray_shutdown_s), the run having ended at `t_end` (perf_counter)."""
+        stats: dict = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
+        for s in self.slots:
+            for key in stats:
+                stats[key] += (s.stats or {}).get(key, 0)
+        started = [s for s in self.slots if s.initial]
+        go_at = self.go_at or t_end
+        stats.update(warm_up_s=float(go_at - self.t_call), ray_init_s=float(self.ray_init_s),
+                     run_s=float(t_end - go_at), engine="ray", procs=len(started),
+                     nodes=len({s.node for s in self.slots if s.node is not None}),
+                     cores=[None if s.cores is None else sorted(s.cores) for s in started],
+                     decode_threads=self.task.decode_threads, lost=self.lost, restarts=self.restarts,
+                     retried=self.retried, workers=[s.stats for s in self.slots if s.stats is not None])
+        return stats

@@ -394,6 +394,39 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
         raise ValueError(f"results folder {out_dir} does not exist")
     if not root.is_dir():
         raise ValueError(f"dataset root {root} does not exist")
+    sequences, failures, withheld, scored = _load_scored(root, format, ranges, one_based)
+    trackers = _tracker_names(out_dir, trackers)
+    report = {
+        "dataset": _dataset_entry(root, format, sequences, failures, withheld, scored),
+        "thresholds": _thresholds(),
+        "trackers": {},
+    }
+    external = _parse_includes(include)
+    for name in external:
+        if name in trackers:
+            raise ValueError(f"--include {name}=...: OUT already has a tracker called {name!r}")
+    attributes = {s.name: s.attributes for s in sequences}
+    for tracker in [*trackers, *external]:
+        report["trackers"][tracker] = _tracker_entry(out_dir, tracker, scored, attributes, external.get(tracker))
+    empty = [t for t, v in report["trackers"].items() if v is None]
+    for t in empty:
+        del report["trackers"][t]
+    if not report["trackers"]:
+        raise ValueError(f"no complete results in {out_dir} for the {len(sequences)} sequences of {root}")
+    report["skipped_trackers"] = empty
+    report["coverage"] = _coverage(report["trackers"])
+    report["include_incomplete"] = bool(include_incomplete)
+    if highlight is not None and highlight not in report["trackers"]:
+        raise ValueError(f"--highlight: unknown tracker {highlight!r} (trackers: {', '.join(sorted(report['trackers']))})")
+    report["highlight"] = highlight
+    report["comparisons"] = _comparisons(report, pairs, empty)
+    _write_report(out_dir, report)
+    return report
+
+
+def _load_scored(root: pathlib.Path, format, ranges, one_based) -> tuple[list, list, list[str], list]:
+    """(sequences, load failures, names of the withheld sequences, the sequences to score) of the
+    dataset at `root`. Raises ValueError (one line) when no sequence loads or every one is withheld."""
     sequences, failures = load_dataset(root, format, ranges=ranges, one_based=one_based)
     if not sequences:
         why = failures[0] if failures else "no sequences found"
@@ -404,6 +437,12 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
     if not scored:
         raise ValueError(f"{root}: the ground truth of every sequence is withheld (a test split): score it on the "
                          f"benchmark's server (jaxstaple export OUT --to got10k|trackingnet --zip)")
+    return sequences, failures, withheld, scored
+
+
+def _tracker_names(out_dir: pathlib.Path, trackers) -> list[str]:
+    """The tracker folders of OUT to score: `trackers` (each must be a folder of OUT), or every one.
+    Raises ValueError (one line) for a missing folder or when there is none."""
     if trackers is None:
         trackers = list_trackers(out_dir)
     else:
@@ -413,113 +452,125 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
                 raise ValueError(f"tracker folder {out_dir / t} does not exist")
     if not trackers:
         raise ValueError(f"no results in {out_dir} (expected {out_dir}/<tracker>/<seq>.txt)")
+    return trackers
 
-    attributes = {s.name: s.attributes for s in sequences}
+
+def _dataset_entry(root: pathlib.Path, format, sequences, failures, withheld, scored) -> dict:
+    """report["dataset"]: what was loaded (every sequence, its attributes, the load failures and the
+    withheld ones) and what is scored (num_sequences, num_frames: the scored sequences only)."""
     labels = [s.dataset for s in sequences if s.dataset and s.dataset != "unknown"]
-    report = {
-        "dataset": {
-            # the plots' "on <name>": only when every sequence comes from one dataset (a mixed tree has none)
-            "name": labels[0] if labels and len(set(labels)) == 1 and len(labels) == len(sequences) else "",
-            "labels": {label: labels.count(label) for label in sorted(set(labels))},
-            "root": str(root),
-            "format": detect_format(root) if format == "auto" else format,
-            "num_sequences": len(scored),
-            "num_frames": int(sum(s.num_frames for s in scored)),
-            "sequences": [s.name for s in sequences],
-            "attributes": {s.name: list(s.attributes) for s in sequences},
-            "load_failures": [{"name": f.name, "message": f.message} for f in failures],
-            "withheld": withheld,
-        },
-        "thresholds": {
-            "precision_px": _curve(metrics.PRECISION_THRESHOLDS, THRESHOLD_DIGITS),
-            "success_iou": _curve(metrics.SUCCESS_THRESHOLDS, THRESHOLD_DIGITS),
-            "norm_precision": _curve(metrics.NORM_PRECISION_THRESHOLDS, THRESHOLD_DIGITS),
-        },
-        "trackers": {},
+    return {
+        # the plots' "on <name>": only when every sequence comes from one dataset (a mixed tree has none)
+        "name": labels[0] if labels and len(set(labels)) == 1 and len(labels) == len(sequences) else "",
+        "labels": {label: labels.count(label) for label in sorted(set(labels))},
+        "root": str(root),
+        "format": detect_format(root) if format == "auto" else format,
+        "num_sequences": len(scored),
+        "num_frames": int(sum(s.num_frames for s in scored)),
+        "sequences": [s.name for s in sequences],
+        "attributes": {s.name: list(s.attributes) for s in sequences},
+        "load_failures": [{"name": f.name, "message": f.message} for f in failures],
+        "withheld": withheld,
     }
-    external = _parse_includes(include)
-    for name in external:
-        if name in trackers:
-            raise ValueError(f"--include {name}=...: OUT already has a tracker called {name!r}")
-    for tracker in [*trackers, *external]:
-        scores, per_seq, missing, incomplete, errors = [], {}, [], [], {}
-        frames_timed, seconds = 0, 0.0
-        for seq in scored:
-            if tracker in external:
-                try:
-                    boxes = read_external_boxes(external[tracker], seq)
-                except FileNotFoundError:
-                    missing.append(seq.name)
-                    continue
-                except ValueError as exc:
-                    incomplete.append(seq.name)
-                    errors[seq.name] = " ".join(str(exc).split())
-                    continue
-                times = None
-            elif not is_done(out_dir, tracker, seq):
-                (incomplete if result_path(out_dir, tracker, seq.name).exists() else missing).append(seq.name)
-                continue
-            else:
-                boxes, times = read_boxes(out_dir, tracker, seq), read_times(out_dir, tracker, seq)
-            # GOT-10k's toolkit leaves the initial frame out of AO / SR; the OTB family counts it
-            score = metrics.evaluate_sequence(boxes, seq.gt_xywh, seq.name,
-                                              exclude_first_frame=seq.dataset == "GOT-10k")
-            scores.append(score)
-            seq_fps = None
-            if times is not None and np.all(np.isfinite(times)) and times.sum() > 0:
-                frames_timed += times.size
-                seconds += float(times.sum())
-                seq_fps = times.size / float(times.sum())
-            per_seq[seq.name] = {
-                "num_frames": score.num_frames,
-                "num_valid": score.num_valid,
-                "precision_20": _num(score.precision) if score.num_valid else None,
-                "auc": _num(score.auc) if score.num_valid else None,
-                "fps": _num(seq_fps, FPS_DIGITS),
-                "precision_curve": _curve(score.precision_curve),
-                "success_curve": _curve(score.success_curve),
-                **(_benchmark_metrics(score) if score.num_valid else
-                   {k: None for k in ("norm_precision", "norm_precision_auc", "ao", "sr50", "sr75",
-                                      "norm_precision_curve")}),
-            }
-        if not scores:
-            report["trackers"][tracker] = None
-            continue
-        overall = metrics.summarize(scores)
-        entry = _summary_dict(overall)
-        entry.update({
-            "fps": _num(frames_timed / seconds, FPS_DIGITS) if seconds > 0 else None,
-            "sequences": per_seq,
-            "attributes": {a: _summary_dict(s) for a, s in metrics.per_attribute(scores, attributes).items()},
-            "missing": missing,
-            "incomplete": incomplete,
-        })
-        if tracker in external:
-            entry.update(external=str(external[tracker]), errors=errors)
-        report["trackers"][tracker] = entry
-    empty = [t for t, v in report["trackers"].items() if v is None]
-    for t in empty:
-        del report["trackers"][t]
-    if not report["trackers"]:
-        raise ValueError(f"no complete results in {out_dir} for the {len(sequences)} sequences of {root}")
-    report["skipped_trackers"] = empty
-    evaluated = sorted({s for t in report["trackers"].values() for s in t["sequences"]}, key=str.lower)
-    for t in report["trackers"].values():
-        t["complete"] = len(t["sequences"]) == len(evaluated)
-    report["coverage"] = {"num_evaluated": len(evaluated), "evaluated": evaluated,
-                          "incomplete_trackers": sorted(n for n, t in report["trackers"].items() if not t["complete"])}
-    report["include_incomplete"] = bool(include_incomplete)
-    if highlight is not None and highlight not in report["trackers"]:
-        raise ValueError(f"--highlight: unknown tracker {highlight!r} (trackers: {', '.join(sorted(report['trackers']))})")
-    report["highlight"] = highlight
-    report["comparisons"] = _comparisons(report, pairs, empty)
 
+
+def _thresholds() -> dict:
+    """report["thresholds"]: the x axes of the precision (px), success (IoU) and normalized precision curves."""
+    return {
+        "precision_px": _curve(metrics.PRECISION_THRESHOLDS, THRESHOLD_DIGITS),
+        "success_iou": _curve(metrics.SUCCESS_THRESHOLDS, THRESHOLD_DIGITS),
+        "norm_precision": _curve(metrics.NORM_PRECISION_THRESHOLDS, THRESHOLD_DIGITS),
+    }
+
+
+def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path | None) -> tuple:
+    """One tracker's result for `seq`, from OUT or (folder given) an --include folder:
+    ("ok", boxes (T, 4), times (T,) or None, None), ("missing", None, None, None) when there is no
+    file, ("incomplete", None, None, error) when it is short or unreadable (error: the reader's
+    message on one line for an --include file, None for OUT's). Only OUT's results have times."""
+    if folder is not None:
+        try:
+            boxes = read_external_boxes(folder, seq)
+        except FileNotFoundError:
+            return "missing", None, None, None
+        except ValueError as exc:
+            return "incomplete", None, None, " ".join(str(exc).split())
+        return "ok", boxes, None, None
+    if not is_done(out_dir, tracker, seq):
+        return ("incomplete" if result_path(out_dir, tracker, seq.name).exists() else "missing"), None, None, None
+    return "ok", read_boxes(out_dir, tracker, seq), read_times(out_dir, tracker, seq), None
+
+
+def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, folder) -> dict | None:
+    """report["trackers"][tracker] (without "complete"): the summary over the sequences it has a
+    complete result for, its FPS (frames / seconds summed over the timed ones), per sequence and per
+    attribute scores, the missing and incomplete sequences; None when it has no complete result.
+    `folder`: an --include folder (the entry then names it and lists the read errors), or None."""
+    scores, per_seq, missing, incomplete, errors = [], {}, [], [], {}
+    frames_timed, seconds = 0, 0.0
+    for seq in scored:
+        status, boxes, times, error = _read_result(out_dir, tracker, seq, folder)
+        if status != "ok":
+            (missing if status == "missing" else incomplete).append(seq.name)
+            if error is not None:
+                errors[seq.name] = error
+            continue
+        # GOT-10k's toolkit leaves the initial frame out of AO / SR; the OTB family counts it
+        score = metrics.evaluate_sequence(boxes, seq.gt_xywh, seq.name, exclude_first_frame=seq.dataset == "GOT-10k")
+        scores.append(score)
+        seq_fps = None
+        if times is not None and np.all(np.isfinite(times)) and times.sum() > 0:
+            frames_timed += times.size
+            seconds += float(times.sum())
+            seq_fps = times.size / float(times.sum())
+        per_seq[seq.name] = _sequence_entry(score, seq_fps)
+    if not scores:
+        return None
+    entry = _summary_dict(metrics.summarize(scores))
+    entry.update({
+        "fps": _num(frames_timed / seconds, FPS_DIGITS) if seconds > 0 else None,
+        "sequences": per_seq,
+        "attributes": {a: _summary_dict(s) for a, s in metrics.per_attribute(scores, attributes).items()},
+        "missing": missing,
+        "incomplete": incomplete,
+    })
+    if folder is not None:
+        entry.update(external=str(folder), errors=errors)
+    return entry
+
+
+def _sequence_entry(score: metrics.SequenceScore, fps: float | None) -> dict:
+    """One sequence's row of a tracker entry; the scores are None when no frame has valid ground truth."""
+    return {
+        "num_frames": score.num_frames,
+        "num_valid": score.num_valid,
+        "precision_20": _num(score.precision) if score.num_valid else None,
+        "auc": _num(score.auc) if score.num_valid else None,
+        "fps": _num(fps, FPS_DIGITS),
+        "precision_curve": _curve(score.precision_curve),
+        "success_curve": _curve(score.success_curve),
+        **(_benchmark_metrics(score) if score.num_valid else
+           {k: None for k in ("norm_precision", "norm_precision_auc", "ao", "sr50", "sr75", "norm_precision_curve")}),
+    }
+
+
+def _coverage(trackers: dict) -> dict:
+    """report["coverage"]: the evaluated sequences (those any tracker scored) and the incomplete
+    trackers (fewer of them). Sets each entry's "complete" in `trackers` on the way."""
+    evaluated = sorted({s for t in trackers.values() for s in t["sequences"]}, key=str.lower)
+    for t in trackers.values():
+        t["complete"] = len(t["sequences"]) == len(evaluated)
+    return {"num_evaluated": len(evaluated), "evaluated": evaluated,
+            "incomplete_trackers": sorted(n for n, t in trackers.items() if not t["complete"])}
+
+
+def _write_report(out_dir: pathlib.Path, report: dict) -> None:
+    """report.json (NaN refused: `_num` has made them None), .md, .csv, .tex and the plots, under OUT."""
     atomic_write_text(out_dir / REPORT_JSON, json.dumps(report, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out_dir / REPORT_MD, _markdown(report))
     atomic_write_text(out_dir / REPORT_CSV, format_csv(report))
     atomic_write_text(out_dir / REPORT_TEX, format_latex(report))
     _plots(out_dir / PLOTS_DIR, report)
-    return report
 
 
 def _arr(curve) -> np.ndarray:
