@@ -2,7 +2,7 @@
 
     python experiments/accuracy.py --trackers staple,ours,exact=staple:geometry=exact \
         [--roots ../shared/data/sequences,$JAXSTAPLE_EXTRA_DATA] [--out /tmp/jaxstaple-acc] [--procs 2]
-        [--compare ours:staple,staple:port] [--half a|b|all] [--table out.md]
+        [--compare ours:staple,staple:port] [--half a|b|all] [--table out.md] [--json out.json]
 
 A tracker spec is `preset`, or `label=preset:field=value;field=value` (values parsed as Python literals).
 Each (tracker, sequence) runs alone (js.track) in one of `--procs` worker processes, each pinned to its
@@ -14,12 +14,20 @@ so tuning on one half and reporting the other is one flag.
 Re-detection jumps: every frame whose re-detection was accepted is logged with the IoU (vs the ground
 truth) of the box the CF alone proposed and of the accepted box; a jump "helped" when the IoU rose by
 more than 0.1, "hurt" when it fell by more than 0.1.
+
+--json writes every figure of the Markdown (experiments/doc_tables.py renders the docs' tables from it),
+with full-precision floats and null for a missing figure: `json_record` below gives the layout. Besides the
+whole run, "subsets" holds each set (root) and each half on its own: what `--roots DIR` and `--half a|b`
+would print (the same sequences, the same bootstrap seed).
 """
 from __future__ import annotations
 
 import argparse
 import ast
 import concurrent.futures
+import dataclasses
+import json
+import math
 import multiprocessing
 import os
 import pathlib
@@ -27,6 +35,7 @@ import sys
 import time
 
 import numpy as np
+from doc_tables import run_info
 
 HERE = pathlib.Path(__file__).resolve().parent
 DEFAULT_ROOTS = [str(HERE.parent.parent / "shared" / "data" / "sequences"),
@@ -160,6 +169,76 @@ def jumps(result, gt):
     return out
 
 
+def within_010(a, b):
+    """(sequences whose precision differs by at most 0.10, sequences in common) of two score maps."""
+    pa = {n: v[0] for n, v in a.items()}
+    pb = {n: v[0] for n, v in b.items()}
+    return sum(abs(pa[n] - pb[n]) <= 0.10 for n in pa if n in pb), len(set(pa) & set(pb))
+
+
+def _num(x):
+    """A float for JSON; None for a missing figure (NaN: no frames timed, no sequence scored)."""
+    return None if x is None or math.isnan(x) else float(x)
+
+
+def comparison_record(a, b, sa, sb):
+    """compare.compare_scores of A and B as JSON (None when they share no sequence): what
+    format_comparison prints, with full-precision floats, and for a pair with the port the count
+    of sequences within 0.10 of precision."""
+    from jaxstaple.eval import compare
+    try:
+        c = compare.compare_scores(a, sa, b, sb)
+    except ValueError:
+        return None
+    return {"a": a, "b": b, "sequences": len(c.sequences),
+            "precision": dataclasses.asdict(c.precision), "auc": dataclasses.asdict(c.auc),
+            "gained": [[s, d] for s, d in c.gained], "lost": [[s, d] for s, d in c.lost],
+            "within_0_10": within_010(sa, sb)[0] if "port" in (a, b) else None}
+
+
+def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pairs, set_order):
+    """Every figure of the Markdown output as one JSON-able dict:
+
+    kind "accuracy"; flip_threshold, tie_tolerance (jaxstaple.eval.compare's);
+    sequences: [{name, set, half}] in table order;
+    trackers: [{label, preset, overrides, sequences (how many scored), precision, auc (means over them),
+               frames_per_s, redetect: {frames, accepted, helped, hurt},
+               hurt_jumps: [[sequence, IoU of the CF box, IoU after]],
+               per_sequence: {name: {set, half, precision, auc}}}];
+    comparisons: [{a, b, sequences, precision: {metric, mean_a, mean_b, mean_diff, ci_low, ci_high, wins,
+                  losses, ties}, auc: {...}, gained: [[sequence, difference]], lost: [...],
+                  within_0_10: count or null (pairs with the port only)}], one per --compare pair;
+    subsets: [{by: "set" | "half", name, sequences, means: {label: {precision, auc}}, comparisons: [...]}].
+    """
+    from jaxstaple.eval import compare
+    trackers = []
+    for label, preset, over in specs:
+        sc = {n: scores[label][n] for n in names if n in scores[label]}
+        frames, accepted, helped, hurt = counts[label]
+        trackers.append({
+            "label": label, "preset": preset, "overrides": over, "sequences": len(sc),
+            "precision": _num(np.mean([v[0] for v in sc.values()])) if sc else None,
+            "auc": _num(np.mean([v[1] for v in sc.values()])) if sc else None,
+            "frames_per_s": _num(fps[label]),
+            "redetect": {"frames": frames, "accepted": accepted, "helped": helped, "hurt": hurt},
+            "hurt_jumps": [[n, b, a] for n, b, a in jump_log[label] if b - a > 0.1],
+            "per_sequence": {n: {"set": set_of[n], "half": half_of[n], "precision": _num(p), "auc": _num(a)}
+                             for n, (p, a) in sc.items()}})
+    subsets = []
+    for by, group in (("set", set_of), ("half", half_of)):
+        for name in [g for g in (set_order if by == "set" else "ab") if g in group.values()]:
+            part = [n for n in names if group[n] == name]
+            sub = {label: {n: scores[label][n] for n in part if n in scores[label]} for label, _, _ in specs}
+            subsets.append({"by": by, "name": name, "sequences": len(part),
+                            "means": {lb: {"precision": _num(np.mean([v[0] for v in s.values()])),
+                                           "auc": _num(np.mean([v[1] for v in s.values()]))} for lb, s in sub.items() if s},
+                            "comparisons": [c for c in (comparison_record(a, b, sub[a], sub[b]) for a, b in pairs) if c]})
+    return {"kind": "accuracy", "flip_threshold": compare.FLIP_THRESHOLD, "tie_tolerance": compare.TIE_TOLERANCE,
+            "sequences": [{"name": n, "set": set_of[n], "half": half_of[n]} for n in names],
+            "trackers": trackers, "comparisons": [comparison_record(a, b, scores[a], scores[b]) for a, b in pairs],
+            "subsets": subsets}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trackers", default="staple")
@@ -170,6 +249,7 @@ def main(argv=None):
     ap.add_argument("--half", default="all", choices=("a", "b", "all"))
     ap.add_argument("--sequences", default="")
     ap.add_argument("--table", help="also write the Markdown tables here")
+    ap.add_argument("--json", help="also write every figure as JSON here (json_record: the layout)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(HERE.parent))
     from jaxstaple.eval import compare, metrics
@@ -178,6 +258,7 @@ def main(argv=None):
     names = list(seqs)
     if args.sequences:
         names = [n for n in names if n in args.sequences.split(",")]
+    half_of = {n: "ab"[i % 2] for i, n in enumerate(names)}      # the halves --half picks
     if args.half != "all":
         names = names[0 if args.half == "a" else 1::2]
     specs = [parse_spec(s) for s in split_specs(args.trackers)]
@@ -246,6 +327,11 @@ def main(argv=None):
         fps[label] = frames_total / secs if secs else float("nan")
         jump_log[label], redet[label] = jl, nre
 
+    counts = {}        # label -> re-detection (frames, accepted, helped, hurt)
+    for label, _, _ in specs:
+        jl = jump_log[label]
+        counts[label] = (redet[label], len(jl), sum(after - before > 0.1 for _, before, after in jl),
+                         sum(before - after > 0.1 for _, before, after in jl))
     lines = [f"{len(names)} sequences ({args.half}); precision@20 / AUC, means over sequences", "",
              "| tracker | precision | AUC | frames/s | re-det. frames | accepted | helped | hurt |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
@@ -255,10 +341,8 @@ def main(argv=None):
             continue
         p = np.mean([v[0] for v in sc.values()])
         a = np.mean([v[1] for v in sc.values()])
-        jl = jump_log[label]
-        helped = sum(after - before > 0.1 for _, before, after in jl)
-        hurt = sum(before - after > 0.1 for _, before, after in jl)
-        lines.append(f"| {label} ({len(sc)}) | {p:.3f} | {a:.3f} | {fps[label]:.1f} | {redet[label]} | {len(jl)} | "
+        frames, accepted, helped, hurt = counts[label]
+        lines.append(f"| {label} ({len(sc)}) | {p:.3f} | {a:.3f} | {fps[label]:.1f} | {frames} | {accepted} | "
                      f"{helped} | {hurt} |")
     lines += ["", "Per-sequence precision:", "",
               "| sequence | " + " | ".join(l for l, _, _ in specs) + " |",
@@ -266,14 +350,12 @@ def main(argv=None):
     for n in names:
         lines.append(f"| {n} | " + " | ".join(f"{scores[l][n][0]:.2f}" if n in scores[l] else "-"
                                               for l, _, _ in specs) + " |")
-    for pair in filter(None, args.compare.split(",")):
-        a, b = pair.split(":")
+    pairs = [tuple(pair.split(":")) for pair in filter(None, args.compare.split(","))]
+    for a, b in pairs:
         lines += ["", compare.format_comparison(compare.compare_scores(a, scores[a], b, scores[b]))]
         if b == "port" or a == "port":
-            pa = {n: v[0] for n, v in scores[a].items()}
-            pb = {n: v[0] for n, v in scores[b].items()}
-            close = sum(abs(pa[n] - pb[n]) <= 0.10 for n in pa if n in pb)
-            lines.append(f"Per-sequence precision within 0.10: {close} of {len(set(pa) & set(pb))}.")
+            close, common = within_010(scores[a], scores[b])
+            lines.append(f"Per-sequence precision within 0.10: {close} of {common}.")
     for label, _, _ in specs:
         bad = [(n, round(b, 2), round(a, 2)) for n, b, a in jump_log[label] if b - a > 0.1]
         if bad:
@@ -282,6 +364,14 @@ def main(argv=None):
     print(text)
     if args.table:
         pathlib.Path(args.table).write_text(text + "\n")
+    if args.json:
+        record = json_record(specs, names, {n: seqs[n][1] for n in names}, half_of, scores, fps, jump_log, counts, pairs,
+                             [pathlib.Path(r).name for r in args.roots.split(",")])
+        record.update(run_info(argv, note="frames/s: each sequence alone (js.track, frames decoded beforehand, compile "
+                                          "excluded) in --procs pinned worker processes, measured by the run that "
+                                          "tracked it (results are cached under --out): comparable within a run"))
+        record.update(roots=args.roots.split(","), half=args.half, procs=args.procs)
+        pathlib.Path(args.json).write_text(json.dumps(record, indent=1) + "\n")
 
 
 if __name__ == "__main__":

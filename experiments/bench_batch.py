@@ -8,8 +8,8 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
 
   sequential/preloaded  each sequence alone through `make_tracker` (unpadded frames), one after
                         another, frames already in memory: the tracker alone
-  sequential/e2e        the same, each frame decoded (cv2.imread + BGR->RGB) right before its step:
-                        decode not overlapped
+  sequential/e2e        the same, each frame decoded (`frames.decode_frame`, the decoder of `track` and
+                        `eval`) right before its step: decode not overlapped
   batch B/preloaded     the lane scheduler with B lanes, frames in memory
   batch B/e2e           the lane scheduler fed by `eval.runner.FrameReader` (a decode thread pool)
   procs P/e2e           P worker processes, each pinned to its own cores, each a lane scheduler with
@@ -45,25 +45,18 @@ import sys
 import tempfile
 import time
 
-import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
+from doc_tables import run_info
 
 import jaxstaple as js
 from jaxstaple import batch
 from jaxstaple.datasets import load_dataset
-from jaxstaple.frames import FrameReader, read_ahead_depth
+from jaxstaple.frames import FrameReader, decode_frame, read_ahead_depth
 from jaxstaple.geometry import fixed_geometry
 
 DEFAULT_ROOT = pathlib.Path("..") / "shared" / "data" / "sequences"
-
-
-def decode_rgb(path: str) -> np.ndarray:
-    frame = cv2.imread(path, cv2.IMREAD_COLOR)
-    if frame is None:
-        raise OSError(f"cannot read frame {path}")
-    return cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
 
 
 def load(root, max_frames):
@@ -84,7 +77,7 @@ def sequential(tracker, seqs, frames=None):
     for i, seq in enumerate(seqs):
         for t, path in enumerate(seq.frame_paths):
             t0 = time.perf_counter()
-            frame = frames[i][t] if frames is not None else decode_rgb(path)
+            frame = frames[i][t] if frames is not None else decode_frame(path)[0]
             t1 = time.perf_counter()
             if t == 0:
                 state = tracker.init(frame, seq.init_box_xywh)
@@ -226,7 +219,8 @@ def main(argv=None):
                           tuple(int(v) for v in args.sweep_frame_hw.split(",")), steps=args.sweep_steps,
                           time_budget_s=args.time_budget, fixed_area=args.fixed_area)
         if args.json:
-            pathlib.Path(args.json).write_text(json.dumps({"meta": meta, "step_sweep": rows}, indent=1) + "\n")
+            pathlib.Path(args.json).write_text(json.dumps({"kind": "bench_batch", **run_info(argv), "meta": meta,
+                                                           "step_sweep": rows}, indent=1) + "\n")
         return
     sizes_b = [int(b) for b in args.batch_sizes.split(",") if b.strip()]
     procs_list = [int(p) for p in args.procs.split(",") if p.strip()]
@@ -245,14 +239,14 @@ def main(argv=None):
           f"load average {load0[0]:.1f} / {load0[1]:.1f} / {load0[2]:.1f} (1/5/15 min) at start", flush=True)
 
     t0 = time.perf_counter()
-    frames = [[decode_rgb(p) for p in s.frame_paths] for s in seqs]
+    frames = [[decode_frame(p)[0] for p in s.frame_paths] for s in seqs]
     decode_1t = time.perf_counter() - t0
     sizes = {s.name: f[0].shape[:2] for s, f in zip(seqs, frames)}
     canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
     pixels = sum(f[0].shape[0] * f[0].shape[1] * len(f) for f in frames)
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
         t0 = time.perf_counter()
-        list(pool.map(decode_rgb, [p for s in seqs for p in s.frame_paths]))
+        list(pool.map(decode_frame, [p for s in seqs for p in s.frame_paths]))
         decode_pool = time.perf_counter() - t0
     print(f"decode: {num_frames / decode_1t:.0f} frames/s on one thread, {num_frames / decode_pool:.0f} frames/s "
           f"on {args.workers} threads ({pixels / num_frames / 1e6:.2f} Mpixel per frame on average); "
@@ -306,7 +300,8 @@ def main(argv=None):
     if args.json:
         keys = ("mode", "batch_size", "kind", "wall_s", "compute_s", "decode_s", "pack_s")
         table = [dict(zip(keys, r), frames_per_s=num_frames / r[3], ratio=base[r[2]] / r[3]) for r in rows]
-        pathlib.Path(args.json).write_text(json.dumps({"meta": dict(meta, tracker=args.tracker, root=args.root,
+        pathlib.Path(args.json).write_text(json.dumps({"kind": "bench_batch", **run_info(argv),
+                                                       "meta": dict(meta, tracker=args.tracker, root=args.root,
                                                                     frames=num_frames, workers=args.workers),
                                                        "dataset_runs": table}, indent=1) + "\n")
 

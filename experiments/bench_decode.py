@@ -10,6 +10,7 @@ means every byte of every frame is equal. Decoders that are not installed are re
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import pathlib
 import statistics
@@ -18,6 +19,10 @@ import time
 
 import cv2
 import numpy as np
+from doc_tables import run_info
+
+# the package behind each decoder, for its version in the JSON
+PACKAGES = {"simplejpeg": "simplejpeg", "PyTurboJPEG": "PyTurboJPEG", "Pillow": "Pillow"}
 
 
 def _cv2_imread(path):
@@ -107,8 +112,13 @@ def main(argv=None) -> int:
     for name, row in rows.items():
         if not row["available"]:
             print(f"{name:36s} {row['why']}")
-    summary = {"frames": len(paths), "frame_hw": [720, 1280], "repeats": args.repeats, "decoders": rows,
-               "cv2": cv2.__version__}
+    for name, package in PACKAGES.items():
+        try:
+            rows[name]["version"] = importlib.metadata.version(package)
+        except (KeyError, importlib.metadata.PackageNotFoundError):
+            pass
+    summary = {"kind": "bench_decode", **run_info(argv), "frames": len(paths), "frame_hw": [720, 1280],
+               "repeats": args.repeats, "decoders": rows, "cv2": cv2.__version__}
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
     return 0

@@ -36,6 +36,7 @@ import tempfile
 import time
 
 import jax
+from doc_tables import run_info
 
 import jaxstaple as js
 from jaxstaple.batch import GeometryScheduler
@@ -154,7 +155,8 @@ def main(argv=None):
                   f"{ray_init:>11} {r['tracking_s']:8.1f} {r['tracking_fps']:10.1f} {t_ratio:6.2f}")
         if args.json:
             pathlib.Path(args.json).write_text(json.dumps(
-                {"meta": {"jax": jax.__version__, "cpus": os.cpu_count(), "tracker": args.tracker,
+                {"kind": "bench_ray", **run_info(argv),
+                 "meta": {"jax": jax.__version__, "cpus": os.cpu_count(), "tracker": args.tracker,
                           "root": str(args.root), "frames": num_frames, "load_start": load0, "load_end": load1},
                  "rows": rows}, indent=1) + "\n")
     finally:

@@ -1,19 +1,24 @@
 """Frames/s of the jitted Staple step on this machine, beside OpenCV's CSRT and KCF when available.
 
-    python experiments/bench_speed.py [--frames 60] [--repeats 5]
+    python experiments/bench_speed.py [--frames 60] [--repeats 5] [--trackers staple,ours] [--json OUT.json]
 
 Frames are preloaded (synthetic, deterministic); each figure is the median over `repeats` runs of
 `frames` steps after a warm-up, timed with the result blocked on. Ratios are measured in the same run.
+--json writes the figures: rows [{frame_hw: [h, w], target_px, fps: {tracker: frames/s},
+ratio_to_first: {tracker: fps of the first jaxstaple tracker / its fps}}] (OpenCV's as opencv_csrt, opencv_kcf).
 """
 from __future__ import annotations
 
 import argparse
+import json
+import pathlib
 import statistics
 import time
 
 import cv2
 import jax
 import numpy as np
+from doc_tables import run_info
 
 import jaxstaple as js
 from jaxstaple.synthetic import make_sequence
@@ -56,7 +61,9 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--trackers", default="staple", help="comma-separated jaxstaple presets")
+    ap.add_argument("--json", help="write the figures to this JSON file")
     args = ap.parse_args(argv)
+    rows = []
     cv_factories = {}
     for name in ("CSRT", "KCF"):
         f = getattr(cv2, f"Tracker{name}_create", None) or getattr(getattr(cv2, "legacy", None), f"Tracker{name}_create", None)
@@ -79,6 +86,13 @@ def main(argv=None):
                 first = args.trackers.split(",")[0]
                 ratio = "" if name == first else f"{first} / {name} = {base / fps:.2f}x"
                 print(f"{frame_hw[1]:>4}x{frame_hw[0]:<4} {side:>4}px {name:>12} {fps:8.1f} {ratio:>24}", flush=True)
+            rows.append({"frame_hw": list(frame_hw), "target_px": side, "fps": results,
+                         "ratio_to_first": {n: base / fps for n, fps in results.items() if n != first}})
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps(
+            {"kind": "bench_speed", **run_info(argv, note="preloaded synthetic frames, compile excluded, median of --repeats"),
+             "frames": args.frames, "repeats": args.repeats, "trackers": args.trackers.split(","),
+             "opencv": cv2.__version__, "rows": rows}, indent=1) + "\n")
 
 
 if __name__ == "__main__":

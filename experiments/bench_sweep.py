@@ -40,6 +40,7 @@ import textwrap
 import time
 
 import numpy as np
+from doc_tables import run_info
 
 CHILD = textwrap.dedent('''
     import json, sys, time
@@ -146,7 +147,8 @@ def main(argv=None):
     from jaxstaple.eval.sweep import setting_name
     names = [setting_name(args.tracker, pt) for pt in points]
     root = pathlib.Path(args.root).resolve()
-    record = {"root": str(root), "tracker": args.tracker, "settings": settings, "modes": {}}
+    record = {"kind": "bench_sweep", **run_info(argv, note="wall and CPU seconds of fresh nice processes, one after another"),
+              "root": str(root), "tracker": args.tracker, "settings": settings, "modes": {}}
     trees = dict(t.split("=", 1) for t in args.tree)
     for mode in args.modes.split(","):
         kind, _, label = mode.partition("@")

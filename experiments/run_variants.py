@@ -1,6 +1,7 @@
 """Precision, success, re-detection rate and frames/s of trackers and ablations on a benchmark root.
 
     python experiments/run_variants.py ROOT [--set NAME] [--out table.md] [--sequences a,b] [--format auto]
+                                       [--json OUT.json]
 
 Sets: variants (the presets and each change on its own), geometry (fixed / exact / 2-tap patches),
 lambdas (a 3 x 3 grid of lambda_apce x lambda_f), tune (history x gate x updates while unreliable, the
@@ -12,17 +13,21 @@ For paired comparisons over the 31 sequences with intervals use experiments/accu
 Each sequence is tracked alone (js.track), one after another; frames are decoded before timing, and
 frames/s counts the steps after the first one of each sequence (compilation excluded). Numbers are
 means over sequences (frames with NaN ground truth left out), as `jaxstaple report` computes them.
+--json writes the table's figures: rows [{tracker, precision, auc, redetect_fraction, frames_per_s,
+per_sequence: {name: {precision, auc}}}].
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import pathlib
 import sys
 import time
 
 import cv2
 import numpy as np
+from doc_tables import run_info
 
 import jaxstaple as js
 from jaxstaple import configs
@@ -86,13 +91,14 @@ def main(argv=None):
     ap.add_argument("--format", default="auto")
     ap.add_argument("--sequences")
     ap.add_argument("--out")
+    ap.add_argument("--json", help="write the figures to this JSON file")
     args = ap.parse_args(argv)
     names = args.sequences.split(",") if args.sequences else None
     seqs, failures = load_dataset(args.root, args.format, names)
     for f in failures:
         print(f"skipped {f.name}: {f.message}", file=sys.stderr)
     frames = {s.name: [np.ascontiguousarray(cv2.imread(p)[..., ::-1]) for p in s.frame_paths] for s in seqs}
-    rows = []
+    rows, records = [], []
     for label, cfg in variant_set(args.set).items():
         scores, redet, n_steps, t_steps = [], 0, 0, 0.0
         for s in seqs:
@@ -109,12 +115,20 @@ def main(argv=None):
         summ = metrics.summarize(scores)
         per_seq = " ".join(f"{sc.name}:{sc.precision:.2f}" for sc in scores)
         rows.append((label, summ.precision, summ.auc, redet / max(n_steps - len(seqs), 1), n_steps / t_steps, per_seq))
+        records.append({"tracker": label, "precision": float(summ.precision), "auc": float(summ.auc),
+                        "redetect_fraction": rows[-1][3], "frames_per_s": rows[-1][4],
+                        "per_sequence": {sc.name: {"precision": float(sc.precision), "auc": float(sc.auc)} for sc in scores}})
         print(f"{label:34s} prec {summ.precision:.3f} auc {summ.auc:.3f} redet {rows[-1][3]:.3f} "
               f"{rows[-1][4]:6.1f} fps | {per_seq}", flush=True)
     table = ["| tracker | precision@20 | success AUC | re-detection frames | frames/s |", "|---|---|---|---|---|"]
     table += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.3f} | {r[3]:.1%} | {r[4]:.1f} |" for r in rows]
     text = "\n".join(table)
     print(text)
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps(
+            {"kind": "run_variants", **run_info(argv, note="frames decoded before timing, compile excluded, one sequence "
+                                                           "after another: frames/s comparable within a run"),
+             "set": args.set, "root": args.root, "rows": records}, indent=1) + "\n")
     if args.out:
         pathlib.Path(args.out).write_text(text + "\n\nPer-sequence precision:\n\n" +
                                           "\n".join(f"- {r[0]}: {r[5]}" for r in rows) + "\n")

@@ -37,6 +37,7 @@ import tempfile
 import time
 
 import numpy as np
+from doc_tables import run_info
 
 
 def rss_mb(pid: int | str = "self", field: str = "VmRSS") -> float | None:
@@ -286,7 +287,7 @@ def main(argv=None) -> int:
     if args.frames < 1 or args.every < 1:
         p.error("--frames and --every must be >= 1")
     args.eval_frames = args.frames if args.eval_frames is None else args.eval_frames
-    figures = {}
+    figures = {"kind": "soak", **run_info(argv, note="run it under nice on a shared machine: step times follow the load")}
     if args.mode in ("step", "both"):
         figures["step"] = step_soak(args)
     if args.mode in ("eval", "both"):
