@@ -361,12 +361,12 @@ def update(text: str, measurements: pathlib.Path, doc: str = "<doc>") -> tuple[s
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("docs", nargs="*", help="Markdown files (default: docs/*.md)")
+    ap.add_argument("docs", nargs="*", help="Markdown files (default: README.md and docs/*.md)")
     ap.add_argument("--check", action="store_true", help="change nothing; exit 1 if a table differs from its JSON")
     ap.add_argument("--root", default=str(REPO), help="the repository (docs/ and docs/measurements/ under it)")
     args = ap.parse_args(argv)
     root = pathlib.Path(args.root)
-    docs = [pathlib.Path(p) for p in args.docs] or sorted((root / "docs").glob("*.md"))
+    docs = [pathlib.Path(p) for p in args.docs] or [root / "README.md", *sorted((root / "docs").glob("*.md"))]
     stale_all, count = [], 0
     try:
         for doc in docs:
