@@ -366,7 +366,8 @@ def main(argv=None) -> int:
     ap.add_argument("--root", default=str(REPO), help="the repository (docs/ and docs/measurements/ under it)")
     args = ap.parse_args(argv)
     root = pathlib.Path(args.root)
-    docs = [pathlib.Path(p) for p in args.docs] or [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    readme = [root / "README.md"] if (root / "README.md").is_file() else []
+    docs = [pathlib.Path(p) for p in args.docs] or [*readme, *sorted((root / "docs").glob("*.md"))]
     stale_all, count = [], 0
     try:
         for doc in docs:
