@@ -391,95 +391,154 @@ class LaneScheduler:
         than they can start: eval.procs). A job whose frames or box are bad ends with `error` set
         and the others go on. on_step(num_active) is called after every call (progress bars)."""
         self.warm_up()
-        B, (H, W) = self.batch_size, self.canvas_hw
-        source = iter(jobs)
-        queue: collections.deque = collections.deque()
-        lanes: list[_Lane | None] = [None] * B
-
-        def pull(target):
-            while len(queue) < target:
-                job = next(source, None)
-                if job is None:
-                    return
-                queue.append(job)
-
-        ahead = lookahead + 1 if lookahead > 0 else 0
+        queue = _JobQueue(jobs, lookahead)
+        lanes: list[_Lane | None] = [None] * self.batch_size
         while True:
-            pull(ahead)
-            frames = np.zeros((B, H, W, 3), np.uint8)
-            frame_hw = np.ones((B, 2), np.float32)
-            boxes0 = np.zeros((B, 4), np.float32)
-            keys = np.zeros((B, 2), np.uint32)
-            reset = np.zeros(B, bool)
-            params_changed = False
-            failed: list[LaneResult] = []
-            for b in range(B):
-                lane = lanes[b]
-                if lane is not None:
-                    try:
-                        frame = self._next_frame(lane)
-                    except Exception as exc:   # a bad frame ends this job only
-                        _close(lane.job)
-                        failed.append(LaneResult(lane.job, None, None, _one_line(exc)))
-                        lanes[b] = lane = None
-                    else:
-                        t0 = time.perf_counter()
-                        h, w = lane.job.frame_hw
-                        frames[b, :h, :w] = frame
-                        self.stats["pack_s"] += time.perf_counter() - t0
-                while lane is None:
-                    pull(max(ahead, 1))
-                    if not queue:
-                        break
-                    job = queue.popleft()
-                    try:
-                        lane, frame, box = self._start(job)
-                    except Exception as exc:   # bad box or frame 0: this job fails, the lane tries the next
-                        _close(job)
-                        failed.append(LaneResult(job, None, None, _one_line(exc)))
-                        continue
-                    t0 = time.perf_counter()
-                    h, w = job.frame_hw
-                    frames[b, :h, :w] = frame
-                    frame_hw[b] = (h, w)
-                    boxes0[b] = box
-                    keys[b] = self._key0 if job.key is None else np.asarray(job.key, np.uint32).reshape(2)
-                    reset[b] = True
-                    params_changed |= self._set_lane_params(b, self._job_params if job.params is None else job.params)
-                    lanes[b] = lane
-                    self.stats["pack_s"] += time.perf_counter() - t0
-            yield from failed
+            queue.top_up()
+            inputs = _Inputs.empty(self.batch_size, self.canvas_hw)
+            # jobs that failed while the lanes filled come out first: their results need no call
+            yield from self._fill_lanes(lanes, inputs, queue)
             active = np.array([lane is not None for lane in lanes])
             num_active = int(active.sum())
             if num_active == 0:       # every lane looked for a job and none is left
                 return
-
-            if params_changed:
-                self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
-            t0 = time.perf_counter()
-            self._state, out = self._advance(self._state, frames, frame_hw, boxes0, keys, reset, active,
-                                             self._color_table, self._lane_params_dev)
-            out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
-            elapsed = time.perf_counter() - t0
-            self.stats["device_s"] += elapsed
-            self.stats["calls"] += 1
-            self.stats["lane_frames"] += num_active
-            share = elapsed / num_active
+            out_boxes, share = self._call(inputs, active, num_active)
             if on_step is not None:
                 on_step(num_active)
+            yield from self._record(lanes, inputs.reset, out_boxes, share)
 
-            for b in range(B):
-                lane = lanes[b]
-                if lane is None:
-                    continue
-                if not reset[b]:
-                    lane.boxes[lane.t] = out_boxes[b]
-                lane.times[lane.t] = share
-                lane.t += 1
-                if lane.t == lane.job.num_frames:
-                    lanes[b] = None
-                    _close(lane.job)
-                    yield LaneResult(lane.job, lane.boxes, lane.times, None)
+    def _fill_lanes(self, lanes: list[_Lane | None], inputs: _Inputs, queue: _JobQueue) -> list[LaneResult]:
+        """Prepare one call: each busy lane's next frame goes into `inputs`; a lane that is free, or
+        whose job just failed, takes queued jobs until one starts or the queue runs dry. `lanes` (B
+        entries, None = free) is updated in place. Returns the LaneResults of the jobs that failed
+        (bad frame, refused job, bad frame 0), yielded before the call; their sources are closed."""
+        failed: list[LaneResult] = []
+        for b in range(self.batch_size):
+            if lanes[b] is not None:
+                lanes[b] = self._continue_lane(b, lanes[b], inputs, failed)
+            while lanes[b] is None:
+                job = queue.take()
+                if job is None:
+                    break
+                lanes[b] = self._start_lane(b, job, inputs, failed)
+        return failed
+
+    def _continue_lane(self, b: int, lane: _Lane, inputs: _Inputs, failed: list) -> _Lane | None:
+        """Lane b's next frame into inputs.frames[b] (top-left, the canvas zero around it): the lane,
+        or None when the frame source failed (a bad frame ends this job only: its result goes to `failed`)."""
+        try:
+            frame = self._next_frame(lane)
+        except Exception as exc:   # a bad frame ends this job only
+            failed.append(_failed(lane.job, exc))
+            return None
+        t0 = time.perf_counter()
+        h, w = lane.job.frame_hw
+        inputs.frames[b, :h, :w] = frame
+        self.stats["pack_s"] += time.perf_counter() - t0
+        return lane
+
+    def _start_lane(self, b: int, job: Job, inputs: _Inputs, failed: list) -> _Lane | None:
+        """Start `job` on lane b: its frame 0, real size, box and key go into `inputs`, reset[b] is set
+        and the lane takes the job's numbers. The new lane, or None when the job is refused or its
+        frame 0 fails (its result goes to `failed`; the caller then tries the next job)."""
+        try:
+            lane, frame, box = self._start(job)
+        except Exception as exc:   # bad box or frame 0: this job fails, the lane tries the next
+            failed.append(_failed(job, exc))
+            return None
+        t0 = time.perf_counter()
+        h, w = job.frame_hw
+        inputs.frames[b, :h, :w] = frame
+        inputs.frame_hw[b] = (h, w)
+        inputs.boxes0[b] = box
+        inputs.keys[b] = self._key0 if job.key is None else np.asarray(job.key, np.uint32).reshape(2)
+        inputs.reset[b] = True
+        inputs.params_changed |= self._set_lane_params(b, self._job_params if job.params is None else job.params)
+        self.stats["pack_s"] += time.perf_counter() - t0
+        return lane
+
+    def _call(self, inputs: _Inputs, active: np.ndarray, num_active: int) -> tuple[np.ndarray, float]:
+        """One call of `advance` on `inputs` (active: bool[B]); the state moves on. The lanes' numbers are
+        uploaded first when some lane's changed. Returns (boxes f32[B, 4] on the host, each active lane's
+        share of the call's wall time: the seconds / num_active)."""
+        if inputs.params_changed:
+            self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
+        t0 = time.perf_counter()
+        self._state, out = self._advance(self._state, inputs.frames, inputs.frame_hw, inputs.boxes0, inputs.keys,
+                                         inputs.reset, active, self._color_table, self._lane_params_dev)
+        out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
+        elapsed = time.perf_counter() - t0
+        self.stats["device_s"] += elapsed
+        self.stats["calls"] += 1
+        self.stats["lane_frames"] += num_active
+        return out_boxes, elapsed / num_active
+
+    @staticmethod
+    def _record(lanes: list[_Lane | None], reset: np.ndarray, out_boxes: np.ndarray,
+                share: float) -> Iterator[LaneResult]:
+        """Store the call's box (out_boxes[b]; a lane that was reset keeps row 0, the given box) and time
+        share for each busy lane's frame and move it on; yields the LaneResult of each job that has
+        all its frames, freeing its lane (None in `lanes`) and closing its frame source first."""
+        for b in range(len(lanes)):
+            lane = lanes[b]
+            if lane is None:
+                continue
+            if not reset[b]:
+                lane.boxes[lane.t] = out_boxes[b]
+            lane.times[lane.t] = share
+            lane.t += 1
+            if lane.t == lane.job.num_frames:
+                lanes[b] = None
+                _close(lane.job)
+                yield LaneResult(lane.job, lane.boxes, lane.times, None)
+
+
+@dataclasses.dataclass
+class _Inputs:
+    """The host inputs of one `advance` call (as `advance_fn` names them), for B lanes on an (H, W)
+    canvas: frames uint8[B, H, W, 3], frame_hw f32[B, 2], boxes0 f32[B, 4], keys u32[B, 2], reset
+    bool[B]; params_changed: some lane took new numbers (they must be uploaded before the call)."""
+
+    frames: np.ndarray
+    frame_hw: np.ndarray
+    boxes0: np.ndarray
+    keys: np.ndarray
+    reset: np.ndarray
+    params_changed: bool = False
+
+    @classmethod
+    def empty(cls, batch_size: int, canvas_hw) -> _Inputs:
+        """Zeros (frame_hw ones: a lane that starts nothing still gets a nonzero size)."""
+        B, (H, W) = batch_size, canvas_hw
+        return cls(np.zeros((B, H, W, 3), np.uint8), np.ones((B, 2), np.float32), np.zeros((B, 4), np.float32),
+                   np.zeros((B, 2), np.uint32), np.zeros(B, bool))
+
+
+class _JobQueue:
+    """The jobs of one `LaneScheduler.run`, pulled lazily from the caller's iterable into a FIFO.
+    `ahead` jobs are kept waiting for the lanes: lookahead + 1, or 0 with lookahead=0 (then a job is
+    pulled only when a free lane finds the queue empty)."""
+
+    def __init__(self, jobs: Iterable[Job], lookahead: int):
+        self._source = iter(jobs)
+        self._queue: collections.deque = collections.deque()
+        self.ahead = lookahead + 1 if lookahead > 0 else 0
+
+    def _pull(self, target: int) -> None:
+        while len(self._queue) < target:
+            job = next(self._source, None)
+            if job is None:
+                return
+            self._queue.append(job)
+
+    def top_up(self) -> None:
+        """Pull until `ahead` jobs wait (or the source is used up); done before every call."""
+        self._pull(self.ahead)
+
+    def take(self) -> Job | None:
+        """The next job for a free lane (pulling one when none waits), or None when none is left."""
+        self._pull(max(self.ahead, 1))
+        return self._queue.popleft() if self._queue else None
 
 
 def _check_params(params, rows: TrackerParams, name: str) -> None:
@@ -502,6 +561,12 @@ def _close(job: Job) -> None:
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip() or type(exc).__name__
     return " ".join(text.split())
+
+
+def _failed(job: Job, exc: BaseException) -> LaneResult:
+    """The result of a job that failed with `exc` (its message on one line), its frame source closed first."""
+    _close(job)
+    return LaneResult(job, None, None, _one_line(exc))
 
 
 def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometry: Geometry | None = None,

@@ -72,10 +72,8 @@ def cmd_track(args) -> int:
 
     from .frames import open_source
     from .geometry import geometry_for
-    from .progress import Progress
     from .render import Renderer
-    from .staging import StagedFile
-    from .validation import check_box, check_frame
+    from .validation import check_box
 
     box = parse_box(args.box)
     source = open_source(args.source, accept_damaged=args.accept_damaged_frames)
@@ -83,11 +81,7 @@ def cmd_track(args) -> int:
     cfg = _config(args)
     staged = []
     try:
-        out_file = StagedFile(args.out, "--out")
-        staged.append(out_file)
-        diag_file = StagedFile(args.diagnostics, "--diagnostics") if args.diagnostics else None
-        render_file = StagedFile(args.render, "--render") if args.render else None
-        staged += [f for f in (diag_file, render_file) if f is not None]
+        out_file, diag_file, render_file = _stage_track_outputs(args, staged)
         frames = iter(source)
         try:
             first = next(frames)
@@ -98,49 +92,97 @@ def cmd_track(args) -> int:
         renderer = Renderer(render_file.temp) if render_file else None
         if renderer:
             renderer.add(first, box, text="frame 0")    # opens the video writer before any tracking
-        out_handle = out_file.open()
-        diag = diag_file.open() if diag_file else None
-        written = 0
-        # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
-        with Progress(source.length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
-            try:
-                state = tracker.init(first, box)
-                out_handle.write("%.3f,%.3f,%.3f,%.3f\n" % tuple(box))
-                written = 1
-                header_done = False
-                for t, frame in enumerate(frames, start=1):
-                    check_frame(frame, first.shape[:2], what=f"frame {t}")
-                    state, out = tracker.step(state, frame)
-                    b = np.asarray(out.box_xywh)
-                    out_handle.write("%.3f,%.3f,%.3f,%.3f\n" % tuple(b))
-                    written += 1
-                    if diag is not None:
-                        fields = _scalar_fields(out)
-                        if not header_done:
-                            diag.write("frame," + ",".join(fields) + "\n")
-                            header_done = True
-                        diag.write(f"{t}," + ",".join(f"{float(v):.6g}" for v in fields.values()) + "\n")
-                    if renderer:
-                        renderer.add(frame, b, text=f"frame {t}")
-                    bar.update(1)
-            except KeyboardInterrupt:
-                if renderer:
-                    renderer.close()
-                for f in staged:
-                    f.commit()
-                print(f"\ninterrupted: {written} boxes written to {out_file.path}", file=sys.stderr)
-                return 130
-        if renderer:
-            renderer.close()
-        for f in staged:
-            f.commit()
+        outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer)
+        if _track_frames(tracker, first, box, frames, source.length, outputs, out_file.path,
+                         finish=lambda: _finish_track(renderer, staged)):
+            return 130
+        _finish_track(renderer, staged)
     finally:
         for f in staged:
             f.discard()            # no-op after commit
     damaged = f", {source.damaged} damaged frames tracked" if source.damaged else ""
-    print(f"{written} boxes written to {out_file.path}" + (f", video {args.render}" if args.render else "")
+    print(f"{outputs.written} boxes written to {out_file.path}" + (f", video {args.render}" if args.render else "")
           + damaged)
     return 0
+
+
+def _stage_track_outputs(args, staged: list) -> tuple:
+    """(out, diagnostics, render) StagedFiles of `track` (the last two None when not asked for). Each
+    is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
+    made before a later one fails its checks."""
+    from .staging import StagedFile
+    out_file = StagedFile(args.out, "--out")
+    staged.append(out_file)
+    diag_file = render_file = None
+    if args.diagnostics:
+        diag_file = StagedFile(args.diagnostics, "--diagnostics")
+        staged.append(diag_file)
+    if args.render:
+        render_file = StagedFile(args.render, "--render")
+        staged.append(render_file)
+    return out_file, diag_file, render_file
+
+
+class _TrackOutputs:
+    """Where `track` writes each frame: one 'x,y,w,h' line ('%.3f') in the boxes file, one row of
+    every scalar StepOutput field in the diagnostics CSV (its header from frame 1), the annotated
+    frame to the renderer. `written` counts the box lines (the Ctrl-C and final messages print it)."""
+
+    def __init__(self, boxes, diagnostics, renderer):
+        self.boxes, self.diagnostics, self.renderer = boxes, diagnostics, renderer
+        self.written = 0
+        self._header_done = False
+
+    def box(self, box) -> None:
+        self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % tuple(box))
+        self.written += 1
+
+    def frame(self, t: int, frame: np.ndarray, out) -> None:
+        """Frame t >= 1 and the StepOutput the tracker gave for it."""
+        b = np.asarray(out.box_xywh)
+        self.box(b)
+        if self.diagnostics is not None:
+            fields = _scalar_fields(out)
+            if not self._header_done:
+                self.diagnostics.write("frame," + ",".join(fields) + "\n")
+                self._header_done = True
+            self.diagnostics.write(f"{t}," + ",".join(f"{float(v):.6g}" for v in fields.values()) + "\n")
+        if self.renderer:
+            self.renderer.add(frame, b, text=f"frame {t}")
+
+
+def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, outputs: _TrackOutputs, out_path,
+                  finish) -> bool:
+    """Initialise on `first` (uint8[h, w, 3]) and `box` (f32[4]), then step through the rest of
+    `frames`, each checked to have frame 0's size, writing every box to `outputs`. On Ctrl-C:
+    `finish()` (keep what was written) and the 'interrupted' message naming `out_path`, both while
+    the bar is still open, then True; False when every frame was tracked. Other errors propagate."""
+    from .progress import Progress
+    from .validation import check_frame
+
+    # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
+    with Progress(length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
+        try:
+            state = tracker.init(first, box)
+            outputs.box(box)
+            for t, frame in enumerate(frames, start=1):
+                check_frame(frame, first.shape[:2], what=f"frame {t}")
+                state, out = tracker.step(state, frame)
+                outputs.frame(t, frame, out)
+                bar.update(1)
+        except KeyboardInterrupt:
+            finish()
+            print(f"\ninterrupted: {outputs.written} boxes written to {out_path}", file=sys.stderr)
+            return True
+    return False
+
+
+def _finish_track(renderer, staged: list) -> None:
+    """Close the video and rename every staged output into place."""
+    if renderer:
+        renderer.close()
+    for f in staged:
+        f.commit()
 
 
 # ----------------------------------------------------------------------------- demo

@@ -153,10 +153,16 @@ def test_track_with_unwritable_render_leaves_existing_out_untouched(clip, tmp_pa
     out = tmp_path / "boxes.txt"
     out.write_text(PRECIOUS)
     render = read_only_folder(tmp_path) / "video.mp4"
-    rc = cli.main(["track", str(folder), "--box", box, "--out", str(out), "--render", str(render)])
+    diag = tmp_path / "diag" / "d.csv"
+    diag.parent.mkdir()
+    rc = cli.main(["track", str(folder), "--box", box, "--out", str(out), "--diagnostics", str(diag),
+                   "--render", str(render)])
     assert rc == 2
     _one_error_line(capsys, "--render")
     assert out.read_text() == PRECIOUS
+    # the outputs staged before --render failed its check are discarded: no hidden temporary is left
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    assert list(diag.parent.iterdir()) == []
 
 
 def test_track_with_a_bad_frame_in_the_middle_leaves_existing_out_untouched(clip, tmp_path, capsys):

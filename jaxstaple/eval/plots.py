@@ -30,6 +30,7 @@ import pathlib
 import zlib
 from collections.abc import Iterable
 from collections.abc import Sequence as Seq
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -246,30 +247,57 @@ def _dashed_polyline(img, pts, color, thickness, dash=10, gap=6):
                 left = float(dash if on else gap)
 
 
+class _Axes(NamedTuple):
+    """The plot area of the OpenCV canvas: pixel corners (x0, y0) top-left and (x1, y1) bottom-right,
+    and the data ranges xlim, ylim they show."""
+
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    xlim: tuple[float, float]
+    ylim: tuple[float, float]
+
+    def px(self, xv, yv):
+        """Data coordinates (scalars or arrays) -> float64 pixel coordinates (u, v); v grows downwards."""
+        u = self.x0 + (np.asarray(xv, dtype=np.float64) - self.xlim[0]) / (self.xlim[1] - self.xlim[0]) * (self.x1 - self.x0)
+        v = self.y1 - (np.asarray(yv, dtype=np.float64) - self.ylim[0]) / (self.ylim[1] - self.ylim[0]) * (self.y1 - self.y0)
+        return u, v
+
+
 def draw_plot(curves: Seq[Curve], *, title: str, xlabel: str, ylabel: str, xlim: tuple[float, float],
               xticks, ylim: tuple[float, float] = (0.0, 1.0), yticks=None, legend_loc: str = "lower right",
               tick_format: str = "{:g}", marked_note: str = MARKED_NOTE) -> np.ndarray:
     """Draw the curves, sorted by score (best first), on a white uint8[H, W, 3] BGR canvas (OpenCV)."""
     img = np.full((_HEIGHT, _WIDTH, 3), 255, dtype=np.uint8)
-    x0, y0 = _MARGIN_L, _MARGIN_T
-    x1, y1 = _WIDTH - _MARGIN_R, _HEIGHT - _MARGIN_B
+    axes = _Axes(_MARGIN_L, _MARGIN_T, _WIDTH - _MARGIN_R, _HEIGHT - _MARGIN_B, xlim, ylim)
     yticks = np.linspace(ylim[0], ylim[1], 11) if yticks is None else yticks
+    _cv_grid(img, axes, xticks, yticks, tick_format)
+    _cv_labels(img, axes, title, xlabel, ylabel)
+    ordered = _ordered(_with_colours(curves))
+    _cv_curves(img, axes, ordered)
+    if ordered:
+        _cv_legend(img, axes, ordered, legend_loc, marked_note)
+    return img
 
-    def px(xv, yv):
-        u = x0 + (np.asarray(xv, dtype=np.float64) - xlim[0]) / (xlim[1] - xlim[0]) * (x1 - x0)
-        v = y1 - (np.asarray(yv, dtype=np.float64) - ylim[0]) / (ylim[1] - ylim[0]) * (y1 - y0)
-        return u, v
 
-    # grid and ticks
+def _bgr(c: Curve) -> tuple[int, int, int]:
+    r, g, b = c.colour
+    return (b, g, r)
+
+
+def _cv_grid(img: np.ndarray, axes: _Axes, xticks, yticks, tick_format: str) -> None:
+    """Light grid lines, tick marks and tick labels (x: `tick_format`, y: one decimal), then the frame."""
+    x0, y0, x1, y1 = axes.x0, axes.y0, axes.x1, axes.y1
     for t in xticks:
-        u, _ = px(t, ylim[0])
+        u, _ = axes.px(t, axes.ylim[0])
         cv2.line(img, (int(round(u)), y0), (int(round(u)), y1), (225, 225, 225), 1, cv2.LINE_AA)
         cv2.line(img, (int(round(u)), y1), (int(round(u)), y1 + 6), (0, 0, 0), 1, cv2.LINE_AA)
         label = tick_format.format(t)
         w, h, _ = _text_size(label, 0.5)
         _text(img, label, (u - w / 2, y1 + 10 + h + 2), 0.5)
     for t in yticks:
-        _, v = px(xlim[0], t)
+        _, v = axes.px(axes.xlim[0], t)
         cv2.line(img, (x0, int(round(v))), (x1, int(round(v))), (225, 225, 225), 1, cv2.LINE_AA)
         cv2.line(img, (x0 - 6, int(round(v))), (x0, int(round(v))), (0, 0, 0), 1, cv2.LINE_AA)
         label = f"{t:.1f}"
@@ -277,7 +305,11 @@ def draw_plot(curves: Seq[Curve], *, title: str, xlabel: str, ylabel: str, xlim:
         _text(img, label, (x0 - 10 - w, v + h / 2), 0.5)
     cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 0), 1, cv2.LINE_AA)
 
-    # title and axis labels
+
+def _cv_labels(img: np.ndarray, axes: _Axes, title: str, xlabel: str, ylabel: str) -> None:
+    """The bold title centred over the canvas, the x label under the axis, the y label beside it
+    (putText draws only horizontal text: the label is drawn on a strip that is then rotated)."""
+    x0, y0, x1, y1 = axes.x0, axes.y0, axes.x1, axes.y1
     w, h, _ = _text_size(title, 0.7, 2)
     _text(img, title, ((_WIDTH - w) / 2, y0 - 22), 0.7, thickness=2)
     w, h, _ = _text_size(xlabel, 0.6)
@@ -289,53 +321,52 @@ def draw_plot(curves: Seq[Curve], *, title: str, xlabel: str, ylabel: str, xlim:
     top = max(0, y0 + (y1 - y0 - strip.shape[0]) // 2)
     img[top:top + strip.shape[0], 16:16 + strip.shape[1]] = strip
 
-    ordered = _ordered(_with_colours(curves))
 
-    def bgr(c: Curve):
-        r, g, b = c.colour
-        return (b, g, r)
-
-    # curves: best drawn last so it stays on top, the highlighted one above all
+def _cv_curves(img: np.ndarray, axes: _Axes, ordered: list[Curve]) -> None:
+    """Every curve with two or more non-NaN points, y clipped to ylim, solid or dashed (`marked`);
+    painted in `_draw_order` so the best stays on top and the highlighted one above all."""
     for curve in _draw_order(ordered):
         keep = ~np.isnan(curve.y)
         if keep.sum() < 2:
             continue
-        u, v = px(curve.x[keep], np.clip(curve.y[keep], ylim[0], ylim[1]))
+        u, v = axes.px(curve.x[keep], np.clip(curve.y[keep], axes.ylim[0], axes.ylim[1]))
         pts = np.stack([u, v], axis=1)
         width = _HIGHLIGHT_PX if curve.highlight else _LINE_PX
         if curve.marked:
-            _dashed_polyline(img, pts, bgr(curve), width)
+            _dashed_polyline(img, pts, _bgr(curve), width)
         else:
-            cv2.polylines(img, [np.round(pts).astype(np.int32)], False, bgr(curve), width, cv2.LINE_AA)
+            cv2.polylines(img, [np.round(pts).astype(np.int32)], False, _bgr(curve), width, cv2.LINE_AA)
 
-    # legend
-    if ordered:
-        scale, row = 0.52, 24
-        note = marked_note if any(c.marked for c in ordered) and marked_note else ""
-        widths = [_text_size(c.legend, scale, 2 if c.highlight else 1)[0] for c in ordered]
-        if note:
-            widths.append(_text_size(note, 0.45)[0] - 44)
-        box_w = max(widths) + 62
-        box_h = row * (len(ordered) + (1 if note else 0)) + 12
-        lx = x1 - box_w - 10 if legend_loc.endswith("right") else x0 + 10
-        ly = y1 - box_h - 10 if legend_loc.startswith("lower") else y0 + 10
-        cv2.rectangle(img, (lx, ly), (lx + box_w, ly + box_h), (255, 255, 255), -1)
-        cv2.rectangle(img, (lx, ly), (lx + box_w, ly + box_h), (0, 0, 0), 1, cv2.LINE_AA)
-        for i, curve in enumerate(ordered):
-            cy = ly + 6 + row * i + row // 2
-            width = _HIGHLIGHT_PX if curve.highlight else _LINE_PX
-            pts = np.array([[lx + 10, cy], [lx + 46, cy]], dtype=np.float64)
-            if curve.marked:
-                _dashed_polyline(img, pts, bgr(curve), width, dash=8, gap=5)
-            else:
-                cv2.line(img, (lx + 10, cy), (lx + 46, cy), bgr(curve), width, cv2.LINE_AA)
-            _, h, _ = _text_size(curve.legend, scale)
-            _text(img, curve.legend, (lx + 54, cy + h / 2), scale, thickness=2 if curve.highlight else 1)
-        if note:
-            cy = ly + 6 + row * len(ordered) + row // 2
-            _, h, _ = _text_size(note, 0.45)
-            _text(img, note, (lx + 10, cy + h / 2), 0.45, color=(80, 80, 80))
-    return img
+
+def _cv_legend(img: np.ndarray, axes: _Axes, ordered: list[Curve], legend_loc: str, marked_note: str) -> None:
+    """The legend box in the `legend_loc` corner of the axes ('lower right', 'upper left', ...): one
+    row per curve in `ordered` (a line sample and 'name [score]', bold when highlighted), then
+    `marked_note` in grey when some curve is marked and the note is not empty."""
+    scale, row = 0.52, 24
+    note = marked_note if any(c.marked for c in ordered) and marked_note else ""
+    widths = [_text_size(c.legend, scale, 2 if c.highlight else 1)[0] for c in ordered]
+    if note:
+        widths.append(_text_size(note, 0.45)[0] - 44)    # the note starts at the line sample, 44 px left of the names
+    box_w = max(widths) + 62
+    box_h = row * (len(ordered) + (1 if note else 0)) + 12
+    lx = axes.x1 - box_w - 10 if legend_loc.endswith("right") else axes.x0 + 10
+    ly = axes.y1 - box_h - 10 if legend_loc.startswith("lower") else axes.y0 + 10
+    cv2.rectangle(img, (lx, ly), (lx + box_w, ly + box_h), (255, 255, 255), -1)
+    cv2.rectangle(img, (lx, ly), (lx + box_w, ly + box_h), (0, 0, 0), 1, cv2.LINE_AA)
+    for i, curve in enumerate(ordered):
+        cy = ly + 6 + row * i + row // 2
+        width = _HIGHLIGHT_PX if curve.highlight else _LINE_PX
+        pts = np.array([[lx + 10, cy], [lx + 46, cy]], dtype=np.float64)
+        if curve.marked:
+            _dashed_polyline(img, pts, _bgr(curve), width, dash=8, gap=5)
+        else:
+            cv2.line(img, (lx + 10, cy), (lx + 46, cy), _bgr(curve), width, cv2.LINE_AA)
+        _, h, _ = _text_size(curve.legend, scale)
+        _text(img, curve.legend, (lx + 54, cy + h / 2), scale, thickness=2 if curve.highlight else 1)
+    if note:
+        cy = ly + 6 + row * len(ordered) + row // 2
+        _, h, _ = _text_size(note, 0.45)
+        _text(img, note, (lx + 10, cy + h / 2), 0.45, color=(80, 80, 80))
 
 
 def save_plot(path, img: np.ndarray) -> pathlib.Path:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import os
 import pathlib
 import sys
@@ -183,6 +184,21 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     lost actor's sequences are retried on the others first).
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
+    trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address)
+    specs = _resolve_trackers(trackers, config_overrides)
+    _check_shard(shard, batch_size)
+    seqs, load_failures = _load_selected(root, out, format, sequences)
+    with results.exclusive_out(out):
+        return _evaluate_loaded(root, out, format, specs, seqs, load_failures, batch_size=batch_size,
+                                shard=shard, progress=progress, workers=workers, report=report, procs=procs,
+                                accept_damaged=accept_damaged_frames, engine=engine, address=address)
+
+
+def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address):
+    """`evaluate`'s checks of its plain arguments, in this order: the root is a folder, the format is
+    known, some tracker is named, B >= 1, procs, engine and address (UsageError, one line, for the first
+    that fails). Returns (tracker names: list[str], batch_size (default `default_batch_size()`, else as
+    given), procs: int)."""
     if not root.is_dir():
         raise UsageError(f"dataset root {root} is not a folder")
     if format != "auto" and format not in format_names():
@@ -197,6 +213,12 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     if int(batch_size) < 1:
         raise UsageError(f"batch size must be >= 1, got {batch_size}")
     procs = parse_procs(procs)
+    _check_engine(engine, address)
+    return trackers, batch_size, procs
+
+
+def _check_engine(engine: str, address) -> None:
+    """UsageError unless engine is 'local' or 'ray', an address comes only with 'ray', and Ray imports."""
     if engine not in ("local", "ray"):
         raise UsageError(f"engine must be 'local' or 'ray', got {engine!r}")
     if address is not None and engine != "ray":
@@ -205,9 +227,10 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
         from .ray_engine import RAY_MISSING, ray_available
         if not ray_available():
             raise UsageError(RAY_MISSING)
-    if isinstance(sequences, str):
-        sequences = [s for s in sequences.split(",") if s.strip()]
-    specs = _resolve_trackers(trackers, config_overrides)
+
+
+def _check_shard(shard: bool, batch_size) -> None:
+    """With shard, UsageError unless B is a multiple of the local device count (imports jax only then)."""
     if shard:
         import jax
         n = len(jax.local_devices())
@@ -215,20 +238,26 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
             raise UsageError(f"--shard needs the batch size to be a multiple of the {n} local devices, "
                              f"got {batch_size}")
 
+
+def _load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> tuple[list, list]:
+    """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
+    or 'a,b,...'), after checking that OUT is not a file; UsageError when the dataset as a whole
+    cannot be read, or OUT cannot be written."""
+    if isinstance(sequences, str):
+        sequences = [s for s in sequences.split(",") if s.strip()]
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file; name a folder")
     seqs, load_failures = load_dataset(root, format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
         raise UsageError(load_failures[0].message)        # the dataset as a whole cannot be read
     writable_folder(out, "--out")      # before the first frame is tracked, not after the first sequence
-    with results.exclusive_out(out):
-        return _evaluate_loaded(root, out, format, specs, seqs, load_failures, batch_size=batch_size,
-                                shard=shard, progress=progress, workers=workers, report=report, procs=procs,
-                                accept_damaged=accept_damaged_frames, engine=engine, address=address)
+    return seqs, load_failures
 
 
 def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_size, shard, progress, workers,
                      report, procs, accept_damaged, engine="local", address=None) -> dict:
+    """The body of `evaluate` once OUT is held: every tracker of `specs` in turn over the sequences
+    whose result it lacks, on one decoding pool, then the report. Returns `evaluate`'s summary."""
     summary = {"root": str(root), "out": str(out), "format": format, "trackers": {},
                "load_failures": [{"name": f.name, "message": f.message} for f in load_failures],
                "failed": [f"{f.name}: {f.message}" for f in load_failures],
@@ -242,29 +271,12 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="decode") as pool:
         for spec in specs:
             todo = [s for s in seqs if not results.is_done(out, spec.name, s)]
-            entry = {"done": [], "skipped": [s.name for s in seqs if s not in todo], "failed": {},
-                     "damaged": {}, "frames": 0, "seconds": 0.0, "compile_s": 0.0, "stats": {}}
-            summary["trackers"][spec.name] = entry
+            entry = summary["trackers"][spec.name] = _new_entry(seqs, todo)
             if todo and sizes is None:
                 # every selected sequence, done or not, so that a rerun uses the same canvas (and program)
                 sizes, size_errors = first_frame_sizes(pool, seqs)
             bar = SequenceProgress(spec.name, len(todo), enabled=progress)
-
-            def record(seq, boxes, times, error, written=False, damaged=0, entry=entry, spec=spec, bar=bar):
-                if error is not None:
-                    entry["failed"][seq.name] = error
-                    summary["failed"].append(f"{spec.name}/{seq.name}: {error}")
-                    bar.note(f"error: {spec.name}/{seq.name}: {error}")
-                    bar.update(failed=1)
-                    return
-                if not written:            # a worker process writes its own result files
-                    results.write_result(out, spec.name, seq, boxes, times)
-                entry["done"].append(seq.name)
-                if damaged:
-                    entry["damaged"][seq.name] = int(damaged)
-                    bar.note(f"warning: {spec.name}/{seq.name}: tracked {damaged} damaged frames")
-                bar.update(done=1)
-
+            record = functools.partial(_record, out, summary, entry, spec, bar)
             runnable = []
             for seq in todo:
                 if seq.name in size_errors:
@@ -272,28 +284,10 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
                 else:
                     runnable.append(seq)
             t0 = time.perf_counter()
-            if runnable and spec.config is not None and engine == "ray":
-                from .ray_engine import run_ray
-                canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
-                entry["stats"] = run_ray(spec.name, spec.config, runnable, sizes, canvas, out, address=address,
-                                         num_workers=procs if procs > 1 else None, batch_size=int(batch_size),
-                                         shard=shard, decode_threads=proc_workers, progress=bar, record=record,
-                                         accept_damaged=accept_damaged)
-            elif runnable and spec.config is not None and min(procs, len(runnable)) > 1:
-                from .procs import run_workers
-                canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
-                entry["stats"] = run_workers(spec.name, spec.config, runnable, sizes, canvas, out, procs=procs,
-                                             batch_size=int(batch_size), shard=shard,
-                                             decode_threads=proc_workers, progress=bar, record=record,
-                                             accept_damaged=accept_damaged)
-            elif runnable and spec.config is not None:
-                canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
-                entry["stats"] = _run_batched(spec, runnable, sizes, canvas, out, pool, batch_size=int(batch_size),
-                                              shard=shard, progress=bar, record=record,
-                                              accept_damaged=accept_damaged)
-            elif runnable:
-                entry["stats"] = run_baselines(spec.factory, runnable, sizes, pool, progress=bar, record=record,
-                                               accept_damaged=accept_damaged)
+            if runnable:
+                entry["stats"] = _run_tracker(spec, runnable, sizes, out, pool, bar, record, batch_size=batch_size,
+                                              shard=shard, procs=procs, decode_threads=proc_workers,
+                                              accept_damaged=accept_damaged, engine=engine, address=address)
             entry["compile_s"] = float(entry["stats"].get("warm_up_s", 0.0))
             entry["seconds"] = time.perf_counter() - t0 - entry["compile_s"]
             entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
@@ -302,6 +296,57 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
         # every tracker with results under OUT, not only this run's: a report never loses one
         summary["report"], summary["report_error"] = report_or_error(out, root, format)
     return summary
+
+
+def _new_entry(seqs, todo) -> dict:
+    """One tracker's summary entry before it runs: the sequences not in `todo` are skipped (complete)."""
+    return {"done": [], "skipped": [s.name for s in seqs if s not in todo], "failed": {},
+            "damaged": {}, "frames": 0, "seconds": 0.0, "compile_s": 0.0, "stats": {}}
+
+
+def _record(out, summary: dict, entry: dict, spec: _TrackerSpec, bar, seq, boxes, times, error, written=False,
+            damaged=0) -> None:
+    """What every engine calls as a sequence of `spec` ends (bound to the first five by `partial`):
+    record(seq, boxes f32[T, 4], times f64[T], None[, damaged=N]) writes the result (unless a worker
+    process wrote it: written=True) and counts it done; record(seq, None, None, message) counts it failed."""
+    if error is not None:
+        entry["failed"][seq.name] = error
+        summary["failed"].append(f"{spec.name}/{seq.name}: {error}")
+        bar.note(f"error: {spec.name}/{seq.name}: {error}")
+        bar.update(failed=1)
+        return
+    if not written:            # a worker process writes its own result files
+        results.write_result(out, spec.name, seq, boxes, times)
+    entry["done"].append(seq.name)
+    if damaged:
+        entry["damaged"][seq.name] = int(damaged)
+        bar.note(f"warning: {spec.name}/{seq.name}: tracked {damaged} damaged frames")
+    bar.update(done=1)
+
+
+def _run_tracker(spec: _TrackerSpec, runnable: list, sizes: dict, out, pool, bar, record, *, batch_size, shard,
+                 procs, decode_threads, accept_damaged, engine, address) -> dict:
+    """Track `runnable` with one tracker on the engine it takes: a jaxstaple preset on Ray (engine
+    'ray'), on worker processes (procs > 1 and more than one sequence) or here in lanes; an OpenCV
+    baseline here, one sequence after another. Results go through `record`; returns the engine's stats."""
+    if spec.config is None:
+        return run_baselines(spec.factory, runnable, sizes, pool, progress=bar, record=record,
+                             accept_damaged=accept_damaged)
+    # one canvas of the largest first frame of every selected sequence (sizes), done or not
+    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    if engine == "ray":
+        from .ray_engine import run_ray
+        return run_ray(spec.name, spec.config, runnable, sizes, canvas, out, address=address,
+                       num_workers=procs if procs > 1 else None, batch_size=int(batch_size),
+                       shard=shard, decode_threads=decode_threads, progress=bar, record=record,
+                       accept_damaged=accept_damaged)
+    if min(procs, len(runnable)) > 1:
+        from .procs import run_workers
+        return run_workers(spec.name, spec.config, runnable, sizes, canvas, out, procs=procs,
+                           batch_size=int(batch_size), shard=shard, decode_threads=decode_threads, progress=bar,
+                           record=record, accept_damaged=accept_damaged)
+    return _run_batched(spec, runnable, sizes, canvas, out, pool, batch_size=int(batch_size), shard=shard,
+                        progress=bar, record=record, accept_damaged=accept_damaged)
 
 
 def _note(enabled: bool, message: str):

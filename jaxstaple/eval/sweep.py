@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import itertools
 import json
 import pathlib
@@ -339,42 +340,23 @@ def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
 
 def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size, shard, progress, workers,
          accept_damaged, report) -> dict:
+    """The body of `sweep` once OUT is held: OUT/sweep.json, then every (setting, sequence) pair not done
+    yet through one GeometryScheduler, each result written as it ends, then the report. Returns the
+    summary `sweep` documents."""
     import os
 
-    from ..batch import GeometryScheduler, Job
-    from ..frames import FrameReader, first_frame_sizes, read_ahead_depth
+    from ..frames import first_frame_sizes
     from ..progress import SequenceProgress
     from .report import report_or_error
 
     _write_manifest(out, tracker, points)
-    summary = {"root": str(root), "out": str(out), "format": format, "tracker": tracker,
-               "settings": [{"name": p.name, "values": p.values, "done": [], "skipped": [], "failed": {}}
-                            for p in points],
-               "load_failures": [{"name": f.name, "message": f.message} for f in load_failures],
-               "failed": [f"{f.name}: {f.message}" for f in load_failures], "frames": 0, "seconds": 0.0,
-               "compile_s": 0.0, "programs": 0, "traces": 0, "stats": {}, "report": None, "report_error": None}
+    summary = _new_summary(root, out, format, tracker, points, load_failures)
     entries = {p.name: e for p, e in zip(points, summary["settings"])}
-    todo = []                                   # (setting, sequence), sequence by sequence, longest first
-    for seq in sorted(seqs, key=lambda s: (-s.num_frames, s.name)):
-        for p in points:
-            if results.is_done(out, p.name, seq):
-                entries[p.name]["skipped"].append(seq.name)
-            else:
-                todo.append((p, seq))
+    todo = _todo(out, points, seqs, entries)
     bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=progress)
     for f in load_failures:
         bar.note(f"error: {f.name}: {f.message}")
-
-    def record(p, seq, error=None):
-        if error is not None:
-            entries[p.name]["failed"][seq.name] = error
-            summary["failed"].append(f"{p.name}/{seq.name}: {error}")
-            bar.note(f"error: {p.name}/{seq.name}: {error}")
-            bar.update(failed=1)
-        else:
-            entries[p.name]["done"].append(seq.name)
-            bar.update(done=1)
-
+    record = functools.partial(_record, summary, entries, bar)
     workers = workers or min(4, os.cpu_count() or 1)
     t0 = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="decode") as pool:
@@ -386,48 +368,115 @@ def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size,
             else:
                 runnable.append((p, seq))
         if runnable:
-            canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
-            # the preset itself: every setting has its static part (only traced numbers are swept)
-            scheduler = GeometryScheduler(points[0].config, batch_size=batch_size, canvas_hw=canvas, shard=shard)
-            distinct = {s.name: s for _, s in runnable}.values()
-            compile_s = scheduler.warm_up([(s.init_box_xywh, sizes[s.name]) for s in distinct])
-            summary["compile_s"] = compile_s
-            bar.restart()
-            if compile_s > 1.0:
-                bar.note(f"sweep {tracker}: compiled {scheduler.num_programs} program(s) for {len(points)} settings "
-                         f"(B={batch_size}, canvas {canvas[1]}x{canvas[0]}) in {compile_s:.1f} s")
-            depth = read_ahead_depth(batch_size)
-            shares: dict = {}
-
-            def share_of(seq):
-                if seq.name not in shares:
-                    def open_reader(start, seq=seq):
-                        return FrameReader(pool, seq.frame_paths[start:], sizes[seq.name], rgb=True, depth=depth,
-                                           accept_damaged=accept_damaged)
-                    shares[seq.name] = _SharedFrames(open_reader, max_lag=max(depth, 2))
-                return shares[seq.name]
-
-            def jobs():
-                for p, seq in runnable:
-                    yield Job(f"{p.name}/{seq.name}", share_of(seq).consumer(), sizes[seq.name], seq.init_box_xywh,
-                              seq.num_frames, payload=(p, seq), params=p.config.params())
-
-            for res in scheduler.run(jobs(), on_step=lambda n: bar.update(frames=n)):
-                p, seq = res.job.payload
-                if res.error:
-                    record(p, seq, res.error)
-                    continue
-                results.write_result(out, p.name, seq, res.boxes_xywh, res.times_s)
-                summary["frames"] += seq.num_frames
-                if res.job.frames.damaged:
-                    bar.note(f"warning: {p.name}/{seq.name}: tracked {res.job.frames.damaged} damaged frames")
-                record(p, seq)
-            summary["stats"] = dict(scheduler.stats)
-            summary["programs"] = scheduler.num_programs
-            summary["traces"] = scheduler.num_traces
-            summary["decoders"] = sum(s.readers_opened for s in shares.values())
+            _track_grid(out, tracker, points, runnable, sizes, pool, summary, bar, record, batch_size=batch_size,
+                        shard=shard, accept_damaged=accept_damaged)
     summary["seconds"] = time.perf_counter() - t0 - summary["compile_s"]
     bar.close()
     if report:
         summary["report"], summary["report_error"] = report_or_error(out, root, format)
     return summary
+
+
+def _new_summary(root, out, format, tracker, points: list[Setting], load_failures) -> dict:
+    """`sweep`'s summary before any work: one entry per setting (done, skipped, failed empty), the
+    dataset's load failures listed, the counts zero."""
+    return {"root": str(root), "out": str(out), "format": format, "tracker": tracker,
+            "settings": [{"name": p.name, "values": p.values, "done": [], "skipped": [], "failed": {}}
+                         for p in points],
+            "load_failures": [{"name": f.name, "message": f.message} for f in load_failures],
+            "failed": [f"{f.name}: {f.message}" for f in load_failures], "frames": 0, "seconds": 0.0,
+            "compile_s": 0.0, "programs": 0, "traces": 0, "stats": {}, "report": None, "report_error": None}
+
+
+def _todo(out, points: list[Setting], seqs, entries: dict) -> list:
+    """The (setting, sequence) pairs to track, sequence by sequence (longest first, then by name), each
+    sequence's settings in grid order, so one sequence's settings can share its decoder. A pair whose
+    result file is complete is left out and listed as skipped in entries[setting name]."""
+    todo = []
+    for seq in sorted(seqs, key=lambda s: (-s.num_frames, s.name)):
+        for p in points:
+            if results.is_done(out, p.name, seq):
+                entries[p.name]["skipped"].append(seq.name)
+            else:
+                todo.append((p, seq))
+    return todo
+
+
+def _record(summary: dict, entries: dict, bar, p: Setting, seq, error: str | None = None) -> None:
+    """Count one pair as done, or as failed with `error` (listed in the summary and noted on the bar)."""
+    if error is not None:
+        entries[p.name]["failed"][seq.name] = error
+        summary["failed"].append(f"{p.name}/{seq.name}: {error}")
+        bar.note(f"error: {p.name}/{seq.name}: {error}")
+        bar.update(failed=1)
+    else:
+        entries[p.name]["done"].append(seq.name)
+        bar.update(done=1)
+
+
+def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict, pool, summary: dict, bar, record,
+                *, batch_size, shard, accept_damaged) -> None:
+    """Track the `runnable` (setting, sequence) pairs as jobs of one GeometryScheduler on a canvas of
+    the largest first frame in `sizes` ({name: (h, w)}), writing each result as it ends. Fills the
+    summary's compile_s, stats, programs, traces and decoders."""
+    from ..frames import read_ahead_depth
+    scheduler = _compiled_scheduler(tracker, points, runnable, sizes, summary, bar, batch_size=batch_size,
+                                    shard=shard)
+    share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(batch_size), accept_damaged)
+    for res in scheduler.run(_jobs(runnable, sizes, share_of), on_step=lambda n: bar.update(frames=n)):
+        p, seq = res.job.payload
+        if res.error:
+            record(p, seq, res.error)
+            continue
+        results.write_result(out, p.name, seq, res.boxes_xywh, res.times_s)
+        summary["frames"] += seq.num_frames
+        if res.job.frames.damaged:
+            bar.note(f"warning: {p.name}/{seq.name}: tracked {res.job.frames.damaged} damaged frames")
+        record(p, seq)
+    summary["stats"] = dict(scheduler.stats)
+    summary["programs"] = scheduler.num_programs
+    summary["traces"] = scheduler.num_traces
+    summary["decoders"] = sum(s.readers_opened for s in shares.values())
+
+
+def _compiled_scheduler(tracker, points: list[Setting], runnable: list, sizes: dict, summary: dict, bar, *,
+                        batch_size, shard):
+    """A GeometryScheduler for the grid with every program the runnable pairs need compiled (their
+    seconds in summary["compile_s"], noted when over 1 s), and the bar's clock restarted after it."""
+    from ..batch import GeometryScheduler
+    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    # the preset itself: every setting has its static part (only traced numbers are swept)
+    scheduler = GeometryScheduler(points[0].config, batch_size=batch_size, canvas_hw=canvas, shard=shard)
+    distinct = {s.name: s for _, s in runnable}.values()
+    compile_s = scheduler.warm_up([(s.init_box_xywh, sizes[s.name]) for s in distinct])
+    summary["compile_s"] = compile_s
+    bar.restart()
+    if compile_s > 1.0:
+        bar.note(f"sweep {tracker}: compiled {scheduler.num_programs} program(s) for {len(points)} settings "
+                 f"(B={batch_size}, canvas {canvas[1]}x{canvas[0]}) in {compile_s:.1f} s")
+    return scheduler
+
+
+def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
+    """(share_of, shares): share_of(seq) is the one `_SharedFrames` of a sequence, made on first use
+    (RGB FrameReaders `depth` frames ahead on `pool`); shares {name: _SharedFrames} holds those made."""
+    from ..frames import FrameReader
+    shares: dict = {}
+
+    def share_of(seq) -> _SharedFrames:
+        if seq.name not in shares:
+            def open_reader(start, seq=seq):
+                return FrameReader(pool, seq.frame_paths[start:], sizes[seq.name], rgb=True, depth=depth,
+                                   accept_damaged=accept_damaged)
+            shares[seq.name] = _SharedFrames(open_reader, max_lag=max(depth, 2))
+        return shares[seq.name]
+    return share_of, shares
+
+
+def _jobs(runnable: list, sizes: dict, share_of) -> Iterator:
+    """One lane-scheduler Job per (setting, sequence) pair, made as the scheduler pulls it: named
+    '<setting>/<seq>', reading frames from the sequence's shared decoder, with the setting's numbers."""
+    from ..batch import Job
+    for p, seq in runnable:
+        yield Job(f"{p.name}/{seq.name}", share_of(seq).consumer(), sizes[seq.name], seq.init_box_xywh,
+                  seq.num_frames, payload=(p, seq), params=p.config.params())
