@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import warnings
 
 import cv2
 import numpy as np
@@ -273,6 +274,24 @@ def test_uav123_10fps_and_uav20l(tmp_path):
     write_boxes(flat / "anno" / "building5.txt", boxes(3))
     assert detect_format(flat) == "uav123_10fps"
     assert load_one(flat, "auto", "building5").num_frames == 3
+
+
+def test_a_flat_uav_copy_read_as_uav123_by_default_says_so(tmp_path):
+    """A flat data_seq/ + anno/ copy whose folder name names no version is read as UAV123, the one
+    guess auto-detection makes: load_dataset warns, naming the formats to pass instead."""
+    flat = tmp_path / "uavdata"
+    write_frames(flat / "data_seq" / "bike1", numbered(1, 3, 6))
+    write_boxes(flat / "anno" / "bike1.txt", boxes(3))
+    with pytest.warns(UserWarning, match=r"read as UAV123 .*--format uav123_10fps"):
+        seqs, failures = load_dataset(flat)
+    assert [s.name for s in seqs] == ["bike1"] and not failures and seqs[0].dataset == "UAV123"
+    named = tmp_path / "UAV123_copy"                      # the name says which: no warning
+    write_frames(named / "data_seq" / "bike1", numbered(1, 3, 6))
+    write_boxes(named / "anno" / "bike1.txt", boxes(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [s.name for s in load_dataset(named)[0]] == ["bike1"]
+        assert [s.name for s in load_dataset(flat, "uav123")[0]] == ["bike1"]   # a named format: no guess
 
 
 def test_uav123_attributes(tmp_path):

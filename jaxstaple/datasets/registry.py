@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
+import warnings
 
 from ._io import read_attribute_table
 from .sequence import DatasetError, Failure, Sequence, check_sequence_name
@@ -66,6 +67,11 @@ class DatasetFormat:
 
     def convention(self, options: LoadOptions) -> bool:
         return self.one_based if options.one_based is None else bool(options.one_based)
+
+    def detection_note(self, root: pathlib.Path) -> str | None:
+        """A warning for format='auto' when detect() matched `root` by default rather than by a sign
+        of this layout (the caller shows it); None when the match is certain."""
+        return None
 
 
 _FORMATS: dict[str, DatasetFormat] = {}
@@ -156,20 +162,10 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
     root = pathlib.Path(root)
     if not root.is_dir():
         return [], [Failure(str(root), f"dataset root {root} is not a folder")]
-    if format == "auto":
-        found = detect_candidates(root)
-        if len(found) > 1:
-            return [], [Failure(str(root), str(AmbiguousFormat(root, found)))]
-        if not found:
-            return [], [Failure(str(root), f"cannot detect the dataset format of {root}; pass one of: "
-                                           f"{', '.join(format_names())}")]
-        format = found[0]
-    try:
-        fmt = get_format(format)
-    except KeyError as exc:
-        return [], [Failure(str(format), str(exc.args[0]))]
+    fmt = _resolve_format(root, format)
+    if isinstance(fmt, Failure):
+        return [], [fmt]
     options = LoadOptions(ranges=None if ranges is None else pathlib.Path(ranges), one_based=one_based)
-
     try:
         available = fmt.list_sequences(root, options)
     except (DatasetError, OSError) as exc:
@@ -183,24 +179,8 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
             check_sequence_name(n, "requested sequence")
     except DatasetError as exc:
         return [], [Failure(str(root), str(exc))]
-    failures: list[Failure] = []
-    if names is None:
-        wanted = list(available)
-    else:
-        wanted = list(dict.fromkeys(str(n) for n in names))
-        for n in wanted:
-            if n not in available:
-                failures.append(Failure(n, f"sequence {n!r} not found in {root} (format {fmt.name})"))
-        wanted = [n for n in wanted if n in available]
-
-    overrides: dict[str, tuple[str, ...]] = {}
-    table = root / ATTRIBUTE_TABLE
-    if table.is_file():
-        try:
-            overrides = read_attribute_table(table)
-        except DatasetError as exc:
-            failures.append(Failure(str(table), str(exc)))
-
+    wanted, failures = _wanted(root, fmt, available, names)
+    overrides = _attribute_overrides(root, failures)
     sequences: list[Sequence] = []
     for n in wanted:
         try:
@@ -212,3 +192,47 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
             seq = dataclasses.replace(seq, attributes=overrides[n])
         sequences.append(seq)
     return sequences, failures
+
+
+def _resolve_format(root: pathlib.Path, format: str) -> DatasetFormat | Failure:
+    """The format to read `root` with: the named one, or for 'auto' the one format whose detect()
+    matches (a Failure naming the candidates when several do, or the choices when none does). An
+    auto match made by default is shown as a warning (`DatasetFormat.detection_note`)."""
+    if format == "auto":
+        found = detect_candidates(root)
+        if len(found) > 1:
+            return Failure(str(root), str(AmbiguousFormat(root, found)))
+        if not found:
+            return Failure(str(root), f"cannot detect the dataset format of {root}; pass one of: "
+                                      f"{', '.join(format_names())}")
+        format = found[0]
+        note = get_format(format).detection_note(root)
+        if note:
+            warnings.warn(note, stacklevel=3)
+    try:
+        return get_format(format)
+    except KeyError as exc:
+        return Failure(str(format), str(exc.args[0]))
+
+
+def _wanted(root, fmt: DatasetFormat, available, names) -> tuple[list[str], list[Failure]]:
+    """(names to load, failures): every available name, or the requested ones in their order without
+    repeats, each requested name that is not there a Failure."""
+    if names is None:
+        return list(available), []
+    wanted = list(dict.fromkeys(names))
+    failures = [Failure(n, f"sequence {n!r} not found in {root} (format {fmt.name})") for n in wanted
+                if n not in available]
+    return [n for n in wanted if n in available], failures
+
+
+def _attribute_overrides(root: pathlib.Path, failures: list[Failure]) -> dict[str, tuple[str, ...]]:
+    """ROOT/attributes table's per-sequence attributes ({} without one); a bad table is one more Failure."""
+    table = root / ATTRIBUTE_TABLE
+    if not table.is_file():
+        return {}
+    try:
+        return read_attribute_table(table)
+    except DatasetError as exc:
+        failures.append(Failure(str(table), str(exc)))
+        return {}

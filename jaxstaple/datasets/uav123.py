@@ -127,6 +127,16 @@ class UAVFormat(DatasetFormat):
             return all((word in text) == (self.version == version) for version, word in _FLAT_KEYWORDS.items())
         return True
 
+    def detection_note(self, root):
+        base = self._base(pathlib.Path(root))
+        if self.version != "UAV123" or base is None or self._anno_dir(base) != base / "anno":
+            return None
+        if "uav123" in base.name.lower():        # the name says which: nothing was guessed
+            return None
+        words = ", ".join(sorted(_FLAT_KEYWORDS.values()))
+        return (f"{root}: a flat data_seq/ + anno/ copy whose folder name has none of {words}; read as UAV123 "
+                f"(pass --format uav123_10fps, uav20l, uavtrack112 or uavdark135 if it is one of those)")
+
     def list_sequences(self, root, options):
         _, anno = self._layout(root)
         return sorted((p.stem for p in anno.glob("*.txt") if p.is_file()), key=str.lower)
