@@ -340,7 +340,11 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
                    help="lanes tracked together (default 1 on a CPU, 8 on an accelerator); with N >= the number "
                         "of settings a sequence's settings share its decoded frames")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="frame-decoding threads")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
+    p.add_argument("--procs", default="1", metavar="N|auto",
+                   help="worker processes for the setting x sequence jobs, each pinned to its own CPU cores and "
+                        "compiling one program per geometry (auto: one per usable core; default 1: this process)")
     p.add_argument("--accept-damaged-frames", action="store_true",
                    help="track frames whose file ends early (a truncated JPEG) instead of failing the sequence")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -349,23 +353,29 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_sweep(args) -> int:
-    """0 when every setting x sequence ran, 1 when some failed (the others have their results);
-    unusable arguments raise UserError (the CLI prints one line and exits 2)."""
+    """0 when every setting x sequence ran, 1 when some failed (the others have their results) or a
+    worker process died; unusable arguments raise UserError (the CLI prints one line and exits 2)."""
+    from .eval.procs import WorkerError
     from .eval.report import print_run_end
     from .eval.sweep import sweep
     try:
         summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
                         progress=not args.no_progress, workers=args.workers,
-                        accept_damaged_frames=args.accept_damaged_frames)
+                        accept_damaged_frames=args.accept_damaged_frames, procs=args.procs)
     except KeyboardInterrupt:
         print(f"\njaxstaple sweep: interrupted; finished results are kept in {args.out} (rerun to resume)",
               file=sys.stderr)
         return 130
+    except WorkerError as exc:
+        print(f"{_fresh_line()}jaxstaple sweep: error: {one_line(exc)}", file=sys.stderr)
+        return 1
     fps = f", {summary['frames'] / summary['seconds']:.1f} frames/s wall clock" if summary["seconds"] > 0 and \
         summary["frames"] else ""
+    procs = summary["stats"].get("procs", 1)
+    each = f" in each of {procs} worker processes" if procs > 1 else ""
     print(f"{summary['tracker']}: {len(summary['settings'])} settings, {summary['frames']} frames tracked{fps}; "
-          f"{summary['programs']} compiled program(s), traced {summary['traces']} time(s)"
+          f"{summary['programs']} compiled program(s), traced {summary['traces']} time(s){each}"
           + (f" (+ {summary['compile_s']:.1f} s compiling)" if summary["compile_s"] > 1.0 else ""))
     for s in summary["settings"]:
         print(f"  {s['name']}: {len(s['done'])} done, {len(s['skipped'])} already complete, {len(s['failed'])} failed")

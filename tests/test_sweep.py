@@ -2,15 +2,18 @@
 
 On a tiny synthetic tree in the `folder` layout with a small config (fixed 48 x 48 patch): the grid's
 folder names, one-line errors for fields that cannot be swept, ONE trace for a 4-point grid, result
-files byte-equal to `evaluate` runs of each setting, resuming, and the shared decoding of a sequence's
-frames by the settings that track it in lockstep."""
+files byte-equal to `evaluate` runs of each setting, resuming, the same files from two worker processes
+(`--procs 2`, resuming a half-done OUT), and the shared decoding of a sequence's frames by the settings
+that track it in lockstep."""
 from __future__ import annotations
 
 import argparse
 import contextlib
 import io
 import json
+import multiprocessing
 import pathlib
+import shutil
 
 import cv2
 import numpy as np
@@ -148,6 +151,61 @@ def test_rerun_resumes(tree, swept):
     done = {s["name"]: s["done"] for s in again["settings"]}
     assert done == {s["name"]: (["s2"] if s["name"] == name else []) for s in summary["settings"]}
     assert again["traces"] == 1                                  # the same program, not traced again
+
+
+# ----------------------------------------------------------------------------- worker processes
+
+@pytest.fixture(scope="module")
+def swept_procs2(tree, swept, tmp_path_factory):
+    """A --procs 2 run of the same grid into an OUT that already holds one setting's s1 (resumed)."""
+    out1, summary1, _ = swept
+    out = tmp_path_factory.mktemp("sweep_procs2")
+    kept = summary1["settings"][0]["name"]
+    (out / kept / "times").mkdir(parents=True)
+    for rel in ("s1.txt", "times/s1_time.txt"):
+        shutil.copyfile(out1 / kept / rel, out / kept / rel)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        summary = sw.sweep(tree, "staple", SETTINGS, out, batch_size=B, config_overrides=SMALL, procs=2,
+                           report=False)
+    return out, summary, err.getvalue(), kept
+
+
+def test_two_processes_write_the_same_files(swept, swept_procs2):
+    out1, summary1, _ = swept
+    out, summary, err, kept = swept_procs2
+    assert not summary["failed"], summary["failed"]
+    assert multiprocessing.active_children() == []
+    stats = summary["stats"]
+    assert stats["procs"] == 2 and len(stats["workers"]) == 2 and "procs" not in summary1["stats"]
+    # each worker compiled the one program of the grid, once, before the clock
+    assert summary["programs"] == 1 and summary["traces"] == 1
+    assert all(w["programs"] == 1 and w["traces"] == 1 for w in stats["workers"])
+    assert summary["compile_s"] == stats["warm_up_s"] > 0
+    assert stats["lane_frames"] == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
+    assert "2 worker processes" in err
+    done = {s["name"]: (sorted(s["done"]), s["skipped"]) for s in summary["settings"]}
+    names = [s["name"] for s in summary1["settings"]]
+    all_seqs = sorted(s[0] for s in SEQS)
+    assert done == {n: ([q for q in all_seqs if n != kept or q != "s1"], ["s1"] if n == kept else [])
+                    for n in names}
+    assert summary["frames"] == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
+    assert json.loads((out / sw.MANIFEST).read_text()) == json.loads((out1 / sw.MANIFEST).read_text())
+    for name in names:
+        for seq_name, num_frames, *_ in SEQS:
+            assert (out / name / f"{seq_name}.txt").read_bytes() == (out1 / name / f"{seq_name}.txt").read_bytes()
+            assert np.loadtxt(out / name / "times" / f"{seq_name}_time.txt").shape == (num_frames,)
+
+
+@pytest.mark.parametrize("value, words", [("0", "procs must be >= 1"), ("two", "positive integer or 'auto'")])
+def test_unusable_procs_is_one_line(tree, tmp_path, monkeypatch, value, words):
+    monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", "")      # the CLI must not touch the persistent JAX cache
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = cli.main(["sweep", str(tree), "--set", "lambda_apce=0.2,0.3", "--out", str(tmp_path / "o"),
+                         "--procs", value])
+    assert code == 2 and err.getvalue().count("\n") == 1 and words in err.getvalue(), err.getvalue()
+    assert not (tmp_path / "o").exists()                     # refused before any work
 
 
 # ----------------------------------------------------------------------------- shared decoding

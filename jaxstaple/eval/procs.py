@@ -13,14 +13,18 @@ and each tracking its own sequences, beat one process using all of them.
   starts that worker, so the new interpreter carries the affinity from its first instruction,
   before it imports jax, and the worker sets it again first thing. Where `os.sched_setaffinity`
   is missing nothing is pinned.
-- Work: every worker holds the full list of sequences, longest first, and takes the next index
+- Work: every worker holds the full list of jobs (`WorkerJob`: a sequence, the result folder it is
+  written to and the TrackerParams it is tracked with; eval's are its sequences, longest first, and
+  `jaxstaple sweep --procs` gives setting x sequence jobs, `run_jobs`) and takes the next index
   from a shared counter whenever one of its lanes is free (`LaneScheduler.run(lookahead=0)`), so
-  the workers run dry together. Each runs the lane scheduler with its own B lanes, its own canvas
-  (the same for all: the parent's, so every worker compiles the program a single process would) and
-  its own decode thread pool.
+  the workers run dry together. A job's params are the traced argument of the worker's programs, so
+  a worker compiles one program per geometry whatever the jobs' numbers. Each runs the lane
+  scheduler with its own B lanes, its own canvas (the same for all: the parent's, so every worker
+  compiles the program a single process would) and its own decode thread pool.
 - Results: each worker writes its result files itself with `results.write_result` (atomic), so a
   rerun skips them and a kill -9 keeps them. It reports over a pipe: ready (compiled), the
-  sequences it took, frames tracked (every 0.25 s), done / failed per sequence, its stats at the end.
+  jobs it took, frames tracked (every 0.25 s), done / failed per job, its stats at the end (with
+  the programs it compiled and how many times they were traced).
 - Compile: a worker compiles (or loads from the persistent compilation cache the parent has set up,
   e.g. the `jaxstaple` CLI's) before the clock starts; all start tracking together once all are
   ready, and that time is reported apart (`warm_up_s`).
@@ -46,7 +50,8 @@ import numpy as np
 
 from ..errors import one_line
 
-__all__ = ["WorkerError", "usable_cores", "core_groups", "run_workers", "DEFAULT_DECODE_THREADS"]
+__all__ = ["WorkerError", "WorkerJob", "usable_cores", "core_groups", "run_workers", "run_jobs",
+           "DEFAULT_DECODE_THREADS"]
 
 # decode threads per worker process (measured on the 2-core machine: docs/batch.md)
 DEFAULT_DECODE_THREADS = 1
@@ -130,12 +135,27 @@ def _exit_with_parent():
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+@dataclasses.dataclass(frozen=True)
+class WorkerJob:
+    """One job for the workers: track `seq` with `params` (TrackerParams, host values; None: the run's
+    config's own) and write OUT/<folder>/<seq>.txt (and times/). `name` labels it in messages and
+    progress (default: the sequence's name)."""
+
+    seq: object
+    folder: str
+    params: object = None
+    name: str | None = None
+
+    @property
+    def label(self) -> str:
+        return self.name if self.name is not None else self.seq.name
+
+
 @dataclasses.dataclass
 class _Task:
-    tracker: str
     config: object
-    order: list            # Sequences, longest first
-    sizes: dict            # name -> (h, w)
+    order: list            # WorkerJobs, in the order they are handed out
+    sizes: dict            # sequence name -> (h, w)
     canvas_hw: tuple
     out: str
     batch_size: int
@@ -173,7 +193,8 @@ def _work(index, conn, counter, go, task: _Task):
     scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                               shard=task.shard)
     # every program this run can need compiles before "ready", so the run's wall time is tracking time
-    conn.send(("ready", index, scheduler.warm_up([(s.init_box_xywh, task.sizes[s.name]) for s in task.order])))
+    distinct = {item.seq.name: item.seq for item in task.order}.values()
+    conn.send(("ready", index, scheduler.warm_up([(s.init_box_xywh, task.sizes[s.name]) for s in distinct])))
     go.wait()
     depth = read_ahead_depth(task.batch_size)
     frames = [0, time.perf_counter()]
@@ -197,23 +218,26 @@ def _work(index, conn, counter, go, task: _Task):
                     if k >= len(task.order):
                         return
                     counter.value = k + 1
-                seq = task.order[k]
-                conn.send(("took", index, seq.name))
+                item = task.order[k]
+                seq = item.seq
+                conn.send(("took", index, k))
                 hw = task.sizes[seq.name]
                 reader = FrameReader(pool, seq.frame_paths, hw, rgb=True, depth=depth,
                                      accept_damaged=task.accept_damaged)
-                yield Job(seq.name, reader, hw,
-                          seq.init_box_xywh, seq.num_frames, payload=seq)
+                yield Job(item.label, reader, hw,
+                          seq.init_box_xywh, seq.num_frames, payload=k, params=item.params)
 
         for res in scheduler.run(jobs(), lookahead=0, on_step=on_step):
-            seq = res.job.payload
+            k = res.job.payload
+            item = task.order[k]
             flush_frames()
             if res.error:
-                conn.send(("failed", index, seq.name, res.error))
+                conn.send(("failed", index, k, res.error))
             else:
-                results.write_result(task.out, task.tracker, seq, res.boxes_xywh, res.times_s)
-                conn.send(("done", index, seq.name, res.job.frames.damaged))
-    conn.send(("bye", index, dict(scheduler.stats)))
+                results.write_result(task.out, item.folder, item.seq, res.boxes_xywh, res.times_s)
+                conn.send(("done", index, k, res.job.frames.damaged))
+    conn.send(("bye", index, dict(scheduler.stats, programs=scheduler.num_programs,
+                                  traces=scheduler.num_traces)))
     conn.close()
 
 
@@ -263,12 +287,33 @@ def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, b
     Returns the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s) plus warm_up_s
     (from the start until every worker has compiled), run_s (from then until every worker is done),
     procs, cores, decode_threads and `workers` (each worker's own stats, with end_s: when it ran
-    dry, seconds after the start of tracking). Raises WorkerError (every worker stopped) when a
-    worker dies or fails outside one sequence; KeyboardInterrupt stops every worker too."""
-    n = max(1, min(int(procs), len(seqs)))
+    dry, seconds after the start of tracking, programs and traces: its compiled programs). Raises
+    WorkerError (every worker stopped) when a worker dies or fails outside one sequence;
+    KeyboardInterrupt stops every worker too."""
     order = sorted(seqs, key=lambda s: -s.num_frames)     # longest first: the workers run dry together
-    by_name = {s.name: s for s in seqs}
-    task = _Task(name, config, order, {s.name: tuple(sizes[s.name]) for s in seqs},
+
+    def on_end(job: WorkerJob, error, damaged):
+        if error is not None:
+            record(job.seq, None, None, error, written=True)
+        else:
+            record(job.seq, None, None, None, written=True, damaged=damaged)
+    return run_jobs(name, config, [WorkerJob(s, name) for s in order], sizes, canvas_hw, out, procs=procs,
+                    batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=progress,
+                    on_end=on_end, accept_damaged=accept_damaged)
+
+
+def run_jobs(title: str, config, jobs, sizes, canvas_hw, out, *, procs: int, batch_size: int,
+             shard: bool = False, decode_threads: int | None = None, progress, on_end,
+             accept_damaged: bool = False, process_name: str = "jaxstaple-eval") -> dict:
+    """`run_workers` for any WorkerJobs: track each job's sequence with `config`'s static part and the
+    job's params (None: config's own), writing OUT/<job.folder>/<seq>.txt, on min(procs, len(jobs))
+    pinned worker processes that take the jobs in the given order. Every worker compiles one program
+    per geometry (the geometries of all the jobs' sequences) before the clock starts. `title` names the
+    run in the compile note; on_end(job, error, damaged) is called here as each job ends (error None:
+    its files are written, `damaged` frames tracked although damaged). Returns `run_workers`' stats."""
+    jobs = list(jobs)
+    n = max(1, min(int(procs), len(jobs)))
+    task = _Task(config, jobs, {j.seq.name: tuple(sizes[j.seq.name]) for j in jobs},
                  tuple(canvas_hw), str(out), int(batch_size), bool(shard),
                  int(decode_threads or DEFAULT_DECODE_THREADS), _cache_settings(), bool(accept_damaged))
     ctx = multiprocessing.get_context("spawn")
@@ -280,7 +325,7 @@ def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, b
         for i in range(n):
             reader, writer = ctx.Pipe(duplex=False)
             process = ctx.Process(target=_worker_main, args=(i, groups[i], writer, counter, go, task),
-                                  name=f"jaxstaple-eval-{i}", daemon=True)
+                                  name=f"{process_name}-{i}", daemon=True)
             with _pinned(groups[i]):
                 process.start()
             writer.close()
@@ -288,9 +333,9 @@ def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, b
         def on_ready(seconds):
             if seconds > 1.0:
                 cores = " | ".join("all" if g is None else ",".join(str(c) for c in sorted(g)) for g in groups)
-                progress.note(f"{name}: {n} worker processes (cores {cores}) compiled the batched program "
+                progress.note(f"{title}: {n} worker processes (cores {cores}) compiled the batched program "
                               f"(B={batch_size} each, canvas {canvas_hw[1]}x{canvas_hw[0]}) in {seconds:.1f} s")
-        compile_s, run_s = _supervise(workers, go, progress, record, by_name, t_start, on_ready)
+        compile_s, run_s = _supervise(workers, go, progress, on_end, jobs, t_start, on_ready)
     finally:
         _stop(workers)
     stats: dict = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
@@ -303,7 +348,7 @@ def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, b
     return stats
 
 
-def _supervise(workers, go, progress, record, by_name, t_start, on_ready) -> tuple[float, float]:
+def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[float, float]:
     """Relay the workers' messages until all have exited. Returns (seconds until all were ready,
     seconds from then until the last one was done)."""
     running = list(workers)
@@ -320,17 +365,17 @@ def _supervise(workers, go, progress, record, by_name, t_start, on_ready) -> tup
                 on_ready(ready_after)
                 progress.restart()
         elif kind == "took":
-            w.current.append(msg[2])
+            w.current.append(jobs[msg[2]].label)
         elif kind == "frames":
             progress.update(frames=msg[2])
         elif kind in ("done", "failed"):
-            name = msg[2]
-            if name in w.current:
-                w.current.remove(name)
+            job = jobs[msg[2]]
+            if job.label in w.current:
+                w.current.remove(job.label)
             if kind == "failed":
-                record(by_name[name], None, None, msg[3], written=True)
+                on_end(job, msg[3], 0)
             else:
-                record(by_name[name], None, None, None, written=True, damaged=msg[3])
+                on_end(job, None, msg[3])
         elif kind == "bye":
             w.stats = dict(msg[2], end_s=time.perf_counter() - t_start - ready_after)
         elif kind == "crash":

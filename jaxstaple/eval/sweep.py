@@ -2,6 +2,7 @@
 
     jaxstaple sweep ROOT --set lambda_apce=0.2,0.3,0.4 --set lambda_f=0.3,0.5 --out OUT [--tracker ours]
                          [--sequences a,b,...] [--format F] [--batch-size N] [--workers N] [--shard]
+                         [--procs N|auto]
 
     summary = sweep("ROOT", "ours", {"lambda_apce": [0.2, 0.3, 0.4], "lambda_f": [0.3, 0.5]}, "OUT")
 
@@ -25,6 +26,11 @@
 - Jobs run sequence by sequence, each sequence's settings one after the other, longest sequence first.
   With B lanes >= the number of settings, a sequence's settings start on the same call and step in
   lockstep; they then share one decoder (each frame is decoded once for all of them, `_SharedFrames`).
+- `procs=N` (`--procs N|auto`) > 1: the setting x sequence jobs, in the same order, are spread over N
+  worker processes pinned to their own cores (`eval.procs.run_jobs`, as `jaxstaple eval --procs`):
+  each job carries its setting's TrackerParams and result folder, each worker compiles one program
+  per geometry before the clock starts (`compile_s`) and writes its result files itself (the same
+  bytes as procs=1); every job decodes its own frames there. Default 1: everything in this process.
 """
 from __future__ import annotations
 
@@ -283,7 +289,8 @@ class _Consumer:
 
 def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: str = "auto", sequences=None,
           batch_size: int | None = None, shard: bool = False, progress: bool = True, workers: int | None = None,
-          accept_damaged_frames: bool = False, report: bool = True, config_overrides: dict | None = None) -> dict:
+          accept_damaged_frames: bool = False, report: bool = True, config_overrides: dict | None = None,
+          procs: int | str = 1) -> dict:
     """Track every setting of `settings` x every sequence of the dataset at `root` with the preset
     `tracker`, writing OUT/<setting name>/<seq>.txt (and times/) as each pair ends, then the report.
 
@@ -293,22 +300,30 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
         workers (decoding threads, default min(4, cpu count)), accept_damaged_frames, progress, report,
         config_overrides ({field: value} applied to the preset, e.g. fixed_area: not in the folder names):
         as for `jaxstaple.eval.runner.evaluate`.
+      procs: worker processes (an int or 'auto' = the usable cores) for the setting x sequence jobs,
+        each pinned to its own cores (`eval.procs`; `workers` is then the decoding threads per worker,
+        default 1); 1 (the default), or a single job to run: in this process.
     Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
     this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
     geometry met), traces (how many times they were traced: equal to programs), stats (the scheduler's),
-    failed (one line each), report / report_error.
+    decoders (frame readers opened), failed (one line each), report / report_error. With procs > 1:
+    programs and traces are those of each worker (the most of any; every worker compiles the same
+    ones), stats are summed and carry procs, cores, decode_threads, warm_up_s, run_s and `workers`
+    (each worker's own stats), compile_s is the workers' warm-up.
     Raises UserError (one line) for unusable arguments, before any work (among them an OUT that another
-    run holds, results.OutFolderBusy).
+    run holds, results.OutFolderBusy); with procs > 1, eval.procs.WorkerError when a worker process
+    dies (every worker stopped, finished results kept).
     """
     from ..datasets import format_names, load_dataset
     from ..staging import writable_folder
-    from .runner import default_batch_size
+    from .runner import default_batch_size, parse_procs
     root, out = pathlib.Path(root), pathlib.Path(out)
     if not root.is_dir():
         raise UserError(f"dataset root {root} is not a folder")
     if format != "auto" and format not in format_names():
         raise UserError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
     points = grid(tracker, settings if settings is not None else {}, config_overrides)
+    procs = parse_procs(procs)
     if batch_size is None:
         batch_size = default_batch_size()
     if int(batch_size) < 1:
@@ -329,7 +344,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     with results.exclusive_out(out):
         return _run(root, out, format, tracker, points, seqs, load_failures, batch_size=int(batch_size),
                     shard=shard, progress=progress, workers=workers, accept_damaged=accept_damaged_frames,
-                    report=report)
+                    report=report, procs=procs)
 
 
 def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
@@ -339,7 +354,7 @@ def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
 
 
 def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size, shard, progress, workers,
-         accept_damaged, report) -> dict:
+         accept_damaged, report, procs=1) -> dict:
     """The body of `sweep` once OUT is held: OUT/sweep.json, then every (setting, sequence) pair not done
     yet through one GeometryScheduler, each result written as it ends, then the report. Returns the
     summary `sweep` documents."""
@@ -357,6 +372,7 @@ def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size,
     for f in load_failures:
         bar.note(f"error: {f.name}: {f.message}")
     record = functools.partial(_record, summary, entries, bar)
+    proc_workers = workers                 # decode threads per worker process (None: procs' default)
     workers = workers or min(4, os.cpu_count() or 1)
     t0 = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="decode") as pool:
@@ -367,7 +383,10 @@ def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size,
                 record(p, seq, size_errors[seq.name])
             else:
                 runnable.append((p, seq))
-        if runnable:
+        if runnable and min(procs, len(runnable)) > 1:
+            _track_grid_procs(out, tracker, points, runnable, sizes, summary, bar, record, batch_size=batch_size,
+                              shard=shard, accept_damaged=accept_damaged, procs=procs, decode_threads=proc_workers)
+        elif runnable:
             _track_grid(out, tracker, points, runnable, sizes, pool, summary, bar, record, batch_size=batch_size,
                         shard=shard, accept_damaged=accept_damaged)
     summary["seconds"] = time.perf_counter() - t0 - summary["compile_s"]
@@ -437,6 +456,40 @@ def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict
     summary["programs"] = scheduler.num_programs
     summary["traces"] = scheduler.num_traces
     summary["decoders"] = sum(s.readers_opened for s in shares.values())
+
+
+def _track_grid_procs(out, tracker, points: list[Setting], runnable: list, sizes: dict, summary: dict, bar, record,
+                      *, batch_size, shard, accept_damaged, procs, decode_threads) -> None:
+    """`_track_grid` on worker processes (`eval.procs.run_jobs`): the runnable pairs, in order, as jobs
+    carrying their setting's params and folder; the workers write the results. Fills the same summary
+    fields (programs and traces: each worker's, the most of any; decoders: one per job taken)."""
+    from .procs import WorkerJob, run_jobs
+    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    jobs = [WorkerJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable]
+    setting = {id(job): p for job, (p, _) in zip(jobs, runnable)}
+    taken = [0]
+
+    def on_end(job, error, damaged):
+        p, seq = setting[id(job)], job.seq
+        taken[0] += 1
+        if error is not None:
+            record(p, seq, error)
+            return
+        summary["frames"] += seq.num_frames
+        if damaged:
+            bar.note(f"warning: {p.name}/{seq.name}: tracked {damaged} damaged frames")
+        record(p, seq)
+
+    # the preset itself: every setting has its static part (only traced numbers are swept)
+    stats = run_jobs(f"sweep {tracker} ({len(points)} settings)", points[0].config, jobs, sizes, canvas, out,
+                     procs=procs, batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=bar,
+                     on_end=on_end, accept_damaged=accept_damaged, process_name="jaxstaple-sweep")
+    workers = [w or {} for w in stats["workers"]]
+    summary["compile_s"] = float(stats["warm_up_s"])
+    summary["stats"] = stats
+    summary["programs"] = max((w.get("programs", 0) for w in workers), default=0)
+    summary["traces"] = max((w.get("traces", 0) for w in workers), default=0)
+    summary["decoders"] = taken[0]
 
 
 def _compiled_scheduler(tracker, points: list[Setting], runnable: list, sizes: dict, summary: dict, bar, *,
