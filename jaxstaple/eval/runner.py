@@ -186,8 +186,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     root, out = pathlib.Path(root), pathlib.Path(out)
     trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address)
     specs = _resolve_trackers(trackers, config_overrides)
-    _check_shard(shard, batch_size)
-    seqs, load_failures = _load_selected(root, out, format, sequences)
+    check_shard(shard, batch_size)
+    seqs, load_failures = load_selected(root, out, format, sequences)
     with results.exclusive_out(out):
         return _evaluate_loaded(root, out, format, specs, seqs, load_failures, batch_size=batch_size,
                                 shard=shard, progress=progress, workers=workers, report=report, procs=procs,
@@ -199,22 +199,35 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
     known, some tracker is named, B >= 1, procs, engine and address (UsageError, one line, for the first
     that fails). Returns (tracker names: list[str], batch_size (default `default_batch_size()`, else as
     given), procs: int)."""
-    if not root.is_dir():
-        raise UsageError(f"dataset root {root} is not a folder")
-    if format != "auto" and format not in format_names():
-        raise UsageError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
+    check_root_format(root, format)
     if isinstance(trackers, str):
         trackers = [t for t in trackers.split(",") if t.strip()]
     trackers = [t.strip() for t in trackers]
     if not trackers:
         raise UsageError("no tracker given")
+    batch_size = resolve_batch_size(batch_size)
+    procs = parse_procs(procs)
+    _check_engine(engine, address)
+    return trackers, batch_size, procs
+
+
+# the checks `evaluate` and `sweep.sweep` share (same order, same messages)
+
+def check_root_format(root: pathlib.Path, format) -> None:
+    """UsageError unless `root` is a folder and `format` is 'auto' or a registered format."""
+    if not root.is_dir():
+        raise UsageError(f"dataset root {root} is not a folder")
+    if format != "auto" and format not in format_names():
+        raise UsageError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
+
+
+def resolve_batch_size(batch_size) -> int:
+    """B as given, or `default_batch_size()` for None; UsageError when it is below 1."""
     if batch_size is None:
         batch_size = default_batch_size()
     if int(batch_size) < 1:
         raise UsageError(f"batch size must be >= 1, got {batch_size}")
-    procs = parse_procs(procs)
-    _check_engine(engine, address)
-    return trackers, batch_size, procs
+    return batch_size
 
 
 def _check_engine(engine: str, address) -> None:
@@ -229,7 +242,7 @@ def _check_engine(engine: str, address) -> None:
             raise UsageError(RAY_MISSING)
 
 
-def _check_shard(shard: bool, batch_size) -> None:
+def check_shard(shard: bool, batch_size) -> None:
     """With shard, UsageError unless B is a multiple of the local device count (imports jax only then)."""
     if shard:
         import jax
@@ -239,7 +252,7 @@ def _check_shard(shard: bool, batch_size) -> None:
                              f"got {batch_size}")
 
 
-def _load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> tuple[list, list]:
+def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
     or 'a,b,...'), after checking that OUT is not a file; UsageError when the dataset as a whole
     cannot be read, or OUT cannot be written."""

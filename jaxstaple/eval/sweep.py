@@ -314,33 +314,14 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     run holds, results.OutFolderBusy); with procs > 1, eval.procs.WorkerError when a worker process
     dies (every worker stopped, finished results kept).
     """
-    from ..datasets import format_names, load_dataset
-    from ..staging import writable_folder
-    from .runner import default_batch_size, parse_procs
+    from .runner import check_root_format, check_shard, load_selected, parse_procs, resolve_batch_size
     root, out = pathlib.Path(root), pathlib.Path(out)
-    if not root.is_dir():
-        raise UserError(f"dataset root {root} is not a folder")
-    if format != "auto" and format not in format_names():
-        raise UserError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
+    check_root_format(root, format)
     points = grid(tracker, settings if settings is not None else {}, config_overrides)
     procs = parse_procs(procs)
-    if batch_size is None:
-        batch_size = default_batch_size()
-    if int(batch_size) < 1:
-        raise UserError(f"batch size must be >= 1, got {batch_size}")
-    if shard:
-        import jax
-        n = len(jax.local_devices())
-        if int(batch_size) % n:
-            raise UserError(f"--shard needs the batch size to be a multiple of the {n} local devices, got {batch_size}")
-    if isinstance(sequences, str):
-        sequences = [s for s in sequences.split(",") if s.strip()]
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out} is a file; name a folder")
-    seqs, load_failures = load_dataset(root, format, names=sequences)
-    if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
-        raise UserError(load_failures[0].message)
-    writable_folder(out, "--out")
+    batch_size = resolve_batch_size(batch_size)
+    check_shard(shard, batch_size)
+    seqs, load_failures = load_selected(root, out, format, sequences)
     with results.exclusive_out(out):
         return _run(root, out, format, tracker, points, seqs, load_failures, batch_size=int(batch_size),
                     shard=shard, progress=progress, workers=workers, accept_damaged=accept_damaged_frames,
