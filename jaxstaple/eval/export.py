@@ -203,15 +203,37 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
     """
     if target not in TARGETS:
         raise UserError(f"unknown export target {target!r}; choose one of {', '.join(TARGETS)}")
-    out = pathlib.Path(out)
+    out, root = pathlib.Path(out), pathlib.Path(root)
     if not out.is_dir():
         raise UserError(f"results folder {out} does not exist")
-    root = pathlib.Path(root)
     if not root.is_dir():
         raise UserError(f"dataset root {root} is not a folder")
     dest = pathlib.Path(dest) if dest is not None else out / EXPORT_DIR / target
     if dest.exists() and not dest.is_dir():
         raise UserError(f"--dest {dest} is a file; name a folder")
+    trackers = _export_trackers(out, trackers)
+    sequences, failures = load_dataset(root, format, ranges=ranges, one_based=one_based)
+    if not sequences:
+        why = failures[0].message if failures else "no sequences found"
+        raise UserError(f"no sequence could be loaded from {root}: {why}")
+    got10k_seqs = [s for s in sequences if s.dataset == "GOT-10k"]
+    if zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
+        raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
+                        "TrackingNet one (--to trackingnet)")
+    summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
+    for tracker in trackers:
+        entry = _export_tracker(out, tracker, sequences, target, dest, summary, dataset_name=dataset_name,
+                                param=param)
+        if zip and entry["exported"]:
+            summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name)
+    if not any(e["exported"] for e in summary["trackers"].values()):
+        raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
+    return summary
+
+
+def _export_trackers(out: pathlib.Path, trackers) -> list[str]:
+    """The tracker folders to export (None: every tracker under OUT; 'a,b' or names): each a plain
+    folder name that exists inside OUT. UserError (one line) otherwise, or when there is none."""
     if isinstance(trackers, str):
         trackers = [t.strip() for t in trackers.split(",") if t.strip()]
     if trackers is None:
@@ -225,39 +247,37 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
             raise UserError(f"tracker folder {out / t} does not exist")
     if not trackers:
         raise UserError(f"no results in {out} (expected {out}/<tracker>/<seq>.txt)")
-    sequences, failures = load_dataset(root, format, ranges=ranges, one_based=one_based)
-    if not sequences:
-        why = failures[0].message if failures else "no sequences found"
-        raise UserError(f"no sequence could be loaded from {root}: {why}")
-    got10k_seqs = [s for s in sequences if s.dataset == "GOT-10k"]
-    if zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
-        raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
-                        "TrackingNet one (--to trackingnet)")
+    return trackers
 
-    summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
-    for tracker in trackers:
-        entry = {"exported": [], "missing": []}
-        summary["trackers"][tracker] = entry
-        for seq in sequences:
-            if not is_done(out, tracker, seq):
-                entry["missing"].append(seq.name)
-                continue
-            native = to_dataset_convention(read_boxes(out, tracker, seq), seq.one_based)
-            times = read_times(out, tracker, seq)
-            if times is None:
-                summary["no_times"].append(f"{tracker}/{seq.name}")
-            files = _write_one(target, dest, tracker, seq, native, times, dataset_name=dataset_name, param=param)
-            summary["files"] += len(files)
-            entry["exported"].append(seq.name)
-        if zip and entry["exported"]:
-            if target == "trackingnet":
-                summary["zips"].append(str(pack_zip(dest / tracker, dest / f"{tracker}.zip")))
-            else:
-                names = {toolkit_dataset_name(s, target, dataset_name) for s in got10k_seqs}
-                for dataset in sorted(names):
-                    tdir = dest / dataset / tracker
-                    if tdir.is_dir():
-                        summary["zips"].append(str(pack_zip(tdir, dest / dataset / f"{tracker}.zip")))
-    if not any(e["exported"] for e in summary["trackers"].values()):
-        raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
-    return summary
+
+def _export_tracker(out, tracker: str, sequences, target: str, dest: pathlib.Path, summary: dict, *,
+                    dataset_name, param) -> dict:
+    """Write one tracker's complete results in `target`'s layout; records them in `summary` (files,
+    no_times, trackers[tracker] = {"exported", "missing"}) and returns that entry."""
+    entry = {"exported": [], "missing": []}
+    summary["trackers"][tracker] = entry
+    for seq in sequences:
+        if not is_done(out, tracker, seq):
+            entry["missing"].append(seq.name)
+            continue
+        native = to_dataset_convention(read_boxes(out, tracker, seq), seq.one_based)
+        times = read_times(out, tracker, seq)
+        if times is None:
+            summary["no_times"].append(f"{tracker}/{seq.name}")
+        files = _write_one(target, dest, tracker, seq, native, times, dataset_name=dataset_name, param=param)
+        summary["files"] += len(files)
+        entry["exported"].append(seq.name)
+    return entry
+
+
+def _pack_server_zips(target: str, dest: pathlib.Path, tracker: str, got10k_seqs, dataset_name) -> list[str]:
+    """The server zips of one exported tracker: TrackingNet's DEST/<tracker>.zip, or GOT-10k's
+    DEST/<dataset>/<tracker>.zip per toolkit dataset folder. Returns their paths."""
+    if target == "trackingnet":
+        return [str(pack_zip(dest / tracker, dest / f"{tracker}.zip"))]
+    zips = []
+    for dataset in sorted({toolkit_dataset_name(s, target, dataset_name) for s in got10k_seqs}):
+        tdir = dest / dataset / tracker
+        if tdir.is_dir():
+            zips.append(str(pack_zip(tdir, dest / dataset / f"{tracker}.zip")))
+    return zips
