@@ -345,6 +345,11 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--procs", default="1", metavar="N|auto",
                    help="worker processes for the setting x sequence jobs, each pinned to its own CPU cores and "
                         "compiling one program per geometry (auto: one per usable core; default 1: this process)")
+    p.add_argument("--engine", default="local", choices=["local", "ray"],
+                   help="local (this machine; --procs for several processes) or ray: the setting x sequence jobs run "
+                        "on the actors of a Ray cluster (--procs N: N actors; pip install 'jaxstaple[ray]')")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --engine ray: the cluster to join (HOST:6379, or auto); default: a local cluster")
     p.add_argument("--accept-damaged-frames", action="store_true",
                    help="track frames whose file ends early (a truncated JPEG) instead of failing the sequence")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -354,7 +359,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
 
 def cmd_sweep(args) -> int:
     """0 when every setting x sequence ran, 1 when some failed (the others have their results) or a
-    worker process died; unusable arguments raise UserError (the CLI prints one line and exits 2)."""
+    worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
+    prints one line and exits 2)."""
     from .eval.procs import WorkerError
     from .eval.report import print_run_end
     from .eval.sweep import sweep
@@ -362,7 +368,8 @@ def cmd_sweep(args) -> int:
         summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
                         progress=not args.no_progress, workers=args.workers,
-                        accept_damaged_frames=args.accept_damaged_frames, procs=args.procs)
+                        accept_damaged_frames=args.accept_damaged_frames, procs=args.procs,
+                        engine=args.engine, address=args.address)
     except KeyboardInterrupt:
         print(f"\njaxstaple sweep: interrupted; finished results are kept in {args.out} (rerun to resume)",
               file=sys.stderr)
@@ -373,7 +380,8 @@ def cmd_sweep(args) -> int:
     fps = f", {summary['frames'] / summary['seconds']:.1f} frames/s wall clock" if summary["seconds"] > 0 and \
         summary["frames"] else ""
     procs = summary["stats"].get("procs", 1)
-    each = f" in each of {procs} worker processes" if procs > 1 else ""
+    workers = "Ray workers" if summary["stats"].get("engine") == "ray" else "worker processes"
+    each = f" in each of {procs} {workers}" if procs > 1 else ""
     print(f"{summary['tracker']}: {len(summary['settings'])} settings, {summary['frames']} frames tracked{fps}; "
           f"{summary['programs']} compiled program(s), traced {summary['traces']} time(s){each}"
           + (f" (+ {summary['compile_s']:.1f} s compiling)" if summary["compile_s"] > 1.0 else ""))

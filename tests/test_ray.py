@@ -1,7 +1,8 @@
 """`jaxstaple eval --engine ray` (jaxstaple.eval.ray_engine) on a local Ray cluster started here (2 CPUs):
-the result files equal a local run's, a worker killed mid-sequence has its sequence redone, a driver
-killed with SIGKILL takes its actors with it and a rerun resumes, Ctrl-C kills the actors and keeps
-what was finished, and unusable engine arguments are one line. The two stopped drivers are
+the result files equal a local run's (and a `sweep` on Ray writes a local sweep's), a worker killed
+mid-sequence has its sequence redone, a driver killed with SIGKILL takes its actors with it and a
+rerun resumes, Ctrl-C kills the actors and keeps what was finished, and unusable engine arguments
+are one line. The two stopped drivers are
 `jaxstaple eval ... --engine ray --address ADDR` in a subprocess, joining this file's cluster.
 
 One compiled program serves every run (geometry "fixed", 16x16 cells, B = 2, one canvas), loaded
@@ -145,6 +146,33 @@ def test_ray_writes_what_local_writes(cluster, tree, local, tmp_path):
     text = err.getvalue()
     assert "2 Ray workers on 1 node(s)" in text and "error: staple/corrupt" in text, text
     assert wait_for_free_cpus(), "the run's actors were left running"
+
+
+@needs_ray
+def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cache, tmp_path):
+    from jaxstaple.eval import sweep as sw
+    settings, names = {"learning_rate_cf": [0.01, 0.05]}, sorted(s[0] for s in GOOD)
+
+    def run(engine, **kwargs):
+        out = tmp_path / engine
+        summary = sw.sweep(tree, "staple", settings, out, sequences=names, batch_size=B, config_overrides=SMALL,
+                           progress=False, report=False, engine=engine, **kwargs)
+        assert not summary["failed"], summary["failed"]
+        assert [sorted(s["done"]) for s in summary["settings"]] == [names, names]
+        folders = [s["name"] for s in summary["settings"]]
+        return out, summary, {(f, n): results.result_path(out, f, n).read_bytes() for f in folders for n in names}
+
+    _, local_summary, local_boxes = run("local")
+    assert wait_for_free_cpus()
+    out, summary, boxes = run("ray", address=cluster)
+    assert boxes == local_boxes and len(boxes) == 2 * len(names)
+    stats = summary["stats"]
+    assert stats["engine"] == "ray" and stats["procs"] == 2 and stats["lost"] == 0
+    assert stats["lane_frames"] == 2 * sum(s[1] for s in GOOD)
+    assert summary["programs"] == 1 and summary["traces"] == 1     # one program for both settings
+    assert summary["compile_s"] == stats["warm_up_s"] > 0 and summary["decoders"] == 2 * len(names)
+    assert local_summary["stats"].get("engine") is None
+    assert wait_for_free_cpus(), "the sweep's actors were left running"
 
 
 # ----------------------------------------------------------------------------- a lost worker

@@ -4,7 +4,9 @@
                     progress=bar, record=record)
 
 The contract is `eval.procs.run_workers`'s (same arguments, same `record` calls, same stats keys plus
-Ray's own); only the machinery differs. Ray is an optional extra (`pip install 'jaxstaple[ray]'`);
+Ray's own); only the machinery differs. `run_ray_jobs` is the same for any `eval.procs.WorkerJob`s
+(each with its own result folder and TrackerParams), as `procs.run_jobs` is: `jaxstaple sweep --engine
+ray` runs its setting x sequence jobs with it. Ray is an optional extra (`pip install 'jaxstaple[ray]'`);
 this module imports it only inside `run_ray`.
 
 - Cluster: `address` (e.g. "head:6379", or "auto" / the RAY_ADDRESS variable) connects this process
@@ -49,9 +51,9 @@ from collections import deque
 
 from ..errors import one_line
 from . import results
-from .procs import DEFAULT_DECODE_THREADS, WorkerError, _cache_settings, core_groups, usable_cores
+from .procs import DEFAULT_DECODE_THREADS, WorkerError, WorkerJob, _cache_settings, core_groups, usable_cores
 
-__all__ = ["run_ray", "MAX_TRIES", "ray_available", "RAY_MISSING"]
+__all__ = ["run_ray", "run_ray_jobs", "MAX_TRIES", "ray_available", "RAY_MISSING"]
 
 MAX_TRIES = 3                  # a sequence is tried on at most this many workers that were lost under it
 _POLL_S = 0.25                 # an actor's poll returns after this long without news (frames progress)
@@ -155,7 +157,8 @@ class _Worker:
     compiles (returns the seconds); run() tracks the sequences that give() hands it, one per request,
     until give(None), and returns the scheduler's stats (it may be called again for more work);
     poll(timeout) -> (frames tracked since the last poll, events), where events are ("want",),
-    ("done", name, boxes, times, damaged) and ("failed", name, message)."""
+    ("done", k, boxes, times, damaged) and ("failed", k, message), k the index of the job given as
+    give((k, WorkerJob)): its sequence is tracked with the job's params (None: the config's own)."""
 
     def __init__(self, index: int, task: _Task):
         self.index, self.task = index, task
@@ -203,26 +206,30 @@ class _Worker:
             def jobs():
                 while True:
                     self._emit(("want",))
-                    seq = self._feed.get()
-                    if seq is None:
+                    item = self._feed.get()
+                    if item is None:
                         return
+                    k, job = item
+                    seq = job.seq
                     hw = task.sizes[seq.name]
                     frames = FrameReader(pool, seq.frame_paths, hw, rgb=True, depth=depth,
                                          accept_damaged=task.accept_damaged)
                     marker = exit_marker if exit_name and seq.name == exit_name else None
                     if marker is not None or task.frame_delay:
                         frames = _Hooked(frames, task.frame_delay, marker)
-                    yield Job(seq.name, frames, hw, seq.init_box_xywh, seq.num_frames, payload=seq.name)
+                    yield Job(job.label, frames, hw, seq.init_box_xywh, seq.num_frames, payload=k,
+                              params=job.params)
 
             for res in self._scheduler.run(jobs(), lookahead=0, on_step=self._on_step):
                 if res.error:
                     self._emit(("failed", res.job.payload, res.error))
                 else:
                     self._emit(("done", res.job.payload, res.boxes_xywh, res.times_s, int(res.job.frames.damaged)))
-        return dict(self._scheduler.stats)
+        return dict(self._scheduler.stats, programs=self._scheduler.num_programs,
+                    traces=self._scheduler.num_traces)
 
-    def give(self, seq) -> None:
-        self._feed.put(seq)
+    def give(self, item) -> None:
+        self._feed.put(item)
 
     def poll(self, timeout: float):
         with self._cond:
@@ -308,8 +315,33 @@ def run_ray(name: str, config, seqs, sizes, canvas_hw, out, *, address: str | No
     actor is left; KeyboardInterrupt kills every actor too; finished result files are kept. A worker's
     stats: its scheduler's, end_s (when it ran dry, from the start of tracking), placed_s (when its
     actor was up, from the call) and compile_s (its compilation or cache load)."""
+    order = sorted(seqs, key=lambda s: -s.num_frames)          # longest first
+
+    def on_end(job: WorkerJob, error, damaged):
+        if error is not None:
+            record(job.seq, None, None, error, written=True)
+        else:
+            record(job.seq, None, None, None, written=True, damaged=damaged)
+    return run_ray_jobs(name, config, [WorkerJob(s, name) for s in order], sizes, canvas_hw, out,
+                        address=address, num_workers=num_workers, batch_size=batch_size, shard=shard,
+                        decode_threads=decode_threads, progress=progress, on_end=on_end,
+                        accept_damaged=accept_damaged)
+
+
+def run_ray_jobs(title: str, config, jobs, sizes, canvas_hw, out, *, address: str | None = None,
+                 num_workers: int | None = None, batch_size: int, shard: bool = False,
+                 decode_threads: int | None = None, progress, on_end, accept_damaged: bool = False) -> dict:
+    """`run_ray` for any `eval.procs.WorkerJob`s (as `eval.procs.run_jobs` is `run_workers`'): track
+    each job's sequence with `config`'s static part and the job's params (None: config's own), written
+    here as OUT/<job.folder>/<seq>.txt, on Ray actors that take the jobs in the given order (a lost
+    actor's jobs go back to the front of the queue, in that order). Every actor compiles one program per
+    geometry (the geometries of all the jobs' sequences) before the clock starts. `title` names the run
+    in notes and messages; on_end(job, error, damaged) is called here as each job ends (error None: its
+    files are written). Returns `run_ray`'s stats (retried is keyed by the jobs' labels; each worker's
+    stats also hold its programs and traces)."""
     import ray
 
+    jobs = list(jobs)
     t_call = time.perf_counter()
     own = False
     if not ray.is_initialized():
@@ -320,9 +352,9 @@ def run_ray(name: str, config, seqs, sizes, canvas_hw, out, *, address: str | No
         own = True
     ray_init_s = time.perf_counter() - t_call
     try:
-        stats = _drive(ray, name, config, seqs, sizes, canvas_hw, out, num_workers=num_workers,
+        stats = _drive(ray, title, config, jobs, sizes, canvas_hw, out, num_workers=num_workers,
                        batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=progress,
-                       record=record, accept_damaged=accept_damaged, t_call=t_call, ray_init_s=ray_init_s)
+                       on_end=on_end, accept_damaged=accept_damaged, t_call=t_call, ray_init_s=ray_init_s)
     finally:
         t_stop = time.perf_counter()
         if own:
@@ -331,32 +363,33 @@ def run_ray(name: str, config, seqs, sizes, canvas_hw, out, *, address: str | No
     return stats
 
 
-def _drive(ray, name, config, seqs, sizes, canvas_hw, out, *, num_workers, batch_size, shard, decode_threads,
-           progress, record, accept_damaged, t_call, ray_init_s) -> dict:
-    """The body of `run_ray` once Ray is up: start the actors, hand out `seqs`, write the results
-    under OUT/<name>/ and return `run_ray`'s stats (less ray_shutdown_s). Every actor is killed on the
-    way out, whether the run ended or raised (WorkerError, KeyboardInterrupt, any driver error)."""
+def _drive(ray, name, config, jobs, sizes, canvas_hw, out, *, num_workers, batch_size, shard, decode_threads,
+           progress, on_end, accept_damaged, t_call, ray_init_s) -> dict:
+    """The body of `run_ray_jobs` once Ray is up: start the actors, hand out `jobs` (in order), write
+    the results under OUT/<job.folder>/ and return `run_ray`'s stats (less ray_shutdown_s). Every actor
+    is killed on the way out, whether the run ended or raised (WorkerError, KeyboardInterrupt, any
+    driver error)."""
     options, capacity = _actor_options(ray, shard)
-    n = max(1, min(int(num_workers) if num_workers else capacity, len(seqs)))
+    n = max(1, min(int(num_workers) if num_workers else capacity, len(jobs)))
     if num_workers and int(num_workers) > capacity:
         progress.note(f"{name}: {num_workers} Ray workers asked for, the cluster runs {capacity} at once; "
                       f"the others start as resources free up")
-    order = sorted(seqs, key=lambda s: -s.num_frames)          # longest first
-    task = _make_task(name, config, seqs, order, sizes, canvas_hw, batch_size=batch_size, shard=shard,
+    task = _make_task(name, config, jobs, sizes, canvas_hw, batch_size=batch_size, shard=shard,
                       decode_threads=decode_threads, accept_damaged=accept_damaged)
-    driver = _Driver(ray, name, task, seqs, order, n, options, out, progress=progress, record=record,
+    driver = _Driver(ray, name, task, jobs, n, options, out, progress=progress, on_end=on_end,
                      t_call=t_call, ray_init_s=ray_init_s, batch_size=batch_size, canvas_hw=canvas_hw)
     driver.run()
     return driver.stats(time.perf_counter())
 
 
-def _make_task(name, config, seqs, order, sizes, canvas_hw, *, batch_size, shard, decode_threads,
+def _make_task(name, config, jobs, sizes, canvas_hw, *, batch_size, shard, decode_threads,
                accept_damaged) -> _Task:
-    """What every actor is given: sizes {name: (h, w)} of `seqs`, the warm-up list in `order`
-    ((init box, (h, w)) per sequence), the canvas (h, w), the driver's compilation cache settings and
-    the test hooks read from the environment."""
-    return _Task(name, config, {s.name: tuple(int(v) for v in sizes[s.name]) for s in seqs},
-                 [(s.init_box_xywh, tuple(int(v) for v in sizes[s.name])) for s in order],
+    """What every actor is given: sizes {name: (h, w)} of the jobs' sequences, the warm-up list in job
+    order ((init box, (h, w)) per distinct sequence), the canvas (h, w), the driver's compilation cache
+    settings and the test hooks read from the environment."""
+    distinct = list({j.seq.name: j.seq for j in jobs}.values())
+    hw = {s.name: tuple(int(v) for v in sizes[s.name]) for s in distinct}
+    return _Task(name, config, hw, [(s.init_box_xywh, hw[s.name]) for s in distinct],
                  tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard),
                  int(decode_threads or DEFAULT_DECODE_THREADS), _cache_settings(), bool(accept_damaged),
                  os.environ.get(_TEST_EXIT_ENV) or None, float(os.environ.get(_TEST_DELAY_ENV) or 0.0))
@@ -370,16 +403,15 @@ class _Driver:
     run, poll); its answer goes to the `_on_<kind>` method of that name. A slot's phase follows
     where -> placed -> prepare -> ready -> run <-> idle, or ends in lost."""
 
-    def __init__(self, ray, name, task, seqs, order, n, options, out, *, progress, record, t_call, ray_init_s,
+    def __init__(self, ray, name, task, jobs, n, options, out, *, progress, on_end, t_call, ray_init_s,
                  batch_size, canvas_hw):
         self.ray, self.name, self.task, self.n, self.options, self.out = ray, name, task, n, options, out
-        self.progress, self.record, self.t_call, self.ray_init_s = progress, record, t_call, ray_init_s
+        self.progress, self.on_end, self.t_call, self.ray_init_s = progress, on_end, t_call, ray_init_s
         self.batch_size, self.canvas_hw = batch_size, canvas_hw       # as given: the ready note prints them
         self.pin = "num_gpus" not in options
         self.Actor = ray.remote(max_concurrency=_ACTOR_CONCURRENCY, max_restarts=0, max_task_retries=0)(_Worker)
-        self.by_name = {s.name: s for s in seqs}
-        self.rank = {s.name: i for i, s in enumerate(order)}
-        self.todo: deque = deque(order)
+        self.jobs = list(jobs)                    # slots' `current` and the queue hold indices into it
+        self.todo: deque = deque(range(len(self.jobs)))
         self.tries: dict = {}
         self.retried: dict = {}
         self.slots: list[_Slot] = []
@@ -425,7 +457,7 @@ class _Driver:
                 if _lost_error(exc, self.ray):
                     self.on_lost(slot, exc)
                     continue
-                doing = f" while tracking {', '.join(slot.current)}" if slot.current else ""
+                doing = f" while tracking {self.labels(slot)}" if slot.current else ""
                 raise WorkerError(f"{slot.label()} failed: {_task_message(exc)}{doing}; every worker was "
                                   f"stopped, finished sequences are kept (rerun to resume)") from None
             getattr(self, f"_on_{kind}")(slot, value)
@@ -468,11 +500,15 @@ class _Driver:
         self.pending[slot.actor.run.remote()] = (slot, "run")
 
     def hand_out(self, slot) -> None:
-        """Answer a worker's request for a sequence: the next one, or None (this session ends)."""
-        seq = self.todo.popleft() if self.todo else None
-        if seq is not None:
-            slot.current.append(seq.name)
-        slot.actor.give.remote(seq)
+        """Answer a worker's request for a sequence: the next job, or None (this session ends)."""
+        k = self.todo.popleft() if self.todo else None
+        if k is not None:
+            slot.current.append(k)
+        slot.actor.give.remote(None if k is None else (k, self.jobs[k]))
+
+    def labels(self, slot) -> str:
+        """The labels of the jobs `slot` is tracking, comma-separated (eval's: the sequence names)."""
+        return ", ".join(self.jobs[k].label for k in slot.current)
 
     def wake_idle(self) -> None:
         """Start a session on every idle actor while sequences are queued."""
@@ -560,12 +596,12 @@ class _Driver:
         except Exception:      # noqa: BLE001 (already gone)
             pass
         again = self._requeue(slot, exc)
-        doing = f" while tracking {', '.join(slot.current)}" if slot.current else f" ({was})"
+        doing = f" while tracking {self.labels(slot)}" if slot.current else f" ({was})"
         slot.current = []
-        for seq in sorted(again, key=lambda s: self.rank[s.name], reverse=True):
-            self.todo.appendleft(seq)            # the longest of them first, before the rest
+        for k in sorted(again, reverse=True):
+            self.todo.appendleft(k)              # the first of them (eval: the longest) first, before the rest
         self.progress.note(f"warning: {self.name}: {slot.label()} was lost{doing}: {one_line(exc)}"
-                           + (f"; {', '.join(s.name for s in again)} handed out again" if again else ""))
+                           + (f"; {', '.join(self.jobs[k].label for k in again)} handed out again" if again else ""))
         work_left = bool(self.todo) or any(s.alive and s.current for s in self.slots)
         if self.todo and self.restarts < self.n:
             self.restarts += 1
@@ -576,18 +612,18 @@ class _Driver:
         self.wake_idle()
 
     def _requeue(self, slot, exc) -> list:
-        """The Sequences `slot` was tracking that may be tried again (counted in `retried`); the
+        """The jobs (indices) `slot` was tracking that may be tried again (counted in `retried`); the
         others, lost MAX_TRIES times, are recorded as failed."""
         again = []
-        for seq_name in slot.current:
-            self.tries[seq_name] = self.tries.get(seq_name, 1) + 1
-            if self.tries[seq_name] > MAX_TRIES:
-                self.record(self.by_name[seq_name], None, None,
-                            f"its Ray worker was lost {MAX_TRIES} times while tracking it (last: {one_line(exc)})",
-                            written=True)
+        for k in slot.current:
+            self.tries[k] = self.tries.get(k, 1) + 1
+            if self.tries[k] > MAX_TRIES:
+                self.on_end(self.jobs[k], f"its Ray worker was lost {MAX_TRIES} times while tracking it "
+                                          f"(last: {one_line(exc)})", 0)
             else:
-                self.retried[seq_name] = self.retried.get(seq_name, 0) + 1
-                again.append(self.by_name[seq_name])
+                label = self.jobs[k].label
+                self.retried[label] = self.retried.get(label, 0) + 1
+                again.append(k)
         return again
 
     # ------------------------------------------------------------------ the actors' answers
@@ -631,14 +667,15 @@ class _Driver:
             if event[0] == "want":
                 self.hand_out(slot)
                 continue
-            seq = self.by_name[event[1]]
-            if event[1] in slot.current:
-                slot.current.remove(event[1])
+            k = event[1]
+            job = self.jobs[k]
+            if k in slot.current:
+                slot.current.remove(k)
             if event[0] == "failed":
-                self.record(seq, None, None, event[2], written=True)
+                self.on_end(job, event[2], 0)
             else:
-                results.write_result(self.out, self.name, seq, event[2], event[3])
-                self.record(seq, None, None, None, written=True, damaged=event[4])
+                results.write_result(self.out, job.folder, job.seq, event[2], event[3])
+                self.on_end(job, None, event[4])
         self.poll(slot)
 
     # ------------------------------------------------------------------ the summary

@@ -207,7 +207,7 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
         raise UsageError("no tracker given")
     batch_size = resolve_batch_size(batch_size)
     procs = parse_procs(procs)
-    _check_engine(engine, address)
+    check_engine(engine, address)
     return trackers, batch_size, procs
 
 
@@ -230,7 +230,7 @@ def resolve_batch_size(batch_size) -> int:
     return batch_size
 
 
-def _check_engine(engine: str, address) -> None:
+def check_engine(engine: str, address) -> None:
     """UsageError unless engine is 'local' or 'ray', an address comes only with 'ray', and Ray imports."""
     if engine not in ("local", "ray"):
         raise UsageError(f"engine must be 'local' or 'ray', got {engine!r}")

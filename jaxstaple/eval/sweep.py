@@ -2,7 +2,7 @@
 
     jaxstaple sweep ROOT --set lambda_apce=0.2,0.3,0.4 --set lambda_f=0.3,0.5 --out OUT [--tracker ours]
                          [--sequences a,b,...] [--format F] [--batch-size N] [--workers N] [--shard]
-                         [--procs N|auto]
+                         [--procs N|auto] [--engine local|ray [--address ADDR]]
 
     summary = sweep("ROOT", "ours", {"lambda_apce": [0.2, 0.3, 0.4], "lambda_f": [0.3, 0.5]}, "OUT")
 
@@ -31,6 +31,10 @@
   each job carries its setting's TrackerParams and result folder, each worker compiles one program
   per geometry before the clock starts (`compile_s`) and writes its result files itself (the same
   bytes as procs=1); every job decodes its own frames there. Default 1: everything in this process.
+- `engine="ray"` (`--engine ray [--address ADDR]`): the same jobs, in the same order, on the actors of
+  a Ray cluster (`eval.ray_engine.run_ray_jobs`, as `jaxstaple eval --engine ray`; procs > 1 is then
+  the number of actors): each actor compiles one program per geometry, the driver writes the result
+  files (the same bytes as the local engine).
 """
 from __future__ import annotations
 
@@ -290,7 +294,7 @@ class _Consumer:
 def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: str = "auto", sequences=None,
           batch_size: int | None = None, shard: bool = False, progress: bool = True, workers: int | None = None,
           accept_damaged_frames: bool = False, report: bool = True, config_overrides: dict | None = None,
-          procs: int | str = 1) -> dict:
+          procs: int | str = 1, engine: str = "local", address: str | None = None) -> dict:
     """Track every setting of `settings` x every sequence of the dataset at `root` with the preset
     `tracker`, writing OUT/<setting name>/<seq>.txt (and times/) as each pair ends, then the report.
 
@@ -303,6 +307,9 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
       procs: worker processes (an int or 'auto' = the usable cores) for the setting x sequence jobs,
         each pinned to its own cores (`eval.procs`; `workers` is then the decoding threads per worker,
         default 1); 1 (the default), or a single job to run: in this process.
+      engine, address: "local" (the default: this machine, as above) or "ray": the jobs run on the
+        actors of the Ray cluster at `address` (None: a local one), as `evaluate`'s engine and address;
+        procs > 1 is then the number of actors (default: as many as the cluster runs at once).
     Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
     this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
     geometry met), traces (how many times they were traced: equal to programs), stats (the scheduler's),
@@ -311,21 +318,22 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     ones), stats are summed and carry procs, cores, decode_threads, warm_up_s, run_s and `workers`
     (each worker's own stats), compile_s is the workers' warm-up.
     Raises UserError (one line) for unusable arguments, before any work (among them an OUT that another
-    run holds, results.OutFolderBusy); with procs > 1, eval.procs.WorkerError when a worker process
-    dies (every worker stopped, finished results kept).
+    run holds, results.OutFolderBusy); with procs > 1 or engine "ray", eval.procs.WorkerError when a
+    worker process dies or every Ray actor is lost (every worker stopped, finished results kept).
     """
-    from .runner import check_root_format, check_shard, load_selected, parse_procs, resolve_batch_size
+    from .runner import check_engine, check_root_format, check_shard, load_selected, parse_procs, resolve_batch_size
     root, out = pathlib.Path(root), pathlib.Path(out)
     check_root_format(root, format)
     points = grid(tracker, settings if settings is not None else {}, config_overrides)
     procs = parse_procs(procs)
+    check_engine(engine, address)
     batch_size = resolve_batch_size(batch_size)
     check_shard(shard, batch_size)
     seqs, load_failures = load_selected(root, out, format, sequences)
     with results.exclusive_out(out):
         return _run(root, out, format, tracker, points, seqs, load_failures, batch_size=int(batch_size),
                     shard=shard, progress=progress, workers=workers, accept_damaged=accept_damaged_frames,
-                    report=report, procs=procs)
+                    report=report, procs=procs, engine=engine, address=address)
 
 
 def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
@@ -335,7 +343,7 @@ def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
 
 
 def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size, shard, progress, workers,
-         accept_damaged, report, procs=1) -> dict:
+         accept_damaged, report, procs=1, engine="local", address=None) -> dict:
     """The body of `sweep` once OUT is held: OUT/sweep.json, then every (setting, sequence) pair not done
     yet through one GeometryScheduler, each result written as it ends, then the report. Returns the
     summary `sweep` documents."""
@@ -364,9 +372,10 @@ def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size,
                 record(p, seq, size_errors[seq.name])
             else:
                 runnable.append((p, seq))
-        if runnable and min(procs, len(runnable)) > 1:
+        if runnable and (engine == "ray" or min(procs, len(runnable)) > 1):
             _track_grid_procs(out, tracker, points, runnable, sizes, summary, bar, record, batch_size=batch_size,
-                              shard=shard, accept_damaged=accept_damaged, procs=procs, decode_threads=proc_workers)
+                              shard=shard, accept_damaged=accept_damaged, procs=procs, decode_threads=proc_workers,
+                              engine=engine, address=address)
         elif runnable:
             _track_grid(out, tracker, points, runnable, sizes, pool, summary, bar, record, batch_size=batch_size,
                         shard=shard, accept_damaged=accept_damaged)
@@ -440,10 +449,13 @@ def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict
 
 
 def _track_grid_procs(out, tracker, points: list[Setting], runnable: list, sizes: dict, summary: dict, bar, record,
-                      *, batch_size, shard, accept_damaged, procs, decode_threads) -> None:
-    """`_track_grid` on worker processes (`eval.procs.run_jobs`): the runnable pairs, in order, as jobs
-    carrying their setting's params and folder; the workers write the results. Fills the same summary
-    fields (programs and traces: each worker's, the most of any; decoders: one per job taken)."""
+                      *, batch_size, shard, accept_damaged, procs, decode_threads, engine="local",
+                      address=None) -> None:
+    """`_track_grid` on worker processes (`eval.procs.run_jobs`) or, with engine "ray", on Ray actors
+    (`eval.ray_engine.run_ray_jobs`, at `address`; procs > 1: that many actors): the runnable pairs, in
+    order, as jobs carrying their setting's params and folder; the workers (Ray: the driver) write the
+    results. Fills the same summary fields (programs and traces: each worker's, the most of any;
+    decoders: one per job taken)."""
     from .procs import WorkerJob, run_jobs
     canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
     jobs = [WorkerJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable]
@@ -462,9 +474,17 @@ def _track_grid_procs(out, tracker, points: list[Setting], runnable: list, sizes
         record(p, seq)
 
     # the preset itself: every setting has its static part (only traced numbers are swept)
-    stats = run_jobs(f"sweep {tracker} ({len(points)} settings)", points[0].config, jobs, sizes, canvas, out,
-                     procs=procs, batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=bar,
-                     on_end=on_end, accept_damaged=accept_damaged, process_name="jaxstaple-sweep")
+    title = f"sweep {tracker} ({len(points)} settings)"
+    if engine == "ray":
+        from .ray_engine import run_ray_jobs
+        stats = run_ray_jobs(title, points[0].config, jobs, sizes, canvas, out, address=address,
+                             num_workers=procs if procs > 1 else None, batch_size=batch_size, shard=shard,
+                             decode_threads=decode_threads, progress=bar, on_end=on_end,
+                             accept_damaged=accept_damaged)
+    else:
+        stats = run_jobs(title, points[0].config, jobs, sizes, canvas, out, procs=procs, batch_size=batch_size,
+                         shard=shard, decode_threads=decode_threads, progress=bar, on_end=on_end,
+                         accept_damaged=accept_damaged, process_name="jaxstaple-sweep")
     workers = [w or {} for w in stats["workers"]]
     summary["compile_s"] = float(stats["warm_up_s"])
     summary["stats"] = stats
