@@ -288,30 +288,38 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    from .datasets import format_names
     p.add_argument("root", metavar="ROOT", help="dataset folder")
     p.add_argument("--trackers", default="staple",
                    help="comma-separated: jaxstaple presets (staple, ...) and/or opencv_csrt, opencv_kcf, ...")
     p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<tracker>/<seq>.txt)")
+    _add_run_arguments(p, jobs="the sequences", procs_note="for jaxstaple trackers, ", damaged_note="; they are "
+                       "counted in the summary")
+
+
+def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str = "", procs_note: str = "",
+                       damaged_note: str = "") -> None:
+    """The options `eval` and `sweep` share: dataset format and selection, lanes, decoding threads,
+    worker processes or a Ray cluster, damaged frames, progress. `jobs` names what the workers run."""
+    from .datasets import format_names
     p.add_argument("--format", default="auto", choices=["auto", *format_names()],
                    help="dataset format (default auto: detected from the tree)")
     p.add_argument("--batch-size", type=int, default=None, metavar="N",
-                   help="lanes tracked together (default 1 on a CPU, 8 on an accelerator)")
+                   help=f"lanes tracked together (default 1 on a CPU, 8 on an accelerator){batch_note}")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
     p.add_argument("--procs", default="1", metavar="N|auto",
-                   help="worker processes for jaxstaple trackers, each pinned to its own CPU cores "
-                        "(auto: one per usable core; default 1: this process)")
+                   help=f"worker processes {procs_note}each pinned to its own CPU cores and compiling one program "
+                        "per geometry (auto: one per usable core; default 1: this process)")
     p.add_argument("--engine", default="local", choices=["local", "ray"],
-                   help="local (this machine; --procs for several processes) or ray: the sequences run on the "
-                        "actors of a Ray cluster (pip install 'jaxstaple[ray]'; docs/batch.md)")
+                   help=f"local (this machine; --procs for several processes) or ray: {jobs} run on the actors "
+                        "of a Ray cluster (--procs N: N actors; pip install 'jaxstaple[ray]'; docs/batch.md)")
     p.add_argument("--address", metavar="ADDR",
                    help="with --engine ray: the cluster to join (HOST:6379, or auto); default: a local cluster")
     p.add_argument("--accept-damaged-frames", action="store_true",
-                   help="track frames whose file ends early (a truncated JPEG) instead of failing the "
-                        "sequence; they are counted in the summary")
+                   help=f"track frames whose file ends early (a truncated JPEG) instead of failing the "
+                        f"sequence{damaged_note}")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
@@ -320,7 +328,6 @@ def _add_eval_arguments(p: argparse.ArgumentParser) -> None:
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
     from .configs import PRESETS
-    from .datasets import format_names
     p = subparsers.add_parser(
         "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
         description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
@@ -333,26 +340,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
                         "e.g. --set lambda_apce=0.2,0.3 --set lambda_f=0.3,0.5")
     p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<setting>/<seq>.txt)")
     p.add_argument("--tracker", default="ours", choices=sorted(PRESETS), help="preset (default ours)")
-    p.add_argument("--format", default="auto", choices=["auto", *format_names()],
-                   help="dataset format (default auto: detected from the tree)")
-    p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
-    p.add_argument("--batch-size", type=int, default=None, metavar="N",
-                   help="lanes tracked together (default 1 on a CPU, 8 on an accelerator); with N >= the number "
-                        "of settings a sequence's settings share its decoded frames")
-    p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
-    p.add_argument("--procs", default="1", metavar="N|auto",
-                   help="worker processes for the setting x sequence jobs, each pinned to its own CPU cores and "
-                        "compiling one program per geometry (auto: one per usable core; default 1: this process)")
-    p.add_argument("--engine", default="local", choices=["local", "ray"],
-                   help="local (this machine; --procs for several processes) or ray: the setting x sequence jobs run "
-                        "on the actors of a Ray cluster (--procs N: N actors; pip install 'jaxstaple[ray]')")
-    p.add_argument("--address", metavar="ADDR",
-                   help="with --engine ray: the cluster to join (HOST:6379, or auto); default: a local cluster")
-    p.add_argument("--accept-damaged-frames", action="store_true",
-                   help="track frames whose file ends early (a truncated JPEG) instead of failing the sequence")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _add_run_arguments(p, jobs="the setting x sequence jobs", procs_note="for the setting x sequence jobs, ",
+                       batch_note="; with N >= the number of settings a sequence's settings share its decoded frames")
     p.set_defaults(func=cmd_sweep)
     return p
 
