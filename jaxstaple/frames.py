@@ -23,7 +23,7 @@ import numpy as np
 from .errors import UserError
 
 __all__ = ["FrameError", "FrameSource", "open_source", "IMAGE_EXTENSIONS", "is_complete_image",
-           "decode_frame", "FrameReader", "read_ahead_depth", "first_frame_sizes"]
+           "decode_frame", "FrameReader", "read_ahead_depth", "first_frame_sizes", "canvas_for"]
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
@@ -127,6 +127,12 @@ def first_frame_sizes(pool: concurrent.futures.Executor, sequences) -> tuple[dic
         except Exception as exc:
             errors[name] = " ".join(str(exc).split())
     return sizes, errors
+
+
+def canvas_for(sizes: dict) -> tuple[int, int]:
+    """The (h, w) canvas every frame of `sizes` ({name: (h, w)}, from `first_frame_sizes`) fits in: one
+    padded frame shape for a whole run, so every sequence shares the run's compiled programs."""
+    return max(h for h, _ in sizes.values()), max(w for _, w in sizes.values())
 
 
 # ----------------------------------------------------------------------------- a sequence of frames

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import one_line
 
-__all__ = ["WorkerError", "WorkerJob", "usable_cores", "core_groups", "run_workers", "run_jobs",
+__all__ = ["WorkerError", "WorkerJob", "usable_cores", "core_groups", "run_workers", "run_jobs", "tracker_jobs",
            "DEFAULT_DECODE_THREADS"]
 
 # decode threads per worker process (measured on the 2-core machine: docs/batch.md)
@@ -290,16 +290,24 @@ def run_workers(name: str, config, seqs, sizes, canvas_hw, out, *, procs: int, b
     dry, seconds after the start of tracking, programs and traces: its compiled programs). Raises
     WorkerError (every worker stopped) when a worker dies or fails outside one sequence;
     KeyboardInterrupt stops every worker too."""
-    order = sorted(seqs, key=lambda s: -s.num_frames)     # longest first: the workers run dry together
+    jobs, on_end = tracker_jobs(name, seqs, record)
+    return run_jobs(name, config, jobs, sizes, canvas_hw, out, procs=procs,
+                    batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=progress,
+                    on_end=on_end, accept_damaged=accept_damaged)
+
+
+def tracker_jobs(name: str, seqs, record) -> tuple[list[WorkerJob], object]:
+    """(jobs, on_end) of one eval tracker for `run_jobs` / `ray_engine.run_ray_jobs`: a job per sequence,
+    longest first (the workers run dry together), writing OUT/<name>/; on_end reports each end to the
+    runner's `record(seq, boxes, times, error, written=True, damaged=...)`."""
+    order = sorted(seqs, key=lambda s: -s.num_frames)
 
     def on_end(job: WorkerJob, error, damaged):
         if error is not None:
             record(job.seq, None, None, error, written=True)
         else:
             record(job.seq, None, None, None, written=True, damaged=damaged)
-    return run_jobs(name, config, [WorkerJob(s, name) for s in order], sizes, canvas_hw, out, procs=procs,
-                    batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=progress,
-                    on_end=on_end, accept_damaged=accept_damaged)
+    return [WorkerJob(s, name) for s in order], on_end
 
 
 def run_jobs(title: str, config, jobs, sizes, canvas_hw, out, *, procs: int, batch_size: int,

@@ -51,7 +51,7 @@ from collections import deque
 
 from ..errors import one_line
 from . import results
-from .procs import DEFAULT_DECODE_THREADS, WorkerError, WorkerJob, _cache_settings, core_groups, usable_cores
+from .procs import DEFAULT_DECODE_THREADS, WorkerError, _cache_settings, core_groups, tracker_jobs, usable_cores
 
 __all__ = ["run_ray", "run_ray_jobs", "MAX_TRIES", "ray_available", "RAY_MISSING"]
 
@@ -315,14 +315,8 @@ def run_ray(name: str, config, seqs, sizes, canvas_hw, out, *, address: str | No
     actor is left; KeyboardInterrupt kills every actor too; finished result files are kept. A worker's
     stats: its scheduler's, end_s (when it ran dry, from the start of tracking), placed_s (when its
     actor was up, from the call) and compile_s (its compilation or cache load)."""
-    order = sorted(seqs, key=lambda s: -s.num_frames)          # longest first
-
-    def on_end(job: WorkerJob, error, damaged):
-        if error is not None:
-            record(job.seq, None, None, error, written=True)
-        else:
-            record(job.seq, None, None, None, written=True, damaged=damaged)
-    return run_ray_jobs(name, config, [WorkerJob(s, name) for s in order], sizes, canvas_hw, out,
+    jobs, on_end = tracker_jobs(name, seqs, record)
+    return run_ray_jobs(name, config, jobs, sizes, canvas_hw, out,
                         address=address, num_workers=num_workers, batch_size=batch_size, shard=shard,
                         decode_threads=decode_threads, progress=progress, on_end=on_end,
                         accept_damaged=accept_damaged)

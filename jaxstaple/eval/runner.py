@@ -42,7 +42,7 @@ import numpy as np
 
 from ..datasets import format_names, load_dataset
 from ..errors import UserError
-from ..frames import FrameReader, first_frame_sizes, read_ahead_depth
+from ..frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
 from ..progress import SequenceProgress
 from ..staging import writable_folder
 from . import results
@@ -346,7 +346,7 @@ def _run_tracker(spec: _TrackerSpec, runnable: list, sizes: dict, out, pool, bar
         return run_baselines(spec.factory, runnable, sizes, pool, progress=bar, record=record,
                              accept_damaged=accept_damaged)
     # one canvas of the largest first frame of every selected sequence (sizes), done or not
-    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    canvas = canvas_for(sizes)
     if engine == "ray":
         from .ray_engine import run_ray
         return run_ray(spec.name, spec.config, runnable, sizes, canvas, out, address=address,

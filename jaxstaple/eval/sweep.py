@@ -456,14 +456,15 @@ def _track_grid_procs(out, tracker, points: list[Setting], runnable: list, sizes
     order, as jobs carrying their setting's params and folder; the workers (Ray: the driver) write the
     results. Fills the same summary fields (programs and traces: each worker's, the most of any;
     decoders: one per job taken)."""
+    from ..frames import canvas_for
     from .procs import WorkerJob, run_jobs
-    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    canvas = canvas_for(sizes)
     jobs = [WorkerJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable]
-    setting = {id(job): p for job, (p, _) in zip(jobs, runnable)}
+    setting = {p.name: p for p in points}          # a job's folder is its setting's name
     taken = [0]
 
     def on_end(job, error, damaged):
-        p, seq = setting[id(job)], job.seq
+        p, seq = setting[job.folder], job.seq
         taken[0] += 1
         if error is not None:
             record(p, seq, error)
@@ -498,7 +499,8 @@ def _compiled_scheduler(tracker, points: list[Setting], runnable: list, sizes: d
     """A GeometryScheduler for the grid with every program the runnable pairs need compiled (their
     seconds in summary["compile_s"], noted when over 1 s), and the bar's clock restarted after it."""
     from ..batch import GeometryScheduler
-    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
+    from ..frames import canvas_for
+    canvas = canvas_for(sizes)
     # the preset itself: every setting has its static part (only traced numbers are swept)
     scheduler = GeometryScheduler(points[0].config, batch_size=batch_size, canvas_hw=canvas, shard=shard)
     distinct = {s.name: s for _, s in runnable}.values()
