@@ -226,8 +226,10 @@ def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pa
                              for n, (p, a) in sc.items()}})
     subsets = []
     for by, group in (("set", set_of), ("half", half_of)):
-        for name in [g for g in (set_order if by == "set" else "ab") if g in group.values()]:
+        for name in (set_order if by == "set" else "ab"):
             part = [n for n in names if group[n] == name]
+            if not part:
+                continue
             sub = {label: {n: scores[label][n] for n in part if n in scores[label]} for label, _, _ in specs}
             subsets.append({"by": by, "name": name, "sequences": len(part),
                             "means": {lb: {"precision": _num(np.mean([v[0] for v in s.values()])),
@@ -255,12 +257,10 @@ def main(argv=None):
     from jaxstaple.eval import compare, metrics
 
     seqs = load_sequences(args.roots.split(","))
-    names = list(seqs)
-    if args.sequences:
-        names = [n for n in names if n in args.sequences.split(",")]
-    half_of = {n: "ab"[i % 2] for i, n in enumerate(names)}      # the halves --half picks
-    if args.half != "all":
-        names = names[0 if args.half == "a" else 1::2]
+    # the halves: every loaded sequence by name, alternating, whatever --sequences selects
+    half_of = {n: "ab"[i % 2] for i, n in enumerate(seqs)}
+    names = [n for n in seqs if (not args.sequences or n in args.sequences.split(","))
+             and args.half in ("all", half_of[n])]
     specs = [parse_spec(s) for s in split_specs(args.trackers)]
     out = pathlib.Path(args.out)
     todo = []
