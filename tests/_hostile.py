@@ -1,0 +1,84 @@
+"""The harness of the hostile-input suite (issue 18): a case is a command line run against a small tree
+that a setup function builds, with the exit code and the one-line message it must give.
+
+Each table lives in its own test module (test_hostile_inputs.py: datasets and frames; test_hostile_scoring.py:
+report, export, show; test_hostile_runs.py: track, eval, sweep and the library) and is a list of `Case`:
+
+    Case("gt-6-values", setup=gt_rows("1,1,10,10,20,20"), argv=["report", "{out}", "--root", "{root}"],
+         code=2, says=r"groundtruth\\.txt.*line 1.*6 values")
+
+`setup(tmp: pathlib.Path) -> dict` builds what the case needs under `tmp` and returns the names its argv
+uses ({root}, {out}, ... are replaced by str(value)); `check(ctx, result)`, when given, asserts what the
+case must leave behind (nothing overwritten, no stray file). `run_case` runs `jaxstaple.cli.main` in this
+process (no subprocess, no compile unless the command tracks), so a table of hundreds of rows stays fast.
+
+A message is matched with `re.search` on the whole stderr, case-insensitively; every failing case must also
+print exactly one line (the one-line rule) and never a traceback.
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import pathlib
+import re
+from typing import Callable
+
+from jaxstaple import cli
+
+__all__ = ["Case", "CaseResult", "run_case", "case_ids"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One hostile input: `id` names it in the test report; `argv` may use {name} fields from setup's dict."""
+    id: str
+    argv: list
+    code: int = 2
+    says: str | None = None                       # regex the stderr must contain (None: no message check)
+    setup: Callable[[pathlib.Path], dict] | None = None
+    check: Callable[[dict, "CaseResult"], None] | None = None
+    one_line: bool = True                         # a failing case prints exactly one line on stderr
+
+
+@dataclasses.dataclass(frozen=True)
+class CaseResult:
+    code: int
+    stdout: str
+    stderr: str
+
+
+def _fill(arg, ctx: dict) -> str:
+    return str(arg).format(**{k: str(v) for k, v in ctx.items()}) if isinstance(arg, str) else str(arg)
+
+
+def run_case(case: Case, tmp: pathlib.Path) -> tuple[dict, CaseResult]:
+    """Build the case's tree in `tmp`, run the command line in-process and check code, message and the
+    one-line rule; returns (ctx, result) for further checks. Raises AssertionError naming the case."""
+    ctx = {"tmp": tmp}
+    if case.setup is not None:
+        ctx.update(case.setup(tmp) or {})
+    argv = [_fill(a, ctx) for a in case.argv]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main(argv)
+    result = CaseResult(int(code), out.getvalue(), err.getvalue())
+    where = f"case {case.id}: argv={argv}\nstdout={result.stdout!r}\nstderr={result.stderr!r}"
+    assert result.code == case.code, f"exit {result.code}, expected {case.code}; {where}"
+    assert "Traceback" not in result.stderr, where
+    if case.says is not None:
+        assert re.search(case.says, result.stderr, re.IGNORECASE | re.DOTALL), f"message does not match {case.says!r}; {where}"
+    if case.code != 0 and case.one_line:
+        lines = [line for line in result.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}; {where}"
+    if case.check is not None:
+        case.check(ctx, result)
+    return ctx, result
+
+
+def case_ids(cases: list[Case]) -> list[str]:
+    """The ids, checked unique (a duplicate id would hide a row in the report)."""
+    ids = [c.id for c in cases]
+    duplicates = sorted({i for i in ids if ids.count(i) > 1})
+    assert not duplicates, f"duplicate case ids: {duplicates}"
+    return ids
