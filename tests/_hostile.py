@@ -22,7 +22,7 @@ import dataclasses
 import io
 import pathlib
 import re
-from typing import Callable
+from collections.abc import Callable
 
 from jaxstaple import cli
 
@@ -37,7 +37,7 @@ class Case:
     code: int = 2
     says: str | None = None                       # regex the stderr must contain (None: no message check)
     setup: Callable[[pathlib.Path], dict] | None = None
-    check: Callable[[dict, "CaseResult"], None] | None = None
+    check: Callable[[dict, CaseResult], None] | None = None
     one_line: bool = True                         # a failing case prints exactly one line on stderr
 
 
