@@ -13,7 +13,7 @@ import pathlib
 
 import numpy as np
 
-from ._io import read_rows
+from ._io import check_frame_numbers, read_rows
 from .sequence import DatasetError, Sequence
 
 __all__ = ["read_flags", "pad_first_box", "pair_frames", "withheld_ground_truth", "mask_frames", "hide_flagged_frames"]
@@ -68,7 +68,8 @@ def pad_first_box(boxes: np.ndarray, num_frames: int) -> np.ndarray:
 def pair_frames(frames: list[pathlib.Path], boxes: np.ndarray, gt_path: pathlib.Path,
                 frame_dir: pathlib.Path, *, first_box_only_ok: bool = True) -> tuple[list[pathlib.Path], np.ndarray]:
     """(frames, boxes) of equal length T. One box for many frames (a test split) becomes the box plus
-    NaN rows; more frames than boxes keeps the first T frames; fewer frames is a DatasetError."""
+    NaN rows; more frames than boxes keeps the first T frames; fewer frames, or a gap in the numbers of
+    those T frames (`_io.check_frame_numbers`), is a DatasetError."""
     if not frames:
         raise DatasetError(f"missing frames: no images in {frame_dir}")
     if first_box_only_ok and boxes.shape[0] == 1:
@@ -78,7 +79,9 @@ def pair_frames(frames: list[pathlib.Path], boxes: np.ndarray, gt_path: pathlib.
                            f"{boxes.shape[0]} boxes)")
     if np.isnan(boxes[0]).any():
         raise DatasetError(f"{gt_path}: line 1: the first box (the tracker's initial box) is NaN")
-    return list(frames[:boxes.shape[0]]), boxes
+    chosen = list(frames[:boxes.shape[0]])
+    check_frame_numbers(chosen, f"{gt_path} ({frame_dir})")
+    return chosen, boxes
 
 
 def withheld_ground_truth(seq: Sequence) -> bool:

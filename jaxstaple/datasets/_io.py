@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import pathlib
 import re
 
@@ -12,10 +13,13 @@ import numpy as np
 
 from .sequence import DatasetError, check_sequence_name
 
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
+# The one list of frame file extensions (datasets, `track`'s folders and globs: jaxstaple.frames uses it)
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
 _SEPARATORS = re.compile(r"[,;\s]+")
 _DIGITS = re.compile(r"(\d+)")
+# a plain decimal number, NaN or inf: what float() takes minus its extras ('1_000', non-ASCII digits)
+_NUMBER = re.compile(r"[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf(?:inity)?)", re.IGNORECASE)
 
 
 # --------------------------------------------------------------------------- text files
@@ -47,45 +51,77 @@ def _finite_or_nan(values: list[float], path, number: int) -> list[float]:
 
 # --------------------------------------------------------------------------- numeric text files
 
-def read_rows(path: pathlib.Path) -> list[list[float]]:
-    """Numeric rows of a text file; values separated by commas, tabs, spaces or semicolons.
+def split_row(line: str, path, number: int) -> tuple[list[str], bool]:
+    """(values, mixed) of one row. Values are separated by commas or semicolons (never both: a row
+    such as '51,5;47,0' has comma decimals) and/or whitespace; one trailing ',' or ';' is dropped and
+    an empty value ('1,,2,3') is an error naming file and line. `mixed`: whether whitespace separates
+    values of a comma row as well (OTB's '34,36<tab>24, 65'; '51,5 47,0' would be comma decimals)."""
+    text = line.strip()
+    hard = [c for c in ",;" if c in text]
+    if len(hard) > 1:
+        raise DatasetError(f"{path}: line {number}: both ',' and ';' in {text[:60]!r} (comma decimals such "
+                           f"as '51,5'? write 51.5 and use one separator per row)")
+    if not hard:
+        return text.split(), False
+    fields = [f.strip() for f in text.split(hard[0])]
+    if len(fields) > 1 and not fields[-1]:
+        fields.pop()                       # 'x,y,w,h,': a trailing separator
+    for k, field in enumerate(fields, start=1):
+        if not field:
+            raise DatasetError(f"{path}: line {number}: value {k} is empty in {text[:60]!r}")
+    values = [v for field in fields for v in field.split()]
+    return values, len(values) > len(fields)
 
-    'NaN' (any case) parses as NaN; an infinite value is an error. Trailing blank lines are ignored; a blank line followed by
-    more data, or a token that is not a number, is an error naming the file and line.
-    """
+
+def _read_rows(path: pathlib.Path) -> tuple[list[list[float]], list[bool]]:
+    """`read_rows` and, per row, `split_row`'s `mixed`."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise DatasetError(f"missing file {path}")
     lines = read_text(path).splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
-    rows = []
+    rows, mixed = [], []
     for number, line in enumerate(lines, start=1):
-        tokens = [t for t in _SEPARATORS.split(line.strip()) if t]
+        tokens, mixes = split_row(line, path, number)
         if not tokens:
             raise DatasetError(f"{path}: line {number} is empty (one row per frame expected)")
-        try:
-            rows.append(_finite_or_nan([float(t) for t in tokens], path, number))
-        except ValueError:
-            raise DatasetError(f"{path}: line {number}: cannot parse {line.strip()[:60]!r} as numbers") from None
-    return rows
+        if not all(_NUMBER.fullmatch(t) for t in tokens):
+            raise DatasetError(f"{path}: line {number}: cannot parse {line.strip()[:60]!r} as numbers")
+        rows.append(_finite_or_nan([float(t) for t in tokens], path, number))
+        mixed.append(mixes)
+    return rows, mixed
+
+
+def read_rows(path: pathlib.Path) -> list[list[float]]:
+    """Numeric rows of a text file; values separated by commas, tabs, spaces or semicolons (`split_row`).
+
+    'NaN' (any case) parses as NaN; an infinite value is an error. Trailing blank lines are ignored; a blank line followed by
+    more data, or a token that is not a number, is an error naming the file and line.
+    """
+    return _read_rows(path)[0]
 
 
 def read_boxes_xywh(path: pathlib.Path, *, allow_polygons: bool = False) -> np.ndarray:
     """float64[T, 4] (x, y, w, h) rows of a ground-truth file, in the file's own convention.
 
-    With allow_polygons, a row of 2k >= 6 values (x1, y1, ..., xk, yk; VOT's 8-value rotated boxes)
-    becomes its axis-aligned min/max box (x_min, y_min, x_max - x_min, y_max - y_min), no offset.
-    A row with any NaN becomes a NaN row.
+    A row is 4 values (x, y, w, h); with allow_polygons (VOT's layouts) also 8 values, a polygon
+    x1, y1, ..., x4, y4 that becomes its axis-aligned min/max box (x_min, y_min, x_max - x_min,
+    y_max - y_min), no offset. Any other count (MOT-style 'frame,id,x,y,w,h' rows, comma decimals)
+    is an error naming file and line, as is a negative width or height. A row with any NaN becomes
+    a NaN row; the first row (the tracker's initial box) must be a box with w, h > 0.
     """
-    rows = read_rows(path)
+    rows, mixed = _read_rows(path)
     if not rows:
         raise DatasetError(f"{path} holds no boxes (empty file)")
     out = np.empty((len(rows), 4), dtype=np.float64)
     for i, row in enumerate(rows):
         if len(row) == 4:
             out[i] = row
-        elif allow_polygons and len(row) >= 6 and len(row) % 2 == 0:
+        elif allow_polygons and len(row) == 8 and mixed[i]:
+            raise DatasetError(f"{path}: line {i + 1}: 8 values separated by both commas and spaces (comma "
+                               f"decimals such as '51,5 47,0'? a polygon is x1,y1,...,x4,y4 with one separator)")
+        elif allow_polygons and len(row) == 8:
             pts = np.asarray(row, dtype=np.float64).reshape(-1, 2)
             if np.isnan(pts).any():
                 out[i] = np.nan
@@ -93,9 +129,21 @@ def read_boxes_xywh(path: pathlib.Path, *, allow_polygons: bool = False) -> np.n
                 lo, hi = pts.min(axis=0), pts.max(axis=0)
                 out[i] = (lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1])
         else:
-            kind = "4 values (x,y,w,h) or a polygon of 2k >= 6 values" if allow_polygons else "4 values (x,y,w,h)"
-            raise DatasetError(f"{path}: line {i + 1} has {len(row)} values, expected {kind}")
+            kind = "4 values (x,y,w,h) or 8 (a polygon x1,y1,...,x4,y4)" if allow_polygons else "4 values (x,y,w,h)"
+            hint = " (MOT-style 'frame,id,x,y,w,h,...' rows are not single-target ground truth)" if len(row) in (
+                6, 7, 9, 10) else ""
+            raise DatasetError(f"{path}: line {i + 1} has {len(row)} values, expected {kind}{hint}")
     out[np.isnan(out).any(axis=1)] = np.nan
+    with np.errstate(invalid="ignore"):
+        negative = (out[:, 2] < 0) | (out[:, 3] < 0)
+    if negative.any():
+        i = int(np.argmax(negative))
+        raise DatasetError(f"{path}: line {i + 1}: negative width or height (w={out[i, 2]:g}, h={out[i, 3]:g})")
+    if np.isnan(out[0]).any():
+        raise DatasetError(f"{path}: line 1: the first box (the tracker's initial box) is NaN")
+    if out[0, 2] <= 0 or out[0, 3] <= 0:
+        raise DatasetError(f"{path}: line 1: the first box (the tracker's initial box) has no area "
+                           f"(w={out[0, 2]:g}, h={out[0, 3]:g})")
     return out
 
 
@@ -106,18 +154,39 @@ def natural_key(name: str):
     return [int(t) if t.isdigit() else t.lower() for t in _DIGITS.split(name)]
 
 
+def _is_image_name(name: str) -> bool:
+    """A frame file's name: an image extension (any case), not hidden ('.x.jpg', macOS '._0001.jpg')."""
+    return not name.startswith(".") and pathlib.PurePath(name).suffix.lower() in IMAGE_SUFFIXES
+
+
+def _entries(folder: pathlib.Path, what: str) -> list[pathlib.Path]:
+    try:
+        return list(folder.iterdir())
+    except OSError as exc:
+        raise DatasetError(f"cannot read {what} {folder}: {exc.strerror or exc}") from None
+
+
 def list_frames(folder: pathlib.Path) -> list[pathlib.Path]:
-    """Image files of a folder in natural order (equal to plain sorted order for zero-padded names)."""
+    """Image files of a folder (`IMAGE_SUFFIXES`, any case; hidden files left out) in natural order
+    (equal to plain sorted order for zero-padded names). A frame that is a broken symbolic link or
+    an unreadable folder is a DatasetError naming it."""
     folder = pathlib.Path(folder)
     if not folder.is_dir():
         raise DatasetError(f"missing frame folder {folder}")
-    frames = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES]
+    frames = []
+    for p in _entries(folder, "frame folder"):
+        if not _is_image_name(p.name):
+            continue
+        if p.is_file():
+            frames.append(p)
+        elif p.is_symlink() and not p.exists():
+            raise DatasetError(f"frame {p} is a broken symbolic link (to {os.readlink(p)})")
     return sorted(frames, key=lambda p: natural_key(p.name))
 
 
 def has_frames(folder: pathlib.Path) -> bool:
     folder = pathlib.Path(folder)
-    return folder.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in folder.iterdir())
+    return folder.is_dir() and any(_is_image_name(p.name) for p in _entries(folder, "frame folder"))
 
 
 def frame_number(path: pathlib.Path) -> int | None:
@@ -126,18 +195,59 @@ def frame_number(path: pathlib.Path) -> int | None:
     return int(found[-1]) if found else None
 
 
+def _renumbered(path: pathlib.Path, number: int) -> str:
+    """`path`'s file name with its frame number replaced by `number`, same zero padding ('0004.jpg', 5 -> '0005.jpg')."""
+    stem = path.stem
+    spans = list(_DIGITS.finditer(stem))
+    if not spans:
+        return str(number)
+    m = spans[-1]
+    return stem[:m.start()] + str(number).zfill(len(m.group())) + stem[m.end():] + path.suffix
+
+
+def check_frame_numbers(frames: list[pathlib.Path], source: str) -> None:
+    """Refuse frames that would pair with the wrong ground-truth rows: when they carry numbers
+    (`frame_number`), the numbers must rise by one step (1, or a constant stride of a subsampled
+    copy), with no frame missing, none twice ('0003.jpg' and '0003.png') and no unnumbered image
+    among them. Frames without numbers pair by name order, unchecked. DatasetError naming the frame."""
+    numbers = [frame_number(p) for p in frames]
+    known = [n is not None for n in numbers]
+    if not any(known) or len(frames) < 2:
+        return
+    if not all(known):
+        stray = frames[known.index(False)]
+        raise DatasetError(f"{source}: {stray.name} has no frame number among numbered frames (a stray image? "
+                           f"it would pair with a ground-truth row; move it out of {stray.parent})")
+    steps = [b - a for a, b in zip(numbers, numbers[1:])]
+    positive = [d for d in steps if d > 0]
+    stride = min(positive) if positive else 1
+    for i, d in enumerate(steps):
+        a, b = frames[i], frames[i + 1]
+        if d == 0:
+            raise DatasetError(f"{source}: two files for frame {numbers[i]} ({a.name}, {b.name})")
+        if d != stride:
+            missing = _renumbered(a, numbers[i] + stride)
+            raise DatasetError(f"{source}: frame {missing} is missing (numbers jump from {a.name} to {b.name}); "
+                               f"the later frames would pair with the wrong ground-truth rows")
+
+
 def select_frames(frames: list[pathlib.Path], start: int, count: int, source: str,
                   end: int | None = None) -> list[pathlib.Path]:
     """`count` frames starting at frame number `start` (1-based, as in the toolkits' tables).
 
     Frames are matched by the number in their file name when every file has one, else by position.
-    When `end` is given the range [start, end] must hold exactly `count` frames.
+    When `end` is given the range [start, end] must hold exactly `count` frames. The frames chosen
+    must start at frame `start` and follow each other without a gap (`check_frame_numbers`).
     """
     numbers = [frame_number(p) for p in frames]
-    if frames and all(n is not None for n in numbers):
+    by_number = bool(frames) and all(n is not None for n in numbers)
+    if by_number:
         chosen = [p for p, n in zip(frames, numbers) if n >= start and (end is None or n <= end)]
     else:
         chosen = frames[start - 1:] if end is None else frames[start - 1:end]
+    if by_number and chosen and frame_number(chosen[0]) != start:
+        raise DatasetError(f"{source}: frame {_renumbered(chosen[0], start)} (the sequence's first, frame {start}) "
+                           f"is missing")
     if end is not None and len(chosen) != count:
         raise DatasetError(
             f"{source}: frames {start}..{end} give {len(chosen)} images but the ground truth has "
@@ -146,7 +256,9 @@ def select_frames(frames: list[pathlib.Path], start: int, count: int, source: st
         raise DatasetError(
             f"{source}: fewer frames than boxes ({len(chosen)} images from frame {start} on, "
             f"{count} boxes)")
-    return chosen[:count]
+    chosen = chosen[:count]
+    check_frame_numbers(chosen, source)
+    return chosen
 
 
 # --------------------------------------------------------------------------- start/end frame tables
@@ -160,6 +272,34 @@ class FrameRange:
     start: int
     end: int | None
     group: str = ""
+    source: str = ""          # the table (and line or entry) it was read from, for error messages
+
+
+def _frame_index(value, where: str) -> int:
+    """A start/end frame: an integer (JSON 12 or 12.0, text '12'), >= 0; DatasetError naming `where`
+    for anything else (int() would make 2.7 frame 2 and true frame 1)."""
+    if isinstance(value, bool) or value is None:
+        ok = False
+    elif isinstance(value, int):
+        ok = True
+    elif isinstance(value, float):
+        ok = value.is_integer()
+    else:
+        ok = isinstance(value, str) and re.fullmatch(r"\s*[-+]?\d+\s*", value) is not None
+    if not ok:
+        raise DatasetError(f"{where}: start/end frames must be integers, got {value!r}")
+    number = int(value)
+    if number < 0:
+        raise DatasetError(f"{where}: frame numbers cannot be negative, got {number}")
+    return number
+
+
+def _checked_range(name, folder, start, end, group, where: str) -> FrameRange:
+    start = _frame_index(start, where)
+    end = None if end is None else _frame_index(end, where)
+    if end is not None and end < start:
+        raise DatasetError(f"{where}: the end frame {end} comes before the start frame {start}")
+    return FrameRange(name, folder, start, end, group, where)
 
 
 def _group_key(text: str) -> str:
@@ -186,11 +326,8 @@ def _range_from_mapping(name: str, entry: dict, source: pathlib.Path, group: str
     check_sequence_name(name, f"{source}: entry {name!r}")
     if start is None:
         raise DatasetError(f"{source}: entry {name!r} has no start_frame")
-    try:
-        return FrameRange(name, _folder_of(str(folder)) if folder is not None else None, int(start),
-                          None if end is None else int(end), group)
-    except (TypeError, ValueError):
-        raise DatasetError(f"{source}: entry {name!r}: start/end frames must be integers") from None
+    return _checked_range(name, _folder_of(str(folder)) if folder is not None else None, start, end, group,
+                          f"{source}: entry {name!r}")
 
 
 def _ranges_json(path: pathlib.Path) -> list[FrameRange]:
@@ -270,20 +407,19 @@ def _ranges_text(path: pathlib.Path) -> list[FrameRange]:
         tokens = [t for t in _SEPARATORS.split(line) if t]
         if len(tokens) not in (3, 4):
             raise DatasetError(f"{path}: line {number}: expected 'name,start,end' or 'name,folder,start,end'")
-        try:
-            start, end = int(tokens[-2]), int(tokens[-1])
-        except ValueError:
-            if first:
-                continue  # a header row such as 'name,start_frame,end_frame'
-            raise DatasetError(f"{path}: line {number}: start/end frames must be integers") from None
+        if first and not any(c.isdigit() for c in tokens[-2] + tokens[-1]):
+            continue  # a header row such as 'name,start_frame,end_frame' (not a data row with a bad number)
         name = check_sequence_name(tokens[0], f"{path}: line {number}")
-        out.append(FrameRange(name, tokens[1] if len(tokens) == 4 else None, start, end))
+        out.append(_checked_range(name, tokens[1] if len(tokens) == 4 else None, tokens[-2], tokens[-1], "",
+                                  f"{path}: line {number}"))
     return out
 
 
 def read_ranges(path: pathlib.Path) -> list[FrameRange]:
     """Read a start/end frame table: JSON (got-10k style), MATLAB configSeqs*.m, or CSV/text."""
     path = pathlib.Path(path)
+    if path.is_dir():
+        raise DatasetError(f"frame-range table {path} is a folder, not a file")
     if not path.is_file():
         raise DatasetError(f"missing frame-range table {path}")
     suffix = path.suffix.lower()
@@ -343,6 +479,22 @@ def resolve_ranges(files: list[pathlib.Path], explicit: pathlib.Path | None, gro
 
 _KNOWN_GROUPS = {_group_key(g) for g in (
     "UAV123", "UAV123_10fps", "UAV20L", "UAVDT", "DTB70", "OTB100", "OTB50", "OTB2013", "OTB2015", "TB100", "TB50")}
+
+
+def pair_in_order(frames, count: int, gt_path, frame_dir, ranges, name: str, dataset: str, *,
+                  fewer: str):
+    """The frames of a sequence paired by order (line i, i-th frame): the first `count`, numbered
+    without a gap, or, when the frame-range table `ranges` (load_dataset's) has an entry for `name`, its
+    frames start..end. `fewer` is the message when there are fewer frames than boxes."""
+    entry = resolve_ranges([], ranges, dataset).get(name) if ranges is not None else None
+    if entry is not None:
+        return select_frames(frames, entry.start, count, f"{gt_path} ({frame_dir}; frames {entry.start}.."
+                             f"{entry.end if entry.end is not None else ''} from {entry.source})", entry.end)
+    if len(frames) < count:
+        raise DatasetError(fewer)
+    chosen = frames[:count]
+    check_frame_numbers(chosen, f"{gt_path} ({frame_dir})")
+    return chosen
 
 
 # --------------------------------------------------------------------------- attributes

@@ -12,12 +12,20 @@ dataset label is 'unknown'; pass one_based=True to load_dataset to say otherwise
 
 Attributes: meta.json's "official_attributes" (codes before any parenthesis, comma separated) when
 given, otherwise "derived"."derived_tags" (explanations in parentheses dropped: 'FOC/OV').
+
+meta.json's schema (`read_meta`): an object; "dataset" a string or null; "official_attributes" a
+string, a list of strings or null; "derived" an object or null, its "derived_tags" a list of strings
+or null. Anything else is an error naming the file and the field; other fields are not read.
+
+Frames: line i pairs with the i-th frame file; numbered frames must follow each other without a gap
+(`_io.check_frame_numbers`). A frame-range table given to load_dataset (ranges=, `report --ranges`)
+places a sequence at frames start..end of its folder instead.
 """
 from __future__ import annotations
 
 import json
 
-from ._io import list_frames, normalise_attribute, read_boxes_xywh, read_text
+from ._io import list_frames, normalise_attribute, pair_in_order, read_boxes_xywh, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
 
@@ -29,6 +37,46 @@ _ONE_BASED_PREFIXES = ("otb", "uav", "dtb")
 def dataset_is_one_based(label: str) -> bool:
     """Whether a dataset label names a benchmark with 1-based MATLAB boxes (OTB, UAV*, DTB70)."""
     return str(label).strip().lower().startswith(_ONE_BASED_PREFIXES)
+
+
+def _json_kind(value) -> str:
+    """What a JSON value is, for an error message: 'a number (7)', "a string ('FM')", 'an object'."""
+    if isinstance(value, bool):
+        return f"a boolean ({str(value).lower()})"
+    if isinstance(value, (int, float)):
+        return f"a number ({value!r})"
+    if isinstance(value, str):
+        return f"a string ({value[:30]!r})"
+    if isinstance(value, list):
+        return "a list"
+    return "an object" if isinstance(value, dict) else type(value).__name__
+
+
+def _strings(value) -> bool:
+    return isinstance(value, list) and all(isinstance(v, str) for v in value)
+
+
+def read_meta(path) -> dict:
+    """A sequence's meta.json, its fields checked (module docstring); DatasetError naming the file and field."""
+    try:
+        meta = json.loads(read_text(path))
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{path}: expected a JSON object, got {_json_kind(meta)}")
+    checks = {"dataset": (lambda v: isinstance(v, str), "a string (the dataset's name, e.g. \"OTB100\")"),
+              "official_attributes": (lambda v: isinstance(v, str) or _strings(v),
+                                      "a string (\"SV, FM\") or a list of strings"),
+              "derived": (lambda v: isinstance(v, dict), "an object")}
+    for field, (ok, expected) in checks.items():
+        value = meta.get(field)
+        if value is not None and not ok(value):
+            raise DatasetError(f"{path}: field {field!r} must be {expected} or null, got {_json_kind(value)}")
+    tags = (meta.get("derived") or {}).get("derived_tags")
+    if tags is not None and not _strings(tags):
+        raise DatasetError(f"{path}: field 'derived.derived_tags' must be a list of strings (e.g. [\"FM\"]) or null, "
+                           f"got {_json_kind(tags)}")
+    return meta
 
 
 def _meta_attributes(meta: dict) -> tuple[str, ...]:
@@ -47,6 +95,7 @@ class FolderFormat(DatasetFormat):
     name = "folder"
     dataset = "unknown"
     one_based = False
+    takes_ranges = True
 
     def detect(self, root):
         subdirs = [d for d in root.iterdir() if d.is_dir()]
@@ -59,15 +108,8 @@ class FolderFormat(DatasetFormat):
 
     def load_sequence(self, root, name, options: LoadOptions):
         folder = root / name
-        meta: dict = {}
         meta_path = folder / META
-        if meta_path.is_file():
-            try:
-                meta = json.loads(read_text(meta_path))
-            except json.JSONDecodeError as exc:
-                raise DatasetError(f"{meta_path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
-            if not isinstance(meta, dict):
-                raise DatasetError(f"{meta_path}: expected a JSON object")
+        meta = read_meta(meta_path) if meta_path.is_file() else {}
         # 'VOT (bag; GT likely VOT2016+ re-annotation)' -> 'VOT': the label is a short dataset name
         label = str(meta.get("dataset") or "unknown").split("(", 1)[0].strip() or "unknown"
         one_based = dataset_is_one_based(label) if "dataset" in meta else False
@@ -76,12 +118,12 @@ class FolderFormat(DatasetFormat):
         gt_path = folder / GROUNDTRUTH
         boxes = read_boxes_xywh(gt_path, allow_polygons=True)
         frames = list_frames(folder / "img")
-        if len(frames) < len(boxes):
-            raise DatasetError(f"{gt_path}: fewer frames than boxes ({len(frames)} images in "
-                               f"{folder / 'img'}, {len(boxes)} boxes)")
+        chosen = pair_in_order(frames, len(boxes), gt_path, folder / "img", options.ranges, name, label,
+                               fewer=f"{gt_path}: fewer frames than boxes ({len(frames)} images in "
+                                     f"{folder / 'img'}, {len(boxes)} boxes)")
         return Sequence(
             name=name,
-            frame_paths=tuple(str(p) for p in frames[:len(boxes)]),
+            frame_paths=tuple(str(p) for p in chosen),
             gt_xywh=from_dataset_convention(boxes, one_based),
             attributes=_meta_attributes(meta),
             one_based=one_based,

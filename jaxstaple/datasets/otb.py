@@ -81,6 +81,7 @@ def _looks_like_dtb70(root: pathlib.Path) -> bool | None:
 
 class _VideoFolders(DatasetFormat):
     one_based = True
+    takes_ranges = True
     attribute_order: tuple[str, ...] = ()
     split_targets = True
 

@@ -6,10 +6,12 @@ input into a `Failure` (naming the file) and keeps loading the other sequences.
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 import warnings
 
-from ._io import read_attribute_table
+from ..errors import describe_os_error
+from ._io import read_attribute_table, read_ranges
 from .sequence import DatasetError, Failure, Sequence, check_sequence_name
 
 __all__ = [
@@ -52,6 +54,7 @@ class DatasetFormat:
     dataset: str = ""
     one_based: bool = False
     supersedes: tuple[str, ...] = ()
+    takes_ranges: bool = False    # whether load_sequence follows LoadOptions.ranges (else a table is refused)
 
     def detect(self, root: pathlib.Path) -> bool:
         """Whether `root` looks like this layout (used by format='auto')."""
@@ -121,18 +124,23 @@ def detect_candidates(root) -> list[str]:
     """Names of the formats whose layout matches `root`, in registration order, after dropping the
     formats superseded by another match (`DatasetFormat.supersedes`). [] when none matches; more
     than one name means the tree is ambiguous."""
-    root = pathlib.Path(root)
+    return _detect(pathlib.Path(root))[0]
+
+
+def _detect(root: pathlib.Path) -> tuple[list[str], OSError | None]:
+    """(`detect_candidates`, the first OSError a format's detect() met: an unreadable folder, which
+    explains a tree that no layout matches)."""
     if not root.is_dir():
-        return []
-    matched = []
+        return [], None
+    matched, error = [], None
     for name in _DETECT_ORDER:
         try:
             if _FORMATS[name].detect(root):
                 matched.append(name)
-        except OSError:
-            continue
+        except OSError as exc:
+            error = error or exc
     shadowed = {loser for name in matched for loser in _FORMATS[name].supersedes}
-    return [n for n in matched if n not in shadowed]
+    return [n for n in matched if n not in shadowed], error
 
 
 def detect_format(root) -> str | None:
@@ -162,14 +170,23 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
     root = pathlib.Path(root)
     if not root.is_dir():
         return [], [Failure(str(root), f"dataset root {root} is not a folder")]
+    try:
+        with os.scandir(root) as entries:
+            next(entries, None)
+    except OSError as exc:
+        return [], [Failure(str(root), f"cannot read dataset root {root}: {exc.strerror or exc}")]
     fmt = _resolve_format(root, format)
     if isinstance(fmt, Failure):
         return [], [fmt]
     options = LoadOptions(ranges=None if ranges is None else pathlib.Path(ranges), one_based=one_based)
+    if options.ranges is not None:
+        problem = _ranges_problem(fmt, options.ranges)
+        if problem:
+            return [], [Failure(str(root), problem)]
     try:
         available = fmt.list_sequences(root, options)
     except (DatasetError, OSError) as exc:
-        return [], [Failure(str(root), f"{fmt.name}: {exc}")]
+        return [], [Failure(str(root), f"{fmt.name}: {_message(exc)}")]
     names = None if names is None else [str(n) for n in names]
     try:
         # names become result file names: one that is not a plain path component stops everything
@@ -186,7 +203,7 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
         try:
             seq = fmt.load_sequence(root, n, options)
         except (DatasetError, OSError, ValueError) as exc:
-            failures.append(Failure(n, str(exc)))
+            failures.append(Failure(n, _message(exc)))
             continue
         if n in overrides:
             seq = dataclasses.replace(seq, attributes=overrides[n])
@@ -194,14 +211,37 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
     return sequences, failures
 
 
+def _message(exc: Exception) -> str:
+    """One line for a load error: 'PATH: reason' for an OSError (not '[Errno 13] ...'), else its text."""
+    return describe_os_error(exc) if isinstance(exc, OSError) else " ".join(str(exc).split())
+
+
+def _ranges_problem(fmt: DatasetFormat, table: pathlib.Path) -> str | None:
+    """Why the frame-range table `table` cannot be used with `fmt` (it is checked before any sequence
+    loads, so a missing, unreadable or malformed table is never ignored), or None."""
+    if not fmt.takes_ranges:
+        return (f"frame-range table {table}: the {fmt.name} format takes none (its frames are paired with "
+                f"the ground truth by its own layout)")
+    try:
+        entries = read_ranges(table)
+    except DatasetError as exc:
+        return str(exc)
+    if not entries:
+        return f"frame-range table {table} holds no entries"
+    return None
+
+
 def _resolve_format(root: pathlib.Path, format: str) -> DatasetFormat | Failure:
     """The format to read `root` with: the named one, or for 'auto' the one format whose detect()
     matches (a Failure naming the candidates when several do, or the choices when none does). An
     auto match made by default is shown as a warning (`DatasetFormat.detection_note`)."""
     if format == "auto":
-        found = detect_candidates(root)
+        found, error = _detect(root)
         if len(found) > 1:
             return Failure(str(root), str(AmbiguousFormat(root, found)))
+        if not found and error is not None:
+            return Failure(str(root), f"cannot detect the dataset format of {root}: cannot read "
+                                      f"{describe_os_error(error)}")
         if not found:
             return Failure(str(root), f"cannot detect the dataset format of {root}; pass one of: "
                                       f"{', '.join(format_names())}")

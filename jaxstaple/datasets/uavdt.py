@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import pathlib
 
-from ._io import has_frames, list_frames, read_attribute_file, read_boxes_xywh
+from ._io import check_frame_numbers, has_frames, list_frames, read_attribute_file, read_boxes_xywh
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
 from .uav123 import attribute_order
@@ -62,6 +62,7 @@ class UAVDTFormat(DatasetFormat):
         if len(frames) < len(boxes):
             raise DatasetError(f"{gt_path}: fewer frames than boxes ({len(frames)} images in {frame_dir}, "
                                f"{len(boxes)} boxes)")
+        check_frame_numbers(frames[:len(boxes)], f"{gt_path} ({frame_dir})")
         attributes: tuple[str, ...] = ()
         for att in (anno / "att" / f"{name}_att.txt", anno / "att" / f"{name}.txt"):
             if att.is_file():

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import pathlib
 
-from ._io import has_frames, list_frames, read_boxes_xywh, read_rows, read_text
+from ._io import has_frames, list_frames, pair_in_order, read_boxes_xywh, read_rows, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 
@@ -40,6 +40,7 @@ class VOTFormat(DatasetFormat):
     name = "vot"
     dataset = "VOT"
     one_based = False
+    takes_ranges = True
 
     def detect(self, root):
         subdirs = [d for d in root.iterdir() if d.is_dir()]
@@ -64,16 +65,17 @@ class VOTFormat(DatasetFormat):
             if head in ("m", "M"):
                 raise DatasetError(f"{gt_path}: VOT mask annotations (rows starting with 'm') are not supported")
         boxes = read_boxes_xywh(gt_path, allow_polygons=True)
-        frames = list_frames(_frame_dir(folder))
-        if len(frames) < len(boxes):
-            raise DatasetError(f"{gt_path}: fewer frames than boxes ({len(frames)} images, {len(boxes)} boxes)")
+        frame_dir = _frame_dir(folder)
+        frames = pair_in_order(list_frames(frame_dir), len(boxes), gt_path, frame_dir, options.ranges, name, self.dataset,
+                               fewer=f"{gt_path}: fewer frames than boxes ({len(list_frames(frame_dir))} images, "
+                                     f"{len(boxes)} boxes)")
         attributes = []
         for tag in sorted(list(folder.glob("*.tag")) + list(folder.glob("*.label"))):
             flags = read_rows(tag) if tag.stat().st_size else []
             if any(row and row[0] > 0 for row in flags):
                 attributes.append(tag.stem)
         one_based = self.convention(options)
-        return Sequence(name, tuple(str(p) for p in frames[:len(boxes)]),
+        return Sequence(name, tuple(str(p) for p in frames),
                         from_dataset_convention(boxes, one_based), tuple(attributes), one_based, self.dataset)
 
 
