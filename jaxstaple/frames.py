@@ -6,6 +6,11 @@
 - `FrameReader`: a sequence's frames decoded ahead on a thread pool (bounded memory).
 - `open_source(text)`: a video file, a folder of images or a glob, as a `FrameSource` (the CLI's
   `track`), with `FrameSource.check()` to find unreadable frame files before anything is written.
+  A folder is listed as the dataset loaders list one (`datasets._io.list_frames`: the same image
+  extensions, natural order, hidden files left out); a path that exists is never read as a glob;
+  a video that ends before the frame count its container announces is an error (a truncated file).
+- `first_frame_sizes`: every sequence's first frame size, refusing frames below the library's minimum
+  (`validation.MIN_FRAME_SIDE`) before `eval` or `sweep` tracks anything.
 Every error is a `FrameError` (a `UserError`) naming the file.
 """
 from __future__ import annotations
@@ -20,12 +25,14 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
+from .datasets._io import IMAGE_SUFFIXES, list_frames, natural_key
 from .errors import UserError
+from .validation import frame_size_problem
 
 __all__ = ["FrameError", "FrameSource", "open_source", "IMAGE_EXTENSIONS", "is_complete_image",
            "decode_frame", "FrameReader", "read_ahead_depth", "first_frame_sizes", "canvas_for"]
 
-IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
+IMAGE_EXTENSIONS = IMAGE_SUFFIXES    # one list for track, eval and the dataset loaders
 
 
 class FrameError(UserError):
@@ -116,16 +123,23 @@ def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bo
 
 
 def first_frame_sizes(pool: concurrent.futures.Executor, sequences) -> tuple[dict, dict]:
-    """(h, w) of every sequence's first frame, decoded on `pool`: ({name: hw}, {name: message}).
-    `sequences` are objects with .name and .frame_paths (dataset Sequences)."""
-    futures = {s.name: pool.submit(decode_frame, s.frame_paths[0], rgb=False, accept_damaged=True)
+    """(h, w) of every sequence's first frame, decoded on `pool`: ({name: hw}, {name: message}); a
+    frame below the library's minimum size is an error too. `sequences` are objects with .name and
+    .frame_paths (dataset Sequences)."""
+    futures = {s.name: (s.frame_paths[0], pool.submit(decode_frame, s.frame_paths[0], rgb=False, accept_damaged=True))
                for s in sequences}
     sizes, errors = {}, {}
-    for name, future in futures.items():
+    for name, (path, future) in futures.items():
         try:
-            sizes[name] = tuple(int(v) for v in future.result()[0].shape[:2])
+            hw = tuple(int(v) for v in future.result()[0].shape[:2])
         except Exception as exc:
             errors[name] = " ".join(str(exc).split())
+            continue
+        problem = frame_size_problem(*hw)
+        if problem:     # the library refuses it at init: say so before anything is tracked
+            errors[name] = f"frame {path} {problem}"
+        else:
+            sizes[name] = hw
     return sizes, errors
 
 
@@ -233,21 +247,41 @@ def _image_source(paths: list[str], description: str, accept_damaged: bool) -> F
     return FrameSource(description, len(paths), reader, paths=paths, accept_damaged=accept_damaged)
 
 
+def _folder_images(folder: pathlib.Path) -> list[str]:
+    """The frames of a folder as the dataset loaders list them (a DatasetError names an unreadable folder)."""
+    return [str(p) for p in list_frames(folder)]
+
+
+def _glob_images(pattern: str) -> list[str]:
+    """Image files matching a glob, in natural order; a folder part that exists as written is taken
+    literally ('/data/seq[1]/*.jpg' looks in the folder 'seq[1]')."""
+    paths = glob.glob(pattern)
+    folder, name = os.path.split(pattern)
+    if not paths and folder and os.path.isdir(folder):
+        paths = glob.glob(os.path.join(glob.escape(folder), name))
+    paths = [p for p in paths if os.path.basename(p).lower().endswith(IMAGE_EXTENSIONS)
+             and not os.path.basename(p).startswith(".") and os.path.isfile(p)]
+    return sorted(paths, key=lambda p: natural_key(os.path.basename(p)))
+
+
 def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
-    """Open SOURCE: a folder of images (sorted by name), a glob pattern, or a video file.
-    Raises FrameError naming the problem (missing path, empty folder, unreadable video)."""
-    if any(ch in source for ch in "*?["):
-        paths = sorted(p for p in glob.glob(source) if p.lower().endswith(IMAGE_EXTENSIONS))
+    """Open SOURCE: a folder of images (in natural order), a glob pattern, or a video file. A path
+    that exists is taken as it is, even with '[', '*' or '?' in its name. Raises FrameError (or a
+    DatasetError for an unreadable folder) naming the problem (missing path, empty folder, unreadable
+    video); iterating a video that ends before its container's frame count raises FrameError unless
+    accept_damaged (the cut is then counted as one damaged frame)."""
+    path = pathlib.Path(source)
+    if not path.exists() and any(ch in source for ch in "*?["):
+        paths = _glob_images(source)
         if not paths:
             raise FrameError(f"no images match {source!r}")
         return _image_source(paths, f"{len(paths)} images matching {source}", accept_damaged)
-    path = pathlib.Path(source)
     if not path.exists():
         raise FrameError(f"{source}: no such file or folder")
     if path.is_dir():
-        paths = sorted(str(p) for p in path.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS)
+        paths = _folder_images(path)
         if not paths and (path / "img").is_dir():
-            paths = sorted(str(p) for p in (path / "img").iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS)
+            paths = _folder_images(path / "img")
         if not paths:
             raise FrameError(f"{source}: folder holds no images ({', '.join(IMAGE_EXTENSIONS)})")
         return _image_source(paths, f"{len(paths)} images in {source}", accept_damaged)
@@ -257,16 +291,26 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
         cap.release()
         raise FrameError(f"{source}: cannot read video (not a video file, or no codec for it)")
     count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
+    if count is not None and count < 0:
+        count = None
     cap.release()
 
-    def reader(_source):
+    def reader(frame_source):
         cap = cv2.VideoCapture(str(path))
+        read = 0
         try:
             while True:
                 ok, frame = cap.read()
                 if not ok:
-                    return
+                    break
+                read += 1
                 yield np.ascontiguousarray(frame[..., ::-1])
         finally:
             cap.release()
-    return FrameSource(f"video {os.path.basename(source)}", count, reader)
+        if count is not None and read < count:
+            if not accept_damaged:
+                raise FrameError(f"video {source} ends after {read} of the {count} frames its container announces "
+                                 f"(a truncated or damaged file; pass --accept-damaged-frames to keep the "
+                                 f"boxes of the frames read)")
+            frame_source.damaged += 1
+    return FrameSource(f"video {os.path.basename(source)}", count, reader, accept_damaged=accept_damaged)

@@ -15,7 +15,9 @@ import reprlib
 
 import numpy as np
 
-__all__ = ["check_frame", "check_box", "as_rgb_uint8", "describe"]
+__all__ = ["check_frame", "check_box", "as_rgb_uint8", "describe", "MIN_FRAME_SIDE", "frame_size_problem"]
+
+MIN_FRAME_SIDE = 8   # the smallest frame height and width anything tracks (the library, track, eval, sweep)
 
 _repr = reprlib.Repr()
 _repr.maxstring = 60
@@ -86,11 +88,20 @@ def check_frame(frame, expected_hw=None, what: str = "frame") -> None:
         raise ValueError(f"{what} must have 3 channels (RGB), got shape {shape}")
     if dtype != np.uint8:
         raise ValueError(f"{what} must have dtype uint8 (0..255), got {dtype}{_dtype_hint(dtype)}")
-    if shape[0] < 8 or shape[1] < 8:
-        raise ValueError(f"{what} is too small ({shape[0]}x{shape[1]}, HxW); need at least 8x8 pixels")
+    problem = frame_size_problem(shape[0], shape[1])
+    if problem:
+        raise ValueError(f"{what} {problem}")
     if expected_hw is not None and tuple(shape[:2]) != tuple(expected_hw):
         raise ValueError(f"{what} has size {shape[1]}x{shape[0]} (WxH) but the sequence started with "
                          f"{expected_hw[1]}x{expected_hw[0]}; all frames of a sequence must have one size")
+
+
+def frame_size_problem(h: int, w: int) -> str | None:
+    """'is too small (4x4, HxW); need at least 8x8 pixels' for a frame below MIN_FRAME_SIDE, else None:
+    the one wording of the one minimum, for the library and the commands alike."""
+    if h < MIN_FRAME_SIDE or w < MIN_FRAME_SIDE:
+        return f"is too small ({h}x{w}, HxW); need at least {MIN_FRAME_SIDE}x{MIN_FRAME_SIDE} pixels"
+    return None
 
 
 def _box_values(box_xywh) -> np.ndarray:
