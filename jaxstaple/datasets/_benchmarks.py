@@ -75,6 +75,7 @@ def pair_frames(frames: list[pathlib.Path], boxes: np.ndarray, gt_path: pathlib.
     if first_box_only_ok and boxes.shape[0] == 1:
         boxes = pad_first_box(boxes, len(frames))
     if len(frames) < boxes.shape[0]:
+        check_frame_numbers(frames, f"{gt_path} ({frame_dir})")    # a frame missing says more than a count
         raise DatasetError(f"{gt_path}: fewer frames than boxes ({len(frames)} images in {frame_dir}, "
                            f"{boxes.shape[0]} boxes)")
     if np.isnan(boxes[0]).any():

@@ -19,7 +19,7 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 _SEPARATORS = re.compile(r"[,;\s]+")
 _DIGITS = re.compile(r"(\d+)")
 # a plain decimal number, NaN or inf: what float() takes minus its extras ('1_000', non-ASCII digits)
-_NUMBER = re.compile(r"[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf(?:inity)?)", re.IGNORECASE)
+_NUMBER = re.compile(r"[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf(?:inity)?)", re.IGNORECASE | re.ASCII)
 
 
 # --------------------------------------------------------------------------- text files
@@ -76,6 +76,8 @@ def split_row(line: str, path, number: int) -> tuple[list[str], bool]:
 def _read_rows(path: pathlib.Path) -> tuple[list[list[float]], list[bool]]:
     """`read_rows` and, per row, `split_row`'s `mixed`."""
     path = pathlib.Path(path)
+    if path.is_dir():
+        raise DatasetError(f"{path} is a folder, not a file")
     if not path.is_file():
         raise DatasetError(f"missing file {path}")
     lines = read_text(path).splitlines()
@@ -491,6 +493,7 @@ def pair_in_order(frames, count: int, gt_path, frame_dir, ranges, name: str, dat
         return select_frames(frames, entry.start, count, f"{gt_path} ({frame_dir}; frames {entry.start}.."
                              f"{entry.end if entry.end is not None else ''} from {entry.source})", entry.end)
     if len(frames) < count:
+        check_frame_numbers(frames, f"{gt_path} ({frame_dir})")    # a frame missing says more than a count
         raise DatasetError(fewer)
     chosen = frames[:count]
     check_frame_numbers(chosen, f"{gt_path} ({frame_dir})")
