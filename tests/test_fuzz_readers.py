@@ -1,5 +1,7 @@
 """Fuzz of the dataset and result readers with damaged text files (issue 9): random bytes, wrong
-separators, missing and blank lines, huge and infinite numbers, broken JSON and MATLAB tables.
+separators, missing and blank lines, huge and infinite numbers, broken JSON and MATLAB tables; and
+(issue 18) ground-truth rows of every length, separator and decimal style, gaps and duplicates in
+frame numbering, and folder names with glob characters.
 
 Invariant: a reader either returns well-formed data or raises a ValueError (DatasetError) whose
 message is one line and names the file; `load_dataset` never raises and every failure message names
@@ -22,6 +24,7 @@ hypothesis = pytest.importorskip("hypothesis", reason="the fuzzers need hypothes
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st
 
+from jaxstaple import frames as frames_mod  # noqa: E402
 from jaxstaple.datasets import (
     _io,  # noqa: E402
     load_dataset,  # noqa: E402
@@ -35,6 +38,7 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database
 
 # pieces of damaged text: good numbers, separators of every kind, words, huge numbers, NaN, inf
 _TOKENS = st.sampled_from(["1", "2.5", "-3", "0", "10", "1e400", "-1e999", "1e308", "nan", "NaN", "inf",
+                           "51,5", "47,0;", "1_0", "\u0661", "0x1f", "1,1,10,10,20,20", "1,2,3,4,",
                            "x", "m", ",", ";", " ", "\t", ",,", "\n", "\n\n", "\r\n", "12,34,56,78",
                            "1 2 3 4", "1\t2\t3\t4", "#", "'", "(", ")", "{", "}", "[", "]", "\"", ":",
                            "struct(", "'name'", "'startFrame'", "\x00", "é", "\ufeff"])
@@ -158,3 +162,120 @@ def test_load_dataset_never_raises(gt, listing, meta, fmt):
             assert str(root) in f.message or f.name in f.message or "list.txt" in f.message, f.message
         for s in seqs:
             assert s.gt_xywh.shape == (3, 4) or s.num_frames >= 1
+
+
+# ----------------------------------------------------------------------------- issue 18: row shapes, gaps, names
+
+_SEPARATOR = st.sampled_from([",", ";", " ", "\t", ", ", " ,", "\t,"])
+_ROW = st.tuples(st.lists(st.integers(0, 999), min_size=1, max_size=11), _SEPARATOR, st.booleans(), st.booleans())
+
+
+def _row_text(values, sep, trailing, comma_decimals) -> str:
+    """A row of `values` joined by `sep`; with comma_decimals every value is written '12,5' (a comma
+    as the decimal mark, as a European spreadsheet exports it, then with ';', a space or a tab between
+    values: a comma-based separator is replaced by ';')."""
+    if comma_decimals and "," in sep:
+        sep = ";"
+    tokens = [f"{v},5" if comma_decimals else str(v) for v in values]
+    return sep.join(tokens) + (sep.strip() if trailing else "")
+
+
+def _readable(index, values, sep, comma_decimals, polygons) -> bool:
+    """The oracle: whether row `index` must be read (else refused). Comma decimals never are, except
+    two values between spaces ('51,5 47,0' is also four integers: the one ambiguity, documented in
+    _io.split_row); the first row must have an area."""
+    if comma_decimals:
+        return len(values) == 2 and "," not in sep and ";" not in sep and (index > 0 or values[1] > 0)
+    if len(values) == 4:
+        return index > 0 or (values[2] > 0 and values[3] > 0)
+    if polygons and len(values) == 8:
+        pts = np.asarray(values, float).reshape(4, 2)
+        extent = pts.max(0) - pts.min(0)
+        return index > 0 or bool((extent > 0).all())
+    return False
+
+
+@FUZZ
+@given(rows=st.lists(_ROW, min_size=1, max_size=5), polygons=st.booleans())
+def test_ground_truth_row_shapes(rows, polygons):
+    """A row is read only when it is exactly 4 numbers (or 8, a polygon, where polygons are allowed),
+    each as written; everything else (MOT-style 6/10 values, comma decimals, ...) is refused naming
+    the file and a bad line. Oracle: the values as generated (`_readable`)."""
+    lines = [_row_text(*r) for r in rows]
+    text = "\n".join(lines) + "\n"
+    readable = [_readable(i, v, sep, comma, polygons) for i, (v, sep, _, comma) in enumerate(rows)]
+    with tempfile.TemporaryDirectory() as d:
+        path = _write(pathlib.Path(d), "groundtruth.txt", text.encode())
+        try:
+            boxes = _io.read_boxes_xywh(path, allow_polygons=polygons)
+        except Exception as exc:
+            _check_error(exc, path)
+            assert not all(readable), (str(exc), lines)
+            assert any(f"line {i + 1}" in str(exc) for i, ok in enumerate(readable) if not ok), (str(exc), lines)
+            return
+        assert all(readable), lines
+        for (values, _, _, comma), box in zip(rows, boxes):
+            if comma:
+                continue                             # the documented two-value ambiguity
+            if len(values) == 4:
+                np.testing.assert_array_equal(box, values)
+            else:
+                pts = np.asarray(values, float).reshape(4, 2)
+                np.testing.assert_array_equal(box, [*pts.min(0), *(pts.max(0) - pts.min(0))])
+
+
+@FUZZ
+@given(last=st.integers(2, 14), removed=st.sets(st.integers(1, 14), max_size=3), dup=st.one_of(
+    st.none(), st.integers(1, 14)), rows=st.integers(1, 14), digits=st.integers(1, 6),
+    prefix=st.sampled_from(["", "img", "frame_"]), start=st.sampled_from([0, 1, 300]))
+def test_frame_gaps_never_shift_the_ground_truth(last, removed, dup, rows, digits, prefix, start):
+    """Frames start..start+last-1 minus `removed`, perhaps one number twice (.jpg and .png), and
+    `rows` ground-truth rows: the sequence loads exactly when the first `rows` frames are numbered
+    at one constant step with no number twice, and then row i pairs with the i-th of them; otherwise
+    the failure names a frame file of the folder."""
+    numbers = [start + i for i in range(last) if i + 1 not in removed]
+    names = [f"{prefix}{n:0{digits}d}.jpg" for n in numbers]
+    if dup is not None and start + dup - 1 in numbers:
+        names.append(f"{prefix}{start + dup - 1:0{digits}d}.png")
+    with tempfile.TemporaryDirectory() as d:
+        root = pathlib.Path(d) / "root"
+        (root / "s" / "img").mkdir(parents=True)
+        for name in names:
+            (root / "s" / "img" / name).write_bytes(b"\xff\xd8")
+        (root / "s" / "groundtruth.txt").write_text("".join(f"{i + 1},2,3,4\n" for i in range(rows)))
+        seqs, failures = load_dataset(root, "folder")
+        ordered = sorted(names, key=_io.natural_key)
+        chosen = [_io.frame_number(pathlib.Path(n)) for n in ordered[:rows]]
+        steps = {b - a for a, b in zip(chosen, chosen[1:])}
+        expected_ok = len(ordered) >= rows and (len(steps) <= 1 and 0 not in steps)
+        assert bool(seqs) == expected_ok, (ordered, rows, failures)
+        if seqs:
+            assert [pathlib.Path(p).name for p in seqs[0].frame_paths] == ordered[:rows]
+            np.testing.assert_array_equal(seqs[0].gt_xywh[:, 0], np.arange(1, rows + 1))
+        else:
+            message = failures[0].message
+            assert "\n" not in message and "groundtruth.txt" in message, message
+
+
+_NAME_CHARS = st.sampled_from(list("ab1_- ") + ["[", "]", "*", "?", "[1]", "é", "{", "}"])
+
+
+@FUZZ
+@given(root_name=st.lists(_NAME_CHARS, min_size=1, max_size=6).map("".join),
+       seq_name=st.lists(_NAME_CHARS, min_size=1, max_size=6).map("".join))
+def test_names_with_glob_characters(root_name, seq_name):
+    """Root and sequence folders named with '[', '*', '?' and spaces load, and `track` (open_source)
+    lists the same frames in the same order as the loader: no name is ever read as a glob."""
+    root_name, seq_name = root_name.strip() or "r", seq_name.strip() or "s"
+    with tempfile.TemporaryDirectory() as d:
+        root = pathlib.Path(d) / root_name
+        img = root / seq_name / "img"
+        img.mkdir(parents=True)
+        for i in (8, 9, 10):                 # natural order: 8, 9, 10 (not '10' < '8')
+            (img / f"{i}.jpg").write_bytes(b"\xff\xd8")
+        (root / seq_name / "groundtruth.txt").write_text("1,2,3,4\n" * 3)
+        seqs, failures = load_dataset(root, "folder")
+        assert not failures and [s.name for s in seqs] == [seq_name], failures
+        listed = frames_mod.open_source(str(root / seq_name)).paths
+        assert list(seqs[0].frame_paths) == listed
+        assert [pathlib.Path(p).name for p in listed] == ["8.jpg", "9.jpg", "10.jpg"]
