@@ -191,6 +191,7 @@ GT_ROWS = [
     gt_ok("gt-spaces", "10 20 30 40\n" + rows(11)),
     gt_ok("gt-comma-and-spaces", "10, 20, 30, 40\n" + rows(11)),
     gt_ok("gt-otb-comma-and-tab", "10,20\t30, 40\n" + rows(11)),     # OTB files mix them
+    gt_ok("gt-semicolon-and-tab", "10;20\t30; 40\n" + rows(11)),
     gt_ok("gt-trailing-comma", "10,20,30,40,\n" + rows(11)),
     gt_ok("gt-trailing-semicolon", "10;20;30;40;\n" + rows(11)),
     gt_ok("gt-decimals", "10.5,20.25,30,40\n" + rows(11), box=(10.5, 20.25, 30, 40)),
@@ -233,6 +234,12 @@ VOT_OTB = [
     Case("vot-polygon", EXPORT_FMT, 0, None,
          loads(vot_tree("10,20,40,20,40,60,10,60\n" + rows(11)), first_box(10, 20, 30, 40))),
     Case("vot-4-values", EXPORT_FMT, 0, None, loads(vot_tree(rows()), first_box(10, 20, 30, 40))),
+    Case("vot-polygon-nan-row", EXPORT_FMT, 0, None, loads(vot_tree(
+        "10,20,40,20,40,60,10,60\n" + rows(4) + "NaN,NaN,NaN,NaN,NaN,NaN,NaN,NaN\n" + rows(6)), nan_row(5))),
+    Case("vot-mask-rows", REPORT_FMT, 2, r"VOT mask annotations .* are not supported", vot_tree("m1,2,3,4\n" + rows(11))),
+    Case("vot-ranges", RANGES_LOADED + ["--format", "vot"], 2, LOADED, loads(
+        lambda tmp: {**vot_tree(rows(10))(tmp), "ranges": _ranges_file("r.csv", "seq,3,12\n")({"tmp": tmp})["ranges"]},
+        first_box(10, 20, 30, 40, frames=numbered(3, 12, 8)))),
     Case("vot-polygon-6-values", REPORT_FMT, 2, r"line 1 has 6 values, expected 4 .* or 8",
          vot_tree("10,20,40,20,40,60\n" + rows(11))),
     Case("vot-polygon-10-values", REPORT_FMT, 2, r"line 1 has 10 values",
@@ -310,6 +317,8 @@ FRAMES = [
          tree(frames=numbered(1, 12) + ["3.jpg"])),
     Case("duplicate-frame-copy", REPORT, 2, r"two files for frame 2",
          tree(frames=numbered(1, 12) + ["0002 copy.jpg"])),
+    Case("two-numbering-series", REPORT, 2, r"frame numbers go back from left0006\.jpg to right0001\.jpg",
+         tree(frames=numbered(1, 6, prefix="left") + numbered(1, 6, prefix="right"))),
     Case("stray-unnumbered-image", REPORT, 2, r"cover\.jpg has no frame number",
          tree(frames=numbered(1, 12, prefix="img") + ["cover.jpg"])),
     frames_ok("frames-mixed-extensions", numbered(1, 6) + numbered(7, 12, ext=".png"),

@@ -187,8 +187,10 @@ def list_frames(folder: pathlib.Path) -> list[pathlib.Path]:
 
 
 def has_frames(folder: pathlib.Path) -> bool:
+    """Whether a folder holds a frame file (used by detect(): an unreadable folder raises its OSError,
+    which auto-detection reports when no layout matches)."""
     folder = pathlib.Path(folder)
-    return folder.is_dir() and any(_is_image_name(p.name) for p in _entries(folder, "frame folder"))
+    return folder.is_dir() and any(_is_image_name(p.name) for p in folder.iterdir())
 
 
 def frame_number(path: pathlib.Path) -> int | None:
@@ -227,6 +229,9 @@ def check_frame_numbers(frames: list[pathlib.Path], source: str) -> None:
         a, b = frames[i], frames[i + 1]
         if d == 0:
             raise DatasetError(f"{source}: two files for frame {numbers[i]} ({a.name}, {b.name})")
+        if d < 0:
+            raise DatasetError(f"{source}: frame numbers go back from {a.name} to {b.name} (two numbering "
+                               f"series in one folder?)")
         if d != stride:
             missing = _renumbered(a, numbers[i] + stride)
             raise DatasetError(f"{source}: frame {missing} is missing (numbers jump from {a.name} to {b.name}); "
