@@ -19,6 +19,7 @@ import os
 import pathlib
 import re
 import shutil
+import typing
 
 import cv2
 import numpy as np
@@ -635,6 +636,77 @@ TRACKS = [
         and None), check=no_output),
     Case("eval-frames-below-minimum", ["eval", "{root}", "--out", "{out}", "--no-progress"], 1, None, eval_tiny,
          check=eval_failed, one_line=False),
+]
+
+
+
+class _FakeOut(typing.NamedTuple):
+    box_xywh: np.ndarray
+
+
+class _FakeTracker:
+    """Stands in for the JAX tracker (no compile): the box of frame t has x = the frame's mean grey
+    level, so the boxes file shows which frame came in which order."""
+
+    def init(self, frame, box):
+        return 0
+
+    def step(self, state, frame):
+        return state, _FakeOut(np.array([float(frame.mean()), 1.0, 2.0, 2.0], np.float32))
+
+
+def fake_tracker(setup):
+    """setup, with jaxstaple.make_tracker replaced by `_FakeTracker` for this row."""
+    def wrapped(tmp):
+        import jaxstaple
+        _PATCH[0].setattr(jaxstaple, "make_tracker", lambda *a, **k: _FakeTracker())
+        return setup(tmp)
+    return wrapped
+
+
+def video_files(cut: bool):
+    def setup(tmp):
+        path = _video(tmp / "v.avi")
+        if cut:
+            data = path.read_bytes()
+            path.write_bytes(data[:len(data) // 2])
+        return {"src": path}
+    return setup
+
+
+def grey_frames(names):
+    """setup: tmp/seq holding 16x16 frames, the i-th of `names` at grey level 10 * (i + 1)."""
+    def setup(tmp):
+        (tmp / "seq").mkdir()
+        for i, name in enumerate(names):
+            cv2.imwrite(str(tmp / "seq" / name), np.full((16, 16, 3), 10 * (i + 1), np.uint8))
+        return {"src": tmp / "seq"}
+    return setup
+
+
+def boxes_x(count: int, rising: bool = True):
+    """check: b.txt holds `count` boxes; with `rising`, their x (the fake tracker's grey level) rises
+    frame by frame (the frames came in name order)."""
+    def check(ctx, result):
+        lines = (ctx["tmp"] / "b.txt").read_text().splitlines()
+        assert len(lines) == count, lines
+        xs = [float(line.split(",")[0]) for line in lines[1:]]
+        # flat JPEG frames 10 grey levels apart: decoding moves a level by far less than 10
+        assert not rising or (xs == sorted(xs) and len(set(xs)) == len(xs)), xs
+    return check
+
+
+VIDEO_TRACK = ["track", "{src}", "--box", "1,1,20,20", "--out", "{tmp}/b.txt"]
+TRACKS += [
+    Case("track-truncated-video", VIDEO_TRACK, 2, r"v\.avi ends after \d of the 10 frames its container announces",
+         fake_tracker(video_files(cut=True)), check=no_output),
+    Case("track-truncated-video-accepted", VIDEO_TRACK + ["--accept-damaged-frames"], 0, None,
+         fake_tracker(video_files(cut=True)), check=lambda c, r: ("1 damaged frames tracked" in r.stdout) or (
+             pytest.fail(r.stdout))),
+    Case("track-whole-video", VIDEO_TRACK, 0, None, fake_tracker(video_files(cut=False)),
+         check=boxes_x(10, rising=False)),
+    Case("track-natural-frame-order", ["track", "{src}", "--box", "1,1,4,4", "--out", "{tmp}/b.txt"], 0, None,
+         fake_tracker(grey_frames([f"{i}.jpg" for i in range(1, 13)])), check=boxes_x(12)),
 ]
 
 CASES = GT_ROWS + VOT_OTB + FRAMES + OTHER_LAYOUTS + META + RANGE_TABLES + ROOTS + TRACKS
