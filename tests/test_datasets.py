@@ -493,3 +493,26 @@ def test_real_sequences_load(data_root):
         assert not np.isnan(s.gt_xywh[0]).any()  # frame 0 always has a box
         img = cv2.imread(s.frame_paths[0])
         assert img is not None and img.ndim == 3
+
+
+# ----------------------------------------------------------------------------- issue 18: the library's view
+
+
+def test_library_callers_get_the_same_refusals(tmp_path):
+    """load_dataset (not only the CLI) refuses a frame-range table it cannot use and names a gap;
+    first_frame_sizes (eval's and sweep's first look at the frames) refuses frames below 8x8."""
+    import concurrent.futures
+
+    from jaxstaple.frames import first_frame_sizes
+
+    make_folder_seq(tmp_path, "gap", numbered(1, 2, 4) + numbered(4, 5, 4), boxes(4))
+    seqs, fails = load_dataset(tmp_path, "folder", ranges=tmp_path / "nosuch.json")
+    assert seqs == [] and fails[0].name == str(tmp_path) and "missing frame-range table" in fails[0].message
+    seqs, fails = load_dataset(tmp_path, "folder")
+    assert seqs == [] and "frame 0003.jpg is missing" in fails[0].message
+    (tmp_path / "gap" / "img" / "0003.jpg").write_bytes((tmp_path / "gap" / "img" / "0001.jpg").read_bytes())
+    seqs, fails = load_dataset(tmp_path, "folder")
+    assert not fails
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        sizes, errors = first_frame_sizes(pool, seqs)
+    assert sizes == {} and "0001.jpg is too small (4x6, HxW)" in errors["gap"]      # write_frames: 4x6 px
