@@ -123,12 +123,13 @@ def test_result_file_reader(data, frames):
             boxes = results.read_boxes(d, "t", seq)
         except Exception as exc:
             _check_error(exc, path)
-            assert not results.is_done(d, "t", seq)
+            boxes = None
         else:
             assert boxes.shape == (frames, 4) and not np.isinf(boxes).any()
-            assert results.is_done(d, "t", seq)
         times = results.read_times(d, "t", seq)         # None when unusable, never an exception
         assert times is None or times.shape == (frames,)
+        # done: eval's two files, the boxes and the times, both well-formed
+        assert results.is_done(d, "t", seq) == (boxes is not None and times is not None)
 
 
 @FUZZ

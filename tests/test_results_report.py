@@ -60,6 +60,8 @@ def test_is_done(tmp_path):
     (tmp_path / "t" / "s.txt").write_text("1,2,3,4\n1,2,3,4\n1,2,3,4\n1,2,3,4\n")  # one line too many
     assert not results.is_done(tmp_path, "t", seq)
     results.write_boxes(tmp_path, "t", seq, np.zeros((3, 4)))
+    assert not results.is_done(tmp_path, "t", seq)       # boxes without the times file: not eval's (issue 18)
+    results.write_result(tmp_path, "t", seq, np.zeros((3, 4)), np.full(3, 0.01))
     assert results.is_done(tmp_path, "t", seq)
     with pytest.raises(ValueError, match=r"expected boxes of shape \(3, 4\)"):
         results.write_boxes(tmp_path, "t", seq, np.zeros((2, 4)))

@@ -6,12 +6,19 @@
 
 Every file is written atomically: a temporary file in the same folder, flushed and fsync-ed, then
 `os.replace`d over the target, so a crash never leaves a half-written result that looks complete.
+A result is *done* (`is_done`, what a resumed run skips) only when both files are complete: eval
+removes an old times file, writes the boxes, then the times last, so an interrupted write, or a box
+file that eval did not write, is never taken for a finished sequence. `read_result` is the one
+reader of a result (boxes, times, path) and decides what is well-formed: a wrong number of lines is
+`IncompleteResult`, anything else that no writer here produces (not 4 numbers, an infinite or
+absurdly large value, a bad times file) `MalformedResult`, both naming file and line.
 Functions take a `Sequence` (only .name, .num_frames and .one_based are used); boxes passed in and
 returned are 0-based (x, y, w, h) float64[T, 4].
 """
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import glob
 import os
 import pathlib
@@ -38,6 +45,10 @@ __all__ = [
     "read_times",
     "list_trackers",
     "exclusive_out",
+    "Result",
+    "read_result",
+    "IncompleteResult",
+    "MalformedResult",
     "OutFolderBusy",
     "read_external_boxes",
     "external_result_file",
@@ -128,10 +139,35 @@ def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
 
 
 def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None) -> pathlib.Path:
-    """Write the boxes (and the times when given; times first, so a complete box file means done)."""
+    """Write the boxes and the times (when given), the times last: the times file marks the result
+    done (`is_done`), so an old one is removed first and a write cut short in between never pairs
+    new boxes with old times, nor old boxes with new times."""
+    times = times_path(out, tracker, seq.name)
+    if times_s is not None:
+        times_s = np.asarray(times_s, dtype=np.float64).reshape(-1)
+        if times_s.shape != (seq.num_frames,):        # checked before anything is removed
+            raise ValueError(f"{seq.name}: expected {seq.num_frames} frame times, got {times_s.shape[0]}")
+    try:
+        times.unlink()
+    except FileNotFoundError:
+        pass
+    path = write_boxes(out, tracker, seq, boxes_xywh)
     if times_s is not None:
         write_times(out, tracker, seq, times_s)
-    return write_boxes(out, tracker, seq, boxes_xywh)
+    return path
+
+
+# beyond 2**53 a float64 no longer holds every whole pixel, and products of such values (areas, squared
+# centre distances) stay far from overflow: anything larger is not a coordinate any writer produced
+MAX_ABS_VALUE = float(2 ** 53)
+
+
+class IncompleteResult(ValueError):
+    """A result file that holds well-formed rows, but not one per frame (or none)."""
+
+
+class MalformedResult(UserError):
+    """A result or times file that no writer produces: its message names the file and the line."""
 
 
 def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
@@ -149,44 +185,101 @@ def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
             raise ValueError(f"{path}: line {i + 1}: cannot parse {line.strip()[:60]!r}") from None
         if np.isinf(out[i]).any():
             raise ValueError(f"{path}: line {i + 1}: infinite value (a number too large, or 'inf')")
+        if (np.abs(out[i]) > MAX_ABS_VALUE).any():
+            raise ValueError(f"{path}: line {i + 1}: value {np.nanmax(np.abs(out[i])):.3g} is beyond "
+                             f"{MAX_ABS_VALUE:.3g}, not a pixel coordinate")
     return out
+
+
+def _check_times(path: pathlib.Path, times: np.ndarray, num_frames: int) -> None:
+    """ValueError unless `times` holds one finite, non-negative number per frame."""
+    if times.shape[0] != num_frames:
+        raise ValueError(f"{path}: {times.shape[0]} lines, expected {num_frames} (one time per frame)")
+    bad = np.flatnonzero(~(times >= 0))             # NaN too
+    if bad.size:
+        raise ValueError(f"{path}: line {int(bad[0]) + 1}: time {times[bad[0]]:g} is not a duration in "
+                         f"seconds (a finite number >= 0)")
+
+
+@dataclasses.dataclass(frozen=True)
+class Result:
+    """One tracker's validated result for one sequence: 0-based boxes float64[T, 4] (NaN rows: no box),
+    the per-frame times float64[T] in seconds (None without a times file), and the box file's path.
+    `written_by_eval`: both files are there, as eval writes them (`is_done`)."""
+    boxes: np.ndarray
+    times: np.ndarray | None
+    path: pathlib.Path
+
+    @property
+    def written_by_eval(self) -> bool:
+        return self.times is not None
+
+
+def _read_box_file(path: pathlib.Path, seq: Sequence) -> np.ndarray:
+    """The rows of a box file in the file's convention; MalformedResult / IncompleteResult."""
+    try:
+        boxes = _read_table(path, 4)        # a DatasetError (unreadable, not UTF-8) is a ValueError too
+    except ValueError as exc:
+        raise MalformedResult(" ".join(str(exc).split())) from None
+    if boxes.shape[0] != seq.num_frames:
+        raise IncompleteResult(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame)")
+    return boxes
+
+
+def read_result(out, tracker: str, seq: Sequence) -> Result:
+    """The result of `tracker` for `seq` under OUT, validated: FileNotFoundError when there is no box
+    file, IncompleteResult when it does not hold one line per frame, MalformedResult (naming the file
+    and line) when a line is not 4 numbers, a value is infinite or beyond MAX_ABS_VALUE, or the times
+    file (optional) is not one finite duration >= 0 per frame. Negative sizes are read as they are
+    (the metrics count them as empty boxes)."""
+    path = result_path(out, tracker, seq.name)
+    if not path.is_file():
+        raise FileNotFoundError(f"missing result file {path}")
+    boxes = _read_box_file(path, seq)
+    tpath = times_path(out, tracker, seq.name)
+    times = None
+    if tpath.exists():
+        try:
+            times = _read_table(tpath, 1)[:, 0]
+            _check_times(tpath, times, seq.num_frames)
+        except ValueError as exc:
+            raise MalformedResult(f"times file {' '.join(str(exc).split())}") from None
+    return Result(from_dataset_convention(boxes, seq.one_based), times, path)
 
 
 def read_boxes(out, tracker: str, seq: Sequence) -> np.ndarray:
     """0-based boxes float64[T, 4] from OUT/<tracker>/<seq>.txt (commas, tabs or spaces accepted).
 
     Raises FileNotFoundError when the file is missing and ValueError when it does not hold exactly
-    T parseable 4-value lines.
+    T well-formed 4-value lines (`read_result`'s rules for the box file).
     """
     path = result_path(out, tracker, seq.name)
     if not path.is_file():
         raise FileNotFoundError(f"missing result file {path}")
-    boxes = _read_table(path, 4)
-    if boxes.shape[0] != seq.num_frames:
-        raise ValueError(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame)")
-    return from_dataset_convention(boxes, seq.one_based)
+    return from_dataset_convention(_read_box_file(path, seq), seq.one_based)
 
 
 def read_times(out, tracker: str, seq: Sequence) -> np.ndarray | None:
     """Per-frame times float64[T] from OUT/<tracker>/times/<seq>_time.txt, or None when absent or
-    not exactly T numbers."""
+    not exactly T finite durations >= 0."""
     path = times_path(out, tracker, seq.name)
     if not path.is_file():
         return None
     try:
         times = _read_table(path, 1)[:, 0]
+        _check_times(path, times, seq.num_frames)
     except ValueError:
         return None
-    return times if times.shape[0] == seq.num_frames else None
+    return times
 
 
 def is_done(out, tracker: str, seq: Sequence) -> bool:
-    """Whether OUT/<tracker>/<seq>.txt is complete: exactly T parseable 'x,y,w,h' lines."""
+    """Whether eval finished `seq` for `tracker`: a well-formed box file of one line per frame AND
+    its times file (written last), so a box file from elsewhere, or a write cut short, is redone."""
     try:
-        read_boxes(out, tracker, seq)
+        return read_result(out, tracker, seq).written_by_eval
     except (OSError, ValueError):
         return False
-    return True
 
 
 def list_trackers(out) -> list[str]:
@@ -217,7 +310,10 @@ def exclusive_out(out):
         yield out
         return
     path = out / LOCK_FILE
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, file_mode())
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, file_mode())
+    except OSError as exc:    # a full disk, a read-only OUT: say which file and why
+        raise UserError(f"cannot create the lock file {path}: {exc.strerror or exc}") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -225,8 +321,13 @@ def exclusive_out(out):
             holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "?"
             raise OutFolderBusy(f"another jaxstaple eval (pid {holder}) is writing to {out}; wait for it "
                                 f"to finish (a rerun then resumes) or use another --out") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode("ascii"), 0)
+        except OSError as exc:
+            raise UserError(f"cannot lock {path}: {exc.strerror or exc}") from None
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, str(os.getpid()).encode("ascii"), 0)
+        except OSError as exc:        # ENOSPC here has no file name of its own
+            raise UserError(f"cannot write the lock file {path}: {exc.strerror or exc}") from None
         yield out
     finally:
         os.close(fd)          # releases the flock
@@ -286,7 +387,7 @@ def read_external_boxes(path_folder, seq: Sequence, *, one_based: bool | None = 
     are 1-based MATLAB boxes like the datasets' ground truth (the OTB and UAV123 toolkits score them
     against it as they are), VOT / GOT-10k / TrackingNet results 0-based. `one_based` overrides it.
     Raises FileNotFoundError when there is no file for the sequence, ValueError naming the file (and
-    the line) when a row does not hold 4 numbers, a value is infinite, or the file does not hold
+    the line) when a row does not hold 4 numbers, a value is infinite or beyond MAX_ABS_VALUE, or the file does not hold
     exactly T rows.
     """
     path = external_result_file(path_folder, seq.name)
