@@ -14,7 +14,7 @@ import tempfile
 
 from .errors import UserError
 
-__all__ = ["StagedFile", "writable_folder", "check_output_file", "file_mode"]
+__all__ = ["StagedFile", "writable_folder", "check_output_file", "file_mode", "dangling_link"]
 
 
 def file_mode() -> int:
@@ -24,10 +24,26 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
+def dangling_link(path) -> str | None:
+    """'P is a symbolic link to T, which does not exist' for the first of `path` and its parents that is
+    such a link (mkdir would only say "File exists"), else None."""
+    path = pathlib.Path(path)
+    for p in [path, *path.parents]:
+        if p.is_symlink() and not p.exists():
+            return f"{p} is a symbolic link to {os.readlink(p)}, which does not exist"
+        if p.exists():
+            return None
+    return None
+
+
 def writable_folder(folder, what: str = "output folder") -> pathlib.Path:
     """Create `folder` (and its parents) if needed and prove it takes new files; UserError naming
-    the path and the reason otherwise (a file in the way, a read-only or full file system)."""
+    the path and the reason otherwise (a file in the way, a dangling symbolic link, a read-only or
+    full file system)."""
     folder = pathlib.Path(folder)
+    dangling = dangling_link(folder)
+    if dangling:
+        raise UserError(f"{what} {folder}: {dangling}")
     for parent in [folder, *folder.parents]:
         if parent.exists():
             if not parent.is_dir():
@@ -62,8 +78,11 @@ class StagedFile:
 
     def __init__(self, path, what: str = "output"):
         self.path = check_output_file(path, what)
-        fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=self.path.suffix or ".tmp",
-                                    dir=self.path.parent if str(self.path.parent) else ".")
+        try:
+            fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=self.path.suffix or ".tmp",
+                                        dir=self.path.parent if str(self.path.parent) else ".")
+        except OSError as exc:      # name the file asked for, not the temporary one
+            raise UserError(f"{what} {self.path}: cannot write there ({exc.strerror or exc})") from None
         os.fchmod(fd, file_mode())
         os.close(fd)
         self.temp = pathlib.Path(temp)
@@ -85,11 +104,14 @@ class StagedFile:
         """Flush, fsync and rename the temporary file over `path`."""
         if self.done:
             return self.path
-        if self._handle is not None:
-            self._handle.flush()
-            os.fsync(self._handle.fileno())
-        self._close()
-        os.replace(self.temp, self.path)
+        try:
+            if self._handle is not None:
+                self._handle.flush()
+                os.fsync(self._handle.fileno())
+            self._close()
+            os.replace(self.temp, self.path)
+        except OSError as exc:      # a full disk says ENOSPC without a name: give the target's
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from None
         self.done = True
         return self.path
 
@@ -99,6 +121,8 @@ class StagedFile:
             return
         try:
             self._close()
+        except OSError:             # closing flushes: on a full disk that fails again, and it no longer matters
+            self._handle = None
         finally:
             self.done = True
             try:
