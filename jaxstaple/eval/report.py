@@ -28,19 +28,26 @@ and a "Comparisons" section in report.md. They are empty when nothing is compare
 """
 from __future__ import annotations
 
+import csv
 import inspect
+import io
 import json
 import math
+import os
 import pathlib
 import re
+import shutil
+import sys
+import tempfile
 
 import numpy as np
 
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
+from ..errors import UserError
 from . import compare as _compare
 from . import metrics
 from .plots import norm_precision_plot, precision_plot, success_plot
-from .results import atomic_write_text, is_done, list_trackers, read_boxes, read_external_boxes, read_times, result_path
+from .results import IncompleteResult, atomic_write_text, list_trackers, read_external_boxes, read_result, result_path
 
 __all__ = ["build_report", "report_main", "format_table", "format_csv", "format_latex", "format_comparisons",
            "parse_compare_pairs", "attribute_file_stem", "ranked"]
@@ -103,6 +110,14 @@ def _fmt(x, digits=3) -> str:
     return "n/a" if x is None else f"{x:.{digits}f}"
 
 
+def md_escape(text) -> str:
+    """A name as one Markdown table cell: '\\' and '|' escaped (a bare '|' would start a new column),
+    control characters written as escapes (a newline would end the row). Plain names are unchanged."""
+    text = str(text).replace("\\", "\\\\").replace("|", "\\|")
+    return "".join(ch.encode("unicode_escape").decode("ascii") if ord(ch) < 32 or ord(ch) == 127 else ch
+                   for ch in text)
+
+
 def _parse_includes(include) -> dict[str, pathlib.Path]:
     """`--include` values ('NAME=PATH', or a {name: path} dict) -> {name: folder}; ValueError (one line)
     for a malformed value or a missing folder."""
@@ -139,6 +154,7 @@ def _unranked(report: dict) -> list[tuple[str, dict]]:
 
 
 def _label(name: str, entry: dict) -> str:
+    name = md_escape(name)
     return name if entry.get("complete", True) else f"{name}*"
 
 
@@ -155,6 +171,8 @@ def format_table(report: dict) -> str:
     if any(not t.get("complete", True) for t in report["trackers"].values()):
         how = "ranked and plotted as asked" if report.get("include_incomplete") else "not ranked, not plotted"
         lines.append(f"\n\\* incomplete: scored fewer than the {evaluated} sequences evaluated ({how}).")
+    for name, why in (report.get("unscored") or {}).items():     # a tracker is never silently absent
+        lines.append(f"\nnot scored: {md_escape(name)}: {md_escape(why)}")
     return "\n".join(lines)
 
 
@@ -174,7 +192,10 @@ def format_csv(report: dict) -> str:
     head = ["tracker", "sequence", "complete", "num_frames", "num_valid", "precision_20", "auc", "fps",
             "norm_precision", "norm_precision_auc", "ao", "sr50", "sr75"]
     extra = ("norm_precision", "norm_precision_auc", "ao", "sr50", "sr75")
-    rows = [",".join(head)]
+    buf = io.StringIO()
+    # the csv module quotes a cell holding ',', '"' or a line break (a sequence named 'a,b'); plain cells as before
+    rows = csv.writer(buf, lineterminator="\n")
+    rows.writerow(head)
 
     def cell(v):
         return "" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v))
@@ -182,23 +203,26 @@ def format_csv(report: dict) -> str:
     for name in sorted(report["trackers"]):
         t = report["trackers"][name]
         for seq, r in sorted(t["sequences"].items(), key=lambda kv: kv[0].lower()):
-            rows.append(",".join(cell(v) for v in (name, seq, int(t.get("complete", True)), r["num_frames"],
-                                                    r["num_valid"], r["precision_20"], r["auc"], r["fps"],
-                                                    *(r.get(k) for k in extra))))
+            rows.writerow([cell(v) for v in (name, seq, int(t.get("complete", True)), r["num_frames"],
+                                              r["num_valid"], r["precision_20"], r["auc"], r["fps"],
+                                              *(r.get(k) for k in extra))])
         frames = sum(r["num_frames"] for r in t["sequences"].values())
         valid = sum(r["num_valid"] for r in t["sequences"].values())
-        rows.append(",".join(cell(v) for v in (name, "OVERALL", int(t.get("complete", True)), frames, valid,
-                                                t["precision_20"], t["auc"], t["fps"], *(t.get(k) for k in extra))))
-    return "\n".join(rows) + "\n"
+        rows.writerow([cell(v) for v in (name, "OVERALL", int(t.get("complete", True)), frames, valid,
+                                          t["precision_20"], t["auc"], t["fps"], *(t.get(k) for k in extra))])
+    return buf.getvalue()
 
 
 _TEX_ESCAPES = {"\\": r"\textbackslash{}", "_": r"\_", "%": r"\%", "&": r"\&", "#": r"\#", "$": r"\$",
-                "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+                "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+                # the default OT1 font prints these three as other glyphs (an em dash, inverted ! and ?)
+                "|": r"\textbar{}", "<": r"\textless{}", ">": r"\textgreater{}"}
 
 
 def _tex(text: str) -> str:
-    """`text` with LaTeX's special characters escaped (tracker names such as 'ours_v2')."""
-    return "".join(_TEX_ESCAPES.get(ch, ch) for ch in text)
+    """`text` with LaTeX's special characters escaped (tracker names such as 'ours_v2'); control
+    characters become spaces (a blank line would end the tabular)."""
+    return "".join(_TEX_ESCAPES.get(ch, " " if ord(ch) < 32 or ord(ch) == 127 else ch) for ch in text)
 
 
 def format_latex(report: dict) -> str:
@@ -254,12 +278,12 @@ def _markdown(report: dict) -> str:
                   f"first box only); score them on the benchmark's server.", ""]
     if ds["load_failures"]:
         parts += ["Sequences that could not be loaded:", ""]
-        parts += [f"- {f['name']}: {f['message']}" for f in ds["load_failures"]] + [""]
+        parts += [f"- {md_escape(f['name'])}: {md_escape(f['message'])}" for f in ds["load_failures"]] + [""]
     for name in trackers:
         t = report["trackers"][name]
         if t["missing"] or t["incomplete"]:
-            parts.append(f"{name}: missing {len(t['missing'])} ({', '.join(t['missing']) or '-'}), "
-                         f"incomplete {len(t['incomplete'])} ({', '.join(t['incomplete']) or '-'}).")
+            parts.append(f"{md_escape(name)}: missing {len(t['missing'])} ({md_escape(', '.join(t['missing'])) or '-'}), "
+                         f"incomplete {len(t['incomplete'])} ({md_escape(', '.join(t['incomplete'])) or '-'}).")
     attrs = sorted({a for t in report["trackers"].values() for a in t["attributes"]})
     if attrs:
         parts += ["", "## Per attribute (precision@20px / AUC)", "",
@@ -270,7 +294,7 @@ def _markdown(report: dict) -> str:
             for name in trackers:
                 s = report["trackers"][name]["attributes"].get(a)
                 cells.append("-" if s is None else f"{_fmt(s['precision_20'])} / {_fmt(s['auc'])} ({s['num_sequences']})")
-            parts.append(f"| {a} | " + " | ".join(cells) + " |")
+            parts.append(f"| {md_escape(a)} | " + " | ".join(cells) + " |")
     seqs = sorted({s for t in report["trackers"].values() for s in t["sequences"]}, key=str.lower)
     if seqs:
         parts += ["", "## Per sequence (precision@20px / AUC)", "",
@@ -281,7 +305,7 @@ def _markdown(report: dict) -> str:
             for name in trackers:
                 r = report["trackers"][name]["sequences"].get(s)
                 cells.append("-" if r is None else f"{_fmt(r['precision_20'])} / {_fmt(r['auc'])}")
-            parts.append(f"| {s} | " + " | ".join(cells) + " |")
+            parts.append(f"| {md_escape(s)} | " + " | ".join(cells) + " |")
     if report.get("comparisons"):
         parts += ["", format_comparisons(report)]
     return "\n".join(parts) + "\n"
@@ -384,17 +408,23 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
     listed in report["dataset"]["withheld"].
 
     Returns the report dict (the content of report.json). Raises ValueError with a one-line message
-    when OUT or ROOT is missing, no sequence loads, a named tracker has no folder, there are no
-    complete results at all, or a comparison names an unknown tracker or a pair without a common
-    sequence (then nothing is written).
+    when OUT or ROOT is missing, no sequence loads, a named tracker has no folder or nothing that can
+    be scored, a result file is malformed (`results.read_result`), there are no complete results at
+    all, or a comparison names an unknown tracker or a pair without a common sequence (then nothing
+    is written). A tracker found in OUT (not named) without any complete result is listed in
+    report["unscored"] with the reason, and the tables say so.
     """
     pairs = parse_compare_pairs(compare)
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     if not out_dir.is_dir():
-        raise ValueError(f"results folder {out_dir} does not exist")
+        from ..staging import dangling_link
+        why = (dangling_link(out_dir) or f"{out_dir} is a file, not a folder" if out_dir.is_symlink() or out_dir.exists()
+               else None)
+        raise ValueError(f"results folder {why}" if why else f"results folder {out_dir} does not exist")
     if not root.is_dir():
         raise ValueError(f"dataset root {root} does not exist")
     sequences, failures, withheld, scored = _load_scored(root, format, ranges, one_based)
+    named = trackers is not None
     trackers = _tracker_names(out_dir, trackers)
     report = {
         "dataset": _dataset_entry(root, format, sequences, failures, withheld, scored),
@@ -411,9 +441,15 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
     empty = [t for t, v in report["trackers"].items() if v is None]
     for t in empty:
         del report["trackers"][t]
+    unscored = {t: _why_unscored(out_dir, t, scored, external.get(t)) for t in empty}
+    for t, why in unscored.items():
+        if named or t in external:      # a tracker the user asked for is never left out in silence
+            raise UserError(f"tracker {t}: nothing can be scored: {why}")
     if not report["trackers"]:
         raise ValueError(f"no complete results in {out_dir} for the {len(sequences)} sequences of {root}")
     report["skipped_trackers"] = empty
+    if unscored:                        # only then: a report of scorable trackers keeps its bytes
+        report["unscored"] = unscored
     report["coverage"] = _coverage(report["trackers"])
     report["include_incomplete"] = bool(include_incomplete)
     if highlight is not None and highlight not in report["trackers"]:
@@ -486,8 +522,9 @@ def _thresholds() -> dict:
 def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path | None) -> tuple:
     """One tracker's result for `seq`, from OUT or (folder given) an --include folder:
     ("ok", boxes (T, 4), times (T,) or None, None), ("missing", None, None, None) when there is no
-    file, ("incomplete", None, None, error) when it is short or unreadable (error: the reader's
-    message on one line for an --include file, None for OUT's). Only OUT's results have times."""
+    file, ("incomplete", None, None, error) when it does not hold one line per frame (and, for an
+    --include file, when it is unreadable); error: the reader's message on one line. Only OUT's
+    results have times. A malformed file of OUT raises `results.MalformedResult` (UserError)."""
     if folder is not None:
         try:
             boxes = read_external_boxes(folder, seq)
@@ -496,9 +533,23 @@ def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path 
         except ValueError as exc:
             return "incomplete", None, None, " ".join(str(exc).split())
         return "ok", boxes, None, None
-    if not is_done(out_dir, tracker, seq):
-        return ("incomplete" if result_path(out_dir, tracker, seq.name).exists() else "missing"), None, None, None
-    return "ok", read_boxes(out_dir, tracker, seq), read_times(out_dir, tracker, seq), None
+    try:
+        result = read_result(out_dir, tracker, seq)
+    except FileNotFoundError:
+        return "missing", None, None, None
+    except IncompleteResult as exc:
+        return "incomplete", None, None, " ".join(str(exc).split())
+    return "ok", result.boxes, result.times, None
+
+
+def _why_unscored(out_dir: pathlib.Path, tracker: str, scored, folder) -> str:
+    """Why `tracker` has no complete result: the first incomplete file's problem, or that none exists."""
+    where = folder if folder is not None else out_dir / tracker
+    for seq in scored:
+        status, _, _, error = _read_result(out_dir, tracker, seq, folder)
+        if status == "incomplete":
+            return error or f"the result for {seq.name} is incomplete"
+    return f"{where} holds no result file for any of the {len(scored)} sequences"
 
 
 def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, folder) -> dict | None:
@@ -512,14 +563,14 @@ def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, fold
         status, boxes, times, error = _read_result(out_dir, tracker, seq, folder)
         if status != "ok":
             (missing if status == "missing" else incomplete).append(seq.name)
-            if error is not None:
+            if error is not None and folder is not None:
                 errors[seq.name] = error
             continue
         # GOT-10k's toolkit leaves the initial frame out of AO / SR; the OTB family counts it
         score = metrics.evaluate_sequence(boxes, seq.gt_xywh, seq.name, exclude_first_frame=seq.dataset == "GOT-10k")
         scores.append(score)
         seq_fps = None
-        if times is not None and np.all(np.isfinite(times)) and times.sum() > 0:
+        if times is not None and times.sum() > 0:       # read_result: finite, >= 0
             frames_timed += times.size
             seconds += float(times.sum())
             seq_fps = times.size / float(times.sum())
@@ -564,13 +615,61 @@ def _coverage(trackers: dict) -> dict:
             "incomplete_trackers": sorted(n for n, t in trackers.items() if not t["complete"])}
 
 
+# the plots a report writes (PNG, and PDF / SVG with matplotlib): an older report's that the new one does
+# not rewrite (an attribute gone) are replaced by nothing, so plots/ always shows one report
+_REPORT_PLOT = re.compile(r"^(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)$")
+
+
 def _write_report(out_dir: pathlib.Path, report: dict) -> None:
-    """report.json (NaN refused: `_num` has made them None), .md, .csv, .tex and the plots, under OUT."""
-    atomic_write_text(out_dir / REPORT_JSON, json.dumps(report, indent=1, allow_nan=False) + "\n")
-    atomic_write_text(out_dir / REPORT_MD, _markdown(report))
-    atomic_write_text(out_dir / REPORT_CSV, format_csv(report))
-    atomic_write_text(out_dir / REPORT_TEX, format_latex(report))
-    _plots(out_dir / PLOTS_DIR, report)
+    """report.json (NaN refused: `_num` has made them None), .md, .csv, .tex and the plots, under OUT,
+    replaced all or nothing: everything is written into a hidden folder OUT/.report.*/ first, and
+    only when all of it is there are the files renamed into place (the old ones put back if a rename
+    fails). A full disk leaves the previous report whole; the error names the file meant."""
+    try:
+        stage = pathlib.Path(tempfile.mkdtemp(prefix=".report.", dir=out_dir))
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / REPORT_JSON)) from None
+    try:
+        try:
+            atomic_write_text(stage / REPORT_JSON, json.dumps(report, indent=1, allow_nan=False) + "\n")
+            atomic_write_text(stage / REPORT_MD, _markdown(report))
+            atomic_write_text(stage / REPORT_CSV, format_csv(report))
+            atomic_write_text(stage / REPORT_TEX, format_latex(report))
+            _plots(stage / PLOTS_DIR, report)
+        except OSError as exc:          # name OUT's file, not the staged one
+            name = str(exc.filename or "")
+            meant = out_dir / os.path.relpath(name, stage) if name.startswith(str(stage)) else name or None
+            raise OSError(exc.errno, exc.strerror or str(exc), None if meant is None else str(meant)) from None
+        _swap_in(stage, out_dir)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _swap_in(stage: pathlib.Path, out_dir: pathlib.Path) -> None:
+    """Rename every file under `stage` to the same place under OUT; OUT's old files (and the old
+    report plots not rewritten) go to stage/.old/ first and are restored if any rename fails."""
+    new = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+    plots = out_dir / PLOTS_DIR
+    stale = sorted(p.relative_to(out_dir) for p in plots.iterdir()
+                   if p.is_file() and _REPORT_PLOT.match(p.name)) if plots.is_dir() else []
+    old = stage / ".old"
+    moved_out, moved_in, current = [], [], pathlib.Path(REPORT_JSON)
+    try:
+        for current in sorted(set(new) | set(stale)):
+            if (out_dir / current).is_file():
+                (old / current).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(out_dir / current, old / current)
+                moved_out.append(current)
+        for current in new:
+            (out_dir / current).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / current, out_dir / current)
+            moved_in.append(current)
+    except OSError as exc:
+        for rel in moved_in:
+            os.replace(out_dir / rel, stage / rel)
+        for rel in moved_out:
+            os.replace(old / rel, out_dir / rel)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / current)) from None
 
 
 def _arr(curve) -> np.ndarray:
@@ -612,8 +711,9 @@ def report_or_error(out_dir, root, format: str = "auto") -> tuple[dict | None, s
 
 
 def print_run_end(summary: dict, out_dir) -> int:
-    """The end of an `eval` / `sweep` printout: the failures, then the report's table (or why there is
-    none). Returns the exit code: 1 when something failed, else 0."""
+    """The end of an `eval` / `sweep` printout: the failures, then the report's table (or, on stderr,
+    why there is none). Returns the exit code: 1 when something failed or the report could not be
+    built or written, else 0."""
     if summary["failed"]:
         print(f"{len(summary['failed'])} failed:")
         for line in summary["failed"]:
@@ -623,8 +723,8 @@ def print_run_end(summary: dict, out_dir) -> int:
         print(format_table(summary["report"]))
         print(f"\nwrote {pathlib.Path(out_dir) / REPORT_JSON} and plots/")
     elif summary["report_error"]:
-        print(f"no report: {summary['report_error']}")
-    return 1 if summary["failed"] else 0
+        print(f"no report: {summary['report_error']}", file=sys.stderr)
+    return 1 if summary["failed"] or summary["report_error"] else 0
 
 
 def report_main(out_dir, root, format: str = "auto", compare=None, *, trackers=None, ranges=None,
