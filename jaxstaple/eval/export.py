@@ -22,8 +22,11 @@ Boxes keep the dataset's own convention, which is what each toolkit compares wit
 it reads from the dataset's files (1-based for OTB / UAV123 / DTB70 / UAVDT / LaSOT / VisDrone, 0-based
 for VOT / GOT-10k / TrackingNet). `--zip` (got10k on GOT-10k sequences, trackingnet) also packs the
 server zip: `GOT-10k/<tracker>.zip` holding `<seq>/<seq>_001.txt` and `<seq>_time.txt`, and
-`<tracker>.zip` holding `<seq>.txt`, both with the sequence entries at the top of the archive.
-Every file is written atomically (`results.atomic_write_text` / `atomic_write_bytes`).
+`<tracker>.zip` holding `<seq>.txt`, both with the sequence entries at the top of the archive; a zip
+holds exactly the files this export wrote (not what an earlier export left in DEST).
+Every file is written atomically (`results.atomic_write_text` / `atomic_write_bytes`). DEST may not be
+OUT itself nor lie inside one of OUT's tracker folders, and no file is written where it would replace
+or add to OUT's results (a report would rank it); --dataset-name and --param are plain folder names.
 """
 from __future__ import annotations
 
@@ -34,9 +37,17 @@ import zipfile
 import numpy as np
 
 from ..datasets import load_dataset
-from ..datasets.sequence import Sequence, to_dataset_convention
+from ..datasets.sequence import Sequence, is_path_component, to_dataset_convention
 from ..errors import UserError
-from .results import atomic_write_bytes, atomic_write_text, is_done, list_trackers, read_boxes, read_times, result_path
+from ..staging import dangling_link
+from .results import (
+    IncompleteResult,
+    atomic_write_bytes,
+    atomic_write_text,
+    list_trackers,
+    read_result,
+    result_path,
+)
 
 __all__ = ["TARGETS", "export_results", "pack_zip", "pysot_name",
            "pytracking_name", "toolkit_dataset_name"]
@@ -121,13 +132,40 @@ def _mat_bytes(seq: Sequence, native: np.ndarray, times) -> bytes:
     return buf.getvalue()
 
 
+class _OutGuard:
+    """Refuses (UserError) a file the export would write among OUT's results: directly in OUT, a .txt
+    directly in a folder of OUT (that folder would become a tracker the next report ranks), or
+    anything inside one of OUT's tracker folders. Paths are compared resolved (symbolic links followed)."""
+
+    def __init__(self, out: pathlib.Path, trackers):
+        self.out = out.resolve()
+        self.trackers = set(list_trackers(out)) | set(trackers)
+
+    def inside(self, path: pathlib.Path) -> tuple[str, ...] | None:
+        """The parts of `path` below OUT (resolved), or None when it is not inside OUT."""
+        try:
+            return pathlib.Path(path).resolve().relative_to(self.out).parts
+        except ValueError:
+            return None
+
+    def __call__(self, path: pathlib.Path) -> pathlib.Path:
+        parts = self.inside(path)
+        if parts is not None and (len(parts) <= 1 or parts[0] in self.trackers
+                                  or (len(parts) == 2 and pathlib.Path(path).suffix == ".txt")):
+            raise UserError(f"export: {path} would be written among the results of {self.out} (a result "
+                            f"rewritten, or a tracker folder added); choose a --dest outside OUT's tracker folders")
+        return path
+
+
 def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, native: np.ndarray, times,
-               *, dataset_name: str | None, param: str) -> list[pathlib.Path]:
-    """Write one sequence's result for `target`; returns the files written."""
+               *, dataset_name: str | None, param: str, guard=None) -> list[pathlib.Path]:
+    """Write one sequence's result for `target`; returns the files written. `guard(path)` is called
+    on every path before it is written (raising refuses it)."""
     written = []
+    guard = guard or (lambda path: path)
 
     def put(path: pathlib.Path, text: str) -> None:
-        written.append(atomic_write_text(path, text))
+        written.append(atomic_write_text(guard(path), text))
 
     if target == "pysot":
         put(dest / toolkit_dataset_name(seq, target, dataset_name) / tracker / f"{pysot_name(seq)}.txt",
@@ -146,16 +184,16 @@ def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, nat
             if times is not None:
                 put(folder / f"{seq.name}_time.txt", _times_text(times))
         elif seq.dataset.upper().startswith("VOT"):
-            written += _write_vot(dest / dataset / tracker, seq, native, times)
+            written += _write_vot(dest / dataset / tracker, seq, native, times, guard)
         else:
             put(dest / dataset / tracker / f"{seq.name}.txt", _rows(native, ",", None))
             if times is not None:
                 put(dest / dataset / tracker / "times" / f"{seq.name}_time.txt", _times_text(times))
     elif target == "uav123-mat":
-        written.append(atomic_write_bytes(dest / "results_OPE" / f"{seq.name}_{tracker}.mat",
+        written.append(atomic_write_bytes(guard(dest / "results_OPE" / f"{seq.name}_{tracker}.mat"),
                                           _mat_bytes(seq, native, times)))
     elif target == "vot":
-        written += _write_vot(dest / tracker, seq, native, times)
+        written += _write_vot(dest / tracker, seq, native, times, guard)
     elif target == "lasot":
         put(dest / f"{tracker}_tracking_result" / f"{seq.name}.txt", _rows(native, ",", "0,0,0,0"))
     elif target == "trackingnet":
@@ -165,28 +203,32 @@ def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, nat
     return written
 
 
-def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, times) -> list[pathlib.Path]:
+def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, times, guard=None) -> list[pathlib.Path]:
     """The VOT toolkit's unsupervised (one-pass) trajectory: '1' on the initial frame, then boxes;
     '0' (unknown) where there is no box."""
+    guard = guard or (lambda path: path)
     folder = tracker_dir / "unsupervised" / seq.name
     lines = ["1"] + ["0" if np.isnan(r).any() else ",".join("%.4f" % v for v in r) for r in native[1:]]
-    written = [atomic_write_text(folder / f"{seq.name}_001.txt", "\n".join(lines) + "\n")]
+    written = [atomic_write_text(guard(folder / f"{seq.name}_001.txt"), "\n".join(lines) + "\n")]
     if times is not None:
         text = _times_text(times, "%.6f")
-        written.append(atomic_write_text(folder / f"{seq.name}_time.txt", text))
-        written.append(atomic_write_text(folder / f"{seq.name}_001_time.value", text))
+        written.append(atomic_write_text(guard(folder / f"{seq.name}_time.txt"), text))
+        written.append(atomic_write_text(guard(folder / f"{seq.name}_001_time.value"), text))
     return written
 
 
-def pack_zip(folder, zip_path) -> pathlib.Path:
-    """Zip every file under `folder` with paths relative to it (the sequence entries at the top of
-    the archive, as the GOT-10k and TrackingNet servers take them); written atomically."""
+def pack_zip(folder, zip_path, files=None) -> pathlib.Path:
+    """Zip `files` (paths under `folder`; default: every file under it that is not hidden) with paths
+    relative to `folder` (the sequence entries at the top of the archive, as the GOT-10k and
+    TrackingNet servers take them); written atomically."""
     folder, zip_path = pathlib.Path(folder), pathlib.Path(zip_path)
     if not folder.is_dir():
         raise UserError(f"nothing to pack: {folder} is not a folder")
+    if files is None:
+        files = [p for p in folder.rglob("*") if p.is_file() and not p.name.startswith(".")]
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for path in sorted(p for p in folder.rglob("*") if p.is_file() and not p.name.startswith(".")):
+        for path in sorted(pathlib.Path(p) for p in files):
             zf.write(path, path.relative_to(folder).as_posix())
     return atomic_write_bytes(zip_path, buf.getvalue())
 
@@ -211,7 +253,19 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
     dest = pathlib.Path(dest) if dest is not None else out / EXPORT_DIR / target
     if dest.exists() and not dest.is_dir():
         raise UserError(f"--dest {dest} is a file; name a folder")
+    if dangling_link(dest):
+        raise UserError(f"--dest {dangling_link(dest)}")
+    for flag, value in (("--dataset-name", dataset_name or None), ("--param", param)):   # '' names the default
+        if value is not None and not (is_path_component(str(value)) and str(value).strip() == str(value)):
+            raise UserError(f"{flag} {value!r} must be a plain folder name (no '/', '\\' or '..'): it "
+                            f"names a folder under --dest")
     trackers = _export_trackers(out, trackers)
+    guard = _OutGuard(out, trackers)
+    inside = guard.inside(dest)
+    if inside is not None and (not inside or inside[0] in guard.trackers):
+        where = "the results folder itself" if not inside else f"inside the tracker folder {out / inside[0]}"
+        raise UserError(f"--dest {dest} is {where}: the export would rewrite or add to the results it reads; "
+                        f"choose another folder (default {out / EXPORT_DIR / target})")
     sequences, failures = load_dataset(root, format, ranges=ranges, one_based=one_based)
     if not sequences:
         why = failures[0].message if failures else "no sequences found"
@@ -222,10 +276,11 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
                         "TrackingNet one (--to trackingnet)")
     summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
     for tracker in trackers:
+        written = []
         entry = _export_tracker(out, tracker, sequences, target, dest, summary, dataset_name=dataset_name,
-                                param=param)
+                                param=param, guard=guard, written=written)
         if zip and entry["exported"]:
-            summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name)
+            summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name, written, guard)
     if not any(e["exported"] for e in summary["trackers"].values()):
         raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
     return summary
@@ -251,33 +306,47 @@ def _export_trackers(out: pathlib.Path, trackers) -> list[str]:
 
 
 def _export_tracker(out, tracker: str, sequences, target: str, dest: pathlib.Path, summary: dict, *,
-                    dataset_name, param) -> dict:
+                    dataset_name, param, guard=None, written=None) -> dict:
     """Write one tracker's complete results in `target`'s layout; records them in `summary` (files,
-    no_times, trackers[tracker] = {"exported", "missing"}) and returns that entry."""
+    no_times, trackers[tracker] = {"exported", "missing"}) and returns that entry. The paths written
+    are appended to `written`. A malformed result file is a UserError naming it (`read_result`)."""
     entry = {"exported": [], "missing": []}
     summary["trackers"][tracker] = entry
     for seq in sequences:
-        if not is_done(out, tracker, seq):
+        try:
+            result = read_result(out, tracker, seq)
+        except (FileNotFoundError, IncompleteResult):
             entry["missing"].append(seq.name)
             continue
-        native = to_dataset_convention(read_boxes(out, tracker, seq), seq.one_based)
-        times = read_times(out, tracker, seq)
+        native = to_dataset_convention(result.boxes, seq.one_based)
+        times = result.times
         if times is None:
             summary["no_times"].append(f"{tracker}/{seq.name}")
-        files = _write_one(target, dest, tracker, seq, native, times, dataset_name=dataset_name, param=param)
+        files = _write_one(target, dest, tracker, seq, native, times, dataset_name=dataset_name, param=param,
+                           guard=guard)
+        if written is not None:
+            written += files
         summary["files"] += len(files)
         entry["exported"].append(seq.name)
     return entry
 
 
-def _pack_server_zips(target: str, dest: pathlib.Path, tracker: str, got10k_seqs, dataset_name) -> list[str]:
+def _pack_server_zips(target: str, dest: pathlib.Path, tracker: str, got10k_seqs, dataset_name, written,
+                      guard=None) -> list[str]:
     """The server zips of one exported tracker: TrackingNet's DEST/<tracker>.zip, or GOT-10k's
-    DEST/<dataset>/<tracker>.zip per toolkit dataset folder. Returns their paths."""
+    DEST/<dataset>/<tracker>.zip per toolkit dataset folder, each holding exactly the files of
+    `written` (this export's) under its folder. Returns their paths."""
+    guard = guard or (lambda path: path)
+
+    def mine(folder: pathlib.Path) -> list[pathlib.Path]:
+        return [p for p in map(pathlib.Path, written) if folder in p.parents]
+
     if target == "trackingnet":
-        return [str(pack_zip(dest / tracker, dest / f"{tracker}.zip"))]
+        return [str(pack_zip(dest / tracker, guard(dest / f"{tracker}.zip"), mine(dest / tracker)))]
     zips = []
     for dataset in sorted({toolkit_dataset_name(s, target, dataset_name) for s in got10k_seqs}):
         tdir = dest / dataset / tracker
-        if tdir.is_dir():
-            zips.append(str(pack_zip(tdir, dest / dataset / f"{tracker}.zip")))
+        files = mine(tdir)
+        if tdir.is_dir() and files:
+            zips.append(str(pack_zip(tdir, guard(dest / dataset / f"{tracker}.zip"), files)))
     return zips
