@@ -39,9 +39,18 @@ def text_scale(shape) -> float:
     return float(np.clip(min(shape[0], shape[1]) / 960.0 + 0.2, 0.4, 1.2))
 
 
+# OpenCV takes int32 pixel coordinates; a corner clipped to +-2**30 is still far outside any frame, so the
+# visible part of the box is the same, and a result's huge (but valid) coordinates draw instead of failing
+_COORD_LIMIT = float(2 ** 30)
+
+
 def _corners(box_xywh):
     x, y, w, h = (float(v) for v in box_xywh)
-    return (int(round(x)), int(round(y))), (int(round(x + w)) - 1, int(round(y + h)) - 1)
+
+    def px(v: float) -> int:
+        return int(round(min(max(v, -_COORD_LIMIT), _COORD_LIMIT)))
+
+    return (px(x), px(y)), (px(x + w) - 1, px(y + h) - 1)
 
 
 def _finite(box_xywh) -> bool:

@@ -101,13 +101,15 @@ def compare_scores(a_name: str, a: Mapping[str, tuple[float, float]], b_name: st
 
 
 def format_comparison(c: Comparison) -> str:
-    """Markdown lines for one comparison."""
-    lines = [f"**{c.a} vs {c.b}** ({len(c.sequences)} sequences; paired difference, bootstrap 95% interval)", "",
-             "| metric | " + c.a + " | " + c.b + " | difference | 95% interval | won / lost / tied |",
+    """Markdown lines for one comparison (names escaped: a '|' in one would add a column)."""
+    from .report import md_escape
+    a, b = md_escape(c.a), md_escape(c.b)
+    lines = [f"**{a} vs {b}** ({len(c.sequences)} sequences; paired difference, bootstrap 95% interval)", "",
+             "| metric | " + a + " | " + b + " | difference | 95% interval | won / lost / tied |",
              "|---|---:|---:|---:|---|---|"]
     for m in (c.precision, c.auc):
         lines.append(f"| {m.metric} | {m.mean_a:.3f} | {m.mean_b:.3f} | {m.mean_diff:+.3f} | "
                      f"[{m.ci_low:+.3f}, {m.ci_high:+.3f}] | {m.wins} / {m.losses} / {m.ties} |")
-    fmt = lambda items: ", ".join(f"{s} ({d:+.2f})" for s, d in items) or "none"
+    fmt = lambda items: ", ".join(f"{md_escape(s)} ({d:+.2f})" for s, d in items) or "none"
     lines += ["", f"Precision changed by {FLIP_THRESHOLD} or more: gained {fmt(c.gained)}; lost {fmt(c.lost)}."]
     return "\n".join(lines)
