@@ -216,6 +216,21 @@ def out_parent_dataset_name(tmp, ctx):
     return {"outname": ctx["out"].name, "outparent": ctx["out"].parent}
 
 
+def got10k_alpha(tmp, ctx):
+    """alpha becomes a GOT-10k sequence (its meta.json), and an earlier export left a sequence folder
+    of another run in DEST/GOT-10k/perfect."""
+    meta = ctx["root"] / "alpha" / "meta.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "dataset": "GOT-10k"}))
+    old = tmp / "exp" / "GOT-10k" / "perfect" / "old"
+    old.mkdir(parents=True)
+    (old / "old_001.txt").write_text("1,2,3,4\n")
+
+
+def report_before(tmp, ctx):
+    """A report already in OUT: ctx['before'] (taken after this) then holds its files."""
+    report.build_report(ctx["out"], ctx["root"])
+
+
 def weird_tracker_case(tag: str, name: str) -> Case:
     """A tracker folder named `name` next to 'perfect': the report's tables keep their columns."""
     return Case(f"report-tracker-name-{tag}", REPORT, code=0, setup=with_tree(trackers=("perfect", name)),
@@ -288,6 +303,13 @@ CASES = [
          check=zip_holds("alpha.txt", "beta.txt")),
     Case("export-zip-dot-named-sequence", export("trackingnet", "--dest", "{tmp}/exp", "--zip"), code=0,
          setup=with_tree(rename={"alpha": ".alpha"}), check=zip_holds(".alpha.txt", "beta.txt", "gamma.txt")),
+    Case("export-got10k-zip-stale-sequence", export("got10k", "--dest", "{tmp}/exp", "--zip"), code=0,
+         setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=got10k_alpha),
+         check=zip_holds("alpha/alpha_001.txt", "alpha/alpha_time.txt", zip_rel="exp/GOT-10k/perfect.zip")),
+    Case("export-no-complete-results", export("trackingnet", "--dest", "{tmp}/exp", "--trackers", "perfect"),
+         says=r"no complete results", setup=with_file("perfect/alpha.txt", "1,2,3,4\n", then=lambda tmp, ctx: [
+             (ctx["out"] / "perfect" / f"{s}.txt").write_text("1,2,3,4\n") for s in ("beta", "gamma")] and None),
+         check=unchanged),
     Case("export-zip-wrong-target", export("pysot", "--zip"), says=r"--zip packs", setup=with_tree(), check=unchanged),
     # --- export reads results with the report's reader
     Case("export-malformed-result", export("trackingnet", "--dest", "{tmp}/exp"),
@@ -430,6 +452,16 @@ CASES = [
          check=scored("perfect", "ext")),
     Case("report-highlight-unknown", [*REPORT, "--highlight", "ghost"], says=r"--highlight: unknown tracker",
          setup=with_tree(), check=unchanged),
+    Case("report-json-is-a-folder", REPORT, says=r"out/report\.json: Is a directory",
+         setup=with_file("report.json/keep.txt", "mine"), check=all_of(unchanged, no_stray)),
+    Case("report-plots-is-a-file", REPORT, says=r"out/plots",
+         setup=with_file("plots", "a file where the plots go"), check=all_of(unchanged, no_stray)),
+    Case("report-again-same-bytes", REPORT, code=0, setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"),
+                                                                     then=report_before),
+         check=all_of(unchanged, no_stray)),
+    Case("times-is-a-folder", REPORT, says=r"alpha_time\.txt: Is a directory",
+         setup=with_file("perfect/times/alpha_time.txt", None, then=lambda tmp, ctx: (
+             ctx["out"] / "perfect" / "times" / "alpha_time.txt").mkdir()), check=unchanged),
     Case("report-stale-plots-replaced", REPORT, code=0,
          setup=with_file("plots/attr_OLD_precision.png", b"old", then=lambda tmp, ctx: (ctx["out"] / "plots" / "mine.txt")
                          .write_text("kept") and None),
