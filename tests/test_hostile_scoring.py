@@ -621,35 +621,35 @@ def test_staged_file_on_a_full_disk_names_the_target(tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------- resume: what "done" means
 
-def test_done_needs_the_times_file_written_last(tmp_path, monkeypatch):
+def test_done_needs_both_files_and_the_box_file_comes_last(tmp_path, monkeypatch):
     """Case 10: a box file with the right number of lines is not a finished sequence without its
-    times file; a write cut short after the boxes (the times last) is not done either."""
+    times file; a write cut short after the times (the box file last) leaves no box file, so the
+    new times never pair with the old boxes."""
     ctx = tree(tmp_path, trackers=())
     seq = ctx["seqs"]["alpha"]
     rng = np.random.default_rng(0)
     (ctx["out"] / "staple").mkdir()
-    (ctx["out"] / "staple" / "alpha.txt").write_text(
-        "".join(f"{x:.3f},{y:.3f},{w:.3f},{h:.3f}\n" for x, y, w, h in rng.uniform(0, 100, (seq.num_frames, 4))))
+    boxes = ctx["out"] / "staple" / "alpha.txt"
+    boxes.write_text("".join(f"{x:.3f},{y:.3f},{w:.3f},{h:.3f}\n" for x, y, w, h in rng.uniform(0, 100, (ALPHA, 4))))
     assert not results.is_done(ctx["out"], "staple", seq)          # random boxes, no times file
     times = ctx["out"] / "staple" / "times" / "alpha_time.txt"
     times.parent.mkdir()
-    times.write_text(rows(seq.num_frames - 1, "0.01"))
+    times.write_text(rows(ALPHA - 1, "0.01"))
     assert not results.is_done(ctx["out"], "staple", seq)          # a short times file
-    times.write_text(rows(seq.num_frames, "-0.01"))
+    times.write_text(rows(ALPHA, "-0.01"))
     assert not results.is_done(ctx["out"], "staple", seq)          # negative times
-    times.write_text(rows(seq.num_frames, "0.01"))
-    assert results.is_done(ctx["out"], "staple", seq)
+    times.unlink()
 
     def cut(*args, **kw):
-        raise KeyboardInterrupt          # the run is stopped between the box file and the times file
+        raise KeyboardInterrupt          # the run is stopped between the times file and the box file
 
-    monkeypatch.setattr(results, "write_times", cut)
+    monkeypatch.setattr(results, "write_boxes", cut)
     with pytest.raises(KeyboardInterrupt):
-        results.write_result(ctx["out"], "staple", seq, seq.gt_xywh, np.full(seq.num_frames, 0.02))
+        results.write_result(ctx["out"], "staple", seq, seq.gt_xywh, np.full(ALPHA, 0.02))
     monkeypatch.undo()
-    assert not times.exists()                       # the old times never pair with the new boxes
+    assert times.is_file() and not boxes.exists()    # the random boxes never pair with the new times
     assert not results.is_done(ctx["out"], "staple", seq)
-    results.write_result(ctx["out"], "staple", seq, seq.gt_xywh, np.full(seq.num_frames, 0.02))
+    results.write_result(ctx["out"], "staple", seq, seq.gt_xywh, np.full(ALPHA, 0.02))
     assert results.is_done(ctx["out"], "staple", seq)
 
 

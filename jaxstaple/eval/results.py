@@ -7,8 +7,8 @@
 Every file is written atomically: a temporary file in the same folder, flushed and fsync-ed, then
 `os.replace`d over the target, so a crash never leaves a half-written result that looks complete.
 A result is *done* (`is_done`, what a resumed run skips) only when both files are complete: eval
-removes an old times file, writes the boxes, then the times last, so an interrupted write, or a box
-file that eval did not write, is never taken for a finished sequence. `read_result` is the one
+removes an old box file, writes the times, then the boxes last, so an interrupted write, or a box
+file that eval did not write (no times file), is never taken for a finished sequence. `read_result` is the one
 reader of a result (boxes, times, path) and decides what is well-formed: a wrong number of lines is
 `IncompleteResult`, anything else that no writer here produces (not 4 numbers, an infinite or
 absurdly large value, a bad times file) `MalformedResult`, both naming file and line.
@@ -139,22 +139,19 @@ def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
 
 
 def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None) -> pathlib.Path:
-    """Write the boxes and the times (when given), the times last: the times file marks the result
-    done (`is_done`), so an old one is removed first and a write cut short in between never pairs
-    new boxes with old times, nor old boxes with new times."""
-    times = times_path(out, tracker, seq.name)
-    if times_s is not None:
-        times_s = np.asarray(times_s, dtype=np.float64).reshape(-1)
-        if times_s.shape != (seq.num_frames,):        # checked before anything is removed
-            raise ValueError(f"{seq.name}: expected {seq.num_frames} frame times, got {times_s.shape[0]}")
+    """Write the times (when given) and then the boxes. An old box file is removed first: the box file
+    appears last, so a visible one is complete, and a write cut short in between never pairs new
+    times with old boxes (a box file eval did not write, say); `is_done` wants both files."""
+    boxes = np.asarray(boxes_xywh, dtype=np.float64)
+    if boxes.shape != (seq.num_frames, 4):           # checked before anything is removed
+        raise ValueError(f"{seq.name}: expected boxes of shape ({seq.num_frames}, 4), got {boxes.shape}")
     try:
-        times.unlink()
+        result_path(out, tracker, seq.name).unlink()
     except FileNotFoundError:
         pass
-    path = write_boxes(out, tracker, seq, boxes_xywh)
     if times_s is not None:
         write_times(out, tracker, seq, times_s)
-    return path
+    return write_boxes(out, tracker, seq, boxes)
 
 
 # beyond 2**53 a float64 no longer holds every whole pixel, and products of such values (areas, squared
@@ -275,7 +272,7 @@ def read_times(out, tracker: str, seq: Sequence) -> np.ndarray | None:
 
 def is_done(out, tracker: str, seq: Sequence) -> bool:
     """Whether eval finished `seq` for `tracker`: a well-formed box file of one line per frame AND
-    its times file (written last), so a box file from elsewhere, or a write cut short, is redone."""
+    its times file (`write_result`), so a box file from elsewhere, or a write cut short, is redone."""
     try:
         return read_result(out, tracker, seq).written_by_eval
     except (OSError, ValueError):
