@@ -223,8 +223,9 @@ def test_got10k_adapter_one_based_boxes_and_images():
     from jaxstaple.integrations.got10k import Got10kTracker
 
     s = make_sequence(4, FRAME_HW, (20, 16), seed=4)
-    t = Got10kTracker("staple", config_overrides=SMALL)             # OTB-style 1-based boxes
+    t = Got10kTracker("staple", config_overrides=SMALL, one_based=True)     # OTB-style 1-based boxes
     assert t.name == "staple" and t.is_deterministic and t.one_based
+    assert not Got10kTracker("staple").one_based     # the default: GOT-10k's boxes as they are (issue 21)
     box1 = s.boxes_xywh[0].astype(np.float64) + [1, 1, 0, 0]
     t.init(Image.fromarray(s.frames[0]).convert("L"), box1)         # any PIL mode: converted to RGB
     a = t.update(Image.fromarray(s.frames[1]))
@@ -300,8 +301,9 @@ def test_uav123_mat_structs(tmp_path):
     assert set(m["results"][0, 0].dtype.names) >= {"res", "type", "fps", "len", "annoBegin", "startFrame"}
     r = scipy.io.loadmat(dest / "results_OPE" / "car1_2_trk.mat", squeeze_me=True,
                          struct_as_record=False)["results"]
-    assert r.type == "rect" and r.len == 4 and r.annoBegin == 1
+    assert r.type == "rect" and r.len == 4
     assert r.startFrame == 4                             # car1_2 starts at frame 4 of car1 (tiled ranges)
+    assert r.annoBegin == 4                              # as the toolkit's own files: annoBegin = startFrame
     assert r.fps == pytest.approx(100.0)
     want = by["car1_2"].to_dataset_convention(written["car1_2"])      # 1-based, as the toolkit's anno
     assert r.res.shape == (4, 4)

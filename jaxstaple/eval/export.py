@@ -112,8 +112,12 @@ def _mat_bytes(seq: Sequence, native: np.ndarray, times) -> bytes:
     fps = 0.0
     if times is not None and np.all(np.isfinite(times)) and float(np.sum(times)) > 0:
         fps = float(len(times) / np.sum(times))
+    # the UAV123 toolkit's own result files carry annoBegin = startFrame (its ground truth of a
+    # sub-sequence starts at the sub-sequence's first frame); code slicing with startFrame - annoBegin + 1
+    # must start at row 1
+    start = float(_first_frame(seq))
     struct = {"res": np.asarray(native, dtype=np.float64), "type": "rect", "fps": fps,
-              "len": float(seq.num_frames), "annoBegin": 1.0, "startFrame": float(_first_frame(seq))}
+              "len": float(seq.num_frames), "annoBegin": start, "startFrame": start}
     cell = np.empty((1, 1), dtype=object)
     cell[0, 0] = struct
     buf = io.BytesIO()

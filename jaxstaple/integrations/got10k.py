@@ -9,9 +9,10 @@
 got10k's `Tracker.track(img_files, box)` opens each frame with PIL, converts it to RGB and calls
 `init(image, box)` on frame 0 and `update(image)` after it, keeping the boxes as given and returned.
 Those boxes are (x, y, w, h) in the dataset's own convention (got10k passes its annotation rows
-unchanged): 1-based MATLAB pixels for OTB, UAV123, DTB70, NfS, TColor128 (the default,
-`one_based=True`: x and y minus 1 on the way in, plus 1 on the way out, as jaxstaple's loaders do);
-pass `one_based=False` for GOT-10k, VOT and TrackingNet, whose boxes jaxstaple reads as 0-based.
+unchanged). The default, `one_based=False`, takes them as they are: right for GOT-10k (the toolkit's
+own benchmark), VOT and TrackingNet, whose boxes are 0-based. Pass `one_based=True` for got10k's
+ExperimentOTB / ExperimentUAV123 / DTB70 / NfS / TColor128 runs, whose MATLAB boxes are 1-based
+(x and y minus 1 on the way in, plus 1 on the way out, as jaxstaple's loaders do).
 
 Images may be PIL images (any mode; converted to RGB) or uint8 arrays [H, W, 3] RGB. One jaxstaple
 Tracker per sequence (its geometry comes from the first box); the compiled programs are shared by
@@ -78,11 +79,11 @@ class Got10kTracker(_Base or _FallbackBase):
       tracker: a jaxstaple preset name (`configs.by_name`: 'staple', 'ours', ...), ignored with `config`.
       name: the tracker's name in got10k's result folders (default: the preset name).
       config: a StapleConfig to use instead of a preset.
-      one_based: the boxes' convention (see the module docstring); default True.
+      one_based: the boxes' convention (see the module docstring); default False (GOT-10k's 0-based boxes).
       config_overrides: {field: value} applied to the preset (dataclasses.replace).
     """
 
-    def __init__(self, tracker: str = "staple", name: str | None = None, *, config=None, one_based: bool = True,
+    def __init__(self, tracker: str = "staple", name: str | None = None, *, config=None, one_based: bool = False,
                  config_overrides: dict | None = None):
         import dataclasses
 
