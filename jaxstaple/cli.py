@@ -236,7 +236,7 @@ def cmd_eval(args) -> int:
                            batch_size=args.batch_size, sequences=args.sequences, shard=args.shard,
                            progress=not args.no_progress, workers=args.workers, procs=args.procs,
                            accept_damaged_frames=args.accept_damaged_frames, engine=args.engine,
-                           address=args.address)
+                           address=args.address, protocol=args.protocol)
     except KeyboardInterrupt:
         print(f"{_fresh_line()}jaxstaple eval: interrupted; finished sequences are kept in {args.out} "
               f"(rerun to resume)", file=sys.stderr)
@@ -257,13 +257,20 @@ def cmd_eval(args) -> int:
 
 # ----------------------------------------------------------------------------- report
 
+def _add_protocol_argument(parser) -> None:
+    from .eval.protocols import PROTOCOLS
+    parser.add_argument("--protocol", default="jaxstaple", choices=list(PROTOCOLS),
+                        help="scoring rules of the report (docs/evaluation.md, 'Scoring protocols'): jaxstaple "
+                             "(default), pysot (pysot-toolkit), got10k (got10k's GOT-10k experiment), otb (the "
+                             "OTB / UAV123 MATLAB toolkit)")
+
 def cmd_report(args) -> int:
     from .eval.report import report_main
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
     return report_main(args.out, args.root, args.format, compare=args.compare, trackers=trackers,
                        ranges=args.ranges, one_based=args.one_based,
                        include_incomplete=args.include_incomplete, highlight=args.highlight,
-                       include=args.include)
+                       include=args.include, protocol=args.protocol)
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -488,6 +495,7 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("eval", help="batched evaluation over a benchmark (OPE): result files and a report",
                        description="Run trackers over a dataset (OPE), write results and a report.")
     _add_eval_arguments(e)
+    _add_protocol_argument(e)
     e.set_defaults(func=cmd_eval)
     r = sub.add_parser("report", help="recompute metrics and plots from result files")
     r.add_argument("out", help="results folder written by `jaxstaple eval`")
@@ -512,6 +520,7 @@ def _parser() -> argparse.ArgumentParser:
                         "difference of precision and AUC with a bootstrap 95%% interval, sequences won / "
                         "lost / tied, sequences that flipped; added to report.md, report.json and stdout. "
                         "Repeat the flag or separate pairs with ';' (--compare 'A,B;C,D')")
+    _add_protocol_argument(r)
     r.set_defaults(func=cmd_report)
     add_sweep_parser(sub)
     add_show_parser(sub)

@@ -503,10 +503,14 @@ def precision_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str =
 
 def success_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Success plots of OPE", *,
                  dataset: str | None = None, highlight: str | None = None, marked: Iterable[str] = (),
-                 formats: Iterable[str] = FORMATS, marked_note: str = MARKED_NOTE) -> list[pathlib.Path]:
+                 formats: Iterable[str] = FORMATS, marked_note: str = MARKED_NOTE,
+                 scores=None) -> list[pathlib.Path]:
     """Save a success plot: named_curves are (tracker, float64[21] curve over IoU 0..1); the legend
-    shows the AUC. Otherwise as `precision_plot`. Returns the paths written."""
+    shows the AUC, or `scores[tracker]` when given (GOT-10k's AO: the title should say so).
+    Otherwise as `precision_plot`. Returns the paths written."""
     curves = _curves(named_curves, SUCCESS_THRESHOLDS, lambda c: float(np.mean(c)), highlight, marked)
+    for c in curves if scores is not None else ():
+        c.score = float(scores[c.label])
     return _save(path, curves, formats, title=_title(title, dataset), xlabel="Overlap threshold",
                  ylabel="Success rate", xlim=(0.0, 1.0), xticks=np.linspace(0, 1, 11),
                  legend_loc="lower left", tick_format="{:.1f}", marked_note=marked_note)

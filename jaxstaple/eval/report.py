@@ -28,6 +28,7 @@ and a "Comparisons" section in report.md. They are empty when nothing is compare
 """
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import json
 import math
@@ -39,6 +40,7 @@ import numpy as np
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
 from . import compare as _compare
 from . import metrics
+from . import protocols as _protocols
 from .plots import norm_precision_plot, precision_plot, success_plot
 from .results import atomic_write_text, is_done, list_trackers, read_boxes, read_external_boxes, read_times, result_path
 
@@ -130,7 +132,8 @@ def ranked(report: dict) -> list[tuple[str, dict]]:
     the incomplete ones too when the report was built with include_incomplete."""
     include = report.get("include_incomplete", False)
     rows = [(n, t) for n, t in report["trackers"].items() if t.get("complete", True) or include]
-    return sorted(rows, key=lambda kv: (-(kv[1]["auc"] if kv[1]["auc"] is not None else -1.0), kv[0]))
+    key = _protocol_columns(report)[0][1] if report.get("protocol") else "auc"
+    return sorted(rows, key=lambda kv: (-(kv[1][key] if kv[1][key] is not None else -1.0), kv[0]))
 
 
 def _unranked(report: dict) -> list[tuple[str, dict]]:
@@ -142,13 +145,48 @@ def _label(name: str, entry: dict) -> str:
     return name if entry.get("complete", True) else f"{name}*"
 
 
+def _protocol_entry(name: str) -> dict:
+    """report["protocol"]: the protocol's name and its rules in words."""
+    return dataclasses.asdict(_protocols.PROTOCOLS[name])
+
+
+# (header, report key, digits) of the overall numbers each non-default protocol defines, ranking key first
+_PROTOCOL_COLUMNS = {
+    "pysot": [("Success AUC", "auc", 3), ("Precision@20px", "precision_20", 3),
+              ("Norm. precision@0.2", "norm_precision", 3)],
+    "otb": [("Success AUC", "auc", 3), ("Precision@20px", "precision_20", 3)],
+    "got10k": [("AO (pooled)", "ao", 3), ("SR@0.5 (pooled)", "sr50", 3), ("SR@0.75 (pooled)", "sr75", 3)],
+}
+_PROTOCOL_FPS = {"got10k": "FPS (got10k: mean 1/t)"}
+
+
+def _protocol_columns(report: dict) -> list[tuple[str, str, int]]:
+    name = report["protocol"]["name"]
+    return _PROTOCOL_COLUMNS[name] + [(_PROTOCOL_FPS.get(name, FPS_HEADER), "fps", 1)]
+
+
+def _pair_keys(report: dict) -> tuple[tuple[str, str], str]:
+    """The two per-attribute / per-sequence numbers of the report's protocol and their caption."""
+    if report.get("protocol", {}).get("name") == "got10k":
+        return ("ao", "sr50"), "AO / SR@0.5"
+    return ("precision_20", "auc"), "precision@20px / AUC"
+
+
 def format_table(report: dict) -> str:
     """The overall Markdown table of a report dict: one row per ranked tracker, best AUC first; the
     incomplete trackers (marked '*') follow, unranked, below a note."""
     total = report["dataset"]["num_sequences"]
     lines = [f"| Tracker | Precision@20px | Success AUC | {FPS_HEADER} | Sequences |",
              "|---|---:|---:|---:|---:|"]
+    if report.get("protocol"):
+        cols = _protocol_columns(report)
+        lines = ["| Tracker | " + " | ".join(h for h, _, _ in cols) + " | Sequences |",
+                 "|---|" + "---:|" * (len(cols) + 1)]
     for name, t in ranked(report) + _unranked(report):
+        if report.get("protocol"):
+            lines.append(f"| {_label(name, t)} | " + " | ".join(_fmt(t.get(k), d) for _, k, d in cols)
+                         + f" | {t['num_sequences']}/{total} |")
+            continue
         lines.append(f"| {_label(name, t)} | {_fmt(t['precision_20'])} | {_fmt(t['auc'])} | "
                      f"{_fmt(t['fps'], 1)} | {t['num_sequences']}/{total} |")
     evaluated = report.get("coverage", {}).get("num_evaluated")
@@ -204,6 +242,8 @@ def _tex(text: str) -> str:
 def format_latex(report: dict) -> str:
     """report.tex: the overall table as a booktabs tabular (best value of each column in bold; the
     incomplete trackers below a midrule, marked with an asterisk, not bolded)."""
+    if report.get("protocol"):
+        return _latex_protocol(report)
     rows, unranked = ranked(report), _unranked(report)
     best = {}
     for key in ("precision_20", "auc", "fps"):
@@ -234,6 +274,60 @@ def format_latex(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _latex_protocol(report: dict) -> str:
+    """report.tex under a non-default protocol: the numbers it defines (bold: the best complete value
+    of each column), then a per-attribute tabular of its two headline numbers when there are attributes."""
+    rows, unranked = ranked(report), _unranked(report)
+    cols = _protocol_columns(report)
+    best = {k: max((t[k] for _, t in rows if t.get(k) is not None), default=None) for _, k, _ in cols}
+
+    def cell(v, key, digits, complete):
+        if v is None:
+            return "--"
+        text = f"{v:.{digits}f}"
+        bold = complete and best.get(key) is not None and round(v, digits) == round(best[key], digits)
+        return rf"\textbf{{{text}}}" if bold else text
+
+    total = report["dataset"]["num_sequences"]
+    lines = [rf"% scoring protocol: {report['protocol']['name']} ({_tex(report['protocol']['source'])})",
+             r"\begin{tabular}{l" + "r" * (len(cols) + 1) + "}", r"\toprule",
+             "Tracker & " + " & ".join(_tex(h) for h, _, _ in cols) + r" & Sequences \\", r"\midrule"]
+    for group, complete in ((rows, True), (unranked, False)):
+        if group and not complete:
+            lines.append(r"\midrule")
+        for name, t in group:
+            label = _tex(name) + ("" if t.get("complete", True) else "$^*$")
+            lines.append(f"{label} & " + " & ".join(cell(t.get(k), k, d, complete) for _, k, d in cols)
+                         + f" & {t['num_sequences']}/{total} \\\\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    trackers = sorted(report["trackers"])
+    attrs = sorted({a for t in report["trackers"].values() for a in t["attributes"]})
+    if attrs:
+        (k1, k2), caption = _pair_keys(report)
+        lines += ["", f"% per attribute: {caption} (sequences)", r"\begin{tabular}{l" + "r" * len(trackers) + "}",
+                  r"\toprule", "Attribute & " + " & ".join(_tex(_label(n, report["trackers"][n])) for n in trackers)
+                  + r" \\", r"\midrule"]
+        for a in attrs:
+            cells = []
+            for n in trackers:
+                s = report["trackers"][n]["attributes"].get(a)
+                cells.append("--" if s is None else f"{_fmt(s[k1])} / {_fmt(s[k2])} ({s['num_sequences']})")
+            lines.append(f"{_tex(a)} & " + " & ".join(cells) + r" \\")
+        lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines) + "\n"
+
+
+def _protocol_sentence(report: dict) -> str:
+    """report.md's definitions paragraph under a non-default protocol: its rules, as report["protocol"] holds them."""
+    ds, p = report["dataset"], report["protocol"]
+    speed = ("FPS: got10k's mean over every frame of 1 / its tracker time." if p["name"] == "got10k"
+             else FPS_DEFINITION)
+    return (f"Dataset: `{ds['root']}` (format `{ds['format']}`, {ds['num_sequences']} sequences, "
+            f"{ds['num_frames']} frames). Scoring protocol `{p['name']}` ({p['source']}): NaN ground-truth rows: "
+            f"{p['nan_rows']}; invalid boxes: {p['invalid_boxes']}; first frame: {p['first_frame']}; boxes past "
+            f"the frame edge: {p['frame_edge']}; overall numbers: {p['averaging']}. {speed}")
+
+
 def _markdown(report: dict) -> str:
     ds = report["dataset"]
     trackers = sorted(report["trackers"])
@@ -248,7 +342,10 @@ def _markdown(report: dict) -> str:
         format_table(report),
         "",
     ]
-    parts += [format_benchmark_table(report), ""]
+    if report.get("protocol"):
+        parts[2] = _protocol_sentence(report)
+    else:
+        parts += [format_benchmark_table(report), ""]
     if ds.get("withheld"):
         parts += [f"Not scored ({len(ds['withheld'])} sequences): the ground truth is withheld (a test split, "
                   f"first box only); score them on the benchmark's server.", ""]
@@ -260,27 +357,28 @@ def _markdown(report: dict) -> str:
         if t["missing"] or t["incomplete"]:
             parts.append(f"{name}: missing {len(t['missing'])} ({', '.join(t['missing']) or '-'}), "
                          f"incomplete {len(t['incomplete'])} ({', '.join(t['incomplete']) or '-'}).")
+    (k1, k2), caption = _pair_keys(report)
     attrs = sorted({a for t in report["trackers"].values() for a in t["attributes"]})
     if attrs:
-        parts += ["", "## Per attribute (precision@20px / AUC)", "",
+        parts += ["", f"## Per attribute ({caption})", "",
                   "| Attribute | " + " | ".join(_label(n, report["trackers"][n]) for n in trackers) + " |",
                   "|---|" + "---:|" * len(trackers)]
         for a in attrs:
             cells = []
             for name in trackers:
                 s = report["trackers"][name]["attributes"].get(a)
-                cells.append("-" if s is None else f"{_fmt(s['precision_20'])} / {_fmt(s['auc'])} ({s['num_sequences']})")
+                cells.append("-" if s is None else f"{_fmt(s[k1])} / {_fmt(s[k2])} ({s['num_sequences']})")
             parts.append(f"| {a} | " + " | ".join(cells) + " |")
     seqs = sorted({s for t in report["trackers"].values() for s in t["sequences"]}, key=str.lower)
     if seqs:
-        parts += ["", "## Per sequence (precision@20px / AUC)", "",
+        parts += ["", f"## Per sequence ({caption})", "",
                   "| Sequence | " + " | ".join(_label(n, report["trackers"][n]) for n in trackers) + " |",
                   "|---|" + "---:|" * len(trackers)]
         for s in seqs:
             cells = []
             for name in trackers:
                 r = report["trackers"][name]["sequences"].get(s)
-                cells.append("-" if r is None else f"{_fmt(r['precision_20'])} / {_fmt(r['auc'])}")
+                cells.append("-" if r is None else f"{_fmt(r[k1])} / {_fmt(r[k2])}")
             parts.append(f"| {s} | " + " | ".join(cells) + " |")
     if report.get("comparisons"):
         parts += ["", format_comparisons(report)]
@@ -365,7 +463,7 @@ def format_comparisons(report: dict) -> str:
 
 def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=None,
                  one_based: bool | None = None, compare=None, include_incomplete: bool = False,
-                 highlight: str | None = None, include=None) -> dict:
+                 highlight: str | None = None, include=None, protocol: str | None = None) -> dict:
     """Score every tracker under `out_dir` on the dataset at `root`; write report.json/.md and plots.
 
     Args:
@@ -380,6 +478,8 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
       include: other trackers' published raw results, {name: folder of <seq>.txt} or ['NAME=PATH', ...]
         (`results.read_external_boxes`: commas, tabs or spaces; the dataset's convention); scored like
         the rest (no FPS: they have no times files).
+      protocol: the scoring rules (`protocols.PROTOCOLS`: jaxstaple (default), pysot, got10k, otb);
+        a non-default one is named in report["protocol"] and in every output.
     Sequences whose ground truth is withheld (test splits: only the first box) are not scored; they are
     listed in report["dataset"]["withheld"].
 
@@ -389,6 +489,7 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
     sequence (then nothing is written).
     """
     pairs = parse_compare_pairs(compare)
+    protocol = _protocols.check_protocol(protocol)
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     if not out_dir.is_dir():
         raise ValueError(f"results folder {out_dir} does not exist")
@@ -401,13 +502,17 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
         "thresholds": _thresholds(),
         "trackers": {},
     }
+    if protocol != _protocols.DEFAULT_PROTOCOL:
+        # only then: the default report stays byte for byte what it was
+        report["protocol"] = _protocol_entry(protocol)
     external = _parse_includes(include)
     for name in external:
         if name in trackers:
             raise ValueError(f"--include {name}=...: OUT already has a tracker called {name!r}")
     attributes = {s.name: s.attributes for s in sequences}
     for tracker in [*trackers, *external]:
-        report["trackers"][tracker] = _tracker_entry(out_dir, tracker, scored, attributes, external.get(tracker))
+        report["trackers"][tracker] = _tracker_entry(out_dir, tracker, scored, attributes, external.get(tracker),
+                                                    protocol)
     empty = [t for t, v in report["trackers"].items() if v is None]
     for t in empty:
         del report["trackers"][t]
@@ -501,13 +606,14 @@ def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path 
     return "ok", read_boxes(out_dir, tracker, seq), read_times(out_dir, tracker, seq), None
 
 
-def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, folder) -> dict | None:
+def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, folder,
+                   protocol: str = _protocols.DEFAULT_PROTOCOL) -> dict | None:
     """report["trackers"][tracker] (without "complete"): the summary over the sequences it has a
     complete result for, its FPS (frames / seconds summed over the timed ones), per sequence and per
     attribute scores, the missing and incomplete sequences; None when it has no complete result.
     `folder`: an --include folder (the entry then names it and lists the read errors), or None."""
     scores, per_seq, missing, incomplete, errors = [], {}, [], [], {}
-    frames_timed, seconds = 0, 0.0
+    frames_timed, seconds, all_times = 0, 0.0, []
     for seq in scored:
         status, boxes, times, error = _read_result(out_dir, tracker, seq, folder)
         if status != "ok":
@@ -515,22 +621,27 @@ def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, fold
             if error is not None:
                 errors[seq.name] = error
             continue
-        # GOT-10k's toolkit leaves the initial frame out of AO / SR; the OTB family counts it
-        score = metrics.evaluate_sequence(boxes, seq.gt_xywh, seq.name, exclude_first_frame=seq.dataset == "GOT-10k")
+        score = _protocols.score_sequence(boxes, seq, protocol)
         scores.append(score)
+        all_times.append(times)
         seq_fps = None
         if times is not None and np.all(np.isfinite(times)) and times.sum() > 0:
             frames_timed += times.size
             seconds += float(times.sum())
             seq_fps = times.size / float(times.sum())
+        if protocol == "got10k":
+            seq_fps = _protocols.got10k_speed([times])
         per_seq[seq.name] = _sequence_entry(score, seq_fps)
     if not scores:
         return None
-    entry = _summary_dict(metrics.summarize(scores))
+    entry = _summary_dict(_protocols.summarize(scores, protocol))
+    fps = frames_timed / seconds if seconds > 0 else None
+    if protocol == "got10k":
+        fps = _protocols.got10k_speed(all_times)        # got10k's own figure: mean(1/t) over the frames
     entry.update({
-        "fps": _num(frames_timed / seconds, FPS_DIGITS) if seconds > 0 else None,
+        "fps": _num(fps, FPS_DIGITS),
         "sequences": per_seq,
-        "attributes": {a: _summary_dict(s) for a, s in metrics.per_attribute(scores, attributes).items()},
+        "attributes": {a: _summary_dict(s) for a, s in _protocols.per_attribute(scores, attributes, protocol).items()},
         "missing": missing,
         "incomplete": incomplete,
     })
@@ -584,7 +695,15 @@ def _plots(folder: pathlib.Path, report: dict) -> None:
     if style["highlight"] not in trackers:
         style["highlight"] = None
     precision_plot(folder / "precision.png", [(n, _arr(t["precision_curve"])) for n, t in trackers.items()], **style)
-    success_plot(folder / "success.png", [(n, _arr(t["success_curve"])) for n, t in trackers.items()], **style)
+    # GOT-10k ranks by AO: its legend shows AO (the got10k protocol's pooled one), not the 21-threshold AUC
+    use_ao = report.get("protocol", {}).get("name") == "got10k" or report["dataset"].get("name") == "GOT-10k"
+    suffix = ", legend: AO" if use_ao else ""
+
+    def ao(entries):
+        return {n: np.nan if s.get("ao") is None else s["ao"] for n, s in entries.items()} if use_ao else None
+
+    success_plot(folder / "success.png", [(n, _arr(t["success_curve"])) for n, t in trackers.items()],
+                 **({"title": "Success plots of OPE - legend: AO"} if use_ao else {}), scores=ao(trackers), **style)
     norm = [(n, _arr(t["norm_precision_curve"])) for n, t in trackers.items() if t.get("norm_precision_curve")]
     if norm:
         norm_precision_plot(folder / "norm_precision.png", norm, **style)
@@ -598,15 +717,15 @@ def _plots(folder: pathlib.Path, report: dict) -> None:
                        title=f"Precision plots of OPE - {a} ({n_seq})", **style)
         success_plot(folder / f"attr_{stem}_success.png",
                      [(n, _arr(s["success_curve"])) for n, s in have.items()],
-                     title=f"Success plots of OPE - {a} ({n_seq})", **style)
+                     title=f"Success plots of OPE - {a} ({n_seq}){suffix}", scores=ao(have), **style)
 
 
-def report_or_error(out_dir, root, format: str = "auto") -> tuple[dict | None, str | None]:
+def report_or_error(out_dir, root, format: str = "auto", protocol: str | None = None) -> tuple[dict | None, str | None]:
     """The report of every tracker under OUT, as a run's last step: (report, None), or (None, the reason
     on one line) when it cannot be built or written. `eval` and `sweep` end with it."""
     from ..errors import one_line
     try:
-        return build_report(out_dir, root, format), None
+        return build_report(out_dir, root, format, protocol=protocol), None
     except (ValueError, OSError) as exc:
         return None, one_line(exc)
 
@@ -629,7 +748,7 @@ def print_run_end(summary: dict, out_dir) -> int:
 
 def report_main(out_dir, root, format: str = "auto", compare=None, *, trackers=None, ranges=None,
                 one_based: bool | None = None, include_incomplete: bool = False, highlight: str | None = None,
-                include=None) -> int:
+                include=None, protocol: str | None = None) -> int:
     """CLI body of `jaxstaple report OUT --root ROOT [...]`: build the report (arguments as for
     `build_report`), print the table (and the Comparisons section when `compare` names pairs), return 0.
 
@@ -638,7 +757,7 @@ def report_main(out_dir, root, format: str = "auto", compare=None, *, trackers=N
     """
     report = build_report(out_dir, root, format, trackers=trackers, compare=compare, ranges=ranges,
                           one_based=one_based, include_incomplete=include_incomplete, highlight=highlight,
-                          include=include)
+                          include=include, protocol=protocol)
     print(format_table(report))
     if report["comparisons"]:
         print("\n" + format_comparisons(report))

@@ -47,6 +47,7 @@ from ..progress import SequenceProgress
 from ..staging import writable_folder
 from . import results
 from .baselines import BASELINE_PREFIX, opencv_factory, resolve_baseline, run_baselines
+from .protocols import check_protocol
 from .report import report_or_error
 
 __all__ = ["evaluate", "eval_main",  # noqa: F822 (eval_main: module __getattr__)
@@ -144,7 +145,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
              batch_size: int | None = None, sequences=None, shard: bool = False, progress: bool = True, *,
              config_overrides: dict | None = None, workers: int | None = None, report: bool = True,
              procs: int | str = 1, accept_damaged_frames: bool = False, engine: str = "local",
-             address: str | None = None) -> dict:
+             address: str | None = None, protocol: str | None = None) -> dict:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
 
     Args:
@@ -170,6 +171,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
         here, as a local run writes them. address: the cluster to connect to ("HOST:6379", "auto");
         None starts a local Ray cluster on this machine (or uses RAY_ADDRESS / a Ray already
         initialised in this process). Only with engine="ray".
+      protocol: the report's scoring rules (`eval.protocols`; default jaxstaple).
 
     Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
     failed ({name: message}), damaged ({name: damaged frames tracked}, with accept_damaged_frames),
@@ -184,6 +186,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     lost actor's sequences are retried on the others first).
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
+    protocol = check_protocol(protocol)
     trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address)
     specs = _resolve_trackers(trackers, config_overrides)
     check_shard(shard, batch_size)
@@ -191,7 +194,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     with results.exclusive_out(out):
         return _evaluate_loaded(root, out, format, specs, seqs, load_failures, batch_size=batch_size,
                                 shard=shard, progress=progress, workers=workers, report=report, procs=procs,
-                                accept_damaged=accept_damaged_frames, engine=engine, address=address)
+                                accept_damaged=accept_damaged_frames, engine=engine, address=address,
+                                protocol=protocol)
 
 
 def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address):
@@ -268,7 +272,7 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> t
 
 
 def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_size, shard, progress, workers,
-                     report, procs, accept_damaged, engine="local", address=None) -> dict:
+                     report, procs, accept_damaged, engine="local", address=None, protocol=None) -> dict:
     """The body of `evaluate` once OUT is held: every tracker of `specs` in turn over the sequences
     whose result it lacks, on one decoding pool, then the report. Returns `evaluate`'s summary."""
     summary = {"root": str(root), "out": str(out), "format": format, "trackers": {},
@@ -307,7 +311,7 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
             bar.close()
     if report:
         # every tracker with results under OUT, not only this run's: a report never loses one
-        summary["report"], summary["report_error"] = report_or_error(out, root, format)
+        summary["report"], summary["report_error"] = report_or_error(out, root, format, protocol)
     return summary
 
 
