@@ -53,30 +53,56 @@ class Progress:
 
 class SequenceProgress:
     """The benchmark bar of `jaxstaple eval` (`eval.runner.Progress`): sequences done out of the total,
-    frames tracked and wall-clock frames/s (everything included: decoding waits too; the report's FPS is
-    the tracker's own time per frame), on a stream (stderr).
-    On a terminal the line is redrawn at most every 0.2 s; elsewhere one line per finished sequence."""
+    frames tracked, wall-clock frames/s, the elapsed time and an ETA, on a stream (stderr).
 
-    def __init__(self, label: str, total: int, *, enabled: bool = True, stream=None):
+    Wall-clock frames/s has one definition, the one `eval`'s summary line prints too: frames tracked /
+    seconds since the clock started (`restart()`: after compiling), decoding waits included (the
+    report's FPS is the tracker's own time per frame). The ETA scales the elapsed time by the frames
+    (`total_frames` given) or else the sequences still to go.
+    On a terminal the line is redrawn at most every 0.2 s; elsewhere (a log file, CI) a line is
+    written when a sequence ends, at most one every `interval` seconds, and the last one at `close()`."""
+
+    def __init__(self, label: str, total: int, *, enabled: bool = True, stream=None, total_frames: int | None = None,
+                 interval: float = 10.0):
         self.label, self.total, self.enabled = label, int(total), bool(enabled)
         self.stream = sys.stderr if stream is None else stream
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.total_frames = None if total_frames is None else int(total_frames)
+        self.interval = float(interval)
         self.done = self.failed = self.frames = 0
         self.start = time.perf_counter()
+        self.end: float | None = None
         self._last = 0.0
+        self._unwritten = False
 
     def restart(self):
         """Restart the frames/s clock (after a compilation)."""
         self.start = time.perf_counter()
 
+    def elapsed(self) -> float:
+        """Seconds since the clock started, up to `close()` once closed."""
+        return max((self.end if self.end is not None else time.perf_counter()) - self.start, 1e-9)
+
+    def eta(self) -> float | None:
+        """Seconds still to go at the rate so far (None before anything finished, 0 when all did)."""
+        if self.total_frames:
+            done, total = self.frames, self.total_frames
+        else:
+            done, total = self.done + self.failed, self.total
+        if done >= total:
+            return 0.0
+        return None if done <= 0 else self.elapsed() * (total - done) / done
+
     def line(self) -> str:
-        elapsed = max(time.perf_counter() - self.start, 1e-9)
+        elapsed = self.elapsed()
         width = 20
         filled = int(width * (self.done + self.failed) / self.total) if self.total else width
         bar = "#" * filled + "." * (width - filled)
         failed = f", {self.failed} failed" if self.failed else ""
+        eta = self.eta()
         return (f"{self.label} [{bar}] {self.done + self.failed}/{self.total} sequences{failed}, "
-                f"{self.frames} frames, {self.frames / elapsed:.1f} frames/s wall clock")
+                f"{self.frames} frames, {self.frames / elapsed:.1f} frames/s wall clock, "
+                f"elapsed {_clock(elapsed)}, ETA {'?' if eta is None else _clock(eta)}")
 
     def update(self, *, frames: int = 0, done: int = 0, failed: int = 0, force: bool = False):
         self.frames += frames
@@ -91,8 +117,15 @@ class SequenceProgress:
                 self.stream.flush()
                 self._last = now
         elif done or failed:
-            self.stream.write(self.line() + "\n")
-            self.stream.flush()
+            self._unwritten = True
+            # a log gets a line now and then, not one per sequence of a long benchmark
+            if force or now - self._last >= self.interval:
+                self._write_line(now)
+
+    def _write_line(self, now: float) -> None:
+        self.stream.write(self.line() + "\n")
+        self.stream.flush()
+        self._last, self._unwritten = now, False
 
     def note(self, message: str):
         """A message on its own line (the bar is redrawn after it)."""
@@ -104,6 +137,18 @@ class SequenceProgress:
             self.update(force=True)
 
     def close(self):
+        """Stop the clock and write the last line (on a non-terminal only if it says something new)."""
+        if self.end is None:
+            self.end = time.perf_counter()
         if self.enabled and self.tty:
             self.stream.write("\r" + self.line() + "\033[K\n")
             self.stream.flush()
+        elif self.enabled and self._unwritten:
+            self._write_line(time.perf_counter())
+
+
+def _clock(seconds: float) -> str:
+    """'m:ss' (or 'h:mm:ss') of a duration."""
+    s = int(round(seconds))
+    h, rem = divmod(s, 3600)
+    return f"{h}:{rem // 60:02d}:{rem % 60:02d}" if h else f"{rem // 60}:{rem % 60:02d}"

@@ -175,8 +175,9 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
 
     Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
     failed ({name: message}), damaged ({name: damaged frames tracked}, with accept_damaged_frames),
-    frames (of the sequences done), seconds (wall time of the run, without
-    compile_s, the compilation) and the scheduler's stats; `load_failures`; `failed` (one line each);
+    frames (of the sequences done), seconds (wall time since the tracking started, after
+    compile_s, the compilation: the progress bar's clock, so frames / seconds is the bar's frames/s)
+    and the scheduler's stats; `load_failures`; `failed` (one line each);
     `report` (the report dict, or None) and `report_error`.
     Raises UsageError (a ValueError, one line) for unusable arguments, before any work: among them an
     OUT that cannot be written, a dataset whose sequence names are not plain file names, and an OUT
@@ -292,7 +293,8 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
             if todo and sizes is None:
                 # every selected sequence, done or not, so that a rerun uses the same canvas (and program)
                 sizes, size_errors = first_frame_sizes(pool, seqs)
-            bar = SequenceProgress(spec.name, len(todo), enabled=progress)
+            bar = SequenceProgress(spec.name, len(todo), enabled=progress,
+                                   total_frames=sum(s.num_frames for s in todo))
             record = functools.partial(_record, out, summary, entry, spec, bar)
             runnable = []
             for seq in todo:
@@ -306,9 +308,10 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
                                               shard=shard, procs=procs, decode_threads=proc_workers,
                                               accept_damaged=accept_damaged, engine=engine, address=address)
             entry["compile_s"] = float(entry["stats"].get("warm_up_s", 0.0))
-            entry["seconds"] = time.perf_counter() - t0 - entry["compile_s"]
-            entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
             bar.close()
+            # the bar's clock (started after compiling): the summary's frames/s is the bar's last figure
+            entry["seconds"] = bar.elapsed() if runnable else time.perf_counter() - t0 - entry["compile_s"]
+            entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
     if report:
         # every tracker with results under OUT, not only this run's: a report never loses one
         summary["report"], summary["report_error"] = report_or_error(out, root, format, protocol)
