@@ -90,6 +90,16 @@ def test_hand_computed_case(hand_tree, protocol):
     assert ("protocol" in rep) == (protocol != "jaxstaple")      # the default report is unchanged
 
 
+@pytest.mark.parametrize("protocol", sorted(HAND))
+def test_hand_computed_case_through_the_library(protocol):
+    from jaxstaple.eval import evaluate_boxes
+    shift = np.array([1.0, 1.0, 0.0, 0.0])                 # 1-based -> 0-based, as the loaders do
+    s = evaluate_boxes(np.array(HAND_PRED) - shift, np.array(HAND_GT) - shift, protocol, one_based=True)
+    # no file in between: the hand values up to float rounding of the curve means
+    assert s.auc == pytest.approx(HAND[protocol]["auc"], abs=1e-12)
+    assert s.precision == pytest.approx(HAND[protocol]["precision_20"], abs=1e-12)
+
+
 # ----------------------------------------------------------------------------- the toolkits' rules, as loops
 
 def _overlap(g, p):

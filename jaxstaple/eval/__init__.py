@@ -5,8 +5,10 @@ when installed, OpenCV otherwise) and the viewer.
 - `results`: OUT/<tracker>/<seq>.txt and OUT/<tracker>/times/<seq>_time.txt, written atomically.
 - `report`: `build_report(out_dir, root)` -> report.json/.md/.csv/.tex, plots/*.png (+ .pdf/.svg); `report_main` for the CLI.
 - `plots`: precision/success plots drawn with OpenCV.
+- `protocols`: the scoring rules by name (jaxstaple, pysot, otb, got10k): `score_sequence`, `evaluate_boxes`, `summarize`.
 Definitions and layouts: docs/evaluation.md.
 """
+from . import protocols  # noqa: F401
 from .metrics import (  # noqa: F401
                       NORM_PRECISION_AT,
                       NORM_PRECISION_THRESHOLDS,
@@ -31,6 +33,7 @@ from .metrics import (  # noqa: F401
                       summarize,
                       valid_frames,
 )
+from .protocols import PROTOCOLS, evaluate_boxes, score_sequence  # noqa: F401
 from .report import build_report, format_table, report_main  # noqa: F401
 from .results import is_done, read_boxes, read_times, write_boxes, write_result, write_times  # noqa: F401
 
@@ -41,5 +44,5 @@ __all__ = [
     "average_overlap", "success_rate",
     "SequenceScore", "Summary", "evaluate_sequence", "summarize", "per_attribute",
     "write_boxes", "write_times", "write_result", "is_done", "read_boxes", "read_times",
-    "build_report", "report_main", "format_table",
+    "build_report", "report_main", "format_table", "protocols", "PROTOCOLS", "score_sequence", "evaluate_boxes",
 ]

@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import UserError
 from . import metrics
 
-__all__ = ["PROTOCOLS", "DEFAULT_PROTOCOL", "Protocol", "check_protocol", "score_sequence", "summarize",
+__all__ = ["PROTOCOLS", "DEFAULT_PROTOCOL", "Protocol", "check_protocol", "score_sequence", "evaluate_boxes", "summarize",
            "per_attribute", "image_size", "got10k_speed", "clip_to_image"]
 
 DEFAULT_PROTOCOL = "jaxstaple"
@@ -241,6 +241,19 @@ def score_sequence(pred_xywh, seq, protocol: str = DEFAULT_PROTOCOL, *, size=Non
     if protocol == "otb":
         return _otb_sequence(pred, seq)
     return _got10k_sequence(pred, seq, image_size(seq) if size is None else size)
+
+
+def evaluate_boxes(pred_xywh, gt_xywh, protocol: str = DEFAULT_PROTOCOL, *, name: str = "", one_based: bool = False,
+                   dataset: str = "", size=None) -> metrics.SequenceScore:
+    """`score_sequence` on bare arrays: 0-based predictions and ground truth [T, 4]; one_based: the
+    dataset's own convention (the pysot / otb masks look at it); dataset: its label ('GOT-10k', 'LaSOT'
+    change rules); size: (W, H) for got10k's clipping (None: no clipping)."""
+    from ..datasets.sequence import Sequence
+    gt = np.asarray(gt_xywh, dtype=np.float64)
+    seq = Sequence(name, ("",) * gt.shape[0], gt, (), bool(one_based), dataset)
+    if check_protocol(protocol) == "got10k" and size is None:
+        size = (np.inf, np.inf)              # nothing to clip to
+    return score_sequence(pred_xywh, seq, protocol, size=size)
 
 
 def summarize(scores: Iterable[metrics.SequenceScore], protocol: str = DEFAULT_PROTOCOL) -> metrics.Summary:
