@@ -17,8 +17,10 @@ are listed as missing or incomplete, and the table shows how many sequences each
 Coverage: the evaluated sequences are those any tracker scored; a tracker that scored fewer of them
 is *incomplete*: it is left out of the ranking and the plots (unless include_incomplete), and marked
 with '*' wherever it is shown, because a mean over other sequences is not comparable.
-FPS has one definition: frames / seconds summed over the per-frame times files, i.e. the tracker's
-own time per frame without decoding or compilation (what the UAV123 toolkit reports).
+FPS has one definition per protocol: frames / seconds summed over the per-frame times files, i.e. the
+tracker's own time per frame without decoding or compilation (what the UAV123 toolkit reports); under
+protocol="got10k" got10k's mean(1/t) over the frames. A non-default `protocol` (`eval.protocols`)
+scores with that toolkit's rules and every output shows what it defines (report["protocol"] names it).
 Numbers in report.json are rounded to 6 decimals (thresholds to 4, FPS to 2).
 
 `compare=[("A", "B"), ...]` adds paired comparisons (`eval.compare.compare_scores`: mean of the
