@@ -339,6 +339,26 @@ def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
     assert seen["success.png"] == (None, None)                       # AUC in the legend
 
 
+def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkeypatch):
+    import jaxstaple.eval.report as report_mod
+    seen = {}
+    real = report_mod.success_plot
+
+    def spy(path, curves, *args, **kw):
+        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
+        return real(path, curves, *args, **kw)
+
+    monkeypatch.setattr(report_mod, "success_plot", spy)
+    preds, times = _got10k_tree(tmp_path / "GOT-10k", np.random.default_rng(4))
+    seqs, _ = load_dataset(tmp_path / "GOT-10k" / "val")
+    for s in seqs:
+        results.write_result(tmp_path / "out", "trk", s, preds[s.name], times[s.name])
+    t = build_report(tmp_path / "out", tmp_path / "GOT-10k" / "val")["trackers"]["trk"]
+    title, scores = seen["success.png"]
+    # GOT-10k ranks by AO: the legend shows it (here the default protocol's mean over sequences)
+    assert title.endswith("legend: AO") and scores == {"trk": t["ao"]} and t["ao"] != t["auc"]
+
+
 def test_report_tex_per_attribute_table(tmp_path):
     root = write_tree(tmp_path / "data", {"a": HAND_GT, "b": HAND_GT}, attributes={"a": ["SV"], "b": ["SV", "OV"]})
     write_results(tmp_path / "out", root, {"a": HAND_PRED, "b": HAND_GT})
