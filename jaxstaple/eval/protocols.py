@@ -225,11 +225,13 @@ def _got10k_sequence(pred, seq, size) -> metrics.SequenceScore:
         sr75=float((ov > metrics.SR_THRESHOLDS[1]).mean()))
 
 
-def score_sequence(pred_xywh, seq, protocol: str = DEFAULT_PROTOCOL, *, size=None) -> metrics.SequenceScore:
+def score_sequence(pred_xywh, seq, protocol: str = DEFAULT_PROTOCOL, *, size=None,
+                   clip: bool = True) -> metrics.SequenceScore:
     """The scores of one sequence's 0-based predictions [T, 4] under `protocol`.
 
     seq: a `datasets.Sequence` (its ground truth, convention and dataset label decide the masks);
-    size: (W, H) of its frames for got10k's clipping (default: read from the first frame).
+    size: (W, H) of its frames for got10k's clipping (default: read from the first frame; a frame
+    that cannot be read means no clipping); clip=False: got10k's rules without the clipping.
     """
     protocol = check_protocol(protocol)
     pred, _ = metrics._pair(pred_xywh, seq.gt_xywh)
@@ -240,6 +242,8 @@ def score_sequence(pred_xywh, seq, protocol: str = DEFAULT_PROTOCOL, *, size=Non
         return _pysot_sequence(pred, seq)
     if protocol == "otb":
         return _otb_sequence(pred, seq)
+    if not clip:
+        return _got10k_sequence(pred, seq, None)
     return _got10k_sequence(pred, seq, image_size(seq) if size is None else size)
 
 
@@ -251,9 +255,7 @@ def evaluate_boxes(pred_xywh, gt_xywh, protocol: str = DEFAULT_PROTOCOL, *, name
     from ..datasets.sequence import Sequence
     gt = np.asarray(gt_xywh, dtype=np.float64)
     seq = Sequence(name, ("",) * gt.shape[0], gt, (), bool(one_based), dataset)
-    if check_protocol(protocol) == "got10k" and size is None:
-        size = (np.inf, np.inf)              # nothing to clip to
-    return score_sequence(pred_xywh, seq, protocol, size=size)
+    return score_sequence(pred_xywh, seq, protocol, size=size, clip=size is not None)
 
 
 def summarize(scores: Iterable[metrics.SequenceScore], protocol: str = DEFAULT_PROTOCOL) -> metrics.Summary:
