@@ -47,6 +47,7 @@ from ..progress import SequenceProgress
 from ..staging import writable_folder
 from . import results
 from .baselines import BASELINE_PREFIX, opencv_factory, resolve_baseline, run_baselines
+from .protocols import check_protocol
 from .report import report_or_error
 
 __all__ = ["evaluate", "eval_main",  # noqa: F822 (eval_main: module __getattr__)
@@ -144,7 +145,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
              batch_size: int | None = None, sequences=None, shard: bool = False, progress: bool = True, *,
              config_overrides: dict | None = None, workers: int | None = None, report: bool = True,
              procs: int | str = 1, accept_damaged_frames: bool = False, engine: str = "local",
-             address: str | None = None) -> dict:
+             address: str | None = None, protocol: str | None = None) -> dict:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
 
     Args:
@@ -170,11 +171,13 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
         here, as a local run writes them. address: the cluster to connect to ("HOST:6379", "auto");
         None starts a local Ray cluster on this machine (or uses RAY_ADDRESS / a Ray already
         initialised in this process). Only with engine="ray".
+      protocol: the report's scoring rules (`eval.protocols`; default jaxstaple).
 
     Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
     failed ({name: message}), damaged ({name: damaged frames tracked}, with accept_damaged_frames),
-    frames (of the sequences done), seconds (wall time of the run, without
-    compile_s, the compilation) and the scheduler's stats; `load_failures`; `failed` (one line each);
+    frames (of the sequences done), seconds (wall time since the tracking started, after
+    compile_s, the compilation: the progress bar's clock, so frames / seconds is the bar's frames/s)
+    and the scheduler's stats; `load_failures`; `failed` (one line each);
     `report` (the report dict, or None) and `report_error`.
     Raises UsageError (a ValueError, one line) for unusable arguments, before any work: among them an
     OUT that cannot be written, a dataset whose sequence names are not plain file names, and an OUT
@@ -184,6 +187,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     lost actor's sequences are retried on the others first).
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
+    protocol = check_protocol(protocol)
     trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address)
     specs = _resolve_trackers(trackers, config_overrides)
     check_shard(shard, batch_size)
@@ -191,7 +195,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     with results.exclusive_out(out):
         return _evaluate_loaded(root, out, format, specs, seqs, load_failures, batch_size=batch_size,
                                 shard=shard, progress=progress, workers=workers, report=report, procs=procs,
-                                accept_damaged=accept_damaged_frames, engine=engine, address=address)
+                                accept_damaged=accept_damaged_frames, engine=engine, address=address,
+                                protocol=protocol)
 
 
 def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address):
@@ -268,7 +273,7 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> t
 
 
 def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_size, shard, progress, workers,
-                     report, procs, accept_damaged, engine="local", address=None) -> dict:
+                     report, procs, accept_damaged, engine="local", address=None, protocol=None) -> dict:
     """The body of `evaluate` once OUT is held: every tracker of `specs` in turn over the sequences
     whose result it lacks, on one decoding pool, then the report. Returns `evaluate`'s summary."""
     summary = {"root": str(root), "out": str(out), "format": format, "trackers": {},
@@ -288,7 +293,8 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
             if todo and sizes is None:
                 # every selected sequence, done or not, so that a rerun uses the same canvas (and program)
                 sizes, size_errors = first_frame_sizes(pool, seqs)
-            bar = SequenceProgress(spec.name, len(todo), enabled=progress)
+            bar = SequenceProgress(spec.name, len(todo), enabled=progress,
+                                   total_frames=sum(s.num_frames for s in todo))
             record = functools.partial(_record, out, summary, entry, spec, bar)
             runnable = []
             for seq in todo:
@@ -302,12 +308,13 @@ def _evaluate_loaded(root, out, format, specs, seqs, load_failures, *, batch_siz
                                               shard=shard, procs=procs, decode_threads=proc_workers,
                                               accept_damaged=accept_damaged, engine=engine, address=address)
             entry["compile_s"] = float(entry["stats"].get("warm_up_s", 0.0))
-            entry["seconds"] = time.perf_counter() - t0 - entry["compile_s"]
-            entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
             bar.close()
+            # the bar's clock (started after compiling): the summary's frames/s is the bar's last figure
+            entry["seconds"] = bar.elapsed() if runnable else time.perf_counter() - t0 - entry["compile_s"]
+            entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
     if report:
         # every tracker with results under OUT, not only this run's: a report never loses one
-        summary["report"], summary["report_error"] = report_or_error(out, root, format)
+        summary["report"], summary["report_error"] = report_or_error(out, root, format, protocol)
     return summary
 
 
