@@ -67,6 +67,8 @@ class TrackerParams(NamedTuple):
     degenerate_std: np.ndarray
     fusion_weight_bounds: np.ndarray       # f32[2] (lo, hi)
     unreliable_lr_factor: np.ndarray
+    search_velocity_gain: np.ndarray       # motion_search: the prediction's share of the smoothed velocity
+    redetect_motion_radius: np.ndarray     # redetect_motion_gate: largest jump from the prediction, in target sizes
 
 
 TRACED_FIELDS = TrackerParams._fields
@@ -151,6 +153,16 @@ class StapleConfig:
     unreliable_update: str = "normal"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
     unreliable_lr_factor: float = 0.1      # learning-rate multiplier for "slow"
     freeze_scale_while_unreliable: bool = False   # keep the scale when R = 0 (measured: hurts scale-varying clips)
+    # --- beyond the paper (issue 20, method.md §8); all off in staple and ours ------------------------
+    motion_search: bool = False            # crop the translation search at the constant-velocity prediction
+                                           # centre + search_velocity_gain * anchor_velocity_yx (the velocity
+                                           # smoothed over reliable frames: an alpha-beta / steady-state Kalman
+                                           # filter) instead of at the last centre
+    search_velocity_gain: float = 1.0
+    redetect_motion_gate: bool = False     # take a jump only if it lands within redetect_motion_radius target
+                                           # sizes (sqrt(h w), times the prior's sigma growth) of search_prior's
+                                           # predicted centre: a jump the target's motion cannot explain is refused
+    redetect_motion_radius: float = 1.0
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
@@ -204,6 +216,8 @@ class StapleConfig:
         lo, hi = self.fusion_weight_bounds
         if not 0.0 <= lo <= hi <= 1.0:
             raise ValueError(f"fusion_weight_bounds must satisfy 0 <= lo <= hi <= 1, got {self.fusion_weight_bounds!r}")
+        if not self.search_velocity_gain >= 0.0 or not self.redetect_motion_radius > 0.0:
+            raise ValueError("search_velocity_gain must be >= 0 and redetect_motion_radius > 0")
         if self.redetect_min_unreliable < 1 or self.redetect_max_coast < 0:
             raise ValueError("redetect_min_unreliable must be >= 1 and redetect_max_coast >= 0")
         for name in ("hog_cell_size", "n_bins", "num_scales", "hog_scale_cell_size", "subwindow_taps"):

@@ -42,7 +42,7 @@ __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch"
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_params", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
-           "search_prior"]
+           "search_prior", "search_center", "motion_consistent"]
 
 
 class TrackerState(NamedTuple):
@@ -364,7 +364,7 @@ def locate(config: Config, geometry: Geometry, state: TrackerState, frame,
     (`usable` False) the result is marked unreliable and `finish` keeps the state as it was."""
     p = _params(config, params)
     sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw, p)
-    tr = _translation(config, geometry, state, frame, state.center_yx, sizes, p)
+    tr = _translation(config, geometry, state, frame, search_center(config, state, p), sizes, p)
     reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
                                       p.lambda_apce, p.lambda_f) & tr.usable
     key, frame_key = jax.random.split(state.key)
@@ -373,6 +373,30 @@ def locate(config: Config, geometry: Geometry, state: TrackerState, frame,
                    redetect_accepted=jnp.bool_(False), mfo_fitness=jnp.float32(jnp.nan),
                    mfo_mean_fitness=jnp.float32(jnp.nan), key=jnp.stack([key, frame_key]),
                    candidate_center_yx=tr.center_yx, usable=tr.usable, sizes=sizes)
+
+
+def search_center(config: Config, state: TrackerState, params: TrackerParams | None = None):
+    """Where `locate` crops its search patch (f32[2]): the last centre, or with `motion_search` the
+    constant-velocity prediction centre + search_velocity_gain * anchor_velocity_yx, clipped to the frame.
+    The velocity is the reliable-frame one of `update_motion_prior` (an exponential average of the per-frame
+    motion: the steady state of a constant-velocity Kalman filter), so a target that moves fast stays inside
+    the search window, and one that was lost keeps drifting the way it went."""
+    if not config.motion_search:
+        return state.center_yx
+    p = _params(config, params)
+    return jnp.clip(state.center_yx + p.search_velocity_gain * state.anchor_velocity_yx, 0.0, state.frame_hw - 1)
+
+
+def motion_consistent(config: Config, state: TrackerState, center_yx, target_hw, params: TrackerParams | None = None):
+    """Whether a re-detected centre (f32[2]) lies within redetect_motion_radius target sizes (sqrt of the
+    target_hw f32[2] area, times `search_prior`'s sigma growth) of `search_prior`'s prediction: bool[].
+    Always True without `redetect_motion_gate`."""
+    if not config.redetect_motion_gate:
+        return jnp.bool_(True)
+    p = _params(config, params)
+    predicted, growth = search_prior(config, state, p)
+    radius = p.redetect_motion_radius * growth * jnp.sqrt(target_hw[0] * target_hw[1])
+    return jnp.sum((center_yx - predicted) ** 2) <= radius ** 2
 
 
 def wants_redetection(located: Located):
@@ -408,7 +432,8 @@ def redetect_phase(config: Config, geometry: Geometry, state: TrackerState, fram
     fitness and reach `redetect_min_ratio` of what a true match scores; with `redetect_verify` the
     translation step re-run at the candidate must also pass the R test and beat the current merged peak
     (then its own peak is the new position); and the tracker must have been unreliable for
-    `redetect_min_unreliable` frames in a row."""
+    `redetect_min_unreliable` frames in a row; with `redetect_motion_gate` the new centre must also be one the
+    target's motion explains (`motion_consistent`)."""
     p = _params(config, params)
     sizes_mfo = mfo_params(config)
     target_hw = located.sizes.target_hw
@@ -434,6 +459,7 @@ def redetect_phase(config: Config, geometry: Geometry, state: TrackerState, fram
                                            state.history_count, p.lambda_apce, p.lambda_f)
         accept = accept & confident & (check.peak > located.response_peak)
         new_center = check.center_yx
+    accept = accept & motion_consistent(config, state, new_center, target_hw, p)
     return located._replace(center_yx=jnp.where(accept, new_center, located.center_yx),
                             redetected=jnp.bool_(True), redetect_accepted=accept,
                             mfo_fitness=result.best_fitness, mfo_mean_fitness=result.mean_fitness)

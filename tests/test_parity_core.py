@@ -275,6 +275,27 @@ CASES = [
          lambda r: ((configs.ours(redetect_motion_prior=True), _prior_state(r, 50, anchor_center_yx=(100.2, 20.6),
                                                                              anchor_velocity_yx=(1.37, -2.21))), {}),
          atol=1e-4, static=("config",), tag="motion-prior-capped"),
+    # the motion search centre (issue 20): the same few float32 operations on positions <= 160 px as the prior
+    Case("tracker", "search_center",   # off: the last centre, as Staple
+         lambda r: ((configs.ours(), _prior_state(r, 0)), {}), atol=0, static=("config",), tag="off"),
+    Case("tracker", "search_center",   # centre + 0.7 * velocity
+         lambda r: ((configs.ours(motion_search=True, search_velocity_gain=0.7), _prior_state(r, 0)), {}),
+         atol=1e-4, static=("config",), tag="gain"),
+    Case("tracker", "search_center",   # a velocity that leaves the frame is clipped to its edge
+         lambda r: ((configs.ours(motion_search=True), _prior_state(r, 0, anchor_velocity_yx=(70.0, -90.0))), {}),
+         atol=1e-4, static=("config",), tag="clipped"),
+    # the motion-consistent acceptance: prediction (60.3, 71.8) + 4 * (1.37, -2.21) = (65.78, 62.96),
+    # growth 1.2, radius r * 1.2 * sqrt(20 * 30) = 29.4 r px; the centres lie 5.2 and 34.9 px from it (>= 5 px off
+    # every circle tried), far
+    # beyond float32 rounding (a comparison: exact)
+    *(Case("tracker", "motion_consistent",
+           lambda r, c=c, rad=rad: ((configs.ours(redetect_motion_gate=True, redetect_motion_radius=rad),
+                                     _prior_state(r, 3), np.array(c, F32), np.array([20.0, 30.0], F32)), {}),
+           atol=0, static=("config",), tag=tag)
+      for c, rad, tag in (((70.0, 60.0), 1.0, "near"), ((100.0, 70.0), 1.0, "far"), ((100.0, 70.0), 1.5, "wide"))),
+    Case("tracker", "motion_consistent",   # off: every jump is consistent
+         lambda r: ((configs.ours(), _prior_state(r, 3), np.array([500.0, 0.0], F32), np.array([20.0, 30.0], F32)),
+                    {}), atol=0, static=("config",), tag="off"),
     # --- the per-model updates of `finish` (scale_search, update_scale_filter, update_template: end to end)
     # target_sizes: areas are integers (exact); the factor is one float32 division
     Case("tracker", "target_sizes",

@@ -569,3 +569,57 @@ def test_verify_end_to_end_gates(verify_end_to_end):
             found = rtracker.redetect_phase(config, geometry, state, frame, located, table, draw_fn)
             assert bool(found.redetect_accepted) == accept, (t, config.redetect_verify,
                                                              config.redetect_min_unreliable)
+
+
+# ------------------------------------------------------------------------------------------------
+# End to end with the issue-20 switches on top of VERIFY_CONFIG (a third, separately compiled tracker on
+# the same sequence): `motion_search` (every search patch cropped at the constant-velocity prediction)
+# and `redetect_motion_gate` (a jump must land within redetect_motion_radius target sizes of the motion
+# prior's prediction). Same tolerances and regimes as the verify run: the crop centre is the centre plus
+# a velocity of float32 steps (<= 1e-3 px apart before the first jump), and the gate compares a distance
+# with a radius that the candidates of this sequence miss or clear by pixels, not by float32 rounding.
+PLUS_CONFIG = dataclasses.replace(VERIFY_CONFIG, motion_search=True, redetect_motion_gate=True)
+
+
+@pytest.fixture(scope="module")
+def plus_end_to_end():
+    seq = synthetic.blank_frames(_e2e_sequence(), VERIFY_BLANK, 0)
+    table = fallback_table().astype(F32)
+    jax_run, twin, asked = _run_both(seq, table, PLUS_CONFIG)
+    return seq, table, jax_run, twin, asked
+
+
+@pytest.mark.slow
+def test_plus_end_to_end_matches_twin(plus_end_to_end):
+    _, table, (jax_states, jax_outs), (twin_states, twin_outs), asked = plus_end_to_end
+    assert len(jax_outs) == len(twin_outs) == 39
+    split = _first_accepted(twin_outs)
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        regime = "synced" if t < split else "after"
+        _compare(got, want, _OUTPUT_TOL[regime], f"frame {t} output ({regime})")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        regime = "synced" if t < split else "after"
+        _compare(got, want, _STATE_TOL[regime], f"state after frame {t} ({regime})", _template_tol(table, regime))
+    assert len(asked) == sum(bool(o.redetected) for o in jax_outs)
+
+
+@pytest.mark.slow
+def test_plus_end_to_end_switches_act(plus_end_to_end):
+    """Non-vacuous: the search is cropped off the last centre (the velocity is not zero), the target found
+    again after the occlusion is accepted by the motion gate, and the same jump is refused with a radius
+    of a twentieth of the target size."""
+    seq, table, _, (twin_states, twin_outs), _ = plus_end_to_end
+    shifts = [np.abs(rtracker.search_center(PLUS_CONFIG, s) - np.asarray(s.center_yx)).max() for s in twin_states[1:16]]
+    assert max(shifts) > 0.5                  # the target moves ~1.2 px/frame before the occlusion
+    t = _first_accepted(twin_outs)
+    assert 26 <= t <= 28                      # the target is back at frame 26
+    truth = seq.boxes_xywh[t]
+    assert np.abs(np.asarray(twin_outs[t - 1].center_yx) - (truth[[1, 0]] + truth[[3, 2]] / 2 - 0.5)).max() < 2.0
+    geometry = fixed_geometry(PLUS_CONFIG)
+    state, frame = twin_states[t - 1], seq.frames[t]
+    located = rtracker.locate(PLUS_CONFIG, geometry, state, frame)
+    draw_fn = _jax_draw_fn([])
+    for radius, accept in ((PLUS_CONFIG.redetect_motion_radius, True), (0.05, False)):
+        config = dataclasses.replace(PLUS_CONFIG, redetect_motion_radius=radius)
+        found = rtracker.redetect_phase(config, geometry, state, frame, located, table, draw_fn)
+        assert bool(found.redetect_accepted) == accept, radius

@@ -72,7 +72,7 @@ __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch"
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_params", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
-           "search_prior"]
+           "search_prior", "search_center", "motion_consistent"]
 
 _MASK32 = 0xFFFFFFFF
 _THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
@@ -406,7 +406,7 @@ def locate(config, geometry, state: TrackerState, frame, params=None) -> Located
     AND `usable` (a frame without texture is never reliable; `finish` then keeps the state)."""
     config = _config(config, params)
     sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw)
-    tr = _translation(config, geometry, state, frame, state.center_yx, sizes)
+    tr = _translation(config, geometry, state, frame, search_center(config, state), sizes)
     reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
                                       config.lambda_apce, config.lambda_f) and bool(tr.usable)
     key, frame_key = _split(state.key)   # as jax.random.split on the JAX side
@@ -415,6 +415,31 @@ def locate(config, geometry, state: TrackerState, frame, params=None) -> Located
                    redetected=np.bool_(False), redetect_accepted=np.bool_(False), mfo_fitness=np.float64(np.nan),
                    mfo_mean_fitness=np.float64(np.nan), key=np.stack([key, frame_key]),
                    candidate_center_yx=tr.center_yx.copy(), usable=tr.usable, sizes=sizes)
+
+
+def search_center(config, state: TrackerState, params=None):
+    """Where `locate` crops its search patch (f64[2]); see the JAX `search_center`: the last centre, or with
+    `motion_search` centre + search_velocity_gain * anchor_velocity_yx, clipped to the frame."""
+    config = _config(config, params)
+    center = np.asarray(state.center_yx, np.float64)
+    if not config.motion_search:
+        return center
+    frame_hw = np.asarray(state.frame_hw, np.float64)
+    moved = center + config.search_velocity_gain * np.asarray(state.anchor_velocity_yx, np.float64)
+    return np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])
+
+
+def motion_consistent(config, state: TrackerState, center_yx, target_hw, params=None):
+    """Whether a re-detected centre is within redetect_motion_radius * growth * sqrt(h w) of `search_prior`'s
+    prediction (np.bool_); see the JAX `motion_consistent`. True without `redetect_motion_gate`."""
+    config = _config(config, params)
+    if not config.redetect_motion_gate:
+        return np.bool_(True)
+    predicted, growth = search_prior(config, state)
+    target_hw = np.asarray(target_hw, np.float64)
+    radius = config.redetect_motion_radius * float(growth) * math.sqrt(target_hw[0] * target_hw[1])
+    d = np.asarray(center_yx, np.float64) - predicted
+    return np.bool_(d[0] ** 2 + d[1] ** 2 <= radius ** 2)
 
 
 def wants_redetection(located: Located):
@@ -480,6 +505,7 @@ def redetect_phase(config, geometry, state: TrackerState, frame, located: Locate
                                            state.history_count, config.lambda_apce, config.lambda_f)
         accept = accept and confident and float(check.peak) > float(located.response_peak)
         new_center = check.center_yx
+    accept = accept and bool(motion_consistent(config, state, new_center, target_hw))
     center_yx = np.array(new_center if accept else located.center_yx, np.float64)
     return located._replace(center_yx=center_yx, redetected=np.bool_(True), redetect_accepted=np.bool_(accept),
                             mfo_fitness=np.float64(best), mfo_mean_fitness=np.float64(result.mean_fitness))
