@@ -39,7 +39,7 @@ def test_presets_keep_the_paper_and_add_only_the_switches():
 
 def test_search_center_follows_the_velocity():
     off = np.asarray(tracker.search_center(configs.ours(), _state()))
-    np.testing.assert_array_equal(off, [58.6, 74.2])
+    np.testing.assert_array_equal(off, np.array([58.6, 74.2], F32))   # the centre itself
     cfg = configs.ours(motion_search=True, search_velocity_gain=0.5)
     on = np.asarray(tracker.search_center(cfg, _state()))
     np.testing.assert_allclose(on, [58.6 + 0.685, 74.2 - 1.105], atol=1e-5)   # float32 positions < 160 px
