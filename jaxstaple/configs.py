@@ -4,7 +4,7 @@ from __future__ import annotations
 from .config import StapleConfig
 from .features.channels import CN_GREY_HOG, HOG
 
-__all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "ours_plus", "PRESETS", "by_name"]
+__all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "PRESETS", "by_name"]
 
 
 def staple(**overrides) -> StapleConfig:
@@ -54,19 +54,13 @@ def ours_occlusion(**overrides) -> StapleConfig:
     return ours(**{**base, **overrides})
 
 
-# Beyond the paper (issue 20, method.md §8): the switches chosen on half a of the 31 dev sequences
-# (docs/results.md, "Beyond the paper").
-_PLUS = dict(motion_search=True)
+# Beyond the paper (issue 20, method.md §9): `motion_search` (D17) and `redetect_motion_gate` (D18) are
+# StapleConfig switches, off here and in every preset. Measured on half a of the 31 dev sequences they lose
+# to `ours` (docs/results.md, "Issue 20"), so no preset adds them; set them with dataclasses.replace or an
+# accuracy.py spec (`ours:motion_search=True`) to reproduce the measurement.
 
 
-def ours_plus(**overrides) -> StapleConfig:
-    """`ours` plus what the measurements on the dev sequences point to (method.md §8): the translation search
-    is cropped at the constant-velocity prediction of the target's centre (`motion_search`)."""
-    return ours(**{**_PLUS, **overrides})
-
-
-PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusion": ours_occlusion,
-           "ours_plus": ours_plus}
+PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusion": ours_occlusion}
 
 
 def by_name(name: str, **overrides) -> StapleConfig:

@@ -1,5 +1,5 @@
-"""The issue-20 switches beyond the paper (`motion_search`, `redetect_motion_gate`) and the `ours_plus`
-preset: what each one does on its own, and that the paper's presets do not change. Twin parity of the
+"""The issue-20 switches beyond the paper (`motion_search`, `redetect_motion_gate`): what each one does on
+its own, and that the presets leave them off. Twin parity of the
 two functions is in tests/test_parity_core.py, end to end in tests/test_parity_redetect.py."""
 
 import dataclasses
@@ -26,15 +26,14 @@ def _state(unreliable_run=0, velocity=(1.37, -2.21)):
                                    "frame_hw": np.array([120.0, 160.0], F32)})
 
 
-def test_presets_keep_the_paper_and_add_only_the_switches():
-    """staple and ours have both switches off; ours_plus is ours with exactly the issue-20 fields changed."""
-    for cfg in (configs.staple(), configs.ours(), configs.staple_mf(), configs.ours_occlusion()):
-        assert not cfg.motion_search and not cfg.redetect_motion_gate
-    ours, plus = dataclasses.asdict(configs.ours()), dataclasses.asdict(configs.ours_plus())
-    changed = {k for k in ours if ours[k] != plus[k]}
-    assert changed and changed <= {"motion_search", "search_velocity_gain", "redetect_motion_gate",
-                                   "redetect_motion_radius"}
-    assert configs.by_name("ours_plus") == configs.ours_plus()
+def test_no_preset_turns_the_switches_on():
+    """Measured on half a they lose to ours (docs/results.md, issue 20): every preset keeps both off, so
+    staple and ours are the programs they were."""
+    for name, preset in configs.PRESETS.items():
+        cfg = preset()
+        assert not cfg.motion_search and not cfg.redetect_motion_gate, name
+    static_on = configs.ours(motion_search=True, redetect_motion_gate=True).static()
+    assert static_on != configs.ours().static()   # a switch selects code: another compiled program
 
 
 def test_search_center_follows_the_velocity():
