@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from jaxstaple import configs, synthetic, tracker
+from jaxstaple.features.color_names_table import fallback_table
 from jaxstaple.geometry import fixed_geometry
 
 F32 = np.float32
@@ -82,3 +83,18 @@ def test_motion_search_keeps_a_fast_target():
     moving = _center_errors(dataclasses.replace(base, motion_search=True), seq)
     assert plain.max() > 20.0
     assert moving.max() < 6.0
+
+
+def test_lowered_step_with_both_switches_is_float32_without_callbacks():
+    """The step with both switches on lowers to float32 StableHLO with no host callback (the text is read,
+    not compiled)."""
+    cfg = configs.ours(fixed_area=64.0**2, template_cells=6, motion_search=True, redetect_motion_gate=True)
+    geometry = fixed_geometry(cfg)
+    seq = synthetic.make_sequence(2, (120, 160), (16, 16), seed=4)
+    table = fallback_table().astype(F32)
+    state = tracker.init(cfg, geometry, seq.frames[0], seq.boxes_xywh[0], color_table=table)
+    text = jax.jit(functools.partial(tracker.step, cfg, geometry)).lower(state, seq.frames[1],
+                                                                          color_table=table).as_text()
+    assert "tensor<2xf32>" in text                        # the centres: the text is the step's
+    assert "f64" not in text
+    assert "callback" not in text.lower()
