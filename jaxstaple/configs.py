@@ -54,6 +54,12 @@ def ours_occlusion(**overrides) -> StapleConfig:
     return ours(**{**base, **overrides})
 
 
+# Beyond the paper (issue 20, method.md §9): `motion_search` (D17) and `redetect_motion_gate` (D18) are
+# StapleConfig switches, off here and in every preset. Measured on half a of the 31 dev sequences they lose
+# to `ours` (docs/results.md, "Issue 20"), so no preset adds them; set them with dataclasses.replace or an
+# accuracy.py spec (`ours:motion_search=True`) to reproduce the measurement.
+
+
 PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusion": ours_occlusion}
 
 

@@ -569,3 +569,62 @@ def test_verify_end_to_end_gates(verify_end_to_end):
             found = rtracker.redetect_phase(config, geometry, state, frame, located, table, draw_fn)
             assert bool(found.redetect_accepted) == accept, (t, config.redetect_verify,
                                                              config.redetect_min_unreliable)
+
+
+# ------------------------------------------------------------------------------------------------
+# End to end with the issue-20 switches on top of VERIFY_CONFIG (a third, separately compiled tracker on
+# the same sequence): `motion_search` (every search patch cropped at the constant-velocity prediction)
+# and `redetect_motion_gate` (a jump must land within redetect_motion_radius target sizes of the motion
+# prior's prediction). Same tolerances and regimes as the verify run: the crop centre is the centre plus
+# a velocity of float32 steps (<= 1e-3 px apart before the first jump), and the gate compares a distance
+# with a radius that the candidates of this sequence miss or clear by pixels, not by float32 rounding.
+# Tolerances: the "after" regime of the verify run on every frame. The crop centre is now the centre
+# plus a float32 velocity from frame 2 on (1e-5 px from the twin's float64 one), so a crop pixel near a
+# bin edge of the 32^3 histogram can fall into the neighbouring bin long before the first jump (measured:
+# frame 10, bg_hist 1.3e-5, the one-pixel shift the "after" regime bounds); and MFO's best fitness on the
+# occluded frames differs by up to 2.3e-4 (measured): 25 iterations of spiral steps carry that offset into
+# a best moth on a steeper part of the fitness map. Bound 5e-4 there.
+PLUS_CONFIG = dataclasses.replace(VERIFY_CONFIG, motion_search=True, redetect_motion_gate=True)
+_PLUS_OUTPUT_TOL = {**_OUTPUT_TOL["after"], "mfo_fitness": (5e-4, 0)}
+
+
+@pytest.fixture(scope="module")
+def plus_end_to_end():
+    seq = synthetic.blank_frames(_e2e_sequence(), VERIFY_BLANK, 0)
+    table = fallback_table().astype(F32)
+    jax_run, twin, asked = _run_both(seq, table, PLUS_CONFIG)
+    return seq, table, jax_run, twin, asked
+
+
+@pytest.mark.slow
+def test_plus_end_to_end_matches_twin(plus_end_to_end):
+    _, table, (jax_states, jax_outs), (twin_states, twin_outs), asked = plus_end_to_end
+    assert len(jax_outs) == len(twin_outs) == 39
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        _compare(got, want, _PLUS_OUTPUT_TOL, f"frame {t} output")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        _compare(got, want, _STATE_TOL["after"], f"state after frame {t}", _template_tol(table, "after"))
+    assert len(asked) == sum(bool(o.redetected) for o in jax_outs)
+
+
+@pytest.mark.slow
+def test_plus_end_to_end_switches_act(plus_end_to_end):
+    """Non-vacuous: the search is cropped off the last centre (the velocity is not zero), the target found
+    again after the occlusion is accepted by the motion gate, and the same jump is refused with a radius
+    of a twentieth of the target size."""
+    seq, table, _, (twin_states, twin_outs), _ = plus_end_to_end
+    shifts = [np.abs(rtracker.search_center(PLUS_CONFIG, s) - np.asarray(s.center_yx)).max() for s in twin_states[1:16]]
+    assert max(shifts) > 0.5                  # the target moves ~1.2 px/frame before the occlusion
+    t = _first_accepted(twin_outs)
+    assert 26 <= t <= 28                      # the target is back at frame 26
+    truth = seq.boxes_xywh[t]
+    # within one 4-px cell of the truth (measured 2.1 px: the verified jump is the re-run's peak)
+    assert np.abs(np.asarray(twin_outs[t - 1].center_yx) - (truth[[1, 0]] + truth[[3, 2]] / 2 - 0.5)).max() < 4.0
+    geometry = fixed_geometry(PLUS_CONFIG)
+    state, frame = twin_states[t - 1], seq.frames[t]
+    located = rtracker.locate(PLUS_CONFIG, geometry, state, frame)
+    draw_fn = _jax_draw_fn([])
+    for radius, accept in ((PLUS_CONFIG.redetect_motion_radius, True), (0.05, False)):
+        config = dataclasses.replace(PLUS_CONFIG, redetect_motion_radius=radius)
+        found = rtracker.redetect_phase(config, geometry, state, frame, located, table, draw_fn)
+        assert bool(found.redetect_accepted) == accept, radius
