@@ -3,15 +3,21 @@
 caller's own argparse too).
 
 Bad input ends with a one-line message on stderr and exit code 2 (`errors.UserError`, an OSError
-named by path, or an argument error); Ctrl-C keeps what was written. Outputs are staged
+named by path, or an argument error); Ctrl-C keeps what was written and exits 130, SIGTERM does the
+same with exit code 143 (128 + 15, what a shell reports for a process SIGTERM ended, so a script
+sees one code whether or not the handler ran in time): a one-line message, temporaries removed,
+finished results kept. Outputs are staged
 (`staging.StagedFile`): an existing file is replaced only when the run that writes it succeeds or is
 interrupted, never cut short by a failure.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import pathlib
 import re
+import signal
 import sys
 import time
 
@@ -42,25 +48,67 @@ def parse_box(text: str) -> np.ndarray:
 _parse_box = parse_box   # old private name
 
 
-def _config(args):
-    from . import configs
-    overrides = {}
-    if getattr(args, "color_names", None):
-        overrides["color_names_path"] = args.color_names
+# ----------------------------------------------------------------------------- interrupts
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt, so every path that keeps
+    finished results and removes temporaries on Ctrl-C does the same on SIGTERM."""
+
+
+EXIT_INTERRUPTED = 130      # Ctrl-C (128 + SIGINT)
+EXIT_TERMINATED = 143       # SIGTERM (128 + SIGTERM)
+
+
+def interrupt_code(exc: BaseException) -> int:
+    """The exit code of an interrupted command: 143 for SIGTERM, 130 for Ctrl-C."""
+    return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+
+
+def _interrupted(exc: BaseException) -> str:
+    """'terminated (SIGTERM)' or 'interrupted': the first words of the interrupt message."""
+    return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While a command runs: SIGTERM raises `Terminated` in the main thread (once: a second SIGTERM
+    during the cleanup is ignored, so the cleanup finishes). The previous handler is restored after.
+    Off the main thread (a caller's thread running `main`) signals cannot be caught: nothing changes."""
+    def on_term(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated()
     try:
-        return configs.by_name(args.tracker, **overrides)
-    except TypeError as e:
-        raise UserError(f"tracker {args.tracker!r} does not take that option: {e}") from None
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:        # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
-def _scalar_fields(out) -> dict:
-    """Per-frame diagnostics of a StepOutput: every scalar field."""
-    fields = {}
-    for name, value in out._asdict().items():
-        arr = np.asarray(value)
-        if arr.ndim == 0:
-            fields[name] = arr.item()
-    return fields
+# ----------------------------------------------------------------------------- numeric flags
+
+def positive_int(text: str) -> int:
+    """An argparse `type`: an integer >= 1 (argparse names the flag: 'argument --workers: must be ...')."""
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (>= 1), got {value}")
+    return value
+
+
+def _procs_flag(text: str) -> str:
+    """--procs: 'auto' or an integer >= 1 (kept as text: the runner resolves 'auto')."""
+    if str(text).strip().lower() == "auto":
+        return "auto"
+    try:
+        return str(positive_int(text))
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}") from None
 
 
 # ----------------------------------------------------------------------------- track
@@ -78,6 +126,7 @@ def cmd_track(args) -> int:
     box = parse_box(args.box)
     source = open_source(args.source, accept_damaged=args.accept_damaged_frames)
     source.check()
+    check_distinct_files(_track_outputs(args), _track_inputs(args, source))
     cfg = _config(args)
     staged = []
     try:
@@ -93,9 +142,10 @@ def cmd_track(args) -> int:
         if renderer:
             renderer.add(first, box, text="frame 0")    # opens the video writer before any tracking
         outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer)
-        if _track_frames(tracker, first, box, frames, source.length, outputs, out_file.path,
-                         finish=lambda: _finish_track(renderer, staged)):
-            return 130
+        code = _track_frames(tracker, first, box, frames, source.length, outputs, out_file.path,
+                             finish=lambda: _finish_track(renderer, staged))
+        if code:
+            return code
         _finish_track(renderer, staged)
     finally:
         for f in staged:
@@ -104,6 +154,48 @@ def cmd_track(args) -> int:
     print(f"{outputs.written} boxes written to {out_file.path}" + (f", video {args.render}" if args.render else "")
           + damaged)
     return 0
+
+
+def _track_outputs(args) -> list[tuple[str, str]]:
+    """(flag, path) of every file `track` writes."""
+    return [(flag, path) for flag, path in (("--out", args.out), ("--diagnostics", args.diagnostics),
+                                            ("--render", args.render)) if path]
+
+
+def _track_inputs(args, source) -> list[tuple[str, str]]:
+    """(what, path) of every file `track` reads: the video or each frame file, and --color-names."""
+    inputs = [("--color-names", args.color_names)] if args.color_names else []
+    if source.paths:
+        inputs += [("a frame of SOURCE", p) for p in source.paths]
+    elif os.path.isfile(args.source):
+        inputs.append(("SOURCE", args.source))
+    return inputs
+
+
+def _same_file(a: str, b: str) -> bool:
+    """Whether paths a and b name one file: the same path once symlinks, '..' and './' are resolved,
+    or (both existing) the same inode (a hard link)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_distinct_files(outputs, inputs=()) -> None:
+    """UserError before anything is written when two outputs ((flag, path) pairs) name one file, or
+    an output names one of the inputs ((what, path)): the second write would silently replace the
+    first, or the input would be overwritten."""
+    for i, (flag, path) in enumerate(outputs):
+        for other_flag, other in outputs[:i]:
+            if _same_file(path, other):
+                same = f"{path!r}" if path == other else f"{path!r} and {other!r}"
+                raise UserError(f"{other_flag} and {flag} name the same file {same}: give each output its own file")
+        real = os.path.realpath(path)
+        for what, source in inputs:
+            if os.path.realpath(source) == real or _same_file(path, source):
+                raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
 
 
 def _stage_track_outputs(args, staged: list) -> tuple:
@@ -156,7 +248,8 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
     """Initialise on `first` (uint8[h, w, 3]) and `box` (f32[4]), then step through the rest of
     `frames`, each checked to have frame 0's size, writing every box to `outputs`. On Ctrl-C:
     `finish()` (keep what was written) and the 'interrupted' message naming `out_path`, both while
-    the bar is still open, then True; False when every frame was tracked. Other errors propagate."""
+    the bar is still open, then the exit code (130 for Ctrl-C, 143 for SIGTERM); 0 when every frame was
+    tracked. Other errors propagate."""
     from .progress import Progress
     from .validation import check_frame
 
@@ -170,11 +263,12 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
                 state, out = tracker.step(state, frame)
                 outputs.frame(t, frame, out)
                 bar.update(1)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             finish()
-            print(f"\ninterrupted: {outputs.written} boxes written to {out_path}", file=sys.stderr)
-            return True
-    return False
+            print(f"{_fresh_line()}jaxstaple track: {_interrupted(exc)}: {outputs.written} boxes written to "
+                  f"{out_path}", file=sys.stderr)
+            return interrupt_code(exc)
+    return 0
 
 
 def _finish_track(renderer, staged: list) -> None:
@@ -237,10 +331,10 @@ def cmd_eval(args) -> int:
                            progress=not args.no_progress, workers=args.workers, procs=args.procs,
                            accept_damaged_frames=args.accept_damaged_frames, engine=args.engine,
                            address=args.address)
-    except KeyboardInterrupt:
-        print(f"{_fresh_line()}jaxstaple eval: interrupted; finished sequences are kept in {args.out} "
+    except KeyboardInterrupt as exc:
+        print(f"{_fresh_line()}jaxstaple eval: {_interrupted(exc)}; finished sequences are kept in {args.out} "
               f"(rerun to resume)", file=sys.stderr)
-        return 130
+        return interrupt_code(exc)
     except WorkerError as exc:
         print(f"{_fresh_line()}jaxstaple eval: error: {one_line(exc)}", file=sys.stderr)
         return 1
@@ -303,13 +397,13 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
     from .datasets import format_names
     p.add_argument("--format", default="auto", choices=["auto", *format_names()],
                    help="dataset format (default auto: detected from the tree)")
-    p.add_argument("--batch-size", type=int, default=None, metavar="N",
+    p.add_argument("--batch-size", type=positive_int, default=None, metavar="N",
                    help=f"lanes tracked together (default 1 on a CPU, 8 on an accelerator){batch_note}")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
-    p.add_argument("--procs", default="1", metavar="N|auto",
+    p.add_argument("--procs", type=_procs_flag, default="1", metavar="N|auto",
                    help=f"worker processes {procs_note}each pinned to its own CPU cores and compiling one program "
                         "per geometry (auto: one per usable core; default 1: this process)")
     p.add_argument("--engine", default="local", choices=["local", "ray"],
@@ -359,10 +453,10 @@ def cmd_sweep(args) -> int:
                         progress=not args.no_progress, workers=args.workers,
                         accept_damaged_frames=args.accept_damaged_frames, procs=args.procs,
                         engine=args.engine, address=args.address)
-    except KeyboardInterrupt:
-        print(f"\njaxstaple sweep: interrupted; finished results are kept in {args.out} (rerun to resume)",
-              file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"{_fresh_line()}jaxstaple sweep: {_interrupted(exc)}; finished results are kept in {args.out} "
+              f"(rerun to resume)", file=sys.stderr)
+        return interrupt_code(exc)
     except WorkerError as exc:
         print(f"{_fresh_line()}jaxstaple sweep: error: {one_line(exc)}", file=sys.stderr)
         return 1
@@ -482,7 +576,7 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="track a built-in synthetic sequence and print precision and success")
     d.add_argument("--out", default="jaxstaple-demo", help="folder for demo.mp4, demo.png, boxes.txt")
     d.add_argument("--tracker", default="staple", choices=sorted(PRESETS))
-    d.add_argument("--frames", type=int, default=120)
+    d.add_argument("--frames", type=positive_int, default=120)
     d.add_argument("--color-names", help=argparse.SUPPRESS)
     d.set_defaults(func=cmd_demo)
     e = sub.add_parser("eval", help="batched evaluation over a benchmark (OPE): result files and a report",
@@ -566,13 +660,14 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     _enable_compilation_cache()
     try:
-        return args.func(args)
+        with _sigterm_as_interrupt():
+            return args.func(args)
     except (UserError, ValueError, OSError) as exc:
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:      # before any output was started (a command's own handler says more)
-        print(f"{_fresh_line()}{prog}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:      # before any output was started (a command's own handler says more)
+        print(f"{_fresh_line()}{prog}: {_interrupted(exc)}", file=sys.stderr)
+        return interrupt_code(exc)
 
 
 if __name__ == "__main__":

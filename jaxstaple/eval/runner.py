@@ -94,11 +94,11 @@ def parse_procs(value) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise UsageError(f"procs must be a positive integer or 'auto', got {value!r}") from None
+            raise UsageError(f"--procs must be a positive integer or 'auto', got {value!r}") from None
     elif isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise UsageError(f"procs must be a positive integer or 'auto', got {value!r}")
+        raise UsageError(f"--procs must be a positive integer or 'auto', got {value!r}")
     if int(value) < 1:
-        raise UsageError(f"procs must be >= 1, got {value}")
+        raise UsageError(f"--procs must be >= 1, got {value}")
     return int(value)
 
 
@@ -184,7 +184,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     lost actor's sequences are retried on the others first).
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
-    trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address)
+    trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address, workers)
     specs = _resolve_trackers(trackers, config_overrides)
     check_shard(shard, batch_size)
     seqs, load_failures = load_selected(root, out, format, sequences)
@@ -194,7 +194,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
                                 accept_damaged=accept_damaged_frames, engine=engine, address=address)
 
 
-def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address):
+def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address, workers=None):
     """`evaluate`'s checks of its plain arguments, in this order: the root is a folder, the format is
     known, some tracker is named, B >= 1, procs, engine and address (UsageError, one line, for the first
     that fails). Returns (tracker names: list[str], batch_size (default `default_batch_size()`, else as
@@ -207,6 +207,7 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
         raise UsageError("no tracker given")
     batch_size = resolve_batch_size(batch_size)
     procs = parse_procs(procs)
+    check_workers(workers)
     check_engine(engine, address)
     return trackers, batch_size, procs
 
@@ -221,13 +222,32 @@ def check_root_format(root: pathlib.Path, format) -> None:
         raise UsageError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
 
 
+def _positive(value, what: str) -> int:
+    """int(value) when it is an integer >= 1 (a bool or a float with a fraction is not); UsageError
+    naming `what` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer, str)):
+        if not (isinstance(value, float) and value.is_integer()):
+            raise UsageError(f"{what} must be a positive integer, got {value!r}")
+    try:
+        number = int(value)
+    except ValueError:
+        raise UsageError(f"{what} must be a positive integer, got {value!r}") from None
+    if number < 1:
+        raise UsageError(f"{what} must be a positive integer (>= 1), got {value!r}")
+    return number
+
+
 def resolve_batch_size(batch_size) -> int:
-    """B as given, or `default_batch_size()` for None; UsageError when it is below 1."""
+    """B as given, or `default_batch_size()` for None; UsageError unless it is an integer >= 1."""
     if batch_size is None:
         batch_size = default_batch_size()
-    if int(batch_size) < 1:
-        raise UsageError(f"batch size must be >= 1, got {batch_size}")
-    return batch_size
+    return _positive(batch_size, "--batch-size")
+
+
+def check_workers(workers) -> None:
+    """UsageError unless `workers` (decoding threads) is None or an integer >= 1."""
+    if workers is not None:
+        _positive(workers, "--workers (frame-decoding threads)")
 
 
 def check_engine(engine: str, address) -> None:
