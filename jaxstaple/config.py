@@ -223,6 +223,50 @@ class StapleConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
+        _check_traced_numbers(self)
+
+
+# The ranges of traced numbers outside which the tracker computes nonsense without an error (issue 18:
+# a sweep of output_sigma_factor=0, scale_step=1 or lambda_=-1 ran silently): (low, low excluded, high).
+_NUMBER_RANGES = {
+    "output_sigma_factor": (0.0, True, None),     # the CF label's sigma: 0 is a delta, < 0 undefined
+    "lambda_": (0.0, True, None),                 # the ridge regulariser: <= 0 divides by ~0
+    "scale_sigma_factor": (0.0, True, None),
+    "scale_step": (1.0, True, None),              # 1: every scale the same; < 1 reverses the search
+    "mfo_sigma_factor": (0.0, True, None),
+    "template_interval": (1, False, None),        # frame_index % 0 is undefined
+    "lambda_apce": (0.0, False, None),            # ratio thresholds of the reliability test
+    "lambda_f": (0.0, False, None),
+    "degenerate_std": (0.0, False, None),
+    "redetect_sigma_growth": (0.0, False, None),
+    "redetect_sigma_max_growth": (1.0, False, None),
+    "fusion_delta": (0.0, False, 1.0),            # learning rates
+    "template_lr_stable": (0.0, False, 1.0),
+    "match_fitness_rate": (0.0, False, 1.0),
+    "velocity_rate": (0.0, False, 1.0),
+    "unreliable_lr_factor": (0.0, False, 1.0),
+}
+
+
+def _check_traced_numbers(config) -> None:
+    """ValueError naming the field when a traced number is not finite (NaN, inf) or lies outside
+    `_NUMBER_RANGES`."""
+    for name in TRACED_FIELDS:
+        value = getattr(config, name)
+        values = value if isinstance(value, tuple) else (value,)
+        try:
+            finite = all(bool(np.isfinite(float(v))) for v in values)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number, got {value!r}") from None
+        if not finite:
+            raise ValueError(f"{name} must be finite, got {value!r}")
+        if name not in _NUMBER_RANGES:
+            continue
+        low, low_open, high = _NUMBER_RANGES[name]
+        v = float(value)
+        if v < low or (low_open and v == low) or (high is not None and v > high):
+            bounds = f"{'>' if low_open else '>='} {low}" + ("" if high is None else f" and <= {high}")
+            raise ValueError(f"{name} must be {bounds}, got {value!r}")
 
 
 def _scale_taps(config) -> int:

@@ -229,7 +229,8 @@ def test_ctrl_c_stops_every_worker(tmp_path, jax_cache):
 
 # ----------------------------------------------------------------------------- arguments
 
-@pytest.mark.parametrize("value, words", [("0", "procs must be >= 1"), ("-2", "procs must be >= 1"),
+@pytest.mark.parametrize("value, words", [("0", "--procs: must be a positive integer"),
+                                          ("-2", "--procs: must be a positive integer"),
                                           ("two", "positive integer or 'auto'"),
                                           ("1.5", "positive integer or 'auto'")])
 def test_bad_procs_exit_2_with_one_line(tree, tmp_path, value, words):

@@ -224,7 +224,7 @@ def run_cli(argv):
     (["/nonexistent/root", "--out", "X"], "is not a folder"),
     (["ROOT", "--out", "OUT", "--trackers", "staple,nosuch"], "unknown tracker 'nosuch'"),
     (["ROOT", "--out", "OUT", "--format", "nosuchformat"], "invalid choice: 'nosuchformat'"),
-    (["ROOT", "--out", "OUT", "--batch-size", "0"], "batch size must be >= 1"),
+    (["ROOT", "--out", "OUT", "--batch-size", "0"], "--batch-size: must be a positive integer"),
     (["ROOT"], "--out"),
 ])
 def test_unusable_arguments_exit_2_with_one_line(tree, tmp_path, argv, words):

@@ -197,7 +197,8 @@ def test_two_processes_write_the_same_files(swept, swept_procs2):
             assert np.loadtxt(out / name / "times" / f"{seq_name}_time.txt").shape == (num_frames,)
 
 
-@pytest.mark.parametrize("value, words", [("0", "procs must be >= 1"), ("two", "positive integer or 'auto'")])
+@pytest.mark.parametrize("value, words", [("0", "--procs: must be a positive integer"),
+                                          ("two", "positive integer or 'auto'")])
 def test_unusable_procs_is_one_line(tree, tmp_path, monkeypatch, value, words):
     monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", "")      # the CLI must not touch the persistent JAX cache
     err = io.StringIO()
