@@ -422,6 +422,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
     from .configs import PRESETS
+    from .eval.sweep import CONFIRM_JOBS
     p = subparsers.add_parser(
         "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
         description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
@@ -434,6 +435,9 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
                         "e.g. --set lambda_apce=0.2,0.3 --set lambda_f=0.3,0.5")
     p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<setting>/<seq>.txt)")
     p.add_argument("--tracker", default="ours", choices=sorted(PRESETS), help="preset (default ours)")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a sweep of more than {CONFIRM_JOBS:,} setting x sequence jobs (the job count is "
+                        f"printed first; above it the sweep stops and asks for this flag)")
     _add_run_arguments(p, jobs="the setting x sequence jobs", procs_note="for the setting x sequence jobs, ",
                        batch_note="; with N >= the number of settings a sequence's settings share its decoded frames")
     p.set_defaults(func=cmd_sweep)
@@ -452,7 +456,8 @@ def cmd_sweep(args) -> int:
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
                         progress=not args.no_progress, workers=args.workers,
                         accept_damaged_frames=args.accept_damaged_frames, procs=args.procs,
-                        engine=args.engine, address=args.address)
+                        engine=args.engine, address=args.address, yes=args.yes,
+                        on_plan=lambda line: print(line, file=sys.stderr, flush=True))
     except KeyboardInterrupt as exc:
         print(f"{_fresh_line()}jaxstaple sweep: {_interrupted(exc)}; finished results are kept in {args.out} "
               f"(rerun to resume)", file=sys.stderr)

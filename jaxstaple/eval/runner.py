@@ -272,10 +272,11 @@ def check_shard(shard: bool, batch_size) -> None:
                              f"got {batch_size}")
 
 
-def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> tuple[list, list]:
+def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
     or 'a,b,...'), after checking that OUT is not a file; UsageError when the dataset as a whole
-    cannot be read, or OUT cannot be written."""
+    cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
+    (a refusal then leaves no trace)."""
     if isinstance(sequences, str):
         sequences = [s for s in sequences.split(",") if s.strip()]
     if out.exists() and not out.is_dir():
@@ -283,6 +284,12 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> t
     seqs, load_failures = load_dataset(root, format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
         raise UsageError(load_failures[0].message)        # the dataset as a whole cannot be read
+    if sequences and not seqs and load_failures and all("not found" in f.message for f in load_failures):
+        # a selection of nothing is a typo, not a run with every sequence failed
+        raise UsageError(f"--sequences selects nothing: {load_failures[0].message}"
+                         + (f" (and {len(load_failures) - 1} more)" if len(load_failures) > 1 else ""))
+    if check is not None:
+        check(seqs)
     writable_folder(out, "--out")      # before the first frame is tracked, not after the first sequence
     return seqs, load_failures
 

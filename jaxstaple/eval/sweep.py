@@ -11,6 +11,12 @@
   rates, lambdas, merge factor, fusion delta, acceptance ratios, ...): a field that fixes shapes or
   code (num_scales, redetection, ...) is refused with a one-line error, since it would need a program of
   its own (run `jaxstaple eval` with that config instead).
+- A field the preset does not use (`unused_reason`: lambda_apce in `staple`, which has no re-detection
+  and learns on every frame whatever R says) is refused: every value would give the same boxes. Every
+  setting is checked by the config's own checks (finite numbers, inside their ranges).
+- The job count (settings x sequences) is printed before any tracking (`on_plan`); above
+  `CONFIRM_JOBS` (1,000) jobs the run needs `yes=True` (`--yes`), and a grid of more than
+  `MAX_SETTINGS` settings is refused outright.
 - Every setting x sequence is one job of the lane scheduler (`batch.GeometryScheduler`), carrying its
   setting's `TrackerParams` (`batch.Job.params`). All settings share the preset's static config, so
   the whole grid runs in ONE compiled program per geometry (one per aspect bucket met with the
@@ -54,6 +60,14 @@ from . import results
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
 TRACKER_SEP = "@"       # <tracker>@<settings>
+# Above this many setting x sequence jobs a sweep needs --yes: on a CPU (50-150 frames/s, docs/batch.md)
+# 1,000 jobs of an average UAV123 sequence (~900 frames) are 2-5 hours of tracking, the most a typed
+# mistake (one value too many in each of four fields) should start unasked; the 31 dev sequences x
+# 32 settings (992 jobs) still run without it.
+CONFIRM_JOBS = 1000
+# A grid larger than this is refused even with --yes: its folder names alone would flood OUT and the
+# report (and building it takes as long as the user waits for the refusal).
+MAX_SETTINGS = 100_000
 FIELD_SEP = "+"         # <field>=<value>+<field>=<value>
 MANIFEST = "sweep.json"
 
@@ -93,7 +107,58 @@ def _parse_value(name: str, text: str, cast):
         raise UserError(f"--set {name}: {text.strip()!r} is not {kind}") from None
     if cast is float and value != value:
         raise UserError(f"--set {name}: NaN is not a setting")
+    if cast is float and value in (float("inf"), float("-inf")):
+        raise UserError(f"--set {name}: {text.strip()} is not a setting (values must be finite)")
     return value
+
+
+def _any_of(*switches):
+    """A `_USED_WHEN` rule: the field acts when any of the static `switches` (name, value that enables
+    it; value None: any truthy value) holds; returns (rule, words for the message)."""
+    def rule(config) -> bool:
+        return any((bool(getattr(config, n)) if v is None else getattr(config, n) != v) for n, v in switches)
+    words = " or ".join(n if v is None else f"{n} != {v!r}" for n, v in switches)
+    return rule, words
+
+
+def _all_of(*switches):
+    """A `_USED_WHEN` rule: every one of `switches` ((name, wanted value)) holds."""
+    def rule(config) -> bool:
+        return all(getattr(config, n) == v for n, v in switches)
+    words = " and ".join(n if v is True else f"not {n}" if v is False else f"{n} == {v!r}" for n, v in switches)
+    return rule, words
+
+
+_REDETECTION = (("redetection", True),)
+# When a traced number can change a box (read off jaxstaple.tracker); a field not listed always acts. The
+# confidence R (lambda_apce, lambda_f) changes boxes only through re-detection, the learning rates while
+# unreliable or the frozen scale: `staple` reports R and ignores it.
+_USED_WHEN = {
+    "lambda_apce": _any_of(("redetection", None), ("unreliable_update", "normal"),
+                           ("freeze_scale_while_unreliable", None)),
+    "lambda_f": _any_of(("redetection", None), ("unreliable_update", "normal"), ("freeze_scale_while_unreliable", None)),
+    "fusion_delta": _all_of(("adaptive_fusion", True)),
+    "learning_rate_scale": _all_of(("scale_adaptation", True)),
+    "scale_sigma_factor": _all_of(("scale_adaptation", True)),
+    "scale_step": _all_of(("scale_adaptation", True)),
+    "degenerate_std": _all_of(("skip_degenerate_frames", True)),
+    "unreliable_lr_factor": _all_of(("unreliable_update", "slow")),
+    "mfo_velocity_factor": _all_of(*_REDETECTION, ("redetect_motion_prior", False)),
+    **{name: _all_of(*_REDETECTION, ("redetect_motion_prior", True))
+       for name in ("redetect_max_coast", "redetect_sigma_growth", "redetect_sigma_max_growth", "velocity_rate")},
+    **{name: _all_of(*_REDETECTION)
+       for name in ("mfo_spiral_b", "mfo_sigma_factor", "template_interval", "template_lr_stable", "redetect_accept_margin",
+                    "redetect_min_ratio", "match_fitness_rate", "redetect_min_unreliable")},
+}
+
+
+def unused_reason(config, name: str) -> str | None:
+    """Why the traced field `name` cannot change a box of `config` (a StapleConfig or its static part),
+    or None when it can (every field `_USED_WHEN` does not list)."""
+    if name not in _USED_WHEN:
+        return None
+    rule, words = _USED_WHEN[name]
+    return None if rule(config) else f"it acts only with {words}"
 
 
 def parse_settings(items) -> dict:
@@ -125,6 +190,15 @@ def parse_settings(items) -> dict:
     return settings
 
 
+def grid_size(settings) -> int:
+    """The number of settings of the grid ({field: [values]} or `--set` strings): the product of the
+    value counts (computed before the grid is built)."""
+    size = 1
+    for values in parse_settings(settings).values():
+        size *= len(values)
+    return size
+
+
 def _format(value) -> str:
     """Shortest text of a value: 0.2, 0.001, 1e-05, 4 (repr of a float: it reads back to the same float)."""
     return str(value) if isinstance(value, int) else repr(float(value))
@@ -151,6 +225,15 @@ def grid(tracker: str, settings, config_overrides: dict | None = None) -> list[S
             base = dataclasses.replace(base, **dict(config_overrides))
         except (TypeError, ValueError) as exc:
             raise UserError(f"config_overrides: {one_line(exc)}") from None
+    for name in settings:
+        why = unused_reason(base, name)
+        if why is not None:
+            raise UserError(f"--set {name}: the {tracker} preset does not use it ({why}): every value would "
+                            f"give the same boxes")
+    size = grid_size(settings)
+    if size > MAX_SETTINGS:
+        raise UserError(f"the --set values make a grid of {size:,} settings, more than the {MAX_SETTINGS:,} "
+                        f"a sweep runs; use fewer values")
     points = []
     for combo in itertools.product(*settings.values()):
         values = dict(zip(settings, combo))
@@ -294,7 +377,8 @@ class _Consumer:
 def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: str = "auto", sequences=None,
           batch_size: int | None = None, shard: bool = False, progress: bool = True, workers: int | None = None,
           accept_damaged_frames: bool = False, report: bool = True, config_overrides: dict | None = None,
-          procs: int | str = 1, engine: str = "local", address: str | None = None) -> dict:
+          procs: int | str = 1, engine: str = "local", address: str | None = None, yes: bool = False,
+          on_plan: Callable[[str], None] | None = None) -> dict:
     """Track every setting of `settings` x every sequence of the dataset at `root` with the preset
     `tracker`, writing OUT/<setting name>/<seq>.txt (and times/) as each pair ends, then the report.
 
@@ -310,6 +394,9 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
       engine, address: "local" (the default: this machine, as above) or "ray": the jobs run on the
         actors of the Ray cluster at `address` (None: a local one), as `evaluate`'s engine and address;
         procs > 1 is then the number of actors (default: as many as the cluster runs at once).
+      yes: run more than CONFIRM_JOBS setting x sequence jobs (else UserError before any work).
+      on_plan: called with one line ('sweep ours: 4 settings x 31 sequences = 124 jobs') once the
+        dataset is loaded, before any work (the CLI prints it on stderr).
     Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
     this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
     geometry met), traces (how many times they were traced: equal to programs), stats (the scheduler's),
@@ -325,13 +412,26 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
                          resolve_batch_size)
     root, out = pathlib.Path(root), pathlib.Path(out)
     check_root_format(root, format)
-    points = grid(tracker, settings if settings is not None else {}, config_overrides)
+    settings = parse_settings(settings if settings is not None else {})
+    if grid_size(settings) > CONFIRM_JOBS and not yes:     # before building a grid that large
+        raise UserError(f"the --set values make {grid_size(settings):,} settings, so more than {CONFIRM_JOBS:,} "
+                        f"jobs (settings x sequences): pass --yes to run them, or use fewer values")
+    points = grid(tracker, settings, config_overrides)
     procs = parse_procs(procs)
     check_workers(workers)
     check_engine(engine, address)
     batch_size = resolve_batch_size(batch_size)
     check_shard(shard, batch_size)
-    seqs, load_failures = load_selected(root, out, format, sequences)
+
+    def plan(seqs):
+        jobs = len(points) * len(seqs)
+        if jobs > CONFIRM_JOBS and not yes:
+            raise UserError(f"{len(points):,} settings x {len(seqs):,} sequences = {jobs:,} jobs, more than "
+                            f"{CONFIRM_JOBS:,}: pass --yes to run them, or narrow the grid or --sequences")
+        if on_plan is not None:
+            on_plan(f"sweep {tracker}: {len(points):,} setting{'s' if len(points) != 1 else ''} x {len(seqs):,} "
+                    f"sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
+    seqs, load_failures = load_selected(root, out, format, sequences, check=plan)
     with results.exclusive_out(out):
         return _run(root, out, format, tracker, points, seqs, load_failures, batch_size=int(batch_size),
                     shard=shard, progress=progress, workers=workers, accept_damaged=accept_damaged_frames,
