@@ -4,9 +4,18 @@ The constructor of tracker NAME is `cv2.Tracker<NAME>_create` (or the same in `c
 and KCF need opencv-contrib. A frame where `update` reports failure keeps the previous box (OpenCV's
 box is then undefined). Boxes are 0-based like jaxstaple's: OpenCV's Rect is 0-based too. The
 per-frame time is the wall time of `init` / `update` on that frame.
+
+Guards (issue 18): OpenCV's MIL loops forever, holding the GIL-free C++ thread at 100% CPU and deaf
+to Ctrl-C, on a first box with a side of 4 px or less (measured with OpenCV 5.1: 4x4, 5x3, 2x10 and
+1xN hang; 5x5, 4x5, 3x6 do not). A baseline's initial Rect must have both sides >= MIN_BOX_SIDE
+(5 px: every hang seen had a side <= 4), else the sequence fails with that message. And each
+sequence runs on a daemon thread the main thread watches: when no frame finishes for STALL_S
+seconds the sequence fails ("stopped responding") and the run goes on (the stuck thread is left to
+die with the process); Ctrl-C and SIGTERM reach the main thread while it waits.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 import cv2
@@ -19,6 +28,9 @@ from ..frames import FrameReader
 __all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "run_baselines", "track_baseline"]
 
 BASELINE_PREFIX = "opencv_"
+MIN_BOX_SIDE = 5        # px of the integer Rect OpenCV gets (see the module docstring)
+STALL_S = 120.0         # seconds without a finished frame before a baseline is declared stuck
+_POLL_S = 0.25
 
 
 def opencv_factory(name: str):
@@ -59,6 +71,11 @@ def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
         box = check_box(seq.init_box_xywh, frame_hw).astype(np.float64)
     except ValueError as exc:
         raise ValueError(f"{seq.name}: initial box: {exc}") from None
+    # OpenCV's trackers take an integer Rect
+    rect = tuple(int(np.floor(v + 0.5)) for v in box)
+    if min(rect[2:]) < MIN_BOX_SIDE:
+        raise ValueError(f"{seq.name}: initial box {rect[2]}x{rect[3]} px is too small for an OpenCV baseline "
+                         f"(both sides must be >= {MIN_BOX_SIDE} px: smaller ones hang OpenCV's MIL)")
     boxes = np.empty((seq.num_frames, 4), np.float64)
     times = np.empty(seq.num_frames)
     tracker = factory()
@@ -67,8 +84,7 @@ def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
         frame = next(reader)
         t1 = time.perf_counter()
         if t == 0:
-            # OpenCV's trackers take an integer Rect
-            tracker.init(frame, tuple(int(np.floor(v + 0.5)) for v in box))
+            tracker.init(frame, rect)
             boxes[0] = box
         else:
             ok, rect = tracker.update(frame)
@@ -81,19 +97,68 @@ def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
     return boxes, times
 
 
-def run_baselines(factory, todo, sizes, pool, *, progress, record, accept_damaged: bool = False) -> dict:
+def run_baselines(factory, todo, sizes, pool, *, progress, record, accept_damaged: bool = False,
+                  name: str = "baseline") -> dict:
     """Every sequence of `todo` through the baseline `factory`, one after another; record(seq, boxes,
-    times, error, damaged=N) as each ends. Returns the stats (lane_frames, device_s, wait_s)."""
+    times, error, damaged=N) as each ends. Returns the stats (lane_frames, device_s, wait_s). A sequence
+    whose tracker finishes no frame for STALL_S seconds fails (`_watched`); the others go on."""
     stats = {"lane_frames": 0, "device_s": 0.0, "wait_s": 0.0}
     for seq in todo:
         reader = FrameReader(pool, seq.frame_paths, sizes[seq.name], rgb=False, depth=8,
                              accept_damaged=accept_damaged)
         try:
-            boxes, times = track_baseline(factory, reader, seq, sizes[seq.name], stats,
-                                          lambda: progress.update(frames=1))
+            boxes, times = _watched(name, seq, lambda on_frame, seq=seq, reader=reader: track_baseline(
+                factory, reader, seq, sizes[seq.name], stats, on_frame), progress)
         except Exception as exc:
             reader.close()
             record(seq, None, None, " ".join(str(exc).split()))
             continue
         record(seq, boxes, times, None, damaged=reader.damaged)
     return stats
+
+
+def _watched(name: str, seq, run, progress):
+    """run(on_frame) on a daemon thread while this (the main) thread waits, relays the frames to
+    `progress` and stays responsive to Ctrl-C / SIGTERM. Its result, or its exception re-raised; a
+    TimeoutError when no frame finished for STALL_S seconds (the thread is abandoned: it stops at its
+    next frame, or with the process)."""
+    lock = threading.Lock()
+    state = {"frames": 0, "result": None, "error": None, "abandoned": False}
+    done = threading.Event()
+
+    def on_frame():
+        with lock:
+            if state["abandoned"]:
+                raise TimeoutError("abandoned")       # a stuck call came back late: stop here
+            state["frames"] += 1
+
+    def target():
+        try:
+            state["result"] = run(on_frame)
+        except BaseException as exc:   # handed to the main thread
+            state["error"] = exc
+        finally:
+            done.set()
+    worker = threading.Thread(target=target, name=f"{name}-{seq.name}", daemon=True)
+    seen, last_change = 0, time.monotonic()
+    try:
+        worker.start()
+        while not done.wait(_POLL_S):
+            with lock:
+                frames = state["frames"]
+            if frames != seen:
+                progress.update(frames=frames - seen)
+                seen, last_change = frames, time.monotonic()
+            elif time.monotonic() - last_change > STALL_S:
+                raise TimeoutError(f"{name} stopped responding on frame {frames} of {seq.name} (no frame "
+                                   f"finished for {STALL_S:.0f} s); sequence abandoned")
+    finally:
+        with lock:
+            state["abandoned"] = not done.is_set()
+    with lock:
+        frames = state["frames"]
+    if frames != seen:
+        progress.update(frames=frames - seen)
+    if state["error"] is not None:
+        raise state["error"]
+    return state["result"]

@@ -371,7 +371,7 @@ def _run_tracker(spec: _TrackerSpec, runnable: list, sizes: dict, out, pool, bar
     baseline here, one sequence after another. Results go through `record`; returns the engine's stats."""
     if spec.config is None:
         return run_baselines(spec.factory, runnable, sizes, pool, progress=bar, record=record,
-                             accept_damaged=accept_damaged)
+                             accept_damaged=accept_damaged, name=spec.name)
     # one canvas of the largest first frame of every selected sequence (sizes), done or not
     canvas = canvas_for(sizes)
     if engine == "ray":
