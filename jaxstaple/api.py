@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import weakref
 from collections.abc import Iterable
 
 import jax
@@ -43,6 +44,39 @@ def _jitted_functions(config: StaticConfig, geometry: Geometry):
         check_frame(frame, state.frame_hw_marker.shape[-2:])   # static shapes: runs at trace time only
         return _tracker.step(config, geometry, state, frame, table, params=params)
     return jax.jit(checked_init), jax.jit(checked_step)
+
+
+# Which (static config, geometry) made a state: keyed by id() of the state's cf_num_f array (a fresh
+# array in every state init and step return), dropped when that array dies. Lets `step` say which
+# config fields differ when it is handed a state another Tracker made, instead of a shape error
+# from deep inside the trace (issue 18).
+_ORIGINS: dict = {}
+
+
+def _remember_origin(state, origin) -> None:
+    leaf = getattr(state, "cf_num_f", None)
+    if leaf is None or isinstance(leaf, jax.core.Tracer):
+        return
+    key = id(leaf)
+    try:
+        ref = weakref.ref(leaf, lambda _, key=key: _ORIGINS.pop(key, None))
+    except TypeError:          # an array type without weak references: no diagnosis for it
+        return
+    _ORIGINS[key] = (ref, origin)
+
+
+def _origin_of(state):
+    """(StaticConfig, Geometry) of the Tracker that made `state`, or None when unknown."""
+    leaf = getattr(state, "cf_num_f", None)
+    entry = _ORIGINS.get(id(leaf))
+    return entry[1] if entry is not None and entry[0]() is leaf else None
+
+
+def _differences(made, here, limit: int = 6) -> str:
+    """'template_kind ('hog' there, 'cn_grey_hog' here), redetection (...), ...' between two StaticConfigs."""
+    names = [f.name for f in dataclasses.fields(here) if getattr(made, f.name) != getattr(here, f.name)]
+    text = ", ".join(f"{n} ({getattr(made, n)!r} there, {getattr(here, n)!r} here)" for n in names[:limit])
+    return text + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,9 +115,7 @@ class Tracker:
     def _jitted(self):
         geometry = self.active_geometry
         if self._bound.get("jitted_for") != geometry:
-            if "static" not in self._bound:
-                self._bound["static"] = self.config.static()
-            self._bound["jitted"] = _jitted_functions(self._bound["static"], geometry)
+            self._bound["jitted"] = _jitted_functions(self._static(), geometry)
             self._bound["jitted_for"] = geometry
         return self._bound["jitted"]
 
@@ -107,7 +139,28 @@ class Tracker:
                 raise ValueError(f'geometry="{self.config.geometry}" needs a concrete first box: pass geometry= '
                                  'to make_tracker to trace init')
             self._bound["geometry"] = geometry_for(self.config, box_xywh, frame.shape[:2])
-        return self._init_jit(frame, box_xywh, key, self.params)
+        state = self._init_jit(frame, box_xywh, key, self.params)
+        _remember_origin(state, (self._static(), self.active_geometry))
+        return state
+
+    def _static(self) -> StaticConfig:
+        if "static" not in self._bound:
+            self._bound["static"] = self.config.static()
+        return self._bound["static"]
+
+    def _check_origin(self, state) -> None:
+        """ValueError naming the config fields (or the geometry) that differ when `state` was made by a
+        Tracker of another static config; nothing when the state's maker is unknown or the same."""
+        origin = _origin_of(state)
+        if origin is None:
+            return
+        static, geometry = origin
+        if static != self._static():
+            raise ValueError(f"this state was made by a Tracker of another config; its static fields differ: "
+                             f"{_differences(static, self._static())}: step a state with the Tracker that made it")
+        if geometry != self.active_geometry:
+            raise ValueError("this state was made in another geometry than the Tracker's (a box of another "
+                             "aspect bucket): use one Tracker per sequence, or js.track")
 
     def step(self, state, frame):
         """Track one frame: (state, frame) -> (state, StepOutput)."""
@@ -118,13 +171,24 @@ class Tracker:
                              f"{type(state).__name__}{hint}")
         if not isinstance(frame, jax.core.Tracer):       # on the host: before any tracing
             check_frame(frame, state.frame_hw_marker.shape[-2:])
+        self._check_origin(state)
         geometry = self.active_geometry
         h, w = geometry.cf_response_hw
         if tuple(state.cf_num_f.shape[-2:]) != (h, w // 2 + 1) or \
                 state.scale_num_f.shape[-2] != geometry.num_scale_features(self.config):
             raise ValueError("this state was made in another geometry than the Tracker's (a box of another "
                              "aspect bucket): use one Tracker per sequence, or js.track")
-        return self._step_jit(state, frame, self.params)
+        try:
+            new_state, out = self._step_jit(state, frame, self.params)
+        except TypeError as exc:
+            if "shape" not in str(exc):
+                raise
+            # a state of unknown origin whose arrays do not fit this config (built by hand, or by a
+            # transformation): say so instead of the shape error from inside the trace
+            raise ValueError(f"this state does not fit this Tracker's config (its arrays have other shapes: was "
+                             f"it made by a Tracker of another config?): {' '.join(str(exc).split())}") from None
+        _remember_origin(new_state, (self._static(), geometry))
+        return new_state, out
 
 
 def _check_key(key):

@@ -569,6 +569,31 @@ def _failed(job: Job, exc: BaseException) -> LaneResult:
     return LaneResult(job, None, None, _one_line(exc))
 
 
+def _checked_sequences(sequences) -> list:
+    """[(frames uint8[T, h, w, 3] as an array, box)] of track_batch's `sequences`; ValueError saying what is
+    empty or malformed (an empty list; sequences[i] not a pair; its frames without a frame)."""
+    try:
+        items = list(sequences)
+    except TypeError:
+        raise ValueError(f"sequences must be a list of (frames, box_xywh) pairs, got {type(sequences).__name__}") from None
+    if not items:
+        raise ValueError("sequences is empty: give at least one (frames, box_xywh) pair")
+    checked = []
+    for i, item in enumerate(items):
+        try:
+            frames, box = item
+        except (TypeError, ValueError):
+            raise ValueError(f"sequences[{i}] must be a (frames, box_xywh) pair, got {type(item).__name__}") from None
+        frames = np.asarray(frames)
+        if frames.ndim != 4 or frames.shape[-1] != 3:
+            what = "is empty" if frames.size == 0 else f"has shape {frames.shape}"
+            raise ValueError(f"sequences[{i}]: frames {what}; need uint8[T, h, w, 3] with T >= 1")
+        if frames.shape[0] == 0:
+            raise ValueError(f"sequences[{i}]: frames is empty (shape {frames.shape}): need at least one frame")
+        checked.append((frames, box))
+    return checked
+
+
 def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometry: Geometry | None = None,
                 shard: bool = False, canvas_hw=None, params=None) -> list[np.ndarray]:
     """Track in-memory sequences through the lane scheduler.
@@ -577,8 +602,9 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
     sequences), box_xywh the 0-based box of frame 0; params: None (the config's numbers), or one
     TrackerParams per sequence (e.g. a grid of settings: each sequence tracked with its own numbers,
     one program). Returns a list of f32[T, 4] boxes in the input order (row 0 = the given box).
-    Raises ValueError on the first sequence that fails."""
-    sequences = [(np.asarray(f), b) for f, b in sequences]
+    Raises ValueError on the first sequence that fails, and before any tracking when `sequences` is
+    empty or a sequence's frames are not uint8[T >= 1, h, w, 3] (naming it)."""
+    sequences = _checked_sequences(sequences)
     if canvas_hw is None:
         canvas_hw = (max(f.shape[1] for f, _ in sequences), max(f.shape[2] for f, _ in sequences))
     if geometry is None and config.geometry != "fixed":     # one program per geometry met
