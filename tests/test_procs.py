@@ -24,6 +24,7 @@ import pytest
 from test_runner import GOOD, KILL, SMALL, B, make_tree, run_cli
 
 from jaxstaple.datasets import load_dataset
+from jaxstaple.errors import UserError, one_line
 from jaxstaple.eval import procs, results, runner
 
 # Each sequence runs alone in a lane of the same compiled program (same config, geometry, canvas and
@@ -169,10 +170,15 @@ def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cac
     out = tmp_path / "out"
     out.mkdir()
     (out / "staple").write_text("in the way")   # the workers cannot create OUT/staple/: they fail
-    with pytest.raises(procs.WorkerError) as info:
+    # a write error is the user's (exit 2, the message one process gives: issue 18, case 20), not a dead worker
+    with pytest.raises(UserError) as info:
         evaluate(tree, out, procs=2, progress=False, report=False)
     message = str(info.value)
-    assert "\n" not in message and "failed:" in message and "staple" in message
+    assert not isinstance(info.value, procs.WorkerError)
+    assert "\n" not in message and "staple" in message
+    with pytest.raises(OSError) as alone:                     # one process: the same failure, the same words
+        evaluate(tree, tmp_path / "out", procs=1, progress=False, report=False)
+    assert one_line(alone.value) == message
     assert multiprocessing.active_children() == []
 
 

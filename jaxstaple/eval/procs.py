@@ -30,7 +30,9 @@ and each tracking its own sequences, beat one process using all of them.
   ready, and that time is reported apart (`warm_up_s`).
 - Stops: Ctrl-C in the parent, or a worker that dies or raises outside one sequence, terminates
   every worker (SIGTERM, then SIGKILL after 5 s), keeps what was written and raises
-  (KeyboardInterrupt / `WorkerError`, one line). Workers ignore SIGINT (the parent decides) and
+  (KeyboardInterrupt / `WorkerError`, one line). A worker's write error (an OSError: disk full, a
+  file in the way) or user error is raised as `UserError` with the message one process gives, so the
+  CLI exits 2 whatever the number of processes. Workers ignore SIGINT (the parent decides) and
   exit on their own when the parent dies.
 """
 from __future__ import annotations
@@ -48,7 +50,7 @@ import time
 
 import numpy as np
 
-from ..errors import one_line
+from ..errors import UserError, one_line
 
 __all__ = ["WorkerError", "WorkerJob", "usable_cores", "core_groups", "run_workers", "run_jobs", "tracker_jobs",
            "DEFAULT_DECODE_THREADS"]
@@ -176,8 +178,11 @@ def _worker_main(index: int, cores, conn, counter, go, task: _Task):
     try:
         _work(index, conn, counter, go, task)
     except BaseException as exc:     # anything outside one sequence: the parent stops the run
+        # a write error (OSError) or a user error is the user's to fix: the parent raises it as
+        # UserError, so it exits 2 as with --procs 1, where the same error comes from this process
+        users = isinstance(exc, (OSError, UserError))
         with contextlib.suppress(Exception):
-            conn.send(("crash", index, one_line(exc)))
+            conn.send(("crash", index, one_line(exc), users))
         sys.exit(1)
 
 
@@ -252,6 +257,7 @@ class _Worker:
     current: list = dataclasses.field(default_factory=list)
     stats: dict | None = None
     crash: str | None = None
+    crash_is_users: bool = False      # the crash was a write error or a user error (raised as UserError)
     eof: bool = False
 
     def label(self) -> str:
@@ -388,6 +394,7 @@ def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[
             w.stats = dict(msg[2], end_s=time.perf_counter() - t_start - ready_after)
         elif kind == "crash":
             w.crash = msg[2]
+            w.crash_is_users = bool(msg[3]) if len(msg) > 3 else False
 
     def drain(w):
         while not w.eof:
@@ -410,6 +417,8 @@ def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[
             drain(w)          # everything it sent before exiting is in the pipe (sends are synchronous)
             running.remove(w)
             if w.stats is None or w.process.exitcode != 0:
+                if w.crash and w.crash_is_users:
+                    raise UserError(w.crash)          # the message --procs 1 gives (exit 2), not a dead worker
                 doing = f" while tracking {', '.join(w.current)}" if w.current else ""
                 why = f"failed: {w.crash}" if w.crash else f"died with exit code {w.process.exitcode}"
                 raise WorkerError(f"{w.label()} {why}{doing}; every worker was stopped, finished sequences "
