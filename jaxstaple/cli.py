@@ -136,7 +136,10 @@ def cmd_track(args) -> int:
             first = next(frames)
         except StopIteration:
             raise UserError(f"{args.source}: no frames") from None
-        box = check_box(box, first.shape[:2])
+        try:
+            box = check_box(box, first.shape[:2])
+        except ValueError as exc:
+            raise UserError(f"--box {args.box}: {one_line(exc)}") from None
         tracker = js.make_tracker(cfg, geometry_for(cfg, box, first.shape[:2]))
         renderer = Renderer(render_file.temp) if render_file else None
         if renderer:

@@ -205,6 +205,9 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
     trackers = [t.strip() for t in trackers]
     if not trackers:
         raise UsageError("no tracker given")
+    repeated = sorted({t for t in trackers if trackers.count(t) > 1})
+    if repeated:     # the second run of a tracker would only find the first one's results
+        raise UsageError(f"--trackers names {', '.join(repeated)} more than once")
     batch_size = resolve_batch_size(batch_size)
     procs = parse_procs(procs)
     check_workers(workers)
@@ -237,11 +240,20 @@ def _positive(value, what: str) -> int:
     return number
 
 
+# lanes of one call at most: B frames of the canvas are allocated on the host for every call (B = 10**9
+# was a MemoryError traceback); docs/batch.md measures up to B = 1,024 on a GPU
+MAX_BATCH_SIZE = 65536
+
+
 def resolve_batch_size(batch_size) -> int:
-    """B as given, or `default_batch_size()` for None; UsageError unless it is an integer >= 1."""
+    """B as given, or `default_batch_size()` for None; UsageError unless it is an integer in
+    [1, MAX_BATCH_SIZE]."""
     if batch_size is None:
         batch_size = default_batch_size()
-    return _positive(batch_size, "--batch-size")
+    batch_size = _positive(batch_size, "--batch-size")
+    if batch_size > MAX_BATCH_SIZE:
+        raise UsageError(f"--batch-size must be at most {MAX_BATCH_SIZE} lanes, got {batch_size}")
+    return batch_size
 
 
 def check_workers(workers) -> None:
