@@ -111,6 +111,27 @@ def _procs_flag(text: str) -> str:
         raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}") from None
 
 
+def _config(args):
+    from . import configs
+    overrides = {}
+    if getattr(args, "color_names", None):
+        overrides["color_names_path"] = args.color_names
+    try:
+        return configs.by_name(args.tracker, **overrides)
+    except TypeError as e:
+        raise UserError(f"tracker {args.tracker!r} does not take that option: {e}") from None
+
+
+def _scalar_fields(out) -> dict:
+    """Per-frame diagnostics of a StepOutput: every scalar field."""
+    fields = {}
+    for name, value in out._asdict().items():
+        arr = np.asarray(value)
+        if arr.ndim == 0:
+            fields[name] = arr.item()
+    return fields
+
+
 # ----------------------------------------------------------------------------- track
 
 def cmd_track(args) -> int:
