@@ -408,8 +408,15 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     run holds, results.OutFolderBusy); with procs > 1 or engine "ray", eval.procs.WorkerError when a
     worker process dies or every Ray actor is lost (every worker stopped, finished results kept).
     """
-    from .runner import (check_engine, check_root_format, check_shard, check_workers, load_selected, parse_procs,
-                         resolve_batch_size)
+    from .runner import (
+        check_engine,
+        check_root_format,
+        check_shard,
+        check_workers,
+        load_selected,
+        parse_procs,
+        resolve_batch_size,
+    )
     root, out = pathlib.Path(root), pathlib.Path(out)
     check_root_format(root, format)
     settings = parse_settings(settings if settings is not None else {})
