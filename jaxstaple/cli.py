@@ -42,6 +42,11 @@ def parse_box(text: str) -> np.ndarray:
     if len(vals) != 4:
         raise UserError(f"--box must be x,y,w,h: four numbers separated by commas, got {len(vals)} value"
                         f"{'' if len(vals) == 1 else 's'} in {text!r}")
+    if not all(np.isfinite(vals)):
+        raise UserError(f"--box values must be finite, got {text!r}")
+    limit = float(np.finfo(np.float32).max)
+    if any(abs(v) > limit for v in vals):     # the cast would overflow to inf (with a numpy warning)
+        raise UserError(f"--box values must fit in float32 (|v| <= {limit:.3g}), got {text!r}")
     return np.asarray(vals, np.float32)
 
 
