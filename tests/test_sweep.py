@@ -46,10 +46,11 @@ def _write_tree(root: pathlib.Path) -> pathlib.Path:
 # ----------------------------------------------------------------------------- the grid
 
 def test_grid_names_and_order():
-    points = sw.grid("staple", ["learning_rate_cf=0.01,0.05", "template_interval=2,4"])
+    # staple_mf: template_interval acts only with re-detection (staple refuses it: test_hostile_runs.py)
+    points = sw.grid("staple_mf", ["learning_rate_cf=0.01,0.05", "template_interval=2,4"])
     assert [p.name for p in points] == [
-        "staple@learning_rate_cf=0.01+template_interval=2", "staple@learning_rate_cf=0.01+template_interval=4",
-        "staple@learning_rate_cf=0.05+template_interval=2", "staple@learning_rate_cf=0.05+template_interval=4"]
+        "staple_mf@learning_rate_cf=0.01+template_interval=2", "staple_mf@learning_rate_cf=0.01+template_interval=4",
+        "staple_mf@learning_rate_cf=0.05+template_interval=2", "staple_mf@learning_rate_cf=0.05+template_interval=4"]
     assert points[3].config.learning_rate_cf == 0.05 and points[3].config.template_interval == 4
     assert isinstance(points[0].config.template_interval, int)
     assert len({p.config.static() for p in points}) == 1      # one static part: one program
