@@ -13,17 +13,17 @@ interrupted, never cut short by a failure.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import pathlib
 import re
-import signal
 import sys
 import time
 
 import numpy as np
 
 from .errors import UserError, one_line
+from .interrupts import Terminated, sigterm_as_interrupt
+from .interrupts import check as check_interrupt
 
 __all__ = ["main", "eval_main", "CliError", "parse_box"]
 
@@ -55,11 +55,6 @@ _parse_box = parse_box   # old private name
 
 # ----------------------------------------------------------------------------- interrupts
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt, so every path that keeps
-    finished results and removes temporaries on Ctrl-C does the same on SIGTERM."""
-
-
 EXIT_INTERRUPTED = 130      # Ctrl-C (128 + SIGINT)
 EXIT_TERMINATED = 143       # SIGTERM (128 + SIGTERM)
 
@@ -72,25 +67,6 @@ def interrupt_code(exc: BaseException) -> int:
 def _interrupted(exc: BaseException) -> str:
     """'terminated (SIGTERM)' or 'interrupted': the first words of the interrupt message."""
     return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """While a command runs: SIGTERM raises `Terminated` in the main thread (once: a second SIGTERM
-    during the cleanup is ignored, so the cleanup finishes). The previous handler is restored after.
-    Off the main thread (a caller's thread running `main`) signals cannot be caught: nothing changes."""
-    def on_term(signum, frame):
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        raise Terminated()
-    try:
-        previous = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:        # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 # ----------------------------------------------------------------------------- numeric flags
@@ -201,29 +177,35 @@ def _track_inputs(args, source) -> list[tuple[str, str]]:
     return inputs
 
 
-def _same_file(a: str, b: str) -> bool:
-    """Whether paths a and b name one file: the same path once symlinks, '..' and './' are resolved,
-    or (both existing) the same inode (a hard link)."""
-    if os.path.realpath(a) == os.path.realpath(b):
-        return True
+def _identity(path: str) -> tuple:
+    """(resolved path, (device, inode) or None): two paths name one file when either part is equal
+    (symlinks, '..' and './' spellings resolve to one path; a hard link shares the inode)."""
     try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
+        st = os.stat(path)
+        inode = (st.st_dev, st.st_ino)
+    except OSError:          # not there yet: only its resolved path can match
+        inode = None
+    return os.path.realpath(path), inode
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return a[0] == b[0] or (a[1] is not None and a[1] == b[1])
 
 
 def check_distinct_files(outputs, inputs=()) -> None:
     """UserError before anything is written when two outputs ((flag, path) pairs) name one file, or
     an output names one of the inputs ((what, path)): the second write would silently replace the
     first, or the input would be overwritten."""
-    for i, (flag, path) in enumerate(outputs):
-        for other_flag, other in outputs[:i]:
-            if _same_file(path, other):
+    outs = [(flag, path, _identity(path)) for flag, path in outputs]
+    for i, (flag, path, ident) in enumerate(outs):
+        for other_flag, other, other_ident in outs[:i]:
+            if _same(ident, other_ident):
                 same = f"{path!r}" if path == other else f"{path!r} and {other!r}"
                 raise UserError(f"{other_flag} and {flag} name the same file {same}: give each output its own file")
-        real = os.path.realpath(path)
-        for what, source in inputs:
-            if os.path.realpath(source) == real or _same_file(path, source):
+    for what, source in inputs:
+        source_ident = _identity(source)
+        for flag, path, ident in outs:
+            if _same(ident, source_ident):
                 raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
 
 
@@ -288,10 +270,12 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
             state = tracker.init(first, box)
             outputs.box(box)
             for t, frame in enumerate(frames, start=1):
+                check_interrupt()        # a SIGTERM whose exception a GC callback swallowed
                 check_frame(frame, first.shape[:2], what=f"frame {t}")
                 state, out = tracker.step(state, frame)
                 outputs.frame(t, frame, out)
                 bar.update(1)
+            check_interrupt()
         except KeyboardInterrupt as exc:
             finish()
             print(f"{_fresh_line()}jaxstaple track: {_interrupted(exc)}: {outputs.written} boxes written to "
@@ -694,7 +678,7 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     _enable_compilation_cache()
     try:
-        with _sigterm_as_interrupt():
+        with sigterm_as_interrupt():
             return args.func(args)
     except (UserError, ValueError, OSError) as exc:
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)

@@ -442,6 +442,28 @@ def test_sigterm_to_track_keeps_boxes_and_removes_temporaries(tmp_path, stub_tra
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL      # the handler is the command's only
 
 
+class _SignalOnDelete:
+    """Sends SIGTERM from __del__: Python swallows the handler's exception there (as in a GC callback)."""
+
+    def __del__(self):
+        signal.raise_signal(signal.SIGTERM)
+
+
+def test_sigterm_swallowed_by_a_callback_still_stops_track(tmp_path, stub_tracker):
+    """A SIGTERM that lands in a GC callback (measured: JAX's _xla_gc_callback during a compile) loses
+    its exception; the pending signal stops the run at the next frame, with no 'Exception ignored'
+    traceback."""
+    def on_step(t):
+        if t == 2:
+            obj = _SignalOnDelete()
+            del obj                        # the handler raises inside __del__: swallowed
+    stub_tracker.on_step = on_step
+    case = Case("sigterm-swallowed", track(), code=143,
+                says=r"^jaxstaple track: terminated \(SIGTERM\): 3 boxes written to .*boxes\.txt$", setup=tree(),
+                check=boxes_written(3))
+    run_case(case, tmp_path)
+
+
 class FakeBaseline:
     """An OpenCV-style tracker that keeps its box; `on_update(seq_index, frame_index)` runs first."""
     started = 0
@@ -470,6 +492,7 @@ def test_sigterm_to_eval_keeps_finished_sequences(tmp_path, monkeypatch, stub_tr
     def on_update(seq, t):
         if seq == 1 and t == 2:
             signal.raise_signal(signal.SIGTERM)     # from the baseline's thread: Python runs it in the main one
+            time.sleep(1.0)                         # ... which must stop the run before this sequence ends
     fake_baseline(monkeypatch, on_update)
     case = Case("sigterm-eval", eval_(trackers="opencv_fake"), code=143,
                 says=r"^jaxstaple eval: terminated \(SIGTERM\); finished sequences are kept in .*out \(rerun to resume\)$",

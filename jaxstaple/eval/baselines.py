@@ -24,6 +24,7 @@ import numpy as np
 from ..datasets.sequence import Sequence
 from ..errors import UserError
 from ..frames import FrameReader
+from ..interrupts import check as check_interrupt
 
 __all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "run_baselines", "track_baseline"]
 
@@ -31,6 +32,11 @@ BASELINE_PREFIX = "opencv_"
 MIN_BOX_SIDE = 5        # px of the integer Rect OpenCV gets (see the module docstring)
 STALL_S = 120.0         # seconds without a finished frame before a baseline is declared stuck
 _POLL_S = 0.25
+_JOIN_S = 10.0          # on Ctrl-C / SIGTERM: how long to let the baseline's current frame finish
+
+
+class BaselineStalled(TimeoutError):
+    """A baseline finished no frame for STALL_S seconds."""
 
 
 def opencv_factory(name: str):
@@ -144,17 +150,24 @@ def _watched(name: str, seq, run, progress):
     try:
         worker.start()
         while not done.wait(_POLL_S):
+            check_interrupt()         # a SIGTERM whose exception a GC callback swallowed
             with lock:
                 frames = state["frames"]
             if frames != seen:
                 progress.update(frames=frames - seen)
                 seen, last_change = frames, time.monotonic()
             elif time.monotonic() - last_change > STALL_S:
-                raise TimeoutError(f"{name} stopped responding on frame {frames} of {seq.name} (no frame "
-                                   f"finished for {STALL_S:.0f} s); sequence abandoned")
-    finally:
+                raise BaselineStalled(f"{name} stopped responding on frame {frames} of {seq.name} (no frame "
+                                      f"finished for {STALL_S:.0f} s); sequence abandoned")
+    except BaseException as exc:
         with lock:
-            state["abandoned"] = not done.is_set()
+            state["abandoned"] = True
+        if not isinstance(exc, BaselineStalled):
+            # Ctrl-C / SIGTERM: let the call in OpenCV return (it stops at its next frame) before the
+            # interpreter exits; a daemon thread still inside C++ then aborts the process
+            # ("terminate called without an active exception", exit 134: measured)
+            worker.join(_JOIN_S)
+        raise
     with lock:
         frames = state["frames"]
     if frames != seen:

@@ -51,6 +51,7 @@ import time
 import numpy as np
 
 from ..errors import UserError, one_line
+from ..interrupts import check as check_interrupt
 
 __all__ = ["WorkerError", "WorkerJob", "usable_cores", "core_groups", "run_workers", "run_jobs", "tracker_jobs",
            "DEFAULT_DECODE_THREADS"]
@@ -408,6 +409,7 @@ def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[
             handle(w, msg)
 
     while running:
+        check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
         waitables = [w.conn for w in running if not w.eof] + [w.process.sentinel for w in running]
         multiprocessing.connection.wait(waitables, timeout=1.0)
         for w in list(running):

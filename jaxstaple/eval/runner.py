@@ -43,6 +43,7 @@ import numpy as np
 from ..datasets import format_names, load_dataset
 from ..errors import UserError
 from ..frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
+from ..interrupts import check as check_interrupt
 from ..progress import SequenceProgress
 from ..staging import writable_folder
 from . import results
@@ -124,7 +125,11 @@ def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, 
                                  accept_damaged=accept_damaged)
             yield Job(seq.name, reader, sizes[seq.name], seq.init_box_xywh, seq.num_frames, payload=seq)
 
-    for res in scheduler.run(jobs(), on_step=lambda n: progress.update(frames=n)):
+    def on_step(n):
+        check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
+        progress.update(frames=n)
+
+    for res in scheduler.run(jobs(), on_step=on_step):
         seq = res.job.payload
         if res.error:
             record(seq, None, None, res.error)
@@ -374,6 +379,7 @@ def _record(out, summary: dict, entry: dict, spec: _TrackerSpec, bar, seq, boxes
         entry["damaged"][seq.name] = int(damaged)
         bar.note(f"warning: {spec.name}/{seq.name}: tracked {damaged} damaged frames")
     bar.update(done=1)
+    check_interrupt()                 # after the result is written: it is kept
 
 
 def _run_tracker(spec: _TrackerSpec, runnable: list, sizes: dict, out, pool, bar, record, *, batch_size, shard,

@@ -55,6 +55,7 @@ from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 from ..errors import UserError, one_line
+from ..interrupts import check as check_interrupt
 from . import results
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
@@ -530,6 +531,7 @@ def _record(summary: dict, entries: dict, bar, p: Setting, seq, error: str | Non
     else:
         entries[p.name]["done"].append(seq.name)
         bar.update(done=1)
+    check_interrupt()                 # after the result is written: it is kept
 
 
 def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict, pool, summary: dict, bar, record,
@@ -541,7 +543,11 @@ def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict
     scheduler = _compiled_scheduler(tracker, points, runnable, sizes, summary, bar, batch_size=batch_size,
                                     shard=shard)
     share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(batch_size), accept_damaged)
-    for res in scheduler.run(_jobs(runnable, sizes, share_of), on_step=lambda n: bar.update(frames=n)):
+    def on_step(n):
+        check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
+        bar.update(frames=n)
+
+    for res in scheduler.run(_jobs(runnable, sizes, share_of), on_step=on_step):
         p, seq = res.job.payload
         if res.error:
             record(p, seq, res.error)
