@@ -3,13 +3,17 @@
 caller's own argparse too).
 
 Bad input ends with a one-line message on stderr and exit code 2 (`errors.UserError`, an OSError
-named by path, or an argument error); Ctrl-C keeps what was written. Outputs are staged
+named by path, or an argument error); Ctrl-C keeps what was written and exits 130, SIGTERM does the
+same with exit code 143 (128 + 15, what a shell reports for a process SIGTERM ended, so a script
+sees one code whether or not the handler ran in time): a one-line message, temporaries removed,
+finished results kept. Outputs are staged
 (`staging.StagedFile`): an existing file is replaced only when the run that writes it succeeds or is
 interrupted, never cut short by a failure.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import re
 import sys
@@ -18,6 +22,8 @@ import time
 import numpy as np
 
 from .errors import UserError, one_line
+from .interrupts import Terminated, sigterm_as_interrupt
+from .interrupts import check as check_interrupt
 
 __all__ = ["main", "eval_main", "CliError", "parse_box"]
 
@@ -36,10 +42,54 @@ def parse_box(text: str) -> np.ndarray:
     if len(vals) != 4:
         raise UserError(f"--box must be x,y,w,h: four numbers separated by commas, got {len(vals)} value"
                         f"{'' if len(vals) == 1 else 's'} in {text!r}")
+    if not all(np.isfinite(vals)):
+        raise UserError(f"--box values must be finite, got {text!r}")
+    limit = float(np.finfo(np.float32).max)
+    if any(abs(v) > limit for v in vals):     # the cast would overflow to inf (with a numpy warning)
+        raise UserError(f"--box values must fit in float32 (|v| <= {limit:.3g}), got {text!r}")
     return np.asarray(vals, np.float32)
 
 
 _parse_box = parse_box   # old private name
+
+
+# ----------------------------------------------------------------------------- interrupts
+
+EXIT_INTERRUPTED = 130      # Ctrl-C (128 + SIGINT)
+EXIT_TERMINATED = 143       # SIGTERM (128 + SIGTERM)
+
+
+def interrupt_code(exc: BaseException) -> int:
+    """The exit code of an interrupted command: 143 for SIGTERM, 130 for Ctrl-C."""
+    return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+
+
+def _interrupted(exc: BaseException) -> str:
+    """'terminated (SIGTERM)' or 'interrupted': the first words of the interrupt message."""
+    return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+
+
+# ----------------------------------------------------------------------------- numeric flags
+
+def positive_int(text: str) -> int:
+    """An argparse `type`: an integer >= 1 (argparse names the flag: 'argument --workers: must be ...')."""
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (>= 1), got {value}")
+    return value
+
+
+def _procs_flag(text: str) -> str:
+    """--procs: 'auto' or an integer >= 1 (kept as text: the runner resolves 'auto')."""
+    if str(text).strip().lower() == "auto":
+        return "auto"
+    try:
+        return str(positive_int(text))
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}") from None
 
 
 def _config(args):
@@ -78,6 +128,7 @@ def cmd_track(args) -> int:
     box = parse_box(args.box)
     source = open_source(args.source, accept_damaged=args.accept_damaged_frames)
     source.check()
+    check_distinct_files(_track_outputs(args), _track_inputs(args, source))
     cfg = _config(args)
     staged = []
     try:
@@ -87,15 +138,19 @@ def cmd_track(args) -> int:
             first = next(frames)
         except StopIteration:
             raise UserError(f"{args.source}: no frames") from None
-        box = check_box(box, first.shape[:2])
+        try:
+            box = check_box(box, first.shape[:2])
+        except ValueError as exc:
+            raise UserError(f"--box {args.box}: {one_line(exc)}") from None
         tracker = js.make_tracker(cfg, geometry_for(cfg, box, first.shape[:2]))
         renderer = Renderer(render_file.temp) if render_file else None
         if renderer:
             renderer.add(first, box, text="frame 0")    # opens the video writer before any tracking
         outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer)
-        if _track_frames(tracker, first, box, frames, source.length, outputs, out_file.path,
-                         finish=lambda: _finish_track(renderer, staged)):
-            return 130
+        code = _track_frames(tracker, first, box, frames, source.length, outputs, out_file.path,
+                             finish=lambda: _finish_track(renderer, staged))
+        if code:
+            return code
         _finish_track(renderer, staged)
     finally:
         for f in staged:
@@ -104,6 +159,54 @@ def cmd_track(args) -> int:
     print(f"{outputs.written} boxes written to {out_file.path}" + (f", video {args.render}" if args.render else "")
           + damaged)
     return 0
+
+
+def _track_outputs(args) -> list[tuple[str, str]]:
+    """(flag, path) of every file `track` writes."""
+    return [(flag, path) for flag, path in (("--out", args.out), ("--diagnostics", args.diagnostics),
+                                            ("--render", args.render)) if path]
+
+
+def _track_inputs(args, source) -> list[tuple[str, str]]:
+    """(what, path) of every file `track` reads: the video or each frame file, and --color-names."""
+    inputs = [("--color-names", args.color_names)] if args.color_names else []
+    if source.paths:
+        inputs += [("a frame of SOURCE", p) for p in source.paths]
+    elif os.path.isfile(args.source):
+        inputs.append(("SOURCE", args.source))
+    return inputs
+
+
+def _identity(path: str) -> tuple:
+    """(resolved path, (device, inode) or None): two paths name one file when either part is equal
+    (symlinks, '..' and './' spellings resolve to one path; a hard link shares the inode)."""
+    try:
+        st = os.stat(path)
+        inode = (st.st_dev, st.st_ino)
+    except OSError:          # not there yet: only its resolved path can match
+        inode = None
+    return os.path.realpath(path), inode
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return a[0] == b[0] or (a[1] is not None and a[1] == b[1])
+
+
+def check_distinct_files(outputs, inputs=()) -> None:
+    """UserError before anything is written when two outputs ((flag, path) pairs) name one file, or
+    an output names one of the inputs ((what, path)): the second write would silently replace the
+    first, or the input would be overwritten."""
+    outs = [(flag, path, _identity(path)) for flag, path in outputs]
+    for i, (flag, path, ident) in enumerate(outs):
+        for other_flag, other, other_ident in outs[:i]:
+            if _same(ident, other_ident):
+                same = f"{path!r}" if path == other else f"{path!r} and {other!r}"
+                raise UserError(f"{other_flag} and {flag} name the same file {same}: give each output its own file")
+    for what, source in inputs:
+        source_ident = _identity(source)
+        for flag, path, ident in outs:
+            if _same(ident, source_ident):
+                raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
 
 
 def _stage_track_outputs(args, staged: list) -> tuple:
@@ -156,7 +259,8 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
     """Initialise on `first` (uint8[h, w, 3]) and `box` (f32[4]), then step through the rest of
     `frames`, each checked to have frame 0's size, writing every box to `outputs`. On Ctrl-C:
     `finish()` (keep what was written) and the 'interrupted' message naming `out_path`, both while
-    the bar is still open, then True; False when every frame was tracked. Other errors propagate."""
+    the bar is still open, then the exit code (130 for Ctrl-C, 143 for SIGTERM); 0 when every frame was
+    tracked. Other errors propagate."""
     from .progress import Progress
     from .validation import check_frame
 
@@ -166,15 +270,18 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
             state = tracker.init(first, box)
             outputs.box(box)
             for t, frame in enumerate(frames, start=1):
+                check_interrupt()        # a SIGTERM whose exception a GC callback swallowed
                 check_frame(frame, first.shape[:2], what=f"frame {t}")
                 state, out = tracker.step(state, frame)
                 outputs.frame(t, frame, out)
                 bar.update(1)
-        except KeyboardInterrupt:
+            check_interrupt()
+        except KeyboardInterrupt as exc:
             finish()
-            print(f"\ninterrupted: {outputs.written} boxes written to {out_path}", file=sys.stderr)
-            return True
-    return False
+            print(f"{_fresh_line()}jaxstaple track: {_interrupted(exc)}: {outputs.written} boxes written to "
+                  f"{out_path}", file=sys.stderr)
+            return interrupt_code(exc)
+    return 0
 
 
 def _finish_track(renderer, staged: list) -> None:
@@ -237,10 +344,10 @@ def cmd_eval(args) -> int:
                            progress=not args.no_progress, workers=args.workers, procs=args.procs,
                            accept_damaged_frames=args.accept_damaged_frames, engine=args.engine,
                            address=args.address, protocol=args.protocol)
-    except KeyboardInterrupt:
-        print(f"{_fresh_line()}jaxstaple eval: interrupted; finished sequences are kept in {args.out} "
+    except KeyboardInterrupt as exc:
+        print(f"{_fresh_line()}jaxstaple eval: {_interrupted(exc)}; finished sequences are kept in {args.out} "
               f"(rerun to resume)", file=sys.stderr)
-        return 130
+        return interrupt_code(exc)
     except WorkerError as exc:
         print(f"{_fresh_line()}jaxstaple eval: error: {one_line(exc)}", file=sys.stderr)
         return 1
@@ -310,13 +417,13 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
     from .datasets import format_names
     p.add_argument("--format", default="auto", choices=["auto", *format_names()],
                    help="dataset format (default auto: detected from the tree)")
-    p.add_argument("--batch-size", type=int, default=None, metavar="N",
+    p.add_argument("--batch-size", type=positive_int, default=None, metavar="N",
                    help=f"lanes tracked together (default 1 on a CPU, 8 on an accelerator){batch_note}")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
-    p.add_argument("--procs", default="1", metavar="N|auto",
+    p.add_argument("--procs", type=_procs_flag, default="1", metavar="N|auto",
                    help=f"worker processes {procs_note}each pinned to its own CPU cores and compiling one program "
                         "per geometry (auto: one per usable core; default 1: this process)")
     p.add_argument("--engine", default="local", choices=["local", "ray"],
@@ -335,6 +442,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
     from .configs import PRESETS
+    from .eval.sweep import CONFIRM_JOBS
     p = subparsers.add_parser(
         "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
         description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
@@ -347,6 +455,9 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
                         "e.g. --set lambda_apce=0.2,0.3 --set lambda_f=0.3,0.5")
     p.add_argument("--out", required=True, metavar="OUT", help="results folder (OUT/<setting>/<seq>.txt)")
     p.add_argument("--tracker", default="ours", choices=sorted(PRESETS), help="preset (default ours)")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a sweep of more than {CONFIRM_JOBS:,} setting x sequence jobs (the job count is "
+                        f"printed first; above it the sweep stops and asks for this flag)")
     _add_run_arguments(p, jobs="the setting x sequence jobs", procs_note="for the setting x sequence jobs, ",
                        batch_note="; with N >= the number of settings a sequence's settings share its decoded frames")
     p.set_defaults(func=cmd_sweep)
@@ -365,11 +476,12 @@ def cmd_sweep(args) -> int:
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
                         progress=not args.no_progress, workers=args.workers,
                         accept_damaged_frames=args.accept_damaged_frames, procs=args.procs,
-                        engine=args.engine, address=args.address)
-    except KeyboardInterrupt:
-        print(f"\njaxstaple sweep: interrupted; finished results are kept in {args.out} (rerun to resume)",
-              file=sys.stderr)
-        return 130
+                        engine=args.engine, address=args.address, yes=args.yes,
+                        on_plan=lambda line: print(line, file=sys.stderr, flush=True))
+    except KeyboardInterrupt as exc:
+        print(f"{_fresh_line()}jaxstaple sweep: {_interrupted(exc)}; finished results are kept in {args.out} "
+              f"(rerun to resume)", file=sys.stderr)
+        return interrupt_code(exc)
     except WorkerError as exc:
         print(f"{_fresh_line()}jaxstaple sweep: error: {one_line(exc)}", file=sys.stderr)
         return 1
@@ -489,7 +601,7 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="track a built-in synthetic sequence and print precision and success")
     d.add_argument("--out", default="jaxstaple-demo", help="folder for demo.mp4, demo.png, boxes.txt")
     d.add_argument("--tracker", default="staple", choices=sorted(PRESETS))
-    d.add_argument("--frames", type=int, default=120)
+    d.add_argument("--frames", type=positive_int, default=120)
     d.add_argument("--color-names", help=argparse.SUPPRESS)
     d.set_defaults(func=cmd_demo)
     e = sub.add_parser("eval", help="batched evaluation over a benchmark (OPE): result files and a report",
@@ -575,13 +687,14 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     _enable_compilation_cache()
     try:
-        return args.func(args)
+        with sigterm_as_interrupt():
+            return args.func(args)
     except (UserError, ValueError, OSError) as exc:
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:      # before any output was started (a command's own handler says more)
-        print(f"{_fresh_line()}{prog}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:      # before any output was started (a command's own handler says more)
+        print(f"{_fresh_line()}{prog}: {_interrupted(exc)}", file=sys.stderr)
+        return interrupt_code(exc)
 
 
 if __name__ == "__main__":

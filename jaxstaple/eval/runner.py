@@ -43,6 +43,7 @@ import numpy as np
 from ..datasets import format_names, load_dataset
 from ..errors import UserError
 from ..frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
+from ..interrupts import check as check_interrupt
 from ..progress import SequenceProgress
 from ..staging import writable_folder
 from . import results
@@ -95,11 +96,11 @@ def parse_procs(value) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise UsageError(f"procs must be a positive integer or 'auto', got {value!r}") from None
+            raise UsageError(f"--procs must be a positive integer or 'auto', got {value!r}") from None
     elif isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise UsageError(f"procs must be a positive integer or 'auto', got {value!r}")
+        raise UsageError(f"--procs must be a positive integer or 'auto', got {value!r}")
     if int(value) < 1:
-        raise UsageError(f"procs must be >= 1, got {value}")
+        raise UsageError(f"--procs must be >= 1, got {value}")
     return int(value)
 
 
@@ -125,7 +126,11 @@ def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, 
                                  accept_damaged=accept_damaged)
             yield Job(seq.name, reader, sizes[seq.name], seq.init_box_xywh, seq.num_frames, payload=seq)
 
-    for res in scheduler.run(jobs(), on_step=lambda n: progress.update(frames=n)):
+    def on_step(n):
+        check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
+        progress.update(frames=n)
+
+    for res in scheduler.run(jobs(), on_step=on_step):
         seq = res.job.payload
         if res.error:
             record(seq, None, None, res.error)
@@ -188,7 +193,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
     protocol = check_protocol(protocol)
-    trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address)
+    trackers, batch_size, procs = _check_options(root, format, trackers, batch_size, procs, engine, address, workers)
     specs = _resolve_trackers(trackers, config_overrides)
     check_shard(shard, batch_size)
     seqs, load_failures = load_selected(root, out, format, sequences)
@@ -199,7 +204,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
                                 protocol=protocol)
 
 
-def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address):
+def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address, workers=None):
     """`evaluate`'s checks of its plain arguments, in this order: the root is a folder, the format is
     known, some tracker is named, B >= 1, procs, engine and address (UsageError, one line, for the first
     that fails). Returns (tracker names: list[str], batch_size (default `default_batch_size()`, else as
@@ -210,8 +215,12 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
     trackers = [t.strip() for t in trackers]
     if not trackers:
         raise UsageError("no tracker given")
+    repeated = sorted({t for t in trackers if trackers.count(t) > 1})
+    if repeated:     # the second run of a tracker would only find the first one's results
+        raise UsageError(f"--trackers names {', '.join(repeated)} more than once")
     batch_size = resolve_batch_size(batch_size)
     procs = parse_procs(procs)
+    check_workers(workers)
     check_engine(engine, address)
     return trackers, batch_size, procs
 
@@ -226,13 +235,41 @@ def check_root_format(root: pathlib.Path, format) -> None:
         raise UsageError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
 
 
+def _positive(value, what: str) -> int:
+    """int(value) when it is an integer >= 1 (a bool or a float with a fraction is not); UsageError
+    naming `what` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer, str)):
+        if not (isinstance(value, float) and value.is_integer()):
+            raise UsageError(f"{what} must be a positive integer, got {value!r}")
+    try:
+        number = int(value)
+    except ValueError:
+        raise UsageError(f"{what} must be a positive integer, got {value!r}") from None
+    if number < 1:
+        raise UsageError(f"{what} must be a positive integer (>= 1), got {value!r}")
+    return number
+
+
+# lanes of one call at most: B frames of the canvas are allocated on the host for every call (B = 10**9
+# was a MemoryError traceback); docs/batch.md measures up to B = 1,024 on a GPU
+MAX_BATCH_SIZE = 65536
+
+
 def resolve_batch_size(batch_size) -> int:
-    """B as given, or `default_batch_size()` for None; UsageError when it is below 1."""
+    """B as given, or `default_batch_size()` for None; UsageError unless it is an integer in
+    [1, MAX_BATCH_SIZE]."""
     if batch_size is None:
         batch_size = default_batch_size()
-    if int(batch_size) < 1:
-        raise UsageError(f"batch size must be >= 1, got {batch_size}")
+    batch_size = _positive(batch_size, "--batch-size")
+    if batch_size > MAX_BATCH_SIZE:
+        raise UsageError(f"--batch-size must be at most {MAX_BATCH_SIZE} lanes, got {batch_size}")
     return batch_size
+
+
+def check_workers(workers) -> None:
+    """UsageError unless `workers` (decoding threads) is None or an integer >= 1."""
+    if workers is not None:
+        _positive(workers, "--workers (frame-decoding threads)")
 
 
 def check_engine(engine: str, address) -> None:
@@ -257,10 +294,11 @@ def check_shard(shard: bool, batch_size) -> None:
                              f"got {batch_size}")
 
 
-def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> tuple[list, list]:
+def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
     or 'a,b,...'), after checking that OUT is not a file; UsageError when the dataset as a whole
-    cannot be read, or OUT cannot be written."""
+    cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
+    (a refusal then leaves no trace)."""
     if isinstance(sequences, str):
         sequences = [s for s in sequences.split(",") if s.strip()]
     if out.exists() and not out.is_dir():
@@ -268,6 +306,12 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences) -> t
     seqs, load_failures = load_dataset(root, format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
         raise UsageError(load_failures[0].message)        # the dataset as a whole cannot be read
+    if sequences and not seqs and load_failures and all("not found" in f.message for f in load_failures):
+        # a selection of nothing is a typo, not a run with every sequence failed
+        raise UsageError(f"--sequences selects nothing: {load_failures[0].message}"
+                         + (f" (and {len(load_failures) - 1} more)" if len(load_failures) > 1 else ""))
+    if check is not None:
+        check(seqs)
     writable_folder(out, "--out")      # before the first frame is tracked, not after the first sequence
     return seqs, load_failures
 
@@ -342,6 +386,7 @@ def _record(out, summary: dict, entry: dict, spec: _TrackerSpec, bar, seq, boxes
         entry["damaged"][seq.name] = int(damaged)
         bar.note(f"warning: {spec.name}/{seq.name}: tracked {damaged} damaged frames")
     bar.update(done=1)
+    check_interrupt()                 # after the result is written: it is kept
 
 
 def _run_tracker(spec: _TrackerSpec, runnable: list, sizes: dict, out, pool, bar, record, *, batch_size, shard,
@@ -351,7 +396,7 @@ def _run_tracker(spec: _TrackerSpec, runnable: list, sizes: dict, out, pool, bar
     baseline here, one sequence after another. Results go through `record`; returns the engine's stats."""
     if spec.config is None:
         return run_baselines(spec.factory, runnable, sizes, pool, progress=bar, record=record,
-                             accept_damaged=accept_damaged)
+                             accept_damaged=accept_damaged, name=spec.name)
     # one canvas of the largest first frame of every selected sequence (sizes), done or not
     canvas = canvas_for(sizes)
     if engine == "ray":
