@@ -63,6 +63,15 @@ def test_latex_booktabs_table(built):
     assert r"\textbf{1.000}" in perfect                          # best precision in bold
     solo = next(line for line in tex.splitlines() if line.startswith("solo"))
     assert "$^*$" in solo and r"\textbf" not in solo             # incomplete: marked, never bold
+    # issue 21.3: the default protocol's tex shows what report.md shows (normalized precision, AO, SR and
+    # the per-attribute table), not only the first table
+    noisy = report["trackers"]["noisy"]
+    assert "Norm. precision@0.2 & Norm. precision AUC & AO & SR@0.5 & SR@0.75" in tex
+    assert (f"noisy & {noisy['norm_precision']:.3f} & {noisy['norm_precision_auc']:.3f} & {noisy['ao']:.3f} & "
+            f"{noisy['sr50']:.3f} & {noisy['sr75']:.3f} \\\\") in tex
+    fm = noisy["attributes"]["FM"]
+    assert "% per attribute: precision@20px / AUC (sequences)" in tex
+    assert f"FM & {fm['precision_20']:.3f} / {fm['auc']:.3f} ({fm['num_sequences']})" in tex
     report = dict(report, trackers={"my_tracker": report["trackers"]["perfect"]})
     assert r"my\_tracker" in format_latex(report)
 

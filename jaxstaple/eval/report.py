@@ -267,7 +267,8 @@ def _tex(text: str) -> str:
 
 def format_latex(report: dict) -> str:
     """report.tex: the overall table as a booktabs tabular (best value of each column in bold; the
-    incomplete trackers below a midrule, marked with an asterisk, not bolded)."""
+    incomplete trackers below a midrule, marked with an asterisk, not bolded), then the other benchmarks'
+    numbers and the per-attribute table, as report.md has them."""
     if report.get("protocol"):
         return _latex_protocol(report)
     rows, unranked = ranked(report), _unranked(report)
@@ -297,7 +298,7 @@ def format_latex(report: dict) -> str:
             lines.append(f"{label} & {cell(t, 'precision_20', 3, complete)} & {cell(t, 'auc', 3, complete)} & "
                          f"{cell(t, 'fps', 1, complete)} & {t['num_sequences']}/{ds['num_sequences']} \\\\")
     lines += [r"\bottomrule", r"\end{tabular}"]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _latex_benchmarks(report) + _latex_attributes(report)) + "\n"
 
 
 def _latex_protocol(report: dict) -> str:
@@ -326,21 +327,39 @@ def _latex_protocol(report: dict) -> str:
             lines.append(f"{label} & " + " & ".join(cell(t.get(k), k, d, complete) for _, k, d in cols)
                          + f" & {t['num_sequences']}/{total} \\\\")
     lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines + _latex_attributes(report)) + "\n"
+
+
+def _latex_benchmarks(report: dict) -> list[str]:
+    """The default protocol's other headline numbers as a second tabular (report.md's benchmark table:
+    normalized precision at 0.2 and its AUC, AO, SR@0.5, SR@0.75, means over sequences), same row order."""
+    lines = ["", "% other benchmarks' numbers (means over sequences)", r"\begin{tabular}{lrrrrr}", r"\toprule",
+             r"Tracker & Norm. precision@0.2 & Norm. precision AUC & AO & SR@0.5 & SR@0.75 \\", r"\midrule"]
+    for name, t in ranked(report) + _unranked(report):
+        label = _tex(name) + ("" if t.get("complete", True) else "$^*$")
+        cells = ["--" if t.get(k) is None else f"{t[k]:.3f}" for k in ("norm_precision", "norm_precision_auc", "ao",
+                                                                         "sr50", "sr75")]
+        lines.append(f"{label} & " + " & ".join(cells) + r" \\")
+    return lines + [r"\bottomrule", r"\end{tabular}"]
+
+
+def _latex_attributes(report: dict) -> list[str]:
+    """A per-attribute tabular of the protocol's two headline numbers (none when no sequence has attributes)."""
     trackers = sorted(report["trackers"])
     attrs = sorted({a for t in report["trackers"].values() for a in t["attributes"]})
-    if attrs:
-        (k1, k2), caption = _pair_keys(report)
-        lines += ["", f"% per attribute: {caption} (sequences)", r"\begin{tabular}{l" + "r" * len(trackers) + "}",
-                  r"\toprule", "Attribute & " + " & ".join(_tex(_label(n, report["trackers"][n])) for n in trackers)
-                  + r" \\", r"\midrule"]
-        for a in attrs:
-            cells = []
-            for n in trackers:
-                s = report["trackers"][n]["attributes"].get(a)
-                cells.append("--" if s is None else f"{_fmt(s[k1])} / {_fmt(s[k2])} ({s['num_sequences']})")
-            lines.append(f"{_tex(a)} & " + " & ".join(cells) + r" \\")
-        lines += [r"\bottomrule", r"\end{tabular}"]
-    return "\n".join(lines) + "\n"
+    if not attrs:
+        return []
+    (k1, k2), caption = _pair_keys(report)
+    lines = ["", f"% per attribute: {caption} (sequences)", r"\begin{tabular}{l" + "r" * len(trackers) + "}",
+             r"\toprule", "Attribute & " + " & ".join(_tex(_label(n, report["trackers"][n])) for n in trackers)
+             + r" \\", r"\midrule"]
+    for a in attrs:
+        cells = []
+        for n in trackers:
+            s = report["trackers"][n]["attributes"].get(a)
+            cells.append("--" if s is None else f"{_fmt(s[k1])} / {_fmt(s[k2])} ({s['num_sequences']})")
+        lines.append(f"{_tex(a)} & " + " & ".join(cells) + r" \\")
+    return lines + [r"\bottomrule", r"\end{tabular}"]
 
 
 def _protocol_sentence(report: dict) -> str:
