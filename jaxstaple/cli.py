@@ -82,6 +82,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def _demo_frames(text: str) -> int:
+    """demo's --frames: an integer >= 2 (the first frame only initialises the tracker)."""
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {text!r}") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be at least 2 (the first frame only initialises), got {value}")
+    return value
+
+
 def _procs_flag(text: str) -> str:
     """--procs: 'auto' or an integer >= 1 (kept as text: the runner resolves 'auto')."""
     if str(text).strip().lower() == "auto":
@@ -601,7 +612,7 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="track a built-in synthetic sequence and print precision and success")
     d.add_argument("--out", default="jaxstaple-demo", help="folder for demo.mp4, demo.png, boxes.txt")
     d.add_argument("--tracker", default="staple", choices=sorted(PRESETS))
-    d.add_argument("--frames", type=positive_int, default=120)
+    d.add_argument("--frames", type=_demo_frames, default=120)
     d.add_argument("--color-names", help=argparse.SUPPRESS)
     d.set_defaults(func=cmd_demo)
     e = sub.add_parser("eval", help="batched evaluation over a benchmark (OPE): result files and a report",

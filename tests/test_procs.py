@@ -11,6 +11,7 @@ import io
 import multiprocessing
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -178,7 +179,10 @@ def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cac
     assert "\n" not in message and "staple" in message
     with pytest.raises(OSError) as alone:                     # one process: the same failure, the same words
         evaluate(tree, tmp_path / "out", procs=1, progress=False, report=False)
-    assert one_line(alone.value) == message
+    # the same words; which sequence's file is named depends on which of the two workers failed first
+    def any_sequence(text):
+        return re.sub(r"staple/[^/:]+\.txt", "staple/SEQ.txt", text)
+    assert any_sequence(one_line(alone.value)) == any_sequence(message)
     assert multiprocessing.active_children() == []
 
 

@@ -376,14 +376,16 @@ def test_negative_box_reaches_the_box_check(clip, tmp_path, capsys):
 def test_demo_with_no_frames_is_one_line(tmp_path, capsys):
     """Before: `demo --frames 0` ended in an IndexError traceback."""
     assert cli.main(["demo", "--frames", "0", "--out", str(tmp_path / "d")]) == 2
-    _one_error_line(capsys, "--frames must be at least 2")
+    _one_error_line(capsys, "--frames: must be at least 2")
+    assert cli.main(["demo", "--frames", "1", "--out", str(tmp_path / "d")]) == 2
+    _one_error_line(capsys, "--frames: must be at least 2")
 
 
 def test_argument_errors_are_one_line(capsys):
     assert cli.main(["track"]) == 2
     _one_error_line(capsys, "required", "-h")
     assert cli.main(["eval", "/x", "--batch-size", "two", "--out", "o"]) == 2
-    _one_error_line(capsys, "jaxstaple eval: error", "invalid int value")
+    _one_error_line(capsys, "jaxstaple eval: error", "argument --batch-size: must be a positive integer, got 'two'")
 
 
 def test_eval_result_files_follow_the_umask(tmp_path):
