@@ -71,26 +71,23 @@ def _interrupted(exc: BaseException) -> str:
 
 # ----------------------------------------------------------------------------- numeric flags
 
-def positive_int(text: str) -> int:
-    """An argparse `type`: an integer >= 1 (argparse names the flag: 'argument --workers: must be ...')."""
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (>= 1), got {value}")
-    return value
+def _int_flag(minimum: int, kind: str, why: str = ""):
+    """An argparse `type` for an integer >= `minimum`; argparse names the flag ('argument --workers: must
+    be ...'), `kind` says what is wanted ('a positive integer'), `why` why the minimum is what it is."""
+    def parse(text: str) -> int:
+        try:
+            value = int(str(text).strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be {kind} (>= {minimum}{why}), got {value}")
+        return value
+    return parse
 
 
-def _demo_frames(text: str) -> int:
-    """demo's --frames: an integer >= 2 (the first frame only initialises the tracker)."""
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be at least 2 (the first frame only initialises), got {value}")
-    return value
+positive_int = _int_flag(1, "a positive integer")
+# demo's --frames: the first frame only initialises the tracker
+_demo_frames = _int_flag(2, "an integer", ": the first frame only initialises")
 
 
 def _procs_flag(text: str) -> str:

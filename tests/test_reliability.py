@@ -376,9 +376,9 @@ def test_negative_box_reaches_the_box_check(clip, tmp_path, capsys):
 def test_demo_with_no_frames_is_one_line(tmp_path, capsys):
     """Before: `demo --frames 0` ended in an IndexError traceback."""
     assert cli.main(["demo", "--frames", "0", "--out", str(tmp_path / "d")]) == 2
-    _one_error_line(capsys, "--frames: must be at least 2")
+    _one_error_line(capsys, "--frames: must be an integer (>= 2: the first frame only initialises)")
     assert cli.main(["demo", "--frames", "1", "--out", str(tmp_path / "d")]) == 2
-    _one_error_line(capsys, "--frames: must be at least 2")
+    _one_error_line(capsys, "--frames: must be an integer (>= 2: the first frame only initialises)")
 
 
 def test_argument_errors_are_one_line(capsys):
