@@ -389,8 +389,13 @@ CASES = [
     Case("result-blank-line-inside", REPORT, says=r"alpha\.txt: line 3 has 0 values",
          setup=with_file("perfect/alpha.txt", rows(2, "1,2,3,4") + "\n" + rows(ALPHA - 2, "1,2,3,4")),
          check=unchanged),
-    Case("result-comma-decimals", REPORT, says=r"alpha\.txt: line 1 has 8 values",
+    Case("result-comma-decimals", REPORT, says=r"alpha\.txt: line 1: both ',' and ';'.*comma decimals",
          setup=with_file("perfect/alpha.txt", rows(ALPHA, "51,5;47,0;25,0;62,0")), check=unchanged),
+    # the ground truth's row rules hold for result files too (before: read as 4 values / as 10, silently)
+    Case("result-empty-value", REPORT, says=r"alpha\.txt: line 1: value 2 is empty",
+         setup=with_file("perfect/alpha.txt", rows(ALPHA, "10,,20,30,40")), check=unchanged),
+    Case("result-underscore-digits", REPORT, says=r"alpha\.txt: line 1: cannot parse '1_0,2,3,4'",
+         setup=with_file("perfect/alpha.txt", rows(ALPHA, "1_0,2,3,4")), check=unchanged),
     # ... and what a report accepts: a miss, an empty box, separators, a short file (incomplete)
     Case("result-nan-rows-are-misses", REPORT, code=0,
          setup=with_file("perfect/alpha.txt", rows(ALPHA, "nan,nan,nan,nan")),

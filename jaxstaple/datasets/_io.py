@@ -73,6 +73,12 @@ def split_row(line: str, path, number: int) -> tuple[list[str], bool]:
     return values, len(values) > len(fields)
 
 
+def is_number(token: str) -> bool:
+    """Whether one value of a row is a plain decimal number or NaN (float() alone would also take '1_0'
+    and non-ASCII digits)."""
+    return bool(_NUMBER.fullmatch(token))
+
+
 def _read_rows(path: pathlib.Path) -> tuple[list[list[float]], list[bool]]:
     """`read_rows` and, per row, `split_row`'s `mixed`."""
     path = pathlib.Path(path)
@@ -88,7 +94,7 @@ def _read_rows(path: pathlib.Path) -> tuple[list[list[float]], list[bool]]:
         tokens, mixes = split_row(line, path, number)
         if not tokens:
             raise DatasetError(f"{path}: line {number} is empty (one row per frame expected)")
-        if not all(_NUMBER.fullmatch(t) for t in tokens):
+        if not all(is_number(t) for t in tokens):
             raise DatasetError(f"{path}: line {number}: cannot parse {line.strip()[:60]!r} as numbers")
         rows.append(_finite_or_nan([float(t) for t in tokens], path, number))
         mixed.append(mixes)

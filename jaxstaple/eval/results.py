@@ -27,7 +27,7 @@ import tempfile
 
 import numpy as np
 
-from ..datasets._io import read_text
+from ..datasets._io import is_number, read_text, split_row
 from ..datasets.sequence import Sequence, from_dataset_convention, is_path_component, to_dataset_convention
 from ..errors import UserError
 from ..staging import file_mode
@@ -55,7 +55,6 @@ __all__ = [
 ]
 
 TIMES_DIR = "times"
-_SEPARATORS = re.compile(r"[,;\s]+")
 
 
 def _component(text: str, what: str) -> str:
@@ -173,13 +172,14 @@ def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
         lines.pop()
     out = np.empty((len(lines), width), dtype=np.float64)
     for i, line in enumerate(lines):
-        tokens = [t for t in _SEPARATORS.split(line.strip()) if t]
+        # the ground truth's row rules (one separator kind, no empty value), so a result row is never read
+        # differently from a gt row: '10,,20,30,40' is not 4 values, '51,5;47,0' not comma-free numbers
+        tokens, _ = split_row(line, path, i + 1)
         if len(tokens) != width:
             raise ValueError(f"{path}: line {i + 1} has {len(tokens)} values, expected {width}")
-        try:
-            out[i] = [float(t) for t in tokens]
-        except ValueError:
-            raise ValueError(f"{path}: line {i + 1}: cannot parse {line.strip()[:60]!r}") from None
+        if not all(is_number(t) for t in tokens):
+            raise ValueError(f"{path}: line {i + 1}: cannot parse {line.strip()[:60]!r}")
+        out[i] = [float(t) for t in tokens]
         if np.isinf(out[i]).any():
             raise ValueError(f"{path}: line {i + 1}: infinite value (a number too large, or 'inf')")
         if (np.abs(out[i]) > MAX_ABS_VALUE).any():
