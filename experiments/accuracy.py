@@ -107,7 +107,7 @@ def _opencv_job(preset, frame_paths, init_box, out_path):
     a failed update keeps the previous box, as `jaxstaple eval` does."""
     import cv2
 
-    from jaxstaple.eval.runner import opencv_factory
+    from jaxstaple.run.evaluation import opencv_factory
     factory = opencv_factory(preset[len("opencv_"):])
     if factory is None:
         raise ValueError(f"this cv2 has no {preset} (install opencv-contrib-python-headless)")
@@ -152,8 +152,8 @@ def port_boxes(name, set_name):
 
 def jumps(result, gt):
     """(iou_cf, iou_after) for each accepted re-detection frame of a result."""
-    from jaxstaple.eval import metrics
     from jaxstaple.reference.tracker import center_to_box
+    from jaxstaple.scoring import metrics
     if "redetect_accepted" not in result.files or "candidate_center_yx" not in result.files:
         return []
     acc = np.nonzero(result["redetect_accepted"])[0]
@@ -185,7 +185,7 @@ def comparison_record(a, b, sa, sb):
     """compare.compare_scores of A and B as JSON (None when they share no sequence): what
     format_comparison prints, with full-precision floats, and for a pair with the port the count
     of sequences within 0.10 of precision."""
-    from jaxstaple.eval import compare
+    from jaxstaple.scoring import compare
     try:
         c = compare.compare_scores(a, sa, b, sb)
     except ValueError:
@@ -199,7 +199,7 @@ def comparison_record(a, b, sa, sb):
 def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pairs, set_order):
     """Every figure of the Markdown output as one JSON-able dict:
 
-    kind "accuracy"; flip_threshold, tie_tolerance (jaxstaple.eval.compare's);
+    kind "accuracy"; flip_threshold, tie_tolerance (jaxstaple.scoring.compare's);
     sequences: [{name, set, half}] in table order;
     trackers: [{label, preset, overrides, sequences (how many scored), precision, auc (means over them),
                frames_per_s, redetect: {frames, accepted, helped, hurt},
@@ -210,7 +210,7 @@ def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pa
                   within_0_10: count or null (pairs with the port only)}], one per --compare pair;
     subsets: [{by: "set" | "half", name, sequences, means: {label: {precision, auc}}, comparisons: [...]}].
     """
-    from jaxstaple.eval import compare
+    from jaxstaple.scoring import compare
     trackers = []
     for label, preset, over in specs:
         sc = {n: scores[label][n] for n in names if n in scores[label]}
@@ -254,7 +254,7 @@ def main(argv=None):
     ap.add_argument("--json", help="also write every figure as JSON here (json_record: the layout)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(HERE.parent))
-    from jaxstaple.eval import compare, metrics
+    from jaxstaple.scoring import compare, metrics
 
     seqs = load_sequences(args.roots.split(","))
     # the halves: every loaded sequence by name, alternating, whatever --sequences selects

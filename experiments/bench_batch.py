@@ -11,7 +11,7 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
   sequential/e2e        the same, each frame decoded (`frames.decode_frame`, the decoder of `track` and
                         `eval`) right before its step: decode not overlapped
   batch B/preloaded     the lane scheduler with B lanes, frames in memory
-  batch B/e2e           the lane scheduler fed by `eval.runner.FrameReader` (a decode thread pool)
+  batch B/e2e           the lane scheduler fed by `io.frames.FrameReader` (a decode thread pool)
   procs P/e2e           P worker processes, each pinned to its own cores, each a lane scheduler with
                         B = 1 and its own decode pool (--proc-workers threads), pulling sequences
                         longest first from a shared queue and writing result files into a temporary
@@ -52,9 +52,9 @@ from doc_tables import run_info
 
 import jaxstaple as js
 from jaxstaple import batch
+from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.datasets import load_dataset
-from jaxstaple.frames import FrameReader, decode_frame, read_ahead_depth
-from jaxstaple.geometry import fixed_geometry
+from jaxstaple.io.frames import FrameReader, decode_frame, read_ahead_depth
 
 DEFAULT_ROOT = pathlib.Path("..") / "shared" / "data" / "sequences"
 
@@ -111,8 +111,8 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
 def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
     """All sequences on `procs` pinned worker processes (eval.procs.run_workers, B = 1 each), results
     into a temporary folder. Returns the stats (warm_up_s: spawn + compile; run_s: the tracking wall)."""
-    from jaxstaple.eval import procs as eval_procs
-    from jaxstaple.progress import SequenceProgress as Progress
+    from jaxstaple.io.progress import SequenceProgress as Progress
+    from jaxstaple.run import procs as eval_procs
     failures = []
 
     def record(seq, boxes, times, error, written=False, damaged=0):
@@ -138,8 +138,8 @@ def _device_memory():
 def step_sweep(tracker_names, batch_sizes, frame_hw=(720, 1280), target_hw=(80, 60), steps=20,
                time_budget_s=300.0, fixed_area=None):
     """Frames/s of the batched step for each tracker and B (see the module docstring). Returns rows."""
-    from jaxstaple.geometry import geometry_for
-    from jaxstaple.synthetic import make_sequence
+    from jaxstaple.core.geometry import geometry_for
+    from jaxstaple.io.synthetic import make_sequence
     seq = make_sequence(steps + 1, frame_hw, target_hw, seed=3, speed=4.0)
     rows = []
     spent = 0.0

@@ -9,7 +9,7 @@ import time
 import jax
 import numpy as np
 
-from jaxstaple.features.fhog import fhog
+from jaxstaple.core.features.fhog import fhog
 
 
 def _time(fn, x, reps: int = 200) -> float:

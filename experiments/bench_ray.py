@@ -39,10 +39,11 @@ import jax
 from doc_tables import run_info
 
 import jaxstaple as js
-from jaxstaple.batch import GeometryScheduler
+from jaxstaple.batch.scheduler import GeometryScheduler
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import results, runner
-from jaxstaple.frames import first_frame_sizes
+from jaxstaple.io.frames import first_frame_sizes
+from jaxstaple.run import evaluation as runner
+from jaxstaple.scoring import results
 
 DEFAULT_ROOT = pathlib.Path("..") / "shared" / "data" / "sequences"
 

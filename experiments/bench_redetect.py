@@ -17,10 +17,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxstaple as js
-from jaxstaple import mfo, redetect, tracker
 from jaxstaple.api import color_table_for
-from jaxstaple.geometry import fixed_geometry
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.core import mfo, redetect, tracker
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.io.synthetic import make_sequence
 
 
 def _median_ms(fn, repeats):

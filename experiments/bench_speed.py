@@ -21,7 +21,7 @@ import numpy as np
 from doc_tables import run_info
 
 import jaxstaple as js
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io.synthetic import make_sequence
 
 
 def _time(fn, repeats):

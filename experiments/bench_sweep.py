@@ -8,8 +8,8 @@ Every run is a fresh `nice` Python process, one after another, timed from the ou
 interpreter start, imports, dataset loading, compiling, tracking, the report), as a user would run
 the commands:
 
-- `sweep`: `jaxstaple.eval.sweep.sweep(ROOT, tracker, grid, OUT)`, the whole grid in one process;
-- `evals`: one `jaxstaple.eval.runner.evaluate(ROOT, trackers=(tracker,), out=OUT_i,
+- `sweep`: `jaxstaple.run.sweep.sweep(ROOT, tracker, grid, OUT)`, the whole grid in one process;
+- `evals`: one `jaxstaple.run.evaluation.evaluate(ROOT, trackers=(tracker,), out=OUT_i,
   config_overrides=setting_i)` process per setting (what `jaxstaple eval` runs, plus the override the
   CLI has no flag for);
 - `evals-nocache`: `evals` without the persistent compilation cache;
@@ -63,11 +63,11 @@ CHILD = textwrap.dedent('''
     _enable_compilation_cache()
     from jaxstaple import batch
     if mode == "sweep":
-        from jaxstaple.eval.sweep import sweep
+        from jaxstaple.run.sweep import sweep
         summary = sweep(root, tracker, settings, out, progress=False, sequences=sequences)
         info = {k: summary[k] for k in ("frames", "seconds", "compile_s", "programs", "traces", "failed")}
     else:
-        from jaxstaple.eval.runner import evaluate
+        from jaxstaple.run.evaluation import evaluate
         summary = evaluate(root, trackers=(tracker,), out=out, progress=False, config_overrides=settings,
                            sequences=sequences)
         t = summary["trackers"][tracker]
@@ -144,7 +144,7 @@ def main(argv=None):
     points, settings = _grid(items)
     work = pathlib.Path(args.work or tempfile.mkdtemp(prefix="bench_sweep_"))
     work.mkdir(parents=True, exist_ok=True)
-    from jaxstaple.eval.sweep import setting_name
+    from jaxstaple.run.sweep import setting_name
     names = [setting_name(args.tracker, pt) for pt in points]
     root = pathlib.Path(args.root).resolve()
     record = {"kind": "bench_sweep", **run_info(argv, note="wall and CPU seconds of fresh nice processes, one after another"),

@@ -18,7 +18,7 @@ import sys
 import cv2
 import numpy as np
 
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io.synthetic import make_sequence
 
 
 def write_one(out: str, index: int, frames: int, hw) -> str:

@@ -32,7 +32,7 @@ from doc_tables import run_info
 import jaxstaple as js
 from jaxstaple import configs
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import metrics
+from jaxstaple.scoring import metrics
 
 
 def variant_set(name: str) -> dict:

@@ -4,7 +4,7 @@
     python experiments/soak.py --mode step --frames 20000
     python experiments/soak.py --mode eval --eval-frames 4000 --json soak.json
 
-step: one synthetic sequence (jaxstaple.synthetic.make_sequence, played forwards and backwards so the
+step: one synthetic sequence (jaxstaple.io.synthetic.make_sequence, played forwards and backwards so the
       motion stays continuous however long the run) through one Tracker's jitted `step`. Every
       --every frames it prints the process RSS (VmRSS from /proc/self/status; the peak from
       getrusage where /proc is missing), the median / p99 / max step time of that window (each step
@@ -84,7 +84,7 @@ def step_soak(args) -> dict:
     import jax
 
     import jaxstaple as js
-    from jaxstaple.synthetic import make_sequence
+    from jaxstaple.io.synthetic import make_sequence
 
     loop = max(2, min(args.frames + 1, args.loop))
     t0 = time.perf_counter()
@@ -141,7 +141,7 @@ def write_dataset(root: pathlib.Path, total: int, count: int, frame_hw, target_h
     groundtruth.txt (0-based x,y,w,h), meta.json."""
     import cv2
 
-    from jaxstaple.synthetic import make_sequence
+    from jaxstaple.io.synthetic import make_sequence
 
     names = []
     per = [total // count + (1 if k < total % count else 0) for k in range(count)]

@@ -8,15 +8,19 @@
 
 The package imports lazily: `import jaxstaple` (and so `import jaxstaple.reference.<twin>`) imports no
 JAX; each public name below is imported on first use, and so is any submodule read as an attribute
-(`jaxstaple.tracker`, `jaxstaple.geometry`, ...). The NumPy twins in `jaxstaple.reference` therefore run
+(`jaxstaple.core.tracker`, `jaxstaple.core.geometry`, ...). The NumPy twins in `jaxstaple.reference` therefore run
 where JAX is not installed (tests/test_jax_free_twins.py).
 """
 import importlib
 import importlib.util
 
+from . import _moved
+
+_moved.install()   # old module paths of 0.1.0 (jaxstaple.scoring.*, jaxstaple.core.tracker, ...) for one release
+
 __version__ = "0.1.0"
 
-__all__ = ["configs", "make_tracker", "track", "evaluate", "Tracker", "CvTracker", "StapleConfig",
+__all__ = ["configs", "make_tracker", "track", "evaluate", "sweep", "Tracker", "CvTracker", "StapleConfig",
            "TrackerState", "StepOutput", "__version__"]
 
 # public name -> (submodule, attribute of it; None: the submodule itself)
@@ -26,11 +30,12 @@ _LAZY = {
     "track": ("api", "track"),
     "Tracker": ("api", "Tracker"),
     "CvTracker": ("api", "CvTracker"),
-    "StapleConfig": ("config", "StapleConfig"),
-    "TrackerState": ("tracker", "TrackerState"),
-    "StepOutput": ("tracker", "StepOutput"),
+    "StapleConfig": ("core.config", "StapleConfig"),
+    "TrackerState": ("core.tracker", "TrackerState"),
+    "StepOutput": ("core.tracker", "StepOutput"),
     # the evaluation stack (datasets, decode pool, reports, plots) is not needed to track one sequence
-    "evaluate": ("eval.runner", "evaluate"),
+    "evaluate": ("run.evaluation", "evaluate"),
+    "sweep": ("run.sweep", "sweep"),
 }
 
 

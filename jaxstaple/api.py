@@ -21,11 +21,11 @@ from collections.abc import Iterable
 import jax
 import numpy as np
 
-from . import tracker as _tracker
-from .color_table import color_table_for  # noqa: F401 (public here too: api.color_table_for)
-from .config import StapleConfig, StaticConfig
-from .geometry import Geometry, fixed_geometry, geometry_for
-from .validation import as_rgb_uint8, check_box, check_frame, describe
+from .core import tracker as _tracker
+from .core.config import StapleConfig, StaticConfig
+from .core.features.color_names import color_table_for  # noqa: F401 (public here too: api.color_table_for)
+from .core.geometry import Geometry, fixed_geometry, geometry_for
+from .io.validation import as_rgb_uint8, check_box, check_frame, describe
 
 __all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for"]
 
@@ -209,7 +209,7 @@ def _check_key(key):
 
 def make_tracker(config: StapleConfig | None = None, geometry: Geometry | None = None) -> Tracker:
     """A Tracker for `config` (default: Staple). With `config.geometry` "exact" or "bucketed" and no geometry,
-    the Tracker takes its geometry from the box given to `init` (`jaxstaple.geometry.geometry_for`)."""
+    the Tracker takes its geometry from the box given to `init` (`jaxstaple.core.geometry.geometry_for`)."""
     if config is None:
         from .configs import staple
         config = staple()

@@ -21,13 +21,12 @@ import time
 
 import numpy as np
 
-from .errors import UserError, one_line
-from .interrupts import Terminated, sigterm_as_interrupt
-from .interrupts import check as check_interrupt
+from .io.errors import UserError, one_line
+from .io.interrupts import Terminated, sigterm_as_interrupt
+from .io.interrupts import check as check_interrupt
 
-__all__ = ["main", "eval_main", "CliError", "parse_box"]
+__all__ = ["main", "eval_main", "parse_box"]
 
-CliError = UserError   # the name this module's user errors had before errors.UserError
 
 _BOX_SEPARATORS = re.compile(r"[,\s]+")
 
@@ -50,7 +49,6 @@ def parse_box(text: str) -> np.ndarray:
     return np.asarray(vals, np.float32)
 
 
-_parse_box = parse_box   # old private name
 
 
 # ----------------------------------------------------------------------------- interrupts
@@ -128,10 +126,10 @@ def cmd_track(args) -> int:
     and renamed into place at the end (or on Ctrl-C), so a failure leaves existing files intact."""
     import jaxstaple as js
 
-    from .frames import open_source
-    from .geometry import geometry_for
-    from .render import Renderer
-    from .validation import check_box
+    from .core.geometry import geometry_for
+    from .io.frames import open_source
+    from .io.render import Renderer
+    from .io.validation import check_box
 
     box = parse_box(args.box)
     source = open_source(args.source, accept_damaged=args.accept_damaged_frames)
@@ -221,7 +219,7 @@ def _stage_track_outputs(args, staged: list) -> tuple:
     """(out, diagnostics, render) StagedFiles of `track` (the last two None when not asked for). Each
     is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
     made before a later one fails its checks."""
-    from .staging import StagedFile
+    from .io.staging import StagedFile
     out_file = StagedFile(args.out, "--out")
     staged.append(out_file)
     diag_file = render_file = None
@@ -269,8 +267,8 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
     `finish()` (keep what was written) and the 'interrupted' message naming `out_path`, both while
     the bar is still open, then the exit code (130 for Ctrl-C, 143 for SIGTERM); 0 when every frame was
     tracked. Other errors propagate."""
-    from .progress import Progress
-    from .validation import check_frame
+    from .io.progress import Progress
+    from .io.validation import check_frame
 
     # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
     with Progress(length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
@@ -305,10 +303,10 @@ def _finish_track(renderer, staged: list) -> None:
 def cmd_demo(args) -> int:
     import jaxstaple as js
 
-    from .eval import metrics
-    from .render import Renderer
-    from .staging import writable_folder
-    from .synthetic import make_sequence
+    from .io.render import Renderer
+    from .io.staging import writable_folder
+    from .io.synthetic import make_sequence
+    from .scoring import metrics
 
     if args.frames < 2:
         raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
@@ -342,9 +340,9 @@ def _fresh_line() -> str:
 def cmd_eval(args) -> int:
     """0 when every sequence ran, 1 when some failed (the others have their results) or a worker
     process died, 2 for unusable arguments (one line)."""
-    from .eval.procs import WorkerError
-    from .eval.report import print_run_end
-    from .eval.runner import evaluate
+    from .run.evaluation import evaluate
+    from .run.procs import WorkerError
+    from .scoring.report import print_run_end
 
     try:
         summary = evaluate(args.root, trackers=args.trackers, out=args.out, format=args.format,
@@ -373,14 +371,14 @@ def cmd_eval(args) -> int:
 # ----------------------------------------------------------------------------- report
 
 def _add_protocol_argument(parser) -> None:
-    from .eval.protocols import PROTOCOLS
+    from .scoring.protocols import PROTOCOLS
     parser.add_argument("--protocol", default="jaxstaple", choices=list(PROTOCOLS),
                         help="scoring rules of the report (docs/evaluation.md, 'Scoring protocols'): jaxstaple "
                              "(default), pysot (pysot-toolkit), got10k (got10k's GOT-10k experiment), otb (the "
                              "OTB / UAV123 MATLAB toolkit)")
 
 def cmd_report(args) -> int:
-    from .eval.report import report_main
+    from .scoring.report import report_main
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
     return report_main(args.out, args.root, args.format, compare=args.compare, trackers=trackers,
                        ranges=args.ranges, one_based=args.one_based,
@@ -450,7 +448,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
     from .configs import PRESETS
-    from .eval.sweep import CONFIRM_JOBS
+    from .run.sweep import CONFIRM_JOBS
     p = subparsers.add_parser(
         "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
         description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
@@ -476,9 +474,9 @@ def cmd_sweep(args) -> int:
     """0 when every setting x sequence ran, 1 when some failed (the others have their results) or a
     worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
     prints one line and exits 2)."""
-    from .eval.procs import WorkerError
-    from .eval.report import print_run_end
-    from .eval.sweep import sweep
+    from .run.procs import WorkerError
+    from .run.sweep import sweep
+    from .scoring.report import print_run_end
     try:
         summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
@@ -508,7 +506,7 @@ def cmd_sweep(args) -> int:
 
 def cmd_show(args) -> int:
     """The `show` subcommand: draw, print where the output went, return 0."""
-    from .eval.viewer import show
+    from .scoring.viewer import show
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
     path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
                 diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
@@ -520,7 +518,7 @@ def cmd_show(args) -> int:
 def add_show_parser(subparsers) -> argparse.ArgumentParser:
     """Add `show` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_show."""
     from .datasets import format_names
-    from .eval.viewer import DEFAULT_TILES
+    from .scoring.viewer import DEFAULT_TILES
     p = subparsers.add_parser(
         "show", help="draw the ground truth and trackers' boxes on one sequence (video or montage)",
         description="Draw the ground truth and each tracker's boxes (OUT/<tracker>/<seq>.txt) on the "
@@ -551,7 +549,7 @@ def add_show_parser(subparsers) -> argparse.ArgumentParser:
 def cmd_export(args) -> int:
     """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
     Raises UserError with a one-line message on bad input."""
-    from .eval.export import export_results
+    from .scoring.export import export_results
     summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
                              format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
     for name, entry in summary["trackers"].items():
@@ -568,7 +566,7 @@ def cmd_export(args) -> int:
 
 def add_export_parser(subparsers) -> argparse.ArgumentParser:
     """Add `export` to an argparse subparsers object (`parser.add_subparsers()`); sets func=cmd_export."""
-    from .eval.export import TARGETS
+    from .scoring.export import TARGETS
     p = subparsers.add_parser(
         "export", help="write results in the layout of pysot, pytracking, got10k, the UAV123 MATLAB toolkit, "
                        "VOT, LaSOT or TrackingNet",

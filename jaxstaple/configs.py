@@ -1,8 +1,8 @@
 """Named presets. Each returns a fresh `StapleConfig`; override fields with `dataclasses.replace`."""
 from __future__ import annotations
 
-from .config import StapleConfig
-from .features.channels import CN_GREY_HOG, HOG
+from .core.config import StapleConfig
+from .core.features.channels import CN_GREY_HOG, HOG
 
 __all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "PRESETS", "by_name"]
 

@@ -25,7 +25,7 @@ from test_results_report import make_dataset, make_results
 from test_runner import GOOD, KILL, make_tree
 
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import results
+from jaxstaple.scoring import results
 
 __all__ = ["GOOD", "KILL", "make_tree", "make_dataset", "make_results", "write_folder_sequence", "report_tree",
            "write_gt_result", "report_csv_rows", "wait_until", "run_python"]

@@ -11,9 +11,9 @@ import pytest
 
 import jaxstaple as js
 from jaxstaple import cli
-from jaxstaple import tracker as core
-from jaxstaple.geometry import geometry_for
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.core import tracker as core
+from jaxstaple.core.geometry import geometry_for
+from jaxstaple.io.synthetic import make_sequence
 
 SMALL = dict(fixed_area=64.0**2)
 FIXED = dict(SMALL, geometry="fixed")   # one program for every box: the compile-once and vmap tests
@@ -77,7 +77,7 @@ def test_vmap_equals_loop(trk, seqs):
 def test_config_splits_into_static_fields_and_traced_numbers():
     import pickle
 
-    from jaxstaple.config import STATIC_FIELDS, TRACED_FIELDS, StapleConfig, StaticConfig, TrackerParams
+    from jaxstaple.core.config import STATIC_FIELDS, TRACED_FIELDS, StapleConfig, StaticConfig, TrackerParams
     names = [f.name for f in dataclasses.fields(StapleConfig)]
     assert sorted(STATIC_FIELDS + TRACED_FIELDS) == sorted(names) and not set(STATIC_FIELDS) & set(TRACED_FIELDS)
     cfg = js.configs.ours()

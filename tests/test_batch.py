@@ -18,8 +18,8 @@ import pytest
 
 import jaxstaple as js
 from jaxstaple import batch
-from jaxstaple.geometry import fixed_geometry
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.io.synthetic import make_sequence
 
 B = 2
 CANVAS = (96, 128)
@@ -245,7 +245,7 @@ def test_redetection_gate_per_lane(monkeypatch, batch_size):
     result only when it was unreliable itself, as `tracker.step`'s own cond does for one sequence.
     Toy phases stand in for locate/redetect/finish (a frame value of 255 means unreliable); a debug
     callback counts how often the re-detection branch actually executes."""
-    from jaxstaple import tracker
+    from jaxstaple.core import tracker
     executed = []
     toy_init = lambda config, geometry, frame, box, key=None, frame_hw=None, color_table=None, params=None: ToyState(
         frame[0, 0, 0].astype(jnp.float32), jnp.int32(0))

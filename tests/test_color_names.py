@@ -10,10 +10,10 @@ import pytest
 import scipy.io
 
 import jaxstaple as js
-from jaxstaple import tracker
-from jaxstaple.features import color_names as cn
-from jaxstaple.features import color_names_table as cnt
-from jaxstaple.geometry import fixed_geometry
+from jaxstaple.core import tracker
+from jaxstaple.core.features import color_names as cn
+from jaxstaple.core.features import color_names_table as cnt
+from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.reference import tracker as rtracker
 from jaxstaple.reference.features import color_names as rcn
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import compare, results
-from jaxstaple.eval.compare import compare_scores, format_comparison, paired_bootstrap
-from jaxstaple.eval.report import build_report, parse_compare_pairs
+from jaxstaple.scoring import compare, results
+from jaxstaple.scoring.compare import compare_scores, format_comparison, paired_bootstrap
+from jaxstaple.scoring.report import build_report, parse_compare_pairs
 
 # ----------------------------------------------------------------------------- paired_bootstrap
 

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxstaple import confidence, fusion
+from jaxstaple.core import confidence, fusion
 from jaxstaple.reference import confidence as rconfidence
 from jaxstaple.reference import fusion as rfusion
 

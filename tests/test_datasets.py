@@ -503,7 +503,7 @@ def test_library_callers_get_the_same_refusals(tmp_path):
     first_frame_sizes (eval's and sweep's first look at the frames) refuses frames below 8x8."""
     import concurrent.futures
 
-    from jaxstaple.frames import first_frame_sizes
+    from jaxstaple.io.frames import first_frame_sizes
 
     make_folder_seq(tmp_path, "gap", numbered(1, 2, 4) + numbered(4, 5, 4), boxes(4))
     seqs, fails = load_dataset(tmp_path, "folder", ranges=tmp_path / "nosuch.json")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
-from jaxstaple.eval import metrics
-from jaxstaple.synthetic import blank_frames, make_sequence
+from jaxstaple.io.synthetic import blank_frames, make_sequence
+from jaxstaple.scoring import metrics
 
 SMALL = dict(fixed_area=64.0**2, template_cells=6)
 PRESETS = ("staple", "staple_mf", "ours", "ours_occlusion")

@@ -100,7 +100,7 @@ def test_accuracy_json_renders_what_its_markdown_prints(dt, monkeypatch):
     monkeypatch.setenv("JAXSTAPLE_COLOR_NAMES", os.environ.get("JAXSTAPLE_COLOR_NAMES", "unused"))  # import side effect
     import accuracy
 
-    from jaxstaple.eval import compare
+    from jaxstaple.scoring import compare
     names = ["A", "B", "C", "D"]
     scores = {"staple": {"A": (0.9, 0.6), "B": (0.2, 0.1), "C": (0.5, 0.4), "D": (0.7, 0.5)},
               "ours": {"A": (0.95, 0.62), "B": (0.8, 0.5), "C": (0.5, 0.4), "D": (0.3, 0.2)},

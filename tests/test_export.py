@@ -1,4 +1,4 @@
-"""`jaxstaple export` (jaxstaple.eval.export), `results.read_external_boxes` and the got10k Tracker
+"""`jaxstaple export` (jaxstaple.scoring.export), `results.read_external_boxes` and the got10k Tracker
 adapter: every target read back with the conventions of its toolkit, and with the toolkit itself
 where it installs here (got10k for GOT-10k, vot-toolkit's trajectory reader for VOT)."""
 from __future__ import annotations
@@ -14,9 +14,9 @@ import pytest
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset, withheld_ground_truth
-from jaxstaple.errors import UserError
-from jaxstaple.eval import export, metrics, results
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io.errors import UserError
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.scoring import export, metrics, results
 
 SMALL = {"fixed_area": 64.0**2}        # 16x16 cells: the programs compile in seconds
 FRAME_HW = (96, 128)
@@ -61,7 +61,7 @@ def make_got10k(root: pathlib.Path) -> pathlib.Path:
 @pytest.fixture(scope="module")
 def got10k_eval(tmp_path_factory):
     """One `jaxstaple eval` over the GOT-10k tree (both splits): the results every GOT-10k test uses."""
-    from jaxstaple.eval.runner import evaluate
+    from jaxstaple.run.evaluation import evaluate
 
     base = tmp_path_factory.mktemp("got10k")
     root = make_got10k(base / "GOT-10k")

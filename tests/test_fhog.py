@@ -12,8 +12,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxstaple.features import fhog as fhog_jax_module
-from jaxstaple.features.fhog import fhog as fhog_jax
+from jaxstaple.core.features import fhog as fhog_jax_module
+from jaxstaple.core.features.fhog import fhog as fhog_jax
 from jaxstaple.reference.features import fhog as fhog_ref_module
 from jaxstaple.reference.features.fhog import fhog as fhog_ref
 

@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, assume, given, note, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import jaxstaple as js  # noqa: E402
-from jaxstaple.validation import check_box, check_frame  # noqa: E402
+from jaxstaple.io.validation import check_box, check_frame  # noqa: E402
 
 TRACK_EXAMPLES = int(os.environ.get("JAXSTAPLE_FUZZ_EXAMPLES", "8"))
 CHECK_EXAMPLES = max(200, 25 * TRACK_EXAMPLES)
@@ -80,7 +80,7 @@ def _quiet():
 # invariants
 
 
-# Two defects this fuzzer found were fixed in jaxstaple/tracker.py (and its twin): the tracked size had no
+# Two defects this fuzzer found were fixed in jaxstaple/core/tracker.py (and its twin): the tracked size had no
 # 1-px floor (a 1-px box shrunk by the scale bounds came back with w = 0), and init kept a centre outside
 # the frame (a box straddling a border by a sliver left the frame on a blank frame).
 # test_thin_box_keeps_at_least_one_pixel and test_sliver_box_stays_on_a_blank_frame keep them fixed.

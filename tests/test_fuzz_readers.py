@@ -24,13 +24,10 @@ hypothesis = pytest.importorskip("hypothesis", reason="the fuzzers need hypothes
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st
 
-from jaxstaple import frames as frames_mod  # noqa: E402
-from jaxstaple.datasets import (
-    _io,  # noqa: E402
-    load_dataset,  # noqa: E402
-)
+from jaxstaple.datasets import _io, load_dataset
 from jaxstaple.datasets.sequence import Sequence  # noqa: E402
-from jaxstaple.eval import results  # noqa: E402
+from jaxstaple.io import frames as frames_mod  # noqa: E402
+from jaxstaple.scoring import results  # noqa: E402
 
 EXAMPLES = int(os.environ.get("JAXSTAPLE_FUZZ_EXAMPLES", "60"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,

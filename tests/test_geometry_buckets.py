@@ -9,8 +9,8 @@ import pytest
 
 import jaxstaple as js
 from jaxstaple import batch
-from jaxstaple.geometry import aspect_bucket, bucketed_geometry, exact_geometry, geometry_for
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.core.geometry import aspect_bucket, bucketed_geometry, exact_geometry, geometry_for
+from jaxstaple.io.synthetic import make_sequence
 
 SMALL = dict(fixed_area=64.0**2, geometry="bucketed")
 

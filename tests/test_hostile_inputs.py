@@ -26,9 +26,9 @@ import numpy as np
 import pytest
 from _hostile import Case, case_ids, run_case
 
-from jaxstaple import frames as frames_mod
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import results
+from jaxstaple.io import frames as frames_mod
+from jaxstaple.scoring import results
 
 AS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 ROOT_SKIP = "running as root: chmod does not stop root from reading (the simulated-permission rows cover it)"

@@ -26,13 +26,15 @@ from _hostile import Case, case_ids, run_case
 
 import jaxstaple
 from jaxstaple import configs
-from jaxstaple.batch import track_batch
-from jaxstaple.config import StapleConfig
+from jaxstaple.batch.scheduler import track_batch
+from jaxstaple.core.config import StapleConfig
 from jaxstaple.datasets import load_dataset
-from jaxstaple.errors import UserError
-from jaxstaple.eval import baselines, procs, results, runner
-from jaxstaple.eval import sweep as sw
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io.errors import UserError
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.run import baselines, procs
+from jaxstaple.run import evaluation as runner
+from jaxstaple.run import sweep as sw
+from jaxstaple.scoring import results
 
 SEQS = (("s1", 5, 0), ("s2", 4, 1))
 FRAME_HW = (64, 80)

@@ -28,9 +28,9 @@ from _hostile import Case, case_ids, run_case
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import export as export_mod
-from jaxstaple.eval import plots, report, results
-from jaxstaple.eval.export import TARGETS, export_results
+from jaxstaple.scoring import export as export_mod
+from jaxstaple.scoring import plots, report, results
+from jaxstaple.scoring.export import TARGETS, export_results
 
 
 @pytest.fixture(autouse=True)
@@ -606,7 +606,7 @@ def test_lock_file_on_a_full_disk_is_named(tmp_path, monkeypatch):
 
 def test_staged_file_on_a_full_disk_names_the_target(tmp_path, monkeypatch):
     """Case 19: a StagedFile whose flush hits a full disk names the file asked for; the old one stays."""
-    from jaxstaple.staging import StagedFile
+    from jaxstaple.io.staging import StagedFile
     target = tmp_path / "boxes.txt"
     target.write_text("old\n")
     staged = StagedFile(target, "--out")
@@ -661,7 +661,7 @@ def test_done_needs_both_files_and_the_box_file_comes_last(tmp_path, monkeypatch
 def test_eval_resume_redoes_boxes_without_times(tmp_path):
     """Case 10 as eval sees it: its list of sequences to run (`is_done`) holds the one whose box file
     eval did not write (no compile: the list is checked, not run)."""
-    from jaxstaple.eval import runner
+    from jaxstaple.run import evaluation as runner
     ctx = tree(tmp_path, trackers=("staple",))
     (ctx["out"] / "staple" / "times" / "beta_time.txt").unlink()
     assert "results.is_done(out, spec.name, s)" in pathlib.Path(runner.__file__).read_text()

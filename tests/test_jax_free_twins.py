@@ -30,16 +30,17 @@ _SCRIPT = textwrap.dedent('''
     print("imported", len(names), "twin modules")
 
     try:   # the hook works: the JAX side cannot be imported
-        importlib.import_module("jaxstaple.tracker")
+        importlib.import_module("jaxstaple.core.tracker")
     except ModuleNotFoundError:
         pass
     else:
-        raise SystemExit("jaxstaple.tracker imported although jax is hidden")
+        raise SystemExit("jaxstaple.core.tracker imported although jax is hidden")
 
     import numpy as np
-    from jaxstaple import configs, synthetic
-    from jaxstaple.features.color_names_table import fallback_table
-    from jaxstaple.geometry import fixed_geometry
+    from jaxstaple import configs
+    from jaxstaple.io import synthetic
+    from jaxstaple.core.features.color_names_table import fallback_table
+    from jaxstaple.core.geometry import fixed_geometry
     from jaxstaple.reference import dcf, tracker
 
     # a tiny twin computation: a correlation filter finds the shift it was trained for

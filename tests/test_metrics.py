@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from jaxstaple.eval import metrics
+from jaxstaple.scoring import metrics
 
 # ----------------------------------------------------------------------------- brute force
 

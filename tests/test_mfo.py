@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxstaple import mfo, schedules
+from jaxstaple.core import mfo, schedules
 from jaxstaple.reference import mfo as rmfo
 
 LOWER = np.zeros(2, np.float32)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
-from jaxstaple.eval import metrics
-from jaxstaple.synthetic import make_crossing
+from jaxstaple.io.synthetic import make_crossing
+from jaxstaple.scoring import metrics
 
 SMALL = dict(fixed_area=64.0**2)
 

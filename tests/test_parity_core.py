@@ -23,8 +23,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxstaple import configs, synthetic, tracker
-from jaxstaple.geometry import fixed_geometry
+from jaxstaple import configs
+from jaxstaple.core import tracker
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.io import synthetic
 from jaxstaple.reference import dcf as rdcf
 from jaxstaple.reference import scale as rscale
 from jaxstaple.reference import tracker as rtracker
@@ -393,7 +395,7 @@ def test_case_table_covers_every_public_function():
 def test_scale_sample_sizes_on_the_scale_lattice(impl):
     """The scale sample whose relative factor cancels the current scale factor is the crop of the current
     target size, at every scale factor the tracker can reach (scale_step ** integer)."""
-    module = importlib.import_module("jaxstaple.scale" if impl == "jax" else "jaxstaple.reference.scale")
+    module = importlib.import_module("jaxstaple.core.scale" if impl == "jax" else "jaxstaple.reference.scale")
     cast = jnp.asarray if impl == "jax" else np.asarray
     frame = cast(_frame(np.random.default_rng(2), 40, 50))
     center, base = cast(np.array([19.5, 24.5], F32)), cast(np.array([30.0, 24.0], F32))

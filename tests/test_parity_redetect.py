@@ -1,7 +1,8 @@
 """MFO re-detection in JAX (float32) against its NumPy twins (float64): template features, the dense
 cosine fitness map, the moth lookup, the region geometry, template extraction, one whole MFO search
 with injected draws, and the paper's tracker (`configs.ours`) end to end with the twin fed the very
-draws JAX makes (the twin's `draw_fn` argument returning `jaxstaple.tracker.mfo_draws`): once as configured, once with the issue-8
+draws JAX makes (the twin's `draw_fn` argument returning `jaxstaple.core.tracker.mfo_draws`): once as configured,
+once with the issue-8
 acceptance rules (verification at the candidate, a minimum unreliable run, the reliable-motion prior)
 and two constant frames.
 
@@ -37,13 +38,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxstaple import configs, mfo, redetect, synthetic, tracker
-from jaxstaple.features.color_names_table import fallback_table
-from jaxstaple.geometry import fixed_geometry
+from jaxstaple import configs
+from jaxstaple.core import mfo, redetect, tracker
+from jaxstaple.core.features.color_names_table import fallback_table
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.core.schedules import MFOParams
+from jaxstaple.io import synthetic
 from jaxstaple.reference import redetect as rredetect
 from jaxstaple.reference import tracker as rtracker
 from jaxstaple.reference.features import template as rtemplate
-from jaxstaple.schedules import MFOParams
 
 F32 = np.float32
 CELL = 4
@@ -218,7 +221,7 @@ def test_case_table_covers_every_public_function():
 
 def test_template_channel_counts():
     """The paper's 31 FHOG + 10 Color Names + 1 grey, the FHOG-only 31, and both twins' maps that wide."""
-    from jaxstaple.features import channels
+    from jaxstaple.core.features import channels
     assert channels.num_template_channels("cn_grey_hog") == 42
     assert channels.num_template_channels("hog") == 31
     with pytest.raises(ValueError, match="template kind"):

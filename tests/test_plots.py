@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from _fixtures import run_python
 
-from jaxstaple.errors import UserError
-from jaxstaple.eval import plots
-from jaxstaple.eval.metrics import PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
+from jaxstaple.io.errors import UserError
+from jaxstaple.scoring import plots
+from jaxstaple.scoring.metrics import PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
 
 TRACKERS = ("ours", "staple", "opencv_csrt", "opencv_kcf")
 
@@ -94,7 +94,7 @@ def test_tracker_colour_is_the_same_in_another_process(tmp_path):
     available) and reports whether pyplot got imported (it must not: no global figure state)."""
     names = ["ours", "my_tracker", "SiamFC", "x"]
     code = ("import json, sys\n"
-            "from jaxstaple.eval import plots\n"
+            "from jaxstaple.scoring import plots\n"
             f"names = {names!r}\n"
             "print(json.dumps([plots.tracker_colour(n) for n in names]))\n"
             f"plots.success_plot({str(tmp_path / 's.png')!r}, [('ours', [1.0] * 11 + [0.0] * 10)])\n"
@@ -258,7 +258,7 @@ def test_without_matplotlib_installed_the_fallback_draws(tmp_path):
     the default backend is OpenCV and the PNG is still written."""
     code = ("import sys\n"
             "sys.modules['matplotlib'] = None   # import matplotlib -> ImportError\n"
-            "from jaxstaple.eval import plots\n"
+            "from jaxstaple.scoring import plots\n"
             "assert plots.plot_backend() == 'opencv'\n"
             f"print(plots.success_plot({str(tmp_path / 's.png')!r}, [('ours', [1.0] * 11 + [0.0] * 10)], "
             "dataset='UAV123'))\n")

@@ -9,9 +9,11 @@ import jax
 import numpy as np
 import pytest
 
-from jaxstaple import configs, synthetic, tracker
-from jaxstaple.features.color_names_table import fallback_table
-from jaxstaple.geometry import fixed_geometry
+from jaxstaple import configs
+from jaxstaple.core import tracker
+from jaxstaple.core.features.color_names_table import fallback_table
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.io import synthetic
 
 F32 = np.float32
 

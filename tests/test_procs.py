@@ -1,4 +1,4 @@
-"""`jaxstaple eval --procs N` (jaxstaple.eval.procs): worker processes pinned to their own cores give
+"""`jaxstaple eval --procs N` (jaxstaple.run.procs): worker processes pinned to their own cores give
 the same result files as one process, resume and isolate bad sequences the same way, and a killed
 worker, a failing worker or Ctrl-C stops every worker with one line, keeping what was finished.
 
@@ -25,8 +25,10 @@ import pytest
 from test_runner import GOOD, KILL, SMALL, B, make_tree, run_cli
 
 from jaxstaple.datasets import load_dataset
-from jaxstaple.errors import UserError, one_line
-from jaxstaple.eval import procs, results, runner
+from jaxstaple.io.errors import UserError, one_line
+from jaxstaple.run import evaluation as runner
+from jaxstaple.run import procs
+from jaxstaple.scoring import results
 
 # Each sequence runs alone in a lane of the same compiled program (same config, geometry, canvas and
 # B) in either mode, so the boxes are expected to be bit-identical (they are, here and on the dev
@@ -189,14 +191,15 @@ def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cac
 CTRL_C_SCRIPT = textwrap.dedent("""
     import functools, signal, sys
     import jax
-    from jaxstaple.eval import runner
+    from jaxstaple import cli
+    from jaxstaple.run import evaluation as runner
     if __name__ == "__main__":
         # as on a terminal: a shell's background job (pytest ... &) starts with SIGINT ignored
         signal.signal(signal.SIGINT, signal.default_int_handler)
         jax.config.update("jax_compilation_cache_dir", {cache!r})
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         runner.evaluate = functools.partial(runner.evaluate, config_overrides={small!r})
-        sys.exit(runner.eval_main([{root!r}, "--out", {out!r}, "--procs", "2", "--batch-size", "{b}",
+        sys.exit(cli.eval_main([{root!r}, "--out", {out!r}, "--procs", "2", "--batch-size", "{b}",
                                    "--no-progress"]))
 """)
 
@@ -253,7 +256,7 @@ def test_parse_procs():
     assert runner.parse_procs(1) == 1 and runner.parse_procs("3") == 3
     assert runner.parse_procs("auto") == runner.parse_procs(" AUTO ") == len(procs.usable_cores()) >= 1
     for bad in (0, True, 2.0, None, "", "auto2"):
-        with pytest.raises(runner.UsageError):
+        with pytest.raises(UserError):
             runner.parse_procs(bad)
 
 

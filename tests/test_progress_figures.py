@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
-import jaxstaple.progress as progress
+import jaxstaple.io.progress as progress
 from jaxstaple import cli
-from jaxstaple.progress import SequenceProgress
+from jaxstaple.io.progress import SequenceProgress
 
 
 class Clock:
@@ -87,7 +87,7 @@ def test_report_speed_definitions(tmp_path):
     """FPS: frames / summed time by default, got10k's mean(1/t) under --protocol got10k, each named."""
     from test_protocols import HAND_GT, HAND_PRED, write_results, write_tree
 
-    from jaxstaple.eval.report import build_report
+    from jaxstaple.scoring.report import build_report
     root = write_tree(tmp_path / "data", {"clip": HAND_GT})
     times = np.array([0.1, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01])
     write_results(tmp_path / "out", root, {"clip": HAND_PRED}, seconds={"clip": times})

@@ -13,9 +13,9 @@ import pytest
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.errors import UserError
-from jaxstaple.eval import export, protocols, results
-from jaxstaple.eval.report import build_report
+from jaxstaple.io.errors import UserError
+from jaxstaple.scoring import export, protocols, results
+from jaxstaple.scoring.report import build_report
 
 W, H = 64, 48          # frame size of every synthetic tree here (got10k clips to it)
 
@@ -92,7 +92,7 @@ def test_hand_computed_case(hand_tree, protocol):
 
 @pytest.mark.parametrize("protocol", sorted(HAND))
 def test_hand_computed_case_through_the_library(protocol):
-    from jaxstaple.eval import evaluate_boxes
+    from jaxstaple.scoring import evaluate_boxes
     shift = np.array([1.0, 1.0, 0.0, 0.0])                 # 1-based -> 0-based, as the loaders do
     s = evaluate_boxes(np.array(HAND_PRED) - shift, np.array(HAND_GT) - shift, protocol, one_based=True)
     # no file in between: the hand values up to float rounding of the curve means
@@ -314,7 +314,7 @@ def test_got10k_protocol_equals_the_toolkit(tmp_path):
 def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
     root, out, _ = random_tree
     seen = {}
-    import jaxstaple.eval.report as report_mod
+    import jaxstaple.scoring.report as report_mod
     real = report_mod.success_plot
 
     def spy(path, curves, *args, **kw):
@@ -340,7 +340,7 @@ def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
 
 
 def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkeypatch):
-    import jaxstaple.eval.report as report_mod
+    import jaxstaple.scoring.report as report_mod
     seen = {}
     real = report_mod.success_plot
 
@@ -379,7 +379,7 @@ def test_cli_protocol_flag_and_errors(hand_tree, capsys, monkeypatch):
     with pytest.raises(UserError, match="unknown scoring protocol 'nope'"):
         build_report(out, root, protocol="nope")
     # eval refuses an unknown protocol before any work, and hands --protocol to the run's report
-    import jaxstaple.eval.runner as runner
+    import jaxstaple.run.evaluation as runner
     with pytest.raises(UserError, match="unknown scoring protocol 'bogus'"):
         runner.evaluate(root, out=out / "e", protocol="bogus")
     assert not (out / "e").exists()

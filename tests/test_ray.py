@@ -1,4 +1,4 @@
-"""`jaxstaple eval --engine ray` (jaxstaple.eval.ray_engine) on a local Ray cluster started here (2 CPUs):
+"""`jaxstaple eval --engine ray` (jaxstaple.run.ray_engine) on a local Ray cluster started here (2 CPUs):
 the result files equal a local run's (and a `sweep` on Ray writes a local sweep's), a worker killed
 mid-sequence has its sequence redone, a driver killed with SIGKILL takes its actors with it and a
 rerun resumes, Ctrl-C kills the actors and keeps what was finished, and unusable engine arguments
@@ -26,7 +26,10 @@ import pytest
 from _fixtures import GOOD, KILL, make_tree, wait_until
 
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import ray_engine, results, runner
+from jaxstaple.io.errors import UserError
+from jaxstaple.run import evaluation as runner
+from jaxstaple.run import ray_engine
+from jaxstaple.scoring import results
 
 try:
     import ray
@@ -150,7 +153,7 @@ def test_ray_writes_what_local_writes(cluster, tree, local, tmp_path):
 
 @needs_ray
 def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cache, tmp_path):
-    from jaxstaple.eval import sweep as sw
+    from jaxstaple.run import sweep as sw
     settings, names = {"learning_rate_cf": [0.01, 0.05]}, sorted(s[0] for s in GOOD)
 
     def run(engine, **kwargs):
@@ -183,8 +186,8 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path, mon
     import dataclasses
 
     from jaxstaple import configs
-    from jaxstaple.frames import first_frame_sizes
-    from jaxstaple.progress import SequenceProgress
+    from jaxstaple.io.frames import first_frame_sizes
+    from jaxstaple.io.progress import SequenceProgress
 
     marker = tmp_path / "k3-killed"
     monkeypatch.setenv(ray_engine._TEST_EXIT_ENV, f"k3:{marker}")     # os._exit on k3's 3rd frame, once
@@ -217,11 +220,12 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path, mon
 
 DRIVER_SCRIPT = textwrap.dedent("""
     import functools, signal, sys
-    from jaxstaple.eval import runner
+    from jaxstaple import cli
+    from jaxstaple.run import evaluation as runner
     if __name__ == "__main__":
         signal.signal(signal.SIGINT, signal.default_int_handler)     # as on a terminal
         runner.evaluate = functools.partial(runner.evaluate, config_overrides={small!r})
-        sys.exit(runner.eval_main([{root!r}, "--out", {out!r}, "--batch-size", "{b}", "--no-progress",
+        sys.exit(cli.eval_main([{root!r}, "--out", {out!r}, "--batch-size", "{b}", "--no-progress",
                                    "--engine", "ray", "--address", {address!r}]))
 """)
 
@@ -289,12 +293,12 @@ def test_ctrl_c_kills_the_actors_and_keeps_what_was_finished(cluster, tree, loca
 # ----------------------------------------------------------------------------- arguments
 
 def test_unusable_engine_arguments_are_one_line(tree, tmp_path, monkeypatch):
-    with pytest.raises(runner.UsageError, match="engine must be 'local' or 'ray', got 'spark'"):
+    with pytest.raises(UserError, match="engine must be 'local' or 'ray', got 'spark'"):
         evaluate(tree, tmp_path / "o", engine="spark")
-    with pytest.raises(runner.UsageError, match="needs engine 'ray'"):
+    with pytest.raises(UserError, match="needs engine 'ray'"):
         evaluate(tree, tmp_path / "o", address="head:6379")
     monkeypatch.setattr(ray_engine, "ray_available", lambda: False)
-    with pytest.raises(runner.UsageError) as info:
+    with pytest.raises(UserError) as info:
         evaluate(tree, tmp_path / "o", engine="ray")
     assert str(info.value) == "engine 'ray' needs the ray extra: pip install 'jaxstaple[ray]'"
     assert not (tmp_path / "o").exists()                     # refused before any work

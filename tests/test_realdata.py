@@ -6,7 +6,7 @@ import pytest
 
 import jaxstaple as js
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import metrics
+from jaxstaple.scoring import metrics
 
 # measured precision@20 with configs.staple() (docs/results.md): ball1 1.00, building5 0.99,
 # DragonBaby 0.86. Floors leave room for float/XLA differences across machines (a few frames), but a

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
-from jaxstaple import mfo, redetect
-from jaxstaple.eval import metrics
-from jaxstaple.schedules import MFOParams
-from jaxstaple.synthetic import make_sequence
-from jaxstaple.tracker import template_ano_rate
+from jaxstaple.core import mfo, redetect
+from jaxstaple.core.schedules import MFOParams
+from jaxstaple.core.tracker import template_ano_rate
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.scoring import metrics
 
 SMALL = dict(fixed_area=64.0**2, template_cells=6, geometry="fixed")   # one program for both boxes
 
@@ -116,9 +116,9 @@ def test_ours_step_compiles_once_and_vmaps(ours_config, occlusion_sequence):
 
 
 def test_redetect_phase_jit_equals_eager(ours_config, occlusion_sequence):
-    from jaxstaple import tracker as core
     from jaxstaple.api import color_table_for
-    from jaxstaple.geometry import fixed_geometry
+    from jaxstaple.core import tracker as core
+    from jaxstaple.core.geometry import fixed_geometry
     seq = occlusion_sequence
     geo = fixed_geometry(ours_config)
     table, _ = color_table_for(ours_config)

@@ -14,10 +14,12 @@ import cv2
 import numpy as np
 import pytest
 
-from jaxstaple import cli, frames
+from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import results, runner
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io import frames
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.run import evaluation as runner
+from jaxstaple.scoring import results
 
 SMALL = {"fixed_area": 64.0**2}          # 16x16 cells: the batched program compiles in seconds
 FRAME_HW, TARGET_HW = (96, 128), (20, 16)
@@ -220,7 +222,7 @@ def test_track_interrupted_renames_what_it_has_into_place(clip, tmp_path, capsys
 def test_track_on_a_full_disk_is_one_line_and_keeps_out(clip, tmp_path, capsys, monkeypatch):
     """A full disk (ENOSPC while writing) ends in one line naming the file; --out keeps its contents."""
     folder, box = clip
-    from jaxstaple import staging
+    from jaxstaple.io import staging
 
     class Full:
         def __init__(self, path):

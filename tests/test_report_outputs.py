@@ -11,8 +11,9 @@ from _fixtures import report_csv_rows, report_tree, write_folder_sequence, write
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import runner
-from jaxstaple.eval.report import build_report, format_latex, ranked
+from jaxstaple.run import baselines
+from jaxstaple.run import evaluation as runner
+from jaxstaple.scoring.report import build_report, format_latex, ranked
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +99,7 @@ def test_eval_report_keeps_earlier_trackers(tmp_path):
     seqs, _ = load_dataset(root)
     for s in seqs:                         # an earlier run's results
         write_gt_result(out, "earlier", s)
-    if runner.opencv_factory("mil") is None:
+    if baselines.opencv_factory("mil") is None:
         pytest.skip("this cv2 has no TrackerMIL (the run needs some tracker that compiles nothing)")
     summary = runner.evaluate(root, trackers=("opencv_mil",), out=out, progress=False)
     assert summary["trackers"]["opencv_mil"]["done"] == ["alpha", "beta"]

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from jaxstaple.datasets import Sequence, load_dataset
-from jaxstaple.eval import metrics, results
-from jaxstaple.eval.plots import Curve, tracker_colour
-from jaxstaple.eval.report import build_report, format_table, report_main
+from jaxstaple.scoring import metrics, results
+from jaxstaple.scoring.plots import Curve, tracker_colour
+from jaxstaple.scoring.report import build_report, format_table, report_main
 
 
 def seq_of(name="s", n=4, one_based=True) -> Sequence:

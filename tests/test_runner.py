@@ -1,4 +1,4 @@
-"""`jaxstaple eval` (jaxstaple.eval.runner) on tiny synthetic fixture trees in the `folder` layout:
+"""`jaxstaple eval` (jaxstaple.run.evaluation) on tiny synthetic fixture trees in the `folder` layout:
 results written per sequence in the dataset's convention, reruns skip finished sequences, a run
 killed with SIGKILL loses nothing it finished, bad input fails alone, unusable arguments exit 2."""
 from __future__ import annotations
@@ -19,11 +19,13 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
-from jaxstaple import batch, configs
+from jaxstaple import batch, cli, configs
 from jaxstaple.datasets import load_dataset
-from jaxstaple.eval import results, runner
-from jaxstaple.progress import SequenceProgress
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io.progress import SequenceProgress
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.run import baselines
+from jaxstaple.run import evaluation as runner
+from jaxstaple.scoring import results
 
 B = 2
 SMALL = {"fixed_area": 64.0**2}        # 16x16 cells: the batched program compiles in seconds
@@ -65,8 +67,8 @@ def make_tree(root: pathlib.Path, specs, *, bad: bool = False) -> pathlib.Path:
 
 KILL_SCRIPT = textwrap.dedent("""
     import sys, time
-    from jaxstaple import frames
-    from jaxstaple.eval import runner
+    from jaxstaple.io import frames
+    from jaxstaple.run import evaluation as runner
     decode = frames.decode_frame
     def slow_decode(*args, **kwargs):    # slow frames down so the kill lands while lanes are still running
         time.sleep(0.03)
@@ -216,7 +218,7 @@ def test_killed_run_loses_nothing(killed_run):
 def run_cli(argv):
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = runner.eval_main(argv)
+        code = cli.eval_main(argv)
     return code, out.getvalue(), err.getvalue()
 
 
@@ -236,7 +238,7 @@ def test_unusable_arguments_exit_2_with_one_line(tree, tmp_path, argv, words):
 
 
 def test_missing_opencv_tracker_is_one_line(tree, tmp_path):
-    if runner.opencv_factory("csrt") is not None:
+    if baselines.opencv_factory("csrt") is not None:
         pytest.skip("this cv2 has CSRT (opencv-contrib installed)")
     code, _, err = run_cli([str(tree), "--out", str(tmp_path / "o"), "--trackers", "staple,opencv_csrt"])
     assert code == 2 and err.count("\n") == 1
@@ -245,7 +247,7 @@ def test_missing_opencv_tracker_is_one_line(tree, tmp_path):
 
 def test_opencv_baseline_through_the_cli(tree, tmp_path):
     """An OpenCV tracker this cv2 has (MIL is in the main modules) runs per sequence, same layout."""
-    if runner.opencv_factory("mil") is None:
+    if baselines.opencv_factory("mil") is None:
         pytest.skip("this cv2 has no TrackerMIL")
     out = tmp_path / "o"
     code, stdout, err = run_cli([str(tree), "--out", str(out), "--trackers", "opencv_mil",

@@ -1,4 +1,4 @@
-"""`jaxstaple sweep` (jaxstaple.eval.sweep): a grid of traced numbers as lanes of one compiled program.
+"""`jaxstaple sweep` (jaxstaple.run.sweep): a grid of traced numbers as lanes of one compiled program.
 
 On a tiny synthetic tree in the `folder` layout with a small config (fixed 48 x 48 patch): the grid's
 folder names, one-line errors for fields that cannot be swept, ONE trace for a 4-point grid, result
@@ -20,10 +20,11 @@ import numpy as np
 import pytest
 
 from jaxstaple import cli
-from jaxstaple.errors import UserError
-from jaxstaple.eval import results, runner
-from jaxstaple.eval import sweep as sw
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.io.errors import UserError
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.run import evaluation as runner
+from jaxstaple.run import sweep as sw
+from jaxstaple.scoring import results
 
 SMALL = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}   # a program no other test module compiles
 SETTINGS = {"learning_rate_cf": [0.01, 0.05], "merge_factor": [0.2, 0.45]}

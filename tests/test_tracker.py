@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
-from jaxstaple import dcf, scale
-from jaxstaple.eval import metrics
-from jaxstaple.features import histogram
-from jaxstaple.geometry import fixed_geometry
-from jaxstaple.synthetic import make_sequence
+from jaxstaple.core import dcf, scale
+from jaxstaple.core.features import histogram
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.scoring import metrics
 
 SMALL = dict(fixed_area=64.0**2)
 

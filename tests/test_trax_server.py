@@ -15,7 +15,7 @@ from trax.client import Client  # noqa: E402
 from trax.image import FileImage, ImageChannel, MemoryImage  # noqa: E402
 from trax.region import Polygon, Rectangle  # noqa: E402
 
-from jaxstaple.synthetic import make_sequence  # noqa: E402
+from jaxstaple.io.synthetic import make_sequence  # noqa: E402
 
 ARGS = ["--tracker", "staple", "--set", "fixed_area=4096"]
 

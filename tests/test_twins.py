@@ -17,19 +17,19 @@ import jaxstaple
 
 # (JAX module, NumPy twin) for every twinned module of the package.
 TWINS = [
-    ("jaxstaple.subwindow", "jaxstaple.reference.subwindow"),
-    ("jaxstaple.dcf", "jaxstaple.reference.dcf"),
-    ("jaxstaple.scale", "jaxstaple.reference.scale"),
-    ("jaxstaple.tracker", "jaxstaple.reference.tracker"),
-    ("jaxstaple.features.histogram", "jaxstaple.reference.features.histogram"),
-    ("jaxstaple.features.translation", "jaxstaple.reference.features.translation"),
-    ("jaxstaple.features.fhog", "jaxstaple.reference.features.fhog"),
-    ("jaxstaple.features.color_names", "jaxstaple.reference.features.color_names"),
-    ("jaxstaple.features.template", "jaxstaple.reference.features.template"),
-    ("jaxstaple.redetect", "jaxstaple.reference.redetect"),
-    ("jaxstaple.confidence", "jaxstaple.reference.confidence"),
-    ("jaxstaple.fusion", "jaxstaple.reference.fusion"),
-    ("jaxstaple.mfo", "jaxstaple.reference.mfo"),
+    ("jaxstaple.core.subwindow", "jaxstaple.reference.subwindow"),
+    ("jaxstaple.core.dcf", "jaxstaple.reference.dcf"),
+    ("jaxstaple.core.scale", "jaxstaple.reference.scale"),
+    ("jaxstaple.core.tracker", "jaxstaple.reference.tracker"),
+    ("jaxstaple.core.features.histogram", "jaxstaple.reference.features.histogram"),
+    ("jaxstaple.core.features.translation", "jaxstaple.reference.features.translation"),
+    ("jaxstaple.core.features.fhog", "jaxstaple.reference.features.fhog"),
+    ("jaxstaple.core.features.color_names", "jaxstaple.reference.features.color_names"),
+    ("jaxstaple.core.features.template", "jaxstaple.reference.features.template"),
+    ("jaxstaple.core.redetect", "jaxstaple.reference.redetect"),
+    ("jaxstaple.core.confidence", "jaxstaple.reference.confidence"),
+    ("jaxstaple.core.fusion", "jaxstaple.reference.fusion"),
+    ("jaxstaple.core.mfo", "jaxstaple.reference.mfo"),
 ]
 _IDS = [jax_name.removeprefix("jaxstaple.") for jax_name, _ in TWINS]
 
@@ -69,7 +69,7 @@ def test_same_signatures(jax_name, ref_name):
     jax_module, ref_module = importlib.import_module(jax_name), importlib.import_module(ref_name)
     for name in jax_module.__all__:
         jax_obj, ref_obj = getattr(jax_module, name), getattr(ref_module, name)
-        if jax_obj is ref_obj:   # shared static helper (e.g. MFOParams from jaxstaple.schedules)
+        if jax_obj is ref_obj:   # shared static helper (e.g. MFOParams from jaxstaple.core.schedules)
             continue
         if _is_namedtuple(jax_obj):
             assert _is_namedtuple(ref_obj), f"{ref_name}.{name} is not a NamedTuple"
@@ -88,7 +88,7 @@ def test_public_functions_are_in_all(pair):
     """A public function or class defined in a twinned module (either side) but absent from its `__all__`
     would have no twin and no signature check. Host-only helpers with no twin are private or live in a
     module of their own that is not twinned (e.g. the Color Names table loader,
-    `jaxstaple.features.color_names_table`)."""
+    `jaxstaple.core.features.color_names_table`)."""
     for name in pair:
         module = importlib.import_module(name)
         undeclared = [attr for attr, obj in vars(module).items()

@@ -14,10 +14,10 @@ import pytest
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.errors import UserError
-from jaxstaple.eval import results, viewer
-from jaxstaple.eval.plots import assign_colours, tracker_colour
-from jaxstaple.render import GT_RGB, TRACKER_RGB, Renderer, draw_box, draw_gt_box
+from jaxstaple.io.errors import UserError
+from jaxstaple.io.render import GT_RGB, TRACKER_RGB, Renderer, draw_box, draw_gt_box
+from jaxstaple.scoring import results, viewer
+from jaxstaple.scoring.plots import assign_colours, tracker_colour
 
 FRAME_HW = (180, 240)
 NUM_FRAMES = 12

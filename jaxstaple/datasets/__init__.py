@@ -6,10 +6,11 @@ uavdark135, uavdt, dtb70, otb, vot, got10k, lasot, lasot_test, lasot_ext, tracki
 Auto-detection refuses a tree that several layouts match (`detect_candidates`, `AmbiguousFormat`). Boxes come out 0-based (docs/conventions.md); `to_dataset_convention` converts back to a
 dataset's own convention for result files. Layouts and limits: docs/evaluation.md.
 """
-from .sequence import (DatasetError, Failure, Sequence, from_dataset_convention,  # noqa: F401
-                       to_dataset_convention)
-from .registry import (AmbiguousFormat, DatasetFormat, LoadOptions, detect_candidates,  # noqa: F401
-                       detect_format, format_names, get_format, load_dataset, register_format)
+from .sequence import DatasetError, Failure, Sequence, from_dataset_convention, to_dataset_convention  # noqa: F401
+from .registry import (  # noqa: F401
+    AmbiguousFormat, DatasetFormat, LoadOptions, detect_candidates, detect_format, format_names, get_format, load_dataset,
+    register_format
+)
 from ._benchmarks import withheld_ground_truth  # noqa: F401
 
 # Registration order is the auto-detection order: native layouts with unmistakable folder names

@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import json
 
-from ._io import list_frames, normalise_attribute, pair_in_order, read_boxes_xywh, read_text
+from ..io.listing import list_frames
+from ._io import normalise_attribute, pair_in_order, read_boxes_xywh, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
 

@@ -26,10 +26,10 @@ from __future__ import annotations
 import pathlib
 import re
 
+from ..io.listing import list_frames
 from ._io import (
     discover_range_files,
     frame_number,
-    list_frames,
     read_attribute_file,
     read_boxes_xywh,
     read_text,

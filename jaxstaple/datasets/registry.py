@@ -10,7 +10,7 @@ import os
 import pathlib
 import warnings
 
-from ..errors import describe_os_error
+from ..io.errors import describe_os_error
 from ._io import read_attribute_table, read_ranges
 from .sequence import DatasetError, Failure, Sequence, check_sequence_name
 

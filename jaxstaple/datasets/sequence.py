@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import UserError
+from ..io.errors import DatasetError, UserError  # noqa: F401 (DatasetError: the datasets' error, defined with the others)
 
 __all__ = [
     "Sequence",
@@ -22,10 +22,6 @@ __all__ = [
     "from_dataset_convention",
     "check_sequence_name",
 ]
-
-
-class DatasetError(UserError):
-    """Bad dataset input (missing or unparseable file, frame/box mismatch); the message names the file."""
 
 
 def is_path_component(text: str) -> bool:

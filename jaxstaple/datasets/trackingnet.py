@@ -17,8 +17,9 @@ from __future__ import annotations
 import pathlib
 import re
 
+from ..io.listing import list_frames
 from ._benchmarks import pair_frames
-from ._io import list_frames, read_boxes_xywh
+from ._io import read_boxes_xywh
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
 

@@ -106,8 +106,8 @@ class Got10kTracker(_Base or _FallbackBase):
     def init(self, image, box):
         """Start on `image` (PIL or RGB array) at `box` (x, y, w, h) in the dataset's convention."""
         from ..api import make_tracker
-        from ..geometry import geometry_for
-        from ..validation import check_box
+        from ..core.geometry import geometry_for
+        from ..io.validation import check_box
         rgb = _rgb(image)
         b = np.asarray(box, dtype=np.float64).reshape(-1)
         if b.shape != (4,):

@@ -75,8 +75,8 @@ class JaxstapleTraxTracker:
 
     def initialize(self, rgb: np.ndarray, box) -> np.ndarray:
         from ..api import make_tracker
-        from ..geometry import geometry_for
-        from ..validation import check_box
+        from ..core.geometry import geometry_for
+        from ..io.validation import check_box
         b = check_box(np.asarray(box, dtype=np.float64), rgb.shape[:2])
         self._tracker = make_tracker(self.config, geometry_for(self.config, b, rgb.shape[:2]))
         self._state = self._tracker.init(rgb, b)

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.confidence` (float64, readable): Fmax, APCE, reliability R (method.md §2)."""
+"""NumPy twin of `jaxstaple.core.confidence` (float64, readable): Fmax, APCE, reliability R (method.md §2)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.dcf` (float64, readable): Staple's correlation filter, one denominator summed
+"""NumPy twin of `jaxstaple.core.dcf` (float64, readable): Staple's correlation filter, one denominator summed
 over the channels.
 
 Written with full complex `np.fft.fft2` / `ifft2`. The JAX module stores rfft2 half-spectra

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.fusion` (float64, readable): adaptive CF / PWP fusion (method.md §3)."""
+"""NumPy twin of `jaxstaple.core.fusion` (float64, readable): adaptive CF / PWP fusion (method.md §3)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,10 +1,10 @@
-"""NumPy twin of `jaxstaple.mfo`: moth-flame optimisation, float64, plain loops (method.md §4.1).
+"""NumPy twin of `jaxstaple.core.mfo`: moth-flame optimisation, float64, plain loops (method.md §4.1).
 
 Same algorithm, names and signatures as the JAX module (whose docstring holds the contract):
 iteration k = 1..K moves moth i around flame j = min(i, nf(k) - 1) with D = |F_j - M_i|,
 M_i <- D exp(b tau) cos(2 pi tau) + F_j, tau = (lo_k - 1) u + 1, clips, evaluates, and merges
 into the flames (previous flames first, stable descending sort, keep N). Only the flame-count
-and standard-tau schedules (and MFOParams) are shared, from `jaxstaple.schedules`.
+and standard-tau schedules (and MFOParams) are shared, from `jaxstaple.core.schedules`.
 
 `fitness_fn` is a plain Python callable float64[D] -> float, applied moth by moth. The `draw_*`
 wrappers take a `numpy.random.Generator` (or a seed) as `key`; they do not reproduce JAX's
@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxstaple.schedules import MFOParams, flame_counts, standard_tau_lower
+from ..core.schedules import MFOParams, flame_counts, standard_tau_lower
 
 __all__ = [
     "MFOParams",

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.redetect` (float64, readable): MFO re-detection over the template fitness map.
+"""NumPy twin of `jaxstaple.core.redetect` (float64, readable): MFO re-detection over the template fitness map.
 
 Same definitions as the JAX module (whose docstring holds the region geometry): the search region of
 `search_factor` target sizes around its centre is resampled to M = T * search_factor cells per axis

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.scale` (float64, readable): the DSST scale filter as Staple uses it.
+"""NumPy twin of `jaxstaple.core.scale` (float64, readable): the DSST scale filter as Staple uses it.
 
 Scale samples are (D, S) matrices: D features by S scales. The filter is stored, as on the JAX side,
 as rfft half-spectra over the scale axis (S // 2 + 1 bins); this twin computes full `np.fft.fft`

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.subwindow` (float64, readable): border-replicating bilinear crops.
+"""NumPy twin of `jaxstaple.core.subwindow` (float64, readable): border-replicating bilinear crops.
 
 Same definition as the JAX module (whose docstring holds it): output pixel j along an axis covers
 [center - size/2 + j f, center - size/2 + (j+1) f), f = size / num_out, split into `taps` equal parts;

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.tracker` (float64, readable): the tracker's `init` and `step` for one sequence.
+"""NumPy twin of `jaxstaple.core.tracker` (float64, readable): the tracker's `init` and `step` for one sequence.
 
 Same algorithm, names and signatures as the JAX module (whose docstring and field comments hold the
 contract), built from the other twins only. `_translation` (shared by `locate` and
@@ -39,7 +39,7 @@ are not mirrored: `redetect_phase` and `step` take them from their `draw_fn` arg
 (params: the config's MFOParams), where frame_key = `located.key[1]` (u32[2]) is the key the JAX side's
 `mfo_draws` splits into k_init, k_normal, k_iter = split(frame_key, 3) before calling
 mfo.draw_init_uniform / draw_init_normal / draw_uniform. To reproduce the JAX tracker, pass a draw_fn
-that returns JAX's `jaxstaple.tracker.mfo_draws(frame_key, params)` (the parity tests do). The default,
+that returns JAX's `jaxstaple.core.tracker.mfo_draws(frame_key, params)` (the parity tests do). The default,
 this module's `mfo_draws`, splits the frame key the same way and draws from NumPy generators seeded with
 the subkeys: a reproducible twin on its own, but not JAX's numbers.
 
@@ -59,10 +59,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxstaple.config import StapleConfig
-from jaxstaple.features.channels import num_template_channels
-from jaxstaple.schedules import MFOParams
-
+from ..core.config import StapleConfig
+from ..core.features.channels import num_template_channels
+from ..core.schedules import MFOParams
 from . import confidence, dcf, fusion, mfo, redetect, scale
 from .features import histogram
 from .features.translation import translation_features
@@ -276,7 +275,7 @@ def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, con
 
 
 def mfo_params(config) -> MFOParams:
-    """The static MFO sizes and tau flavour of a config (the shared `jaxstaple.schedules.MFOParams`; the
+    """The static MFO sizes and tau flavour of a config (the shared `jaxstaple.core.schedules.MFOParams`; the
     spiral constant b is passed to the search on its own, as on the JAX side)."""
     return MFOParams(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
 
@@ -296,7 +295,7 @@ def _check_color_table(config, color_table):
     """The Color Names table is needed by the 42-dim template only, i.e. only with re-detection on."""
     if config.needs_color_table and color_table is None:
         raise ValueError("template_kind 'cn_grey_hog' with redetection needs a Color Names table: pass "
-                         "color_table (jaxstaple.features.color_names_table.load_color_names(...).table)")
+                         "color_table (jaxstaple.core.features.color_names_table.load_color_names(...).table)")
 
 
 def target_sizes(config, geometry, base_target_hw, scale_factor, frame_hw, params=None) -> TargetSizes:

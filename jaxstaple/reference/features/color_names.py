@@ -1,13 +1,13 @@
-"""NumPy twin of `jaxstaple.features.color_names.color_names_map` (float64, readable).
+"""NumPy twin of `jaxstaple.core.features.color_names.color_names_map` (float64, readable).
 
 Only the per-pixel map is twinned; the table and its column names come from the jax-free loader
-`jaxstaple.features.color_names_table`, which both sides use.
+`jaxstaple.core.features.color_names_table`, which both sides use.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from jaxstaple.features.color_names_table import COLOR_NAMES
+from ...core.features.color_names_table import COLOR_NAMES
 
 __all__ = ["color_names_map"]
 

@@ -1,4 +1,4 @@
-"""NumPy twin of ``jaxstaple.features.fhog``: FHOG features (Dollar's ``fhog``), float64, readable.
+"""NumPy twin of ``jaxstaple.core.features.fhog``: FHOG features (Dollar's ``fhog``), float64, readable.
 
 Written directly from the algorithm, not from the JAX code: ``np.gradient`` for the derivatives,
 ``np.arctan2`` for the orientation, a loop over pixels adding each pixel's (up to) 2 orientation x

@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.features.histogram` (float64, readable): Staple's colour model.
+"""NumPy twin of `jaxstaple.core.features.histogram` (float64, readable): Staple's colour model.
 
 Same rules as the JAX module: channel bin floor(v n / 256) clipped to [0, n - 1], joint bin
 r + n g + n^2 b (or the first channel's bin alone for grey sequences); histograms normalised by the

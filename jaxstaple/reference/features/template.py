@@ -1,4 +1,4 @@
-"""NumPy twin of `jaxstaple.features.template` (float64, readable): the re-detection cell features of
+"""NumPy twin of `jaxstaple.core.features.template` (float64, readable): the re-detection cell features of
 method.md §4.2, per cell 31 FHOG + 10 Color Names (the 11 names without 'grey') + 1 grey intensity.
 
 Built from the other twins: `reference.features.fhog` for the 31 FHOG channels,
@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxstaple.features.channels import CN_GREY_HOG, FHOG_CHANNELS, HOG, num_template_channels
-
+from ...core.features.channels import CN_GREY_HOG, FHOG_CHANNELS, HOG, num_template_channels
 from .color_names import color_names_map
 from .fhog import fhog
 from .translation import grey

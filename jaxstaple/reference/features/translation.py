@@ -1,11 +1,10 @@
-"""NumPy twin of `jaxstaple.features.translation` (float64, readable): Staple's 28-channel translation
+"""NumPy twin of `jaxstaple.core.features.translation` (float64, readable): Staple's 28-channel translation
 features (cell-mean grey / 255 - 0.5, then FHOG channels 0..26) and 31-channel scale features."""
 from __future__ import annotations
 
 import numpy as np
 
-from jaxstaple.features.channels import FHOG_ORIENTATION_CHANNELS
-
+from ...core.features.channels import FHOG_ORIENTATION_CHANNELS
 from .fhog import fhog
 
 __all__ = ["grey", "cell_mean", "translation_features", "scale_sample_features"]

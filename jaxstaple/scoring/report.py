@@ -46,7 +46,7 @@ import tempfile
 import numpy as np
 
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
-from ..errors import UserError
+from ..io.errors import UserError
 from . import compare as _compare
 from . import metrics
 from . import protocols as _protocols
@@ -539,7 +539,7 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
     protocol = _protocols.check_protocol(protocol)
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     if not out_dir.is_dir():
-        from ..staging import dangling_link
+        from ..io.staging import dangling_link
         why = (dangling_link(out_dir) or f"{out_dir} is a file, not a folder" if out_dir.is_symlink() or out_dir.exists()
                else None)
         raise ValueError(f"results folder {why}" if why else f"results folder {out_dir} does not exist")
@@ -843,7 +843,7 @@ def _plots(folder: pathlib.Path, report: dict) -> None:
 def report_or_error(out_dir, root, format: str = "auto", protocol: str | None = None) -> tuple[dict | None, str | None]:
     """The report of every tracker under OUT, as a run's last step: (report, None), or (None, the reason
     on one line) when it cannot be built or written. `eval` and `sweep` end with it."""
-    from ..errors import one_line
+    from ..io.errors import one_line
     try:
         return build_report(out_dir, root, format, protocol=protocol), None
     except (ValueError, OSError) as exc:

@@ -91,7 +91,7 @@ def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean
     around `region_center_yx`; moths stay inside it (and on the frame).
 
     template: float32[T, T, C]; draws: uniform_init01/normal_init float32[N, 2], uniform_draws float32[K, N, 2]
-    (injected, see jaxstaple.mfo). Gaussian init: mean init_mean_yx, std init_std_yx; else uniform in bounds.
+    (injected, see jaxstaple.core.mfo). Gaussian init: mean init_mean_yx, std init_std_yx; else uniform in bounds.
     spiral_b: the MFO spiral constant b (may be traced)."""
     t_cells = template.shape[0]
     m_cells = t_cells * search_factor

@@ -25,8 +25,8 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
-from .datasets._io import IMAGE_SUFFIXES, list_frames, natural_key
 from .errors import UserError
+from .listing import IMAGE_SUFFIXES, list_frames, natural_key
 from .validation import frame_size_problem
 
 __all__ = ["FrameError", "FrameSource", "open_source", "IMAGE_EXTENSIONS", "is_complete_image",

@@ -1,21 +1,11 @@
-"""Batched tracking: B lanes advanced together by ONE jitted program (the only module with a batch axis).
-
-Everything else in jaxstaple is written for one sequence; here `jax.vmap` adds the leading axis B.
+"""The host-side lane scheduler: it feeds B lanes of the jitted `advance` program (`batch.program`).
 
     scheduler = LaneScheduler(config, batch_size=8, canvas_hw=(720, 1280))
     for result in scheduler.run(jobs):          # jobs: an iterable of `Job`, pulled as lanes free up
         result.job, result.boxes_xywh, result.times_s, result.error
 
-The lane scheduler. The state is one `TrackerState` whose every leaf has a leading axis B. Each call
-of the jitted `advance` function moves every lane on by one frame:
-
-  - lanes flagged `reset` start a new sequence on this frame: `jax.vmap(tracker.init)` runs inside
-    `lax.cond(jnp.any(reset), ...)`, so the init is computed only on calls where some lane needs it,
-    and its result is taken per lane with `jnp.where(reset, ...)`;
-  - the other `active` lanes take the vmapped step (`tracker.locate`, `redetect_phase`, `finish`,
-    with the re-detection's `lax.cond` lifted out of the vmap: it runs when any stepping lane is
-    unreliable, and only those lanes take its result); inactive lanes (nothing left to run) keep
-    their state (the step is computed for them too, on an empty frame, and thrown away).
+The state is one `TrackerState` whose every leaf has a leading axis B; each call of the jitted
+`advance` moves every lane on by one frame (lanes flagged `reset` start a new sequence on it).
 
 When a sequence ends, its lane takes the next job on the very next call, so lanes do not wait for
 the longest sequence of a group. Frames of every size are padded (bottom/right, zeros) into one
@@ -30,12 +20,9 @@ same config and geometry, up to float32 rounding (tests/test_batch.py).
 Per-lane numbers. The config's numbers (`TrackerParams`: learning rates, lambdas, ...) are a traced
 argument of the program with a leading axis B, one row per lane. A `Job` may bring its own
 (`Job.params`); a lane takes them when it starts the job. So configs that differ only in numbers share
-one program, and one run can track a grid of settings x sequences as lanes (`jaxstaple.eval.sweep`).
+one program, and one run can track a grid of settings x sequences as lanes (`jaxstaple.run.sweep`).
 
-Sharding (`shard=True`): the batch axis is split over all local devices with a `NamedSharding` over
-a one-axis `Mesh(devices, ('batch',))`; B must be a multiple of the device count. Every leaf of the
-state, the frames and the outputs is sharded on its leading axis (the Color Names table is
-replicated); the `jnp.any(...)` predicates of the two conds are the only cross-device reductions.
+Sharding (`shard=True`) splits the lanes over all local devices (`batch.program`).
 
 Timing: `LaneResult.times_s[t]` is the wall time of the call that produced frame t (from handing
 the padded batch to the device to the boxes being back on the host) divided by the number of lanes
@@ -46,24 +33,31 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import functools
 import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from . import tracker as _tracker
-from .config import StapleConfig, StaticConfig, TrackerParams
-from .geometry import Geometry, fixed_geometry, geometry_for
-from .validation import check_box
+from ..core import tracker as _tracker
+from ..core.config import StapleConfig, TrackerParams
+from ..core.geometry import Geometry, fixed_geometry, geometry_for
+from ..io.validation import check_box
+from .program import (
+    Config,
+    _color_table,
+    _default_params,
+    _mesh_sharding,
+    _static,
+    advance_fn,
+    default_key,
+    empty_state,
+    lane_params,
+    num_traces,
+)
 
-__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "advance_fn", "empty_state", "default_key", "track_batch",
-           "num_traces", "lane_params"]
-
-BATCH_AXIS = "batch"
+__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch"]
 
 
 @dataclasses.dataclass
@@ -98,159 +92,6 @@ class LaneResult(NamedTuple):
     times_s: np.ndarray | None
     error: str | None = None
 
-
-# ----------------------------------------------------------------------------- the jitted program
-
-_TRACES: collections.Counter = collections.Counter()
-
-
-Config = StapleConfig | StaticConfig
-
-
-def _static(config: Config) -> StaticConfig:
-    return config.static() if isinstance(config, StapleConfig) else config
-
-
-def num_traces(config: Config, geometry: Geometry, canvas_hw, batch_size: int, shard: bool = False) -> int:
-    """How many times the `advance` program for these static arguments has been traced (= compiled).
-    Configs that differ only in numbers (the same `config.static()`) share the count and the program."""
-    return _TRACES[_static_key(config, geometry, canvas_hw, batch_size, shard)]
-
-
-def _static_key(config, geometry, canvas_hw, batch_size, shard):
-    return (_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
-
-
-def lane_params(params_per_lane) -> TrackerParams:
-    """Stack B TrackerParams (host values) into one with leading axis B, as `advance` takes them."""
-    return jax.tree.map(lambda *rows: np.stack([np.asarray(r) for r in rows]), *params_per_lane)
-
-
-def _default_params() -> TrackerParams:
-    """Placeholder numbers (StapleConfig's defaults) for lanes that track nothing."""
-    return StapleConfig().params()
-
-
-def _lane_select(mask, new, old):
-    """Per-lane choice between two batched pytrees: lane b takes `new` where mask[b] (bool[B])."""
-    def pick(a, b):
-        return jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
-    return jax.tree.map(pick, new, old)
-
-
-def _mesh_sharding(batch_size: int):
-    devices = jax.local_devices()
-    if batch_size % len(devices):
-        raise ValueError(f"shard=True splits the batch over {len(devices)} local devices: batch_size "
-                         f"{batch_size} must be a multiple of {len(devices)}")
-    mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,))
-    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
-
-
-def _batched_step(config: StaticConfig, geometry: Geometry, state, frames, color_table, stepping, params):
-    """`tracker.step` for B lanes: vmapped locate, re-detection, finish, with the re-detection gate
-    lifted out of the vmap. Alone, `step` runs `redetect_phase` under `lax.cond(reliable, ...)`; under
-    `vmap` that cond would become a select and run the (costly) MFO search on every frame. Here it runs
-    under `lax.cond(any lane that steps is unreliable)` and each lane takes its result only when it
-    was unreliable, so every lane gets exactly what `step` gives it. stepping: bool[B].
-    B = 1 runs `tracker.step` itself, unbatched, so its conds (re-detection, the DSST sample reuse)
-    stay real branches instead of selects (measured faster; how `--procs` workers run). A lane that
-    is not stepping may then run MFO on its throw-away frame: a cost, never a result.
-    params: TrackerParams with leading axis B (each lane's numbers)."""
-    if frames.shape[0] == 1:
-        lane, lane_p = jax.tree.map(lambda x: x[0], (state, params))
-        return jax.tree.map(lambda x: x[None], _tracker.step(config, geometry, lane, frames[0], color_table,
-                                                             params=lane_p))
-    located = jax.vmap(lambda s, f, p: _tracker.locate(config, geometry, s, f, p))(state, frames, params)
-    if config.redetection:
-        need = stepping & _tracker.wants_redetection(located)
-
-        def redetect(loc):
-            found = jax.vmap(lambda s, f, l, p: _tracker.redetect_phase(config, geometry, s, f, l, color_table,
-                                                                        params=p))(state, frames, loc, params)
-            return _lane_select(need, found, loc)
-        located = jax.lax.cond(jnp.any(need), redetect, lambda loc: loc, located)
-    return jax.vmap(lambda s, f, l, p: _tracker.finish(config, geometry, s, f, l, color_table, p))(
-        state, frames, located, params)
-
-
-@functools.lru_cache(maxsize=16)
-def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int, shard: bool):
-    """The jitted lane step of `advance_fn`, params required (cached: one program per static combination)."""
-    key = _static_key(config, geometry, canvas_hw, batch_size, shard)
-
-    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
-        _TRACES[key] += 1           # runs at trace time only: counts compilations
-        stepping = active & ~reset
-        stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
-        state = _lane_select(stepping, stepped, state)
-
-        def start(s):
-            fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
-                frames, init_box_xywh, keys, frame_hw, params)
-            return _lane_select(reset, fresh, s)
-        state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
-        return state, out
-
-    if not shard:
-        return jax.jit(advance)
-    lanes = _mesh_sharding(batch_size)
-    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
-    return jax.jit(advance, in_shardings=(lanes,) * 7 + (replicated, lanes), out_shardings=lanes)
-
-
-def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
-               shard: bool = False):
-    """The jitted lane step for these static arguments: one program per (config.static(), geometry,
-    canvas_hw, batch_size, shard), shared by every config with the same static part.
-
-    advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params) -> (state, StepOutput)
-      state: TrackerState with leading axis B; frames: uint8[B, H, W, 3] (H, W = canvas_hw);
-      frame_hw: f32[B, 2] real frame sizes; init_box_xywh: f32[B, 4]; keys: u32[B, 2];
-      reset: bool[B] lanes starting a sequence on this frame; active: bool[B] lanes tracking;
-      color_table: f32[32768, 11] Color Names table (not batched) or None when the config needs none;
-      params: TrackerParams with leading axis B, every lane's numbers (`lane_params`). With a
-        StapleConfig it may be left out: its own numbers in every lane; a StaticConfig needs it.
-    Only the reset lanes read frame_hw, init_box_xywh and keys. The StepOutput rows of reset and
-    inactive lanes are meaningless.
-    """
-    program = _program(_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
-    if not isinstance(config, StapleConfig):
-        return program
-    default = lane_params([config.params()] * int(batch_size))
-
-    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params=None):
-        return program(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table,
-                       default if params is None else params)
-    return advance
-
-
-def empty_state(config: Config, geometry: Geometry, canvas_hw, batch_size: int) -> _tracker.TrackerState:
-    """A TrackerState of zeros with leading axis B (host NumPy arrays: building it compiles nothing).
-    Its values are never used: a lane is reset before it steps."""
-    B, (H, W) = int(batch_size), canvas_hw
-    config = _static(config)
-    table = _color_table(config)
-    table = None if table is None else jax.ShapeDtypeStruct(table.shape, table.dtype)
-    params = jax.tree.map(lambda v: jax.ShapeDtypeStruct(v.shape, v.dtype), _default_params())
-    spec = jax.eval_shape(jax.vmap(lambda f, b, k, hw, t, p: _tracker.init(config, geometry, f, b, k, hw, t, p),
-                                   in_axes=(0, 0, 0, 0, None, None)),
-                          jax.ShapeDtypeStruct((B, H, W, 3), jnp.uint8), jax.ShapeDtypeStruct((B, 4), jnp.float32),
-                          jax.ShapeDtypeStruct((B, 2), jnp.uint32), jax.ShapeDtypeStruct((B, 2), jnp.float32), table,
-                          params)
-    return jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), spec)
-
-
-def _color_table(config: Config):
-    """The Color Names table the config's template needs (as `api` loads it), or None."""
-    from .color_table import color_table_for
-    return color_table_for(_static(config))[0]
-
-
-@functools.cache
-def default_key(seed: int = 0) -> np.ndarray:
-    """Raw PRNG key u32[2] of `jax.random.PRNGKey(seed)` (what `api.Tracker.init` uses by default)."""
-    return np.asarray(jax.random.key_data(jax.random.PRNGKey(seed)), np.uint32)
 
 
 # ----------------------------------------------------------------------------- host-side scheduler

@@ -255,7 +255,7 @@ def _check_color_table(config: Config, color_table):
     """The Color Names table is needed by the 42-dim template only, i.e. only with re-detection on."""
     if config.needs_color_table and color_table is None:
         raise ValueError("template_kind 'cn_grey_hog' with redetection needs a Color Names table: pass "
-                         "color_table (jaxstaple.features.color_names_table.load_color_names(...).table)")
+                         "color_table (jaxstaple.core.features.color_names_table.load_color_names(...).table)")
 
 
 def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw=None,

@@ -1,6 +1,6 @@
 """The Color Names lookup table (van de Weijer et al., TIP 2009): loading it, or building our fallback.
 
-Host-side NumPy with no JAX import, used by the JAX map (`jaxstaple.features.color_names`) and by
+Host-side NumPy with no JAX import, used by the JAX map (`jaxstaple.core.features.color_names`) and by
 its NumPy twin alike. The w2c table must not ship with the project (shared/data/README.md), so
 `load_color_names` finds it at run time (an explicit path, else the env var JAXSTAPLE_COLOR_NAMES,
 else `fallback_table`, our own approximation) and the caller passes it INTO jitted code as an

@@ -33,7 +33,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from ..errors import UserError
+from ..io.errors import UserError
 from . import metrics
 
 __all__ = ["PROTOCOLS", "DEFAULT_PROTOCOL", "Protocol", "check_protocol", "score_sequence", "evaluate_boxes", "summarize",
@@ -60,7 +60,7 @@ class Protocol:
 
 
 PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (
-    Protocol("jaxstaple", "jaxstaple.eval.metrics",
+    Protocol("jaxstaple", "jaxstaple.scoring.metrics",
              "left out of every number", "w or h <= 0 counts as zero area (IoU 0)",
              "counts (GOT-10k: left out)", "as given (no clipping)", "mean over sequences",
              "frames / summed per-frame tracker time"),

@@ -1,20 +1,21 @@
-"""Color Names features (van de Weijer et al., TIP 2009): the per-pixel map, jitted.
+"""Color Names features (van de Weijer et al., TIP 2009): the per-pixel map, jitted, and the table on the device.
 
 `color_names_map` (twinned in `jaxstaple.reference.features.color_names`) looks each pixel up in the
-w2c table. The table itself is host-side NumPy in `jaxstaple.features.color_names_table` (no JAX there,
-so the twin uses it too): `load_color_names` finds it (explicit path, else the env var
-JAXSTAPLE_COLOR_NAMES, else our `fallback_table`), and the caller passes it INTO jitted code as an
-ordinary float32[32768, 11] array. Those names are re-exported here for the callers that import them
-from this module.
+w2c table. The table itself is host-side NumPy in `color_names_table` (no JAX there, so the twin uses
+it too): `load_color_names` finds it (explicit path, else the env var JAXSTAPLE_COLOR_NAMES, else our
+`fallback_table`); `color_table_for(config)` loads it once per config onto the device, and the caller
+passes it INTO jitted code as an ordinary float32[32768, 11] array.
 """
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 
-# the table loader's names, re-exported for the callers that import them from here
-from .color_names_table import COLOR_NAMES, ENV_VAR, NUM_BINS, ColorNamesTable, fallback_table, load_color_names  # noqa: F401  # noqa: F401
+from .color_names_table import COLOR_NAMES, load_color_names
 
-__all__ = ["color_names_map"]
+__all__ = ["color_names_map", "color_table_for"]
 
 
 def color_names_map(image, table, *, num_out=10, drop="grey"):
@@ -73,3 +74,15 @@ def _kept_columns(num_out, drop):
     if drop not in COLOR_NAMES:
         raise ValueError(f"color_names_map: drop={drop!r} is not one of {COLOR_NAMES}")
     return tuple(i for i, name in enumerate(COLOR_NAMES) if name != drop)
+
+
+@functools.lru_cache(maxsize=8)
+def color_table_for(config):
+    """(table f32[32768, 11] or None, source) for a StapleConfig or StaticConfig: the Color Names table
+    the 42-dim template needs (config.color_names_path, else $JAXSTAPLE_COLOR_NAMES, else jaxstaple's
+    fallback, which warns once). None when the config does not use Color Names (no re-detection, or
+    the FHOG-only template). Used by `api` (one tracker) and `batch` (lanes) alike."""
+    if not config.needs_color_table:
+        return None, "unused"
+    loaded = load_color_names(config.color_names_path)
+    return jax.numpy.asarray(loaded.table), loaded.source

@@ -2,7 +2,7 @@
 
 Only discrete rules and host-side constants live here (docs/conventions.md): the MFO flame-count
 schedule, the standard MFO tau lower bound and the hashable `MFOParams` that fixes their sizes.
-Both `jaxstaple.mfo` and `jaxstaple.reference.mfo` read them, so the two twins cannot disagree
+Both `jaxstaple.core.mfo` and `jaxstaple.reference.mfo` read them, so the two twins cannot disagree
 on which flame a moth follows; all array maths stays in each twin.
 
 Iteration numbering: the paper (and Mirjalili 2015) counts iterations k = 1..K. Every schedule

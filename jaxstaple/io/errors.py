@@ -6,11 +6,15 @@ The command line prints `one_line(exc)` and exits with code 2; library callers c
 """
 from __future__ import annotations
 
-__all__ = ["UserError", "one_line", "describe_os_error"]
+__all__ = ["UserError", "DatasetError", "one_line", "describe_os_error"]
 
 
 class UserError(ValueError):
     """A problem with the user's input or environment, described in one line that names it."""
+
+
+class DatasetError(UserError):
+    """Bad dataset input (missing or unparseable file, frame/box mismatch); the message names the file."""
 
 
 def describe_os_error(exc: OSError) -> str:

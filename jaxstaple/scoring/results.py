@@ -29,8 +29,8 @@ import numpy as np
 
 from ..datasets._io import is_number, read_text, split_row
 from ..datasets.sequence import Sequence, from_dataset_convention, is_path_component, to_dataset_convention
-from ..errors import UserError
-from ..staging import file_mode
+from ..io.errors import UserError
+from ..io.staging import file_mode
 
 __all__ = [
     "result_path",

@@ -50,8 +50,8 @@ import time
 
 import numpy as np
 
-from ..errors import UserError, one_line
-from ..interrupts import check as check_interrupt
+from ..io.errors import UserError, one_line
+from ..io.interrupts import check as check_interrupt
 
 __all__ = ["WorkerError", "WorkerJob", "usable_cores", "core_groups", "run_workers", "run_jobs", "tracker_jobs",
            "DEFAULT_DECODE_THREADS"]
@@ -192,9 +192,9 @@ def _work(index, conn, counter, go, task: _Task):
         import jax
         jax.config.update("jax_compilation_cache_dir", task.cache[0])
         jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
-    from ..batch import GeometryScheduler, Job
-    from ..frames import FrameReader, read_ahead_depth
-    from . import results
+    from ..batch.scheduler import GeometryScheduler, Job
+    from ..io.frames import FrameReader, read_ahead_depth
+    from ..scoring import results
 
     scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                               shard=task.shard)

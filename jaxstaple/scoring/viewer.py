@@ -13,8 +13,8 @@
 - --render out.mp4 (or .avi/.mov/.mkv) writes a video of every frame; otherwise a montage PNG
   (default OUT/show_<seq>.png, or the .png/.jpg --render names) of evenly spaced labelled frames.
 
-Outputs are staged (jaxstaple.staging.StagedFile): an existing file is replaced only when the new
-one is complete. Bad input raises jaxstaple.errors.UserError with one line naming it.
+Outputs are staged (jaxstaple.io.staging.StagedFile): an existing file is replaced only when the new
+one is complete. Bad input raises jaxstaple.io.errors.UserError with one line naming it.
 """
 from __future__ import annotations
 
@@ -24,8 +24,8 @@ import pathlib
 import cv2
 import numpy as np
 
-from ..errors import UserError
-from ..render import (
+from ..io.errors import UserError
+from ..io.render import (
     GT_RGB,
     IMAGE_SUFFIXES,
     VIDEO_SUFFIXES,
@@ -181,7 +181,7 @@ def _read_all_boxes(out, names, seq) -> dict[str, np.ndarray]:
 
 def _frame(seq, t: int, size_wh=None) -> tuple[np.ndarray, float]:
     """Frame t as BGR, resized to size_wh when given (scale factor returned for the boxes)."""
-    from ..frames import decode_frame
+    from ..io.frames import decode_frame
     bgr, _damaged = decode_frame(seq.frame_paths[t], rgb=False, accept_damaged=True)
     if size_wh is None or (bgr.shape[1], bgr.shape[0]) == tuple(size_wh):
         return np.ascontiguousarray(bgr), 1.0
@@ -259,7 +259,7 @@ def show(out, root, seq_name, *, trackers=None, render=None, format: str = "auto
     """Draw the ground truth and the trackers' boxes of sequence `seq_name` (dataset at `root`, results
     under `out`); returns the path written: the video `render` (.mp4/.avi/.mov/.mkv), else a montage
     of `tiles` evenly spaced frames at `render` (.png/.jpg) or OUT/show_<seq>.png."""
-    from ..staging import StagedFile
+    from ..io.staging import StagedFile
 
     out = pathlib.Path(out)
     if not out.is_dir():

@@ -5,7 +5,7 @@ re-detection D = 2, a candidate centre (y, x) in pixel-index coordinates) inside
 [lower, upper] (float32[D] each). Three things are kept apart:
   * numbers: the spiral constant b (`spiral_b`, default 1 as in Mirjalili 2015 and the paper), an
     argument of `ask` / `run` that may be traced;
-  * static sizes and switches: `MFOParams` (hashable; from `jaxstaple.schedules`, shared with the
+  * static sizes and switches: `MFOParams` (hashable; from `jaxstaple.core.schedules`, shared with the
     NumPy twin), which also fixes the flame-count and tau schedules;
   * randomness: injected arrays only, uniform draws float32[K, N, D] in [0, 1) for the K spiral
     updates and float32[N, D] uniform or standard-normal draws for the initial population; the
@@ -46,7 +46,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxstaple.schedules import MFOParams, flame_counts, standard_tau_lower
+from .schedules import MFOParams, flame_counts, standard_tau_lower
 
 __all__ = [
     "MFOParams",

@@ -7,7 +7,7 @@
     summary = sweep("ROOT", "ours", {"lambda_apce": [0.2, 0.3, 0.4], "lambda_f": [0.3, 0.5]}, "OUT")
 
 - The grid is the cartesian product of the `--set` values, in the order given (the last field varies
-  fastest). Only the config's traced numbers can be set (`jaxstaple.config.TRACED_FIELDS`: learning
+  fastest). Only the config's traced numbers can be set (`jaxstaple.core.config.TRACED_FIELDS`: learning
   rates, lambdas, merge factor, fusion delta, acceptance ratios, ...): a field that fixes shapes or
   code (num_scales, redetection, ...) is refused with a one-line error, since it would need a program of
   its own (run `jaxstaple eval` with that config instead).
@@ -54,9 +54,9 @@ import time
 from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
-from ..errors import UserError, one_line
-from ..interrupts import check as check_interrupt
-from . import results
+from ..io.errors import UserError, one_line
+from ..io.interrupts import check as check_interrupt
+from ..scoring import results
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
@@ -85,7 +85,7 @@ class Setting(NamedTuple):
 
 def _field_kind(name: str):
     """(cast, default) of a traced StapleConfig field; UserError for an unknown, static or tuple field."""
-    from ..config import STATIC_FIELDS, TRACED_FIELDS, StapleConfig
+    from ..core.config import STATIC_FIELDS, TRACED_FIELDS, StapleConfig
     defaults = {f.name: f.default for f in dataclasses.fields(StapleConfig)}
     traced = ", ".join(f for f in TRACED_FIELDS if not isinstance(defaults[f], tuple))
     if name in STATIC_FIELDS:
@@ -131,7 +131,7 @@ def _all_of(*switches):
 
 
 _REDETECTION = (("redetection", True),)
-# When a traced number can change a box (read off jaxstaple.tracker); a field not listed always acts. The
+# When a traced number can change a box (read off jaxstaple.core.tracker); a field not listed always acts. The
 # confidence R (lambda_apce, lambda_f) changes boxes only through re-detection, the learning rates while
 # unreliable or the frozen scale: `staple` reports R and ignores it.
 _USED_WHEN = {
@@ -390,7 +390,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
       format, sequences, batch_size (default `runner.default_batch_size()`: 1 on a CPU), shard,
         workers (decoding threads, default min(4, cpu count)), accept_damaged_frames, progress, report,
         config_overrides ({field: value} applied to the preset, e.g. fixed_area: not in the folder names):
-        as for `jaxstaple.eval.runner.evaluate`.
+        as for `jaxstaple.run.evaluation.evaluate`.
       procs: worker processes (an int or 'auto' = the usable cores) for the setting x sequence jobs,
         each pinned to its own cores (`eval.procs`; `workers` is then the decoding threads per worker,
         default 1); 1 (the default), or a single job to run: in this process.
@@ -411,7 +411,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     run holds, results.OutFolderBusy); with procs > 1 or engine "ray", eval.procs.WorkerError when a
     worker process dies or every Ray actor is lost (every worker stopped, finished results kept).
     """
-    from .runner import (
+    from .evaluation import (
         check_engine,
         check_root_format,
         check_shard,
@@ -461,9 +461,9 @@ def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size,
     summary `sweep` documents."""
     import os
 
-    from ..frames import first_frame_sizes
-    from ..progress import SequenceProgress
-    from .report import report_or_error
+    from ..io.frames import first_frame_sizes
+    from ..io.progress import SequenceProgress
+    from ..scoring.report import report_or_error
 
     _write_manifest(out, tracker, points)
     summary = _new_summary(root, out, format, tracker, points, load_failures)
@@ -541,7 +541,7 @@ def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict
     """Track the `runnable` (setting, sequence) pairs as jobs of one GeometryScheduler on a canvas of
     the largest first frame in `sizes` ({name: (h, w)}), writing each result as it ends. Fills the
     summary's compile_s, stats, programs, traces and decoders."""
-    from ..frames import read_ahead_depth
+    from ..io.frames import read_ahead_depth
     scheduler = _compiled_scheduler(tracker, points, runnable, sizes, summary, bar, batch_size=batch_size,
                                     shard=shard)
     share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(batch_size), accept_damaged)
@@ -573,7 +573,7 @@ def _track_grid_procs(out, tracker, points: list[Setting], runnable: list, sizes
     order, as jobs carrying their setting's params and folder; the workers (Ray: the driver) write the
     results. Fills the same summary fields (programs and traces: each worker's, the most of any;
     decoders: one per job taken)."""
-    from ..frames import canvas_for
+    from ..io.frames import canvas_for
     from .procs import WorkerJob, run_jobs
     canvas = canvas_for(sizes)
     jobs = [WorkerJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable]
@@ -615,8 +615,8 @@ def _compiled_scheduler(tracker, points: list[Setting], runnable: list, sizes: d
                         batch_size, shard):
     """A GeometryScheduler for the grid with every program the runnable pairs need compiled (their
     seconds in summary["compile_s"], noted when over 1 s), and the bar's clock restarted after it."""
-    from ..batch import GeometryScheduler
-    from ..frames import canvas_for
+    from ..batch.scheduler import GeometryScheduler
+    from ..io.frames import canvas_for
     canvas = canvas_for(sizes)
     # the preset itself: every setting has its static part (only traced numbers are swept)
     scheduler = GeometryScheduler(points[0].config, batch_size=batch_size, canvas_hw=canvas, shard=shard)
@@ -633,7 +633,7 @@ def _compiled_scheduler(tracker, points: list[Setting], runnable: list, sizes: d
 def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
     """(share_of, shares): share_of(seq) is the one `_SharedFrames` of a sequence, made on first use
     (RGB FrameReaders `depth` frames ahead on `pool`); shares {name: _SharedFrames} holds those made."""
-    from ..frames import FrameReader
+    from ..io.frames import FrameReader
     shares: dict = {}
 
     def share_of(seq) -> _SharedFrames:
@@ -649,7 +649,7 @@ def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
 def _jobs(runnable: list, sizes: dict, share_of) -> Iterator:
     """One lane-scheduler Job per (setting, sequence) pair, made as the scheduler pulls it: named
     '<setting>/<seq>', reading frames from the sequence's shared decoder, with the setting's numbers."""
-    from ..batch import Job
+    from ..batch.scheduler import Job
     for p, seq in runnable:
         yield Job(f"{p.name}/{seq.name}", share_of(seq).consumer(), sizes[seq.name], seq.init_box_xywh,
                   seq.num_frames, payload=(p, seq), params=p.config.params())

@@ -35,7 +35,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..errors import UserError
+from ..io.errors import UserError
 from .metrics import NORM_PRECISION_THRESHOLDS, PRECISION_AT_PX, PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
 from .results import atomic_write_bytes
 

@@ -49,8 +49,8 @@ import threading
 import time
 from collections import deque
 
-from ..errors import one_line
-from . import results
+from ..io.errors import one_line
+from ..scoring import results
 from .procs import DEFAULT_DECODE_THREADS, WorkerError, _cache_settings, core_groups, tracker_jobs, usable_cores
 
 __all__ = ["run_ray", "run_ray_jobs", "MAX_TRIES", "ray_available", "RAY_MISSING"]
@@ -181,7 +181,7 @@ class _Worker:
             import jax
             jax.config.update("jax_compilation_cache_dir", task.cache[0])
             jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
-        from ..batch import GeometryScheduler
+        from ..batch.scheduler import GeometryScheduler
         self._scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                                             shard=task.shard)
         return float(self._scheduler.warm_up(task.warm))
@@ -196,8 +196,8 @@ class _Worker:
             self._frames += n
 
     def run(self) -> dict:
-        from ..batch import Job
-        from ..frames import FrameReader, read_ahead_depth
+        from ..batch.scheduler import Job
+        from ..io.frames import FrameReader, read_ahead_depth
         task = self.task
         depth = read_ahead_depth(task.batch_size)
         exit_name, _, exit_marker = (task.exit_on or "").partition(":")

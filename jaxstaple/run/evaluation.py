@@ -41,21 +41,17 @@ from collections.abc import Iterable
 import numpy as np
 
 from ..datasets import format_names, load_dataset
-from ..errors import UserError
-from ..frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
-from ..interrupts import check as check_interrupt
-from ..progress import SequenceProgress
-from ..staging import writable_folder
-from . import results
-from .baselines import BASELINE_PREFIX, opencv_factory, resolve_baseline, run_baselines
-from .protocols import check_protocol
-from .report import report_or_error
+from ..io.errors import UserError
+from ..io.frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
+from ..io.interrupts import check as check_interrupt
+from ..io.progress import SequenceProgress
+from ..io.staging import writable_folder
+from ..scoring import results
+from ..scoring.protocols import check_protocol
+from ..scoring.report import report_or_error
+from .baselines import BASELINE_PREFIX, resolve_baseline, run_baselines
 
-__all__ = ["evaluate", "eval_main",  # noqa: F822 (eval_main: module __getattr__)
-           "UsageError", "FrameReader", "opencv_factory", "BASELINE_PREFIX",
-           "parse_procs", "default_batch_size", "read_ahead_depth"]
-
-UsageError = UserError   # the name scripts catch: arguments that cannot be used (one line)
+__all__ = ["evaluate", "parse_procs", "default_batch_size"]
 
 
 # ----------------------------------------------------------------------------- trackers
@@ -78,7 +74,7 @@ def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
         try:
             config = configs.by_name(name)
         except ValueError as exc:
-            raise UsageError(f"{exc}; or opencv_<name> for an OpenCV baseline") from None
+            raise UserError(f"{exc}; or opencv_<name> for an OpenCV baseline") from None
         if config_overrides:
             config = dataclasses.replace(config, **dict(config_overrides))
         specs.append(_TrackerSpec(name, config=config))
@@ -86,7 +82,7 @@ def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
 
 
 def parse_procs(value) -> int:
-    """Worker processes from an int or 'auto' (the usable cores, os.sched_getaffinity). UsageError
+    """Worker processes from an int or 'auto' (the usable cores, os.sched_getaffinity). UserError
     for anything else or a number < 1."""
     if isinstance(value, str):
         text = value.strip().lower()
@@ -96,11 +92,11 @@ def parse_procs(value) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise UsageError(f"--procs must be a positive integer or 'auto', got {value!r}") from None
+            raise UserError(f"--procs must be a positive integer or 'auto', got {value!r}") from None
     elif isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise UsageError(f"--procs must be a positive integer or 'auto', got {value!r}")
+        raise UserError(f"--procs must be a positive integer or 'auto', got {value!r}")
     if int(value) < 1:
-        raise UsageError(f"--procs must be >= 1, got {value}")
+        raise UserError(f"--procs must be >= 1, got {value}")
     return int(value)
 
 
@@ -108,7 +104,7 @@ def parse_procs(value) -> int:
 
 def _run_batched(spec, todo, sizes, canvas_hw, out, pool, *, batch_size, shard, progress, record,
                  accept_damaged=False):
-    from ..batch import GeometryScheduler, Job
+    from ..batch.scheduler import GeometryScheduler, Job
     scheduler = GeometryScheduler(spec.config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
     # compile every program the run needs (one per geometry) before the clock of the progress bar starts
     seconds = scheduler.warm_up([(s.init_box_xywh, sizes[s.name]) for s in todo])
@@ -184,7 +180,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     compile_s, the compilation: the progress bar's clock, so frames / seconds is the bar's frames/s)
     and the scheduler's stats; `load_failures`; `failed` (one line each);
     `report` (the report dict, or None) and `report_error`.
-    Raises UsageError (a ValueError, one line) for unusable arguments, before any work: among them an
+    Raises UserError (a ValueError, one line) for unusable arguments, before any work: among them an
     OUT that cannot be written, a dataset whose sequence names are not plain file names, and an OUT
     that another run is writing to (results.OutFolderBusy); with procs > 1,
     eval.procs.WorkerError when a worker process dies (every worker stopped, finished results kept);
@@ -206,7 +202,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
 
 def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engine, address, workers=None):
     """`evaluate`'s checks of its plain arguments, in this order: the root is a folder, the format is
-    known, some tracker is named, B >= 1, procs, engine and address (UsageError, one line, for the first
+    known, some tracker is named, B >= 1, procs, engine and address (UserError, one line, for the first
     that fails). Returns (tracker names: list[str], batch_size (default `default_batch_size()`, else as
     given), procs: int)."""
     check_root_format(root, format)
@@ -214,10 +210,10 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
         trackers = [t for t in trackers.split(",") if t.strip()]
     trackers = [t.strip() for t in trackers]
     if not trackers:
-        raise UsageError("no tracker given")
+        raise UserError("no tracker given")
     repeated = sorted({t for t in trackers if trackers.count(t) > 1})
     if repeated:     # the second run of a tracker would only find the first one's results
-        raise UsageError(f"--trackers names {', '.join(repeated)} more than once")
+        raise UserError(f"--trackers names {', '.join(repeated)} more than once")
     batch_size = resolve_batch_size(batch_size)
     procs = parse_procs(procs)
     check_workers(workers)
@@ -228,25 +224,25 @@ def _check_options(root: pathlib.Path, format, trackers, batch_size, procs, engi
 # the checks `evaluate` and `sweep.sweep` share (same order, same messages)
 
 def check_root_format(root: pathlib.Path, format) -> None:
-    """UsageError unless `root` is a folder and `format` is 'auto' or a registered format."""
+    """UserError unless `root` is a folder and `format` is 'auto' or a registered format."""
     if not root.is_dir():
-        raise UsageError(f"dataset root {root} is not a folder")
+        raise UserError(f"dataset root {root} is not a folder")
     if format != "auto" and format not in format_names():
-        raise UsageError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
+        raise UserError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
 
 
 def _positive(value, what: str) -> int:
-    """int(value) when it is an integer >= 1 (a bool or a float with a fraction is not); UsageError
+    """int(value) when it is an integer >= 1 (a bool or a float with a fraction is not); UserError
     naming `what` otherwise."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer, str)):
         if not (isinstance(value, float) and value.is_integer()):
-            raise UsageError(f"{what} must be a positive integer, got {value!r}")
+            raise UserError(f"{what} must be a positive integer, got {value!r}")
     try:
         number = int(value)
     except ValueError:
-        raise UsageError(f"{what} must be a positive integer, got {value!r}") from None
+        raise UserError(f"{what} must be a positive integer, got {value!r}") from None
     if number < 1:
-        raise UsageError(f"{what} must be a positive integer (>= 1), got {value!r}")
+        raise UserError(f"{what} must be a positive integer (>= 1), got {value!r}")
     return number
 
 
@@ -256,59 +252,59 @@ MAX_BATCH_SIZE = 65536
 
 
 def resolve_batch_size(batch_size) -> int:
-    """B as given, or `default_batch_size()` for None; UsageError unless it is an integer in
+    """B as given, or `default_batch_size()` for None; UserError unless it is an integer in
     [1, MAX_BATCH_SIZE]."""
     if batch_size is None:
         batch_size = default_batch_size()
     batch_size = _positive(batch_size, "--batch-size")
     if batch_size > MAX_BATCH_SIZE:
-        raise UsageError(f"--batch-size must be at most {MAX_BATCH_SIZE} lanes, got {batch_size}")
+        raise UserError(f"--batch-size must be at most {MAX_BATCH_SIZE} lanes, got {batch_size}")
     return batch_size
 
 
 def check_workers(workers) -> None:
-    """UsageError unless `workers` (decoding threads) is None or an integer >= 1."""
+    """UserError unless `workers` (decoding threads) is None or an integer >= 1."""
     if workers is not None:
         _positive(workers, "--workers (frame-decoding threads)")
 
 
 def check_engine(engine: str, address) -> None:
-    """UsageError unless engine is 'local' or 'ray', an address comes only with 'ray', and Ray imports."""
+    """UserError unless engine is 'local' or 'ray', an address comes only with 'ray', and Ray imports."""
     if engine not in ("local", "ray"):
-        raise UsageError(f"engine must be 'local' or 'ray', got {engine!r}")
+        raise UserError(f"engine must be 'local' or 'ray', got {engine!r}")
     if address is not None and engine != "ray":
-        raise UsageError("an address names a Ray cluster: it needs engine 'ray'")
+        raise UserError("an address names a Ray cluster: it needs engine 'ray'")
     if engine == "ray":
         from .ray_engine import RAY_MISSING, ray_available
         if not ray_available():
-            raise UsageError(RAY_MISSING)
+            raise UserError(RAY_MISSING)
 
 
 def check_shard(shard: bool, batch_size) -> None:
-    """With shard, UsageError unless B is a multiple of the local device count (imports jax only then)."""
+    """With shard, UserError unless B is a multiple of the local device count (imports jax only then)."""
     if shard:
         import jax
         n = len(jax.local_devices())
         if int(batch_size) % n:
-            raise UsageError(f"--shard needs the batch size to be a multiple of the {n} local devices, "
+            raise UserError(f"--shard needs the batch size to be a multiple of the {n} local devices, "
                              f"got {batch_size}")
 
 
 def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
-    or 'a,b,...'), after checking that OUT is not a file; UsageError when the dataset as a whole
+    or 'a,b,...'), after checking that OUT is not a file; UserError when the dataset as a whole
     cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
     (a refusal then leaves no trace)."""
     if isinstance(sequences, str):
         sequences = [s for s in sequences.split(",") if s.strip()]
     if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file; name a folder")
+        raise UserError(f"--out {out} is a file; name a folder")
     seqs, load_failures = load_dataset(root, format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
-        raise UsageError(load_failures[0].message)        # the dataset as a whole cannot be read
+        raise UserError(load_failures[0].message)        # the dataset as a whole cannot be read
     if sequences and not seqs and load_failures and all("not found" in f.message for f in load_failures):
         # a selection of nothing is a typo, not a run with every sequence failed
-        raise UsageError(f"--sequences selects nothing: {load_failures[0].message}"
+        raise UserError(f"--sequences selects nothing: {load_failures[0].message}"
                          + (f" (and {len(load_failures) - 1} more)" if len(load_failures) > 1 else ""))
     if check is not None:
         check(seqs)
@@ -418,14 +414,3 @@ def _note(enabled: bool, message: str):
     if enabled:
         sys.stderr.write(message + "\n")
         sys.stderr.flush()
-
-
-# ----------------------------------------------------------------------------- the old entry point
-
-def __getattr__(name):
-    """`runner.eval_main(argv)`, kept for scripts: `jaxstaple eval ARGV...` now lives in jaxstaple.cli
-    (resolved on use, so that this module does not import the command line)."""
-    if name == "eval_main":
-        import importlib
-        return importlib.import_module("jaxstaple.cli").eval_main
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

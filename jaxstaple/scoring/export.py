@@ -38,16 +38,9 @@ import numpy as np
 
 from ..datasets import load_dataset
 from ..datasets.sequence import Sequence, is_path_component, to_dataset_convention
-from ..errors import UserError
-from ..staging import dangling_link
-from .results import (
-    IncompleteResult,
-    atomic_write_bytes,
-    atomic_write_text,
-    list_trackers,
-    read_result,
-    result_path,
-)
+from ..io.errors import UserError
+from ..io.staging import dangling_link
+from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
 __all__ = ["TARGETS", "export_results", "pack_zip", "pysot_name",
            "pytracking_name", "toolkit_dataset_name"]

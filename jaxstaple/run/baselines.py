@@ -22,9 +22,9 @@ import cv2
 import numpy as np
 
 from ..datasets.sequence import Sequence
-from ..errors import UserError
-from ..frames import FrameReader
-from ..interrupts import check as check_interrupt
+from ..io.errors import UserError
+from ..io.frames import FrameReader
+from ..io.interrupts import check as check_interrupt
 
 __all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "run_baselines", "track_baseline"]
 
@@ -72,7 +72,7 @@ def resolve_baseline(name: str):
 
 def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
     """One sequence through an OpenCV tracker: (boxes float64[T, 4] 0-based, times float64[T])."""
-    from ..validation import check_box
+    from ..io.validation import check_box
     try:
         box = check_box(seq.init_box_xywh, frame_hw).astype(np.float64)
     except ValueError as exc:

@@ -1,0 +1,192 @@
+"""The batched program: B lanes advanced by ONE jitted `advance` call (the only code with a batch axis).
+
+`advance_fn(config, geometry, canvas_hw, batch_size, shard)` returns the jitted function; the lane
+scheduler (`jaxstaple.batch.scheduler`) feeds it. Everything below `jaxstaple.core` is written for one
+sequence; here `jax.vmap` adds the leading axis B:
+
+  - lanes flagged `reset` start a new sequence on this frame: `jax.vmap(tracker.init)` runs inside
+    `lax.cond(jnp.any(reset), ...)`, so the init is computed only on calls where some lane needs it,
+    and its result is taken per lane with `jnp.where(reset, ...)`;
+  - the other `active` lanes take the vmapped step (`tracker.locate`, `redetect_phase`, `finish`,
+    with the re-detection's `lax.cond` lifted out of the vmap: it runs when any stepping lane is
+    unreliable, and only those lanes take its result); inactive lanes (nothing left to run) keep
+    their state (the step is computed for them too, on an empty frame, and thrown away).
+
+Its static arguments are (config.static(), geometry, canvas_hw, batch_size, sharding); the config's
+numbers (`TrackerParams`) are a traced argument with a leading axis B, one row per lane, so configs
+that differ only in numbers share one program.
+
+Sharding (`shard=True`): the batch axis is split over all local devices with a `NamedSharding` over
+a one-axis `Mesh(devices, ('batch',))`; B must be a multiple of the device count. Every leaf of the
+state, the frames and the outputs is sharded on its leading axis (the Color Names table is
+replicated); the `jnp.any(...)` predicates of the two conds are the only cross-device reductions.
+"""
+from __future__ import annotations
+
+import collections
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..core import tracker as _tracker
+from ..core.config import StapleConfig, StaticConfig, TrackerParams
+from ..core.geometry import Geometry
+
+__all__ = ["advance_fn", "empty_state", "default_key", "num_traces", "lane_params", "BATCH_AXIS"]
+
+BATCH_AXIS = "batch"
+
+_TRACES: collections.Counter = collections.Counter()
+
+
+Config = StapleConfig | StaticConfig
+
+
+def _static(config: Config) -> StaticConfig:
+    return config.static() if isinstance(config, StapleConfig) else config
+
+
+def num_traces(config: Config, geometry: Geometry, canvas_hw, batch_size: int, shard: bool = False) -> int:
+    """How many times the `advance` program for these static arguments has been traced (= compiled).
+    Configs that differ only in numbers (the same `config.static()`) share the count and the program."""
+    return _TRACES[_static_key(config, geometry, canvas_hw, batch_size, shard)]
+
+
+def _static_key(config, geometry, canvas_hw, batch_size, shard):
+    return (_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
+
+
+def lane_params(params_per_lane) -> TrackerParams:
+    """Stack B TrackerParams (host values) into one with leading axis B, as `advance` takes them."""
+    return jax.tree.map(lambda *rows: np.stack([np.asarray(r) for r in rows]), *params_per_lane)
+
+
+def _default_params() -> TrackerParams:
+    """Placeholder numbers (StapleConfig's defaults) for lanes that track nothing."""
+    return StapleConfig().params()
+
+
+def _lane_select(mask, new, old):
+    """Per-lane choice between two batched pytrees: lane b takes `new` where mask[b] (bool[B])."""
+    def pick(a, b):
+        return jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
+    return jax.tree.map(pick, new, old)
+
+
+def _mesh_sharding(batch_size: int):
+    devices = jax.local_devices()
+    if batch_size % len(devices):
+        raise ValueError(f"shard=True splits the batch over {len(devices)} local devices: batch_size "
+                         f"{batch_size} must be a multiple of {len(devices)}")
+    mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
+
+
+def _batched_step(config: StaticConfig, geometry: Geometry, state, frames, color_table, stepping, params):
+    """`tracker.step` for B lanes: vmapped locate, re-detection, finish, with the re-detection gate
+    lifted out of the vmap. Alone, `step` runs `redetect_phase` under `lax.cond(reliable, ...)`; under
+    `vmap` that cond would become a select and run the (costly) MFO search on every frame. Here it runs
+    under `lax.cond(any lane that steps is unreliable)` and each lane takes its result only when it
+    was unreliable, so every lane gets exactly what `step` gives it. stepping: bool[B].
+    B = 1 runs `tracker.step` itself, unbatched, so its conds (re-detection, the DSST sample reuse)
+    stay real branches instead of selects (measured faster; how `--procs` workers run). A lane that
+    is not stepping may then run MFO on its throw-away frame: a cost, never a result.
+    params: TrackerParams with leading axis B (each lane's numbers)."""
+    if frames.shape[0] == 1:
+        lane, lane_p = jax.tree.map(lambda x: x[0], (state, params))
+        return jax.tree.map(lambda x: x[None], _tracker.step(config, geometry, lane, frames[0], color_table,
+                                                             params=lane_p))
+    located = jax.vmap(lambda s, f, p: _tracker.locate(config, geometry, s, f, p))(state, frames, params)
+    if config.redetection:
+        need = stepping & _tracker.wants_redetection(located)
+
+        def redetect(loc):
+            found = jax.vmap(lambda s, f, l, p: _tracker.redetect_phase(config, geometry, s, f, l, color_table,
+                                                                        params=p))(state, frames, loc, params)
+            return _lane_select(need, found, loc)
+        located = jax.lax.cond(jnp.any(need), redetect, lambda loc: loc, located)
+    return jax.vmap(lambda s, f, l, p: _tracker.finish(config, geometry, s, f, l, color_table, p))(
+        state, frames, located, params)
+
+
+@functools.lru_cache(maxsize=16)
+def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int, shard: bool):
+    """The jitted lane step of `advance_fn`, params required (cached: one program per static combination)."""
+    key = _static_key(config, geometry, canvas_hw, batch_size, shard)
+
+    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
+        _TRACES[key] += 1           # runs at trace time only: counts compilations
+        stepping = active & ~reset
+        stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
+        state = _lane_select(stepping, stepped, state)
+
+        def start(s):
+            fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
+                frames, init_box_xywh, keys, frame_hw, params)
+            return _lane_select(reset, fresh, s)
+        state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
+        return state, out
+
+    if not shard:
+        return jax.jit(advance)
+    lanes = _mesh_sharding(batch_size)
+    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
+    return jax.jit(advance, in_shardings=(lanes,) * 7 + (replicated, lanes), out_shardings=lanes)
+
+
+def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
+               shard: bool = False):
+    """The jitted lane step for these static arguments: one program per (config.static(), geometry,
+    canvas_hw, batch_size, shard), shared by every config with the same static part.
+
+    advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params) -> (state, StepOutput)
+      state: TrackerState with leading axis B; frames: uint8[B, H, W, 3] (H, W = canvas_hw);
+      frame_hw: f32[B, 2] real frame sizes; init_box_xywh: f32[B, 4]; keys: u32[B, 2];
+      reset: bool[B] lanes starting a sequence on this frame; active: bool[B] lanes tracking;
+      color_table: f32[32768, 11] Color Names table (not batched) or None when the config needs none;
+      params: TrackerParams with leading axis B, every lane's numbers (`lane_params`). With a
+        StapleConfig it may be left out: its own numbers in every lane; a StaticConfig needs it.
+    Only the reset lanes read frame_hw, init_box_xywh and keys. The StepOutput rows of reset and
+    inactive lanes are meaningless.
+    """
+    program = _program(_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
+    if not isinstance(config, StapleConfig):
+        return program
+    default = lane_params([config.params()] * int(batch_size))
+
+    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params=None):
+        return program(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table,
+                       default if params is None else params)
+    return advance
+
+
+def empty_state(config: Config, geometry: Geometry, canvas_hw, batch_size: int) -> _tracker.TrackerState:
+    """A TrackerState of zeros with leading axis B (host NumPy arrays: building it compiles nothing).
+    Its values are never used: a lane is reset before it steps."""
+    B, (H, W) = int(batch_size), canvas_hw
+    config = _static(config)
+    table = _color_table(config)
+    table = None if table is None else jax.ShapeDtypeStruct(table.shape, table.dtype)
+    params = jax.tree.map(lambda v: jax.ShapeDtypeStruct(v.shape, v.dtype), _default_params())
+    spec = jax.eval_shape(jax.vmap(lambda f, b, k, hw, t, p: _tracker.init(config, geometry, f, b, k, hw, t, p),
+                                   in_axes=(0, 0, 0, 0, None, None)),
+                          jax.ShapeDtypeStruct((B, H, W, 3), jnp.uint8), jax.ShapeDtypeStruct((B, 4), jnp.float32),
+                          jax.ShapeDtypeStruct((B, 2), jnp.uint32), jax.ShapeDtypeStruct((B, 2), jnp.float32), table,
+                          params)
+    return jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), spec)
+
+
+def _color_table(config: Config):
+    """The Color Names table the config's template needs (as `api` loads it), or None."""
+    from ..core.features.color_names import color_table_for
+    return color_table_for(_static(config))[0]
+
+
+@functools.cache
+def default_key(seed: int = 0) -> np.ndarray:
+    """Raw PRNG key u32[2] of `jax.random.PRNGKey(seed)` (what `api.Tracker.init` uses by default)."""
+    return np.asarray(jax.random.key_data(jax.random.PRNGKey(seed)), np.uint32)
+
+
