@@ -1,4 +1,4 @@
-"""Paired comparisons (eval.compare) and `jaxstaple report --compare` end to end (no tracking, no device)."""
+"""Paired comparisons (scoring.compare) and `jaxstaple report --compare` end to end (no tracking, no device)."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""`jaxstaple show` (eval/viewer.py) and the demo/track drawing (render.py), issue 11 Viewer.
+"""`jaxstaple show` (scoring/viewer.py) and the demo/track drawing (render.py), issue 11 Viewer.
 
 A tiny folder-layout dataset of plain grey frames (so that every colour found in an output was drawn
 by the viewer) and fake result files; nothing is tracked, nothing is compiled."""

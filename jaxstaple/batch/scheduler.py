@@ -43,6 +43,7 @@ import numpy as np
 from ..core import tracker as _tracker
 from ..core.config import StapleConfig, TrackerParams
 from ..core.geometry import Geometry, fixed_geometry, geometry_for
+from ..io.errors import message
 from ..io.validation import check_box
 from .program import (
     Config,
@@ -229,7 +230,7 @@ class LaneScheduler:
         Jobs are pulled from `jobs` lazily: up to `lookahead + 1` wait ahead of the lanes (so a frame
         source that decodes ahead can start before its lane frees up); `lookahead=0` pulls a job only
         when a lane is free and the queue is empty (workers sharing one job queue then take no more
-        than they can start: eval.procs). A job whose frames or box are bad ends with `error` set
+        than they can start: run.procs). A job whose frames or box are bad ends with `error` set
         and the others go on. on_step(num_active) is called after every call (progress bars)."""
         self.warm_up()
         queue = _JobQueue(jobs, lookahead)
@@ -399,15 +400,10 @@ def _close(job: Job) -> None:
         close()
 
 
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return " ".join(text.split())
-
-
 def _failed(job: Job, exc: BaseException) -> LaneResult:
     """The result of a job that failed with `exc` (its message on one line), its frame source closed first."""
     _close(job)
-    return LaneResult(job, None, None, _one_line(exc))
+    return LaneResult(job, None, None, message(exc))
 
 
 def _checked_sequences(sequences) -> list:

@@ -305,4 +305,4 @@ StaticConfig = dataclasses.make_dataclass(
                           "shapes or select code, and nothing else (no numbers: those are `TrackerParams`). Frozen "
                           "and hashable: the static argument of the jitted tracker. Same field names and meanings "
                           "as StapleConfig."})
-StaticConfig.__module__ = __name__   # pickled by reference (eval.procs sends configs to workers)
+StaticConfig.__module__ = __name__   # pickled by reference (run.procs sends configs to workers)

@@ -23,11 +23,6 @@ def round_half_up(x: float) -> int:
     return int(math.floor(x + 0.5))
 
 
-def _floor_odd(x: float) -> int:
-    n = int(math.floor(x))
-    return n if n % 2 == 1 else n - 1
-
-
 @dataclasses.dataclass(frozen=True)
 class Geometry:
     """Shapes fixed at trace time. All sizes are (height, width) in pixels of the normalised patch.

@@ -6,7 +6,7 @@ The command line prints `one_line(exc)` and exits with code 2; library callers c
 """
 from __future__ import annotations
 
-__all__ = ["UserError", "DatasetError", "one_line", "describe_os_error"]
+__all__ = ["UserError", "DatasetError", "one_line", "message", "describe_os_error"]
 
 
 class UserError(ValueError):
@@ -35,3 +35,9 @@ def one_line(exc: BaseException) -> str:
     if isinstance(exc, (ValueError, KeyError)) and text:
         return text.strip("'\"") if isinstance(exc, KeyError) else text
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def message(exc: BaseException) -> str:
+    """The message of `exc` on one line as it stands (its type name when it has none): the text a failed
+    sequence of a batch run records, whatever raised it."""
+    return " ".join(str(exc).split()) or type(exc).__name__

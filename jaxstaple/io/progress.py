@@ -52,7 +52,7 @@ class Progress:
 
 
 class SequenceProgress:
-    """The benchmark bar of `jaxstaple eval` (`eval.runner.Progress`): sequences done out of the total,
+    """The benchmark bar of `jaxstaple eval` (`run.evaluation.Progress`): sequences done out of the total,
     frames tracked, wall-clock frames/s, the elapsed time and an ETA, on a stream (stderr).
 
     Wall-clock frames/s has one definition, the one `eval`'s summary line prints too: frames tracked /

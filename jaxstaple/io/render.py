@@ -1,6 +1,6 @@
 """Annotated output: boxes drawn on frames, written as an mp4 video or a still montage (PNG/JPG).
 
-Drawing conventions (shared with `jaxstaple show`, eval/viewer.py):
+Drawing conventions (shared with `jaxstaple show`, scoring/viewer.py):
 
 - the ground truth is a thick green band with a white rim, drawn UNDER the tracker boxes, so where
   a tracker's box sits exactly on it the green still shows on both sides of the tracker's line;

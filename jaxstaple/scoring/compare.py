@@ -102,7 +102,7 @@ def compare_scores(a_name: str, a: Mapping[str, tuple[float, float]], b_name: st
 
 def format_comparison(c: Comparison) -> str:
     """Markdown lines for one comparison (names escaped: a '|' in one would add a column)."""
-    from .report import md_escape
+    from .markdown import md_escape
     a, b = md_escape(c.a), md_escape(c.b)
     lines = [f"**{a} vs {b}** ({len(c.sequences)} sequences; paired difference, bootstrap 95% interval)", "",
              "| metric | " + a + " | " + b + " | difference | 95% interval | won / lost / tied |",

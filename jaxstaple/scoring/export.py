@@ -5,7 +5,7 @@
 
     export_results("out", "/data/GOT-10k/test", "got10k", zip=True)
 
-OUT/<tracker>/<seq>.txt (and times/<seq>_time.txt) are read through `eval.results` (complete files
+OUT/<tracker>/<seq>.txt (and times/<seq>_time.txt) are read through `scoring.results` (complete files
 only; in the dataset's own box convention) and written under DEST (default OUT/export/<target>):
 
 | target | layout under DEST | names | separator | a frame without a box (NaN row) |

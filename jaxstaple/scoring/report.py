@@ -19,11 +19,11 @@ is *incomplete*: it is left out of the ranking and the plots (unless include_inc
 with '*' wherever it is shown, because a mean over other sequences is not comparable.
 FPS has one definition per protocol: frames / seconds summed over the per-frame times files, i.e. the
 tracker's own time per frame without decoding or compilation (what the UAV123 toolkit reports); under
-protocol="got10k" got10k's mean(1/t) over the frames. A non-default `protocol` (`eval.protocols`)
+protocol="got10k" got10k's mean(1/t) over the frames. A non-default `protocol` (`scoring.protocols`)
 scores with that toolkit's rules and every output shows what it defines (report["protocol"] names it).
 Numbers in report.json are rounded to 6 decimals (thresholds to 4, FPS to 2).
 
-`compare=[("A", "B"), ...]` adds paired comparisons (`eval.compare.compare_scores`: mean of the
+`compare=[("A", "B"), ...]` adds paired comparisons (`scoring.compare.compare_scores`: mean of the
 per-sequence difference A - B of precision and AUC, bootstrap 95% interval, won / lost / tied, the
 sequences that flipped) over the sequences both trackers scored: a "comparisons" list in report.json
 and a "Comparisons" section in report.md. They are empty when nothing is compared.
@@ -50,6 +50,7 @@ from ..io.errors import UserError
 from . import compare as _compare
 from . import metrics
 from . import protocols as _protocols
+from .markdown import md_escape
 from .plots import norm_precision_plot, precision_plot, success_plot
 from .results import IncompleteResult, atomic_write_text, list_trackers, read_external_boxes, read_result, result_path
 
@@ -112,14 +113,6 @@ def _summary_dict(summary: metrics.Summary) -> dict:
 
 def _fmt(x, digits=3) -> str:
     return "n/a" if x is None else f"{x:.{digits}f}"
-
-
-def md_escape(text) -> str:
-    """A name as one Markdown table cell: '\\' and '|' escaped (a bare '|' would start a new column),
-    control characters written as escapes (a newline would end the row). Plain names are unchanged."""
-    text = str(text).replace("\\", "\\\\").replace("|", "\\|")
-    return "".join(ch.encode("unicode_escape").decode("ascii") if ord(ch) < 32 or ord(ch) == 127 else ch
-                   for ch in text)
 
 
 def _parse_includes(include) -> dict[str, pathlib.Path]:

@@ -2,9 +2,9 @@
 
     jaxstaple show OUT --root ROOT --seq NAME [--trackers a,b] [--render out.mp4] [--diagnostics CSV]
 
-- boxes come from the result files OUT/<tracker>/<seq>.txt (eval.results.read_boxes: the dataset's
+- boxes come from the result files OUT/<tracker>/<seq>.txt (scoring.results.read_boxes: the dataset's
   own convention, converted to 0-based); by default every tracker under OUT with a result for NAME;
-- colours are `eval.plots.assign_colours` (each tracker its fixed colour, as in the plots); the ground
+- colours are `scoring.plots.assign_colours` (each tracker its fixed colour, as in the plots); the ground
   truth is drawn first as a green band with a white rim, so it stays visible under boxes that agree;
 - every frame shows its number (0-based index, as in `track --diagnostics`) and file name, a legend,
   and, with --diagnostics (the CSV `jaxstaple track --diagnostics` writes: 'frame,<field>,...', one
