@@ -21,7 +21,7 @@ from jaxstaple.reference.features import color_names as rcn
 @pytest.fixture(scope="module")
 def fallback():
     """Our own table (always available), float32 as it enters jitted code."""
-    return cn.fallback_table().astype(np.float32)
+    return cnt.fallback_table().astype(np.float32)
 
 
 @pytest.fixture(scope="module")
@@ -50,15 +50,15 @@ def test_twin_names_and_signatures():
     assert cn.__all__ == rcn.__all__ == ["color_names_map"]
     assert inspect.signature(cn.color_names_map) == inspect.signature(rcn.color_names_map)
     assert cn.COLOR_NAMES == rcn.COLOR_NAMES == cnt.COLOR_NAMES
-    # the loader lives in the jax-free module; the map's module re-exports it for its callers
-    for name in cnt.__all__:
-        assert getattr(cn, name) is getattr(cnt, name), name
+    # the loader lives in the jax-free module (no re-exports: one place to import it from); the map's
+    # module holds only the two names it uses itself
+    assert set(cnt.__all__) & set(vars(cn)) == {"COLOR_NAMES", "load_color_names"}
 
 
 def test_bin_index_rule(maps):
     # A table whose column 0 holds the row number (exact in float32 up to 2^24) shows the lookup.
-    table = np.zeros((cn.NUM_BINS, 11), np.float32)
-    table[:, 0] = np.arange(cn.NUM_BINS)
+    table = np.zeros((cnt.NUM_BINS, 11), np.float32)
+    table[:, 0] = np.arange(cnt.NUM_BINS)
     pixels = np.array([[[0, 0, 0], [7, 7, 7], [8, 0, 0], [255, 0, 0], [0, 255, 0], [0, 0, 255],
                         [255, 255, 255], [7, 8, 15]]], np.uint8)
     expected = [0, 0, 1, 31, 32 * 31, 1024 * 31, 32767, 0 + 32 * 1 + 1024 * 1]
@@ -105,7 +105,7 @@ def test_jit_equals_eager_and_vmap_equals_loop(maps, fallback):
 
 
 def test_fallback_table_is_a_colour_naming(fallback):
-    table = cn.fallback_table()
+    table = cnt.fallback_table()
     assert table.shape == (32768, 11)
     np.testing.assert_allclose(table.sum(1), 1.0, atol=1e-12)
     probes = {"red": (220, 10, 10), "green": (20, 160, 20), "blue": (20, 20, 230), "yellow": (250, 250, 10),
@@ -120,16 +120,16 @@ def test_fallback_warns_once_and_reports_source(monkeypatch):
     monkeypatch.delenv(cnt.ENV_VAR, raising=False)
     monkeypatch.setattr(cnt, "_warned_fallback", False)
     with pytest.warns(UserWarning, match="fallback"):
-        first = cn.load_color_names()
+        first = cnt.load_color_names()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a second warning would raise
-        second = cn.load_color_names()
+        second = cnt.load_color_names()
     assert first.source == second.source == "fallback"
     assert first.table.dtype == np.float32 and first.table.shape == (32768, 11)
     with pytest.raises(FileNotFoundError):
-        cn.load_color_names(allow_fallback=False)
+        cnt.load_color_names(allow_fallback=False)
     with pytest.raises(FileNotFoundError, match="/nonexistent/w2c.npy"):
-        cn.load_color_names("/nonexistent/w2c.npy")  # an explicit path that is missing is an error
+        cnt.load_color_names("/nonexistent/w2c.npy")  # an explicit path that is missing is an error
 
 
 def test_real_table_npy_mat_and_env(w2c_paths, monkeypatch, maps):
@@ -138,16 +138,16 @@ def test_real_table_npy_mat_and_env(w2c_paths, monkeypatch, maps):
     reference = np.load(npy)
     assert {k for k in from_mat if not k.startswith("__")} == {"w2c"}
     np.testing.assert_array_equal(from_mat["w2c"], reference)  # bit-identical float64
-    a, b = cn.load_color_names(npy), cn.load_color_names(mat)
+    a, b = cnt.load_color_names(npy), cnt.load_color_names(mat)
     assert a.source == f"w2c:{npy}" and b.source == f"w2c:{mat}"
     np.testing.assert_array_equal(a.table, b.table)
-    monkeypatch.setenv(cn.ENV_VAR, str(mat))
-    assert cn.load_color_names().source == f"w2c:{mat}"
+    monkeypatch.setenv(cnt.ENV_VAR, str(mat))
+    assert cnt.load_color_names().source == f"w2c:{mat}"
     # The map on the real table, against the twin.
     image = _image(3)
     np.testing.assert_array_equal(maps["map"](image, a.table), rcn.color_names_map(image, a.table))
     # The fallback is a usable stand-in: same argmax name on most bins (measured 71%).
-    agreement = np.mean(cn.fallback_table().argmax(1) == reference.argmax(1))
+    agreement = np.mean(cnt.fallback_table().argmax(1) == reference.argmax(1))
     assert agreement > 0.65
 
 

@@ -15,7 +15,8 @@ import jax.numpy as jnp
 
 from .color_names_table import COLOR_NAMES, load_color_names
 
-__all__ = ["color_names_map", "color_table_for"]
+# color_table_for is not in __all__: it is the device copy of the table, host glue with no NumPy twin
+__all__ = ["color_names_map"]
 
 
 def color_names_map(image, table, *, num_out=10, drop="grey"):
