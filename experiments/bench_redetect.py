@@ -59,7 +59,7 @@ def main(argv=None):
         t_red = _median_ms(lambda: red(state, frame, located).center_yx, args.repeats)
 
         # naive: crop and featurise a target-sized patch at every moth position, every evaluation
-        params = tracker.mfo_params(cfg)
+        params = tracker.mfo_static(cfg)
         target_hw = state.base_target_hw
 
         @jax.jit

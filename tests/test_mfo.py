@@ -13,8 +13,8 @@ from jaxstaple.reference import mfo as rmfo
 LOWER = np.zeros(2, np.float32)
 UPPER = np.full(2, 100.0, np.float32)
 SIGMA = 10.0  # main bump width (px)
-STANDARD = mfo.MFOParams()
-PHEROMONE = mfo.MFOParams(pheromone=True)
+STANDARD = mfo.MFOStatic()
+PHEROMONE = mfo.MFOStatic(pheromone=True)
 
 
 # The same fitness twice: a Gaussian bump of height 1 at `centre` plus a smaller, narrower decoy.
@@ -58,7 +58,7 @@ def _search(params):
 @pytest.fixture(scope="module")
 def runs():
     """Module-scoped jitted searches (one compile each)."""
-    short = mfo.MFOParams(num_iters=8)
+    short = mfo.MFOStatic(num_iters=8)
     return {
         STANDARD: jax.jit(chex.assert_max_traces(_search(STANDARD), n=1)),
         PHEROMONE: jax.jit(_search(PHEROMONE)),
@@ -82,8 +82,8 @@ def test_twin_names_and_signatures():
     for name in mfo.__all__:
         assert inspect.signature(getattr(mfo, name)) == inspect.signature(getattr(rmfo, name)), name
     assert mfo.MFOState._fields == rmfo.MFOState._fields
-    assert mfo.MFOParams is rmfo.MFOParams is schedules.MFOParams  # one static config for both
-    assert hash(STANDARD) != hash(PHEROMONE) and STANDARD == mfo.MFOParams()
+    assert mfo.MFOStatic is rmfo.MFOStatic is schedules.MFOStatic  # one static config for both
+    assert hash(STANDARD) != hash(PHEROMONE) and STANDARD == mfo.MFOStatic()
 
 
 def test_flame_counts_match_spec():

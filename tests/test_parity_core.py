@@ -246,7 +246,7 @@ CASES = [
          atol=0, static=("inner_padding",)),
     Case("tracker", "template_ano_rate",  # float32 exp of an argument <= 34: relative error ~1e-6
          lambda r: ((F32(0.62), (0.04, 0.1, -45.0, 0.75)), {}), atol=0, rtol=1e-5, static=("gammas",)),
-    Case("tracker", "mfo_params",  # host-side: the same static MFOParams
+    Case("tracker", "mfo_static",  # host-side: the same static MFOStatic
          lambda r: ((configs.staple(mfo_num_moths=7, mfo_num_iters=5, mfo_pheromone=True),), {}), atol=0,
          host=True),
     Case("tracker", "areas",  # background clamped by a narrow frame
@@ -340,7 +340,7 @@ def _assert_close(got, want, case: Case, what: str):
     got, want = _leaves(got), _leaves(want)
     assert len(got) == len(want), f"{case.id}: {len(got)} outputs vs {len(want)}"
     for k, (g, w) in enumerate(zip(got, want)):
-        if dataclasses.is_dataclass(w):   # static host-side values (MFOParams) compare exactly
+        if dataclasses.is_dataclass(w):   # static host-side values (MFOStatic) compare exactly
             assert g == w, f"{case.id} output {k}: {g} vs {w}"
             continue
         g, w = np.asarray(g), np.asarray(w)

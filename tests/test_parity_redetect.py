@@ -42,7 +42,7 @@ from jaxstaple import configs
 from jaxstaple.core import mfo, redetect, tracker
 from jaxstaple.core.features.color_names_table import fallback_table
 from jaxstaple.core.geometry import fixed_geometry
-from jaxstaple.core.schedules import MFOParams
+from jaxstaple.core.schedules import MFOStatic
 from jaxstaple.io import synthetic
 from jaxstaple.reference import redetect as rredetect
 from jaxstaple.reference import tracker as rtracker
@@ -66,7 +66,7 @@ def _table(rng):
     return (t / t.sum(axis=1, keepdims=True)).astype(F32)
 
 
-def _draws(rng, params: MFOParams):
+def _draws(rng, params: MFOStatic):
     n, k = params.num_moths, params.num_iters
     return (rng.random((n, 2)).astype(F32), rng.normal(size=(n, 2)).astype(F32),
             rng.random((k, n, 2)).astype(F32))
@@ -91,7 +91,7 @@ def _search_case(rng, *, frame_hw, template_cells, search_factor, target_hw, reg
     init_mean = (true_center + 3.0).astype(F32)
     init_std = (0.5 * target_hw).astype(F32)
     args = (frame, template, target_hw, region_center, candidate, init_mean, init_std) + _draws(rng, params)
-    kwargs = dict(params=params, gaussian_init=gaussian_init, search_factor=search_factor, cell_size=CELL,
+    kwargs = dict(static=params, gaussian_init=gaussian_init, search_factor=search_factor, cell_size=CELL,
                   color_table=table, kind=kind, frame_hw=valid)
     return args, kwargs
 
@@ -116,7 +116,7 @@ class Case:
         return f"{self.module}.{self.name}" + (f"[{self.tag}]" if self.tag else "")
 
 
-_SEARCH_STATIC = ("params", "gaussian_init", "search_factor", "cell_size", "kind")
+_SEARCH_STATIC = ("static", "gaussian_init", "search_factor", "cell_size", "kind")
 
 CASES = [
     # --- template features (their channel counts are one host-side table, features.channels)
@@ -169,7 +169,7 @@ CASES = [
     # the module docstring); these seeded cases have none, so positions are compared, not just fitness.
     Case("redetect", "search",
          lambda r: _search_case(r, frame_hw=(64, 72), template_cells=4, search_factor=3, target_hw=(16.0, 16.0),
-                                region_center=(30.5, 35.5), kind="cn_grey_hog", params=MFOParams(pheromone=True),
+                                region_center=(30.5, 35.5), kind="cn_grey_hog", params=MFOStatic(pheromone=True),
                                 gaussian_init=True),
          atol=(1e-4, 2e-5, 2e-5, 2e-5), static=_SEARCH_STATIC, tag="gaussian-pheromone"),
     # Uniform init, standard tau, region leaving a padded canvas (moths clipped to the frame), resampled
@@ -177,7 +177,7 @@ CASES = [
     # measured 7.5e-7 px and 5e-7).
     Case("redetect", "search",
          lambda r: _search_case(r, frame_hw=(60, 70), template_cells=5, search_factor=4, target_hw=(13.0, 17.0),
-                                region_center=(9.2, 48.7), kind="hog", params=MFOParams(num_moths=12, num_iters=9),
+                                region_center=(9.2, 48.7), kind="hog", params=MFOStatic(num_moths=12, num_iters=9),
                                 gaussian_init=False, valid_hw=(52.0, 63.0)),
          atol=(1e-4, 1e-4, 1e-4, 1e-4), static=_SEARCH_STATIC, tag="uniform-border"),
 ]
@@ -238,7 +238,7 @@ def test_search_finds_the_planted_window():
     of the template's own crop sees no gradients or blocks past its border, the region's FHOG does.)"""
     rng = np.random.default_rng(5)
     args, kwargs = _search_case(rng, frame_hw=(64, 72), template_cells=4, search_factor=3, target_hw=(16.0, 16.0),
-                                region_center=(30.5, 35.5), kind="cn_grey_hog", params=MFOParams(pheromone=True),
+                                region_center=(30.5, 35.5), kind="cn_grey_hog", params=MFOStatic(pheromone=True),
                                 gaussian_init=True)
     frame, _, target_hw, region_center = args[:4]
     true_center = region_center + _TRUE_OFFSET   # a window centre of the map's cell lattice
@@ -273,10 +273,10 @@ def test_twin_split_is_jax_split(seed):
 def test_mfo_draws_both_sides():
     """Each side's default draws: the same shapes and ranges from the same frame key, reproducible from it;
     the JAX ones are jax.random's from the key split in three (what the twin is fed end to end below)."""
-    params = MFOParams(num_moths=5, num_iters=3)
+    params = MFOStatic(num_moths=5, num_iters=3)
     key = np.array([3, 4], np.uint32)
     twin = rtracker.mfo_draws(key, params)
-    mine = jax.jit(tracker.mfo_draws, static_argnames="params")(jnp.asarray(key), params)
+    mine = jax.jit(tracker.mfo_draws, static_argnames="static")(jnp.asarray(key), params)
     for draws in (twin, mine):
         u0, z0, u = (np.asarray(d) for d in draws)
         assert u0.shape == z0.shape == (5, 2) and u.shape == (3, 5, 2)
@@ -305,7 +305,7 @@ def _e2e_sequence():
                                    reappear_offset=(14, 26))
 
 
-_jax_draws = jax.jit(tracker.mfo_draws, static_argnames="params")   # the JAX side's draws for one frame key
+_jax_draws = jax.jit(tracker.mfo_draws, static_argnames="static")   # the JAX side's draws for one frame key
 
 
 def _run_jax(seq, table, config=E2E_CONFIG):

@@ -8,7 +8,7 @@ import pytest
 
 import jaxstaple as js
 from jaxstaple.core import mfo, redetect
-from jaxstaple.core.schedules import MFOParams
+from jaxstaple.core.schedules import MFOStatic
 from jaxstaple.core.tracker import template_ano_rate
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import metrics
@@ -41,7 +41,7 @@ def test_mfo_on_fitness_map_finds_planted_template():
     fm = rng.random((40, 40, 8)).astype(np.float32)
     tp = fm[22:28, 9:15].copy()                      # window with top-left cell (22, 9)
     fmap = redetect.cosine_fitness_map(jnp.asarray(fm), jnp.asarray(tp))
-    params = MFOParams(pheromone=True)
+    params = MFOStatic(pheromone=True)
     key = jax.random.PRNGKey(3)
     k1, k2 = jax.random.split(key)
     fit = lambda p: redetect.lookup(fmap, p)

@@ -69,7 +69,7 @@ def test_same_signatures(jax_name, ref_name):
     jax_module, ref_module = importlib.import_module(jax_name), importlib.import_module(ref_name)
     for name in jax_module.__all__:
         jax_obj, ref_obj = getattr(jax_module, name), getattr(ref_module, name)
-        if jax_obj is ref_obj:   # shared static helper (e.g. MFOParams from jaxstaple.core.schedules)
+        if jax_obj is ref_obj:   # shared static helper (e.g. MFOStatic from jaxstaple.core.schedules)
             continue
         if _is_namedtuple(jax_obj):
             assert _is_namedtuple(ref_obj), f"{ref_name}.{name} is not a NamedTuple"

@@ -5,7 +5,7 @@ re-detection D = 2, a candidate centre (y, x) in pixel-index coordinates) inside
 [lower, upper] (float32[D] each). Three things are kept apart:
   * numbers: the spiral constant b (`spiral_b`, default 1 as in Mirjalili 2015 and the paper), an
     argument of `ask` / `run` that may be traced;
-  * static sizes and switches: `MFOParams` (hashable; from `jaxstaple.core.schedules`, shared with the
+  * static sizes and switches: `MFOStatic` (hashable; from `jaxstaple.core.schedules`, shared with the
     NumPy twin), which also fixes the flame-count and tau schedules;
   * randomness: injected arrays only, uniform draws float32[K, N, D] in [0, 1) for the K spiral
     updates and float32[N, D] uniform or standard-normal draws for the initial population; the
@@ -13,9 +13,9 @@ re-detection D = 2, a candidate centre (y, x) in pixel-index coordinates) inside
   * state: `MFOState`, a NamedTuple of arrays.
 
 The optimiser is `init` / `ask` / `tell`:
-  state = init(positions0, fitness0, params)             # flames = sorted initial population
-  for k in 1..K:  positions = ask(state, draws[k-1], lower, upper, params)
-                  state = tell(state, positions, fitness_fn(positions), params)
+  state = init(positions0, fitness0, static)             # flames = sorted initial population
+  for k in 1..K:  positions = ask(state, draws[k-1], lower, upper, static)
+                  state = tell(state, positions, fitness_fn(positions), static)
 and `run` is that loop as a `lax.scan` of exactly K steps with fitness_fn vmapped over moths.
 
 Iteration order. Iteration k (1-based, as in the paper) moves every moth with nf(k) and tau's
@@ -46,10 +46,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .schedules import MFOParams, flame_counts, standard_tau_lower
+from .schedules import MFOStatic, flame_counts, standard_tau_lower
 
 __all__ = [
-    "MFOParams",
+    "MFOStatic",
     "MFOState",
     "MFOResult",
     "pheromone_tau_lower",
@@ -109,9 +109,9 @@ def _sort_desc(positions, fitness, num_keep):
     return positions[order], fitness[order]
 
 
-def _merged_state(moths, moth_fitness, candidates, candidate_fitness, iteration, params: MFOParams) -> MFOState:
+def _merged_state(moths, moth_fitness, candidates, candidate_fitness, iteration, static: MFOStatic) -> MFOState:
     """State whose flames are the best N of `candidates` (shared by `init` and `tell`)."""
-    flames, flame_fitness = _sort_desc(candidates, candidate_fitness, params.num_moths)
+    flames, flame_fitness = _sort_desc(candidates, candidate_fitness, static.num_moths)
     return MFOState(moths=moths, moth_fitness=moth_fitness, flames=flames, flame_fitness=flame_fitness,
                     best_position=flames[0], best_fitness=flame_fitness[0], iteration=iteration)
 
@@ -155,14 +155,14 @@ def gaussian_init(normal, mean, std, lower, upper):
     return jnp.clip(positions, jnp.asarray(lower, jnp.float32), jnp.asarray(upper, jnp.float32))
 
 
-def init(positions, fitness, params: MFOParams) -> MFOState:
+def init(positions, fitness, static: MFOStatic) -> MFOState:
     """State from an evaluated initial population: flames = the population sorted by fitness.
 
-    Args: positions float32[N, D]; fitness float32[N] of those positions; params static.
+    Args: positions float32[N, D]; fitness float32[N] of those positions; static static.
     """
     positions = jnp.asarray(positions, jnp.float32)
     fitness = _clean_fitness(fitness)
-    return _merged_state(positions, fitness, positions, fitness, jnp.zeros((), jnp.int32), params)
+    return _merged_state(positions, fitness, positions, fitness, jnp.zeros((), jnp.int32), static)
 
 
 def _move_moth(moth, flame, uniform01, tau_lower, spiral_b):
@@ -176,25 +176,25 @@ def _move_moth(moth, flame, uniform01, tau_lower, spiral_b):
     return distance * jnp.exp(spiral_b * tau) * jnp.cos(2.0 * jnp.pi * tau) + flame
 
 
-def ask(state: MFOState, uniform01, lower, upper, params: MFOParams, spiral_b=1.0):
+def ask(state: MFOState, uniform01, lower, upper, static: MFOStatic, spiral_b=1.0):
     """Positions of iteration k = state.iteration + 1: every moth spirals around its flame.
 
     Args:
       state: the current state (its flames already include the current moths).
       uniform01: float32[N, D] draws in [0, 1) for this iteration.
       lower, upper: float32[D] search box; moved moths are clipped into it.
-      params: static sizes and the tau flavour.
+      static: static sizes and the tau flavour.
       spiral_b: b, the logarithmic-spiral shape constant (float32[] or a Python float; may be traced).
     Returns:
       float32[N, D] positions to evaluate. Past iteration K the schedules stay at their last entry.
     """
-    n = params.num_moths
-    step = jnp.minimum(state.iteration, params.num_iters - 1)
-    num_flames = jnp.asarray(flame_counts(n, params.num_iters))[step]
-    if params.pheromone:
+    n = static.num_moths
+    step = jnp.minimum(state.iteration, static.num_iters - 1)
+    num_flames = jnp.asarray(flame_counts(n, static.num_iters))[step]
+    if static.pheromone:
         tau_lower = pheromone_tau_lower(state.moth_fitness)
     else:
-        tau_lower = jnp.asarray(standard_tau_lower(params.num_iters))[step]
+        tau_lower = jnp.asarray(standard_tau_lower(static.num_iters))[step]
     flame_index = jnp.minimum(jnp.arange(n, dtype=jnp.int32), num_flames - 1)
     followed = state.flames[flame_index]
     moved = jax.vmap(_move_moth, in_axes=(0, 0, 0, None, None))(
@@ -203,37 +203,37 @@ def ask(state: MFOState, uniform01, lower, upper, params: MFOParams, spiral_b=1.
     return jnp.clip(moved, jnp.asarray(lower, jnp.float32), jnp.asarray(upper, jnp.float32))
 
 
-def tell(state: MFOState, positions, fitness, params: MFOParams) -> MFOState:
+def tell(state: MFOState, positions, fitness, static: MFOStatic) -> MFOState:
     """Merge evaluated moths into the flames (best N of previous flames + new moths).
 
-    Args: positions float32[N, D] from `ask`; fitness float32[N] of them; params static.
+    Args: positions float32[N, D] from `ask`; fitness float32[N] of them; static static.
     """
     positions = jnp.asarray(positions, jnp.float32)
     fitness = _clean_fitness(fitness)
     merged_positions = jnp.concatenate([state.flames, positions], axis=0)
     merged_fitness = jnp.concatenate([state.flame_fitness, fitness], axis=0)
-    return _merged_state(positions, fitness, merged_positions, merged_fitness, state.iteration + 1, params)
+    return _merged_state(positions, fitness, merged_positions, merged_fitness, state.iteration + 1, static)
 
 
 def run(fitness_fn: Callable, init_positions, uniform_draws, lower, upper,
-        params: MFOParams, spiral_b=1.0) -> MFOResult:
+        static: MFOStatic, spiral_b=1.0) -> MFOResult:
     """A whole MFO search: evaluate the initial population, then K ask/evaluate/tell steps.
 
     Args:
       fitness_fn: position float32[D] -> float32[] scalar, traceable and vmappable (it is
         vmapped over the moths). Close over per-frame data (features, template) by building the
         closure inside the caller's jitted function. To jit `run` itself, make fitness_fn and
-        params static (e.g. `jax.jit(functools.partial(run, f), static_argnames="params")`).
+        static static (e.g. `jax.jit(functools.partial(run, f), static_argnames="static")`).
       init_positions: float32[N, D] initial moths (`uniform_init` / `gaussian_init`); clipped to
         the box before the first evaluation.
       uniform_draws: float32[K, N, D] in [0, 1), row k - 1 drives iteration k.
       lower, upper: float32[D] search box.
-      params: static MFOParams (N, K, tau flavour).
+      static: static MFOStatic (N, K, tau flavour).
       spiral_b: the spiral constant b (may be traced).
     Returns:
       MFOResult (best position and fitness, mean final moth fitness, trace, final state).
     """
-    n, big_k = params.num_moths, params.num_iters
+    n, big_k = static.num_moths, static.num_iters
     uniform_draws = jnp.asarray(uniform_draws, jnp.float32)
     init_positions = jnp.asarray(init_positions, jnp.float32)
     if init_positions.shape[0] != n or uniform_draws.shape[:2] != (big_k, n):
@@ -245,11 +245,11 @@ def run(fitness_fn: Callable, init_positions, uniform_draws, lower, upper,
     evaluate = jax.vmap(fitness_fn)
 
     positions = jnp.clip(init_positions, lower, upper)
-    state = init(positions, evaluate(positions), params)
+    state = init(positions, evaluate(positions), static)
 
     def step(state, uniform01):
-        positions = ask(state, uniform01, lower, upper, params, spiral_b)
-        state = tell(state, positions, evaluate(positions), params)
+        positions = ask(state, uniform01, lower, upper, static, spiral_b)
+        state = tell(state, positions, evaluate(positions), static)
         return state, state.best_fitness
 
     state, trace = jax.lax.scan(step, state, uniform_draws, length=big_k)
@@ -262,16 +262,16 @@ def run(fitness_fn: Callable, init_positions, uniform_draws, lower, upper,
     )
 
 
-def draw_uniform(key, params: MFOParams, dim: int):
+def draw_uniform(key, static: MFOStatic, dim: int):
     """Uniform draws for the K spiral updates: float32[K, N, dim] in [0, 1)."""
-    return jax.random.uniform(key, (params.num_iters, params.num_moths, dim), jnp.float32)
+    return jax.random.uniform(key, (static.num_iters, static.num_moths, dim), jnp.float32)
 
 
-def draw_init_uniform(key, params: MFOParams, dim: int):
+def draw_init_uniform(key, static: MFOStatic, dim: int):
     """Uniform draws for `uniform_init`: float32[N, dim] in [0, 1)."""
-    return jax.random.uniform(key, (params.num_moths, dim), jnp.float32)
+    return jax.random.uniform(key, (static.num_moths, dim), jnp.float32)
 
 
-def draw_init_normal(key, params: MFOParams, dim: int):
+def draw_init_normal(key, static: MFOStatic, dim: int):
     """Standard-normal draws for `gaussian_init`: float32[N, dim]."""
-    return jax.random.normal(key, (params.num_moths, dim), jnp.float32)
+    return jax.random.normal(key, (static.num_moths, dim), jnp.float32)

@@ -85,7 +85,7 @@ class SearchResult(NamedTuple):
 
 
 def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean_yx, init_std_yx,
-           uniform_init01, normal_init, uniform_draws, *, params: mfo.MFOParams, gaussian_init: bool,
+           uniform_init01, normal_init, uniform_draws, *, static: mfo.MFOStatic, gaussian_init: bool,
            search_factor: int, cell_size: int, color_table, kind: str, frame_hw, spiral_b=1.0) -> SearchResult:
     """One MFO re-detection. Moths are frame positions (y, x); the region is `search_factor` target sizes
     around `region_center_yx`; moths stay inside it (and on the frame).
@@ -106,5 +106,5 @@ def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean
         init_positions = mfo.gaussian_init(normal_init, init_mean_yx, init_std_yx, lower, upper)
     else:
         init_positions = mfo.uniform_init(uniform_init01, lower, upper)
-    result = mfo.run(fitness_fn, init_positions, uniform_draws, lower, upper, params, spiral_b)
+    result = mfo.run(fitness_fn, init_positions, uniform_draws, lower, upper, static, spiral_b)
     return SearchResult(result.best_position, result.best_fitness, result.mean_fitness, fitness_fn(candidate_yx))

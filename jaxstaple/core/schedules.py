@@ -1,7 +1,7 @@
 """Static schedules and sizes shared by the JAX code and its NumPy twin (no jax import here).
 
 Only discrete rules and host-side constants live here (docs/conventions.md): the MFO flame-count
-schedule, the standard MFO tau lower bound and the hashable `MFOParams` that fixes their sizes.
+schedule, the standard MFO tau lower bound and the hashable `MFOStatic` that fixes their sizes.
 Both `jaxstaple.core.mfo` and `jaxstaple.reference.mfo` read them, so the two twins cannot disagree
 on which flame a moth follows; all array maths stays in each twin.
 
@@ -15,11 +15,11 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["MFOParams", "flame_counts", "standard_tau_lower"]
+__all__ = ["MFOStatic", "flame_counts", "standard_tau_lower"]
 
 
 @dataclasses.dataclass(frozen=True)
-class MFOParams:
+class MFOStatic:
     """Static sizes and switches of the MFO re-detection search (method.md §4.1).
 
     Frozen and hashable, so it can be a static `jax.jit` argument; every field fixes an array
@@ -43,7 +43,7 @@ class MFOParams:
 
     def __post_init__(self):
         if self.num_moths < 1 or self.num_iters < 1:
-            raise ValueError(f"MFOParams needs num_moths >= 1 and num_iters >= 1, got {self}")
+            raise ValueError(f"MFOStatic needs num_moths >= 1 and num_iters >= 1, got {self}")
 
 
 def flame_counts(num_moths: int, num_iters: int) -> np.ndarray:

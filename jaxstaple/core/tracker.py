@@ -35,13 +35,13 @@ from .features import histogram
 from .features.channels import num_template_channels
 from .features.translation import translation_features
 from .geometry import Geometry
-from .schedules import MFOParams
+from .schedules import MFOStatic
 from .subwindow import get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch", "init", "step", "locate",
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
-           "areas", "mfo_params", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
+           "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
            "search_prior", "search_center", "motion_consistent"]
 
 
@@ -199,20 +199,20 @@ def target_sizes(config: Config, geometry: Geometry, base_target_hw, scale_facto
                        factor_yx=jnp.asarray(geometry.norm_bg_hw, jnp.float32) / bg_area)
 
 
-def mfo_params(config: Config) -> MFOParams:
+def mfo_static(config: Config) -> MFOStatic:
     """The static MFO sizes and tau flavour of a config (the spiral constant b is a traced number,
     `TrackerParams.mfo_spiral_b`, passed to the search on its own)."""
-    return MFOParams(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
+    return MFOStatic(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
 
 
-def mfo_draws(frame_key, params: MFOParams):
+def mfo_draws(frame_key, static: MFOStatic):
     """The random numbers of one MFO search, from the frame's key (`Located.key[1]`, u32[2]): split into
     k_init, k_normal, k_iter = jax.random.split(frame_key, 3) for mfo.draw_init_uniform, draw_init_normal
     and draw_uniform. The default `draw_fn` of `redetect_phase` and `step`.
     Returns (uniform_init01 f32[N, 2], normal_init f32[N, 2], uniform_draws f32[K, N, 2])."""
     k_init, k_normal, k_iter = jax.random.split(frame_key, 3)
-    return (mfo.draw_init_uniform(k_init, params, 2), mfo.draw_init_normal(k_normal, params, 2),
-            mfo.draw_uniform(k_iter, params, 2))
+    return (mfo.draw_init_uniform(k_init, static, 2), mfo.draw_init_normal(k_normal, static, 2),
+            mfo.draw_uniform(k_iter, static, 2))
 
 
 def template_ano_rate(mean_fitness, gammas):
@@ -435,16 +435,16 @@ def redetect_phase(config: Config, geometry: Geometry, state: TrackerState, fram
     `redetect_min_unreliable` frames in a row; with `redetect_motion_gate` the new centre must also be one the
     target's motion explains (`motion_consistent`)."""
     p = _params(config, params)
-    sizes_mfo = mfo_params(config)
+    mfo_setup = mfo_static(config)
     target_hw = located.sizes.target_hw
-    uniform_init01, normal_init, uniform_draws = (draw_fn or mfo_draws)(located.key[1], sizes_mfo)
+    uniform_init01, normal_init, uniform_draws = (draw_fn or mfo_draws)(located.key[1], mfo_setup)
     predicted, growth = search_prior(config, state, p)
     use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
     region_center = predicted if use_prior else state.center_yx
     result = redetect.search(
         frame, state.template, target_hw, region_center, located.center_yx, predicted,
         p.mfo_sigma_factor * growth * target_hw,
-        uniform_init01, normal_init, uniform_draws, params=sizes_mfo, gaussian_init=config.mfo_gaussian_init,
+        uniform_init01, normal_init, uniform_draws, static=mfo_setup, gaussian_init=config.mfo_gaussian_init,
         search_factor=config.redetect_search_factor, cell_size=config.hog_cell_size, color_table=color_table,
         kind=config.template_kind, frame_hw=state.frame_hw, spiral_b=p.mfo_spiral_b)
     # the candidate must beat the CF's position and look like a true match: its fitness must reach

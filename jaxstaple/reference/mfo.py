@@ -4,7 +4,7 @@ Same algorithm, names and signatures as the JAX module (whose docstring holds th
 iteration k = 1..K moves moth i around flame j = min(i, nf(k) - 1) with D = |F_j - M_i|,
 M_i <- D exp(b tau) cos(2 pi tau) + F_j, tau = (lo_k - 1) u + 1, clips, evaluates, and merges
 into the flames (previous flames first, stable descending sort, keep N). Only the flame-count
-and standard-tau schedules (and MFOParams) are shared, from `jaxstaple.core.schedules`.
+and standard-tau schedules (and MFOStatic) are shared, from `jaxstaple.core.schedules`.
 
 `fitness_fn` is a plain Python callable float64[D] -> float, applied moth by moth. The `draw_*`
 wrappers take a `numpy.random.Generator` (or a seed) as `key`; they do not reproduce JAX's
@@ -18,10 +18,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.schedules import MFOParams, flame_counts, standard_tau_lower
+from ..core.schedules import MFOStatic, flame_counts, standard_tau_lower
 
 __all__ = [
-    "MFOParams",
+    "MFOStatic",
     "MFOState",
     "MFOResult",
     "pheromone_tau_lower",
@@ -97,24 +97,24 @@ def gaussian_init(normal, mean, std, lower, upper):
     return np.clip(positions, np.asarray(lower, np.float64), np.asarray(upper, np.float64))
 
 
-def init(positions, fitness, params: MFOParams) -> MFOState:
+def init(positions, fitness, static: MFOStatic) -> MFOState:
     """State from an evaluated initial population; flames = population sorted by fitness."""
     positions = np.array(positions, np.float64)
     fitness = _clean_fitness(fitness)
-    flames, flame_fitness = _sort_desc(positions, fitness, params.num_moths)
+    flames, flame_fitness = _sort_desc(positions, fitness, static.num_moths)
     return MFOState(positions, fitness, flames, flame_fitness, flames[0].copy(),
                     float(flame_fitness[0]), 0)
 
 
-def ask(state: MFOState, uniform01, lower, upper, params: MFOParams, spiral_b=1.0):
+def ask(state: MFOState, uniform01, lower, upper, static: MFOStatic, spiral_b=1.0):
     """Positions of iteration k = state.iteration + 1 (spiral around the flames, clipped)."""
-    n = params.num_moths
-    step = min(state.iteration, params.num_iters - 1)
-    num_flames = int(flame_counts(n, params.num_iters)[step])
-    if params.pheromone:
+    n = static.num_moths
+    step = min(state.iteration, static.num_iters - 1)
+    num_flames = int(flame_counts(n, static.num_iters)[step])
+    if static.pheromone:
         tau_lower = pheromone_tau_lower(state.moth_fitness)
     else:
-        tau_lower = float(standard_tau_lower(params.num_iters)[step])
+        tau_lower = float(standard_tau_lower(static.num_iters)[step])
     uniform01 = np.asarray(uniform01, np.float64)
     lower = np.broadcast_to(np.asarray(lower, np.float64), state.moths.shape[1:])
     upper = np.broadcast_to(np.asarray(upper, np.float64), state.moths.shape[1:])
@@ -130,36 +130,36 @@ def ask(state: MFOState, uniform01, lower, upper, params: MFOParams, spiral_b=1.
     return moved
 
 
-def tell(state: MFOState, positions, fitness, params: MFOParams) -> MFOState:
+def tell(state: MFOState, positions, fitness, static: MFOStatic) -> MFOState:
     """Best N of (previous flames, new moths), in that order for ties."""
     positions = np.array(positions, np.float64)
     fitness = _clean_fitness(fitness)
     flames, flame_fitness = _sort_desc(np.concatenate([state.flames, positions]),
                                        np.concatenate([state.flame_fitness, fitness]),
-                                       params.num_moths)
+                                       static.num_moths)
     return MFOState(positions, fitness, flames, flame_fitness, flames[0].copy(),
                     float(flame_fitness[0]), state.iteration + 1)
 
 
 def run(fitness_fn: Callable, init_positions, uniform_draws, lower, upper,
-        params: MFOParams, spiral_b=1.0) -> MFOResult:
+        static: MFOStatic, spiral_b=1.0) -> MFOResult:
     """Initial evaluation, then K ask / evaluate / tell steps; fitness_fn applied per moth."""
     uniform_draws = np.asarray(uniform_draws, np.float64)
     lower = np.asarray(lower, np.float64)
     upper = np.asarray(upper, np.float64)
-    expected = (params.num_iters, params.num_moths)
-    if len(init_positions) != params.num_moths or uniform_draws.shape[:2] != expected:
-        raise ValueError("run: init_positions / uniform_draws do not match MFOParams")
+    expected = (static.num_iters, static.num_moths)
+    if len(init_positions) != static.num_moths or uniform_draws.shape[:2] != expected:
+        raise ValueError("run: init_positions / uniform_draws do not match MFOStatic")
 
     def evaluate(positions):
         return np.array([float(fitness_fn(p)) for p in positions], np.float64)
 
     positions = np.clip(np.asarray(init_positions, np.float64), lower, upper)
-    state = init(positions, evaluate(positions), params)
+    state = init(positions, evaluate(positions), static)
     trace = []
-    for k in range(params.num_iters):
-        positions = ask(state, uniform_draws[k], lower, upper, params, spiral_b)
-        state = tell(state, positions, evaluate(positions), params)
+    for k in range(static.num_iters):
+        positions = ask(state, uniform_draws[k], lower, upper, static, spiral_b)
+        state = tell(state, positions, evaluate(positions), static)
         trace.append(state.best_fitness)
     return MFOResult(state.best_position, state.best_fitness, float(np.mean(state.moth_fitness)),
                      np.array(trace, np.float64), state)
@@ -169,16 +169,16 @@ def _generator(key):
     return key if isinstance(key, np.random.Generator) else np.random.default_rng(key)
 
 
-def draw_uniform(key, params: MFOParams, dim: int):
+def draw_uniform(key, static: MFOStatic, dim: int):
     """Uniform draws for the K updates: float64[K, N, dim] in [0, 1)."""
-    return _generator(key).random((params.num_iters, params.num_moths, dim))
+    return _generator(key).random((static.num_iters, static.num_moths, dim))
 
 
-def draw_init_uniform(key, params: MFOParams, dim: int):
+def draw_init_uniform(key, static: MFOStatic, dim: int):
     """Uniform draws for `uniform_init`: float64[N, dim] in [0, 1)."""
-    return _generator(key).random((params.num_moths, dim))
+    return _generator(key).random((static.num_moths, dim))
 
 
-def draw_init_normal(key, params: MFOParams, dim: int):
+def draw_init_normal(key, static: MFOStatic, dim: int):
     """Standard-normal draws for `gaussian_init`: float64[N, dim]."""
-    return _generator(key).standard_normal((params.num_moths, dim))
+    return _generator(key).standard_normal((static.num_moths, dim))

@@ -98,7 +98,7 @@ class SearchResult(NamedTuple):
 
 
 def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean_yx, init_std_yx,
-           uniform_init01, normal_init, uniform_draws, *, params: mfo.MFOParams, gaussian_init: bool,
+           uniform_init01, normal_init, uniform_draws, *, static: mfo.MFOStatic, gaussian_init: bool,
            search_factor: int, cell_size: int, color_table, kind: str, frame_hw, spiral_b=1.0) -> SearchResult:
     """One MFO re-detection over moth positions (y, x) in frame pixels; see the JAX `search`.
 
@@ -129,7 +129,7 @@ def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean
         init_positions = mfo.gaussian_init(normal_init, init_mean_yx, init_std_yx, lower, upper)
     else:
         init_positions = mfo.uniform_init(uniform_init01, lower, upper)
-    result = mfo.run(fitness, init_positions, uniform_draws, lower, upper, params, spiral_b)
+    result = mfo.run(fitness, init_positions, uniform_draws, lower, upper, static, spiral_b)
     return SearchResult(center_yx=np.asarray(result.best_position, np.float64),
                         best_fitness=np.float64(result.best_fitness),
                         mean_fitness=np.float64(result.mean_fitness),

@@ -36,7 +36,7 @@ hash and its split under `jax_threefry_partitionable=True`, the default since JA
 tests check it against `jax.random.split`). The MFO draws themselves (jax.random.uniform / normal)
 are not mirrored: `redetect_phase` and `step` take them from their `draw_fn` argument,
 `draw_fn(frame_key, params) -> (uniform_init01 [N, 2], normal_init [N, 2], uniform_draws [K, N, 2])`
-(params: the config's MFOParams), where frame_key = `located.key[1]` (u32[2]) is the key the JAX side's
+(params: the config's MFOStatic), where frame_key = `located.key[1]` (u32[2]) is the key the JAX side's
 `mfo_draws` splits into k_init, k_normal, k_iter = split(frame_key, 3) before calling
 mfo.draw_init_uniform / draw_init_normal / draw_uniform. To reproduce the JAX tracker, pass a draw_fn
 that returns JAX's `jaxstaple.core.tracker.mfo_draws(frame_key, params)` (the parity tests do). The default,
@@ -61,7 +61,7 @@ import numpy as np
 
 from ..core.config import StapleConfig
 from ..core.features.channels import num_template_channels
-from ..core.schedules import MFOParams
+from ..core.schedules import MFOStatic
 from . import confidence, dcf, fusion, mfo, redetect, scale
 from .features import histogram
 from .features.translation import translation_features
@@ -70,7 +70,7 @@ from .subwindow import get_subwindow
 __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch", "init", "step", "locate",
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
-           "areas", "mfo_params", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
+           "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
            "search_prior", "search_center", "motion_consistent"]
 
 _MASK32 = 0xFFFFFFFF
@@ -105,14 +105,14 @@ def _split(key, num: int = 2):
     return np.array([_threefry2x32(key, i >> 32, i & _MASK32) for i in range(num)], np.uint32)
 
 
-def mfo_draws(frame_key, params: MFOParams):
+def mfo_draws(frame_key, static: MFOStatic):
     """The default `draw_fn`: split `frame_key` into (k_init, k_normal, k_iter) as the JAX `mfo_draws`
     does, and draw from NumPy generators seeded with those subkeys (reference.mfo.draw_*). Reproducible,
     but not the numbers jax.random gives. Returns (uniform_init01 f64[N, 2], normal_init f64[N, 2],
     uniform_draws f64[K, N, 2])."""
     k_init, k_normal, k_iter = (np.random.default_rng([int(w) for w in k]) for k in _split(frame_key, 3))
-    return (mfo.draw_init_uniform(k_init, params, 2), mfo.draw_init_normal(k_normal, params, 2),
-            mfo.draw_uniform(k_iter, params, 2))
+    return (mfo.draw_init_uniform(k_init, static, 2), mfo.draw_init_normal(k_normal, static, 2),
+            mfo.draw_uniform(k_iter, static, 2))
 
 
 class TrackerState(NamedTuple):
@@ -274,10 +274,10 @@ def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, con
                                config.hog_scale_cell_size, config.scale_taps, frame_hw)
 
 
-def mfo_params(config) -> MFOParams:
-    """The static MFO sizes and tau flavour of a config (the shared `jaxstaple.core.schedules.MFOParams`; the
+def mfo_static(config) -> MFOStatic:
+    """The static MFO sizes and tau flavour of a config (the shared `jaxstaple.core.schedules.MFOStatic`; the
     spiral constant b is passed to the search on its own, as on the JAX side)."""
-    return MFOParams(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
+    return MFOStatic(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
 
 
 def template_ano_rate(mean_fitness, gammas):
@@ -470,21 +470,21 @@ def redetect_phase(config, geometry, state: TrackerState, frame, located: Locate
                    draw_fn=None, params=None) -> Located:
     """Phase 2: MFO re-detection around the predicted position (method.md §4); see the JAX `redetect_phase`.
     Always searches when called (`step` calls it only when `wants_redetection`). The draws are
-    draw_fn(located.key[1], mfo_params(config)), default this module's `mfo_draws`."""
+    draw_fn(located.key[1], mfo_static(config)), default this module's `mfo_draws`."""
     config = _config(config, params)
-    sizes_mfo = mfo_params(config)
+    mfo_setup = mfo_static(config)
     frame = np.asarray(frame)
     frame_hw = state.frame_hw
     target_hw = np.asarray(located.sizes.target_hw, np.float64)
     uniform_init01, normal_init, uniform_draws = (draw_fn or mfo_draws)(np.asarray(located.key, np.uint32)[1],
-                                                                        sizes_mfo)
+                                                                        mfo_setup)
     predicted, growth = search_prior(config, state)
     use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
     region_center = predicted if use_prior else np.asarray(state.center_yx, np.float64)
     result = redetect.search(
         frame, state.template, target_hw, region_center, located.center_yx, predicted,
         config.mfo_sigma_factor * float(growth) * target_hw, uniform_init01, normal_init, uniform_draws,
-        params=sizes_mfo, gaussian_init=config.mfo_gaussian_init, search_factor=config.redetect_search_factor,
+        static=mfo_setup, gaussian_init=config.mfo_gaussian_init, search_factor=config.redetect_search_factor,
         cell_size=config.hog_cell_size, color_table=color_table, kind=config.template_kind, frame_hw=frame_hw,
         spiral_b=config.mfo_spiral_b)
     # accept only a box that beats the CF position in the same map, reaches redetect_min_ratio of
