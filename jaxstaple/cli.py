@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .io.errors import UserError, one_line
+from .io.errors import UserError, WorkerError, one_line
 from .io.interrupts import Terminated, sigterm_as_interrupt
 from .io.interrupts import check as check_interrupt
 
@@ -341,7 +341,6 @@ def cmd_eval(args) -> int:
     """0 when every sequence ran, 1 when some failed (the others have their results) or a worker
     process died, 2 for unusable arguments (one line)."""
     from .run.evaluation import evaluate
-    from .run.procs import WorkerError
     from .scoring.report import print_run_end
 
     try:
@@ -474,7 +473,6 @@ def cmd_sweep(args) -> int:
     """0 when every setting x sequence ran, 1 when some failed (the others have their results) or a
     worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
     prints one line and exits 2)."""
-    from .run.procs import WorkerError
     from .run.sweep import sweep
     from .scoring.report import print_run_end
     try:

@@ -2,11 +2,12 @@
 
 A `UserError` is something the user can fix (a bad argument, a damaged file, an unwritable folder).
 The command line prints `one_line(exc)` and exits with code 2; library callers catch it as the
-`ValueError` it is.
+`ValueError` it is. A `WorkerError` is not the user's: a worker process or Ray actor of a run
+died (the command line exits 1).
 """
 from __future__ import annotations
 
-__all__ = ["UserError", "DatasetError", "one_line", "describe_os_error"]
+__all__ = ["UserError", "DatasetError", "WorkerError", "one_line", "describe_os_error"]
 
 
 class UserError(ValueError):
@@ -15,6 +16,12 @@ class UserError(ValueError):
 
 class DatasetError(UserError):
     """Bad dataset input (missing or unparseable file, frame/box mismatch); the message names the file."""
+
+
+class WorkerError(RuntimeError):
+    """A worker process or Ray actor died or raised outside any one sequence; every worker was stopped
+    and the finished sequences' result files are kept (a rerun resumes). Not a user's error: the
+    command line exits 1."""
 
 
 def describe_os_error(exc: OSError) -> str:

@@ -25,8 +25,9 @@ from ..datasets.sequence import Sequence
 from ..io.errors import UserError
 from ..io.frames import FrameReader
 from ..io.interrupts import check as check_interrupt
+from ..scoring import results
 
-__all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "run_baselines", "track_baseline"]
+__all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "OpenCVEngine", "track_baseline"]
 
 BASELINE_PREFIX = "opencv_"
 MIN_BOX_SIDE = 5        # px of the integer Rect OpenCV gets (see the module docstring)
@@ -103,24 +104,31 @@ def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
     return boxes, times
 
 
-def run_baselines(factory, todo, sizes, pool, *, progress, record, accept_damaged: bool = False,
-                  name: str = "baseline") -> dict:
-    """Every sequence of `todo` through the baseline `factory`, one after another; record(seq, boxes,
-    times, error, damaged=N) as each ends. Returns the stats (lane_frames, device_s, wait_s). A sequence
-    whose tracker finishes no frame for STALL_S seconds fails (`_watched`); the others go on."""
-    stats = {"lane_frames": 0, "device_s": 0.0, "wait_s": 0.0}
-    for seq in todo:
-        reader = FrameReader(pool, seq.frame_paths, sizes[seq.name], rgb=False, depth=8,
-                             accept_damaged=accept_damaged)
-        try:
-            boxes, times = _watched(name, seq, lambda on_frame, seq=seq, reader=reader: track_baseline(
-                factory, reader, seq, sizes[seq.name], stats, on_frame), progress)
-        except Exception as exc:
-            reader.close()
-            record(seq, None, None, " ".join(str(exc).split()))
-            continue
-        record(seq, boxes, times, None, damaged=reader.damaged)
-    return stats
+class OpenCVEngine:
+    """`engines.Engine` for an OpenCV baseline: every job's sequence through `factory`, one after
+    another in this process, frames decoded ahead (BGR) on `pool`; each result written here, then
+    on_end(job, None, damaged), or on_end(job, message, 0). Stats: lane_frames, device_s, wait_s. A
+    sequence whose tracker finishes no frame for STALL_S seconds fails (`_watched`); the others go on."""
+
+    def __init__(self, factory, pool):
+        self.factory, self.pool = factory, pool
+
+    def run(self, jobs, options, on_end, progress) -> dict:
+        stats = {"lane_frames": 0, "device_s": 0.0, "wait_s": 0.0}
+        for job in jobs.items:
+            seq, hw = job.seq, jobs.sizes[job.seq.name]
+            reader = FrameReader(self.pool, seq.frame_paths, hw, rgb=False, depth=8,
+                                 accept_damaged=options.accept_damaged)
+            try:
+                boxes, times = _watched(jobs.title, seq, lambda on_frame, seq=seq, reader=reader, hw=hw: track_baseline(
+                    self.factory, reader, seq, hw, stats, on_frame), progress)
+            except Exception as exc:
+                reader.close()
+                on_end(job, " ".join(str(exc).split()), 0)
+                continue
+            results.write_result(jobs.out, job.folder, seq, boxes, times)
+            on_end(job, None, reader.damaged)
+        return stats
 
 
 def _watched(name: str, seq, run, progress):

@@ -1,38 +1,36 @@
-"""`jaxstaple eval --engine ray [--address ADDR]`: the lane scheduler on the workers of a Ray cluster.
+"""`--engine ray [--address ADDR]` (eval and sweep): `RayEngine`, the lane loop of `tasks` on the
+actors of a Ray cluster.
 
-    stats = run_ray("staple", config, seqs, sizes, canvas_hw, out, address="head:6379", batch_size=1,
-                    progress=bar, record=record)
+    stats = RayEngine().run(jobs, options, on_end, progress)     # the contract of `engines`
 
-The contract is `eval.procs.run_workers`'s (same arguments, same `record` calls, same stats keys plus
-Ray's own); only the machinery differs. `run_ray_jobs` is the same for any `eval.procs.WorkerJob`s
-(each with its own result folder and TrackerParams), as `procs.run_jobs` is: `jaxstaple sweep --engine
-ray` runs its setting x sequence jobs with it. Ray is an optional extra (`pip install 'jaxstaple[ray]'`);
-this module imports it only inside `run_ray`.
+The contract is `engines.Engine`'s, as `procs.ProcsEngine` implements it (same `on_end` calls,
+same result files, the same stats keys plus Ray's own); only the machinery differs. Ray is an
+optional extra (`pip install 'jaxstaple[ray]'`); this module imports it only inside `RayEngine.run`.
 
-- Cluster: `address` (e.g. "head:6379", or "auto" / the RAY_ADDRESS variable) connects this process
+- Cluster: `options.address` (e.g. "head:6379", or "auto" / the RAY_ADDRESS variable) connects this process
   (the driver) to a running cluster; None starts a local one on this machine's cores (its start-up
   is measured: `ray_init_s`). When Ray is already initialised in this process it is used as it is
   and left running; a cluster this call started is shut down at the end.
 - Workers: one Ray actor per worker, each asking for 1 CPU (1 GPU where the cluster has GPUs; with
-  shard=True, a node's GPUs). num_workers: default as many as the cluster can run at once, never more
-  than the sequences. Each actor builds the lane scheduler once (`batch.GeometryScheduler`: B lanes,
+  shard=True, a node's GPUs). options.procs > 1 actors, default as many as the cluster can run at
+  once, never more than the jobs. Each actor builds the lane scheduler once (`tasks.compile_lanes`: B lanes,
   the driver's canvas, so every actor compiles the program a single process would; the persistent
   compilation cache of the driver is handed over) and keeps its compiled programs warm for the whole
-  run. CPU actors on one node are pinned to disjoint core groups (as `eval.procs` pins its
+  run. CPU actors on one node are pinned to disjoint core groups (`tasks.pin`, as `procs` pins its
   processes: measured there, pinned processes beat XLA's intra-op threads on these small ops). Every
   actor compiles before the clock starts; all start together once all are ready (`warm_up_s`, which
   includes Ray's start-up; an actor that the cluster cannot place yet joins when it is placed).
-- Work: sequences, longest first, handed out one at a time by the driver when an actor's scheduler
-  has a free lane (`LaneScheduler.run(lookahead=0)`: the actor asks, the driver answers), so the
+- Work: the jobs, in order (eval: longest first), handed out one at a time by the driver when an
+  actor's scheduler has a free lane (`tasks.track_lanes`: the actor asks, the driver answers), so the
   actors run dry together, as `--procs` workers do. Frames are read and decoded on the worker
   (`frames.FrameReader`, its own decode threads): the dataset must be at the same path on every node.
 - Results: the actor returns the boxes and per-frame times of each sequence; the driver writes them
   with `results.write_result` (atomic), so OUT may exist only on the driver, a rerun skips what was
   written (resume) and the files are those a local run writes.
 - Lost workers: an actor that dies (process killed, node lost) has the sequences it was tracking
-  handed out again, longest first, and is replaced by a new actor (at most `num_workers`
-  replacements in a run). A sequence whose worker was lost `MAX_TRIES` times fails alone (its
-  message says so); when no worker is left and none may be started, `procs.WorkerError` (finished
+  handed out again, first, and is replaced by a new actor (at most as many replacements as actors
+  at the start). A sequence whose worker was lost `MAX_TRIES` times fails alone (its
+  message says so); when no worker is left and none may be started, `WorkerError` (finished
   results kept). An exception in an actor outside one sequence stops the run (`WorkerError`, one line).
 - Stops: Ctrl-C (KeyboardInterrupt) or any error in the driver kills every actor, keeps what was
   written and re-raises. A driver killed outright takes its actors with it (Ray ends the actors of a
@@ -40,7 +38,6 @@ this module imports it only inside `run_ray`.
 """
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import logging
 import os
@@ -49,11 +46,25 @@ import threading
 import time
 from collections import deque
 
-from ..io.errors import one_line
+from ..io.errors import WorkerError, one_line
 from ..scoring import results
-from .procs import DEFAULT_DECODE_THREADS, WorkerError, _cache_settings, core_groups, tracker_jobs, usable_cores
+from .tasks import (
+    Jobs,
+    Task,
+    cache_settings,
+    compile_lanes,
+    core_groups,
+    cores_text,
+    decode_pool,
+    frames_on,
+    lane_stats,
+    pin,
+    summed_stats,
+    track_lanes,
+    usable_cores,
+)
 
-__all__ = ["run_ray", "run_ray_jobs", "MAX_TRIES", "ray_available", "RAY_MISSING"]
+__all__ = ["RayEngine", "MAX_TRIES", "ray_available", "RAY_MISSING"]
 
 MAX_TRIES = 3                  # a sequence is tried on at most this many workers that were lost under it
 _POLL_S = 0.25                 # an actor's poll returns after this long without news (frames progress)
@@ -61,14 +72,6 @@ _LATE_WORKER_S = 5.0           # start without actors the cluster has not placed
 _ACTOR_CONCURRENCY = 4         # run + poll + give + where/prepare
 
 RAY_MISSING = "engine 'ray' needs the ray extra: pip install 'jaxstaple[ray]'"
-
-# Test hooks, read by the driver and handed to the actors (tests/test_ray.py):
-#   JAXSTAPLE_RAY_TEST_EXIT="SEQ:MARKER"   an actor exits (os._exit) on the 3rd frame of SEQ when the
-#                                          file MARKER does not exist yet (it creates it first)
-#   JAXSTAPLE_RAY_TEST_FRAME_DELAY=SECONDS an actor sleeps this long before every frame
-_TEST_EXIT_ENV = "JAXSTAPLE_RAY_TEST_EXIT"
-_TEST_DELAY_ENV = "JAXSTAPLE_RAY_TEST_FRAME_DELAY"
-
 
 def ray_available() -> bool:
     """Whether `import ray` works here."""
@@ -81,86 +84,17 @@ def ray_available() -> bool:
 
 # ----------------------------------------------------------------------------- worker side (a Ray actor)
 
-@dataclasses.dataclass
-class _Task:
-    tracker: str
-    config: object
-    sizes: dict             # name -> (h, w)
-    warm: list              # (init box, (h, w)) of every sequence: the programs to compile up front
-    canvas_hw: tuple
-    batch_size: int
-    shard: bool
-    decode_threads: int
-    cache: tuple | None
-    accept_damaged: bool
-    exit_on: str | None = None
-    frame_delay: float = 0.0
-
-
-def _pin_process(cores) -> None:
-    """Pin every thread of this process to `cores` (threads started later inherit it). A Ray actor's
-    process already runs Ray's threads, so pinning only the calling thread would not do."""
-    if not cores or not hasattr(os, "sched_setaffinity"):
-        return
-    try:
-        cores = set(cores) & set(os.sched_getaffinity(0))
-    except OSError:
-        return
-    if not cores:
-        return
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]
-    for tid in tids:
-        try:
-            os.sched_setaffinity(tid, cores)
-        except OSError:
-            pass
-
-
-class _Hooked:
-    """A FrameReader with the test hooks applied (a delay per frame; exit on a given frame)."""
-
-    def __init__(self, reader, delay: float, exit_marker: str | None, exit_at: int = 2):
-        self._reader, self._delay, self._marker, self._exit_at, self._n = reader, delay, exit_marker, exit_at, 0
-
-    @property
-    def damaged(self):
-        return self._reader.damaged
-
-    def __iter__(self):
-        return self
-
-    def __next__(self):
-        if self._marker is not None and self._n == self._exit_at:
-            try:
-                with open(self._marker, "x"):
-                    pass
-            except FileExistsError:
-                pass
-            else:
-                os._exit(1)
-        self._n += 1
-        if self._delay:
-            time.sleep(self._delay)
-        return next(self._reader)
-
-    def close(self):
-        self._reader.close()
-
-
-class _Worker:
+class _Actor:
     """One Ray actor (threaded: `run` tracks while `poll` and `give` answer the driver).
 
-    where() -> (node id, usable cores, pid, host); prepare(cores) pins, builds the scheduler and
-    compiles (returns the seconds); run() tracks the sequences that give() hands it, one per request,
-    until give(None), and returns the scheduler's stats (it may be called again for more work);
-    poll(timeout) -> (frames tracked since the last poll, events), where events are ("want",),
-    ("done", k, boxes, times, damaged) and ("failed", k, message), k the index of the job given as
-    give((k, WorkerJob)): its sequence is tracked with the job's params (None: the config's own)."""
+    where() -> (node id, usable cores, pid, host); prepare(cores) pins, builds the lane scheduler and
+    compiles (`tasks.compile_lanes`; returns the seconds); run() tracks the jobs that give() hands it,
+    one per request, until give(None) (`tasks.track_lanes`), and returns the scheduler's stats (it may
+    be called again for more work); poll(timeout) -> (frames tracked since the last poll, events),
+    where events are ("want",), ("done", k, boxes, times, damaged) and ("failed", k, message), k the
+    index of the job given as give((k, RunJob))."""
 
-    def __init__(self, index: int, task: _Task):
+    def __init__(self, index: int, task: Task):
         self.index, self.task = index, task
         self._cond = threading.Condition()
         self._events: list = []
@@ -175,16 +109,9 @@ class _Worker:
         return ray.get_runtime_context().get_node_id(), usable_cores(), os.getpid(), socket.gethostname()
 
     def prepare(self, cores) -> float:
-        _pin_process(cores)          # before jax makes its thread pools (they follow the affinity)
-        task = self.task
-        if task.cache is not None:
-            import jax
-            jax.config.update("jax_compilation_cache_dir", task.cache[0])
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
-        from ..batch.scheduler import GeometryScheduler
-        self._scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
-                                            shard=task.shard)
-        return float(self._scheduler.warm_up(task.warm))
+        pin(cores, every_thread=True)          # before jax makes its thread pools (they follow the affinity)
+        self._scheduler, seconds = compile_lanes(self.task)
+        return float(seconds)
 
     def _emit(self, event):
         with self._cond:
@@ -195,38 +122,24 @@ class _Worker:
         with self._cond:
             self._frames += n
 
-    def run(self) -> dict:
-        from ..batch.scheduler import Job
-        from ..io.frames import FrameReader, read_ahead_depth
-        task = self.task
-        depth = read_ahead_depth(task.batch_size)
-        exit_name, _, exit_marker = (task.exit_on or "").partition(":")
-        with concurrent.futures.ThreadPoolExecutor(max_workers=task.decode_threads,
-                                                   thread_name_prefix="decode") as pool:
-            def jobs():
-                while True:
-                    self._emit(("want",))
-                    item = self._feed.get()
-                    if item is None:
-                        return
-                    k, job = item
-                    seq = job.seq
-                    hw = task.sizes[seq.name]
-                    frames = FrameReader(pool, seq.frame_paths, hw, rgb=True, depth=depth,
-                                         accept_damaged=task.accept_damaged)
-                    marker = exit_marker if exit_name and seq.name == exit_name else None
-                    if marker is not None or task.frame_delay:
-                        frames = _Hooked(frames, task.frame_delay, marker)
-                    yield Job(job.label, frames, hw, seq.init_box_xywh, seq.num_frames, payload=k,
-                              params=job.params)
+    def _given(self):
+        while True:
+            self._emit(("want",))
+            item = self._feed.get()
+            if item is None:
+                return
+            yield item
 
-            for res in self._scheduler.run(jobs(), lookahead=0, on_step=self._on_step):
+    def run(self) -> dict:
+        task = self.task
+        with decode_pool(task) as pool:
+            for k, res in track_lanes(self._scheduler, task, self._given(), frames_on(pool, task),
+                                      on_step=self._on_step):
                 if res.error:
-                    self._emit(("failed", res.job.payload, res.error))
+                    self._emit(("failed", k, res.error))
                 else:
-                    self._emit(("done", res.job.payload, res.boxes_xywh, res.times_s, int(res.job.frames.damaged)))
-        return dict(self._scheduler.stats, programs=self._scheduler.num_programs,
-                    traces=self._scheduler.num_traces)
+                    self._emit(("done", k, res.boxes_xywh, res.times_s, int(res.job.frames.damaged)))
+        return lane_stats(self._scheduler)
 
     def give(self, item) -> None:
         self._feed.put(item)
@@ -264,8 +177,7 @@ class _Slot:
 
     def label(self) -> str:
         where = f" on {self.host}" if self.host else ""
-        cores = "" if self.cores is None else f" (cores {','.join(str(c) for c in sorted(self.cores))})"
-        return f"Ray worker {self.index}{where}{cores}"
+        return f"Ray worker {self.index}{where}{cores_text(self.cores)}"
 
 
 def _actor_options(ray, shard: bool) -> tuple[dict, int]:
@@ -296,97 +208,53 @@ def _task_message(exc) -> str:
     return one_line(cause if isinstance(cause, BaseException) else exc)
 
 
-def run_ray(name: str, config, seqs, sizes, canvas_hw, out, *, address: str | None = None,
-            num_workers: int | None = None, batch_size: int, shard: bool = False,
-            decode_threads: int | None = None, progress, record, accept_damaged: bool = False) -> dict:
-    """Track `seqs` (dataset Sequences) with the jaxstaple tracker `config` on the actors of a Ray
-    cluster, results under OUT/<name>/ written here as each sequence ends. Arguments and `record` calls
-    as `eval.procs.run_workers` (record(seq, None, None, error, written=True[, damaged=N])), plus
-    address (None: a local cluster, started and shut down here, unless Ray is already initialised)
-    and num_workers (default: as many actors as the cluster can run at once; at most len(seqs)).
+class RayEngine:
+    """`engines.Engine` on the actors of a Ray cluster (see the module docstring): the jobs, in the
+    given order (a lost actor's jobs go back to the front of the queue, in that order), handed to
+    the actors one at a time; each result written here as it arrives.
 
-    Returns the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s), warm_up_s (from
+    options.address: the cluster (None: a local one, started and shut down here, unless Ray is
+    already initialised or RAY_ADDRESS names one); options.procs > 1: that many actors (default: as
+    many as the cluster runs at once; at most len(jobs.items)). hook: a test's frame wrapper
+    (`tasks.Task`), applied on the actors.
+
+    Stats: the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s), warm_up_s (from
     the call until every actor has compiled: Ray's start-up included), ray_init_s (of that, the
-    connection or the local cluster's start), run_s (from then until the last sequence ended),
-    ray_shutdown_s (stopping the local cluster this call started; 0 otherwise), engine 'ray', procs (actors at
-    the start), nodes, cores, decode_threads, lost (workers lost), restarts
-    (actors started to replace them), retried ({sequence: times handed out again}) and `workers` (each
-    actor's stats, with end_s). Raises WorkerError when an actor raises outside one sequence or no
-    actor is left; KeyboardInterrupt kills every actor too; finished result files are kept. A worker's
-    stats: its scheduler's, end_s (when it ran dry, from the start of tracking), placed_s (when its
-    actor was up, from the call) and compile_s (its compilation or cache load)."""
-    jobs, on_end = tracker_jobs(name, seqs, record)
-    return run_ray_jobs(name, config, jobs, sizes, canvas_hw, out,
-                        address=address, num_workers=num_workers, batch_size=batch_size, shard=shard,
-                        decode_threads=decode_threads, progress=progress, on_end=on_end,
-                        accept_damaged=accept_damaged)
+    connection or the local cluster's start), run_s (from then until the last job ended),
+    ray_shutdown_s (stopping the local cluster this call started; 0 otherwise), engine 'ray', procs
+    (actors at the start), nodes, cores, decode_threads, lost (actors lost), restarts (actors started
+    to replace them), retried ({job label: times handed out again}) and `workers` (each actor's
+    stats: its scheduler's, programs and traces, end_s: when it ran dry, from the start of tracking,
+    placed_s: when its actor was up, from the call, and compile_s: its compilation or cache load).
+    Raises WorkerError when an actor raises outside one job or no actor is left; KeyboardInterrupt
+    (or any driver error) kills every actor too; finished result files are kept."""
 
+    def __init__(self, hook=None):
+        self.hook = hook
 
-def run_ray_jobs(title: str, config, jobs, sizes, canvas_hw, out, *, address: str | None = None,
-                 num_workers: int | None = None, batch_size: int, shard: bool = False,
-                 decode_threads: int | None = None, progress, on_end, accept_damaged: bool = False) -> dict:
-    """`run_ray` for any `eval.procs.WorkerJob`s (as `eval.procs.run_jobs` is `run_workers`'): track
-    each job's sequence with `config`'s static part and the job's params (None: config's own), written
-    here as OUT/<job.folder>/<seq>.txt, on Ray actors that take the jobs in the given order (a lost
-    actor's jobs go back to the front of the queue, in that order). Every actor compiles one program per
-    geometry (the geometries of all the jobs' sequences) before the clock starts. `title` names the run
-    in notes and messages; on_end(job, error, damaged) is called here as each job ends (error None: its
-    files are written). Returns `run_ray`'s stats (retried is keyed by the jobs' labels; each worker's
-    stats also hold its programs and traces)."""
-    import ray
+    def run(self, jobs: Jobs, options, on_end, progress) -> dict:
+        import ray
 
-    jobs = list(jobs)
-    t_call = time.perf_counter()
-    own = False
-    if not ray.is_initialized():
-        kwargs = dict(log_to_driver=False, logging_level=logging.WARNING)
-        if address is None and not os.environ.get("RAY_ADDRESS"):
-            kwargs.update(num_cpus=len(usable_cores()), include_dashboard=False)
-        ray.init(address=address, **kwargs)
-        own = True
-    ray_init_s = time.perf_counter() - t_call
-    try:
-        stats = _drive(ray, title, config, jobs, sizes, canvas_hw, out, num_workers=num_workers,
-                       batch_size=batch_size, shard=shard, decode_threads=decode_threads, progress=progress,
-                       on_end=on_end, accept_damaged=accept_damaged, t_call=t_call, ray_init_s=ray_init_s)
-    finally:
-        t_stop = time.perf_counter()
-        if own:
-            ray.shutdown()
-    stats["ray_shutdown_s"] = time.perf_counter() - t_stop if own else 0.0
-    return stats
-
-
-def _drive(ray, name, config, jobs, sizes, canvas_hw, out, *, num_workers, batch_size, shard, decode_threads,
-           progress, on_end, accept_damaged, t_call, ray_init_s) -> dict:
-    """The body of `run_ray_jobs` once Ray is up: start the actors, hand out `jobs` (in order), write
-    the results under OUT/<job.folder>/ and return `run_ray`'s stats (less ray_shutdown_s). Every actor
-    is killed on the way out, whether the run ended or raised (WorkerError, KeyboardInterrupt, any
-    driver error)."""
-    options, capacity = _actor_options(ray, shard)
-    n = max(1, min(int(num_workers) if num_workers else capacity, len(jobs)))
-    if num_workers and int(num_workers) > capacity:
-        progress.note(f"{name}: {num_workers} Ray workers asked for, the cluster runs {capacity} at once; "
-                      f"the others start as resources free up")
-    task = _make_task(name, config, jobs, sizes, canvas_hw, batch_size=batch_size, shard=shard,
-                      decode_threads=decode_threads, accept_damaged=accept_damaged)
-    driver = _Driver(ray, name, task, jobs, n, options, out, progress=progress, on_end=on_end,
-                     t_call=t_call, ray_init_s=ray_init_s, batch_size=batch_size, canvas_hw=canvas_hw)
-    driver.run()
-    return driver.stats(time.perf_counter())
-
-
-def _make_task(name, config, jobs, sizes, canvas_hw, *, batch_size, shard, decode_threads,
-               accept_damaged) -> _Task:
-    """What every actor is given: sizes {name: (h, w)} of the jobs' sequences, the warm-up list in job
-    order ((init box, (h, w)) per distinct sequence), the canvas (h, w), the driver's compilation cache
-    settings and the test hooks read from the environment."""
-    distinct = list({j.seq.name: j.seq for j in jobs}.values())
-    hw = {s.name: tuple(int(v) for v in sizes[s.name]) for s in distinct}
-    return _Task(name, config, hw, [(s.init_box_xywh, hw[s.name]) for s in distinct],
-                 tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard),
-                 int(decode_threads or DEFAULT_DECODE_THREADS), _cache_settings(), bool(accept_damaged),
-                 os.environ.get(_TEST_EXIT_ENV) or None, float(os.environ.get(_TEST_DELAY_ENV) or 0.0))
+        t_call = time.perf_counter()
+        own = False
+        if not ray.is_initialized():
+            kwargs = dict(log_to_driver=False, logging_level=logging.WARNING)
+            if options.address is None and not os.environ.get("RAY_ADDRESS"):
+                kwargs.update(num_cpus=len(usable_cores()), include_dashboard=False)
+            ray.init(address=options.address, **kwargs)
+            own = True
+        clock = (t_call, time.perf_counter() - t_call)
+        try:
+            task = Task.of(jobs, options, self.hook, cache_settings())
+            driver = _Driver(ray, jobs, task, options, on_end, progress, clock)
+            driver.run()
+            stats = driver.stats(time.perf_counter())
+        finally:
+            t_stop = time.perf_counter()
+            if own:
+                ray.shutdown()
+        stats["ray_shutdown_s"] = time.perf_counter() - t_stop if own else 0.0
+        return stats
 
 
 class _Driver:
@@ -397,14 +265,20 @@ class _Driver:
     run, poll); its answer goes to the `_on_<kind>` method of that name. A slot's phase follows
     where -> placed -> prepare -> ready -> run <-> idle, or ends in lost."""
 
-    def __init__(self, ray, name, task, jobs, n, options, out, *, progress, on_end, t_call, ray_init_s,
-                 batch_size, canvas_hw):
-        self.ray, self.name, self.task, self.n, self.options, self.out = ray, name, task, n, options, out
-        self.progress, self.on_end, self.t_call, self.ray_init_s = progress, on_end, t_call, ray_init_s
-        self.batch_size, self.canvas_hw = batch_size, canvas_hw       # as given: the ready note prints them
-        self.pin = "num_gpus" not in options
-        self.Actor = ray.remote(max_concurrency=_ACTOR_CONCURRENCY, max_restarts=0, max_task_retries=0)(_Worker)
-        self.jobs = list(jobs)                    # slots' `current` and the queue hold indices into it
+    def __init__(self, ray, jobs: Jobs, task: Task, options, on_end, progress, clock: tuple):
+        self.ray, self.name, self.task, self.out = ray, jobs.title, task, jobs.out
+        self.progress, self.on_end = progress, on_end
+        self.t_call, self.ray_init_s = clock             # when the run was called, the seconds Ray took to start
+        self.batch_size, self.canvas_hw = options.batch_size, jobs.canvas_hw      # the ready note prints them
+        self.options, capacity = _actor_options(ray, options.shard)
+        asked = options.procs if options.procs > 1 else None
+        self.n = max(1, min(asked or capacity, len(jobs.items)))
+        if asked and asked > capacity:
+            progress.note(f"{self.name}: {asked} Ray workers asked for, the cluster runs {capacity} at once; "
+                          f"the others start as resources free up")
+        self.pin = "num_gpus" not in self.options
+        self.Actor = ray.remote(max_concurrency=_ACTOR_CONCURRENCY, max_restarts=0, max_task_retries=0)(_Actor)
+        self.jobs = list(jobs.items)              # slots' `current` and the queue hold indices into it
         self.todo: deque = deque(range(len(self.jobs)))
         self.tries: dict = {}
         self.retried: dict = {}
@@ -675,11 +549,8 @@ class _Driver:
     # ------------------------------------------------------------------ the summary
 
     def stats(self, t_end: float) -> dict:
-        """`run_ray`'s stats (less ray_shutdown_s), the run having ended at `t_end` (perf_counter)."""
-        stats: dict = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
-        for s in self.slots:
-            for key in stats:
-                stats[key] += (s.stats or {}).get(key, 0)
+        """`RayEngine.run`'s stats (less ray_shutdown_s), the run having ended at `t_end` (perf_counter)."""
+        stats = summed_stats(s.stats for s in self.slots)
         started = [s for s in self.slots if s.initial]
         go_at = self.go_at or t_end
         stats.update(warm_up_s=float(go_at - self.t_call), ray_init_s=float(self.ray_init_s),

@@ -23,7 +23,7 @@
   default geometry), whatever the number of settings; `summary["traces"]` counts the traces.
 - Results: OUT/<tracker>@<field>=<value>+<field>=<value>/<seq>.txt (e.g.
   `ours@lambda_apce=0.2+lambda_f=0.3/bag.txt`) and times/<seq>_time.txt, written by
-  `eval.results.write_result` exactly as `jaxstaple eval` writes OUT/<tracker>/ (the same box files as an
+  `scoring.results.write_result` exactly as `jaxstaple eval` writes OUT/<tracker>/ (the same box files as an
   eval of that setting), so `jaxstaple report OUT --root ROOT` ranks the settings side by side. Folder
   names use no comma (the list separator of `report --trackers` and `--compare`); values are written
   in Python's shortest form (0.2, 0.001, 1e-05); OUT/sweep.json lists every folder with its values.
@@ -33,20 +33,23 @@
   With B lanes >= the number of settings, a sequence's settings start on the same call and step in
   lockstep; they then share one decoder (each frame is decoded once for all of them, `_SharedFrames`).
 - `procs=N` (`--procs N|auto`) > 1: the setting x sequence jobs, in the same order, are spread over N
-  worker processes pinned to their own cores (`eval.procs.run_jobs`, as `jaxstaple eval --procs`):
+  worker processes pinned to their own cores (`procs.ProcsEngine`, as `jaxstaple eval --procs`):
   each job carries its setting's TrackerParams and result folder, each worker compiles one program
   per geometry before the clock starts (`compile_s`) and writes its result files itself (the same
   bytes as procs=1); every job decodes its own frames there. Default 1: everything in this process.
 - `engine="ray"` (`--engine ray [--address ADDR]`): the same jobs, in the same order, on the actors of
-  a Ray cluster (`eval.ray_engine.run_ray_jobs`, as `jaxstaple eval --engine ray`; procs > 1 is then
+  a Ray cluster (`ray_engine.RayEngine`, as `jaxstaple eval --engine ray`; procs > 1 is then
   the number of actors): each actor compiles one program per geometry, the driver writes the result
   files (the same bytes as the local engine).
+
+Contract: `sweep` checks its arguments (`run.options`, in the order its docstring gives), builds one
+`RunOptions` and hands the setting x sequence jobs (`tasks.RunJob`s carrying each setting's params
+and folder) to one engine (`engines.engine_for`), whose `on_end` calls fill the summary.
 """
 from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import functools
 import itertools
 import json
 import pathlib
@@ -55,8 +58,23 @@ from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 from ..io.errors import UserError, one_line
+from ..io.frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
 from ..io.interrupts import check as check_interrupt
+from ..io.progress import SequenceProgress
 from ..scoring import results
+from ..scoring.report import report_or_error
+from .engines import LocalEngine, engine_for
+from .options import (
+    RunOptions,
+    check_engine,
+    check_root_format,
+    check_shard,
+    check_workers,
+    load_selected,
+    parse_procs,
+    resolve_batch_size,
+)
+from .tasks import Jobs, RunJob
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
@@ -387,12 +405,12 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
 
     Args:
       settings: {field: [values]} or `--set` strings ['lambda_apce=0.2,0.3', ...] (`parse_settings`).
-      format, sequences, batch_size (default `runner.default_batch_size()`: 1 on a CPU), shard,
+      format, sequences, batch_size (default `options.default_batch_size()`: 1 on a CPU), shard,
         workers (decoding threads, default min(4, cpu count)), accept_damaged_frames, progress, report,
         config_overrides ({field: value} applied to the preset, e.g. fixed_area: not in the folder names):
         as for `jaxstaple.run.evaluation.evaluate`.
       procs: worker processes (an int or 'auto' = the usable cores) for the setting x sequence jobs,
-        each pinned to its own cores (`eval.procs`; `workers` is then the decoding threads per worker,
+        each pinned to its own cores (`run.procs`; `workers` is then the decoding threads per worker,
         default 1); 1 (the default), or a single job to run: in this process.
       engine, address: "local" (the default: this machine, as above) or "ray": the jobs run on the
         actors of the Ray cluster at `address` (None: a local one), as `evaluate`'s engine and address;
@@ -408,19 +426,12 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     ones), stats are summed and carry procs, cores, decode_threads, warm_up_s, run_s and `workers`
     (each worker's own stats), compile_s is the workers' warm-up.
     Raises UserError (one line) for unusable arguments, before any work (among them an OUT that another
-    run holds, results.OutFolderBusy); with procs > 1 or engine "ray", eval.procs.WorkerError when a
+    run holds, results.OutFolderBusy); with procs > 1 or engine "ray", `jaxstaple.io.errors.WorkerError` when a
     worker process dies or every Ray actor is lost (every worker stopped, finished results kept).
     """
-    from .evaluation import (
-        check_engine,
-        check_root_format,
-        check_shard,
-        check_workers,
-        load_selected,
-        parse_procs,
-        resolve_batch_size,
-    )
     root, out = pathlib.Path(root), pathlib.Path(out)
+    # the checks, in this order: root, format, the grid (its size first), procs, workers, engine and
+    # address, B, shard, the dataset and the job count (UserError, one line, for the first that fails)
     check_root_format(root, format)
     settings = parse_settings(settings if settings is not None else {})
     if grid_size(settings) > CONFIRM_JOBS and not yes:     # before building a grid that large
@@ -432,6 +443,8 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     check_engine(engine, address)
     batch_size = resolve_batch_size(batch_size)
     check_shard(shard, batch_size)
+    options = RunOptions(batch_size=int(batch_size), shard=shard, workers=workers, procs=procs, engine=engine,
+                         address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report)
 
     def plan(seqs):
         jobs = len(points) * len(seqs)
@@ -443,9 +456,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
                     f"sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
     seqs, load_failures = load_selected(root, out, format, sequences, check=plan)
     with results.exclusive_out(out):
-        return _run(root, out, format, tracker, points, seqs, load_failures, batch_size=int(batch_size),
-                    shard=shard, progress=progress, workers=workers, accept_damaged=accept_damaged_frames,
-                    report=report, procs=procs, engine=engine, address=address)
+        return _run((root, out, format), tracker, points, seqs, load_failures, options)
 
 
 def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
@@ -454,46 +465,33 @@ def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
     results.atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1) + "\n")
 
 
-def _run(root, out, format, tracker, points, seqs, load_failures, *, batch_size, shard, progress, workers,
-         accept_damaged, report, procs=1, engine="local", address=None) -> dict:
-    """The body of `sweep` once OUT is held: OUT/sweep.json, then every (setting, sequence) pair not done
-    yet through one GeometryScheduler, each result written as it ends, then the report. Returns the
-    summary `sweep` documents."""
-    import os
-
-    from ..io.frames import first_frame_sizes
-    from ..io.progress import SequenceProgress
-    from ..scoring.report import report_or_error
-
+def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions) -> dict:
+    """The body of `sweep` once OUT is held (where: (root, out, format)): OUT/sweep.json, then every
+    (setting, sequence) pair not done yet as the jobs of one engine, each result written as it ends,
+    then the report. Returns the summary `sweep` documents."""
+    root, out, format = where
     _write_manifest(out, tracker, points)
     summary = _new_summary(root, out, format, tracker, points, load_failures)
-    entries = {p.name: e for p, e in zip(points, summary["settings"])}
-    todo = _todo(out, points, seqs, entries)
-    bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=progress)
+    todo = _todo(out, points, seqs, summary)
+    bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=options.progress)
+    tally = _Tally(summary, points, bar)
     for f in load_failures:
         bar.note(f"error: {f.name}: {f.message}")
-    record = functools.partial(_record, summary, entries, bar)
-    proc_workers = workers                 # decode threads per worker process (None: procs' default)
-    workers = workers or min(4, os.cpu_count() or 1)
     t0 = time.perf_counter()
-    with concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="decode") as pool:
+    with concurrent.futures.ThreadPoolExecutor(max_workers=options.decode_threads(),
+                                               thread_name_prefix="decode") as pool:
         sizes, size_errors = first_frame_sizes(pool, seqs) if todo else ({}, {})
         runnable = []
         for p, seq in todo:
             if seq.name in size_errors:
-                record(p, seq, size_errors[seq.name])
+                tally.record(p, seq, size_errors[seq.name])
             else:
                 runnable.append((p, seq))
-        if runnable and (engine == "ray" or min(procs, len(runnable)) > 1):
-            _track_grid_procs(out, tracker, points, runnable, sizes, summary, bar, record, batch_size=batch_size,
-                              shard=shard, accept_damaged=accept_damaged, procs=procs, decode_threads=proc_workers,
-                              engine=engine, address=address)
-        elif runnable:
-            _track_grid(out, tracker, points, runnable, sizes, pool, summary, bar, record, batch_size=batch_size,
-                        shard=shard, accept_damaged=accept_damaged)
+        if runnable:
+            _track_grid(points, runnable, sizes, pool, tally, options)
     summary["seconds"] = time.perf_counter() - t0 - summary["compile_s"]
     bar.close()
-    if report:
+    if options.report:
         summary["report"], summary["report_error"] = report_or_error(out, root, format)
     return summary
 
@@ -509,10 +507,11 @@ def _new_summary(root, out, format, tracker, points: list[Setting], load_failure
             "compile_s": 0.0, "programs": 0, "traces": 0, "stats": {}, "report": None, "report_error": None}
 
 
-def _todo(out, points: list[Setting], seqs, entries: dict) -> list:
+def _todo(out, points: list[Setting], seqs, summary: dict) -> list:
     """The (setting, sequence) pairs to track, sequence by sequence (longest first, then by name), each
     sequence's settings in grid order, so one sequence's settings can share its decoder. A pair whose
-    result file is complete is left out and listed as skipped in entries[setting name]."""
+    result file is complete is left out and listed as skipped in its setting's summary entry."""
+    entries = {p.name: e for p, e in zip(points, summary["settings"])}
     todo = []
     for seq in sorted(seqs, key=lambda s: (-s.num_frames, s.name)):
         for p in points:
@@ -523,117 +522,72 @@ def _todo(out, points: list[Setting], seqs, entries: dict) -> list:
     return todo
 
 
-def _record(summary: dict, entries: dict, bar, p: Setting, seq, error: str | None = None) -> None:
-    """Count one pair as done, or as failed with `error` (listed in the summary and noted on the bar)."""
-    if error is not None:
-        entries[p.name]["failed"][seq.name] = error
-        summary["failed"].append(f"{p.name}/{seq.name}: {error}")
-        bar.note(f"error: {p.name}/{seq.name}: {error}")
-        bar.update(failed=1)
-    else:
-        entries[p.name]["done"].append(seq.name)
-        bar.update(done=1)
-    check_interrupt()                 # after the result is written: it is kept
+class _Tally:
+    """A sweep's summary as its pairs end: `record(p, seq, error)` counts one, `on_end` is the
+    engines' (a job's folder is its setting's name)."""
 
+    def __init__(self, summary: dict, points: list[Setting], bar):
+        self.summary, self.bar = summary, bar
+        self.entries = {p.name: e for p, e in zip(points, summary["settings"])}
+        self.setting = {p.name: p for p in points}
+        self.ended = 0                  # jobs the engine ended (each decoded its own frames off this process)
 
-def _track_grid(out, tracker, points: list[Setting], runnable: list, sizes: dict, pool, summary: dict, bar, record,
-                *, batch_size, shard, accept_damaged) -> None:
-    """Track the `runnable` (setting, sequence) pairs as jobs of one GeometryScheduler on a canvas of
-    the largest first frame in `sizes` ({name: (h, w)}), writing each result as it ends. Fills the
-    summary's compile_s, stats, programs, traces and decoders."""
-    from ..io.frames import read_ahead_depth
-    scheduler = _compiled_scheduler(tracker, points, runnable, sizes, summary, bar, batch_size=batch_size,
-                                    shard=shard)
-    share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(batch_size), accept_damaged)
-    def on_step(n):
-        check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
-        bar.update(frames=n)
-
-    for res in scheduler.run(_jobs(runnable, sizes, share_of), on_step=on_step):
-        p, seq = res.job.payload
-        if res.error:
-            record(p, seq, res.error)
-            continue
-        results.write_result(out, p.name, seq, res.boxes_xywh, res.times_s)
-        summary["frames"] += seq.num_frames
-        if res.job.frames.damaged:
-            bar.note(f"warning: {p.name}/{seq.name}: tracked {res.job.frames.damaged} damaged frames")
-        record(p, seq)
-    summary["stats"] = dict(scheduler.stats)
-    summary["programs"] = scheduler.num_programs
-    summary["traces"] = scheduler.num_traces
-    summary["decoders"] = sum(s.readers_opened for s in shares.values())
-
-
-def _track_grid_procs(out, tracker, points: list[Setting], runnable: list, sizes: dict, summary: dict, bar, record,
-                      *, batch_size, shard, accept_damaged, procs, decode_threads, engine="local",
-                      address=None) -> None:
-    """`_track_grid` on worker processes (`eval.procs.run_jobs`) or, with engine "ray", on Ray actors
-    (`eval.ray_engine.run_ray_jobs`, at `address`; procs > 1: that many actors): the runnable pairs, in
-    order, as jobs carrying their setting's params and folder; the workers (Ray: the driver) write the
-    results. Fills the same summary fields (programs and traces: each worker's, the most of any;
-    decoders: one per job taken)."""
-    from ..io.frames import canvas_for
-    from .procs import WorkerJob, run_jobs
-    canvas = canvas_for(sizes)
-    jobs = [WorkerJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable]
-    setting = {p.name: p for p in points}          # a job's folder is its setting's name
-    taken = [0]
-
-    def on_end(job, error, damaged):
-        p, seq = setting[job.folder], job.seq
-        taken[0] += 1
+    def record(self, p: Setting, seq, error: str | None = None) -> None:
+        """Count one pair as done, or as failed with `error` (listed in the summary and noted on the bar)."""
         if error is not None:
-            record(p, seq, error)
-            return
-        summary["frames"] += seq.num_frames
-        if damaged:
-            bar.note(f"warning: {p.name}/{seq.name}: tracked {damaged} damaged frames")
-        record(p, seq)
+            self.entries[p.name]["failed"][seq.name] = error
+            self.summary["failed"].append(f"{p.name}/{seq.name}: {error}")
+            self.bar.note(f"error: {p.name}/{seq.name}: {error}")
+            self.bar.update(failed=1)
+        else:
+            self.entries[p.name]["done"].append(seq.name)
+            self.bar.update(done=1)
+        check_interrupt()                 # after the result is written: it is kept
 
-    # the preset itself: every setting has its static part (only traced numbers are swept)
-    title = f"sweep {tracker} ({len(points)} settings)"
-    if engine == "ray":
-        from .ray_engine import run_ray_jobs
-        stats = run_ray_jobs(title, points[0].config, jobs, sizes, canvas, out, address=address,
-                             num_workers=procs if procs > 1 else None, batch_size=batch_size, shard=shard,
-                             decode_threads=decode_threads, progress=bar, on_end=on_end,
-                             accept_damaged=accept_damaged)
-    else:
-        stats = run_jobs(title, points[0].config, jobs, sizes, canvas, out, procs=procs, batch_size=batch_size,
-                         shard=shard, decode_threads=decode_threads, progress=bar, on_end=on_end,
-                         accept_damaged=accept_damaged, process_name="jaxstaple-sweep")
-    workers = [w or {} for w in stats["workers"]]
+    def on_end(self, job: RunJob, error, damaged) -> None:
+        p, seq = self.setting[job.folder], job.seq
+        self.ended += 1
+        if error is not None:
+            self.record(p, seq, error)
+            return
+        self.summary["frames"] += seq.num_frames
+        if damaged:
+            self.bar.note(f"warning: {p.name}/{seq.name}: tracked {damaged} damaged frames")
+        self.record(p, seq)
+
+
+def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally: _Tally, options: RunOptions) -> None:
+    """Track the `runnable` (setting, sequence) pairs, in order, as the jobs of the engine `options`
+    select (`engines.engine_for`), each carrying its setting's params and result folder, on a canvas of
+    the largest first frame in `sizes` ({name: (h, w)}). Every setting has the preset's static part
+    (only traced numbers are swept), so the preset itself compiles. Here in lanes, a sequence's
+    settings share its decoders (`_frame_shares`). Fills the summary's compile_s, stats, programs,
+    traces (with worker processes or actors: each one's, the most of any) and decoders (elsewhere:
+    one per job)."""
+    summary, tracker = tally.summary, tally.summary["tracker"]
+    jobs = Jobs(f"sweep {tracker} ({len(points)} settings)", points[0].config,
+                tuple(RunJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable),
+                sizes, canvas_for(sizes), summary["out"], process_name="jaxstaple-sweep",
+                local_note=f"sweep {tracker}: compiled {{programs}} program(s) for {len(points)} settings "
+                           f"(B={{batch_size}}, canvas {{width}}x{{height}}) in {{seconds:.1f}} s")
+    share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(options.batch_size), options.accept_damaged)
+    engine = engine_for(options, len(jobs.items), pool, lambda job: share_of(job.seq).consumer())
+    stats = engine.run(jobs, options, tally.on_end, tally.bar)
     summary["compile_s"] = float(stats["warm_up_s"])
     summary["stats"] = stats
-    summary["programs"] = max((w.get("programs", 0) for w in workers), default=0)
-    summary["traces"] = max((w.get("traces", 0) for w in workers), default=0)
-    summary["decoders"] = taken[0]
-
-
-def _compiled_scheduler(tracker, points: list[Setting], runnable: list, sizes: dict, summary: dict, bar, *,
-                        batch_size, shard):
-    """A GeometryScheduler for the grid with every program the runnable pairs need compiled (their
-    seconds in summary["compile_s"], noted when over 1 s), and the bar's clock restarted after it."""
-    from ..batch.scheduler import GeometryScheduler
-    from ..io.frames import canvas_for
-    canvas = canvas_for(sizes)
-    # the preset itself: every setting has its static part (only traced numbers are swept)
-    scheduler = GeometryScheduler(points[0].config, batch_size=batch_size, canvas_hw=canvas, shard=shard)
-    distinct = {s.name: s for _, s in runnable}.values()
-    compile_s = scheduler.warm_up([(s.init_box_xywh, sizes[s.name]) for s in distinct])
-    summary["compile_s"] = compile_s
-    bar.restart()
-    if compile_s > 1.0:
-        bar.note(f"sweep {tracker}: compiled {scheduler.num_programs} program(s) for {len(points)} settings "
-                 f"(B={batch_size}, canvas {canvas[1]}x{canvas[0]}) in {compile_s:.1f} s")
-    return scheduler
+    if isinstance(engine, LocalEngine):
+        summary["programs"], summary["traces"] = stats["programs"], stats["traces"]
+        summary["decoders"] = sum(s.readers_opened for s in shares.values())
+    else:
+        each = [w or {} for w in stats["workers"]]
+        summary["programs"] = max((w.get("programs", 0) for w in each), default=0)
+        summary["traces"] = max((w.get("traces", 0) for w in each), default=0)
+        summary["decoders"] = tally.ended
 
 
 def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
     """(share_of, shares): share_of(seq) is the one `_SharedFrames` of a sequence, made on first use
     (RGB FrameReaders `depth` frames ahead on `pool`); shares {name: _SharedFrames} holds those made."""
-    from ..io.frames import FrameReader
     shares: dict = {}
 
     def share_of(seq) -> _SharedFrames:
@@ -644,12 +598,3 @@ def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
             shares[seq.name] = _SharedFrames(open_reader, max_lag=max(depth, 2))
         return shares[seq.name]
     return share_of, shares
-
-
-def _jobs(runnable: list, sizes: dict, share_of) -> Iterator:
-    """One lane-scheduler Job per (setting, sequence) pair, made as the scheduler pulls it: named
-    '<setting>/<seq>', reading frames from the sequence's shared decoder, with the setting's numbers."""
-    from ..batch.scheduler import Job
-    for p, seq in runnable:
-        yield Job(f"{p.name}/{seq.name}", share_of(seq).consumer(), sizes[seq.name], seq.init_box_xywh,
-                  seq.num_frames, payload=(p, seq), params=p.config.params())

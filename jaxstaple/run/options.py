@@ -1,0 +1,169 @@
+"""The options every run shares (`RunOptions`) and the argument checks `evaluate` and `sweep` both make.
+
+Contract: `evaluate` and `sweep` (the user entry points) check their plain arguments with the
+functions below, each in its own documented order, and build ONE frozen `RunOptions` from the
+checked values; everything below them (the engines of `jaxstaple.run.engines`, `procs`,
+`ray_engine`, the OpenCV baselines) reads these options from it and takes no copy of them as
+parameters. A RunOptions holds checked values only (B resolved, procs parsed); the checks raise
+`UserError`, one line, naming the flag.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+
+import numpy as np
+
+from ..datasets import format_names, load_dataset
+from ..io.errors import UserError
+from ..io.staging import writable_folder
+
+__all__ = ["RunOptions", "parse_procs", "default_batch_size", "resolve_batch_size", "MAX_BATCH_SIZE",
+           "check_root_format", "check_workers", "check_engine", "check_shard", "load_selected"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    """What every run shares, checked.
+
+    batch_size: lanes B of one batched call (resolved: `resolve_batch_size`).
+    shard: split the lanes over all local devices (B a multiple of their count).
+    workers: frame-decoding threads (None: min(4, cpu count) in this process, DEFAULT_DECODE_THREADS
+      per worker process or actor; `decode_threads`).
+    procs: processes (local engine) or actors (engine 'ray'; 1: as many as the cluster runs at once).
+    engine: 'local' or 'ray'; address: the Ray cluster (None: a local one; only with 'ray').
+    accept_damaged: track frames whose file ends early instead of failing their sequence.
+    progress: draw a progress bar on stderr; report: build the report at the end;
+    protocol: the report's scoring rules (None: jaxstaple's).
+    """
+
+    batch_size: int
+    shard: bool = False
+    workers: int | None = None
+    procs: int = 1
+    engine: str = "local"
+    address: str | None = None
+    accept_damaged: bool = False
+    progress: bool = True
+    report: bool = True
+    protocol: str | None = None
+
+    def decode_threads(self) -> int:
+        """Decoding threads of a run in this process: `workers`, default min(4, cpu count)."""
+        return int(self.workers or min(4, os.cpu_count() or 1))
+
+
+def parse_procs(value) -> int:
+    """Worker processes from an int or 'auto' (the usable cores, os.sched_getaffinity). UserError
+    for anything else or a number < 1."""
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text == "auto":
+            from .tasks import usable_cores
+            return len(usable_cores())
+        try:
+            value = int(text)
+        except ValueError:
+            raise UserError(f"--procs must be a positive integer or 'auto', got {value!r}") from None
+    elif isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise UserError(f"--procs must be a positive integer or 'auto', got {value!r}")
+    if int(value) < 1:
+        raise UserError(f"--procs must be >= 1, got {value}")
+    return int(value)
+
+
+def default_batch_size() -> int:
+    """Lanes per batched call when none is given: 1 on a CPU (measured in docs/batch.md: B = 4 is slower
+    per frame than B = 1 there), 8 on an accelerator, where one call for B lanes costs about one lane."""
+    import jax
+    return 1 if jax.default_backend() == "cpu" else 8
+
+
+def check_root_format(root: pathlib.Path, format) -> None:
+    """UserError unless `root` is a folder and `format` is 'auto' or a registered format."""
+    if not root.is_dir():
+        raise UserError(f"dataset root {root} is not a folder")
+    if format != "auto" and format not in format_names():
+        raise UserError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
+
+
+def _positive(value, what: str) -> int:
+    """int(value) when it is an integer >= 1 (a bool or a float with a fraction is not); UserError
+    naming `what` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer, str)):
+        if not (isinstance(value, float) and value.is_integer()):
+            raise UserError(f"{what} must be a positive integer, got {value!r}")
+    try:
+        number = int(value)
+    except ValueError:
+        raise UserError(f"{what} must be a positive integer, got {value!r}") from None
+    if number < 1:
+        raise UserError(f"{what} must be a positive integer (>= 1), got {value!r}")
+    return number
+
+
+# lanes of one call at most: B frames of the canvas are allocated on the host for every call (B = 10**9
+# was a MemoryError traceback); docs/batch.md measures up to B = 1,024 on a GPU
+MAX_BATCH_SIZE = 65536
+
+
+def resolve_batch_size(batch_size) -> int:
+    """B as given, or `default_batch_size()` for None; UserError unless it is an integer in
+    [1, MAX_BATCH_SIZE]."""
+    if batch_size is None:
+        batch_size = default_batch_size()
+    batch_size = _positive(batch_size, "--batch-size")
+    if batch_size > MAX_BATCH_SIZE:
+        raise UserError(f"--batch-size must be at most {MAX_BATCH_SIZE} lanes, got {batch_size}")
+    return batch_size
+
+
+def check_workers(workers) -> None:
+    """UserError unless `workers` (decoding threads) is None or an integer >= 1."""
+    if workers is not None:
+        _positive(workers, "--workers (frame-decoding threads)")
+
+
+def check_engine(engine: str, address) -> None:
+    """UserError unless engine is 'local' or 'ray', an address comes only with 'ray', and Ray imports."""
+    if engine not in ("local", "ray"):
+        raise UserError(f"engine must be 'local' or 'ray', got {engine!r}")
+    if address is not None and engine != "ray":
+        raise UserError("an address names a Ray cluster: it needs engine 'ray'")
+    if engine == "ray":
+        from .ray_engine import RAY_MISSING, ray_available
+        if not ray_available():
+            raise UserError(RAY_MISSING)
+
+
+def check_shard(shard: bool, batch_size) -> None:
+    """With shard, UserError unless B is a multiple of the local device count (imports jax only then)."""
+    if shard:
+        import jax
+        n = len(jax.local_devices())
+        if int(batch_size) % n:
+            raise UserError(f"--shard needs the batch size to be a multiple of the {n} local devices, "
+                             f"got {batch_size}")
+
+
+def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None) -> tuple[list, list]:
+    """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
+    or 'a,b,...'), after checking that OUT is not a file; UserError when the dataset as a whole
+    cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
+    (a refusal then leaves no trace)."""
+    if isinstance(sequences, str):
+        sequences = [s for s in sequences.split(",") if s.strip()]
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file; name a folder")
+    seqs, load_failures = load_dataset(root, format, names=sequences)
+    if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
+        raise UserError(load_failures[0].message)        # the dataset as a whole cannot be read
+    if sequences and not seqs and load_failures and all("not found" in f.message for f in load_failures):
+        # a selection of nothing is a typo, not a run with every sequence failed
+        raise UserError(f"--sequences selects nothing: {load_failures[0].message}"
+                         + (f" (and {len(load_failures) - 1} more)" if len(load_failures) > 1 else ""))
+    if check is not None:
+        check(seqs)
+    writable_folder(out, "--out")      # before the first frame is tracked, not after the first sequence
+    return seqs, load_failures
