@@ -109,19 +109,22 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
 
 
 def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
-    """All sequences on `procs` pinned worker processes (eval.procs.run_workers, B = 1 each), results
-    into a temporary folder. Returns the stats (warm_up_s: spawn + compile; run_s: the tracking wall)."""
+    """All sequences on `procs` pinned worker processes (jaxstaple.run.procs.ProcsEngine, B = 1 each),
+    results into a temporary folder. Returns the stats (warm_up_s: spawn + compile; run_s: the tracking wall)."""
     from jaxstaple.io.progress import SequenceProgress as Progress
-    from jaxstaple.run import procs as eval_procs
+    from jaxstaple.run.options import RunOptions
+    from jaxstaple.run.procs import ProcsEngine
+    from jaxstaple.run.tasks import Jobs, RunJob
     failures = []
 
-    def record(seq, boxes, times, error, written=False, damaged=0):
+    def on_end(job, error, damaged):
         if error:
-            failures.append(f"{seq.name}: {error}")
+            failures.append(f"{job.seq.name}: {error}")
     with tempfile.TemporaryDirectory(prefix="bench_procs_") as out:
-        stats = eval_procs.run_workers(name, config, seqs, sizes, canvas_hw, out, procs=procs, batch_size=1,
-                                       decode_threads=decode_threads, progress=Progress(name, len(seqs), enabled=False),
-                                       record=record)
+        order = sorted(seqs, key=lambda s: -s.num_frames)        # longest first, as eval hands them out
+        jobs = Jobs(name, config, tuple(RunJob(s, name) for s in order), sizes, canvas_hw, out)
+        options = RunOptions(batch_size=1, workers=decode_threads, procs=procs)
+        stats = ProcsEngine().run(jobs, options, on_end, Progress(name, len(seqs), enabled=False))
     if failures:
         raise RuntimeError("; ".join(failures))
     return stats

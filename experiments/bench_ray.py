@@ -8,9 +8,9 @@ ROOT defaults to ../shared/data/sequences (the dev set). Every mode is one `runn
 the CLI runs it:
 
   sequential   --procs 1: the lane scheduler in this process, a decode thread pool
-  procs N      --procs N: N worker processes pinned to their own cores (eval.procs)
+  procs N      --procs N: N worker processes pinned to their own cores (jaxstaple.run.procs)
   ray N        --engine ray: a local Ray cluster started by the call (2 CPUs here), N actors pinned to
-               their own cores, the driver writing the results (eval.ray_engine)
+               their own cores, the driver writing the results (jaxstaple.run.ray_engine)
 
 Columns: e2e = the whole call (start-up, compilation or loading it from the cache, tracking,
 writing); warm-up = what comes before the first frame (spawning processes / starting Ray and its

@@ -29,7 +29,7 @@ from jaxstaple import configs
 from jaxstaple.batch.scheduler import track_batch
 from jaxstaple.core.config import StapleConfig
 from jaxstaple.datasets import load_dataset
-from jaxstaple.io.errors import UserError
+from jaxstaple.io.errors import UserError, WorkerError
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import baselines, procs
 from jaxstaple.run import evaluation as runner
@@ -552,7 +552,7 @@ def test_worker_write_error_is_the_users_error():
         done_r, done_w = os.pipe()
         os.close(done_w)                               # readable at once: the worker has exited
         process = types.SimpleNamespace(exitcode=1, sentinel=done_r)
-        worker = procs._Worker(0, None, process, reader)
+        worker = procs._Proc(0, None, process, reader)
         try:
             procs._supervise([worker], threading.Event(), types.SimpleNamespace(), None, [], time.perf_counter(),
                              lambda s: None)
@@ -560,9 +560,9 @@ def test_worker_write_error_is_the_users_error():
             os.close(done_r)
     with pytest.raises(UserError) as info:
         supervise(True)
-    assert not isinstance(info.value, procs.WorkerError)
+    assert not isinstance(info.value, WorkerError)
     assert str(info.value) == "/out/staple/s1.txt: No space left on device"
-    with pytest.raises(procs.WorkerError, match=r"worker 0 failed: .*No space"):
+    with pytest.raises(WorkerError, match=r"worker 0 failed: .*No space"):
         supervise(False)
 
 

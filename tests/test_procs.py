@@ -25,9 +25,9 @@ import pytest
 from test_runner import GOOD, KILL, SMALL, B, make_tree, run_cli
 
 from jaxstaple.datasets import load_dataset
-from jaxstaple.io.errors import UserError, one_line
+from jaxstaple.io.errors import UserError, WorkerError, one_line
 from jaxstaple.run import evaluation as runner
-from jaxstaple.run import procs
+from jaxstaple.run import tasks
 from jaxstaple.scoring import results
 
 # Each sequence runs alone in a lane of the same compiled program (same config, geometry, canvas and
@@ -37,15 +37,15 @@ from jaxstaple.scoring import results
 # (as tests/test_batch.py) is far above that and far below any changed decision. Plus half a 1e-3
 # step: files hold %.3f.
 BOX_ATOL = 1e-3 + 5e-4
-TWO_CORES = hasattr(os, "sched_setaffinity") and len(procs.usable_cores()) >= 2
-CACHE_SETTINGS = procs._cache_settings        # the real one (the jax_cache fixture replaces it)
+TWO_CORES = hasattr(os, "sched_setaffinity") and len(tasks.usable_cores()) >= 2
+CACHE_SETTINGS = tasks.cache_settings        # the real one (the jax_cache fixture replaces it)
 
 
 @pytest.fixture(scope="module")
 def jax_cache(tmp_path_factory):
     folder = tmp_path_factory.mktemp("jax_cache")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(procs, "_cache_settings", lambda: (str(folder), 0.0))
+        mp.setattr(tasks, "cache_settings", lambda: (str(folder), 0.0))
         yield folder
 
 
@@ -153,7 +153,7 @@ def test_killed_worker_stops_the_run_and_keeps_finished(tmp_path, jax_cache):
     assert not thread.is_alive(), "the parent hung after a worker was killed"
     assert multiprocessing.active_children() == []          # the other worker was stopped too
     error = outcome.get("error")
-    assert isinstance(error, procs.WorkerError), outcome
+    assert isinstance(error, WorkerError), outcome
     message = str(error)
     assert "\n" not in message and "died with exit code -9" in message and "rerun to resume" in message
     seqs, _ = load_dataset(root)
@@ -177,7 +177,7 @@ def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cac
     with pytest.raises(UserError) as info:
         evaluate(tree, out, procs=2, progress=False, report=False)
     message = str(info.value)
-    assert not isinstance(info.value, procs.WorkerError)
+    assert not isinstance(info.value, WorkerError)
     assert "\n" not in message and "staple" in message
     with pytest.raises(OSError) as alone:                     # one process: the same failure, the same words
         evaluate(tree, tmp_path / "out", procs=1, progress=False, report=False)
@@ -254,7 +254,7 @@ def test_bad_procs_exit_2_with_one_line(tree, tmp_path, value, words):
 
 def test_parse_procs():
     assert runner.parse_procs(1) == 1 and runner.parse_procs("3") == 3
-    assert runner.parse_procs("auto") == runner.parse_procs(" AUTO ") == len(procs.usable_cores()) >= 1
+    assert runner.parse_procs("auto") == runner.parse_procs(" AUTO ") == len(tasks.usable_cores()) >= 1
     for bad in (0, True, 2.0, None, "", "auto2"):
         with pytest.raises(UserError):
             runner.parse_procs(bad)
@@ -262,17 +262,18 @@ def test_parse_procs():
 
 def test_core_groups(monkeypatch):
     if not hasattr(os, "sched_setaffinity"):
-        assert procs.core_groups(2) == [None, None]
+        assert tasks.core_groups(2) == [None, None]
         return
-    assert procs.core_groups(2, [1, 0]) == [{0}, {1}]
-    assert procs.core_groups(2, range(4)) == [{0, 1}, {2, 3}]
-    assert procs.core_groups(3, range(4)) == [{0, 1}, {2}, {3}]
-    assert procs.core_groups(3, [0, 1]) == [{0}, {1}, {0}]   # more workers than cores: shared, round-robin
-    assert procs.core_groups(1, [0, 1]) == [{0, 1}]
+    assert tasks.core_groups(2, [1, 0]) == [{0}, {1}]
+    assert tasks.core_groups(2, range(4)) == [{0, 1}, {2, 3}]
+    assert tasks.core_groups(3, range(4)) == [{0, 1}, {2}, {3}]
+    assert tasks.core_groups(3, [0, 1]) == [{0}, {1}, {0}]   # more workers than cores: shared, round-robin
+    assert tasks.core_groups(1, [0, 1]) == [{0, 1}]
     monkeypatch.delattr(os, "sched_setaffinity")
-    assert procs.core_groups(2, [0, 1]) == [None, None]     # no pinning where the platform cannot
-    with procs._pinned({0}):
+    assert tasks.core_groups(2, [0, 1]) == [None, None]     # no pinning where the platform cannot
+    with tasks.pinned({0}):
         pass
+    assert tasks.pin({0}) is None
 
 
 def test_cache_settings_follow_the_parent(monkeypatch):

@@ -23,6 +23,7 @@ import sys
 import textwrap
 
 import pytest
+from _faults import ExitOnce, by_value
 from _fixtures import GOOD, KILL, make_tree, wait_until
 
 from jaxstaple.datasets import load_dataset
@@ -181,36 +182,38 @@ def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cach
 # ----------------------------------------------------------------------------- a lost worker
 
 @needs_ray
-def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path, monkeypatch):
+def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
     import concurrent.futures
     import dataclasses
 
     from jaxstaple import configs
-    from jaxstaple.io.frames import first_frame_sizes
+    from jaxstaple.io.frames import canvas_for, first_frame_sizes
     from jaxstaple.io.progress import SequenceProgress
+    from jaxstaple.run.options import RunOptions
+    from jaxstaple.run.tasks import Jobs, RunJob
 
     marker = tmp_path / "k3-killed"
-    monkeypatch.setenv(ray_engine._TEST_EXIT_ENV, f"k3:{marker}")     # os._exit on k3's 3rd frame, once
+    by_value()                                    # the actors cannot import tests/_faults.py
+    engine = ray_engine.RayEngine(hook=ExitOnce("k3", marker))     # os._exit on k3's 3rd frame, once
     seqs = good_seqs(tree)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         sizes, errors = first_frame_sizes(pool, seqs)
     assert not errors
-    canvas = (max(h for h, _ in sizes.values()), max(w for _, w in sizes.values()))
     config = dataclasses.replace(configs.by_name("staple"), **SMALL)
+    out = tmp_path / "ray"
+    jobs = Jobs("staple", config, tuple(RunJob(s, "staple") for s in seqs), sizes, canvas_for(sizes), str(out))
     calls = []
 
-    def record(seq, boxes, times, error, written=False, damaged=0):
-        calls.append((seq.name, boxes, times, error, written, damaged))
-    out = tmp_path / "ray"
+    def on_end(job, error, damaged):
+        calls.append((job.seq.name, error, damaged))
     err = io.StringIO()
-    stats = ray_engine.run_ray("staple", config, seqs, sizes, canvas, out, batch_size=B,
-                               progress=SequenceProgress("staple", len(seqs), stream=err), record=record)
+    stats = engine.run(jobs, RunOptions(batch_size=B), on_end, SequenceProgress("staple", len(seqs), stream=err))
     assert marker.exists(), "the hook did not fire"
     # the lost actor's lanes (k3 and whatever ran beside it) were handed out again, once each
     assert stats["lost"] == 1 and stats["restarts"] == 1, stats
     assert "k3" in stats["retried"] and len(stats["retried"]) <= B and set(stats["retried"].values()) == {1}
     assert sorted(c[0] for c in calls) == GOOD_NAMES                    # every sequence once
-    assert all(c[1:] == (None, None, None, True, 0) for c in calls)     # the driver wrote them
+    assert all(c[1:] == (None, 0) for c in calls)                       # the driver wrote them
     assert "was lost while tracking" in err.getvalue() and "handed out again" in err.getvalue()
     assert_same_as_local(out, local, tree)
     assert wait_for_free_cpus(), "the run's actors were left running"
@@ -220,11 +223,16 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path, mon
 
 DRIVER_SCRIPT = textwrap.dedent("""
     import functools, signal, sys
+    sys.path.insert(0, {tests!r})
+    import _faults
     from jaxstaple import cli
-    from jaxstaple.run import evaluation as runner
+    from jaxstaple.run import evaluation as runner, ray_engine
     if __name__ == "__main__":
         signal.signal(signal.SIGINT, signal.default_int_handler)     # as on a terminal
         runner.evaluate = functools.partial(runner.evaluate, config_overrides={small!r})
+        _faults.by_value()
+        # slow frames on the actors: the stop lands mid-run
+        ray_engine.RayEngine = functools.partial(ray_engine.RayEngine, hook=_faults.SlowFrames({delay!r}))
         sys.exit(cli.eval_main([{root!r}, "--out", {out!r}, "--batch-size", "{b}", "--no-progress",
                                    "--engine", "ray", "--address", {address!r}]))
 """)
@@ -232,10 +240,9 @@ DRIVER_SCRIPT = textwrap.dedent("""
 
 def start_driver(tmp_path, cache, address, root, out, delay):
     script = DRIVER_SCRIPT.format(cache=str(cache), address=address, root=str(root), out=str(out), b=B,
-                                  small=SMALL)
+                                  small=SMALL, tests=str(pathlib.Path(__file__).parent), delay=float(delay))
     (tmp_path / "driver.py").write_text(script)
-    env = dict(os.environ, JAXSTAPLE_CACHE_DIR=str(cache),       # the CLI's compilation cache: this file's
-               **{ray_engine._TEST_DELAY_ENV: str(delay)})          # slow frames: the stop lands mid-run
+    env = dict(os.environ, JAXSTAPLE_CACHE_DIR=str(cache))       # the CLI's compilation cache: this file's
     return subprocess.Popen([sys.executable, str(tmp_path / "driver.py")], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
 
