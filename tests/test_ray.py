@@ -26,6 +26,7 @@ import pytest
 from _faults import ExitOnce, by_value
 from _fixtures import GOOD, KILL, make_tree, wait_until
 
+import jaxstaple
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError
 from jaxstaple.run import evaluation as runner
@@ -223,7 +224,7 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
 
 DRIVER_SCRIPT = textwrap.dedent("""
     import functools, signal, sys
-    sys.path.insert(0, {tests!r})
+    sys.path[:0] = [{repo!r}, {tests!r}]      # this checkout's jaxstaple, and tests/_faults.py
     import _faults
     from jaxstaple import cli
     from jaxstaple.run import evaluation as runner, ray_engine
@@ -240,7 +241,8 @@ DRIVER_SCRIPT = textwrap.dedent("""
 
 def start_driver(tmp_path, cache, address, root, out, delay):
     script = DRIVER_SCRIPT.format(cache=str(cache), address=address, root=str(root), out=str(out), b=B,
-                                  small=SMALL, tests=str(pathlib.Path(__file__).parent), delay=float(delay))
+                                  small=SMALL, tests=str(pathlib.Path(__file__).parent), delay=float(delay),
+                                  repo=str(pathlib.Path(jaxstaple.__file__).parents[1]))
     (tmp_path / "driver.py").write_text(script)
     env = dict(os.environ, JAXSTAPLE_CACHE_DIR=str(cache))       # the CLI's compilation cache: this file's
     return subprocess.Popen([sys.executable, str(tmp_path / "driver.py")], stdout=subprocess.PIPE,
