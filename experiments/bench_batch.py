@@ -15,7 +15,7 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
   procs P/e2e           P worker processes, each pinned to its own cores, each a lane scheduler with
                         B = 1 and its own decode pool (--proc-workers threads), pulling sequences
                         longest first from a shared queue and writing result files into a temporary
-                        folder: what `jaxstaple eval --procs P --batch-size 1` runs (eval.procs)
+                        folder: what `jaxstaple eval --procs P --batch-size 1` runs (jaxstaple.run.procs)
 
     python experiments/bench_batch.py --step-sweep 1,16,64,256,1024 --trackers staple,ours [--json OUT]
 
@@ -93,7 +93,7 @@ def sequential(tracker, seqs, frames=None):
 def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8):
     """All sequences through the lane scheduler. Returns (wall_s, stats)."""
     scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw)
-    order = sorted(range(len(seqs)), key=lambda i: -seqs[i].num_frames)   # longest first, as eval.runner does
+    order = sorted(range(len(seqs)), key=lambda i: -seqs[i].num_frames)   # longest first, as jaxstaple.run.evaluation does
     seqs = [seqs[i] for i in order]
     frames = None if frames is None else [frames[i] for i in order]
     if frames is not None:
@@ -205,7 +205,7 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=min(4, os.cpu_count() or 1), help="decode threads")
     ap.add_argument("--procs", default="", help="worker-process counts for the 'procs P' e2e rows, e.g. 1,2")
     ap.add_argument("--proc-workers", type=int, default=None,
-                    help="decode threads per worker process (default: eval.procs' default)")
+                    help="decode threads per worker process (default: jaxstaple.run.procs' default)")
     ap.add_argument("--step-sweep", default="", metavar="B,...",
                     help="only the batched-step sweep at these batch sizes (synthetic frames, see above)")
     ap.add_argument("--trackers", default="staple,ours", help="presets of the step sweep")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import time
 
-__all__ = ["SlowFrames", "ExitOnce", "by_value"]
+__all__ = ["SlowFrames", "ExitOnce", "FailOn", "by_value"]
 
 
 class _Wrapped:
@@ -65,6 +65,22 @@ class ExitOnce:
             except FileExistsError:
                 return
             os._exit(1)
+        return _Wrapped(frames, before)
+
+
+class FailOn:
+    """Frame `at` of sequence `name` raises OSError(message): that job fails alone, with the message."""
+
+    def __init__(self, name: str, at: int, message: str):
+        self.name, self.at, self.message = name, int(at), message
+
+    def __call__(self, job, frames):
+        if job.seq.name != self.name:
+            return frames
+
+        def before(n):
+            if n == self.at:
+                raise OSError(self.message)
         return _Wrapped(frames, before)
 
 

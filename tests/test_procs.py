@@ -122,6 +122,38 @@ def test_resume_with_two_processes(tree, two_runs):
         np.testing.assert_allclose(again, first, rtol=0, atol=BOX_ATOL)
 
 
+def test_a_hook_given_to_the_engine_fails_its_job_alone(tree, tmp_path, jax_cache):
+    """Fault injection comes from the test: a frame hook handed to ProcsEngine runs in the worker
+    processes (the library reads no environment variable for it)."""
+    import concurrent.futures
+    import dataclasses
+
+    from _faults import FailOn
+
+    from jaxstaple import configs
+    from jaxstaple.io.frames import canvas_for, first_frame_sizes
+    from jaxstaple.io.progress import SequenceProgress
+    from jaxstaple.run.options import RunOptions
+    from jaxstaple.run.procs import ProcsEngine
+    from jaxstaple.run.tasks import Jobs, RunJob
+
+    seqs, _ = load_dataset(tree, names=[s[0] for s in GOOD])
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        sizes, errors = first_frame_sizes(pool, seqs)
+    assert not errors
+    config = dataclasses.replace(configs.by_name("staple"), **SMALL)
+    out = tmp_path / "out"
+    jobs = Jobs("staple", config, tuple(RunJob(s, "staple") for s in seqs), sizes, canvas_for(sizes), str(out))
+    ended = {}
+    stats = ProcsEngine(hook=FailOn("alpha", 2, "injected")).run(
+        jobs, RunOptions(batch_size=B, procs=2), lambda job, error, damaged: ended.setdefault(job.seq.name, error),
+        SequenceProgress("staple", len(seqs), enabled=False))
+    assert stats["procs"] == 2 and sorted(ended) == sorted(s.name for s in seqs)
+    assert ended.pop("alpha") == "injected" and set(ended.values()) == {None}
+    assert not results.result_path(out, "staple", "alpha").exists()
+    assert all(results.is_done(out, "staple", s) for s in seqs if s.name != "alpha")
+
+
 # ----------------------------------------------------------------------------- stops
 
 def _wait_for_file(folder: pathlib.Path, timeout: float = 240.0):
