@@ -47,8 +47,21 @@ import time
 
 from ..io.errors import UserError, WorkerError, one_line
 from ..io.interrupts import check as check_interrupt
-from . import tasks
-from .tasks import Jobs, Task, compile_lanes, core_groups, cores_text, decode_pool, frames_on, lane_stats, pin, pinned
+from . import tasks  # tasks.cache_settings read at call time (a test replaces it)
+from .tasks import (
+    Jobs,
+    Task,
+    compile_lanes,
+    core_groups,
+    cores_text,
+    decode_pool,
+    frames_on,
+    lane_stats,
+    pin,
+    pinned,
+    summed_stats,
+    track_lanes,
+)
 
 __all__ = ["ProcsEngine"]
 
@@ -115,7 +128,7 @@ def _work(index, conn, counter, go, task: Task, items: tuple):
             yield k, items[k]
 
     with decode_pool(task) as pool:
-        for k, res in tasks.track_lanes(scheduler, task, feed(), frames_on(pool, task), on_step=on_step):
+        for k, res in track_lanes(scheduler, task, feed(), frames_on(pool, task), on_step=on_step):
             item = items[k]
             flush_frames()
             if res.error:
@@ -203,7 +216,7 @@ class ProcsEngine:
             compile_s, run_s = _supervise(procs, go, progress, on_end, items, t_start, on_ready)
         finally:
             _stop(procs)
-        stats = tasks.summed_stats(w.stats for w in procs)
+        stats = summed_stats(w.stats for w in procs)
         stats.update(warm_up_s=float(compile_s), run_s=float(run_s), procs=n,
                      cores=[None if w.cores is None else sorted(w.cores) for w in procs],
                      decode_threads=task.decode_threads, workers=[w.stats for w in procs])
