@@ -107,7 +107,7 @@ def _opencv_job(preset, frame_paths, init_box, out_path):
     a failed update keeps the previous box, as `jaxstaple eval` does."""
     import cv2
 
-    from jaxstaple.run.evaluation import opencv_factory
+    from jaxstaple.run.baselines import opencv_factory
     factory = opencv_factory(preset[len("opencv_"):])
     if factory is None:
         raise ValueError(f"this cv2 has no {preset} (install opencv-contrib-python-headless)")
