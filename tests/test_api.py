@@ -30,6 +30,7 @@ def seqs():
             make_sequence(12, (96, 128), (14, 30), seed=12, speed=2.0))
 
 
+@pytest.mark.e2e
 def test_step_compiles_once_across_frames_and_box_shapes(trk, seqs):
     step = jax.jit(trk.step)
     for seq in seqs:                       # two sequences, different box sizes and aspect ratios
@@ -45,6 +46,7 @@ def test_step_compiles_once_across_frames_and_box_shapes(trk, seqs):
     assert trk._init_jit._cache_size() == 1
 
 
+@pytest.mark.e2e
 def test_jit_equals_eager(trk, seqs):
     seq = seqs[0]
     state = trk.init(seq.frames[0], seq.boxes_xywh[0])
@@ -157,12 +159,14 @@ def test_track_returns_one_box_per_frame(trk, seqs):
     np.testing.assert_allclose(boxes[0], seq.boxes_xywh[0])
 
 
+@pytest.mark.e2e
 def test_exact_geometry_tracks(seqs):
     seq = seqs[1]
     boxes = js.track(js.configs.staple(geometry="exact", **SMALL), seq.frames, seq.boxes_xywh[0])
     assert np.all(np.isfinite(boxes))
 
 
+@pytest.mark.e2e
 def test_default_tracker_binds_the_geometry_of_its_first_box(seqs):
     trk = js.make_tracker(js.configs.staple(**SMALL))        # default geometry: "bucketed"
     assert trk.geometry is None
@@ -241,6 +245,7 @@ def frame_folder(tmp_path_factory, seqs):
     return folder
 
 
+@pytest.mark.e2e
 def test_cli_track_writes_boxes_and_diagnostics(frame_folder, tmp_path, seqs, monkeypatch):
     monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", "")
     out = tmp_path / "boxes.txt"

@@ -129,6 +129,7 @@ def make_uav(root: pathlib.Path) -> pathlib.Path:
 # ----------------------------------------------------------------------------- GOT-10k (with eval and got10k)
 
 
+@pytest.mark.e2e
 def test_eval_runs_on_the_test_split_and_exports_the_server_zip(got10k_eval):
     root, out = got10k_eval
     seqs, _ = load_dataset(root / "test")

@@ -518,6 +518,7 @@ def _compare(got, want, tolerances, what):
         np.testing.assert_allclose(g, w, atol=atol, rtol=rtol, equal_nan=True, err_msg=f"{what}: {field}")
 
 
+@pytest.mark.e2e
 def test_end_to_end_boxes_and_outputs(end_to_end):
     seq, (_, jax_outs), (_, twin_outs) = end_to_end
     assert len(jax_outs) == len(twin_outs) == E2E_FRAMES - 1
@@ -550,6 +551,7 @@ def degenerate_end_to_end(jax_tracker):
     return seq, _run_jax(*jax_tracker[:2], seq), _run_twin(seq)
 
 
+@pytest.mark.e2e
 def test_end_to_end_degenerate_frames(degenerate_end_to_end):
     seq, (jax_states, jax_outs), (twin_states, twin_outs) = degenerate_end_to_end
     for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
@@ -575,6 +577,7 @@ def test_end_to_end_degenerate_frames(degenerate_end_to_end):
     assert max(errors) < 8.0, max(errors)
 
 
+@pytest.mark.e2e
 def test_end_to_end_adaptive_fusion_and_slow_updates():
     """The paper's branches that the twin covers: adaptive fusion weights (method.md §3) and slowed learning
     while R = 0. Thresholds of 1 make R = 0 whenever APCE or Fmax falls below its running mean, so

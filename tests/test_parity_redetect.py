@@ -359,6 +359,7 @@ def end_to_end():
     return seq, table, jax_run, twin, asked
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_end_to_end_boxes_and_flags(end_to_end):
     seq, _, (_, jax_outs), (_, twin_outs), _ = end_to_end
@@ -518,6 +519,7 @@ def verify_end_to_end():
     return seq, table, jax_run, twin, asked
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_verify_end_to_end_matches_twin(verify_end_to_end):
     _, table, (jax_states, jax_outs), (twin_states, twin_outs), asked = verify_end_to_end
@@ -599,6 +601,7 @@ def plus_end_to_end():
     return seq, table, jax_run, twin, asked
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_plus_end_to_end_matches_twin(plus_end_to_end):
     _, table, (jax_states, jax_outs), (twin_states, twin_outs), asked = plus_end_to_end

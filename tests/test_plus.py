@@ -87,6 +87,7 @@ def test_motion_search_keeps_a_fast_target():
     assert moving.max() < 6.0
 
 
+@pytest.mark.e2e
 def test_lowered_step_with_both_switches_is_float32_without_callbacks():
     """The step with both switches on lowers to float32 StableHLO with no host callback (the text is read,
     not compiled)."""

@@ -69,6 +69,7 @@ def two_runs(tree, tmp_path_factory, jax_cache):
     return base, summary1, summary2, err.getvalue()
 
 
+@pytest.mark.e2e
 def test_two_processes_write_what_one_writes(tree, two_runs):
     base, summary1, summary2, _ = two_runs
     one, two = summary1["trackers"]["staple"], summary2["trackers"]["staple"]
@@ -98,6 +99,7 @@ def test_bad_sequences_fail_alone_and_are_listed(tree, two_runs):
     assert summary["report"]["trackers"]["staple"]["num_sequences"] == len(GOOD)
 
 
+@pytest.mark.e2e
 def test_resume_with_two_processes(tree, two_runs):
     base, _, _, _ = two_runs
     out = base / "procs2"
@@ -122,6 +124,7 @@ def test_resume_with_two_processes(tree, two_runs):
         np.testing.assert_allclose(again, first, rtol=0, atol=BOX_ATOL)
 
 
+@pytest.mark.e2e
 def test_a_hook_given_to_the_engine_fails_its_job_alone(tree, tmp_path, jax_cache):
     """Fault injection comes from the test: a frame hook handed to ProcsEngine runs in the worker
     processes (the library reads no environment variable for it)."""
@@ -166,6 +169,7 @@ def _wait_for_file(folder: pathlib.Path, timeout: float = 240.0):
     return []
 
 
+@pytest.mark.e2e
 def test_killed_worker_stops_the_run_and_keeps_finished(tmp_path, jax_cache):
     root, out = make_tree(tmp_path / "data", KILL), tmp_path / "out"
     outcome = {}
@@ -201,6 +205,7 @@ def test_killed_worker_stops_the_run_and_keeps_finished(tmp_path, jax_cache):
     assert all(results.result_path(out, "staple", n).stat().st_mtime_ns == t for n, t in stamps.items())
 
 
+@pytest.mark.e2e
 def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cache):
     out = tmp_path / "out"
     out.mkdir()
@@ -246,6 +251,7 @@ def _session_members(sid: int) -> list[int]:
     return pids
 
 
+@pytest.mark.e2e
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process sessions read from /proc")
 def test_ctrl_c_stops_every_worker(tmp_path, jax_cache):
     root, out = make_tree(tmp_path / "data", KILL), tmp_path / "out"

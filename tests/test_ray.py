@@ -133,6 +133,7 @@ def after_the_stop(out, tree):
 
 # ----------------------------------------------------------------------------- the same files
 
+@pytest.mark.e2e
 @needs_ray
 def test_ray_writes_what_local_writes(cluster, tree, local, tmp_path):
     out = tmp_path / "ray"
@@ -153,6 +154,7 @@ def test_ray_writes_what_local_writes(cluster, tree, local, tmp_path):
     assert wait_for_free_cpus(), "the run's actors were left running"
 
 
+@pytest.mark.e2e
 @needs_ray
 def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cache, tmp_path):
     from jaxstaple.run import sweep as sw
@@ -182,6 +184,7 @@ def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cach
 
 # ----------------------------------------------------------------------------- a lost worker
 
+@pytest.mark.e2e
 @needs_ray
 def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
     import concurrent.futures
@@ -262,6 +265,7 @@ def stop_driver(proc, sig, out):
     return stderr
 
 
+@pytest.mark.e2e
 @needs_ray
 def test_resume_after_the_driver_is_killed(cluster, tree, local, jax_cache, tmp_path):
     assert wait_for_free_cpus()
@@ -284,6 +288,7 @@ def test_resume_after_the_driver_is_killed(cluster, tree, local, jax_cache, tmp_
     assert_same_as_local(out, local, tree)
 
 
+@pytest.mark.e2e
 @needs_ray
 def test_ctrl_c_kills_the_actors_and_keeps_what_was_finished(cluster, tree, local, jax_cache, tmp_path):
     assert wait_for_free_cpus()

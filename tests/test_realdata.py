@@ -14,6 +14,7 @@ from jaxstaple.scoring import metrics
 FLOORS = {"ball1": 0.9, "building5": 0.9, "DragonBaby": 0.75}
 
 
+@pytest.mark.e2e
 @pytest.mark.realdata
 def test_staple_precision_floor_on_dev_sequences(data_root):
     seqs, failures = load_dataset(data_root / "sequences", "folder", list(FLOORS))

@@ -115,6 +115,7 @@ def test_ours_step_compiles_once_and_vmaps(ours_config, occlusion_sequence):
     assert trk._step_jit._cache_size() == 1 and vstep._cache_size() == 1
 
 
+@pytest.mark.e2e
 def test_redetect_phase_jit_equals_eager(ours_config, occlusion_sequence):
     from jaxstaple.api import color_table_for
     from jaxstaple.core import tracker as core

@@ -24,6 +24,7 @@ def built(tmp_path_factory):
     return root, out, seqs, build_report(out, root)
 
 
+@pytest.mark.e2e
 def test_incomplete_trackers_are_marked_and_not_ranked(built):
     root, out, _, report = built
     assert [n for n, _ in ranked(report)] == ["perfect", "noisy"]
@@ -77,6 +78,7 @@ def test_latex_booktabs_table(built):
     assert r"my\_tracker" in format_latex(report)
 
 
+@pytest.mark.e2e
 def test_report_command_options(built, capsys):
     root, out, _, _ = built
     assert cli.main(["report", str(out), "--root", str(root), "--trackers", "perfect,noisy"]) == 0
@@ -112,6 +114,7 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"jaxstaple {metadata.version('jaxstaple')}"
 
 
+@pytest.mark.e2e
 def test_include_published_results_and_benchmark_metrics(built, tmp_path, capsys):
     """--include NAME=PATH scores another tracker's raw result files (any separator, the dataset's
     own convention, sequence-name variants) beside OUT's; the new metrics are in every table."""

@@ -262,6 +262,7 @@ def test_report_main_bad_input(tmp_path):
         build_report(tmp_path / "out", root, trackers=["ghost"])
 
 
+@pytest.mark.e2e
 @pytest.mark.realdata
 def test_real_data_report_static_box(data_root, tmp_path):
     """The whole chain (write in the dataset's convention, read back, score) on the real sequences:

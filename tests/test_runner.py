@@ -186,6 +186,7 @@ def test_rerun_skips_finished_sequences(tree, evaluated):
     assert after == before
 
 
+@pytest.mark.e2e
 def test_killed_run_loses_nothing(killed_run):
     root, out, proc, watchdog = killed_run
     at_kill = watchdog.communicate(timeout=300)[0].strip()
