@@ -215,3 +215,23 @@ def test_a_fake_package_that_keeps_the_rules_is_clean(tmp_path):
     root = _fake_package(tmp_path, {"core/dcf.py": "import jax\n", "scoring/metrics.py": "import numpy\n",
                                     "run/a.py": "from ..core import dcf\nfrom ..scoring import metrics\n"})
     assert layer_violations(root) == []
+
+
+# ----------------------------------------------------------------------------- the old paths of 0.1.0
+
+def test_every_old_path_names_a_module_of_the_new_layout():
+    from jaxstaple import _moved
+    modules = _modules(PACKAGE_DIR)
+    missing = sorted(old for old, new in _moved.MOVED.items() if f"jaxstaple.{new}" not in modules)
+    assert not missing, f"old paths whose new module does not exist: {missing}"
+    assert not [old for old in _moved.MOVED if f"jaxstaple.{old}" in modules], "an old path that is still a module"
+
+
+def test_an_old_path_is_the_new_module_with_a_deprecation_warning():
+    import importlib
+    import sys
+    sys.modules.pop("jaxstaple.eval.metrics", None)
+    sys.modules.pop("jaxstaple.eval", None)
+    with pytest.warns(DeprecationWarning, match="jaxstaple.eval.metrics moved to jaxstaple.scoring.metrics"):
+        old = importlib.import_module("jaxstaple.eval.metrics")
+    assert old is importlib.import_module("jaxstaple.scoring.metrics")   # one module: patching either patches both
