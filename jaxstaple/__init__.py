@@ -8,8 +8,8 @@
 
 The package imports lazily: `import jaxstaple` (and so `import jaxstaple.reference.<twin>`) imports no
 JAX; each public name below is imported on first use, and so is any submodule read as an attribute
-(`jaxstaple.core.tracker`, `jaxstaple.core.geometry`, ...). The NumPy twins in `jaxstaple.reference` therefore run
-where JAX is not installed (tests/test_jax_free_twins.py).
+(`jaxstaple.core`, `jaxstaple.scoring`, ...). The NumPy twins in `jaxstaple.reference` therefore run where
+JAX is not installed (tests/test_jax_free_twins.py). The layers: docs/design.md.
 """
 import importlib
 import importlib.util

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import jaxstaple as js
+from jaxstaple.core import tracker as core_tracker
 from jaxstaple.io.synthetic import blank_frames, make_sequence
 from jaxstaple.scoring import metrics
 
@@ -74,5 +75,5 @@ def test_textured_patch_is_usable():
     flat = np.full((32, 32, 3), 40.0, np.float32) + rng.normal(0, 0.5, (32, 32, 3)).astype(np.float32)
     textured = rng.uniform(0, 255, (32, 32, 3)).astype(np.float32)
     # sensor noise of std 0.5 on a constant frame is below the 2-grey-level floor; texture is far above
-    assert not bool(js.tracker.patch_has_texture(flat, 2.0))
-    assert bool(js.tracker.patch_has_texture(textured, 2.0))
+    assert not bool(core_tracker.patch_has_texture(flat, 2.0))
+    assert bool(core_tracker.patch_has_texture(textured, 2.0))

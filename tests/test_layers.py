@@ -230,8 +230,13 @@ def test_every_old_path_names_a_module_of_the_new_layout():
 def test_an_old_path_is_the_new_module_with_a_deprecation_warning():
     import importlib
     import sys
+    import warnings
     sys.modules.pop("jaxstaple.eval.metrics", None)
     sys.modules.pop("jaxstaple.eval", None)
-    with pytest.warns(DeprecationWarning, match="jaxstaple.eval.metrics moved to jaxstaple.scoring.metrics"):
+    with warnings.catch_warnings(record=True) as caught:   # record both (the parent's and the module's)
+        warnings.simplefilter("always")
         old = importlib.import_module("jaxstaple.eval.metrics")
+    assert [str(w.message) for w in caught if w.category is DeprecationWarning] == [
+        "jaxstaple.eval moved to jaxstaple.scoring; the old path goes in jaxstaple 0.2",
+        "jaxstaple.eval.metrics moved to jaxstaple.scoring.metrics; the old path goes in jaxstaple 0.2"]
     assert old is importlib.import_module("jaxstaple.scoring.metrics")   # one module: patching either patches both

@@ -320,7 +320,7 @@ _CASE_IDS = [c.id for c in CASES]
 
 
 def _pair(case: Case):
-    return (getattr(importlib.import_module(f"jaxstaple.{case.module}"), case.name),
+    return (getattr(importlib.import_module(f"jaxstaple.core.{case.module}"), case.name),
             getattr(importlib.import_module(f"jaxstaple.reference.{case.module}"), case.name))
 
 
@@ -384,7 +384,7 @@ def test_case_table_covers_every_public_function():
                   ("tracker", "redetect_phase"), ("tracker", "mfo_draws"), ("tracker", "scale_search"),
                   ("tracker", "update_scale_filter"), ("tracker", "update_template")}
     for module in ("subwindow", "dcf", "scale", "tracker", "features.histogram", "features.translation"):
-        mod = importlib.import_module(f"jaxstaple.{module}")
+        mod = importlib.import_module(f"jaxstaple.core.{module}")
         for name in mod.__all__:
             if isinstance(getattr(mod, name), type):   # state NamedTuples: compared field by field below
                 continue

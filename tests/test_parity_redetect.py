@@ -185,7 +185,7 @@ _CASE_IDS = [c.id for c in CASES]
 
 
 def _pair(case: Case):
-    return (getattr(importlib.import_module(f"jaxstaple.{case.module}"), case.name),
+    return (getattr(importlib.import_module(f"jaxstaple.core.{case.module}"), case.name),
             getattr(importlib.import_module(f"jaxstaple.reference.{case.module}"), case.name))
 
 
@@ -213,7 +213,7 @@ def test_matches_twin(case):
 def test_case_table_covers_every_public_function():
     covered = {(c.module, c.name) for c in CASES}
     for module in ("features.template", "redetect"):
-        mod = importlib.import_module(f"jaxstaple.{module}")
+        mod = importlib.import_module(f"jaxstaple.core.{module}")
         for name in mod.__all__:
             if isinstance(getattr(mod, name), type):   # SearchResult: compared field by field via search
                 continue
