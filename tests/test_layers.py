@@ -240,3 +240,12 @@ def test_an_old_path_is_the_new_module_with_a_deprecation_warning():
         "jaxstaple.eval moved to jaxstaple.scoring; the old path goes in jaxstaple 0.2",
         "jaxstaple.eval.metrics moved to jaxstaple.scoring.metrics; the old path goes in jaxstaple 0.2"]
     assert old is importlib.import_module("jaxstaple.scoring.metrics")   # one module: patching either patches both
+
+
+def test_every_public_name_of_the_package_resolves_to_its_layer():
+    import jaxstaple as js
+    from jaxstaple.run import evaluation, sweep
+    for name in js.__all__:
+        assert getattr(js, name) is not None, name
+    assert js.evaluate is evaluation.evaluate and js.sweep is sweep.sweep
+    assert js.StapleConfig.__module__ == "jaxstaple.core.config" and js.TrackerState.__module__ == "jaxstaple.core.tracker"
