@@ -116,6 +116,9 @@ def main(argv=None) -> int:
     parser.add_argument("before", type=pathlib.Path)
     parser.add_argument("after", type=pathlib.Path)
     args = parser.parse_args(argv)
+    for tree in (args.before, args.after):
+        if not (tree / "codes").is_file():
+            parser.error(f"{tree} is not an output tree of experiments/golden_outputs.sh (no {tree / 'codes'})")
     same, masked, problems = compare(args.before, args.after)
     print(f"{same} byte-identical, {masked} equal once wall-clock fields are masked, {len(problems)} differ")
     for line in problems:

@@ -27,6 +27,7 @@ from hypothesis import strategies as st
 from jaxstaple.datasets import _io, load_dataset
 from jaxstaple.datasets.sequence import Sequence  # noqa: E402
 from jaxstaple.io import frames as frames_mod  # noqa: E402
+from jaxstaple.io import listing  # noqa: E402
 from jaxstaple.scoring import results  # noqa: E402
 
 EXAMPLES = int(os.environ.get("JAXSTAPLE_FUZZ_EXAMPLES", "60"))
@@ -242,7 +243,7 @@ def test_frame_gaps_never_shift_the_ground_truth(last, removed, dup, rows, digit
             (root / "s" / "img" / name).write_bytes(b"\xff\xd8")
         (root / "s" / "groundtruth.txt").write_text("".join(f"{i + 1},2,3,4\n" for i in range(rows)))
         seqs, failures = load_dataset(root, "folder")
-        ordered = sorted(names, key=_io.natural_key)
+        ordered = sorted(names, key=listing.natural_key)
         chosen = [_io.frame_number(pathlib.Path(n)) for n in ordered[:rows]]
         steps = {b - a for a, b in zip(chosen, chosen[1:])}
         expected_ok = len(ordered) >= rows and (len(steps) <= 1 and 0 not in steps)

@@ -10,7 +10,6 @@ import re
 
 import numpy as np
 
-from ..io.listing import IMAGE_SUFFIXES, has_frames, list_frames, natural_key  # noqa: F401 (the loaders' one import)
 from .sequence import DatasetError, check_sequence_name
 
 _SEPARATORS = re.compile(r"[,;\s]+")

@@ -29,9 +29,9 @@ from __future__ import annotations
 import pathlib
 import re
 
-from ..io.listing import list_frames
+from ..io.listing import has_frames, list_frames
 from ._benchmarks import hide_flagged_frames, pair_frames
-from ._io import has_frames, read_boxes_xywh, read_text
+from ._io import read_boxes_xywh, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import pathlib
 
-from ..io.listing import list_frames
-from ._io import check_frame_numbers, has_frames, read_attribute_file, read_boxes_xywh
+from ..io.listing import has_frames, list_frames
+from ._io import check_frame_numbers, read_attribute_file, read_boxes_xywh
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
 from .uav123 import attribute_order

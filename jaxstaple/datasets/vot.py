@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import pathlib
 
-from ..io.listing import list_frames
-from ._io import has_frames, pair_in_order, read_boxes_xywh, read_rows, read_text
+from ..io.listing import has_frames, list_frames
+from ._io import pair_in_order, read_boxes_xywh, read_rows, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 

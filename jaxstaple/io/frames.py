@@ -6,7 +6,7 @@
 - `FrameReader`: a sequence's frames decoded ahead on a thread pool (bounded memory).
 - `open_source(text)`: a video file, a folder of images or a glob, as a `FrameSource` (the CLI's
   `track`), with `FrameSource.check()` to find unreadable frame files before anything is written.
-  A folder is listed as the dataset loaders list one (`datasets._io.list_frames`: the same image
+  A folder is listed as the dataset loaders list one (`io.listing.list_frames`: the same image
   extensions, natural order, hidden files left out); a path that exists is never read as a glob;
   a video that ends before the frame count its container announces is an error (a truncated file).
 - `first_frame_sizes`: every sequence's first frame size, refusing frames below the library's minimum
