@@ -12,7 +12,11 @@ sequence; here `jax.vmap` adds the leading axis B:
     unreliable, and only those lanes take its result); inactive lanes (nothing left to run) keep
     their state (the step is computed for them too, on an empty frame, and thrown away).
 
-Its static arguments are (config.static(), geometry, canvas_hw, batch_size, sharding); the config's
+Crops (`crop_hw`, docs/batch.md): the crop program takes each lane's crop of its frame (uint8[B, Hc, Wc, 3]
+and the crops' origins) instead of the whole canvas, and returns where each lane's next call reads
+(`tracker.read_region`), so the host cuts the next crops without another transfer.
+
+Its static arguments are (config.static(), geometry, canvas_hw, batch_size, sharding[, crop_hw]); the config's
 numbers (`TrackerParams`) are a traced argument with a leading axis B, one row per lane, so configs
 that differ only in numbers share one program.
 
@@ -33,6 +37,7 @@ import numpy as np
 from ..core import tracker as _tracker
 from ..core.config import StapleConfig, StaticConfig, TrackerParams
 from ..core.geometry import Geometry
+from ..core.subwindow import Crop
 
 __all__ = ["advance_fn", "empty_state", "default_key", "num_traces", "lane_params", "BATCH_AXIS"]
 
@@ -48,14 +53,20 @@ def _static(config: Config) -> StaticConfig:
     return config.static() if isinstance(config, StapleConfig) else config
 
 
-def num_traces(config: Config, geometry: Geometry, canvas_hw, batch_size: int, shard: bool = False) -> int:
+def num_traces(config: Config, geometry: Geometry, canvas_hw, batch_size: int, shard: bool = False,
+               crop_hw=None) -> int:
     """How many times the `advance` program for these static arguments has been traced (= compiled).
     Configs that differ only in numbers (the same `config.static()`) share the count and the program."""
-    return _TRACES[_static_key(config, geometry, canvas_hw, batch_size, shard)]
+    return _TRACES[_static_key(config, geometry, canvas_hw, batch_size, shard, crop_hw)]
 
 
-def _static_key(config, geometry, canvas_hw, batch_size, shard):
-    return (_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
+def _hw(hw):
+    return None if hw is None else (int(hw[0]), int(hw[1]))
+
+
+def _static_key(config, geometry, canvas_hw, batch_size, shard, crop_hw=None):
+    key = (_static(config), geometry, _hw(canvas_hw), int(batch_size), bool(shard))
+    return key if crop_hw is None else key + (_hw(crop_hw),)   # the canvas programs keep their old key
 
 
 def lane_params(params_per_lane) -> TrackerParams:
@@ -94,9 +105,9 @@ def _batched_step(config: StaticConfig, geometry: Geometry, state, frames, color
     stay real branches instead of selects (measured faster; how `--procs` workers run). A lane that
     is not stepping may then run MFO on its throw-away frame: a cost, never a result.
     params: TrackerParams with leading axis B (each lane's numbers)."""
-    if frames.shape[0] == 1:
-        lane, lane_p = jax.tree.map(lambda x: x[0], (state, params))
-        return jax.tree.map(lambda x: x[None], _tracker.step(config, geometry, lane, frames[0], color_table,
+    if jax.tree.leaves(frames)[0].shape[0] == 1:      # frames: uint8[B, H, W, 3] or a Crop of such
+        lane, lane_f, lane_p = jax.tree.map(lambda x: x[0], (state, frames, params))
+        return jax.tree.map(lambda x: x[None], _tracker.step(config, geometry, lane, lane_f, color_table,
                                                              params=lane_p))
     located = jax.vmap(lambda s, f, p: _tracker.locate(config, geometry, s, f, p))(state, frames, params)
     if config.redetection:
@@ -136,10 +147,53 @@ def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int
     return jax.jit(advance, in_shardings=(lanes,) * 7 + (replicated, lanes), out_shardings=lanes)
 
 
+@functools.lru_cache(maxsize=16)
+def _crop_program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], crop_hw: tuple[int, int],
+                  batch_size: int, shard: bool):
+    """`_program` on crops: each lane's frame is a `Crop(crops[b], origins[b])` of its canvas frame, and the
+    lanes' next read regions come out with the state (cached: one program per static combination)."""
+    key = _static_key(config, geometry, canvas_hw, batch_size, shard, crop_hw)
+
+    def advance(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
+        _TRACES[key] += 1           # runs at trace time only: counts compilations
+        frames = Crop(crops, origins)
+        stepping = active & ~reset
+        stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
+        state = _lane_select(stepping, stepped, state)
+
+        def start(s):
+            fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
+                frames, init_box_xywh, keys, frame_hw, params)
+            # the state records the canvas's size, whatever the crop: crop and canvas programs share states
+            fresh = fresh._replace(frame_hw_marker=jnp.zeros((batch_size, 0) + canvas_hw, jnp.float32))
+            return _lane_select(reset, fresh, s)
+        state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
+        lo, hi = jax.vmap(lambda s, p: _tracker.read_region(config, geometry, s, p))(state, params)
+        return state, out, jnp.stack([lo, hi], axis=1)
+
+    if not shard:
+        return jax.jit(advance)
+    lanes = _mesh_sharding(batch_size)
+    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
+    return jax.jit(advance, in_shardings=(lanes,) * 8 + (replicated, lanes), out_shardings=lanes)
+
+
 def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
-               shard: bool = False):
+               shard: bool = False, crop_hw: tuple[int, int] | None = None):
     """The jitted lane step for these static arguments: one program per (config.static(), geometry,
-    canvas_hw, batch_size, shard), shared by every config with the same static part.
+    canvas_hw, batch_size, shard, crop_hw), shared by every config with the same static part.
+
+    crop_hw=(Hc, Wc) gives the crop program, whose lanes carry crops of their frames instead:
+    advance(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table, params)
+      -> (state, StepOutput, regions)
+      crops: uint8[B, Hc, Wc, 3], crops[b, i, j] = lane b's frame pixel origins[b] + (i, j); origins: i32[B, 2];
+      regions: i32[B, 2, 2], (lo_yx, hi_yx) inclusive frame-pixel bounds of what each lane's next call
+        reads (`tracker.read_region` of its new state): the host cuts the next crops from them.
+      Exact when each crop holds its lane's reads (`init_read_region` for a reset lane, the last call's
+      region otherwise); crop_hw = canvas_hw with zero origins takes whole frames (the scheduler's fallback).
+    The state is the canvas program's (frame_hw_marker records canvas_hw), so lanes move between the two.
+
+    Without crop_hw:
 
     advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params) -> (state, StepOutput)
       state: TrackerState with leading axis B; frames: uint8[B, H, W, 3] (H, W = canvas_hw);
@@ -151,6 +205,17 @@ def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], b
     Only the reset lanes read frame_hw, init_box_xywh and keys. The StepOutput rows of reset and
     inactive lanes are meaningless.
     """
+    if crop_hw is not None:
+        program = _crop_program(_static(config), geometry, _hw(canvas_hw), _hw(crop_hw), int(batch_size), bool(shard))
+        if not isinstance(config, StapleConfig):
+            return program
+        default = lane_params([config.params()] * int(batch_size))
+
+        def advance_crops(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table,
+                          params=None):
+            return program(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table,
+                           default if params is None else params)
+        return advance_crops
     program = _program(_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
     if not isinstance(config, StapleConfig):
         return program

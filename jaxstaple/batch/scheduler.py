@@ -111,14 +111,19 @@ class LaneScheduler:
     config: a StapleConfig with geometry="fixed" (one set of shapes for every sequence), or any config with
     geometry= given; its numbers are the default `Job.params` (a StaticConfig has none: every job must
     bring its own); batch_size: B; canvas_hw: (H, W) static canvas, at least every job's frame_hw;
-    geometry: default `fixed_geometry(config)`; shard: split B over all local devices.
+    geometry: default `fixed_geometry(config)`; shard: split B over all local devices;
+    crop_hw: None or "full" (default): every lane carries its whole frame padded into the canvas;
+    "auto" or (h, w): lanes carry crops of their frames around what the step reads (`_Crops`, docs/batch.md;
+    "auto" sizes them from the first jobs' boxes), same boxes.
     `stats` accumulates: calls, lane_frames (frames tracked), device_s (time in `advance`, boxes
-    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas),
-    warm_up_s (the first, empty call: compilation when the program is new).
+    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas, or
+    cutting crops), warm_up_s (the empty calls that compile: the first, and a crop program's fallback's),
+    pixel_bytes (bytes of frame pixels handed to `advance`) over lane_slots (B per call), fallback_calls /
+    fallback_lanes (crop calls run on whole frames because some lane's reads did not fit the crop).
     """
 
     def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
-                 shard: bool = False):
+                 shard: bool = False, crop_hw=None):
         if config.geometry != "fixed" and geometry is None:
             raise ValueError(f'a LaneScheduler runs one geometry: pass geometry= for geometry='
                              f'"{config.geometry}", or use GeometryScheduler (one program per geometry)')
@@ -146,8 +151,10 @@ class LaneScheduler:
         if self.shard and self._color_table is not None:
             self._color_table = jax.device_put(self._color_table, jax.sharding.NamedSharding(
                 _mesh_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
-        self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0, "warm_up_s": 0.0}
+        self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0, "warm_up_s": 0.0,
+                      "pixel_bytes": 0, "lane_slots": 0, "fallback_calls": 0, "fallback_lanes": 0}
         self._warm = False
+        self._crops = _Crops(self, crop_hw) if crop_hw not in (None, "full") else None
 
     @property
     def state(self) -> _tracker.TrackerState:
@@ -156,13 +163,31 @@ class LaneScheduler:
 
     @property
     def num_traces(self) -> int:
-        """Compilations of this scheduler's program so far (shared with every scheduler of the same statics)."""
+        """Compilations of this scheduler's program(s) so far (shared with every scheduler of the same
+        statics; with crops: the crop program's and the fallback's)."""
+        if self._crops is not None:
+            return self._crops.num_traces()
         return num_traces(self._static, self.geometry, self.canvas_hw, self.batch_size, self.shard)
+
+    @property
+    def crop_hw(self) -> tuple[int, int] | None:
+        """The lanes' crop size (None: whole canvas frames, or crop_hw="auto" not chosen yet)."""
+        return None if self._crops is None else self._crops.crop_hw
+
+    def choose_crop(self, boxes_and_sizes) -> tuple[int, int] | None:
+        """With crop_hw="auto" and no size chosen yet: choose it from these (init_box_xywh, frame_hw) pairs
+        (bad boxes skipped) and compile its program. Returns the crop size (None without crops)."""
+        if self._crops is None:
+            return None
+        self._crops.choose(boxes_and_sizes)
+        return self._crops.crop_hw
 
     def warm_up(self) -> float:
         """Compile the program (when not compiled yet) with one call in which no lane is active, so
         that no frame's time includes the compilation. The state is unchanged. Returns the seconds
         it took; `run` calls it first."""
+        if self._crops is not None:
+            return self._crops.warm_up()
         if self._warm:
             return 0.0
         B, (H, W) = self.batch_size, self.canvas_hw
@@ -232,12 +257,14 @@ class LaneScheduler:
         when a lane is free and the queue is empty (workers sharing one job queue then take no more
         than they can start: run.procs). A job whose frames or box are bad ends with `error` set
         and the others go on. on_step(num_active) is called after every call (progress bars)."""
+        if self._crops is not None and isinstance(jobs, (list, tuple)):
+            self._crops.choose((job.init_box_xywh, job.frame_hw) for job in jobs)
         self.warm_up()
         queue = _JobQueue(jobs, lookahead)
         lanes: list[_Lane | None] = [None] * self.batch_size
         while True:
             queue.top_up()
-            inputs = _Inputs.empty(self.batch_size, self.canvas_hw)
+            inputs = _Inputs.empty(self.batch_size, self.canvas_hw, crops=self._crops is not None)
             # jobs that failed while the lanes filled come out first: their results need no call
             yield from self._fill_lanes(lanes, inputs, queue)
             active = np.array([lane is not None for lane in lanes])
@@ -274,8 +301,7 @@ class LaneScheduler:
             failed.append(_failed(lane.job, exc))
             return None
         t0 = time.perf_counter()
-        h, w = lane.job.frame_hw
-        inputs.frames[b, :h, :w] = frame
+        inputs.put(b, frame)
         self.stats["pack_s"] += time.perf_counter() - t0
         return lane
 
@@ -290,12 +316,14 @@ class LaneScheduler:
             return None
         t0 = time.perf_counter()
         h, w = job.frame_hw
-        inputs.frames[b, :h, :w] = frame
+        inputs.put(b, frame)
         inputs.frame_hw[b] = (h, w)
         inputs.boxes0[b] = box
         inputs.keys[b] = self._key0 if job.key is None else np.asarray(job.key, np.uint32).reshape(2)
         inputs.reset[b] = True
         inputs.params_changed |= self._set_lane_params(b, self._job_params if job.params is None else job.params)
+        if self._crops is not None:        # frame 0's crop must hold what init reads
+            self._crops.start_lane(b, box, (h, w))
         self.stats["pack_s"] += time.perf_counter() - t0
         return lane
 
@@ -305,11 +333,15 @@ class LaneScheduler:
         share of the call's wall time: the seconds / num_active)."""
         if inputs.params_changed:
             self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
+        if self._crops is not None:
+            return self._crops.call(inputs, active, num_active)
         t0 = time.perf_counter()
         self._state, out = self._advance(self._state, inputs.frames, inputs.frame_hw, inputs.boxes0, inputs.keys,
                                          inputs.reset, active, self._color_table, self._lane_params_dev)
         out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
         elapsed = time.perf_counter() - t0
+        self.stats["pixel_bytes"] += inputs.frames.nbytes
+        self.stats["lane_slots"] += self.batch_size
         self.stats["device_s"] += elapsed
         self.stats["calls"] += 1
         self.stats["lane_frames"] += num_active
@@ -341,19 +373,216 @@ class _Inputs:
     canvas: frames uint8[B, H, W, 3], frame_hw f32[B, 2], boxes0 f32[B, 4], keys u32[B, 2], reset
     bool[B]; params_changed: some lane took new numbers (they must be uploaded before the call)."""
 
-    frames: np.ndarray
+    frames: np.ndarray | None
     frame_hw: np.ndarray
     boxes0: np.ndarray
     keys: np.ndarray
     reset: np.ndarray
     params_changed: bool = False
+    raw: list | None = None       # with crops: each lane's frame as it came (None: no frame), cut at the call
 
     @classmethod
-    def empty(cls, batch_size: int, canvas_hw) -> _Inputs:
-        """Zeros (frame_hw ones: a lane that starts nothing still gets a nonzero size)."""
+    def empty(cls, batch_size: int, canvas_hw, crops: bool = False) -> _Inputs:
+        """Zeros (frame_hw ones: a lane that starts nothing still gets a nonzero size). With crops the
+        frames are kept as they came (`raw`) and cut or padded when the call is made."""
         B, (H, W) = batch_size, canvas_hw
-        return cls(np.zeros((B, H, W, 3), np.uint8), np.ones((B, 2), np.float32), np.zeros((B, 4), np.float32),
-                   np.zeros((B, 2), np.uint32), np.zeros(B, bool))
+        frames = None if crops else np.zeros((B, H, W, 3), np.uint8)
+        return cls(frames, np.ones((B, 2), np.float32), np.zeros((B, 4), np.float32),
+                   np.zeros((B, 2), np.uint32), np.zeros(B, bool), raw=[None] * B if crops else None)
+
+    def put(self, b: int, frame: np.ndarray) -> None:
+        """Lane b's frame (uint8[h, w, 3]): into the canvas (top-left, zeros around it), or kept for its crop."""
+        if self.raw is not None:
+            self.raw[b] = frame
+        else:
+            self.frames[b, :frame.shape[0], :frame.shape[1]] = frame
+
+
+# Crop sides "auto" rounds up to (powers of 2 and 1.5 x powers of 2): few sizes, so runs share programs
+_CROP_SIDES = tuple(sorted({int(m * 2 ** k) for k in range(5, 16) for m in (1.0, 1.5)}))
+# "auto" sizes the crop for the first boxes' reads times this, plus _CROP_PAD px: room for the target to
+# grow (DSST scales up by at most scale_step^(S//2) per frame) before a call falls back to whole frames
+_CROP_SLACK, _CROP_PAD = 1.25, 16
+
+
+class _Crops:
+    """A LaneScheduler's crops (crop_hw="auto" or (h, w)): every lane's next read region (host copy,
+    i32[B, 2, 2] inclusive frame-pixel bounds), the crop program and the whole-canvas fallback.
+
+    At a call each active lane's crop is cut from its frame with the region centred (the origin clipped so
+    the crop stays inside the frame; a frame smaller than the crop is padded with zeros, never read:
+    reads clamp at the real size). A region larger than the crop on some axis (a target that grew, a far
+    re-detection) sends that whole call to the fallback program, crop = canvas with zero origins: exact
+    either way, and counted in stats["fallback_calls"] / ["fallback_lanes"]."""
+
+    def __init__(self, sched: LaneScheduler, crop_hw):
+        self.sched = sched
+        self.auto = crop_hw == "auto"
+        if not self.auto:
+            try:
+                h, w = (int(v) for v in crop_hw)
+            except (TypeError, ValueError):
+                raise ValueError(f'crop_hw must be None, "full", "auto" or (h, w), got {crop_hw!r}') from None
+            if h < 1 or w < 1:
+                raise ValueError(f"crop_hw must be positive, got {crop_hw!r}")
+        self.crop_hw = None if self.auto else self._fit((h, w))
+        self.regions = np.zeros((sched.batch_size, 2, 2), np.int32)
+        self._programs: dict = {}
+        self._warm: set = set()
+        static, geometry = sched._static, sched.geometry
+        self._init_region = jax.jit(lambda box, hw, p: _tracker.init_read_region(static, geometry, box, hw, p))
+        self._step_region = jax.jit(lambda state, p: _tracker.read_region(static, geometry, state, p))
+
+    def _fit(self, hw) -> tuple[int, int]:
+        """A crop no larger than the canvas on either axis."""
+        return min(int(hw[0]), self.sched.canvas_hw[0]), min(int(hw[1]), self.sched.canvas_hw[1])
+
+    def _program(self, crop_hw):
+        s = self.sched
+        if crop_hw not in self._programs:
+            self._programs[crop_hw] = advance_fn(s._static, s.geometry, s.canvas_hw, s.batch_size, s.shard, crop_hw)
+        return self._programs[crop_hw]
+
+    def num_traces(self) -> int:
+        s = self.sched
+        sizes = {self.crop_hw, s.canvas_hw} - {None}
+        return sum(num_traces(s._static, s.geometry, s.canvas_hw, s.batch_size, s.shard, hw) for hw in sizes)
+
+    def _lane_row(self, b: int):
+        return jax.tree.map(lambda rows: rows[b], self.sched._lane_params)
+
+    def start_lane(self, b: int, box, frame_hw) -> None:
+        """Lane b starts a job on this call: its region is what init reads (its numbers already set)."""
+        lo, hi = self._init_region(np.asarray(box, np.float32), np.asarray(frame_hw, np.float32), self._lane_row(b))
+        self.regions[b] = (np.asarray(lo), np.asarray(hi))
+
+    def _step_size(self, box, frame_hw, params) -> np.ndarray:
+        """Size (i32[2]) of what the first step after init reads for this box, the target in the open (far
+        from the border, no motion), clipped to the frame."""
+        box = check_box(box, tuple(int(v) for v in frame_hw))
+        center, target = _tracker.box_to_center(np.asarray(box, np.float32))
+        far = np.full(2, 1e5, np.float32)
+        mid = far / 2
+        fields = dict.fromkeys(_tracker.TrackerState._fields)
+        fields.update(center_yx=mid, prev_center_yx=mid, anchor_center_yx=mid, anchor_velocity_yx=np.zeros(2, np.float32),
+                      base_target_hw=np.maximum(np.floor(np.asarray(target) + 0.5), 1.0).astype(np.float32),
+                      scale_factor=np.float32(1.0), min_scale_factor=np.float32(0.0), frame_hw=far,
+                      unreliable_run=np.int32(0))
+        lo, hi = self._step_region(_tracker.TrackerState(**fields), params)
+        return np.minimum(np.asarray(hi) - np.asarray(lo) + 1, np.asarray(frame_hw, np.int64))
+
+    def choose(self, boxes_and_sizes) -> None:
+        """crop_hw="auto": the crop that holds the largest first-step read over these jobs, with slack,
+        each side rounded up to _CROP_SIDES and at most the canvas. Nothing when already chosen or no box is usable."""
+        if self.crop_hw is not None:
+            return
+        default = self._lane_row(0) if self.sched._job_params is None else self.sched._job_params
+        need = np.zeros(2)
+        for box, hw in boxes_and_sizes:
+            try:
+                need = np.maximum(need, self._step_size(box, hw, default))
+            except ValueError:
+                continue
+        if not need.any():
+            return
+        side = lambda n: next((v for v in _CROP_SIDES if v >= n), int(np.ceil(n)))
+        self.crop_hw = self._fit(tuple(side(n * _CROP_SLACK + _CROP_PAD) for n in need))
+
+    def _warm_program(self, crop_hw) -> float:
+        """Compile (if new) the program for crop_hw with a call in which no lane is active; the state is kept."""
+        if crop_hw in self._warm:
+            return 0.0
+        s = self.sched
+        B, none = s.batch_size, np.zeros(s.batch_size, bool)
+        t0 = time.perf_counter()
+        s._state, out, _ = self._program(crop_hw)(
+            s._state, np.zeros((B,) + crop_hw + (3,), np.uint8), np.zeros((B, 2), np.int32),
+            np.ones((B, 2), np.float32), np.zeros((B, 4), np.float32), np.zeros((B, 2), np.uint32), none, none,
+            s._color_table, s._lane_params_dev)
+        jax.block_until_ready(out.box_xywh)
+        self._warm.add(crop_hw)
+        elapsed = time.perf_counter() - t0
+        s.stats["warm_up_s"] += elapsed
+        return elapsed
+
+    def warm_up(self) -> float:
+        """Compile the crop program once its size is known (the fallback compiles on its first use), and the
+        host's init-region function."""
+        if self.crop_hw is None:
+            return 0.0
+        elapsed = 0.0
+        if "init" not in self._warm:
+            t0 = time.perf_counter()
+            jax.block_until_ready(self._init_region(np.asarray([0, 0, 2, 2], np.float32), np.full(2, 8, np.float32),
+                                                    self._lane_row(0)))
+            self._warm.add("init")
+            elapsed = time.perf_counter() - t0
+            self.sched.stats["warm_up_s"] += elapsed
+        return elapsed + self._warm_program(self.crop_hw)
+
+    def _cut(self, inputs: _Inputs, active: np.ndarray):
+        """(crops uint8[B, Hc, Wc, 3], origins i32[B, 2], lanes whose region does not fit the crop)."""
+        B, (ch, cw) = self.sched.batch_size, self.crop_hw
+        crops = np.zeros((B, ch, cw, 3), np.uint8)
+        origins = np.zeros((B, 2), np.int32)
+        crop = np.asarray(self.crop_hw)
+        misfits = 0
+        for b in np.flatnonzero(active):
+            frame, (lo, hi) = inputs.raw[b], self.regions[b]
+            size = hi - lo + 1
+            if np.any(size > crop):
+                misfits += 1
+                continue
+            # centre the region; clipping keeps it inside since it is no larger than the crop
+            o = np.clip(lo - (crop - size) // 2, 0, np.maximum(np.asarray(frame.shape[:2]) - crop, 0))
+            piece = frame[o[0]:o[0] + ch, o[1]:o[1] + cw]
+            crops[b, :piece.shape[0], :piece.shape[1]] = piece
+            origins[b] = o
+        return crops, origins, misfits
+
+    def _canvas(self, inputs: _Inputs):
+        B, (H, W) = self.sched.batch_size, self.sched.canvas_hw
+        frames = np.zeros((B, H, W, 3), np.uint8)
+        for b, frame in enumerate(inputs.raw):
+            if frame is not None:
+                frames[b, :frame.shape[0], :frame.shape[1]] = frame
+        return frames, np.zeros((B, 2), np.int32)
+
+    def call(self, inputs: _Inputs, active: np.ndarray, num_active: int) -> tuple[np.ndarray, float]:
+        """`LaneScheduler._call` on crops: choose the size ("auto", from the lanes starting now) and compile
+        it first if needed, cut the crops (or, when a region does not fit, pad whole frames for the fallback),
+        call, and keep the lanes' next regions."""
+        s = self.sched
+        if self.crop_hw is None:
+            self.choose((inputs.boxes0[b], inputs.frame_hw[b]) for b in np.flatnonzero(inputs.reset))
+            if self.crop_hw is None:       # nothing to size it by (cannot happen: some lane is active)
+                self.crop_hw = s.canvas_hw
+        self._warm_program(self.crop_hw)
+        t0 = time.perf_counter()
+        crops, origins, misfits = self._cut(inputs, active)
+        crop_hw = self.crop_hw
+        if misfits:
+            s.stats["fallback_calls"] += 1
+            s.stats["fallback_lanes"] += misfits
+            crop_hw = s.canvas_hw
+            s.stats["pack_s"] += time.perf_counter() - t0
+            self._warm_program(crop_hw)           # outside every frame's time, as warm_up
+            t0 = time.perf_counter()
+            crops, origins = self._canvas(inputs)
+        s.stats["pack_s"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        s._state, out, regions = self._program(crop_hw)(
+            s._state, crops, origins, inputs.frame_hw, inputs.boxes0, inputs.keys, inputs.reset, active,
+            s._color_table, s._lane_params_dev)
+        out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
+        self.regions = np.array(regions)          # fetched with the boxes: where each lane reads next
+        elapsed = time.perf_counter() - t0
+        s.stats["device_s"] += elapsed
+        s.stats["calls"] += 1
+        s.stats["lane_frames"] += num_active
+        s.stats["pixel_bytes"] += crops.nbytes
+        s.stats["lane_slots"] += s.batch_size
+        return out_boxes, elapsed / num_active
 
 
 class _JobQueue:
@@ -464,7 +693,7 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
 
 class GeometryScheduler:
     """`LaneScheduler.run` for any `config.geometry`: one LaneScheduler (one compiled program) per
-    distinct geometry, each made when its first job arrives.
+    distinct geometry, each made when its first job arrives (crop_hw: as LaneScheduler's, for each).
 
     "fixed": a single program for everything (this is then a LaneScheduler). "bucketed": one program per
     aspect bucket met (the 31 dev sequences meet 12: docs/design.md); "exact": one per sequence
@@ -472,8 +701,9 @@ class GeometryScheduler:
     geometry's program; with B > 1 the jobs are grouped by geometry first (all jobs are pulled), so the
     lanes of one call share a program. `stats` sums the schedulers' stats; `num_programs` counts them."""
 
-    def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False):
+    def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False, crop_hw=None):
         self.config, self.batch_size, self.canvas_hw, self.shard = config, int(batch_size), canvas_hw, shard
+        self.crop_hw = crop_hw
         self._schedulers: dict[Geometry, LaneScheduler] = {}
         if config.geometry == "fixed":
             self._scheduler(fixed_geometry(config))
@@ -481,7 +711,8 @@ class GeometryScheduler:
     def _scheduler(self, geometry: Geometry) -> LaneScheduler:
         if geometry not in self._schedulers:
             self._schedulers[geometry] = LaneScheduler(self.config, batch_size=self.batch_size,
-                                                       canvas_hw=self.canvas_hw, geometry=geometry, shard=self.shard)
+                                                       canvas_hw=self.canvas_hw, geometry=geometry, shard=self.shard,
+                                                       crop_hw=self.crop_hw)
         return self._schedulers[geometry]
 
     @property
@@ -507,10 +738,13 @@ class GeometryScheduler:
         that the given (init_box_xywh, frame_hw) pairs need (a bad box is skipped: its job fails later with
         the message). Programs not compiled here compile when their first job arrives, outside every
         frame's time but inside the run's wall time. Returns the seconds it took."""
+        by_geometry: dict = {}
         for box, hw in boxes_and_sizes:
             geometry, error = self._geometry_of(Job("warm-up", iter(()), hw, box, 1))
             if error is None:
-                self._scheduler(geometry)
+                by_geometry.setdefault(geometry, []).append((box, hw))
+        for geometry, pairs in by_geometry.items():     # crop_hw="auto": sized by that geometry's boxes
+            self._scheduler(geometry).choose_crop(pairs)
         return sum(sch.warm_up() for sch in self._schedulers.values())
 
     def _geometry_of(self, job: Job):

@@ -713,9 +713,10 @@ def read_region(config: Config, geometry: Geometry, state: TrackerState, params:
 
 def init_read_region(config: Config, geometry: Geometry, box_xywh, frame_hw, params: TrackerParams | None = None):
     """Inclusive frame-pixel bounds (lo_yx i32[2], hi_yx i32[2]) of every pixel `init` reads for this first
-    box (f32[4]) in a frame of real size frame_hw (f32[2]): the background patch, the scale samples at scale 1
-    (up to the largest factor; trained even without scale adaptation) and, with re-detection, the template (the target box), all around the box
-    centre as `init` clamps it. Not in `__all__` (see `read_region`)."""
+    box (f32[4]) in a frame of real size frame_hw (f32[2]): the background patch, the scale samples at
+    scale 1 (up to the largest factor; trained even without scale adaptation) and, with re-detection, the
+    template (the target box), all around the box centre as `init` clamps it. Not in `__all__` (see
+    `read_region`)."""
     p = _params(config, params)
     frame_hw = jnp.asarray(frame_hw, jnp.float32)
     center_yx, target_hw = box_to_center(jnp.asarray(box_xywh, jnp.float32))
