@@ -1,0 +1,166 @@
+"""Lanes carry crops, not frames (issue 22 item 1): the crop path's boxes equal the whole-frame path's
+bit for bit, `tracker.read_region` holds every pixel a step reads (poisoned frames), and a region that
+outgrows the crop falls back to whole frames for that call, exactly and counted."""
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+import jaxstaple as js
+from jaxstaple import batch
+from jaxstaple.core import tracker
+from jaxstaple.core.features.color_names import color_table_for
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.core.subwindow import Crop, get_subwindow
+from jaxstaple.io.synthetic import make_sequence
+
+B = 2
+CANVAS = (288, 384)
+SMALL = dict(fixed_area=64.0**2, geometry="fixed")
+
+
+def _near_border():
+    """A target starting 8 px from the left border (frames cut from a wider sequence)."""
+    seq = make_sequence(7, (288, 384), (24, 20), seed=5, speed=3.0)
+    shift = int(seq.boxes_xywh[0, 0]) - 8
+    return seq.frames[:, :, shift:].copy(), seq.boxes_xywh[0] - np.float32([shift, 0, 0, 0])
+
+
+def _cases():
+    """(frames, first box): canvas-sized frames, frames smaller than the canvas, a target near the border."""
+    out = []
+    for t, hw, target, seed in [(8, (288, 384), (20, 16), 0), (6, (120, 160), (14, 22), 1), (5, (288, 384), (26, 14), 2)]:
+        s = make_sequence(t, hw, target, seed=seed, speed=3.0)
+        out.append((s.frames, s.boxes_xywh[0]))
+    out.append(_near_border())
+    return out
+
+
+@pytest.fixture(scope="module")
+def cases():
+    return _cases()
+
+
+@pytest.fixture(scope="module")
+def occlusion():
+    # hidden for frames 12..19, back 1.2 target sizes away: the occlusion-tuned gate re-detects
+    s = make_sequence(28, (288, 384), (22, 20), seed=4, speed=1.2, occlusion=(12, 20), reappear_offset=(14, 26))
+    return s.frames, s.boxes_xywh[0]
+
+
+def _jobs(sequences):
+    return [batch.Job(str(i), iter(f), f.shape[1:3], b, len(f), payload=i) for i, (f, b) in enumerate(sequences)]
+
+
+def _run(config, sequences, crop_hw, canvas_hw=CANVAS):
+    sched = batch.LaneScheduler(config, batch_size=B, canvas_hw=canvas_hw, crop_hw=crop_hw)
+    boxes = {r.job.payload: r.boxes_xywh for r in sched.run(_jobs(sequences))}
+    assert all(v is not None for v in boxes.values())
+    return sched, boxes
+
+
+def _assert_same(a, b):
+    assert sorted(a) == sorted(b)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), f"sequence {k}: max diff {np.abs(a[k] - b[k]).max()}"
+
+
+def test_staple_crops_equal_whole_frames(cases):
+    config = js.configs.staple(**SMALL)
+    full, boxes_full = _run(config, cases, None)
+    crops, boxes_crop = _run(config, cases, "auto")
+    _assert_same(boxes_crop, boxes_full)          # bit-identical: same positions, same pixels gathered
+    ch, cw = crops.crop_hw
+    assert ch < CANVAS[0] and cw < CANVAS[1]
+    assert crops.stats["fallback_calls"] == 0
+    per_slot = lambda s: s.stats["pixel_bytes"] / s.stats["lane_slots"]
+    assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3 and per_slot(crops) == ch * cw * 3
+
+
+def test_ours_crops_equal_whole_frames_with_redetection(occlusion, cases):
+    config = js.configs.ours_occlusion(**SMALL)
+    sequences = [occlusion, cases[3]]
+    _, boxes_full = _run(config, sequences, None)
+    crops, boxes_crop = _run(config, sequences, "auto")
+    _assert_same(boxes_crop, boxes_full)
+    assert crops.crop_hw[0] * crops.crop_hw[1] < CANVAS[0] * CANVAS[1]
+
+
+def test_too_small_a_crop_falls_back_exactly(cases):
+    """A growing target outgrows a fixed crop: those calls run on whole frames, same boxes, counted."""
+    config = js.configs.staple(**SMALL)
+    grow = make_sequence(10, (288, 384), (18, 16), seed=3, zoom_per_frame=1.08)
+    sequences = [(grow.frames, grow.boxes_xywh[0]), cases[0]]
+    _, boxes_full = _run(config, sequences, None)
+    sched = batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS, crop_hw=(80, 80))
+    boxes = {r.job.payload: r.boxes_xywh for r in sched.run(_jobs(sequences))}
+    _assert_same(boxes, boxes_full)
+    assert 0 < sched.stats["fallback_calls"] < sched.stats["calls"]
+    assert sched.stats["fallback_lanes"] >= sched.stats["fallback_calls"]
+
+
+def _poisoned(frame, lo, hi, rng):
+    """frame with every pixel outside the inclusive box [lo, hi] replaced by random values."""
+    out = rng.integers(0, 256, frame.shape, dtype=np.uint8)
+    out[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = frame[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
+    return out
+
+
+@pytest.mark.parametrize("preset", ["staple", "ours_occlusion"])
+def test_poisoned_frame_outside_read_region_changes_nothing(preset, occlusion):
+    """Every state of a sequence (re-detection frames included for ours): step on the frame and on the frame
+    poisoned outside read_region give identical states and outputs; init likewise with init_read_region;
+    and a Crop of just the region gives the same too."""
+    config = js.configs.by_name(preset, **SMALL)
+    geometry = fixed_geometry(config)
+    table = color_table_for(config.static())[0]
+    frames, box = occlusion
+    rng = np.random.default_rng(0)
+    init = jax.jit(lambda f, hw: tracker.init(config, geometry, f, box, frame_hw=hw, color_table=table))
+    step = jax.jit(lambda s, f: tracker.step(config, geometry, s, f, table))
+    hw = np.asarray(frames.shape[1:3], np.float32)
+    lo, hi = (np.asarray(v) for v in tracker.init_read_region(config, geometry, box, hw))
+    state = init(frames[0], hw)
+    leaves = lambda tree: [np.asarray(x) for x in jax.tree.leaves(tree)]
+    same = lambda a, b: all(np.array_equal(x, y, equal_nan=True) for x, y in zip(leaves(a), leaves(b)))
+    assert same(init(_poisoned(frames[0], lo, hi, rng), hw), state)
+    region = jax.jit(lambda s: tracker.read_region(config, geometry, s))
+    crop_step = jax.jit(lambda s, px, o: tracker.step(config, geometry, s, Crop(px, o), table))
+    redetected, areas = 0, []
+    for t in range(1, len(frames)):
+        lo, hi = (np.asarray(v) for v in region(state))
+        areas.append((hi - lo + 1).prod() / hw.prod())
+        new, out = step(state, frames[t])
+        assert same(step(state, _poisoned(frames[t], lo, hi, rng)), (new, out)), f"frame {t}"
+        if t % 4 == 1 or out.redetected:      # the Crop itself (fewer compiles: one crop shape per frame)
+            pixels = np.zeros((int(hw[0]), int(hw[1]), 3), np.uint8)      # one static shape, top-left
+            pixels[:hi[0] - lo[0] + 1, :hi[1] - lo[1] + 1] = frames[t][lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
+            assert same(crop_step(state, pixels, lo.astype(np.int32)), (new, out)), f"crop, frame {t}"
+        redetected += bool(out.redetected)
+        state = new
+    if preset == "ours_occlusion":
+        assert redetected >= 2          # the poisoning covered re-detection frames
+    assert min(areas) < 0.5             # the region is a real part of the frame, not all of it
+
+
+def test_crop_subwindow_is_bit_identical():
+    """get_subwindow on a Crop holding the sampled pixels equals it on the frame (taps 1 and 2, a centre
+    near the border: clamping happens in frame coordinates)."""
+    rng = np.random.default_rng(1)
+    frame = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    hw = np.float32([60, 80])
+    for center, taps in [((30.3, 41.7), 1), ((2.2, 77.9), 2)]:
+        center = np.float32(center)
+        whole = get_subwindow(frame, center, np.float32([20.5, 17.0]), (16, 16), taps, hw)
+        lo = np.clip(np.floor(center - 12), 0, hw - 1).astype(np.int32)
+        crop = Crop(frame[lo[0]:lo[0] + 26, lo[1]:lo[1] + 26], lo)
+        assert np.array_equal(np.asarray(get_subwindow(crop, center, np.float32([20.5, 17.0]), (16, 16), taps, hw)),
+                              np.asarray(whole))
+
+
+def test_bad_crop_hw_is_refused():
+    config = js.configs.staple(**SMALL)
+    for bad in ("tiny", (0, 10), 5):
+        with pytest.raises(ValueError, match="crop_hw"):
+            batch.LaneScheduler(config, batch_size=1, canvas_hw=CANVAS, crop_hw=bad)
