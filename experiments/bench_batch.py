@@ -2,6 +2,7 @@
 
     python experiments/bench_batch.py [ROOT] [--batch-sizes 1,4,16,64] [--tracker staple]
                                       [--max-frames N] [--workers 4] [--procs 1,2] [--proc-workers N]
+                                      [--crop full,auto]
 
 ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks the same frames
 (the first --max-frames of each sequence, all by default), in one run:
@@ -12,6 +13,9 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
                         `eval`) right before its step: decode not overlapped
   batch B/preloaded     the lane scheduler with B lanes, frames in memory
   batch B/e2e           the lane scheduler fed by `io.frames.FrameReader` (a decode thread pool)
+                        (each batch row once per --crop mode: lanes carry whole canvas frames, "full",
+                        or crops around what the step reads, "auto"; KiB/lane-step = frame pixels
+                        handed to `advance` per lane slot, "fallbacks" = calls run on whole frames)
   procs P/e2e           P worker processes, each pinned to its own cores, each a lane scheduler with
                         B = 1 and its own decode pool (--proc-workers threads), pulling sequences
                         longest first from a shared queue and writing result files into a temporary
@@ -90,9 +94,11 @@ def sequential(tracker, seqs, frames=None):
     return time.perf_counter() - t_start, compute, decode
 
 
-def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8):
-    """All sequences through the lane scheduler. Returns (wall_s, stats)."""
-    scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw)
+def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8, crop="full", boxes=()):
+    """All sequences through the lane scheduler. crop: "full" (whole canvas frames) or "auto" (crops sized
+    from `boxes`, (init_box_xywh, frame_hw) pairs, else from these sequences' first boxes). Returns (wall_s, stats)."""
+    scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, crop_hw=crop)
+    scheduler.choose_crop(list(boxes) or [(s.init_box_xywh, sizes[s.name]) for s in seqs])
     order = sorted(range(len(seqs)), key=lambda i: -seqs[i].num_frames)   # longest first, as jaxstaple.run.evaluation does
     seqs = [seqs[i] for i in order]
     frames = None if frames is None else [frames[i] for i in order]
@@ -105,7 +111,7 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
     for res in scheduler.run(jobs):
         if res.error:
             raise RuntimeError(f"{res.job.name}: {res.error}")
-    return time.perf_counter() - t0, scheduler.stats
+    return time.perf_counter() - t0, dict(scheduler.stats, crop_hw=scheduler.crop_hw)
 
 
 def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
@@ -212,8 +218,14 @@ def main(argv=None):
     ap.add_argument("--sweep-frame-hw", default="720,1280", help="frame size H,W of the step sweep")
     ap.add_argument("--sweep-steps", type=int, default=20, help="timed steps per batch size")
     ap.add_argument("--time-budget", type=float, default=300.0, help="seconds the step sweep may take")
+    ap.add_argument("--crop", default="full",
+                    help="lane inputs of the batch rows, a list of full (whole canvas frames) and auto (crops "
+                         "around what the step reads, docs/batch.md), e.g. full,auto: a row per batch size each")
     ap.add_argument("--json", help="write every figure of this run to this JSON file")
     args = ap.parse_args(argv)
+    crops = [c.strip() for c in args.crop.split(",") if c.strip()]
+    if not crops or set(crops) - {"full", "auto"}:
+        ap.error(f"--crop takes full and/or auto, got {args.crop!r}")
     meta = {"jax": jax.__version__, "platform": jax.devices()[0].platform, "device": str(jax.devices()[0]),
             "cpus": os.cpu_count()}
     if args.step_sweep:
@@ -263,29 +275,33 @@ def main(argv=None):
         jax.block_until_ready(tracker.step(tracker.init(f[0], s.init_box_xywh), f[1 % len(f)]))
     print(f"sequential: compiled {len(set(sizes.values()))} frame sizes in {time.perf_counter() - t0:.1f} s", flush=True)
     wall, compute, decode = sequential(tracker, seqs, frames)
-    rows.append(("sequential", "-", "preloaded", wall, compute, decode, 0.0))
+    frame_bytes = pixels * 3 / num_frames          # each step gets its own unpadded frame
+    rows.append(("sequential", "-", "preloaded", wall, compute, decode, 0.0, "-", frame_bytes, 0))
     wall, compute, decode = sequential(tracker, seqs, None)
-    rows.append(("sequential", "-", "e2e", wall, compute, decode, 0.0))
+    rows.append(("sequential", "-", "e2e", wall, compute, decode, 0.0, "-", frame_bytes, 0))
     base = {"preloaded": rows[0][3], "e2e": rows[1][3]}
     _print_rows(rows[:2], num_frames, base)
 
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
+        boxes = [(s.init_box_xywh, sizes[s.name]) for s in seqs]   # "auto" crops: one size for every row
         for b in sizes_b:
-            t0 = time.perf_counter()     # warm-up: compile this B's program on a two-frame job
-            s0, f0 = seqs[0], frames[0]
-            batched(config, [dataclasses.replace(s0, frame_paths=s0.frame_paths[:2], gt_xywh=s0.gt_xywh[:2])],
-                    b, canvas, sizes, [f0[:2]])
-            print(f"batch {b}: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
-            new = []
-            wall, st = batched(config, seqs, b, canvas, sizes, frames)
-            new.append(("batch", b, "preloaded", wall, st["device_s"], st["wait_s"], st["pack_s"]))
-            depth = read_ahead_depth(b)
-            wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth)
-            new.append(("batch", b, "e2e", wall, st["device_s"], st["wait_s"], st["pack_s"]))
-            _print_rows(new, num_frames, base)
-            print(f"           {st['calls']} calls x {b} lanes = {st['calls'] * b} lane slots for {num_frames} "
-                  f"frames ({1 - num_frames / (st['calls'] * b):.0%} of the slots idle: the tail)", flush=True)
-            rows += new
+            for crop in crops:
+                t0 = time.perf_counter()     # warm-up: compile this B's program on a two-frame job
+                s0, f0 = seqs[0], frames[0]
+                batched(config, [dataclasses.replace(s0, frame_paths=s0.frame_paths[:2], gt_xywh=s0.gt_xywh[:2])],
+                        b, canvas, sizes, [f0[:2]], crop=crop, boxes=boxes)
+                print(f"batch {b} ({crop}): compiled in {time.perf_counter() - t0:.1f} s", flush=True)
+                new = []
+                wall, st = batched(config, seqs, b, canvas, sizes, frames, crop=crop, boxes=boxes)
+                new.append(_batch_row(b, "preloaded", wall, st, crop))
+                depth = read_ahead_depth(b)
+                wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth, crop=crop, boxes=boxes)
+                new.append(_batch_row(b, "e2e", wall, st, crop))
+                _print_rows(new, num_frames, base)
+                print(f"           {st['calls']} calls x {b} lanes = {st['calls'] * b} lane slots for {num_frames} "
+                      f"frames ({1 - num_frames / (st['calls'] * b):.0%} of the slots idle: the tail); lanes carry "
+                      f"{_carried(st)}, {st['fallback_calls']} calls on whole frames (fallback)", flush=True)
+                rows += new
 
     for p in procs_list:
         st = in_procs(args.tracker, config, seqs, p, canvas, sizes, args.proc_workers)
@@ -293,7 +309,9 @@ def main(argv=None):
         print(f"procs {p}: {st['procs']} workers on cores {cores}, {st['decode_threads']} decode thread(s) each; "
               f"spawn + compile {st['warm_up_s']:.1f} s (excluded); workers ran dry at "
               f"{', '.join('%.1f' % w['end_s'] for w in st['workers'])} s", flush=True)
-        new = [(f"procs {p}", 1, "e2e", st["run_s"], st["device_s"], st["wait_s"], st["pack_s"])]
+        slot_bytes = st["pixel_bytes"] / st["lane_slots"] if st.get("lane_slots") else float("nan")
+        new = [(f"procs {p}", 1, "e2e", st["run_s"], st["device_s"], st["wait_s"], st["pack_s"], "full", slot_bytes,
+                st.get("fallback_calls", 0))]
         _print_rows(new, num_frames, base)
         rows += new
     load1 = os.getloadavg()
@@ -301,7 +319,8 @@ def main(argv=None):
     print("\nsummary")
     _print_rows(rows, num_frames, base, header=True)
     if args.json:
-        keys = ("mode", "batch_size", "kind", "wall_s", "compute_s", "decode_s", "pack_s")
+        keys = ("mode", "batch_size", "kind", "wall_s", "compute_s", "decode_s", "pack_s", "crop",
+                "pixel_bytes_per_lane_step", "fallback_calls")
         table = [dict(zip(keys, r), frames_per_s=num_frames / r[3], ratio=base[r[2]] / r[3]) for r in rows]
         pathlib.Path(args.json).write_text(json.dumps({"kind": "bench_batch", **run_info(argv),
                                                        "meta": dict(meta, tracker=args.tracker, root=args.root,
@@ -309,13 +328,26 @@ def main(argv=None):
                                                        "dataset_runs": table}, indent=1) + "\n")
 
 
+def _batch_row(b, kind, wall, st, crop):
+    """A summary row of one lane-scheduler run; pixel bytes per lane step = bytes of frame pixels handed to
+    `advance` over the lane slots (B per call: idle lanes' inputs move too)."""
+    return ("batch", b, kind, wall, st["device_s"], st["wait_s"], st["pack_s"], crop,
+            st["pixel_bytes"] / st["lane_slots"], st["fallback_calls"])
+
+
+def _carried(st):
+    hw = st.get("crop_hw")
+    return "whole canvas frames" if hw is None else f"{hw[1]}x{hw[0]} crops"
+
+
 def _print_rows(rows, num_frames, base, header=True):
     if header:
         print(f"{'mode':>10} {'B':>3} {'kind':>9} {'wall s':>8} {'frames/s':>9} {'ratio':>6} "
-              f"{'compute s':>10} {'decode s':>9} {'pack s':>7}")
-    for mode, b, kind, wall, compute, decode, pack in rows:
+              f"{'compute s':>10} {'decode s':>9} {'pack s':>7} {'crop':>5} {'KiB/lane-step':>13} {'fallbacks':>9}")
+    for mode, b, kind, wall, compute, decode, pack, crop, slot_bytes, fallbacks in rows:
         print(f"{mode:>10} {b!s:>3} {kind:>9} {wall:8.1f} {num_frames / wall:9.1f} {base[kind] / wall:6.2f} "
-              f"{compute:10.1f} {decode:9.1f} {pack:7.1f}", flush=True)
+              f"{compute:10.1f} {decode:9.1f} {pack:7.1f} {crop:>5} {slot_bytes / 1024:13.1f} {fallbacks:9d}",
+              flush=True)
 
 
 if __name__ == "__main__":
