@@ -1,5 +1,5 @@
 """Lanes carry crops, not frames (issue 22 item 1): the crop path's boxes equal the whole-frame path's
-bit for bit, `tracker.read_region` holds every pixel a step reads (poisoned frames), and a region that
+bit for bit, `crops.read_region` holds every pixel a step reads (poisoned frames), and a region that
 outgrows the crop falls back to whole frames for that call, exactly and counted."""
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ import pytest
 
 import jaxstaple as js
 from jaxstaple import batch
-from jaxstaple.core import tracker
+from jaxstaple.core import crops, tracker
+from jaxstaple.core.crops import Crop
 from jaxstaple.core.features.color_names import color_table_for
 from jaxstaple.core.geometry import fixed_geometry
-from jaxstaple.core.subwindow import Crop, get_subwindow
+from jaxstaple.core.subwindow import get_subwindow
 from jaxstaple.io.synthetic import make_sequence
 
 B = 2
@@ -69,22 +70,22 @@ def _assert_same(a, b):
 def test_staple_crops_equal_whole_frames(cases):
     config = js.configs.staple(**SMALL)
     full, boxes_full = _run(config, cases, None)
-    crops, boxes_crop = _run(config, cases, "auto")
+    cropped, boxes_crop = _run(config, cases, "auto")
     _assert_same(boxes_crop, boxes_full)          # bit-identical: same positions, same pixels gathered
-    ch, cw = crops.crop_hw
+    ch, cw = cropped.crop_hw
     assert ch < CANVAS[0] and cw < CANVAS[1]
-    assert crops.stats["fallback_calls"] == 0
+    assert cropped.stats["fallback_calls"] == 0
     per_slot = lambda s: s.stats["pixel_bytes"] / s.stats["lane_slots"]
-    assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3 and per_slot(crops) == ch * cw * 3
+    assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3 and per_slot(cropped) == ch * cw * 3
 
 
 def test_ours_crops_equal_whole_frames_with_redetection(occlusion, cases):
     config = js.configs.ours_occlusion(**SMALL)
     sequences = [occlusion, cases[3]]
     _, boxes_full = _run(config, sequences, None)
-    crops, boxes_crop = _run(config, sequences, "auto")
+    cropped, boxes_crop = _run(config, sequences, "auto")
     _assert_same(boxes_crop, boxes_full)
-    assert crops.crop_hw[0] * crops.crop_hw[1] < CANVAS[0] * CANVAS[1]
+    assert cropped.crop_hw[0] * cropped.crop_hw[1] < CANVAS[0] * CANVAS[1]
 
 
 def test_too_small_a_crop_falls_back_exactly(cases):
@@ -120,12 +121,12 @@ def test_poisoned_frame_outside_read_region_changes_nothing(preset, occlusion):
     init = jax.jit(lambda f, hw: tracker.init(config, geometry, f, box, frame_hw=hw, color_table=table))
     step = jax.jit(lambda s, f: tracker.step(config, geometry, s, f, table))
     hw = np.asarray(frames.shape[1:3], np.float32)
-    lo, hi = (np.asarray(v) for v in tracker.init_read_region(config, geometry, box, hw))
+    lo, hi = (np.asarray(v) for v in crops.init_read_region(config, geometry, box, hw))
     state = init(frames[0], hw)
     leaves = lambda tree: [np.asarray(x) for x in jax.tree.leaves(tree)]
     same = lambda a, b: all(np.array_equal(x, y, equal_nan=True) for x, y in zip(leaves(a), leaves(b)))
     assert same(init(_poisoned(frames[0], lo, hi, rng), hw), state)
-    region = jax.jit(lambda s: tracker.read_region(config, geometry, s))
+    region = jax.jit(lambda s: crops.read_region(config, geometry, s))
     crop_step = jax.jit(lambda s, px, o: tracker.step(config, geometry, s, Crop(px, o), table))
     redetected, areas = 0, []
     for t in range(1, len(frames)):

@@ -14,7 +14,7 @@ sequence; here `jax.vmap` adds the leading axis B:
 
 Crops (`crop_hw`, docs/batch.md): the crop program takes each lane's crop of its frame (uint8[B, Hc, Wc, 3]
 and the crops' origins) instead of the whole canvas, and returns where each lane's next call reads
-(`tracker.read_region`), so the host cuts the next crops without another transfer.
+(`crops.read_region`), so the host cuts the next crops without another transfer.
 
 Its static arguments are (config.static(), geometry, canvas_hw, batch_size, sharding[, crop_hw]); the config's
 numbers (`TrackerParams`) are a traced argument with a leading axis B, one row per lane, so configs
@@ -36,8 +36,8 @@ import numpy as np
 
 from ..core import tracker as _tracker
 from ..core.config import StapleConfig, StaticConfig, TrackerParams
+from ..core.crops import Crop, read_region
 from ..core.geometry import Geometry
-from ..core.subwindow import Crop
 
 __all__ = ["advance_fn", "empty_state", "default_key", "num_traces", "lane_params", "BATCH_AXIS"]
 
@@ -168,7 +168,7 @@ def _crop_program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int
             fresh = fresh._replace(frame_hw_marker=jnp.zeros((batch_size, 0) + canvas_hw, jnp.float32))
             return _lane_select(reset, fresh, s)
         state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
-        lo, hi = jax.vmap(lambda s, p: _tracker.read_region(config, geometry, s, p))(state, params)
+        lo, hi = jax.vmap(lambda s, p: read_region(config, geometry, s, p))(state, params)
         return state, out, jnp.stack([lo, hi], axis=1)
 
     if not shard:
@@ -188,8 +188,8 @@ def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], b
       -> (state, StepOutput, regions)
       crops: uint8[B, Hc, Wc, 3], crops[b, i, j] = lane b's frame pixel origins[b] + (i, j); origins: i32[B, 2];
       regions: i32[B, 2, 2], (lo_yx, hi_yx) inclusive frame-pixel bounds of what each lane's next call
-        reads (`tracker.read_region` of its new state): the host cuts the next crops from them.
-      Exact when each crop holds its lane's reads (`init_read_region` for a reset lane, the last call's
+        reads (`crops.read_region` of its new state): the host cuts the next crops from them.
+      Exact when each crop holds its lane's reads (`crops.init_read_region` for a reset lane, the last call's
       region otherwise); crop_hw = canvas_hw with zero origins takes whole frames (the scheduler's fallback).
     The state is the canvas program's (frame_hw_marker records canvas_hw), so lanes move between the two.
 

@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
+from ..core import crops as _crops
 from ..core import tracker as _tracker
 from ..core.config import StapleConfig, TrackerParams
 from ..core.geometry import Geometry, fixed_geometry, geometry_for
@@ -430,8 +431,8 @@ class _Crops:
         self._programs: dict = {}
         self._warm: set = set()
         static, geometry = sched._static, sched.geometry
-        self._init_region = jax.jit(lambda box, hw, p: _tracker.init_read_region(static, geometry, box, hw, p))
-        self._step_region = jax.jit(lambda state, p: _tracker.read_region(static, geometry, state, p))
+        self._init_region = jax.jit(lambda box, hw, p: _crops.init_read_region(static, geometry, box, hw, p))
+        self._step_region = jax.jit(lambda state, p: _crops.read_region(static, geometry, state, p))
 
     def _fit(self, hw) -> tuple[int, int]:
         """A crop no larger than the canvas on either axis."""

@@ -4,14 +4,12 @@ Like Staple's getSubwindow, pixels outside the frame replicate the border. Unlik
 continuous (the centre is not rounded) and a shrunk region is anti-aliased by averaging `taps` x `taps`
 bilinear samples per output pixel, in place of OpenCV's INTER_AREA.
 
-`frame` may be a `Crop` (a window of the frame and where it sits): positions are computed and clamped in
-frame coordinates exactly as for the whole frame, and only the integer gather indices are shifted by
-the crop's origin, so a crop that holds every pixel read gives bit-identical patches (batch crops,
-docs/batch.md). `Crop` is not in `__all__`: the NumPy twins (reference/) take whole frames only.
+`frame` may be a `core.crops.Crop` (a window of the frame and where it sits): positions are computed and
+clamped in frame coordinates exactly as for the whole frame, and only the integer gather indices are
+shifted by the crop's origin, so a crop that holds every pixel read gives bit-identical patches (batch
+crops, docs/batch.md). The NumPy twins (reference/) take whole frames only.
 """
 from __future__ import annotations
-
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -32,22 +30,17 @@ def sample_positions(center, size, num_out: int, taps: int, tap: int):
     return center - size / 2 + (j + (tap + 0.5) / taps) * f
 
 
-class Crop(NamedTuple):
-    """A window of a frame: pixels[i, j] is frame pixel (origin_yx[0] + i, origin_yx[1] + j).
-
-    pixels: uint8[h, w, C] (or float32); origin_yx: int32[2]. Accepted wherever a frame is (with valid_hw
-    given: the crop does not know the frame's size). Reading a pixel outside the crop is not detected
-    (the gather clamps): the caller guarantees the crop holds the step's reads (`tracker.read_region`)."""
-
-    pixels: jax.Array
-    origin_yx: jax.Array
+def _is_crop(frame) -> bool:
+    """Whether `frame` is a `core.crops.Crop` (pixels + origin_yx). Duck-typed: crops.py sits above this
+    module (its read_region uses the tracker). A Python test on the pytree's type: static under jit/vmap."""
+    return hasattr(frame, "origin_yx") and hasattr(frame, "pixels")
 
 
 def _pixels_and_shift(frame, valid_hw):
     """(pixel array, per-axis index shift or None, valid extent (H, W)) of a frame or a `Crop`."""
-    if isinstance(frame, Crop):
+    if _is_crop(frame):
         if valid_hw is None:
-            raise ValueError("a Crop needs valid_hw: the real frame size it was cut from")
+            raise ValueError("a crops.Crop needs valid_hw: the real frame size it was cut from")
         return frame.pixels, jnp.asarray(frame.origin_yx, jnp.int32), (valid_hw[0], valid_hw[1])
     hw = (frame.shape[0], frame.shape[1]) if valid_hw is None else (valid_hw[0], valid_hw[1])
     return frame, None, hw
@@ -78,7 +71,7 @@ def _bilinear_taps(pos, n):
 def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):
     """Crop `source_hw` pixels around `center_yx` and resample them to `out_hw`.
 
-    frame: uint8[H, W, C] (or float32), or a `Crop` of it; center_yx: float32[2]; source_hw: float32[2] (> 0);
+    frame: uint8[H, W, C] (or float32), or a `crops.Crop` of it; center_yx: float32[2]; source_hw: float32[2] (> 0);
     valid_hw: float32[2], the frame's real size when it is padded into a larger canvas (batched runs over
     frames of several sizes); borders replicate at that size. Default: the frame's shape.
     Returns float32[out_h, out_w, C] in the frame's value range (0..255 for uint8).
@@ -109,7 +102,7 @@ def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: in
 def get_subwindows(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):
     """`get_subwindow` for S regions sharing one centre (the scale samples), as explicit batched gathers.
 
-    frame: as `get_subwindow` (a frame or a `Crop`); source_hw: float32[S, 2].
+    frame: as `get_subwindow` (a frame or a `crops.Crop`); source_hw: float32[S, 2].
     Returns float32[S, out_h, out_w, C]. (Explicit gathers, not a vmap of `get_subwindow`, which is
     slower inside the jitted step on CPU.)"""
     frame, shift, (H, W) = _pixels_and_shift(frame, valid_hw)

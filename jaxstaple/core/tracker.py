@@ -36,7 +36,7 @@ from .features.channels import num_template_channels
 from .features.translation import translation_features
 from .geometry import Geometry
 from .schedules import MFOStatic
-from .subwindow import Crop, get_subwindow
+from .subwindow import _is_crop, get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch", "init", "step", "locate",
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
@@ -260,8 +260,8 @@ def _check_color_table(config: Config, color_table):
 
 def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw=None,
          color_table=None, params: TrackerParams | None = None) -> TrackerState:
-    """Train every model on the first frame. frame: uint8[H, W, 3] (or a subwindow.Crop of it holding
-    `init_read_region`, with frame_hw given); box_xywh: f32[4]; key: PRNG key
+    """Train every model on the first frame. frame: uint8[H, W, 3] (or a crops.Crop of it holding
+    `crops.init_read_region`, with frame_hw given); box_xywh: f32[4]; key: PRNG key
     (default PRNGKey(0)); frame_hw: f32[2] real size of a frame padded into a larger canvas (default:
     the frame's shape); color_table: f32[32768, 11], needed by the 42-dim template (re-detection on);
     params: the traced numbers (default config.params()).
@@ -271,7 +271,7 @@ def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw
     if key is None:
         key = jax.random.PRNGKey(0)
     if frame_hw is None:
-        if isinstance(frame, Crop):
+        if _is_crop(frame):
             raise ValueError("init on a Crop needs frame_hw: the real size of the frame it was cut from")
         frame_hw = frame.shape[:2]
     frame_hw = jnp.asarray(frame_hw, jnp.float32)
@@ -307,7 +307,7 @@ def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw
         unreliable_run=jnp.int32(0), anchor_center_yx=center_yx, anchor_velocity_yx=jnp.zeros(2, jnp.float32),
         frame_index=jnp.int32(0), key=key, frame_hw=frame_hw,
         # a Crop records the crop's shape here: batch.program, which cuts crops, stores the canvas's
-        frame_hw_marker=jnp.zeros((0,) + tuple((frame.pixels if isinstance(frame, Crop) else frame).shape[:2]),
+        frame_hw_marker=jnp.zeros((0,) + tuple((frame.pixels if _is_crop(frame) else frame).shape[:2]),
                                   jnp.float32))
 
 
@@ -630,100 +630,3 @@ def step(config: Config, geometry: Geometry, state: TrackerState, frame, color_t
             lambda l: search_phase(config, geometry, state, frame, l, color_table, params=p), lambda l: l, located)
     return finish(config, geometry, state, frame, located, color_table, p)
 
-
-# ----------------------------------------------------------------------------- what a step reads
-#
-# Every pixel read of `init` and `step` goes through subwindow.get_subwindow / get_subwindows: a patch of
-# source extent s around a centre c samples positions strictly inside (c - s/2, c + s/2) (taps included),
-# clamped to the frame, and reads floor(position) and the next index. So a patch reads frame indices in
-# [floor(c - s/2), floor(c + s/2) + 1], clipped to the frame. The bounds below are unions of such
-# intervals, over every centre and extent the code can reach from the state, whatever the frame holds.
-# _READ_MARGIN more pixels per side absorb float32 rounding (the bound is computed with other ops than
-# the step's own, so the last bit of a centre may differ); tests/test_crops.py poisons every pixel
-# outside the bound and checks the step's outputs do not change.
-_READ_MARGIN = 2.0
-
-
-def _pixel_bounds(lo_yx, hi_yx, frame_hw):
-    """Float extremes of the sampled positions -> inclusive pixel bounds (lo i32[2], hi i32[2]) in the frame."""
-    last = frame_hw - 1
-    lo = jnp.clip(jnp.floor(lo_yx) - _READ_MARGIN, 0.0, last)
-    hi = jnp.clip(jnp.floor(hi_yx) + 1.0 + _READ_MARGIN, 0.0, last)
-    return lo.astype(jnp.int32), hi.astype(jnp.int32)
-
-
-def _largest_scale_step(config: Config, p: TrackerParams):
-    """The largest factor one DSST search can multiply the scale by (f32[]; 1 without scale adaptation)."""
-    if not config.scale_adaptation:
-        return jnp.float32(1.0)
-    return jnp.max(scale.scale_factors(config.num_scales, p.scale_step))
-
-
-def _finish_half_extent(config: Config, state: TrackerState, p: TrackerParams):
-    """Half the largest source extent `finish` samples around the centre it is given (f32[2]): the scale
-    search's samples (at the state's scale, up to the largest factor), then at the new scale (at most
-    the state's times that factor; clipping to the bounds only lowers it, never below min_scale_factor)
-    the background patch (Staple's bg_area: round(target + avg_dim), then at most 1 less, at least 2), the
-    update's scale samples and the template (the target box)."""
-    fmax = _largest_scale_step(config, p)
-    new_scale = jnp.maximum(state.scale_factor * fmax, state.min_scale_factor) if config.scale_adaptation \
-        else state.scale_factor
-    target = jnp.maximum(_round(state.base_target_hw * new_scale), 1.0)
-    extent = jnp.maximum(target + jnp.sum(target) / 2 + 1.0, 2.0)          # >= the target itself
-    if config.scale_adaptation:   # scale_samples: max(floor(base * scale * factor + 1e-3), 2)
-        extent = jnp.maximum(extent, jnp.maximum(state.base_target_hw * new_scale * fmax + 1e-3, 2.0))
-    return extent / 2
-
-
-def read_region(config: Config, geometry: Geometry, state: TrackerState, params: TrackerParams | None = None):
-    """Inclusive frame-pixel bounds (lo_yx i32[2], hi_yx i32[2]) of every pixel the next `step` from `state`
-    can read, whatever the next frame holds: a subwindow.Crop holding them gives `step` outputs bit-identical
-    to the whole frame's. Not in `__all__` (no NumPy twin: a host-side aid of batch.program's crops).
-
-    Terms (each one a `get_subwindow` of the step; R = `_finish_half_extent`):
-      locate     the translation patch, bg_area at the state's scale, around `search_center` c0;
-      finish     at the translation step's result, c0 +- reach (the peak lies in the odd search window
-                 norm_delta_hw: (norm_delta - 1) / 2 normalised px = that / factor_yx frame px), +- R;
-      redetect   only with config.redetection, assumed to fire (the gate depends on the frame): the MFO
-                 region (redetect_search_factor target sizes around `search_prior`'s centre, or the state's),
-                 whose moths stay within +- region/2 (1 - 1/search_factor) of its centre; with
-                 redetect_verify the translation patch at the best moth (+- bg_area/2) and its result
-                 (+- reach); `finish` at the accepted centre (+- R). The motion gate reads no pixel."""
-    p = _params(config, params)
-    sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw, p)
-    patch_half = sizes.bg_area / 2
-    reach = (jnp.asarray(geometry.norm_delta_hw, jnp.float32) - 1) / 2 / sizes.factor_yx
-    finish_half = _finish_half_extent(config, state, p)
-    c0 = search_center(config, state, p)
-    lo = c0 - jnp.maximum(patch_half, reach + finish_half)
-    hi = c0 + jnp.maximum(patch_half, reach + finish_half)
-    if config.redetection:
-        predicted, _ = search_prior(config, state, p)
-        use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
-        rc = predicted if use_prior else state.center_yx      # as redetect_phase picks it
-        region_half = sizes.target_hw * config.redetect_search_factor / 2
-        moth_half = region_half * (1 - 1 / config.redetect_search_factor)
-        if config.redetect_verify:
-            half = jnp.maximum(region_half, jnp.maximum(moth_half + patch_half, moth_half + reach + finish_half))
-        else:
-            half = jnp.maximum(region_half, moth_half + finish_half)
-        lo, hi = jnp.minimum(lo, rc - half), jnp.maximum(hi, rc + half)
-    return _pixel_bounds(lo, hi, state.frame_hw)
-
-
-def init_read_region(config: Config, geometry: Geometry, box_xywh, frame_hw, params: TrackerParams | None = None):
-    """Inclusive frame-pixel bounds (lo_yx i32[2], hi_yx i32[2]) of every pixel `init` reads for this first
-    box (f32[4]) in a frame of real size frame_hw (f32[2]): the background patch, the scale samples at
-    scale 1 (up to the largest factor; trained even without scale adaptation) and, with re-detection, the
-    template (the target box), all around the box centre as `init` clamps it. Not in `__all__` (see
-    `read_region`)."""
-    p = _params(config, params)
-    frame_hw = jnp.asarray(frame_hw, jnp.float32)
-    center_yx, target_hw = box_to_center(jnp.asarray(box_xywh, jnp.float32))
-    center_yx = jnp.clip(center_yx, 0.0, frame_hw - 1)
-    target_hw = jnp.maximum(_round(target_hw), 1.0)
-    sizes = target_sizes(config, geometry, target_hw, jnp.float32(1.0), frame_hw, p)
-    # init trains the scale filter whether or not scale adaptation is on: its samples are always read
-    fmax = jnp.max(scale.scale_factors(config.num_scales, p.scale_step))
-    extent = jnp.maximum(jnp.maximum(sizes.bg_area, target_hw), jnp.maximum(target_hw * fmax + 1e-3, 2.0))
-    return _pixel_bounds(center_yx - extent / 2, center_yx + extent / 2, frame_hw)
