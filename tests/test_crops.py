@@ -74,9 +74,11 @@ def test_staple_crops_equal_whole_frames(cases):
     _assert_same(boxes_crop, boxes_full)          # bit-identical: same positions, same pixels gathered
     ch, cw = cropped.crop_hw
     assert ch < CANVAS[0] and cw < CANVAS[1]
-    assert cropped.stats["fallback_calls"] == 0
     per_slot = lambda s: s.stats["pixel_bytes"] / s.stats["lane_slots"]
-    assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3 and per_slot(cropped) == ch * cw * 3
+    assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3
+    # calls whose lanes need more than crop_hw (the median first box's) take a larger size, never the canvas here
+    assert ch * cw * 3 <= per_slot(cropped) < per_slot(full) / 2
+    assert (cropped.stats["fallback_calls"] > 0) == (cropped.stats["crop_programs"] > 1)
 
 
 def test_ours_crops_equal_whole_frames_with_redetection(occlusion, cases):

@@ -153,7 +153,8 @@ class LaneScheduler:
             self._color_table = jax.device_put(self._color_table, jax.sharding.NamedSharding(
                 _mesh_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
         self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0, "warm_up_s": 0.0,
-                      "pixel_bytes": 0, "lane_slots": 0, "fallback_calls": 0, "fallback_lanes": 0}
+                      "pixel_bytes": 0, "lane_slots": 0, "fallback_calls": 0, "fallback_lanes": 0,
+                      "crop_programs": 0}
         self._warm = False
         self._crops = _Crops(self, crop_hw) if crop_hw not in (None, "full") else None
 
@@ -412,9 +413,11 @@ class _Crops:
 
     At a call each active lane's crop is cut from its frame with the region centred (the origin clipped so
     the crop stays inside the frame; a frame smaller than the crop is padded with zeros, never read:
-    reads clamp at the real size). A region larger than the crop on some axis (a target that grew, a far
-    re-detection) sends that whole call to the fallback program, crop = canvas with zero origins: exact
-    either way, and counted in stats["fallback_calls"] / ["fallback_lanes"]."""
+    reads clamp at the real size). A region larger than the crop on some axis (a big target, one that
+    grew, re-detection around a large box) sends that whole call to a larger program: the whole canvas
+    at zero origins with crop_hw=(h, w), the smallest size that holds every lane with "auto" (each
+    compiled on first use). Exact either way; counted in stats["fallback_calls"] / ["fallback_lanes"]
+    (lanes that did not fit) and stats["crop_programs"] (sizes compiled)."""
 
     def __init__(self, sched: LaneScheduler, crop_hw):
         self.sched = sched
@@ -446,8 +449,7 @@ class _Crops:
 
     def num_traces(self) -> int:
         s = self.sched
-        sizes = {self.crop_hw, s.canvas_hw} - {None}
-        return sum(num_traces(s._static, s.geometry, s.canvas_hw, s.batch_size, s.shard, hw) for hw in sizes)
+        return sum(num_traces(s._static, s.geometry, s.canvas_hw, s.batch_size, s.shard, hw) for hw in self._programs)
 
     def _lane_row(self, b: int):
         return jax.tree.map(lambda rows: rows[b], self.sched._lane_params)
@@ -473,19 +475,21 @@ class _Crops:
         return np.minimum(np.asarray(hi) - np.asarray(lo) + 1, np.asarray(frame_hw, np.int64))
 
     def choose(self, boxes_and_sizes) -> None:
-        """crop_hw="auto": the crop that holds the largest first-step read over these jobs, with slack,
-        each side rounded up to _CROP_SIDES and at most the canvas. Nothing when already chosen or no box is usable."""
+        """crop_hw="auto": the crop that holds the median first-step read over these jobs, with slack, each
+        side rounded up to _CROP_SIDES and at most the canvas (calls that need more take a larger size,
+        `_size_for`). Nothing when already chosen or no box is usable."""
         if self.crop_hw is not None:
             return
         default = self._lane_row(0) if self.sched._job_params is None else self.sched._job_params
-        need = np.zeros(2)
+        needs = []
         for box, hw in boxes_and_sizes:
             try:
-                need = np.maximum(need, self._step_size(box, hw, default))
+                needs.append(self._step_size(box, hw, default))
             except ValueError:
                 continue
-        if not need.any():
+        if not needs:
             return
+        need = np.median(np.asarray(needs, np.float64), axis=0)
         side = lambda n: next((v for v in _CROP_SIDES if v >= n), int(np.ceil(n)))
         self.crop_hw = self._fit(tuple(side(n * _CROP_SLACK + _CROP_PAD) for n in need))
 
@@ -504,6 +508,7 @@ class _Crops:
         self._warm.add(crop_hw)
         elapsed = time.perf_counter() - t0
         s.stats["warm_up_s"] += elapsed
+        s.stats["crop_programs"] += 1
         return elapsed
 
     def warm_up(self) -> float:
@@ -521,55 +526,53 @@ class _Crops:
             self.sched.stats["warm_up_s"] += elapsed
         return elapsed + self._warm_program(self.crop_hw)
 
-    def _cut(self, inputs: _Inputs, active: np.ndarray):
-        """(crops uint8[B, Hc, Wc, 3], origins i32[B, 2], lanes whose region does not fit the crop)."""
-        B, (ch, cw) = self.sched.batch_size, self.crop_hw
+    def _cut(self, inputs: _Inputs, active: np.ndarray, crop_hw):
+        """(crops uint8[B, Hc, Wc, 3], origins i32[B, 2]): each active lane's crop of its frame with its
+        region centred, the origin clipped so the crop stays inside the frame (a region no larger than the
+        crop then always fits; zeros beyond a frame smaller than the crop). crop_hw = canvas_hw gives the
+        whole frames at origin 0."""
+        B, (ch, cw) = self.sched.batch_size, crop_hw
         crops = np.zeros((B, ch, cw, 3), np.uint8)
         origins = np.zeros((B, 2), np.int32)
-        crop = np.asarray(self.crop_hw)
-        misfits = 0
+        crop = np.asarray(crop_hw)
         for b in np.flatnonzero(active):
             frame, (lo, hi) = inputs.raw[b], self.regions[b]
-            size = hi - lo + 1
-            if np.any(size > crop):
-                misfits += 1
-                continue
-            # centre the region; clipping keeps it inside since it is no larger than the crop
-            o = np.clip(lo - (crop - size) // 2, 0, np.maximum(np.asarray(frame.shape[:2]) - crop, 0))
+            o = np.clip(lo - (crop - (hi - lo + 1)) // 2, 0, np.maximum(np.asarray(frame.shape[:2]) - crop, 0))
             piece = frame[o[0]:o[0] + ch, o[1]:o[1] + cw]
             crops[b, :piece.shape[0], :piece.shape[1]] = piece
             origins[b] = o
-        return crops, origins, misfits
+        return crops, origins
 
-    def _canvas(self, inputs: _Inputs):
-        B, (H, W) = self.sched.batch_size, self.sched.canvas_hw
-        frames = np.zeros((B, H, W, 3), np.uint8)
-        for b, frame in enumerate(inputs.raw):
-            if frame is not None:
-                frames[b, :frame.shape[0], :frame.shape[1]] = frame
-        return frames, np.zeros((B, 2), np.int32)
+    def _size_for(self, need) -> tuple[int, int]:
+        """The crop size of a call whose lanes' regions need `need` (i32[2], the largest over the active
+        lanes): crop_hw when it holds them; else the whole canvas (crop_hw=(h, w)), or with "auto" the
+        smallest _CROP_SIDES size (per axis, at most the canvas) that holds them."""
+        if np.all(need <= np.asarray(self.crop_hw)):
+            return self.crop_hw
+        if not self.auto:
+            return self.sched.canvas_hw
+        side = lambda n, c: max(next((v for v in _CROP_SIDES if v >= n), c), c)
+        return self._fit(tuple(side(int(n), int(c)) for n, c in zip(need, self.crop_hw)))
 
     def call(self, inputs: _Inputs, active: np.ndarray, num_active: int) -> tuple[np.ndarray, float]:
-        """`LaneScheduler._call` on crops: choose the size ("auto", from the lanes starting now) and compile
-        it first if needed, cut the crops (or, when a region does not fit, pad whole frames for the fallback),
-        call, and keep the lanes' next regions."""
+        """`LaneScheduler._call` on crops: choose the size ("auto", from the lanes starting now, when not
+        chosen yet), pick this call's program (`_size_for`; a new one compiles first, outside the call's
+        time), cut the crops, call, and keep the lanes' next regions."""
         s = self.sched
         if self.crop_hw is None:
             self.choose((inputs.boxes0[b], inputs.frame_hw[b]) for b in np.flatnonzero(inputs.reset))
             if self.crop_hw is None:       # nothing to size it by (cannot happen: some lane is active)
                 self.crop_hw = s.canvas_hw
         self._warm_program(self.crop_hw)
-        t0 = time.perf_counter()
-        crops, origins, misfits = self._cut(inputs, active)
-        crop_hw = self.crop_hw
-        if misfits:
+        lanes = np.flatnonzero(active)
+        sizes = self.regions[lanes, 1] - self.regions[lanes, 0] + 1
+        crop_hw = self._size_for(sizes.max(axis=0))
+        if crop_hw != self.crop_hw:
             s.stats["fallback_calls"] += 1
-            s.stats["fallback_lanes"] += misfits
-            crop_hw = s.canvas_hw
-            s.stats["pack_s"] += time.perf_counter() - t0
+            s.stats["fallback_lanes"] += int(np.any(sizes > np.asarray(self.crop_hw), axis=1).sum())
             self._warm_program(crop_hw)           # outside every frame's time, as warm_up
-            t0 = time.perf_counter()
-            crops, origins = self._canvas(inputs)
+        t0 = time.perf_counter()
+        crops, origins = self._cut(inputs, active, crop_hw)
         s.stats["pack_s"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         s._state, out, regions = self._program(crop_hw)(
