@@ -8,7 +8,9 @@ The state is one `TrackerState` whose every leaf has a leading axis B; each call
 `advance` moves every lane on by one frame (lanes flagged `reset` start a new sequence on it).
 
 When a sequence ends, its lane takes the next job on the very next call, so lanes do not wait for
-the longest sequence of a group. Frames of every size are padded (bottom/right, zeros) into one
+the longest sequence of a group (with crop_hw="auto" the lanes carry crops of their frames around
+what the step can read instead of whole frames: `_Crops`, docs/batch.md). Frames of every size are
+padded (bottom/right, zeros) into one
 canvas of static size `canvas_hw` (the largest frame of the run) and each lane's real `frame_hw`
 goes to `tracker.init`, which clamps and replicates borders at that traced size: the padding never
 reaches a patch. So there is exactly one compiled program per geometry (one for the whole benchmark
@@ -120,7 +122,8 @@ class LaneScheduler:
     back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas, or
     cutting crops), warm_up_s (the empty calls that compile: the first, and a crop program's fallback's),
     pixel_bytes (bytes of frame pixels handed to `advance`) over lane_slots (B per call), fallback_calls /
-    fallback_lanes (crop calls run on whole frames because some lane's reads did not fit the crop).
+    fallback_lanes (crop calls run on a larger program because some lane's reads did not fit crop_hw),
+    crop_programs (crop sizes compiled).
     """
 
     def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
