@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 import pytest
 
-from jaxstaple import cli
+from jaxstaple import batch, cli
 from jaxstaple.io.errors import UserError
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import evaluation as runner
@@ -113,7 +113,8 @@ def swept(tree, tmp_path_factory):
 def test_one_trace_for_the_whole_grid(swept):
     out, summary, err = swept
     assert not summary["failed"], summary["failed"]
-    assert summary["programs"] == 1 and summary["traces"] == 1
+    # one program for the grid, and its tail widths 2 and 1 (compiled with it, before the clock)
+    assert summary["programs"] == 1 and summary["traces"] == 1 + len(batch.tail_widths(B)) == 3
     assert [len(s["done"]) for s in summary["settings"]] == [len(SEQS)] * 4
     assert summary["frames"] == 4 * sum(n for _, n, *_ in SEQS)
     # B = 4 lanes for 4 settings: each sequence's settings step in lockstep and share one decoder
@@ -152,7 +153,8 @@ def test_rerun_resumes(tree, swept):
         again = sw.sweep(tree, "staple", SETTINGS, out, batch_size=B, config_overrides=SMALL, report=False)
     done = {s["name"]: s["done"] for s in again["settings"]}
     assert done == {s["name"]: (["s2"] if s["name"] == name else []) for s in summary["settings"]}
-    assert again["traces"] == 1                                  # the same program, not traced again
+    # neither the B = 4 program nor its tail widths are traced again; the one job left runs in the 1-lane one
+    assert again["traces"] == 3 and again["stats"]["shrinks"] == 1
 
 
 # ----------------------------------------------------------------------------- worker processes
@@ -180,9 +182,9 @@ def test_two_processes_write_the_same_files(swept, swept_procs2):
     assert multiprocessing.active_children() == []
     stats = summary["stats"]
     assert stats["procs"] == 2 and len(stats["workers"]) == 2 and "procs" not in summary1["stats"]
-    # each worker compiled the one program of the grid, once, before the clock
-    assert summary["programs"] == 1 and summary["traces"] == 1
-    assert all(w["programs"] == 1 and w["traces"] == 1 for w in stats["workers"])
+    # each worker compiled the one program of the grid and its tail widths 2 and 1, once each, before the clock
+    assert summary["programs"] == 1 and summary["traces"] == 3
+    assert all(w["programs"] == 1 and w["traces"] == 3 for w in stats["workers"])
     assert summary["compile_s"] == stats["warm_up_s"] > 0
     assert stats["lane_frames"] == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
     assert "2 worker processes" in err

@@ -58,7 +58,22 @@ from .program import (
     num_traces,
 )
 
-__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch"]
+__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch", "tail_widths"]
+
+
+def tail_widths(batch_size: int, num_devices: int = 1) -> tuple[int, ...]:
+    """The smaller lane counts a run of `batch_size` lanes shrinks to in its tail ("auto"): B / 2, B / 4,
+    ... down to 1 (multiples of num_devices only, for a sharded run), for B >= 4. B = 16 -> (8, 4, 2, 1);
+    B = 2 -> () (one idle lane is not worth a compile). Halving keeps every call at least half busy
+    until the last lane; each width is one more compile (once per process)."""
+    if batch_size < 4:
+        return ()
+    widths, w = [], int(batch_size) // 2
+    while w >= 1:
+        if w % num_devices == 0:
+            widths.append(w)
+        w //= 2
+    return tuple(widths)
 
 
 @dataclasses.dataclass
@@ -111,14 +126,19 @@ class LaneScheduler:
     config: a StapleConfig with geometry="fixed" (one set of shapes for every sequence), or any config with
     geometry= given; its numbers are the default `Job.params` (a StaticConfig has none: every job must
     bring its own); batch_size: B; canvas_hw: (H, W) static canvas, at least every job's frame_hw;
-    geometry: default `fixed_geometry(config)`; shard: split B over all local devices.
-    `stats` accumulates: calls, lane_frames (frames tracked), device_s (time in `advance`, boxes
-    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas),
-    warm_up_s (the first, empty call: compilation when the program is new).
+    geometry: default `fixed_geometry(config)`; shard: split B over all local devices;
+    tail: "auto" (`tail_widths`), a tuple of smaller lane counts, or () / None: when no job is left to
+    start and the busy lanes fit a smaller count, the lanes move (state and numbers, gathered on the
+    device) to that many lanes' program, so the tail of a run does not pay for idle lanes. Each width
+    compiles once (in its first tail, timed as warm-up; `warm_up(tail=True)` compiles them up front).
+    `stats` accumulates: calls, lane_frames (frames tracked), lane_slots (lanes of every call, busy or
+    idle: 1 - lane_frames / lane_slots is the idle fraction), shrinks (moves to fewer lanes), device_s
+    (time in `advance`, boxes back on the host), wait_s (time waiting for frames), pack_s (padding
+    frames into the canvas), warm_up_s (empty calls that compile a program when it is new).
     """
 
     def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
-                 shard: bool = False):
+                 shard: bool = False, tail="auto"):
         if config.geometry != "fixed" and geometry is None:
             raise ValueError(f'a LaneScheduler runs one geometry: pass geometry= for geometry='
                              f'"{config.geometry}", or use GeometryScheduler (one program per geometry)')
@@ -129,25 +149,48 @@ class LaneScheduler:
         self.batch_size = int(batch_size)
         self.canvas_hw = (int(canvas_hw[0]), int(canvas_hw[1]))
         self.shard = bool(shard)
+        self.tail = self._tail_widths(tail)
         self._static = _static(config)
-        self._advance = advance_fn(self._static, self.geometry, self.canvas_hw, self.batch_size, self.shard)
-        state = empty_state(self._static, self.geometry, self.canvas_hw, self.batch_size)
-        # placed as the program's outputs will be, so the second call sees the same input types as the
-        # first (a host array there and sharded arrays later would trace the program twice)
-        self._lanes = _mesh_sharding(self.batch_size) if self.shard else None
-        self._state = jax.device_put(state, self._lanes)
         self._job_params = config.params() if isinstance(config, StapleConfig) else None
-        # every lane's numbers, host rows (a lane's row is set when it starts a job) and their device copy
-        self._lane_params = lane_params([_default_params() if self._job_params is None else self._job_params]
-                                        * self.batch_size)
-        self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
         self._key0 = default_key(0)
         self._color_table = _color_table(config)
         if self.shard and self._color_table is not None:
             self._color_table = jax.device_put(self._color_table, jax.sharding.NamedSharding(
                 _mesh_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
-        self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0, "warm_up_s": 0.0}
-        self._warm = False
+        self.stats = {"calls": 0, "lane_frames": 0, "lane_slots": 0, "shrinks": 0, "device_s": 0.0, "wait_s": 0.0,
+                      "pack_s": 0.0, "warm_up_s": 0.0}
+        self._warm: set[int] = set()        # widths whose program this scheduler has called
+        self._set_width(self.batch_size)
+
+    def _tail_widths(self, tail) -> tuple[int, ...]:
+        devices = len(jax.local_devices()) if self.shard else 1
+        if tail == "auto":
+            return tail_widths(self.batch_size, devices)
+        widths = tuple(sorted({int(w) for w in (tail or ())}, reverse=True))
+        bad = [w for w in widths if not 1 <= w < self.batch_size or w % devices]
+        if bad:
+            raise ValueError(f"tail widths {bad}: each must be in [1, batch_size={self.batch_size}) and a "
+                             f"multiple of the {devices} device(s)")
+        return widths
+
+    def _set_width(self, width: int, rows=None) -> None:
+        """Run `width` lanes from now on: their program, and a state and numbers of that many lanes,
+        either fresh (rows=None: every lane free) or gathered from the current lanes' rows (int[width])."""
+        self.width = int(width)
+        self._advance = advance_fn(self._static, self.geometry, self.canvas_hw, self.width, self.shard)
+        # placed as the program's outputs will be, so the second call sees the same input types as the
+        # first (a host array there and sharded arrays later would trace the program twice)
+        self._lanes = _mesh_sharding(self.width) if self.shard else None
+        if rows is None:
+            state = empty_state(self._static, self.geometry, self.canvas_hw, self.width)
+            # every lane's numbers, host rows (a lane's row is set when it starts a job) and their device copy
+            self._lane_params = lane_params([_default_params() if self._job_params is None else self._job_params]
+                                            * self.width)
+        else:
+            state = jax.tree.map(lambda leaf: leaf[rows], self._state)      # gathered where the lanes live
+            self._lane_params = jax.tree.map(lambda leaf: leaf[rows], self._lane_params)
+        self._state = jax.device_put(state, self._lanes)
+        self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
 
     @property
     def state(self) -> _tracker.TrackerState:
@@ -156,25 +199,45 @@ class LaneScheduler:
 
     @property
     def num_traces(self) -> int:
-        """Compilations of this scheduler's program so far (shared with every scheduler of the same statics)."""
-        return num_traces(self._static, self.geometry, self.canvas_hw, self.batch_size, self.shard)
+        """Compilations of this scheduler's programs so far: the B-lane one and each tail width it has
+        called (shared with every scheduler of the same statics)."""
+        return sum(num_traces(self._static, self.geometry, self.canvas_hw, w, self.shard)
+                   for w in {self.batch_size} | self._warm)
 
-    def warm_up(self) -> float:
-        """Compile the program (when not compiled yet) with one call in which no lane is active, so
-        that no frame's time includes the compilation. The state is unchanged. Returns the seconds
-        it took; `run` calls it first."""
-        if self._warm:
-            return 0.0
-        B, (H, W) = self.batch_size, self.canvas_hw
-        none = np.zeros(B, bool)
+    def warm_up(self, tail: bool = False) -> float:
+        """Compile the current width's program (when not compiled yet; with tail=True also every tail
+        width's) with calls in which no lane is active, so that no frame's time includes a compilation.
+        The lanes are unchanged. Returns the seconds it took; `run` calls it first."""
         t0 = time.perf_counter()
-        self._state, out = self._advance(self._state, np.zeros((B, H, W, 3), np.uint8), np.ones((B, 2), np.float32),
-                                         np.zeros((B, 4), np.float32), np.zeros((B, 2), np.uint32), none, none,
-                                         self._color_table, self._lane_params_dev)
+        self._warm_width()
+        if tail and self.width == self.batch_size:
+            for w in self.tail:
+                advance = advance_fn(self._static, self.geometry, self.canvas_hw, w, self.shard)
+                if w not in self._warm:
+                    lanes = _mesh_sharding(w) if self.shard else None
+                    state = jax.device_put(empty_state(self._static, self.geometry, self.canvas_hw, w), lanes)
+                    params = jax.device_put(jax.tree.map(lambda leaf: leaf[:w], self._lane_params), lanes)
+                    self._empty_call(advance, state, params, w)
+                    self._warm.add(w)
+        return time.perf_counter() - t0
+
+    def _warm_width(self) -> None:
+        if self.width in self._warm:
+            return
+        t0 = time.perf_counter()
+        self._state = self._empty_call(self._advance, self._state, self._lane_params_dev, self.width)
+        self._warm.add(self.width)
+        self.stats["warm_up_s"] += time.perf_counter() - t0
+
+    def _empty_call(self, advance, state, params, width: int):
+        """One call of `advance` in which no lane is active (compiles it when new); returns the state, unchanged."""
+        H, W = self.canvas_hw
+        none = np.zeros(width, bool)
+        state, out = advance(state, np.zeros((width, H, W, 3), np.uint8), np.ones((width, 2), np.float32),
+                             np.zeros((width, 4), np.float32), np.zeros((width, 2), np.uint32), none, none,
+                             self._color_table, params)
         jax.block_until_ready(out.box_xywh)
-        self._warm = True
-        self.stats["warm_up_s"] = time.perf_counter() - t0
-        return self.stats["warm_up_s"]
+        return state
 
     def _set_lane_params(self, b: int, params: TrackerParams) -> bool:
         """Lane b's numbers become `params` (host values, checked by `_start`); True when its row changed."""
@@ -232,12 +295,14 @@ class LaneScheduler:
         when a lane is free and the queue is empty (workers sharing one job queue then take no more
         than they can start: run.procs). A job whose frames or box are bad ends with `error` set
         and the others go on. on_step(num_active) is called after every call (progress bars)."""
+        if self.width != self.batch_size:     # an earlier run ended in its tail: every lane is free again
+            self._set_width(self.batch_size)
         self.warm_up()
         queue = _JobQueue(jobs, lookahead)
-        lanes: list[_Lane | None] = [None] * self.batch_size
+        lanes: list[_Lane | None] = [None] * self.width
         while True:
             queue.top_up()
-            inputs = _Inputs.empty(self.batch_size, self.canvas_hw)
+            inputs = _Inputs.empty(self.width, self.canvas_hw)
             # jobs that failed while the lanes filled come out first: their results need no call
             yield from self._fill_lanes(lanes, inputs, queue)
             active = np.array([lane is not None for lane in lanes])
@@ -248,6 +313,24 @@ class LaneScheduler:
             if on_step is not None:
                 on_step(num_active)
             yield from self._record(lanes, inputs.reset, out_boxes, share)
+            if queue.exhausted:
+                lanes = self._shrink(lanes)
+
+    def _shrink(self, lanes: list[_Lane | None]) -> list[_Lane | None]:
+        """With no job left to start: move the busy lanes to the smallest tail width that holds them
+        (when it is smaller than now). Returns the new lane list (busy lanes first, in their order)."""
+        busy = [b for b, lane in enumerate(lanes) if lane is not None]
+        fits = [w for w in self.tail if len(busy) <= w < self.width]
+        if not busy or not fits:
+            return lanes
+        width = min(fits)
+        # the free slots of the new width copy a busy lane's rows: any valid state does for a lane that
+        # never steps
+        rows = np.asarray(busy + [busy[0]] * (width - len(busy)), np.int32)
+        self._set_width(width, rows)
+        self._warm_width()
+        self.stats["shrinks"] += 1
+        return [lanes[b] for b in busy] + [None] * (width - len(busy))
 
     def _fill_lanes(self, lanes: list[_Lane | None], inputs: _Inputs, queue: _JobQueue) -> list[LaneResult]:
         """Prepare one call: each busy lane's next frame goes into `inputs`; a lane that is free, or
@@ -255,7 +338,7 @@ class LaneScheduler:
         entries, None = free) is updated in place. Returns the LaneResults of the jobs that failed
         (bad frame, refused job, bad frame 0), yielded before the call; their sources are closed."""
         failed: list[LaneResult] = []
-        for b in range(self.batch_size):
+        for b in range(self.width):
             if lanes[b] is not None:
                 lanes[b] = self._continue_lane(b, lanes[b], inputs, failed)
             while lanes[b] is None:
@@ -313,6 +396,7 @@ class LaneScheduler:
         self.stats["device_s"] += elapsed
         self.stats["calls"] += 1
         self.stats["lane_frames"] += num_active
+        self.stats["lane_slots"] += self.width
         return out_boxes, elapsed / num_active
 
     @staticmethod
@@ -365,11 +449,18 @@ class _JobQueue:
         self._source = iter(jobs)
         self._queue: collections.deque = collections.deque()
         self.ahead = lookahead + 1 if lookahead > 0 else 0
+        self._source_done = False
+
+    @property
+    def exhausted(self) -> bool:
+        """No job waits and the source has said it has no more."""
+        return self._source_done and not self._queue
 
     def _pull(self, target: int) -> None:
-        while len(self._queue) < target:
+        while len(self._queue) < target and not self._source_done:
             job = next(self._source, None)
             if job is None:
+                self._source_done = True
                 return
             self._queue.append(job)
 
@@ -472,16 +563,17 @@ class GeometryScheduler:
     geometry's program; with B > 1 the jobs are grouped by geometry first (all jobs are pulled), so the
     lanes of one call share a program. `stats` sums the schedulers' stats; `num_programs` counts them."""
 
-    def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False):
+    def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False, tail="auto"):
         self.config, self.batch_size, self.canvas_hw, self.shard = config, int(batch_size), canvas_hw, shard
+        self.tail = tail
         self._schedulers: dict[Geometry, LaneScheduler] = {}
         if config.geometry == "fixed":
             self._scheduler(fixed_geometry(config))
 
     def _scheduler(self, geometry: Geometry) -> LaneScheduler:
         if geometry not in self._schedulers:
-            self._schedulers[geometry] = LaneScheduler(self.config, batch_size=self.batch_size,
-                                                       canvas_hw=self.canvas_hw, geometry=geometry, shard=self.shard)
+            self._schedulers[geometry] = LaneScheduler(self.config, batch_size=self.batch_size, canvas_hw=self.canvas_hw,
+                                                       geometry=geometry, shard=self.shard, tail=self.tail)
         return self._schedulers[geometry]
 
     @property
@@ -502,16 +594,17 @@ class GeometryScheduler:
                 total[k] = total.get(k, 0) + v
         return total
 
-    def warm_up(self, boxes_and_sizes=()) -> float:
+    def warm_up(self, boxes_and_sizes=(), tail: bool = False) -> float:
         """Compile before the first job: the single program of "fixed", and the program of every geometry
         that the given (init_box_xywh, frame_hw) pairs need (a bad box is skipped: its job fails later with
-        the message). Programs not compiled here compile when their first job arrives, outside every
-        frame's time but inside the run's wall time. Returns the seconds it took."""
+        the message); tail=True: each one's tail widths too (`LaneScheduler.warm_up`). Programs not
+        compiled here compile when their first job (or tail) arrives, outside every frame's time but
+        inside the run's wall time. Returns the seconds it took."""
         for box, hw in boxes_and_sizes:
             geometry, error = self._geometry_of(Job("warm-up", iter(()), hw, box, 1))
             if error is None:
                 self._scheduler(geometry)
-        return sum(sch.warm_up() for sch in self._schedulers.values())
+        return sum(sch.warm_up(tail) for sch in self._schedulers.values())
 
     def _geometry_of(self, job: Job):
         try:

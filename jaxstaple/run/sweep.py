@@ -20,7 +20,8 @@
 - Every setting x sequence is one job of the lane scheduler (`batch.GeometryScheduler`), carrying its
   setting's `TrackerParams` (`batch.Job.params`). All settings share the preset's static config, so
   the whole grid runs in ONE compiled program per geometry (one per aspect bucket met with the
-  default geometry), whatever the number of settings; `summary["traces"]` counts the traces.
+  default geometry), whatever the number of settings, plus the smaller programs its tail shrinks to
+  (`batch.tail_widths`); `summary["traces"]` counts the traces.
 - Results: OUT/<tracker>@<field>=<value>+<field>=<value>/<seq>.txt (e.g.
   `ours@lambda_apce=0.2+lambda_f=0.3/bag.txt`) and times/<seq>_time.txt, written by
   `scoring.results.write_result` exactly as `jaxstaple eval` writes OUT/<tracker>/ (the same box files as an
@@ -420,7 +421,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
         dataset is loaded, before any work (the CLI prints it on stderr).
     Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
     this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
-    geometry met), traces (how many times they were traced: equal to programs), stats (the scheduler's),
+    geometry met), traces (how many times they were traced: once per program and tail width), stats (the scheduler's),
     decoders (frame readers opened), failed (one line each), report / report_error. With procs > 1:
     programs and traces are those of each worker (the most of any; every worker compiles the same
     ones), stats are summed and carry procs, cores, decode_threads, warm_up_s, run_s and `workers`

@@ -39,7 +39,7 @@ __all__ = ["RunJob", "Jobs", "Task", "DEFAULT_DECODE_THREADS", "usable_cores", "
 # decode threads per worker process or actor (measured on the 2-core machine: docs/batch.md)
 DEFAULT_DECODE_THREADS = 1
 # the scheduler stats an engine with several processes sums over them
-SUMMED = ("calls", "lane_frames", "device_s", "wait_s", "pack_s")
+SUMMED = ("calls", "lane_frames", "lane_slots", "shrinks", "device_s", "wait_s", "pack_s")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,7 +123,8 @@ def cache_settings():
 
 def compile_lanes(task: Task):
     """(scheduler, seconds): a GeometryScheduler for `task` (B lanes on its canvas, the task's
-    compilation cache set first) with the program of every geometry of `task.warm` compiled."""
+    compilation cache set first) with the program of every geometry of `task.warm` compiled, and the
+    smaller programs of each one's tail (`batch.tail_widths`), so no compile falls inside the run."""
     if task.cache is not None:
         import jax
         jax.config.update("jax_compilation_cache_dir", task.cache[0])
@@ -131,7 +132,7 @@ def compile_lanes(task: Task):
     from ..batch.scheduler import GeometryScheduler
     scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
                                   shard=task.shard)
-    return scheduler, scheduler.warm_up(task.warm)
+    return scheduler, scheduler.warm_up(task.warm, tail=True)
 
 
 def frames_on(pool: concurrent.futures.Executor, task: Task) -> Callable:
@@ -171,7 +172,7 @@ def lane_stats(scheduler) -> dict:
 
 def summed_stats(each: Iterable[dict | None]) -> dict:
     """The SUMMED scheduler stats over several processes' stats (None: a process that sent none)."""
-    stats: dict = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0}
+    stats: dict = {key: 0.0 if key.endswith("_s") else 0 for key in SUMMED}
     for one in each:
         for key in SUMMED:
             stats[key] += (one or {}).get(key, 0)

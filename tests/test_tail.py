@@ -1,0 +1,100 @@
+"""The tail of a batched run (issue 22 item 2): when no job is left to start, the busy lanes move to a
+smaller compiled batch, so the last sequences do not pay for idle lanes; boxes stay those of tracking
+each sequence alone."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import jaxstaple as js
+from jaxstaple import batch
+from jaxstaple.io.synthetic import make_sequence
+
+B = 4
+CANVAS = (72, 96)
+# lengths 10, 4, 3, 3, 2: after the first call four lanes are busy and one job waits; the short jobs end
+# early, so the long one runs its last frames alone (its tail)
+CASES = [(10, (72, 96), (16, 14), 0), (4, (64, 80), (14, 18), 1), (3, (72, 96), (18, 16), 2),
+         (3, (72, 96), (12, 12), 3), (2, (64, 80), (14, 14), 4)]
+# vmap may reorder float32 reductions between programs of different widths (tests/test_batch.py):
+# boxes may differ in their last bits; 1e-3 px is far above that, far below one response cell (4 px)
+BOX_ATOL = 1e-3
+
+
+def small_config():
+    # n_bins=12: programs no other module compiles, so the trace counts below do not depend on test order
+    return dataclasses.replace(js.configs.staple(), fixed_area=48.0**2, n_bins=12, geometry="fixed")
+
+
+def jobs(seqs):
+    return [batch.Job(str(i), iter(s.frames), s.frames.shape[1:3], s.boxes_xywh[0], len(s.frames), payload=i)
+            for i, s in enumerate(seqs)]
+
+
+@pytest.fixture(scope="module")
+def seqs():
+    return [make_sequence(t, hw, target, seed=seed) for t, hw, target, seed in CASES]
+
+
+@pytest.fixture(scope="module")
+def runs(seqs):
+    """The same jobs with tail shrinking (the default) and without; {tail: (scheduler, results)}."""
+    out = {}
+    for tail in ("auto", ()):
+        sched = batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, tail=tail)
+        out[tail] = sched, {r.job.payload: r for r in sched.run(jobs(seqs))}
+    return out
+
+
+def test_tail_widths():
+    assert batch.tail_widths(16) == (8, 4, 2, 1)
+    assert batch.tail_widths(12) == (6, 3, 1)
+    assert batch.tail_widths(4) == (2, 1)
+    assert batch.tail_widths(2) == ()                 # one idle lane is not worth a compile
+    assert batch.tail_widths(16, num_devices=2) == (8, 4, 2)   # a sharded width splits over the devices
+
+
+def test_tail_moves_lanes_and_keeps_boxes(runs, seqs):
+    shrunk, plain = runs["auto"], runs[()]
+    assert shrunk[0].stats["shrinks"] >= 1 and plain[0].stats["shrinks"] == 0
+    for i in range(len(seqs)):
+        assert shrunk[1][i].error is None and plain[1][i].error is None
+        np.testing.assert_allclose(shrunk[1][i].boxes_xywh, plain[1][i].boxes_xywh, atol=BOX_ATOL)
+    # same frames tracked, fewer idle slots: the long sequence's last frames ran on a 1-lane program
+    frames = sum(len(s.frames) for s in seqs)
+    assert shrunk[0].stats["lane_frames"] == plain[0].stats["lane_frames"] == frames
+    assert plain[0].stats["lane_slots"] == B * plain[0].stats["calls"]
+    assert shrunk[0].stats["lane_slots"] < plain[0].stats["lane_slots"]
+    assert shrunk[0].width == 1
+
+
+def test_tail_boxes_equal_tracking_alone(runs, seqs):
+    tracker = js.make_tracker(small_config())
+    for i, seq in enumerate(seqs):
+        state = tracker.init(seq.frames[0], seq.boxes_xywh[0])
+        alone = [seq.boxes_xywh[0]]
+        for frame in seq.frames[1:]:
+            state, out = tracker.step(state, frame)
+            alone.append(np.asarray(out.box_xywh))
+        np.testing.assert_allclose(runs["auto"][1][i].boxes_xywh, alone, atol=BOX_ATOL)
+
+
+def test_each_width_compiles_once_and_a_second_run_starts_full(runs, seqs):
+    sched, first = runs["auto"]
+    # B = 4 and the tail widths 2 and 1, once each (lengths 10, 4, 3, 3, 2: 4 busy, then 2, then 1)
+    assert sched.num_traces == 3 and sched.stats["shrinks"] == 2
+    again = {r.job.payload: r for r in sched.run(jobs(seqs))}
+    assert sched.num_traces == 3 and sched.stats["shrinks"] == 4
+    for i in first:
+        np.testing.assert_array_equal(again[i].boxes_xywh, first[i].boxes_xywh)
+
+
+def test_bad_tail_widths_are_refused():
+    with pytest.raises(ValueError, match=r"tail widths \[4\]"):
+        batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, tail=(4,))
+    with pytest.raises(ValueError, match=r"tail widths \[0\]"):
+        batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, tail=(2, 0))
+    with pytest.raises(ValueError, match=r"tail widths \[0\]"):
+        batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, tail=(0,))
