@@ -61,7 +61,22 @@ from .program import (
     num_traces,
 )
 
-__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch"]
+__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch", "tail_widths"]
+
+
+def tail_widths(batch_size: int, num_devices: int = 1) -> tuple[int, ...]:
+    """The smaller lane counts a run of `batch_size` lanes shrinks to in its tail ("auto"): B / 2, B / 4,
+    ... down to 1 (multiples of num_devices only, for a sharded run), for B >= 4. B = 16 -> (8, 4, 2, 1);
+    B = 2 -> () (one idle lane is not worth a compile). Halving keeps every call at least half busy
+    until the last lane; each width is one more compile (once per process)."""
+    if batch_size < 4:
+        return ()
+    widths, w = [], int(batch_size) // 2
+    while w >= 1:
+        if w % num_devices == 0:
+            widths.append(w)
+        w //= 2
+    return tuple(widths)
 
 
 @dataclasses.dataclass
@@ -117,17 +132,23 @@ class LaneScheduler:
     geometry: default `fixed_geometry(config)`; shard: split B over all local devices;
     crop_hw: None or "full" (default): every lane carries its whole frame padded into the canvas;
     "auto" or (h, w): lanes carry crops of their frames around what the step reads (`_Crops`, docs/batch.md;
-    "auto" sizes them from the first jobs' boxes), same boxes.
-    `stats` accumulates: calls, lane_frames (frames tracked), device_s (time in `advance`, boxes
-    back on the host), wait_s (time waiting for frames), pack_s (padding frames into the canvas, or
-    cutting crops), warm_up_s (the empty calls that compile: the first, and a crop program's fallback's),
-    pixel_bytes (bytes of frame pixels handed to `advance`) over lane_slots (B per call), fallback_calls /
-    fallback_lanes (crop calls run on a larger program because some lane's reads did not fit crop_hw),
-    crop_programs (crop sizes compiled).
+    "auto" sizes them from the first jobs' boxes), same boxes;
+    tail: "auto" (`tail_widths`), a tuple of smaller lane counts, or () / None: when no job is left to
+    start and the busy lanes fit a smaller count, they move (state, numbers and crop regions, gathered
+    on the device) to that many lanes' program, so the tail of a run does not pay for idle lanes. The
+    current count is `width` (B again when a run starts). Each width compiles once (in its first tail,
+    timed as warm-up; `warm_up(tail=True)` compiles them up front).
+    `stats` accumulates: calls, lane_frames (frames tracked), lane_slots (the lanes of every call, busy
+    or idle: 1 - lane_frames / lane_slots is the idle fraction), shrinks (moves to fewer lanes), device_s
+    (time in `advance`, boxes back on the host), wait_s (time waiting for frames), pack_s (padding
+    frames into the canvas, or cutting crops), warm_up_s (the empty calls that compile: the first, a
+    tail width's, a crop program's fallback's), pixel_bytes (bytes of frame pixels handed to
+    `advance`), fallback_calls / fallback_lanes (crop calls run on a larger program because some lane's
+    reads did not fit crop_hw), crop_programs (crop sizes compiled).
     """
 
     def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, geometry: Geometry | None = None,
-                 shard: bool = False, crop_hw=None):
+                 shard: bool = False, crop_hw=None, tail="auto"):
         if config.geometry != "fixed" and geometry is None:
             raise ValueError(f'a LaneScheduler runs one geometry: pass geometry= for geometry='
                              f'"{config.geometry}", or use GeometryScheduler (one program per geometry)')
@@ -138,28 +159,52 @@ class LaneScheduler:
         self.batch_size = int(batch_size)
         self.canvas_hw = (int(canvas_hw[0]), int(canvas_hw[1]))
         self.shard = bool(shard)
+        self.tail = self._tail_widths(tail)
         self._static = _static(config)
-        self._advance = advance_fn(self._static, self.geometry, self.canvas_hw, self.batch_size, self.shard)
-        state = empty_state(self._static, self.geometry, self.canvas_hw, self.batch_size)
-        # placed as the program's outputs will be, so the second call sees the same input types as the
-        # first (a host array there and sharded arrays later would trace the program twice)
-        self._lanes = _mesh_sharding(self.batch_size) if self.shard else None
-        self._state = jax.device_put(state, self._lanes)
         self._job_params = config.params() if isinstance(config, StapleConfig) else None
-        # every lane's numbers, host rows (a lane's row is set when it starts a job) and their device copy
-        self._lane_params = lane_params([_default_params() if self._job_params is None else self._job_params]
-                                        * self.batch_size)
-        self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
         self._key0 = default_key(0)
         self._color_table = _color_table(config)
         if self.shard and self._color_table is not None:
             self._color_table = jax.device_put(self._color_table, jax.sharding.NamedSharding(
                 _mesh_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
         self.stats = {"calls": 0, "lane_frames": 0, "device_s": 0.0, "wait_s": 0.0, "pack_s": 0.0, "warm_up_s": 0.0,
-                      "pixel_bytes": 0, "lane_slots": 0, "fallback_calls": 0, "fallback_lanes": 0,
+                      "pixel_bytes": 0, "lane_slots": 0, "shrinks": 0, "fallback_calls": 0, "fallback_lanes": 0,
                       "crop_programs": 0}
-        self._warm = False
+        self._warm: set[int] = set()        # widths whose whole-canvas program this scheduler has called
         self._crops = _Crops(self, crop_hw) if crop_hw not in (None, "full") else None
+        self._set_width(self.batch_size)
+
+    def _tail_widths(self, tail) -> tuple[int, ...]:
+        devices = len(jax.local_devices()) if self.shard else 1
+        if tail == "auto":
+            return tail_widths(self.batch_size, devices)
+        widths = tuple(sorted({int(w) for w in (tail or ())}, reverse=True))
+        bad = [w for w in widths if not 1 <= w < self.batch_size or w % devices]
+        if bad:
+            raise ValueError(f"tail widths {bad}: each must be in [1, batch_size={self.batch_size}) and a "
+                             f"multiple of the {devices} device(s)")
+        return widths
+
+    def _set_width(self, width: int, rows=None) -> None:
+        """Run `width` lanes from now on: their program, and a state and numbers of that many lanes,
+        either fresh (rows=None: every lane free) or gathered from the current lanes' rows (int[width])."""
+        self.width = int(width)
+        self._advance = advance_fn(self._static, self.geometry, self.canvas_hw, self.width, self.shard)
+        # placed as the program's outputs will be, so the second call sees the same input types as the
+        # first (a host array there and sharded arrays later would trace the program twice)
+        self._lanes = _mesh_sharding(self.width) if self.shard else None
+        if rows is None:
+            state = empty_state(self._static, self.geometry, self.canvas_hw, self.width)
+            # every lane's numbers, host rows (a lane's row is set when it starts a job) and their device copy
+            self._lane_params = lane_params([_default_params() if self._job_params is None else self._job_params]
+                                            * self.width)
+        else:
+            state = jax.tree.map(lambda leaf: leaf[rows], self._state)      # gathered where the lanes live
+            self._lane_params = jax.tree.map(lambda leaf: leaf[rows], self._lane_params)
+        self._state = jax.device_put(state, self._lanes)
+        self._lane_params_dev = jax.device_put(self._lane_params, self._lanes)
+        if self._crops is not None:
+            self._crops.set_width(self.width, rows)
 
     @property
     def state(self) -> _tracker.TrackerState:
@@ -168,11 +213,13 @@ class LaneScheduler:
 
     @property
     def num_traces(self) -> int:
-        """Compilations of this scheduler's program(s) so far (shared with every scheduler of the same
-        statics; with crops: the crop program's and the fallback's)."""
+        """Compilations of this scheduler's program(s) so far: the B-lane one and each tail width it has
+        called (shared with every scheduler of the same statics; with crops: the crop programs' and the
+        fallbacks')."""
         if self._crops is not None:
             return self._crops.num_traces()
-        return num_traces(self._static, self.geometry, self.canvas_hw, self.batch_size, self.shard)
+        return sum(num_traces(self._static, self.geometry, self.canvas_hw, w, self.shard)
+                   for w in {self.batch_size} | self._warm)
 
     @property
     def crop_hw(self) -> tuple[int, int] | None:
@@ -187,24 +234,47 @@ class LaneScheduler:
         self._crops.choose(boxes_and_sizes)
         return self._crops.crop_hw
 
-    def warm_up(self) -> float:
-        """Compile the program (when not compiled yet) with one call in which no lane is active, so
-        that no frame's time includes the compilation. The state is unchanged. Returns the seconds
-        it took; `run` calls it first."""
+    def warm_up(self, tail: bool = False) -> float:
+        """Compile the current width's program (when not compiled yet; with tail=True also every tail
+        width's) with calls in which no lane is active, so that no frame's time includes a compilation.
+        The lanes are unchanged. Returns the seconds it took; `run` calls it first. With crops the
+        programs compile for the crop size once it is chosen (tail widths: at their first tail)."""
         if self._crops is not None:
             return self._crops.warm_up()
-        if self._warm:
-            return 0.0
-        B, (H, W) = self.batch_size, self.canvas_hw
-        none = np.zeros(B, bool)
         t0 = time.perf_counter()
-        self._state, out = self._advance(self._state, np.zeros((B, H, W, 3), np.uint8), np.ones((B, 2), np.float32),
-                                         np.zeros((B, 4), np.float32), np.zeros((B, 2), np.uint32), none, none,
-                                         self._color_table, self._lane_params_dev)
+        self._warm_width()
+        if tail and self.width == self.batch_size:
+            for w in self.tail:
+                if w not in self._warm:
+                    advance = advance_fn(self._static, self.geometry, self.canvas_hw, w, self.shard)
+                    lanes = _mesh_sharding(w) if self.shard else None
+                    state = jax.device_put(empty_state(self._static, self.geometry, self.canvas_hw, w), lanes)
+                    params = jax.device_put(jax.tree.map(lambda leaf: leaf[:w], self._lane_params), lanes)
+                    self._empty_call(advance, state, params, w)
+                    self._warm.add(w)
+        return time.perf_counter() - t0
+
+    def _warm_width(self) -> None:
+        """Compile (when new) the current width's whole-canvas program; timed as warm-up."""
+        if self._crops is not None:
+            self._crops.warm_up()
+            return
+        if self.width in self._warm:
+            return
+        t0 = time.perf_counter()
+        self._state = self._empty_call(self._advance, self._state, self._lane_params_dev, self.width)
+        self._warm.add(self.width)
+        self.stats["warm_up_s"] += time.perf_counter() - t0
+
+    def _empty_call(self, advance, state, params, width: int):
+        """One call of `advance` in which no lane is active (compiles it when new); returns the state, unchanged."""
+        H, W = self.canvas_hw
+        none = np.zeros(width, bool)
+        state, out = advance(state, np.zeros((width, H, W, 3), np.uint8), np.ones((width, 2), np.float32),
+                             np.zeros((width, 4), np.float32), np.zeros((width, 2), np.uint32), none, none,
+                             self._color_table, params)
         jax.block_until_ready(out.box_xywh)
-        self._warm = True
-        self.stats["warm_up_s"] = time.perf_counter() - t0
-        return self.stats["warm_up_s"]
+        return state
 
     def _set_lane_params(self, b: int, params: TrackerParams) -> bool:
         """Lane b's numbers become `params` (host values, checked by `_start`); True when its row changed."""
@@ -262,14 +332,16 @@ class LaneScheduler:
         when a lane is free and the queue is empty (workers sharing one job queue then take no more
         than they can start: run.procs). A job whose frames or box are bad ends with `error` set
         and the others go on. on_step(num_active) is called after every call (progress bars)."""
+        if self.width != self.batch_size:     # an earlier run ended in its tail: every lane is free again
+            self._set_width(self.batch_size)
         if self._crops is not None and isinstance(jobs, (list, tuple)):
             self._crops.choose((job.init_box_xywh, job.frame_hw) for job in jobs)
         self.warm_up()
         queue = _JobQueue(jobs, lookahead)
-        lanes: list[_Lane | None] = [None] * self.batch_size
+        lanes: list[_Lane | None] = [None] * self.width
         while True:
             queue.top_up()
-            inputs = _Inputs.empty(self.batch_size, self.canvas_hw, crops=self._crops is not None)
+            inputs = _Inputs.empty(self.width, self.canvas_hw, crops=self._crops is not None)
             # jobs that failed while the lanes filled come out first: their results need no call
             yield from self._fill_lanes(lanes, inputs, queue)
             active = np.array([lane is not None for lane in lanes])
@@ -280,6 +352,24 @@ class LaneScheduler:
             if on_step is not None:
                 on_step(num_active)
             yield from self._record(lanes, inputs.reset, out_boxes, share)
+            if queue.exhausted:
+                lanes = self._shrink(lanes)
+
+    def _shrink(self, lanes: list[_Lane | None]) -> list[_Lane | None]:
+        """With no job left to start: move the busy lanes to the smallest tail width that holds them
+        (when it is smaller than now). Returns the new lane list (busy lanes first, in their order)."""
+        busy = [b for b, lane in enumerate(lanes) if lane is not None]
+        fits = [w for w in self.tail if len(busy) <= w < self.width]
+        if not busy or not fits:
+            return lanes
+        width = min(fits)
+        # the free slots of the new width copy a busy lane's rows: any valid state does for a lane that
+        # never steps
+        rows = np.asarray(busy + [busy[0]] * (width - len(busy)), np.int32)
+        self._set_width(width, rows)
+        self._warm_width()
+        self.stats["shrinks"] += 1
+        return [lanes[b] for b in busy] + [None] * (width - len(busy))
 
     def _fill_lanes(self, lanes: list[_Lane | None], inputs: _Inputs, queue: _JobQueue) -> list[LaneResult]:
         """Prepare one call: each busy lane's next frame goes into `inputs`; a lane that is free, or
@@ -287,7 +377,7 @@ class LaneScheduler:
         entries, None = free) is updated in place. Returns the LaneResults of the jobs that failed
         (bad frame, refused job, bad frame 0), yielded before the call; their sources are closed."""
         failed: list[LaneResult] = []
-        for b in range(self.batch_size):
+        for b in range(self.width):
             if lanes[b] is not None:
                 lanes[b] = self._continue_lane(b, lanes[b], inputs, failed)
             while lanes[b] is None:
@@ -346,7 +436,7 @@ class LaneScheduler:
         out_boxes = np.asarray(out.box_xywh)      # blocks until the call is done
         elapsed = time.perf_counter() - t0
         self.stats["pixel_bytes"] += inputs.frames.nbytes
-        self.stats["lane_slots"] += self.batch_size
+        self.stats["lane_slots"] += self.width
         self.stats["device_s"] += elapsed
         self.stats["calls"] += 1
         self.stats["lane_frames"] += num_active
@@ -434,7 +524,8 @@ class _Crops:
                 raise ValueError(f"crop_hw must be positive, got {crop_hw!r}")
         self.crop_hw = None if self.auto else self._fit((h, w))
         self.regions = np.zeros((sched.batch_size, 2, 2), np.int32)
-        self._programs: dict = {}
+        self.width = sched.batch_size
+        self._programs: dict = {}          # (width, crop_hw) -> program
         self._warm: set = set()
         static, geometry = sched._static, sched.geometry
         self._init_region = jax.jit(lambda box, hw, p: _crops.init_read_region(static, geometry, box, hw, p))
@@ -444,15 +535,21 @@ class _Crops:
         """A crop no larger than the canvas on either axis."""
         return min(int(hw[0]), self.sched.canvas_hw[0]), min(int(hw[1]), self.sched.canvas_hw[1])
 
+    def set_width(self, width: int, rows=None) -> None:
+        """The lanes' count changed (`LaneScheduler._set_width`): their regions are gathered (rows) or reset."""
+        self.width = int(width)
+        self.regions = np.zeros((self.width, 2, 2), np.int32) if rows is None else self.regions[rows]
+
     def _program(self, crop_hw):
         s = self.sched
-        if crop_hw not in self._programs:
-            self._programs[crop_hw] = advance_fn(s._static, s.geometry, s.canvas_hw, s.batch_size, s.shard, crop_hw)
-        return self._programs[crop_hw]
+        key = (self.width, crop_hw)
+        if key not in self._programs:
+            self._programs[key] = advance_fn(s._static, s.geometry, s.canvas_hw, self.width, s.shard, crop_hw)
+        return self._programs[key]
 
     def num_traces(self) -> int:
         s = self.sched
-        return sum(num_traces(s._static, s.geometry, s.canvas_hw, s.batch_size, s.shard, hw) for hw in self._programs)
+        return sum(num_traces(s._static, s.geometry, s.canvas_hw, w, s.shard, hw) for w, hw in self._programs)
 
     def _lane_row(self, b: int):
         return jax.tree.map(lambda rows: rows[b], self.sched._lane_params)
@@ -498,17 +595,17 @@ class _Crops:
 
     def _warm_program(self, crop_hw) -> float:
         """Compile (if new) the program for crop_hw with a call in which no lane is active; the state is kept."""
-        if crop_hw in self._warm:
+        if (self.width, crop_hw) in self._warm:
             return 0.0
         s = self.sched
-        B, none = s.batch_size, np.zeros(s.batch_size, bool)
+        B, none = self.width, np.zeros(self.width, bool)
         t0 = time.perf_counter()
         s._state, out, _ = self._program(crop_hw)(
             s._state, np.zeros((B,) + crop_hw + (3,), np.uint8), np.zeros((B, 2), np.int32),
             np.ones((B, 2), np.float32), np.zeros((B, 4), np.float32), np.zeros((B, 2), np.uint32), none, none,
             s._color_table, s._lane_params_dev)
         jax.block_until_ready(out.box_xywh)
-        self._warm.add(crop_hw)
+        self._warm.add((self.width, crop_hw))
         elapsed = time.perf_counter() - t0
         s.stats["warm_up_s"] += elapsed
         s.stats["crop_programs"] += 1
@@ -534,7 +631,7 @@ class _Crops:
         region centred, the origin clipped so the crop stays inside the frame (a region no larger than the
         crop then always fits; zeros beyond a frame smaller than the crop). crop_hw = canvas_hw gives the
         whole frames at origin 0."""
-        B, (ch, cw) = self.sched.batch_size, crop_hw
+        B, (ch, cw) = self.width, crop_hw
         crops = np.zeros((B, ch, cw, 3), np.uint8)
         origins = np.zeros((B, 2), np.int32)
         crop = np.asarray(crop_hw)
@@ -588,7 +685,7 @@ class _Crops:
         s.stats["calls"] += 1
         s.stats["lane_frames"] += num_active
         s.stats["pixel_bytes"] += crops.nbytes
-        s.stats["lane_slots"] += s.batch_size
+        s.stats["lane_slots"] += self.width
         return out_boxes, elapsed / num_active
 
 
@@ -601,11 +698,18 @@ class _JobQueue:
         self._source = iter(jobs)
         self._queue: collections.deque = collections.deque()
         self.ahead = lookahead + 1 if lookahead > 0 else 0
+        self._source_done = False
+
+    @property
+    def exhausted(self) -> bool:
+        """No job waits and the source has said it has no more."""
+        return self._source_done and not self._queue
 
     def _pull(self, target: int) -> None:
-        while len(self._queue) < target:
+        while len(self._queue) < target and not self._source_done:
             job = next(self._source, None)
             if job is None:
+                self._source_done = True
                 return
             self._queue.append(job)
 
@@ -708,9 +812,10 @@ class GeometryScheduler:
     geometry's program; with B > 1 the jobs are grouped by geometry first (all jobs are pulled), so the
     lanes of one call share a program. `stats` sums the schedulers' stats; `num_programs` counts them."""
 
-    def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False, crop_hw=None):
+    def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False, crop_hw=None,
+                 tail="auto"):
         self.config, self.batch_size, self.canvas_hw, self.shard = config, int(batch_size), canvas_hw, shard
-        self.crop_hw = crop_hw
+        self.crop_hw, self.tail = crop_hw, tail
         self._schedulers: dict[Geometry, LaneScheduler] = {}
         if config.geometry == "fixed":
             self._scheduler(fixed_geometry(config))
@@ -719,7 +824,7 @@ class GeometryScheduler:
         if geometry not in self._schedulers:
             self._schedulers[geometry] = LaneScheduler(self.config, batch_size=self.batch_size,
                                                        canvas_hw=self.canvas_hw, geometry=geometry, shard=self.shard,
-                                                       crop_hw=self.crop_hw)
+                                                       crop_hw=self.crop_hw, tail=self.tail)
         return self._schedulers[geometry]
 
     @property
@@ -740,11 +845,12 @@ class GeometryScheduler:
                 total[k] = total.get(k, 0) + v
         return total
 
-    def warm_up(self, boxes_and_sizes=()) -> float:
+    def warm_up(self, boxes_and_sizes=(), tail: bool = False) -> float:
         """Compile before the first job: the single program of "fixed", and the program of every geometry
         that the given (init_box_xywh, frame_hw) pairs need (a bad box is skipped: its job fails later with
-        the message). Programs not compiled here compile when their first job arrives, outside every
-        frame's time but inside the run's wall time. Returns the seconds it took."""
+        the message); tail=True: each one's tail widths too (`LaneScheduler.warm_up`). Programs not
+        compiled here compile when their first job (or tail) arrives, outside every frame's time but
+        inside the run's wall time. Returns the seconds it took."""
         by_geometry: dict = {}
         for box, hw in boxes_and_sizes:
             geometry, error = self._geometry_of(Job("warm-up", iter(()), hw, box, 1))
@@ -752,7 +858,7 @@ class GeometryScheduler:
                 by_geometry.setdefault(geometry, []).append((box, hw))
         for geometry, pairs in by_geometry.items():     # crop_hw="auto": sized by that geometry's boxes
             self._scheduler(geometry).choose_crop(pairs)
-        return sum(sch.warm_up() for sch in self._schedulers.values())
+        return sum(sch.warm_up(tail) for sch in self._schedulers.values())
 
     def _geometry_of(self, job: Job):
         try:
