@@ -2,7 +2,7 @@
 
     python experiments/bench_batch.py [ROOT] [--batch-sizes 1,4,16,64] [--tracker staple]
                                       [--max-frames N] [--workers 4] [--procs 1,2] [--proc-workers N]
-                                      [--crop full,auto]
+                                      [--crop full,auto] [--tail auto,none]
 
 ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks the same frames
 (the first --max-frames of each sequence, all by default), in one run:
@@ -16,6 +16,9 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
                         (each batch row once per --crop mode: lanes carry whole canvas frames, "full",
                         or crops around what the step reads, "auto"; KiB/lane-step = frame pixels
                         handed to `advance` per lane slot, "fallbacks" = calls run on whole frames)
+                        and once per --tail mode: "auto", the tail shrinks to B/2 ... 1 lanes
+                        (`batch.tail_widths`), "none", B lanes to the end; "ms/slot" = compute
+                        seconds per lane slot (busy or idle), "idle" = the fraction of slots idle)
   procs P/e2e           P worker processes, each pinned to its own cores, each a lane scheduler with
                         B = 1 and its own decode pool (--proc-workers threads), pulling sequences
                         longest first from a shared queue and writing result files into a temporary
@@ -94,11 +97,15 @@ def sequential(tracker, seqs, frames=None):
     return time.perf_counter() - t_start, compute, decode
 
 
-def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8, crop="full", boxes=()):
+def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8, crop="full", boxes=(),
+            tail="auto"):
     """All sequences through the lane scheduler. crop: "full" (whole canvas frames) or "auto" (crops sized
-    from `boxes`, (init_box_xywh, frame_hw) pairs, else from these sequences' first boxes). Returns (wall_s, stats)."""
-    scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, crop_hw=crop)
+    from `boxes`, (init_box_xywh, frame_hw) pairs, else from these sequences' first boxes); tail: "auto"
+    (shrink in the tail) or "none". Returns (wall_s, stats)."""
+    scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, crop_hw=crop,
+                                    tail="auto" if tail == "auto" else ())
     scheduler.choose_crop(list(boxes) or [(s.init_box_xywh, sizes[s.name]) for s in seqs])
+    scheduler.warm_up(tail=True)          # the tail widths' programs too (with crops: at their first tail)
     order = sorted(range(len(seqs)), key=lambda i: -seqs[i].num_frames)   # longest first, as jaxstaple.run.evaluation does
     seqs = [seqs[i] for i in order]
     frames = None if frames is None else [frames[i] for i in order]
@@ -107,12 +114,15 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
     else:
         jobs = (batch.Job(s.name, FrameReader(pool, s.frame_paths, sizes[s.name], depth=depth), sizes[s.name],
                           s.init_box_xywh, s.num_frames) for s in seqs)
+    compiled = scheduler.stats["warm_up_s"]       # compiles before the clock
     t0 = time.perf_counter()
     for res in scheduler.run(jobs):
         if res.error:
             raise RuntimeError(f"{res.job.name}: {res.error}")
-    # a crop size met for the first time compiles during the run (outside every frame's time): not timed here
-    return time.perf_counter() - t0 - scheduler.stats["warm_up_s"], dict(scheduler.stats, crop_hw=scheduler.crop_hw)
+    # a crop size or tail width met for the first time compiles during the run (outside every frame's
+    # time, in warm_up_s): not timed here
+    wall = time.perf_counter() - t0 - (scheduler.stats["warm_up_s"] - compiled)
+    return wall, dict(scheduler.stats, crop_hw=scheduler.crop_hw)
 
 
 def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
@@ -222,8 +232,14 @@ def main(argv=None):
     ap.add_argument("--crop", default="full",
                     help="lane inputs of the batch rows, a list of full (whole canvas frames) and auto (crops "
                          "around what the step reads, docs/batch.md), e.g. full,auto: a row per batch size each")
+    ap.add_argument("--tail", default="auto",
+                    help="tail of the batch rows, a list of auto (shrink to fewer lanes when no job is left) and "
+                         "none (B lanes to the end), e.g. auto,none: a row per batch size and crop each")
     ap.add_argument("--json", help="write every figure of this run to this JSON file")
     args = ap.parse_args(argv)
+    tails = [t.strip() for t in args.tail.split(",") if t.strip()]
+    if not tails or set(tails) - {"auto", "none"}:
+        ap.error(f"--tail takes auto and/or none, got {args.tail!r}")
     crops = [c.strip() for c in args.crop.split(",") if c.strip()]
     if not crops or set(crops) - {"full", "auto"}:
         ap.error(f"--crop takes full and/or auto, got {args.crop!r}")
@@ -277,31 +293,34 @@ def main(argv=None):
     print(f"sequential: compiled {len(set(sizes.values()))} frame sizes in {time.perf_counter() - t0:.1f} s", flush=True)
     wall, compute, decode = sequential(tracker, seqs, frames)
     frame_bytes = pixels * 3 / num_frames          # each step gets its own unpadded frame
-    rows.append(("sequential", "-", "preloaded", wall, compute, decode, 0.0, "-", frame_bytes, 0))
+    rows.append(("sequential", "-", "preloaded", wall, compute, decode, 0.0, "-", frame_bytes, 0, "-",
+                 compute / num_frames, 0.0))
     wall, compute, decode = sequential(tracker, seqs, None)
-    rows.append(("sequential", "-", "e2e", wall, compute, decode, 0.0, "-", frame_bytes, 0))
+    rows.append(("sequential", "-", "e2e", wall, compute, decode, 0.0, "-", frame_bytes, 0, "-",
+                 compute / num_frames, 0.0))
     base = {"preloaded": rows[0][3], "e2e": rows[1][3]}
     _print_rows(rows[:2], num_frames, base)
 
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
         boxes = [(s.init_box_xywh, sizes[s.name]) for s in seqs]   # "auto" crops: one size for every row
         for b in sizes_b:
-            for crop in crops:
+            for crop, tail in [(c, t) for c in crops for t in tails]:
                 t0 = time.perf_counter()     # warm-up: compile this B's program on a two-frame job
                 s0, f0 = seqs[0], frames[0]
                 batched(config, [dataclasses.replace(s0, frame_paths=s0.frame_paths[:2], gt_xywh=s0.gt_xywh[:2])],
-                        b, canvas, sizes, [f0[:2]], crop=crop, boxes=boxes)
-                print(f"batch {b} ({crop}): compiled in {time.perf_counter() - t0:.1f} s", flush=True)
+                        b, canvas, sizes, [f0[:2]], crop=crop, boxes=boxes, tail=tail)
+                print(f"batch {b} ({crop}, tail {tail}): compiled in {time.perf_counter() - t0:.1f} s", flush=True)
                 new = []
-                wall, st = batched(config, seqs, b, canvas, sizes, frames, crop=crop, boxes=boxes)
-                new.append(_batch_row(b, "preloaded", wall, st, crop))
+                wall, st = batched(config, seqs, b, canvas, sizes, frames, crop=crop, boxes=boxes, tail=tail)
+                new.append(_batch_row(b, "preloaded", wall, st, crop, tail))
                 depth = read_ahead_depth(b)
-                wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth, crop=crop, boxes=boxes)
-                new.append(_batch_row(b, "e2e", wall, st, crop))
+                wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth, crop=crop, boxes=boxes, tail=tail)
+                new.append(_batch_row(b, "e2e", wall, st, crop, tail))
                 _print_rows(new, num_frames, base)
-                print(f"           {st['calls']} calls x {b} lanes = {st['calls'] * b} lane slots for {num_frames} "
-                      f"frames ({1 - num_frames / (st['calls'] * b):.0%} of the slots idle: the tail); lanes carry "
-                      f"{_carried(st)}, {st['fallback_calls']} calls on a larger crop or whole frames (fallback)", flush=True)
+                print(f"           {st['calls']} calls, {st['lane_slots']} lane slots for {num_frames} frames "
+                      f"({1 - num_frames / st['lane_slots']:.0%} of the slots idle; {st['shrinks']} shrinks in the "
+                      f"tail); lanes carry {_carried(st)}, {st['fallback_calls']} calls on a larger crop or whole "
+                      f"frames (fallback)", flush=True)
                 rows += new
 
     for p in procs_list:
@@ -311,8 +330,9 @@ def main(argv=None):
               f"spawn + compile {st['warm_up_s']:.1f} s (excluded); workers ran dry at "
               f"{', '.join('%.1f' % w['end_s'] for w in st['workers'])} s", flush=True)
         slot_bytes = st["pixel_bytes"] / st["lane_slots"] if st.get("lane_slots") else float("nan")
+        slots = st.get("lane_slots") or num_frames
         new = [(f"procs {p}", 1, "e2e", st["run_s"], st["device_s"], st["wait_s"], st["pack_s"], "full", slot_bytes,
-                st.get("fallback_calls", 0))]
+                st.get("fallback_calls", 0), "-", st["device_s"] / slots, 1 - num_frames / slots)]
         _print_rows(new, num_frames, base)
         rows += new
     load1 = os.getloadavg()
@@ -321,7 +341,7 @@ def main(argv=None):
     _print_rows(rows, num_frames, base, header=True)
     if args.json:
         keys = ("mode", "batch_size", "kind", "wall_s", "compute_s", "decode_s", "pack_s", "crop",
-                "pixel_bytes_per_lane_step", "fallback_calls")
+                "pixel_bytes_per_lane_step", "fallback_calls", "tail", "compute_s_per_lane_slot", "idle_fraction")
         table = [dict(zip(keys, r), frames_per_s=num_frames / r[3], ratio=base[r[2]] / r[3]) for r in rows]
         pathlib.Path(args.json).write_text(json.dumps({"kind": "bench_batch", **run_info(argv),
                                                        "meta": dict(meta, tracker=args.tracker, root=args.root,
@@ -329,11 +349,13 @@ def main(argv=None):
                                                        "dataset_runs": table}, indent=1) + "\n")
 
 
-def _batch_row(b, kind, wall, st, crop):
+def _batch_row(b, kind, wall, st, crop, tail):
     """A summary row of one lane-scheduler run; pixel bytes per lane step = bytes of frame pixels handed to
-    `advance` over the lane slots (B per call: idle lanes' inputs move too)."""
+    `advance` over the lane slots (the lanes of every call: idle lanes' inputs move too); compute per lane
+    slot = device seconds over those slots; idle = the fraction of slots without a frame."""
     return ("batch", b, kind, wall, st["device_s"], st["wait_s"], st["pack_s"], crop,
-            st["pixel_bytes"] / st["lane_slots"], st["fallback_calls"])
+            st["pixel_bytes"] / st["lane_slots"], st["fallback_calls"], tail, st["device_s"] / st["lane_slots"],
+            1 - st["lane_frames"] / st["lane_slots"])
 
 
 def _carried(st):
@@ -344,11 +366,12 @@ def _carried(st):
 def _print_rows(rows, num_frames, base, header=True):
     if header:
         print(f"{'mode':>10} {'B':>3} {'kind':>9} {'wall s':>8} {'frames/s':>9} {'ratio':>6} "
-              f"{'compute s':>10} {'decode s':>9} {'pack s':>7} {'crop':>5} {'KiB/lane-step':>13} {'fallbacks':>9}")
-    for mode, b, kind, wall, compute, decode, pack, crop, slot_bytes, fallbacks in rows:
+              f"{'compute s':>10} {'decode s':>9} {'pack s':>7} {'crop':>5} {'tail':>5} {'ms/slot':>8} {'idle':>5} "
+              f"{'KiB/lane-step':>13} {'fallbacks':>9}")
+    for mode, b, kind, wall, compute, decode, pack, crop, slot_bytes, fallbacks, tail, per_slot, idle in rows:
         print(f"{mode:>10} {b!s:>3} {kind:>9} {wall:8.1f} {num_frames / wall:9.1f} {base[kind] / wall:6.2f} "
-              f"{compute:10.1f} {decode:9.1f} {pack:7.1f} {crop:>5} {slot_bytes / 1024:13.1f} {fallbacks:9d}",
-              flush=True)
+              f"{compute:10.1f} {decode:9.1f} {pack:7.1f} {crop:>5} {tail:>5} {1e3 * per_slot:8.2f} {idle:5.0%} "
+              f"{slot_bytes / 1024:13.1f} {fallbacks:9d}", flush=True)
 
 
 if __name__ == "__main__":
