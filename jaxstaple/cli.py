@@ -348,7 +348,7 @@ def cmd_eval(args) -> int:
                            batch_size=args.batch_size, sequences=args.sequences, shard=args.shard,
                            progress=not args.no_progress, workers=args.workers, procs=args.procs,
                            accept_damaged_frames=args.accept_damaged_frames, engine=args.engine,
-                           address=args.address, protocol=args.protocol)
+                           address=args.address, protocol=args.protocol, crop=args.crop)
     except KeyboardInterrupt as exc:
         print(f"{_fresh_line()}jaxstaple eval: {_interrupted(exc)}; finished sequences are kept in {args.out} "
               f"(rerun to resume)", file=sys.stderr)
@@ -426,6 +426,9 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
                    help=f"lanes tracked together (default 1 on a CPU, 8 on an accelerator){batch_note}")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
+    p.add_argument("--crop", default="full", choices=["full", "auto"],
+                   help="what each lane carries: full (whole frames, the default) or auto (crops around what "
+                        "the step reads: the same boxes, fewer bytes per lane; for accelerators)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
     p.add_argument("--procs", type=_procs_flag, default="1", metavar="N|auto",
@@ -480,7 +483,7 @@ def cmd_sweep(args) -> int:
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
                         progress=not args.no_progress, workers=args.workers,
                         accept_damaged_frames=args.accept_damaged_frames, procs=args.procs,
-                        engine=args.engine, address=args.address, yes=args.yes,
+                        engine=args.engine, address=args.address, yes=args.yes, crop=args.crop,
                         on_plan=lambda line: print(line, file=sys.stderr, flush=True))
     except KeyboardInterrupt as exc:
         print(f"{_fresh_line()}jaxstaple sweep: {_interrupted(exc)}; finished results are kept in {args.out} "

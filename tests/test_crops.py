@@ -167,3 +167,30 @@ def test_bad_crop_hw_is_refused():
     for bad in ("tiny", (0, 10), 5):
         with pytest.raises(ValueError, match="crop_hw"):
             batch.LaneScheduler(config, batch_size=1, canvas_hw=CANVAS, crop_hw=bad)
+
+
+def test_eval_with_crops_writes_the_same_files(tmp_path):
+    """`evaluate(..., crop="auto")` (`jaxstaple eval --crop auto`) writes the box files the whole-frame run
+    writes, byte for byte, through the run layer (Task -> compile_lanes -> GeometryScheduler)."""
+    import cv2
+
+    from jaxstaple.io.errors import UserError
+    root = tmp_path / "data"
+    # frames several times the targets: the crops are smaller than the frames
+    for name, t, hw, target, seed in [("a", 6, (240, 320), (20, 16), 0), ("b", 5, (200, 280), (14, 20), 1)]:
+        seq = make_sequence(t, hw, target, seed=seed)
+        (root / name / "img").mkdir(parents=True)
+        for i, frame in enumerate(seq.frames):
+            cv2.imwrite(str(root / name / "img" / f"{i + 1:04d}.png"), frame[..., ::-1])
+        (root / name / "groundtruth.txt").write_text(
+            "".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in seq.boxes_xywh.astype(np.float64)))
+    common = dict(trackers=("staple",), batch_size=B, config_overrides=SMALL, progress=False, report=False)
+    full = js.evaluate(root, out=tmp_path / "full", **common)
+    auto = js.evaluate(root, out=tmp_path / "auto", crop="auto", **common)
+    assert not full["failed"] and not auto["failed"]
+    assert auto["trackers"]["staple"]["stats"]["pixel_bytes"] < full["trackers"]["staple"]["stats"]["pixel_bytes"]
+    for name in ("a", "b"):
+        assert (tmp_path / "auto" / "staple" / f"{name}.txt").read_bytes() == \
+            (tmp_path / "full" / "staple" / f"{name}.txt").read_bytes()
+    with pytest.raises(UserError, match="--crop must be one of full, auto"):
+        js.evaluate(root, out=tmp_path / "bad", crop="half", **common)

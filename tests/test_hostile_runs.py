@@ -323,6 +323,7 @@ CASES = [
          check=no_out),
     Case("eval-engine-unknown", eval_("--engine", "spark"), says=r"argument --engine: invalid choice", setup=tree()),
     Case("eval-format-unknown", eval_("--format", "nosuch"), says=r"argument --format: invalid choice", setup=tree()),
+    Case("eval-crop-unknown", eval_("--crop", "half"), says=r"argument --crop: invalid choice", setup=tree()),
     # --- case 12: a first box MIL would hang on fails that sequence (exit 1), the other is scored
     Case("eval-mil-tiny-first-box", eval_(), code=1, one_line=False, setup=tree(first_box=(30.0, 30.0, 3.0, 3.0)),
          check=lambda ctx, r: (assert_in("3x3 px is too small for an OpenCV baseline", r.stdout),

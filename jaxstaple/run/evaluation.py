@@ -52,6 +52,7 @@ from .baselines import BASELINE_PREFIX, OpenCVEngine, resolve_baseline
 from .engines import engine_for
 from .options import (
     RunOptions,
+    check_crop,
     check_engine,
     check_root_format,
     check_shard,
@@ -99,7 +100,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
              batch_size: int | None = None, sequences=None, shard: bool = False, progress: bool = True, *,
              config_overrides: dict | None = None, workers: int | None = None, report: bool = True,
              procs: int | str = 1, accept_damaged_frames: bool = False, engine: str = "local",
-             address: str | None = None, protocol: str | None = None) -> dict:
+             address: str | None = None, protocol: str | None = None, crop: str = "full") -> dict:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
 
     Args:
@@ -126,6 +127,8 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
         None starts a local Ray cluster on this machine (or uses RAY_ADDRESS / a Ray already
         initialised in this process). Only with engine="ray".
       protocol: the report's scoring rules (`scoring.protocols`; default jaxstaple).
+      crop: what the jaxstaple lanes carry: "full" (whole frames) or "auto" (crops around what each
+        step reads: the same boxes, fewer bytes moved per lane; docs/batch.md, "Crops").
 
     Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
     failed ({name: message}), damaged ({name: damaged frames tracked}, with accept_damaged_frames),
@@ -142,7 +145,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
     # the checks, in this order: protocol, root, format, trackers named, B, procs, workers, engine and
-    # address, the trackers themselves, shard (UserError, one line, for the first that fails)
+    # address, the trackers themselves, shard, crop (UserError, one line, for the first that fails)
     protocol = check_protocol(protocol)
     check_root_format(root, format)
     trackers = _tracker_names(trackers)
@@ -154,7 +157,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     check_shard(shard, batch_size)
     options = RunOptions(batch_size=batch_size, shard=shard, workers=workers, procs=procs, engine=engine,
                          address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report,
-                         protocol=protocol)
+                         protocol=protocol, crop=check_crop(crop))
     seqs, load_failures = load_selected(root, out, format, sequences)
     with results.exclusive_out(out):
         return _evaluate_loaded((root, out, format), specs, seqs, load_failures, options)

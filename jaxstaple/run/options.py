@@ -20,7 +20,10 @@ from ..io.errors import UserError
 from ..io.staging import writable_folder
 
 __all__ = ["RunOptions", "parse_procs", "default_batch_size", "resolve_batch_size", "MAX_BATCH_SIZE",
-           "check_root_format", "check_workers", "check_engine", "check_shard", "load_selected"]
+           "check_root_format", "check_workers", "check_engine", "check_shard", "check_crop", "CROP_MODES",
+           "load_selected"]
+
+CROP_MODES = ("full", "auto")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,7 +38,9 @@ class RunOptions:
     engine: 'local' or 'ray'; address: the Ray cluster (None: a local one; only with 'ray').
     accept_damaged: track frames whose file ends early instead of failing their sequence.
     progress: draw a progress bar on stderr; report: build the report at the end;
-    protocol: the report's scoring rules (None: jaxstaple's).
+    protocol: the report's scoring rules (None: jaxstaple's);
+    crop: what the lanes carry: 'full' (whole frames) or 'auto' (crops around what each step reads:
+      the same boxes, fewer bytes per lane; `batch.LaneScheduler`, docs/batch.md).
     """
 
     batch_size: int
@@ -48,6 +53,7 @@ class RunOptions:
     progress: bool = True
     report: bool = True
     protocol: str | None = None
+    crop: str = "full"
 
     def decode_threads(self) -> int:
         """Decoding threads of a run in this process: `workers`, default min(4, cpu count)."""
@@ -145,6 +151,13 @@ def check_shard(shard: bool, batch_size) -> None:
         if int(batch_size) % n:
             raise UserError(f"--shard needs the batch size to be a multiple of the {n} local devices, "
                              f"got {batch_size}")
+
+
+def check_crop(crop) -> str:
+    """The lanes' inputs: 'full' or 'auto' (UserError naming --crop otherwise)."""
+    if crop not in CROP_MODES:
+        raise UserError(f"--crop must be one of {', '.join(CROP_MODES)}, got {crop!r}")
+    return crop
 
 
 def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None) -> tuple[list, list]:

@@ -67,6 +67,7 @@ from ..scoring.report import report_or_error
 from .engines import LocalEngine, engine_for
 from .options import (
     RunOptions,
+    check_crop,
     check_engine,
     check_root_format,
     check_shard,
@@ -400,7 +401,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
           batch_size: int | None = None, shard: bool = False, progress: bool = True, workers: int | None = None,
           accept_damaged_frames: bool = False, report: bool = True, config_overrides: dict | None = None,
           procs: int | str = 1, engine: str = "local", address: str | None = None, yes: bool = False,
-          on_plan: Callable[[str], None] | None = None) -> dict:
+          on_plan: Callable[[str], None] | None = None, crop: str = "full") -> dict:
     """Track every setting of `settings` x every sequence of the dataset at `root` with the preset
     `tracker`, writing OUT/<setting name>/<seq>.txt (and times/) as each pair ends, then the report.
 
@@ -419,6 +420,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
       yes: run more than CONFIRM_JOBS setting x sequence jobs (else UserError before any work).
       on_plan: called with one line ('sweep ours: 4 settings x 31 sequences = 124 jobs') once the
         dataset is loaded, before any work (the CLI prints it on stderr).
+      crop: what the lanes carry, "full" or "auto" (as `evaluate`'s).
     Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
     this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
     geometry met), traces (how many times they were traced: once per program and tail width), stats (the scheduler's),
@@ -432,7 +434,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     """
     root, out = pathlib.Path(root), pathlib.Path(out)
     # the checks, in this order: root, format, the grid (its size first), procs, workers, engine and
-    # address, B, shard, the dataset and the job count (UserError, one line, for the first that fails)
+    # address, B, shard, crop, the dataset and the job count (UserError, one line, for the first that fails)
     check_root_format(root, format)
     settings = parse_settings(settings if settings is not None else {})
     if grid_size(settings) > CONFIRM_JOBS and not yes:     # before building a grid that large
@@ -445,7 +447,8 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
     batch_size = resolve_batch_size(batch_size)
     check_shard(shard, batch_size)
     options = RunOptions(batch_size=int(batch_size), shard=shard, workers=workers, procs=procs, engine=engine,
-                         address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report)
+                         address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report,
+                         crop=check_crop(crop))
 
     def plan(seqs):
         jobs = len(points) * len(seqs)

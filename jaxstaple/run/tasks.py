@@ -93,6 +93,7 @@ class Task:
     accept_damaged: bool
     cache: tuple | None = None   # the driver's persistent compilation cache (folder, min seconds)
     hook: Callable | None = None  # a test's frame wrapper: hook(job, frames) -> frames
+    crop: str = "full"           # the lanes' inputs: whole frames or crops (RunOptions.crop)
 
     @classmethod
     def of(cls, jobs: Jobs, options, hook=None, cache=None) -> Task:
@@ -102,7 +103,8 @@ class Task:
         sizes = {s.name: tuple(int(v) for v in jobs.sizes[s.name]) for s in distinct}
         return cls(jobs.config, sizes, tuple((s.init_box_xywh, sizes[s.name]) for s in distinct),
                    tuple(int(v) for v in jobs.canvas_hw), str(jobs.out), int(options.batch_size), bool(options.shard),
-                   int(options.workers or DEFAULT_DECODE_THREADS), bool(options.accept_damaged), cache, hook)
+                   int(options.workers or DEFAULT_DECODE_THREADS), bool(options.accept_damaged), cache, hook,
+                   options.crop)
 
 
 # ----------------------------------------------------------------------------- the lane loop
@@ -131,7 +133,7 @@ def compile_lanes(task: Task):
         jax.config.update("jax_persistent_cache_min_compile_time_secs", task.cache[1])
     from ..batch.scheduler import GeometryScheduler
     scheduler = GeometryScheduler(task.config, batch_size=task.batch_size, canvas_hw=task.canvas_hw,
-                                  shard=task.shard)
+                                  shard=task.shard, crop_hw=task.crop)
     return scheduler, scheduler.warm_up(task.warm, tail=True)
 
 
