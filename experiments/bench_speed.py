@@ -1,6 +1,11 @@
 """Frames/s of the jitted Staple step on this machine, beside OpenCV's CSRT and KCF when available.
 
     python experiments/bench_speed.py [--frames 60] [--repeats 5] [--trackers staple,ours] [--json OUT.json]
+                                      [--frame-sizes 640x360,1280x720] [--targets 40,100]
+
+(Run it with PYTHONPATH set to the checkout to time: the script's folder, not the working directory,
+is first on sys.path, so an installed jaxstaple would be timed otherwise; the header line prints
+which one was imported.)
 
 Frames are preloaded (synthetic, deterministic); each figure is the median over `repeats` runs of
 `frames` steps after a warm-up, timed with the result blocked on. Ratios are measured in the same run.
@@ -62,6 +67,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--trackers", default="staple", help="comma-separated jaxstaple presets")
     ap.add_argument("--json", help="write the figures to this JSON file")
+    ap.add_argument("--frame-sizes", default="640x360,1280x720", help="comma-separated WxH frame sizes")
+    ap.add_argument("--targets", default="40,100", help="comma-separated square target sides in px")
     args = ap.parse_args(argv)
     rows = []
     cv_factories = {}
@@ -69,11 +76,13 @@ def main(argv=None):
         f = getattr(cv2, f"Tracker{name}_create", None) or getattr(getattr(cv2, "legacy", None), f"Tracker{name}_create", None)
         if f is not None:
             cv_factories[name] = f
+    print(f"jaxstaple from {pathlib.Path(js.__file__).parent}")
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}, opencv {cv2.__version__}"
           f"{'' if cv_factories else ' (no contrib: CSRT/KCF skipped; pip install opencv-contrib-python-headless)'}")
     print(f"{'frame':>9} {'target':>6} {'tracker':>12} {'fps':>8} {'ratio':>24}")
-    for frame_hw in ((360, 640), (720, 1280)):
-        for side in (40, 100):
+    sizes = [tuple(int(v) for v in reversed(wh.lower().split("x"))) for wh in args.frame_sizes.split(",")]
+    for frame_hw in sizes:
+        for side in (int(v) for v in args.targets.split(",")):
             seq = make_sequence(args.frames, frame_hw, (side, side), seed=3)
             box = seq.boxes_xywh[0]
             results = {}

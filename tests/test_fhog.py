@@ -235,3 +235,18 @@ def test_no_retrace_for_same_shape():
     traced = jax.jit(chex.assert_max_traces(fhog_jax, n=1))
     for seed in range(3):
         traced(jnp.asarray(_image((16, 24), seed=seed)))
+
+
+@pytest.mark.parametrize("shape, axis", [((148, 148), 0), ((148, 148), 1), ((37, 37), 0), ((16, 5), 0),
+                                         ((17, 3), 0), ((5, 300), 1), ((3, 257, 4), 1)])
+def test_histogram_prefix_sum_is_cumsum_bit_for_bit(shape, axis):
+    """The centre likelihood's integral image (features/histogram.py `_prefix_sum`, issue 22) adds in the
+    order XLA:CPU's `jnp.cumsum` does, so the colour response is unchanged to the last bit."""
+    from jaxstaple.core.features.histogram import _prefix_sum
+    x = jnp.asarray(np.random.default_rng(7).random(shape, np.float32))
+    expected = jax.jit(lambda v: jnp.cumsum(v, axis=axis))(x)
+    got = jax.jit(lambda v: _prefix_sum(v, axis))(x)
+    if jax.default_backend() == "cpu":
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
+    else:   # another backend may rewrite cumsum in another order: equal up to float32 rounding
+        np.testing.assert_allclose(np.asarray(got), np.asarray(expected), rtol=1e-5)

@@ -7,8 +7,13 @@ Staple's grayscale_sequence branch does; the flag is traced, so one compiled ste
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax import lax
 
 __all__ = ["bin_indices", "box_mask", "compute_histogram", "likelihood_map", "center_likelihood"]
+
+# Block length of XLA's ReduceWindowRewriter, which turns the reduce-window of `jnp.cumsum` into a
+# two-level scan over blocks of this many entries (XLA:CPU; docs/results.md, issue 22).
+_SCAN_BLOCK = 16
 
 
 def bin_indices(patch, n_bins: int, grey):
@@ -39,6 +44,40 @@ def compute_histogram(indices, mask, num_bins_total: int):
     return hist / jnp.maximum(jnp.sum(mask), 1.0)
 
 
+def _sequential_prefix(x, axis: int):
+    """Inclusive prefix sum along a short `axis`, added strictly left to right (unrolled slices + adds)."""
+    parts = [lax.slice_in_dim(x, 0, 1, axis=axis)]
+    for i in range(1, x.shape[axis]):
+        parts.append(parts[-1] + lax.slice_in_dim(x, i, i + 1, axis=axis))
+    return jnp.concatenate(parts, axis=axis)
+
+
+def _prefix_sum(x, axis: int):
+    """`jnp.cumsum(x, axis)` with the same float32 result, bit for bit, as XLA:CPU gives it, in O(n) work.
+
+    `jnp.cumsum` lowers to a reduce-window whose window spans the whole axis; XLA's ReduceWindowRewriter
+    turns it into a blocked scan: blocks of 16 entries (the axis zero-padded at its end), a left-to-right
+    prefix inside each block, the block totals scanned the same way (recursively), and each block's
+    entries plus the exclusive prefix of the totals before it. This is that computation written out in
+    slices and adds, which XLA:CPU runs about 3x faster than its own reduce-window for the 148-px patches
+    (experiments/profile_step.py, docs/results.md "Where a step's time goes"); the order of the float
+    adds is the same, so the sums are identical (tests/test_fhog.py checks it against `jnp.cumsum`)."""
+    n = x.shape[axis]
+    if n <= _SCAN_BLOCK:
+        return _sequential_prefix(x, axis)
+    num_blocks = -(-n // _SCAN_BLOCK)
+    pad = [(0, 0)] * x.ndim
+    pad[axis] = (0, num_blocks * _SCAN_BLOCK - n)
+    padded = jnp.pad(x, pad)
+    blocks = padded.reshape(x.shape[:axis] + (num_blocks, _SCAN_BLOCK) + x.shape[axis + 1:])
+    inner = _sequential_prefix(blocks, axis + 1)
+    totals = _prefix_sum(lax.index_in_dim(inner, _SCAN_BLOCK - 1, axis + 1, keepdims=False), axis)
+    before = jnp.concatenate([jnp.zeros_like(lax.slice_in_dim(totals, 0, 1, axis=axis)),
+                              lax.slice_in_dim(totals, 0, num_blocks - 1, axis=axis)], axis=axis)
+    out = (inner + jnp.expand_dims(before, axis + 1)).reshape(padded.shape)
+    return lax.slice_in_dim(out, 0, n, axis=axis)
+
+
 def likelihood_map(indices, fg_hist, bg_hist):
     """Per-pixel object likelihood P(O | bin) = fg / (fg + bg), 0 where both are 0 (Staple sets the
     NaN of 0/0 to 0). indices: int32[h, w]; hists: float32[n_bins^3]. Returns float32[h, w] in [0, 1]."""
@@ -57,7 +96,7 @@ def center_likelihood(likelihood, target_hw, delta_hw: tuple[int, int]):
     j - (dw-1)/2); the box is clipped to the patch and still divided by its full area, so boxes
     leaving the patch score lower. Returns float32[dh, dw]."""
     h, w = likelihood.shape
-    sat = jnp.pad(jnp.cumsum(jnp.cumsum(likelihood, axis=0), axis=1), ((1, 0), (1, 0)))
+    sat = jnp.pad(_prefix_sum(_prefix_sum(likelihood, 0), 1), ((1, 0), (1, 0)))
     m = jnp.maximum(jnp.floor(target_hw + 0.5), 1.0).astype(jnp.int32)
 
     def edges(n, size, num_delta):
