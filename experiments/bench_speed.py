@@ -1,7 +1,7 @@
 """Frames/s of the jitted Staple step on this machine, beside OpenCV's CSRT and KCF when available.
 
     python experiments/bench_speed.py [--frames 60] [--repeats 5] [--trackers staple,ours] [--json OUT.json]
-                                      [--frame-sizes 640x360,1280x720] [--targets 40,100]
+                                      [--frame-sizes 640x360,1280x720] [--targets 40,100] [--opencv CSRT,KCF]
 
 (Run it with PYTHONPATH set to the checkout to time: the script's folder, not the working directory,
 is first on sys.path, so an installed jaxstaple would be timed otherwise; the header line prints
@@ -69,10 +69,11 @@ def main(argv=None):
     ap.add_argument("--json", help="write the figures to this JSON file")
     ap.add_argument("--frame-sizes", default="640x360,1280x720", help="comma-separated WxH frame sizes")
     ap.add_argument("--targets", default="40,100", help="comma-separated square target sides in px")
+    ap.add_argument("--opencv", default="CSRT,KCF", help="comma-separated OpenCV trackers ('' for none)")
     args = ap.parse_args(argv)
     rows = []
     cv_factories = {}
-    for name in ("CSRT", "KCF"):
+    for name in (n.strip() for n in args.opencv.split(",") if n.strip()):
         f = getattr(cv2, f"Tracker{name}_create", None) or getattr(getattr(cv2, "legacy", None), f"Tracker{name}_create", None)
         if f is not None:
             cv_factories[name] = f

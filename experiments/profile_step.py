@@ -173,6 +173,115 @@ def profile(name, target_px, batch_sizes, reps, frame_hw):
     return results
 
 
+
+# ---- trace mode: per-kernel times of the whole jitted step from the XLA:CPU profiler ----------------------
+
+# Stage scopes: these functions are wrapped in jax.named_scope(stage) for the traced program only (the
+# module attributes are swapped back afterwards); a kernel's stage is the first scope in its op_name.
+_SCOPES = [("subwindow_T", "get_subwindow", "trans_crop"), ("T", "get_subwindow", "trans_crop"),
+           ("T", "translation_features", "trans_fhog"), ("scale", "get_subwindows", "scale_crops"),
+           ("scale", "scale_sample_features", "scale_fhog"), ("scale", "detect", "scale_detect"),
+           ("scale", "train", "scale_train"), ("scale", "update", "scale_train"), ("dcf", "detect", "cf_detect"),
+           ("dcf", "search_window_response", "cf_detect"), ("dcf", "train", "cf_train"), ("dcf", "update", "cf_train"),
+           ("T", "_histograms", "hist_update"), ("histogram", "likelihood_map", "colour"),
+           ("histogram", "center_likelihood", "colour"), ("histogram", "bin_indices", "colour"),
+           ("T", "_template", "template"), ("T", "redetect_phase", "redetect"), ("T", "patch_has_texture", "texture"),
+           ("confidence", "apce", "confidence"), ("confidence", "fmax", "confidence")]
+
+
+def _scoped(fn, stage):
+    def wrapped(*a, **k):
+        with jax.named_scope(stage):
+            return fn(*a, **k)
+    return wrapped
+
+
+def _patch_scopes():
+    import jaxstaple.core.redetect as redetect
+    mods = {"T": T, "scale": scale, "dcf": dcf, "histogram": histogram, "confidence": confidence,
+            "subwindow_T": redetect}
+    saved = []
+    for mod, attr, stage in _SCOPES:
+        m = mods[mod]
+        if hasattr(m, attr):
+            saved.append((m, attr, getattr(m, attr)))
+            setattr(m, attr, _scoped(getattr(m, attr), stage))
+    return saved
+
+
+def _kernel_stages(text):
+    """kernel (fusion) name -> stage, from the stage scope in each instruction's op_name."""
+    import re
+    stages = {s for _, _, s in _SCOPES}
+    out = {}
+    for line in text.splitlines():
+        m = re.match(r'\s*(?:ROOT )?%([\w.-]+) = \S+ ([\w-]+)\(.*op_name="([^"]*)"', line)
+        if m:
+            if m.group(2) in ("conditional", "while"):   # its duration includes the kernels inside it
+                out[m.group(1)] = WRAPPER
+                continue
+            found = re.findall(r"\b(" + "|".join(sorted(stages)) + r")\b", m.group(3))
+            out[m.group(1)] = found[0] if found else "other"   # the outermost stage scope
+    return out
+
+
+WRAPPER = "(cond/while)"
+
+
+def trace_profile(name, target_px, steps, frame_hw):
+    """Per-stage kernel time of the whole jitted step (Tracker.step), from jax.profiler's XLA:CPU thunk
+    events: for each kernel the median duration over the traced steps times its count per step."""
+    import glob
+    import shutil
+    import tempfile
+    from jax._src.lib import _profile_data
+    config = js.configs.by_name(name)
+    seq = make_sequence(steps + 4, frame_hw, (target_px, target_px), seed=3, zoom_per_frame=1.003)
+    trk = js.make_tracker(config)
+    state = trk.init(seq.frames[0], seq.boxes_xywh[0])
+    frames = [jnp.asarray(f) for f in seq.frames]
+    for f in frames[1:4]:
+        state, out = trk.step(state, f)
+    jax.block_until_ready(out)
+    table, _ = js.api.color_table_for(config)
+    geometry = trk.active_geometry
+    saved = _patch_scopes()
+    try:
+        step = jax.jit(lambda s, f, p: T.step(config, geometry, s, f, table, params=p))
+        jax.block_until_ready(step(state, frames[4], trk.params))
+        text = step.lower(state, frames[4], trk.params).compile().as_text()
+    finally:
+        for m, attr, fn in saved:
+            setattr(m, attr, fn)
+    kernels = _kernel_stages(text)
+    folder = tempfile.mkdtemp()
+    try:
+        with jax.profiler.trace(folder):
+            for f in frames[4:]:
+                state, out = step(state, f, trk.params)
+                jax.block_until_ready(out)
+        data = _profile_data.ProfileData.from_file(glob.glob(folder + "/**/*.xplane.pb", recursive=True)[0])
+        durations = {}
+        for plane in data.planes:
+            for line in plane.lines:
+                if "XLA" not in line.name and "Eigen" not in line.name:
+                    continue
+                for ev in line.events:
+                    if ev.name in kernels:
+                        durations.setdefault(ev.name, []).append(ev.duration_ns / 1e6)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    per_stage, per_kernel = {}, []
+    for kname, ds in durations.items():
+        if kernels[kname] == WRAPPER:
+            continue
+        ms = statistics.median(ds) * len(ds) / steps
+        stage = kernels[kname]
+        per_stage[stage] = per_stage.get(stage, 0.0) + ms
+        per_kernel.append((ms, kname, stage))
+    return per_stage, sorted(per_kernel, reverse=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trackers", default="staple,ours")
@@ -181,7 +290,13 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=60)
     ap.add_argument("--frame-hw", default="720,1280")
     ap.add_argument("--json")
+    ap.add_argument("--trace", action="store_true",
+                    help="instead: per-stage kernel times inside the whole jitted step (jax.profiler, B=1)")
+    ap.add_argument("--steps", type=int, default=30, help="traced steps (--trace)")
+    ap.add_argument("--top", type=int, default=0, help="also list the N costliest kernels (--trace)")
     args = ap.parse_args(argv)
+    if args.trace:
+        return main_trace(args)
     frame_hw = tuple(int(v) for v in args.frame_hw.split(","))
     batch_sizes = [int(v) for v in args.batch.split(",") if v.strip()]
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}; frame {frame_hw[1]}x{frame_hw[0]}; "
@@ -207,6 +322,27 @@ def main(argv=None):
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps({"kind": "profile_step", "frame_hw": frame_hw,
                                                        "reps": args.reps, "rows": rows}, indent=1) + "\n")
+
+
+def main_trace(args):
+    frame_hw = tuple(int(v) for v in args.frame_hw.split(","))
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}; frame {frame_hw[1]}x{frame_hw[0]}; kernel ms per "
+          f"step inside the jitted step (median kernel time x kernels per step, {args.steps} steps)")
+    rows = []
+    for name in args.trackers.split(","):
+        for target in (int(v) for v in args.targets.split(",")):
+            per_stage, per_kernel = trace_profile(name, target, args.steps, frame_hw)
+            total = sum(per_stage.values())
+            print(f"\n{name} {target}px: kernels {total:.3f} ms per step")
+            for stage, ms in sorted(per_stage.items(), key=lambda kv: -kv[1]):
+                print(f"  {stage:13s} {ms:7.3f} ms {100 * ms / total:5.1f}%")
+            for ms, kname, stage in per_kernel[:args.top]:
+                print(f"    {ms:7.3f} ms  {kname:40s} {stage}")
+            rows.append({"tracker": name, "target_px": target, "kernel_ms_per_step": per_stage,
+                         "total_ms": total})
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps({"kind": "profile_step_trace", "frame_hw": frame_hw,
+                                                       "steps": args.steps, "rows": rows}, indent=1) + "\n")
 
 
 if __name__ == "__main__":

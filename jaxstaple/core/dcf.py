@@ -39,6 +39,18 @@ def gaussian_labels_f(response_hw: tuple[int, int], sigma):
     return jnp.fft.rfft2(y)
 
 
+def _channel_sum(x):
+    """x.sum(axis=0) as unrolled adds over the (28) channels, in channel order.
+
+    XLA:CPU hands the reduce to a YNNPACK fusion, which costs more than the fused multiply it reads from on
+    these small grids (experiments/profile_step.py --trace: cf_detect 0.78 -> 0.50 ms); the result differs from
+    `jnp.sum`'s only in float32 rounding (another order of the adds)."""
+    total = x[0]
+    for k in range(1, x.shape[0]):
+        total = total + x[k]
+    return total
+
+
 def train(features, labels_f):
     """New filter from one sample: numerator conj(y) X and channel-summed denominator sum_c |X_c|^2,
     both divided by h*w as in Staple.
@@ -48,7 +60,7 @@ def train(features, labels_f):
     h, w = features.shape[0], features.shape[1]
     x_f = jnp.fft.rfft2(jnp.moveaxis(features, -1, 0))
     num_f = jnp.conj(labels_f)[None] * x_f / (h * w)
-    den_f = jnp.sum(jnp.real(x_f * jnp.conj(x_f)), axis=0) / (h * w)
+    den_f = _channel_sum(jnp.real(x_f * jnp.conj(x_f))) / (h * w)
     return num_f, den_f
 
 
@@ -64,7 +76,7 @@ def detect(num_f, den_f, features, lambda_):
     h, w = features.shape[0], features.shape[1]
     x_f = jnp.fft.rfft2(jnp.moveaxis(features, -1, 0))
     h_f = num_f / (den_f + lambda_)[None]
-    return jnp.fft.irfft2(jnp.sum(jnp.conj(h_f) * x_f, axis=0), s=(h, w))
+    return jnp.fft.irfft2(_channel_sum(jnp.conj(h_f) * x_f), s=(h, w))
 
 
 def _wrap_interp_matrix(num_out: int, n: int, cell_size: int):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax import lax
 
 from .channels import FHOG_ORIENTATION_CHANNELS
 from .fhog import fhog
@@ -10,16 +11,28 @@ __all__ = ["grey", "cell_mean", "translation_features", "scale_sample_features"]
 
 
 def grey(patch):
-    """Luma as MATLAB's rgb2gray: 0.2989 R + 0.5870 G + 0.1140 B. float32[h, w, 3] -> float32[h, w]."""
-    return patch @ jnp.asarray([0.2989, 0.5870, 0.1140], jnp.float32)
+    """Luma as MATLAB's rgb2gray: 0.2989 R + 0.5870 G + 0.1140 B. float32[h, w, 3] -> float32[h, w].
+
+    Elementwise (not a dot with the weight vector, which XLA:CPU runs as a YNNPACK/Eigen call): it fuses
+    into its consumer; the two forms differ only in float32 rounding (issue 22)."""
+    return patch[..., 0] * 0.2989 + patch[..., 1] * 0.5870 + patch[..., 2] * 0.1140
 
 
 def cell_mean(image, cell_size: int):
     """Mean over each cell_size x cell_size block (what mexResize with INTER_AREA does for an exact
-    integer factor). float32[h, w] -> float32[h // c, w // c] (remainder rows/columns dropped)."""
+    integer factor). float32[h, w] -> float32[h // c, w // c] (remainder rows/columns dropped).
+
+    Sum of the cell_size**2 strided slices, then one divide: XLA:CPU's reduce of the reshaped blocks (a
+    YNNPACK fusion) was slower than these fused adds (experiments/profile_step.py --trace); the two forms
+    differ only in float32 rounding."""
     h, w = image.shape[0] // cell_size, image.shape[1] // cell_size
-    blocks = image[: h * cell_size, : w * cell_size].reshape(h, cell_size, w, cell_size)
-    return blocks.mean(axis=(1, 3))
+    total = None
+    for dy in range(cell_size):
+        for dx in range(cell_size):
+            s = lax.slice(image, (dy, dx), (dy + (h - 1) * cell_size + 1, dx + (w - 1) * cell_size + 1),
+                          (cell_size, cell_size))
+            total = s if total is None else total + s
+    return total / float(cell_size * cell_size)
 
 
 def translation_features(patch, cell_size: int):
