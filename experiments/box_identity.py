@@ -16,7 +16,7 @@ import pathlib
 import numpy as np
 
 
-def _sequences(root: pathlib.Path, frames: int):
+def _sequences(root: pathlib.Path, frames: int, only=()):
     from jaxstaple.io.synthetic import make_sequence
     for name, hw, side, kw in (("syn_720_40", (720, 1280), 40, {}), ("syn_720_100", (720, 1280), 100, {}),
                                ("syn_360_fast", (360, 640), 60, {"speed": 4.0, "zoom_per_frame": 1.005})):
@@ -24,6 +24,8 @@ def _sequences(root: pathlib.Path, frames: int):
         yield name, list(seq.frames), np.asarray(seq.boxes_xywh[0], np.float32)
     import cv2
     for folder in sorted(p for p in root.iterdir() if (p / "img").is_dir()):
+        if only and folder.name not in only:
+            continue
         paths = sorted((folder / "img").glob("*.jpg"))[:frames]
         imgs = [np.ascontiguousarray(cv2.imread(str(p))[..., ::-1]) for p in paths]
         line = (folder / "groundtruth.txt").read_text().splitlines()[0]
@@ -36,7 +38,8 @@ def run(args):
     import jaxstaple as js
     print(f"jaxstaple from {pathlib.Path(js.__file__).parent}")
     out = {}
-    for name, frames, box in _sequences(pathlib.Path(args.sequences), args.frames):
+    only = [n for n in args.only.split(",") if n]
+    for name, frames, box in _sequences(pathlib.Path(args.sequences), args.frames, only):
         for preset in args.trackers.split(","):
             trk = js.make_tracker(js.configs.by_name(preset))
             state = trk.init(frames[0], box)
@@ -74,6 +77,7 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--trackers", default="staple,ours")
     ap.add_argument("--sequences", default="/work/shared/data/sequences")
+    ap.add_argument("--only", default="", help="comma-separated real sequence names (default: all)")
     args = ap.parse_args(argv)
     if args.compare:
         compare(*args.compare)

@@ -2,6 +2,16 @@
 
     python experiments/profile_step.py [--trackers staple,ours] [--targets 40,100] [--batch 4,16]
                                        [--reps 60] [--frame-hw 720,1280] [--json OUT.json]
+    python experiments/profile_step.py --trace [--trace-batch 1,4,16] [--steps 30] [--top N] ...
+
+--trace (the profile recorded in docs/results.md): the whole jitted step (vmapped over B lanes with
+--trace-batch) run under jax.profiler; every XLA:CPU kernel's time is read from the trace (median
+duration x launches per step, / B), and attributed to the stage whose jax.named_scope it carries (the
+stage functions are wrapped in scopes for this program only). Kernels run on XLA's two worker threads
+and may overlap, so the stage sum can exceed the step's wall time; cond/while wrappers are left out
+(their branches' kernels are counted). The sequence zooms 0.3%/frame so the scale changes on some frames.
+Without --trace (below): each stage jitted on its own, which adds a dispatch and a materialised output
+per stage.
 
 On a synthetic 1280x720 sequence (frame 1, after init on frame 0) each stage below is jitted on its own
 with the state, frame and stage inputs as arguments, and timed as the median of --reps calls (result
@@ -228,7 +238,7 @@ def _kernel_stages(text):
 WRAPPER = "(cond/while)"
 
 
-def trace_profile(name, target_px, steps, frame_hw):
+def trace_profile(name, target_px, steps, frame_hw, batch=1):
     """Per-stage kernel time of the whole jitted step (Tracker.step), from jax.profiler's XLA:CPU thunk
     events: for each kernel the median duration over the traced steps times its count per step."""
     import glob
@@ -245,11 +255,17 @@ def trace_profile(name, target_px, steps, frame_hw):
     jax.block_until_ready(out)
     table, _ = js.api.color_table_for(config)
     geometry = trk.active_geometry
+    params = trk.params
+    if batch > 1:   # B lanes: B copies of the state, the frames and the numbers, one vmapped step
+        lanes = lambda a: jnp.broadcast_to(a, (batch,) + a.shape) + jnp.zeros((), a.dtype)  # noqa: E731
+        state, params = jax.tree.map(lanes, state), jax.tree.map(lanes, params)
+        frames = [lanes(f) for f in frames]
     saved = _patch_scopes()
     try:
-        step = jax.jit(lambda s, f, p: T.step(config, geometry, s, f, table, params=p))
-        jax.block_until_ready(step(state, frames[4], trk.params))
-        text = step.lower(state, frames[4], trk.params).compile().as_text()
+        one = lambda s, f, p: T.step(config, geometry, s, f, table, params=p)  # noqa: E731
+        step = jax.jit(one if batch == 1 else jax.vmap(one))
+        jax.block_until_ready(step(state, frames[4], params))
+        text = step.lower(state, frames[4], params).compile().as_text()
     finally:
         for m, attr, fn in saved:
             setattr(m, attr, fn)
@@ -258,7 +274,7 @@ def trace_profile(name, target_px, steps, frame_hw):
     try:
         with jax.profiler.trace(folder):
             for f in frames[4:]:
-                state, out = step(state, f, trk.params)
+                state, out = step(state, f, params)
                 jax.block_until_ready(out)
         data = _profile_data.ProfileData.from_file(glob.glob(folder + "/**/*.xplane.pb", recursive=True)[0])
         durations = {}
@@ -275,7 +291,7 @@ def trace_profile(name, target_px, steps, frame_hw):
     for kname, ds in durations.items():
         if kernels[kname] == WRAPPER:
             continue
-        ms = statistics.median(ds) * len(ds) / steps
+        ms = statistics.median(ds) * len(ds) / steps / batch
         stage = kernels[kname]
         per_stage[stage] = per_stage.get(stage, 0.0) + ms
         per_kernel.append((ms, kname, stage))
@@ -294,6 +310,7 @@ def main(argv=None):
                     help="instead: per-stage kernel times inside the whole jitted step (jax.profiler, B=1)")
     ap.add_argument("--steps", type=int, default=30, help="traced steps (--trace)")
     ap.add_argument("--top", type=int, default=0, help="also list the N costliest kernels (--trace)")
+    ap.add_argument("--trace-batch", default="1", help="batch sizes of --trace (vmapped step; ms per lane)")
     args = ap.parse_args(argv)
     if args.trace:
         return main_trace(args)
@@ -331,15 +348,25 @@ def main_trace(args):
     rows = []
     for name in args.trackers.split(","):
         for target in (int(v) for v in args.targets.split(",")):
-            per_stage, per_kernel = trace_profile(name, target, args.steps, frame_hw)
-            total = sum(per_stage.values())
-            print(f"\n{name} {target}px: kernels {total:.3f} ms per step")
-            for stage, ms in sorted(per_stage.items(), key=lambda kv: -kv[1]):
-                print(f"  {stage:13s} {ms:7.3f} ms {100 * ms / total:5.1f}%")
-            for ms, kname, stage in per_kernel[:args.top]:
-                print(f"    {ms:7.3f} ms  {kname:40s} {stage}")
-            rows.append({"tracker": name, "target_px": target, "kernel_ms_per_step": per_stage,
-                         "total_ms": total})
+            res = {}
+            for b in (int(v) for v in args.trace_batch.split(",")):
+                per_stage, per_kernel = trace_profile(name, target, args.steps, frame_hw, b)
+                res[b] = per_stage
+                for ms, kname, stage in per_kernel[:args.top]:
+                    print(f"    B={b} {ms:7.3f} ms  {kname:40s} {stage}")
+            bs = list(res)
+            print(f"\n{name} {target}px " + "".join(f"{'B=' + str(b) + ' ms/lane':>22}" for b in bs))
+            order = sorted(res[bs[0]], key=lambda k: -res[bs[0]][k])
+            order += sorted({k for r in res.values() for k in r} - set(order))
+            for stage in order + ["TOTAL"]:
+                cells = ""
+                for b in bs:
+                    total = sum(res[b].values())
+                    ms = total if stage == "TOTAL" else res[b].get(stage, 0.0)
+                    cells += f"{ms:13.3f} {100 * ms / total:6.1f}%"
+                print(f"  {stage:13s}{cells}")
+            rows.append({"tracker": name, "target_px": target,
+                         "kernel_ms_per_lane": {str(b): r for b, r in res.items()}})
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps({"kind": "profile_step_trace", "frame_hw": frame_hw,
                                                        "steps": args.steps, "rows": rows}, indent=1) + "\n")

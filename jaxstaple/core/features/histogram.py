@@ -7,7 +7,7 @@ Staple's grayscale_sequence branch does; the flag is traced, so one compiled ste
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jax import lax
+from jax import custom_batching, lax
 
 __all__ = ["bin_indices", "box_mask", "compute_histogram", "likelihood_map", "center_likelihood"]
 
@@ -40,8 +40,50 @@ def compute_histogram(indices, mask, num_bins_total: int):
 
     indices: int32[h, w]; mask: float32[h, w] (0/1). Returns float32[num_bins_total] summing to 1
     (all zeros when the mask is empty; max(count, 1) keeps that case finite)."""
-    hist = jnp.zeros((num_bins_total,), jnp.float32).at[indices.reshape(-1)].add(mask.reshape(-1))
+    hist = _bin_counts(indices.reshape(-1), mask.reshape(-1), num_bins_total)
     return hist / jnp.maximum(jnp.sum(mask), 1.0)
+
+
+def _lanes(x, batched: bool, axis_size: int):
+    return x if batched else jnp.broadcast_to(x, (axis_size,) + x.shape)
+
+
+@custom_batching.custom_vmap
+def _scatter_add_flat(indices, weights, zeros):
+    """zeros.at[indices].add(weights) for 1-D indices/weights and a 1-D zeros of the bins."""
+    return zeros.at[indices].add(weights)
+
+
+@_scatter_add_flat.def_vmap
+def _scatter_add_flat_vmap(axis_size, in_batched, indices, weights, zeros):
+    # Under vmap, XLA's batched scatter takes an index pair (lane, bin) per pixel: the concatenated index
+    # array and its copies cost more than the scatter itself (profile_step.py --trace, docs/results.md).
+    # One flat scatter into B * bins entries with index lane * bins + bin adds the same numbers to the
+    # same bins (0/1 weights: exact counts whatever the order).
+    indices, weights, zeros = (_lanes(x, b, axis_size) for x, b in zip((indices, weights, zeros), in_batched))
+    bins = zeros.shape[1]
+    flat = indices + (bins * jnp.arange(axis_size, dtype=indices.dtype))[:, None]
+    out = zeros.reshape(-1).at[flat.reshape(-1)].add(weights.reshape(-1))
+    return out.reshape(axis_size, bins), True
+
+
+def _bin_counts(indices, weights, num_bins_total: int):
+    return _scatter_add_flat(indices, weights, jnp.zeros((num_bins_total,), jnp.float32))
+
+
+@custom_batching.custom_vmap
+def _lookup(table, indices):
+    """table[indices] for a 1-D table."""
+    return table[indices]
+
+
+@_lookup.def_vmap
+def _lookup_vmap(axis_size, in_batched, table, indices):
+    # as `_scatter_add_flat`: one flat gather with index lane * bins + bin instead of (lane, bin) pairs
+    table, indices = (_lanes(x, b, axis_size) for x, b in zip((table, indices), in_batched))
+    bins = table.shape[1]
+    offsets = (bins * jnp.arange(axis_size, dtype=indices.dtype)).reshape((axis_size,) + (1,) * (indices.ndim - 1))
+    return table.reshape(-1)[indices + offsets], True
 
 
 def _sequential_prefix(x, axis: int):
@@ -81,8 +123,8 @@ def _prefix_sum(x, axis: int):
 def likelihood_map(indices, fg_hist, bg_hist):
     """Per-pixel object likelihood P(O | bin) = fg / (fg + bg), 0 where both are 0 (Staple sets the
     NaN of 0/0 to 0). indices: int32[h, w]; hists: float32[n_bins^3]. Returns float32[h, w] in [0, 1]."""
-    fg = fg_hist[indices]
-    bg = bg_hist[indices]
+    fg = _lookup(fg_hist, indices)
+    bg = _lookup(bg_hist, indices)
     den = fg + bg
     return jnp.where(den > 0, fg / jnp.where(den > 0, den, 1.0), 0.0)
 
