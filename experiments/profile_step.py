@@ -225,10 +225,13 @@ def _kernel_stages(text):
     stages = {s for _, _, s in _SCOPES}
     out = {}
     for line in text.splitlines():
-        m = re.match(r'\s*(?:ROOT )?%([\w.-]+) = \S+ ([\w-]+)\(.*op_name="([^"]*)"', line)
+        m = re.match(r'\s*(?:ROOT )?%([\w.-]+) = \S+ ([\w-]+)\((?:.*op_name="([^"]*)")?', line)
         if m:
             if m.group(2) in ("conditional", "while"):   # its duration includes the kernels inside it
                 out[m.group(1)] = WRAPPER
+                continue
+            if m.group(3) is None:   # made by an XLA pass without metadata (e.g. the cumsum rewrite)
+                out[m.group(1)] = "no metadata"
                 continue
             found = re.findall(r"\b(" + "|".join(sorted(stages)) + r")\b", m.group(3))
             out[m.group(1)] = found[0] if found else "other"   # the outermost stage scope
