@@ -6,7 +6,8 @@
 OLD_CHECKOUT is a folder holding an older `jaxstaple/` package (e.g. `git archive REV jaxstaple | tar -x -C DIR`);
 it is imported as `jaxstaple_old` (the package imports itself relatively). Every repeat runs each
 (version, tracker) over the same preloaded frames and KCF once, in turn, so machine load hits all alike;
-figures are medians over the repeats, ratios are of those medians.
+figures are medians over the repeats, ratios are of those medians. Besides wall-clock frames/s it reports
+CPU time per frame (time.process_time, all threads), less sensitive to other processes on a loaded machine.
 """
 from __future__ import annotations
 
@@ -72,15 +73,21 @@ def main(argv=None):
                 t.update(f)
         runs["opencv_kcf"] = run_kcf
         times = {k: [] for k in runs}
+        cpu = {k: [] for k in runs}
         for _ in range(args.repeats):
             for k, fn in runs.items():
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 fn()
                 times[k].append(time.perf_counter() - t0)
+                cpu[k].append(time.process_time() - c0)
         fps = {k: args.frames / statistics.median(v) for k, v in times.items()}
-        print(f"\n{frame_hw[1]}x{frame_hw[0]} {side}px, median of {args.repeats}")
+        cpu_ms = {k: 1e3 * statistics.median(v) / args.frames for k, v in cpu.items()}
+        print(f"\n{frame_hw[1]}x{frame_hw[0]} {side}px, median of {args.repeats} (wall f/s; CPU ms per frame, all threads)")
         for k, v in fps.items():
-            print(f"  {k:14s} {v:7.1f} f/s   / KCF {v / fps['opencv_kcf']:5.2f}x")
+            print(f"  {k:14s} {v:7.1f} f/s   / KCF {v / fps['opencv_kcf']:5.2f}x   CPU {cpu_ms[k]:6.2f} ms/frame"
+                  f"  KCF / it {cpu_ms['opencv_kcf'] / cpu_ms[k]:5.2f}x")
+        for name in args.trackers.split(","):
+            print(f"  {name}: CPU ms per frame new / old {cpu_ms[name + ' new'] / cpu_ms[name + ' old']:.3f}")
         for name in args.trackers.split(","):
             print(f"  {name}: new / old {fps[name + ' new'] / fps[name + ' old']:.3f}x")
         for tag in ("old", "new"):
