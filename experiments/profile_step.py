@@ -42,7 +42,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 import jaxstaple as js
 from jaxstaple.core import confidence, dcf, fusion, scale
@@ -247,6 +246,7 @@ def trace_profile(name, target_px, steps, frame_hw, batch=1):
     import glob
     import shutil
     import tempfile
+
     from jax._src.lib import _profile_data
     config = js.configs.by_name(name)
     seq = make_sequence(steps + 4, frame_hw, (target_px, target_px), seed=3, zoom_per_frame=1.003)

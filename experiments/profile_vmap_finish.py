@@ -11,7 +11,6 @@ histogram scatters replaced by zeros).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 
