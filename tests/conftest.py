@@ -1,10 +1,49 @@
-"""Shared fixtures: the optional real-data tier and common helpers."""
+"""Shared fixtures: the optional real-data tier and common helpers, and the session's persistent
+compilation cache.
+
+The cache: JAX's persistent compilation cache in a fresh temporary folder, for this process and (through
+the environment) for every process the tests start (workers, CLI runs, `python -c` snippets): a program
+compiled once in the session is read back instead of compiled again, wherever the same program is built
+again. The folder is new each session and removed at its end, so nothing carries over between runs, and
+a cache hit still emits jax's backend-compile event (the compile counts of test_batch are unchanged).
+"""
 import os
 import pathlib
+import shutil
+import tempfile
 
 import pytest
 
 _REPO = pathlib.Path(__file__).resolve().parents[1]
+
+_CACHE_ENV = {}
+
+
+def pytest_configure(config):
+    """Before any test module imports jax (the cache is fixed at a process's first compile)."""
+    folder = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-")
+    _CACHE_ENV.update(JAX_COMPILATION_CACHE_DIR=folder, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAXSTAPLE_CACHE_DIR=folder)
+    _CACHE_ENV["_before"] = {k: os.environ.get(k) for k in list(_CACHE_ENV)}
+    for key, value in list(_CACHE_ENV.items()):
+        if not key.startswith("_"):
+            os.environ[key] = value
+    import jax
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_unconfigure(config):
+    before = _CACHE_ENV.pop("_before", None)
+    if before is None:
+        return
+    for key, value in before.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+    shutil.rmtree(_CACHE_ENV["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
 
 
 def _data_root() -> pathlib.Path:

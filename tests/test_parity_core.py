@@ -530,6 +530,7 @@ def test_end_to_end_boxes_and_outputs(end_to_end):
     assert max(errors) < 8.0, max(errors)
 
 
+@pytest.mark.e2e
 def test_end_to_end_states(end_to_end):
     _, (jax_states, _), (twin_states, _) = end_to_end
     for t, (got, want) in enumerate(zip(jax_states, twin_states)):

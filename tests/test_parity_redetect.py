@@ -380,6 +380,7 @@ def test_end_to_end_boxes_and_flags(end_to_end):
     assert np.abs(np.asarray(jax_outs[-1].center_yx) - (truth[[1, 0]] + truth[[3, 2]] / 2 - 0.5)).max() < 4.0
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_end_to_end_draws_are_the_jax_frame_keys(end_to_end):
     """The twin asked for draws on exactly the re-detection frames, with the key JAX split for that frame."""
@@ -473,6 +474,7 @@ def _first_accepted(twin_outs):
     return next(t for t, o in enumerate(twin_outs, start=1) if bool(o.redetect_accepted))
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_end_to_end_outputs(end_to_end):
     _, _, (_, jax_outs), (_, twin_outs), _ = end_to_end
@@ -482,6 +484,7 @@ def test_end_to_end_outputs(end_to_end):
         _compare(got, want, _OUTPUT_TOL[regime], f"frame {t} output ({regime})")
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_end_to_end_states(end_to_end):
     _, table, (jax_states, _), (twin_states, twin_outs), _ = end_to_end
@@ -537,6 +540,7 @@ def test_verify_end_to_end_matches_twin(verify_end_to_end):
         np.testing.assert_array_equal(key, np.asarray(jax.random.split(jax_states[t - 1].key)[1]))
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_verify_end_to_end_gates(verify_end_to_end):
     """Non-vacuous: the constant frames are skipped, MFO runs on exactly the unreliable usable frames, the
@@ -613,6 +617,7 @@ def test_plus_end_to_end_matches_twin(plus_end_to_end):
     assert len(asked) == sum(bool(o.redetected) for o in jax_outs)
 
 
+@pytest.mark.e2e
 @pytest.mark.slow
 def test_plus_end_to_end_switches_act(plus_end_to_end):
     """Non-vacuous: the search is cropped off the last centre (the velocity is not zero), the target found

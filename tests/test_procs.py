@@ -88,6 +88,7 @@ def test_two_processes_write_what_one_writes(tree, two_runs):
         assert times is not None and times.shape == (seq.num_frames,) and np.all(times > 0)
 
 
+@pytest.mark.e2e
 def test_bad_sequences_fail_alone_and_are_listed(tree, two_runs):
     _, _, summary, stderr = two_runs
     failed = summary["trackers"]["staple"]["failed"]

@@ -119,7 +119,9 @@ def tree(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def evaluated(tree, tmp_path_factory, killed_run):
+def evaluated(tree, tmp_path_factory, request):
+    if any(item.name == "test_killed_run_loses_nothing" for item in request.session.items):
+        request.getfixturevalue("killed_run")     # start it first when it will run (e2e tier): it compiles meanwhile
     out = tmp_path_factory.mktemp("out")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
