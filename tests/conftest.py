@@ -20,7 +20,10 @@ _CACHE_ENV = {}
 
 
 def pytest_configure(config):
-    """Before any test module imports jax (the cache is fixed at a process's first compile)."""
+    """Before any test module imports jax (the cache is fixed at a process's first compile).
+    JAXSTAPLE_TEST_JAX_CACHE=0 leaves it off (to measure what it saves)."""
+    if os.environ.get("JAXSTAPLE_TEST_JAX_CACHE", "1") == "0":
+        return
     folder = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-")
     _CACHE_ENV.update(JAX_COMPILATION_CACHE_DIR=folder, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
                       JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAXSTAPLE_CACHE_DIR=folder)
