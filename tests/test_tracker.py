@@ -2,6 +2,7 @@
 
 Geometries are small (fixed_area 64^2 -> a 64x64 patch, 16x16 cells) so CI compiles stay short."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -70,10 +71,12 @@ def test_scale_filter_picks_the_zoom():
     labels_f = scale.scale_labels_f(33, 0.25)
     center = jnp.asarray([79.5, 79.5])
     base = jnp.asarray([40.0, 40.0])
-    samples = scale.scale_samples(frame0, center, base, 1.0, factors, window, geo.scale_model_hw, 4, 1)
+    # jitted: one compile for both calls instead of ~180 op-by-op ones (33 crops and FHOGs each)
+    scale_samples = jax.jit(scale.scale_samples, static_argnames=("model_hw", "cell_size", "taps"))
+    samples = scale_samples(frame0, center, base, 1.0, factors, window, geo.scale_model_hw, 4, 1)
     num_f, den_f = scale.train(samples, labels_f)
     # the same frame seen with the filter believing the target is 1.02^4 smaller must choose +4 steps
-    shrunk = scale.scale_samples(frame0, center, base, 1.02**-4, factors, window, geo.scale_model_hw, 4, 1)
+    shrunk = scale_samples(frame0, center, base, 1.02**-4, factors, window, geo.scale_model_hw, 4, 1)
     chosen = int(jnp.argmax(scale.detect(num_f, den_f, shrunk, 1e-3)))
     assert float(factors[chosen]) == pytest.approx(1.02**4, rel=1e-4)
 
