@@ -21,13 +21,20 @@ _CACHE_ENV = {}
 
 def pytest_configure(config):
     """Before any test module imports jax (the cache is fixed at a process's first compile).
-    JAXSTAPLE_TEST_JAX_CACHE=0 leaves it off (to measure what it saves)."""
-    if os.environ.get("JAXSTAPLE_TEST_JAX_CACHE", "1") == "0":
+    JAXSTAPLE_TEST_JAX_CACHE=0 leaves it off (to measure what it saves); JAXSTAPLE_TEST_JAX_CACHE=FOLDER
+    uses (and keeps) that folder, so later sessions read what earlier ones compiled."""
+    choice = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE", "1")
+    if choice == "0":
         return
-    folder = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-")
+    if choice == "1":
+        folder = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-")
+    else:
+        folder = os.path.abspath(choice)
+        os.makedirs(folder, exist_ok=True)
+        _CACHE_ENV["_keep"] = True
     _CACHE_ENV.update(JAX_COMPILATION_CACHE_DIR=folder, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
                       JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAXSTAPLE_CACHE_DIR=folder)
-    _CACHE_ENV["_before"] = {k: os.environ.get(k) for k in list(_CACHE_ENV)}
+    _CACHE_ENV["_before"] = {k: os.environ.get(k) for k in list(_CACHE_ENV) if not k.startswith("_")}
     for key, value in list(_CACHE_ENV.items()):
         if not key.startswith("_"):
             os.environ[key] = value
@@ -46,7 +53,8 @@ def pytest_unconfigure(config):
             os.environ.pop(key, None)
         else:
             os.environ[key] = value
-    shutil.rmtree(_CACHE_ENV["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+    if not _CACHE_ENV.get("_keep"):
+        shutil.rmtree(_CACHE_ENV["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
 
 
 def _data_root() -> pathlib.Path:
