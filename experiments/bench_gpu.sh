@@ -8,7 +8,7 @@
 # 2. a whole benchmark end to end with decoding (bench_batch.py on ROOT, or on a synthetic 1280x720
 #    tree of 32 x 100 frames written first): sequential, B = 16 and 64, preloaded and decoded, lanes fed
 #    whole frames and crops (--crop full,auto: equal boxes, bytes per lane-step in the table; docs/batch.md
-#    "On an accelerator" says what to expect).
+#    "On an accelerator" says what to expect; --tail none: the tail widths would add compiles, not figures).
 # Runs from the source tree (PYTHONPATH), with the jax the machine has. OUT_JSON defaults to
 # $OUT/bench_gpu.json where $OUT is set (the device tool), else /tmp/bench_gpu.json.
 set -euo pipefail
@@ -27,7 +27,7 @@ if [ -z "$root" ]; then
     root="$work/bench"
 fi
 workers=$(( $(nproc) > 2 ? $(nproc) - 2 : 1 ))
-timeout 240 python3 experiments/bench_batch.py "$root" --batch-sizes 16,64 --workers "$workers" --crop full,auto \
+timeout 240 python3 experiments/bench_batch.py "$root" --batch-sizes 16,64 --workers "$workers" --crop full,auto --tail none \
     --json "$work/e2e.json" || echo "end-to-end run stopped early (exit $?)"
 python3 - "$work" "$result" "$start" <<'PY'
 import json, pathlib, sys, time
