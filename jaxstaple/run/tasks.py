@@ -39,7 +39,8 @@ __all__ = ["RunJob", "Jobs", "Task", "DEFAULT_DECODE_THREADS", "usable_cores", "
 # decode threads per worker process or actor (measured on the 2-core machine: docs/batch.md)
 DEFAULT_DECODE_THREADS = 1
 # the scheduler stats an engine with several processes sums over them
-SUMMED = ("calls", "lane_frames", "lane_slots", "shrinks", "device_s", "wait_s", "pack_s")
+SUMMED = ("calls", "lane_frames", "lane_slots", "shrinks", "pixel_bytes", "fallback_calls", "device_s", "wait_s",
+          "pack_s")
 
 
 @dataclasses.dataclass(frozen=True)
