@@ -122,6 +122,36 @@ def _batched_step(config: StaticConfig, geometry: Geometry, state, frames, color
         state, frames, located, params)
 
 
+def _advance_lanes(config: StaticConfig, geometry: Geometry, state, frames, frame_hw, init_box_xywh, keys, reset,
+                   active, color_table, params, marker_hw: tuple[int, int] | None = None):
+    """One call of either program: the stepping lanes step, the reset lanes start their sequence (under
+    `lax.cond(any reset)`). frames: canvas frames or a `Crop` of them; marker_hw (the crop program's
+    canvas_hw): the started states record it as frame_hw_marker, not the crop's shape, so crop and canvas
+    programs share states (canvas frames record their own shape, the canvas).
+    Returns (state, StepOutput)."""
+    stepping = active & ~reset
+    stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
+    state = _lane_select(stepping, stepped, state)
+
+    def start(s):
+        fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
+            frames, init_box_xywh, keys, frame_hw, params)
+        if marker_hw is not None:
+            fresh = fresh._replace(frame_hw_marker=jnp.zeros((reset.shape[0], 0) + tuple(marker_hw), jnp.float32))
+        return _lane_select(reset, fresh, s)
+    return jax.lax.cond(jnp.any(reset), start, lambda s: s, state), out
+
+
+def _jit(advance, batch_size: int, shard: bool, num_lane_args: int):
+    """jax.jit of a program; with shard, its first num_lane_args arguments and its params (last) are split
+    over the devices on the lane axis, the Color Names table (before params) is replicated."""
+    if not shard:
+        return jax.jit(advance)
+    lanes = _mesh_sharding(batch_size)
+    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
+    return jax.jit(advance, in_shardings=(lanes,) * num_lane_args + (replicated, lanes), out_shardings=lanes)
+
+
 @functools.lru_cache(maxsize=16)
 def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int, shard: bool):
     """The jitted lane step of `advance_fn`, params required (cached: one program per static combination)."""
@@ -129,22 +159,9 @@ def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int
 
     def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
         _TRACES[key] += 1           # runs at trace time only: counts compilations
-        stepping = active & ~reset
-        stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
-        state = _lane_select(stepping, stepped, state)
-
-        def start(s):
-            fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
-                frames, init_box_xywh, keys, frame_hw, params)
-            return _lane_select(reset, fresh, s)
-        state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
-        return state, out
-
-    if not shard:
-        return jax.jit(advance)
-    lanes = _mesh_sharding(batch_size)
-    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
-    return jax.jit(advance, in_shardings=(lanes,) * 7 + (replicated, lanes), out_shardings=lanes)
+        return _advance_lanes(config, geometry, state, frames, frame_hw, init_box_xywh, keys, reset, active,
+                              color_table, params)
+    return _jit(advance, batch_size, shard, 7)
 
 
 @functools.lru_cache(maxsize=16)
@@ -156,26 +173,11 @@ def _crop_program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int
 
     def advance(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
         _TRACES[key] += 1           # runs at trace time only: counts compilations
-        frames = Crop(crops, origins)
-        stepping = active & ~reset
-        stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
-        state = _lane_select(stepping, stepped, state)
-
-        def start(s):
-            fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
-                frames, init_box_xywh, keys, frame_hw, params)
-            # the state records the canvas's size, whatever the crop: crop and canvas programs share states
-            fresh = fresh._replace(frame_hw_marker=jnp.zeros((batch_size, 0) + canvas_hw, jnp.float32))
-            return _lane_select(reset, fresh, s)
-        state = jax.lax.cond(jnp.any(reset), start, lambda s: s, state)
+        state, out = _advance_lanes(config, geometry, state, Crop(crops, origins), frame_hw, init_box_xywh, keys,
+                                    reset, active, color_table, params, canvas_hw)
         lo, hi = jax.vmap(lambda s, p: read_region(config, geometry, s, p))(state, params)
         return state, out, jnp.stack([lo, hi], axis=1)
-
-    if not shard:
-        return jax.jit(advance)
-    lanes = _mesh_sharding(batch_size)
-    replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
-    return jax.jit(advance, in_shardings=(lanes,) * 8 + (replicated, lanes), out_shardings=lanes)
+    return _jit(advance, batch_size, shard, 8)
 
 
 def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
