@@ -4,7 +4,7 @@ from __future__ import annotations
 from .core.config import StapleConfig
 from .core.features.channels import CN_GREY_HOG, HOG
 
-__all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "PRESETS", "by_name"]
+__all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "ours_plus", "PRESETS", "by_name"]
 
 
 def staple(**overrides) -> StapleConfig:
@@ -60,7 +60,19 @@ def ours_occlusion(**overrides) -> StapleConfig:
 # accuracy.py spec (`ours:motion_search=True`) to reproduce the measurement.
 
 
-PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusion": ours_occlusion}
+def ours_plus(**overrides) -> StapleConfig:
+    """Beyond the paper (issue 20, method.md D20): `ours` with a gate that searches sooner (lambda_apce 0.4,
+    lambda_f 0.5) and a jump taken only when MFO's best box beats the tracked position's template fitness by
+    a clear margin (0.1; `ours` takes any improvement). The strict gate finds targets again after an
+    occluder (a runner behind a pole) that `ours` follows with R = 1; the margin refuses the small gains of a
+    look-alike next to a target that is still there (a neighbouring car). Chosen on half a of the 31 dev
+    sequences, checked on half b (docs/results.md, "ours_plus")."""
+    base = dict(lambda_apce=0.4, lambda_f=0.5, redetect_accept_margin=0.1, history_reset_after=40)
+    return ours(**{**base, **overrides})
+
+
+PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusion": ours_occlusion,
+           "ours_plus": ours_plus}
 
 
 def by_name(name: str, **overrides) -> StapleConfig:

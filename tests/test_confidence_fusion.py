@@ -25,6 +25,7 @@ def jitted():
         "reliability": jax.jit(confidence.reliability),
         "update_all": jax.jit(lambda *a: confidence.update_history(*a, reliable_only=False)),
         "update_rel": jax.jit(lambda *a: confidence.update_history(*a, reliable_only=True)),
+        "reset": jax.jit(confidence.reset_history),
         "raw_pwp_weight": jax.jit(fusion.raw_pwp_weight),
         "update_pwp_weight": jax.jit(fusion.update_pwp_weight),
         "fuse": jax.jit(fusion.fuse),
@@ -132,6 +133,20 @@ def test_update_history_both_flavours(jitted):
         np.testing.assert_allclose([float(v) for v in state_j[key]], expected, rtol=1e-6)
         np.testing.assert_allclose(state_n[key], expected, rtol=1e-12)
         assert state_j[key][2].dtype == jnp.int32
+
+
+@pytest.mark.parametrize("run, reset_after, emptied", [(0, 0, False), (5, 0, False), (4, 5, False), (5, 5, True),
+                                                       (9, 5, True), (1, 1, True), (0, 1, False)])
+def test_reset_history_after_a_run_of_unreliable_frames(jitted, run, reset_after, emptied):
+    """history_reset_after = K empties the reference once K unreliable frames are in a row, never with 0; an
+    emptied history makes the next frame reliable (count 0), whatever its APCE."""
+    got = jitted["reset"](jnp.float32(120.0), jnp.float32(3.0), jnp.int32(7), jnp.int32(run), jnp.int32(reset_after))
+    twin = rconfidence.reset_history(120.0, 3.0, 7, run, reset_after)
+    expected = (0.0, 0.0, 0) if emptied else (120.0, 3.0, 7)
+    assert [float(v) for v in got] == list(expected) and twin == expected
+    assert got[2].dtype == jnp.int32
+    if emptied:
+        assert bool(jitted["reliability"](jnp.float32(0.1), jnp.float32(0.01), *got, jnp.float32(0.4), jnp.float32(0.5)))
 
 
 def test_raw_pwp_weight_in_unit_interval_and_matches_twin(jitted):

@@ -14,7 +14,7 @@ from jaxstaple.io.synthetic import blank_frames, make_sequence
 from jaxstaple.scoring import metrics
 
 SMALL = dict(fixed_area=64.0**2, template_cells=6)
-PRESETS = ("staple", "staple_mf", "ours", "ours_occlusion")
+PRESETS = ("staple", "staple_mf", "ours", "ours_occlusion", "ours_plus")
 
 
 @pytest.fixture(scope="module")

@@ -607,6 +607,8 @@ def test_presets_pass_the_checks_and_unused_fields_are_named():
     staple, ours = configs.staple(), configs.ours()
     assert "redetection" in sw.unused_reason(staple, "lambda_apce")
     assert sw.unused_reason(ours, "lambda_apce") is None
+    assert "redetection" in sw.unused_reason(staple, "history_reset_after")
+    assert sw.unused_reason(configs.ours_plus(), "history_reset_after") is None
     assert sw.unused_reason(configs.staple(unreliable_update="slow"), "lambda_apce") is None   # R slows learning
     assert sw.unused_reason(staple, "learning_rate_cf") is None        # always acts
     assert sw.unused_reason(ours, "mfo_velocity_factor") is not None   # ours follows the motion prior instead

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-__all__ = ["fmax", "apce", "reliability", "update_history"]
+__all__ = ["fmax", "apce", "reliability", "update_history", "reset_history"]
 
 # APCE's denominator mean((F - Fmin)^2) is exactly 0 only for a flat map, where the numerator
 # (Fmax - Fmin)^2 is 0 as well (0/0). Flooring it at a tiny positive float32 (normal, far above
@@ -83,7 +83,7 @@ def update_history(apce_sum, fmax_sum, count, apce_t, fmax_t, reliable, *, relia
       False: means over all past frames, the paper's literal mean(APCE_1..t-1).
       True: means over reliable frames only (LMCF style): an occlusion then cannot drag the
         reference down and make later poor frames look reliable; the price is a history frozen
-        for as long as the tracker stays unreliable.
+        for as long as the tracker stays unreliable (`reset_history` bounds how long).
 
     Args:
       apce_sum, fmax_sum: float32[] running sums; count: int32[] frames summed so far.
@@ -104,3 +104,14 @@ def update_history(apce_sum, fmax_sum, count, apce_t, fmax_t, reliable, *, relia
         jnp.where(take, fmax_sum + fmax_t, fmax_sum),
         count + take.astype(jnp.int32),
     )
+
+
+def reset_history(apce_sum, fmax_sum, count, unreliable_run, reset_after):
+    """The history emptied once `unreliable_run` (int32[], this frame included) reaches `reset_after`
+    (int32[], `history_reset_after`; 0 = never): the next frame is then reliable by definition
+    (`reliability` with count 0) and the reference is rebuilt from it on. Returns the triple as given
+    or (0, 0, 0)."""
+    reset = (jnp.asarray(reset_after) > 0) & (jnp.asarray(unreliable_run) >= reset_after)
+    return (jnp.where(reset, jnp.float32(0), jnp.asarray(apce_sum, jnp.float32)),
+            jnp.where(reset, jnp.float32(0), jnp.asarray(fmax_sum, jnp.float32)),
+            jnp.where(reset, jnp.int32(0), jnp.asarray(count, jnp.int32)))

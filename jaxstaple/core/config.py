@@ -69,10 +69,11 @@ class TrackerParams(NamedTuple):
     unreliable_lr_factor: np.ndarray
     search_velocity_gain: np.ndarray       # motion_search: the prediction's share of the smoothed velocity
     redetect_motion_radius: np.ndarray     # redetect_motion_gate: largest jump from the prediction, in target sizes
+    history_reset_after: np.ndarray        # i32[] reliability reference restarts after this many unreliable frames (0: never)
 
 
 TRACED_FIELDS = TrackerParams._fields
-_INT_FIELDS = ("template_interval", "redetect_min_unreliable", "redetect_max_coast")
+_INT_FIELDS = ("template_interval", "redetect_min_unreliable", "redetect_max_coast", "history_reset_after")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +164,9 @@ class StapleConfig:
                                            # sizes (sqrt(h w), times the prior's sigma growth) of search_prior's
                                            # predicted centre: a jump the target's motion cannot explain is refused
     redetect_motion_radius: float = 1.0
+    history_reset_after: int = 0           # > 0: after this many unreliable frames in a row the reference starts
+                                           # again from the next frame, so a gate set high by early frames cannot
+                                           # stay shut for the rest of a sequence (0: never)
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
@@ -259,6 +263,7 @@ _NUMBER_RANGES = {
     "match_fitness_rate": (0.0, False, 1.0),
     "velocity_rate": (0.0, False, 1.0),
     "unreliable_lr_factor": (0.0, False, 1.0),
+    "history_reset_after": (0, False, None),      # 0: never
 }
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fmax", "apce", "reliability", "update_history"]
+__all__ = ["fmax", "apce", "reliability", "update_history", "reset_history"]
 
 # Same floor as the JAX side: only a flat map has a zero denominator, and it then has a zero
 # numerator too; flooring gives APCE = 0 for it instead of 0/0.
@@ -45,3 +45,10 @@ def update_history(apce_sum, fmax_sum, count, apce_t, fmax_t, reliable, *, relia
     if reliable_only and not bool(reliable):
         return float(apce_sum), float(fmax_sum), int(count)
     return float(apce_sum) + float(apce_t), float(fmax_sum) + float(fmax_t), int(count) + 1
+
+
+def reset_history(apce_sum, fmax_sum, count, unreliable_run, reset_after):
+    """(0.0, 0.0, 0) once unreliable_run (this frame included) reaches reset_after > 0; else as given."""
+    if int(reset_after) > 0 and int(unreliable_run) >= int(reset_after):
+        return 0.0, 0.0, 0
+    return float(apce_sum), float(fmax_sum), int(count)

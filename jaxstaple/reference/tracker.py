@@ -632,6 +632,8 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
         state.apce_sum, state.fmax_sum, state.history_count, located.apce, located.fmax, bool(located.reliable),
         reliable_only=config.history_reliable_only)
     anchor_center, anchor_velocity, unreliable_run = update_motion_prior(config, state, located)
+    apce_sum, fmax_sum, count = confidence.reset_history(apce_sum, fmax_sum, count, unreliable_run,
+                                                         config.history_reset_after)
     new_state = state._replace(
         center_yx=center_yx, prev_center_yx=state.center_yx, scale_factor=search.scale_factor,
         cf_num_f=cf_num_f, cf_den_f=cf_den_f, fg_hist=fg_hist, bg_hist=bg_hist, scale_num_f=scale_num_f,

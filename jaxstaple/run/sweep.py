@@ -158,6 +158,8 @@ _USED_WHEN = {
     "lambda_apce": _any_of(("redetection", None), ("unreliable_update", "normal"),
                            ("freeze_scale_while_unreliable", None)),
     "lambda_f": _any_of(("redetection", None), ("unreliable_update", "normal"), ("freeze_scale_while_unreliable", None)),
+    "history_reset_after": _any_of(("redetection", None), ("unreliable_update", "normal"),
+                                   ("freeze_scale_while_unreliable", None)),     # it moves R's reference
     "fusion_delta": _all_of(("adaptive_fusion", True)),
     "learning_rate_scale": _all_of(("scale_adaptation", True)),
     "scale_sigma_factor": _all_of(("scale_adaptation", True)),
