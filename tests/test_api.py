@@ -90,7 +90,7 @@ def test_config_splits_into_static_fields_and_traced_numbers():
     assert static.scale_taps == cfg.scale_taps
     for name, value in zip(TRACED_FIELDS, params):
         assert value.dtype == (np.int32 if name in ("template_interval", "redetect_min_unreliable",
-                                                    "redetect_max_coast") else np.float32), name
+                                                    "redetect_max_coast", "history_reset_after") else np.float32), name
     assert params.template_ano_gammas.shape == (4,) and params.fusion_weight_bounds.shape == (2,)
     # numbers only: the same static part, hash and all; a switch or a size: another one
     assert dataclasses.replace(cfg, lambda_apce=0.35, learning_rate_cf=0.02).static() == static

@@ -287,14 +287,18 @@ def test_redetection_gate_per_lane(monkeypatch, batch_size):
 @pytest.mark.skipif(not os.environ.get("JAXSTAPLE_SLOW_TESTS"),
                     reason="compiles the full 'ours' tracker twice (~2 min on 2 cores): set JAXSTAPLE_SLOW_TESTS=1")
 @pytest.mark.parametrize("batch_size", [2, 1])
-def test_ours_with_redetection_equals_tracking_alone(batch_size):
-    config = js.configs.ours(fixed_area=64.0**2, geometry="fixed")
+@pytest.mark.parametrize("preset", ["ours", "ours_plus"])
+def test_ours_with_redetection_equals_tracking_alone(batch_size, preset):
+    # ours_plus with the reference restarting after 2 unreliable frames, so the reset fires in these short
+    # occlusions; it is ours' compiled program with other numbers
+    extra = {"history_reset_after": 2} if preset == "ours_plus" else {}
+    config = js.configs.by_name(preset, fixed_area=64.0**2, geometry="fixed", **extra)
     seqs = [make_sequence(14, (96, 128), (20, 16), seed=0, occlusion=(5, 8), reappear_offset=(10, -20)),
             make_sequence(9, (96, 128), (14, 22), seed=1),
             make_sequence(12, (96, 128), (18, 18), seed=2, occlusion=(3, 6), reappear_offset=(-8, 15))]
     got = batch.track_batch(config, [(s.frames, s.boxes_xywh[0]) for s in seqs], batch_size=batch_size)
     tracker = js.make_tracker(config, fixed_geometry(config))
-    redetected = 0
+    redetected = resets = 0
     for seq, boxes in zip(seqs, got):
         state = tracker.init(seq.frames[0], seq.boxes_xywh[0])
         alone = [seq.boxes_xywh[0]]
@@ -302,8 +306,10 @@ def test_ours_with_redetection_equals_tracking_alone(batch_size):
             state, out = tracker.step(state, frame)
             alone.append(np.asarray(out.box_xywh))
             redetected += int(out.redetected)
+            resets += int(state.history_count == 0)
         np.testing.assert_allclose(boxes, np.stack(alone), rtol=0, atol=BOX_ATOL)
     assert redetected > 0          # the occlusions did trigger re-detection
+    assert (resets > 0) == (preset == "ours_plus")    # ... and, in ours_plus, the reference's restart
 
 
 def test_exact_geometry_needs_one_geometry():
