@@ -25,8 +25,7 @@ import numpy as np
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import accuracy  # noqa: E402  (load_sequences, DEFAULT_ROOTS)
-from doc_tables import run_info  # noqa: E402
+from doc_tables import declared_table, run_info  # noqa: E402
 
 # dataset codes grouped under the five headings issue 20 asks for (a sequence counts once per heading)
 HEADINGS = [
@@ -83,6 +82,8 @@ def attribute_table(record: dict, attributes: dict[str, set[str]], labels: list[
 
 
 def main(argv=None) -> int:
+    # imported here, not at the top: importing it points JAXSTAPLE_COLOR_NAMES at ../shared's table
+    import accuracy
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("record", help="an accuracy.py --json file")
     ap.add_argument("--roots", default=",".join(accuracy.DEFAULT_ROOTS))
@@ -106,8 +107,7 @@ def main(argv=None) -> int:
     attributes = {n: set(seqs[n][0].attributes) | derived_attributes(seqs[n][0].gt_xywh) for n in wanted}
     table = attribute_table(record, attributes, args.trackers.split(","))
     table.update(run_info(argv, note=f"from {args.record}"))
-    import doc_tables
-    print("\n".join(doc_tables.declared_table(table)))
+    print("\n".join(declared_table(table)))
     for n in sorted(table["sequences"]):
         print(f"  {n}: {' '.join(table['sequences'][n]) or '-'}")
     if args.json:
