@@ -154,12 +154,9 @@ _REDETECTION = (("redetection", True),)
 # When a traced number can change a box (read off jaxstaple.core.tracker); a field not listed always acts. The
 # confidence R (lambda_apce, lambda_f) changes boxes only through re-detection, the learning rates while
 # unreliable or the frozen scale: `staple` reports R and ignores it.
+_R_ACTS = _any_of(("redetection", None), ("unreliable_update", "normal"), ("freeze_scale_while_unreliable", None))
 _USED_WHEN = {
-    "lambda_apce": _any_of(("redetection", None), ("unreliable_update", "normal"),
-                           ("freeze_scale_while_unreliable", None)),
-    "lambda_f": _any_of(("redetection", None), ("unreliable_update", "normal"), ("freeze_scale_while_unreliable", None)),
-    "history_reset_after": _any_of(("redetection", None), ("unreliable_update", "normal"),
-                                   ("freeze_scale_while_unreliable", None)),     # it moves R's reference
+    **{name: _R_ACTS for name in ("lambda_apce", "lambda_f", "history_reset_after")},   # the last moves R's reference
     "fusion_delta": _all_of(("adaptive_fusion", True)),
     "learning_rate_scale": _all_of(("scale_adaptation", True)),
     "scale_sigma_factor": _all_of(("scale_adaptation", True)),
