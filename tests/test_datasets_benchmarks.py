@@ -230,8 +230,11 @@ def test_visdrone_sot(tmp_path):
     write_frames(tmp_path / "sequences" / name, names(1, 4, 7, prefix="img"))
     rows = boxes(4)
     write_rows(tmp_path / "annotations" / f"{name}.txt", rows)
-    write_frames(tmp_path / "sequences" / "challenge1", names(1, 3, 7, prefix="img"))
-    write_rows(tmp_path / "annotations" / "challenge1.txt", boxes(1))
+    # the test-challenge split (first box only) is its own ROOT, named as VisDrone ships it (issue 31:
+    # a one-row ground truth elsewhere is a file cut short, not a withheld split)
+    challenge = tmp_path / "VisDrone2019-SOT-test-challenge"
+    write_frames(challenge / "sequences" / "challenge1", names(1, 3, 7, prefix="img"))
+    write_rows(challenge / "annotations" / "challenge1.txt", boxes(1))
     write_rows(tmp_path / "attributes" / f"{name}_attr.txt", [[0, 1, 0, 1]])
     assert detect_format(tmp_path) == "visdrone"
     by, fails = load_all(tmp_path)
@@ -240,7 +243,8 @@ def test_visdrone_sot(tmp_path):
     assert s.one_based and s.dataset == "VisDrone-SOT" and frame_names(s) == names(1, 4, 7, prefix="img")
     np.testing.assert_array_equal(s.gt_xywh[0], [9.0, 19.0, 5.0, 7.0])
     assert s.attributes == ()                  # a 0/1 vector without attribute_names.txt: no order assumed
-    assert withheld_ground_truth(by["challenge1"])
+    by_challenge, fails = load_all(challenge)
+    assert fails == [] and withheld_ground_truth(by_challenge["challenge1"])
     (tmp_path / "attributes" / "attribute_names.txt").write_text("ARC\nBC\nCM\nFM\n")
     assert load_all(tmp_path)[0][name].attributes == ("BC", "FM")
 

@@ -2,7 +2,9 @@
 per-frame 0/1 flag files, test splits that publish only the first box, and frame/box pairing.
 
 Test splits (GOT-10k test, TrackingNet TEST, VisDrone test-challenge) publish the first box only.
-Such a sequence loads with `gt_xywh[0]` = that box and NaN rows for every later frame: the tracker
+Each loader decides by the split's name whether a sequence is in one (`pair_frames(test_split=...)`);
+a one-row ground truth anywhere else is an error (a file cut short), never a withheld split. Such a
+sequence loads with `gt_xywh[0]` = that box and NaN rows for every later frame: the tracker
 is initialised as usual, `jaxstaple eval` runs and writes result files, and the metrics leave the
 NaN frames out, so a local score would count frame 0 alone. `withheld_ground_truth(seq)` tells such
 a sequence apart; its scores come from the benchmark's server (`jaxstaple export`, docs/evaluation.md).
@@ -13,24 +15,17 @@ import pathlib
 
 import numpy as np
 
-from ._io import check_frame_numbers, read_rows
+from ._io import FLAG, FRAME_LABELS, check_frame_numbers, read_frame_labels
 from .sequence import DatasetError, Sequence
 
 __all__ = ["read_flags", "pad_first_box", "pair_frames", "withheld_ground_truth", "mask_frames", "hide_flagged_frames"]
 
 
 def read_flags(path: pathlib.Path, count: int) -> np.ndarray:
-    """bool[count] from a per-frame 0/1 file: one value per line (GOT-10k's absence.label) or one
-    comma-separated line (LaSOT's full_occlusion.txt); any value > 0 is True. DatasetError naming
-    the file when it does not hold exactly `count` values."""
+    """bool[count] from a per-frame 0/1 file (`_io.read_frame_labels` with its kind from `_io.FRAME_LABELS`,
+    0/1 when the name is not there): True where the value is 1."""
     path = pathlib.Path(path)
-    rows = read_rows(path) if path.stat().st_size else []
-    values = np.array([v for row in rows for v in row], dtype=np.float64)
-    if values.size != count:
-        raise DatasetError(f"{path}: {values.size} per-frame values, expected {count} (one per frame)")
-    if np.isnan(values).any():
-        raise DatasetError(f"{path}: NaN in a per-frame 0/1 file (value {1 + int(np.argmax(np.isnan(values)))})")
-    return values > 0
+    return read_frame_labels(path, count, FRAME_LABELS.get(path.name, FLAG)) == 1
 
 
 def mask_frames(boxes: np.ndarray, hidden: np.ndarray) -> np.ndarray:
@@ -42,17 +37,18 @@ def mask_frames(boxes: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     return out
 
 
-def hide_flagged_frames(boxes: np.ndarray, folder: pathlib.Path, flag_files: dict[str, bool]) -> np.ndarray:
-    """`boxes` [T, 4] with NaN rows for the frames that any present per-frame flag file hides.
-    flag_files: file name in `folder` -> True when a value > 0 hides the frame (LaSOT's full_occlusion.txt,
-    GOT-10k's absence.label), False when a value of 0 hides it (GOT-10k's cover.label). Absent files are
-    skipped; a file with the wrong count is a DatasetError naming it."""
+def hide_flagged_frames(boxes: np.ndarray, folder: pathlib.Path, label_files) -> np.ndarray:
+    """`boxes` [T, 4] with NaN rows for the frames that any present per-frame label file hides.
+    label_files: names in `folder` of `_io.FRAME_LABELS` (LaSOT's full_occlusion.txt and GOT-10k's
+    absence.label hide a frame valued 1, GOT-10k's cover.label one valued 0); each file is read by its
+    kind (values in their domain, one per frame). Absent files are skipped; a bad one is a DatasetError
+    naming it."""
     hidden = np.zeros(len(boxes), dtype=bool)
-    for name, positive_hides in flag_files.items():
+    for name in label_files:
         path = pathlib.Path(folder) / name
         if path.is_file():
-            flags = read_flags(path, len(boxes))
-            hidden |= flags if positive_hides else ~flags
+            kind = FRAME_LABELS[name]
+            hidden |= read_frame_labels(path, len(boxes), kind) == kind.hides
     return mask_frames(boxes, hidden) if hidden.any() else boxes
 
 
@@ -66,13 +62,20 @@ def pad_first_box(boxes: np.ndarray, num_frames: int) -> np.ndarray:
 
 
 def pair_frames(frames: list[pathlib.Path], boxes: np.ndarray, gt_path: pathlib.Path,
-                frame_dir: pathlib.Path, *, first_box_only_ok: bool = True) -> tuple[list[pathlib.Path], np.ndarray]:
-    """(frames, boxes) of equal length T. One box for many frames (a test split) becomes the box plus
-    NaN rows; more frames than boxes keeps the first T frames; fewer frames, or a gap in the numbers of
-    those T frames (`_io.check_frame_numbers`), is a DatasetError."""
+                frame_dir: pathlib.Path, *, test_split: bool = False,
+                rule: str = "") -> tuple[list[pathlib.Path], np.ndarray]:
+    """(frames, boxes) of equal length T. One box for many frames becomes the box plus NaN rows only
+    when the sequence is in a real test split (`test_split`, decided by its loader from the split's
+    name or layout; `rule` says what one is, for the message): elsewhere a ground truth cut to one row
+    is a DatasetError, not a withheld one. More frames than boxes keeps the first T frames; fewer
+    frames, or a gap in the numbers of those T frames (`_io.check_frame_numbers`), is a DatasetError."""
     if not frames:
         raise DatasetError(f"missing frames: no images in {frame_dir}")
-    if first_box_only_ok and boxes.shape[0] == 1:
+    if boxes.shape[0] == 1 and len(frames) > 1:
+        if not test_split:
+            raise DatasetError(f"{gt_path}: one box for {len(frames)} frames, but only a test split publishes "
+                               f"the first box alone ({rule or 'this dataset has none'}) and this is not one: "
+                               f"a ground truth cut short?")
         boxes = pad_first_box(boxes, len(frames))
     if len(frames) < boxes.shape[0]:
         check_frame_numbers(frames, f"{gt_path} ({frame_dir})")    # a frame missing says more than a count

@@ -1,5 +1,7 @@
-"""Shared file readers of the dataset loaders: box/polygon text files, frame folders,
-start/end frame tables and attribute files. Every error is a `DatasetError` naming the file."""
+"""Shared file readers of the dataset loaders, one per kind of input: box/polygon text files, start/end
+frame tables, per-frame label files (`read_frame_labels` by the `FRAME_LABELS` table: values in their
+domain, one per frame) and attribute files (0/1 vectors). Frame numbers are io.listing's. Every error
+is a `DatasetError` naming the file."""
 from __future__ import annotations
 
 import dataclasses
@@ -10,10 +12,10 @@ import re
 
 import numpy as np
 
+from ..io.listing import check_frame_numbers, frame_number, select_frames  # noqa: F401 (the loaders' names)
 from .sequence import DatasetError, check_sequence_name
 
 _SEPARATORS = re.compile(r"[,;\s]+")
-_DIGITS = re.compile(r"(\d+)")
 # a plain decimal number, NaN or inf: what float() takes minus its extras ('1_000', non-ASCII digits)
 _NUMBER = re.compile(r"[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf(?:inity)?)", re.IGNORECASE | re.ASCII)
 
@@ -153,79 +155,8 @@ def read_boxes_xywh(path: pathlib.Path, *, allow_polygons: bool = False) -> np.n
 
 # --------------------------------------------------------------------------- frames
 
-def frame_number(path: pathlib.Path) -> int | None:
-    """The last integer in a frame's file stem ('img000303' -> 303), or None."""
-    found = _DIGITS.findall(pathlib.Path(path).stem)
-    return int(found[-1]) if found else None
-
-
-def _renumbered(path: pathlib.Path, number: int) -> str:
-    """`path`'s file name with its frame number replaced by `number`, same zero padding ('0004.jpg', 5 -> '0005.jpg')."""
-    stem = path.stem
-    spans = list(_DIGITS.finditer(stem))
-    if not spans:
-        return str(number)
-    m = spans[-1]
-    return stem[:m.start()] + str(number).zfill(len(m.group())) + stem[m.end():] + path.suffix
-
-
-def check_frame_numbers(frames: list[pathlib.Path], source: str) -> None:
-    """Refuse frames that would pair with the wrong ground-truth rows: when they carry numbers
-    (`frame_number`), the numbers must rise by one step (1, or a constant stride of a subsampled
-    copy), with no frame missing, none twice ('0003.jpg' and '0003.png') and no unnumbered image
-    among them. Frames without numbers pair by name order, unchecked. DatasetError naming the frame."""
-    numbers = [frame_number(p) for p in frames]
-    known = [n is not None for n in numbers]
-    if not any(known) or len(frames) < 2:
-        return
-    if not all(known):
-        stray = frames[known.index(False)]
-        raise DatasetError(f"{source}: {stray.name} has no frame number among numbered frames (a stray image? "
-                           f"it would pair with a ground-truth row; move it out of {stray.parent})")
-    steps = [b - a for a, b in zip(numbers, numbers[1:])]
-    positive = [d for d in steps if d > 0]
-    stride = min(positive) if positive else 1
-    for i, d in enumerate(steps):
-        a, b = frames[i], frames[i + 1]
-        if d == 0:
-            raise DatasetError(f"{source}: two files for frame {numbers[i]} ({a.name}, {b.name})")
-        if d < 0:
-            raise DatasetError(f"{source}: frame numbers go back from {a.name} to {b.name} (two numbering "
-                               f"series in one folder?)")
-        if d != stride:
-            missing = _renumbered(a, numbers[i] + stride)
-            raise DatasetError(f"{source}: frame {missing} is missing (numbers jump from {a.name} to {b.name}); "
-                               f"the later frames would pair with the wrong ground-truth rows")
-
-
-def select_frames(frames: list[pathlib.Path], start: int, count: int, source: str,
-                  end: int | None = None) -> list[pathlib.Path]:
-    """`count` frames starting at frame number `start` (1-based, as in the toolkits' tables).
-
-    Frames are matched by the number in their file name when every file has one, else by position.
-    When `end` is given the range [start, end] must hold exactly `count` frames. The frames chosen
-    must start at frame `start` and follow each other without a gap (`check_frame_numbers`).
-    """
-    numbers = [frame_number(p) for p in frames]
-    by_number = bool(frames) and all(n is not None for n in numbers)
-    if by_number:
-        chosen = [p for p, n in zip(frames, numbers) if n >= start and (end is None or n <= end)]
-    else:
-        chosen = frames[start - 1:] if end is None else frames[start - 1:end]
-    if by_number and chosen and frame_number(chosen[0]) != start:
-        raise DatasetError(f"{source}: frame {_renumbered(chosen[0], start)} (the sequence's first, frame {start}) "
-                           f"is missing")
-    if end is not None and len(chosen) != count:
-        raise DatasetError(
-            f"{source}: frames {start}..{end} give {len(chosen)} images but the ground truth has "
-            f"{count} boxes")
-    if len(chosen) < count:
-        raise DatasetError(
-            f"{source}: fewer frames than boxes ({len(chosen)} images from frame {start} on, "
-            f"{count} boxes)")
-    chosen = chosen[:count]
-    check_frame_numbers(chosen, source)
-    return chosen
+# frame numbers, gaps and frames twice are io.listing's (one check for the loaders, `track`, globs and
+# TraX): frame_number, check_frame_numbers and select_frames are re-exported here for the loaders.
 
 
 # --------------------------------------------------------------------------- start/end frame tables
@@ -465,6 +396,60 @@ def pair_in_order(frames, count: int, gt_path, frame_dir, ranges, name: str, dat
     return chosen
 
 
+# --------------------------------------------------------------------------- per-frame label files
+
+@dataclasses.dataclass(frozen=True)
+class FrameLabel:
+    """One kind of per-frame label file: what it is called in messages, the values it may hold (integers)
+    and the value that hides a frame's ground truth (None: the label does not hide frames)."""
+
+    what: str
+    domain: tuple[int, ...]
+    hides: int | None = None
+
+
+FLAG = FrameLabel("0/1 per-frame flag", (0, 1), hides=1)
+# The one table of label files (the loaders look a file's kind up here, never parse one themselves).
+FRAME_LABELS: dict[str, FrameLabel] = {
+    "absence.label": FrameLabel("GOT-10k absence flag (1 = target absent)", (0, 1), hides=1),
+    "cover.label": FrameLabel("GOT-10k cover bin (visible ratio 0..8, 0 = fully covered)", tuple(range(9)), hides=0),
+    "full_occlusion.txt": FrameLabel("LaSOT full-occlusion flag", (0, 1), hides=1),
+    "out_of_view.txt": FrameLabel("LaSOT out-of-view flag", (0, 1), hides=1),
+    ".tag": FrameLabel("VOT per-frame tag", (0, 1)),
+}
+
+
+def _domain_text(domain: tuple[int, ...]) -> str:
+    return f"{domain[0]}..{domain[-1]}" if len(domain) > 2 else " or ".join(map(str, domain))
+
+
+def read_frame_labels(path: pathlib.Path, count: int, kind: FrameLabel = FLAG, *,
+                      empty_means: int | None = None) -> np.ndarray:
+    """int64[count]: a per-frame label file, one value per line (GOT-10k's absence.label, VOT's .tag)
+    or one comma-separated line (LaSOT's full_occlusion.txt), checked by its kind: every value an
+    integer of `kind.domain` (1.0 is 1; -1, 2 for a flag, 0.5, NaN are errors) and exactly `count`
+    values, one per frame (a short file may be a cut one: what its missing frames hold is unknown).
+    `empty_means`: the value of every frame when the file is empty (VOT: the toolkit reads an empty
+    tag file as no frame tagged), else an empty file is a short one. DatasetError naming the file."""
+    path = pathlib.Path(path)
+    if path.is_file() and path.stat().st_size == 0 and empty_means is not None:
+        return np.full(count, empty_means, dtype=np.int64)
+    rows = read_rows(path) if not path.is_file() or path.stat().st_size else []
+    values = np.array([v for row in rows for v in row], dtype=np.float64)
+    if np.isnan(values).any():
+        raise DatasetError(f"{path}: NaN in a per-frame 0/1 file (value {1 + int(np.argmax(np.isnan(values)))})"
+                           if kind.domain == (0, 1) else
+                           f"{path}: value {1 + int(np.argmax(np.isnan(values)))} is NaN ({kind.what})")
+    bad = [k for k, v in enumerate(values) if not (float(v).is_integer() and int(v) in kind.domain)]
+    if bad:
+        k = bad[0]
+        raise DatasetError(f"{path}: value {k + 1} is {values[k]:g}, outside a {kind.what}'s "
+                           f"{_domain_text(kind.domain)} ({len(bad)} such value{'s' if len(bad) > 1 else ''})")
+    if values.size != count:
+        raise DatasetError(f"{path}: {values.size} per-frame values, expected {count} (one per frame)")
+    return values.astype(np.int64)
+
+
 # --------------------------------------------------------------------------- attributes
 
 def normalise_attribute(code: str) -> str:
@@ -476,7 +461,7 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
     """Attributes of one sequence from a file holding either codes ('SV, FM') or a 0/1 vector.
 
     A 0/1 vector is mapped to names by `order` (the dataset's documented attribute order); its length
-    must equal len(order).
+    must equal len(order) and every flag must be 0 or 1 ('2', '-1' are errors naming the flag).
     """
     text = read_text(path, "attribute file")
     tokens = [t for t in _SEPARATORS.split(text.strip()) if t]
@@ -488,7 +473,12 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
             raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
         if len(flags) != len(order):
             raise DatasetError(f"{path}: {len(flags)} attribute flags, expected {len(order)} ({', '.join(order)})")
-        return tuple(name for name, flag in zip(order, flags) if flag > 0)
+        bad = [k for k, flag in enumerate(flags) if flag not in (0.0, 1.0)]
+        if bad:
+            k = bad[0]
+            raise DatasetError(f"{path}: attribute flag {k + 1} ({order[k]}) is {tokens[k]}; a 0/1 attribute "
+                               f"vector holds only 0 and 1 ({len(bad)} such flag{'s' if len(bad) > 1 else ''})")
+        return tuple(name for name, flag in zip(order, flags) if flag == 1.0)
     return tuple(dict.fromkeys(normalise_attribute(t) for t in tokens if normalise_attribute(t)))
 
 

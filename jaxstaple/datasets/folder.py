@@ -4,10 +4,12 @@
     <root>/<seq>/groundtruth.txt      one x,y,w,h row per frame (8-value polygons accepted -> min/max box)
     <root>/<seq>/meta.json            optional: {"dataset": ..., "official_attributes": ..., "derived": {...}}
 
-Convention: meta.json's "dataset" decides. A label starting with OTB, UAV (UAV123, UAV123_10fps,
-UAV20L, UAVDT) or DTB means 1-based MATLAB pixels (x, y minus 1 on the way in); any other label
-(VOT: the shared data's VOT boxes are min/max of the polygon, no offset) means 0-based. Without
-meta.json (or without a "dataset" entry) the boxes are taken as they are (0-based) and the
+Convention: meta.json's "dataset" decides, by the one table the loaders use too
+(`sequence.BOX_CONVENTIONS`): OTB*, UAV* (UAV123, UAV123_10fps, UAV20L, UAVDT, ...), DTB*, LaSOT*
+and VisDrone* mean 1-based MATLAB pixels (x, y minus 1 on the way in), so a folder tree and the
+dataset's own loader read the same files alike; VOT, GOT-10k, TrackingNet and any label the table
+does not know mean 0-based (the shared data's VOT boxes are min/max of the polygon, no offset).
+Without meta.json (or without a "dataset" entry) the boxes are taken as they are (0-based) and the
 dataset label is 'unknown'; pass one_based=True to load_dataset to say otherwise.
 
 Attributes: meta.json's "official_attributes" (codes before any parenthesis, comma separated) when
@@ -28,16 +30,10 @@ import json
 from ..io.listing import list_frames
 from ._io import normalise_attribute, pair_in_order, read_boxes_xywh, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
-from .sequence import DatasetError, Sequence, from_dataset_convention
+from .sequence import DatasetError, Sequence, dataset_is_one_based, from_dataset_convention  # noqa: F401 (dataset_is_one_based: its old home)
 
 GROUNDTRUTH = "groundtruth.txt"
 META = "meta.json"
-_ONE_BASED_PREFIXES = ("otb", "uav", "dtb")
-
-
-def dataset_is_one_based(label: str) -> bool:
-    """Whether a dataset label names a benchmark with 1-based MATLAB boxes (OTB, UAV*, DTB70)."""
-    return str(label).strip().lower().startswith(_ONE_BASED_PREFIXES)
 
 
 def _json_kind(value) -> str:
@@ -95,7 +91,6 @@ def _meta_attributes(meta: dict) -> tuple[str, ...]:
 class FolderFormat(DatasetFormat):
     name = "folder"
     dataset = "unknown"
-    one_based = False
     takes_ranges = True
 
     def detect(self, root):

@@ -15,8 +15,9 @@ Frames marked absent (absence 1) or fully covered (cover 0) become NaN ground-tr
 metrics leave them out: got10k's own evaluation (ExperimentGOT10k.report) scores only the frames
 with cover > 0. Two differences remain, documented in docs/evaluation.md: got10k also leaves out
 frame 0 (the initial box), and it pools the IoUs of all frames of all sequences (see
-metrics.pooled_scores). The test split publishes the first box only: its sequences load with that
-box and NaN rows after it (`_benchmarks.withheld_ground_truth`), eval runs on them, and `jaxstaple
+metrics.pooled_scores). The test split publishes the first box only: its sequences (a split folder
+named test/, or GOT-10k_Test_* names) load with that box and NaN rows after it; a one-row ground
+truth in train or val is an error (a file cut short) (`_benchmarks.withheld_ground_truth`), eval runs on them, and `jaxstaple
 export --to got10k` writes what the server takes.
 
 Convention: 0-based (got10k's Python toolkit reads boxes and PIL images with no offset).
@@ -66,10 +67,16 @@ def split_folders(root: pathlib.Path) -> list[pathlib.Path]:
     return [root / s for s in SPLITS if _is_split(root / s)]
 
 
+def is_test_split(folder: pathlib.Path) -> bool:
+    """Whether a sequence folder is in GOT-10k's test split (which publishes the first box only): its
+    split folder is named test, or the sequence is named GOT-10k_Test_<number>."""
+    m = _NAME.match(folder.name)
+    return folder.parent.name.lower() == "test" or bool(m and m.group(1).lower() == "test")
+
+
 class GOT10kFormat(DatasetFormat):
     name = "got10k"
     dataset = "GOT-10k"
-    one_based = False
     supersedes = ("vot",)
 
     def detect(self, root):
@@ -114,8 +121,9 @@ class GOT10kFormat(DatasetFormat):
             raise DatasetError(f"missing sequence folder {folder} (listed in {folder.parent / LIST})")
         gt_path = folder / GROUNDTRUTH
         boxes = read_boxes_xywh(gt_path)
-        frames, boxes = pair_frames(list_frames(folder), boxes, gt_path, folder)
-        boxes = hide_flagged_frames(boxes, folder, {"absence.label": True, "cover.label": False})
+        frames, boxes = pair_frames(list_frames(folder), boxes, gt_path, folder, test_split=is_test_split(folder),
+                                    rule="GOT-10k's test/ split, GOT-10k_Test_* sequences")
+        boxes = hide_flagged_frames(boxes, folder, LABELS)
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames), from_dataset_convention(boxes, one_based),
                         (), one_based, self.dataset)

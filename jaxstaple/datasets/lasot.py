@@ -6,7 +6,8 @@
     <root>/<class>/<class>-<n>/out_of_view.txt        likewise
     <root>/<class>/<class>-<n>/nlp.txt                the language description (not used)
 
-A flat copy (<root>/<class>-<n>/...) is accepted too, as is a root holding one class folder.
+A flat copy (<root>/<class>-<n>/...) is accepted too, as is a root holding one class folder; a
+sequence found both flat and nested (or in two class folders) is refused, naming both copies.
 
 - `lasot`: every LaSOT sequence found (Protocol I on the full 1,400; the test folder alone is Protocol II).
 - `lasot_test`: Protocol II, the 280 test sequences of the published split (LASOT_TEST below, the
@@ -80,19 +81,29 @@ def _is_sequence(folder: pathlib.Path) -> bool:
     return bool(_NAME.match(folder.name)) and (folder / "img").is_dir() and (folder / GROUNDTRUTH).is_file()
 
 
-def find_sequences(root: pathlib.Path) -> dict[str, pathlib.Path]:
-    """{name: folder} of the LaSOT-style sequence folders under ROOT (two levels or flat)."""
+def find_sequences(root: pathlib.Path, *, strict: bool = True) -> dict[str, pathlib.Path]:
+    """{name: folder} of the LaSOT-style sequence folders under ROOT (two levels or flat). A name found
+    twice (flat and inside its class folder, or in two class folders) is a DatasetError naming both
+    copies, as GOT-10k and TrackingNet refuse a name in two splits (which copy is meant cannot be
+    told); strict=False (detection) keeps the first."""
     root = pathlib.Path(root)
     found: dict[str, pathlib.Path] = {}
+
+    def add(folder: pathlib.Path) -> None:
+        if folder.name in found and strict:
+            raise DatasetError(f"sequence {folder.name!r} is in both {found[folder.name]} and {folder}; "
+                               f"remove one copy")
+        found.setdefault(folder.name, folder)
+
     for d in sorted(root.iterdir(), key=lambda p: p.name.lower()):
         if not d.is_dir():
             continue
         if _NAME.match(d.name) and (d / "img").is_dir():
-            found.setdefault(d.name, d)
+            add(d)
             continue
         for s in sorted(d.iterdir(), key=lambda p: p.name.lower()):
             if s.is_dir() and _NAME.match(s.name) and (s / "img").is_dir():
-                found.setdefault(s.name, s)
+                add(s)
     return found
 
 
@@ -101,7 +112,6 @@ def _class_of(name: str) -> str:
 
 
 class LaSOTFormat(DatasetFormat):
-    one_based = True
     supersedes = ("folder",)
 
     def __init__(self, name: str, dataset: str, *, extension: bool, test_split: bool = False):
@@ -116,7 +126,7 @@ class LaSOTFormat(DatasetFormat):
     def detect(self, root):
         if self.test_split:
             return False
-        seqs = {n: d for n, d in find_sequences(root).items() if _is_sequence(d)}
+        seqs = {n: d for n, d in find_sequences(root, strict=False).items() if _is_sequence(d)}
         if not any((d / f).is_file() for d in seqs.values() for f in FLAG_FILES):
             return False
         return any(self._mine(n) for n in seqs)
@@ -145,7 +155,10 @@ class LaSOTFormat(DatasetFormat):
 
     def load_sequence(self, root, name, options: LoadOptions):
         root = pathlib.Path(root)
-        folder = next((d for d in (root / _class_of(name) / name, root / name) if _is_sequence(d)), None)
+        copies = [d for d in (root / _class_of(name) / name, root / name) if _is_sequence(d)]
+        if len(copies) > 1:
+            raise DatasetError(f"sequence {name!r} is in both {copies[0]} and {copies[1]}; remove one copy")
+        folder = copies[0] if copies else None
         if folder is None:
             folder = find_sequences(root).get(name)
         if folder is None:
@@ -153,8 +166,8 @@ class LaSOTFormat(DatasetFormat):
         gt_path = folder / GROUNDTRUTH
         boxes = read_boxes_xywh(gt_path)
         frames, boxes = pair_frames(list_frames(folder / "img"), boxes, gt_path, folder / "img",
-                                    first_box_only_ok=False)
-        boxes = hide_flagged_frames(boxes, folder, dict.fromkeys(FLAG_FILES, True))
+                                    rule="LaSOT publishes every box of its test split")
+        boxes = hide_flagged_frames(boxes, folder, FLAG_FILES)
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames), from_dataset_convention(boxes, one_based),
                         (), one_based, self.dataset)

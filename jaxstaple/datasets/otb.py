@@ -19,7 +19,10 @@ folder holding exactly T frames is paired as it is (a copy that kept only the an
 
 Attribute vectors: OTB order IV, SV, OCC, DEF, MB, FM, IPR, OPR, OV, BC, LR (the OTB toolkit's);
 DTB70 order SV, ARV, OCC, DEF, FCM, IPR, OPR, OV, BC, SOA, MB (the DTB70 paper's; it matches the
-official att file of Gull2 in ../shared/data).
+official att file of Gull2 in ../shared/data). Auto-detection tells the two apart by the frame names
+alone (most videos with 5-digit names: DTB70); it says so in a note whenever it picks DTB70, since
+that decides the attribute order (`--format otb` / `--format dtb70` settles it). A 0/1 vector holds
+only 0 and 1 (`_io.read_attribute_file`).
 """
 from __future__ import annotations
 
@@ -80,7 +83,6 @@ def _looks_like_dtb70(root: pathlib.Path) -> bool | None:
 
 
 class _VideoFolders(DatasetFormat):
-    one_based = True
     takes_ranges = True
     attribute_order: tuple[str, ...] = ()
     split_targets = True
@@ -162,6 +164,13 @@ class DTB70Format(_VideoFolders):
 
     def detect(self, root):
         return _looks_like_dtb70(root) is True
+
+    def detection_note(self, root):
+        # the digits of the frame names are the only sign that tells DTB70 from OTB: say so, and what
+        # it decides (the attribute vectors' order), whenever auto-detection picks DTB70
+        return (f"{root}: read as DTB70 because most videos' frames have 5-digit names (DTB70's 00001.jpg; "
+                f"OTB's are 0001.jpg), so 0/1 attribute vectors are read in DTB70's order "
+                f"({', '.join(DTB70_ATTRIBUTES)}); pass --format otb if it is an OTB tree")
 
 
 register_format(DTB70Format())

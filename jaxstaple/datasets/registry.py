@@ -12,7 +12,7 @@ import warnings
 
 from ..io.errors import describe_os_error
 from ._io import read_attribute_table, read_ranges
-from .sequence import DatasetError, Failure, Sequence, check_sequence_name
+from .sequence import DatasetError, Failure, Sequence, check_sequence_name, dataset_is_one_based
 
 __all__ = [
     "LoadOptions",
@@ -43,7 +43,8 @@ class LoadOptions:
 
 
 class DatasetFormat:
-    """One on-disk layout. Subclasses set `name`, `dataset` (a label) and `one_based` (the files' convention).
+    """One on-disk layout. Subclasses set `name` and `dataset` (a label, whose box convention
+    `sequence.BOX_CONVENTIONS` gives: `one_based`).
 
     `supersedes`: names of formats whose detect() is a looser test of a tree this format also
     claims (GOT-10k's split folders also pass VOT's test, a flat LaSOT copy passes `folder`'s): when
@@ -52,7 +53,6 @@ class DatasetFormat:
 
     name: str = ""
     dataset: str = ""
-    one_based: bool = False
     supersedes: tuple[str, ...] = ()
     takes_ranges: bool = False    # whether load_sequence follows LoadOptions.ranges (else a table is refused)
 
@@ -67,6 +67,12 @@ class DatasetFormat:
     def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         """One sequence; raises DatasetError (naming the file) on bad input."""
         raise NotImplementedError
+
+    @property
+    def one_based(self) -> bool:
+        """The files' box convention: `sequence.BOX_CONVENTIONS` for this format's dataset label (the
+        table a folder tree's meta.json is read by too)."""
+        return dataset_is_one_based(self.dataset)
 
     def convention(self, options: LoadOptions) -> bool:
         return self.one_based if options.one_based is None else bool(options.one_based)

@@ -2,13 +2,15 @@
 
 Boxes inside jaxstaple are `box_xywh` = (x, y, w, h) in 0-based continuous pixel coordinates
 (pixel column i spans [i, i+1), docs/conventions.md). OTB, UAV123 (incl. UAV123@10fps, UAV20L),
-UAVDT and DTB70 publish 1-based MATLAB boxes (the top-left pixel is (1, 1)): their loaders subtract
-1 from x and y on the way in, and `to_dataset_convention` adds it back on the way out, so result
+UAVDT, DTB70, LaSOT and VisDrone publish 1-based MATLAB boxes (the top-left pixel is (1, 1);
+`BOX_CONVENTIONS`, the one table of loaders and meta.json): their loaders subtract 1 from x and y on
+the way in, and `to_dataset_convention` adds it back on the way out, so result
 files are written in the dataset's own convention and can be scored by the official toolkits.
 """
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 
@@ -21,6 +23,9 @@ __all__ = [
     "to_dataset_convention",
     "from_dataset_convention",
     "check_sequence_name",
+    "BOX_CONVENTIONS",
+    "dataset_is_one_based",
+    "known_convention",
 ]
 
 
@@ -104,6 +109,42 @@ class Failure:
 
     def __str__(self) -> str:
         return f"{self.name}: {self.message}"
+
+
+# The one table from a dataset label to its box convention (True: 1-based MATLAB pixels, x and y minus 1
+# on the way in), read by every loader (`DatasetFormat.one_based`) and by a folder tree's meta.json
+# alike. A label matches an entry when, lower-cased and without anything but letters and digits, it
+# starts with the entry's key ('UAV123_10fps' -> 'uav12310fps' -> uav; 'GOT-10k' -> got10k).
+BOX_CONVENTIONS: tuple[tuple[str, bool, str], ...] = (
+    ("otb", True, "OTB100 / OTB2015 / OTB2013 / OTB50 (the OTB MATLAB toolkit)"),
+    ("uav", True, "UAV123, UAV123_10fps, UAV20L, UAVDT, UAVTrack112, UAVDark135 (MATLAB toolkits)"),
+    ("dtb", True, "DTB70 (the OTB-derived MATLAB toolkit)"),
+    ("lasot", True, "LaSOT, LaSOT_ext (the OTB-derived MATLAB toolkit)"),
+    ("visdrone", True, "VisDrone-SOT (the OTB-derived MATLAB toolkit)"),
+    ("vot", False, "VOT (the VOT toolkit and TraX: 0-based)"),
+    ("got10k", False, "GOT-10k (got10k's Python toolkit, no offset)"),
+    ("trackingnet", False, "TrackingNet (its Python toolkit, no offset)"),
+)
+
+
+def _label_key(label) -> str:
+    return re.sub(r"[^a-z0-9]", "", str(label).lower())
+
+
+def known_convention(label) -> bool | None:
+    """The box convention `BOX_CONVENTIONS` gives a dataset label (True: 1-based), None for a label it
+    does not know."""
+    key = _label_key(label)
+    for prefix, one_based, _ in BOX_CONVENTIONS:
+        if key.startswith(prefix):
+            return one_based
+    return None
+
+
+def dataset_is_one_based(label) -> bool:
+    """Whether a dataset label names a benchmark with 1-based MATLAB boxes (`BOX_CONVENTIONS`); a label
+    the table does not know ('unknown', a user's own) is taken as it is: 0-based."""
+    return bool(known_convention(label))
 
 
 def to_dataset_convention(box_xywh, one_based: bool) -> np.ndarray:

@@ -7,7 +7,8 @@
 ROOT is the dataset folder (every TRAIN_<i> and TEST chunk found is listed) or one chunk folder
 (frames/ + anno/). A sequence name found in two chunks is an error naming both.
 
-The test split's sequences load with their first box and NaN rows after it
+The test split's sequences (the chunk named TEST) load with their first box and NaN rows after it
+(a one-row ground truth in a TRAIN_<i> chunk is an error: a file cut short)
 (`_benchmarks.withheld_ground_truth`): eval runs, the server scores (`jaxstaple export --to
 trackingnet` packs the zip of <seq>.txt files it takes). Convention: 0-based (TrackingNet's
 Python toolkit reads the boxes as they are). Attributes: none.
@@ -45,7 +46,6 @@ def chunks(root: pathlib.Path) -> list[pathlib.Path]:
 class TrackingNetFormat(DatasetFormat):
     name = "trackingnet"
     dataset = "TrackingNet"
-    one_based = False
 
     def detect(self, root):
         return bool(chunks(root))
@@ -86,7 +86,8 @@ class TrackingNetFormat(DatasetFormat):
         gt_path = chunk / "anno" / f"{name}.txt"
         boxes = read_boxes_xywh(gt_path)
         frame_dir = chunk / "frames" / name
-        frames, boxes = pair_frames(list_frames(frame_dir), boxes, gt_path, frame_dir)
+        frames, boxes = pair_frames(list_frames(frame_dir), boxes, gt_path, frame_dir,
+                                    test_split=chunk.name.upper() == "TEST", rule="TrackingNet's TEST chunk")
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames), from_dataset_convention(boxes, one_based),
                         (), one_based, self.dataset)

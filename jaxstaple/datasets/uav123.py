@@ -73,7 +73,6 @@ _FLAT_KEYWORDS = {"UAV123_10fps": "10fps", "UAV20L": "20l", "UAVTrack112": "112"
 
 
 class UAVFormat(DatasetFormat):
-    one_based = True
     takes_ranges = True
 
     def __init__(self, name: str, version: str, frame_versions: tuple[str, ...],

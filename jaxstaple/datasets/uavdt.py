@@ -31,7 +31,6 @@ GT_SUFFIX = "_gt.txt"
 class UAVDTFormat(DatasetFormat):
     name = "uavdt"
     dataset = "UAVDT"
-    one_based = True
 
     def _anno_dir(self, root: pathlib.Path) -> pathlib.Path | None:
         for d in (root / "anno", root / "UAV-benchmark-SOT_v1.0" / "anno", root / FRAMES_DIR / "anno",

@@ -5,12 +5,16 @@
     <root>/attributes/<seq>_attr.txt              optional attributes (codes, or a 0/1 vector)
 
 ROOT is one split folder (VisDrone2019-SOT-train, -val, -test-dev, ...). The test-challenge split
-publishes the first box only: such a sequence loads with that box and NaN rows after it.
+publishes the first box only: in a ROOT named so (*test-challenge*) a sequence loads with that box
+and NaN rows after it; a one-row ground truth in another split is an error (a file cut short).
 Convention: 1-based, as the OTB-derived MATLAB toolkit VisDrone ships (x, y minus 1 on the way in).
 A 0/1 attribute vector is read only with an attributes/attribute_names.txt (one code per line):
 no order is assumed.
 """
 from __future__ import annotations
+
+import pathlib
+import re
 
 from ..io.listing import list_frames
 from ._benchmarks import pair_frames
@@ -22,10 +26,15 @@ from .uav123 import _is_flag_vector, attribute_order
 FRAMES, ANNO, ATTR = "sequences", "annotations", "attributes"
 
 
+def is_test_challenge(root: pathlib.Path) -> bool:
+    """Whether ROOT is VisDrone's test-challenge split (VisDrone2019-SOT-test-challenge: the first box
+    only), told by its folder name as the split ships; train, val and test-dev publish every box."""
+    return "testchallenge" in re.sub(r"[^a-z]", "", pathlib.Path(root).resolve().name.lower())
+
+
 class VisDroneFormat(DatasetFormat):
     name = "visdrone"
     dataset = "VisDrone-SOT"
-    one_based = True
 
     def detect(self, root):
         anno, frames = root / ANNO, root / FRAMES
@@ -43,7 +52,9 @@ class VisDroneFormat(DatasetFormat):
         gt_path = root / ANNO / f"{name}.txt"
         boxes = read_boxes_xywh(gt_path)
         frame_dir = root / FRAMES / name
-        frames, boxes = pair_frames(list_frames(frame_dir), boxes, gt_path, frame_dir)
+        frames, boxes = pair_frames(list_frames(frame_dir), boxes, gt_path, frame_dir,
+                                    test_split=is_test_challenge(root),
+                                    rule="VisDrone's test-challenge split, a ROOT named *test-challenge*")
         attributes: tuple[str, ...] = ()
         for att in (root / ATTR / f"{name}_attr.txt", root / ATTR / f"{name}.txt"):
             if att.is_file():

@@ -5,17 +5,19 @@
     <root>/<seq>/color/00000001.jpg ...      frames (VOT2017+); or <root>/<seq>/00000001.jpg (VOT2013-16)
     <root>/<seq>/*.tag, *.label              optional per-frame 0/1 tags (camera_motion, occlusion, ...)
 
+A name in list.txt without its folder is a Failure naming it (as GOT-10k's list.txt).
 A polygon becomes its axis-aligned min/max box (x_min, y_min, x_max - x_min, y_max - y_min), no
 offset: VOT coordinates are taken as 0-based. A sequence-level attribute is every tag file with at
 least one frame tagged 1 (its file stem: camera_motion, illum_change, motion_change, occlusion,
-size_change). VOT2020+ mask annotations (rows starting with 'm') are not supported (a Failure).
+size_change). A tag file holds one 0 or 1 per frame (`_io.read_frame_labels`: another value, or
+another count than the ground truth's, is an error; an empty file tags no frame). VOT2020+ mask annotations (rows starting with 'm') are not supported (a Failure).
 """
 from __future__ import annotations
 
 import pathlib
 
 from ..io.listing import has_frames, list_frames
-from ._io import pair_in_order, read_boxes_xywh, read_rows, read_text
+from ._io import FRAME_LABELS, pair_in_order, read_boxes_xywh, read_frame_labels, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 
@@ -40,7 +42,6 @@ def _is_sequence(folder: pathlib.Path) -> bool:
 class VOTFormat(DatasetFormat):
     name = "vot"
     dataset = "VOT"
-    one_based = False
     takes_ranges = True
 
     def detect(self, root):
@@ -53,13 +54,16 @@ class VOTFormat(DatasetFormat):
             lines = read_text(listing).splitlines()
             names = [check_sequence_name(line.strip(), f"{listing}: line {number}")
                      for number, line in enumerate(lines, start=1) if line.strip()]
-            return [n for n in names if (root / n).is_dir()] + sorted(
+            # a listed name without its folder is kept: it then fails to load, by name (as GOT-10k's)
+            return list(dict.fromkeys(names)) + sorted(
                 d.name for d in root.iterdir() if d.is_dir() and d.name not in names and _has_vot_frames(d))
         # a folder of frames without groundtruth.txt is listed too, and then fails to load by name
         return sorted((d.name for d in root.iterdir() if d.is_dir() and _has_vot_frames(d)), key=str.lower)
 
     def load_sequence(self, root, name, options: LoadOptions):
         folder = root / name
+        if not folder.is_dir():
+            raise DatasetError(f"missing sequence folder {folder} (listed in {root / 'list.txt'})")
         gt_path = folder / GROUNDTRUTH
         if gt_path.is_file():
             head = read_text(gt_path).lstrip()[:1]
@@ -72,8 +76,8 @@ class VOTFormat(DatasetFormat):
                                      f"{len(boxes)} boxes)")
         attributes = []
         for tag in sorted(list(folder.glob("*.tag")) + list(folder.glob("*.label"))):
-            flags = read_rows(tag) if tag.stat().st_size else []
-            if any(row and row[0] > 0 for row in flags):
+            # one 0/1 per frame (the toolkit pads a short file with 0: a cut file is refused here instead)
+            if read_frame_labels(tag, len(boxes), FRAME_LABELS[".tag"], empty_means=0).any():
                 attributes.append(tag.stem)
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames),

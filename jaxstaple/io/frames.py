@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
-import glob
 import os
 import pathlib
 from collections.abc import Iterator
@@ -26,7 +25,7 @@ import cv2
 import numpy as np
 
 from .errors import UserError
-from .listing import IMAGE_SUFFIXES, list_frames, natural_key
+from .listing import IMAGE_SUFFIXES, list_glob_frames, list_sequence_frames
 from .validation import frame_size_problem
 
 __all__ = ["FrameError", "FrameSource", "open_source", "IMAGE_EXTENSIONS", "is_complete_image",
@@ -248,20 +247,15 @@ def _image_source(paths: list[str], description: str, accept_damaged: bool) -> F
 
 
 def _folder_images(folder: pathlib.Path) -> list[str]:
-    """The frames of a folder as the dataset loaders list them (a DatasetError names an unreadable folder)."""
-    return [str(p) for p in list_frames(folder)]
+    """The frames of a folder as one sequence (`io.listing.list_sequence_frames`: listed as the dataset
+    loaders list one, and no frame missing or twice; a DatasetError names the folder and the frame)."""
+    return [str(p) for p in list_sequence_frames(folder)]
 
 
 def _glob_images(pattern: str) -> list[str]:
-    """Image files matching a glob, in natural order; a folder part that exists as written is taken
-    literally ('/data/seq[1]/*.jpg' looks in the folder 'seq[1]')."""
-    paths = glob.glob(pattern)
-    folder, name = os.path.split(pattern)
-    if not paths and folder and os.path.isdir(folder):
-        paths = glob.glob(os.path.join(glob.escape(folder), name))
-    paths = [p for p in paths if os.path.basename(p).lower().endswith(IMAGE_EXTENSIONS)
-             and not os.path.basename(p).startswith(".") and os.path.isfile(p)]
-    return sorted(paths, key=lambda p: natural_key(os.path.basename(p)))
+    """Image files matching a glob as one sequence (`io.listing.list_glob_frames`: natural order of the
+    whole path, the folders' numbering check, one frame number in two folders refused)."""
+    return [str(p) for p in list_glob_frames(pattern)]
 
 
 def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
