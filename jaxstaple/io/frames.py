@@ -19,17 +19,19 @@ import collections
 import concurrent.futures
 import os
 import pathlib
+import re
 from collections.abc import Iterator
 
 import cv2
 import numpy as np
 
+from . import quiet
 from .errors import UserError
 from .listing import IMAGE_SUFFIXES, list_glob_frames, list_sequence_frames
 from .validation import frame_size_problem
 
 __all__ = ["FrameError", "FrameSource", "open_source", "IMAGE_EXTENSIONS", "is_complete_image",
-           "decode_frame", "FrameReader", "read_ahead_depth", "first_frame_sizes", "canvas_for"]
+           "decode_frame", "decode_frame_checked", "FrameReader", "read_ahead_depth", "first_frame_sizes", "canvas_for"]
 
 IMAGE_EXTENSIONS = IMAGE_SUFFIXES    # one list for track, eval and the dataset loaders
 
@@ -44,17 +46,68 @@ _JPEG_SOI, _JPEG_EOI, _JPEG_SOS = b"\xff\xd8", b"\xff\xd9", b"\xff\xda"
 _PNG_MAGIC, _PNG_IEND = b"\x89PNG\r\n\x1a\n", b"IEND"
 
 
-def is_complete_image(data: bytes) -> bool:
-    """Whether an encoded JPEG or PNG is whole: a JPEG has an end-of-image marker after its last
-    start-of-scan marker (inside scan data 0xFF is always followed by 0x00 or a restart code, so both
-    markers are unambiguous; an EXIF thumbnail's markers come before the main image's scans), a PNG has
-    its IEND chunk. Other formats are trusted to cv2, which refuses them when they are cut short."""
+def is_complete_image(data: bytes, layout=None) -> bool:
+    """Whether an encoded JPEG or PNG is whole: a JPEG whose marker segments lead, scan after scan, to
+    its end-of-image marker (`_jpeg_layout`; bytes after that marker, as cameras and editors append
+    them, are not part of the image and decode as cv2 decodes them: ignored), or, as before, one with
+    an end-of-image marker after its last start-of-scan marker (inside scan data 0xFF is always followed
+    by 0x00 or a restart code, so both markers are unambiguous; an EXIF thumbnail's markers come before
+    the main image's scans); a PNG has its IEND chunk. Other formats are trusted to cv2, which refuses
+    them when they are cut short. `layout`: `_jpeg_layout(data)` when the caller has it already."""
     if data[:2] == _JPEG_SOI:
+        if (layout or _jpeg_layout(data))[0] == "complete":
+            return True
         last_scan = data.rfind(_JPEG_SOS)
         return last_scan >= 0 and data.find(_JPEG_EOI, last_scan + 2) >= 0
     if data[:8] == _PNG_MAGIC:
         return data.rfind(_PNG_IEND) >= 8
     return True
+
+
+_JPEG_STANDALONE = frozenset(range(0xD0, 0xD8)) | {0x01}      # RSTn and TEM: markers without a length
+_JPEG_NEXT_MARKER = re.compile(rb"\xff[^\x00\xd0-\xd7\xff]")   # the end of a scan's entropy-coded data
+
+
+def _jpeg_layout(data: bytes) -> tuple[str, bool]:
+    """(how the JPEG's marker segments end, whether an Exif block is among them).
+
+    Walks the segments from SOI by their lengths (fill bytes allowed), each scan's entropy-coded data up
+    to the next marker, until EOI: 'complete' (EOI after at least one scan), 'cut' (the data ends
+    first) or 'unparsed' (bytes where a marker must be). The Exif flag is set by any APP1 segment
+    holding Exif, wherever it is: cv2 applies its orientation, however far into the file it is."""
+    n, pos, scans, exif = len(data), 2, 0, False
+    while pos < n:
+        if data[pos] != 0xFF:
+            return "unparsed", exif
+        while pos < n and data[pos] == 0xFF:
+            pos += 1
+        if pos >= n:
+            return "cut", exif
+        marker = data[pos]
+        pos += 1
+        if marker == 0xD9:
+            return ("complete" if scans else "unparsed"), exif
+        if marker in _JPEG_STANDALONE:
+            continue
+        if marker in (0x00, 0xD8):
+            return "unparsed", exif
+        if pos + 2 > n:
+            return "cut", exif
+        length = int.from_bytes(data[pos:pos + 2], "big")
+        if length < 2:
+            return "unparsed", exif
+        if pos + length > n:
+            return "cut", exif
+        if marker == 0xE1 and data[pos + 2:pos + 6] == b"Exif":
+            exif = True
+        pos += length
+        if marker == 0xDA:
+            scans += 1
+            end = _JPEG_NEXT_MARKER.search(data, pos)
+            if end is None:
+                return "cut", exif
+            pos = end.start()
+    return "cut", exif
 
 
 def _simplejpeg():
@@ -70,28 +123,47 @@ def _simplejpeg():
     return simplejpeg
 
 
-def _decode_jpeg_fast(data: bytes, rgb: bool):
+def _decode_jpeg_fast(data: bytes, rgb: bool, layout=None):
     """simplejpeg's decoding of a whole JPEG, or None where it might not equal cv2's: not installed,
-    an EXIF block (cv2 applies its orientation, simplejpeg does not), a CMYK or unusual colour space,
-    or any error (cv2 then decides)."""
+    an Exif block anywhere among the marker segments or "Exif" in the first 64 KiB (cv2 applies the
+    orientation, simplejpeg does not), segments that do not parse (orientation cannot be ruled out), a
+    CMYK or unusual colour space, or any error or libjpeg warning (strict: cv2 then decodes, and its
+    corrupt-data warnings make the frame damaged)."""
     sj = _simplejpeg()
     if sj is None or b"Exif" in data[:65536]:
+        return None
+    ending, exif = layout or _jpeg_layout(data)
+    if exif or ending != "complete":
         return None
     try:
         if sj.decode_jpeg_header(data)[2] not in ("YCbCr", "Gray"):
             return None
-        return sj.decode_jpeg(data, colorspace="RGB" if rgb else "BGR")
+        return sj.decode_jpeg(data, colorspace="RGB" if rgb else "BGR", strict=True)
     except (ValueError, RuntimeError, OSError):
         return None
 
 
-def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bool = False):
-    """Decode one image file: (uint8[H, W, 3] in RGB (BGR with rgb=False), damaged: bool).
+def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bool = False,
+                 with_reason: bool = False):
+    """Decode one image file: (uint8[H, W, 3] in RGB (BGR with rgb=False), damaged: bool), or with
+    with_reason=True (frame, why it is damaged or None). See `decode_frame_checked`."""
+    frame, reason = decode_frame_checked(path, rgb=rgb, expected_hw=expected_hw, accept_damaged=accept_damaged)
+    return (frame, reason) if with_reason else (frame, reason is not None)
+
+
+_ACCEPT_HINT = "pass --accept-damaged-frames to track such frames anyway"
+
+
+def decode_frame_checked(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bool = False):
+    """Decode one image file: (uint8[H, W, 3] in RGB (BGR with rgb=False), why it is damaged or None).
 
     Pixels are cv2.imread's: `cv2.imdecode` of the file's bytes (the same decoder), or for a plain JPEG
-    simplejpeg's when it is installed (identical pixels, faster; `_decode_jpeg_fast`). Raises FrameError naming
-    the file when it is missing, unreadable, not an image, incomplete (unless accept_damaged, which
-    returns the partial picture with damaged=True) or not `expected_hw` (h, w) in size."""
+    simplejpeg's when it is installed (identical pixels, faster; `_decode_jpeg_fast`). What the C
+    libraries print while cv2 decodes is captured (`io.quiet`), never let through to stderr: it becomes
+    part of the error, or the damage reason. A frame is damaged when the file ends before the image
+    does (`is_complete_image`) or when libjpeg reports corrupt data while decoding it. Raises FrameError
+    naming the file when it is missing, unreadable, not an image, damaged (unless accept_damaged, which
+    returns the picture cv2 makes of it with the reason) or not `expected_hw` (h, w) in size."""
     path = str(path)
     try:
         data = pathlib.Path(path).read_bytes()
@@ -101,24 +173,36 @@ def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bo
         raise FrameError(f"cannot read frame {path}: {exc.strerror or exc}") from None
     if not data:
         raise FrameError(f"cannot read frame {path}: the file is empty")
-    damaged = not is_complete_image(data)
-    if damaged and not accept_damaged:
-        raise FrameError(f"frame {path} is damaged: the file ends before the image does ({len(data)} "
-                         f"bytes; pass --accept-damaged-frames to track such frames anyway)")
-    frame = None if damaged or data[:2] != _JPEG_SOI else _decode_jpeg_fast(data, rgb)
+    reason = None
+    layout = _jpeg_layout(data) if data[:2] == _JPEG_SOI else None
+    if not is_complete_image(data, layout):
+        reason = f"the file ends before the image does ({len(data)} bytes)"
+        if not accept_damaged:
+            raise FrameError(f"frame {path} is damaged: the file ends before the image does ({len(data)} "
+                             f"bytes; {_ACCEPT_HINT})")
+    frame = None if reason or layout is None else _decode_jpeg_fast(data, rgb, layout)
     converted = frame is not None and rgb
     if frame is None:
-        # imdecode refuses a cut JPEG that imread decodes (grey below the cut): accepted damage goes to imread
-        frame = (cv2.imread(path, cv2.IMREAD_COLOR) if damaged
-                 else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
-    if frame is None:
-        raise FrameError(f"cannot read frame {path}: not an image cv2 can decode")
+        with quiet.capture() as said:
+            # imdecode refuses a cut JPEG that imread decodes (grey below the cut): accepted damage goes to imread
+            frame = (cv2.imread(path, cv2.IMREAD_COLOR) if reason
+                     else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+        if frame is None:
+            said_text = f" ({said.summary()})" if said else ""
+            raise FrameError(f"cannot read frame {path}: not an image cv2 can decode{said_text}")
+        corrupt = said.corrupt()
+        if corrupt and reason is None:
+            reason = f"the decoder reports corrupt data ({quiet.summarise(corrupt)})"
+            if not accept_damaged:
+                raise FrameError(f"frame {path} is damaged: {reason}; {_ACCEPT_HINT}")
+        elif reason is not None and said:
+            reason += f" ({said.summary()})"
     if expected_hw is not None and frame.shape[:2] != tuple(expected_hw):
         raise FrameError(f"frame {path} is {frame.shape[1]}x{frame.shape[0]} but the sequence's first "
                          f"frame is {expected_hw[1]}x{expected_hw[0]} (WxH)")
     if rgb and not converted:
         frame = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
-    return frame, damaged
+    return frame, reason
 
 
 def first_frame_sizes(pool: concurrent.futures.Executor, sequences) -> tuple[dict, dict]:
@@ -169,14 +253,15 @@ class FrameReader:
         self._next_submit = 0
         self._pending: collections.deque = collections.deque()
         self.damaged = 0
+        self.damage_reasons: list[tuple[str, str]] = []     # (path, why) of each damaged frame yielded
         self._fill()
 
     def _fill(self):
         while len(self._pending) < self._depth and self._next_submit < len(self._paths):
             path = self._paths[self._next_submit]
             # looked up at call time, so a test can slow decoding down by replacing frames.decode_frame
-            self._pending.append(self._pool.submit(_decode_for_reader, path, self._rgb, self._hw,
-                                                   self._accept_damaged))
+            self._pending.append((path, self._pool.submit(_decode_for_reader, path, self._rgb, self._hw,
+                                                          self._accept_damaged)))
             self._next_submit += 1
 
     def __iter__(self):
@@ -185,22 +270,24 @@ class FrameReader:
     def __next__(self):
         if not self._pending:
             raise StopIteration
-        future = self._pending.popleft()
+        path, future = self._pending.popleft()
         self._fill()
-        frame, damaged = future.result()
-        self.damaged += int(damaged)
+        frame, reason = future.result()
+        if reason is not None:
+            self.damaged += 1
+            self.damage_reasons.append((str(path), reason))
         return frame
 
     def close(self):
         """Cancel the frames not yet decoded (called when the sequence ends or fails)."""
-        for future in self._pending:
+        for _path, future in self._pending:
             future.cancel()
         self._pending.clear()
         self._next_submit = len(self._paths)
 
 
 def _decode_for_reader(path, rgb, expected_hw, accept_damaged):
-    return decode_frame(path, rgb=rgb, expected_hw=expected_hw, accept_damaged=accept_damaged)
+    return decode_frame(path, rgb=rgb, expected_hw=expected_hw, accept_damaged=accept_damaged, with_reason=True)
 
 
 # ----------------------------------------------------------------------------- `track`'s sources
@@ -216,6 +303,7 @@ class FrameSource:
         self.paths = paths
         self.accept_damaged = accept_damaged
         self.damaged = 0
+        self.damage_reasons: list[tuple[str, str]] = []     # (frame file or 'video frame i', why)
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return self._reader(self)
@@ -240,8 +328,10 @@ class FrameSource:
 def _image_source(paths: list[str], description: str, accept_damaged: bool) -> FrameSource:
     def reader(source):
         for p in paths:
-            frame, damaged = decode_frame(p, accept_damaged=accept_damaged)
-            source.damaged += int(damaged)
+            frame, reason = decode_frame(p, accept_damaged=accept_damaged, with_reason=True)
+            if reason is not None:
+                source.damaged += 1
+                source.damage_reasons.append((str(p), reason))
             yield frame
     return FrameSource(description, len(paths), reader, paths=paths, accept_damaged=accept_damaged)
 
@@ -279,32 +369,60 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
         if not paths:
             raise FrameError(f"{source}: folder holds no images ({', '.join(IMAGE_EXTENSIONS)})")
         return _image_source(paths, f"{len(paths)} images in {source}", accept_damaged)
-    cap = cv2.VideoCapture(str(path))
-    ok, first = cap.read() if cap.isOpened() else (False, None)
-    if not ok:
+    with quiet.capture() as said:      # ffmpeg / OpenCV say why a file is not a video: into the error
+        cap = cv2.VideoCapture(str(path))
+        opened = cap.isOpened()
+        ok, _first = cap.read() if opened else (False, None)
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if opened else 0
         cap.release()
-        raise FrameError(f"{source}: cannot read video (not a video file, or no codec for it)")
-    count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
+    if not ok:
+        if opened and count == 0 and not said:
+            raise FrameError(f"{source}: the video holds no frames (its container announces 0)")
+        said_text = f" ({said.summary()})" if said else ""
+        raise FrameError(f"{source}: cannot read video (not a video file, or no codec for it){said_text}")
+    count = count or None
     if count is not None and count < 0:
         count = None
-    cap.release()
 
     def reader(frame_source):
-        cap = cv2.VideoCapture(str(path))
-        read = 0
+        with quiet.capture():
+            cap = cv2.VideoCapture(str(path))
+        read, said_before = 0, []
         try:
             while True:
-                ok, frame = cap.read()
+                with quiet.capture() as said:
+                    ok, frame = cap.read()
                 if not ok:
+                    said_before += said.lines
                     break
                 read += 1
+                broken = _video_damage(said.lines)
+                if broken:
+                    where = f"frame {read} of video {source}"
+                    if not accept_damaged:
+                        raise FrameError(f"{where} is damaged: the decoder reports "
+                                         f"{quiet.summarise(broken)}; {_ACCEPT_HINT}")
+                    frame_source.damaged += 1
+                    frame_source.damage_reasons.append((where, f"the decoder reports {quiet.summarise(broken)}"))
                 yield np.ascontiguousarray(frame[..., ::-1])
         finally:
             cap.release()
         if count is not None and read < count:
+            said_text = f"; the decoder said: {quiet.summarise(said_before)}" if said_before else ""
             if not accept_damaged:
                 raise FrameError(f"video {source} ends after {read} of the {count} frames its container announces "
-                                 f"(a truncated or damaged file; pass --accept-damaged-frames to keep the "
-                                 f"boxes of the frames read)")
+                                 f"(a truncated or damaged file{said_text}; pass --accept-damaged-frames to keep "
+                                 f"the boxes of the frames read)")
             frame_source.damaged += 1
+            frame_source.damage_reasons.append(
+                (f"video {source}", f"ends after {read} of the {count} frames its container announces{said_text}"))
     return FrameSource(f"video {os.path.basename(source)}", count, reader, accept_damaged=accept_damaged)
+
+
+_FFMPEG_DAMAGE = re.compile(r"^\[[^\]@]+ @ [^\]]*\].*(?:error|corrupt|invalid|conceal|missing)", re.IGNORECASE)
+
+
+def _video_damage(lines) -> list[str]:
+    """The lines ffmpeg printed while a frame was read that say the frame's data is broken (error
+    concealment: the frame comes back, partly wrong, as a corrupt JPEG does)."""
+    return [line for line in lines if _FFMPEG_DAMAGE.search(line)]

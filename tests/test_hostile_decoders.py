@@ -1,0 +1,429 @@
+"""Hostile decoders (issue 31, item 3 and the third-party half of item 4): the fast JPEG path equals
+cv2 (Exif orientation wherever its block is), libjpeg's corrupt-data warnings make a frame damaged as a
+cut file does, bytes after a JPEG's EOI are accepted, a 0-frame video is said to be one, and what C
+libraries print on fd 2 ends up in the one-line error instead of on the terminal.
+
+CLI rows run through tests/_hostile.py's `run_case` inside pytest's `capfd`, which also sees what C
+code writes to fd 2 (run_case itself only captures Python's sys.stdout / sys.stderr): that must be
+nothing. `track` runs with jaxstaple.make_tracker replaced by a fake (no compile).
+"""
+from __future__ import annotations
+
+import io
+import pathlib
+import struct
+import typing
+
+import cv2
+import numpy as np
+import pytest
+from _hostile import Case, case_ids, run_case
+
+from jaxstaple.io import frames
+
+# ----------------------------------------------------------------------------- JPEG makers
+
+
+def picture(h=48, w=64, seed=0) -> np.ndarray:
+    """BGR uint8[h, w, 3]: gradients plus noise (every block differs, so orientation and corruption show)."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:h, 0:w]
+    base = np.stack([(x * 7) % 256, (y * 5) % 256, ((x + y) * 3) % 256], -1)
+    return np.clip(base + rng.integers(-20, 20, base.shape), 0, 255).astype(np.uint8)
+
+
+def jpeg(img=None, params=()) -> bytes:
+    ok, buf = cv2.imencode(".jpg", picture() if img is None else img, list(params))
+    assert ok
+    return buf.tobytes()
+
+
+def exif_segment(orientation: int, big_endian: bool = False) -> bytes:
+    """An APP1 Exif segment whose IFD0 holds one entry: Orientation (0x0112, SHORT) = orientation."""
+    e = ">" if big_endian else "<"
+    tiff = ((b"MM" if big_endian else b"II") + struct.pack(e + "HI", 42, 8) + struct.pack(e + "H", 1)
+            + struct.pack(e + "HHI", 0x0112, 3, 1) + struct.pack(e + "HH", orientation, 0) + struct.pack(e + "I", 0))
+    payload = b"Exif\x00\x00" + tiff
+    return b"\xff\xe1" + struct.pack(">H", len(payload) + 2) + payload
+
+
+def comment(n: int) -> bytes:
+    """A COM segment of n bytes (at most 65533)."""
+    return b"\xff\xfe" + struct.pack(">H", n + 2) + b"c" * n
+
+
+def with_segments(data: bytes, *segments: bytes) -> bytes:
+    """`data` (a JPEG) with `segments` inserted right after SOI."""
+    return data[:2] + b"".join(segments) + data[2:]
+
+
+def bit_flipped(data: bytes) -> bytes:
+    """The JPEG with one byte of its entropy-coded data changed; SOS, EOI and the length stay."""
+    sos = data.rfind(b"\xff\xda")
+    at = sos + (len(data) - sos) // 2
+    flipped = bytearray(data)
+    flipped[at] ^= 0x55
+    assert bytes(flipped).endswith(b"\xff\xd9") and len(flipped) == len(data)
+    return bytes(flipped)
+
+
+def cv2_read(path) -> np.ndarray:
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert img is not None
+    return img
+
+
+@pytest.fixture(params=["auto", "cv2"])
+def jpeg_decoder(request, monkeypatch):
+    """Each decoder test runs with the simplejpeg fast path and with cv2 alone (JAXSTAPLE_JPEG_DECODER=cv2)."""
+    if request.param == "auto":
+        pytest.importorskip("simplejpeg")
+    monkeypatch.setenv("JAXSTAPLE_JPEG_DECODER", request.param)
+    return request.param
+
+
+# ----------------------------------------------------------------------------- orientation
+
+
+@pytest.mark.parametrize("where", ["first", "after-64KiB", "after-128KiB", "big-endian-after-64KiB"])
+@pytest.mark.parametrize("orientation", range(1, 9))
+def test_exif_orientation_anywhere_decodes_as_cv2(tmp_path, jpeg_decoder, where, orientation):
+    # before (e4c19d0): an Exif block after 64 KiB was not seen by the simplejpeg path: the frame came
+    # out unrotated (180 degrees off for orientation 3) while cv2.imread rotated it, with no word
+    pad = {"first": [], "after-64KiB": [comment(60000), comment(10000)],
+           "after-128KiB": [comment(65000), comment(65000), comment(100)],
+           "big-endian-after-64KiB": [comment(65000), comment(2000)]}[where]
+    data = with_segments(jpeg(), *pad, exif_segment(orientation, big_endian=where.startswith("big")))
+    path = tmp_path / "f.jpg"
+    path.write_bytes(data)
+    got, damaged = frames.decode_frame(path, rgb=False)
+    assert not damaged
+    np.testing.assert_array_equal(got, cv2_read(path))          # exactly cv2's pixels, rotation included
+    if orientation != 1:        # the test can fail: cv2 did turn the picture
+        plain = cv2.imdecode(np.frombuffer(jpeg(), np.uint8), cv2.IMREAD_COLOR)
+        assert got.shape != plain.shape or not np.array_equal(got, plain)
+
+
+def test_exif_marker_walk_finds_late_block():
+    data = with_segments(jpeg(), comment(65000), comment(65000), exif_segment(6))
+    assert b"Exif" not in data[:65536]                         # the old 64 KiB window could not see it
+    assert frames._jpeg_layout(data) == ("complete", True)
+    assert frames._decode_jpeg_fast(data, True) is None         # the fast path steps aside for cv2
+
+
+def test_unparsed_segments_fall_back_to_cv2(tmp_path, jpeg_decoder):
+    """Bytes where a marker must be (here a segment length one short): orientation cannot be ruled out,
+    so cv2 decodes; the pixels are cv2's either way."""
+    data = jpeg()
+    bad = data[:2] + b"\xff\xfe\x00\x05abcd" + data[2:]           # COM of length 5 with 4 bytes of payload
+    assert frames._jpeg_layout(bad)[0] == "unparsed"
+    assert frames._decode_jpeg_fast(bad, True) is None
+    path = tmp_path / "f.jpg"
+    path.write_bytes(bad)
+    reference = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if reference is None:
+        with pytest.raises(frames.FrameError):
+            frames.decode_frame(path, rgb=False, accept_damaged=True)
+    else:
+        got, _ = frames.decode_frame(path, rgb=False, accept_damaged=True)
+        np.testing.assert_array_equal(got, reference)
+
+
+# ----------------------------------------------------------------------------- simplejpeg == cv2, a corpus
+
+
+def _pil(img, **save) -> bytes:
+    from PIL import Image
+    mode = save.pop("mode", None)
+    image = Image.fromarray(img[..., ::-1].copy())
+    if mode:
+        image = image.convert(mode)
+    buf = io.BytesIO()
+    image.save(buf, "JPEG", **save)
+    return buf.getvalue()
+
+
+def _corpus():
+    out = {}
+    sampling = {"444": cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444, "422": cv2.IMWRITE_JPEG_SAMPLING_FACTOR_422,
+                "411": cv2.IMWRITE_JPEG_SAMPLING_FACTOR_411, "440": cv2.IMWRITE_JPEG_SAMPLING_FACTOR_440}
+    for h, w in [(1, 1), (7, 5), (17, 33), (121, 161)]:          # odd sizes: partial MCUs, upsampling edges
+        img = picture(h, w, seed=h)
+        out[f"baseline-{h}x{w}"] = lambda img=img: jpeg(img)
+        out[f"progressive-{h}x{w}"] = lambda img=img: jpeg(img, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
+        out[f"grey-{h}x{w}"] = lambda img=img: jpeg(np.ascontiguousarray(img[..., 0]))
+        out[f"restart-{h}x{w}"] = lambda img=img: jpeg(img, [cv2.IMWRITE_JPEG_RST_INTERVAL, 1])
+        out[f"optimized-q30-{h}x{w}"] = lambda img=img: jpeg(img, [cv2.IMWRITE_JPEG_OPTIMIZE, 1,
+                                                                    cv2.IMWRITE_JPEG_QUALITY, 30])
+        for name, factor in sampling.items():
+            out[f"sampling{name}-{h}x{w}"] = lambda img=img, f=factor: jpeg(img, [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, f])
+        # cv2 cannot write these: Pillow can (CMYK / Adobe, RGB without the YCbCr transform, progressive 4:2:0)
+        out[f"pil-cmyk-{h}x{w}"] = lambda img=img: _pil(img, mode="CMYK")
+        out[f"pil-grey-{h}x{w}"] = lambda img=img: _pil(img, mode="L")
+        out[f"pil-rgb-no-transform-{h}x{w}"] = lambda img=img: _pil(img, keep_rgb=True)
+        out[f"pil-progressive-420-{h}x{w}"] = lambda img=img: _pil(img, subsampling=2, progressive=True, optimize=True)
+    return out
+
+
+CORPUS = _corpus()
+
+
+@pytest.mark.parametrize("name", list(CORPUS))
+def test_generated_jpegs_decode_as_cv2(tmp_path, jpeg_decoder, name):
+    """Where simplejpeg takes a JPEG its pixels are cv2's exactly; where they would differ (CMYK, RGB
+    without transform) the fast path steps aside."""
+    if name.startswith("pil-"):
+        pytest.importorskip("PIL")
+    try:
+        data = CORPUS[name]()
+    except (OSError, TypeError, ValueError) as exc:     # an older Pillow without keep_rgb
+        pytest.skip(f"cannot write {name}: {exc}")
+    path = tmp_path / "f.jpg"
+    path.write_bytes(data)
+    reference = cv2_read(path)
+    got, damaged = frames.decode_frame(path, rgb=False)
+    assert not damaged
+    np.testing.assert_array_equal(got, reference)
+    fast = frames._decode_jpeg_fast(data, False)
+    if fast is not None:
+        np.testing.assert_array_equal(fast, reference)
+    rgb, _ = frames.decode_frame(path)
+    np.testing.assert_array_equal(rgb, reference[..., ::-1])
+
+
+# ----------------------------------------------------------------------------- damage
+
+
+def test_bit_flipped_jpeg_is_damaged(tmp_path, jpeg_decoder, capfd):
+    # before (e4c19d0): a bit-flipped JPEG that keeps its EOI decoded "fine"; only libjpeg's
+    # "Corrupt JPEG data" line on stderr showed anything was wrong
+    path = tmp_path / "f.jpg"
+    path.write_bytes(bit_flipped(jpeg()))
+    with pytest.raises(frames.FrameError, match=r"f\.jpg is damaged: the decoder reports corrupt data "
+                                                r"\(Corrupt JPEG data.*\); pass --accept-damaged-frames"):
+        frames.decode_frame(path)
+    frame, reason = frames.decode_frame(path, accept_damaged=True, with_reason=True)
+    assert reason.startswith("the decoder reports corrupt data (Corrupt JPEG data")
+    assert capfd.readouterr().err == ""                                  # libjpeg's line was taken off fd 2
+    np.testing.assert_array_equal(frame, cv2_read(path)[..., ::-1])     # the picture is cv2's
+
+
+def test_cut_jpeg_reason_carries_libjpeg_line(tmp_path, capfd):
+    data = jpeg()
+    path = tmp_path / "cut.jpg"
+    path.write_bytes(data[:len(data) * 2 // 3])
+    with pytest.raises(frames.FrameError, match=r"ends before the image does \(\d+ bytes; pass --accept"):
+        frames.decode_frame(path)
+    _frame, reason = frames.decode_frame(path, accept_damaged=True, with_reason=True)
+    assert reason.startswith("the file ends before the image does") and "Premature end of JPEG file" in reason
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize("tail", [b"\x00" * 100, b"garbage \xff\xda\x00\x01 more", b"\xff\xd8\xff\xe0 cut second image"])
+def test_bytes_after_eoi_are_accepted(tmp_path, jpeg_decoder, tail):
+    # before (e4c19d0): "frame ... is damaged: the file ends before the image does" for a complete
+    # JPEG with bytes appended after EOI (cameras and editors write such files; cv2 decodes them)
+    data = jpeg()
+    path = tmp_path / "f.jpg"
+    path.write_bytes(data + tail)
+    got, damaged = frames.decode_frame(path, rgb=False)
+    assert not damaged
+    np.testing.assert_array_equal(got, cv2_read(path))
+    np.testing.assert_array_equal(got, cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+
+
+def test_frame_reader_keeps_the_reasons(tmp_path, jpeg_decoder):
+    import concurrent.futures
+    paths = []
+    for i in range(6):
+        p = tmp_path / f"{i + 1:04d}.jpg"
+        p.write_bytes(bit_flipped(jpeg()) if i == 3 else jpeg())
+        paths.append(p)
+    with concurrent.futures.ThreadPoolExecutor(3) as pool:
+        reader = frames.FrameReader(pool, paths, accept_damaged=True)
+        assert len(list(reader)) == 6
+        assert reader.damaged == 1 and reader.damage_reasons[0][0] == str(paths[3])
+        assert "corrupt data" in reader.damage_reasons[0][1]
+        strict = frames.FrameReader(pool, paths)
+        with pytest.raises(frames.FrameError, match=r"0004\.jpg is damaged"):
+            list(strict)
+
+
+@pytest.mark.parametrize("ext", [".png", ".bmp", ".tiff"])
+def test_cut_lossless_frame_is_one_message(tmp_path, ext, capfd):
+    # before (e4c19d0): libpng's / OpenCV's lines on fd 2 around jaxstaple's own message
+    ok, buf = cv2.imencode(ext, picture())
+    data = buf.tobytes()
+    path = tmp_path / f"f{ext}"
+    path.write_bytes(data[:len(data) // 2])
+    for accept in (False, True):
+        with pytest.raises(frames.FrameError, match=rf"f\{ext}") as info:
+            frames.decode_frame(path, accept_damaged=accept)
+        assert "\n" not in str(info.value)
+    assert capfd.readouterr().err == ""
+
+
+# ----------------------------------------------------------------------------- videos
+
+
+def _write_video(path: pathlib.Path, n: int, fourcc="MJPG"):
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), 10, (96, 64))
+    assert writer.isOpened()
+    for i in range(n):
+        writer.write(picture(64, 96, seed=i))
+    writer.release()
+    return path
+
+
+def test_zero_frame_video_says_so(tmp_path, capfd):
+    # before (e4c19d0): "cannot read video (not a video file, or no codec for it)" for a valid AVI of 0 frames
+    path = _write_video(tmp_path / "empty.avi", 0)
+    with pytest.raises(frames.FrameError, match=r"empty\.avi: the video holds no frames"):
+        frames.open_source(str(path))
+    assert capfd.readouterr().err == ""
+
+
+def test_not_a_video_still_says_so(tmp_path, capfd):
+    path = tmp_path / "notes.mp4"
+    path.write_bytes(b"this is not a video\n" * 50)
+    with pytest.raises(frames.FrameError, match=r"notes\.mp4: cannot read video \(not a video file"):
+        frames.open_source(str(path))
+    assert capfd.readouterr().err == ""
+
+
+def test_whole_video_unchanged(tmp_path):
+    path = _write_video(tmp_path / "v.avi", 5)
+    got = list(frames.open_source(str(path)))
+    cap = cv2.VideoCapture(str(path))
+    want = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        want.append(frame[..., ::-1])
+    cap.release()
+    assert len(got) == len(want) == 5
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
+
+
+# ----------------------------------------------------------------------------- the CLI: one line, nothing on fd 2
+
+
+class _Out(typing.NamedTuple):
+    box_xywh: np.ndarray
+
+
+class _FakeTracker:
+    """No compile: the box's x is the column of the frame's brightest column (orientation shows)."""
+
+    def init(self, frame, box):
+        return 0
+
+    def step(self, state, frame):
+        return state, _Out(np.array([float(np.argmax(frame.sum(axis=(0, 2)))), 1.0, 2.0, 2.0], np.float32))
+
+
+def _folder(tmp, make_frame, n=4):
+    (tmp / "seq").mkdir()
+    for i in range(n):
+        (tmp / "seq" / f"{i + 1:04d}.jpg").write_bytes(make_frame(i))
+    return {"src": tmp / "seq"}
+
+
+def frames_with(bad_index, bad):
+    def setup(tmp):
+        return _folder(tmp, lambda i: bad(jpeg()) if i == bad_index else jpeg())
+    return setup
+
+
+def lossless_cut(ext):
+    def setup(tmp):
+        (tmp / "seq").mkdir()
+        for i in range(3):
+            data = cv2.imencode(ext, picture())[1].tobytes()
+            (tmp / "seq" / f"{i + 1:04d}{ext}").write_bytes(data[:len(data) // 2] if i == 1 else data)
+        return {"src": tmp / "seq"}
+    return setup
+
+
+def video(n, cut=False, name="v.avi"):
+    def setup(tmp):
+        path = _write_video(tmp / name, n)
+        if cut:
+            data = path.read_bytes()
+            path.write_bytes(data[:len(data) // 3])
+        return {"src": path}
+    return setup
+
+
+def not_written(ctx, result):
+    assert not (ctx["tmp"] / "b.txt").exists()
+
+
+def boxes(count):
+    def check(ctx, result):
+        assert len((ctx["tmp"] / "b.txt").read_text().splitlines()) == count
+    return check
+
+
+TRACK = ["track", "{src}", "--box", "1,1,8,8", "--out", "{tmp}/b.txt"]
+CASES = [
+    # before (e4c19d0): tracked, exit 0, with only libjpeg's "Corrupt JPEG data" line on stderr
+    Case("track-bit-flipped-jpeg", TRACK, 2, r"^jaxstaple: error: frame \S*0003\.jpg is damaged: the decoder reports "
+         r"corrupt data \(Corrupt JPEG data[^\n]*; pass --accept-damaged-frames", frames_with(2, bit_flipped), check=not_written),
+    Case("track-bit-flipped-jpeg-accepted", TRACK + ["--accept-damaged-frames"], 0, None,
+         frames_with(2, bit_flipped), check=lambda c, r: boxes(4)(c, r) or (
+             "1 damaged frames tracked" in r.stdout or pytest.fail(r.stdout))),
+    # before (e4c19d0): "frame .../0002.jpg is damaged: the file ends before the image does"
+    Case("track-jpeg-bytes-after-eoi", TRACK, 0, None, frames_with(1, lambda d: d + b"\xff\xda trailer" * 8),
+         check=lambda c, r: boxes(4)(c, r) or ("damaged" not in r.stdout or pytest.fail(r.stdout))),
+    Case("track-cut-jpeg", TRACK, 2, r"0002\.jpg is damaged: the file ends before the image does",
+         frames_with(1, lambda d: d[:len(d) // 2]), check=not_written),
+    # before (e4c19d0): where libpng complains ("libpng error: Read Error") its lines were on stderr too
+    Case("track-cut-png-accepted", TRACK + ["--accept-damaged-frames"], 2,
+         r"0002\.png: not an image cv2 can decode", lossless_cut(".png"), check=not_written),
+    Case("track-cut-png", TRACK, 2, r"0002\.png is damaged: the file ends before the image does",
+         lossless_cut(".png"), check=not_written),
+    # before (e4c19d0): OpenCV's "[ERROR:0@...] global loadsave.cpp..." lines on stderr
+    Case("track-cut-bmp", TRACK, 2, r"0002\.bmp: not an image cv2 can decode \(.*Unexpected end of input",
+         lossless_cut(".bmp"), check=not_written),
+    Case("track-cut-tiff", TRACK, 2, r"0002\.tiff: not an image cv2 can decode \(TIFF", lossless_cut(".tiff"),
+         check=not_written),
+    # before (e4c19d0): "cannot read video (not a video file, or no codec for it)"
+    Case("track-zero-frame-avi", TRACK, 2, r"v\.avi: the video holds no frames", video(0), check=not_written),
+    Case("track-cut-avi", TRACK, 2, r"v\.avi ends after \d of the 10 frames", video(10, cut=True),
+         check=not_written),
+    Case("track-whole-avi", TRACK, 0, None, video(6), check=boxes(6)),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_ids(CASES))
+@pytest.mark.parametrize("decoder", ["auto", "cv2"])
+def test_hostile_decoder(case, decoder, tmp_path, monkeypatch, capfd):
+    import jaxstaple
+    monkeypatch.setenv("JAXSTAPLE_JPEG_DECODER", decoder)
+    monkeypatch.setattr(jaxstaple, "make_tracker", lambda *a, **k: _FakeTracker())
+    run_case(case, tmp_path)
+    fd_level = capfd.readouterr()
+    assert fd_level.err == "", f"case {case.id}: C libraries printed on fd 2: {fd_level.err!r}"
+
+
+def test_late_exif_track_follows_cv2(tmp_path, monkeypatch, capfd):
+    # before (e4c19d0): boxes from the unrotated frames (the fast path) differed from cv2's path
+    import jaxstaple
+    monkeypatch.setattr(jaxstaple, "make_tracker", lambda *a, **k: _FakeTracker())
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[:, 5:8] = 255                                          # a bright column near the left edge
+    data = with_segments(jpeg(img), comment(65000), comment(5000), exif_segment(3))
+    ctx = _folder(tmp_path, lambda i: data, n=3)
+    out = {}
+    for decoder in ("auto", "cv2"):
+        monkeypatch.setenv("JAXSTAPLE_JPEG_DECODER", decoder)
+        case = Case(f"late-exif-{decoder}", ["track", str(ctx["src"]), "--box", "1,1,8,8", "--out",
+                                             str(tmp_path / f"{decoder}.txt")], 0)
+        run_case(case, tmp_path / decoder if (tmp_path / decoder).mkdir() is None else tmp_path)
+        out[decoder] = (tmp_path / f"{decoder}.txt").read_text()
+    assert out["auto"] == out["cv2"]
+    xs = [float(line.split(",")[0]) for line in out["auto"].splitlines()[1:]]
+    assert xs and all(x > 40 for x in xs)                      # rotated by 180 degrees: the column is at the right
