@@ -399,8 +399,7 @@ CASES = [
          says=r"sweep staple: 2 settings x 2 sequences = 4 jobs", setup=done_sweep),
     Case("ok-sweep-yes-passes-the-job-check", sweep(f"lambda_apce={TEN}", f"lambda_f={TEN}", f"merge_factor={TEN}",
                                                      extra=("--yes",)),
-         one_line=False, says=r"sweep ours: 1,000 settings x 2 sequences = 2,000 jobs\n.*another jaxstaple eval",
-         setup=held_out),
+         says=r"another jaxstaple eval", setup=held_out),   # the plan line only once OUT is held (issue 31)
 ]
 
 

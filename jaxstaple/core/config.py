@@ -19,61 +19,100 @@ Inside the tracker a config is two things (docs/design.md, "Static shapes, trace
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+import numbers
+import os
+import re
+from typing import Annotated, NamedTuple, get_type_hints
 
 import numpy as np
 
 from .features.channels import HOG, TEMPLATE_KINDS, uses_color_names
 
-__all__ = ["StapleConfig", "StaticConfig", "TrackerParams", "TRACED_FIELDS", "STATIC_FIELDS"]
+__all__ = ["StapleConfig", "StaticConfig", "TrackerParams", "TRACED_FIELDS", "STATIC_FIELDS", "PARAM_LEAVES",
+           "FIELD_KINDS", "check_field", "parse_field", "Leaf", "F32", "I32", "F32x2", "F32x4"]
 
 _GEOMETRIES = ("fixed", "exact", "bucketed")
+_UNRELIABLE_UPDATES = ("normal", "slow", "freeze")
+
+
+class Leaf(NamedTuple):
+    """The dtype and shape of one `TrackerParams` leaf (one lane's: a batch adds a leading axis B)."""
+
+    dtype: type
+    shape: tuple = ()
+
+
+# The annotations of TrackerParams: `PARAM_LEAVES` reads every leaf's dtype and shape from them, so the
+# dtype a number is traced with (`params()`) and the range it is checked against (`check_field`) come
+# from one place.
+F32 = Annotated[np.ndarray, Leaf(np.float32)]
+I32 = Annotated[np.ndarray, Leaf(np.int32)]
+F32x2 = Annotated[np.ndarray, Leaf(np.float32, (2,))]
+F32x4 = Annotated[np.ndarray, Leaf(np.float32, (4,))]
 
 
 class TrackerParams(NamedTuple):
     """The traced numbers of a `StapleConfig` (same names; its comments say what each one is).
 
-    Leaves are f32[] unless noted (add a leading axis B for per-lane values in a batch). None of them
-    changes a shape or a code path; every field of StapleConfig not listed here is a `StaticConfig` field.
-    Build one with `StapleConfig.params()`.
+    Each leaf's annotation is its dtype and shape (F32: f32[], I32: i32[], F32x2 / F32x4: f32[2] / f32[4];
+    add a leading axis B for per-lane values in a batch): `params()` casts to it and `check_field` checks
+    every value against its range (`PARAM_LEAVES`). None of them changes a shape or a code path; every
+    field of StapleConfig not listed here is a `StaticConfig` field. Build one with `StapleConfig.params()`.
     """
 
-    inner_padding: np.ndarray              # enters the fg area's value, not a shape
-    output_sigma_factor: np.ndarray        # the CF label's sigma (a value of the traced label)
-    lambda_: np.ndarray
-    learning_rate_cf: np.ndarray
-    learning_rate_pwp: np.ndarray
-    merge_factor: np.ndarray               # the fixed fusion weight / the adaptive weight's start value
-    learning_rate_scale: np.ndarray
-    scale_sigma_factor: np.ndarray
-    scale_step: np.ndarray                 # the values of the num_scales factors (their count is static)
-    fusion_delta: np.ndarray
-    lambda_apce: np.ndarray
-    lambda_f: np.ndarray
-    mfo_spiral_b: np.ndarray
-    mfo_velocity_factor: np.ndarray
-    mfo_sigma_factor: np.ndarray
-    template_interval: np.ndarray          # i32[]
-    template_lr_stable: np.ndarray
-    template_ano_gammas: np.ndarray        # f32[4]
-    redetect_accept_margin: np.ndarray
-    redetect_min_ratio: np.ndarray
-    match_fitness_rate: np.ndarray
-    redetect_min_unreliable: np.ndarray    # i32[]
-    redetect_max_coast: np.ndarray         # i32[]
-    redetect_sigma_growth: np.ndarray
-    redetect_sigma_max_growth: np.ndarray
-    velocity_rate: np.ndarray
-    degenerate_std: np.ndarray
-    fusion_weight_bounds: np.ndarray       # f32[2] (lo, hi)
-    unreliable_lr_factor: np.ndarray
-    search_velocity_gain: np.ndarray       # motion_search: the prediction's share of the smoothed velocity
-    redetect_motion_radius: np.ndarray     # redetect_motion_gate: largest jump from the prediction, in target sizes
-    history_reset_after: np.ndarray        # i32[] reliability reference restarts after this many unreliable frames (0: never)
+    inner_padding: F32              # enters the fg area's value, not a shape
+    output_sigma_factor: F32        # the CF label's sigma (a value of the traced label)
+    lambda_: F32
+    learning_rate_cf: F32
+    learning_rate_pwp: F32
+    merge_factor: F32               # the fixed fusion weight / the adaptive weight's start value
+    learning_rate_scale: F32
+    scale_sigma_factor: F32
+    scale_step: F32                 # the values of the num_scales factors (their count is static)
+    fusion_delta: F32
+    lambda_apce: F32
+    lambda_f: F32
+    mfo_spiral_b: F32
+    mfo_velocity_factor: F32
+    mfo_sigma_factor: F32
+    template_interval: I32          # i32[]
+    template_lr_stable: F32
+    template_ano_gammas: F32x4      # f32[4]
+    redetect_accept_margin: F32
+    redetect_min_ratio: F32
+    match_fitness_rate: F32
+    redetect_min_unreliable: I32    # i32[]
+    redetect_max_coast: I32         # i32[]
+    redetect_sigma_growth: F32
+    redetect_sigma_max_growth: F32
+    velocity_rate: F32
+    degenerate_std: F32
+    fusion_weight_bounds: F32x2     # f32[2] (lo, hi)
+    unreliable_lr_factor: F32
+    search_velocity_gain: F32       # motion_search: the prediction's share of the smoothed velocity
+    redetect_motion_radius: F32     # redetect_motion_gate: largest jump from the prediction, in target sizes
+    history_reset_after: I32        # i32[] reliability reference restarts after this many unreliable frames (0: never)
+    learn_lambda_apce: F32          # consistent_learning: R's test at these ratios keeps the full learning rate
+    learn_lambda_f: F32
 
 
 TRACED_FIELDS = TrackerParams._fields
-_INT_FIELDS = ("template_interval", "redetect_min_unreliable", "redetect_max_coast", "history_reset_after")
+
+
+def _leaves(params_type) -> dict:
+    """{field: Leaf} read off the annotations of a TrackerParams class (TypeError for a leaf without one)."""
+    hints = get_type_hints(params_type, include_extras=True)
+    leaves = {}
+    for name in params_type._fields:
+        leaf = next((m for m in getattr(hints.get(name), "__metadata__", ()) if isinstance(m, Leaf)), None)
+        if leaf is None:
+            raise TypeError(f"TrackerParams.{name}: annotate it F32, I32, F32x2 or F32x4 (its dtype is read from there)")
+        leaves[name] = leaf
+    return leaves
+
+
+PARAM_LEAVES = _leaves(TrackerParams)     # {field: Leaf(dtype, shape)}: the one dtype table of the traced numbers
+_INT_FIELDS = tuple(name for name, leaf in PARAM_LEAVES.items() if leaf.dtype == np.int32)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,6 +206,12 @@ class StapleConfig:
     history_reset_after: int = 0           # > 0: after this many unreliable frames in a row the reference starts
                                            # again from the next frame, so a gate set high by early frames cannot
                                            # stay shut for the rest of a sequence (0: never)
+    consistent_learning: bool = False      # issue 28: an unreliable frame whose result is still consistent (R's
+                                           # test passes at learn_lambda_apce / learn_lambda_f, no jump taken)
+                                           # learns at the full rate: the gate asks for a search, it does not
+                                           # slow the update of a target that is still there
+    learn_lambda_apce: float = 0.2
+    learn_lambda_f: float = 0.3
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
@@ -198,7 +243,7 @@ class StapleConfig:
 
     def params(self) -> TrackerParams:
         """The numbers that only enter arithmetic, as float32 / int32 NumPy values (a traced pytree)."""
-        return TrackerParams(**{name: np.asarray(getattr(self, name), np.int32 if name in _INT_FIELDS else np.float32)
+        return TrackerParams(**{name: np.asarray(getattr(self, name), PARAM_LEAVES[name].dtype)
                                 for name in TRACED_FIELDS})
 
     @classmethod
@@ -213,39 +258,31 @@ class StapleConfig:
         return cls(**{name: getattr(static, name) for name in STATIC_FIELDS}, **numbers)
 
     def __post_init__(self):
-        if self.geometry not in _GEOMETRIES:
-            raise ValueError(f"geometry must be one of {_GEOMETRIES}, got {self.geometry!r}")
-        if self.scale_subwindow_taps is not None and int(self.scale_subwindow_taps) < 1:
-            raise ValueError(f"scale_subwindow_taps must be a positive integer or None, got {self.scale_subwindow_taps!r}")
+        for name in _FIELD_NAMES:
+            value = getattr(self, name)
+            checked = check_field(name, value)
+            if checked is not value:                    # a list of numbers becomes the tuple it stands for
+                object.__setattr__(self, name, checked)
         lo, hi = self.fusion_weight_bounds
-        if not 0.0 <= lo <= hi <= 1.0:
+        if not lo <= hi:
             raise ValueError(f"fusion_weight_bounds must satisfy 0 <= lo <= hi <= 1, got {self.fusion_weight_bounds!r}")
-        if not self.search_velocity_gain >= 0.0 or not self.redetect_motion_radius > 0.0:
-            raise ValueError("search_velocity_gain must be >= 0 and redetect_motion_radius > 0")
-        if self.redetect_min_unreliable < 1 or self.redetect_max_coast < 0:
-            raise ValueError("redetect_min_unreliable must be >= 1 and redetect_max_coast >= 0")
-        for name in ("hog_cell_size", "n_bins", "num_scales", "hog_scale_cell_size", "subwindow_taps"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
-        if self.unreliable_update not in ("normal", "slow", "freeze"):
-            raise ValueError(f"unreliable_update must be normal, slow or freeze, got {self.unreliable_update!r}")
-        if self.template_kind not in TEMPLATE_KINDS:
-            raise ValueError(f"template_kind must be one of {TEMPLATE_KINDS}, got {self.template_kind!r}")
-        if self.redetect_search_factor < 2 or self.template_cells < 2:
-            raise ValueError("redetect_search_factor and template_cells must be >= 2")
-        if not self.aspect_bucket_ratio > 1.0:
-            raise ValueError(f"aspect_bucket_ratio must be > 1, got {self.aspect_bucket_ratio!r}")
-        if self.num_scales % 2 != 1:
-            raise ValueError(f"num_scales must be odd (a middle scale of 1.0), got {self.num_scales}")
-        for name in ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
-        _check_traced_numbers(self)
 
 
-# The ranges of traced numbers outside which the tracker computes nonsense without an error (issue 18:
-# a sweep of output_sigma_factor=0, scale_step=1 or lambda_=-1 ran silently): (low, low excluded, high).
+# ----------------------------------------------------------------------------- the checks of one field
+#
+# Every field is checked by its kind (`FIELD_KINDS`) when a StapleConfig is made (its __post_init__, so
+# dataclasses.replace, the presets, from_parts and every --set reach it): the type (a bool is no number, 2.5
+# no count), the dtype the tracker computes in (the traced numbers: PARAM_LEAVES; int32 counts, values finite
+# as float32: 1e39 is inf there) and the field's own domain (`_NUMBER_RANGES`), in one ValueError naming the
+# field, its value and the allowed range. `parse_field` reads the same values from text (--set).
+
+_INT32 = np.iinfo(np.int32)
+_F32_MAX = float(np.finfo(np.float32).max)
+
+# The ranges outside which the tracker computes nonsense without an error (issue 18: a sweep of
+# output_sigma_factor=0, scale_step=1 or lambda_=-1 ran silently): (low, low excluded, high); None: unbounded
+# (then the dtype bounds it). The static sizes' upper bounds keep the arrays they fix within what a machine
+# holds and what the method means (issue 31).
 _NUMBER_RANGES = {
     "output_sigma_factor": (0.0, True, None),     # the CF label's sigma: 0 is a delta, < 0 undefined
     "lambda_": (0.0, True, None),                 # the ridge regulariser: <= 0 divides by ~0
@@ -253,6 +290,8 @@ _NUMBER_RANGES = {
     "scale_step": (1.0, True, None),              # 1: every scale the same; < 1 reverses the search
     "mfo_sigma_factor": (0.0, True, None),
     "template_interval": (1, False, None),        # frame_index % 0 is undefined
+    "redetect_min_unreliable": (1, False, None),  # a count of frames in a row
+    "redetect_max_coast": (0, False, None),
     "lambda_apce": (0.0, False, None),            # ratio thresholds of the reliability test
     "lambda_f": (0.0, False, None),
     "degenerate_std": (0.0, False, None),
@@ -263,29 +302,221 @@ _NUMBER_RANGES = {
     "match_fitness_rate": (0.0, False, 1.0),
     "velocity_rate": (0.0, False, 1.0),
     "unreliable_lr_factor": (0.0, False, 1.0),
+    "learning_rate_cf": (0.0, False, 1.0),
+    "learning_rate_pwp": (0.0, False, 1.0),
+    "learning_rate_scale": (0.0, False, 1.0),
+    "merge_factor": (0.0, False, 1.0),            # a weight
+    "fusion_weight_bounds": (0.0, False, 1.0),    # each of (lo, hi); lo <= hi is checked with both
+    "search_velocity_gain": (0.0, False, None),
+    "redetect_motion_radius": (0.0, True, None),
     "history_reset_after": (0, False, None),      # 0: never
+    "learn_lambda_apce": (0.0, False, None),      # ratio thresholds, as lambda_apce / lambda_f
+    "learn_lambda_f": (0.0, False, None),
+    # static sizes
+    "hog_cell_size": (1, False, 64),              # pixels per HOG cell (Staple: 4)
+    "hog_scale_cell_size": (1, False, 64),
+    "n_bins": (1, False, 256),                    # bins per uint8 channel: more than 256 levels are empty
+    "num_scales": (1, False, 255),                # odd (checked too)
+    "template_cells": (2, False, 256),
+    "redetect_search_factor": (2, False, 64),     # the fitness map is template_cells * factor cells a side
+    "mfo_num_moths": (1, False, 10_000),
+    "mfo_num_iters": (1, False, 10_000),
+    "subwindow_taps": (1, False, 16),             # gathers per output pixel and axis
+    "scale_subwindow_taps": (1, False, 16),
+    "fixed_area": (0.0, True, 4096.0**2),         # the normalised patch, pixels^2 (Staple: 150^2)
+    "scale_model_max_area": (0.0, True, 4096.0**2),
+    "scale_model_factor": (0.0, True, 16.0),
+    "aspect_bucket_ratio": (1.0, True, 16.0),     # neighbouring buckets' h/w ratio (2^(1/4))
 }
+_UNIT_FIELDS = ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor")   # "lie in [0, 1]"
+_CHOICES = {"geometry": _GEOMETRIES, "template_kind": TEMPLATE_KINDS, "unreliable_update": _UNRELIABLE_UPDATES}
 
 
-def _check_traced_numbers(config) -> None:
-    """ValueError naming the field when a traced number is not finite (NaN, inf) or lies outside
-    `_NUMBER_RANGES`."""
-    for name in TRACED_FIELDS:
-        value = getattr(config, name)
-        values = value if isinstance(value, tuple) else (value,)
-        try:
-            finite = all(bool(np.isfinite(float(v))) for v in values)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a number, got {value!r}") from None
-        if not finite:
-            raise ValueError(f"{name} must be finite, got {value!r}")
-        if name not in _NUMBER_RANGES:
-            continue
-        low, low_open, high = _NUMBER_RANGES[name]
+def _kind_of(name: str, annotation: str) -> str:
+    """The kind of a field: 'i32', 'f32', 'f32[N]' for the traced numbers (their TrackerParams leaf), else
+    the static field's annotation ('int', 'float', 'bool', 'str', 'str | None', 'int | None')."""
+    leaf = PARAM_LEAVES.get(name)
+    if leaf is None:
+        return annotation.replace("Optional[str]", "str | None")
+    kind = {np.dtype(np.int32): "i32", np.dtype(np.float32): "f32"}[np.dtype(leaf.dtype)]
+    wanted = "tuple" if leaf.shape else {"i32": "int", "f32": "float"}[kind]
+    if annotation != wanted:     # the dataclass field and its TrackerParams leaf must agree
+        raise TypeError(f"StapleConfig.{name} is annotated {annotation} but its TrackerParams leaf is {kind}{list(leaf.shape)}")
+    return f"{kind}[{leaf.shape[0]}]" if leaf.shape else kind
+
+
+def _text(value, typed: bool = False) -> str:
+    """A value as an error message shows it: its repr (at most 60 characters), with its type for what is
+    not a plain number (or always, with `typed`)."""
+    text = repr(value)
+    text = text if len(text) <= 60 else f"{text[:40]}...{text[-12:]} ({len(text)} characters)"
+    if typed or isinstance(value, (bool, np.bool_, str, bytes)) or \
+            not isinstance(value, (numbers.Number, tuple, list, type(None))):
+        return f"{text} ({type(value).__name__})"
+    return text
+
+
+def _num(x) -> str:
+    return f"{x:.8g}" if x == _F32_MAX else str(x)
+
+
+def _bounds(low, low_open: bool, high) -> str:
+    """'> 0', '>= 1 and <= 2147483647', ... of a range (low or high None: unbounded that side)."""
+    parts = (([] if low is None else [f"{'>' if low_open else '>='} {_num(low)}"])
+             + ([] if high is None else [f"<= {_num(high)}"]))
+    return " and ".join(parts)
+
+
+def _is_number(value) -> bool:
+    if type(value) in (float, int):         # the common case, without the ABC checks
+        return True
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _check_int(name: str, value, low, high, dtype: str | None):
+    """An integer count: int or NumPy integer (not a bool, not 2.0), within [low, high] and the dtype."""
+    if type(value) is not int and (not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_))):
+        raise ValueError(f"{name} must be an integer, got {_text(value, typed=True)}")
+    if dtype == "int32":
+        low = _INT32.min if low is None else max(low, int(_INT32.min))
+        high = int(_INT32.max) if high is None else min(high, int(_INT32.max))
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ValueError(f"{name} must be {_bounds(low, False, high)}{' (int32)' if dtype else ''}, got {_text(value)}")
+    return value
+
+
+def _check_real(name: str, value, rng, float32: bool, what: str = ""):
+    """A real number (not a bool, not a string), finite, finite as float32 when the tracker computes it in
+    float32, and inside `rng` ((low, low excluded, high) or None); the float32 value is what is checked.
+    `what`: where in the field the value is (' (item 1 of (...))'), appended to the message."""
+    label = name
+    if not _is_number(value):
+        raise ValueError(f"{label} must be a number, got {_text(value)}{what}")
+    try:
         v = float(value)
-        if v < low or (low_open and v == low) or (high is not None and v > high):
-            bounds = f"{'>' if low_open else '>='} {low}" + ("" if high is None else f" and <= {high}")
-            raise ValueError(f"{name} must be {bounds}, got {value!r}")
+    except OverflowError:                 # an int past float64 (10**400)
+        v = float("inf") if value > 0 else float("-inf")
+        if not float32:
+            raise ValueError(f"{label} must be finite, got {_text(value)}{what}") from None
+    else:
+        if v != v or (v in (float("inf"), float("-inf"))):
+            raise ValueError(f"{label} must be finite, got {_text(value)}{what}")
+    low, low_open, high = rng if rng is not None else (None, False, None)
+    if float32 and abs(v) > _F32_MAX:
+        limits = (_bounds(low, low_open, _F32_MAX if high is None else high) if low is not None
+                  else f"within [-{_F32_MAX:.8g}, {_F32_MAX:.8g}]")
+        raise ValueError(f"{label} must be {limits} (the tracker computes it in float32, where it is inf), "
+                         f"got {_text(value)}{what}")
+    seen = float(np.float32(v)) if float32 else v
+    if rng is None:
+        return value
+    if (low is not None and (seen < low or (low_open and seen == low))) or (high is not None and seen > high):
+        as_f32 = f" ({seen!r} as float32)" if seen != v else ""
+        words = (f"lie in [{low:g}, {high:g}]" if name in _UNIT_FIELDS else _bounds(low, low_open, high))
+        raise ValueError(f"{label} must {'' if name in _UNIT_FIELDS else 'be '}{words}, got {_text(value)}{as_f32}{what}")
+    return value
+
+
+def check_field(name: str, value):
+    """`value` checked as the StapleConfig field `name` alone (every check but the ones between fields:
+    fusion_weight_bounds' lo <= hi): returned as the config stores it (a list of numbers as a tuple).
+    ValueError naming the field, the value and what is allowed: the wrong type (a bool or a string for a
+    number, 2.5 for a count), a count outside int32 or its domain, a number that is not finite or not
+    finite as float32 (the traced numbers: `PARAM_LEAVES`), outside `_NUMBER_RANGES`, or not one of a
+    string field's choices. JAX-free: a `--set` value, a TraX option or a library call all meet it."""
+    kind = FIELD_KINDS.get(name)
+    if kind is None:
+        raise ValueError(f"{name!r} is no StapleConfig field")
+    rng = _NUMBER_RANGES.get(name)
+    if kind == "i32" or kind in ("int", "int | None"):
+        if kind == "int | None" and value is None:
+            return value
+        low, _, high = rng if rng is not None else (None, False, None)
+        value = _check_int(name, value, low, high, "int32" if kind == "i32" else None)
+        if name == "num_scales" and value % 2 != 1:
+            raise ValueError(f"num_scales must be odd (a middle scale of 1.0), got {value}")
+        return value
+    if kind in ("f32", "float"):
+        return _check_real(name, value, rng, float32=kind == "f32")
+    if kind.startswith("f32["):
+        size = int(kind[4:-1])
+        if not isinstance(value, (tuple, list)) or len(value) != size:
+            raise ValueError(f"{name} must be a tuple of {size} numbers, got {_text(value)}")
+        for i, v in enumerate(value):
+            _check_real(name, v, rng, float32=True, what=f" (item {i} of {_text(tuple(value))})")
+        return tuple(value) if isinstance(value, list) else value
+    if kind == "bool":
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {_text(value)}")
+        return value
+    if name in _CHOICES:
+        if value not in _CHOICES[name] or not isinstance(value, str):
+            raise ValueError(f"{name} must be one of {_CHOICES[name]}, got {value!r}")
+        return value
+    if kind == "str | None":
+        if value is not None and not isinstance(value, (str, os.PathLike)):
+            raise ValueError(f"{name} must be a path (a string) or None, got {_text(value)}")
+        return value
+    raise TypeError(f"StapleConfig.{name}: no check for a field of kind {kind!r}")   # a new kind of field
+
+
+_INT_TEXT = re.compile(r"[+-]?[0-9]+\Z")
+_FLOAT_TEXT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?\Z")
+_NON_FINITE = re.compile(r"[+-]?(nan|inf|infinity)\Z", re.IGNORECASE)
+
+
+def _format(value) -> str:
+    """A parsed value as a setting names it: 4, 0.2, 1e+39, True, (0.0, 1.0)."""
+    return repr(float(value)) if isinstance(value, float) else repr(value) if not isinstance(value, int) else str(value)
+
+
+def _number_from_text(name: str, text: str, integer: bool):
+    if integer:
+        if _INT_TEXT.match(text):
+            return int(text)
+        raise ValueError(f"{name}: {text!r} is not an integer")
+    if _FLOAT_TEXT.match(text):
+        return float(text)
+    if _NON_FINITE.match(text):
+        if "nan" in text.lower():
+            raise ValueError(f"{name}: NaN is not a setting")
+        raise ValueError(f"{name}: {text} is not a setting (values must be finite)")
+    raise ValueError(f"{name}: {text!r} is not a number")
+
+
+def parse_field(name: str, text: str):
+    """The value of the StapleConfig field `name` written as `text` (a `--set FIELD=VALUE` value), checked
+    by `check_field`: decimal integers for counts ('0x10', '1e3', '4.0' refused), decimal numbers for the
+    rest ('1e-05', '.5'; 'nan', 'inf', '1e', '0x10' refused), 'true' / 'false' for switches, 'none' for an
+    optional count, comma-separated numbers for a tuple ('0.0,1.0'), the text itself for a string field.
+    ValueError, one line: 'FIELD: ...' when the text is no value of the field's type, 'FIELD=VALUE: ...'
+    with `check_field`'s words when the value is outside what the field allows."""
+    kind = FIELD_KINDS.get(name)
+    if kind is None:
+        raise ValueError(f"{name!r} is no StapleConfig field")
+    text = str(text).strip()
+    if kind in ("i32", "int", "int | None"):
+        value = None if kind == "int | None" and text.lower() in ("none", "") else _number_from_text(name, text, True)
+    elif kind in ("f32", "float"):
+        value = _number_from_text(name, text, False)
+    elif kind.startswith("f32["):
+        size = int(kind[4:-1])
+        items = [t for t in text.strip("()[] ").split(",")]
+        if len(items) != size or not all(t.strip() for t in items):
+            raise ValueError(f"{name}: takes {size} numbers separated by commas, got {text!r}")
+        value = tuple(_number_from_text(name, t.strip(), False) for t in items)
+    elif kind == "bool":
+        if text.lower() not in ("true", "false"):
+            raise ValueError(f"{name}: {text!r} is not true or false")
+        value = text.lower() == "true"
+    elif kind == "str | None":
+        value = text or None
+    else:
+        value = text
+    try:
+        return check_field(name, value)
+    except ValueError as exc:
+        raise ValueError(f"{name}={_format(value)}: {exc}") from None
 
 
 def _scale_taps(config) -> int:
@@ -297,6 +528,9 @@ def _needs_color_table(config) -> bool:
 
 
 STATIC_FIELDS = tuple(f.name for f in dataclasses.fields(StapleConfig) if f.name not in TRACED_FIELDS)
+_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(StapleConfig))
+# {field: kind} of every StapleConfig field: the traced numbers' kinds come from their TrackerParams leaves
+FIELD_KINDS = {f.name: _kind_of(f.name, str(f.type)) for f in dataclasses.fields(StapleConfig)}
 
 assert set(TRACED_FIELDS) <= {f.name for f in dataclasses.fields(StapleConfig)}, "TrackerParams names a non-field"
 

@@ -14,7 +14,10 @@
 - A field the preset does not use (`unused_reason`: lambda_apce in `staple`, which has no re-detection
   and learns on every frame whatever R says) is refused: every value would give the same boxes. Every
   setting is checked by the config's own checks (finite numbers, inside their ranges).
-- The job count (settings x sequences) is printed before any tracking (`on_plan`); above
+- Every value is checked as it is read (`core.config.parse_field`, the check StapleConfig makes: int32
+  counts, numbers finite as float32, each field's range), naming the field, the value and the range.
+- The job count (settings x sequences) is printed before any tracking (`on_plan`), once nothing can
+  refuse the run any more (a refused sweep prints its one error line only); above
   `CONFIRM_JOBS` (1,000) jobs the run needs `yes=True` (`--yes`), and a grid of more than
   `MAX_SETTINGS` settings is refused outright.
 - Every setting x sequence is one job of the lane scheduler (`batch.GeometryScheduler`), carrying its
@@ -103,34 +106,31 @@ class Setting(NamedTuple):
 
 # ----------------------------------------------------------------------------- the grid
 
-def _field_kind(name: str):
-    """(cast, default) of a traced StapleConfig field; UserError for an unknown, static or tuple field."""
-    from ..core.config import STATIC_FIELDS, TRACED_FIELDS, StapleConfig
-    defaults = {f.name: f.default for f in dataclasses.fields(StapleConfig)}
-    traced = ", ".join(f for f in TRACED_FIELDS if not isinstance(defaults[f], tuple))
+def _field_kind(name: str) -> str:
+    """The kind of a traced StapleConfig field ('f32' or 'i32': `core.config.FIELD_KINDS`, read off its
+    TrackerParams leaf); UserError for an unknown, static or tuple field."""
+    from ..core.config import FIELD_KINDS, STATIC_FIELDS, TRACED_FIELDS
+    traced = ", ".join(f for f in TRACED_FIELDS if FIELD_KINDS[f] in ("f32", "i32"))
     if name in STATIC_FIELDS:
         raise UserError(f"--set {name}: a static field (it fixes array shapes or code paths, so each value "
                         f"needs a program of its own); a sweep sets only traced numbers: {traced}")
     if name not in TRACED_FIELDS:
         raise UserError(f"--set {name}: no such config field; a sweep sets the traced numbers: {traced}")
-    default = defaults[name]
-    if isinstance(default, tuple):
-        raise UserError(f"--set {name}: the field holds a tuple {default}; a sweep sets one number per "
+    kind = FIELD_KINDS[name]
+    if kind not in ("f32", "i32"):
+        raise UserError(f"--set {name}: the field holds a tuple ({kind}); a sweep sets one number per "
                         f"field: {traced}")
-    return (int if isinstance(default, int) and not isinstance(default, bool) else float), default
+    return kind
 
 
-def _parse_value(name: str, text: str, cast):
+def _parse_value(name: str, text: str):
+    """The value of `text` for the traced field `name`, checked by the config's own field check
+    (`core.config.parse_field`: its dtype's range and the field's domain, as StapleConfig checks it)."""
+    from ..core.config import parse_field
     try:
-        value = cast(text.strip())
-    except ValueError:
-        kind = "an integer" if cast is int else "a number"
-        raise UserError(f"--set {name}: {text.strip()!r} is not {kind}") from None
-    if cast is float and value != value:
-        raise UserError(f"--set {name}: NaN is not a setting")
-    if cast is float and value in (float("inf"), float("-inf")):
-        raise UserError(f"--set {name}: {text.strip()} is not a setting (values must be finite)")
-    return value
+        return parse_field(name, text)
+    except ValueError as exc:
+        raise UserError(f"--set {one_line(exc)}") from None
 
 
 def _any_of(*switches):
@@ -185,8 +185,10 @@ def unused_reason(config, name: str) -> str | None:
 
 def parse_settings(items) -> dict:
     """{field: [values]} from `--set FIELD=V1,V2,...` strings (or a dict of value lists, checked the same
-    way). Values are cast to the field's type (int or float). UserError, one line, for a static or
-    unknown field, a field set twice, a value that does not parse, or a repeated value."""
+    way). Values are read and checked by the config's own field parser (`core.config.parse_field`: an
+    int32 count or a number finite as float32, inside the field's range). UserError, one line, for a
+    static or unknown field, a field set twice, a value that does not parse or is out of range, or a
+    repeated value."""
     if isinstance(items, dict):
         pairs = [(str(k), [str(v) for v in (vs if isinstance(vs, (list, tuple)) else [vs])]) for k, vs in items.items()]
     else:
@@ -200,10 +202,10 @@ def parse_settings(items) -> dict:
         raise UserError("no --set FIELD=V1,V2,...: nothing to sweep")
     settings: dict = {}
     for name, texts in pairs:
-        cast, _ = _field_kind(name)
+        _field_kind(name)
         if name in settings:
             raise UserError(f"--set {name} is given twice; list all its values in one --set")
-        values = [_parse_value(name, t, cast) for t in texts if t.strip()]
+        values = [_parse_value(name, t) for t in texts if t.strip()]
         if not values:
             raise UserError(f"--set {name}: no values")
         if len(set(values)) != len(values):
@@ -417,8 +419,9 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
         actors of the Ray cluster at `address` (None: a local one), as `evaluate`'s engine and address;
         procs > 1 is then the number of actors (default: as many as the cluster runs at once).
       yes: run more than CONFIRM_JOBS setting x sequence jobs (else UserError before any work).
-      on_plan: called with one line ('sweep ours: 4 settings x 31 sequences = 124 jobs') once the
-        dataset is loaded, before any work (the CLI prints it on stderr).
+      on_plan: called with one line ('sweep ours: 4 settings x 31 sequences = 124 jobs') once every
+        argument is checked, the dataset loaded and OUT held, before any tracking (the CLI prints it on
+        stderr): a refused sweep prints only its error.
       crop: what the lanes carry, "full" or "auto" (as `evaluate`'s).
     Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
     this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
@@ -449,17 +452,21 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
                          address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report,
                          crop=check_crop(crop))
 
+    plan_line = []
+
     def plan(seqs):
         jobs = len(points) * len(seqs)
         if jobs > CONFIRM_JOBS and not yes:
             raise UserError(f"{len(points):,} settings x {len(seqs):,} sequences = {jobs:,} jobs, more than "
                             f"{CONFIRM_JOBS:,}: pass --yes to run them, or narrow the grid or --sequences")
-        if on_plan is not None:
-            on_plan(f"sweep {tracker}: {len(points):,} setting{'s' if len(points) != 1 else ''} x {len(seqs):,} "
-                    f"sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
+        plan_line.append(f"sweep {tracker}: {len(points):,} setting{'s' if len(points) != 1 else ''} x "
+                         f"{len(seqs):,} sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
     seqs, load_failures = load_selected(root, out, format, sequences, check=plan)
+    # the plan line once nothing can refuse the run any more (OUT held, its manifest written): a refusal
+    # is the one line a failing command prints (issue 31)
+    said = (lambda: on_plan(plan_line[0])) if on_plan is not None else None
     with results.exclusive_out(out):
-        return _run((root, out, format), tracker, points, seqs, load_failures, options)
+        return _run((root, out, format), tracker, points, seqs, load_failures, options, said)
 
 
 def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
@@ -468,12 +475,14 @@ def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
     results.atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1) + "\n")
 
 
-def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions) -> dict:
-    """The body of `sweep` once OUT is held (where: (root, out, format)): OUT/sweep.json, then every
-    (setting, sequence) pair not done yet as the jobs of one engine, each result written as it ends,
-    then the report. Returns the summary `sweep` documents."""
+def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions, on_plan=None) -> dict:
+    """The body of `sweep` once OUT is held (where: (root, out, format)): OUT/sweep.json, `on_plan()`,
+    then every (setting, sequence) pair not done yet as the jobs of one engine, each result written as it
+    ends, then the report. Returns the summary `sweep` documents."""
     root, out, format = where
     _write_manifest(out, tracker, points)
+    if on_plan is not None:
+        on_plan()
     summary = _new_summary(root, out, format, tracker, points, load_failures)
     todo = _todo(out, points, seqs, summary)
     bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=options.progress)
