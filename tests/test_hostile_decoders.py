@@ -427,3 +427,32 @@ def test_late_exif_track_follows_cv2(tmp_path, monkeypatch, capfd):
     assert out["auto"] == out["cv2"]
     xs = [float(line.split(",")[0]) for line in out["auto"].splitlines()[1:]]
     assert xs and all(x > 40 for x in xs)                      # rotated by 180 degrees: the column is at the right
+
+
+# ----------------------------------------------------------------------------- the Color Names warning
+
+
+def test_color_names_fallback_warning_is_one_line(tmp_path):
+    # before (e4c19d0): Python's warning format, two lines ("...color_names_table.py:64: UserWarning: ..."
+    # and the source line `warnings.warn(` below it)
+    import os
+    import subprocess
+    import sys
+    code = ("import warnings\n"
+            "from jaxstaple.core.features.color_names_table import load_color_names\n"
+            "load_color_names(); load_color_names()\n"
+            "warnings.warn('another library', UserWarning)\n")
+    script = tmp_path / "script.py"
+    script.write_text(code)
+    env = {k: v for k, v in os.environ.items() if k != "JAXSTAPLE_COLOR_NAMES"}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stderr.splitlines()
+    ours = [line for line in lines if "Color Names" in line]
+    assert ours == lines[:1], out.stderr                                    # once, and in one line
+    assert ours[0].startswith("jaxstaple:0: ColorNamesFallbackWarning: Color Names: no w2c table given")
+    # other libraries' warnings keep Python's own format (file:line, then the source line)
+    assert len(lines) == 3 and "script.py:4: UserWarning: another library" in lines[1], out.stderr
+    strict = subprocess.run([sys.executable, "-W", "error::UserWarning", str(script)], capture_output=True,
+                            text=True, env=env, timeout=120)
+    assert strict.returncode == 1 and "ColorNamesFallbackWarning" in strict.stderr    # filters still apply

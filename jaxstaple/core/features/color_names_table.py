@@ -19,7 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["COLOR_NAMES", "NUM_BINS", "ENV_VAR", "ColorNamesTable", "load_color_names", "fallback_table"]
+__all__ = ["COLOR_NAMES", "NUM_BINS", "ENV_VAR", "ColorNamesTable", "ColorNamesFallbackWarning", "load_color_names",
+           "fallback_table"]
 
 COLOR_NAMES = ("black", "blue", "brown", "grey", "green", "orange", "pink", "purple", "red",
                "white", "yellow")
@@ -38,6 +39,19 @@ class ColorNamesTable(NamedTuple):
 _warned_fallback = False
 
 
+class ColorNamesFallbackWarning(UserWarning):
+    """No w2c table was configured: jaxstaple's own approximation is used (issued once per process)."""
+
+
+def _warn_fallback(message: str) -> None:
+    """Issue the fallback warning in one line: a real warning (filters, `-W error`, pytest.warns and
+    catch_warnings see it as any other), attributed to 'jaxstaple' at line 0 so that Python's format has
+    no source line to add below it ("jaxstaple:0: ColorNamesFallbackWarning: ..."). Nothing global is
+    changed: other libraries' warnings keep their format."""
+    warnings.warn_explicit(message, ColorNamesFallbackWarning, filename="jaxstaple", lineno=0,
+                           module=__name__, registry=None)
+
+
 def load_color_names(path=None, *, allow_fallback=True) -> ColorNamesTable:
     """Load the w2c table from `path`, else from $JAXSTAPLE_COLOR_NAMES, else build the fallback.
 
@@ -45,7 +59,7 @@ def load_color_names(path=None, *, allow_fallback=True) -> ColorNamesTable:
     scipy.io.loadmat) holding a variable `w2c`. A path that is given but cannot be used is an error
     naming the file and the problem (missing, unreadable, not a table, wrong shape, not a probability
     table): a typo must not silently degrade the features. Only when no path is configured at all is the
-    fallback used, with a warning issued once per process.
+    fallback used, with a one-line ColorNamesFallbackWarning (a UserWarning) issued once per process.
 
     Returns:
       ColorNamesTable(table float32[32768, 11], source 'w2c:<path>' or 'fallback').
@@ -61,10 +75,9 @@ def load_color_names(path=None, *, allow_fallback=True) -> ColorNamesTable:
     if not allow_fallback:
         raise FileNotFoundError(f"no Color Names table given (argument or ${ENV_VAR}) and the fallback is not allowed")
     if not _warned_fallback:
-        warnings.warn(
+        _warn_fallback(
             f"Color Names: no w2c table given (argument or ${ENV_VAR}); using jaxstaple's own "
-            "fallback approximation (source='fallback'), not van de Weijer's learned table.",
-            stacklevel=2)
+            "fallback approximation (source='fallback'), not van de Weijer's learned table.")
         _warned_fallback = True
     return ColorNamesTable(fallback_table().astype(np.float32), "fallback")
 
