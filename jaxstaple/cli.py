@@ -559,6 +559,8 @@ def cmd_export(args) -> int:
     if summary["no_times"]:
         print(f"note: {len(summary['no_times'])} results have no times file (no time file written for them)",
               file=sys.stderr)
+    for note in summary.get("notes", ()):
+        print(f"note: {note}", file=sys.stderr)
     for z in summary["zips"]:
         print(f"packed {z}")
     print(f"wrote {summary['files']} files for {summary['target']} under {summary['dest']}")

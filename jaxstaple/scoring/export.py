@@ -14,13 +14,15 @@ only; in the dataset's own box convention) and written under DEST (default OUT/e
 | pytracking | `<tracker>/<param>/<seq>.txt`, `<seq>_time.txt` | OTB `Jogging_1`, `Human4_2`; UAV123 family `uav_<seq>` | tab | `0 0 0 0` (pytracking raises on NaN; it replaces a zero-size box by the previous one) |
 | got10k | `<DATASET>/<tracker>/<seq>.txt`, `times/<seq>_time.txt`; GOT-10k: `GOT-10k/<tracker>/<seq>/<seq>_001.txt`, `<seq>_time.txt`; VOT: `<DATASET>/<tracker>/unsupervised/<seq>/<seq>_001.txt` | got-10k's (jaxstaple's own) | `,` | `nan` rows (OTB/UAV123/DTB70 experiments), `0,0,0,0` for GOT-10k (a NaN would make the AO NaN) |
 | uav123-mat | `results_OPE/<seq>_<tracker>.mat` (`results{1}`: res, type 'rect', fps, len, annoBegin, startFrame) | as loaded | - | NaN (the MATLAB toolkit puts the previous box there) |
-| vot | `<tracker>/unsupervised/<seq>/<seq>_001.txt` (line 1: `1`, the initialisation), `<seq>_time.txt`, `<seq>_001_time.value` | as loaded | `,` | `0` (the VOT toolkit's special code for an unknown region) |
+| vot | `<tracker>/unsupervised/<seq>/<seq>_001.txt` (line 1: `1`, the initialisation), `<seq>_time.txt`, `<seq>_001_time.value`; boxes 0-based (VOT's convention, `vot_boxes`) | as loaded | `,` | `0` (the VOT toolkit's special code for an unknown region) |
 | lasot | `<tracker>_tracking_result/<seq>.txt` (the LaSOT MATLAB toolkit's `tracking_results/`) | as loaded | `,` | `0,0,0,0` |
 | trackingnet | `<tracker>/<seq>.txt` | as loaded | `,` | `0,0,0,0` |
 
 Boxes keep the dataset's own convention, which is what each toolkit compares with the ground truth
 it reads from the dataset's files (1-based for OTB / UAV123 / DTB70 / UAVDT / LaSOT / VisDrone, 0-based
-for VOT / GOT-10k / TrackingNet). `--zip` (got10k on GOT-10k sequences, trackingnet) also packs the
+for VOT / GOT-10k / TrackingNet), except `--to vot`: the VOT toolkit and jaxstaple-trax work 0-based
+whatever the dataset, so a 1-based dataset's boxes are shifted by -1 px and the export says so (a note).
+`--zip` (got10k on GOT-10k sequences, trackingnet) also packs the
 server zip: `GOT-10k/<tracker>.zip` holding `<seq>/<seq>_001.txt` and `<seq>_time.txt`, and
 `<tracker>.zip` holding `<seq>.txt`, both with the sequence entries at the top of the archive; a zip
 holds exactly the files this export wrote (not what an earlier export left in DEST).
@@ -37,7 +39,7 @@ import zipfile
 import numpy as np
 
 from ..datasets import load_dataset
-from ..datasets.sequence import Sequence, is_path_component, to_dataset_convention
+from ..datasets.sequence import Sequence, dataset_is_one_based, from_dataset_convention, is_path_component, to_dataset_convention
 from ..io.errors import UserError
 from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
@@ -190,7 +192,7 @@ def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, nat
         written.append(atomic_write_bytes(guard(dest / "results_OPE" / f"{seq.name}_{tracker}.mat"),
                                           _mat_bytes(seq, native, times)))
     elif target == "vot":
-        written += _write_vot(dest / tracker, seq, native, times, guard)
+        written += _write_vot(dest / tracker, seq, vot_boxes(seq, native), times, guard)
     elif target == "lasot":
         put(dest / f"{tracker}_tracking_result" / f"{seq.name}.txt", _rows(native, ",", "0,0,0,0"))
     elif target == "trackingnet":
@@ -198,6 +200,25 @@ def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, nat
     else:  # pragma: no cover - checked by export_results
         raise UserError(f"unknown export target {target!r}")
     return written
+
+
+def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
+    """`--to vot`'s boxes: in VOT's convention (0-based, `sequence.BOX_CONVENTIONS`), the one the VOT
+    toolkit reads groundtruth.txt in and jaxstaple-trax works in, whatever the dataset's own: a 1-based
+    dataset's boxes (OTB, UAV123, ...) are shifted by -1 in x and y (issue 31: kept 1-based, a workspace
+    built from the export started the tracker 1 px off). `vot_note` says so in the export's output."""
+    return to_dataset_convention(from_dataset_convention(native, seq.one_based), dataset_is_one_based("VOT"))
+
+
+def vot_note(sequences) -> str | None:
+    """The export's note for `--to vot` when some sequences are 1-based (their boxes were shifted), else None."""
+    shifted = [s for s in sequences if s.one_based and not dataset_is_one_based("VOT")]
+    if not shifted:
+        return None
+    labels = ", ".join(sorted({s.dataset for s in shifted}))
+    return (f"VOT trajectories are 0-based (the VOT toolkit's and jaxstaple-trax's convention): the boxes of "
+            f"{len(shifted)} 1-based sequences ({labels}) were shifted by -1 px in x and y; a VOT workspace "
+            f"made from their files needs their groundtruth.txt shifted the same way")
 
 
 def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, times, guard=None) -> list[pathlib.Path]:
@@ -280,6 +301,8 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
             summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name, written, guard)
     if not any(e["exported"] for e in summary["trackers"].values()):
         raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
+    if target == "vot" and vot_note(sequences):
+        summary["notes"] = [vot_note(sequences)]
     return summary
 
 

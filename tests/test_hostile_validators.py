@@ -1,0 +1,451 @@
+"""The hostile table of issue 31, item 2 ("one validator per kind of input") and its Datasets paragraph:
+frame listing (`track`'s folders and globs, the loaders: io/listing.py), per-frame label files by their
+domain and length and 0/1 attribute vectors (datasets/_io.py), box conventions by one table
+(datasets/sequence.py BOX_CONVENTIONS, read by the loaders and meta.json alike; `export --to vot`
+writes VOT's 0-based convention), and the dataset layouts (VOT's list.txt, LaSOT's two copies, OTB or
+DTB70, test splits by their name).
+
+Rows run `jaxstaple.cli.main` in this process (tests/_hostile.py). Nothing compiles: `track` rows are
+refused by the listing before any frame is decoded, or (valid rows) by the library's minimum frame
+size (4x4 frames, before any compile), which proves the frames were found; dataset rows use `report`
+on a tree of one sequence (its one-line error carries the loader's message) or `export` (no plots).
+Each row that reproduces a case of the issue says what happened before (e4c19d0).
+"""
+from __future__ import annotations
+
+import pathlib
+import warnings
+
+import cv2
+import numpy as np
+import pytest
+from _hostile import Case, case_ids, run_case
+
+from jaxstaple.datasets import format_names, get_format, load_dataset
+from jaxstaple.datasets.sequence import BOX_CONVENTIONS, dataset_is_one_based, known_convention
+from jaxstaple.io import frames as frames_mod
+from jaxstaple.scoring import results
+
+_JPG = cv2.imencode(".jpg", np.full((16, 16, 3), 90, np.uint8))[1].tobytes()
+_JPG4 = cv2.imencode(".jpg", np.full((4, 4, 3), 90, np.uint8))[1].tobytes()
+
+
+def numbered(first: int, last: int, digits: int = 4, ext: str = ".jpg", prefix: str = "") -> list[str]:
+    return [f"{prefix}{i:0{digits}d}{ext}" for i in range(first, last + 1)]
+
+
+def rows(n: int, x0: int = 10) -> str:
+    """n distinct x,y,w,h rows (x grows by 1 a frame, so a misalignment shows)."""
+    return "".join(f"{x0 + i},20,30,40\n" for i in range(n))
+
+
+def frames_in(folder: pathlib.Path, names, data: bytes = _JPG) -> pathlib.Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        (folder / name).write_bytes(data)
+    return folder
+
+
+def with_out(root: pathlib.Path, tmp: pathlib.Path, **more) -> dict:
+    (tmp / "out").mkdir(exist_ok=True)
+    return {"root": root, "out": tmp / "out", "tmp": tmp, **more}
+
+
+REPORT = ["report", "{out}", "--root", "{root}"]
+REPORT_FMT = ["report", "{out}", "--root", "{root}", "--format", "{format}"]
+EXPORT_VOT = ["export", "{out}", "--to", "vot", "--root", "{root}", "--dest", "{tmp}/dest"]
+TRACK = ["track", "{src}", "--box", "1,1,2,2", "--out", "{tmp}/b.txt"]
+TOO_SMALL = r"frame is too small \(4x4, HxW\)"     # the library's check: the frames were found, in order
+
+
+def no_output(ctx, result):
+    assert not (ctx["tmp"] / "b.txt").exists()
+
+
+# ----------------------------------------------------------------------------- 1. frame listing (track)
+
+def track_folder(names, *, dirs=(), glob_: str | None = None, sub: str = "seq"):
+    """setup: tmp/<sub> holding 4x4 frames `names` (a name with '/' makes a subfolder) and folders `dirs`;
+    {src} is the folder, or `glob_` under tmp."""
+    def setup(tmp):
+        d = tmp / sub
+        d.mkdir(parents=True)
+        for name in names:
+            (d / name).parent.mkdir(parents=True, exist_ok=True)
+            (d / name).write_bytes(_JPG4)
+        for name in dirs:
+            (d / name).mkdir(parents=True)
+        return {"src": str(d / glob_) if glob_ else d, "tmp": tmp}
+    return setup
+
+
+TRACKS = [
+    # before (e4c19d0): tracked with exit 0; box line i was no longer frame i from frame 5 on
+    Case("track-folder-missing-0005", TRACK, 2, r"frame 0005\.jpg is missing \(numbers jump from 0004\.jpg to "
+         r"0006\.jpg\).*box lines", track_folder(numbered(1, 4) + numbered(6, 8)), check=no_output),
+    # before (e4c19d0): the folder was skipped, tracked with exit 0 (a hole where frame 5 is)
+    Case("track-folder-with-folder-0005", TRACK, 2, r"0005\.jpg is a folder, not a frame file",
+         track_folder(numbered(1, 4) + numbered(6, 8), dirs=["0005.jpg"]), check=no_output),
+    # before (e4c19d0): sorted by file name only: partA/0001, partB/0001, partA/0002, ...
+    Case("track-glob-same-numbers-in-two-folders", TRACK, 2, r"matches frame 1 in two folders .*partA.*partB.*"
+         r"cannot be told", track_folder([f"part{p}/{n}" for p in "AB" for n in numbered(1, 3)], glob_="*/*.jpg"),
+         check=no_output),
+    Case("track-glob-two-folders-one-series", TRACK, 2, TOO_SMALL,
+         track_folder([f"partA/{n}" for n in numbered(1, 3)] + [f"partB/{n}" for n in numbered(4, 6)],
+                      glob_="*/*.jpg")),
+    Case("track-glob-two-folders-series-reversed", TRACK, 2, r"frame numbers go back from .*partA.*0006\.jpg to "
+         r".*partB.*0001\.jpg",
+         track_folder([f"partA/{n}" for n in numbered(4, 6)] + [f"partB/{n}" for n in numbered(1, 3)],
+                      glob_="*/*.jpg"), check=no_output),
+    Case("track-glob-gap", TRACK, 2, r"frame 0003\.jpg is missing",
+         track_folder(numbered(1, 2) + numbered(4, 6), glob_="*.jpg"), check=no_output),
+    Case("track-glob-matches-a-folder", TRACK, 2, r"0002\.jpg matches .* but is a folder, not a frame file",
+         track_folder(numbered(1, 1) + numbered(3, 4), dirs=["0002.jpg"], glob_="*.jpg"), check=no_output),
+    Case("track-folder-frame-twice", TRACK, 2, r"two files for frame 3 \(0003\.jpg, 0003\.png\)",
+         track_folder(numbered(1, 4) + ["0003.png"]), check=no_output),
+    Case("track-folder-stray-image", TRACK, 2, r"cover\.jpg has no frame number among numbered frames",
+         track_folder(numbered(1, 4) + ["cover.jpg"]), check=no_output),
+    Case("track-folder-subsampled-stride", TRACK, 2, TOO_SMALL, track_folder(["0001.jpg", "0003.jpg", "0005.jpg"])),
+    Case("track-folder-unnumbered", TRACK, 2, TOO_SMALL, track_folder(["a.jpg", "b.jpg", "c.jpg"])),
+    Case("track-folder-from-zero", TRACK, 2, TOO_SMALL, track_folder(["0.jpg", "1.jpg", "2.jpg"])),
+    Case("track-img-subfolder-gap", ["track", "{tmp}/seq", "--box", "1,1,2,2", "--out", "{tmp}/b.txt"], 2,
+         r"frame 0003\.jpg is missing", track_folder(["img/0001.jpg", "img/0002.jpg", "img/0004.jpg"]), check=no_output),
+]
+
+
+def folder_tree(names=None, *, dirs=(), meta=None, gt: str | None = None):
+    """setup: a `folder` dataset ROOT (tmp/data) with one sequence 'seq' (16x16 frames in img/)."""
+    def setup(tmp):
+        root = tmp / "data"
+        img = frames_in(root / "seq" / "img", numbered(1, 12) if names is None else names)
+        for name in dirs:
+            (img / name).mkdir()
+        (root / "seq" / "groundtruth.txt").write_text(rows(12) if gt is None else gt)
+        if meta is not None:
+            (root / "seq" / "meta.json").write_text(meta)
+        return with_out(root, tmp)
+    return setup
+
+
+LISTING_LOADERS = [
+    # before (e4c19d0): the loaders skipped a folder with a frame's name (it only showed as a gap, if at all)
+    Case("folder-dataset-folder-named-frame", REPORT, 2, r"0005\.jpg is a folder, not a frame file",
+         folder_tree(numbered(1, 4) + numbered(6, 13), dirs=["0005.jpg"])),
+]
+
+
+# ----------------------------------------------------------------------------- 2. label files, attribute vectors
+
+def got10k_tree(*, absence: str | None = None, cover: str | None = None, n: int = 5, gt_rows: int | None = None,
+                split: str = "val", kind: str = "Val"):
+    """setup: ROOT = tmp/<split>, one GOT-10k sequence of n 16x16 frames with the given label files."""
+    def setup(tmp):
+        root = tmp / split
+        seq = frames_in(root / f"GOT-10k_{kind}_000001", numbered(1, n, 8))
+        (seq / "groundtruth.txt").write_text(rows(n if gt_rows is None else gt_rows))
+        (seq / "absence.label").write_text("0\n" * n if absence is None else absence)
+        if cover is not None:
+            (seq / "cover.label").write_text(cover)
+        (root / "list.txt").write_text(f"GOT-10k_{kind}_000001\n")
+        return with_out(root, tmp)
+    return setup
+
+
+def lasot_tree(*, occlusion: str | None = None, gt_rows: int = 5, n: int = 5, flat=False, nested=True):
+    def setup(tmp):
+        root = tmp / "lasot"
+        where = ([root / "airplane" / "airplane-1"] if nested else []) + ([root / "airplane-1"] if flat else [])
+        for seq in where:
+            frames_in(seq / "img", numbered(1, n, 8))
+            (seq / "groundtruth.txt").write_text(rows(gt_rows).replace("\n", "\n"))
+            (seq / "full_occlusion.txt").write_text(",".join("0" * n) if occlusion is None else occlusion)
+            (seq / "out_of_view.txt").write_text(",".join("0" * n))
+        return with_out(root, tmp)
+    return setup
+
+
+def otb_tree(att: str | None = None, digits: int = 4, n: int = 6, videos=("Basketball",)):
+    def setup(tmp):
+        root = tmp / "otb"
+        for v in videos:
+            frames_in(root / v / "img", numbered(1, n, digits))
+            (root / v / "groundtruth_rect.txt").write_text(rows(n))
+        if att is not None:
+            (root / "anno" / "att").mkdir(parents=True)
+            (root / "anno" / "att" / f"{videos[0]}.txt").write_text(att)
+        return with_out(root, tmp, format="otb")
+    return setup
+
+
+def vot_tree(tags: dict | None = None, *, n: int = 10, listing: str | None = None, seq: str = "seq"):
+    def setup(tmp):
+        root = tmp / "vot"
+        if seq:
+            frames_in(root / seq / "color", numbered(1, n, 8))
+            (root / seq / "groundtruth.txt").write_text(rows(n))
+            for name, text in (tags or {}).items():
+                (root / seq / name).write_text(text)
+        else:
+            root.mkdir(parents=True)
+        if listing is not None:
+            (root / "list.txt").write_text(listing)
+        return with_out(root, tmp, format="vot")
+    return setup
+
+
+def uavdt_tree(att: str):
+    def setup(tmp):
+        root = tmp / "uavdt"
+        frames_in(root / "UAV-benchmark-S" / "S0101", numbered(1, 5, 6, prefix="img"))
+        (root / "anno" / "att").mkdir(parents=True)
+        (root / "anno" / "S0101_gt.txt").write_text(rows(5))
+        (root / "anno" / "att" / "S0101_att.txt").write_text(att)
+        return with_out(root, tmp)
+    return setup
+
+
+LABELS = [
+    # before (e4c19d0): -1 / 2 / 0.5 were read as "> 0 hides": -1 showed the frame, 2 and 0.5 hid it
+    Case("got10k-absence-minus-one", REPORT, 2,
+         r"absence\.label: value 2 is -1; a GOT-10k absence flag is 0 or 1; 1 = target absent",
+         got10k_tree(absence="0\n-1\n0\n0\n0\n")),
+    Case("got10k-absence-two", REPORT, 2, r"absence\.label: value 3 is 2; a GOT-10k absence flag is 0 or 1",
+         got10k_tree(absence="0\n0\n2\n0\n0\n")),
+    Case("got10k-absence-half", REPORT, 2, r"absence\.label: value 1 is 0\.5; a GOT-10k absence flag is 0 or 1",
+         got10k_tree(absence="0.5\n0\n0\n0\n0\n")),
+    # before (e4c19d0): cover 9 / -3 were taken (-3 hid the frame as 0 does, 9 showed it)
+    Case("got10k-cover-nine", REPORT, 2, r"cover\.label: value 2 is 9; a GOT-10k cover bin is 0\.\.8",
+         got10k_tree(cover="8\n9\n8\n8\n8\n")),
+    Case("got10k-cover-minus-three", REPORT, 2, r"cover\.label: value 4 is -3; a GOT-10k cover bin is 0\.\.8",
+         got10k_tree(cover="8\n8\n8\n-3\n8\n")),
+    Case("got10k-cover-short", REPORT, 2, r"cover\.label: 4 per-frame values, expected 5", got10k_tree(cover="8\n8\n8\n8\n")),
+    Case("got10k-absence-nan", REPORT, 2, r"absence\.label: NaN", got10k_tree(absence="0\nnan\n0\n0\n0\n")),
+    Case("lasot-occlusion-two", REPORT, 2, r"full_occlusion\.txt: value 3 is 2; a LaSOT full-occlusion flag is 0 or 1",
+         lasot_tree(occlusion="0,0,2,0,0")),
+    Case("lasot-occlusion-long", REPORT, 2, r"full_occlusion\.txt: 6 per-frame values, expected 5",
+         lasot_tree(occlusion="0,0,0,0,0,1")),
+    # before (e4c19d0): taken as written (flags > 0 set: IV and OCC; -1 ignored)
+    Case("otb-attribute-vector-out-of-domain", REPORT_FMT, 2, r"Basketball\.txt: attribute flag 3 \(OCC\) is 2; a 0/1 "
+         r"attribute vector holds only 0 and 1 \(2 such flags\)", otb_tree("1,0,2,0,0,0,0,0,0,0,-1")),
+    Case("uavdt-attribute-vector-out-of-domain", REPORT, 2, r"attribute flag 1 \(BC\) is 3",
+         uavdt_tree("3,0,0,0,0,0,0,0")),
+    # before (e4c19d0): 2 rows for 10 frames set the attribute (rows were never counted)
+    Case("vot-tag-two-rows-for-ten-frames", REPORT_FMT, 2, r"occlusion\.tag: 2 per-frame values, expected 10",
+         vot_tree({"occlusion.tag": "1\n0\n"})),
+    Case("vot-tag-value-three", REPORT_FMT, 2, r"camera_motion\.tag: value 4 is 3; a VOT per-frame tag is 0 or 1",
+         vot_tree({"camera_motion.tag": "0\n0\n0\n3\n" + "0\n" * 6})),
+    Case("vot-tag-minus-one", REPORT_FMT, 2, r"occlusion\.tag: value 1 is -1",
+         vot_tree({"occlusion.tag": "-1\n" + "0\n" * 9})),
+]
+
+
+# ----------------------------------------------------------------------------- 3. box conventions
+
+def first_x_of_vot_export(expected_x: float, note: bool):
+    """check: line 2 of the exported VOT trajectory (frame 1's box) starts with `expected_x`, and the
+    export's note about the shift is there (or not)."""
+    def check(ctx, result):
+        files = sorted((ctx["tmp"] / "dest").rglob("*_001.txt"))
+        assert files, result
+        first = files[0].read_text().splitlines()[1].split(",")
+        assert float(first[0]) == pytest.approx(expected_x, abs=1e-9), first
+        assert ("shifted by -1 px" in result.stderr) == note, result.stderr
+    return check
+
+
+def folder_with_results(meta: str | None):
+    """setup: a folder tree of one 12-frame sequence (meta.json `meta`), its ground truth as tracker t's results."""
+    def setup(tmp):
+        ctx = folder_tree(meta=meta)(tmp)
+        seqs, fails = load_dataset(ctx["root"])
+        assert not fails
+        for s in seqs:
+            results.write_result(ctx["out"], "t", s, s.gt_xywh, np.full(s.num_frames, 0.01))
+        return ctx
+    return setup
+
+
+CONVENTIONS = [
+    # before (e4c19d0): written as loaded (1-based, x = 11 for the file's 11), while the VOT toolkit and
+    # jaxstaple-trax read them 0-based: a workspace made from the export started the tracker 1 px off
+    Case("export-vot-of-1-based-dataset", EXPORT_VOT, 0, r"note: VOT trajectories are 0-based .* 1 1-based "
+         r"sequences \(OTB100\) were shifted by -1 px", folder_with_results('{"dataset": "OTB100"}'),
+         check=first_x_of_vot_export(10.0, note=True)),
+    Case("export-vot-of-0-based-dataset", EXPORT_VOT, 0, None, folder_with_results('{"dataset": "VOT"}'),
+         check=first_x_of_vot_export(11.0, note=False)),
+]
+
+
+# ----------------------------------------------------------------------------- 4. datasets
+
+def trackingnet_tree(chunk: str, gt_rows: int, n: int = 5):
+    def setup(tmp):
+        root = tmp / "trackingnet"
+        frames_in(root / chunk / "frames" / "a1", [f"{i}.jpg" for i in range(n)])
+        (root / chunk / "anno").mkdir(parents=True)
+        (root / chunk / "anno" / "a1.txt").write_text(rows(gt_rows))
+        return with_out(root, tmp)
+    return setup
+
+
+def visdrone_tree(root_name: str, gt_rows: int, n: int = 4):
+    def setup(tmp):
+        root = tmp / root_name
+        frames_in(root / "sequences" / "s1", numbered(1, n, 7, prefix="img"))
+        (root / "annotations").mkdir(parents=True)
+        (root / "annotations" / "s1.txt").write_text(rows(gt_rows))
+        return with_out(root, tmp)
+    return setup
+
+
+def loaded_with_withheld(ctx, result):
+    seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs and np.isnan(seqs[0].gt_xywh[1:]).all()
+
+
+DATASETS = [
+    # before (e4c19d0): the name was dropped from the list without a Failure ("no sequences")
+    Case("vot-list-names-missing-folder", REPORT_FMT, 2, r"ghost: missing sequence folder .*ghost \(listed in .*list\.txt\)",
+         vot_tree(listing="ghost\n", seq="")),
+    # before (e4c19d0): the flat copy was taken, the nested one ignored
+    Case("lasot-flat-and-nested-copy", REPORT, 2, r"sequence 'airplane-1' is in both .*airplane-1 and .*airplane-1",
+         lasot_tree(flat=True, nested=True)),
+    Case("lasot-one-row-ground-truth", REPORT, 2, r"one box for 5 frames, but only a test split .*LaSOT publishes "
+         r"every box", lasot_tree(gt_rows=1)),
+    # before (e4c19d0): reported as a withheld test split, exit 0
+    Case("got10k-val-cut-to-one-row", REPORT, 2, r"groundtruth\.txt: one box for 5 frames, but only a test split "
+         r"publishes the first box alone \(GOT-10k's test/ split.*a ground truth cut short",
+         got10k_tree(gt_rows=1, absence="0\n")),
+    Case("trackingnet-train-cut-to-one-row", REPORT, 2, r"a1\.txt: one box for 5 frames.*TrackingNet's TEST chunk",
+         trackingnet_tree("TRAIN_0", 1)),
+    Case("visdrone-val-cut-to-one-row", REPORT, 2, r"s1\.txt: one box for 4 frames.*test-challenge",
+         visdrone_tree("VisDrone2019-SOT-val", 1)),
+    # the real test splits keep loading with their first box only (the metrics leave them to the server)
+    Case("got10k-test-split-withheld", REPORT, 2, r"withheld|server|no complete", got10k_tree(
+        gt_rows=1, split="test", kind="Test"), check=loaded_with_withheld),
+    Case("trackingnet-test-chunk-withheld", REPORT, 2, r"withheld|server|no complete", trackingnet_tree("TEST", 1),
+         check=loaded_with_withheld),
+    Case("visdrone-test-challenge-withheld", REPORT, 2, r"withheld|server|no complete",
+         visdrone_tree("VisDrone2019-SOT-test-challenge", 1), check=loaded_with_withheld),
+]
+
+CASES = TRACKS + LISTING_LOADERS + LABELS + CONVENTIONS + DATASETS
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_ids(CASES))
+def test_hostile_validator(case, tmp_path):
+    run_case(case, tmp_path)
+
+
+# ----------------------------------------------------------------------------- checks beyond one command line
+
+def test_glob_over_two_folders_keeps_one_series_in_path_order(tmp_path):
+    """The one rule for globs: natural order of the whole path (partA before partB, 2 before 10)."""
+    track_folder([f"partA/{n}" for n in ("1.jpg", "2.jpg", "3.jpg")] + [f"partB/{n}" for n in ("4.jpg", "10.jpg")]
+                 + ["partB/5.jpg", "partB/6.jpg", "partB/7.jpg", "partB/8.jpg", "partB/9.jpg"])(tmp_path)
+    paths = frames_mod.open_source(str(tmp_path / "seq" / "*" / "*.jpg")).paths
+    names = [str(pathlib.Path(p).relative_to(tmp_path / "seq")) for p in paths]
+    assert names == [f"partA/{i}.jpg" for i in (1, 2, 3)] + [f"partB/{i}.jpg" for i in range(4, 11)]
+
+
+def test_labels_written_as_floats_still_load(tmp_path):
+    """1.0 is the integer 1 (a label file written by NumPy's savetxt): in the domain, so it loads."""
+    ctx = got10k_tree(absence="0.0\n1.0\n0\n0\n0\n", cover="8\n8.0\n0\n3\n8\n")(tmp_path)
+    seqs, fails = load_dataset(ctx["root"])
+    assert not fails and np.isnan(seqs[0].gt_xywh).any(axis=1).tolist() == [False, True, True, False, False]
+
+
+def test_vot_empty_tag_file_tags_no_frame_and_full_tags_load(tmp_path):
+    ctx = vot_tree({"occlusion.tag": "", "camera_motion.tag": "0\n" * 9 + "1\n", "size_change.tag": "0\n" * 10})(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "vot")
+    assert not fails and seqs[0].attributes == ("camera_motion",)
+
+
+def test_vot_list_keeps_order_and_reports_every_missing_name(tmp_path):
+    ctx = vot_tree(listing="ghost\nseq\nghost2\n")(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "vot")
+    assert [s.name for s in seqs] == ["seq"]
+    assert [f.name for f in fails] == ["ghost", "ghost2"] and all("listed in" in f.message for f in fails)
+
+
+def test_otb_attribute_vector_of_zeros_and_ones_still_loads(tmp_path):
+    ctx = otb_tree("1,0,1,0,0,0,0,0,0,0,1")(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "otb")
+    assert not fails and seqs[0].attributes == ("IV", "OCC", "LR")
+
+
+def test_dtb70_detection_says_which_and_why(tmp_path):
+    # before (e4c19d0): an OTB tree with 5-digit frame names was read as DTB70 without a word, and its
+    # attribute vector mapped to DTB70's names (flag 1 = SV instead of IV)
+    ctx = otb_tree("1,0,0,0,0,0,0,0,0,0,0", digits=5)(tmp_path)
+    with pytest.warns(UserWarning, match=r"read as DTB70 because most videos' frames have 5-digit names .*"
+                                         r"DTB70's order .*pass --format otb"):
+        seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs[0].dataset == "DTB70" and seqs[0].attributes == ("SV",)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # a named format is no guess: no note
+        seqs, fails = load_dataset(ctx["root"], "otb")
+    assert not fails and seqs[0].attributes == ("IV",)
+
+
+def test_otb_tree_detects_without_a_note(tmp_path):
+    ctx = otb_tree(digits=4)(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs[0].dataset == "OTB100"
+
+
+# ----------------------------------------------------------------------------- box conventions: one table
+
+def test_every_loader_takes_its_convention_from_the_one_table():
+    for name in format_names():
+        fmt = get_format(name)
+        assert fmt.one_based == dataset_is_one_based(fmt.dataset), name
+        if name != "folder":
+            assert known_convention(fmt.dataset) is not None, f"{name}: label {fmt.dataset!r} not in BOX_CONVENTIONS"
+
+
+@pytest.mark.parametrize("label", sorted({get_format(n).dataset for n in format_names()} - {"unknown"}))
+def test_meta_json_label_reads_like_its_loader(tmp_path, label):
+    # before (e4c19d0): a folder tree whose meta.json said "LaSOT" (or "VisDrone-SOT") was read 0-based
+    # while the lasot (visdrone) loader read the same files 1-based: a 1 px shift between the two
+    ctx = folder_tree(meta=f'{{"dataset": "{label}"}}')(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "folder")
+    assert not fails
+    loader = next(get_format(n) for n in format_names() if get_format(n).dataset == label)
+    assert seqs[0].one_based == loader.one_based
+    assert seqs[0].gt_xywh[0, 0] == (9.0 if loader.one_based else 10.0)
+
+
+def test_lasot_folder_tree_and_lasot_loader_agree(tmp_path):
+    """The issue's pair: the same files read by `lasot` and as a folder tree labelled LaSOT give one box."""
+    lasot = lasot_tree()(tmp_path)
+    by_loader = load_dataset(lasot["root"], "lasot")[0][0]
+    seq = tmp_path / "as_folder" / "airplane-1"
+    frames_in(seq / "img", numbered(1, 5, 8))
+    (seq / "groundtruth.txt").write_text(rows(5))
+    (seq / "meta.json").write_text('{"dataset": "LaSOT"}')
+    by_folder = load_dataset(tmp_path / "as_folder", "folder")[0][0]
+    np.testing.assert_array_equal(by_folder.gt_xywh, by_loader.gt_xywh)
+
+
+def test_shared_data_labels_keep_their_convention():
+    """The labels of ../shared/data's meta.json files read as before (valid inputs unchanged)."""
+    expected = {"DTB70": True, "OTB100": True, "UAV123_10fps": True, "VOT": False, "VOT2015": False, "unknown": False}
+    assert {label: dataset_is_one_based(label) for label in expected} == expected
+    assert all(isinstance(one_based, bool) and prefix for prefix, one_based, _ in BOX_CONVENTIONS)
+
+
+# ----------------------------------------------------------------------------- --include (scoring/results.py, H1's)
+
+@pytest.mark.xfail(strict=True, reason="needs scoring/results.external_result_file to check the other spellings "
+                                       "before taking the exact name (H1's file; see the issue 31 H2 report)")
+def test_include_with_two_spellings_of_one_sequence_is_an_error(tmp_path):
+    # before (e4c19d0): bag.txt was taken and Bag.txt ignored, although the docs call two spellings an error
+    folder = tmp_path / "published"
+    folder.mkdir()
+    (folder / "bag.txt").write_text(rows(3))
+    (folder / "Bag.txt").write_text(rows(3, x0=50))
+    with pytest.raises(ValueError, match=r"several result files for sequence 'bag'"):
+        results.external_result_file(folder, "bag")
