@@ -151,10 +151,12 @@ def got10k_tree(*, absence: str | None = None, cover: str | None = None, n: int 
     return setup
 
 
-def lasot_tree(*, occlusion: str | None = None, gt_rows: int = 5, n: int = 5, flat=False, nested=True):
+def lasot_tree(*, occlusion: str | None = None, gt_rows: int = 5, n: int = 5, flat=False, nested=True,
+               also_in: str | None = None):
     def setup(tmp):
         root = tmp / "lasot"
         where = ([root / "airplane" / "airplane-1"] if nested else []) + ([root / "airplane-1"] if flat else [])
+        where += [root / also_in / "airplane-1"] if also_in else []
         for seq in where:
             frames_in(seq / "img", numbered(1, n, 8))
             (seq / "groundtruth.txt").write_text(rows(gt_rows).replace("\n", "\n"))
@@ -310,6 +312,8 @@ DATASETS = [
     # before (e4c19d0): the flat copy was taken, the nested one ignored
     Case("lasot-flat-and-nested-copy", REPORT, 2, r"sequence 'airplane-1' is in both .*airplane-1 and .*airplane-1",
          lasot_tree(flat=True, nested=True)),
+    Case("lasot-same-name-in-two-class-folders", REPORT, 2, r"sequence 'airplane-1' is in both .*airplane.*airplane-1 "
+         r"and .*bird.*airplane-1", lasot_tree(also_in="bird")),
     Case("lasot-one-row-ground-truth", REPORT, 2, r"one box for 5 frames, but only a test split .*LaSOT publishes "
          r"every box", lasot_tree(gt_rows=1)),
     # before (e4c19d0): reported as a withheld test split, exit 0
@@ -366,6 +370,24 @@ def test_vot_list_keeps_order_and_reports_every_missing_name(tmp_path):
     seqs, fails = load_dataset(ctx["root"], "vot")
     assert [s.name for s in seqs] == ["seq"]
     assert [f.name for f in fails] == ["ghost", "ghost2"] and all("listed in" in f.message for f in fails)
+
+
+def test_attribute_table_of_numbers_is_refused(tmp_path):
+    """ROOT/attributes.json holds codes; a 0/1 vector there has no order (before: '1', '0' became codes)."""
+    ctx = folder_tree()(tmp_path)
+    (ctx["root"] / "attributes.json").write_text('{"seq": [1, 0, 1]}')
+    seqs, fails = load_dataset(ctx["root"])
+    assert [f.name for f in fails] == [str(ctx["root"] / "attributes.json")]
+    assert "attributes are codes such as" in fails[0].message and seqs[0].attributes == ()
+    (ctx["root"] / "attributes.json").write_text('{"seq": ["SV", "FM"]}')
+    seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs[0].attributes == ("SV", "FM")
+
+
+def test_vot_list_with_a_name_twice_loads_it_once(tmp_path):
+    ctx = vot_tree(listing="seq\nseq\n")(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "vot")
+    assert not fails and [s.name for s in seqs] == ["seq"]
 
 
 def test_otb_attribute_vector_of_zeros_and_ones_still_loads(tmp_path):

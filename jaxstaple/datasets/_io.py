@@ -406,16 +406,18 @@ class FrameLabel:
     what: str
     domain: tuple[int, ...]
     hides: int | None = None
+    meaning: str = ""
 
 
 FLAG = FrameLabel("0/1 per-frame flag", (0, 1), hides=1)
 # The one table of label files (the loaders look a file's kind up here, never parse one themselves).
 FRAME_LABELS: dict[str, FrameLabel] = {
-    "absence.label": FrameLabel("GOT-10k absence flag (1 = target absent)", (0, 1), hides=1),
-    "cover.label": FrameLabel("GOT-10k cover bin (visible ratio 0..8, 0 = fully covered)", tuple(range(9)), hides=0),
-    "full_occlusion.txt": FrameLabel("LaSOT full-occlusion flag", (0, 1), hides=1),
-    "out_of_view.txt": FrameLabel("LaSOT out-of-view flag", (0, 1), hides=1),
-    ".tag": FrameLabel("VOT per-frame tag", (0, 1)),
+    "absence.label": FrameLabel("GOT-10k absence flag", (0, 1), hides=1, meaning="1 = target absent"),
+    "cover.label": FrameLabel("GOT-10k cover bin", tuple(range(9)), hides=0,
+                              meaning="the visible ratio in ninths, 0 = fully covered"),
+    "full_occlusion.txt": FrameLabel("LaSOT full-occlusion flag", (0, 1), hides=1, meaning="1 = fully occluded"),
+    "out_of_view.txt": FrameLabel("LaSOT out-of-view flag", (0, 1), hides=1, meaning="1 = out of view"),
+    ".tag": FrameLabel("VOT per-frame tag", (0, 1), meaning="1 = the frame has the tag"),
 }
 
 
@@ -443,8 +445,9 @@ def read_frame_labels(path: pathlib.Path, count: int, kind: FrameLabel = FLAG, *
     bad = [k for k, v in enumerate(values) if not (float(v).is_integer() and int(v) in kind.domain)]
     if bad:
         k = bad[0]
-        raise DatasetError(f"{path}: value {k + 1} is {values[k]:g}, outside a {kind.what}'s "
-                           f"{_domain_text(kind.domain)} ({len(bad)} such value{'s' if len(bad) > 1 else ''})")
+        meaning = f"; {kind.meaning}" if kind.meaning else ""
+        raise DatasetError(f"{path}: value {k + 1} is {values[k]:g}; a {kind.what} is {_domain_text(kind.domain)}"
+                           f"{meaning} ({len(bad)} value{'s' if len(bad) > 1 else ''} outside)")
     if values.size != count:
         raise DatasetError(f"{path}: {values.size} per-frame values, expected {count} (one per frame)")
     return values.astype(np.int64)
@@ -490,4 +493,9 @@ def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
         raise DatasetError(f"attribute table {path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
     if not isinstance(data, dict) or not all(isinstance(v, (list, tuple)) for v in data.values()):
         raise DatasetError(f"{path}: expected a JSON object {{sequence: [attribute, ...]}}")
+    for name, codes in data.items():
+        odd = [c for c in codes if not isinstance(c, str)]
+        if odd:
+            raise DatasetError(f"{path}: entry {name!r}: attributes are codes such as \"SV\" (strings), got "
+                               f"{odd[0]!r} (a 0/1 vector belongs in an attribute file with a known order)")
     return {str(k): tuple(normalise_attribute(a) for a in v) for k, v in data.items()}
