@@ -456,3 +456,116 @@ def test_color_names_fallback_warning_is_one_line(tmp_path):
     strict = subprocess.run([sys.executable, "-W", "error::UserWarning", str(script)], capture_output=True,
                             text=True, env=env, timeout=120)
     assert strict.returncode == 1 and "ColorNamesFallbackWarning" in strict.stderr    # filters still apply
+
+
+# ----------------------------------------------------------------------------- jaxstaple-trax
+
+
+def _trax_main(argv, capsys):
+    """(exit code, stderr lines) of `jaxstaple-trax ARGV` run in this process (argv errors only: no session)."""
+    from jaxstaple.integrations import trax_server
+    try:
+        code = trax_server.main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    return code, err
+
+
+@pytest.mark.parametrize("argv, says", [
+    # before (e4c19d0): argparse's usage line and then the error: two lines
+    (["--bogus"], r"^jaxstaple-trax: error: unrecognized arguments: --bogus"),
+    (["--tracker"], r"^jaxstaple-trax: error: argument --tracker: expected one argument"),
+    # before (e4c19d0): exit 1 (a SystemExit with a message)
+    (["--set", "x"], r"--set takes KEY=VALUE .*got 'x'"),
+    (["--set", "=3"], r"--set takes KEY=VALUE"),
+    (["--set", "no_such_field=1"], r"--set no_such_field: not a StapleConfig field"),
+    # before (e4c19d0): "out of bounds for int32" at the first frame, without the field's name
+    (["--set", "template_interval=1099511627776"], r"template_interval must be .*int32"),
+    (["--set", "redetect_max_coast=3e9"], r"redetect_max_coast"),
+    (["--set", "lambda_=1e39"], r"lambda_ must be"),
+    (["--tracker", "nope"], r"--tracker nope: unknown tracker"),
+    # before (e4c19d0): a traceback (IsADirectoryError from the TraX library's FileLogger)
+    (["--log", "{tmp}"], r"--log \S+: a folder"),
+    (["--log", "{tmp}/file.txt/trax.log"], r"is a file, not a folder"),
+])
+def test_trax_bad_arguments_are_one_line_exit_2(argv, says, tmp_path, capsys):
+    (tmp_path / "file.txt").write_text("x")
+    code, err = _trax_main([a.format(tmp=tmp_path) for a in argv], capsys)
+    assert code == 2 and len(err) == 1, (code, err)
+    import re
+    assert re.search(says, err[0]), err
+
+
+def _trax_process(stdin, *extra, tmp_path=None):
+    import subprocess
+    import sys
+    pytest.importorskip("trax")
+    return subprocess.run([sys.executable, "-m", "jaxstaple.integrations.trax_server", "--set", "fixed_area=4096",
+                           *extra], input=stdin, capture_output=True, timeout=120)
+
+
+@pytest.mark.parametrize("stdin, says", [
+    # before (e4c19d0): "jaxstaple-trax: error: Exception when waiting for command: Unknown"
+    (b"garbage\n", r"the TraX protocol expected a message \(@@TRAX:initialize, frame or quit\) but read "
+                   r"'garbage\\n', then stdin was closed$"),
+    (b"", r"expected a message .* but stdin was closed \(the client went away\)$"),
+    (b"@@TRAX:frame\n", r"but read '@@TRAX:frame\\n'.*\(Exception when waiting for command: Protocol error"),
+])
+def test_trax_garbage_or_closed_stdin_says_what_was_read(stdin, says):
+    out = _trax_process(stdin)
+    err = [line for line in out.stderr.decode().splitlines() if line.strip()]
+    assert out.returncode == 1 and len(err) == 1, out
+    import re
+    assert err[0].startswith("jaxstaple-trax: error: the TraX protocol expected a message"), err
+    assert re.search(says, err[0]), err
+    assert b"@@TRAX:quit" in out.stdout                  # the client is told too
+
+
+def test_trax_stdin_not_open_at_all():
+    import subprocess
+    import sys
+    pytest.importorskip("trax")
+    out = subprocess.run([sys.executable, "-c", "import os, sys; os.close(0)\n"
+                          "from jaxstaple.integrations import trax_server\n"
+                          "sys.exit(trax_server.main(['--set', 'fixed_area=4096']))"],
+                         capture_output=True, timeout=120)
+    err = [line for line in out.stderr.decode().splitlines() if line.strip()]
+    assert out.returncode == 1 and len(err) == 1 and "but stdin is closed" in err[0], out
+
+
+def test_trax_log_file_relative_path(tmp_path):
+    import subprocess
+    import sys
+    pytest.importorskip("trax")
+    # before (e4c19d0): a bare file name made the TraX library's os.makedirs('') fail (a traceback)
+    out = subprocess.run([sys.executable, "-m", "jaxstaple.integrations.trax_server", "--log", "trax.log"],
+                         input=b"", capture_output=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 1 and (tmp_path / "trax.log").is_file(), out
+    assert b"Traceback" not in out.stderr
+
+
+def test_trax_frames_use_the_frame_decoder(tmp_path, capfd):
+    """A path image goes through io.frames (the checks `track` makes), not a bare cv2.imread."""
+    trax = pytest.importorskip("trax")     # noqa: F841
+    from trax.image import FileImage, ImageChannel
+
+    from jaxstaple.integrations import trax_server
+    good = tmp_path / "good.jpg"
+    good.write_bytes(jpeg())
+    flipped = tmp_path / "flipped.jpg"
+    flipped.write_bytes(bit_flipped(jpeg()))
+    late = tmp_path / "late.jpg"
+    late.write_bytes(with_segments(jpeg(), comment(65000), comment(3000), exif_segment(3)))
+    image = lambda p: {ImageChannel.COLOR: FileImage.create(str(p))}     # noqa: E731
+    np.testing.assert_array_equal(trax_server._frame(image(good)), cv2_read(good)[..., ::-1])
+    np.testing.assert_array_equal(trax_server._frame(image(late)), cv2_read(late)[..., ::-1])
+    capfd.readouterr()
+    # before (e4c19d0): cv2.imread tracked the corrupt frame, libjpeg's line on stderr
+    with pytest.raises(ValueError, match=r"flipped\.jpg is damaged: the decoder reports corrupt data"):
+        trax_server._frame(image(flipped))
+    rgb = trax_server._frame(image(flipped), accept_damaged=True)
+    assert rgb.shape == (48, 64, 3)
+    with pytest.raises(ValueError, match=r"cannot read the frame \S*missing\.jpg: no such file"):
+        trax_server._frame(image(tmp_path / "missing.jpg"))
+    assert capfd.readouterr().err == ""
