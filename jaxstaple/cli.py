@@ -134,7 +134,7 @@ def cmd_track(args) -> int:
     box = parse_box(args.box)
     source = open_source(args.source, accept_damaged=args.accept_damaged_frames)
     source.check()
-    check_distinct_files(_track_outputs(args), _track_inputs(args, source))
+    check_distinct_files(_track_outputs(args), _track_inputs(args, source), frame_folders=_frame_folders(source))
     cfg = _config(args)
     staged = []
     try:
@@ -149,7 +149,7 @@ def cmd_track(args) -> int:
         except ValueError as exc:
             raise UserError(f"--box {args.box}: {one_line(exc)}") from None
         tracker = js.make_tracker(cfg, geometry_for(cfg, box, first.shape[:2]))
-        renderer = Renderer(render_file.temp) if render_file else None
+        renderer = Renderer(render_file.temp, shown=args.render) if render_file else None
         if renderer:
             renderer.add(first, box, text="frame 0")    # opens the video writer before any tracking
         outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer)
@@ -183,51 +183,34 @@ def _track_inputs(args, source) -> list[tuple[str, str]]:
     return inputs
 
 
-def _identity(path: str) -> tuple:
-    """(resolved path, (device, inode) or None): two paths name one file when either part is equal
-    (symlinks, '..' and './' spellings resolve to one path; a hard link shares the inode)."""
-    try:
-        st = os.stat(path)
-        inode = (st.st_dev, st.st_ino)
-    except OSError:          # not there yet: only its resolved path can match
-        inode = None
-    return os.path.realpath(path), inode
+def _frame_folders(source) -> list[tuple[str, str]]:
+    """(what, folder) of every folder `track` reads frames from (a picture written there would be a frame)."""
+    return [("the folder of frames", d) for d in sorted({os.path.dirname(os.path.abspath(p)) for p in source.paths or ()})]
 
 
-def _same(a: tuple, b: tuple) -> bool:
-    return a[0] == b[0] or (a[1] is not None and a[1] == b[1])
-
-
-def check_distinct_files(outputs, inputs=()) -> None:
-    """UserError before anything is written when two outputs ((flag, path) pairs) name one file, or
-    an output names one of the inputs ((what, path)): the second write would silently replace the
-    first, or the input would be overwritten."""
-    outs = [(flag, path, _identity(path)) for flag, path in outputs]
-    for i, (flag, path, ident) in enumerate(outs):
-        for other_flag, other, other_ident in outs[:i]:
-            if _same(ident, other_ident):
-                same = f"{path!r}" if path == other else f"{path!r} and {other!r}"
-                raise UserError(f"{other_flag} and {flag} name the same file {same}: give each output its own file")
-    for what, source in inputs:
-        source_ident = _identity(source)
-        for flag, path, ident in outs:
-            if _same(ident, source_ident):
-                raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
+def check_distinct_files(outputs, inputs=(), roots=(), frame_folders=()) -> None:
+    """UserError before anything is written when two outputs ((flag, path) pairs) name one file, an
+    output names one of the inputs ((what, path)), lies inside a dataset root or is a picture in a folder
+    of frames being read: the one check of every command, `io.outputs.check_outputs`."""
+    from .io.outputs import check_outputs
+    check_outputs(outputs, inputs, roots, frame_folders)
 
 
 def _stage_track_outputs(args, staged: list) -> tuple:
     """(out, diagnostics, render) StagedFiles of `track` (the last two None when not asked for). Each
     is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
     made before a later one fails its checks."""
-    from .io.staging import StagedFile
-    out_file = StagedFile(args.out, "--out")
+    from .io.outputs import StagedFile
+    # each replaces only a file jaxstaple wrote, or one that reads as what it writes there (io.outputs)
+    out_file = StagedFile(args.out, "--out", kind="table", elsewhere="name another --out")
     staged.append(out_file)
     diag_file = render_file = None
     if args.diagnostics:
-        diag_file = StagedFile(args.diagnostics, "--diagnostics")
+        diag_file = StagedFile(args.diagnostics, "--diagnostics", kind="diagnostics",
+                               elsewhere="name another --diagnostics")
         staged.append(diag_file)
     if args.render:
-        render_file = StagedFile(args.render, "--render")
+        render_file = StagedFile(args.render, "--render", kind=None, elsewhere="name another --render")
         staged.append(render_file)
     return out_file, diag_file, render_file
 
@@ -303,6 +286,7 @@ def _finish_track(renderer, staged: list) -> None:
 def cmd_demo(args) -> int:
     import jaxstaple as js
 
+    from .io import outputs
     from .io.render import Renderer
     from .io.staging import writable_folder
     from .io.synthetic import make_sequence
@@ -311,18 +295,26 @@ def cmd_demo(args) -> int:
     if args.frames < 2:
         raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
     out_dir = writable_folder(args.out, "--out")
+    for name, kind in (("demo.mp4", None), ("demo.png", None), ("boxes.txt", "table")):   # before tracking
+        outputs.check_replaceable(out_dir / name, "--out", kind=kind, elsewhere="name another --out")
     seq = make_sequence(args.frames, (240, 320), (36, 30), seed=7, speed=3.0, zoom_per_frame=1.003)
     cfg = _config(args)
     t0 = time.perf_counter()
     boxes = js.track(cfg, seq.frames, seq.boxes_xywh[0])
     elapsed = time.perf_counter() - t0
     score = metrics.evaluate_sequence(boxes, seq.boxes_xywh, "synthetic")
-    for path in (out_dir / "demo.mp4", out_dir / "demo.png"):
-        r = Renderer(path)
-        for f, b, g in zip(seq.frames, boxes, seq.boxes_xywh):
-            r.add(f, b, g)
-        r.close()
-    np.savetxt(out_dir / "boxes.txt", boxes, fmt="%.3f", delimiter=",")
+    for path in (out_dir / "demo.mp4", out_dir / "demo.png"):     # through the write guard (io.outputs)
+        staged = outputs.StagedFile(path, "--out", kind=None, elsewhere="name another --out")
+        try:
+            r = Renderer(staged.temp, shown=path)
+            for f, b, g in zip(seq.frames, boxes, seq.boxes_xywh):
+                r.add(f, b, g)
+            r.close()
+            staged.commit()
+        finally:
+            staged.discard()
+    text = "".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b) for b in boxes)      # np.savetxt's bytes
+    outputs.write_text(out_dir / "boxes.txt", text, "--out", kind="table", elsewhere="name another --out")
     print(f"tracker {args.tracker} on a synthetic {len(seq.frames)}-frame sequence (320x240):")
     print(f"  precision@20px {score.precision:.3f}   success AUC {score.auc:.3f}   "
           f"{len(seq.frames) / elapsed:.1f} frames/s including compilation")

@@ -30,6 +30,7 @@ from jaxstaple.batch.scheduler import track_batch
 from jaxstaple.core.config import StapleConfig
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError
+from jaxstaple.io.outputs import MANIFEST
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import baselines, procs
 from jaxstaple.run import evaluation as runner
@@ -138,7 +139,8 @@ def untouched(*names, text="keep\n"):
 
 def no_hidden_files(ctx, result):
     """No staged temporaries (.<name>.<random>) left anywhere under tmp (OUT's lock file is meant to stay)."""
-    stray = [p for p in pathlib.Path(ctx["tmp"]).rglob(".*") if p.is_file() and p.name != results.LOCK_FILE]
+    stray = [p for p in pathlib.Path(ctx["tmp"]).rglob(".*") if p.is_file()
+             and p.name not in (results.LOCK_FILE, MANIFEST)]
     assert stray == [], stray
 
 
@@ -390,7 +392,7 @@ CASES = [
     Case("ok-track-negative-origin-box", ["track", "{src}", "--box", "-5,-5,20,20", "--out", "{tmp}/boxes.txt"],
          code=0, check=boxes_written(5), setup=tree()),
     Case("ok-track-replaces-its-own-earlier-output", track(), code=0, check=boxes_written(5),
-         setup=tree(**{"boxes.txt": "old\n"})),
+         setup=tree(**{"boxes.txt": "1.000,2.000,3.000,4.000\n"})),   # a box file (issue 31: the guard replaces only those)
     Case("ok-track-outputs-in-a-new-folder", ["track", "{src}", "--box", BOX, "--out", "{tmp}/new/deep/boxes.txt"],
          code=0, setup=tree(), check=lambda ctx, r: assert_lines(ctx["tmp"] / "new/deep/boxes.txt", 5)),
     Case("ok-eval-mil", eval_(), code=0, setup=tree(),

@@ -28,6 +28,7 @@ from _hostile import Case, case_ids, run_case
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
+from jaxstaple.io.outputs import MANIFEST
 from jaxstaple.scoring import export as export_mod
 from jaxstaple.scoring import plots, report, results
 from jaxstaple.scoring.export import TARGETS, export_results
@@ -119,7 +120,7 @@ def sources_unchanged(ctx, result):
 
 def no_stray(ctx, result):
     """No hidden temporary file or staging folder left anywhere under the tree."""
-    stray = [p for p in pathlib.Path(ctx["tmp"]).rglob(".*") if p.name != results.LOCK_FILE]
+    stray = [p for p in pathlib.Path(ctx["tmp"]).rglob(".*") if p.name not in (results.LOCK_FILE, MANIFEST)]
     assert not stray, stray
 
 
@@ -608,7 +609,7 @@ def test_staged_file_on_a_full_disk_names_the_target(tmp_path, monkeypatch):
     """Case 19: a StagedFile whose flush hits a full disk names the file asked for; the old one stays."""
     from jaxstaple.io.staging import StagedFile
     target = tmp_path / "boxes.txt"
-    target.write_text("old\n")
+    target.write_text("1,2,3,4\n")          # a box file (what track writes): the guard lets it be replaced
     staged = StagedFile(target, "--out")
     staged.open().write("new\n")
 
@@ -621,7 +622,7 @@ def test_staged_file_on_a_full_disk_names_the_target(tmp_path, monkeypatch):
     monkeypatch.undo()
     staged.discard()
     assert info.value.filename == str(target) and info.value.errno == errno.ENOSPC
-    assert target.read_text() == "old\n" and sorted(p.name for p in tmp_path.iterdir()) == ["boxes.txt"]
+    assert target.read_text() == "1,2,3,4\n" and sorted(p.name for p in tmp_path.iterdir()) == ["boxes.txt"]
 
 
 # ----------------------------------------------------------------------------- resume: what "done" means
@@ -664,7 +665,7 @@ def test_eval_resume_redoes_boxes_without_times(tmp_path):
     from jaxstaple.run import evaluation as runner
     ctx = tree(tmp_path, trackers=("staple",))
     (ctx["out"] / "staple" / "times" / "beta_time.txt").unlink()
-    assert "results.is_done(out, spec.name, s)" in pathlib.Path(runner.__file__).read_text()
+    assert "results.is_done(out, spec.name, s, options.accept_damaged)" in pathlib.Path(runner.__file__).read_text()
     todo = [s for s in ctx["seqs"].values() if not results.is_done(ctx["out"], "staple", s)]
     assert [s.name for s in todo] == ["beta"]
 

@@ -14,7 +14,9 @@ import pytest
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
+from jaxstaple.io import outputs
 from jaxstaple.io.errors import UserError
+from jaxstaple.io.outputs import MANIFEST
 from jaxstaple.io.render import GT_RGB, TRACKER_RGB, Renderer, draw_box, draw_gt_box
 from jaxstaple.scoring import results, viewer
 from jaxstaple.scoring.plots import assign_colours, tracker_colour
@@ -69,7 +71,7 @@ def read_png(path: pathlib.Path) -> np.ndarray:
 
 
 def no_temp_files(folder: pathlib.Path) -> bool:
-    return not [p for p in folder.iterdir() if p.name.startswith(".")]
+    return not [p for p in folder.iterdir() if p.name.startswith(".") and p.name != MANIFEST]
 
 
 # ----------------------------------------------------------------------------- montage
@@ -229,7 +231,7 @@ def test_bad_input_is_one_user_error(tree, tmp_path):
 def test_failure_leaves_an_existing_montage_alone(tree):
     root, out, seq = tree
     target = out / "show_alpha.png"
-    target.write_bytes(b"old montage")
+    outputs.write_bytes(target, b"old montage", kind=None)    # an earlier show's (the guard replaces only those)
     pathlib.Path(seq.frame_paths[-1]).write_bytes(b"")       # the last frame (always shown) is unreadable
     with pytest.raises(UserError, match="0012.png"):
         viewer.show(out, root, "alpha")

@@ -168,12 +168,14 @@ class Renderer:
     `legend=False`, a legend naming both colours with `labels` (tracker label, ground-truth label)."""
 
     def __init__(self, path, fps: float = 25.0, *, labels: tuple[str, str] = ("tracker", "ground truth"),
-                 legend: bool = True):
+                 legend: bool = True, shown=None):
         self.path = pathlib.Path(path)
+        # what messages call the file: the target asked for when `path` is its staging file
+        self.shown = str(path if shown is None else shown)
         self.fps = fps
         self._video = self.path.suffix.lower() in VIDEO_SUFFIXES
         if not self._video and self.path.suffix.lower() not in IMAGE_SUFFIXES:
-            raise UserError(f"--render {path}: use a .mp4/.avi video or a .png/.jpg picture")
+            raise UserError(f"--render {self.shown}: use a .mp4/.avi video or a .png/.jpg picture")
         self.labels = (str(labels[0]), str(labels[1]))
         self.legend = bool(legend)
         self._writer = None
@@ -201,15 +203,20 @@ class Renderer:
                 self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps,
                                                (bgr.shape[1], bgr.shape[0]))
                 if not self._writer.isOpened():
-                    raise UserError(f"cannot open a video writer for {self.path} (no mp4v codec, or the folder is not writable)")
+                    raise UserError(f"cannot open a video writer for {self.shown} (no mp4v codec, or the folder is "
+                                    f"not writable)")
             self._writer.write(bgr)
         else:
             self._frames.append(bgr)
 
     def close(self) -> None:
+        """Finish the file and check it reads back (`outputs.check_video`: every frame written is there;
+        `outputs.check_image`): UserError naming `shown` otherwise (a full disk OpenCV did not report)."""
+        from .outputs import check_image, check_video
         if self._writer is not None:
             self._writer.release()
             self._writer = None
+            check_video(self.path, self._count, self.shown)
         if not self._video and self._frames:
             picks = np.linspace(0, len(self._frames) - 1, min(6, len(self._frames))).round().astype(int)
             image = montage([self._frames[i] for i in picks], cols=3)
@@ -217,4 +224,5 @@ class Renderer:
             ok = cv2.imwrite(str(self.path), image)
             self._frames = []
             if not ok:
-                raise UserError(f"cannot write the montage {self.path}")
+                raise UserError(f"cannot write the montage {self.shown}")
+            check_image(self.path, image.shape, self.shown)

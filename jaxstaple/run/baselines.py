@@ -126,7 +126,7 @@ class OpenCVEngine:
                 reader.close()
                 on_end(job, " ".join(str(exc).split()), 0)
                 continue
-            results.write_result(jobs.out, job.folder, seq, boxes, times)
+            results.write_result(jobs.out, job.folder, seq, boxes, times, damaged=reader.damaged)
             on_end(job, None, reader.damaged)
         return stats
 

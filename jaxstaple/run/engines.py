@@ -67,7 +67,8 @@ class LocalEngine:
             if res.error:
                 on_end(job, res.error, 0)
             else:
-                results.write_result(jobs.out, job.folder, job.seq, res.boxes_xywh, res.times_s)
+                results.write_result(jobs.out, job.folder, job.seq, res.boxes_xywh, res.times_s,
+                                     damaged=res.job.frames.damaged)
                 on_end(job, None, res.job.frames.damaged)
         return lane_stats(scheduler)
 

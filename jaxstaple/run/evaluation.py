@@ -19,7 +19,14 @@
 - Results go to OUT/<tracker>/<seq>.txt (the dataset's own box convention) and
   OUT/<tracker>/times/<seq>_time.txt through `scoring.results.write_result` (atomic) the moment a
   sequence ends, so a run killed midway keeps every sequence it finished, and a rerun skips the
-  sequences whose result file is complete (`results.is_done`).
+  sequences whose result file is complete (`results.is_done`). Every file goes through the write guard
+  (`io.outputs`): a file of the user's where a result or report.* would go fails that sequence (or, for the
+  report, the run, before any tracking) instead of being replaced, and OUT may not lie inside ROOT.
+- With accept_damaged_frames, a result tracked through damaged frames gets a record beside it
+  (OUT/<tracker>/damaged/<seq>.json: which frames and why; the report lists them). A strict rerun (without
+  the flag) does not take such a result as complete: it tracks the sequence again, which fails, naming the
+  frame, while the frame is still damaged (the accepted result and its record are kept), and replaces it
+  (and removes the record) once the frames decode whole.
 - Per-frame times: for jaxstaple trackers, the wall time of the lane step that produced the frame
   divided by the number of lanes active in it (decoding excluded, it runs ahead); for OpenCV
   baselines, the wall time of `init` / `update` on that frame.
@@ -158,7 +165,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     options = RunOptions(batch_size=batch_size, shard=shard, workers=workers, procs=procs, engine=engine,
                          address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report,
                          protocol=protocol, crop=check_crop(crop))
-    seqs, load_failures = load_selected(root, out, format, sequences)
+    seqs, load_failures = load_selected(root, out, format, sequences, report=report)
     with results.exclusive_out(out):
         return _evaluate_loaded((root, out, format), specs, seqs, load_failures, options)
 
@@ -192,7 +199,8 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
     with concurrent.futures.ThreadPoolExecutor(max_workers=options.decode_threads(),
                                                thread_name_prefix="decode") as pool:
         for spec in specs:
-            todo = [s for s in seqs if not results.is_done(out, spec.name, s)]
+            # a result tracked through damaged frames is complete only for a run that accepts them too
+            todo = [s for s in seqs if not results.is_done(out, spec.name, s, options.accept_damaged)]
             entry = summary["trackers"][spec.name] = _new_entry(seqs, todo)
             if todo and sizes is None:
                 # every selected sequence, done or not, so that a rerun uses the same canvas (and program)
@@ -202,8 +210,9 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
             on_end = functools.partial(_ended, summary, entry, spec.name, bar)
             runnable = []
             for seq in todo:
-                if seq.name in size_errors:
-                    on_end(RunJob(seq, spec.name), size_errors[seq.name], 0)
+                refused = _refused(out, spec.name, seq)
+                if seq.name in size_errors or refused:
+                    on_end(RunJob(seq, spec.name), refused or size_errors[seq.name], 0)
                 else:
                     runnable.append(seq)
             t0 = time.perf_counter()
@@ -218,6 +227,16 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
         # every tracker with results under OUT, not only this run's: a report never loses one
         summary["report"], summary["report_error"] = report_or_error(out, root, format, options.protocol)
     return summary
+
+
+def _refused(out, tracker: str, seq) -> str | None:
+    """Why `seq`'s result may not be written (a file of the user's where it goes, `io.outputs`), or None:
+    such a sequence fails before it is tracked, with that one line."""
+    try:
+        results.check_result_writable(out, tracker, seq)
+    except UserError as exc:
+        return str(exc)
+    return None
 
 
 def _new_entry(seqs, todo) -> dict:

@@ -16,8 +16,9 @@ import pathlib
 import numpy as np
 
 from ..datasets import format_names, load_dataset
+from ..io import outputs
 from ..io.errors import UserError
-from ..io.staging import writable_folder
+from ..io.outputs import writable_folder
 
 __all__ = ["RunOptions", "parse_procs", "default_batch_size", "resolve_batch_size", "MAX_BATCH_SIZE",
            "check_root_format", "check_workers", "check_engine", "check_shard", "check_crop", "CROP_MODES",
@@ -160,15 +161,21 @@ def check_crop(crop) -> str:
     return crop
 
 
-def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None) -> tuple[list, list]:
+def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None, *,
+                  report: bool = True) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
-    or 'a,b,...'), after checking that OUT is not a file; UserError when the dataset as a whole
-    cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
-    (a refusal then leaves no trace)."""
+    or 'a,b,...'), after checking that OUT is not a file, does not lie inside ROOT and, with `report`,
+    holds no report.* of the user's that the run's report would replace (`io.outputs`); UserError when
+    the dataset as a whole cannot be read, or OUT cannot be written. check(seqs), when given, runs
+    before OUT is created (a refusal then leaves no trace)."""
     if isinstance(sequences, str):
         sequences = [s for s in sequences.split(",") if s.strip()]
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} is a file; name a folder")
+    outputs.check_outputs([("--out", str(out))], roots=[("the dataset root", str(root))])
+    if report:
+        from ..scoring.report import check_report_writable
+        check_report_writable(out)
     seqs, load_failures = load_dataset(root, format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
         raise UserError(load_failures[0].message)        # the dataset as a whole cannot be read

@@ -134,7 +134,8 @@ def _work(index, conn, counter, go, task: Task, items: tuple):
             if res.error:
                 conn.send(("failed", index, k, res.error))
             else:
-                results.write_result(task.out, item.folder, item.seq, res.boxes_xywh, res.times_s)
+                results.write_result(task.out, item.folder, item.seq, res.boxes_xywh, res.times_s,
+                                     damaged=res.job.frames.damaged)
                 conn.send(("done", index, k, res.job.frames.damaged))
     conn.send(("bye", index, lane_stats(scheduler)))
     conn.close()

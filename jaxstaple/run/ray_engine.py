@@ -542,7 +542,7 @@ class _Driver:
             if event[0] == "failed":
                 self.on_end(job, event[2], 0)
             else:
-                results.write_result(self.out, job.folder, job.seq, event[2], event[3])
+                results.write_result(self.out, job.folder, job.seq, event[2], event[3], damaged=event[4])
                 self.on_end(job, None, event[4])
         self.poll(slot)
 

@@ -26,7 +26,10 @@ whatever the dataset, so a 1-based dataset's boxes are shifted by -1 px and the 
 server zip: `GOT-10k/<tracker>.zip` holding `<seq>/<seq>_001.txt` and `<seq>_time.txt`, and
 `<tracker>.zip` holding `<seq>.txt`, both with the sequence entries at the top of the archive; a zip
 holds exactly the files this export wrote (not what an earlier export left in DEST).
-Every file is written atomically (`results.atomic_write_text` / `atomic_write_bytes`). DEST may not be
+Every file is written through the write guard (`io.outputs`, via `results.atomic_write_text` /
+`atomic_write_bytes`): atomically, recorded in DEST's record, and never over a file jaxstaple did not
+write (a file of the user's that carries an export's name is refused, naming it). DEST may not be inside
+ROOT, nor be
 OUT itself nor lie inside one of OUT's tracker folders, and no file is written where it would replace
 or add to OUT's results (a report would rank it); --dataset-name and --param are plain folder names.
 """
@@ -40,6 +43,7 @@ import numpy as np
 
 from ..datasets import load_dataset
 from ..datasets.sequence import Sequence, dataset_is_one_based, from_dataset_convention, is_path_component, to_dataset_convention
+from ..io import outputs
 from ..io.errors import UserError
 from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
@@ -293,12 +297,14 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
     summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
-    for tracker in trackers:
-        written = []
-        entry = _export_tracker(out, tracker, sequences, target, dest, summary, dataset_name=dataset_name,
-                                param=param, guard=guard, written=written)
-        if zip and entry["exported"]:
-            summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name, written, guard)
+    outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
+    with outputs.writing_into(dest):          # one record of what this export wrote: DEST's (io.outputs)
+        for tracker in trackers:
+            written = []
+            entry = _export_tracker(out, tracker, sequences, target, dest, summary, dataset_name=dataset_name,
+                                    param=param, guard=guard, written=written)
+            if zip and entry["exported"]:
+                summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name, written, guard)
     if not any(e["exported"] for e in summary["trackers"].values()):
         raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
     if target == "vot" and vot_note(sequences):

@@ -46,13 +46,22 @@ import tempfile
 import numpy as np
 
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
+from ..io import outputs
 from ..io.errors import UserError
 from . import compare as _compare
 from . import metrics
 from . import protocols as _protocols
 from .markdown import md_escape
 from .plots import norm_precision_plot, precision_plot, success_plot
-from .results import IncompleteResult, atomic_write_text, list_trackers, read_external_boxes, read_result, result_path
+from .results import (
+    IncompleteResult,
+    atomic_write_text,
+    list_trackers,
+    read_damaged,
+    read_external_boxes,
+    read_result,
+    result_path,
+)
 
 __all__ = ["build_report", "report_main", "format_table", "format_csv", "format_latex", "format_comparisons",
            "parse_compare_pairs", "attribute_file_stem", "ranked"]
@@ -395,6 +404,7 @@ def _markdown(report: dict) -> str:
         if t["missing"] or t["incomplete"]:
             parts.append(f"{md_escape(name)}: missing {len(t['missing'])} ({md_escape(', '.join(t['missing'])) or '-'}), "
                          f"incomplete {len(t['incomplete'])} ({md_escape(', '.join(t['incomplete'])) or '-'}).")
+    parts += _damaged_lines(report, trackers)
     (k1, k2), caption = _pair_keys(report)
     attrs = sorted({a for t in report["trackers"].values() for a in t["attributes"]})
     if attrs:
@@ -421,6 +431,22 @@ def _markdown(report: dict) -> str:
     if report.get("comparisons"):
         parts += ["", format_comparisons(report)]
     return "\n".join(parts) + "\n"
+
+
+def _damaged_lines(report: dict, trackers) -> list[str]:
+    """report.md's note of the results tracked through damaged frames (--accept-damaged-frames; the
+    records OUT/<tracker>/damaged/<seq>.json): nothing when there are none, so other reports are unchanged."""
+    lines = []
+    for name in trackers:
+        for seq, d in sorted(report["trackers"][name].get("damaged", {}).items(), key=lambda kv: kv[0].lower()):
+            frames = ", ".join(f"{f['index']} ({f['why']})" for f in d["frames"]) or "not found again"
+            count = "?" if d["count"] is None else d["count"]
+            lines.append(f"- {md_escape(name)} / {md_escape(seq)}: {count} damaged frame(s) tracked, frames "
+                         f"{md_escape(frames)}")
+    if not lines:
+        return []
+    return ["", "Results tracked through damaged frames (`--accept-damaged-frames`; records in "
+            "OUT/<tracker>/damaged/, frames 0-based):", "", *lines]
 
 
 def parse_compare_pairs(values) -> list[tuple[str, str]]:
@@ -538,6 +564,9 @@ def build_report(out_dir, root, format: str = "auto", trackers=None, *, ranges=N
         raise ValueError(f"results folder {why}" if why else f"results folder {out_dir} does not exist")
     if not root.is_dir():
         raise ValueError(f"dataset root {root} does not exist")
+    # the write guard's checks before any scoring: no report inside the dataset, none over a user's file
+    outputs.check_outputs([("the results folder", str(out_dir))], roots=[("the dataset root", str(root))])
+    check_report_writable(out_dir)
     sequences, failures, withheld, scored = _load_scored(root, format, ranges, one_based)
     named = trackers is not None
     trackers = _tracker_names(out_dir, trackers)
@@ -677,7 +706,7 @@ def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, fold
     complete result for, its FPS (frames / seconds summed over the timed ones), per sequence and per
     attribute scores, the missing and incomplete sequences; None when it has no complete result.
     `folder`: an --include folder (the entry then names it and lists the read errors), or None."""
-    scores, per_seq, missing, incomplete, errors = [], {}, [], [], {}
+    scores, per_seq, missing, incomplete, errors, damaged = [], {}, [], [], {}, {}
     frames_timed, seconds, all_times = 0, 0.0, []
     for seq in scored:
         status, boxes, times, error = _read_result(out_dir, tracker, seq, folder)
@@ -697,6 +726,11 @@ def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, fold
         if protocol == "got10k":
             seq_fps = _protocols.got10k_speed([times])
         per_seq[seq.name] = _sequence_entry(score, seq_fps)
+        record = read_damaged(out_dir, tracker, seq.name) if folder is None else None
+        if record is not None:
+            damaged[seq.name] = {"count": record.get("count"),
+                                 "frames": [{"index": f.get("index"), "why": f.get("why")}
+                                            for f in record["frames"] if isinstance(f, dict)]}
     if not scores:
         return None
     entry = _summary_dict(_protocols.summarize(scores, protocol))
@@ -712,6 +746,8 @@ def _tracker_entry(out_dir: pathlib.Path, tracker: str, scored, attributes, fold
     })
     if folder is not None:
         entry.update(external=str(folder), errors=errors)
+    if damaged:               # only then: a report without damaged frames is as before
+        entry["damaged"] = damaged
     return entry
 
 
@@ -745,22 +781,40 @@ def _coverage(trackers: dict) -> dict:
 _REPORT_PLOT = re.compile(r"^(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)$")
 
 
+def _report_targets(out_dir: pathlib.Path) -> list[pathlib.Path]:
+    """The files of OUT a new report replaces: report.json / .md / .csv / .tex and the report plots there."""
+    plots = out_dir / PLOTS_DIR
+    stale = sorted(p for p in plots.iterdir() if p.is_file() and _REPORT_PLOT.match(p.name)) if plots.is_dir() else []
+    return [out_dir / n for n in (REPORT_JSON, REPORT_MD, REPORT_CSV, REPORT_TEX)] + stale
+
+
+def check_report_writable(out_dir) -> None:
+    """UserError (one line, naming the file) when a report would replace a file of OUT that jaxstaple did
+    not write (a report.md of the user's, say; the rule is `io.outputs.check_replaceable`'s). Eval and
+    sweep call it before they track anything."""
+    for path in _report_targets(pathlib.Path(out_dir)):
+        outputs.check_replaceable(path, "report file", elsewhere="use another --out")
+
+
 def _write_report(out_dir: pathlib.Path, report: dict) -> None:
     """report.json (NaN refused: `_num` has made them None), .md, .csv, .tex and the plots, under OUT,
     replaced all or nothing: everything is written into a hidden folder OUT/.report.*/ first, and
     only when all of it is there are the files renamed into place (the old ones put back if a rename
-    fails). A full disk leaves the previous report whole; the error names the file meant."""
+    fails). A full disk leaves the previous report whole; the error names the file meant. Nothing is
+    written when a file the report replaces is not jaxstaple's (`check_report_writable`)."""
+    check_report_writable(out_dir)
     try:
         stage = pathlib.Path(tempfile.mkdtemp(prefix=".report.", dir=out_dir))
     except OSError as exc:
         raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / REPORT_JSON)) from None
     try:
         try:
-            atomic_write_text(stage / REPORT_JSON, json.dumps(report, indent=1, allow_nan=False) + "\n")
-            atomic_write_text(stage / REPORT_MD, _markdown(report))
-            atomic_write_text(stage / REPORT_CSV, format_csv(report))
-            atomic_write_text(stage / REPORT_TEX, format_latex(report))
-            _plots(stage / PLOTS_DIR, report)
+            with outputs.writing_into(stage):     # the stage's own record, left behind with the stage
+                atomic_write_text(stage / REPORT_JSON, json.dumps(report, indent=1, allow_nan=False) + "\n")
+                atomic_write_text(stage / REPORT_MD, _markdown(report))
+                atomic_write_text(stage / REPORT_CSV, format_csv(report))
+                atomic_write_text(stage / REPORT_TEX, format_latex(report))
+                _plots(stage / PLOTS_DIR, report)
         except OSError as exc:          # name OUT's file, not the staged one
             name = str(exc.filename or "")
             meant = out_dir / os.path.relpath(name, stage) if name.startswith(str(stage)) else name or None
@@ -773,7 +827,7 @@ def _write_report(out_dir: pathlib.Path, report: dict) -> None:
 def _swap_in(stage: pathlib.Path, out_dir: pathlib.Path) -> None:
     """Rename every file under `stage` to the same place under OUT; OUT's old files (and the old
     report plots not rewritten) go to stage/.old/ first and are restored if any rename fails."""
-    new = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+    new = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and p.name != outputs.MANIFEST)
     plots = out_dir / PLOTS_DIR
     stale = sorted(p.relative_to(out_dir) for p in plots.iterdir()
                    if p.is_file() and _REPORT_PLOT.match(p.name)) if plots.is_dir() else []
@@ -787,6 +841,7 @@ def _swap_in(stage: pathlib.Path, out_dir: pathlib.Path) -> None:
                 moved_out.append(current)
         for current in new:
             (out_dir / current).parent.mkdir(parents=True, exist_ok=True)
+            outputs.record(out_dir / current, stage / current, root=out_dir, what="report file")
             os.replace(stage / current, out_dir / current)
             moved_in.append(current)
     except OSError as exc:

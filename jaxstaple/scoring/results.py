@@ -4,8 +4,12 @@
                                           DATASET'S own box convention (1-based for OTB/UAV123/DTB70/UAVDT)
     OUT/<tracker>/times/<seq>_time.txt    one per-frame time in seconds per line
 
-Every file is written atomically: a temporary file in the same folder, flushed and fsync-ed, then
-`os.replace`d over the target, so a crash never leaves a half-written result that looks complete.
+    OUT/<tracker>/damaged/<seq>.json      only for a result tracked through damaged frames
+                                          (--accept-damaged-frames): which frames, and why (`write_damaged`)
+
+Every file is written through the write guard (`io.outputs`): a staging file in the same folder, flushed,
+fsync-ed and read back, recorded in OUT's record, then `os.replace`d over the target, so a crash never
+leaves a half-written result that looks complete, and a file jaxstaple did not write is never replaced.
 A result is *done* (`is_done`, what a resumed run skips) only when both files are complete: eval
 removes an old box file, writes the times, then the boxes last, so an interrupted write, or a box
 file that eval did not write (no times file), is never taken for a finished sequence. `read_result` is the one
@@ -20,17 +24,18 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import glob
+import json
 import os
 import pathlib
 import re
-import tempfile
 
 import numpy as np
 
 from ..datasets._io import is_number, read_text, split_row
 from ..datasets.sequence import Sequence, from_dataset_convention, is_path_component, to_dataset_convention
+from ..io import outputs
 from ..io.errors import UserError
-from ..io.staging import file_mode
+from ..io.outputs import file_mode
 
 __all__ = [
     "result_path",
@@ -40,6 +45,11 @@ __all__ = [
     "write_boxes",
     "write_times",
     "write_result",
+    "check_result_writable",
+    "damaged_path",
+    "damaged_frames",
+    "write_damaged",
+    "read_damaged",
     "is_done",
     "read_boxes",
     "read_times",
@@ -78,45 +88,17 @@ def times_path(out, tracker: str, seq_name: str) -> pathlib.Path:
             / f"{_component(seq_name, 'sequence name')}_time.txt")
 
 
-def atomic_write_bytes(path, data: bytes) -> pathlib.Path:
-    """Write `data` to `path` atomically (temp file in the same folder, fsync, os.replace)."""
-    path = pathlib.Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:     # name the file the user asked for, not a temporary one
-        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), file_mode())   # mkstemp's 0o600 is not what a result file should get
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        if isinstance(exc, OSError):      # e.g. a full disk: name the target, not the temporary file
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-        raise
-    try:  # make the rename itself durable; not every platform can open a folder
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return path
-    try:
-        os.fsync(dir_fd)
-    except OSError:
-        pass
-    finally:
-        os.close(dir_fd)
-    return path
+def atomic_write_bytes(path, data: bytes, *, root=None) -> pathlib.Path:
+    """Write `data` to `path` atomically through the write guard (`io.outputs.write_bytes`: never over a
+    file jaxstaple did not write, staged under a short name, fsync-ed, read back, recorded in `root`'s
+    record, default the innermost `outputs.writing_into` folder or the file's own)."""
+    return outputs.write_bytes(path, data, root=root)
 
 
-def atomic_write_text(path, text: str) -> pathlib.Path:
-    """Write UTF-8 `text` to `path` atomically."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+def atomic_write_text(path, text: str, *, root=None) -> pathlib.Path:
+    """Write UTF-8 `text` to `path` atomically (`atomic_write_bytes`)."""
+    data = text.encode("utf-8")
+    return atomic_write_bytes(path, data) if root is None else atomic_write_bytes(path, data, root=root)
 
 
 def write_boxes(out, tracker: str, seq: Sequence, boxes_xywh) -> pathlib.Path:
@@ -126,7 +108,8 @@ def write_boxes(out, tracker: str, seq: Sequence, boxes_xywh) -> pathlib.Path:
         raise ValueError(f"{seq.name}: expected boxes of shape ({seq.num_frames}, 4), got {boxes.shape}")
     native = to_dataset_convention(boxes, seq.one_based)
     text = "".join(f"{x:.3f},{y:.3f},{w:.3f},{h:.3f}\n" for x, y, w, h in native)
-    return atomic_write_text(result_path(out, tracker, seq.name), text)
+    with outputs.writing_into(out):           # recorded in OUT's record
+        return atomic_write_text(result_path(out, tracker, seq.name), text)
 
 
 def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
@@ -134,23 +117,92 @@ def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
     times = np.asarray(times_s, dtype=np.float64).reshape(-1)
     if times.shape != (seq.num_frames,):
         raise ValueError(f"{seq.name}: expected {seq.num_frames} frame times, got {times.shape[0]}")
-    return atomic_write_text(times_path(out, tracker, seq.name), "".join(f"{t:.6f}\n" for t in times))
+    with outputs.writing_into(out):
+        return atomic_write_text(times_path(out, tracker, seq.name), "".join(f"{t:.6f}\n" for t in times))
 
 
-def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None) -> pathlib.Path:
-    """Write the times (when given) and then the boxes. An old box file is removed first: the box file
-    appears last, so a visible one is complete, and a write cut short in between never pairs new
-    times with old boxes (a box file eval did not write, say); `is_done` wants both files."""
+def check_result_writable(out, tracker: str, seq: Sequence) -> None:
+    """UserError (one line, naming the file) when writing `seq`'s result would replace a file jaxstaple did
+    not write: the box file, the times file or the damaged-frame record (`io.outputs.check_replaceable`)."""
+    for path in (result_path(out, tracker, seq.name), times_path(out, tracker, seq.name),
+                 damaged_path(out, tracker, seq.name)):
+        outputs.check_replaceable(path, "result file", elsewhere="use another --out")
+
+
+def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None, damaged: int = 0) -> pathlib.Path:
+    """Write the times (when given), the damaged-frame record (`damaged` > 0 frames tracked although
+    damaged: `write_damaged`; otherwise an old record is removed) and then the boxes. An old box file is
+    removed first: the box file appears last, so a visible one is complete, and a write cut short in
+    between never pairs new times with old boxes (a box file eval did not write, say); `is_done` wants
+    both files. Every file is checked first (`check_result_writable`): nothing of the user's is replaced."""
     boxes = np.asarray(boxes_xywh, dtype=np.float64)
     if boxes.shape != (seq.num_frames, 4):           # checked before anything is removed
         raise ValueError(f"{seq.name}: expected boxes of shape ({seq.num_frames}, 4), got {boxes.shape}")
-    try:
-        result_path(out, tracker, seq.name).unlink()
-    except FileNotFoundError:
-        pass
+    check_result_writable(out, tracker, seq)
+    outputs.remove(result_path(out, tracker, seq.name), "result file")
     if times_s is not None:
         write_times(out, tracker, seq, times_s)
+    if damaged:
+        write_damaged(out, tracker, seq, int(damaged))
+    else:
+        outputs.remove(damaged_path(out, tracker, seq.name), "result file")
     return write_boxes(out, tracker, seq, boxes)
+
+
+# ----------------------------------------------------------------------------- damaged frames accepted
+
+DAMAGED_DIR = "damaged"
+
+
+def damaged_path(out, tracker: str, seq_name: str) -> pathlib.Path:
+    """OUT/<tracker>/damaged/<seq>.json: the record of the damaged frames a result was tracked through."""
+    return (pathlib.Path(out) / _component(tracker, "tracker name") / DAMAGED_DIR
+            / f"{_component(seq_name, 'sequence name')}.json")
+
+
+def damaged_frames(seq: Sequence) -> list[dict]:
+    """[{"index", "file", "why"}] of the frames of `seq` that decode only as damaged (`io.frames.decode_frame`
+    with accept_damaged: its one definition of damaged), 0-based indices."""
+    from ..io.frames import decode_frame, is_complete_image
+    found = []
+    for i, path in enumerate(seq.frame_paths):
+        try:
+            _, damaged = decode_frame(path, rgb=False, accept_damaged=True)
+        except Exception:           # the run read it; a file gone since is not this record's business
+            continue
+        if damaged:
+            try:
+                whole = is_complete_image(pathlib.Path(path).read_bytes())
+            except OSError:
+                whole = True
+            why = ("the file ends before the image does" if not whole
+                   else "the decoder reported damaged image data")
+            found.append({"index": i, "file": str(path), "why": why})
+    return found
+
+
+def write_damaged(out, tracker: str, seq: Sequence, count: int) -> pathlib.Path:
+    """Write OUT/<tracker>/damaged/<seq>.json: {"sequence", "tracker", "count": frames tracked although
+    damaged (the run's own count), "frames": `damaged_frames(seq)`, "accepted_by": the flag}."""
+    record = {"sequence": seq.name, "tracker": tracker, "count": int(count), "frames": damaged_frames(seq),
+              "accepted_by": "--accept-damaged-frames"}
+    with outputs.writing_into(out):
+        return atomic_write_text(damaged_path(out, tracker, seq.name), json.dumps(record, indent=1) + "\n")
+
+
+def read_damaged(out, tracker: str, seq_name: str) -> dict | None:
+    """The damaged-frame record of a result (`write_damaged`), or None when there is none (or it does not
+    read as one: then {"count": None, "frames": []}, so that a strict rerun still redoes the result)."""
+    path = damaged_path(out, tracker, seq_name)
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(read_text(path))
+        if isinstance(record, dict) and isinstance(record.get("frames"), list):
+            return record
+    except ValueError:
+        pass
+    return {"count": None, "frames": []}
 
 
 # beyond 2**53 a float64 no longer holds every whole pixel, and products of such values (areas, squared
@@ -270,13 +322,17 @@ def read_times(out, tracker: str, seq: Sequence) -> np.ndarray | None:
     return times
 
 
-def is_done(out, tracker: str, seq: Sequence) -> bool:
+def is_done(out, tracker: str, seq: Sequence, accept_damaged: bool = False) -> bool:
     """Whether eval finished `seq` for `tracker`: a well-formed box file of one line per frame AND
-    its times file (`write_result`), so a box file from elsewhere, or a write cut short, is redone."""
+    its times file (`write_result`), so a box file from elsewhere, or a write cut short, is redone.
+    A result tracked through damaged frames (a damaged-frame record beside it) is done only for a run
+    that accepts them too: a strict run tracks the sequence again (and fails it while a frame is still
+    damaged, the accepted result kept as it was)."""
     try:
-        return read_result(out, tracker, seq).written_by_eval
+        done = read_result(out, tracker, seq).written_by_eval
     except (OSError, ValueError):
         return False
+    return done and (accept_damaged or not damaged_path(out, tracker, seq.name).exists())
 
 
 def list_trackers(out) -> list[str]:

@@ -13,8 +13,10 @@
 - --render out.mp4 (or .avi/.mov/.mkv) writes a video of every frame; otherwise a montage PNG
   (default OUT/show_<seq>.png, or the .png/.jpg --render names) of evenly spaced labelled frames.
 
-Outputs are staged (jaxstaple.io.staging.StagedFile): an existing file is replaced only when the new
-one is complete. Bad input raises jaxstaple.io.errors.UserError with one line naming it.
+Outputs go through the write guard (jaxstaple.io.outputs): staged, replaced only when the new one is
+complete and reads back (a video re-opened and its frames counted, a montage decoded), never over a file
+jaxstaple did not write, never inside the dataset, the result files or the --diagnostics CSV it reads.
+Bad input raises jaxstaple.io.errors.UserError with one line naming it.
 """
 from __future__ import annotations
 
@@ -38,6 +40,7 @@ from ..io.render import (
     text_scale,
 )
 from .plots import assign_colours
+from .results import result_path
 
 __all__ = ["show", "read_diagnostics", "DEFAULT_TILES"]
 
@@ -259,7 +262,7 @@ def show(out, root, seq_name, *, trackers=None, render=None, format: str = "auto
     """Draw the ground truth and the trackers' boxes of sequence `seq_name` (dataset at `root`, results
     under `out`); returns the path written: the video `render` (.mp4/.avi/.mov/.mkv), else a montage
     of `tiles` evenly spaced frames at `render` (.png/.jpg) or OUT/show_<seq>.png."""
-    from ..io.staging import StagedFile
+    from ..io import outputs
 
     out = pathlib.Path(out)
     if not out.is_dir():
@@ -285,24 +288,39 @@ def show(out, root, seq_name, *, trackers=None, render=None, format: str = "auto
         raise UserError(f"--render {target}: use a .mp4/.avi/.mov/.mkv video or a .png/.jpg montage")
     entries = _legend_entries(names, colours)
     owner = diagnostics_of if diagnostics else ""
-    staged = StagedFile(target, "--render")
-    try:
-        if suffix in VIDEO_SUFFIXES:
-            _write_video(staged.temp, seq, boxes, colours, order, diag, owner, entries, fps)
-        else:
+    # what show reads may not be written over: the dataset (its root, each frame's folder), the result
+    # files drawn, the diagnostics CSV
+    outputs.check_outputs(
+        [("--render", str(target))],
+        inputs=[("a result file drawn", str(result_path(out, n, seq.name))) for n in names]
+        + ([("the --diagnostics file", str(diagnostics))] if diagnostics else []),
+        roots=[("the dataset root", str(root))]
+        + [("the frame folder of " + seq.name, d) for d in sorted({str(pathlib.Path(p).parent) for p in seq.frame_paths})])
+    shown = str(target)
+    with outputs.writing_into(out):            # recorded in OUT's record when it is written under OUT
+        staged = outputs.StagedFile(target, "--render", kind=None, elsewhere="name another --render")
+        try:
+            if suffix in VIDEO_SUFFIXES:
+                count = _write_video(staged.temp, seq, boxes, colours, order, diag, owner, entries, fps, shown)
+                return staged.commit(lambda temp: outputs.check_video(temp, count, shown))
             image = _montage(seq, boxes, colours, order, diag, owner, entries, tiles)
             ok, buf = cv2.imencode(".jpg" if suffix in (".jpg", ".jpeg") else ".png", image)
             if not ok:
                 raise UserError(f"cannot encode the montage {target}")
-            staged.temp.write_bytes(buf.tobytes())
-        return staged.commit()
-    finally:
-        staged.discard()          # no-op after commit
+            try:
+                staged.temp.write_bytes(buf.tobytes())
+            except OSError as exc:             # a full disk: name the target, not the staging file
+                raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
+            return staged.commit(lambda temp: outputs.check_image(temp, image.shape, shown))
+        finally:
+            staged.discard()          # no-op after commit
 
 
-def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps):
+def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps, shown=None) -> int:
+    """Write every frame of `seq`, annotated, to the video `path`; the number of frames written."""
     writer = None
     size = None
+    count = 0
     try:
         for t in range(seq.num_frames):
             bgr, f = _frame(seq, t, size)
@@ -310,12 +328,14 @@ def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps):
                 size = (bgr.shape[1], bgr.shape[0])
                 writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), size)
                 if not writer.isOpened():
-                    raise UserError(f"cannot open a video writer for {path} (no mp4v codec here)")
+                    raise UserError(f"cannot open a video writer for {shown or path} (no mp4v codec here)")
             lines = _frame_diagnostics(diag, t, owner)
             writer.write(_annotate(bgr, t, seq, boxes, colours, order, f, lines, legend_entries=entries))
+            count += 1
     finally:
         if writer is not None:
             writer.release()
+    return count
 
 
 def _montage(seq, boxes, colours, order, diag, owner, entries, tiles: int) -> np.ndarray:

@@ -1,0 +1,568 @@
+"""The one write guard: every file a jaxstaple command writes goes through here (issue 31).
+
+Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep` alike:
+
+1. **Never replace a file jaxstaple did not write.** Each output root (eval's / sweep's OUT, export's
+   DEST, the folder of a `track` / `show` / `demo` output) holds a record, `MANIFEST`
+   (`.jaxstaple-written.jsonl`): one JSON line `{"path": <relative path>, "sha256": <hex>}` per file
+   written, appended with one `write` on an O_APPEND descriptor and fsync-ed *before* the file is renamed
+   into place. Appends from several processes (eval's worker processes write their own results) never
+   interleave; a line cut short by kill -9 is skipped when read (and the next append starts on a new
+   line), so the record survives any crash: at worst it names bytes that never reached the target,
+   which matches nothing. An existing file may be replaced (or removed) only when
+     - the record of an output root above it holds the sha256 of its current bytes (jaxstaple wrote
+       exactly this file), or
+     - it reads as the kind of file jaxstaple writes there (`adoptable`), the rule for trees written
+       before the record existed (and for a record lost with a copied folder): a result or times
+       table (every line numbers separated by commas, tabs or spaces), a diagnostics CSV ('frame,...'
+       header), report.md starting with '# Tracking report (OPE)', report.json / sweep.json / a
+       damaged-frame record with their keys, report.csv with its header, report.tex starting with
+       '\\begin{tabular}', a report plot (by its name under OUT/plots/). A picture or video that
+       is not in the record (a --render of an older version included) is never adopted.
+   Anything else is a UserError naming the file and how to proceed (move or delete it, or another
+   --out / --dest / --render); nothing has been written at that point.
+2. **No output inside what is read** (`check_outputs`): an output may not be one of the input files,
+   two outputs may not name one file, and no output may lie inside a dataset root (eval, sweep, report,
+   show, export) or, for a picture, inside the folder of frames `track` reads (it would become a frame).
+3. **What was written is checked** before it replaces anything: bytes are read back and compared, a
+   video is re-opened with cv2.VideoCapture and its frames counted against those written
+   (`check_video`), a picture decoded again (`check_image`). A failure (a full disk that OpenCV did not
+   report) is an error naming the target, which is left as it was.
+4. **Short staging names**: a file is written as `.js-<8 random characters><suffix>` in the target's
+   folder (`staging_suffix`), well inside the 255-byte limit of a file name whatever the target's
+   length, and never shown: every message names the target asked for.
+
+`StagedFile` (a file written under a staging name and renamed by `commit`) and `write_bytes` /
+`write_text` (whole files) are the two writers; `remove` deletes a file under rule 1.
+"""
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import errno
+import hashlib
+import json
+import os
+import pathlib
+import re
+import tempfile
+
+from .errors import UserError
+
+__all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
+           "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
+           "writable_folder", "check_output_file", "file_mode", "dangling_link"]
+
+MANIFEST = ".jaxstaple-written.jsonl"
+STAGING_PREFIX = ".js-"
+# a staging file keeps a short plain suffix (cv2.VideoWriter / imwrite pick the container by it)
+_SHORT_SUFFIX = re.compile(r"\.[A-Za-z0-9]{1,8}")
+ADOPT_MAX_BYTES = 64 << 20            # a file larger than this is not read to decide whether it is ours
+
+
+# ----------------------------------------------------------------------------- folders and modes
+
+def file_mode() -> int:
+    """0o666 less the process umask (read without changing it for longer than two calls)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def dangling_link(path) -> str | None:
+    """'P is a symbolic link to T, which does not exist' for the first of `path` and its parents that is
+    such a link (mkdir would only say "File exists"), else None."""
+    path = pathlib.Path(path)
+    for p in [path, *path.parents]:
+        if p.is_symlink() and not p.exists():
+            return f"{p} is a symbolic link to {os.readlink(p)}, which does not exist"
+        if p.exists():
+            return None
+    return None
+
+
+def writable_folder(folder, what: str = "output folder") -> pathlib.Path:
+    """Create `folder` (and its parents) if needed and prove it takes new files; UserError naming
+    the path and the reason otherwise (a file in the way, a dangling symbolic link, a read-only or
+    full file system)."""
+    folder = pathlib.Path(folder)
+    dangling = dangling_link(folder)
+    if dangling:
+        raise UserError(f"{what} {folder}: {dangling}")
+    for parent in [folder, *folder.parents]:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UserError(f"{what} {folder}: {parent} is a file, not a folder")
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=STAGING_PREFIX, suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise UserError(f"{what} {folder}: cannot write there ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return folder
+
+
+def check_output_file(path, what: str = "output") -> pathlib.Path:
+    """`path` when a file can be written there: not a folder, its folder writable (UserError otherwise)."""
+    path = pathlib.Path(path)
+    if path.is_dir():
+        raise UserError(f"{what} {path} is a folder; name a file")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UserError(f"{what} {path}: the file is read-only")
+    writable_folder(_folder(path), f"{what} folder")
+    return path
+
+
+def _folder(path: pathlib.Path) -> pathlib.Path:
+    return path.parent if str(path.parent) else pathlib.Path(".")
+
+
+def staging_suffix(target) -> str:
+    """The suffix of `target`'s staging file, whose name is '.js-' + 8 random characters (tempfile's) +
+    this: the target's suffix when short and plain, else '.tmp'; at most 21 characters in all, whatever
+    the target's name."""
+    suffix = pathlib.Path(target).suffix
+    return suffix if _SHORT_SUFFIX.fullmatch(suffix) else ".tmp"
+
+
+def _mkstemp(target: pathlib.Path, what: str) -> tuple[int, pathlib.Path]:
+    try:
+        fd, temp = tempfile.mkstemp(prefix=STAGING_PREFIX, suffix=staging_suffix(target), dir=_folder(target))
+    except OSError as exc:      # name the file asked for, not the temporary one
+        raise UserError(f"{what} {target}: cannot write there ({exc.strerror or exc})") from None
+    os.fchmod(fd, file_mode())  # mkstemp's 0o600 is not what an output should get
+    return fd, pathlib.Path(temp)
+
+
+def _named(exc: OSError, target) -> OSError:
+    """`exc` naming `target` (a full disk says ENOSPC without a name, or names the staging file)."""
+    return OSError(exc.errno, exc.strerror or str(exc), str(target))
+
+
+# ----------------------------------------------------------------------------- the record
+
+_roots: contextvars.ContextVar[tuple] = contextvars.ContextVar("jaxstaple_output_roots", default=())
+
+
+@contextlib.contextmanager
+def writing_into(root):
+    """Within this block, a file written under `root` is recorded in root's MANIFEST (not its own
+    folder's): one record for a whole results folder or export destination."""
+    token = _roots.set(_roots.get() + (os.path.realpath(root),))
+    try:
+        yield
+    finally:
+        _roots.reset(token)
+
+
+def _root_for(path: pathlib.Path, root) -> pathlib.Path:
+    """The output root whose MANIFEST records `path`: `root` when given (and above it), else the innermost
+    `writing_into` root above it, else its own folder."""
+    real = os.path.realpath(path)
+    candidates = ([os.path.realpath(root)] if root is not None else []) + list(reversed(_roots.get()))
+    for r in candidates:
+        if real.startswith(r.rstrip(os.sep) + os.sep):
+            return pathlib.Path(r)
+    return pathlib.Path(os.path.dirname(real))
+
+
+# manifest path -> (inode, bytes parsed, {relative path: set of sha256})
+_cache: dict[str, tuple[int, int, dict]] = {}
+
+
+def _entries(manifest: pathlib.Path) -> dict:
+    """{relative path: set of sha256} of a MANIFEST (read incrementally; lines cut short are skipped)."""
+    key = str(manifest)
+    try:
+        st = os.stat(manifest)
+    except OSError:
+        _cache.pop(key, None)
+        return {}
+    inode, done, table = _cache.get(key, (None, 0, {}))
+    if inode != st.st_ino or st.st_size < done:
+        done, table = 0, {}
+    if st.st_size > done:
+        try:
+            with open(manifest, "rb") as f:
+                f.seek(done)
+                data = f.read(st.st_size - done)
+        except OSError:
+            return table
+        end = data.rfind(b"\n") + 1          # a last line without its newline may still be being written
+        for line in data[:end].splitlines():
+            try:
+                entry = json.loads(line)
+                table.setdefault(str(entry["path"]), set()).add(str(entry["sha256"]))
+            except (ValueError, KeyError, TypeError):
+                continue                     # a line cut short by a kill, or glued to one: not a record
+        done += end
+    _cache[key] = (st.st_ino, done, table)
+    return table
+
+
+def _sha256_file(path: pathlib.Path) -> str | None:
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError:
+        return None
+    return h.hexdigest()
+
+
+def is_ours(path) -> bool:
+    """Whether a MANIFEST in `path`'s folder or one above it records the sha256 of its current bytes."""
+    path = pathlib.Path(path)
+    real = pathlib.Path(os.path.realpath(path))
+    digest = None
+    for folder in real.parents:
+        manifest = folder / MANIFEST
+        if not manifest.is_file():
+            continue
+        hashes = _entries(manifest).get(real.relative_to(folder).as_posix())
+        if hashes:
+            digest = digest or _sha256_file(real)
+            if digest in hashes:
+                return True
+    return False
+
+
+def _record(target: pathlib.Path, digest: str, root, what: str) -> None:
+    """Append {path, sha256} of `target` to its root's MANIFEST, one write, fsync-ed."""
+    base = _root_for(target, root)
+    rel = pathlib.Path(os.path.realpath(target)).relative_to(base).as_posix()
+    manifest = base / MANIFEST
+    if digest in _entries(manifest).get(rel, ()):
+        return                               # the same bytes again (a rerun): the record holds them already
+    line = json.dumps({"path": rel, "sha256": digest}, ensure_ascii=False).encode("utf-8") + b"\n"
+    manifest = base / MANIFEST
+    try:
+        fd = os.open(manifest, os.O_RDWR | os.O_APPEND | os.O_CREAT, file_mode())
+        try:
+            size = os.fstat(fd).st_size
+            if size and os.pread(fd, 1, size - 1) != b"\n":
+                line = b"\n" + line          # after a line cut short by a kill
+            os.write(fd, line)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        raise UserError(f"{what} {target}: cannot record it in {manifest} ({exc.strerror or exc})") from None
+
+
+def record(target, source, *, root=None, what: str = "output") -> None:
+    """Record that `target` is about to hold the bytes of the file `source` (a staged copy renamed over it
+    next): for writers that stage a whole folder (the report's swap-in)."""
+    _record(pathlib.Path(target), _sha256_file(pathlib.Path(source)) or "", root, what)
+
+
+# ----------------------------------------------------------------------------- what jaxstaple writes (adoption)
+
+_NUMBER = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf)"
+_TABLE_LINE = re.compile(rf"(?:{_NUMBER})(?:\s*[,\t ]\s*(?:{_NUMBER}))*", re.IGNORECASE)
+_DIAG_HEADER = re.compile(r"frame(?:,\w+)+")
+_REPORT_PLOT = re.compile(r"(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)")
+
+
+def kind_for(path) -> str | None:
+    """The kind of file jaxstaple writes at `path`, by its name (see `adoptable`), or None."""
+    path = pathlib.Path(path)
+    name = path.name
+    if name in ("report.md", "report.json", "report.csv", "report.tex"):
+        return name.replace(".", "-")
+    if name == "sweep.json":
+        return "sweep-json"
+    if path.parent.name == "plots" and _REPORT_PLOT.fullmatch(name):
+        return "plot"
+    if path.parent.name == "damaged" and path.suffix == ".json":
+        return "damaged-json"
+    if path.suffix in (".txt", ".value"):
+        return "table"
+    return None
+
+
+def _text(path: pathlib.Path) -> str | None:
+    try:
+        if path.stat().st_size > ADOPT_MAX_BYTES:
+            return None
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def _json_with(path: pathlib.Path, *keys) -> bool:
+    text = _text(path)
+    try:
+        value = json.loads(text) if text is not None else None
+    except ValueError:
+        return False
+    return isinstance(value, dict) and all(k in value for k in keys)
+
+
+def _table(lines) -> bool:
+    return all(_TABLE_LINE.fullmatch(line.strip()) for line in lines if line.strip())
+
+
+def adoptable(path, kind: str | None) -> bool:
+    """Whether the file at `path` reads as a `kind` file jaxstaple writes (the rule for outputs written
+    before the record existed): 'table' (every line numbers: a result, times, track's boxes, an export's
+    rows), 'diagnostics' ('frame,<field>,...' then numbers), 'report-md' / 'report-json' / 'report-csv' /
+    'report-tex', 'sweep-json', 'damaged-json', 'plot' (any: `kind_for` gives it to a report plot's name
+    under plots/ only); None: never."""
+    path = pathlib.Path(path)
+    if kind is None:
+        return False
+    if kind == "plot":      # OUT/plots/ holds the report's plots: one of their names is one of them
+        return True
+    if kind == "report-json":
+        return _json_with(path, "trackers", "dataset")
+    if kind == "sweep-json":
+        return _json_with(path, "tracker", "settings")
+    if kind == "damaged-json":
+        return _json_with(path, "sequence", "frames")
+    text = _text(path)
+    if text is None:
+        return False
+    lines = text.splitlines()
+    first = lines[0] if lines else ""
+    if kind == "table":
+        return bool(text.strip()) and _table(lines)
+    if kind == "diagnostics":
+        return bool(_DIAG_HEADER.fullmatch(first.strip())) and _table(lines[1:])
+    if kind == "report-md":
+        return first == "# Tracking report (OPE)"
+    if kind == "report-csv":
+        return first.startswith("tracker,sequence,")
+    if kind == "report-tex":
+        return first.startswith("\\begin{tabular}")
+    return False
+
+
+def check_replaceable(path, what: str = "output", *, kind: str | None = "auto", elsewhere: str | None = None
+                      ) -> pathlib.Path:
+    """`path` when writing it replaces nothing of the user's: it does not exist, or jaxstaple wrote it
+    (`is_ours`), or it reads as a `kind` file jaxstaple writes (`adoptable`; "auto": `kind_for(path)`).
+    Otherwise UserError (one line) naming the file and how to proceed (`elsewhere`: 'another --out', ...)."""
+    path = pathlib.Path(path)
+    if not (path.exists() or path.is_symlink()):
+        return path
+    if path.is_dir():       # what os.replace would say, naming the file
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    kind = kind_for(path) if kind == "auto" else kind
+    if is_ours(path) or adoptable(path, kind):
+        return path
+    other = f" or {elsewhere}" if elsewhere else ""
+    raise UserError(f"{what} {path} exists and was not written by jaxstaple (no record of it in {MANIFEST}"
+                    f"{'' if kind is None else ', and it does not read as one of its ' + kind + ' files'}): "
+                    f"move or delete it{other}")
+
+
+def remove(path, what: str = "output", *, kind: str | None = "auto") -> None:
+    """Delete `path` (nothing when it does not exist) under `check_replaceable`'s rule."""
+    path = check_replaceable(path, what, kind=kind)
+    try:
+        path.unlink()
+    except FileNotFoundError:
+        pass
+
+
+# ----------------------------------------------------------------------------- checks of what was written
+
+def check_video(path, frames: int, shown=None) -> None:
+    """UserError unless the video at `path` opens with cv2.VideoCapture and holds `frames` frames (counted
+    by reading them: a container's own count can be missing or wrong). `shown` names it in the message."""
+    import cv2
+    shown = path if shown is None else shown
+    cap = cv2.VideoCapture(str(path))
+    try:
+        count = 0
+        if cap.isOpened():
+            while cap.grab():
+                count += 1
+    finally:
+        cap.release()
+    if count != frames:
+        raise UserError(f"{shown}: the video could not be written whole ({count} of {frames} frames read back; "
+                        f"a full disk?); an existing file there is left as it was")
+
+
+def check_image(path, shape=None, shown=None) -> None:
+    """UserError unless the picture at `path` decodes (to `shape` (h, w) when given)."""
+    import cv2
+    shown = path if shown is None else shown
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None or (shape is not None and tuple(image.shape[:2]) != tuple(shape[:2])):
+        raise UserError(f"{shown}: the picture could not be written whole (it does not decode back; a full "
+                        f"disk?); an existing file there is left as it was")
+
+
+def _fsync_folder(folder: pathlib.Path) -> None:
+    try:  # make the rename itself durable; not every platform can open a folder
+        dir_fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dir_fd)
+    except OSError:
+        pass
+    finally:
+        os.close(dir_fd)
+
+
+# ----------------------------------------------------------------------------- writers
+
+def write_bytes(path, data: bytes, what: str = "output", *, root=None, kind: str | None = "auto",
+                elsewhere: str | None = None) -> pathlib.Path:
+    """Write `data` to `path` under the guard: `check_replaceable`, a staging file in the same folder,
+    fsync, read back and compared, recorded in the root's MANIFEST, renamed over `path`. An OSError
+    (a full disk) names `path`; the old file is left as it was."""
+    path = pathlib.Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _named(exc, path) from None
+    check_replaceable(path, what, kind=kind, elsewhere=elsewhere)
+    fd, temp = _mkstemp(path, what)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        if temp.read_bytes() != data:
+            raise OSError(5, "the file read back differs from what was written")
+        _record(path, hashlib.sha256(data).hexdigest(), root, what)
+        os.replace(temp, path)
+    except BaseException as exc:
+        try:
+            os.unlink(temp)
+        except FileNotFoundError:
+            pass
+        if isinstance(exc, OSError):      # e.g. a full disk: name the target, not the staging file
+            raise _named(exc, path) from None
+        raise
+    _fsync_folder(path.parent)
+    return path
+
+
+def write_text(path, text: str, what: str = "output", **kwargs) -> pathlib.Path:
+    """`write_bytes` of UTF-8 `text`."""
+    return write_bytes(path, text.encode("utf-8"), what, **kwargs)
+
+
+class StagedFile:
+    """A file written under a short staging name next to `path` and renamed into place by commit().
+
+    Made only when `path` may be written (`check_output_file`, `check_replaceable`). `.temp` is the
+    staging path (for writers that need a path, e.g. cv2.VideoWriter); `open()` gives a text handle on
+    it. `commit(check)` flushes, runs `check(temp)` (e.g. `check_video`), records and renames; `discard()`
+    removes the staging file. Both are idempotent."""
+
+    def __init__(self, path, what: str = "output", *, root=None, kind: str | None = "auto",
+                 elsewhere: str | None = None):
+        self.path = check_output_file(path, what)
+        check_replaceable(self.path, what, kind=kind, elsewhere=elsewhere)
+        self.what, self.root = what, root
+        fd, self.temp = _mkstemp(self.path, what)
+        os.close(fd)
+        self._handle = None
+        self.done = False
+
+    def open(self):
+        """A text handle writing the staging file (line buffered)."""
+        if self._handle is None:
+            self._handle = open(self.temp, "w", buffering=1)
+        return self._handle
+
+    def _close(self):
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+    def commit(self, check=None) -> pathlib.Path:
+        """Flush, fsync, `check(temp)` when given, record and rename the staging file over `path`."""
+        if self.done:
+            return self.path
+        try:
+            if self._handle is not None:
+                self._handle.flush()
+                os.fsync(self._handle.fileno())
+            self._close()
+            if check is not None:
+                check(self.temp)
+            _record(self.path, _sha256_file(self.temp) or "", self.root, self.what)
+            os.replace(self.temp, self.path)
+        except OSError as exc:      # a full disk says ENOSPC without a name: give the target's
+            raise _named(exc, self.path) from None
+        self.done = True
+        _fsync_folder(_folder(self.path))
+        return self.path
+
+    def discard(self) -> None:
+        """Remove the staging file; `path` is left as it was."""
+        if self.done:
+            return
+        try:
+            self._close()
+        except OSError:             # closing flushes: on a full disk that fails again, and it no longer matters
+            self._handle = None
+        finally:
+            self.done = True
+            try:
+                os.unlink(self.temp)
+            except FileNotFoundError:
+                pass
+
+
+# ----------------------------------------------------------------------------- outputs against inputs
+
+def _identity(path) -> tuple:
+    """(resolved path, (device, inode) or None): two paths name one file when either part is equal
+    (symlinks, '..' and './' spellings resolve to one path; a hard link shares the inode)."""
+    try:
+        st = os.stat(path)
+        inode = (st.st_dev, st.st_ino)
+    except OSError:          # not there yet: only its resolved path can match
+        inode = None
+    return os.path.realpath(path), inode
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return a[0] == b[0] or (a[1] is not None and a[1] == b[1])
+
+
+def _inside(path: str, folder: str) -> bool:
+    return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
+
+
+def check_outputs(outputs, inputs=(), roots=(), frame_folders=()) -> None:
+    """UserError before anything is written when two outputs ((flag, path) pairs) name one file, an
+    output names one of the inputs ((what, path)), an output lies inside a dataset root ((what, folder):
+    the dataset would change under its next reader), or a picture output lies in a folder of frames being
+    read ((what, folder): it would become a frame)."""
+    from .listing import IMAGE_SUFFIXES  # what a folder of frames is read as
+    outs = [(flag, path, _identity(path)) for flag, path in outputs]
+    for i, (flag, path, ident) in enumerate(outs):
+        for other_flag, other, other_ident in outs[:i]:
+            if _same(ident, other_ident):
+                same = f"{path!r}" if path == other else f"{path!r} and {other!r}"
+                raise UserError(f"{other_flag} and {flag} name the same file {same}: give each output its own file")
+    for what, source in inputs:
+        source_ident = _identity(source)
+        for flag, path, ident in outs:
+            if _same(ident, source_ident):
+                raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
+    for what, folder in roots:
+        real = os.path.realpath(folder)
+        for flag, path, ident in outs:
+            if _inside(ident[0], real):
+                raise UserError(f"{flag} {path} is inside {what} {folder}: jaxstaple does not write into a "
+                                f"dataset; choose a place outside it")
+    for what, folder in frame_folders:
+        real = os.path.realpath(folder)
+        for flag, path, ident in outs:
+            if pathlib.Path(path).suffix.lower() in IMAGE_SUFFIXES and os.path.dirname(ident[0]) == real:
+                raise UserError(f"{flag} {path} is a picture in {what} {folder}: it would be read as a frame; "
+                                f"write it elsewhere")

@@ -1,0 +1,334 @@
+"""Hostile writes (issue 31, item 1 and the damaged-frame record of item 3): every command that writes goes
+through the one write guard (jaxstaple.io.outputs). Each row runs a command line in-process
+(tests/_hostile.py): a file of the user's where an output goes is refused and left as it was, no output
+lands inside the dataset it reads, long names get short staging files, a video on a full disk is an error,
+and a result tracked through damaged frames says so. `track` runs the stub tracker of test_hostile_runs
+(no compile); eval runs OpenCV's MIL baseline. Full disks are simulated by monkeypatching (CI has no root).
+"""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import re
+
+import cv2
+import pytest
+from _fixtures import make_dataset, write_gt_result
+from _hostile import Case, case_ids, run_case
+from test_hostile_runs import BOX, eval_, stub_tracker, write_tree  # noqa: F401  (stub_tracker: a fixture)
+
+from jaxstaple import cli
+from jaxstaple.datasets import load_dataset
+from jaxstaple.io import outputs
+from jaxstaple.scoring import results
+
+USER = "my own notes, not a result\n"
+LONG_SEQ = "s" * 245                 # OUT/<tracker>/times/<seq>_time.txt is then 254 bytes: legal
+
+
+@pytest.fixture(autouse=True)
+def _quiet(monkeypatch):
+    monkeypatch.setenv("JAXSTAPLE_PLOTS", "opencv")
+    monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", "")
+
+
+# ----------------------------------------------------------------------------- trees
+
+def scored(**files):
+    """ROOT (three folder sequences alpha / beta / gamma) and OUT with a 'perfect' result for each; `files`:
+    relative path under tmp -> text (or bytes) written there first, each named in ctx by its stem."""
+    def setup(tmp: pathlib.Path) -> dict:
+        root, out = tmp / "data", tmp / "out"
+        root.mkdir()
+        out.mkdir()
+        make_dataset(root)
+        seqs, _ = load_dataset(root)
+        for s in seqs:
+            write_gt_result(out, "perfect", s)
+        ctx = {"root": root, "out": out, "frame": root / "alpha" / "img" / "00001.jpg", "dest": tmp / "dest"}
+        for rel, data in files.items():
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data if isinstance(data, bytes) else data.encode())
+            ctx[pathlib.Path(rel).stem.replace(".", "_")] = path
+        ctx["before"] = {k: pathlib.Path(v).read_bytes() for k, v in ctx.items()
+                         if isinstance(v, pathlib.Path) and pathlib.Path(v).is_file()}
+        return ctx
+    return setup
+
+
+def runs(rename=None, truncate=None, **files):
+    """test_hostile_runs' tree (s1: 5 frames, s2: 4, 64x80) as {root}, OUT {out}, s1's frames {src};
+    `rename` {old: new} sequence folders, `truncate` a frame (relative to root) cut to half; `files` as `scored`."""
+    def setup(tmp: pathlib.Path) -> dict:
+        root = write_tree(tmp / "data")
+        for old, new in (rename or {}).items():
+            os.rename(root / old, root / new)
+        if truncate:
+            data = (root / truncate).read_bytes()
+            (root / truncate).write_bytes(data[:len(data) // 2])
+        ctx = {"root": root, "out": tmp / "out", "src": root / "s1" / "img"}
+        for rel, data in files.items():
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data if isinstance(data, bytes) else data.encode())
+            ctx[pathlib.Path(rel).stem.replace(".", "_")] = path
+        ctx["before"] = {k: pathlib.Path(v).read_bytes() for k, v in ctx.items()
+                         if isinstance(v, pathlib.Path) and pathlib.Path(v).is_file()}
+        return ctx
+    return setup
+
+
+def then(setup, *argv):
+    """`setup`, then the command line `argv` run once (it must succeed): the state a rerun meets."""
+    def both(tmp):
+        ctx = {"tmp": tmp, **setup(tmp)}
+        filled = [str(a).format(**{k: str(v) for k, v in ctx.items()}) for a in argv]
+        assert cli.main(filled) == 0, filled
+        return ctx
+    return both
+
+
+# ----------------------------------------------------------------------------- checks
+
+def kept(*names):
+    """A check: the files {name} hold what setup wrote (nothing of the user's replaced)."""
+    def check(ctx, result):
+        for name in names:
+            assert pathlib.Path(ctx[name]).read_bytes() == ctx["before"][name], f"{name} was replaced"
+    return check
+
+
+def no_staging(ctx, result):
+    """No staging file (.js-*) and no report stage left anywhere."""
+    stray = [p for p in pathlib.Path(ctx["tmp"]).rglob(".*") if p.name.startswith((".js-", ".report."))]
+    assert not stray, stray
+
+
+def both(*checks):
+    def check(ctx, result):
+        for c in checks:
+            c(ctx, result)
+    return check
+
+
+def exists(*rels):
+    def check(ctx, result):
+        for rel in rels:
+            assert (pathlib.Path(ctx["tmp"]) / rel).is_file(), rel
+    return check
+
+
+def absent(*rels):
+    def check(ctx, result):
+        for rel in rels:
+            assert not (pathlib.Path(ctx["tmp"]) / rel).exists(), rel
+    return check
+
+
+def damaged_recorded(ctx, result):
+    record = json.loads((ctx["out"] / "opencv_mil" / "damaged" / "s1.json").read_text())
+    assert record["count"] == 1 and [f["index"] for f in record["frames"]] == [2]
+    assert "ends before the image does" in record["frames"][0]["why"]
+    assert "0003.jpg" in record["frames"][0]["file"]
+    rep = json.loads((ctx["out"] / "report.json").read_text())
+    assert rep["trackers"]["opencv_mil"]["damaged"] == {"s1": {"count": 1, "frames": [
+        {"index": 2, "why": "the file ends before the image does"}]}}
+    assert "s1: 1 damaged frame(s) tracked, frames 2 (the file ends before the image does)" in \
+        (ctx["out"] / "report.md").read_text()
+    assert "damaged" not in rep["trackers"]["opencv_mil"]["sequences"]["s2"]
+
+
+def strict_rerun_kept(ctx, result):
+    # s2 is complete; s1 is tracked again under the strict rule and fails on the frame, its accepted result kept
+    assert "0 done, 1 already complete, 1 failed" in result.stdout
+    assert re.search(r"opencv_mil/s1: frame .*0003\.jpg is damaged", result.stdout)
+    assert (ctx["out"] / "opencv_mil" / "damaged" / "s1.json").is_file()
+    seqs = {s.name: s for s in load_dataset(ctx["root"])[0]}
+    assert results.is_done(ctx["out"], "opencv_mil", seqs["s1"], accept_damaged=True)
+
+
+SHOW = ["show", "{out}", "--root", "{root}", "--seq", "alpha"]
+REPORT = ["report", "{out}", "--root", "{root}"]
+EXPORT = ["export", "{out}", "--root", "{root}", "--to", "trackingnet", "--dest", "{dest}"]
+TRACK = ["track", "{src}", "--box", BOX]
+MIL = eval_()
+LONG_OUT = "o" * 250 + ".txt"        # 254 bytes: the longest legal file name but one
+
+CASES = [
+    # --- (b) no output inside the dataset it reads
+    # before (e4c19d0): the montage replaced the dataset's first frame, exit 0
+    Case("show-render-onto-a-dataset-frame", [*SHOW, "--render", "{frame}"], says=r"inside the dataset root",
+         setup=scored(), check=both(kept("frame"), no_staging)),
+    # before (e4c19d0): a video was added to the sequence's frame folder, exit 0
+    Case("show-render-video-into-the-frame-folder", [*SHOW, "--render", "{root}/alpha/img/clip.mp4"],
+         says=r"inside the dataset root", setup=scored(), check=absent("data/alpha/img/clip.mp4")),
+    Case("show-render-over-a-result-it-draws", [*SHOW, "--render", "{out}/perfect/alpha.png"], code=0,
+         setup=scored(), check=exists("out/perfect/alpha.png")),       # a new file beside the results: fine
+    Case("export-dest-inside-the-dataset", [*EXPORT[:-1], "{root}/exported"], says=r"inside the dataset root",
+         setup=scored(), check=absent("data/exported")),
+    Case("eval-out-inside-the-dataset", ["eval", "{root}", "--out", "{root}/results", "--trackers", "opencv_mil"],
+         says=r"--out .*results is inside the dataset root", setup=runs(), check=absent("data/results")),
+    Case("report-out-inside-the-dataset", ["report", "{root}/s1", "--root", "{root}", "--include", "x={root}/s1"],
+         says=r"inside the dataset root", setup=runs(), check=absent("data/s1/report.json")),
+    Case("track-render-picture-into-its-frames", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{src}/m.png"],
+         says=r"would be read as a frame", setup=runs(), check=absent("data/s1/img/m.png")),
+    Case("track-out-beside-its-frames", [*TRACK, "--out", "{src}/boxes.txt"], code=0, setup=runs(),
+         check=exists("data/s1/img/boxes.txt")),                        # a box file is no frame: allowed, as before
+    Case("track-out-is-a-frame", [*TRACK, "--out", "{src}/0001.jpg"], says=r"would overwrite an input",
+         setup=runs()),
+
+    # --- (a) a file jaxstaple did not write is never replaced
+    # before (e4c19d0): eval replaced the user's report.md silently (after tracking every sequence)
+    Case("eval-over-users-report-md", [*MIL], says=r"report\.md exists and was not written by jaxstaple.*"
+         r"move or delete it or use another --out", setup=runs(**{"out/report.md": USER}),
+         check=both(kept("report"), absent("out/opencv_mil"))),
+    # before (e4c19d0): eval replaced the user's report.tex silently
+    Case("eval-over-users-report-tex", [*MIL], says=r"report\.tex exists and was not written by jaxstaple",
+         setup=runs(**{"out/report.tex": "\\documentclass{article}\n"}), check=kept("report")),
+    Case("report-over-users-report-md", REPORT, says=r"report\.md exists and was not written by jaxstaple",
+         setup=scored(**{"out/report.md": USER}), check=both(kept("report"), absent("out/report.json"), no_staging)),
+    Case("report-over-users-report-csv", REPORT, says=r"report\.csv exists",
+         setup=scored(**{"out/report.csv": "name,score\nme,1\n"}), check=kept("report")),
+    Case("report-over-users-report-json", REPORT, says=r"report\.json exists",
+         setup=scored(**{"out/report.json": '{"mine": true}\n'}), check=kept("report")),
+    # a tree of an older version (no record): its report is jaxstaple's by its first line, and replaced
+    Case("report-over-an-older-report", REPORT, code=0,
+         setup=scored(**{"out/report.md": "# Tracking report (OPE)\n\nold\n", "out/report.tex": "\\begin{tabular}{l}\n",
+                         "out/report.csv": "tracker,sequence,complete\n", "out/report.json": '{"trackers": {}, "dataset": {}}'}),
+         check=lambda ctx, r: "old" not in (ctx["out"] / "report.md").read_text()),
+    Case("report-twice", REPORT, code=0, setup=then(scored(), *REPORT), check=no_staging),
+    # before (e4c19d0): export replaced the user's file that carried an export's name
+    Case("export-over-users-file", EXPORT, says=r"dest/perfect/alpha\.txt exists and was not written by jaxstaple",
+         setup=scored(**{"dest/perfect/alpha.txt": USER}), check=kept("alpha")),
+    Case("export-zip-over-users-zip", [*EXPORT, "--zip"], says=r"perfect\.zip exists and was not written",
+         setup=scored(**{"dest/perfect.zip": b"PK\x05\x06" + bytes(18)}), check=kept("perfect")),
+    Case("export-twice", EXPORT, code=0, setup=then(scored(), *EXPORT, "--zip")),
+    Case("export-over-an-older-export", EXPORT, code=0, setup=scored(**{"dest/perfect/alpha.txt": "1,2,3,4\n"}),
+         check=lambda ctx, r: (ctx["dest"] / "perfect" / "alpha.txt").read_text() != "1,2,3,4\n"),
+    Case("show-over-users-picture", [*SHOW, "--render", "{tmp}/holiday.png"], says=r"holiday\.png exists and was "
+         r"not written by jaxstaple.*name another --render", setup=scored(**{"holiday.png": b"\x89PNG mine"}),
+         check=kept("holiday")),
+    Case("show-default-montage-twice", SHOW, code=0, setup=then(scored(), *SHOW)),
+    # before (e4c19d0): track replaced a file of the user's named by --out
+    Case("track-out-over-users-file", [*TRACK, "--out", "{notes}"], says=r"notes\.txt exists and was not written",
+         setup=runs(**{"notes.txt": USER}), check=kept("notes")),
+    Case("track-out-over-an-older-box-file", [*TRACK, "--out", "{old}"], code=0,
+         setup=runs(**{"old.txt": "1.000,2.000,3.000,4.000\n"})),
+    Case("track-render-over-users-video", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{clip}"],
+         says=r"clip\.mp4 exists and was not written", setup=runs(**{"clip.mp4": b"my holiday video"}),
+         check=both(kept("clip"), absent("b.txt"))),
+    Case("track-diagnostics-over-users-csv", [*TRACK, "--out", "{tmp}/b.txt", "--diagnostics", "{sheet}"],
+         says=r"sheet\.csv exists and was not written", setup=runs(**{"sheet.csv": "a,b\n1,2\n"}), check=kept("sheet")),
+    Case("track-render-twice", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{tmp}/v.mp4"], code=0,
+         setup=then(runs(), *TRACK, "--out", "{tmp}/b.txt", "--render", "{tmp}/v.mp4")),
+    Case("demo-over-users-boxes", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt exists and was not",
+         setup=runs(**{"d/boxes.txt": USER}), check=kept("boxes")),
+    # the sequence fails before it is tracked (the others run); the report then refuses the foreign file as before
+    Case("eval-result-over-users-file", MIL, code=1, setup=runs(**{"out/opencv_mil/s1.txt": USER}),
+         check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
+             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
+         one_line=False),
+
+    # --- (d) staging names within the file system's limits, never in a message
+    # before (e4c19d0): refused, '.<name>.<random>.txt' passed 255 bytes
+    Case("track-out-254-character-name", [*TRACK, "--out", "{tmp}/" + LONG_OUT], code=0, setup=runs(),
+         check=both(exists(LONG_OUT), no_staging)),
+    Case("show-render-254-character-name", [*SHOW, "--render", "{tmp}/" + "v" * 250 + ".png"], code=0,
+         setup=scored(), check=exists("v" * 250 + ".png")),
+    # before (e4c19d0): the staging name of times/<seq>_time.txt passed 255 bytes and aborted the whole eval
+    Case("eval-245-character-sequence-name", MIL, code=0, setup=runs(rename={"s1": LONG_SEQ}),
+         check=both(exists(f"out/opencv_mil/{LONG_SEQ}.txt", f"out/opencv_mil/times/{LONG_SEQ}_time.txt"), no_staging)),
+
+    # --- item 3: an accepted damaged frame is recorded beside the result and shown in the report
+    # before (e4c19d0): nothing recorded it; the report carried no trace of the damaged frame
+    Case("eval-accepted-damaged-frame-recorded", [*MIL, "--accept-damaged-frames"], code=0,
+         setup=runs(truncate="s1/img/0003.jpg"), check=damaged_recorded),
+    # before (e4c19d0): a strict rerun said "2 already complete" over the result made with the flag
+    Case("eval-strict-rerun-after-damaged", MIL, code=1, one_line=False,
+         setup=then(runs(truncate="s1/img/0003.jpg"), *MIL, "--accept-damaged-frames"), check=strict_rerun_kept),
+    Case("eval-accepting-rerun-after-damaged", [*MIL, "--accept-damaged-frames"], code=0,
+         setup=then(runs(truncate="s1/img/0003.jpg"), *MIL, "--accept-damaged-frames"),
+         check=lambda ctx, r: "2 already complete" in r.stdout),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_ids(CASES))
+def test_hostile_write(case, tmp_path, stub_tracker):  # noqa: F811
+    run_case(case, tmp_path)
+
+
+def test_repaired_frame_strict_rerun_replaces_and_drops_the_record(tmp_path):
+    """Once the damaged frame decodes whole again, a strict rerun tracks it and the record goes."""
+    ctx = runs(truncate="s1/img/0003.jpg")(tmp_path)
+    argv = [a.format(root=ctx["root"], out=ctx["out"]) for a in MIL]
+    assert cli.main([*argv, "--accept-damaged-frames"]) == 0
+    write_tree(tmp_path / "fresh")
+    (ctx["root"] / "s1" / "img" / "0003.jpg").write_bytes((tmp_path / "fresh" / "s1" / "img" / "0003.jpg").read_bytes())
+    assert cli.main(argv) == 0
+    assert not (ctx["out"] / "opencv_mil" / "damaged" / "s1.json").exists()
+    assert "damaged" not in json.loads((ctx["out"] / "report.json").read_text())["trackers"]["opencv_mil"]
+
+
+# ----------------------------------------------------------------------------- (c) full disks: what was written is checked
+
+class _CutVideoWriter:
+    """cv2.VideoWriter on a full disk: every call succeeds, and the file ends after 64 bytes."""
+    real = cv2.VideoWriter
+
+    def __init__(self, path, *args):
+        self.path = path
+        self.writer = self.real(path, *args)
+
+    def isOpened(self):
+        return self.writer.isOpened()
+
+    def write(self, frame):
+        self.writer.write(frame)
+
+    def release(self):
+        self.writer.release()
+        with open(self.path, "r+b") as f:
+            f.truncate(64)
+
+
+# before (e4c19d0): `show --render v.mp4` on a full disk printed "wrote" and exited 0; the file could not be opened
+def test_show_render_video_on_a_full_disk(tmp_path, monkeypatch):
+    monkeypatch.setattr(cv2, "VideoWriter", _CutVideoWriter)
+    ctx = scored()(tmp_path)
+    target = tmp_path / "v.mp4"
+    outputs.write_bytes(target, b"an earlier show's video", kind=None)
+    case = Case("show-video-full-disk", [*SHOW, "--render", str(target)],
+                says=r"v\.mp4: the video could not be written whole \(0 of 12 frames")
+    _, result = _run(case, tmp_path, ctx)
+    assert ".js-" not in result.stderr and "wrote" not in result.stdout
+    assert target.read_bytes() == b"an earlier show's video"
+    no_staging({"tmp": tmp_path}, result)
+
+
+# before (e4c19d0): `track --render x.mp4` on a full disk printed "wrote" and exited 0; the file could not be opened
+def test_track_render_video_on_a_full_disk(tmp_path, monkeypatch, stub_tracker):  # noqa: F811
+    monkeypatch.setattr(cv2, "VideoWriter", _CutVideoWriter)
+    case = Case("track-video-full-disk", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{tmp}/x.mp4"], setup=runs(),
+                says=r"x\.mp4: the video could not be written whole \(0 of 5 frames")
+    ctx, result = run_case(case, tmp_path)
+    assert ".js-" not in result.stderr and "written to" not in result.stdout
+    assert not (tmp_path / "x.mp4").exists() and not (tmp_path / "b.txt").exists()
+    no_staging(ctx, result)
+
+
+def test_montage_on_a_full_disk(tmp_path, monkeypatch):
+    """A montage whose bytes do not decode back (cut by a full disk) is an error, the old one kept."""
+    ctx = scored()(tmp_path)
+    real = cv2.imencode
+    monkeypatch.setattr(cv2, "imencode", lambda ext, img: (True, real(ext, img)[1][:100]))
+    case = Case("show-montage-full-disk", [*SHOW, "--render", str(tmp_path / "m.png")],
+                says=r"m\.png: the picture could not be written whole")
+    _run(case, tmp_path, ctx)
+    assert not (tmp_path / "m.png").exists()
+
+
+def _run(case, tmp_path, ctx):
+    """run_case for a tree already built (`ctx`)."""
+    return run_case(Case(case.id, case.argv, case.code, case.says, setup=lambda tmp: ctx), tmp_path)
