@@ -27,7 +27,7 @@ from .core.features.color_names import color_table_for  # noqa: F401 (public her
 from .core.geometry import Geometry, fixed_geometry, geometry_for
 from .io.validation import as_rgb_uint8, check_box, check_frame, describe
 
-__all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for"]
+__all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for", "resolve_config"]
 
 
 @functools.lru_cache(maxsize=64)
@@ -207,21 +207,38 @@ def _check_key(key):
     raise ValueError(f"key must be jax.random.PRNGKey(seed) (uint32[2]) or an int seed, got {describe(key)}")
 
 
-def make_tracker(config: StapleConfig | None = None, geometry: Geometry | None = None) -> Tracker:
-    """A Tracker for `config` (default: Staple). With `config.geometry` "exact" or "bucketed" and no geometry,
-    the Tracker takes its geometry from the box given to `init` (`jaxstaple.core.geometry.geometry_for`)."""
+def resolve_config(config) -> StapleConfig:
+    """The StapleConfig a public entry point was given: a StapleConfig as it is, a preset name ('staple',
+    'ours', ...: `jaxstaple.configs`, as `jaxstaple track --tracker` takes it) as that preset, None as Staple.
+    ValueError naming the presets for an unknown name, and for anything else (a StaticConfig, a dict)."""
+    from . import configs
     if config is None:
-        from .configs import staple
-        config = staple()
+        return configs.staple()
+    if isinstance(config, StapleConfig):
+        return config
+    if isinstance(config, str):
+        return configs.by_name(config)          # ValueError: unknown tracker 'x'; known: ...
+    hint = " (a StaticConfig has no numbers: pass the StapleConfig itself)" if isinstance(config, StaticConfig) else ""
+    raise ValueError(f"config must be a StapleConfig, a preset name ({', '.join(sorted(configs.PRESETS))}) or None, "
+                     f"got {describe(config)}{hint}")
+
+
+def make_tracker(config: StapleConfig | str | None = None, geometry: Geometry | None = None) -> Tracker:
+    """A Tracker for `config`: a StapleConfig, a preset name ('staple', 'ours', ...) or None (Staple). With
+    `config.geometry` "exact" or "bucketed" and no geometry, the Tracker takes its geometry from the box
+    given to `init` (`jaxstaple.core.geometry.geometry_for`)."""
+    config = resolve_config(config)
     if geometry is None and config.geometry == "fixed":
         geometry = fixed_geometry(config)
     return Tracker(config, geometry)
 
 
-def track(config: StapleConfig | None, frames: Iterable, box_xywh, *, key=None, return_outputs: bool = False):
-    """Track `box_xywh` through `frames` (uint8[T, H, W, 3] or any iterable of uint8[H, W, 3] RGB).
+def track(config: StapleConfig | str | None, frames: Iterable, box_xywh, *, key=None, return_outputs: bool = False):
+    """Track `box_xywh` through `frames` (uint8[T, H, W, 3] or any iterable of uint8[H, W, 3] RGB) with
+    `config` (a StapleConfig, a preset name such as 'staple' or 'ours', or None: Staple).
     Returns float32[T, 4] boxes (x, y, w, h), row 0 = the given box; with return_outputs, also the list
     of per-frame StepOutputs (frames 1..T-1)."""
+    config = resolve_config(config)
     shape = getattr(frames, "shape", None)
     if shape is not None and len(shape) != 4:
         raise ValueError(f"frames must be uint8[T, H, W, 3] (time first) or an iterable of uint8[H, W, 3], got "
@@ -238,9 +255,6 @@ def track(config: StapleConfig | None, frames: Iterable, box_xywh, *, key=None, 
     check_frame(first, what="frame 0")
     first = np.asarray(first)
     box = check_box(box_xywh, first.shape[:2])
-    if config is None:
-        from .configs import staple
-        config = staple()
     geometry = geometry_for(config, box, first.shape[:2])
     trk = make_tracker(config, geometry)
     state = trk.init(first, box, key)
@@ -268,8 +282,8 @@ class CvTracker:
     plain Staple).
     """
 
-    def __init__(self, config: StapleConfig | None = None):
-        self._config = config
+    def __init__(self, config: StapleConfig | str | None = None):
+        self._config = resolve_config(config)     # a preset name or None (Staple) too
         self._tracker = None
         self._state = None
         self.last_output = None
@@ -280,9 +294,6 @@ class CvTracker:
         check_frame(rgb)
         box = check_box(box, rgb.shape[:2])
         cfg = self._config
-        if cfg is None:
-            from .configs import staple
-            cfg = staple()
         geometry = geometry_for(cfg, box, rgb.shape[:2])
         self._tracker = make_tracker(cfg, geometry)
         self._state = self._tracker.init(rgb, box)

@@ -657,17 +657,80 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 def _enable_compilation_cache() -> None:
     """Persist compiled programs between CLI runs, so a second run skips most of the compile.
-    JAXSTAPLE_CACHE_DIR overrides the folder; set it to an empty string to disable."""
-    import os
+    JAXSTAPLE_CACHE_DIR overrides the folder; set it to an empty string to disable. The folder is tried
+    first (created, a probe file written): one that cannot be written (an unwritable or full HOME) leaves
+    the cache off, said in one line at the first compile (so a refused command still prints only its
+    error); a cache entry JAX fails to read or write later (the disk fills) is one line, once, instead of
+    JAX's two-line warning per entry (issue 31)."""
+    _CACHE_NOTE.update(folder=None, problem=None, said=False)
     folder = os.environ.get("JAXSTAPLE_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "jaxstaple", "jax"))
     if not folder:
         return
+    problem = _cache_folder_problem(folder)
     try:
         import jax
-        jax.config.update("jax_compilation_cache_dir", folder)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        if problem is None:
+            jax.config.update("jax_compilation_cache_dir", folder)
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        _CACHE_NOTE.update(folder=folder, problem=problem)
+        _install_cache_notes(jax)
     except Exception:   # an unwritable home must never stop tracking
         pass
+
+
+_CACHE_NOTE = {"folder": None, "problem": None, "said": False, "installed": False}
+
+
+def _cache_folder_problem(folder: str) -> str | None:
+    """'PATH: reason' when the cache folder cannot be created or written (a probe file), else None."""
+    import tempfile
+
+    from .io.errors import describe_os_error
+    try:
+        os.makedirs(folder, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=folder)
+        try:
+            os.write(fd, b"\0" * 4096)      # a full disk refuses the bytes, not always the file
+        finally:
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as exc:
+        return describe_os_error(exc)
+    return None
+
+
+def _say_cache_note(what: str) -> None:
+    """The one line about the compilation cache (`what` happened), at most once per command."""
+    if _CACHE_NOTE["said"]:
+        return
+    _CACHE_NOTE["said"] = True
+    print(f"{_fresh_line()}jaxstaple: note: {what}; set JAXSTAPLE_CACHE_DIR to a writable folder, or to '' to turn "
+          f"the cache off", file=sys.stderr, flush=True)
+
+
+def _install_cache_notes(jax) -> None:
+    """Once per process: a compile listener that says why the cache is off (at the first compile), and a
+    showwarning hook that turns JAX's cache-entry warnings into that one line (others pass on unchanged)."""
+    if _CACHE_NOTE["installed"]:
+        return
+    _CACHE_NOTE["installed"] = True
+    import warnings
+
+    def on_compile(event: str, *args, **kwargs) -> None:
+        if "compile" in event and _CACHE_NOTE["problem"] is not None:
+            _say_cache_note(f"compiled programs are not cached ({_CACHE_NOTE['problem']})")
+    jax.monitoring.register_event_duration_secs_listener(on_compile)
+    previous = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if "persistent compilation cache" not in text:
+            return previous(message, category, filename, lineno, file, line)
+        if _CACHE_NOTE["folder"] is not None:     # e.g. "OSError: [Errno 28] No space left on device: ..."
+            reason = " ".join(text.split(": ", 1)[-1].split())
+            _say_cache_note(f"the compilation cache in {_CACHE_NOTE['folder']} failed ({reason}): what it misses "
+                            f"compiles again")
+    warnings.showwarning = show
 
 
 def eval_main(argv=None) -> int:

@@ -2,7 +2,8 @@
 that a setup function builds, with the exit code and the one-line message it must give.
 
 Each table lives in its own test module (test_hostile_inputs.py: datasets and frames; test_hostile_scoring.py:
-report, export, show; test_hostile_runs.py: track, eval, sweep and the library) and is a list of `Case`:
+report, export, show; test_hostile_runs.py: track, eval, sweep and the library; test_hostile_numbers.py:
+numbers outside their dtype, usage errors, API entries, the cache note) and is a list of `Case`:
 
     Case("gt-6-values", setup=gt_rows("1,1,10,10,20,20"), argv=["report", "{out}", "--root", "{root}"],
          code=2, says=r"groundtruth\\.txt.*line 1.*6 values")

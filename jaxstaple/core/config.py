@@ -15,6 +15,12 @@ Inside the tracker a config is two things (docs/design.md, "Static shapes, trace
   does not recompile, and a batch of lanes can carry one TrackerParams per lane.
 
 `StapleConfig.from_parts(static, params)` puts the two back together (host values).
+
+Every field is checked when a config is made (`check_field`, from `__post_init__`: so also by
+`dataclasses.replace`): its type, the dtype the tracker computes it in (int32 counts, numbers finite as
+float32: the TrackerParams annotations, `PARAM_LEAVES`) and its own range, in one ValueError naming the
+field, the value and the allowed range. `parse_field(name, text)` reads a field's value from `--set`
+text with the same check (the sweep's and the TraX server's `--set`).
 """
 from __future__ import annotations
 
@@ -29,7 +35,7 @@ import numpy as np
 from .features.channels import HOG, TEMPLATE_KINDS, uses_color_names
 
 __all__ = ["StapleConfig", "StaticConfig", "TrackerParams", "TRACED_FIELDS", "STATIC_FIELDS", "PARAM_LEAVES",
-           "FIELD_KINDS", "check_field", "parse_field", "Leaf", "F32", "I32", "F32x2", "F32x4"]
+           "FIELD_KINDS", "check_field", "check_params", "parse_field", "Leaf", "F32", "I32", "F32x2", "F32x4"]
 
 _GEOMETRIES = ("fixed", "exact", "bucketed")
 _UNRELIABLE_UPDATES = ("normal", "slow", "freeze")
@@ -402,12 +408,12 @@ def _check_real(name: str, value, rng, float32: bool, what: str = ""):
         if v != v or (v in (float("inf"), float("-inf"))):
             raise ValueError(f"{label} must be finite, got {_text(value)}{what}")
     low, low_open, high = rng if rng is not None else (None, False, None)
-    if float32 and abs(v) > _F32_MAX:
-        limits = (_bounds(low, low_open, _F32_MAX if high is None else high) if low is not None
-                  else f"within [-{_F32_MAX:.8g}, {_F32_MAX:.8g}]")
+    outside = (low is not None and v < low) or (high is not None and v > high)   # the domain says it first
+    if float32 and abs(v) > _F32_MAX and not outside:
+        limits = (_bounds(low, low_open, _F32_MAX) if low is not None else f"within [-{_F32_MAX:.8g}, {_F32_MAX:.8g}]")
         raise ValueError(f"{label} must be {limits} (the tracker computes it in float32, where it is inf), "
                          f"got {_text(value)}{what}")
-    seen = float(np.float32(v)) if float32 else v
+    seen = float(np.float32(v)) if float32 and not outside else v
     if rng is None:
         return value
     if (low is not None and (seen < low or (low_open and seen == low))) or (high is not None and seen > high):
@@ -460,6 +466,18 @@ def check_field(name: str, value):
     raise TypeError(f"StapleConfig.{name}: no check for a field of kind {kind!r}")   # a new kind of field
 
 
+def check_params(params) -> None:
+    """ValueError naming the field when a TrackerParams of host values (one lane's: a hand-built one, or
+    one that did not come from `StapleConfig.params()`) has a leaf of another shape than its annotation
+    or a value `check_field` refuses (read as the leaf's dtype would hold it: a float for an int32 count,
+    a bool anywhere, is refused)."""
+    for name, value in zip(TRACED_FIELDS, params):
+        leaf, arr = PARAM_LEAVES[name], np.asarray(value)
+        if arr.shape != leaf.shape:
+            raise ValueError(f"{name} must have shape {leaf.shape} ({np.dtype(leaf.dtype).name}), got shape {arr.shape}")
+        check_field(name, tuple(v.item() for v in arr) if arr.ndim else arr.item())
+
+
 _INT_TEXT = re.compile(r"[+-]?[0-9]+\Z")
 _FLOAT_TEXT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?\Z")
 _NON_FINITE = re.compile(r"[+-]?(nan|inf|infinity)\Z", re.IGNORECASE)
@@ -476,7 +494,12 @@ def _number_from_text(name: str, text: str, integer: bool):
             return int(text)
         raise ValueError(f"{name}: {text!r} is not an integer")
     if _FLOAT_TEXT.match(text):
-        return float(text)
+        value = float(text)
+        if value in (float("inf"), float("-inf")):      # '1' followed by 400 zeros: past float64 as well
+            short = text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
+            raise ValueError(f"{name}: {short} overflows to {value} (numbers must be finite; the tracker "
+                             f"computes in float32, whose largest is {_F32_MAX:.8g})")
+        return value
     if _NON_FINITE.match(text):
         if "nan" in text.lower():
             raise ValueError(f"{name}: NaN is not a setting")

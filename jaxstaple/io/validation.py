@@ -6,8 +6,9 @@ naming what was passed; nothing is converted silently (a nested Python list woul
 float image in [0, 1] would need scaling). `as_rgb_uint8` (the OpenCV-style wrapper) also takes grey
 [H, W] / [H, W, 1] and BGRA [H, W, 4] uint8 frames, as cv2 gives them.
 
-The box contract: 4 real numbers (x, y, w, h), 0-based pixels, finite (also as float32), w, h > 0,
-the box overlapping the frame at least partly.
+The box contract: 4 real numbers (x, y, w, h) of shape (4,) (a 2x2 or 1x4 array is refused, not
+flattened: [[x1, y1], [x2, y2]] would be read as x, y, w, h), 0-based pixels, finite (also as float32),
+w, h > 0, the box overlapping the frame at least partly.
 """
 from __future__ import annotations
 
@@ -114,12 +115,15 @@ def _box_values(box_xywh) -> np.ndarray:
         if raw.dtype.kind in "iuf":
             box = raw.astype(np.float64)
         elif raw.dtype.kind == "O" and not any(v is None or isinstance(v, (str, bytes)) for v in raw.flat):
-            box = np.array([float(v) for v in raw.flat], np.float64)   # e.g. Fractions, Decimals
+            box = np.array([float(v) for v in raw.flat], np.float64).reshape(raw.shape)   # e.g. Fractions
         else:                                                          # strings, booleans, complex, None
             raise bad
     except (TypeError, ValueError, OverflowError):
         raise bad from None
-    box = box.reshape(-1)
+    if box.size == 4 and box.shape != (4,):      # [[x, y], [w, h]] or [[x1, y1], [x2, y2]]? never guessed
+        raise ValueError(f"box must be 4 numbers (x, y, w, h) of shape (4,), got shape {box.shape}: "
+                         f"{describe(box_xywh)}; pass the four values in one row, e.g. np.ravel(box) if it "
+                         f"holds x, y, w, h")
     if box.shape != (4,):
         values = "1 value" if box.size == 1 else f"{box.size} values"
         raise ValueError(f"box must be 4 numbers (x, y, w, h), got {values}: {describe(box_xywh)}")
@@ -128,7 +132,7 @@ def _box_values(box_xywh) -> np.ndarray:
 
 def check_box(box_xywh, frame_hw) -> np.ndarray:
     """Validate an (x, y, w, h) box, 0-based pixels, against the frame size; returns float32[4].
-    Raises ValueError for anything but 4 real numbers, non-finite values (also after the cast to
+    Raises ValueError for anything but 4 real numbers of shape (4,), non-finite values (also after the cast to
     float32), w or h <= 0, or a box wholly outside the frame. Boxes touching or crossing the border,
     tiny ones and ones larger than the frame are fine."""
     box = _box_values(box_xywh)
