@@ -569,3 +569,29 @@ def test_trax_frames_use_the_frame_decoder(tmp_path, capfd):
     with pytest.raises(ValueError, match=r"cannot read the frame \S*missing\.jpg: no such file"):
         trax_server._frame(image(tmp_path / "missing.jpg"))
     assert capfd.readouterr().err == ""
+
+
+# ----------------------------------------------------------------------------- the got10k adapter
+
+
+def test_got10k_track_reads_frames_with_the_frame_decoder(tmp_path, monkeypatch):
+    # before (e4c19d0): the adapter's track opened frames with PIL: no damaged-frame check, and an Exif
+    # orientation that track / eval apply (cv2) was ignored
+    import jaxstaple.api
+    from jaxstaple.integrations.got10k import Got10kTracker
+    monkeypatch.setattr(jaxstaple.api, "make_tracker", lambda *a, **k: _FakeTracker())
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[:, 5:8] = 255
+    files = []
+    for i in range(3):
+        p = tmp_path / f"{i + 1:08d}.jpg"
+        p.write_bytes(with_segments(jpeg(img), comment(65000), comment(100), exif_segment(3)))
+        files.append(str(p))
+    boxes, times = Got10kTracker("staple").track(files, [1, 1, 8, 8])
+    assert boxes.shape == (3, 4) and times.shape == (3,)
+    assert all(x > 40 for x in boxes[1:, 0])                  # the frames were turned as cv2 turns them
+    pathlib.Path(files[1]).write_bytes(bit_flipped(jpeg(img)))
+    with pytest.raises(frames.FrameError, match=r"00000002\.jpg is damaged: the decoder reports corrupt data"):
+        Got10kTracker("staple").track(files, [1, 1, 8, 8])
+    boxes, _ = Got10kTracker("staple", accept_damaged=True).track(files, [1, 1, 8, 8])
+    assert boxes.shape == (3, 4)

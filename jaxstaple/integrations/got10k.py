@@ -6,21 +6,25 @@
     tracker = Got10kTracker("staple")                 # any jaxstaple preset name, or config=StapleConfig
     ExperimentGOT10k("data/GOT-10k", subset="val").run(tracker)
 
-got10k's `Tracker.track(img_files, box)` opens each frame with PIL, converts it to RGB and calls
-`init(image, box)` on frame 0 and `update(image)` after it, keeping the boxes as given and returned.
+got10k's `Tracker.track(img_files, box)` calls `init(image, box)` on frame 0 and `update(image)` after
+it, keeping the boxes as given and returned; Got10kTracker's own `track` (used with or without the
+package) decodes the frame files with io/frames.py, the decoder of `track` and `eval` (Exif
+orientation, the damaged-frame checks; the same pixels as got10k's PIL otherwise), not with PIL.
 Those boxes are (x, y, w, h) in the dataset's own convention (got10k passes its annotation rows
 unchanged). The default, `one_based=False`, takes them as they are: right for GOT-10k (the toolkit's
 own benchmark), VOT and TrackingNet, whose boxes are 0-based. Pass `one_based=True` for got10k's
 ExperimentOTB / ExperimentUAV123 / DTB70 / NfS / TColor128 runs, whose MATLAB boxes are 1-based
 (x and y minus 1 on the way in, plus 1 on the way out, as jaxstaple's loaders do).
 
-Images may be PIL images (any mode; converted to RGB) or uint8 arrays [H, W, 3] RGB. One jaxstaple
+Images given to init / update may be frame file paths (decoded as above), PIL images (any mode;
+converted to RGB) or uint8 arrays [H, W, 3] RGB. One jaxstaple
 Tracker per sequence (its geometry comes from the first box); the compiled programs are shared by
 every sequence of the same geometry. With the got10k package installed the class derives from
-`got10k.trackers.Tracker` (so its `track` runs); without it a `track` of the same contract is provided.
+`got10k.trackers.Tracker` (its experiments accept it); `track` is the class's own either way.
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -34,32 +38,20 @@ except Exception:  # pragma: no cover - exercised only where got10k is missing
 
 
 class _FallbackBase:
-    """got10k.trackers.Tracker's documented contract, for use without the package."""
+    """got10k.trackers.Tracker's documented contract, for use without the package (`track` is
+    Got10kTracker's own, with or without it)."""
 
     def __init__(self, name, is_deterministic=False):
         self.name = name
         self.is_deterministic = is_deterministic
 
-    def track(self, img_files, box, visualize=False):
-        from PIL import Image
-        boxes = np.zeros((len(img_files), 4))
-        boxes[0] = box
-        times = np.zeros(len(img_files))
-        for f, img_file in enumerate(img_files):
-            image = Image.open(img_file)
-            if image.mode != "RGB":
-                image = image.convert("RGB")
-            start = time.time()
-            if f == 0:
-                self.init(image, box)
-            else:
-                boxes[f, :] = self.update(image)
-            times[f] = time.time() - start
-        return boxes, times
 
-
-def _rgb(image) -> np.ndarray:
-    """uint8[H, W, 3] RGB of a PIL image (any mode) or an RGB array."""
+def _rgb(image, accept_damaged: bool = False) -> np.ndarray:
+    """uint8[H, W, 3] RGB of a frame file (decoded by io.frames, as `track` and `eval` decode one), a PIL
+    image (any mode) or an RGB array."""
+    if isinstance(image, (str, os.PathLike)):
+        from ..io.frames import decode_frame
+        return decode_frame(image, accept_damaged=accept_damaged)[0]
     if hasattr(image, "convert") and hasattr(image, "mode"):
         if image.mode != "RGB":
             image = image.convert("RGB")
@@ -81,10 +73,12 @@ class Got10kTracker(_Base or _FallbackBase):
       config: a StapleConfig to use instead of a preset.
       one_based: the boxes' convention (see the module docstring); default False (GOT-10k's 0-based boxes).
       config_overrides: {field: value} applied to the preset (dataclasses.replace).
+      accept_damaged: track damaged frame files (cut short, corrupt data) instead of raising FrameError
+        (`track` and frame paths only; as `--accept-damaged-frames`).
     """
 
     def __init__(self, tracker: str = "staple", name: str | None = None, *, config=None, one_based: bool = False,
-                 config_overrides: dict | None = None):
+                 config_overrides: dict | None = None, accept_damaged: bool = False):
         import dataclasses
 
         from .. import configs
@@ -96,6 +90,7 @@ class Got10kTracker(_Base or _FallbackBase):
         super().__init__(name=name or tracker, is_deterministic=True)
         self.config = config
         self.one_based = bool(one_based)
+        self.accept_damaged = bool(accept_damaged)
         self._tracker = None
         self._state = None
         self.last_output = None
@@ -108,7 +103,7 @@ class Got10kTracker(_Base or _FallbackBase):
         from ..api import make_tracker
         from ..core.geometry import geometry_for
         from ..io.validation import check_box
-        rgb = _rgb(image)
+        rgb = _rgb(image, self.accept_damaged)
         b = np.asarray(box, dtype=np.float64).reshape(-1)
         if b.shape != (4,):
             raise ValueError(f"box must be (x, y, w, h), got {np.asarray(box).shape}")
@@ -121,8 +116,29 @@ class Got10kTracker(_Base or _FallbackBase):
         """The box of the next frame: float64[4] (x, y, w, h) in the dataset's convention."""
         if self._state is None:
             raise RuntimeError("Got10kTracker.update called before init")
-        self._state, out = self._tracker.step(self._state, _rgb(image))
+        self._state, out = self._tracker.step(self._state, _rgb(image, self.accept_damaged))
         self.last_output = out
         box = np.asarray(out.box_xywh, dtype=np.float64).copy()
         box[:2] += self._offset()
         return box
+
+    def track(self, img_files, box, visualize=False):
+        """got10k's `Tracker.track` contract: (boxes float64[T, 4], times float64[T]) for the frame files
+        `img_files` from `box` on frame 0. The frames are decoded by io.frames, the decoder of `track` and
+        `eval` (a damaged frame raises FrameError unless accept_damaged), not by PIL."""
+        boxes = np.zeros((len(img_files), 4))
+        boxes[0] = box
+        times = np.zeros(len(img_files))
+        for f, img_file in enumerate(img_files):
+            image = _rgb(os.fspath(img_file), self.accept_damaged)
+            start = time.time()
+            if f == 0:
+                self.init(image, box)
+            else:
+                boxes[f, :] = self.update(image)
+            times[f] = time.time() - start
+            if visualize and _Base is not None:
+                from got10k.utils.viz import show_frame
+                from PIL import Image
+                show_frame(Image.fromarray(image), boxes[f, :])
+        return boxes, times
