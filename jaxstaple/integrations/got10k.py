@@ -38,12 +38,29 @@ except Exception:  # pragma: no cover - exercised only where got10k is missing
 
 
 class _FallbackBase:
-    """got10k.trackers.Tracker's documented contract, for use without the package (`track` is
-    Got10kTracker's own, with or without it)."""
+    """got10k.trackers.Tracker's documented contract, for use without the package (its `track` opens
+    frames with PIL, as got10k's does; Got10kTracker's own `track` replaces it, with or without got10k)."""
 
     def __init__(self, name, is_deterministic=False):
         self.name = name
         self.is_deterministic = is_deterministic
+
+    def track(self, img_files, box, visualize=False):
+        from PIL import Image
+        boxes = np.zeros((len(img_files), 4))
+        boxes[0] = box
+        times = np.zeros(len(img_files))
+        for f, img_file in enumerate(img_files):
+            image = Image.open(img_file)
+            if image.mode != "RGB":
+                image = image.convert("RGB")
+            start = time.time()
+            if f == 0:
+                self.init(image, box)
+            else:
+                boxes[f, :] = self.update(image)
+            times[f] = time.time() - start
+        return boxes, times
 
 
 def _rgb(image, accept_damaged: bool = False) -> np.ndarray:
