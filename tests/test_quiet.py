@@ -111,3 +111,43 @@ def test_capture_without_fd2():
             "print('ok', said.lines)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok []", out
+
+
+def test_shared_captures_run_at_the_same_time(capfd):
+    """Decodes on a pool are not serialised: two shared captures are open at once (a barrier both must
+    reach inside their capture; with one lock around every capture it would time out)."""
+    import threading
+    barrier = threading.Barrier(2, timeout=20)
+    got = {}
+
+    def work(name, line):
+        with quiet.capture(shared=True) as said:
+            barrier.wait()
+            if line:
+                os.write(2, line)
+            barrier.wait()
+        got[name] = said.lines
+    threads = [threading.Thread(target=work, args=("a", b"libpng warning: from a\n")),
+               threading.Thread(target=work, args=("b", None))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert got["a"] == ["libpng warning: from a"]
+    assert got["b"] == ["libpng warning: from a"]        # a neighbour's line: why `call` decodes again alone
+    assert capfd.readouterr().err == ""
+
+
+def test_call_decodes_again_alone_when_a_line_shows_up(capfd):
+    runs = []
+
+    def decode(loud):
+        runs.append(loud)
+        if loud:
+            os.write(2, b"Corrupt JPEG data: 3 extraneous bytes before marker 0xd9\n")
+        return "frame"
+    result, said = quiet.call(decode, False)
+    assert result == "frame" and not said and runs == [False]          # nothing printed: one run
+    result, said = quiet.call(decode, True)
+    assert result == "frame" and runs[1:] == [True, True] and said.corrupt()
+    assert capfd.readouterr().err == ""

@@ -143,6 +143,12 @@ def _decode_jpeg_fast(data: bytes, rgb: bool, layout=None):
         return None
 
 
+def _cv2_decode(path: str, data: bytes, damaged: bool):
+    # imdecode refuses a cut JPEG that imread decodes (grey below the cut): accepted damage goes to imread
+    return (cv2.imread(path, cv2.IMREAD_COLOR) if damaged
+            else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+
+
 def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bool = False,
                  with_reason: bool = False):
     """Decode one image file: (uint8[H, W, 3] in RGB (BGR with rgb=False), damaged: bool), or with
@@ -183,10 +189,9 @@ def decode_frame_checked(path, *, rgb: bool = True, expected_hw=None, accept_dam
     frame = None if reason or layout is None else _decode_jpeg_fast(data, rgb, layout)
     converted = frame is not None and rgb
     if frame is None:
-        with quiet.capture() as said:
-            # imdecode refuses a cut JPEG that imread decodes (grey below the cut): accepted damage goes to imread
-            frame = (cv2.imread(path, cv2.IMREAD_COLOR) if reason
-                     else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+        # what the C libraries print is captured (parallel decodes share the capture; quiet.call decodes
+        # once more, alone, when a line shows up, so a line is never blamed on the wrong frame)
+        frame, said = quiet.call(_cv2_decode, path, data, reason is not None)
         if frame is None:
             said_text = f" ({said.summary()})" if said else ""
             raise FrameError(f"cannot read frame {path}: not an image cv2 can decode{said_text}")

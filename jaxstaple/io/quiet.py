@@ -13,13 +13,16 @@ decode and hands back what was written:
     said.summary()    # them in one line, for an error message or a damage reason
     said.corrupt()    # the lines that say the image data is corrupt (libjpeg's corrupt-data warnings)
 
-Threads: fd 2 belongs to the whole process, so a capture holds a process-wide lock (`_LOCK`) from
-the redirection to its restoration: two decodes never share a capture, and no frame is blamed for
-another's message. Only decodes that may print take it (cv2 and video reads; the simplejpeg fast
-path of io/frames.py prints nothing and stays parallel). Whatever else reached fd 2 meanwhile (a
-Python thread's progress line, a JAX log line) is not a decoder's line and is written back to the
-real stderr when the capture ends, so nothing is lost. A capture inside a capture (same thread) sees
-its own part only. When fd 2 cannot be duplicated (closed), the code runs without a capture.
+Threads: fd 2 belongs to the whole process. Decodes on a thread pool (io/frames.FrameReader) share one
+redirection (`capture(shared=True)`, through `call`): they run in parallel, each reading the part of
+the file written during its own decode. A line in that part may be a neighbour's, so `call` then
+decodes once more under an exclusive capture (no other capture runs meanwhile: the lines are its
+own). Decoders print only for broken files, so the common case costs one decode and no waiting, and
+no frame is ever blamed for another's message. Video opening and reads (not repeatable) take the
+exclusive capture directly. Whatever else reached fd 2 meanwhile (a Python thread's progress line, a
+JAX log line) is not a decoder's line and is written back to the real stderr, line by line as the
+captures end, so nothing is lost. A capture inside a capture (same thread) sees its own part only.
+When fd 2 cannot be duplicated (closed), the code runs without a capture.
 """
 from __future__ import annotations
 
@@ -30,10 +33,14 @@ import sys
 import tempfile
 import threading
 
-__all__ = ["Captured", "capture", "decoder_lines", "corrupt_lines", "summarise"]
+__all__ = ["Captured", "capture", "call", "decoder_lines", "corrupt_lines", "summarise"]
 
-_LOCK = threading.RLock()
-_state = {"file": None, "saved": None, "depth": 0}     # the redirection, shared by nested captures
+_COND = threading.Condition(threading.Lock())
+# the redirection, shared by the captures running now: the temporary file, the real fd 2 (saved), how many
+# shared captures and whether an exclusive one run, exclusive ones waiting, the bytes of the file that went
+# back to the real stderr already
+_state = {"file": None, "saved": None, "shared": 0, "exclusive": False, "waiting": 0, "emitted": 0}
+_local = threading.local()       # depth of this thread's capture (a capture inside a capture)
 
 # a line is a decoder's when it looks like one of these libraries' messages
 _DECODER = re.compile(
@@ -116,50 +123,128 @@ def _flush_python_stderr():
             pass
 
 
-@contextlib.contextmanager
-def capture():
-    """Point fd 2 at a temporary file for the block (under the process-wide lock) and yield a
-    `Captured` holding, after the block, the decoder lines that were written; other lines go back to
-    the real stderr."""
-    said = Captured()
-    with _LOCK:
-        outer = _state["depth"] == 0
-        if outer:
-            try:
-                saved = os.dup(2)
-            except OSError:             # no fd 2 at all: nothing can be printed, nothing to capture
-                yield said
-                return
-            try:
-                if _state["file"] is None:
-                    _state["file"] = tempfile.TemporaryFile(prefix="jaxstaple-fd2-")
-                fd = _state["file"].fileno()
-                os.ftruncate(fd, 0)
-                os.lseek(fd, 0, os.SEEK_SET)
-                _flush_python_stderr()      # Python's own pending text goes out before the switch
-                os.dup2(fd, 2)
-            except OSError:
-                os.close(saved)
-                yield said
-                return
-            _state["saved"] = saved
+def _redirect() -> bool:
+    """Point fd 2 at the temporary file (under _COND, no capture running); False when there is no fd 2."""
+    try:
+        saved = os.dup(2)
+    except OSError:                     # no fd 2 at all: nothing can be printed, nothing to capture
+        return False
+    try:
+        if _state["file"] is None:
+            _state["file"] = tempfile.TemporaryFile(prefix="jaxstaple-fd2-")
         fd = _state["file"].fileno()
-        start = os.lseek(fd, 0, os.SEEK_CUR)    # fd 2 shares this offset (one open file description)
-        _state["depth"] += 1
+        os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
+        _flush_python_stderr()          # Python's own pending text goes out before the switch
+        os.dup2(fd, 2)
+    except OSError:
+        os.close(saved)
+        return False
+    _state["saved"], _state["emitted"] = saved, 0
+    return True
+
+
+def _emit_others(final: bool) -> None:
+    """Write the lines that reached the file since the last call and are no decoder's back to the real
+    stderr (whole lines only, unless final); decoder lines belong to the captures whose window they fell in."""
+    fd = _state["file"].fileno()
+    end = os.lseek(fd, 0, os.SEEK_CUR)
+    data = os.pread(fd, end - _state["emitted"], _state["emitted"]) if end > _state["emitted"] else b""
+    if not final:
+        data = data[:data.rfind(b"\n") + 1]
+    _state["emitted"] += len(data)
+    _lines, other = decoder_lines(data.decode("utf-8", "replace"))
+    if other:
+        try:
+            os.write(_state["saved"], other.encode("utf-8", "replace"))
+        except OSError:
+            pass
+
+
+def _restore() -> None:
+    """fd 2 back to the real stderr (under _COND, the last capture ended)."""
+    _flush_python_stderr()
+    _emit_others(final=True)
+    os.dup2(_state["saved"], 2)
+    os.close(_state["saved"])
+    _state["saved"] = None
+    fd = _state["file"].fileno()
+    os.ftruncate(fd, 0)
+    os.lseek(fd, 0, os.SEEK_SET)
+
+
+@contextlib.contextmanager
+def capture(shared: bool = False):
+    """Point fd 2 at a temporary file for the block and yield a `Captured` holding, after the block, the
+    decoder lines written meanwhile; other lines go back to the real stderr.
+
+    Exclusive (the default): no other capture runs meanwhile, so the lines are the block's own. Shared:
+    other shared captures may run at the same time (decodes on a thread pool stay parallel), so the
+    lines may be a neighbour's: use `call`, which decodes once more, alone, when a line shows up."""
+    said = Captured()
+    if getattr(_local, "depth", 0):     # inside this thread's own capture: its range of the file only
+        fd = _state["file"].fileno()
+        start = os.lseek(fd, 0, os.SEEK_CUR)
+        _local.depth += 1
         try:
             yield said
         finally:
-            _state["depth"] -= 1
+            _local.depth -= 1
             end = os.lseek(fd, 0, os.SEEK_CUR)
             raw = os.pread(fd, end - start, start) if end > start else b""
-            if outer:
-                _flush_python_stderr()
-                os.dup2(_state["saved"], 2)
-                os.close(_state["saved"])
-                _state["saved"] = None
             said.lines, said.other = decoder_lines(raw.decode("utf-8", "replace"))
-            if said.other and outer:
-                try:
-                    os.write(2, said.other.encode("utf-8", "replace"))
-                except OSError:
-                    pass
+        return
+    with _COND:
+        if shared:
+            while _state["exclusive"] or _state["waiting"]:
+                _COND.wait()
+        else:
+            _state["waiting"] += 1
+            while _state["exclusive"] or _state["shared"]:
+                _COND.wait()
+            _state["waiting"] -= 1
+        if _state["saved"] is None and not _redirect():
+            _COND.notify_all()
+            redirected = False
+        else:
+            redirected = True
+            if shared:
+                _state["shared"] += 1
+            else:
+                _state["exclusive"] = True
+            fd = _state["file"].fileno()
+            start = os.lseek(fd, 0, os.SEEK_CUR)    # fd 2 shares this offset (one open file description)
+    if not redirected:
+        yield said
+        return
+    _local.depth = 1
+    try:
+        yield said
+    finally:
+        _local.depth = 0
+        with _COND:
+            end = os.lseek(fd, 0, os.SEEK_CUR)
+            raw = os.pread(fd, end - start, start) if end > start else b""
+            if shared:
+                _state["shared"] -= 1
+            else:
+                _state["exclusive"] = False
+            if _state["shared"] == 0 and not _state["exclusive"]:
+                _restore()
+            else:
+                _emit_others(final=False)
+            _COND.notify_all()
+        said.lines, _other = decoder_lines(raw.decode("utf-8", "replace"))
+
+
+def call(fn, *args, **kwargs):
+    """(fn(*args, **kwargs), Captured): run under a shared capture, and when a decoder line showed up in
+    its window (its own, or a neighbour's decoding at the same time) once more under an exclusive one,
+    whose lines are its own. `fn` must be a pure decode (it may run twice). The common case, nothing
+    printed, costs one run and keeps decodes in parallel."""
+    with capture(shared=True) as said:
+        result = fn(*args, **kwargs)
+    if said:
+        with capture() as said:
+            result = fn(*args, **kwargs)
+    return result, said
