@@ -357,6 +357,26 @@ def video(n, cut=False, name="v.avi"):
     return setup
 
 
+def avi_flipped(tmp):
+    """A 10-frame MJPEG AVI with two bytes changed in the middle of the file (inside a frame's JPEG data)."""
+    path = _write_video(tmp / "v.avi", 10)
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x55
+    data[len(data) // 2 + 7] ^= 0x33
+    path.write_bytes(bytes(data))
+    return {"src": path}
+
+
+def png_bad_idat(tmp):
+    (tmp / "seq").mkdir()
+    for i in range(3):
+        data = bytearray(cv2.imencode(".png", picture())[1].tobytes())
+        if i == 1:
+            data[data.find(b"IDAT") + 20] ^= 0xFF        # the compressed image data, the IEND chunk intact
+        (tmp / "seq" / f"{i + 1:04d}.png").write_bytes(bytes(data))
+    return {"src": tmp / "seq"}
+
+
 def not_written(ctx, result):
     assert not (ctx["tmp"] / "b.txt").exists()
 
@@ -395,6 +415,14 @@ CASES = [
     Case("track-cut-avi", TRACK, 2, r"v\.avi ends after \d of the 10 frames", video(10, cut=True),
          check=not_written),
     Case("track-whole-avi", TRACK, 0, None, video(6), check=boxes(6)),
+    # found in this round: ffmpeg's "[mjpeg @ 0x...] error count: 64" lines on stderr, the frame tracked
+    Case("track-avi-corrupt-frame", TRACK, 2, r"frame \d+ \(0-based\) of video \S*v\.avi is damaged: the decoder "
+         r"reports \[mjpeg\]", avi_flipped, check=not_written),
+    Case("track-avi-corrupt-frame-accepted", TRACK + ["--accept-damaged-frames"], 0, None, avi_flipped,
+         check=lambda c, r: boxes(10)(c, r) or ("1 damaged frames tracked" in r.stdout or pytest.fail(r.stdout))),
+    # found in this round: libpng's "libpng error: IDAT: ..." line on stderr beside jaxstaple's
+    Case("track-png-corrupt-idat", TRACK, 2, r"0002\.png: not an image cv2 can decode \(libpng error: IDAT",
+         png_bad_idat, check=not_written),
 ]
 
 

@@ -403,7 +403,7 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
                 read += 1
                 broken = _video_damage(said.lines)
                 if broken:
-                    where = f"frame {read} of video {source}"
+                    where = f"frame {read - 1} (0-based) of video {source}"
                     if not accept_damaged:
                         raise FrameError(f"{where} is damaged: the decoder reports "
                                          f"{quiet.summarise(broken)}; {_ACCEPT_HINT}")
