@@ -416,3 +416,11 @@ def test_check_params_refuses_a_hand_built_params():
         check_params(good._replace(template_interval=np.float64(4.0)))
     with pytest.raises(ValueError, match=r"fusion_weight_bounds must have shape \(2,\)"):
         check_params(good._replace(fusion_weight_bounds=np.zeros(3, np.float32)))
+
+
+def test_trax_set_reaches_the_field_check(capsys):
+    # before (e4c19d0): the TraX session died at the first frame with "out of bounds for int32", no field named
+    from jaxstaple.integrations import trax_server
+    assert trax_server.main(["--tracker", "staple", "--set", "template_interval=1099511627776"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "template_interval must be >= 1 and <= 2147483647 (int32)" in err[0], err
