@@ -609,7 +609,7 @@ def test_staged_file_on_a_full_disk_names_the_target(tmp_path, monkeypatch):
     """Case 19: a StagedFile whose flush hits a full disk names the file asked for; the old one stays."""
     from jaxstaple.io.staging import StagedFile
     target = tmp_path / "boxes.txt"
-    target.write_text("1,2,3,4\n")          # a box file (what track writes): the guard lets it be replaced
+    target.write_text("1.000,2.000,3.000,4.000\n")     # a box file (what track writes): the guard replaces it
     staged = StagedFile(target, "--out")
     staged.open().write("new\n")
 
@@ -622,7 +622,7 @@ def test_staged_file_on_a_full_disk_names_the_target(tmp_path, monkeypatch):
     monkeypatch.undo()
     staged.discard()
     assert info.value.filename == str(target) and info.value.errno == errno.ENOSPC
-    assert target.read_text() == "1,2,3,4\n" and sorted(p.name for p in tmp_path.iterdir()) == ["boxes.txt"]
+    assert target.read_text() == "1.000,2.000,3.000,4.000\n" and sorted(p.name for p in tmp_path.iterdir()) == ["boxes.txt"]
 
 
 # ----------------------------------------------------------------------------- resume: what "done" means

@@ -205,8 +205,9 @@ CASES = [
     Case("export-zip-over-users-zip", [*EXPORT, "--zip"], says=r"perfect\.zip exists and was not written",
          setup=scored(**{"dest/perfect.zip": b"PK\x05\x06" + bytes(18)}), check=kept("perfect")),
     Case("export-twice", EXPORT, code=0, setup=then(scored(), *EXPORT, "--zip")),
-    Case("export-over-an-older-export", EXPORT, code=0, setup=scored(**{"dest/perfect/alpha.txt": "1,2,3,4\n"}),
-         check=lambda ctx, r: (ctx["dest"] / "perfect" / "alpha.txt").read_text() != "1,2,3,4\n"),
+    Case("export-over-an-older-export", EXPORT, code=0,
+         setup=scored(**{"dest/perfect/alpha.txt": "1.000,2.000,3.000,4.000\n"}),
+         check=lambda ctx, r: (ctx["dest"] / "perfect" / "alpha.txt").read_text() != "1.000,2.000,3.000,4.000\n"),
     Case("show-over-users-picture", [*SHOW, "--render", "{tmp}/holiday.png"], says=r"holiday\.png exists and was "
          r"not written by jaxstaple.*name another --render", setup=scored(**{"holiday.png": b"\x89PNG mine"}),
          check=kept("holiday")),
@@ -214,6 +215,10 @@ CASES = [
     # before (e4c19d0): track replaced a file of the user's named by --out
     Case("track-out-over-users-file", [*TRACK, "--out", "{notes}"], says=r"notes\.txt exists and was not written",
          setup=runs(**{"notes.txt": USER}), check=kept("notes")),
+    # before (e4c19d0): track replaced the dataset's ground truth with its boxes, exit 0
+    Case("track-out-over-the-ground-truth", [*TRACK, "--out", "{root}/s1/groundtruth.txt"],
+         says=r"groundtruth\.txt exists and was not written", setup=runs(), check=lambda ctx, r: (
+             (ctx["root"] / "s1" / "groundtruth.txt").read_text().count("\n") == 5)),
     Case("track-out-over-an-older-box-file", [*TRACK, "--out", "{old}"], code=0,
          setup=runs(**{"old.txt": "1.000,2.000,3.000,4.000\n"})),
     Case("track-render-over-users-video", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{clip}"],
@@ -332,3 +337,41 @@ def test_montage_on_a_full_disk(tmp_path, monkeypatch):
 def _run(case, tmp_path, ctx):
     """run_case for a tree already built (`ctx`)."""
     return run_case(Case(case.id, case.argv, case.code, case.says, setup=lambda tmp: ctx), tmp_path)
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 64 KiB tmpfs (root only: skipped elsewhere, CI included), unmounted afterwards."""
+    import subprocess
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root (the monkeypatched full disks above run everywhere)")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def test_show_render_video_on_a_real_full_disk(tmp_path, tiny_disk):
+    """The same as the monkeypatched case, on a file system that is really full."""
+    ctx = scored()(tmp_path)
+    target = tiny_disk / "v.mp4"
+    outputs.write_bytes(target, b"an earlier show's video", kind=None)
+    filler = tiny_disk / "filler"
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last block
+    try:
+        while True:
+            os.write(fd, b"\0" * 512)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+    # OpenCV cannot even open its writer here: the one line says so, naming the target
+    case = Case("show-video-real-full-disk", [*SHOW, "--render", str(target)], says=r"v\.mp4.*a full disk")
+    _, result = _run(case, tmp_path, ctx)
+    assert ".js-" not in result.stderr and "wrote" not in result.stdout
+    assert target.read_bytes() == b"an earlier show's video"
+    assert sorted(p.name for p in tiny_disk.iterdir()) == sorted([outputs.MANIFEST, "filler", "v.mp4"])

@@ -92,12 +92,17 @@ def test_record_is_appended_before_the_rename(tmp_path, monkeypatch):
 # ----------------------------------------------------------------------------- adoption (trees of older versions)
 
 @pytest.mark.parametrize("kind,text,ok", [
-    ("table", "1.000,2.000,3.000,4.000\nnan,nan,nan,nan\n", True),
-    ("table", "0.010000\n0.020000\n", True),
-    ("table", "1\t2\t3\t4\n", True),
+    ("table", "1.000,2.000,3.000,4.000\nnan,nan,nan,nan\n", True),    # eval's / track's boxes
+    ("table", "0.010000\n0.020000\n", True),                          # times
+    ("table", "1\n0\n1.0000,2.0000,3.0000,4.0000\n", True),           # a VOT trajectory
+    ("table", "1.000\t2.000\t3.000\t4.000\n0\t0\t0\t0\n", True),     # pytracking's
+    ("table", "1\t2\t3\t4\n", False),                               # whole pixels: a ground truth
+    ("table", "1.00,2.00,3.00,4.00\n", False),                         # '%.2f': a ground truth
+    ("table", "1.000,2.000\t3.000,4.000\n", False),                   # mixed separators
+    ("table", "1.0000,2.0000,3.0000,4.0000,5.0000,6.0000,7.0000,8.0000\n", False),   # a polygon
     ("table", "my notes\n", False),
     ("table", "", False),
-    ("diagnostics", "frame,apce,fmax\n1,0.5,0.25\n", True),
+    ("diagnostics", "frame,apce,fmax\n1,0.5,0.25\n2,1e-05,12\n", True),
     ("diagnostics", "frame,apce\nhello\n", False),
     ("report-md", "# Tracking report (OPE)\n\nDataset: ...\n", True),
     ("report-md", "# My report\n", False),
@@ -115,6 +120,15 @@ def test_adoptable(tmp_path, kind, text, ok):
     assert outputs.adoptable(path, kind) is ok
 
 
+def test_an_annotation_is_never_adopted(tmp_path):
+    """A GOT-10k ground truth ('%.4f' rows, as VOT trajectories) is not a jaxstaple table by its name."""
+    gt = tmp_path / "groundtruth.txt"
+    gt.write_text("1.0000,2.0000,3.0000,4.0000\n")
+    assert not outputs.adoptable(gt, "table")
+    with pytest.raises(UserError, match="groundtruth.txt exists and was not written"):
+        outputs.write_text(gt, "5.000,6.000,7.000,8.000\n")
+
+
 def test_kind_for_names():
     assert outputs.kind_for("OUT/report.md") == "report-md"
     assert outputs.kind_for("OUT/plots/attr_IV_success.png") == "plot"
@@ -128,7 +142,7 @@ def test_remove_refuses_a_foreign_file(tmp_path):
     with pytest.raises(UserError, match="r.txt"):
         outputs.remove(tmp_path / "r.txt")
     assert (tmp_path / "r.txt").exists()
-    (tmp_path / "s.txt").write_text("1,2,3,4\n")             # reads as a result: adopted, removed
+    (tmp_path / "s.txt").write_text("1.000,2.000,3.000,4.000\n")     # reads as a result: adopted, removed
     outputs.remove(tmp_path / "s.txt")
     assert not (tmp_path / "s.txt").exists()
 

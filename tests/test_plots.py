@@ -13,6 +13,7 @@ import pytest
 from _fixtures import run_python
 
 from jaxstaple.io.errors import UserError
+from jaxstaple.io.outputs import MANIFEST
 from jaxstaple.scoring import plots
 from jaxstaple.scoring.metrics import PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
 
@@ -159,7 +160,7 @@ def test_auto_without_matplotlib_writes_png_only(monkeypatch, tmp_path):
     monkeypatch.setattr(plots, "_matplotlib_available", lambda: False)
     written = plots.success_plot(tmp_path / "success.png", _success_curves(), dataset="UAV123")
     assert written == [tmp_path / "success.png"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["success.png"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == ["success.png"]
     _png(tmp_path / "success.png")
 
 
@@ -183,7 +184,7 @@ def test_opencv_backend(kind, tmp_path, opencv):
     target = tmp_path / f"{kind}.png"
     written = fn(target, curves, dataset="UAV123", highlight="ours", marked={"opencv_kcf"})
     assert written == [target]                            # PNG only: no vector output without matplotlib
-    assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]   # no temporary file left
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == [target.name]   # no temporary file left
     _check_png_curves(_png(target))
 
 
@@ -203,7 +204,7 @@ def test_matplotlib_backend(kind, tmp_path, mpl):
     target = tmp_path / f"{kind}.png"
     written = fn(target, curves, dataset="UAV123", highlight="ours", marked={"opencv_kcf"})
     assert written == [target, target.with_suffix(".pdf"), target.with_suffix(".svg")]
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in written)  # no temp files
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == sorted(p.name for p in written)  # no temp files
     _check_png_curves(_png(target))
     _assert_pdf(target.with_suffix(".pdf"))
     text = _svg_text(target.with_suffix(".svg"))
@@ -234,7 +235,7 @@ def test_matplotlib_highlight_is_thicker(tmp_path, mpl):
 def test_matplotlib_formats_and_repeatable_bytes(tmp_path, mpl):
     curves = _precision_curves()
     assert plots.precision_plot(tmp_path / "a.png", curves, formats=("svg",)) == [tmp_path / "a.svg"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.svg"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == ["a.svg"]
     first = plots.precision_plot(tmp_path / "b.png", curves)
     blobs = [p.read_bytes() for p in first]
     again = plots.precision_plot(tmp_path / "b.png", curves)        # replaces the files in place
@@ -264,6 +265,6 @@ def test_without_matplotlib_installed_the_fallback_draws(tmp_path):
             "dataset='UAV123'))\n")
     done = run_python(code, {k: v for k, v in os.environ.items() if k != "JAXSTAPLE_PLOTS"})
     assert done.returncode == 0, done.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.png"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == ["s.png"]
     _check = _png(tmp_path / "s.png")
     assert _pixels_of(_check, plots.tracker_colour("ours")) > 150

@@ -14,7 +14,8 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
        exactly this file), or
      - it reads as the kind of file jaxstaple writes there (`adoptable`), the rule for trees written
        before the record existed (and for a record lost with a copied folder): a result or times
-       table (every line numbers separated by commas, tabs or spaces), a diagnostics CSV ('frame,...'
+       table in the formats jaxstaple writes (1-4 numbers of 3-8 decimals a line, ',' or tab; not under a
+       ground-truth / label / list file's name), a diagnostics CSV ('frame,...'
        header), report.md starting with '# Tracking report (OPE)', report.json / sweep.json / a
        damaged-frame record with their keys, report.csv with its header, report.tex starting with
        '\\begin{tabular}', a report plot (by its name under OUT/plots/). A picture or video that
@@ -261,8 +262,17 @@ def record(target, source, *, root=None, what: str = "output") -> None:
 
 # ----------------------------------------------------------------------------- what jaxstaple writes (adoption)
 
-_NUMBER = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf)"
-_TABLE_LINE = re.compile(rf"(?:{_NUMBER})(?:\s*[,\t ]\s*(?:{_NUMBER}))*", re.IGNORECASE)
+# what jaxstaple's tables hold, line by line: 1 to 4 numbers with 3 to 8 decimals ('%.3f' boxes, '%.4f' VOT
+# rows, '%.6f' / '%.8f' times) or nan / inf, one separator kind per line (',' or a tab); an empty box
+# ('0,0,0,0', '0<tab>0<tab>0<tab>0', '0 0 0 0') or a VOT code ('0', '1', '2') alone. A ground truth of
+# whole pixels ('1,2,3,4'), '%.2f' values or an 8-value polygon is none of these.
+_FIELD = r"-?(?:\d+\.\d{3,8}|nan|inf)"
+_TABLE_LINE = re.compile(rf"{_FIELD}(?:,{_FIELD}){{0,3}}|{_FIELD}(?:\t{_FIELD}){{0,3}}|0,0,0,0|0\t0\t0\t0|0 0 0 0|[012]")
+# a diagnostics row: the frame number, then '%.6g' values
+_NUMBER = r"-?(?:\d+(?:\.\d*)?|\.\d+)(?:e[-+]?\d+)?|-?(?:nan|inf)"
+_DIAG_LINE = re.compile(rf"\d+(?:,(?:{_NUMBER}))+")
+# names of dataset annotations: never taken for a table jaxstaple wrote, whatever they hold
+_ANNOTATION = re.compile(r"(groundtruth.*|.*\.(label|tag)|list\.txt)", re.IGNORECASE)
 _DIAG_HEADER = re.compile(r"frame(?:,\w+)+")
 _REPORT_PLOT = re.compile(r"(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)")
 
@@ -302,14 +312,15 @@ def _json_with(path: pathlib.Path, *keys) -> bool:
     return isinstance(value, dict) and all(k in value for k in keys)
 
 
-def _table(lines) -> bool:
-    return all(_TABLE_LINE.fullmatch(line.strip()) for line in lines if line.strip())
+def _table(lines, pattern) -> bool:
+    return all(pattern.fullmatch(line) for line in lines if line.strip())
 
 
 def adoptable(path, kind: str | None) -> bool:
     """Whether the file at `path` reads as a `kind` file jaxstaple writes (the rule for outputs written
-    before the record existed): 'table' (every line numbers: a result, times, track's boxes, an export's
-    rows), 'diagnostics' ('frame,<field>,...' then numbers), 'report-md' / 'report-json' / 'report-csv' /
+    before the record existed): 'table' (a result, times, track's boxes, an export's rows, in the formats
+    it writes: `_TABLE_LINE`; never under a dataset annotation's name), 'diagnostics' ('frame,<field>,...'
+    then numbers), 'report-md' / 'report-json' / 'report-csv' /
     'report-tex', 'sweep-json', 'damaged-json', 'plot' (any: `kind_for` gives it to a report plot's name
     under plots/ only); None: never."""
     path = pathlib.Path(path)
@@ -329,9 +340,9 @@ def adoptable(path, kind: str | None) -> bool:
     lines = text.splitlines()
     first = lines[0] if lines else ""
     if kind == "table":
-        return bool(text.strip()) and _table(lines)
+        return bool(text.strip()) and not _ANNOTATION.fullmatch(path.name) and _table(lines, _TABLE_LINE)
     if kind == "diagnostics":
-        return bool(_DIAG_HEADER.fullmatch(first.strip())) and _table(lines[1:])
+        return bool(_DIAG_HEADER.fullmatch(first.strip())) and _table(lines[1:], _DIAG_LINE)
     if kind == "report-md":
         return first == "# Tracking report (OPE)"
     if kind == "report-csv":

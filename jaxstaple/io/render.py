@@ -204,7 +204,7 @@ class Renderer:
                                                (bgr.shape[1], bgr.shape[0]))
                 if not self._writer.isOpened():
                     raise UserError(f"cannot open a video writer for {self.shown} (no mp4v codec, or the folder is "
-                                    f"not writable)")
+                                    f"not writable or full)")
             self._writer.write(bgr)
         else:
             self._frames.append(bgr)

@@ -328,7 +328,8 @@ def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps, sh
                 size = (bgr.shape[1], bgr.shape[0])
                 writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), size)
                 if not writer.isOpened():
-                    raise UserError(f"cannot open a video writer for {shown or path} (no mp4v codec here)")
+                    raise UserError(f"cannot open a video writer for {shown or path} (no mp4v codec here, or the "
+                                    f"folder takes no file: a full disk?)")
             lines = _frame_diagnostics(diag, t, owner)
             writer.write(_annotate(bgr, t, seq, boxes, colours, order, f, lines, legend_entries=entries))
             count += 1
