@@ -18,7 +18,12 @@ more than 0.1, "hurt" when it fell by more than 0.1.
 --json writes every figure of the Markdown (experiments/doc_tables.py renders the docs' tables from it),
 with full-precision floats and null for a missing figure: `json_record` below gives the layout. Besides the
 whole run, "subsets" holds each set (root) and each half on its own: what `--roots DIR` and `--half a|b`
-would print (the same sequences, the same bootstrap seed).
+would print (the same sequences, the same bootstrap seed), and each dataset row (UAV123_10fps, DTB70, UAVDT,
+OTB, other: experiments/devset.py reads it from the sequences' meta.json).
+
+OUT/<label>/spec.json records the preset and overrides a label's results were tracked with; a later run that
+gives the same label another spec is refused (`check_cache_label`). experiments/select.py tracks and scores
+through `track_missing` and `collect` here, on the same cache.
 """
 from __future__ import annotations
 
@@ -34,6 +39,7 @@ import pathlib
 import sys
 import time
 
+import devset
 import numpy as np
 from doc_tables import run_info
 
@@ -83,11 +89,24 @@ def _pin(cores):
             os.sched_setaffinity(0, {core})
 
 
+def _enable_compilation_cache():
+    """Workers share JAX's persistent compilation cache ($JAXSTAPLE_ACC_JAX_CACHE, default
+    ~/jaxstaple-data/jax-cache; empty: off): presets whose static parts agree (ours, ours_plus and their
+    number overrides) run one program per (aspect bucket, frame size), compiled once for all of them.
+    Measured under load on this 2-core machine: one compile of the ours program took 2.5-3.5 min."""
+    folder = os.environ.get("JAXSTAPLE_ACC_JAX_CACHE", str(pathlib.Path.home() / "jaxstaple-data" / "jax-cache"))
+    if folder:
+        import jax
+        jax.config.update("jax_compilation_cache_dir", folder)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
 def track_job(preset, overrides, frame_paths, init_box, out_path):
     """Worker: track one sequence, save boxes and diagnostics to out_path (.npz)."""
     import cv2
     if preset.startswith("opencv_"):
         return _opencv_job(preset, frame_paths, init_box, out_path)
+    _enable_compilation_cache()
     import jaxstaple as js
     cfg = js.configs.by_name(preset, **overrides)
     frames = [np.ascontiguousarray(cv2.imread(p)[..., ::-1]) for p in frame_paths]
@@ -196,7 +215,7 @@ def comparison_record(a, b, sa, sb):
             "within_0_10": within_010(sa, sb)[0] if "port" in (a, b) else None}
 
 
-def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pairs, set_order):
+def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pairs, set_order, rows=None):
     """Every figure of the Markdown output as one JSON-able dict:
 
     kind "accuracy"; flip_threshold, tie_tolerance (jaxstaple.scoring.compare's);
@@ -208,7 +227,9 @@ def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pa
     comparisons: [{a, b, sequences, precision: {metric, mean_a, mean_b, mean_diff, ci_low, ci_high, wins,
                   losses, ties}, auc: {...}, gained: [[sequence, difference]], lost: [...],
                   within_0_10: count or null (pairs with the port only)}], one per --compare pair;
-    subsets: [{by: "set" | "half", name, sequences, means: {label: {precision, auc}}, comparisons: [...]}].
+    subsets: [{by: "set" | "half" | "dataset", name, sequences, means: {label: {precision, auc}}, comparisons: [...]}];
+    with rows ({sequence: dataset row}, `dataset_rows`) each sequence also has its "dataset" and subsets hold
+    one entry per dataset row (devset.ROWS) besides the sets and halves.
     """
     from jaxstaple.scoring import compare
     trackers = []
@@ -222,11 +243,12 @@ def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pa
             "frames_per_s": _num(fps[label]),
             "redetect": {"frames": frames, "accepted": accepted, "helped": helped, "hurt": hurt},
             "hurt_jumps": [[n, b, a] for n, b, a in jump_log[label] if b - a > 0.1],
-            "per_sequence": {n: {"set": set_of[n], "half": half_of[n], "precision": _num(p), "auc": _num(a)}
-                             for n, (p, a) in sc.items()}})
+            "per_sequence": {n: dict({"set": set_of[n], "half": half_of[n], "precision": _num(p), "auc": _num(a)},
+                                     **({"dataset": rows[n]} if rows else {})) for n, (p, a) in sc.items()}})
     subsets = []
-    for by, group in (("set", set_of), ("half", half_of)):
-        for name in (set_order if by == "set" else "ab"):
+    groupings = [("set", set_of, set_order), ("half", half_of, "ab")] + ([("dataset", rows, devset.ROWS)] if rows else [])
+    for by, group, order in groupings:
+        for name in order:
             part = [n for n in names if group[n] == name]
             if not part:
                 continue
@@ -236,74 +258,124 @@ def json_record(specs, names, set_of, half_of, scores, fps, jump_log, counts, pa
                                            "auc": _num(np.mean([v[1] for v in s.values()]))} for lb, s in sub.items() if s},
                             "comparisons": [c for c in (comparison_record(a, b, sub[a], sub[b]) for a, b in pairs) if c]})
     return {"kind": "accuracy", "flip_threshold": compare.FLIP_THRESHOLD, "tie_tolerance": compare.TIE_TOLERANCE,
-            "sequences": [{"name": n, "set": set_of[n], "half": half_of[n]} for n in names],
+            "sequences": [dict({"name": n, "set": set_of[n], "half": half_of[n]}, **({"dataset": rows[n]} if rows else {}))
+                          for n in names],
             "trackers": trackers, "comparisons": [comparison_record(a, b, scores[a], scores[b]) for a, b in pairs],
             "subsets": subsets}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trackers", default="staple")
-    ap.add_argument("--roots", default=",".join(DEFAULT_ROOTS))
-    ap.add_argument("--out", default="/tmp/jaxstaple-acc")
-    ap.add_argument("--procs", type=int, default=2)
-    ap.add_argument("--compare", default="", help="A:B pairs, comma-separated (port = the reference Staple)")
-    ap.add_argument("--half", default="all", choices=("a", "b", "all"))
-    ap.add_argument("--sequences", default="")
-    ap.add_argument("--table", help="also write the Markdown tables here")
-    ap.add_argument("--json", help="also write every figure as JSON here (json_record: the layout)")
-    args = ap.parse_args(argv)
-    sys.path.insert(0, str(HERE.parent))
-    from jaxstaple.scoring import compare, metrics
+def _spec_record(preset, overrides):
+    """What OUT/<label>/spec.json says a label's cached results were tracked with."""
+    return {"preset": preset, "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in overrides.items()}}
 
-    seqs = load_sequences(args.roots.split(","))
-    # the halves: every loaded sequence by name, alternating, whatever --sequences selects
-    half_of = {n: "ab"[i % 2] for i, n in enumerate(seqs)}
-    names = [n for n in seqs if (not args.sequences or n in args.sequences.split(","))
-             and args.half in ("all", half_of[n])]
-    specs = [parse_spec(s) for s in split_specs(args.trackers)]
-    out = pathlib.Path(args.out)
+
+def check_cache_label(out, label, preset, overrides):
+    """Refuse a cache folder whose results belong to another configuration: OUT/<label>/spec.json records
+    the preset and overrides a label was first tracked with (written here when missing), and a rerun that
+    gives the same label another spec raises ValueError naming both, instead of scoring the old boxes
+    under the new name."""
+    folder = pathlib.Path(out) / label
+    folder.mkdir(parents=True, exist_ok=True)
+    want = _spec_record(preset, overrides)
+    path = folder / "spec.json"
+    if path.is_file():
+        have = json.loads(path.read_text())
+        if have != want:
+            raise ValueError(f"{folder} holds results of {have}, not of {want}: give this tracker another label "
+                             "or another --out")
+    else:
+        path.write_text(json.dumps(want, sort_keys=True) + "\n")
+
+
+def track_missing(specs, names, seqs, out, procs):
+    """Track every (tracker, sequence) of specs x names whose result file OUT/<label>/<seq>.npz is missing,
+    tracker by tracker and longest sequences first, in `procs` pinned worker processes (track_job); a failed job is reported on
+    stderr and the others go on. Results already there are never re-tracked."""
+    out = pathlib.Path(out)
     todo = []
     for label, preset, over in specs:
         if label == "port":
             continue
-        (out / label).mkdir(parents=True, exist_ok=True)
+        check_cache_label(out, label, preset, over)
         for n in names:
             p = out / label / f"{n}.npz"
             if not p.is_file():
                 s = seqs[n][0]
                 todo.append((len(s.frame_paths), label, preset, over, list(s.frame_paths), s.gt_xywh[0], p))
-    todo.sort(key=lambda j: -j[0])
-    if todo:
-        ctx = multiprocessing.get_context("spawn")
-        usable = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-        t0 = time.time()
-        # fresh workers every few jobs: each (config, aspect bucket, frame size) compiles its own program,
-        # and workers that kept them all ran out of memory (LLVM "Cannot allocate memory") on 2 x 12 GB.
-        # (max_tasks_per_child hung on Python 3.11 here, so: one pool per chunk of jobs.)
-        chunk = 6 * args.procs
-        done = 0
-        for start in range(0, len(todo), chunk):
-            cores = ctx.Queue()
-            for i in range(args.procs):
-                cores.put(usable[i % len(usable)] if usable else None)
-            with concurrent.futures.ProcessPoolExecutor(args.procs, mp_context=ctx, initializer=_pin,
-                                                        initargs=(cores,)) as pool:
-                futs = {pool.submit(track_job, *j[2:]): j for j in todo[start:start + chunk]}
-                for f in concurrent.futures.as_completed(futs):
-                    j = futs[f]
-                    done += 1
-                    try:
-                        f.result()
-                    except Exception as e:  # report and go on: one broken sequence must not lose the others
-                        print(f"FAILED {j[1]} {j[6].stem}: {e}", file=sys.stderr)
-                    print(f"[{done}/{len(todo)}] {j[1]} {j[6].stem} ({time.time() - t0:.0f} s)", file=sys.stderr,
-                          flush=True)
+    # tracker by tracker (in --trackers order), longest sequences first: the workers then compile different
+    # sequences' programs side by side, and a later tracker sharing a program finds it in the cache
+    rank = {label: i for i, (label, _, _) in enumerate(specs)}
+    todo.sort(key=lambda j: (rank[j[1]], -j[0]))
+    if not todo:
+        return
+    ctx = multiprocessing.get_context("spawn")
+    usable = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    t0 = time.time()
+    # fresh workers every few jobs: each (config, aspect bucket, frame size) compiles its own program,
+    # and workers that kept them all ran out of memory (LLVM "Cannot allocate memory") on 2 x 12 GB.
+    # (max_tasks_per_child hung on Python 3.11 here, so: one pool per chunk of jobs.)
+    chunk = 6 * procs
+    done = 0
+    for start in range(0, len(todo), chunk):
+        cores = ctx.Queue()
+        for i in range(procs):
+            cores.put(usable[i % len(usable)] if usable else None)
+        with concurrent.futures.ProcessPoolExecutor(procs, mp_context=ctx, initializer=_pin,
+                                                    initargs=(cores,)) as pool:
+            futs = {pool.submit(track_job, *j[2:]): j for j in todo[start:start + chunk]}
+            for f in concurrent.futures.as_completed(futs):
+                j = futs[f]
+                done += 1
+                try:
+                    f.result()
+                except Exception as e:  # report and go on: one broken sequence must not lose the others
+                    print(f"FAILED {j[1]} {j[6].stem}: {e}", file=sys.stderr)
+                print(f"[{done}/{len(todo)}] {j[1]} {j[6].stem} ({time.time() - t0:.0f} s)", file=sys.stderr,
+                      flush=True)
 
+
+def import_results(label, preset, overrides, folders, names, seqs, out):
+    """Copy the results `jaxstaple eval` / `jaxstaple sweep` wrote for one tracker (FOLDER/<seq>.txt in the
+    dataset's box convention, FOLDER/times/<seq>_time.txt) into the cache as OUT/<label>/<seq>.npz (0-based
+    boxes, seconds = the summed step times), for every sequence of `names` that has one in some folder and
+    no cached result yet; `label`'s spec.json is written or checked as for tracking (check_cache_label).
+    Eval tracks on a padded canvas with one program per aspect bucket, where js.track compiles one per
+    (bucket, frame size): 12 programs instead of 34 for the 46 dev sequences, and the boxes are those of
+    tracking alone (docs/batch.md). The files hold no per-frame diagnostics, so re-detection counts of an
+    imported label are unknown (`collect`). Returns how many were imported."""
+    from jaxstaple.scoring import results
+    out = pathlib.Path(out)
+    check_cache_label(out, label, preset, overrides)
+    done = 0
+    for n in names:
+        dest = out / label / f"{n}.npz"
+        if dest.is_file():
+            continue
+        for folder in folders:
+            folder = pathlib.Path(folder)
+            if not (folder / f"{n}.txt").is_file():
+                continue
+            r = results.read_result(folder.parent, folder.name, seqs[n][0])
+            seconds = float(np.sum(r.times[1:])) if r.times is not None else 0.0   # frame 0 is init
+            tmp = dest.with_suffix(".tmp.npz")
+            np.savez(tmp, boxes=r.boxes.astype(np.float32), seconds=seconds, imported_from=str(folder))
+            os.replace(tmp, dest)
+            done += 1
+            break
+    return done
+
+
+def collect(specs, names, seqs, out):
+    """Score the cached results: (scores {label: {seq: (precision, auc)}}, fps {label: frames/s},
+    jump_log {label: [(seq, IoU of the CF box, IoU after)]}, counts {label: (re-detection frames, accepted,
+    helped, hurt)}, all None for a label with imported results). A (tracker, sequence) without a result file
+    is left out of its map."""
+    from jaxstaple.scoring import metrics
+    out = pathlib.Path(out)
     scores, fps, jump_log, redet = {}, {}, {}, {}
     for label, _, _ in specs:
         scores[label] = {}
-        frames_total, secs, jl, nre = 0, 0.0, [], 0
+        frames_total, secs, jl, nre, unknown = 0, 0.0, [], 0, False
         for n in names:
             s, set_name = seqs[n]
             gt = s.gt_xywh
@@ -322,16 +394,70 @@ def main(argv=None):
                 jl += [(n,) + j for j in jumps(r, gt)]
                 if "redetected" in r.files:
                     nre += int(r["redetected"].sum())
+                elif "imported_from" in r.files:
+                    unknown = True      # imported eval results hold no per-frame diagnostics: counts unknown
             sc = metrics.evaluate_sequence(boxes, gt, n)
             scores[label][n] = (sc.precision, sc.auc)
         fps[label] = frames_total / secs if secs else float("nan")
-        jump_log[label], redet[label] = jl, nre
-
-    counts = {}        # label -> re-detection (frames, accepted, helped, hurt)
+        jump_log[label], redet[label] = jl, (None if unknown else nre)
+    counts = {}
     for label, _, _ in specs:
         jl = jump_log[label]
+        if redet[label] is None:
+            counts[label] = (None, None, None, None)
+            continue
         counts[label] = (redet[label], len(jl), sum(after - before > 0.1 for _, before, after in jl),
                          sum(before - after > 0.1 for _, before, after in jl))
+    return scores, fps, jump_log, counts
+
+
+def dataset_rows(seqs, names):
+    """{sequence: its per-dataset row} (devset.dataset_row: UAV123_10fps, DTB70, UAVDT, OTB, other)."""
+    return {n: devset.describe(seqs[n][0])[0] for n in names}
+
+
+def dataset_lines(specs, names, rows, scores):
+    """The Markdown table of per-dataset means: one row per dataset (devset.ROWS order) and all."""
+    labels = [label for label, _, _ in specs if scores[label]]
+    lines = ["Per dataset (precision / AUC, means over the row's sequences):", "",
+             "| dataset | sequences | " + " | ".join(labels) + " |", "|---|---:|" + "---:|" * len(labels)]
+    for row in list(devset.ROWS) + ["all"]:
+        part = [n for n in names if row == "all" or rows[n] == row]
+        if not part:
+            continue
+        cells = []
+        for label in labels:
+            got = [scores[label][n] for n in part if n in scores[label]]
+            cells.append(f"{np.mean([g[0] for g in got]):.3f} / {np.mean([g[1] for g in got]):.3f}" if got else "-")
+        lines.append(f"| {row} | {len(part)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trackers", default="staple")
+    ap.add_argument("--roots", default=",".join(DEFAULT_ROOTS))
+    ap.add_argument("--out", default="/tmp/jaxstaple-acc")
+    ap.add_argument("--procs", type=int, default=2)
+    ap.add_argument("--compare", default="", help="A:B pairs, comma-separated (port = the reference Staple)")
+    ap.add_argument("--half", default="all", choices=("a", "b", "all"))
+    ap.add_argument("--sequences", default="")
+    ap.add_argument("--table", help="also write the Markdown tables here")
+    ap.add_argument("--json", help="also write every figure as JSON here (json_record: the layout)")
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(HERE.parent))
+    from jaxstaple.scoring import compare
+
+    seqs = load_sequences(args.roots.split(","))
+    # the halves: every loaded sequence by name, alternating, whatever --sequences selects
+    half_of = {n: "ab"[i % 2] for i, n in enumerate(seqs)}
+    names = [n for n in seqs if (not args.sequences or n in args.sequences.split(","))
+             and args.half in ("all", half_of[n])]
+    specs = [parse_spec(s) for s in split_specs(args.trackers)]
+    out = pathlib.Path(args.out)
+    track_missing(specs, names, seqs, out, args.procs)
+    scores, fps, jump_log, counts = collect(specs, names, seqs, out)
+    rows = dataset_rows(seqs, names)
     lines = [f"{len(names)} sequences ({args.half}); precision@20 / AUC, means over sequences", "",
              "| tracker | precision | AUC | frames/s | re-det. frames | accepted | helped | hurt |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
@@ -350,6 +476,7 @@ def main(argv=None):
     for n in names:
         lines.append(f"| {n} | " + " | ".join(f"{scores[l][n][0]:.2f}" if n in scores[l] else "-"
                                               for l, _, _ in specs) + " |")
+    lines += [""] + dataset_lines(specs, names, rows, scores)
     pairs = [tuple(pair.split(":")) for pair in filter(None, args.compare.split(","))]
     for a, b in pairs:
         lines += ["", compare.format_comparison(compare.compare_scores(a, scores[a], b, scores[b]))]
@@ -366,7 +493,7 @@ def main(argv=None):
         pathlib.Path(args.table).write_text(text + "\n")
     if args.json:
         record = json_record(specs, names, {n: seqs[n][1] for n in names}, half_of, scores, fps, jump_log, counts, pairs,
-                             [pathlib.Path(r).name for r in args.roots.split(",")])
+                             [pathlib.Path(r).name for r in args.roots.split(",")], rows)
         record.update(run_info(argv, note="frames/s: each sequence alone (js.track, frames decoded beforehand, compile "
                                           "excluded) in --procs pinned worker processes, measured by the run that "
                                           "tracked it (results are cached under --out): comparable within a run"))

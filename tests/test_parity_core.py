@@ -101,6 +101,16 @@ def _motion_case(reliable, accepted):
     return (configs.ours(), state, located), {}
 
 
+def _learning_case(reliable, apce, accepted=False, usable=True, switch=True):
+    """What `learns_normally` reads: a reference of mean APCE 30 and mean Fmax 0.4 over 40 frames; this frame
+    Fmax 0.25. ours_plus's gate (0.4 / 0.5: 12 and 0.2) fails at APCE 9; the learning ratios (0.2 / 0.3: 6
+    and 0.12) pass at 9 and fail at 4. Values sit >= 25% from every threshold: no float32 rounding flips them."""
+    state = _dummy(rtracker.TrackerState, apce_sum=F32(1200.0), fmax_sum=F32(16.0), history_count=np.int32(40))
+    located = _dummy(rtracker.Located, reliable=np.bool_(reliable), apce=F32(apce), fmax=F32(0.25),
+                     usable=np.bool_(usable), redetect_accepted=np.bool_(accepted))
+    return (configs.ours_plus(consistent_learning=switch), state, located), {}
+
+
 def _flat_patch(rng, h, w, level, noise):
     return (np.full((h, w, 3), level, F32) + rng.normal(0.0, noise, (h, w, 3)).astype(F32)).clip(0, 255)
 
@@ -315,6 +325,19 @@ CASES = [
          tag="lost"),
     Case("tracker", "update_motion_prior", lambda r: _motion_case(False, True), atol=1e-4, static=("config",),
          tag="redetected"),
+    # consistent_learning (issue 28): booleans, exact
+    Case("tracker", "learns_normally", lambda r: _learning_case(True, 40.0), atol=0, static=("config",),
+         tag="reliable"),
+    Case("tracker", "learns_normally", lambda r: _learning_case(False, 9.0), atol=0, static=("config",),
+         tag="steady"),
+    Case("tracker", "learns_normally", lambda r: _learning_case(False, 4.0), atol=0, static=("config",),
+         tag="not_steady"),
+    Case("tracker", "learns_normally", lambda r: _learning_case(False, 9.0, accepted=True), atol=0,
+         static=("config",), tag="jumped"),
+    Case("tracker", "learns_normally", lambda r: _learning_case(False, 9.0, usable=False), atol=0,
+         static=("config",), tag="unusable"),
+    Case("tracker", "learns_normally", lambda r: _learning_case(False, 9.0, switch=False), atol=0,
+         static=("config",), tag="off"),
 ]
 _CASE_IDS = [c.id for c in CASES]
 
@@ -600,6 +623,33 @@ def test_end_to_end_adaptive_fusion_and_slow_updates():
         _compare(got, want, {**_OUTPUT_TOL, "w_pwp": (1e-6, 0)}, f"frame {t} output")
     for t, (got, want) in enumerate(zip(jax_states, twin_states)):
         _compare(got, want, {**_STATE_TOL, "w_pwp": (1e-6, 0)}, f"state after frame {t}")
+
+
+@pytest.mark.e2e
+def test_end_to_end_consistent_learning():
+    """consistent_learning (issue 28) end to end on the slow-update run's sequence: R at thresholds of 1, the
+    learning ratios 0.65 / 0.65. The twin's frames (measured, APCE / Fmax over their means): R = 0 at
+    0.57 / 0.75 learns slowly, R = 0 at 0.91 / 0.91, 0.73 / 0.81 and 0.70 / 0.74 at the full rate, each ratio
+    >= 0.05 from 0.65; the JAX run must take the same decision on every frame (its outputs and states agree
+    to the tolerances above), and differ from the switch off (the learning changed the filters)."""
+    config = dataclasses.replace(E2E_CONFIG, adaptive_fusion=True, unreliable_update="slow", lambda_apce=1.0,
+                                 lambda_f=1.0, consistent_learning=True, learn_lambda_apce=0.65, learn_lambda_f=0.65)
+    seq = _sequence(3, (26, 28), 10)
+    init, step, _ = _jitted(config)
+    (jax_states, jax_outs), (twin_states, twin_outs) = _run_jax(init, step, seq), _run_twin(seq, config)
+    geometry = fixed_geometry(config)
+    kinds = []
+    for t in range(1, len(seq.frames)):
+        located = rtracker.locate(config, geometry, twin_states[t - 1], seq.frames[t])
+        kinds.append("R" if located.reliable else "L" if rtracker.learns_normally(config, twin_states[t - 1], located)
+                     else "s")
+    assert "L" in kinds and "s" in kinds, kinds
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        _compare(got, want, {**_OUTPUT_TOL, "w_pwp": (1e-6, 0)}, f"frame {t} output")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        _compare(got, want, {**_STATE_TOL, "w_pwp": (1e-6, 0)}, f"state after frame {t}")
+    off_states, _ = _run_twin(seq, dataclasses.replace(config, consistent_learning=False))
+    assert not np.allclose(off_states[-1].cf_den_f, twin_states[-1].cf_den_f, rtol=1e-4)
 
 
 def test_end_to_end_static_config_and_traced_params():

@@ -42,7 +42,7 @@ __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch"
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
-           "search_prior", "search_center", "motion_consistent"]
+           "search_prior", "search_center", "motion_consistent", "learns_normally"]
 
 
 class TrackerState(NamedTuple):
@@ -479,6 +479,22 @@ def _learning_rate_multiplier(config: Config, p: TrackerParams, reliable):
     return jnp.where(reliable, 1.0, off).astype(jnp.float32)
 
 
+def learns_normally(config: Config, state: TrackerState, located: Located, params: TrackerParams | None = None):
+    """Whether this frame's CF, histograms and scale filter learn at the full rate (bool[]): on a reliable
+    frame (R = 1), and with `consistent_learning` also on an unreliable one whose translation result is still
+    consistent: R's test passes at the laxer ratios learn_lambda_apce / learn_lambda_f against the same
+    reference (the CF peak is still sharp and high), on a frame with texture, and no re-detection jump was
+    taken (the box is where the translation step put it). The gate (lambda_apce / lambda_f) then decides
+    where MFO searches, not how fast a target that is still tracked is learned (issue 28, method.md D21).
+    Without the switch: R."""
+    if not config.consistent_learning:
+        return located.reliable
+    p = _params(config, params)
+    steady = confidence.reliability(located.apce, located.fmax, state.apce_sum, state.fmax_sum, state.history_count,
+                                    p.learn_lambda_apce, p.learn_lambda_f)
+    return located.reliable | (steady & located.usable & ~located.redetect_accepted)
+
+
 def scale_search(config: Config, geometry: Geometry, state: TrackerState, frame, located: Located,
                  params: TrackerParams | None = None) -> ScaleSearch:
     """DSST scale search at the located position: the best of num_scales samples around the state's scale
@@ -575,7 +591,7 @@ def finish(config: Config, geometry: Geometry, state: TrackerState, frame, locat
     """Phase 3: scale search at the chosen position, then every model update (method.md §1 step 5), each on
     the sizes at the new scale. Returns (new TrackerState, StepOutput)."""
     p = _params(config, params)
-    lr_mult = _learning_rate_multiplier(config, p, located.reliable)
+    lr_mult = _learning_rate_multiplier(config, p, learns_normally(config, state, located, p))
     search = scale_search(config, geometry, state, frame, located, p)
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw, p)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, located.center_yx, sizes.bg_area)

@@ -71,7 +71,7 @@ __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch"
            "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
-           "search_prior", "search_center", "motion_consistent"]
+           "search_prior", "search_center", "motion_consistent", "learns_normally"]
 
 _MASK32 = 0xFFFFFFFF
 _THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
@@ -520,6 +520,19 @@ def _learning_rate_multiplier(config, reliable) -> float:
     return 1.0
 
 
+def learns_normally(config, state: TrackerState, located: Located, params=None):
+    """Whether the models learn at the full rate this frame (np.bool_): R, or with `consistent_learning` R's
+    test at learn_lambda_apce / learn_lambda_f on a usable frame without an accepted jump; see the JAX
+    `learns_normally`."""
+    config = _config(config, params)
+    if not config.consistent_learning:
+        return np.bool_(located.reliable)
+    steady = confidence.reliability(located.apce, located.fmax, state.apce_sum, state.fmax_sum, state.history_count,
+                                    config.learn_lambda_apce, config.learn_lambda_f)
+    return np.bool_(bool(located.reliable) or (bool(steady) and bool(located.usable)
+                                               and not bool(located.redetect_accepted)))
+
+
 def scale_search(config, geometry, state: TrackerState, frame, located: Located, params=None) -> ScaleSearch:
     """DSST scale search at the located position; see the JAX `scale_search`. The first index wins a tie."""
     config = _config(config, params)
@@ -620,7 +633,7 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
     center_yx = np.asarray(located.center_yx, np.float64)
     if config.skip_degenerate_frames and not bool(located.usable):
         return _keep_on_unusable(config, state, located)
-    lr_mult = _learning_rate_multiplier(config, located.reliable)
+    lr_mult = _learning_rate_multiplier(config, learns_normally(config, state, located))
     search = scale_search(config, geometry, state, frame, located)
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, center_yx, sizes.bg_area)
