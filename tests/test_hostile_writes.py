@@ -149,6 +149,30 @@ def strict_rerun_kept(ctx, result):
     assert results.is_done(ctx["out"], "opencv_mil", seqs["s1"], accept_damaged=True)
 
 
+def linked(setup):
+    """`setup`, and {tmp}/link: a symbolic link to ROOT."""
+    def make(tmp):
+        ctx = setup(tmp)
+        (tmp / "link").symlink_to(ctx["root"], target_is_directory=True)
+        return ctx
+    return make
+
+
+def older_tree(tmp: pathlib.Path) -> dict:
+    """test_hostile_runs' tree and an OUT as an older version left it (no record): s1's result and times
+    written as plain files, in the formats eval writes, and an older report.md."""
+    ctx = runs()(tmp)
+    seq = {s.name: s for s in load_dataset(ctx["root"])[0]}["s1"]
+    folder = ctx["out"] / "opencv_mil"
+    (folder / "times").mkdir(parents=True)
+    (folder / "s1.txt").write_text("".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b + [1, 1, 0, 0]) for b in seq.gt_xywh))
+    (folder / "times" / "s1_time.txt").write_text("0.010000\n" * seq.num_frames)
+    (ctx["out"] / "report.md").write_text("# Tracking report (OPE)\n\nold\n")
+    assert not (ctx["out"] / outputs.MANIFEST).exists()
+    return ctx
+
+
+SWEEP = ["sweep", "{root}", "--out", "{out}", "--tracker", "staple", "--set", "learning_rate_cf=0.01", "--no-progress"]
 SHOW = ["show", "{out}", "--root", "{root}", "--seq", "alpha"]
 REPORT = ["report", "{out}", "--root", "{root}"]
 EXPORT = ["export", "{out}", "--root", "{root}", "--to", "trackingnet", "--dest", "{dest}"]
@@ -235,6 +259,23 @@ CASES = [
          check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
              r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
          one_line=False),
+
+    Case("export-mat-over-users-file", [*EXPORT[:-3], "uav123-mat", "--dest", "{dest}"],
+         says=r"alpha_perfect\.mat exists and was not written", setup=scored(**{"dest/results_OPE/alpha_perfect.mat": USER}),
+         check=kept("alpha_perfect")),
+    Case("sweep-over-users-report-md", SWEEP, says=r"report\.md exists and was not written",
+         setup=runs(**{"out/report.md": USER}), check=both(kept("report"), absent("out/sweep.json"))),
+    Case("sweep-out-inside-the-dataset", [*SWEEP[:3], "{root}/sw", *SWEEP[4:]], says=r"inside the dataset root",
+         setup=runs(), check=absent("data/sw")),
+    Case("eval-out-through-a-link-into-the-dataset", ["eval", "{root}", "--out", "{tmp}/link/results", "--trackers",
+         "opencv_mil"], says=r"inside the dataset root", setup=linked(runs()), check=absent("data/results")),
+    Case("show-render-through-a-link-into-the-dataset", [*SHOW, "--render", "{tmp}/link/alpha/img/00002.jpg"],
+         says=r"inside the dataset root", setup=linked(scored()), check=lambda ctx, r: (
+             (ctx["root"] / "alpha" / "img" / "00002.jpg").read_bytes() == ctx["before"]["frame"])),
+    # a tree an older version wrote (no record): its results resume, its report is replaced
+    Case("eval-resumes-an-older-tree", MIL, code=0, setup=older_tree,
+         check=lambda ctx, r: "1 done, 1 already complete" in r.stdout
+         and "old" not in (ctx["out"] / "report.md").read_text()),
 
     # --- (d) staging names within the file system's limits, never in a message
     # before (e4c19d0): refused, '.<name>.<random>.txt' passed 255 bytes
