@@ -10,7 +10,8 @@ A polygon becomes its axis-aligned min/max box (x_min, y_min, x_max - x_min, y_m
 offset: VOT coordinates are taken as 0-based. A sequence-level attribute is every tag file with at
 least one frame tagged 1 (its file stem: camera_motion, illum_change, motion_change, occlusion,
 size_change). A tag file holds one 0 or 1 per frame (`_io.read_frame_labels`: another value, or
-another count than the ground truth's, is an error; an empty file tags no frame). VOT2020+ mask annotations (rows starting with 'm') are not supported (a Failure).
+another count than the ground truth's, is an error; an empty file tags no frame). VOT2020+ mask
+annotations (rows starting with 'm') are not supported (a Failure).
 """
 from __future__ import annotations
 
