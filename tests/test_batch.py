@@ -183,9 +183,13 @@ def test_lanes_carry_their_own_numbers(first_run, seqs, config):
         [batch.Job("no-params", iter(seqs[0].frames), seqs[0].frames.shape[1:3], seqs[0].boxes_xywh[0],
                    len(seqs[0].frames)),
          batch.Job("with", iter(seqs[0].frames), seqs[0].frames.shape[1:3], seqs[0].boxes_xywh[0],
-                   len(seqs[0].frames), params=other.params())]))
+                   len(seqs[0].frames), params=other.params()),
+         # a hand-built TrackerParams gets the field check StapleConfig and --set use (it ran as inf before)
+         batch.Job("inf-params", iter(seqs[0].frames), seqs[0].frames.shape[1:3], seqs[0].boxes_xywh[0],
+                   len(seqs[0].frames), params=other.params()._replace(lambda_apce=np.float32(np.inf)))]))
     by_name = {r.job.name: r for r in static_run}
     assert "needs Job.params" in by_name["no-params"].error
+    assert "Job.params.lambda_apce" in by_name["inf-params"].error and by_name["inf-params"].boxes_xywh is None
     np.testing.assert_array_equal(by_name["with"].boxes_xywh, alone[0])
 
 

@@ -410,6 +410,21 @@ def test_dtb70_detection_says_which_and_why(tmp_path):
     assert not fails and seqs[0].attributes == ("IV",)
 
 
+def test_dtb70_detection_note_is_one_line_on_the_cli(tmp_path):
+    # before (e4c19d0): the CLI printed the note in Python's warning format, two lines ("registry.py:257:
+    # UserWarning: ..." and the source line), breaking the one-line rule
+    import subprocess
+    import sys
+    ctx = otb_tree("1,0,0,0,0,0,0,0,0,0,0", digits=5)(tmp_path)
+    (tmp_path / "empty_out").mkdir()
+    done = subprocess.run([sys.executable, "-m", "jaxstaple.cli", "report", str(tmp_path / "empty_out"),
+                           "--root", str(ctx["root"])], capture_output=True, text=True, timeout=120)
+    lines = done.stderr.splitlines()
+    assert done.returncode == 2 and len(lines) == 2, done.stderr
+    assert lines[0].startswith("jaxstaple: warning: ") and "read as DTB70" in lines[0], done.stderr
+    assert lines[1].startswith("jaxstaple: error: no results"), done.stderr
+
+
 def test_otb_tree_detects_without_a_note(tmp_path):
     ctx = otb_tree(digits=4)(tmp_path)
     with warnings.catch_warnings():
@@ -461,8 +476,6 @@ def test_shared_data_labels_keep_their_convention():
 
 # ----------------------------------------------------------------------------- --include (scoring/results.py, H1's)
 
-@pytest.mark.xfail(strict=True, reason="needs scoring/results.external_result_file to check the other spellings "
-                                       "before taking the exact name (H1's file; see the issue 31 H2 report)")
 def test_include_with_two_spellings_of_one_sequence_is_an_error(tmp_path):
     # before (e4c19d0): bag.txt was taken and Bag.txt ignored, although the docs call two spellings an error
     folder = tmp_path / "published"

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..core import crops as _crops
 from ..core import tracker as _tracker
-from ..core.config import StapleConfig, TrackerParams
+from ..core.config import StapleConfig, TrackerParams, check_params
 from ..core.geometry import Geometry, fixed_geometry, geometry_for
 from ..io.errors import message
 from ..io.validation import check_box
@@ -724,13 +724,18 @@ class _JobQueue:
 
 
 def _check_params(params, rows: TrackerParams, name: str) -> None:
-    """A Job's params must be a TrackerParams whose fields have the lanes' shapes (ValueError otherwise)."""
+    """A Job's params must be a TrackerParams whose fields have the lanes' shapes and values their dtypes hold
+    (ValueError naming the field otherwise)."""
     if not isinstance(params, TrackerParams):
         raise ValueError(f"{name}: Job.params must be a TrackerParams (StapleConfig.params()), got "
                          f"{type(params).__name__}")
     for field, row, value in zip(TrackerParams._fields, rows, params):
         if np.shape(value) != row.shape[1:]:
             raise ValueError(f"{name}: Job.params.{field} has shape {np.shape(value)}, expected {row.shape[1:]}")
+    try:
+        check_params(params)        # the values by their dtype, as StapleConfig and --set check them
+    except ValueError as exc:
+        raise ValueError(f"{name}: Job.params.{exc}") from None
 
 
 def _close(job: Job) -> None:

@@ -403,7 +403,7 @@ def _external_key(name: str) -> str:
 def external_result_file(folder, seq_name: str) -> pathlib.Path:
     """The result file of `seq_name` in a folder of another tracker's raw results.
 
-    Tried in order: <seq>.txt exactly; then any *.txt whose name matches in spelling-insensitive form
+    Tried: <seq>.txt and any *.txt whose name matches it in spelling-insensitive form
     (`_external_key`: Jogging-1 / Jogging_1 / jogging_1 for Jogging.1, uav_car1_1 for car1_1,
     Human4-2 / Human4_2 for Human4); then <seq>/<seq>_001.txt (the GOT-10k / VOT layout).
     Raises FileNotFoundError naming the folder and the sequence when none exists, ValueError when
@@ -413,15 +413,19 @@ def external_result_file(folder, seq_name: str) -> pathlib.Path:
     if not folder.is_dir():
         raise FileNotFoundError(f"results folder {folder} does not exist")
     exact = folder / f"{_component(seq_name, 'sequence name')}.txt"
-    if exact.is_file():
-        return exact
     wanted = {_external_key(seq_name)} | set(_EXTERNAL_ALIASES.get(_external_key(seq_name), ()))
+    # the exact name is not taken before the other spellings are looked at: bag.txt beside Bag.txt is two
+    # trackers' worth of doubt, not a preference (the docs call it an error)
     matches = sorted(p for p in folder.glob("*.txt") if p.is_file() and _external_key(p.stem) in wanted)
+    if exact.is_file() and not any(p.name == exact.name for p in matches):
+        matches = sorted(matches + [exact])   # an exact name the glob does not list (a case-folding file system)
+    if len(matches) > 1 and exact.is_file() and all(p.samefile(exact) for p in matches):
+        return exact                           # one file seen under several names (case-insensitive file system)
     if len(matches) > 1:
         raise ValueError(f"{folder}: several result files for sequence {seq_name!r}: "
                          f"{', '.join(p.name for p in matches)}")
     if matches:
-        return matches[0]
+        return exact if exact.is_file() else matches[0]
     for sub in [folder / seq_name] + sorted(d for d in folder.iterdir() if d.is_dir()
                                             and _external_key(d.name) in wanted and d.name != seq_name):
         nested = sorted(sub.glob(f"{glob.escape(sub.name)}_001.txt")) if sub.is_dir() else []
