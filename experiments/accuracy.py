@@ -365,6 +365,52 @@ def import_results(label, preset, overrides, folders, names, seqs, out):
     return done
 
 
+def link_root(roots, folder):
+    """One dataset folder of symlinks to every sequence folder of `roots` (the first root wins a name), so
+    that `jaxstaple eval` sees all of them in one run: its padded canvas (and so its programs) is chosen
+    over the whole set, and two roots would compile two sets. Returns the folder."""
+    folder = pathlib.Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for root in roots:
+        root = pathlib.Path(root)
+        if not root.is_dir():
+            continue
+        for d in sorted(root.iterdir()):
+            link = folder / d.name
+            if d.is_dir() and not link.exists():
+                link.symlink_to(d.resolve())
+    return folder
+
+
+def eval_missing(specs, names, seqs, out, eval_root, eval_out, procs=1):
+    """Track the specs' missing (label, sequence) results with `jaxstaple eval`'s machinery
+    (jaxstaple.run.evaluation.evaluate on `eval_root`, the preset with the spec's overrides, every field a
+    StapleConfig field, static switches included) into EVAL_OUT/<label>/<preset>/<seq>.txt, then import them
+    into the cache (import_results). Resumable: eval skips finished sequences, the import finished labels.
+    One program per aspect bucket over the whole set instead of js.track's one per (bucket, frame size): the
+    difference that makes a 46-sequence run of a new static switch fit this machine. The compile cache is
+    accuracy.py's (_enable_compilation_cache). Re-detection counts of such labels are unknown."""
+    from jaxstaple.run.evaluation import evaluate
+    _enable_compilation_cache()
+    out, eval_out = pathlib.Path(out), pathlib.Path(eval_out)
+    for label, preset, over in specs:
+        if label == "port" or preset.startswith("opencv_"):
+            continue
+        check_cache_label(out, label, preset, over)
+        todo = [n for n in names if not (out / label / f"{n}.npz").is_file()]
+        if not todo:
+            continue
+        t0 = time.time()
+        # every name, done or not: eval picks its canvas (and so its programs) from the selected sequences
+        summary = evaluate(str(eval_root), [preset], out=str(eval_out / label), sequences=list(names),
+                           config_overrides=over or None, report=False, progress=False, procs=procs)
+        for line in summary.get("failed", []):
+            print(f"FAILED {label} {line}", file=sys.stderr)
+        got = import_results(label, preset, over, [eval_out / label / preset], names, seqs, out)
+        print(f"{label}: {len(todo)} tracked by eval, {got} imported ({time.time() - t0:.0f} s)", file=sys.stderr,
+              flush=True)
+
+
 def collect(specs, names, seqs, out):
     """Score the cached results: (scores {label: {seq: (precision, auc)}}, fps {label: frames/s},
     jump_log {label: [(seq, IoU of the CF box, IoU after)]}, counts {label: (re-detection frames, accepted,

@@ -276,6 +276,12 @@ def main(argv=None):
     ap.add_argument("--import", dest="imports", action="append", default=[], metavar="LABEL=DIR[:DIR...]",
                     help="take LABEL's results from `jaxstaple eval` / `sweep` folders (DIR/<seq>.txt) instead of "
                          "tracking them (accuracy.import_results); repeatable")
+    ap.add_argument("--eval-out", metavar="DIR",
+                    help="track missing results with `jaxstaple eval`'s machinery (accuracy.eval_missing: one program "
+                         "per aspect bucket over all the sequences, static switches included) into DIR/<label>/, "
+                         "over a folder of links to every root (DIR/_root), and import them; re-detection counts "
+                         "are then unknown")
+    ap.add_argument("--eval-procs", type=int, default=1, help="eval's worker processes with --eval-out (default 1)")
     ap.add_argument("--table", help="also write the Markdown here")
     ap.add_argument("--json", help="also write every figure as JSON here (selection_record: the layout)")
     args = ap.parse_args(argv)
@@ -306,6 +312,10 @@ def main(argv=None):
             ap.error(f"--import {item}: give LABEL=DIR with LABEL one of the candidates or baselines")
         got = accuracy.import_results(label, *spec_of[label], folders.split(os.pathsep), names, seqs, pathlib.Path(args.out))
         print(f"{label}: {got} results imported", file=sys.stderr)
+    if args.eval_out:
+        root = accuracy.link_root(roots, pathlib.Path(args.eval_out) / "_root")
+        accuracy.eval_missing(specs, names, seqs, pathlib.Path(args.out), root, pathlib.Path(args.eval_out),
+                              args.eval_procs)
     accuracy.track_missing(specs, names, seqs, pathlib.Path(args.out), args.procs)
     scores, _, _, counts = accuracy.collect(specs, names, seqs, pathlib.Path(args.out))
     described = {n: devset.describe(seqs[n][0]) for n in names}

@@ -148,3 +148,22 @@ def test_source_video_from_both_sets_meta_layouts(devset):
     assert rows == {"Jogging-1": "OTB", "Jogging-2": "OTB", "group2_1": "UAV123_10fps", "group2_2": "UAV123_10fps",
                     "Dog1": "OTB", "yamaha": "other", "aftertree": "other", "S1606": "UAVDT", "Gull2": "DTB70",
                     "bag": "other"}
+
+
+def test_link_root_joins_the_roots_first_wins_and_is_resumable(tmp_path, monkeypatch):
+    """accuracy.link_root (selection.py --eval-out): one folder of links to every sequence folder of both
+    roots, the first root winning a name that both hold; a second call changes nothing."""
+    monkeypatch.syspath_prepend(str(EXPERIMENTS))
+    acc = _load("accuracy")
+    a, b = tmp_path / "a", tmp_path / "b"
+    for root, names in ((a, ["x", "y"]), (b, ["y", "z"])):
+        for n in names:
+            (root / n / "img").mkdir(parents=True)
+            (root / n / "meta.json").write_text(f'{{"root": "{root.name}"}}')
+    (b / "notes.txt").write_text("not a sequence")
+    out = acc.link_root([str(a), str(b), str(tmp_path / "missing")], tmp_path / "joined")
+    assert sorted(p.name for p in out.iterdir()) == ["x", "y", "z"]
+    assert all(p.is_symlink() for p in out.iterdir())
+    assert (out / "y").resolve() == (a / "y").resolve()
+    acc.link_root([str(a), str(b)], tmp_path / "joined")
+    assert sorted(p.name for p in out.iterdir()) == ["x", "y", "z"]
