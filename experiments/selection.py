@@ -228,7 +228,10 @@ def markdown(record) -> str:
                      f"{r['accepted']} | {r['helped']} | {r['hurt']} |")
     o = record["out_of_fold"]
     lines.append(f"| **out-of-fold** | **{o['precision']:.3f}** | **{o['auc']:.3f}** | | | | |")
-    fmt = lambda items: ", ".join(f"{md_escape(s)} ({d:+.2f})" for s, d in items) or "none"
+    ref_prec = {t["label"]: t["per_sequence"] for t in record["trackers"]}[ref]
+    # a flip as "name (reference's precision -> the other's)": the difference alone hides a 0.95 -> 0.60
+    fmt = lambda items: ", ".join(f"{md_escape(s)} ({ref_prec[s][0]:.2f} -> {ref_prec[s][0] + d:.2f})"
+                                  for s, d in items) or "none"
     lines += ["", f"Per dataset (precision / AUC; out-of-fold - {ref}: precision difference, bootstrap 95% interval, "
               "won / lost / tied; flips):", "",
               "| dataset | sequences | " + " | ".join(md_escape(x) for x in labels) + " | out-of-fold | "
