@@ -146,7 +146,9 @@ def clip(tmp_path_factory):
     return folder, ",".join(f"{v:.2f}" for v in seq.boxes_xywh[0])
 
 
-PRECIOUS = "".join(f"{i},{i},10,10\n" for i in range(140))
+# an older box file of track's ('%.3f' rows): the write guard adopts it, so these tests check that a failed
+# run keeps it intact and a run that succeeds replaces it (a file of the user's is refused: test_hostile_writes)
+PRECIOUS = "".join(f"{i}.000,{i}.000,10.000,10.000\n" for i in range(140))
 
 
 def test_track_with_unwritable_render_leaves_existing_out_untouched(clip, tmp_path, capsys):

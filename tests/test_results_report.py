@@ -59,6 +59,10 @@ def test_is_done(tmp_path):
     assert not results.is_done(tmp_path, "t", seq)
     (tmp_path / "t" / "s.txt").write_text("1,2,3,4\n1,2,3,4\n1,2,3,4\n1,2,3,4\n")  # one line too many
     assert not results.is_done(tmp_path, "t", seq)
+    # the hand-written file above is not one jaxstaple wrote: the write guard refuses to replace it
+    with pytest.raises(ValueError, match=r"s\.txt exists and was not written by jaxstaple"):
+        results.write_boxes(tmp_path, "t", seq, np.zeros((3, 4)))
+    (tmp_path / "t" / "s.txt").unlink()
     results.write_boxes(tmp_path, "t", seq, np.zeros((3, 4)))
     assert not results.is_done(tmp_path, "t", seq)       # boxes without the times file: not eval's (issue 18)
     results.write_result(tmp_path, "t", seq, np.zeros((3, 4)), np.full(3, 0.01))
@@ -256,8 +260,12 @@ def test_report_main_bad_input(tmp_path):
     (tmp_path / "out" / "t" / "alpha.txt").write_text("1,2,3,4\n")  # incomplete only
     with pytest.raises(ValueError, match="no complete results"):
         report_main(tmp_path / "out", root)
-    with pytest.raises(ValueError, match="no sequence could be loaded"):
+    # results read as their own dataset: refused before loading (no report is written into a dataset root)
+    with pytest.raises(ValueError, match="is inside the dataset root"):
         report_main(tmp_path / "out", tmp_path / "out")
+    (tmp_path / "empty_data" / "alpha").mkdir(parents=True)     # a dataset tree without a loadable sequence
+    with pytest.raises(ValueError, match="no sequence could be loaded"):
+        report_main(tmp_path / "out", tmp_path / "empty_data", format="folder")
     with pytest.raises(ValueError, match="tracker folder .* does not exist"):
         build_report(tmp_path / "out", root, trackers=["ghost"])
 
