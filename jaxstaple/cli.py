@@ -618,10 +618,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--trackers", metavar="a,b,...", help="only these trackers (default: every tracker under OUT)")
     r.add_argument("--ranges", metavar="TABLE", help="start/end frame table (JSON, configSeqs*.m or CSV) "
                                                      "overriding what the format finds")
-    r.add_argument("--one-based", dest="one_based", action="store_true", default=None,
-                   help="the dataset's boxes are 1-based MATLAB pixels (override the format's convention)")
-    r.add_argument("--zero-based", dest="one_based", action="store_false",
-                   help="the dataset's boxes are 0-based (override the format's convention)")
+    based = r.add_mutually_exclusive_group()        # both at once could mean either: refused by argparse
+    based.add_argument("--one-based", dest="one_based", action="store_true", default=None,
+                       help="the dataset's boxes are 1-based MATLAB pixels (override the format's convention)")
+    based.add_argument("--zero-based", dest="one_based", action="store_false",
+                       help="the dataset's boxes are 0-based (override the format's convention)")
     r.add_argument("--include-incomplete", action="store_true",
                    help="rank and plot trackers that scored fewer sequences than the others (marked *)")
     r.add_argument("--highlight", metavar="NAME", help="draw this tracker on top, thicker, in every plot")

@@ -129,6 +129,9 @@ CASES = [
     Case("usage-demo-frames-letters", ["demo", "--frames", "x"], says=r"argument --frames"),
     Case("usage-eval-no-out", ["eval", "r"], says=r"^jaxstaple eval: error: .*required: --out"),
     Case("usage-report-no-root", ["report", "o"], says=r"required: --root"),
+    # before (abf1351, the hostile round's F-203): both taken, the last one silently winning
+    Case("usage-report-one-and-zero-based", ["report", "o", "--root", "r", "--one-based", "--zero-based"],
+         says=r"argument --zero-based: not allowed with argument --one-based"),
     Case("usage-report-protocol", ["report", "o", "--root", "r", "--protocol", "x"], says=r"argument --protocol"),
     Case("usage-sweep-no-set", ["sweep", "r"], says=r"required: --set, --out"),
     Case("usage-sweep-unknown-flag", ["sweep", "r", "--out", "o", "--set", "a=1", "--bogus"],

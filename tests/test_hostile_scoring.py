@@ -456,6 +456,13 @@ CASES = [
              and None), check=unchanged),
     Case("report-include-ok", [*REPORT, "--include", "ext={out}/perfect"], code=0, setup=with_tree(),
          check=scored("perfect", "ext")),
+    # before (abf1351, the hostile round's F-223): alpha.txt beside Alpha.txt made 'ext' incomplete (2/3) with
+    # no word why, and the report was written
+    Case("report-include-two-spellings", [*REPORT, "--include", "ext={tmp}/ext"],
+         says=r"ext: several result files for sequence 'alpha': Alpha\.txt, alpha\.txt",
+         setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=lambda tmp, ctx: [
+             (tmp / "ext").mkdir(), *[(tmp / "ext" / f"{s}.txt").write_text(rows(ALPHA, "1,1,5,5"))
+                                      for s in ("alpha", "Alpha", "beta", "gamma")]] and None), check=unchanged),
     Case("report-highlight-unknown", [*REPORT, "--highlight", "ghost"], says=r"--highlight: unknown tracker",
          setup=with_tree(), check=unchanged),
     Case("report-json-is-a-folder", REPORT, says=r"out/report\.json: Is a directory",

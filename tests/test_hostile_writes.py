@@ -13,6 +13,7 @@ import pathlib
 import re
 
 import cv2
+import numpy as np
 import pytest
 from _fixtures import make_dataset, write_gt_result
 from _hostile import Case, case_ids, run_case
@@ -213,6 +214,10 @@ CASES = [
          setup=runs(**{"out/report.tex": "\\documentclass{article}\n"}), check=kept("report")),
     Case("report-over-users-report-md", REPORT, says=r"report\.md exists and was not written by jaxstaple",
          setup=scored(**{"out/report.md": USER}), check=both(kept("report"), absent("out/report.json"), no_staging)),
+    # before (abf1351, the hostile round's F-207): a picture of the user's at OUT/plots/precision.png was replaced
+    Case("report-over-users-picture-named-like-a-plot", REPORT, says=r"plots/precision\.png exists and was not written",
+         setup=scored(**{"out/plots/precision.png": cv2.imencode(".png", np.zeros((48, 64, 3), np.uint8))[1].tobytes()}),
+         check=kept("precision")),
     Case("report-over-users-report-csv", REPORT, says=r"report\.csv exists",
          setup=scored(**{"out/report.csv": "name,score\nme,1\n"}), check=kept("report")),
     Case("report-over-users-report-json", REPORT, says=r"report\.json exists",
@@ -252,6 +257,12 @@ CASES = [
          says=r"sheet\.csv exists and was not written", setup=runs(**{"sheet.csv": "a,b\n1,2\n"}), check=kept("sheet")),
     Case("track-render-twice", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{tmp}/v.mp4"], code=0,
          setup=then(runs(), *TRACK, "--out", "{tmp}/b.txt", "--render", "{tmp}/v.mp4")),
+    # before (abf1351, the hostile round's F-109): `--out /dev/stdout` behind a pipe hung (the guard read the
+    # pipe to compare it with its record); a fifo, a device: refused in one line without reading them
+    Case("track-out-is-a-fifo", [*TRACK, "--out", "{tmp}/pipe"], says=r"pipe is not a regular file",
+         setup=lambda tmp: (lambda ctx: (os.mkfifo(tmp / "pipe"), ctx)[1])(runs()(tmp))),
+    Case("track-out-is-dev-null", [*TRACK, "--out", "/dev/null"], says=r"/dev/null is not a regular file",
+         setup=runs()),
     Case("demo-over-users-boxes", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt exists and was not",
          setup=runs(**{"d/boxes.txt": USER}), check=kept("boxes")),
     # the sequence fails before it is tracked (the others run); the report then refuses the foreign file as before

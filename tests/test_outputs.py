@@ -137,6 +137,27 @@ def test_kind_for_names():
     assert outputs.kind_for("x.mp4") is None
 
 
+def test_a_plot_is_adopted_by_what_it_is_not_only_its_name(tmp_path):
+    """An older plot (the plots' canvas, or matplotlib's PDF / SVG) is adopted; a user's picture that happens
+    to be named plots/precision.png is not (before: any file with a plot's name under plots/ was replaced)."""
+    import cv2
+
+    from jaxstaple.scoring import plots
+    assert outputs.PLOT_PNG_SIZE == (plots._WIDTH, plots._HEIGHT)      # the rule follows the drawing
+    folder = tmp_path / "plots"
+    folder.mkdir()
+    ours, mine = folder / "precision.png", folder / "success.png"
+    ours.write_bytes(cv2.imencode(".png", np.full((720, 960, 3), 255, np.uint8))[1].tobytes())
+    mine.write_bytes(cv2.imencode(".png", np.zeros((480, 640, 3), np.uint8))[1].tobytes())
+    assert outputs.adoptable(ours, "plot") and not outputs.adoptable(mine, "plot")
+    (folder / "precision.pdf").write_bytes(b"%PDF-1.4\n1 0 obj << /Producer (Matplotlib pdf backend v3.9) >>")
+    (folder / "success.pdf").write_bytes(b"%PDF-1.4\n1 0 obj << /Producer (LibreOffice) >>")
+    assert outputs.adoptable(folder / "precision.pdf", "plot")
+    assert not outputs.adoptable(folder / "success.pdf", "plot")
+    with pytest.raises(UserError, match="success.png exists and was not written"):
+        outputs.check_replaceable(mine)
+
+
 def test_remove_refuses_a_foreign_file(tmp_path):
     (tmp_path / "r.txt").write_text("not numbers\n")
     with pytest.raises(UserError, match="r.txt"):

@@ -46,6 +46,7 @@ import json
 import os
 import pathlib
 import re
+import stat
 import tempfile
 
 from .errors import UserError
@@ -316,18 +317,36 @@ def _table(lines, pattern) -> bool:
     return all(pattern.fullmatch(line) for line in lines if line.strip())
 
 
+# the report plots' PNG canvas (scoring/plots.py's _WIDTH x _HEIGHT, both backends; a test keeps them equal)
+PLOT_PNG_SIZE = (960, 720)
+
+
+def _looks_like_a_plot(path: pathlib.Path) -> bool:
+    """A PNG of the plots' canvas size, or a PDF / SVG that matplotlib wrote (its name is in the file): a
+    picture of the user's that happens to be called plots/precision.png is not taken for an older plot."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+    except OSError:
+        return False
+    if path.suffix == ".png":
+        return (head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+                and (int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")) == PLOT_PNG_SIZE)
+    return b"Matplotlib" in head or b"matplotlib" in head
+
+
 def adoptable(path, kind: str | None) -> bool:
     """Whether the file at `path` reads as a `kind` file jaxstaple writes (the rule for outputs written
     before the record existed): 'table' (a result, times, track's boxes, an export's rows, in the formats
     it writes: `_TABLE_LINE`; never under a dataset annotation's name), 'diagnostics' ('frame,<field>,...'
     then numbers), 'report-md' / 'report-json' / 'report-csv' /
-    'report-tex', 'sweep-json', 'damaged-json', 'plot' (any: `kind_for` gives it to a report plot's name
-    under plots/ only); None: never."""
+    'report-tex', 'sweep-json', 'damaged-json', 'plot' (`kind_for` gives it to a report plot's name under
+    plots/ only: a PNG of the plots' canvas size, a PDF / SVG by matplotlib); None: never."""
     path = pathlib.Path(path)
     if kind is None:
         return False
-    if kind == "plot":      # OUT/plots/ holds the report's plots: one of their names is one of them
-        return True
+    if kind == "plot":      # a report plot's name under plots/, and what jaxstaple's plots are made of
+        return _looks_like_a_plot(path)
     if kind == "report-json":
         return _json_with(path, "trackers", "dataset")
     if kind == "sweep-json":
@@ -362,6 +381,13 @@ def check_replaceable(path, what: str = "output", *, kind: str | None = "auto", 
         return path
     if path.is_dir():       # what os.replace would say, naming the file
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    try:
+        regular = stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:         # a dangling link: nothing there to replace
+        regular = True
+    if not regular:         # /dev/stdout, a fifo, a device: reading it to check it could block forever
+        raise UserError(f"{what} {path} is not a regular file (a device, pipe or socket): jaxstaple writes its "
+                        f"outputs as files (staged, then renamed into place); name a file")
     kind = kind_for(path) if kind == "auto" else kind
     if is_ours(path) or adoptable(path, kind):
         return path

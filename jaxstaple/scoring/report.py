@@ -54,6 +54,7 @@ from . import protocols as _protocols
 from .markdown import md_escape
 from .plots import norm_precision_plot, precision_plot, success_plot
 from .results import (
+    AmbiguousResultFile,
     IncompleteResult,
     atomic_write_text,
     list_trackers,
@@ -678,6 +679,8 @@ def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path 
             boxes = read_external_boxes(folder, seq)
         except FileNotFoundError:
             return "missing", None, None, None
+        except AmbiguousResultFile:
+            raise           # two spellings of one sequence: refused, not scored as an incomplete result
         except ValueError as exc:
             return "incomplete", None, None, " ".join(str(exc).split())
         return "ok", boxes, None, None

@@ -62,6 +62,7 @@ __all__ = [
     "OutFolderBusy",
     "read_external_boxes",
     "external_result_file",
+    "AmbiguousResultFile",
 ]
 
 TIMES_DIR = "times"
@@ -216,6 +217,11 @@ class IncompleteResult(ValueError):
 
 class MalformedResult(UserError):
     """A result or times file that no writer produces: its message names the file and the line."""
+
+
+class AmbiguousResultFile(UserError):
+    """Several files in a folder of another tracker's results are spellings of one sequence (bag.txt and
+    Bag.txt): which one is meant cannot be told, so the whole command refuses (never one taken silently)."""
 
 
 def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
@@ -422,7 +428,7 @@ def external_result_file(folder, seq_name: str) -> pathlib.Path:
     if len(matches) > 1 and exact.is_file() and all(p.samefile(exact) for p in matches):
         return exact                           # one file seen under several names (case-insensitive file system)
     if len(matches) > 1:
-        raise ValueError(f"{folder}: several result files for sequence {seq_name!r}: "
+        raise AmbiguousResultFile(f"{folder}: several result files for sequence {seq_name!r}: "
                          f"{', '.join(p.name for p in matches)}")
     if matches:
         return exact if exact.is_file() else matches[0]
