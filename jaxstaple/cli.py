@@ -201,12 +201,13 @@ def _stage_track_outputs(args, staged: list) -> tuple:
     is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
     made before a later one fails its checks."""
     from .io.outputs import StagedFile
-    # each replaces only a file jaxstaple wrote, or one that reads as what it writes there (io.outputs)
-    out_file = StagedFile(args.out, "--out", kind="table", elsewhere="name another --out")
+    # each replaces only a file jaxstaple wrote (its folder's record, io.outputs): a single file is never adopted
+    # by what it holds, since a user's box file reads exactly like track's
+    out_file = StagedFile(args.out, "--out", kind=None, elsewhere="name another --out")
     staged.append(out_file)
     diag_file = render_file = None
     if args.diagnostics:
-        diag_file = StagedFile(args.diagnostics, "--diagnostics", kind="diagnostics",
+        diag_file = StagedFile(args.diagnostics, "--diagnostics", kind=None,
                                elsewhere="name another --diagnostics")
         staged.append(diag_file)
     if args.render:
@@ -295,8 +296,8 @@ def cmd_demo(args) -> int:
     if args.frames < 2:
         raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
     out_dir = writable_folder(args.out, "--out")
-    for name, kind in (("demo.mp4", None), ("demo.png", None), ("boxes.txt", "table")):   # before tracking
-        outputs.check_replaceable(out_dir / name, "--out", kind=kind, elsewhere="name another --out")
+    for name in ("demo.mp4", "demo.png", "boxes.txt"):     # before tracking; only files the record names
+        outputs.check_replaceable(out_dir / name, "--out", kind=None, elsewhere="name another --out")
     seq = make_sequence(args.frames, (240, 320), (36, 30), seed=7, speed=3.0, zoom_per_frame=1.003)
     cfg = _config(args)
     t0 = time.perf_counter()
@@ -314,7 +315,7 @@ def cmd_demo(args) -> int:
         finally:
             staged.discard()
     text = "".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b) for b in boxes)      # np.savetxt's bytes
-    outputs.write_text(out_dir / "boxes.txt", text, "--out", kind="table", elsewhere="name another --out")
+    outputs.write_text(out_dir / "boxes.txt", text, "--out", kind=None, elsewhere="name another --out")
     print(f"tracker {args.tracker} on a synthetic {len(seq.frames)}-frame sequence (320x240):")
     print(f"  precision@20px {score.precision:.3f}   success AUC {score.auc:.3f}   "
           f"{len(seq.frames) / elapsed:.1f} frames/s including compilation")

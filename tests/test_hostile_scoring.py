@@ -21,6 +21,7 @@ import shutil
 import warnings
 import zipfile
 
+import cv2
 import numpy as np
 import pytest
 from _fixtures import make_dataset, make_results, write_gt_result
@@ -92,6 +93,10 @@ def with_file(rel: str, data, *, then=None, **kw):
         ctx["before"] = snapshot(ctx["out"])
         return ctx
     return setup
+
+
+# a blank PNG of the report plots' canvas size (io.outputs.PLOT_PNG_SIZE), as an older report left one
+PLOT_PNG = cv2.imencode(".png", np.full((720, 960, 3), 255, np.uint8))[1].tobytes()
 
 
 def rows(n: int, row: str) -> str:
@@ -475,8 +480,9 @@ CASES = [
     Case("times-is-a-folder", REPORT, says=r"alpha_time\.txt: Is a directory",
          setup=with_file("perfect/times/alpha_time.txt", None, then=lambda tmp, ctx: (
              ctx["out"] / "perfect" / "times" / "alpha_time.txt").mkdir()), check=unchanged),
+    # an older report's plot (the plots' canvas: what the guard adopts under a plot's name) is removed
     Case("report-stale-plots-replaced", REPORT, code=0,
-         setup=with_file("plots/attr_OLD_precision.png", b"old", then=lambda tmp, ctx: (ctx["out"] / "plots" / "mine.txt")
+         setup=with_file("plots/attr_OLD_precision.png", PLOT_PNG, then=lambda tmp, ctx: (ctx["out"] / "plots" / "mine.txt")
                          .write_text("kept") and None),
          check=holds(lambda ctx, r: not (ctx["out"] / "plots/attr_OLD_precision.png").exists()
          and (ctx["out"] / "plots/mine.txt").read_text() == "kept")),

@@ -234,9 +234,10 @@ CASES = [
     Case("export-zip-over-users-zip", [*EXPORT, "--zip"], says=r"perfect\.zip exists and was not written",
          setup=scored(**{"dest/perfect.zip": b"PK\x05\x06" + bytes(18)}), check=kept("perfect")),
     Case("export-twice", EXPORT, code=0, setup=then(scored(), *EXPORT, "--zip")),
-    Case("export-over-an-older-export", EXPORT, code=0,
-         setup=scored(**{"dest/perfect/alpha.txt": "1.000,2.000,3.000,4.000\n"}),
-         check=lambda ctx, r: (ctx["dest"] / "perfect" / "alpha.txt").read_text() != "1.000,2.000,3.000,4.000\n"),
+    # before (abf1351, the hostile round's F-323): a file of the user's at an export's path that reads like an
+    # export's rows was adopted and replaced; an export replaces only what DEST's record names
+    Case("export-over-a-box-like-file-of-the-users", EXPORT, says=r"dest/perfect/alpha\.txt exists and was not written",
+         setup=scored(**{"dest/perfect/alpha.txt": "1.000,2.000,3.000,4.000\n"}), check=kept("alpha")),
     Case("show-over-users-picture", [*SHOW, "--render", "{tmp}/holiday.png"], says=r"holiday\.png exists and was "
          r"not written by jaxstaple.*name another --render", setup=scored(**{"holiday.png": b"\x89PNG mine"}),
          check=kept("holiday")),
@@ -248,8 +249,13 @@ CASES = [
     Case("track-out-over-the-ground-truth", [*TRACK, "--out", "{root}/s1/groundtruth.txt"],
          says=r"groundtruth\.txt exists and was not written", setup=runs(), check=lambda ctx, r: (
              (ctx["root"] / "s1" / "groundtruth.txt").read_text().count("\n") == 5)),
-    Case("track-out-over-an-older-box-file", [*TRACK, "--out", "{old}"], code=0,
-         setup=runs(**{"old.txt": "1.000,2.000,3.000,4.000\n"})),
+    # before (abf1351, the hostile round's F-106): a box file of the user's that reads like track's ('%.3f' rows)
+    # was adopted and replaced; a single output file is replaced only when the record names it
+    Case("track-out-over-a-box-like-file-of-the-users", [*TRACK, "--out", "{old}"],
+         says=r"old\.txt exists and was not written by jaxstaple", setup=runs(**{"old.txt": "1.000,2.000,3.000,4.000\n"}),
+         check=kept("old")),
+    Case("track-out-over-its-own-earlier-box-file", [*TRACK, "--out", "{tmp}/b.txt"], code=0,
+         setup=then(runs(), *TRACK, "--out", "{tmp}/b.txt")),
     Case("track-render-over-users-video", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{clip}"],
          says=r"clip\.mp4 exists and was not written", setup=runs(**{"clip.mp4": b"my holiday video"}),
          check=both(kept("clip"), absent("b.txt"))),

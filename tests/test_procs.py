@@ -163,7 +163,7 @@ def test_a_hook_given_to_the_engine_fails_its_job_alone(tree, tmp_path, jax_cach
 def _wait_for_file(folder: pathlib.Path, timeout: float = 240.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        done = sorted(folder.glob("*.txt")) if folder.is_dir() else []
+        done = sorted(folder.glob("[!.]*.txt")) if folder.is_dir() else []
         if done:
             return done
         time.sleep(0.005)

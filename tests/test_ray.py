@@ -120,7 +120,7 @@ def wait_for_free_cpus(n=2.0, timeout=60.0):
 
 def wait_for_result(folder: pathlib.Path, timeout: float = 240.0):
     """The result files in `folder`, as soon as there is one ([] after `timeout`)."""
-    return wait_until(lambda: sorted(folder.glob("*.txt")) if folder.is_dir() else [], timeout, 0.005) or []
+    return wait_until(lambda: sorted(folder.glob("[!.]*.txt")) if folder.is_dir() else [], timeout, 0.005) or []
 
 
 def after_the_stop(out, tree):

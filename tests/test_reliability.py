@@ -16,7 +16,7 @@ import pytest
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.io import frames
+from jaxstaple.io import frames, outputs
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import evaluation as runner
 from jaxstaple.scoring import results
@@ -92,7 +92,7 @@ def test_list_file_name_that_is_a_path_stops_eval_before_anything_runs(bad, tmp_
         victim = tmp_path / "victim.txt"
         victim.write_text("precious\n")
         bad = str(victim.with_suffix(""))
-    root = tmp_path / "data"
+    root = tmp_path / "in" / "side" / "data"     # deep enough that '../../x/evil' stays inside tmp_path
     # the named folder exists, as in the attack (a listing line is only used when it is a folder)
     evil = (root / bad) if not bad.startswith("/") else pathlib.Path(bad)
     if bad not in ("..",) and "\\" not in bad:
@@ -146,16 +146,21 @@ def clip(tmp_path_factory):
     return folder, ",".join(f"{v:.2f}" for v in seq.boxes_xywh[0])
 
 
-# an older box file of track's ('%.3f' rows): the write guard adopts it, so these tests check that a failed
-# run keeps it intact and a run that succeeds replaces it (a file of the user's is refused: test_hostile_writes)
+# an earlier box file of track's, written through the write guard (so its record names it): these tests check
+# that a failed run keeps it intact and a run that succeeds replaces it (a file of the user's is refused:
+# test_hostile_writes)
 PRECIOUS = "".join(f"{i}.000,{i}.000,10.000,10.000\n" for i in range(140))
+
+
+def earlier_output(path) -> None:
+    outputs.write_text(path, PRECIOUS, "--out", kind=None)
 
 
 def test_track_with_unwritable_render_leaves_existing_out_untouched(clip, tmp_path, capsys):
     """Before: the existing 140-line --out was cut to 1 line, then the command failed."""
     folder, box = clip
     out = tmp_path / "boxes.txt"
-    out.write_text(PRECIOUS)
+    earlier_output(out)
     render = read_only_folder(tmp_path) / "video.mp4"
     diag = tmp_path / "diag" / "d.csv"
     diag.parent.mkdir()
@@ -165,7 +170,7 @@ def test_track_with_unwritable_render_leaves_existing_out_untouched(clip, tmp_pa
     _one_error_line(capsys, "--render")
     assert out.read_text() == PRECIOUS
     # the outputs staged before --render failed its check are discarded: no hidden temporary is left
-    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == [outputs.MANIFEST]
     assert list(diag.parent.iterdir()) == []
 
 
@@ -178,18 +183,18 @@ def test_track_with_a_bad_frame_in_the_middle_leaves_existing_out_untouched(clip
         (broken / p.name).write_bytes(p.read_bytes())
     truncate(sorted(broken.iterdir())[6])
     out = tmp_path / "boxes.txt"
-    out.write_text(PRECIOUS)
+    earlier_output(out)
     rc = cli.main(["track", str(broken), "--box", box, "--out", str(out)])
     assert rc == 2
     _one_error_line(capsys, "0007.jpg", "damaged")
     assert out.read_text() == PRECIOUS
-    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []    # no temporary left
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == [outputs.MANIFEST]  # no temporary left
 
 
 def test_track_success_replaces_out_and_files_follow_the_umask(clip, tmp_path, capsys):
     folder, box = clip
     out = tmp_path / "boxes.txt"
-    out.write_text(PRECIOUS)
+    earlier_output(out)
     old = os.umask(0o022)
     try:
         rc = cli.main(["track", str(folder), "--box", box, "--out", str(out), "--diagnostics",
@@ -214,7 +219,7 @@ def test_track_interrupted_renames_what_it_has_into_place(clip, tmp_path, capsys
         return real_step(self, state, frame)
     monkeypatch.setattr(api.Tracker, "step", step)
     out = tmp_path / "boxes.txt"
-    out.write_text(PRECIOUS)
+    earlier_output(out)
     rc = cli.main(["track", str(folder), "--box", box, "--out", str(out)])
     assert rc == 130
     assert "interrupted: 5 boxes written" in capsys.readouterr().err
@@ -243,7 +248,7 @@ def test_track_on_a_full_disk_is_one_line_and_keeps_out(clip, tmp_path, capsys, 
 
     monkeypatch.setattr(staging.StagedFile, "open", lambda self: Full(self.path))
     out = tmp_path / "boxes.txt"
-    out.write_text(PRECIOUS)
+    earlier_output(out)
     rc = cli.main(["track", str(folder), "--box", box, "--out", str(out)])
     assert rc == 2
     _one_error_line(capsys, str(out), "No space left on device")

@@ -84,7 +84,7 @@ WATCH_SCRIPT = textwrap.dedent("""
     pid, folder = int(sys.argv[1]), pathlib.Path(sys.argv[2])
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:
-        done = sorted(p.name for p in folder.glob("*.txt")) if folder.is_dir() else []
+        done = sorted(p.name for p in folder.glob("[!.]*.txt")) if folder.is_dir() else []   # not the hidden .js-* staging files
         if done:
             os.kill(pid, signal.SIGKILL)
             print(",".join(done))
@@ -178,13 +178,13 @@ def test_report_and_progress(evaluated):
 
 def test_rerun_skips_finished_sequences(tree, evaluated):
     out, _, _ = evaluated
-    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("*.txt")}
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("[!.]*.txt")}
     summary = runner.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL,
                               progress=False, report=False)
     staple = summary["trackers"]["staple"]
     assert staple["done"] == [] and sorted(staple["skipped"]) == sorted(s[0] for s in GOOD)
     assert list(staple["failed"]) == ["corrupt"]          # still bad, tried again
-    after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("*.txt")}
+    after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("[!.]*.txt")}
     assert after == before
 
 

@@ -146,6 +146,20 @@ def _named(exc: OSError, target) -> OSError:
 # ----------------------------------------------------------------------------- the record
 
 _roots: contextvars.ContextVar[tuple] = contextvars.ContextVar("jaxstaple_output_roots", default=())
+# within `record_only()`: a file is replaced only when the record names it (no adoption by content)
+_record_only: contextvars.ContextVar[bool] = contextvars.ContextVar("jaxstaple_record_only", default=False)
+
+
+@contextlib.contextmanager
+def record_only():
+    """Within this block, `check_replaceable` replaces only files the record names: an existing file is never
+    adopted by what it holds. For outputs whose older copies are cheap to make again (an export), where a
+    user's file that happens to read like one of jaxstaple's tables must not be taken for one."""
+    token = _record_only.set(True)
+    try:
+        yield
+    finally:
+        _record_only.reset(token)
 
 
 @contextlib.contextmanager
@@ -388,7 +402,7 @@ def check_replaceable(path, what: str = "output", *, kind: str | None = "auto", 
     if not regular:         # /dev/stdout, a fifo, a device: reading it to check it could block forever
         raise UserError(f"{what} {path} is not a regular file (a device, pipe or socket): jaxstaple writes its "
                         f"outputs as files (staged, then renamed into place); name a file")
-    kind = kind_for(path) if kind == "auto" else kind
+    kind = None if _record_only.get() else kind_for(path) if kind == "auto" else kind
     if is_ours(path) or adoptable(path, kind):
         return path
     other = f" or {elsewhere}" if elsewhere else ""

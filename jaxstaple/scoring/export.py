@@ -298,7 +298,9 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
                         "TrackingNet one (--to trackingnet)")
     summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
-    with outputs.writing_into(dest):          # one record of what this export wrote: DEST's (io.outputs)
+    # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
+    # much it reads like an export's (an export is cheap to make again; a user's file is not)
+    with outputs.writing_into(dest), outputs.record_only():
         for tracker in trackers:
             written = []
             entry = _export_tracker(out, tracker, sequences, target, dest, summary, dataset_name=dataset_name,
