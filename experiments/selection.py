@@ -30,7 +30,10 @@ The selection, k-fold over sequences:
 --json writes every figure (kind "selection"; `selection_record` gives the layout). `--import LABEL=DIR` takes a
 tracker's boxes from `jaxstaple eval` / `jaxstaple sweep` result folders instead of tracking it here (one
 program per aspect bucket on a padded canvas instead of one per bucket and frame size; the same boxes):
-re-detection counts are then unknown ("-").
+re-detection counts are then unknown ("-"). `--eval-out DIR` does the tracking that way itself for every
+candidate and baseline still missing (`accuracy.eval_missing`, any StapleConfig field, static switches
+included: DIR/<label>/<preset>/<seq>.txt, over DIR/_root, a folder of links to every root), then imports:
+12 programs per static configuration for the 46 instead of 34, the same boxes (docs/results.md, "Issue 28").
 
 (Not `experiments/select.py`: that name is the standard library's `select`, and with experiments/ first on
 sys.path, as it is for every script here, multiprocessing's `selectors` imported that file instead and
