@@ -228,6 +228,9 @@ def make_tracker(config: StapleConfig | str | None = None, geometry: Geometry | 
     `config.geometry` "exact" or "bucketed" and no geometry, the Tracker takes its geometry from the box
     given to `init` (`jaxstaple.core.geometry.geometry_for`)."""
     config = resolve_config(config)
+    if geometry is not None and not isinstance(geometry, Geometry):
+        raise ValueError(f"geometry must be a jaxstaple.core.geometry.Geometry (fixed_geometry(config), "
+                         f"geometry_for(config, box)) or None, got {type(geometry).__name__}")
     if geometry is None and config.geometry == "fixed":
         geometry = fixed_geometry(config)
     return Tracker(config, geometry)

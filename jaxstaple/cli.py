@@ -295,6 +295,9 @@ def cmd_demo(args) -> int:
 
     if args.frames < 2:
         raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
+    if args.frames > DEMO_MAX_FRAMES:     # the synthetic frames are made in memory: 230 KB each
+        raise UserError(f"--frames must be at most {DEMO_MAX_FRAMES:,} (the demo's frames are made in memory, "
+                        f"230 KB each), got {args.frames:,}")
     out_dir = writable_folder(args.out, "--out")
     for name in ("demo.mp4", "demo.png", "boxes.txt"):     # before tracking; only files the record names
         outputs.check_replaceable(out_dir / name, "--out", kind=None, elsewhere="name another --out")
@@ -735,6 +738,45 @@ def _install_cache_notes(jax) -> None:
     warnings.showwarning = show
 
 
+DEMO_MAX_FRAMES = 5000
+
+
+class _PipeSafeStdout:
+    """sys.stdout for the length of one command: a reader that goes away (`jaxstaple eval ... | head -1`)
+    makes the rest of the command's output vanish instead of aborting it half way with "Broken pipe"
+    (its files are written all the same, and the exit code is the command's own)."""
+
+    def __init__(self, stream):
+        self._stream, self.broken = stream, False
+
+    def _gone(self) -> None:
+        self.broken = True
+        try:        # fd 1 onto /dev/null, so that the interpreter's last flush cannot fail either
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._stream.fileno())
+            os.close(null)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def write(self, text):
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._gone()
+        return len(text)
+
+    def flush(self):
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._gone()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def _one_line_warnings() -> None:
     """Warnings raised by jaxstaple itself (a format detection note, the Color Names fallback) print as one
     `jaxstaple: warning: ...` line on the CLI instead of Python's two-line file:line format; warnings of
@@ -773,6 +815,8 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     _enable_compilation_cache()
     _one_line_warnings()
+    stdout = sys.stdout
+    sys.stdout = _PipeSafeStdout(stdout)
     try:
         with sigterm_as_interrupt():
             return args.func(args)
@@ -782,6 +826,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt as exc:      # before any output was started (a command's own handler says more)
         print(f"{_fresh_line()}{prog}: {_interrupted(exc)}", file=sys.stderr)
         return interrupt_code(exc)
+    finally:
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":

@@ -132,6 +132,9 @@ CASES = [
     # before (abf1351, the hostile round's F-203): both taken, the last one silently winning
     Case("usage-report-one-and-zero-based", ["report", "o", "--root", "r", "--one-based", "--zero-based"],
          says=r"argument --zero-based: not allowed with argument --one-based"),
+    # before (abf1351, the hostile round's F-395): a MemoryError traceback (210 TiB of frames), exit 1
+    Case("usage-demo-frames-huge", ["demo", "--frames", "1000000000", "--out", "o"],
+         says=r"--frames must be at most 5,000 .*got 1,000,000,000"),
     Case("usage-report-protocol", ["report", "o", "--root", "r", "--protocol", "x"], says=r"argument --protocol"),
     Case("usage-sweep-no-set", ["sweep", "r"], says=r"required: --set, --out"),
     Case("usage-sweep-unknown-flag", ["sweep", "r", "--out", "o", "--set", "a=1", "--bogus"],
@@ -328,6 +331,10 @@ def test_unknown_preset_and_non_configs_are_clear_value_errors():
     assert jaxstaple.CvTracker("staple_mf")._config == configs.staple_mf()
     with pytest.raises(ValueError, match=r"unknown tracker 'x'"):
         jaxstaple.CvTracker("x")
+    # before (abf1351, the hostile round's F-570): geometry='x' was taken; init failed with AttributeError:
+    # 'str' object has no attribute 'norm_bg_hw'
+    with pytest.raises(ValueError, match=r"geometry must be a jaxstaple\.core\.geometry\.Geometry .*got str"):
+        jaxstaple.make_tracker(configs.staple(), geometry="x")
 
 
 @pytest.mark.parametrize("box", [np.array([[1, 2], [30, 40]]), [[1, 2], [30, 40]], [[1, 2, 30, 40]],

@@ -720,3 +720,18 @@ def test_export_guard_refuses_every_path_among_the_results(tmp_path):
     for good in (ctx["out"] / "export/pysot/OTB100/perfect/alpha.txt", ctx["out"] / "sub/perfect.zip",
                  tmp_path / "elsewhere/alpha.txt"):
         assert guard(good) == good
+
+
+def test_a_reader_that_goes_away_does_not_cut_the_report_short(tmp_path):
+    # before (abf1351, the hostile round's F-503): `jaxstaple eval ... | head -1` ended in "jaxstaple eval:
+    # error: Broken pipe", exit 2, for a run that had done its work (and a print half way would stop it there)
+    import subprocess
+    import sys
+    ctx = tree(tmp_path)
+    env = {**os.environ, "JAXSTAPLE_PLOTS": "opencv"}
+    proc = subprocess.Popen([sys.executable, "-m", "jaxstaple.cli", "report", str(ctx["out"]), "--root",
+                             str(ctx["root"])], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    proc.stdout.close()                 # the reader is gone before the first line
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0 and stderr == "", stderr
+    assert json.loads((ctx["out"] / "report.json").read_text())["trackers"]["perfect"]["num_sequences"] == 3

@@ -267,6 +267,9 @@ CASES = [
     # pipe to compare it with its record); a fifo, a device: refused in one line without reading them
     Case("track-out-is-a-fifo", [*TRACK, "--out", "{tmp}/pipe"], says=r"pipe is not a regular file",
          setup=lambda tmp: (lambda ctx: (os.mkfifo(tmp / "pipe"), ctx)[1])(runs()(tmp))),
+    # before (abf1351, the hostile round's F-528): 'o/newdir2/' (a folder, by its slash) became a file named newdir2
+    Case("track-out-with-a-trailing-slash", [*TRACK, "--out", "{tmp}/newdir/"], says=r"newdir/ ends with '/', so it "
+         r"names a folder", setup=runs(), check=lambda ctx, r: not (ctx["tmp"] / "newdir").exists()),
     Case("track-out-is-dev-null", [*TRACK, "--out", "/dev/null"], says=r"/dev/null is not a regular file",
          setup=runs()),
     Case("demo-over-users-boxes", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt exists and was not",

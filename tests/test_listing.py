@@ -79,6 +79,18 @@ def test_a_folder_with_a_frame_name_is_refused(tmp_path):
         listing.list_frames(tmp_path)
 
 
+def test_a_fifo_with_a_frame_name_is_refused(tmp_path):
+    # before (abf1351, the hostile round's F-444): `track` over 0001-0003.jpg and a fifo named 0004.jpg
+    # wrote 3 boxes, exit 0: the fifo was left out without a word (a folder of that name was refused)
+    import os
+    touch(tmp_path, ["0001.jpg", "0002.jpg", "0003.jpg"])
+    os.mkfifo(tmp_path / "0004.jpg")
+    with pytest.raises(DatasetError, match=r"0004\.jpg is not a regular file \(a fifo"):
+        listing.list_frames(tmp_path)
+    with pytest.raises(DatasetError, match=r"0004\.jpg is not a regular file"):
+        listing.list_glob_frames(str(tmp_path / "*.jpg"))
+
+
 def test_a_folder_without_a_frame_name_is_ignored(tmp_path):
     touch(tmp_path, ["0001.jpg", "0002.jpg"])
     (tmp_path / "thumbs").mkdir()

@@ -49,8 +49,8 @@ def _entries(folder: pathlib.Path, what: str) -> list[pathlib.Path]:
 def list_frames(folder: pathlib.Path) -> list[pathlib.Path]:
     """Image files of a folder (`IMAGE_SUFFIXES`, any case; hidden files left out) in natural order
     (equal to plain sorted order for zero-padded names). A frame that is a broken symbolic link, a
-    folder with a frame's name ('0005.jpg/': it would leave a hole where frame 5 is) or an unreadable
-    folder is a DatasetError naming it."""
+    folder with a frame's name ('0005.jpg/': it would leave a hole where frame 5 is), a fifo / socket /
+    device with a frame's name, or an unreadable folder is a DatasetError naming it."""
     folder = pathlib.Path(folder)
     if not folder.is_dir():
         raise DatasetError(f"missing frame folder {folder}")
@@ -65,7 +65,14 @@ def list_frames(folder: pathlib.Path) -> list[pathlib.Path]:
                                f"move it out)")
         elif p.is_symlink() and not p.exists():
             raise DatasetError(f"frame {p} is a broken symbolic link (to {os.readlink(p)})")
+        else:
+            raise DatasetError(_not_a_file(p))
     return sorted(frames, key=lambda p: natural_key(p.name))
+
+
+def _not_a_file(p: pathlib.Path) -> str:
+    """The message for a frame name on a fifo, socket or device (left out, it would leave a hole)."""
+    return f"{p} is not a regular file (a fifo, socket or device with a frame's name): move it out"
 
 
 def has_frames(folder: pathlib.Path) -> bool:
@@ -209,6 +216,8 @@ def list_glob_frames(pattern: str) -> list[pathlib.Path]:
             raise DatasetError(f"{p} matches {pattern!r} but is a folder, not a frame file")
         elif p.is_symlink() and not p.exists():
             raise DatasetError(f"frame {p} is a broken symbolic link (to {os.readlink(p)})")
+        else:
+            raise DatasetError(_not_a_file(p))
     frames.sort(key=lambda p: natural_key(str(p)))
     if len({p.parent for p in frames}) > 1:
         seen: dict[int, pathlib.Path] = {}

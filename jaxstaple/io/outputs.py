@@ -107,7 +107,13 @@ def writable_folder(folder, what: str = "output folder") -> pathlib.Path:
 
 
 def check_output_file(path, what: str = "output") -> pathlib.Path:
-    """`path` when a file can be written there: not a folder, its folder writable (UserError otherwise)."""
+    """`path` when a file can be written there: not a folder (nor named like one, 'out/'), its folder writable
+    (UserError otherwise)."""
+    text = os.fspath(path)
+    if text.endswith(os.sep) or (os.altsep and text.endswith(os.altsep)):
+        # pathlib drops the slash: 'out/' would become a file named 'out' where a folder was meant
+        raise UserError(f"{what} {text} ends with '{text[-1]}', so it names a folder; name a file "
+                        f"(e.g. {os.path.join(text, 'boxes.txt')})")
     path = pathlib.Path(path)
     if path.is_dir():
         raise UserError(f"{what} {path} is a folder; name a file")
