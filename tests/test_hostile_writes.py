@@ -224,7 +224,7 @@ CASES = [
          setup=scored(**{"out/report.json": '{"mine": true}\n'}), check=kept("report")),
     # a tree of an older version (no record): its report is jaxstaple's by its first line, and replaced
     Case("report-over-an-older-report", REPORT, code=0,
-         setup=scored(**{"out/report.md": "# Tracking report (OPE)\n\nold\n", "out/report.tex": "\\begin{tabular}{l}\n",
+         setup=scored(**{"out/report.md": "# Tracking report (OPE)\n\nold\n", "out/report.tex": "\\begin{tabular}{lrrrr}\n\\toprule\nTracker & old \\\\\n",
                          "out/report.csv": "tracker,sequence,complete\n", "out/report.json": '{"trackers": {}, "dataset": {}}'}),
          check=lambda ctx, r: "old" not in (ctx["out"] / "report.md").read_text()),
     Case("report-twice", REPORT, code=0, setup=then(scored(), *REPORT), check=no_staging),
@@ -280,6 +280,13 @@ CASES = [
              r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
          one_line=False),
 
+    # before (abf1351, the hostile round's F-525): a box file of the user's in eval's number format, without a
+    # times file, was adopted and replaced; eval's pair (boxes and times) is what an older tree holds
+    Case("eval-result-over-users-box-like-file", MIL, code=1,
+         setup=runs(**{"out/opencv_mil/s1.txt": "1.000,2.000,3.000,4.000\n" * 5}),
+         check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
+             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
+         one_line=False),
     Case("export-mat-over-users-file", [*EXPORT[:-3], "uav123-mat", "--dest", "{dest}"],
          says=r"alpha_perfect\.mat exists and was not written", setup=scored(**{"dest/results_OPE/alpha_perfect.mat": USER}),
          check=kept("alpha_perfect")),

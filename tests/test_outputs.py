@@ -107,7 +107,9 @@ def test_record_is_appended_before_the_rename(tmp_path, monkeypatch):
     ("report-md", "# Tracking report (OPE)\n\nDataset: ...\n", True),
     ("report-md", "# My report\n", False),
     ("report-csv", "tracker,sequence,complete\n", True),
-    ("report-tex", "\\begin{tabular}{lrrrr}\n", True),
+    ("report-tex", "\\begin{tabular}{lrrrr}\n\\toprule\nTracker & Precision@20px & Success AUC \\\\\n", True),
+    # before (abf1351, the hostile round's F-500): a thesis table of the user's that begins a tabular was replaced
+    ("report-tex", "\\begin{tabular}{ll}\nmy thesis table & 1 \\\\\n\\end{tabular}\n", False),
     ("report-tex", "\\documentclass{article}\n", False),
     ("report-json", json.dumps({"trackers": {}, "dataset": {}}), True),
     ("report-json", json.dumps({"mine": 1}), False),

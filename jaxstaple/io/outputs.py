@@ -386,8 +386,9 @@ def adoptable(path, kind: str | None) -> bool:
         return first == "# Tracking report (OPE)"
     if kind == "report-csv":
         return first.startswith("tracker,sequence,")
-    if kind == "report-tex":
-        return first.startswith("\\begin{tabular}")
+    if kind == "report-tex":       # report.tex's first three lines, not any table that begins a tabular
+        return (bool(re.fullmatch(r"\\begin\{tabular\}\{l[lrc]*\}", first)) and lines[1:2] == ["\\toprule"]
+                and len(lines) > 2 and lines[2].startswith("Tracker & "))
     return False
 
 

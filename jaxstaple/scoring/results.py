@@ -125,9 +125,13 @@ def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
 def check_result_writable(out, tracker: str, seq: Sequence) -> None:
     """UserError (one line, naming the file) when writing `seq`'s result would replace a file jaxstaple did
     not write: the box file, the times file or the damaged-frame record (`io.outputs.check_replaceable`)."""
-    for path in (result_path(out, tracker, seq.name), times_path(out, tracker, seq.name),
-                 damaged_path(out, tracker, seq.name)):
-        outputs.check_replaceable(path, "result file", elsewhere="use another --out")
+    boxes, times = result_path(out, tracker, seq.name), times_path(out, tracker, seq.name)
+    # an older eval tree (no record) is adopted by content only where eval's pair is there: a box file with its
+    # times file; one alone (a user's 8 rows of '%.3f' boxes, say) must be in the record to be replaced
+    pair = boxes.is_file() and times.is_file()
+    for path in (boxes, times):
+        outputs.check_replaceable(path, "result file", kind="auto" if pair else None, elsewhere="use another --out")
+    outputs.check_replaceable(damaged_path(out, tracker, seq.name), "result file", elsewhere="use another --out")
 
 
 def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None, damaged: int = 0) -> pathlib.Path:
