@@ -218,6 +218,10 @@ CASES = [
     Case("report-over-users-picture-named-like-a-plot", REPORT, says=r"plots/precision\.png exists and was not written",
          setup=scored(**{"out/plots/precision.png": cv2.imencode(".png", np.zeros((48, 64, 3), np.uint8))[1].tobytes()}),
          check=kept("precision")),
+    # before (abf1351, the hostile round's F-498): a file of the user's named like an older report's attribute plot
+    # (one the new report does not draw) was deleted as a stale plot
+    Case("report-over-users-file-named-like-a-stale-plot", REPORT, says=r"plots/attr_FOO_success\.png exists and was "
+         r"not written", setup=scored(**{"out/plots/attr_FOO_success.png": "mine\n"}), check=kept("attr_FOO_success")),
     Case("report-over-users-report-csv", REPORT, says=r"report\.csv exists",
          setup=scored(**{"out/report.csv": "name,score\nme,1\n"}), check=kept("report")),
     Case("report-over-users-report-json", REPORT, says=r"report\.json exists",
@@ -287,6 +291,10 @@ CASES = [
          check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
              r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
          one_line=False),
+    # before (abf1351, the hostile round's F-505): a file of the user's at OUT/.jaxstaple-eval.lock was replaced
+    # by a process id
+    Case("eval-over-users-file-at-the-lock-name", MIL, says=r"jaxstaple-eval\.lock exists and is not jaxstaple's lock",
+         setup=runs(**{"out/.jaxstaple-eval.lock": "my lock notes\n"}), check=kept("_jaxstaple-eval")),
     Case("export-mat-over-users-file", [*EXPORT[:-3], "uav123-mat", "--dest", "{dest}"],
          says=r"alpha_perfect\.mat exists and was not written", setup=scored(**{"dest/results_OPE/alpha_perfect.mat": USER}),
          check=kept("alpha_perfect")),

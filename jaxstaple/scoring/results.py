@@ -386,6 +386,10 @@ def exclusive_out(out):
                                 f"to finish (a rerun then resumes) or use another --out") from None
         except OSError as exc:
             raise UserError(f"cannot lock {path}: {exc.strerror or exc}") from None
+        held = os.pread(fd, 4096, 0)
+        if held.strip() and not held.strip().isdigit():   # the name is reserved, but this file is not our lock
+            raise UserError(f"{path} exists and is not jaxstaple's lock file (it holds more than a process id): "
+                            f"move or delete it, or use another --out")
         try:
             os.ftruncate(fd, 0)
             os.pwrite(fd, str(os.getpid()).encode("ascii"), 0)
