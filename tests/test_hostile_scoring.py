@@ -468,6 +468,10 @@ CASES = [
          setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=lambda tmp, ctx: [
              (tmp / "ext").mkdir(), *[(tmp / "ext" / f"{s}.txt").write_text(rows(ALPHA, "1,1,5,5"))
                                       for s in ("alpha", "Alpha", "beta", "gamma")]] and None), check=unchanged),
+    # before (abf1351, the hostile round's F-617): a tracker folder named plots was neither scored nor listed as
+    # left out, and the report wrote its plots among that tracker's results
+    Case("report-tracker-named-plots", REPORT, says=r"plots holds result files .*a tracker cannot be named 'plots'",
+         setup=with_file("plots/alpha.txt", rows(ALPHA, "1,1,5,5")), check=unchanged),
     Case("report-highlight-unknown", [*REPORT, "--highlight", "ghost"], says=r"--highlight: unknown tracker",
          setup=with_tree(), check=unchanged),
     Case("report-json-is-a-folder", REPORT, says=r"out/report\.json: Is a directory",
@@ -649,7 +653,10 @@ def test_done_needs_both_files_and_the_box_file_comes_last(tmp_path, monkeypatch
     rng = np.random.default_rng(0)
     (ctx["out"] / "staple").mkdir()
     boxes = ctx["out"] / "staple" / "alpha.txt"
-    boxes.write_text("".join(f"{x:.3f},{y:.3f},{w:.3f},{h:.3f}\n" for x, y, w, h in rng.uniform(0, 100, (ALPHA, 4))))
+    # an earlier box file of jaxstaple's (its record names it: a lone box file of the user's is never replaced)
+    from jaxstaple.io import outputs
+    outputs.write_text(boxes, "".join(f"{x:.3f},{y:.3f},{w:.3f},{h:.3f}\n" for x, y, w, h in rng.uniform(0, 100, (ALPHA, 4))),
+                       root=ctx["out"])
     assert not results.is_done(ctx["out"], "staple", seq)          # random boxes, no times file
     times = ctx["out"] / "staple" / "times" / "alpha_time.txt"
     times.parent.mkdir()

@@ -345,11 +345,30 @@ def is_done(out, tracker: str, seq: Sequence, accept_damaged: bool = False) -> b
     return done and (accept_damaged or not damaged_path(out, tracker, seq.name).exists())
 
 
+def _reads_as_boxes(path: pathlib.Path) -> bool:
+    """Whether a .txt file's first non-empty line is 4 numbers (a result's first box), read leniently."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            for number, line in enumerate(f, 1):
+                if line.strip():
+                    values, _ = split_row(line, path, number)
+                    return len(values) == 4 and all(is_number(v) for v in values)
+    except (OSError, ValueError):
+        return False
+    return False
+
+
 def list_trackers(out) -> list[str]:
-    """Tracker folders of OUT: sub-folders holding at least one .txt result (plots/ and hidden ones excluded)."""
+    """Tracker folders of OUT: sub-folders holding at least one .txt result (plots/ and hidden ones excluded).
+    A plots/ that holds result files (.txt whose first row is 4 numbers) is a UserError: it is the report's own
+    folder, and a tracker of that name would be neither scored nor said to be left out (its plots written among
+    its results)."""
     out = pathlib.Path(out)
     if not out.is_dir():
         return []
+    if (out / "plots").is_dir() and any(_reads_as_boxes(p) for p in (out / "plots").glob("*.txt")):
+        raise UserError(f"{out / 'plots'} holds result files (*.txt), but plots/ is the report's own folder: a "
+                        f"tracker cannot be named 'plots'; rename that folder")
     return sorted(d.name for d in out.iterdir()
                   if d.is_dir() and not d.name.startswith(".") and d.name != "plots" and any(d.glob("*.txt")))
 
