@@ -484,3 +484,168 @@ def test_include_with_two_spellings_of_one_sequence_is_an_error(tmp_path):
     (folder / "Bag.txt").write_text(rows(3, x0=50))
     with pytest.raises(ValueError, match=r"several result files for sequence 'bag'"):
         results.external_result_file(folder, "bag")
+
+
+# ----------------------------------------------------------------------------- hostile round (abf1351): folder
+# format's layouts and row counts, frame-range tables naming a sequence twice
+
+def flat_folder_tree(n: int = 8, gt_rows: int | None = 8, *, stray: bool = False, good: bool = False):
+    """setup: a `folder` ROOT (tmp/data) whose sequence 's' holds its n frames directly (no img/) beside
+    groundtruth.txt (`gt_rows` rows, None: no file); `stray`: a folder 'notes' with a text file only;
+    `good`: a well-formed sequence 'ok' beside it."""
+    def setup(tmp):
+        root = tmp / "data"
+        frames_in(root / "s", numbered(1, n))
+        if gt_rows is not None:
+            (root / "s" / "groundtruth.txt").write_text(rows(gt_rows))
+        if stray:
+            (root / "notes").mkdir()
+            (root / "notes" / "readme.txt").write_text("how the clips were cut\n")
+        if good:
+            frames_in(root / "ok" / "img", numbered(1, 4))
+            (root / "ok" / "groundtruth.txt").write_text(rows(4))
+        return with_out(root, tmp, format="folder")
+    return setup
+
+
+def vot_one_row_tree(tmp):
+    ctx = vot_tree(n=8)(tmp)
+    (ctx["root"] / "seq" / "groundtruth.txt").write_text(rows(1))
+    return ctx
+
+
+def ranged_folder_tree(table_name: str, table: str):
+    """setup: a `folder` ROOT with sequence car1_1 (8 frames in img/, 5 rows) and a frame-range table
+    tmp/<table_name> holding `table` ({ranges})."""
+    def setup(tmp):
+        root = tmp / "data"
+        frames_in(root / "car1_1" / "img", numbered(1, 8))
+        (root / "car1_1" / "groundtruth.txt").write_text(rows(5))
+        (tmp / table_name).write_text(table)
+        return with_out(root, tmp, format="folder", ranges=tmp / table_name)
+    return setup
+
+
+REPORT_RANGES = ["report", "{out}", "--root", "{root}", "--format", "{format}", "--ranges", "{ranges}"]
+
+HOSTILE_ROUND = [
+    # before (abf1351, the hostile round's F-164): `--format folder` returned ([], []): the sequence was dropped
+    # without a Failure and eval said only "no sequences found". Refused, not accepted: the folder format's
+    # documented layout is <seq>/img/* (docs/evaluation.md, folder.py's docstring, ../shared/data); frames beside
+    # groundtruth.txt are VOT's and GOT-10k's layout, and reading both would leave a folder holding img/ and
+    # frames of its own with two meanings.
+    Case("folder-frames-directly-in-sequence-folder", REPORT_FMT, 2, r"data/s: 8 frames directly in the sequence "
+         r"folder, but the folder format reads frames from .*data/s/img/ .*move them into img/", flat_folder_tree()),
+    # before (abf1351, the hostile round's F-521): the same, with a stray folder beside it (still ignored)
+    Case("folder-frames-directly-and-a-stray-folder", REPORT_FMT, 2, r"8 frames directly in the sequence folder",
+         flat_folder_tree(stray=True)),
+    # before (abf1351, the hostile round's F-164): frames but neither img/ nor groundtruth.txt: dropped silently
+    Case("folder-frames-without-groundtruth", REPORT_FMT, 2, r"data/s: 8 frames directly in the sequence folder",
+         flat_folder_tree(gt_rows=None)),
+    # before (abf1351, the hostile round's F-172): loaded as a 1-frame sequence without a word
+    Case("folder-one-row-groundtruth-for-8-frames", REPORT, 2, r"groundtruth\.txt: one box \(1 row\) for 8 frames "
+         r"in .*img, but only a test split publishes the first box alone and the folder format has none: a ground "
+         r"truth cut short", folder_tree(numbered(1, 8), gt=rows(1))),
+    # before (abf1351, the hostile round's F-172, the same pairing in the vot loader): a 1-frame sequence
+    Case("vot-one-row-groundtruth-for-8-frames", REPORT_FMT, 2, r"groundtruth\.txt: one box \(1 row\) for 8 frames.*"
+         r"the vot format has none", vot_one_row_tree),
+    # before (abf1351, the hostile round's F-279): accepted, the last row won (boxes one frame off)
+    Case("ranges-csv-sequence-twice", REPORT_RANGES, 2, r"frame-range table .*r\.csv: sequence 'car1_1' is given "
+         r"twice, line 1 \('car1_1,1,5'\) and line 2 \('car1_1,2,6'\); which one is meant",
+         ranged_folder_tree("r.csv", "car1_1,1,5\ncar1_1,2,6\n")),
+    Case("ranges-csv-with-header-sequence-twice", REPORT_RANGES, 2, r"sequence 'car1_1' is given twice, line 2 "
+         r"\('car1_1 car1 1 5'\) and line 4", ranged_folder_tree("r.txt", "name folder start end\ncar1_1 car1 1 5\n"
+                                                                 "# again\ncar1_1 car1 2 6\n")),
+    # before (abf1351, the hostile round's F-553): json.loads kept the last of the two keys
+    Case("ranges-json-duplicate-key", REPORT_RANGES, 2, r"frame-range table .*r\.json: key 'car1_1' is given twice "
+         r"in one object \(line 2 and line 3\)", ranged_folder_tree(
+             "r.json", '{\n "car1_1": {"start_frame": 1, "end_frame": 5},\n "car1_1": {"start_frame": 2, '
+                       '"end_frame": 6}\n}\n')),
+    Case("ranges-json-duplicate-key-in-a-group", REPORT_RANGES, 2, r"key 'car1_1' is given twice in one object "
+         r"\(line 3 and line 4\)", ranged_folder_tree(
+             "r.json", '{"UAV20L": {"car1_1": {"start_frame": 1, "end_frame": 5}},\n "UAV123": {\n'
+                       '  "car1_1": {"start_frame": 1, "end_frame": 5},\n  "car1_1": {"start_frame": 2, '
+                       '"end_frame": 6}}}\n')),
+    Case("ranges-matlab-sequence-twice", REPORT_RANGES, 2, r"configSeqs\.m: sequence 'car1_1 \(in UAV123\)' is given "
+         r"twice, line 2 .* and line 3", ranged_folder_tree(
+             "configSeqs.m", "seqUAV123 = {\nstruct('name','car1_1','path','x\\car1\\','startFrame',1,'endFrame',5),...\n"
+                             "struct('name','car1_1','path','x\\car1\\','startFrame',2,'endFrame',6)};\n")),
+]
+
+
+@pytest.mark.parametrize("case", HOSTILE_ROUND, ids=case_ids(HOSTILE_ROUND))
+def test_hostile_round_datasets(case, tmp_path):
+    run_case(case, tmp_path)
+
+
+def test_folder_frames_in_sequence_folder_is_a_failure_and_others_load(tmp_path):
+    # before (abf1351, the hostile round's F-164 / F-521): ([], []): 's' dropped, no Failure; 'ok' loaded alone
+    ctx = flat_folder_tree(stray=True, good=True)(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "folder")
+    assert [s.name for s in seqs] == ["ok"]
+    assert [f.name for f in fails] == ["s"]           # the stray folder (no frames, no groundtruth.txt) is no sequence
+    assert "directly in the sequence folder" in fails[0].message and "img/" in fails[0].message
+    # groundtruth.txt without any frame: a Failure naming the missing img/ folder
+    for p in (ctx["root"] / "s").glob("*.jpg"):
+        p.unlink()
+    seqs, fails = load_dataset(ctx["root"], "folder")
+    assert [f.name for f in fails] == ["s"] and "missing frame folder" in fails[0].message
+    assert fails[0].message.count(str(ctx["root"] / "s" / "img")) == 1
+
+
+def test_folder_row_counts(tmp_path):
+    """One row beside several frames is refused (F-172); fewer rows than frames otherwise keeps the first T
+    (documented), one row for one frame, or a range entry of one frame, loads."""
+    ctx = folder_tree(numbered(1, 8), gt=rows(1))(tmp_path)
+    seqs, fails = load_dataset(ctx["root"])
+    # before (abf1351, the hostile round's F-172): one sequence of 1 frame, no Failure
+    assert not seqs and "one box (1 row) for 8 frames" in fails[0].message
+    (ctx["root"] / "seq" / "groundtruth.txt").write_text(rows(5))
+    seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs[0].num_frames == 5
+    table = tmp_path / "one.csv"
+    table.write_text("seq,3,3\n")
+    (ctx["root"] / "seq" / "groundtruth.txt").write_text(rows(1))
+    seqs, fails = load_dataset(ctx["root"], "folder", ranges=table)
+    assert not fails and [pathlib.Path(p).name for p in seqs[0].frame_paths] == ["0003.jpg"]
+    table.write_text("seq,7,8\n")
+    seqs, fails = load_dataset(ctx["root"], "folder", ranges=table)
+    assert not seqs and "7..8 give 2 images but the ground truth has 1 boxes" in fails[0].message
+    for p in list((ctx["root"] / "seq" / "img").glob("*.jpg"))[1:]:
+        p.unlink()
+    seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs[0].num_frames == 1
+
+
+def test_range_table_two_groups_for_one_sequence_none_chosen(tmp_path):
+    """A grouped table whose groups both place car1_1, read for a dataset none of them names (a folder tree):
+    before (abf1351, the hostile round's F-279) the last group won; now the sequence fails, naming both."""
+    ctx = ranged_folder_tree("r.json", '{"UAV123": {"car1_1": {"start_frame": 1, "end_frame": 5}},\n'
+                                       ' "UAV20L": {"car1_1": {"start_frame": 2, "end_frame": 6}}}\n')(tmp_path)
+    seqs, fails = load_dataset(ctx["root"], "folder", ranges=ctx["ranges"])
+    assert not seqs and [f.name for f in fails] == ["car1_1"]
+    assert "'car1_1' has two entries (group 'UAV123' and group 'UAV20L': 1..5 and 2..6)" in fails[0].message
+    # one group, or one entry each: loads
+    (tmp_path / "r.json").write_text('{"UAV123": {"car1_1": {"start_frame": 2, "end_frame": 6}}}')
+    seqs, fails = load_dataset(ctx["root"], "folder", ranges=ctx["ranges"])
+    assert not fails and pathlib.Path(seqs[0].frame_paths[0]).name == "0002.jpg"
+
+
+def test_json_files_of_a_dataset_refuse_a_key_twice(tmp_path):
+    # before (abf1351, as the hostile round's F-553 for range tables): the last key won in attributes.json and
+    # meta.json too (meta.json's "dataset" twice decided the box convention silently)
+    ctx = folder_tree(meta='{"dataset": "VOT",\n "dataset": "OTB100"}')(tmp_path)
+    seqs, fails = load_dataset(ctx["root"])
+    assert not seqs and "meta.json" in fails[0].message and "key 'dataset' is given twice in one object (line 1 " \
+        "and line 2)" in fails[0].message
+    (ctx["root"] / "seq" / "meta.json").write_text('{"dataset": "VOT", "derived": {"derived_tags": ["FM"]}}')
+    (ctx["root"] / "attributes.json").write_text('{"seq": ["SV"], "seq": ["FM"]}')
+    seqs, fails = load_dataset(ctx["root"])
+    assert [f.name for f in fails] == [str(ctx["root"] / "attributes.json")]
+    assert "key 'seq' is given twice in one object (line 1 and line 1)" in fails[0].message
+    assert seqs[0].attributes == ("FM",)          # the derived tags: the table is not applied
+    # the same key in two different objects is no duplicate
+    (ctx["root"] / "seq" / "meta.json").write_text('{"dataset": "VOT", "derived": {"dataset": "x", "derived_tags": []}}')
+    (ctx["root"] / "attributes.json").unlink()
+    seqs, fails = load_dataset(ctx["root"])
+    assert not fails and seqs[0].dataset == "VOT"

@@ -40,6 +40,67 @@ def read_text(path: pathlib.Path, what: str = "") -> str:
         raise DatasetError(f"{label}: line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
 
 
+class _DuplicateKey(Exception):
+    pass
+
+
+_COLON = re.compile(r"\s*:")
+
+
+def _refuse_duplicates(pairs):
+    """json.loads' object_pairs_hook: the object as a dict, or _DuplicateKey(key) for a key given twice."""
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise _DuplicateKey(k)
+        out[k] = v
+    return out
+
+
+def _duplicate_key_lines(text: str, key: str) -> tuple[int, int] | None:
+    """The lines of the first two occurrences of `key` as a key of one JSON object in `text` (valid
+    JSON), or None."""
+    stack: list[dict | None] = []       # per open '{': {key: line}; per open '[': None
+    i, line, n = 0, 1, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            line += 1
+        elif ch in "{[":
+            stack.append({} if ch == "{" else None)
+        elif ch in "}]":
+            stack.pop()
+        elif ch == '"':
+            j = i + 1
+            while text[j] != '"':
+                j += 2 if text[j] == "\\" else 1
+            if stack and stack[-1] is not None and _COLON.match(text, j + 1):
+                if json.loads(text[i:j + 1]) == key:
+                    if key in stack[-1]:
+                        return stack[-1][key], line
+                    stack[-1][key] = line
+            i = j
+        i += 1
+    return None
+
+
+def read_json(path: pathlib.Path, what: str):
+    """A JSON file's value; DatasetError naming the file (`what` says which kind) and the line for
+    text that is not JSON, and for a key given twice in one object (json.loads alone keeps the last
+    one: a silent choice between two entries)."""
+    text = read_text(path, what)
+    try:
+        return json.loads(text, object_pairs_hook=_refuse_duplicates)
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{what} {path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    except _DuplicateKey as dup:
+        key = dup.args[0]
+        lines = _duplicate_key_lines(text, key)
+        where = f" (line {lines[0]} and line {lines[1]})" if lines else ""
+        raise DatasetError(f"{what} {path}: key {key!r} is given twice in one object{where}; which one is "
+                           f"meant? keep one") from None
+
+
 def _finite_or_nan(values: list[float], path, number: int) -> list[float]:
     """Values of one row; an infinite value ('inf', '1e999') is an error naming file and line."""
     if any(math.isinf(v) for v in values):
@@ -229,10 +290,7 @@ def _range_from_mapping(name: str, entry: dict, source: pathlib.Path, group: str
 
 
 def _ranges_json(path: pathlib.Path) -> list[FrameRange]:
-    try:
-        data = json.loads(read_text(path, "frame-range table"))
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"frame-range table {path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    data = read_json(path, "frame-range table")       # a sequence (or group) named twice is refused there
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a JSON object {{sequence: {{start_frame, end_frame}}}}")
     out = []
@@ -244,6 +302,17 @@ def _ranges_json(path: pathlib.Path) -> list[FrameRange]:
         else:
             raise DatasetError(f"{path}: entry {key!r} is not an object")
     return out
+
+
+def _once(seen: dict, key, number: int, path: pathlib.Path, name: str, text: str) -> None:
+    """Record that `key` (a sequence, with its group) is on line `number` of a frame-range table;
+    DatasetError naming the table, the sequence and both lines when it was there before (the last
+    row would otherwise win without a word: frames one off)."""
+    if key in seen:
+        first, first_text = seen[key]
+        raise DatasetError(f"frame-range table {path}: sequence {name!r} is given twice, line {first} "
+                           f"({first_text[:60]!r}) and line {number} ({text[:60]!r}); which one is meant? keep one")
+    seen[key] = (number, text.strip())
 
 
 _STRUCT = re.compile(r"struct\s*\(", re.IGNORECASE)
@@ -271,6 +340,7 @@ def _ranges_matlab(path: pathlib.Path) -> list[FrameRange]:
         raise DatasetError(f"cannot read frame-range table {path}: {exc.strerror or exc}") from None
     assigns = [(m.start(), m.group(1)) for m in _ASSIGN.finditer(text)]
     out = []
+    seen: dict = {}
     for match in _STRUCT.finditer(text):
         body = _until_close(text, match.end())
         tokens = []
@@ -286,6 +356,9 @@ def _ranges_matlab(path: pathlib.Path) -> list[FrameRange]:
         for pos, var in assigns:
             if pos < match.start():
                 group = var[3:] if var.lower().startswith("seq") else var
+        line = text.count("\n", 0, match.start()) + 1
+        _once(seen, (group, fields["name"]), line, path, fields["name"] + (f" (in {group})" if group else ""),
+              f"struct('name','{fields['name']}',...)")
         out.append(_range_from_mapping(fields["name"], fields, path, group))
     if not out:
         raise DatasetError(f"{path}: no struct('name',...,'startFrame',...,'endFrame',...) entries found")
@@ -297,6 +370,7 @@ def _ranges_text(path: pathlib.Path) -> list[FrameRange]:
     lines = read_text(path, "frame-range table").splitlines()
     out = []
     seen_row = False
+    seen: dict = {}
     for number, line in enumerate(lines, start=1):
         line = line.split("#", 1)[0].strip()
         if not line:
@@ -308,13 +382,16 @@ def _ranges_text(path: pathlib.Path) -> list[FrameRange]:
         if first and not any(c.isdigit() for c in tokens[-2] + tokens[-1]):
             continue  # a header row such as 'name,start_frame,end_frame' (not a data row with a bad number)
         name = check_sequence_name(tokens[0], f"{path}: line {number}")
+        _once(seen, name, number, path, name, line)
         out.append(_checked_range(name, tokens[1] if len(tokens) == 4 else None, tokens[-2], tokens[-1], "",
                                   f"{path}: line {number}"))
     return out
 
 
 def read_ranges(path: pathlib.Path) -> list[FrameRange]:
-    """Read a start/end frame table: JSON (got-10k style), MATLAB configSeqs*.m, or CSV/text."""
+    """Read a start/end frame table: JSON (got-10k style), MATLAB configSeqs*.m, or CSV/text. A sequence
+    given twice in one table (within one group) is a DatasetError naming the table, the sequence and both
+    lines (a JSON key twice in one object: `read_json`)."""
     path = pathlib.Path(path)
     if path.is_dir():
         raise DatasetError(f"frame-range table {path} is a folder, not a file")
@@ -354,7 +431,8 @@ def resolve_ranges(files: list[pathlib.Path], explicit: pathlib.Path | None, gro
     Later files override earlier ones and the explicit file overrides everything; within a file, an
     entry whose group (JSON top-level key or MATLAB variable, e.g. 'UAV20L') matches `group` wins
     over one from another group, and a discovered file whose groups all name other benchmarks adds
-    nothing.
+    nothing. A sequence that two entries of one file still place after that (two groups, none of them
+    `group`; or ungrouped and in `group`) is a DatasetError naming both: the table does not say which.
     """
     wanted = _group_key(group)
     merged: dict[str, FrameRange] = {}
@@ -370,8 +448,17 @@ def resolve_ranges(files: list[pathlib.Path], explicit: pathlib.Path | None, gro
             # a table found next to the data that only describes other benchmarks (configSeqs_UAV20L.m
             # beside UAV123): its entries are not for this dataset
             entries = [e for e in entries if not e.group]
+        within: dict[str, FrameRange] = {}
         for e in entries:
-            merged[e.name] = e
+            if e.name in within:
+                # two groups of one file (or ungrouped and a group) both place it, none chosen by `group`
+                first = within[e.name]
+                groups_text = " and ".join(f"group {x.group!r}" if x.group else "ungrouped" for x in (first, e))
+                raise DatasetError(f"frame-range table {path}: sequence {e.name!r} has two entries ({groups_text}: "
+                                   f"{first.start}..{first.end} and {e.start}..{e.end}) and neither is chosen by "
+                                   f"the dataset ({group or 'unknown'}); which one is meant? keep one")
+            within[e.name] = e
+        merged.update(within)
     return merged
 
 
@@ -380,11 +467,24 @@ _KNOWN_GROUPS = {_group_key(g) for g in (
 
 
 def pair_in_order(frames, count: int, gt_path, frame_dir, ranges, name: str, dataset: str, *,
-                  fewer: str):
+                  fewer: str, layout: str = "this format"):
     """The frames of a sequence paired by order (line i, i-th frame): the first `count`, numbered
     without a gap, or, when the frame-range table `ranges` (load_dataset's) has an entry for `name`, its
-    frames start..end. `fewer` is the message when there are fewer frames than boxes."""
+    frames start..end. `fewer` is the message when there are fewer frames than boxes. One box for
+    several frames is a DatasetError (`layout`, e.g. 'the folder format', has no test split that
+    publishes the first box alone: a ground truth cut short), unless a range entry with an end frame
+    says the sequence is one frame long."""
     entry = resolve_ranges([], ranges, dataset).get(name) if ranges is not None else None
+    if count == 1 and (entry is None or entry.end is None):
+        after = list(frames)
+        if entry is not None:                   # frames from the start frame on, as select_frames counts them
+            numbers = [frame_number(p) for p in after]
+            after = ([p for p, k in zip(after, numbers) if k >= entry.start] if all(k is not None for k in numbers)
+                     else after[entry.start - 1:])
+        if len(after) > 1:
+            raise DatasetError(f"{gt_path}: one box (1 row) for {len(after)} frames in {frame_dir}, but only a test "
+                               f"split publishes the first box alone and {layout} has none: a ground truth cut "
+                               f"short? (one row per frame)")
     if entry is not None:
         return select_frames(frames, entry.start, count, f"{gt_path} ({frame_dir}; frames {entry.start}.."
                              f"{entry.end if entry.end is not None else ''} from {entry.source})", entry.end)
@@ -487,10 +587,7 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
 
 def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
     """attributes.json: {sequence: ["SV", "FM", ...]} (an override for any format)."""
-    try:
-        data = json.loads(read_text(path, "attribute table"))
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"attribute table {path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    data = read_json(path, "attribute table")
     if not isinstance(data, dict) or not all(isinstance(v, (list, tuple)) for v in data.values()):
         raise DatasetError(f"{path}: expected a JSON object {{sequence: [attribute, ...]}}")
     for name, codes in data.items():

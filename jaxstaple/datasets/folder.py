@@ -19,16 +19,20 @@ meta.json's schema (`read_meta`): an object; "dataset" a string or null; "offici
 string, a list of strings or null; "derived" an object or null, its "derived_tags" a list of strings
 or null. Anything else is an error naming the file and the field; other fields are not read.
 
+Sequences: every folder under ROOT that holds img/, groundtruth.txt or frames of its own; one without
+img/ fails to load by name (frames directly in <seq>/ beside groundtruth.txt are VOT's and GOT-10k's
+layout, not read here: move them into img/). A folder with none of the three is not a sequence.
+
 Frames: line i pairs with the i-th frame file; numbered frames must follow each other without a gap
 (`_io.check_frame_numbers`). A frame-range table given to load_dataset (ranges=, `report --ranges`)
-places a sequence at frames start..end of its folder instead.
+places a sequence at frames start..end of its folder instead. More frames than rows keeps the first T;
+one row beside several frames is an error (this format has no test split that publishes the first box
+alone: a ground truth cut short), unless a range entry places the sequence at that one frame.
 """
 from __future__ import annotations
 
-import json
-
-from ..io.listing import list_frames
-from ._io import normalise_attribute, pair_in_order, read_boxes_xywh, read_text
+from ..io.listing import has_frames, list_frames
+from ._io import normalise_attribute, pair_in_order, read_boxes_xywh, read_json
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, dataset_is_one_based, from_dataset_convention  # noqa: F401 (dataset_is_one_based: its old home)
 
@@ -55,10 +59,7 @@ def _strings(value) -> bool:
 
 def read_meta(path) -> dict:
     """A sequence's meta.json, its fields checked (module docstring); DatasetError naming the file and field."""
-    try:
-        meta = json.loads(read_text(path))
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    meta = read_json(path, "meta.json")     # a field given twice is refused there (never the last one silently)
     if not isinstance(meta, dict):
         raise DatasetError(f"{path}: expected a JSON object, got {_json_kind(meta)}")
     checks = {"dataset": (lambda v: isinstance(v, str), "a string (the dataset's name, e.g. \"OTB100\")"),
@@ -88,6 +89,23 @@ def _meta_attributes(meta: dict) -> tuple[str, ...]:
     return tuple(dict.fromkeys(normalise_attribute(t) for t in tags if normalise_attribute(t)))
 
 
+def _loose_frames(folder) -> int:
+    """How many frame files lie directly in `folder` (0 when it cannot be read: its own error says more)."""
+    try:
+        return len(list_frames(folder))
+    except DatasetError:
+        return 0
+
+
+def _sequence_like(folder) -> bool:
+    """Whether a folder under ROOT is meant as a sequence: it holds img/, groundtruth.txt or frames (an
+    unreadable one counts, so that its error is reported by name)."""
+    try:
+        return (folder / "img").is_dir() or (folder / GROUNDTRUTH).is_file() or has_frames(folder)
+    except OSError:
+        return True
+
+
 class FolderFormat(DatasetFormat):
     name = "folder"
     dataset = "unknown"
@@ -99,11 +117,20 @@ class FolderFormat(DatasetFormat):
             (d / "img").is_dir() and list(d.glob("groundtruth_rect*.txt")) for d in subdirs)
 
     def list_sequences(self, root, options):
-        # every folder with img/ is a sequence; one without groundtruth.txt then fails to load, by name
-        return sorted((d.name for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=str.lower)
+        # every folder with img/, groundtruth.txt or frames of its own is a sequence; one that lacks
+        # groundtruth.txt or img/ then fails to load, by name. A folder with none of them is not one.
+        return sorted((d.name for d in root.iterdir() if d.is_dir() and _sequence_like(d)), key=str.lower)
 
     def load_sequence(self, root, name, options: LoadOptions):
         folder = root / name
+        if not (folder / "img").is_dir():
+            # frames beside groundtruth.txt are VOT's and GOT-10k's layout, not this one (module docstring)
+            loose = _loose_frames(folder)
+            raise DatasetError(
+                f"{folder}: {loose} frames directly in the sequence folder, but the folder format reads "
+                f"frames from {folder / 'img'}/ (<seq>/img/*, <seq>/{GROUNDTRUTH}): move them into img/"
+                if loose else f"missing frame folder {folder / 'img'} (the folder format reads <seq>/img/* "
+                              f"beside <seq>/{GROUNDTRUTH})")
         meta_path = folder / META
         meta = read_meta(meta_path) if meta_path.is_file() else {}
         # 'VOT (bag; GT likely VOT2016+ re-annotation)' -> 'VOT': the label is a short dataset name
@@ -116,7 +143,7 @@ class FolderFormat(DatasetFormat):
         frames = list_frames(folder / "img")
         chosen = pair_in_order(frames, len(boxes), gt_path, folder / "img", options.ranges, name, label,
                                fewer=f"{gt_path}: fewer frames than boxes ({len(frames)} images in "
-                                     f"{folder / 'img'}, {len(boxes)} boxes)")
+                                     f"{folder / 'img'}, {len(boxes)} boxes)", layout="the folder format")
         return Sequence(
             name=name,
             frame_paths=tuple(str(p) for p in chosen),

@@ -74,7 +74,7 @@ class VOTFormat(DatasetFormat):
         frame_dir = _frame_dir(folder)
         frames = pair_in_order(list_frames(frame_dir), len(boxes), gt_path, frame_dir, options.ranges, name, self.dataset,
                                fewer=f"{gt_path}: fewer frames than boxes ({len(list_frames(frame_dir))} images, "
-                                     f"{len(boxes)} boxes)")
+                                     f"{len(boxes)} boxes)", layout="the vot format")
         attributes = []
         for tag in sorted(list(folder.glob("*.tag")) + list(folder.glob("*.label"))):
             # one 0/1 per frame (the toolkit pads a short file with 0: a cut file is refused here instead)
