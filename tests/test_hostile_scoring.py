@@ -470,6 +470,13 @@ CASES = [
                                       for s in ("alpha", "Alpha", "beta", "gamma")]] and None), check=unchanged),
     # before (abf1351, the hostile round's F-617): a tracker folder named plots was neither scored nor listed as
     # left out, and the report wrote its plots among that tracker's results
+    # before (abf1351, the hostile round's F-480): a sequence the --ranges table made unloadable left the report
+    # with exit 0 and a table saying nothing of it (only report.md / report.json listed it)
+    Case("report-a-sequence-not-loaded", [*REPORT, "--ranges", "{tmp}/ranges.csv"], code=1, one_line=False,
+         setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=lambda tmp, ctx: (tmp / "ranges.csv")
+                         .write_text("name,start,end\nalpha,3,400\n") and None),
+         check=holds(lambda ctx, r: re.search(r"1 not loaded \(not in the report\):\n  alpha: ",
+                                                                r.stdout) is not None)),
     Case("report-tracker-named-plots", REPORT, says=r"plots holds result files .*a tracker cannot be named 'plots'",
          setup=with_file("plots/alpha.txt", rows(ALPHA, "1,1,5,5")), check=unchanged),
     Case("report-highlight-unknown", [*REPORT, "--highlight", "ghost"], says=r"--highlight: unknown tracker",

@@ -922,7 +922,8 @@ def report_main(out_dir, root, format: str = "auto", compare=None, *, trackers=N
                 one_based: bool | None = None, include_incomplete: bool = False, highlight: str | None = None,
                 include=None, protocol: str | None = None) -> int:
     """CLI body of `jaxstaple report OUT --root ROOT [...]`: build the report (arguments as for
-    `build_report`), print the table (and the Comparisons section when `compare` names pairs), return 0.
+    `build_report`), print the table (and the Comparisons section when `compare` names pairs), return 0, or
+    1 when a sequence of the dataset could not be loaded (each one listed after the table).
 
     Raises ValueError with a one-line message on bad input (missing folder, no results, unknown
     tracker or no common sequence in a comparison).
@@ -935,4 +936,9 @@ def report_main(out_dir, root, format: str = "auto", compare=None, *, trackers=N
         print("\n" + format_comparisons(report))
     out_dir = pathlib.Path(out_dir)
     print(f"\nwrote {out_dir / REPORT_JSON}, {REPORT_MD}, {REPORT_CSV}, {REPORT_TEX} and {out_dir / PLOTS_DIR}/")
-    return 0
+    failures = report["dataset"]["load_failures"]
+    if failures:        # the report scores the others; the table's counts alone would not say one is missing
+        print(f"{len(failures)} not loaded (not in the report):")
+        for f in failures:
+            print(f"  {f['name']}: {f['message']}")
+    return 1 if failures else 0
