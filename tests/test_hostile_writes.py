@@ -451,3 +451,22 @@ def test_show_render_video_on_a_real_full_disk(tmp_path, tiny_disk):
     assert ".js-" not in result.stderr and "wrote" not in result.stdout
     assert target.read_bytes() == b"an earlier show's video"
     assert sorted(p.name for p in tiny_disk.iterdir()) == sorted([outputs.MANIFEST, "filler", "v.mp4"])
+
+
+def test_eval_of_a_test_split_is_no_failure(tmp_path):
+    # before (abf1351, the hostile round's F-523): eval on a GOT-10k test split (the documented way to make a
+    # server submission) wrote its results and exited 1 with "no report: ... withheld": a script could not
+    # tell it from a failure
+    root = tmp_path / "test"
+    seq = root / "GOT-10k_Test_000001"
+    seq.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    for i in range(1, 5):
+        cv2.imwrite(str(seq / f"{i:08d}.jpg"), rng.integers(0, 255, (64, 80, 3), dtype=np.uint8))
+    (seq / "groundtruth.txt").write_text("10,10,20,16\n")
+    (root / "list.txt").write_text("GOT-10k_Test_000001\n")
+    case = Case("eval-test-split", ["eval", "{root}", "--out", "{tmp}/out", "--trackers", "opencv_mil", "--no-progress"],
+                code=0, one_line=False, setup=lambda tmp: {"root": root},
+                check=lambda ctx, r: "no report: the ground truth of every sequence is withheld" in r.stdout
+                and (tmp_path / "out" / "opencv_mil" / "GOT-10k_Test_000001.txt").is_file() and r.stderr == "")
+    run_case(case, tmp_path)

@@ -142,7 +142,7 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     frames (of the sequences done), seconds (wall time since the tracking started, after
     compile_s, the compilation: the progress bar's clock, so frames / seconds is the bar's frames/s)
     and the scheduler's stats; `load_failures`; `failed` (one line each);
-    `report` (the report dict, or None) and `report_error`.
+    `report` (the report dict, or None), `report_error` and `withheld` (True for a test split: no report due).
     Raises UserError (a ValueError, one line) for unusable arguments, before any work: among them an
     OUT that cannot be written, a dataset whose sequence names are not plain file names, and an OUT
     that another run is writing to (results.OutFolderBusy); with procs > 1,
@@ -226,6 +226,7 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
     if options.report:
         # every tracker with results under OUT, not only this run's: a report never loses one
         summary["report"], summary["report_error"] = report_or_error(out, root, format, options.protocol)
+        summary["withheld"] = summary["report"] is None and summary["report_error"] is None
     return summary
 
 

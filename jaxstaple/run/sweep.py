@@ -505,6 +505,7 @@ def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions
     bar.close()
     if options.report:
         summary["report"], summary["report_error"] = report_or_error(out, root, format)
+        summary["withheld"] = summary["report"] is None and summary["report_error"] is None
     return summary
 
 

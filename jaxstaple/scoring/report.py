@@ -620,8 +620,8 @@ def _load_scored(root: pathlib.Path, format, ranges, one_based) -> tuple[list, l
     withheld = [s.name for s in sequences if withheld_ground_truth(s)]
     scored = [s for s in sequences if s.name not in set(withheld)]
     if not scored:
-        raise ValueError(f"{root}: the ground truth of every sequence is withheld (a test split): score it on the "
-                         f"benchmark's server (jaxstaple export OUT --to got10k|trackingnet --zip)")
+        raise WithheldGroundTruth(f"{root}: the ground truth of every sequence is withheld (a test split): score it "
+                                  f"on the benchmark's server (jaxstaple export OUT --to got10k|trackingnet --zip)")
     return sequences, failures, withheld, scored
 
 
@@ -891,12 +891,19 @@ def _plots(folder: pathlib.Path, report: dict) -> None:
                      title=f"Success plots of OPE - {a} ({n_seq}){suffix}", scores=ao(have), **style)
 
 
+class WithheldGroundTruth(ValueError):
+    """Every sequence is of a test split (only the first box published): there is nothing to score here."""
+
+
 def report_or_error(out_dir, root, format: str = "auto", protocol: str | None = None) -> tuple[dict | None, str | None]:
     """The report of every tracker under OUT, as a run's last step: (report, None), or (None, the reason
-    on one line) when it cannot be built or written. `eval` and `sweep` end with it."""
+    on one line) when it cannot be built or written. `eval` and `sweep` end with it. A test split, whose
+    ground truth is withheld, is (None, None): no report is due (its note is `withheld_note`)."""
     from ..io.errors import one_line
     try:
         return build_report(out_dir, root, format, protocol=protocol), None
+    except WithheldGroundTruth:
+        return None, None
     except (ValueError, OSError) as exc:
         return None, one_line(exc)
 
@@ -915,6 +922,9 @@ def print_run_end(summary: dict, out_dir) -> int:
         print(f"\nwrote {pathlib.Path(out_dir) / REPORT_JSON} and plots/")
     elif summary["report_error"]:
         print(f"no report: {summary['report_error']}", file=sys.stderr)
+    elif summary.get("withheld"):       # a test split: the results are for the benchmark's server, as documented
+        print(f"no report: the ground truth of every sequence is withheld (a test split); the results are in "
+              f"{out_dir}: pack them with `jaxstaple export {out_dir} --root ROOT --to got10k|trackingnet --zip`")
     return 1 if summary["failed"] or summary["report_error"] else 0
 
 
