@@ -470,3 +470,21 @@ def test_eval_of_a_test_split_is_no_failure(tmp_path):
                 check=lambda ctx, r: "no report: the ground truth of every sequence is withheld" in r.stdout
                 and (tmp_path / "out" / "opencv_mil" / "GOT-10k_Test_000001.txt").is_file() and r.stderr == "")
     run_case(case, tmp_path)
+
+
+def test_track_out_on_a_real_full_disk_names_the_file(tmp_path, tiny_disk, stub_tracker):  # noqa: F811
+    # before (abf1351, the hostile round's F-470): "jaxstaple: error: No space left on device", no file named
+    filler = tiny_disk / "filler"
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last block
+    try:
+        while True:
+            os.write(fd, b"\0" * 512)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+    case = Case("track-out-real-full-disk", [*TRACK, "--out", str(tiny_disk / "b.txt")],
+                says=r"b\.txt: No space left on device|No space left on device: '\S*b\.txt'", setup=runs())
+    _, result = run_case(case, tmp_path)
+    assert ".js-" not in result.stderr
+    assert sorted(p.name for p in tiny_disk.iterdir()) == ["filler"]        # nothing left behind

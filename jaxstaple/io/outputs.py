@@ -510,6 +510,28 @@ def write_text(path, text: str, what: str = "output", **kwargs) -> pathlib.Path:
     return write_bytes(path, text.encode("utf-8"), what, **kwargs)
 
 
+class _NamedErrors:
+    """A file handle whose write / flush errors are OSErrors naming `path` (`_named`)."""
+
+    def __init__(self, handle, path: pathlib.Path):
+        self._handle, self._path = handle, path
+
+    def write(self, text):
+        try:
+            return self._handle.write(text)
+        except OSError as exc:
+            raise _named(exc, self._path) from None
+
+    def flush(self):
+        try:
+            self._handle.flush()
+        except OSError as exc:
+            raise _named(exc, self._path) from None
+
+    def __getattr__(self, name):        # fileno, close, ...
+        return getattr(self._handle, name)
+
+
 class StagedFile:
     """A file written under a short staging name next to `path` and renamed into place by commit().
 
@@ -529,9 +551,10 @@ class StagedFile:
         self.done = False
 
     def open(self):
-        """A text handle writing the staging file (line buffered)."""
+        """A text handle writing the staging file (line buffered); its write errors name `path` (a full disk
+        says ENOSPC without a name, and the staging name is no name to show)."""
         if self._handle is None:
-            self._handle = open(self.temp, "w", buffering=1)
+            self._handle = _NamedErrors(open(self.temp, "w", buffering=1), self.path)
         return self._handle
 
     def _close(self):
