@@ -649,3 +649,16 @@ def test_json_files_of_a_dataset_refuse_a_key_twice(tmp_path):
     (ctx["root"] / "attributes.json").unlink()
     seqs, fails = load_dataset(ctx["root"])
     assert not fails and seqs[0].dataset == "VOT"
+
+
+def test_a_first_frame_flagged_hidden_is_kept_with_a_word(tmp_path):
+    # before (abf1351, the hostile round's F-593): LaSOT's full_occlusion.txt flagging frame 1 was ignored
+    # without a word: the first box (which initialises the tracker) stays, and is scored as every first frame is
+    ctx = lasot_tree(occlusion="1,0,1,0,0")(tmp_path)
+    with pytest.warns(UserWarning, match=r"full_occlusion\.txt: the first frame is flagged as hidden, but its box "
+                                         r"initialises the tracker"):
+        seqs, fails = load_dataset(ctx["root"], "lasot")
+    assert not fails and not np.isnan(seqs[0].gt_xywh[0]).any() and np.isnan(seqs[0].gt_xywh[2]).all()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # no flag on the first frame: no word
+        load_dataset(lasot_tree(occlusion="0,0,1,0,0")(tmp_path / "other")["root"], "lasot")

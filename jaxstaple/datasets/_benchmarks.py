@@ -12,6 +12,7 @@ a sequence apart; its scores come from the benchmark's server (`jaxstaple export
 from __future__ import annotations
 
 import pathlib
+import warnings
 
 import numpy as np
 
@@ -48,7 +49,11 @@ def hide_flagged_frames(boxes: np.ndarray, folder: pathlib.Path, label_files) ->
         path = pathlib.Path(folder) / name
         if path.is_file():
             kind = FRAME_LABELS[name]
-            hidden |= read_frame_labels(path, len(boxes), kind) == kind.hides
+            flags = read_frame_labels(path, len(boxes), kind) == kind.hides
+            if len(flags) and flags[0]:     # never hidden (`mask_frames`), but not without a word
+                warnings.warn(f"{path}: the first frame is flagged as hidden, but its box initialises the tracker: "
+                              f"it is kept (and scored as every first frame is)", stacklevel=2)
+            hidden |= flags
     return mask_frames(boxes, hidden) if hidden.any() else boxes
 
 
