@@ -623,3 +623,112 @@ def test_got10k_track_reads_frames_with_the_frame_decoder(tmp_path, monkeypatch)
         Got10kTracker("staple").track(files, [1, 1, 8, 8])
     boxes, _ = Got10kTracker("staple", accept_damaged=True).track(files, [1, 1, 8, 8])
     assert boxes.shape == (3, 4)
+
+
+def _trax_lines(out):
+    return [line for line in out.stderr.decode().splitlines() if line.strip()]
+
+
+def test_trax_log_refuses_a_file_jaxstaple_did_not_write(tmp_path):
+    # before (abf1351, the hostile round's F-245): `--log mine/keep.txt` truncated the user's file and wrote
+    # the TraX log over it, without the write guard's check
+    import subprocess
+    import sys
+    pytest.importorskip("trax")
+    (tmp_path / "mine").mkdir()
+    keep = tmp_path / "mine" / "keep.txt"
+    keep.write_bytes(b"the user's notes\n")
+    out = subprocess.run([sys.executable, "-m", "jaxstaple.integrations.trax_server", "--log", "mine/keep.txt"],
+                         input=b"", capture_output=True, timeout=120, cwd=tmp_path)
+    err = _trax_lines(out)
+    assert out.returncode == 2 and len(err) == 1, out
+    assert err[0].startswith("jaxstaple-trax: error: --log mine/keep.txt exists and was not written by jaxstaple"), err
+    assert b"@@TRAX:hello" not in out.stdout                     # refused before the session started
+    assert keep.read_bytes() == b"the user's notes\n"
+    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["keep.txt"]     # no staging file left
+
+
+def test_trax_log_is_recorded_and_a_rerun_replaces_it(tmp_path):
+    # before (abf1351, the hostile round's F-245): the log was written without the record, so the guard
+    # could not tell it from a user's file
+    from jaxstaple.io.outputs import MANIFEST, is_ours
+    log = tmp_path / "logs" / "trax.log"
+    frame = tmp_path / "f.jpg"
+    frame.write_bytes(jpeg())
+    session = f'@@TRAX:initialize "10,10,20,20"\n@@TRAX:frame "file://{frame}"\n@@TRAX:quit\n'.encode()
+    out = _trax_process(session, "--log", str(log))
+    assert out.returncode == 0 and b"@@TRAX:state" in out.stdout, out
+    first = log.read_text()
+    assert first.startswith("@@TRAX:hello") and "@@TRAX:quit" in first and is_ours(log), first
+    assert (tmp_path / "logs" / MANIFEST).is_file()
+    out = _trax_process(b"", "--log", str(log))                  # a second session over its own log
+    assert out.returncode == 1 and "but stdin was closed" in out.stderr.decode(), out
+    second = log.read_text()
+    assert second != first and second.startswith("@@TRAX:hello") and is_ours(log), second
+    assert sorted(p.name for p in log.parent.iterdir()) == [MANIFEST, "trax.log"]
+
+
+@pytest.mark.parametrize("stdin, read", [
+    # before (abf1351, the hostile round's F-235): the server never exited (libtrax waits in a loop for the
+    # rest of the message once stdin is closed)
+    (b'@@TRAX:initialize "trax.image=path;', r"""read '@@TRAX:initialize "trax.image=path;'"""),
+    (b'@@TRAX:initialize "10,10,20,20"\n', r"""read '@@TRAX:initialize "10,10,20,20"\\n'"""),   # no frame
+])
+def test_trax_message_cut_short_by_eof_ends_the_session(stdin, read, tmp_path):
+    import re
+    import subprocess
+    import sys
+    import time
+    pytest.importorskip("trax")
+    proc = subprocess.Popen([sys.executable, "-m", "jaxstaple.integrations.trax_server", "--set", "fixed_area=4096",
+                             "--log", str(tmp_path / "trax.log")],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert proc.stdout.readline().startswith(b"@@TRAX:hello")     # the session has started
+        proc.stdin.write(stdin)
+        proc.stdin.close()
+        closed = time.monotonic()
+        proc.wait(timeout=30)                    # what it writes after the hello is a few lines
+        took = time.monotonic() - closed
+        stdout, stderr = proc.stdout.read(), proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = [line for line in stderr.decode().splitlines() if line.strip()]
+    assert proc.returncode == 1 and len(err) == 1, (proc.returncode, err)
+    assert took < 3, took
+    assert re.search(rf"^jaxstaple-trax: error: the TraX protocol expected a message .* but {read}, then stdin "
+                     rf"was closed before the request was complete$", err[0]), err
+    assert stdout.startswith(b"@@TRAX:quit") and b"before the request was complete" in stdout   # the client is told
+    log = (tmp_path / "trax.log").read_text()                    # the log is kept, without the wait loop's lines
+    assert log.startswith("@@TRAX:hello") and log.endswith(";\n" if b"path;" in stdin else '"\n'), log[-200:]
+
+
+@pytest.mark.parametrize("image, kind", [
+    # before (abf1351, the hostile round's F-577): "the TraX protocol expected a message (@@TRAX:initialize,
+    # frame or quit) but read '@@TRAX:initialize ...'" and the whole base64 payload
+    ("data:image/jpeg;{b64}", "buffer"),
+    # before (abf1351, the hostile round's F-578): the same message for a url image
+    ("http://example.com/frames/{long}.jpg", "url"),
+])
+@pytest.mark.parametrize("version", ["v4", "v1"])
+def test_trax_unsupported_image_type_says_so(image, kind, version):
+    import base64
+    import re
+    b64 = base64.b64encode(jpeg(picture(96, 128))).decode()
+    image = image.format(b64=b64, long="x" * 300)
+    if version == "v4":      # an initialize with the region, then the frame with the image (vot-trax's Client)
+        stdin = f'@@TRAX:initialize "10,10,20,20"\n@@TRAX:frame "{image}"\n@@TRAX:quit\n'
+    else:                    # the image in the initialize (TraX before version 4)
+        stdin = f'@@TRAX:initialize "{image}" "10,10,20,20"\n'
+    out = _trax_process(stdin.encode())
+    err = _trax_lines(out)
+    assert out.returncode == 1 and len(err) == 1, out
+    assert out.stdout.startswith(b"@@TRAX:hello") and b'"trax.image=path;memory;"' in out.stdout
+    assert re.search(rf"^jaxstaple-trax: error: the TraX client sent a {kind} image \('.{{80}}\.\.\.'\) in its "
+                     rf"(initialize|frame) message: jaxstaple-trax does not support {kind} images; its hello offers "
+                     rf"path and memory images \(trax\.image=path;memory;\)$", err[0]), err
+    assert image[:80] in err[0] and image[:81] not in err[0] and len(err[0]) < 400, err
+    assert "expected a message" not in err[0]
+    assert f"does not support {kind} images".encode() in out.stdout         # the client is told too

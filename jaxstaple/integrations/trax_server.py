@@ -24,7 +24,14 @@ checks: a damaged frame (cut short, or with corrupt data) ends the session with 
 `--accept-damaged-frames`. Every error is one line on stderr (and the quit reason sent to the client):
 a bad command line or `--set` exits 2; an error during the session (a frame that cannot be read, a
 client that sends something that is no TraX message or closes stdin where a message was due) exits 1,
-and says what was read.
+and says what was read. stdin closed in the middle of a request (a message cut short, an `initialize` without
+its `frame`) ends the session the same way within a second of the EOF (the TraX library would wait for
+the rest forever). An image of a type the server did not offer in its hello (a `buffer` or `url` image)
+is named as such, with the types it offers.
+
+`--log FILE` goes through the write guard (`io/outputs.py`): an existing FILE that jaxstaple did not write
+is refused (exit 2, before the session); the log is written under a staging name next to FILE and put in
+place, recorded in the folder's `.jaxstaple-written.jsonl`, when the session ends (so a rerun may replace it).
 """
 from __future__ import annotations
 
@@ -32,8 +39,10 @@ import argparse
 import dataclasses
 import json
 import os
+import re
 import sys
 import threading
+import time
 
 import numpy as np
 
@@ -171,7 +180,39 @@ def _log_target(log):
         raise _BadArgument(f"--log {log}: {parent} is a file, not a folder")
     if os.path.exists(path) and not os.access(path, os.W_OK) or os.path.isdir(parent) and not os.access(parent, os.W_OK):
         raise _BadArgument(f"--log {log}: permission denied")
+    from ..io.errors import UserError
+    from ..io.outputs import check_replaceable
+    try:        # the write guard: a file jaxstaple did not write is never replaced
+        check_replaceable(log, "--log", kind=None, elsewhere="give another --log")
+    except (UserError, OSError) as exc:
+        raise _BadArgument(_one_line(exc)) from None
     return path
+
+
+def _staged_log(path):
+    """A StagedFile for the --log file (None without one): the TraX library writes the staging file, and
+    `_commit_log` puts it in place, recorded, when the session ends."""
+    if not path:
+        return None
+    from ..io.outputs import StagedFile
+    return StagedFile(path, "--log", kind=None, elsewhere="give another --log")
+
+
+def _commit_log(staged, data: bytes | None = None) -> None:
+    """Put the --log file in place (recorded in its folder's record): the staging file as the TraX library
+    left it, or `data` (what it held when the session was cut off) written under the guard."""
+    if staged is None or staged.done:
+        return
+    try:
+        if data is None:
+            staged.commit()
+        else:
+            from ..io.outputs import write_bytes
+            write_bytes(staged.path, data, "--log", kind=None, elsewhere="give another --log")
+            staged.discard()
+    except Exception as exc:          # the session's outcome stands; say why the log is missing
+        staged.discard()
+        print(f"jaxstaple-trax: warning: the TraX log was not written: {_one_line(exc)}", file=sys.stderr)
 
 
 class _StdinTap:
@@ -180,10 +221,13 @@ class _StdinTap:
     put in place of fd 0. Not used with TRAX_SOCKET / TRAX_IN (the library then reads elsewhere)."""
 
     KEEP = 200
+    HEAD = 4096       # the first bytes since the last message understood (where a request's image starts)
 
     def __init__(self):
         self._lock = threading.Lock()
-        self.tail, self.total, self.mark, self.eof = b"", 0, 0, False
+        self.tail, self.head, self.total, self.mark, self.eof = b"", b"", 0, 0, False
+        self.eof_at = None            # time.monotonic() of the EOF
+        self.waiting_since = None     # time.monotonic() since the TraX library is waiting for a request
         self._real = os.dup(0)
         read_end, self._write_end = os.pipe()
         os.dup2(read_end, 0)
@@ -200,12 +244,14 @@ class _StdinTap:
                 with self._lock:
                     self.total += len(chunk)
                     self.tail = (self.tail + chunk)[-self.KEEP:]
+                    if len(self.head) < self.HEAD:
+                        self.head += chunk[:self.HEAD - len(self.head)]
                 os.write(self._write_end, chunk)
         except OSError:
             pass
         finally:
             with self._lock:
-                self.eof = True
+                self.eof, self.eof_at = True, time.monotonic()
             try:
                 os.close(self._write_end)
             except OSError:
@@ -214,10 +260,29 @@ class _StdinTap:
     def message_done(self):
         """A message was understood: what comes after it is the next message."""
         with self._lock:
-            self.mark = self.total
+            self.mark, self.head = self.total, b""
 
-    def what_was_read(self) -> str:
-        """Words for what the client sent since the last message understood."""
+    def waiting(self, now: bool) -> None:
+        """The TraX library is (now=True) or is no longer waiting for a request."""
+        with self._lock:
+            self.waiting_since = time.monotonic() if now else None
+
+    def stuck(self, after: float) -> bool:
+        """Whether the library has been waiting for more than `after` s since stdin was closed: everything the
+        client sent was in the pipe by then, so it waits for bytes that will never come."""
+        with self._lock:
+            if not self.eof or self.waiting_since is None:
+                return False
+            return time.monotonic() - max(self.eof_at, self.waiting_since) > after
+
+    def pending_head(self) -> str:
+        """The first bytes the client sent since the last message understood, as text."""
+        with self._lock:
+            return self.head.decode("utf-8", "replace")
+
+    def what_was_read(self, cut_short: bool = False) -> str:
+        """Words for what the client sent since the last message understood (`cut_short`: stdin was closed
+        before the request was complete)."""
         self._thread.join(timeout=0.5)          # an EOF the library saw first reaches the flag here
         with self._lock:
             pending, tail, eof = self.total - self.mark, self.tail, self.eof
@@ -227,9 +292,70 @@ class _StdinTap:
                     "the TraX protocol expected a message (@@TRAX:initialize, frame or quit) but nothing was read")
         text = tail[-min(pending, self.KEEP):].decode("utf-8", "replace")
         more = "..." if pending > self.KEEP else ""
-        ended = ", then stdin was closed" if eof else ""
+        ended = (", then stdin was closed" + (" before the request was complete" if cut_short else "")) if eof else ""
         return (f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) but read "
                 f"{more}{text!r}{ended}")
+
+
+# the image types the server offers in its hello (trax.image=path;memory;): vot-trax's names
+_IMAGE_TYPES = ("path", "memory")
+# a request's argument, quoted (perhaps cut off at the end of what was kept) or not
+_ARGUMENT = re.compile(r' +(?:"((?:[^"\\]|\\.)*)"?|([^ \n"]+))')
+_SCHEME = re.compile(r"([A-Za-z][A-Za-z0-9+.-]*):")
+
+
+def _image_type(argument: str) -> str | None:
+    """The TraX image type of a request argument by its URI scheme (libtrax's image_decode: file: a path,
+    image: memory, data: a buffer, any other scheme a url); None for what is no image (a region, a property)."""
+    m = _SCHEME.match(argument)
+    if not m:
+        return None
+    scheme = m.group(1).lower()
+    return {"file": "path", "image": "memory", "data": "buffer"}.get(scheme, "url")
+
+
+def _unsupported_image(text: str, offered=_IMAGE_TYPES) -> str | None:
+    """One line for an image whose type the server does not offer in the request that `text` begins with
+    (its `initialize` messages and the `frame` that completes it, or a `frame`), or None. What the client
+    sent is shown cut to 80 characters."""
+    for line in text.split("\n"):
+        m = re.match(r"@@TRAX:(initialize|frame|quit)(?= |$)", line)
+        if not m:
+            continue
+        if m.group(1) == "quit":
+            break
+        for quoted in _ARGUMENT.finditer(line, m.end()):
+            argument = quoted.group(1) if quoted.group(1) is not None else quoted.group(2)
+            kind = _image_type(argument)
+            if kind is None or kind in offered:
+                continue
+            shown = argument if len(argument) <= 80 else argument[:80] + "..."
+            return (f"the TraX client sent a {kind} image ({shown!r}) in its {m.group(1)} message: jaxstaple-trax "
+                    f"does not support {kind} images; its hello offers {' and '.join(offered)} images "
+                    f"(trax.image={';'.join(offered)};)")
+        if m.group(1) == "frame":           # the end of the request
+            break
+    return None
+
+
+def _quit_line(reason: str) -> bytes:
+    """The TraX quit message with `reason`, as the TraX library writes it."""
+    escaped = reason.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+    return f'@@TRAX:quit "trax.reason={escaped}" \n'.encode()
+
+
+def _watch(tap, end, done: threading.Event, after: float = 0.5) -> threading.Thread:
+    """A thread that calls `end()` once the TraX library is stuck waiting after stdin was closed (it waits
+    forever for the rest of a message cut short, or for the frame of an initialize: a loop in C), until
+    `done` is set."""
+    def run():
+        while not tap.stuck(after):
+            if done.wait(0.05):
+                return
+        end()
+    thread = threading.Thread(target=run, name="jaxstaple-trax-eof", daemon=True)
+    thread.start()
+    return thread
 
 
 def _fd_open(fd: int) -> bool:
@@ -280,28 +406,70 @@ def main(argv=None) -> int:
             tap = None
     tracker = JaxstapleTraxTracker(config)
     try:
-        server = Server([Region.RECTANGLE, Region.POLYGON], [Image.PATH, Image.MEMORY],
-                        tracker_name=f"jaxstaple-{args.tracker}", tracker_family="jaxstaple", log=log)
+        staged = _staged_log(log)
+    except Exception as exc:            # the guard's UserError (a folder that takes no file), an OSError
+        print(f"jaxstaple-trax: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    try:
+        server = Server([Region.RECTANGLE, Region.POLYGON], [getattr(Image, t.upper()) for t in _IMAGE_TYPES],
+                        tracker_name=f"jaxstaple-{args.tracker}", tracker_family="jaxstaple",
+                        log=str(staged.temp) if staged is not None else False)
     except OSError as exc:
+        if staged is not None:
+            staged.discard()
         print(f"jaxstaple-trax: error: cannot write the TraX log {log}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except Exception as exc:
+        if staged is not None:
+            staged.discard()
         print(f"jaxstaple-trax: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+
+    ending = threading.Lock()            # the main thread or the EOF watch: one of them ends the session
+    done = threading.Event()
+
+    def cut_off():
+        """stdin was closed mid-request and the library waits for the rest forever (in C, where this thread
+        cannot reach it): say what was read, tell the client, keep the log, and leave the process."""
+        if not ending.acquire(blocking=False):
+            return
+        reason = tap.what_was_read(cut_short=True)
+        reason = _unsupported_image(tap.pending_head()) or reason
+        print(f"jaxstaple-trax: error: {_one_line(reason)}", file=sys.stderr, flush=True)
+        try:
+            os.write(1, _quit_line(_one_line(reason)))
+        except OSError:
+            pass
+        if staged is not None:      # what the library wrote so far (its wait loop adds empty lines)
+            try:
+                data = staged.temp.read_bytes()
+            except OSError:
+                data = b""
+            _commit_log(staged, data.rstrip(b"\n") + b"\n" if data.strip() else data)
+        os._exit(1)
+
+    if tap is not None:
+        _watch(tap, cut_off, done)
+    code, reason = 0, None
     try:
         while True:
             try:
+                if tap is not None:
+                    tap.waiting(True)
                 request = server.wait()
             except TraxException as exc:
                 said = _one_line(exc)
                 said = "" if said.endswith(": Unknown") else f" ({said})"     # the library's words add nothing
                 if tap is not None:
-                    raise ValueError(f"{tap.what_was_read()}{said}") from None
+                    raise ValueError(_unsupported_image(tap.pending_head()) or f"{tap.what_was_read()}{said}") from None
                 if not _fd_open(0) and not os.environ.get("TRAX_SOCKET"):
                     raise ValueError(f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) "
                                      f"but stdin is closed (no TraX client on it){said}") from None
                 raise ValueError(f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) "
                                  f"but none came{said}") from None
+            finally:
+                if tap is not None:
+                    tap.waiting(False)
             if tap is not None:
                 tap.message_done()
             if request.type == TraxStatus.QUIT:
@@ -318,17 +486,25 @@ def main(argv=None) -> int:
             x, y, w, h = (float(v) for v in box)
             server.status([(Rectangle.create(x, y, w, h), {})])
     except Exception as exc:          # tell the client why, then stop
-        print(f"jaxstaple-trax: error: {_one_line(exc)}", file=sys.stderr)
-        try:
-            server.quit(reason=_one_line(exc))
-        except Exception:
-            pass
-        return 1
+        code, reason = 1, _one_line(exc)
+    except KeyboardInterrupt:
+        code, reason = 130, "interrupted"
+    if not ending.acquire(blocking=False):       # the EOF watch is ending the process
+        time.sleep(60)
+    done.set()
+    if reason is not None:
+        print(f"jaxstaple-trax: error: {reason}", file=sys.stderr)
     try:
-        server.quit()
+        server.quit(reason=reason) if reason is not None else server.quit()
     except Exception:
         pass
-    return 0
+    if staged is not None:
+        # the TraX library's log is closed when its logger goes: after the handle (whose cleanup may log)
+        if getattr(server, "_handle", None) is not None:
+            server._handle = None
+        server = None
+        _commit_log(staged)
+    return code
 
 
 if __name__ == "__main__":
