@@ -101,6 +101,13 @@ def kept(*names):
     return check
 
 
+def scored_without_s1(ctx, result):
+    """A check: the run's report was written, scoring s2 and leaving out s1 (a file of the user's) as incomplete."""
+    entry = json.loads((ctx["out"] / "report.json").read_text())["trackers"]["opencv_mil"]
+    assert list(entry["sequences"]) == ["s2"], entry["sequences"].keys()
+    assert "no report" not in result.stderr, result.stderr
+
+
 def no_staging(ctx, result):
     """No staging file (.js-*) and no report stage left anywhere."""
     stray = [p for p in pathlib.Path(ctx["tmp"]).rglob(".*") if p.name.startswith((".js-", ".report."))]
@@ -279,18 +286,20 @@ CASES = [
     Case("demo-over-users-boxes", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt exists and was not",
          setup=runs(**{"d/boxes.txt": USER}), check=kept("boxes")),
     # the sequence fails before it is tracked (the others run); the report then refuses the foreign file as before
+    # the report that ends the run scores the others (before abf1351's round, F-357: "no report: s1.txt: line 1 has
+    # 3 values", no report at all)
     Case("eval-result-over-users-file", MIL, code=1, setup=runs(**{"out/opencv_mil/s1.txt": USER}),
          check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
-             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
-         one_line=False),
+             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout),
+             scored_without_s1), one_line=False),
 
     # before (abf1351, the hostile round's F-525): a box file of the user's in eval's number format, without a
     # times file, was adopted and replaced; eval's pair (boxes and times) is what an older tree holds
     Case("eval-result-over-users-box-like-file", MIL, code=1,
          setup=runs(**{"out/opencv_mil/s1.txt": "1.000,2.000,3.000,4.000\n" * 5}),
          check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
-             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout)),
-         one_line=False),
+             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout),
+             scored_without_s1), one_line=False),
     # before (abf1351, the hostile round's F-505): a file of the user's at OUT/.jaxstaple-eval.lock was replaced
     # by a process id
     Case("eval-over-users-file-at-the-lock-name", MIL, says=r"jaxstaple-eval\.lock exists and is not jaxstaple's lock",

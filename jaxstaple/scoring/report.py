@@ -30,6 +30,7 @@ and a "Comparisons" section in report.md. They are empty when nothing is compare
 """
 from __future__ import annotations
 
+import contextvars
 import csv
 import dataclasses
 import inspect
@@ -56,6 +57,7 @@ from .plots import norm_precision_plot, precision_plot, success_plot
 from .results import (
     AmbiguousResultFile,
     IncompleteResult,
+    MalformedResult,
     atomic_write_text,
     list_trackers,
     read_damaged,
@@ -673,7 +675,8 @@ def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path 
     ("ok", boxes (T, 4), times (T,) or None, None), ("missing", None, None, None) when there is no
     file, ("incomplete", None, None, error) when it does not hold one line per frame (and, for an
     --include file, when it is unreadable); error: the reader's message on one line. Only OUT's
-    results have times. A malformed file of OUT raises `results.MalformedResult` (UserError)."""
+    results have times. A malformed file of OUT raises `results.MalformedResult` (UserError), except in the
+    report that ends a run (`_RUN_END`), where it, and a box file of the user's without times, is incomplete."""
     if folder is not None:
         try:
             boxes = read_external_boxes(folder, seq)
@@ -684,6 +687,21 @@ def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path 
         except ValueError as exc:
             return "incomplete", None, None, " ".join(str(exc).split())
         return "ok", boxes, None, None
+    if _RUN_END.get():      # the report that ends an eval / sweep: a file of the user's fails its sequence only
+        path = result_path(out_dir, tracker, seq.name)
+        times = path.parent / "times" / f"{seq.name}_time.txt"
+        if path.is_file() and not times.is_file() and not outputs.is_ours(path):
+            return "incomplete", None, None, (f"{path} was not written by jaxstaple (a file of the user's, which "
+                                              f"the run did not replace): not scored")
+        try:
+            result = read_result(out_dir, tracker, seq)
+        except MalformedResult as exc:
+            return "incomplete", None, None, " ".join(str(exc).split())
+        except FileNotFoundError:
+            return "missing", None, None, None
+        except IncompleteResult as exc:
+            return "incomplete", None, None, " ".join(str(exc).split())
+        return "ok", result.boxes, result.times, None
     try:
         result = read_result(out_dir, tracker, seq)
     except FileNotFoundError:
@@ -691,6 +709,11 @@ def _read_result(out_dir: pathlib.Path, tracker: str, seq, folder: pathlib.Path 
     except IncompleteResult as exc:
         return "incomplete", None, None, " ".join(str(exc).split())
     return "ok", result.boxes, result.times, None
+
+
+# set while the report that ends a run is built (`report_or_error`): a result file that is not jaxstaple's
+# (the run already named it, and left it as it was) makes its sequence incomplete instead of stopping the report
+_RUN_END: contextvars.ContextVar[bool] = contextvars.ContextVar("jaxstaple_report_run_end", default=False)
 
 
 def _why_unscored(out_dir: pathlib.Path, tracker: str, scored, folder) -> str:
@@ -900,12 +923,15 @@ def report_or_error(out_dir, root, format: str = "auto", protocol: str | None = 
     on one line) when it cannot be built or written. `eval` and `sweep` end with it. A test split, whose
     ground truth is withheld, is (None, None): no report is due (its note is `withheld_note`)."""
     from ..io.errors import one_line
+    token = _RUN_END.set(True)
     try:
         return build_report(out_dir, root, format, protocol=protocol), None
     except WithheldGroundTruth:
         return None, None
     except (ValueError, OSError) as exc:
         return None, one_line(exc)
+    finally:
+        _RUN_END.reset(token)
 
 
 def print_run_end(summary: dict, out_dir) -> int:
