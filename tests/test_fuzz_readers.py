@@ -246,7 +246,9 @@ def test_frame_gaps_never_shift_the_ground_truth(last, removed, dup, rows, digit
         ordered = sorted(names, key=listing.natural_key)
         chosen = [_io.frame_number(pathlib.Path(n)) for n in ordered[:rows]]
         steps = {b - a for a, b in zip(chosen, chosen[1:])}
-        expected_ok = len(ordered) >= rows and (len(steps) <= 1 and 0 not in steps)
+        # one row beside several frames is a ground truth cut short (only a test split publishes one box)
+        expected_ok = (len(ordered) >= rows and (len(steps) <= 1 and 0 not in steps)
+                       and not (rows == 1 and len(ordered) > 1))
         assert bool(seqs) == expected_ok, (ordered, rows, failures)
         if seqs:
             assert [pathlib.Path(p).name for p in seqs[0].frame_paths] == ordered[:rows]

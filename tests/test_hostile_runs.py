@@ -30,7 +30,7 @@ from jaxstaple.batch.scheduler import track_batch
 from jaxstaple.core.config import StapleConfig
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError
-from jaxstaple.io.outputs import MANIFEST
+from jaxstaple.io.outputs import MANIFEST, write_text
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import baselines, procs
 from jaxstaple.run import evaluation as runner
@@ -391,8 +391,9 @@ CASES = [
                                                          assert_lines(ctx["tmp"] / "diag.csv", 5))), setup=tree()),
     Case("ok-track-negative-origin-box", ["track", "{src}", "--box", "-5,-5,20,20", "--out", "{tmp}/boxes.txt"],
          code=0, check=boxes_written(5), setup=tree()),
+    # an earlier box file of track's, in its folder's record (the write guard replaces only those)
     Case("ok-track-replaces-its-own-earlier-output", track(), code=0, check=boxes_written(5),
-         setup=tree(**{"boxes.txt": "1.000,2.000,3.000,4.000\n"})),   # a box file (issue 31: the guard replaces only those)
+         setup=lambda tmp: (tree()(tmp), write_text(tmp / "boxes.txt", "1.000,2.000,3.000,4.000\n", kind=None))[0]),
     Case("ok-track-outputs-in-a-new-folder", ["track", "{src}", "--box", BOX, "--out", "{tmp}/new/deep/boxes.txt"],
          code=0, setup=tree(), check=lambda ctx, r: assert_lines(ctx["tmp"] / "new/deep/boxes.txt", 5)),
     Case("ok-eval-mil", eval_(), code=0, setup=tree(),

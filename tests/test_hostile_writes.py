@@ -235,7 +235,8 @@ CASES = [
          setup=scored(**{"out/report.json": '{"mine": true}\n'}), check=kept("report")),
     # a tree of an older version (no record): its report is jaxstaple's by its first line, and replaced
     Case("report-over-an-older-report", REPORT, code=0,
-         setup=scored(**{"out/report.md": "# Tracking report (OPE)\n\nold\n", "out/report.tex": "\\begin{tabular}{lrrrr}\n\\toprule\nTracker & old \\\\\n",
+         setup=scored(**{"out/report.md": "# Tracking report (OPE)\n\nold\n",
+                         "out/report.tex": "\\begin{tabular}{lrrrr}\n\\toprule\nTracker & old \\\\\n",
                          "out/report.csv": "tracker,sequence,complete\n", "out/report.json": '{"trackers": {}, "dataset": {}}'}),
          check=lambda ctx, r: "old" not in (ctx["out"] / "report.md").read_text()),
     Case("report-twice", REPORT, code=0, setup=then(scored(), *REPORT), check=no_staging),
