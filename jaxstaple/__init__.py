@@ -14,10 +14,6 @@ JAX is not installed (tests/test_jax_free_twins.py). The layers: docs/design.md.
 import importlib
 import importlib.util
 
-from . import _moved
-
-_moved.install()   # old module paths of 0.1.0 (jaxstaple.scoring.*, jaxstaple.core.tracker, ...) for one release
-
 __version__ = "0.1.0"
 
 __all__ = ["configs", "make_tracker", "track", "evaluate", "sweep", "Tracker", "CvTracker", "StapleConfig",

@@ -3,9 +3,8 @@
 Every `import` and `from ... import` counts, at module level or inside a function, and so does
 `importlib.import_module("jaxstaple...")` with a literal name. Each module belongs to one layer
 (`layer_of`); an edge is allowed only when `ALLOWED[layer]` lists the layer it points to. On top:
-no cycles among modules, no import of a path that is not a module file (an old path served by
-`jaxstaple._moved`, say), and the layers meant to run without JAX (io, datasets, scoring, reference)
-reach no JAX, optax or chex through anything they import, parent packages' `__init__` included.
+no cycles among modules, no import of a path that is not a module file, and the layers meant to run
+without JAX (io, datasets, scoring, reference) reach no JAX, optax or chex through anything they import, parent packages' `__init__` included.
 The checker is run on the real package and on small fake packages built to break each rule, so a
 rule that stopped seeing its violation fails here too.
 """
@@ -34,8 +33,7 @@ ALLOWED = {
     "integrations": {"integrations", "api", "presets", "core", "io"},
     "cli": {"cli", "package", "run", "integrations", "api", "batch", "batch.program", "scoring", "datasets",
             "io", "core", "presets"},
-    "package": {"package", "moved"},                    # jaxstaple/__init__: public names imported lazily
-    "moved": {"moved"},                                 # the old paths' table (names as strings)
+    "package": {"package"},                             # jaxstaple/__init__: public names imported lazily
 }
 JAX_FREE_LAYERS = ("io", "datasets", "scoring", "reference")
 JAX_MODULES = ("jax", "jaxlib", "optax", "chex")
@@ -49,7 +47,7 @@ def layer_of(module: str) -> str:
     head = parts[0]
     if head == "batch":
         return "batch.program" if parts[1:2] == ["program"] else "batch"
-    return {"configs": "presets", "_moved": "moved"}.get(head, head)
+    return {"configs": "presets"}.get(head, head)
 
 
 def _modules(package_dir: pathlib.Path) -> dict[str, tuple[pathlib.Path, bool]]:
@@ -217,29 +215,14 @@ def test_a_fake_package_that_keeps_the_rules_is_clean(tmp_path):
     assert layer_violations(root) == []
 
 
-# ----------------------------------------------------------------------------- the old paths of 0.1.0
+# ----------------------------------------------------------------------------- no old paths
 
-def test_every_old_path_names_a_module_of_the_new_layout():
-    from jaxstaple import _moved
-    modules = _modules(PACKAGE_DIR)
-    missing = sorted(old for old, new in _moved.MOVED.items() if f"jaxstaple.{new}" not in modules)
-    assert not missing, f"old paths whose new module does not exist: {missing}"
-    assert not [old for old in _moved.MOVED if f"jaxstaple.{old}" in modules], "an old path that is still a module"
-
-
-def test_an_old_path_is_the_new_module_with_a_deprecation_warning():
+@pytest.mark.parametrize("old", ["jaxstaple.eval.metrics", "jaxstaple.tracker", "jaxstaple.report"])
+def test_the_flat_layouts_paths_are_gone(old):
+    """The layers are the only paths (CHANGELOG lists where each old module went)."""
     import importlib
-    import sys
-    import warnings
-    sys.modules.pop("jaxstaple.eval.metrics", None)
-    sys.modules.pop("jaxstaple.eval", None)
-    with warnings.catch_warnings(record=True) as caught:   # record both (the parent's and the module's)
-        warnings.simplefilter("always")
-        old = importlib.import_module("jaxstaple.eval.metrics")
-    assert [str(w.message) for w in caught if w.category is DeprecationWarning] == [
-        "jaxstaple.eval moved to jaxstaple.scoring; the old path goes in jaxstaple 0.2",
-        "jaxstaple.eval.metrics moved to jaxstaple.scoring.metrics; the old path goes in jaxstaple 0.2"]
-    assert old is importlib.import_module("jaxstaple.scoring.metrics")   # one module: patching either patches both
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module(old)
 
 
 def test_every_public_name_of_the_package_resolves_to_its_layer():
