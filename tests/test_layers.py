@@ -4,7 +4,8 @@ Every `import` and `from ... import` counts, at module level or inside a functio
 `importlib.import_module("jaxstaple...")` with a literal name. Each module belongs to one layer
 (`layer_of`); an edge is allowed only when `ALLOWED[layer]` lists the layer it points to. On top:
 no cycles among modules, no import of a path that is not a module file, and the layers meant to run
-without JAX (io, datasets, scoring, reference) reach no JAX, optax or chex through anything they import, parent packages' `__init__` included.
+without JAX (io, datasets, scoring, reference) reach no JAX, optax or chex through anything they import,
+parent packages' `__init__` included.
 The checker is run on the real package and on small fake packages built to break each rule, so a
 rule that stopped seeing its violation fails here too.
 """
