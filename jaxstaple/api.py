@@ -49,7 +49,7 @@ def _jitted_functions(config: StaticConfig, geometry: Geometry):
 # Which (static config, geometry) made a state: keyed by id() of the state's cf_num_f array (a fresh
 # array in every state init and step return), dropped when that array dies. Lets `step` say which
 # config fields differ when it is handed a state another Tracker made, instead of a shape error
-# from deep inside the trace (issue 18).
+# from deep inside the trace.
 _ORIGINS: dict = {}
 
 

@@ -666,7 +666,7 @@ def _enable_compilation_cache() -> None:
     first (created, a probe file written): one that cannot be written (an unwritable or full HOME) leaves
     the cache off, said in one line at the first compile (so a refused command still prints only its
     error); a cache entry JAX fails to read or write later (the disk fills) is one line, once, instead of
-    JAX's two-line warning per entry (issue 31)."""
+    JAX's two-line warning per entry."""
     _CACHE_NOTE.update(folder=None, problem=None, said=False)
     folder = os.environ.get("JAXSTAPLE_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "jaxstaple", "jax"))
     if not folder:

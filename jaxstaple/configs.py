@@ -54,14 +54,14 @@ def ours_occlusion(**overrides) -> StapleConfig:
     return ours(**{**base, **overrides})
 
 
-# Beyond the paper (issue 20, method.md §9): `motion_search` (D17) and `redetect_motion_gate` (D18) are
+# Beyond the paper (method.md §9): `motion_search` (D17) and `redetect_motion_gate` (D18) are
 # StapleConfig switches, off here and in every preset. Measured on half a of the 31 dev sequences they lose
-# to `ours` (docs/results.md, "Issue 20"), so no preset adds them; set them with dataclasses.replace or an
+# to `ours` (docs/results.md), so no preset adds them; set them with dataclasses.replace or an
 # accuracy.py spec (`ours:motion_search=True`) to reproduce the measurement.
 
 
 def ours_plus(**overrides) -> StapleConfig:
-    """Beyond the paper (issue 20, method.md D20): `ours` with a gate that searches sooner (lambda_apce 0.4,
+    """Beyond the paper (method.md D20): `ours` with a gate that searches sooner (lambda_apce 0.4,
     lambda_f 0.5) and a jump taken only when MFO's best box beats the tracked position's template fitness by
     a clear margin (0.1; `ours` takes any improvement). The strict gate finds targets again after an
     occluder (a runner behind a pole) that `ours` follows with R = 1; the margin refuses the small gains of a

@@ -183,7 +183,7 @@ class StapleConfig:
     match_fitness_rate: float = 0.1        # learning rate of that running true-match fitness
     redetect_verify: bool = False          # take a jump only if the translation step re-run at the candidate is
                                            # itself reliable (the R test) and its merged peak beats the current
-                                           # one; the position is then that step's refined peak (issue 8)
+                                           # one; the position is then that step's refined peak
     redetect_min_unreliable: int = 1       # ... and only after this many consecutive unreliable frames
     redetect_motion_prior: bool = False    # centre the search on the last reliable position moved on by the
                                            # last reliable velocity for the frames lost (a target moving while
@@ -199,7 +199,7 @@ class StapleConfig:
     unreliable_update: str = "normal"      # CF/histogram/scale learning while R = 0: normal, slow, freeze
     unreliable_lr_factor: float = 0.1      # learning-rate multiplier for "slow"
     freeze_scale_while_unreliable: bool = False   # keep the scale when R = 0 (measured: hurts scale-varying clips)
-    # --- beyond the paper (issue 20, method.md §8); all off in staple and ours ------------------------
+    # --- beyond the paper (method.md §8); all off in staple and ours ------------------------
     motion_search: bool = False            # crop the translation search at the constant-velocity prediction
                                            # centre + search_velocity_gain * anchor_velocity_yx (the velocity
                                            # smoothed over reliable frames: an alpha-beta / steady-state Kalman
@@ -212,7 +212,7 @@ class StapleConfig:
     history_reset_after: int = 0           # > 0: after this many unreliable frames in a row the reference starts
                                            # again from the next frame, so a gate set high by early frames cannot
                                            # stay shut for the rest of a sequence (0: never)
-    consistent_learning: bool = False      # issue 28: an unreliable frame whose result is still consistent (R's
+    consistent_learning: bool = False      # an unreliable frame whose result is still consistent (R's
                                            # test passes at learn_lambda_apce / learn_lambda_f, no jump taken)
                                            # learns at the full rate: the gate asks for a search, it does not
                                            # slow the update of a target that is still there
@@ -285,10 +285,10 @@ class StapleConfig:
 _INT32 = np.iinfo(np.int32)
 _F32_MAX = float(np.finfo(np.float32).max)
 
-# The ranges outside which the tracker computes nonsense without an error (issue 18: a sweep of
+# The ranges outside which the tracker computes nonsense without an error (a sweep of
 # output_sigma_factor=0, scale_step=1 or lambda_=-1 ran silently): (low, low excluded, high); None: unbounded
 # (then the dtype bounds it). The static sizes' upper bounds keep the arrays they fix within what a machine
-# holds and what the method means (issue 31).
+# holds and what the method means.
 _NUMBER_RANGES = {
     "output_sigma_factor": (0.0, True, None),     # the CF label's sigma: 0 is a delta, < 0 undefined
     "lambda_": (0.0, True, None),                 # the ridge regulariser: <= 0 divides by ~0

@@ -485,7 +485,7 @@ def learns_normally(config: Config, state: TrackerState, located: Located, param
     consistent: R's test passes at the laxer ratios learn_lambda_apce / learn_lambda_f against the same
     reference (the CF peak is still sharp and high), on a frame with texture, and no re-detection jump was
     taken (the box is where the translation step put it). The gate (lambda_apce / lambda_f) then decides
-    where MFO searches, not how fast a target that is still tracked is learned (issue 28, method.md D21).
+    where MFO searches, not how fast a target that is still tracked is learned (method.md D21).
     Without the switch: R."""
     if not config.consistent_learning:
         return located.reliable

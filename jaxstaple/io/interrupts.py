@@ -1,4 +1,4 @@
-"""SIGTERM handled like Ctrl-C (issue 18): `sigterm_as_interrupt()` around a command makes SIGTERM raise
+"""SIGTERM handled like Ctrl-C: `sigterm_as_interrupt()` around a command makes SIGTERM raise
 `Terminated` (a KeyboardInterrupt) in the main thread, so every path that keeps finished results and
 removes temporaries on Ctrl-C does the same on SIGTERM.
 

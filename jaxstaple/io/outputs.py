@@ -1,4 +1,4 @@
-"""The one write guard: every file a jaxstaple command writes goes through here (issue 31).
+"""The one write guard: every file a jaxstaple command writes goes through here.
 
 Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep` alike:
 

@@ -1,5 +1,5 @@
 """Output files that never damage what the user already has: the names of 0.x, served from
-`jaxstaple.io.outputs` (the one write guard, issue 31), which now holds them.
+`jaxstaple.io.outputs` (the one write guard), which now holds them.
 
 A `StagedFile` is written under a short staging name in the target's own folder and renamed over the
 target only by `commit()` (os.replace: atomic on one file system), so a run that fails half way

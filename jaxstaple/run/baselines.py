@@ -5,7 +5,7 @@ and KCF need opencv-contrib. A frame where `update` reports failure keeps the pr
 box is then undefined). Boxes are 0-based like jaxstaple's: OpenCV's Rect is 0-based too. The
 per-frame time is the wall time of `init` / `update` on that frame.
 
-Guards (issue 18): OpenCV's MIL loops forever, holding the GIL-free C++ thread at 100% CPU and deaf
+Guards: OpenCV's MIL loops forever, holding the GIL-free C++ thread at 100% CPU and deaf
 to Ctrl-C, on a first box with a side of 4 px or less (measured with OpenCV 5.1: 4x4, 5x3, 2x10 and
 1xN hang; 5x5, 4x5, 3x6 do not). A baseline's initial Rect must have both sides >= MIN_BOX_SIDE
 (5 px: every hang seen had a side <= 4), else the sequence fails with that message. And each

@@ -463,7 +463,7 @@ def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: st
                          f"{len(seqs):,} sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
     seqs, load_failures = load_selected(root, out, format, sequences, check=plan)
     # the plan line once nothing can refuse the run any more (OUT held, its manifest written): a refusal
-    # is the one line a failing command prints (issue 31)
+    # is the one line a failing command prints
     said = (lambda: on_plan(plan_line[0])) if on_plan is not None else None
     with results.exclusive_out(out):
         return _run((root, out, format), tracker, points, seqs, load_failures, options, said)

@@ -209,8 +209,8 @@ def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, nat
 def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
     """`--to vot`'s boxes: in VOT's convention (0-based, `sequence.BOX_CONVENTIONS`), the one the VOT
     toolkit reads groundtruth.txt in and jaxstaple-trax works in, whatever the dataset's own: a 1-based
-    dataset's boxes (OTB, UAV123, ...) are shifted by -1 in x and y (issue 31: kept 1-based, a workspace
-    built from the export started the tracker 1 px off). `vot_note` says so in the export's output."""
+    dataset's boxes (OTB, UAV123, ...) are shifted by -1 in x and y (left 1-based, a workspace
+    built from the export would start the tracker 1 px off). `vot_note` says so in the export's output."""
     return to_dataset_convention(from_dataset_convention(native, seq.one_based), dataset_is_one_based("VOT"))
 
 

@@ -1,4 +1,4 @@
-"""Scoring protocols by name: the rules each toolkit scores a sequence with (issue 21).
+"""Scoring protocols by name: the rules each toolkit scores a sequence with.
 
 `metrics` holds jaxstaple's own definitions. The toolkits papers are scored with differ from them in
 a few rules: what a NaN ground-truth row is, when a ground-truth box is invalid, whether frame 0

@@ -12,7 +12,7 @@ from jax import custom_batching, lax
 __all__ = ["bin_indices", "box_mask", "compute_histogram", "likelihood_map", "center_likelihood"]
 
 # Block length of XLA's ReduceWindowRewriter, which turns the reduce-window of `jnp.cumsum` into a
-# two-level scan over blocks of this many entries (XLA:CPU; docs/results.md, issue 22).
+# two-level scan over blocks of this many entries (XLA:CPU; docs/results.md).
 _SCAN_BLOCK = 16
 
 

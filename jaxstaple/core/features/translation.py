@@ -14,7 +14,7 @@ def grey(patch):
     """Luma as MATLAB's rgb2gray: 0.2989 R + 0.5870 G + 0.1140 B. float32[h, w, 3] -> float32[h, w].
 
     Elementwise (not a dot with the weight vector, which XLA:CPU runs as a YNNPACK/Eigen call): it fuses
-    into its consumer; the two forms differ only in float32 rounding (issue 22)."""
+    into its consumer; the two forms differ only in float32 rounding."""
     return patch[..., 0] * 0.2989 + patch[..., 1] * 0.5870 + patch[..., 2] * 0.1140
 
 
