@@ -27,7 +27,7 @@ sys.path.insert(0, str(HERE))
 
 from doc_tables import declared_table, run_info  # noqa: E402
 
-# dataset codes grouped under the five headings issue 20 asks for (a sequence counts once per heading)
+# dataset codes grouped under the five headings of the UAV attribute table (a sequence counts once per heading)
 HEADINGS = [
     ("fast motion (FM*)", {"FM*"}),
     ("scale variation (SV*)", {"SV*"}),

@@ -1,4 +1,4 @@
-"""Old vs new checkout in ONE process, interleaved, beside OpenCV KCF: frames/s and ratios (issue 22).
+"""Old vs new checkout in ONE process, interleaved, beside OpenCV KCF: frames/s and ratios.
 
     PYTHONPATH=.:/path/to/cv2 python experiments/bench_ab.py OLD_CHECKOUT [--trackers staple,ours]
         [--targets 40,100] [--frame-hw 720,1280] [--frames 40] [--repeats 9]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The accelerator figures of issue 13 in one command, in under 10 minutes, written to one JSON file:
+# The accelerator figures (docs/batch.md) in one command, in under 10 minutes, written to one JSON file:
 #
 #   experiments/bench_gpu.sh [OUT_JSON] [ROOT]
 #

@@ -1,5 +1,5 @@
 """What the development sequences' meta.json files say about them: the dataset row a sequence is reported
-under and the source video it was cut from (issue 28).
+under and the source video it was cut from.
 
     dataset_row(meta)   -> "UAV123_10fps" | "DTB70" | "UAVDT" | "OTB" | "other"
     source_video(meta)  -> the image folder the clip's frames come from (lower case, without its img/ part)

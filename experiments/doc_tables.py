@@ -1,4 +1,4 @@
-"""The Markdown tables of the docs, generated from the experiments' JSON output (issue 12).
+"""The Markdown tables of the docs, generated from the experiments' JSON output.
 
     python experiments/doc_tables.py [DOC.md ...]            # rewrite every generated region (default: docs/*.md)
     python experiments/doc_tables.py --check [DOC.md ...]    # exit 1 naming each stale table, 0 when all are current

@@ -1,4 +1,4 @@
-"""Out-of-fold choice among candidate configurations, grouped by source video (issue 28).
+"""Out-of-fold choice among candidate configurations, grouped by source video.
 
     python experiments/selection.py --candidates "ours,ours_plus,g3=ours:lambda_apce=0.3;lambda_f=0.4" \
         [--baselines staple] [--reference ours] [--k 4] [--seed 0] [--criterion precision|auc] \
@@ -33,7 +33,7 @@ program per aspect bucket on a padded canvas instead of one per bucket and frame
 re-detection counts are then unknown ("-"). `--eval-out DIR` does the tracking that way itself for every
 candidate and baseline still missing (`accuracy.eval_missing`, any StapleConfig field, static switches
 included: DIR/<label>/<preset>/<seq>.txt, over DIR/_root, a folder of links to every root), then imports:
-12 programs per static configuration for the 46 instead of 34, the same boxes (docs/results.md, "Issue 28").
+12 programs per static configuration for the 46 instead of 34, the same boxes (docs/results.md).
 
 (Not `experiments/select.py`: that name is the standard library's `select`, and with experiments/ first on
 sys.path, as it is for every script here, multiprocessing's `selectors` imported that file instead and
