@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .io.errors import UserError, WorkerError, one_line
+from .io.errors import UserError, WorkerError, one_line, one_line_warnings
 from .io.interrupts import Terminated, sigterm_as_interrupt
 from .io.interrupts import check as check_interrupt
 
@@ -777,26 +777,6 @@ class _PipeSafeStdout:
         return getattr(self._stream, name)
 
 
-def _one_line_warnings() -> None:
-    """Warnings raised by jaxstaple itself (a format detection note, the Color Names fallback) print as one
-    `jaxstaple: warning: ...` line on the CLI instead of Python's two-line file:line format; warnings of
-    other libraries, and the warning filters (-W error), are left as they are."""
-    import warnings
-    package = str(pathlib.Path(__file__).resolve().parent)
-    previous = warnings.showwarning
-    if getattr(previous, "_jaxstaple_one_line", False):
-        return
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        name = str(filename)
-        if name != "jaxstaple" and not name.startswith(package):
-            return previous(message, category, filename, lineno, file, line)
-        print(f"{_fresh_line()}jaxstaple: warning: {' '.join(str(message).split())}",
-              file=sys.stderr if file is None else file, flush=True)
-    show._jaxstaple_one_line = True
-    warnings.showwarning = show
-
-
 def eval_main(argv=None) -> int:
     """`jaxstaple eval ARGV...`: 0 when every sequence ran, 1 when some failed (the others have their
     results), 2 with a one-line message for unusable arguments."""
@@ -814,7 +794,7 @@ def main(argv=None) -> int:
     except SystemExit as exc:       # -h / --help
         return int(exc.code or 0)
     _enable_compilation_cache()
-    _one_line_warnings()
+    one_line_warnings(_fresh_line)
     stdout = sys.stdout
     sys.stdout = _PipeSafeStdout(stdout)
     try:

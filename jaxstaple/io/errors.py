@@ -7,7 +7,7 @@ died (the command line exits 1).
 """
 from __future__ import annotations
 
-__all__ = ["UserError", "DatasetError", "WorkerError", "one_line", "message", "describe_os_error"]
+__all__ = ["UserError", "DatasetError", "WorkerError", "one_line", "message", "describe_os_error", "one_line_warnings"]
 
 
 class UserError(ValueError):
@@ -48,3 +48,27 @@ def message(exc: BaseException) -> str:
     """The message of `exc` on one line as it stands (its type name when it has none): the text a failed
     sequence of a batch run records, whatever raised it."""
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def one_line_warnings(fresh_line=lambda: "") -> None:
+    """From now on in this process, warnings raised by jaxstaple itself (a format detection note, the Color
+    Names fallback) print as one `jaxstaple: warning: ...` line on stderr instead of Python's two-line
+    file:line format (the CLI and its worker processes call it); other libraries' warnings, and the warning
+    filters (-W error), are left as they are. `fresh_line()`: a prefix, e.g. a newline after a half-drawn
+    progress bar. Installing it twice is one hook."""
+    import pathlib
+    import sys
+    import warnings
+    package = str(pathlib.Path(__file__).resolve().parent.parent)
+    previous = warnings.showwarning
+    if getattr(previous, "_jaxstaple_one_line", False):
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        name = str(filename)
+        if name != "jaxstaple" and not name.startswith(package):
+            return previous(message, category, filename, lineno, file, line)
+        print(f"{fresh_line()}jaxstaple: warning: {' '.join(str(message).split())}",
+              file=sys.stderr if file is None else file, flush=True)
+    show._jaxstaple_one_line = True
+    warnings.showwarning = show

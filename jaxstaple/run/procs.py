@@ -45,7 +45,7 @@ import sys
 import threading
 import time
 
-from ..io.errors import UserError, WorkerError, one_line
+from ..io.errors import UserError, WorkerError, one_line, one_line_warnings
 from ..io.interrupts import check as check_interrupt
 from . import tasks  # tasks.cache_settings read at call time (a test replaces it)
 from .tasks import (
@@ -86,6 +86,7 @@ def _exit_with_parent():
 
 def _process_main(index: int, cores, conn, counter, go, task: Task, items: tuple):
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # Ctrl-C is the parent's to handle
+    one_line_warnings()                                # as the CLI that started it prints them
     pin(cores, every_thread=True)
     _exit_with_parent()
     try:
