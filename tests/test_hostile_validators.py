@@ -662,3 +662,13 @@ def test_a_first_frame_flagged_hidden_is_kept_with_a_word(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")          # no flag on the first frame: no word
         load_dataset(lasot_tree(occlusion="0,0,1,0,0")(tmp_path / "other")["root"], "lasot")
+
+
+def test_a_key_twice_on_one_json_line_says_so(tmp_path):
+    # the hostile round's recheck: a one-line JSON table named "line 1 and line 1"
+    from jaxstaple.datasets import _io
+    from jaxstaple.io.errors import DatasetError
+    table = tmp_path / "r.json"
+    table.write_text('{"car1_1": {"start_frame": 1}, "car1_1": {"start_frame": 2}}')
+    with pytest.raises(DatasetError, match=r"key 'car1_1' is given twice in one object \(both on line 1\)"):
+        _io.read_json(table, "frame-range table")

@@ -96,7 +96,8 @@ def read_json(path: pathlib.Path, what: str):
     except _DuplicateKey as dup:
         key = dup.args[0]
         lines = _duplicate_key_lines(text, key)
-        where = f" (line {lines[0]} and line {lines[1]})" if lines else ""
+        where = (f" (both on line {lines[0]})" if lines and lines[0] == lines[1]
+                 else f" (line {lines[0]} and line {lines[1]})" if lines else "")
         raise DatasetError(f"{what} {path}: key {key!r} is given twice in one object{where}; which one is "
                            f"meant? keep one") from None
 
