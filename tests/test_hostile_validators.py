@@ -642,7 +642,7 @@ def test_json_files_of_a_dataset_refuse_a_key_twice(tmp_path):
     (ctx["root"] / "attributes.json").write_text('{"seq": ["SV"], "seq": ["FM"]}')
     seqs, fails = load_dataset(ctx["root"])
     assert [f.name for f in fails] == [str(ctx["root"] / "attributes.json")]
-    assert "key 'seq' is given twice in one object (line 1 and line 1)" in fails[0].message
+    assert "key 'seq' is given twice in one object (both on line 1)" in fails[0].message
     assert seqs[0].attributes == ("FM",)          # the derived tags: the table is not applied
     # the same key in two different objects is no duplicate
     (ctx["root"] / "seq" / "meta.json").write_text('{"dataset": "VOT", "derived": {"dataset": "x", "derived_tags": []}}')
