@@ -230,7 +230,7 @@ def test_visdrone_sot(tmp_path):
     write_frames(tmp_path / "sequences" / name, names(1, 4, 7, prefix="img"))
     rows = boxes(4)
     write_rows(tmp_path / "annotations" / f"{name}.txt", rows)
-    # the test-challenge split (first box only) is its own ROOT, named as VisDrone ships it (issue 31:
+    # the test-challenge split (first box only) is its own ROOT, named as VisDrone ships it (
     # a one-row ground truth elsewhere is a file cut short, not a withheld split)
     challenge = tmp_path / "VisDrone2019-SOT-test-challenge"
     write_frames(challenge / "sequences" / "challenge1", names(1, 3, 7, prefix="img"))

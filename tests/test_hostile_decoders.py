@@ -1,4 +1,4 @@
-"""Hostile decoders (issue 31, item 3 and the third-party half of item 4): the fast JPEG path equals
+"""Hostile decoders (and what third-party libraries print while decoding): the fast JPEG path equals
 cv2 (Exif orientation wherever its block is), libjpeg's corrupt-data warnings make a frame damaged as a
 cut file does, bytes after a JPEG's EOI are accepted, a 0-frame video is said to be one, and what C
 libraries print on fd 2 ends up in the one-line error instead of on the terminal.

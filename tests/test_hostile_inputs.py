@@ -765,7 +765,7 @@ def test_whole_video_reads_every_frame(tmp_path):
 def test_track_lists_frames_like_the_loaders(tmp_path):
     """`track`'s folder and glob listing is the loaders': natural order (1, 2, 10, not 1, 10, 2),
     hidden files left out, .webp and upper-case extensions in."""
-    # frames 1..11 unpadded (issue 31: a gap such as 2 -> 10 is now refused, tests/test_listing.py)
+    # frames 1..11 unpadded (a gap such as 2 -> 10 is now refused, tests/test_listing.py)
     names = [f"{i}.jpg" for i in range(1, 12)] + ["12.WEBP", ".5.jpg", "notes.txt"]
     for name in names:
         (tmp_path / name).write_bytes(_JPG)

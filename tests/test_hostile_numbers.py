@@ -1,4 +1,4 @@
-"""Numbers outside their type, and the messages of issue 31 that are not C libraries' (H4's part).
+"""Numbers outside their type, and the CLI's own messages (one line, nothing printed before an error).
 
 One check per field, made when a value is made (`core.config.check_field`, from StapleConfig's
 __post_init__, so dataclasses.replace, the presets, `sweep --set`, `evaluate(config_overrides=)` and the

@@ -402,7 +402,7 @@ CASES = [
          says=r"sweep staple: 2 settings x 2 sequences = 4 jobs", setup=done_sweep),
     Case("ok-sweep-yes-passes-the-job-check", sweep(f"lambda_apce={TEN}", f"lambda_f={TEN}", f"merge_factor={TEN}",
                                                      extra=("--yes",)),
-         says=r"another jaxstaple eval", setup=held_out),   # the plan line only once OUT is held (issue 31)
+         says=r"another jaxstaple eval", setup=held_out),   # the plan line only once OUT is held
 ]
 
 

@@ -1,4 +1,4 @@
-"""The hostile table of issue 31, item 2 ("one validator per kind of input") and its Datasets paragraph:
+"""One validator per kind of input, and the datasets' hostile cases:
 frame listing (`track`'s folders and globs, the loaders: io/listing.py), per-frame label files by their
 domain and length and 0/1 attribute vectors (datasets/_io.py), box conventions by one table
 (datasets/sequence.py BOX_CONVENTIONS, read by the loaders and meta.json alike; `export --to vot`
@@ -474,7 +474,7 @@ def test_shared_data_labels_keep_their_convention():
     assert all(isinstance(one_based, bool) and prefix for prefix, one_based, _ in BOX_CONVENTIONS)
 
 
-# ----------------------------------------------------------------------------- --include (scoring/results.py, H1's)
+# ----------------------------------------------------------------------------- --include (scoring/results.py)
 
 def test_include_with_two_spellings_of_one_sequence_is_an_error(tmp_path):
     # before (e4c19d0): bag.txt was taken and Bag.txt ignored, although the docs call two spellings an error

@@ -1,4 +1,4 @@
-"""Hostile writes (issue 31, item 1 and the damaged-frame record of item 3): every command that writes goes
+"""Hostile writes (and the damaged-frame record): every command that writes goes
 through the one write guard (jaxstaple.io.outputs). Each row runs a command line in-process
 (tests/_hostile.py): a file of the user's where an output goes is refused and left as it was, no output
 lands inside the dataset it reads, long names get short staging files, a video on a full disk is an error,

@@ -1,4 +1,4 @@
-"""io/listing.py, the one frame lister (issue 31): folders and globs as one sequence, frame numbers
+"""io/listing.py, the one frame lister: folders and globs as one sequence, frame numbers
 (gaps, a frame twice, stray images, strides), folders with a frame's name; and that every path that
 lists frames (track's folders and globs, the loaders) goes through it."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The one write guard (jaxstaple.io.outputs, issue 31): the record, adoption of older outputs, the checks of
+"""The one write guard (jaxstaple.io.outputs): the record, adoption of older outputs, the checks of
 what was written, staging names, and outputs against inputs. Host-side only (no JAX, no tracking)."""
 from __future__ import annotations
 

@@ -325,7 +325,7 @@ CASES = [
          tag="lost"),
     Case("tracker", "update_motion_prior", lambda r: _motion_case(False, True), atol=1e-4, static=("config",),
          tag="redetected"),
-    # consistent_learning (issue 28): booleans, exact
+    # consistent_learning: booleans, exact
     Case("tracker", "learns_normally", lambda r: _learning_case(True, 40.0), atol=0, static=("config",),
          tag="reliable"),
     Case("tracker", "learns_normally", lambda r: _learning_case(False, 9.0), atol=0, static=("config",),
@@ -627,7 +627,7 @@ def test_end_to_end_adaptive_fusion_and_slow_updates():
 
 @pytest.mark.e2e
 def test_end_to_end_consistent_learning():
-    """consistent_learning (issue 28) end to end on the slow-update run's sequence: R at thresholds of 1, the
+    """consistent_learning end to end on the slow-update run's sequence: R at thresholds of 1, the
     learning ratios 0.65 / 0.65. The twin's frames (measured, APCE / Fmax over their means): R = 0 at
     0.57 / 0.75 learns slowly, R = 0 at 0.91 / 0.91, 0.73 / 0.81 and 0.70 / 0.74 at the full rate, each ratio
     >= 0.05 from 0.65; the JAX run must take the same decision on every frame (its outputs and states agree

@@ -1,4 +1,4 @@
-"""experiments/selection.py's fold logic and experiments/devset.py's grouping (issue 28), on synthetic scores:
+"""experiments/selection.py's fold logic and experiments/devset.py's grouping, on synthetic scores:
 no tracking, no data. The folds keep a source video's clips together, are fixed by the seed, and a fold's
 own scores never enter the choice that scores it."""
 import importlib.util
