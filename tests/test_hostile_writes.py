@@ -36,6 +36,19 @@ def _quiet(monkeypatch):
 
 # ----------------------------------------------------------------------------- trees
 
+def with_files(ctx: dict, tmp: pathlib.Path, files: dict) -> dict:
+    """`ctx` with `files` (path under tmp -> text or bytes) written, each named in ctx by its stem, and
+    ctx['before']: the bytes of every file ctx names (what `kept` compares against)."""
+    for rel, data in files.items():
+        path = tmp / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data if isinstance(data, bytes) else data.encode())
+        ctx[pathlib.Path(rel).stem.replace(".", "_")] = path
+    ctx["before"] = {k: pathlib.Path(v).read_bytes() for k, v in ctx.items()
+                     if isinstance(v, pathlib.Path) and pathlib.Path(v).is_file()}
+    return ctx
+
+
 def scored(**files):
     """ROOT (three folder sequences alpha / beta / gamma) and OUT with a 'perfect' result for each; `files`:
     relative path under tmp -> text (or bytes) written there first, each named in ctx by its stem."""
@@ -48,14 +61,7 @@ def scored(**files):
         for s in seqs:
             write_gt_result(out, "perfect", s)
         ctx = {"root": root, "out": out, "frame": root / "alpha" / "img" / "00001.jpg", "dest": tmp / "dest"}
-        for rel, data in files.items():
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data if isinstance(data, bytes) else data.encode())
-            ctx[pathlib.Path(rel).stem.replace(".", "_")] = path
-        ctx["before"] = {k: pathlib.Path(v).read_bytes() for k, v in ctx.items()
-                         if isinstance(v, pathlib.Path) and pathlib.Path(v).is_file()}
-        return ctx
+        return with_files(ctx, tmp, files)
     return setup
 
 
@@ -70,14 +76,7 @@ def runs(rename=None, truncate=None, **files):
             data = (root / truncate).read_bytes()
             (root / truncate).write_bytes(data[:len(data) // 2])
         ctx = {"root": root, "out": tmp / "out", "src": root / "s1" / "img"}
-        for rel, data in files.items():
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data if isinstance(data, bytes) else data.encode())
-            ctx[pathlib.Path(rel).stem.replace(".", "_")] = path
-        ctx["before"] = {k: pathlib.Path(v).read_bytes() for k, v in ctx.items()
-                         if isinstance(v, pathlib.Path) and pathlib.Path(v).is_file()}
-        return ctx
+        return with_files(ctx, tmp, files)
     return setup
 
 

@@ -37,6 +37,25 @@ except Exception:  # pragma: no cover - exercised only where got10k is missing
     _Base = None
 
 
+def _timed_track(tracker, img_files, box, load, shown=None) -> tuple[np.ndarray, np.ndarray]:
+    """got10k's `Tracker.track` loop: (boxes float64[T, 4], times float64[T]) for the frame files, `load(file)`
+    decoding each, `init` on frame 0 and `update` after it, each call timed; `shown(image, box)` per frame."""
+    boxes = np.zeros((len(img_files), 4))
+    boxes[0] = box
+    times = np.zeros(len(img_files))
+    for f, img_file in enumerate(img_files):
+        image = load(img_file)
+        start = time.time()
+        if f == 0:
+            tracker.init(image, box)
+        else:
+            boxes[f, :] = tracker.update(image)
+        times[f] = time.time() - start
+        if shown is not None:
+            shown(image, boxes[f, :])
+    return boxes, times
+
+
 class _FallbackBase:
     """got10k.trackers.Tracker's documented contract, for use without the package (its `track` opens
     frames with PIL, as got10k's does; Got10kTracker's own `track` replaces it, with or without got10k)."""
@@ -47,20 +66,7 @@ class _FallbackBase:
 
     def track(self, img_files, box, visualize=False):
         from PIL import Image
-        boxes = np.zeros((len(img_files), 4))
-        boxes[0] = box
-        times = np.zeros(len(img_files))
-        for f, img_file in enumerate(img_files):
-            image = Image.open(img_file)
-            if image.mode != "RGB":
-                image = image.convert("RGB")
-            start = time.time()
-            if f == 0:
-                self.init(image, box)
-            else:
-                boxes[f, :] = self.update(image)
-            times[f] = time.time() - start
-        return boxes, times
+        return _timed_track(self, img_files, box, lambda f: Image.open(f).convert("RGB"))
 
 
 def _rgb(image, accept_damaged: bool = False) -> np.ndarray:
@@ -143,19 +149,11 @@ class Got10kTracker(_Base or _FallbackBase):
         """got10k's `Tracker.track` contract: (boxes float64[T, 4], times float64[T]) for the frame files
         `img_files` from `box` on frame 0. The frames are decoded by io.frames, the decoder of `track` and
         `eval` (a damaged frame raises FrameError unless accept_damaged), not by PIL."""
-        boxes = np.zeros((len(img_files), 4))
-        boxes[0] = box
-        times = np.zeros(len(img_files))
-        for f, img_file in enumerate(img_files):
-            image = _rgb(os.fspath(img_file), self.accept_damaged)
-            start = time.time()
-            if f == 0:
-                self.init(image, box)
-            else:
-                boxes[f, :] = self.update(image)
-            times[f] = time.time() - start
-            if visualize and _Base is not None:
-                from got10k.utils.viz import show_frame
-                from PIL import Image
-                show_frame(Image.fromarray(image), boxes[f, :])
-        return boxes, times
+        shown = None
+        if visualize and _Base is not None:
+            from got10k.utils.viz import show_frame
+            from PIL import Image
+
+            def shown(image, box_xywh):
+                show_frame(Image.fromarray(image), box_xywh)
+        return _timed_track(self, img_files, box, lambda f: _rgb(os.fspath(f), self.accept_damaged), shown)
