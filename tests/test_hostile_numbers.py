@@ -434,3 +434,11 @@ def test_trax_set_reaches_the_field_check(capsys):
     assert trax_server.main(["--tracker", "staple", "--set", "template_interval=1099511627776"]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and "template_interval must be >= 1 and <= 2147483647 (int32)" in err[0], err
+
+
+def test_the_got10k_adapter_refuses_a_2x2_box():
+    # before (this review): Got10kTracker.init flattened a 2x2 array into x, y, w, h, the path the box check
+    # of the other entries refuses
+    from jaxstaple.integrations.got10k import Got10kTracker
+    with pytest.raises(ValueError, match=r"box must be \(x, y, w, h\), got \(2, 2\)"):
+        Got10kTracker("staple").init(np.zeros((48, 64, 3), np.uint8), np.array([[1, 2], [30, 40]]))

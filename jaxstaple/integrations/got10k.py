@@ -127,8 +127,8 @@ class Got10kTracker(_Base or _FallbackBase):
         from ..core.geometry import geometry_for
         from ..io.validation import check_box
         rgb = _rgb(image, self.accept_damaged)
-        b = np.asarray(box, dtype=np.float64).reshape(-1)
-        if b.shape != (4,):
+        b = np.asarray(box, dtype=np.float64)
+        if b.shape != (4,):     # a 2x2 array is no box (never flattened into x, y, w, h)
             raise ValueError(f"box must be (x, y, w, h), got {np.asarray(box).shape}")
         b = b - np.array([self._offset(), self._offset(), 0.0, 0.0])
         b = check_box(b, rgb.shape[:2])
