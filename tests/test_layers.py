@@ -195,7 +195,7 @@ def _fake_package(tmp_path, files: dict[str, str]) -> pathlib.Path:
      "jaxstaple.core.dcf (core) imports jaxstaple.scoring.metrics (scoring)"),
     ({"core/dcf.py": "def f():\n    from ..run.sweep import sweep\n", "run/sweep.py": "def sweep(): pass\n"},
      "jaxstaple.core.dcf (core) imports jaxstaple.run.sweep (run)"),
-    ({"core/dcf.py": "import importlib\nimportlib.import_module('jaxstaple.cli')\n", "cli.py": ""},
+    ({"core/dcf.py": "import importlib\nimportlib.import_module('jaxstaple.cli')\n", "cli/__init__.py": ""},
      "jaxstaple.core.dcf (core) imports jaxstaple.cli (cli)"),
     ({"scoring/metrics.py": "from ..io import frames\n", "io/frames.py": "def f():\n    import jax\n"},
      "jaxstaple.scoring.metrics (scoring) must run without JAX but reaches it through jaxstaple.io.frames"),

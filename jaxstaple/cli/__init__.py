@@ -21,9 +21,9 @@ import time
 
 import numpy as np
 
-from .io.errors import UserError, WorkerError, one_line, one_line_warnings
-from .io.interrupts import Terminated, sigterm_as_interrupt
-from .io.interrupts import check as check_interrupt
+from ..io.errors import UserError, WorkerError, one_line, one_line_warnings
+from ..io.interrupts import Terminated, sigterm_as_interrupt
+from ..io.interrupts import check as check_interrupt
 
 __all__ = ["main", "eval_main", "parse_box"]
 
@@ -99,7 +99,7 @@ def _procs_flag(text: str) -> str:
 
 
 def _config(args):
-    from . import configs
+    from .. import configs
     overrides = {}
     if getattr(args, "color_names", None):
         overrides["color_names_path"] = args.color_names
@@ -126,10 +126,10 @@ def cmd_track(args) -> int:
     and renamed into place at the end (or on Ctrl-C), so a failure leaves existing files intact."""
     import jaxstaple as js
 
-    from .core.geometry import geometry_for
-    from .io.frames import open_source
-    from .io.render import Renderer
-    from .io.validation import check_box
+    from ..core.geometry import geometry_for
+    from ..io.frames import open_source
+    from ..io.render import Renderer
+    from ..io.validation import check_box
 
     box = parse_box(args.box)
     source = open_source(args.source, accept_damaged=args.accept_damaged_frames)
@@ -192,7 +192,7 @@ def check_distinct_files(outputs, inputs=(), roots=(), frame_folders=()) -> None
     """UserError before anything is written when two outputs ((flag, path) pairs) name one file, an
     output names one of the inputs ((what, path)), lies inside a dataset root or is a picture in a folder
     of frames being read: the one check of every command, `io.outputs.check_outputs`."""
-    from .io.outputs import check_outputs
+    from ..io.outputs import check_outputs
     check_outputs(outputs, inputs, roots, frame_folders)
 
 
@@ -200,7 +200,7 @@ def _stage_track_outputs(args, staged: list) -> tuple:
     """(out, diagnostics, render) StagedFiles of `track` (the last two None when not asked for). Each
     is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
     made before a later one fails its checks."""
-    from .io.outputs import StagedFile
+    from ..io.outputs import StagedFile
     # each replaces only a file jaxstaple wrote (its folder's record, io.outputs): a single file is never adopted
     # by what it holds, since a user's box file reads exactly like track's
     out_file = StagedFile(args.out, "--out", kind=None, elsewhere="name another --out")
@@ -251,8 +251,8 @@ def _track_frames(tracker, first: np.ndarray, box: np.ndarray, frames, length, o
     `finish()` (keep what was written) and the 'interrupted' message naming `out_path`, both while
     the bar is still open, then the exit code (130 for Ctrl-C, 143 for SIGTERM); 0 when every frame was
     tracked. Other errors propagate."""
-    from .io.progress import Progress
-    from .io.validation import check_frame
+    from ..io.progress import Progress
+    from ..io.validation import check_frame
 
     # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
     with Progress(length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
@@ -287,11 +287,11 @@ def _finish_track(renderer, staged: list) -> None:
 def cmd_demo(args) -> int:
     import jaxstaple as js
 
-    from .io import outputs
-    from .io.render import Renderer
-    from .io.staging import writable_folder
-    from .io.synthetic import make_sequence
-    from .scoring import metrics
+    from ..io import outputs
+    from ..io.render import Renderer
+    from ..io.staging import writable_folder
+    from ..io.synthetic import make_sequence
+    from ..scoring import metrics
 
     if args.frames < 2:
         raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
@@ -336,8 +336,8 @@ def _fresh_line() -> str:
 def cmd_eval(args) -> int:
     """0 when every sequence ran, 1 when some failed (the others have their results) or a worker
     process died, 2 for unusable arguments (one line)."""
-    from .run.evaluation import evaluate
-    from .scoring.report import print_run_end
+    from ..run.evaluation import evaluate
+    from ..scoring.report import print_run_end
 
     try:
         summary = evaluate(args.root, trackers=args.trackers, out=args.out, format=args.format,
@@ -366,14 +366,14 @@ def cmd_eval(args) -> int:
 # ----------------------------------------------------------------------------- report
 
 def _add_protocol_argument(parser) -> None:
-    from .scoring.protocols import PROTOCOLS
+    from ..scoring.protocols import PROTOCOLS
     parser.add_argument("--protocol", default="jaxstaple", choices=list(PROTOCOLS),
                         help="scoring rules of the report (docs/evaluation.md, 'Scoring protocols'): jaxstaple "
                              "(default), pysot (pysot-toolkit), got10k (got10k's GOT-10k experiment), otb (the "
                              "OTB / UAV123 MATLAB toolkit)")
 
 def cmd_report(args) -> int:
-    from .scoring.report import report_main
+    from ..scoring.report import report_main
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
     return report_main(args.out, args.root, args.format, compare=args.compare, trackers=trackers,
                        ranges=args.ranges, one_based=args.one_based,
@@ -415,7 +415,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
                        damaged_note: str = "") -> None:
     """The options `eval` and `sweep` share: dataset format and selection, lanes, decoding threads,
     worker processes or a Ray cluster, damaged frames, progress. `jobs` names what the workers run."""
-    from .datasets import format_names
+    from ..datasets import format_names
     p.add_argument("--format", default="auto", choices=["auto", *format_names()],
                    help="dataset format (default auto: detected from the tree)")
     p.add_argument("--batch-size", type=positive_int, default=None, metavar="N",
@@ -445,8 +445,8 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Add `sweep` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_sweep."""
-    from .configs import PRESETS
-    from .run.sweep import CONFIRM_JOBS
+    from ..configs import PRESETS
+    from ..run.sweep import CONFIRM_JOBS
     p = subparsers.add_parser(
         "sweep", help="track a grid of a tracker's numbers (lambda_apce, learning rates, ...) in one compiled program",
         description="Track every combination of the --set values over a dataset with one preset, as lanes of one "
@@ -472,8 +472,8 @@ def cmd_sweep(args) -> int:
     """0 when every setting x sequence ran, 1 when some failed (the others have their results) or a
     worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
     prints one line and exits 2)."""
-    from .run.sweep import sweep
-    from .scoring.report import print_run_end
+    from ..run.sweep import sweep
+    from ..scoring.report import print_run_end
     try:
         summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
@@ -503,7 +503,7 @@ def cmd_sweep(args) -> int:
 
 def cmd_show(args) -> int:
     """The `show` subcommand: draw, print where the output went, return 0."""
-    from .scoring.viewer import show
+    from ..scoring.viewer import show
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
     path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
                 diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
@@ -514,8 +514,8 @@ def cmd_show(args) -> int:
 
 def add_show_parser(subparsers) -> argparse.ArgumentParser:
     """Add `show` to an argparse subparsers object (`parser.add_subparsers(...)`); sets func=cmd_show."""
-    from .datasets import format_names
-    from .scoring.viewer import DEFAULT_TILES
+    from ..datasets import format_names
+    from ..scoring.viewer import DEFAULT_TILES
     p = subparsers.add_parser(
         "show", help="draw the ground truth and trackers' boxes on one sequence (video or montage)",
         description="Draw the ground truth and each tracker's boxes (OUT/<tracker>/<seq>.txt) on the "
@@ -546,7 +546,7 @@ def add_show_parser(subparsers) -> argparse.ArgumentParser:
 def cmd_export(args) -> int:
     """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
     Raises UserError with a one-line message on bad input."""
-    from .scoring.export import export_results
+    from ..scoring.export import export_results
     summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
                              format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
     for name, entry in summary["trackers"].items():
@@ -565,7 +565,7 @@ def cmd_export(args) -> int:
 
 def add_export_parser(subparsers) -> argparse.ArgumentParser:
     """Add `export` to an argparse subparsers object (`parser.add_subparsers()`); sets func=cmd_export."""
-    from .scoring.export import TARGETS
+    from ..scoring.export import TARGETS
     p = subparsers.add_parser(
         "export", help="write results in the layout of pysot, pytracking, got10k, the UAV123 MATLAB toolkit, "
                        "VOT, LaSOT or TrackingNet",
@@ -587,8 +587,8 @@ def add_export_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .configs import PRESETS
-    from .datasets import format_names
+    from ..configs import PRESETS
+    from ..datasets import format_names
     p = _Parser(prog="jaxstaple", description="Staple + APCE confidence + MFO re-detection, in JAX")
     p.add_argument("--version", action="version", version=f"jaxstaple {version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -690,7 +690,7 @@ def _cache_folder_problem(folder: str) -> str | None:
     """'PATH: reason' when the cache folder cannot be created or written (a probe file), else None."""
     import tempfile
 
-    from .io.errors import describe_os_error
+    from ..io.errors import describe_os_error
     try:
         os.makedirs(folder, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".probe-", dir=folder)
@@ -809,6 +809,3 @@ def main(argv=None) -> int:
     finally:
         sys.stdout = stdout
 
-
-if __name__ == "__main__":
-    sys.exit(main())
