@@ -1,7 +1,7 @@
-"""Compare two trees of experiments/golden_outputs.sh: which files are byte-identical, which are equal once
+"""Compare two trees of experiments/tools/golden_outputs.sh: which files are byte-identical, which are equal once
 wall-clock fields are masked, which differ.
 
-    python experiments/golden_compare.py OUT_BEFORE OUT_AFTER     # exit 1 when any file differs
+    python experiments/tools/golden_compare.py OUT_BEFORE OUT_AFTER     # exit 1 when any file differs
 
 Masked: the per-frame times files (times/, *_time.txt, *_time.value), lock files (a PID), `which.txt`;
 in JSON, keys naming fps / time / seconds / elapsed / wall; in tables (Markdown, LaTeX, CSV, stdout), the
@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     for tree in (args.before, args.after):
         if not (tree / "codes").is_file():
-            parser.error(f"{tree} is not an output tree of experiments/golden_outputs.sh (no {tree / 'codes'})")
+            parser.error(f"{tree} is not an output tree of experiments/tools/golden_outputs.sh (no {tree / 'codes'})")
     same, masked, problems = compare(args.before, args.after)
     print(f"{same} byte-identical, {masked} equal once wall-clock fields are masked, {len(problems)} differ")
     for line in problems:

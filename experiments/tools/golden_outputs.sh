@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every user-visible output of the CLI on a dataset and a synthetic tree, for before/after checks of a refactor:
-#   experiments/golden_outputs.sh CODE_DIR OUT_DIR [DATASET_ROOT]   (default ../shared/data/sequences)
-# then compare two runs with experiments/golden_compare.py OUT_A OUT_B. CODE_DIR is a checkout (a worktree of
+#   experiments/tools/golden_outputs.sh CODE_DIR OUT_DIR [DATASET_ROOT]   (default ../shared/data/sequences)
+# then compare two runs with experiments/tools/golden_compare.py OUT_A OUT_B. CODE_DIR is a checkout (a worktree of
 # the commit before, say): its jaxstaple is the one run. OUT_DIR is replaced.
 set -u
 CODE=$(cd "$1" && pwd); OUT=$2; DEV=${3:-$CODE/../shared/data/sequences}

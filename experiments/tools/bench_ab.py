@@ -1,6 +1,6 @@
 """Old vs new checkout in ONE process, interleaved, beside OpenCV KCF: frames/s and ratios.
 
-    PYTHONPATH=.:/path/to/cv2 python experiments/bench_ab.py OLD_CHECKOUT [--trackers staple,ours]
+    PYTHONPATH=.:/path/to/cv2 python experiments/tools/bench_ab.py OLD_CHECKOUT [--trackers staple,ours]
         [--targets 40,100] [--frame-hw 720,1280] [--frames 40] [--repeats 9]
 
 OLD_CHECKOUT is a folder holding an older `jaxstaple/` package (e.g. `git archive REV jaxstaple | tar -x -C DIR`);

@@ -1,8 +1,8 @@
 """Boxes of the staple and ours presets on synthetic and real sequences, to compare two checkouts bit for bit.
 
-    PYTHONPATH=OLD python experiments/box_identity.py --out old.npz
-    PYTHONPATH=NEW python experiments/box_identity.py --out new.npz
-    python experiments/box_identity.py --compare old.npz new.npz
+    PYTHONPATH=OLD python experiments/tools/box_identity.py --out old.npz
+    PYTHONPATH=NEW python experiments/tools/box_identity.py --out new.npz
+    python experiments/tools/box_identity.py --compare old.npz new.npz
 
 Sequences: three synthetic ones (1280x720, 40 px and 100 px targets, and 640x360 moving/scaling) and the
 first --frames frames of every folder under --sequences (img/*.jpg + groundtruth.txt, first box).
