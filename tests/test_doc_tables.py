@@ -1,4 +1,4 @@
-"""experiments/doc_tables.py: the docs' generated tables match their JSON (issue 12), and the renderer
+"""experiments/doc_tables.py: the docs' generated tables match their JSON, and the renderer
 finds stale regions, rewrites them and names the file when a JSON file or an end marker is missing."""
 import json
 import os
