@@ -1,4 +1,4 @@
-"""Accuracy of tracker variants on the dev sequences, sequence by sequence, with paired intervals.
+"""How precise is each tracker variant on the dev sequences, sequence by sequence, beyond noise (paired intervals)?
 
     python experiments/accuracy.py --trackers staple,ours,exact=staple:geometry=exact \
         [--roots ../shared/data/sequences,$JAXSTAPLE_EXTRA_DATA] [--out /tmp/jaxstaple-acc] [--procs 2]

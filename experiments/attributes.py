@@ -1,5 +1,5 @@
-"""Per-attribute accuracy of an `accuracy.py --json` record: mean precision@20 / AUC of each tracker over
-the sequences that carry each attribute.
+"""Where does each tracker of an `accuracy.py --json` record win or lose, by attribute? Mean precision@20 /
+AUC of each tracker over the sequences that carry each attribute.
 
     python experiments/attributes.py RECORD.json [--roots ../shared/data/sequences,$JAXSTAPLE_EXTRA_DATA]
         [--trackers staple,ours,ours_plus,opencv_csrt] [--json OUT.json]

@@ -1,4 +1,4 @@
-"""Aggregate frames/s of batched evaluation (jaxstaple.batch) against tracking sequences one by one.
+"""Does batched evaluation (jaxstaple.batch) track more frames per second than sequences one by one?
 
     python experiments/bench_batch.py [ROOT] [--batch-sizes 1,4,16,64] [--tracker staple]
                                       [--max-frames N] [--workers 4] [--procs 1,2] [--proc-workers N]

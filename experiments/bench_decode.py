@@ -1,4 +1,4 @@
-"""JPEG decoders that install here, on the dev frames: time per frame and whether the pixels are cv2's.
+"""Which JPEG decoder that installs here is fastest on the dev frames, and are its pixels cv2's?
 
     python experiments/bench_decode.py [--root ../shared/data/sequences] [--frames 200] [--json OUT.json]
 

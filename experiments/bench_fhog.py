@@ -1,4 +1,4 @@
-"""Timing of the jitted FHOG on the tracker's shapes (CPU): translation patch and 33 scale patches.
+"""How long does the jitted FHOG take on the tracker's shapes (CPU): translation patch and 33 scale patches?
 
 Run: python experiments/bench_fhog.py
 """

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The accelerator figures (docs/batch.md) in one command, in under 10 minutes, written to one JSON file:
+# What do lanes buy on an accelerator? The figures of docs/batch.md in one command, in under 10 minutes,
+# written to one JSON file:
 #
 #   experiments/bench_gpu.sh [OUT_JSON] [ROOT]
 #

@@ -1,5 +1,5 @@
-"""End-to-end frames/s of `jaxstaple eval` on one machine: sequential (--procs 1), --procs N and
---engine ray with N workers, in one run, on the same frames.
+"""How fast does `jaxstaple eval` run end to end on one machine: sequential (--procs 1), --procs N or
+--engine ray with N workers (in one run, on the same frames)?
 
     python experiments/bench_ray.py [ROOT] [--workers 2] [--tracker staple] [--max-frames N] [--json OUT]
 

@@ -1,4 +1,4 @@
-"""Cost of one MFO re-detection (method.md §4), against the Staple step, measured side by side.
+"""What does one MFO re-detection (method.md §4) cost against the Staple step, measured side by side?
 
     python experiments/bench_redetect.py [--repeats 50]
 

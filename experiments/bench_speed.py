@@ -1,4 +1,4 @@
-"""Frames/s of the jitted Staple step on this machine, beside OpenCV's CSRT and KCF when available.
+"""How many frames per second does the jitted step run here, beside OpenCV's CSRT and KCF when available?
 
     python experiments/bench_speed.py [--frames 60] [--repeats 5] [--trackers staple,ours] [--json OUT.json]
                                       [--frame-sizes 640x360,1280x720] [--targets 40,100] [--opencv CSRT,KCF]

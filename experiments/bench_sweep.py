@@ -1,4 +1,4 @@
-"""A 9-point grid as one `jaxstaple sweep` against 9 separate `jaxstaple eval` runs.
+"""Is a 9-point grid faster as one `jaxstaple sweep` than as 9 separate `jaxstaple eval` runs?
 
     python experiments/bench_sweep.py ROOT [--tracker ours] [--set lambda_apce=0.2,0.3,0.4 --set lambda_f=0.3,0.4,0.5]
         [--modes sweep,evals,evals@old,evals-nocache,sweep@preoptax] [--tree old=DIR --tree preoptax=DIR]

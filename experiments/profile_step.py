@@ -1,4 +1,4 @@
-"""Where one tracker step's time goes: every stage of `core.tracker.step`, jitted alone.
+"""Where does one tracker step's time go? Every stage of `core.tracker.step`, jitted alone or traced.
 
     python experiments/profile_step.py [--trackers staple,ours] [--targets 40,100] [--batch 4,16]
                                        [--reps 60] [--frame-hw 720,1280] [--json OUT.json]

@@ -1,4 +1,4 @@
-"""Precision, success, re-detection rate and frames/s of trackers and ablations on a benchmark root.
+"""How do the trackers and their ablations compare on a benchmark root (precision, success, re-detection, frames/s)?
 
     python experiments/run_variants.py ROOT [--set NAME] [--out table.md] [--sequences a,b] [--format auto]
                                        [--json OUT.json]

@@ -1,4 +1,4 @@
-"""Scale drift over a very long run: a clip played forward and back (a ping-pong loop) to N frames.
+"""Does the scale estimate drift over a very long run? A clip played forward and back (ping-pong) to N frames.
 
     python experiments/scale_drift.py [SEQ_DIR] [--frames 10000] [--trackers staple,exact=staple:geometry=exact]
 

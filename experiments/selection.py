@@ -1,4 +1,4 @@
-"""Out-of-fold choice among candidate configurations, grouped by source video.
+"""Does a choice among candidate configurations hold out of fold (folds grouped by source video)?
 
     python experiments/selection.py --candidates "ours,ours_plus,g3=ours:lambda_apce=0.3;lambda_f=0.4" \
         [--baselines staple] [--reference ours] [--k 4] [--seed 0] [--criterion precision|auc] \

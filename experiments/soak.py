@@ -1,4 +1,4 @@
-"""Soak: a long run through `tracker.step`, and through `jaxstaple eval` with a kill -9 and a resume.
+"""Soak: does a long run through `tracker.step` leak or slow down, and does `jaxstaple eval` survive a kill -9?
 
     python experiments/soak.py                              # both modes, 10,000 frames each
     python experiments/soak.py --mode step --frames 20000
