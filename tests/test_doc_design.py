@@ -1,7 +1,8 @@
 """docs/design.md against the code: the layer table names every top-level module of the package, the
 static / traced field tables hold exactly `STATIC_FIELDS` / `TRACED_FIELDS` (with their counts), the state
 table holds `TrackerState`'s fields with the dtype and shape its comments give, and the numbers the page
-quotes from the default config are the config's. JAX-free: the state is read from core/tracker.py's source."""
+quotes from the default config are the config's. Also: every `docs/X.md, "Section"` reference in the
+repository names a heading of that page. JAX-free: the state is read from core/tracker.py's source."""
 from __future__ import annotations
 
 import ast
@@ -120,3 +121,28 @@ def test_numbers_quoted_from_the_default_config(pattern, value):
     assert found, f"docs/design.md no longer says {pattern!r}: update the page and this test together"
     assert {float(f) for f in found} == {float(value)}, f"docs/design.md: {pattern!r} says {found}, the code {value}"
 
+
+
+REFERENCE = re.compile(r'(docs/[\w-]+\.md),? \(?"([^"]+)"')     # docs/results.md, "Speed"
+
+
+def _sources() -> list[pathlib.Path]:
+    files = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+    for folder in ("jaxstaple", "experiments", "tests"):
+        files += sorted(p for p in (REPO / folder).rglob("*") if p.suffix in (".py", ".sh", ".md"))
+    return files
+
+
+def test_section_references_name_a_heading():
+    """A reference such as `docs/results.md, "Speed"` names (the start of) a heading of that page."""
+    headings = {}
+    missing = []
+    for path in _sources():
+        for doc, title in REFERENCE.findall(path.read_text()):
+            title = " ".join(re.sub(r"\n\s*#?", " ", title).split())     # a title wrapped over lines (or comment lines)
+            if doc not in headings:
+                text = (REPO / doc).read_text() if (REPO / doc).is_file() else ""
+                headings[doc] = [h.lower() for h in re.findall(r"^#+ (.*)$", text, re.M)]
+            if not any(title.lower() in h for h in headings[doc]):
+                missing.append(f"{path.relative_to(REPO)}: {doc}, {title!r}")
+    assert not missing, "no such heading: " + "; ".join(missing)
