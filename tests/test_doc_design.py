@@ -1,8 +1,8 @@
 """docs/design.md against the code: the layer table names every top-level module of the package, the
 static / traced field tables hold exactly `STATIC_FIELDS` / `TRACED_FIELDS` (with their counts), the state
 table holds `TrackerState`'s fields with the dtype and shape its comments give, and the numbers the page
-quotes from the default config are the config's. Also: every `docs/X.md, "Section"` reference in the
-repository names a heading of that page. JAX-free: the state is read from core/tracker.py's source."""
+quotes from the default config are the config's. Also: every reference such as `docs/results.md, "Speed"`
+in the repository names a heading of that page. JAX-free: the state is read from core/tracker.py's source."""
 from __future__ import annotations
 
 import ast
