@@ -10,6 +10,7 @@ import math
 import pathlib
 import re
 
+import numpy as np
 import pytest
 
 from jaxstaple.core import config as cfg
@@ -47,7 +48,7 @@ def count(head: str) -> int:
 
 
 @pytest.mark.parametrize("kind, fields", [("static", cfg.STATIC_FIELDS), ("traced", cfg.TRACED_FIELDS)])
-def test_field_tables_hold_every_config_field_once(kind, fields):
+def test_field_tables_hold_every_config_field_once(kind: str, fields: tuple[str, ...]) -> None:
     head, rows = table(kind)
     listed = [n for row in rows for n in names(row[0])]
     assert sorted(listed) == sorted(set(listed)), f"listed twice: {sorted({n for n in listed if listed.count(n) > 1})}"
@@ -56,10 +57,10 @@ def test_field_tables_hold_every_config_field_once(kind, fields):
     assert count(head) == len(fields)
 
 
-def test_traced_table_marks_the_leaves_that_are_not_f32_scalars():
+def test_traced_table_marks_the_leaves_that_are_not_f32_scalars() -> None:
     _, rows = table("traced")
     for name, leaf in cfg.PARAM_LEAVES.items():
-        mark = "int32" if leaf.dtype == cfg.np.int32 else f"f32[{', '.join(map(str, leaf.shape))}]" if leaf.shape else None
+        mark = "int32" if leaf.dtype == np.int32 else f"f32[{', '.join(map(str, leaf.shape))}]" if leaf.shape else None
         if mark:
             row = next(r for r in rows if name in names(r[0]))
             assert mark in row[0], f"docs/design.md, traced: the row of {name} does not say {mark}"
@@ -79,14 +80,14 @@ def state_fields() -> list[tuple[str, str]]:
     return fields
 
 
-def test_state_table_is_the_state_with_its_dtypes_and_shapes():
+def test_state_table_is_the_state_with_its_dtypes_and_shapes() -> None:
     head, rows = table("state")
     doc = [(names(r[0])[0], r[1]) for r in rows]
     assert doc == state_fields()
     assert count(head) == len(doc)
 
 
-def test_layer_table_names_every_top_level_module():
+def test_layer_table_names_every_top_level_module() -> None:
     _, rows = table("layer")
     listed = {re.match(r"`([\w.]+/?)", r[0]).group(1) for r in rows}
     assert all((PACKAGE / n).exists() for n in listed), sorted(n for n in listed if not (PACKAGE / n).exists())
@@ -116,7 +117,7 @@ QUOTED = [   # (a phrase of design.md with one number, the code's number)
 
 
 @pytest.mark.parametrize("pattern, value", QUOTED, ids=[p for p, _ in QUOTED])
-def test_numbers_quoted_from_the_default_config(pattern, value):
+def test_numbers_quoted_from_the_default_config(pattern: str, value: float) -> None:
     found = re.findall(pattern, DESIGN)
     assert found, f"docs/design.md no longer says {pattern!r}: update the page and this test together"
     assert {float(f) for f in found} == {float(value)}, f"docs/design.md: {pattern!r} says {found}, the code {value}"
@@ -133,10 +134,10 @@ def _sources() -> list[pathlib.Path]:
     return files
 
 
-def test_section_references_name_a_heading():
+def test_section_references_name_a_heading() -> None:
     """A reference such as `docs/results.md, "Speed"` names (the start of) a heading of that page."""
-    headings = {}
-    missing = []
+    headings: dict[str, list[str]] = {}
+    missing: list[str] = []
     for path in _sources():
         for doc, title in REFERENCE.findall(path.read_text()):
             title = " ".join(re.sub(r"\n\s*#?", " ", title).split())     # a title wrapped over lines (or comment lines)
