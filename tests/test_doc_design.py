@@ -89,7 +89,7 @@ def test_state_table_is_the_state_with_its_dtypes_and_shapes() -> None:
 
 def test_layer_table_names_every_top_level_module() -> None:
     _, rows = table("layer")
-    listed = {re.match(r"`([\w.]+/?)", r[0]).group(1) for r in rows}
+    listed = {re.findall(r"^`([\w.]+/?)", r[0])[0] for r in rows}
     assert all((PACKAGE / n).exists() for n in listed), sorted(n for n in listed if not (PACKAGE / n).exists())
     top = {p.name + "/" if p.is_dir() else p.name for p in PACKAGE.iterdir()
            if not p.name.startswith("_") and (p.is_dir() or p.suffix == ".py")}
