@@ -12,7 +12,9 @@ import pytest
 from jaxstaple.datasets import Sequence, load_dataset
 from jaxstaple.scoring import metrics, results
 from jaxstaple.scoring.plots import Curve, tracker_colour
-from jaxstaple.scoring.report import build_report, format_table, report_main
+from jaxstaple.cli.report_commands import report_main
+from jaxstaple.scoring.render import format_table
+from jaxstaple.scoring.report import ReportOptions, build_report
 
 
 def seq_of(name="s", n=4, one_based=True) -> Sequence:
@@ -161,48 +163,48 @@ def built(tmp_path_factory):
 
 def test_report_numbers_equal_recomputation(built):
     root, out, seqs, report = built
-    assert set(report["trackers"]) == {"perfect", "noisy", "partial"}
+    assert set(report.trackers) == {"perfect", "noisy", "partial"}
     for tracker in ("perfect", "noisy"):
         scores = [recompute(out, tracker, s) for s in seqs]
         overall = metrics.summarize(scores)
-        entry = report["trackers"][tracker]
+        entry = report.trackers[tracker]
         # same arithmetic on the same numbers; report.json rounds to 6 decimals, so they agree to 5e-7
-        assert entry["precision_20"] == pytest.approx(overall.precision, abs=ROUNDED)
-        assert entry["auc"] == pytest.approx(overall.auc, abs=ROUNDED)
-        np.testing.assert_allclose(entry["success_curve"], overall.success_curve, rtol=0, atol=ROUNDED)
-        np.testing.assert_allclose(entry["precision_curve"], overall.precision_curve, rtol=0, atol=ROUNDED)
+        assert entry.precision_20 == pytest.approx(overall.precision, abs=ROUNDED)
+        assert entry.auc == pytest.approx(overall.auc, abs=ROUNDED)
+        np.testing.assert_allclose(entry.success_curve, overall.success_curve, rtol=0, atol=ROUNDED)
+        np.testing.assert_allclose(entry.precision_curve, overall.precision_curve, rtol=0, atol=ROUNDED)
         for sc in scores:
-            per = entry["sequences"][sc.name]
-            assert per["auc"] == pytest.approx(sc.auc, abs=ROUNDED)
-            assert per["precision_20"] == pytest.approx(sc.precision, abs=ROUNDED)
+            per = entry.sequences[sc.name]
+            assert per.auc == pytest.approx(sc.auc, abs=ROUNDED)
+            assert per.precision_20 == pytest.approx(sc.precision, abs=ROUNDED)
         attrs = metrics.per_attribute(scores, {s.name: s.attributes for s in seqs})
-        assert set(entry["attributes"]) == set(attrs) == {"SV", "FM", "FOC/OV", "LR"}
+        assert set(entry.attributes) == set(attrs) == {"SV", "FM", "FOC/OV", "LR"}
         for a, summary in attrs.items():
-            assert entry["attributes"][a]["auc"] == pytest.approx(summary.auc, abs=ROUNDED)
-            assert entry["attributes"][a]["num_sequences"] == summary.num_sequences
-        assert entry["missing"] == [] and entry["incomplete"] == []
-    assert report["trackers"]["perfect"]["precision_20"] == 1.0
+            assert entry.attributes[a].auc == pytest.approx(summary.auc, abs=ROUNDED)
+            assert entry.attributes[a].num_sequences == summary.num_sequences
+        assert entry.missing == [] and entry.incomplete == []
+    assert report.trackers["perfect"].precision_20 == 1.0
     # IoU 1 passes 20 of the 21 thresholds (never "> 1"); rounded to 6 decimals
-    assert report["trackers"]["perfect"]["auc"] == pytest.approx(20 / 21, abs=ROUNDED)
-    assert report["trackers"]["perfect"]["sequences"]["beta"]["num_valid"] == 13  # two NaN rows left out
+    assert report.trackers["perfect"].auc == pytest.approx(20 / 21, abs=ROUNDED)
+    assert report.trackers["perfect"].sequences["beta"].num_valid == 13  # two NaN rows left out
     # fps from the times files: frames / seconds
     # 0.01 s (0.04 s) per frame written as %.6f, FPS rounded to 2 decimals: exactly 100 and 25
-    assert report["trackers"]["perfect"]["fps"] == 100.0
-    assert report["trackers"]["noisy"]["fps"] == 25.0
-    partial = report["trackers"]["partial"]
-    assert partial["missing"] == ["alpha"] and partial["incomplete"] == ["beta"]
-    assert partial["num_sequences"] == 1 and partial["fps"] is None
+    assert report.trackers["perfect"].fps == 100.0
+    assert report.trackers["noisy"].fps == 25.0
+    partial = report.trackers["partial"]
+    assert partial.missing == ["alpha"] and partial.incomplete == ["beta"]
+    assert partial.num_sequences == 1 and partial.fps is None
     # 'partial' scored 1 of the 3 sequences the others scored: incomplete, so not ranked
-    assert partial["complete"] is False and report["trackers"]["perfect"]["complete"] is True
-    assert report["coverage"]["incomplete_trackers"] == ["partial"]
+    assert partial.complete is False and report.trackers["perfect"].complete is True
+    assert report.coverage.incomplete_trackers == ["partial"]
     # one sequence: the same mean of 21 fractions on both sides, up to the JSON float round trip
-    assert partial["auc"] == pytest.approx(recompute(out, "partial", seqs[2]).auc, abs=ROUNDED)
+    assert partial.auc == pytest.approx(recompute(out, "partial", seqs[2]).auc, abs=ROUNDED)
 
 
 def test_report_files(built):
     root, out, seqs, report = built
     on_disk = json.loads((out / "report.json").read_text())
-    assert on_disk == json.loads(json.dumps(report))
+    assert on_disk == json.loads(json.dumps(report.to_dict()))
     md = (out / "report.md").read_text()
     for tracker in ("perfect", "noisy", "partial*"):
         # one row each in the overall table and in the benchmark-metrics table
@@ -240,7 +242,7 @@ def test_legend_label_format():
 
 def test_report_main_prints_table(built, capsys):
     root, out, _, _ = built
-    assert report_main(out, root, "folder") == 0
+    assert report_main(out, root, ReportOptions(format="folder")) == 0
     printed = capsys.readouterr().out
     assert "| Tracker | Precision@20px | Success AUC | FPS (tracker time) | Sequences |" in printed
     assert "| noisy |" in printed
@@ -265,9 +267,9 @@ def test_report_main_bad_input(tmp_path):
         report_main(tmp_path / "out", tmp_path / "out")
     (tmp_path / "empty_data" / "alpha").mkdir(parents=True)     # a dataset tree without a loadable sequence
     with pytest.raises(ValueError, match="no sequence could be loaded"):
-        report_main(tmp_path / "out", tmp_path / "empty_data", format="folder")
+        report_main(tmp_path / "out", tmp_path / "empty_data", ReportOptions(format="folder"))
     with pytest.raises(ValueError, match="tracker folder .* does not exist"):
-        build_report(tmp_path / "out", root, trackers=["ghost"])
+        build_report(tmp_path / "out", root, ReportOptions(trackers=["ghost"]))
 
 
 @pytest.mark.e2e
@@ -280,6 +282,6 @@ def test_real_data_report_static_box(data_root, tmp_path):
     for s in seqs:
         results.write_boxes(tmp_path, "static", s, np.repeat(s.gt_xywh[:1], s.num_frames, axis=0))
     report = build_report(tmp_path, data_root / "sequences")
-    entry = report["trackers"]["static"]
-    assert entry["num_sequences"] == 10
-    assert round(entry["precision_20"], 3) == 0.101 and round(entry["auc"], 3) == 0.083  # method.md §7: 3 decimals
+    entry = report.trackers["static"]
+    assert entry.num_sequences == 10
+    assert round(entry.precision_20, 3) == 0.101 and round(entry.auc, 3) == 0.083  # method.md §7: 3 decimals

@@ -337,7 +337,7 @@ def cmd_eval(args) -> int:
     """0 when every sequence ran, 1 when some failed (the others have their results) or a worker
     process died, 2 for unusable arguments (one line)."""
     from ..run.evaluation import evaluate
-    from ..scoring.report import print_run_end
+    from .report_commands import print_run_end
 
     try:
         summary = evaluate(args.root, trackers=args.trackers, out=args.out, format=args.format,
@@ -373,12 +373,13 @@ def _add_protocol_argument(parser) -> None:
                              "OTB / UAV123 MATLAB toolkit)")
 
 def cmd_report(args) -> int:
-    from ..scoring.report import report_main
+    from ..scoring.report import ReportOptions
+    from .report_commands import report_main
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
-    return report_main(args.out, args.root, args.format, compare=args.compare, trackers=trackers,
-                       ranges=args.ranges, one_based=args.one_based,
-                       include_incomplete=args.include_incomplete, highlight=args.highlight,
-                       include=args.include, protocol=args.protocol)
+    return report_main(args.out, args.root, ReportOptions(
+        format=args.format, compare=args.compare, trackers=trackers, ranges=args.ranges, one_based=args.one_based,
+        include_incomplete=args.include_incomplete, highlight=args.highlight, include=args.include,
+        protocol=args.protocol))
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -473,7 +474,7 @@ def cmd_sweep(args) -> int:
     worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
     prints one line and exits 2)."""
     from ..run.sweep import sweep
-    from ..scoring.report import print_run_end
+    from .report_commands import print_run_end
     try:
         summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,

@@ -54,7 +54,7 @@ from ..io.interrupts import check as check_interrupt
 from ..io.progress import SequenceProgress
 from ..scoring import results
 from ..scoring.protocols import check_protocol
-from ..scoring.report import report_or_error
+from ..scoring.report import ReportOptions, report_or_error
 from .baselines import BASELINE_PREFIX, OpenCVEngine, resolve_baseline
 from .engines import engine_for
 from .options import (
@@ -225,7 +225,8 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
             entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
     if options.report:
         # every tracker with results under OUT, not only this run's: a report never loses one
-        summary["report"], summary["report_error"] = report_or_error(out, root, format, options.protocol)
+        summary["report"], summary["report_error"] = report_or_error(
+            out, root, ReportOptions(format=format, protocol=options.protocol, run_end=True))
         summary["withheld"] = summary["report"] is None and summary["report_error"] is None
     return summary
 

@@ -174,7 +174,7 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, chec
         raise UserError(f"--out {out} is a file; name a folder")
     outputs.check_outputs([("--out", str(out))], roots=[("the dataset root", str(root))])
     if report:
-        from ..scoring.report import check_report_writable
+        from ..scoring.report_files import check_report_writable
         check_report_writable(out)
     seqs, load_failures = load_dataset(root, format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):

@@ -66,7 +66,7 @@ from ..io.frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_d
 from ..io.interrupts import check as check_interrupt
 from ..io.progress import SequenceProgress
 from ..scoring import results
-from ..scoring.report import report_or_error
+from ..scoring.report import ReportOptions, report_or_error
 from .engines import LocalEngine, engine_for
 from .options import (
     RunOptions,
@@ -504,7 +504,7 @@ def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions
     summary["seconds"] = time.perf_counter() - t0 - summary["compile_s"]
     bar.close()
     if options.report:
-        summary["report"], summary["report_error"] = report_or_error(out, root, format)
+        summary["report"], summary["report_error"] = report_or_error(out, root, ReportOptions(format=format, run_end=True))
         summary["withheld"] = summary["report"] is None and summary["report_error"] is None
     return summary
 

@@ -3,8 +3,9 @@ when installed, OpenCV otherwise) and the viewer.
 
 - `metrics`: centre error, IoU, precision/success curves, per-sequence/overall/per-attribute scores.
 - `results`: OUT/<tracker>/<seq>.txt and OUT/<tracker>/times/<seq>_time.txt, written atomically.
-- `report`: `build_report(out_dir, root)` -> report.json/.md/.csv/.tex, plots/*.png (+ .pdf/.svg); `report_main` for the CLI.
-- `plots`: precision/success plots drawn with OpenCV.
+- `report`: `build_report(out_dir, root, ReportOptions(...))` scores every tracker into a `report_data.Report`;
+  `render` writes it as report.json/.md/.csv/.tex text, `report_files` puts those and plots/*.png (+ .pdf/.svg) in OUT.
+- `plots`: precision/success plots (matplotlib, or OpenCV).
 - `protocols`: the scoring rules by name (jaxstaple, pysot, otb, got10k): `score_sequence`, `evaluate_boxes`, `summarize`.
 Definitions and layouts: docs/evaluation.md.
 """
@@ -34,7 +35,9 @@ from .metrics import (  # noqa: F401
     valid_frames,
 )
 from .protocols import PROTOCOLS, evaluate_boxes, score_sequence  # noqa: F401
-from .report import build_report, format_table, report_main  # noqa: F401
+from .render import format_table  # noqa: F401
+from .report import ReportOptions, build_report  # noqa: F401
+from .report_data import Report  # noqa: F401
 from .results import is_done, read_boxes, read_times, write_boxes, write_result, write_times  # noqa: F401
 
 __all__ = [
@@ -44,5 +47,5 @@ __all__ = [
     "average_overlap", "success_rate",
     "SequenceScore", "Summary", "evaluate_sequence", "summarize", "per_attribute",
     "write_boxes", "write_times", "write_result", "is_done", "read_boxes", "read_times",
-    "build_report", "report_main", "format_table", "protocols", "PROTOCOLS", "score_sequence", "evaluate_boxes",
+    "build_report", "ReportOptions", "Report", "format_table", "protocols", "PROTOCOLS", "score_sequence", "evaluate_boxes",
 ]

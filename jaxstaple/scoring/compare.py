@@ -11,11 +11,13 @@ NumPy only (no jax), so reports and experiments use it without a device.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["MetricComparison", "Comparison", "paired_bootstrap", "compare_scores", "format_comparison"]
+__all__ = ["MetricComparison", "Comparison", "BootstrapSettings", "paired_bootstrap", "compare_scores",
+           "bootstrap_settings", "format_comparison"]
 
 # |d| below this counts as a tie: one frame in a 100-frame clip moves precision by 0.01.
 TIE_TOLERANCE = 0.01
@@ -98,6 +100,23 @@ def compare_scores(a_name: str, a: Mapping[str, tuple[float, float]], b_name: st
     lost = tuple((common[i], float(d[i])) for i in order[::-1] if d[i] <= -FLIP_THRESHOLD)
     return Comparison(a_name, b_name, common, _metric("precision", pa, pb, seed), _metric("auc", aa, ab, seed),
                       gained, lost)
+
+
+@dataclasses.dataclass(frozen=True)
+class BootstrapSettings:
+    """The resampling behind every interval `compare_scores` gives."""
+
+    num_resamples: int
+    level: float
+    seed: int
+
+
+def bootstrap_settings() -> BootstrapSettings:
+    """The resampling `compare_scores` uses: paired_bootstrap's defaults and compare_scores' own seed
+    (read from their signatures, so a report says what was run)."""
+    boot = inspect.signature(paired_bootstrap).parameters
+    return BootstrapSettings(num_resamples=boot["num_resamples"].default, level=boot["level"].default,
+                             seed=inspect.signature(compare_scores).parameters["seed"].default)
 
 
 def format_comparison(c: Comparison) -> str:

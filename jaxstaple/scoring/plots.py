@@ -15,7 +15,7 @@ forces one backend; the default 'auto' takes matplotlib when it imports.
 
 Colours: `tracker_colour(name)` is a fixed colour per tracker name (a palette indexed by the name's
 CRC-32, the same in every report and process), and `assign_colours(names)` resolves collisions within
-one plot so that no two trackers share a colour. `highlight=NAME` draws that tracker thicker, on top
+one plot so that no two trackers share a colour. `PlotStyle(highlight=NAME)` draws that tracker thicker, on top
 and bold in the legend; trackers in `marked` (e.g. incomplete coverage) get a dashed line and a '*'
 after their name, explained under the legend.
 """
@@ -39,7 +39,8 @@ from ..io.errors import UserError
 from .metrics import NORM_PRECISION_THRESHOLDS, PRECISION_AT_PX, PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
 from .results import atomic_write_bytes
 
-__all__ = ["Curve", "draw_plot", "save_plot", "precision_plot", "success_plot", "norm_precision_plot", "tracker_colour",
+__all__ = ["Curve", "PlotLayout", "PlotStyle", "draw_plot", "save_plot", "precision_plot", "success_plot",
+           "norm_precision_plot", "tracker_colour",
            "assign_colours", "plot_backend", "PALETTE_RGB", "PINNED", "PALETTE_BGR", "BACKEND", "FORMATS"]
 
 # Distinct colours (RGB). Pure green is left out: the viewer draws the ground truth in green.
@@ -176,6 +177,36 @@ def _with_colours(curves: Seq[Curve]) -> list[Curve]:
     return curves
 
 
+class PlotLayout(NamedTuple):
+    """The axes of one plot: title, axis labels, data ranges and ticks (`yticks` None: 0.0, 0.1, ..., 1.0
+    over ylim; the matplotlib backend always draws those), the legend's corner ('lower right',
+    'upper left', ...), the x tick labels' format, and the note under the legend when a curve is marked."""
+
+    title: str
+    xlabel: str
+    ylabel: str
+    xlim: tuple[float, float]
+    xticks: Seq[float]
+    ylim: tuple[float, float] = (0.0, 1.0)
+    yticks: Seq[float] | None = None
+    legend_loc: str = "lower right"
+    tick_format: str = "{:g}"
+    marked_note: str = MARKED_NOTE
+
+
+class PlotStyle(NamedTuple):
+    """How the trackers of a saved plot are shown: `dataset` goes into the title, `highlight` names the
+    tracker drawn thicker and on top (bold in the legend), `marked` the trackers drawn dashed with a '*'
+    (explained by `marked_note` under the legend); `formats`: the files written (PDF / SVG with
+    matplotlib only)."""
+
+    dataset: str | None = None
+    highlight: str | None = None
+    marked: Iterable[str] = ()
+    formats: Iterable[str] = FORMATS
+    marked_note: str = MARKED_NOTE
+
+
 def _draw_order(ordered: list[Curve]) -> list[Curve]:
     """Paint order: worst first, best last, the highlighted tracker after everything."""
     return sorted(reversed(ordered), key=lambda c: c.highlight)
@@ -265,19 +296,18 @@ class _Axes(NamedTuple):
         return u, v
 
 
-def draw_plot(curves: Seq[Curve], *, title: str, xlabel: str, ylabel: str, xlim: tuple[float, float],
-              xticks, ylim: tuple[float, float] = (0.0, 1.0), yticks=None, legend_loc: str = "lower right",
-              tick_format: str = "{:g}", marked_note: str = MARKED_NOTE) -> np.ndarray:
+def draw_plot(curves: Seq[Curve], layout: PlotLayout) -> np.ndarray:
     """Draw the curves, sorted by score (best first), on a white uint8[H, W, 3] BGR canvas (OpenCV)."""
     img = np.full((_HEIGHT, _WIDTH, 3), 255, dtype=np.uint8)
-    axes = _Axes(_MARGIN_L, _MARGIN_T, _WIDTH - _MARGIN_R, _HEIGHT - _MARGIN_B, xlim, ylim)
-    yticks = np.linspace(ylim[0], ylim[1], 11) if yticks is None else yticks
-    _cv_grid(img, axes, xticks, yticks, tick_format)
-    _cv_labels(img, axes, title, xlabel, ylabel)
+    ylim = layout.ylim
+    axes = _Axes(_MARGIN_L, _MARGIN_T, _WIDTH - _MARGIN_R, _HEIGHT - _MARGIN_B, layout.xlim, ylim)
+    yticks = np.linspace(ylim[0], ylim[1], 11) if layout.yticks is None else layout.yticks
+    _cv_grid(img, axes, layout.xticks, yticks, layout.tick_format)
+    _cv_labels(img, axes, layout.title, layout.xlabel, layout.ylabel)
     ordered = _ordered(_with_colours(curves))
     _cv_curves(img, axes, ordered)
     if ordered:
-        _cv_legend(img, axes, ordered, legend_loc, marked_note)
+        _cv_legend(img, axes, ordered, layout.legend_loc, layout.marked_note)
     return img
 
 
@@ -386,17 +416,15 @@ _MPL_RC = {
 }
 
 
-def _mpl_figure(curves: Seq[Curve], *, title: str, xlabel: str, ylabel: str, xlim, xticks,
-                ylim=(0.0, 1.0), legend_loc: str = "lower right", tick_format: str = "{:g}",
-                marked_note: str = MARKED_NOTE):
+def _mpl_figure(curves: Seq[Curve], layout: PlotLayout):
     """A matplotlib Figure (not registered with pyplot) holding the plot, 960x720 px at 100 dpi."""
     from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
 
     fig = Figure(figsize=(_WIDTH / 100, _HEIGHT / 100), dpi=100)
     ax = fig.add_subplot(1, 1, 1)
     ordered = _ordered(_with_colours(curves))
     rank = {id(c): i for i, c in enumerate(ordered)}
+    ylim = layout.ylim
     for curve in _draw_order(ordered):
         keep = ~np.isnan(curve.y)
         z = 3 + (len(ordered) - rank[id(curve)]) + (len(ordered) + 1 if curve.highlight else 0)
@@ -404,39 +432,46 @@ def _mpl_figure(curves: Seq[Curve], *, title: str, xlabel: str, ylabel: str, xli
                 color=tuple(v / 255 for v in curve.colour), linewidth=3.2 if curve.highlight else 1.8,
                 linestyle=(0, (5, 3)) if curve.marked else "-", zorder=z, solid_capstyle="round",
                 clip_on=False)   # a curve along 1.0 stays whole on the frame
-    ax.set_xlim(*xlim)
+    ax.set_xlim(*layout.xlim)
     ax.set_ylim(*ylim)
-    ax.set_xticks(list(xticks))
-    ax.set_xticklabels([tick_format.format(t) for t in xticks])
+    ax.set_xticks(list(layout.xticks))
+    ax.set_xticklabels([layout.tick_format.format(t) for t in layout.xticks])
     ax.set_yticks(np.linspace(ylim[0], ylim[1], 11))
     ax.set_yticklabels([f"{t:.1f}" for t in np.linspace(ylim[0], ylim[1], 11)])
     ax.grid(True, color="#dddddd", linewidth=0.8, zorder=0)
     ax.set_axisbelow(True)
-    ax.set_title(title, fontsize=14, fontweight="bold")
-    ax.set_xlabel(xlabel, fontsize=12)
-    ax.set_ylabel(ylabel, fontsize=12)
+    ax.set_title(layout.title, fontsize=14, fontweight="bold")
+    ax.set_xlabel(layout.xlabel, fontsize=12)
+    ax.set_ylabel(layout.ylabel, fontsize=12)
     ax.tick_params(labelsize=10)
     if ordered:
-        handles = [Line2D([], [], color=tuple(v / 255 for v in c.colour),
-                          linewidth=3.2 if c.highlight else 1.8,
-                          linestyle=(0, (5, 3)) if c.marked else "-") for c in ordered]
-        labels = [c.legend for c in ordered]
-        note = marked_note if any(c.marked for c in ordered) and marked_note else ""
-        if note:
-            handles.append(Line2D([], [], linestyle="none"))
-            labels.append(note)
-        legend = ax.legend(handles, labels, loc=legend_loc, fontsize=10, framealpha=0.95,
-                           edgecolor="black", fancybox=False, handlelength=2.6)
-        legend.set_zorder(100)
-        texts = legend.get_texts()
-        for c, text in zip(ordered, texts):
-            if c.highlight:
-                text.set_fontweight("bold")
-        if note:
-            texts[-1].set_color("#505050")
-            texts[-1].set_fontsize(9)
+        _mpl_legend(ax, ordered, layout)
     fig.subplots_adjust(left=0.09, right=0.97, top=0.93, bottom=0.09)
     return fig
+
+
+def _mpl_legend(ax, ordered: list[Curve], layout: PlotLayout) -> None:
+    """The legend in `layout.legend_loc`: one entry per curve of `ordered` (bold when highlighted),
+    then the marked note in grey when some curve is marked."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=tuple(v / 255 for v in c.colour), linewidth=3.2 if c.highlight else 1.8,
+                      linestyle=(0, (5, 3)) if c.marked else "-") for c in ordered]
+    labels = [c.legend for c in ordered]
+    note = layout.marked_note if any(c.marked for c in ordered) and layout.marked_note else ""
+    if note:
+        handles.append(Line2D([], [], linestyle="none"))
+        labels.append(note)
+    legend = ax.legend(handles, labels, loc=layout.legend_loc, fontsize=10, framealpha=0.95,
+                       edgecolor="black", fancybox=False, handlelength=2.6)
+    legend.set_zorder(100)
+    texts = legend.get_texts()
+    for c, text in zip(ordered, texts):
+        if c.highlight:
+            text.set_fontweight("bold")
+    if note:
+        texts[-1].set_color("#505050")
+        texts[-1].set_fontsize(9)
 
 
 def _mpl_bytes(fig, fmt: str) -> bytes:
@@ -464,16 +499,16 @@ def _check_formats(formats) -> tuple[str, ...]:
     return tuple(dict.fromkeys(formats))
 
 
-def _save(path, curves: list[Curve], formats, **style) -> list[pathlib.Path]:
+def _save(path, curves: list[Curve], formats, layout: PlotLayout) -> list[pathlib.Path]:
     """Draw with the chosen backend and write each format atomically; the written paths, PNG first."""
     path = pathlib.Path(path)
     formats = _check_formats(formats)
     written: list[pathlib.Path] = []
     if plot_backend() == "opencv":
         if "png" in formats:   # the fallback draws rasters only
-            written.append(save_plot(path, draw_plot(curves, **style)))
+            written.append(save_plot(path, draw_plot(curves, layout)))
         return written
-    fig = _mpl_figure(curves, **style)
+    fig = _mpl_figure(curves, layout)
     for fmt in FORMATS:
         if fmt in formats:
             target = path if fmt == "png" else path.with_suffix(f".{fmt}")
@@ -481,50 +516,51 @@ def _save(path, curves: list[Curve], formats, **style) -> list[pathlib.Path]:
     return written
 
 
-def _curves(named_curves, x, score_fn, highlight, marked) -> list[Curve]:
+def _curves(named_curves, x, score_fn, style: PlotStyle) -> list[Curve]:
+    """The curves of `named_curves` over `x`, scored by `score_fn`, highlighted and marked as `style` says."""
+    marked = style.marked
     marked = {str(m) for m in ([marked] if isinstance(marked, str) else (marked or ()))}
+    highlight = style.highlight
     return [Curve(n, x, c, score_fn(np.asarray(c, dtype=np.float64)), highlight=(highlight is not None
                   and str(n) == str(highlight)), marked=str(n) in marked) for n, c in named_curves]
 
 
 def precision_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Precision plots of OPE", *,
-                   dataset: str | None = None, highlight: str | None = None, marked: Iterable[str] = (),
-                   formats: Iterable[str] = FORMATS, marked_note: str = MARKED_NOTE) -> list[pathlib.Path]:
+                   style: PlotStyle | None = None) -> list[pathlib.Path]:
     """Save a precision plot: named_curves are (tracker, float64[51] curve over 0..50 px); the legend
-    shows precision at 20 px. `path` names the PNG; PDF/SVG go beside it (matplotlib only).
-    `dataset` goes into the title, `highlight` names the tracker drawn thicker and on top (bold in the
-    legend), `marked` the trackers drawn dashed with a '*' (explained by `marked_note` under the
-    legend). Returns the paths written."""
-    curves = _curves(named_curves, PRECISION_THRESHOLDS, lambda c: float(c[PRECISION_AT_PX]), highlight, marked)
-    return _save(path, curves, formats, title=_title(title, dataset), xlabel="Location error threshold (px)",
-                 ylabel="Precision", xlim=(0.0, 50.0), xticks=range(0, 51, 5), legend_loc="lower right",
-                 marked_note=marked_note)
+    shows precision at 20 px. `path` names the PNG; PDF/SVG go beside it (matplotlib only), as
+    `style.formats` asks; `style` also names the dataset (in the title), the highlighted and the marked
+    trackers (`PlotStyle`). Returns the paths written."""
+    style = style if style is not None else PlotStyle()
+    curves = _curves(named_curves, PRECISION_THRESHOLDS, lambda c: float(c[PRECISION_AT_PX]), style)
+    return _save(path, curves, style.formats, PlotLayout(
+        title=_title(title, style.dataset), xlabel="Location error threshold (px)", ylabel="Precision",
+        xlim=(0.0, 50.0), xticks=range(0, 51, 5), legend_loc="lower right", marked_note=style.marked_note))
 
 
 def success_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Success plots of OPE", *,
-                 dataset: str | None = None, highlight: str | None = None, marked: Iterable[str] = (),
-                 formats: Iterable[str] = FORMATS, marked_note: str = MARKED_NOTE,
-                 scores=None) -> list[pathlib.Path]:
+                 style: PlotStyle | None = None, scores=None) -> list[pathlib.Path]:
     """Save a success plot: named_curves are (tracker, float64[21] curve over IoU 0..1); the legend
     shows the AUC, or `scores[tracker]` when given (GOT-10k's AO: the title should say so).
     Otherwise as `precision_plot`. Returns the paths written."""
-    curves = _curves(named_curves, SUCCESS_THRESHOLDS, lambda c: float(np.mean(c)), highlight, marked)
+    style = style if style is not None else PlotStyle()
+    curves = _curves(named_curves, SUCCESS_THRESHOLDS, lambda c: float(np.mean(c)), style)
     for c in curves if scores is not None else ():
         c.score = float(scores[c.label])
-    return _save(path, curves, formats, title=_title(title, dataset), xlabel="Overlap threshold",
-                 ylabel="Success rate", xlim=(0.0, 1.0), xticks=np.linspace(0, 1, 11),
-                 legend_loc="lower left", tick_format="{:.1f}", marked_note=marked_note)
+    return _save(path, curves, style.formats, PlotLayout(
+        title=_title(title, style.dataset), xlabel="Overlap threshold", ylabel="Success rate", xlim=(0.0, 1.0),
+        xticks=np.linspace(0, 1, 11), legend_loc="lower left", tick_format="{:.1f}", marked_note=style.marked_note))
 
 
 def norm_precision_plot(path, named_curves: Seq[tuple[str, np.ndarray]],
-                        title: str = "Normalized precision plots of OPE", *, dataset: str | None = None,
-                        highlight: str | None = None, marked: Iterable[str] = (), formats: Iterable[str] = FORMATS,
-                        marked_note: str = MARKED_NOTE) -> list[pathlib.Path]:
+                        title: str = "Normalized precision plots of OPE", *,
+                        style: PlotStyle | None = None) -> list[pathlib.Path]:
     """Save a normalized precision plot (LaSOT / TrackingNet): named_curves are (tracker, float64[51]
     curve over normalized centre errors 0, 0.01, ..., 0.5); the legend shows the AUC of the curve, as
     LaSOT's toolkit ranks by it. Otherwise as `precision_plot`. Returns the paths written."""
-    curves = _curves(named_curves, NORM_PRECISION_THRESHOLDS, lambda c: float(np.mean(c)), highlight, marked)
-    return _save(path, curves, formats, title=_title(title, dataset),
-                 xlabel="Normalized location error threshold", ylabel="Normalized precision", xlim=(0.0, 0.5),
-                 xticks=np.linspace(0, 0.5, 11), legend_loc="lower right", tick_format="{:.2f}",
-                 marked_note=marked_note)
+    style = style if style is not None else PlotStyle()
+    curves = _curves(named_curves, NORM_PRECISION_THRESHOLDS, lambda c: float(np.mean(c)), style)
+    return _save(path, curves, style.formats, PlotLayout(
+        title=_title(title, style.dataset), xlabel="Normalized location error threshold",
+        ylabel="Normalized precision", xlim=(0.0, 0.5), xticks=np.linspace(0, 0.5, 11), legend_loc="lower right",
+        tick_format="{:.2f}", marked_note=style.marked_note))

@@ -1,0 +1,148 @@
+"""A report's files under OUT, replaced all or nothing:
+
+    OUT/report.json, report.md, report.csv, report.tex     `scoring.render`'s texts of the report
+    OUT/plots/precision.png, success.png (norm_precision.png when the curves exist)
+    OUT/plots/attr_<name>_precision.png / attr_<name>_success.png   the same per attribute
+                                                           (+ .pdf and .svg with matplotlib)
+
+Everything is written into a hidden stage OUT/.report.*/ first and renamed into place only when all
+of it is there (the old files put back if a rename fails), through the write guard (`io.outputs`):
+never over a file jaxstaple did not write (`check_report_writable`).
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import re
+import shutil
+import tempfile
+
+import numpy as np
+
+from ..io import outputs
+from .plots import PlotStyle, norm_precision_plot, precision_plot, success_plot
+from .render import format_csv, format_json, format_latex, format_markdown, ranked
+from .report_data import Report, ScoreSummary
+from .results import atomic_write_text
+
+__all__ = ["write_report", "check_report_writable", "attribute_file_stem", "REPORT_JSON", "REPORT_MD", "REPORT_CSV",
+           "REPORT_TEX", "PLOTS_DIR"]
+
+REPORT_JSON = "report.json"
+REPORT_MD = "report.md"
+REPORT_CSV = "report.csv"
+REPORT_TEX = "report.tex"
+PLOTS_DIR = "plots"
+
+# the plots a report writes (PNG, and PDF / SVG with matplotlib): an older report's that the new one does
+# not rewrite (an attribute gone) are replaced by nothing, so plots/ always shows one report
+_REPORT_PLOT = re.compile(r"^(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)$")
+
+
+def attribute_file_stem(attribute: str) -> str:
+    """File-name-safe form of an attribute code ('FOC/OV' -> 'FOC_OV')."""
+    return re.sub(r"[^A-Za-z0-9]+", "_", attribute).strip("_") or "attr"
+
+
+def _stale_plots(out_dir: pathlib.Path) -> list[pathlib.Path]:
+    """The report plots under OUT/plots/, relative to OUT."""
+    plots = out_dir / PLOTS_DIR
+    if not plots.is_dir():
+        return []
+    return sorted(p.relative_to(out_dir) for p in plots.iterdir() if p.is_file() and _REPORT_PLOT.match(p.name))
+
+
+def check_report_writable(out_dir: str | os.PathLike) -> None:
+    """UserError (one line, naming the file) when a report would replace a file of OUT that jaxstaple did
+    not write (a report.md of the user's, say; the rule is `io.outputs.check_replaceable`'s). Eval and
+    sweep call it before they track anything."""
+    out_dir = pathlib.Path(out_dir)
+    targets = [out_dir / n for n in (REPORT_JSON, REPORT_MD, REPORT_CSV, REPORT_TEX)]
+    for path in targets + [out_dir / p for p in _stale_plots(out_dir)]:
+        outputs.check_replaceable(path, "report file", elsewhere="use another --out")
+
+
+def write_report(out_dir: pathlib.Path, report: Report) -> None:
+    """report.json, .md, .csv, .tex and the plots, under OUT, replaced all or nothing (the module
+    docstring). A full disk leaves the previous report whole; the error names the file meant. Nothing
+    is written when a file the report replaces is not jaxstaple's (`check_report_writable`)."""
+    check_report_writable(out_dir)
+    try:
+        stage = pathlib.Path(tempfile.mkdtemp(prefix=".report.", dir=out_dir))
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / REPORT_JSON)) from None
+    try:
+        try:
+            with outputs.writing_into(stage):     # the stage's own record, left behind with the stage
+                atomic_write_text(stage / REPORT_JSON, format_json(report))
+                atomic_write_text(stage / REPORT_MD, format_markdown(report))
+                atomic_write_text(stage / REPORT_CSV, format_csv(report))
+                atomic_write_text(stage / REPORT_TEX, format_latex(report))
+                _plots(stage / PLOTS_DIR, report)
+        except OSError as exc:          # name OUT's file, not the staged one
+            name = str(exc.filename or "")
+            meant = out_dir / os.path.relpath(name, stage) if name.startswith(str(stage)) else name or None
+            raise OSError(exc.errno, exc.strerror or str(exc), None if meant is None else str(meant)) from None
+        _swap_in(stage, out_dir)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _swap_in(stage: pathlib.Path, out_dir: pathlib.Path) -> None:
+    """Rename every file under `stage` to the same place under OUT; OUT's old files (and the old
+    report plots not rewritten) go to stage/.old/ first and are restored if any rename fails."""
+    new = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and p.name != outputs.MANIFEST)
+    stale = _stale_plots(out_dir)
+    old = stage / ".old"
+    moved_out, moved_in, current = [], [], pathlib.Path(REPORT_JSON)
+    try:
+        for current in sorted(set(new) | set(stale)):
+            if (out_dir / current).is_file():
+                (old / current).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(out_dir / current, old / current)
+                moved_out.append(current)
+        for current in new:
+            (out_dir / current).parent.mkdir(parents=True, exist_ok=True)
+            outputs.record(out_dir / current, stage / current, root=out_dir, what="report file")
+            os.replace(stage / current, out_dir / current)
+            moved_in.append(current)
+    except OSError as exc:
+        for rel in moved_in:
+            os.replace(out_dir / rel, stage / rel)
+        for rel in moved_out:
+            os.replace(old / rel, out_dir / rel)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / current)) from None
+
+
+def _arr(curve: list) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in curve], dtype=np.float64)
+
+
+def _plots(folder: pathlib.Path, report: Report) -> None:
+    """The report's plots: the ranked trackers (incomplete ones only when asked for, then marked); per
+    attribute, the trackers that have it. GOT-10k ranks by AO: its success legends show AO (the got10k
+    protocol's pooled one), not the 21-threshold AUC."""
+    trackers = dict(ranked(report))
+    highlight = report.highlight if report.highlight in trackers else None
+    style = PlotStyle(dataset=report.dataset.name or None, highlight=highlight,
+                      marked=tuple(n for n, t in trackers.items() if not t.complete))
+    precision_plot(folder / "precision.png", [(n, _arr(t.precision_curve)) for n, t in trackers.items()], style=style)
+    use_ao = (report.protocol is not None and report.protocol.name == "got10k") or report.dataset.name == "GOT-10k"
+    suffix = ", legend: AO" if use_ao else ""
+
+    def ao(entries: dict[str, ScoreSummary]) -> dict[str, float] | None:
+        return {n: np.nan if s.ao is None else s.ao for n, s in entries.items()} if use_ao else None
+
+    success_plot(folder / "success.png", [(n, _arr(t.success_curve)) for n, t in trackers.items()],
+                 **({"title": "Success plots of OPE - legend: AO"} if use_ao else {}), scores=ao(trackers), style=style)
+    norm = [(n, _arr(t.norm_precision_curve)) for n, t in trackers.items() if t.norm_precision_curve]
+    if norm:
+        norm_precision_plot(folder / "norm_precision.png", norm, style=style)
+    for a in sorted({a for t in trackers.values() for a in t.attributes}):
+        have = {n: t.attributes[a] for n, t in trackers.items() if a in t.attributes}
+        n_seq = max(s.num_sequences for s in have.values())
+        stem = attribute_file_stem(a)
+        precision_plot(folder / f"attr_{stem}_precision.png", [(n, _arr(s.precision_curve)) for n, s in have.items()],
+                       title=f"Precision plots of OPE - {a} ({n_seq})", style=style)
+        success_plot(folder / f"attr_{stem}_success.png", [(n, _arr(s.success_curve)) for n, s in have.items()],
+                     title=f"Success plots of OPE - {a} ({n_seq}){suffix}", scores=ao(have), style=style)
