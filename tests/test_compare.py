@@ -11,8 +11,8 @@ import pytest
 
 from jaxstaple.datasets import load_dataset
 from jaxstaple.scoring import compare, results
-from jaxstaple.scoring.compare import compare_scores, format_comparison, paired_bootstrap
-from jaxstaple.scoring.report import build_report, parse_compare_pairs
+from jaxstaple.scoring.compare import compare_scores, format_comparison, paired_bootstrap, parse_compare_pairs
+from jaxstaple.scoring.report import ReportOptions, build_report
 
 # ----------------------------------------------------------------------------- paired_bootstrap
 
@@ -197,8 +197,8 @@ def test_cli_report_compare_bad_pair(folders, capsys, pair, message):
 
 def test_build_report_compare_argument(folders):
     root, out = folders
-    report = build_report(out, root, compare=[("staple", "ours")])
-    assert report["comparisons"][0]["a"] == "staple" and report["comparisons"][0]["precision"]["losses"] == 2
+    report = build_report(out, root, ReportOptions(compare=[("staple", "ours")]))
+    assert report.comparisons[0].result.a == "staple" and report.comparisons[0].result.precision.losses == 2
 
 
 def test_cli_report_compare_tracker_without_complete_results(folders, capsys):

@@ -158,7 +158,7 @@ def test_backend_choice(monkeypatch):
 def test_auto_without_matplotlib_writes_png_only(monkeypatch, tmp_path):
     monkeypatch.delenv("JAXSTAPLE_PLOTS", raising=False)
     monkeypatch.setattr(plots, "_matplotlib_available", lambda: False)
-    written = plots.success_plot(tmp_path / "success.png", _success_curves(), dataset="UAV123")
+    written = plots.success_plot(tmp_path / "success.png", _success_curves(), style=plots.PlotStyle(dataset="UAV123"))
     assert written == [tmp_path / "success.png"]
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == ["success.png"]
     _png(tmp_path / "success.png")
@@ -166,7 +166,7 @@ def test_auto_without_matplotlib_writes_png_only(monkeypatch, tmp_path):
 
 def test_bad_format_is_refused(tmp_path, opencv):
     with pytest.raises(ValueError, match="plot formats"):
-        plots.precision_plot(tmp_path / "p.png", _precision_curves(), formats=("png", "jpg"))
+        plots.precision_plot(tmp_path / "p.png", _precision_curves(), style=plots.PlotStyle(formats=("png", "jpg")))
 
 
 # ----------------------------------------------------------------------------- both backends draw
@@ -182,7 +182,7 @@ def _check_png_curves(img, highlight=None):
 def test_opencv_backend(kind, tmp_path, opencv):
     fn, curves = _plot_of(kind)
     target = tmp_path / f"{kind}.png"
-    written = fn(target, curves, dataset="UAV123", highlight="ours", marked={"opencv_kcf"})
+    written = fn(target, curves, style=plots.PlotStyle(dataset="UAV123", highlight="ours", marked={"opencv_kcf"}))
     assert written == [target]                            # PNG only: no vector output without matplotlib
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == [target.name]   # no temporary file left
     _check_png_curves(_png(target))
@@ -191,8 +191,8 @@ def test_opencv_backend(kind, tmp_path, opencv):
 def test_opencv_highlight_is_thicker_and_marked_is_dashed(tmp_path, opencv):
     curves = _success_curves()
     plain = _png(plots.success_plot(tmp_path / "plain.png", curves)[0])
-    high = _png(plots.success_plot(tmp_path / "high.png", curves, highlight="opencv_kcf")[0])
-    dashed = _png(plots.success_plot(tmp_path / "dashed.png", curves, marked=["opencv_kcf"])[0])
+    high = _png(plots.success_plot(tmp_path / "high.png", curves, style=plots.PlotStyle(highlight="opencv_kcf"))[0])
+    dashed = _png(plots.success_plot(tmp_path / "dashed.png", curves, style=plots.PlotStyle(marked=["opencv_kcf"]))[0])
     kcf = plots.tracker_colour("opencv_kcf")
     assert _pixels_of(high, kcf) > 1.5 * _pixels_of(plain, kcf)
     assert _pixels_of(dashed, kcf) < 0.85 * _pixels_of(plain, kcf)
@@ -202,7 +202,7 @@ def test_opencv_highlight_is_thicker_and_marked_is_dashed(tmp_path, opencv):
 def test_matplotlib_backend(kind, tmp_path, mpl):
     fn, curves = _plot_of(kind)
     target = tmp_path / f"{kind}.png"
-    written = fn(target, curves, dataset="UAV123", highlight="ours", marked={"opencv_kcf"})
+    written = fn(target, curves, style=plots.PlotStyle(dataset="UAV123", highlight="ours", marked={"opencv_kcf"}))
     assert written == [target, target.with_suffix(".pdf"), target.with_suffix(".svg")]
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == sorted(p.name for p in written)  # no temp files
     _check_png_curves(_png(target))
@@ -226,15 +226,16 @@ def test_matplotlib_backend(kind, tmp_path, mpl):
 
 def test_matplotlib_highlight_is_thicker(tmp_path, mpl):
     curves = _success_curves()
-    plain = _png(plots.success_plot(tmp_path / "plain.png", curves, formats=("png",))[0])
-    high = _png(plots.success_plot(tmp_path / "high.png", curves, highlight="opencv_kcf", formats=("png",))[0])
+    plain = _png(plots.success_plot(tmp_path / "plain.png", curves, style=plots.PlotStyle(formats=("png",)))[0])
+    high = _png(plots.success_plot(tmp_path / "high.png", curves,
+                                   style=plots.PlotStyle(highlight="opencv_kcf", formats=("png",)))[0])
     kcf = plots.tracker_colour("opencv_kcf")
     assert _pixels_of(high, kcf) > 1.3 * _pixels_of(plain, kcf)
 
 
 def test_matplotlib_formats_and_repeatable_bytes(tmp_path, mpl):
     curves = _precision_curves()
-    assert plots.precision_plot(tmp_path / "a.png", curves, formats=("svg",)) == [tmp_path / "a.svg"]
+    assert plots.precision_plot(tmp_path / "a.png", curves, style=plots.PlotStyle(formats=("svg",))) == [tmp_path / "a.svg"]
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == ["a.svg"]
     first = plots.precision_plot(tmp_path / "b.png", curves)
     blobs = [p.read_bytes() for p in first]
@@ -262,7 +263,7 @@ def test_without_matplotlib_installed_the_fallback_draws(tmp_path):
             "from jaxstaple.scoring import plots\n"
             "assert plots.plot_backend() == 'opencv'\n"
             f"print(plots.success_plot({str(tmp_path / 's.png')!r}, [('ours', [1.0] * 11 + [0.0] * 10)], "
-            "dataset='UAV123'))\n")
+            "style=plots.PlotStyle(dataset='UAV123')))\n")
     done = run_python(code, {k: v for k, v in os.environ.items() if k != "JAXSTAPLE_PLOTS"})
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != MANIFEST) == ["s.png"]

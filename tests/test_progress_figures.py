@@ -87,13 +87,13 @@ def test_report_speed_definitions(tmp_path):
     """FPS: frames / summed time by default, got10k's mean(1/t) under --protocol got10k, each named."""
     from test_protocols import HAND_GT, HAND_PRED, write_results, write_tree
 
-    from jaxstaple.scoring.report import build_report
+    from jaxstaple.scoring.report import ReportOptions, build_report
     root = write_tree(tmp_path / "data", {"clip": HAND_GT})
     times = np.array([0.1, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01])
     write_results(tmp_path / "out", root, {"clip": HAND_PRED}, seconds={"clip": times})
-    t = build_report(tmp_path / "out", root)["trackers"]["trk"]
-    assert t["fps"] == pytest.approx(7 / 0.16, abs=0.005)                 # 43.75
+    t = build_report(tmp_path / "out", root).trackers["trk"]
+    assert t.fps == pytest.approx(7 / 0.16, abs=0.005)                 # 43.75
     assert "FPS (tracker time)" in (tmp_path / "out" / "report.md").read_text()
-    g = build_report(tmp_path / "out", root, protocol="got10k")["trackers"]["trk"]
-    assert g["fps"] == pytest.approx((10 + 6 * 100) / 7, abs=0.005)       # 87.14
+    g = build_report(tmp_path / "out", root, ReportOptions(protocol="got10k")).trackers["trk"]
+    assert g.fps == pytest.approx((10 + 6 * 100) / 7, abs=0.005)       # 87.14
     assert "FPS (got10k: mean 1/t)" in (tmp_path / "out" / "report.md").read_text()

@@ -15,7 +15,7 @@ from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError
 from jaxstaple.scoring import export, protocols, results
-from jaxstaple.scoring.report import build_report
+from jaxstaple.scoring.report import ReportOptions, build_report
 
 W, H = 64, 48          # frame size of every synthetic tree here (got10k clips to it)
 
@@ -82,12 +82,12 @@ def hand_tree(tmp_path_factory):
 @pytest.mark.parametrize("protocol", sorted(HAND))
 def test_hand_computed_case(hand_tree, protocol):
     root, out = hand_tree
-    rep = build_report(out, root, protocol=protocol)
-    t = rep["trackers"]["trk"]
+    rep = build_report(out, root, ReportOptions(protocol=protocol))
+    t = rep.trackers["trk"]
     # report.json rounds to 6 decimals: 5e-7 is that rounding
-    assert t["auc"] == pytest.approx(HAND[protocol]["auc"], abs=5e-7)
-    assert t["precision_20"] == pytest.approx(HAND[protocol]["precision_20"], abs=5e-7)
-    assert ("protocol" in rep) == (protocol != "jaxstaple")      # the default report is unchanged
+    assert t.auc == pytest.approx(HAND[protocol]["auc"], abs=5e-7)
+    assert t.precision_20 == pytest.approx(HAND[protocol]["precision_20"], abs=5e-7)
+    assert (rep.protocol is not None) == (protocol != "jaxstaple")      # the default report is unchanged
 
 
 @pytest.mark.parametrize("protocol", sorted(HAND))
@@ -194,12 +194,12 @@ def random_tree(tmp_path_factory):
 
 def test_pysot_equals_its_rules_on_nan_rows_and_border_boxes(random_tree):
     root, out, cases = random_tree
-    t = build_report(out, root, protocol="pysot")["trackers"]["trk"]
+    t = build_report(out, root, ReportOptions(protocol="pysot")).trackers["trk"]
     want = np.array([pysot_reference(g.tolist(), p.tolist()) for g, p in cases.values()]).mean(axis=0)
-    got = (t["auc"], t["precision_20"], t["norm_precision"])
+    got = (t.auc, t.precision_20, t.norm_precision)
     np.testing.assert_allclose(got, want, atol=5e-7)       # report.json's 6-decimal rounding
-    jax = build_report(out, root)["trackers"]["trk"]
-    assert abs(jax["auc"] - t["auc"]) > 0.01                # the protocols really differ here
+    jax = build_report(out, root).trackers["trk"]
+    assert abs(jax.auc - t.auc) > 0.01                # the protocols really differ here
 
 
 def test_pysot_lasot_absent_frames_are_misses(tmp_path):
@@ -209,17 +209,17 @@ def test_pysot_lasot_absent_frames_are_misses(tmp_path):
     write_tree(root, {"cat-1": gt}, label="LaSOT")
     seqs = write_results(tmp_path / "out", root, {"cat-1": pred})
     assert seqs["cat-1"].dataset == "LaSOT"
-    t = build_report(tmp_path / "out", root, protocol="pysot")["trackers"]["trk"]
+    t = build_report(tmp_path / "out", root, ReportOptions(protocol="pysot")).trackers["trk"]
     want = pysot_reference(gt.tolist(), pred.tolist(), absent_dropped=True)
-    np.testing.assert_allclose((t["auc"], t["precision_20"], t["norm_precision"]), want, atol=5e-7)
+    np.testing.assert_allclose((t.auc, t.precision_20, t.norm_precision), want, atol=5e-7)
 
 
 def test_otb_equals_the_matlab_rules(random_tree):
     root, out, cases = random_tree
-    t = build_report(out, root, protocol="otb")["trackers"]["trk"]
+    t = build_report(out, root, ReportOptions(protocol="otb")).trackers["trk"]
     want = np.array([otb_reference(g.tolist(), p.tolist()) for g, p in cases.values()]).mean(axis=0)
-    np.testing.assert_allclose((t["auc"], t["precision_20"]), want, atol=5e-7)
-    assert t["ao"] is None and t["norm_precision"] is None           # the MATLAB toolkit defines neither
+    np.testing.assert_allclose((t.auc, t.precision_20), want, atol=5e-7)
+    assert t.ao is None and t.norm_precision is None           # the MATLAB toolkit defines neither
 
 
 # ----------------------------------------------------------------------------- got10k
@@ -294,19 +294,19 @@ def test_got10k_protocol_equals_the_toolkit(tmp_path):
     out = tmp_path / "out"
     for s in seqs:
         results.write_result(out, "trk", s, preds[s.name], times[s.name])
-    rep = build_report(out, root / "val", protocol="got10k")
-    t = rep["trackers"]["trk"]
+    rep = build_report(out, root / "val", ReportOptions(protocol="got10k"))
+    t = rep.trackers["trk"]
     dest = tmp_path / "export"
     export.export_results(out, root / "val", "got10k", dest=dest)
     exp = ExperimentGOT10k(str(root), subset="val", result_dir=str(dest), report_dir=str(tmp_path / "reports"))
     exp.result_dir = str(dest / "GOT-10k")
     perf = exp.report(["trk"])["trk"]["overall"]
     # 6-decimal rounding of report.json; the times files hold 8 decimals (speed to 0.01 FPS)
-    assert t["ao"] == pytest.approx(perf["ao"], abs=5e-7)
-    assert t["sr50"] == pytest.approx(perf["sr"], abs=5e-7)
-    assert t["fps"] == pytest.approx(perf["speed_fps"], abs=0.006)
-    jax = build_report(out, root / "val")["trackers"]["trk"]
-    assert abs(jax["ao_pooled"] - perf["ao"]) > 1e-3             # without clipping it differs
+    assert t.ao == pytest.approx(perf["ao"], abs=5e-7)
+    assert t.sr50 == pytest.approx(perf["sr"], abs=5e-7)
+    assert t.fps == pytest.approx(perf["speed_fps"], abs=0.006)
+    jax = build_report(out, root / "val").trackers["trk"]
+    assert abs(jax.ao_pooled - perf["ao"]) > 1e-3             # without clipping it differs
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -314,7 +314,7 @@ def test_got10k_protocol_equals_the_toolkit(tmp_path):
 def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
     root, out, _ = random_tree
     seen = {}
-    import jaxstaple.scoring.report as report_mod
+    import jaxstaple.scoring.report_files as report_mod
     real = report_mod.success_plot
 
     def spy(path, curves, *args, **kw):
@@ -322,25 +322,25 @@ def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
         return real(path, curves, *args, **kw)
 
     monkeypatch.setattr(report_mod, "success_plot", spy)
-    rep = build_report(out, root, protocol="got10k")
-    t = rep["trackers"]["trk"]
-    assert t["ao"] == t["ao_pooled"] and t["ao"] != pytest.approx(
-        np.mean([r["ao"] for r in t["sequences"].values()]), abs=1e-6)      # pooled, not the mean
+    rep = build_report(out, root, ReportOptions(protocol="got10k"))
+    t = rep.trackers["trk"]
+    assert t.ao == t.ao_pooled and t.ao != pytest.approx(
+        np.mean([r.ao for r in t.sequences.values()]), abs=1e-6)      # pooled, not the mean
     md = (out / "report.md").read_text()
     assert "| Tracker | AO (pooled) | SR@0.5 (pooled) | SR@0.75 (pooled) | FPS (got10k: mean 1/t) |" in md
-    assert f"| {t['ao']:.3f} |" in md and "Scoring protocol `got10k`" in md
+    assert f"| {t.ao:.3f} |" in md and "Scoring protocol `got10k`" in md
     tex = (out / "report.tex").read_text()
-    assert "AO (pooled) & SR@0.5 (pooled) & SR@0.75 (pooled)" in tex and rf"\textbf{{{t['ao']:.3f}}}" in tex
+    assert "AO (pooled) & SR@0.5 (pooled) & SR@0.75 (pooled)" in tex and rf"\textbf{{{t.ao:.3f}}}" in tex
     title, scores = seen["success.png"]
-    assert "legend: AO" in title and scores == {"trk": t["ao"]}
-    rep = build_report(out, root, protocol="pysot")
+    assert "legend: AO" in title and scores == {"trk": t.ao}
+    rep = build_report(out, root, ReportOptions(protocol="pysot"))
     tex = (out / "report.tex").read_text()
-    assert "Norm. precision@0.2" in tex and f"{rep['trackers']['trk']['norm_precision']:.3f}" in tex
+    assert "Norm. precision@0.2" in tex and f"{rep.trackers['trk'].norm_precision:.3f}" in tex
     assert seen["success.png"] == (None, None)                       # AUC in the legend
 
 
 def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkeypatch):
-    import jaxstaple.scoring.report as report_mod
+    import jaxstaple.scoring.report_files as report_mod
     seen = {}
     real = report_mod.success_plot
 
@@ -353,20 +353,20 @@ def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkey
     seqs, _ = load_dataset(tmp_path / "GOT-10k" / "val")
     for s in seqs:
         results.write_result(tmp_path / "out", "trk", s, preds[s.name], times[s.name])
-    t = build_report(tmp_path / "out", tmp_path / "GOT-10k" / "val")["trackers"]["trk"]
+    t = build_report(tmp_path / "out", tmp_path / "GOT-10k" / "val").trackers["trk"]
     title, scores = seen["success.png"]
     # GOT-10k ranks by AO: the legend shows it (here the default protocol's mean over sequences)
-    assert title.endswith("legend: AO") and scores == {"trk": t["ao"]} and t["ao"] != t["auc"]
+    assert title.endswith("legend: AO") and scores == {"trk": t.ao} and t.ao != t.auc
 
 
 def test_report_tex_per_attribute_table(tmp_path):
     root = write_tree(tmp_path / "data", {"a": HAND_GT, "b": HAND_GT}, attributes={"a": ["SV"], "b": ["SV", "OV"]})
     write_results(tmp_path / "out", root, {"a": HAND_PRED, "b": HAND_GT})
-    rep = build_report(tmp_path / "out", root, protocol="pysot")
+    rep = build_report(tmp_path / "out", root, ReportOptions(protocol="pysot"))
     tex = (tmp_path / "out" / "report.tex").read_text()
-    ov = rep["trackers"]["trk"]["attributes"]["OV"]
+    ov = rep.trackers["trk"].attributes["OV"]
     assert "% per attribute: precision@20px / AUC" in tex
-    assert f"OV & {ov['precision_20']:.3f} / {ov['auc']:.3f} (1) \\\\" in tex
+    assert f"OV & {ov.precision_20:.3f} / {ov.auc:.3f} (1) \\\\" in tex
 
 
 def test_cli_protocol_flag_and_errors(hand_tree, capsys, monkeypatch):
@@ -377,7 +377,7 @@ def test_cli_protocol_flag_and_errors(hand_tree, capsys, monkeypatch):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--protocol" in err and "got10k" in err
     with pytest.raises(UserError, match="unknown scoring protocol 'nope'"):
-        build_report(out, root, protocol="nope")
+        build_report(out, root, ReportOptions(protocol="nope"))
     # eval refuses an unknown protocol before any work, and hands --protocol to the run's report
     import jaxstaple.run.evaluation as runner
     with pytest.raises(UserError, match="unknown scoring protocol 'bogus'"):

@@ -1,7 +1,8 @@
-"""Issue 11 (reports): a report covers every tracker under OUT, incomplete trackers are not ranked,
+"""Reports: a report covers every tracker under OUT, incomplete trackers are not ranked,
 one FPS definition, the report command's options, CSV and LaTeX outputs, rounded JSON numbers."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 
@@ -13,7 +14,8 @@ from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.run import baselines
 from jaxstaple.run import evaluation as runner
-from jaxstaple.scoring.report import build_report, format_latex, ranked
+from jaxstaple.scoring.render import format_latex, ranked
+from jaxstaple.scoring.report import ReportOptions, build_report
 
 
 @pytest.fixture(scope="module")
@@ -28,11 +30,11 @@ def built(tmp_path_factory):
 def test_incomplete_trackers_are_marked_and_not_ranked(built):
     root, out, _, report = built
     assert [n for n, _ in ranked(report)] == ["perfect", "noisy"]
-    assert report["coverage"]["incomplete_trackers"] == ["partial", "solo"]
-    assert report["trackers"]["solo"]["auc"] > report["trackers"]["noisy"]["auc"]   # would have ranked 1st/2nd
+    assert report.coverage.incomplete_trackers == ["partial", "solo"]
+    assert report.trackers["solo"].auc > report.trackers["noisy"].auc   # would have ranked 1st/2nd
     md = (out / "report.md").read_text()
     assert "| solo* |" in md and "| partial* |" in md
-    with_all = build_report(out, root, include_incomplete=True)
+    with_all = build_report(out, root, ReportOptions(include_incomplete=True))
     assert [n for n, _ in ranked(with_all)][:2] == ["perfect", "solo"]
     build_report(out, root)       # leave the default report on disk for the other tests
 
@@ -41,8 +43,8 @@ def test_json_numbers_are_rounded(built):
     _, out, _, report = built
     text = (out / "report.json").read_text()
     assert not re.search(r"\d\.\d{7,}", text)                   # before: 0.15000000000000002 and the like
-    assert report["thresholds"]["success_iou"][3] == 0.15
-    assert report["trackers"]["noisy"]["fps"] == 25.0
+    assert report.thresholds.success_iou[3] == 0.15
+    assert report.trackers["noisy"].fps == 25.0
 
 
 def test_csv_has_a_row_per_sequence_and_overall(built):
@@ -51,7 +53,7 @@ def test_csv_has_a_row_per_sequence_and_overall(built):
     noisy = [r for r in rows if r["tracker"] == "noisy"]
     assert [r["sequence"] for r in noisy] == sorted((s.name for s in seqs), key=str.lower) + ["OVERALL"]
     overall = noisy[-1]
-    assert float(overall["auc"]) == pytest.approx(report["trackers"]["noisy"]["auc"], abs=1e-6)  # %.6g text
+    assert float(overall["auc"]) == pytest.approx(report.trackers["noisy"].auc, abs=1e-6)  # %.6g text
     assert {r["complete"] for r in rows if r["tracker"] == "solo"} == {"0"}
 
 
@@ -67,14 +69,14 @@ def test_latex_booktabs_table(built):
     assert "$^*$" in solo and r"\textbf" not in solo             # incomplete: marked, never bold
     # issue 21.3: the default protocol's tex shows what report.md shows (normalized precision, AO, SR and
     # the per-attribute table), not only the first table
-    noisy = report["trackers"]["noisy"]
+    noisy = report.trackers["noisy"]
     assert "Norm. precision@0.2 & Norm. precision AUC & AO & SR@0.5 & SR@0.75" in tex
-    assert (f"noisy & {noisy['norm_precision']:.3f} & {noisy['norm_precision_auc']:.3f} & {noisy['ao']:.3f} & "
-            f"{noisy['sr50']:.3f} & {noisy['sr75']:.3f} \\\\") in tex
-    fm = noisy["attributes"]["FM"]
+    assert (f"noisy & {noisy.norm_precision:.3f} & {noisy.norm_precision_auc:.3f} & {noisy.ao:.3f} & "
+            f"{noisy.sr50:.3f} & {noisy.sr75:.3f} \\\\") in tex
+    fm = noisy.attributes["FM"]
     assert "% per attribute: precision@20px / AUC (sequences)" in tex
-    assert f"FM & {fm['precision_20']:.3f} / {fm['auc']:.3f} ({fm['num_sequences']})" in tex
-    report = dict(report, trackers={"my_tracker": report["trackers"]["perfect"]})
+    assert f"FM & {fm.precision_20:.3f} / {fm.auc:.3f} ({fm.num_sequences})" in tex
+    report = dataclasses.replace(report, trackers={"my_tracker": report.trackers["perfect"]})
     assert r"my\_tracker" in format_latex(report)
 
 
@@ -105,7 +107,7 @@ def test_eval_report_keeps_earlier_trackers(tmp_path):
         pytest.skip("this cv2 has no TrackerMIL (the run needs some tracker that compiles nothing)")
     summary = runner.evaluate(root, trackers=("opencv_mil",), out=out, progress=False)
     assert summary["trackers"]["opencv_mil"]["done"] == ["alpha", "beta"]
-    assert set(summary["report"]["trackers"]) == {"earlier", "opencv_mil"}
+    assert set(summary["report"].trackers) == {"earlier", "opencv_mil"}
 
 
 def test_version(capsys):

@@ -9,10 +9,10 @@ import cv2
 import numpy as np
 import pytest
 
+from jaxstaple.cli.report_commands import report_main
 from jaxstaple.datasets import Sequence, load_dataset
 from jaxstaple.scoring import metrics, results
 from jaxstaple.scoring.plots import Curve, tracker_colour
-from jaxstaple.cli.report_commands import report_main
 from jaxstaple.scoring.render import format_table
 from jaxstaple.scoring.report import ReportOptions, build_report
 

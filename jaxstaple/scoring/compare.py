@@ -17,7 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 __all__ = ["MetricComparison", "Comparison", "BootstrapSettings", "paired_bootstrap", "compare_scores",
-           "bootstrap_settings", "format_comparison"]
+           "bootstrap_settings", "format_comparison", "parse_compare_pairs"]
 
 # |d| below this counts as a tie: one frame in a 100-frame clip moves precision by 0.01.
 TIE_TOLERANCE = 0.01
@@ -117,6 +117,29 @@ def bootstrap_settings() -> BootstrapSettings:
     boot = inspect.signature(paired_bootstrap).parameters
     return BootstrapSettings(num_resamples=boot["num_resamples"].default, level=boot["level"].default,
                              seed=inspect.signature(compare_scores).parameters["seed"].default)
+
+
+def parse_compare_pairs(values: object) -> list[tuple[str, str]]:
+    """`--compare` values -> [(A, B), ...]. Each value is one pair 'A,B' or several 'A,B;C,D'; a list
+    of values (the flag repeated) is concatenated. Raises ValueError (one line) on a malformed pair."""
+    if values is None:
+        return []
+    if isinstance(values, str):
+        values = [values]
+    pairs = []
+    for value in values:
+        if not isinstance(value, str):          # already a pair
+            a, b = value
+            pairs.append((str(a), str(b)))
+            continue
+        for item in value.split(";"):
+            if not item.strip():
+                continue
+            names = [n.strip() for n in item.split(",")]
+            if len(names) != 2 or not all(names):
+                raise ValueError(f"--compare takes A,B (two tracker names), got {item.strip()!r}")
+            pairs.append((names[0], names[1]))
+    return pairs
 
 
 def format_comparison(c: Comparison) -> str:

@@ -55,6 +55,7 @@ from .results import (
     AmbiguousResultFile,
     IncompleteResult,
     MalformedResult,
+    external_folders,
     list_trackers,
     read_damaged,
     read_external_boxes,
@@ -62,7 +63,7 @@ from .results import (
     result_path,
 )
 
-__all__ = ["ReportOptions", "build_report", "report_or_error", "parse_compare_pairs", "WithheldGroundTruth"]
+__all__ = ["ReportOptions", "build_report", "report_or_error", "WithheldGroundTruth"]
 
 SCORE_DIGITS = 6        # a fraction of frames: 6 decimals is finer than one frame in a million
 THRESHOLD_DIGITS = 4    # thresholds are multiples of 0.05 or whole pixels: 4 decimals removes float noise
@@ -76,7 +77,7 @@ class ReportOptions:
     format, ranges, one_based: the dataset, as for `load_dataset`.
     trackers: tracker folder names to include (default: every tracker folder of OUT).
     compare: pairs (A, B) of tracker names to compare, or `--compare` strings ('A,B', 'A,B;C,D');
-      see `parse_compare_pairs`. Default none.
+      see `compare.parse_compare_pairs`. Default none.
     include_incomplete: rank and plot the trackers that scored fewer sequences than the others
       (marked '*'); by default they are listed, marked, but not ranked or plotted.
     highlight: a tracker drawn on top, thicker, in every plot (the paper's own).
@@ -156,51 +157,6 @@ def _sequence_report(score: metrics.SequenceScore, fps: float | None) -> Sequenc
                           auc=_num(score.auc) if valid else None, fps=_num(fps, FPS_DIGITS),
                           precision_curve=_curve(score.precision_curve), success_curve=_curve(score.success_curve),
                           **(_benchmark_fields(score) if valid else _BENCHMARK_NONE))
-
-
-def _parse_includes(include: Any) -> dict[str, pathlib.Path]:
-    """`--include` values ('NAME=PATH', or a {name: path} dict) -> {name: folder}; ValueError (one line)
-    for a malformed value or a missing folder."""
-    if not include:
-        return {}
-    items = list(include.items()) if isinstance(include, dict) else []
-    if not isinstance(include, dict):
-        for value in ([include] if isinstance(include, str) else include):
-            name, sep, path = str(value).partition("=")
-            if not sep or not name.strip() or not path.strip():
-                raise ValueError(f"--include takes NAME=PATH (a tracker name and a folder of <seq>.txt), got {value!r}")
-            items.append((name.strip(), path.strip()))
-    out = {}
-    for name, path in items:
-        result_path(".", name, "x")        # a plain name, as for any tracker
-        folder = pathlib.Path(path)
-        if not folder.is_dir():
-            raise ValueError(f"--include {name}={path}: no such folder")
-        out[name] = folder
-    return out
-
-
-def parse_compare_pairs(values: Any) -> list[tuple[str, str]]:
-    """`--compare` values -> [(A, B), ...]. Each value is one pair 'A,B' or several 'A,B;C,D'; a list
-    of values (the flag repeated) is concatenated. Raises ValueError (one line) on a malformed pair."""
-    if values is None:
-        return []
-    if isinstance(values, str):
-        values = [values]
-    pairs = []
-    for value in values:
-        if not isinstance(value, str):          # already a pair
-            a, b = value
-            pairs.append((str(a), str(b)))
-            continue
-        for item in value.split(";"):
-            if not item.strip():
-                continue
-            names = [n.strip() for n in item.split(",")]
-            if len(names) != 2 or not all(names):
-                raise ValueError(f"--compare takes A,B (two tracker names), got {item.strip()!r}")
-            pairs.append((names[0], names[1]))
-    return pairs
 
 
 def _read_result(ctx: _Scoring, tracker: str, seq, folder: pathlib.Path | None) -> tuple:
@@ -370,14 +326,14 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     result is listed in `Report.unscored` with the reason, and the tables say so.
     """
     options = options if options is not None else ReportOptions()
-    pairs = parse_compare_pairs(options.compare)
+    pairs = _compare.parse_compare_pairs(options.compare)
     protocol = _protocols.check_protocol(options.protocol)
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     _check_folders(out_dir, root)
     sequences, failures, withheld, scored = _load_scored(root, options)
     names = _tracker_names(out_dir, options.trackers)
     dataset = _dataset_info(root, options.format, sequences, failures, withheld, scored)
-    external = _parse_includes(options.include)
+    external = external_folders(options.include)
     for name in external:
         if name in names:
             raise ValueError(f"--include {name}=...: OUT already has a tracker called {name!r}")

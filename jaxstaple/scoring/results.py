@@ -39,6 +39,7 @@ from ..io.outputs import file_mode
 
 __all__ = [
     "result_path",
+    "external_folders",
     "times_path",
     "atomic_write_text",
     "atomic_write_bytes",
@@ -486,3 +487,25 @@ def read_external_boxes(path_folder, seq: Sequence, *, one_based: bool | None = 
         raise ValueError(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame of "
                          f"{seq.name})")
     return from_dataset_convention(boxes, seq.one_based if one_based is None else bool(one_based))
+
+
+def external_folders(include: object) -> dict[str, pathlib.Path]:
+    """`--include` values ('NAME=PATH', or a {name: path} dict) -> {name: folder}; ValueError (one line)
+    for a malformed value or a missing folder."""
+    if not include:
+        return {}
+    items = list(include.items()) if isinstance(include, dict) else []
+    if not isinstance(include, dict):
+        for value in ([include] if isinstance(include, str) else include):
+            name, sep, path = str(value).partition("=")
+            if not sep or not name.strip() or not path.strip():
+                raise ValueError(f"--include takes NAME=PATH (a tracker name and a folder of <seq>.txt), got {value!r}")
+            items.append((name.strip(), path.strip()))
+    out = {}
+    for name, path in items:
+        result_path(".", name, "x")        # a plain name, as for any tracker
+        folder = pathlib.Path(path)
+        if not folder.is_dir():
+            raise ValueError(f"--include {name}={path}: no such folder")
+        out[name] = folder
+    return out
