@@ -136,7 +136,7 @@ def test_eval_runs_on_the_test_split_and_exports_the_server_zip(got10k_eval):
     assert all(withheld_ground_truth(s) for s in seqs)
     for s in seqs:
         assert results.is_done(out, "staple", s)            # one row per frame although gt has one
-    summary = export.export_results(out, root / "test", "got10k", zip=True)
+    summary = export.export_results(out, root / "test", "got10k", export.ExportOptions(zip=True))
     dest = pathlib.Path(summary["dest"])
     assert dest == out / "export" / "got10k"
     tdir = dest / "GOT-10k" / "staple"
@@ -173,7 +173,7 @@ def test_got10k_toolkit_scores_the_exported_val_results(got10k_eval, tmp_path):
 
     root, out = got10k_eval
     dest = tmp_path / "results"
-    export.export_results(out, root / "val", "got10k", dest=dest)
+    export.export_results(out, root / "val", "got10k", export.ExportOptions(dest=dest))
     exp = ExperimentGOT10k(str(root), subset="val", result_dir=str(dest), report_dir=str(tmp_path / "reports"))
     exp.result_dir = str(dest / "GOT-10k")
     perf = exp.report(["staple"])["staple"]
@@ -260,7 +260,7 @@ def test_pysot_names_separator_and_nan(tmp_path):
 def test_pytracking_names_tabs_and_zero_rows(tmp_path):
     by, out, written = fake_run(make_otb(tmp_path / "OTB"))
     dest = tmp_path / "pyt"
-    export.export_results(out, tmp_path / "OTB", "pytracking", dest=dest, param="p1")
+    export.export_results(out, tmp_path / "OTB", "pytracking", export.ExportOptions(dest=dest, param="p1"))
     folder = dest / "trk" / "p1"
     names = sorted(p.name for p in folder.iterdir())
     assert "Jogging_1.txt" in names and "Human4_2.txt" in names and "Jogging_1_time.txt" in names
@@ -272,7 +272,7 @@ def test_pytracking_names_tabs_and_zero_rows(tmp_path):
     np.testing.assert_allclose(np.loadtxt(folder / "Jogging_1_time.txt"), 0.01)
     # UAV123 sequences get pytracking's uav_ prefix
     _, uout, _ = fake_run(make_uav(tmp_path / "UAV123"))
-    export.export_results(uout, tmp_path / "UAV123", "pytracking", dest=tmp_path / "pyu")
+    export.export_results(uout, tmp_path / "UAV123", "pytracking", export.ExportOptions(dest=tmp_path / "pyu"))
     assert sorted(p.name for p in (tmp_path / "pyu" / "trk" / "default").glob("*[0-9].txt")) == [
         "uav_car1_1.txt", "uav_car1_2.txt"]
 
@@ -280,13 +280,13 @@ def test_pytracking_names_tabs_and_zero_rows(tmp_path):
 def test_got10k_otb_layout(tmp_path):
     by, out, written = fake_run(make_otb(tmp_path / "OTB"))
     dest = tmp_path / "results"
-    export.export_results(out, tmp_path / "OTB", "got10k", dest=dest)
+    export.export_results(out, tmp_path / "OTB", "got10k", export.ExportOptions(dest=dest))
     folder = dest / "OTB2015" / "trk"                    # ExperimentOTB(version=2015).result_dir
     got = np.loadtxt(folder / "Jogging.1.txt", delimiter=",")     # got10k's own naming (Jogging.1)
     np.testing.assert_allclose(got, by["Jogging.1"].to_dataset_convention(written["Jogging.1"]), atol=5e-4)
     assert np.isnan(got[2]).all()
     np.testing.assert_allclose(np.loadtxt(folder / "times" / "Jogging.1_time.txt"), 0.01)
-    export.export_results(out, tmp_path / "OTB", "got10k", dest=dest, dataset_name="OTBtb100")
+    export.export_results(out, tmp_path / "OTB", "got10k", export.ExportOptions(dest=dest, dataset_name="OTBtb100"))
     assert (dest / "OTBtb100" / "trk" / "Basketball.txt").is_file()
 
 
@@ -295,7 +295,7 @@ def test_uav123_mat_structs(tmp_path):
 
     by, out, written = fake_run(make_uav(tmp_path / "UAV123"))
     dest = tmp_path / "mat"
-    export.export_results(out, tmp_path / "UAV123", "uav123-mat", dest=dest)
+    export.export_results(out, tmp_path / "UAV123", "uav123-mat", export.ExportOptions(dest=dest))
     assert sorted(p.name for p in (dest / "results_OPE").iterdir()) == ["car1_1_trk.mat", "car1_2_trk.mat"]
     m = scipy.io.loadmat(dest / "results_OPE" / "car1_2_trk.mat")     # as MATLAB's load() sees it
     assert m["results"].shape == (1, 1) and m["results"].dtype == object     # results{1}: a 1x1 cell
@@ -319,7 +319,7 @@ def test_vot_trajectories(tmp_path):
         (root / name / "groundtruth.txt").write_text(box_rows(5))
     by, out, written = fake_run(root)
     dest = tmp_path / "votres"
-    export.export_results(out, root, "vot", dest=dest)
+    export.export_results(out, root, "vot", export.ExportOptions(dest=dest))
     folder = dest / "trk" / "unsupervised" / "bag"
     lines = (folder / "bag_001.txt").read_text().splitlines()
     assert lines[0] == "1" and lines[2] == "0" and len(lines) == 5
@@ -352,7 +352,7 @@ def test_lasot_toolkit_layout(tmp_path):
         (seq / "out_of_view.txt").write_text("0,0,0,1,0\n")
     by, out, written = fake_run(root)
     dest = tmp_path / "tracking_results"
-    export.export_results(out, root, "lasot", dest=dest)
+    export.export_results(out, root, "lasot", export.ExportOptions(dest=dest))
     got = np.loadtxt(dest / "trk_tracking_result" / "airplane-1.txt", delimiter=",")   # dlmread
     want = by["airplane-1"].to_dataset_convention(written["airplane-1"])
     np.testing.assert_allclose(got[[0, 1, 3, 4]], want[[0, 1, 3, 4]], atol=5e-4)
@@ -366,7 +366,7 @@ def test_trackingnet_server_zip(tmp_path):
         (root / "TEST" / "anno").mkdir(parents=True, exist_ok=True)
         (root / "TEST" / "anno" / f"{name}.txt").write_text(box_rows(1))
     by, out, written = fake_run(root)
-    summary = export.export_results(out, root, "trackingnet", zip=True)
+    summary = export.export_results(out, root, "trackingnet", export.ExportOptions(zip=True))
     (zpath,) = summary["zips"]
     with zipfile.ZipFile(zpath) as zf:
         assert sorted(zf.namelist()) == ["-x_1.txt", "abc_0.txt"]        # flat, one file per sequence
@@ -398,7 +398,7 @@ def test_add_export_parser_and_bad_input(tmp_path, capsys):
            dict(out=tmp_path / "OTB", root=tmp_path / "OTB", target="pysot")]
     for kw in bad:
         with pytest.raises(UserError) as info:
-            export.export_results(kw.pop("out"), kw.pop("root"), kw.pop("target"), **kw)
+            export.export_results(kw.pop("out"), kw.pop("root"), kw.pop("target"), export.ExportOptions(**kw))
         assert "\n" not in str(info.value)
     # a results folder whose files are incomplete for this dataset: nothing to export
     other = tmp_path / "other"

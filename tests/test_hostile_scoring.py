@@ -209,7 +209,7 @@ def link(name, target_key=None, target=None):
 def earlier_export(tmp, ctx):
     """An earlier trackingnet export with a zip into {tmp}/exp, of the whole ROOT; then ROOT loses
     gamma (a smaller selection now)."""
-    export_results(ctx["out"], ctx["root"], "trackingnet", dest=tmp / "exp", zip=True)
+    export_results(ctx["out"], ctx["root"], "trackingnet", export_mod.ExportOptions(dest=tmp / "exp", zip=True))
     shutil.rmtree(ctx["root"] / "gamma")
 
 
@@ -718,7 +718,7 @@ def test_huge_values_give_one_line_without_numpy_warnings(tmp_path, command):
 def test_export_zip_names_match_the_summary(tmp_path):
     """Case 4: the summary's count of exported sequences is the zip's count of entries."""
     ctx = tree(tmp_path, rename={"alpha": ".alpha"})
-    summary = export_results(ctx["out"], ctx["root"], "trackingnet", dest=tmp_path / "exp", zip=True)
+    summary = export_results(ctx["out"], ctx["root"], "trackingnet", export_mod.ExportOptions(dest=tmp_path / "exp", zip=True))
     names = zipfile.ZipFile(tmp_path / "exp" / "perfect.zip").namelist()
     assert len(names) == len(summary["trackers"]["perfect"]["exported"]) == 3
 

@@ -297,7 +297,7 @@ def test_got10k_protocol_equals_the_toolkit(tmp_path):
     rep = build_report(out, root / "val", ReportOptions(protocol="got10k"))
     t = rep.trackers["trk"]
     dest = tmp_path / "export"
-    export.export_results(out, root / "val", "got10k", dest=dest)
+    export.export_results(out, root / "val", "got10k", export.ExportOptions(dest=dest))
     exp = ExperimentGOT10k(str(root), subset="val", result_dir=str(dest), report_dir=str(tmp_path / "reports"))
     exp.result_dir = str(dest / "GOT-10k")
     perf = exp.report(["trk"])["trk"]["overall"]

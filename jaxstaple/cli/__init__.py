@@ -547,9 +547,10 @@ def add_show_parser(subparsers) -> argparse.ArgumentParser:
 def cmd_export(args) -> int:
     """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
     Raises UserError with a one-line message on bad input."""
-    from ..scoring.export import export_results
-    summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
-                             format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
+    from ..scoring.export import ExportOptions, export_results
+    summary = export_results(args.out, args.root, args.to, ExportOptions(
+        dest=args.dest, trackers=args.trackers, format=args.format, dataset_name=args.dataset_name, zip=args.zip,
+        param=args.param))
     for name, entry in summary["trackers"].items():
         note = f", {len(entry['missing'])} without a complete result" if entry["missing"] else ""
         print(f"{name}: {len(entry['exported'])} sequences{note}")

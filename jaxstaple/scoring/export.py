@@ -3,7 +3,7 @@
     jaxstaple export OUT --to pysot|pytracking|got10k|uav123-mat|vot|lasot|trackingnet --root ROOT
                      [--format auto] [--dest DEST] [--trackers a,b] [--dataset-name NAME] [--zip]
 
-    export_results("out", "/data/GOT-10k/test", "got10k", zip=True)
+    export_results("out", "/data/GOT-10k/test", "got10k", ExportOptions(zip=True))
 
 OUT/<tracker>/<seq>.txt (and times/<seq>_time.txt) are read through `scoring.results` (complete files
 only; in the dataset's own box convention) and written under DEST (default OUT/export/<target>):
@@ -35,9 +35,13 @@ or add to OUT's results (a report would rank it); --dataset-name and --param are
 """
 from __future__ import annotations
 
+import dataclasses
 import io
 import pathlib
 import zipfile
+from collections.abc import Callable
+from collections.abc import Sequence as Seq
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -48,7 +52,7 @@ from ..io.errors import UserError
 from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
-__all__ = ["TARGETS", "export_results", "pack_zip", "pysot_name",
+__all__ = ["TARGETS", "ExportOptions", "export_results", "pack_zip", "pysot_name",
            "pytracking_name", "toolkit_dataset_name"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
@@ -59,6 +63,39 @@ _GOT10K_DATASET = {"OTB100": "OTB2015", "OTB2015": "OTB2015", "OTB2013": "OTB201
                    "UAV20L": "UAV20L", "DTB70": "DTB70", "GOT-10k": "GOT-10k", "LaSOT": "LaSOT"}
 _PYSOT_DATASET = {"OTB100": "OTB100", "OTB2015": "OTB100", "UAV123": "UAV123", "UAV20L": "UAV20L",
                   "LaSOT": "LaSOT", "DTB70": "DTB70"}
+
+
+@dataclasses.dataclass(frozen=True)
+class ExportOptions:
+    """What an export writes and where.
+
+    dest: the folder written (default OUT/export/<target>); trackers: names or 'a,b' (default every
+    tracker of OUT); format, ranges, one_based: the dataset, as for `load_dataset`; dataset_name: the
+    toolkit's dataset folder (`toolkit_dataset_name`); zip: also pack the server zip (got10k on GOT-10k
+    sequences, trackingnet); param: pytracking's parameter folder."""
+
+    dest: Any = None
+    trackers: Seq[str] | str | None = None
+    format: str = "auto"
+    dataset_name: str | None = None
+    zip: bool = False
+    param: str = "default"
+    ranges: Any = None
+    one_based: bool | None = None
+
+
+Guard = Callable[[pathlib.Path], pathlib.Path]
+
+
+class _Layout(NamedTuple):
+    """Where and how one export writes: the target's layout under `dest`, the toolkit's dataset folder
+    (None: by label), pytracking's parameter folder, and the guard every path passes before it is written."""
+
+    target: str
+    dest: pathlib.Path
+    dataset_name: str | None
+    param: str
+    guard: Guard
 
 
 def _is_otb(seq: Sequence) -> bool:
@@ -160,12 +197,11 @@ class _OutGuard:
         return path
 
 
-def _write_one(target: str, dest: pathlib.Path, tracker: str, seq: Sequence, native: np.ndarray, times,
-               *, dataset_name: str | None, param: str, guard=None) -> list[pathlib.Path]:
-    """Write one sequence's result for `target`; returns the files written. `guard(path)` is called
-    on every path before it is written (raising refuses it)."""
+def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray, times) -> list[pathlib.Path]:
+    """Write one sequence's result in `layout.target`'s layout; returns the files written. Every path
+    passes `layout.guard` before it is written (raising refuses it)."""
+    target, dest, dataset_name, param, guard = layout
     written = []
-    guard = guard or (lambda path: path)
 
     def put(path: pathlib.Path, text: str) -> None:
         written.append(atomic_write_text(guard(path), text))
@@ -255,9 +291,7 @@ def pack_zip(folder, zip_path, files=None) -> pathlib.Path:
     return atomic_write_bytes(zip_path, buf.getvalue())
 
 
-def export_results(out, root, target: str, *, dest=None, trackers=None, format: str = "auto",
-                   dataset_name: str | None = None, zip: bool = False, param: str = "default",
-                   ranges=None, one_based: bool | None = None) -> dict:
+def export_results(out, root, target: str, options: ExportOptions | None = None) -> dict:
     """Write the complete results of OUT in `target`'s layout (module docstring) under DEST.
 
     Returns {"target", "dest", "files": number written, "trackers": {name: {"exported": [...],
@@ -265,53 +299,61 @@ def export_results(out, root, target: str, *, dest=None, trackers=None, format: 
     target, a missing OUT or ROOT, a dataset that does not load, an unknown tracker, nothing
     complete to export, and --zip for a target without a server zip.
     """
-    if target not in TARGETS:
-        raise UserError(f"unknown export target {target!r}; choose one of {', '.join(TARGETS)}")
+    options = options if options is not None else ExportOptions()
     out, root = pathlib.Path(out), pathlib.Path(root)
-    if not out.is_dir():
-        raise UserError(f"results folder {out} does not exist")
-    if not root.is_dir():
-        raise UserError(f"dataset root {root} is not a folder")
-    dest = pathlib.Path(dest) if dest is not None else out / EXPORT_DIR / target
-    if dest.exists() and not dest.is_dir():
-        raise UserError(f"--dest {dest} is a file; name a folder")
-    if dangling_link(dest):
-        raise UserError(f"--dest {dangling_link(dest)}")
-    for flag, value in (("--dataset-name", dataset_name or None), ("--param", param)):   # '' names the default
-        if value is not None and not (is_path_component(str(value)) and str(value).strip() == str(value)):
-            raise UserError(f"{flag} {value!r} must be a plain folder name (no '/', '\\' or '..'): it "
-                            f"names a folder under --dest")
-    trackers = _export_trackers(out, trackers)
+    dest = _check_arguments(out, root, target, options)
+    trackers = _export_trackers(out, options.trackers)
     guard = _OutGuard(out, trackers)
     inside = guard.inside(dest)
     if inside is not None and (not inside or inside[0] in guard.trackers):
         where = "the results folder itself" if not inside else f"inside the tracker folder {out / inside[0]}"
         raise UserError(f"--dest {dest} is {where}: the export would rewrite or add to the results it reads; "
                         f"choose another folder (default {out / EXPORT_DIR / target})")
-    sequences, failures = load_dataset(root, format, ranges=ranges, one_based=one_based)
+    sequences, failures = load_dataset(root, options.format, ranges=options.ranges, one_based=options.one_based)
     if not sequences:
         why = failures[0].message if failures else "no sequences found"
         raise UserError(f"no sequence could be loaded from {root}: {why}")
     got10k_seqs = [s for s in sequences if s.dataset == "GOT-10k"]
-    if zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
+    if options.zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
     summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
+    layout = _Layout(target, dest, options.dataset_name, options.param, guard)
     # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
     # much it reads like an export's (an export is cheap to make again; a user's file is not)
     with outputs.writing_into(dest), outputs.record_only():
         for tracker in trackers:
-            written = []
-            entry = _export_tracker(out, tracker, sequences, target, dest, summary, dataset_name=dataset_name,
-                                    param=param, guard=guard, written=written)
-            if zip and entry["exported"]:
-                summary["zips"] += _pack_server_zips(target, dest, tracker, got10k_seqs, dataset_name, written, guard)
+            written: list[pathlib.Path] = []
+            entry = _export_tracker(out, tracker, sequences, layout, summary, written)
+            if options.zip and entry["exported"]:
+                summary["zips"] += _pack_server_zips(layout, tracker, got10k_seqs, written)
     if not any(e["exported"] for e in summary["trackers"].values()):
         raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
     if target == "vot" and vot_note(sequences):
         summary["notes"] = [vot_note(sequences)]
     return summary
+
+
+def _check_arguments(out: pathlib.Path, root: pathlib.Path, target: str, options: ExportOptions) -> pathlib.Path:
+    """DEST, once the target, OUT, ROOT, DEST and the folder-name options are usable; UserError (one
+    line) naming the first that is not."""
+    if target not in TARGETS:
+        raise UserError(f"unknown export target {target!r}; choose one of {', '.join(TARGETS)}")
+    if not out.is_dir():
+        raise UserError(f"results folder {out} does not exist")
+    if not root.is_dir():
+        raise UserError(f"dataset root {root} is not a folder")
+    dest = pathlib.Path(options.dest) if options.dest is not None else out / EXPORT_DIR / target
+    if dest.exists() and not dest.is_dir():
+        raise UserError(f"--dest {dest} is a file; name a folder")
+    if dangling_link(dest):
+        raise UserError(f"--dest {dangling_link(dest)}")
+    for flag, value in (("--dataset-name", options.dataset_name or None), ("--param", options.param)):   # '' names the default
+        if value is not None and not (is_path_component(str(value)) and str(value).strip() == str(value)):
+            raise UserError(f"{flag} {value!r} must be a plain folder name (no '/', '\\' or '..'): it "
+                            f"names a folder under --dest")
+    return dest
 
 
 def _export_trackers(out: pathlib.Path, trackers) -> list[str]:
@@ -333,11 +375,11 @@ def _export_trackers(out: pathlib.Path, trackers) -> list[str]:
     return trackers
 
 
-def _export_tracker(out, tracker: str, sequences, target: str, dest: pathlib.Path, summary: dict, *,
-                    dataset_name, param, guard=None, written=None) -> dict:
-    """Write one tracker's complete results in `target`'s layout; records them in `summary` (files,
-    no_times, trackers[tracker] = {"exported", "missing"}) and returns that entry. The paths written
-    are appended to `written`. A malformed result file is a UserError naming it (`read_result`)."""
+def _export_tracker(out: pathlib.Path, tracker: str, sequences: list[Sequence], layout: _Layout, summary: dict,
+                    written: list[pathlib.Path]) -> dict:
+    """Write one tracker's complete results in `layout`; records them in `summary` (files, no_times,
+    trackers[tracker] = {"exported", "missing"}) and returns that entry. The paths written are appended
+    to `written`. A malformed result file is a UserError naming it (`read_result`)."""
     entry = {"exported": [], "missing": []}
     summary["trackers"][tracker] = entry
     for seq in sequences:
@@ -350,21 +392,19 @@ def _export_tracker(out, tracker: str, sequences, target: str, dest: pathlib.Pat
         times = result.times
         if times is None:
             summary["no_times"].append(f"{tracker}/{seq.name}")
-        files = _write_one(target, dest, tracker, seq, native, times, dataset_name=dataset_name, param=param,
-                           guard=guard)
-        if written is not None:
-            written += files
+        files = _write_one(layout, tracker, seq, native, times)
+        written += files
         summary["files"] += len(files)
         entry["exported"].append(seq.name)
     return entry
 
 
-def _pack_server_zips(target: str, dest: pathlib.Path, tracker: str, got10k_seqs, dataset_name, written,
-                      guard=None) -> list[str]:
+def _pack_server_zips(layout: _Layout, tracker: str, got10k_seqs: list[Sequence],
+                      written: list[pathlib.Path]) -> list[str]:
     """The server zips of one exported tracker: TrackingNet's DEST/<tracker>.zip, or GOT-10k's
     DEST/<dataset>/<tracker>.zip per toolkit dataset folder, each holding exactly the files of
     `written` (this export's) under its folder. Returns their paths."""
-    guard = guard or (lambda path: path)
+    target, dest, dataset_name, _, guard = layout
 
     def mine(folder: pathlib.Path) -> list[pathlib.Path]:
         return [p for p in map(pathlib.Path, written) if folder in p.parents]
