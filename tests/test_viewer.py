@@ -1,4 +1,4 @@
-"""`jaxstaple show` (scoring/viewer.py) and the demo/track drawing (render.py), issue 11 Viewer.
+"""`jaxstaple show` (scoring/viewer.py) and the demo/track drawing (render.py).
 
 A tiny folder-layout dataset of plain grey frames (so that every colour found in an output was drawn
 by the viewer) and fake result files; nothing is tracked, nothing is compiled."""
@@ -93,7 +93,7 @@ def test_montage_shows_every_tracker_and_the_truth(tree):
 
 def test_ground_truth_stays_visible_under_an_identical_box(tree):
     root, out, seq = tree
-    both = read_png(viewer.show(out, root, "alpha", trackers=["ours"], render=out / "ours.png"))
+    both = read_png(viewer.show(out, root, "alpha", viewer.ShowOptions(trackers=["ours"], render=out / "ours.png")))
     assert count(both, tracker_colour("ours")) > 500
     assert count(both, GT_RGB) > 1500            # green on both sides of the red line
     assert count(both, (255, 255, 255), tol=10) > 500   # the white rim
@@ -101,7 +101,7 @@ def test_ground_truth_stays_visible_under_an_identical_box(tree):
 
 def test_trackers_option_limits_what_is_drawn(tree):
     root, out, _ = tree
-    img = read_png(viewer.show(out, root, "alpha", trackers=["staple"]))
+    img = read_png(viewer.show(out, root, "alpha", viewer.ShowOptions(trackers=["staple"])))
     assert count(img, tracker_colour("staple")) > 500
     assert count(img, tracker_colour("ours")) == 0
     assert count(img, tracker_colour("opencv_kcf")) == 0
@@ -111,15 +111,15 @@ def test_default_trackers_are_those_with_this_sequence(tree):
     root, out, _ = tree
     (beta,), _ = load_dataset(root, "folder", names=["beta"])
     results.write_result(out, "other", beta, beta.gt_xywh)       # results for beta only
-    img = read_png(viewer.show(out, root, "alpha", render=out / "a.png"))
+    img = read_png(viewer.show(out, root, "alpha", viewer.ShowOptions(render=out / "a.png")))
     assert count(img, tracker_colour("ours")) > 500
     with pytest.raises(UserError, match="has no results for alpha"):
-        viewer.show(out, root, "alpha", trackers=["other"])
+        viewer.show(out, root, "alpha", viewer.ShowOptions(trackers=["other"]))
 
 
 def test_montage_tiles_and_jpg(tree):
     root, out, _ = tree
-    path = viewer.show(out, root, "alpha", tiles=3, render=out / "three.jpg")
+    path = viewer.show(out, root, "alpha", viewer.ShowOptions(tiles=3, render=out / "three.jpg"))
     img = cv2.imread(str(path))
     assert img is not None and img.shape[1] == 3 * 320 + 4 * 4
 
@@ -172,9 +172,9 @@ def test_bad_diagnostics_name_file_and_line(tmp_path, content, message):
 
 def test_montage_with_diagnostics(tree, tmp_path):
     root, out, _ = tree
-    plain = read_png(viewer.show(out, root, "alpha", render=out / "plain.png"))
-    diag = read_png(viewer.show(out, root, "alpha", render=out / "diag.png",
-                                diagnostics=write_diagnostics(tmp_path / "d.csv")))
+    plain = read_png(viewer.show(out, root, "alpha", viewer.ShowOptions(render=out / "plain.png")))
+    diag = read_png(viewer.show(out, root, "alpha", viewer.ShowOptions(
+        render=out / "diag.png", diagnostics=write_diagnostics(tmp_path / "d.csv"))))
     assert plain.shape == diag.shape
     changed = (np.abs(plain.astype(int) - diag.astype(int)).sum(axis=2) > 60)
     assert changed.sum() > 2000                     # text drawn on the tiles
@@ -186,7 +186,7 @@ def test_montage_with_diagnostics(tree, tmp_path):
 def test_video_has_every_frame(tree):
     root, out, _ = tree
     target = out / "alpha.mp4"
-    path = viewer.show(out, root, "alpha", render=target)
+    path = viewer.show(out, root, "alpha", viewer.ShowOptions(render=target))
     assert path == target and target.stat().st_size > 0 and no_temp_files(out)
     cap = cv2.VideoCapture(str(target))
     if not cap.isOpened():
@@ -221,7 +221,8 @@ def test_bad_input_is_one_user_error(tree, tmp_path):
     ]
     for kwargs, message in cases:
         with pytest.raises(UserError, match=message):
-            viewer.show(**kwargs)
+            options = {k: kwargs.pop(k) for k in ("trackers", "render", "tiles") if k in kwargs}
+            viewer.show(**kwargs, options=viewer.ShowOptions(**options))
     # a result file with the wrong number of lines
     (out / "ours" / "alpha.txt").write_text("1,2,3,4\n")
     with pytest.raises(UserError, match=r"tracker ours: .*alpha.txt: 1 lines, expected 12"):

@@ -504,11 +504,11 @@ def cmd_sweep(args) -> int:
 
 def cmd_show(args) -> int:
     """The `show` subcommand: draw, print where the output went, return 0."""
-    from ..scoring.viewer import show
+    from ..scoring.viewer import ShowOptions, show
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
-    path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
-                diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
-                fps=args.fps)
+    path = show(args.out, args.root, args.seq, ShowOptions(
+        trackers=trackers, render=args.render, format=args.format, diagnostics=args.diagnostics,
+        diagnostics_of=args.diagnostics_of, tiles=args.tiles, fps=args.fps))
     print(f"wrote {path}")
     return 0
 

@@ -20,8 +20,11 @@ Bad input raises jaxstaple.io.errors.UserError with one line naming it.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 import pathlib
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -42,12 +45,42 @@ from ..io.render import (
 from .plots import assign_colours
 from .results import result_path
 
-__all__ = ["show", "read_diagnostics", "DEFAULT_TILES"]
+__all__ = ["show", "ShowOptions", "read_diagnostics", "DEFAULT_TILES"]
 
 DEFAULT_TILES = 8
 MONTAGE_COLUMNS = 4
 MONTAGE_TILE_WIDTH = 480       # tiles are shrunk to this width, small frames enlarged to 320
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+@dataclasses.dataclass(frozen=True)
+class ShowOptions:
+    """What `show` draws and where: `trackers` (default every tracker under OUT with a result for the
+    sequence); `render`: a .mp4/.avi/.mov/.mkv video or a .png/.jpg montage (default OUT/show_<seq>.png);
+    `format`: the dataset's; `diagnostics`: a `track --diagnostics` CSV of `diagnostics_of`'s run (drawn
+    on top); `tiles`: frames in a montage; `fps`: the video's frame rate."""
+
+    trackers: list[str] | None = None
+    render: str | os.PathLike | None = None
+    format: str = "auto"
+    diagnostics: str | os.PathLike | None = None
+    diagnostics_of: str = "ours"
+    tiles: int = DEFAULT_TILES
+    fps: float = 25.0
+
+
+class _Scene(NamedTuple):
+    """Everything drawn on a frame of one sequence: its boxes per tracker ((T, 4) 0-based xywh), their
+    (r, g, b) colours and paint order (last on top), the diagnostics rows of `owner` ({} without), and
+    the legend entries."""
+
+    seq: object
+    boxes: dict[str, np.ndarray]
+    colours: dict[str, tuple[int, int, int]]
+    order: list[str]
+    diag: dict[int, dict[str, float]]
+    owner: str
+    entries: list
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -193,8 +226,11 @@ def _frame(seq, t: int, size_wh=None) -> tuple[np.ndarray, float]:
     return cv2.resize(bgr, tuple(size_wh), interpolation=interpolation), f
 
 
-def _annotate(bgr, t: int, seq, boxes: dict, colours: dict, order: list[str], scale_boxes: float,
-              diag_lines, *, legend_entries=None) -> np.ndarray:
+def _annotate(bgr: np.ndarray, t: int, scene: _Scene, scale_boxes: float, *, legend: bool = False) -> np.ndarray:
+    """Frame t of the scene, drawn on in place: the ground truth, the boxes (scaled by `scale_boxes`, the
+    frame's resize factor), the frame label, the diagnostics lines and, with `legend`, the legend."""
+    seq, boxes, colours, order = scene.seq, scene.boxes, scene.colours, scene.order
+    diag_lines = _frame_diagnostics(scene.diag, t, scene.owner)
     th = line_width(bgr.shape)
     scale = text_scale(bgr.shape)
     gt = seq.gt_xywh[t] * scale_boxes
@@ -214,8 +250,8 @@ def _annotate(bgr, t: int, seq, boxes: dict, colours: dict, order: list[str], sc
         for text, rgb in diag_lines:
             draw_label(bgr, text, (8, y), small, tuple(int(c) for c in rgb[::-1]))
             y += step
-    if legend_entries:
-        draw_legend(bgr, legend_entries, corner="top-right", scale=scale * 0.85, thickness=th)
+    if legend and scene.entries:
+        draw_legend(bgr, scene.entries, corner="top-right", scale=scale * 0.85, thickness=th)
     return bgr
 
 
@@ -257,42 +293,32 @@ def _header(width: int, title: str, entries, scale: float = 0.6) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- show
 
-def show(out, root, seq_name, *, trackers=None, render=None, format: str = "auto", diagnostics=None,
-         diagnostics_of: str = "ours", tiles: int = DEFAULT_TILES, fps: float = 25.0) -> pathlib.Path:
+def show(out, root, seq_name: str, options: ShowOptions | None = None) -> pathlib.Path:
     """Draw the ground truth and the trackers' boxes of sequence `seq_name` (dataset at `root`, results
-    under `out`); returns the path written: the video `render` (.mp4/.avi/.mov/.mkv), else a montage
-    of `tiles` evenly spaced frames at `render` (.png/.jpg) or OUT/show_<seq>.png."""
+    under `out`); returns the path written: the video `options.render` (.mp4/.avi/.mov/.mkv), else a
+    montage of `options.tiles` evenly spaced frames at `options.render` (.png/.jpg) or OUT/show_<seq>.png."""
     from ..io import outputs
 
+    options = options if options is not None else ShowOptions()
     out = pathlib.Path(out)
     if not out.is_dir():
         raise UserError(f"results folder {out} does not exist (the OUT of `jaxstaple eval`)")
+    tiles, fps, diagnostics = options.tiles, options.fps, options.diagnostics
     if not isinstance(tiles, int) or tiles < 1:
         raise UserError(f"--tiles must be a positive whole number, got {tiles!r}")
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise UserError(f"--fps must be a positive number, got {fps!r}")
-    seq = _load_sequence(root, seq_name, format)
-    names = _resolve_trackers(out, seq, trackers)
-    boxes = _read_all_boxes(out, names, seq)
-    diag = read_diagnostics(diagnostics, seq.num_frames) if diagnostics else {}
-    colours = assign_colours(names, first=diagnostics_of if diagnostics_of in names else None)
-    # paint order: the diagnostics' tracker (ours) on top, otherwise the first one named
-    order = list(reversed(names))
-    if diagnostics_of in order:
-        order.remove(diagnostics_of)
-        order.append(diagnostics_of)
-
-    target = pathlib.Path(render) if render else out / f"show_{seq.name}.png"
+    scene = _scene(out, root, seq_name, options)
+    seq = scene.seq
+    target = pathlib.Path(options.render) if options.render else out / f"show_{seq.name}.png"
     suffix = target.suffix.lower()
     if suffix not in VIDEO_SUFFIXES + IMAGE_SUFFIXES:
         raise UserError(f"--render {target}: use a .mp4/.avi/.mov/.mkv video or a .png/.jpg montage")
-    entries = _legend_entries(names, colours)
-    owner = diagnostics_of if diagnostics else ""
     # what show reads may not be written over: the dataset (its root, each frame's folder), the result
     # files drawn, the diagnostics CSV
     outputs.check_outputs(
         [("--render", str(target))],
-        inputs=[("a result file drawn", str(result_path(out, n, seq.name))) for n in names]
+        inputs=[("a result file drawn", str(result_path(out, n, seq.name))) for n in scene.boxes]
         + ([("the --diagnostics file", str(diagnostics))] if diagnostics else []),
         roots=[("the dataset root", str(root))]
         + [("the frame folder of " + seq.name, d) for d in sorted({str(pathlib.Path(p).parent) for p in seq.frame_paths})])
@@ -301,9 +327,9 @@ def show(out, root, seq_name, *, trackers=None, render=None, format: str = "auto
         staged = outputs.StagedFile(target, "--render", kind=None, elsewhere="name another --render")
         try:
             if suffix in VIDEO_SUFFIXES:
-                count = _write_video(staged.temp, seq, boxes, colours, order, diag, owner, entries, fps, shown)
+                count = _write_video(staged.temp, scene, fps, shown)
                 return staged.commit(lambda temp: outputs.check_video(temp, count, shown))
-            image = _montage(seq, boxes, colours, order, diag, owner, entries, tiles)
+            image = _montage(scene, tiles)
             ok, buf = cv2.imencode(".jpg" if suffix in (".jpg", ".jpeg") else ".png", image)
             if not ok:
                 raise UserError(f"cannot encode the montage {target}")
@@ -316,8 +342,26 @@ def show(out, root, seq_name, *, trackers=None, render=None, format: str = "auto
             staged.discard()          # no-op after commit
 
 
-def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps, shown=None) -> int:
-    """Write every frame of `seq`, annotated, to the video `path`; the number of frames written."""
+def _scene(out: pathlib.Path, root, seq_name: str, options: ShowOptions) -> _Scene:
+    """The sequence, the trackers' boxes, their colours and paint order, the diagnostics and the legend."""
+    seq = _load_sequence(root, seq_name, options.format)
+    names = _resolve_trackers(out, seq, options.trackers)
+    boxes = _read_all_boxes(out, names, seq)
+    diag = read_diagnostics(options.diagnostics, seq.num_frames) if options.diagnostics else {}
+    owner = options.diagnostics_of
+    colours = assign_colours(names, first=owner if owner in names else None)
+    # paint order: the diagnostics' tracker (ours) on top, otherwise the first one named
+    order = list(reversed(names))
+    if owner in order:
+        order.remove(owner)
+        order.append(owner)
+    return _Scene(seq, boxes, colours, order, diag, owner if options.diagnostics else "", _legend_entries(names, colours))
+
+
+def _write_video(path: pathlib.Path, scene: _Scene, fps: float, shown: str | None = None) -> int:
+    """Write every frame of the scene's sequence, annotated, to the video `path`; the number of frames
+    written. `shown`: the name the errors give the video (the target, not the staging file)."""
+    seq = scene.seq
     writer = None
     size = None
     count = 0
@@ -330,8 +374,7 @@ def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps, sh
                 if not writer.isOpened():
                     raise UserError(f"cannot open a video writer for {shown or path} (no mp4v codec here, or the "
                                     f"folder takes no file: a full disk?)")
-            lines = _frame_diagnostics(diag, t, owner)
-            writer.write(_annotate(bgr, t, seq, boxes, colours, order, f, lines, legend_entries=entries))
+            writer.write(_annotate(bgr, t, scene, f, legend=True))
             count += 1
     finally:
         if writer is not None:
@@ -339,7 +382,9 @@ def _write_video(path, seq, boxes, colours, order, diag, owner, entries, fps, sh
     return count
 
 
-def _montage(seq, boxes, colours, order, diag, owner, entries, tiles: int) -> np.ndarray:
+def _montage(scene: _Scene, tiles: int) -> np.ndarray:
+    """`tiles` evenly spaced frames of the scene, annotated, in a grid under a header (title and legend)."""
+    seq = scene.seq
     count = min(tiles, seq.num_frames)
     picks = sorted(set(np.linspace(0, seq.num_frames - 1, count).round().astype(int).tolist()))
     first, _ = _frame(seq, picks[0])
@@ -349,9 +394,8 @@ def _montage(seq, boxes, colours, order, diag, owner, entries, tiles: int) -> np
     frames = []
     for t in picks:
         bgr, f = _frame(seq, t, size)
-        lines = _frame_diagnostics(diag, t, owner)
-        frames.append(_annotate(bgr, t, seq, boxes, colours, order, f, lines))
+        frames.append(_annotate(bgr, t, scene, f))
     grid = montage(frames, cols=MONTAGE_COLUMNS, gap=4, background=(32, 32, 32), max_tile_width=tile_w)
     dataset = f", {seq.dataset}" if seq.dataset else ""
     title = f"{seq.name}{dataset}: {seq.num_frames} frames, {len(picks)} shown"
-    return np.concatenate([_header(grid.shape[1], title, entries), grid], axis=0)
+    return np.concatenate([_header(grid.shape[1], title, scene.entries), grid], axis=0)
