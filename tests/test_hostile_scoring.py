@@ -31,7 +31,7 @@ from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.outputs import MANIFEST
 from jaxstaple.scoring import export as export_mod
-from jaxstaple.scoring import plots, report, results
+from jaxstaple.scoring import plots, report, report_files, results
 from jaxstaple.scoring.export import TARGETS, export_results
 
 
@@ -610,7 +610,7 @@ def test_report_rename_failure_puts_the_old_files_back(tmp_path, monkeypatch):
                 raise OSError(errno.EXDEV, os.strerror(errno.EXDEV))
         return real(src, dst)
 
-    monkeypatch.setattr(report.os, "replace", replace)
+    monkeypatch.setattr(report_files.os, "replace", replace)
     code, _, stderr = _main(["report", ctx["out"], "--root", ctx["root"]])
     assert code == 2 and len(moved_in) == 3 and "out/" in stderr, stderr
     assert _report_state(ctx["out"]) == old and not list(ctx["out"].glob(".report.*"))
