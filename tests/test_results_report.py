@@ -13,7 +13,7 @@ from jaxstaple.cli.report_commands import report_main
 from jaxstaple.datasets import Sequence, load_dataset
 from jaxstaple.scoring import metrics, results
 from jaxstaple.scoring.plots import Curve, tracker_colour
-from jaxstaple.scoring.render import format_table
+from jaxstaple.scoring.render import format_json, format_table
 from jaxstaple.scoring.report import ReportOptions, build_report
 
 
@@ -205,6 +205,7 @@ def test_report_files(built):
     root, out, seqs, report = built
     on_disk = json.loads((out / "report.json").read_text())
     assert on_disk == json.loads(json.dumps(report.to_dict()))
+    assert (out / "report.json").read_text() == format_json(report)       # the renderer's text, byte for byte
     md = (out / "report.md").read_text()
     for tracker in ("perfect", "noisy", "partial*"):
         # one row each in the overall table and in the benchmark-metrics table

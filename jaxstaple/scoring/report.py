@@ -32,6 +32,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
+from ..datasets.sequence import Sequence as DatasetSequence
 from ..io import outputs
 from ..io.errors import UserError
 from . import compare as _compare
@@ -110,7 +111,7 @@ class _Scoring(NamedTuple):
     """What every tracker is scored against: OUT, the sequences scored, their attributes, the rules."""
 
     out_dir: pathlib.Path
-    scored: list
+    scored: list[DatasetSequence]
     attributes: dict[str, tuple[str, ...]]
     protocol: str
     run_end: bool

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from ..datasets.sequence import Sequence
 from ..io.errors import UserError
 from ..io.render import (
     GT_RGB,
@@ -74,13 +75,13 @@ class _Scene(NamedTuple):
     (r, g, b) colours and paint order (last on top), the diagnostics rows of `owner` ({} without), and
     the legend entries."""
 
-    seq: object
+    seq: Sequence
     boxes: dict[str, np.ndarray]
     colours: dict[str, tuple[int, int, int]]
     order: list[str]
     diag: dict[int, dict[str, float]]
     owner: str
-    entries: list
+    entries: list[tuple[str, tuple[int, int, int], str]]
 
 
 # ----------------------------------------------------------------------------- inputs
