@@ -31,7 +31,7 @@ from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.outputs import MANIFEST
 from jaxstaple.scoring import export as export_mod
-from jaxstaple.scoring import plots, report, results
+from jaxstaple.scoring import plots, report, report_files, results
 from jaxstaple.scoring.export import TARGETS, export_results
 
 
@@ -209,7 +209,7 @@ def link(name, target_key=None, target=None):
 def earlier_export(tmp, ctx):
     """An earlier trackingnet export with a zip into {tmp}/exp, of the whole ROOT; then ROOT loses
     gamma (a smaller selection now)."""
-    export_results(ctx["out"], ctx["root"], "trackingnet", dest=tmp / "exp", zip=True)
+    export_results(ctx["out"], ctx["root"], "trackingnet", export_mod.ExportOptions(dest=tmp / "exp", zip=True))
     shutil.rmtree(ctx["root"] / "gamma")
 
 
@@ -610,7 +610,7 @@ def test_report_rename_failure_puts_the_old_files_back(tmp_path, monkeypatch):
                 raise OSError(errno.EXDEV, os.strerror(errno.EXDEV))
         return real(src, dst)
 
-    monkeypatch.setattr(report.os, "replace", replace)
+    monkeypatch.setattr(report_files.os, "replace", replace)
     code, _, stderr = _main(["report", ctx["out"], "--root", ctx["root"]])
     assert code == 2 and len(moved_in) == 3 and "out/" in stderr, stderr
     assert _report_state(ctx["out"]) == old and not list(ctx["out"].glob(".report.*"))
@@ -718,7 +718,7 @@ def test_huge_values_give_one_line_without_numpy_warnings(tmp_path, command):
 def test_export_zip_names_match_the_summary(tmp_path):
     """Case 4: the summary's count of exported sequences is the zip's count of entries."""
     ctx = tree(tmp_path, rename={"alpha": ".alpha"})
-    summary = export_results(ctx["out"], ctx["root"], "trackingnet", dest=tmp_path / "exp", zip=True)
+    summary = export_results(ctx["out"], ctx["root"], "trackingnet", export_mod.ExportOptions(dest=tmp_path / "exp", zip=True))
     names = zipfile.ZipFile(tmp_path / "exp" / "perfect.zip").namelist()
     assert len(names) == len(summary["trackers"]["perfect"]["exported"]) == 3
 

@@ -337,7 +337,7 @@ def cmd_eval(args) -> int:
     """0 when every sequence ran, 1 when some failed (the others have their results) or a worker
     process died, 2 for unusable arguments (one line)."""
     from ..run.evaluation import evaluate
-    from ..scoring.report import print_run_end
+    from .report_commands import print_run_end
 
     try:
         summary = evaluate(args.root, trackers=args.trackers, out=args.out, format=args.format,
@@ -373,12 +373,13 @@ def _add_protocol_argument(parser) -> None:
                              "OTB / UAV123 MATLAB toolkit)")
 
 def cmd_report(args) -> int:
-    from ..scoring.report import report_main
+    from ..scoring.report import ReportOptions
+    from .report_commands import report_main
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
-    return report_main(args.out, args.root, args.format, compare=args.compare, trackers=trackers,
-                       ranges=args.ranges, one_based=args.one_based,
-                       include_incomplete=args.include_incomplete, highlight=args.highlight,
-                       include=args.include, protocol=args.protocol)
+    return report_main(args.out, args.root, ReportOptions(
+        format=args.format, compare=args.compare, trackers=trackers, ranges=args.ranges, one_based=args.one_based,
+        include_incomplete=args.include_incomplete, highlight=args.highlight, include=args.include,
+        protocol=args.protocol))
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -473,7 +474,7 @@ def cmd_sweep(args) -> int:
     worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
     prints one line and exits 2)."""
     from ..run.sweep import sweep
-    from ..scoring.report import print_run_end
+    from .report_commands import print_run_end
     try:
         summary = sweep(args.root, args.tracker, args.settings, args.out, format=args.format,
                         sequences=args.sequences, batch_size=args.batch_size, shard=args.shard,
@@ -503,11 +504,11 @@ def cmd_sweep(args) -> int:
 
 def cmd_show(args) -> int:
     """The `show` subcommand: draw, print where the output went, return 0."""
-    from ..scoring.viewer import show
+    from ..scoring.viewer import ShowOptions, show
     trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
-    path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
-                diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
-                fps=args.fps)
+    path = show(args.out, args.root, args.seq, ShowOptions(
+        trackers=trackers, render=args.render, format=args.format, diagnostics=args.diagnostics,
+        diagnostics_of=args.diagnostics_of, tiles=args.tiles, fps=args.fps))
     print(f"wrote {path}")
     return 0
 
@@ -546,9 +547,10 @@ def add_show_parser(subparsers) -> argparse.ArgumentParser:
 def cmd_export(args) -> int:
     """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
     Raises UserError with a one-line message on bad input."""
-    from ..scoring.export import export_results
-    summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
-                             format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
+    from ..scoring.export import ExportOptions, export_results
+    summary = export_results(args.out, args.root, args.to, ExportOptions(
+        dest=args.dest, trackers=args.trackers, format=args.format, dataset_name=args.dataset_name, zip=args.zip,
+        param=args.param))
     for name, entry in summary["trackers"].items():
         note = f", {len(entry['missing'])} without a complete result" if entry["missing"] else ""
         print(f"{name}: {len(entry['exported'])} sequences{note}")
