@@ -19,7 +19,7 @@ import pytest
 import jaxstaple as js
 from jaxstaple import batch
 from jaxstaple.core.geometry import fixed_geometry
-from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.io.synthetic import Occlusion, make_sequence
 
 B = 2
 CANVAS = (96, 128)
@@ -297,9 +297,9 @@ def test_ours_with_redetection_equals_tracking_alone(batch_size, preset):
     # occlusions; it is ours' compiled program with other numbers
     extra = {"history_reset_after": 2} if preset == "ours_plus" else {}
     config = js.configs.by_name(preset, fixed_area=64.0**2, geometry="fixed", **extra)
-    seqs = [make_sequence(14, (96, 128), (20, 16), seed=0, occlusion=(5, 8), reappear_offset=(10, -20)),
+    seqs = [make_sequence(14, (96, 128), (20, 16), seed=0, occlusion=Occlusion(5, 8, reappear_offset=(10, -20))),
             make_sequence(9, (96, 128), (14, 22), seed=1),
-            make_sequence(12, (96, 128), (18, 18), seed=2, occlusion=(3, 6), reappear_offset=(-8, 15))]
+            make_sequence(12, (96, 128), (18, 18), seed=2, occlusion=Occlusion(3, 6, reappear_offset=(-8, 15)))]
     got = batch.track_batch(config, [(s.frames, s.boxes_xywh[0]) for s in seqs], batch_size=batch_size)
     tracker = js.make_tracker(config, fixed_geometry(config))
     redetected = resets = 0

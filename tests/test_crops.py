@@ -14,7 +14,7 @@ from jaxstaple.core.crops import Crop
 from jaxstaple.core.features.color_names import color_table_for
 from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.core.subwindow import get_subwindow
-from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.io.synthetic import Occlusion, make_sequence
 
 B = 2
 CANVAS = (288, 384)
@@ -46,7 +46,7 @@ def cases():
 @pytest.fixture(scope="module")
 def occlusion():
     # hidden for frames 12..19, back 1.2 target sizes away: the occlusion-tuned gate re-detects
-    s = make_sequence(28, (288, 384), (22, 20), seed=4, speed=1.2, occlusion=(12, 20), reappear_offset=(14, 26))
+    s = make_sequence(28, (288, 384), (22, 20), seed=4, speed=1.2, occlusion=Occlusion(12, 20, reappear_offset=(14, 26)))
     return s.frames, s.boxes_xywh[0]
 
 

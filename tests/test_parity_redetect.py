@@ -301,8 +301,8 @@ E2E_CONFIG = configs.ours_occlusion(fixed_area=64.0**2, template_cells=6, lambda
 
 
 def _e2e_sequence():
-    return synthetic.make_sequence(40, (120, 160), (22, 20), seed=4, speed=1.2, occlusion=(16, 26),
-                                   reappear_offset=(14, 26))
+    return synthetic.make_sequence(40, (120, 160), (22, 20), seed=4, speed=1.2,
+                                   occlusion=synthetic.Occlusion(16, 26, reappear_offset=(14, 26)))
 
 
 _jax_draws = jax.jit(tracker.mfo_draws, static_argnames="static")   # the JAX side's draws for one frame key

@@ -10,7 +10,7 @@ import jaxstaple as js
 from jaxstaple.core import mfo, redetect
 from jaxstaple.core.schedules import MFOStatic
 from jaxstaple.core.tracker import template_ano_rate
-from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.io.synthetic import Occlusion, make_sequence
 from jaxstaple.scoring import metrics
 
 SMALL = dict(fixed_area=64.0**2, template_cells=6, geometry="fixed")   # one program for both boxes
@@ -70,7 +70,7 @@ def test_template_ano_rate_follows_spec():
 @pytest.fixture(scope="module")
 def occlusion_sequence():
     # target hidden for frames 24..35, then back 1.2 target sizes away from where it was heading
-    return make_sequence(64, (120, 160), (22, 20), seed=4, speed=1.2, occlusion=(24, 36), reappear_offset=(14, 26))
+    return make_sequence(64, (120, 160), (22, 20), seed=4, speed=1.2, occlusion=Occlusion(24, 36, reappear_offset=(14, 26)))
 
 
 @pytest.fixture(scope="module")

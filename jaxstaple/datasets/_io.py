@@ -467,15 +467,20 @@ _KNOWN_GROUPS = {_group_key(g) for g in (
     "UAV123", "UAV123_10fps", "UAV20L", "UAVDT", "DTB70", "OTB100", "OTB50", "OTB2013", "OTB2015", "TB100", "TB50")}
 
 
-def pair_in_order(frames, count: int, gt_path, frame_dir, ranges, name: str, dataset: str, *,
-                  fewer: str, layout: str = "this format"):
+def range_entry(ranges: pathlib.Path | None, name: str, dataset: str) -> FrameRange | None:
+    """The entry for sequence `name` of dataset `dataset` in the frame-range table `ranges` (load_dataset's),
+    None without a table or without an entry there."""
+    return resolve_ranges([], ranges, dataset).get(name) if ranges is not None else None
+
+
+def pair_in_order(frames: list[pathlib.Path], count: int, gt_path: pathlib.Path, frame_dir: pathlib.Path,
+                  entry: FrameRange | None, *, fewer: str, layout: str = "this format") -> list[pathlib.Path]:
     """The frames of a sequence paired by order (line i, i-th frame): the first `count`, numbered
-    without a gap, or, when the frame-range table `ranges` (load_dataset's) has an entry for `name`, its
+    without a gap, or, when the frame-range table has an `entry` for the sequence (`range_entry`), its
     frames start..end. `fewer` is the message when there are fewer frames than boxes. One box for
     several frames is a DatasetError (`layout`, e.g. 'the folder format', has no test split that
     publishes the first box alone: a ground truth cut short), unless a range entry with an end frame
     says the sequence is one frame long."""
-    entry = resolve_ranges([], ranges, dataset).get(name) if ranges is not None else None
     if count == 1 and (entry is None or entry.end is None):
         after = list(frames)
         if entry is not None:                   # frames from the start frame on, as select_frames counts them

@@ -32,7 +32,7 @@ alone: a ground truth cut short), unless a range entry places the sequence at th
 from __future__ import annotations
 
 from ..io.listing import has_frames, list_frames
-from ._io import normalise_attribute, pair_in_order, read_boxes_xywh, read_json
+from ._io import normalise_attribute, pair_in_order, range_entry, read_boxes_xywh, read_json
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, dataset_is_one_based, from_dataset_convention  # noqa: F401 (dataset_is_one_based: its old home)
 
@@ -141,7 +141,7 @@ class FolderFormat(DatasetFormat):
         gt_path = folder / GROUNDTRUTH
         boxes = read_boxes_xywh(gt_path, allow_polygons=True)
         frames = list_frames(folder / "img")
-        chosen = pair_in_order(frames, len(boxes), gt_path, folder / "img", options.ranges, name, label,
+        chosen = pair_in_order(frames, len(boxes), gt_path, folder / "img", range_entry(options.ranges, name, label),
                                fewer=f"{gt_path}: fewer frames than boxes ({len(frames)} images in "
                                      f"{folder / 'img'}, {len(boxes)} boxes)", layout="the folder format")
         return Sequence(

@@ -18,7 +18,7 @@ from __future__ import annotations
 import pathlib
 
 from ..io.listing import has_frames, list_frames
-from ._io import FRAME_LABELS, pair_in_order, read_boxes_xywh, read_frame_labels, read_text
+from ._io import FRAME_LABELS, pair_in_order, range_entry, read_boxes_xywh, read_frame_labels, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 
@@ -72,7 +72,8 @@ class VOTFormat(DatasetFormat):
                 raise DatasetError(f"{gt_path}: VOT mask annotations (rows starting with 'm') are not supported")
         boxes = read_boxes_xywh(gt_path, allow_polygons=True)
         frame_dir = _frame_dir(folder)
-        frames = pair_in_order(list_frames(frame_dir), len(boxes), gt_path, frame_dir, options.ranges, name, self.dataset,
+        frames = pair_in_order(list_frames(frame_dir), len(boxes), gt_path, frame_dir,
+                               range_entry(options.ranges, name, self.dataset),
                                fewer=f"{gt_path}: fewer frames than boxes ({len(list_frames(frame_dir))} images, "
                                      f"{len(boxes)} boxes)", layout="the vot format")
         attributes = []

@@ -37,19 +37,29 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import re
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Literal, NoReturn
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from trax.server import Server
+
+    from ..api import Tracker
+    from ..core.config import StapleConfig
+    from ..io.outputs import StagedFile
 
 __all__ = ["main", "region_to_box", "JaxstapleTraxTracker"]
 
 
-def region_to_box(region) -> np.ndarray:
+def region_to_box(region: Any) -> np.ndarray:
     """(x, y, w, h) of a TraX Rectangle (its bounds) or Polygon (min/max of its points), float64[4]."""
     from trax.region import Region
     if region.type == Region.RECTANGLE:
@@ -61,7 +71,7 @@ def region_to_box(region) -> np.ndarray:
     raise ValueError(f"unsupported TraX region type {region.type!r} (rectangle or polygon)")
 
 
-def _frame(images, accept_damaged: bool = False) -> np.ndarray:
+def _frame(images: Any, accept_damaged: bool = False) -> np.ndarray:
     """uint8[H, W, 3] RGB of the colour image of a TraX request (a path, decoded by io.frames as `track`
     decodes a frame, or a memory image)."""
     from trax.image import Image, ImageChannel
@@ -92,12 +102,12 @@ def _frame(images, accept_damaged: bool = False) -> np.ndarray:
 class JaxstapleTraxTracker:
     """One jaxstaple tracker per initialisation: `initialize(frame, box)`, `frame(frame) -> box`."""
 
-    def __init__(self, config):
+    def __init__(self, config: StapleConfig):
         self.config = config
-        self._tracker = None
-        self._state = None
+        self._tracker: Tracker | None = None
+        self._state: Any = None
 
-    def initialize(self, rgb: np.ndarray, box) -> np.ndarray:
+    def initialize(self, rgb: np.ndarray, box: Sequence[float] | np.ndarray) -> np.ndarray:
         from ..api import make_tracker
         from ..core.geometry import geometry_for
         from ..io.validation import check_box
@@ -107,7 +117,7 @@ class JaxstapleTraxTracker:
         return np.asarray(b, dtype=np.float64)
 
     def frame(self, rgb: np.ndarray) -> np.ndarray:
-        if self._state is None:
+        if self._state is None or self._tracker is None:
             raise RuntimeError("a TraX frame request before initialize")
         self._state, out = self._tracker.step(self._state, rgb)
         return np.asarray(out.box_xywh, dtype=np.float64)
@@ -116,7 +126,7 @@ class JaxstapleTraxTracker:
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors, exit 2 (its default prints the whole usage first)."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())} (see `{self.prog} -h`)\n")
 
 
@@ -124,9 +134,9 @@ class _BadArgument(Exception):
     """A command-line value that argparse accepted but jaxstaple cannot use: one line, exit 2."""
 
 
-def _parse_sets(values) -> dict:
+def _parse_sets(values: Sequence[str] | None) -> dict[str, Any]:
     """--set key=value (value as JSON when it parses: numbers, true/false; else the string)."""
-    out = {}
+    out: dict[str, Any] = {}
     for item in values or ():
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
@@ -138,7 +148,7 @@ def _parse_sets(values) -> dict:
     return out
 
 
-def _config(tracker: str, overrides: dict):
+def _config(tracker: str, overrides: dict[str, Any]) -> StapleConfig:
     """The preset with the --set overrides, each checked by StapleConfig (its field checks by dtype and
     range, naming the field) and by building its traced parameters; a problem is a _BadArgument."""
     from .. import configs
@@ -167,7 +177,7 @@ def _config(tracker: str, overrides: dict):
     return config
 
 
-def _log_target(log):
+def _log_target(log: str | None) -> str | Literal[False]:
     """The --log file as an absolute path (the TraX library makes its folder and truncates the file);
     a folder, or a file that cannot be written, is a _BadArgument."""
     if not log:
@@ -189,7 +199,7 @@ def _log_target(log):
     return path
 
 
-def _staged_log(path):
+def _staged_log(path: str | Literal[False]) -> StagedFile | None:
     """A StagedFile for the --log file (None without one): the TraX library writes the staging file, and
     `_commit_log` puts it in place, recorded, when the session ends."""
     if not path:
@@ -198,7 +208,7 @@ def _staged_log(path):
     return StagedFile(path, "--log", kind=None, elsewhere="give another --log")
 
 
-def _commit_log(staged, data: bytes | None = None) -> None:
+def _commit_log(staged: StagedFile | None, data: bytes | None = None) -> None:
     """Put the --log file in place (recorded in its folder's record): the staging file as the TraX library
     left it, or `data` (what it held when the session was cut off) written under the guard."""
     if staged is None or staged.done:
@@ -223,11 +233,11 @@ class _StdinTap:
     KEEP = 200
     HEAD = 4096       # the first bytes since the last message understood (where a request's image starts)
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._lock = threading.Lock()
         self.tail, self.head, self.total, self.mark, self.eof = b"", b"", 0, 0, False
-        self.eof_at = None            # time.monotonic() of the EOF
-        self.waiting_since = None     # time.monotonic() since the TraX library is waiting for a request
+        self.eof_at: float | None = None            # time.monotonic() of the EOF
+        self.waiting_since: float | None = None     # time.monotonic() since the TraX library is waiting for a request
         self._real = os.dup(0)
         read_end, self._write_end = os.pipe()
         os.dup2(read_end, 0)
@@ -235,7 +245,7 @@ class _StdinTap:
         self._thread = threading.Thread(target=self._pump, name="jaxstaple-trax-stdin", daemon=True)
         self._thread.start()
 
-    def _pump(self):
+    def _pump(self) -> None:
         try:
             while True:
                 chunk = os.read(self._real, 65536)
@@ -257,7 +267,7 @@ class _StdinTap:
             except OSError:
                 pass
 
-    def message_done(self):
+    def message_done(self) -> None:
         """A message was understood: what comes after it is the next message."""
         with self._lock:
             self.mark, self.head = self.total, b""
@@ -271,7 +281,7 @@ class _StdinTap:
         """Whether the library has been waiting for more than `after` s since stdin was closed: everything the
         client sent was in the pipe by then, so it waits for bytes that will never come."""
         with self._lock:
-            if not self.eof or self.waiting_since is None:
+            if not self.eof or self.eof_at is None or self.waiting_since is None:
                 return False
             return time.monotonic() - max(self.eof_at, self.waiting_since) > after
 
@@ -314,7 +324,7 @@ def _image_type(argument: str) -> str | None:
     return {"file": "path", "image": "memory", "data": "buffer"}.get(scheme, "url")
 
 
-def _unsupported_image(text: str, offered=_IMAGE_TYPES) -> str | None:
+def _unsupported_image(text: str, offered: tuple[str, ...] = _IMAGE_TYPES) -> str | None:
     """One line for an image whose type the server does not offer in the request that `text` begins with
     (its `initialize` messages and the `frame` that completes it, or a `frame`), or None. What the client
     sent is shown cut to 80 characters."""
@@ -344,11 +354,11 @@ def _quit_line(reason: str) -> bytes:
     return f'@@TRAX:quit "trax.reason={escaped}" \n'.encode()
 
 
-def _watch(tap, end, done: threading.Event, after: float = 0.5) -> threading.Thread:
+def _watch(tap: _StdinTap, end: Callable[[], None], done: threading.Event, after: float = 0.5) -> threading.Thread:
     """A thread that calls `end()` once the TraX library is stuck waiting after stdin was closed (it waits
     forever for the rest of a message cut short, or for the frame of an initialize: a loop in C), until
     `done` is set."""
-    def run():
+    def run() -> None:
         while not tap.stuck(after):
             if done.wait(0.05):
                 return
@@ -366,54 +376,149 @@ def _fd_open(fd: int) -> bool:
         return False
 
 
-def _one_line(exc) -> str:
+def _one_line(exc: object) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def main(argv=None) -> int:
-    """Serve one TraX session until the client quits; 0 on a normal end, 2 for a bad command line, 1 after
-    an error in the session (reported to the client as the quit reason and on stderr, in one line)."""
-    parser = _Parser(prog="jaxstaple-trax", description=__doc__.split("\n\n")[0])
+def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = _Parser(prog="jaxstaple-trax", description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("--tracker", default="staple", help="a jaxstaple preset (staple, ours, ...)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a StapleConfig field (repeatable), e.g. --set fixed_area=4096")
     parser.add_argument("--log", default=None, help="a file for the TraX library's log")
     parser.add_argument("--accept-damaged-frames", action="store_true",
                         help="track frames that are damaged (cut short, corrupt data) instead of ending the session")
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def _trax_installed() -> bool:
+    try:
+        import trax  # noqa: F401
+        import trax.image  # noqa: F401
+        import trax.region  # noqa: F401
+        import trax.server  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _open_tap() -> _StdinTap | None:
+    """The stdin tap, unless the TraX library reads elsewhere (TRAX_SOCKET / TRAX_IN) or there is no stdin."""
+    if os.environ.get("TRAX_SOCKET") or os.environ.get("TRAX_IN"):
+        return None
+    try:
+        return _StdinTap()
+    except OSError:                 # no stdin at all: the library reports it
+        return None
+
+
+def _new_server(tracker_name: str, staged: StagedFile | None) -> Server:
+    from trax.image import Image
+    from trax.region import Region
+    from trax.server import Server
+    return Server([Region.RECTANGLE, Region.POLYGON], [getattr(Image, t.upper()) for t in _IMAGE_TYPES],
+                  tracker_name=f"jaxstaple-{tracker_name}", tracker_family="jaxstaple",
+                  log=str(staged.temp) if staged is not None else False)
+
+
+def _cut_off(tap: _StdinTap, staged: StagedFile | None, ending: threading.Lock) -> None:
+    """stdin was closed mid-request and the library waits for the rest forever (in C, where this thread
+    cannot reach it): say what was read, tell the client, keep the log, and leave the process."""
+    if not ending.acquire(blocking=False):
+        return
+    reason = tap.what_was_read(cut_short=True)
+    reason = _unsupported_image(tap.pending_head()) or reason
+    print(f"jaxstaple-trax: error: {_one_line(reason)}", file=sys.stderr, flush=True)
+    try:
+        os.write(1, _quit_line(_one_line(reason)))
+    except OSError:
+        pass
+    if staged is not None:      # what the library wrote so far (its wait loop adds empty lines)
+        try:
+            data = staged.temp.read_bytes()
+        except OSError:
+            data = b""
+        _commit_log(staged, data.rstrip(b"\n") + b"\n" if data.strip() else data)
+    os._exit(1)
+
+
+def _next_request(server: Server, tap: _StdinTap | None) -> Any:
+    """The client's next TraX request; a ValueError in one line when what came is no TraX message."""
+    from trax import TraxException
+    try:
+        if tap is not None:
+            tap.waiting(True)
+        request = server.wait()
+    except TraxException as exc:
+        said = _one_line(exc)
+        said = "" if said.endswith(": Unknown") else f" ({said})"     # the library's words add nothing
+        if tap is not None:
+            raise ValueError(_unsupported_image(tap.pending_head()) or f"{tap.what_was_read()}{said}") from None
+        if not _fd_open(0) and not os.environ.get("TRAX_SOCKET"):
+            raise ValueError(f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) "
+                             f"but stdin is closed (no TraX client on it){said}") from None
+        raise ValueError(f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) "
+                         f"but none came{said}") from None
+    finally:
+        if tap is not None:
+            tap.waiting(False)
+    if tap is not None:
+        tap.message_done()
+    return request
+
+
+def _serve(server: Server, tap: _StdinTap | None, tracker: JaxstapleTraxTracker,
+           accept_damaged: bool) -> tuple[int, str | None]:
+    """Answer requests until the client quits: (exit code, the quit reason, None on a normal end)."""
+    from trax import TraxStatus
+    from trax.region import Rectangle
+    try:
+        while True:
+            request = _next_request(server, tap)
+            if request.type == TraxStatus.QUIT:
+                break
+            rgb = _frame(request.image, accept_damaged)
+            if request.type == TraxStatus.INITIALIZE:
+                if not request.objects:
+                    raise ValueError("initialize request without a region")
+                box = tracker.initialize(rgb, region_to_box(request.objects[0][0]))
+            elif request.type == TraxStatus.FRAME:
+                box = tracker.frame(rgb)
+            else:
+                continue
+            x, y, w, h = (float(v) for v in box)
+            server.status([(Rectangle.create(x, y, w, h), {})])
+    except Exception as exc:          # tell the client why, then stop
+        return 1, _one_line(exc)
+    except KeyboardInterrupt:
+        return 130, "interrupted"
+    return 0, None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Serve one TraX session until the client quits; 0 on a normal end, 2 for a bad command line, 1 after
+    an error in the session (reported to the client as the quit reason and on stderr, in one line)."""
+    args = _parse_args(argv)
     try:
         config = _config(args.tracker, _parse_sets(args.set))
         log = _log_target(args.log)
     except _BadArgument as exc:
         print(f"jaxstaple-trax: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-
-    try:
-        from trax import TraxException, TraxStatus
-        from trax.image import Image
-        from trax.region import Rectangle, Region
-        from trax.server import Server
-    except ImportError:
+    if not _trax_installed():
         print("jaxstaple-trax: error: the TraX bindings are missing: pip install 'jaxstaple[trax]' (vot-trax)",
               file=sys.stderr)
         return 2
-
-    tap = None
-    if not (os.environ.get("TRAX_SOCKET") or os.environ.get("TRAX_IN")):
-        try:
-            tap = _StdinTap()
-        except OSError:                 # no stdin at all: the library reports it
-            tap = None
+    tap = _open_tap()
     tracker = JaxstapleTraxTracker(config)
     try:
         staged = _staged_log(log)
     except Exception as exc:            # the guard's UserError (a folder that takes no file), an OSError
         print(f"jaxstaple-trax: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    server: Server | None
     try:
-        server = Server([Region.RECTANGLE, Region.POLYGON], [getattr(Image, t.upper()) for t in _IMAGE_TYPES],
-                        tracker_name=f"jaxstaple-{args.tracker}", tracker_family="jaxstaple",
-                        log=str(staged.temp) if staged is not None else False)
+        server = _new_server(args.tracker, staged)
     except OSError as exc:
         if staged is not None:
             staged.discard()
@@ -427,68 +532,9 @@ def main(argv=None) -> int:
 
     ending = threading.Lock()            # the main thread or the EOF watch: one of them ends the session
     done = threading.Event()
-
-    def cut_off():
-        """stdin was closed mid-request and the library waits for the rest forever (in C, where this thread
-        cannot reach it): say what was read, tell the client, keep the log, and leave the process."""
-        if not ending.acquire(blocking=False):
-            return
-        reason = tap.what_was_read(cut_short=True)
-        reason = _unsupported_image(tap.pending_head()) or reason
-        print(f"jaxstaple-trax: error: {_one_line(reason)}", file=sys.stderr, flush=True)
-        try:
-            os.write(1, _quit_line(_one_line(reason)))
-        except OSError:
-            pass
-        if staged is not None:      # what the library wrote so far (its wait loop adds empty lines)
-            try:
-                data = staged.temp.read_bytes()
-            except OSError:
-                data = b""
-            _commit_log(staged, data.rstrip(b"\n") + b"\n" if data.strip() else data)
-        os._exit(1)
-
     if tap is not None:
-        _watch(tap, cut_off, done)
-    code, reason = 0, None
-    try:
-        while True:
-            try:
-                if tap is not None:
-                    tap.waiting(True)
-                request = server.wait()
-            except TraxException as exc:
-                said = _one_line(exc)
-                said = "" if said.endswith(": Unknown") else f" ({said})"     # the library's words add nothing
-                if tap is not None:
-                    raise ValueError(_unsupported_image(tap.pending_head()) or f"{tap.what_was_read()}{said}") from None
-                if not _fd_open(0) and not os.environ.get("TRAX_SOCKET"):
-                    raise ValueError(f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) "
-                                     f"but stdin is closed (no TraX client on it){said}") from None
-                raise ValueError(f"the TraX protocol expected a message (@@TRAX:initialize, frame or quit) "
-                                 f"but none came{said}") from None
-            finally:
-                if tap is not None:
-                    tap.waiting(False)
-            if tap is not None:
-                tap.message_done()
-            if request.type == TraxStatus.QUIT:
-                break
-            rgb = _frame(request.image, args.accept_damaged_frames)
-            if request.type == TraxStatus.INITIALIZE:
-                if not request.objects:
-                    raise ValueError("initialize request without a region")
-                box = tracker.initialize(rgb, region_to_box(request.objects[0][0]))
-            elif request.type == TraxStatus.FRAME:
-                box = tracker.frame(rgb)
-            else:
-                continue
-            x, y, w, h = (float(v) for v in box)
-            server.status([(Rectangle.create(x, y, w, h), {})])
-    except Exception as exc:          # tell the client why, then stop
-        code, reason = 1, _one_line(exc)
-    except KeyboardInterrupt:
-        code, reason = 130, "interrupted"
+        _watch(tap, functools.partial(_cut_off, tap, staged, ending), done)
+    code, reason = _serve(server, tap, tracker, args.accept_damaged_frames)
     if not ending.acquire(blocking=False):       # the EOF watch is ending the process
         time.sleep(60)
     done.set()

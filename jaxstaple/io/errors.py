@@ -7,6 +7,9 @@ died (the command line exits 1).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TextIO
+
 __all__ = ["UserError", "DatasetError", "WorkerError", "one_line", "message", "describe_os_error", "one_line_warnings"]
 
 
@@ -50,7 +53,7 @@ def message(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def one_line_warnings(fresh_line=lambda: "") -> None:
+def one_line_warnings(fresh_line: Callable[[], str] = lambda: "") -> None:
     """From now on in this process, warnings raised by jaxstaple itself (a format detection note, the Color
     Names fallback) print as one `jaxstaple: warning: ...` line on stderr instead of Python's two-line
     file:line format (the CLI and its worker processes call it); other libraries' warnings, and the warning
@@ -64,11 +67,12 @@ def one_line_warnings(fresh_line=lambda: "") -> None:
     if getattr(previous, "_jaxstaple_one_line", False):
         return
 
-    def show(message, category, filename, lineno, file=None, line=None):
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
         name = str(filename)
         if name != "jaxstaple" and not name.startswith(package):
             return previous(message, category, filename, lineno, file, line)
         print(f"{fresh_line()}jaxstaple: warning: {' '.join(str(message).split())}",
               file=sys.stderr if file is None else file, flush=True)
-    show._jaxstaple_one_line = True
+    show._jaxstaple_one_line = True     # type: ignore[attr-defined]  # marks the hook (installed once)
     warnings.showwarning = show

@@ -20,7 +20,8 @@ import concurrent.futures
 import os
 import pathlib
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, Literal, Protocol, overload
 
 import cv2
 import numpy as np
@@ -46,7 +47,7 @@ _JPEG_SOI, _JPEG_EOI, _JPEG_SOS = b"\xff\xd8", b"\xff\xd9", b"\xff\xda"
 _PNG_MAGIC, _PNG_IEND = b"\x89PNG\r\n\x1a\n", b"IEND"
 
 
-def is_complete_image(data: bytes, layout=None) -> bool:
+def is_complete_image(data: bytes, layout: tuple[str, bool] | None = None) -> bool:
     """Whether an encoded JPEG or PNG is whole: a JPEG whose marker segments lead, scan after scan, to
     its end-of-image marker (`_jpeg_layout`; bytes after that marker, as cameras and editors append
     them, are not part of the image and decode as cv2 decodes them: ignored), or, as before, one with
@@ -110,7 +111,7 @@ def _jpeg_layout(data: bytes) -> tuple[str, bool]:
     return "cut", exif
 
 
-def _simplejpeg():
+def _simplejpeg() -> Any:
     """The simplejpeg module when it is installed and not switched off (JAXSTAPLE_JPEG_DECODER=cv2), else None.
     Same libjpeg-turbo settings as cv2 (accurate DCT, fancy upsampling): identical pixels, faster
     (experiments/bench_decode.py; figures in docs/batch.md)."""
@@ -123,7 +124,7 @@ def _simplejpeg():
     return simplejpeg
 
 
-def _decode_jpeg_fast(data: bytes, rgb: bool, layout=None):
+def _decode_jpeg_fast(data: bytes, rgb: bool, layout: tuple[str, bool] | None = None) -> np.ndarray | None:
     """simplejpeg's decoding of a whole JPEG, or None where it might not equal cv2's: not installed,
     an Exif block anywhere among the marker segments or "Exif" in the first 64 KiB (cv2 applies the
     orientation, simplejpeg does not), segments that do not parse (orientation cannot be ruled out), a
@@ -143,14 +144,24 @@ def _decode_jpeg_fast(data: bytes, rgb: bool, layout=None):
         return None
 
 
-def _cv2_decode(path: str, data: bytes, damaged: bool):
+def _cv2_decode(path: str, data: bytes, damaged: bool) -> np.ndarray | None:
     # imdecode refuses a cut JPEG that imread decodes (grey below the cut): accepted damage goes to imread
     return (cv2.imread(path, cv2.IMREAD_COLOR) if damaged
             else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
 
 
-def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bool = False,
-                 with_reason: bool = False):
+@overload
+def decode_frame(path: str | os.PathLike[str], *, rgb: bool = ..., expected_hw: Sequence[int] | None = ...,
+                 accept_damaged: bool = ..., with_reason: Literal[False] = ...) -> tuple[np.ndarray, bool]: ...
+
+
+@overload
+def decode_frame(path: str | os.PathLike[str], *, rgb: bool = ..., expected_hw: Sequence[int] | None = ...,
+                 accept_damaged: bool = ..., with_reason: Literal[True]) -> tuple[np.ndarray, str | None]: ...
+
+
+def decode_frame(path: str | os.PathLike[str], *, rgb: bool = True, expected_hw: Sequence[int] | None = None,
+                 accept_damaged: bool = False, with_reason: bool = False) -> tuple[np.ndarray, bool | str | None]:
     """Decode one image file: (uint8[H, W, 3] in RGB (BGR with rgb=False), damaged: bool), or with
     with_reason=True (frame, why it is damaged or None). See `decode_frame_checked`."""
     frame, reason = decode_frame_checked(path, rgb=rgb, expected_hw=expected_hw, accept_damaged=accept_damaged)
@@ -160,7 +171,8 @@ def decode_frame(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bo
 _ACCEPT_HINT = "pass --accept-damaged-frames to track such frames anyway"
 
 
-def decode_frame_checked(path, *, rgb: bool = True, expected_hw=None, accept_damaged: bool = False):
+def decode_frame_checked(path: str | os.PathLike[str], *, rgb: bool = True, expected_hw: Sequence[int] | None = None,
+                         accept_damaged: bool = False) -> tuple[np.ndarray, str | None]:
     """Decode one image file: (uint8[H, W, 3] in RGB (BGR with rgb=False), why it is damaged or None).
 
     Pixels are cv2.imread's: `cv2.imdecode` of the file's bytes (the same decoder), or for a plain JPEG
@@ -170,7 +182,7 @@ def decode_frame_checked(path, *, rgb: bool = True, expected_hw=None, accept_dam
     does (`is_complete_image`) or when libjpeg reports corrupt data while decoding it. Raises FrameError
     naming the file when it is missing, unreadable, not an image, damaged (unless accept_damaged, which
     returns the picture cv2 makes of it with the reason) or not `expected_hw` (h, w) in size."""
-    path = str(path)
+    path = os.fspath(path)
     try:
         data = pathlib.Path(path).read_bytes()
     except FileNotFoundError:
@@ -179,7 +191,7 @@ def decode_frame_checked(path, *, rgb: bool = True, expected_hw=None, accept_dam
         raise FrameError(f"cannot read frame {path}: {exc.strerror or exc}") from None
     if not data:
         raise FrameError(f"cannot read frame {path}: the file is empty")
-    reason = None
+    reason: str | None = None
     layout = _jpeg_layout(data) if data[:2] == _JPEG_SOI else None
     if not is_complete_image(data, layout):
         reason = f"the file ends before the image does ({len(data)} bytes)"
@@ -210,16 +222,29 @@ def decode_frame_checked(path, *, rgb: bool = True, expected_hw=None, accept_dam
     return frame, reason
 
 
-def first_frame_sizes(pool: concurrent.futures.Executor, sequences) -> tuple[dict, dict]:
+class _HasFrames(Protocol):
+    """What `first_frame_sizes` reads of a sequence (a dataset Sequence has both)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def frame_paths(self) -> Sequence[str]: ...
+
+
+def first_frame_sizes(pool: concurrent.futures.Executor,
+                      sequences: Iterable[_HasFrames]) -> tuple[dict[str, tuple[int, int]], dict[str, str]]:
     """(h, w) of every sequence's first frame, decoded on `pool`: ({name: hw}, {name: message}); a
     frame below the library's minimum size is an error too. `sequences` are objects with .name and
     .frame_paths (dataset Sequences)."""
     futures = {s.name: (s.frame_paths[0], pool.submit(decode_frame, s.frame_paths[0], rgb=False, accept_damaged=True))
                for s in sequences}
-    sizes, errors = {}, {}
+    sizes: dict[str, tuple[int, int]] = {}
+    errors: dict[str, str] = {}
     for name, (path, future) in futures.items():
         try:
-            hw = tuple(int(v) for v in future.result()[0].shape[:2])
+            h, w = (int(v) for v in future.result()[0].shape[:2])
+            hw = (h, w)
         except Exception as exc:
             errors[name] = " ".join(str(exc).split())
             continue
@@ -231,7 +256,7 @@ def first_frame_sizes(pool: concurrent.futures.Executor, sequences) -> tuple[dic
     return sizes, errors
 
 
-def canvas_for(sizes: dict) -> tuple[int, int]:
+def canvas_for(sizes: dict[str, tuple[int, int]]) -> tuple[int, int]:
     """The (h, w) canvas every frame of `sizes` ({name: (h, w)}, from `first_frame_sizes`) fits in: one
     padded frame shape for a whole run, so every sequence shares the run's compiled programs."""
     return max(h for h, _ in sizes.values()), max(w for _, w in sizes.values())
@@ -250,18 +275,19 @@ class FrameReader:
     FrameError naming the file for an unreadable or damaged frame, or one whose size differs from
     `frame_hw`. With accept_damaged, damaged frames are yielded and counted in `.damaged`."""
 
-    def __init__(self, pool: concurrent.futures.Executor, paths, frame_hw=None, *, rgb: bool = True,
-                 depth: int = 4, accept_damaged: bool = False):
+    def __init__(self, pool: concurrent.futures.Executor, paths: Iterable[str | os.PathLike[str]],
+                 frame_hw: Sequence[int] | None = None, *, rgb: bool = True, depth: int = 4,
+                 accept_damaged: bool = False):
         self._pool, self._paths, self._hw, self._rgb = pool, list(paths), frame_hw, rgb
         self._accept_damaged = bool(accept_damaged)
         self._depth = max(1, int(depth))
         self._next_submit = 0
-        self._pending: collections.deque = collections.deque()
+        self._pending: collections.deque[tuple[str | os.PathLike[str], concurrent.futures.Future]] = collections.deque()
         self.damaged = 0
         self.damage_reasons: list[tuple[str, str]] = []     # (path, why) of each damaged frame yielded
         self._fill()
 
-    def _fill(self):
+    def _fill(self) -> None:
         while len(self._pending) < self._depth and self._next_submit < len(self._paths):
             path = self._paths[self._next_submit]
             # looked up at call time, so a test can slow decoding down by replacing frames.decode_frame
@@ -269,10 +295,10 @@ class FrameReader:
                                                           self._accept_damaged)))
             self._next_submit += 1
 
-    def __iter__(self):
+    def __iter__(self) -> FrameReader:
         return self
 
-    def __next__(self):
+    def __next__(self) -> np.ndarray:
         if not self._pending:
             raise StopIteration
         path, future = self._pending.popleft()
@@ -283,7 +309,7 @@ class FrameReader:
             self.damage_reasons.append((str(path), reason))
         return frame
 
-    def close(self):
+    def close(self) -> None:
         """Cancel the frames not yet decoded (called when the sequence ends or fails)."""
         for _path, future in self._pending:
             future.cancel()
@@ -291,7 +317,8 @@ class FrameReader:
         self._next_submit = len(self._paths)
 
 
-def _decode_for_reader(path, rgb, expected_hw, accept_damaged):
+def _decode_for_reader(path: str | os.PathLike[str], rgb: bool, expected_hw: Sequence[int] | None,
+                       accept_damaged: bool) -> tuple[np.ndarray, str | None]:
     return decode_frame(path, rgb=rgb, expected_hw=expected_hw, accept_damaged=accept_damaged, with_reason=True)
 
 
@@ -303,7 +330,8 @@ class FrameSource:
     `damaged` counts the damaged frames read so far (only with accept_damaged). `check()` finds the
     frame files that cannot be read before any tracking starts (a video is checked when opened)."""
 
-    def __init__(self, description: str, length: int | None, reader, paths=None, accept_damaged=False):
+    def __init__(self, description: str, length: int | None, reader: Callable[[FrameSource], Iterator[np.ndarray]],
+                 paths: list[str] | None = None, accept_damaged: bool = False):
         self.description, self.length, self._reader = description, length, reader
         self.paths = paths
         self.accept_damaged = accept_damaged
@@ -313,7 +341,7 @@ class FrameSource:
     def __iter__(self) -> Iterator[np.ndarray]:
         return self._reader(self)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.length or 0
 
     def check(self) -> None:
@@ -331,7 +359,7 @@ class FrameSource:
 
 
 def _image_source(paths: list[str], description: str, accept_damaged: bool) -> FrameSource:
-    def reader(source):
+    def reader(source: FrameSource) -> Iterator[np.ndarray]:
         for p in paths:
             frame, reason = decode_frame(p, accept_damaged=accept_damaged, with_reason=True)
             if reason is not None:
@@ -374,8 +402,14 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
         if not paths:
             raise FrameError(f"{source}: folder holds no images ({', '.join(IMAGE_EXTENSIONS)})")
         return _image_source(paths, f"{len(paths)} images in {source}", accept_damaged)
+    return _video_source(source, accept_damaged)
+
+
+def _video_frame_count(source: str) -> int | None:
+    """The frame count the video's container announces (None when it announces none), after reading its
+    first frame: FrameError when it cannot be read (what ffmpeg / OpenCV said goes into the message)."""
     with quiet.capture() as said:      # ffmpeg / OpenCV say why a file is not a video: into the error
-        cap = cv2.VideoCapture(str(path))
+        cap = cv2.VideoCapture(source)
         opened = cap.isOpened()
         ok, _first = cap.read() if opened else (False, None)
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if opened else 0
@@ -385,13 +419,18 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
             raise FrameError(f"{source}: the video holds no frames (its container announces 0)")
         said_text = f" ({said.summary()})" if said else ""
         raise FrameError(f"{source}: cannot read video (not a video file, or no codec for it){said_text}")
-    count = count or None
-    if count is not None and count < 0:
-        count = None
+    return count if count > 0 else None
 
-    def reader(frame_source):
+
+def _video_source(source: str, accept_damaged: bool) -> FrameSource:
+    """A video file as a FrameSource (RGB frames): a frame the decoder reports broken, or an end before
+    the announced count, is a FrameError, or with accept_damaged one damaged frame each."""
+    path = str(pathlib.Path(source))
+    count = _video_frame_count(path)
+
+    def reader(frame_source: FrameSource) -> Iterator[np.ndarray]:
         with quiet.capture():
-            cap = cv2.VideoCapture(str(path))
+            cap = cv2.VideoCapture(path)
         read, said_before = 0, []
         try:
             while True:
@@ -427,7 +466,7 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
 _FFMPEG_DAMAGE = re.compile(r"^\[[^\]@]+ @ [^\]]*\].*(?:error|corrupt|invalid|conceal|missing)", re.IGNORECASE)
 
 
-def _video_damage(lines) -> list[str]:
+def _video_damage(lines: Iterable[str]) -> list[str]:
     """The lines ffmpeg printed while a frame was read that say the frame's data is broken (error
     concealment: the frame comes back, partly wrong, as a corrupt JPEG does)."""
     return [line for line in lines if _FFMPEG_DAMAGE.search(line)]

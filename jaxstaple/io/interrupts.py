@@ -14,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
+import types
+from collections.abc import Iterator
 
 __all__ = ["Terminated", "sigterm_as_interrupt", "check"]
 
@@ -32,13 +34,13 @@ def check() -> None:
 
 
 @contextlib.contextmanager
-def sigterm_as_interrupt():
+def sigterm_as_interrupt() -> Iterator[None]:
     """While the block runs, SIGTERM raises `Terminated` in the main thread (and `check()` raises it
     again until the block is left: a raise inside a GC callback is swallowed). The previous handler is
     restored after. Off the main thread signals cannot be caught: nothing changes there."""
     global _pending
 
-    def on_term(signum, frame):
+    def on_term(signum: int, frame: types.FrameType | None) -> None:
         global _pending
         if _pending:          # a second SIGTERM while the first is handled: let the cleanup finish
             return
@@ -51,7 +53,7 @@ def sigterm_as_interrupt():
         return
     previous_hook = sys.unraisablehook
 
-    def quiet_hook(unraisable):
+    def quiet_hook(unraisable: sys.UnraisableHookArgs) -> None:
         if not isinstance(unraisable.exc_value, Terminated):    # check() delivers it again
             previous_hook(unraisable)
     _pending = False

@@ -17,6 +17,7 @@ import glob
 import os
 import pathlib
 import re
+from collections.abc import Iterable
 
 from .errors import DatasetError
 
@@ -29,7 +30,7 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 _DIGITS = re.compile(r"(\d+)")
 
 
-def natural_key(name: str):
+def natural_key(name: str) -> list[int | str]:
     """Sort key that orders embedded numbers numerically ('img2' < 'img10')."""
     return [int(t) if t.isdigit() else t.lower() for t in _DIGITS.split(name)]
 
@@ -46,7 +47,7 @@ def _entries(folder: pathlib.Path, what: str) -> list[pathlib.Path]:
         raise DatasetError(f"cannot read {what} {folder}: {exc.strerror or exc}") from None
 
 
-def list_frames(folder: pathlib.Path) -> list[pathlib.Path]:
+def list_frames(folder: str | os.PathLike[str]) -> list[pathlib.Path]:
     """Image files of a folder (`IMAGE_SUFFIXES`, any case; hidden files left out) in natural order
     (equal to plain sorted order for zero-padded names). A frame that is a broken symbolic link, a
     folder with a frame's name ('0005.jpg/': it would leave a hole where frame 5 is), a fifo / socket /
@@ -84,7 +85,7 @@ def has_frames(folder: pathlib.Path) -> bool:
 
 # --------------------------------------------------------------------------- frame numbers
 
-def frame_number(path) -> int | None:
+def frame_number(path: str | os.PathLike[str]) -> int | None:
     """The last integer in a frame's file stem ('img000303' -> 303), or None."""
     found = _DIGITS.findall(pathlib.PurePath(path).stem)
     return int(found[-1]) if found else None
@@ -104,7 +105,8 @@ def _shown(path: pathlib.Path, names: str) -> str:
     return str(path) if names == "path" else path.name
 
 
-def check_frame_numbers(frames, source: str, *, pairs_with: str = "ground-truth row") -> None:
+def check_frame_numbers(frames: Iterable[str | os.PathLike[str]], source: str, *,
+                        pairs_with: str = "ground-truth row") -> None:
     """Refuse frames that would pair with the wrong ground-truth rows (or, for `track`, the wrong box
     lines): when they carry numbers (`frame_number`), the numbers must rise by one step (1, or a
     constant stride of a subsampled copy), with no frame missing, none twice ('0003.jpg' and
@@ -122,23 +124,25 @@ def check_frame_numbers(frames, source: str, *, pairs_with: str = "ground-truth 
         raise DatasetError(f"{source}: {stray.name} has no frame number among numbered frames (a stray image? "
                            f"it would pair with a {pairs_with}; "
                            f"move it out of {stray.parent})")
-    steps = [b - a for a, b in zip(numbers, numbers[1:])]
+    numbered = [n for n in numbers if n is not None]      # all of them, by now
+    steps = [b - a for a, b in zip(numbered, numbered[1:])]
     positive = [d for d in steps if d > 0]
     stride = min(positive) if positive else 1
     for i, d in enumerate(steps):
         a, b = frames[i], frames[i + 1]
         if d == 0:
-            raise DatasetError(f"{source}: two files for frame {numbers[i]} ({_shown(a, names)}, {_shown(b, names)})")
+            raise DatasetError(f"{source}: two files for frame {numbered[i]} ({_shown(a, names)}, {_shown(b, names)})")
         if d < 0:
             raise DatasetError(f"{source}: frame numbers go back from {_shown(a, names)} to {_shown(b, names)} "
                                f"(two numbering series in one {'folder' if names == 'name' else 'listing'}?)")
         if d != stride:
-            missing = _renumbered(a, numbers[i] + stride)
+            missing = _renumbered(a, numbered[i] + stride)
             raise DatasetError(f"{source}: frame {missing} is missing (numbers jump from {_shown(a, names)} to "
                                f"{_shown(b, names)}); the later frames would pair with the wrong {pairs_with}s")
 
 
-def select_frames(frames, start: int, count: int, source: str, end: int | None = None) -> list[pathlib.Path]:
+def select_frames(frames: Iterable[str | os.PathLike[str]], start: int, count: int, source: str,
+                  end: int | None = None) -> list[pathlib.Path]:
     """`count` frames starting at frame number `start` (1-based, as in the toolkits' tables).
 
     Frames are matched by the number in their file name when every file has one, else by position.
@@ -149,7 +153,7 @@ def select_frames(frames, start: int, count: int, source: str, end: int | None =
     numbers = [frame_number(p) for p in frames]
     by_number = bool(frames) and all(n is not None for n in numbers)
     if by_number:
-        chosen = [p for p, n in zip(frames, numbers) if n >= start and (end is None or n <= end)]
+        chosen = [p for p, n in zip(frames, numbers) if n is not None and n >= start and (end is None or n <= end)]
     else:
         chosen = frames[start - 1:] if end is None else frames[start - 1:end]
     if by_number and chosen and frame_number(chosen[0]) != start:
@@ -170,7 +174,7 @@ def select_frames(frames, start: int, count: int, source: str, end: int | None =
 
 # --------------------------------------------------------------------------- whole sequences (track, TraX)
 
-def list_sequence_frames(folder) -> list[pathlib.Path]:
+def list_sequence_frames(folder: str | os.PathLike[str]) -> list[pathlib.Path]:
     """Every frame of a folder that is ONE sequence, in order, checked as a whole: `list_frames`, then
     `check_frame_numbers` over all of them (no frame missing or twice, no stray unnumbered image), so
     that box line i is frame i. What `track FOLDER` and any caller with a frame folder but no ground
@@ -227,7 +231,8 @@ def list_glob_frames(pattern: str) -> list[pathlib.Path]:
                 raise DatasetError(f"{pattern!r} matches frame {n} in two folders ({seen[n]}, {p}): whether the "
                                    f"folders follow each other or interleave cannot be told; track one folder, or "
                                    f"renumber the frames into one series")
-            seen.setdefault(n, p)
+            if n is not None:
+                seen.setdefault(n, p)
     where = _glob_prefix(pattern) or "."
     check_frame_numbers(frames, f"{pattern!r} (under {where})", pairs_with="box line")
     return frames

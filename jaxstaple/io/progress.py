@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import TextIO
 
 __all__ = ["Progress", "SequenceProgress"]
 
@@ -13,7 +14,8 @@ class Progress:
     """`with Progress(total, "frames") as p: ... p.update(n)` prints `label 120/300 [=====>   ] 85.3 frames/s`.
     Redraws at most 10 times a second; silent when `enabled` is False."""
 
-    def __init__(self, total: int | None, unit: str = "frames", label: str = "", enabled: bool = True, stream=None):
+    def __init__(self, total: int | None, unit: str = "frames", label: str = "", enabled: bool = True,
+                 stream: TextIO | None = None):
         self.total, self.unit, self.label, self.enabled = total, unit, label, enabled
         self.stream = stream or sys.stderr
         self.done = 0
@@ -41,10 +43,10 @@ class Progress:
         self.stream.write(f"\r{self.label}{' ' if self.label else ''}{bar} {rate:.1f} {self.unit}/s {extra}".rstrip() + " ")
         self.stream.flush()
 
-    def __enter__(self):
+    def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         if self.enabled:
             self._draw(time.perf_counter(), "")
             self.stream.write("\n")
@@ -62,8 +64,8 @@ class SequenceProgress:
     On a terminal the line is redrawn at most every 0.2 s; elsewhere (a log file, CI) a line is
     written when a sequence ends, at most one every `interval` seconds, and the last one at `close()`."""
 
-    def __init__(self, label: str, total: int, *, enabled: bool = True, stream=None, total_frames: int | None = None,
-                 interval: float = 10.0):
+    def __init__(self, label: str, total: int, *, enabled: bool = True, stream: TextIO | None = None,
+                 total_frames: int | None = None, interval: float = 10.0):
         self.label, self.total, self.enabled = label, int(total), bool(enabled)
         self.stream = sys.stderr if stream is None else stream
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -75,7 +77,7 @@ class SequenceProgress:
         self._last = 0.0
         self._unwritten = False
 
-    def restart(self):
+    def restart(self) -> None:
         """Restart the frames/s clock (after a compilation)."""
         self.start = time.perf_counter()
 
@@ -104,7 +106,7 @@ class SequenceProgress:
                 f"{self.frames} frames, {self.frames / elapsed:.1f} frames/s wall clock, "
                 f"elapsed {_clock(elapsed)}, ETA {'?' if eta is None else _clock(eta)}")
 
-    def update(self, *, frames: int = 0, done: int = 0, failed: int = 0, force: bool = False):
+    def update(self, *, frames: int = 0, done: int = 0, failed: int = 0, force: bool = False) -> None:
         self.frames += frames
         self.done += done
         self.failed += failed
@@ -127,7 +129,7 @@ class SequenceProgress:
         self.stream.flush()
         self._last, self._unwritten = now, False
 
-    def note(self, message: str):
+    def note(self, message: str) -> None:
         """A message on its own line (the bar is redrawn after it)."""
         if not self.enabled:
             return
@@ -136,7 +138,7 @@ class SequenceProgress:
         if self.tty:
             self.update(force=True)
 
-    def close(self):
+    def close(self) -> None:
         """Stop the clock and write the last line (on a non-terminal only if it says something new)."""
         if self.end is None:
             self.end = time.perf_counter()

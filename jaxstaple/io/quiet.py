@@ -32,14 +32,36 @@ import re
 import sys
 import tempfile
 import threading
+from collections.abc import Callable, Iterable, Iterator
+from typing import IO, TypeVar
 
 __all__ = ["Captured", "capture", "call", "decoder_lines", "corrupt_lines", "summarise"]
 
 _COND = threading.Condition(threading.Lock())
-# the redirection, shared by the captures running now: the temporary file, the real fd 2 (saved), how many
-# shared captures and whether an exclusive one run, exclusive ones waiting, the bytes of the file that went
-# back to the real stderr already
-_state = {"file": None, "saved": None, "shared": 0, "exclusive": False, "waiting": 0, "emitted": 0}
+
+
+class _Redirection:
+    """The redirection, shared by the captures running now (read and written under _COND)."""
+
+    def __init__(self) -> None:
+        self.file: IO[bytes] | None = None   # the temporary file fd 2 points at (kept for the next capture)
+        self.saved: int | None = None        # the real fd 2 while redirected, else None
+        self.shared = 0                      # shared captures running
+        self.exclusive = False               # whether an exclusive capture runs
+        self.waiting = 0                     # exclusive captures waiting
+        self.emitted = 0                     # bytes of the file that went back to the real stderr already
+
+    def file_fd(self) -> int:
+        assert self.file is not None, "no capture file yet"
+        return self.file.fileno()
+
+    def saved_fd(self) -> int:
+        assert self.saved is not None, "fd 2 is not redirected"
+        return self.saved
+
+
+_state = _Redirection()
+_T = TypeVar("_T")
 _local = threading.local()       # depth of this thread's capture (a capture inside a capture)
 
 # a line is a decoder's when it looks like one of these libraries' messages
@@ -74,7 +96,7 @@ def decoder_lines(text: str) -> tuple[list[str], str]:
     return lines, "".join(rest)
 
 
-def corrupt_lines(lines) -> list[str]:
+def corrupt_lines(lines: Iterable[str]) -> list[str]:
     """The lines that say the image data is corrupt (a frame that decodes from them is damaged)."""
     return [line for line in lines if _CORRUPT.search(line)]
 
@@ -84,7 +106,7 @@ def _tidy(line: str) -> str:
     return _FFMPEG_ADDRESS.sub("]", line).strip()
 
 
-def summarise(lines, limit: int = 300) -> str:
+def summarise(lines: Iterable[str], limit: int = 300) -> str:
     """The lines in one line: OpenCV's file:line prefixes and ffmpeg's addresses dropped, repeats
     dropped, joined with '; ', cut at `limit` characters."""
     seen, out = set(), []
@@ -100,11 +122,11 @@ def summarise(lines, limit: int = 300) -> str:
 class Captured:
     """What a capture took off fd 2: `.lines` (the decoder's), `.other` (written back to stderr)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.lines: list[str] = []
         self.other = ""
 
-    def __bool__(self):
+    def __bool__(self) -> bool:
         return bool(self.lines)
 
     def summary(self, limit: int = 300) -> str:
@@ -114,7 +136,7 @@ class Captured:
         return corrupt_lines(self.lines)
 
 
-def _flush_python_stderr():
+def _flush_python_stderr() -> None:
     for stream in (sys.stderr, sys.__stderr__):
         try:
             if stream is not None:
@@ -130,9 +152,9 @@ def _redirect() -> bool:
     except OSError:                     # no fd 2 at all: nothing can be printed, nothing to capture
         return False
     try:
-        if _state["file"] is None:
-            _state["file"] = tempfile.TemporaryFile(prefix="jaxstaple-fd2-")
-        fd = _state["file"].fileno()
+        if _state.file is None:
+            _state.file = tempfile.TemporaryFile(prefix="jaxstaple-fd2-")
+        fd = _state.file_fd()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
         _flush_python_stderr()          # Python's own pending text goes out before the switch
@@ -140,23 +162,23 @@ def _redirect() -> bool:
     except OSError:
         os.close(saved)
         return False
-    _state["saved"], _state["emitted"] = saved, 0
+    _state.saved, _state.emitted = saved, 0
     return True
 
 
 def _emit_others(final: bool) -> None:
     """Write the lines that reached the file since the last call and are no decoder's back to the real
     stderr (whole lines only, unless final); decoder lines belong to the captures whose window they fell in."""
-    fd = _state["file"].fileno()
+    fd = _state.file_fd()
     end = os.lseek(fd, 0, os.SEEK_CUR)
-    data = os.pread(fd, end - _state["emitted"], _state["emitted"]) if end > _state["emitted"] else b""
+    data = os.pread(fd, end - _state.emitted, _state.emitted) if end > _state.emitted else b""
     if not final:
         data = data[:data.rfind(b"\n") + 1]
-    _state["emitted"] += len(data)
+    _state.emitted += len(data)
     _lines, other = decoder_lines(data.decode("utf-8", "replace"))
     if other:
         try:
-            os.write(_state["saved"], other.encode("utf-8", "replace"))
+            os.write(_state.saved_fd(), other.encode("utf-8", "replace"))
         except OSError:
             pass
 
@@ -165,16 +187,16 @@ def _restore() -> None:
     """fd 2 back to the real stderr (under _COND, the last capture ended)."""
     _flush_python_stderr()
     _emit_others(final=True)
-    os.dup2(_state["saved"], 2)
-    os.close(_state["saved"])
-    _state["saved"] = None
-    fd = _state["file"].fileno()
+    os.dup2(_state.saved_fd(), 2)
+    os.close(_state.saved_fd())
+    _state.saved = None
+    fd = _state.file_fd()
     os.ftruncate(fd, 0)
     os.lseek(fd, 0, os.SEEK_SET)
 
 
 @contextlib.contextmanager
-def capture(shared: bool = False):
+def capture(shared: bool = False) -> Iterator[Captured]:
     """Point fd 2 at a temporary file for the block and yield a `Captured` holding, after the block, the
     decoder lines written meanwhile; other lines go back to the real stderr.
 
@@ -183,7 +205,7 @@ def capture(shared: bool = False):
     lines may be a neighbour's: use `call`, which decodes once more, alone, when a line shows up."""
     said = Captured()
     if getattr(_local, "depth", 0):     # inside this thread's own capture: its range of the file only
-        fd = _state["file"].fileno()
+        fd = _state.file_fd()
         start = os.lseek(fd, 0, os.SEEK_CUR)
         _local.depth += 1
         try:
@@ -196,23 +218,23 @@ def capture(shared: bool = False):
         return
     with _COND:
         if shared:
-            while _state["exclusive"] or _state["waiting"]:
+            while _state.exclusive or _state.waiting:
                 _COND.wait()
         else:
-            _state["waiting"] += 1
-            while _state["exclusive"] or _state["shared"]:
+            _state.waiting += 1
+            while _state.exclusive or _state.shared:
                 _COND.wait()
-            _state["waiting"] -= 1
-        if _state["saved"] is None and not _redirect():
+            _state.waiting -= 1
+        if _state.saved is None and not _redirect():
             _COND.notify_all()
             redirected = False
         else:
             redirected = True
             if shared:
-                _state["shared"] += 1
+                _state.shared += 1
             else:
-                _state["exclusive"] = True
-            fd = _state["file"].fileno()
+                _state.exclusive = True
+            fd = _state.file_fd()
             start = os.lseek(fd, 0, os.SEEK_CUR)    # fd 2 shares this offset (one open file description)
     if not redirected:
         yield said
@@ -226,10 +248,10 @@ def capture(shared: bool = False):
             end = os.lseek(fd, 0, os.SEEK_CUR)
             raw = os.pread(fd, end - start, start) if end > start else b""
             if shared:
-                _state["shared"] -= 1
+                _state.shared -= 1
             else:
-                _state["exclusive"] = False
-            if _state["shared"] == 0 and not _state["exclusive"]:
+                _state.exclusive = False
+            if _state.shared == 0 and not _state.exclusive:
                 _restore()
             else:
                 _emit_others(final=False)
@@ -237,7 +259,7 @@ def capture(shared: bool = False):
         said.lines, _other = decoder_lines(raw.decode("utf-8", "replace"))
 
 
-def call(fn, *args, **kwargs):
+def call(fn: Callable[..., _T], *args: object, **kwargs: object) -> tuple[_T, Captured]:
     """(fn(*args, **kwargs), Captured): run under a shared capture, and when a decoder line showed up in
     its window (its own, or a neighbour's decoding at the same time) once more under an exclusive one,
     whose lines are its own. `fn` must be a pure decode (it may run twice). The common case, nothing

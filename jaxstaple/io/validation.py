@@ -13,6 +13,8 @@ w, h > 0, the box overlapping the frame at least partly.
 from __future__ import annotations
 
 import reprlib
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +29,7 @@ _repr.maxlist = _repr.maxtuple = 6
 _F32_MAX = float(np.finfo(np.float32).max)
 
 
-def describe(value) -> str:
+def describe(value: object) -> str:
     """A short, one-line description of a value for an error message: its repr (truncated) for small
     Python objects, type, dtype and shape for arrays."""
     if value is None:
@@ -38,7 +40,7 @@ def describe(value) -> str:
     return f"{type(value).__name__} {_repr.repr(value)}".replace("\n", " ")
 
 
-def _not_an_array(frame, what: str) -> ValueError:
+def _not_an_array(frame: object, what: str) -> ValueError:
     """The error for a frame without a shape and dtype: say what it is, and for a sequence, what
     np.asarray would make of it."""
     if frame is None:
@@ -66,7 +68,7 @@ def _dtype_hint(dtype: np.dtype) -> str:
     return ""
 
 
-def check_frame(frame, expected_hw=None, what: str = "frame") -> None:
+def check_frame(frame: Any, expected_hw: Sequence[int] | None = None, what: str = "frame") -> None:
     """Raise ValueError unless `frame` is uint8[H, W, 3] (RGB) of size `expected_hw` (when given).
     Works on NumPy arrays, JAX arrays and tracers alike (only static shape and dtype are read)."""
     shape, dtype = getattr(frame, "shape", None), getattr(frame, "dtype", None)
@@ -105,7 +107,7 @@ def frame_size_problem(h: int, w: int) -> str | None:
     return None
 
 
-def _box_values(box_xywh) -> np.ndarray:
+def _box_values(box_xywh: Any) -> np.ndarray:
     """The box as float64[4], or ValueError saying what was passed instead of 4 real numbers."""
     bad = ValueError(f"box must be 4 numbers (x, y, w, h), got {describe(box_xywh)}")
     if box_xywh is None or isinstance(box_xywh, (str, bytes, dict, set)):
@@ -130,7 +132,7 @@ def _box_values(box_xywh) -> np.ndarray:
     return box
 
 
-def check_box(box_xywh, frame_hw) -> np.ndarray:
+def check_box(box_xywh: Any, frame_hw: Sequence[int]) -> np.ndarray:
     """Validate an (x, y, w, h) box, 0-based pixels, against the frame size; returns float32[4].
     Raises ValueError for anything but 4 real numbers of shape (4,), non-finite values (also after the cast to
     float32), w or h <= 0, or a box wholly outside the frame. Boxes touching or crossing the border,
@@ -150,7 +152,7 @@ def check_box(box_xywh, frame_hw) -> np.ndarray:
     return box
 
 
-def as_rgb_uint8(frame_bgr_or_grey, what: str = "frame") -> np.ndarray:
+def as_rgb_uint8(frame_bgr_or_grey: Any, what: str = "frame") -> np.ndarray:
     """OpenCV-style frame (BGR uint8[H, W, 3], BGRA [H, W, 4], or grey [H, W] / [H, W, 1])
     -> RGB uint8[H, W, 3]. Sizes are checked by `check_frame` afterwards."""
     if getattr(frame_bgr_or_grey, "shape", None) is None or getattr(frame_bgr_or_grey, "dtype", None) is None:
