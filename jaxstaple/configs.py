@@ -1,13 +1,15 @@
 """Named presets. Each returns a fresh `StapleConfig`; override fields with `dataclasses.replace`."""
 from __future__ import annotations
 
+from typing import Any
+
 from .core.config import StapleConfig
 from .core.features.channels import CN_GREY_HOG, HOG
 
 __all__ = ["staple", "staple_mf", "ours", "ours_occlusion", "ours_plus", "PRESETS", "by_name"]
 
 
-def staple(**overrides) -> StapleConfig:
+def staple(**overrides: Any) -> StapleConfig:
     """Staple (Bertinetto et al. 2016) with its params.txt defaults; fixed merge, no re-detection,
     models updated every frame as Staple does (its confidence R is still reported)."""
     return StapleConfig(**overrides)
@@ -20,7 +22,7 @@ def staple(**overrides) -> StapleConfig:
 _VERIFIED_JUMPS = dict(redetect_verify=True, redetect_min_unreliable=2)
 
 
-def staple_mf(**overrides) -> StapleConfig:
+def staple_mf(**overrides: Any) -> StapleConfig:
     """Staple + plain MFO re-detection (method.md §6): confidence-gated, uniform initialisation over the
     search region, standard tau schedule, FHOG-only template, fixed merge factor."""
     base = dict(redetection=True, mfo_pheromone=False, mfo_gaussian_init=False, template_kind=HOG,
@@ -35,7 +37,7 @@ def staple_mf(**overrides) -> StapleConfig:
 _OURS_GATE = dict(redetect_motion_prior=True, history_reliable_only=True, unreliable_update="slow")
 
 
-def ours(**overrides) -> StapleConfig:
+def ours(**overrides: Any) -> StapleConfig:
     """The paper's full tracker (method.md §6): adaptive fusion, APCE/Fmax confidence, MFO re-detection with
     trajectory-guided Gaussian initialisation and the pheromone-driven step, over the 42-dim
     CN + grey + FHOG template with its sparse update."""
@@ -44,7 +46,7 @@ def ours(**overrides) -> StapleConfig:
     return StapleConfig(**{**base, **overrides})
 
 
-def ours_occlusion(**overrides) -> StapleConfig:
+def ours_occlusion(**overrides: Any) -> StapleConfig:
     """`ours` with a gate tuned for full occlusions instead of the dev sequences: means over reliable
     frames only, lambda_apce 0.4 / lambda_f 0.5, and the CF, colour and scale models frozen while R = 0
     (LMCF-style). It recovers targets that vanish and reappear (tests/test_redetect.py) but loses
@@ -60,7 +62,7 @@ def ours_occlusion(**overrides) -> StapleConfig:
 # accuracy.py spec (`ours:motion_search=True`) to reproduce the measurement.
 
 
-def ours_plus(**overrides) -> StapleConfig:
+def ours_plus(**overrides: Any) -> StapleConfig:
     """Beyond the paper (method.md D20): `ours` with a gate that searches sooner (lambda_apce 0.4,
     lambda_f 0.5) and a jump taken only when MFO's best box beats the tracked position's template fitness by
     a clear margin (0.1; `ours` takes any improvement). The strict gate finds targets again after an
@@ -75,7 +77,7 @@ PRESETS = {"staple": staple, "staple_mf": staple_mf, "ours": ours, "ours_occlusi
            "ours_plus": ours_plus}
 
 
-def by_name(name: str, **overrides) -> StapleConfig:
+def by_name(name: str, **overrides: Any) -> StapleConfig:
     """The preset called `name` (e.g. 'staple'); ValueError naming the known presets otherwise."""
     try:
         return PRESETS[name](**overrides)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import pathlib
 import warnings
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -38,7 +39,7 @@ def mask_frames(boxes: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     return out
 
 
-def hide_flagged_frames(boxes: np.ndarray, folder: pathlib.Path, label_files) -> np.ndarray:
+def hide_flagged_frames(boxes: np.ndarray, folder: pathlib.Path, label_files: Iterable[str]) -> np.ndarray:
     """`boxes` [T, 4] with NaN rows for the frames that any present per-frame label file hides.
     label_files: names in `folder` of `_io.FRAME_LABELS` (LaSOT's full_occlusion.txt and GOT-10k's
     absence.label hide a frame valued 1, GOT-10k's cover.label one valued 0); each file is read by its

@@ -9,6 +9,8 @@ import json
 import math
 import pathlib
 import re
+from collections.abc import Hashable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -47,9 +49,9 @@ class _DuplicateKey(Exception):
 _COLON = re.compile(r"\s*:")
 
 
-def _refuse_duplicates(pairs):
+def _refuse_duplicates(pairs: Iterable[tuple[str, Any]]) -> dict[str, Any]:
     """json.loads' object_pairs_hook: the object as a dict, or _DuplicateKey(key) for a key given twice."""
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in pairs:
         if k in out:
             raise _DuplicateKey(k)
@@ -84,7 +86,7 @@ def _duplicate_key_lines(text: str, key: str) -> tuple[int, int] | None:
     return None
 
 
-def read_json(path: pathlib.Path, what: str):
+def read_json(path: pathlib.Path, what: str) -> Any:
     """A JSON file's value; DatasetError naming the file (`what` says which kind) and the line for
     text that is not JSON, and for a key given twice in one object (json.loads alone keeps the last
     one: a silent choice between two entries)."""
@@ -102,7 +104,7 @@ def read_json(path: pathlib.Path, what: str):
                            f"meant? keep one") from None
 
 
-def _finite_or_nan(values: list[float], path, number: int) -> list[float]:
+def _finite_or_nan(values: list[float], path: pathlib.Path, number: int) -> list[float]:
     """Values of one row; an infinite value ('inf', '1e999') is an error naming file and line."""
     if any(math.isinf(v) for v in values):
         raise DatasetError(f"{path}: line {number}: infinite value (a number too large, or 'inf')")
@@ -111,7 +113,7 @@ def _finite_or_nan(values: list[float], path, number: int) -> list[float]:
 
 # --------------------------------------------------------------------------- numeric text files
 
-def split_row(line: str, path, number: int) -> tuple[list[str], bool]:
+def split_row(line: str, path: pathlib.Path | str, number: int) -> tuple[list[str], bool]:
     """(values, mixed) of one row. Values are separated by commas or semicolons (never both: a row
     such as '51,5;47,0' has comma decimals) and/or whitespace; one trailing ',' or ';' is dropped and
     an empty value ('1,,2,3') is an error naming file and line. `mixed`: whether whitespace separates
@@ -235,7 +237,7 @@ class FrameRange:
     source: str = ""          # the table (and line or entry) it was read from, for error messages
 
 
-def _frame_index(value, where: str) -> int:
+def _frame_index(value: object, where: str) -> int:
     """A start/end frame: an integer (JSON 12 or 12.0, text '12'), >= 0; DatasetError naming `where`
     for anything else (int() would make 2.7 frame 2 and true frame 1)."""
     if isinstance(value, bool) or value is None:
@@ -248,18 +250,19 @@ def _frame_index(value, where: str) -> int:
         ok = isinstance(value, str) and re.fullmatch(r"\s*[-+]?\d+\s*", value) is not None
     if not ok:
         raise DatasetError(f"{where}: start/end frames must be integers, got {value!r}")
+    assert isinstance(value, (int, float, str))
     number = int(value)
     if number < 0:
         raise DatasetError(f"{where}: frame numbers cannot be negative, got {number}")
     return number
 
 
-def _checked_range(name, folder, start, end, group, where: str) -> FrameRange:
-    start = _frame_index(start, where)
-    end = None if end is None else _frame_index(end, where)
-    if end is not None and end < start:
-        raise DatasetError(f"{where}: the end frame {end} comes before the start frame {start}")
-    return FrameRange(name, folder, start, end, group, where)
+def _checked_range(name: str, folder: str | None, start: object, end: object, group: str, where: str) -> FrameRange:
+    first = _frame_index(start, where)
+    last = None if end is None else _frame_index(end, where)
+    if last is not None and last < first:
+        raise DatasetError(f"{where}: the end frame {last} comes before the start frame {first}")
+    return FrameRange(name, folder, first, last, group, where)
 
 
 def _group_key(text: str) -> str:
@@ -274,7 +277,7 @@ def _folder_of(path_text: str | None) -> str | None:
 
 
 def _range_from_mapping(name: str, entry: dict, source: pathlib.Path, group: str) -> FrameRange:
-    def pick(*keys):
+    def pick(*keys: str) -> Any:
         for k in keys:
             if k in entry:
                 return entry[k]
@@ -294,7 +297,7 @@ def _ranges_json(path: pathlib.Path) -> list[FrameRange]:
     data = read_json(path, "frame-range table")       # a sequence (or group) named twice is refused there
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a JSON object {{sequence: {{start_frame, end_frame}}}}")
-    out = []
+    out: list[FrameRange] = []
     for key, value in data.items():
         if isinstance(value, dict) and value and all(isinstance(v, dict) for v in value.values()):
             out.extend(_range_from_mapping(k, v, path, key) for k, v in value.items())  # {group: {seq: ...}}
@@ -305,7 +308,8 @@ def _ranges_json(path: pathlib.Path) -> list[FrameRange]:
     return out
 
 
-def _once(seen: dict, key, number: int, path: pathlib.Path, name: str, text: str) -> None:
+def _once(seen: dict[Hashable, tuple[int, str]], key: Hashable, number: int, path: pathlib.Path, name: str,
+          text: str) -> None:
     """Record that `key` (a sequence, with its group) is on line `number` of a frame-range table;
     DatasetError naming the table, the sequence and both lines when it was there before (the last
     row would otherwise win without a word: frames one off)."""
@@ -485,7 +489,8 @@ def pair_in_order(frames: list[pathlib.Path], count: int, gt_path: pathlib.Path,
         after = list(frames)
         if entry is not None:                   # frames from the start frame on, as select_frames counts them
             numbers = [frame_number(p) for p in after]
-            after = ([p for p, k in zip(after, numbers) if k >= entry.start] if all(k is not None for k in numbers)
+            after = ([p for p, k in zip(after, numbers) if k is not None and k >= entry.start]
+                     if all(k is not None for k in numbers)
                      else after[entry.start - 1:])
         if len(after) > 1:
             raise DatasetError(f"{gt_path}: one box (1 row) for {len(after)} frames in {frame_dir}, but only a test "

@@ -31,6 +31,10 @@ alone: a ground truth cut short), unless a range entry places the sequence at th
 """
 from __future__ import annotations
 
+import pathlib
+from collections.abc import Callable
+from typing import Any
+
 from ..io.listing import has_frames, list_frames
 from ._io import normalise_attribute, pair_in_order, range_entry, read_boxes_xywh, read_json
 from .registry import DatasetFormat, LoadOptions, register_format
@@ -40,7 +44,7 @@ GROUNDTRUTH = "groundtruth.txt"
 META = "meta.json"
 
 
-def _json_kind(value) -> str:
+def _json_kind(value: object) -> str:
     """What a JSON value is, for an error message: 'a number (7)', "a string ('FM')", 'an object'."""
     if isinstance(value, bool):
         return f"a boolean ({str(value).lower()})"
@@ -53,19 +57,19 @@ def _json_kind(value) -> str:
     return "an object" if isinstance(value, dict) else type(value).__name__
 
 
-def _strings(value) -> bool:
+def _strings(value: object) -> bool:
     return isinstance(value, list) and all(isinstance(v, str) for v in value)
 
 
-def read_meta(path) -> dict:
+def read_meta(path: pathlib.Path) -> dict[str, Any]:
     """A sequence's meta.json, its fields checked (module docstring); DatasetError naming the file and field."""
     meta = read_json(path, "meta.json")     # a field given twice is refused there (never the last one silently)
     if not isinstance(meta, dict):
         raise DatasetError(f"{path}: expected a JSON object, got {_json_kind(meta)}")
-    checks = {"dataset": (lambda v: isinstance(v, str), "a string (the dataset's name, e.g. \"OTB100\")"),
-              "official_attributes": (lambda v: isinstance(v, str) or _strings(v),
-                                      "a string (\"SV, FM\") or a list of strings"),
-              "derived": (lambda v: isinstance(v, dict), "an object")}
+    checks: dict[str, tuple[Callable[[object], bool], str]] = {
+        "dataset": (lambda v: isinstance(v, str), "a string (the dataset's name, e.g. \"OTB100\")"),
+        "official_attributes": (lambda v: isinstance(v, str) or _strings(v), "a string (\"SV, FM\") or a list of strings"),
+        "derived": (lambda v: isinstance(v, dict), "an object")}
     for field, (ok, expected) in checks.items():
         value = meta.get(field)
         if value is not None and not ok(value):
@@ -77,7 +81,7 @@ def read_meta(path) -> dict:
     return meta
 
 
-def _meta_attributes(meta: dict) -> tuple[str, ...]:
+def _meta_attributes(meta: dict[str, Any]) -> tuple[str, ...]:
     official = meta.get("official_attributes")
     if isinstance(official, str) and official.strip():
         codes = official.split("(", 1)[0]
@@ -89,7 +93,7 @@ def _meta_attributes(meta: dict) -> tuple[str, ...]:
     return tuple(dict.fromkeys(normalise_attribute(t) for t in tags if normalise_attribute(t)))
 
 
-def _loose_frames(folder) -> int:
+def _loose_frames(folder: pathlib.Path) -> int:
     """How many frame files lie directly in `folder` (0 when it cannot be read: its own error says more)."""
     try:
         return len(list_frames(folder))
@@ -97,7 +101,7 @@ def _loose_frames(folder) -> int:
         return 0
 
 
-def _sequence_like(folder) -> bool:
+def _sequence_like(folder: pathlib.Path) -> bool:
     """Whether a folder under ROOT is meant as a sequence: it holds img/, groundtruth.txt or frames (an
     unreadable one counts, so that its error is reported by name)."""
     try:
@@ -111,17 +115,17 @@ class FolderFormat(DatasetFormat):
     dataset = "unknown"
     takes_ranges = True
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         subdirs = [d for d in root.iterdir() if d.is_dir()]
         return any((d / GROUNDTRUTH).is_file() and (d / "img").is_dir() for d in subdirs) and not any(
             (d / "img").is_dir() and list(d.glob("groundtruth_rect*.txt")) for d in subdirs)
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         # every folder with img/, groundtruth.txt or frames of its own is a sequence; one that lacks
         # groundtruth.txt or img/ then fails to load, by name. A folder with none of them is not one.
         return sorted((d.name for d in root.iterdir() if d.is_dir() and _sequence_like(d)), key=str.lower)
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         folder = root / name
         if not (folder / "img").is_dir():
             # frames beside groundtruth.txt are VOT's and GOT-10k's layout, not this one (module docstring)

@@ -79,7 +79,7 @@ class GOT10kFormat(DatasetFormat):
     dataset = "GOT-10k"
     supersedes = ("vot",)
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         return bool(split_folders(root))
 
     def _names(self, split: pathlib.Path) -> list[str]:
@@ -93,7 +93,7 @@ class GOT10kFormat(DatasetFormat):
         # a listed name without its folder is kept: it then fails to load, by name
         return list(dict.fromkeys(names)) + [n for n in found if n not in names]
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         splits = split_folders(root)
         if not splits:
             raise DatasetError(f"no GOT-10k layout under {root} (expected <seq>/{GROUNDTRUTH} with frames "
@@ -108,14 +108,14 @@ class GOT10kFormat(DatasetFormat):
                 names.append(n)
         return names
 
-    def _folder(self, root, name) -> pathlib.Path:
+    def _folder(self, root: pathlib.Path, name: str) -> pathlib.Path:
         for split in split_folders(root):
             if (split / name).is_dir():
                 return split / name
         splits = split_folders(root)
         return (splits[0] if splits else pathlib.Path(root)) / name
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         folder = self._folder(root, name)
         if not folder.is_dir():
             raise DatasetError(f"missing sequence folder {folder} (listed in {folder.parent / LIST})")

@@ -61,7 +61,7 @@ _TEST_TABLE = """
 
 
 def _parse_table(text: str) -> tuple[str, ...]:
-    names = []
+    names: list[str] = []
     for item in text.split(";"):
         tokens = item.split()
         if tokens:
@@ -111,6 +111,13 @@ def _class_of(name: str) -> str:
     return name.rsplit("-", 1)[0]
 
 
+def _class_and_number(name: str) -> tuple[str, int]:
+    """The listing order of a '<class>-<n>' name: by class, then by number (airplane-2 before airplane-10)."""
+    m = _NAME.match(name)
+    assert m is not None, name      # only such names are this format's (`_mine`)
+    return _class_of(name).lower(), int(m.group(2))
+
+
 class LaSOTFormat(DatasetFormat):
     supersedes = ("folder",)
 
@@ -123,7 +130,7 @@ class LaSOTFormat(DatasetFormat):
     def _mine(self, name: str) -> bool:
         return (_class_of(name) in LASOT_EXT_CLASSES) == self.extension
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         if self.test_split:
             return False
         seqs = {n: d for n, d in find_sequences(root, strict=False).items() if _is_sequence(d)}
@@ -131,7 +138,7 @@ class LaSOTFormat(DatasetFormat):
             return False
         return any(self._mine(n) for n in seqs)
 
-    def _wanted(self, root) -> list[str] | None:
+    def _wanted(self, root: pathlib.Path) -> list[str] | None:
         if not self.test_split:
             return None
         split = pathlib.Path(root) / SPLIT_FILE
@@ -141,7 +148,7 @@ class LaSOTFormat(DatasetFormat):
                     for number, line in enumerate(lines, start=1) if line.strip()]
         return list(LASOT_TEST)
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         found = find_sequences(root)
         wanted = self._wanted(root)
         if wanted is not None:
@@ -151,9 +158,9 @@ class LaSOTFormat(DatasetFormat):
         if not names:
             raise DatasetError(f"no {self.dataset} sequences under {root} (expected <class>/<class>-<n>/img/ "
                                f"and groundtruth.txt)")
-        return sorted(names, key=lambda n: (_class_of(n).lower(), int(_NAME.match(n).group(2))))
+        return sorted(names, key=_class_and_number)
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         root = pathlib.Path(root)
         copies = [d for d in (root / _class_of(name) / name, root / name) if _is_sequence(d)]
         if len(copies) > 1:

@@ -87,8 +87,8 @@ class _VideoFolders(DatasetFormat):
     attribute_order: tuple[str, ...] = ()
     split_targets = True
 
-    def list_sequences(self, root, options):
-        names = []
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
+        names: list[str] = []
         # every folder with img/ is listed; one without ground truth then fails to load, by name
         for d in sorted((d for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=lambda d: d.name.lower()):
             files = _gt_files(d)
@@ -100,7 +100,7 @@ class _VideoFolders(DatasetFormat):
             raise DatasetError(f"no <seq>/img/ folders under {root}")
         return names
 
-    def _locate(self, root, name) -> tuple[pathlib.Path, pathlib.Path]:
+    def _locate(self, root: pathlib.Path, name: str) -> tuple[pathlib.Path, pathlib.Path]:
         """(video folder, ground-truth file) of a sequence name."""
         folder = root / name
         if folder.is_dir():
@@ -118,14 +118,15 @@ class _VideoFolders(DatasetFormat):
             return root / m.group(1), path
         raise DatasetError(f"missing sequence folder {folder}")
 
-    def _attributes(self, root, folder, name) -> tuple[str, ...]:
+    def _attributes(self, root: pathlib.Path, folder: pathlib.Path, name: str) -> tuple[str, ...]:
         for att in (root / "anno" / "att" / f"{name}.txt", root / "att" / f"{name}.txt",
                     root / "anno" / "att" / f"{folder.name}.txt", folder / "attributes.txt"):
             if att.is_file():
                 return read_attribute_file(att, self.attribute_order)
         return ()
 
-    def _start(self, root, name, folder, frames, count, options) -> tuple[int, int | None]:
+    def _start(self, root: pathlib.Path, name: str, folder: pathlib.Path, frames: list[pathlib.Path], count: int,
+               options: LoadOptions) -> tuple[int, int | None]:
         """(start frame number, end frame or None) of this sequence."""
         tables = resolve_ranges(discover_range_files(root), options.ranges, self.dataset)
         for alias in (name, name.replace(".", "-"), name.replace(".", "_")):
@@ -137,7 +138,7 @@ class _VideoFolders(DatasetFormat):
         first = frame_number(frames[0]) if frames else None
         return (first if first is not None else 1), None
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         folder, gt_path = self._locate(root, name)
         boxes = read_boxes_xywh(gt_path)
         frames = list_frames(folder / "img")
@@ -153,7 +154,7 @@ class OTBFormat(_VideoFolders):
     dataset = "OTB100"
     attribute_order = OTB_ATTRIBUTES
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         return _looks_like_dtb70(root) is False
 
 
@@ -162,10 +163,10 @@ class DTB70Format(_VideoFolders):
     dataset = "DTB70"
     attribute_order = DTB70_ATTRIBUTES
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         return _looks_like_dtb70(root) is True
 
-    def detection_note(self, root):
+    def detection_note(self, root: pathlib.Path) -> str | None:
         # the digits of the frame names are the only sign that tells DTB70 from OTB: say so, and what
         # it decides (the attribute vectors' order), whenever auto-detection picks DTB70
         return (f"{root}: read as DTB70 because most videos' frames have 5-digit names (DTB70's 00001.jpg; "

@@ -9,6 +9,7 @@ import dataclasses
 import os
 import pathlib
 import warnings
+from collections.abc import Iterable
 
 from ..io.errors import describe_os_error
 from ._io import read_attribute_table, read_ranges
@@ -118,7 +119,7 @@ def format_names() -> list[str]:
 class AmbiguousFormat(DatasetError):
     """A tree that more than one format's layout matches (auto-detection never guesses)."""
 
-    def __init__(self, root, candidates):
+    def __init__(self, root: str | os.PathLike[str], candidates: Iterable[str]):
         self.root = pathlib.Path(root)
         self.candidates = tuple(candidates)
         choices = " or ".join(f"--format {c}" for c in self.candidates)
@@ -126,7 +127,7 @@ class AmbiguousFormat(DatasetError):
                          f"pass {choices}")
 
 
-def detect_candidates(root) -> list[str]:
+def detect_candidates(root: str | os.PathLike[str]) -> list[str]:
     """Names of the formats whose layout matches `root`, in registration order, after dropping the
     formats superseded by another match (`DatasetFormat.supersedes`). [] when none matches; more
     than one name means the tree is ambiguous."""
@@ -138,7 +139,8 @@ def _detect(root: pathlib.Path) -> tuple[list[str], OSError | None]:
     explains a tree that no layout matches)."""
     if not root.is_dir():
         return [], None
-    matched, error = [], None
+    matched: list[str] = []
+    error: OSError | None = None
     for name in _DETECT_ORDER:
         try:
             if _FORMATS[name].detect(root):
@@ -149,14 +151,15 @@ def _detect(root: pathlib.Path) -> tuple[list[str], OSError | None]:
     return [n for n in matched if n not in shadowed], error
 
 
-def detect_format(root) -> str | None:
+def detect_format(root: str | os.PathLike[str]) -> str | None:
     """The name of the one registered format whose layout matches `root`; None when none matches
     or when several do (see `detect_candidates`; `load_dataset` then names the candidates)."""
     found = detect_candidates(root)
     return found[0] if len(found) == 1 else None
 
 
-def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
+def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iterable[object] | None = None, *,
+                 ranges: str | os.PathLike[str] | None = None,
                  one_based: bool | None = None) -> tuple[list[Sequence], list[Failure]]:
     """Load the sequences of a dataset tree; never downloads anything.
 
@@ -193,16 +196,16 @@ def load_dataset(root, format: str = "auto", names=None, *, ranges=None,
         available = fmt.list_sequences(root, options)
     except (DatasetError, OSError) as exc:
         return [], [Failure(str(root), f"{fmt.name}: {_message(exc)}")]
-    names = None if names is None else [str(n) for n in names]
+    requested = None if names is None else [str(n) for n in names]
     try:
         # names become result file names: one that is not a plain path component stops everything
         for n in available:
             check_sequence_name(n, f"{root} ({fmt.name})")
-        for n in names or ():
+        for n in requested or ():
             check_sequence_name(n, "requested sequence")
     except DatasetError as exc:
         return [], [Failure(str(root), str(exc))]
-    wanted, failures = _wanted(root, fmt, available, names)
+    wanted, failures = _wanted(root, fmt, available, requested)
     overrides = _attribute_overrides(root, failures)
     sequences: list[Sequence] = []
     for n in wanted:
@@ -261,7 +264,8 @@ def _resolve_format(root: pathlib.Path, format: str) -> DatasetFormat | Failure:
         return Failure(str(format), str(exc.args[0]))
 
 
-def _wanted(root, fmt: DatasetFormat, available, names) -> tuple[list[str], list[Failure]]:
+def _wanted(root: pathlib.Path, fmt: DatasetFormat, available: list[str],
+            names: list[str] | None) -> tuple[list[str], list[Failure]]:
     """(names to load, failures): every available name, or the requested ones in their order without
     repeats, each requested name that is not there a Failure."""
     if names is None:

@@ -13,6 +13,7 @@ import dataclasses
 import re
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..io.errors import DatasetError, UserError  # noqa: F401 (DatasetError: the datasets' error, defined with the others)
 
@@ -35,7 +36,7 @@ def is_path_component(text: str) -> bool:
     return bool(text) and text not in (".", "..") and not any(c in text for c in "/\\\0")
 
 
-def check_sequence_name(name, where: str) -> str:
+def check_sequence_name(name: object, where: str) -> str:
     """`name` when it is a plain single path component (result files are named after it), else
     DatasetError naming `where` (e.g. 'list.txt: line 3'): no '/', '\\', NUL or control characters,
     not empty, '.', '..' or absolute, so that OUT/<tracker>/<name>.txt stays inside OUT."""
@@ -69,7 +70,7 @@ class Sequence:
     one_based: bool = False
     dataset: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         gt = np.array(self.gt_xywh, dtype=np.float64, copy=True)
         if gt.ndim != 2 or gt.shape[1] != 4:
             raise ValueError(f"sequence {self.name}: gt_xywh must be [T, 4], got shape {gt.shape}")
@@ -91,11 +92,11 @@ class Sequence:
         """float64[4], the 0-based box of frame 0 (the tracker's initial box)."""
         return self.gt_xywh[0].copy()
 
-    def to_dataset_convention(self, box_xywh) -> np.ndarray:
+    def to_dataset_convention(self, box_xywh: ArrayLike) -> np.ndarray:
         """0-based boxes [..., 4] -> this dataset's own convention (adds 1 to x, y when 1-based)."""
         return to_dataset_convention(box_xywh, self.one_based)
 
-    def from_dataset_convention(self, box_xywh) -> np.ndarray:
+    def from_dataset_convention(self, box_xywh: ArrayLike) -> np.ndarray:
         """Boxes [..., 4] in this dataset's own convention -> 0-based."""
         return from_dataset_convention(box_xywh, self.one_based)
 
@@ -127,11 +128,11 @@ BOX_CONVENTIONS: tuple[tuple[str, bool, str], ...] = (
 )
 
 
-def _label_key(label) -> str:
+def _label_key(label: object) -> str:
     return re.sub(r"[^a-z0-9]", "", str(label).lower())
 
 
-def known_convention(label) -> bool | None:
+def known_convention(label: object) -> bool | None:
     """The box convention `BOX_CONVENTIONS` gives a dataset label (True: 1-based), None for a label it
     does not know."""
     key = _label_key(label)
@@ -141,13 +142,13 @@ def known_convention(label) -> bool | None:
     return None
 
 
-def dataset_is_one_based(label) -> bool:
+def dataset_is_one_based(label: object) -> bool:
     """Whether a dataset label names a benchmark with 1-based MATLAB boxes (`BOX_CONVENTIONS`); a label
     the table does not know ('unknown', a user's own) is taken as it is: 0-based."""
     return bool(known_convention(label))
 
 
-def to_dataset_convention(box_xywh, one_based: bool) -> np.ndarray:
+def to_dataset_convention(box_xywh: ArrayLike, one_based: bool) -> np.ndarray:
     """0-based (x, y, w, h) boxes [..., 4] -> the dataset's convention: x + 1, y + 1 when one_based.
 
     NaN rows stay NaN; w and h never change (a box's size does not depend on the origin).
@@ -160,7 +161,7 @@ def to_dataset_convention(box_xywh, one_based: bool) -> np.ndarray:
     return box
 
 
-def from_dataset_convention(box_xywh, one_based: bool) -> np.ndarray:
+def from_dataset_convention(box_xywh: ArrayLike, one_based: bool) -> np.ndarray:
     """(x, y, w, h) boxes [..., 4] in the dataset's convention -> 0-based: x - 1, y - 1 when one_based."""
     box = np.array(box_xywh, dtype=np.float64, copy=True)
     if box.shape[-1] != 4:

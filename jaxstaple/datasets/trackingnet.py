@@ -47,13 +47,13 @@ class TrackingNetFormat(DatasetFormat):
     name = "trackingnet"
     dataset = "TrackingNet"
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         return bool(chunks(root))
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._cache: tuple[tuple, dict[str, pathlib.Path]] | None = None
 
-    def _index(self, root) -> dict[str, pathlib.Path]:
+    def _index(self, root: pathlib.Path) -> dict[str, pathlib.Path]:
         """{sequence: chunk folder}; kept while the anno/ and frames/ folders are unchanged (30k sequences)."""
         found = chunks(root)
         key = (str(pathlib.Path(root).resolve()),) + tuple(
@@ -73,13 +73,13 @@ class TrackingNetFormat(DatasetFormat):
         self._cache = (key, owner)
         return owner
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         if not chunks(root):
             raise DatasetError(f"no TrackingNet layout under {root} (expected TRAIN_<i>/ or TEST/ with "
                                f"frames/<seq>/ and anno/<seq>.txt, or a chunk folder itself)")
         return sorted(self._index(root), key=str.lower)
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         chunk = self._index(root).get(name)
         if chunk is None:
             raise DatasetError(f"sequence {name!r} not found in {root}")

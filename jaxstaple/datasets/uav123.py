@@ -111,14 +111,14 @@ class UAVFormat(DatasetFormat):
                 return d / video
         return None
 
-    def _layout(self, root):
+    def _layout(self, root: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
         base = self._base(root)
         anno = None if base is None else self._anno_dir(base)
         if base is None or anno is None:
             raise DatasetError(f"no {self.version} layout under {root} (expected data_seq/ and anno/{self.version}/)")
         return base, anno
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         base = self._base(root)
         if base is None or self._anno_dir(base) is None:
             return False
@@ -127,7 +127,7 @@ class UAVFormat(DatasetFormat):
             return all((word in text) == (self.version == version) for version, word in _FLAT_KEYWORDS.items())
         return True
 
-    def detection_note(self, root):
+    def detection_note(self, root: pathlib.Path) -> str | None:
         base = self._base(pathlib.Path(root))
         if self.version != "UAV123" or base is None or self._anno_dir(base) != base / "anno":
             return None
@@ -137,12 +137,12 @@ class UAVFormat(DatasetFormat):
         return (f"{root}: a flat data_seq/ + anno/ copy whose folder name has none of {words}; read as UAV123 "
                 f"(pass --format uav123_10fps, uav20l, uavtrack112 or uavdark135 if it is one of those)")
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         _, anno = self._layout(root)
         return sorted((p.stem for p in anno.glob("*.txt") if p.is_file()), key=str.lower)
 
     # ----------------------------------------------------------------- ranges
-    def _video_of(self, base, name) -> tuple[str, int | None]:
+    def _video_of(self, base: pathlib.Path, name: str) -> tuple[str, int | None]:
         """(video folder, sub-sequence index or None) of a sequence name."""
         if self._video_dir(base, name) is not None:
             return name, None
@@ -151,10 +151,11 @@ class UAVFormat(DatasetFormat):
             return m.group(1), int(m.group(2))
         return name, None
 
-    def _inferred_start(self, base, anno, name, video, index, num_frames) -> int:
+    def _inferred_start(self, base: pathlib.Path, anno: pathlib.Path, name: str, video: str, index: int | None,
+                        num_frames: int) -> int:
         if index is None or index == 1:
             return 1
-        siblings = []
+        siblings: list[tuple[int, int, str]] = []
         for p in anno.glob("*.txt"):
             v, k = self._video_of(base, p.stem)
             if v == video and k is not None:
@@ -179,7 +180,7 @@ class UAVFormat(DatasetFormat):
             start += length - overlap
         raise DatasetError(f"{name}: not among the sub-sequences of {video}")  # unreachable in practice
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         base, anno = self._layout(root)
         gt_path = anno / f"{name}.txt"
         boxes = read_boxes_xywh(gt_path)

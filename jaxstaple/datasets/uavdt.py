@@ -39,20 +39,25 @@ class UAVDTFormat(DatasetFormat):
                 return d
         return None
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         return (root / FRAMES_DIR).is_dir() and self._anno_dir(root) is not None
 
-    def list_sequences(self, root, options):
+    def _layout(self, root: pathlib.Path) -> pathlib.Path:
+        """The annotation folder; DatasetError when `root` is no UAVDT tree."""
         anno = self._anno_dir(root)
         if not (root / FRAMES_DIR).is_dir() or anno is None:
             raise DatasetError(f"no UAVDT layout under {root} (expected {FRAMES_DIR}/ and anno/*{GT_SUFFIX})")
+        return anno
+
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
+        anno = self._layout(root)
         names = {p.name[:-len(GT_SUFFIX)] for p in anno.glob(f"*{GT_SUFFIX}")}
         # a frame folder without ground truth is listed too, and then fails to load by name
         names |= {d.name for d in (root / FRAMES_DIR).iterdir() if d.is_dir() and d.name != "anno"}
         return sorted(names)
 
-    def load_sequence(self, root, name, options: LoadOptions):
-        anno = self._anno_dir(root)
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
+        anno = self._layout(root)
         gt_path = anno / f"{name}{GT_SUFFIX}"
         boxes = read_boxes_xywh(gt_path)
         frame_dir = root / FRAMES_DIR / name

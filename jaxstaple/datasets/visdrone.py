@@ -36,11 +36,11 @@ class VisDroneFormat(DatasetFormat):
     name = "visdrone"
     dataset = "VisDrone-SOT"
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         anno, frames = root / ANNO, root / FRAMES
         return anno.is_dir() and frames.is_dir() and any((frames / p.stem).is_dir() for p in anno.glob("*.txt"))
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         if not self.detect(root):
             raise DatasetError(f"no VisDrone-SOT layout under {root} (expected {FRAMES}/<seq>/ and {ANNO}/<seq>.txt)")
         names = {p.stem for p in (root / ANNO).glob("*.txt")}
@@ -48,7 +48,7 @@ class VisDroneFormat(DatasetFormat):
         names |= {d.name for d in (root / FRAMES).iterdir() if d.is_dir()}
         return sorted(names, key=str.lower)
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         gt_path = root / ANNO / f"{name}.txt"
         boxes = read_boxes_xywh(gt_path)
         frame_dir = root / FRAMES / name

@@ -45,11 +45,11 @@ class VOTFormat(DatasetFormat):
     dataset = "VOT"
     takes_ranges = True
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         subdirs = [d for d in root.iterdir() if d.is_dir()]
         return any(_is_sequence(d) for d in subdirs)
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         listing = root / "list.txt"
         if listing.is_file():
             lines = read_text(listing).splitlines()
@@ -61,7 +61,7 @@ class VOTFormat(DatasetFormat):
         # a folder of frames without groundtruth.txt is listed too, and then fails to load by name
         return sorted((d.name for d in root.iterdir() if d.is_dir() and _has_vot_frames(d)), key=str.lower)
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         folder = root / name
         if not folder.is_dir():
             raise DatasetError(f"missing sequence folder {folder} (listed in {root / 'list.txt'})")

@@ -26,8 +26,16 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..api import Tracker
+    from ..core.config import StapleConfig
+
+ImageLike = Any     # what init / update take: a frame file path, a PIL image or an RGB array
 
 __all__ = ["Got10kTracker"]
 
@@ -37,7 +45,8 @@ except Exception:  # pragma: no cover - exercised only where got10k is missing
     _Base = None
 
 
-def _timed_track(tracker, img_files, box, load, shown=None) -> tuple[np.ndarray, np.ndarray]:
+def _timed_track(tracker: Any, img_files: Sequence[Any], box: Any, load: Callable[[Any], ImageLike],
+                 shown: Callable[[ImageLike, np.ndarray], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """got10k's `Tracker.track` loop: (boxes float64[T, 4], times float64[T]) for the frame files, `load(file)`
     decoding each, `init` on frame 0 and `update` after it, each call timed; `shown(image, box)` per frame."""
     boxes = np.zeros((len(img_files), 4))
@@ -60,16 +69,16 @@ class _FallbackBase:
     """got10k.trackers.Tracker's documented contract, for use without the package (its `track` opens
     frames with PIL, as got10k's does; Got10kTracker's own `track` replaces it, with or without got10k)."""
 
-    def __init__(self, name, is_deterministic=False):
+    def __init__(self, name: str, is_deterministic: bool = False):
         self.name = name
         self.is_deterministic = is_deterministic
 
-    def track(self, img_files, box, visualize=False):
+    def track(self, img_files: Sequence[Any], box: Any, visualize: bool = False) -> tuple[np.ndarray, np.ndarray]:
         from PIL import Image
         return _timed_track(self, img_files, box, lambda f: Image.open(f).convert("RGB"))
 
 
-def _rgb(image, accept_damaged: bool = False) -> np.ndarray:
+def _rgb(image: ImageLike, accept_damaged: bool = False) -> np.ndarray:
     """uint8[H, W, 3] RGB of a frame file (decoded by io.frames, as `track` and `eval` decode one), a PIL
     image (any mode) or an RGB array."""
     if isinstance(image, (str, os.PathLike)):
@@ -87,7 +96,13 @@ def _rgb(image, accept_damaged: bool = False) -> np.ndarray:
     return arr.astype(np.uint8, copy=False)
 
 
-class Got10kTracker(_Base or _FallbackBase):
+if TYPE_CHECKING:
+    _TrackerBase = _FallbackBase
+else:
+    _TrackerBase = _Base or _FallbackBase
+
+
+class Got10kTracker(_TrackerBase):
     """jaxstaple behind got10k's Tracker interface.
 
     Args:
@@ -100,8 +115,8 @@ class Got10kTracker(_Base or _FallbackBase):
         (`track` and frame paths only; as `--accept-damaged-frames`).
     """
 
-    def __init__(self, tracker: str = "staple", name: str | None = None, *, config=None, one_based: bool = False,
-                 config_overrides: dict | None = None, accept_damaged: bool = False):
+    def __init__(self, tracker: str = "staple", name: str | None = None, *, config: StapleConfig | None = None,
+                 one_based: bool = False, config_overrides: dict[str, Any] | None = None, accept_damaged: bool = False):
         import dataclasses
 
         from .. import configs
@@ -114,14 +129,14 @@ class Got10kTracker(_Base or _FallbackBase):
         self.config = config
         self.one_based = bool(one_based)
         self.accept_damaged = bool(accept_damaged)
-        self._tracker = None
-        self._state = None
-        self.last_output = None
+        self._tracker: Tracker | None = None
+        self._state: Any = None
+        self.last_output: Any = None
 
     def _offset(self) -> float:
         return 1.0 if self.one_based else 0.0
 
-    def init(self, image, box):
+    def init(self, image: ImageLike, box: Any) -> None:
         """Start on `image` (PIL or RGB array) at `box` (x, y, w, h) in the dataset's convention."""
         from ..api import make_tracker
         from ..core.geometry import geometry_for
@@ -132,12 +147,13 @@ class Got10kTracker(_Base or _FallbackBase):
             raise ValueError(f"box must be (x, y, w, h), got {np.asarray(box).shape}")
         b = b - np.array([self._offset(), self._offset(), 0.0, 0.0])
         b = check_box(b, rgb.shape[:2])
-        self._tracker = make_tracker(self.config, geometry_for(self.config, b, rgb.shape[:2]))
-        self._state = self._tracker.init(rgb, b)
+        tracker = make_tracker(self.config, geometry_for(self.config, b, rgb.shape[:2]))
+        self._tracker = tracker
+        self._state = tracker.init(rgb, b)
 
-    def update(self, image) -> np.ndarray:
+    def update(self, image: ImageLike) -> np.ndarray:
         """The box of the next frame: float64[4] (x, y, w, h) in the dataset's convention."""
-        if self._state is None:
+        if self._state is None or self._tracker is None:
             raise RuntimeError("Got10kTracker.update called before init")
         self._state, out = self._tracker.step(self._state, _rgb(image, self.accept_damaged))
         self.last_output = out
@@ -145,15 +161,16 @@ class Got10kTracker(_Base or _FallbackBase):
         box[:2] += self._offset()
         return box
 
-    def track(self, img_files, box, visualize=False):
+    def track(self, img_files: Sequence[Any], box: Any, visualize: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """got10k's `Tracker.track` contract: (boxes float64[T, 4], times float64[T]) for the frame files
         `img_files` from `box` on frame 0. The frames are decoded by io.frames, the decoder of `track` and
         `eval` (a damaged frame raises FrameError unless accept_damaged), not by PIL."""
-        shown = None
+        shown: Callable[[ImageLike, np.ndarray], None] | None = None
         if visualize and _Base is not None:
             from got10k.utils.viz import show_frame
-            from PIL import Image
+            from PIL import Image as PILImage
 
-            def shown(image, box_xywh):
-                show_frame(Image.fromarray(image), box_xywh)
+            def show(image: ImageLike, box_xywh: np.ndarray) -> None:
+                show_frame(PILImage.fromarray(image), box_xywh)
+            shown = show
         return _timed_track(self, img_files, box, lambda f: _rgb(os.fspath(f), self.accept_damaged), shown)

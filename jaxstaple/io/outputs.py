@@ -48,8 +48,12 @@ import pathlib
 import re
 import stat
 import tempfile
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import IO, Any
 
 from .errors import UserError
+
+StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a pathlib.Path)
 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
@@ -71,7 +75,7 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
-def dangling_link(path) -> str | None:
+def dangling_link(path: StrPath) -> str | None:
     """'P is a symbolic link to T, which does not exist' for the first of `path` and its parents that is
     such a link (mkdir would only say "File exists"), else None."""
     path = pathlib.Path(path)
@@ -83,7 +87,7 @@ def dangling_link(path) -> str | None:
     return None
 
 
-def writable_folder(folder, what: str = "output folder") -> pathlib.Path:
+def writable_folder(folder: StrPath, what: str = "output folder") -> pathlib.Path:
     """Create `folder` (and its parents) if needed and prove it takes new files; UserError naming
     the path and the reason otherwise (a file in the way, a dangling symbolic link, a read-only or
     full file system)."""
@@ -106,7 +110,7 @@ def writable_folder(folder, what: str = "output folder") -> pathlib.Path:
     return folder
 
 
-def check_output_file(path, what: str = "output") -> pathlib.Path:
+def check_output_file(path: StrPath, what: str = "output") -> pathlib.Path:
     """`path` when a file can be written there: not a folder (nor named like one, 'out/'), its folder writable
     (UserError otherwise)."""
     text = os.fspath(path)
@@ -127,7 +131,7 @@ def _folder(path: pathlib.Path) -> pathlib.Path:
     return path.parent if str(path.parent) else pathlib.Path(".")
 
 
-def staging_suffix(target) -> str:
+def staging_suffix(target: StrPath) -> str:
     """The suffix of `target`'s staging file, whose name is '.js-' + 8 random characters (tempfile's) +
     this: the target's suffix when short and plain, else '.tmp'; at most 21 characters in all, whatever
     the target's name."""
@@ -144,20 +148,20 @@ def _mkstemp(target: pathlib.Path, what: str) -> tuple[int, pathlib.Path]:
     return fd, pathlib.Path(temp)
 
 
-def _named(exc: OSError, target) -> OSError:
+def _named(exc: OSError, target: StrPath) -> OSError:
     """`exc` naming `target` (a full disk says ENOSPC without a name, or names the staging file)."""
     return OSError(exc.errno, exc.strerror or str(exc), str(target))
 
 
 # ----------------------------------------------------------------------------- the record
 
-_roots: contextvars.ContextVar[tuple] = contextvars.ContextVar("jaxstaple_output_roots", default=())
+_roots: contextvars.ContextVar[tuple[str, ...]] = contextvars.ContextVar("jaxstaple_output_roots", default=())
 # within `record_only()`: a file is replaced only when the record names it (no adoption by content)
 _record_only: contextvars.ContextVar[bool] = contextvars.ContextVar("jaxstaple_record_only", default=False)
 
 
 @contextlib.contextmanager
-def record_only():
+def record_only() -> Iterator[None]:
     """Within this block, `check_replaceable` replaces only files the record names: an existing file is never
     adopted by what it holds. For outputs whose older copies are cheap to make again (an export), where a
     user's file that happens to read like one of jaxstaple's tables must not be taken for one."""
@@ -169,7 +173,7 @@ def record_only():
 
 
 @contextlib.contextmanager
-def writing_into(root):
+def writing_into(root: StrPath) -> Iterator[None]:
     """Within this block, a file written under `root` is recorded in root's MANIFEST (not its own
     folder's): one record for a whole results folder or export destination."""
     token = _roots.set(_roots.get() + (os.path.realpath(root),))
@@ -179,7 +183,7 @@ def writing_into(root):
         _roots.reset(token)
 
 
-def _root_for(path: pathlib.Path, root) -> pathlib.Path:
+def _root_for(path: pathlib.Path, root: StrPath | None) -> pathlib.Path:
     """The output root whose MANIFEST records `path`: `root` when given (and above it), else the innermost
     `writing_into` root above it, else its own folder."""
     real = os.path.realpath(path)
@@ -191,10 +195,10 @@ def _root_for(path: pathlib.Path, root) -> pathlib.Path:
 
 
 # manifest path -> (inode, bytes parsed, {relative path: set of sha256})
-_cache: dict[str, tuple[int, int, dict]] = {}
+_cache: dict[str, tuple[int, int, dict[str, set[str]]]] = {}
 
 
-def _entries(manifest: pathlib.Path) -> dict:
+def _entries(manifest: pathlib.Path) -> dict[str, set[str]]:
     """{relative path: set of sha256} of a MANIFEST (read incrementally; lines cut short are skipped)."""
     key = str(manifest)
     try:
@@ -235,7 +239,7 @@ def _sha256_file(path: pathlib.Path) -> str | None:
     return h.hexdigest()
 
 
-def is_ours(path) -> bool:
+def is_ours(path: StrPath) -> bool:
     """Whether a MANIFEST in `path`'s folder or one above it records the sha256 of its current bytes."""
     path = pathlib.Path(path)
     real = pathlib.Path(os.path.realpath(path))
@@ -252,7 +256,7 @@ def is_ours(path) -> bool:
     return False
 
 
-def _record(target: pathlib.Path, digest: str, root, what: str) -> None:
+def _record(target: pathlib.Path, digest: str, root: StrPath | None, what: str) -> None:
     """Append {path, sha256} of `target` to its root's MANIFEST, one write, fsync-ed."""
     base = _root_for(target, root)
     rel = pathlib.Path(os.path.realpath(target)).relative_to(base).as_posix()
@@ -275,7 +279,7 @@ def _record(target: pathlib.Path, digest: str, root, what: str) -> None:
         raise UserError(f"{what} {target}: cannot record it in {manifest} ({exc.strerror or exc})") from None
 
 
-def record(target, source, *, root=None, what: str = "output") -> None:
+def record(target: StrPath, source: StrPath, *, root: StrPath | None = None, what: str = "output") -> None:
     """Record that `target` is about to hold the bytes of the file `source` (a staged copy renamed over it
     next): for writers that stage a whole folder (the report's swap-in)."""
     _record(pathlib.Path(target), _sha256_file(pathlib.Path(source)) or "", root, what)
@@ -298,7 +302,7 @@ _DIAG_HEADER = re.compile(r"frame(?:,\w+)+")
 _REPORT_PLOT = re.compile(r"(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)")
 
 
-def kind_for(path) -> str | None:
+def kind_for(path: StrPath) -> str | None:
     """The kind of file jaxstaple writes at `path`, by its name (see `adoptable`), or None."""
     path = pathlib.Path(path)
     name = path.name
@@ -324,7 +328,7 @@ def _text(path: pathlib.Path) -> str | None:
         return None
 
 
-def _json_with(path: pathlib.Path, *keys) -> bool:
+def _json_with(path: pathlib.Path, *keys: str) -> bool:
     text = _text(path)
     try:
         value = json.loads(text) if text is not None else None
@@ -333,7 +337,7 @@ def _json_with(path: pathlib.Path, *keys) -> bool:
     return isinstance(value, dict) and all(k in value for k in keys)
 
 
-def _table(lines, pattern) -> bool:
+def _table(lines: Iterable[str], pattern: re.Pattern[str]) -> bool:
     return all(pattern.fullmatch(line) for line in lines if line.strip())
 
 
@@ -355,7 +359,7 @@ def _looks_like_a_plot(path: pathlib.Path) -> bool:
     return b"Matplotlib" in head or b"matplotlib" in head
 
 
-def adoptable(path, kind: str | None) -> bool:
+def adoptable(path: StrPath, kind: str | None) -> bool:
     """Whether the file at `path` reads as a `kind` file jaxstaple writes (the rule for outputs written
     before the record existed): 'table' (a result, times, track's boxes, an export's rows, in the formats
     it writes: `_TABLE_LINE`; never under a dataset annotation's name), 'diagnostics' ('frame,<field>,...'
@@ -392,7 +396,7 @@ def adoptable(path, kind: str | None) -> bool:
     return False
 
 
-def check_replaceable(path, what: str = "output", *, kind: str | None = "auto", elsewhere: str | None = None
+def check_replaceable(path: StrPath, what: str = "output", *, kind: str | None = "auto", elsewhere: str | None = None
                       ) -> pathlib.Path:
     """`path` when writing it replaces nothing of the user's: it does not exist, or jaxstaple wrote it
     (`is_ours`), or it reads as a `kind` file jaxstaple writes (`adoptable`; "auto": `kind_for(path)`).
@@ -418,7 +422,7 @@ def check_replaceable(path, what: str = "output", *, kind: str | None = "auto", 
                     f"move or delete it{other}")
 
 
-def remove(path, what: str = "output", *, kind: str | None = "auto") -> None:
+def remove(path: StrPath, what: str = "output", *, kind: str | None = "auto") -> None:
     """Delete `path` (nothing when it does not exist) under `check_replaceable`'s rule."""
     path = check_replaceable(path, what, kind=kind)
     try:
@@ -429,7 +433,7 @@ def remove(path, what: str = "output", *, kind: str | None = "auto") -> None:
 
 # ----------------------------------------------------------------------------- checks of what was written
 
-def check_video(path, frames: int, shown=None) -> None:
+def check_video(path: StrPath, frames: int, shown: object = None) -> None:
     """UserError unless the video at `path` opens with cv2.VideoCapture and holds `frames` frames (counted
     by reading them: a container's own count can be missing or wrong). `shown` names it in the message."""
     import cv2
@@ -447,7 +451,7 @@ def check_video(path, frames: int, shown=None) -> None:
                         f"a full disk?); an existing file there is left as it was")
 
 
-def check_image(path, shape=None, shown=None) -> None:
+def check_image(path: StrPath, shape: Sequence[int] | None = None, shown: object = None) -> None:
     """UserError unless the picture at `path` decodes (to `shape` (h, w) when given)."""
     import cv2
     shown = path if shown is None else shown
@@ -472,7 +476,7 @@ def _fsync_folder(folder: pathlib.Path) -> None:
 
 # ----------------------------------------------------------------------------- writers
 
-def write_bytes(path, data: bytes, what: str = "output", *, root=None, kind: str | None = "auto",
+def write_bytes(path: StrPath, data: bytes, what: str = "output", *, root: StrPath | None = None, kind: str | None = "auto",
                 elsewhere: str | None = None) -> pathlib.Path:
     """Write `data` to `path` under the guard: `check_replaceable`, a staging file in the same folder,
     fsync, read back and compared, recorded in the root's MANIFEST, renamed over `path`. An OSError
@@ -505,7 +509,7 @@ def write_bytes(path, data: bytes, what: str = "output", *, root=None, kind: str
     return path
 
 
-def write_text(path, text: str, what: str = "output", **kwargs) -> pathlib.Path:
+def write_text(path: StrPath, text: str, what: str = "output", **kwargs: Any) -> pathlib.Path:
     """`write_bytes` of UTF-8 `text`."""
     return write_bytes(path, text.encode("utf-8"), what, **kwargs)
 
@@ -513,22 +517,22 @@ def write_text(path, text: str, what: str = "output", **kwargs) -> pathlib.Path:
 class _NamedErrors:
     """A file handle whose write / flush errors are OSErrors naming `path` (`_named`)."""
 
-    def __init__(self, handle, path: pathlib.Path):
+    def __init__(self, handle: IO[str], path: pathlib.Path):
         self._handle, self._path = handle, path
 
-    def write(self, text):
+    def write(self, text: str) -> int:
         try:
             return self._handle.write(text)
         except OSError as exc:
             raise _named(exc, self._path) from None
 
-    def flush(self):
+    def flush(self) -> None:
         try:
             self._handle.flush()
         except OSError as exc:
             raise _named(exc, self._path) from None
 
-    def __getattr__(self, name):        # fileno, close, ...
+    def __getattr__(self, name: str) -> Any:        # fileno, close, ...
         return getattr(self._handle, name)
 
 
@@ -540,29 +544,29 @@ class StagedFile:
     it. `commit(check)` flushes, runs `check(temp)` (e.g. `check_video`), records and renames; `discard()`
     removes the staging file. Both are idempotent."""
 
-    def __init__(self, path, what: str = "output", *, root=None, kind: str | None = "auto",
+    def __init__(self, path: StrPath, what: str = "output", *, root: StrPath | None = None, kind: str | None = "auto",
                  elsewhere: str | None = None):
         self.path = check_output_file(path, what)
         check_replaceable(self.path, what, kind=kind, elsewhere=elsewhere)
         self.what, self.root = what, root
         fd, self.temp = _mkstemp(self.path, what)
         os.close(fd)
-        self._handle = None
+        self._handle: _NamedErrors | None = None
         self.done = False
 
-    def open(self):
+    def open(self) -> _NamedErrors:
         """A text handle writing the staging file (line buffered); its write errors name `path` (a full disk
         says ENOSPC without a name, and the staging name is no name to show)."""
         if self._handle is None:
             self._handle = _NamedErrors(open(self.temp, "w", buffering=1), self.path)
         return self._handle
 
-    def _close(self):
+    def _close(self) -> None:
         if self._handle is not None:
             self._handle.close()
             self._handle = None
 
-    def commit(self, check=None) -> pathlib.Path:
+    def commit(self, check: Callable[[pathlib.Path], object] | None = None) -> pathlib.Path:
         """Flush, fsync, `check(temp)` when given, record and rename the staging file over `path`."""
         if self.done:
             return self.path
@@ -599,9 +603,10 @@ class StagedFile:
 
 # ----------------------------------------------------------------------------- outputs against inputs
 
-def _identity(path) -> tuple:
+def _identity(path: StrPath) -> tuple[str, tuple[int, int] | None]:
     """(resolved path, (device, inode) or None): two paths name one file when either part is equal
     (symlinks, '..' and './' spellings resolve to one path; a hard link shares the inode)."""
+    inode: tuple[int, int] | None
     try:
         st = os.stat(path)
         inode = (st.st_dev, st.st_ino)
@@ -610,7 +615,7 @@ def _identity(path) -> tuple:
     return os.path.realpath(path), inode
 
 
-def _same(a: tuple, b: tuple) -> bool:
+def _same(a: tuple[str, tuple[int, int] | None], b: tuple[str, tuple[int, int] | None]) -> bool:
     return a[0] == b[0] or (a[1] is not None and a[1] == b[1])
 
 
@@ -618,7 +623,8 @@ def _inside(path: str, folder: str) -> bool:
     return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
 
 
-def check_outputs(outputs, inputs=(), roots=(), frame_folders=()) -> None:
+def check_outputs(outputs: Iterable[tuple[str, StrPath]], inputs: Iterable[tuple[str, StrPath]] = (),
+                  roots: Iterable[tuple[str, StrPath]] = (), frame_folders: Iterable[tuple[str, StrPath]] = ()) -> None:
     """UserError before anything is written when two outputs ((flag, path) pairs) name one file, an
     output names one of the inputs ((what, path)), an output lies inside a dataset root ((what, folder):
     the dataset would change under its next reader), or a picture output lies in a folder of frames being

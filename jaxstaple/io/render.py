@@ -10,7 +10,10 @@ Drawing conventions (shared with `jaxstaple show`, scoring/viewer.py):
 """
 from __future__ import annotations
 
+import os
 import pathlib
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -25,16 +28,17 @@ GT_RGB = (40, 200, 40)        # green: ground truth
 _PRED = TRACKER_RGB[::-1]     # BGR
 _GT = GT_RGB[::-1]
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
+LegendEntry = tuple[str, Sequence[int], str]     # (label, (r, g, b), kind: 'box' or 'gt')
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
-def line_width(shape) -> int:
+def line_width(shape: Sequence[int]) -> int:
     """Tracker-box line width in pixels for a frame of `shape` (2 px up to 640 px, then growing)."""
     return max(2, int(round(max(shape[0], shape[1]) / 400)))
 
 
-def text_scale(shape) -> float:
+def text_scale(shape: Sequence[int]) -> float:
     """OpenCV font scale for labels on a frame of `shape` (0.45 on 320x240, 0.75 on 1280x720)."""
     return float(np.clip(min(shape[0], shape[1]) / 960.0 + 0.2, 0.4, 1.2))
 
@@ -44,7 +48,7 @@ def text_scale(shape) -> float:
 _COORD_LIMIT = float(2 ** 30)
 
 
-def _corners(box_xywh):
+def _corners(box_xywh: Iterable[float]) -> tuple[tuple[int, int], tuple[int, int]]:
     x, y, w, h = (float(v) for v in box_xywh)
 
     def px(v: float) -> int:
@@ -53,11 +57,11 @@ def _corners(box_xywh):
     return (px(x), px(y)), (px(x + w) - 1, px(y + h) - 1)
 
 
-def _finite(box_xywh) -> bool:
-    return box_xywh is not None and np.all(np.isfinite(np.asarray(box_xywh, dtype=np.float64)))
+def _finite(box_xywh: Any) -> bool:
+    return box_xywh is not None and bool(np.all(np.isfinite(np.asarray(box_xywh, dtype=np.float64))))
 
 
-def draw_box(bgr: np.ndarray, box_xywh, colour, thickness: int = 2) -> None:
+def draw_box(bgr: np.ndarray, box_xywh: Any, colour: Sequence[int], thickness: int = 2) -> None:
     """Draw an (x, y, w, h) box in place on a BGR image; NaN boxes are skipped."""
     if not _finite(box_xywh):
         return
@@ -65,7 +69,7 @@ def draw_box(bgr: np.ndarray, box_xywh, colour, thickness: int = 2) -> None:
     cv2.rectangle(bgr, p, q, colour, thickness)
 
 
-def draw_gt_box(bgr: np.ndarray, box_xywh, thickness: int = 2, colour=_GT) -> None:
+def draw_gt_box(bgr: np.ndarray, box_xywh: Any, thickness: int = 2, colour: Sequence[int] = _GT) -> None:
     """The ground truth: a green band (2 * thickness + 1 wide) with a 1 px white rim, meant to be drawn
     before the tracker boxes so it stays visible where they agree with it. NaN boxes are skipped."""
     if not _finite(box_xywh):
@@ -75,8 +79,8 @@ def draw_gt_box(bgr: np.ndarray, box_xywh, thickness: int = 2, colour=_GT) -> No
     cv2.rectangle(bgr, p, q, colour, 2 * thickness + 1)
 
 
-def draw_label(bgr: np.ndarray, text: str, org, scale: float = 0.55, colour=(255, 255, 255),
-               thickness: int = 1) -> None:
+def draw_label(bgr: np.ndarray, text: str, org: Sequence[float], scale: float = 0.55,
+               colour: Sequence[int] = (255, 255, 255), thickness: int = 1) -> None:
     """Text at `org` (left, baseline) with a 1 px dark outline, readable on any background. The outline
     is the same text drawn shifted (a thicker stroke changes the glyphs' widths in some OpenCV fonts,
     and would not line up)."""
@@ -93,7 +97,7 @@ def _row_height(scale: float) -> int:
     return h + base + 6
 
 
-def legend_size(entries, scale: float) -> tuple[int, int]:
+def legend_size(entries: Sequence[LegendEntry], scale: float) -> tuple[int, int]:
     """(width, height) of the legend panel `draw_legend` draws for `entries`."""
     swatch = int(round(28 * scale / 0.5))
     row = _row_height(scale)
@@ -101,8 +105,8 @@ def legend_size(entries, scale: float) -> tuple[int, int]:
     return (swatch + 26 + (max(widths) if widths else 0), row * len(entries) + 8)
 
 
-def draw_legend(bgr: np.ndarray, entries, *, corner: str = "top-right", scale: float = 0.5,
-                thickness: int = 2, org=None) -> None:
+def draw_legend(bgr: np.ndarray, entries: Sequence[LegendEntry], *, corner: str = "top-right", scale: float = 0.5,
+                thickness: int = 2, org: Sequence[float] | None = None) -> None:
     """A legend panel: entries are (label, (r, g, b), kind) with kind 'box' (a tracker's line) or
     'gt' (the ground-truth band), on a dark translucent panel in `corner` (or at `org`, top-left)."""
     if not entries:
@@ -136,7 +140,8 @@ def draw_legend(bgr: np.ndarray, entries, *, corner: str = "top-right", scale: f
                     cv2.LINE_AA)
 
 
-def montage(tiles, cols: int = 3, gap: int = 4, background=(255, 255, 255), max_tile_width: int = 640):
+def montage(tiles: Iterable[np.ndarray], cols: int = 3, gap: int = 4, background: Sequence[int] = (255, 255, 255),
+            max_tile_width: int = 640) -> np.ndarray:
     """Tiles (BGR, same size) in rows of `cols`, `gap` px apart on `background`; tiles wider than
     `max_tile_width` are shrunk first. uint8[H, W, 3] BGR."""
     tiles = list(tiles)
@@ -167,8 +172,9 @@ class Renderer:
     the tracker's box (yellow), its label (`text`, by default 'frame N' counting from 0) and, unless
     `legend=False`, a legend naming both colours with `labels` (tracker label, ground-truth label)."""
 
-    def __init__(self, path, fps: float = 25.0, *, labels: tuple[str, str] = ("tracker", "ground truth"),
-                 legend: bool = True, shown=None):
+    def __init__(self, path: str | os.PathLike[str], fps: float = 25.0, *,
+                 labels: tuple[str, str] = ("tracker", "ground truth"), legend: bool = True,
+                 shown: str | os.PathLike[str] | None = None):
         self.path = pathlib.Path(path)
         # what messages call the file: the target asked for when `path` is its staging file
         self.shown = str(path if shown is None else shown)
@@ -178,11 +184,11 @@ class Renderer:
             raise UserError(f"--render {self.shown}: use a .mp4/.avi video or a .png/.jpg picture")
         self.labels = (str(labels[0]), str(labels[1]))
         self.legend = bool(legend)
-        self._writer = None
+        self._writer: cv2.VideoWriter | None = None
         self._frames: list[np.ndarray] = []
         self._count = 0
 
-    def add(self, frame_rgb: np.ndarray, box_xywh, gt_xywh=None, text: str = "") -> None:
+    def add(self, frame_rgb: np.ndarray, box_xywh: Any, gt_xywh: Any = None, text: str = "") -> None:
         bgr = np.ascontiguousarray(frame_rgb[..., ::-1])
         t = line_width(bgr.shape)
         scale = text_scale(bgr.shape)
@@ -200,9 +206,10 @@ class Renderer:
         if self._video:
             if self._writer is None:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps,
-                                               (bgr.shape[1], bgr.shape[0]))
-                if not self._writer.isOpened():
+                writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps,
+                                         (bgr.shape[1], bgr.shape[0]))
+                self._writer = writer
+                if not writer.isOpened():
                     raise UserError(f"cannot open a video writer for {self.shown} (no mp4v codec, or the folder is "
                                     f"not writable or full)")
             self._writer.write(bgr)
