@@ -18,7 +18,7 @@ from __future__ import annotations
 import pathlib
 
 from ..io.listing import has_frames, list_frames
-from ._io import FRAME_LABELS, pair_in_order, read_boxes_xywh, read_frame_labels, read_text
+from ._io import FRAME_LABELS, pair_in_order, range_entry, read_boxes_xywh, read_frame_labels, read_text
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 
@@ -45,11 +45,11 @@ class VOTFormat(DatasetFormat):
     dataset = "VOT"
     takes_ranges = True
 
-    def detect(self, root):
+    def detect(self, root: pathlib.Path) -> bool:
         subdirs = [d for d in root.iterdir() if d.is_dir()]
         return any(_is_sequence(d) for d in subdirs)
 
-    def list_sequences(self, root, options):
+    def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         listing = root / "list.txt"
         if listing.is_file():
             lines = read_text(listing).splitlines()
@@ -61,7 +61,7 @@ class VOTFormat(DatasetFormat):
         # a folder of frames without groundtruth.txt is listed too, and then fails to load by name
         return sorted((d.name for d in root.iterdir() if d.is_dir() and _has_vot_frames(d)), key=str.lower)
 
-    def load_sequence(self, root, name, options: LoadOptions):
+    def load_sequence(self, root: pathlib.Path, name: str, options: LoadOptions) -> Sequence:
         folder = root / name
         if not folder.is_dir():
             raise DatasetError(f"missing sequence folder {folder} (listed in {root / 'list.txt'})")
@@ -72,7 +72,8 @@ class VOTFormat(DatasetFormat):
                 raise DatasetError(f"{gt_path}: VOT mask annotations (rows starting with 'm') are not supported")
         boxes = read_boxes_xywh(gt_path, allow_polygons=True)
         frame_dir = _frame_dir(folder)
-        frames = pair_in_order(list_frames(frame_dir), len(boxes), gt_path, frame_dir, options.ranges, name, self.dataset,
+        frames = pair_in_order(list_frames(frame_dir), len(boxes), gt_path, frame_dir,
+                               range_entry(options.ranges, name, self.dataset),
                                fewer=f"{gt_path}: fewer frames than boxes ({len(list_frames(frame_dir))} images, "
                                      f"{len(boxes)} boxes)", layout="the vot format")
         attributes = []
