@@ -1,34 +1,174 @@
-"""Shared pieces of the eval tests (test_ray, test_plots, test_report_outputs): the synthetic dataset
-trees and result files they score, polling, and a Python snippet run in a fresh interpreter.
+"""The one fixtures module: every builder, constant and small tracker config that more than one test
+module uses (a test module never imports another test module; tests/project/test_test_layout.py checks).
 
-The tree builders themselves live beside the tests that introduced them and are re-exported here, so
-a test takes every synthetic tree from this one module:
+Importable as `_fixtures` from every test folder: pytest's default (prepend) import mode puts tests/, the
+folder of conftest.py, on sys.path.
+
+Small tracker configs (config overrides, 16x16 cells or fewer, so each compiles in seconds). Each distinct
+dict is a distinct compiled program; a module keeps the one it was written with, so a program that one
+module compiles is read back by the others that use the same dict (the session's JAX cache) and a
+module that needs a program of its own (compile counts) keeps one no other module compiles:
+  SMALL_64                      default geometry, 64x64 area       (api, tracker, occlusion crossing, export,
+                                                                     evaluation, reliability)
+  SMALL_64_FIXED                the fixed 64x64 patch               (crops, ray engine)
+  SMALL_64_BUCKETED             bucketed geometry                   (geometry)
+  SMALL_64_CELLS6               a 6-cell template                   (degenerate frames)
+  SMALL_64_CELLS6_FIXED         6-cell template, fixed patch        (redetect: one program for both boxes)
+  SMALL_48_FIXED_BINS8          48x48 fixed patch, 8 histogram bins (sweep, hostile runs)
+  SMALL_48_FIXED_SCALES5_CELLS4 48x48 fixed, 5 scales, 4 cells      (color names)
+  SMALL_32_FIXED                32x32 fixed patch                   (fuzz of the API)
+
+Trees on disk:
   make_tree(root, specs, bad=)   video sequences for the trackers to run on (GOOD, KILL: their specs;
-                                 bad=True adds 'corrupt', 'nogt' and 'short')          (test_runner)
+                                 bad=True adds 'corrupt', 'nogt' and 'short')
+  write_synthetic_frames(folder, n, seed, ext)   n frames of a 96x128 synthetic sequence
+  write_folder_sequence(root, name, n, seed)     one 96x128 synthetic sequence in the `folder` layout
   make_dataset(root)             three tiny folder sequences for reports: 1-based OTB, UAV with NaN
-                                 rows, 0-based VOT                              (test_results_report)
-  make_results(out, seqs)        'perfect', 'noisy' and 'partial' results for them (test_results_report)
-  write_folder_sequence(root, name, n, seed)   one 96x128 synthetic sequence         (test_reliability)
+                                 rows, 0-based VOT
+  make_results(out, seqs)        'perfect', 'noisy' and 'partial' results for them
+  report_tree(tmp_path_factory)  both of them in fresh folders
+  write_gt_tree(root, seqs)      a `folder` tree of given ground truth (HAND_GT: the hand-computed clip)
+  write_native_results(out, root, preds)         result files of boxes in the dataset's convention
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import json
+import math
 import pathlib
 import subprocess
 import sys
 import time
 
+import cv2
 import numpy as np
-from test_reliability import write_folder_sequence
-from test_results_report import make_dataset, make_results
-from test_runner import GOOD, KILL, make_tree
 
 from jaxstaple.datasets import load_dataset
+from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import results
 
-__all__ = ["GOOD", "KILL", "make_tree", "make_dataset", "make_results", "write_folder_sequence", "report_tree",
-           "write_gt_result", "report_csv_rows", "wait_until", "run_python"]
+# ----------------------------------------------------------------------------- small tracker configs
+
+SMALL_64 = {"fixed_area": 64.0**2}
+SMALL_64_FIXED = {"fixed_area": 64.0**2, "geometry": "fixed"}
+SMALL_64_BUCKETED = {"fixed_area": 64.0**2, "geometry": "bucketed"}
+SMALL_64_CELLS6 = {"fixed_area": 64.0**2, "template_cells": 6}
+SMALL_64_CELLS6_FIXED = {"fixed_area": 64.0**2, "template_cells": 6, "geometry": "fixed"}
+SMALL_48_FIXED_BINS8 = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}
+SMALL_48_FIXED_SCALES5_CELLS4 = {"fixed_area": 48.0**2, "geometry": "fixed", "num_scales": 5, "template_cells": 4}
+SMALL_32_FIXED = {"geometry": "fixed", "fixed_area": 32.0**2}
+
+# ----------------------------------------------------------------------------- the eval tree
+
+EVAL_BATCH_SIZE = 2       # lanes of the evaluation tests' batched program (with SMALL_64: one program for them all)
+# (name, num_frames, frame_hw, target_hw, seed, dataset label): 'synthetic' is 0-based, 'OTB100' 1-based
+GOOD = [("alpha", 8, (96, 128), (20, 16), 0, "synthetic"), ("beta", 12, (72, 96), (14, 20), 1, "synthetic"),
+        ("gamma", 5, (96, 128), (18, 18), 2, "synthetic"), ("otbseq", 7, (96, 128), (16, 24), 3, "OTB100")]
+KILL = [("k1", 4, (96, 128), (20, 16), 5, "synthetic"), ("k2", 40, (72, 96), (14, 20), 6, "synthetic"),
+        ("k3", 50, (96, 128), (18, 18), 7, "synthetic"), ("k4", 30, (96, 128), (16, 24), 8, "synthetic")]
+
+
+def _write_sequence(root: pathlib.Path, name: str, num_frames: int, frame_hw: tuple[int, int],
+                    target_hw: tuple[int, int], seed: int, label: str) -> pathlib.Path:
+    seq = make_sequence(num_frames, frame_hw, target_hw, seed=seed)
+    folder = root / name
+    (folder / "img").mkdir(parents=True)
+    for t, frame in enumerate(seq.frames):
+        cv2.imwrite(str(folder / "img" / f"{t + 1:04d}.jpg"), frame[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    boxes = seq.boxes_xywh.astype(np.float64) + ([1, 1, 0, 0] if label.startswith("OTB") else 0)
+    (folder / "groundtruth.txt").write_text("".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in boxes))
+    (folder / "meta.json").write_text(json.dumps({"dataset": label}))
+    return folder
+
+
+def make_tree(root: pathlib.Path, specs: list[tuple], *, bad: bool = False) -> pathlib.Path:
+    """Video sequences of `specs` (GOOD, KILL) under root in the `folder` layout; `bad` adds 'corrupt'
+    (an unreadable frame), 'nogt' (no ground truth) and 'short' (fewer frames than boxes)."""
+    for spec in specs:
+        _write_sequence(root, *spec)
+    if bad:
+        _write_sequence(root, "corrupt", 6, (96, 128), (20, 16), 10, "synthetic")
+        (root / "corrupt" / "img" / "0004.jpg").write_bytes(b"not a jpeg")     # an unreadable frame
+        _write_sequence(root, "nogt", 4, (96, 128), (20, 16), 11, "synthetic")
+        (root / "nogt" / "groundtruth.txt").unlink()                              # missing ground truth
+        _write_sequence(root, "short", 5, (96, 128), (20, 16), 12, "synthetic")
+        for p in sorted((root / "short" / "img").iterdir())[3:]:
+            p.unlink()                                                            # fewer frames than boxes
+    return root
+
+
+def run_eval_main(argv: list[str]) -> tuple[int, str, str]:
+    """(exit code, stdout, stderr) of `jaxstaple eval ARGV` run in this process."""
+    from jaxstaple import cli  # here: a module that only takes a config from here does not import the CLI
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.eval_main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+# ----------------------------------------------------------------------------- one synthetic sequence
+
+SYNTHETIC_FRAME_HW, SYNTHETIC_TARGET_HW = (96, 128), (20, 16)
+
+
+def write_synthetic_frames(folder: pathlib.Path, num_frames: int, seed: int = 0, ext: str = ".jpg"):
+    """Frames 0001<ext>... of a synthetic sequence (SYNTHETIC_FRAME_HW) in folder; returns the sequence."""
+    seq = make_sequence(num_frames, SYNTHETIC_FRAME_HW, SYNTHETIC_TARGET_HW, seed=seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    for t, frame in enumerate(seq.frames):
+        cv2.imwrite(str(folder / f"{t + 1:04d}{ext}"), frame[..., ::-1])
+    return seq
+
+
+def write_folder_sequence(root: pathlib.Path, name: str, num_frames: int, seed: int):
+    """ROOT/NAME as a `folder`-layout sequence (img/, groundtruth.txt, meta.json); returns the sequence."""
+    seq = write_synthetic_frames(root / name / "img", num_frames, seed)
+    (root / name / "groundtruth.txt").write_text(
+        "".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in seq.boxes_xywh))
+    (root / name / "meta.json").write_text(json.dumps({"dataset": "synthetic"}))
+    return seq
+
+
+# ----------------------------------------------------------------------------- the report tree
+
+def make_dataset(root: pathlib.Path) -> None:
+    """Three folder-format sequences (1-based OTB, 1-based UAV with NaN rows, 0-based VOT)."""
+    rng = np.random.default_rng(7)
+    specs = {
+        "alpha": ("OTB100", "SV, FM  (official)", 12),
+        "beta": ("UAV123_10fps", None, 15),
+        "gamma": ("VOT", None, 9),
+    }
+    for name, (dataset, official, n) in specs.items():
+        img = root / name / "img"
+        img.mkdir(parents=True)
+        for i in range(n):
+            cv2.imwrite(str(img / f"{i + 1:05d}.jpg"), np.zeros((4, 4, 3), np.uint8))
+        xy = np.cumsum(rng.normal(0, 4, size=(n, 2)), axis=0) + 100
+        wh = rng.uniform(10, 40, size=(n, 2))
+        gt = np.round(np.concatenate([xy, wh], axis=1), 2)
+        rows = [",".join(f"{v:.2f}" for v in r) for r in gt]
+        if name == "beta":
+            rows[4] = rows[5] = "NaN,NaN,NaN,NaN"
+        (root / name / "groundtruth.txt").write_text("\n".join(rows) + "\n")
+        derived = {"derived_tags": ["FM", "FOC/OV(NaN rows)"] if name == "beta" else ["LR"]}
+        (root / name / "meta.json").write_text(json.dumps(
+            {"dataset": dataset, "official_attributes": official, "derived": derived}))
+
+
+def make_results(out: pathlib.Path, seqs) -> None:
+    """'perfect' (the ground truth), 'noisy' and 'partial' (no alpha, an incomplete beta) results."""
+    rng = np.random.default_rng(8)
+    for s in seqs:
+        gt = np.nan_to_num(s.gt_xywh, nan=50.0)
+        results.write_result(out, "perfect", s, gt, np.full(s.num_frames, 0.01))
+        noisy = gt + rng.normal(0, 8, size=gt.shape)
+        results.write_result(out, "noisy", s, noisy, np.full(s.num_frames, 0.04))
+        if s.name != "alpha":  # 'partial' lacks alpha and has an incomplete beta
+            results.write_boxes(out, "partial", s, np.repeat(gt[:1], s.num_frames, axis=0))
+    (out / "partial" / "beta.txt").write_text("1,2,3,4\n")
 
 
 def report_tree(tmp_path_factory) -> tuple[pathlib.Path, pathlib.Path, list]:
@@ -52,6 +192,51 @@ def report_csv_rows(out) -> list[dict]:
     """The rows of OUT/report.csv, as csv.DictReader gives them (every value a string)."""
     return list(csv.DictReader(io.StringIO((pathlib.Path(out) / "report.csv").read_text())))
 
+
+# ----------------------------------------------------------------------------- trees of given ground truth
+
+GT_TREE_FRAME_WH = (64, 48)     # (W, H) of write_gt_tree's frames
+
+
+def write_gt_tree(root: pathlib.Path, seqs: dict, label: str = "UAV123", attributes=None) -> pathlib.Path:
+    """A `folder` tree: {name: ground truth in the dataset's own convention} (1-based for UAV123)."""
+    w, h = GT_TREE_FRAME_WH
+    for name, gt in seqs.items():
+        img = root / name / "img"
+        img.mkdir(parents=True)
+        for t in range(len(gt)):
+            cv2.imwrite(str(img / f"{t + 1:04d}.png"), np.full((h, w, 3), 40 + t, np.uint8))
+        (root / name / "groundtruth.txt").write_text(
+            "".join(",".join("NaN" if math.isnan(v) else f"{v:g}" for v in row) + "\n" for row in gt))
+        meta = {"dataset": label}
+        if attributes and name in attributes:
+            meta["official_attributes"] = ", ".join(attributes[name])
+        (root / name / "meta.json").write_text(json.dumps(meta))
+    return root
+
+
+def write_native_results(out, root, preds_native: dict, tracker="trk", seconds=None) -> dict:
+    """Result files of `preds_native` (boxes in the dataset's convention), as `eval` writes them;
+    returns {name: Sequence}."""
+    seqs, fails = load_dataset(root)
+    assert fails == []
+    for s in seqs:
+        pred = s.from_dataset_convention(np.asarray(preds_native[s.name], dtype=np.float64))
+        times = None if seconds is None else seconds[s.name]
+        results.write_result(out, tracker, s, pred, times)
+    return {s.name: s for s in seqs}
+
+
+NAN = [math.nan] * 4
+# the hand-computed case (1-based boxes): a NaN row, a box on the left edge (x = 0), one past it
+# (x = -6, centre -1.5), a NaN prediction; frame 0's prediction is one pixel off the ground truth
+HAND_GT = [[1, 1, 10, 10], NAN, [0, 5, 10, 10], [-6, 5, 10, 10], [20, 20, 10, 10], [40, 40, 10, 10],
+           [70, 40, 10, 10]]
+HAND_PRED = [[2, 1, 10, 10], [50, 50, 10, 10], [40, 5, 10, 10], [30, 30, 10, 10], [25, 20, 10, 10],
+             [70, 40, 10, 10], NAN]
+
+
+# ----------------------------------------------------------------------------- processes
 
 def wait_until(condition, timeout: float, interval: float):
     """Call `condition()` every `interval` seconds until it returns something truthy (returned) or

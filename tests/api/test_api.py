@@ -8,15 +8,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _fixtures import SMALL_64 as SMALL
+from _fixtures import SMALL_64_FIXED as FIXED  # one program for every box: the compile-once and vmap tests
 
 import jaxstaple as js
 from jaxstaple import cli
 from jaxstaple.core import tracker as core
 from jaxstaple.core.geometry import geometry_for
 from jaxstaple.io.synthetic import make_sequence
-
-SMALL = dict(fixed_area=64.0**2)
-FIXED = dict(SMALL, geometry="fixed")   # one program for every box: the compile-once and vmap tests
 
 
 @pytest.fixture(scope="module")

@@ -325,7 +325,7 @@ SHARDED_SCRIPT = textwrap.dedent("""
     import json, sys
     import jax, numpy as np
     sys.path.insert(0, {tests!r})
-    from test_batch import B, CANVAS, jobs_of, make_cases, small_config
+    from test_scheduler import B, CANVAS, jobs_of, make_cases, small_config
     from jaxstaple import batch
     assert len(jax.local_devices()) == 2, jax.local_devices()
     try:

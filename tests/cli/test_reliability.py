@@ -13,16 +13,14 @@ import stat
 import cv2
 import numpy as np
 import pytest
+from _fixtures import SMALL_64 as SMALL  # 16x16 cells: the batched program compiles in seconds
+from _fixtures import write_folder_sequence, write_synthetic_frames
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io import frames, outputs
-from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import evaluation as runner
 from jaxstaple.scoring import results
-
-SMALL = {"fixed_area": 64.0**2}          # 16x16 cells: the batched program compiles in seconds
-FRAME_HW, TARGET_HW = (96, 128), (20, 16)
 
 
 @pytest.fixture(autouse=True)
@@ -37,22 +35,6 @@ def _one_error_line(capsys, *needles) -> str:
     for needle in needles:
         assert needle in err, err
     return err
-
-
-def write_frames(folder: pathlib.Path, num_frames: int, seed: int = 0, ext: str = ".jpg"):
-    seq = make_sequence(num_frames, FRAME_HW, TARGET_HW, seed=seed)
-    folder.mkdir(parents=True, exist_ok=True)
-    for t, frame in enumerate(seq.frames):
-        cv2.imwrite(str(folder / f"{t + 1:04d}{ext}"), frame[..., ::-1])
-    return seq
-
-
-def write_folder_sequence(root: pathlib.Path, name: str, num_frames: int, seed: int):
-    seq = write_frames(root / name / "img", num_frames, seed)
-    (root / name / "groundtruth.txt").write_text(
-        "".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in seq.boxes_xywh))
-    (root / name / "meta.json").write_text(json.dumps({"dataset": "synthetic"}))
-    return seq
 
 
 def truncate(path: pathlib.Path, keep: float = 0.5):
@@ -78,7 +60,7 @@ def read_only_folder(tmp_path: pathlib.Path) -> pathlib.Path:
 # ----------------------------------------------------------------------------- 1. writes outside --out
 
 def _vot_tree(root: pathlib.Path, listing: str) -> pathlib.Path:
-    seq = write_frames(root / "good" / "color", 4)
+    seq = write_synthetic_frames(root / "good" / "color", 4)
     (root / "good" / "groundtruth.txt").write_text(
         "".join(f"{x},{y},{w},{h}\n" for x, y, w, h in seq.boxes_xywh))
     (root / "list.txt").write_text(listing)
@@ -96,7 +78,7 @@ def test_list_file_name_that_is_a_path_stops_eval_before_anything_runs(bad, tmp_
     # the named folder exists, as in the attack (a listing line is only used when it is a folder)
     evil = (root / bad) if not bad.startswith("/") else pathlib.Path(bad)
     if bad not in ("..",) and "\\" not in bad:
-        write_frames(evil, 4)
+        write_synthetic_frames(evil, 4)
         (evil / "groundtruth.txt").write_text("10,10,20,16\n" * 4)
     _vot_tree(root, f"good\n{bad}\n")
     out = tmp_path / "deep" / "er" / "out"
@@ -142,7 +124,7 @@ def test_range_table_with_a_path_as_name_is_refused(tmp_path):
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory):
     folder = tmp_path_factory.mktemp("clip")
-    seq = write_frames(folder, 12, seed=3)
+    seq = write_synthetic_frames(folder, 12, seed=3)
     return folder, ",".join(f"{v:.2f}" for v in seq.boxes_xywh[0])
 
 
@@ -314,7 +296,7 @@ def test_eval_checks_out_before_tracking(tmp_path, capsys):
 def test_truncated_jpeg_is_detected(tmp_path):
     """Before: cv2 decoded a cut JPEG as a half-grey picture and nothing said so."""
     path = tmp_path / "f.jpg"
-    write_frames(tmp_path / "src", 1)
+    write_synthetic_frames(tmp_path / "src", 1)
     data = (tmp_path / "src" / "0001.jpg").read_bytes()
     path.write_bytes(data)
     whole, damaged = frames.decode_frame(path)

@@ -8,6 +8,7 @@ import jax
 import numpy as np
 import pytest
 import scipy.io
+from _fixtures import SMALL_48_FIXED_SCALES5_CELLS4
 
 import jaxstaple as js
 from jaxstaple.core import tracker
@@ -223,8 +224,6 @@ def test_every_loader_error_names_the_file_and_the_problem(tmp_path, monkeypatch
 # ----------------------------------------------------------------------------------------------
 # The table is required only where it is used: the 42-dim template of the re-detection.
 
-_SMALL = {"fixed_area": 48.0**2, "geometry": "fixed", "num_scales": 5, "template_cells": 4}
-
 
 def _small_sequence():
     rng = np.random.default_rng(0)
@@ -234,7 +233,7 @@ def _small_sequence():
 
 def test_ours_without_redetection_needs_no_table(tmp_path, monkeypatch):
     monkeypatch.setenv(cnt.ENV_VAR, str(tmp_path / "missing.npy"))   # a table it would fail to load
-    config = js.configs.ours(redetection=False, **_SMALL)
+    config = js.configs.ours(redetection=False, **SMALL_48_FIXED_SCALES5_CELLS4)
     trk = js.make_tracker(config)
     assert trk.color_names_source == "unused"
     frames, box = _small_sequence()
@@ -250,11 +249,11 @@ def test_ours_without_redetection_needs_no_table(tmp_path, monkeypatch):
 
 def test_ours_with_redetection_still_needs_its_table(tmp_path):
     missing = tmp_path / "missing.npy"
-    trk = js.make_tracker(js.configs.ours(color_names_path=str(missing), **_SMALL))
+    trk = js.make_tracker(js.configs.ours(color_names_path=str(missing), **SMALL_48_FIXED_SCALES5_CELLS4))
     frames, box = _small_sequence()
     with pytest.raises(FileNotFoundError, match=str(missing)):
         trk.init(frames[0], box)
-    config = js.configs.ours(**_SMALL)
+    config = js.configs.ours(**SMALL_48_FIXED_SCALES5_CELLS4)
     for init in (tracker.init, rtracker.init):   # no table passed at all: a ValueError saying so
         with pytest.raises(ValueError, match="Color Names table"):
             init(config, fixed_geometry(config), frames[0], box)

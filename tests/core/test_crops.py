@@ -6,6 +6,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 import pytest
+from _fixtures import SMALL_64_FIXED as SMALL
 
 import jaxstaple as js
 from jaxstaple import batch
@@ -18,7 +19,6 @@ from jaxstaple.io.synthetic import make_sequence
 
 B = 2
 CANVAS = (288, 384)
-SMALL = dict(fixed_area=64.0**2, geometry="fixed")
 
 
 def _near_border():

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _fixtures import SMALL_64_CELLS6 as SMALL
 
 import jaxstaple as js
 from jaxstaple.core import tracker as core_tracker
 from jaxstaple.io.synthetic import blank_frames, make_sequence
 from jaxstaple.scoring import metrics
 
-SMALL = dict(fixed_area=64.0**2, template_cells=6)
 PRESETS = ("staple", "staple_mf", "ours", "ours_occlusion", "ours_plus")
 
 

@@ -6,13 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from _fixtures import SMALL_64_BUCKETED as SMALL
 
 import jaxstaple as js
 from jaxstaple import batch
 from jaxstaple.core.geometry import aspect_bucket, bucketed_geometry, exact_geometry, geometry_for
 from jaxstaple.io.synthetic import make_sequence
-
-SMALL = dict(fixed_area=64.0**2, geometry="bucketed")
 
 
 def test_bucket_index_follows_log_aspect():

@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _fixtures import SMALL_64 as SMALL
 
 import jaxstaple as js
 from jaxstaple.io.synthetic import make_crossing
 from jaxstaple.scoring import metrics
-
-SMALL = dict(fixed_area=64.0**2)
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _fixtures import SMALL_64_CELLS6_FIXED as SMALL  # one program for both boxes
 
 import jaxstaple as js
 from jaxstaple.core import mfo, redetect
@@ -12,8 +13,6 @@ from jaxstaple.core.schedules import MFOStatic
 from jaxstaple.core.tracker import template_ano_rate
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import metrics
-
-SMALL = dict(fixed_area=64.0**2, template_cells=6, geometry="fixed")   # one program for both boxes
 
 
 def _brute_cosine(fm, tp):

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _fixtures import SMALL_64 as SMALL
 
 import jaxstaple as js
 from jaxstaple.core import dcf, scale
@@ -13,8 +14,6 @@ from jaxstaple.core.features import histogram
 from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import metrics
-
-SMALL = dict(fixed_area=64.0**2)
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,11 @@ process (no subprocess, no compile unless the command tracks), so a table of hun
 
 A message is matched with `re.search` on the whole stderr, case-insensitively; every failing case must also
 print exactly one line (the one-line rule) and never a traceback.
+
+The tables of test_hostile_runs, test_hostile_numbers and test_hostile_writes share one tiny tree and its
+pieces, kept here: `write_tree` (two folder sequences, s1: 5 frames, s2: 4, 64x80), the setups `tree(...)`
+and `held_out`, the check `no_out` and the argv builder `eval_`, and `BOX` (a box inside s1's first frame); the
+`stub_tracker` fixture (`track` without a compile) is in this folder's conftest.py.
 """
 from __future__ import annotations
 
@@ -25,9 +30,15 @@ import pathlib
 import re
 from collections.abc import Callable
 
-from jaxstaple import cli
+import cv2
+import numpy as np
 
-__all__ = ["Case", "CaseResult", "run_case", "case_ids"]
+from jaxstaple import cli
+from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.scoring import results
+
+__all__ = ["Case", "CaseResult", "run_case", "case_ids", "SEQS", "FRAME_HW", "BOX", "write_tree", "tree", "held_out",
+           "no_out", "eval_"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,3 +94,59 @@ def case_ids(cases: list[Case]) -> list[str]:
     duplicates = sorted({i for i in ids if ids.count(i) > 1})
     assert not duplicates, f"duplicate case ids: {duplicates}"
     return ids
+
+
+# ----------------------------------------------------------------------------- the tiny tree
+
+SEQS = (("s1", 5, 0), ("s2", 4, 1))
+FRAME_HW = (64, 80)
+BOX = "35,25,14,16"
+
+
+def write_tree(root: pathlib.Path, first_box=None) -> pathlib.Path:
+    """Two folder sequences under root (s1: 5 frames, s2: 4); `first_box` replaces s1's first row."""
+    for name, n, seed in SEQS:
+        seq = make_sequence(n, FRAME_HW, (16, 14), seed=seed)
+        (root / name / "img").mkdir(parents=True)
+        for t, frame in enumerate(seq.frames):
+            cv2.imwrite(str(root / name / "img" / f"{t + 1:04d}.jpg"), frame[..., ::-1])
+        rows = [tuple(b) for b in seq.boxes_xywh.astype(np.float64)]
+        if first_box is not None and name == "s1":
+            rows[0] = first_box
+        (root / name / "groundtruth.txt").write_text("".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n"
+                                                             for x, y, w, h in rows))
+    return root
+
+
+def tree(first_box=None, **extra):
+    """A setup: the tree as {root}, OUT as {out} (not created), {src} s1's frame folder, {tmp}; plus
+    `extra` files: name -> text written under tmp (its path as {name})."""
+    def setup(tmp: pathlib.Path) -> dict:
+        root = write_tree(tmp / "data", first_box)
+        ctx = {"root": root, "out": tmp / "out", "src": root / "s1" / "img"}
+        for name, text in extra.items():
+            path = tmp / name
+            path.write_text(text)
+            ctx[name.replace(".", "_")] = path
+        return ctx
+    return setup
+
+
+def held_out(tmp: pathlib.Path) -> dict:
+    """The tree and an OUT that another run holds (its lock taken here), so a run that passes every
+    check stops right after them, before tracking."""
+    ctx = tree()(tmp)
+    ctx["out"].mkdir()
+    lock = results.exclusive_out(ctx["out"])
+    lock.__enter__()
+    ctx["lock"] = lock          # released when the case's ctx goes
+    return ctx
+
+
+def no_out(ctx, result):
+    """Refused before any work: OUT was not even created."""
+    assert not pathlib.Path(ctx["out"]).exists()
+
+
+def eval_(*extra, trackers="opencv_mil"):
+    return ["eval", "{root}", "--out", "{out}", "--trackers", trackers, "--no-progress", *extra]

@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
+from _fixtures import SMALL_32_FIXED  # noqa: E402
 from hypothesis import HealthCheck, assume, given, note, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
@@ -63,8 +64,7 @@ def fuzz(n):
 
 
 # Small fixed geometry: every box shape shares one program per frame size.
-SMALL_FIXED = dict(geometry="fixed", fixed_area=32.0 ** 2)
-CONFIGS = {"staple": js.configs.staple(**SMALL_FIXED), "ours": js.configs.ours(**SMALL_FIXED)}
+CONFIGS = {"staple": js.configs.staple(**SMALL_32_FIXED), "ours": js.configs.ours(**SMALL_32_FIXED)}
 PRESETS = {"staple": js.configs.staple(), "ours": js.configs.ours()}
 pytestmark = pytest.mark.filterwarnings("ignore:Color Names")
 

@@ -22,8 +22,7 @@ import sys
 
 import numpy as np
 import pytest
-from _hostile import Case, case_ids, run_case
-from test_hostile_runs import held_out, no_out, tree, write_tree
+from _hostile import Case, case_ids, held_out, no_out, run_case, tree, write_tree
 
 import jaxstaple
 from jaxstaple import api, cli, configs
@@ -412,7 +411,7 @@ def test_failing_cache_entries_are_one_line_once(tmp_path):
 
 
 def test_bench_sweep_still_imports_the_cache_switch():
-    src = (pathlib.Path(__file__).parents[1] / "experiments" / "bench_sweep.py").read_text()
+    src = (pathlib.Path(__file__).parents[2] / "experiments" / "bench_sweep.py").read_text()
     assert "from jaxstaple.cli import _enable_compilation_cache" in src and callable(cli._enable_compilation_cache)
 
 

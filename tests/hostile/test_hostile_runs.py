@@ -17,12 +17,12 @@ import signal
 import threading
 import time
 import types
-from typing import NamedTuple
 
 import cv2
 import numpy as np
 import pytest
-from _hostile import Case, case_ids, run_case
+from _fixtures import SMALL_48_FIXED_BINS8 as SMALL  # the tiny tracker of test_sweep
+from _hostile import BOX, FRAME_HW, Case, case_ids, eval_, held_out, no_out, run_case, tree, write_tree
 
 import jaxstaple
 from jaxstaple import configs
@@ -37,10 +37,6 @@ from jaxstaple.run import evaluation as runner
 from jaxstaple.run import sweep as sw
 from jaxstaple.scoring import results
 
-SEQS = (("s1", 5, 0), ("s2", 4, 1))
-FRAME_HW = (64, 80)
-BOX = "35,25,14,16"
-
 
 @pytest.fixture(autouse=True)
 def _no_persistent_cache(monkeypatch):
@@ -48,35 +44,6 @@ def _no_persistent_cache(monkeypatch):
 
 
 # ----------------------------------------------------------------------------- trees
-
-def write_tree(root: pathlib.Path, first_box=None) -> pathlib.Path:
-    """Two folder sequences under root (s1: 5 frames, s2: 4); `first_box` replaces s1's first row."""
-    for name, n, seed in SEQS:
-        seq = make_sequence(n, FRAME_HW, (16, 14), seed=seed)
-        (root / name / "img").mkdir(parents=True)
-        for t, frame in enumerate(seq.frames):
-            cv2.imwrite(str(root / name / "img" / f"{t + 1:04d}.jpg"), frame[..., ::-1])
-        rows = [tuple(b) for b in seq.boxes_xywh.astype(np.float64)]
-        if first_box is not None and name == "s1":
-            rows[0] = first_box
-        (root / name / "groundtruth.txt").write_text("".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n"
-                                                             for x, y, w, h in rows))
-    return root
-
-
-def tree(first_box=None, **extra):
-    """A setup: the tree as {root}, OUT as {out} (not created), {src} s1's frame folder, {tmp}; plus
-    `extra` files: name -> text written under tmp (its path as {name})."""
-    def setup(tmp: pathlib.Path) -> dict:
-        root = write_tree(tmp / "data", first_box)
-        ctx = {"root": root, "out": tmp / "out", "src": root / "s1" / "img"}
-        for name, text in extra.items():
-            path = tmp / name
-            path.write_text(text)
-            ctx[name.replace(".", "_")] = path
-        return ctx
-    return setup
-
 
 def video(tmp: pathlib.Path) -> dict:
     """A 5-frame MJPEG AVI as {video} (and the tree)."""
@@ -101,17 +68,6 @@ def with_links(tmp: pathlib.Path) -> dict:
     (tmp / "dirlink").symlink_to(tmp, target_is_directory=True)
     (tmp / "sub").mkdir()
     ctx.update(b=b, link=tmp / "link.txt", hard=tmp / "hard.txt", dirlink=tmp / "dirlink")
-    return ctx
-
-
-def held_out(tmp: pathlib.Path) -> dict:
-    """The tree and an OUT that another run holds (its lock taken here), so a run that passes every
-    check stops right after them, before tracking."""
-    ctx = tree()(tmp)
-    ctx["out"].mkdir()
-    lock = results.exclusive_out(ctx["out"])
-    lock.__enter__()
-    ctx["lock"] = lock          # released when the case's ctx goes
     return ctx
 
 
@@ -144,11 +100,6 @@ def no_hidden_files(ctx, result):
     assert stray == [], stray
 
 
-def no_out(ctx, result):
-    """Refused before any work: OUT was not even created."""
-    assert not pathlib.Path(ctx["out"]).exists()
-
-
 def same_video(ctx, result):
     assert pathlib.Path(ctx["video"]).stat().st_size == ctx["video_size"]
 
@@ -174,49 +125,8 @@ def all_of(*checks):
     return check
 
 
-# ----------------------------------------------------------------------------- a stub tracker for track
-
-class StubOut(NamedTuple):
-    box_xywh: np.ndarray
-    reliable: np.ndarray
-
-
-class StubTracker:
-    """init/step as api.Tracker, moving the box one pixel right per frame; `on_step(t)` runs first."""
-
-    def __init__(self, on_step=None):
-        self.on_step = on_step
-
-    def init(self, frame, box):
-        return (0, np.asarray(box, np.float32))
-
-    def step(self, state, frame):
-        t, box = state
-        if self.on_step is not None:
-            self.on_step(t + 1)
-        box = box + np.float32([1, 0, 0, 0])
-        return (t + 1, box), StubOut(box, np.asarray(True))
-
-
-@pytest.fixture
-def stub_tracker(monkeypatch):
-    """`jaxstaple track` builds a StubTracker instead of compiling (make_tracker is looked up on the
-    package at run time); set `.on_step` on the returned namespace to act on a frame."""
-    stub = types.SimpleNamespace(on_step=None, made=0)
-
-    def make(cfg, geometry=None):
-        stub.made += 1
-        return StubTracker(lambda t: stub.on_step and stub.on_step(t))
-    monkeypatch.setattr(jaxstaple, "make_tracker", make)
-    return stub
-
-
 def track(*extra, source="{src}"):
     return ["track", source, "--box", BOX, "--out", "{tmp}/boxes.txt", *extra]
-
-
-def eval_(*extra, trackers="opencv_mil"):
-    return ["eval", "{root}", "--out", "{out}", "--trackers", trackers, "--no-progress", *extra]
 
 
 def sweep(*sets, tracker="ours", extra=()):
@@ -430,7 +340,6 @@ def test_hostile_run(case, tmp_path, stub_tracker):
         assert stub_tracker.made == 0, case.id
 
 
-
 # ----------------------------------------------------------------------------- case 23: SIGTERM
 
 def test_sigterm_to_track_keeps_boxes_and_removes_temporaries(tmp_path, stub_tracker):
@@ -618,8 +527,6 @@ def test_presets_pass_the_checks_and_unused_fields_are_named():
 
 
 # ----------------------------------------------------------------------------- case 15: the library
-
-SMALL = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}     # the tiny tracker of test_sweep
 
 
 @pytest.fixture(scope="module")

@@ -16,8 +16,7 @@ import cv2
 import numpy as np
 import pytest
 from _fixtures import make_dataset, write_gt_result
-from _hostile import Case, case_ids, run_case
-from test_hostile_runs import BOX, eval_, stub_tracker, write_tree  # noqa: F401  (stub_tracker: a fixture)
+from _hostile import BOX, Case, case_ids, eval_, run_case, write_tree
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset

@@ -73,7 +73,7 @@ def test_elapsed_stops_at_close(clock):
 
 def test_eval_summary_frames_per_second_is_the_bars(tmp_path, capsys):
     """`eval`'s summary line and the bar's last line print the same wall-clock frames/s (one clock)."""
-    from test_runner import GOOD, make_tree
+    from _fixtures import GOOD, make_tree
     tree = make_tree(tmp_path / "data", GOOD[:2])
     code = cli.main(["eval", str(tree), "--out", str(tmp_path / "out"), "--trackers", "opencv_mil"])
     captured = capsys.readouterr()
@@ -85,12 +85,12 @@ def test_eval_summary_frames_per_second_is_the_bars(tmp_path, capsys):
 
 def test_report_speed_definitions(tmp_path):
     """FPS: frames / summed time by default, got10k's mean(1/t) under --protocol got10k, each named."""
-    from test_protocols import HAND_GT, HAND_PRED, write_results, write_tree
+    from _fixtures import HAND_GT, HAND_PRED, write_gt_tree, write_native_results
 
     from jaxstaple.scoring.report import build_report
-    root = write_tree(tmp_path / "data", {"clip": HAND_GT})
+    root = write_gt_tree(tmp_path / "data", {"clip": HAND_GT})
     times = np.array([0.1, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01])
-    write_results(tmp_path / "out", root, {"clip": HAND_PRED}, seconds={"clip": times})
+    write_native_results(tmp_path / "out", root, {"clip": HAND_PRED}, seconds={"clip": times})
     t = build_report(tmp_path / "out", root)["trackers"]["trk"]
     assert t["fps"] == pytest.approx(7 / 0.16, abs=0.005)                 # 43.75
     assert "FPS (tracker time)" in (tmp_path / "out" / "report.md").read_text()

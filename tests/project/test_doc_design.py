@@ -17,7 +17,7 @@ from jaxstaple.core import config as cfg
 from jaxstaple.core.features import channels
 from jaxstaple.core.geometry import fixed_geometry
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 DESIGN = (REPO / "docs" / "design.md").read_text()
 PACKAGE = REPO / "jaxstaple"
 

@@ -17,7 +17,7 @@ import textwrap
 
 import pytest
 
-PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1] / "jaxstaple"
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[2] / "jaxstaple"
 
 # the layers, bottom up (docs/design.md has the picture)
 ALLOWED = {

@@ -7,7 +7,6 @@ import contextlib
 import dataclasses
 import io
 import json
-import pathlib
 import signal
 import subprocess
 import sys
@@ -17,51 +16,17 @@ import cv2
 import jax
 import numpy as np
 import pytest
+from _fixtures import EVAL_BATCH_SIZE as B
+from _fixtures import GOOD, KILL, make_tree, run_eval_main
+from _fixtures import SMALL_64 as SMALL  # 16x16 cells: the batched program compiles in seconds
 
 import jaxstaple as js
-from jaxstaple import batch, cli, configs
+from jaxstaple import batch, configs
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.progress import SequenceProgress
-from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import baselines
 from jaxstaple.run import evaluation as runner
 from jaxstaple.scoring import results
-
-B = 2
-SMALL = {"fixed_area": 64.0**2}        # 16x16 cells: the batched program compiles in seconds
-# (name, num_frames, frame_hw, target_hw, seed, dataset label): 'synthetic' is 0-based, 'OTB100' 1-based
-GOOD = [("alpha", 8, (96, 128), (20, 16), 0, "synthetic"), ("beta", 12, (72, 96), (14, 20), 1, "synthetic"),
-        ("gamma", 5, (96, 128), (18, 18), 2, "synthetic"), ("otbseq", 7, (96, 128), (16, 24), 3, "OTB100")]
-KILL = [("k1", 4, (96, 128), (20, 16), 5, "synthetic"), ("k2", 40, (72, 96), (14, 20), 6, "synthetic"),
-        ("k3", 50, (96, 128), (18, 18), 7, "synthetic"), ("k4", 30, (96, 128), (16, 24), 8, "synthetic")]
-
-
-def write_sequence(root: pathlib.Path, name, num_frames, frame_hw, target_hw, seed, label, *, gt_rows=None):
-    seq = make_sequence(num_frames, frame_hw, target_hw, seed=seed)
-    folder = root / name
-    (folder / "img").mkdir(parents=True)
-    for t, frame in enumerate(seq.frames):
-        cv2.imwrite(str(folder / "img" / f"{t + 1:04d}.jpg"), frame[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
-    boxes = seq.boxes_xywh.astype(np.float64) + ([1, 1, 0, 0] if label.startswith("OTB") else 0)
-    rows = boxes if gt_rows is None else boxes[:gt_rows]
-    (folder / "groundtruth.txt").write_text("".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in rows))
-    (folder / "meta.json").write_text(json.dumps({"dataset": label}))
-    return folder
-
-
-def make_tree(root: pathlib.Path, specs, *, bad: bool = False) -> pathlib.Path:
-    for spec in specs:
-        write_sequence(root, *spec)
-    if bad:
-        write_sequence(root, "corrupt", 6, (96, 128), (20, 16), 10, "synthetic")
-        (root / "corrupt" / "img" / "0004.jpg").write_bytes(b"not a jpeg")     # an unreadable frame
-        write_sequence(root, "nogt", 4, (96, 128), (20, 16), 11, "synthetic")
-        (root / "nogt" / "groundtruth.txt").unlink()                              # missing ground truth
-        write_sequence(root, "short", 5, (96, 128), (20, 16), 12, "synthetic")
-        for p in sorted((root / "short" / "img").iterdir())[3:]:
-            p.unlink()                                                            # fewer frames than boxes
-    return root
-
 
 # ----------------------------------------------------------------------------- the SIGKILL run
 
@@ -218,13 +183,6 @@ def test_killed_run_loses_nothing(killed_run):
 
 # ----------------------------------------------------------------------------- CLI and baselines
 
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.eval_main(argv)
-    return code, out.getvalue(), err.getvalue()
-
-
 @pytest.mark.parametrize("argv, words", [
     (["/nonexistent/root", "--out", "X"], "is not a folder"),
     (["ROOT", "--out", "OUT", "--trackers", "staple,nosuch"], "unknown tracker 'nosuch'"),
@@ -234,7 +192,7 @@ def run_cli(argv):
 ])
 def test_unusable_arguments_exit_2_with_one_line(tree, tmp_path, argv, words):
     argv = [str(tree) if a == "ROOT" else str(tmp_path / "o") if a == "OUT" else a for a in argv]
-    code, _, err = run_cli(argv)
+    code, _, err = run_eval_main(argv)
     assert code == 2
     assert err.count("\n") == 1 and words in err, err
     assert not (tmp_path / "o").exists()                   # nothing was run
@@ -243,7 +201,7 @@ def test_unusable_arguments_exit_2_with_one_line(tree, tmp_path, argv, words):
 def test_missing_opencv_tracker_is_one_line(tree, tmp_path):
     if baselines.opencv_factory("csrt") is not None:
         pytest.skip("this cv2 has CSRT (opencv-contrib installed)")
-    code, _, err = run_cli([str(tree), "--out", str(tmp_path / "o"), "--trackers", "staple,opencv_csrt"])
+    code, _, err = run_eval_main([str(tree), "--out", str(tmp_path / "o"), "--trackers", "staple,opencv_csrt"])
     assert code == 2 and err.count("\n") == 1
     assert "opencv_csrt" in err and "opencv-contrib" in err
 
@@ -253,7 +211,7 @@ def test_opencv_baseline_through_the_cli(tree, tmp_path):
     if baselines.opencv_factory("mil") is None:
         pytest.skip("this cv2 has no TrackerMIL")
     out = tmp_path / "o"
-    code, stdout, err = run_cli([str(tree), "--out", str(out), "--trackers", "opencv_mil",
+    code, stdout, err = run_eval_main([str(tree), "--out", str(out), "--trackers", "opencv_mil",
                                  "--sequences", "gamma,otbseq,corrupt,nosuch", "--no-progress"])
     assert code == 1                                          # corrupt and nosuch failed, the rest ran
     seqs, _ = load_dataset(tree, names=["gamma", "otbseq"])

@@ -22,7 +22,9 @@ import types
 
 import numpy as np
 import pytest
-from test_runner import GOOD, KILL, SMALL, B, make_tree, run_cli
+from _fixtures import EVAL_BATCH_SIZE as B
+from _fixtures import GOOD, KILL, make_tree, run_eval_main
+from _fixtures import SMALL_64 as SMALL
 
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError, one_line
@@ -286,7 +288,7 @@ def test_ctrl_c_stops_every_worker(tmp_path, jax_cache):
                                           ("two", "positive integer or 'auto'"),
                                           ("1.5", "positive integer or 'auto'")])
 def test_bad_procs_exit_2_with_one_line(tree, tmp_path, value, words):
-    code, _, err = run_cli([str(tree), "--out", str(tmp_path / "o"), "--procs", value])
+    code, _, err = run_eval_main([str(tree), "--out", str(tmp_path / "o"), "--procs", value])
     assert code == 2 and err.count("\n") == 1 and words in err, err
     assert not (tmp_path / "o").exists()                     # nothing was run
 

@@ -25,6 +25,7 @@ import textwrap
 import pytest
 from _faults import ExitOnce, by_value
 from _fixtures import GOOD, KILL, make_tree, wait_until
+from _fixtures import SMALL_64_FIXED as SMALL  # one small program for every run of this file
 
 import jaxstaple
 from jaxstaple.datasets import load_dataset
@@ -41,7 +42,6 @@ except ImportError:        # the optional extra: the argument tests below still 
 needs_ray = pytest.mark.skipif(ray is None, reason="ray is not installed (the optional extra: "
                                                    "pip install 'jaxstaple[ray]')")
 B = 2
-SMALL = {"fixed_area": 64.0**2, "geometry": "fixed"}      # one small program for every run of this file
 GOOD_NAMES = sorted(s[0] for s in GOOD + KILL)
 
 

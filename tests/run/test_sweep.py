@@ -18,6 +18,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
+from _fixtures import SMALL_48_FIXED_BINS8 as SMALL  # a program no other test module compiles
 
 from jaxstaple import batch, cli
 from jaxstaple.io.errors import UserError
@@ -26,7 +27,6 @@ from jaxstaple.run import evaluation as runner
 from jaxstaple.run import sweep as sw
 from jaxstaple.scoring import results
 
-SMALL = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}   # a program no other test module compiles
 SETTINGS = {"learning_rate_cf": [0.01, 0.05], "merge_factor": [0.2, 0.45]}
 B = 4
 SEQS = [("s1", 9, (72, 96), (16, 14), 0), ("s2", 6, (64, 80), (14, 18), 1), ("s3", 7, (72, 96), (18, 16), 2)]

@@ -11,6 +11,7 @@ import zipfile
 import cv2
 import numpy as np
 import pytest
+from _fixtures import SMALL_64 as SMALL  # 16x16 cells: the programs compile in seconds
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset, withheld_ground_truth
@@ -18,7 +19,6 @@ from jaxstaple.io.errors import UserError
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import export, metrics, results
 
-SMALL = {"fixed_area": 64.0**2}        # 16x16 cells: the programs compile in seconds
 FRAME_HW = (96, 128)
 
 

@@ -3,13 +3,13 @@ and otb against loop implementations of the toolkits' documented rules on random
 and boxes at the border, got10k against the toolkit itself where it is installed (extra [got10k])."""
 from __future__ import annotations
 
-import json
 import math
 import pathlib
 
 import cv2
 import numpy as np
 import pytest
+from _fixtures import GT_TREE_FRAME_WH, HAND_GT, HAND_PRED, write_gt_tree, write_native_results
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
@@ -17,43 +17,7 @@ from jaxstaple.io.errors import UserError
 from jaxstaple.scoring import export, protocols, results
 from jaxstaple.scoring.report import build_report
 
-W, H = 64, 48          # frame size of every synthetic tree here (got10k clips to it)
-
-
-def write_tree(root: pathlib.Path, seqs: dict, label: str = "UAV123", attributes=None) -> pathlib.Path:
-    """A `folder` tree: {name: ground truth in the dataset's own convention} (1-based for UAV123)."""
-    for name, gt in seqs.items():
-        img = root / name / "img"
-        img.mkdir(parents=True)
-        for t in range(len(gt)):
-            cv2.imwrite(str(img / f"{t + 1:04d}.png"), np.full((H, W, 3), 40 + t, np.uint8))
-        (root / name / "groundtruth.txt").write_text(
-            "".join(",".join("NaN" if math.isnan(v) else f"{v:g}" for v in row) + "\n" for row in gt))
-        meta = {"dataset": label}
-        if attributes and name in attributes:
-            meta["official_attributes"] = ", ".join(attributes[name])
-        (root / name / "meta.json").write_text(json.dumps(meta))
-    return root
-
-
-def write_results(out, root, preds_native: dict, tracker="trk", seconds=None):
-    """Result files of `preds_native` (boxes in the dataset's convention), as `eval` writes them."""
-    seqs, fails = load_dataset(root)
-    assert fails == []
-    for s in seqs:
-        pred = s.from_dataset_convention(np.asarray(preds_native[s.name], dtype=np.float64))
-        times = None if seconds is None else seconds[s.name]
-        results.write_result(out, tracker, s, pred, times)
-    return {s.name: s for s in seqs}
-
-
-NAN = [math.nan] * 4
-# the hand-computed case (1-based boxes): a NaN row, a box on the left edge (x = 0), one past it
-# (x = -6, centre -1.5), a NaN prediction; frame 0's prediction is one pixel off the ground truth
-HAND_GT = [[1, 1, 10, 10], NAN, [0, 5, 10, 10], [-6, 5, 10, 10], [20, 20, 10, 10], [40, 40, 10, 10],
-           [70, 40, 10, 10]]
-HAND_PRED = [[2, 1, 10, 10], [50, 50, 10, 10], [40, 5, 10, 10], [30, 30, 10, 10], [25, 20, 10, 10],
-             [70, 40, 10, 10], NAN]
+W, H = GT_TREE_FRAME_WH          # frame size of every synthetic tree here (got10k clips to it)
 # per frame by hand (IoU; centre distance with the MATLAB centre x + (w-1)/2):
 #   f0 IoU 90/110 = 9/11 (> 17 of the 21 thresholds 0..0.80), distance 1
 #   f1 NaN ground truth;  f2 x = 0: IoU would be 0, distance 40 (centre 4.5 > 0);  f3 centre -1.5
@@ -73,9 +37,9 @@ HAND = {
 @pytest.fixture(scope="module")
 def hand_tree(tmp_path_factory):
     base = tmp_path_factory.mktemp("hand")
-    root = write_tree(base / "data", {"clip": HAND_GT})
+    root = write_gt_tree(base / "data", {"clip": HAND_GT})
     out = base / "out"
-    write_results(out, root, {"clip": HAND_PRED})
+    write_native_results(out, root, {"clip": HAND_PRED})
     return root, out
 
 
@@ -184,9 +148,9 @@ def random_tree(tmp_path_factory):
     base = tmp_path_factory.mktemp("random")
     rng = np.random.default_rng(21)
     cases = {f"s{i}": random_case(rng) for i in range(5)}
-    root = write_tree(base / "data", {k: g for k, (g, _) in cases.items()})
+    root = write_gt_tree(base / "data", {k: g for k, (g, _) in cases.items()})
     out = base / "out"
-    write_results(out, root, {k: p for k, (_, p) in cases.items()})
+    write_native_results(out, root, {k: p for k, (_, p) in cases.items()})
     assert sum(np.isnan(g).any(axis=1).sum() for g, _ in cases.values()) > 10       # NaN rows are there
     assert sum((g[:, :2] <= 0).any(axis=1).sum() for g, _ in cases.values()) > 5     # and boxes past the edge
     return root, out, cases
@@ -206,8 +170,8 @@ def test_pysot_lasot_absent_frames_are_misses(tmp_path):
     rng = np.random.default_rng(5)
     gt, pred = random_case(rng)
     root = tmp_path / "data"
-    write_tree(root, {"cat-1": gt}, label="LaSOT")
-    seqs = write_results(tmp_path / "out", root, {"cat-1": pred})
+    write_gt_tree(root, {"cat-1": gt}, label="LaSOT")
+    seqs = write_native_results(tmp_path / "out", root, {"cat-1": pred})
     assert seqs["cat-1"].dataset == "LaSOT"
     t = build_report(tmp_path / "out", root, protocol="pysot")["trackers"]["trk"]
     want = pysot_reference(gt.tolist(), pred.tolist(), absent_dropped=True)
@@ -360,8 +324,8 @@ def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkey
 
 
 def test_report_tex_per_attribute_table(tmp_path):
-    root = write_tree(tmp_path / "data", {"a": HAND_GT, "b": HAND_GT}, attributes={"a": ["SV"], "b": ["SV", "OV"]})
-    write_results(tmp_path / "out", root, {"a": HAND_PRED, "b": HAND_GT})
+    root = write_gt_tree(tmp_path / "data", {"a": HAND_GT, "b": HAND_GT}, attributes={"a": ["SV"], "b": ["SV", "OV"]})
+    write_native_results(tmp_path / "out", root, {"a": HAND_PRED, "b": HAND_GT})
     rep = build_report(tmp_path / "out", root, protocol="pysot")
     tex = (tmp_path / "out" / "report.tex").read_text()
     ov = rep["trackers"]["trk"]["attributes"]["OV"]

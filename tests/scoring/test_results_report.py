@@ -8,6 +8,7 @@ import pathlib
 import cv2
 import numpy as np
 import pytest
+from _fixtures import make_dataset, make_results
 
 from jaxstaple.datasets import Sequence, load_dataset
 from jaxstaple.scoring import metrics, results
@@ -99,44 +100,7 @@ def test_list_trackers(tmp_path):
 # ----------------------------------------------------------------------------- reports
 
 
-def make_dataset(root: pathlib.Path) -> None:
-    """Three folder-format sequences (1-based OTB, 1-based UAV with NaN rows, 0-based VOT)."""
-    rng = np.random.default_rng(7)
-    specs = {
-        "alpha": ("OTB100", "SV, FM  (official)", 12),
-        "beta": ("UAV123_10fps", None, 15),
-        "gamma": ("VOT", None, 9),
-    }
-    for name, (dataset, official, n) in specs.items():
-        img = root / name / "img"
-        img.mkdir(parents=True)
-        for i in range(n):
-            cv2.imwrite(str(img / f"{i + 1:05d}.jpg"), np.zeros((4, 4, 3), np.uint8))
-        xy = np.cumsum(rng.normal(0, 4, size=(n, 2)), axis=0) + 100
-        wh = rng.uniform(10, 40, size=(n, 2))
-        gt = np.round(np.concatenate([xy, wh], axis=1), 2)
-        rows = [",".join(f"{v:.2f}" for v in r) for r in gt]
-        if name == "beta":
-            rows[4] = rows[5] = "NaN,NaN,NaN,NaN"
-        (root / name / "groundtruth.txt").write_text("\n".join(rows) + "\n")
-        derived = {"derived_tags": ["FM", "FOC/OV(NaN rows)"] if name == "beta" else ["LR"]}
-        (root / name / "meta.json").write_text(json.dumps(
-            {"dataset": dataset, "official_attributes": official, "derived": derived}))
-
-
 ROUNDED = 5e-7     # report.json numbers are rounded to 6 decimals
-
-
-def make_results(out: pathlib.Path, seqs) -> None:
-    rng = np.random.default_rng(8)
-    for s in seqs:
-        gt = np.nan_to_num(s.gt_xywh, nan=50.0)
-        results.write_result(out, "perfect", s, gt, np.full(s.num_frames, 0.01))
-        noisy = gt + rng.normal(0, 8, size=gt.shape)
-        results.write_result(out, "noisy", s, noisy, np.full(s.num_frames, 0.04))
-        if s.name != "alpha":  # 'partial' lacks alpha and has an incomplete beta
-            results.write_boxes(out, "partial", s, np.repeat(gt[:1], s.num_frames, axis=0))
-    (out / "partial" / "beta.txt").write_text("1,2,3,4\n")
 
 
 def recompute(out: pathlib.Path, tracker: str, seq: Sequence) -> metrics.SequenceScore:
