@@ -5,7 +5,7 @@ The cache: JAX's persistent compilation cache in a fresh temporary folder, for t
 the environment) for every process the tests start (workers, CLI runs, `python -c` snippets): a program
 compiled once in the session is read back instead of compiled again, wherever the same program is built
 again. The folder is new each session and removed at its end, so nothing carries over between runs, and
-a cache hit still emits jax's backend-compile event (the compile counts of test_batch are unchanged).
+a cache hit still emits jax's backend-compile event (the compile counts of tests/batch/test_scheduler.py are unchanged).
 """
 import os
 import pathlib

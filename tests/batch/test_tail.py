@@ -18,7 +18,7 @@ CANVAS = (72, 96)
 # early, so the long one runs its last frames alone (its tail)
 CASES = [(10, (72, 96), (16, 14), 0), (4, (64, 80), (14, 18), 1), (3, (72, 96), (18, 16), 2),
          (3, (72, 96), (12, 12), 3), (2, (64, 80), (14, 14), 4)]
-# vmap may reorder float32 reductions between programs of different widths (tests/test_batch.py):
+# vmap may reorder float32 reductions between programs of different widths (tests/batch/test_scheduler.py):
 # boxes may differ in their last bits; 1e-3 px is far above that, far below one response cell (4 px)
 BOX_ATOL = 1e-3
 

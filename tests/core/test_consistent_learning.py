@@ -1,5 +1,5 @@
 """consistent_learning (method.md D21): which frames learn at the full rate, on the host (the twin
-and the JAX function on hand-made states, no tracker compile). Parity with the twin: tests/test_parity_core.py
+and the JAX function on hand-made states, no tracker compile). Parity with the twin: tests/reference/test_parity_core.py
 (the learns_normally cases and test_end_to_end_consistent_learning)."""
 import numpy as np
 import pytest

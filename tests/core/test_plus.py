@@ -1,6 +1,6 @@
 """The issue-20 switches beyond the paper (`motion_search`, `redetect_motion_gate`): what each one does on
 its own, and that the presets leave them off. Twin parity of the
-two functions is in tests/test_parity_core.py, end to end in tests/test_parity_redetect.py."""
+two functions is in tests/reference/test_parity_core.py, end to end in tests/reference/test_parity_redetect.py."""
 
 import dataclasses
 import functools

@@ -3,7 +3,7 @@ cv2 (Exif orientation wherever its block is), libjpeg's corrupt-data warnings ma
 cut file does, bytes after a JPEG's EOI are accepted, a 0-frame video is said to be one, and what C
 libraries print on fd 2 ends up in the one-line error instead of on the terminal.
 
-CLI rows run through tests/_hostile.py's `run_case` inside pytest's `capfd`, which also sees what C
+CLI rows run through tests/hostile/_hostile.py's `run_case` inside pytest's `capfd`, which also sees what C
 code writes to fd 2 (run_case itself only captures Python's sys.stdout / sys.stderr): that must be
 nothing. `track` runs with jaxstaple.make_tracker replaced by a fake (no compile).
 """

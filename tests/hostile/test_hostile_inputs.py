@@ -3,7 +3,7 @@ shape, gaps and duplicates in frame numbering, odd file names and extensions, me
 violations, frame-range tables that are missing or malformed, unreadable trees, and paths with glob
 characters; also the well-behaved variants that must keep working (code 0).
 
-Each row runs `jaxstaple.cli.main` in this process (tests/_hostile.py). The commands are chosen so
+Each row runs `jaxstaple.cli.main` in this process (tests/hostile/_hostile.py). The commands are chosen so
 that nothing is compiled: `report` (its dataset loads before anything else; the failing rows hold
 one sequence, so the one-line error carries the loader's message), `export --to pysot` for the rows
 that must load (cheap: no plots; `report --highlight NOSUCH` where --ranges is needed: it stops after
@@ -765,7 +765,7 @@ def test_whole_video_reads_every_frame(tmp_path):
 def test_track_lists_frames_like_the_loaders(tmp_path):
     """`track`'s folder and glob listing is the loaders': natural order (1, 2, 10, not 1, 10, 2),
     hidden files left out, .webp and upper-case extensions in."""
-    # frames 1..11 unpadded (a gap such as 2 -> 10 is now refused, tests/test_listing.py)
+    # frames 1..11 unpadded (a gap such as 2 -> 10 is now refused, tests/io/test_listing.py)
     names = [f"{i}.jpg" for i in range(1, 12)] + ["12.WEBP", ".5.jpg", "notes.txt"]
     for name in names:
         (tmp_path / name).write_bytes(_JPG)

@@ -7,7 +7,7 @@ domain, a traced f32 number must be finite AS FLOAT32, a static size must be a s
 bool, each refusal naming the field, the value and the allowed range. The dtype of each traced number is
 read off TrackerParams' annotations (`PARAM_LEAVES`), the one table `params()` casts with.
 
-The CLI rows (tests/_hostile.py's Case table) run `jaxstaple sweep` against test_hostile_runs' tiny tree;
+The CLI rows (tests/hostile/_hostile.py's Case table) run `jaxstaple sweep` against _hostile's tiny tree;
 none tracks: a refusal comes before any work, and a value that passes is shown passing by a run that
 then stops at an OUT another run holds. The library tests compile nothing either (`js.track` with a
 preset name runs against a stub tracker).

@@ -1,6 +1,6 @@
 """The hostile-input table of `track`, `eval` and `sweep` (issue 18), and the library's own hostile cases.
 
-Every row runs `jaxstaple.cli.main` in this process (tests/_hostile.py) against a tiny tree: two
+Every row runs `jaxstaple.cli.main` in this process (tests/hostile/_hostile.py) against a tiny tree: two
 folder sequences of 5 and 4 frames (64x80). Nothing here compiles a tracker: the refusals come before
 any tracking, `eval` rows that run use OpenCV's MIL (no JAX), and `track` rows that run use a stub
 tracker (`stub_tracker`: the command's checks, outputs and signals are under test here; the tracker

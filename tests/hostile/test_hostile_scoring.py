@@ -1,6 +1,6 @@
 """Hostile inputs of the scoring side (issue 18): report, export, show and the result files they read.
 
-Each row of CASES runs one command line in-process (tests/_hostile.py) on a small tree that its setup
+Each row of CASES runs one command line in-process (tests/hostile/_hostile.py) on a small tree that its setup
 builds (tests/_fixtures.py: three folder sequences, alpha / beta / gamma, 12 / 15 / 9 frames; beta
 has NaN ground-truth rows) and checks the exit code, the one-line message and what is left behind:
 nothing of the user's overwritten, no stray files, tables whose rows keep their columns. The cases

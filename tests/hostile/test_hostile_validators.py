@@ -5,7 +5,7 @@ domain and length and 0/1 attribute vectors (datasets/_io.py), box conventions b
 writes VOT's 0-based convention), and the dataset layouts (VOT's list.txt, LaSOT's two copies, OTB or
 DTB70, test splits by their name).
 
-Rows run `jaxstaple.cli.main` in this process (tests/_hostile.py). Nothing compiles: `track` rows are
+Rows run `jaxstaple.cli.main` in this process (tests/hostile/_hostile.py). Nothing compiles: `track` rows are
 refused by the listing before any frame is decoded, or (valid rows) by the library's minimum frame
 size (4x4 frames, before any compile), which proves the frames were found; dataset rows use `report`
 on a tree of one sequence (its one-line error carries the loader's message) or `export` (no plots).

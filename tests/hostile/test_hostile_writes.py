@@ -1,8 +1,8 @@
 """Hostile writes (and the damaged-frame record): every command that writes goes
 through the one write guard (jaxstaple.io.outputs). Each row runs a command line in-process
-(tests/_hostile.py): a file of the user's where an output goes is refused and left as it was, no output
+(tests/hostile/_hostile.py): a file of the user's where an output goes is refused and left as it was, no output
 lands inside the dataset it reads, long names get short staging files, a video on a full disk is an error,
-and a result tracked through damaged frames says so. `track` runs the stub tracker of test_hostile_runs
+and a result tracked through damaged frames says so. `track` runs the stub tracker of conftest.py
 (no compile); eval runs OpenCV's MIL baseline. Full disks are simulated by monkeypatching (CI has no root).
 """
 from __future__ import annotations
@@ -65,7 +65,7 @@ def scored(**files):
 
 
 def runs(rename=None, truncate=None, **files):
-    """test_hostile_runs' tree (s1: 5 frames, s2: 4, 64x80) as {root}, OUT {out}, s1's frames {src};
+    """_hostile's tiny tree (s1: 5 frames, s2: 4, 64x80) as {root}, OUT {out}, s1's frames {src};
     `rename` {old: new} sequence folders, `truncate` a frame (relative to root) cut to half; `files` as `scored`."""
     def setup(tmp: pathlib.Path) -> dict:
         root = write_tree(tmp / "data")
@@ -165,7 +165,7 @@ def linked(setup):
 
 
 def older_tree(tmp: pathlib.Path) -> dict:
-    """test_hostile_runs' tree and an OUT as an older version left it (no record): s1's result and times
+    """_hostile's tiny tree and an OUT as an older version left it (no record): s1's result and times
     written as plain files, in the formats eval writes, and an older report.md."""
     ctx = runs()(tmp)
     seq = {s.name: s for s in load_dataset(ctx["root"])[0]}["s1"]

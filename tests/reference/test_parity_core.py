@@ -9,7 +9,7 @@ same result under `jax.jit` as eagerly. Then the whole tracker: synthetic sequen
 Inputs are float32 (what the JAX side sees); the twin gets the very same values and computes in
 float64, so a difference is float32 rounding (or a bug), never different inputs. Patches fed to FHOG
 directly are integer-valued (as uint8 frames are) so the strongest-channel argmax inside FHOG cannot
-flip on rounding (see tests/test_fhog.py).
+flip on rounding (see tests/core/test_fhog.py).
 """
 from __future__ import annotations
 
@@ -215,7 +215,7 @@ CASES = [
     Case("features.translation", "grey", lambda r: ((_integer_patch(r, 10, 12),), {}), atol=1e-4),
     Case("features.translation", "cell_mean", lambda r: ((r.uniform(0, 255, (18, 14)).astype(F32), 4), {}),
          atol=1e-4, static=("cell_size",)),  # means of 16 values <= 255
-    # FHOG channels (<= ~0.5): tests/test_fhog.py measured ~7e-7 float32 error, bound 1e-5;
+    # FHOG channels (<= ~0.5): tests/core/test_fhog.py measured ~7e-7 float32 error, bound 1e-5;
     # the grey channel is a mean / 255, error ~1e-7.
     Case("features.translation", "translation_features", lambda r: ((_integer_patch(r, 32, 24), 4), {}),
          atol=1e-5, static=("cell_size",)),
@@ -398,11 +398,11 @@ def test_jit_equals_eager(case):
 def test_case_table_covers_every_public_function():
     """Every array function of the twinned core modules has a parity case (init/step: end to end below)."""
     covered = {(c.module, c.name) for c in CASES}
-    # step = locate + finish (no re-detection here); redetect_phase: tests/test_parity_redetect.py;
+    # step = locate + finish (no re-detection here); redetect_phase: tests/reference/test_parity_redetect.py;
     # mfo_draws: jax.random on one side, NumPy generators on the other by design (the twin is fed JAX's
-    # draws end to end; both checked in tests/test_parity_redetect.py::test_mfo_draws_both_sides)
+    # draws end to end; both checked in tests/reference/test_parity_redetect.py::test_mfo_draws_both_sides)
     # the finish updates that read frames and filters (scale_search, update_scale_filter) or the template
-    # (update_template, tests/test_parity_redetect.py) run end to end, field by field of the state
+    # (update_template, tests/reference/test_parity_redetect.py) run end to end, field by field of the state
     end_to_end = {("tracker", "init"), ("tracker", "step"), ("tracker", "locate"), ("tracker", "finish"),
                   ("tracker", "redetect_phase"), ("tracker", "mfo_draws"), ("tracker", "scale_search"),
                   ("tracker", "update_scale_filter"), ("tracker", "update_template")}
@@ -443,7 +443,7 @@ def test_scale_sample_sizes_on_the_scale_lattice(impl):
 # filter, the confidence history and every update are exercised as in Staple.
 E2E_CONFIG = configs.staple(fixed_area=64.0**2)
 E2E_FRAMES = 41   # 40 tracked frames
-_IGNORED_FIELDS = ("key",)   # the twin's key split is compared bit-exactly in tests/test_parity_redetect.py
+_IGNORED_FIELDS = ("key",)   # the twin's key split is compared bit-exactly in tests/reference/test_parity_redetect.py
 
 # Per-field tolerances of the state after every frame, as (atol, rtol). Measured over 44 tracked frames:
 # centre identical (both land on the same multiples of 1/factor); filters ~1e-6 relative to their

@@ -6,7 +6,7 @@ once with the issue-8
 acceptance rules (verification at the candidate, a minimum unreliable run, the reliable-motion prior)
 and two constant frames.
 
-As in tests/test_parity_core.py, inputs are float32 and both sides get the same values, so a
+As in tests/reference/test_parity_core.py, inputs are float32 and both sides get the same values, so a
 difference is float32 rounding (or a bug). Patches that reach FHOG or the Color Names lookup are
 integer-valued wherever the tolerance is tight: crops are chosen at unit pitch with pixel-centred
 sample positions, so the bilinear weights are exactly 0 and the crop is the frame's own uint8 values;
@@ -98,7 +98,7 @@ def _search_case(rng, *, frame_hw, template_cells, search_factor, target_hw, reg
 
 @dataclasses.dataclass(frozen=True)
 class Case:
-    """One parity case: `module.name(*args, **kwargs)` on both sides (as in tests/test_parity_core.py).
+    """One parity case: `module.name(*args, **kwargs)` on both sides (as in tests/reference/test_parity_core.py).
 
     make: rng -> (args, kwargs); atol: one tolerance for every output, or a tuple with one per output
     (comment at the case says why); static: argument names static under jit; host: called as is."""
@@ -120,7 +120,7 @@ _SEARCH_STATIC = ("static", "gaussian_init", "search_factor", "cell_size", "kind
 
 CASES = [
     # --- template features (their channel counts are one host-side table, features.channels)
-    # Integer patch: FHOG channels (<= ~0.5) carry ~1e-6 float32 error (tests/test_fhog.py bound 1e-5);
+    # Integer patch: FHOG channels (<= ~0.5) carry ~1e-6 float32 error (tests/core/test_fhog.py bound 1e-5);
     # the Color Names cell means average 16 float32 table entries <= 1 (~1e-7), grey / 255 ~1e-7.
     Case("features.template", "template_features", lambda r: ((_integer_patch(r, 24, 28), CELL, _table(r)), {}),
          atol=1e-5, static=("cell_size", "kind")),
@@ -294,7 +294,7 @@ def test_mfo_draws_both_sides():
 # occluded for frames 16..25 and back 14 / 26 px away. The twin gets JAX's draws for every frame key.
 # The preset is `ours_occlusion` (= `ours` with the occlusion-tuned gate: means over reliable frames,
 # models and scale frozen while R = 0) with lambda_f = 0.6, i.e. `ours` as it was before the dev-tuned
-# gate (lambda 0.2 / 0.3 over all frames), which does not flag this occlusion (tests/test_redetect.py):
+# gate (lambda 0.2 / 0.3 over all frames), which does not flag this occlusion (tests/core/test_redetect.py):
 # MFO would never run. With lambda_f = 0.5 it runs on 7 frames but never wins; with 0.6 it runs on
 # frames 16..27 and its box is taken at frame 27, so the MFO box reaches the output and the states.
 E2E_CONFIG = configs.ours_occlusion(fixed_area=64.0**2, template_cells=6, lambda_f=0.6)

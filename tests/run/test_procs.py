@@ -36,7 +36,7 @@ from jaxstaple.scoring import results
 # B) in either mode, so the boxes are expected to be bit-identical (they are, here and on the dev
 # data). A process pinned to one core runs XLA with fewer threads, which may split loops differently;
 # should that ever reorder a float32 reduction, boxes move in their last bits (~1e-5 px): 1e-3 px
-# (as tests/test_batch.py) is far above that and far below any changed decision. Plus half a 1e-3
+# (as tests/batch/test_scheduler.py) is far above that and far below any changed decision. Plus half a 1e-3
 # step: files hold %.3f.
 BOX_ATOL = 1e-3 + 5e-4
 TWO_CORES = hasattr(os, "sched_setaffinity") and len(tasks.usable_cores()) >= 2

@@ -197,7 +197,7 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
     from jaxstaple.run.tasks import Jobs, RunJob
 
     marker = tmp_path / "k3-killed"
-    by_value()                                    # the actors cannot import tests/_faults.py
+    by_value()                                    # the actors cannot import tests/run/_faults.py
     engine = ray_engine.RayEngine(hook=ExitOnce("k3", marker))     # os._exit on k3's 3rd frame, once
     seqs = good_seqs(tree)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
@@ -227,7 +227,7 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
 
 DRIVER_SCRIPT = textwrap.dedent("""
     import functools, signal, sys
-    sys.path[:0] = [{repo!r}, {tests!r}]      # this checkout's jaxstaple, and tests/_faults.py
+    sys.path[:0] = [{repo!r}, {tests!r}]      # this checkout's jaxstaple, and tests/run/_faults.py
     import _faults
     from jaxstaple import cli
     from jaxstaple.run import evaluation as runner, ray_engine
