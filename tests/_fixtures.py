@@ -41,12 +41,15 @@ import pathlib
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import cv2
 import numpy as np
+import pytest
 
-from jaxstaple.datasets import load_dataset
-from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.datasets import Sequence, load_dataset
+from jaxstaple.io.synthetic import SyntheticSequence, make_sequence
 from jaxstaple.scoring import results
 
 # ----------------------------------------------------------------------------- small tracker configs
@@ -113,7 +116,7 @@ def run_eval_main(argv: list[str]) -> tuple[int, str, str]:
 SYNTHETIC_FRAME_HW, SYNTHETIC_TARGET_HW = (96, 128), (20, 16)
 
 
-def write_synthetic_frames(folder: pathlib.Path, num_frames: int, seed: int = 0, ext: str = ".jpg"):
+def write_synthetic_frames(folder: pathlib.Path, num_frames: int, seed: int = 0, ext: str = ".jpg") -> SyntheticSequence:
     """Frames 0001<ext>... of a synthetic sequence (SYNTHETIC_FRAME_HW) in folder; returns the sequence."""
     seq = make_sequence(num_frames, SYNTHETIC_FRAME_HW, SYNTHETIC_TARGET_HW, seed=seed)
     folder.mkdir(parents=True, exist_ok=True)
@@ -122,7 +125,7 @@ def write_synthetic_frames(folder: pathlib.Path, num_frames: int, seed: int = 0,
     return seq
 
 
-def write_folder_sequence(root: pathlib.Path, name: str, num_frames: int, seed: int):
+def write_folder_sequence(root: pathlib.Path, name: str, num_frames: int, seed: int) -> SyntheticSequence:
     """ROOT/NAME as a `folder`-layout sequence (img/, groundtruth.txt, meta.json); returns the sequence."""
     seq = write_synthetic_frames(root / name / "img", num_frames, seed)
     (root / name / "groundtruth.txt").write_text(
@@ -158,7 +161,7 @@ def make_dataset(root: pathlib.Path) -> None:
             {"dataset": dataset, "official_attributes": official, "derived": derived}))
 
 
-def make_results(out: pathlib.Path, seqs) -> None:
+def make_results(out: pathlib.Path, seqs: list[Sequence]) -> None:
     """'perfect' (the ground truth), 'noisy' and 'partial' (no alpha, an incomplete beta) results."""
     rng = np.random.default_rng(8)
     for s in seqs:
@@ -171,7 +174,7 @@ def make_results(out: pathlib.Path, seqs) -> None:
     (out / "partial" / "beta.txt").write_text("1,2,3,4\n")
 
 
-def report_tree(tmp_path_factory) -> tuple[pathlib.Path, pathlib.Path, list]:
+def report_tree(tmp_path_factory: pytest.TempPathFactory) -> tuple[pathlib.Path, pathlib.Path, list[Sequence]]:
     """(root, out, seqs): `make_dataset` in a fresh folder, its Sequences, and `make_results` for them
     in another fresh folder."""
     root = tmp_path_factory.mktemp("data")
@@ -182,13 +185,13 @@ def report_tree(tmp_path_factory) -> tuple[pathlib.Path, pathlib.Path, list]:
     return root, out, seqs
 
 
-def write_gt_result(out, tracker: str, seq, seconds_per_frame: float = 0.01) -> pathlib.Path:
+def write_gt_result(out: pathlib.Path, tracker: str, seq: Sequence, seconds_per_frame: float = 0.01) -> pathlib.Path:
     """OUT/<tracker>/<seq>.txt with the sequence's own ground truth as boxes (a perfect tracker) and a
     times file of `seconds_per_frame` per frame."""
     return results.write_result(out, tracker, seq, seq.gt_xywh, np.full(seq.num_frames, seconds_per_frame))
 
 
-def report_csv_rows(out) -> list[dict]:
+def report_csv_rows(out: pathlib.Path) -> list[dict[str, str]]:
     """The rows of OUT/report.csv, as csv.DictReader gives them (every value a string)."""
     return list(csv.DictReader(io.StringIO((pathlib.Path(out) / "report.csv").read_text())))
 
@@ -198,7 +201,8 @@ def report_csv_rows(out) -> list[dict]:
 GT_TREE_FRAME_WH = (64, 48)     # (W, H) of write_gt_tree's frames
 
 
-def write_gt_tree(root: pathlib.Path, seqs: dict, label: str = "UAV123", attributes=None) -> pathlib.Path:
+def write_gt_tree(root: pathlib.Path, seqs: dict[str, list], label: str = "UAV123",
+                  attributes: dict[str, list[str]] | None = None) -> pathlib.Path:
     """A `folder` tree: {name: ground truth in the dataset's own convention} (1-based for UAV123)."""
     w, h = GT_TREE_FRAME_WH
     for name, gt in seqs.items():
@@ -215,7 +219,8 @@ def write_gt_tree(root: pathlib.Path, seqs: dict, label: str = "UAV123", attribu
     return root
 
 
-def write_native_results(out, root, preds_native: dict, tracker="trk", seconds=None) -> dict:
+def write_native_results(out: pathlib.Path, root: pathlib.Path, preds_native: dict[str, list], tracker: str = "trk",
+                         seconds: dict[str, np.ndarray] | None = None) -> dict[str, Sequence]:
     """Result files of `preds_native` (boxes in the dataset's convention), as `eval` writes them;
     returns {name: Sequence}."""
     seqs, fails = load_dataset(root)
@@ -238,7 +243,10 @@ HAND_PRED = [[2, 1, 10, 10], [50, 50, 10, 10], [40, 5, 10, 10], [30, 30, 10, 10]
 
 # ----------------------------------------------------------------------------- processes
 
-def wait_until(condition, timeout: float, interval: float):
+T = TypeVar("T")
+
+
+def wait_until(condition: Callable[[], T], timeout: float, interval: float) -> T | None:
     """Call `condition()` every `interval` seconds until it returns something truthy (returned) or
     `timeout` seconds have passed (then its last, falsy value; None if it was never called)."""
     deadline = time.monotonic() + timeout
