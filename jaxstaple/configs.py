@@ -49,7 +49,7 @@ def ours(**overrides: Any) -> StapleConfig:
 def ours_occlusion(**overrides: Any) -> StapleConfig:
     """`ours` with a gate tuned for full occlusions instead of the dev sequences: means over reliable
     frames only, lambda_apce 0.4 / lambda_f 0.5, and the CF, colour and scale models frozen while R = 0
-    (LMCF-style). It recovers targets that vanish and reappear (tests/test_redetect.py) but loses
+    (LMCF-style). It recovers targets that vanish and reappear (tests/core/test_redetect.py) but loses
     precision on the dev sequences, where it calls many ordinary frames unreliable (docs/results.md)."""
     base = dict(history_reliable_only=True, lambda_apce=0.4, lambda_f=0.5, unreliable_update="freeze",
                 freeze_scale_while_unreliable=True)
