@@ -115,6 +115,12 @@ def _flat_patch(rng, h, w, level, noise):
     return (np.full((h, w, 3), level, F32) + rng.normal(0.0, noise, (h, w, 3)).astype(F32)).clip(0, 255)
 
 
+def _scale_setup(taps: int, model_hw: tuple[int, int]):
+    """(config, geometry) of 5 scales of step 1.05, scale cells of 4 px, `taps` taps, a `model_hw` scale model."""
+    config = configs.staple(num_scales=5, scale_step=1.05, hog_scale_cell_size=4, scale_subwindow_taps=taps)
+    return config, dataclasses.replace(fixed_geometry(config), scale_model_hw=model_hw)
+
+
 def _trained_scale(rng, d, s):
     x = rng.normal(size=(d, s)).astype(F32)
     num_f, den_f = rscale.train(x, rscale.scale_labels_f(s, 0.25).astype(np.complex64))
@@ -228,19 +234,21 @@ CASES = [
     Case("scale", "scale_window", lambda r: ((33,), {}), atol=1e-6, static=("num_scales",)),
     Case("scale", "scale_labels_f", lambda r: ((33, 0.25), {}), atol=1e-5,  # |Y| <= sum y ~ 3.6
          static=("num_scales", "scale_sigma_factor")),
+    # scale_sample_sizes: floor(17 * 1.013 * 1.05^k) etc. stay >= 0.01 px from an integer, so the floor is the
+    # same on both sides (at an integer it is not: see test_scale_sample_sizes_on_the_scale_lattice)
+    Case("scale", "scale_sample_sizes",
+         lambda r: ((np.array([17.0, 13.0], F32), F32(1.013), rscale.scale_factors(5, 1.05).astype(F32)), {}), atol=0),
     # scale_samples: the patches are bilinear (not integer-valued); their float32 error (~3e-5
-    # grey levels) passes through FHOG's normalised gradients as ~1e-6 on features <= 0.5. Sizes
-    # floor(17 * 1.013 * 1.05^k) etc. stay >= 0.02 px from an integer, so the floor is the same on
-    # both sides (at an integer it is not: see test_scale_sample_sizes_on_the_scale_lattice).
+    # grey levels) passes through FHOG's normalised gradients as ~1e-6 on features <= 0.5. The sizes are
+    # those of the scale_sample_sizes case (and 17 * 0.93 * 1.05^k, 13 * 0.93 * 1.05^k: >= 0.03 px off).
     Case("scale", "scale_samples",
-         lambda r: ((_frame(r, 40, 50), np.array([19.3, 24.6], F32), np.array([17.0, 13.0], F32), F32(1.013),
-                     rscale.scale_factors(5, 1.05).astype(F32), rscale.scale_window(5).astype(F32), (12, 12), 4, 1),
-                    {}), atol=1e-4, static=("model_hw", "cell_size", "taps")),
+         lambda r: ((*_scale_setup(taps=1, model_hw=(12, 12)), _frame(r, 40, 50), np.array([19.3, 24.6], F32),
+                     np.array([17.0, 13.0], F32), F32(1.013), np.array([40.0, 50.0], F32)), {}),
+         atol=1e-4, static=("config", "geometry")),
     Case("scale", "scale_samples",  # taps 2, region leaving a padded canvas
-         lambda r: ((_frame(r, 40, 50), np.array([3.3, 30.6], F32), np.array([17.0, 13.0], F32), F32(0.93),
-                     rscale.scale_factors(3, 1.1).astype(F32), np.array([0.5, 1.0, 0.5], F32), (12, 16), 4, 2),
-                    {"valid_hw": np.array([36.0, 45.0], F32)}), atol=1e-4, static=("model_hw", "cell_size", "taps"),
-         tag="taps2-valid_hw"),
+         lambda r: ((*_scale_setup(taps=2, model_hw=(12, 16)), _frame(r, 40, 50), np.array([3.3, 30.6], F32),
+                     np.array([17.0, 13.0], F32), F32(0.93), np.array([36.0, 45.0], F32)), {}),
+         atol=1e-4, static=("config", "geometry"), tag="taps2-valid_hw"),
     # scale train: |X|^2 summed over 40 rows of unit normals ~ 40 * 33: rtol 1e-5 (float32 sums)
     Case("scale", "train",
          lambda r: ((r.normal(size=(40, 33)).astype(F32), rscale.scale_labels_f(33, 0.25).astype(np.complex64)), {}),
@@ -416,21 +424,15 @@ def test_case_table_covers_every_public_function():
 
 @pytest.mark.parametrize("impl", ["jax", "twin"])
 def test_scale_sample_sizes_on_the_scale_lattice(impl):
-    """The scale sample whose relative factor cancels the current scale factor is the crop of the current
-    target size, at every scale factor the tracker can reach (scale_step ** integer)."""
+    """The scale sample whose relative factor cancels the current scale factor has the current target size,
+    at every scale factor the tracker can reach (scale_step ** integer)."""
     module = importlib.import_module("jaxstaple.core.scale" if impl == "jax" else "jaxstaple.reference.scale")
-    cast = jnp.asarray if impl == "jax" else np.asarray
-    frame = cast(_frame(np.random.default_rng(2), 40, 50))
-    center, base = cast(np.array([19.5, 24.5], F32)), cast(np.array([30.0, 24.0], F32))
-    samples = module.scale_samples
-    if impl == "jax":
-        samples = _jit(samples, ("model_hw", "cell_size", "taps"))
+    sizes = jax.jit(module.scale_sample_sizes) if impl == "jax" else module.scale_sample_sizes
+    base = np.array([30.0, 24.0], F32)
     factors = module.scale_factors(33, 1.02)
-    one = cast(np.ones(1, F32))
-    current = samples(frame, center, base, cast(F32(1.0)), one, one, (8, 8), 4, 1)
     for k in range(33):
-        sample = samples(frame, center, base, factors[k], factors[32 - k: 33 - k], one, (8, 8), 4, 1)
-        np.testing.assert_array_equal(np.asarray(sample), np.asarray(current), err_msg=f"scale_factor index {k}")
+        np.testing.assert_array_equal(np.asarray(sizes(base, factors[k], factors))[32 - k], base,
+                                      err_msg=f"scale_factor index {k}")
 
 
 # ------------------------------------------------------------------------------------------------

@@ -75,10 +75,14 @@ def _draws(rng, params: MFOStatic):
 _TRUE_OFFSET = np.asarray([4.0, -8.0], F32)   # template position relative to the region centre, px
 
 
-def _search_case(rng, *, frame_hw, template_cells, search_factor, target_hw, region_center, kind, params,
+def _search_case(rng, *, frame_hw, template_cells, search_factor, target_hw, region_center, kind, static,
                  gaussian_init, valid_hw=None):
-    """Arguments of `redetect.search`: a random frame, a template cut from the twin's features of the
-    frame near the region centre (plus noise, so the map has a clear but inexact peak), moth draws."""
+    """Arguments of `redetect.search`: the config's static part with these MFO sizes and switches, a random
+    frame, a template cut from the twin's features of the frame near the region centre (plus noise, so the
+    map has a clear but inexact peak), the plan, moth draws, and the config's numbers."""
+    config = configs.ours(template_kind=kind, redetect_search_factor=search_factor, hog_cell_size=CELL,
+                          mfo_num_moths=static.num_moths, mfo_num_iters=static.num_iters,
+                          mfo_pheromone=static.pheromone, mfo_gaussian_init=gaussian_init)
     frame = _frame(rng, *frame_hw)
     table = _table(rng) if kind == "cn_grey_hog" else None
     target_hw = np.asarray(target_hw, F32)
@@ -87,13 +91,11 @@ def _search_case(rng, *, frame_hw, template_cells, search_factor, target_hw, reg
     true_center = region_center + _TRUE_OFFSET
     template = rredetect.extract_template(frame, true_center, target_hw, template_cells, CELL, table, kind, valid)
     template = (template + 0.05 * rng.random(template.shape)).astype(F32)
-    candidate = (region_center - np.asarray([0.2, 0.1], F32) * target_hw).astype(F32)
-    init_mean = (true_center + 3.0).astype(F32)
-    init_std = (0.5 * target_hw).astype(F32)
-    args = (frame, template, target_hw, region_center, candidate, init_mean, init_std) + _draws(rng, params)
-    kwargs = dict(static=params, gaussian_init=gaussian_init, search_factor=search_factor, cell_size=CELL,
-                  color_table=table, kind=kind, frame_hw=valid)
-    return args, kwargs
+    plan = rredetect.SearchPlan(region_center_yx=region_center, target_hw=target_hw,
+                                candidate_yx=(region_center - np.asarray([0.2, 0.1], F32) * target_hw).astype(F32),
+                                init_mean_yx=(true_center + 3.0).astype(F32), init_std_yx=(0.5 * target_hw).astype(F32))
+    args = (config.static(), frame, template, plan, _draws(rng, static), table, valid, config.params())
+    return args, {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,8 +117,6 @@ class Case:
     def id(self):
         return f"{self.module}.{self.name}" + (f"[{self.tag}]" if self.tag else "")
 
-
-_SEARCH_STATIC = ("static", "gaussian_init", "search_factor", "cell_size", "kind")
 
 CASES = [
     # --- template features (their channel counts are one host-side table, features.channels)
@@ -169,17 +169,17 @@ CASES = [
     # the module docstring); these seeded cases have none, so positions are compared, not just fitness.
     Case("redetect", "search",
          lambda r: _search_case(r, frame_hw=(64, 72), template_cells=4, search_factor=3, target_hw=(16.0, 16.0),
-                                region_center=(30.5, 35.5), kind="cn_grey_hog", params=MFOStatic(pheromone=True),
+                                region_center=(30.5, 35.5), kind="cn_grey_hog", static=MFOStatic(pheromone=True),
                                 gaussian_init=True),
-         atol=(1e-4, 2e-5, 2e-5, 2e-5), static=_SEARCH_STATIC, tag="gaussian-pheromone"),
+         atol=(1e-4, 2e-5, 2e-5, 2e-5), static=("config",), tag="gaussian-pheromone"),
     # Uniform init, standard tau, region leaving a padded canvas (moths clipped to the frame), resampled
     # FHOG-only crops (the 1e-4 budget of the resampled extract_template case enters the fitness as ~1e-5;
     # measured 7.5e-7 px and 5e-7).
     Case("redetect", "search",
          lambda r: _search_case(r, frame_hw=(60, 70), template_cells=5, search_factor=4, target_hw=(13.0, 17.0),
-                                region_center=(9.2, 48.7), kind="hog", params=MFOStatic(num_moths=12, num_iters=9),
+                                region_center=(9.2, 48.7), kind="hog", static=MFOStatic(num_moths=12, num_iters=9),
                                 gaussian_init=False, valid_hw=(52.0, 63.0)),
-         atol=(1e-4, 1e-4, 1e-4, 1e-4), static=_SEARCH_STATIC, tag="uniform-border"),
+         atol=(1e-4, 1e-4, 1e-4, 1e-4), static=("config",), tag="uniform-border"),
 ]
 _CASE_IDS = [c.id for c in CASES]
 
@@ -215,7 +215,7 @@ def test_case_table_covers_every_public_function():
     for module in ("features.template", "redetect"):
         mod = importlib.import_module(f"jaxstaple.core.{module}")
         for name in mod.__all__:
-            if isinstance(getattr(mod, name), type):   # SearchResult: compared field by field via search
+            if isinstance(getattr(mod, name), type):   # SearchPlan / SearchResult: inputs and outputs of search
                 continue
             assert (module, name) in covered, f"no parity case for {module}.{name}"
 
@@ -237,14 +237,12 @@ def test_search_finds_the_planted_window():
     from the frame at a window of the map's lattice is found there. (Its fitness stays below 1: FHOG
     of the template's own crop sees no gradients or blocks past its border, the region's FHOG does.)"""
     rng = np.random.default_rng(5)
-    args, kwargs = _search_case(rng, frame_hw=(64, 72), template_cells=4, search_factor=3, target_hw=(16.0, 16.0),
-                                region_center=(30.5, 35.5), kind="cn_grey_hog", params=MFOStatic(pheromone=True),
-                                gaussian_init=True)
-    frame, _, target_hw, region_center = args[:4]
-    true_center = region_center + _TRUE_OFFSET   # a window centre of the map's cell lattice
-    exact = rredetect.extract_template(frame, true_center, target_hw, 4, CELL, kwargs["color_table"],
-                                       "cn_grey_hog", kwargs["frame_hw"])
-    result = rredetect.search(frame, exact, *args[2:], **kwargs)
+    (config, frame, _, plan, draws, table, frame_hw, params), _ = _search_case(
+        rng, frame_hw=(64, 72), template_cells=4, search_factor=3, target_hw=(16.0, 16.0), region_center=(30.5, 35.5),
+        kind="cn_grey_hog", static=MFOStatic(pheromone=True), gaussian_init=True)
+    true_center = plan.region_center_yx + _TRUE_OFFSET   # a window centre of the map's cell lattice
+    exact = rredetect.extract_template(frame, true_center, plan.target_hw, 4, CELL, table, "cn_grey_hog", frame_hw)
+    result = rredetect.search(config, frame, exact, plan, draws, table, frame_hw, params)
     assert result.best_fitness > 0.95 and result.best_fitness > result.candidate_fitness + 0.05
     np.testing.assert_allclose(result.center_yx, true_center, atol=0.5)
 

@@ -69,7 +69,7 @@ def _finish_half_extent(config: Config, state: TrackerState, p: TrackerParams):
         else state.scale_factor
     target = jnp.maximum(_round(state.base_target_hw * new_scale), 1.0)
     extent = jnp.maximum(target + jnp.sum(target) / 2 + 1.0, 2.0)          # >= the target itself
-    if config.scale_adaptation:   # scale_samples: max(floor(base * scale * factor + 1e-3), 2)
+    if config.scale_adaptation:   # scale.scale_sample_sizes: max(floor(base * scale * factor + 1e-3), 2)
         extent = jnp.maximum(extent, jnp.maximum(state.base_target_hw * new_scale * fmax + 1e-3, 2.0))
     return extent / 2
 

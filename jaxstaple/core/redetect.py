@@ -20,10 +20,13 @@ import jax
 import jax.numpy as jnp
 
 from . import mfo
+from .config import StapleConfig, StaticConfig, TrackerParams
 from .features.template import template_features
+from .schedules import MFOStatic
 from .subwindow import get_subwindow
 
-__all__ = ["cosine_fitness_map", "lookup", "region_to_window", "extract_template", "search", "SearchResult"]
+__all__ = ["cosine_fitness_map", "lookup", "region_to_window", "extract_template", "search", "SearchPlan",
+           "SearchResult"]
 
 
 def cosine_fitness_map(feature_map, template):
@@ -77,6 +80,16 @@ def extract_template(frame, center_yx, target_hw, template_cells: int, cell_size
     return template_features(patch, cell_size, color_table, kind)
 
 
+class SearchPlan(NamedTuple):
+    """Where one re-detection looks (frame pixels, f32[2] each)."""
+
+    region_center_yx: jax.Array  # centre of the region of search_factor target sizes per axis
+    target_hw: jax.Array         # target size: the template's box, the region's unit
+    candidate_yx: jax.Array      # the position the CF proposed, scored in the same map
+    init_mean_yx: jax.Array      # Gaussian initial moths (mfo_gaussian_init): their mean ...
+    init_std_yx: jax.Array       # ... and standard deviation per axis
+
+
 class SearchResult(NamedTuple):
     center_yx: jax.Array      # f32[2]  best moth position
     best_fitness: jax.Array   # f32[]   its cosine similarity
@@ -84,27 +97,33 @@ class SearchResult(NamedTuple):
     candidate_fitness: jax.Array  # f32[] fitness of the position the CF proposed (same map)
 
 
-def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean_yx, init_std_yx,
-           uniform_init01, normal_init, uniform_draws, *, static: mfo.MFOStatic, gaussian_init: bool,
-           search_factor: int, cell_size: int, color_table, kind: str, frame_hw, spiral_b=1.0) -> SearchResult:
-    """One MFO re-detection. Moths are frame positions (y, x); the region is `search_factor` target sizes
-    around `region_center_yx`; moths stay inside it (and on the frame).
+def search(config: StapleConfig | StaticConfig, frame, template, plan: SearchPlan, draws, color_table, frame_hw,
+           params: TrackerParams | None = None) -> SearchResult:
+    """One MFO re-detection. Moths are frame positions (y, x); the region is config.redetect_search_factor
+    target sizes around plan.region_center_yx; moths stay inside it (and on the frame of real size frame_hw).
 
-    template: float32[T, T, C]; draws: uniform_init01/normal_init float32[N, 2], uniform_draws float32[K, N, 2]
-    (injected, see jaxstaple.core.mfo). Gaussian init: mean init_mean_yx, std init_std_yx; else uniform in bounds.
-    spiral_b: the MFO spiral constant b (may be traced)."""
+    config: the static part read here (MFOStatic.from_config, mfo_gaussian_init, redetect_search_factor,
+    hog_cell_size, template_kind); template: float32[T, T, C]; draws: (uniform_init01 f32[N, 2], normal_init
+    f32[N, 2], uniform_draws f32[K, N, 2]) as `tracker.mfo_draws` returns them (injected, see jaxstaple.core.mfo);
+    Gaussian init: mean plan.init_mean_yx, std plan.init_std_yx; else uniform in bounds. params: the traced
+    numbers, here the spiral constant mfo_spiral_b (default config.params())."""
+    p = config.params() if params is None else params
+    uniform_init01, normal_init, uniform_draws = draws
+    cell_size, center_yx = config.hog_cell_size, plan.region_center_yx
     t_cells = template.shape[0]
-    m_cells = t_cells * search_factor
-    region_hw = target_hw * search_factor
-    patch = get_subwindow(frame, region_center_yx, region_hw, (m_cells * cell_size,) * 2, 1, frame_hw)
-    fmap = cosine_fitness_map(template_features(patch, cell_size, color_table, kind), template)
+    m_cells = t_cells * config.redetect_search_factor
+    region_hw = plan.target_hw * config.redetect_search_factor
+    patch = get_subwindow(frame, center_yx, region_hw, (m_cells * cell_size,) * 2, 1, frame_hw)
+    fmap = cosine_fitness_map(template_features(patch, cell_size, color_table, config.template_kind), template)
     half = region_hw / 2 * (1 - t_cells / m_cells)
-    lower = jnp.maximum(region_center_yx - half, 0.0)
-    upper = jnp.maximum(jnp.minimum(region_center_yx + half, frame_hw - 1), lower)
-    fitness_fn = lambda p: lookup(fmap, region_to_window(p, region_center_yx, region_hw, m_cells, t_cells))
-    if gaussian_init:
-        init_positions = mfo.gaussian_init(normal_init, init_mean_yx, init_std_yx, lower, upper)
+    lower = jnp.maximum(center_yx - half, 0.0)
+    upper = jnp.maximum(jnp.minimum(center_yx + half, frame_hw - 1), lower)
+    fitness_fn = lambda pos: lookup(fmap, region_to_window(pos, center_yx, region_hw, m_cells, t_cells))
+    if config.mfo_gaussian_init:
+        init_positions = mfo.gaussian_init(normal_init, plan.init_mean_yx, plan.init_std_yx, lower, upper)
     else:
         init_positions = mfo.uniform_init(uniform_init01, lower, upper)
-    result = mfo.run(fitness_fn, init_positions, uniform_draws, lower, upper, static, spiral_b)
-    return SearchResult(result.best_position, result.best_fitness, result.mean_fitness, fitness_fn(candidate_yx))
+    result = mfo.run(fitness_fn, init_positions, uniform_draws, lower, upper, MFOStatic.from_config(config),
+                     p.mfo_spiral_b)
+    return SearchResult(result.best_position, result.best_fitness, result.mean_fitness,
+                        fitness_fn(plan.candidate_yx))

@@ -8,11 +8,13 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from .config import StapleConfig, StaticConfig, TrackerParams
 from .features.translation import scale_sample_features
+from .geometry import Geometry
 from .subwindow import get_subwindows
 
-__all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_samples",
-           "train", "update", "detect"]
+__all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_sample_sizes",
+           "scale_samples", "train", "update", "detect"]
 
 
 def scale_exponents(num_scales: int):
@@ -39,20 +41,30 @@ def scale_labels_f(num_scales: int, scale_sigma_factor: float):
     return jnp.fft.rfft(jnp.exp(-0.5 * ss**2 / sigma**2))
 
 
-def scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, window, model_hw: tuple[int, int],
-                  cell_size: int, taps: int, valid_hw=None):
-    """Features of the target at every scale: patch floor(base_target * scale_factor * factors[s]) around
-    `center_yx`, resampled to `model_hw`, FHOG, flattened, times window[s].
+def scale_sample_sizes(base_target_hw, scale_factor, factors):
+    """Pixel sizes of the scale samples, max(floor(base_target_hw * scale_factor * factors[s] + 1e-3), 2).
 
-    frame: uint8[H, W, 3] (valid_hw: its real size inside a padded canvas, or None); base_target_hw:
-    float32[2]; scale_factor: float32[]; factors, window: float32[S].
-    Returns float32[D, S] with D = (model_h // c) * (model_w // c) * 31."""
+    base_target_hw: float32[2]; scale_factor: float32[]; factors: float32[S]. Returns float32[S, 2]."""
     # +1e-3 before the floor: scale_factor is a power of scale_step, so one product is mathematically the
     # integer target size and float rounding must not put it 1 px below (the twin does the same)
-    sizes = jnp.maximum(jnp.floor(base_target_hw[None] * scale_factor * factors[:, None] + 1e-3), 2.0)
-    patches = get_subwindows(frame, center_yx, sizes, model_hw, taps, valid_hw)
-    feats = jax.vmap(scale_sample_features, in_axes=(0, None), out_axes=1)(patches, cell_size)
-    return feats * window[None]
+    return jnp.maximum(jnp.floor(base_target_hw[None] * scale_factor * factors[:, None] + 1e-3), 2.0)
+
+
+def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame, center_yx, base_target_hw,
+                  scale_factor, frame_hw, params: TrackerParams | None = None):
+    """Features of the target at each of config.num_scales scales: the patch of `scale_sample_sizes` around
+    `center_yx` (config.scale_taps taps), resampled to geometry.scale_model_hw, FHOG (config.hog_scale_cell_size),
+    flattened, times the Hann window over scales.
+
+    frame: uint8[H, W, 3] (frame_hw: float32[2], its real size inside a padded canvas); base_target_hw:
+    float32[2]; scale_factor: float32[]; params: the traced numbers (scale_step; default config.params()).
+    Returns float32[D, S] with D = geometry.num_scale_features(config)."""
+    p = config.params() if params is None else params
+    factors = scale_factors(config.num_scales, p.scale_step)
+    sizes = scale_sample_sizes(base_target_hw, scale_factor, factors)
+    patches = get_subwindows(frame, center_yx, sizes, geometry.scale_model_hw, config.scale_taps, frame_hw)
+    feats = jax.vmap(scale_sample_features, in_axes=(0, None), out_axes=1)(patches, config.hog_scale_cell_size)
+    return feats * scale_window(config.num_scales)[None]
 
 
 def train(samples, labels_f):

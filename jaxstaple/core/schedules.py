@@ -41,6 +41,11 @@ class MFOStatic:
     num_iters: int = 25
     pheromone: bool = False
 
+    @classmethod
+    def from_config(cls, config) -> MFOStatic:
+        """The MFO sizes and tau flavour of a tracker config (a StapleConfig or StaticConfig)."""
+        return cls(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
+
     def __post_init__(self):
         if self.num_moths < 1 or self.num_iters < 1:
             raise ValueError(f"MFOStatic needs num_moths >= 1 and num_iters >= 1, got {self}")

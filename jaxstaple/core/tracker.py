@@ -202,7 +202,7 @@ def target_sizes(config: Config, geometry: Geometry, base_target_hw, scale_facto
 def mfo_static(config: Config) -> MFOStatic:
     """The static MFO sizes and tau flavour of a config (the spiral constant b is a traced number,
     `TrackerParams.mfo_spiral_b`, passed to the search on its own)."""
-    return MFOStatic(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
+    return MFOStatic.from_config(config)
 
 
 def mfo_draws(frame_key, static: MFOStatic):
@@ -237,13 +237,6 @@ def _histograms(config: Config, geometry: Geometry, patch, grey, sizes: TargetSi
     fg = histogram.compute_histogram(idx, histogram.box_mask(geometry.norm_bg_hw, norm_fg_hw), nb)
     bg = histogram.compute_histogram(idx, 1 - histogram.box_mask(geometry.norm_bg_hw, norm_target_hw), nb)
     return fg, bg
-
-
-def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, config, geometry, p: TrackerParams):
-    factors = scale.scale_factors(config.num_scales, p.scale_step)
-    return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor, factors,
-                               scale.scale_window(config.num_scales), geometry.scale_model_hw,
-                               config.hog_scale_cell_size, config.scale_taps, frame_hw)
 
 
 def _template(config, frame, frame_hw, center_yx, target_hw, color_table):
@@ -291,7 +284,7 @@ def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw
     num_f, den_f = dcf.train(feats, labels_f)
     grey = jnp.all(patch[..., 0] == patch[..., 1]) & jnp.all(patch[..., 1] == patch[..., 2])
     fg_hist, bg_hist = _histograms(config, geometry, patch, grey, sizes)
-    samples = _scale_samples(frame, frame_hw, center_yx, target_hw, jnp.float32(1.0), config, geometry, p)
+    samples = scale.scale_samples(config, geometry, frame, center_yx, target_hw, jnp.float32(1.0), frame_hw, p)
     snum_f, sden_f = scale.train(samples, scale.scale_labels_f(config.num_scales, p.scale_sigma_factor))
     if config.redetection:
         template = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
@@ -440,18 +433,14 @@ def redetect_phase(config: Config, geometry: Geometry, state: TrackerState, fram
     `redetect_min_unreliable` frames in a row; with `redetect_motion_gate` the new centre must also be one the
     target's motion explains (`motion_consistent`)."""
     p = _params(config, params)
-    mfo_setup = mfo_static(config)
     target_hw = located.sizes.target_hw
-    uniform_init01, normal_init, uniform_draws = (draw_fn or mfo_draws)(located.key[1], mfo_setup)
+    draws = (draw_fn or mfo_draws)(located.key[1], mfo_static(config))
     predicted, growth = search_prior(config, state, p)
     use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
-    region_center = predicted if use_prior else state.center_yx
-    result = redetect.search(
-        frame, state.template, target_hw, region_center, located.center_yx, predicted,
-        p.mfo_sigma_factor * growth * target_hw,
-        uniform_init01, normal_init, uniform_draws, static=mfo_setup, gaussian_init=config.mfo_gaussian_init,
-        search_factor=config.redetect_search_factor, cell_size=config.hog_cell_size, color_table=color_table,
-        kind=config.template_kind, frame_hw=state.frame_hw, spiral_b=p.mfo_spiral_b)
+    plan = redetect.SearchPlan(region_center_yx=predicted if use_prior else state.center_yx, target_hw=target_hw,
+                               candidate_yx=located.center_yx, init_mean_yx=predicted,
+                               init_std_yx=p.mfo_sigma_factor * growth * target_hw)
+    result = redetect.search(config, frame, state.template, plan, draws, color_table, state.frame_hw, p)
     # the candidate must beat the CF's position and look like a true match: its fitness must reach
     # redetect_min_ratio of what the tracked target scored on reliable frames
     accept = ((result.best_fitness > result.candidate_fitness + p.redetect_accept_margin)
@@ -503,8 +492,8 @@ def scale_search(config: Config, geometry: Geometry, state: TrackerState, frame,
     scale_index = jnp.int32(config.num_scales // 2)
     if not config.scale_adaptation:
         return ScaleSearch(scale_factor=state.scale_factor, scale_index=scale_index, samples=None)
-    samples = _scale_samples(frame, state.frame_hw, located.center_yx, state.base_target_hw, state.scale_factor,
-                             config, geometry, p)
+    samples = scale.scale_samples(config, geometry, frame, located.center_yx, state.base_target_hw, state.scale_factor,
+                                  state.frame_hw, p)
     scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, p.lambda_)
     scale_index = jnp.argmax(scale_response).astype(jnp.int32)
     if config.freeze_scale_while_unreliable:   # do not trust an unreliable frame's scale estimate
@@ -543,8 +532,8 @@ def update_scale_filter(config: Config, geometry: Geometry, state: TrackerState,
     # run, which costs what computing them twice always did.
     samples = jax.lax.cond(
         search.scale_factor == state.scale_factor, lambda: search.samples,
-        lambda: _scale_samples(frame, state.frame_hw, located.center_yx, state.base_target_hw, search.scale_factor,
-                               config, geometry, p))
+        lambda: scale.scale_samples(config, geometry, frame, located.center_yx, state.base_target_hw,
+                                    search.scale_factor, state.frame_hw, p))
     new_num_f, new_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, p.scale_sigma_factor))
     return scale.update(state.scale_num_f, state.scale_den_f, new_num_f, new_den_f,
                         p.learning_rate_scale * lr_mult)

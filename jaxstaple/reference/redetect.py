@@ -17,11 +17,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.schedules import MFOStatic
 from . import mfo
 from .features.template import template_features
 from .subwindow import get_subwindow
 
-__all__ = ["cosine_fitness_map", "lookup", "region_to_window", "extract_template", "search", "SearchResult"]
+__all__ = ["cosine_fitness_map", "lookup", "region_to_window", "extract_template", "search", "SearchPlan",
+           "SearchResult"]
 
 # Same epsilon as the JAX side: a window (or template) of all-zero features has no direction, and the
 # epsilon gives it fitness 0 instead of 0 / 0.
@@ -90,6 +92,16 @@ def extract_template(frame, center_yx, target_hw, template_cells: int, cell_size
     return template_features(patch, cell_size, color_table, kind)
 
 
+class SearchPlan(NamedTuple):
+    """Where one re-detection looks (frame pixels, float[2] each); see the JAX `SearchPlan`."""
+
+    region_center_yx: np.ndarray  # centre of the region of search_factor target sizes per axis
+    target_hw: np.ndarray         # target size: the template's box, the region's unit
+    candidate_yx: np.ndarray      # the position the CF proposed, scored in the same map
+    init_mean_yx: np.ndarray      # Gaussian initial moths (mfo_gaussian_init): their mean ...
+    init_std_yx: np.ndarray       # ... and standard deviation per axis
+
+
 class SearchResult(NamedTuple):
     center_yx: np.ndarray          # f64[2] best moth position
     best_fitness: np.ndarray       # float  its cosine similarity
@@ -97,26 +109,29 @@ class SearchResult(NamedTuple):
     candidate_fitness: np.ndarray  # float  fitness of the position the CF proposed (same map)
 
 
-def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean_yx, init_std_yx,
-           uniform_init01, normal_init, uniform_draws, *, static: mfo.MFOStatic, gaussian_init: bool,
-           search_factor: int, cell_size: int, color_table, kind: str, frame_hw, spiral_b=1.0) -> SearchResult:
+def search(config, frame, template, plan: SearchPlan, draws, color_table, frame_hw, params=None) -> SearchResult:
     """One MFO re-detection over moth positions (y, x) in frame pixels; see the JAX `search`.
 
-    The region (search_factor target sizes around region_center_yx) is cropped with one tap to
-    M * cell_size pixels per axis and its template-feature map compared with `template` at every cell
+    The region (config.redetect_search_factor target sizes around plan.region_center_yx) is cropped with one
+    tap to M * hog_cell_size pixels per axis and its template-feature map compared with `template` at every cell
     offset. Moths live in the box of window centres whose window stays inside the region, clipped to
     the frame: [max(c - h, 0), max(min(c + h, frame - 1), lower)], h = R/2 (1 - T/M). Initial moths:
-    clip(init_mean + init_std z, box) (gaussian_init) or lower + (upper - lower) u; then reference.mfo.run."""
+    clip(init_mean + init_std z, box) (mfo_gaussian_init) or lower + (upper - lower) u; then reference.mfo.run
+    with draws = (uniform_init01, normal_init, uniform_draws) and the spiral constant mfo_spiral_b (params' if
+    given, else the config's)."""
+    uniform_init01, normal_init, uniform_draws = draws
+    spiral_b = config.mfo_spiral_b if params is None else float(params.mfo_spiral_b)
+    cell_size = config.hog_cell_size
     template = np.asarray(template, np.float64)
-    region_center_yx = np.asarray(region_center_yx, np.float64)
-    target_hw = np.asarray(target_hw, np.float64)
+    region_center_yx = np.asarray(plan.region_center_yx, np.float64)
+    target_hw = np.asarray(plan.target_hw, np.float64)
     frame_hw = np.asarray(frame_hw, np.float64)
     t_cells = template.shape[0]
-    m_cells = t_cells * search_factor
-    region_hw = target_hw * search_factor
+    m_cells = t_cells * config.redetect_search_factor
+    region_hw = target_hw * config.redetect_search_factor
     side = m_cells * cell_size
     patch = get_subwindow(frame, region_center_yx, region_hw, (side, side), 1, frame_hw)
-    fitness_map = cosine_fitness_map(template_features(patch, cell_size, color_table, kind), template)
+    fitness_map = cosine_fitness_map(template_features(patch, cell_size, color_table, config.template_kind), template)
 
     half = region_hw / 2.0 * (1.0 - t_cells / m_cells)
     lower = np.array([max(region_center_yx[a] - half[a], 0.0) for a in range(2)])
@@ -125,12 +140,12 @@ def search(frame, template, target_hw, region_center_yx, candidate_yx, init_mean
     def fitness(position_yx):
         return lookup(fitness_map, region_to_window(position_yx, region_center_yx, region_hw, m_cells, t_cells))
 
-    if gaussian_init:
-        init_positions = mfo.gaussian_init(normal_init, init_mean_yx, init_std_yx, lower, upper)
+    if config.mfo_gaussian_init:
+        init_positions = mfo.gaussian_init(normal_init, plan.init_mean_yx, plan.init_std_yx, lower, upper)
     else:
         init_positions = mfo.uniform_init(uniform_init01, lower, upper)
-    result = mfo.run(fitness, init_positions, uniform_draws, lower, upper, static, spiral_b)
+    result = mfo.run(fitness, init_positions, uniform_draws, lower, upper, MFOStatic.from_config(config), spiral_b)
     return SearchResult(center_yx=np.asarray(result.best_position, np.float64),
                         best_fitness=np.float64(result.best_fitness),
                         mean_fitness=np.float64(result.mean_fitness),
-                        candidate_fitness=np.float64(fitness(candidate_yx)))
+                        candidate_fitness=np.float64(fitness(plan.candidate_yx)))

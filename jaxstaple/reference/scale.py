@@ -14,8 +14,8 @@ import numpy as np
 from .features.translation import scale_sample_features
 from .subwindow import get_subwindow
 
-__all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_samples",
-           "train", "update", "detect"]
+__all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_sample_sizes",
+           "scale_samples", "train", "update", "detect"]
 
 
 def scale_exponents(num_scales: int):
@@ -56,16 +56,25 @@ def scale_labels_f(num_scales: int, scale_sigma_factor: float):
     return _half(np.fft.fft(np.array([math.exp(-0.5 * v * v / sigma**2) for v in ss])))
 
 
-def scale_samples(frame, center_yx, base_target_hw, scale_factor, factors, window, model_hw: tuple[int, int],
-                  cell_size: int, taps: int, valid_hw=None):
-    """Column s: window[s] * FHOG features of the floor(base_target_hw * scale_factor * factors[s])
-    (at least 2) pixel patch around `center_yx`, resampled to `model_hw`. Returns float64[D, S]."""
+def scale_sample_sizes(base_target_hw, scale_factor, factors):
+    """Row s: max(floor(base_target_hw * scale_factor * factors[s] + 1e-3), 2) per axis (the 1e-3 as on the
+    JAX side: the product that is mathematically the target size must not floor 1 px below). float64[S, 2]."""
+    return np.array([[max(math.floor(float(base_target_hw[a]) * float(scale_factor) * float(f) + 1e-3), 2.0)
+                      for a in range(2)] for f in factors], np.float64)
+
+
+def scale_samples(config, geometry, frame, center_yx, base_target_hw, scale_factor, frame_hw, params=None):
+    """Column s: window[s] * FHOG features (config.hog_scale_cell_size) of the `scale_sample_sizes`[s] pixel
+    patch around `center_yx`, resampled to geometry.scale_model_hw with config.scale_taps taps; window and
+    factors over config.num_scales scales, the factors of scale_step (params' if given, else the config's).
+    Returns float64[D, S]."""
+    scale_step = config.scale_step if params is None else float(params.scale_step)
+    factors = scale_factors(config.num_scales, scale_step)
+    window = scale_window(config.num_scales)
     columns = []
-    for s in range(len(factors)):
-        size = [max(math.floor(float(base_target_hw[a]) * float(scale_factor) * float(factors[s]) + 1e-3), 2.0)
-                for a in range(2)]
-        patch = get_subwindow(frame, center_yx, size, model_hw, taps, valid_hw)
-        columns.append(float(window[s]) * scale_sample_features(patch, cell_size))
+    for s, size in enumerate(scale_sample_sizes(base_target_hw, scale_factor, factors)):
+        patch = get_subwindow(frame, center_yx, size, geometry.scale_model_hw, config.scale_taps, frame_hw)
+        columns.append(float(window[s]) * scale_sample_features(patch, config.hog_scale_cell_size))
     return np.stack(columns, axis=1)
 
 

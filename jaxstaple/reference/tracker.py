@@ -267,17 +267,10 @@ def _histograms(config, geometry, patch, grey, sizes: TargetSizes):
             histogram.compute_histogram(indices, bg_mask, num_bins_total))
 
 
-def _scale_samples(frame, frame_hw, center_yx, base_target_hw, scale_factor, config, geometry):
-    return scale.scale_samples(frame, center_yx, base_target_hw, scale_factor,
-                               scale.scale_factors(config.num_scales, config.scale_step),
-                               scale.scale_window(config.num_scales), geometry.scale_model_hw,
-                               config.hog_scale_cell_size, config.scale_taps, frame_hw)
-
-
 def mfo_static(config) -> MFOStatic:
     """The static MFO sizes and tau flavour of a config (the shared `jaxstaple.core.schedules.MFOStatic`; the
     spiral constant b is passed to the search on its own, as on the JAX side)."""
-    return MFOStatic(num_moths=config.mfo_num_moths, num_iters=config.mfo_num_iters, pheromone=config.mfo_pheromone)
+    return MFOStatic.from_config(config)
 
 
 def template_ano_rate(mean_fitness, gammas):
@@ -334,7 +327,7 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
     cf_num_f, cf_den_f = dcf.train(feats, labels_f)
     grey = bool(np.all(patch[:, :, 0] == patch[:, :, 1]) and np.all(patch[:, :, 1] == patch[:, :, 2]))
     fg_hist, bg_hist = _histograms(config, geometry, patch, grey, sizes)
-    samples = _scale_samples(frame, frame_hw, center_yx, target_hw, 1.0, config, geometry)
+    samples = scale.scale_samples(config, geometry, frame, center_yx, target_hw, 1.0, frame_hw)
     scale_num_f, scale_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
     if config.redetection:
         template = _template(config, frame, frame_hw, center_yx, target_hw, color_table)
@@ -472,21 +465,16 @@ def redetect_phase(config, geometry, state: TrackerState, frame, located: Locate
     Always searches when called (`step` calls it only when `wants_redetection`). The draws are
     draw_fn(located.key[1], mfo_static(config)), default this module's `mfo_draws`."""
     config = _config(config, params)
-    mfo_setup = mfo_static(config)
     frame = np.asarray(frame)
-    frame_hw = state.frame_hw
     target_hw = np.asarray(located.sizes.target_hw, np.float64)
-    uniform_init01, normal_init, uniform_draws = (draw_fn or mfo_draws)(np.asarray(located.key, np.uint32)[1],
-                                                                        mfo_setup)
+    draws = (draw_fn or mfo_draws)(np.asarray(located.key, np.uint32)[1], mfo_static(config))
     predicted, growth = search_prior(config, state)
     use_prior = config.mfo_gaussian_init or config.redetect_motion_prior
-    region_center = predicted if use_prior else np.asarray(state.center_yx, np.float64)
-    result = redetect.search(
-        frame, state.template, target_hw, region_center, located.center_yx, predicted,
-        config.mfo_sigma_factor * float(growth) * target_hw, uniform_init01, normal_init, uniform_draws,
-        static=mfo_setup, gaussian_init=config.mfo_gaussian_init, search_factor=config.redetect_search_factor,
-        cell_size=config.hog_cell_size, color_table=color_table, kind=config.template_kind, frame_hw=frame_hw,
-        spiral_b=config.mfo_spiral_b)
+    plan = redetect.SearchPlan(
+        region_center_yx=predicted if use_prior else np.asarray(state.center_yx, np.float64), target_hw=target_hw,
+        candidate_yx=located.center_yx, init_mean_yx=predicted,
+        init_std_yx=config.mfo_sigma_factor * float(growth) * target_hw)
+    result = redetect.search(config, frame, state.template, plan, draws, color_table, state.frame_hw)
     # accept only a box that beats the CF position in the same map, reaches redetect_min_ratio of
     # what the tracked target scored on reliable frames, and comes after redetect_min_unreliable
     # unreliable frames in a row (this one included)
@@ -541,8 +529,8 @@ def scale_search(config, geometry, state: TrackerState, frame, located: Located,
         return ScaleSearch(scale_factor=np.float64(scale_factor), scale_index=np.int64(config.num_scales // 2),
                            samples=None)
     center_yx = np.asarray(located.center_yx, np.float64)
-    samples = _scale_samples(np.asarray(frame), state.frame_hw, center_yx, state.base_target_hw, scale_factor, config,
-                             geometry)
+    samples = scale.scale_samples(config, geometry, np.asarray(frame), center_yx, state.base_target_hw, scale_factor,
+                                  state.frame_hw)
     scale_index = int(np.argmax(scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)))
     if config.freeze_scale_while_unreliable and not bool(located.reliable):   # an unreliable estimate is not trusted
         scale_index = config.num_scales // 2
@@ -575,8 +563,8 @@ def update_scale_filter(config, geometry, state: TrackerState, frame, located: L
         return state.scale_num_f, state.scale_den_f
     samples = search.samples
     if float(search.scale_factor) != float(state.scale_factor):   # unchanged scale: the same crops, computed once
-        samples = _scale_samples(np.asarray(frame), state.frame_hw, np.asarray(located.center_yx, np.float64),
-                                 state.base_target_hw, float(search.scale_factor), config, geometry)
+        samples = scale.scale_samples(config, geometry, np.asarray(frame), np.asarray(located.center_yx, np.float64),
+                                      state.base_target_hw, float(search.scale_factor), state.frame_hw)
     new_num_f, new_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
     return scale.update(state.scale_num_f, state.scale_den_f, new_num_f, new_den_f,
                         config.learning_rate_scale * float(lr_mult))

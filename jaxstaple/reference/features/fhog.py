@@ -61,6 +61,15 @@ def fhog(image, cell_size: int = 4, num_orients: int = 9, clip: float = 0.2):
                         hist[ci, cj, hi[r, c]] += wr * wc * mag[r, c] * frac[r, c]
 
     # 4. block normalisation
+    return _normalised_blocks(hist, num_orients, cell_size, clip)
+
+
+
+def _normalised_blocks(hist, num_orients: int, cell_size: int, clip: float):
+    """FHOG's output from the cell histograms (float64[rows, cols, 2n], orientation-sensitive): each cell's
+    sensitive and insensitive votes normalised by its four 2x2 blocks, clipped at `clip` and averaged, plus
+    one texture channel per block. Returns float64[rows, cols, 3n + 4]."""
+    num_rows, num_cols, num_bins = hist.shape
     hist_insens = hist[:, :, :num_orients] + hist[:, :, num_orients:]
     energy = np.sum(hist_insens ** 2, axis=-1)
     eps = 1e-4 / 4.0 / cell_size ** 4  # Dollar's value; keeps textureless blocks at 0 instead of 0/0
