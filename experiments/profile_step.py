@@ -87,7 +87,7 @@ def stages(config, geometry, table):
 
     def scale_crops(s, f, p, x):
         factors = scale.scale_factors(config.num_scales, p.scale_step)
-        sizes = jnp.maximum(jnp.floor(s.base_target_hw[None] * s.scale_factor * factors[:, None] + 1e-3), 2.0)
+        sizes = scale.scale_sample_sizes(s.base_target_hw, s.scale_factor, factors)
         return get_subwindows(f, s.center_yx, sizes, geometry.scale_model_hw, config.scale_taps, s.frame_hw)
 
     def scale_fhog(s, f, p, x):

@@ -97,7 +97,8 @@ class SearchResult(NamedTuple):
     candidate_fitness: jax.Array  # f32[] fitness of the position the CF proposed (same map)
 
 
-def search(config: StapleConfig | StaticConfig, frame, template, plan: SearchPlan, draws, color_table, frame_hw,
+def search(config: StapleConfig | StaticConfig, frame, template, plan: SearchPlan,
+           draws: tuple[jax.Array, jax.Array, jax.Array], color_table, frame_hw,
            params: TrackerParams | None = None) -> SearchResult:
     """One MFO re-detection. Moths are frame positions (y, x); the region is config.redetect_search_factor
     target sizes around plan.region_center_yx; moths stay inside it (and on the frame of real size frame_hw).

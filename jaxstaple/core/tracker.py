@@ -200,8 +200,8 @@ def target_sizes(config: Config, geometry: Geometry, base_target_hw, scale_facto
 
 
 def mfo_static(config: Config) -> MFOStatic:
-    """The static MFO sizes and tau flavour of a config (the spiral constant b is a traced number,
-    `TrackerParams.mfo_spiral_b`, passed to the search on its own)."""
+    """The static MFO sizes and tau flavour of a config (`MFOStatic.from_config`; the spiral constant b is a
+    traced number, `TrackerParams.mfo_spiral_b`, which `redetect.search` reads from its params)."""
     return MFOStatic.from_config(config)
 
 

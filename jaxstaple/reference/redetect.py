@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.config import StapleConfig, StaticConfig, TrackerParams
 from ..core.schedules import MFOStatic
 from . import mfo
 from .features.template import template_features
@@ -109,7 +110,9 @@ class SearchResult(NamedTuple):
     candidate_fitness: np.ndarray  # float  fitness of the position the CF proposed (same map)
 
 
-def search(config, frame, template, plan: SearchPlan, draws, color_table, frame_hw, params=None) -> SearchResult:
+def search(config: StapleConfig | StaticConfig, frame, template, plan: SearchPlan,
+           draws: tuple[np.ndarray, np.ndarray, np.ndarray], color_table, frame_hw,
+           params: TrackerParams | None = None) -> SearchResult:
     """One MFO re-detection over moth positions (y, x) in frame pixels; see the JAX `search`.
 
     The region (config.redetect_search_factor target sizes around plan.region_center_yx) is cropped with one

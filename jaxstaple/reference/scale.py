@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from ..core.config import StapleConfig, StaticConfig, TrackerParams
+from ..core.geometry import Geometry
 from .features.translation import scale_sample_features
 from .subwindow import get_subwindow
 
@@ -63,7 +65,8 @@ def scale_sample_sizes(base_target_hw, scale_factor, factors):
                       for a in range(2)] for f in factors], np.float64)
 
 
-def scale_samples(config, geometry, frame, center_yx, base_target_hw, scale_factor, frame_hw, params=None):
+def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame, center_yx, base_target_hw,
+                  scale_factor, frame_hw, params: TrackerParams | None = None):
     """Column s: window[s] * FHOG features (config.hog_scale_cell_size) of the `scale_sample_sizes`[s] pixel
     patch around `center_yx`, resampled to geometry.scale_model_hw with config.scale_taps taps; window and
     factors over config.num_scales scales, the factors of scale_step (params' if given, else the config's).

@@ -269,7 +269,7 @@ def _histograms(config, geometry, patch, grey, sizes: TargetSizes):
 
 def mfo_static(config) -> MFOStatic:
     """The static MFO sizes and tau flavour of a config (the shared `jaxstaple.core.schedules.MFOStatic`; the
-    spiral constant b is passed to the search on its own, as on the JAX side)."""
+    spiral constant b is a number of the config, as on the JAX side)."""
     return MFOStatic.from_config(config)
 
 

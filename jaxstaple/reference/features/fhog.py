@@ -64,7 +64,6 @@ def fhog(image, cell_size: int = 4, num_orients: int = 9, clip: float = 0.2):
     return _normalised_blocks(hist, num_orients, cell_size, clip)
 
 
-
 def _normalised_blocks(hist, num_orients: int, cell_size: int, clip: float):
     """FHOG's output from the cell histograms (float64[rows, cols, 2n], orientation-sensitive): each cell's
     sensitive and insensitive votes normalised by its four 2x2 blocks, clipped at `clip` and averaged, plus
