@@ -3,13 +3,13 @@
     jaxstaple eval ROOT --trackers staple[,staple_mf,ours] --out OUT [--format auto|folder|uav123|...]
                         [--batch-size N] [--sequences a,b,...] [--shard] [--workers N] [--procs N|auto]
 
-    summary = evaluate("/data/UAV123", trackers=("staple",), out="/tmp/out")
+    summary = evaluate("/data/UAV123", trackers=("staple",), out="/tmp/out", options=RunOptions(batch_size=4))
 
 - jaxstaple trackers (any name `jaxstaple.configs.by_name` knows) run through the lane scheduler of
   `jaxstaple.batch`: B lanes, one compiled program per tracker and geometry (one per aspect bucket with
   the default geometry, `batch.GeometryScheduler`; frames padded into a canvas of the largest frame size
   among the selected sequences).
-- `procs=N` (`--procs N|auto`) > 1: jaxstaple trackers run on N worker processes, each pinned to
+- `RunOptions(procs=N)` (`--procs N|auto`) > 1: jaxstaple trackers run on N worker processes, each pinned to
   its own CPU cores, each a lane scheduler pulling sequences (longest first) from a shared queue
   (`run.procs`; on a CPU this beats one process's intra-op threads). OpenCV baselines stay here.
 - `opencv_<name>` (opencv_csrt, opencv_kcf, opencv_mil, ...) runs OpenCV's `cv2.Tracker<NAME>_create`
@@ -22,7 +22,7 @@
   sequences whose result file is complete (`results.is_done`). Every file goes through the write guard
   (`io.outputs`): a file of the user's where a result or report.* would go fails that sequence (or, for the
   report, the run, before any tracking) instead of being replaced, and OUT may not lie inside ROOT.
-- With accept_damaged_frames, a result tracked through damaged frames gets a record beside it
+- With `accept_damaged` (`--accept-damaged-frames`), a result tracked through damaged frames gets a record beside it
   (OUT/<tracker>/damaged/<seq>.json: which frames and why; the report lists them). A strict rerun (without
   the flag) does not take such a result as complete: it tracks the sequence again, which fails, naming the
   frame, while the frame is still damaged (the accepted result and its record are kept), and replaces it
@@ -34,9 +34,9 @@
   sequence with a message naming the file; the others go on and the summary lists the failures.
 - At the end `scoring.report.build_report` writes OUT/report.json, report.md and plots/.
 
-Contract: `evaluate` checks its arguments (`run.options`), builds one `RunOptions` and holds OUT;
+Contract: `evaluate` takes one checked `RunOptions` (`run.options`), checks the root and the trackers and holds OUT;
 per tracker it makes the `tasks.Jobs` (one `RunJob` per sequence to run) and hands them to one
-engine (`engines.engine_for`, or `baselines.OpenCVEngine`), whose `on_end` calls fill the summary.
+engine (`engines.engine_for`, or `baselines.OpenCVEngine`), whose `on_end` calls fill the `RunSummary`.
 """
 from __future__ import annotations
 
@@ -53,22 +53,11 @@ from ..io.frames import canvas_for, first_frame_sizes
 from ..io.interrupts import check as check_interrupt
 from ..io.progress import SequenceProgress
 from ..scoring import results
-from ..scoring.protocols import check_protocol
 from ..scoring.report import report_or_error
 from .baselines import BASELINE_PREFIX, OpenCVEngine, resolve_baseline
 from .engines import engine_for
-from .options import (
-    RunOptions,
-    check_crop,
-    check_engine,
-    check_root_format,
-    check_shard,
-    check_workers,
-    default_batch_size,
-    load_selected,
-    parse_procs,
-    resolve_batch_size,
-)
+from .options import RunOptions, check_root, default_batch_size, load_selected, parse_procs
+from .summary import RunSummary, TrackerRun
 from .tasks import Jobs, RunJob
 
 __all__ = ["evaluate", "parse_procs", "default_batch_size"]
@@ -103,46 +92,34 @@ def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
 
 # ----------------------------------------------------------------------------- running
 
-def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format: str = "auto",
-             batch_size: int | None = None, sequences=None, shard: bool = False, progress: bool = True, *,
-             config_overrides: dict | None = None, workers: int | None = None, report: bool = True,
-             procs: int | str = 1, accept_damaged_frames: bool = False, engine: str = "local",
-             address: str | None = None, protocol: str | None = None, crop: str = "full") -> dict:
+def evaluate(root, trackers: Iterable[str] | str = ("staple",), out="results",
+             options: RunOptions | None = None) -> RunSummary:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
 
     Args:
-      root: dataset folder; format: 'auto' or a registered format name (jaxstaple.datasets).
-      trackers: jaxstaple preset names (`configs.by_name`) and/or `opencv_<name>` baselines.
+      root: dataset folder.
+      trackers: jaxstaple preset names (`configs.by_name`) and/or `opencv_<name>` baselines ('a,b' or names).
       out: results folder OUT.
-      batch_size: lanes B of the batched jaxstaple run (default `default_batch_size()`: 1 on a CPU, where
-        lanes do not run faster than one sequence at a time, 8 on an accelerator);
-        sequences: optional names to run (default all).
-      shard: split the lanes over all local devices (B a multiple of the device count).
-      progress: draw a progress bar on stderr.
-      config_overrides: {field: value} applied to every jaxstaple preset (dataclasses.replace).
-      workers: decoding threads (default min(4, cpu count); with procs > 1: per worker process,
-        default 1). report: build report.json and plots.
-      procs: worker processes for the jaxstaple trackers (an int or 'auto' = the usable cores), each
-        pinned to its own cores and pulling sequences from a shared queue (`run.procs`); 1 (the
-        default) runs them in this process. OpenCV baselines always run in this process.
-      accept_damaged_frames: track frames whose file ends early (a truncated JPEG) instead of failing
-        their sequence; each tracker's summary counts them per sequence ("damaged").
-      engine: "local" (this machine: in this process, or procs worker processes) or "ray": the
-        jaxstaple trackers run on the actors of a Ray cluster (`run.ray_engine`; the `ray` extra),
-        one per CPU (or GPU) of the cluster, or at most `procs` when procs > 1; results are written
-        here, as a local run writes them. address: the cluster to connect to ("HOST:6379", "auto");
-        None starts a local Ray cluster on this machine (or uses RAY_ADDRESS / a Ray already
-        initialised in this process). Only with engine="ray".
-      protocol: the report's scoring rules (`scoring.protocols`; default jaxstaple).
-      crop: what the jaxstaple lanes carry: "full" (whole frames) or "auto" (crops around what each
-        step reads: the same boxes, fewer bytes moved per lane; docs/batch.md, "Crops").
+      options: how to run (`RunOptions`, checked when made; default `RunOptions()`): the format, the
+        sequences, config_overrides applied to every jaxstaple preset, B (default `default_batch_size()`:
+        1 on a CPU, where lanes do not run faster than one sequence at a time, 8 on an accelerator),
+        shard, decoding workers (with procs > 1: per worker process, default 1), the report and its protocol,
+        crop, and the engine:
+        - procs: worker processes for the jaxstaple trackers (an int or 'auto' = the usable cores), each
+          pinned to its own cores and pulling sequences from a shared queue (`run.procs`); 1 (the default)
+          runs them in this process. OpenCV baselines always run in this process.
+        - accept_damaged: track frames whose file ends early (a truncated JPEG) instead of failing their
+          sequence; each tracker's summary counts them per sequence (`TrackerRun.damaged`).
+        - engine: "local" (this machine: in this process, or procs worker processes) or "ray": the
+          jaxstaple trackers run on the actors of a Ray cluster (`run.ray_engine`; the `ray` extra), one
+          per CPU (or GPU) of the cluster, or at most `procs` when procs > 1; results are written here, as
+          a local run writes them. address: the cluster to connect to ("HOST:6379", "auto"); None starts
+          a local Ray cluster on this machine (or uses RAY_ADDRESS / a Ray already initialised in this
+          process). Only with engine="ray".
 
-    Returns a summary dict: per tracker the sequences done (this run), skipped (already complete),
-    failed ({name: message}), damaged ({name: damaged frames tracked}, with accept_damaged_frames),
-    frames (of the sequences done), seconds (wall time since the tracking started, after
-    compile_s, the compilation: the progress bar's clock, so frames / seconds is the bar's frames/s)
-    and the scheduler's stats; `load_failures`; `failed` (one line each);
-    `report` (the report dict, or None), `report_error` and `withheld` (True for a test split: no report due).
+    Returns a `RunSummary`: per tracker (`trackers`) the sequences done, skipped, failed and damaged, the
+    frames, seconds and compile_s, and the engine's stats; `load_failures`; `failed` (one line each);
+    `report` (the report dict, or None), `report_error` and `withheld` (a test split: no report due).
     Raises UserError (a ValueError, one line) for unusable arguments, before any work: among them an
     OUT that cannot be written, a dataset whose sequence names are not plain file names, and an OUT
     that another run is writing to (results.OutFolderBusy); with procs > 1,
@@ -150,24 +127,14 @@ def evaluate(root, trackers: Iterable[str] = ("staple",), out="results", format:
     with engine="ray", WorkerError when an actor fails outside a sequence or every actor is lost (a
     lost actor's sequences are retried on the others first).
     """
+    options = RunOptions() if options is None else options
     root, out = pathlib.Path(root), pathlib.Path(out)
-    # the checks, in this order: protocol, root, format, trackers named, B, procs, workers, engine and
-    # address, the trackers themselves, shard, crop (UserError, one line, for the first that fails)
-    protocol = check_protocol(protocol)
-    check_root_format(root, format)
-    trackers = _tracker_names(trackers)
-    batch_size = resolve_batch_size(batch_size)
-    procs = parse_procs(procs)
-    check_workers(workers)
-    check_engine(engine, address)
-    specs = _resolve_trackers(trackers, config_overrides)
-    check_shard(shard, batch_size)
-    options = RunOptions(batch_size=batch_size, shard=shard, workers=workers, procs=procs, engine=engine,
-                         address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report,
-                         protocol=protocol, crop=check_crop(crop))
-    seqs, load_failures = load_selected(root, out, format, sequences, report=report)
+    # the checks, in this order (after the options' own): root, trackers named, the trackers themselves
+    check_root(root)
+    specs = _resolve_trackers(_tracker_names(trackers), options.config_overrides)
+    seqs, load_failures = load_selected(root, out, options, report=options.report)
     with results.exclusive_out(out):
-        return _evaluate_loaded((root, out, format), specs, seqs, load_failures, options)
+        return _evaluate_loaded((root, out), specs, seqs, load_failures, options)
 
 
 def _tracker_names(trackers) -> list[str]:
@@ -183,15 +150,14 @@ def _tracker_names(trackers) -> list[str]:
     return trackers
 
 
-def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptions) -> dict:
-    """The body of `evaluate` once OUT is held (where: (root, out, format)): every tracker of `specs`
-    in turn over the sequences whose result it lacks, on one decoding pool, then the report. Returns
-    `evaluate`'s summary."""
-    root, out, format = where
-    summary = {"root": str(root), "out": str(out), "format": format, "trackers": {},
-               "load_failures": [{"name": f.name, "message": f.message} for f in load_failures],
-               "failed": [f"{f.name}: {f.message}" for f in load_failures],
-               "report": None, "report_error": None}
+def _evaluate_loaded(where: tuple, specs: list[_TrackerSpec], seqs: list, load_failures: list,
+                     options: RunOptions) -> RunSummary:
+    """The body of `evaluate` once OUT is held (where: (root, out)): every tracker of `specs` in turn over
+    the sequences whose result it lacks, on one decoding pool, then the report. Returns `evaluate`'s
+    summary."""
+    root, out = where
+    summary = RunSummary(str(root), str(out), options.format, list(load_failures),
+                         [f"{f.name}: {f.message}" for f in load_failures])
     for f in load_failures:
         _note(options.progress, f"error: {f.name}: {f.message}")
     sizes: dict | None = None
@@ -201,33 +167,43 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
         for spec in specs:
             # a result tracked through damaged frames is complete only for a run that accepts them too
             todo = [s for s in seqs if not results.is_done(out, spec.name, s, options.accept_damaged)]
-            entry = summary["trackers"][spec.name] = _new_entry(seqs, todo)
             if todo and sizes is None:
                 # every selected sequence, done or not, so that a rerun uses the same canvas (and program)
                 sizes, size_errors = first_frame_sizes(pool, seqs)
-            bar = SequenceProgress(spec.name, len(todo), enabled=options.progress,
-                                   total_frames=sum(s.num_frames for s in todo))
-            on_end = functools.partial(_ended, summary, entry, spec.name, bar)
-            runnable = []
-            for seq in todo:
-                refused = _refused(out, spec.name, seq)
-                if seq.name in size_errors or refused:
-                    on_end(RunJob(seq, spec.name), refused or size_errors[seq.name], 0)
-                else:
-                    runnable.append(seq)
-            t0 = time.perf_counter()
-            if runnable:
-                entry["stats"] = _track(spec, runnable, sizes, str(out), pool, options, on_end, bar)
-            entry["compile_s"] = float(entry["stats"].get("warm_up_s", 0.0))
-            bar.close()
-            # the bar's clock (started after compiling): the summary's frames/s is the bar's last figure
-            entry["seconds"] = bar.elapsed() if runnable else time.perf_counter() - t0 - entry["compile_s"]
-            entry["frames"] = int(sum(s.num_frames for s in runnable if s.name in entry["done"]))
+            summary.trackers[spec.name] = TrackerRun(skipped=[s.name for s in seqs if s not in todo])
+            _run_tracker(spec, todo, (sizes, size_errors), pool, options, summary)
     if options.report:
         # every tracker with results under OUT, not only this run's: a report never loses one
-        summary["report"], summary["report_error"] = report_or_error(out, root, format, options.protocol)
-        summary["withheld"] = summary["report"] is None and summary["report_error"] is None
+        summary.report, summary.report_error = report_or_error(out, root, options.format, options.protocol)
+        summary.withheld = summary.report is None and summary.report_error is None
     return summary
+
+
+def _run_tracker(spec: _TrackerSpec, todo: list, sizes: tuple, pool, options: RunOptions,
+                 summary: RunSummary) -> None:
+    """Track `todo` with one tracker (sizes: ({name: (h, w)}, {name: why its first frame is unreadable})),
+    filling its entry of `summary`: a sequence whose first frame cannot be read or whose result may not be
+    written fails before it is tracked, the others run on the tracker's engine (`_track`)."""
+    entry, out = summary.trackers[spec.name], pathlib.Path(summary.out)
+    sizes, size_errors = sizes
+    bar = SequenceProgress(spec.name, len(todo), enabled=options.progress,
+                           total_frames=sum(s.num_frames for s in todo))
+    on_end = functools.partial(_ended, summary, entry, spec.name, bar)
+    runnable = []
+    for seq in todo:
+        refused = _refused(out, spec.name, seq)
+        if seq.name in size_errors or refused:
+            on_end(RunJob(seq, spec.name), refused or size_errors[seq.name], 0)
+        else:
+            runnable.append(seq)
+    t0 = time.perf_counter()
+    if runnable:
+        entry.stats = _track(spec, runnable, sizes, str(out), pool, options, on_end, bar)
+    entry.compile_s = float(entry.stats.get("warm_up_s", 0.0))
+    bar.close()
+    # the bar's clock (started after compiling): the summary's frames/s is the bar's last figure
+    entry.seconds = bar.elapsed() if runnable else time.perf_counter() - t0 - entry.compile_s
+    entry.frames = int(sum(s.num_frames for s in runnable if s.name in entry.done))
 
 
 def _refused(out, tracker: str, seq) -> str | None:
@@ -240,26 +216,20 @@ def _refused(out, tracker: str, seq) -> str | None:
     return None
 
 
-def _new_entry(seqs, todo) -> dict:
-    """One tracker's summary entry before it runs: the sequences not in `todo` are skipped (complete)."""
-    return {"done": [], "skipped": [s.name for s in seqs if s not in todo], "failed": {},
-            "damaged": {}, "frames": 0, "seconds": 0.0, "compile_s": 0.0, "stats": {}}
-
-
-def _ended(summary: dict, entry: dict, name: str, bar, job: RunJob, error, damaged) -> None:
+def _ended(summary: RunSummary, entry: TrackerRun, name: str, bar, job: RunJob, error, damaged) -> None:
     """The `on_end` of tracker `name`'s engine (bound to the first four by `partial`): the job's
     result is written (error None: counted done, `damaged` frames tracked although damaged) or it
     failed with `error` (counted failed, noted)."""
     seq = job.seq
     if error is not None:
-        entry["failed"][seq.name] = error
-        summary["failed"].append(f"{name}/{seq.name}: {error}")
+        entry.failed[seq.name] = error
+        summary.failed.append(f"{name}/{seq.name}: {error}")
         bar.note(f"error: {name}/{seq.name}: {error}")
         bar.update(failed=1)
         return
-    entry["done"].append(seq.name)
+    entry.done.append(seq.name)
     if damaged:
-        entry["damaged"][seq.name] = int(damaged)
+        entry.damaged[seq.name] = int(damaged)
         bar.note(f"warning: {name}/{seq.name}: tracked {damaged} damaged frames")
     bar.update(done=1)
     check_interrupt()                 # after the result is written: it is kept

@@ -1,14 +1,15 @@
 """The options every run shares (`RunOptions`) and the argument checks `evaluate` and `sweep` both make.
 
-Contract: `evaluate` and `sweep` (the user entry points) check their plain arguments with the
-functions below, each in its own documented order, and build ONE frozen `RunOptions` from the
-checked values; everything below them (the engines of `jaxstaple.run.engines`, `procs`,
-`ray_engine`, the OpenCV baselines) reads these options from it and takes no copy of them as
-parameters. A RunOptions holds checked values only (B resolved, procs parsed); the checks raise
-`UserError`, one line, naming the flag.
+Contract: a `RunOptions` holds checked values only: it checks and resolves its fields when it is made
+(`__post_init__`: B resolved, procs parsed, the selection split), raising `UserError`, one line, naming
+the flag; `RunOptions.from_args` builds one from the CLI's argparse namespace. `evaluate` and `sweep`
+take one and check only what is theirs (the root, the trackers or the grid); everything below them (the
+engines of `jaxstaple.run.engines`, `procs`, `ray_engine`, the OpenCV baselines) reads these options
+from it and takes no copy of them as parameters.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import pathlib
@@ -21,7 +22,7 @@ from ..io.errors import UserError
 from ..io.outputs import writable_folder
 
 __all__ = ["RunOptions", "parse_procs", "default_batch_size", "resolve_batch_size", "MAX_BATCH_SIZE",
-           "check_root_format", "check_workers", "check_engine", "check_shard", "check_crop", "CROP_MODES",
+           "check_root", "check_format", "check_workers", "check_engine", "check_shard", "check_crop", "CROP_MODES",
            "load_selected"]
 
 CROP_MODES = ("full", "auto")
@@ -29,25 +30,33 @@ CROP_MODES = ("full", "auto")
 
 @dataclasses.dataclass(frozen=True)
 class RunOptions:
-    """What every run shares, checked.
+    """What every run shares, checked when made (UserError, one line, naming the flag).
 
-    batch_size: lanes B of one batched call (resolved: `resolve_batch_size`).
+    format: the dataset format, 'auto' or a registered one (jaxstaple.datasets).
+    sequences: the names to run (None: all); 'a,b,...' is split on commas.
+    config_overrides: {field: value} applied to every jaxstaple preset (dataclasses.replace); not in the
+      result folder names.
+    batch_size: lanes B of one batched call (None: `default_batch_size()`; resolved when made).
     shard: split the lanes over all local devices (B a multiple of their count).
     workers: frame-decoding threads (None: min(4, cpu count) in this process, DEFAULT_DECODE_THREADS
       per worker process or actor; `decode_threads`).
-    procs: processes (local engine) or actors (engine 'ray'; 1: as many as the cluster runs at once).
+    procs: processes (local engine) or actors (engine 'ray'; 1: as many as the cluster runs at once);
+      an int or 'auto' (the usable cores), parsed when made.
     engine: 'local' or 'ray'; address: the Ray cluster (None: a local one; only with 'ray').
-    accept_damaged: track frames whose file ends early instead of failing their sequence.
+    accept_damaged: track frames whose file ends early (a truncated JPEG) instead of failing their sequence.
     progress: draw a progress bar on stderr; report: build the report at the end;
-    protocol: the report's scoring rules (None: jaxstaple's);
+    protocol: the report's scoring rules (`scoring.protocols`; None: jaxstaple's);
     crop: what the lanes carry: 'full' (whole frames) or 'auto' (crops around what each step reads:
       the same boxes, fewer bytes per lane; `batch.LaneScheduler`, docs/batch.md).
     """
 
-    batch_size: int
+    format: str = "auto"
+    sequences: tuple[str, ...] | None = None
+    config_overrides: dict | None = None
+    batch_size: int | None = None
     shard: bool = False
     workers: int | None = None
-    procs: int = 1
+    procs: int | str = 1
     engine: str = "local"
     address: str | None = None
     accept_damaged: bool = False
@@ -55,6 +64,32 @@ class RunOptions:
     report: bool = True
     protocol: str | None = None
     crop: str = "full"
+
+    def __post_init__(self) -> None:
+        # the checks, in this order: format, protocol, B, procs, workers, engine and address, shard, crop
+        from ..scoring.protocols import check_protocol
+        check_format(self.format)
+        if self.protocol is not None:
+            check_protocol(self.protocol)
+        batch_size = resolve_batch_size(self.batch_size)
+        procs = parse_procs(self.procs)
+        check_workers(self.workers)
+        check_engine(self.engine, self.address)
+        check_shard(self.shard, batch_size)
+        check_crop(self.crop)
+        sequences = self.sequences
+        if isinstance(sequences, str):
+            sequences = [s for s in sequences.split(",") if s.strip()]
+        object.__setattr__(self, "batch_size", batch_size)     # frozen: the resolved values replace the given
+        object.__setattr__(self, "procs", procs)
+        object.__setattr__(self, "sequences", None if sequences is None else tuple(sequences))
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> RunOptions:
+        """The options of an `eval` or `sweep` command line: every field the namespace has (the CLI's
+        run flags use the field names as their dests), checked."""
+        given = vars(args)
+        return cls(**{f.name: given[f.name] for f in dataclasses.fields(cls) if f.name in given})
 
     def decode_threads(self) -> int:
         """Decoding threads of a run in this process: `workers`, default min(4, cpu count)."""
@@ -87,10 +122,14 @@ def default_batch_size() -> int:
     return 1 if jax.default_backend() == "cpu" else 8
 
 
-def check_root_format(root: pathlib.Path, format) -> None:
-    """UserError unless `root` is a folder and `format` is 'auto' or a registered format."""
+def check_root(root: pathlib.Path) -> None:
+    """UserError unless the dataset root `root` is a folder."""
     if not root.is_dir():
         raise UserError(f"dataset root {root} is not a folder")
+
+
+def check_format(format: str) -> None:
+    """UserError unless `format` is 'auto' or a registered format."""
     if format != "auto" and format not in format_names():
         raise UserError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
 
@@ -161,22 +200,21 @@ def check_crop(crop) -> str:
     return crop
 
 
-def load_selected(root: pathlib.Path, out: pathlib.Path, format, sequences, check=None, *,
+def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions, check=None, *,
                   report: bool = True) -> tuple[list, list]:
-    """(seqs, load_failures) of `load_dataset` for the selected names (sequences: None for all, names,
-    or 'a,b,...'), after checking that OUT is not a file, does not lie inside ROOT and, with `report`,
-    holds no report.* of the user's that the run's report would replace (`io.outputs`); UserError when
-    the dataset as a whole cannot be read, or OUT cannot be written. check(seqs), when given, runs
-    before OUT is created (a refusal then leaves no trace)."""
-    if isinstance(sequences, str):
-        sequences = [s for s in sequences.split(",") if s.strip()]
+    """(seqs, load_failures) of `load_dataset` in `options.format` for `options.sequences` (None: all),
+    after checking that OUT is not a file, does not lie inside ROOT and, with `report`, holds no report.*
+    of the user's that the run's report would replace (`io.outputs`); UserError when the dataset as a
+    whole cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
+    (a refusal then leaves no trace)."""
+    sequences = None if options.sequences is None else list(options.sequences)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} is a file; name a folder")
     outputs.check_outputs([("--out", str(out))], roots=[("the dataset root", str(root))])
     if report:
         from ..scoring.report import check_report_writable
         check_report_writable(out)
-    seqs, load_failures = load_dataset(root, format, names=sequences)
+    seqs, load_failures = load_dataset(root, options.format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
         raise UserError(load_failures[0].message)        # the dataset as a whole cannot be read
     if sequences and not seqs and load_failures and all("not found" in f.message for f in load_failures):

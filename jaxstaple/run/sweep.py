@@ -24,7 +24,7 @@
   setting's `TrackerParams` (`batch.Job.params`). All settings share the preset's static config, so
   the whole grid runs in ONE compiled program per geometry (one per aspect bucket met with the
   default geometry), whatever the number of settings, plus the smaller programs its tail shrinks to
-  (`batch.tail_widths`); `summary["traces"]` counts the traces.
+  (`batch.tail_widths`); `summary.sweep.traces` counts the traces.
 - Results: OUT/<tracker>@<field>=<value>+<field>=<value>/<seq>.txt (e.g.
   `ours@lambda_apce=0.2+lambda_f=0.3/bag.txt`) and times/<seq>_time.txt, written by
   `scoring.results.write_result` exactly as `jaxstaple eval` writes OUT/<tracker>/ (the same box files as an
@@ -35,20 +35,20 @@
   (`results.is_done`); OUT is held for the run (`results.exclusive_out`); progress on stderr.
 - Jobs run sequence by sequence, each sequence's settings one after the other, longest sequence first.
   With B lanes >= the number of settings, a sequence's settings start on the same call and step in
-  lockstep; they then share one decoder (each frame is decoded once for all of them, `_SharedFrames`).
-- `procs=N` (`--procs N|auto`) > 1: the setting x sequence jobs, in the same order, are spread over N
+  lockstep; they then share one decoder (each frame is decoded once for all of them, `io.shared_frames.SharedFrames`).
+- `RunOptions(procs=N)` (`--procs N|auto`) > 1: the setting x sequence jobs, in the same order, are spread over N
   worker processes pinned to their own cores (`procs.ProcsEngine`, as `jaxstaple eval --procs`):
   each job carries its setting's TrackerParams and result folder, each worker compiles one program
   per geometry before the clock starts (`compile_s`) and writes its result files itself (the same
   bytes as procs=1); every job decodes its own frames there. Default 1: everything in this process.
-- `engine="ray"` (`--engine ray [--address ADDR]`): the same jobs, in the same order, on the actors of
+- `RunOptions(engine="ray")` (`--engine ray [--address ADDR]`): the same jobs, in the same order, on the actors of
   a Ray cluster (`ray_engine.RayEngine`, as `jaxstaple eval --engine ray`; procs > 1 is then
   the number of actors): each actor compiles one program per geometry, the driver writes the result
   files (the same bytes as the local engine).
 
-Contract: `sweep` checks its arguments (`run.options`, in the order its docstring gives), builds one
-`RunOptions` and hands the setting x sequence jobs (`tasks.RunJob`s carrying each setting's params
-and folder) to one engine (`engines.engine_for`), whose `on_end` calls fill the summary.
+Contract: `sweep` takes one checked `RunOptions` (`run.options`), checks the root and the grid (in the
+order its docstring gives) and hands the setting x sequence jobs (`tasks.RunJob`s carrying each setting's
+params and folder) to one engine (`engines.engine_for`), whose `on_end` calls fill the `RunSummary`.
 """
 from __future__ import annotations
 
@@ -58,27 +58,19 @@ import itertools
 import json
 import pathlib
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import NamedTuple
 
 from ..io.errors import UserError, one_line
 from ..io.frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
 from ..io.interrupts import check as check_interrupt
 from ..io.progress import SequenceProgress
+from ..io.shared_frames import SharedFrames
 from ..scoring import results
 from ..scoring.report import report_or_error
 from .engines import LocalEngine, engine_for
-from .options import (
-    RunOptions,
-    check_crop,
-    check_engine,
-    check_root_format,
-    check_shard,
-    check_workers,
-    load_selected,
-    parse_procs,
-    resolve_batch_size,
-)
+from .options import RunOptions, check_root, load_selected
+from .summary import RunSummary, SettingRun, SweepRun
 from .tasks import Jobs, RunJob
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
@@ -271,202 +263,65 @@ def grid(tracker: str, settings, config_overrides: dict | None = None) -> list[S
     return points
 
 
-# ----------------------------------------------------------------------------- shared decoding
-
-class _Group:
-    """One decoder (a FrameReader from frame `base` on) and the frames some consumers still need."""
-
-    def __init__(self, reader, base: int, joinable: bool):
-        self.reader, self.base, self.read = reader, base, base   # read: index of the reader's next frame
-        self.buffer: list = []          # (frame, damaged) of frames base .. read - 1
-        self.members: dict = {}         # consumer -> index of its next frame
-        self.end: int | None = None     # index at which the reader stopped
-        self.error = None               # (index, exception) the reader raised
-        self.joinable = joinable        # new consumers may still join (so frame 0 on is kept)
-
-    def trim(self):
-        if self.joinable:
-            return
-        low = min(self.members.values(), default=self.read)
-        if low > self.base:
-            del self.buffer[:low - self.base]
-            self.base = low
-
-
-class _SharedFrames:
-    """One sequence's frames for the settings that track it.
-
-    `consumer()` gives one frame iterator per job. Consumers that start reading before the first
-    consumer of the current decoder has gone past frame `max_lag` share that decoder (each frame
-    decoded once; the lane scheduler starts a sequence's settings on one call when it has lanes for
-    all of them, and steps them in lockstep); a later consumer opens a decoder of its own, and a
-    consumer that falls `max_lag` frames behind the one reading ahead is moved to a decoder of its own
-    from where it is, so at most `max_lag` frames are held per decoder. Single-threaded (the lane
-    scheduler's loop); decoding itself runs on the readers' pool."""
-
-    def __init__(self, open_reader: Callable[[int], Iterator], max_lag: int = 8):
-        self._open = open_reader          # start index -> frame iterator from that frame (has .damaged)
-        self._max_lag = max(1, int(max_lag))
-        self._latest: _Group | None = None
-        self.readers_opened = 0
-
-    def consumer(self) -> _Consumer:
-        return _Consumer(self)
-
-    def _new_group(self, start: int) -> _Group:
-        self.readers_opened += 1
-        return _Group(self._open(start), start, joinable=start == 0)
-
-    def _join(self, consumer: _Consumer) -> _Group:
-        g = self._latest
-        if g is None or not g.joinable or not g.members:
-            g = self._latest = self._new_group(0)
-        g.members[consumer] = 0
-        return g
-
-    def _next(self, consumer: _Consumer):
-        g = consumer.group
-        pos = g.members[consumer]
-        if pos == g.read:                          # this consumer reads ahead: decode the next frame
-            if g.end is not None:
-                raise StopIteration
-            if g.error is not None:
-                raise g.error[1]
-            if g.joinable and g.read >= self._max_lag:    # late consumers now open decoders of their own
-                g.joinable = False
-            for other, other_pos in list(g.members.items()):
-                if g.read - other_pos >= self._max_lag:   # too far behind: its own decoder from where it is
-                    del g.members[other]
-                    other.group = self._new_group(other_pos)
-                    other.group.joinable = False
-                    other.group.members[other] = other_pos
-            g.trim()
-            before = int(getattr(g.reader, "damaged", 0))
-            try:
-                frame = next(g.reader)
-            except StopIteration:
-                g.end = g.read
-                raise
-            except Exception as exc:
-                g.error = (g.read, exc)
-                raise
-            g.buffer.append((frame, int(getattr(g.reader, "damaged", 0)) - before))
-            g.read += 1
-        elif g.error is not None and pos == g.error[0]:
-            raise g.error[1]
-        elif g.end is not None and pos == g.end:
-            raise StopIteration
-        frame, damaged = g.buffer[pos - g.base]
-        g.members[consumer] = pos + 1
-        g.trim()
-        consumer.damaged += damaged
-        return frame
-
-    def _leave(self, consumer: _Consumer):
-        g = consumer.group
-        if g is None or consumer not in g.members:
-            return
-        del g.members[consumer]
-        if g.members:
-            g.trim()
-        else:
-            close = getattr(g.reader, "close", None)
-            if close is not None:
-                close()
-            g.buffer.clear()
-
-
-class _Consumer:
-    """One job's frames (an iterator with .close() and .damaged, as a FrameReader)."""
-
-    def __init__(self, share: _SharedFrames):
-        self.share, self.group, self.damaged = share, None, 0
-
-    def __iter__(self):
-        return self
-
-    def __next__(self):
-        if self.group is None:
-            self.group = self.share._join(self)
-        if self not in self.group.members:
-            raise StopIteration                    # closed
-        return self.share._next(self)
-
-    def close(self):
-        self.share._leave(self)
-
-
 # ----------------------------------------------------------------------------- the run
 
-def sweep(root, tracker: str = "ours", settings=None, out="sweep", *, format: str = "auto", sequences=None,
-          batch_size: int | None = None, shard: bool = False, progress: bool = True, workers: int | None = None,
-          accept_damaged_frames: bool = False, report: bool = True, config_overrides: dict | None = None,
-          procs: int | str = 1, engine: str = "local", address: str | None = None, yes: bool = False,
-          on_plan: Callable[[str], None] | None = None, crop: str = "full") -> dict:
+def sweep(root, tracker: str = "ours", settings=None, out="sweep", options: RunOptions | None = None, *,
+          yes: bool = False, on_plan: Callable[[str], None] | None = None) -> RunSummary:
     """Track every setting of `settings` x every sequence of the dataset at `root` with the preset
     `tracker`, writing OUT/<setting name>/<seq>.txt (and times/) as each pair ends, then the report.
 
     Args:
       settings: {field: [values]} or `--set` strings ['lambda_apce=0.2,0.3', ...] (`parse_settings`).
-      format, sequences, batch_size (default `options.default_batch_size()`: 1 on a CPU), shard,
-        workers (decoding threads, default min(4, cpu count)), accept_damaged_frames, progress, report,
-        config_overrides ({field: value} applied to the preset, e.g. fixed_area: not in the folder names):
-        as for `jaxstaple.run.evaluation.evaluate`.
-      procs: worker processes (an int or 'auto' = the usable cores) for the setting x sequence jobs,
-        each pinned to its own cores (`run.procs`; `workers` is then the decoding threads per worker,
-        default 1); 1 (the default), or a single job to run: in this process.
-      engine, address: "local" (the default: this machine, as above) or "ray": the jobs run on the
-        actors of the Ray cluster at `address` (None: a local one), as `evaluate`'s engine and address;
-        procs > 1 is then the number of actors (default: as many as the cluster runs at once).
+      options: how to run (`RunOptions`, as for `jaxstaple.run.evaluation.evaluate`; default
+        `RunOptions()`); its config_overrides apply to the preset (e.g. fixed_area: not in the folder
+        names). procs: worker processes (an int or 'auto' = the usable cores) for the setting x
+        sequence jobs, each pinned to its own cores (`run.procs`; `workers` is then the decoding threads
+        per worker, default 1); 1 (the default), or a single job to run: in this process. engine "ray":
+        the jobs run on the actors of the Ray cluster at `address`, procs > 1 is then the number of
+        actors (default: as many as the cluster runs at once).
       yes: run more than CONFIRM_JOBS setting x sequence jobs (else UserError before any work).
       on_plan: called with one line ('sweep ours: 4 settings x 31 sequences = 124 jobs') once every
         argument is checked, the dataset loaded and OUT held, before any tracking (the CLI prints it on
         stderr): a refused sweep prints only its error.
-      crop: what the lanes carry, "full" or "auto" (as `evaluate`'s).
-    Returns a summary dict: tracker, settings [{name, values, done, skipped, failed}], frames (tracked
-    this run), seconds (wall time without compile_s), compile_s, programs (compiled programs: one per
-    geometry met), traces (how many times they were traced: once per program and tail width), stats (the scheduler's),
-    decoders (frame readers opened), failed (one line each), report / report_error. With procs > 1:
-    programs and traces are those of each worker (the most of any; every worker compiles the same
-    ones), stats are summed and carry procs, cores, decode_threads, warm_up_s, run_s and `workers`
-    (each worker's own stats), compile_s is the workers' warm-up.
+    Returns a `RunSummary` whose `sweep` (`SweepRun`) holds the tracker, each setting's done, skipped and
+    failed, the frames tracked this run, seconds (wall time without compile_s), compile_s, programs,
+    traces, decoders and the scheduler's stats. With procs > 1: programs and traces are those of each
+    worker (the most of any; every worker compiles the same ones), stats are summed and carry procs,
+    cores, decode_threads, warm_up_s, run_s and `workers` (each worker's own stats), compile_s is the
+    workers' warm-up.
     Raises UserError (one line) for unusable arguments, before any work (among them an OUT that another
     run holds, results.OutFolderBusy); with procs > 1 or engine "ray", `jaxstaple.io.errors.WorkerError` when a
     worker process dies or every Ray actor is lost (every worker stopped, finished results kept).
     """
+    options = RunOptions() if options is None else options
     root, out = pathlib.Path(root), pathlib.Path(out)
-    # the checks, in this order: root, format, the grid (its size first), procs, workers, engine and
-    # address, B, shard, crop, the dataset and the job count (UserError, one line, for the first that fails)
-    check_root_format(root, format)
+    # the checks, in this order (after the options' own): root, the grid (its size first), the dataset
+    # and the job count (UserError, one line, for the first that fails)
+    check_root(root)
     settings = parse_settings(settings if settings is not None else {})
     if grid_size(settings) > CONFIRM_JOBS and not yes:     # before building a grid that large
         raise UserError(f"the --set values make {grid_size(settings):,} settings, so more than {CONFIRM_JOBS:,} "
                         f"jobs (settings x sequences): pass --yes to run them, or use fewer values")
-    points = grid(tracker, settings, config_overrides)
-    procs = parse_procs(procs)
-    check_workers(workers)
-    check_engine(engine, address)
-    batch_size = resolve_batch_size(batch_size)
-    check_shard(shard, batch_size)
-    options = RunOptions(batch_size=int(batch_size), shard=shard, workers=workers, procs=procs, engine=engine,
-                         address=address, accept_damaged=accept_damaged_frames, progress=progress, report=report,
-                         crop=check_crop(crop))
-
+    points = grid(tracker, settings, options.config_overrides)
     plan_line = []
-
-    def plan(seqs):
-        jobs = len(points) * len(seqs)
-        if jobs > CONFIRM_JOBS and not yes:
-            raise UserError(f"{len(points):,} settings x {len(seqs):,} sequences = {jobs:,} jobs, more than "
-                            f"{CONFIRM_JOBS:,}: pass --yes to run them, or narrow the grid or --sequences")
-        plan_line.append(f"sweep {tracker}: {len(points):,} setting{'s' if len(points) != 1 else ''} x "
-                         f"{len(seqs):,} sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
-    seqs, load_failures = load_selected(root, out, format, sequences, check=plan)
+    seqs, load_failures = load_selected(root, out, options,
+                                        check=lambda seqs: plan_line.append(_plan(tracker, points, seqs, yes)))
     # the plan line once nothing can refuse the run any more (OUT held, its manifest written): a refusal
     # is the one line a failing command prints
     said = (lambda: on_plan(plan_line[0])) if on_plan is not None else None
     with results.exclusive_out(out):
-        return _run((root, out, format), tracker, points, seqs, load_failures, options, said)
+        return _run((root, out), tracker, points, (seqs, load_failures), options, said)
+
+
+def _plan(tracker: str, points: list[Setting], seqs: list, yes: bool) -> str:
+    """The plan line of a sweep ('sweep ours: 4 settings x 31 sequences = 124 jobs'); UserError when the
+    job count is above CONFIRM_JOBS without `yes`."""
+    jobs = len(points) * len(seqs)
+    if jobs > CONFIRM_JOBS and not yes:
+        raise UserError(f"{len(points):,} settings x {len(seqs):,} sequences = {jobs:,} jobs, more than "
+                        f"{CONFIRM_JOBS:,}: pass --yes to run them, or narrow the grid or --sequences")
+    return (f"sweep {tracker}: {len(points):,} setting{'s' if len(points) != 1 else ''} x "
+            f"{len(seqs):,} sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
 
 
 def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
@@ -475,16 +330,20 @@ def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
     results.atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1) + "\n")
 
 
-def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions, on_plan=None) -> dict:
-    """The body of `sweep` once OUT is held (where: (root, out, format)): OUT/sweep.json, `on_plan()`,
-    then every (setting, sequence) pair not done yet as the jobs of one engine, each result written as it
-    ends, then the report. Returns the summary `sweep` documents."""
-    root, out, format = where
+def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, options: RunOptions,
+         on_plan: Callable[[], None] | None = None) -> RunSummary:
+    """The body of `sweep` once OUT is held (where: (root, out); loaded: (seqs, load_failures)):
+    OUT/sweep.json, `on_plan()`, then every (setting, sequence) pair not done yet as the jobs of one engine,
+    each result written as it ends, then the report. Returns the summary `sweep` documents."""
+    root, out = where
+    seqs, load_failures = loaded
     _write_manifest(out, tracker, points)
     if on_plan is not None:
         on_plan()
-    summary = _new_summary(root, out, format, tracker, points, load_failures)
-    todo = _todo(out, points, seqs, summary)
+    summary = RunSummary(str(root), str(out), options.format, list(load_failures),
+                         [f"{f.name}: {f.message}" for f in load_failures],
+                         sweep=SweepRun(tracker, [SettingRun(p.name, p.values) for p in points]))
+    todo = _todo(out, points, seqs, summary.sweep)
     bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=options.progress)
     tally = _Tally(summary, points, bar)
     for f in load_failures:
@@ -501,35 +360,24 @@ def _run(where: tuple, tracker, points, seqs, load_failures, options: RunOptions
                 runnable.append((p, seq))
         if runnable:
             _track_grid(points, runnable, sizes, pool, tally, options)
-    summary["seconds"] = time.perf_counter() - t0 - summary["compile_s"]
+    summary.sweep.seconds = time.perf_counter() - t0 - summary.sweep.compile_s
     bar.close()
     if options.report:
-        summary["report"], summary["report_error"] = report_or_error(out, root, format)
-        summary["withheld"] = summary["report"] is None and summary["report_error"] is None
+        summary.report, summary.report_error = report_or_error(out, root, options.format, options.protocol)
+        summary.withheld = summary.report is None and summary.report_error is None
     return summary
 
 
-def _new_summary(root, out, format, tracker, points: list[Setting], load_failures) -> dict:
-    """`sweep`'s summary before any work: one entry per setting (done, skipped, failed empty), the
-    dataset's load failures listed, the counts zero."""
-    return {"root": str(root), "out": str(out), "format": format, "tracker": tracker,
-            "settings": [{"name": p.name, "values": p.values, "done": [], "skipped": [], "failed": {}}
-                         for p in points],
-            "load_failures": [{"name": f.name, "message": f.message} for f in load_failures],
-            "failed": [f"{f.name}: {f.message}" for f in load_failures], "frames": 0, "seconds": 0.0,
-            "compile_s": 0.0, "programs": 0, "traces": 0, "stats": {}, "report": None, "report_error": None}
-
-
-def _todo(out, points: list[Setting], seqs, summary: dict) -> list:
+def _todo(out, points: list[Setting], seqs, grid_run: SweepRun) -> list:
     """The (setting, sequence) pairs to track, sequence by sequence (longest first, then by name), each
     sequence's settings in grid order, so one sequence's settings can share its decoder. A pair whose
-    result file is complete is left out and listed as skipped in its setting's summary entry."""
-    entries = {p.name: e for p, e in zip(points, summary["settings"])}
+    result file is complete is left out and listed as skipped in its setting's entry of `grid_run`."""
+    entries = {p.name: e for p, e in zip(points, grid_run.settings)}
     todo = []
     for seq in sorted(seqs, key=lambda s: (-s.num_frames, s.name)):
         for p in points:
             if results.is_done(out, p.name, seq):
-                entries[p.name]["skipped"].append(seq.name)
+                entries[p.name].skipped.append(seq.name)
             else:
                 todo.append((p, seq))
     return todo
@@ -539,21 +387,21 @@ class _Tally:
     """A sweep's summary as its pairs end: `record(p, seq, error)` counts one, `on_end` is the
     engines' (a job's folder is its setting's name)."""
 
-    def __init__(self, summary: dict, points: list[Setting], bar):
+    def __init__(self, summary: RunSummary, points: list[Setting], bar: SequenceProgress):
         self.summary, self.bar = summary, bar
-        self.entries = {p.name: e for p, e in zip(points, summary["settings"])}
+        self.entries = {p.name: e for p, e in zip(points, summary.sweep.settings)}
         self.setting = {p.name: p for p in points}
         self.ended = 0                  # jobs the engine ended (each decoded its own frames off this process)
 
     def record(self, p: Setting, seq, error: str | None = None) -> None:
         """Count one pair as done, or as failed with `error` (listed in the summary and noted on the bar)."""
         if error is not None:
-            self.entries[p.name]["failed"][seq.name] = error
-            self.summary["failed"].append(f"{p.name}/{seq.name}: {error}")
+            self.entries[p.name].failed[seq.name] = error
+            self.summary.failed.append(f"{p.name}/{seq.name}: {error}")
             self.bar.note(f"error: {p.name}/{seq.name}: {error}")
             self.bar.update(failed=1)
         else:
-            self.entries[p.name]["done"].append(seq.name)
+            self.entries[p.name].done.append(seq.name)
             self.bar.update(done=1)
         check_interrupt()                 # after the result is written: it is kept
 
@@ -563,7 +411,7 @@ class _Tally:
         if error is not None:
             self.record(p, seq, error)
             return
-        self.summary["frames"] += seq.num_frames
+        self.summary.sweep.frames += seq.num_frames
         if damaged:
             self.bar.note(f"warning: {p.name}/{seq.name}: tracked {damaged} damaged frames")
         self.record(p, seq)
@@ -574,40 +422,41 @@ def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally:
     select (`engines.engine_for`), each carrying its setting's params and result folder, on a canvas of
     the largest first frame in `sizes` ({name: (h, w)}). Every setting has the preset's static part
     (only traced numbers are swept), so the preset itself compiles. Here in lanes, a sequence's
-    settings share its decoders (`_frame_shares`). Fills the summary's compile_s, stats, programs,
+    settings share its decoders (`_frame_shares`). Fills the sweep's compile_s, stats, programs,
     traces (with worker processes or actors: each one's, the most of any) and decoders (elsewhere:
     one per job)."""
-    summary, tracker = tally.summary, tally.summary["tracker"]
+    grid_run = tally.summary.sweep
+    tracker = grid_run.tracker
     jobs = Jobs(f"sweep {tracker} ({len(points)} settings)", points[0].config,
                 tuple(RunJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable),
-                sizes, canvas_for(sizes), summary["out"], process_name="jaxstaple-sweep",
+                sizes, canvas_for(sizes), tally.summary.out, process_name="jaxstaple-sweep",
                 local_note=f"sweep {tracker}: compiled {{programs}} program(s) for {len(points)} settings "
                            f"(B={{batch_size}}, canvas {{width}}x{{height}}) in {{seconds:.1f}} s")
     share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(options.batch_size), options.accept_damaged)
     engine = engine_for(options, len(jobs.items), pool, lambda job: share_of(job.seq).consumer())
     stats = engine.run(jobs, options, tally.on_end, tally.bar)
-    summary["compile_s"] = float(stats["warm_up_s"])
-    summary["stats"] = stats
+    grid_run.compile_s = float(stats["warm_up_s"])
+    grid_run.stats = stats
     if isinstance(engine, LocalEngine):
-        summary["programs"], summary["traces"] = stats["programs"], stats["traces"]
-        summary["decoders"] = sum(s.readers_opened for s in shares.values())
+        grid_run.programs, grid_run.traces = stats["programs"], stats["traces"]
+        grid_run.decoders = sum(s.readers_opened for s in shares.values())
     else:
         each = [w or {} for w in stats["workers"]]
-        summary["programs"] = max((w.get("programs", 0) for w in each), default=0)
-        summary["traces"] = max((w.get("traces", 0) for w in each), default=0)
-        summary["decoders"] = tally.ended
+        grid_run.programs = max((w.get("programs", 0) for w in each), default=0)
+        grid_run.traces = max((w.get("traces", 0) for w in each), default=0)
+        grid_run.decoders = tally.ended
 
 
 def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
-    """(share_of, shares): share_of(seq) is the one `_SharedFrames` of a sequence, made on first use
-    (RGB FrameReaders `depth` frames ahead on `pool`); shares {name: _SharedFrames} holds those made."""
+    """(share_of, shares): share_of(seq) is the one `SharedFrames` of a sequence, made on first use
+    (RGB FrameReaders `depth` frames ahead on `pool`); shares {name: SharedFrames} holds those made."""
     shares: dict = {}
 
-    def share_of(seq) -> _SharedFrames:
+    def share_of(seq) -> SharedFrames:
         if seq.name not in shares:
             def open_reader(start, seq=seq):
                 return FrameReader(pool, seq.frame_paths[start:], sizes[seq.name], rgb=True, depth=depth,
                                    accept_damaged=accept_damaged)
-            shares[seq.name] = _SharedFrames(open_reader, max_lag=max(depth, 2))
+            shares[seq.name] = SharedFrames(open_reader, max_lag=max(depth, 2))
         return shares[seq.name]
     return share_of, shares

@@ -1,0 +1,200 @@
+"""The body of every `jaxstaple` command: each takes its argparse namespace (`cli.parser`), calls the layer
+that does the work and prints what it did; each returns the exit code (bad input raises UserError: the
+CLI prints one line and exits 2)."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from ..io.errors import UserError, WorkerError, one_line
+from ..io.interrupts import Terminated
+from ..run.track import interrupt_code, preset_config
+from .flags import DEMO_MAX_FRAMES, parse_box
+from .streams import fresh_line
+
+if TYPE_CHECKING:
+    from ..run.summary import RunSummary
+
+__all__ = ["cmd_track", "cmd_demo", "cmd_eval", "cmd_sweep", "cmd_report", "cmd_show", "cmd_export",
+           "interrupted_words"]
+
+
+def interrupted_words(exc: BaseException) -> str:
+    """'terminated (SIGTERM)' or 'interrupted': the first words of the interrupt message."""
+    return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    """`track`: every input and output is checked before the first box is written (`run.track`); prints
+    the boxes written, or on Ctrl-C how many were kept (exit 130, 143 for SIGTERM)."""
+    import jaxstaple as js
+
+    from ..run.track import TrackRequest, track_source
+    request = TrackRequest(source=args.source, box=parse_box(args.box), box_text=args.box, tracker=args.tracker,
+                           out=args.out, diagnostics=args.diagnostics, render=args.render,
+                           color_names=args.color_names, accept_damaged=args.accept_damaged_frames)
+
+    def interrupted(exc: BaseException, written: int) -> None:
+        print(f"{fresh_line()}jaxstaple track: {interrupted_words(exc)}: {written} boxes written to "
+              f"{args.out}", file=sys.stderr)
+    result = track_source(request, js.make_tracker, interrupted)
+    if result.code:
+        return result.code
+    damaged = f", {result.damaged} damaged frames tracked" if result.damaged else ""
+    print(f"{result.written} boxes written to {args.out}" + (f", video {args.render}" if args.render else "")
+          + damaged)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """`demo`: track the built-in synthetic sequence, write demo.mp4, demo.png and boxes.txt under --out, print
+    precision and success; returns 0."""
+    import jaxstaple as js
+
+    from ..io import outputs
+    from ..io.render import Renderer
+    from ..io.staging import writable_folder
+    from ..io.synthetic import make_sequence
+    from ..scoring import metrics
+
+    if args.frames < 2:
+        raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
+    if args.frames > DEMO_MAX_FRAMES:
+        raise UserError(f"--frames must be at most {DEMO_MAX_FRAMES:,} (the demo's frames are made in memory, "
+                        f"230 KB each), got {args.frames:,}")
+    out_dir = writable_folder(args.out, "--out")
+    for name in ("demo.mp4", "demo.png", "boxes.txt"):     # before tracking; only files the record names
+        outputs.check_replaceable(out_dir / name, "--out", kind=None, elsewhere="name another --out")
+    seq = make_sequence(args.frames, (240, 320), (36, 30), seed=7, speed=3.0, zoom_per_frame=1.003)
+    cfg = preset_config(args.tracker, args.color_names)
+    t0 = time.perf_counter()
+    boxes = js.track(cfg, seq.frames, seq.boxes_xywh[0])
+    elapsed = time.perf_counter() - t0
+    score = metrics.evaluate_sequence(boxes, seq.boxes_xywh, "synthetic")
+    for path in (out_dir / "demo.mp4", out_dir / "demo.png"):     # through the write guard (io.outputs)
+        staged = outputs.StagedFile(path, "--out", kind=None, elsewhere="name another --out")
+        try:
+            r = Renderer(staged.temp, shown=path)
+            for f, b, g in zip(seq.frames, boxes, seq.boxes_xywh):
+                r.add(f, b, g)
+            r.close()
+            staged.commit()
+        finally:
+            staged.discard()
+    text = "".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b) for b in boxes)      # np.savetxt's bytes
+    outputs.write_text(out_dir / "boxes.txt", text, "--out", kind=None, elsewhere="name another --out")
+    print(f"tracker {args.tracker} on a synthetic {len(seq.frames)}-frame sequence (320x240):")
+    print(f"  precision@20px {score.precision:.3f}   success AUC {score.auc:.3f}   "
+          f"{len(seq.frames) / elapsed:.1f} frames/s including compilation")
+    print(f"  wrote {out_dir / 'demo.mp4'}, {out_dir / 'demo.png'}, {out_dir / 'boxes.txt'}")
+    return 0
+
+
+def _interruptible(command: str, kept: str, out: str, run: Callable[[], RunSummary]) -> tuple[RunSummary | None, int]:
+    """(summary, 0) of `run()`, the body of `eval` or `sweep`; (None, code) when it was interrupted (130,
+    143 for SIGTERM: `kept` results are kept in OUT, said on stderr) or a worker process died (1)."""
+    try:
+        return run(), 0
+    except KeyboardInterrupt as exc:
+        print(f"{fresh_line()}jaxstaple {command}: {interrupted_words(exc)}; finished {kept} are kept in {out} "
+              f"(rerun to resume)", file=sys.stderr)
+        return None, interrupt_code(exc)
+    except WorkerError as exc:
+        print(f"{fresh_line()}jaxstaple {command}: error: {one_line(exc)}", file=sys.stderr)
+        return None, 1
+
+
+def _run_end(summary: RunSummary, out: str) -> int:
+    """The failures and the report's table (`scoring.report.print_run_end`); the exit code."""
+    from ..scoring.report import print_run_end
+    return print_run_end({"failed": summary.failed, "report": summary.report, "report_error": summary.report_error,
+                          "withheld": summary.withheld}, out)
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    """`eval`: 0 when every sequence ran, 1 when some failed (the others have their results) or a worker
+    process died, 2 for unusable arguments (one line)."""
+    from ..run import evaluation
+    from ..run.options import RunOptions
+    options = RunOptions.from_args(args)
+    summary, code = _interruptible("eval", "sequences", args.out,
+                                   lambda: evaluation.evaluate(args.root, args.trackers, args.out, options))
+    if summary is None:
+        return code
+    for name, t in summary.trackers.items():
+        fps = f", {t.frames / t.seconds:.1f} frames/s wall clock" if t.seconds > 0 and t.frames else ""
+        compiled = f" (+ {t.compile_s:.1f} s compiling)" if t.compile_s > 1.0 else ""
+        damaged = sum(t.damaged.values())
+        damaged = f", {damaged} damaged frames tracked" if damaged else ""
+        print(f"{name}: {len(t.done)} done, {len(t.skipped)} already complete, "
+              f"{len(t.failed)} failed{fps}{compiled}{damaged}")
+    return _run_end(summary, args.out)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """`sweep`: 0 when every setting x sequence ran, 1 when some failed (the others have their results) or a
+    worker process died (or every Ray worker was lost); unusable arguments raise UserError (the CLI
+    prints one line and exits 2)."""
+    from ..run import sweep
+    from ..run.options import RunOptions
+    options = RunOptions.from_args(args)
+    summary, code = _interruptible("sweep", "results", args.out, lambda: sweep.sweep(
+        args.root, args.tracker, args.settings, args.out, options, yes=args.yes,
+        on_plan=lambda line: print(line, file=sys.stderr, flush=True)))
+    if summary is None:
+        return code
+    grid = summary.sweep
+    fps = f", {grid.frames / grid.seconds:.1f} frames/s wall clock" if grid.seconds > 0 and grid.frames else ""
+    procs = grid.stats.get("procs", 1)
+    workers = "Ray workers" if grid.stats.get("engine") == "ray" else "worker processes"
+    each = f" in each of {procs} {workers}" if procs > 1 else ""
+    print(f"{grid.tracker}: {len(grid.settings)} settings, {grid.frames} frames tracked{fps}; "
+          f"{grid.programs} compiled program(s), traced {grid.traces} time(s){each}"
+          + (f" (+ {grid.compile_s:.1f} s compiling)" if grid.compile_s > 1.0 else ""))
+    for s in grid.settings:
+        print(f"  {s.name}: {len(s.done)} done, {len(s.skipped)} already complete, {len(s.failed)} failed")
+    return _run_end(summary, args.out)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """`report`: rebuild the report of OUT, print its table; the exit code of `scoring.report.report_main`."""
+    from ..scoring.report import report_main
+    trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
+    return report_main(args.out, args.root, args.format, compare=args.compare, trackers=trackers,
+                       ranges=args.ranges, one_based=args.one_based,
+                       include_incomplete=args.include_incomplete, highlight=args.highlight,
+                       include=args.include, protocol=args.protocol)
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    """The `show` subcommand: draw, print where the output went, return 0."""
+    from ..scoring.viewer import show
+    trackers = None if args.trackers is None else [t.strip() for t in args.trackers.split(",") if t.strip()]
+    path = show(args.out, args.root, args.seq, trackers=trackers, render=args.render, format=args.format,
+                diagnostics=args.diagnostics, diagnostics_of=args.diagnostics_of, tiles=args.tiles,
+                fps=args.fps)
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
+    Raises UserError with a one-line message on bad input."""
+    from ..scoring.export import export_results
+    summary = export_results(args.out, args.root, args.to, dest=args.dest, trackers=args.trackers,
+                             format=args.format, dataset_name=args.dataset_name, zip=args.zip, param=args.param)
+    for name, entry in summary["trackers"].items():
+        note = f", {len(entry['missing'])} without a complete result" if entry["missing"] else ""
+        print(f"{name}: {len(entry['exported'])} sequences{note}")
+    if summary["no_times"]:
+        print(f"note: {len(summary['no_times'])} results have no times file (no time file written for them)",
+              file=sys.stderr)
+    for note in summary.get("notes", ()):
+        print(f"note: {note}", file=sys.stderr)
+    for z in summary["zips"]:
+        print(f"packed {z}")
+    print(f"wrote {summary['files']} files for {summary['target']} under {summary['dest']}")
+    return 0
