@@ -391,6 +391,7 @@ def eval_missing(specs, names, seqs, out, eval_root, eval_out, procs=1):
     difference that makes a 46-sequence run of a new static switch fit this machine. The compile cache is
     accuracy.py's (_enable_compilation_cache). Re-detection counts of such labels are unknown."""
     from jaxstaple.run.evaluation import evaluate
+    from jaxstaple.run.options import RunOptions
     _enable_compilation_cache()
     out, eval_out = pathlib.Path(out), pathlib.Path(eval_out)
     for label, preset, over in specs:
@@ -402,9 +403,10 @@ def eval_missing(specs, names, seqs, out, eval_root, eval_out, procs=1):
             continue
         t0 = time.time()
         # every name, done or not: eval picks its canvas (and so its programs) from the selected sequences
-        summary = evaluate(str(eval_root), [preset], out=str(eval_out / label), sequences=list(names),
-                           config_overrides=over or None, report=False, progress=False, procs=procs)
-        for line in summary.get("failed", []):
+        summary = evaluate(str(eval_root), [preset], str(eval_out / label),
+                           RunOptions(sequences=tuple(names), config_overrides=over or None, report=False,
+                                      progress=False, procs=procs))
+        for line in summary.failed:
             print(f"FAILED {label} {line}", file=sys.stderr)
         got = import_results(label, preset, over, [eval_out / label / preset], names, seqs, out)
         print(f"{label}: {len(todo)} tracked by eval, {got} imported ({time.time() - t0:.0f} s)", file=sys.stderr,

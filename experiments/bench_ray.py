@@ -43,6 +43,7 @@ from jaxstaple.batch.scheduler import GeometryScheduler
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.frames import first_frame_sizes
 from jaxstaple.run import evaluation as runner
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 DEFAULT_ROOT = pathlib.Path("..") / "shared" / "data" / "sequences"
@@ -106,17 +107,17 @@ def main(argv=None):
             label = mode if mode == "sequential" else f"{mode} {n}"
             out = tmp / f"out{i}-{mode}"
             t0 = time.perf_counter()
-            summary = runner.evaluate(root, trackers=(args.tracker,), out=out, batch_size=1, progress=False,
-                                      report=False, config_overrides=overrides, **kwargs)
+            options = RunOptions(batch_size=1, progress=False, report=False, config_overrides=overrides, **kwargs)
+            summary = runner.evaluate(root, (args.tracker,), out, options)
             wall = time.perf_counter() - t0
-            entry = summary["trackers"][args.tracker]
-            if entry["failed"] or len(entry["done"]) != len(seqs):
-                raise SystemExit(f"{label}: failed {entry['failed']}")
-            stats = entry["stats"]
-            row = {"mode": label, "e2e_s": wall, "warm_up_s": entry["compile_s"],
+            entry = summary.trackers[args.tracker]
+            if entry.failed or len(entry.done) != len(seqs):
+                raise SystemExit(f"{label}: failed {entry.failed}")
+            stats = entry.stats
+            row = {"mode": label, "e2e_s": wall, "warm_up_s": entry.compile_s,
                    "ray_init_s": stats.get("ray_init_s"), "ray_shutdown_s": stats.get("ray_shutdown_s"),
-                   "tracking_s": entry["seconds"],
-                   "e2e_fps": num_frames / wall, "tracking_fps": num_frames / entry["seconds"],
+                   "tracking_s": entry.seconds,
+                   "e2e_fps": num_frames / wall, "tracking_fps": num_frames / entry.seconds,
                    "cores": stats.get("cores"), "device_s": stats.get("device_s"), "wait_s": stats.get("wait_s"),
                    "workers_end_s": [w.get("end_s") for w in stats.get("workers") or []],
                    "workers_up_s": [w.get("placed_s") for w in stats.get("workers") or []],
@@ -132,7 +133,7 @@ def main(argv=None):
             ray_stop = (f" (Ray shutdown {row['ray_shutdown_s']:.1f} s of it)" if row["ray_shutdown_s"] is not None
                         else "")
             print(f"{label:>12}: e2e {wall:6.1f} s = {row['e2e_fps']:6.1f} frames/s; warm-up {row['warm_up_s']:5.1f} s"
-                  f"{ray_part}; tracking {entry['seconds']:6.1f} s{ray_stop} = {row['tracking_fps']:6.1f} frames/s"
+                  f"{ray_part}; tracking {entry.seconds:6.1f} s{ray_stop} = {row['tracking_fps']:6.1f} frames/s"
                   + ("" if "boxes_identical_to_sequential" not in row
                      else f"; boxes identical to sequential: {row['boxes_identical_to_sequential']}"), flush=True)
             if row["workers_end_s"]:

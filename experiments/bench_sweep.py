@@ -9,8 +9,8 @@ interpreter start, imports, dataset loading, compiling, tracking, the report), a
 the commands:
 
 - `sweep`: `jaxstaple.run.sweep.sweep(ROOT, tracker, grid, OUT)`, the whole grid in one process;
-- `evals`: one `jaxstaple.run.evaluation.evaluate(ROOT, trackers=(tracker,), out=OUT_i,
-  config_overrides=setting_i)` process per setting (what `jaxstaple eval` runs, plus the override the
+- `evals`: one `jaxstaple.run.evaluation.evaluate(ROOT, (tracker,), OUT_i,
+  RunOptions(config_overrides=setting_i))` process per setting (what `jaxstaple eval` runs, plus the override the
   CLI has no flag for);
 - `evals-nocache`: `evals` without the persistent compilation cache;
 - `<mode>@<label>`: that mode with the tree `--tree <label>=DIR` first on sys.path (e.g. `evals@old`:
@@ -59,20 +59,23 @@ CHILD = textwrap.dedent('''
             counts["cache_hits"] += 1
     jax.monitoring.register_event_duration_secs_listener(on_duration)
     jax.monitoring.register_event_listener(on_event)
-    from jaxstaple.cli import _enable_compilation_cache
-    _enable_compilation_cache()
+    from jaxstaple.cli.streams import cache_note
+    from jaxstaple.run.compilation_cache import enable_compilation_cache
+    enable_compilation_cache(cache_note)
     from jaxstaple import batch
+    from jaxstaple.run.options import RunOptions
     if mode == "sweep":
         from jaxstaple.run.sweep import sweep
-        summary = sweep(root, tracker, settings, out, progress=False, sequences=sequences)
-        info = {k: summary[k] for k in ("frames", "seconds", "compile_s", "programs", "traces", "failed")}
+        summary = sweep(root, tracker, settings, out, RunOptions(progress=False, sequences=sequences))
+        grid = summary.sweep
+        info = {"frames": grid.frames, "seconds": grid.seconds, "compile_s": grid.compile_s,
+                "programs": grid.programs, "traces": grid.traces, "failed": summary.failed}
     else:
         from jaxstaple.run.evaluation import evaluate
-        summary = evaluate(root, trackers=(tracker,), out=out, progress=False, config_overrides=settings,
-                           sequences=sequences)
-        t = summary["trackers"][tracker]
-        info = {"frames": t["frames"], "seconds": t["seconds"], "compile_s": t["compile_s"],
-                "failed": summary["failed"]}
+        summary = evaluate(root, (tracker,), out, RunOptions(progress=False, config_overrides=settings,
+                                                             sequences=sequences))
+        t = summary.trackers[tracker]
+        info = {"frames": t.frames, "seconds": t.seconds, "compile_s": t.compile_s, "failed": summary.failed}
     info["traces"] = sum(batch._TRACES.values())
     info["jax_compile_s"] = counts.pop("compile_s")
     info.update(counts)

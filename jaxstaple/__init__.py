@@ -5,6 +5,7 @@
     state = tracker.init(frame, box_xywh)
     state, out = tracker.step(state, frame)
     js.evaluate("ROOT", trackers=("staple", "ours"), out="OUT")     # a benchmark run (docs/batch.md)
+    js.evaluate("ROOT", ("ours",), "OUT", js.RunOptions(batch_size=8, procs="auto"))   # -> js.RunSummary
 
 The package imports lazily: `import jaxstaple` (and so `import jaxstaple.reference.<twin>`) imports no
 JAX; each public name below is imported on first use, and so is any submodule read as an attribute
@@ -16,8 +17,8 @@ import importlib.util
 
 __version__ = "0.1.0"
 
-__all__ = ["configs", "make_tracker", "track", "evaluate", "sweep", "Tracker", "CvTracker", "StapleConfig",
-           "TrackerState", "StepOutput", "__version__"]
+__all__ = ["configs", "make_tracker", "track", "evaluate", "sweep", "RunOptions", "RunSummary", "Tracker", "CvTracker",
+           "StapleConfig", "TrackerState", "StepOutput", "__version__"]
 
 # public name -> (submodule, attribute of it; None: the submodule itself)
 _LAZY = {
@@ -32,6 +33,8 @@ _LAZY = {
     # the evaluation stack (datasets, decode pool, reports, plots) is not needed to track one sequence
     "evaluate": ("run.evaluation", "evaluate"),
     "sweep": ("run.sweep", "sweep"),
+    "RunOptions": ("run.options", "RunOptions"),
+    "RunSummary": ("run.summary", "RunSummary"),
 }
 
 

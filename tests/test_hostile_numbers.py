@@ -26,13 +26,16 @@ from _hostile import Case, case_ids, run_case
 from test_hostile_runs import held_out, no_out, tree, write_tree
 
 import jaxstaple
-from jaxstaple import api, cli, configs
+from jaxstaple import api, configs
+from jaxstaple.cli import streams
 from jaxstaple.core import config as cfgmod
 from jaxstaple.core.config import FIELD_KINDS, PARAM_LEAVES, StapleConfig, TrackerParams, check_field, parse_field
 from jaxstaple.io.errors import UserError
 from jaxstaple.io.validation import check_box
+from jaxstaple.run import compilation_cache
 from jaxstaple.run import evaluation as runner
 from jaxstaple.run import sweep as sw
+from jaxstaple.run.options import RunOptions
 
 I32_MAX = 2**31 - 1
 F32_MAX = float(np.finfo(np.float32).max)      # 3.4028235e+38
@@ -292,7 +295,7 @@ def test_library_runs_reach_the_same_check(tmp_path):
     with pytest.raises(UserError, match=r"lambda_apce: 'True' is not a number"):
         sw.sweep(root, "ours", {"lambda_apce": [True]}, tmp_path / "out")
     with pytest.raises(ValueError, match=r"redetect_max_coast must be >= 0 and <= 2147483647 \(int32\)"):
-        runner.evaluate(root, trackers="ours", out=tmp_path / "out", config_overrides={"redetect_max_coast": 3 * 10**9})
+        runner.evaluate(root, "ours", tmp_path / "out", RunOptions(config_overrides={"redetect_max_coast": 3 * 10**9}))
     assert not (tmp_path / "out").exists()
 
 
@@ -367,14 +370,14 @@ def cache_note(monkeypatch, tmp_path):
     blocker.write_text("x")
     monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", str(blocker / "cache"))
     yield blocker / "cache"
-    cli._CACHE_NOTE.update(folder=None, problem=None, said=False)
+    compilation_cache._NOTE.update(folder=None, problem=None, said=False)
 
 
 def test_unwritable_cache_folder_is_one_line_at_the_first_compile(cache_note, capsys):
     # before (e4c19d0): JAX's two-line UserWarning ('Error reading persistent compilation cache entry ...'
     # and the '  warnings.warn(' source line) for every program compiled
     import jax
-    cli._enable_compilation_cache()
+    compilation_cache.enable_compilation_cache(streams.cache_note)
     assert capsys.readouterr().err == ""                   # nothing before the command has run
     jax.jit(lambda x: x * 3 + 17)(np.float32(2.0))         # a program no other test compiles
     jax.jit(lambda x: x * 5 + 19)(np.float32(2.0))
@@ -394,9 +397,10 @@ def test_failing_cache_entries_are_one_line_once(tmp_path):
     line, once. In a fresh interpreter: pytest records warnings with its own showwarning."""
     code = """if True:
         import warnings
-        from jaxstaple import cli
-        cli._enable_compilation_cache()
-        cli._CACHE_NOTE.update(folder="/cache", problem=None, said=False)
+        from jaxstaple.cli.streams import cache_note
+        from jaxstaple.run import compilation_cache
+        compilation_cache.enable_compilation_cache(cache_note)
+        compilation_cache._NOTE.update(folder="/cache", problem=None, said=False)
         for name in ("jit_a", "jit_b"):
             warnings.warn(f"Error writing persistent compilation cache entry for '{name}': OSError: [Errno 28] No "
                           f"space left on device: '/cache/x'", stacklevel=1)
@@ -413,7 +417,7 @@ def test_failing_cache_entries_are_one_line_once(tmp_path):
 
 def test_bench_sweep_still_imports_the_cache_switch():
     src = (pathlib.Path(__file__).parents[1] / "experiments" / "bench_sweep.py").read_text()
-    assert "from jaxstaple.cli import _enable_compilation_cache" in src and callable(cli._enable_compilation_cache)
+    assert "from jaxstaple.run.compilation_cache import enable_compilation_cache" in src
 
 
 def test_check_params_refuses_a_hand_built_params():

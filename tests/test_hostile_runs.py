@@ -35,6 +35,7 @@ from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import baselines, procs
 from jaxstaple.run import evaluation as runner
 from jaxstaple.run import sweep as sw
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 SEQS = (("s1", 5, 0), ("s2", 4, 1))
@@ -574,12 +575,13 @@ def test_worker_write_error_is_the_users_error():
 @pytest.mark.parametrize("run", ["evaluate", "sweep"])
 @pytest.mark.parametrize("workers", [-3, 0, 2.5, "x"])
 def test_library_workers_name_the_flag(tmp_path, run, workers):
+    """The options of either run refuse them when made, naming the flag."""
     root = write_tree(tmp_path / "data")
     with pytest.raises(UserError, match=r"--workers \(frame-decoding threads\) must be a positive integer"):
         if run == "evaluate":
-            runner.evaluate(root, trackers="opencv_mil", out=tmp_path / "out", workers=workers)
+            runner.evaluate(root, "opencv_mil", tmp_path / "out", RunOptions(workers=workers))
         else:
-            sw.sweep(root, "ours", {"lambda_apce": [0.2]}, tmp_path / "out", workers=workers)
+            sw.sweep(root, "ours", {"lambda_apce": [0.2]}, tmp_path / "out", RunOptions(workers=workers))
     assert not (tmp_path / "out").exists()
 
 

@@ -173,7 +173,7 @@ def test_the_graph_is_read():
     edges, external, _ = import_graph(PACKAGE_DIR)
     assert "jaxstaple.core.dcf" in edges["jaxstaple.core.tracker"]
     assert "jaxstaple.batch.program" in edges["jaxstaple.batch.scheduler"]
-    assert "jaxstaple.run.evaluation" in edges["jaxstaple.cli"]          # imported inside cmd_eval
+    assert "jaxstaple.run.evaluation" in edges["jaxstaple.cli.commands"]  # imported inside cmd_eval
     assert "jax" in external["jaxstaple.core.tracker"] and "jax" not in external["jaxstaple.scoring.metrics"]
     assert sum(len(t) for t in edges.values()) > 150
 

@@ -21,9 +21,11 @@ import pytest
 
 from jaxstaple import batch, cli
 from jaxstaple.io.errors import UserError
+from jaxstaple.io.shared_frames import SharedFrames
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.run import evaluation as runner
 from jaxstaple.run import sweep as sw
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 SMALL = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}   # a program no other test module compiles
@@ -106,33 +108,34 @@ def swept(tree, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        summary = sw.sweep(tree, "staple", SETTINGS, out, batch_size=B, config_overrides=SMALL)
+        summary = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL))
     return out, summary, err.getvalue()
 
 
 def test_one_trace_for_the_whole_grid(swept):
     out, summary, err = swept
-    assert not summary["failed"], summary["failed"]
+    assert not summary.failed, summary.failed
+    grid = summary.sweep
     # one program for the grid, and its tail widths 2 and 1 (compiled with it, before the clock)
-    assert summary["programs"] == 1 and summary["traces"] == 1 + len(batch.tail_widths(B)) == 3
-    assert [len(s["done"]) for s in summary["settings"]] == [len(SEQS)] * 4
-    assert summary["frames"] == 4 * sum(n for _, n, *_ in SEQS)
+    assert grid.programs == 1 and grid.traces == 1 + len(batch.tail_widths(B)) == 3
+    assert [len(s.done) for s in grid.settings] == [len(SEQS)] * 4
+    assert grid.frames == 4 * sum(n for _, n, *_ in SEQS)
     # B = 4 lanes for 4 settings: each sequence's settings step in lockstep and share one decoder
-    assert summary["decoders"] == len(SEQS)
-    names = sorted(s["name"] for s in summary["settings"])
-    assert sorted(summary["report"]["trackers"]) == names      # report compares the settings
+    assert grid.decoders == len(SEQS)
+    names = sorted(s.name for s in grid.settings)
+    assert sorted(summary.report["trackers"]) == names      # report compares the settings
     manifest = json.loads((out / sw.MANIFEST).read_text())
-    assert [s["name"] for s in manifest["settings"]] == [s["name"] for s in summary["settings"]]
+    assert [s["name"] for s in manifest["settings"]] == [s.name for s in grid.settings]
     assert "sequences" in err
 
 
 @pytest.mark.parametrize("index", [0, 3])
 def test_results_equal_an_eval_of_each_setting(tree, swept, tmp_path, index):
     out, summary, _ = swept
-    name, values = summary["settings"][index]["name"], summary["settings"][index]["values"]
+    name, values = summary.sweep.settings[index].name, summary.sweep.settings[index].values
     with contextlib.redirect_stderr(io.StringIO()):
-        runner.evaluate(tree, trackers=("staple",), out=tmp_path, batch_size=B, report=False,
-                        config_overrides={**SMALL, **values})
+        runner.evaluate(tree, ("staple",), tmp_path, RunOptions(batch_size=B, report=False,
+                                                                 config_overrides={**SMALL, **values}))
     for seq_name, *_ in SEQS:
         assert (out / name / f"{seq_name}.txt").read_bytes() == (tmp_path / "staple" / f"{seq_name}.txt").read_bytes()
         times = np.loadtxt(out / name / "times" / f"{seq_name}_time.txt")
@@ -141,20 +144,20 @@ def test_results_equal_an_eval_of_each_setting(tree, swept, tmp_path, index):
 
 def test_settings_change_the_result(swept):
     out, summary, _ = swept
-    first, last = (out / summary["settings"][i]["name"] / "s1.txt" for i in (0, 3))
+    first, last = (out / summary.sweep.settings[i].name / "s1.txt" for i in (0, 3))
     assert first.read_bytes() != last.read_bytes()
 
 
 def test_rerun_resumes(tree, swept):
     out, summary, _ = swept
-    name = summary["settings"][1]["name"]
+    name = summary.sweep.settings[1].name
     (out / name / "s2.txt").unlink()
     with contextlib.redirect_stderr(io.StringIO()):
-        again = sw.sweep(tree, "staple", SETTINGS, out, batch_size=B, config_overrides=SMALL, report=False)
-    done = {s["name"]: s["done"] for s in again["settings"]}
-    assert done == {s["name"]: (["s2"] if s["name"] == name else []) for s in summary["settings"]}
+        again = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL, report=False))
+    done = {s.name: s.done for s in again.sweep.settings}
+    assert done == {s.name: (["s2"] if s.name == name else []) for s in summary.sweep.settings}
     # neither the B = 4 program nor its tail widths are traced again; the one job left runs in the 1-lane one
-    assert again["traces"] == 3 and again["stats"]["shrinks"] == 1
+    assert again.sweep.traces == 3 and again.sweep.stats["shrinks"] == 1
 
 
 # ----------------------------------------------------------------------------- worker processes
@@ -164,36 +167,37 @@ def swept_procs2(tree, swept, tmp_path_factory):
     """A --procs 2 run of the same grid into an OUT that already holds one setting's s1 (resumed)."""
     out1, summary1, _ = swept
     out = tmp_path_factory.mktemp("sweep_procs2")
-    kept = summary1["settings"][0]["name"]
+    kept = summary1.sweep.settings[0].name
     (out / kept / "times").mkdir(parents=True)
     for rel in ("s1.txt", "times/s1_time.txt"):
         shutil.copyfile(out1 / kept / rel, out / kept / rel)
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        summary = sw.sweep(tree, "staple", SETTINGS, out, batch_size=B, config_overrides=SMALL, procs=2,
-                           report=False)
+        summary = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL, procs=2,
+                                                                    report=False))
     return out, summary, err.getvalue(), kept
 
 
 def test_two_processes_write_the_same_files(swept, swept_procs2):
     out1, summary1, _ = swept
     out, summary, err, kept = swept_procs2
-    assert not summary["failed"], summary["failed"]
+    assert not summary.failed, summary.failed
     assert multiprocessing.active_children() == []
-    stats = summary["stats"]
-    assert stats["procs"] == 2 and len(stats["workers"]) == 2 and "procs" not in summary1["stats"]
+    grid = summary.sweep
+    stats = grid.stats
+    assert stats["procs"] == 2 and len(stats["workers"]) == 2 and "procs" not in summary1.sweep.stats
     # each worker compiled the one program of the grid and its tail widths 2 and 1, once each, before the clock
-    assert summary["programs"] == 1 and summary["traces"] == 3
+    assert grid.programs == 1 and grid.traces == 3
     assert all(w["programs"] == 1 and w["traces"] == 3 for w in stats["workers"])
-    assert summary["compile_s"] == stats["warm_up_s"] > 0
+    assert grid.compile_s == stats["warm_up_s"] > 0
     assert stats["lane_frames"] == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
     assert "2 worker processes" in err
-    done = {s["name"]: (sorted(s["done"]), s["skipped"]) for s in summary["settings"]}
-    names = [s["name"] for s in summary1["settings"]]
+    done = {s.name: (sorted(s.done), s.skipped) for s in grid.settings}
+    names = [s.name for s in summary1.sweep.settings]
     all_seqs = sorted(s[0] for s in SEQS)
     assert done == {n: ([q for q in all_seqs if n != kept or q != "s1"], ["s1"] if n == kept else [])
                     for n in names}
-    assert summary["frames"] == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
+    assert grid.frames == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
     assert json.loads((out / sw.MANIFEST).read_text()) == json.loads((out1 / sw.MANIFEST).read_text())
     for name in names:
         for seq_name, num_frames, *_ in SEQS:
@@ -244,7 +248,7 @@ def _share(total, max_lag=3, fail_at=None):
     def open_reader(start):
         readers.append(_Reader(log, start, total, fail_at))
         return readers[-1]
-    return sw._SharedFrames(open_reader, max_lag=max_lag), log, readers
+    return SharedFrames(open_reader, max_lag=max_lag), log, readers
 
 
 def test_lockstep_consumers_share_one_decoder():

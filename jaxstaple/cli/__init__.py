@@ -20,7 +20,7 @@ from ..run.track import interrupt_code
 from .commands import cmd_export, cmd_show, cmd_sweep, interrupted_words
 from .flags import parse_box
 from .parser import add_export_parser, add_show_parser, add_sweep_parser, build_parser, join_negative_values
-from .streams import PipeSafeStdout, fresh_line
+from .streams import PipeSafeStdout, cache_note, fresh_line
 
 __all__ = ["main", "eval_main", "parse_box", "add_sweep_parser", "add_show_parser", "add_export_parser",
            "cmd_sweep", "cmd_show", "cmd_export", "UserError"]
@@ -30,11 +30,6 @@ def eval_main(argv: list[str] | None = None) -> int:
     """`jaxstaple eval ARGV...`: 0 when every sequence ran, 1 when some failed (the others have their
     results), 2 with a one-line message for unusable arguments."""
     return main(["eval", *(sys.argv[1:] if argv is None else argv)])
-
-
-def _cache_note(line: str) -> None:
-    """The compilation cache's one line (`run.compilation_cache`), on stderr."""
-    print(f"{fresh_line()}jaxstaple: note: {line}", file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except SystemExit as exc:       # -h / --help
         return int(exc.code or 0)
-    enable_compilation_cache(_cache_note)
+    enable_compilation_cache(cache_note)
     one_line_warnings(fresh_line)
     stdout = sys.stdout
     sys.stdout = PipeSafeStdout(stdout)

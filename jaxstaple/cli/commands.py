@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from ..io.errors import UserError, WorkerError, one_line
+from ..io.errors import WorkerError, one_line
 from ..io.interrupts import Terminated
-from ..run.track import interrupt_code, preset_config
-from .flags import DEMO_MAX_FRAMES, parse_box
+from ..run.track import interrupt_code
+from .flags import parse_box
 from .streams import fresh_line
 
 if TYPE_CHECKING:
@@ -50,46 +49,16 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """`demo`: track the built-in synthetic sequence, write demo.mp4, demo.png and boxes.txt under --out, print
-    precision and success; returns 0."""
+    """`demo`: track the built-in synthetic sequence (`run.demo`), print precision and success; returns 0."""
     import jaxstaple as js
 
-    from ..io import outputs
-    from ..io.render import Renderer
-    from ..io.staging import writable_folder
-    from ..io.synthetic import make_sequence
-    from ..scoring import metrics
-
-    if args.frames < 2:
-        raise UserError(f"--frames must be at least 2 (the first frame only initialises), got {args.frames}")
-    if args.frames > DEMO_MAX_FRAMES:
-        raise UserError(f"--frames must be at most {DEMO_MAX_FRAMES:,} (the demo's frames are made in memory, "
-                        f"230 KB each), got {args.frames:,}")
-    out_dir = writable_folder(args.out, "--out")
-    for name in ("demo.mp4", "demo.png", "boxes.txt"):     # before tracking; only files the record names
-        outputs.check_replaceable(out_dir / name, "--out", kind=None, elsewhere="name another --out")
-    seq = make_sequence(args.frames, (240, 320), (36, 30), seed=7, speed=3.0, zoom_per_frame=1.003)
-    cfg = preset_config(args.tracker, args.color_names)
-    t0 = time.perf_counter()
-    boxes = js.track(cfg, seq.frames, seq.boxes_xywh[0])
-    elapsed = time.perf_counter() - t0
-    score = metrics.evaluate_sequence(boxes, seq.boxes_xywh, "synthetic")
-    for path in (out_dir / "demo.mp4", out_dir / "demo.png"):     # through the write guard (io.outputs)
-        staged = outputs.StagedFile(path, "--out", kind=None, elsewhere="name another --out")
-        try:
-            r = Renderer(staged.temp, shown=path)
-            for f, b, g in zip(seq.frames, boxes, seq.boxes_xywh):
-                r.add(f, b, g)
-            r.close()
-            staged.commit()
-        finally:
-            staged.discard()
-    text = "".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b) for b in boxes)      # np.savetxt's bytes
-    outputs.write_text(out_dir / "boxes.txt", text, "--out", kind=None, elsewhere="name another --out")
-    print(f"tracker {args.tracker} on a synthetic {len(seq.frames)}-frame sequence (320x240):")
-    print(f"  precision@20px {score.precision:.3f}   success AUC {score.auc:.3f}   "
-          f"{len(seq.frames) / elapsed:.1f} frames/s including compilation")
-    print(f"  wrote {out_dir / 'demo.mp4'}, {out_dir / 'demo.png'}, {out_dir / 'boxes.txt'}")
+    from ..run.demo import DEMO_FRAME_HW, run_demo
+    result = run_demo(args.tracker, args.frames, args.out, js.track, color_names=args.color_names)
+    height, width = DEMO_FRAME_HW
+    print(f"tracker {args.tracker} on a synthetic {result.frames}-frame sequence ({width}x{height}):")
+    print(f"  precision@20px {result.precision:.3f}   success AUC {result.auc:.3f}   "
+          f"{result.frames / result.seconds:.1f} frames/s including compilation")
+    print(f"  wrote {', '.join(str(f) for f in result.files)}")
     return 0
 
 

@@ -9,10 +9,7 @@ import numpy as np
 
 from ..io.errors import UserError
 
-__all__ = ["parse_box", "positive_int", "demo_frames", "procs_flag", "DEMO_MAX_FRAMES"]
-
-# demo's --frames at most: the synthetic frames are made in memory, 230 KB each
-DEMO_MAX_FRAMES = 5000
+__all__ = ["parse_box", "positive_int", "demo_frames", "procs_flag"]
 
 _BOX_SEPARATORS = re.compile(r"[,\s]+")
 

@@ -1,16 +1,21 @@
-"""What the CLI writes through: stdout that survives a reader going away (`PipeSafeStdout`), and
-`fresh_line` for messages after a progress bar."""
+"""What the CLI writes through: stdout that survives a reader going away (`PipeSafeStdout`),
+`fresh_line` for messages after a progress bar, and `cache_note` for the compilation cache's one line."""
 from __future__ import annotations
 
 import os
 import sys
 
-__all__ = ["PipeSafeStdout", "fresh_line"]
+__all__ = ["PipeSafeStdout", "fresh_line", "cache_note"]
 
 
 def fresh_line() -> str:
     """A newline when a progress bar may be half drawn on a terminal stderr."""
     return "\n" if getattr(sys.stderr, "isatty", lambda: False)() else ""
+
+
+def cache_note(line: str) -> None:
+    """The compilation cache's one line (`run.compilation_cache.enable_compilation_cache`), on stderr."""
+    print(f"{fresh_line()}jaxstaple: note: {line}", file=sys.stderr, flush=True)
 
 
 class PipeSafeStdout:
