@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 import re
+from typing import NoReturn
 
 from ..io.errors import UserError
 from .commands import cmd_demo, cmd_eval, cmd_export, cmd_report, cmd_show, cmd_sweep, cmd_track
@@ -29,7 +30,7 @@ def version() -> str:
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (its default prints the whole usage first)."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         raise UserError(f"{message} (see `{self.prog} -h`)")
 
 

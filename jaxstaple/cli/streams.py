@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from typing import TextIO
 
 __all__ = ["PipeSafeStdout", "fresh_line", "cache_note"]
 
@@ -23,7 +24,7 @@ class PipeSafeStdout:
     makes the rest of the command's output vanish instead of aborting it half way with "Broken pipe"
     (its files are written all the same, and the exit code is the command's own)."""
 
-    def __init__(self, stream):
+    def __init__(self, stream: TextIO):
         self._stream, self.broken = stream, False
 
     def _gone(self) -> None:
@@ -35,7 +36,7 @@ class PipeSafeStdout:
         except (OSError, ValueError, AttributeError):
             pass
 
-    def write(self, text):
+    def write(self, text: str) -> int:
         if not self.broken:
             try:
                 return self._stream.write(text)
@@ -43,12 +44,12 @@ class PipeSafeStdout:
                 self._gone()
         return len(text)
 
-    def flush(self):
+    def flush(self) -> None:
         if not self.broken:
             try:
                 self._stream.flush()
             except BrokenPipeError:
                 self._gone()
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> object:
         return getattr(self._stream, name)

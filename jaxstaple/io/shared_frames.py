@@ -10,7 +10,7 @@ __all__ = ["SharedFrames", "Consumer"]
 class _Group:
     """One decoder (a FrameReader from frame `base` on) and the frames some consumers still need."""
 
-    def __init__(self, reader, base: int, joinable: bool):
+    def __init__(self, reader: Iterator, base: int, joinable: bool):
         self.reader, self.base, self.read = reader, base, base   # read: index of the reader's next frame
         self.buffer: list = []          # (frame, damaged) of frames base .. read - 1
         self.members: dict = {}         # consumer -> index of its next frame
@@ -18,7 +18,7 @@ class _Group:
         self.error = None               # (index, exception) the reader raised
         self.joinable = joinable        # new consumers may still join (so frame 0 on is kept)
 
-    def trim(self):
+    def trim(self) -> None:
         if self.joinable:
             return
         low = min(self.members.values(), default=self.read)
@@ -58,7 +58,7 @@ class SharedFrames:
         g.members[consumer] = 0
         return g
 
-    def _next(self, consumer: Consumer):
+    def _next(self, consumer: Consumer) -> object:
         g = consumer.group
         pos = g.members[consumer]
         if pos == g.read:                          # this consumer reads ahead: decode the next frame
@@ -96,7 +96,7 @@ class SharedFrames:
         consumer.damaged += damaged
         return frame
 
-    def _leave(self, consumer: Consumer):
+    def _leave(self, consumer: Consumer) -> None:
         g = consumer.group
         if g is None or consumer not in g.members:
             return
@@ -116,15 +116,15 @@ class Consumer:
     def __init__(self, share: SharedFrames):
         self.share, self.group, self.damaged = share, None, 0
 
-    def __iter__(self):
+    def __iter__(self) -> Consumer:
         return self
 
-    def __next__(self):
+    def __next__(self) -> object:
         if self.group is None:
             self.group = self.share._join(self)
         if self not in self.group.members:
             raise StopIteration                    # closed
         return self.share._next(self)
 
-    def close(self):
+    def close(self) -> None:
         self.share._leave(self)

@@ -14,12 +14,18 @@ import dataclasses
 import os
 import sys
 from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from ..io.errors import UserError, one_line
 from ..io.interrupts import Terminated
 from ..io.interrupts import check as check_interrupt
+
+if TYPE_CHECKING:
+    from ..core.config import StapleConfig
+    from ..io.frames import FrameSource
+    from ..io.render import Renderer
 
 __all__ = ["TrackRequest", "TrackResult", "track_source", "preset_config", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
            "interrupt_code"]
@@ -33,7 +39,7 @@ def interrupt_code(exc: BaseException) -> int:
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
 
-def preset_config(tracker: str, color_names: str | None = None):
+def preset_config(tracker: str, color_names: str | None = None) -> StapleConfig:
     """The StapleConfig of the preset `tracker` (with the Color Names table at `color_names`, when given);
     UserError when the preset does not take that option."""
     from .. import configs
@@ -92,7 +98,7 @@ def track_source(request: TrackRequest, new_tracker: Callable,
             f.discard()            # no-op after commit
 
 
-def _track_staged(request: TrackRequest, tracker_of: tuple, source, staged: list,
+def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource, staged: list,
                   on_interrupt: Callable[[BaseException, int], None]) -> TrackResult:
     """The body of `track_source` once its inputs are checked (tracker_of: (config, new_tracker)): stage
     the outputs (into `staged`), read the first frame, check the box against it, make the tracker, then
@@ -132,7 +138,7 @@ def _track_outputs(request: TrackRequest) -> list[tuple[str, str]]:
                                             ("--render", request.render)) if path]
 
 
-def _track_inputs(request: TrackRequest, source) -> list[tuple[str, str]]:
+def _track_inputs(request: TrackRequest, source: FrameSource) -> list[tuple[str, str]]:
     """(what, path) of every file `track` reads: the video or each frame file, and --color-names."""
     inputs = [("--color-names", request.color_names)] if request.color_names else []
     if source.paths:
@@ -142,7 +148,7 @@ def _track_inputs(request: TrackRequest, source) -> list[tuple[str, str]]:
     return inputs
 
 
-def _frame_folders(source) -> list[tuple[str, str]]:
+def _frame_folders(source: FrameSource) -> list[tuple[str, str]]:
     """(what, folder) of every folder `track` reads frames from (a picture written there would be a frame)."""
     return [("the folder of frames", d) for d in sorted({os.path.dirname(os.path.abspath(p)) for p in source.paths or ()})]
 
@@ -167,7 +173,7 @@ def _stage_track_outputs(request: TrackRequest, staged: list) -> tuple:
     return out_file, diag_file, render_file
 
 
-def _scalar_fields(out) -> dict:
+def _scalar_fields(out: NamedTuple) -> dict[str, float | int | bool]:
     """Per-frame diagnostics of a StepOutput: every scalar field."""
     fields = {}
     for name, value in out._asdict().items():
@@ -187,7 +193,7 @@ class _TrackOutputs:
         self.written = 0
         self._header_done = False
 
-    def box(self, box) -> None:
+    def box(self, box: np.ndarray) -> None:
         self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % tuple(box))
         self.written += 1
 
@@ -232,7 +238,7 @@ def _track_frames(tracker, start: tuple, frames: Iterator[np.ndarray], length: i
     return 0
 
 
-def _finish_track(renderer, staged: list) -> None:
+def _finish_track(renderer: Renderer | None, staged: list) -> None:
     """Close the video and rename every staged output into place."""
     if renderer:
         renderer.close()
