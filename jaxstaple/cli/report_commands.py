@@ -4,32 +4,36 @@ from __future__ import annotations
 import os
 import pathlib
 import sys
+from typing import TYPE_CHECKING
 
 from ..scoring.render import format_comparisons, format_table
 from ..scoring.report import ReportOptions, build_report
 from ..scoring.report_files import PLOTS_DIR, REPORT_CSV, REPORT_JSON, REPORT_MD, REPORT_TEX
 
+if TYPE_CHECKING:
+    from ..run.summary import RunSummary
+
 __all__ = ["report_main", "print_run_end"]
 
 
-def print_run_end(summary: dict, out_dir: str | os.PathLike) -> int:
+def print_run_end(summary: RunSummary, out_dir: str | os.PathLike) -> int:
     """The end of an `eval` / `sweep` printout: the failures, then the report's table (or, on stderr,
     why there is none). Returns the exit code: 1 when something failed or the report could not be
     built or written, else 0."""
-    if summary["failed"]:
-        print(f"{len(summary['failed'])} failed:")
-        for line in summary["failed"]:
+    if summary.failed:
+        print(f"{len(summary.failed)} failed:")
+        for line in summary.failed:
             print(f"  {line}")
-    if summary["report"] is not None:
+    if summary.report is not None:
         print()
-        print(format_table(summary["report"]))
+        print(format_table(summary.report))
         print(f"\nwrote {pathlib.Path(out_dir) / REPORT_JSON} and plots/")
-    elif summary["report_error"]:
-        print(f"no report: {summary['report_error']}", file=sys.stderr)
-    elif summary.get("withheld"):       # a test split: the results are for the benchmark's server, as documented
+    elif summary.report_error:
+        print(f"no report: {summary.report_error}", file=sys.stderr)
+    elif summary.withheld:       # a test split: the results are for the benchmark's server, as documented
         print(f"no report: the ground truth of every sequence is withheld (a test split); the results are in "
               f"{out_dir}: pack them with `jaxstaple export {out_dir} --root ROOT --to got10k|trackingnet --zip`")
-    return 1 if summary["failed"] or summary["report_error"] else 0
+    return 1 if summary.failed or summary.report_error else 0
 
 
 def report_main(out_dir: str | os.PathLike, root: str | os.PathLike, options: ReportOptions | None = None) -> int:
