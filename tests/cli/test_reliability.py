@@ -20,6 +20,7 @@ from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io import frames, outputs
 from jaxstaple.run import evaluation as runner
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 
@@ -321,14 +322,14 @@ def test_eval_fails_only_the_damaged_sequence_unless_accepted(tmp_path):
     write_folder_sequence(root, "beta", 6, 1)
     truncate(root / "beta" / "img" / "0004.jpg")
     out = tmp_path / "out"
-    summary = runner.evaluate(root, out=out, progress=False, config_overrides=SMALL, report=False)
-    entry = summary["trackers"]["staple"]
-    assert entry["done"] == ["alpha"]
-    assert "0004.jpg is damaged" in entry["failed"]["beta"]
-    summary = runner.evaluate(root, out=out, progress=False, config_overrides=SMALL, report=False,
-                              accept_damaged_frames=True)
-    entry = summary["trackers"]["staple"]
-    assert entry["done"] == ["beta"] and entry["damaged"] == {"beta": 1}
+    summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False))
+    entry = summary.trackers["staple"]
+    assert entry.done == ["alpha"]
+    assert "0004.jpg is damaged" in entry.failed["beta"]
+    summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False,
+                                                                accept_damaged=True))
+    entry = summary.trackers["staple"]
+    assert entry.done == ["beta"] and entry.damaged == {"beta": 1}
 
 
 # ----------------------------------------------------------------------------- 5. one eval per OUT

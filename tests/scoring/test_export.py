@@ -62,12 +62,13 @@ def make_got10k(root: pathlib.Path) -> pathlib.Path:
 def got10k_eval(tmp_path_factory):
     """One `jaxstaple eval` over the GOT-10k tree (both splits): the results every GOT-10k test uses."""
     from jaxstaple.run.evaluation import evaluate
+    from jaxstaple.run.options import RunOptions
 
     base = tmp_path_factory.mktemp("got10k")
     root = make_got10k(base / "GOT-10k")
     out = base / "out"
-    summary = evaluate(root, trackers=("staple",), out=out, config_overrides=SMALL, progress=False, report=False)
-    assert summary["failed"] == [] and len(summary["trackers"]["staple"]["done"]) == 4
+    summary = evaluate(root, ("staple",), out, RunOptions(config_overrides=SMALL, progress=False, report=False))
+    assert summary.failed == [] and len(summary.trackers["staple"].done) == 4
     return root, out
 
 

@@ -344,15 +344,16 @@ def test_cli_protocol_flag_and_errors(hand_tree, capsys, monkeypatch):
         build_report(out, root, ReportOptions(protocol="nope"))
     # eval refuses an unknown protocol before any work, and hands --protocol to the run's report
     import jaxstaple.run.evaluation as runner
+    from jaxstaple.run.options import RunOptions
     with pytest.raises(UserError, match="unknown scoring protocol 'bogus'"):
-        runner.evaluate(root, out=out / "e", protocol="bogus")
+        runner.evaluate(root, out=out / "e", options=RunOptions(protocol="bogus"))
     assert not (out / "e").exists()
     got = {}
 
-    def fake_evaluate(*args, **kw):
-        got.update(kw)
+    def fake_evaluate(root, trackers, out, options):
+        got["options"] = options
         raise KeyboardInterrupt           # stops cmd_eval right after the call (exit 130)
 
     monkeypatch.setattr(runner, "evaluate", fake_evaluate)
     assert cli.main(["eval", str(root), "--out", str(out / "e"), "--protocol", "pysot"]) == 130
-    assert got["protocol"] == "pysot"
+    assert got["options"].protocol == "pysot"

@@ -14,6 +14,7 @@ from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.run import baselines
 from jaxstaple.run import evaluation as runner
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring.render import format_latex, ranked
 from jaxstaple.scoring.report import ReportOptions, build_report
 
@@ -105,9 +106,9 @@ def test_eval_report_keeps_earlier_trackers(tmp_path):
         write_gt_result(out, "earlier", s)
     if baselines.opencv_factory("mil") is None:
         pytest.skip("this cv2 has no TrackerMIL (the run needs some tracker that compiles nothing)")
-    summary = runner.evaluate(root, trackers=("opencv_mil",), out=out, progress=False)
-    assert summary["trackers"]["opencv_mil"]["done"] == ["alpha", "beta"]
-    assert set(summary["report"].trackers) == {"earlier", "opencv_mil"}
+    summary = runner.evaluate(root, ("opencv_mil",), out, RunOptions(progress=False))
+    assert summary.trackers["opencv_mil"].done == ["alpha", "beta"]
+    assert set(summary.report.trackers) == {"earlier", "opencv_mil"}
 
 
 def test_version(capsys):
