@@ -59,6 +59,7 @@ from doc_tables import run_info
 
 import jaxstaple as js
 from jaxstaple import batch
+from jaxstaple.batch import program as batch_program
 from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.frames import FrameReader, decode_frame, read_ahead_depth
@@ -101,7 +102,7 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
             tail="auto"):
     """All sequences through the lane scheduler. crop: "full" (whole canvas frames) or "auto" (crops sized
     from `boxes`, (init_box_xywh, frame_hw) pairs, else from these sequences' first boxes); tail: "auto"
-    (shrink in the tail) or "none". Returns (wall_s, stats)."""
+    (shrink in the tail) or "none". Returns (wall_s, the scheduler's LaneStats, its crop size or None)."""
     scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, crop_hw=crop,
                                     tail="auto" if tail == "auto" else ())
     scheduler.choose_crop(list(boxes) or [(s.init_box_xywh, sizes[s.name]) for s in seqs])
@@ -114,20 +115,20 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
     else:
         jobs = (batch.Job(s.name, FrameReader(pool, s.frame_paths, sizes[s.name], depth=depth), sizes[s.name],
                           s.init_box_xywh, s.num_frames) for s in seqs)
-    compiled = scheduler.stats["warm_up_s"]       # compiles before the clock
+    compiled = scheduler.stats.warm_up_s       # compiles before the clock
     t0 = time.perf_counter()
     for res in scheduler.run(jobs):
         if res.error:
             raise RuntimeError(f"{res.job.name}: {res.error}")
     # a crop size or tail width met for the first time compiles during the run (outside every frame's
     # time, in warm_up_s): not timed here
-    wall = time.perf_counter() - t0 - (scheduler.stats["warm_up_s"] - compiled)
-    return wall, dict(scheduler.stats, crop_hw=scheduler.crop_hw)
+    wall = time.perf_counter() - t0 - (scheduler.stats.warm_up_s - compiled)
+    return wall, scheduler.stats, scheduler.crop_hw
 
 
 def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
     """All sequences on `procs` pinned worker processes (jaxstaple.run.procs.ProcsEngine, B = 1 each),
-    results into a temporary folder. Returns the stats (warm_up_s: spawn + compile; run_s: the tracking wall)."""
+    results into a temporary folder. Returns the EngineStats (warm_up_s: spawn + compile; run_s: the tracking wall)."""
     from jaxstaple.io.progress import SequenceProgress as Progress
     from jaxstaple.run.options import RunOptions
     from jaxstaple.run.procs import ProcsEngine
@@ -169,7 +170,7 @@ def step_sweep(tracker_names, batch_sizes, frame_hw=(720, 1280), target_hw=(80, 
             config = dataclasses.replace(config, fixed_area=fixed_area)
         box = np.asarray(seq.boxes_xywh[0], np.float32)
         geometry = geometry_for(config, box, frame_hw)
-        table = batch._color_table(config)
+        table = batch_program.color_table(config)
         last_per_frame = None
         for b in batch_sizes:
             if last_per_frame is not None and spent + last_per_frame * b * (steps + 2) > time_budget_s:
@@ -186,7 +187,7 @@ def step_sweep(tracker_names, batch_sizes, frame_hw=(720, 1280), target_hw=(80, 
             on, off = jnp.ones(b, bool), jnp.zeros(b, bool)
             t0 = time.perf_counter()
             frame0 = lanes(seq.frames[0])
-            state, out = advance(state, frame0, hw, boxes, keys, on, on, table)      # trace + compile + init
+            state, out, _ = advance(state, batch.LaneInputs(frame0, hw, boxes, keys, on, on), table)  # trace + compile + init
             jax.block_until_ready(state)
             compile_s = time.perf_counter() - t0
             seconds = 0.0
@@ -194,7 +195,7 @@ def step_sweep(tracker_names, batch_sizes, frame_hw=(720, 1280), target_hw=(80, 
                 frame = lanes(seq.frames[t])
                 jax.block_until_ready(frame)
                 t0 = time.perf_counter()
-                state, out = advance(state, frame, hw, boxes, keys, off, on, table)
+                state, out, _ = advance(state, batch.LaneInputs(frame, hw, boxes, keys, off, on), table)
                 np.asarray(out.box_xywh)
                 seconds += time.perf_counter() - t0
             in_use, peak = _device_memory()
@@ -311,28 +312,30 @@ def main(argv=None):
                         b, canvas, sizes, [f0[:2]], crop=crop, boxes=boxes, tail=tail)
                 print(f"batch {b} ({crop}, tail {tail}): compiled in {time.perf_counter() - t0:.1f} s", flush=True)
                 new = []
-                wall, st = batched(config, seqs, b, canvas, sizes, frames, crop=crop, boxes=boxes, tail=tail)
+                wall, st, _ = batched(config, seqs, b, canvas, sizes, frames, crop=crop, boxes=boxes, tail=tail)
                 new.append(_batch_row(b, "preloaded", wall, st, crop, tail))
                 depth = read_ahead_depth(b)
-                wall, st = batched(config, seqs, b, canvas, sizes, None, pool, depth, crop=crop, boxes=boxes, tail=tail)
+                wall, st, crop_hw = batched(config, seqs, b, canvas, sizes, None, pool, depth, crop=crop, boxes=boxes,
+                                            tail=tail)
                 new.append(_batch_row(b, "e2e", wall, st, crop, tail))
                 _print_rows(new, num_frames, base)
-                print(f"           {st['calls']} calls, {st['lane_slots']} lane slots for {num_frames} frames "
-                      f"({1 - num_frames / st['lane_slots']:.0%} of the slots idle; {st['shrinks']} shrinks in the "
-                      f"tail); lanes carry {_carried(st)}, {st['fallback_calls']} calls on a larger crop or whole "
+                print(f"           {st.calls} calls, {st.lane_slots} lane slots for {num_frames} frames "
+                      f"({1 - num_frames / st.lane_slots:.0%} of the slots idle; {st.shrinks} shrinks in the "
+                      f"tail); lanes carry {_carried(crop_hw)}, {st.fallback_calls} calls on a larger crop or whole "
                       f"frames (fallback)", flush=True)
                 rows += new
 
     for p in procs_list:
         st = in_procs(args.tracker, config, seqs, p, canvas, sizes, args.proc_workers)
-        cores = " | ".join("all" if c is None else ",".join(map(str, c)) for c in st["cores"])
-        print(f"procs {p}: {st['procs']} workers on cores {cores}, {st['decode_threads']} decode thread(s) each; "
-              f"spawn + compile {st['warm_up_s']:.1f} s (excluded); workers ran dry at "
-              f"{', '.join('%.1f' % w['end_s'] for w in st['workers'])} s", flush=True)
-        slot_bytes = st["pixel_bytes"] / st["lane_slots"] if st.get("lane_slots") else float("nan")
-        slots = st.get("lane_slots") or num_frames
-        new = [(f"procs {p}", 1, "e2e", st["run_s"], st["device_s"], st["wait_s"], st["pack_s"], "full", slot_bytes,
-                st.get("fallback_calls", 0), "-", st["device_s"] / slots, 1 - num_frames / slots)]
+        cores = " | ".join("all" if c is None else ",".join(map(str, c)) for c in st.cores)
+        print(f"procs {p}: {st.procs} workers on cores {cores}, {st.decode_threads} decode thread(s) each; "
+              f"spawn + compile {st.warm_up_s:.1f} s (excluded); workers ran dry at "
+              f"{', '.join('%.1f' % w.end_s for w in st.workers)} s", flush=True)
+        lanes = st.lanes
+        slot_bytes = lanes.pixel_bytes / lanes.lane_slots if lanes.lane_slots else float("nan")
+        slots = lanes.lane_slots or num_frames
+        new = [(f"procs {p}", 1, "e2e", st.run_s, lanes.device_s, lanes.wait_s, lanes.pack_s, "full", slot_bytes,
+                lanes.fallback_calls, "-", lanes.device_s / slots, 1 - num_frames / slots)]
         _print_rows(new, num_frames, base)
         rows += new
     load1 = os.getloadavg()
@@ -353,13 +356,12 @@ def _batch_row(b, kind, wall, st, crop, tail):
     """A summary row of one lane-scheduler run; pixel bytes per lane step = bytes of frame pixels handed to
     `advance` over the lane slots (the lanes of every call: idle lanes' inputs move too); compute per lane
     slot = device seconds over those slots; idle = the fraction of slots without a frame."""
-    return ("batch", b, kind, wall, st["device_s"], st["wait_s"], st["pack_s"], crop,
-            st["pixel_bytes"] / st["lane_slots"], st["fallback_calls"], tail, st["device_s"] / st["lane_slots"],
-            1 - st["lane_frames"] / st["lane_slots"])
+    return ("batch", b, kind, wall, st.device_s, st.wait_s, st.pack_s, crop,
+            st.pixel_bytes / st.lane_slots, st.fallback_calls, tail, st.device_s / st.lane_slots,
+            1 - st.lane_frames / st.lane_slots)
 
 
-def _carried(st):
-    hw = st.get("crop_hw")
+def _carried(hw):
     return "whole canvas frames" if hw is None else f"{hw[1]}x{hw[0]} crops"
 
 

@@ -114,13 +114,13 @@ def main(argv=None):
                 raise SystemExit(f"{label}: failed {entry['failed']}")
             stats = entry["stats"]
             row = {"mode": label, "e2e_s": wall, "warm_up_s": entry["compile_s"],
-                   "ray_init_s": stats.get("ray_init_s"), "ray_shutdown_s": stats.get("ray_shutdown_s"),
+                   "ray_init_s": stats.ray_init_s, "ray_shutdown_s": stats.ray_shutdown_s,
                    "tracking_s": entry["seconds"],
                    "e2e_fps": num_frames / wall, "tracking_fps": num_frames / entry["seconds"],
-                   "cores": stats.get("cores"), "device_s": stats.get("device_s"), "wait_s": stats.get("wait_s"),
-                   "workers_end_s": [w.get("end_s") for w in stats.get("workers") or []],
-                   "workers_up_s": [w.get("placed_s") for w in stats.get("workers") or []],
-                   "workers_compile_s": [w.get("compile_s") for w in stats.get("workers") or []]}
+                   "cores": stats.cores, "device_s": stats.lanes.device_s, "wait_s": stats.lanes.wait_s,
+                   "workers_end_s": [w.end_s for w in stats.workers],
+                   "workers_up_s": [w.placed_s for w in stats.workers],
+                   "workers_compile_s": [w.compile_s for w in stats.workers]}
             if mode == "sequential" and reference is None:
                 reference = out
             elif reference is not None:

@@ -134,8 +134,8 @@ def test_lanes_do_not_idle(first_run, seqs):
     for t in lengths:                        # each job goes to the lane that frees first
         b = int(np.argmin(free_at))
         free_at[b] += t
-    assert scheduler.stats["calls"] == max(free_at)
-    assert scheduler.stats["lane_frames"] == sum(lengths)
+    assert scheduler.stats.calls == max(free_at)
+    assert scheduler.stats.lane_frames == sum(lengths)
     # finishing order follows the lanes' timelines
     assert [r.job.payload for r in results][:2] == [0, 2]
 

@@ -74,11 +74,11 @@ def test_staple_crops_equal_whole_frames(cases):
     _assert_same(boxes_crop, boxes_full)          # bit-identical: same positions, same pixels gathered
     ch, cw = cropped.crop_hw
     assert ch < CANVAS[0] and cw < CANVAS[1]
-    per_slot = lambda s: s.stats["pixel_bytes"] / s.stats["lane_slots"]
+    per_slot = lambda s: s.stats.pixel_bytes / s.stats.lane_slots
     assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3
     # calls whose lanes need more than crop_hw (the median first box's) take a larger size, never the canvas here
     assert ch * cw * 3 <= per_slot(cropped) < per_slot(full) / 2
-    assert (cropped.stats["fallback_calls"] > 0) == (cropped.stats["crop_programs"] > 1)
+    assert (cropped.stats.fallback_calls > 0) == (cropped.stats.crop_programs > 1)
 
 
 def test_ours_crops_equal_whole_frames_with_redetection(occlusion, cases):
@@ -99,8 +99,8 @@ def test_too_small_a_crop_falls_back_exactly(cases):
     sched = batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS, crop_hw=(80, 80))
     boxes = {r.job.payload: r.boxes_xywh for r in sched.run(_jobs(sequences))}
     _assert_same(boxes, boxes_full)
-    assert 0 < sched.stats["fallback_calls"] < sched.stats["calls"]
-    assert sched.stats["fallback_lanes"] >= sched.stats["fallback_calls"]
+    assert 0 < sched.stats.fallback_calls < sched.stats.calls
+    assert sched.stats.fallback_lanes >= sched.stats.fallback_calls
 
 
 def _poisoned(frame, lo, hi, rng):
@@ -188,7 +188,7 @@ def test_eval_with_crops_writes_the_same_files(tmp_path):
     full = js.evaluate(root, out=tmp_path / "full", **common)
     auto = js.evaluate(root, out=tmp_path / "auto", crop="auto", **common)
     assert not full["failed"] and not auto["failed"]
-    assert auto["trackers"]["staple"]["stats"]["pixel_bytes"] < full["trackers"]["staple"]["stats"]["pixel_bytes"]
+    assert auto["trackers"]["staple"]["stats"].lanes.pixel_bytes < full["trackers"]["staple"]["stats"].lanes.pixel_bytes
     for name in ("a", "b"):
         assert (tmp_path / "auto" / "staple" / f"{name}.txt").read_bytes() == \
             (tmp_path / "full" / "staple" / f"{name}.txt").read_bytes()

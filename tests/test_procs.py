@@ -74,11 +74,11 @@ def test_two_processes_write_what_one_writes(tree, two_runs):
     base, summary1, summary2, _ = two_runs
     one, two = summary1["trackers"]["staple"], summary2["trackers"]["staple"]
     assert sorted(two["done"]) == sorted(one["done"]) == sorted(s[0] for s in GOOD)
-    assert two["stats"]["procs"] == 2 and "procs" not in one["stats"]
+    assert two["stats"].procs == 2 and one["stats"].procs == 1 and not one["stats"].workers
     if TWO_CORES:
-        a, b = (set(c) for c in two["stats"]["cores"])
+        a, b = (set(c) for c in two["stats"].cores)
         assert a and b and not a & b                        # disjoint core groups
-    assert two["stats"]["lane_frames"] == one["stats"]["lane_frames"]
+    assert two["stats"].lanes.lane_frames == one["stats"].lanes.lane_frames
     seqs, _ = load_dataset(tree, names=[s[0] for s in GOOD])
     for seq in seqs:
         assert results.is_done(base / "procs2", "staple", seq)
@@ -114,7 +114,7 @@ def test_resume_with_two_processes(tree, two_runs):
     staple = summary["trackers"]["staple"]
     assert sorted(staple["done"]) == redo and sorted(staple["skipped"]) == kept
     assert list(staple["failed"]) == ["corrupt"]            # still bad, tried again
-    assert staple["stats"]["procs"] == 2                     # 3 to run: on two workers
+    assert staple["stats"].procs == 2                     # 3 to run: on two workers
     for n in kept:
         assert results.result_path(out, "staple", n).stat().st_mtime_ns == stamps[n]
     seqs, _ = load_dataset(tree, names=redo)
@@ -152,7 +152,7 @@ def test_a_hook_given_to_the_engine_fails_its_job_alone(tree, tmp_path, jax_cach
     stats = ProcsEngine(hook=FailOn("alpha", 2, "injected")).run(
         jobs, RunOptions(batch_size=B, procs=2), lambda job, error, damaged: ended.setdefault(job.seq.name, error),
         SequenceProgress("staple", len(seqs), enabled=False))
-    assert stats["procs"] == 2 and sorted(ended) == sorted(s.name for s in seqs)
+    assert stats.procs == 2 and sorted(ended) == sorted(s.name for s in seqs)
     assert ended.pop("alpha") == "injected" and set(ended.values()) == {None}
     assert not results.result_path(out, "staple", "alpha").exists()
     assert all(results.is_done(out, "staple", s) for s in seqs if s.name != "alpha")

@@ -145,9 +145,9 @@ def test_ray_writes_what_local_writes(cluster, tree, local, tmp_path):
     assert set(staple["failed"]) == {"corrupt"} and "0004.jpg" in staple["failed"]["corrupt"]
     assert {f["name"] for f in summary["load_failures"]} == {"nogt", "short"}
     stats = staple["stats"]
-    assert stats["engine"] == "ray" and stats["procs"] == 2 and stats["lost"] == 0 and stats["nodes"] == 1
-    assert stats["lane_frames"] == sum(s[1] for s in GOOD + KILL) + 3      # + corrupt's 3 good frames
-    assert staple["compile_s"] == stats["warm_up_s"] > 0
+    assert stats.engine == "ray" and stats.procs == 2 and stats.lost == 0 and stats.nodes == 1
+    assert stats.lanes.lane_frames == sum(s[1] for s in GOOD + KILL) + 3      # + corrupt's 3 good frames
+    assert staple["compile_s"] == stats.warm_up_s > 0
     assert_same_as_local(out, local, tree)
     text = err.getvalue()
     assert "2 Ray workers on 1 node(s)" in text and "error: staple/corrupt" in text, text
@@ -174,11 +174,11 @@ def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cach
     out, summary, boxes = run("ray", address=cluster)
     assert boxes == local_boxes and len(boxes) == 2 * len(names)
     stats = summary["stats"]
-    assert stats["engine"] == "ray" and stats["procs"] == 2 and stats["lost"] == 0
-    assert stats["lane_frames"] == 2 * sum(s[1] for s in GOOD)
+    assert stats.engine == "ray" and stats.procs == 2 and stats.lost == 0
+    assert stats.lanes.lane_frames == 2 * sum(s[1] for s in GOOD)
     assert summary["programs"] == 1 and summary["traces"] == 1     # one program for both settings
-    assert summary["compile_s"] == stats["warm_up_s"] > 0 and summary["decoders"] == 2 * len(names)
-    assert local_summary["stats"].get("engine") is None
+    assert summary["compile_s"] == stats.warm_up_s > 0 and summary["decoders"] == 2 * len(names)
+    assert local_summary["stats"].engine is None
     assert wait_for_free_cpus(), "the sweep's actors were left running"
 
 
@@ -214,8 +214,8 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
     stats = engine.run(jobs, RunOptions(batch_size=B), on_end, SequenceProgress("staple", len(seqs), stream=err))
     assert marker.exists(), "the hook did not fire"
     # the lost actor's lanes (k3 and whatever ran beside it) were handed out again, once each
-    assert stats["lost"] == 1 and stats["restarts"] == 1, stats
-    assert "k3" in stats["retried"] and len(stats["retried"]) <= B and set(stats["retried"].values()) == {1}
+    assert stats.lost == 1 and stats.restarts == 1, stats
+    assert "k3" in stats.retried and len(stats.retried) <= B and set(stats.retried.values()) == {1}
     assert sorted(c[0] for c in calls) == GOOD_NAMES                    # every sequence once
     assert all(c[1:] == (None, 0) for c in calls)                       # the driver wrote them
     assert "was lost while tracking" in err.getvalue() and "handed out again" in err.getvalue()

@@ -205,8 +205,8 @@ def test_killed_run_loses_nothing(killed_run):
     # the rerun leaves batch_size to its default: one lane on a CPU (docs/batch.md), B = 8 elsewhere
     summary = runner.evaluate(root, trackers=("staple",), out=out, config_overrides=SMALL, progress=False)
     staple = summary["trackers"]["staple"]
-    lanes = 1 if jax.default_backend() == "cpu" else 8
-    assert staple["stats"]["calls"] * lanes >= staple["stats"]["lane_frames"] > (staple["stats"]["calls"] - 1) * lanes
+    lanes, lane_stats = (1 if jax.default_backend() == "cpu" else 8), staple["stats"].lanes
+    assert lane_stats.calls * lanes >= lane_stats.lane_frames > (lane_stats.calls - 1) * lanes
     assert sorted(staple["skipped"]) == sorted(before) and not staple["failed"]
     assert sorted(staple["done"] + staple["skipped"]) == sorted(s.name for s in seqs)
     assert all(results.is_done(out, "staple", s) for s in seqs)

@@ -58,15 +58,15 @@ def test_tail_widths():
 
 def test_tail_moves_lanes_and_keeps_boxes(runs, seqs):
     shrunk, plain = runs["auto"], runs[()]
-    assert shrunk[0].stats["shrinks"] >= 1 and plain[0].stats["shrinks"] == 0
+    assert shrunk[0].stats.shrinks >= 1 and plain[0].stats.shrinks == 0
     for i in range(len(seqs)):
         assert shrunk[1][i].error is None and plain[1][i].error is None
         np.testing.assert_allclose(shrunk[1][i].boxes_xywh, plain[1][i].boxes_xywh, atol=BOX_ATOL)
     # same frames tracked, fewer idle slots: the long sequence's last frames ran on a 1-lane program
     frames = sum(len(s.frames) for s in seqs)
-    assert shrunk[0].stats["lane_frames"] == plain[0].stats["lane_frames"] == frames
-    assert plain[0].stats["lane_slots"] == B * plain[0].stats["calls"]
-    assert shrunk[0].stats["lane_slots"] < plain[0].stats["lane_slots"]
+    assert shrunk[0].stats.lane_frames == plain[0].stats.lane_frames == frames
+    assert plain[0].stats.lane_slots == B * plain[0].stats.calls
+    assert shrunk[0].stats.lane_slots < plain[0].stats.lane_slots
     assert shrunk[0].width == 1
 
 
@@ -84,9 +84,9 @@ def test_tail_boxes_equal_tracking_alone(runs, seqs):
 def test_each_width_compiles_once_and_a_second_run_starts_full(runs, seqs):
     sched, first = runs["auto"]
     # B = 4 and the tail widths 2 and 1, once each (lengths 10, 4, 3, 3, 2: 4 busy, then 2, then 1)
-    assert sched.num_traces == 3 and sched.stats["shrinks"] == 2
+    assert sched.num_traces == 3 and sched.stats.shrinks == 2
     again = {r.job.payload: r for r in sched.run(jobs(seqs))}
-    assert sched.num_traces == 3 and sched.stats["shrinks"] == 4
+    assert sched.num_traces == 3 and sched.stats.shrinks == 4
     for i in first:
         np.testing.assert_array_equal(again[i].boxes_xywh, first[i].boxes_xywh)
 
@@ -105,8 +105,8 @@ def test_tail_with_crops_gathers_each_lanes_read_region(runs, seqs):
     crops still hold what it reads and its boxes stay those of the whole-frame run."""
     sched = batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, crop_hw="auto")
     got = {r.job.payload: r for r in sched.run(jobs(seqs))}
-    assert sched.stats["shrinks"] >= 1 and sched.width == 1
-    assert sched.stats["pixel_bytes"] < runs[()][0].stats["pixel_bytes"]     # crops, not whole frames
+    assert sched.stats.shrinks >= 1 and sched.width == 1
+    assert sched.stats.pixel_bytes < runs[()][0].stats.pixel_bytes     # crops, not whole frames
     for i in range(len(seqs)):
         assert got[i].error is None
         np.testing.assert_allclose(got[i].boxes_xywh, runs[()][1][i].boxes_xywh, atol=BOX_ATOL)

@@ -1,8 +1,8 @@
 """The batched program: B lanes advanced by ONE jitted `advance` call (the only code with a batch axis).
 
-`advance_fn(config, geometry, canvas_hw, batch_size, shard)` returns the jitted function; the lane
-scheduler (`jaxstaple.batch.scheduler`) feeds it. Everything below `jaxstaple.core` is written for one
-sequence; here `jax.vmap` adds the leading axis B:
+`advance_fn(config, geometry, canvas_hw, batch_size, shard)` returns the jitted function, called as
+`advance(state, LaneInputs(...), color_table, params)`; the lane feeds (`jaxstaple.batch.feeds`) call it.
+Everything below `jaxstaple.core` is written for one sequence; here `jax.vmap` adds the leading axis B:
 
   - lanes flagged `reset` start a new sequence on this frame: `jax.vmap(tracker.init)` runs inside
     `lax.cond(jnp.any(reset), ...)`, so the init is computed only on calls where some lane needs it,
@@ -13,7 +13,7 @@ sequence; here `jax.vmap` adds the leading axis B:
     their state (the step is computed for them too, on an empty frame, and thrown away).
 
 Crops (`crop_hw`, docs/batch.md): the crop program takes each lane's crop of its frame (uint8[B, Hc, Wc, 3]
-and the crops' origins) instead of the whole canvas, and returns where each lane's next call reads
+and the crops' origins, `LaneInputs.origins`) instead of the whole canvas, and returns where each lane's next call reads
 (`crops.read_region`), so the host cuts the next crops without another transfer.
 
 Its static arguments are (config.static(), geometry, canvas_hw, batch_size, sharding[, crop_hw]); the config's
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import collections
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -39,7 +40,8 @@ from ..core.config import StapleConfig, StaticConfig, TrackerParams
 from ..core.crops import Crop, read_region
 from ..core.geometry import Geometry
 
-__all__ = ["advance_fn", "empty_state", "default_key", "num_traces", "lane_params", "BATCH_AXIS"]
+__all__ = ["LaneInputs", "advance_fn", "empty_state", "default_key", "num_traces", "lane_params", "default_params",
+           "color_table", "static_config", "lane_sharding", "BATCH_AXIS", "Config"]
 
 BATCH_AXIS = "batch"
 
@@ -49,7 +51,25 @@ _TRACES: collections.Counter = collections.Counter()
 Config = StapleConfig | StaticConfig
 
 
-def _static(config: Config) -> StaticConfig:
+class LaneInputs(NamedTuple):
+    """The per-lane inputs of one `advance` call, B lanes (host or device arrays).
+
+    frames: uint8[B, H, W, 3] each lane's frame padded into the canvas (H, W = canvas_hw), or with the crop
+      program its crop uint8[B, Hc, Wc, 3]; frame_hw: f32[B, 2] real frame sizes; init_box_xywh: f32[B, 4];
+    keys: u32[B, 2] raw PRNG keys; reset: bool[B] lanes starting a sequence on this frame; active: bool[B]
+    lanes tracking; origins: i32[B, 2] where each crop sits in its frame (the crop program only; None)."""
+
+    frames: np.ndarray
+    frame_hw: np.ndarray
+    init_box_xywh: np.ndarray
+    keys: np.ndarray
+    reset: np.ndarray
+    active: np.ndarray
+    origins: np.ndarray | None = None
+
+
+def static_config(config: Config) -> StaticConfig:
+    """The static part of a config (a StaticConfig as it is)."""
     return config.static() if isinstance(config, StapleConfig) else config
 
 
@@ -57,16 +77,15 @@ def num_traces(config: Config, geometry: Geometry, canvas_hw, batch_size: int, s
                crop_hw=None) -> int:
     """How many times the `advance` program for these static arguments has been traced (= compiled).
     Configs that differ only in numbers (the same `config.static()`) share the count and the program."""
-    return _TRACES[_static_key(config, geometry, canvas_hw, batch_size, shard, crop_hw)]
+    return _TRACES[_static_key(static_config(config), geometry, canvas_hw, batch_size, shard, crop_hw)]
 
 
 def _hw(hw):
     return None if hw is None else (int(hw[0]), int(hw[1]))
 
 
-def _static_key(config, geometry, canvas_hw, batch_size, shard, crop_hw=None):
-    key = (_static(config), geometry, _hw(canvas_hw), int(batch_size), bool(shard))
-    return key if crop_hw is None else key + (_hw(crop_hw),)   # the canvas programs keep their old key
+def _static_key(config: StaticConfig, geometry, canvas_hw, batch_size, shard, crop_hw):
+    return config, geometry, _hw(canvas_hw), int(batch_size), bool(shard), _hw(crop_hw)
 
 
 def lane_params(params_per_lane) -> TrackerParams:
@@ -74,7 +93,7 @@ def lane_params(params_per_lane) -> TrackerParams:
     return jax.tree.map(lambda *rows: np.stack([np.asarray(r) for r in rows]), *params_per_lane)
 
 
-def _default_params() -> TrackerParams:
+def default_params() -> TrackerParams:
     """Placeholder numbers (StapleConfig's defaults) for lanes that track nothing."""
     return StapleConfig().params()
 
@@ -86,7 +105,9 @@ def _lane_select(mask, new, old):
     return jax.tree.map(pick, new, old)
 
 
-def _mesh_sharding(batch_size: int):
+def lane_sharding(batch_size: int) -> jax.sharding.NamedSharding:
+    """The sharding of a lane-axis array of `batch_size` lanes over every local device (ValueError when
+    they do not divide it)."""
     devices = jax.local_devices()
     if batch_size % len(devices):
         raise ValueError(f"shard=True splits the batch over {len(devices)} local devices: batch_size "
@@ -122,62 +143,55 @@ def _batched_step(config: StaticConfig, geometry: Geometry, state, frames, color
         state, frames, located, params)
 
 
-def _advance_lanes(config: StaticConfig, geometry: Geometry, state, frames, frame_hw, init_box_xywh, keys, reset,
-                   active, color_table, params, marker_hw: tuple[int, int] | None = None):
+def _advance_lanes(config: StaticConfig, geometry: Geometry, state, inputs: LaneInputs, color_table, params,
+                   marker_hw: tuple[int, int] | None = None):
     """One call of either program: the stepping lanes step, the reset lanes start their sequence (under
-    `lax.cond(any reset)`). frames: canvas frames or a `Crop` of them; marker_hw (the crop program's
-    canvas_hw): the started states record it as frame_hw_marker, not the crop's shape, so crop and canvas
-    programs share states (canvas frames record their own shape, the canvas).
-    Returns (state, StepOutput)."""
-    stepping = active & ~reset
+    `lax.cond(any reset)`). inputs.frames: canvas frames, or crops when inputs.origins is set (a `Crop` of
+    each lane's frame); marker_hw (the crop program's canvas_hw): the started states record it as
+    frame_hw_marker, not the crop's shape, so crop and canvas programs share states (canvas frames
+    record their own shape, the canvas). Returns (state, StepOutput)."""
+    frames = inputs.frames if inputs.origins is None else Crop(inputs.frames, inputs.origins)
+    reset = inputs.reset
+    stepping = inputs.active & ~reset
     stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)
     state = _lane_select(stepping, stepped, state)
 
     def start(s):
         fresh = jax.vmap(lambda f, b, k, hw, p: _tracker.init(config, geometry, f, b, k, hw, color_table, p))(
-            frames, init_box_xywh, keys, frame_hw, params)
+            frames, inputs.init_box_xywh, inputs.keys, inputs.frame_hw, params)
         if marker_hw is not None:
             fresh = fresh._replace(frame_hw_marker=jnp.zeros((reset.shape[0], 0) + tuple(marker_hw), jnp.float32))
         return _lane_select(reset, fresh, s)
     return jax.lax.cond(jnp.any(reset), start, lambda s: s, state), out
 
 
-def _jit(advance, batch_size: int, shard: bool, num_lane_args: int):
-    """jax.jit of a program; with shard, its first num_lane_args arguments and its params (last) are split
-    over the devices on the lane axis, the Color Names table (before params) is replicated."""
+def _jit(advance, batch_size: int, shard: bool):
+    """jax.jit of a program advance(state, inputs, color_table, params); with shard, the state, every
+    input and the params are split over the devices on the lane axis, the Color Names table is replicated."""
     if not shard:
         return jax.jit(advance)
-    lanes = _mesh_sharding(batch_size)
+    lanes = lane_sharding(batch_size)
     replicated = jax.sharding.NamedSharding(lanes.mesh, jax.sharding.PartitionSpec())
-    return jax.jit(advance, in_shardings=(lanes,) * num_lane_args + (replicated, lanes), out_shardings=lanes)
+    return jax.jit(advance, in_shardings=(lanes, lanes, replicated, lanes), out_shardings=lanes)
 
 
-@functools.lru_cache(maxsize=16)
-def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int, shard: bool):
-    """The jitted lane step of `advance_fn`, params required (cached: one program per static combination)."""
-    key = _static_key(config, geometry, canvas_hw, batch_size, shard)
-
-    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
-        _TRACES[key] += 1           # runs at trace time only: counts compilations
-        return _advance_lanes(config, geometry, state, frames, frame_hw, init_box_xywh, keys, reset, active,
-                              color_table, params)
-    return _jit(advance, batch_size, shard, 7)
-
-
-@functools.lru_cache(maxsize=16)
-def _crop_program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], crop_hw: tuple[int, int],
-                  batch_size: int, shard: bool):
-    """`_program` on crops: each lane's frame is a `Crop(crops[b], origins[b])` of its canvas frame, and the
-    lanes' next read regions come out with the state (cached: one program per static combination)."""
+@functools.lru_cache(maxsize=32)
+def _program(config: StaticConfig, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int, shard: bool,
+             crop_hw: tuple[int, int] | None):
+    """The jitted lane step of `advance_fn`, params required (cached: one program per static combination).
+    With crop_hw each lane's frame is a `Crop(inputs.frames[b], inputs.origins[b])` of its canvas frame,
+    and the lanes' next read regions come out with the state."""
     key = _static_key(config, geometry, canvas_hw, batch_size, shard, crop_hw)
 
-    def advance(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table, params):
+    def advance(state, inputs: LaneInputs, color_table, params):
         _TRACES[key] += 1           # runs at trace time only: counts compilations
-        state, out = _advance_lanes(config, geometry, state, Crop(crops, origins), frame_hw, init_box_xywh, keys,
-                                    reset, active, color_table, params, canvas_hw)
+        if crop_hw is None:
+            state, out = _advance_lanes(config, geometry, state, inputs, color_table, params)
+            return state, out, None
+        state, out = _advance_lanes(config, geometry, state, inputs, color_table, params, canvas_hw)
         lo, hi = jax.vmap(lambda s, p: read_region(config, geometry, s, p))(state, params)
         return state, out, jnp.stack([lo, hi], axis=1)
-    return _jit(advance, batch_size, shard, 8)
+    return _jit(advance, batch_size, shard)
 
 
 def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], batch_size: int,
@@ -185,47 +199,31 @@ def advance_fn(config: Config, geometry: Geometry, canvas_hw: tuple[int, int], b
     """The jitted lane step for these static arguments: one program per (config.static(), geometry,
     canvas_hw, batch_size, shard, crop_hw), shared by every config with the same static part.
 
-    crop_hw=(Hc, Wc) gives the crop program, whose lanes carry crops of their frames instead:
-    advance(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table, params)
-      -> (state, StepOutput, regions)
-      crops: uint8[B, Hc, Wc, 3], crops[b, i, j] = lane b's frame pixel origins[b] + (i, j); origins: i32[B, 2];
-      regions: i32[B, 2, 2], (lo_yx, hi_yx) inclusive frame-pixel bounds of what each lane's next call
-        reads (`crops.read_region` of its new state): the host cuts the next crops from them.
-      Exact when each crop holds its lane's reads (`crops.init_read_region` for a reset lane, the last call's
-      region otherwise); crop_hw = canvas_hw with zero origins takes whole frames (the scheduler's fallback).
-    The state is the canvas program's (frame_hw_marker records canvas_hw), so lanes move between the two.
-
-    Without crop_hw:
-
-    advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params) -> (state, StepOutput)
-      state: TrackerState with leading axis B; frames: uint8[B, H, W, 3] (H, W = canvas_hw);
-      frame_hw: f32[B, 2] real frame sizes; init_box_xywh: f32[B, 4]; keys: u32[B, 2];
-      reset: bool[B] lanes starting a sequence on this frame; active: bool[B] lanes tracking;
+    advance(state, inputs, color_table, params) -> (state, StepOutput, regions)
+      state: TrackerState with leading axis B; inputs: a `LaneInputs` of B lanes;
       color_table: f32[32768, 11] Color Names table (not batched) or None when the config needs none;
       params: TrackerParams with leading axis B, every lane's numbers (`lane_params`). With a
         StapleConfig it may be left out: its own numbers in every lane; a StaticConfig needs it.
+      regions: None without crop_hw.
     Only the reset lanes read frame_hw, init_box_xywh and keys. The StepOutput rows of reset and
     inactive lanes are meaningless.
-    """
-    if crop_hw is not None:
-        program = _crop_program(_static(config), geometry, _hw(canvas_hw), _hw(crop_hw), int(batch_size), bool(shard))
-        if not isinstance(config, StapleConfig):
-            return program
-        default = lane_params([config.params()] * int(batch_size))
 
-        def advance_crops(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table,
-                          params=None):
-            return program(state, crops, origins, frame_hw, init_box_xywh, keys, reset, active, color_table,
-                           default if params is None else params)
-        return advance_crops
-    program = _program(_static(config), geometry, tuple(int(v) for v in canvas_hw), int(batch_size), bool(shard))
+    crop_hw=(Hc, Wc) gives the crop program, whose lanes carry crops of their frames instead:
+      inputs.frames: uint8[B, Hc, Wc, 3], frames[b, i, j] = lane b's frame pixel origins[b] + (i, j);
+      inputs.origins: i32[B, 2]; regions: i32[B, 2, 2], (lo_yx, hi_yx) inclusive frame-pixel bounds of
+        what each lane's next call reads (`crops.read_region` of its new state): the host cuts the next
+        crops from them.
+      Exact when each crop holds its lane's reads (`crops.init_read_region` for a reset lane, the last call's
+      region otherwise); crop_hw = canvas_hw with zero origins takes whole frames (the scheduler's fallback).
+    The state is the canvas program's (frame_hw_marker records canvas_hw), so lanes move between the two.
+    """
+    program = _program(static_config(config), geometry, _hw(canvas_hw), int(batch_size), bool(shard), _hw(crop_hw))
     if not isinstance(config, StapleConfig):
         return program
     default = lane_params([config.params()] * int(batch_size))
 
-    def advance(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table, params=None):
-        return program(state, frames, frame_hw, init_box_xywh, keys, reset, active, color_table,
-                       default if params is None else params)
+    def advance(state, inputs: LaneInputs, color_table, params=None):
+        return program(state, inputs, color_table, default if params is None else params)
     return advance
 
 
@@ -233,10 +231,10 @@ def empty_state(config: Config, geometry: Geometry, canvas_hw, batch_size: int) 
     """A TrackerState of zeros with leading axis B (host NumPy arrays: building it compiles nothing).
     Its values are never used: a lane is reset before it steps."""
     B, (H, W) = int(batch_size), canvas_hw
-    config = _static(config)
-    table = _color_table(config)
+    config = static_config(config)
+    table = color_table(config)
     table = None if table is None else jax.ShapeDtypeStruct(table.shape, table.dtype)
-    params = jax.tree.map(lambda v: jax.ShapeDtypeStruct(v.shape, v.dtype), _default_params())
+    params = jax.tree.map(lambda v: jax.ShapeDtypeStruct(v.shape, v.dtype), default_params())
     spec = jax.eval_shape(jax.vmap(lambda f, b, k, hw, t, p: _tracker.init(config, geometry, f, b, k, hw, t, p),
                                    in_axes=(0, 0, 0, 0, None, None)),
                           jax.ShapeDtypeStruct((B, H, W, 3), jnp.uint8), jax.ShapeDtypeStruct((B, 4), jnp.float32),
@@ -245,10 +243,10 @@ def empty_state(config: Config, geometry: Geometry, canvas_hw, batch_size: int) 
     return jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), spec)
 
 
-def _color_table(config: Config):
+def color_table(config: Config):
     """The Color Names table the config's template needs (as `api` loads it), or None."""
     from ..core.features.color_names import color_table_for
-    return color_table_for(_static(config))[0]
+    return color_table_for(static_config(config))[0]
 
 
 @functools.cache

@@ -490,8 +490,8 @@ def cmd_sweep(args) -> int:
         return 1
     fps = f", {summary['frames'] / summary['seconds']:.1f} frames/s wall clock" if summary["seconds"] > 0 and \
         summary["frames"] else ""
-    procs = summary["stats"].get("procs", 1)
-    workers = "Ray workers" if summary["stats"].get("engine") == "ray" else "worker processes"
+    procs = summary["stats"].procs
+    workers = "Ray workers" if summary["stats"].engine == "ray" else "worker processes"
     each = f" in each of {procs} {workers}" if procs > 1 else ""
     print(f"{summary['tracker']}: {len(summary['settings'])} settings, {summary['frames']} frames tracked{fps}; "
           f"{summary['programs']} compiled program(s), traced {summary['traces']} time(s){each}"

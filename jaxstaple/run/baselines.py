@@ -21,11 +21,13 @@ import time
 import cv2
 import numpy as np
 
+from ..batch.stats import LaneStats
 from ..datasets.sequence import Sequence
 from ..io.errors import UserError
 from ..io.frames import FrameReader
 from ..io.interrupts import check as check_interrupt
 from ..scoring import results
+from .tasks import EngineStats
 
 __all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "OpenCVEngine", "track_baseline"]
 
@@ -71,8 +73,9 @@ def resolve_baseline(name: str):
     return factory
 
 
-def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
-    """One sequence through an OpenCV tracker: (boxes float64[T, 4] 0-based, times float64[T])."""
+def track_baseline(factory, reader, seq: Sequence, frame_hw, stats: LaneStats, on_frame):
+    """One sequence through an OpenCV tracker: (boxes float64[T, 4] 0-based, times float64[T]); its
+    frames, tracking time and waits are added to `stats`."""
     from ..io.validation import check_box
     try:
         box = check_box(seq.init_box_xywh, frame_hw).astype(np.float64)
@@ -97,9 +100,9 @@ def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
             ok, rect = tracker.update(frame)
             boxes[t] = rect if ok else boxes[t - 1]
         times[t] = time.perf_counter() - t1
-        stats["wait_s"] += t1 - t0
-        stats["device_s"] += times[t]
-        stats["lane_frames"] += 1
+        stats.wait_s += t1 - t0
+        stats.device_s += times[t]
+        stats.lane_frames += 1
         on_frame()
     return boxes, times
 
@@ -107,14 +110,14 @@ def track_baseline(factory, reader, seq: Sequence, frame_hw, stats, on_frame):
 class OpenCVEngine:
     """`engines.Engine` for an OpenCV baseline: every job's sequence through `factory`, one after
     another in this process, frames decoded ahead (BGR) on `pool`; each result written here, then
-    on_end(job, None, damaged), or on_end(job, message, 0). Stats: lane_frames, device_s, wait_s. A
+    on_end(job, None, damaged), or on_end(job, message, 0). Stats: lanes.lane_frames, device_s, wait_s. A
     sequence whose tracker finishes no frame for STALL_S seconds fails (`_watched`); the others go on."""
 
     def __init__(self, factory, pool):
         self.factory, self.pool = factory, pool
 
-    def run(self, jobs, options, on_end, progress) -> dict:
-        stats = {"lane_frames": 0, "device_s": 0.0, "wait_s": 0.0}
+    def run(self, jobs, options, on_end, progress) -> EngineStats:
+        stats = LaneStats()
         for job in jobs.items:
             seq, hw = job.seq, jobs.sizes[job.seq.name]
             reader = FrameReader(self.pool, seq.frame_paths, hw, rgb=False, depth=8,
@@ -128,7 +131,7 @@ class OpenCVEngine:
                 continue
             results.write_result(jobs.out, job.folder, seq, boxes, times, damaged=reader.damaged)
             on_end(job, None, reader.damaged)
-        return stats
+        return EngineStats(stats)
 
 
 def _watched(name: str, seq, run, progress):

@@ -15,8 +15,8 @@ actors of a Ray cluster), and by `baselines.OpenCVEngine` for OpenCV's trackers:
   Whoever writes (this process, a worker process, the Ray driver) the bytes are the same.
 - progress (a `progress.SequenceProgress`): restarted once every program is compiled (the clock of
   the run is tracking time), fed the frames tracked, given the engine's notes.
-- Returns the stats: the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s) and
-  warm_up_s (the compilation), plus each engine's own (see its docstring).
+- Returns a `tasks.EngineStats`: the lanes' `LaneStats` (summed over the workers) and warm_up_s (the
+  compilation), plus each engine's own fields (see its docstring).
 - Errors: a bad sequence fails alone (on_end); a process or actor that dies or raises outside one
   sequence raises `io.errors.WorkerError` (every process stopped, finished results kept); a write
   error or user error raises `UserError`, whatever the engine; KeyboardInterrupt stops everything.
@@ -28,25 +28,25 @@ from typing import Protocol
 
 from ..io.interrupts import check as check_interrupt
 from ..scoring import results
-from .tasks import Jobs, Task, compile_lanes, frames_on, lane_stats, track_lanes
+from .tasks import EngineStats, Jobs, Task, compile_lanes, frames_on, track_lanes, worker_stats
 
 __all__ = ["Engine", "LocalEngine", "engine_for"]
 
 
 class Engine(Protocol):
-    def run(self, jobs: Jobs, options, on_end, progress) -> dict:
+    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
         """Track `jobs` under `options`, writing each result and calling on_end as it ends (above)."""
 
 
 class LocalEngine:
     """The jobs in this process: one lane scheduler (one program per geometry) fed in job order,
     frames decoded ahead on the caller's `pool` (or opened by `frames(job)`, e.g. a sweep's shared
-    decoders), results written here. Stats: the scheduler's, with programs and traces."""
+    decoders), results written here. Stats: the scheduler's lanes, warm-up, programs and traces."""
 
     def __init__(self, pool, frames=None, hook=None):
         self.pool, self.frames, self.hook = pool, frames, hook
 
-    def run(self, jobs: Jobs, options, on_end, progress) -> dict:
+    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
         task = Task.of(jobs, options, self.hook)
         scheduler, seconds = compile_lanes(task)
         # every program is compiled before the clock of the progress bar starts
@@ -70,7 +70,8 @@ class LocalEngine:
                 results.write_result(jobs.out, job.folder, job.seq, res.boxes_xywh, res.times_s,
                                      damaged=res.job.frames.damaged)
                 on_end(job, None, res.job.frames.damaged)
-        return lane_stats(scheduler)
+        mine = worker_stats(scheduler)
+        return EngineStats(mine.lanes, mine.lanes.warm_up_s, mine.programs, mine.traces)
 
 
 def engine_for(options, num_jobs: int, pool, frames=None) -> Engine:

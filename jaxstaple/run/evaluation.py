@@ -69,7 +69,7 @@ from .options import (
     parse_procs,
     resolve_batch_size,
 )
-from .tasks import Jobs, RunJob
+from .tasks import EngineStats, Jobs, RunJob
 
 __all__ = ["evaluate", "parse_procs", "default_batch_size"]
 
@@ -218,7 +218,7 @@ def _evaluate_loaded(where: tuple, specs, seqs, load_failures, options: RunOptio
             t0 = time.perf_counter()
             if runnable:
                 entry["stats"] = _track(spec, runnable, sizes, str(out), pool, options, on_end, bar)
-            entry["compile_s"] = float(entry["stats"].get("warm_up_s", 0.0))
+            entry["compile_s"] = float(entry["stats"].warm_up_s)
             bar.close()
             # the bar's clock (started after compiling): the summary's frames/s is the bar's last figure
             entry["seconds"] = bar.elapsed() if runnable else time.perf_counter() - t0 - entry["compile_s"]
@@ -243,7 +243,7 @@ def _refused(out, tracker: str, seq) -> str | None:
 def _new_entry(seqs, todo) -> dict:
     """One tracker's summary entry before it runs: the sequences not in `todo` are skipped (complete)."""
     return {"done": [], "skipped": [s.name for s in seqs if s not in todo], "failed": {},
-            "damaged": {}, "frames": 0, "seconds": 0.0, "compile_s": 0.0, "stats": {}}
+            "damaged": {}, "frames": 0, "seconds": 0.0, "compile_s": 0.0, "stats": EngineStats()}
 
 
 def _ended(summary: dict, entry: dict, name: str, bar, job: RunJob, error, damaged) -> None:

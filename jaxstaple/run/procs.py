@@ -49,18 +49,20 @@ from ..io.errors import UserError, WorkerError, one_line, one_line_warnings
 from ..io.interrupts import check as check_interrupt
 from . import tasks  # tasks.cache_settings read at call time (a test replaces it)
 from .tasks import (
+    EngineStats,
     Jobs,
     Task,
+    WorkerStats,
     compile_lanes,
     core_groups,
     cores_text,
     decode_pool,
     frames_on,
-    lane_stats,
     pin,
     pinned,
-    summed_stats,
+    summed_lanes,
     track_lanes,
+    worker_stats,
 )
 
 __all__ = ["ProcsEngine"]
@@ -138,7 +140,7 @@ def _work(index, conn, counter, go, task: Task, items: tuple):
                 results.write_result(task.out, item.folder, item.seq, res.boxes_xywh, res.times_s,
                                      damaged=res.job.frames.damaged)
                 conn.send(("done", index, k, res.job.frames.damaged))
-    conn.send(("bye", index, lane_stats(scheduler)))
+    conn.send(("bye", index, worker_stats(scheduler)))
     conn.close()
 
 
@@ -153,7 +155,7 @@ class _Proc:
     process: object
     conn: object
     current: list = dataclasses.field(default_factory=list)
-    stats: dict | None = None
+    stats: WorkerStats | None = None
     crash: str | None = None
     crash_is_users: bool = False      # the crash was a write error or a user error (raised as UserError)
     eof: bool = False
@@ -181,16 +183,16 @@ class ProcsEngine:
     """`engines.Engine` on min(options.procs, len(jobs.items)) pinned worker processes that take the
     jobs in the given order and write their result files themselves (see the module docstring).
 
-    Stats: the summed scheduler stats plus warm_up_s (from the start until every process has
-    compiled), run_s (from then until every process is done), procs, cores, decode_threads and
-    `workers` (each process's own stats, with end_s: when it ran dry, seconds after the start of
-    tracking, and programs and traces: its compiled programs). hook: a test's frame wrapper
+    Stats (`tasks.EngineStats`): the processes' lanes summed, warm_up_s (from the start until every
+    process has compiled), run_s (from then until every process is done), procs, cores, decode_threads
+    and `workers` (each process's own `WorkerStats`, with end_s: when it ran dry, seconds after the start
+    of tracking). hook: a test's frame wrapper
     (`tasks.Task`), picklable."""
 
     def __init__(self, hook=None):
         self.hook = hook
 
-    def run(self, jobs: Jobs, options, on_end, progress) -> dict:
+    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
         items = tuple(jobs.items)
         n = max(1, min(int(options.procs), len(items)))
         task = Task.of(jobs, options, self.hook, tasks.cache_settings())
@@ -218,11 +220,9 @@ class ProcsEngine:
             compile_s, run_s = _supervise(procs, go, progress, on_end, items, t_start, on_ready)
         finally:
             _stop(procs)
-        stats = summed_stats(w.stats for w in procs)
-        stats.update(warm_up_s=float(compile_s), run_s=float(run_s), procs=n,
-                     cores=[None if w.cores is None else sorted(w.cores) for w in procs],
-                     decode_threads=task.decode_threads, workers=[w.stats for w in procs])
-        return stats
+        return EngineStats(summed_lanes(w.stats for w in procs), float(compile_s), procs=n, run_s=float(run_s),
+                           cores=[None if w.cores is None else sorted(w.cores) for w in procs],
+                           decode_threads=task.decode_threads, workers=[w.stats for w in procs])
 
 
 def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[float, float]:
@@ -254,7 +254,7 @@ def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[
             else:
                 on_end(job, None, msg[3])
         elif kind == "bye":
-            w.stats = dict(msg[2], end_s=time.perf_counter() - t_start - ready_after)
+            w.stats = dataclasses.replace(msg[2], end_s=time.perf_counter() - t_start - ready_after)
         elif kind == "crash":
             w.crash = msg[2]
             w.crash_is_users = bool(msg[3]) if len(msg) > 3 else False

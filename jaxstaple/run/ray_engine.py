@@ -49,19 +49,21 @@ from collections import deque
 from ..io.errors import WorkerError, one_line
 from ..scoring import results
 from .tasks import (
+    EngineStats,
     Jobs,
     Task,
+    WorkerStats,
     cache_settings,
     compile_lanes,
     core_groups,
     cores_text,
     decode_pool,
     frames_on,
-    lane_stats,
     pin,
-    summed_stats,
+    summed_lanes,
     track_lanes,
     usable_cores,
+    worker_stats,
 )
 
 __all__ = ["RayEngine", "MAX_TRIES", "ray_available", "RAY_MISSING"]
@@ -130,7 +132,7 @@ class _Actor:
                 return
             yield item
 
-    def run(self) -> dict:
+    def run(self) -> WorkerStats:
         task = self.task
         with decode_pool(task) as pool:
             for k, res in track_lanes(self._scheduler, task, self._given(), frames_on(pool, task),
@@ -139,7 +141,7 @@ class _Actor:
                     self._emit(("failed", k, res.error))
                 else:
                     self._emit(("done", k, res.boxes_xywh, res.times_s, int(res.job.frames.damaged)))
-        return lane_stats(self._scheduler)
+        return worker_stats(self._scheduler)
 
     def give(self, item) -> None:
         self._feed.put(item)
@@ -166,7 +168,7 @@ class _Slot:
     node_cores: list | None = None
     cores: frozenset | None = None
     current: list = dataclasses.field(default_factory=list)
-    stats: dict | None = None
+    stats: WorkerStats | None = None
     compile_s: float = 0.0
     placed_at: float | None = None
     ready_at: float | None = None
@@ -218,21 +220,21 @@ class RayEngine:
     many as the cluster runs at once; at most len(jobs.items)). hook: a test's frame wrapper
     (`tasks.Task`), applied on the actors.
 
-    Stats: the summed scheduler stats (calls, lane_frames, device_s, wait_s, pack_s), warm_up_s (from
-    the call until every actor has compiled: Ray's start-up included), ray_init_s (of that, the
-    connection or the local cluster's start), run_s (from then until the last job ended),
-    ray_shutdown_s (stopping the local cluster this call started; 0 otherwise), engine 'ray', procs
-    (actors at the start), nodes, cores, decode_threads, lost (actors lost), restarts (actors started
-    to replace them), retried ({job label: times handed out again}) and `workers` (each actor's
-    stats: its scheduler's, programs and traces, end_s: when it ran dry, from the start of tracking,
-    placed_s: when its actor was up, from the call, and compile_s: its compilation or cache load).
+    Stats (`tasks.EngineStats`): the actors' lanes summed, warm_up_s (from the call until every actor
+    has compiled: Ray's start-up included), ray_init_s (of that, the connection or the local cluster's
+    start), run_s (from then until the last job ended), ray_shutdown_s (stopping the local cluster this
+    call started; 0 otherwise), engine 'ray', procs (actors at the start), nodes, cores, decode_threads,
+    lost (actors lost), restarts (actors started to replace them), retried ({job label: times handed out
+    again}) and `workers` (each actor's `WorkerStats`: its scheduler's, programs and traces, end_s: when
+    it ran dry, from the start of tracking, placed_s: when its actor was up, from the call, and
+    compile_s: its compilation or cache load).
     Raises WorkerError when an actor raises outside one job or no actor is left; KeyboardInterrupt
     (or any driver error) kills every actor too; finished result files are kept."""
 
     def __init__(self, hook=None):
         self.hook = hook
 
-    def run(self, jobs: Jobs, options, on_end, progress) -> dict:
+    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
         import ray
 
         t_call = time.perf_counter()
@@ -253,7 +255,7 @@ class RayEngine:
             t_stop = time.perf_counter()
             if own:
                 ray.shutdown()
-        stats["ray_shutdown_s"] = time.perf_counter() - t_stop if own else 0.0
+        stats.ray_shutdown_s = time.perf_counter() - t_stop if own else 0.0
         return stats
 
 
@@ -518,10 +520,9 @@ class _Driver:
                 slot.phase = "idle"
 
     def _on_run(self, slot, value) -> None:
-        """value: the session's scheduler stats; kept with end_s, placed_s and compile_s."""
-        slot.stats = dict(value)
-        slot.stats.update(end_s=time.perf_counter() - (self.go_at or self.t_call),
-                          placed_s=slot.placed_at - self.t_call, compile_s=slot.compile_s)
+        """value: the session's `WorkerStats`; kept with end_s, placed_s and compile_s."""
+        slot.stats = dataclasses.replace(value, end_s=time.perf_counter() - (self.go_at or self.t_call),
+                                         placed_s=slot.placed_at - self.t_call, compile_s=slot.compile_s)
         slot.phase = "idle"
         self.wake_idle()
 
@@ -548,15 +549,13 @@ class _Driver:
 
     # ------------------------------------------------------------------ the summary
 
-    def stats(self, t_end: float) -> dict:
+    def stats(self, t_end: float) -> EngineStats:
         """`RayEngine.run`'s stats (less ray_shutdown_s), the run having ended at `t_end` (perf_counter)."""
-        stats = summed_stats(s.stats for s in self.slots)
         started = [s for s in self.slots if s.initial]
         go_at = self.go_at or t_end
-        stats.update(warm_up_s=float(go_at - self.t_call), ray_init_s=float(self.ray_init_s),
-                     run_s=float(t_end - go_at), engine="ray", procs=len(started),
-                     nodes=len({s.node for s in self.slots if s.node is not None}),
-                     cores=[None if s.cores is None else sorted(s.cores) for s in started],
-                     decode_threads=self.task.decode_threads, lost=self.lost, restarts=self.restarts,
-                     retried=self.retried, workers=[s.stats for s in self.slots if s.stats is not None])
-        return stats
+        return EngineStats(summed_lanes(s.stats for s in self.slots), float(go_at - self.t_call), procs=len(started),
+                           run_s=float(t_end - go_at), cores=[None if s.cores is None else sorted(s.cores) for s in started],
+                           decode_threads=self.task.decode_threads,
+                           workers=[s.stats for s in self.slots if s.stats is not None], engine="ray",
+                           ray_init_s=float(self.ray_init_s), nodes=len({s.node for s in self.slots if s.node is not None}),
+                           lost=self.lost, restarts=self.restarts, retried=self.retried)

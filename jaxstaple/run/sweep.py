@@ -79,7 +79,7 @@ from .options import (
     parse_procs,
     resolve_batch_size,
 )
-from .tasks import Jobs, RunJob
+from .tasks import EngineStats, Jobs, RunJob
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
@@ -517,7 +517,7 @@ def _new_summary(root, out, format, tracker, points: list[Setting], load_failure
                          for p in points],
             "load_failures": [{"name": f.name, "message": f.message} for f in load_failures],
             "failed": [f"{f.name}: {f.message}" for f in load_failures], "frames": 0, "seconds": 0.0,
-            "compile_s": 0.0, "programs": 0, "traces": 0, "stats": {}, "report": None, "report_error": None}
+            "compile_s": 0.0, "programs": 0, "traces": 0, "stats": EngineStats(), "report": None, "report_error": None}
 
 
 def _todo(out, points: list[Setting], seqs, summary: dict) -> list:
@@ -586,15 +586,15 @@ def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally:
     share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(options.batch_size), options.accept_damaged)
     engine = engine_for(options, len(jobs.items), pool, lambda job: share_of(job.seq).consumer())
     stats = engine.run(jobs, options, tally.on_end, tally.bar)
-    summary["compile_s"] = float(stats["warm_up_s"])
+    summary["compile_s"] = float(stats.warm_up_s)
     summary["stats"] = stats
     if isinstance(engine, LocalEngine):
-        summary["programs"], summary["traces"] = stats["programs"], stats["traces"]
+        summary["programs"], summary["traces"] = stats.programs, stats.traces
         summary["decoders"] = sum(s.readers_opened for s in shares.values())
     else:
-        each = [w or {} for w in stats["workers"]]
-        summary["programs"] = max((w.get("programs", 0) for w in each), default=0)
-        summary["traces"] = max((w.get("traces", 0) for w in each), default=0)
+        each = [w for w in stats.workers if w is not None]
+        summary["programs"] = max((w.programs for w in each), default=0)
+        summary["traces"] = max((w.traces for w in each), default=0)
         summary["decoders"] = tally.ended
 
 

@@ -14,7 +14,10 @@ Contract (the engines of `jaxstaple.run.engines`, `procs` and `ray_engine` all f
   `Task.of(jobs, options, hook)`.
 - `compile_lanes(task)` builds a process's lane scheduler and compiles; `track_lanes` feeds it jobs
   as lanes free up and yields each result: procs' workers, Ray's actors and the local engine run
-  exactly this loop, each relaying its results its own way.
+  exactly this loop, each relaying its results its own way, and `worker_stats` what it counted.
+- Stats: `EngineStats`, what every engine's `run` returns: the lanes' `LaneStats` (summed over the
+  workers) and the engine's own fields; `WorkerStats`, what one worker reports (picklable: they cross
+  process pipes and Ray).
 - Fault injection: `hook(job, frames) -> frames`, given by a test to an engine's constructor
   (`ProcsEngine(hook=...)`, `RayEngine(hook=...)`, `LocalEngine(..., hook=...)`), wraps every job's
   frame iterator where the frames are read (a slow frame, an exit on the third frame). The library
@@ -33,14 +36,14 @@ from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
+from ..batch.stats import LaneStats
+
 __all__ = ["RunJob", "Jobs", "Task", "DEFAULT_DECODE_THREADS", "usable_cores", "core_groups", "pin", "pinned",
-           "cache_settings", "compile_lanes", "track_lanes", "lane_stats", "summed_stats", "cores_text"]
+           "cache_settings", "compile_lanes", "track_lanes", "WorkerStats", "EngineStats", "worker_stats", "summed_lanes",
+           "cores_text"]
 
 # decode threads per worker process or actor (measured on the 2-core machine: docs/batch.md)
 DEFAULT_DECODE_THREADS = 1
-# the scheduler stats an engine with several processes sums over them
-SUMMED = ("calls", "lane_frames", "lane_slots", "shrinks", "pixel_bytes", "fallback_calls", "device_s", "wait_s",
-          "pack_s")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,18 +171,58 @@ def track_lanes(scheduler, task: Task, feed: Iterable, open_frames: Callable, *,
         yield res.job.payload, res
 
 
-def lane_stats(scheduler) -> dict:
+@dataclasses.dataclass
+class WorkerStats:
+    """What one lane scheduler (this process's, a worker process's, a Ray actor's) counted: lanes, its
+    programs (one per geometry met) and traces (how many times they were traced). Set by the engine that
+    relays it: end_s (when the worker ran dry, seconds after the start of tracking); on Ray, placed_s
+    (when its actor was up, seconds after the engine's call) and compile_s (its compilation or cache load)."""
+
+    lanes: LaneStats
+    programs: int = 0
+    traces: int = 0
+    end_s: float | None = None
+    placed_s: float | None = None
+    compile_s: float | None = None
+
+
+@dataclasses.dataclass
+class EngineStats:
+    """What `Engine.run` returns (`engines`). lanes: the lanes' stats, summed over the workers;
+    warm_up_s: the compilation before tracking starts (with workers: from the call until every one has
+    compiled); programs, traces: the in-process scheduler's (0 with workers: each one's is in `workers`).
+    With worker processes or Ray actors: procs (how many), run_s (tracking, until the last one was done),
+    cores (each one's, None: not pinned), decode_threads (each one's) and workers (each one's
+    `WorkerStats`). Ray's own: engine "ray" (None elsewhere), ray_init_s (of warm_up_s, connecting or
+    starting the local cluster), ray_shutdown_s (stopping the cluster the call started), nodes, lost
+    (actors lost), restarts (actors started to replace them), retried ({job label: times handed out again})."""
+
+    lanes: LaneStats = dataclasses.field(default_factory=LaneStats)
+    warm_up_s: float = 0.0
+    programs: int = 0
+    traces: int = 0
+    procs: int = 1
+    run_s: float | None = None
+    cores: list | None = None
+    decode_threads: int | None = None
+    workers: list[WorkerStats] = dataclasses.field(default_factory=list)
+    engine: str | None = None
+    ray_init_s: float | None = None
+    ray_shutdown_s: float | None = None
+    nodes: int | None = None
+    lost: int | None = None
+    restarts: int | None = None
+    retried: dict | None = None
+
+
+def worker_stats(scheduler) -> WorkerStats:
     """A scheduler's stats with its compiled programs and how many times they were traced."""
-    return dict(scheduler.stats, programs=scheduler.num_programs, traces=scheduler.num_traces)
+    return WorkerStats(dataclasses.replace(scheduler.stats), scheduler.num_programs, scheduler.num_traces)
 
 
-def summed_stats(each: Iterable[dict | None]) -> dict:
-    """The SUMMED scheduler stats over several processes' stats (None: a process that sent none)."""
-    stats: dict = {key: 0.0 if key.endswith("_s") else 0 for key in SUMMED}
-    for one in each:
-        for key in SUMMED:
-            stats[key] += (one or {}).get(key, 0)
-    return stats
+def summed_lanes(workers: Iterable[WorkerStats | None]) -> LaneStats:
+    """The lanes' stats of several workers, summed (None: a worker that sent none)."""
+    return sum((w.lanes for w in workers if w is not None), LaneStats())
 
 
 @contextlib.contextmanager
