@@ -15,6 +15,7 @@ Both give the same boxes; a feed updates the `LaneStats` it is given (calls, byt
 """
 from __future__ import annotations
 
+import abc
 import contextlib
 import time
 from collections.abc import Iterable, Iterator
@@ -59,7 +60,7 @@ def _blank_inputs(width: int, frames_hw: tuple[int, int], origins: bool) -> Lane
                       np.zeros((width, 2), np.int32) if origins else None)
 
 
-class FrameFeed:
+class FrameFeed(abc.ABC):
     """The device side of B lanes over one geometry and canvas (`CanvasFeed` and `CropFeed` pack frames).
 
     width: the lanes now (`set_width`); state: their TrackerState (leading axis width; sharded over the
@@ -154,11 +155,12 @@ class FrameFeed:
         self.stats.crop_programs += frames_hw is not None
         return elapsed
 
+    @abc.abstractmethod
     def warm_up(self, widths: Iterable[int] = ()) -> float:
         """Compile the current width's program and each of `widths`' (when not compiled yet). Returns the
         seconds it took."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def choose(self, boxes_and_sizes: Iterable) -> None:
         """Size the lanes' frames from the first jobs' (init_box_xywh, frame_hw) pairs, when the feed does."""
 
@@ -172,13 +174,13 @@ class FrameFeed:
         finally:
             self.stats.pack_s += time.perf_counter() - t0
 
+    @abc.abstractmethod
     def begin_call(self) -> None:
         """Empty inputs for the next call (no lane active yet)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def put(self, b: int, frame: np.ndarray) -> None:
         """Lane b's next frame (uint8[h, w, 3]) for this call."""
-        raise NotImplementedError
 
     def start(self, b: int, frame: np.ndarray, box: np.ndarray, frame_hw: tuple[int, int], key: np.ndarray,
               params: TrackerParams) -> None:
@@ -192,16 +194,19 @@ class FrameFeed:
             self._set_lane_params(b, params)
             self._started(b, frame, box, frame_hw)
 
+    @abc.abstractmethod
     def _started(self, b: int, frame: np.ndarray, box: np.ndarray, frame_hw: tuple[int, int]) -> None:
-        raise NotImplementedError
+        """Lane b's frame 0 (its inputs and numbers already set) for this call."""
 
+    @abc.abstractmethod
     def _frames_hw(self, active: np.ndarray) -> tuple[int, int] | None:
         """The frame size of this call's program (None: the whole canvas); compiled first when new."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def _pack(self, active: np.ndarray, frames_hw: tuple[int, int] | None) -> LaneInputs:
-        raise NotImplementedError
+        """This call's inputs for the program of frames_hw, the lanes' frames packed."""
 
+    @abc.abstractmethod
     def _took(self, regions: np.ndarray | None) -> None:
         """What the call returned besides the state and boxes (the crop program's next read regions)."""
 
@@ -252,6 +257,12 @@ class CanvasFeed(FrameFeed):
 
     def _pack(self, active: np.ndarray, frames_hw: None) -> LaneInputs:
         return self._inputs._replace(active=active)
+
+    def choose(self, boxes_and_sizes: Iterable) -> None:
+        """Nothing to size: every lane carries its whole frame."""
+
+    def _took(self, regions: None) -> None:
+        """Nothing besides the state and boxes."""
 
 
 class CropFeed(FrameFeed):
