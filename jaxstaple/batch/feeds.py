@@ -132,8 +132,9 @@ class FrameFeed(abc.ABC):
 
     def _compile(self, width: int, frames_hw: tuple[int, int] | None) -> float:
         """Compile (when new) the program for `width` lanes and frames_hw with a call in which no lane is
-        active, counted as warm-up. The current width's lanes keep their state; another width's program
-        is called on an empty state and the first lanes' numbers. Returns the seconds it took."""
+        active. The current width's lanes keep their state and the seconds count in stats.warm_up_s;
+        another width's program (a tail width compiled up front) is called on an empty state and the first
+        lanes' numbers, its seconds only returned. Returns the seconds it took."""
         if (width, frames_hw) in self._warm:
             return 0.0
         t0 = time.perf_counter()
@@ -151,7 +152,8 @@ class FrameFeed(abc.ABC):
             self._state = state
         self._warm.add((width, frames_hw))
         elapsed = time.perf_counter() - t0
-        self.stats.warm_up_s += elapsed
+        if current:
+            self.stats.warm_up_s += elapsed
         self.stats.crop_programs += frames_hw is not None
         return elapsed
 
