@@ -6,6 +6,7 @@ import dataclasses
 import json
 import os
 import pathlib
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -314,6 +315,17 @@ def test_ours_with_redetection_equals_tracking_alone(batch_size, preset):
         np.testing.assert_allclose(boxes, np.stack(alone), rtol=0, atol=BOX_ATOL)
     assert redetected > 0          # the occlusions did trigger re-detection
     assert (resets > 0) == (preset == "ours_plus")    # ... and, in ours_plus, the reference's restart
+
+
+def test_lane_stats_add_field_by_field_and_pickle():
+    """LaneStats adds with `+` (and `sum`), field by field, and survives a pickle (it crosses process pipes)."""
+    one = batch.LaneStats(calls=2, device_s=0.5, pixel_bytes=10)
+    two = batch.LaneStats(calls=1, wait_s=0.25, crop_programs=1)
+    total = batch.LaneStats(calls=3, device_s=0.5, wait_s=0.25, pixel_bytes=10, crop_programs=1)
+    assert one + two == total and sum([one, two], batch.LaneStats()) == total
+    assert pickle.loads(pickle.dumps(total)) == total
+    with pytest.raises(TypeError):
+        one + 1
 
 
 def test_exact_geometry_needs_one_geometry():

@@ -11,6 +11,7 @@ import io
 import multiprocessing
 import os
 import pathlib
+import pickle
 import re
 import signal
 import subprocess
@@ -24,6 +25,7 @@ import numpy as np
 import pytest
 from test_runner import GOOD, KILL, SMALL, B, make_tree, run_cli
 
+from jaxstaple.batch.stats import LaneStats
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError, one_line
 from jaxstaple.run import evaluation as runner
@@ -67,6 +69,15 @@ def two_runs(tree, tmp_path_factory, jax_cache):
         summary2 = evaluate(tree, base / "procs2", procs=2)
     summary1 = evaluate(tree, base / "procs1", procs=1, progress=False, report=False)
     return base, summary1, summary2, err.getvalue()
+
+
+def test_engine_stats_sum_the_workers_lanes_and_pickle():
+    """A worker's stats cross a pipe (pickled); the engine's hold the workers' lanes summed."""
+    workers = [tasks.WorkerStats(LaneStats(calls=2, lane_frames=3), 1, 3, end_s=1.5), None,
+               tasks.WorkerStats(LaneStats(calls=1, lane_frames=4), 1, 3)]
+    stats = tasks.EngineStats(tasks.summed_lanes(workers), 2.0, procs=3, workers=workers)
+    assert stats.lanes == LaneStats(calls=3, lane_frames=7)
+    assert pickle.loads(pickle.dumps(stats)) == stats
 
 
 @pytest.mark.e2e
