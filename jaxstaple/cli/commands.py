@@ -111,8 +111,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return code
     grid = summary.sweep
     fps = f", {grid.frames / grid.seconds:.1f} frames/s wall clock" if grid.seconds > 0 and grid.frames else ""
-    procs = grid.stats.get("procs", 1)
-    workers = "Ray workers" if grid.stats.get("engine") == "ray" else "worker processes"
+    procs = grid.stats.procs
+    workers = "Ray workers" if grid.stats.engine == "ray" else "worker processes"
     each = f" in each of {procs} {workers}" if procs > 1 else ""
     print(f"{grid.tracker}: {len(grid.settings)} settings, {grid.frames} frames tracked{fps}; "
           f"{grid.programs} compiled program(s), traced {grid.traces} time(s){each}"

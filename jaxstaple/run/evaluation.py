@@ -200,7 +200,7 @@ def _run_tracker(spec: _TrackerSpec, todo: list, sizes: tuple, pool, options: Ru
     t0 = time.perf_counter()
     if runnable:
         entry.stats = _track(spec, runnable, sizes, str(out), pool, options, on_end, bar)
-    entry.compile_s = float(entry.stats.get("warm_up_s", 0.0))
+    entry.compile_s = float(entry.stats.warm_up_s)
     bar.close()
     # the bar's clock (started after compiling): the summary's frames/s is the bar's last figure
     entry.seconds = bar.elapsed() if runnable else time.perf_counter() - t0 - entry.compile_s

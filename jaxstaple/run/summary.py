@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 from ..datasets import Failure
+from ..scoring.report_data import Report
+from .tasks import EngineStats
 
 __all__ = ["RunSummary", "TrackerRun", "SettingRun", "SweepRun"]
 
@@ -26,7 +28,7 @@ class TrackerRun:
     frames: int = 0
     seconds: float = 0.0
     compile_s: float = 0.0
-    stats: dict = dataclasses.field(default_factory=dict)
+    stats: EngineStats = dataclasses.field(default_factory=EngineStats)
 
 
 @dataclasses.dataclass
@@ -59,7 +61,7 @@ class SweepRun:
     programs: int = 0
     traces: int = 0
     decoders: int = 0
-    stats: dict = dataclasses.field(default_factory=dict)
+    stats: EngineStats = dataclasses.field(default_factory=EngineStats)
 
 
 @dataclasses.dataclass
@@ -82,6 +84,6 @@ class RunSummary:
     failed: list[str]
     trackers: dict[str, TrackerRun] = dataclasses.field(default_factory=dict)
     sweep: SweepRun | None = None
-    report: dict | None = None
+    report: Report | None = None
     report_error: str | None = None
     withheld: bool = False

@@ -435,15 +435,15 @@ def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally:
     share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(options.batch_size), options.accept_damaged)
     engine = engine_for(options, len(jobs.items), pool, lambda job: share_of(job.seq).consumer())
     stats = engine.run(jobs, options, tally.on_end, tally.bar)
-    grid_run.compile_s = float(stats["warm_up_s"])
+    grid_run.compile_s = float(stats.warm_up_s)
     grid_run.stats = stats
     if isinstance(engine, LocalEngine):
-        grid_run.programs, grid_run.traces = stats["programs"], stats["traces"]
+        grid_run.programs, grid_run.traces = stats.programs, stats.traces
         grid_run.decoders = sum(s.readers_opened for s in shares.values())
     else:
-        each = [w or {} for w in stats["workers"]]
-        grid_run.programs = max((w.get("programs", 0) for w in each), default=0)
-        grid_run.traces = max((w.get("traces", 0) for w in each), default=0)
+        each = [w for w in stats.workers if w is not None]
+        grid_run.programs = max((w.programs for w in each), default=0)
+        grid_run.traces = max((w.traces for w in each), default=0)
         grid_run.decoders = tally.ended
 
 

@@ -27,6 +27,7 @@ from _hostile import BOX, FRAME_HW, Case, case_ids, eval_, held_out, no_out, run
 import jaxstaple
 from jaxstaple import configs
 from jaxstaple.batch.scheduler import track_batch
+from jaxstaple.batch.stats import LaneStats
 from jaxstaple.core.config import StapleConfig
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError
@@ -442,11 +443,11 @@ def test_baseline_guard_refuses_tiny_rects_before_opencv_sees_them():
     calls = []
     seq = types.SimpleNamespace(name="s", init_box_xywh=np.array([10.0, 10.0, 4.4, 30.0]), num_frames=1)
     with pytest.raises(ValueError, match=r"s: initial box 4x30 px is too small.*>= 5 px"):
-        baselines.track_baseline(lambda: calls.append(1), iter(()), seq, (64, 80), {}, lambda: None)
+        baselines.track_baseline(lambda: calls.append(1), iter(()), seq, (64, 80), LaneStats(), lambda: None)
     assert calls == []
     seq.init_box_xywh = np.array([10.0, 10.0, 4.5, 5.0])       # rounds to 5x5: allowed
     frame = np.zeros((64, 80, 3), np.uint8)
-    stats = {"wait_s": 0.0, "device_s": 0.0, "lane_frames": 0}
+    stats = LaneStats()
     boxes, _ = baselines.track_baseline(lambda: FakeBaseline(lambda *a: None), iter([frame]), seq, (64, 80), stats,
                                         lambda: None)
     assert boxes.shape == (1, 4)

@@ -11,6 +11,7 @@ import io
 import multiprocessing
 import os
 import pathlib
+import pickle
 import re
 import signal
 import subprocess
@@ -26,6 +27,7 @@ from _fixtures import EVAL_BATCH_SIZE as B
 from _fixtures import GOOD, KILL, make_tree, run_eval_main
 from _fixtures import SMALL_64 as SMALL
 
+from jaxstaple.batch.stats import LaneStats
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError, one_line
 from jaxstaple.run import evaluation as runner
@@ -71,16 +73,25 @@ def two_runs(tree, tmp_path_factory, jax_cache):
     return base, summary1, summary2, err.getvalue()
 
 
+def test_engine_stats_sum_the_workers_lanes_and_pickle():
+    """A worker's stats cross a pipe (pickled); the engine's hold the workers' lanes summed."""
+    workers = [tasks.WorkerStats(LaneStats(calls=2, lane_frames=3), 1, 3, end_s=1.5), None,
+               tasks.WorkerStats(LaneStats(calls=1, lane_frames=4), 1, 3)]
+    stats = tasks.EngineStats(tasks.summed_lanes(workers), 2.0, procs=3, workers=workers)
+    assert stats.lanes == LaneStats(calls=3, lane_frames=7)
+    assert pickle.loads(pickle.dumps(stats)) == stats
+
+
 @pytest.mark.e2e
 def test_two_processes_write_what_one_writes(tree, two_runs):
     base, summary1, summary2, _ = two_runs
     one, two = summary1["trackers"]["staple"], summary2["trackers"]["staple"]
     assert sorted(two["done"]) == sorted(one["done"]) == sorted(s[0] for s in GOOD)
-    assert two["stats"]["procs"] == 2 and "procs" not in one["stats"]
+    assert two["stats"].procs == 2 and one["stats"].procs == 1 and not one["stats"].workers
     if TWO_CORES:
-        a, b = (set(c) for c in two["stats"]["cores"])
+        a, b = (set(c) for c in two["stats"].cores)
         assert a and b and not a & b                        # disjoint core groups
-    assert two["stats"]["lane_frames"] == one["stats"]["lane_frames"]
+    assert two["stats"].lanes.lane_frames == one["stats"].lanes.lane_frames
     seqs, _ = load_dataset(tree, names=[s[0] for s in GOOD])
     for seq in seqs:
         assert results.is_done(base / "procs2", "staple", seq)
@@ -116,7 +127,7 @@ def test_resume_with_two_processes(tree, two_runs):
     staple = summary["trackers"]["staple"]
     assert sorted(staple["done"]) == redo and sorted(staple["skipped"]) == kept
     assert list(staple["failed"]) == ["corrupt"]            # still bad, tried again
-    assert staple["stats"]["procs"] == 2                     # 3 to run: on two workers
+    assert staple["stats"].procs == 2                     # 3 to run: on two workers
     for n in kept:
         assert results.result_path(out, "staple", n).stat().st_mtime_ns == stamps[n]
     seqs, _ = load_dataset(tree, names=redo)
@@ -154,7 +165,7 @@ def test_a_hook_given_to_the_engine_fails_its_job_alone(tree, tmp_path, jax_cach
     stats = ProcsEngine(hook=FailOn("alpha", 2, "injected")).run(
         jobs, RunOptions(batch_size=B, procs=2), lambda job, error, damaged: ended.setdefault(job.seq.name, error),
         SequenceProgress("staple", len(seqs), enabled=False))
-    assert stats["procs"] == 2 and sorted(ended) == sorted(s.name for s in seqs)
+    assert stats.procs == 2 and sorted(ended) == sorted(s.name for s in seqs)
     assert ended.pop("alpha") == "injected" and set(ended.values()) == {None}
     assert not results.result_path(out, "staple", "alpha").exists()
     assert all(results.is_done(out, "staple", s) for s in seqs if s.name != "alpha")

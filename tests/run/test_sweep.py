@@ -157,7 +157,7 @@ def test_rerun_resumes(tree, swept):
     done = {s.name: s.done for s in again.sweep.settings}
     assert done == {s.name: (["s2"] if s.name == name else []) for s in summary.sweep.settings}
     # neither the B = 4 program nor its tail widths are traced again; the one job left runs in the 1-lane one
-    assert again.sweep.traces == 3 and again.sweep.stats["shrinks"] == 1
+    assert again.sweep.traces == 3 and again.sweep.stats.lanes.shrinks == 1
 
 
 # ----------------------------------------------------------------------------- worker processes
@@ -185,12 +185,12 @@ def test_two_processes_write_the_same_files(swept, swept_procs2):
     assert multiprocessing.active_children() == []
     grid = summary.sweep
     stats = grid.stats
-    assert stats["procs"] == 2 and len(stats["workers"]) == 2 and "procs" not in summary1.sweep.stats
+    assert stats.procs == 2 and len(stats.workers) == 2 and summary1.sweep.stats.procs == 1 and not summary1.sweep.stats.workers
     # each worker compiled the one program of the grid and its tail widths 2 and 1, once each, before the clock
     assert grid.programs == 1 and grid.traces == 3
-    assert all(w["programs"] == 1 and w["traces"] == 3 for w in stats["workers"])
-    assert grid.compile_s == stats["warm_up_s"] > 0
-    assert stats["lane_frames"] == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
+    assert all(w.programs == 1 and w.traces == 3 for w in stats.workers)
+    assert grid.compile_s == stats.warm_up_s > 0
+    assert stats.lanes.lane_frames == 4 * sum(n for _, n, *_ in SEQS) - SEQS[0][1]
     assert "2 worker processes" in err
     done = {s.name: (sorted(s.done), s.skipped) for s in grid.settings}
     names = [s.name for s in summary1.sweep.settings]
