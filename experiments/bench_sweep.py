@@ -22,8 +22,9 @@ enables it; `evals-nocache`: none), shared by the processes of that mode, so a m
 may load programs its earlier ones compiled. Each process is timed by wall clock and by CPU seconds
 (user + system, all threads: steadier than wall time when other users load the machine), with the
 1-minute load average before and after. Each process reports its own counts: traces of the batched
-program (`batch._TRACES`), XLA backend compilations and persistent-cache hits (jax.monitoring). At the
-end the box files of every pair of modes are compared, file by file.
+programs (`jaxstaple.batch.program._TRACES`, summed over every program), XLA backend compilations and
+persistent-cache hits (jax.monitoring). At the end the box files of every pair of modes are compared, file
+by file.
 """
 from __future__ import annotations
 
@@ -62,7 +63,7 @@ CHILD = textwrap.dedent('''
     from jaxstaple.cli.streams import cache_note
     from jaxstaple.run.compilation_cache import enable_compilation_cache
     enable_compilation_cache(cache_note)
-    from jaxstaple import batch
+    from jaxstaple.batch import program
     from jaxstaple.run.options import RunOptions
     if mode == "sweep":
         from jaxstaple.run.sweep import sweep
@@ -76,7 +77,7 @@ CHILD = textwrap.dedent('''
                                                              sequences=sequences))
         t = summary.trackers[tracker]
         info = {"frames": t.frames, "seconds": t.seconds, "compile_s": t.compile_s, "failed": summary.failed}
-    info["traces"] = sum(batch._TRACES.values())
+    info["traces"] = sum(program._TRACES.values())   # every program's traces (num_traces: one program's)
     info["jax_compile_s"] = counts.pop("compile_s")
     info.update(counts)
     info["in_process_s"] = time.perf_counter() - t_start

@@ -170,7 +170,7 @@ def test_bad_crop_hw_is_refused():
 
 
 def test_eval_with_crops_writes_the_same_files(tmp_path):
-    """`evaluate(..., crop="auto")` (`jaxstaple eval --crop auto`) writes the box files the whole-frame run
+    """`evaluate` with `RunOptions(crop="auto")` (`jaxstaple eval --crop auto`) writes the box files the whole-frame run
     writes, byte for byte, through the run layer (Task -> compile_lanes -> GeometryScheduler)."""
     import cv2
 
@@ -184,13 +184,13 @@ def test_eval_with_crops_writes_the_same_files(tmp_path):
             cv2.imwrite(str(root / name / "img" / f"{i + 1:04d}.png"), frame[..., ::-1])
         (root / name / "groundtruth.txt").write_text(
             "".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in seq.boxes_xywh.astype(np.float64)))
-    common = dict(trackers=("staple",), batch_size=B, config_overrides=SMALL, progress=False, report=False)
-    full = js.evaluate(root, out=tmp_path / "full", **common)
-    auto = js.evaluate(root, out=tmp_path / "auto", crop="auto", **common)
-    assert not full["failed"] and not auto["failed"]
-    assert auto["trackers"]["staple"]["stats"].lanes.pixel_bytes < full["trackers"]["staple"]["stats"].lanes.pixel_bytes
+    common = dict(batch_size=B, config_overrides=SMALL, progress=False, report=False)
+    full = js.evaluate(root, ("staple",), tmp_path / "full", js.RunOptions(**common))
+    auto = js.evaluate(root, ("staple",), tmp_path / "auto", js.RunOptions(crop="auto", **common))
+    assert not full.failed and not auto.failed
+    assert auto.trackers["staple"].stats.lanes.pixel_bytes < full.trackers["staple"].stats.lanes.pixel_bytes
     for name in ("a", "b"):
         assert (tmp_path / "auto" / "staple" / f"{name}.txt").read_bytes() == \
             (tmp_path / "full" / "staple" / f"{name}.txt").read_bytes()
-    with pytest.raises(UserError, match="--crop must be one of full, auto"):
-        js.evaluate(root, out=tmp_path / "bad", crop="half", **common)
+    with pytest.raises(UserError, match="--crop must be one of full, auto"):     # refused when the options are made
+        js.RunOptions(crop="half", **common)

@@ -26,6 +26,7 @@ from jaxstaple.datasets import load_dataset
 from jaxstaple.io.progress import SequenceProgress
 from jaxstaple.run import baselines
 from jaxstaple.run import evaluation as runner
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 # ----------------------------------------------------------------------------- the SIGKILL run
@@ -34,13 +35,14 @@ KILL_SCRIPT = textwrap.dedent("""
     import sys, time
     from jaxstaple.io import frames
     from jaxstaple.run import evaluation as runner
+    from jaxstaple.run.options import RunOptions
     decode = frames.decode_frame
     def slow_decode(*args, **kwargs):    # slow frames down so the kill lands while lanes are still running
         time.sleep(0.03)
         return decode(*args, **kwargs)
     frames.decode_frame = slow_decode
-    runner.evaluate({root!r}, trackers=("staple",), out={out!r}, batch_size={b}, progress=False,
-                    config_overrides={small!r}, workers=1, report=False)
+    runner.evaluate({root!r}, ("staple",), {out!r}, RunOptions(batch_size={b}, progress=False,
+                    config_overrides={small!r}, workers=1, report=False))
 """)
 
 
@@ -91,14 +93,14 @@ def evaluated(tree, tmp_path_factory, request):
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         # through the public name of issue 4's contract, `jaxstaple.evaluate`
-        summary = js.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL)
+        summary = js.evaluate(tree, ("staple",), out, js.RunOptions(batch_size=B, config_overrides=SMALL))
     return out, summary, err.getvalue()
 
 
 def test_results_written_in_dataset_convention(tree, evaluated):
     out, summary, _ = evaluated
-    staple = summary["trackers"]["staple"]
-    assert sorted(staple["done"]) == sorted(s[0] for s in GOOD) and staple["skipped"] == []
+    staple = summary.trackers["staple"]
+    assert sorted(staple.done) == sorted(s[0] for s in GOOD) and staple.skipped == []
     seqs, _ = load_dataset(tree, names=[s[0] for s in GOOD])
     # the same lanes on frames decoded the same way (same statics: no new compilation)
     frames = [np.stack([cv2.imread(p)[..., ::-1] for p in s.frame_paths]) for s in seqs]
@@ -120,20 +122,20 @@ def test_results_written_in_dataset_convention(tree, evaluated):
 
 def test_bad_input_fails_alone_with_a_message(tree, evaluated):
     _, summary, stderr = evaluated
-    failed = summary["trackers"]["staple"]["failed"]
+    failed = summary.trackers["staple"].failed
     assert set(failed) == {"corrupt"}
     assert str(tree / "corrupt" / "img" / "0004.jpg") in failed["corrupt"]
-    loads = {f["name"]: f["message"] for f in summary["load_failures"]}
+    loads = {f.name: f.message for f in summary.load_failures}
     assert set(loads) == {"nogt", "short"}
     assert "groundtruth.txt" in loads["nogt"]
     assert "fewer frames than boxes" in loads["short"]
-    assert len(summary["failed"]) == 3 and any("0004.jpg" in line for line in summary["failed"])
+    assert len(summary.failed) == 3 and any("0004.jpg" in line for line in summary.failed)
     assert "0004.jpg" in stderr and "nogt" in stderr
 
 
 def test_report_and_progress(evaluated):
     out, summary, stderr = evaluated
-    assert summary["report_error"] is None
+    assert summary.report_error is None
     report = json.loads((out / "report.json").read_text())
     assert report["trackers"]["staple"]["num_sequences"] == len(GOOD)
     assert (out / "plots" / "precision.png").is_file() and (out / "plots" / "success.png").is_file()
@@ -144,11 +146,11 @@ def test_report_and_progress(evaluated):
 def test_rerun_skips_finished_sequences(tree, evaluated):
     out, _, _ = evaluated
     before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("[!.]*.txt")}
-    summary = runner.evaluate(tree, trackers=("staple",), out=out, batch_size=B, config_overrides=SMALL,
-                              progress=False, report=False)
-    staple = summary["trackers"]["staple"]
-    assert staple["done"] == [] and sorted(staple["skipped"]) == sorted(s[0] for s in GOOD)
-    assert list(staple["failed"]) == ["corrupt"]          # still bad, tried again
+    summary = runner.evaluate(tree, ("staple",), out, RunOptions(batch_size=B, config_overrides=SMALL,
+                                                                 progress=False, report=False))
+    staple = summary.trackers["staple"]
+    assert staple.done == [] and sorted(staple.skipped) == sorted(s[0] for s in GOOD)
+    assert list(staple.failed) == ["corrupt"]          # still bad, tried again
     after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("[!.]*.txt")}
     assert after == before
 
@@ -168,17 +170,17 @@ def test_killed_run_loses_nothing(killed_run):
     before = {s.name: (results.result_path(out, "staple", s.name).stat().st_mtime_ns,
                        results.result_path(out, "staple", s.name).read_bytes()) for s in finished}
     # the rerun leaves batch_size to its default: one lane on a CPU (docs/batch.md), B = 8 elsewhere
-    summary = runner.evaluate(root, trackers=("staple",), out=out, config_overrides=SMALL, progress=False)
-    staple = summary["trackers"]["staple"]
-    lanes, lane_stats = (1 if jax.default_backend() == "cpu" else 8), staple["stats"].lanes
+    summary = runner.evaluate(root, ("staple",), out, RunOptions(config_overrides=SMALL, progress=False))
+    staple = summary.trackers["staple"]
+    lanes, lane_stats = (1 if jax.default_backend() == "cpu" else 8), staple.stats.lanes
     assert lane_stats.calls * lanes >= lane_stats.lane_frames > (lane_stats.calls - 1) * lanes
-    assert sorted(staple["skipped"]) == sorted(before) and not staple["failed"]
-    assert sorted(staple["done"] + staple["skipped"]) == sorted(s.name for s in seqs)
+    assert sorted(staple.skipped) == sorted(before) and not staple.failed
+    assert sorted(staple.done + staple.skipped) == sorted(s.name for s in seqs)
     assert all(results.is_done(out, "staple", s) for s in seqs)
     for name, (mtime, data) in before.items():
         path = results.result_path(out, "staple", name)
         assert path.stat().st_mtime_ns == mtime and path.read_bytes() == data
-    assert summary["report"]["trackers"]["staple"]["num_sequences"] == len(seqs)
+    assert summary.report.trackers["staple"].num_sequences == len(seqs)
 
 
 # ----------------------------------------------------------------------------- CLI and baselines

@@ -32,6 +32,7 @@ from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError, one_line
 from jaxstaple.run import evaluation as runner
 from jaxstaple.run import tasks
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 # Each sequence runs alone in a lane of the same compiled program (same config, geometry, canvas and
@@ -59,8 +60,8 @@ def tree(tmp_path_factory):
 
 
 def evaluate(root, out, **kwargs):
-    kwargs = {"trackers": ("staple",), "batch_size": B, "config_overrides": SMALL, **kwargs}
-    return runner.evaluate(root, out=out, **kwargs)
+    options = RunOptions(**{"batch_size": B, "config_overrides": SMALL, **kwargs})
+    return runner.evaluate(root, ("staple",), out, options)
 
 
 @pytest.fixture(scope="module")
@@ -85,13 +86,13 @@ def test_engine_stats_sum_the_workers_lanes_and_pickle():
 @pytest.mark.e2e
 def test_two_processes_write_what_one_writes(tree, two_runs):
     base, summary1, summary2, _ = two_runs
-    one, two = summary1["trackers"]["staple"], summary2["trackers"]["staple"]
-    assert sorted(two["done"]) == sorted(one["done"]) == sorted(s[0] for s in GOOD)
-    assert two["stats"].procs == 2 and one["stats"].procs == 1 and not one["stats"].workers
+    one, two = summary1.trackers["staple"], summary2.trackers["staple"]
+    assert sorted(two.done) == sorted(one.done) == sorted(s[0] for s in GOOD)
+    assert two.stats.procs == 2 and one.stats.procs == 1 and not one.stats.workers
     if TWO_CORES:
-        a, b = (set(c) for c in two["stats"].cores)
+        a, b = (set(c) for c in two.stats.cores)
         assert a and b and not a & b                        # disjoint core groups
-    assert two["stats"].lanes.lane_frames == one["stats"].lanes.lane_frames
+    assert two.stats.lanes.lane_frames == one.stats.lanes.lane_frames
     seqs, _ = load_dataset(tree, names=[s[0] for s in GOOD])
     for seq in seqs:
         assert results.is_done(base / "procs2", "staple", seq)
@@ -104,13 +105,13 @@ def test_two_processes_write_what_one_writes(tree, two_runs):
 @pytest.mark.e2e
 def test_bad_sequences_fail_alone_and_are_listed(tree, two_runs):
     _, _, summary, stderr = two_runs
-    failed = summary["trackers"]["staple"]["failed"]
+    failed = summary.trackers["staple"].failed
     assert set(failed) == {"corrupt"} and str(tree / "corrupt" / "img" / "0004.jpg") in failed["corrupt"]
-    assert {f["name"] for f in summary["load_failures"]} == {"nogt", "short"}
-    assert len(summary["failed"]) == 3 and any("0004.jpg" in line for line in summary["failed"])
+    assert {f.name for f in summary.load_failures} == {"nogt", "short"}
+    assert len(summary.failed) == 3 and any("0004.jpg" in line for line in summary.failed)
     assert "error: staple/corrupt" in stderr and f"{len(GOOD) + 1}/{len(GOOD) + 1} sequences" in stderr
     assert "2 worker processes" in stderr
-    assert summary["report"]["trackers"]["staple"]["num_sequences"] == len(GOOD)
+    assert summary.report.trackers["staple"].num_sequences == len(GOOD)
 
 
 @pytest.mark.e2e
@@ -124,10 +125,10 @@ def test_resume_with_two_processes(tree, two_runs):
         results.result_path(out, "staple", n).unlink()
     stamps = {n: results.result_path(out, "staple", n).stat().st_mtime_ns for n in kept}
     summary = evaluate(tree, out, procs=2, progress=False, report=False)
-    staple = summary["trackers"]["staple"]
-    assert sorted(staple["done"]) == redo and sorted(staple["skipped"]) == kept
-    assert list(staple["failed"]) == ["corrupt"]            # still bad, tried again
-    assert staple["stats"].procs == 2                     # 3 to run: on two workers
+    staple = summary.trackers["staple"]
+    assert sorted(staple.done) == redo and sorted(staple.skipped) == kept
+    assert list(staple.failed) == ["corrupt"]            # still bad, tried again
+    assert staple.stats.procs == 2                     # 3 to run: on two workers
     for n in kept:
         assert results.result_path(out, "staple", n).stat().st_mtime_ns == stamps[n]
     seqs, _ = load_dataset(tree, names=redo)
@@ -150,7 +151,6 @@ def test_a_hook_given_to_the_engine_fails_its_job_alone(tree, tmp_path, jax_cach
     from jaxstaple import configs
     from jaxstaple.io.frames import canvas_for, first_frame_sizes
     from jaxstaple.io.progress import SequenceProgress
-    from jaxstaple.run.options import RunOptions
     from jaxstaple.run.procs import ProcsEngine
     from jaxstaple.run.tasks import Jobs, RunJob
 
@@ -213,8 +213,8 @@ def test_killed_worker_stops_the_run_and_keeps_finished(tmp_path, jax_cache):
                if results.result_path(out, "staple", s.name).exists())     # atomic writes
     stamps = {s.name: results.result_path(out, "staple", s.name).stat().st_mtime_ns for s in finished}
     summary = evaluate(root, out, procs=1, progress=False, report=False)
-    staple = summary["trackers"]["staple"]
-    assert sorted(staple["skipped"]) == sorted(stamps) and not staple["failed"]
+    staple = summary.trackers["staple"]
+    assert sorted(staple.skipped) == sorted(stamps) and not staple.failed
     assert all(results.is_done(out, "staple", s) for s in seqs)
     assert all(results.result_path(out, "staple", n).stat().st_mtime_ns == t for n, t in stamps.items())
 
@@ -240,7 +240,7 @@ def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cac
 
 
 CTRL_C_SCRIPT = textwrap.dedent("""
-    import functools, signal, sys
+    import dataclasses, signal, sys
     import jax
     from jaxstaple import cli
     from jaxstaple.run import evaluation as runner
@@ -249,7 +249,9 @@ CTRL_C_SCRIPT = textwrap.dedent("""
         signal.signal(signal.SIGINT, signal.default_int_handler)
         jax.config.update("jax_compilation_cache_dir", {cache!r})
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        runner.evaluate = functools.partial(runner.evaluate, config_overrides={small!r})
+        orig = runner.evaluate
+        runner.evaluate = lambda root, trackers, out, options: orig(
+            root, trackers, out, dataclasses.replace(options, config_overrides={small!r}))
         sys.exit(cli.eval_main([{root!r}, "--out", {out!r}, "--procs", "2", "--batch-size", "{b}",
                                    "--no-progress"]))
 """)

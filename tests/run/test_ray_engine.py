@@ -32,6 +32,7 @@ from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError
 from jaxstaple.run import evaluation as runner
 from jaxstaple.run import ray_engine
+from jaxstaple.run.options import RunOptions
 from jaxstaple.scoring import results
 
 try:
@@ -78,9 +79,9 @@ def tree(tmp_path_factory):
 
 
 def evaluate(root, out, **kwargs):
-    kwargs = {"trackers": ("staple",), "batch_size": B, "config_overrides": SMALL, "progress": False,
-              "report": False, **kwargs}
-    return runner.evaluate(root, out=out, **kwargs)
+    options = RunOptions(**{"batch_size": B, "config_overrides": SMALL, "progress": False, "report": False,
+                            **kwargs})
+    return runner.evaluate(root, ("staple",), out, options)
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +89,7 @@ def local(tree, tmp_path_factory, jax_cache):
     """The reference: engine 'local', in this process (it also fills the compilation cache)."""
     out = tmp_path_factory.mktemp("local")
     summary = evaluate(tree, out, engine="local")
-    assert sorted(summary["trackers"]["staple"]["done"]) == GOOD_NAMES
+    assert sorted(summary.trackers["staple"].done) == GOOD_NAMES
     return out
 
 
@@ -140,14 +141,14 @@ def test_ray_writes_what_local_writes(cluster, tree, local, tmp_path):
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         summary = evaluate(tree, out, engine="ray", address=cluster, progress=True)
-    staple = summary["trackers"]["staple"]
-    assert sorted(staple["done"]) == GOOD_NAMES
-    assert set(staple["failed"]) == {"corrupt"} and "0004.jpg" in staple["failed"]["corrupt"]
-    assert {f["name"] for f in summary["load_failures"]} == {"nogt", "short"}
-    stats = staple["stats"]
+    staple = summary.trackers["staple"]
+    assert sorted(staple.done) == GOOD_NAMES
+    assert set(staple.failed) == {"corrupt"} and "0004.jpg" in staple.failed["corrupt"]
+    assert {f.name for f in summary.load_failures} == {"nogt", "short"}
+    stats = staple.stats
     assert stats.engine == "ray" and stats.procs == 2 and stats.lost == 0 and stats.nodes == 1
     assert stats.lanes.lane_frames == sum(s[1] for s in GOOD + KILL) + 3      # + corrupt's 3 good frames
-    assert staple["compile_s"] == stats.warm_up_s > 0
+    assert staple.compile_s == stats.warm_up_s > 0
     assert_same_as_local(out, local, tree)
     text = err.getvalue()
     assert "2 Ray workers on 1 node(s)" in text and "error: staple/corrupt" in text, text
@@ -162,23 +163,25 @@ def test_a_sweep_on_ray_writes_what_a_local_sweep_writes(cluster, tree, jax_cach
 
     def run(engine, **kwargs):
         out = tmp_path / engine
-        summary = sw.sweep(tree, "staple", settings, out, sequences=names, batch_size=B, config_overrides=SMALL,
-                           progress=False, report=False, engine=engine, **kwargs)
-        assert not summary["failed"], summary["failed"]
-        assert [sorted(s["done"]) for s in summary["settings"]] == [names, names]
-        folders = [s["name"] for s in summary["settings"]]
+        summary = sw.sweep(tree, "staple", settings, out,
+                           RunOptions(sequences=names, batch_size=B, config_overrides=SMALL, progress=False,
+                                      report=False, engine=engine, **kwargs))
+        assert not summary.failed, summary.failed
+        assert [sorted(s.done) for s in summary.sweep.settings] == [names, names]
+        folders = [s.name for s in summary.sweep.settings]
         return out, summary, {(f, n): results.result_path(out, f, n).read_bytes() for f in folders for n in names}
 
     _, local_summary, local_boxes = run("local")
     assert wait_for_free_cpus()
     out, summary, boxes = run("ray", address=cluster)
     assert boxes == local_boxes and len(boxes) == 2 * len(names)
-    stats = summary["stats"]
+    grid = summary.sweep
+    stats = grid.stats
     assert stats.engine == "ray" and stats.procs == 2 and stats.lost == 0
     assert stats.lanes.lane_frames == 2 * sum(s[1] for s in GOOD)
-    assert summary["programs"] == 1 and summary["traces"] == 1     # one program for both settings
-    assert summary["compile_s"] == stats.warm_up_s > 0 and summary["decoders"] == 2 * len(names)
-    assert local_summary["stats"].engine is None
+    assert grid.programs == 1 and grid.traces == 1     # one program for both settings
+    assert grid.compile_s == stats.warm_up_s > 0 and grid.decoders == 2 * len(names)
+    assert local_summary.sweep.stats.engine is None
     assert wait_for_free_cpus(), "the sweep's actors were left running"
 
 
@@ -193,7 +196,6 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
     from jaxstaple import configs
     from jaxstaple.io.frames import canvas_for, first_frame_sizes
     from jaxstaple.io.progress import SequenceProgress
-    from jaxstaple.run.options import RunOptions
     from jaxstaple.run.tasks import Jobs, RunJob
 
     marker = tmp_path / "k3-killed"
@@ -226,14 +228,16 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
 # ----------------------------------------------------------------------------- the driver stopped
 
 DRIVER_SCRIPT = textwrap.dedent("""
-    import functools, signal, sys
+    import dataclasses, functools, signal, sys
     sys.path[:0] = [{repo!r}, {tests!r}]      # this checkout's jaxstaple, and tests/run/_faults.py
     import _faults
     from jaxstaple import cli
     from jaxstaple.run import evaluation as runner, ray_engine
     if __name__ == "__main__":
         signal.signal(signal.SIGINT, signal.default_int_handler)     # as on a terminal
-        runner.evaluate = functools.partial(runner.evaluate, config_overrides={small!r})
+        orig = runner.evaluate
+        runner.evaluate = lambda root, trackers, out, options: orig(
+            root, trackers, out, dataclasses.replace(options, config_overrides={small!r}))
         _faults.by_value()
         # slow frames on the actors: the stop lands mid-run
         ray_engine.RayEngine = functools.partial(ray_engine.RayEngine, hook=_faults.SlowFrames({delay!r}))
@@ -281,9 +285,9 @@ def test_resume_after_the_driver_is_killed(cluster, tree, local, jax_cache, tmp_
     stamps = {n: results.result_path(out, "staple", n).stat().st_mtime_ns for n in finished}
 
     summary = evaluate(tree, out, engine="ray", address=cluster)
-    staple = summary["trackers"]["staple"]
-    assert sorted(staple["skipped"]) == sorted(finished)
-    assert sorted(staple["done"]) == sorted(set(GOOD_NAMES) - set(finished))
+    staple = summary.trackers["staple"]
+    assert sorted(staple.skipped) == sorted(finished)
+    assert sorted(staple.done) == sorted(set(GOOD_NAMES) - set(finished))
     assert all(results.result_path(out, "staple", n).stat().st_mtime_ns == t for n, t in stamps.items())
     assert_same_as_local(out, local, tree)
 
