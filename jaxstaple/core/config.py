@@ -557,14 +557,49 @@ FIELD_KINDS = {f.name: _kind_of(f.name, str(f.type)) for f in dataclasses.fields
 
 assert set(TRACED_FIELDS) <= {f.name for f in dataclasses.fields(StapleConfig)}, "TrackerParams names a non-field"
 
-StaticConfig = dataclasses.make_dataclass(
-    "StaticConfig", [(f.name, f.type) for f in dataclasses.fields(StapleConfig) if f.name in STATIC_FIELDS],
-    frozen=True,
-    namespace={"scale_taps": property(_scale_taps, doc="Samples per output pixel and axis of the scale samples."),
-               "needs_color_table": property(_needs_color_table, doc="Whether the tracker reads the Color Names "
-                                             "table: re-detection with the 42-dim template."),
-               "__doc__": "The static part of a StapleConfig (`StapleConfig.static()`): the fields that fix array "
-                          "shapes or select code, and nothing else (no numbers: those are `TrackerParams`). Frozen "
-                          "and hashable: the static argument of the jitted tracker. Same field names and meanings "
-                          "as StapleConfig."})
-StaticConfig.__module__ = __name__   # pickled by reference (run.procs sends configs to workers)
+
+@dataclasses.dataclass(frozen=True)
+class StaticConfig:
+    """The static part of a StapleConfig (`StapleConfig.static()`): the fields that fix array shapes or select code, and nothing else (no numbers: those are `TrackerParams`). Frozen and hashable: the static argument of the jitted tracker. Same field names and meanings as StapleConfig."""
+
+    # StapleConfig's fields not in TrackerParams, in StapleConfig's order (checked below)
+    hog_cell_size: int
+    fixed_area: float
+    n_bins: int
+    scale_adaptation: bool
+    hog_scale_cell_size: int
+    num_scales: int
+    scale_model_factor: float
+    scale_model_max_area: float
+    geometry: str
+    aspect_bucket_ratio: float
+    adaptive_fusion: bool
+    redetection: bool
+    history_reliable_only: bool
+    mfo_num_moths: int
+    mfo_num_iters: int
+    mfo_pheromone: bool
+    mfo_gaussian_init: bool
+    redetect_search_factor: int
+    template_cells: int
+    template_kind: str
+    redetect_verify: bool
+    redetect_motion_prior: bool
+    skip_degenerate_frames: bool
+    unreliable_update: str
+    freeze_scale_while_unreliable: bool
+    motion_search: bool
+    redetect_motion_gate: bool
+    consistent_learning: bool
+    color_names_path: str | None
+    subwindow_taps: int
+    scale_subwindow_taps: int | None
+
+    scale_taps = property(_scale_taps, doc="Samples per output pixel and axis of the scale samples.")
+    needs_color_table = property(_needs_color_table, doc="Whether the tracker reads the Color Names table: "
+                                 "re-detection with the 42-dim template.")
+
+
+assert [(f.name, f.type) for f in dataclasses.fields(StaticConfig)] == \
+    [(f.name, f.type) for f in dataclasses.fields(StapleConfig) if f.name in STATIC_FIELDS], \
+    "StaticConfig must list StapleConfig's static fields, in order, with the same annotations"
