@@ -28,7 +28,7 @@ import dataclasses
 import numbers
 import os
 import re
-from typing import Annotated, NamedTuple, get_type_hints
+from typing import Annotated, Any, NamedTuple, get_type_hints
 
 import numpy as np
 
@@ -256,7 +256,7 @@ class StapleConfig:
     def from_parts(cls, static: StaticConfig | StapleConfig, params: TrackerParams) -> StapleConfig:
         """The StapleConfig of a static part and concrete (host) params: float32 values become Python
         floats (float(np.float32(0.01)) is 0.009999999776482582, not 0.01), tuples stay tuples. Validated."""
-        numbers = {}
+        numbers: dict[str, Any] = {}     # keyword arguments of StapleConfig: ints, floats and tuples
         for name, value in zip(TRACED_FIELDS, params):
             value = np.asarray(value)
             cast = int if name in _INT_FIELDS else float
@@ -560,7 +560,9 @@ assert set(TRACED_FIELDS) <= {f.name for f in dataclasses.fields(StapleConfig)},
 
 @dataclasses.dataclass(frozen=True)
 class StaticConfig:
-    """The static part of a StapleConfig (`StapleConfig.static()`): the fields that fix array shapes or select code, and nothing else (no numbers: those are `TrackerParams`). Frozen and hashable: the static argument of the jitted tracker. Same field names and meanings as StapleConfig."""
+    """The static part of a StapleConfig (`StapleConfig.static()`): the fields that fix array shapes or
+    select code, and nothing else (no numbers: those are `TrackerParams`). Frozen and hashable: the static
+    argument of the jitted tracker. Same field names and meanings as StapleConfig."""
 
     # StapleConfig's fields not in TrackerParams, in StapleConfig's order (checked below)
     hog_cell_size: int

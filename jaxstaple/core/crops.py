@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import scale
 from .config import TrackerParams
@@ -28,8 +29,8 @@ class Crop(NamedTuple):
     valid_hw given: the crop does not know the frame's size). A read outside the crop is not detected (the
     gather clamps): the caller makes the crop hold the step's reads (`read_region`)."""
 
-    pixels: jax.Array
-    origin_yx: jax.Array
+    pixels: jax.Array | np.ndarray
+    origin_yx: jax.Array | np.ndarray
 
 
 # Every pixel read of `init` and `step` goes through subwindow.get_subwindow / get_subwindows: a patch of

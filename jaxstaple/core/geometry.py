@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .config import StapleConfig
+from .config import StapleConfig, StaticConfig
 from .features.channels import FHOG_CHANNELS
 
 __all__ = ["Geometry", "fixed_geometry", "exact_geometry", "bucketed_geometry", "aspect_bucket", "geometry_for",
@@ -38,13 +38,13 @@ class Geometry:
     norm_delta_hw: tuple[int, int]
     scale_model_hw: tuple[int, int]
 
-    def num_scale_features(self, config: StapleConfig) -> int:
+    def num_scale_features(self, config: StapleConfig | StaticConfig) -> int:
         """Length of one scale sample's feature vector: scale-model cells x 31 FHOG channels."""
         c = config.hog_scale_cell_size
         return (self.scale_model_hw[0] // c) * (self.scale_model_hw[1] // c) * FHOG_CHANNELS
 
 
-def fixed_geometry(config: StapleConfig) -> Geometry:
+def fixed_geometry(config: StapleConfig | StaticConfig) -> Geometry:
     """One geometry for every sequence: a square patch of about `fixed_area`, a square scale model of about
     `scale_model_max_area`, and Staple's search radius for a square target (half the patch side)."""
     cell = config.hog_cell_size
@@ -57,7 +57,7 @@ def fixed_geometry(config: StapleConfig) -> Geometry:
                     norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(sside, sside))
 
 
-def exact_geometry(config: StapleConfig, box_xywh, frame_hw) -> Geometry:
+def exact_geometry(config: StapleConfig | StaticConfig, box_xywh, frame_hw) -> Geometry:
     """Staple's own shapes for this first box on frames of size `frame_hw` (initializeAllAreas.m), with the
     normalised patch floored to whole cells (Staple's fhog drops the remainder pixels anyway)."""
     _, _, w, h = (float(v) for v in box_xywh)
@@ -78,8 +78,8 @@ def exact_geometry(config: StapleConfig, box_xywh, frame_hw) -> Geometry:
         scale_factor = math.sqrt(config.scale_model_max_area / (target[0] * target[1]))
     scell = config.hog_scale_cell_size
     smodel = [scell * max(2, int(math.floor(t * scale_factor * config.scale_model_factor / scell))) for t in target]
-    return Geometry(norm_bg_hw=tuple(norm_bg), cf_response_hw=(norm_bg[0] // cell, norm_bg[1] // cell),
-                    norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=tuple(smodel))
+    return Geometry(norm_bg_hw=(norm_bg[0], norm_bg[1]), cf_response_hw=(norm_bg[0] // cell, norm_bg[1] // cell),
+                    norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(smodel[0], smodel[1]))
 
 
 # The representative box of an aspect bucket: large enough that Staple's scale model is area-capped
@@ -87,13 +87,13 @@ def exact_geometry(config: StapleConfig, box_xywh, frame_hw) -> Geometry:
 _BUCKET_AREA = 100.0 * 100.0
 
 
-def aspect_bucket(config: StapleConfig, box_xywh) -> int:
+def aspect_bucket(config: StapleConfig | StaticConfig, box_xywh) -> int:
     """Index k of the aspect bucket of a box: round(log(h / w) / log(aspect_bucket_ratio))."""
     _, _, w, h = (float(v) for v in box_xywh)
     return int(round(math.log(max(h, 1.0) / max(w, 1.0)) / math.log(config.aspect_bucket_ratio)))
 
 
-def bucketed_geometry(config: StapleConfig, box_xywh) -> Geometry:
+def bucketed_geometry(config: StapleConfig | StaticConfig, box_xywh) -> Geometry:
     """Staple's shapes for the representative box of the box's aspect bucket: h / w = ratio^k, area
     `_BUCKET_AREA`. Within a bucket the per-axis factors absorb the remaining aspect difference (at most
     a factor sqrt(ratio)), so every sequence of a bucket shares one compiled program; across buckets the
@@ -105,7 +105,7 @@ def bucketed_geometry(config: StapleConfig, box_xywh) -> Geometry:
     return exact_geometry(config, (0.0, 0.0, w, h), (1e6, 1e6))
 
 
-def geometry_for(config: StapleConfig, box_xywh=None, frame_hw=None) -> Geometry:
+def geometry_for(config: StapleConfig | StaticConfig, box_xywh=None, frame_hw=None) -> Geometry:
     """The geometry `config.geometry` asks for; "exact" needs the first box and the frame size,
     "bucketed" the first box."""
     if config.geometry == "fixed":

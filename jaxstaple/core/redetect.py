@@ -14,7 +14,7 @@ region_center - R/2 + (a + T/2) R / M, R = region size in frame pixels.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -108,7 +108,8 @@ def search(config: StapleConfig | StaticConfig, frame, template, plan: SearchPla
     f32[N, 2], uniform_draws f32[K, N, 2]) as `tracker.mfo_draws` returns them (injected, see jaxstaple.core.mfo);
     Gaussian init: mean plan.init_mean_yx, std plan.init_std_yx; else uniform in bounds. params: the traced
     numbers, here the spiral constant mfo_spiral_b (default config.params())."""
-    p = config.params() if params is None else params
+    # params=None: config is a StapleConfig (a StaticConfig has no numbers)
+    p = cast(StapleConfig, config).params() if params is None else params
     uniform_init01, normal_init, uniform_draws = draws
     cell_size, center_yx = config.hog_cell_size, plan.region_center_yx
     t_cells = template.shape[0]

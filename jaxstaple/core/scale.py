@@ -4,9 +4,12 @@ Scale samples are (D, S) matrices: D features (FHOG of the resampled patch, flat
 """
 from __future__ import annotations
 
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 import optax
+from jax.typing import ArrayLike
 
 from .config import StapleConfig, StaticConfig, TrackerParams
 from .features.translation import scale_sample_features
@@ -22,7 +25,7 @@ def scale_exponents(num_scales: int):
     return (num_scales // 2 - jnp.arange(num_scales)).astype(jnp.float32)
 
 
-def scale_factors(num_scales: int, scale_step: float):
+def scale_factors(num_scales: int, scale_step: ArrayLike):
     """Relative sizes of the scale samples, scale_step ** scale_exponents (float32[S]); the middle one is 1."""
     return jnp.asarray(scale_step, jnp.float32) ** scale_exponents(num_scales)
 
@@ -33,7 +36,7 @@ def scale_window(num_scales: int):
     return 0.5 * (1 - jnp.cos(2 * jnp.pi * i / max(num_scales - 1, 1)))
 
 
-def scale_labels_f(num_scales: int, scale_sigma_factor: float):
+def scale_labels_f(num_scales: int, scale_sigma_factor: ArrayLike):
     """rfft of the Gaussian scale label exp(-ss^2 / (2 sigma^2)), sigma = sqrt(S) * scale_sigma_factor,
     ss = (1..S) - ceil(S/2) (peak at the middle scale, as in DSST). Returns complex64[S // 2 + 1]."""
     ss = -scale_exponents(num_scales)
@@ -59,7 +62,8 @@ def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame
     frame: uint8[H, W, 3] (frame_hw: float32[2], its real size inside a padded canvas); base_target_hw:
     float32[2]; scale_factor: float32[]; params: the traced numbers (scale_step; default config.params()).
     Returns float32[D, S] with D = geometry.num_scale_features(config)."""
-    p = config.params() if params is None else params
+    # params=None: config is a StapleConfig (a StaticConfig has no numbers)
+    p = cast(StapleConfig, config).params() if params is None else params
     factors = scale_factors(config.num_scales, p.scale_step)
     sizes = scale_sample_sizes(base_target_hw, scale_factor, factors)
     patches = get_subwindows(frame, center_yx, sizes, geometry.scale_model_hw, config.scale_taps, frame_hw)

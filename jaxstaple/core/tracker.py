@@ -28,6 +28,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import optax
+from jax.typing import ArrayLike
 
 from . import confidence, dcf, fusion, mfo, redetect, scale
 from .config import StapleConfig, StaticConfig, TrackerParams
@@ -175,7 +176,7 @@ def _params(config: Config, params: TrackerParams | None) -> TrackerParams:
     return config.params()
 
 
-def areas(target_hw, frame_hw, inner_padding: float):
+def areas(target_hw, frame_hw, inner_padding: ArrayLike):
     """Staple's bg_area and fg_area for a target size (initializeAllAreas.m / the scale update).
 
     target_hw: f32[2] (integral values); frame_hw: f32[2]. Returns (bg_area f32[2], fg_area f32[2])."""
@@ -313,7 +314,7 @@ def _initial_pwp_weight(config: Config, p: TrackerParams):
     return jnp.minimum(jnp.maximum(w, lo), hi)
 
 
-def patch_has_texture(patch, min_std: float):
+def patch_has_texture(patch, min_std: ArrayLike):
     """False for a patch without texture (a black, white or constant frame). patch: f32[h, w, 3] in
     0..255. Its grey-level standard deviation must reach `min_std`."""
     return jnp.std(jnp.mean(patch, axis=-1)) >= min_std

@@ -43,23 +43,23 @@ Array = np.ndarray
 
 
 class MFOState(NamedTuple):
-    """State of one MFO search (N moths in D dimensions), float64 arrays."""
+    """State of one MFO search (N moths in D dimensions): float64 arrays and two Python scalars."""
 
     moths: Array  # float64[N, D] current moth positions
     moth_fitness: Array  # float64[N] fitness of `moths` (NaN mapped to -inf)
     flames: Array  # float64[N, D] best N positions so far, best first
     flame_fitness: Array  # float64[N] their fitness, non-increasing
     best_position: Array  # float64[D] flames[0]
-    best_fitness: Array  # float (Python scalar) flame_fitness[0]
-    iteration: Array  # int (Python scalar) completed ask/tell steps: 0 after init, K after run
+    best_fitness: float  # flame_fitness[0]
+    iteration: int  # completed ask/tell steps: 0 after init, K after run
 
 
 class MFOResult(NamedTuple):
     """What `run` returns."""
 
     best_position: Array  # float64[D] best position found
-    best_fitness: Array  # float (Python scalar) its fitness
-    mean_fitness: Array  # float (Python scalar) mean fitness of the final moths
+    best_fitness: float  # its fitness
+    mean_fitness: float  # mean fitness of the final moths
     best_fitness_trace: Array  # float64[K] best fitness after each iteration k = 1..K
     state: MFOState  # the final state
 

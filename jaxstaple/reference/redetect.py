@@ -13,7 +13,7 @@ is `reference.mfo.run` with the injected draws.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -123,7 +123,8 @@ def search(config: StapleConfig | StaticConfig, frame, template, plan: SearchPla
     with draws = (uniform_init01, normal_init, uniform_draws) and the spiral constant mfo_spiral_b (params' if
     given, else the config's)."""
     uniform_init01, normal_init, uniform_draws = draws
-    spiral_b = config.mfo_spiral_b if params is None else float(params.mfo_spiral_b)
+    # params=None: config is a StapleConfig (a StaticConfig has no numbers)
+    spiral_b = cast(StapleConfig, config).mfo_spiral_b if params is None else float(params.mfo_spiral_b)
     cell_size = config.hog_cell_size
     template = np.asarray(template, np.float64)
     region_center_yx = np.asarray(plan.region_center_yx, np.float64)

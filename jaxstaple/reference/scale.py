@@ -8,6 +8,7 @@ Z[k] = conj(Z[S - k]) before inverting.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
@@ -71,7 +72,8 @@ def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame
     patch around `center_yx`, resampled to geometry.scale_model_hw with config.scale_taps taps; window and
     factors over config.num_scales scales, the factors of scale_step (params' if given, else the config's).
     Returns float64[D, S]."""
-    scale_step = config.scale_step if params is None else float(params.scale_step)
+    # params=None: config is a StapleConfig (a StaticConfig has no numbers)
+    scale_step = cast(StapleConfig, config).scale_step if params is None else float(params.scale_step)
     factors = scale_factors(config.num_scales, scale_step)
     window = scale_window(config.num_scales)
     columns = []

@@ -130,7 +130,7 @@ class TrackerState(NamedTuple):
     cf_den_f: np.ndarray          # f64[h, wf]
     fg_hist: np.ndarray           # f64[NB]
     bg_hist: np.ndarray           # f64[NB]
-    grey: np.ndarray              # bool[]
+    grey: np.bool_                # bool[]
     scale_num_f: np.ndarray       # c128[D, sf]
     scale_den_f: np.ndarray       # f64[sf]
     w_pwp: np.ndarray             # f64[]
@@ -153,18 +153,18 @@ class StepOutput(NamedTuple):
 
     box_xywh: np.ndarray          # f64[4]
     center_yx: np.ndarray         # f64[2]
-    reliable: np.ndarray          # bool[]
+    reliable: np.bool_            # bool[]
     apce: np.ndarray              # f64[]
     fmax: np.ndarray              # f64[]
     w_pwp: np.ndarray             # f64[]
-    redetected: np.ndarray        # bool[]
-    redetect_accepted: np.ndarray  # bool[]
+    redetected: np.bool_          # bool[]
+    redetect_accepted: np.bool_    # bool[]
     mfo_fitness: np.ndarray       # f64[] (NaN: MFO did not run)
     match_fitness: np.ndarray     # f64[]
     scale_index: np.ndarray       # int64[]
     response_peak: np.ndarray     # f64[]
     candidate_center_yx: np.ndarray  # f64[2] the translation step's own position (before re-detection)
-    usable: np.ndarray            # bool[] False: the search patch had no texture; nothing moved or learned
+    usable: np.bool_              # bool[] False: the search patch had no texture; nothing moved or learned
 
 
 class TargetSizes(NamedTuple):
@@ -188,19 +188,19 @@ class Located(NamedTuple):
     """What `locate` hands to `redetect_phase` and `finish`."""
 
     center_yx: np.ndarray         # f64[2]
-    reliable: np.ndarray          # bool[]
+    reliable: np.bool_            # bool[]
     apce: np.ndarray              # f64[]
     fmax: np.ndarray              # f64[]
     w_pwp: np.ndarray             # f64[]
     w_pwp_next: np.ndarray        # f64[]
     response_peak: np.ndarray     # f64[]
-    redetected: np.ndarray        # bool[]
-    redetect_accepted: np.ndarray  # bool[]
+    redetected: np.bool_          # bool[]
+    redetect_accepted: np.bool_    # bool[]
     mfo_fitness: np.ndarray       # f64[]
     mfo_mean_fitness: np.ndarray  # f64[]
     key: np.ndarray               # u32[2, 2] split(state.key): [next state key, this frame's key]
     candidate_center_yx: np.ndarray  # f64[2] the translation step's own position (kept through re-detection)
-    usable: np.ndarray            # bool[] the search patch has texture (see `patch_has_texture`)
+    usable: np.bool_              # bool[] the search patch has texture (see `patch_has_texture`)
     sizes: TargetSizes            # the frame's sizes at the state's scale factor
 
 
@@ -358,7 +358,7 @@ class _Translation(NamedTuple):
     fmax: np.ndarray          # f64[]
     peak: np.ndarray          # f64[]  maximum of the merged response
     w_next: np.ndarray        # f64[]  adaptive fusion weight for the next frame
-    usable: np.ndarray        # bool[] the patch had texture
+    usable: np.bool_          # bool[] the patch had texture
 
 
 def _translation(config, geometry, state: TrackerState, frame, center_yx, sizes: TargetSizes) -> _Translation:

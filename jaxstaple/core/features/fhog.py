@@ -46,6 +46,7 @@ from __future__ import annotations
 import functools
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
@@ -140,7 +141,7 @@ def _angle(gy, gx):
     a = small / jnp.where(big > 0, big, 1.0)
     s = a * a
     coeffs = _atan_coeffs()
-    poly = coeffs[-1]
+    poly: jax.Array | float = coeffs[-1]
     for c in coeffs[-2::-1]:
         poly = poly * s + c
     r = a * poly  # angle of the reduced vector, [0, pi/4]

@@ -1,6 +1,9 @@
 """Staple's 28-channel translation features and 31-channel scale features, both from FHOG."""
 from __future__ import annotations
 
+from typing import cast
+
+import jax
 import jax.numpy as jnp
 from jax import lax
 
@@ -26,13 +29,13 @@ def cell_mean(image, cell_size: int):
     YNNPACK fusion) was slower than these fused adds (experiments/profile_step.py --trace); the two forms
     differ only in float32 rounding."""
     h, w = image.shape[0] // cell_size, image.shape[1] // cell_size
-    total = None
+    total: jax.Array | None = None
     for dy in range(cell_size):
         for dx in range(cell_size):
             s = lax.slice(image, (dy, dx), (dy + (h - 1) * cell_size + 1, dx + (w - 1) * cell_size + 1),
                           (cell_size, cell_size))
             total = s if total is None else total + s
-    return total / float(cell_size * cell_size)
+    return cast(jax.Array, total) / float(cell_size * cell_size)   # cell_size >= 1: the loop ran
 
 
 def translation_features(patch, cell_size: int):
