@@ -69,9 +69,12 @@ _PHEROMONE_GAIN = 10.0
 _PHEROMONE_SHIFT = 5.0
 
 
-# Field annotations use one alias name on both sides so the twins' NamedTuple signatures
-# match by name (tests/test_twins.py); the dtypes are in the trailing comments.
+# Field annotations use the same alias names on both sides so the twins' NamedTuple signatures
+# match by name (tests/core/test_mfo.py); the dtypes are in the trailing comments. The twin holds its
+# scalars as Python numbers, so they have aliases of their own.
 Array = jax.Array
+Scalar = jax.Array   # float32[]; the twin's is a Python float
+Count = jax.Array    # int32[]; the twin's is a Python int
 
 
 class MFOState(NamedTuple):
@@ -82,16 +85,16 @@ class MFOState(NamedTuple):
     flames: Array  # float32[N, D] best N positions so far, best first
     flame_fitness: Array  # float32[N] their fitness, non-increasing
     best_position: Array  # float32[D] flames[0]
-    best_fitness: Array  # float32[] flame_fitness[0]
-    iteration: Array  # int32[] completed ask/tell steps: 0 after init, K after run
+    best_fitness: Scalar  # float32[] flame_fitness[0]
+    iteration: Count  # int32[] completed ask/tell steps: 0 after init, K after run
 
 
 class MFOResult(NamedTuple):
     """What `run` returns."""
 
     best_position: Array  # float32[D] best position found (state.flames[0])
-    best_fitness: Array  # float32[] its fitness
-    mean_fitness: Array  # float32[] mean fitness of the final moths (a_ano, method.md §4.2)
+    best_fitness: Scalar  # float32[] its fitness
+    mean_fitness: Scalar  # float32[] mean fitness of the final moths (a_ano, method.md §4.2)
     best_fitness_trace: Array  # float32[K] best fitness after each iteration k = 1..K
     state: MFOState  # the final state
 

@@ -37,9 +37,11 @@ __all__ = [
 ]
 
 
-# Field annotations use one alias name on both sides so the twins' NamedTuple signatures
-# match by name (tests/test_twins.py); the dtypes are in the trailing comments.
+# Field annotations use the same alias names on both sides so the twins' NamedTuple signatures
+# match by name (tests/core/test_mfo.py); the dtypes are in the trailing comments.
 Array = np.ndarray
+Scalar = float   # a Python float (float32[] on the JAX side)
+Count = int      # a Python int (int32[] on the JAX side)
 
 
 class MFOState(NamedTuple):
@@ -50,16 +52,16 @@ class MFOState(NamedTuple):
     flames: Array  # float64[N, D] best N positions so far, best first
     flame_fitness: Array  # float64[N] their fitness, non-increasing
     best_position: Array  # float64[D] flames[0]
-    best_fitness: float  # flame_fitness[0]
-    iteration: int  # completed ask/tell steps: 0 after init, K after run
+    best_fitness: Scalar  # flame_fitness[0]
+    iteration: Count  # completed ask/tell steps: 0 after init, K after run
 
 
 class MFOResult(NamedTuple):
     """What `run` returns."""
 
     best_position: Array  # float64[D] best position found
-    best_fitness: float  # its fitness
-    mean_fitness: float  # mean fitness of the final moths
+    best_fitness: Scalar  # its fitness
+    mean_fitness: Scalar  # mean fitness of the final moths
     best_fitness_trace: Array  # float64[K] best fitness after each iteration k = 1..K
     state: MFOState  # the final state
 
