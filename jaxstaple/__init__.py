@@ -14,6 +14,7 @@ JAX is not installed (tests/test_jax_free_twins.py). The layers: docs/design.md.
 """
 import importlib
 import importlib.util
+from typing import Any
 
 __version__ = "0.1.0"
 
@@ -21,7 +22,7 @@ __all__ = ["configs", "make_tracker", "track", "evaluate", "sweep", "RunOptions"
            "StapleConfig", "TrackerState", "StepOutput", "__version__"]
 
 # public name -> (submodule, attribute of it; None: the submodule itself)
-_LAZY = {
+_LAZY: dict[str, tuple[str, str | None]] = {
     "configs": ("configs", None),
     "make_tracker": ("api", "make_tracker"),
     "track": ("api", "track"),
@@ -38,7 +39,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         module_name, attribute = _LAZY[name]
         module = importlib.import_module(f"{__name__}.{module_name}")
@@ -51,5 +52,5 @@ def __getattr__(name):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))

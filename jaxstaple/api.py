@@ -16,31 +16,42 @@ from __future__ import annotations
 import dataclasses
 import functools
 import weakref
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, Literal, cast, overload
 
 import jax
 import numpy as np
+from jax.typing import ArrayLike
 
 from .core import tracker as _tracker
-from .core.config import StapleConfig, StaticConfig
+from .core.config import StapleConfig, StaticConfig, TrackerParams
 from .core.features.color_names import color_table_for  # noqa: F401 (public here too: api.color_table_for)
 from .core.geometry import Geometry, fixed_geometry, geometry_for
 from .io.validation import as_rgb_uint8, check_box, check_frame, describe
 
 __all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for", "resolve_config"]
 
+Frame = np.ndarray | jax.Array                  # uint8[H, W, 3] RGB
+Box = np.ndarray | jax.Array | Sequence[float]  # (x, y, w, h), 0-based pixels
+KeyArray = np.ndarray | jax.Array               # jax.random.PRNGKey(seed): uint32[2], or a typed key array []
+Key = KeyArray | int | None                     # a key, an int seed, or None (PRNGKey(0))
+InitFn = Callable[[Frame, ArrayLike, KeyArray, TrackerParams], _tracker.TrackerState]
+StepFn = Callable[[_tracker.TrackerState, Frame, TrackerParams], tuple[_tracker.TrackerState, _tracker.StepOutput]]
+_Origin = tuple[StaticConfig, Geometry]   # the static config and geometry of the Tracker that made a state
+
 
 @functools.lru_cache(maxsize=64)
-def _jitted_functions(config: StaticConfig, geometry: Geometry):
+def _jitted_functions(config: StaticConfig, geometry: Geometry) -> tuple[InitFn, StepFn]:
     """One pair of jitted init(frame, box_xywh, key, params) and step(state, frame, params) per (static
     config, geometry), shared by every Tracker built from them (whatever their numbers), so a new Tracker
     (or a new sequence in `track`) reuses the compiled programs."""
     table, _ = color_table_for(config)
 
-    def checked_init(frame, box_xywh, key, params):
+    def checked_init(frame: Frame, box_xywh: ArrayLike, key: KeyArray, params: TrackerParams) -> _tracker.TrackerState:
         return _tracker.init(config, geometry, frame, box_xywh, key, color_table=table, params=params)
 
-    def checked_step(state, frame, params):
+    def checked_step(state: _tracker.TrackerState, frame: Frame,
+                     params: TrackerParams) -> tuple[_tracker.TrackerState, _tracker.StepOutput]:
         check_frame(frame, state.frame_hw_marker.shape[-2:])   # static shapes: runs at trace time only
         return _tracker.step(config, geometry, state, frame, table, params=params)
     return jax.jit(checked_init), jax.jit(checked_step)
@@ -50,29 +61,32 @@ def _jitted_functions(config: StaticConfig, geometry: Geometry):
 # array in every state init and step return), dropped when that array dies. Lets `step` say which
 # config fields differ when it is handed a state another Tracker made, instead of a shape error
 # from deep inside the trace.
-_ORIGINS: dict = {}
+_ORIGINS: dict[int, tuple[weakref.ref, _Origin]] = {}
 
 
-def _remember_origin(state, origin) -> None:
+def _remember_origin(state: _tracker.TrackerState, origin: _Origin) -> None:
     leaf = getattr(state, "cf_num_f", None)
     if leaf is None or isinstance(leaf, jax.core.Tracer):
         return
     key = id(leaf)
+
+    def forget(_: weakref.ref) -> None:
+        _ORIGINS.pop(key, None)
     try:
-        ref = weakref.ref(leaf, lambda _, key=key: _ORIGINS.pop(key, None))
+        ref = weakref.ref(leaf, forget)
     except TypeError:          # an array type without weak references: no diagnosis for it
         return
     _ORIGINS[key] = (ref, origin)
 
 
-def _origin_of(state):
+def _origin_of(state: _tracker.TrackerState) -> _Origin | None:
     """(StaticConfig, Geometry) of the Tracker that made `state`, or None when unknown."""
     leaf = getattr(state, "cf_num_f", None)
     entry = _ORIGINS.get(id(leaf))
     return entry[1] if entry is not None and entry[0]() is leaf else None
 
 
-def _differences(made, here, limit: int = 6) -> str:
+def _differences(made: StaticConfig, here: StaticConfig, limit: int = 6) -> str:
     """'template_kind ('hog' there, 'cn_grey_hog' here), redetection (...), ...' between two StaticConfigs."""
     names = [f.name for f in dataclasses.fields(here) if getattr(made, f.name) != getattr(here, f.name)]
     text = ", ".join(f"{n} ({getattr(made, n)!r} there, {getattr(here, n)!r} here)" for n in names[:limit])
@@ -89,7 +103,8 @@ class Tracker:
 
     config: StapleConfig
     geometry: Geometry | None
-    _bound: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
+    # what init and the first reads bind: "geometry", "params", "static", "jitted", "jitted_for"
+    _bound: dict[str, Any] = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     @property
     def color_names_source(self) -> str:
@@ -105,14 +120,14 @@ class Tracker:
         return geometry
 
     @property
-    def params(self):
+    def params(self) -> TrackerParams:
         """The config's numbers (`config.params()`), on the device: the traced argument of init and step."""
         if "params" not in self._bound:
             with jax.ensure_compile_time_eval():   # device arrays even when first asked inside a trace
                 self._bound["params"] = jax.device_put(self.config.params())
         return self._bound["params"]
 
-    def _jitted(self):
+    def _jitted(self) -> tuple[InitFn, StepFn]:
         geometry = self.active_geometry
         if self._bound.get("jitted_for") != geometry:
             self._bound["jitted"] = _jitted_functions(self._static(), geometry)
@@ -120,14 +135,14 @@ class Tracker:
         return self._bound["jitted"]
 
     @property
-    def _init_jit(self):
+    def _init_jit(self) -> InitFn:
         return self._jitted()[0]
 
     @property
-    def _step_jit(self):
+    def _step_jit(self) -> StepFn:
         return self._jitted()[1]
 
-    def init(self, frame, box_xywh, key=None) -> _tracker.TrackerState:
+    def init(self, frame: Frame, box_xywh: Box, key: Key = None) -> _tracker.TrackerState:
         """Start tracking `box_xywh` in `frame` (validated on the host when concrete). `key`: a
         jax.random.PRNGKey for the re-detection's draws, or an int seed (default PRNGKey(0))."""
         check_frame(frame)
@@ -148,7 +163,7 @@ class Tracker:
             self._bound["static"] = self.config.static()
         return self._bound["static"]
 
-    def _check_origin(self, state) -> None:
+    def _check_origin(self, state: _tracker.TrackerState) -> None:
         """ValueError naming the config fields (or the geometry) that differ when `state` was made by a
         Tracker of another static config; nothing when the state's maker is unknown or the same."""
         origin = _origin_of(state)
@@ -162,7 +177,7 @@ class Tracker:
             raise ValueError("this state was made in another geometry than the Tracker's (a box of another "
                              "aspect bucket): use one Tracker per sequence, or js.track")
 
-    def step(self, state, frame):
+    def step(self, state: _tracker.TrackerState, frame: Frame) -> tuple[_tracker.TrackerState, _tracker.StepOutput]:
         """Track one frame: (state, frame) -> (state, StepOutput)."""
         if not isinstance(state, _tracker.TrackerState):
             hint = (" (did you pass step's whole output? unpack it: state, out = tracker.step(state, frame))"
@@ -191,8 +206,9 @@ class Tracker:
         return new_state, out
 
 
-def _check_key(key):
-    """None -> PRNGKey(0); an int -> PRNGKey(int); a key array passes; anything else is a ValueError."""
+def _check_key(key: object) -> KeyArray:
+    """None -> PRNGKey(0); an int -> PRNGKey(int); a key array passes; anything else is a ValueError.
+    An array passes by its shape and dtype (any array type that has them)."""
     if key is None:
         return jax.random.PRNGKey(0)
     if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
@@ -200,14 +216,15 @@ def _check_key(key):
     if isinstance(key, jax.core.Tracer):
         return key
     shape, dtype = getattr(key, "shape", None), getattr(key, "dtype", None)
-    if dtype is not None and jax.dtypes.issubdtype(dtype, jax.dtypes.prng_key) and tuple(shape) == ():
-        return key
+    if shape is not None and dtype is not None and jax.dtypes.issubdtype(dtype, jax.dtypes.prng_key) \
+            and tuple(shape) == ():
+        return cast(KeyArray, key)
     if shape is not None and tuple(shape) == (2,) and np.dtype(dtype) == np.uint32:
-        return key
+        return cast(KeyArray, key)
     raise ValueError(f"key must be jax.random.PRNGKey(seed) (uint32[2]) or an int seed, got {describe(key)}")
 
 
-def resolve_config(config) -> StapleConfig:
+def resolve_config(config: StapleConfig | str | None) -> StapleConfig:
     """The StapleConfig a public entry point was given: a StapleConfig as it is, a preset name ('staple',
     'ours', ...: `jaxstaple.configs`, as `jaxstaple track --tracker` takes it) as that preset, None as Staple.
     ValueError naming the presets for an unknown name, and for anything else (a StaticConfig, a dict)."""
@@ -236,7 +253,23 @@ def make_tracker(config: StapleConfig | str | None = None, geometry: Geometry | 
     return Tracker(config, geometry)
 
 
-def track(config: StapleConfig | str | None, frames: Iterable, box_xywh, *, key=None, return_outputs: bool = False):
+@overload
+def track(config: StapleConfig | str | None, frames: Frame | Iterable[Frame], box_xywh: Box, *, key: Key = None,
+          return_outputs: Literal[False] = False) -> np.ndarray: ...
+
+
+@overload
+def track(config: StapleConfig | str | None, frames: Frame | Iterable[Frame], box_xywh: Box, *, key: Key = None,
+          return_outputs: Literal[True]) -> tuple[np.ndarray, list[_tracker.StepOutput]]: ...
+
+
+@overload
+def track(config: StapleConfig | str | None, frames: Frame | Iterable[Frame], box_xywh: Box, *, key: Key = None,
+          return_outputs: bool = False) -> np.ndarray | tuple[np.ndarray, list[_tracker.StepOutput]]: ...
+
+
+def track(config: StapleConfig | str | None, frames: Frame | Iterable[Frame], box_xywh: Box, *, key: Key = None,
+          return_outputs: bool = False) -> np.ndarray | tuple[np.ndarray, list[_tracker.StepOutput]]:
     """Track `box_xywh` through `frames` (uint8[T, H, W, 3] or any iterable of uint8[H, W, 3] RGB) with
     `config` (a StapleConfig, a preset name such as 'staple' or 'ours', or None: Staple).
     Returns float32[T, 4] boxes (x, y, w, h), row 0 = the given box; with return_outputs, also the list
@@ -261,7 +294,7 @@ def track(config: StapleConfig | str | None, frames: Iterable, box_xywh, *, key=
     geometry = geometry_for(config, box, first.shape[:2])
     trk = make_tracker(config, geometry)
     state = trk.init(first, box, key)
-    boxes = [box]
+    boxes: list[np.ndarray | jax.Array] = [box]
     outs = []
     for t, frame in enumerate(it, start=1):
         check_frame(frame, first.shape[:2], what=f"frame {t}")
@@ -285,14 +318,15 @@ class CvTracker:
     plain Staple).
     """
 
-    def __init__(self, config: StapleConfig | str | None = None):
+    def __init__(self, config: StapleConfig | str | None = None) -> None:
         self._config = resolve_config(config)     # a preset name or None (Staple) too
-        self._tracker = None
-        self._state = None
-        self.last_output = None
-        self.last_box_xywh = None
+        self._tracker: Tracker | None = None
+        self._state: _tracker.TrackerState | None = None
+        self.last_output: _tracker.StepOutput | None = None
+        self.last_box_xywh: tuple[float, ...] | None = None
 
-    def init(self, frame, box) -> bool:
+    def init(self, frame: ArrayLike, box: Box) -> bool:
+        """Start on `box` (x, y, w, h) in `frame` (BGR, grey or BGRA, as cv2 reads it); True."""
         rgb = as_rgb_uint8(frame)
         check_frame(rgb)
         box = check_box(box, rgb.shape[:2])
@@ -302,14 +336,17 @@ class CvTracker:
         self._state = self._tracker.init(rgb, box)
         return True
 
-    def update(self, frame):
-        if self._state is None:
+    def update(self, frame: ArrayLike) -> tuple[bool, tuple[int, int, int, int]]:
+        """Track one frame: (ok, (x, y, w, h)) in whole pixels (w, h >= 1)."""
+        tracker, state = self._tracker, self._state
+        if tracker is None or state is None:      # init sets both (the tracker first)
             raise RuntimeError("CvTracker.update called before init")
         rgb = as_rgb_uint8(frame)
-        self._state, out = self._tracker.step(self._state, rgb)
+        self._state, out = tracker.step(state, rgb)
         self.last_output = out
         ok = bool(np.asarray(getattr(out, "reliable", True)))
-        self.last_box_xywh = tuple(float(v) for v in np.asarray(out.box_xywh))
+        box_xywh = tuple(float(v) for v in np.asarray(out.box_xywh))
+        self.last_box_xywh = box_xywh
         # what OpenCV's trackers return: an integer Rect, so cv2.rectangle(frame, box, ...) takes it as is
-        x, y, w, h = (int(np.floor(v + 0.5)) for v in self.last_box_xywh)
+        x, y, w, h = (int(np.floor(v + 0.5)) for v in box_xywh)
         return ok, (x, y, max(w, 1), max(h, 1))

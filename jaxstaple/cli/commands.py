@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from ..io.errors import WorkerError, one_line
 from ..io.interrupts import Terminated
@@ -16,7 +16,7 @@ from .report_commands import print_run_end, report_main
 from .streams import fresh_line
 
 if TYPE_CHECKING:
-    from ..run.summary import RunSummary
+    from ..run.summary import RunSummary, SweepRun
 
 __all__ = ["cmd_track", "cmd_demo", "cmd_eval", "cmd_sweep", "cmd_report", "cmd_show", "cmd_export",
            "interrupted_words"]
@@ -90,8 +90,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     for name, t in summary.trackers.items():
         fps = f", {t.frames / t.seconds:.1f} frames/s wall clock" if t.seconds > 0 and t.frames else ""
         compiled = f" (+ {t.compile_s:.1f} s compiling)" if t.compile_s > 1.0 else ""
-        damaged = sum(t.damaged.values())
-        damaged = f", {damaged} damaged frames tracked" if damaged else ""
+        damaged_frames = sum(t.damaged.values())
+        damaged = f", {damaged_frames} damaged frames tracked" if damaged_frames else ""
         print(f"{name}: {len(t.done)} done, {len(t.skipped)} already complete, "
               f"{len(t.failed)} failed{fps}{compiled}{damaged}")
     return print_run_end(summary, args.out)
@@ -109,7 +109,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         on_plan=lambda line: print(line, file=sys.stderr, flush=True)))
     if summary is None:
         return code
-    grid = summary.sweep
+    grid = cast("SweepRun", summary.sweep)      # a sweep's summary always has its grid
     fps = f", {grid.frames / grid.seconds:.1f} frames/s wall clock" if grid.seconds > 0 and grid.frames else ""
     procs = grid.stats.procs
     workers = "Ray workers" if grid.stats.engine == "ray" else "worker processes"

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -119,7 +119,7 @@ def bootstrap_settings() -> BootstrapSettings:
                              seed=inspect.signature(compare_scores).parameters["seed"].default)
 
 
-def parse_compare_pairs(values: object) -> list[tuple[str, str]]:
+def parse_compare_pairs(values: str | Iterable[str | Sequence[str]] | None) -> list[tuple[str, str]]:
     """`--compare` values -> [(A, B), ...]. Each value is one pair 'A,B' or several 'A,B;C,D'; a list
     of values (the flag repeated) is concatenated. Raises ValueError (one line) on a malformed pair."""
     if values is None:

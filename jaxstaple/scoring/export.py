@@ -317,7 +317,7 @@ def export_results(out, root, target: str, options: ExportOptions | None = None)
     if options.zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
-    summary = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
+    summary: dict[str, Any] = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
     layout = _Layout(target, dest, options.dataset_name, options.param, guard)
     # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
@@ -380,7 +380,7 @@ def _export_tracker(out: pathlib.Path, tracker: str, sequences: list[Sequence], 
     """Write one tracker's complete results in `layout`; records them in `summary` (files, no_times,
     trackers[tracker] = {"exported", "missing"}) and returns that entry. The paths written are appended
     to `written`. A malformed result file is a UserError naming it (`read_result`)."""
-    entry = {"exported": [], "missing": []}
+    entry: dict[str, list[str]] = {"exported": [], "missing": []}
     summary["trackers"][tracker] = entry
     for seq in sequences:
         try:

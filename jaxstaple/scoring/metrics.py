@@ -233,6 +233,11 @@ class _CurveScores:
     """`precision` (at 20 px) and `auc` read off `precision_curve` / `success_curve`; for a Summary
     these are the mean curves, so the values equal the means of the per-sequence values."""
 
+    # the fields of the dataclasses below (a plain class's annotations are not dataclass fields)
+    precision_curve: np.ndarray
+    success_curve: np.ndarray
+    norm_precision_curve: np.ndarray | None
+
     @property
     def precision(self) -> float:
         return precision_at(self.precision_curve)
@@ -333,8 +338,9 @@ def summarize(scores: Iterable[SequenceScore]) -> Summary:
         return Summary(0, np.full(PRECISION_THRESHOLDS.shape, np.nan), np.full(SUCCESS_THRESHOLDS.shape, np.nan),
                        np.full(NORM_PRECISION_THRESHOLDS.shape, np.nan))
     norm = None
-    if all(s.norm_precision_curve is not None for s in kept):
-        norm = np.mean([s.norm_precision_curve for s in kept], axis=0)
+    norm_curves = [s.norm_precision_curve for s in kept if s.norm_precision_curve is not None]
+    if len(norm_curves) == len(kept):
+        norm = np.mean(norm_curves, axis=0)
     frames = np.array([s.num_valid for s in kept], dtype=np.float64)
 
     def mean(field: str) -> float:

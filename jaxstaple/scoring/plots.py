@@ -30,7 +30,7 @@ import pathlib
 import zlib
 from collections.abc import Iterable
 from collections.abc import Sequence as Seq
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import cv2
 import numpy as np
@@ -38,6 +38,9 @@ import numpy as np
 from ..io.errors import UserError
 from .metrics import NORM_PRECISION_THRESHOLDS, PRECISION_AT_PX, PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
 from .results import atomic_write_bytes
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 __all__ = ["Curve", "PlotLayout", "PlotStyle", "draw_plot", "save_plot", "precision_plot", "success_plot",
            "norm_precision_plot", "tracker_colour",
@@ -145,19 +148,29 @@ class Curve:
     `colour` is (r, g, b) (None: assigned by name when drawn); `highlight` draws it thicker and on top
     with a bold legend entry; `marked` draws it dashed with a '*' after the name."""
 
-    def __init__(self, label: str, x, y, score: float, *, colour=None, highlight: bool = False,
-                 marked: bool = False):
+    def __init__(self, label: str, x, y, score: float, *, colour: Iterable[int] | None = None,
+                 highlight: bool = False, marked: bool = False):
         self.label = str(label)
         self.x = np.asarray(x, dtype=np.float64)
         self.y = np.asarray(y, dtype=np.float64)
         self.score = float(score)
-        self.colour = None if colour is None else tuple(int(c) for c in colour)
+        self.colour: tuple[int, ...] | None = None if colour is None else tuple(int(c) for c in colour)
         self.highlight = bool(highlight)
         self.marked = bool(marked)
 
     @property
     def legend(self) -> str:
         return f"{self.label}{'*' if self.marked else ''} [{self.score:.3f}]"
+
+
+def _drawn_rgb(c: Curve) -> tuple[int, int, int]:
+    """The (r, g, b) of a curve being drawn: `_with_colours` gave every such curve one."""
+    return cast("tuple[int, int, int]", c.colour)
+
+
+def _mpl_rgb(c: Curve) -> tuple[float, float, float]:
+    """`_drawn_rgb` as matplotlib's fractions of 1."""
+    return cast("tuple[float, float, float]", tuple(v / 255 for v in _drawn_rgb(c)))
 
 
 def _ordered(curves: Seq[Curve]) -> list[Curve]:
@@ -186,9 +199,9 @@ class PlotLayout(NamedTuple):
     xlabel: str
     ylabel: str
     xlim: tuple[float, float]
-    xticks: Seq[float]
+    xticks: Seq[float] | np.ndarray
     ylim: tuple[float, float] = (0.0, 1.0)
-    yticks: Seq[float] | None = None
+    yticks: Seq[float] | np.ndarray | None = None
     legend_loc: str = "lower right"
     tick_format: str = "{:g}"
     marked_note: str = MARKED_NOTE
@@ -312,7 +325,7 @@ def draw_plot(curves: Seq[Curve], layout: PlotLayout) -> np.ndarray:
 
 
 def _bgr(c: Curve) -> tuple[int, int, int]:
-    r, g, b = c.colour
+    r, g, b = _drawn_rgb(c)
     return (b, g, r)
 
 
@@ -409,7 +422,7 @@ def save_plot(path, img: np.ndarray) -> pathlib.Path:
 
 # ----------------------------------------------------------------------------- matplotlib drawing
 
-_MPL_RC = {
+_MPL_RC: dict[RcKeyType, Any] = {
     "pdf.fonttype": 42,        # TrueType in the PDF (conference checkers refuse Type 3 fonts)
     "svg.fonttype": "none",    # text stays text in the SVG (editable, searchable)
     "svg.hashsalt": "jaxstaple",  # stable element ids: the same plot gives the same SVG
@@ -429,7 +442,7 @@ def _mpl_figure(curves: Seq[Curve], layout: PlotLayout):
         keep = ~np.isnan(curve.y)
         z = 3 + (len(ordered) - rank[id(curve)]) + (len(ordered) + 1 if curve.highlight else 0)
         ax.plot(curve.x[keep], np.clip(curve.y[keep], ylim[0], ylim[1]),
-                color=tuple(v / 255 for v in curve.colour), linewidth=3.2 if curve.highlight else 1.8,
+                color=_mpl_rgb(curve), linewidth=3.2 if curve.highlight else 1.8,
                 linestyle=(0, (5, 3)) if curve.marked else "-", zorder=z, solid_capstyle="round",
                 clip_on=False)   # a curve along 1.0 stays whole on the frame
     ax.set_xlim(*layout.xlim)
@@ -455,7 +468,7 @@ def _mpl_legend(ax, ordered: list[Curve], layout: PlotLayout) -> None:
     then the marked note in grey when some curve is marked."""
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=tuple(v / 255 for v in c.colour), linewidth=3.2 if c.highlight else 1.8,
+    handles = [Line2D([], [], color=_mpl_rgb(c), linewidth=3.2 if c.highlight else 1.8,
                       linestyle=(0, (5, 3)) if c.marked else "-") for c in ordered]
     labels = [c.legend for c in ordered]
     note = layout.marked_note if any(c.marked for c in ordered) and layout.marked_note else ""

@@ -291,7 +291,7 @@ def per_attribute(scores, attributes: Mapping[str, Iterable[str]],
 
 def got10k_speed(times_per_sequence) -> float | None:
     """got10k's speed: mean(1/t) over every finite positive frame time of every sequence (None if none)."""
-    ts = [np.asarray(t, dtype=np.float64) for t in times_per_sequence if t is not None]
-    ts = np.concatenate(ts) if ts else np.zeros(0)
+    per_sequence = [np.asarray(t, dtype=np.float64) for t in times_per_sequence if t is not None]
+    ts = np.concatenate(per_sequence) if per_sequence else np.zeros(0)
     ts = ts[np.isfinite(ts) & (ts > 0)]
     return float(np.mean(1.0 / ts)) if ts.size else None

@@ -13,6 +13,7 @@ import json
 
 from .compare import TIE_TOLERANCE, bootstrap_settings
 from .markdown import md_escape
+from .protocols import Protocol
 from .report_data import Report, ScoreSummary, SequenceReport, TrackerReport
 
 __all__ = ["format_json", "format_markdown", "format_table", "format_benchmark_table", "format_csv", "format_latex",
@@ -48,7 +49,7 @@ def ranked(report: Report) -> Rows:
     """(name, tracker) of the ranked trackers, best ranking score first (AUC; the protocol's first
     column), ties by name: the complete ones, and the incomplete ones too with include_incomplete."""
     rows = [(n, t) for n, t in report.trackers.items() if t.complete or report.include_incomplete]
-    key = protocol_columns(report)[0][1] if report.protocol else "auc"
+    key = protocol_columns(report.protocol)[0][1] if report.protocol else "auc"
 
     def order(kv: tuple[str, TrackerReport]) -> tuple[float, str]:
         value = getattr(kv[1], key)
@@ -67,9 +68,9 @@ def _label(name: str, tracker: TrackerReport) -> str:
     return name if tracker.complete else f"{name}*"
 
 
-def protocol_columns(report: Report) -> list[tuple[str, str, int]]:
-    """(header, field, digits) of the overall table under the report's (non-default) protocol."""
-    name = report.protocol.name
+def protocol_columns(protocol: Protocol) -> list[tuple[str, str, int]]:
+    """(header, field, digits) of the overall table under a report's (non-default) protocol."""
+    name = protocol.name
     return _PROTOCOL_COLUMNS[name] + [(_PROTOCOL_FPS.get(name, FPS_HEADER), "fps", 1)]
 
 
@@ -91,7 +92,7 @@ def format_table(report: Report) -> str:
     lines = [f"| Tracker | Precision@20px | Success AUC | {FPS_HEADER} | Sequences |",
              "|---|---:|---:|---:|---:|"]
     if report.protocol:
-        cols = protocol_columns(report)
+        cols = protocol_columns(report.protocol)
         lines = ["| Tracker | " + " | ".join(h for h, _, _ in cols) + " | Sequences |",
                  "|---|" + "---:|" * (len(cols) + 1)]
     for name, t in ranked(report) + _unranked(report):
@@ -170,7 +171,8 @@ def _tex_overall(report: Report, cols: list[tuple[str, str, int]]) -> list[str]:
         if v is None:
             return "--"
         text = f"{v:.{digits}f}"
-        bold = complete and best[key] is not None and round(v, digits) == round(best[key], digits)
+        top = best[key]
+        bold = complete and top is not None and round(v, digits) == round(top, digits)
         return rf"\textbf{{{text}}}" if bold else text
 
     lines = []
@@ -188,7 +190,7 @@ def format_latex(report: Report) -> str:
     incomplete trackers below a midrule, marked with an asterisk, not bolded), then the other benchmarks'
     numbers (default protocol) and the per-attribute table, as report.md has them."""
     if report.protocol:
-        cols = protocol_columns(report)
+        cols = protocol_columns(report.protocol)
         head = [rf"% scoring protocol: {report.protocol.name} ({_tex(report.protocol.source)})",
                 r"\begin{tabular}{l" + "r" * (len(cols) + 1) + "}", r"\toprule",
                 "Tracker & " + " & ".join(_tex(h) for h, _, _ in cols) + r" & Sequences \\", r"\midrule"]

@@ -228,8 +228,14 @@ def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) ->
     seconds summed over the timed ones), per sequence and per attribute scores, the missing and
     incomplete sequences; None when it has no complete result. `folder`: an --include folder (the
     entry then names it and lists the read errors), or None. `complete` is set later (`_coverage`)."""
-    scores, per_seq, missing, incomplete, errors, damaged = [], {}, [], [], {}, {}
-    frames_timed, seconds, all_times = 0, 0.0, []
+    scores: list[metrics.SequenceScore] = []
+    per_seq: dict[str, SequenceReport] = {}
+    missing: list[str] = []
+    incomplete: list[str] = []
+    errors: dict[str, str] = {}
+    damaged: dict[str, DamagedRecord] = {}
+    frames_timed, seconds = 0, 0.0
+    all_times: list[np.ndarray | None] = []
     for seq in ctx.scored:
         status, boxes, times, error = _read_result(ctx, tracker, seq, folder)
         if status != "ok":

@@ -132,12 +132,13 @@ class LoadFailure:
 class DatasetInfo:
     """What was loaded (every sequence, its attributes, the load failures, the withheld ones) and what
     is scored (num_sequences, num_frames: the scored sequences only). `name`: the plots' 'on <name>',
-    '' unless every sequence comes from one dataset."""
+    '' unless every sequence comes from one dataset. `format`: the layout read (None: 'auto' matched none, or
+    several)."""
 
     name: str
     labels: dict[str, int]
     root: str
-    format: str
+    format: str | None
     num_sequences: int
     num_frames: int
     sequences: list[str]

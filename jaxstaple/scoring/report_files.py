@@ -16,6 +16,7 @@ import pathlib
 import re
 import shutil
 import tempfile
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -130,7 +131,7 @@ def _plots(folder: pathlib.Path, report: Report) -> None:
     use_ao = (report.protocol is not None and report.protocol.name == "got10k") or report.dataset.name == "GOT-10k"
     suffix = ", legend: AO" if use_ao else ""
 
-    def ao(entries: dict[str, ScoreSummary]) -> dict[str, float] | None:
+    def ao(entries: Mapping[str, ScoreSummary]) -> dict[str, float] | None:
         return {n: np.nan if s.ao is None else s.ao for n, s in entries.items()} if use_ao else None
 
     success_plot(folder / "success.png", [(n, _arr(t.success_curve)) for n, t in trackers.items()],

@@ -28,6 +28,8 @@ import json
 import os
 import pathlib
 import re
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -489,7 +491,7 @@ def read_external_boxes(path_folder, seq: Sequence, *, one_based: bool | None = 
     return from_dataset_convention(boxes, seq.one_based if one_based is None else bool(one_based))
 
 
-def external_folders(include: object) -> dict[str, pathlib.Path]:
+def external_folders(include: Mapping[str, Any] | Iterable[str] | str | None) -> dict[str, pathlib.Path]:
     """`--include` values ('NAME=PATH', or a {name: path} dict) -> {name: folder}; ValueError (one line)
     for a malformed value or a missing folder."""
     if not include:

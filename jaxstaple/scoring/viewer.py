@@ -266,7 +266,9 @@ def _header(width: int, title: str, entries, scale: float = 0.6) -> np.ndarray:
     row_h = th + base + 14
     # lay the entries out in rows
     swatch, pad = 30, 22
-    rows, x, current = [], 10, []
+    rows: list[list[tuple[int, str, tuple[int, int, int], str]]] = []
+    current: list[tuple[int, str, tuple[int, int, int], str]] = []
+    x = 10
     for label, rgb, kind in entries:
         w = swatch + 8 + cv2.getTextSize(label, _FONT, scale, 1)[0][0] + pad
         if current and x + w > width - 10:
@@ -369,9 +371,12 @@ def _write_video(path: pathlib.Path, scene: _Scene, fps: float, shown: str | Non
     try:
         for t in range(seq.num_frames):
             bgr, f = _frame(seq, t, size)
-            if size is None:
+            if writer is None:      # the first frame: it sets the video's size
                 size = (bgr.shape[1], bgr.shape[0])
-                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), size)
+                # cv2's stubs lack the module-level VideoWriter_fourcc (cv2.VideoWriter.fourcc is the same
+                # function, but it would be looked up on whatever cv2.VideoWriter is, e.g. a test's stand-in)
+                fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+                writer = cv2.VideoWriter(str(path), fourcc, float(fps), size)
                 if not writer.isOpened():
                     raise UserError(f"cannot open a video writer for {shown or path} (no mp4v codec here, or the "
                                     f"folder takes no file: a full disk?)")
