@@ -170,8 +170,8 @@ def test_bad_crop_hw_is_refused():
 
 
 def test_eval_with_crops_writes_the_same_files(tmp_path):
-    """`evaluate` with `RunOptions(crop="auto")` (`jaxstaple eval --crop auto`) writes the box files the whole-frame run
-    writes, byte for byte, through the run layer (Task -> compile_lanes -> GeometryScheduler)."""
+    """`evaluate` with `RunOptions(crop="auto")` (`jaxstaple eval --crop auto`) writes the box files the
+    whole-frame run writes, byte for byte, through the run layer (Task -> compile_lanes -> GeometryScheduler)."""
     import cv2
 
     from jaxstaple.io.errors import UserError
