@@ -19,6 +19,7 @@ import abc
 import contextlib
 import time
 from collections.abc import Iterable, Iterator
+from typing import Any, Generic, TypeVar
 
 import jax
 import numpy as np
@@ -44,6 +45,9 @@ from .stats import LaneStats
 
 __all__ = ["FrameFeed", "CanvasFeed", "CropFeed", "frame_feed"]
 
+# The frame size a feed's calls carry: None (the whole canvas) for CanvasFeed, (h, w) for CropFeed
+_FramesHW = TypeVar("_FramesHW", bound="tuple[int, int] | None")
+
 # Crop sides "auto" rounds up to (powers of 2 and 1.5 x powers of 2): few sizes, so runs share programs
 _CROP_SIDES = tuple(sorted({int(m * 2 ** k) for k in range(5, 16) for m in (1.0, 1.5)}))
 # "auto" sizes the crop for the first boxes' reads times this, plus _CROP_PAD px: room for the target to
@@ -60,7 +64,7 @@ def _blank_inputs(width: int, frames_hw: tuple[int, int], origins: bool) -> Lane
                       np.zeros((width, 2), np.int32) if origins else None)
 
 
-class FrameFeed(abc.ABC):
+class FrameFeed(abc.ABC, Generic[_FramesHW]):
     """The device side of B lanes over one geometry and canvas (`CanvasFeed` and `CropFeed` pack frames).
 
     width: the lanes now (`set_width`); state: their TrackerState (leading axis width; sharded over the
@@ -80,10 +84,12 @@ class FrameFeed(abc.ABC):
         if self.shard and self.color_table is not None:
             self.color_table = jax.device_put(self.color_table, jax.sharding.NamedSharding(
                 lane_sharding(self.batch_size).mesh, jax.sharding.PartitionSpec()))
-        self._programs: dict = {}          # (width, frames_hw or None for the canvas) -> program
-        self._warm: set = set()            # the keys of _programs called once (compiled)
+        # (width, frames_hw or None for the canvas) -> program
+        self._programs: dict[tuple[int, tuple[int, int] | None], Any] = {}
+        self._warm: set[tuple[int, tuple[int, int] | None]] = set()   # the keys of _programs called once (compiled)
         self._params_changed = False
-        self._inputs: LaneInputs | None = None
+        self._state: _tracker.TrackerState           # set by set_width
+        self._inputs: LaneInputs                     # this call's, set by begin_call
         self.set_width(self.batch_size)
 
     # ------------------------------------------------------------------ lanes
@@ -201,11 +207,11 @@ class FrameFeed(abc.ABC):
         """Lane b's frame 0 (its inputs and numbers already set) for this call."""
 
     @abc.abstractmethod
-    def _frames_hw(self, active: np.ndarray) -> tuple[int, int] | None:
+    def _frames_hw(self, active: np.ndarray) -> _FramesHW:
         """The frame size of this call's program (None: the whole canvas); compiled first when new."""
 
     @abc.abstractmethod
-    def _pack(self, active: np.ndarray, frames_hw: tuple[int, int] | None) -> LaneInputs:
+    def _pack(self, active: np.ndarray, frames_hw: _FramesHW) -> LaneInputs:
         """This call's inputs for the program of frames_hw, the lanes' frames packed."""
 
     @abc.abstractmethod
@@ -233,7 +239,7 @@ class FrameFeed(abc.ABC):
         return out_boxes, elapsed / num_active
 
 
-class CanvasFeed(FrameFeed):
+class CanvasFeed(FrameFeed[None]):
     """Every lane's whole frame, padded (bottom/right, zeros) into the canvas: one program per width."""
 
     def set_width(self, width: int, rows: np.ndarray | None = None) -> None:
@@ -263,11 +269,11 @@ class CanvasFeed(FrameFeed):
     def choose(self, boxes_and_sizes: Iterable) -> None:
         """Nothing to size: every lane carries its whole frame."""
 
-    def _took(self, regions: None) -> None:
+    def _took(self, regions: np.ndarray | None) -> None:
         """Nothing besides the state and boxes."""
 
 
-class CropFeed(FrameFeed):
+class CropFeed(FrameFeed[tuple[int, int]]):
     """Every lane carries its crop of its frame around what the step reads (crop_hw="auto" or (h, w)):
     every lane's next read region (host copy, i32[width, 2, 2] inclusive frame-pixel bounds), the crop
     program and the larger fallback.
@@ -292,7 +298,7 @@ class CropFeed(FrameFeed):
             if h < 1 or w < 1:
                 raise ValueError(f"crop_hw must be positive, got {crop_hw!r}")
         self.regions = np.zeros((int(batch_size), 2, 2), np.int32)
-        self._raw: list = []
+        self._raw: dict[int, np.ndarray] = {}     # this call's frame of each lane that has one
         self._region_warm = False
         static = static_config(config)
         self._init_region = jax.jit(lambda box, hw, p: _crops.init_read_region(static, geometry, box, hw, p))
@@ -318,7 +324,8 @@ class CropFeed(FrameFeed):
         center, target = _tracker.box_to_center(np.asarray(box, np.float32))
         far = np.full(2, 1e5, np.float32)
         mid = far / 2
-        fields = dict.fromkeys(_tracker.TrackerState._fields)
+        # the fields read_region does not read stay None (empty pytree leaves)
+        fields: dict[str, Any] = dict.fromkeys(_tracker.TrackerState._fields)
         fields.update(center_yx=mid, prev_center_yx=mid, anchor_center_yx=mid, anchor_velocity_yx=np.zeros(2, np.float32),
                       base_target_hw=np.maximum(np.floor(np.asarray(target) + 0.5), 1.0).astype(np.float32),
                       scale_factor=np.float32(1.0), min_scale_factor=np.float32(0.0), frame_hw=far,
@@ -362,7 +369,7 @@ class CropFeed(FrameFeed):
 
     def begin_call(self) -> None:
         self._inputs = _blank_inputs(self.width, (0, 0), origins=True)
-        self._raw = [None] * self.width
+        self._raw = {}
 
     def put(self, b: int, frame: np.ndarray) -> None:
         self._raw[b] = frame        # cut when the call is made, from the region the last call returned
@@ -373,16 +380,16 @@ class CropFeed(FrameFeed):
         lo, hi = self._init_region(np.asarray(box, np.float32), np.asarray(frame_hw, np.float32), self._lane_row(b))
         self.regions[b] = (np.asarray(lo), np.asarray(hi))
 
-    def _size_for(self, need: np.ndarray) -> tuple[int, int]:
-        """The crop size of a call whose lanes' regions need `need` (i32[2], the largest over the active
-        lanes): crop_hw when it holds them; else the whole canvas (crop_hw=(h, w)), or with "auto" the
-        smallest _CROP_SIDES size (per axis, at most the canvas) that holds them."""
-        if np.all(need <= np.asarray(self.crop_hw)):
-            return self.crop_hw
+    def _size_for(self, need: np.ndarray, crop_hw: tuple[int, int]) -> tuple[int, int]:
+        """The size of a call whose lanes' regions need `need` (i32[2], the largest over the active lanes),
+        crop_hw the chosen crop: crop_hw when it holds them; else the whole canvas (crop_hw=(h, w)), or with
+        "auto" the smallest _CROP_SIDES size (per axis, at most the canvas) that holds them."""
+        if np.all(need <= np.asarray(crop_hw)):
+            return crop_hw
         if not self.auto:
             return self.canvas_hw
         side = lambda n, c: max(next((v for v in _CROP_SIDES if v >= n), c), c)
-        return self._fit(tuple(side(int(n), int(c)) for n, c in zip(need, self.crop_hw)))
+        return self._fit(tuple(side(int(n), int(c)) for n, c in zip(need, crop_hw)))
 
     def _frames_hw(self, active: np.ndarray) -> tuple[int, int]:
         """Choose the size ("auto", from the lanes starting now, when not chosen yet) and this call's
@@ -392,13 +399,14 @@ class CropFeed(FrameFeed):
             self.choose((inputs.init_box_xywh[b], inputs.frame_hw[b]) for b in np.flatnonzero(inputs.reset))
             if self.crop_hw is None:       # nothing to size it by (cannot happen: some lane is active)
                 self.crop_hw = self.canvas_hw
-        self._compile(self.width, self.crop_hw)
+        chosen = self.crop_hw
+        self._compile(self.width, chosen)
         lanes = np.flatnonzero(active)
         sizes = self.regions[lanes, 1] - self.regions[lanes, 0] + 1
-        crop_hw = self._size_for(sizes.max(axis=0))
-        if crop_hw != self.crop_hw:
+        crop_hw = self._size_for(sizes.max(axis=0), chosen)
+        if crop_hw != chosen:
             self.stats.fallback_calls += 1
-            self.stats.fallback_lanes += int(np.any(sizes > np.asarray(self.crop_hw), axis=1).sum())
+            self.stats.fallback_lanes += int(np.any(sizes > np.asarray(chosen), axis=1).sum())
             self._compile(self.width, crop_hw)
         return crop_hw
 
@@ -409,7 +417,7 @@ class CropFeed(FrameFeed):
         (ch, cw), crop = frames_hw, np.asarray(frames_hw)
         crops = np.zeros((self.width, ch, cw, 3), np.uint8)
         origins = np.zeros((self.width, 2), np.int32)
-        for b in np.flatnonzero(active):
+        for b in np.flatnonzero(active).tolist():
             frame, (lo, hi) = self._raw[b], self.regions[b]
             o = np.clip(lo - (crop - (hi - lo + 1)) // 2, 0, np.maximum(np.asarray(frame.shape[:2]) - crop, 0))
             piece = frame[o[0]:o[0] + ch, o[1]:o[1] + cw]
@@ -417,7 +425,7 @@ class CropFeed(FrameFeed):
             origins[b] = o
         return self._inputs._replace(frames=crops, origins=origins, active=active)
 
-    def _took(self, regions: np.ndarray) -> None:
+    def _took(self, regions: np.ndarray | None) -> None:
         self.regions = np.array(regions)          # fetched with the boxes: where each lane reads next
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import collections
 import functools
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -150,7 +150,9 @@ def _advance_lanes(config: StaticConfig, geometry: Geometry, state, inputs: Lane
     each lane's frame); marker_hw (the crop program's canvas_hw): the started states record it as
     frame_hw_marker, not the crop's shape, so crop and canvas programs share states (canvas frames
     record their own shape, the canvas). Returns (state, StepOutput)."""
-    frames = inputs.frames if inputs.origins is None else Crop(inputs.frames, inputs.origins)
+    # traced here: the fields are jax arrays (LaneInputs is typed as the host builds it)
+    frames = inputs.frames if inputs.origins is None else Crop(cast(jax.Array, inputs.frames),
+                                                               cast(jax.Array, inputs.origins))
     reset = inputs.reset
     stepping = inputs.active & ~reset
     stepped, out = _batched_step(config, geometry, state, frames, color_table, stepping, params)

@@ -37,7 +37,7 @@ import collections
 import dataclasses
 import time
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import jax
 import numpy as np
@@ -89,7 +89,7 @@ class Job:
     num_frames: int
     key: Any = None
     payload: Any = None
-    params: Any = None
+    params: TrackerParams | None = None
 
 
 class LaneResult(NamedTuple):
@@ -195,7 +195,7 @@ class LaneScheduler:
         programs compile for the crop size once it is chosen (tail widths: at their first tail)."""
         return self.feed.warm_up(self.tail if tail and self.width == self.batch_size else ())
 
-    def _next_frame(self, lane: _Lane):
+    def _next_frame(self, lane: _Lane) -> np.ndarray:
         t0 = time.perf_counter()
         try:
             frame = next(lane.job.frames)
@@ -211,15 +211,16 @@ class LaneScheduler:
                              f"expected uint8[{h}, {w}, 3] like frame 0")
         return frame
 
-    def _start(self, job: Job):
-        """Validate a job and fetch its frame 0: (lane, frame0, box f32[4])."""
+    def _start(self, job: Job) -> tuple[_Lane, np.ndarray, np.ndarray, TrackerParams]:
+        """Validate a job and fetch its frame 0: (lane, frame0, box f32[4], the numbers it is tracked with)."""
         h, w = (int(v) for v in job.frame_hw)
         if h > self.canvas_hw[0] or w > self.canvas_hw[1]:
             raise ValueError(f"{job.name}: frames of {w}x{h} do not fit the {self.canvas_hw[1]}x"
                              f"{self.canvas_hw[0]} canvas (WxH)")
         if int(job.num_frames) < 1:
             raise ValueError(f"{job.name}: no frames")
-        if job.params is None and self._job_params is None:
+        params = self._job_params if job.params is None else job.params
+        if params is None:
             raise ValueError(f"{job.name}: no params: a scheduler made from a StaticConfig needs Job.params")
         if job.params is not None:
             _check_params(job.params, self.feed.lane_params, job.name)
@@ -230,7 +231,7 @@ class LaneScheduler:
         job.frame_hw = (h, w)
         lane = _Lane(job, 0, np.empty((job.num_frames, 4), np.float32), np.zeros(job.num_frames))
         lane.boxes[0] = box
-        return lane, self._next_frame(lane), box
+        return lane, self._next_frame(lane), box, params
 
     def run(self, jobs: Iterable[Job], *, lookahead: int = 1,
             on_step: Callable[[int], None] | None = None) -> Iterator[LaneResult]:
@@ -290,8 +291,9 @@ class LaneScheduler:
         failed: list[LaneResult] = []
         reset = np.zeros(self.width, bool)
         for b in range(self.width):
-            if lanes[b] is not None:
-                lanes[b] = self._continue_lane(b, lanes[b], failed)
+            lane = lanes[b]
+            if lane is not None:
+                lanes[b] = self._continue_lane(b, lane, failed)
             while lanes[b] is None:
                 job = queue.take()
                 if job is None:
@@ -316,12 +318,12 @@ class LaneScheduler:
         lane, or None when the job is refused or its frame 0 fails (its result goes to `failed`; the
         caller then tries the next job)."""
         try:
-            lane, frame, box = self._start(job)
+            lane, frame, box, params = self._start(job)
         except Exception as exc:   # bad box or frame 0: this job fails, the lane tries the next
             failed.append(_failed(job, exc))
             return None
         key = self._key0 if job.key is None else np.asarray(job.key, np.uint32).reshape(2)
-        self.feed.start(b, frame, box, job.frame_hw, key, self._job_params if job.params is None else job.params)
+        self.feed.start(b, frame, box, job.frame_hw, key, params)
         return lane
 
     @staticmethod
@@ -444,6 +446,7 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
     sequences = _checked_sequences(sequences)
     if canvas_hw is None:
         canvas_hw = (max(f.shape[1] for f, _ in sequences), max(f.shape[2] for f, _ in sequences))
+    sched: GeometryScheduler | LaneScheduler
     if geometry is None and config.geometry != "fixed":     # one program per geometry met
         sched = GeometryScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, shard=shard)
     else:
@@ -459,7 +462,7 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
         if res.error:
             raise ValueError(f"sequence {res.job.payload}: {res.error}")
         out[res.job.payload] = res.boxes_xywh
-    return out
+    return cast(list[np.ndarray], out)     # every job came back without an error (one raises): all set
 
 
 class GeometryScheduler:

@@ -4,18 +4,20 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
+import numpy as np
+
 __all__ = ["SharedFrames", "Consumer"]
 
 
 class _Group:
     """One decoder (a FrameReader from frame `base` on) and the frames some consumers still need."""
 
-    def __init__(self, reader: Iterator, base: int, joinable: bool):
+    def __init__(self, reader: Iterator[np.ndarray], base: int, joinable: bool):
         self.reader, self.base, self.read = reader, base, base   # read: index of the reader's next frame
-        self.buffer: list = []          # (frame, damaged) of frames base .. read - 1
-        self.members: dict = {}         # consumer -> index of its next frame
+        self.buffer: list[tuple[np.ndarray, int]] = []   # (frame, damaged) of frames base .. read - 1
+        self.members: dict[Consumer, int] = {}           # consumer -> index of its next frame
         self.end: int | None = None     # index at which the reader stopped
-        self.error = None               # (index, exception) the reader raised
+        self.error: tuple[int, Exception] | None = None   # (index, exception) the reader raised
         self.joinable = joinable        # new consumers may still join (so frame 0 on is kept)
 
     def trim(self) -> None:
@@ -38,7 +40,7 @@ class SharedFrames:
     from where it is, so at most `max_lag` frames are held per decoder. Single-threaded (the lane
     scheduler's loop); decoding itself runs on the readers' pool."""
 
-    def __init__(self, open_reader: Callable[[int], Iterator], max_lag: int = 8):
+    def __init__(self, open_reader: Callable[[int], Iterator[np.ndarray]], max_lag: int = 8):
         self._open = open_reader          # start index -> frame iterator from that frame (has .damaged)
         self._max_lag = max(1, int(max_lag))
         self._latest: _Group | None = None
@@ -58,8 +60,8 @@ class SharedFrames:
         g.members[consumer] = 0
         return g
 
-    def _next(self, consumer: Consumer) -> object:
-        g = consumer.group
+    def _next(self, consumer: Consumer, g: _Group) -> np.ndarray:
+        """The next frame of `consumer`, a member of its group g."""
         pos = g.members[consumer]
         if pos == g.read:                          # this consumer reads ahead: decode the next frame
             if g.end is not None:
@@ -114,17 +116,19 @@ class Consumer:
     """One job's frames (an iterator with .close() and .damaged, as a FrameReader)."""
 
     def __init__(self, share: SharedFrames):
-        self.share, self.group, self.damaged = share, None, 0
+        self.share = share
+        self.group: _Group | None = None     # joined on the first frame read
+        self.damaged = 0
 
     def __iter__(self) -> Consumer:
         return self
 
-    def __next__(self) -> object:
+    def __next__(self) -> np.ndarray:
         if self.group is None:
             self.group = self.share._join(self)
         if self not in self.group.members:
             raise StopIteration                    # closed
-        return self.share._next(self)
+        return self.share._next(self, self.group)
 
     def close(self) -> None:
         self.share._leave(self)
