@@ -15,8 +15,10 @@ die with the process); Ctrl-C and SIGTERM reach the main thread while it waits.
 """
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
+from typing import Any
 
 import cv2
 import numpy as np
@@ -134,26 +136,37 @@ class OpenCVEngine:
         return EngineStats(stats)
 
 
+@dataclasses.dataclass
+class _Watch:
+    """What a watched baseline thread shares with the main thread (under the lock): frames finished, its
+    result or exception, and whether the main thread gave up on it."""
+
+    frames: int = 0
+    result: Any = None
+    error: BaseException | None = None
+    abandoned: bool = False
+
+
 def _watched(name: str, seq, run, progress):
     """run(on_frame) on a daemon thread while this (the main) thread waits, relays the frames to
     `progress` and stays responsive to Ctrl-C / SIGTERM. Its result, or its exception re-raised; a
     TimeoutError when no frame finished for STALL_S seconds (the thread is abandoned: it stops at its
     next frame, or with the process)."""
     lock = threading.Lock()
-    state = {"frames": 0, "result": None, "error": None, "abandoned": False}
+    state = _Watch()
     done = threading.Event()
 
     def on_frame():
         with lock:
-            if state["abandoned"]:
+            if state.abandoned:
                 raise TimeoutError("abandoned")       # a stuck call came back late: stop here
-            state["frames"] += 1
+            state.frames += 1
 
     def target():
         try:
-            state["result"] = run(on_frame)
+            state.result = run(on_frame)
         except BaseException as exc:   # handed to the main thread
-            state["error"] = exc
+            state.error = exc
         finally:
             done.set()
     worker = threading.Thread(target=target, name=f"{name}-{seq.name}", daemon=True)
@@ -163,7 +176,7 @@ def _watched(name: str, seq, run, progress):
         while not done.wait(_POLL_S):
             check_interrupt()         # a SIGTERM whose exception a GC callback swallowed
             with lock:
-                frames = state["frames"]
+                frames = state.frames
             if frames != seen:
                 progress.update(frames=frames - seen)
                 seen, last_change = frames, time.monotonic()
@@ -172,7 +185,7 @@ def _watched(name: str, seq, run, progress):
                                       f"finished for {STALL_S:.0f} s); sequence abandoned")
     except BaseException as exc:
         with lock:
-            state["abandoned"] = True
+            state.abandoned = True
         if not isinstance(exc, BaselineStalled):
             # Ctrl-C / SIGTERM: let the call in OpenCV return (it stops at its next frame) before the
             # interpreter exits; a daemon thread still inside C++ then aborts the process
@@ -180,9 +193,9 @@ def _watched(name: str, seq, run, progress):
             worker.join(_JOIN_S)
         raise
     with lock:
-        frames = state["frames"]
+        frames = state.frames
     if frames != seen:
         progress.update(frames=frames - seen)
-    if state["error"] is not None:
-        raise state["error"]
-    return state["result"]
+    if state.error is not None:
+        raise state.error
+    return state.result

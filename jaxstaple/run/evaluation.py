@@ -46,7 +46,8 @@ import functools
 import pathlib
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from ..io.errors import UserError
 from ..io.frames import canvas_for, first_frame_sizes
@@ -58,7 +59,10 @@ from .baselines import BASELINE_PREFIX, OpenCVEngine, resolve_baseline
 from .engines import engine_for
 from .options import RunOptions, check_root, default_batch_size, load_selected, parse_procs
 from .summary import RunSummary, TrackerRun
-from .tasks import Jobs, RunJob
+from .tasks import EngineStats, Jobs, RunJob
+
+if TYPE_CHECKING:
+    from ..core.config import StapleConfig
 
 __all__ = ["evaluate", "parse_procs", "default_batch_size"]
 
@@ -68,8 +72,8 @@ __all__ = ["evaluate", "parse_procs", "default_batch_size"]
 @dataclasses.dataclass(frozen=True)
 class _TrackerSpec:
     name: str
-    config: object = None             # StapleConfig for jaxstaple trackers
-    factory: object = None            # cv2 tracker constructor for baselines
+    config: StapleConfig | None = None             # for jaxstaple trackers
+    factory: Callable[[], object] | None = None    # cv2 tracker constructor for baselines
 
 
 def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
@@ -180,13 +184,13 @@ def _evaluate_loaded(where: tuple, specs: list[_TrackerSpec], seqs: list, load_f
     return summary
 
 
-def _run_tracker(spec: _TrackerSpec, todo: list, sizes: tuple, pool, options: RunOptions,
+def _run_tracker(spec: _TrackerSpec, todo: list, first_frames: tuple, pool, options: RunOptions,
                  summary: RunSummary) -> None:
-    """Track `todo` with one tracker (sizes: ({name: (h, w)}, {name: why its first frame is unreadable})),
+    """Track `todo` with one tracker (first_frames: ({name: (h, w)}, {name: why its first frame is unreadable})),
     filling its entry of `summary`: a sequence whose first frame cannot be read or whose result may not be
     written fails before it is tracked, the others run on the tracker's engine (`_track`)."""
     entry, out = summary.trackers[spec.name], pathlib.Path(summary.out)
-    sizes, size_errors = sizes
+    sizes, size_errors = first_frames
     bar = SequenceProgress(spec.name, len(todo), enabled=options.progress,
                            total_frames=sum(s.num_frames for s in todo))
     on_end = functools.partial(_ended, summary, entry, spec.name, bar)
@@ -237,7 +241,7 @@ def _ended(summary: RunSummary, entry: TrackerRun, name: str, bar, job: RunJob, 
 
 
 def _track(spec: _TrackerSpec, runnable: list, sizes: dict, out: str, pool, options: RunOptions, on_end,
-           bar) -> dict:
+           bar) -> EngineStats:
     """Track `runnable` with one tracker on the engine it takes: an OpenCV baseline here, one sequence
     after another in dataset order; a jaxstaple preset on the engine `options` select
     (`engines.engine_for`: Ray, worker processes, or here in lanes), longest sequence first, on one

@@ -39,6 +39,7 @@ import contextlib
 import dataclasses
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.process
 import os
 import signal
 import sys
@@ -151,9 +152,9 @@ class _Proc:
     """The parent's view of one worker process."""
 
     index: int
-    cores: frozenset | None
-    process: object
-    conn: object
+    cores: frozenset[int] | None
+    process: multiprocessing.process.BaseProcess
+    conn: multiprocessing.connection.Connection      # the process's messages (read end)
     current: list = dataclasses.field(default_factory=list)
     stats: WorkerStats | None = None
     crash: str | None = None
@@ -215,7 +216,7 @@ class ProcsEngine:
                 if seconds > 1.0:
                     cores = " | ".join("all" if g is None else ",".join(str(c) for c in sorted(g)) for g in groups)
                     progress.note(f"{jobs.title}: {n} worker processes (cores {cores}) compiled the batched program "
-                                  f"(B={options.batch_size} each, canvas {jobs.canvas_hw[1]}x{jobs.canvas_hw[0]}) "
+                                  f"(B={options.batch_size} each, canvas {task.canvas_hw[1]}x{task.canvas_hw[0]}) "
                                   f"in {seconds:.1f} s")
             compile_s, run_s = _supervise(procs, go, progress, on_end, items, t_start, on_ready)
         finally:

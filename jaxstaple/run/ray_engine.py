@@ -45,6 +45,7 @@ import queue
 import threading
 import time
 from collections import deque
+from typing import Any, cast
 
 from ..io.errors import WorkerError, one_line
 from ..scoring import results
@@ -160,7 +161,7 @@ class _Actor:
 @dataclasses.dataclass
 class _Slot:
     index: int
-    actor: object
+    actor: Any                    # a Ray actor handle of _Actor (its methods are called as actor.<name>.remote)
     initial: bool
     phase: str = "where"          # where -> placed -> prepare -> ready -> run <-> idle; or lost
     node: str | None = None
@@ -240,7 +241,7 @@ class RayEngine:
         t_call = time.perf_counter()
         own = False
         if not ray.is_initialized():
-            kwargs = dict(log_to_driver=False, logging_level=logging.WARNING)
+            kwargs: dict[str, Any] = dict(log_to_driver=False, logging_level=logging.WARNING)
             if options.address is None and not os.environ.get("RAY_ADDRESS"):
                 kwargs.update(num_cpus=len(usable_cores()), include_dashboard=False)
             ray.init(address=options.address, **kwargs)
@@ -271,7 +272,7 @@ class _Driver:
         self.ray, self.name, self.task, self.out = ray, jobs.title, task, jobs.out
         self.progress, self.on_end = progress, on_end
         self.t_call, self.ray_init_s = clock             # when the run was called, the seconds Ray took to start
-        self.batch_size, self.canvas_hw = options.batch_size, jobs.canvas_hw      # the ready note prints them
+        self.batch_size, self.canvas_hw = options.batch_size, task.canvas_hw      # the ready note prints them
         self.options, capacity = _actor_options(ray, options.shard)
         asked = options.procs if options.procs > 1 else None
         self.n = max(1, min(asked or capacity, len(jobs.items)))
@@ -396,7 +397,7 @@ class _Driver:
         for node, members in by_node.items():
             cores = None
             if self.pin and members[0].node_cores:
-                taken = set()
+                taken: set[int] = set()
                 for s in self.slots:
                     if s.alive and s.node == node and s.cores and s not in members:
                         taken |= s.cores
@@ -429,8 +430,9 @@ class _Driver:
         ready = [s for s in barrier if s.phase == "ready"]
         if not ready or any(s.phase in ("placed", "prepare") for s in barrier):
             return
+        # a ready slot has its ready_at
         if (any(s.phase == "where" for s in barrier)
-                and time.perf_counter() - max(s.ready_at for s in ready) < _LATE_WORKER_S):
+                and time.perf_counter() - max(cast(float, s.ready_at) for s in ready) < _LATE_WORKER_S):
             return      # an actor the cluster has not placed yet (no free CPU / GPU) holds the others back briefly
         self.go_at = time.perf_counter()
         self._note_ready(ready)

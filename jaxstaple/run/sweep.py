@@ -59,7 +59,7 @@ import json
 import pathlib
 import time
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 from ..io.errors import UserError, one_line
 from ..io.frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
@@ -72,6 +72,9 @@ from .engines import LocalEngine, engine_for
 from .options import RunOptions, check_root, load_selected
 from .summary import RunSummary, SettingRun, SweepRun
 from .tasks import Jobs, RunJob
+
+if TYPE_CHECKING:
+    from ..core.config import StapleConfig
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
@@ -92,8 +95,8 @@ class Setting(NamedTuple):
     """One point of the grid: its result folder name, its values and the whole config."""
 
     name: str             # OUT/<name>/<seq>.txt
-    values: dict          # {field: value}
-    config: object        # the StapleConfig (the preset with these values)
+    values: dict[str, Any]    # {field: value}
+    config: StapleConfig      # the preset with these values
 
 
 # ----------------------------------------------------------------------------- the grid
@@ -186,10 +189,10 @@ def parse_settings(items) -> dict:
     else:
         pairs = []
         for item in items:
-            name, sep, values = str(item).partition("=")
-            if not sep or not name.strip() or not values.strip():
+            name, sep, joined = str(item).partition("=")
+            if not sep or not name.strip() or not joined.strip():
                 raise UserError(f"--set takes FIELD=V1,V2,... (e.g. lambda_apce=0.2,0.3), got {item!r}")
-            pairs.append((name.strip(), [v for v in values.split(",")]))
+            pairs.append((name.strip(), [v for v in joined.split(",")]))
     if not pairs:
         raise UserError("no --set FIELD=V1,V2,...: nothing to sweep")
     settings: dict = {}
@@ -340,12 +343,12 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
     _write_manifest(out, tracker, points)
     if on_plan is not None:
         on_plan()
+    grid_run = SweepRun(tracker, [SettingRun(p.name, p.values) for p in points])
     summary = RunSummary(str(root), str(out), options.format, list(load_failures),
-                         [f"{f.name}: {f.message}" for f in load_failures],
-                         sweep=SweepRun(tracker, [SettingRun(p.name, p.values) for p in points]))
-    todo = _todo(out, points, seqs, summary.sweep)
+                         [f"{f.name}: {f.message}" for f in load_failures], sweep=grid_run)
+    todo = _todo(out, points, seqs, grid_run)
     bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=options.progress)
-    tally = _Tally(summary, points, bar)
+    tally = _Tally(summary, grid_run, points, bar)
     for f in load_failures:
         bar.note(f"error: {f.name}: {f.message}")
     t0 = time.perf_counter()
@@ -360,7 +363,7 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
                 runnable.append((p, seq))
         if runnable:
             _track_grid(points, runnable, sizes, pool, tally, options)
-    summary.sweep.seconds = time.perf_counter() - t0 - summary.sweep.compile_s
+    grid_run.seconds = time.perf_counter() - t0 - grid_run.compile_s
     bar.close()
     if options.report:
         summary.report, summary.report_error = report_or_error(out, root, ReportOptions(format=options.format, run_end=True))
@@ -384,12 +387,12 @@ def _todo(out, points: list[Setting], seqs, grid_run: SweepRun) -> list:
 
 
 class _Tally:
-    """A sweep's summary as its pairs end: `record(p, seq, error)` counts one, `on_end` is the
-    engines' (a job's folder is its setting's name)."""
+    """A sweep's summary (grid_run: its `sweep`) as its pairs end: `record(p, seq, error)` counts one,
+    `on_end` is the engines' (a job's folder is its setting's name)."""
 
-    def __init__(self, summary: RunSummary, points: list[Setting], bar: SequenceProgress):
-        self.summary, self.bar = summary, bar
-        self.entries = {p.name: e for p, e in zip(points, summary.sweep.settings)}
+    def __init__(self, summary: RunSummary, grid_run: SweepRun, points: list[Setting], bar: SequenceProgress):
+        self.summary, self.grid_run, self.bar = summary, grid_run, bar
+        self.entries = {p.name: e for p, e in zip(points, grid_run.settings)}
         self.setting = {p.name: p for p in points}
         self.ended = 0                  # jobs the engine ended (each decoded its own frames off this process)
 
@@ -411,7 +414,7 @@ class _Tally:
         if error is not None:
             self.record(p, seq, error)
             return
-        self.summary.sweep.frames += seq.num_frames
+        self.grid_run.frames += seq.num_frames
         if damaged:
             self.bar.note(f"warning: {p.name}/{seq.name}: tracked {damaged} damaged frames")
         self.record(p, seq)
@@ -425,14 +428,15 @@ def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally:
     settings share its decoders (`_frame_shares`). Fills the sweep's compile_s, stats, programs,
     traces (with worker processes or actors: each one's, the most of any) and decoders (elsewhere:
     one per job)."""
-    grid_run = tally.summary.sweep
+    grid_run = tally.grid_run
     tracker = grid_run.tracker
     jobs = Jobs(f"sweep {tracker} ({len(points)} settings)", points[0].config,
                 tuple(RunJob(seq, p.name, p.config.params(), f"{p.name}/{seq.name}") for p, seq in runnable),
                 sizes, canvas_for(sizes), tally.summary.out, process_name="jaxstaple-sweep",
                 local_note=f"sweep {tracker}: compiled {{programs}} program(s) for {len(points)} settings "
                            f"(B={{batch_size}}, canvas {{width}}x{{height}}) in {{seconds:.1f}} s")
-    share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(options.batch_size), options.accept_damaged)
+    batch_size = cast(int, options.batch_size)       # resolved when the options were made
+    share_of, shares = _frame_shares(pool, sizes, read_ahead_depth(batch_size), options.accept_damaged)
     engine = engine_for(options, len(jobs.items), pool, lambda job: share_of(job.seq).consumer())
     stats = engine.run(jobs, options, tally.on_end, tally.bar)
     grid_run.compile_s = float(stats.warm_up_s)

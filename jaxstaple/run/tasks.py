@@ -33,10 +33,19 @@ import dataclasses
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from ..batch.stats import LaneStats
+
+if TYPE_CHECKING:
+    from ..core.config import StapleConfig, TrackerParams
+    from ..datasets.sequence import Sequence
+    from .options import RunOptions
+
+# a test's frame wrapper: hook(job, frames) -> frames
+FrameHook = Callable[["RunJob", Iterator[np.ndarray]], Iterator[np.ndarray]]
 
 __all__ = ["RunJob", "Jobs", "Task", "DEFAULT_DECODE_THREADS", "usable_cores", "core_groups", "pin", "pinned",
            "cache_settings", "compile_lanes", "track_lanes", "WorkerStats", "EngineStats", "worker_stats", "summed_lanes",
@@ -52,9 +61,9 @@ class RunJob:
     config's own) and write OUT/<folder>/<seq>.txt (and times/). `name` labels it in messages and
     progress (default: the sequence's name)."""
 
-    seq: object
+    seq: Sequence
     folder: str
-    params: object = None
+    params: TrackerParams | None = None
     name: str | None = None
 
     @property
@@ -73,10 +82,10 @@ class Jobs:
     note, formatted with programs, batch_size, width, height and seconds."""
 
     title: str
-    config: object
-    items: tuple
-    sizes: dict
-    canvas_hw: tuple | None
+    config: StapleConfig | None
+    items: tuple[RunJob, ...]
+    sizes: dict[str, tuple[int, int]]
+    canvas_hw: tuple[int, int] | None
     out: str
     process_name: str = "jaxstaple-eval"
     local_note: str = "{title}: compiled the batched program (B={batch_size}, canvas {width}x{height}) in {seconds:.1f} s"
@@ -86,34 +95,44 @@ class Jobs:
 class Task:
     """What each process or actor of an engine is given (see the module docstring)."""
 
-    config: object
-    sizes: dict                  # sequence name -> (h, w), the jobs' sequences
-    warm: tuple                  # (init box, (h, w)) per distinct sequence, in job order: compiled up front
-    canvas_hw: tuple
+    config: StapleConfig
+    sizes: dict[str, tuple[int, int]]   # sequence name -> (h, w), the jobs' sequences
+    # (init box, (h, w)) per distinct sequence, in job order: compiled up front
+    warm: tuple[tuple[np.ndarray, tuple[int, int]], ...]
+    canvas_hw: tuple[int, int]
     out: str                     # OUT (worker processes write their results there)
     batch_size: int
     shard: bool
     decode_threads: int
     accept_damaged: bool
-    cache: tuple | None = None   # the driver's persistent compilation cache (folder, min seconds)
-    hook: Callable | None = None  # a test's frame wrapper: hook(job, frames) -> frames
+    cache: tuple[str, float] | None = None   # the driver's persistent compilation cache (folder, min seconds)
+    hook: FrameHook | None = None
     crop: str = "full"           # the lanes' inputs: whole frames or crops (RunOptions.crop)
 
     @classmethod
-    def of(cls, jobs: Jobs, options, hook=None, cache=None) -> Task:
+    def of(cls, jobs: Jobs, options: RunOptions, hook: FrameHook | None = None,
+           cache: tuple[str, float] | None = None) -> Task:
         """The Task of `jobs` under `options` (a RunOptions): decode threads `options.workers` or
         DEFAULT_DECODE_THREADS."""
+        # the lane engines run a preset's jobs: a config and a canvas (None only in an OpenCV baseline's)
+        config, canvas_hw = cast("StapleConfig", jobs.config), cast("tuple[int, int]", jobs.canvas_hw)
+        batch_size = cast(int, options.batch_size)       # resolved when the options were made
         distinct = list({j.seq.name: j.seq for j in jobs.items}.values())
-        sizes = {s.name: tuple(int(v) for v in jobs.sizes[s.name]) for s in distinct}
-        return cls(jobs.config, sizes, tuple((s.init_box_xywh, sizes[s.name]) for s in distinct),
-                   tuple(int(v) for v in jobs.canvas_hw), str(jobs.out), int(options.batch_size), bool(options.shard),
+        sizes = {s.name: _int_hw(jobs.sizes[s.name]) for s in distinct}
+        return cls(config, sizes, tuple((s.init_box_xywh, sizes[s.name]) for s in distinct),
+                   _int_hw(canvas_hw), str(jobs.out), int(batch_size), bool(options.shard),
                    int(options.workers or DEFAULT_DECODE_THREADS), bool(options.accept_damaged), cache, hook,
                    options.crop)
 
 
+def _int_hw(hw: tuple[int, int]) -> tuple[int, int]:
+    """(h, w) as Python ints."""
+    return int(hw[0]), int(hw[1])
+
+
 # ----------------------------------------------------------------------------- the lane loop
 
-def cache_settings():
+def cache_settings() -> tuple[str, float] | None:
     """This process's persistent compilation cache (folder, min compile seconds), or None: what a
     driver hands its processes or actors."""
     jax = sys.modules.get("jax")
@@ -141,12 +160,12 @@ def compile_lanes(task: Task):
     return scheduler, scheduler.warm_up(task.warm, tail=True)
 
 
-def frames_on(pool: concurrent.futures.Executor, task: Task) -> Callable:
+def frames_on(pool: concurrent.futures.Executor, task: Task) -> Callable[[RunJob], Iterator[np.ndarray]]:
     """The default frame opener: job -> a FrameReader of its sequence (RGB, decoded ahead on `pool`)."""
     from ..io.frames import FrameReader, read_ahead_depth
     depth = read_ahead_depth(task.batch_size)
 
-    def open_frames(job: RunJob):
+    def open_frames(job: RunJob) -> FrameReader:
         seq = job.seq
         return FrameReader(pool, seq.frame_paths, task.sizes[seq.name], rgb=True, depth=depth,
                            accept_damaged=task.accept_damaged)
@@ -205,7 +224,7 @@ class EngineStats:
     run_s: float | None = None
     cores: list | None = None
     decode_threads: int | None = None
-    workers: list[WorkerStats] = dataclasses.field(default_factory=list)
+    workers: list[WorkerStats | None] = dataclasses.field(default_factory=list)   # None: sent none
     engine: str | None = None
     ray_init_s: float | None = None
     ray_shutdown_s: float | None = None
