@@ -42,7 +42,6 @@ from ..batch.stats import LaneStats
 if TYPE_CHECKING:
     from ..core.config import StapleConfig, TrackerParams
     from ..datasets.sequence import Sequence
-    from .options import RunOptions
 
 # a test's frame wrapper: hook(job, frames) -> frames
 FrameHook = Callable[["RunJob", Iterator[np.ndarray]], Iterator[np.ndarray]]
@@ -110,17 +109,16 @@ class Task:
     crop: str = "full"           # the lanes' inputs: whole frames or crops (RunOptions.crop)
 
     @classmethod
-    def of(cls, jobs: Jobs, options: RunOptions, hook: FrameHook | None = None,
+    def of(cls, jobs: Jobs, options, hook: FrameHook | None = None,
            cache: tuple[str, float] | None = None) -> Task:
         """The Task of `jobs` under `options` (a RunOptions): decode threads `options.workers` or
         DEFAULT_DECODE_THREADS."""
         # the lane engines run a preset's jobs: a config and a canvas (None only in an OpenCV baseline's)
         config, canvas_hw = cast("StapleConfig", jobs.config), cast("tuple[int, int]", jobs.canvas_hw)
-        batch_size = cast(int, options.batch_size)       # resolved when the options were made
         distinct = list({j.seq.name: j.seq for j in jobs.items}.values())
         sizes = {s.name: _int_hw(jobs.sizes[s.name]) for s in distinct}
         return cls(config, sizes, tuple((s.init_box_xywh, sizes[s.name]) for s in distinct),
-                   _int_hw(canvas_hw), str(jobs.out), int(batch_size), bool(options.shard),
+                   _int_hw(canvas_hw), str(jobs.out), int(options.batch_size), bool(options.shard),
                    int(options.workers or DEFAULT_DECODE_THREADS), bool(options.accept_damaged), cache, hook,
                    options.crop)
 
