@@ -10,7 +10,7 @@
 The package imports lazily: `import jaxstaple` (and so `import jaxstaple.reference.<twin>`) imports no
 JAX; each public name below is imported on first use, and so is any submodule read as an attribute
 (`jaxstaple.core`, `jaxstaple.scoring`, ...). The NumPy twins in `jaxstaple.reference` therefore run where
-JAX is not installed (tests/test_jax_free_twins.py). The layers: docs/design.md.
+JAX is not installed (tests/reference/test_jax_free_twins.py). The layers: docs/design.md.
 """
 import importlib
 import importlib.util

@@ -17,7 +17,7 @@ reaches a patch. So there is exactly one compiled program per geometry (one for 
 with geometry="fixed"; one per aspect bucket with the default "bucketed", `GeometryScheduler`), whatever
 the sequences' lengths, frame sizes and boxes; its static arguments are (config.static(), geometry,
 canvas_hw, batch_size, sharding). A lane's boxes equal those of tracking its sequence alone with the
-same config and geometry, up to float32 rounding (tests/test_batch.py).
+same config and geometry, up to float32 rounding (tests/batch/test_scheduler.py).
 
 Per-lane numbers. The config's numbers (`TrackerParams`: learning rates, lambdas, ...) are a traced
 argument of the program with a leading axis B, one row per lane. A `Job` may bring its own

@@ -3,7 +3,7 @@
 `tracker` (init / locate / redetect_phase / finish over `TrackerState`), `config` (StapleConfig, the
 static part `StaticConfig` and the traced numbers `TrackerParams`), `geometry` (static shapes),
 `subwindow`, `dcf`, `scale`, `confidence`, `fusion`, `redetect`, `mfo`, `schedules` and `features/`.
-Nothing here imports another layer of jaxstaple (tests/test_layers.py); `jaxstaple.reference` holds
+Nothing here imports another layer of jaxstaple (tests/project/test_layers.py); `jaxstaple.reference` holds
 the NumPy twin of each module, name for name. `config`, `schedules`, `features.channels` and
 `features.color_names_table` import no JAX (the twins use them).
 """

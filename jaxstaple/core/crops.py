@@ -39,7 +39,7 @@ class Crop(NamedTuple):
 # [floor(c - s/2), floor(c + s/2) + 1], clipped to the frame. The bounds below are unions of such
 # intervals, over every centre and extent the code can reach from the state, whatever the frame holds.
 # _READ_MARGIN more pixels per side absorb float32 rounding (the bound is computed with other ops than
-# the step's own, so the last bit of a centre may differ); tests/test_crops.py poisons every pixel
+# the step's own, so the last bit of a centre may differ); tests/core/test_crops.py poisons every pixel
 # outside the bound and checks the step's outputs do not change.
 _READ_MARGIN = 2.0
 

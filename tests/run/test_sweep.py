@@ -123,7 +123,7 @@ def test_one_trace_for_the_whole_grid(swept):
     # B = 4 lanes for 4 settings: each sequence's settings step in lockstep and share one decoder
     assert grid.decoders == len(SEQS)
     names = sorted(s.name for s in grid.settings)
-    assert sorted(summary.report["trackers"]) == names      # report compares the settings
+    assert sorted(summary.report.trackers) == names      # report compares the settings
     manifest = json.loads((out / sw.MANIFEST).read_text())
     assert [s["name"] for s in manifest["settings"]] == [s.name for s in grid.settings]
     assert "sequences" in err

@@ -103,7 +103,7 @@ def _prefix_sum(x, axis: int):
     entries plus the exclusive prefix of the totals before it. This is that computation written out in
     slices and adds, which XLA:CPU runs about 3x faster than its own reduce-window for the 148-px patches
     (experiments/profile_step.py, docs/results.md "Where a step's time goes"); the order of the float
-    adds is the same, so the sums are identical (tests/test_fhog.py checks it against `jnp.cumsum`)."""
+    adds is the same, so the sums are identical (tests/core/test_fhog.py checks it against `jnp.cumsum`)."""
     n = x.shape[axis]
     if n <= _SCAN_BLOCK:
         return _sequential_prefix(x, axis)
