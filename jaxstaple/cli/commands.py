@@ -150,15 +150,15 @@ def cmd_export(args: argparse.Namespace) -> int:
     summary = export_results(args.out, args.root, args.to, ExportOptions(
         dest=args.dest, trackers=args.trackers, format=args.format, dataset_name=args.dataset_name, zip=args.zip,
         param=args.param))
-    for name, entry in summary["trackers"].items():
-        note = f", {len(entry['missing'])} without a complete result" if entry["missing"] else ""
-        print(f"{name}: {len(entry['exported'])} sequences{note}")
-    if summary["no_times"]:
-        print(f"note: {len(summary['no_times'])} results have no times file (no time file written for them)",
+    for name, entry in summary.trackers.items():
+        note = f", {len(entry.missing)} without a complete result" if entry.missing else ""
+        print(f"{name}: {len(entry.exported)} sequences{note}")
+    if summary.no_times:
+        print(f"note: {len(summary.no_times)} results have no times file (no time file written for them)",
               file=sys.stderr)
-    for note in summary.get("notes", ()):
+    for note in summary.notes:
         print(f"note: {note}", file=sys.stderr)
-    for z in summary["zips"]:
+    for z in summary.zips:
         print(f"packed {z}")
-    print(f"wrote {summary['files']} files for {summary['target']} under {summary['dest']}")
+    print(f"wrote {summary.files} files for {summary.target} under {summary.dest}")
     return 0

@@ -52,7 +52,7 @@ from ..io.errors import UserError
 from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
-__all__ = ["TARGETS", "ExportOptions", "export_results", "pack_zip", "pysot_name",
+__all__ = ["TARGETS", "ExportOptions", "ExportSummary", "TrackerExport", "export_results", "pack_zip", "pysot_name",
            "pytracking_name", "toolkit_dataset_name"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
@@ -291,11 +291,32 @@ def pack_zip(folder, zip_path, files=None) -> pathlib.Path:
     return atomic_write_bytes(zip_path, buf.getvalue())
 
 
-def export_results(out, root, target: str, options: ExportOptions | None = None) -> dict:
-    """Write the complete results of OUT in `target`'s layout (module docstring) under DEST.
+@dataclasses.dataclass
+class TrackerExport:
+    """One tracker of an export: the sequences written, and those without a complete result."""
 
-    Returns {"target", "dest", "files": number written, "trackers": {name: {"exported": [...],
-    "missing": [...]}}, "zips": [...], "no_times": [...]}. Raises UserError (one line) for an unknown
+    exported: list[str] = dataclasses.field(default_factory=list)
+    missing: list[str] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class ExportSummary:
+    """What `export_results` wrote: the target, DEST, the number of files, each tracker's
+    `TrackerExport`, the server zips packed, the results without a times file ('tracker/sequence') and
+    notes for the user (the VOT layout's)."""
+
+    target: str
+    dest: str
+    files: int = 0
+    trackers: dict[str, TrackerExport] = dataclasses.field(default_factory=dict)
+    zips: list[str] = dataclasses.field(default_factory=list)
+    no_times: list[str] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+
+def export_results(out, root, target: str, options: ExportOptions | None = None) -> ExportSummary:
+    """Write the complete results of OUT in `target`'s layout (module docstring) under DEST; returns the
+    `ExportSummary`. Raises UserError (one line) for an unknown
     target, a missing OUT or ROOT, a dataset that does not load, an unknown tracker, nothing
     complete to export, and --zip for a target without a server zip.
     """
@@ -317,7 +338,7 @@ def export_results(out, root, target: str, options: ExportOptions | None = None)
     if options.zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
-    summary: dict[str, Any] = {"target": target, "dest": str(dest), "files": 0, "trackers": {}, "zips": [], "no_times": []}
+    summary = ExportSummary(target, str(dest))
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
     layout = _Layout(target, dest, options.dataset_name, options.param, guard)
     # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
@@ -326,12 +347,13 @@ def export_results(out, root, target: str, options: ExportOptions | None = None)
         for tracker in trackers:
             written: list[pathlib.Path] = []
             entry = _export_tracker(out, tracker, sequences, layout, summary, written)
-            if options.zip and entry["exported"]:
-                summary["zips"] += _pack_server_zips(layout, tracker, got10k_seqs, written)
-    if not any(e["exported"] for e in summary["trackers"].values()):
+            if options.zip and entry.exported:
+                summary.zips += _pack_server_zips(layout, tracker, got10k_seqs, written)
+    if not any(e.exported for e in summary.trackers.values()):
         raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
-    if target == "vot" and vot_note(sequences):
-        summary["notes"] = [vot_note(sequences)]
+    note = vot_note(sequences) if target == "vot" else None
+    if note:
+        summary.notes = [note]
     return summary
 
 
@@ -375,27 +397,26 @@ def _export_trackers(out: pathlib.Path, trackers) -> list[str]:
     return trackers
 
 
-def _export_tracker(out: pathlib.Path, tracker: str, sequences: list[Sequence], layout: _Layout, summary: dict,
-                    written: list[pathlib.Path]) -> dict:
+def _export_tracker(out: pathlib.Path, tracker: str, sequences: list[Sequence], layout: _Layout,
+                    summary: ExportSummary, written: list[pathlib.Path]) -> TrackerExport:
     """Write one tracker's complete results in `layout`; records them in `summary` (files, no_times,
-    trackers[tracker] = {"exported", "missing"}) and returns that entry. The paths written are appended
+    trackers[tracker]) and returns that entry. The paths written are appended
     to `written`. A malformed result file is a UserError naming it (`read_result`)."""
-    entry: dict[str, list[str]] = {"exported": [], "missing": []}
-    summary["trackers"][tracker] = entry
+    entry = summary.trackers[tracker] = TrackerExport()
     for seq in sequences:
         try:
             result = read_result(out, tracker, seq)
         except (FileNotFoundError, IncompleteResult):
-            entry["missing"].append(seq.name)
+            entry.missing.append(seq.name)
             continue
         native = to_dataset_convention(result.boxes, seq.one_based)
         times = result.times
         if times is None:
-            summary["no_times"].append(f"{tracker}/{seq.name}")
+            summary.no_times.append(f"{tracker}/{seq.name}")
         files = _write_one(layout, tracker, seq, native, times)
         written += files
-        summary["files"] += len(files)
-        entry["exported"].append(seq.name)
+        summary.files += len(files)
+        entry.exported.append(seq.name)
     return entry
 
 

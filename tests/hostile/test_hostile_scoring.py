@@ -720,7 +720,7 @@ def test_export_zip_names_match_the_summary(tmp_path):
     ctx = tree(tmp_path, rename={"alpha": ".alpha"})
     summary = export_results(ctx["out"], ctx["root"], "trackingnet", export_mod.ExportOptions(dest=tmp_path / "exp", zip=True))
     names = zipfile.ZipFile(tmp_path / "exp" / "perfect.zip").namelist()
-    assert len(names) == len(summary["trackers"]["perfect"]["exported"]) == 3
+    assert len(names) == len(summary.trackers["perfect"].exported) == 3
 
 
 def test_export_guard_refuses_every_path_among_the_results(tmp_path):

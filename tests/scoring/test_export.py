@@ -138,7 +138,7 @@ def test_eval_runs_on_the_test_split_and_exports_the_server_zip(got10k_eval):
     for s in seqs:
         assert results.is_done(out, "staple", s)            # one row per frame although gt has one
     summary = export.export_results(out, root / "test", "got10k", export.ExportOptions(zip=True))
-    dest = pathlib.Path(summary["dest"])
+    dest = pathlib.Path(summary.dest)
     assert dest == out / "export" / "got10k"
     tdir = dest / "GOT-10k" / "staple"
     for s in seqs:
@@ -147,7 +147,7 @@ def test_eval_runs_on_the_test_split_and_exports_the_server_zip(got10k_eval):
         np.testing.assert_allclose(boxes, results.read_boxes(out, "staple", s), atol=5e-4)   # 0-based
         times = np.loadtxt(tdir / s.name / f"{s.name}_time.txt", delimiter=",")
         assert times.shape == (s.num_frames,) and np.all(times >= 0)
-    (zpath,) = summary["zips"]
+    (zpath,) = summary.zips
     assert pathlib.Path(zpath) == dest / "GOT-10k" / "staple.zip"
     with zipfile.ZipFile(zpath) as zf:
         names = sorted(zf.namelist())
@@ -247,7 +247,7 @@ def test_got10k_adapter_one_based_boxes_and_images():
 def test_pysot_names_separator_and_nan(tmp_path):
     by, out, written = fake_run(make_otb(tmp_path / "OTB"))
     summary = export.export_results(out, tmp_path / "OTB", "pysot")
-    folder = pathlib.Path(summary["dest"]) / "OTB100" / "trk"
+    folder = pathlib.Path(summary.dest) / "OTB100" / "trk"
     assert sorted(p.name for p in folder.iterdir()) == ["Basketball.txt", "Human4-2.txt", "Jogging-1.txt",
                                                         "Jogging-2.txt"]
     for name, file in (("Jogging.1", "Jogging-1"), ("Human4", "Human4-2"), ("Basketball", "Basketball")):
@@ -368,7 +368,7 @@ def test_trackingnet_server_zip(tmp_path):
         (root / "TEST" / "anno" / f"{name}.txt").write_text(box_rows(1))
     by, out, written = fake_run(root)
     summary = export.export_results(out, root, "trackingnet", export.ExportOptions(zip=True))
-    (zpath,) = summary["zips"]
+    (zpath,) = summary.zips
     with zipfile.ZipFile(zpath) as zf:
         assert sorted(zf.namelist()) == ["-x_1.txt", "abc_0.txt"]        # flat, one file per sequence
         rows = [list(map(float, r.split(","))) for r in zf.read("abc_0.txt").decode().splitlines()]
