@@ -15,6 +15,7 @@ import inspect
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["MetricComparison", "Comparison", "BootstrapSettings", "paired_bootstrap", "compare_scores",
            "bootstrap_settings", "format_comparison", "parse_compare_pairs"]
@@ -63,7 +64,8 @@ class Comparison:
                 "lost": [[s, round(d, 4)] for s, d in self.lost]}
 
 
-def paired_bootstrap(diffs, *, num_resamples: int = 10000, seed: int = 0, level: float = 0.95):
+def paired_bootstrap(diffs: ArrayLike, *, num_resamples: int = 10000, seed: int = 0,
+                     level: float = 0.95) -> tuple[float, float, float]:
     """Percentile bootstrap interval of mean(diffs). diffs: float[n]. Returns (mean, low, high);
     n = 1 gives a zero-width interval, n = 0 NaNs."""
     d = np.asarray(diffs, np.float64)
@@ -76,7 +78,7 @@ def paired_bootstrap(diffs, *, num_resamples: int = 10000, seed: int = 0, level:
     return float(d.mean()), float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
 
 
-def _metric(name, a, b, seed) -> MetricComparison:
+def _metric(name: str, a: np.ndarray, b: np.ndarray, seed: int) -> MetricComparison:
     d = a - b
     mean, lo, hi = paired_bootstrap(d, seed=seed)
     return MetricComparison(name, float(a.mean()), float(b.mean()), mean, lo, hi,

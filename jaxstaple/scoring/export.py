@@ -39,16 +39,18 @@ import dataclasses
 import io
 import pathlib
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from collections.abc import Sequence as Seq
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..datasets import load_dataset
 from ..datasets.sequence import Sequence, dataset_is_one_based, from_dataset_convention, is_path_component, to_dataset_convention
 from ..io import outputs
 from ..io.errors import UserError
+from ..io.outputs import StrPath
 from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
@@ -143,7 +145,7 @@ def _rows(boxes: np.ndarray, sep: str, nan_row: str | None, fmt: str = "%.3f") -
     return "\n".join(lines) + "\n"
 
 
-def _times_text(times, fmt="%.8f") -> str:
+def _times_text(times: ArrayLike, fmt: str = "%.8f") -> str:
     return "".join(fmt % t + "\n" for t in np.asarray(times, dtype=np.float64))
 
 
@@ -153,7 +155,7 @@ def _first_frame(seq: Sequence) -> int:
     return int(n) if n is not None else 1
 
 
-def _mat_bytes(seq: Sequence, native: np.ndarray, times) -> bytes:
+def _mat_bytes(seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> bytes:
     """A MATLAB v5 file holding `results`, a 1x1 cell with the OTB / UAV123 toolkit's result struct."""
     import scipy.io
     fps = 0.0
@@ -177,7 +179,7 @@ class _OutGuard:
     directly in a folder of OUT (that folder would become a tracker the next report ranks), or
     anything inside one of OUT's tracker folders. Paths are compared resolved (symbolic links followed)."""
 
-    def __init__(self, out: pathlib.Path, trackers):
+    def __init__(self, out: pathlib.Path, trackers: Iterable[str]) -> None:
         self.out = out.resolve()
         self.trackers = set(list_trackers(out)) | set(trackers)
 
@@ -197,7 +199,7 @@ class _OutGuard:
         return path
 
 
-def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray, times) -> list[pathlib.Path]:
+def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> list[pathlib.Path]:
     """Write one sequence's result in `layout.target`'s layout; returns the files written. Every path
     passes `layout.guard` before it is written (raising refuses it)."""
     target, dest, dataset_name, param, guard = layout
@@ -250,7 +252,7 @@ def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
     return to_dataset_convention(from_dataset_convention(native, seq.one_based), dataset_is_one_based("VOT"))
 
 
-def vot_note(sequences) -> str | None:
+def vot_note(sequences: Iterable[Sequence]) -> str | None:
     """The export's note for `--to vot` when some sequences are 1-based (their boxes were shifted), else None."""
     shifted = [s for s in sequences if s.one_based and not dataset_is_one_based("VOT")]
     if not shifted:
@@ -261,7 +263,8 @@ def vot_note(sequences) -> str | None:
             f"made from their files needs their groundtruth.txt shifted the same way")
 
 
-def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, times, guard=None) -> list[pathlib.Path]:
+def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, times: np.ndarray | None,
+               guard: Guard | None = None) -> list[pathlib.Path]:
     """The VOT toolkit's unsupervised (one-pass) trajectory: '1' on the initial frame, then boxes;
     '0' (unknown) where there is no box."""
     guard = guard or (lambda path: path)
@@ -275,7 +278,7 @@ def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, tim
     return written
 
 
-def pack_zip(folder, zip_path, files=None) -> pathlib.Path:
+def pack_zip(folder: StrPath, zip_path: StrPath, files: Iterable[StrPath] | None = None) -> pathlib.Path:
     """Zip `files` (paths under `folder`; default: every file under it that is not hidden) with paths
     relative to `folder` (the sequence entries at the top of the archive, as the GOT-10k and
     TrackingNet servers take them); written atomically."""
@@ -314,7 +317,7 @@ class ExportSummary:
     notes: list[str] = dataclasses.field(default_factory=list)
 
 
-def export_results(out, root, target: str, options: ExportOptions | None = None) -> ExportSummary:
+def export_results(out: StrPath, root: StrPath, target: str, options: ExportOptions | None = None) -> ExportSummary:
     """Write the complete results of OUT in `target`'s layout (module docstring) under DEST; returns the
     `ExportSummary`. Raises UserError (one line) for an unknown
     target, a missing OUT or ROOT, a dataset that does not load, an unknown tracker, nothing
@@ -378,7 +381,7 @@ def _check_arguments(out: pathlib.Path, root: pathlib.Path, target: str, options
     return dest
 
 
-def _export_trackers(out: pathlib.Path, trackers) -> list[str]:
+def _export_trackers(out: pathlib.Path, trackers: Seq[str] | str | None) -> Seq[str]:
     """The tracker folders to export (None: every tracker under OUT; 'a,b' or names): each a plain
     folder name that exists inside OUT. UserError (one line) otherwise, or when there is none."""
     if isinstance(trackers, str):

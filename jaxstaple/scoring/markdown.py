@@ -4,7 +4,7 @@ from __future__ import annotations
 __all__ = ["md_escape"]
 
 
-def md_escape(text) -> str:
+def md_escape(text: object) -> str:
     """A name as one Markdown table cell: '\\' and '|' escaped (a bare '|' would start a new column),
     control characters written as escapes (a newline would end the row). Plain names are unchanged."""
     text = str(text).replace("\\", "\\\\").replace("|", "\\|")

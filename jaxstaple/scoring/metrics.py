@@ -38,6 +38,7 @@ import dataclasses
 from collections.abc import Iterable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "PRECISION_THRESHOLDS",
@@ -75,27 +76,27 @@ NORM_PRECISION_AT = 0.2
 SR_THRESHOLDS = (0.5, 0.75)  # GOT-10k's SR@0.5 and SR@0.75
 
 
-def _boxes(box_xywh) -> np.ndarray:
+def _boxes(box_xywh: ArrayLike) -> np.ndarray:
     box = np.asarray(box_xywh, dtype=np.float64)
     if box.shape[-1] != 4:
         raise ValueError(f"boxes must end in 4 values (x, y, w, h), got shape {box.shape}")
     return box
 
 
-def _pair(pred_xywh, gt_xywh) -> tuple[np.ndarray, np.ndarray]:
+def _pair(pred_xywh: ArrayLike, gt_xywh: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     pred, gt = _boxes(pred_xywh), _boxes(gt_xywh)
     if pred.shape != gt.shape:
         raise ValueError(f"predicted boxes {pred.shape} and ground truth {gt.shape} differ in shape")
     return pred, gt
 
 
-def centers_xy(box_xywh) -> np.ndarray:
+def centers_xy(box_xywh: ArrayLike) -> np.ndarray:
     """Box centres (x + w/2, y + h/2), float64[..., 2], of 0-based (x, y, w, h) boxes [..., 4]."""
     box = _boxes(box_xywh)
     return box[..., :2] + 0.5 * box[..., 2:]
 
 
-def center_error(pred_xywh, gt_xywh) -> np.ndarray:
+def center_error(pred_xywh: ArrayLike, gt_xywh: ArrayLike) -> np.ndarray:
     """Centre distance in px, float64[T], of 0-based (x, y, w, h) boxes [T, 4].
 
     NaN where the ground truth is NaN; +inf where only the prediction is NaN (a miss).
@@ -108,7 +109,7 @@ def center_error(pred_xywh, gt_xywh) -> np.ndarray:
     return np.where(gt_bad, np.nan, err)
 
 
-def iou(pred_xywh, gt_xywh) -> np.ndarray:
+def iou(pred_xywh: ArrayLike, gt_xywh: ArrayLike) -> np.ndarray:
     """Intersection over union, float64[T] in [0, 1], of 0-based continuous (x, y, w, h) boxes [T, 4].
 
     Negative widths/heights count as 0. NaN where the ground truth is NaN; 0 where only the
@@ -129,7 +130,7 @@ def iou(pred_xywh, gt_xywh) -> np.ndarray:
     return np.where(np.isnan(gt).any(axis=-1), np.nan, out)
 
 
-def normalized_center_error(pred_xywh, gt_xywh) -> np.ndarray:
+def normalized_center_error(pred_xywh: ArrayLike, gt_xywh: ArrayLike) -> np.ndarray:
     """Centre error normalised by the ground-truth size, float64[T]: ||(dx / w_gt, dy / h_gt)||.
 
     NaN where the ground truth is NaN; +inf where only the prediction is NaN, and where the ground
@@ -145,12 +146,12 @@ def normalized_center_error(pred_xywh, gt_xywh) -> np.ndarray:
     return np.where(np.isnan(gt).any(axis=-1), np.nan, err)
 
 
-def valid_frames(gt_xywh) -> np.ndarray:
+def valid_frames(gt_xywh: ArrayLike) -> np.ndarray:
     """bool[T]: frames whose ground-truth row has no NaN (the frames the metrics count)."""
     return ~np.isnan(_boxes(gt_xywh)).any(axis=-1)
 
 
-def precision_curve(pred_xywh, gt_xywh, thresholds=PRECISION_THRESHOLDS) -> np.ndarray:
+def precision_curve(pred_xywh: ArrayLike, gt_xywh: ArrayLike, thresholds: ArrayLike = PRECISION_THRESHOLDS) -> np.ndarray:
     """Fraction of valid frames with centre error <= t, float64[len(thresholds)]; NaN if no valid frame."""
     err = center_error(pred_xywh, gt_xywh)
     err = err[~np.isnan(err)]
@@ -160,7 +161,7 @@ def precision_curve(pred_xywh, gt_xywh, thresholds=PRECISION_THRESHOLDS) -> np.n
     return (err[:, None] <= thr[None, :]).mean(axis=0)
 
 
-def success_curve(pred_xywh, gt_xywh, thresholds=SUCCESS_THRESHOLDS) -> np.ndarray:
+def success_curve(pred_xywh: ArrayLike, gt_xywh: ArrayLike, thresholds: ArrayLike = SUCCESS_THRESHOLDS) -> np.ndarray:
     """Fraction of valid frames with IoU > t, float64[len(thresholds)]; NaN if no valid frame."""
     ov = iou(pred_xywh, gt_xywh)
     ov = ov[~np.isnan(ov)]
@@ -170,7 +171,8 @@ def success_curve(pred_xywh, gt_xywh, thresholds=SUCCESS_THRESHOLDS) -> np.ndarr
     return (ov[:, None] > thr[None, :]).mean(axis=0)
 
 
-def norm_precision_curve(pred_xywh, gt_xywh, thresholds=NORM_PRECISION_THRESHOLDS) -> np.ndarray:
+def norm_precision_curve(pred_xywh: ArrayLike, gt_xywh: ArrayLike,
+                         thresholds: ArrayLike = NORM_PRECISION_THRESHOLDS) -> np.ndarray:
     """Fraction of valid frames with normalised centre error <= t, float64[len(thresholds)]; NaN if
     no valid frame."""
     err = normalized_center_error(pred_xywh, gt_xywh)
@@ -181,7 +183,7 @@ def norm_precision_curve(pred_xywh, gt_xywh, thresholds=NORM_PRECISION_THRESHOLD
     return (err[:, None] <= thr[None, :]).mean(axis=0)
 
 
-def norm_precision_at(curve, t: float = NORM_PRECISION_AT) -> float:
+def norm_precision_at(curve: ArrayLike, t: float = NORM_PRECISION_AT) -> float:
     """Value of a normalized-precision curve over NORM_PRECISION_THRESHOLDS at `t` (default 0.2)."""
     curve = np.asarray(curve, dtype=np.float64)
     if curve.shape != NORM_PRECISION_THRESHOLDS.shape:
@@ -193,30 +195,30 @@ def norm_precision_at(curve, t: float = NORM_PRECISION_AT) -> float:
     return float(curve[index])
 
 
-def norm_precision_auc(curve) -> float:
+def norm_precision_auc(curve: ArrayLike) -> float:
     """Area under a normalized-precision curve over [0, 0.5], divided by 0.5: the mean of its values
     (the rectangle rule of the OTB success AUC, which the LaSOT toolkit also applies here)."""
     return float(np.mean(np.asarray(curve, dtype=np.float64)))
 
 
-def _valid_ious(pred_xywh, gt_xywh) -> np.ndarray:
+def _valid_ious(pred_xywh: ArrayLike, gt_xywh: ArrayLike) -> np.ndarray:
     ov = iou(pred_xywh, gt_xywh)
     return ov[~np.isnan(ov)]
 
 
-def average_overlap(pred_xywh, gt_xywh) -> float:
+def average_overlap(pred_xywh: ArrayLike, gt_xywh: ArrayLike) -> float:
     """GOT-10k's AO of one sequence: the mean IoU over the valid frames (NaN if there is none)."""
     ov = _valid_ious(pred_xywh, gt_xywh)
     return float(ov.mean()) if ov.size else float("nan")
 
 
-def success_rate(pred_xywh, gt_xywh, threshold: float = 0.5) -> float:
+def success_rate(pred_xywh: ArrayLike, gt_xywh: ArrayLike, threshold: float = 0.5) -> float:
     """GOT-10k's SR@threshold of one sequence: the fraction of valid frames with IoU > threshold."""
     ov = _valid_ious(pred_xywh, gt_xywh)
     return float((ov > float(threshold)).mean()) if ov.size else float("nan")
 
 
-def precision_at(curve, px: int = PRECISION_AT_PX) -> float:
+def precision_at(curve: ArrayLike, px: int = PRECISION_AT_PX) -> float:
     """Value of a precision curve over PRECISION_THRESHOLDS at `px` pixels (default 20)."""
     curve = np.asarray(curve, dtype=np.float64)
     if curve.shape != PRECISION_THRESHOLDS.shape:
@@ -224,7 +226,7 @@ def precision_at(curve, px: int = PRECISION_AT_PX) -> float:
     return float(curve[int(px)])
 
 
-def auc(curve) -> float:
+def auc(curve: ArrayLike) -> float:
     """Area under a success curve over SUCCESS_THRESHOLDS: the mean of its values."""
     return float(np.mean(np.asarray(curve, dtype=np.float64)))
 
@@ -307,7 +309,8 @@ class Summary(_CurveScores):
     num_valid_frames: int = 0
 
 
-def evaluate_sequence(pred_xywh, gt_xywh, name: str = "", *, exclude_first_frame: bool = False) -> SequenceScore:
+def evaluate_sequence(pred_xywh: ArrayLike, gt_xywh: ArrayLike, name: str = "", *,
+                      exclude_first_frame: bool = False) -> SequenceScore:
     """Scores of one sequence from predicted and ground-truth 0-based (x, y, w, h) boxes [T, 4].
 
     exclude_first_frame: leave frame 0 (the initial box) out of every number, as the got10k toolkit

@@ -28,18 +28,22 @@ import math
 import os
 import pathlib
 import zlib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
 from collections.abc import Sequence as Seq
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..io.errors import UserError
+from ..io.outputs import StrPath
 from .metrics import NORM_PRECISION_THRESHOLDS, PRECISION_AT_PX, PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS
 from .results import atomic_write_bytes
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
     from matplotlib.typing import RcKeyType
 
 __all__ = ["Curve", "PlotLayout", "PlotStyle", "draw_plot", "save_plot", "precision_plot", "success_plot",
@@ -148,8 +152,8 @@ class Curve:
     `colour` is (r, g, b) (None: assigned by name when drawn); `highlight` draws it thicker and on top
     with a bold legend entry; `marked` draws it dashed with a '*' after the name."""
 
-    def __init__(self, label: str, x, y, score: float, *, colour: Iterable[int] | None = None,
-                 highlight: bool = False, marked: bool = False):
+    def __init__(self, label: str, x: ArrayLike, y: ArrayLike, score: float, *, colour: Iterable[int] | None = None,
+                 highlight: bool = False, marked: bool = False) -> None:
         self.label = str(label)
         self.x = np.asarray(x, dtype=np.float64)
         self.y = np.asarray(y, dtype=np.float64)
@@ -262,17 +266,20 @@ def plot_backend() -> str:
 
 # ----------------------------------------------------------------------------- OpenCV drawing
 
-def _text(img, text, org, scale=0.55, color=(0, 0, 0), thickness=1):
+def _text(img: np.ndarray, text: str, org: tuple[float, float], scale: float = 0.55,
+          color: tuple[int, int, int] = (0, 0, 0), thickness: int = 1) -> None:
     cv2.putText(img, text, (int(org[0]), int(org[1])), _FONT, scale, color, thickness, cv2.LINE_AA)
 
 
-def _text_size(text, scale=0.55, thickness=1):
+def _text_size(text: str, scale: float = 0.55, thickness: int = 1) -> tuple[int, int, int]:
     (w, h), base = cv2.getTextSize(text, _FONT, scale, thickness)
     return w, h, base
 
 
-def _dashed_polyline(img, pts, color, thickness, dash=10, gap=6):
-    """Polyline drawn as dashes of `dash` px separated by `gap` px, measured along the curve."""
+def _dashed_polyline(img: np.ndarray, pts: np.ndarray, color: tuple[int, int, int], thickness: int,
+                     dash: float = 10, gap: float = 6) -> None:
+    """Polyline through `pts` (float64[N, 2] pixels) drawn as dashes of `dash` px separated by `gap` px,
+    measured along the curve."""
     on, left = True, float(dash)
     for (x0, y0), (x1, y1) in zip(pts[:-1], pts[1:]):
         seg = math.hypot(x1 - x0, y1 - y0)
@@ -302,8 +309,9 @@ class _Axes(NamedTuple):
     xlim: tuple[float, float]
     ylim: tuple[float, float]
 
-    def px(self, xv, yv):
+    def px(self, xv: ArrayLike, yv: ArrayLike) -> tuple[Any, Any]:
         """Data coordinates (scalars or arrays) -> float64 pixel coordinates (u, v); v grows downwards."""
+        # Any: 0-d arrays for scalars, which the grid passes to round() (numpy's stubs see only ndarray)
         u = self.x0 + (np.asarray(xv, dtype=np.float64) - self.xlim[0]) / (self.xlim[1] - self.xlim[0]) * (self.x1 - self.x0)
         v = self.y1 - (np.asarray(yv, dtype=np.float64) - self.ylim[0]) / (self.ylim[1] - self.ylim[0]) * (self.y1 - self.y0)
         return u, v
@@ -329,7 +337,7 @@ def _bgr(c: Curve) -> tuple[int, int, int]:
     return (b, g, r)
 
 
-def _cv_grid(img: np.ndarray, axes: _Axes, xticks, yticks, tick_format: str) -> None:
+def _cv_grid(img: np.ndarray, axes: _Axes, xticks: Iterable[float], yticks: Iterable[float], tick_format: str) -> None:
     """Light grid lines, tick marks and tick labels (x: `tick_format`, y: one decimal), then the frame."""
     x0, y0, x1, y1 = axes.x0, axes.y0, axes.x1, axes.y1
     for t in xticks:
@@ -358,7 +366,7 @@ def _cv_labels(img: np.ndarray, axes: _Axes, title: str, xlabel: str, ylabel: st
     w, h, _ = _text_size(xlabel, 0.6)
     _text(img, xlabel, (x0 + (x1 - x0 - w) / 2, _HEIGHT - 24), 0.6)
     w, h, base = _text_size(ylabel, 0.6)
-    strip = np.full((h + base + 6, w + 6, 3), 255, dtype=np.uint8)
+    strip: np.ndarray = np.full((h + base + 6, w + 6, 3), 255, dtype=np.uint8)
     _text(strip, ylabel, (3, h + 3), 0.6)
     strip = cv2.rotate(strip, cv2.ROTATE_90_COUNTERCLOCKWISE)
     top = max(0, y0 + (y1 - y0 - strip.shape[0]) // 2)
@@ -412,7 +420,7 @@ def _cv_legend(img: np.ndarray, axes: _Axes, ordered: list[Curve], legend_loc: s
         _text(img, note, (lx + 10, cy + h / 2), 0.45, color=(80, 80, 80))
 
 
-def save_plot(path, img: np.ndarray) -> pathlib.Path:
+def save_plot(path: StrPath, img: np.ndarray) -> pathlib.Path:
     """Write a BGR image as PNG, atomically."""
     ok, buf = cv2.imencode(".png", img)
     if not ok:
@@ -429,7 +437,7 @@ _MPL_RC: dict[RcKeyType, Any] = {
 }
 
 
-def _mpl_figure(curves: Seq[Curve], layout: PlotLayout):
+def _mpl_figure(curves: Seq[Curve], layout: PlotLayout) -> Figure:
     """A matplotlib Figure (not registered with pyplot) holding the plot, 960x720 px at 100 dpi."""
     from matplotlib.figure import Figure
 
@@ -463,7 +471,7 @@ def _mpl_figure(curves: Seq[Curve], layout: PlotLayout):
     return fig
 
 
-def _mpl_legend(ax, ordered: list[Curve], layout: PlotLayout) -> None:
+def _mpl_legend(ax: Axes, ordered: list[Curve], layout: PlotLayout) -> None:
     """The legend in `layout.legend_loc`: one entry per curve of `ordered` (bold when highlighted),
     then the marked note in grey when some curve is marked."""
     from matplotlib.lines import Line2D
@@ -475,7 +483,8 @@ def _mpl_legend(ax, ordered: list[Curve], layout: PlotLayout) -> None:
     if note:
         handles.append(Line2D([], [], linestyle="none"))
         labels.append(note)
-    legend = ax.legend(handles, labels, loc=layout.legend_loc, fontsize=10, framealpha=0.95,
+    # legend_loc is a plain str ('lower right', ...); matplotlib's stubs take only their Literal of corners
+    legend = ax.legend(handles, labels, loc=layout.legend_loc, fontsize=10, framealpha=0.95,  # type: ignore[call-overload]
                        edgecolor="black", fancybox=False, handlelength=2.6)
     legend.set_zorder(100)
     texts = legend.get_texts()
@@ -487,7 +496,7 @@ def _mpl_legend(ax, ordered: list[Curve], layout: PlotLayout) -> None:
         texts[-1].set_fontsize(9)
 
 
-def _mpl_bytes(fig, fmt: str) -> bytes:
+def _mpl_bytes(fig: Figure, fmt: str) -> bytes:
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -504,7 +513,7 @@ def _mpl_bytes(fig, fmt: str) -> bytes:
 
 # ----------------------------------------------------------------------------- public plots
 
-def _check_formats(formats) -> tuple[str, ...]:
+def _check_formats(formats: Iterable[str] | str) -> tuple[str, ...]:
     formats = tuple(str(f).lower().lstrip(".") for f in ([formats] if isinstance(formats, str) else formats))
     bad = [f for f in formats if f not in FORMATS]
     if bad:
@@ -512,7 +521,7 @@ def _check_formats(formats) -> tuple[str, ...]:
     return tuple(dict.fromkeys(formats))
 
 
-def _save(path, curves: list[Curve], formats, layout: PlotLayout) -> list[pathlib.Path]:
+def _save(path: StrPath, curves: list[Curve], formats: Iterable[str] | str, layout: PlotLayout) -> list[pathlib.Path]:
     """Draw with the chosen backend and write each format atomically; the written paths, PNG first."""
     path = pathlib.Path(path)
     formats = _check_formats(formats)
@@ -529,7 +538,8 @@ def _save(path, curves: list[Curve], formats, layout: PlotLayout) -> list[pathli
     return written
 
 
-def _curves(named_curves, x, score_fn, style: PlotStyle) -> list[Curve]:
+def _curves(named_curves: Iterable[tuple[str, ArrayLike]], x: np.ndarray, score_fn: Callable[[np.ndarray], float],
+            style: PlotStyle) -> list[Curve]:
     """The curves of `named_curves` over `x`, scored by `score_fn`, highlighted and marked as `style` says."""
     marked = style.marked
     marked = {str(m) for m in ([marked] if isinstance(marked, str) else (marked or ()))}
@@ -538,7 +548,7 @@ def _curves(named_curves, x, score_fn, style: PlotStyle) -> list[Curve]:
                   and str(n) == str(highlight)), marked=str(n) in marked) for n, c in named_curves]
 
 
-def precision_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Precision plots of OPE", *,
+def precision_plot(path: StrPath, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Precision plots of OPE", *,
                    style: PlotStyle | None = None) -> list[pathlib.Path]:
     """Save a precision plot: named_curves are (tracker, float64[51] curve over 0..50 px); the legend
     shows precision at 20 px. `path` names the PNG; PDF/SVG go beside it (matplotlib only), as
@@ -551,21 +561,22 @@ def precision_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str =
         xlim=(0.0, 50.0), xticks=range(0, 51, 5), legend_loc="lower right", marked_note=style.marked_note))
 
 
-def success_plot(path, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Success plots of OPE", *,
-                 style: PlotStyle | None = None, scores=None) -> list[pathlib.Path]:
+def success_plot(path: StrPath, named_curves: Seq[tuple[str, np.ndarray]], title: str = "Success plots of OPE", *,
+                 style: PlotStyle | None = None, scores: Mapping[str, float] | None = None) -> list[pathlib.Path]:
     """Save a success plot: named_curves are (tracker, float64[21] curve over IoU 0..1); the legend
     shows the AUC, or `scores[tracker]` when given (GOT-10k's AO: the title should say so).
     Otherwise as `precision_plot`. Returns the paths written."""
     style = style if style is not None else PlotStyle()
     curves = _curves(named_curves, SUCCESS_THRESHOLDS, lambda c: float(np.mean(c)), style)
-    for c in curves if scores is not None else ():
-        c.score = float(scores[c.label])
+    if scores is not None:
+        for c in curves:
+            c.score = float(scores[c.label])
     return _save(path, curves, style.formats, PlotLayout(
         title=_title(title, style.dataset), xlabel="Overlap threshold", ylabel="Success rate", xlim=(0.0, 1.0),
         xticks=np.linspace(0, 1, 11), legend_loc="lower left", tick_format="{:.1f}", marked_note=style.marked_note))
 
 
-def norm_precision_plot(path, named_curves: Seq[tuple[str, np.ndarray]],
+def norm_precision_plot(path: StrPath, named_curves: Seq[tuple[str, np.ndarray]],
                         title: str = "Normalized precision plots of OPE", *,
                         style: PlotStyle | None = None) -> list[pathlib.Path]:
     """Save a normalized precision plot (LaSOT / TrackingNet): named_curves are (tracker, float64[51]

@@ -30,11 +30,16 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..io.errors import UserError
 from . import metrics
+
+if TYPE_CHECKING:
+    from ..datasets.sequence import Sequence
 
 __all__ = ["PROTOCOLS", "DEFAULT_PROTOCOL", "Protocol", "check_protocol", "score_sequence", "evaluate_boxes", "summarize",
            "per_attribute", "image_size", "got10k_speed", "clip_to_image"]
@@ -80,7 +85,7 @@ PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (
 )}
 
 
-def check_protocol(name) -> str:
+def check_protocol(name: str | None) -> str:
     """`name` if it is a protocol, else UserError (one line) listing them."""
     if name is None:
         return DEFAULT_PROTOCOL
@@ -89,7 +94,7 @@ def check_protocol(name) -> str:
     return name
 
 
-def image_size(seq) -> tuple[float, float] | None:
+def image_size(seq: Sequence) -> tuple[float, float] | None:
     """(W, H) of a sequence's first frame from its header, or None when it cannot be read."""
     if not seq.frame_paths:
         return None
@@ -103,7 +108,7 @@ def image_size(seq) -> tuple[float, float] | None:
         return None if img is None else (float(img.shape[1]), float(img.shape[0]))
 
 
-def clip_to_image(boxes, size) -> np.ndarray:
+def clip_to_image(boxes: ArrayLike, size: tuple[float, float]) -> np.ndarray:
     """0-based (x, y, w, h) boxes clipped to a W x H image as got10k's rect_iou(bound=(W, H)) does:
     x to [0, W], y to [0, H], then w to [0, W - x], h to [0, H - y]. NaN stays NaN."""
     b = np.array(boxes, dtype=np.float64)
@@ -115,12 +120,12 @@ def clip_to_image(boxes, size) -> np.ndarray:
     return b
 
 
-def _native(seq, boxes) -> np.ndarray:
+def _native(seq: Sequence, boxes: ArrayLike) -> np.ndarray:
     """Boxes in the dataset's own convention (the toolkits' masks compare those coordinates with 0)."""
     return np.asarray(seq.to_dataset_convention(np.asarray(boxes, dtype=np.float64)), dtype=np.float64)
 
 
-def _raw_iou(a, b) -> np.ndarray:
+def _raw_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """IoU with the areas as given (no clamping of negative sizes), clipped to [0, 1]; NaN stays NaN."""
     with np.errstate(invalid="ignore", divide="ignore"):
         iw = np.maximum(0.0, np.minimum(a[:, 0] + a[:, 2], b[:, 0] + b[:, 2]) - np.maximum(a[:, 0], b[:, 0]))
@@ -130,18 +135,18 @@ def _raw_iou(a, b) -> np.ndarray:
     return np.maximum(np.minimum(1.0, out), 0.0)
 
 
-def _centres_minus_half(box) -> np.ndarray:
+def _centres_minus_half(box: np.ndarray) -> np.ndarray:
     """The MATLAB-era centre x + (w-1)/2, y + (h-1)/2 both toolkits use (its offset cancels in distances)."""
     return box[:, :2] + (box[:, 2:] - 1.0) / 2.0
 
 
-def _counted(values, thresholds, op, n) -> np.ndarray:
+def _counted(values: np.ndarray, thresholds: Iterable[float], op: np.ufunc, n: float) -> np.ndarray:
     """The fraction op(values, t) of n frames per threshold t (NaN values compare False)."""
     with np.errstate(invalid="ignore"):
         return np.array([np.sum(op(values, t)) for t in thresholds], dtype=np.float64) / n
 
 
-def _pysot_sequence(pred, seq) -> metrics.SequenceScore:
+def _pysot_sequence(pred: np.ndarray, seq: Sequence) -> metrics.SequenceScore:
     gt, pr = _native(seq, seq.gt_xywh), _native(seq, pred)
     n = float(gt.shape[0])
     if seq.dataset == "LaSOT":
@@ -154,7 +159,7 @@ def _pysot_sequence(pred, seq) -> metrics.SequenceScore:
         iou[ok_box] = _raw_iou(gt[ok_box], pr[ok_box])
         success = _counted(iou, PYSOT_SUCCESS_THRESHOLDS, np.greater, n)
 
-        def curve(c_gt, c_pr, thresholds):
+        def curve(c_gt: np.ndarray, c_pr: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
             dist = np.full(c_gt.shape[0], -1.0)        # frames without a valid centre: a hit at every threshold
             ok = (c_gt > 0).sum(axis=1) == 2
             dist[ok] = np.sqrt(np.sum((c_gt[ok] - c_pr[ok]) ** 2, axis=1))
@@ -168,7 +173,7 @@ def _pysot_sequence(pred, seq) -> metrics.SequenceScore:
                                  success_curve=success, norm_precision_curve=norm)
 
 
-def _otb_sequence(pred, seq) -> metrics.SequenceScore:
+def _otb_sequence(pred: np.ndarray, seq: Sequence) -> metrics.SequenceScore:
     gt, res = _native(seq, seq.gt_xywh), _native(seq, pred).copy()
     n = gt.shape[0]
     with np.errstate(invalid="ignore"):
@@ -195,7 +200,7 @@ def _otb_sequence(pred, seq) -> metrics.SequenceScore:
                                  success_curve=success, norm_precision_curve=None)
 
 
-def _got10k_iou(pred, gt) -> np.ndarray:
+def _got10k_iou(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     """got10k's rect_iou on clipped boxes: union + eps, clipped to [0, 1]; a NaN prediction scores 0."""
     pw, ph = np.maximum(pred[:, 2], 0.0), np.maximum(pred[:, 3], 0.0)
     iw = np.maximum(np.minimum(pred[:, 0] + pw, gt[:, 0] + gt[:, 2]) - np.maximum(pred[:, 0], gt[:, 0]), 0.0)
@@ -205,7 +210,7 @@ def _got10k_iou(pred, gt) -> np.ndarray:
     return np.where(np.isnan(pred).any(axis=1), 0.0, out)
 
 
-def _got10k_sequence(pred, seq, size) -> metrics.SequenceScore:
+def _got10k_sequence(pred: ArrayLike, seq: Sequence, size: tuple[float, float] | None) -> metrics.SequenceScore:
     pred, gt = np.asarray(pred, dtype=np.float64)[1:], np.asarray(seq.gt_xywh, dtype=np.float64)[1:]
     keep = ~np.isnan(gt).any(axis=1)
     pred, gt = pred[keep], gt[keep]
@@ -225,7 +230,8 @@ def _got10k_sequence(pred, seq, size) -> metrics.SequenceScore:
         sr75=float((ov > metrics.SR_THRESHOLDS[1]).mean()))
 
 
-def score_sequence(pred_xywh, seq, protocol: str = DEFAULT_PROTOCOL, *, size=None,
+def score_sequence(pred_xywh: ArrayLike, seq: Sequence, protocol: str = DEFAULT_PROTOCOL, *,
+                   size: tuple[float, float] | None = None,
                    clip: bool = True) -> metrics.SequenceScore:
     """The scores of one sequence's 0-based predictions [T, 4] under `protocol`.
 
@@ -247,8 +253,8 @@ def score_sequence(pred_xywh, seq, protocol: str = DEFAULT_PROTOCOL, *, size=Non
     return _got10k_sequence(pred, seq, image_size(seq) if size is None else size)
 
 
-def evaluate_boxes(pred_xywh, gt_xywh, protocol: str = DEFAULT_PROTOCOL, *, name: str = "", one_based: bool = False,
-                   dataset: str = "", size=None) -> metrics.SequenceScore:
+def evaluate_boxes(pred_xywh: ArrayLike, gt_xywh: ArrayLike, protocol: str = DEFAULT_PROTOCOL, *, name: str = "",
+                   one_based: bool = False, dataset: str = "", size: tuple[float, float] | None = None) -> metrics.SequenceScore:
     """`score_sequence` on bare arrays: 0-based predictions and ground truth [T, 4]; one_based: the
     dataset's own convention (the pysot / otb masks look at it); dataset: its label ('GOT-10k', 'LaSOT'
     change rules); size: (W, H) for got10k's clipping (None: no clipping)."""
@@ -268,7 +274,7 @@ def summarize(scores: Iterable[metrics.SequenceScore], protocol: str = DEFAULT_P
     kept = [s for s in scores if s.num_valid > 0]
     w = np.array([s.num_valid for s in kept], dtype=np.float64)
 
-    def pooled(field):
+    def pooled(field: str) -> np.ndarray:
         # each curve is a fraction of its valid frames: weighting by them gives the curve of all frames
         return np.tensordot(w, np.array([getattr(s, field) for s in kept]), axes=1) / w.sum()
 
@@ -278,18 +284,18 @@ def summarize(scores: Iterable[metrics.SequenceScore], protocol: str = DEFAULT_P
         ao=summary.ao_pooled, sr50=summary.sr50_pooled, sr75=summary.sr75_pooled)
 
 
-def per_attribute(scores, attributes: Mapping[str, Iterable[str]],
+def per_attribute(scores: Iterable[metrics.SequenceScore], attributes: Mapping[str, Iterable[str]],
                   protocol: str = DEFAULT_PROTOCOL) -> dict[str, metrics.Summary]:
     """{attribute: `summarize` under `protocol` over the sequences having it}, sorted by attribute."""
     scores = list(scores)
-    by_attr: dict[str, list] = {}
+    by_attr: dict[str, list[metrics.SequenceScore]] = {}
     for s in scores:
         for a in dict.fromkeys(attributes.get(s.name, ())):
             by_attr.setdefault(a, []).append(s)
     return {a: summarize(by_attr[a], protocol) for a in sorted(by_attr)}
 
 
-def got10k_speed(times_per_sequence) -> float | None:
+def got10k_speed(times_per_sequence: Iterable[ArrayLike | None]) -> float | None:
     """got10k's speed: mean(1/t) over every finite positive frame time of every sequence (None if none)."""
     per_sequence = [np.asarray(t, dtype=np.float64) for t in times_per_sequence if t is not None]
     ts = np.concatenate(per_sequence) if per_sequence else np.zeros(0)

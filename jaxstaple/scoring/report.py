@@ -160,7 +160,7 @@ def _sequence_report(score: metrics.SequenceScore, fps: float | None) -> Sequenc
                           **(_benchmark_fields(score) if valid else _BENCHMARK_NONE))
 
 
-def _read_result(ctx: _Scoring, tracker: str, seq, folder: pathlib.Path | None) -> tuple:
+def _read_result(ctx: _Scoring, tracker: str, seq: DatasetSequence, folder: pathlib.Path | None) -> tuple:
     """One tracker's result for `seq`, from OUT or (folder given) an --include folder:
     ("ok", boxes (T, 4), times (T,) or None, None), ("missing", None, None, None) when there is no
     file, ("incomplete", None, None, error) when it does not hold one line per frame (and, for an
@@ -188,7 +188,7 @@ def _read_result(ctx: _Scoring, tracker: str, seq, folder: pathlib.Path | None) 
     return "ok", result.boxes, result.times, None
 
 
-def _read_at_run_end(out_dir: pathlib.Path, tracker: str, seq) -> tuple:
+def _read_at_run_end(out_dir: pathlib.Path, tracker: str, seq: DatasetSequence) -> tuple:
     """`_read_result` of OUT in the report that ends a run: a malformed file, and a box file of the
     user's without times, fail their sequence only (incomplete)."""
     path = result_path(out_dir, tracker, seq.name)

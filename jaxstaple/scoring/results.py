@@ -28,16 +28,17 @@ import json
 import os
 import pathlib
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..datasets._io import is_number, read_text, split_row
 from ..datasets.sequence import Sequence, from_dataset_convention, is_path_component, to_dataset_convention
 from ..io import outputs
 from ..io.errors import UserError
-from ..io.outputs import file_mode
+from ..io.outputs import StrPath, file_mode
 
 __all__ = [
     "result_path",
@@ -80,32 +81,32 @@ def _component(text: str, what: str) -> str:
     return text
 
 
-def result_path(out, tracker: str, seq_name: str) -> pathlib.Path:
+def result_path(out: StrPath, tracker: str, seq_name: str) -> pathlib.Path:
     """OUT/<tracker>/<seq>.txt; ValueError when tracker or seq_name would lead outside OUT."""
     return (pathlib.Path(out) / _component(tracker, "tracker name")
             / f"{_component(seq_name, 'sequence name')}.txt")
 
 
-def times_path(out, tracker: str, seq_name: str) -> pathlib.Path:
+def times_path(out: StrPath, tracker: str, seq_name: str) -> pathlib.Path:
     """OUT/<tracker>/times/<seq>_time.txt; ValueError when a name would lead outside OUT."""
     return (pathlib.Path(out) / _component(tracker, "tracker name") / TIMES_DIR
             / f"{_component(seq_name, 'sequence name')}_time.txt")
 
 
-def atomic_write_bytes(path, data: bytes, *, root=None) -> pathlib.Path:
+def atomic_write_bytes(path: StrPath, data: bytes, *, root: StrPath | None = None) -> pathlib.Path:
     """Write `data` to `path` atomically through the write guard (`io.outputs.write_bytes`: never over a
     file jaxstaple did not write, staged under a short name, fsync-ed, read back, recorded in `root`'s
     record, default the innermost `outputs.writing_into` folder or the file's own)."""
     return outputs.write_bytes(path, data, root=root)
 
 
-def atomic_write_text(path, text: str, *, root=None) -> pathlib.Path:
+def atomic_write_text(path: StrPath, text: str, *, root: StrPath | None = None) -> pathlib.Path:
     """Write UTF-8 `text` to `path` atomically (`atomic_write_bytes`)."""
     data = text.encode("utf-8")
     return atomic_write_bytes(path, data) if root is None else atomic_write_bytes(path, data, root=root)
 
 
-def write_boxes(out, tracker: str, seq: Sequence, boxes_xywh) -> pathlib.Path:
+def write_boxes(out: StrPath, tracker: str, seq: Sequence, boxes_xywh: ArrayLike) -> pathlib.Path:
     """Write T 0-based boxes [T, 4] as OUT/<tracker>/<seq>.txt in the dataset's convention."""
     boxes = np.asarray(boxes_xywh, dtype=np.float64)
     if boxes.shape != (seq.num_frames, 4):
@@ -116,7 +117,7 @@ def write_boxes(out, tracker: str, seq: Sequence, boxes_xywh) -> pathlib.Path:
         return atomic_write_text(result_path(out, tracker, seq.name), text)
 
 
-def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
+def write_times(out: StrPath, tracker: str, seq: Sequence, times_s: ArrayLike) -> pathlib.Path:
     """Write T per-frame times in seconds as OUT/<tracker>/times/<seq>_time.txt."""
     times = np.asarray(times_s, dtype=np.float64).reshape(-1)
     if times.shape != (seq.num_frames,):
@@ -125,7 +126,7 @@ def write_times(out, tracker: str, seq: Sequence, times_s) -> pathlib.Path:
         return atomic_write_text(times_path(out, tracker, seq.name), "".join(f"{t:.6f}\n" for t in times))
 
 
-def check_result_writable(out, tracker: str, seq: Sequence) -> None:
+def check_result_writable(out: StrPath, tracker: str, seq: Sequence) -> None:
     """UserError (one line, naming the file) when writing `seq`'s result would replace a file jaxstaple did
     not write: the box file, the times file or the damaged-frame record (`io.outputs.check_replaceable`)."""
     boxes, times = result_path(out, tracker, seq.name), times_path(out, tracker, seq.name)
@@ -137,7 +138,8 @@ def check_result_writable(out, tracker: str, seq: Sequence) -> None:
     outputs.check_replaceable(damaged_path(out, tracker, seq.name), "result file", elsewhere="use another --out")
 
 
-def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None, damaged: int = 0) -> pathlib.Path:
+def write_result(out: StrPath, tracker: str, seq: Sequence, boxes_xywh: ArrayLike, times_s: ArrayLike | None = None,
+                 damaged: int = 0) -> pathlib.Path:
     """Write the times (when given), the damaged-frame record (`damaged` > 0 frames tracked although
     damaged: `write_damaged`; otherwise an old record is removed) and then the boxes. An old box file is
     removed first: the box file appears last, so a visible one is complete, and a write cut short in
@@ -162,7 +164,7 @@ def write_result(out, tracker: str, seq: Sequence, boxes_xywh, times_s=None, dam
 DAMAGED_DIR = "damaged"
 
 
-def damaged_path(out, tracker: str, seq_name: str) -> pathlib.Path:
+def damaged_path(out: StrPath, tracker: str, seq_name: str) -> pathlib.Path:
     """OUT/<tracker>/damaged/<seq>.json: the record of the damaged frames a result was tracked through."""
     return (pathlib.Path(out) / _component(tracker, "tracker name") / DAMAGED_DIR
             / f"{_component(seq_name, 'sequence name')}.json")
@@ -189,7 +191,7 @@ def damaged_frames(seq: Sequence) -> list[dict]:
     return found
 
 
-def write_damaged(out, tracker: str, seq: Sequence, count: int) -> pathlib.Path:
+def write_damaged(out: StrPath, tracker: str, seq: Sequence, count: int) -> pathlib.Path:
     """Write OUT/<tracker>/damaged/<seq>.json: {"sequence", "tracker", "count": frames tracked although
     damaged (the run's own count), "frames": `damaged_frames(seq)`, "accepted_by": the flag}."""
     record = {"sequence": seq.name, "tracker": tracker, "count": int(count), "frames": damaged_frames(seq),
@@ -198,7 +200,7 @@ def write_damaged(out, tracker: str, seq: Sequence, count: int) -> pathlib.Path:
         return atomic_write_text(damaged_path(out, tracker, seq.name), json.dumps(record, indent=1) + "\n")
 
 
-def read_damaged(out, tracker: str, seq_name: str) -> dict | None:
+def read_damaged(out: StrPath, tracker: str, seq_name: str) -> dict | None:
     """The damaged-frame record of a result (`write_damaged`), or None when there is none (or it does not
     read as one: then {"count": None, "frames": []}, so that a strict rerun still redoes the result)."""
     path = damaged_path(out, tracker, seq_name)
@@ -288,7 +290,7 @@ def _read_box_file(path: pathlib.Path, seq: Sequence) -> np.ndarray:
     return boxes
 
 
-def read_result(out, tracker: str, seq: Sequence) -> Result:
+def read_result(out: StrPath, tracker: str, seq: Sequence) -> Result:
     """The result of `tracker` for `seq` under OUT, validated: FileNotFoundError when there is no box
     file, IncompleteResult when it does not hold one line per frame, MalformedResult (naming the file
     and line) when a line is not 4 numbers, a value is infinite or beyond MAX_ABS_VALUE, or the times
@@ -309,7 +311,7 @@ def read_result(out, tracker: str, seq: Sequence) -> Result:
     return Result(from_dataset_convention(boxes, seq.one_based), times, path)
 
 
-def read_boxes(out, tracker: str, seq: Sequence) -> np.ndarray:
+def read_boxes(out: StrPath, tracker: str, seq: Sequence) -> np.ndarray:
     """0-based boxes float64[T, 4] from OUT/<tracker>/<seq>.txt (commas, tabs or spaces accepted).
 
     Raises FileNotFoundError when the file is missing and ValueError when it does not hold exactly
@@ -321,7 +323,7 @@ def read_boxes(out, tracker: str, seq: Sequence) -> np.ndarray:
     return from_dataset_convention(_read_box_file(path, seq), seq.one_based)
 
 
-def read_times(out, tracker: str, seq: Sequence) -> np.ndarray | None:
+def read_times(out: StrPath, tracker: str, seq: Sequence) -> np.ndarray | None:
     """Per-frame times float64[T] from OUT/<tracker>/times/<seq>_time.txt, or None when absent or
     not exactly T finite durations >= 0."""
     path = times_path(out, tracker, seq.name)
@@ -335,7 +337,7 @@ def read_times(out, tracker: str, seq: Sequence) -> np.ndarray | None:
     return times
 
 
-def is_done(out, tracker: str, seq: Sequence, accept_damaged: bool = False) -> bool:
+def is_done(out: StrPath, tracker: str, seq: Sequence, accept_damaged: bool = False) -> bool:
     """Whether eval finished `seq` for `tracker`: a well-formed box file of one line per frame AND
     its times file (`write_result`), so a box file from elsewhere, or a write cut short, is redone.
     A result tracked through damaged frames (a damaged-frame record beside it) is done only for a run
@@ -361,7 +363,7 @@ def _reads_as_boxes(path: pathlib.Path) -> bool:
     return False
 
 
-def list_trackers(out) -> list[str]:
+def list_trackers(out: StrPath) -> list[str]:
     """Tracker folders of OUT: sub-folders holding at least one .txt result (plots/ and hidden ones excluded).
     A plots/ that holds result files (.txt whose first row is 4 numbers) is a UserError: it is the report's own
     folder, and a tracker of that name would be neither scored nor said to be left out (its plots written among
@@ -384,7 +386,7 @@ class OutFolderBusy(UserError):
 
 
 @contextlib.contextmanager
-def exclusive_out(out):
+def exclusive_out(out: StrPath) -> Iterator[pathlib.Path]:
     """Hold OUT for one run: a second run on the same folder raises OutFolderBusy (one line) instead
     of redoing the sequences the first is tracking. The lock is an flock on OUT/.jaxstaple-eval.lock,
     released by the kernel when the process ends, however it ends (kill -9 included)."""
@@ -436,7 +438,7 @@ def _external_key(name: str) -> str:
     return key[4:] if key.startswith("uav_") and len(key) > 4 else key
 
 
-def external_result_file(folder, seq_name: str) -> pathlib.Path:
+def external_result_file(folder: StrPath, seq_name: str) -> pathlib.Path:
     """The result file of `seq_name` in a folder of another tracker's raw results.
 
     Tried: <seq>.txt and any *.txt whose name matches it in spelling-insensitive form
@@ -471,7 +473,7 @@ def external_result_file(folder, seq_name: str) -> pathlib.Path:
                             f"its spellings with '-', '_', '.', any case, a 'uav_' prefix)")
 
 
-def read_external_boxes(path_folder, seq: Sequence, *, one_based: bool | None = None) -> np.ndarray:
+def read_external_boxes(path_folder: StrPath, seq: Sequence, *, one_based: bool | None = None) -> np.ndarray:
     """0-based boxes float64[T, 4] of `seq` from another tracker's published raw results.
 
     path_folder: a folder of <seq>.txt files (one 'x,y,w,h' row per frame; values separated by

@@ -24,6 +24,7 @@ import dataclasses
 import math
 import os
 import pathlib
+from collections.abc import Iterable, Mapping
 from typing import NamedTuple
 
 import cv2
@@ -31,6 +32,7 @@ import numpy as np
 
 from ..datasets.sequence import Sequence
 from ..io.errors import UserError
+from ..io.outputs import StrPath
 from ..io.render import (
     GT_RGB,
     IMAGE_SUFFIXES,
@@ -86,7 +88,7 @@ class _Scene(NamedTuple):
 
 # ----------------------------------------------------------------------------- inputs
 
-def read_diagnostics(path, num_frames: int | None = None) -> dict[int, dict[str, float]]:
+def read_diagnostics(path: StrPath, num_frames: int | None = None) -> dict[int, dict[str, float]]:
     """Per-frame diagnostics {frame index: {field: value}} from a `track --diagnostics` CSV
     ('frame,<field>,...' header, one row per tracked frame; booleans are 1/0, NaN is 'nan').
     UserError naming the file (and line) when it is missing, empty, malformed, or names a frame
@@ -127,7 +129,7 @@ def read_diagnostics(path, num_frames: int | None = None) -> dict[int, dict[str,
     return rows
 
 
-def _flag(row: dict, name: str):
+def _flag(row: dict, name: str) -> bool | None:
     v = row.get(name)
     if v is None or not math.isfinite(v):
         return None
@@ -159,7 +161,7 @@ def diagnostics_lines(row: dict | None, owner: str) -> list[tuple[str, tuple[int
     return lines
 
 
-def _frame_diagnostics(diag: dict, t: int, owner: str):
+def _frame_diagnostics(diag: dict, t: int, owner: str) -> list[tuple[str, tuple[int, int, int]]]:
     """Diagnostics lines of frame t; the first frame (initialisation) and frames without a row say so."""
     if not diag:
         return []
@@ -169,7 +171,7 @@ def _frame_diagnostics(diag: dict, t: int, owner: str):
             ("initialised on the truth" if t == 0 else "no diagnostics for this frame", (200, 200, 200))]
 
 
-def _load_sequence(root, seq_name: str, format: str):
+def _load_sequence(root: StrPath, seq_name: str, format: str) -> Sequence:
     from ..datasets import load_dataset
     seqs, failures = load_dataset(root, format, names=[seq_name])
     if not seqs:
@@ -178,7 +180,7 @@ def _load_sequence(root, seq_name: str, format: str):
     return seqs[0]
 
 
-def _resolve_trackers(out: pathlib.Path, seq, trackers) -> list[str]:
+def _resolve_trackers(out: pathlib.Path, seq: Sequence, trackers: Iterable[str] | None) -> list[str]:
     from .results import list_trackers, result_path
     present = list_trackers(out)
     if trackers is None:
@@ -203,7 +205,7 @@ def _resolve_trackers(out: pathlib.Path, seq, trackers) -> list[str]:
     return names
 
 
-def _read_all_boxes(out, names, seq) -> dict[str, np.ndarray]:
+def _read_all_boxes(out: pathlib.Path, names: Iterable[str], seq: Sequence) -> dict[str, np.ndarray]:
     from .results import read_boxes
     boxes = {}
     for t in names:
@@ -216,7 +218,7 @@ def _read_all_boxes(out, names, seq) -> dict[str, np.ndarray]:
 
 # ----------------------------------------------------------------------------- drawing
 
-def _frame(seq, t: int, size_wh=None) -> tuple[np.ndarray, float]:
+def _frame(seq: Sequence, t: int, size_wh: tuple[int, int] | None = None) -> tuple[np.ndarray, float]:
     """Frame t as BGR, resized to size_wh when given (scale factor returned for the boxes)."""
     from ..io.frames import decode_frame
     bgr, _damaged = decode_frame(seq.frame_paths[t], rgb=False, accept_damaged=True)
@@ -256,11 +258,12 @@ def _annotate(bgr: np.ndarray, t: int, scene: _Scene, scale_boxes: float, *, leg
     return bgr
 
 
-def _legend_entries(names, colours):
+def _legend_entries(names: Iterable[str],
+                    colours: Mapping[str, tuple[int, int, int]]) -> list[tuple[str, tuple[int, int, int], str]]:
     return [("ground truth", GT_RGB, "gt")] + [(n, colours[n], "box") for n in names]
 
 
-def _header(width: int, title: str, entries, scale: float = 0.6) -> np.ndarray:
+def _header(width: int, title: str, entries: Iterable[tuple[str, tuple[int, int, int], str]], scale: float = 0.6) -> np.ndarray:
     """A dark strip: the title, then the legend entries side by side (wrapped to `width`)."""
     (_, th), base = cv2.getTextSize(title, _FONT, scale, 1)
     row_h = th + base + 14
@@ -296,7 +299,7 @@ def _header(width: int, title: str, entries, scale: float = 0.6) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- show
 
-def show(out, root, seq_name: str, options: ShowOptions | None = None) -> pathlib.Path:
+def show(out: StrPath, root: StrPath, seq_name: str, options: ShowOptions | None = None) -> pathlib.Path:
     """Draw the ground truth and the trackers' boxes of sequence `seq_name` (dataset at `root`, results
     under `out`); returns the path written: the video `options.render` (.mp4/.avi/.mov/.mkv), else a
     montage of `options.tiles` evenly spaced frames at `options.render` (.png/.jpg) or OUT/show_<seq>.png."""
@@ -345,7 +348,7 @@ def show(out, root, seq_name: str, options: ShowOptions | None = None) -> pathli
             staged.discard()          # no-op after commit
 
 
-def _scene(out: pathlib.Path, root, seq_name: str, options: ShowOptions) -> _Scene:
+def _scene(out: pathlib.Path, root: StrPath, seq_name: str, options: ShowOptions) -> _Scene:
     """The sequence, the trackers' boxes, their colours and paint order, the diagnostics and the legend."""
     seq = _load_sequence(root, seq_name, options.format)
     names = _resolve_trackers(out, seq, options.trackers)
