@@ -24,7 +24,7 @@ class PipeSafeStdout:
     makes the rest of the command's output vanish instead of aborting it half way with "Broken pipe"
     (its files are written all the same, and the exit code is the command's own)."""
 
-    def __init__(self, stream: TextIO):
+    def __init__(self, stream: TextIO) -> None:
         self._stream, self.broken = stream, False
 
     def _gone(self) -> None:

@@ -15,10 +15,12 @@ die with the process); Ctrl-C and SIGTERM reach the main thread while it waits.
 """
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import threading
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import cv2
 import numpy as np
@@ -29,7 +31,14 @@ from ..io.errors import UserError
 from ..io.frames import FrameReader
 from ..io.interrupts import check as check_interrupt
 from ..scoring import results
-from .tasks import EngineStats
+from .tasks import EngineOptions, EngineStats, Jobs, OnEnd
+
+if TYPE_CHECKING:
+    from ..io.progress import SequenceProgress
+
+# the constructor of an OpenCV tracker (cv2.TrackerCSRT_create, ...): cv2's trackers have no common type
+TrackerFactory = Callable[[], Any]
+_T = TypeVar("_T")
 
 __all__ = ["BASELINE_PREFIX", "opencv_factory", "resolve_baseline", "OpenCVEngine", "track_baseline"]
 
@@ -44,7 +53,7 @@ class BaselineStalled(TimeoutError):
     """A baseline finished no frame for STALL_S seconds."""
 
 
-def opencv_factory(name: str):
+def opencv_factory(name: str) -> TrackerFactory | None:
     """The constructor of OpenCV's tracker `name` (e.g. 'csrt' -> cv2.TrackerCSRT_create), searching
     cv2 and cv2.legacy case-insensitively; None when this cv2 has no such tracker."""
     wanted = f"tracker{name.lower()}_create"
@@ -57,7 +66,7 @@ def opencv_factory(name: str):
     return None
 
 
-def resolve_baseline(name: str):
+def resolve_baseline(name: str) -> TrackerFactory:
     """The constructor for `opencv_<short>`; UserError (one line) when this cv2 lacks it or cannot
     build it with default parameters."""
     short = name[len(BASELINE_PREFIX):]
@@ -75,7 +84,8 @@ def resolve_baseline(name: str):
     return factory
 
 
-def track_baseline(factory, reader, seq: Sequence, frame_hw, stats: LaneStats, on_frame):
+def track_baseline(factory: TrackerFactory, reader: FrameReader, seq: Sequence, frame_hw: tuple[int, int],
+                   stats: LaneStats, on_frame: Callable[[], None]) -> tuple[np.ndarray, np.ndarray]:
     """One sequence through an OpenCV tracker: (boxes float64[T, 4] 0-based, times float64[T]); its
     frames, tracking time and waits are added to `stats`."""
     from ..io.validation import check_box
@@ -115,10 +125,10 @@ class OpenCVEngine:
     on_end(job, None, damaged), or on_end(job, message, 0). Stats: lanes.lane_frames, device_s, wait_s. A
     sequence whose tracker finishes no frame for STALL_S seconds fails (`_watched`); the others go on."""
 
-    def __init__(self, factory, pool):
+    def __init__(self, factory: TrackerFactory, pool: concurrent.futures.Executor) -> None:
         self.factory, self.pool = factory, pool
 
-    def run(self, jobs, options, on_end, progress) -> EngineStats:
+    def run(self, jobs: Jobs, options: EngineOptions, on_end: OnEnd, progress: SequenceProgress) -> EngineStats:
         stats = LaneStats()
         for job in jobs.items:
             seq, hw = job.seq, jobs.sizes[job.seq.name]
@@ -147,7 +157,8 @@ class _Watch:
     abandoned: bool = False
 
 
-def _watched(name: str, seq, run, progress):
+# run: Callable[..., _T], as the caller's lambda binds its loop variables as defaults
+def _watched(name: str, seq: Sequence, run: Callable[..., _T], progress: SequenceProgress) -> _T:
     """run(on_frame) on a daemon thread while this (the main) thread waits, relays the frames to
     `progress` and stays responsive to Ctrl-C / SIGTERM. Its result, or its exception re-raised; a
     TimeoutError when no frame finished for STALL_S seconds (the thread is abandoned: it stops at its
@@ -156,13 +167,13 @@ def _watched(name: str, seq, run, progress):
     state = _Watch()
     done = threading.Event()
 
-    def on_frame():
+    def on_frame() -> None:
         with lock:
             if state.abandoned:
                 raise TimeoutError("abandoned")       # a stuck call came back late: stop here
             state.frames += 1
 
-    def target():
+    def target() -> None:
         try:
             state.result = run(on_frame)
         except BaseException as exc:   # handed to the main thread

@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from types import ModuleType
+    from typing import TextIO
 
 __all__ = ["enable_compilation_cache", "CACHE_ENV"]
 
@@ -68,7 +73,7 @@ def _say_cache_note(what: str) -> None:
     _NOTE["note"](f"{what}; {_ADVICE}")
 
 
-def _install_cache_notes(jax) -> None:
+def _install_cache_notes(jax: ModuleType) -> None:
     """Once per process: a compile listener that says why the cache is off (at the first compile), and a
     showwarning hook that turns JAX's cache-entry warnings into that one line (others pass on unchanged)."""
     if _NOTE["installed"]:
@@ -76,13 +81,14 @@ def _install_cache_notes(jax) -> None:
     _NOTE["installed"] = True
     import warnings
 
-    def on_compile(event: str, *args, **kwargs) -> None:
+    def on_compile(event: str, *args: object, **kwargs: object) -> None:
         if "compile" in event and _NOTE["problem"] is not None:
             _say_cache_note(f"compiled programs are not cached ({_NOTE['problem']})")
     jax.monitoring.register_event_duration_secs_listener(on_compile)
     previous = warnings.showwarning
 
-    def show(message, category, filename, lineno, file=None, line=None):
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int, file: TextIO | None = None,
+             line: str | None = None) -> None:
         text = str(message)
         if "persistent compilation cache" not in text:
             return previous(message, category, filename, lineno, file, line)

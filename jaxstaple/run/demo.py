@@ -12,10 +12,16 @@ import dataclasses
 import pathlib
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..io.errors import UserError
+
+if TYPE_CHECKING:
+    from ..core.config import StapleConfig
+    from ..io.outputs import StrPath
+    from ..io.synthetic import SyntheticSequence
 
 __all__ = ["run_demo", "DemoResult", "DEMO_MAX_FRAMES", "DEMO_FRAME_HW"]
 
@@ -37,7 +43,8 @@ class DemoResult:
     files: tuple[pathlib.Path, ...]
 
 
-def run_demo(tracker: str, frames: int, out, track: Callable, color_names: str | None = None) -> DemoResult:
+def run_demo(tracker: str, frames: int, out: StrPath, track: Callable[[StapleConfig, np.ndarray, np.ndarray], np.ndarray],
+             color_names: str | None = None) -> DemoResult:
     """Track the synthetic sequence of `frames` frames with the preset `tracker` through
     `track(config, frames, box)` (`jaxstaple.track`: the run layer does not import the API layer) and
     write its files under OUT. UserError for a frame count outside [2, DEMO_MAX_FRAMES] or an OUT that
@@ -66,7 +73,7 @@ def run_demo(tracker: str, frames: int, out, track: Callable, color_names: str |
                       tuple(out_dir / name for name in _FILES))
 
 
-def _write_files(out_dir: pathlib.Path, seq, boxes: np.ndarray) -> None:
+def _write_files(out_dir: pathlib.Path, seq: SyntheticSequence, boxes: np.ndarray) -> None:
     """demo.mp4 and demo.png (boxes f32[T, 4] and the ground truth drawn on every frame), then boxes.txt,
     each through the write guard (io.outputs)."""
     from ..io import outputs

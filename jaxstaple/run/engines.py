@@ -24,17 +24,37 @@ actors of a Ray cluster), and by `baselines.OpenCVEngine` for OpenCV's trackers:
 """
 from __future__ import annotations
 
-from typing import Protocol
+import concurrent.futures
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Protocol, cast
+
+import numpy as np
 
 from ..io.interrupts import check as check_interrupt
 from ..scoring import results
-from .tasks import EngineStats, Jobs, Task, compile_lanes, frames_on, track_lanes, worker_stats
+from .tasks import (
+    EngineOptions,
+    EngineStats,
+    FrameHook,
+    Jobs,
+    OnEnd,
+    RunJob,
+    Task,
+    compile_lanes,
+    frames_on,
+    track_lanes,
+    worker_stats,
+)
+
+if TYPE_CHECKING:
+    from ..io.progress import SequenceProgress
+    from .options import RunOptions
 
 __all__ = ["Engine", "LocalEngine", "engine_for"]
 
 
 class Engine(Protocol):
-    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
+    def run(self, jobs: Jobs, options: EngineOptions, on_end: OnEnd, progress: SequenceProgress) -> EngineStats:
         """Track `jobs` under `options`, writing each result and calling on_end as it ends (above)."""
 
 
@@ -43,10 +63,11 @@ class LocalEngine:
     frames decoded ahead on the caller's `pool` (or opened by `frames(job)`, e.g. a sweep's shared
     decoders), results written here. Stats: the scheduler's lanes, warm-up, programs and traces."""
 
-    def __init__(self, pool, frames=None, hook=None):
+    def __init__(self, pool: concurrent.futures.Executor,
+                 frames: Callable[[RunJob], Iterator[np.ndarray]] | None = None, hook: FrameHook | None = None) -> None:
         self.pool, self.frames, self.hook = pool, frames, hook
 
-    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
+    def run(self, jobs: Jobs, options: EngineOptions, on_end: OnEnd, progress: SequenceProgress) -> EngineStats:
         task = Task.of(jobs, options, self.hook)
         scheduler, seconds = compile_lanes(task)
         # every program is compiled before the clock of the progress bar starts
@@ -56,7 +77,7 @@ class LocalEngine:
                                                  batch_size=task.batch_size, width=task.canvas_hw[1],
                                                  height=task.canvas_hw[0], seconds=seconds))
 
-        def on_step(n):
+        def on_step(n: int) -> None:
             check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
             progress.update(frames=n)
 
@@ -74,13 +95,14 @@ class LocalEngine:
         return EngineStats(mine.lanes, mine.lanes.warm_up_s, mine.programs, mine.traces)
 
 
-def engine_for(options, num_jobs: int, pool, frames=None) -> Engine:
+def engine_for(options: RunOptions, num_jobs: int, pool: concurrent.futures.Executor,
+               frames: Callable[[RunJob], Iterator[np.ndarray]] | None = None) -> Engine:
     """The engine `options` select for `num_jobs` jobs: Ray with engine 'ray'; worker processes when
     min(procs, num_jobs) > 1; else this process (on `pool`, frames opened by `frames`: LocalEngine)."""
     if options.engine == "ray":
         from . import ray_engine
         return ray_engine.RayEngine()
-    if min(options.procs, num_jobs) > 1:
+    if min(cast(int, options.procs), num_jobs) > 1:     # procs: parsed to an int when RunOptions is made
         from . import procs
         return procs.ProcsEngine()
     return LocalEngine(pool, frames)

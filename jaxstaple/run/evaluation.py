@@ -47,7 +47,7 @@ import pathlib
 import sys
 import time
 from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from ..io.errors import UserError
 from ..io.frames import canvas_for, first_frame_sizes
@@ -63,6 +63,10 @@ from .tasks import EngineStats, Jobs, RunJob
 
 if TYPE_CHECKING:
     from ..core.config import StapleConfig
+    from ..datasets.sequence import Sequence
+    from ..io.outputs import StrPath
+    from .baselines import TrackerFactory
+    from .tasks import OnEnd
 
 __all__ = ["evaluate", "parse_procs", "default_batch_size"]
 
@@ -76,7 +80,7 @@ class _TrackerSpec:
     factory: Callable[[], object] | None = None    # cv2 tracker constructor for baselines
 
 
-def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
+def _resolve_trackers(names: Iterable[str], config_overrides: dict | None) -> list[_TrackerSpec]:
     from .. import configs
     specs = []
     for name in names:
@@ -96,7 +100,7 @@ def _resolve_trackers(names, config_overrides) -> list[_TrackerSpec]:
 
 # ----------------------------------------------------------------------------- running
 
-def evaluate(root, trackers: Iterable[str] | str = ("staple",), out="results",
+def evaluate(root: StrPath, trackers: Iterable[str] | str = ("staple",), out: StrPath = "results",
              options: RunOptions | None = None) -> RunSummary:
     """Run `trackers` on the dataset at `root`, writing OUT/<tracker>/<seq>.txt as each sequence ends.
 
@@ -141,7 +145,7 @@ def evaluate(root, trackers: Iterable[str] | str = ("staple",), out="results",
         return _evaluate_loaded((root, out), specs, seqs, load_failures, options)
 
 
-def _tracker_names(trackers) -> list[str]:
+def _tracker_names(trackers: Iterable[str] | str) -> list[str]:
     """The tracker names of `evaluate` ('a,b' or names); UserError when none is given or one repeats."""
     if isinstance(trackers, str):
         trackers = [t for t in trackers.split(",") if t.strip()]
@@ -184,7 +188,7 @@ def _evaluate_loaded(where: tuple, specs: list[_TrackerSpec], seqs: list, load_f
     return summary
 
 
-def _run_tracker(spec: _TrackerSpec, todo: list, first_frames: tuple, pool, options: RunOptions,
+def _run_tracker(spec: _TrackerSpec, todo: list, first_frames: tuple, pool: concurrent.futures.Executor, options: RunOptions,
                  summary: RunSummary) -> None:
     """Track `todo` with one tracker (first_frames: ({name: (h, w)}, {name: why its first frame is unreadable})),
     filling its entry of `summary`: a sequence whose first frame cannot be read or whose result may not be
@@ -211,7 +215,7 @@ def _run_tracker(spec: _TrackerSpec, todo: list, first_frames: tuple, pool, opti
     entry.frames = int(sum(s.num_frames for s in runnable if s.name in entry.done))
 
 
-def _refused(out, tracker: str, seq) -> str | None:
+def _refused(out: pathlib.Path, tracker: str, seq: Sequence) -> str | None:
     """Why `seq`'s result may not be written (a file of the user's where it goes, `io.outputs`), or None:
     such a sequence fails before it is tracked, with that one line."""
     try:
@@ -221,7 +225,8 @@ def _refused(out, tracker: str, seq) -> str | None:
     return None
 
 
-def _ended(summary: RunSummary, entry: TrackerRun, name: str, bar, job: RunJob, error, damaged) -> None:
+def _ended(summary: RunSummary, entry: TrackerRun, name: str, bar: SequenceProgress, job: RunJob, error: str | None,
+           damaged: int) -> None:
     """The `on_end` of tracker `name`'s engine (bound to the first four by `partial`): the job's
     result is written (error None: counted done, `damaged` frames tracked although damaged) or it
     failed with `error` (counted failed, noted)."""
@@ -240,8 +245,8 @@ def _ended(summary: RunSummary, entry: TrackerRun, name: str, bar, job: RunJob, 
     check_interrupt()                 # after the result is written: it is kept
 
 
-def _track(spec: _TrackerSpec, runnable: list, sizes: dict, out: str, pool, options: RunOptions, on_end,
-           bar) -> EngineStats:
+def _track(spec: _TrackerSpec, runnable: list, sizes: dict, out: str, pool: concurrent.futures.Executor, options: RunOptions,
+           on_end: OnEnd, bar: SequenceProgress) -> EngineStats:
     """Track `runnable` with one tracker on the engine it takes: an OpenCV baseline here, one sequence
     after another in dataset order; a jaxstaple preset on the engine `options` select
     (`engines.engine_for`: Ray, worker processes, or here in lanes), longest sequence first, on one
@@ -249,14 +254,15 @@ def _track(spec: _TrackerSpec, runnable: list, sizes: dict, out: str, pool, opti
     engine's stats."""
     if spec.config is None:
         jobs = Jobs(spec.name, None, tuple(RunJob(s, spec.name) for s in runnable), sizes, None, out)
-        return OpenCVEngine(spec.factory, pool).run(jobs, options, on_end, bar)
+        factory = cast("TrackerFactory", spec.factory)      # a spec without a config is a baseline's
+        return OpenCVEngine(factory, pool).run(jobs, options, on_end, bar)
     # longest first (LPT): the lanes (and processes) then run out of work close together
     order = sorted(runnable, key=lambda s: -s.num_frames)
     jobs = Jobs(spec.name, spec.config, tuple(RunJob(s, spec.name) for s in order), sizes, canvas_for(sizes), out)
     return engine_for(options, len(jobs.items), pool).run(jobs, options, on_end, bar)
 
 
-def _note(enabled: bool, message: str):
+def _note(enabled: bool, message: str) -> None:
     if enabled:
         sys.stderr.write(message + "\n")
         sys.stderr.flush()

@@ -13,6 +13,8 @@ import argparse
 import dataclasses
 import os
 import pathlib
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +22,9 @@ from ..datasets import format_names, load_dataset
 from ..io import outputs
 from ..io.errors import UserError
 from ..io.outputs import writable_folder
+
+if TYPE_CHECKING:
+    from ..datasets.sequence import Sequence
 
 __all__ = ["RunOptions", "parse_procs", "default_batch_size", "resolve_batch_size", "MAX_BATCH_SIZE",
            "check_root", "check_format", "check_workers", "check_engine", "check_shard", "check_crop", "CROP_MODES",
@@ -96,7 +101,7 @@ class RunOptions:
         return int(self.workers or min(4, os.cpu_count() or 1))
 
 
-def parse_procs(value) -> int:
+def parse_procs(value: int | str) -> int:
     """Worker processes from an int or 'auto' (the usable cores, os.sched_getaffinity). UserError
     for anything else or a number < 1."""
     if isinstance(value, str):
@@ -134,7 +139,7 @@ def check_format(format: str) -> None:
         raise UserError(f"unknown format {format!r}; known: auto, {', '.join(format_names())}")
 
 
-def _positive(value, what: str) -> int:
+def _positive(value: int | float | str | np.integer, what: str) -> int:
     """int(value) when it is an integer >= 1 (a bool or a float with a fraction is not); UserError
     naming `what` otherwise."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer, str)):
@@ -154,7 +159,7 @@ def _positive(value, what: str) -> int:
 MAX_BATCH_SIZE = 65536
 
 
-def resolve_batch_size(batch_size) -> int:
+def resolve_batch_size(batch_size: int | None) -> int:
     """B as given, or `default_batch_size()` for None; UserError unless it is an integer in
     [1, MAX_BATCH_SIZE]."""
     if batch_size is None:
@@ -165,13 +170,13 @@ def resolve_batch_size(batch_size) -> int:
     return batch_size
 
 
-def check_workers(workers) -> None:
+def check_workers(workers: int | None) -> None:
     """UserError unless `workers` (decoding threads) is None or an integer >= 1."""
     if workers is not None:
         _positive(workers, "--workers (frame-decoding threads)")
 
 
-def check_engine(engine: str, address) -> None:
+def check_engine(engine: str, address: str | None) -> None:
     """UserError unless engine is 'local' or 'ray', an address comes only with 'ray', and Ray imports."""
     if engine not in ("local", "ray"):
         raise UserError(f"engine must be 'local' or 'ray', got {engine!r}")
@@ -183,7 +188,7 @@ def check_engine(engine: str, address) -> None:
             raise UserError(RAY_MISSING)
 
 
-def check_shard(shard: bool, batch_size) -> None:
+def check_shard(shard: bool, batch_size: int) -> None:
     """With shard, UserError unless B is a multiple of the local device count (imports jax only then)."""
     if shard:
         import jax
@@ -193,14 +198,15 @@ def check_shard(shard: bool, batch_size) -> None:
                              f"got {batch_size}")
 
 
-def check_crop(crop) -> str:
+def check_crop(crop: str) -> str:
     """The lanes' inputs: 'full' or 'auto' (UserError naming --crop otherwise)."""
     if crop not in CROP_MODES:
         raise UserError(f"--crop must be one of {', '.join(CROP_MODES)}, got {crop!r}")
     return crop
 
 
-def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions, check=None, *,
+def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions,
+                  check: Callable[[list[Sequence]], None] | None = None, *,
                   report: bool = True) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` in `options.format` for `options.sequences` (None: all),
     after checking that OUT is not a file, does not lie inside ROOT and, with `report`, holds no report.*

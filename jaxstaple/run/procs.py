@@ -45,13 +45,19 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 from ..io.errors import UserError, WorkerError, one_line, one_line_warnings
 from ..io.interrupts import check as check_interrupt
 from . import tasks  # tasks.cache_settings read at call time (a test replaces it)
 from .tasks import (
+    EngineOptions,
     EngineStats,
+    FrameHook,
     Jobs,
+    OnEnd,
+    RunJob,
     Task,
     WorkerStats,
     compile_lanes,
@@ -66,6 +72,12 @@ from .tasks import (
     worker_stats,
 )
 
+if TYPE_CHECKING:
+    from multiprocessing.sharedctypes import Synchronized
+    from multiprocessing.synchronize import Event
+
+    from ..io.progress import SequenceProgress
+
 __all__ = ["ProcsEngine"]
 
 _FRAMES_EVERY_S = 0.25
@@ -74,20 +86,21 @@ _STOP_GRACE_S = 5.0
 
 # ----------------------------------------------------------------------------- process side
 
-def _exit_with_parent():
+def _exit_with_parent() -> None:
     """A daemon thread that ends this process when the parent process goes away (a kill -9 of the
     parent must not leave processes tracking on)."""
     parent = multiprocessing.parent_process()
     if parent is None:
         return
 
-    def watch():
+    def watch() -> None:
         multiprocessing.connection.wait([parent.sentinel])
         os._exit(1)
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
-def _process_main(index: int, cores, conn, counter, go, task: Task, items: tuple):
+def _process_main(index: int, cores: frozenset[int] | None, conn: multiprocessing.connection.Connection,
+                  counter: Synchronized[int], go: Event, task: Task, items: tuple[RunJob, ...]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # Ctrl-C is the parent's to handle
     one_line_warnings()                                # as the CLI that started it prints them
     pin(cores, every_thread=True)
@@ -103,7 +116,8 @@ def _process_main(index: int, cores, conn, counter, go, task: Task, items: tuple
         sys.exit(1)
 
 
-def _work(index, conn, counter, go, task: Task, items: tuple):
+def _work(index: int, conn: multiprocessing.connection.Connection, counter: Synchronized[int], go: Event, task: Task,
+          items: tuple[RunJob, ...]) -> None:
     from ..scoring import results
     scheduler, seconds = compile_lanes(task)
     # every program this run can need compiles before "ready", so the run's wall time is tracking time
@@ -111,17 +125,17 @@ def _work(index, conn, counter, go, task: Task, items: tuple):
     go.wait()
     frames = [0, time.perf_counter()]
 
-    def flush_frames():
+    def flush_frames() -> None:
         if frames[0]:
             conn.send(("frames", index, frames[0]))
             frames[0], frames[1] = 0, time.perf_counter()
 
-    def on_step(n):
+    def on_step(n: int) -> None:
         frames[0] += n
         if time.perf_counter() - frames[1] >= _FRAMES_EVERY_S:
             flush_frames()
 
-    def feed():
+    def feed() -> Iterator[tuple[int, RunJob]]:
         while True:
             with counter.get_lock():
                 k = counter.value
@@ -165,7 +179,7 @@ class _Proc:
         return f"worker {self.index}{cores_text(self.cores)}"
 
 
-def _stop(procs):
+def _stop(procs: Sequence[_Proc]) -> None:
     """Terminate the processes still running (SIGTERM, then SIGKILL after a grace period) and reap them."""
     for w in procs:
         if w.process.is_alive():
@@ -190,10 +204,10 @@ class ProcsEngine:
     of tracking). hook: a test's frame wrapper
     (`tasks.Task`), picklable."""
 
-    def __init__(self, hook=None):
+    def __init__(self, hook: FrameHook | None = None) -> None:
         self.hook = hook
 
-    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
+    def run(self, jobs: Jobs, options: EngineOptions, on_end: OnEnd, progress: SequenceProgress) -> EngineStats:
         items = tuple(jobs.items)
         n = max(1, min(int(options.procs), len(items)))
         task = Task.of(jobs, options, self.hook, tasks.cache_settings())
@@ -212,7 +226,7 @@ class ProcsEngine:
                 writer.close()
                 procs.append(_Proc(i, groups[i], process, reader))
 
-            def on_ready(seconds):
+            def on_ready(seconds: float) -> None:
                 if seconds > 1.0:
                     cores = " | ".join("all" if g is None else ",".join(str(c) for c in sorted(g)) for g in groups)
                     progress.note(f"{jobs.title}: {n} worker processes (cores {cores}) compiled the batched program "
@@ -226,13 +240,14 @@ class ProcsEngine:
                            decode_threads=task.decode_threads, workers=[w.stats for w in procs])
 
 
-def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[float, float]:
+def _supervise(workers: list[_Proc], go: Event, progress: SequenceProgress, on_end: OnEnd, jobs: tuple[RunJob, ...],
+               t_start: float, on_ready: Callable[[float], None]) -> tuple[float, float]:
     """Relay the processes' messages until all have exited. Returns (seconds until all were ready,
     seconds from then until the last one was done)."""
     running = list(workers)
     ready, ready_after = 0, 0.0
 
-    def handle(w, msg):
+    def handle(w: _Proc, msg: tuple[Any, ...]) -> None:
         nonlocal ready, ready_after
         kind = msg[0]
         if kind == "ready":
@@ -260,7 +275,7 @@ def _supervise(workers, go, progress, on_end, jobs, t_start, on_ready) -> tuple[
             w.crash = msg[2]
             w.crash_is_users = bool(msg[3]) if len(msg) > 3 else False
 
-    def drain(w):
+    def drain(w: _Proc) -> None:
         while not w.eof:
             try:
                 if not w.conn.poll():

@@ -45,13 +45,18 @@ import queue
 import threading
 import time
 from collections import deque
-from typing import Any, cast
+from collections.abc import Iterable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, cast
 
 from ..io.errors import WorkerError, one_line
 from ..scoring import results
 from .tasks import (
+    EngineOptions,
     EngineStats,
+    FrameHook,
     Jobs,
+    OnEnd,
+    RunJob,
     Task,
     WorkerStats,
     cache_settings,
@@ -66,6 +71,9 @@ from .tasks import (
     usable_cores,
     worker_stats,
 )
+
+if TYPE_CHECKING:
+    from ..io.progress import SequenceProgress
 
 __all__ = ["RayEngine", "MAX_TRIES", "ray_available", "RAY_MISSING"]
 
@@ -97,35 +105,35 @@ class _Actor:
     where events are ("want",), ("done", k, boxes, times, damaged) and ("failed", k, message), k the
     index of the job given as give((k, RunJob))."""
 
-    def __init__(self, index: int, task: Task):
+    def __init__(self, index: int, task: Task) -> None:
         self.index, self.task = index, task
         self._cond = threading.Condition()
-        self._events: list = []
+        self._events: list[tuple[Any, ...]] = []
         self._frames = 0
-        self._feed: queue.Queue = queue.Queue()
-        self._scheduler = None
+        self._feed: queue.Queue[tuple[int, RunJob] | None] = queue.Queue()
+        self._scheduler: Any = None     # the GeometryScheduler, built by prepare() before any run()
 
-    def where(self):
+    def where(self) -> tuple[str, list[int], int, str]:
         import socket
 
         import ray
         return ray.get_runtime_context().get_node_id(), usable_cores(), os.getpid(), socket.gethostname()
 
-    def prepare(self, cores) -> float:
+    def prepare(self, cores: Iterable[int] | None) -> float:
         pin(cores, every_thread=True)          # before jax makes its thread pools (they follow the affinity)
         self._scheduler, seconds = compile_lanes(self.task)
         return float(seconds)
 
-    def _emit(self, event):
+    def _emit(self, event: tuple[Any, ...]) -> None:
         with self._cond:
             self._events.append(event)
             self._cond.notify_all()
 
-    def _on_step(self, n):
+    def _on_step(self, n: int) -> None:
         with self._cond:
             self._frames += n
 
-    def _given(self):
+    def _given(self) -> Iterator[tuple[int, RunJob]]:
         while True:
             self._emit(("want",))
             item = self._feed.get()
@@ -144,10 +152,10 @@ class _Actor:
                     self._emit(("done", k, res.boxes_xywh, res.times_s, int(res.job.frames.damaged)))
         return worker_stats(self._scheduler)
 
-    def give(self, item) -> None:
+    def give(self, item: tuple[int, RunJob] | None) -> None:
         self._feed.put(item)
 
-    def poll(self, timeout: float):
+    def poll(self, timeout: float) -> tuple[int, list[tuple[Any, ...]]]:
         with self._cond:
             if not self._events:
                 self._cond.wait(timeout)
@@ -183,7 +191,7 @@ class _Slot:
         return f"Ray worker {self.index}{where}{cores_text(self.cores)}"
 
 
-def _actor_options(ray, shard: bool) -> tuple[dict, int]:
+def _actor_options(ray: Any, shard: bool) -> tuple[dict, int]:     # ray: the module (no annotations)
     """(resources asked by one actor, how many such actors the cluster can run at once)."""
     total = ray.cluster_resources()
     gpus, cpus = int(total.get("GPU", 0)), max(1, int(total.get("CPU", 1)))
@@ -195,7 +203,7 @@ def _actor_options(ray, shard: bool) -> tuple[dict, int]:
     return {"num_cpus": 1}, cpus
 
 
-def _lost_error(exc, ray) -> bool:
+def _lost_error(exc: BaseException, ray: Any) -> bool:
     """Whether `exc` (from ray.get) means the actor is gone, as opposed to an exception it raised."""
     ex = ray.exceptions
     if isinstance(exc, ex.RayTaskError):
@@ -206,7 +214,7 @@ def _lost_error(exc, ray) -> bool:
     return isinstance(exc, kinds)
 
 
-def _task_message(exc) -> str:
+def _task_message(exc: BaseException) -> str:
     cause = getattr(exc, "cause", None)
     return one_line(cause if isinstance(cause, BaseException) else exc)
 
@@ -232,10 +240,10 @@ class RayEngine:
     Raises WorkerError when an actor raises outside one job or no actor is left; KeyboardInterrupt
     (or any driver error) kills every actor too; finished result files are kept."""
 
-    def __init__(self, hook=None):
+    def __init__(self, hook: FrameHook | None = None) -> None:
         self.hook = hook
 
-    def run(self, jobs: Jobs, options, on_end, progress) -> EngineStats:
+    def run(self, jobs: Jobs, options: EngineOptions, on_end: OnEnd, progress: SequenceProgress) -> EngineStats:
         import ray
 
         t_call = time.perf_counter()
@@ -268,13 +276,15 @@ class _Driver:
     run, poll); its answer goes to the `_on_<kind>` method of that name. A slot's phase follows
     where -> placed -> prepare -> ready -> run <-> idle, or ends in lost."""
 
-    def __init__(self, ray, jobs: Jobs, task: Task, options, on_end, progress, clock: tuple):
+    def __init__(self, ray: Any, jobs: Jobs, task: Task, options: EngineOptions, on_end: OnEnd,
+                 progress: SequenceProgress, clock: tuple[float, float]) -> None:
         self.ray, self.name, self.task, self.out = ray, jobs.title, task, jobs.out
         self.progress, self.on_end = progress, on_end
         self.t_call, self.ray_init_s = clock             # when the run was called, the seconds Ray took to start
         self.batch_size, self.canvas_hw = options.batch_size, task.canvas_hw      # the ready note prints them
         self.options, capacity = _actor_options(ray, options.shard)
-        asked = options.procs if options.procs > 1 else None
+        procs = cast(int, options.procs)      # parsed to an int when RunOptions is made
+        asked = procs if procs > 1 else None
         self.n = max(1, min(asked or capacity, len(jobs.items)))
         if asked and asked > capacity:
             progress.note(f"{self.name}: {asked} Ray workers asked for, the cluster runs {capacity} at once; "
@@ -358,26 +368,26 @@ class _Driver:
         self.pending[slot.actor.where.remote()] = (slot, "where")
         return slot
 
-    def prepare(self, slot, cores) -> None:
+    def prepare(self, slot: _Slot, cores: frozenset[int] | None) -> None:
         """Ask `slot`'s actor to pin itself to `cores` (None: no pinning) and compile."""
         slot.cores, slot.phase = cores, "prepare"
         self.pending[slot.actor.prepare.remote(None if cores is None else sorted(cores))] = (slot, "prepare")
 
-    def poll(self, slot) -> None:
+    def poll(self, slot: _Slot) -> None:
         self.pending[slot.actor.poll.remote(_POLL_S)] = (slot, "poll")
 
-    def start_session(self, slot) -> None:
+    def start_session(self, slot: _Slot) -> None:
         slot.phase = "run"
         self.pending[slot.actor.run.remote()] = (slot, "run")
 
-    def hand_out(self, slot) -> None:
+    def hand_out(self, slot: _Slot) -> None:
         """Answer a worker's request for a sequence: the next job, or None (this session ends)."""
         k = self.todo.popleft() if self.todo else None
         if k is not None:
             slot.current.append(k)
         slot.actor.give.remote(None if k is None else (k, self.jobs[k]))
 
-    def labels(self, slot) -> str:
+    def labels(self, slot: _Slot) -> str:
         """The labels of the jobs `slot` is tracking, comma-separated (eval's: the sequence names)."""
         return ", ".join(self.jobs[k].label for k in slot.current)
 
@@ -389,7 +399,7 @@ class _Driver:
 
     # ------------------------------------------------------------------ placement and the start
 
-    def place(self, group) -> None:
+    def place(self, group: Sequence[_Slot]) -> None:
         """Pin the placed actors of `group` to disjoint groups of their node's free cores, and compile."""
         by_node: dict = {}
         for s in group:
@@ -440,11 +450,11 @@ class _Driver:
         for s in ready:
             self.start_session(s)
 
-    def _note_ready(self, ready) -> None:
+    def _note_ready(self, ready: Sequence[_Slot]) -> None:
         """The one-line note of how long the actors took to be ready (only when it was over 1 s)."""
         compile_s = max(s.compile_s for s in ready)
         nodes = len({s.node for s in ready})
-        wait = self.go_at - self.t_call
+        wait = cast(float, self.go_at) - self.t_call       # called at the go
         if wait > 1.0:
             self.progress.note(f"{self.name}: {len(ready)} Ray workers on {nodes} node(s) ready in {wait:.1f} s "
                                f"(Ray {self.ray_init_s:.1f} s; compiled the batched program, B={self.batch_size} "
@@ -452,7 +462,7 @@ class _Driver:
 
     # ------------------------------------------------------------------ a lost actor
 
-    def on_lost(self, slot, exc) -> None:
+    def on_lost(self, slot: _Slot, exc: BaseException) -> None:
         """`slot`'s actor is gone: drop its calls, kill it, queue its sequences again (longest first,
         before the rest; one lost MAX_TRIES times fails alone) and start a replacement while work is
         queued (at most n in a run). Raises WorkerError when work is left and no actor is."""
@@ -483,7 +493,7 @@ class _Driver:
                               f"{doing}; finished sequences are kept (rerun to resume)")
         self.wake_idle()
 
-    def _requeue(self, slot, exc) -> list:
+    def _requeue(self, slot: _Slot, exc: BaseException) -> list[int]:
         """The jobs (indices) `slot` was tracking that may be tried again (counted in `retried`); the
         others, lost MAX_TRIES times, are recorded as failed."""
         again = []
@@ -500,7 +510,7 @@ class _Driver:
 
     # ------------------------------------------------------------------ the actors' answers
 
-    def _on_where(self, slot, value) -> None:
+    def _on_where(self, slot: _Slot, value: tuple[str, list[int], int, str]) -> None:
         """value: (node id, usable cores, pid, host). Initial actors are placed together by
         `place_initial`; any other is placed (pinned and compiled) at once."""
         slot.node, slot.node_cores, _, slot.host = value[0], list(value[1]), value[2], value[3]
@@ -510,7 +520,7 @@ class _Driver:
         if self.placed_initial or not slot.initial:
             self.place([slot])
 
-    def _on_prepare(self, slot, value) -> None:
+    def _on_prepare(self, slot: _Slot, value: float) -> None:
         """value: the compile seconds. The actor is ready; after the go it starts a session at once
         (or idles when nothing is queued)."""
         slot.phase, slot.compile_s, slot.ready_at = "ready", float(value), time.perf_counter()
@@ -521,14 +531,15 @@ class _Driver:
             else:
                 slot.phase = "idle"
 
-    def _on_run(self, slot, value) -> None:
+    def _on_run(self, slot: _Slot, value: WorkerStats) -> None:
         """value: the session's `WorkerStats`; kept with end_s, placed_s and compile_s."""
         slot.stats = dataclasses.replace(value, end_s=time.perf_counter() - (self.go_at or self.t_call),
-                                         placed_s=slot.placed_at - self.t_call, compile_s=slot.compile_s)
+                                         placed_s=cast(float, slot.placed_at) - self.t_call,   # it ran: it was placed
+                                         compile_s=slot.compile_s)
         slot.phase = "idle"
         self.wake_idle()
 
-    def _on_poll(self, slot, value) -> None:
+    def _on_poll(self, slot: _Slot, value: tuple[int, list[tuple[Any, ...]]]) -> None:
         """value: (frames, events). Frames go to the progress bar; "want" is answered with a sequence,
         "done" is written (results.write_result) and recorded, "failed" recorded; then poll again."""
         frames, events = value

@@ -58,7 +58,7 @@ import itertools
 import json
 import pathlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 from ..io.errors import UserError, one_line
@@ -75,6 +75,11 @@ from .tasks import Jobs, RunJob
 
 if TYPE_CHECKING:
     from ..core.config import StapleConfig
+    from ..datasets.sequence import Sequence
+    from ..io.outputs import StrPath
+
+# a `_USED_WHEN` rule: (whether the field acts with a config or its static part, words for the message)
+_Rule = tuple[Callable[[Any], bool], str]
 
 __all__ = ["sweep", "parse_settings", "grid", "setting_name", "Setting"]
 
@@ -118,7 +123,7 @@ def _field_kind(name: str) -> str:
     return kind
 
 
-def _parse_value(name: str, text: str):
+def _parse_value(name: str, text: str) -> int | float:
     """The value of `text` for the traced field `name`, checked by the config's own field check
     (`core.config.parse_field`: its dtype's range and the field's domain, as StapleConfig checks it)."""
     from ..core.config import parse_field
@@ -128,18 +133,18 @@ def _parse_value(name: str, text: str):
         raise UserError(f"--set {one_line(exc)}") from None
 
 
-def _any_of(*switches):
+def _any_of(*switches: tuple[str, Any]) -> _Rule:
     """A `_USED_WHEN` rule: the field acts when any of the static `switches` (name, value that enables
     it; value None: any truthy value) holds; returns (rule, words for the message)."""
-    def rule(config) -> bool:
+    def rule(config: Any) -> bool:
         return any((bool(getattr(config, n)) if v is None else getattr(config, n) != v) for n, v in switches)
     words = " or ".join(n if v is None else f"{n} != {v!r}" for n, v in switches)
     return rule, words
 
 
-def _all_of(*switches):
+def _all_of(*switches: tuple[str, Any]) -> _Rule:
     """A `_USED_WHEN` rule: every one of `switches` ((name, wanted value)) holds."""
-    def rule(config) -> bool:
+    def rule(config: Any) -> bool:
         return all(getattr(config, n) == v for n, v in switches)
     words = " and ".join(n if v is True else f"not {n}" if v is False else f"{n} == {v!r}" for n, v in switches)
     return rule, words
@@ -169,7 +174,7 @@ _USED_WHEN = {
 }
 
 
-def unused_reason(config, name: str) -> str | None:
+def unused_reason(config: Any, name: str) -> str | None:
     """Why the traced field `name` cannot change a box of `config` (a StapleConfig or its static part),
     or None when it can (every field `_USED_WHEN` does not list)."""
     if name not in _USED_WHEN:
@@ -178,7 +183,7 @@ def unused_reason(config, name: str) -> str | None:
     return None if rule(config) else f"it acts only with {words}"
 
 
-def parse_settings(items) -> dict:
+def parse_settings(items: dict | Iterable[str]) -> dict:
     """{field: [values]} from `--set FIELD=V1,V2,...` strings (or a dict of value lists, checked the same
     way). Values are read and checked by the config's own field parser (`core.config.parse_field`: an
     int32 count or a number finite as float32, inside the field's range). UserError, one line, for a
@@ -209,7 +214,7 @@ def parse_settings(items) -> dict:
     return settings
 
 
-def grid_size(settings) -> int:
+def grid_size(settings: dict | Iterable[str]) -> int:
     """The number of settings of the grid ({field: [values]} or `--set` strings): the product of the
     value counts (computed before the grid is built)."""
     size = 1
@@ -218,7 +223,7 @@ def grid_size(settings) -> int:
     return size
 
 
-def _format(value) -> str:
+def _format(value: float) -> str:
     """Shortest text of a value: 0.2, 0.001, 1e-05, 4 (repr of a float: it reads back to the same float)."""
     return str(value) if isinstance(value, int) else repr(float(value))
 
@@ -228,7 +233,7 @@ def setting_name(tracker: str, values: dict) -> str:
     return tracker + TRACKER_SEP + FIELD_SEP.join(f"{k}={_format(v)}" for k, v in values.items())
 
 
-def grid(tracker: str, settings, config_overrides: dict | None = None) -> list[Setting]:
+def grid(tracker: str, settings: dict | Iterable[str], config_overrides: dict | None = None) -> list[Setting]:
     """Every point of the cartesian product of `settings` ({field: [values]} or `--set` strings) for the
     preset `tracker` (with `config_overrides`, any fields, applied first: they are not in the folder
     names, as with eval), in order (the last field varies fastest). UserError for an unknown preset, a
@@ -268,7 +273,8 @@ def grid(tracker: str, settings, config_overrides: dict | None = None) -> list[S
 
 # ----------------------------------------------------------------------------- the run
 
-def sweep(root, tracker: str = "ours", settings=None, out="sweep", options: RunOptions | None = None, *,
+def sweep(root: StrPath, tracker: str = "ours", settings: dict | Iterable[str] | None = None, out: StrPath = "sweep",
+          options: RunOptions | None = None, *,
           yes: bool = False, on_plan: Callable[[str], None] | None = None) -> RunSummary:
     """Track every setting of `settings` x every sequence of the dataset at `root` with the preset
     `tracker`, writing OUT/<setting name>/<seq>.txt (and times/) as each pair ends, then the report.
@@ -327,7 +333,7 @@ def _plan(tracker: str, points: list[Setting], seqs: list, yes: bool) -> str:
             f"{len(seqs):,} sequence{'s' if len(seqs) != 1 else ''} = {jobs:,} job{'s' if jobs != 1 else ''}")
 
 
-def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]):
+def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]) -> None:
     manifest = {"tracker": tracker, "fields": list(points[0].values) if points else [],
                 "settings": [{"name": p.name, "values": p.values} for p in points]}
     results.atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1) + "\n")
@@ -371,7 +377,7 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
     return summary
 
 
-def _todo(out, points: list[Setting], seqs, grid_run: SweepRun) -> list:
+def _todo(out: pathlib.Path, points: list[Setting], seqs: list[Sequence], grid_run: SweepRun) -> list:
     """The (setting, sequence) pairs to track, sequence by sequence (longest first, then by name), each
     sequence's settings in grid order, so one sequence's settings can share its decoder. A pair whose
     result file is complete is left out and listed as skipped in its setting's entry of `grid_run`."""
@@ -390,13 +396,13 @@ class _Tally:
     """A sweep's summary (grid_run: its `sweep`) as its pairs end: `record(p, seq, error)` counts one,
     `on_end` is the engines' (a job's folder is its setting's name)."""
 
-    def __init__(self, summary: RunSummary, grid_run: SweepRun, points: list[Setting], bar: SequenceProgress):
+    def __init__(self, summary: RunSummary, grid_run: SweepRun, points: list[Setting], bar: SequenceProgress) -> None:
         self.summary, self.grid_run, self.bar = summary, grid_run, bar
         self.entries = {p.name: e for p, e in zip(points, grid_run.settings)}
         self.setting = {p.name: p for p in points}
         self.ended = 0                  # jobs the engine ended (each decoded its own frames off this process)
 
-    def record(self, p: Setting, seq, error: str | None = None) -> None:
+    def record(self, p: Setting, seq: Sequence, error: str | None = None) -> None:
         """Count one pair as done, or as failed with `error` (listed in the summary and noted on the bar)."""
         if error is not None:
             self.entries[p.name].failed[seq.name] = error
@@ -408,7 +414,7 @@ class _Tally:
             self.bar.update(done=1)
         check_interrupt()                 # after the result is written: it is kept
 
-    def on_end(self, job: RunJob, error, damaged) -> None:
+    def on_end(self, job: RunJob, error: str | None, damaged: int) -> None:
         p, seq = self.setting[job.folder], job.seq
         self.ended += 1
         if error is not None:
@@ -420,7 +426,8 @@ class _Tally:
         self.record(p, seq)
 
 
-def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally: _Tally, options: RunOptions) -> None:
+def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool: concurrent.futures.Executor, tally: _Tally,
+                options: RunOptions) -> None:
     """Track the `runnable` (setting, sequence) pairs, in order, as the jobs of the engine `options`
     select (`engines.engine_for`), each carrying its setting's params and result folder, on a canvas of
     the largest first frame in `sizes` ({name: (h, w)}). Every setting has the preset's static part
@@ -451,14 +458,15 @@ def _track_grid(points: list[Setting], runnable: list, sizes: dict, pool, tally:
         grid_run.decoders = tally.ended
 
 
-def _frame_shares(pool, sizes: dict, depth: int, accept_damaged: bool):
+def _frame_shares(pool: concurrent.futures.Executor, sizes: dict, depth: int,
+                  accept_damaged: bool) -> tuple[Callable[[Sequence], SharedFrames], dict[str, SharedFrames]]:
     """(share_of, shares): share_of(seq) is the one `SharedFrames` of a sequence, made on first use
     (RGB FrameReaders `depth` frames ahead on `pool`); shares {name: SharedFrames} holds those made."""
-    shares: dict = {}
+    shares: dict[str, SharedFrames] = {}
 
-    def share_of(seq) -> SharedFrames:
+    def share_of(seq: Sequence) -> SharedFrames:
         if seq.name not in shares:
-            def open_reader(start, seq=seq):
+            def open_reader(start: int, seq: Sequence = seq) -> FrameReader:
                 return FrameReader(pool, seq.frame_paths[start:], sizes[seq.name], rgb=True, depth=depth,
                                    accept_damaged=accept_damaged)
             shares[seq.name] = SharedFrames(open_reader, max_lag=max(depth, 2))

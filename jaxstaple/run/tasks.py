@@ -33,22 +33,24 @@ import dataclasses
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
 from ..batch.stats import LaneStats
 
 if TYPE_CHECKING:
+    from ..batch.scheduler import GeometryScheduler
     from ..core.config import StapleConfig, TrackerParams
     from ..datasets.sequence import Sequence
+    from ..io.frames import FrameReader
 
 # a test's frame wrapper: hook(job, frames) -> frames
 FrameHook = Callable[["RunJob", Iterator[np.ndarray]], Iterator[np.ndarray]]
 
-__all__ = ["RunJob", "Jobs", "Task", "DEFAULT_DECODE_THREADS", "usable_cores", "core_groups", "pin", "pinned",
-           "cache_settings", "compile_lanes", "track_lanes", "WorkerStats", "EngineStats", "worker_stats", "summed_lanes",
-           "cores_text"]
+__all__ = ["RunJob", "Jobs", "Task", "EngineOptions", "OnEnd", "DEFAULT_DECODE_THREADS", "usable_cores", "core_groups",
+           "pin", "pinned", "cache_settings", "compile_lanes", "track_lanes", "WorkerStats", "EngineStats", "worker_stats",
+           "summed_lanes", "cores_text"]
 
 # decode threads per worker process or actor (measured on the 2-core machine: docs/batch.md)
 DEFAULT_DECODE_THREADS = 1
@@ -90,6 +92,29 @@ class Jobs:
     local_note: str = "{title}: compiled the batched program (B={batch_size}, canvas {width}x{height}) in {seconds:.1f} s"
 
 
+class EngineOptions(Protocol):
+    """What the engines read of a run's options (`options.RunOptions` has them all, checked and resolved)."""
+
+    @property
+    def batch_size(self) -> int | None: ...
+    @property
+    def shard(self) -> bool: ...
+    @property
+    def workers(self) -> int | None: ...
+    @property
+    def procs(self) -> int | str: ...
+    @property
+    def address(self) -> str | None: ...
+    @property
+    def accept_damaged(self) -> bool: ...
+    @property
+    def crop(self) -> str: ...
+
+
+# on_end(job, error or None, damaged frames): what an engine calls as each job ends
+OnEnd = Callable[[RunJob, "str | None", int], None]
+
+
 @dataclasses.dataclass(frozen=True)
 class Task:
     """What each process or actor of an engine is given (see the module docstring)."""
@@ -109,16 +134,17 @@ class Task:
     crop: str = "full"           # the lanes' inputs: whole frames or crops (RunOptions.crop)
 
     @classmethod
-    def of(cls, jobs: Jobs, options, hook: FrameHook | None = None,
+    def of(cls, jobs: Jobs, options: EngineOptions, hook: FrameHook | None = None,
            cache: tuple[str, float] | None = None) -> Task:
         """The Task of `jobs` under `options` (a RunOptions): decode threads `options.workers` or
         DEFAULT_DECODE_THREADS."""
-        # the lane engines run a preset's jobs: a config and a canvas (None only in an OpenCV baseline's)
+        # the lane engines run a preset's jobs: a config and a canvas (None only in an OpenCV baseline's);
+        # options.batch_size is resolved when a RunOptions is made
         config, canvas_hw = cast("StapleConfig", jobs.config), cast("tuple[int, int]", jobs.canvas_hw)
         distinct = list({j.seq.name: j.seq for j in jobs.items}.values())
         sizes = {s.name: _int_hw(jobs.sizes[s.name]) for s in distinct}
         return cls(config, sizes, tuple((s.init_box_xywh, sizes[s.name]) for s in distinct),
-                   _int_hw(canvas_hw), str(jobs.out), int(options.batch_size), bool(options.shard),
+                   _int_hw(canvas_hw), str(jobs.out), int(cast(int, options.batch_size)), bool(options.shard),
                    int(options.workers or DEFAULT_DECODE_THREADS), bool(options.accept_damaged), cache, hook,
                    options.crop)
 
@@ -144,7 +170,7 @@ def cache_settings() -> tuple[str, float] | None:
     return (folder, min_s) if folder else None
 
 
-def compile_lanes(task: Task):
+def compile_lanes(task: Task) -> tuple[GeometryScheduler, float]:
     """(scheduler, seconds): a GeometryScheduler for `task` (B lanes on its canvas, the task's
     compilation cache set first) with the program of every geometry of `task.warm` compiled, and the
     smaller programs of each one's tail (`batch.tail_widths`), so no compile falls inside the run."""
@@ -170,12 +196,15 @@ def frames_on(pool: concurrent.futures.Executor, task: Task) -> Callable[[RunJob
     return open_frames
 
 
-def track_lanes(scheduler, task: Task, feed: Iterable, open_frames: Callable, *, on_step, lookahead: int = 0):
+def track_lanes(scheduler: GeometryScheduler, task: Task, feed: Iterable[tuple[int, RunJob]],
+                open_frames: Callable[[RunJob], Iterator[np.ndarray]], *, on_step: Callable[[int], None],
+                lookahead: int = 0) -> Iterator[tuple[int, Any]]:
     """Run `feed` ((k, RunJob) pairs, pulled as lanes free up) through `scheduler`, frames from
-    open_frames(job) (wrapped by the task's hook); yields (k, LaneResult) as each job ends."""
+    open_frames(job) (wrapped by the task's hook); yields (k, LaneResult) as each job ends (Any: its
+    job's frames are the opened FrameReader, whose `damaged` the engines read)."""
     from ..batch.scheduler import Job
 
-    def lane_jobs() -> Iterator:
+    def lane_jobs() -> Iterator[Job]:
         for k, job in feed:
             seq = job.seq
             frames = open_frames(job)
@@ -232,7 +261,7 @@ class EngineStats:
     retried: dict | None = None
 
 
-def worker_stats(scheduler) -> WorkerStats:
+def worker_stats(scheduler: GeometryScheduler) -> WorkerStats:
     """A scheduler's stats with its compiled programs and how many times they were traced."""
     return WorkerStats(dataclasses.replace(scheduler.stats), scheduler.num_programs, scheduler.num_traces)
 
@@ -243,7 +272,7 @@ def summed_lanes(workers: Iterable[WorkerStats | None]) -> LaneStats:
 
 
 @contextlib.contextmanager
-def decode_pool(task: Task):
+def decode_pool(task: Task) -> Iterator[concurrent.futures.ThreadPoolExecutor]:
     """The decode thread pool of one process or actor (task.decode_threads threads)."""
     with concurrent.futures.ThreadPoolExecutor(max_workers=task.decode_threads, thread_name_prefix="decode") as pool:
         yield pool
@@ -262,7 +291,7 @@ def usable_cores() -> list[int]:
     return list(range(os.cpu_count() or 1))
 
 
-def core_groups(n: int, cores=None) -> list[frozenset | None]:
+def core_groups(n: int, cores: Iterable[int] | None = None) -> list[frozenset[int] | None]:
     """N core sets for N processes: `cores` (default `usable_cores()`) split into N disjoint contiguous
     groups when N <= len(cores), else one core each, round-robin. All None (no pinning) where this
     platform has no os.sched_setaffinity."""
@@ -276,12 +305,12 @@ def core_groups(n: int, cores=None) -> list[frozenset | None]:
     return [frozenset({cores[i % len(cores)]}) for i in range(n)]
 
 
-def cores_text(cores) -> str:
+def cores_text(cores: Iterable[int] | None) -> str:
     """' (cores 0,1)' for a core set, '' for None (nothing pinned)."""
     return "" if cores is None else f" (cores {','.join(str(c) for c in sorted(cores))})"
 
 
-def pin(cores, *, every_thread: bool = False):
+def pin(cores: Iterable[int] | None, *, every_thread: bool = False) -> set[int] | None:
     """Pin the calling thread (every_thread: every thread of this process, as a Ray actor's process
     already runs Ray's threads) to `cores`, as far as this thread may run on them; threads started
     later inherit it. Returns the calling thread's affinity before, or None when nothing was pinned
@@ -310,7 +339,7 @@ def pin(cores, *, every_thread: bool = False):
 
 
 @contextlib.contextmanager
-def pinned(cores):
+def pinned(cores: Iterable[int] | None) -> Iterator[None]:
     """The calling thread pinned to `cores` for the duration (a process started inside inherits it)."""
     before = pin(cores)
     try:

@@ -14,7 +14,7 @@ import dataclasses
 import os
 import sys
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
@@ -24,6 +24,8 @@ from ..io.interrupts import check as check_interrupt
 
 if TYPE_CHECKING:
     from ..core.config import StapleConfig
+    from ..core.geometry import Geometry
+    from ..core.tracker import StepOutput, TrackerState
     from ..io.frames import FrameSource
     from ..io.render import Renderer
 
@@ -77,7 +79,7 @@ class TrackResult:
     code: int = 0
 
 
-def track_source(request: TrackRequest, new_tracker: Callable,
+def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geometry], _StepTracker],
                  on_interrupt: Callable[[BaseException, int], None]) -> TrackResult:
     """Track `request` with `new_tracker(config, geometry)` (`jaxstaple.make_tracker`: the run layer does not
     import the API layer), writing its files. On Ctrl-C (or SIGTERM) the boxes written so far are kept and
@@ -183,12 +185,27 @@ def _scalar_fields(out: NamedTuple) -> dict[str, float | int | bool]:
     return fields
 
 
+class _TextSink(Protocol):
+    """An open text output (the staged files' handles)."""
+
+    def write(self, text: str, /) -> int: ...
+
+
+class _StepTracker(Protocol):
+    """What `track` needs of the tracker `new_tracker` makes (`jaxstaple.Tracker`: the run layer does not
+    import the API layer)."""
+
+    def init(self, frame: np.ndarray, box_xywh: np.ndarray, /) -> TrackerState: ...
+
+    def step(self, state: TrackerState, frame: np.ndarray, /) -> tuple[TrackerState, StepOutput]: ...
+
+
 class _TrackOutputs:
     """Where `track` writes each frame: one 'x,y,w,h' line ('%.3f') in the boxes file, one row of
     every scalar StepOutput field in the diagnostics CSV (its header from frame 1), the annotated
     frame to the renderer. `written` counts the box lines (the Ctrl-C and final messages print it)."""
 
-    def __init__(self, boxes, diagnostics, renderer):
+    def __init__(self, boxes: _TextSink, diagnostics: _TextSink | None, renderer: Renderer | None) -> None:
         self.boxes, self.diagnostics, self.renderer = boxes, diagnostics, renderer
         self.written = 0
         self._header_done = False
@@ -197,7 +214,7 @@ class _TrackOutputs:
         self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % tuple(box))
         self.written += 1
 
-    def frame(self, t: int, frame: np.ndarray, out) -> None:
+    def frame(self, t: int, frame: np.ndarray, out: StepOutput) -> None:
         """Frame t >= 1 and the StepOutput the tracker gave for it."""
         b = np.asarray(out.box_xywh)
         self.box(b)
@@ -211,7 +228,7 @@ class _TrackOutputs:
             self.renderer.add(frame, b, text=f"frame {t}")
 
 
-def _track_frames(tracker, start: tuple, frames: Iterator[np.ndarray], length: int | None, outputs: _TrackOutputs,
+def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator[np.ndarray], length: int | None, outputs: _TrackOutputs,
                   interrupted: Callable[[BaseException], None]) -> int:
     """Initialise on start = (first frame uint8[h, w, 3], box f32[4]), then step through the rest of
     `frames`, each checked to have frame 0's size, writing every box to `outputs`. On Ctrl-C:
