@@ -206,8 +206,10 @@ class Renderer:
         if self._video:
             if self._writer is None:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps,
-                                         (bgr.shape[1], bgr.shape[0]))
+                # the module-level VideoWriter_fourcc (cv2's stubs lack it): cv2.VideoWriter may be replaced
+                # by a wrapper (a test's full disk) that has no fourcc of its own
+                fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+                writer = cv2.VideoWriter(str(self.path), fourcc, self.fps, (bgr.shape[1], bgr.shape[0]))
                 self._writer = writer
                 if not writer.isOpened():
                     raise UserError(f"cannot open a video writer for {self.shown} (no mp4v codec, or the folder is "
