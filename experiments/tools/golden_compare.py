@@ -7,7 +7,9 @@ Masked: the per-frame times files (times/, *_time.txt, *_time.value), lock files
 in JSON, keys naming fps / time / seconds / elapsed / wall; in tables (Markdown, LaTeX, CSV, stdout), the
 cells of a column headed fps or frames/s (and \\textbf, which moves with the fastest tracker); in text,
 'N frames/s', 'N s', and a warning's source path; in .mat files, fields naming fps or time; each tree's
-own path. Everything else must be equal.
+own path; in a write record (.jaxstaple-written.jsonl), the digest of a file that is itself equal once masked
+(the record must name the same files, and the same digest for every byte-identical one). Everything else
+must be equal.
 """
 from __future__ import annotations
 
@@ -90,6 +92,26 @@ def tables_equal(a: str, b: str) -> bool:
     return True
 
 
+RECORD = ".jaxstaple-written.jsonl"
+
+
+def records_equal(a: pathlib.Path, b: pathlib.Path, rel: pathlib.Path) -> bool:
+    """The write records at `rel` name the same files, and the same sha256 wherever the named file is
+    byte-identical in both trees (a times or report file differs with the wall clock, and so does its digest)."""
+    def read(tree):
+        return {r["path"]: r["sha256"] for r in map(json.loads, (tree / rel).read_text().splitlines())}
+    ra, rb = read(a), read(b)
+    if set(ra) != set(rb):
+        return False
+    folder_a, folder_b = (a / rel).parent, (b / rel).parent
+    for path, digest in ra.items():
+        fa, fb = folder_a / path, folder_b / path
+        same_bytes = fa.is_file() and fb.is_file() and fa.read_bytes() == fb.read_bytes()
+        if digest != rb[path] and same_bytes:
+            return False
+    return True
+
+
 def compare(a: pathlib.Path, b: pathlib.Path) -> tuple[int, int, list[str]]:
     """(byte-identical files, files equal once masked, problems)."""
     files_a = {p.relative_to(a) for p in a.rglob("*") if p.is_file()}
@@ -102,6 +124,11 @@ def compare(a: pathlib.Path, b: pathlib.Path) -> tuple[int, int, list[str]]:
             masked += 1
         elif (a / rel).read_bytes() == (b / rel).read_bytes():
             same += 1
+        elif rel.name == RECORD:
+            if records_equal(a, b, rel):
+                masked += 1
+            else:
+                problems.append(f"differs: {rel}")
         else:
             ca, cb = content(a / rel, a), content(b / rel, b)
             if ca == cb or (isinstance(ca, str) and isinstance(cb, str) and tables_equal(ca, cb)):
