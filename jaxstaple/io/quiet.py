@@ -26,6 +26,7 @@ When fd 2 cannot be duplicated (closed), the code runs without a capture.
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import re
@@ -154,6 +155,7 @@ def _redirect() -> bool:
     try:
         if _state.file is None:
             _state.file = tempfile.TemporaryFile(prefix="jaxstaple-fd2-")
+            atexit.register(_state.file.close)      # kept for every later capture; closed with the process
         fd = _state.file_fd()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
