@@ -26,14 +26,21 @@ def pytest_configure(config):
     choice = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE", "1")
     if choice == "0":
         return
-    if choice == "1":
+    shared = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE_SHARED")
+    if os.environ.get("PYTEST_XDIST_WORKER") and shared:
+        # a pytest-xdist worker: the controller's folder (inherited through the environment), so a program one
+        # worker compiled is read back by the other; the controller removes it at the end
+        folder = shared
+        _CACHE_ENV["_keep"] = True
+    elif choice == "1":
         folder = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-")
     else:
         folder = os.path.abspath(choice)
         os.makedirs(folder, exist_ok=True)
         _CACHE_ENV["_keep"] = True
-    _CACHE_ENV.update(JAX_COMPILATION_CACHE_DIR=folder, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
-                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAXSTAPLE_CACHE_DIR=folder)
+    _CACHE_ENV.update(JAXSTAPLE_TEST_JAX_CACHE_SHARED=folder, JAX_COMPILATION_CACHE_DIR=folder,
+                      JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0",
+                      JAXSTAPLE_CACHE_DIR=folder)
     _CACHE_ENV["_before"] = {k: os.environ.get(k) for k in list(_CACHE_ENV) if not k.startswith("_")}
     for key, value in list(_CACHE_ENV.items()):
         if not key.startswith("_"):
