@@ -439,13 +439,9 @@ def tiny_disk(tmp_path):
         subprocess.run(["umount", str(disk)], capture_output=True)
 
 
-def test_show_render_video_on_a_real_full_disk(tmp_path, tiny_disk):
-    """The same as the monkeypatched case, on a file system that is really full."""
-    ctx = scored()(tmp_path)
-    target = tiny_disk / "v.mp4"
-    outputs.write_bytes(target, b"an earlier show's video", kind=None)
-    filler = tiny_disk / "filler"
-    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last block
+def _fill_disk(folder: pathlib.Path) -> None:
+    """Fill the file system of `folder` to its last block (a file named 'filler')."""
+    fd = os.open(folder / "filler", os.O_WRONLY | os.O_CREAT)
     try:
         while True:
             os.write(fd, b"\0" * 512)
@@ -453,6 +449,14 @@ def test_show_render_video_on_a_real_full_disk(tmp_path, tiny_disk):
         pass
     finally:
         os.close(fd)
+
+
+def test_show_render_video_on_a_real_full_disk(tmp_path, tiny_disk):
+    """The same as the monkeypatched case, on a file system that is really full."""
+    ctx = scored()(tmp_path)
+    target = tiny_disk / "v.mp4"
+    outputs.write_bytes(target, b"an earlier show's video", kind=None)
+    _fill_disk(tiny_disk)
     # OpenCV cannot even open its writer here: the one line says so, naming the target
     case = Case("show-video-real-full-disk", [*SHOW, "--render", str(target)], says=r"v\.mp4.*a full disk")
     _, result = _run(case, tmp_path, ctx)
@@ -482,15 +486,7 @@ def test_eval_of_a_test_split_is_no_failure(tmp_path):
 
 def test_track_out_on_a_real_full_disk_names_the_file(tmp_path, tiny_disk, stub_tracker):  # noqa: F811
     # before (abf1351, the hostile round's F-470): "jaxstaple: error: No space left on device", no file named
-    filler = tiny_disk / "filler"
-    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last block
-    try:
-        while True:
-            os.write(fd, b"\0" * 512)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    _fill_disk(tiny_disk)
     case = Case("track-out-real-full-disk", [*TRACK, "--out", str(tiny_disk / "b.txt")],
                 says=r"b\.txt: No space left on device|No space left on device: '\S*b\.txt'", setup=runs())
     _, result = run_case(case, tmp_path)
