@@ -12,8 +12,9 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
    which matches nothing. An existing file may be replaced (or removed) only when
      - the record of an output root above it holds the sha256 of its current bytes (jaxstaple wrote
        exactly this file), or
-     - it reads as the kind of file jaxstaple writes there (`adoptable`), the rule for trees written
-       before the record existed (and for a record lost with a copied folder): a result or times
+     - no record names it and it reads as the kind of file jaxstaple writes there (`adoptable`), the rule
+       for trees written before the record existed (and for a record lost with a copied folder); a file a
+       record names with other bytes was changed since (a user's edit) and is never adopted: a result or times
        table in the formats jaxstaple writes (1-4 numbers of 3-8 decimals a line, ',' or tab; not under a
        ground-truth / label / list file's name), a diagnostics CSV ('frame,...'
        header), report.md starting with '# Tracking report (OPE)', report.json / sweep.json / a
@@ -239,21 +240,21 @@ def _sha256_file(path: pathlib.Path) -> str | None:
     return h.hexdigest()
 
 
-def is_ours(path: StrPath) -> bool:
-    """Whether a MANIFEST in `path`'s folder or one above it records the sha256 of its current bytes."""
-    path = pathlib.Path(path)
+def _recorded_digests(path: StrPath) -> set[str]:
+    """Every sha256 that a MANIFEST in `path`'s folder or one above it records for `path` (empty: never recorded)."""
     real = pathlib.Path(os.path.realpath(path))
-    digest = None
+    digests: set[str] = set()
     for folder in real.parents:
         manifest = folder / MANIFEST
-        if not manifest.is_file():
-            continue
-        hashes = _entries(manifest).get(real.relative_to(folder).as_posix())
-        if hashes:
-            digest = digest or _sha256_file(real)
-            if digest in hashes:
-                return True
-    return False
+        if manifest.is_file():
+            digests.update(_entries(manifest).get(real.relative_to(folder).as_posix(), ()))
+    return digests
+
+
+def is_ours(path: StrPath) -> bool:
+    """Whether a MANIFEST in `path`'s folder or one above it records the sha256 of its current bytes."""
+    digests = _recorded_digests(path)
+    return bool(digests) and _sha256_file(pathlib.Path(os.path.realpath(path))) in digests
 
 
 def _record(target: pathlib.Path, digest: str, root: StrPath | None, what: str) -> None:
@@ -414,7 +415,14 @@ def check_replaceable(path: StrPath, what: str = "output", *, kind: str | None =
         raise UserError(f"{what} {path} is not a regular file (a device, pipe or socket): jaxstaple writes its "
                         f"outputs as files (staged, then renamed into place); name a file")
     kind = None if _record_only.get() else kind_for(path) if kind == "auto" else kind
-    if is_ours(path) or adoptable(path, kind):
+    digests = _recorded_digests(path)
+    if digests:     # written by jaxstaple: replaceable only as written (an edit of the user's is theirs to keep)
+        if _sha256_file(pathlib.Path(os.path.realpath(path))) in digests:
+            return path
+        other = f" or {elsewhere}" if elsewhere else ""
+        raise UserError(f"{what} {path} was changed since jaxstaple wrote it (its {MANIFEST} records other bytes): "
+                        f"move or delete it{other}")
+    if adoptable(path, kind):   # a tree written before the record existed, or copied without it
         return path
     other = f" or {elsewhere}" if elsewhere else ""
     raise UserError(f"{what} {path} exists and was not written by jaxstaple (no record of it in {MANIFEST}"

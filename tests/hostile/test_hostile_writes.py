@@ -492,3 +492,20 @@ def test_track_out_on_a_real_full_disk_names_the_file(tmp_path, tiny_disk, stub_
     _, result = run_case(case, tmp_path)
     assert ".js-" not in result.stderr
     assert sorted(p.name for p in tiny_disk.iterdir()) == ["filler"]        # nothing left behind
+
+
+@pytest.mark.parametrize("name, edit", [("report.md", lambda t: t + "\nMy conclusion: staple wins.\n"),
+                                        ("report.csv", lambda t: t.replace("perfect", "MYEDIT"))])
+def test_report_over_a_report_the_user_edited(tmp_path, name, edit):
+    # before (6ff298c, a fresh hostile round's r9 / r10): a report file jaxstaple wrote and the user then edited was
+    # adopted by its first lines (the rule for trees without a record) and replaced, the edit lost, exit 0
+    ctx = scored()(tmp_path)
+    argv = [a.format(**ctx) for a in REPORT]
+    from jaxstaple import cli
+    assert cli.main(argv) == 0
+    target = ctx["out"] / name
+    edited = edit(target.read_text())
+    target.write_text(edited)
+    case = Case(f"report-over-an-edited-{name}", REPORT, says=re.escape(name) + r" was changed since jaxstaple wrote it")
+    _run(case, tmp_path, ctx)
+    assert target.read_text() == edited
