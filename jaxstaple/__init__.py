@@ -4,6 +4,7 @@
     tracker = js.make_tracker(js.configs.staple())
     state = tracker.init(frame, box_xywh)
     state, out = tracker.step(state, frame)
+    for r in js.track_stream("ours", frames, box_xywh): ...   # lazily, frame by frame (a camera: live video)
     js.evaluate("ROOT", trackers=("staple", "ours"), out="OUT")     # a benchmark run (docs/batch.md)
     js.evaluate("ROOT", ("ours",), "OUT", js.RunOptions(batch_size=8, procs="auto"))   # -> js.RunSummary
 
@@ -18,7 +19,8 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-__all__ = ["configs", "make_tracker", "track", "evaluate", "sweep", "RunOptions", "RunSummary", "Tracker", "CvTracker",
+__all__ = ["configs", "make_tracker", "track", "track_stream", "FrameResult", "evaluate", "sweep", "RunOptions",
+           "RunSummary", "Tracker", "CvTracker",
            "StapleConfig", "TrackerState", "StepOutput", "__version__"]
 
 # public name -> (submodule, attribute of it; None: the submodule itself)
@@ -26,6 +28,8 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "configs": ("configs", None),
     "make_tracker": ("api", "make_tracker"),
     "track": ("api", "track"),
+    "track_stream": ("api", "track_stream"),
+    "FrameResult": ("io.live", "FrameResult"),
     "Tracker": ("api", "Tracker"),
     "CvTracker": ("api", "CvTracker"),
     "StapleConfig": ("core.config", "StapleConfig"),

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import weakref
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Literal, cast, overload
 
 import jax
@@ -27,9 +28,11 @@ from .core import tracker as _tracker
 from .core.config import StapleConfig, StaticConfig, TrackerParams
 from .core.features.color_names import color_table_for  # noqa: F401 (public here too: api.color_table_for)
 from .core.geometry import Geometry, fixed_geometry, geometry_for
+from .io.live import Feed, FrameResult, LiveFrame, LiveSource, follow
 from .io.validation import as_rgb_uint8, check_box, check_frame, describe
 
-__all__ = ["Tracker", "make_tracker", "track", "CvTracker", "color_table_for", "resolve_config"]
+__all__ = ["Tracker", "make_tracker", "track", "track_stream", "FrameResult", "CvTracker", "color_table_for",
+           "resolve_config"]
 
 Frame = np.ndarray | jax.Array                  # uint8[H, W, 3] RGB
 Box = np.ndarray | jax.Array | Sequence[float]  # (x, y, w, h), 0-based pixels
@@ -275,36 +278,95 @@ def track(config: StapleConfig | str | None, frames: Frame | Iterable[Frame], bo
     Returns float32[T, 4] boxes (x, y, w, h), row 0 = the given box; with return_outputs, also the list
     of per-frame StepOutputs (frames 1..T-1)."""
     config = resolve_config(config)
+    boxes: list[tuple[float, ...]] = []
+    outs = []
+    for result in _stream(config, _frames_of(frames), box_xywh, key):
+        boxes.append(result.box)
+        if return_outputs and result.output is not None:
+            outs.append(result.output)
+    result_boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+    return (result_boxes, outs) if return_outputs else result_boxes
+
+
+def track_stream(config: StapleConfig | str | None, frames: Frame | Iterable[Frame] | LiveSource | str,
+                 box_xywh: Box, *, key: Key = None, realtime: bool = False,
+                 stall_timeout: float | None = None) -> Iterator[FrameResult]:
+    """Track `box_xywh` through `frames`, lazily: yields each frame's `FrameResult` (frame index, capture
+    time, box, reliable / lost, redetected, latency_ms, dropped_before, the StepOutput) as soon as it is
+    computed, so a capture loop of your own drives it one frame at a time:
+
+        for r in js.track_stream("ours", camera_frames(), (x, y, w, h), realtime=True):
+            gimbal.point_at(r.box) if r.reliable else gimbal.hold()
+
+    `frames`: any iterable of uint8[H, W, 3] RGB frames (a generator, a list, uint8[T, H, W, 3]), or a
+    source `jaxstaple track` takes (a camera index '0', a stream URL, a GStreamer pipeline, a video, a
+    folder, a glob; `io.live.open_live`, `io.frames.open_source`). realtime: frames are read on a thread that
+    keeps only the newest (the tracker never falls behind; a frame replaced while the step was busy counts in
+    `dropped_before`). stall_timeout: seconds without a frame before `io.live.StallError` (live sources; None:
+    wait for ever, or 10 s for a source given by name). The first frame initialises on `box_xywh` (its result
+    carries that box). `track` and `jaxstaple track` run the same loop (`io.live.follow`)."""
+    config = resolve_config(config)
+    items = _frames_of(frames, realtime=realtime, stall_timeout=stall_timeout, by_name=True)
+    return _stream(config, items, box_xywh, key)
+
+
+def _frames_of(frames: object, *, realtime: bool = False, stall_timeout: float | None = None,
+               by_name: bool = False) -> Iterator[Frame]:
+    """What `track` / `track_stream` iterate: the frames (a time-first array row by row; with by_name, a
+    source by name, opened), in a Feed (reader thread) when real time or live; ValueError for what is not frames."""
+    from .io.live import DEFAULT_STALL_TIMEOUT, is_live, open_live
+    if by_name and isinstance(frames, str):
+        if is_live(frames):
+            frames = open_live(frames)
+            stall_timeout = DEFAULT_STALL_TIMEOUT if stall_timeout is None else stall_timeout
+        else:
+            from .io.frames import open_source
+            frames = open_source(frames)
     shape = getattr(frames, "shape", None)
     if shape is not None and len(shape) != 4:
         raise ValueError(f"frames must be uint8[T, H, W, 3] (time first) or an iterable of uint8[H, W, 3], got "
                          f"shape {tuple(shape)}" + ("; for one frame pass frames[None]" if len(shape) == 3 else ""))
+    if isinstance(frames, LiveSource) or realtime or stall_timeout is not None:
+        return cast(Iterator[Frame], Feed(cast(Any, frames), realtime=realtime, stall_timeout=stall_timeout))
     try:
-        it = iter(frames)
+        return iter(cast(Iterable[Frame], frames))
     except TypeError:
         raise ValueError(f"frames must be uint8[T, H, W, 3] or an iterable of uint8[H, W, 3] frames, got "
                          f"{describe(frames)}") from None
+
+
+class _Keyed:
+    """A Tracker whose init takes one key (what `io.live.follow` calls: init(frame, box), step(state, frame))."""
+
+    def __init__(self, tracker: Tracker, key: Key) -> None:
+        self._tracker, self._key = tracker, key
+
+    def init(self, frame: Frame, box_xywh: np.ndarray) -> _tracker.TrackerState:
+        return self._tracker.init(frame, box_xywh, self._key)
+
+    def step(self, state: _tracker.TrackerState, frame: Frame) -> tuple[_tracker.TrackerState, _tracker.StepOutput]:
+        return self._tracker.step(state, frame)
+
+
+def _stream(config: StapleConfig, frames: Iterator[Frame], box_xywh: Box, key: Key) -> Iterator[FrameResult]:
+    """The generator of `track` and `track_stream`: the first frame sets the geometry and checks the box,
+    then `io.live.follow` (the one loop); a Feed is closed however the loop ends."""
     try:
-        first = next(it)
-    except StopIteration:
-        raise ValueError("frames is empty: need at least one frame") from None
-    check_frame(first, what="frame 0")
-    first = np.asarray(first)
-    box = check_box(box_xywh, first.shape[:2])
-    geometry = geometry_for(config, box, first.shape[:2])
-    trk = make_tracker(config, geometry)
-    state = trk.init(first, box, key)
-    boxes: list[np.ndarray | jax.Array] = [box]
-    outs = []
-    for t, frame in enumerate(it, start=1):
-        check_frame(frame, first.shape[:2], what=f"frame {t}")
-        frame = np.asarray(frame)
-        state, out = trk.step(state, frame)
-        boxes.append(out.box_xywh)
-        if return_outputs:
-            outs.append(out)
-    result = np.stack([np.asarray(b, np.float32) for b in boxes])
-    return (result, outs) if return_outputs else result
+        try:
+            first = next(frames)
+        except StopIteration:
+            raise ValueError("frames is empty: need at least one frame") from None
+        image = first.image if isinstance(first, LiveFrame) else first
+        check_frame(image, what="frame 0")
+        box = check_box(box_xywh, image.shape[:2])
+        trk = make_tracker(config, geometry_for(config, box, image.shape[:2]))
+        live = frames if isinstance(frames, Feed) else None
+        realtime = live is not None and live.realtime        # compile before the live frames, then settle
+        yield from follow(_Keyed(trk, key), itertools.chain([first], frames), box, warm_up=realtime,
+                          ready=live.settle if realtime and live is not None else None)
+    finally:
+        if isinstance(frames, Feed):
+            frames.close()
 
 
 class CvTracker:

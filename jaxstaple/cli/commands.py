@@ -29,23 +29,28 @@ def interrupted_words(exc: BaseException) -> str:
 
 def cmd_track(args: argparse.Namespace) -> int:
     """`track`: every input and output is checked before the first box is written (`run.track`); prints
-    the boxes written, or on Ctrl-C how many were kept (exit 130, 143 for SIGTERM)."""
+    the boxes written, or on Ctrl-C how many were kept (exit 130, 143 for SIGTERM). A live or real-time run
+    (or one with --jsonl) adds its summary (frames, dropped, latency p50 / p99) to that line; with --jsonl -
+    stdout holds only the JSON lines, so the line goes to stderr."""
     import jaxstaple as js
 
     from ..run.track import TrackRequest, track_source
     request = TrackRequest(source=args.source, box=parse_box(args.box), box_text=args.box, tracker=args.tracker,
                            out=args.out, diagnostics=args.diagnostics, render=args.render,
-                           color_names=args.color_names, accept_damaged=args.accept_damaged_frames)
+                           color_names=args.color_names, accept_damaged=args.accept_damaged_frames,
+                           realtime=args.realtime, jsonl=args.jsonl, stall_timeout=args.stall_timeout,
+                           source_fps=args.source_fps)
 
-    def interrupted(exc: BaseException, written: int) -> None:
+    def interrupted(exc: BaseException, written: int, summary: str | None) -> None:
         print(f"{fresh_line()}jaxstaple track: {interrupted_words(exc)}: {written} boxes written to "
-              f"{args.out}", file=sys.stderr)
+              f"{args.out}" + (f" ({summary})" if summary else ""), file=sys.stderr)
     result = track_source(request, js.make_tracker, interrupted)
     if result.code:
         return result.code
     damaged = f", {result.damaged} damaged frames tracked" if result.damaged else ""
+    summary = f" ({result.summary})" if result.summary else ""
     print(f"{result.written} boxes written to {args.out}" + (f", video {args.render}" if args.render else "")
-          + damaged)
+          + damaged + summary, file=sys.stderr if args.jsonl == "-" else sys.stdout)
     return 0
 
 

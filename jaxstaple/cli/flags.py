@@ -9,7 +9,7 @@ import numpy as np
 
 from ..io.errors import UserError
 
-__all__ = ["parse_box", "positive_int", "demo_frames", "procs_flag"]
+__all__ = ["parse_box", "positive_int", "demo_frames", "procs_flag", "seconds_flag", "fps_flag"]
 
 _BOX_SEPARATORS = re.compile(r"[,\s]+")
 
@@ -60,3 +60,24 @@ def procs_flag(text: str) -> str:
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}") from None
 
+
+
+def _positive_number(kind: str, zero_is_none: bool = False) -> Callable[[str], float | None]:
+    """An argparse `type` for a finite number > 0 (with zero_is_none, 0 means None: no limit)."""
+    def parse(text: str) -> float | None:
+        try:
+            value = float(str(text).strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
+        if zero_is_none and value == 0:
+            return None
+        if not (value > 0 and value < float("inf")):
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}")
+        return value
+    return parse
+
+
+# --stall-timeout: seconds without a frame before a live source counts as stopped; 0: wait for ever
+seconds_flag = _positive_number("a number of seconds > 0 (0: wait for ever)", zero_is_none=True)
+# --source-fps: the rate a file, folder or glob is played at under --realtime
+fps_flag = _positive_number("a number of frames per second > 0")

@@ -8,8 +8,9 @@ import re
 from typing import NoReturn
 
 from ..io.errors import UserError
+from ..io.live import DEFAULT_STALL_TIMEOUT
 from .commands import cmd_demo, cmd_eval, cmd_export, cmd_report, cmd_show, cmd_sweep, cmd_track
-from .flags import demo_frames, positive_int, procs_flag
+from .flags import demo_frames, fps_flag, positive_int, procs_flag, seconds_flag
 
 __all__ = ["build_parser", "add_sweep_parser", "add_show_parser", "add_export_parser", "join_negative_values",
            "version"]
@@ -204,8 +205,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="jaxstaple", description="Staple + APCE confidence + MFO re-detection, in JAX")
     p.add_argument("--version", action="version", version=f"jaxstaple {version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    t = sub.add_parser("track", help="track one target through a video, a folder of frames or a glob")
-    t.add_argument("source", help="video file, folder of images, or a glob such as 'seq/*.jpg'")
+    t = sub.add_parser("track", help="track one target through a video, a folder of frames, a glob, a camera or "
+                                     "a stream")
+    t.add_argument("source", help="video file, folder of images, a glob such as 'seq/*.jpg', a camera index (0), "
+                                  "a stream URL (rtsp://, http://, file://) or a GStreamer pipeline ('... ! appsink')")
     t.add_argument("--box", required=True, help="initial box x,y,w,h (0-based pixels; commas or spaces)")
     t.add_argument("--out", default="boxes.txt", help="output boxes, one x,y,w,h line per frame (default boxes.txt)")
     t.add_argument("--render", help="write an annotated .mp4 video (or a .png montage)")
@@ -214,6 +217,19 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--color-names", help="Color Names table (w2c .npy or .mat) for the 42-dim template")
     t.add_argument("--accept-damaged-frames", action="store_true",
                    help="track frames whose file ends early (a truncated JPEG) instead of stopping")
+    t.add_argument("--realtime", action="store_true",
+                   help="never fall behind the source: a reader thread keeps only the newest frame, a frame that "
+                        "arrives while the tracker is busy replaces the waiting one and is counted as dropped "
+                        "(a file, folder or glob is played at --source-fps)")
+    t.add_argument("--jsonl", metavar="PATH",
+                   help="one JSON line per frame, flushed as it is written (frame, t_capture, source_ms, box, "
+                        "reliable, lost, redetected, latency_ms, dropped); '-' for stdout")
+    t.add_argument("--stall-timeout", type=seconds_flag, metavar="SECONDS",
+                   help=f"a live source that sends no frame for this long ends the run, keeping the boxes so far "
+                        f"(default {DEFAULT_STALL_TIMEOUT:g}; 0: wait for ever)")
+    t.add_argument("--source-fps", type=fps_flag, metavar="FPS",
+                   help="with --realtime, play a file, folder or glob at FPS frames a second (default: the video's "
+                        "own rate, 30 for images)")
     t.set_defaults(func=cmd_track)
     d = sub.add_parser("demo", help="track a built-in synthetic sequence and print precision and success")
     d.add_argument("--out", default="jaxstaple-demo", help="folder for demo.mp4, demo.png, boxes.txt")

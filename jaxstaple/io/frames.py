@@ -331,8 +331,11 @@ class FrameSource:
     frame files that cannot be read before any tracking starts (a video is checked when opened)."""
 
     def __init__(self, description: str, length: int | None, reader: Callable[[FrameSource], Iterator[np.ndarray]],
-                 paths: list[str] | None = None, accept_damaged: bool = False):
+                 paths: list[str] | None = None, accept_damaged: bool = False,
+                 on_close: Callable[[], None] | None = None, fps: float | None = None):
         self.description, self.length, self._reader = description, length, reader
+        self.fps = fps              # the rate a video announces (None: images, or a video without one)
+        self._on_close = on_close
         self.paths = paths
         self.accept_damaged = accept_damaged
         self.damaged = 0
@@ -343,6 +346,11 @@ class FrameSource:
 
     def __len__(self) -> int:
         return self.length or 0
+
+    def close(self) -> None:
+        """Release what the source holds open (a video's capture) when it is not read to its end."""
+        if self._on_close is not None:
+            self._on_close()
 
     def check(self) -> None:
         """Raise FrameError naming the first frame file that is missing, empty or unreadable (cheap:
@@ -405,42 +413,55 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
     return _video_source(source, accept_damaged)
 
 
-def _video_frame_count(source: str) -> int | None:
-    """The frame count the video's container announces (None when it announces none), after reading its
-    first frame: FrameError when it cannot be read (what ffmpeg / OpenCV said goes into the message)."""
-    with quiet.capture() as said:      # ffmpeg / OpenCV say why a file is not a video: into the error
+def _open_video(source: str) -> tuple[Any, np.ndarray, list[str], int | None]:
+    """(the opened capture, its first frame (BGR), what the decoder said while reading it, the frame count the
+    container announces or None): the video opened once, so the frames `track` reads are those of one
+    decoding (a live file, or a pipe, would lose what was read in between). FrameError when it cannot be
+    read (what ffmpeg / OpenCV said goes into the message)."""
+    with quiet.capture() as said_open:      # ffmpeg / OpenCV say why a file is not a video: into the error
         cap = cv2.VideoCapture(source)
         opened = cap.isOpened()
-        ok, _first = cap.read() if opened else (False, None)
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if opened else 0
+    with quiet.capture() as said_first:
+        ok, first = cap.read() if opened else (False, None)
+    if not ok or first is None:
         cap.release()
-    if not ok:
+        said = said_open.lines + said_first.lines
         if opened and count == 0 and not said:
             raise FrameError(f"{source}: the video holds no frames (its container announces 0)")
-        said_text = f" ({said.summary()})" if said else ""
+        said_text = f" ({quiet.summarise(said)})" if said else ""
         raise FrameError(f"{source}: cannot read video (not a video file, or no codec for it){said_text}")
-    return count if count > 0 else None
+    return cap, first, said_first.lines, (count if count > 0 else None)
 
 
 def _video_source(source: str, accept_damaged: bool) -> FrameSource:
     """A video file as a FrameSource (RGB frames): a frame the decoder reports broken, or an end before
-    the announced count, is a FrameError, or with accept_damaged one damaged frame each."""
+    the announced count, is a FrameError, or with accept_damaged one damaged frame each. Opened once, here
+    (the first frame read to check it is a video); iterating again opens it again."""
     path = str(pathlib.Path(source))
-    count = _video_frame_count(path)
+    opened: list[tuple[Any, np.ndarray, list[str]]] = []
+    cap0, first0, said0, count = _open_video(path)
+    opened.append((cap0, first0, said0))
+    fps = float(cap0.get(cv2.CAP_PROP_FPS))
 
     def reader(frame_source: FrameSource) -> Iterator[np.ndarray]:
-        with quiet.capture():
-            cap = cv2.VideoCapture(path)
+        cap, first, said_first = opened.pop() if opened else _open_video(path)[:3]
         read, said_before = 0, []
+        pending: tuple[bool, Any, list[str]] | None = (True, first, said_first)
         try:
             while True:
-                with quiet.capture() as said:
-                    ok, frame = cap.read()
+                if pending is not None:
+                    ok, frame, lines = pending
+                    pending = None
+                else:
+                    with quiet.capture() as said:
+                        ok, frame = cap.read()
+                    lines = said.lines
                 if not ok:
-                    said_before += said.lines
+                    said_before += lines
                     break
                 read += 1
-                broken = _video_damage(said.lines)
+                broken = _video_damage(lines)
                 if broken:
                     where = f"frame {read - 1} (0-based) of video {source}"
                     if not accept_damaged:
@@ -460,7 +481,12 @@ def _video_source(source: str, accept_damaged: bool) -> FrameSource:
             frame_source.damaged += 1
             frame_source.damage_reasons.append(
                 (f"video {source}", f"ends after {read} of the {count} frames its container announces{said_text}"))
-    return FrameSource(f"video {os.path.basename(source)}", count, reader, accept_damaged=accept_damaged)
+
+    def close() -> None:
+        while opened:
+            opened.pop()[0].release()
+    return FrameSource(f"video {os.path.basename(source)}", count, reader, accept_damaged=accept_damaged,
+                       on_close=close, fps=fps if 0 < fps < 1000 else None)
 
 
 _FFMPEG_DAMAGE = re.compile(r"^\[[^\]@]+ @ [^\]]*\].*(?:error|corrupt|invalid|conceal|missing)", re.IGNORECASE)

@@ -35,7 +35,9 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
    length, and never shown: every message names the target asked for.
 
 `StagedFile` (a file written under a staging name and renamed by `commit`) and `write_bytes` /
-`write_text` (whole files) are the two writers; `remove` deletes a file under rule 1.
+`write_text` (whole files) are the two writers; `LiveFile` is the one exception to staging (`track
+--jsonl`: a file another process reads while it is written, so it is written in place, checked by rules 1
+and 2 before its first line and recorded when it is closed); `remove` deletes a file under rule 1.
 """
 from __future__ import annotations
 
@@ -58,7 +60,7 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
-           "writable_folder", "check_output_file", "file_mode", "dangling_link"]
+           "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -360,12 +362,36 @@ def _looks_like_a_plot(path: pathlib.Path) -> bool:
     return b"Matplotlib" in head or b"matplotlib" in head
 
 
+# the keys of every line `track --jsonl` writes (io.live.FrameResult.record)
+LIVE_JSONL_KEYS = ("frame", "t_capture", "source_ms", "box", "reliable", "lost", "redetected", "latency_ms", "dropped")
+
+
+def _live_lines(path: pathlib.Path) -> bool:
+    """Whether every line is one of `track --jsonl`'s (a JSON object with LIVE_JSONL_KEYS); the last may be cut
+    short (the run was killed while writing it)."""
+    text = _text(path)
+    if not text or not text.strip():
+        return False
+    lines = text.splitlines()
+    if not text.endswith("\n"):
+        lines = lines[:-1]          # a line cut short by a kill
+    for line in lines:
+        try:
+            value = json.loads(line)
+        except ValueError:
+            return False
+        if not (isinstance(value, dict) and all(k in value for k in LIVE_JSONL_KEYS)):
+            return False
+    return bool(lines)
+
+
 def adoptable(path: StrPath, kind: str | None) -> bool:
     """Whether the file at `path` reads as a `kind` file jaxstaple writes (the rule for outputs written
     before the record existed): 'table' (a result, times, track's boxes, an export's rows, in the formats
     it writes: `_TABLE_LINE`; never under a dataset annotation's name), 'diagnostics' ('frame,<field>,...'
     then numbers), 'report-md' / 'report-json' / 'report-csv' /
-    'report-tex', 'sweep-json', 'damaged-json', 'plot' (`kind_for` gives it to a report plot's name under
+    'report-tex', 'sweep-json', 'damaged-json', 'live-jsonl' (every line one of `track --jsonl`'s: a run
+    killed before it recorded its file), 'plot' (`kind_for` gives it to a report plot's name under
     plots/ only: a PNG of the plots' canvas size, a PDF / SVG by matplotlib); None: never."""
     path = pathlib.Path(path)
     if kind is None:
@@ -378,6 +404,8 @@ def adoptable(path: StrPath, kind: str | None) -> bool:
         return _json_with(path, "tracker", "settings")
     if kind == "damaged-json":
         return _json_with(path, "sequence", "frames")
+    if kind == "live-jsonl":
+        return _live_lines(path)
     text = _text(path)
     if text is None:
         return False
@@ -607,6 +635,50 @@ class StagedFile:
                 os.unlink(self.temp)
             except FileNotFoundError:
                 pass
+
+
+class LiveFile:
+    """A text file written in place, one line at a time and flushed per line, for a reader that follows it
+    while it is written (`track --jsonl`): the one output that is not staged. Before the first line it is
+    checked as a StagedFile is (`check_output_file`, `check_replaceable` with kind 'live-jsonl'); the record
+    names its bytes when it is closed (`close`, whether the run succeeded, failed or was interrupted: its
+    reader has seen the lines). Unlike a staged file, an earlier file at `path` is emptied when it is
+    opened (a stream cannot be renamed into place at the end). Write errors name `path`."""
+
+    def __init__(self, path: StrPath, what: str = "output", *, root: StrPath | None = None,
+                 elsewhere: str | None = None):
+        self.path = check_output_file(path, what)
+        check_replaceable(self.path, what, kind="live-jsonl", elsewhere=elsewhere)
+        self.what, self.root = what, root
+        try:
+            handle = open(self.path, "w", buffering=1, encoding="utf-8")
+        except OSError as exc:
+            raise UserError(f"{what} {self.path}: cannot write there ({exc.strerror or exc})") from None
+        os.chmod(self.path, file_mode())
+        self._handle: _NamedErrors | None = _NamedErrors(handle, self.path)
+        self.lines = 0
+
+    def write_line(self, line: str) -> None:
+        """Append `line` and a newline, flushed (a reader sees it now)."""
+        if self._handle is None:
+            raise ValueError(f"{self.what} {self.path} is closed")
+        self._handle.write(line + "\n")
+        self._handle.flush()
+        self.lines += 1
+
+    def close(self) -> pathlib.Path:
+        """Flush, fsync, close and record the file's bytes in its root's MANIFEST (idempotent)."""
+        if self._handle is None:
+            return self.path
+        handle, self._handle = self._handle, None
+        try:
+            handle.flush()
+            os.fsync(handle.fileno())
+            handle.close()
+        except OSError as exc:
+            raise _named(exc, self.path) from None
+        _record(self.path, _sha256_file(self.path) or "", self.root, self.what)
+        return self.path
 
 
 # ----------------------------------------------------------------------------- outputs against inputs

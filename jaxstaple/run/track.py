@@ -1,20 +1,25 @@
-"""`jaxstaple track`: one target through a video, a folder of frames or a glob, box by box into files.
+"""`jaxstaple track`: one target through a video, a folder of frames, a glob or a live source (a camera, a
+stream, a GStreamer pipeline: `io.live`), box by box into files.
 
     request = TrackRequest(source="seq/*.jpg", box=np.float32([10, 20, 30, 40]), box_text="10,20,30,40")
     result = track_source(request, jaxstaple.make_tracker, on_interrupt=lambda exc, written: ...)
 
 Every input and output is checked before the first box is written; all outputs are staged
-(`io.outputs.StagedFile`) and renamed into place at the end (or on Ctrl-C), so a failure leaves
-existing files intact. Writes: the boxes (one 'x,y,w,h' line per frame, '%.3f'), optionally a per-frame
-diagnostics CSV (every scalar StepOutput field) and an annotated video or montage.
+(`io.outputs.StagedFile`) and renamed into place at the end (or on Ctrl-C, or when a live source stalls),
+so a failure leaves existing files intact. Writes: the boxes (one 'x,y,w,h' line per frame tracked,
+'%.3f'), optionally a per-frame diagnostics CSV (every scalar StepOutput field), an annotated video or
+montage, and the JSON lines of `--jsonl` (`io.live.FrameResult.json`, written in place and flushed per line:
+`io.outputs.LiveFile`, or stdout). The frames go through `io.live.follow`, the loop `jaxstaple.track_stream`
+runs; a live source, or `realtime`, reads them on the thread of an `io.live.Feed`.
 """
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import os
 import sys
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -27,6 +32,8 @@ if TYPE_CHECKING:
     from ..core.geometry import Geometry
     from ..core.tracker import StepOutput, TrackerState
     from ..io.frames import FrameSource
+    from ..io.live import Feed, FrameResult, LiveSource
+    from ..io.outputs import LiveFile
     from ..io.render import Renderer
 
 __all__ = ["TrackRequest", "TrackResult", "track_source", "preset_config", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
@@ -67,82 +74,192 @@ class TrackRequest:
     render: str | None = None
     color_names: str | None = None
     accept_damaged: bool = False
+    realtime: bool = False              # never fall behind: keep only the newest frame (`io.live.Feed`)
+    jsonl: str | None = None            # one JSON line per frame, flushed: a path, or '-' for stdout
+    stall_timeout: float | None = None  # seconds without a frame before a live source counts as stopped
+    source_fps: float | None = None     # real time over a file, folder or glob: the rate it is played at
+
+    @property
+    def live(self) -> bool:
+        """The source is live (`io.live.is_live`): a camera index, a stream URL, a GStreamer pipeline."""
+        from ..io.live import is_live
+        return is_live(self.source)
+
+    @property
+    def streaming(self) -> bool:
+        """Frames go through a reader thread (a live source, or real time) and the run ends with a summary."""
+        return self.realtime or self.live
 
 
 @dataclasses.dataclass(frozen=True)
 class TrackResult:
-    """What a `track` run wrote: `written` box lines, `damaged` frames tracked although damaged, and the
-    exit code (0, or the interrupt's: 130 for Ctrl-C, 143 for SIGTERM)."""
+    """What a `track` run wrote: `written` box lines, `damaged` frames tracked although damaged, the exit
+    code (0, or the interrupt's: 130 for Ctrl-C, 143 for SIGTERM), and for a live or real-time run (or
+    with --jsonl) `summary`: 'frames N, dropped D, latency p50 / p99' (`io.live.latency_summary`)."""
 
     written: int
     damaged: int
     code: int = 0
+    dropped: int = 0
+    summary: str | None = None
 
 
 def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geometry], _StepTracker],
-                 on_interrupt: Callable[[BaseException, int], None]) -> TrackResult:
+                 on_interrupt: Callable[[BaseException, int, str | None], None]) -> TrackResult:
     """Track `request` with `new_tracker(config, geometry)` (`jaxstaple.make_tracker`: the run layer does not
     import the API layer), writing its files. On Ctrl-C (or SIGTERM) the boxes written so far are kept and
-    `on_interrupt(exc, written)` is called while the progress bar is still open (the CLI's message); the
-    result then carries the interrupt's exit code. UserError (one line) for unusable inputs, before
+    `on_interrupt(exc, written, summary)` is called while the progress bar is still open (the CLI's message;
+    summary: `TrackResult.summary`'s line for a live or real-time run, else None); the
+    result then carries the interrupt's exit code. A live source that stalls (`io.live.StallError`) keeps
+    the boxes so far too, and is a UserError saying so. UserError (one line) for unusable inputs, before
     anything is written."""
-    from ..io.frames import open_source
-    source = open_source(request.source, accept_damaged=request.accept_damaged)
-    source.check()
     from ..io.outputs import check_outputs
-    check_outputs(_track_outputs(request), _track_inputs(request, source), frame_folders=_frame_folders(source))
-    cfg = preset_config(request.tracker, request.color_names)
-    staged: list = []
+    source: FrameSource | LiveSource
+    if request.live:
+        from ..io.live import open_live
+        check_outputs(_track_outputs(request), _track_inputs(request, None))
+        source = open_live(request.source)          # opened once, after the outputs are known to be writable
+    else:
+        from ..io.frames import open_source
+        source = open_source(request.source, accept_damaged=request.accept_damaged)
+        source.check()
+        check_outputs(_track_outputs(request), _track_inputs(request, source), frame_folders=_frame_folders(source))
     try:
-        return _track_staged(request, (cfg, new_tracker), source, staged, on_interrupt)
+        cfg = preset_config(request.tracker, request.color_names)
+        staged: list = []
+        try:
+            return _track_staged(request, (cfg, new_tracker), source, staged, on_interrupt)
+        finally:
+            for f in staged:
+                f.discard()            # no-op after commit
     finally:
-        for f in staged:
-            f.discard()            # no-op after commit
+        _close_source(source)
 
 
-def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource, staged: list,
-                  on_interrupt: Callable[[BaseException, int], None]) -> TrackResult:
+def _close_source(source: FrameSource | LiveSource) -> None:
+    """Release a video's or a camera's capture that was not read to its end."""
+    close = getattr(source, "close", None)
+    if close is not None:
+        close()
+    elif hasattr(source, "capture"):
+        source.capture.release()
+
+
+def _frames_of(request: TrackRequest, source: FrameSource | LiveSource) -> Iterator[np.ndarray] | Feed:
+    """The frames to track: `source` read in order, or through a Feed (a reader thread) for a live source or
+    with --realtime (a file, folder, glob or file:// URL then played at --source-fps, or at its video's own
+    rate, or 30, from when the tracker is ready)."""
+    if not request.streaming:
+        return iter(source)      # type: ignore[arg-type]   # a FrameSource (a live source always streams)
+    from ..io.live import DEFAULT_STALL_TIMEOUT, Feed, LiveSource
+    timeout = DEFAULT_STALL_TIMEOUT if request.stall_timeout is None else request.stall_timeout
+    pace = None
+    if request.realtime and (not isinstance(source, LiveSource) or source.ends):     # a file: played at its rate
+        pace = request.source_fps or source.fps or 30.0
+    elif request.source_fps:
+        pace = request.source_fps
+    return Feed(source, realtime=request.realtime, stall_timeout=timeout or None, pace_fps=pace,
+                description=source.description)
+
+
+def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource | LiveSource, staged: list,
+                  on_interrupt: Callable[[BaseException, int, str | None], None]) -> TrackResult:
     """The body of `track_source` once its inputs are checked (tracker_of: (config, new_tracker)): stage
     the outputs (into `staged`), read the first frame, check the box against it, make the tracker, then
     track every frame and commit the outputs."""
     from ..core.geometry import geometry_for
+    from ..io.live import Feed, LiveFrame, StallError
     from ..io.render import Renderer
     from ..io.validation import check_box
     out_file, diag_file, render_file = _stage_track_outputs(request, staged)
-    frames = iter(source)
+    frames = _frames_of(request, source)
+    feed = frames if isinstance(frames, Feed) else None
+    jsonl = _open_jsonl(request)
     try:
-        first = next(frames)
-    except StopIteration:
-        raise UserError(f"{request.source}: no frames") from None
-    try:
-        box = check_box(request.box, first.shape[:2])
-    except ValueError as exc:
-        raise UserError(f"--box {request.box_text}: {one_line(exc)}") from None
-    cfg, new_tracker = tracker_of
-    tracker = new_tracker(cfg, geometry_for(cfg, box, first.shape[:2]))
-    renderer = Renderer(render_file.temp, shown=request.render) if render_file else None
-    if renderer:
-        renderer.add(first, box, text="frame 0")    # opens the video writer before any tracking
-    outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer)
+        try:
+            first = next(frames)
+        except StopIteration:
+            raise UserError(f"{request.source}: no frames") from None
+        first_image: np.ndarray = first.image if isinstance(first, LiveFrame) else cast(np.ndarray, first)
+        try:
+            box = check_box(request.box, first_image.shape[:2])
+        except ValueError as exc:
+            raise UserError(f"--box {request.box_text}: {one_line(exc)}") from None
+        cfg, new_tracker = tracker_of
+        tracker = new_tracker(cfg, geometry_for(cfg, box, first_image.shape[:2]))
+        renderer = Renderer(render_file.temp, shown=request.render) if render_file else None
+        if renderer:
+            renderer.add(first_image, box, text="frame 0")    # opens the video writer before any tracking
+        outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer, jsonl)
 
-    def interrupted(exc: BaseException) -> None:
-        _finish_track(renderer, staged)       # keep what was written
-        on_interrupt(exc, outputs.written)
-    code = _track_frames(tracker, (first, box), frames, source.length, outputs, interrupted)
-    if not code:
-        _finish_track(renderer, staged)
-    return TrackResult(outputs.written, int(source.damaged or 0), code)
+        summarised = request.streaming or bool(request.jsonl)
+
+        def interrupted(exc: BaseException) -> None:
+            _finish_track(renderer, staged, jsonl)       # keep what was written
+            on_interrupt(exc, outputs.written, outputs.summary(feed) if summarised else None)
+        try:
+            code = _track_frames(tracker, (first, box), frames, _length(source), outputs, interrupted, feed)
+        except StallError as exc:
+            _finish_track(renderer, staged, jsonl)       # the boxes so far are kept
+            raise UserError(f"{one_line(exc)}; {outputs.written} boxes kept in {request.out}"
+                            f"{_summary_text(outputs, feed)}") from None
+        if not code:
+            _finish_track(renderer, staged, jsonl)
+        summary = outputs.summary(feed) if summarised else None
+        return TrackResult(outputs.written, int(getattr(source, "damaged", 0) or 0), code,
+                           feed.dropped if feed else 0, summary)
+    finally:
+        if feed is not None:
+            feed.close()
+        if jsonl is not None:
+            jsonl.close()                                # recorded whatever happened: its reader saw the lines
+
+
+def _length(source: FrameSource | LiveSource) -> int | None:
+    return getattr(source, "length", None)
+
+
+def _summary_text(outputs: _TrackOutputs, feed: Feed | None) -> str:
+    return f" ({outputs.summary(feed)})"
+
+
+class _Stdout:
+    """--jsonl -: the lines on stdout, flushed each (the CLI then prints its own lines on stderr)."""
+
+    lines = 0
+
+    def write_line(self, line: str) -> None:
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+        self.lines += 1
+
+    def close(self) -> None:
+        sys.stdout.flush()
+
+
+def _open_jsonl(request: TrackRequest) -> LiveFile | _Stdout | None:
+    """Where --jsonl goes: None, stdout ('-'), or a LiveFile (checked before its first line)."""
+    if not request.jsonl:
+        return None
+    if request.jsonl == "-":
+        return _Stdout()
+    from ..io.outputs import LiveFile
+    return LiveFile(request.jsonl, "--jsonl", elsewhere="name another --jsonl")
 
 
 def _track_outputs(request: TrackRequest) -> list[tuple[str, str]]:
-    """(flag, path) of every file `track` writes."""
+    """(flag, path) of every file `track` writes ('-', stdout, is no file)."""
+    jsonl = request.jsonl if request.jsonl != "-" else None
     return [(flag, path) for flag, path in (("--out", request.out), ("--diagnostics", request.diagnostics),
-                                            ("--render", request.render)) if path]
+                                            ("--render", request.render), ("--jsonl", jsonl)) if path]
 
 
-def _track_inputs(request: TrackRequest, source: FrameSource) -> list[tuple[str, str]]:
-    """(what, path) of every file `track` reads: the video or each frame file, and --color-names."""
+def _track_inputs(request: TrackRequest, source: FrameSource | None) -> list[tuple[str, str]]:
+    """(what, path) of every file `track` reads: the video or each frame file, and --color-names (a live
+    source: None, no file)."""
     inputs = [("--color-names", request.color_names)] if request.color_names else []
+    if source is None:
+        return inputs
     if source.paths:
         inputs += [("a frame of SOURCE", p) for p in source.paths]
     elif os.path.isfile(request.source):
@@ -200,54 +317,70 @@ class _StepTracker(Protocol):
     def step(self, state: TrackerState, frame: np.ndarray, /) -> tuple[TrackerState, StepOutput]: ...
 
 
-class _TrackOutputs:
-    """Where `track` writes each frame: one 'x,y,w,h' line ('%.3f') in the boxes file, one row of
-    every scalar StepOutput field in the diagnostics CSV (its header from frame 1), the annotated
-    frame to the renderer. `written` counts the box lines (the Ctrl-C and final messages print it)."""
+class _LineSink(Protocol):
+    """Where --jsonl lines go (`io.outputs.LiveFile`, or stdout)."""
 
-    def __init__(self, boxes: _TextSink, diagnostics: _TextSink | None, renderer: Renderer | None) -> None:
-        self.boxes, self.diagnostics, self.renderer = boxes, diagnostics, renderer
+    def write_line(self, line: str, /) -> None: ...
+
+
+class _TrackOutputs:
+    """Where `track` writes each frame's FrameResult: one 'x,y,w,h' line ('%.3f') in the boxes file, one
+    row of every scalar StepOutput field in the diagnostics CSV (its header from frame 1; the frame column
+    is the frame's index in the source), the annotated frame to the renderer (frame 0 is drawn before
+    tracking), one JSON line to `jsonl`. `written` counts the box lines (the Ctrl-C and final messages print
+    it); `latencies` holds frame 1 on's latency_ms (frame 0's is the tracker's start) for the summary."""
+
+    def __init__(self, boxes: _TextSink, diagnostics: _TextSink | None, renderer: Renderer | None,
+                 jsonl: _LineSink | None = None) -> None:
+        self.boxes, self.diagnostics, self.renderer, self.jsonl = boxes, diagnostics, renderer, jsonl
         self.written = 0
+        self.latencies: list[float] = []
         self._header_done = False
 
-    def box(self, box: np.ndarray) -> None:
-        self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % tuple(box))
+    def result(self, r: FrameResult) -> None:
+        """One frame's result: the box line, then the diagnostics row, the drawing and the JSON line."""
+        self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % r.box)
         self.written += 1
+        if r.output is not None:
+            self.latencies.append(r.latency_ms)
+            if self.diagnostics is not None:
+                fields = _scalar_fields(r.output)
+                if not self._header_done:
+                    self.diagnostics.write("frame," + ",".join(fields) + "\n")
+                    self._header_done = True
+                self.diagnostics.write(f"{r.frame}," + ",".join(f"{float(v):.6g}" for v in fields.values()) + "\n")
+            if self.renderer and r.image is not None:
+                self.renderer.add(r.image, np.asarray(r.box, np.float32), text=f"frame {r.frame}")
+        if self.jsonl is not None:
+            self.jsonl.write_line(r.json())
 
-    def frame(self, t: int, frame: np.ndarray, out: StepOutput) -> None:
-        """Frame t >= 1 and the StepOutput the tracker gave for it."""
-        b = np.asarray(out.box_xywh)
-        self.box(b)
-        if self.diagnostics is not None:
-            fields = _scalar_fields(out)
-            if not self._header_done:
-                self.diagnostics.write("frame," + ",".join(fields) + "\n")
-                self._header_done = True
-            self.diagnostics.write(f"{t}," + ",".join(f"{float(v):.6g}" for v in fields.values()) + "\n")
-        if self.renderer:
-            self.renderer.add(frame, b, text=f"frame {t}")
+    def summary(self, feed: Feed | None) -> str:
+        """'frames N, dropped D, latency p50 X ms / p99 Y ms' of the frames written so far."""
+        from ..io.live import latency_summary
+        return latency_summary(self.latencies, self.written, feed.dropped if feed is not None else 0)
 
 
-def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator[np.ndarray], length: int | None, outputs: _TrackOutputs,
-                  interrupted: Callable[[BaseException], None]) -> int:
-    """Initialise on start = (first frame uint8[h, w, 3], box f32[4]), then step through the rest of
-    `frames`, each checked to have frame 0's size, writing every box to `outputs`. On Ctrl-C:
-    `interrupted(exc)` (keep what was written, say so) while the bar is still open, then the exit code
-    (130 for Ctrl-C, 143 for SIGTERM); 0 when every frame was tracked. Other errors propagate."""
+def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length: int | None,
+                  outputs: _TrackOutputs, interrupted: Callable[[BaseException], None], feed: Feed | None = None) -> int:
+    """Initialise on start = (first frame: uint8[h, w, 3] or a LiveFrame, box f32[4]), then step through the
+    rest of `frames` (`io.live.follow`: each checked to have frame 0's size), writing every result to
+    `outputs`. Real time (`feed` realtime): the step compiles on frame 0 and the frames that waited meanwhile
+    are let go (`Feed.settle`). On Ctrl-C: `interrupted(exc)` (keep what was written, say so) while the bar
+    is still open, then the exit code (130 for Ctrl-C, 143 for SIGTERM); 0 when every frame was tracked.
+    Other errors propagate."""
+    from ..io.live import follow
     from ..io.progress import Progress
-    from ..io.validation import check_frame
     first, box = start
+    realtime = feed is not None and feed.realtime
     # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
     with Progress(length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
         try:
-            state = tracker.init(first, box)
-            outputs.box(box)
-            for t, frame in enumerate(frames, start=1):
-                check_interrupt()        # a SIGTERM whose exception a GC callback swallowed
-                check_frame(frame, first.shape[:2], what=f"frame {t}")
-                state, out = tracker.step(state, frame)
-                outputs.frame(t, frame, out)
-                bar.update(1)
+            for result in follow(tracker, itertools.chain([first], frames), box,
+                                 on_frame=lambda t: check_interrupt(),   # a SIGTERM a GC callback swallowed
+                                 ready=feed.settle if realtime and feed is not None else None, warm_up=realtime):
+                outputs.result(result)
+                if result.output is not None:
+                    bar.update(1)
             check_interrupt()
         except KeyboardInterrupt as exc:
             interrupted(exc)
@@ -255,9 +388,11 @@ def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator[np.ndarr
     return 0
 
 
-def _finish_track(renderer: Renderer | None, staged: list) -> None:
-    """Close the video and rename every staged output into place."""
+def _finish_track(renderer: Renderer | None, staged: list, jsonl: LiveFile | _Stdout | None = None) -> None:
+    """Close the video, rename every staged output into place and close (record) the JSON lines."""
     if renderer:
         renderer.close()
     for f in staged:
         f.commit()
+    if jsonl is not None:
+        jsonl.close()
