@@ -29,6 +29,11 @@ Trees on disk:
   report_tree(tmp_path_factory)  both of them in fresh folders
   write_gt_tree(root, seqs)      a `folder` tree of given ground truth (HAND_GT: the hand-computed clip)
   write_native_results(out, root, preds)         result files of boxes in the dataset's convention
+
+Live video:
+  StubTracker(step_s, on_step)   init/step without a compile (lost/found flags that vary; a slow step)
+  paced_frames(n, fps, after=)   a generator source at a camera's pace (then a stall, when asked)
+  write_video(path, frames, fps) an MJPG .avi of RGB frames
 """
 from __future__ import annotations
 
@@ -42,7 +47,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from typing import TypeVar
+from typing import NamedTuple, TypeVar
 
 import cv2
 import numpy as np
@@ -262,3 +267,63 @@ def wait_until(condition: Callable[[], T], timeout: float, interval: float) -> T
 def run_python(code: str, env: dict, timeout: float = 120) -> subprocess.CompletedProcess:
     """`python -c code` in a fresh interpreter with environment `env`; stdout and stderr captured as text."""
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=timeout)
+
+
+# ----------------------------------------------------------------------------- live video (io.live, track --realtime)
+
+class StubOut(NamedTuple):
+    """The StepOutput fields the live path reads."""
+
+    box_xywh: np.ndarray
+    reliable: np.ndarray
+    redetected: np.ndarray
+
+
+class StubTracker:
+    """init/step as jaxstaple.Tracker without a compile: the box moves one pixel right per frame; frame t is
+    unreliable when t % 5 == 4 and re-detected when t % 5 == 0 (so the lost/found flags vary); each step
+    sleeps `step_s` (a deliberately slow step) after `on_step(t)`."""
+
+    def __init__(self, step_s: float = 0.0, on_step: Callable[[int], None] | None = None) -> None:
+        self.step_s, self.on_step, self.steps = step_s, on_step, 0
+
+    def init(self, frame, box):
+        return (0, np.asarray(box, np.float32))
+
+    def step(self, state, frame):
+        t, box = state
+        if self.on_step is not None:
+            self.on_step(t + 1)
+        if self.step_s:
+            time.sleep(self.step_s)
+        self.steps += 1
+        box = box + np.float32([1, 0, 0, 0])
+        return (t + 1, box), StubOut(box, np.asarray((t + 1) % 5 != 4), np.asarray((t + 1) % 5 == 0))
+
+
+def paced_frames(n: int, fps: float, hw: tuple[int, int] = (48, 64), after: Callable[[], None] | None = None):
+    """A generator of n grey-ramp uint8[h, w, 3] frames, one every 1 / fps seconds (a camera's pace); then
+    `after()` (a test's stall: wait on an event)."""
+    h, w = hw
+    start = time.perf_counter()
+    for i in range(n):
+        delay = start + i / fps - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        frame = np.zeros((h, w, 3), np.uint8)
+        frame[..., 0] = i % 256
+        yield frame
+    if after is not None:
+        after()
+
+
+def write_video(path: pathlib.Path, frames, fps: float = 30.0) -> pathlib.Path:
+    """An MJPG .avi of RGB uint8[h, w, 3] frames (cv2.VideoWriter), for the live path."""
+    frames = list(frames)
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+    assert writer.isOpened()
+    for f in frames:
+        writer.write(np.ascontiguousarray(f[..., ::-1]))
+    writer.release()
+    return path

@@ -1,0 +1,72 @@
+"""`jaxstaple.track_stream` (issue 32): lazy (each result before the next frame is read), the boxes of
+`track`, over any iterable, and in real time over a paced source with a slow step (drops counted)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from _fixtures import SMALL_64 as SMALL  # 16x16 cells: compiles in seconds; shared with test_api
+
+import jaxstaple as js
+from jaxstaple.io.live import Feed
+from jaxstaple.io.synthetic import make_sequence
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return make_sequence(16, (96, 128), (20, 16), seed=11, speed=2.0)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return js.configs.staple(**SMALL)
+
+
+def test_results_come_one_by_one_as_frames_are_read(seq, config):
+    read = []
+
+    def frames():
+        for t, f in enumerate(seq.frames):
+            read.append(t)
+            yield f
+    stream = js.track_stream(config, frames(), seq.boxes_xywh[0])
+    assert read == []                                   # nothing read before the first result is asked for
+    for t, result in enumerate(stream):
+        assert result.frame == t and read[-1] == t      # frame t's result before frame t + 1 is read
+    assert read == list(range(len(seq.frames)))
+
+
+def test_the_boxes_are_tracks(seq, config):
+    results = list(js.track_stream(config, seq.frames, seq.boxes_xywh[0]))
+    boxes = js.track(config, seq.frames, seq.boxes_xywh[0])
+    np.testing.assert_array_equal(np.float32([r.box for r in results]), boxes)
+    assert results[0].output is None and all(r.output is not None for r in results[1:])
+    assert all(r.reliable and not r.redetected for r in results)   # plain Staple never reports a loss
+
+
+def test_realtime_with_a_slow_step_drops_and_counts(seq, config, monkeypatch):
+    tracker_step = js.Tracker.step
+
+    def slow_step(self, state, frame):
+        time.sleep(0.03)
+        return tracker_step(self, state, frame)
+
+    def paced():
+        for i in range(60):
+            time.sleep(0.002)          # ~500 fps against a >= 30 ms step: the source outruns the tracker
+            yield seq.frames[i % len(seq.frames)]
+    feed = Feed(paced(), realtime=True, stall_timeout=30.0)
+    monkeypatch.setattr(js.Tracker, "step", slow_step)
+    results = list(js.track_stream(config, feed, seq.boxes_xywh[0]))
+    # frames that came while the tracker started (init, the step's compile) are skipped, not dropped
+    assert feed.dropped > 0
+    assert len(results) + feed.dropped + feed.skipped == 60
+    assert sum(r.dropped_before for r in results) == feed.dropped
+
+
+def test_bad_frames_are_refused_with_tracks_messages(config, seq):
+    with pytest.raises(ValueError, match="frames is empty"):
+        list(js.track_stream(config, iter([]), seq.boxes_xywh[0]))
+    with pytest.raises(ValueError, match="box"):
+        list(js.track_stream(config, seq.frames, (1, 2, 0, 4)))

@@ -1,0 +1,186 @@
+"""io.live (issue 32): what names a live source, opening one (one line when it cannot be), the reader
+thread of real time (the newest frame kept, drops counted), the stall timeout, the loop `follow`, and the
+in-place JSON-lines file of `track --jsonl` (io.outputs.LiveFile). No JAX: the tracker is a stub."""
+from __future__ import annotations
+
+import json
+import threading
+
+import cv2
+import numpy as np
+import pytest
+from _fixtures import StubTracker, paced_frames, wait_until, write_video
+
+from jaxstaple.io import live, outputs
+from jaxstaple.io.errors import UserError
+
+BOX = np.float32([10, 10, 20, 16])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("0", True), ("97", True), ("rtsp://drone.local:8554/cam", True), ("http://h/x.mjpg", True),
+    ("file:///tmp/a.mp4", True), ("RTSP://H/x", True), ("videotestsrc ! videoconvert ! appsink", True),
+    ("video.mp4", False), ("seq/*.jpg", False), ("ftp://h/x.mp4", False), ("-1", False), ("0.5", False),
+])
+def test_what_names_a_live_source(text, expected):
+    assert live.is_live(text) is expected
+
+
+def test_a_path_that_exists_is_never_live(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "0").mkdir()          # a folder named like a camera index is that folder
+    assert not live.is_live("0")
+
+
+def test_a_camera_that_does_not_exist_is_one_line():
+    with pytest.raises(live.LiveError, match=r"^camera 97: cannot open it \(no such camera") as info:
+        live.open_live("97")
+    assert "\n" not in str(info.value)
+
+
+def test_a_pipeline_without_gstreamer_says_so_in_one_line():
+    if live.has_gstreamer():
+        pytest.skip("this OpenCV build has GStreamer: a pipeline is opened, not refused")
+    with pytest.raises(live.LiveError, match="has no GStreamer") as info:
+        live.open_live("videotestsrc ! videoconvert ! appsink")
+    assert "\n" not in str(info.value)
+
+
+def test_a_url_password_is_not_shown():
+    assert live._without_password("rtsp://pilot:s3cret@10.0.0.2:8554/cam") == "rtsp://pilot:***@10.0.0.2:8554/cam"
+
+
+def test_a_file_url_is_read_once_whole_and_ends(tmp_path):
+    frames = [np.full((48, 64, 3), 20 * i, np.uint8) for i in range(6)]
+    path = write_video(tmp_path / "v.avi", frames)
+    source = live.open_live(path.resolve().as_uri())
+    assert source.ends and source.fps == pytest.approx(30.0)
+    with live.Feed(source, realtime=False, stall_timeout=5.0) as feed:
+        got = list(feed)
+    cap = cv2.VideoCapture(str(path))
+    want = [cap.read()[1][..., ::-1] for _ in frames]
+    cap.release()
+    assert [f.number for f in got] == list(range(6))
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a.image, b)
+    assert [f.source_ms for f in got] == pytest.approx([1000 * i / 30 for i in range(6)], abs=1.0)
+
+
+def _track(feed, step_s=0.0):
+    tracker = StubTracker(step_s)
+    return list(live.follow(tracker, feed, BOX)), tracker
+
+
+def test_realtime_with_a_slow_step_drops_frames_and_counts_them():
+    # 60 frames at 500 fps (2 ms apart) against a 40 ms step: the source outruns the tracker ~20 times over,
+    # so frames must be dropped; what is checked is the accounting, not a time
+    feed = live.Feed(paced_frames(60, fps=500), realtime=True, stall_timeout=10.0)
+    results, _ = _track(feed, step_s=0.04)
+    assert feed.dropped > 0
+    assert feed.produced == 60 and len(results) == feed.delivered
+    assert len(results) + feed.dropped == 60                       # tracked + dropped = produced
+    assert sum(r.dropped_before for r in results) == feed.dropped
+    numbers = [r.frame for r in results]
+    assert numbers[0] == 0 and numbers[-1] == 59                   # the last frame is the newest: never dropped
+    # each gap in the frame numbers is the frames dropped just before
+    assert all(b - a - 1 == r.dropped_before for a, b, r in zip(numbers, numbers[1:], results[1:]))
+
+
+def test_without_realtime_every_frame_is_tracked():
+    feed = live.Feed(paced_frames(30, fps=500), realtime=False, stall_timeout=10.0)
+    results, _ = _track(feed, step_s=0.005)
+    assert feed.dropped == 0 and [r.frame for r in results] == list(range(30))
+
+
+def test_settle_lets_go_of_what_waited_while_the_tracker_started():
+    # 20 frames at once, then a wait: the frames that came while frame 0 was initialised are skipped, not dropped
+    release = threading.Event()
+    feed = live.Feed(paced_frames(20, fps=10_000, after=release.wait), realtime=True, stall_timeout=10.0)
+    first = next(feed)
+    assert wait_until(lambda: feed.produced == 20, timeout=10.0, interval=0.01)
+    skipped = feed.settle()
+    release.set()
+    rest = list(feed)
+    assert first.number == 0 and rest == [] and skipped == 19
+    assert feed.skipped == 19 and feed.dropped == 0 and feed.delivered == feed.produced == 1
+
+
+def test_a_stalled_source_is_an_error_after_the_timeout():
+    release = threading.Event()
+    feed = live.Feed(paced_frames(3, fps=1000, after=release.wait), realtime=True, stall_timeout=0.3,
+                     description="camera 0")
+    got = []
+    try:
+        with pytest.raises(live.StallError, match=r"camera 0 sent no frame for 0\.3 s \(--stall-timeout\)"):
+            for frame in feed:
+                got.append(frame.number)
+    finally:
+        release.set()
+        feed.close()
+    assert got[-1] == 2                  # the frames before the stall were handed over (the newest of them last)
+
+
+def test_an_error_of_the_source_comes_after_the_frames_before_it():
+    def broken():
+        yield np.zeros((48, 64, 3), np.uint8)
+        yield np.zeros((48, 64, 3), np.uint8)
+        raise OSError("the cable came loose")
+    with live.Feed(broken(), realtime=False) as feed:
+        got = []
+        with pytest.raises(OSError, match="cable"):
+            for frame in feed:
+                got.append(frame)
+    assert len(got) == 2
+
+
+def test_follow_gives_the_flags_and_the_latency_of_every_frame():
+    frames = [np.zeros((48, 64, 3), np.uint8) for _ in range(11)]
+    results = list(live.follow(StubTracker(), frames, BOX))
+    assert [r.frame for r in results] == list(range(11))
+    assert results[0].box == tuple(BOX.tolist()) and results[0].output is None
+    assert [r.reliable for r in results] == [t % 5 != 4 for t in range(11)]
+    assert [r.redetected for r in results] == [t % 5 == 0 and t > 0 for t in range(11)]
+    assert all(r.latency_ms >= 0 for r in results)
+    line = json.loads(results[4].json())
+    assert set(line) == set(outputs.LIVE_JSONL_KEYS)
+    assert line["lost"] is True and line["reliable"] is False and line["box"] == [14.0, 10.0, 20.0, 16.0]
+
+
+def test_follow_refuses_a_frame_of_another_size():
+    frames = [np.zeros((48, 64, 3), np.uint8), np.zeros((40, 64, 3), np.uint8)]
+    with pytest.raises(ValueError, match="frame 1"):
+        list(live.follow(StubTracker(), frames, BOX))
+
+
+def test_the_summary_line():
+    assert live.latency_summary([1.0, 2.0, 3.0], 4, 1) == "frames 4, dropped 1, latency p50 2.0 ms / p99 3.0 ms"
+
+
+# ----------------------------------------------------------------------------- the JSON-lines file
+
+
+def test_the_jsonl_file_is_readable_line_by_line_and_recorded_when_closed(tmp_path):
+    path = tmp_path / "live.jsonl"
+    f = outputs.LiveFile(path, "--jsonl")
+    f.write_line('{"frame": 0}')
+    assert path.read_text() == '{"frame": 0}\n'       # flushed: a follower sees it before the run ends
+    f.close()
+    assert outputs.is_ours(path)
+    outputs.LiveFile(path, "--jsonl").close()         # a file jaxstaple wrote may be written again
+
+
+def test_the_jsonl_file_refuses_a_users_file(tmp_path):
+    path = tmp_path / "notes.jsonl"
+    path.write_text('{"mine": 1}\n')
+    with pytest.raises(UserError, match="was not written by jaxstaple"):
+        outputs.LiveFile(path, "--jsonl")
+    assert path.read_text() == '{"mine": 1}\n'
+
+
+def test_a_killed_runs_jsonl_file_is_taken_for_what_it_is(tmp_path):
+    # a run killed before it recorded its file: every line is one of track's, the last one cut short
+    record = live.FrameResult(0, 1.0, None, (1.0, 2.0, 3.0, 4.0), True, False, 1.0)
+    path = tmp_path / "live.jsonl"
+    path.write_text(record.json() + "\n" + record.json()[:20])
+    outputs.LiveFile(path, "--jsonl").close()
+    assert path.read_text() == ""

@@ -1,0 +1,152 @@
+"""`jaxstaple track` on live video (issue 32): --jsonl lines that parse and match --out, --realtime over a
+paced local video with a slow step (drops counted in the summary), a stalled source (the timeout's message,
+the boxes so far kept), a camera index that does not exist (one line, exit 2), Ctrl-C's summary line. The
+tracker is a stub (no compile): what is checked is the live path, not the tracker."""
+from __future__ import annotations
+
+import json
+import re
+import threading
+
+import numpy as np
+import pytest
+from _fixtures import StubTracker, write_video
+
+import jaxstaple
+from jaxstaple import cli
+from jaxstaple.io import live
+
+BOX = "10,10,20,16"
+N_FRAMES = 24
+
+
+@pytest.fixture(autouse=True)
+def _no_persistent_cache(monkeypatch):
+    monkeypatch.setenv("JAXSTAPLE_CACHE_DIR", "")
+
+
+@pytest.fixture
+def stub(monkeypatch):
+    """`jaxstaple track` builds this StubTracker (make_tracker is looked up on the package at run time)."""
+    tracker = StubTracker()
+    monkeypatch.setattr(jaxstaple, "make_tracker", lambda cfg, geometry=None: tracker)
+    return tracker
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory):
+    frames = [np.full((48, 64, 3), 8 * i, np.uint8) for i in range(N_FRAMES)]
+    return write_video(tmp_path_factory.mktemp("video") / "clip.avi", frames, fps=30.0)
+
+
+def _one_error_line(capsys, *needles) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def _boxes(path) -> list[list[float]]:
+    return [[float(v) for v in line.split(",")] for line in path.read_text().splitlines()]
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_jsonl_lines_parse_and_match_out(realtime, video, tmp_path, stub, capsys):
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    argv = ["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl)]
+    assert cli.main(argv + (["--realtime", "--source-fps", "1000"] if realtime else [])) == 0
+    lines = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert [line["box"] for line in lines] == _boxes(out)             # line k of --jsonl is line k of --out
+    frames = [line["frame"] for line in lines]
+    assert frames == sorted(set(frames)) and frames[0] == 0
+    if not realtime:
+        assert frames == list(range(N_FRAMES))
+    for line in lines[1:]:       # the stub's flags (tests/_fixtures.py): lost every 5th frame, found the next
+        assert line["reliable"] is (line["frame"] % 5 != 4) and line["lost"] is not line["reliable"]
+        assert line["redetected"] is (line["frame"] % 5 == 0)
+        assert line["latency_ms"] >= 0 and isinstance(line["t_capture"], float)
+    said = capsys.readouterr().out
+    assert re.search(rf"{len(lines)} boxes written to .*boxes\.txt \(frames {len(lines)}, dropped \d+, latency p50", said)
+
+
+def test_jsonl_to_stdout_holds_only_the_json_lines(video, tmp_path, stub, capsys):
+    out = tmp_path / "boxes.txt"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", "-"]) == 0
+    captured = capsys.readouterr()
+    lines = [json.loads(line) for line in captured.out.splitlines()]       # every stdout line is JSON
+    assert [line["box"] for line in lines] == _boxes(out) and len(lines) == N_FRAMES
+    assert "boxes written to" in captured.err
+
+
+def test_realtime_with_a_slow_step_counts_the_drops(video, tmp_path, stub, capsys):
+    # the video played at 1000 fps against a 20 ms step: it outruns the tracker ~20 times over, so frames are
+    # dropped; the check is that tracked + dropped = the video's frames, and the lines say which were tracked
+    stub.step_s = 0.02
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl), "--realtime",
+                     "--source-fps", "1000"]) == 0
+    said = capsys.readouterr().out
+    tracked, dropped = (int(v) for v in re.search(r"\(frames (\d+), dropped (\d+),", said).groups())
+    lines = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert dropped > 0 and tracked == len(lines) == len(_boxes(out))
+    assert tracked + dropped == N_FRAMES
+    assert sum(line["dropped"] for line in lines) == dropped
+    assert lines[-1]["frame"] == N_FRAMES - 1                           # the newest frame is never dropped
+
+
+class _StallingCapture:
+    """A camera's cv2.VideoCapture that sends `n` frames, then nothing (read fails, as an unplugged one)."""
+
+    def __init__(self, n: int):
+        self.n, self.sent = n, 0
+
+    def read(self):
+        if self.sent >= self.n:
+            threading.Event().wait(0.01)
+            return False, None
+        self.sent += 1
+        return True, np.full((48, 64, 3), 10 * self.sent, np.uint8)
+
+    def get(self, prop):
+        return 40.0 * self.sent
+
+    def release(self):
+        pass
+
+
+def test_a_stalled_source_ends_with_the_timeout_and_keeps_the_boxes(tmp_path, stub, capsys, monkeypatch):
+    monkeypatch.setattr(live, "open_live", lambda text: live.LiveSource("camera 0", _StallingCapture(4)))
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    rc = cli.main(["track", "0", "--box", BOX, "--out", str(out), "--jsonl", str(jsonl), "--stall-timeout", "0.3"])
+    assert rc == 2
+    _one_error_line(capsys, "camera 0 sent no frame for 0.3 s (--stall-timeout)", f"4 boxes kept in {out}")
+    assert len(_boxes(out)) == 4                                        # renamed into place, not discarded
+    assert [json.loads(line)["source_ms"] for line in jsonl.read_text().splitlines()] == [40.0, 80.0, 120.0, 160.0]
+
+
+def test_a_camera_that_does_not_exist_is_one_line_exit_2(tmp_path, stub, capsys):
+    out = tmp_path / "boxes.txt"
+    assert cli.main(["track", "97", "--box", BOX, "--out", str(out)]) == 2
+    _one_error_line(capsys, "camera 97: cannot open it")
+    assert not out.exists() and stub.steps == 0
+
+
+def test_ctrl_c_ends_a_live_run_with_the_summary(video, tmp_path, stub, capsys):
+    def on_step(t):
+        if t == 3:
+            raise KeyboardInterrupt
+    stub.on_step = on_step
+    out = tmp_path / "boxes.txt"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--realtime"]) == 130
+    err = _one_error_line(capsys)
+    assert re.fullmatch(r"jaxstaple track: interrupted: 3 boxes written to .*boxes\.txt \(frames 3, dropped \d+, "
+                        r"latency p50 [\d.]+ ms / p99 [\d.]+ ms\)", err), err
+    assert len(_boxes(out)) == 3
+
+
+@pytest.mark.parametrize("flag, value, said", [("--stall-timeout", "-1", "seconds"), ("--source-fps", "0", "frames"),
+                                               ("--stall-timeout", "soon", "seconds")])
+def test_bad_live_flags_are_one_line(flag, value, said, video, tmp_path, capsys):
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(tmp_path / "b.txt"), flag, value]) == 2
+    _one_error_line(capsys, flag, said)
