@@ -326,6 +326,8 @@ def _frames_of(frames: object, *, realtime: bool = False, stall_timeout: float |
     if shape is not None and len(shape) != 4:
         raise ValueError(f"frames must be uint8[T, H, W, 3] (time first) or an iterable of uint8[H, W, 3], got "
                          f"shape {tuple(shape)}" + ("; for one frame pass frames[None]" if len(shape) == 3 else ""))
+    if isinstance(frames, Feed):
+        return cast(Iterator[Frame], frames)            # a Feed of the caller's (its own realtime and timeout)
     if isinstance(frames, LiveSource) or realtime or stall_timeout is not None:
         return cast(Iterator[Frame], Feed(cast(Any, frames), realtime=realtime, stall_timeout=stall_timeout))
     try:
