@@ -277,11 +277,13 @@ class StubOut(NamedTuple):
     box_xywh: np.ndarray
     reliable: np.ndarray
     redetected: np.ndarray
+    redetect_accepted: np.ndarray
 
 
 class StubTracker:
     """init/step as jaxstaple.Tracker without a compile: the box moves one pixel right per frame; frame t is
-    unreliable when t % 5 == 4 and re-detected when t % 5 == 0 (so the lost/found flags vary); each step
+    unreliable when t % 5 == 4, re-detected when t % 5 == 0 and found again when t % 10 == 0 (so the
+    lost/found flags vary); each step
     sleeps `step_s` (a deliberately slow step) after `on_step(t)`."""
 
     def __init__(self, step_s: float = 0.0, on_step: Callable[[int], None] | None = None) -> None:
@@ -298,7 +300,8 @@ class StubTracker:
             time.sleep(self.step_s)
         self.steps += 1
         box = box + np.float32([1, 0, 0, 0])
-        return (t + 1, box), StubOut(box, np.asarray((t + 1) % 5 != 4), np.asarray((t + 1) % 5 == 0))
+        n = t + 1
+        return (n, box), StubOut(box, np.asarray(n % 5 != 4), np.asarray(n % 5 == 0), np.asarray(n % 10 == 0))
 
 
 def paced_frames(n: int, fps: float, hw: tuple[int, int] = (48, 64), after: Callable[[], None] | None = None):

@@ -223,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(a file, folder or glob is played at --source-fps)")
     t.add_argument("--jsonl", metavar="PATH",
                    help="one JSON line per frame, flushed as it is written (frame, t_capture, source_ms, box, "
-                        "reliable, lost, redetected, latency_ms, dropped); '-' for stdout")
+                        "reliable, lost, redetected, found, latency_ms, dropped); '-' for stdout")
     t.add_argument("--stall-timeout", type=seconds_flag, metavar="SECONDS",
                    help=f"a live source that sends no frame for this long ends the run, keeping the boxes so far "
                         f"(default {DEFAULT_STALL_TIMEOUT:g}; 0: wait for ever)")

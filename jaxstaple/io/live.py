@@ -12,7 +12,7 @@ real-time tracking, and the per-frame loop that `jaxstaple.track_stream` and `ja
   so the tracker never falls behind. Otherwise a short queue the reader waits on (nothing dropped). No
   frame for `stall_timeout` seconds is a `StallError`.
 - `follow(tracker, frames, box)`: init on the first frame, step through the rest, one `FrameResult`
-  (frame index, capture time, box, reliable, redetected, latency) per frame as soon as its box is on the
+  (frame index, capture time, box, reliable, redetected, found, latency) per frame as soon as its box is on the
   host: the only tracking loop of the live path. `FrameResult.json()` is the `--jsonl` line.
 
 JAX-free: the tracker is anything with `init(frame, box)` / `step(state, frame)` (`jaxstaple.Tracker`).
@@ -336,10 +336,11 @@ class FrameResult:
     frame: the frame's index among those the source sent (0-based; with real-time drops, gaps);
     captured: when it was read (time.time(), seconds since the epoch), source_ms: the source's timestamp
     (ms, None when it gives none); box: (x, y, w, h) in pixels (frame 0: the given box); reliable: the
-    tracker trusts this box (False: the target is lost; always True for plain Staple); redetected: the
-    box comes from a re-detection this frame (the target was found again); latency_ms: capture to box on
-    the host; dropped_before: frames dropped since the previous result (real time). `output`: the
-    StepOutput (None for frame 0); `image`: the frame tracked (not part of the JSON line)."""
+    confidence test (APCE / Fmax) trusts this box (False: the target is lost); redetected: a re-detection
+    searched for the target this frame (`StepOutput.redetected`); found: that search's position was accepted
+    (`StepOutput.redetect_accepted`: the target was found again); latency_ms: capture to box on the host;
+    dropped_before: frames dropped since the previous result (real time). `output`: the StepOutput (None for
+    frame 0); `image`: the frame tracked (not part of the JSON line)."""
 
     frame: int
     captured: float
@@ -349,6 +350,7 @@ class FrameResult:
     redetected: bool
     latency_ms: float
     dropped_before: int = 0
+    found: bool = False
     output: Any = dataclasses.field(default=None, repr=False, compare=False)
     image: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -362,11 +364,11 @@ class FrameResult:
         return {"frame": self.frame, "t_capture": round(self.captured, 6),
                 "source_ms": None if self.source_ms is None else round(self.source_ms, 3),
                 "box": list(_box3(self.box)), "reliable": self.reliable, "lost": self.lost, "redetected": self.redetected,
-                "latency_ms": round(self.latency_ms, 3), "dropped": self.dropped_before}
+                "found": self.found, "latency_ms": round(self.latency_ms, 3), "dropped": self.dropped_before}
 
     def json(self) -> str:
         """One JSON line (no newline): frame, t_capture, source_ms, box (the '%.3f' values of --out),
-        reliable, lost, redetected, latency_ms, dropped."""
+        reliable, lost, redetected, found, latency_ms, dropped."""
         return json.dumps(self.record(), allow_nan=False, separators=(", ", ": "))
 
 
@@ -406,7 +408,7 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
         if first_hw is None:
             first_hw = tuple(image.shape[:2])
             state = tracker.init(image, box)
-            result_box, out, reliable, redetected = _floats(box), None, True, False
+            result_box, out, reliable, redetected, found = _floats(box), None, True, False, False
             if warm_up:
                 _floats(tracker.step(state, image)[1].box_xywh)     # compiled now; state and result unused
             if ready is not None:
@@ -417,9 +419,10 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
             state, out = tracker.step(state, image)
             result_box = _floats(out.box_xywh)             # the host copy: waits for the device
             reliable, redetected = _flag(out, "reliable", True), _flag(out, "redetected", False)
+            found = _flag(out, "redetect_accepted", False)
         latency = (time.perf_counter() - live.captured_mono) * 1e3
         yield FrameResult(live.number, live.captured, live.source_ms, result_box, reliable, redetected, latency,
-                          live.dropped_before, out, image)
+                          live.dropped_before, found, out, image)
 
 
 def _timed(frames: Iterator[Any]) -> Iterator[LiveFrame]:

@@ -363,7 +363,8 @@ def _looks_like_a_plot(path: pathlib.Path) -> bool:
 
 
 # the keys of every line `track --jsonl` writes (io.live.FrameResult.record)
-LIVE_JSONL_KEYS = ("frame", "t_capture", "source_ms", "box", "reliable", "lost", "redetected", "latency_ms", "dropped")
+LIVE_JSONL_KEYS = ("frame", "t_capture", "source_ms", "box", "reliable", "lost", "redetected", "found", "latency_ms",
+                   "dropped")
 
 
 def _live_lines(path: pathlib.Path) -> bool:

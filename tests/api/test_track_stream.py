@@ -42,7 +42,8 @@ def test_the_boxes_are_tracks(seq, config):
     boxes = js.track(config, seq.frames, seq.boxes_xywh[0])
     np.testing.assert_array_equal(np.float32([r.box for r in results]), boxes)
     assert results[0].output is None and all(r.output is not None for r in results[1:])
-    assert all(r.reliable and not r.redetected for r in results)   # plain Staple never reports a loss
+    assert not any(r.redetected or r.found for r in results)        # plain Staple has no re-detection
+    assert [r.reliable for r in results[1:]] == [bool(r.output.reliable) for r in results[1:]]
 
 
 def test_realtime_with_a_slow_step_drops_and_counts(seq, config, monkeypatch):

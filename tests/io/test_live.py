@@ -81,8 +81,10 @@ def test_realtime_with_a_slow_step_drops_frames_and_counts_them():
     assert len(results) + feed.dropped == 60                       # tracked + dropped = produced
     assert sum(r.dropped_before for r in results) == feed.dropped
     numbers = [r.frame for r in results]
-    assert numbers[0] == 0 and numbers[-1] == 59                   # the last frame is the newest: never dropped
-    # each gap in the frame numbers is the frames dropped just before
+    assert numbers[-1] == 59                                       # the last frame is the newest: never dropped
+    # each gap in the frame numbers is the frames dropped just before (frame 0 too may be, when the
+    # reader sends frame 1 before the loop took it)
+    assert results[0].dropped_before == numbers[0]
     assert all(b - a - 1 == r.dropped_before for a, b, r in zip(numbers, numbers[1:], results[1:]))
 
 
@@ -93,10 +95,19 @@ def test_without_realtime_every_frame_is_tracked():
 
 
 def test_settle_lets_go_of_what_waited_while_the_tracker_started():
-    # 20 frames at once, then a wait: the frames that came while frame 0 was initialised are skipped, not dropped
-    release = threading.Event()
-    feed = live.Feed(paced_frames(20, fps=10_000, after=release.wait), realtime=True, stall_timeout=10.0)
+    # frame 0, then 19 frames while the tracker starts (the test holds them back until frame 0 is taken),
+    # then a wait: those 19 are skipped, not dropped
+    taken, release = threading.Event(), threading.Event()
+
+    def source():
+        frames = paced_frames(20, fps=10_000)
+        yield next(frames)
+        taken.wait(10.0)
+        yield from frames
+        release.wait(10.0)
+    feed = live.Feed(source(), realtime=True, stall_timeout=10.0)
     first = next(feed)
+    taken.set()
     assert wait_until(lambda: feed.produced == 20, timeout=10.0, interval=0.01)
     skipped = feed.settle()
     release.set()
@@ -134,12 +145,13 @@ def test_an_error_of_the_source_comes_after_the_frames_before_it():
 
 
 def test_follow_gives_the_flags_and_the_latency_of_every_frame():
-    frames = [np.zeros((48, 64, 3), np.uint8) for _ in range(11)]
+    frames = [np.zeros((48, 64, 3), np.uint8) for _ in range(21)]
     results = list(live.follow(StubTracker(), frames, BOX))
-    assert [r.frame for r in results] == list(range(11))
+    assert [r.frame for r in results] == list(range(21))
     assert results[0].box == tuple(BOX.tolist()) and results[0].output is None
-    assert [r.reliable for r in results] == [t % 5 != 4 for t in range(11)]
-    assert [r.redetected for r in results] == [t % 5 == 0 and t > 0 for t in range(11)]
+    assert [r.reliable for r in results] == [t % 5 != 4 for t in range(21)]
+    assert [r.redetected for r in results] == [t % 5 == 0 and t > 0 for t in range(21)]
+    assert [r.found for r in results] == [t % 10 == 0 and t > 0 for t in range(21)]
     assert all(r.latency_ms >= 0 for r in results)
     line = json.loads(results[4].json())
     assert set(line) == set(outputs.LIVE_JSONL_KEYS)

@@ -62,9 +62,9 @@ def test_jsonl_lines_parse_and_match_out(realtime, video, tmp_path, stub, capsys
     assert frames == sorted(set(frames)) and frames[0] == 0
     if not realtime:
         assert frames == list(range(N_FRAMES))
-    for line in lines[1:]:       # the stub's flags (tests/_fixtures.py): lost every 5th frame, found the next
-        assert line["reliable"] is (line["frame"] % 5 != 4) and line["lost"] is not line["reliable"]
-        assert line["redetected"] is (line["frame"] % 5 == 0)
+    for k, line in enumerate(lines[1:], start=1):   # the stub's flags by its step k (tests/_fixtures.py)
+        assert line["reliable"] is (k % 5 != 4) and line["lost"] is not line["reliable"]
+        assert line["redetected"] is (k % 5 == 0) and line["found"] is (k % 10 == 0)
         assert line["latency_ms"] >= 0 and isinstance(line["t_capture"], float)
     said = capsys.readouterr().out
     assert re.search(rf"{len(lines)} boxes written to .*boxes\.txt \(frames {len(lines)}, dropped \d+, latency p50", said)
