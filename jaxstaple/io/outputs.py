@@ -37,7 +37,8 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
 `StagedFile` (a file written under a staging name and renamed by `commit`) and `write_bytes` /
 `write_text` (whole files) are the two writers; `LiveFile` is the one exception to staging (`track
 --jsonl`: a file another process reads while it is written, so it is written in place, checked by rules 1
-and 2 before its first line and recorded when it is closed); `remove` deletes a file under rule 1.
+and 2 before the run starts, opened by its first line and recorded when it is closed); `remove` deletes a
+file under rule 1.
 """
 from __future__ import annotations
 
@@ -640,38 +641,49 @@ class StagedFile:
 
 class LiveFile:
     """A text file written in place, one line at a time and flushed per line, for a reader that follows it
-    while it is written (`track --jsonl`): the one output that is not staged. Before the first line it is
-    checked as a StagedFile is (`check_output_file`, `check_replaceable` with kind 'live-jsonl'); the record
-    names its bytes when it is closed (`close`, whether the run succeeded, failed or was interrupted: its
-    reader has seen the lines). Unlike a staged file, an earlier file at `path` is emptied when it is
-    opened (a stream cannot be renamed into place at the end). Write errors name `path`."""
+    while it is written (`track --jsonl`): the one output that is not staged. When made it is checked as a
+    StagedFile is (`check_output_file`, `check_replaceable` with kind 'live-jsonl'); it is opened (an
+    earlier file at `path` emptied: a stream cannot be renamed into place at the end) by its first line, so
+    a run that fails before it leaves that file as it was. The record names its bytes when it is closed
+    (`close`, whether the run succeeded, failed or was interrupted: its reader has seen the lines). Write
+    errors name `path`."""
 
     def __init__(self, path: StrPath, what: str = "output", *, root: StrPath | None = None,
                  elsewhere: str | None = None):
         self.path = check_output_file(path, what)
         check_replaceable(self.path, what, kind="live-jsonl", elsewhere=elsewhere)
         self.what, self.root = what, root
+        self._handle: _NamedErrors | None = None
+        self.lines = 0
+        self.closed = False
+
+    def _open(self) -> _NamedErrors:
         try:
             handle = open(self.path, "w", buffering=1, encoding="utf-8")
+            os.chmod(self.path, file_mode())
         except OSError as exc:
-            raise UserError(f"{what} {self.path}: cannot write there ({exc.strerror or exc})") from None
-        os.chmod(self.path, file_mode())
-        self._handle: _NamedErrors | None = _NamedErrors(handle, self.path)
-        self.lines = 0
+            raise UserError(f"{self.what} {self.path}: cannot write there ({exc.strerror or exc})") from None
+        return _NamedErrors(handle, self.path)
 
     def write_line(self, line: str) -> None:
         """Append `line` and a newline, flushed (a reader sees it now)."""
-        if self._handle is None:
+        if self.closed:
             raise ValueError(f"{self.what} {self.path} is closed")
+        if self._handle is None:
+            self._handle = self._open()
         self._handle.write(line + "\n")
         self._handle.flush()
         self.lines += 1
 
     def close(self) -> pathlib.Path:
-        """Flush, fsync, close and record the file's bytes in its root's MANIFEST (idempotent)."""
-        if self._handle is None:
+        """Flush, fsync, close and record the file's bytes in its root's MANIFEST (idempotent; nothing when no
+        line was written)."""
+        if self.closed:
             return self.path
+        self.closed = True
         handle, self._handle = self._handle, None
+        if handle is None:
+            return self.path
         try:
             handle.flush()
             os.fsync(handle.fileno())

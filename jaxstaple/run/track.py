@@ -172,9 +172,9 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
     from ..io.render import Renderer
     from ..io.validation import check_box
     out_file, diag_file, render_file = _stage_track_outputs(request, staged)
+    jsonl = _open_jsonl(request)                         # checked now, opened by its first line
     frames = _frames_of(request, source)
     feed = frames if isinstance(frames, Feed) else None
-    jsonl = _open_jsonl(request)
     try:
         try:
             first = next(frames)

@@ -178,7 +178,19 @@ def test_the_jsonl_file_is_readable_line_by_line_and_recorded_when_closed(tmp_pa
     assert path.read_text() == '{"frame": 0}\n'       # flushed: a follower sees it before the run ends
     f.close()
     assert outputs.is_ours(path)
-    outputs.LiveFile(path, "--jsonl").close()         # a file jaxstaple wrote may be written again
+    again = outputs.LiveFile(path, "--jsonl")          # a file jaxstaple wrote may be written again
+    again.write_line('{"frame": 1}')
+    again.close()
+    assert path.read_text() == '{"frame": 1}\n' and outputs.is_ours(path)
+
+
+def test_a_run_that_fails_before_its_first_line_leaves_the_earlier_file(tmp_path):
+    path = tmp_path / "live.jsonl"
+    f = outputs.LiveFile(path, "--jsonl")
+    f.write_line('{"frame": 0}')
+    f.close()
+    outputs.LiveFile(path, "--jsonl").close()          # checked, never opened: nothing written or recorded
+    assert path.read_text() == '{"frame": 0}\n' and outputs.is_ours(path)
 
 
 def test_the_jsonl_file_refuses_a_users_file(tmp_path):
@@ -194,5 +206,7 @@ def test_a_killed_runs_jsonl_file_is_taken_for_what_it_is(tmp_path):
     record = live.FrameResult(0, 1.0, None, (1.0, 2.0, 3.0, 4.0), True, False, 1.0)
     path = tmp_path / "live.jsonl"
     path.write_text(record.json() + "\n" + record.json()[:20])
-    outputs.LiveFile(path, "--jsonl").close()
-    assert path.read_text() == ""
+    f = outputs.LiveFile(path, "--jsonl")
+    f.write_line(record.json())
+    f.close()
+    assert path.read_text() == record.json() + "\n"

@@ -145,6 +145,30 @@ def test_ctrl_c_ends_a_live_run_with_the_summary(video, tmp_path, stub, capsys):
     assert len(_boxes(out)) == 3
 
 
+def test_sigterm_ends_a_live_run_with_the_summary(video, tmp_path, stub, capsys):
+    import signal
+
+    def on_step(t):
+        if t == 2:
+            signal.raise_signal(signal.SIGTERM)
+    stub.on_step = on_step
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl), "--realtime"]) == 143
+    err = _one_error_line(capsys)
+    assert re.fullmatch(r"jaxstaple track: terminated \(SIGTERM\): 2 boxes written to .*boxes\.txt \(frames 2, "
+                        r"dropped \d+, latency p50 [\d.]+ ms / p99 [\d.]+ ms\)", err), err
+    assert len(_boxes(out)) == 2 and len(jsonl.read_text().splitlines()) == 2
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_bad_box_leaves_an_earlier_jsonl_as_it_was(video, tmp_path, stub, capsys):
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl)]) == 0
+    before = jsonl.read_text()
+    assert cli.main(["track", str(video), "--box", "-100,-100,25,20", "--out", str(out), "--jsonl", str(jsonl)]) == 2
+    assert jsonl.read_text() == before
+
+
 @pytest.mark.parametrize("flag, value, said", [("--stall-timeout", "-1", "seconds"), ("--source-fps", "0", "frames"),
                                                ("--stall-timeout", "soon", "seconds")])
 def test_bad_live_flags_are_one_line(flag, value, said, video, tmp_path, capsys):
