@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import itertools
 import json
 import math
 import pathlib
@@ -102,8 +103,17 @@ class LiveSource:
     ends: bool = False
     fps: float | None = None
 
+    reading: bool = False       # frames() runs (on a Feed's thread): the capture is its to release
+
+    def close(self) -> None:
+        """Release the capture when no Feed reads it (a reader releases it itself: a release from another
+        thread during a blocked read is not safe in every OpenCV backend)."""
+        if not self.reading:
+            self.capture.release()
+
     def frames(self, stop: threading.Event) -> Iterator[tuple[np.ndarray, float | None]]:
         import cv2
+        self.reading = True
         try:
             while not stop.is_set():
                 ok, frame = self.capture.read()
@@ -224,20 +234,27 @@ class Feed:
 
     def _read(self) -> None:
         start: float | None = None
+        items = iter(self._items)
         try:
-            for i, item in enumerate(self._items):
-                image, source_ms = item if isinstance(item, tuple) else (item, None)
+            for i in itertools.count():
                 if self._pace is not None and i > 0:
                     if start is None:       # a played file's clock starts when the tracker is ready
                         while not self._go.wait(_POLL_S):
                             if self._stop.is_set():
                                 return
                         start = time.perf_counter()
+                    # wait first, then decode: a camera's frame is decoded when it arrives (while the tracker
+                    # waits for it), not during the step on the frame before
                     delay = start + (i - 1) * self._pace - time.perf_counter()
                     if delay > 0 and self._stop.wait(delay):
                         return
                 if self._stop.is_set():
                     return
+                try:
+                    item = next(items)
+                except StopIteration:
+                    return
+                image, source_ms = item if isinstance(item, tuple) else (item, None)
                 frame = LiveFrame(image, i, time.time(), time.perf_counter(), source_ms)
                 with self._cond:
                     while not self.realtime and len(self._waiting) >= self._depth and not self._stop.is_set():
@@ -253,7 +270,7 @@ class Feed:
             with self._cond:
                 self._error = exc
         finally:
-            close = getattr(self._items, "close", None)
+            close = getattr(items, "close", None)
             if callable(close):             # a generator's own cleanup (a LiveSource releases its capture)
                 try:
                     close()

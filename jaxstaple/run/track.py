@@ -138,11 +138,7 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
 
 def _close_source(source: FrameSource | LiveSource) -> None:
     """Release a video's or a camera's capture that was not read to its end."""
-    close = getattr(source, "close", None)
-    if close is not None:
-        close()
-    elif hasattr(source, "capture"):
-        source.capture.release()
+    source.close()
 
 
 def _frames_of(request: TrackRequest, source: FrameSource | LiveSource) -> Iterator[np.ndarray] | Feed:
