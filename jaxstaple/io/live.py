@@ -411,7 +411,8 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
     """Track `box` (f32[4] x, y, w, h, checked against the first frame by the caller) through `frames`
     (uint8[H, W, 3] RGB arrays, or LiveFrames from a Feed): init on the first, step through the rest,
     yielding each frame's FrameResult once its box is on the host. A plain array's capture time is when the
-    iterable handed it over. Every frame must have the first one's size (ValueError naming it).
+    iterable handed it over. Every later frame must have the first one's size (ValueError naming it; the
+    first is checked by `tracker.init`).
     `on_frame(t)` runs before frame t is stepped (t >= 1: a hook for interrupts and tests). warm_up: after
     init, step once on the first frame and throw the result away, so the step's compile happens before the
     live frames (real time: else the source runs on through seconds of compiling); `ready()` then runs
@@ -421,7 +422,8 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
     state: Any = None
     for t, item in enumerate(_timed(it)):
         live, image = item, item.image
-        check_frame(image, first_hw, what=f"frame {live.number}")
+        if first_hw is not None:        # the first is the caller's to check (or the tracker's init)
+            check_frame(image, first_hw, what=f"frame {live.number}")
         if first_hw is None:
             first_hw = tuple(image.shape[:2])
             state = tracker.init(image, box)
