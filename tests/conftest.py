@@ -51,6 +51,14 @@ def pytest_configure(config):
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto` (pyproject's addopts): one worker per usable core, at most 8: each worker holds its own JAX
+    runtime and compiles what the shared cache does not have yet, so more than 8 buys little and costs memory.
+    PYTEST_XDIST_AUTO_NUM_WORKERS overrides it (pytest-xdist reads it first)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, 8))
+
+
 def pytest_unconfigure(config):
     before = _CACHE_ENV.pop("_before", None)
     if before is None:
@@ -75,3 +83,55 @@ def data_root() -> pathlib.Path:
     if not (root / "sequences").is_dir():
         pytest.skip(f"real-data tier: {root / 'sequences'} not found (set JAXSTAPLE_DATA to the data folder)")
     return root
+
+
+# ----------------------------------------------------------------------------- where the compile time goes
+# JAXSTAPLE_TEST_COMPILE_LOG=FOLDER: one JSON line per test (per process: FOLDER/<worker>.jsonl) with the seconds
+# the test spent tracing, lowering and compiling, its backend compiles and persistent-cache hits, so the cost of
+# a test's distinct programs can be told from the rest of its time (used to pick which tests share a geometry).
+_COMPILE = {"test": None, "rows": {}}
+
+
+def _compile_row(test: str) -> dict:
+    return _COMPILE["rows"].setdefault(test, {"test": test, "trace_s": 0.0, "lower_s": 0.0, "compile_s": 0.0,
+                                             "compiles": 0, "cache_hits": 0})
+
+
+def _on_duration(event: str, duration: float, **_: object) -> None:
+    key = {"/jax/core/compile/jaxpr_trace_duration": "trace_s",
+           "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+           "/jax/core/compile/backend_compile_duration": "compile_s"}.get(event)
+    if key and _COMPILE["test"]:
+        row = _compile_row(_COMPILE["test"])
+        row[key] += duration
+        row["compiles"] += key == "compile_s"
+
+
+def _on_event(event: str, **_: object) -> None:
+    if event == "/jax/compilation_cache/cache_hits" and _COMPILE["test"]:
+        _compile_row(_COMPILE["test"])["cache_hits"] += 1
+
+
+def pytest_sessionstart(session):
+    if os.environ.get("JAXSTAPLE_TEST_COMPILE_LOG"):
+        import jax.monitoring
+        jax.monitoring.register_event_duration_secs_listener(_on_duration)
+        jax.monitoring.register_event_listener(_on_event)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    _COMPILE["test"] = item.nodeid
+    yield
+    _COMPILE["test"] = None
+
+
+def pytest_sessionfinish(session, exitstatus):
+    folder = os.environ.get("JAXSTAPLE_TEST_COMPILE_LOG")
+    if folder and _COMPILE["rows"]:
+        import json
+        os.makedirs(folder, exist_ok=True)
+        name = os.environ.get("PYTEST_XDIST_WORKER", "main")
+        with open(os.path.join(folder, f"{name}.jsonl"), "w") as f:
+            for row in _COMPILE["rows"].values():
+                f.write(json.dumps(row) + "\n")
