@@ -19,10 +19,30 @@ _REPO = pathlib.Path(__file__).resolve().parents[1]
 _CACHE_ENV = {}
 
 
+_PLOTS_BEFORE = {}
+
+
+def _reports_without_plots() -> None:
+    """Reports draw their plots with OpenCV (JAXSTAPLE_PLOTS=opencv, inherited by the processes the tests
+    start): matplotlib's PNG + PDF + SVG, PDF fonts above all, was most of every report test's time (a
+    10-sequence report: 19.5 s with matplotlib, 2.6 s with OpenCV, 2.2 s with none). Every report still writes
+    its plots; the tests of matplotlib's plots carry `@pytest.mark.plots` (the fixture below gives them
+    'auto', matplotlib when installed) or set JAXSTAPLE_PLOTS themselves."""
+    _PLOTS_BEFORE["JAXSTAPLE_PLOTS"] = os.environ.get("JAXSTAPLE_PLOTS")
+    os.environ["JAXSTAPLE_PLOTS"] = "opencv"
+
+
+@pytest.fixture(autouse=True)
+def _plots_when_marked(request, monkeypatch):
+    if request.node.get_closest_marker("plots") is not None:
+        monkeypatch.setenv("JAXSTAPLE_PLOTS", "auto")
+
+
 def pytest_configure(config):
     """Before any test module imports jax (the cache is fixed at a process's first compile).
     JAXSTAPLE_TEST_JAX_CACHE=0 leaves it off (to measure what it saves); JAXSTAPLE_TEST_JAX_CACHE=FOLDER
     uses (and keeps) that folder, so later sessions read what earlier ones compiled."""
+    _reports_without_plots()
     choice = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE", "1")
     if choice == "0":
         return
@@ -60,6 +80,11 @@ def pytest_xdist_auto_num_workers(config):
 
 
 def pytest_unconfigure(config):
+    for key, value in _PLOTS_BEFORE.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
     before = _CACHE_ENV.pop("_before", None)
     if before is None:
         return

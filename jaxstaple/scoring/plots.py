@@ -11,7 +11,8 @@ Two backends draw the same plot:
 - OpenCV, the fallback when matplotlib is absent: PNG only.
 
 `JAXSTAPLE_PLOTS=opencv` (or `matplotlib`) in the environment, or the module attribute `BACKEND`,
-forces one backend; the default 'auto' takes matplotlib when it imports.
+forces one backend; the default 'auto' takes matplotlib when it imports. `JAXSTAPLE_PLOTS=none`: reports
+draw no plots (the tables only: drawing, above all the PDFs' embedded fonts, is most of a report's time).
 
 Colours: `tracker_colour(name)` is a fixed colour per tracker name (a palette indexed by the name's
 CRC-32, the same in every report and process), and `assign_colours(names)` resolves collisions within
@@ -248,12 +249,24 @@ def _matplotlib_available() -> bool:
     return True
 
 
+def _plots_choice() -> str:
+    """JAXSTAPLE_PLOTS (or BACKEND): 'auto', 'matplotlib', 'opencv' or 'none'; UserError for anything else."""
+    choice = (os.environ.get("JAXSTAPLE_PLOTS") or BACKEND or "auto").strip().lower()
+    if choice not in ("auto", "matplotlib", "opencv", "none"):
+        raise UserError(f"JAXSTAPLE_PLOTS={choice!r}: use auto, matplotlib, opencv or none")
+    return choice
+
+
+def plots_wanted() -> bool:
+    """Whether a report draws its plots (JAXSTAPLE_PLOTS is not 'none'); UserError for a bad value."""
+    return _plots_choice() != "none"
+
+
 def plot_backend() -> str:
     """'matplotlib' or 'opencv': JAXSTAPLE_PLOTS (or BACKEND) when set to one, else matplotlib when it
-    imports. UserError when matplotlib is asked for and missing."""
-    choice = (os.environ.get("JAXSTAPLE_PLOTS") or BACKEND or "auto").strip().lower()
-    if choice not in ("auto", "matplotlib", "opencv"):
-        raise UserError(f"JAXSTAPLE_PLOTS={choice!r}: use auto, matplotlib or opencv")
+    imports ('none' only stops reports drawing: a plot asked for directly is drawn as with 'auto').
+    UserError when matplotlib is asked for and missing."""
+    choice = _plots_choice()
     if choice == "opencv":
         return "opencv"
     if _matplotlib_available():

@@ -4,6 +4,7 @@
     OUT/plots/precision.png, success.png (norm_precision.png when the curves exist)
     OUT/plots/attr_<name>_precision.png / attr_<name>_success.png   the same per attribute
                                                            (+ .pdf and .svg with matplotlib)
+    (none with JAXSTAPLE_PLOTS=none: `scoring.plots`)
 
 Everything is written into a hidden stage OUT/.report.*/ first and renamed into place only when all
 of it is there (the old files put back if a rename fails), through the write guard (`io.outputs`):
@@ -21,7 +22,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..io import outputs
-from .plots import PlotStyle, norm_precision_plot, precision_plot, success_plot
+from .plots import PlotStyle, norm_precision_plot, plots_wanted, precision_plot, success_plot
 from .render import format_csv, format_json, format_latex, format_markdown, ranked
 from .report_data import Report, ScoreSummary
 from .results import atomic_write_text
@@ -56,7 +57,8 @@ def _stale_plots(out_dir: pathlib.Path) -> list[pathlib.Path]:
 def check_report_writable(out_dir: str | os.PathLike) -> None:
     """UserError (one line, naming the file) when a report would replace a file of OUT that jaxstaple did
     not write (a report.md of the user's, say; the rule is `io.outputs.check_replaceable`'s). Eval and
-    sweep call it before they track anything."""
+    sweep call it before they track anything (and so JAXSTAPLE_PLOTS is checked before any work)."""
+    plots_wanted()
     out_dir = pathlib.Path(out_dir)
     targets = [out_dir / n for n in (REPORT_JSON, REPORT_MD, REPORT_CSV, REPORT_TEX)]
     for path in targets + [out_dir / p for p in _stale_plots(out_dir)]:
@@ -68,6 +70,7 @@ def write_report(out_dir: pathlib.Path, report: Report) -> None:
     docstring). A full disk leaves the previous report whole; the error names the file meant. Nothing
     is written when a file the report replaces is not jaxstaple's (`check_report_writable`)."""
     check_report_writable(out_dir)
+    draw = plots_wanted()
     try:
         stage = pathlib.Path(tempfile.mkdtemp(prefix=".report.", dir=out_dir))
     except OSError as exc:
@@ -79,7 +82,8 @@ def write_report(out_dir: pathlib.Path, report: Report) -> None:
                 atomic_write_text(stage / REPORT_MD, format_markdown(report))
                 atomic_write_text(stage / REPORT_CSV, format_csv(report))
                 atomic_write_text(stage / REPORT_TEX, format_latex(report))
-                _plots(stage / PLOTS_DIR, report)
+                if draw:        # without plots, those of an older report go (plots/ shows one report)
+                    _plots(stage / PLOTS_DIR, report)
         except OSError as exc:          # name OUT's file, not the staged one
             name = str(exc.filename or "")
             meant = out_dir / os.path.relpath(name, stage) if name.startswith(str(stage)) else name or None

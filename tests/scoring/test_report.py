@@ -145,3 +145,28 @@ def test_include_published_results_and_benchmark_metrics(built, tmp_path, capsys
     assert cli.main(["report", str(out), "--root", str(root), "--include", "broken"]) == 2
     assert "NAME=PATH" in capsys.readouterr().err
     build_report(out, root)       # leave the default report for the other tests
+
+
+def _plot_files(out):
+    folder = out / "plots"
+    return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+
+
+@pytest.mark.plots
+def test_report_plots_with_matplotlib_then_none(tmp_path_factory, monkeypatch):
+    """The tests' reports draw with OpenCV (PNG only, tests/conftest.py); a user's, with matplotlib
+    installed, writes each plot as PNG, PDF and SVG, recorded by the write guard; JAXSTAPLE_PLOTS=none then
+    writes the tables only and takes the older report's plots away (plots/ always shows one report)."""
+    pytest.importorskip("matplotlib")
+    root, out, _ = report_tree(tmp_path_factory)
+    build_report(out, root)
+    names = _plot_files(out)
+    for stem in ("precision", "success"):
+        assert {f"{stem}.png", f"{stem}.pdf", f"{stem}.svg"} <= set(names)
+    assert (out / "plots" / "precision.pdf").read_bytes().startswith(b"%PDF")
+    monkeypatch.setenv("JAXSTAPLE_PLOTS", "none")
+    build_report(out, root)
+    assert _plot_files(out) == [] and (out / "report.md").is_file()
+    monkeypatch.setenv("JAXSTAPLE_PLOTS", "nothing")
+    with pytest.raises(cli.UserError, match=r"JAXSTAPLE_PLOTS='nothing': use auto, matplotlib, opencv or none"):
+        build_report(out, root)
