@@ -37,8 +37,10 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
 `StagedFile` (a file written under a staging name and renamed by `commit`) and `write_bytes` /
 `write_text` (whole files) are the two writers; `LiveFile` is the one exception to staging (`track
 --jsonl`: a file another process reads while it is written, so it is written in place, checked by rules 1
-and 2 before the run starts, opened by its first line and recorded when it is closed); `remove` deletes a
-file under rule 1.
+and 2 before the run starts, named in the record when it is opened (by its first line) and recorded when it
+is closed; a jsonl is never adopted by what it holds, only when the record names it); `refuse_symlink` is
+`track`'s rule for its outputs (a symbolic link is never written through); `remove` deletes a file under
+rule 1.
 """
 from __future__ import annotations
 
@@ -61,7 +63,8 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
-           "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS"]
+           "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
+           "refuse_symlink"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -392,8 +395,8 @@ def adoptable(path: StrPath, kind: str | None) -> bool:
     before the record existed): 'table' (a result, times, track's boxes, an export's rows, in the formats
     it writes: `_TABLE_LINE`; never under a dataset annotation's name), 'diagnostics' ('frame,<field>,...'
     then numbers), 'report-md' / 'report-json' / 'report-csv' /
-    'report-tex', 'sweep-json', 'damaged-json', 'live-jsonl' (every line one of `track --jsonl`'s: a run
-    killed before it recorded its file), 'plot' (`kind_for` gives it to a report plot's name under
+    'report-tex', 'sweep-json', 'damaged-json', 'live-jsonl' (every line one of `track --jsonl`'s: only
+    with the record's LIVE_MARK for its path, `LiveFile`), 'plot' (`kind_for` gives it to a report plot's name under
     plots/ only: a PNG of the plots' canvas size, a PDF / SVG by matplotlib); None: never."""
     path = pathlib.Path(path)
     if kind is None:
@@ -639,25 +642,56 @@ class StagedFile:
                 pass
 
 
+# the sha256 a LiveFile records for its path when it opens it (a file being written: no bytes to hash yet)
+LIVE_MARK = "live"
+
+
+def refuse_symlink(path: StrPath, what: str = "output", elsewhere: str | None = None) -> None:
+    """UserError when `path` is a symbolic link: writing through it would replace a file in another folder
+    (and put a record there); `track` names each output's own path."""
+    path = pathlib.Path(path)
+    if path.is_symlink():
+        other = f", or {elsewhere}" if elsewhere else ""
+        raise UserError(f"{what} {path} is a symbolic link (to {os.readlink(path)}): jaxstaple does not write "
+                        f"through links; name the file itself{other}")
+
+
+def _killed_live_file(path: pathlib.Path) -> bool:
+    """Whether `path` is the file of a LiveFile whose run was killed before `close`: the record names it with
+    LIVE_MARK and every line is one of `track --jsonl`'s (the last may be cut short)."""
+    if not path.is_file():
+        return False
+    return LIVE_MARK in _recorded_digests(path) and _live_lines(path)
+
+
 class LiveFile:
     """A text file written in place, one line at a time and flushed per line, for a reader that follows it
     while it is written (`track --jsonl`): the one output that is not staged. When made it is checked as a
-    StagedFile is (`check_output_file`, `check_replaceable` with kind 'live-jsonl'); it is opened (an
-    earlier file at `path` emptied: a stream cannot be renamed into place at the end) by its first line, so
-    a run that fails before it leaves that file as it was. The record names its bytes when it is closed
-    (`close`, whether the run succeeded, failed or was interrupted: its reader has seen the lines). Write
-    errors name `path`."""
+    StagedFile is (`check_output_file`, `check_replaceable` with no kind: never adopted by what it holds, since
+    a user's copy of a jsonl jaxstaple wrote reads exactly like one), and a symbolic link is refused
+    (`refuse_symlink`). It is opened (an earlier file at `path` emptied: a stream cannot be renamed into
+    place at the end) by its first line, so a run that fails before it leaves that file as it was; just
+    before, the record gets a line naming the path with the sha256 LIVE_MARK ('live': bytes still being
+    written), so the file of a run killed before `close` is named by the record, and is replaced when every
+    line it holds is one of `track --jsonl`'s (`_killed_live_file`). The record names its bytes when it is
+    closed (`close`, whether the run succeeded, failed or was interrupted: its reader has seen the lines).
+    Write errors name `path`."""
 
     def __init__(self, path: StrPath, what: str = "output", *, root: StrPath | None = None,
                  elsewhere: str | None = None):
         self.path = check_output_file(path, what)
-        check_replaceable(self.path, what, kind="live-jsonl", elsewhere=elsewhere)
+        refuse_symlink(self.path, what, elsewhere)
+        if not _killed_live_file(self.path):
+            # never by what it holds alone: a user's copy of a jaxstaple jsonl reads exactly like one
+            check_replaceable(self.path, what, kind=None, elsewhere=elsewhere)
         self.what, self.root = what, root
         self._handle: _NamedErrors | None = None
         self.lines = 0
         self.closed = False
 
     def _open(self) -> _NamedErrors:
+        # named by the record before its first byte: a run killed while writing leaves a file the record names
+        _record(self.path, LIVE_MARK, self.root, self.what)
         try:
             handle = open(self.path, "w", buffering=1, encoding="utf-8")
             os.chmod(self.path, file_mode())

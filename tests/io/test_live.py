@@ -202,11 +202,49 @@ def test_the_jsonl_file_refuses_a_users_file(tmp_path):
 
 
 def test_a_killed_runs_jsonl_file_is_taken_for_what_it_is(tmp_path):
-    # a run killed before it recorded its file: every line is one of track's, the last one cut short
+    # a run killed before it closed its file: the record names the path (LIVE_MARK, written when the file
+    # was opened), every line is one of track's, the last one cut short
     record = live.FrameResult(0, 1.0, None, (1.0, 2.0, 3.0, 4.0), True, False, 1.0)
     path = tmp_path / "live.jsonl"
-    path.write_text(record.json() + "\n" + record.json()[:20])
-    f = outputs.LiveFile(path, "--jsonl")
+    killed = outputs.LiveFile(path, "--jsonl")
+    killed.write_line(record.json())
+    with open(path, "a") as f:
+        f.write(record.json()[:20])                     # kill -9 in the middle of a line; never closed
+    assert outputs.LIVE_MARK in (tmp_path / outputs.MANIFEST).read_text()
+    f2 = outputs.LiveFile(path, "--jsonl")
+    f2.write_line(record.json())
+    f2.close()
+    assert path.read_text() == record.json() + "\n"
+
+
+def test_a_copy_of_a_jsonl_jaxstaple_wrote_is_not_replaced(tmp_path):
+    # hostile 53: a user's copy (cp results.jsonl keep.jsonl) reads exactly like track's file, but no record
+    # names keep.jsonl: it is the user's
+    record = live.FrameResult(0, 1.0, None, (1.0, 2.0, 3.0, 4.0), True, False, 1.0)
+    ours = tmp_path / "results.jsonl"
+    f = outputs.LiveFile(ours, "--jsonl")
     f.write_line(record.json())
     f.close()
-    assert path.read_text() == record.json() + "\n"
+    keep = tmp_path / "keep.jsonl"
+    keep.write_bytes(ours.read_bytes())
+    with pytest.raises(UserError, match="keep.jsonl exists and was not written by jaxstaple"):
+        outputs.LiveFile(keep, "--jsonl")
+    assert keep.read_bytes() == ours.read_bytes()
+
+
+def test_a_jsonl_that_is_a_symbolic_link_is_refused(tmp_path):
+    # hostile 55: a link to a jaxstaple jsonl in another folder: writing through it replaced that file and
+    # planted a record there
+    elsewhere = tmp_path / "precious"
+    elsewhere.mkdir()
+    target = elsewhere / "results.jsonl"
+    f = outputs.LiveFile(target, "--jsonl")
+    f.write_line('{"frame": 0}')
+    f.close()
+    before = target.read_bytes(), (elsewhere / outputs.MANIFEST).read_bytes()
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "link.jsonl").symlink_to(target)
+    with pytest.raises(UserError, match="link.jsonl is a symbolic link"):
+        outputs.LiveFile(work / "link.jsonl", "--jsonl")
+    assert (target.read_bytes(), (elsewhere / outputs.MANIFEST).read_bytes()) == before

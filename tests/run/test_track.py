@@ -174,3 +174,20 @@ def test_a_bad_box_leaves_an_earlier_jsonl_as_it_was(video, tmp_path, stub, caps
 def test_bad_live_flags_are_one_line(flag, value, said, video, tmp_path, capsys):
     assert cli.main(["track", str(video), "--box", BOX, "--out", str(tmp_path / "b.txt"), flag, value]) == 2
     _one_error_line(capsys, flag, said)
+
+
+@pytest.mark.parametrize("flag", ["--jsonl", "--out", "--diagnostics"])
+def test_an_output_that_is_a_symbolic_link_is_refused(flag, video, tmp_path, stub, capsys):
+    # hostile 55: --jsonl link.jsonl (a link to a jaxstaple file elsewhere) replaced the target and planted a
+    # record in the other folder; every output of track refuses a link
+    elsewhere, work = tmp_path / "precious", tmp_path / "work"
+    elsewhere.mkdir()
+    work.mkdir()
+    target = elsewhere / "results.dat"
+    target.write_text("mine\n")
+    (work / "link.dat").symlink_to(target)
+    argv = ["track", str(video), "--box", BOX, "--out", str(work / "b.txt"), flag, str(work / "link.dat")]
+    assert cli.main(argv) == 2
+    _one_error_line(capsys, f"{flag} ", "link.dat is a symbolic link")
+    assert target.read_text() == "mine\n" and sorted(p.name for p in elsewhere.iterdir()) == ["results.dat"]
+    assert stub.steps == 0
