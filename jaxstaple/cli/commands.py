@@ -23,7 +23,11 @@ __all__ = ["cmd_track", "cmd_demo", "cmd_eval", "cmd_sweep", "cmd_report", "cmd_
 
 
 def interrupted_words(exc: BaseException) -> str:
-    """'terminated (SIGTERM)' or 'interrupted': the first words of the interrupt message."""
+    """'terminated (SIGTERM)', 'stdout closed after N lines' (track --jsonl -) or 'interrupted': the first words
+    of the interrupt message."""
+    from ..run.track import StdoutClosed
+    if isinstance(exc, StdoutClosed):
+        return str(exc)
     return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
 
 

@@ -37,14 +37,27 @@ if TYPE_CHECKING:
     from ..io.render import Renderer
 
 __all__ = ["TrackRequest", "TrackResult", "track_source", "preset_config", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
-           "interrupt_code"]
+           "EXIT_STDOUT_CLOSED", "StdoutClosed", "interrupt_code"]
 
 EXIT_INTERRUPTED = 130      # Ctrl-C (128 + SIGINT)
 EXIT_TERMINATED = 143       # SIGTERM (128 + SIGTERM)
+EXIT_STDOUT_CLOSED = 141    # --jsonl -: the reader of stdout went away (128 + SIGPIPE, what a shell reports)
+
+
+class StdoutClosed(Exception):
+    """--jsonl -: stdout's reader went away after `lines` JSON lines (`... | head -1`); the run ends as an
+    interrupted one does (what was tracked is kept), exit code EXIT_STDOUT_CLOSED."""
+
+    def __init__(self, lines: int) -> None:
+        super().__init__(f"stdout closed after {lines} line{'' if lines == 1 else 's'}")
+        self.lines = lines
 
 
 def interrupt_code(exc: BaseException) -> int:
-    """The exit code of an interrupted command: 143 for SIGTERM, 130 for Ctrl-C."""
+    """The exit code of an interrupted command: 143 for SIGTERM, 130 for Ctrl-C, 141 when --jsonl -'s reader
+    went away."""
+    if isinstance(exc, StdoutClosed):
+        return EXIT_STDOUT_CLOSED
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
 
@@ -114,6 +127,7 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
     the boxes so far too, and is a UserError saying so. UserError (one line) for unusable inputs, before
     anything is written."""
     from ..io.outputs import check_outputs
+    _refuse_dash(request)
     source: FrameSource | LiveSource
     if request.live:
         from ..io.live import open_live
@@ -134,6 +148,15 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
                 f.discard()            # no-op after commit
     finally:
         _close_source(source)
+
+
+def _refuse_dash(request: TrackRequest) -> None:
+    """'-' means stdout for --jsonl only: --out, --diagnostics and --render are files (staged, then renamed
+    into place), so '-' there is refused rather than written as a file named '-' (./- names such a file)."""
+    for flag, path in (("--out", request.out), ("--diagnostics", request.diagnostics), ("--render", request.render)):
+        if path == "-":
+            raise UserError(f"{flag} -: {flag} is a file, not stdout (only --jsonl - writes to stdout: one JSON "
+                            f"line per frame, with the box); name a file (./- for a file named '-')")
 
 
 def _close_source(source: FrameSource | LiveSource) -> None:
@@ -225,12 +248,33 @@ class _Stdout:
     lines = 0
 
     def write_line(self, line: str) -> None:
-        sys.stdout.write(line + "\n")
-        sys.stdout.flush()
+        """One line, flushed; StdoutClosed when the reader went away (the CLI's PipeSafeStdout notes it as
+        `broken`; a plain stdout raises BrokenPipeError)."""
+        try:
+            sys.stdout.write(line + "\n")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _stdout_to_null()
+            raise StdoutClosed(self.lines) from None
+        if getattr(sys.stdout, "broken", False):
+            raise StdoutClosed(self.lines)
         self.lines += 1
 
     def close(self) -> None:
-        sys.stdout.flush()
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _stdout_to_null()
+
+
+def _stdout_to_null() -> None:
+    """fd 1 onto /dev/null once its reader is gone, so that no later flush fails (at exit either)."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def _open_jsonl(request: TrackRequest) -> LiveFile | _Stdout | None:
@@ -337,7 +381,10 @@ class _TrackOutputs:
         self._header_done = False
 
     def result(self, r: FrameResult) -> None:
-        """One frame's result: the box line, then the diagnostics row, the drawing and the JSON line."""
+        """One frame's result: the JSON line (first: when stdout's reader is gone, StdoutClosed leaves --out
+        with the lines it got), then the box line, the diagnostics row and the drawing."""
+        if self.jsonl is not None:
+            self.jsonl.write_line(r.json())
         self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % r.box)
         self.written += 1
         if r.output is not None:
@@ -350,8 +397,6 @@ class _TrackOutputs:
                 self.diagnostics.write(f"{r.frame}," + ",".join(f"{float(v):.6g}" for v in fields.values()) + "\n")
             if self.renderer and r.image is not None:
                 self.renderer.add(r.image, np.asarray(r.box, np.float32), text=f"frame {r.frame}")
-        if self.jsonl is not None:
-            self.jsonl.write_line(r.json())
 
     def summary(self, feed: Feed | None) -> str:
         """'frames N, dropped D, latency p50 X ms / p99 Y ms' of the frames written so far."""
@@ -381,7 +426,7 @@ def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length:
                 if result.output is not None:
                     bar.update(1)
             check_interrupt()
-        except KeyboardInterrupt as exc:
+        except (KeyboardInterrupt, StdoutClosed) as exc:
             interrupted(exc)
             return interrupt_code(exc)
     return 0

@@ -191,3 +191,45 @@ def test_an_output_that_is_a_symbolic_link_is_refused(flag, video, tmp_path, stu
     _one_error_line(capsys, f"{flag} ", "link.dat is a symbolic link")
     assert target.read_text() == "mine\n" and sorted(p.name for p in elsewhere.iterdir()) == ["results.dat"]
     assert stub.steps == 0
+
+
+@pytest.mark.parametrize("flag", ["--out", "--diagnostics", "--render"])
+def test_dash_is_stdout_for_jsonl_only(flag, video, tmp_path, stub, capsys, monkeypatch):
+    # hostile 33: --out - (with --jsonl -) silently wrote a file named '-'
+    monkeypatch.chdir(tmp_path)
+    argv = ["track", str(video), "--box", BOX, "--jsonl", "-"] + (["--out", "b.txt"] if flag != "--out" else [])
+    assert cli.main(argv + [flag, "-"]) == 2
+    _one_error_line(capsys, f"{flag} -: {flag} is a file, not stdout", "./-")
+    assert list(tmp_path.iterdir()) == [] and stub.steps == 0
+
+
+class _ClosingStdout:
+    """A stdout whose reader goes away after `lines` lines (`| head -2`): the next write is a broken pipe."""
+
+    def __init__(self, lines: int) -> None:
+        self.left, self.got = lines, []
+
+    def write(self, text: str) -> int:
+        if self.left <= 0:
+            raise BrokenPipeError(32, "Broken pipe")
+        self.got.append(text)
+        self.left -= text.count("\n")
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def fileno(self) -> int:
+        raise ValueError("no file descriptor")
+
+
+def test_a_closed_stdout_ends_the_run_and_keeps_what_it_got(video, tmp_path, stub, capsys, monkeypatch):
+    # hostile 34: --jsonl - | head -1 tracked on silently to the end and exited 0
+    fake = _ClosingStdout(2)
+    monkeypatch.setattr("sys.stdout", fake)
+    out = tmp_path / "boxes.txt"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", "-"]) == 141
+    err = _one_error_line(capsys, "jaxstaple track: stdout closed after 2 lines: 2 boxes written to")
+    assert "frames 2" in err
+    assert [json.loads(line)["box"] for line in "".join(fake.got).splitlines()] == _boxes(out)
+    assert len(_boxes(out)) == 2 and stub.steps < N_FRAMES - 1      # it stopped, not tracked to the end
