@@ -295,15 +295,20 @@ def track_stream(config: StapleConfig | str | None, frames: Frame | Iterable[Fra
     time, box, reliable / lost, redetected, latency_ms, dropped_before, the StepOutput) as soon as it is
     computed, so a capture loop of your own drives it one frame at a time:
 
-        for r in js.track_stream("ours", camera_frames(), (x, y, w, h), realtime=True):
+        for r in js.track_stream("ours", Feed(camera_frames(), realtime=True), (x, y, w, h)):
             gimbal.point_at(r.box) if r.reliable else gimbal.hold()
 
-    `frames`: any iterable of uint8[H, W, 3] RGB frames (a generator, a list, uint8[T, H, W, 3]), or a
-    source `jaxstaple track` takes (a camera index '0', a stream URL, a GStreamer pipeline, a video, a
-    folder, a glob; `io.live.open_live`, `io.frames.open_source`). realtime: frames are read on a thread that
-    keeps only the newest (the tracker never falls behind; a frame replaced while the step was busy counts in
-    `dropped_before`). stall_timeout: seconds without a frame before `io.live.StallError` (live sources; None:
-    wait for ever, or 10 s for a source given by name). The first frame initialises on `box_xywh` (its result
+    `frames`: any iterable of uint8[H, W, 3] RGB frames (a generator, a list, uint8[T, H, W, 3]), a
+    `jaxstaple.io.live.Feed`, or a source `jaxstaple track` takes (a camera index '0', a stream URL, a
+    GStreamer pipeline, a video, a folder, a glob; `io.live.open_live`, `io.frames.open_source`). realtime:
+    frames are read on a thread that keeps only the newest (the tracker never falls behind; a frame replaced
+    while the step was busy counts in `dropped_before`); only for frames that arrive at their own pace: a
+    live source by name, a video / folder / glob by name (played at its rate, 30 fps for images), or a Feed
+    (`Feed(camera_frames(), realtime=True)`; `pace_fps=` plays a list at a rate): a list, array or generator
+    with realtime=True is a ValueError (it is read as fast as it can be: real time would keep its last frame
+    only). stall_timeout: seconds without a frame before `io.live.StallError` (a number > 0, or 0: wait for
+    ever; None: wait for ever, or 10 s for a live source given by name); checked as `track --stall-timeout`
+    is (ValueError for a negative, NaN or infinite value). The first frame initialises on `box_xywh` (its result
     carries that box). `track` and `jaxstaple track` run the same loop (`io.live.follow`)."""
     config = resolve_config(config)
     items = _frames_of(frames, realtime=realtime, stall_timeout=stall_timeout, by_name=True)
@@ -313,23 +318,42 @@ def track_stream(config: StapleConfig | str | None, frames: Frame | Iterable[Fra
 def _frames_of(frames: object, *, realtime: bool = False, stall_timeout: float | None = None,
                by_name: bool = False) -> Iterator[Frame]:
     """What `track` / `track_stream` iterate: the frames (a time-first array row by row; with by_name, a
-    source by name, opened), in a Feed (reader thread) when real time or live; ValueError for what is not frames."""
-    from .io.live import DEFAULT_STALL_TIMEOUT, is_live, open_live
+    source by name, opened), in a Feed (reader thread) when real time or live; ValueError for what is not
+    frames, for a stall_timeout that is not a number of seconds >= 0 (`io.live.stall_timeout_of`, the check
+    of `track --stall-timeout`), and for realtime over frames nobody paces (a list, an array, a generator:
+    read as fast as they can be, real time would keep only the last)."""
+    from .io.live import DEFAULT_STALL_TIMEOUT, is_live, open_live, stall_timeout_of
+    timeout: float | None = None
+    if stall_timeout is not None:
+        try:
+            timeout = stall_timeout_of(stall_timeout)
+        except ValueError as exc:
+            raise ValueError(f"stall_timeout {exc}") from None
+    pace: float | None = None
     if by_name and isinstance(frames, str):
         if is_live(frames):
             frames = open_live(frames)
-            stall_timeout = DEFAULT_STALL_TIMEOUT if stall_timeout is None else stall_timeout
+            timeout = DEFAULT_STALL_TIMEOUT if timeout is None else timeout
         else:
             from .io.frames import open_source
             frames = open_source(frames)
+        if realtime and (not isinstance(frames, LiveSource) or frames.ends):     # a file: played at its rate
+            pace = getattr(frames, "fps", None) or 30.0
     shape = getattr(frames, "shape", None)
     if shape is not None and len(shape) != 4:
         raise ValueError(f"frames must be uint8[T, H, W, 3] (time first) or an iterable of uint8[H, W, 3], got "
                          f"shape {tuple(shape)}" + ("; for one frame pass frames[None]" if len(shape) == 3 else ""))
     if isinstance(frames, Feed):
         return cast(Iterator[Frame], frames)            # a Feed of the caller's (its own realtime and timeout)
-    if isinstance(frames, LiveSource) or realtime or stall_timeout is not None:
-        return cast(Iterator[Frame], Feed(cast(Any, frames), realtime=realtime, stall_timeout=stall_timeout))
+    if realtime and pace is None and not (isinstance(frames, LiveSource) and not frames.ends):
+        raise ValueError(f"realtime=True needs frames that arrive at their own pace (a camera or stream by name, "
+                         f"or a video, folder or glob by name, played at its rate), got {describe(frames)}: a list, "
+                         f"array or generator is read as fast as it can be, so real time would keep only its last "
+                         f"frame; pass jaxstaple.io.live.Feed(frames, realtime=True, pace_fps=FPS) to play it at "
+                         f"FPS, or a paced generator as Feed(gen(), realtime=True)")
+    if isinstance(frames, LiveSource) or realtime or timeout:
+        return cast(Iterator[Frame], Feed(cast(Any, frames), realtime=realtime, stall_timeout=timeout or None,
+                                          pace_fps=pace))
     try:
         return iter(cast(Iterable[Frame], frames))
     except TypeError:

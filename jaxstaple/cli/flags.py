@@ -62,22 +62,26 @@ def procs_flag(text: str) -> str:
 
 
 
-def _positive_number(kind: str, zero_is_none: bool = False) -> Callable[[str], float | None]:
-    """An argparse `type` for a finite number > 0 (with zero_is_none, 0 means None: no limit)."""
-    def parse(text: str) -> float | None:
+def _positive_number(kind: str) -> Callable[[str], float]:
+    """An argparse `type` for a finite number > 0."""
+    def parse(text: str) -> float:
         try:
             value = float(str(text).strip())
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
-        if zero_is_none and value == 0:
-            return None
         if not (value > 0 and value < float("inf")):
             raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}")
         return value
     return parse
 
 
-# --stall-timeout: seconds without a frame before a live source counts as stopped; 0: wait for ever
-seconds_flag = _positive_number("a number of seconds > 0 (0: wait for ever)", zero_is_none=True)
+def seconds_flag(text: str) -> float:
+    """--stall-timeout: seconds without a frame before a live source counts as stopped; 0: wait for ever (the
+    one check of `io.live.stall_timeout_of`, which `jaxstaple.track_stream` runs too)."""
+    from ..io.live import stall_timeout_of
+    try:
+        return stall_timeout_of(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 # --source-fps: the rate a file, folder or glob is played at under --realtime
 fps_flag = _positive_number("a number of frames per second > 0")

@@ -39,9 +39,11 @@ from .interrupts import check as check_interrupt
 from .validation import check_frame
 
 __all__ = ["LiveError", "is_live", "open_live", "LiveSource", "LiveFrame", "Feed", "StallError", "FrameResult", "follow",
-           "has_gstreamer", "latency_summary", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES"]
+           "has_gstreamer", "latency_summary", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES", "stall_timeout_of",
+           "STALL_TIMEOUT_RULE"]
 
 DEFAULT_STALL_TIMEOUT = 10.0     # seconds without a frame before a live source counts as stopped
+STALL_TIMEOUT_RULE = "a number of seconds > 0 (0: wait for ever)"
 # what ffmpeg (OpenCV's backend for URLs) opens; file:// is read as the path it names
 URL_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "srt", "file")
 _URL = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*)://")
@@ -54,6 +56,22 @@ class LiveError(UserError):
 
 class StallError(LiveError):
     """A live source sent no frame for the stall timeout (it stopped, stalled or was unplugged)."""
+
+
+def stall_timeout_of(value: object) -> float:
+    """The stall timeout `value` gives (a number, or its text: `track --stall-timeout` and
+    `jaxstaple.track_stream(stall_timeout=)` both check it here): a finite number of seconds > 0, or 0 for
+    no timeout (wait for ever); ValueError 'must be a number of seconds > 0 (0: wait for ever), got ...'
+    for anything else (negative, NaN, inf, not a number, a bool)."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        seconds = float(value.strip() if isinstance(value, str) else value)   # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"must be {STALL_TIMEOUT_RULE}, got {value!r}") from None
+    if not (seconds == 0 or 0 < seconds < math.inf):
+        raise ValueError(f"must be {STALL_TIMEOUT_RULE}, got {value!r}")
+    return seconds
 
 
 # ----------------------------------------------------------------------------- what a source is

@@ -89,7 +89,7 @@ class TrackRequest:
     accept_damaged: bool = False
     realtime: bool = False              # never fall behind: keep only the newest frame (`io.live.Feed`)
     jsonl: str | None = None            # one JSON line per frame, flushed: a path, or '-' for stdout
-    stall_timeout: float | None = None  # seconds without a frame before a live source counts as stopped
+    stall_timeout: float | None = None  # seconds without a frame before a live source stops (0: never; None: 10)
     source_fps: float | None = None     # real time over a file, folder or glob: the rate it is played at
 
     @property
@@ -151,8 +151,13 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
 
 
 def _refuse_dash(request: TrackRequest) -> None:
-    """'-' means stdout for --jsonl only: --out, --diagnostics and --render are files (staged, then renamed
-    into place), so '-' there is refused rather than written as a file named '-' (./- names such a file)."""
+    """--source-fps only with --realtime (it paces nothing else). '-' means stdout for --jsonl only: --out,
+    --diagnostics and --render are files (staged, then renamed into place), so '-' there is refused rather
+    than written as a file named '-' (./- names such a file)."""
+    if request.source_fps and not request.realtime:
+        raise UserError(f"--source-fps {request.source_fps:g} is the rate --realtime plays a file, folder or glob "
+                        f"at: add --realtime, or leave --source-fps out (without --realtime every frame is tracked "
+                        f"as fast as it is read)")
     for flag, path in (("--out", request.out), ("--diagnostics", request.diagnostics), ("--render", request.render)):
         if path == "-":
             raise UserError(f"{flag} -: {flag} is a file, not stdout (only --jsonl - writes to stdout: one JSON "

@@ -71,3 +71,30 @@ def test_bad_frames_are_refused_with_tracks_messages(config, seq):
         list(js.track_stream(config, iter([]), seq.boxes_xywh[0]))
     with pytest.raises(ValueError, match="box"):
         list(js.track_stream(config, seq.frames, (1, 2, 0, 4)))
+
+
+@pytest.mark.parametrize("kind", ["list", "array", "generator"])
+def test_realtime_over_frames_nobody_paces_is_refused(kind, seq, config):
+    # hostile 70: realtime=True over a list read all 15 frames at once, kept the last and put frame 0's box on
+    # frame 14; such frames have no pace of their own, so real time over them is refused, before any frame
+    frames = {"list": list(seq.frames), "array": np.stack(seq.frames), "generator": iter(seq.frames)}[kind]
+    with pytest.raises(ValueError, match=r"realtime=True needs frames that arrive at their own pace.*Feed\("):
+        js.track_stream(config, frames, seq.boxes_xywh[0], realtime=True)
+
+
+def test_realtime_over_a_paced_feed_of_a_list_tracks_from_its_first_frame(seq, config):
+    feed = Feed(list(seq.frames), realtime=True, pace_fps=1000.0)
+    results = list(js.track_stream(config, feed, seq.boxes_xywh[0]))
+    assert results[0].frame == 0 and results[0].box == tuple(float(v) for v in seq.boxes_xywh[0])
+
+
+@pytest.mark.parametrize("value", [-1, float("nan"), float("inf"), "soon", True])
+def test_a_bad_stall_timeout_is_refused_as_the_cli_refuses_it(value, seq, config):
+    # hostile 69: stall_timeout=-1 / nan were taken (-1: 'sent no frame for -1 s'; nan: never stalls)
+    with pytest.raises(ValueError, match=r"stall_timeout must be a number of seconds > 0 \(0: wait for ever\)"):
+        js.track_stream(config, list(seq.frames), seq.boxes_xywh[0], stall_timeout=value)
+
+
+def test_stall_timeout_zero_waits_for_ever(seq, config):
+    results = list(js.track_stream(config, list(seq.frames[:3]), seq.boxes_xywh[0], stall_timeout=0))
+    assert [r.frame for r in results] == [0, 1, 2]

@@ -233,3 +233,26 @@ def test_a_closed_stdout_ends_the_run_and_keeps_what_it_got(video, tmp_path, stu
     assert "frames 2" in err
     assert [json.loads(line)["box"] for line in "".join(fake.got).splitlines()] == _boxes(out)
     assert len(_boxes(out)) == 2 and stub.steps < N_FRAMES - 1      # it stopped, not tracked to the end
+
+
+def test_source_fps_without_realtime_is_refused(video, tmp_path, stub, capsys):
+    # hostile 21: --source-fps 10 without --realtime was silently ignored
+    out = tmp_path / "b.txt"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--source-fps", "10"]) == 2
+    _one_error_line(capsys, "--source-fps 10 is the rate --realtime plays", "add --realtime")
+    assert not out.exists() and stub.steps == 0
+
+
+def test_stall_timeout_zero_waits_for_ever_and_bad_values_say_the_rule():
+    from jaxstaple.cli import flags
+    from jaxstaple.run.track import TrackRequest, _frames_of
+    assert flags.seconds_flag("0") == 0 and flags.seconds_flag("2.5") == 2.5
+    for bad in ("-1", "nan", "inf", "soon"):
+        with pytest.raises(Exception, match=r"must be a number of seconds > 0 \(0: wait for ever\)"):
+            flags.seconds_flag(bad)
+    request = TrackRequest(source="0", box=np.float32([1, 1, 4, 4]), box_text="1,1,4,4", stall_timeout=0.0)
+    feed = _frames_of(request, live.LiveSource("camera 0", _StallingCapture(1)))
+    try:
+        assert feed.stall_timeout is None                   # 0: no timeout (not the 10 s default)
+    finally:
+        feed.close()
