@@ -388,8 +388,11 @@ def _stream(config: StapleConfig, frames: Iterator[Frame], box_xywh: Box, key: K
         trk = make_tracker(config, geometry_for(config, box, image.shape[:2]))
         live = frames if isinstance(frames, Feed) else None
         realtime = live is not None and live.realtime        # compile before the live frames, then settle
-        yield from follow(_Keyed(trk, key), itertools.chain([first], frames), box, warm_up=realtime,
-                          ready=live.settle if realtime and live is not None else None)
+        # a source that runs on while the step compiles: start on its newest frame after the compile
+        fresh = realtime and live is not None and not live.paced
+        settle = (lambda: live.settle(probe=True)) if fresh and live is not None else live.settle if realtime and live else None
+        yield from follow(_Keyed(trk, key), itertools.chain([first], frames), box, warm_up=realtime, ready=settle,
+                          fresh_start=fresh)
     finally:
         if isinstance(frames, Feed):
             frames.close()

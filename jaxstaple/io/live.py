@@ -324,15 +324,26 @@ class Feed:
             self._cond.notify_all()
             return frame
 
-    def settle(self) -> int:
+    @property
+    def paced(self) -> bool:
+        """The Feed plays its frames at `pace_fps` (a file as a camera would send it): nothing waits while the
+        tracker starts, frame 0 included."""
+        return self._pace is not None
+
+    def settle(self, probe: bool = False) -> int:
         """Let go of the frames that waited while the tracker started (its init and compile: seconds, once),
-        counted in `skipped`, not in `dropped`: from here on a drop means the tracker fell behind. Returns
-        how many were let go; the next frame handed over is the next one the source sends (a paced source's
-        clock starts now)."""
+        counted in `skipped`, not in `dropped`: from here on a drop means the tracker fell behind. probe: the
+        frame handed over last was only used to start the tracker (`follow`'s fresh_start) and is skipped too.
+        Returns how many were let go; the next frame handed over is the next one the source sends (a paced
+        source's clock starts now)."""
         with self._cond:
             skipped = len(self._waiting) + self._dropped_since
             self.dropped -= self._dropped_since
             self.produced -= skipped
+            if probe and self.delivered:
+                self.delivered -= 1
+                self.produced -= 1
+                skipped += 1
             self.skipped += skipped
             self._waiting.clear()
             self._dropped_since = 0
@@ -425,7 +436,7 @@ def _flag(out: Any, name: str, default: bool) -> bool:
 
 def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
            on_frame: Callable[[int], None] | None = None, ready: Callable[[], object] | None = None,
-           warm_up: bool = False) -> Iterator[FrameResult]:
+           warm_up: bool = False, fresh_start: bool = False) -> Iterator[FrameResult]:
     """Track `box` (f32[4] x, y, w, h, checked against the first frame by the caller) through `frames`
     (uint8[H, W, 3] RGB arrays, or LiveFrames from a Feed): init on the first, step through the rest,
     yielding each frame's FrameResult once its box is on the host. A plain array's capture time is when the
@@ -434,21 +445,34 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
     `on_frame(t)` runs before frame t is stepped (t >= 1: a hook for interrupts and tests). warm_up: after
     init, step once on the first frame and throw the result away, so the step's compile happens before the
     live frames (real time: else the source runs on through seconds of compiling); `ready()` then runs
-    (a Feed's `settle`) before frame 0's result is yielded."""
+    (a Feed's `settle`) before frame 0's result is yielded. fresh_start (a live source in real time, which
+    runs on while the tracker compiles): the first frame only starts the tracker (init and step compiled on
+    it, results thrown away), `ready()` runs (`settle(probe=True)`), and the next frame, the newest after the
+    compile, is the first one tracked: init on `box`, its result the first yielded."""
     it = iter(frames)
     first_hw: tuple[int, ...] | None = None
     state: Any = None
-    for t, item in enumerate(_timed(it)):
+    probing = fresh_start
+    t = 0                               # frames tracked so far (the probe of fresh_start is none)
+    for item in _timed(it):
         live, image = item, item.image
         if first_hw is not None:        # the first is the caller's to check (or the tracker's init)
             check_frame(image, first_hw, what=f"frame {live.number}")
-        if first_hw is None:
+        else:
             first_hw = tuple(image.shape[:2])
+        if probing:
+            probe = tracker.init(image, box)
+            _floats(tracker.step(probe, image)[1].box_xywh)         # init and step compiled now; results unused
+            probing = False
+            if ready is not None:
+                ready()
+            continue
+        if t == 0:
             state = tracker.init(image, box)
             result_box, out, reliable, redetected, found = _floats(box), None, True, False, False
-            if warm_up:
+            if warm_up and not fresh_start:
                 _floats(tracker.step(state, image)[1].box_xywh)     # compiled now; state and result unused
-            if ready is not None:
+            if ready is not None and not fresh_start:
                 ready()
         else:
             if on_frame is not None:
@@ -457,6 +481,7 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
             result_box = _floats(out.box_xywh)             # the host copy: waits for the device
             reliable, redetected = _flag(out, "reliable", True), _flag(out, "redetected", False)
             found = _flag(out, "redetect_accepted", False)
+        t += 1
         latency = (time.perf_counter() - live.captured_mono) * 1e3
         yield FrameResult(live.number, live.captured, live.source_ms, result_box, reliable, redetected, latency,
                           live.dropped_before, found, out, image)
@@ -471,10 +496,13 @@ def _timed(frames: Iterator[Any]) -> Iterator[LiveFrame]:
             yield LiveFrame(frame, i, time.time(), time.perf_counter())
 
 
-def latency_summary(latencies_ms: Iterable[float], frames: int, dropped: int) -> str:
-    """'frames 300, dropped 0, latency p50 3.1 ms / p99 4.8 ms': the one-line summary of a live run."""
+def latency_summary(latencies_ms: Iterable[float], frames: int, dropped: int, skipped: int = 0) -> str:
+    """'frames 300, dropped 0, latency p50 3.1 ms / p99 4.8 ms': the one-line summary of a live run; with
+    skipped > 0 (the frames let go while the tracker started: `Feed.skipped`) 'frames 250, dropped 5,
+    skipped 45 while starting, ...', so frames + dropped + skipped is every frame the source sent."""
     values = np.asarray(list(latencies_ms), np.float64)
+    counts = f"frames {frames}, dropped {dropped}" + (f", skipped {skipped} while starting" if skipped else "")
     if values.size == 0:
-        return f"frames {frames}, dropped {dropped}, no latency measured"
+        return f"{counts}, no latency measured"
     p50, p99 = np.percentile(values, [50, 99])
-    return f"frames {frames}, dropped {dropped}, latency p50 {p50:.1f} ms / p99 {p99:.1f} ms"
+    return f"{counts}, latency p50 {p50:.1f} ms / p99 {p99:.1f} ms"

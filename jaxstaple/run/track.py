@@ -212,9 +212,11 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
         cfg, new_tracker = tracker_of
         tracker = new_tracker(cfg, geometry_for(cfg, box, first_image.shape[:2]))
         renderer = Renderer(render_file.temp, shown=request.render) if render_file else None
-        if renderer:
+        fresh = feed is not None and feed.realtime and not feed.paced      # starts on a frame after the compile
+        if renderer and not fresh:
             renderer.add(first_image, box, text="frame 0")    # opens the video writer before any tracking
-        outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer, jsonl)
+        outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer, jsonl,
+                                draw_first=fresh)
 
         summarised = request.streaming or bool(request.jsonl)
 
@@ -379,8 +381,9 @@ class _TrackOutputs:
     it); `latencies` holds frame 1 on's latency_ms (frame 0's is the tracker's start) for the summary."""
 
     def __init__(self, boxes: _TextSink, diagnostics: _TextSink | None, renderer: Renderer | None,
-                 jsonl: _LineSink | None = None) -> None:
+                 jsonl: _LineSink | None = None, draw_first: bool = False) -> None:
         self.boxes, self.diagnostics, self.renderer, self.jsonl = boxes, diagnostics, renderer, jsonl
+        self.draw_first = draw_first        # the first frame tracked is drawn with its result (fresh start)
         self.written = 0
         self.latencies: list[float] = []
         self._header_done = False
@@ -392,6 +395,8 @@ class _TrackOutputs:
             self.jsonl.write_line(r.json())
         self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % r.box)
         self.written += 1
+        if r.output is None and self.draw_first and self.renderer and r.image is not None:
+            self.renderer.add(r.image, np.asarray(r.box, np.float32), text=f"frame {r.frame}")
         if r.output is not None:
             self.latencies.append(r.latency_ms)
             if self.diagnostics is not None:
@@ -406,7 +411,8 @@ class _TrackOutputs:
     def summary(self, feed: Feed | None) -> str:
         """'frames N, dropped D, latency p50 X ms / p99 Y ms' of the frames written so far."""
         from ..io.live import latency_summary
-        return latency_summary(self.latencies, self.written, feed.dropped if feed is not None else 0)
+        return latency_summary(self.latencies, self.written, feed.dropped if feed is not None else 0,
+                               feed.skipped if feed is not None else 0)
 
 
 def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length: int | None,
@@ -424,9 +430,13 @@ def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length:
     # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
     with Progress(length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
         try:
+            # a live source runs on while the step compiles: start on its newest frame after the compile
+            fresh = realtime and feed is not None and not feed.paced
+            settle = (lambda: feed.settle(probe=True)) if fresh and feed is not None else \
+                feed.settle if realtime and feed is not None else None
             for result in follow(tracker, itertools.chain([first], frames), box,
                                  on_frame=lambda t: check_interrupt(),   # a SIGTERM a GC callback swallowed
-                                 ready=feed.settle if realtime and feed is not None else None, warm_up=realtime):
+                                 ready=settle, warm_up=realtime, fresh_start=fresh):
                 outputs.result(result)
                 if result.output is not None:
                     bar.update(1)

@@ -166,6 +166,46 @@ def test_follow_refuses_a_frame_of_another_size():
 
 def test_the_summary_line():
     assert live.latency_summary([1.0, 2.0, 3.0], 4, 1) == "frames 4, dropped 1, latency p50 2.0 ms / p99 3.0 ms"
+    # hostile 45: the frames let go while the tracker started are said too (frames + dropped + skipped = sent)
+    assert (live.latency_summary([1.0], 2, 0, 298)
+            == "frames 2, dropped 0, skipped 298 while starting, latency p50 1.0 ms / p99 1.0 ms")
+
+
+def test_a_live_start_tracks_from_a_frame_read_after_the_compile():
+    # hostile 46: frame 0 initialised, the step then compiled while the camera ran on (frames 1..44 let go),
+    # and frame 45 was stepped from frame 0's box: the target had moved away. Now the first frame only starts
+    # the tracker (init and step compiled on it), and the first frame tracked is one sent after the compile
+    feed_box: list = []
+    settled = threading.Event()
+
+    class Compiling(StubTracker):
+        def init(self, frame, box):
+            feed_box.append(int(frame[0, 0, 0]))           # which frame init ran on
+            return super().init(frame, box)
+
+        def step(self, state, frame):
+            if self.steps == 0:                             # "the compile": the source sends frames 1..10 meanwhile
+                assert wait_until(lambda: feed.produced == 11, timeout=10.0, interval=0.005)
+            return super().step(state, frame)
+
+    def source():
+        frames = paced_frames(21, fps=10_000)
+        yield from (next(frames) for _ in range(11))       # frame 0, then 1..10 while the tracker starts
+        settled.wait(10.0)
+        yield from frames                                   # 11..20: sent once it is ready
+
+    def ready():
+        feed.settle(probe=True)
+        settled.set()
+    feed = live.Feed(source(), realtime=True, stall_timeout=10.0)
+    tracker = Compiling()
+    results = list(live.follow(tracker, feed, BOX, ready=ready, warm_up=True, fresh_start=True))
+    first = results[0]
+    assert first.frame >= 11 and first.output is None and first.box == tuple(float(v) for v in BOX)
+    assert feed_box == [0, first.frame]                     # init on the probe, then on the first frame tracked
+    assert feed.skipped == 11                               # the probe and frames 1..10
+    assert len(results) + feed.dropped + feed.skipped == 21
+    assert sum(r.dropped_before for r in results[1:]) + first.dropped_before == feed.dropped
 
 
 # ----------------------------------------------------------------------------- the JSON-lines file
