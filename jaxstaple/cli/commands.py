@@ -46,8 +46,11 @@ def cmd_track(args: argparse.Namespace) -> int:
                            source_fps=args.source_fps)
 
     def interrupted(exc: BaseException, written: int, summary: str | None) -> None:
-        print(f"{fresh_line()}jaxstaple track: {interrupted_words(exc)}: {written} boxes written to "
-              f"{args.out}" + (f" ({summary})" if summary else ""), file=sys.stderr)
+        # nothing tracked: no output was replaced (--out and --jsonl both hold what they held before)
+        kept = f"{written} boxes written to {args.out}" if written else \
+            f"before the first box: nothing written, {args.out} left as it was"
+        print(f"{fresh_line()}jaxstaple track: {interrupted_words(exc)}: {kept}" + (f" ({summary})" if summary else ""),
+              file=sys.stderr)
     result = track_source(request, js.make_tracker, interrupted)
     if result.code:
         return result.code

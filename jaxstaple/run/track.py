@@ -123,9 +123,10 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
     import the API layer), writing its files. On Ctrl-C (or SIGTERM) the boxes written so far are kept and
     `on_interrupt(exc, written, summary)` is called while the progress bar is still open (the CLI's message;
     summary: `TrackResult.summary`'s line for a live or real-time run, else None); the
-    result then carries the interrupt's exit code. A live source that stalls (`io.live.StallError`) keeps
-    the boxes so far too, and is a UserError saying so. UserError (one line) for unusable inputs, before
-    anything is written."""
+    result then carries the interrupt's exit code. A source that stalls (`io.live.StallError`), ends short
+    (a truncated video) or fails after N frames keeps those N boxes in every output (--out as --jsonl), and
+    is a UserError saying so. A run interrupted or failing before its first box replaces nothing (--out and
+    --jsonl keep what they held). UserError (one line) for unusable inputs, before anything is written."""
     from ..io.outputs import check_outputs
     _refuse_dash(request)
     source: FrameSource | LiveSource
@@ -192,7 +193,7 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
     the outputs (into `staged`), read the first frame, check the box against it, make the tracker, then
     track every frame and commit the outputs."""
     from ..core.geometry import geometry_for
-    from ..io.live import Feed, LiveFrame, StallError
+    from ..io.live import Feed, LiveFrame
     from ..io.render import Renderer
     from ..io.validation import check_box
     out_file, diag_file, render_file = _stage_track_outputs(request, staged)
@@ -221,14 +222,22 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
         summarised = request.streaming or bool(request.jsonl)
 
         def interrupted(exc: BaseException) -> None:
-            _finish_track(renderer, staged, jsonl)       # keep what was written
+            if outputs.written:
+                _finish_track(renderer, staged, jsonl)   # keep what was written
+            # else nothing was tracked: every earlier file is left as it was (the staged ones are discarded,
+            # the --jsonl file was never opened), so --out and --jsonl still agree
             on_interrupt(exc, outputs.written, outputs.summary(feed) if summarised else None)
         try:
             code = _track_frames(tracker, (first, box), frames, _length(source), outputs, interrupted, feed)
-        except StallError as exc:
-            _finish_track(renderer, staged, jsonl)       # the boxes so far are kept
-            raise UserError(f"{one_line(exc)}; {outputs.written} boxes kept in {request.out}"
-                            f"{_summary_text(outputs, feed)}") from None
+        except Exception as exc:
+            # a source that stalls, ends short (a truncated video) or fails after N frames: --out (and the
+            # others) keep those N frames, as --jsonl, written line by line, does
+            if outputs.written:
+                _finish_track(renderer, staged, jsonl)
+            if not isinstance(exc, UserError):
+                raise
+            raise UserError(f"{one_line(exc)}; {_kept(request, outputs.written)}"
+                            f"{_summary_text(outputs, feed) if summarised else ''}") from None
         if not code:
             _finish_track(renderer, staged, jsonl)
         summary = outputs.summary(feed) if summarised else None
@@ -239,6 +248,14 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
             feed.close()
         if jsonl is not None:
             jsonl.close()                                # recorded whatever happened: its reader saw the lines
+
+
+def _kept(request: TrackRequest, written: int) -> str:
+    """'148 boxes kept in tr.txt and tr.jsonl', or 'nothing written (...)' when no frame was tracked."""
+    jsonl = f" and {request.jsonl}" if request.jsonl and request.jsonl != "-" else ""
+    if not written:
+        return f"nothing written ({request.out}{jsonl} left as {'they were' if jsonl else 'it was'})"
+    return f"{written} boxes kept in {request.out}{jsonl}"
 
 
 def _length(source: FrameSource | LiveSource) -> int | None:

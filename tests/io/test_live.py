@@ -176,11 +176,12 @@ def test_a_live_start_tracks_from_a_frame_read_after_the_compile():
     # and frame 45 was stepped from frame 0's box: the target had moved away. Now the first frame only starts
     # the tracker (init and step compiled on it), and the first frame tracked is one sent after the compile
     feed_box: list = []
-    settled = threading.Event()
+    settled, probe_taken = threading.Event(), threading.Event()
 
     class Compiling(StubTracker):
         def init(self, frame, box):
             feed_box.append(int(frame[0, 0, 0]))           # which frame init ran on
+            probe_taken.set()
             return super().init(frame, box)
 
         def step(self, state, frame):
@@ -190,7 +191,9 @@ def test_a_live_start_tracks_from_a_frame_read_after_the_compile():
 
     def source():
         frames = paced_frames(21, fps=10_000)
-        yield from (next(frames) for _ in range(11))       # frame 0, then 1..10 while the tracker starts
+        yield next(frames)                                  # frame 0: taken before the next is sent
+        probe_taken.wait(10.0)
+        yield from (next(frames) for _ in range(10))       # 1..10 while the tracker starts
         settled.wait(10.0)
         yield from frames                                   # 11..20: sent once it is ready
 

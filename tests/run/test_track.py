@@ -256,3 +256,36 @@ def test_stall_timeout_zero_waits_for_ever_and_bad_values_say_the_rule():
         assert feed.stall_timeout is None                   # 0: no timeout (not the 10 s default)
     finally:
         feed.close()
+
+
+def test_a_truncated_video_keeps_the_frames_tracked_in_out_as_in_jsonl(video, tmp_path, stub, capsys):
+    # hostile 49: --out was not written while --jsonl held the frames before the video ended short
+    data = video.read_bytes()
+    short = tmp_path / "short.avi"
+    short.write_bytes(data[:len(data) * 6 // 10])
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    assert cli.main(["track", str(short), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl)]) == 2
+    err = _one_error_line(capsys, "ends after", "boxes kept in", f"{out} and {jsonl}")
+    lines = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert 0 < len(lines) < N_FRAMES and [line["box"] for line in lines] == _boxes(out)
+    assert f"{len(lines)} boxes kept" in err
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_an_interrupt_before_the_first_box_leaves_out_and_jsonl_as_they_were(realtime, video, tmp_path, stub,
+                                                                            capsys, monkeypatch):
+    # hostile 40: Ctrl-C during the first compile replaced --out by an empty file while --jsonl kept the
+    # previous run's lines
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    argv = ["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl)]
+    assert cli.main(argv) == 0
+    before = out.read_text(), jsonl.read_text()
+    capsys.readouterr()
+
+    def compiling(frame, box):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(stub, "init", compiling)
+    assert cli.main(argv + (["--realtime"] if realtime else [])) == 130
+    _one_error_line(capsys, "interrupted: before the first box: nothing written")
+    assert (out.read_text(), jsonl.read_text()) == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".js-")] == []      # no staging file left
