@@ -336,9 +336,13 @@ def _frames_of(frames: object, *, realtime: bool = False, stall_timeout: float |
             timeout = DEFAULT_STALL_TIMEOUT if timeout is None else timeout
         else:
             from .io.frames import open_source
-            frames = open_source(frames)
-        if realtime and (not isinstance(frames, LiveSource) or frames.ends):     # a file: played at its rate
-            pace = getattr(frames, "fps", None) or 30.0
+            from .io.live import positioned
+            source = open_source(frames)
+            pace = (source.fps or 30.0) if realtime else None                   # a file: played at its rate
+            # with the video's positions (source_ms), as a file:// URL's frames carry theirs
+            frames = positioned(source, live_frames=not (realtime or timeout))
+        if realtime and isinstance(frames, LiveSource) and frames.ends:        # a file:// URL: played at its rate
+            pace = frames.fps or 30.0
     shape = getattr(frames, "shape", None)
     if shape is not None and len(shape) != 4:
         raise ValueError(f"frames must be uint8[T, H, W, 3] (time first) or an iterable of uint8[H, W, 3], got "

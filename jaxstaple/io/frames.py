@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
+import math
 import os
 import pathlib
 import re
@@ -340,6 +341,7 @@ class FrameSource:
         self.accept_damaged = accept_damaged
         self.damaged = 0
         self.damage_reasons: list[tuple[str, str]] = []     # (frame file or 'video frame i', why)
+        self.position_ms: float | None = None    # a video's position (CAP_PROP_POS_MSEC) at the frame read last
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return self._reader(self)
@@ -403,6 +405,10 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
         return _image_source(paths, f"{len(paths)} images matching {source}", accept_damaged)
     if not path.exists():
         raise FrameError(f"{source}: no such file or folder")
+    if not path.is_dir() and not path.is_file():
+        # a FIFO nobody writes would block open() for ever (deaf to Ctrl-C and to --stall-timeout)
+        raise FrameError(f"{source} is not a regular file (a FIFO, device or socket): give a video file, a folder "
+                         f"or a glob; a live source is named by a camera index, a stream URL or a GStreamer pipeline")
     if path.is_dir():
         paths = _folder_images(path)
         if not paths and (path / "img").is_dir():
@@ -469,6 +475,8 @@ def _video_source(source: str, accept_damaged: bool) -> FrameSource:
                                          f"{quiet.summarise(broken)}; {_ACCEPT_HINT}")
                     frame_source.damaged += 1
                     frame_source.damage_reasons.append((where, f"the decoder reports {quiet.summarise(broken)}"))
+                ms = cap.get(cv2.CAP_PROP_POS_MSEC)     # what a file:// URL's frames carry (track's source_ms)
+                frame_source.position_ms = float(ms) if ms is not None and math.isfinite(ms) and ms >= 0 else None
                 yield np.ascontiguousarray(frame[..., ::-1])
         finally:
             cap.release()

@@ -24,6 +24,7 @@ import dataclasses
 import itertools
 import json
 import math
+import os
 import pathlib
 import re
 import threading
@@ -39,7 +40,7 @@ from .interrupts import check as check_interrupt
 from .validation import check_frame
 
 __all__ = ["LiveError", "is_live", "open_live", "LiveSource", "LiveFrame", "Feed", "StallError", "FrameResult", "follow",
-           "has_gstreamer", "latency_summary", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES", "stall_timeout_of",
+           "has_gstreamer", "latency_summary", "positioned", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES", "stall_timeout_of",
            "STALL_TIMEOUT_RULE"]
 
 DEFAULT_STALL_TIMEOUT = 10.0     # seconds without a frame before a live source counts as stopped
@@ -129,6 +130,18 @@ class LiveSource:
         if not self.reading:
             self.capture.release()
 
+    def _at_end(self) -> bool:
+        """The capture reports the end of a finite stream (a whole file over http): it announces a frame count
+        and its position has reached it. A camera or a live stream announces none (or a position short of it:
+        a connection cut half way), so a failed read there is left to the stall timeout."""
+        import cv2
+        try:
+            count = float(self.capture.get(cv2.CAP_PROP_FRAME_COUNT))
+            position = float(self.capture.get(cv2.CAP_PROP_POS_FRAMES))
+        except Exception:
+            return False
+        return math.isfinite(count) and count > 0 and math.isfinite(position) and position >= count
+
     def frames(self, stop: threading.Event) -> Iterator[tuple[np.ndarray, float | None]]:
         import cv2
         self.reading = True
@@ -136,7 +149,7 @@ class LiveSource:
             while not stop.is_set():
                 ok, frame = self.capture.read()
                 if not ok or frame is None:
-                    if self.ends:
+                    if self.ends or self._at_end():
                         return
                     time.sleep(0.005)   # a stream's hiccup; the Feed's stall timeout decides when it stopped
                     continue
@@ -166,6 +179,10 @@ def open_live(text: str) -> LiveSource:
         description, target, api = f"camera {index}", index, cv2.CAP_ANY
     elif "!" in text and not _URL.match(text):
         if not has_gstreamer():
+            if " " not in text.strip():     # 'nofile!x.avi': as likely a mistyped file name as a pipeline
+                raise LiveError(f"{text}: no such file, and not a GStreamer pipeline here: this OpenCV build "
+                                 f"({cv2.__version__}) has no GStreamer (a name with '!' that is not a file is read "
+                                 f"as a pipeline); check the file name")
             raise LiveError(f"{text!r} is a GStreamer pipeline, but this OpenCV build ({cv2.__version__}) has no "
                              f"GStreamer (cv2.getBuildInformation() says 'GStreamer: NO'): open the stream by its "
                              f"URL, or install an OpenCV built with GStreamer")
@@ -173,7 +190,14 @@ def open_live(text: str) -> LiveSource:
     else:
         scheme = text.split("://", 1)[0].lower()
         if scheme == "file":
-            path = urllib.parse.unquote(urllib.parse.urlparse(text).path)
+            parts = urllib.parse.urlparse(text)
+            if parts.netloc not in ("", "localhost"):
+                raise LiveError(f"{text}: a file URL is file:///absolute/path (three slashes): here "
+                                 f"{parts.netloc!r} was read as the URL's host; write file://"
+                                 f"{os.path.abspath(urllib.parse.unquote(parts.netloc + parts.path))}")
+            path = urllib.parse.unquote(parts.path)
+            if pathlib.Path(path).exists() and not pathlib.Path(path).is_file():
+                raise LiveError(f"{text}: {path} is not a regular file (a folder, FIFO, device or socket)")
             if not pathlib.Path(path).is_file():
                 raise LiveError(f"{text}: no such file ({path})")
             description, target, api, ends = f"video {path}", path, cv2.CAP_ANY, True
@@ -245,7 +269,7 @@ class Feed:
         self._cond = threading.Condition()
         self._done = False
         self._error: BaseException | None = None
-        self._dropped_since = 0
+        self._dropped_since = self._last_dropped_before = 0
         self.produced = self.delivered = self.dropped = self.skipped = 0
         self._thread = threading.Thread(target=self._read, name="jaxstaple-live-reader", daemon=True)
         self._thread.start()
@@ -317,7 +341,7 @@ class Feed:
                 self._cond.wait(_POLL_S)
                 check_interrupt()           # a SIGTERM whose exception a GC callback swallowed
             frame = self._waiting.popleft()._replace(dropped_before=self._dropped_since)
-            self._dropped_since = 0
+            self._last_dropped_before, self._dropped_since = self._dropped_since, 0
             self.delivered += 1
             if self.delivered > 1:
                 self._go.set()
@@ -340,10 +364,11 @@ class Feed:
             skipped = len(self._waiting) + self._dropped_since
             self.dropped -= self._dropped_since
             self.produced -= skipped
-            if probe and self.delivered:
+            if probe and self.delivered:    # the probe, and the frames it replaced before it was taken
                 self.delivered -= 1
-                self.produced -= 1
-                skipped += 1
+                self.dropped -= self._last_dropped_before
+                self.produced -= 1 + self._last_dropped_before
+                skipped += 1 + self._last_dropped_before
             self.skipped += skipped
             self._waiting.clear()
             self._dropped_since = 0
@@ -485,6 +510,15 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
         latency = (time.perf_counter() - live.captured_mono) * 1e3
         yield FrameResult(live.number, live.captured, live.source_ms, result_box, reliable, redetected, latency,
                           live.dropped_before, found, out, image)
+
+
+def positioned(source: Any, *, live_frames: bool) -> Iterator[Any]:
+    """The frames of a FrameSource (`io.frames.open_source`) with its video position (`position_ms`:
+    CAP_PROP_POS_MSEC; None for images), as a file:// URL's frames carry theirs: (frame, ms) pairs for a
+    Feed, or LiveFrames (stamped as they are read) for `follow`."""
+    for i, frame in enumerate(source):
+        ms = getattr(source, "position_ms", None)
+        yield LiveFrame(frame, i, time.time(), time.perf_counter(), ms) if live_frames else (frame, ms)
 
 
 def _timed(frames: Iterator[Any]) -> Iterator[LiveFrame]:

@@ -19,7 +19,7 @@ import itertools
 import os
 import sys
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, NamedTuple, Protocol, cast
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -170,20 +170,21 @@ def _close_source(source: FrameSource | LiveSource) -> None:
     source.close()
 
 
-def _frames_of(request: TrackRequest, source: FrameSource | LiveSource) -> Iterator[np.ndarray] | Feed:
+def _frames_of(request: TrackRequest, source: FrameSource | LiveSource) -> Iterator[Any] | Feed:
     """The frames to track: `source` read in order, or through a Feed (a reader thread) for a live source or
     with --realtime (a file, folder, glob or file:// URL then played at --source-fps, or at its video's own
     rate, or 30, from when the tracker is ready)."""
-    if not request.streaming:
-        return iter(source)      # type: ignore[arg-type]   # a FrameSource (a live source always streams)
-    from ..io.live import DEFAULT_STALL_TIMEOUT, Feed, LiveSource
+    from ..io.live import DEFAULT_STALL_TIMEOUT, Feed, LiveSource, positioned
+    if not request.streaming:      # a FrameSource (a live source always streams), with its video's positions
+        return positioned(source, live_frames=True)
+    frames = source if isinstance(source, LiveSource) else positioned(source, live_frames=False)
     timeout = DEFAULT_STALL_TIMEOUT if request.stall_timeout is None else request.stall_timeout
     pace = None
     if request.realtime and (not isinstance(source, LiveSource) or source.ends):     # a file: played at its rate
         pace = request.source_fps or source.fps or 30.0
     elif request.source_fps:
         pace = request.source_fps
-    return Feed(source, realtime=request.realtime, stall_timeout=timeout or None, pace_fps=pace,
+    return Feed(frames, realtime=request.realtime, stall_timeout=timeout or None, pace_fps=pace,
                 description=source.description)
 
 

@@ -46,6 +46,53 @@ def test_a_pipeline_without_gstreamer_says_so_in_one_line():
     assert "\n" not in str(info.value)
 
 
+def test_a_missing_file_name_with_a_bang_says_both_readings(monkeypatch):
+    # hostile 7: 'nofile!x.avi' was reported as a GStreamer pipeline only, never as a missing file
+    monkeypatch.setattr(live, "has_gstreamer", lambda: False)
+    with pytest.raises(live.LiveError, match=r"^nofile!x\.avi: no such file, and not a GStreamer pipeline here: "
+                                             r"this OpenCV build .* has no GStreamer"):
+        live.open_live("nofile!x.avi")
+
+
+def test_a_file_url_with_two_slashes_says_the_name_was_read_as_the_host(tmp_path, monkeypatch):
+    # hostile 16: 'file://v.avi' said 'no such file ()'
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(live.LiveError, match=r"file:///absolute/path \(three slashes\): here 'v\.avi' was read as "
+                                             r"the URL's host; write file:///.*/v\.avi$"):
+        live.open_live("file://v.avi")
+
+
+class _FiniteStream:
+    """A capture of a whole file over http: `count` frames announced, `sent` of them arrive, then reads fail."""
+
+    def __init__(self, count: int, sent: int) -> None:
+        self.count, self.sent, self.read_n = count, sent, 0
+
+    def read(self):
+        if self.read_n >= self.sent:
+            return False, None
+        self.read_n += 1
+        return True, np.zeros((8, 8, 3), np.uint8)
+
+    def get(self, prop):
+        return {cv2.CAP_PROP_FRAME_COUNT: float(self.count), cv2.CAP_PROP_POS_FRAMES: float(self.read_n),
+                cv2.CAP_PROP_POS_MSEC: 40.0 * self.read_n}.get(prop, 0.0)
+
+    def release(self):
+        pass
+
+
+def test_a_stream_of_a_whole_file_ends_at_its_frame_count_not_by_the_stall_timeout():
+    # hostile 41: an http stream that sent the whole file waited the stall timeout and ended as 'stalled'
+    feed = live.Feed(live.LiveSource("stream http://h/s.avi", _FiniteStream(5, 5)), realtime=False,
+                     stall_timeout=30.0)
+    assert [f.number for f in feed] == list(range(5))           # a StallError (after 30 s) would fail this
+    cut = live.Feed(live.LiveSource("stream http://h/s.avi", _FiniteStream(10, 5)), realtime=False,
+                    stall_timeout=0.2)
+    with pytest.raises(live.StallError, match="sent no frame for 0.2 s"):
+        list(cut)                                               # cut half way: still a stall
+
+
 def test_a_url_password_is_not_shown():
     assert live._without_password("rtsp://pilot:s3cret@10.0.0.2:8554/cam") == "rtsp://pilot:***@10.0.0.2:8554/cam"
 
@@ -114,6 +161,23 @@ def test_settle_lets_go_of_what_waited_while_the_tracker_started():
     rest = list(feed)
     assert first.number == 0 and rest == [] and skipped == 19
     assert feed.skipped == 19 and feed.dropped == 0 and feed.delivered == feed.produced == 1
+
+
+def test_a_probe_and_the_frames_it_replaced_are_skipped_not_dropped():
+    # fresh start: the probe only starts the tracker; the frames it replaced in the slot before it was taken
+    # are no drop of a tracked run either (no result carries them)
+    release = threading.Event()
+
+    def source():
+        yield from paced_frames(3, fps=10_000)
+        release.wait(10.0)
+    feed = live.Feed(source(), realtime=True, stall_timeout=10.0)
+    assert wait_until(lambda: feed.produced == 3, timeout=10.0, interval=0.01)
+    probe = next(feed)
+    assert probe.number == 2 and probe.dropped_before == 2
+    assert feed.settle(probe=True) == 3
+    release.set()
+    assert list(feed) == [] and feed.dropped == 0 and feed.skipped == 3 and feed.delivered == feed.produced == 0
 
 
 def test_a_stalled_source_is_an_error_after_the_timeout():

@@ -109,7 +109,8 @@ class _StallingCapture:
         return True, np.full((48, 64, 3), 10 * self.sent, np.uint8)
 
     def get(self, prop):
-        return 40.0 * self.sent
+        import cv2
+        return 40.0 * self.sent if prop == cv2.CAP_PROP_POS_MSEC else 0.0     # a camera: no frame count
 
     def release(self):
         pass
@@ -289,3 +290,27 @@ def test_an_interrupt_before_the_first_box_leaves_out_and_jsonl_as_they_were(rea
     _one_error_line(capsys, "interrupted: before the first box: nothing written")
     assert (out.read_text(), jsonl.read_text()) == before
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".js-")] == []      # no staging file left
+
+
+def test_a_fifo_given_as_the_video_is_refused_up_front(tmp_path, stub, capsys):
+    # hostile 47: a FIFO nobody writes blocked open() for ever, deaf to Ctrl-C, SIGTERM and --stall-timeout
+    import os
+    fifo = tmp_path / "ff.avi"
+    os.mkfifo(fifo)
+    out = tmp_path / "b.txt"
+    assert cli.main(["track", str(fifo), "--box", BOX, "--out", str(out), "--stall-timeout", "3"]) == 2
+    _one_error_line(capsys, "ff.avi is not a regular file (a FIFO, device or socket)")
+    assert not out.exists() and stub.steps == 0
+
+
+def test_a_video_path_gives_the_positions_a_file_url_gives(video, tmp_path, stub, capsys):
+    # hostile 2: a plain video path gave source_ms null on every line, the same file as file:// its positions
+    runs = {}
+    for name, source in (("path", str(video)), ("url", video.resolve().as_uri())):
+        jsonl = tmp_path / f"{name}.jsonl"
+        assert cli.main(["track", source, "--box", BOX, "--out", str(tmp_path / f"{name}.txt"),
+                         "--jsonl", str(jsonl)]) == 0
+        runs[name] = [json.loads(line)["source_ms"] for line in jsonl.read_text().splitlines()]
+    assert runs["path"] == runs["url"] and len(runs["path"]) == N_FRAMES
+    # the positions of a 30 fps video: 1000 / 30 ms apart (to the 3 decimals a line holds)
+    assert runs["path"] == pytest.approx([1000 * i / 30 for i in range(N_FRAMES)], abs=0.01)
