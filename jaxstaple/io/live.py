@@ -24,6 +24,7 @@ import dataclasses
 import itertools
 import json
 import math
+import os
 import pathlib
 import re
 import threading
@@ -39,9 +40,11 @@ from .interrupts import check as check_interrupt
 from .validation import check_frame
 
 __all__ = ["LiveError", "is_live", "open_live", "LiveSource", "LiveFrame", "Feed", "StallError", "FrameResult", "follow",
-           "has_gstreamer", "latency_summary", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES"]
+           "has_gstreamer", "latency_summary", "positioned", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES", "stall_timeout_of",
+           "STALL_TIMEOUT_RULE"]
 
 DEFAULT_STALL_TIMEOUT = 10.0     # seconds without a frame before a live source counts as stopped
+STALL_TIMEOUT_RULE = "a number of seconds > 0 (0: wait for ever)"
 # what ffmpeg (OpenCV's backend for URLs) opens; file:// is read as the path it names
 URL_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "srt", "file")
 _URL = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*)://")
@@ -54,6 +57,22 @@ class LiveError(UserError):
 
 class StallError(LiveError):
     """A live source sent no frame for the stall timeout (it stopped, stalled or was unplugged)."""
+
+
+def stall_timeout_of(value: object) -> float:
+    """The stall timeout `value` gives (a number, or its text: `track --stall-timeout` and
+    `jaxstaple.track_stream(stall_timeout=)` both check it here): a finite number of seconds > 0, or 0 for
+    no timeout (wait for ever); ValueError 'must be a number of seconds > 0 (0: wait for ever), got ...'
+    for anything else (negative, NaN, inf, not a number, a bool)."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        seconds = float(value.strip() if isinstance(value, str) else value)   # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"must be {STALL_TIMEOUT_RULE}, got {value!r}") from None
+    if not (seconds == 0 or 0 < seconds < math.inf):
+        raise ValueError(f"must be {STALL_TIMEOUT_RULE}, got {value!r}")
+    return seconds
 
 
 # ----------------------------------------------------------------------------- what a source is
@@ -111,6 +130,18 @@ class LiveSource:
         if not self.reading:
             self.capture.release()
 
+    def _at_end(self) -> bool:
+        """The capture reports the end of a finite stream (a whole file over http): it announces a frame count
+        and its position has reached it. A camera or a live stream announces none (or a position short of it:
+        a connection cut half way), so a failed read there is left to the stall timeout."""
+        import cv2
+        try:
+            count = float(self.capture.get(cv2.CAP_PROP_FRAME_COUNT))
+            position = float(self.capture.get(cv2.CAP_PROP_POS_FRAMES))
+        except Exception:
+            return False
+        return math.isfinite(count) and count > 0 and math.isfinite(position) and position >= count
+
     def frames(self, stop: threading.Event) -> Iterator[tuple[np.ndarray, float | None]]:
         import cv2
         self.reading = True
@@ -118,7 +149,7 @@ class LiveSource:
             while not stop.is_set():
                 ok, frame = self.capture.read()
                 if not ok or frame is None:
-                    if self.ends:
+                    if self.ends or self._at_end():
                         return
                     time.sleep(0.005)   # a stream's hiccup; the Feed's stall timeout decides when it stopped
                     continue
@@ -148,6 +179,10 @@ def open_live(text: str) -> LiveSource:
         description, target, api = f"camera {index}", index, cv2.CAP_ANY
     elif "!" in text and not _URL.match(text):
         if not has_gstreamer():
+            if " " not in text.strip():     # 'nofile!x.avi': as likely a mistyped file name as a pipeline
+                raise LiveError(f"{text}: no such file, and not a GStreamer pipeline here: this OpenCV build "
+                                 f"({cv2.__version__}) has no GStreamer (a name with '!' that is not a file is read "
+                                 f"as a pipeline); check the file name")
             raise LiveError(f"{text!r} is a GStreamer pipeline, but this OpenCV build ({cv2.__version__}) has no "
                              f"GStreamer (cv2.getBuildInformation() says 'GStreamer: NO'): open the stream by its "
                              f"URL, or install an OpenCV built with GStreamer")
@@ -155,7 +190,14 @@ def open_live(text: str) -> LiveSource:
     else:
         scheme = text.split("://", 1)[0].lower()
         if scheme == "file":
-            path = urllib.parse.unquote(urllib.parse.urlparse(text).path)
+            parts = urllib.parse.urlparse(text)
+            if parts.netloc not in ("", "localhost"):
+                raise LiveError(f"{text}: a file URL is file:///absolute/path (three slashes): here "
+                                 f"{parts.netloc!r} was read as the URL's host; write file://"
+                                 f"{os.path.abspath(urllib.parse.unquote(parts.netloc + parts.path))}")
+            path = urllib.parse.unquote(parts.path)
+            if pathlib.Path(path).exists() and not pathlib.Path(path).is_file():
+                raise LiveError(f"{text}: {path} is not a regular file (a folder, FIFO, device or socket)")
             if not pathlib.Path(path).is_file():
                 raise LiveError(f"{text}: no such file ({path})")
             description, target, api, ends = f"video {path}", path, cv2.CAP_ANY, True
@@ -227,7 +269,7 @@ class Feed:
         self._cond = threading.Condition()
         self._done = False
         self._error: BaseException | None = None
-        self._dropped_since = 0
+        self._dropped_since = self._last_dropped_before = 0
         self.produced = self.delivered = self.dropped = self.skipped = 0
         self._thread = threading.Thread(target=self._read, name="jaxstaple-live-reader", daemon=True)
         self._thread.start()
@@ -299,22 +341,34 @@ class Feed:
                 self._cond.wait(_POLL_S)
                 check_interrupt()           # a SIGTERM whose exception a GC callback swallowed
             frame = self._waiting.popleft()._replace(dropped_before=self._dropped_since)
-            self._dropped_since = 0
+            self._last_dropped_before, self._dropped_since = self._dropped_since, 0
             self.delivered += 1
             if self.delivered > 1:
                 self._go.set()
             self._cond.notify_all()
             return frame
 
-    def settle(self) -> int:
+    @property
+    def paced(self) -> bool:
+        """The Feed plays its frames at `pace_fps` (a file as a camera would send it): nothing waits while the
+        tracker starts, frame 0 included."""
+        return self._pace is not None
+
+    def settle(self, probe: bool = False) -> int:
         """Let go of the frames that waited while the tracker started (its init and compile: seconds, once),
-        counted in `skipped`, not in `dropped`: from here on a drop means the tracker fell behind. Returns
-        how many were let go; the next frame handed over is the next one the source sends (a paced source's
-        clock starts now)."""
+        counted in `skipped`, not in `dropped`: from here on a drop means the tracker fell behind. probe: the
+        frame handed over last was only used to start the tracker (`follow`'s fresh_start) and is skipped too.
+        Returns how many were let go; the next frame handed over is the next one the source sends (a paced
+        source's clock starts now)."""
         with self._cond:
             skipped = len(self._waiting) + self._dropped_since
             self.dropped -= self._dropped_since
             self.produced -= skipped
+            if probe and self.delivered:    # the probe, and the frames it replaced before it was taken
+                self.delivered -= 1
+                self.dropped -= self._last_dropped_before
+                self.produced -= 1 + self._last_dropped_before
+                skipped += 1 + self._last_dropped_before
             self.skipped += skipped
             self._waiting.clear()
             self._dropped_since = 0
@@ -407,7 +461,7 @@ def _flag(out: Any, name: str, default: bool) -> bool:
 
 def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
            on_frame: Callable[[int], None] | None = None, ready: Callable[[], object] | None = None,
-           warm_up: bool = False) -> Iterator[FrameResult]:
+           warm_up: bool = False, fresh_start: bool = False) -> Iterator[FrameResult]:
     """Track `box` (f32[4] x, y, w, h, checked against the first frame by the caller) through `frames`
     (uint8[H, W, 3] RGB arrays, or LiveFrames from a Feed): init on the first, step through the rest,
     yielding each frame's FrameResult once its box is on the host. A plain array's capture time is when the
@@ -416,21 +470,34 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
     `on_frame(t)` runs before frame t is stepped (t >= 1: a hook for interrupts and tests). warm_up: after
     init, step once on the first frame and throw the result away, so the step's compile happens before the
     live frames (real time: else the source runs on through seconds of compiling); `ready()` then runs
-    (a Feed's `settle`) before frame 0's result is yielded."""
+    (a Feed's `settle`) before frame 0's result is yielded. fresh_start (a live source in real time, which
+    runs on while the tracker compiles): the first frame only starts the tracker (init and step compiled on
+    it, results thrown away), `ready()` runs (`settle(probe=True)`), and the next frame, the newest after the
+    compile, is the first one tracked: init on `box`, its result the first yielded."""
     it = iter(frames)
     first_hw: tuple[int, ...] | None = None
     state: Any = None
-    for t, item in enumerate(_timed(it)):
+    probing = fresh_start
+    t = 0                               # frames tracked so far (the probe of fresh_start is none)
+    for item in _timed(it):
         live, image = item, item.image
         if first_hw is not None:        # the first is the caller's to check (or the tracker's init)
             check_frame(image, first_hw, what=f"frame {live.number}")
-        if first_hw is None:
+        else:
             first_hw = tuple(image.shape[:2])
+        if probing:
+            probe = tracker.init(image, box)
+            _floats(tracker.step(probe, image)[1].box_xywh)         # init and step compiled now; results unused
+            probing = False
+            if ready is not None:
+                ready()
+            continue
+        if t == 0:
             state = tracker.init(image, box)
             result_box, out, reliable, redetected, found = _floats(box), None, True, False, False
-            if warm_up:
+            if warm_up and not fresh_start:
                 _floats(tracker.step(state, image)[1].box_xywh)     # compiled now; state and result unused
-            if ready is not None:
+            if ready is not None and not fresh_start:
                 ready()
         else:
             if on_frame is not None:
@@ -439,9 +506,19 @@ def follow(tracker: _Tracker, frames: Iterable[Any], box: np.ndarray,
             result_box = _floats(out.box_xywh)             # the host copy: waits for the device
             reliable, redetected = _flag(out, "reliable", True), _flag(out, "redetected", False)
             found = _flag(out, "redetect_accepted", False)
+        t += 1
         latency = (time.perf_counter() - live.captured_mono) * 1e3
         yield FrameResult(live.number, live.captured, live.source_ms, result_box, reliable, redetected, latency,
                           live.dropped_before, found, out, image)
+
+
+def positioned(source: Any, *, live_frames: bool) -> Iterator[Any]:
+    """The frames of a FrameSource (`io.frames.open_source`) with its video position (`position_ms`:
+    CAP_PROP_POS_MSEC; None for images), as a file:// URL's frames carry theirs: (frame, ms) pairs for a
+    Feed, or LiveFrames (stamped as they are read) for `follow`."""
+    for i, frame in enumerate(source):
+        ms = getattr(source, "position_ms", None)
+        yield LiveFrame(frame, i, time.time(), time.perf_counter(), ms) if live_frames else (frame, ms)
 
 
 def _timed(frames: Iterator[Any]) -> Iterator[LiveFrame]:
@@ -453,10 +530,13 @@ def _timed(frames: Iterator[Any]) -> Iterator[LiveFrame]:
             yield LiveFrame(frame, i, time.time(), time.perf_counter())
 
 
-def latency_summary(latencies_ms: Iterable[float], frames: int, dropped: int) -> str:
-    """'frames 300, dropped 0, latency p50 3.1 ms / p99 4.8 ms': the one-line summary of a live run."""
+def latency_summary(latencies_ms: Iterable[float], frames: int, dropped: int, skipped: int = 0) -> str:
+    """'frames 300, dropped 0, latency p50 3.1 ms / p99 4.8 ms': the one-line summary of a live run; with
+    skipped > 0 (the frames let go while the tracker started: `Feed.skipped`) 'frames 250, dropped 5,
+    skipped 45 while starting, ...', so frames + dropped + skipped is every frame the source sent."""
     values = np.asarray(list(latencies_ms), np.float64)
+    counts = f"frames {frames}, dropped {dropped}" + (f", skipped {skipped} while starting" if skipped else "")
     if values.size == 0:
-        return f"frames {frames}, dropped {dropped}, no latency measured"
+        return f"{counts}, no latency measured"
     p50, p99 = np.percentile(values, [50, 99])
-    return f"frames {frames}, dropped {dropped}, latency p50 {p50:.1f} ms / p99 {p99:.1f} ms"
+    return f"{counts}, latency p50 {p50:.1f} ms / p99 {p99:.1f} ms"

@@ -19,7 +19,7 @@ import itertools
 import os
 import sys
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, NamedTuple, Protocol, cast
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -37,14 +37,27 @@ if TYPE_CHECKING:
     from ..io.render import Renderer
 
 __all__ = ["TrackRequest", "TrackResult", "track_source", "preset_config", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
-           "interrupt_code"]
+           "EXIT_STDOUT_CLOSED", "StdoutClosed", "interrupt_code"]
 
 EXIT_INTERRUPTED = 130      # Ctrl-C (128 + SIGINT)
 EXIT_TERMINATED = 143       # SIGTERM (128 + SIGTERM)
+EXIT_STDOUT_CLOSED = 141    # --jsonl -: the reader of stdout went away (128 + SIGPIPE, what a shell reports)
+
+
+class StdoutClosed(Exception):
+    """--jsonl -: stdout's reader went away after `lines` JSON lines (`... | head -1`); the run ends as an
+    interrupted one does (what was tracked is kept), exit code EXIT_STDOUT_CLOSED."""
+
+    def __init__(self, lines: int) -> None:
+        super().__init__(f"stdout closed after {lines} line{'' if lines == 1 else 's'}")
+        self.lines = lines
 
 
 def interrupt_code(exc: BaseException) -> int:
-    """The exit code of an interrupted command: 143 for SIGTERM, 130 for Ctrl-C."""
+    """The exit code of an interrupted command: 143 for SIGTERM, 130 for Ctrl-C, 141 when --jsonl -'s reader
+    went away."""
+    if isinstance(exc, StdoutClosed):
+        return EXIT_STDOUT_CLOSED
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
 
@@ -76,7 +89,7 @@ class TrackRequest:
     accept_damaged: bool = False
     realtime: bool = False              # never fall behind: keep only the newest frame (`io.live.Feed`)
     jsonl: str | None = None            # one JSON line per frame, flushed: a path, or '-' for stdout
-    stall_timeout: float | None = None  # seconds without a frame before a live source counts as stopped
+    stall_timeout: float | None = None  # seconds without a frame before a live source stops (0: never; None: 10)
     source_fps: float | None = None     # real time over a file, folder or glob: the rate it is played at
 
     @property
@@ -110,10 +123,12 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
     import the API layer), writing its files. On Ctrl-C (or SIGTERM) the boxes written so far are kept and
     `on_interrupt(exc, written, summary)` is called while the progress bar is still open (the CLI's message;
     summary: `TrackResult.summary`'s line for a live or real-time run, else None); the
-    result then carries the interrupt's exit code. A live source that stalls (`io.live.StallError`) keeps
-    the boxes so far too, and is a UserError saying so. UserError (one line) for unusable inputs, before
-    anything is written."""
+    result then carries the interrupt's exit code. A source that stalls (`io.live.StallError`), ends short
+    (a truncated video) or fails after N frames keeps those N boxes in every output (--out as --jsonl), and
+    is a UserError saying so. A run interrupted or failing before its first box replaces nothing (--out and
+    --jsonl keep what they held). UserError (one line) for unusable inputs, before anything is written."""
     from ..io.outputs import check_outputs
+    _refuse_dash(request)
     source: FrameSource | LiveSource
     if request.live:
         from ..io.live import open_live
@@ -136,25 +151,40 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
         _close_source(source)
 
 
+def _refuse_dash(request: TrackRequest) -> None:
+    """--source-fps only with --realtime (it paces nothing else). '-' means stdout for --jsonl only: --out,
+    --diagnostics and --render are files (staged, then renamed into place), so '-' there is refused rather
+    than written as a file named '-' (./- names such a file)."""
+    if request.source_fps and not request.realtime:
+        raise UserError(f"--source-fps {request.source_fps:g} is the rate --realtime plays a file, folder or glob "
+                        f"at: add --realtime, or leave --source-fps out (without --realtime every frame is tracked "
+                        f"as fast as it is read)")
+    for flag, path in (("--out", request.out), ("--diagnostics", request.diagnostics), ("--render", request.render)):
+        if path == "-":
+            raise UserError(f"{flag} -: {flag} is a file, not stdout (only --jsonl - writes to stdout: one JSON "
+                            f"line per frame, with the box); name a file (./- for a file named '-')")
+
+
 def _close_source(source: FrameSource | LiveSource) -> None:
     """Release a video's or a camera's capture that was not read to its end."""
     source.close()
 
 
-def _frames_of(request: TrackRequest, source: FrameSource | LiveSource) -> Iterator[np.ndarray] | Feed:
+def _frames_of(request: TrackRequest, source: FrameSource | LiveSource) -> Iterator[Any] | Feed:
     """The frames to track: `source` read in order, or through a Feed (a reader thread) for a live source or
     with --realtime (a file, folder, glob or file:// URL then played at --source-fps, or at its video's own
     rate, or 30, from when the tracker is ready)."""
-    if not request.streaming:
-        return iter(source)      # type: ignore[arg-type]   # a FrameSource (a live source always streams)
-    from ..io.live import DEFAULT_STALL_TIMEOUT, Feed, LiveSource
+    from ..io.live import DEFAULT_STALL_TIMEOUT, Feed, LiveSource, positioned
+    if not request.streaming:      # a FrameSource (a live source always streams), with its video's positions
+        return positioned(source, live_frames=True)
+    frames = source if isinstance(source, LiveSource) else positioned(source, live_frames=False)
     timeout = DEFAULT_STALL_TIMEOUT if request.stall_timeout is None else request.stall_timeout
     pace = None
     if request.realtime and (not isinstance(source, LiveSource) or source.ends):     # a file: played at its rate
         pace = request.source_fps or source.fps or 30.0
     elif request.source_fps:
         pace = request.source_fps
-    return Feed(source, realtime=request.realtime, stall_timeout=timeout or None, pace_fps=pace,
+    return Feed(frames, realtime=request.realtime, stall_timeout=timeout or None, pace_fps=pace,
                 description=source.description)
 
 
@@ -164,7 +194,7 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
     the outputs (into `staged`), read the first frame, check the box against it, make the tracker, then
     track every frame and commit the outputs."""
     from ..core.geometry import geometry_for
-    from ..io.live import Feed, LiveFrame, StallError
+    from ..io.live import Feed, LiveFrame
     from ..io.render import Renderer
     from ..io.validation import check_box
     out_file, diag_file, render_file = _stage_track_outputs(request, staged)
@@ -184,21 +214,31 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
         cfg, new_tracker = tracker_of
         tracker = new_tracker(cfg, geometry_for(cfg, box, first_image.shape[:2]))
         renderer = Renderer(render_file.temp, shown=request.render) if render_file else None
-        if renderer:
+        fresh = feed is not None and feed.realtime and not feed.paced      # starts on a frame after the compile
+        if renderer and not fresh:
             renderer.add(first_image, box, text="frame 0")    # opens the video writer before any tracking
-        outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer, jsonl)
+        outputs = _TrackOutputs(out_file.open(), diag_file.open() if diag_file else None, renderer, jsonl,
+                                draw_first=fresh)
 
         summarised = request.streaming or bool(request.jsonl)
 
         def interrupted(exc: BaseException) -> None:
-            _finish_track(renderer, staged, jsonl)       # keep what was written
+            if outputs.written:
+                _finish_track(renderer, staged, jsonl)   # keep what was written
+            # else nothing was tracked: every earlier file is left as it was (the staged ones are discarded,
+            # the --jsonl file was never opened), so --out and --jsonl still agree
             on_interrupt(exc, outputs.written, outputs.summary(feed) if summarised else None)
         try:
             code = _track_frames(tracker, (first, box), frames, _length(source), outputs, interrupted, feed)
-        except StallError as exc:
-            _finish_track(renderer, staged, jsonl)       # the boxes so far are kept
-            raise UserError(f"{one_line(exc)}; {outputs.written} boxes kept in {request.out}"
-                            f"{_summary_text(outputs, feed)}") from None
+        except Exception as exc:
+            # a source that stalls, ends short (a truncated video) or fails after N frames: --out (and the
+            # others) keep those N frames, as --jsonl, written line by line, does
+            if outputs.written:
+                _finish_track(renderer, staged, jsonl)
+            if not isinstance(exc, UserError):
+                raise
+            raise UserError(f"{one_line(exc)}; {_kept(request, outputs.written)}"
+                            f"{_summary_text(outputs, feed) if summarised else ''}") from None
         if not code:
             _finish_track(renderer, staged, jsonl)
         summary = outputs.summary(feed) if summarised else None
@@ -209,6 +249,14 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
             feed.close()
         if jsonl is not None:
             jsonl.close()                                # recorded whatever happened: its reader saw the lines
+
+
+def _kept(request: TrackRequest, written: int) -> str:
+    """'148 boxes kept in tr.txt and tr.jsonl', or 'nothing written (...)' when no frame was tracked."""
+    jsonl = f" and {request.jsonl}" if request.jsonl and request.jsonl != "-" else ""
+    if not written:
+        return f"nothing written ({request.out}{jsonl} left as {'they were' if jsonl else 'it was'})"
+    return f"{written} boxes kept in {request.out}{jsonl}"
 
 
 def _length(source: FrameSource | LiveSource) -> int | None:
@@ -225,12 +273,33 @@ class _Stdout:
     lines = 0
 
     def write_line(self, line: str) -> None:
-        sys.stdout.write(line + "\n")
-        sys.stdout.flush()
+        """One line, flushed; StdoutClosed when the reader went away (the CLI's PipeSafeStdout notes it as
+        `broken`; a plain stdout raises BrokenPipeError)."""
+        try:
+            sys.stdout.write(line + "\n")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _stdout_to_null()
+            raise StdoutClosed(self.lines) from None
+        if getattr(sys.stdout, "broken", False):
+            raise StdoutClosed(self.lines)
         self.lines += 1
 
     def close(self) -> None:
-        sys.stdout.flush()
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _stdout_to_null()
+
+
+def _stdout_to_null() -> None:
+    """fd 1 onto /dev/null once its reader is gone, so that no later flush fails (at exit either)."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def _open_jsonl(request: TrackRequest) -> LiveFile | _Stdout | None:
@@ -272,9 +341,12 @@ def _stage_track_outputs(request: TrackRequest, staged: list) -> tuple:
     """(out, diagnostics, render) StagedFiles of `track` (the last two None when not asked for). Each
     is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
     made before a later one fails its checks."""
-    from ..io.outputs import StagedFile
+    from ..io.outputs import StagedFile, refuse_symlink
     # each replaces only a file jaxstaple wrote (its folder's record, io.outputs): a single file is never adopted
-    # by what it holds, since a user's box file reads exactly like track's
+    # by what it holds, since a user's box file reads exactly like track's; a symbolic link is never written
+    # through (it would replace a file in another folder)
+    for flag, path in _track_outputs(request):
+        refuse_symlink(path, flag, f"name another {flag}")
     out_file = StagedFile(request.out, "--out", kind=None, elsewhere="name another --out")
     staged.append(out_file)
     diag_file = render_file = None
@@ -327,16 +399,22 @@ class _TrackOutputs:
     it); `latencies` holds frame 1 on's latency_ms (frame 0's is the tracker's start) for the summary."""
 
     def __init__(self, boxes: _TextSink, diagnostics: _TextSink | None, renderer: Renderer | None,
-                 jsonl: _LineSink | None = None) -> None:
+                 jsonl: _LineSink | None = None, draw_first: bool = False) -> None:
         self.boxes, self.diagnostics, self.renderer, self.jsonl = boxes, diagnostics, renderer, jsonl
+        self.draw_first = draw_first        # the first frame tracked is drawn with its result (fresh start)
         self.written = 0
         self.latencies: list[float] = []
         self._header_done = False
 
     def result(self, r: FrameResult) -> None:
-        """One frame's result: the box line, then the diagnostics row, the drawing and the JSON line."""
+        """One frame's result: the JSON line (first: when stdout's reader is gone, StdoutClosed leaves --out
+        with the lines it got), then the box line, the diagnostics row and the drawing."""
+        if self.jsonl is not None:
+            self.jsonl.write_line(r.json())
         self.boxes.write("%.3f,%.3f,%.3f,%.3f\n" % r.box)
         self.written += 1
+        if r.output is None and self.draw_first and self.renderer and r.image is not None:
+            self.renderer.add(r.image, np.asarray(r.box, np.float32), text=f"frame {r.frame}")
         if r.output is not None:
             self.latencies.append(r.latency_ms)
             if self.diagnostics is not None:
@@ -347,13 +425,12 @@ class _TrackOutputs:
                 self.diagnostics.write(f"{r.frame}," + ",".join(f"{float(v):.6g}" for v in fields.values()) + "\n")
             if self.renderer and r.image is not None:
                 self.renderer.add(r.image, np.asarray(r.box, np.float32), text=f"frame {r.frame}")
-        if self.jsonl is not None:
-            self.jsonl.write_line(r.json())
 
     def summary(self, feed: Feed | None) -> str:
         """'frames N, dropped D, latency p50 X ms / p99 Y ms' of the frames written so far."""
         from ..io.live import latency_summary
-        return latency_summary(self.latencies, self.written, feed.dropped if feed is not None else 0)
+        return latency_summary(self.latencies, self.written, feed.dropped if feed is not None else 0,
+                               feed.skipped if feed is not None else 0)
 
 
 def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length: int | None,
@@ -371,14 +448,18 @@ def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length:
     # the bar redraws one line with \r: only on a terminal (a log would get every redraw)
     with Progress(length, "frames", "track", enabled=sys.stderr.isatty()) as bar:
         try:
+            # a live source runs on while the step compiles: start on its newest frame after the compile
+            fresh = realtime and feed is not None and not feed.paced
+            settle = (lambda: feed.settle(probe=True)) if fresh and feed is not None else \
+                feed.settle if realtime and feed is not None else None
             for result in follow(tracker, itertools.chain([first], frames), box,
                                  on_frame=lambda t: check_interrupt(),   # a SIGTERM a GC callback swallowed
-                                 ready=feed.settle if realtime and feed is not None else None, warm_up=realtime):
+                                 ready=settle, warm_up=realtime, fresh_start=fresh):
                 outputs.result(result)
                 if result.output is not None:
                     bar.update(1)
             check_interrupt()
-        except KeyboardInterrupt as exc:
+        except (KeyboardInterrupt, StdoutClosed) as exc:
             interrupted(exc)
             return interrupt_code(exc)
     return 0

@@ -46,6 +46,53 @@ def test_a_pipeline_without_gstreamer_says_so_in_one_line():
     assert "\n" not in str(info.value)
 
 
+def test_a_missing_file_name_with_a_bang_says_both_readings(monkeypatch):
+    # hostile 7: 'nofile!x.avi' was reported as a GStreamer pipeline only, never as a missing file
+    monkeypatch.setattr(live, "has_gstreamer", lambda: False)
+    with pytest.raises(live.LiveError, match=r"^nofile!x\.avi: no such file, and not a GStreamer pipeline here: "
+                                             r"this OpenCV build .* has no GStreamer"):
+        live.open_live("nofile!x.avi")
+
+
+def test_a_file_url_with_two_slashes_says_the_name_was_read_as_the_host(tmp_path, monkeypatch):
+    # hostile 16: 'file://v.avi' said 'no such file ()'
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(live.LiveError, match=r"file:///absolute/path \(three slashes\): here 'v\.avi' was read as "
+                                             r"the URL's host; write file:///.*/v\.avi$"):
+        live.open_live("file://v.avi")
+
+
+class _FiniteStream:
+    """A capture of a whole file over http: `count` frames announced, `sent` of them arrive, then reads fail."""
+
+    def __init__(self, count: int, sent: int) -> None:
+        self.count, self.sent, self.read_n = count, sent, 0
+
+    def read(self):
+        if self.read_n >= self.sent:
+            return False, None
+        self.read_n += 1
+        return True, np.zeros((8, 8, 3), np.uint8)
+
+    def get(self, prop):
+        return {cv2.CAP_PROP_FRAME_COUNT: float(self.count), cv2.CAP_PROP_POS_FRAMES: float(self.read_n),
+                cv2.CAP_PROP_POS_MSEC: 40.0 * self.read_n}.get(prop, 0.0)
+
+    def release(self):
+        pass
+
+
+def test_a_stream_of_a_whole_file_ends_at_its_frame_count_not_by_the_stall_timeout():
+    # hostile 41: an http stream that sent the whole file waited the stall timeout and ended as 'stalled'
+    feed = live.Feed(live.LiveSource("stream http://h/s.avi", _FiniteStream(5, 5)), realtime=False,
+                     stall_timeout=30.0)
+    assert [f.number for f in feed] == list(range(5))           # a StallError (after 30 s) would fail this
+    cut = live.Feed(live.LiveSource("stream http://h/s.avi", _FiniteStream(10, 5)), realtime=False,
+                    stall_timeout=0.2)
+    with pytest.raises(live.StallError, match="sent no frame for 0.2 s"):
+        list(cut)                                               # cut half way: still a stall
+
+
 def test_a_url_password_is_not_shown():
     assert live._without_password("rtsp://pilot:s3cret@10.0.0.2:8554/cam") == "rtsp://pilot:***@10.0.0.2:8554/cam"
 
@@ -116,6 +163,23 @@ def test_settle_lets_go_of_what_waited_while_the_tracker_started():
     assert feed.skipped == 19 and feed.dropped == 0 and feed.delivered == feed.produced == 1
 
 
+def test_a_probe_and_the_frames_it_replaced_are_skipped_not_dropped():
+    # fresh start: the probe only starts the tracker; the frames it replaced in the slot before it was taken
+    # are no drop of a tracked run either (no result carries them)
+    release = threading.Event()
+
+    def source():
+        yield from paced_frames(3, fps=10_000)
+        release.wait(10.0)
+    feed = live.Feed(source(), realtime=True, stall_timeout=10.0)
+    assert wait_until(lambda: feed.produced == 3, timeout=10.0, interval=0.01)
+    probe = next(feed)
+    assert probe.number == 2 and probe.dropped_before == 2
+    assert feed.settle(probe=True) == 3
+    release.set()
+    assert list(feed) == [] and feed.dropped == 0 and feed.skipped == 3 and feed.delivered == feed.produced == 0
+
+
 def test_a_stalled_source_is_an_error_after_the_timeout():
     release = threading.Event()
     feed = live.Feed(paced_frames(3, fps=1000, after=release.wait), realtime=True, stall_timeout=0.3,
@@ -166,6 +230,49 @@ def test_follow_refuses_a_frame_of_another_size():
 
 def test_the_summary_line():
     assert live.latency_summary([1.0, 2.0, 3.0], 4, 1) == "frames 4, dropped 1, latency p50 2.0 ms / p99 3.0 ms"
+    # hostile 45: the frames let go while the tracker started are said too (frames + dropped + skipped = sent)
+    assert (live.latency_summary([1.0], 2, 0, 298)
+            == "frames 2, dropped 0, skipped 298 while starting, latency p50 1.0 ms / p99 1.0 ms")
+
+
+def test_a_live_start_tracks_from_a_frame_read_after_the_compile():
+    # hostile 46: frame 0 initialised, the step then compiled while the camera ran on (frames 1..44 let go),
+    # and frame 45 was stepped from frame 0's box: the target had moved away. Now the first frame only starts
+    # the tracker (init and step compiled on it), and the first frame tracked is one sent after the compile
+    feed_box: list = []
+    settled, probe_taken = threading.Event(), threading.Event()
+
+    class Compiling(StubTracker):
+        def init(self, frame, box):
+            feed_box.append(int(frame[0, 0, 0]))           # which frame init ran on
+            probe_taken.set()
+            return super().init(frame, box)
+
+        def step(self, state, frame):
+            if self.steps == 0:                             # "the compile": the source sends frames 1..10 meanwhile
+                assert wait_until(lambda: feed.produced == 11, timeout=10.0, interval=0.005)
+            return super().step(state, frame)
+
+    def source():
+        frames = paced_frames(21, fps=10_000)
+        yield next(frames)                                  # frame 0: taken before the next is sent
+        probe_taken.wait(10.0)
+        yield from (next(frames) for _ in range(10))       # 1..10 while the tracker starts
+        settled.wait(10.0)
+        yield from frames                                   # 11..20: sent once it is ready
+
+    def ready():
+        feed.settle(probe=True)
+        settled.set()
+    feed = live.Feed(source(), realtime=True, stall_timeout=10.0)
+    tracker = Compiling()
+    results = list(live.follow(tracker, feed, BOX, ready=ready, warm_up=True, fresh_start=True))
+    first = results[0]
+    assert first.frame >= 11 and first.output is None and first.box == tuple(float(v) for v in BOX)
+    assert feed_box == [0, first.frame]                     # init on the probe, then on the first frame tracked
+    assert feed.skipped == 11                               # the probe and frames 1..10
+    assert len(results) + feed.dropped + feed.skipped == 21
+    assert sum(r.dropped_before for r in results[1:]) + first.dropped_before == feed.dropped
 
 
 # ----------------------------------------------------------------------------- the JSON-lines file
@@ -202,11 +309,49 @@ def test_the_jsonl_file_refuses_a_users_file(tmp_path):
 
 
 def test_a_killed_runs_jsonl_file_is_taken_for_what_it_is(tmp_path):
-    # a run killed before it recorded its file: every line is one of track's, the last one cut short
+    # a run killed before it closed its file: the record names the path (LIVE_MARK, written when the file
+    # was opened), every line is one of track's, the last one cut short
     record = live.FrameResult(0, 1.0, None, (1.0, 2.0, 3.0, 4.0), True, False, 1.0)
     path = tmp_path / "live.jsonl"
-    path.write_text(record.json() + "\n" + record.json()[:20])
-    f = outputs.LiveFile(path, "--jsonl")
+    killed = outputs.LiveFile(path, "--jsonl")
+    killed.write_line(record.json())
+    with open(path, "a") as f:
+        f.write(record.json()[:20])                     # kill -9 in the middle of a line; never closed
+    assert outputs.LIVE_MARK in (tmp_path / outputs.MANIFEST).read_text()
+    f2 = outputs.LiveFile(path, "--jsonl")
+    f2.write_line(record.json())
+    f2.close()
+    assert path.read_text() == record.json() + "\n"
+
+
+def test_a_copy_of_a_jsonl_jaxstaple_wrote_is_not_replaced(tmp_path):
+    # hostile 53: a user's copy (cp results.jsonl keep.jsonl) reads exactly like track's file, but no record
+    # names keep.jsonl: it is the user's
+    record = live.FrameResult(0, 1.0, None, (1.0, 2.0, 3.0, 4.0), True, False, 1.0)
+    ours = tmp_path / "results.jsonl"
+    f = outputs.LiveFile(ours, "--jsonl")
     f.write_line(record.json())
     f.close()
-    assert path.read_text() == record.json() + "\n"
+    keep = tmp_path / "keep.jsonl"
+    keep.write_bytes(ours.read_bytes())
+    with pytest.raises(UserError, match="keep.jsonl exists and was not written by jaxstaple"):
+        outputs.LiveFile(keep, "--jsonl")
+    assert keep.read_bytes() == ours.read_bytes()
+
+
+def test_a_jsonl_that_is_a_symbolic_link_is_refused(tmp_path):
+    # hostile 55: a link to a jaxstaple jsonl in another folder: writing through it replaced that file and
+    # planted a record there
+    elsewhere = tmp_path / "precious"
+    elsewhere.mkdir()
+    target = elsewhere / "results.jsonl"
+    f = outputs.LiveFile(target, "--jsonl")
+    f.write_line('{"frame": 0}')
+    f.close()
+    before = target.read_bytes(), (elsewhere / outputs.MANIFEST).read_bytes()
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "link.jsonl").symlink_to(target)
+    with pytest.raises(UserError, match="link.jsonl is a symbolic link"):
+        outputs.LiveFile(work / "link.jsonl", "--jsonl")
+    assert (target.read_bytes(), (elsewhere / outputs.MANIFEST).read_bytes()) == before

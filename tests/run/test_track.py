@@ -109,7 +109,8 @@ class _StallingCapture:
         return True, np.full((48, 64, 3), 10 * self.sent, np.uint8)
 
     def get(self, prop):
-        return 40.0 * self.sent
+        import cv2
+        return 40.0 * self.sent if prop == cv2.CAP_PROP_POS_MSEC else 0.0     # a camera: no frame count
 
     def release(self):
         pass
@@ -174,3 +175,142 @@ def test_a_bad_box_leaves_an_earlier_jsonl_as_it_was(video, tmp_path, stub, caps
 def test_bad_live_flags_are_one_line(flag, value, said, video, tmp_path, capsys):
     assert cli.main(["track", str(video), "--box", BOX, "--out", str(tmp_path / "b.txt"), flag, value]) == 2
     _one_error_line(capsys, flag, said)
+
+
+@pytest.mark.parametrize("flag", ["--jsonl", "--out", "--diagnostics"])
+def test_an_output_that_is_a_symbolic_link_is_refused(flag, video, tmp_path, stub, capsys):
+    # hostile 55: --jsonl link.jsonl (a link to a jaxstaple file elsewhere) replaced the target and planted a
+    # record in the other folder; every output of track refuses a link
+    elsewhere, work = tmp_path / "precious", tmp_path / "work"
+    elsewhere.mkdir()
+    work.mkdir()
+    target = elsewhere / "results.dat"
+    target.write_text("mine\n")
+    (work / "link.dat").symlink_to(target)
+    argv = ["track", str(video), "--box", BOX, "--out", str(work / "b.txt"), flag, str(work / "link.dat")]
+    assert cli.main(argv) == 2
+    _one_error_line(capsys, f"{flag} ", "link.dat is a symbolic link")
+    assert target.read_text() == "mine\n" and sorted(p.name for p in elsewhere.iterdir()) == ["results.dat"]
+    assert stub.steps == 0
+
+
+@pytest.mark.parametrize("flag", ["--out", "--diagnostics", "--render"])
+def test_dash_is_stdout_for_jsonl_only(flag, video, tmp_path, stub, capsys, monkeypatch):
+    # hostile 33: --out - (with --jsonl -) silently wrote a file named '-'
+    monkeypatch.chdir(tmp_path)
+    argv = ["track", str(video), "--box", BOX, "--jsonl", "-"] + (["--out", "b.txt"] if flag != "--out" else [])
+    assert cli.main(argv + [flag, "-"]) == 2
+    _one_error_line(capsys, f"{flag} -: {flag} is a file, not stdout", "./-")
+    assert list(tmp_path.iterdir()) == [] and stub.steps == 0
+
+
+class _ClosingStdout:
+    """A stdout whose reader goes away after `lines` lines (`| head -2`): the next write is a broken pipe."""
+
+    def __init__(self, lines: int) -> None:
+        self.left, self.got = lines, []
+
+    def write(self, text: str) -> int:
+        if self.left <= 0:
+            raise BrokenPipeError(32, "Broken pipe")
+        self.got.append(text)
+        self.left -= text.count("\n")
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def fileno(self) -> int:
+        raise ValueError("no file descriptor")
+
+
+def test_a_closed_stdout_ends_the_run_and_keeps_what_it_got(video, tmp_path, stub, capsys, monkeypatch):
+    # hostile 34: --jsonl - | head -1 tracked on silently to the end and exited 0
+    fake = _ClosingStdout(2)
+    monkeypatch.setattr("sys.stdout", fake)
+    out = tmp_path / "boxes.txt"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", "-"]) == 141
+    err = _one_error_line(capsys, "jaxstaple track: stdout closed after 2 lines: 2 boxes written to")
+    assert "frames 2" in err
+    assert [json.loads(line)["box"] for line in "".join(fake.got).splitlines()] == _boxes(out)
+    assert len(_boxes(out)) == 2 and stub.steps < N_FRAMES - 1      # it stopped, not tracked to the end
+
+
+def test_source_fps_without_realtime_is_refused(video, tmp_path, stub, capsys):
+    # hostile 21: --source-fps 10 without --realtime was silently ignored
+    out = tmp_path / "b.txt"
+    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--source-fps", "10"]) == 2
+    _one_error_line(capsys, "--source-fps 10 is the rate --realtime plays", "add --realtime")
+    assert not out.exists() and stub.steps == 0
+
+
+def test_stall_timeout_zero_waits_for_ever_and_bad_values_say_the_rule():
+    from jaxstaple.cli import flags
+    from jaxstaple.run.track import TrackRequest, _frames_of
+    assert flags.seconds_flag("0") == 0 and flags.seconds_flag("2.5") == 2.5
+    for bad in ("-1", "nan", "inf", "soon"):
+        with pytest.raises(Exception, match=r"must be a number of seconds > 0 \(0: wait for ever\)"):
+            flags.seconds_flag(bad)
+    request = TrackRequest(source="0", box=np.float32([1, 1, 4, 4]), box_text="1,1,4,4", stall_timeout=0.0)
+    feed = _frames_of(request, live.LiveSource("camera 0", _StallingCapture(1)))
+    try:
+        assert feed.stall_timeout is None                   # 0: no timeout (not the 10 s default)
+    finally:
+        feed.close()
+
+
+def test_a_truncated_video_keeps_the_frames_tracked_in_out_as_in_jsonl(video, tmp_path, stub, capsys):
+    # hostile 49: --out was not written while --jsonl held the frames before the video ended short
+    data = video.read_bytes()
+    short = tmp_path / "short.avi"
+    short.write_bytes(data[:len(data) * 6 // 10])
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    assert cli.main(["track", str(short), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl)]) == 2
+    err = _one_error_line(capsys, "ends after", "boxes kept in", f"{out} and {jsonl}")
+    lines = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert 0 < len(lines) < N_FRAMES and [line["box"] for line in lines] == _boxes(out)
+    assert f"{len(lines)} boxes kept" in err
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_an_interrupt_before_the_first_box_leaves_out_and_jsonl_as_they_were(realtime, video, tmp_path, stub,
+                                                                            capsys, monkeypatch):
+    # hostile 40: Ctrl-C during the first compile replaced --out by an empty file while --jsonl kept the
+    # previous run's lines
+    out, jsonl = tmp_path / "boxes.txt", tmp_path / "live.jsonl"
+    argv = ["track", str(video), "--box", BOX, "--out", str(out), "--jsonl", str(jsonl)]
+    assert cli.main(argv) == 0
+    before = out.read_text(), jsonl.read_text()
+    capsys.readouterr()
+
+    def compiling(frame, box):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(stub, "init", compiling)
+    assert cli.main(argv + (["--realtime"] if realtime else [])) == 130
+    _one_error_line(capsys, "interrupted: before the first box: nothing written")
+    assert (out.read_text(), jsonl.read_text()) == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".js-")] == []      # no staging file left
+
+
+def test_a_fifo_given_as_the_video_is_refused_up_front(tmp_path, stub, capsys):
+    # hostile 47: a FIFO nobody writes blocked open() for ever, deaf to Ctrl-C, SIGTERM and --stall-timeout
+    import os
+    fifo = tmp_path / "ff.avi"
+    os.mkfifo(fifo)
+    out = tmp_path / "b.txt"
+    assert cli.main(["track", str(fifo), "--box", BOX, "--out", str(out), "--stall-timeout", "3"]) == 2
+    _one_error_line(capsys, "ff.avi is not a regular file (a FIFO, device or socket)")
+    assert not out.exists() and stub.steps == 0
+
+
+def test_a_video_path_gives_the_positions_a_file_url_gives(video, tmp_path, stub, capsys):
+    # hostile 2: a plain video path gave source_ms null on every line, the same file as file:// its positions
+    runs = {}
+    for name, source in (("path", str(video)), ("url", video.resolve().as_uri())):
+        jsonl = tmp_path / f"{name}.jsonl"
+        assert cli.main(["track", source, "--box", BOX, "--out", str(tmp_path / f"{name}.txt"),
+                         "--jsonl", str(jsonl)]) == 0
+        runs[name] = [json.loads(line)["source_ms"] for line in jsonl.read_text().splitlines()]
+    assert runs["path"] == runs["url"] and len(runs["path"]) == N_FRAMES
+    # the positions of a 30 fps video: 1000 / 30 ms apart (to the 3 decimals a line holds)
+    assert runs["path"] == pytest.approx([1000 * i / 30 for i in range(N_FRAMES)], abs=0.01)
