@@ -123,10 +123,12 @@ def track_source(request: TrackRequest, new_tracker: Callable[[StapleConfig, Geo
     import the API layer), writing its files. On Ctrl-C (or SIGTERM) the boxes written so far are kept and
     `on_interrupt(exc, written, summary)` is called while the progress bar is still open (the CLI's message;
     summary: `TrackResult.summary`'s line for a live or real-time run, else None); the
-    result then carries the interrupt's exit code. A source that stalls (`io.live.StallError`), ends short
-    (a truncated video) or fails after N frames keeps those N boxes in every output (--out as --jsonl), and
-    is a UserError saying so. A run interrupted or failing before its first box replaces nothing (--out and
-    --jsonl keep what they held). UserError (one line) for unusable inputs, before anything is written."""
+    result then carries the interrupt's exit code. A stream (a live source, --realtime or --jsonl) that
+    stalls (`io.live.StallError`), ends short (a truncated video) or fails after N frames keeps those N boxes
+    in every output (--out as --jsonl), and is a UserError saying so; a file, folder or glob tracked without
+    a stream that fails (a damaged frame) replaces nothing. A run interrupted or failing before its first
+    box replaces nothing (--out and --jsonl keep what they held). UserError (one line) for unusable inputs,
+    before anything is written."""
     from ..io.outputs import check_outputs
     _refuse_dash(request)
     source: FrameSource | LiveSource
@@ -231,14 +233,17 @@ def _track_staged(request: TrackRequest, tracker_of: tuple, source: FrameSource 
         try:
             code = _track_frames(tracker, (first, box), frames, _length(source), outputs, interrupted, feed)
         except Exception as exc:
-            # a source that stalls, ends short (a truncated video) or fails after N frames: --out (and the
-            # others) keep those N frames, as --jsonl, written line by line, does
-            if outputs.written:
+            # a stream (a live source, --realtime or --jsonl) that stalls, ends short or fails after N frames:
+            # --out (and the others) keep those N frames, as --jsonl, written line by line, does. A file,
+            # folder or glob tracked without a stream fails whole (a damaged frame: every earlier file is left
+            # as it was; --accept-damaged tracks through it), as before the live path
+            kept = outputs.written and summarised
+            if kept:
                 _finish_track(renderer, staged, jsonl)
-            if not isinstance(exc, UserError):
+            if not summarised or not isinstance(exc, UserError):
                 raise
             raise UserError(f"{one_line(exc)}; {_kept(request, outputs.written)}"
-                            f"{_summary_text(outputs, feed) if summarised else ''}") from None
+                            f"{_summary_text(outputs, feed)}") from None
         if not code:
             _finish_track(renderer, staged, jsonl)
         summary = outputs.summary(feed) if summarised else None
