@@ -139,8 +139,29 @@ def _batched_step(config: StaticConfig, geometry: Geometry, state, frames, color
                                                                         params=p))(state, frames, loc, params)
             return _lane_select(need, found, loc)
         located = jax.lax.cond(jnp.any(need), redetect, lambda loc: loc, located)
-    return jax.vmap(lambda s, f, l, p: _tracker.finish(config, geometry, s, f, l, color_table, p))(
+    if not config.scale_adaptation:
+        return jax.vmap(lambda s, f, l, p: _tracker.finish(config, geometry, s, f, l, color_table, p))(
+            state, frames, located, params)
+    # The scale update trains on samples at the new scale. Alone, `update_scale_filter` picks how under
+    # `lax.cond` (the search's samples, the search's with the few new sizes, or all S extracted anew); under
+    # vmap those conds would be selects and every lane would extract all S every frame. Here every lane
+    # takes `scale_training_samples` (the search's columns, at most 2 sizes extracted) and the full
+    # extraction runs under `lax.cond(any stepping lane needs it)`, taken by those lanes only: each lane's
+    # samples are the ones its `update_scale_filter` would use, bit for bit.
+    search = jax.vmap(lambda s, f, l, p: _tracker.scale_search(config, geometry, s, f, l, p))(
         state, frames, located, params)
+    samples, complete = jax.vmap(
+        lambda s, f, l, x, p: _tracker.scale_training_samples(config, geometry, s, f, l, x, p))(
+        state, frames, located, search, params)
+    need = stepping & ~complete
+
+    def extract_all(current):
+        every = jax.vmap(lambda s, f, l, x, p: _tracker.all_training_samples(config, geometry, s, f, l, x, p))(
+            state, frames, located, search, params)
+        return _lane_select(need, every, current)
+    samples = jax.lax.cond(jnp.any(need), extract_all, lambda current: current, samples)
+    return jax.vmap(lambda s, f, l, p, x, t: _tracker.finish(config, geometry, s, f, l, color_table, p, x, t))(
+        state, frames, located, params, search, samples)
 
 
 def _advance_lanes(config: StaticConfig, geometry: Geometry, state, inputs: LaneInputs, color_table, params,

@@ -17,7 +17,7 @@ from .geometry import Geometry
 from .subwindow import get_subwindows
 
 __all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_sample_sizes",
-           "scale_samples", "train", "update", "detect"]
+           "scale_samples", "sample_features", "train", "update", "detect"]
 
 
 def scale_exponents(num_scales: int):
@@ -53,11 +53,22 @@ def scale_sample_sizes(base_target_hw, scale_factor, factors):
     return jnp.maximum(jnp.floor(base_target_hw[None] * scale_factor * factors[:, None] + 1e-3), 2.0)
 
 
+def sample_features(config: StapleConfig | StaticConfig, geometry: Geometry, frame, center_yx, sizes, frame_hw):
+    """The unwindowed features of scale samples of the given pixel sizes around `center_yx`: each patch
+    (config.scale_taps taps) resampled to geometry.scale_model_hw, FHOG (config.hog_scale_cell_size), flattened.
+
+    sizes: float32[n, 2] (integral values, `scale_sample_sizes`). Returns float32[D, n]. A sample depends on
+    (frame, center, its size) only: the same size gives the same column bit for bit whatever else is
+    extracted with it (tests/batch/test_lane_cost.py), which the scale update's reuse relies on."""
+    patches = get_subwindows(frame, center_yx, sizes, geometry.scale_model_hw, config.scale_taps, frame_hw)
+    return jax.vmap(scale_sample_features, in_axes=(0, None), out_axes=1)(patches, config.hog_scale_cell_size)
+
+
 def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame, center_yx, base_target_hw,
-                  scale_factor, frame_hw, params: TrackerParams | None = None):
+                  scale_factor, frame_hw, params: TrackerParams | None = None, windowed: bool = True):
     """Features of the target at each of config.num_scales scales: the patch of `scale_sample_sizes` around
     `center_yx` (config.scale_taps taps), resampled to geometry.scale_model_hw, FHOG (config.hog_scale_cell_size),
-    flattened, times the Hann window over scales.
+    flattened, times the Hann window over scales (windowed=False: without it, `sample_features`).
 
     frame: uint8[H, W, 3] (frame_hw: float32[2], its real size inside a padded canvas); base_target_hw:
     float32[2]; scale_factor: float32[]; params: the traced numbers (scale_step; default config.params()).
@@ -66,9 +77,8 @@ def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame
     p = cast(StapleConfig, config).params() if params is None else params
     factors = scale_factors(config.num_scales, p.scale_step)
     sizes = scale_sample_sizes(base_target_hw, scale_factor, factors)
-    patches = get_subwindows(frame, center_yx, sizes, geometry.scale_model_hw, config.scale_taps, frame_hw)
-    feats = jax.vmap(scale_sample_features, in_axes=(0, None), out_axes=1)(patches, config.hog_scale_cell_size)
-    return feats * scale_window(config.num_scales)[None]
+    feats = sample_features(config, geometry, frame, center_yx, sizes, frame_hw)
+    return feats * scale_window(config.num_scales)[None] if windowed else feats
 
 
 def train(samples, labels_f):

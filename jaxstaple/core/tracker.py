@@ -40,8 +40,9 @@ from .schedules import MFOStatic
 from .subwindow import _is_crop, get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch", "init", "step", "locate",
-           "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
-           "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
+           "redetect_phase", "finish", "target_sizes", "scale_search", "scale_training_samples",
+           "all_training_samples", "update_cf", "update_histograms", "update_scale_filter", "update_template",
+           "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
            "search_prior", "search_center", "motion_consistent", "learns_normally"]
 
@@ -122,6 +123,8 @@ class ScaleSearch(NamedTuple):
     scale_index: jax.Array        # i32[]  the chosen sample (num_scales // 2: no change)
     samples: jax.Array | None     # f32[D, S] the search's samples, taken at the state's scale factor
                                   #        (None without scale adaptation)
+    features: jax.Array | None = None  # f32[D, S] the same samples before the Hann window over scales
+                                  #        (what `scale_training_samples` reuses; None without scale adaptation)
 
 
 class Located(NamedTuple):
@@ -493,15 +496,58 @@ def scale_search(config: Config, geometry: Geometry, state: TrackerState, frame,
     scale_index = jnp.int32(config.num_scales // 2)
     if not config.scale_adaptation:
         return ScaleSearch(scale_factor=state.scale_factor, scale_index=scale_index, samples=None)
-    samples = scale.scale_samples(config, geometry, frame, located.center_yx, state.base_target_hw, state.scale_factor,
-                                  state.frame_hw, p)
+    features = scale.scale_samples(config, geometry, frame, located.center_yx, state.base_target_hw,
+                                   state.scale_factor, state.frame_hw, p, windowed=False)
+    samples = features * scale.scale_window(config.num_scales)[None]
     scale_response = scale.detect(state.scale_num_f, state.scale_den_f, samples, p.lambda_)
     scale_index = jnp.argmax(scale_response).astype(jnp.int32)
     if config.freeze_scale_while_unreliable:   # do not trust an unreliable frame's scale estimate
         scale_index = jnp.where(located.reliable, scale_index, config.num_scales // 2)
     factors = scale.scale_factors(config.num_scales, p.scale_step)
     scale_factor = jnp.clip(state.scale_factor * factors[scale_index], state.min_scale_factor, state.max_scale_factor)
-    return ScaleSearch(scale_factor=scale_factor, scale_index=scale_index, samples=samples)
+    return ScaleSearch(scale_factor=scale_factor, scale_index=scale_index, samples=samples, features=features)
+
+
+# How many scale samples the update extracts anew when the scale changed (`scale_training_samples`): a step of
+# k scales leaves |k| of the new sizes outside the search's, one of them an end sample (weight 0 in the Hann
+# window over scales: never needed), so 2 covers |k| <= 3 (most changes are one step, which needs none); more
+# falls back to extracting all of them
+_NEW_SCALE_SAMPLES = 2
+
+
+def scale_training_samples(config: Config, geometry: Geometry, state: TrackerState, frame, located: Located,
+                           search: ScaleSearch, params: TrackerParams | None = None):
+    """The scale update's samples (at the new scale factor, at the located centre) from the search's: a sample
+    depends on the frame, the centre and its integer pixel size only (`scale.sample_features`), and the new
+    scale's sizes are mostly sizes the search already cropped (shifted by the chosen step), so those columns are
+    the search's (bit for bit) and only the sizes it did not crop are extracted (at most _NEW_SCALE_SAMPLES; the
+    two end samples never: the window over scales weighs them 0). Each column is matched by its size, so
+    rounding never pairs two different crops.
+
+    Returns (samples f32[D, S], windowed as `scale.scale_samples`; complete bool[]: False when more sizes were
+    new: then some samples are wrong and the caller extracts all S, `update_scale_filter`). Without scale
+    adaptation: (None, True)."""
+    if not config.scale_adaptation or search.features is None:
+        return None, jnp.bool_(True)
+    p = _params(config, params)
+    num = config.num_scales
+    factors = scale.scale_factors(num, p.scale_step)
+    window = scale.scale_window(num)
+    old = scale.scale_sample_sizes(state.base_target_hw, state.scale_factor, factors)
+    new = scale.scale_sample_sizes(state.base_target_hw, search.scale_factor, factors)
+    same = jnp.all(new[:, None] == old[None], axis=-1)              # [new S, old S]
+    # an unmatched end column keeps a search column: times its window weight 0 it is 0 as the true one would be
+    missing = ~jnp.any(same, axis=1) & (window > 0)
+    features = search.features[:, jnp.argmax(same, axis=1)]
+    m = min(_NEW_SCALE_SAMPLES, num)
+    if m > 0:
+        todo = jnp.nonzero(missing, size=m, fill_value=num // 2)[0]     # the new sizes (a spare slot: the middle)
+        extra = scale.sample_features(config, geometry, frame, located.center_yx, new[todo], state.frame_hw)
+        columns = jnp.arange(num)
+        for i in range(m):
+            put = (columns == todo[i]) & missing[todo[i]]
+            features = jnp.where(put[None], extra[:, i:i + 1], features)
+    return features * window[None], jnp.sum(missing) <= m
 
 
 def update_cf(config: Config, state: TrackerState, feats, lr_mult, params: TrackerParams | None = None):
@@ -521,20 +567,31 @@ def update_histograms(config: Config, geometry: Geometry, state: TrackerState, p
     return optax.incremental_update((new_fg, new_bg), (state.fg_hist, state.bg_hist), p.learning_rate_pwp * lr_mult)
 
 
+def all_training_samples(config: Config, geometry: Geometry, state: TrackerState, frame, located: Located,
+                          search: ScaleSearch, p: TrackerParams):
+    """The S scale samples at the new scale factor, every one extracted (`scale_training_samples`' fallback).
+    f32[D, S], windowed."""
+    return scale.scale_samples(config, geometry, frame, located.center_yx, state.base_target_hw, search.scale_factor,
+                               state.frame_hw, p)
+
+
 def update_scale_filter(config: Config, geometry: Geometry, state: TrackerState, frame, located: Located,
-                        search: ScaleSearch, lr_mult, params: TrackerParams | None = None):
+                        search: ScaleSearch, lr_mult, params: TrackerParams | None = None, samples=None):
     """The scale filter learns the scale samples at the new scale factor, at learning_rate_scale * lr_mult
-    (unchanged without scale adaptation). Returns the new (scale_num_f, scale_den_f)."""
+    (unchanged without scale adaptation). Returns the new (scale_num_f, scale_den_f).
+    samples: those samples when the caller has them (f32[D, S]; the batch computes them for all lanes).
+    Else: the search's when the scale did not change (about 60% of the dev frames), else the search's
+    reused with the few new sizes extracted (`scale_training_samples`), else all S extracted; each under
+    `lax.cond` (under vmap a select: `jaxstaple.batch` passes `samples` instead)."""
     p = _params(config, params)
     if not config.scale_adaptation:
         return state.scale_num_f, state.scale_den_f
-    # the update's samples are the search's crops when the scale did not change (about 60% of the dev
-    # frames): skip the second extraction then. Under vmap this cond becomes a select and both branches
-    # run, which costs what computing them twice always did.
-    samples = jax.lax.cond(
-        search.scale_factor == state.scale_factor, lambda: search.samples,
-        lambda: scale.scale_samples(config, geometry, frame, located.center_yx, state.base_target_hw,
-                                    search.scale_factor, state.frame_hw, p))
+    if samples is None:
+        def changed():
+            reused, complete = scale_training_samples(config, geometry, state, frame, located, search, p)
+            return jax.lax.cond(complete, lambda: reused,
+                                lambda: all_training_samples(config, geometry, state, frame, located, search, p))
+        samples = jax.lax.cond(search.scale_factor == state.scale_factor, lambda: search.samples, changed)
     new_num_f, new_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, p.scale_sigma_factor))
     return scale.update(state.scale_num_f, state.scale_den_f, new_num_f, new_den_f,
                         p.learning_rate_scale * lr_mult)
@@ -577,17 +634,22 @@ def update_motion_prior(config: Config, state: TrackerState, located: Located, p
 
 
 def finish(config: Config, geometry: Geometry, state: TrackerState, frame, located: Located,
-           color_table=None, params: TrackerParams | None = None):
+           color_table=None, params: TrackerParams | None = None, search: ScaleSearch | None = None,
+           scale_samples=None):
     """Phase 3: scale search at the chosen position, then every model update (method.md §1 step 5), each on
-    the sizes at the new scale. Returns (new TrackerState, StepOutput)."""
+    the sizes at the new scale. Returns (new TrackerState, StepOutput).
+    search / scale_samples: this frame's `scale_search` and the scale update's samples when the caller has
+    computed them (the batch does, for every lane at once: `jaxstaple.batch.program`); default: computed here."""
     p = _params(config, params)
     lr_mult = _learning_rate_multiplier(config, p, learns_normally(config, state, located, p))
-    search = scale_search(config, geometry, state, frame, located, p)
+    if search is None:
+        search = scale_search(config, geometry, state, frame, located, p)
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw, p)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, located.center_yx, sizes.bg_area)
     cf_num_f, cf_den_f = update_cf(config, state, feats, lr_mult, p)
     fg_hist, bg_hist = update_histograms(config, geometry, state, patch, sizes, lr_mult, p)
-    scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult, p)
+    scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult, p,
+                                                   scale_samples)
     template, match_fitness = update_template(config, state, frame, located, sizes, color_table, p)
     apce_sum, fmax_sum, count = confidence.update_history(
         state.apce_sum, state.fmax_sum, state.history_count, located.apce, located.fmax, located.reliable,

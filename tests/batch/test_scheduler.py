@@ -271,7 +271,9 @@ def test_redetection_gate_per_lane(monkeypatch, batch_size):
     for name, fn in (("init", toy_init), ("locate", toy_locate), ("redetect_phase", toy_redetect),
                      ("finish", toy_finish)):
         monkeypatch.setattr(tracker, name, fn)
-    config = js.configs.staple_mf(fixed_area=40.0**2, geometry="fixed")   # a config no other test compiles: its own program
+    # a config no other test compiles: its own program. Without scale adaptation the batch's finish is the
+    # plain vmap of `finish` (the toy's), not the scale search + update samples it splits out otherwise
+    config = js.configs.staple_mf(fixed_area=40.0**2, geometry="fixed", scale_adaptation=False)
     assert config.redetection
 
     def job(name, values):

@@ -413,7 +413,10 @@ def test_case_table_covers_every_public_function():
     # (update_template, tests/reference/test_parity_redetect.py) run end to end, field by field of the state
     end_to_end = {("tracker", "init"), ("tracker", "step"), ("tracker", "locate"), ("tracker", "finish"),
                   ("tracker", "redetect_phase"), ("tracker", "mfo_draws"), ("tracker", "scale_search"),
-                  ("tracker", "update_scale_filter"), ("tracker", "update_template")}
+                  ("tracker", "update_scale_filter"), ("tracker", "update_template"),
+                  # the scale update's samples (finish, end to end; bit-identical columns: tests/batch/test_lane_cost.py)
+                  ("tracker", "scale_training_samples"), ("tracker", "all_training_samples"),
+                  ("scale", "sample_features")}
     for module in ("subwindow", "dcf", "scale", "tracker", "features.histogram", "features.translation"):
         mod = importlib.import_module(f"jaxstaple.core.{module}")
         for name in mod.__all__:
