@@ -2,7 +2,7 @@
 
     python experiments/bench_batch.py [ROOT] [--batch-sizes 1,4,16,64] [--tracker staple]
                                       [--max-frames N] [--workers 4] [--procs 1,2] [--proc-workers N]
-                                      [--crop full,auto] [--tail auto,none]
+                                      [--crop full,auto,single] [--tail auto,none]
 
 ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks the same frames
 (the first --max-frames of each sequence, all by default), in one run:
@@ -14,8 +14,10 @@ ROOT defaults to ../shared/data/sequences (the dev sequences). Every mode tracks
   batch B/preloaded     the lane scheduler with B lanes, frames in memory
   batch B/e2e           the lane scheduler fed by `io.frames.FrameReader` (a decode thread pool)
                         (each batch row once per --crop mode: lanes carry whole canvas frames, "full",
-                        or crops around what the step reads, "auto"; KiB/lane-step = frame pixels
-                        handed to `advance` per lane slot, "fallbacks" = calls run on whole frames)
+                        or crops around what the step reads, "auto", with the lanes grouped by crop
+                        class as `jaxstaple eval` runs them (`batch.GeometryScheduler`), or "single",
+                        one crop size for every lane (no grouping); KiB/lane-step = frame pixels
+                        handed to `advance` per lane slot, "fallbacks" = calls run on a larger crop)
                         and once per --tail mode: "auto", the tail shrinks to B/2 ... 1 lanes
                         (`batch.tail_widths`), "none", B lanes to the end; "ms/slot" = compute
                         seconds per lane slot (busy or idle), "idle" = the fraction of slots idle)
@@ -100,13 +102,24 @@ def sequential(tracker, seqs, frames=None):
 
 def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, depth=8, crop="full", boxes=(),
             tail="auto"):
-    """All sequences through the lane scheduler. crop: "full" (whole canvas frames) or "auto" (crops sized
-    from `boxes`, (init_box_xywh, frame_hw) pairs, else from these sequences' first boxes); tail: "auto"
-    (shrink in the tail) or "none". Returns (wall_s, the scheduler's LaneStats, its crop size or None)."""
-    scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, crop_hw=crop,
-                                    tail="auto" if tail == "auto" else ())
-    scheduler.choose_crop(list(boxes) or [(s.init_box_xywh, sizes[s.name]) for s in seqs])
-    scheduler.warm_up(tail=True)          # the tail widths' programs too (with crops: at their first tail)
+    """All sequences through the lane scheduler. crop: "full" (whole canvas frames), "auto" (crops, the lanes
+    grouped by crop class as `jaxstaple eval` runs them: `batch.GeometryScheduler`, each group's crop sized
+    from its jobs' first boxes) or "single" (one LaneScheduler, one crop size from the median of `boxes`,
+    (init_box_xywh, frame_hw) pairs, else of these sequences' first boxes: the crops before the grouping);
+    tail: "auto" (shrink in the tail) or "none". Returns (wall_s, the scheduler's LaneStats, its crop sizes:
+    a list of (h, w), empty for whole frames)."""
+    tails = "auto" if tail == "auto" else ()
+    pairs = list(boxes) or [(s.init_box_xywh, sizes[s.name]) for s in seqs]
+    scheduler: batch.GeometryScheduler | batch.LaneScheduler
+    if crop == "auto":
+        scheduler = batch.GeometryScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw, crop_hw="auto",
+                                            tail=tails)
+        scheduler.warm_up(pairs, tail=True)
+    else:
+        scheduler = batch.LaneScheduler(config, batch_size=batch_size, canvas_hw=canvas_hw,
+                                        crop_hw="auto" if crop == "single" else crop, tail=tails)
+        scheduler.choose_crop(pairs)
+        scheduler.warm_up(tail=True)          # the tail widths' programs too (with crops: at their first tail)
     order = sorted(range(len(seqs)), key=lambda i: -seqs[i].num_frames)   # longest first, as jaxstaple.run.evaluation does
     seqs = [seqs[i] for i in order]
     frames = None if frames is None else [frames[i] for i in order]
@@ -123,7 +136,9 @@ def batched(config, seqs, batch_size, canvas_hw, sizes, frames=None, pool=None, 
     # a crop size or tail width met for the first time compiles during the run (outside every frame's
     # time, in warm_up_s): not timed here
     wall = time.perf_counter() - t0 - (scheduler.stats.warm_up_s - compiled)
-    return wall, scheduler.stats, scheduler.crop_hw
+    crops = (scheduler.crop_sizes if isinstance(scheduler, batch.GeometryScheduler)
+             else [scheduler.crop_hw] if scheduler.crop_hw else [])
+    return wall, scheduler.stats, crops
 
 
 def in_procs(name, config, seqs, procs, canvas_hw, sizes, decode_threads):
@@ -230,9 +245,11 @@ def main(argv=None):
     ap.add_argument("--sweep-frame-hw", default="720,1280", help="frame size H,W of the step sweep")
     ap.add_argument("--sweep-steps", type=int, default=20, help="timed steps per batch size")
     ap.add_argument("--time-budget", type=float, default=300.0, help="seconds the step sweep may take")
-    ap.add_argument("--crop", default="full",
-                    help="lane inputs of the batch rows, a list of full (whole canvas frames) and auto (crops "
-                         "around what the step reads, docs/batch.md), e.g. full,auto: a row per batch size each")
+    ap.add_argument("--crop", default="full,auto",
+                    help="lane inputs of the batch rows, a list of full (whole canvas frames), auto (crops around "
+                         "what the step reads, the lanes grouped by crop class, docs/batch.md: what eval runs) and "
+                         "single (crops of one size for every lane: no grouping), e.g. full,auto: a row per batch "
+                         "size each")
     ap.add_argument("--tail", default="auto",
                     help="tail of the batch rows, a list of auto (shrink to fewer lanes when no job is left) and "
                          "none (B lanes to the end), e.g. auto,none: a row per batch size and crop each")
@@ -242,8 +259,8 @@ def main(argv=None):
     if not tails or set(tails) - {"auto", "none"}:
         ap.error(f"--tail takes auto and/or none, got {args.tail!r}")
     crops = [c.strip() for c in args.crop.split(",") if c.strip()]
-    if not crops or set(crops) - {"full", "auto"}:
-        ap.error(f"--crop takes full and/or auto, got {args.crop!r}")
+    if not crops or set(crops) - {"full", "auto", "single"}:
+        ap.error(f"--crop takes full, auto and/or single, got {args.crop!r}")
     meta = {"jax": jax.__version__, "platform": jax.devices()[0].platform, "device": str(jax.devices()[0]),
             "cpus": os.cpu_count()}
     if args.step_sweep:
@@ -361,8 +378,8 @@ def _batch_row(b, kind, wall, st, crop, tail):
             1 - st.lane_frames / st.lane_slots)
 
 
-def _carried(hw):
-    return "whole canvas frames" if hw is None else f"{hw[1]}x{hw[0]} crops"
+def _carried(sizes):
+    return "whole canvas frames" if not sizes else ", ".join(f"{w}x{h}" for h, w in sizes) + " crops"
 
 
 def _print_rows(rows, num_frames, base, header=True):

@@ -4,8 +4,9 @@
                                        [--reps 60] [--frame-hw 720,1280] [--json OUT.json]
     python experiments/profile_step.py --trace [--trace-batch 1,4,16] [--steps 30] [--top N] ...
 
---trace (the profile recorded in docs/results.md): the whole jitted step (vmapped over B lanes with
---trace-batch) run under jax.profiler; every XLA:CPU kernel's time is read from the trace (median
+--trace (the profile recorded in docs/results.md): the whole jitted step (with --trace-batch B > 1 the
+batch's own step over B lanes, `batch.program._batched_step`: vmapped phases, its conds on "any lane") run
+under jax.profiler; every XLA:CPU kernel's time is read from the trace (median
 duration x launches per step, / B), and attributed to the stage whose jax.named_scope it carries (the
 stage functions are wrapped in scopes for this program only). Kernels run on XLA's two worker threads
 and may overlap, so the stage sum can exceed the step's wall time; cond/while wrappers are left out
@@ -266,7 +267,12 @@ def trace_profile(name, target_px, steps, frame_hw, batch=1):
     saved = _patch_scopes()
     try:
         one = lambda s, f, p: T.step(config, geometry, s, f, table, params=p)  # noqa: E731
-        step = jax.jit(one if batch == 1 else jax.vmap(one))
+        if batch == 1:
+            step = jax.jit(one)
+        else:   # the batch's own step (what `advance` runs): the conds lifted to "any lane", not vmap(step)
+            from jaxstaple.batch import program
+            stepping = jnp.ones(batch, bool)
+            step = jax.jit(lambda s, f, p: program._batched_step(config.static(), geometry, s, f, table, stepping, p))
         jax.block_until_ready(step(state, frames[4], params))
         text = step.lower(state, frames[4], params).compile().as_text()
     finally:

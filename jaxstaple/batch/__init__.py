@@ -11,7 +11,7 @@ _HOMES = {
     "empty_state": "program", "lane_params": "program", "num_traces": "program",
     "FrameFeed": "feeds", "CanvasFeed": "feeds", "CropFeed": "feeds",
     "GeometryScheduler": "scheduler", "Job": "scheduler", "LaneResult": "scheduler", "LaneScheduler": "scheduler",
-    "tail_widths": "scheduler", "track_batch": "scheduler",
+    "tail_widths": "scheduler", "track_batch": "scheduler", "crop_class": "scheduler",
     "LaneStats": "stats",
 }
 

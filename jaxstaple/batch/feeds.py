@@ -55,6 +55,10 @@ _CROP_SIDES = tuple(sorted({int(m * 2 ** k) for k in range(5, 16) for m in (1.0,
 _CROP_SLACK, _CROP_PAD = 1.25, 16
 
 
+# the lanes' rows of a state, gathered on the device in one program (one compile per pair of widths)
+_take_rows = jax.jit(lambda tree, rows: jax.tree.map(lambda leaf: leaf[rows], tree))
+
+
 def _blank_inputs(width: int, frames_hw: tuple[int, int], origins: bool) -> LaneInputs:
     """Inputs of `width` lanes in which no lane is active: zero frames of frames_hw, frame_hw ones (a lane
     that starts nothing still gets a nonzero size), zero origins when `origins`."""
@@ -88,6 +92,8 @@ class FrameFeed(abc.ABC, Generic[_FramesHW]):
         self._programs: dict[tuple[int, tuple[int, int] | None], Any] = {}
         self._warm: set[tuple[int, tuple[int, int] | None]] = set()   # the keys of _programs called once (compiled)
         self._params_changed = False
+        self._moves: set[tuple[int, int]] = set()    # (to, from) widths the lanes have moved between
+        self.width = 0                               # set by set_width
         self._state: _tracker.TrackerState           # set by set_width
         self._inputs: LaneInputs                     # this call's, set by begin_call
         self.set_width(self.batch_size)
@@ -97,6 +103,7 @@ class FrameFeed(abc.ABC, Generic[_FramesHW]):
     def set_width(self, width: int, rows: np.ndarray | None = None) -> None:
         """Run `width` lanes from now on: a state and numbers of that many lanes, either fresh (rows=None:
         every lane free) or gathered from the current lanes' rows (int[width], on the device)."""
+        move = (int(width), self.width)              # (to, from)
         self.width = int(width)
         # placed as the program's outputs will be, so the second call sees the same input types as the
         # first (a host array there and sharded arrays later would trace the program twice)
@@ -106,7 +113,12 @@ class FrameFeed(abc.ABC, Generic[_FramesHW]):
             lane_row = default_params() if self.default_params is None else self.default_params
             self.lane_params = lane_params([lane_row] * self.width)
         else:
-            state = jax.tree.map(lambda leaf: leaf[rows], self._state)
+            # the first move between two widths compiles its gather: outside every frame's time (warm-up)
+            t0 = time.perf_counter()
+            state = jax.block_until_ready(_take_rows(self._state, np.asarray(rows, np.int32)))
+            if move not in self._moves:
+                self._moves.add(move)
+                self.stats.warm_up_s += time.perf_counter() - t0
             self.lane_params = jax.tree.map(lambda leaf: leaf[rows], self.lane_params)
         self._state = jax.device_put(state, self._sharding)
         self._params_dev = jax.device_put(self.lane_params, self._sharding)
@@ -169,8 +181,9 @@ class FrameFeed(abc.ABC, Generic[_FramesHW]):
         seconds it took."""
 
     @abc.abstractmethod
-    def choose(self, boxes_and_sizes: Iterable) -> None:
-        """Size the lanes' frames from the first jobs' (init_box_xywh, frame_hw) pairs, when the feed does."""
+    def choose(self, boxes_and_sizes: Iterable, how: str = "median") -> None:
+        """Size the lanes' frames from the first jobs' (init_box_xywh, frame_hw) pairs, when the feed does
+        (how: "median" or "max", `CropFeed.choose`)."""
 
     # ------------------------------------------------------------------ one call
 
@@ -266,7 +279,7 @@ class CanvasFeed(FrameFeed[None]):
     def _pack(self, active: np.ndarray, frames_hw: None) -> LaneInputs:
         return self._inputs._replace(active=active)
 
-    def choose(self, boxes_and_sizes: Iterable) -> None:
+    def choose(self, boxes_and_sizes: Iterable, how: str = "median") -> None:
         """Nothing to size: every lane carries its whole frame."""
 
     def _took(self, regions: np.ndarray | None) -> None:
@@ -333,11 +346,33 @@ class CropFeed(FrameFeed[tuple[int, int]]):
         lo, hi = self._step_region(_tracker.TrackerState(**fields), params)
         return np.minimum(np.asarray(hi) - np.asarray(lo) + 1, np.asarray(frame_hw, np.int64))
 
-    def choose(self, boxes_and_sizes: Iterable) -> None:
+    def _side(self, hw) -> tuple[int, int]:
+        """Each side rounded up to _CROP_SIDES, at most the canvas."""
+        side = lambda n: next((v for v in _CROP_SIDES if v >= n), int(np.ceil(n)))
+        return self._fit(tuple(side(n) for n in hw))
+
+    def own_crop(self, box, frame_hw) -> tuple[int, int] | None:
+        """The crop one job would take alone: its first step's read with the slack, at most its frame (a
+        region never leaves the frame, so a larger crop is never needed), each side rounded up to
+        _CROP_SIDES (at most the canvas). None for a box `check_box` refuses (the job fails later)."""
+        default = self._lane_row(0) if self.default_params is None else self.default_params
+        try:
+            need = self._step_size(box, frame_hw, default)
+        except ValueError:
+            return None
+        return self._side(np.minimum(need * _CROP_SLACK + _CROP_PAD, np.asarray(frame_hw, np.float64)))
+
+    def choose(self, boxes_and_sizes: Iterable, how: str = "median") -> None:
         """crop_hw="auto": the crop that holds the median first-step read over these jobs, with slack, each
         side rounded up to _CROP_SIDES and at most the canvas (calls that need more take a larger size,
-        `_size_for`). Nothing when already chosen or no box is usable."""
+        `_size_for`); how="max": the largest of the jobs' `own_crop`s (a group of jobs of one crop class,
+        `GeometryScheduler`). Nothing when already chosen or no box is usable."""
         if self.crop_hw is not None:
+            return
+        if how == "max":
+            own = [hw for hw in (self.own_crop(box, size) for box, size in boxes_and_sizes) if hw is not None]
+            if own:
+                self.crop_hw = self._fit(tuple(int(v) for v in np.max(np.asarray(own), axis=0)))
             return
         default = self._lane_row(0) if self.default_params is None else self.default_params
         needs = []
@@ -349,8 +384,7 @@ class CropFeed(FrameFeed[tuple[int, int]]):
         if not needs:
             return
         need = np.median(np.asarray(needs, np.float64), axis=0)
-        side = lambda n: next((v for v in _CROP_SIDES if v >= n), int(np.ceil(n)))
-        self.crop_hw = self._fit(tuple(side(n * _CROP_SLACK + _CROP_PAD) for n in need))
+        self.crop_hw = self._side(need * _CROP_SLACK + _CROP_PAD)
 
     def warm_up(self, widths: Iterable[int] = ()) -> float:
         """Compile the crop program of the current width once the crop size is known (the fallback and the

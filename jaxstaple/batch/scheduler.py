@@ -51,7 +51,7 @@ from .feeds import frame_feed
 from .program import Config, default_key
 from .stats import LaneStats
 
-__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch", "tail_widths"]
+__all__ = ["Job", "LaneResult", "LaneScheduler", "GeometryScheduler", "track_batch", "tail_widths", "crop_class"]
 
 
 def tail_widths(batch_size: int, num_devices: int = 1) -> tuple[int, ...]:
@@ -126,7 +126,8 @@ class LaneScheduler:
     tail: "auto" (`tail_widths`), a tuple of smaller lane counts, or () / None: when no job is left to
     start and the busy lanes fit a smaller count, they move (state, numbers and crop regions, gathered
     on the device) to that many lanes' program, so the tail of a run does not pay for idle lanes. The
-    current count is `width` (B again when a run starts). Each width compiles once (in its first tail,
+    current count is `width` (B again when a run starts; a run given a list of fewer jobs than B starts on
+    the smallest tail width that holds them). Each width compiles once (in its first tail,
     timed as warm-up; `warm_up(tail=True)` compiles them up front).
     `stats`: the `LaneStats` this scheduler accumulates over its runs.
     """
@@ -182,11 +183,18 @@ class LaneScheduler:
         """The lanes' crop size (None: whole canvas frames, or crop_hw="auto" not chosen yet)."""
         return self.feed.crop_hw
 
-    def choose_crop(self, boxes_and_sizes) -> tuple[int, int] | None:
+    def choose_crop(self, boxes_and_sizes, how: str = "median") -> tuple[int, int] | None:
         """With crop_hw="auto" and no size chosen yet: choose it from these (init_box_xywh, frame_hw) pairs
-        (bad boxes skipped). Returns the crop size (None without crops)."""
-        self.feed.choose(boxes_and_sizes)
+        (bad boxes skipped; how="max": the largest of their own crops, `feeds.CropFeed.choose`). Returns the
+        crop size (None without crops)."""
+        self.feed.choose(boxes_and_sizes, how)
         return self.feed.crop_hw
+
+    def own_crop(self, box, frame_hw) -> tuple[int, int] | None:
+        """With crops: the crop this one job would take alone (`feeds.CropFeed.own_crop`); None without
+        crops or for a bad box."""
+        own = getattr(self.feed, "own_crop", None)
+        return None if own is None else own(box, frame_hw)
 
     def warm_up(self, tail: bool = False) -> float:
         """Compile the current width's program (when not compiled yet; with tail=True also every tail
@@ -242,10 +250,13 @@ class LaneScheduler:
         when a lane is free and the queue is empty (workers sharing one job queue then take no more
         than they can start: run.procs). A job whose frames or box are bad ends with `error` set
         and the others go on. on_step(num_active) is called after every call (progress bars)."""
-        if self.width != self.batch_size:     # an earlier run ended in its tail: every lane is free again
-            self.feed.set_width(self.batch_size)
+        width = self.batch_size
         if isinstance(jobs, (list, tuple)):
             self.feed.choose((job.init_box_xywh, job.frame_hw) for job in jobs)
+            # fewer jobs than lanes: start on the smallest width that holds them all (a tail width)
+            width = min((w for w in (self.batch_size, *self.tail) if w >= len(jobs)), default=self.batch_size)
+        if self.width != width:               # an earlier run ended in its tail, or a narrower start
+            self.feed.set_width(width)
         self.warm_up()
         queue = _JobQueue(jobs, lookahead)
         lanes: list[_Lane | None] = [None] * self.width
@@ -465,6 +476,14 @@ def track_batch(config: StapleConfig, sequences, *, batch_size: int = 8, geometr
     return cast(list[np.ndarray], out)     # every job came back without an error (one raises): all set
 
 
+def crop_class(crop_hw: tuple[int, int]) -> int:
+    """The crop class of a job whose own crop is crop_hw (`LaneScheduler.own_crop`): its longer side rounded up
+    to a power of 2 (128, 256, 512, ...). `GeometryScheduler` runs the jobs of one class together, so a call's
+    crop, set by its largest lane, is not set by a target several times larger than the others'."""
+    side = max(int(crop_hw[0]), int(crop_hw[1]), 1)
+    return 1 << (side - 1).bit_length()
+
+
 class GeometryScheduler:
     """`LaneScheduler.run` for any `config.geometry`: one LaneScheduler (one compiled program) per
     distinct geometry, each made when its first job arrives (crop_hw: as LaneScheduler's, for each).
@@ -473,26 +492,38 @@ class GeometryScheduler:
     aspect bucket met (the 31 dev sequences meet 12: docs/design.md); "exact": one per sequence
     geometry. With B = 1 (the CPU default, `eval --procs` workers) each job runs as it is pulled, in its
     geometry's program; with B > 1 the jobs are grouped by geometry first (all jobs are pulled), so the
-    lanes of one call share a program. `stats` sums the schedulers' stats; `num_programs` counts them."""
+    lanes of one call share a program. With crop_hw="auto" and B > 1 they are grouped by crop class too
+    (`crop_class` of each job's own crop, for any geometry, "fixed" included; group_crops=False: not): each
+    group's lanes carry crops of the largest own crop in the group (`LaneScheduler.choose_crop(how="max")`),
+    so a call's crop is not set by a target several times larger than its other lanes' (a larger crop
+    only when a target outgrows it); a group of fewer jobs than B runs on a tail width. `stats` sums the
+    schedulers' stats; `num_programs` counts them (one per geometry and crop class)."""
 
     def __init__(self, config: Config, *, batch_size: int = 8, canvas_hw, shard: bool = False, crop_hw=None,
-                 tail="auto"):
+                 tail="auto", group_crops: bool = True):
         self.config, self.batch_size, self.canvas_hw, self.shard = config, int(batch_size), canvas_hw, shard
         self.crop_hw, self.tail = crop_hw, tail
-        self._schedulers: dict[Geometry, LaneScheduler] = {}
-        if config.geometry == "fixed":
+        self.group_crops = bool(group_crops) and self.batch_size > 1 and isinstance(crop_hw, str) and crop_hw == "auto"
+        self._schedulers: dict[tuple[Geometry, int | None], LaneScheduler] = {}
+        self._probes: dict[Geometry, LaneScheduler] = {}     # one per geometry: sizes own crops, never runs
+        if config.geometry == "fixed" and not self.group_crops:
             self._scheduler(fixed_geometry(config))
 
-    def _scheduler(self, geometry: Geometry) -> LaneScheduler:
-        if geometry not in self._schedulers:
-            self._schedulers[geometry] = LaneScheduler(self.config, batch_size=self.batch_size,
-                                                       canvas_hw=self.canvas_hw, geometry=geometry, shard=self.shard,
-                                                       crop_hw=self.crop_hw, tail=self.tail)
-        return self._schedulers[geometry]
+    def _scheduler(self, geometry: Geometry, group: int | None = None) -> LaneScheduler:
+        if (geometry, group) not in self._schedulers:
+            self._schedulers[geometry, group] = LaneScheduler(
+                self.config, batch_size=self.batch_size, canvas_hw=self.canvas_hw, geometry=geometry,
+                shard=self.shard, crop_hw=self.crop_hw, tail=self.tail)
+        return self._schedulers[geometry, group]
 
     @property
     def num_programs(self) -> int:
         return len(self._schedulers)
+
+    @property
+    def crop_sizes(self) -> list[tuple[int, int]]:
+        """The crop size each of its schedulers chose (none for whole frames or before any was chosen)."""
+        return [sch.crop_hw for sch in self._schedulers.values() if sch.crop_hw is not None]
 
     @property
     def num_traces(self) -> int:
@@ -504,19 +535,36 @@ class GeometryScheduler:
     def stats(self) -> LaneStats:
         return sum((sch.stats for sch in self._schedulers.values()), LaneStats())
 
-    def warm_up(self, boxes_and_sizes=(), tail: bool = False) -> float:
-        """Compile before the first job: the single program of "fixed", and the program of every geometry
-        that the given (init_box_xywh, frame_hw) pairs need (a bad box is skipped: its job fails later with
-        the message); tail=True: each one's tail widths too (`LaneScheduler.warm_up`). Programs not
-        compiled here compile when their first job (or tail) arrives, outside every frame's time but
-        inside the run's wall time. Returns the seconds it took."""
-        by_geometry: dict = {}
-        for box, hw in boxes_and_sizes:
+    def _group_of(self, geometry: Geometry, box, frame_hw) -> int | None:
+        """The crop class of a job (None when crops are not grouped, or for a bad box: it fails later)."""
+        if not self.group_crops:
+            return None
+        if geometry not in self._probes:
+            self._probes[geometry] = LaneScheduler(self.config, batch_size=1, canvas_hw=self.canvas_hw,
+                                                   geometry=geometry, crop_hw="auto", tail=())
+        own = self._probes[geometry].own_crop(box, tuple(int(v) for v in frame_hw))
+        return None if own is None else crop_class(own)
+
+    def _groups(self, pairs) -> dict:
+        """{(geometry, crop group): [(box, frame_hw) or job, ...]} of (box, frame_hw, item) triples; bad boxes
+        skipped."""
+        groups: dict = {}
+        for box, hw, item in pairs:
             geometry, error = self._geometry_of(Job("warm-up", iter(()), hw, box, 1))
             if error is None:
-                by_geometry.setdefault(geometry, []).append((box, hw))
-        for geometry, pairs in by_geometry.items():     # crop_hw="auto": sized by that geometry's boxes
-            self._scheduler(geometry).choose_crop(pairs)
+                groups.setdefault((geometry, self._group_of(geometry, box, hw)), []).append(item)
+        return groups
+
+    def warm_up(self, boxes_and_sizes=(), tail: bool = False) -> float:
+        """Compile before the first job: the single program of "fixed", and the program of every geometry
+        (and crop class) that the given (init_box_xywh, frame_hw) pairs need (a bad box is skipped: its job
+        fails later with the message); tail=True: each one's tail widths too (`LaneScheduler.warm_up`).
+        Programs not compiled here compile when their first job (or tail) arrives, outside every frame's
+        time but inside the run's wall time. Returns the seconds it took."""
+        pairs = [(box, hw) for box, hw in boxes_and_sizes]
+        for (geometry, group), members in self._groups((box, hw, (box, hw)) for box, hw in pairs).items():
+            # crop_hw="auto": sized by that geometry's (and crop class's) boxes
+            self._scheduler(geometry, group).choose_crop(members, "median" if group is None else "max")
         return sum(sch.warm_up(tail) for sch in self._schedulers.values())
 
     def _geometry_of(self, job: Job):
@@ -528,8 +576,8 @@ class GeometryScheduler:
 
     def run(self, jobs: Iterable[Job], *, lookahead: int = 1,
             on_step: Callable[[int], None] | None = None) -> Iterator[LaneResult]:
-        """As `LaneScheduler.run`; results of different geometries come out group by group."""
-        if self.config.geometry == "fixed":
+        """As `LaneScheduler.run`; results of different geometries (and crop classes) come out group by group."""
+        if self.config.geometry == "fixed" and not self.group_crops:
             yield from self._scheduler(fixed_geometry(self.config)).run(jobs, lookahead=lookahead, on_step=on_step)
             return
         if self.batch_size == 1:
@@ -546,6 +594,10 @@ class GeometryScheduler:
             if error:
                 yield LaneResult(job, None, None, error)
                 continue
-            groups.setdefault(geometry, []).append(job)
-        for geometry, group in groups.items():
-            yield from self._scheduler(geometry).run(group, lookahead=lookahead, on_step=on_step)
+            group = self._group_of(geometry, job.init_box_xywh, job.frame_hw)
+            groups.setdefault((geometry, group), []).append(job)
+        for (geometry, group), members in groups.items():
+            scheduler = self._scheduler(geometry, group)
+            if group is not None:
+                scheduler.choose_crop([(job.init_box_xywh, job.frame_hw) for job in members], "max")
+            yield from scheduler.run(members, lookahead=lookahead, on_step=on_step)
