@@ -18,7 +18,7 @@ from .features.translation import scale_sample_features
 from .subwindow import get_subwindow
 
 __all__ = ["scale_exponents", "scale_factors", "scale_window", "scale_labels_f", "scale_sample_sizes",
-           "scale_samples", "train", "update", "detect"]
+           "scale_samples", "sample_features", "train", "update", "detect"]
 
 
 def scale_exponents(num_scales: int):
@@ -66,21 +66,27 @@ def scale_sample_sizes(base_target_hw, scale_factor, factors):
                       for a in range(2)] for f in factors], np.float64)
 
 
+def sample_features(config: StapleConfig | StaticConfig, geometry: Geometry, frame, center_yx, sizes, frame_hw):
+    """Column i: FHOG features (config.hog_scale_cell_size) of the sizes[i] pixel patch around `center_yx`,
+    resampled to geometry.scale_model_hw with config.scale_taps taps, unwindowed. sizes: [n, 2].
+    Returns float64[D, n]."""
+    columns = [scale_sample_features(get_subwindow(frame, center_yx, size, geometry.scale_model_hw, config.scale_taps,
+                                                   frame_hw), config.hog_scale_cell_size) for size in sizes]
+    return np.stack(columns, axis=1)
+
+
 def scale_samples(config: StapleConfig | StaticConfig, geometry: Geometry, frame, center_yx, base_target_hw,
-                  scale_factor, frame_hw, params: TrackerParams | None = None):
+                  scale_factor, frame_hw, params: TrackerParams | None = None, windowed: bool = True):
     """Column s: window[s] * FHOG features (config.hog_scale_cell_size) of the `scale_sample_sizes`[s] pixel
     patch around `center_yx`, resampled to geometry.scale_model_hw with config.scale_taps taps; window and
-    factors over config.num_scales scales, the factors of scale_step (params' if given, else the config's).
-    Returns float64[D, S]."""
+    factors over config.num_scales scales, the factors of scale_step (params' if given, else the config's);
+    windowed=False: without the window (`sample_features`). Returns float64[D, S]."""
     # params=None: config is a StapleConfig (a StaticConfig has no numbers)
     scale_step = cast(StapleConfig, config).scale_step if params is None else float(params.scale_step)
     factors = scale_factors(config.num_scales, scale_step)
-    window = scale_window(config.num_scales)
-    columns = []
-    for s, size in enumerate(scale_sample_sizes(base_target_hw, scale_factor, factors)):
-        patch = get_subwindow(frame, center_yx, size, geometry.scale_model_hw, config.scale_taps, frame_hw)
-        columns.append(float(window[s]) * scale_sample_features(patch, config.hog_scale_cell_size))
-    return np.stack(columns, axis=1)
+    feats = sample_features(config, geometry, frame, center_yx, scale_sample_sizes(base_target_hw, scale_factor, factors),
+                            frame_hw)
+    return feats * scale_window(config.num_scales)[None] if windowed else feats
 
 
 def train(samples, labels_f):

@@ -68,7 +68,8 @@ from .features.translation import translation_features
 from .subwindow import get_subwindow
 
 __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch", "init", "step", "locate",
-           "redetect_phase", "finish", "target_sizes", "scale_search", "update_cf", "update_histograms",
+           "redetect_phase", "finish", "target_sizes", "scale_search", "scale_training_samples",
+           "all_training_samples", "update_cf", "update_histograms",
            "update_scale_filter", "update_template", "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
            "search_prior", "search_center", "motion_consistent", "learns_normally"]
@@ -182,6 +183,7 @@ class ScaleSearch(NamedTuple):
     scale_factor: np.ndarray      # f64[] the new scale factor
     scale_index: np.ndarray       # int64[]
     samples: np.ndarray | None    # f64[D, S] the search's samples at the state's scale (None: no scale adaptation)
+    features: np.ndarray | None = None  # f64[D, S] the same before the window over scales (None: no scale adaptation)
 
 
 class Located(NamedTuple):
@@ -527,16 +529,35 @@ def scale_search(config, geometry, state: TrackerState, frame, located: Located,
     scale_factor = float(state.scale_factor)
     if not config.scale_adaptation:
         return ScaleSearch(scale_factor=np.float64(scale_factor), scale_index=np.int64(config.num_scales // 2),
-                           samples=None)
+                           samples=None, features=None)
     center_yx = np.asarray(located.center_yx, np.float64)
-    samples = scale.scale_samples(config, geometry, np.asarray(frame), center_yx, state.base_target_hw, scale_factor,
-                                  state.frame_hw)
+    features = scale.scale_samples(config, geometry, np.asarray(frame), center_yx, state.base_target_hw, scale_factor,
+                                   state.frame_hw, windowed=False)
+    samples = features * scale.scale_window(config.num_scales)[None]
     scale_index = int(np.argmax(scale.detect(state.scale_num_f, state.scale_den_f, samples, config.lambda_)))
     if config.freeze_scale_while_unreliable and not bool(located.reliable):   # an unreliable estimate is not trusted
         scale_index = config.num_scales // 2
     factor = scale.scale_factors(config.num_scales, config.scale_step)[scale_index]
     new_factor = min(max(scale_factor * factor, float(state.min_scale_factor)), float(state.max_scale_factor))
-    return ScaleSearch(scale_factor=np.float64(new_factor), scale_index=np.int64(scale_index), samples=samples)
+    return ScaleSearch(scale_factor=np.float64(new_factor), scale_index=np.int64(scale_index), samples=samples,
+                       features=features)
+
+
+def all_training_samples(config, geometry, state: TrackerState, frame, located: Located, search: ScaleSearch, p):
+    """The S scale samples at the new scale factor, at the located centre, every one extracted. f64[D, S]."""
+    return scale.scale_samples(config, geometry, np.asarray(frame), np.asarray(located.center_yx, np.float64),
+                               state.base_target_hw, float(search.scale_factor), state.frame_hw)
+
+
+def scale_training_samples(config, geometry, state: TrackerState, frame, located: Located, search: ScaleSearch,
+                           params=None):
+    """The scale update's samples: (samples f64[D, S], complete). The twin extracts them all (the JAX function
+    reuses the search's columns of the same pixel size, bit for bit the same crops), so it is always complete;
+    (None, True) without scale adaptation."""
+    config = _config(config, params)
+    if not config.scale_adaptation or search.features is None:
+        return None, np.bool_(True)
+    return all_training_samples(config, geometry, state, frame, located, search, params), np.bool_(True)
 
 
 def update_cf(config, state: TrackerState, feats, lr_mult, params=None):
@@ -555,16 +576,16 @@ def update_histograms(config, geometry, state: TrackerState, patch, sizes: Targe
 
 
 def update_scale_filter(config, geometry, state: TrackerState, frame, located: Located, search: ScaleSearch,
-                        lr_mult, params=None):
+                        lr_mult, params=None, samples=None):
     """The scale filter learns the samples at the new scale factor (the search's own where the scale did not
-    change) at learning_rate_scale * lr_mult: (scale_num_f, scale_den_f)."""
+    change; `samples` when the caller has them) at learning_rate_scale * lr_mult: (scale_num_f, scale_den_f)."""
     config = _config(config, params)
     if not config.scale_adaptation:
         return state.scale_num_f, state.scale_den_f
-    samples = search.samples
-    if float(search.scale_factor) != float(state.scale_factor):   # unchanged scale: the same crops, computed once
-        samples = scale.scale_samples(config, geometry, np.asarray(frame), np.asarray(located.center_yx, np.float64),
-                                      state.base_target_hw, float(search.scale_factor), state.frame_hw)
+    if samples is None:     # unchanged scale: the search's crops; else all S at the new scale
+        changed = float(search.scale_factor) != float(state.scale_factor)
+        samples = all_training_samples(config, geometry, state, frame, located, search, params) if changed \
+            else search.samples
     new_num_f, new_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
     return scale.update(state.scale_num_f, state.scale_den_f, new_num_f, new_den_f,
                         config.learning_rate_scale * float(lr_mult))
@@ -613,7 +634,8 @@ def update_motion_prior(config, state: TrackerState, located: Located, params=No
     return anchor_center, anchor_velocity, np.int64(unreliable_run)
 
 
-def finish(config, geometry, state: TrackerState, frame, located: Located, color_table=None, params=None):
+def finish(config, geometry, state: TrackerState, frame, located: Located, color_table=None, params=None,
+           search: ScaleSearch | None = None, scale_samples=None):
     """Phase 3: scale search at the located position, then every model update on the sizes at the new
     scale; see the JAX `finish`. Returns (new TrackerState, StepOutput)."""
     config = _config(config, params)
@@ -622,12 +644,14 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
     if config.skip_degenerate_frames and not bool(located.usable):
         return _keep_on_unusable(config, state, located)
     lr_mult = _learning_rate_multiplier(config, learns_normally(config, state, located))
-    search = scale_search(config, geometry, state, frame, located)
+    if search is None:
+        search = scale_search(config, geometry, state, frame, located)
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, center_yx, sizes.bg_area)
     cf_num_f, cf_den_f = update_cf(config, state, feats, lr_mult)
     fg_hist, bg_hist = update_histograms(config, geometry, state, patch, sizes, lr_mult)
-    scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult)
+    scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult,
+                                                   samples=scale_samples)
     template, match_fitness = update_template(config, state, frame, located, sizes, color_table)
     apce_sum, fmax_sum, count = confidence.update_history(
         state.apce_sum, state.fmax_sum, state.history_count, located.apce, located.fmax, bool(located.reliable),
