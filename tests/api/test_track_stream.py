@@ -1,4 +1,4 @@
-"""`jaxstaple.track_stream` (issue 32): lazy (each result before the next frame is read), the boxes of
+"""`jaxstaple.track_stream`: lazy (each result before the next frame is read), the boxes of
 `track`, over any iterable, and in real time over a paced source with a slow step (drops counted)."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""What a lane costs (issue 30): the scale update's samples come from the search's instead of a second
+"""What a lane costs: the scale update's samples come from the search's instead of a second
 extraction, exactly; the batch takes the full extraction only for the lanes that need it."""
 from __future__ import annotations
 

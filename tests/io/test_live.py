@@ -1,4 +1,4 @@
-"""io.live (issue 32): what names a live source, opening one (one line when it cannot be), the reader
+"""io.live: what names a live source, opening one (one line when it cannot be), the reader
 thread of real time (the newest frame kept, drops counted), the stall timeout, the loop `follow`, and the
 in-place JSON-lines file of `track --jsonl` (io.outputs.LiveFile). No JAX: the tracker is a stub."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`jaxstaple track` on live video (issue 32): --jsonl lines that parse and match --out, --realtime over a
+"""`jaxstaple track` on live video: --jsonl lines that parse and match --out, --realtime over a
 paced local video with a slow step (drops counted in the summary), a stalled source (the timeout's message,
 the boxes so far kept), a camera index that does not exist (one line, exit 2), Ctrl-C's summary line. The
 tracker is a stub (no compile): what is checked is the live path, not the tracker."""
