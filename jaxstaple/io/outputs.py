@@ -9,7 +9,9 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
    into place. Appends from several processes (eval's worker processes write their own results) never
    interleave; a line cut short by kill -9 is skipped when read (and the next append starts on a new
    line), so the record survives any crash: at worst it names bytes that never reached the target,
-   which matches nothing. An existing file may be replaced (or removed) only when
+   which matches nothing. An output path that is a symbolic link (dangling or not) is always refused
+   (`refuse_symlink`): renamed over, the user's link would go; opened through, a file elsewhere would be
+   replaced. An existing file may be replaced (or removed) only when
      - the record of an output root above it holds the sha256 of its current bytes (jaxstaple wrote
        exactly this file), or
      - no record names it and it reads as the kind of file jaxstaple writes there (`adoptable`), the rule
@@ -38,9 +40,8 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
 `write_text` (whole files) are the two writers; `LiveFile` is the one exception to staging (`track
 --jsonl`: a file another process reads while it is written, so it is written in place, checked by rules 1
 and 2 before the run starts, named in the record when it is opened (by its first line) and recorded when it
-is closed; a jsonl is never adopted by what it holds, only when the record names it); `refuse_symlink` is
-`track`'s rule for its outputs (a symbolic link is never written through); `remove` deletes a file under
-rule 1.
+is closed; a jsonl is never adopted by what it holds, only when the record names it); `refuse_symlink` (part of
+`check_replaceable`: a symbolic link is never written through or over); `remove` deletes a file under rule 1.
 """
 from __future__ import annotations
 
@@ -432,21 +433,21 @@ def adoptable(path: StrPath, kind: str | None) -> bool:
 
 def check_replaceable(path: StrPath, what: str = "output", *, kind: str | None = "auto", elsewhere: str | None = None
                       ) -> pathlib.Path:
-    """`path` when writing it replaces nothing of the user's: it does not exist, or jaxstaple wrote it
-    (`is_ours`), or it reads as a `kind` file jaxstaple writes (`adoptable`; "auto": `kind_for(path)`).
-    Otherwise UserError (one line) naming the file and how to proceed (`elsewhere`: 'another --out', ...)."""
+    """`path` when writing it replaces nothing of the user's: it is not a symbolic link (`refuse_symlink`: a
+    staged file renamed over a link would replace the link, a file opened through it the link's target), and
+    it does not exist, or jaxstaple wrote it (`is_ours`), or it reads as a `kind` file jaxstaple writes
+    (`adoptable`; "auto": `kind_for(path)`). Otherwise UserError (one line) naming the file and how to
+    proceed (`elsewhere`: 'another --out', ...)."""
     path = pathlib.Path(path)
-    if not (path.exists() or path.is_symlink()):
+    if path.exists():
+        if path.is_dir():       # what os.replace would say, naming the file
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+        if not stat.S_ISREG(os.stat(path).st_mode):     # /dev/stdout, a fifo: reading it could block forever
+            raise UserError(f"{what} {path} is not a regular file (a device, pipe or socket): jaxstaple writes its "
+                            f"outputs as files (staged, then renamed into place); name a file")
+    refuse_symlink(path, what, elsewhere)
+    if not path.exists():
         return path
-    if path.is_dir():       # what os.replace would say, naming the file
-        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
-    try:
-        regular = stat.S_ISREG(os.stat(path).st_mode)
-    except OSError:         # a dangling link: nothing there to replace
-        regular = True
-    if not regular:         # /dev/stdout, a fifo, a device: reading it to check it could block forever
-        raise UserError(f"{what} {path} is not a regular file (a device, pipe or socket): jaxstaple writes its "
-                        f"outputs as files (staged, then renamed into place); name a file")
     kind = None if _record_only.get() else kind_for(path) if kind == "auto" else kind
     digests = _recorded_digests(path)
     if digests:     # written by jaxstaple: replaceable only as written (an edit of the user's is theirs to keep)
@@ -647,8 +648,9 @@ LIVE_MARK = "live"
 
 
 def refuse_symlink(path: StrPath, what: str = "output", elsewhere: str | None = None) -> None:
-    """UserError when `path` is a symbolic link: writing through it would replace a file in another folder
-    (and put a record there); `track` names each output's own path."""
+    """UserError when `path` is a symbolic link (dangling or not): writing through it would replace a file
+    in another folder (and put a record there), writing over it would replace the user's link. Every write
+    checks it (`check_replaceable`)."""
     path = pathlib.Path(path)
     if path.is_symlink():
         other = f", or {elsewhere}" if elsewhere else ""

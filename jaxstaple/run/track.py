@@ -346,12 +346,9 @@ def _stage_track_outputs(request: TrackRequest, staged: list) -> tuple:
     """(out, diagnostics, render) StagedFiles of `track` (the last two None when not asked for). Each
     is appended to `staged` as it is made, --out first, so that the caller's cleanup discards those
     made before a later one fails its checks."""
-    from ..io.outputs import StagedFile, refuse_symlink
+    from ..io.outputs import StagedFile
     # each replaces only a file jaxstaple wrote (its folder's record, io.outputs): a single file is never adopted
-    # by what it holds, since a user's box file reads exactly like track's; a symbolic link is never written
-    # through (it would replace a file in another folder)
-    for flag, path in _track_outputs(request):
-        refuse_symlink(path, flag, f"name another {flag}")
+    # by what it holds, since a user's box file reads exactly like track's (and never a symbolic link)
     out_file = StagedFile(request.out, "--out", kind=None, elsewhere="name another --out")
     staged.append(out_file)
     diag_file = render_file = None

@@ -10,8 +10,10 @@ numbers outside their dtype, usage errors, API entries, the cache note) and is a
 
 `setup(tmp: pathlib.Path) -> dict` builds what the case needs under `tmp` and returns the names its argv
 uses ({root}, {out}, ... are replaced by str(value)); `check(ctx, result)`, when given, asserts what the
-case must leave behind (nothing overwritten, no stray file). `run_case` runs `jaxstaple.cli.main` in this
-process (no subprocess, no compile unless the command tracks), so a table of hundreds of rows stays fast.
+case must leave behind (nothing overwritten, no stray file); a check that returns a value (a predicate)
+must return a true one (`all_of` combines checks the same way; `stdout_says` asserts a pattern on stdout).
+`run_case` runs `jaxstaple.cli.main` in this process (no subprocess, no compile unless the command tracks),
+so a table of hundreds of rows stays fast.
 
 A message is matched with `re.search` on the whole stderr, case-insensitively; every failing case must also
 print exactly one line (the one-line rule) and never a traceback.
@@ -37,8 +39,8 @@ from jaxstaple import cli
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import results
 
-__all__ = ["Case", "CaseResult", "run_case", "case_ids", "SEQS", "FRAME_HW", "BOX", "write_tree", "tree", "held_out",
-           "no_out", "eval_"]
+__all__ = ["Case", "CaseResult", "run_case", "case_ids", "all_of", "stdout_says", "SEQS", "FRAME_HW", "BOX",
+           "write_tree", "tree", "held_out", "no_out", "eval_"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,8 +86,26 @@ def run_case(case: Case, tmp: pathlib.Path) -> tuple[dict, CaseResult]:
         lines = [line for line in result.stderr.splitlines() if line.strip()]
         assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}; {where}"
     if case.check is not None:
-        case.check(ctx, result)
+        value = case.check(ctx, result)
+        assert value is None or value, f"the check (line {case.check.__code__.co_firstlineno}) is false; {where}"
     return ctx, result
+
+
+def all_of(*checks):
+    """A check that runs every check; one that returns a value (a predicate) must return a true one."""
+    def check(ctx, result):
+        for c in checks:
+            value = c(ctx, result)
+            assert value is None or value, f"predicate false: line {c.__code__.co_firstlineno}"
+    return check
+
+
+def stdout_says(pattern: str):
+    """A check: `pattern` (re.search, case-sensitive) is on stdout (a run that goes on after a sequence failed
+    says why there, not on stderr)."""
+    def check(ctx, result):
+        assert re.search(pattern, result.stdout), f"stdout does not match {pattern!r}: {result.stdout!r}"
+    return check
 
 
 def case_ids(cases: list[Case]) -> list[str]:

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import pytest
 from _fixtures import SMALL_48_FIXED_BINS8 as SMALL  # the tiny tracker of test_sweep
-from _hostile import BOX, FRAME_HW, Case, case_ids, eval_, held_out, no_out, run_case, tree, write_tree
+from _hostile import BOX, FRAME_HW, Case, all_of, case_ids, eval_, held_out, no_out, run_case, tree, write_tree
 
 import jaxstaple
 from jaxstaple import configs
@@ -117,13 +117,6 @@ def boxes_written(n):
         lines = pathlib.Path(ctx["tmp"], "boxes.txt").read_text().splitlines()
         assert len(lines) == n and all(len(line.split(",")) == 4 for line in lines), lines
         no_hidden_files(ctx, result)
-    return check
-
-
-def all_of(*checks):
-    def check(ctx, result):
-        for c in checks:
-            c(ctx, result)
     return check
 
 

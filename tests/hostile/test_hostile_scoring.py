@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 import pytest
 from _fixtures import make_dataset, make_results, write_gt_result
-from _hostile import Case, case_ids, run_case
+from _hostile import Case, all_of, case_ids, run_case
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
@@ -164,15 +164,6 @@ def holds(predicate):
     """A check from a predicate (ctx, result) -> bool: it must be true."""
     def check(ctx, result):
         assert predicate(ctx, result), f"predicate false: {predicate.__code__.co_firstlineno}"
-    return check
-
-
-def all_of(*checks):
-    """Every check; one that returns a value (a predicate) must return a true one."""
-    def check(ctx, result):
-        for c in checks:
-            value = c(ctx, result)
-            assert value is None or value, f"predicate false: {c.__code__.co_firstlineno}"
     return check
 
 

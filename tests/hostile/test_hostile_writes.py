@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import pytest
 from _fixtures import make_dataset, write_gt_result
-from _hostile import BOX, Case, case_ids, eval_, run_case, write_tree
+from _hostile import BOX, Case, all_of, case_ids, eval_, run_case, stdout_says, write_tree
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
@@ -112,13 +112,6 @@ def no_staging(ctx, result):
     assert not stray, stray
 
 
-def both(*checks):
-    def check(ctx, result):
-        for c in checks:
-            c(ctx, result)
-    return check
-
-
 def exists(*rels):
     def check(ctx, result):
         for rel in rels:
@@ -164,6 +157,32 @@ def linked(setup):
     return make
 
 
+def link_at(setup, rel, dangling=False):
+    """`setup`, and a symbolic link at {tmp}/rel (as {link}) to a file of the user's in another folder
+    ({precious}: USER), or to a name that does not exist there (`dangling`)."""
+    def make(tmp):
+        ctx = setup(tmp)
+        precious = tmp / "elsewhere" / "precious.txt"
+        precious.parent.mkdir(exist_ok=True)
+        if not dangling:
+            precious.write_text(USER)
+        link = tmp / rel
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(precious)
+        ctx.update(link=link, precious=precious)
+        return ctx
+    return make
+
+
+def link_kept(ctx, result):
+    """A check: the link is still the user's link, its target as it was, nothing new beside the target."""
+    link, precious = pathlib.Path(ctx["link"]), pathlib.Path(ctx["precious"])
+    assert link.is_symlink() and os.readlink(link) == str(precious)
+    assert [p.name for p in precious.parent.iterdir()] == ([precious.name] if precious.exists() else [])
+    if precious.exists():
+        assert precious.read_text() == USER
+
+
 def older_tree(tmp: pathlib.Path) -> dict:
     """_hostile's tiny tree and an OUT as an older version left it (no record): s1's result and times
     written as plain files, in the formats eval writes, and an older report.md."""
@@ -190,7 +209,7 @@ CASES = [
     # --- (b) no output inside the dataset it reads
     # before (e4c19d0): the montage replaced the dataset's first frame, exit 0
     Case("show-render-onto-a-dataset-frame", [*SHOW, "--render", "{frame}"], says=r"inside the dataset root",
-         setup=scored(), check=both(kept("frame"), no_staging)),
+         setup=scored(), check=all_of(kept("frame"), no_staging)),
     # before (e4c19d0): a video was added to the sequence's frame folder, exit 0
     Case("show-render-video-into-the-frame-folder", [*SHOW, "--render", "{root}/alpha/img/clip.mp4"],
          says=r"inside the dataset root", setup=scored(), check=absent("data/alpha/img/clip.mp4")),
@@ -213,12 +232,12 @@ CASES = [
     # before (e4c19d0): eval replaced the user's report.md silently (after tracking every sequence)
     Case("eval-over-users-report-md", [*MIL], says=r"report\.md exists and was not written by jaxstaple.*"
          r"move or delete it or use another --out", setup=runs(**{"out/report.md": USER}),
-         check=both(kept("report"), absent("out/opencv_mil"))),
+         check=all_of(kept("report"), absent("out/opencv_mil"))),
     # before (e4c19d0): eval replaced the user's report.tex silently
     Case("eval-over-users-report-tex", [*MIL], says=r"report\.tex exists and was not written by jaxstaple",
          setup=runs(**{"out/report.tex": "\\documentclass{article}\n"}), check=kept("report")),
     Case("report-over-users-report-md", REPORT, says=r"report\.md exists and was not written by jaxstaple",
-         setup=scored(**{"out/report.md": USER}), check=both(kept("report"), absent("out/report.json"), no_staging)),
+         setup=scored(**{"out/report.md": USER}), check=all_of(kept("report"), absent("out/report.json"), no_staging)),
     # before (abf1351, the hostile round's F-207): a picture of the user's at OUT/plots/precision.png was replaced
     Case("report-over-users-picture-named-like-a-plot", REPORT, says=r"plots/precision\.png exists and was not written",
          setup=scored(**{"out/plots/precision.png": cv2.imencode(".png", np.zeros((48, 64, 3), np.uint8))[1].tobytes()}),
@@ -236,7 +255,7 @@ CASES = [
          setup=scored(**{"out/report.md": "# Tracking report (OPE)\n\nold\n",
                          "out/report.tex": "\\begin{tabular}{lrrrr}\n\\toprule\nTracker & old \\\\\n",
                          "out/report.csv": "tracker,sequence,complete\n", "out/report.json": '{"trackers": {}, "dataset": {}}'}),
-         check=lambda ctx, r: "old" not in (ctx["out"] / "report.md").read_text()),
+         check=lambda ctx, r: "\nold\n" not in (ctx["out"] / "report.md").read_text()),   # the older body line
     Case("report-twice", REPORT, code=0, setup=then(scored(), *REPORT), check=no_staging),
     # before (e4c19d0): export replaced the user's file that carried an export's name
     Case("export-over-users-file", EXPORT, says=r"dest/perfect/alpha\.txt exists and was not written by jaxstaple",
@@ -268,7 +287,7 @@ CASES = [
          setup=then(runs(), *TRACK, "--out", "{tmp}/b.txt")),
     Case("track-render-over-users-video", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{clip}"],
          says=r"clip\.mp4 exists and was not written", setup=runs(**{"clip.mp4": b"my holiday video"}),
-         check=both(kept("clip"), absent("b.txt"))),
+         check=all_of(kept("clip"), absent("b.txt"))),
     Case("track-diagnostics-over-users-csv", [*TRACK, "--out", "{tmp}/b.txt", "--diagnostics", "{sheet}"],
          says=r"sheet\.csv exists and was not written", setup=runs(**{"sheet.csv": "a,b\n1,2\n"}), check=kept("sheet")),
     Case("track-render-twice", [*TRACK, "--out", "{tmp}/b.txt", "--render", "{tmp}/v.mp4"], code=0,
@@ -282,22 +301,37 @@ CASES = [
          r"names a folder", setup=runs(), check=lambda ctx, r: not (ctx["tmp"] / "newdir").exists()),
     Case("track-out-is-dev-null", [*TRACK, "--out", "/dev/null"], says=r"/dev/null is not a regular file",
          setup=runs()),
+    # every write refuses a symbolic link where its file goes: renamed over, the user's link would be gone;
+    # opened through, a file in another folder replaced (and a record planted beside it)
+    Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
+         setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
+    Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
+         check=link_kept),
+    Case("export-file-is-a-link", EXPORT, says=r"alpha\.txt is a symbolic link",
+         setup=link_at(scored(), "dest/perfect/alpha.txt"), check=link_kept),
+    Case("show-render-is-a-link", [*SHOW, "--render", "{link}"], says=r"m\.png is a symbolic link",
+         setup=link_at(scored(), "m.png"), check=link_kept),
+    Case("eval-result-is-a-link", MIL, code=1, setup=link_at(runs(), "out/opencv_mil/s1.txt"), one_line=False,
+         check=all_of(link_kept, exists("out/opencv_mil/s2.txt"),
+                      stdout_says(r"opencv_mil/s1: result file .*s1\.txt is a symbolic link"))),
+    Case("track-out-is-a-dangling-link", [*TRACK, "--out", "{link}"], says=r"b\.txt is a symbolic link",
+         setup=link_at(runs(), "b.txt", dangling=True), check=link_kept),
     Case("demo-over-users-boxes", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt exists and was not",
          setup=runs(**{"d/boxes.txt": USER}), check=kept("boxes")),
     # the sequence fails before it is tracked (the others run); the report then refuses the foreign file as before
     # the report that ends the run scores the others (before abf1351's round, F-357: "no report: s1.txt: line 1 has
     # 3 values", no report at all)
     Case("eval-result-over-users-file", MIL, code=1, setup=runs(**{"out/opencv_mil/s1.txt": USER}),
-         check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
-             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout),
+         check=all_of(kept("s1"), exists("out/opencv_mil/s2.txt"),
+                      stdout_says(r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple"),
              scored_without_s1), one_line=False),
 
     # before (abf1351, the hostile round's F-525): a box file of the user's in eval's number format, without a
     # times file, was adopted and replaced; eval's pair (boxes and times) is what an older tree holds
     Case("eval-result-over-users-box-like-file", MIL, code=1,
          setup=runs(**{"out/opencv_mil/s1.txt": "1.000,2.000,3.000,4.000\n" * 5}),
-         check=both(kept("s1"), exists("out/opencv_mil/s2.txt"), lambda ctx, r: re.search(
-             r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple", r.stdout),
+         check=all_of(kept("s1"), exists("out/opencv_mil/s2.txt"),
+                      stdout_says(r"opencv_mil/s1: result file .*s1\.txt exists and was not written by jaxstaple"),
              scored_without_s1), one_line=False),
     # before (abf1351, the hostile round's F-505): a file of the user's at OUT/.jaxstaple-eval.lock was replaced
     # by a process id
@@ -307,7 +341,7 @@ CASES = [
          says=r"alpha_perfect\.mat exists and was not written", setup=scored(**{"dest/results_OPE/alpha_perfect.mat": USER}),
          check=kept("alpha_perfect")),
     Case("sweep-over-users-report-md", SWEEP, says=r"report\.md exists and was not written",
-         setup=runs(**{"out/report.md": USER}), check=both(kept("report"), absent("out/sweep.json"))),
+         setup=runs(**{"out/report.md": USER}), check=all_of(kept("report"), absent("out/sweep.json"))),
     Case("sweep-out-inside-the-dataset", [*SWEEP[:3], "{root}/sw", *SWEEP[4:]], says=r"inside the dataset root",
          setup=runs(), check=absent("data/sw")),
     Case("eval-out-through-a-link-into-the-dataset", ["eval", "{root}", "--out", "{tmp}/link/results", "--trackers",
@@ -318,17 +352,17 @@ CASES = [
     # a tree an older version wrote (no record): its results resume, its report is replaced
     Case("eval-resumes-an-older-tree", MIL, code=0, setup=older_tree,
          check=lambda ctx, r: "1 done, 1 already complete" in r.stdout
-         and "old" not in (ctx["out"] / "report.md").read_text()),
+         and "\nold\n" not in (ctx["out"] / "report.md").read_text()),     # the older body line (not 'threshold')
 
     # --- (d) staging names within the file system's limits, never in a message
     # before (e4c19d0): refused, '.<name>.<random>.txt' passed 255 bytes
     Case("track-out-254-character-name", [*TRACK, "--out", "{tmp}/" + LONG_OUT], code=0, setup=runs(),
-         check=both(exists(LONG_OUT), no_staging)),
+         check=all_of(exists(LONG_OUT), no_staging)),
     Case("show-render-254-character-name", [*SHOW, "--render", "{tmp}/" + "v" * 250 + ".png"], code=0,
          setup=scored(), check=exists("v" * 250 + ".png")),
     # before (e4c19d0): the staging name of times/<seq>_time.txt passed 255 bytes and aborted the whole eval
     Case("eval-245-character-sequence-name", MIL, code=0, setup=runs(rename={"s1": LONG_SEQ}),
-         check=both(exists(f"out/opencv_mil/{LONG_SEQ}.txt", f"out/opencv_mil/times/{LONG_SEQ}_time.txt"), no_staging)),
+         check=all_of(exists(f"out/opencv_mil/{LONG_SEQ}.txt", f"out/opencv_mil/times/{LONG_SEQ}_time.txt"), no_staging)),
 
     # --- item 3: an accepted damaged frame is recorded beside the result and shown in the report
     # before (e4c19d0): nothing recorded it; the report carried no trace of the damaged frame

@@ -1,7 +1,8 @@
 """`jaxstaple track` on live video: --jsonl lines that parse and match --out, --realtime over a
 paced local video with a slow step (drops counted in the summary), a stalled source (the timeout's message,
-the boxes so far kept), a camera index that does not exist (one line, exit 2), Ctrl-C's summary line. The
-tracker is a stub (no compile): what is checked is the live path, not the tracker."""
+the boxes so far kept), Ctrl-C's summary line. The tracker is a stub (no compile): what is checked is the live
+path, not the tracker. The refusals (a camera that does not exist, bad flag values, '-' and links as outputs,
+a FIFO) are rows of tests/hostile/test_hostile_live.py."""
 from __future__ import annotations
 
 import json
@@ -126,13 +127,6 @@ def test_a_stalled_source_ends_with_the_timeout_and_keeps_the_boxes(tmp_path, st
     assert [json.loads(line)["source_ms"] for line in jsonl.read_text().splitlines()] == [40.0, 80.0, 120.0, 160.0]
 
 
-def test_a_camera_that_does_not_exist_is_one_line_exit_2(tmp_path, stub, capsys):
-    out = tmp_path / "boxes.txt"
-    assert cli.main(["track", "97", "--box", BOX, "--out", str(out)]) == 2
-    _one_error_line(capsys, "camera 97: cannot open it")
-    assert not out.exists() and stub.steps == 0
-
-
 def test_ctrl_c_ends_a_live_run_with_the_summary(video, tmp_path, stub, capsys):
     def on_step(t):
         if t == 3:
@@ -170,40 +164,6 @@ def test_a_bad_box_leaves_an_earlier_jsonl_as_it_was(video, tmp_path, stub, caps
     assert jsonl.read_text() == before
 
 
-@pytest.mark.parametrize("flag, value, said", [("--stall-timeout", "-1", "seconds"), ("--source-fps", "0", "frames"),
-                                               ("--stall-timeout", "soon", "seconds")])
-def test_bad_live_flags_are_one_line(flag, value, said, video, tmp_path, capsys):
-    assert cli.main(["track", str(video), "--box", BOX, "--out", str(tmp_path / "b.txt"), flag, value]) == 2
-    _one_error_line(capsys, flag, said)
-
-
-@pytest.mark.parametrize("flag", ["--jsonl", "--out", "--diagnostics"])
-def test_an_output_that_is_a_symbolic_link_is_refused(flag, video, tmp_path, stub, capsys):
-    # hostile 55: --jsonl link.jsonl (a link to a jaxstaple file elsewhere) replaced the target and planted a
-    # record in the other folder; every output of track refuses a link
-    elsewhere, work = tmp_path / "precious", tmp_path / "work"
-    elsewhere.mkdir()
-    work.mkdir()
-    target = elsewhere / "results.dat"
-    target.write_text("mine\n")
-    (work / "link.dat").symlink_to(target)
-    argv = ["track", str(video), "--box", BOX, "--out", str(work / "b.txt"), flag, str(work / "link.dat")]
-    assert cli.main(argv) == 2
-    _one_error_line(capsys, f"{flag} ", "link.dat is a symbolic link")
-    assert target.read_text() == "mine\n" and sorted(p.name for p in elsewhere.iterdir()) == ["results.dat"]
-    assert stub.steps == 0
-
-
-@pytest.mark.parametrize("flag", ["--out", "--diagnostics", "--render"])
-def test_dash_is_stdout_for_jsonl_only(flag, video, tmp_path, stub, capsys, monkeypatch):
-    # hostile 33: --out - (with --jsonl -) silently wrote a file named '-'
-    monkeypatch.chdir(tmp_path)
-    argv = ["track", str(video), "--box", BOX, "--jsonl", "-"] + (["--out", "b.txt"] if flag != "--out" else [])
-    assert cli.main(argv + [flag, "-"]) == 2
-    _one_error_line(capsys, f"{flag} -: {flag} is a file, not stdout", "./-")
-    assert list(tmp_path.iterdir()) == [] and stub.steps == 0
-
-
 class _ClosingStdout:
     """A stdout whose reader goes away after `lines` lines (`| head -2`): the next write is a broken pipe."""
 
@@ -234,14 +194,6 @@ def test_a_closed_stdout_ends_the_run_and_keeps_what_it_got(video, tmp_path, stu
     assert "frames 2" in err
     assert [json.loads(line)["box"] for line in "".join(fake.got).splitlines()] == _boxes(out)
     assert len(_boxes(out)) == 2 and stub.steps < N_FRAMES - 1      # it stopped, not tracked to the end
-
-
-def test_source_fps_without_realtime_is_refused(video, tmp_path, stub, capsys):
-    # hostile 21: --source-fps 10 without --realtime was silently ignored
-    out = tmp_path / "b.txt"
-    assert cli.main(["track", str(video), "--box", BOX, "--out", str(out), "--source-fps", "10"]) == 2
-    _one_error_line(capsys, "--source-fps 10 is the rate --realtime plays", "add --realtime")
-    assert not out.exists() and stub.steps == 0
 
 
 def test_stall_timeout_zero_waits_for_ever_and_bad_values_say_the_rule():
@@ -290,17 +242,6 @@ def test_an_interrupt_before_the_first_box_leaves_out_and_jsonl_as_they_were(rea
     _one_error_line(capsys, "interrupted: before the first box: nothing written")
     assert (out.read_text(), jsonl.read_text()) == before
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".js-")] == []      # no staging file left
-
-
-def test_a_fifo_given_as_the_video_is_refused_up_front(tmp_path, stub, capsys):
-    # hostile 47: a FIFO nobody writes blocked open() for ever, deaf to Ctrl-C, SIGTERM and --stall-timeout
-    import os
-    fifo = tmp_path / "ff.avi"
-    os.mkfifo(fifo)
-    out = tmp_path / "b.txt"
-    assert cli.main(["track", str(fifo), "--box", BOX, "--out", str(out), "--stall-timeout", "3"]) == 2
-    _one_error_line(capsys, "ff.avi is not a regular file (a FIFO, device or socket)")
-    assert not out.exists() and stub.steps == 0
 
 
 def test_a_video_path_gives_the_positions_a_file_url_gives(video, tmp_path, stub, capsys):
