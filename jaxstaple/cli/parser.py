@@ -65,9 +65,9 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, jobs: str, batch_note: str
                    help=f"lanes tracked together (default 1 on a CPU, 8 on an accelerator){batch_note}")
     p.add_argument("--sequences", default=None, metavar="a,b,...", help="only these sequences")
     p.add_argument("--shard", action="store_true", help="split the lanes over all local devices")
-    p.add_argument("--crop", default="full", choices=["full", "auto"],
-                   help="what each lane carries: full (whole frames, the default) or auto (crops around what "
-                        "the step reads: the same boxes, fewer bytes per lane; for accelerators)")
+    p.add_argument("--crop", default="auto", choices=["full", "auto"],
+                   help="what each lane carries: auto (crops around what the step reads, the default: the same "
+                        "boxes, fewer bytes per lane, faster at every batch size measured) or full (whole frames)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="frame-decoding threads (with --procs > 1: per worker process, default 1)")
     p.add_argument("--procs", type=procs_flag, default="1", metavar="N|auto",

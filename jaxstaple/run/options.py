@@ -51,8 +51,8 @@ class RunOptions:
     accept_damaged: track frames whose file ends early (a truncated JPEG) instead of failing their sequence.
     progress: draw a progress bar on stderr; report: build the report at the end;
     protocol: the report's scoring rules (`scoring.protocols`; None: jaxstaple's);
-    crop: what the lanes carry: 'full' (whole frames) or 'auto' (crops around what each step reads:
-      the same boxes, fewer bytes per lane; `batch.LaneScheduler`, docs/batch.md).
+    crop: what the lanes carry: 'auto' (the default: crops around what each step reads, the same boxes,
+      fewer bytes per lane; `batch.LaneScheduler`, docs/batch.md) or 'full' (whole frames).
     """
 
     format: str = "auto"
@@ -68,7 +68,7 @@ class RunOptions:
     progress: bool = True
     report: bool = True
     protocol: str | None = None
-    crop: str = "full"
+    crop: str = "auto"
 
     def __post_init__(self) -> None:
         # the checks, in this order: format, protocol, B, procs, workers, engine and address, shard, crop

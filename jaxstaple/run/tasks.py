@@ -131,7 +131,7 @@ class Task:
     accept_damaged: bool
     cache: tuple[str, float] | None = None   # the driver's persistent compilation cache (folder, min seconds)
     hook: FrameHook | None = None
-    crop: str = "full"           # the lanes' inputs: whole frames or crops (RunOptions.crop)
+    crop: str = "auto"           # the lanes' inputs: whole frames or crops (RunOptions.crop)
 
     @classmethod
     def of(cls, jobs: Jobs, options: EngineOptions, hook: FrameHook | None = None,

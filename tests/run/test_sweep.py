@@ -108,7 +108,10 @@ def swept(tree, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        summary = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL))
+        # whole frames (crop="full"): the trace counts below are those of the canvas program and its tail
+        # widths, all warmed up front; the default crops are checked against these files in
+        # test_crops_by_default_give_the_same_files
+        summary = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL, crop="full"))
     return out, summary, err.getvalue()
 
 
@@ -142,6 +145,20 @@ def test_results_equal_an_eval_of_each_setting(tree, swept, tmp_path, index):
         assert times.shape == (dict((s[0], s[1]) for s in SEQS)[seq_name],) and np.all(times > 0)
 
 
+def test_crops_by_default_give_the_same_files(tree, swept, tmp_path):
+    # the default (crop="auto"): lanes carry crops; one program for the grid still, and the same bytes
+    out, summary, _ = swept
+    with contextlib.redirect_stderr(io.StringIO()):
+        cropped = sw.sweep(tree, "staple", SETTINGS, tmp_path, RunOptions(batch_size=B, config_overrides=SMALL,
+                                                                          report=False))
+    assert RunOptions().crop == "auto" and not cropped.failed
+    assert cropped.sweep.programs == 1 and cropped.sweep.stats.lanes.crop_programs >= 1
+    for setting in summary.sweep.settings:
+        for seq_name, *_ in SEQS:
+            assert (tmp_path / setting.name / f"{seq_name}.txt").read_bytes() == \
+                (out / setting.name / f"{seq_name}.txt").read_bytes(), (setting.name, seq_name)
+
+
 def test_settings_change_the_result(swept):
     out, summary, _ = swept
     first, last = (out / summary.sweep.settings[i].name / "s1.txt" for i in (0, 3))
@@ -153,7 +170,8 @@ def test_rerun_resumes(tree, swept):
     name = summary.sweep.settings[1].name
     (out / name / "s2.txt").unlink()
     with contextlib.redirect_stderr(io.StringIO()):
-        again = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL, report=False))
+        again = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL, report=False,
+                                                                   crop="full"))
     done = {s.name: s.done for s in again.sweep.settings}
     assert done == {s.name: (["s2"] if s.name == name else []) for s in summary.sweep.settings}
     # neither the B = 4 program nor its tail widths are traced again; the one job left runs in the 1-lane one
@@ -174,7 +192,7 @@ def swept_procs2(tree, swept, tmp_path_factory):
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         summary = sw.sweep(tree, "staple", SETTINGS, out, RunOptions(batch_size=B, config_overrides=SMALL, procs=2,
-                                                                    report=False))
+                                                                    report=False, crop="full"))
     return out, summary, err.getvalue(), kept
 
 
