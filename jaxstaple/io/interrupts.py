@@ -1,13 +1,14 @@
-"""SIGTERM handled like Ctrl-C: `sigterm_as_interrupt()` around a command makes SIGTERM raise
-`Terminated` (a KeyboardInterrupt) in the main thread, so every path that keeps finished results and
+"""SIGTERM handled like Ctrl-C, and neither lost: `sigterm_as_interrupt()` around a command makes SIGTERM
+raise `Terminated` (a KeyboardInterrupt) in the main thread, so every path that keeps finished results and
 removes temporaries on Ctrl-C does the same on SIGTERM.
 
 A signal handler's exception is lost when the signal lands while Python runs a garbage-collector or
 weakref callback (it prints "Exception ignored in: <function _xla_gc_callback ...>" and the program
-goes on: measured with `jaxstaple track` during a JAX compile). So the handler also records the
-signal, and the long loops call `check()` (a frame, a lane step, a finished sequence, the wait for a
-baseline or a worker), which raises `Terminated` again while a SIGTERM is pending; the swallowed one
-is not printed (its "Exception ignored" traceback would break the one-line rule).
+goes on: measured with `jaxstaple track` during a JAX compile, for SIGTERM and for Ctrl-C alike). So both
+handlers also record the signal, and the long loops call `check()` (a frame, a lane step, a finished
+sequence, the wait for a baseline or a worker), which raises the interrupt again while one is pending
+(`Terminated` for SIGTERM, KeyboardInterrupt for Ctrl-C); the swallowed one is not printed (its "Exception
+ignored" traceback would break the one-line rule).
 """
 from __future__ import annotations
 
@@ -24,21 +25,26 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt."""
 
 
-_pending = False
+_pending = False             # a SIGTERM arrived under sigterm_as_interrupt
+_pending_ctrl_c = False      # a Ctrl-C (SIGINT) arrived under sigterm_as_interrupt
 
 
 def check() -> None:
-    """Raise Terminated when a SIGTERM arrived (under `sigterm_as_interrupt`) and was not handled yet."""
+    """Raise Terminated when a SIGTERM arrived (under `sigterm_as_interrupt`), KeyboardInterrupt when a
+    Ctrl-C did: the exception of either may have been swallowed by a callback."""
     if _pending:
         raise Terminated()
+    if _pending_ctrl_c:
+        raise KeyboardInterrupt()
 
 
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
     """While the block runs, SIGTERM raises `Terminated` in the main thread (and `check()` raises it
     again until the block is left: a raise inside a GC callback is swallowed). The previous handler is
-    restored after. Off the main thread signals cannot be caught: nothing changes there."""
-    global _pending
+    restored after; so is Ctrl-C's, which raises KeyboardInterrupt as Python's own does and is recorded for
+    `check()` the same way. Off the main thread signals cannot be caught: nothing changes there."""
+    global _pending, _pending_ctrl_c
 
     def on_term(signum: int, frame: types.FrameType | None) -> None:
         global _pending
@@ -46,21 +52,31 @@ def sigterm_as_interrupt() -> Iterator[None]:
             return
         _pending = True
         raise Terminated()
+
+    def on_ctrl_c(signum: int, frame: types.FrameType | None) -> None:
+        global _pending_ctrl_c
+        _pending_ctrl_c = True
+        raise KeyboardInterrupt()       # every Ctrl-C, as Python's default handler (a second one ends a cleanup)
     try:
         previous = signal.signal(signal.SIGTERM, on_term)
     except ValueError:        # not the main thread
         yield
         return
+    previous_int = signal.getsignal(signal.SIGINT)
+    if previous_int is signal.default_int_handler:      # not a handler of the caller's own (or SIG_IGN)
+        signal.signal(signal.SIGINT, on_ctrl_c)
     previous_hook = sys.unraisablehook
 
     def quiet_hook(unraisable: sys.UnraisableHookArgs) -> None:
-        if not isinstance(unraisable.exc_value, Terminated):    # check() delivers it again
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):    # check() delivers it again
             previous_hook(unraisable)
-    _pending = False
+    _pending = _pending_ctrl_c = False
     sys.unraisablehook = quiet_hook
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if previous_int is signal.default_int_handler:
+            signal.signal(signal.SIGINT, previous_int)
         sys.unraisablehook = previous_hook
-        _pending = False
+        _pending = _pending_ctrl_c = False

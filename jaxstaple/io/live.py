@@ -339,7 +339,7 @@ class Feed:
                     raise StallError(f"{self.description} sent no frame for {self.stall_timeout:g} s "
                                      f"(--stall-timeout): it stopped or stalled")
                 self._cond.wait(_POLL_S)
-                check_interrupt()           # a SIGTERM whose exception a GC callback swallowed
+                check_interrupt()           # an interrupt whose exception a GC callback swallowed
             frame = self._waiting.popleft()._replace(dropped_before=self._dropped_since)
             self._last_dropped_before, self._dropped_since = self._dropped_since, 0
             self.delivered += 1

@@ -185,7 +185,7 @@ def _watched(name: str, seq: Sequence, run: Callable[..., _T], progress: Sequenc
     try:
         worker.start()
         while not done.wait(_POLL_S):
-            check_interrupt()         # a SIGTERM whose exception a GC callback swallowed
+            check_interrupt()         # an interrupt whose exception a GC callback swallowed
             with lock:
                 frames = state.frames
             if frames != seen:

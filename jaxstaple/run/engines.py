@@ -78,7 +78,7 @@ class LocalEngine:
                                                  height=task.canvas_hw[0], seconds=seconds))
 
         def on_step(n: int) -> None:
-            check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
+            check_interrupt()             # an interrupt whose exception a GC callback swallowed
             progress.update(frames=n)
 
         open_frames = self.frames or frames_on(self.pool, task)

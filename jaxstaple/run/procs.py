@@ -287,7 +287,7 @@ def _supervise(workers: list[_Proc], go: Event, progress: SequenceProgress, on_e
             handle(w, msg)
 
     while running:
-        check_interrupt()             # a SIGTERM whose exception a GC callback swallowed
+        check_interrupt()             # an interrupt whose exception a GC callback swallowed
         waitables = [w.conn for w in running if not w.eof] + [w.process.sentinel for w in running]
         multiprocessing.connection.wait(waitables, timeout=1.0)
         for w in list(running):

@@ -455,7 +455,7 @@ def _track_frames(tracker: _StepTracker, start: tuple, frames: Iterator, length:
             settle = (lambda: feed.settle(probe=True)) if fresh and feed is not None else \
                 feed.settle if realtime and feed is not None else None
             for result in follow(tracker, itertools.chain([first], frames), box,
-                                 on_frame=lambda t: check_interrupt(),   # a SIGTERM a GC callback swallowed
+                                 on_frame=lambda t: check_interrupt(),   # an interrupt a GC callback swallowed
                                  ready=settle, warm_up=realtime, fresh_start=fresh):
                 outputs.result(result)
                 if result.output is not None:

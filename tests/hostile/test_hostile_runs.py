@@ -352,10 +352,14 @@ def test_sigterm_to_track_keeps_boxes_and_removes_temporaries(tmp_path, stub_tra
 
 
 class _SignalOnDelete:
-    """Sends SIGTERM from __del__: Python swallows the handler's exception there (as in a GC callback)."""
+    """Sends `signum` (SIGTERM) from __del__: Python swallows the handler's exception there (as in a GC
+    callback)."""
+
+    def __init__(self, signum=signal.SIGTERM):
+        self.signum = signum
 
     def __del__(self):
-        signal.raise_signal(signal.SIGTERM)
+        signal.raise_signal(self.signum)
 
 
 def test_sigterm_swallowed_by_a_callback_still_stops_track(tmp_path, stub_tracker):
@@ -371,6 +375,21 @@ def test_sigterm_swallowed_by_a_callback_still_stops_track(tmp_path, stub_tracke
                 says=r"^jaxstaple track: terminated \(SIGTERM\): 3 boxes written to .*boxes\.txt$", setup=tree(),
                 check=boxes_written(3))
     run_case(case, tmp_path)
+
+
+def test_ctrl_c_swallowed_by_a_callback_still_stops_track(tmp_path, stub_tracker):
+    """The same for Ctrl-C (seen: a Ctrl-C during the first compile of `track` was lost in JAX's GC callback and
+    the run went on to exit 0): the pending Ctrl-C stops the run at the next frame, exit 130."""
+    def on_step(t):
+        if t == 2:
+            obj = _SignalOnDelete(signal.SIGINT)
+            del obj                        # the handler raises inside __del__: swallowed
+    stub_tracker.on_step = on_step
+    case = Case("ctrl-c-swallowed", track(), code=130,
+                says=r"^jaxstaple track: interrupted: 3 boxes written to .*boxes\.txt$", setup=tree(),
+                check=boxes_written(3))
+    run_case(case, tmp_path)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler      # Python's own again after the run
 
 
 class FakeBaseline:
