@@ -213,7 +213,11 @@ def test_a_killed_workers_sequence_is_redone(cluster, tree, local, tmp_path):
     def on_end(job, error, damaged):
         calls.append((job.seq.name, error, damaged))
     err = io.StringIO()
-    stats = engine.run(jobs, RunOptions(batch_size=B), on_end, SequenceProgress("staple", len(seqs), stream=err))
+    # whole frames: an actor then holds at most B sequences at a time, so the bound on `retried` below holds
+    # (with the default crops, the lost actor's scheduler also held a job waiting beside its B = 2 lanes:
+    # three were handed out again, each once)
+    stats = engine.run(jobs, RunOptions(batch_size=B, crop="full"), on_end,
+                       SequenceProgress("staple", len(seqs), stream=err))
     assert marker.exists(), "the hook did not fire"
     # the lost actor's lanes (k3 and whatever ran beside it) were handed out again, once each
     assert stats.lost == 1 and stats.restarts == 1, stats
