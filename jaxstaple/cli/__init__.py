@@ -11,12 +11,13 @@ when the run that writes it succeeds or is interrupted, never cut short by a fai
 """
 from __future__ import annotations
 
+import os
 import sys
 
 from ..io.errors import UserError, one_line, one_line_warnings
 from ..io.interrupts import sigterm_as_interrupt
 from ..run.compilation_cache import enable_compilation_cache
-from ..run.track import interrupt_code
+from ..run.track import EXIT_INTERRUPTED, EXIT_STDOUT_CLOSED, EXIT_TERMINATED, interrupt_code
 from .commands import cmd_export, cmd_show, cmd_sweep, interrupted_words
 from .flags import parse_box
 from .parser import add_export_parser, add_show_parser, add_sweep_parser, build_parser, join_negative_values
@@ -34,7 +35,29 @@ def eval_main(argv: list[str] | None = None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """`jaxstaple ARGV...`: parse, run the command, return its exit code (2 for bad input, with one line
-    on stderr; 130 for Ctrl-C and 143 for SIGTERM before the command's own handler took over)."""
+    on stderr; 130 for Ctrl-C and 143 for SIGTERM before the command's own handler took over).
+    Run as the `jaxstaple` program (argv None), an interrupted command ends the process at once after its
+    message (`os._exit`, streams flushed, every output already committed): an interrupt during a compile
+    leaves XLA's threads running, and the interpreter's shutdown beside them ended in a segfault (exit 139)
+    or an abort (134) instead of 130 / 143."""
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:      # started with the stream closed (`>&-`): nothing to print to
+            setattr(sys, name, open(os.devnull, "w"))
+    code = _main(argv)
+    if argv is None and code in _INTERRUPT_CODES:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    return code
+
+
+_INTERRUPT_CODES = (EXIT_INTERRUPTED, EXIT_STDOUT_CLOSED, EXIT_TERMINATED)
+
+
+def _main(argv: list[str] | None) -> int:
     argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     prog = "jaxstaple eval" if argv[:1] == ["eval"] else "jaxstaple"
     try:

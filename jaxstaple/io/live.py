@@ -145,11 +145,15 @@ class LiveSource:
     def frames(self, stop: threading.Event) -> Iterator[tuple[np.ndarray, float | None]]:
         import cv2
         self.reading = True
+        read = 0
         try:
             while not stop.is_set():
                 ok, frame = self.capture.read()
                 if not ok or frame is None:
-                    if self.ends or self._at_end():
+                    if self.ends:
+                        self._check_whole(read)
+                        return
+                    if self._at_end():
                         return
                     time.sleep(0.005)   # a stream's hiccup; the Feed's stall timeout decides when it stopped
                     continue
@@ -161,9 +165,22 @@ class LiveSource:
                     frame = cv2.cvtColor(frame, cv2.COLOR_BGRA2RGB)
                 else:
                     frame = np.ascontiguousarray(frame[..., ::-1])
+                read += 1
                 yield frame, (float(ms) if ms is not None and math.isfinite(ms) and ms >= 0 else None)
         finally:
             self.capture.release()
+
+    def _check_whole(self, read: int) -> None:
+        """A file (file:// URL) that ends before the frame count its container announces is cut short or
+        damaged: LiveError, as the same video named by its path gives (not a silent end)."""
+        import cv2
+        try:
+            count = float(self.capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        except Exception:
+            return
+        if math.isfinite(count) and count > 0 and read < int(count):
+            raise LiveError(f"{self.description} ends after {read} of the {int(count)} frames its container "
+                            f"announces (a truncated or damaged file)")
 
 
 def open_live(text: str) -> LiveSource:

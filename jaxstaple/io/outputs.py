@@ -65,7 +65,7 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
-           "refuse_symlink"]
+           "refuse_symlink", "refuse_leaving_root"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -127,6 +127,7 @@ def check_output_file(path: StrPath, what: str = "output") -> pathlib.Path:
         raise UserError(f"{what} {text} ends with '{text[-1]}', so it names a folder; name a file "
                         f"(e.g. {os.path.join(text, 'boxes.txt')})")
     path = pathlib.Path(path)
+    refuse_leaving_root(path, None, what)       # before its folder is made where a link leads
     if path.is_dir():
         raise UserError(f"{what} {path} is a folder; name a file")
     if path.exists() and not os.access(path, os.W_OK):
@@ -184,7 +185,7 @@ def record_only() -> Iterator[None]:
 def writing_into(root: StrPath) -> Iterator[None]:
     """Within this block, a file written under `root` is recorded in root's MANIFEST (not its own
     folder's): one record for a whole results folder or export destination."""
-    token = _roots.set(_roots.get() + (os.path.realpath(root),))
+    token = _roots.set(_roots.get() + (os.path.abspath(root),))
     try:
         yield
     finally:
@@ -195,11 +196,34 @@ def _root_for(path: pathlib.Path, root: StrPath | None) -> pathlib.Path:
     """The output root whose MANIFEST records `path`: `root` when given (and above it), else the innermost
     `writing_into` root above it, else its own folder."""
     real = os.path.realpath(path)
-    candidates = ([os.path.realpath(root)] if root is not None else []) + list(reversed(_roots.get()))
+    candidates = [os.path.realpath(r) for r in ([root] if root is not None else []) + list(reversed(_roots.get()))]
     for r in candidates:
         if real.startswith(r.rstrip(os.sep) + os.sep):
             return pathlib.Path(r)
     return pathlib.Path(os.path.dirname(real))
+
+
+def refuse_leaving_root(path: StrPath, root: StrPath | None = None, what: str = "output") -> None:
+    """UserError when `path` lies under an output root (`root`, or a `writing_into` one) by its name but not
+    in fact: a folder between the root and the file is a symbolic link that leads out of it (OUT/plots linked
+    into a dataset's frame folder, OUT/<tracker> to a user's folder). The root itself may be a link."""
+    lexical = os.path.abspath(path)
+    for r in ([root] if root is not None else []) + list(reversed(_roots.get())):
+        r_abs = os.path.abspath(r)
+        if not lexical.startswith(r_abs.rstrip(os.sep) + os.sep):
+            continue
+        r_real = os.path.realpath(r_abs)
+        parent_real = os.path.realpath(os.path.dirname(lexical))
+        if parent_real == r_real or parent_real.startswith(r_real.rstrip(os.sep) + os.sep):
+            return
+        link = next((q for q in pathlib.Path(os.path.dirname(lexical)).relative_to(r_abs).parents
+                     if q != pathlib.Path(".") and (pathlib.Path(r_abs) / q).is_symlink()), None)
+        here = pathlib.Path(os.path.dirname(lexical))
+        if link is None:
+            link = here.relative_to(r_abs) if here.is_symlink() else None
+        shown = pathlib.Path(r_abs) / link if link is not None else here
+        raise UserError(f"{what} {path}: {shown} is a symbolic link out of {r_abs} (to {os.path.realpath(shown)}): "
+                        f"jaxstaple writes the files of {r_abs} inside it; remove the link")
 
 
 # manifest path -> (inode, bytes parsed, {relative path: set of sha256})
@@ -266,6 +290,7 @@ def is_ours(path: StrPath) -> bool:
 
 def _record(target: pathlib.Path, digest: str, root: StrPath | None, what: str) -> None:
     """Append {path, sha256} of `target` to its root's MANIFEST, one write, fsync-ed."""
+    refuse_leaving_root(target, root, what)
     base = _root_for(target, root)
     rel = pathlib.Path(os.path.realpath(target)).relative_to(base).as_posix()
     manifest = base / MANIFEST
@@ -273,8 +298,11 @@ def _record(target: pathlib.Path, digest: str, root: StrPath | None, what: str) 
         return                               # the same bytes again (a rerun): the record holds them already
     line = json.dumps({"path": rel, "sha256": digest}, ensure_ascii=False).encode("utf-8") + b"\n"
     manifest = base / MANIFEST
+    if manifest.is_symlink():     # appending through it would change a file of the user's elsewhere
+        raise UserError(f"{what} {target}: its record {manifest} is a symbolic link (to {os.readlink(manifest)}): "
+                        f"jaxstaple does not write through links; remove the link")
     try:
-        fd = os.open(manifest, os.O_RDWR | os.O_APPEND | os.O_CREAT, file_mode())
+        fd = os.open(manifest, os.O_RDWR | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), file_mode())
         try:
             size = os.fstat(fd).st_size
             if size and os.pread(fd, 1, size - 1) != b"\n":
@@ -446,6 +474,7 @@ def check_replaceable(path: StrPath, what: str = "output", *, kind: str | None =
             raise UserError(f"{what} {path} is not a regular file (a device, pipe or socket): jaxstaple writes its "
                             f"outputs as files (staged, then renamed into place); name a file")
     refuse_symlink(path, what, elsewhere)
+    refuse_leaving_root(path, None, what)
     if not path.exists():
         return path
     kind = None if _record_only.get() else kind_for(path) if kind == "auto" else kind
@@ -524,6 +553,7 @@ def write_bytes(path: StrPath, data: bytes, what: str = "output", *, root: StrPa
     fsync, read back and compared, recorded in the root's MANIFEST, renamed over `path`. An OSError
     (a full disk) names `path`; the old file is left as it was."""
     path = pathlib.Path(path)
+    refuse_leaving_root(path, root, what)       # before any folder is made where the link leads
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -667,17 +697,17 @@ def _killed_live_file(path: pathlib.Path) -> bool:
 
 
 class LiveFile:
-    """A text file written in place, one line at a time and flushed per line, for a reader that follows it
-    while it is written (`track --jsonl`): the one output that is not staged. When made it is checked as a
-    StagedFile is (`check_output_file`, `check_replaceable` with no kind: never adopted by what it holds, since
-    a user's copy of a jsonl jaxstaple wrote reads exactly like one), and a symbolic link is refused
-    (`refuse_symlink`). It is opened (an earlier file at `path` emptied: a stream cannot be renamed into
-    place at the end) by its first line, so a run that fails before it leaves that file as it was; just
-    before, the record gets a line naming the path with the sha256 LIVE_MARK ('live': bytes still being
-    written), so the file of a run killed before `close` is named by the record, and is replaced when every
-    line it holds is one of `track --jsonl`'s (`_killed_live_file`). The record names its bytes when it is
-    closed (`close`, whether the run succeeded, failed or was interrupted: its reader has seen the lines).
-    Write errors name `path`."""
+    """A text file written in place, one line at a time and flushed per line, for a reader that follows it while it
+    is written (`track --jsonl`): the one output that is not staged. When made it is checked as a StagedFile is
+    (`check_output_file`, `check_replaceable` with no kind: never adopted by what it holds, since a user's copy of
+    a jsonl jaxstaple wrote reads exactly like one), and a symbolic link is refused (`refuse_symlink`). It is
+    created by its first line (an earlier file at `path` unlinked first, so a hard link to it keeps its lines; a
+    stream cannot be renamed into place at the end), so a run that fails before it leaves that file as it was;
+    just before, the record gets a line naming the path with the sha256 LIVE_MARK ('live': bytes still being
+    written), so the file of a run killed before `close` is named by the record, and is replaced when every line
+    it holds is one of `track --jsonl`'s (`_killed_live_file`). The record names its bytes when it is closed
+    (`close`, whether the run succeeded, failed or was interrupted: its reader has seen the lines). Write errors
+    name `path`."""
 
     def __init__(self, path: StrPath, what: str = "output", *, root: StrPath | None = None,
                  elsewhere: str | None = None):
@@ -695,7 +725,10 @@ class LiveFile:
         # named by the record before its first byte: a run killed while writing leaves a file the record names
         _record(self.path, LIVE_MARK, self.root, self.what)
         try:
-            handle = open(self.path, "w", buffering=1, encoding="utf-8")
+            # a new file, not the old one emptied: a hard link to the earlier file (a backup) keeps its lines
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
+            handle = open(self.path, "x", buffering=1, encoding="utf-8")
             os.chmod(self.path, file_mode())
         except OSError as exc:
             raise UserError(f"{self.what} {self.path}: cannot write there ({exc.strerror or exc})") from None

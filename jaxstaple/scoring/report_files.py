@@ -22,6 +22,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..io import outputs
+from ..io.errors import UserError
 from .plots import PlotStyle, norm_precision_plot, plots_wanted, precision_plot, success_plot
 from .render import format_csv, format_json, format_latex, format_markdown, ranked
 from .report_data import Report, ScoreSummary
@@ -60,6 +61,10 @@ def check_report_writable(out_dir: str | os.PathLike) -> None:
     sweep call it before they track anything (and so JAXSTAPLE_PLOTS is checked before any work)."""
     plots_wanted()
     out_dir = pathlib.Path(out_dir)
+    plots = out_dir / PLOTS_DIR
+    if (plots.exists() or plots.is_symlink()) and not plots.is_dir():    # before: "plots/x.pdf: File exists", exit 1
+        raise UserError(f"report file {plots} is a file, not the folder of the report's plots: move or delete it, "
+                        f"or use another --out")
     targets = [out_dir / n for n in (REPORT_JSON, REPORT_MD, REPORT_CSV, REPORT_TEX)]
     for path in targets + [out_dir / p for p in _stale_plots(out_dir)]:
         outputs.check_replaceable(path, "report file", elsewhere="use another --out")

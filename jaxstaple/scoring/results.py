@@ -397,8 +397,11 @@ def exclusive_out(out: StrPath) -> Iterator[pathlib.Path]:
         yield out
         return
     path = out / LOCK_FILE
+    if path.is_symlink():     # its process id would be written through it, into a file of the user's elsewhere
+        raise UserError(f"{path} is a symbolic link (to {os.readlink(path)}), not jaxstaple's lock file: "
+                        f"remove the link")
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, file_mode())
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), file_mode())
     except OSError as exc:    # a full disk, a read-only OUT: say which file and why
         raise UserError(f"cannot create the lock file {path}: {exc.strerror or exc}") from None
     try:

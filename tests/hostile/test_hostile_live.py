@@ -65,6 +65,32 @@ def users_jsonl(tmp: pathlib.Path) -> dict:
     return ctx
 
 
+def backed_up_jsonl(tmp: pathlib.Path) -> dict:
+    """video(), a first run's {work}/live.jsonl, and {backup}: a hard link to it (`ln live.jsonl backup`)."""
+    from jaxstaple import cli
+    ctx = video(tmp)
+    jsonl = tmp / "work" / "live.jsonl"
+    assert cli.main(["track", str(ctx["video"]), "--box", BOX, "--out", str(tmp / "work" / "b.txt"),
+                     "--jsonl", str(jsonl)]) == 0
+    os.link(jsonl, tmp / "backup.jsonl")
+    ctx.update(jsonl=jsonl, backup=tmp / "backup.jsonl", before=jsonl.read_text())
+    return ctx
+
+
+def backup_kept(ctx, result):
+    assert pathlib.Path(ctx["backup"]).read_text() == ctx["before"]
+    assert pathlib.Path(ctx["jsonl"]).read_text() != ctx["before"]          # the rerun wrote its own lines
+
+
+def truncated(tmp: pathlib.Path) -> dict:
+    """video(), and {cut}: its file cut to 60% of its bytes (the container still announces 5 frames)."""
+    ctx = video(tmp)
+    data = ctx["video"].read_bytes()
+    (tmp / "cut.avi").write_bytes(data[:len(data) * 6 // 10])
+    ctx["cut"] = tmp / "cut.avi"
+    return ctx
+
+
 def fifo(tmp: pathlib.Path) -> dict:
     ctx = video(tmp)
     os.mkfifo(tmp / "ff.avi")
@@ -117,6 +143,9 @@ CASES = [
     # was: open() on a FIFO nobody writes blocked for ever, deaf to Ctrl-C and --stall-timeout
     Case("fifo-as-the-video", track("{fifo}", "--stall-timeout", "3"), says=r"ff\.avi is not a regular file",
          setup=fifo, check=nothing_written),
+    # was: named by a file:// URL, a truncated video ended as if whole (exit 0); by its path it is refused
+    Case("file-url-of-a-truncated-video", track("{cut_url}"), says=r"cut\.avi ends after \d of the 5 frames its "
+         r"container announces", setup=lambda tmp: {**(c := truncated(tmp)), "cut_url": c["cut"].as_uri()}),
     # --- the live flags' values
     Case("stall-timeout-negative", track("{video}", "--stall-timeout", "-1"), says=r"--stall-timeout.*seconds",
          setup=video, check=nothing_written),
@@ -155,6 +184,10 @@ CASES = [
          check=nothing_written),
     Case("jsonl-and-out-the-same-file", track("{video}", "--jsonl", "{work}/b.txt"), says=r"--out and --jsonl",
          setup=video, check=nothing_written),
+    # was: the rerun emptied the file in place, so a hard-linked backup of the first run lost its lines
+    Case("jsonl-rerun-keeps-a-hard-linked-backup", track("{video}", "--jsonl", "{jsonl}", "--source-fps", "50",
+                                                           "--realtime"), code=0, setup=backed_up_jsonl,
+         check=backup_kept),
     # --- what runs: a video played live through the stub, every output written
     Case("video-played-realtime", track("{video}", "--realtime", "--jsonl", "{work}/live.jsonl"), code=0,
          setup=video, check=five_lines_each),

@@ -183,6 +183,45 @@ def link_kept(ctx, result):
         assert precious.read_text() == USER
 
 
+def folder_link(setup, rel, to):
+    """`setup`, and {tmp}/rel a symbolic link to the folder `to` ({name} fields of ctx filled; created when
+    missing), named {linked}; ctx['inside'] the names `to` held before."""
+    def make(tmp):
+        ctx = setup(tmp)
+        target = pathlib.Path(to.format(**{"tmp": str(tmp), **{k: str(v) for k, v in ctx.items()}}))
+        target.mkdir(parents=True, exist_ok=True)
+        link = tmp / rel
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(target, target_is_directory=True)
+        ctx.update(linked=target, inside=sorted(p.name for p in target.iterdir()))
+        return ctx
+    return make
+
+
+def linked_folder_kept(ctx, result):
+    """A check: nothing was written into the folder the link leads to."""
+    assert sorted(p.name for p in pathlib.Path(ctx["linked"]).iterdir()) == ctx["inside"]
+
+
+def user_file_link(setup, rel, text):
+    """`setup`, and {tmp}/rel a symbolic link to a file of the user's ({precious}, holding `text`)."""
+    def make(tmp):
+        ctx = setup(tmp)
+        precious = tmp / "elsewhere" / "mine.txt"
+        precious.parent.mkdir(exist_ok=True)
+        precious.write_text(text)
+        (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp / rel).symlink_to(precious)
+        ctx.update(precious=precious, text=text)
+        return ctx
+    return make
+
+
+def user_file_kept(ctx, result):
+    assert pathlib.Path(ctx["precious"]).read_text() == ctx["text"]
+    assert [p.name for p in pathlib.Path(ctx["precious"]).parent.iterdir()] == ["mine.txt"]
+
+
 def older_tree(tmp: pathlib.Path) -> dict:
     """_hostile's tiny tree and an OUT as an older version left it (no record): s1's result and times
     written as plain files, in the formats eval writes, and an older report.md."""
@@ -303,6 +342,25 @@ CASES = [
          setup=runs()),
     # every write refuses a symbolic link where its file goes: renamed over, the user's link would be gone;
     # opened through, a file in another folder replaced (and a record planted beside it)
+    # a folder below OUT that is a link out of it: OUT/plots into a dataset's frames (before: 9 plots and a record
+    # written among the frames, which `track` then refused to read), OUT/<tracker> or its times/ to a user's folder
+    Case("report-plots-folder-links-into-the-dataset", REPORT, says=r"plots is a symbolic link out of",
+         setup=folder_link(scored(), "out/plots", "{root}/alpha/img"), check=linked_folder_kept),
+    Case("eval-tracker-folder-links-elsewhere", MIL, says=r"out/opencv_mil is a symbolic link out of .*remove the link",
+         setup=folder_link(runs(), "out/opencv_mil", "{tmp}/users_folder"), check=linked_folder_kept),
+    Case("eval-times-folder-links-elsewhere", MIL, says=r"opencv_mil/times is a symbolic link out of",
+         setup=folder_link(runs(), "out/opencv_mil/times", "{tmp}/users_folder"), check=linked_folder_kept),
+    Case("export-subfolder-links-elsewhere", EXPORT, says=r"dest/perfect is a symbolic link out of",
+         setup=folder_link(scored(), "dest/perfect", "{tmp}/users_folder"), check=linked_folder_kept),
+    # the guard's own files as links to a user's file (before: the record appended to it, the lock's pid written)
+    Case("record-is-a-link-to-a-users-file", [*TRACK, "--out", "{tmp}/b.txt"],
+         says=r"its record .*\.jaxstaple-written\.jsonl is a symbolic link",
+         setup=user_file_link(runs(), ".jaxstaple-written.jsonl", "my notes\n"), check=user_file_kept),
+    Case("eval-lock-is-a-link-to-a-users-file", MIL, says=r"jaxstaple-eval\.lock is a symbolic link",
+         setup=user_file_link(runs(), "out/.jaxstaple-eval.lock", "1234\n"), check=user_file_kept),
+    # was: "no report: .../plots/norm_precision.pdf: File exists", exit 1
+    Case("report-plots-folder-is-a-file", REPORT, says=r"plots is a file, not the folder of the report's plots",
+         setup=scored(**{"out/plots": USER}), check=kept("plots")),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
     Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
