@@ -19,6 +19,7 @@ import jaxstaple
 TWINS = [
     ("jaxstaple.core.subwindow", "jaxstaple.reference.subwindow"),
     ("jaxstaple.core.dcf", "jaxstaple.reference.dcf"),
+    ("jaxstaple.core.bacf", "jaxstaple.reference.bacf"),
     ("jaxstaple.core.scale", "jaxstaple.reference.scale"),
     ("jaxstaple.core.tracker", "jaxstaple.reference.tracker"),
     ("jaxstaple.core.features.histogram", "jaxstaple.reference.features.histogram"),
