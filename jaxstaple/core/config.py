@@ -100,6 +100,11 @@ class TrackerParams(NamedTuple):
     history_reset_after: I32        # i32[] reliability reference restarts after this many unreliable frames (0: never)
     learn_lambda_apce: F32          # consistent_learning: R's test at these ratios keeps the full learning rate
     learn_lambda_f: F32
+    bacf_lambda: F32                # bacf: the filter's ridge regulariser (BACF's lambda)
+    bacf_mu0: F32                   # bacf: ADMM's first penalty mu
+    bacf_beta: F32                  # bacf: mu grows by this factor per ADMM step ...
+    bacf_mu_max: F32                # ... up to this
+    bacf_learning_rate: F32         # bacf: learning rate of the running feature model
 
 
 TRACED_FIELDS = TrackerParams._fields
@@ -218,6 +223,17 @@ class StapleConfig:
                                            # slow the update of a target that is still there
     learn_lambda_apce: float = 0.2
     learn_lambda_f: float = 0.3
+    bacf: bool = False                     # method.md §11: translation detected and learned by a background-aware
+                                           # filter (BACF) over a square window of bacf_search_factor target
+                                           # sizes, its support cropped to the target; the colour response over
+                                           # the same window; fusion, confidence, MFO and scale on top as today
+    bacf_search_factor: float = 5.0        # the window's side in target sizes (sqrt(h w)); fixes the response size
+    bacf_admm_iters: int = 2               # ADMM steps per frame (a static loop count)
+    bacf_lambda: float = 0.01              # BACF's own numbers (Kiani Galoogahi et al. 2017)
+    bacf_mu0: float = 1.0
+    bacf_beta: float = 10.0
+    bacf_mu_max: float = 1e4
+    bacf_learning_rate: float = 0.013
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
@@ -318,6 +334,11 @@ _NUMBER_RANGES = {
     "history_reset_after": (0, False, None),      # 0: never
     "learn_lambda_apce": (0.0, False, None),      # ratio thresholds, as lambda_apce / lambda_f
     "learn_lambda_f": (0.0, False, None),
+    "bacf_lambda": (0.0, True, None),             # the ridge regulariser: <= 0 divides by ~0 off the support
+    "bacf_mu0": (0.0, True, None),                # ADMM's penalty: the g-step divides by it
+    "bacf_beta": (1.0, False, None),              # < 1 would shrink the penalty towards 0
+    "bacf_mu_max": (0.0, True, None),
+    "bacf_learning_rate": (0.0, False, 1.0),
     # static sizes
     "hog_cell_size": (1, False, 64),              # pixels per HOG cell (Staple: 4)
     "hog_scale_cell_size": (1, False, 64),
@@ -333,8 +354,11 @@ _NUMBER_RANGES = {
     "scale_model_max_area": (0.0, True, 4096.0**2),
     "scale_model_factor": (0.0, True, 16.0),
     "aspect_bucket_ratio": (1.0, True, 16.0),     # neighbouring buckets' h/w ratio (2^(1/4))
+    "bacf_search_factor": (1.0, True, 16.0),      # window side in target sizes: > 1 leaves background around it
+    "bacf_admm_iters": (1, False, 100),           # a fori_loop's count: each step is 2 x C FFTs of T x T
 }
-_UNIT_FIELDS = ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor")   # "lie in [0, 1]"
+_UNIT_FIELDS = ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor",   # "lie in [0, 1]"
+                "bacf_learning_rate")
 _CHOICES = {"geometry": _GEOMETRIES, "template_kind": TEMPLATE_KINDS, "unreliable_update": _UNRELIABLE_UPDATES}
 
 
@@ -593,6 +617,9 @@ class StaticConfig:
     motion_search: bool
     redetect_motion_gate: bool
     consistent_learning: bool
+    bacf: bool
+    bacf_search_factor: float
+    bacf_admm_iters: int
     color_names_path: str | None
     subwindow_taps: int
     scale_subwindow_taps: int | None
