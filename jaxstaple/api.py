@@ -191,7 +191,7 @@ class Tracker:
             check_frame(frame, state.frame_hw_marker.shape[-2:])
         self._check_origin(state)
         geometry = self.active_geometry
-        h, w = geometry.cf_response_hw
+        h, w = (geometry.bacf_cells,) * 2 if self.config.bacf else geometry.cf_response_hw   # the filter's grid
         if tuple(state.cf_num_f.shape[-2:]) != (h, w // 2 + 1) or \
                 state.scale_num_f.shape[-2] != geometry.num_scale_features(self.config):
             raise ValueError("this state was made in another geometry than the Tracker's (a box of another "

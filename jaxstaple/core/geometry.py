@@ -15,7 +15,7 @@ from .config import StapleConfig, StaticConfig
 from .features.channels import FHOG_CHANNELS
 
 __all__ = ["Geometry", "fixed_geometry", "exact_geometry", "bucketed_geometry", "aspect_bucket", "geometry_for",
-           "round_half_up"]
+           "round_half_up", "bacf_sizes"]
 
 
 def round_half_up(x: float) -> int:
@@ -31,12 +31,19 @@ class Geometry:
     cf_response_hw:  correlation-filter grid in cells, norm_bg_hw // hog_cell_size.
     norm_delta_hw:   odd size of the merged response (the translation search window).
     scale_model_hw:  size each scale sample is resampled to before its FHOG; a multiple of hog_scale_cell_size.
+    bacf_cells:      with `config.bacf`: T, the BACF window's side in cells; 0 without.
+    bacf_patch_hw:   with `config.bacf`: the window's patch, (T * hog_cell_size,) * 2 px; (0, 0) without.
+    bacf_delta_hw:   with `config.bacf`: odd size of the merged response over that window, in patch px
+                     (every displacement whose target box stays inside the patch); (0, 0) without.
     """
 
     norm_bg_hw: tuple[int, int]
     cf_response_hw: tuple[int, int]
     norm_delta_hw: tuple[int, int]
     scale_model_hw: tuple[int, int]
+    bacf_cells: int = 0
+    bacf_patch_hw: tuple[int, int] = (0, 0)
+    bacf_delta_hw: tuple[int, int] = (0, 0)
 
     def num_scale_features(self, config: StapleConfig | StaticConfig) -> int:
         """Length of one scale sample's feature vector: scale-model cells x 31 FHOG channels."""
@@ -53,8 +60,8 @@ def fixed_geometry(config: StapleConfig | StaticConfig) -> Geometry:
     radius = int(math.floor((side - norm_target) / 2))
     scell = config.hog_scale_cell_size
     sside = scell * max(2, round_half_up(math.sqrt(config.scale_model_max_area) / scell))
-    return Geometry(norm_bg_hw=(side, side), cf_response_hw=(side // cell, side // cell),
-                    norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(sside, sside))
+    return _with_bacf(config, Geometry(norm_bg_hw=(side, side), cf_response_hw=(side // cell, side // cell),
+                                       norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(sside, sside)))
 
 
 def exact_geometry(config: StapleConfig | StaticConfig, box_xywh, frame_hw) -> Geometry:
@@ -78,8 +85,34 @@ def exact_geometry(config: StapleConfig | StaticConfig, box_xywh, frame_hw) -> G
         scale_factor = math.sqrt(config.scale_model_max_area / (target[0] * target[1]))
     scell = config.hog_scale_cell_size
     smodel = [scell * max(2, int(math.floor(t * scale_factor * config.scale_model_factor / scell))) for t in target]
-    return Geometry(norm_bg_hw=(norm_bg[0], norm_bg[1]), cf_response_hw=(norm_bg[0] // cell, norm_bg[1] // cell),
-                    norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(smodel[0], smodel[1]))
+    return _with_bacf(config, Geometry(
+        norm_bg_hw=(norm_bg[0], norm_bg[1]), cf_response_hw=(norm_bg[0] // cell, norm_bg[1] // cell),
+        norm_delta_hw=(2 * radius + 1, 2 * radius + 1), scale_model_hw=(smodel[0], smodel[1])))
+
+
+# BACF's window (method.md §11): 200 x 200 px, 50 x 50 cells of 4 px, at Staple's 150^2 normalised area (BACF's
+# minimum sample size); other areas scale it alike, so the small test configs get small windows
+_BACF_SIDE_PER_STAPLE_SIDE = 4.0 / 3.0
+
+
+def bacf_sizes(config: StapleConfig | StaticConfig) -> tuple[int, tuple[int, int]]:
+    """(T, bacf_delta_hw) of a config with `bacf`: T = 2 round(4/3 sqrt(fixed_area) / (2 cell)) cells (even,
+    at least 4), the patch P = T cell px; the target covers P / bacf_search_factor px of it, so the merged
+    response keeps the 2 floor((P - P / factor) / 2) + 1 displacements (a side) whose target box stays inside."""
+    cell = config.hog_cell_size
+    cells = 2 * max(2, round_half_up(_BACF_SIDE_PER_STAPLE_SIDE * math.sqrt(config.fixed_area) / (2 * cell)))
+    side = cells * cell
+    radius = max(1, int(math.floor((side - side / config.bacf_search_factor) / 2)))
+    return cells, (2 * radius + 1, 2 * radius + 1)
+
+
+def _with_bacf(config: StapleConfig | StaticConfig, geometry: Geometry) -> Geometry:
+    """The geometry with the BACF window's sizes when `config.bacf` (unchanged without)."""
+    if not config.bacf:
+        return geometry
+    cells, delta = bacf_sizes(config)
+    side = cells * config.hog_cell_size
+    return dataclasses.replace(geometry, bacf_cells=cells, bacf_patch_hw=(side, side), bacf_delta_hw=delta)
 
 
 # The representative box of an aspect bucket: large enough that Staple's scale model is area-capped

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import optax
 from jax.typing import ArrayLike
 
-from . import confidence, dcf, fusion, mfo, redetect, scale
+from . import bacf, confidence, dcf, fusion, mfo, redetect, scale
 from .config import StapleConfig, StaticConfig, TrackerParams
 from .features import histogram
 from .features.channels import num_template_channels
@@ -44,7 +44,7 @@ __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch"
            "all_training_samples", "update_cf", "update_histograms", "update_scale_filter", "update_template",
            "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
-           "search_prior", "search_center", "motion_consistent", "learns_normally"]
+           "search_prior", "search_center", "motion_consistent", "learns_normally", "bacf_window", "bacf_filter"]
 
 
 class TrackerState(NamedTuple):
@@ -62,9 +62,11 @@ class TrackerState(NamedTuple):
     min_scale_factor: jax.Array   # f32[]       Staple's bounds on scale_factor (from frame 0)
     max_scale_factor: jax.Array   # f32[]
     norm_target_hw: jax.Array     # f32[2]      target size in normalised-patch pixels (fixed at frame 0)
-    cf_labels_f: jax.Array        # c64[h, wf]  rfft2 of the Gaussian label
-    cf_num_f: jax.Array           # c64[C, h, wf] CF numerator
-    cf_den_f: jax.Array           # f32[h, wf]  CF denominator, summed over channels
+    cf_labels_f: jax.Array        # c64[h, wf]  rfft2 of the Gaussian label (bacf: c64[TB, TB // 2 + 1], over the
+                                  #             BACF window's TB x TB cells, geometry.bacf_cells)
+    cf_num_f: jax.Array           # c64[C, h, wf] CF numerator (bacf: c64[C, TB, TB // 2 + 1], the running
+                                  #             feature model, rfft2; the filter is solved from it, `bacf_filter`)
+    cf_den_f: jax.Array           # f32[h, wf]  CF denominator, summed over channels (bacf: f32[1, 1], unused)
     fg_hist: jax.Array            # f32[NB]     object colour histogram (sums to 1)
     bg_hist: jax.Array            # f32[NB]     background colour histogram (sums to 1)
     grey: jax.Array               # bool[]      grey sequence: 1-D intensity histograms
@@ -145,6 +147,7 @@ class Located(NamedTuple):
     candidate_center_yx: jax.Array  # f32[2] the translation step's own position (kept through re-detection)
     usable: jax.Array             # bool[] the search patch has texture (see `patch_has_texture`)
     sizes: TargetSizes            # the frame's sizes at the state's scale factor
+    bacf_filter_f: jax.Array | None = None  # c64[C, TB, TB // 2 + 1] with bacf: this frame's filter (`bacf_filter`)
 
 
 # The StepOutput fields that are the Located ones (all but box_xywh, match_fitness, scale_index).
@@ -233,6 +236,41 @@ def _patch_features(config: Config, geometry: Geometry, frame, frame_hw, center_
     return patch, feats
 
 
+def bacf_window(config: Config, geometry: Geometry, target_hw):
+    """The BACF window of a target size (f32[2]): (side f32[], the square's side in frame pixels,
+    bacf_search_factor * sqrt(h w); scale f32[], patch pixels per frame pixel, bacf_patch_hw / side)."""
+    side = config.bacf_search_factor * jnp.sqrt(target_hw[0] * target_hw[1])
+    return side, geometry.bacf_patch_hw[0] / side
+
+
+def _bacf_features(config: Config, geometry: Geometry, frame, frame_hw, center_yx, target_hw):
+    """The BACF window's patch at `center_yx` (f32[P, P, 3]), its translation features under a Hann window
+    over its TB x TB cells (f32[TB, TB, C]) and its scale (patch px per frame px, `bacf_window`)."""
+    side, scale_b = bacf_window(config, geometry, target_hw)
+    patch = get_subwindow(frame, center_yx, jnp.stack([side, side]), geometry.bacf_patch_hw, config.subwindow_taps,
+                          frame_hw)
+    window = dcf.hann_window(geometry.bacf_cells, geometry.bacf_cells)
+    return patch, translation_features(patch, config.hog_cell_size) * window[..., None], scale_b
+
+
+def _bacf_support_cells(config: Config, geometry: Geometry, target_hw):
+    """The target's size in cells of the BACF window (f32[2]): the filter's support and the label's sigma."""
+    _, scale_b = bacf_window(config, geometry, target_hw)
+    return target_hw * scale_b / config.hog_cell_size
+
+
+def bacf_filter(config: Config, geometry: Geometry, state: TrackerState, sizes: TargetSizes,
+                params: TrackerParams | None = None):
+    """With `bacf`: the filter of the state's feature model (cf_num_f) by bacf_admm_iters ADMM steps from zero,
+    its support the target box (`sizes.target_hw`) in cells of the window (`bacf.solve`). The filter of the
+    model after frame t's update is what frame t + 1 detects with; it is solved there, from the stored model
+    (the same numbers as solving it at t and storing it). Returns c64[C, TB, TB // 2 + 1]."""
+    p = _params(config, params)
+    support = bacf.support_mask(geometry.bacf_cells, _bacf_support_cells(config, geometry, sizes.target_hw))
+    return bacf.solve(state.cf_num_f, state.cf_labels_f, support, p.bacf_lambda, p.bacf_mu0, p.bacf_beta,
+                      p.bacf_mu_max, config.bacf_admm_iters)
+
+
 def _histograms(config: Config, geometry: Geometry, patch, grey, sizes: TargetSizes):
     """New fg/bg histograms of a background patch (Staple's updateHistModel, masks in patch pixels)."""
     idx = histogram.bin_indices(patch, config.n_bins, grey)
@@ -281,11 +319,19 @@ def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw
     step_log = jnp.log(p.scale_step)
     min_sf = p.scale_step ** jnp.ceil(jnp.log(jnp.max(5.0 / sizes.bg_area)) / step_log)
     max_sf = p.scale_step ** jnp.floor(jnp.log(jnp.min(frame_hw / target_hw)) / step_log)
-    sigma = jnp.sqrt(jnp.prod(norm_target_hw)) * p.output_sigma_factor / config.hog_cell_size
-    labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
+    if config.bacf:   # the label over the window's cells (BACF's sigma: the target's cells)
+        sigma = jnp.sqrt(jnp.prod(_bacf_support_cells(config, geometry, target_hw))) * p.output_sigma_factor
+        labels_f = dcf.gaussian_labels_f((geometry.bacf_cells, geometry.bacf_cells), sigma)
+    else:
+        sigma = jnp.sqrt(jnp.prod(norm_target_hw)) * p.output_sigma_factor / config.hog_cell_size
+        labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
 
     patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
-    num_f, den_f = dcf.train(feats, labels_f)
+    if config.bacf:   # the feature model starts as frame 0's window (cf_den_f: unused)
+        _, feats_b, _ = _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw)
+        num_f, den_f = bacf.features_f(feats_b), jnp.zeros((1, 1), jnp.float32)
+    else:
+        num_f, den_f = dcf.train(feats, labels_f)
     grey = jnp.all(patch[..., 0] == patch[..., 1]) & jnp.all(patch[..., 1] == patch[..., 2])
     fg_hist, bg_hist = _histograms(config, geometry, patch, grey, sizes)
     samples = scale.scale_samples(config, geometry, frame, center_yx, target_hw, jnp.float32(1.0), frame_hw, p)
@@ -333,16 +379,26 @@ class _Translation(NamedTuple):
 
 
 def _translation(config: Config, geometry: Geometry, state: TrackerState, frame, center_yx,
-                 sizes: TargetSizes, p: TrackerParams) -> _Translation:
+                 sizes: TargetSizes, p: TrackerParams, filter_f=None) -> _Translation:
     """Staple's translation step around `center_yx` with the current models (method.md §1 steps 1-2); `sizes` at
-    the state's scale factor."""
+    the state's scale factor. With `bacf`: the BACF filter (`filter_f`, `bacf_filter`) over its large window and
+    the colour centre likelihood over the same window (the target box in its pixels), merged over
+    `geometry.bacf_delta_hw` (method.md §11)."""
     frame_hw = state.frame_hw
-    patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
-    response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, p.lambda_)
-    response_cf = dcf.search_window_response(response_cf, geometry.norm_delta_hw, config.hog_cell_size)
+    if config.bacf:
+        patch, feats, scale_b = _bacf_features(config, geometry, frame, frame_hw, center_yx, sizes.target_hw)
+        delta_hw, factor_yx = geometry.bacf_delta_hw, scale_b
+        response_cf = bacf.detect(filter_f, feats)
+        pwp_target_hw = sizes.target_hw * scale_b
+    else:
+        patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
+        delta_hw, factor_yx = geometry.norm_delta_hw, sizes.factor_yx
+        response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, p.lambda_)
+        pwp_target_hw = state.norm_target_hw
+    response_cf = dcf.search_window_response(response_cf, delta_hw, config.hog_cell_size)
     idx = histogram.bin_indices(patch, config.n_bins, state.grey)
     likelihood = histogram.likelihood_map(idx, state.fg_hist, state.bg_hist)
-    response_pwp = histogram.center_likelihood(likelihood, state.norm_target_hw, geometry.norm_delta_hw)
+    response_pwp = histogram.center_likelihood(likelihood, pwp_target_hw, delta_hw)
 
     apce_cf, fmax_cf = confidence.apce(response_cf), confidence.fmax(response_cf)
     if config.adaptive_fusion:
@@ -353,9 +409,9 @@ def _translation(config: Config, geometry: Geometry, state: TrackerState, frame,
         w_next = state.w_pwp
     response = fusion.fuse(response_cf, response_pwp, state.w_pwp)
     peak = jnp.argmax(response.reshape(-1))
-    dh, dw = geometry.norm_delta_hw
+    dh, dw = delta_hw
     disp = jnp.stack([peak // dw, peak % dw]).astype(jnp.float32) - jnp.asarray([(dh - 1) / 2, (dw - 1) / 2])
-    moved = jnp.clip(center_yx + disp / sizes.factor_yx, 0.0, frame_hw - 1)   # Staple lets it leave the frame
+    moved = jnp.clip(center_yx + disp / factor_yx, 0.0, frame_hw - 1)   # Staple lets it leave the frame
     usable = patch_has_texture(patch, p.degenerate_std) if config.skip_degenerate_frames else jnp.bool_(True)
     return _Translation(moved, apce_cf, fmax_cf, jnp.max(response), w_next, usable)
 
@@ -366,7 +422,8 @@ def locate(config: Config, geometry: Geometry, state: TrackerState, frame,
     (`usable` False) the result is marked unreliable and `finish` keeps the state as it was."""
     p = _params(config, params)
     sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw, p)
-    tr = _translation(config, geometry, state, frame, search_center(config, state, p), sizes, p)
+    filter_f = bacf_filter(config, geometry, state, sizes, p) if config.bacf else None
+    tr = _translation(config, geometry, state, frame, search_center(config, state, p), sizes, p, filter_f)
     reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
                                       p.lambda_apce, p.lambda_f) & tr.usable
     key, frame_key = jax.random.split(state.key)
@@ -374,7 +431,7 @@ def locate(config: Config, geometry: Geometry, state: TrackerState, frame,
                    w_pwp_next=tr.w_next, response_peak=tr.peak, redetected=jnp.bool_(False),
                    redetect_accepted=jnp.bool_(False), mfo_fitness=jnp.float32(jnp.nan),
                    mfo_mean_fitness=jnp.float32(jnp.nan), key=jnp.stack([key, frame_key]),
-                   candidate_center_yx=tr.center_yx, usable=tr.usable, sizes=sizes)
+                   candidate_center_yx=tr.center_yx, usable=tr.usable, sizes=sizes, bacf_filter_f=filter_f)
 
 
 def search_center(config: Config, state: TrackerState, params: TrackerParams | None = None):
@@ -452,7 +509,7 @@ def redetect_phase(config: Config, geometry: Geometry, state: TrackerState, fram
               & (state.unreliable_run + 1 >= p.redetect_min_unreliable))
     new_center = result.center_yx
     if config.redetect_verify:
-        check = _translation(config, geometry, state, frame, result.center_yx, located.sizes, p)
+        check = _translation(config, geometry, state, frame, result.center_yx, located.sizes, p, located.bacf_filter_f)
         confident = confidence.reliability(check.apce, check.fmax, state.apce_sum, state.fmax_sum,
                                            state.history_count, p.lambda_apce, p.lambda_f)
         accept = accept & confident & (check.peak > located.response_peak)
@@ -552,8 +609,12 @@ def scale_training_samples(config: Config, geometry: Geometry, state: TrackerSta
 
 def update_cf(config: Config, state: TrackerState, feats, lr_mult, params: TrackerParams | None = None):
     """The correlation filter learns the new patch's features (f32[h, w, C], windowed) at
-    learning_rate_cf * lr_mult. Returns the new (cf_num_f, cf_den_f)."""
+    learning_rate_cf * lr_mult. With `bacf`: the feature model (cf_num_f) learns the BACF window's features
+    (f32[TB, TB, C]) at bacf_learning_rate * lr_mult (`bacf.update_model`; cf_den_f is kept). Returns the new
+    (cf_num_f, cf_den_f)."""
     p = _params(config, params)
+    if config.bacf:
+        return bacf.update_model(state.cf_num_f, feats, p.bacf_learning_rate * lr_mult), state.cf_den_f
     new_num_f, new_den_f = dcf.train(feats, state.cf_labels_f)
     return dcf.update(state.cf_num_f, state.cf_den_f, new_num_f, new_den_f, p.learning_rate_cf * lr_mult)
 
@@ -646,6 +707,8 @@ def finish(config: Config, geometry: Geometry, state: TrackerState, frame, locat
         search = scale_search(config, geometry, state, frame, located, p)
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw, p)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, located.center_yx, sizes.bg_area)
+    if config.bacf:   # Staple's patch still trains the colour model; the filter's model learns the large window
+        _, feats, _ = _bacf_features(config, geometry, frame, state.frame_hw, located.center_yx, sizes.target_hw)
     cf_num_f, cf_den_f = update_cf(config, state, feats, lr_mult, p)
     fg_hist, bg_hist = update_histograms(config, geometry, state, patch, sizes, lr_mult, p)
     scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult, p,
