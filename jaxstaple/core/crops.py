@@ -17,7 +17,7 @@ import numpy as np
 from . import scale
 from .config import TrackerParams
 from .geometry import Geometry
-from .tracker import Config, TrackerState, _params, _round, bacf_window, box_to_center, search_center, search_prior, target_sizes
+from .tracker import Config, TrackerState, _bacf_window, _params, _round, box_to_center, search_center, search_prior, target_sizes
 
 __all__ = ["Crop", "read_region", "init_read_region"]
 
@@ -72,7 +72,7 @@ def _finish_half_extent(config: Config, state: TrackerState, p: TrackerParams):
     extent = jnp.maximum(target + jnp.sum(target) / 2 + 1.0, 2.0)          # >= the target itself
     if config.scale_adaptation:   # scale.scale_sample_sizes: max(floor(base * scale * factor + 1e-3), 2)
         extent = jnp.maximum(extent, jnp.maximum(state.base_target_hw * new_scale * fmax + 1e-3, 2.0))
-    if config.bacf:               # the BACF window the feature model learns (tracker.bacf_window's side)
+    if config.bacf:               # the BACF window the feature model learns (tracker._bacf_window's side)
         extent = jnp.maximum(extent, config.bacf_search_factor * jnp.sqrt(target[0] * target[1]))
     return extent / 2
 
@@ -91,14 +91,14 @@ def read_region(config: Config, geometry: Geometry, state: TrackerState, params:
                  whose moths stay within +- region/2 (1 - 1/search_factor) of its centre; with
                  redetect_verify the translation patch at the best moth (+- bg_area/2) and its result
                  (+- reach); `finish` at the accepted centre (+- R). The motion gate reads no pixel.
-    With `bacf` the translation patch is the BACF window (`tracker.bacf_window`'s square) and the reach is
+    With `bacf` the translation patch is the BACF window (`tracker._bacf_window`'s square) and the reach is
     that of its merged response (geometry.bacf_delta_hw, in window pixels); R covers its window too."""
     p = _params(config, params)
     sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw, p)
     patch_half = sizes.bg_area / 2
     reach = (jnp.asarray(geometry.norm_delta_hw, jnp.float32) - 1) / 2 / sizes.factor_yx
     if config.bacf:
-        side, scale_b = bacf_window(config, geometry, sizes.target_hw)
+        side, scale_b = _bacf_window(config, geometry, sizes.target_hw)
         patch_half = jnp.maximum(patch_half, side / 2)
         reach = (jnp.asarray(geometry.bacf_delta_hw, jnp.float32) - 1) / 2 / scale_b
     finish_half = _finish_half_extent(config, state, p)
@@ -134,5 +134,5 @@ def init_read_region(config: Config, geometry: Geometry, box_xywh, frame_hw, par
     fmax = jnp.max(scale.scale_factors(config.num_scales, p.scale_step))
     extent = jnp.maximum(jnp.maximum(sizes.bg_area, target_hw), jnp.maximum(target_hw * fmax + 1e-3, 2.0))
     if config.bacf:   # and the BACF window
-        extent = jnp.maximum(extent, bacf_window(config, geometry, target_hw)[0])
+        extent = jnp.maximum(extent, _bacf_window(config, geometry, target_hw)[0])
     return _pixel_bounds(center_yx - extent / 2, center_yx + extent / 2, frame_hw)

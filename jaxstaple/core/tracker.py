@@ -44,7 +44,7 @@ __all__ = ["TrackerState", "StepOutput", "Located", "TargetSizes", "ScaleSearch"
            "all_training_samples", "update_cf", "update_histograms", "update_scale_filter", "update_template",
            "update_motion_prior", "box_to_center", "center_to_box",
            "areas", "mfo_static", "mfo_draws", "template_ano_rate", "patch_has_texture", "wants_redetection",
-           "search_prior", "search_center", "motion_consistent", "learns_normally", "bacf_window", "bacf_filter"]
+           "search_prior", "search_center", "motion_consistent", "learns_normally"]
 
 
 class TrackerState(NamedTuple):
@@ -65,7 +65,7 @@ class TrackerState(NamedTuple):
     cf_labels_f: jax.Array        # c64[h, wf]  rfft2 of the Gaussian label (bacf: c64[TB, TB // 2 + 1], over the
                                   #             BACF window's TB x TB cells, geometry.bacf_cells)
     cf_num_f: jax.Array           # c64[C, h, wf] CF numerator (bacf: c64[C, TB, TB // 2 + 1], the running
-                                  #             feature model, rfft2; the filter is solved from it, `bacf_filter`)
+                                  #             feature model, rfft2; the filter is solved from it, `_bacf_filter`)
     cf_den_f: jax.Array           # f32[h, wf]  CF denominator, summed over channels (bacf: f32[1, 1], unused)
     fg_hist: jax.Array            # f32[NB]     object colour histogram (sums to 1)
     bg_hist: jax.Array            # f32[NB]     background colour histogram (sums to 1)
@@ -147,7 +147,7 @@ class Located(NamedTuple):
     candidate_center_yx: jax.Array  # f32[2] the translation step's own position (kept through re-detection)
     usable: jax.Array             # bool[] the search patch has texture (see `patch_has_texture`)
     sizes: TargetSizes            # the frame's sizes at the state's scale factor
-    bacf_filter_f: jax.Array | None = None  # c64[C, TB, TB // 2 + 1] with bacf: this frame's filter (`bacf_filter`)
+    bacf_filter_f: jax.Array | None = None  # c64[C, TB, TB // 2 + 1] with bacf: this frame's filter (`_bacf_filter`)
 
 
 # The StepOutput fields that are the Located ones (all but box_xywh, match_fitness, scale_index).
@@ -236,7 +236,7 @@ def _patch_features(config: Config, geometry: Geometry, frame, frame_hw, center_
     return patch, feats
 
 
-def bacf_window(config: Config, geometry: Geometry, target_hw):
+def _bacf_window(config: Config, geometry: Geometry, target_hw):
     """The BACF window of a target size (f32[2]): (side f32[], the square's side in frame pixels,
     bacf_search_factor * sqrt(h w); scale f32[], patch pixels per frame pixel, bacf_patch_hw / side)."""
     side = config.bacf_search_factor * jnp.sqrt(target_hw[0] * target_hw[1])
@@ -245,8 +245,8 @@ def bacf_window(config: Config, geometry: Geometry, target_hw):
 
 def _bacf_features(config: Config, geometry: Geometry, frame, frame_hw, center_yx, target_hw):
     """The BACF window's patch at `center_yx` (f32[P, P, 3]), its translation features under a Hann window
-    over its TB x TB cells (f32[TB, TB, C]) and its scale (patch px per frame px, `bacf_window`)."""
-    side, scale_b = bacf_window(config, geometry, target_hw)
+    over its TB x TB cells (f32[TB, TB, C]) and its scale (patch px per frame px, `_bacf_window`)."""
+    side, scale_b = _bacf_window(config, geometry, target_hw)
     patch = get_subwindow(frame, center_yx, jnp.stack([side, side]), geometry.bacf_patch_hw, config.subwindow_taps,
                           frame_hw)
     window = dcf.hann_window(geometry.bacf_cells, geometry.bacf_cells)
@@ -255,11 +255,11 @@ def _bacf_features(config: Config, geometry: Geometry, frame, frame_hw, center_y
 
 def _bacf_support_cells(config: Config, geometry: Geometry, target_hw):
     """The target's size in cells of the BACF window (f32[2]): the filter's support and the label's sigma."""
-    _, scale_b = bacf_window(config, geometry, target_hw)
+    _, scale_b = _bacf_window(config, geometry, target_hw)
     return target_hw * scale_b / config.hog_cell_size
 
 
-def bacf_filter(config: Config, geometry: Geometry, state: TrackerState, sizes: TargetSizes,
+def _bacf_filter(config: Config, geometry: Geometry, state: TrackerState, sizes: TargetSizes,
                 params: TrackerParams | None = None):
     """With `bacf`: the filter of the state's feature model (cf_num_f) by bacf_admm_iters ADMM steps from zero,
     its support the target box (`sizes.target_hw`) in cells of the window (`bacf.solve`). The filter of the
@@ -381,7 +381,7 @@ class _Translation(NamedTuple):
 def _translation(config: Config, geometry: Geometry, state: TrackerState, frame, center_yx,
                  sizes: TargetSizes, p: TrackerParams, filter_f=None) -> _Translation:
     """Staple's translation step around `center_yx` with the current models (method.md §1 steps 1-2); `sizes` at
-    the state's scale factor. With `bacf`: the BACF filter (`filter_f`, `bacf_filter`) over its large window and
+    the state's scale factor. With `bacf`: the BACF filter (`filter_f`, `_bacf_filter`) over its large window and
     the colour centre likelihood over the same window (the target box in its pixels), merged over
     `geometry.bacf_delta_hw` (method.md §11)."""
     frame_hw = state.frame_hw
@@ -422,7 +422,7 @@ def locate(config: Config, geometry: Geometry, state: TrackerState, frame,
     (`usable` False) the result is marked unreliable and `finish` keeps the state as it was."""
     p = _params(config, params)
     sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw, p)
-    filter_f = bacf_filter(config, geometry, state, sizes, p) if config.bacf else None
+    filter_f = _bacf_filter(config, geometry, state, sizes, p) if config.bacf else None
     tr = _translation(config, geometry, state, frame, search_center(config, state, p), sizes, p, filter_f)
     reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
                                       p.lambda_apce, p.lambda_f) & tr.usable

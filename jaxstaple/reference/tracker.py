@@ -62,7 +62,7 @@ import numpy as np
 from ..core.config import StapleConfig
 from ..core.features.channels import num_template_channels
 from ..core.schedules import MFOStatic
-from . import confidence, dcf, fusion, mfo, redetect, scale
+from . import bacf, confidence, dcf, fusion, mfo, redetect, scale
 from .features import histogram
 from .features.translation import translation_features
 from .subwindow import get_subwindow
@@ -204,6 +204,7 @@ class Located(NamedTuple):
     candidate_center_yx: np.ndarray  # f64[2] the translation step's own position (kept through re-detection)
     usable: np.bool_              # bool[] the search patch has texture (see `patch_has_texture`)
     sizes: TargetSizes            # the frame's sizes at the state's scale factor
+    bacf_filter_f: np.ndarray | None = None  # c128[C, TB, TB // 2 + 1] with bacf: this frame's filter
 
 
 _FROM_LOCATED = tuple(f for f in StepOutput._fields if f in Located._fields)   # copied into StepOutput
@@ -257,6 +258,33 @@ def _patch_features(config, geometry, frame, frame_hw, center_yx, bg_area):
     patch = get_subwindow(frame, center_yx, bg_area, geometry.norm_bg_hw, config.subwindow_taps, frame_hw)
     window = dcf.hann_window(*geometry.cf_response_hw)
     return patch, translation_features(patch, config.hog_cell_size) * window[:, :, None]
+
+
+def _bacf_window(config, geometry, target_hw):
+    """(side, scale): the square BACF window's side in frame pixels, bacf_search_factor * sqrt(h w), and its
+    patch pixels per frame pixel, bacf_patch_hw / side. Python floats."""
+    side = float(config.bacf_search_factor) * math.sqrt(float(target_hw[0]) * float(target_hw[1]))
+    return side, geometry.bacf_patch_hw[0] / side
+
+
+def _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw):
+    """The BACF window's patch, its Hann-windowed translation features [TB, TB, C] and its scale."""
+    side, scale_b = _bacf_window(config, geometry, target_hw)
+    patch = get_subwindow(frame, center_yx, np.array([side, side]), geometry.bacf_patch_hw, config.subwindow_taps,
+                          frame_hw)
+    window = dcf.hann_window(geometry.bacf_cells, geometry.bacf_cells)
+    return patch, translation_features(patch, config.hog_cell_size) * window[:, :, None], scale_b
+
+
+def _bacf_filter(config, geometry, state, sizes: TargetSizes, params=None):
+    """The filter of the state's feature model (cf_num_f) by bacf_admm_iters ADMM steps, its support the
+    target box in window cells; see the JAX `_bacf_filter`. complex128[C, TB, TB // 2 + 1]."""
+    config = _config(config, params)
+    _, scale_b = _bacf_window(config, geometry, sizes.target_hw)
+    support = bacf.support_mask(geometry.bacf_cells, np.asarray(sizes.target_hw, np.float64) * scale_b
+                                / config.hog_cell_size)
+    return bacf.solve(state.cf_num_f, state.cf_labels_f, support, config.bacf_lambda, config.bacf_mu0,
+                      config.bacf_beta, config.bacf_mu_max, config.bacf_admm_iters)
 
 
 def _histograms(config, geometry, patch, grey, sizes: TargetSizes):
@@ -322,11 +350,17 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
     step_log = math.log(config.scale_step)
     min_scale_factor = config.scale_step ** math.ceil(math.log(max(5.0 / sizes.bg_area)) / step_log)
     max_scale_factor = config.scale_step ** math.floor(math.log(min(frame_hw / target_hw)) / step_log)
-    sigma = math.sqrt(norm_target_hw[0] * norm_target_hw[1]) * config.output_sigma_factor / config.hog_cell_size
-    labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
-
     patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
-    cf_num_f, cf_den_f = dcf.train(feats, labels_f)
+    if config.bacf:   # BACF: the label over the window's cells (sigma from the target's cells), model = frame 0
+        _, feats_b, scale_b = _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw)
+        cells = target_hw * scale_b / config.hog_cell_size
+        sigma = math.sqrt(cells[0] * cells[1]) * config.output_sigma_factor
+        labels_f = dcf.gaussian_labels_f((geometry.bacf_cells, geometry.bacf_cells), sigma)
+        cf_num_f, cf_den_f = bacf.features_f(feats_b), np.zeros((1, 1))
+    else:
+        sigma = math.sqrt(norm_target_hw[0] * norm_target_hw[1]) * config.output_sigma_factor / config.hog_cell_size
+        labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
+        cf_num_f, cf_den_f = dcf.train(feats, labels_f)
     grey = bool(np.all(patch[:, :, 0] == patch[:, :, 1]) and np.all(patch[:, :, 1] == patch[:, :, 2]))
     fg_hist, bg_hist = _histograms(config, geometry, patch, grey, sizes)
     samples = scale.scale_samples(config, geometry, frame, center_yx, target_hw, 1.0, frame_hw)
@@ -363,18 +397,27 @@ class _Translation(NamedTuple):
     usable: np.bool_          # bool[] the patch had texture
 
 
-def _translation(config, geometry, state: TrackerState, frame, center_yx, sizes: TargetSizes) -> _Translation:
+def _translation(config, geometry, state: TrackerState, frame, center_yx, sizes: TargetSizes,
+                 filter_f=None) -> _Translation:
     """Staple's translation step around `center_yx` with the current models (`sizes` at the state's scale);
-    see the JAX `_translation`."""
+    with `bacf` the BACF filter `filter_f` and the colour likelihood over its window; see the JAX `_translation`."""
     frame = np.asarray(frame)
     frame_hw = state.frame_hw
     center_yx = np.asarray(center_yx, np.float64)
-    patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
-    response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, config.lambda_)
-    response_cf = dcf.search_window_response(response_cf, geometry.norm_delta_hw, config.hog_cell_size)
+    if config.bacf:
+        patch, feats, scale_b = _bacf_features(config, geometry, frame, frame_hw, center_yx, sizes.target_hw)
+        delta_hw, factor_yx = geometry.bacf_delta_hw, np.array([scale_b, scale_b])
+        response_cf = bacf.detect(filter_f, feats)
+        pwp_target_hw = np.asarray(sizes.target_hw, np.float64) * scale_b
+    else:
+        patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
+        delta_hw, factor_yx = geometry.norm_delta_hw, sizes.factor_yx
+        response_cf = dcf.detect(state.cf_num_f, state.cf_den_f, feats, config.lambda_)
+        pwp_target_hw = state.norm_target_hw
+    response_cf = dcf.search_window_response(response_cf, delta_hw, config.hog_cell_size)
     likelihood = histogram.likelihood_map(histogram.bin_indices(patch, config.n_bins, state.grey),
                                           state.fg_hist, state.bg_hist)
-    response_pwp = histogram.center_likelihood(likelihood, state.norm_target_hw, geometry.norm_delta_hw)
+    response_pwp = histogram.center_likelihood(likelihood, pwp_target_hw, delta_hw)
 
     apce_cf, fmax_cf = confidence.apce(response_cf), confidence.fmax(response_cf)
     w_used = float(state.w_pwp)
@@ -386,9 +429,9 @@ def _translation(config, geometry, state: TrackerState, frame, center_yx, sizes:
         w_next = min(max(w_next, lo), hi)   # as jnp.clip
     response = fusion.fuse(response_cf, response_pwp, w_used)
     peak_row, peak_col = np.unravel_index(int(np.argmax(response)), response.shape)  # first in C order
-    dh, dw = geometry.norm_delta_hw
+    dh, dw = delta_hw
     displacement = np.array([peak_row - (dh - 1) / 2.0, peak_col - (dw - 1) / 2.0])
-    moved = center_yx + displacement / sizes.factor_yx
+    moved = center_yx + displacement / factor_yx
     moved = np.array([min(max(moved[a], 0.0), frame_hw[a] - 1.0) for a in range(2)])  # stay on the frame
     usable = patch_has_texture(patch, config.degenerate_std) if config.skip_degenerate_frames else np.bool_(True)
     return _Translation(center_yx=moved, apce=np.float64(apce_cf), fmax=np.float64(fmax_cf),
@@ -400,7 +443,8 @@ def locate(config, geometry, state: TrackerState, frame, params=None) -> Located
     AND `usable` (a frame without texture is never reliable; `finish` then keeps the state)."""
     config = _config(config, params)
     sizes = target_sizes(config, geometry, state.base_target_hw, state.scale_factor, state.frame_hw)
-    tr = _translation(config, geometry, state, frame, search_center(config, state), sizes)
+    filter_f = _bacf_filter(config, geometry, state, sizes) if config.bacf else None
+    tr = _translation(config, geometry, state, frame, search_center(config, state), sizes, filter_f)
     reliable = confidence.reliability(tr.apce, tr.fmax, state.apce_sum, state.fmax_sum, state.history_count,
                                       config.lambda_apce, config.lambda_f) and bool(tr.usable)
     key, frame_key = _split(state.key)   # as jax.random.split on the JAX side
@@ -408,7 +452,7 @@ def locate(config, geometry, state: TrackerState, frame, params=None) -> Located
                    w_pwp=np.float64(state.w_pwp), w_pwp_next=tr.w_next, response_peak=tr.peak,
                    redetected=np.bool_(False), redetect_accepted=np.bool_(False), mfo_fitness=np.float64(np.nan),
                    mfo_mean_fitness=np.float64(np.nan), key=np.stack([key, frame_key]),
-                   candidate_center_yx=tr.center_yx.copy(), usable=tr.usable, sizes=sizes)
+                   candidate_center_yx=tr.center_yx.copy(), usable=tr.usable, sizes=sizes, bacf_filter_f=filter_f)
 
 
 def search_center(config, state: TrackerState, params=None):
@@ -489,7 +533,7 @@ def redetect_phase(config, geometry, state: TrackerState, frame, located: Locate
         # the translation step re-run at the candidate (computed whether or not the rules above hold,
         # as on the JAX side) must itself pass the R test and beat the current merged peak; its peak
         # is then the new position
-        check = _translation(config, geometry, state, frame, result.center_yx, located.sizes)
+        check = _translation(config, geometry, state, frame, result.center_yx, located.sizes, located.bacf_filter_f)
         confident = confidence.reliability(check.apce, check.fmax, state.apce_sum, state.fmax_sum,
                                            state.history_count, config.lambda_apce, config.lambda_f)
         accept = accept and confident and float(check.peak) > float(located.response_peak)
@@ -561,8 +605,11 @@ def scale_training_samples(config, geometry, state: TrackerState, frame, located
 
 
 def update_cf(config, state: TrackerState, feats, lr_mult, params=None):
-    """The correlation filter learns the new features at learning_rate_cf * lr_mult: (cf_num_f, cf_den_f)."""
+    """The correlation filter learns the new features at learning_rate_cf * lr_mult: (cf_num_f, cf_den_f).
+    With `bacf`: the feature model learns the window's features at bacf_learning_rate * lr_mult."""
     config = _config(config, params)
+    if config.bacf:
+        return bacf.update_model(state.cf_num_f, feats, config.bacf_learning_rate * float(lr_mult)), state.cf_den_f
     new_num_f, new_den_f = dcf.train(feats, state.cf_labels_f)
     return dcf.update(state.cf_num_f, state.cf_den_f, new_num_f, new_den_f, config.learning_rate_cf * float(lr_mult))
 
@@ -648,6 +695,8 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
         search = scale_search(config, geometry, state, frame, located)
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, center_yx, sizes.bg_area)
+    if config.bacf:   # the colour model still learns Staple's patch; the feature model the BACF window
+        _, feats, _ = _bacf_features(config, geometry, frame, state.frame_hw, center_yx, sizes.target_hw)
     cf_num_f, cf_den_f = update_cf(config, state, feats, lr_mult)
     fg_hist, bg_hist = update_histograms(config, geometry, state, patch, sizes, lr_mult)
     scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult,
