@@ -1,0 +1,165 @@
+"""The background-aware large-search translation filter (`StapleConfig.bacf`, method.md §11) in the tracker:
+a target that jumps about 1.5 of its sizes per frame leaves Staple's search window (its response reaches
+half a target size) and stays inside BACF's (two target sizes each way); the step with the switch on is
+float32 without host callbacks; batched lanes step like single runs; the crops' read region holds every
+pixel the step reads; the switch and its numbers are checked like every field.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxstaple import configs
+from jaxstaple.core import crops, tracker
+from jaxstaple.core.config import parse_field
+from jaxstaple.core.geometry import fixed_geometry
+from jaxstaple.io.synthetic import make_sequence
+
+SMALL = dict(geometry="fixed", fixed_area=48.0**2)      # a 16 x 16-cell BACF window (64 px), 12 x 12 for Staple
+STAPLE = configs.staple(**SMALL)
+BACF = configs.staple(bacf=True, **SMALL)
+TARGET = 16.0                                           # px a side
+SPEED = 1.5 * TARGET                                    # px per frame along the path
+
+
+def _compiled(config):
+    geometry = fixed_geometry(config)
+    return (geometry, jax.jit(functools.partial(tracker.init, config, geometry)),
+            jax.jit(functools.partial(tracker.step, config, geometry)))
+
+
+@pytest.fixture(scope="module")
+def bacf_tracker():
+    return _compiled(BACF)
+
+
+@pytest.fixture(scope="module")
+def fast_sequence():
+    return make_sequence(16, (120, 240), (TARGET, TARGET), seed=0, speed=SPEED)
+
+
+def _centres(boxes):
+    boxes = np.asarray(boxes)
+    return boxes[:, [1, 0]] + boxes[:, [3, 2]] / 2 - 0.5
+
+
+def _track(compiled, seq):
+    _, init, step = compiled
+    state = init(seq.frames[0], seq.boxes_xywh[0])
+    boxes = [seq.boxes_xywh[0]]
+    for frame in seq.frames[1:]:
+        state, out = step(state, frame)
+        boxes.append(np.asarray(out.box_xywh))
+    return np.asarray(boxes)
+
+
+def test_fast_target_staple_loses_it_bacf_keeps_it(bacf_tracker, fast_sequence):
+    """The premise first: the target moves >= 1.2 of its sizes on most frames. Staple's merged response
+    covers +- half a target size (its search window), so it falls behind on frame 1 and never catches up
+    (measured: 25 px off on frame 1, up to ~100 px); BACF's covers +- 2 target sizes and stays within a few
+    px on every frame (measured <= 2 px; the bound 4 px is a quarter of the target)."""
+    seq = fast_sequence
+    truth = _centres(seq.boxes_xywh)
+    steps = np.linalg.norm(np.diff(truth, axis=0), axis=1)
+    assert np.median(steps) >= 1.2 * TARGET, steps
+    staple_error = np.linalg.norm(_centres(_track(_compiled(STAPLE), seq)) - truth, axis=1)
+    bacf_error = np.linalg.norm(_centres(_track(bacf_tracker, seq)) - truth, axis=1)
+    assert staple_error[1] > TARGET and np.mean(staple_error[1:] > 20.0) > 0.5, staple_error.round()
+    assert bacf_error.max() < TARGET / 4, bacf_error.round(1)
+
+
+def test_lowered_step_is_float32_without_host_callbacks(bacf_tracker, fast_sequence):
+    """The step with bacf on, alone and vmapped over lanes, lowers to a program with no float64 value and no
+    host callback (GPU-portable), and it holds the ADMM loop (a while of bacf_admm_iters steps) and FFTs."""
+    geometry, init, _ = bacf_tracker
+    seq = fast_sequence
+    state = init(seq.frames[0], seq.boxes_xywh[0])
+    step = functools.partial(tracker.step, BACF.static(), geometry, params=BACF.params())
+    single = jax.jit(step).lower(state, seq.frames[1]).as_text()
+    lanes = jax.tree.map(lambda x: jnp.stack([x, x]), state)
+    batched = jax.jit(jax.vmap(step)).lower(lanes, np.stack([seq.frames[1]] * 2)).as_text()
+    for text in (single, batched):
+        assert "f64" not in text and "complex<f64>" not in text
+        assert "callback" not in text.lower()
+        assert "stablehlo.while" in text and "stablehlo.fft" in text
+
+
+def test_vmapped_lanes_equal_single_runs(bacf_tracker):
+    """Two sequences of other boxes and content stacked on a lane axis step like each alone: batching may only
+    reorder XLA's reductions, so every field agrees to float32 rounding of its scale (1e-5, as
+    tests/reference/test_parity_core.py's vmap test) and every discrete choice is the same."""
+    geometry, init, step = bacf_tracker
+    seqs = [make_sequence(4, (120, 160), (18, 16), seed=1, speed=8.0),
+            make_sequence(4, (120, 160), (14, 20), seed=2, speed=12.0)]
+    batched = jax.jit(jax.vmap(functools.partial(tracker.step, BACF, geometry)))
+    singles = []
+    for s in seqs:
+        state, outs = init(s.frames[0], s.boxes_xywh[0]), []
+        for frame in s.frames[1:]:
+            state, out = step(state, frame)
+            outs.append(jax.device_get((state, out)))
+        singles.append(outs)
+    state = jax.tree.map(lambda *xs: jnp.stack(xs), *[init(s.frames[0], s.boxes_xywh[0]) for s in seqs])
+    for t in range(1, 4):
+        state, out = batched(state, jnp.stack([s.frames[t] for s in seqs]))
+        for b, outs in enumerate(singles):
+            got = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[b], (state, out)))
+            for g, w in zip(got, jax.tree.leaves(outs[t - 1])):
+                w = np.asarray(w)
+                scale = max(float(np.max(np.abs(w))), 1.0) if w.size and w.dtype.kind in "fc" else 1.0
+                np.testing.assert_allclose(g, w, atol=1e-5 * scale, rtol=0, equal_nan=True,
+                                           err_msg=f"frame {t} lane {b}")
+
+
+def _poisoned(frame, lo, hi, rng):
+    out = rng.integers(0, 256, frame.shape, dtype=np.uint8)
+    out[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = frame[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
+    return out
+
+
+def test_read_region_holds_the_bacf_window(bacf_tracker, fast_sequence):
+    """Batch crops cut each lane's frame to `crops.read_region`: with bacf that region must hold the large
+    window (five target sizes a side) and the finish around a peak two target sizes away. The frame poisoned
+    outside the region gives bit-identical states and outputs on every frame of the fast sequence, and the
+    region is a real part of the frame (not all of it)."""
+    geometry, init, step = bacf_tracker
+    frames, box = fast_sequence.frames, fast_sequence.boxes_xywh[0]
+    hw = np.asarray(frames.shape[1:3], np.float32)
+    rng = np.random.default_rng(0)
+    leaves = lambda tree: [np.asarray(x) for x in jax.tree.leaves(tree)]
+    same = lambda a, b: all(np.array_equal(x, y, equal_nan=True) for x, y in zip(leaves(a), leaves(b)))
+    lo, hi = (np.asarray(v) for v in crops.init_read_region(BACF, geometry, box, hw))
+    state = init(frames[0], box)
+    assert same(init(_poisoned(frames[0], lo, hi, rng), box), state)
+    region = jax.jit(lambda s: crops.read_region(BACF, geometry, s))
+    areas = []
+    for t in range(1, len(frames)):
+        lo, hi = (np.asarray(v) for v in region(state))
+        areas.append((hi - lo + 1).prod() / hw.prod())
+        new = step(state, frames[t])
+        assert same(step(state, _poisoned(frames[t], lo, hi, rng)), new), f"frame {t}"
+        state = new[0]
+    assert min(areas) < 0.8, areas
+
+
+def test_off_in_every_preset_and_checked_like_every_field():
+    """Off in every preset (their geometry has no BACF window); its sizes and numbers refused outside their
+    ranges with the field's name, as `check_field` does for every field; `--set` text parses."""
+    for name, make in configs.PRESETS.items():
+        cfg = make()
+        assert cfg.bacf is False, name
+        assert fixed_geometry(cfg).bacf_cells == 0, name
+    geometry = fixed_geometry(configs.staple(bacf=True))
+    assert (geometry.bacf_cells, geometry.bacf_patch_hw) == (50, (200, 200))     # BACF's 200 px sample
+    assert geometry.bacf_delta_hw == (161, 161)         # +- 80 px: the 40 px target box stays inside
+    for field, value in [("bacf_admm_iters", 0), ("bacf_beta", 0.5), ("bacf_lambda", 0.0), ("bacf_mu0", -1.0),
+                         ("bacf_learning_rate", 1.5), ("bacf_search_factor", 1.0), ("bacf", 1)]:
+        with pytest.raises(ValueError, match=field):
+            dataclasses.replace(BACF, **{field: value})
+    assert parse_field("bacf", "true") is True and parse_field("bacf_admm_iters", "3") == 3
+    assert "bacf_lambda" in BACF.params()._fields and BACF.static().bacf is True
