@@ -28,6 +28,11 @@ current merged peak, its own peak then the new position); `update_template` upda
 true-match fitness on reliable frames and the template every `template_interval` frames (a_sta when
 R = 1, a_ano after a re-detection).
 
+With `config.bacf` (method.md §11): the translation step crops the square BACF window (`_bacf_window`), solves
+the filter from the feature model held in `cf_num_f` (`_bacf_filter`, reference.bacf.solve) and detects with
+it over the whole window, the colour centre likelihood over the same window; `finish` blends the window's
+features into the model at bacf_learning_rate (`update_cf`); the colour model still learns Staple's patch.
+
 Keys and random draws. The PRNG key (u32[2], raw `jax.random.PRNGKey` data; default the two zero
 words of PRNGKey(0)) is carried exactly as on the JAX side: `locate` splits it,
 `key, frame_key = split(state.key)`, `Located.key = [key, frame_key]`, and `finish` stores `key`
