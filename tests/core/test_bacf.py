@@ -58,6 +58,7 @@ def _track(compiled, seq):
     return np.asarray(boxes)
 
 
+@pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
 def test_fast_target_staple_loses_it_bacf_keeps_it(bacf_tracker, fast_sequence):
     """The premise first: the target moves >= 1.2 of its sizes on most frames. Staple's merged response
     covers +- half a target size (its search window), so it falls behind on frame 1 and never catches up
@@ -73,6 +74,7 @@ def test_fast_target_staple_loses_it_bacf_keeps_it(bacf_tracker, fast_sequence):
     assert bacf_error.max() < TARGET / 4, bacf_error.round(1)
 
 
+@pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
 def test_lowered_step_is_float32_without_host_callbacks(bacf_tracker, fast_sequence):
     """The step with bacf on, alone and vmapped over lanes, lowers to a program with no float64 value and no
     host callback (GPU-portable), and it holds the ADMM loop (a while of bacf_admm_iters steps) and FFTs."""
@@ -89,6 +91,7 @@ def test_lowered_step_is_float32_without_host_callbacks(bacf_tracker, fast_seque
         assert "stablehlo.while" in text and "stablehlo.fft" in text
 
 
+@pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
 def test_vmapped_lanes_equal_single_runs(bacf_tracker):
     """Two sequences of other boxes and content stacked on a lane axis step like each alone: batching may only
     reorder XLA's reductions, so every field agrees to float32 rounding of its scale (1e-5, as
@@ -122,6 +125,7 @@ def _poisoned(frame, lo, hi, rng):
     return out
 
 
+@pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
 def test_read_region_holds_the_bacf_window(bacf_tracker, fast_sequence):
     """Batch crops cut each lane's frame to `crops.read_region`: with bacf that region must hold the large
     window (five target sizes a side) and the finish around a peak two target sizes away. The frame poisoned
