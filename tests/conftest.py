@@ -7,8 +7,10 @@ compiled once in the session is read back instead of compiled again, wherever th
 again. The folder is new each session and removed at its end, so nothing carries over between runs, and
 a cache hit still emits jax's backend-compile event (the compile counts of tests/batch/test_scheduler.py are unchanged).
 """
+import logging
 import os
 import pathlib
+import re
 import shutil
 import tempfile
 
@@ -113,13 +115,25 @@ def data_root() -> pathlib.Path:
 # ----------------------------------------------------------------------------- where the compile time goes
 # JAXSTAPLE_TEST_COMPILE_LOG=FOLDER: one JSON line per test (per process: FOLDER/<worker>.jsonl) with the seconds
 # the test spent tracing, lowering and compiling, its backend compiles and persistent-cache hits, so the cost of
-# a test's distinct programs can be told from the rest of its time (used to pick which tests share a geometry).
-_COMPILE = {"test": None, "rows": {}}
+# a test's distinct programs can be told from the rest of its time (used to pick which tests share a geometry),
+# and "programs": [name, seconds] of each backend compile (the jitted function's name and its argument shapes,
+# from jax's "Compiling ..." debug line), so a program two tests compile can be told from two distinct ones.
+_COMPILE = {"test": None, "rows": {}, "lowered": None}
+
+
+class _CompiledNames(logging.Handler):
+    """Keeps the name and argument shapes of the program jax lowers next (pxla's "Compiling %s with global
+    shapes and types %s" line), for the backend-compile event that follows it."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.msg.startswith("Compiling %s") and len(record.args) >= 2:
+            shapes = re.sub(r"\s+", "", str(record.args[1]))
+            _COMPILE["lowered"] = f"{record.args[0]} {shapes[:160]}"
 
 
 def _compile_row(test: str) -> dict:
     return _COMPILE["rows"].setdefault(test, {"test": test, "trace_s": 0.0, "lower_s": 0.0, "compile_s": 0.0,
-                                             "compiles": 0, "cache_hits": 0})
+                                             "compiles": 0, "cache_hits": 0, "programs": []})
 
 
 def _on_duration(event: str, duration: float, **_: object) -> None:
@@ -129,7 +143,10 @@ def _on_duration(event: str, duration: float, **_: object) -> None:
     if key and _COMPILE["test"]:
         row = _compile_row(_COMPILE["test"])
         row[key] += duration
-        row["compiles"] += key == "compile_s"
+        if key == "compile_s":
+            row["compiles"] += 1
+            row["programs"].append([_COMPILE["lowered"] or "?", round(duration, 3)])
+            _COMPILE["lowered"] = None
 
 
 def _on_event(event: str, **_: object) -> None:
@@ -142,6 +159,10 @@ def pytest_sessionstart(session):
         import jax.monitoring
         jax.monitoring.register_event_duration_secs_listener(_on_duration)
         jax.monitoring.register_event_listener(_on_event)
+        lowering = logging.getLogger("jax._src.interpreters.pxla")
+        lowering.setLevel(logging.DEBUG)
+        lowering.propagate = False          # its debug lines go to the handler only, not to pytest's captures
+        lowering.addHandler(_CompiledNames(logging.DEBUG))
 
 
 @pytest.hookimpl(hookwrapper=True)
