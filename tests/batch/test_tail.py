@@ -71,8 +71,15 @@ def test_tail_moves_lanes_and_keeps_boxes(runs, seqs):
 
 
 def test_tail_boxes_equal_tracking_alone(runs, seqs):
+    """The canvas-sized sequences, the long one among them (its last frames ran on the 1-lane program), against
+    the Tracker alone: one frame size, one init and one step program. The smaller frames' boxes equal the
+    run without a tail (test_tail_moves_lanes_and_keeps_boxes), whose padded lanes equal tracking alone in
+    tests/batch/test_scheduler.py."""
     tracker = js.make_tracker(small_config())
-    for i, seq in enumerate(seqs):
+    alone_ids = [i for i, seq in enumerate(seqs) if seq.frames.shape[1:3] == CANVAS]
+    assert alone_ids == [0, 2, 3] and len(seqs[0].frames) == max(len(s.frames) for s in seqs)
+    for i in alone_ids:
+        seq = seqs[i]
         state = tracker.init(seq.frames[0], seq.boxes_xywh[0])
         alone = [seq.boxes_xywh[0]]
         for frame in seq.frames[1:]:
@@ -103,7 +110,9 @@ def test_bad_tail_widths_are_refused():
 def test_tail_with_crops_gathers_each_lanes_read_region(runs, seqs):
     """Crops and the tail together: a lane moved to a smaller width keeps its next read region, so its
     crops still hold what it reads and its boxes stay those of the whole-frame run."""
-    sched = batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, crop_hw="auto")
+    # tail=(1,): the long lane's tail moves from 4 lanes to 1 (one tail crop program, not two: the width-2
+    # move is the whole-frame runs' check above; which width a lane moves to does not change its region)
+    sched = batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, crop_hw="auto", tail=(1,))
     got = {r.job.payload: r for r in sched.run(jobs(seqs))}
     assert sched.stats.shrinks >= 1 and sched.width == 1
     assert sched.stats.pixel_bytes < runs[()][0].stats.pixel_bytes     # crops, not whole frames
