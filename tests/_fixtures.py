@@ -12,8 +12,8 @@ module that needs a program of its own (compile counts) keeps one no other modul
                                                                      evaluation, reliability)
   SMALL_64_FIXED                the fixed 64x64 patch               (crops, ray engine)
   SMALL_64_BUCKETED             bucketed geometry                   (geometry)
-  SMALL_64_CELLS6               a 6-cell template                   (degenerate frames)
-  SMALL_64_CELLS6_FIXED         6-cell template, fixed patch        (redetect: one program for both boxes)
+  SMALL_64_CELLS6_FIXED         6-cell template, fixed patch        (redetect: one program for both boxes;
+                                                                     degenerate frames, on redetect's frames)
   SMALL_48_FIXED_BINS8          48x48 fixed patch, 8 histogram bins (sweep, hostile runs)
   SMALL_48_FIXED_SCALES5_CELLS4 48x48 fixed, 5 scales, 4 cells      (color names)
   SMALL_32_FIXED                32x32 fixed patch                   (fuzz of the API)
@@ -62,7 +62,6 @@ from jaxstaple.scoring import results
 SMALL_64 = {"fixed_area": 64.0**2}
 SMALL_64_FIXED = {"fixed_area": 64.0**2, "geometry": "fixed"}
 SMALL_64_BUCKETED = {"fixed_area": 64.0**2, "geometry": "bucketed"}
-SMALL_64_CELLS6 = {"fixed_area": 64.0**2, "template_cells": 6}
 SMALL_64_CELLS6_FIXED = {"fixed_area": 64.0**2, "template_cells": 6, "geometry": "fixed"}
 SMALL_48_FIXED_BINS8 = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}
 SMALL_48_FIXED_SCALES5_CELLS4 = {"fixed_area": 48.0**2, "geometry": "fixed", "num_scales": 5, "template_cells": 4}

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _fixtures import SMALL_64_CELLS6 as SMALL
+from _fixtures import SMALL_64_CELLS6_FIXED as SMALL  # test_redetect's: the guard does not depend on it
 
 import jaxstaple as js
 from jaxstaple.core import tracker as core_tracker
@@ -15,11 +15,14 @@ from jaxstaple.io.synthetic import blank_frames, make_sequence
 from jaxstaple.scoring import metrics
 
 PRESETS = ("staple", "staple_mf", "ours", "ours_occlusion", "ours_plus")
+# the frame size of test_redetect's occlusion sequence: staple's and ours_occlusion's programs are the ones
+# tests/core/test_redetect.py compiles (the session's JAX cache reads them back)
+FRAME_HW = (120, 160)
 
 
 @pytest.fixture(scope="module")
 def sequence():
-    return make_sequence(30, (96, 128), (20, 16), seed=21, speed=1.5)
+    return make_sequence(30, FRAME_HW, (20, 16), seed=21, speed=1.5)
 
 
 @pytest.fixture(scope="module", params=PRESETS)
