@@ -39,15 +39,18 @@ def test_mfo_on_fitness_map_finds_planted_template():
     rng = np.random.default_rng(1)
     fm = rng.random((40, 40, 8)).astype(np.float32)
     tp = fm[22:28, 9:15].copy()                      # window with top-left cell (22, 9)
-    fmap = redetect.cosine_fitness_map(jnp.asarray(fm), jnp.asarray(tp))
     params = MFOStatic(pheromone=True)
-    key = jax.random.PRNGKey(3)
-    k1, k2 = jax.random.split(key)
-    fit = lambda p: redetect.lookup(fmap, p)
-    lower, upper = jnp.zeros(2), jnp.asarray([34.0, 34.0])
-    res = mfo.run(fit, mfo.gaussian_init(mfo.draw_init_normal(k1, params, 2), jnp.asarray([20.0, 12.0]),
-                                        jnp.asarray([6.0, 6.0]), lower, upper),
-                  mfo.draw_uniform(k2, params, 2), lower, upper, params)
+
+    @jax.jit          # one program instead of ~80 op-by-op compiles
+    def search(fm, tp, key):
+        fmap = redetect.cosine_fitness_map(fm, tp)
+        k1, k2 = jax.random.split(key)
+        fit = lambda p: redetect.lookup(fmap, p)
+        lower, upper = jnp.zeros(2), jnp.asarray([34.0, 34.0])
+        return mfo.run(fit, mfo.gaussian_init(mfo.draw_init_normal(k1, params, 2), jnp.asarray([20.0, 12.0]),
+                                              jnp.asarray([6.0, 6.0]), lower, upper),
+                       mfo.draw_uniform(k2, params, 2), lower, upper, params)
+    res = search(fm, tp, jax.random.PRNGKey(3))
     # the planted window is the only exact match (fitness 1); random windows score ~0.75
     assert float(res.best_fitness) > 0.99
     np.testing.assert_allclose(np.asarray(res.best_position), [22.0, 9.0], atol=0.5)
