@@ -19,6 +19,9 @@ from jaxstaple.io.synthetic import Occlusion, make_sequence
 
 B = 2
 CANVAS = (288, 384)
+# the crop "auto" chooses for `cases` (the median first box's read, with slack, rounded up to a crop side):
+# the fixed-crop tests take this size, so every crop test of staple shares one compiled crop program
+CROP_HW = (128, 128)
 
 
 def _near_border():
@@ -74,6 +77,7 @@ def test_staple_crops_equal_whole_frames(cases):
     _assert_same(boxes_crop, boxes_full)          # bit-identical: same positions, same pixels gathered
     ch, cw = cropped.crop_hw
     assert ch < CANVAS[0] and cw < CANVAS[1]
+    assert (ch, cw) == CROP_HW              # the size the other crop tests share (its program compiles once)
     per_slot = lambda s: s.stats.pixel_bytes / s.stats.lane_slots
     assert per_slot(full) == CANVAS[0] * CANVAS[1] * 3
     # calls whose lanes need more than crop_hw (the median first box's) take a larger size, never the canvas here
@@ -93,10 +97,12 @@ def test_ours_crops_equal_whole_frames_with_redetection(occlusion, cases):
 def test_too_small_a_crop_falls_back_exactly(cases):
     """A growing target outgrows a fixed crop: those calls run on whole frames, same boxes, counted."""
     config = js.configs.staple(**SMALL)
-    grow = make_sequence(10, (288, 384), (18, 16), seed=3, zoom_per_frame=1.08)
+    grow = make_sequence(10, (288, 384), (30, 26), seed=3, zoom_per_frame=1.08)
     sequences = [(grow.frames, grow.boxes_xywh[0]), cases[0]]
     _, boxes_full = _run(config, sequences, None)
-    sched = batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS, crop_hw=(80, 80))
+    # CROP_HW: the size "auto" chose above (its program is shared); the 30 x 26 target grows 2x and its reads
+    # outgrow it after a few frames (measured: 4 of the 10 calls fall back)
+    sched = batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS, crop_hw=CROP_HW)
     boxes = {r.job.payload: r.boxes_xywh for r in sched.run(_jobs(sequences))}
     _assert_same(boxes, boxes_full)
     assert 0 < sched.stats.fallback_calls < sched.stats.calls
@@ -176,8 +182,9 @@ def test_eval_with_crops_writes_the_same_files(tmp_path):
 
     from jaxstaple.io.errors import UserError
     root = tmp_path / "data"
-    # frames several times the targets: the crops are smaller than the frames
-    for name, t, hw, target, seed in [("a", 6, (240, 320), (20, 16), 0), ("b", 5, (200, 280), (14, 20), 1)]:
+    # frames several times the targets: the crops are smaller than the frames. The largest frame is CANVAS
+    # (the run's canvas) and both own crops are CROP_HW: the run reuses the programs of the tests above
+    for name, t, hw, target, seed in [("a", 6, CANVAS, (20, 16), 0), ("b", 5, (200, 280), (14, 20), 1)]:
         seq = make_sequence(t, hw, target, seed=seed)
         (root / name / "img").mkdir(parents=True)
         for i, frame in enumerate(seq.frames):
@@ -185,8 +192,9 @@ def test_eval_with_crops_writes_the_same_files(tmp_path):
         (root / name / "groundtruth.txt").write_text(
             "".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n" for x, y, w, h in seq.boxes_xywh.astype(np.float64)))
     common = dict(batch_size=B, config_overrides=SMALL, progress=False, report=False)
-    full = js.evaluate(root, ("staple",), tmp_path / "full", js.RunOptions(**common))
+    full = js.evaluate(root, ("staple",), tmp_path / "full", js.RunOptions(crop="full", **common))
     auto = js.evaluate(root, ("staple",), tmp_path / "auto", js.RunOptions(crop="auto", **common))
+    assert js.RunOptions(**common).crop == "auto"        # the default since eval/sweep default to --crop auto
     assert not full.failed and not auto.failed
     assert auto.trackers["staple"].stats.lanes.pixel_bytes < full.trackers["staple"].stats.lanes.pixel_bytes
     for name in ("a", "b"):
