@@ -22,7 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _fixtures import SMALL_64_FIXED, SYNTHETIC_FRAME_HW
 
+import jaxstaple as js
 from jaxstaple import configs
 from jaxstaple.core import tracker
 from jaxstaple.core.geometry import fixed_geometry
@@ -679,10 +681,15 @@ def test_end_to_end_static_config_and_traced_params():
         rtracker.init(static, geometry, seq.frames[0], seq.boxes_xywh[0])
 
 
-def test_vmap_step_equals_loop(jax_tracker):
-    """Two different sequences (boxes, content) stacked on a batch axis step like each one alone."""
-    init, step, batched_step = jax_tracker
-    seqs = [_sequence(1, (30, 24), 4), _sequence(2, (22, 34), 4)]
+def test_vmap_step_equals_loop():
+    """Two different sequences (boxes, content) stacked on a batch axis step like each one alone. Batching
+    does not depend on the frame size or the numbers: the API's Tracker of the small fixed geometry on
+    tests/api's frame size, whose init, step and vmapped step tests/api/test_api.py compiles too (the
+    session's JAX cache reads them back), instead of programs of their own."""
+    trk = js.make_tracker(configs.staple(**SMALL_64_FIXED))
+    init, step, batched_step = trk.init, trk.step, jax.jit(jax.vmap(trk.step))
+    seqs = [synthetic.make_sequence(4, SYNTHETIC_FRAME_HW, target_hw, seed=seed, zoom_per_frame=1.004)
+            for seed, target_hw in ((1, (30, 24)), (2, (22, 34)))]
     singles = [_run_jax(init, step, s) for s in seqs]
     state = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[init(s.frames[0], s.boxes_xywh[0]) for s in seqs])
     for t in range(1, 4):
