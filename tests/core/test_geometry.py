@@ -39,10 +39,12 @@ def test_same_bucket_same_geometry_and_staple_shapes():
 
 @pytest.fixture(scope="module")
 def sequences():
-    # two boxes in the square bucket, one tall box (h/w 2): two buckets, two programs
+    # two boxes in the square bucket, one taller box (h/w 1.25, bucket 1): two buckets, two programs. Buckets
+    # 0 and 1 on 96 x 128 frames: the one-lane programs of tests/scoring/test_export.py's eval and the
+    # tracker tests' bucket-1 programs (tests/api, tests/core/test_tracker.py), read back from the JAX cache
     return [make_sequence(10, (96, 128), (20, 20), seed=31, speed=1.5),
             make_sequence(8, (96, 128), (18, 19), seed=32, speed=1.0),
-            make_sequence(9, (96, 128), (28, 14), seed=33, speed=1.5)]
+            make_sequence(9, (96, 128), (20, 16), seed=33, speed=1.5)]
 
 
 def test_scheduler_runs_one_program_per_bucket_and_matches_track(sequences):
@@ -51,6 +53,7 @@ def test_scheduler_runs_one_program_per_bucket_and_matches_track(sequences):
     jobs = [batch.Job(f"s{i}", iter(s.frames), (96, 128), s.boxes_xywh[0], len(s.frames))
             for i, s in enumerate(sequences)]
     results = {r.job.name: r for r in sch.run(jobs)}
+    assert sorted({aspect_bucket(cfg, s.boxes_xywh[0]) for s in sequences}) == [0, 1]
     assert sch.num_programs == 2
     for i, s in enumerate(sequences):
         assert results[f"s{i}"].error is None
