@@ -322,12 +322,15 @@ def test_eval_fails_only_the_damaged_sequence_unless_accepted(tmp_path):
     write_folder_sequence(root, "beta", 6, 1)
     truncate(root / "beta" / "img" / "0004.jpg")
     out = tmp_path / "out"
-    summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False))
+    # whole frames (crop="full", not the default crops): the programs the other eval tests compile; a damaged
+    # frame is refused when it is read, before any crop is cut
+    summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False,
+                                                                crop="full"))
     entry = summary.trackers["staple"]
     assert entry.done == ["alpha"]
     assert "0004.jpg is damaged" in entry.failed["beta"]
     summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False,
-                                                                accept_damaged=True))
+                                                                accept_damaged=True, crop="full"))
     entry = summary.trackers["staple"]
     assert entry.done == ["beta"] and entry.damaged == {"beta": 1}
 

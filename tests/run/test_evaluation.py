@@ -93,7 +93,9 @@ def evaluated(tree, tmp_path_factory, request):
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         # through the public name of issue 4's contract, `jaxstaple.evaluate`
-        summary = js.evaluate(tree, ("staple",), out, js.RunOptions(batch_size=B, config_overrides=SMALL))
+        # crop="full": whole frames, as track_batch below runs them (the crop path's files equal these byte for
+        # byte: tests/core/test_crops.py, tests/run/test_sweep.py)
+        summary = js.evaluate(tree, ("staple",), out, js.RunOptions(batch_size=B, config_overrides=SMALL, crop="full"))
     return out, summary, err.getvalue()
 
 
@@ -146,7 +148,7 @@ def test_report_and_progress(evaluated):
 def test_rerun_skips_finished_sequences(tree, evaluated):
     out, _, _ = evaluated
     before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "staple").glob("[!.]*.txt")}
-    summary = runner.evaluate(tree, ("staple",), out, RunOptions(batch_size=B, config_overrides=SMALL,
+    summary = runner.evaluate(tree, ("staple",), out, RunOptions(batch_size=B, config_overrides=SMALL, crop="full",
                                                                  progress=False, report=False))
     staple = summary.trackers["staple"]
     assert staple.done == [] and sorted(staple.skipped) == sorted(s[0] for s in GOOD)

@@ -67,7 +67,10 @@ def got10k_eval(tmp_path_factory):
     base = tmp_path_factory.mktemp("got10k")
     root = make_got10k(base / "GOT-10k")
     out = base / "out"
-    summary = evaluate(root, ("staple",), out, RunOptions(config_overrides=SMALL, progress=False, report=False))
+    # whole frames (crop="full", not the default crops: exports do not depend on them): the programs of the
+    # other eval tests, not crop programs of its own
+    summary = evaluate(root, ("staple",), out, RunOptions(config_overrides=SMALL, progress=False, report=False,
+                                                          crop="full"))
     assert summary.failed == [] and len(summary.trackers["staple"].done) == 4
     return root, out
 
