@@ -35,9 +35,11 @@ def frame_state(config):
     """A state after init and one located frame of a synthetic sequence."""
     geometry = fixed_geometry(config)
     seq = make_sequence(3, CANVAS, (22, 18), seed=5)
-    state = T.init(config, geometry, seq.frames[0], seq.boxes_xywh[0])
+    # jitted: two programs instead of ~540 op-by-op compiles (every check below compares values computed from
+    # this one state, so whether it was made jitted or eagerly changes none of them)
+    state = jax.jit(lambda f, b: T.init(config, geometry, f, b))(seq.frames[0], seq.boxes_xywh[0])
     frame = jnp.asarray(seq.frames[1])
-    return geometry, frame, state, T.locate(config, geometry, state, frame)
+    return geometry, frame, state, jax.jit(lambda s, f: T.locate(config, geometry, s, f))(state, frame)
 
 
 @pytest.fixture(scope="module")
