@@ -40,7 +40,7 @@ from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import results
 
 __all__ = ["Case", "CaseResult", "run_case", "case_ids", "all_of", "stdout_says", "SEQS", "FRAME_HW", "BOX",
-           "write_tree", "tree", "held_out", "no_out", "eval_"]
+           "write_tree", "write_clip", "tree", "held_out", "no_out", "eval_"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,6 +136,15 @@ def write_tree(root: pathlib.Path, first_box=None) -> pathlib.Path:
         (root / name / "groundtruth.txt").write_text("".join(f"{x:.2f},{y:.2f},{w:.2f},{h:.2f}\n"
                                                              for x, y, w, h in rows))
     return root
+
+
+def write_clip(path: pathlib.Path) -> pathlib.Path:
+    """A 5-frame MJPEG AVI (FRAME_HW, 10 fps) of a synthetic target at `path`."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (FRAME_HW[1], FRAME_HW[0]))
+    for frame in make_sequence(5, FRAME_HW, (16, 14), seed=3).frames:
+        writer.write(np.ascontiguousarray(frame[..., ::-1]))
+    writer.release()
+    return path
 
 
 def tree(first_box=None, **extra):

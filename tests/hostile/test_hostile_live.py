@@ -13,13 +13,10 @@ from __future__ import annotations
 import os
 import pathlib
 
-import cv2
-import numpy as np
 import pytest
-from _hostile import BOX, FRAME_HW, Case, case_ids, run_case, tree
+from _hostile import BOX, Case, case_ids, run_case, tree, write_clip
 
 from jaxstaple.io import live
-from jaxstaple.io.synthetic import make_sequence
 
 
 @pytest.fixture(autouse=True)
@@ -36,13 +33,8 @@ def _no_gstreamer(monkeypatch):
 def video(tmp: pathlib.Path) -> dict:
     """The tree and a 5-frame MJPEG AVI as {video}; {work} an empty folder for outputs."""
     ctx = tree()(tmp)
-    path = tmp / "clip.avi"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (FRAME_HW[1], FRAME_HW[0]))
-    for frame in make_sequence(5, FRAME_HW, (16, 14), seed=3).frames:
-        writer.write(np.ascontiguousarray(frame[..., ::-1]))
-    writer.release()
     (tmp / "work").mkdir()
-    ctx.update(video=path, work=tmp / "work")
+    ctx.update(video=write_clip(tmp / "clip.avi"), work=tmp / "work")
     return ctx
 
 

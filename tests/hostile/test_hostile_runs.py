@@ -18,11 +18,10 @@ import threading
 import time
 import types
 
-import cv2
 import numpy as np
 import pytest
 from _fixtures import SMALL_48_FIXED_BINS8 as SMALL  # the tiny tracker of test_sweep
-from _hostile import BOX, FRAME_HW, Case, all_of, case_ids, eval_, held_out, no_out, run_case, tree, write_tree
+from _hostile import BOX, FRAME_HW, Case, all_of, case_ids, eval_, held_out, no_out, run_case, tree, write_clip, write_tree
 
 import jaxstaple
 from jaxstaple import configs
@@ -50,12 +49,7 @@ def _no_persistent_cache(monkeypatch):
 def video(tmp: pathlib.Path) -> dict:
     """A 5-frame MJPEG AVI as {video} (and the tree)."""
     ctx = tree()(tmp)
-    path = tmp / "clip.avi"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (FRAME_HW[1], FRAME_HW[0]))
-    for frame in make_sequence(5, FRAME_HW, (16, 14), seed=3).frames:
-        writer.write(np.ascontiguousarray(frame[..., ::-1]))
-    writer.release()
-    ctx["video"] = path
+    ctx["video"] = write_clip(tmp / "clip.avi")
     return ctx
 
 
@@ -362,34 +356,22 @@ class _SignalOnDelete:
         signal.raise_signal(self.signum)
 
 
-def test_sigterm_swallowed_by_a_callback_still_stops_track(tmp_path, stub_tracker):
-    """A SIGTERM that lands in a GC callback (measured: JAX's _xla_gc_callback during a compile) loses
-    its exception; the pending signal stops the run at the next frame, with no 'Exception ignored'
-    traceback."""
+@pytest.mark.parametrize("signum, code, words", [(signal.SIGTERM, 143, r"terminated \(SIGTERM\)"),
+                                                 (signal.SIGINT, 130, r"interrupted")], ids=["sigterm", "ctrl-c"])
+def test_a_signal_swallowed_by_a_callback_still_stops_track(signum, code, words, tmp_path, stub_tracker):
+    """A SIGTERM or Ctrl-C that lands in a GC callback (measured: JAX's _xla_gc_callback during a compile; for
+    Ctrl-C the run went on to exit 0) loses its exception; the pending signal stops the run at the next frame,
+    with no 'Exception ignored' traceback, and Python's own Ctrl-C handler is back after the run."""
     def on_step(t):
         if t == 2:
-            obj = _SignalOnDelete()
+            obj = _SignalOnDelete(signum)
             del obj                        # the handler raises inside __del__: swallowed
     stub_tracker.on_step = on_step
-    case = Case("sigterm-swallowed", track(), code=143,
-                says=r"^jaxstaple track: terminated \(SIGTERM\): 3 boxes written to .*boxes\.txt$", setup=tree(),
+    case = Case("swallowed", track(), code=code,
+                says=rf"^jaxstaple track: {words}: 3 boxes written to .*boxes\.txt$", setup=tree(),
                 check=boxes_written(3))
     run_case(case, tmp_path)
-
-
-def test_ctrl_c_swallowed_by_a_callback_still_stops_track(tmp_path, stub_tracker):
-    """The same for Ctrl-C (seen: a Ctrl-C during the first compile of `track` was lost in JAX's GC callback and
-    the run went on to exit 0): the pending Ctrl-C stops the run at the next frame, exit 130."""
-    def on_step(t):
-        if t == 2:
-            obj = _SignalOnDelete(signal.SIGINT)
-            del obj                        # the handler raises inside __del__: swallowed
-    stub_tracker.on_step = on_step
-    case = Case("ctrl-c-swallowed", track(), code=130,
-                says=r"^jaxstaple track: interrupted: 3 boxes written to .*boxes\.txt$", setup=tree(),
-                check=boxes_written(3))
-    run_case(case, tmp_path)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler      # Python's own again after the run
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 class FakeBaseline:
