@@ -57,7 +57,7 @@ from ..scoring import results
 from ..scoring.report import ReportOptions, report_or_error
 from .baselines import BASELINE_PREFIX, OpenCVEngine, resolve_baseline
 from .engines import engine_for
-from .options import RunOptions, check_root, default_batch_size, load_selected, parse_procs
+from .options import RunOptions, check_root, check_root_outside_result_folders, default_batch_size, load_selected, parse_procs
 from .summary import RunSummary, TrackerRun
 from .tasks import EngineStats, Jobs, RunJob
 
@@ -140,6 +140,7 @@ def evaluate(root: StrPath, trackers: Iterable[str] | str = ("staple",), out: St
     # the checks, in this order (after the options' own): root, trackers named, the trackers themselves
     check_root(root)
     specs = _resolve_trackers(_tracker_names(trackers), options.config_overrides)
+    check_root_outside_result_folders(root, out, [s.name for s in specs])
     seqs, load_failures = load_selected(root, out, options, report=options.report)
     with results.exclusive_out(out):
         return _evaluate_loaded((root, out), specs, seqs, load_failures, options)

@@ -13,7 +13,7 @@ import argparse
 import dataclasses
 import os
 import pathlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = ["RunOptions", "parse_procs", "default_batch_size", "resolve_batch_size", "MAX_BATCH_SIZE",
            "check_root", "check_format", "check_workers", "check_engine", "check_shard", "check_crop", "CROP_MODES",
+           "check_root_outside_result_folders",
            "load_selected"]
 
 CROP_MODES = ("full", "auto")
@@ -203,6 +204,17 @@ def check_crop(crop: str) -> str:
     if crop not in CROP_MODES:
         raise UserError(f"--crop must be one of {', '.join(CROP_MODES)}, got {crop!r}")
     return crop
+
+
+def check_root_outside_result_folders(root: pathlib.Path, out: pathlib.Path, names: Iterable[str]) -> None:
+    """UserError when the dataset root is (or lies inside) OUT/<name>, a folder the run writes its results
+    into (`eval p/opencv_mil --out p`): the results would land among the dataset's files."""
+    real_root = os.path.realpath(root)
+    for name in names:
+        folder = os.path.realpath(out / name)
+        if real_root == folder or real_root.startswith(folder.rstrip(os.sep) + os.sep):
+            raise UserError(f"the dataset root {root} is inside {out / name}, the folder where this run writes "
+                            f"{name}'s results: choose another --out")
 
 
 def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions,

@@ -69,7 +69,7 @@ from ..io.shared_frames import SharedFrames
 from ..scoring import results
 from ..scoring.report import ReportOptions, report_or_error
 from .engines import LocalEngine, engine_for
-from .options import RunOptions, check_root, load_selected
+from .options import RunOptions, check_root, check_root_outside_result_folders, load_selected
 from .summary import RunSummary, SettingRun, SweepRun
 from .tasks import Jobs, RunJob
 
@@ -312,6 +312,7 @@ def sweep(root: StrPath, tracker: str = "ours", settings: dict | Iterable[str] |
         raise UserError(f"the --set values make {grid_size(settings):,} settings, so more than {CONFIRM_JOBS:,} "
                         f"jobs (settings x sequences): pass --yes to run them, or use fewer values")
     points = grid(tracker, settings, options.config_overrides)
+    check_root_outside_result_folders(root, out, [p.name for p in points])
     plan_line = []
     seqs, load_failures = load_selected(root, out, options,
                                         check=lambda seqs: plan_line.append(_plan(tracker, points, seqs, yes)))

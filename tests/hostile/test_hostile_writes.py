@@ -361,6 +361,16 @@ CASES = [
     # was: "no report: .../plots/norm_precision.pdf: File exists", exit 1
     Case("report-plots-folder-is-a-file", REPORT, says=r"plots is a file, not the folder of the report's plots",
          setup=scored(**{"out/plots": USER}), check=kept("plots")),
+    # was: the dataset inside OUT in the folder of a tracker's results got them among its files
+    Case("eval-root-is-the-folder-of-a-trackers-results", ["eval", "{out}/opencv_mil", "--out", "{out}", "--trackers",
+                                                            "opencv_mil", "--no-progress"],
+         says=r"dataset root .*opencv_mil is inside .*opencv_mil, the folder where this run writes opencv_mil's results",
+         setup=lambda tmp: {**runs()(tmp), "out": write_tree(tmp / "out" / "opencv_mil").parent}),
+    Case("sweep-root-is-the-folder-of-a-settings-results", ["sweep", "{out}/staple@learning_rate_cf=0.01", "--out",
+                                                             "{out}", "--tracker", "staple", "--set",
+                                                             "learning_rate_cf=0.01", "--no-progress"],
+         says=r"is inside .*staple@learning_rate_cf=0\.01, the folder where this run writes",
+         setup=lambda tmp: {**runs()(tmp), "out": write_tree(tmp / "out" / "staple@learning_rate_cf=0.01").parent}),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
     Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
