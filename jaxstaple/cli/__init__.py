@@ -43,7 +43,14 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("stdout", "stderr"):
         if getattr(sys, name) is None:      # started with the stream closed (`>&-`): nothing to print to
             setattr(sys, name, open(os.devnull, "w"))
-    code = _main(argv)
+    # SIGTERM and Ctrl-C recorded from the start (a Ctrl-C while the parser or the compilation cache's set-up
+    # runs, swallowed by JAX's GC callback, stops the command at its first check)
+    with sigterm_as_interrupt():
+        try:
+            code = _main(argv)
+        except KeyboardInterrupt as exc:      # before the command started
+            print(f"{fresh_line()}jaxstaple: {interrupted_words(exc)}", file=sys.stderr)
+            code = interrupt_code(exc)
     if argv is None and code in _INTERRUPT_CODES:
         for stream in (sys.stdout, sys.stderr):
             try:
@@ -72,8 +79,7 @@ def _main(argv: list[str] | None) -> int:
     stdout = sys.stdout
     sys.stdout = PipeSafeStdout(stdout)
     try:
-        with sigterm_as_interrupt():
-            return args.func(args)
+        return args.func(args)
     except (UserError, ValueError, OSError) as exc:
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2

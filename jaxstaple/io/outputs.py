@@ -65,7 +65,7 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
-           "refuse_symlink", "refuse_leaving_root"]
+           "refuse_symlink", "refuse_leaving_root", "check_record"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -226,6 +226,16 @@ def refuse_leaving_root(path: StrPath, root: StrPath | None = None, what: str = 
                         f"jaxstaple writes the files of {r_abs} inside it; remove the link")
 
 
+def check_record(root: StrPath, what: str = "output", target: StrPath | None = None) -> None:
+    """UserError when the record of output root `root` (root/MANIFEST) is a symbolic link: appending through it
+    would change a file of the user's elsewhere. `target`: the file being recorded (named in the message)."""
+    manifest = pathlib.Path(root) / MANIFEST
+    if manifest.is_symlink():
+        named = f"{what} {target}: its record" if target is not None else f"the record of {root},"
+        raise UserError(f"{named} {manifest} is a symbolic link (to {os.readlink(manifest)}): jaxstaple does not "
+                        f"write through links; remove the link")
+
+
 # manifest path -> (inode, bytes parsed, {relative path: set of sha256})
 _cache: dict[str, tuple[int, int, dict[str, set[str]]]] = {}
 
@@ -298,9 +308,7 @@ def _record(target: pathlib.Path, digest: str, root: StrPath | None, what: str) 
         return                               # the same bytes again (a rerun): the record holds them already
     line = json.dumps({"path": rel, "sha256": digest}, ensure_ascii=False).encode("utf-8") + b"\n"
     manifest = base / MANIFEST
-    if manifest.is_symlink():     # appending through it would change a file of the user's elsewhere
-        raise UserError(f"{what} {target}: its record {manifest} is a symbolic link (to {os.readlink(manifest)}): "
-                        f"jaxstaple does not write through links; remove the link")
+    check_record(base, what, target)
     try:
         fd = os.open(manifest, os.O_RDWR | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), file_mode())
         try:

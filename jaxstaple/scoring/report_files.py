@@ -65,6 +65,9 @@ def check_report_writable(out_dir: str | os.PathLike) -> None:
     if (plots.exists() or plots.is_symlink()) and not plots.is_dir():    # before: "plots/x.pdf: File exists", exit 1
         raise UserError(f"report file {plots} is a file, not the folder of the report's plots: move or delete it, "
                         f"or use another --out")
+    # links that the report would be refused for half way (after the old report went): said before it starts
+    outputs.check_record(out_dir, "report file")
+    outputs.refuse_leaving_root(plots / "precision.png", out_dir, "report file")
     targets = [out_dir / n for n in (REPORT_JSON, REPORT_MD, REPORT_CSV, REPORT_TEX)]
     for path in targets + [out_dir / p for p in _stale_plots(out_dir)]:
         outputs.check_replaceable(path, "report file", elsewhere="use another --out")

@@ -198,6 +198,24 @@ def folder_link(setup, rel, to):
     return make
 
 
+def reported_then_plots_linked(tmp):
+    """scored() with a report written, then OUT/plots replaced by a link to the dataset's frames ({linked})."""
+    import shutil
+    ctx = then(scored(), *REPORT)(tmp)
+    shutil.rmtree(ctx["out"] / "plots")
+    target = ctx["root"] / "alpha" / "img"
+    (ctx["out"] / "plots").symlink_to(target, target_is_directory=True)
+    ctx.update(linked=target, inside=sorted(p.name for p in target.iterdir()),
+               report=(ctx["out"] / "report.md").read_bytes())
+    return ctx
+
+
+def earlier_report_kept(ctx, result):
+    # a hostile round: the refused report had already removed report.csv / .json / .md / .tex
+    assert (pathlib.Path(ctx["out"]) / "report.md").read_bytes() == ctx["report"]
+    assert all((pathlib.Path(ctx["out"]) / f"report.{x}").is_file() for x in ("csv", "json", "tex"))
+
+
 def linked_folder_kept(ctx, result):
     """A check: nothing was written into the folder the link leads to."""
     assert sorted(p.name for p in pathlib.Path(ctx["linked"]).iterdir()) == ctx["inside"]
@@ -346,6 +364,8 @@ CASES = [
     # written among the frames, which `track` then refused to read), OUT/<tracker> or its times/ to a user's folder
     Case("report-plots-folder-links-into-the-dataset", REPORT, says=r"plots is a symbolic link out of",
          setup=folder_link(scored(), "out/plots", "{root}/alpha/img"), check=linked_folder_kept),
+    Case("report-again-with-plots-linked-into-the-dataset", REPORT, says=r"plots is a symbolic link out of",
+         setup=reported_then_plots_linked, check=all_of(linked_folder_kept, earlier_report_kept)),
     Case("eval-tracker-folder-links-elsewhere", MIL, says=r"out/opencv_mil is a symbolic link out of .*remove the link",
          setup=folder_link(runs(), "out/opencv_mil", "{tmp}/users_folder"), check=linked_folder_kept),
     Case("eval-times-folder-links-elsewhere", MIL, says=r"opencv_mil/times is a symbolic link out of",
