@@ -40,14 +40,14 @@ def main(argv: list[str] | None = None) -> int:
     message (`os._exit`, streams flushed, every output already committed): an interrupt during a compile
     leaves XLA's threads running, and the interpreter's shutdown beside them ended in a segfault (exit 139)
     or an abort (134) instead of 130 / 143."""
-    for name in ("stdout", "stderr"):
-        if getattr(sys, name) is None:      # started with the stream closed (`>&-`): nothing to print to
-            setattr(sys, name, open(os.devnull, "w"))
+    closed = [name for name in ("stdout", "stderr") if getattr(sys, name) is None]
+    for name in closed:                     # started with the stream closed (`>&-`): nothing to print to
+        setattr(sys, name, open(os.devnull, "w"))
     # SIGTERM and Ctrl-C recorded from the start (a Ctrl-C while the parser or the compilation cache's set-up
     # runs, swallowed by JAX's GC callback, stops the command at its first check)
     with sigterm_as_interrupt():
         try:
-            code = _main(argv)
+            code = _main(argv, stdout_closed="stdout" in closed)
         except KeyboardInterrupt as exc:      # before the command started
             print(f"{fresh_line()}jaxstaple: {interrupted_words(exc)}", file=sys.stderr)
             code = interrupt_code(exc)
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
 _INTERRUPT_CODES = (EXIT_INTERRUPTED, EXIT_STDOUT_CLOSED, EXIT_TERMINATED)
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: list[str] | None, stdout_closed: bool = False) -> int:
     argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     prog = "jaxstaple eval" if argv[:1] == ["eval"] else "jaxstaple"
     try:
@@ -74,6 +74,10 @@ def _main(argv: list[str] | None) -> int:
         return 2
     except SystemExit as exc:       # -h / --help
         return int(exc.code or 0)
+    if stdout_closed and getattr(args, "jsonl", None) == "-":     # the stream asked for would go nowhere
+        print(f"{prog}: error: --jsonl -: stdout is closed (the program was started with >&-): name a file for "
+              f"--jsonl, or give it a stdout", file=sys.stderr)
+        return 2
     enable_compilation_cache(cache_note)
     one_line_warnings(fresh_line)
     stdout = sys.stdout

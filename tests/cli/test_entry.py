@@ -30,6 +30,16 @@ def test_a_closed_stdout_is_not_a_traceback(tmp_path_factory):
     assert (out / "report.md").is_file()
 
 
+def test_jsonl_to_a_closed_stdout_is_refused(tmp_path):
+    # a second hostile round: `track --jsonl - >&-` exited 0, the stream it asked for dropped without a word
+    program = shutil.which("jaxstaple") or pytest.fail("the jaxstaple program is not installed beside this python")
+    done = subprocess.run(["bash", "-c", f'"{program}" track 0 --box 1,1,4,4 --jsonl - --out "{tmp_path}/b.txt" >&-'],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and done.stderr.strip().endswith("name a file for --jsonl, or give it a stdout"), \
+        done.stderr
+    assert not (tmp_path / "b.txt").exists()
+
+
 @pytest.mark.parametrize("code", [130, 141, 143])
 def test_an_interrupted_program_ends_at_once_with_its_code(code, monkeypatch):
     ended = []
@@ -37,12 +47,12 @@ def test_an_interrupted_program_ends_at_once_with_its_code(code, monkeypatch):
     def fake_exit(status):
         ended.append(status)
         raise SystemExit(status)
-    monkeypatch.setattr(cli, "_main", lambda argv: code)
+    monkeypatch.setattr(cli, "_main", lambda argv, **_: code)
     monkeypatch.setattr(os, "_exit", fake_exit)
     monkeypatch.setattr(sys, "argv", ["jaxstaple", "report", "x"])
     with pytest.raises(SystemExit):
         cli.main()
     assert ended == [code]
     assert cli.main(["report", "x"]) == code and ended == [code]        # a caller's own argv: returned, no exit
-    monkeypatch.setattr(cli, "_main", lambda argv: 2)
+    monkeypatch.setattr(cli, "_main", lambda argv, **_: 2)
     assert cli.main() == 2 and ended == [code]                           # other codes return as before
