@@ -208,20 +208,16 @@ def refuse_leaving_root(path: StrPath, root: StrPath | None = None, what: str = 
     in fact: a folder between the root and the file is a symbolic link that leads out of it (OUT/plots linked
     into a dataset's frame folder, OUT/<tracker> to a user's folder). The root itself may be a link."""
     lexical = os.path.abspath(path)
+    here = pathlib.Path(os.path.dirname(lexical))
     for r in ([root] if root is not None else []) + list(reversed(_roots.get())):
         r_abs = os.path.abspath(r)
-        if not lexical.startswith(r_abs.rstrip(os.sep) + os.sep):
+        if lexical == r_abs or not _inside(lexical, r_abs):
             continue
-        r_real = os.path.realpath(r_abs)
-        parent_real = os.path.realpath(os.path.dirname(lexical))
-        if parent_real == r_real or parent_real.startswith(r_real.rstrip(os.sep) + os.sep):
+        if _inside(os.path.realpath(here), os.path.realpath(r_abs)):
             return
-        link = next((q for q in pathlib.Path(os.path.dirname(lexical)).relative_to(r_abs).parents
-                     if q != pathlib.Path(".") and (pathlib.Path(r_abs) / q).is_symlink()), None)
-        here = pathlib.Path(os.path.dirname(lexical))
-        if link is None:
-            link = here.relative_to(r_abs) if here.is_symlink() else None
-        shown = pathlib.Path(r_abs) / link if link is not None else here
+        parts = here.relative_to(r_abs).parts
+        steps = [pathlib.Path(r_abs, *parts[:i + 1]) for i in range(len(parts))]
+        shown = next((q for q in steps if q.is_symlink()), here)      # the outermost link below the root
         raise UserError(f"{what} {path}: {shown} is a symbolic link out of {r_abs} (to {os.path.realpath(shown)}): "
                         f"jaxstaple writes the files of {r_abs} inside it; remove the link")
 
