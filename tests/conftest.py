@@ -40,11 +40,33 @@ def _plots_when_marked(request, monkeypatch):
         monkeypatch.setenv("JAXSTAPLE_PLOTS", "auto")
 
 
+# XLA:CPU options of the tests' programs (this process and, through XLA_FLAGS, every process the tests start):
+# the older loop emitters and LLVM at -O1 compile a tracker step in about 0.6x the time of the defaults (fusion
+# emitters, -O2; docs/results.md "Test suite") and give the same boxes. The flags touch code generation only, not
+# what the program computes: the lowered StableHLO is the same, and tests/project/test_test_flags.py runs tracking
+# with the defaults in a fresh process and compares its boxes byte for byte. -O0 is not used: it changes boxes
+# (a last-bit difference in one synthetic sequence's 40 frames). JAXSTAPLE_TEST_FAST_COMPILE=0 compiles as users do.
+# JAXSTAPLE_TEST_XLA_FLAGS names the flags added (for that test; a conftest module is not importable by name).
+TEST_XLA_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_backend_optimization_level=1")
+
+
+def _fast_compile() -> None:
+    if os.environ.get("JAXSTAPLE_TEST_FAST_COMPILE", "1") == "0":
+        return
+    present = os.environ.get("XLA_FLAGS", "").split()
+    missing = [f for f in TEST_XLA_FLAGS if f not in present]
+    if missing:
+        _CACHE_ENV.setdefault("_xla_before", os.environ.get("XLA_FLAGS"))
+        os.environ["XLA_FLAGS"] = " ".join(present + missing)
+    os.environ["JAXSTAPLE_TEST_XLA_FLAGS"] = " ".join(TEST_XLA_FLAGS)
+
+
 def pytest_configure(config):
     """Before any test module imports jax (the cache is fixed at a process's first compile).
     JAXSTAPLE_TEST_JAX_CACHE=0 leaves it off (to measure what it saves); JAXSTAPLE_TEST_JAX_CACHE=FOLDER
     uses (and keeps) that folder, so later sessions read what earlier ones compiled."""
     _reports_without_plots()
+    _fast_compile()
     choice = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE", "1")
     if choice == "0":
         return
@@ -82,6 +104,13 @@ def pytest_xdist_auto_num_workers(config):
 
 
 def pytest_unconfigure(config):
+    if "_xla_before" in _CACHE_ENV:
+        flags = _CACHE_ENV.pop("_xla_before")
+        if flags is None:
+            os.environ.pop("XLA_FLAGS", None)
+        else:
+            os.environ["XLA_FLAGS"] = flags
+    os.environ.pop("JAXSTAPLE_TEST_XLA_FLAGS", None)
     for key, value in _PLOTS_BEFORE.items():
         if value is None:
             os.environ.pop(key, None)

@@ -172,16 +172,26 @@ def test_crop_class():
 GROUP_CANVAS = (240, 320)
 
 
+GROUP_SEQS = [(5, (8, 8), 21), (4, (40, 36), 22), (6, (8, 8), 23)]     # (frames, target size, seed)
+
+
+def group_jobs():
+    seqs = [make_sequence(n, GROUP_CANVAS, hw, seed=seed) for n, hw, seed in GROUP_SEQS]
+    return [batch.Job(str(i), iter(s.frames), GROUP_CANVAS, s.boxes_xywh[0], len(s.frames), payload=i)
+            for i, s in enumerate(seqs)]
+
+
+def grouped_run(config):
+    grouped = batch.GeometryScheduler(config, batch_size=4, canvas_hw=GROUP_CANVAS, crop_hw="auto")
+    return grouped, {r.job.payload: r.boxes_xywh for r in grouped.run(group_jobs())}
+
+
 def test_lanes_grouped_by_crop_size(config):
     """With crop_hw="auto" the lanes are grouped by crop class: the two small targets run together on crops of
     their own size (never a larger one), the large one alone on a larger crop; each group starts on
-    the smallest width that holds it (2 and 1 of B = 4). Boxes equal the whole-frame run's."""
-    seqs = [make_sequence(5, GROUP_CANVAS, (8, 8), seed=21), make_sequence(4, GROUP_CANVAS, (40, 36), seed=22),
-            make_sequence(6, GROUP_CANVAS, (8, 8), seed=23)]
-    jobs = lambda: [batch.Job(str(i), iter(s.frames), GROUP_CANVAS, s.boxes_xywh[0], len(s.frames), payload=i)
-                    for i, s in enumerate(seqs)]
-    grouped = batch.GeometryScheduler(config, batch_size=4, canvas_hw=GROUP_CANVAS, crop_hw="auto")
-    got = {r.job.payload: r.boxes_xywh for r in grouped.run(jobs())}
+    the smallest width that holds it (2 and 1 of B = 4). (Their boxes against whole frames and against one crop
+    size for all: the e2e test below, which compiles six more lane programs.)"""
+    grouped, _ = grouped_run(config)
     by_size = {sch.crop_hw: sch for sch in grouped._schedulers.values()}
     assert grouped.num_programs == 2 and len(by_size) == 2
     small, large = sorted(by_size, key=lambda hw: hw[0] * hw[1])
@@ -190,12 +200,18 @@ def test_lanes_grouped_by_crop_size(config):
     # width 2 (not 4) from the first call, 1 for the last frame of the longer one
     assert by_size[small].stats.fallback_calls == 0 and by_size[small].stats.lane_slots == 2 * 5 + 1
     assert by_size[large].stats.lane_slots == 4                                                     # width 1
-    # one crop size for every lane (no grouping): the large target sets a larger crop on every call it is in
+
+
+@pytest.mark.e2e
+def test_grouped_crops_give_the_boxes_of_whole_frames_and_of_one_crop_size(config):
+    """The grouped run's boxes equal the whole-frame run's and those of one crop size for every lane (no
+    grouping), where the large target sets a larger crop on every call it is in."""
+    _, got = grouped_run(config)
     single = batch.GeometryScheduler(config, batch_size=4, canvas_hw=GROUP_CANVAS, crop_hw="auto", group_crops=False)
-    plain = {r.job.payload: r.boxes_xywh for r in single.run(jobs())}
+    plain = {r.job.payload: r.boxes_xywh for r in single.run(group_jobs())}
     assert single.num_programs == 1 and single.stats.fallback_calls == 4
     full = batch.LaneScheduler(config, batch_size=4, canvas_hw=GROUP_CANVAS)
-    for r in full.run(jobs()):
+    for r in full.run(group_jobs()):
         # vmap over another width may reorder float32 reductions (tests/batch/test_scheduler.py): 1e-3 px
         np.testing.assert_allclose(got[r.job.payload], r.boxes_xywh, rtol=0, atol=1e-3)
         np.testing.assert_allclose(plain[r.job.payload], r.boxes_xywh, rtol=0, atol=1e-3)

@@ -86,7 +86,9 @@ def sharded_run(tmp_path_factory):
     process compiles the unsharded program; test_sharded_equals_unsharded collects it."""
     out = tmp_path_factory.mktemp("sharded") / "boxes.npz"
     script = SHARDED_SCRIPT.format(tests=str(pathlib.Path(__file__).parent), out=str(out))
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    # the session's own XLA flags (tests/conftest.py) kept, the device count added
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
     proc = subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     yield proc, out

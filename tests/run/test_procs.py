@@ -2,8 +2,9 @@
 the same result files as one process, resume and isolate bad sequences the same way, and a killed
 worker, a failing worker or Ctrl-C stops every worker with one line, keeping what was finished.
 
-Worker processes compile the program themselves; a persistent compilation cache in a temporary
-folder (handed to the workers as the CLI hands its own) makes every run after the first load it."""
+Worker processes compile the program themselves; the session's persistent compilation cache (tests/conftest.py,
+handed to the workers as the CLI hands its own) makes every run after the first load it, and lets the workers
+read what the session's other tests compiled."""
 from __future__ import annotations
 
 import contextlib
@@ -48,7 +49,8 @@ CACHE_SETTINGS = tasks.cache_settings        # the real one (the jax_cache fixtu
 
 @pytest.fixture(scope="module")
 def jax_cache(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("jax_cache")
+    # the session's folder where it has one (JAXSTAPLE_TEST_JAX_CACHE=0: a folder of this module's own)
+    folder = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE_SHARED") or tmp_path_factory.mktemp("jax_cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(tasks, "cache_settings", lambda: (str(folder), 0.0))
         yield folder

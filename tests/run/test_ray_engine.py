@@ -62,7 +62,8 @@ def cluster():
 @pytest.fixture(scope="module")
 def jax_cache(tmp_path_factory):
     import jax
-    folder = tmp_path_factory.mktemp("jax_cache")
+    # the session's folder where it has one (tests/conftest.py), so the actors read what other tests compiled
+    folder = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE_SHARED") or tmp_path_factory.mktemp("jax_cache")
     before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
