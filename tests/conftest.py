@@ -145,8 +145,9 @@ def data_root() -> pathlib.Path:
 # JAXSTAPLE_TEST_COMPILE_LOG=FOLDER: one JSON line per test (per process: FOLDER/<worker>.jsonl) with the seconds
 # the test spent tracing, lowering and compiling, its backend compiles and persistent-cache hits, so the cost of
 # a test's distinct programs can be told from the rest of its time (used to pick which tests share a geometry),
-# and "programs": [name, seconds] of each backend compile (the jitted function's name and its argument shapes,
-# from jax's "Compiling ..." debug line), so a program two tests compile can be told from two distinct ones.
+# and "programs": [name, seconds, key] of each backend compile (the jitted function's name and its argument
+# shapes, from jax's "Compiling ..." debug line; the end of its persistent-cache key from the cache-miss line,
+# None for a hit), so a program two tests compile can be told from two distinct ones.
 _COMPILE = {"test": None, "rows": {}, "lowered": None}
 
 
@@ -158,6 +159,8 @@ class _CompiledNames(logging.Handler):
         if record.msg.startswith("Compiling %s") and len(record.args) >= 2:
             shapes = re.sub(r"\s+", "", str(record.args[1]))
             _COMPILE["lowered"] = f"{record.args[0]} {shapes[:160]}"
+        elif "COMPILATION CACHE MISS" in record.msg and len(record.args) >= 2:
+            _COMPILE["key"] = str(record.args[1])[-16:]
 
 
 def _compile_row(test: str) -> dict:
@@ -174,8 +177,8 @@ def _on_duration(event: str, duration: float, **_: object) -> None:
         row[key] += duration
         if key == "compile_s":
             row["compiles"] += 1
-            row["programs"].append([_COMPILE["lowered"] or "?", round(duration, 3)])
-            _COMPILE["lowered"] = None
+            row["programs"].append([_COMPILE["lowered"] or "?", round(duration, 3), _COMPILE.get("key")])
+            _COMPILE["lowered"] = _COMPILE["key"] = None
 
 
 def _on_event(event: str, **_: object) -> None:
@@ -192,6 +195,10 @@ def pytest_sessionstart(session):
         lowering.setLevel(logging.DEBUG)
         lowering.propagate = False          # its debug lines go to the handler only, not to pytest's captures
         lowering.addHandler(_CompiledNames(logging.DEBUG))
+        compiler = logging.getLogger("jax._src.compiler")
+        compiler.setLevel(logging.DEBUG)
+        compiler.propagate = False
+        compiler.addHandler(_CompiledNames(logging.DEBUG))
 
 
 @pytest.hookimpl(hookwrapper=True)

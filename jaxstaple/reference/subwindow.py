@@ -4,12 +4,10 @@ Same definition as the JAX module (whose docstring holds it): output pixel j alo
 [center - size/2 + j f, center - size/2 + (j+1) f), f = size / num_out, split into `taps` equal parts;
 each part is sampled bilinearly at its centre, the source position clamped to [0, n - 1] (border
 replication at the valid extent n), and the taps x taps samples are averaged. Written as per-axis
-index arithmetic (one list of neighbour indices and weights per axis, built element by element),
-then one gather per (tap row, tap column) and neighbour pair.
+index arithmetic (neighbour indices and weights per axis), then one gather per (tap row, tap column)
+and neighbour pair.
 """
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -28,14 +26,9 @@ def sample_positions(center, size, num_out: int, taps: int, tap: int):
 def _neighbours(positions, extent):
     """For each position: (lower index, upper index, weight of the upper), clamped to [0, extent - 1]."""
     last = float(extent) - 1.0
-    lower, upper, weight = [], [], []
-    for p in positions:
-        p = min(max(float(p), 0.0), last)
-        i0 = math.floor(p)
-        lower.append(i0)
-        upper.append(int(min(i0 + 1, last)))
-        weight.append(p - i0)
-    return np.array(lower, np.int64), np.array(upper, np.int64), np.array(weight, np.float64)
+    p = np.clip(np.asarray(positions, np.float64), 0.0, last)
+    lower = np.floor(p)
+    return lower.astype(np.int64), np.minimum(lower + 1, last).astype(np.int64), p - lower
 
 
 def get_subwindow(frame, center_yx, source_hw, out_hw: tuple[int, int], taps: int = 1, valid_hw=None):

@@ -58,5 +58,10 @@ def test_the_tests_compile_flags_change_no_box():
         for key in ("apce", "fmax", "mfo_fitness"):
             a, b = (np.frombuffer(bytes.fromhex(x[key]), np.float32) for x in (got, want))
             # another code generator sums the response map (APCE's mean square, up to 64 x 64 terms) in another
-            # order: measured <= 1.1e-6 relative; 1e-5 is ten times that and far below any decision's margin
-            np.testing.assert_allclose(a, b, rtol=1e-5, atol=0, equal_nan=True, err_msg=f"{preset} {key}")
+            # order: APCE and Fmax measured <= 1.1e-6 relative (on two CPUs, with and without AVX-512); 1e-5 is
+            # ten times that and far below any decision's margin. MFO's best fitness is those last bits carried
+            # through 25 spiral iterations of 25 moths on the fitness map: measured 4e-6 absolute on an AVX-512
+            # CPU and 3.1e-5 (4.0e-5 relative) on an AVX2 one; 5e-4 absolute is the bound the twin parity suite
+            # gives the same amplification (tests/reference/test_parity_redetect.py, _PLUS_OUTPUT_TOL)
+            rtol, atol = (0.0, 5e-4) if key == "mfo_fitness" else (1e-5, 0.0)
+            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, equal_nan=True, err_msg=f"{preset} {key}")

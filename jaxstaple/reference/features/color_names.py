@@ -26,10 +26,7 @@ def color_names_map(image, table, *, num_out=10, drop="grey"):
         raise ValueError(f"color_names_map: bad num_out={num_out} / drop={drop!r}")
     image = np.asarray(image)
     table = np.asarray(table, np.float64)
-    height, width = image.shape[:2]
-    out = np.empty((height, width, num_out), np.float64)
-    for y in range(height):
-        for x in range(width):
-            r, g, b = (int(np.floor(min(max(float(v), 0.0), 255.0) / 8.0)) for v in image[y, x, :3])
-            out[y, x] = table[r + 32 * g + 1024 * b, columns]
-    return out
+    # per pixel and channel: floor(clip(v, 0, 255) / 8), the table row of each pixel's three indices
+    r, g, b = (np.floor(np.clip(image[..., c].astype(np.float64), 0.0, 255.0) / 8.0).astype(np.int64)
+               for c in range(3))
+    return table[r + 32 * g + 1024 * b][..., columns]

@@ -1,9 +1,9 @@
 """NumPy twin of ``jaxstaple.core.features.fhog``: FHOG features (Dollar's ``fhog``), float64, readable.
 
 Written directly from the algorithm, not from the JAX code: ``np.gradient`` for the derivatives,
-``np.arctan2`` for the orientation, a loop over pixels adding each pixel's (up to) 2 orientation x
-4 cell votes, a loop over cells for the block normalisation, border cells clamped to their nearest
-complete 2x2 block.
+``np.arctan2`` for the orientation, each pixel's (up to) 2 orientation x 4 cell votes added one
+by one (``np.add.at``, in pixel order), each cell normalised by its four 2x2 blocks, border cells clamped
+to their nearest complete 2x2 block.
 See the JAX module's docstring for the definition and the one documented difference from Dollar
 (linear orientation interpolation instead of his hard orientation bins).
 """
@@ -44,21 +44,27 @@ def fhog(image, cell_size: int = 4, num_orients: int = 9, clip: float = 0.2):
     lo = lo.astype(np.int64) % num_bins
     hi = (lo + 1) % num_bins
 
-    # 3. spatial bilinear binning of whole cells only, one pixel at a time
+    # 3. spatial bilinear binning of whole cells only: each pixel gives (up to) 2 orientation x 4 cell
+    # votes, added in pixel order (rows, then columns; for each pixel its 2 x 2 cells, then bins lo, hi)
+    def shares(n_px: int):
+        """[n_px, 2] cell index and weight of each pixel's two nearest cell centres along one axis."""
+        f = (np.arange(n_px) + 0.5) / cell_size - 0.5   # position in cell units (cell i centred at i)
+        i0 = np.floor(f).astype(np.int64)
+        return np.stack([i0, i0 + 1], -1), np.stack([1.0 - (f - i0), f - i0], -1)
+
+    row_cell, row_w = shares(num_rows * cell_size)
+    col_cell, col_w = shares(num_cols * cell_size)
+    used = (slice(0, num_rows * cell_size), slice(0, num_cols * cell_size))
+    mag, frac, lo, hi = mag[used], frac[used], lo[used], hi[used]
+    # [r, c, a, b, o]: pixel (r, c), row share a, column share b, orientation o (lo, hi)
+    ci = np.broadcast_to(row_cell[:, None, :, None, None], (*mag.shape, 2, 2, 2))
+    cj = np.broadcast_to(col_cell[None, :, None, :, None], ci.shape)
+    bins = np.broadcast_to(np.stack([lo, hi], -1)[:, :, None, None, :], ci.shape)
+    weight = row_w[:, None, :, None, None] * col_w[None, :, None, :, None] * mag[:, :, None, None, None]
+    votes = weight * np.stack([1.0 - frac, frac], -1)[:, :, None, None, :]
+    inside = (ci >= 0) & (ci < num_rows) & (cj >= 0) & (cj < num_cols)    # votes beyond the outer centres
     hist = np.zeros((num_rows, num_cols, num_bins))
-    for r in range(num_rows * cell_size):
-        fr = (r + 0.5) / cell_size - 0.5  # row position in cell units (cell i centred at i)
-        r0 = int(np.floor(fr))
-        row_shares = [(r0, 1.0 - (fr - r0)), (r0 + 1, fr - r0)]
-        for c in range(num_cols * cell_size):
-            fc = (c + 0.5) / cell_size - 0.5
-            c0 = int(np.floor(fc))
-            col_shares = [(c0, 1.0 - (fc - c0)), (c0 + 1, fc - c0)]
-            for ci, wr in row_shares:
-                for cj, wc in col_shares:
-                    if 0 <= ci < num_rows and 0 <= cj < num_cols:
-                        hist[ci, cj, lo[r, c]] += wr * wc * mag[r, c] * (1.0 - frac[r, c])
-                        hist[ci, cj, hi[r, c]] += wr * wc * mag[r, c] * frac[r, c]
+    np.add.at(hist, (ci[inside], cj[inside], bins[inside]), votes[inside])   # unbuffered, in that order
 
     # 4. block normalisation
     return _normalised_blocks(hist, num_orients, cell_size, clip)
@@ -73,21 +79,19 @@ def _normalised_blocks(hist, num_orients: int, cell_size: int, clip: float):
     energy = np.sum(hist_insens ** 2, axis=-1)
     eps = 1e-4 / 4.0 / cell_size ** 4  # Dollar's value; keeps textureless blocks at 0 instead of 0/0
 
-    def block_inv_norm(by: int, bx: int) -> float:
-        """1/norm of the 2x2 block whose top-left cell is (by, bx), clamped to a complete block."""
-        by = min(max(by, 0), num_rows - 2)
-        bx = min(max(bx, 0), num_cols - 2)
-        return 1.0 / np.sqrt(energy[by:by + 2, bx:bx + 2].sum() + eps)
-
+    # 1/norm of the 2x2 block whose top-left cell is (by, bx), for by in [0, rows - 2], bx in [0, cols - 2]
+    inv_norm = 1.0 / np.sqrt(energy[:-1, :-1] + energy[:-1, 1:] + energy[1:, :-1] + energy[1:, 1:] + eps)
+    rows, cols = np.arange(num_rows), np.arange(num_cols)
     out = np.zeros((num_rows, num_cols, 3 * num_orients + 4))
-    for y in range(num_rows):
-        for x in range(num_cols):
-            # Dollar's block order: top-left cell at (y, x), (y-1, x), (y, x-1), (y-1, x-1)
-            for k, (dy, dx) in enumerate([(0, 0), (-1, 0), (0, -1), (-1, -1)]):
-                n = block_inv_norm(y + dy, x + dx)
-                sens = np.minimum(hist[y, x] * n, clip)
-                insens = np.minimum(hist_insens[y, x] * n, clip)
-                out[y, x, :num_bins] += 0.5 * sens
-                out[y, x, num_bins:num_bins + num_orients] += 0.5 * insens
-                out[y, x, num_bins + num_orients + k] = _TEXTURE_WEIGHT * sens.sum()
+    # Dollar's block order: top-left cell at (y, x), (y-1, x), (y, x-1), (y-1, x-1), each clamped to a
+    # complete block (border cells reuse their nearest one)
+    for k, (dy, dx) in enumerate([(0, 0), (-1, 0), (0, -1), (-1, -1)]):
+        by = np.clip(rows + dy, 0, num_rows - 2)
+        bx = np.clip(cols + dx, 0, num_cols - 2)
+        n = inv_norm[np.ix_(by, bx)][..., None]
+        sens = np.minimum(hist * n, clip)
+        insens = np.minimum(hist_insens * n, clip)
+        out[..., :num_bins] += 0.5 * sens
+        out[..., num_bins:num_bins + num_orients] += 0.5 * insens
+        out[..., num_bins + num_orients + k] = _TEXTURE_WEIGHT * sens.sum(-1)
     return out
