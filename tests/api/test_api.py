@@ -275,7 +275,7 @@ def test_cli_errors_are_one_line_exit_2(argv, message, frame_folder, tmp_path, c
     assert rc == 2 and message in err and len(err.splitlines()) == 1
 
 
-# ----------------------------------------------------------------------------- what was passed (issue 9, item 6)
+# ----------------------------------------------------------------------------- what was passed
 
 @pytest.mark.parametrize("box, said", [
     (None, "got None"),

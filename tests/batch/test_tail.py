@@ -1,4 +1,4 @@
-"""The tail of a batched run (issue 22 item 2): when no job is left to start, the busy lanes move to a
+"""The tail of a batched run: when no job is left to start, the busy lanes move to a
 smaller compiled batch, so the last sequences do not pay for idle lanes; boxes stay those of tracking
 each sequence alone."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 9: nothing a user owns is overwritten or written outside its folder, every failure is one
+"""Nothing a user owns is overwritten or written outside its folder, every failure is one
 clear line (exit 2), damaged frames are caught, and two evals cannot share one OUT.
 
 Each test here failed before the fix (at commit acdb746): the message or the damage it checks for is

@@ -1,4 +1,4 @@
-"""Lanes carry crops, not frames (issue 22 item 1): the crop path's boxes equal the whole-frame path's
+"""Lanes carry crops, not frames: the crop path's boxes equal the whole-frame path's
 bit for bit, `crops.read_region` holds every pixel a step reads (poisoned frames), and a region that
 outgrows the crop falls back to whole frames for that call, exactly and counted."""
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Frames without texture (a dropped frame on a drone link, an exposure glitch): black, white or constant
-frames must change neither the box nor the models, in every preset (issue 8, point 4).
+frames must change neither the box nor the models, in every preset.
 
 Before the guard, one black frame inflated the box (the scale filter's response to all-zero features is
 flat, its argmax the largest scale, 1.02^16 = 1.37x) and three lost the target."""

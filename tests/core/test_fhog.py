@@ -240,7 +240,7 @@ def test_no_retrace_for_same_shape():
 @pytest.mark.parametrize("shape, axis", [((148, 148), 0), ((148, 148), 1), ((37, 37), 0), ((16, 5), 0),
                                          ((17, 3), 0), ((5, 300), 1), ((3, 257, 4), 1)])
 def test_histogram_prefix_sum_is_cumsum_bit_for_bit(shape, axis):
-    """The centre likelihood's integral image (features/histogram.py `_prefix_sum`, issue 22) adds in the
+    """The centre likelihood's integral image (features/histogram.py `_prefix_sum`) adds in the
     order XLA:CPU's `jnp.cumsum` does, so the colour response is unchanged to the last bit."""
     from jaxstaple.core.features.histogram import _prefix_sum
     x = jnp.asarray(np.random.default_rng(7).random(shape, np.float32))

@@ -1,5 +1,5 @@
 """geometry="bucketed": Staple's own patch shapes for the box's aspect bucket, one compiled program per
-bucket (issue 8, point 6), through js.track and through the batched scheduler of `jaxstaple eval`."""
+bucket, through js.track and through the batched scheduler of `jaxstaple eval`."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""A target that moves while hidden (issue 8, point 3): constant velocity behind a static occluder wider
+"""A target that moves while hidden: constant velocity behind a static occluder wider
 than itself, 20 frames completely hidden. The paper's tracker must find it again within 10 frames of
 its coming out; the search follows the last reliable motion (`redetect_motion_prior`) instead of staying
 where the target vanished. Staple, which keeps learning the occluder, does not."""

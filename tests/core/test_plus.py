@@ -1,4 +1,4 @@
-"""The issue-20 switches beyond the paper (`motion_search`, `redetect_motion_gate`): what each one does on
+"""The switches beyond the paper (`motion_search`, `redetect_motion_gate`): what each one does on
 its own, and that the presets leave them off. Twin parity of the
 two functions is in tests/reference/test_parity_core.py, end to end in tests/reference/test_parity_redetect.py."""
 
@@ -30,7 +30,7 @@ def _state(unreliable_run=0, velocity=(1.37, -2.21)):
 
 
 def test_no_preset_turns_the_switches_on():
-    """Measured on half a they lose to ours (docs/results.md, issue 20): every preset keeps both off, so
+    """Measured on half a they lose to ours (docs/results.md): every preset keeps both off, so
     staple and ours are the programs they were."""
     for name, preset in configs.PRESETS.items():
         cfg = preset()

@@ -495,7 +495,7 @@ def test_real_sequences_load(data_root):
         assert img is not None and img.ndim == 3
 
 
-# ----------------------------------------------------------------------------- issue 18: the library's view
+# ----------------------------------------------------------------------------- the library's view
 
 
 def test_library_callers_get_the_same_refusals(tmp_path):

@@ -1,4 +1,4 @@
-"""The harness of the hostile-input suite (issue 18): a case is a command line run against a small tree
+"""The harness of the hostile-input suite: a case is a command line run against a small tree
 that a setup function builds, with the exit code and the one-line message it must give.
 
 Each table lives in its own test module (test_hostile_inputs.py: datasets and frames; test_hostile_scoring.py:

@@ -1,4 +1,4 @@
-"""Property-based fuzz of the public API (issue 9): whatever a user passes to `Tracker.init/step`,
+"""Property-based fuzz of the public API: whatever a user passes to `Tracker.init/step`,
 `track` or `CvTracker`, the answer is either a one-line ValueError that names the problem, or, on
 every frame, a finite box with w, h >= 1 that overlaps the frame. For `staple` and `ours`.
 

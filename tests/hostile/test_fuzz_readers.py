@@ -1,6 +1,6 @@
-"""Fuzz of the dataset and result readers with damaged text files (issue 9): random bytes, wrong
+"""Fuzz of the dataset and result readers with damaged text files: random bytes, wrong
 separators, missing and blank lines, huge and infinite numbers, broken JSON and MATLAB tables; and
-(issue 18) ground-truth rows of every length, separator and decimal style, gaps and duplicates in
+ground-truth rows of every length, separator and decimal style, gaps and duplicates in
 frame numbering, and folder names with glob characters.
 
 Invariant: a reader either returns well-formed data or raises a ValueError (DatasetError) whose
@@ -163,7 +163,7 @@ def test_load_dataset_never_raises(gt, listing, meta, fmt):
             assert s.gt_xywh.shape == (3, 4) or s.num_frames >= 1
 
 
-# ----------------------------------------------------------------------------- issue 18: row shapes, gaps, names
+# ----------------------------------------------------------------------------- row shapes, gaps, names
 
 _SEPARATOR = st.sampled_from([",", ";", " ", "\t", ", ", " ,", "\t,"])
 _ROW = st.tuples(st.lists(st.integers(0, 999), min_size=1, max_size=11), _SEPARATOR, st.booleans(), st.booleans())

@@ -1,4 +1,4 @@
-"""The hostile-input table of the datasets and frames (issue 18): ground-truth rows of every wrong
+"""The hostile-input table of the datasets and frames: ground-truth rows of every wrong
 shape, gaps and duplicates in frame numbering, odd file names and extensions, meta.json schema
 violations, frame-range tables that are missing or malformed, unreadable trees, and paths with glob
 characters; also the well-behaved variants that must keep working (code 0).
@@ -741,7 +741,7 @@ def _video(path: pathlib.Path, n: int = 10) -> pathlib.Path:
 
 def test_truncated_video_is_refused(tmp_path):
     """An MJPEG AVI cut in half: cv2 reads 5 of the 10 frames its header announces and then stops
-    without an error; the reader says so instead of ending quietly (issue 18, case 7)."""
+    without an error; the reader says so instead of ending quietly."""
     path = _video(tmp_path / "v.avi")
     data = path.read_bytes()
     cut = tmp_path / "cut.avi"

@@ -1,4 +1,4 @@
-"""The hostile-input table of `track`, `eval` and `sweep` (issue 18), and the library's own hostile cases.
+"""The hostile-input table of `track`, `eval` and `sweep`, and the library's own hostile cases.
 
 Every row runs `jaxstaple.cli.main` in this process (tests/hostile/_hostile.py) against a tiny tree: two
 folder sequences of 5 and 4 frames (64x80). Nothing here compiles a tracker: the refusals come before

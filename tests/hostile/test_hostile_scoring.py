@@ -1,4 +1,4 @@
-"""Hostile inputs of the scoring side (issue 18): report, export, show and the result files they read.
+"""Hostile inputs of the scoring side: report, export, show and the result files they read.
 
 Each row of CASES runs one command line in-process (tests/hostile/_hostile.py) on a small tree that its setup
 builds (tests/_fixtures.py: three folder sequences, alpha / beta / gamma, 12 / 15 / 9 frames; beta

@@ -1,4 +1,4 @@
-"""Progress and speed figures (issue 21.7): elapsed time and ETA on the bar, periodic lines on a
+"""Progress and speed figures: elapsed time and ETA on the bar, periodic lines on a
 non-terminal, the summary's frames/s equal to the bar's, got10k's mean(1/t) only under its protocol."""
 from __future__ import annotations
 

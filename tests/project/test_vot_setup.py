@@ -1,4 +1,4 @@
-"""The VOT toolkit setup of docs/evaluation.md (issue 21.6), checked without the toolkit: the pinned
+"""The VOT toolkit setup of docs/evaluation.md, checked without the toolkit: the pinned
 versions that run, a trackers.ini that the toolkit's reader (configparser) takes, and a command that
 is jaxstaple's own console script with arguments it accepts."""
 from __future__ import annotations
@@ -30,7 +30,7 @@ def test_pins_the_versions_that_run():
     pip = [line for line in fenced(setup_block()).splitlines() if line.startswith("pip install")]
     assert len(pip) == 1
     reqs = shlex.split(pip[0])[2:]
-    # the set issue 21 ran `vot test` and the baseline experiment with (0.9.0 does not start, and its
+    # the set `vot test` and the baseline experiment were run with (0.9.0 does not start, and its
     # supervised experiment refuses single-object TraX trackers)
     assert set(reqs) == {"jaxstaple[trax]", "vot-toolkit==0.7.4", "attributee==0.1.9", "matplotlib<3.9"}
 

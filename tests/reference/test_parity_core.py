@@ -297,7 +297,7 @@ CASES = [
          lambda r: ((configs.ours(redetect_motion_prior=True), _prior_state(r, 50, anchor_center_yx=(100.2, 20.6),
                                                                              anchor_velocity_yx=(1.37, -2.21))), {}),
          atol=1e-4, static=("config",), tag="motion-prior-capped"),
-    # the motion search centre (issue 20): the same few float32 operations on positions <= 160 px as the prior
+    # the motion search centre (`motion_search`): the same few float32 operations on positions <= 160 px as the prior
     Case("tracker", "search_center",   # off: the last centre, as Staple
          lambda r: ((configs.ours(), _prior_state(r, 0)), {}), atol=0, static=("config",), tag="off"),
     Case("tracker", "search_center",   # centre + 0.7 * velocity

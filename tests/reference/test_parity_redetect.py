@@ -2,7 +2,7 @@
 cosine fitness map, the moth lookup, the region geometry, template extraction, one whole MFO search
 with injected draws, and the paper's tracker (`configs.ours`) end to end with the twin fed the very
 draws JAX makes (the twin's `draw_fn` argument returning `jaxstaple.core.tracker.mfo_draws`): once as configured,
-once with the issue-8
+once with the stricter
 acceptance rules (verification at the candidate, a minimum unreliable run, the reliable-motion prior)
 and two constant frames.
 
@@ -494,7 +494,7 @@ def test_end_to_end_states(end_to_end):
 
 
 # ------------------------------------------------------------------------------------------------
-# End to end with the issue-8 acceptance rules (a second, separately compiled tracker on the same
+# End to end with the stricter acceptance rules (a second, separately compiled tracker on the same
 # occlusion sequence): `redetect_verify` (the translation step re-run at the MFO candidate must pass the
 # R test and beat the current merged peak; its peak is then the position), `redetect_min_unreliable` = 2
 # and `redetect_motion_prior` (search centred on the last reliable centre moved on by the reliable-frame
@@ -579,7 +579,7 @@ def test_verify_end_to_end_gates(verify_end_to_end):
 
 
 # ------------------------------------------------------------------------------------------------
-# End to end with the issue-20 switches on top of VERIFY_CONFIG (a third, separately compiled tracker on
+# End to end with the switches beyond the paper on top of VERIFY_CONFIG (a third, separately compiled tracker on
 # the same sequence): `motion_search` (every search patch cropped at the constant-velocity prediction)
 # and `redetect_motion_gate` (a jump must land within redetect_motion_radius target sizes of the motion
 # prior's prediction). Same tolerances and regimes as the verify run: the crop centre is the centre plus

@@ -92,7 +92,7 @@ def evaluated(tree, tmp_path_factory, request):
     out = tmp_path_factory.mktemp("out")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        # through the public name of issue 4's contract, `jaxstaple.evaluate`
+        # through the public name, `jaxstaple.evaluate`
         # crop="full": whole frames, as track_batch below runs them (the crop path's files equal these byte for
         # byte: tests/core/test_crops.py, tests/run/test_sweep.py)
         summary = js.evaluate(tree, ("staple",), out, js.RunOptions(batch_size=B, config_overrides=SMALL, crop="full"))

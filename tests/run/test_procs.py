@@ -226,7 +226,7 @@ def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cac
     out = tmp_path / "out"
     out.mkdir()
     (out / "staple").write_text("in the way")   # the workers cannot create OUT/staple/: they fail
-    # a write error is the user's (exit 2, the message one process gives: issue 18, case 20), not a dead worker
+    # a write error is the user's (exit 2, the message one process gives), not a dead worker
     with pytest.raises(UserError) as info:
         evaluate(tree, out, procs=2, progress=False, report=False)
     message = str(info.value)

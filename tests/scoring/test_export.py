@@ -230,7 +230,7 @@ def test_got10k_adapter_one_based_boxes_and_images():
     s = make_sequence(4, FRAME_HW, (20, 16), seed=4)
     t = Got10kTracker("staple", config_overrides=SMALL, one_based=True)     # OTB-style 1-based boxes
     assert t.name == "staple" and t.is_deterministic and t.one_based
-    assert not Got10kTracker("staple").one_based     # the default: GOT-10k's boxes as they are (issue 21)
+    assert not Got10kTracker("staple").one_based     # the default: GOT-10k's boxes as they are
     box1 = s.boxes_xywh[0].astype(np.float64) + [1, 1, 0, 0]
     t.init(Image.fromarray(s.frames[0]).convert("L"), box1)         # any PIL mode: converted to RGB
     a = t.update(Image.fromarray(s.frames[1]))

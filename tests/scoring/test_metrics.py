@@ -201,7 +201,7 @@ def test_static_box_reference_point(data_root):
     assert round(overall.auc, 3) == 0.083
 
 
-# ----------------------------------------------------------------------------- benchmark metrics (issue 10)
+# ----------------------------------------------------------------------------- benchmark metrics
 
 
 def _hand_case():

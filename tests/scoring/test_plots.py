@@ -1,4 +1,4 @@
-"""Precision and success plots (issue 11, Plots): both backends, fixed colours per tracker name,
+"""Precision and success plots: both backends, fixed colours per tracker name,
 dataset in the title, highlighted and marked trackers, PNG / PDF / SVG files that are what they say."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Scoring protocols (issue 21): jaxstaple, pysot, otb, got10k, each on a hand-computed case, pysot
+"""Scoring protocols: jaxstaple, pysot, otb, got10k, each on a hand-computed case, pysot
 and otb against loop implementations of the toolkits' documented rules on random trees with NaN rows
 and boxes at the border, got10k against the toolkit itself where it is installed (extra [got10k])."""
 from __future__ import annotations

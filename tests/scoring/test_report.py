@@ -68,7 +68,7 @@ def test_latex_booktabs_table(built):
     assert r"\textbf{1.000}" in perfect                          # best precision in bold
     solo = next(line for line in tex.splitlines() if line.startswith("solo"))
     assert "$^*$" in solo and r"\textbf" not in solo             # incomplete: marked, never bold
-    # issue 21.3: the default protocol's tex shows what report.md shows (normalized precision, AO, SR and
+    # the default protocol's tex shows what report.md shows (normalized precision, AO, SR and
     # the per-attribute table), not only the first table
     noisy = report.trackers["noisy"]
     assert "Norm. precision@0.2 & Norm. precision AUC & AO & SR@0.5 & SR@0.75" in tex

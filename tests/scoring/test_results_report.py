@@ -67,7 +67,7 @@ def test_is_done(tmp_path):
         results.write_boxes(tmp_path, "t", seq, np.zeros((3, 4)))
     (tmp_path / "t" / "s.txt").unlink()
     results.write_boxes(tmp_path, "t", seq, np.zeros((3, 4)))
-    assert not results.is_done(tmp_path, "t", seq)       # boxes without the times file: not eval's (issue 18)
+    assert not results.is_done(tmp_path, "t", seq)       # boxes without the times file: not eval's
     results.write_result(tmp_path, "t", seq, np.zeros((3, 4)), np.full(3, 0.01))
     assert results.is_done(tmp_path, "t", seq)
     with pytest.raises(ValueError, match=r"expected boxes of shape \(3, 4\)"):
