@@ -69,10 +69,12 @@ def evaluate(root, out, **kwargs):
 @pytest.fixture(scope="module")
 def two_runs(tree, tmp_path_factory, jax_cache):
     base = tmp_path_factory.mktemp("out")
+    # one process first: it compiles each geometry's programs once, into the cache the two workers then read
+    # (run the other way round, both workers compile the same programs at once, each on its one core)
+    summary1 = evaluate(tree, base / "procs1", procs=1, progress=False, report=False)
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         summary2 = evaluate(tree, base / "procs2", procs=2)
-    summary1 = evaluate(tree, base / "procs1", procs=1, progress=False, report=False)
     return base, summary1, summary2, err.getvalue()
 
 

@@ -11,6 +11,7 @@ import zipfile
 import cv2
 import numpy as np
 import pytest
+from _fixtures import EVAL_BATCH_SIZE
 from _fixtures import SMALL_64 as SMALL  # 16x16 cells: the programs compile in seconds
 
 from jaxstaple import cli
@@ -37,7 +38,9 @@ def csv_rows(boxes) -> str:
 
 def make_got10k(root: pathlib.Path) -> pathlib.Path:
     """GOT-10k/val (2 sequences, one frame fully covered) and GOT-10k/test (2, first box only)."""
-    specs = {"val": [("GOT-10k_Val_000001", 8, (20, 16), 0), ("GOT-10k_Val_000002", 7, (18, 22), 1)],
+    # the targets' aspect buckets (1, -2, 0, -2), frame size and B are the eval tests' (GOOD, EVAL_BATCH_SIZE):
+    # the run below reads their three programs back from the session's cache
+    specs = {"val": [("GOT-10k_Val_000001", 8, (20, 16), 0), ("GOT-10k_Val_000002", 7, (14, 20), 1)],
              "test": [("GOT-10k_Test_000001", 6, (20, 20), 2), ("GOT-10k_Test_000002", 9, (16, 24), 3)]}
     for split, seqs in specs.items():
         for name, n, target_hw, seed in seqs:
@@ -70,7 +73,7 @@ def got10k_eval(tmp_path_factory):
     # whole frames (crop="full", not the default crops: exports do not depend on them): the programs of the
     # other eval tests, not crop programs of its own
     summary = evaluate(root, ("staple",), out, RunOptions(config_overrides=SMALL, progress=False, report=False,
-                                                          crop="full"))
+                                                          crop="full", batch_size=EVAL_BATCH_SIZE))
     assert summary.failed == [] and len(summary.trackers["staple"].done) == 4
     return root, out
 
