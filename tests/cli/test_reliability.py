@@ -13,8 +13,8 @@ import stat
 import cv2
 import numpy as np
 import pytest
+from _fixtures import EVAL_BATCH_SIZE, write_folder_sequence, write_synthetic_frames
 from _fixtures import SMALL_64 as SMALL  # 16x16 cells: the batched program compiles in seconds
-from _fixtures import write_folder_sequence, write_synthetic_frames
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
@@ -322,15 +322,16 @@ def test_eval_fails_only_the_damaged_sequence_unless_accepted(tmp_path):
     write_folder_sequence(root, "beta", 6, 1)
     truncate(root / "beta" / "img" / "0004.jpg")
     out = tmp_path / "out"
-    # whole frames (crop="full", not the default crops): the programs the other eval tests compile; a damaged
-    # frame is refused when it is read, before any crop is cut
+    # whole frames (crop="full", not the default crops) in B = EVAL_BATCH_SIZE lanes: a program the other eval
+    # tests compile (bucket, frame size, B); a damaged frame is refused when it is read, before any crop is cut
     summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False,
-                                                                crop="full"))
+                                                                crop="full", batch_size=EVAL_BATCH_SIZE))
     entry = summary.trackers["staple"]
     assert entry.done == ["alpha"]
     assert "0004.jpg is damaged" in entry.failed["beta"]
     summary = runner.evaluate(root, out=out, options=RunOptions(progress=False, config_overrides=SMALL, report=False,
-                                                                accept_damaged=True, crop="full"))
+                                                                accept_damaged=True, crop="full",
+                                                                batch_size=EVAL_BATCH_SIZE))
     entry = summary.trackers["staple"]
     assert entry.done == ["beta"] and entry.damaged == {"beta": 1}
 
