@@ -356,9 +356,19 @@ class _SignalOnDelete:
         signal.raise_signal(self.signum)
 
 
+@pytest.fixture
+def python_ctrl_c():
+    """Python's own Ctrl-C handler, as in a process started from a terminal: pytest started as a shell's
+    background job (`pytest ... &`, nohup) inherits SIGINT ignored, and the CLI leaves an ignored SIGINT alone."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 @pytest.mark.parametrize("signum, code, words", [(signal.SIGTERM, 143, r"terminated \(SIGTERM\)"),
                                                  (signal.SIGINT, 130, r"interrupted")], ids=["sigterm", "ctrl-c"])
-def test_a_signal_swallowed_by_a_callback_still_stops_track(signum, code, words, tmp_path, stub_tracker):
+def test_a_signal_swallowed_by_a_callback_still_stops_track(signum, code, words, tmp_path, stub_tracker,
+                                                            python_ctrl_c):
     """A SIGTERM or Ctrl-C that lands in a GC callback (measured: JAX's _xla_gc_callback during a compile; for
     Ctrl-C the run went on to exit 0) loses its exception; the pending signal stops the run at the next frame,
     with no 'Exception ignored' traceback, and Python's own Ctrl-C handler is back after the run."""
