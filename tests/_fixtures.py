@@ -18,6 +18,8 @@ module that needs a program of its own (compile counts) keeps one no other modul
   SMALL_48_FIXED_SCALES5_CELLS4 48x48 fixed, 5 scales, 4 cells      (color names)
   SMALL_32_FIXED                32x32 fixed patch                   (fuzz of the API)
 
+session_cache_folder(tmp_path_factory)   the session's JAX cache folder (worker processes, actors)
+
 Trees on disk:
   make_tree(root, specs, bad=)   video sequences for the trackers to run on (GOOD, KILL: their specs;
                                  bad=True adds 'corrupt', 'nogt' and 'short')
@@ -42,6 +44,7 @@ import csv
 import io
 import json
 import math
+import os
 import pathlib
 import subprocess
 import sys
@@ -66,6 +69,13 @@ SMALL_64_CELLS6_FIXED = {"fixed_area": 64.0**2, "template_cells": 6, "geometry":
 SMALL_48_FIXED_BINS8 = {"fixed_area": 48.0**2, "geometry": "fixed", "n_bins": 8}
 SMALL_48_FIXED_SCALES5_CELLS4 = {"fixed_area": 48.0**2, "geometry": "fixed", "num_scales": 5, "template_cells": 4}
 SMALL_32_FIXED = {"geometry": "fixed", "fixed_area": 32.0**2}
+
+def session_cache_folder(tmp_path_factory):
+    """The session's JAX compilation-cache folder (tests/conftest.py), for worker processes and actors to read
+    what the session's tests compiled; a new folder of the caller's own where the session has none
+    (JAXSTAPLE_TEST_JAX_CACHE=0)."""
+    return os.environ.get("JAXSTAPLE_TEST_JAX_CACHE_SHARED") or tmp_path_factory.mktemp("jax_cache")
+
 
 # ----------------------------------------------------------------------------- the eval tree
 

@@ -18,10 +18,15 @@ import pytest
 
 _REPO = pathlib.Path(__file__).resolve().parents[1]
 
-_CACHE_ENV = {}
+_CACHE = {}          # the session's cache folder ("folder") and whether it outlives the session ("keep")
+_ENV_BEFORE = {}     # each environment variable this conftest set, with its value before (None: unset)
 
 
-_PLOTS_BEFORE = {}
+def _set_env(key: str, value: str) -> None:
+    """os.environ[key] = value for the session (and the processes it starts); pytest_unconfigure puts back
+    what was there first."""
+    _ENV_BEFORE.setdefault(key, os.environ.get(key))
+    os.environ[key] = value
 
 
 def _reports_without_plots() -> None:
@@ -30,8 +35,7 @@ def _reports_without_plots() -> None:
     10-sequence report: 19.5 s with matplotlib, 2.6 s with OpenCV, 2.2 s with none). Every report still writes
     its plots; the tests of matplotlib's plots carry `@pytest.mark.plots` (the fixture below gives them
     'auto', matplotlib when installed) or set JAXSTAPLE_PLOTS themselves."""
-    _PLOTS_BEFORE["JAXSTAPLE_PLOTS"] = os.environ.get("JAXSTAPLE_PLOTS")
-    os.environ["JAXSTAPLE_PLOTS"] = "opencv"
+    _set_env("JAXSTAPLE_PLOTS", "opencv")
 
 
 @pytest.fixture(autouse=True)
@@ -56,9 +60,8 @@ def _fast_compile() -> None:
     present = os.environ.get("XLA_FLAGS", "").split()
     missing = [f for f in TEST_XLA_FLAGS if f not in present]
     if missing:
-        _CACHE_ENV.setdefault("_xla_before", os.environ.get("XLA_FLAGS"))
-        os.environ["XLA_FLAGS"] = " ".join(present + missing)
-    os.environ["JAXSTAPLE_TEST_XLA_FLAGS"] = " ".join(TEST_XLA_FLAGS)
+        _set_env("XLA_FLAGS", " ".join(present + missing))
+    _set_env("JAXSTAPLE_TEST_XLA_FLAGS", " ".join(TEST_XLA_FLAGS))
 
 
 def pytest_configure(config):
@@ -74,21 +77,17 @@ def pytest_configure(config):
     if os.environ.get("PYTEST_XDIST_WORKER") and shared:
         # a pytest-xdist worker: the controller's folder (inherited through the environment), so a program one
         # worker compiled is read back by the other; the controller removes it at the end
-        folder = shared
-        _CACHE_ENV["_keep"] = True
+        folder, keep = shared, True
     elif choice == "1":
-        folder = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-")
+        folder, keep = tempfile.mkdtemp(prefix="jaxstaple-test-jax-cache-"), False
     else:
-        folder = os.path.abspath(choice)
+        folder, keep = os.path.abspath(choice), True
         os.makedirs(folder, exist_ok=True)
-        _CACHE_ENV["_keep"] = True
-    _CACHE_ENV.update(JAXSTAPLE_TEST_JAX_CACHE_SHARED=folder, JAX_COMPILATION_CACHE_DIR=folder,
-                      JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0",
-                      JAXSTAPLE_CACHE_DIR=folder)
-    _CACHE_ENV["_before"] = {k: os.environ.get(k) for k in list(_CACHE_ENV) if not k.startswith("_")}
-    for key, value in list(_CACHE_ENV.items()):
-        if not key.startswith("_"):
-            os.environ[key] = value
+    _CACHE.update(folder=folder, keep=keep)
+    for key, value in dict(JAXSTAPLE_TEST_JAX_CACHE_SHARED=folder, JAX_COMPILATION_CACHE_DIR=folder,
+                           JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0",
+                           JAXSTAPLE_CACHE_DIR=folder).items():
+        _set_env(key, value)
     import jax
     jax.config.update("jax_compilation_cache_dir", folder)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -104,28 +103,15 @@ def pytest_xdist_auto_num_workers(config):
 
 
 def pytest_unconfigure(config):
-    if "_xla_before" in _CACHE_ENV:
-        flags = _CACHE_ENV.pop("_xla_before")
-        if flags is None:
-            os.environ.pop("XLA_FLAGS", None)
-        else:
-            os.environ["XLA_FLAGS"] = flags
-    os.environ.pop("JAXSTAPLE_TEST_XLA_FLAGS", None)
-    for key, value in _PLOTS_BEFORE.items():
+    for key, value in _ENV_BEFORE.items():
         if value is None:
             os.environ.pop(key, None)
         else:
             os.environ[key] = value
-    before = _CACHE_ENV.pop("_before", None)
-    if before is None:
-        return
-    for key, value in before.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
-    if not _CACHE_ENV.get("_keep"):
-        shutil.rmtree(_CACHE_ENV["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+    _ENV_BEFORE.clear()
+    if _CACHE and not _CACHE["keep"]:
+        shutil.rmtree(_CACHE["folder"], ignore_errors=True)
+    _CACHE.clear()
 
 
 def _data_root() -> pathlib.Path:
@@ -148,12 +134,13 @@ def data_root() -> pathlib.Path:
 # and "programs": [name, seconds, key] of each backend compile (the jitted function's name and its argument
 # shapes, from jax's "Compiling ..." debug line; the end of its persistent-cache key from the cache-miss line,
 # None for a hit), so a program two tests compile can be told from two distinct ones.
-_COMPILE = {"test": None, "rows": {}, "lowered": None}
+_COMPILE = {"test": None, "rows": {}, "lowered": None, "key": None}
 
 
 class _CompiledNames(logging.Handler):
     """Keeps the name and argument shapes of the program jax lowers next (pxla's "Compiling %s with global
-    shapes and types %s" line), for the backend-compile event that follows it."""
+    shapes and types %s" line) and its cache key (the compiler's cache-miss line), for the backend-compile
+    event that follows them."""
 
     def emit(self, record: logging.LogRecord) -> None:
         if record.msg.startswith("Compiling %s") and len(record.args) >= 2:
@@ -177,7 +164,7 @@ def _on_duration(event: str, duration: float, **_: object) -> None:
         row[key] += duration
         if key == "compile_s":
             row["compiles"] += 1
-            row["programs"].append([_COMPILE["lowered"] or "?", round(duration, 3), _COMPILE.get("key")])
+            row["programs"].append([_COMPILE["lowered"] or "?", round(duration, 3), _COMPILE["key"]])
             _COMPILE["lowered"] = _COMPILE["key"] = None
 
 

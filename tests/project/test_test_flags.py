@@ -17,16 +17,13 @@ RUN = """
 import json, sys, numpy as np, jaxstaple as js
 from jaxstaple.io.synthetic import Occlusion, make_sequence
 seq = make_sequence(40, (96, 128), (20, 16), seed=11, speed=1.2, occlusion=Occlusion(20, 30, (14.0, 26.0)))
-rows = {}
-for preset in ("ours_occlusion",):
-    boxes, outs = js.track(js.configs.by_name(preset, **json.loads(sys.argv[1])), seq.frames, seq.boxes_xywh[0],
-                          return_outputs=True)
-    out = {f: np.stack([np.asarray(getattr(o, f)) for o in outs]) for f in outs[0]._fields}
-    rows[preset] = {k: np.asarray(v).tobytes().hex() for k, v in
-                    [("boxes", boxes), ("apce", out["apce"]), ("fmax", out["fmax"]),
-                                                        ("mfo_fitness", out["mfo_fitness"])]}
-    rows[preset].update(redetected=int(out["redetected"].sum()), accepted=int(out["redetect_accepted"].sum()))
-print(json.dumps(rows))
+boxes, outs = js.track(js.configs.ours_occlusion(**json.loads(sys.argv[1])), seq.frames, seq.boxes_xywh[0],
+                      return_outputs=True)
+out = {f: np.stack([np.asarray(getattr(o, f)) for o in outs]) for f in ("apce", "fmax", "mfo_fitness")}
+row = {k: np.asarray(v).tobytes().hex() for k, v in [("boxes", boxes), *out.items()]}
+row.update(redetected=int(sum(bool(o.redetected) for o in outs)),
+           accepted=int(sum(bool(o.redetect_accepted) for o in outs)))
+print(json.dumps(row))
 """
 
 
@@ -47,21 +44,18 @@ def test_the_tests_compile_flags_change_no_box():
     defaults = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT"))}
     defaults["XLA_FLAGS"] = " ".join(f for f in flags if f not in ours)
     defaults["JAX_ENABLE_COMPILATION_CACHE"] = "false"
-    tests_flags = _run(dict(os.environ))
-    xla_defaults = _run(defaults)
+    got, want = _run(dict(os.environ)), _run(defaults)       # the tests' flags, XLA's defaults
     # the case must reach the re-detection, or the comparison leaves the MFO's code untested
-    assert xla_defaults["ours_occlusion"]["redetected"] > 0
-    for preset, want in xla_defaults.items():
-        got = tests_flags[preset]
-        assert got["boxes"] == want["boxes"], f"{preset}: the tests' XLA flags change the boxes"
-        assert (got["redetected"], got["accepted"]) == (want["redetected"], want["accepted"]), preset
-        for key in ("apce", "fmax", "mfo_fitness"):
-            a, b = (np.frombuffer(bytes.fromhex(x[key]), np.float32) for x in (got, want))
-            # another code generator sums the response map (APCE's mean square, up to 64 x 64 terms) in another
-            # order: APCE and Fmax measured <= 1.1e-6 relative (on two CPUs, with and without AVX-512); 1e-5 is
-            # ten times that and far below any decision's margin. MFO's best fitness is those last bits carried
-            # through 25 spiral iterations of 25 moths on the fitness map: measured 4e-6 absolute on an AVX-512
-            # CPU and 3.1e-5 (4.0e-5 relative) on an AVX2 one; 5e-4 absolute is the bound the twin parity suite
-            # gives the same amplification (tests/reference/test_parity_redetect.py, _PLUS_OUTPUT_TOL)
-            rtol, atol = (0.0, 5e-4) if key == "mfo_fitness" else (1e-5, 0.0)
-            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, equal_nan=True, err_msg=f"{preset} {key}")
+    assert want["redetected"] > 0
+    assert got["boxes"] == want["boxes"], "the tests' XLA flags change the boxes"
+    assert (got["redetected"], got["accepted"]) == (want["redetected"], want["accepted"])
+    for key in ("apce", "fmax", "mfo_fitness"):
+        a, b = (np.frombuffer(bytes.fromhex(x[key]), np.float32) for x in (got, want))
+        # another code generator sums the response map (APCE's mean square, up to 64 x 64 terms) in another
+        # order: APCE and Fmax measured <= 1.1e-6 relative (on two CPUs, with and without AVX-512); 1e-5 is
+        # ten times that and far below any decision's margin. MFO's best fitness is those last bits carried
+        # through 25 spiral iterations of 25 moths on the fitness map: measured 4e-6 absolute on an AVX-512
+        # CPU and 3.1e-5 (4.0e-5 relative) on an AVX2 one; 5e-4 absolute is the bound the twin parity suite
+        # gives the same amplification (tests/reference/test_parity_redetect.py, _PLUS_OUTPUT_TOL)
+        rtol, atol = (0.0, 5e-4) if key == "mfo_fitness" else (1e-5, 0.0)
+        np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, equal_nan=True, err_msg=key)

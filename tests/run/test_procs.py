@@ -25,7 +25,7 @@ import types
 import numpy as np
 import pytest
 from _fixtures import EVAL_BATCH_SIZE as B
-from _fixtures import GOOD, KILL, make_tree, run_eval_main
+from _fixtures import GOOD, KILL, make_tree, run_eval_main, session_cache_folder
 from _fixtures import SMALL_64 as SMALL
 
 from jaxstaple.batch.stats import LaneStats
@@ -49,8 +49,7 @@ CACHE_SETTINGS = tasks.cache_settings        # the real one (the jax_cache fixtu
 
 @pytest.fixture(scope="module")
 def jax_cache(tmp_path_factory):
-    # the session's folder where it has one (JAXSTAPLE_TEST_JAX_CACHE=0: a folder of this module's own)
-    folder = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE_SHARED") or tmp_path_factory.mktemp("jax_cache")
+    folder = session_cache_folder(tmp_path_factory)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(tasks, "cache_settings", lambda: (str(folder), 0.0))
         yield folder

@@ -24,7 +24,7 @@ import textwrap
 
 import pytest
 from _faults import ExitOnce, by_value
-from _fixtures import GOOD, KILL, make_tree, wait_until
+from _fixtures import GOOD, KILL, make_tree, session_cache_folder, wait_until
 from _fixtures import SMALL_64_FIXED as SMALL  # one small program for every run of this file
 
 import jaxstaple
@@ -62,8 +62,7 @@ def cluster():
 @pytest.fixture(scope="module")
 def jax_cache(tmp_path_factory):
     import jax
-    # the session's folder where it has one (tests/conftest.py), so the actors read what other tests compiled
-    folder = os.environ.get("JAXSTAPLE_TEST_JAX_CACHE_SHARED") or tmp_path_factory.mktemp("jax_cache")
+    folder = session_cache_folder(tmp_path_factory)
     before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
