@@ -32,7 +32,7 @@ import optax
 
 from .dcf import _channel_sum
 
-__all__ = ["support_mask", "features_f", "update_model", "solve", "train", "detect"]
+__all__ = ["support_mask", "features_f", "update_model", "solve", "unit_peak", "train", "detect"]
 
 
 def support_mask(num_cells: int, support_hw):
@@ -85,6 +85,20 @@ def solve(model_xf, labels_f, support, lambda_, mu0, beta, mu_max, num_iters: in
     mu = jnp.asarray(mu0, jnp.float32)
     g_f, _, _, _ = jax.lax.fori_loop(0, num_iters, admm_step, (zeros, zeros, zeros, mu))
     return g_f
+
+
+def unit_peak(filter_f, model_xf):
+    """The filter rescaled so that its response to the model it was solved from peaks at 1.
+
+    BACF's few ADMM steps from zero, penalised by N mu with the filter held to the target's support, leave a
+    filter whose response to its own training window peaks far below the label's 1 (about 0.03 on Dog1, where
+    Staple's DCF answers about 0.85); BACF alone only takes the argmax, but the colour map (0..1) it is merged
+    with and the Fmax / APCE weights of the fusion need the two on one scale. Dividing by a positive number
+    keeps every argmax and APCE; the floor (1e-12) only matters for an all-zero model, whose filter is zero.
+    filter_f, model_xf: c64[C, T, wf]. Returns c64[C, T, wf]."""
+    rows = model_xf.shape[1]
+    self_response = jnp.fft.irfft2(_channel_sum(jnp.conj(filter_f) * model_xf), s=(rows, rows))
+    return filter_f / jnp.maximum(jnp.max(self_response), 1e-12)
 
 
 def train(model_xf, features, labels_f, support, learning_rate, lambda_, mu0, beta, mu_max, num_iters: int):

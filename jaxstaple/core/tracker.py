@@ -264,11 +264,13 @@ def _bacf_filter(config: Config, geometry: Geometry, state: TrackerState, sizes:
     """With `bacf`: the filter of the state's feature model (cf_num_f) by bacf_admm_iters ADMM steps from zero,
     its support the target box (`sizes.target_hw`) in cells of the window (`bacf.solve`). The filter of the
     model after frame t's update is what frame t + 1 detects with; it is solved there, from the stored model
-    (the same numbers as solving it at t and storing it). Returns c64[C, TB, TB // 2 + 1]."""
+    (the same numbers as solving it at t and storing it). Scaled to answer its model with a peak of 1
+    (`bacf.unit_peak`), so the colour map merges with it as with Staple's DCF. Returns c64[C, TB, TB // 2 + 1]."""
     p = _params(config, params)
     support = bacf.support_mask(geometry.bacf_cells, _bacf_support_cells(config, geometry, sizes.target_hw))
-    return bacf.solve(state.cf_num_f, state.cf_labels_f, support, p.bacf_lambda, p.bacf_mu0, p.bacf_beta,
-                      p.bacf_mu_max, config.bacf_admm_iters)
+    filter_f = bacf.solve(state.cf_num_f, state.cf_labels_f, support, p.bacf_lambda, p.bacf_mu0, p.bacf_beta,
+                          p.bacf_mu_max, config.bacf_admm_iters)
+    return bacf.unit_peak(filter_f, state.cf_num_f)
 
 
 def _histograms(config: Config, geometry: Geometry, patch, grey, sizes: TargetSizes):

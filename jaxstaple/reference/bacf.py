@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["support_mask", "features_f", "update_model", "solve", "train", "detect"]
+__all__ = ["support_mask", "features_f", "update_model", "solve", "unit_peak", "train", "detect"]
 
 
 def support_mask(num_cells: int, support_hw):
@@ -65,6 +65,15 @@ def solve(model_xf, labels_f, support, lambda_, mu0, beta, mu_max, num_iters: in
         zeta = zeta + mu * (g - h_f)
         mu = min(float(beta) * mu, float(mu_max))
     return g
+
+
+def unit_peak(filter_f, model_xf):
+    """filter / max(1e-12, peak of its response to the model), the response irfft2(sum_c conj(G_c) X_c) over
+    the T x T window. Returns complex128[C, T, wf]."""
+    g, x = np.asarray(filter_f, np.complex128), np.asarray(model_xf, np.complex128)
+    rows = x.shape[1]
+    response = np.fft.irfft2(np.sum(np.conj(g) * x, axis=0), s=(rows, rows))
+    return g / max(float(np.max(response)), 1e-12)
 
 
 def train(model_xf, features, labels_f, support, learning_rate, lambda_, mu0, beta, mu_max, num_iters: int):

@@ -283,13 +283,15 @@ def _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw):
 
 def _bacf_filter(config, geometry, state, sizes: TargetSizes, params=None):
     """The filter of the state's feature model (cf_num_f) by bacf_admm_iters ADMM steps, its support the
-    target box in window cells; see the JAX `_bacf_filter`. complex128[C, TB, TB // 2 + 1]."""
+    target box in window cells, scaled to a unit peak on the model (`bacf.unit_peak`); see the JAX
+    `_bacf_filter`. complex128[C, TB, TB // 2 + 1]."""
     config = _config(config, params)
     _, scale_b = _bacf_window(config, geometry, sizes.target_hw)
     support = bacf.support_mask(geometry.bacf_cells, np.asarray(sizes.target_hw, np.float64) * scale_b
                                 / config.hog_cell_size)
-    return bacf.solve(state.cf_num_f, state.cf_labels_f, support, config.bacf_lambda, config.bacf_mu0,
-                      config.bacf_beta, config.bacf_mu_max, config.bacf_admm_iters)
+    filter_f = bacf.solve(state.cf_num_f, state.cf_labels_f, support, config.bacf_lambda, config.bacf_mu0,
+                          config.bacf_beta, config.bacf_mu_max, config.bacf_admm_iters)
+    return bacf.unit_peak(filter_f, state.cf_num_f)
 
 
 def _histograms(config, geometry, patch, grey, sizes: TargetSizes):

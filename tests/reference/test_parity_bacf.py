@@ -32,6 +32,7 @@ SUPPORTS = [(4.0, 6.0), (16.0, 5.0), (16.0, 16.0), (15.0, 3.0), (7.5, 2.49), (40
 _solve = jax.jit(bacf.solve, static_argnames="num_iters")
 _train = jax.jit(bacf.train, static_argnames="num_iters")
 _detect = jax.jit(bacf.detect)
+_unit_peak = jax.jit(bacf.unit_peak)
 
 
 def _features(rng, scale=1.0):
@@ -136,6 +137,29 @@ def test_detect_matches_twin():
     want = rbacf.detect(filter_f, shifted)
     assert _relative_error(got, want) < 1e-5
     assert np.unravel_index(np.argmax(want), want.shape) == (3, T - 2)
+
+
+def test_unit_peak_matches_twin_and_answers_its_model_with_one():
+    """BACF's two ADMM steps leave a filter whose response to its own model peaks far below 1 (the fault this
+    fixes: the colour map then decides the merged response); after `unit_peak` that response peaks at 1
+    (float32 FFTs of a 16 x 16 window: measured ~1e-7, bound 1e-5), the shape is kept (the response is the
+    same map divided by one positive number), and the twin agrees to the same bound."""
+    rng = np.random.default_rng(7)
+    model_xf = rbacf.features_f(_features(rng))
+    filter_f = rbacf.solve(model_xf, _labels_f(), rbacf.support_mask(T, (6.0, 6.0)), num_iters=2,
+                           **{k: float(v) for k, v in NUMBERS.items()})
+    model_spatial = np.fft.irfft2(model_xf, s=(T, T), axes=(-2, -1))
+    raw = rbacf.detect(filter_f, np.moveaxis(model_spatial, 0, -1))
+    assert raw.max() < 0.5                                  # the premise: BACF alone answers far below 1
+    want = rbacf.unit_peak(filter_f, model_xf)
+    got = _unit_peak(filter_f.astype(np.complex64), model_xf.astype(np.complex64))
+    assert _relative_error(got, want) < 1e-5
+    scaled = _detect(got, np.moveaxis(model_spatial, 0, -1).astype(F32))
+    assert abs(float(np.max(scaled)) - 1.0) < 1e-5
+    np.testing.assert_allclose(np.asarray(scaled) * raw.max(), raw, atol=1e-5 * raw.max())
+    # an all-zero model (a blank first frame): the filter is zero and stays finite, not 0 / 0
+    zero = _unit_peak(np.zeros_like(filter_f, np.complex64), np.zeros_like(model_xf, np.complex64))
+    assert np.all(np.asarray(zero) == 0)
 
 
 # ----------------------------------------------------------------------------- the tracker, end to end
