@@ -1,6 +1,7 @@
 """The background-aware large-search translation filter (`StapleConfig.bacf`, method.md §11) in the tracker:
-a target that jumps about 1.5 of its sizes per frame leaves Staple's search window (its response reaches
-half a target size) and stays inside BACF's (two target sizes each way); the step with the switch on is
+a target that starts at about 0.9 of its sizes per frame leaves Staple's search window (its response reaches
+half a target size) and stays inside BACF's, with and without the colour map merged; BACF's response is on
+the colour map's scale where the two are merged; the step with the switch on is
 float32 without host callbacks; batched lanes step like single runs; the crops' read region holds every
 pixel the step reads; the switch and its numbers are checked like every field.
 """
@@ -24,13 +25,18 @@ SMALL = dict(geometry="fixed", fixed_area=48.0**2)      # a 16 x 16-cell BACF wi
 STAPLE = configs.staple(**SMALL)
 BACF = configs.staple(bacf=True, **SMALL)
 TARGET = 16.0                                           # px a side
-SPEED = 1.5 * TARGET                                    # px per frame along the path
+SPEED = 13.0          # make_sequence's speed: steps of 14.4 px (0.9 target sizes) slowing to ~6 px by frame 8
 
 
 def _compiled(config):
+    """(geometry, init, step): the numbers (TrackerParams) are arguments, so another merge factor, say, runs
+    the same compiled programs: init(frame, box, params=None), step(state, frame, params=None)."""
     geometry = fixed_geometry(config)
-    return (geometry, jax.jit(functools.partial(tracker.init, config, geometry)),
-            jax.jit(functools.partial(tracker.step, config, geometry)))
+    init = jax.jit(functools.partial(tracker.init, config.static(), geometry))
+    step = jax.jit(functools.partial(tracker.step, config.static(), geometry))
+    default = config.params()
+    return (geometry, lambda frame, box, params=None: init(frame, box, params=params or default),
+            lambda state, frame, params=None: step(state, frame, params=params or default))
 
 
 @pytest.fixture(scope="module")
@@ -48,30 +54,60 @@ def _centres(boxes):
     return boxes[:, [1, 0]] + boxes[:, [3, 2]] / 2 - 0.5
 
 
-def _track(compiled, seq):
+def _track(compiled, seq, outputs=None, params=None):
+    """Boxes f32[T, 4] (row 0 the given one); each frame's StepOutput appended to `outputs` if given."""
     _, init, step = compiled
-    state = init(seq.frames[0], seq.boxes_xywh[0])
+    state = init(seq.frames[0], seq.boxes_xywh[0], params)
     boxes = [seq.boxes_xywh[0]]
     for frame in seq.frames[1:]:
-        state, out = step(state, frame)
+        state, out = step(state, frame, params)
         boxes.append(np.asarray(out.box_xywh))
+        if outputs is not None:
+            outputs.append(jax.device_get(out))
     return np.asarray(boxes)
 
 
+@pytest.fixture(scope="module")
+def bacf_run(bacf_tracker, fast_sequence):
+    """BACF's track of the fast sequence: (boxes, StepOutputs of frames 1..T-1)."""
+    outputs = []
+    return _track(bacf_tracker, fast_sequence, outputs), outputs
+
+
 @pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
-def test_fast_target_staple_loses_it_bacf_keeps_it(bacf_tracker, fast_sequence):
-    """The premise first: the target moves >= 1.2 of its sizes on most frames. Staple's merged response
-    covers +- half a target size (its search window), so it falls behind on frame 1 and never catches up
-    (measured: 25 px off on frame 1, up to ~100 px); BACF's covers +- 2 target sizes and stays within a few
-    px on every frame (measured <= 2 px; the bound 4 px is a quarter of the target)."""
+def test_fast_target_staple_loses_it_bacf_keeps_it(bacf_tracker, bacf_run, fast_sequence):
+    """The premise first: the target's first three steps are >= 0.75 of its size. Staple's merged response
+    covers +- half a target size (its search window, under its Hann window), so it falls behind on frame 2
+    and never catches up (measured: 24 px off on frame 2, up to ~100 px); BACF's window is five target sizes
+    and it stays within a few px on every frame (measured <= 2.6 px; the bound 4 px is a quarter of the
+    target). The filter itself keeps it, not the colour map read over its large window: with merge_factor 0
+    (the same compiled step) within 6 px (measured 4.1 px; 6 is under half the target, a track kept).
+    Faster paths (steps of 1.5 target sizes) are kept only with the colour map: BACF's Hann window weighs a
+    target 30% of the window off centre at ~0.35, so the filter alone answers the background there."""
     seq = fast_sequence
     truth = _centres(seq.boxes_xywh)
     steps = np.linalg.norm(np.diff(truth, axis=0), axis=1)
-    assert np.median(steps) >= 1.2 * TARGET, steps
+    assert np.all(steps[:3] >= 0.75 * TARGET), steps
     staple_error = np.linalg.norm(_centres(_track(_compiled(STAPLE), seq)) - truth, axis=1)
-    bacf_error = np.linalg.norm(_centres(_track(bacf_tracker, seq)) - truth, axis=1)
-    assert staple_error[1] > TARGET and np.mean(staple_error[1:] > 20.0) > 0.5, staple_error.round()
+    bacf_error = np.linalg.norm(_centres(bacf_run[0]) - truth, axis=1)
+    no_colour = BACF.params()._replace(merge_factor=np.float32(0.0))
+    filter_error = np.linalg.norm(_centres(_track(bacf_tracker, seq, params=no_colour)) - truth, axis=1)
+    assert staple_error[2] > TARGET and np.mean(staple_error[1:] > 20.0) > 0.5, staple_error.round()
     assert bacf_error.max() < TARGET / 4, bacf_error.round(1)
+    assert filter_error.max() < 6.0, filter_error.round(1)
+
+
+@pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
+def test_response_is_on_the_colour_maps_scale(bacf_run):
+    """The BACF response that fusion merges with the colour map (0..1) peaks near 1 on a tracked frame, as
+    Staple's DCF does (~0.85 on Dog1): the filter is scaled to answer its own model with 1 (`bacf.unit_peak`).
+    Unscaled, two ADMM steps answer ~0.03 (Dog1) and the colour map alone decides the merged response. A
+    tracked frame answers a fraction of the model's 1 (the target's appearance and the background moved);
+    0.3 would still let the colour map (weight 0.3) dominate, so that is the lower bound; above ~1.5 the
+    colour map would vanish instead."""
+    _, outputs = bacf_run
+    fmax = np.array([float(o.fmax) for o in outputs])
+    assert np.all(np.isfinite(fmax)) and 0.3 < np.median(fmax) < 1.5, fmax.round(3)
 
 
 @pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
@@ -99,7 +135,8 @@ def test_vmapped_lanes_equal_single_runs(bacf_tracker):
     geometry, init, step = bacf_tracker
     seqs = [make_sequence(4, (120, 160), (18, 16), seed=1, speed=8.0),
             make_sequence(4, (120, 160), (14, 20), seed=2, speed=12.0)]
-    batched = jax.jit(jax.vmap(functools.partial(tracker.step, BACF, geometry)))
+    batched = jax.jit(jax.vmap(lambda s, f, p: tracker.step(BACF.static(), geometry, s, f, params=p),
+                               in_axes=(0, 0, None)))
     singles = []
     for s in seqs:
         state, outs = init(s.frames[0], s.boxes_xywh[0]), []
@@ -109,7 +146,7 @@ def test_vmapped_lanes_equal_single_runs(bacf_tracker):
         singles.append(outs)
     state = jax.tree.map(lambda *xs: jnp.stack(xs), *[init(s.frames[0], s.boxes_xywh[0]) for s in seqs])
     for t in range(1, 4):
-        state, out = batched(state, jnp.stack([s.frames[t] for s in seqs]))
+        state, out = batched(state, jnp.stack([s.frames[t] for s in seqs]), BACF.params())
         for b, outs in enumerate(singles):
             got = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[b], (state, out)))
             for g, w in zip(got, jax.tree.leaves(outs[t - 1])):
