@@ -234,6 +234,12 @@ class StapleConfig:
     bacf_beta: float = 10.0
     bacf_mu_max: float = 1e4
     bacf_learning_rate: float = 0.013
+    bacf_reliability: bool = False         # with bacf: the filter's support is the target box's reliable cells
+                                           # (CSR-DCF's spatial reliability map, Lukezic et al. 2017): cells whose
+                                           # mean colour likelihood fg / (fg + bg) reaches the threshold, learned
+                                           # on each frame's training window; the whole box when too few are
+    bacf_reliability_threshold: float = 0.5
+    bacf_reliability_min_fill: float = 0.05  # ... fewer than this fraction of the box's cells
     color_names_path: str | None = None    # w2c .npy/.mat; None: $JAXSTAPLE_COLOR_NAMES, else the fallback
     subwindow_taps: int = 1                # samples per output pixel and axis when a crop is shrunk
                                            # (anti-aliasing in place of OpenCV's INTER_AREA)
@@ -288,6 +294,8 @@ class StapleConfig:
         lo, hi = self.fusion_weight_bounds
         if not lo <= hi:
             raise ValueError(f"fusion_weight_bounds must satisfy 0 <= lo <= hi <= 1, got {self.fusion_weight_bounds!r}")
+        if self.bacf_reliability and not self.bacf:
+            raise ValueError("bacf_reliability=True needs bacf=True: the reliability map is the BACF filter's support")
 
 
 # ----------------------------------------------------------------------------- the checks of one field
@@ -356,6 +364,8 @@ _NUMBER_RANGES = {
     "aspect_bucket_ratio": (1.0, True, 16.0),     # neighbouring buckets' h/w ratio (2^(1/4))
     "bacf_search_factor": (1.0, True, 16.0),      # window side in target sizes: > 1 leaves background around it
     "bacf_admm_iters": (1, False, 100),           # a fori_loop's count: each step is 2 x C FFTs of T x T
+    "bacf_reliability_threshold": (0.0, False, 1.0),   # a likelihood fg / (fg + bg)
+    "bacf_reliability_min_fill": (0.0, False, 1.0),    # a fraction of the box's cells
 }
 _UNIT_FIELDS = ("learning_rate_cf", "learning_rate_pwp", "learning_rate_scale", "merge_factor",   # "lie in [0, 1]"
                 "bacf_learning_rate")
@@ -620,6 +630,9 @@ class StaticConfig:
     bacf: bool
     bacf_search_factor: float
     bacf_admm_iters: int
+    bacf_reliability: bool
+    bacf_reliability_threshold: float
+    bacf_reliability_min_fill: float
     color_names_path: str | None
     subwindow_taps: int
     scale_subwindow_taps: int | None

@@ -66,7 +66,8 @@ class TrackerState(NamedTuple):
                                   #             BACF window's TB x TB cells, geometry.bacf_cells)
     cf_num_f: jax.Array           # c64[C, h, wf] CF numerator (bacf: c64[C, TB, TB // 2 + 1], the running
                                   #             feature model, rfft2; the filter is solved from it, `_bacf_filter`)
-    cf_den_f: jax.Array           # f32[h, wf]  CF denominator, summed over channels (bacf: f32[1, 1], unused)
+    cf_den_f: jax.Array           # f32[h, wf]  CF denominator, summed over channels (bacf: f32[1, 1], unused;
+                                  #             bacf_reliability: f32[TB, TB], the filter's support, `_bacf_reliable_support`)
     fg_hist: jax.Array            # f32[NB]     object colour histogram (sums to 1)
     bg_hist: jax.Array            # f32[NB]     background colour histogram (sums to 1)
     grey: jax.Array               # bool[]      grey sequence: 1-D intensity histograms
@@ -267,10 +268,28 @@ def _bacf_filter(config: Config, geometry: Geometry, state: TrackerState, sizes:
     (the same numbers as solving it at t and storing it). Scaled to answer its model with a peak of 1
     (`bacf.unit_peak`), so the colour map merges with it as with Staple's DCF. Returns c64[C, TB, TB // 2 + 1]."""
     p = _params(config, params)
-    support = bacf.support_mask(geometry.bacf_cells, _bacf_support_cells(config, geometry, sizes.target_hw))
+    if config.bacf_reliability:   # the reliable cells of the last training window (`_bacf_reliable_support`)
+        support = state.cf_den_f
+    else:
+        support = bacf.support_mask(geometry.bacf_cells, _bacf_support_cells(config, geometry, sizes.target_hw))
     filter_f = bacf.solve(state.cf_num_f, state.cf_labels_f, support, p.bacf_lambda, p.bacf_mu0, p.bacf_beta,
                           p.bacf_mu_max, config.bacf_admm_iters)
     return bacf.unit_peak(filter_f, state.cf_num_f)
+
+
+def _bacf_reliable_support(config: Config, geometry: Geometry, patch_b, grey, fg_hist, bg_hist, target_hw):
+    """With `bacf_reliability`: the filter's support for the next frame, f32[TB, TB] of 0 / 1 (CSR-DCF's spatial
+    reliability map, thresholded without its graph cut): the cells of the target box (`bacf.support_mask`)
+    whose mean colour likelihood fg / (fg + bg) over the BACF window `patch_b` (uint8[P, P, 3], the training
+    window at the tracked centre) reaches bacf_reliability_threshold; the whole box when fewer than
+    bacf_reliability_min_fill of its cells do (a target the colour model cannot tell from its surrounding)."""
+    cells, cell = geometry.bacf_cells, config.hog_cell_size
+    box = bacf.support_mask(cells, _bacf_support_cells(config, geometry, target_hw))
+    likelihood = histogram.likelihood_map(histogram.bin_indices(patch_b, config.n_bins, grey), fg_hist, bg_hist)
+    cell_mean = likelihood.reshape(cells, cell, cells, cell).mean(axis=(1, 3))
+    reliable = box * (cell_mean >= config.bacf_reliability_threshold)
+    enough = jnp.sum(reliable) >= config.bacf_reliability_min_fill * jnp.sum(box)
+    return jnp.where(enough, reliable, box)
 
 
 def _histograms(config: Config, geometry: Geometry, patch, grey, sizes: TargetSizes):
@@ -329,13 +348,15 @@ def init(config: Config, geometry: Geometry, frame, box_xywh, key=None, frame_hw
         labels_f = dcf.gaussian_labels_f(geometry.cf_response_hw, sigma)
 
     patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
-    if config.bacf:   # the feature model starts as frame 0's window (cf_den_f: unused)
-        _, feats_b, _ = _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw)
+    if config.bacf:   # the feature model starts as frame 0's window (cf_den_f: unused, or the reliable support)
+        patch_b, feats_b, _ = _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw)
         num_f, den_f = bacf.features_f(feats_b), jnp.zeros((1, 1), jnp.float32)
     else:
         num_f, den_f = dcf.train(feats, labels_f)
     grey = jnp.all(patch[..., 0] == patch[..., 1]) & jnp.all(patch[..., 1] == patch[..., 2])
     fg_hist, bg_hist = _histograms(config, geometry, patch, grey, sizes)
+    if config.bacf_reliability:
+        den_f = _bacf_reliable_support(config, geometry, patch_b, grey, fg_hist, bg_hist, target_hw)
     samples = scale.scale_samples(config, geometry, frame, center_yx, target_hw, jnp.float32(1.0), frame_hw, p)
     snum_f, sden_f = scale.train(samples, scale.scale_labels_f(config.num_scales, p.scale_sigma_factor))
     if config.redetection:
@@ -710,9 +731,12 @@ def finish(config: Config, geometry: Geometry, state: TrackerState, frame, locat
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw, p)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, located.center_yx, sizes.bg_area)
     if config.bacf:   # Staple's patch still trains the colour model; the filter's model learns the large window
-        _, feats, _ = _bacf_features(config, geometry, frame, state.frame_hw, located.center_yx, sizes.target_hw)
+        patch_b, feats, _ = _bacf_features(config, geometry, frame, state.frame_hw, located.center_yx,
+                                           sizes.target_hw)
     cf_num_f, cf_den_f = update_cf(config, state, feats, lr_mult, p)
     fg_hist, bg_hist = update_histograms(config, geometry, state, patch, sizes, lr_mult, p)
+    if config.bacf_reliability:   # the next frame's support, from this frame's window and colour model
+        cf_den_f = _bacf_reliable_support(config, geometry, patch_b, state.grey, fg_hist, bg_hist, sizes.target_hw)
     scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult, p,
                                                    scale_samples)
     template, match_fitness = update_template(config, state, frame, located, sizes, color_table, p)

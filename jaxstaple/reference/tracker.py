@@ -286,12 +286,30 @@ def _bacf_filter(config, geometry, state, sizes: TargetSizes, params=None):
     target box in window cells, scaled to a unit peak on the model (`bacf.unit_peak`); see the JAX
     `_bacf_filter`. complex128[C, TB, TB // 2 + 1]."""
     config = _config(config, params)
-    _, scale_b = _bacf_window(config, geometry, sizes.target_hw)
-    support = bacf.support_mask(geometry.bacf_cells, np.asarray(sizes.target_hw, np.float64) * scale_b
-                                / config.hog_cell_size)
+    if config.bacf_reliability:
+        support = np.asarray(state.cf_den_f, np.float64)
+    else:
+        support = _bacf_box(config, geometry, sizes.target_hw)
     filter_f = bacf.solve(state.cf_num_f, state.cf_labels_f, support, config.bacf_lambda, config.bacf_mu0,
                           config.bacf_beta, config.bacf_mu_max, config.bacf_admm_iters)
     return bacf.unit_peak(filter_f, state.cf_num_f)
+
+
+def _bacf_box(config, geometry, target_hw):
+    """The target box in cells of the BACF window, as a 0 / 1 mask float64[TB, TB] (`bacf.support_mask`)."""
+    _, scale_b = _bacf_window(config, geometry, target_hw)
+    return bacf.support_mask(geometry.bacf_cells, np.asarray(target_hw, np.float64) * scale_b / config.hog_cell_size)
+
+
+def _bacf_reliable_support(config, geometry, patch_b, grey, fg_hist, bg_hist, target_hw):
+    """The box's cells whose mean colour likelihood over the BACF window reaches the threshold, or the whole
+    box when fewer than min_fill of its cells do; see the JAX `_bacf_reliable_support`. float64[TB, TB]."""
+    box = _bacf_box(config, geometry, target_hw)
+    likelihood = histogram.likelihood_map(histogram.bin_indices(patch_b, config.n_bins, grey), fg_hist, bg_hist)
+    tb, cell = geometry.bacf_cells, config.hog_cell_size
+    cell_mean = np.asarray(likelihood, np.float64).reshape(tb, cell, tb, cell).mean(axis=(1, 3))
+    reliable = box * (cell_mean >= config.bacf_reliability_threshold)
+    return reliable if reliable.sum() >= config.bacf_reliability_min_fill * box.sum() else box
 
 
 def _histograms(config, geometry, patch, grey, sizes: TargetSizes):
@@ -359,7 +377,7 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
     max_scale_factor = config.scale_step ** math.floor(math.log(min(frame_hw / target_hw)) / step_log)
     patch, feats = _patch_features(config, geometry, frame, frame_hw, center_yx, sizes.bg_area)
     if config.bacf:   # BACF: the label over the window's cells (sigma from the target's cells), model = frame 0
-        _, feats_b, scale_b = _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw)
+        patch_b, feats_b, scale_b = _bacf_features(config, geometry, frame, frame_hw, center_yx, target_hw)
         cells = target_hw * scale_b / config.hog_cell_size
         sigma = math.sqrt(cells[0] * cells[1]) * config.output_sigma_factor
         labels_f = dcf.gaussian_labels_f((geometry.bacf_cells, geometry.bacf_cells), sigma)
@@ -370,6 +388,8 @@ def init(config, geometry, frame, box_xywh, key=None, frame_hw=None, color_table
         cf_num_f, cf_den_f = dcf.train(feats, labels_f)
     grey = bool(np.all(patch[:, :, 0] == patch[:, :, 1]) and np.all(patch[:, :, 1] == patch[:, :, 2]))
     fg_hist, bg_hist = _histograms(config, geometry, patch, grey, sizes)
+    if config.bacf_reliability:
+        cf_den_f = _bacf_reliable_support(config, geometry, patch_b, grey, fg_hist, bg_hist, target_hw)
     samples = scale.scale_samples(config, geometry, frame, center_yx, target_hw, 1.0, frame_hw)
     scale_num_f, scale_den_f = scale.train(samples, scale.scale_labels_f(config.num_scales, config.scale_sigma_factor))
     if config.redetection:
@@ -703,9 +723,11 @@ def finish(config, geometry, state: TrackerState, frame, located: Located, color
     sizes = target_sizes(config, geometry, state.base_target_hw, search.scale_factor, state.frame_hw)
     patch, feats = _patch_features(config, geometry, frame, state.frame_hw, center_yx, sizes.bg_area)
     if config.bacf:   # the colour model still learns Staple's patch; the feature model the BACF window
-        _, feats, _ = _bacf_features(config, geometry, frame, state.frame_hw, center_yx, sizes.target_hw)
+        patch_b, feats, _ = _bacf_features(config, geometry, frame, state.frame_hw, center_yx, sizes.target_hw)
     cf_num_f, cf_den_f = update_cf(config, state, feats, lr_mult)
     fg_hist, bg_hist = update_histograms(config, geometry, state, patch, sizes, lr_mult)
+    if config.bacf_reliability:   # the next frame's support, from this frame's window and colour model
+        cf_den_f = _bacf_reliable_support(config, geometry, patch_b, state.grey, fg_hist, bg_hist, sizes.target_hw)
     scale_num_f, scale_den_f = update_scale_filter(config, geometry, state, frame, located, search, lr_mult,
                                                    samples=scale_samples)
     template, match_fitness = update_template(config, state, frame, located, sizes, color_table)
