@@ -20,7 +20,9 @@ from jaxstaple.core import crops, tracker
 from jaxstaple.core.config import parse_field
 from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.io.synthetic import make_sequence
+from jaxstaple.reference import tracker as rtracker
 
+F32 = np.float32
 SMALL = dict(geometry="fixed", fixed_area=48.0**2)      # a 16 x 16-cell BACF window (64 px), 12 x 12 for Staple
 STAPLE = configs.staple(**SMALL)
 BACF = configs.staple(bacf=True, **SMALL)
@@ -188,6 +190,44 @@ def test_read_region_holds_the_bacf_window(bacf_tracker, fast_sequence):
     assert min(areas) < 0.8, areas
 
 
+RELIABLE = configs.staple(bacf=True, bacf_reliability=True, **SMALL)
+
+
+def _support(config, patch, fg_hist, bg_hist, target_hw):
+    """(JAX support, twin support) of `_bacf_reliable_support` on one window."""
+    geometry = fixed_geometry(config)
+    got = jax.jit(functools.partial(tracker._bacf_reliable_support, config, geometry))(
+        patch, jnp.bool_(False), fg_hist, bg_hist, jnp.asarray(target_hw, jnp.float32))
+    want = rtracker._bacf_reliable_support(config, geometry, patch.astype(np.float64), False,
+                                           fg_hist.astype(np.float64), bg_hist.astype(np.float64),
+                                           np.asarray(target_hw, np.float64))
+    return np.asarray(got), want
+
+
+def test_reliable_support_keeps_the_cells_that_look_like_the_target():
+    """A 16 px target in the 16-cell window is a 3 x 3-cell box (cells 6..8; 5 target sizes = 64 patch px,
+    4 px cells). Red is object, grey surrounding (one-hot histograms: likelihood 1 on red, 0 on grey). With
+    the box's left two cell columns red, the support is those 6 cells; with no red cell at all (fewer than
+    min_fill of the box) it falls back to the whole box; the twin gives the same 0 / 1 masks exactly."""
+    n = RELIABLE.n_bins
+    red, grey = np.array([250.0, 10.0, 10.0], F32), np.array([128.0, 128.0, 128.0], F32)
+    index = lambda c: int(c[0] * n // 256) + n * int(c[1] * n // 256) + n * n * int(c[2] * n // 256)
+    fg_hist, bg_hist = np.zeros(n ** 3, F32), np.zeros(n ** 3, F32)
+    fg_hist[index(red)], bg_hist[index(grey)] = 1.0, 1.0
+    patch = np.broadcast_to(grey, (64, 64, 3)).copy()
+    patch[24:36, 24:32] = red                                  # cells 6..8 down, 6..7 across
+    got, want = _support(RELIABLE, patch, fg_hist, bg_hist, (TARGET, TARGET))
+    expected = np.zeros((16, 16), F32)
+    expected[6:9, 6:8] = 1.0
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(want, expected)
+    blank = np.broadcast_to(grey, (64, 64, 3)).copy()
+    got, want = _support(RELIABLE, blank, fg_hist, bg_hist, (TARGET, TARGET))
+    expected[6:9, 6:9] = 1.0
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(want, expected)
+
+
 def test_off_in_every_preset_and_checked_like_every_field():
     """Off in every preset (their geometry has no BACF window); its sizes and numbers refused outside their
     ranges with the field's name, as `check_field` does for every field; `--set` text parses."""
@@ -199,8 +239,14 @@ def test_off_in_every_preset_and_checked_like_every_field():
     assert (geometry.bacf_cells, geometry.bacf_patch_hw) == (50, (200, 200))     # BACF's 200 px sample
     assert geometry.bacf_delta_hw == (161, 161)         # +- 80 px: the 40 px target box stays inside
     for field, value in [("bacf_admm_iters", 0), ("bacf_beta", 0.5), ("bacf_lambda", 0.0), ("bacf_mu0", -1.0),
-                         ("bacf_learning_rate", 1.5), ("bacf_search_factor", 1.0), ("bacf", 1)]:
+                         ("bacf_learning_rate", 1.5), ("bacf_search_factor", 1.0), ("bacf", 1),
+                         ("bacf_reliability", 1), ("bacf_reliability_threshold", 1.5),
+                         ("bacf_reliability_min_fill", -0.1)]:
         with pytest.raises(ValueError, match=field):
             dataclasses.replace(BACF, **{field: value})
+    for name, make in configs.PRESETS.items():
+        assert make().bacf_reliability is False, name
+    with pytest.raises(ValueError, match="bacf_reliability=True needs bacf=True"):
+        configs.staple(bacf_reliability=True)      # without the BACF filter it would do nothing
     assert parse_field("bacf", "true") is True and parse_field("bacf_admm_iters", "3") == 3
     assert "bacf_lambda" in BACF.params()._fields and BACF.static().bacf is True

@@ -165,29 +165,34 @@ def test_unit_peak_matches_twin_and_answers_its_model_with_one():
 # ----------------------------------------------------------------------------- the tracker, end to end
 
 E2E_CONFIG = configs.staple(bacf=True, geometry="fixed", fixed_area=48.0**2, num_scales=5)
+E2E_RELIABLE = configs.staple(bacf=True, bacf_reliability=True, geometry="fixed", fixed_area=48.0**2, num_scales=5)
 E2E_FRAMES = 10
 
 
-@pytest.fixture(scope="module")
-def end_to_end():
+@pytest.fixture(scope="module", params=[pytest.param(E2E_CONFIG, id="box"),
+                                        pytest.param(E2E_RELIABLE, id="reliable", marks=pytest.mark.e2e)])
+def end_to_end(request):
     """A synthetic target moving ~6 px per frame (about a third of its size), through the jitted init / step
-    and through the twin."""
-    geometry = fixed_geometry(E2E_CONFIG)
+    and through the twin; the filter's support the target box, or its reliable cells (`bacf_reliability`:
+    its own programs, ~12 s of compiles, so the e2e tier). Returns (config, seq, geometry, JAX (states,
+    outputs), twin (states, outputs))."""
+    config = request.param
+    geometry = fixed_geometry(config)
     seq = synthetic.make_sequence(E2E_FRAMES, (120, 160), (18, 16), seed=2, speed=6.0, zoom_per_frame=1.004)
-    init = jax.jit(functools.partial(tracker.init, E2E_CONFIG, geometry))
-    step = jax.jit(functools.partial(tracker.step, E2E_CONFIG, geometry))
+    init = jax.jit(functools.partial(tracker.init, config, geometry))
+    step = jax.jit(functools.partial(tracker.step, config, geometry))
     state = init(seq.frames[0], seq.boxes_xywh[0])
     jax_states, jax_outs = [jax.device_get(state)], []
-    twin = rtracker.init(E2E_CONFIG, geometry, seq.frames[0], seq.boxes_xywh[0])
+    twin = rtracker.init(config, geometry, seq.frames[0], seq.boxes_xywh[0])
     twin_states, twin_outs = [twin], []
     for frame in seq.frames[1:]:
         state, out = step(state, frame)
         jax_states.append(jax.device_get(state))
         jax_outs.append(jax.device_get(out))
-        twin, twin_out = rtracker.step(E2E_CONFIG, geometry, twin, frame)
+        twin, twin_out = rtracker.step(config, geometry, twin, frame)
         twin_states.append(twin)
         twin_outs.append(twin_out)
-    return seq, geometry, (jax_states, jax_outs), (twin_states, twin_outs)
+    return config, seq, geometry, (jax_states, jax_outs), (twin_states, twin_outs)
 
 
 def test_end_to_end_outputs(end_to_end):
@@ -195,7 +200,7 @@ def test_end_to_end_outputs(end_to_end):
     1.1e-5 px), the same R and scale choice, APCE / Fmax / peak to float32 rounding of responses ~1 (1e-4
     relative, as there; measured 3e-6), and the track is a real one (both sides on the target, not two
     trackers agreeing on a lost one)."""
-    seq, _, (_, jax_outs), (_, twin_outs) = end_to_end
+    _, seq, _, (_, jax_outs), (_, twin_outs) = end_to_end
     for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
         np.testing.assert_allclose(got.box_xywh, want.box_xywh, atol=0.5, err_msg=f"frame {t}")
         assert bool(got.reliable) == bool(want.reliable) and int(got.scale_index) == int(want.scale_index), t
@@ -211,15 +216,23 @@ def test_end_to_end_states(end_to_end):
     model: FHOG of a float32 patch, whose bilinear weights differ from float64's in the last bit, then FFTs
     and blends (measured 9.5e-7 over the 10 frames; bound 2e-5, FHOG's orientation bins can move a feature
     by ~2e-5 where a gradient sits on a bin edge, see test_parity_core). The filter is solved from that
-    model (measured 3.1e-6; bound 5e-5: the model's bound, amplified by the solve's divisions)."""
-    _, geometry, (jax_states, _), (twin_states, _) = end_to_end
+    model (measured 3.1e-6; bound 5e-5: the model's bound, amplified by the solve's divisions). With
+    `bacf_reliability` the support (cf_den_f) is a 0 / 1 mask, equal exactly, and a real choice: on some frame
+    fewer cells than the whole box, never none."""
+    config, _, geometry, (jax_states, _), (twin_states, _) = end_to_end
     tb = geometry.bacf_cells
     for t, (got, want) in enumerate(zip(jax_states, twin_states)):
         assert got.cf_num_f.shape == want.cf_num_f.shape == (28, tb, tb // 2 + 1)
         assert _relative_error(got.cf_labels_f, want.cf_labels_f) < 1e-6, t
         assert _relative_error(got.cf_num_f, want.cf_num_f) < 2e-5, t
         np.testing.assert_allclose(got.center_yx, want.center_yx, atol=0.5)
-        sizes = rtracker.target_sizes(E2E_CONFIG, geometry, want.base_target_hw, want.scale_factor, want.frame_hw)
-        got_filter = jax.jit(functools.partial(tracker._bacf_filter, E2E_CONFIG, geometry))(
-            got, tracker.target_sizes(E2E_CONFIG, geometry, got.base_target_hw, got.scale_factor, got.frame_hw))
-        assert _relative_error(got_filter, rtracker._bacf_filter(E2E_CONFIG, geometry, want, sizes)) < 5e-5, t
+        sizes = rtracker.target_sizes(config, geometry, want.base_target_hw, want.scale_factor, want.frame_hw)
+        got_filter = jax.jit(functools.partial(tracker._bacf_filter, config, geometry))(
+            got, tracker.target_sizes(config, geometry, got.base_target_hw, got.scale_factor, got.frame_hw))
+        assert _relative_error(got_filter, rtracker._bacf_filter(config, geometry, want, sizes)) < 5e-5, t
+        if config.bacf_reliability:
+            np.testing.assert_array_equal(got.cf_den_f, want.cf_den_f, err_msg=f"frame {t}")
+    if config.bacf_reliability:
+        box = rtracker._bacf_box(config, geometry, twin_states[0].base_target_hw)
+        sums = [float(np.sum(s.cf_den_f)) for s in twin_states]
+        assert min(sums) > 0 and min(sums) < box.sum(), (sums, box.sum())
