@@ -84,8 +84,16 @@ def _camera_index(text: str) -> int | None:
 
 def is_live(text: str) -> bool:
     """Whether SOURCE names a live source rather than a file, folder or glob: a camera index, a URL of
-    one of `URL_SCHEMES`, or a GStreamer pipeline ('... ! ...'). A path that exists is never live."""
-    if pathlib.Path(text).exists():
+    one of `URL_SCHEMES`, or a GStreamer pipeline ('... ! ...'). A path that exists is never live, but a
+    camera index that is also an existing path could mean either: LiveError, naming both."""
+    path = pathlib.Path(text)
+    if path.exists():
+        index = _camera_index(text)
+        if index is not None:
+            kind = "folder" if path.is_dir() else "file"
+            raise LiveError(f"{text!r} names both camera {index} and the {kind} {text.strip()} here: write "
+                            f"./{text.strip()} for the {kind}; for the camera, run where nothing is named "
+                            f"{text.strip()}")
         return False
     if _camera_index(text) is not None or "!" in text:
         return True

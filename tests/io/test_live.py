@@ -28,8 +28,21 @@ def test_what_names_a_live_source(text, expected):
 
 def test_a_path_that_exists_is_never_live(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "0").mkdir()          # a folder named like a camera index is that folder
-    assert not live.is_live("0")
+    (tmp_path / "clip.mp4").touch()
+    (tmp_path / "rtsp:").mkdir()      # a folder whose name starts like a URL scheme is that folder
+    assert not live.is_live("clip.mp4") and not live.is_live("rtsp:")
+
+
+@pytest.mark.parametrize("make, kind", [(lambda p: p.mkdir(), "folder"), (lambda p: p.touch(), "file")])
+def test_a_camera_index_that_is_also_a_path_is_refused_naming_both(tmp_path, monkeypatch, make, kind):
+    """'0' with a folder or file named 0 here could mean camera 0 or that path: refused in one line that
+    says how to name each; './0' is the path."""
+    monkeypatch.chdir(tmp_path)
+    make(tmp_path / "0")
+    with pytest.raises(live.LiveError, match=rf"names both camera 0 and the {kind} 0 here: write \./0") as info:
+        live.is_live("0")
+    assert "\n" not in str(info.value)
+    assert not live.is_live("./0") and live.is_live("1")
 
 
 def test_a_camera_that_does_not_exist_is_one_line():
