@@ -78,27 +78,42 @@ def stall_timeout_of(value: object) -> float:
 # ----------------------------------------------------------------------------- what a source is
 
 def _camera_index(text: str) -> int | None:
-    stripped = text.strip()
-    return int(stripped) if re.fullmatch(r"\d{1,4}", stripped) else None
+    """The camera index SOURCE names: 1-4 ASCII digits and nothing else (not ' 0', not another script's
+    digits, which `\\d` and int() would take), else None."""
+    return int(text) if re.fullmatch(r"[0-9]{1,4}", text) else None
+
+
+def _stream_scheme(text: str) -> str | None:
+    """The URL scheme of SOURCE, lower-cased, when it is one of `URL_SCHEMES` ('RTSP://h' is rtsp), else None."""
+    match = _URL.match(text)
+    scheme = match.group(1).lower() if match else None
+    return scheme if scheme in URL_SCHEMES else None
 
 
 def is_live(text: str) -> bool:
     """Whether SOURCE names a live source rather than a file, folder or glob: a camera index, a URL of
-    one of `URL_SCHEMES`, or a GStreamer pipeline ('... ! ...'). A path that exists is never live, but a
-    camera index that is also an existing path could mean either: LiveError, naming both."""
-    path = pathlib.Path(text)
-    if path.exists():
-        index = _camera_index(text)
-        if index is not None:
-            kind = "folder" if path.is_dir() else "file"
-            raise LiveError(f"{text!r} names both camera {index} and the {kind} {text.strip()} here: write "
-                            f"./{text.strip()} for the {kind}; for the camera, run where nothing is named "
-                            f"{text.strip()}")
-        return False
-    if _camera_index(text) is not None or "!" in text:
+    one of `URL_SCHEMES`, or a GStreamer pipeline ('... ! ...'; a name with '*', '?' or '[' is a glob, so
+    'seq/[!x]*.jpg' is one). A path that exists (a dangling link included) is never live; one whose name is
+    also a camera index or a stream URL ('0' beside a folder 0, 'rtsp://h/x' beside a folder rtsp:) could mean
+    either: LiveError naming both. An empty SOURCE: LiveError."""
+    if not text.strip():
+        raise LiveError("SOURCE is empty: name a video file, a folder of images, a glob, a camera index, a stream "
+                        "URL or a GStreamer pipeline")
+    index, scheme = _camera_index(text), _stream_scheme(text)
+    if os.path.lexists(text):
+        if index is None and scheme is None:
+            return False
+        path = pathlib.Path(text)
+        kind = ("link" if path.is_symlink() else "folder" if path.is_dir() else "file" if path.is_file()
+                else "path")
+        live_kind = f"camera {index}" if index is not None else f"the {scheme} stream {_without_password(text)}"
+        first = text.split("/", 1)[0]
+        raise LiveError(f"{text!r} names both {live_kind} and the {kind} {os.path.normpath(text)} here: write "
+                        f"./{text} for the {kind}; for the {'camera' if index is not None else 'stream'}, run "
+                        f"where nothing is named {first}")
+    if index is not None or scheme is not None:
         return True
-    match = _URL.match(text)
-    return match is not None and match.group(1).lower() in URL_SCHEMES
+    return "!" in text and not any(ch in text for ch in "*?[")
 
 
 def has_gstreamer() -> bool:
@@ -226,8 +241,9 @@ def open_live(text: str) -> LiveSource:
             if not pathlib.Path(path).is_file():
                 raise LiveError(f"{text}: no such file ({path})")
             description, target, api, ends = f"video {path}", path, cv2.CAP_ANY, True
-        else:
-            description, target, api = f"stream {_without_password(text)}", text, cv2.CAP_FFMPEG
+        else:   # ffmpeg takes the scheme in lower case only ('HTTP://...' is never requested)
+            target = scheme + text[len(scheme):]
+            description, api = f"stream {_without_password(text)}", cv2.CAP_FFMPEG
     with quiet.capture() as said:           # OpenCV's warnings say why: into the one line
         cap = cv2.VideoCapture(target, api)
         opened = cap.isOpened()

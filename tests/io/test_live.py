@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from _fixtures import StubTracker, paced_frames, wait_until, write_video
 
-from jaxstaple.io import live, outputs
+from jaxstaple.io import frames, live, outputs
 from jaxstaple.io.errors import UserError
 
 BOX = np.float32([10, 10, 20, 16])
@@ -21,6 +21,10 @@ BOX = np.float32([10, 10, 20, 16])
     ("0", True), ("97", True), ("rtsp://drone.local:8554/cam", True), ("http://h/x.mjpg", True),
     ("file:///tmp/a.mp4", True), ("RTSP://H/x", True), ("videotestsrc ! videoconvert ! appsink", True),
     ("video.mp4", False), ("seq/*.jpg", False), ("ftp://h/x.mp4", False), ("-1", False), ("0.5", False),
+    # not a camera: whitespace, five digits, other scripts' digits (which \d and int() would take)
+    (" 0", False), ("0 ", False), ("00000", False), ("\u0660", False), ("\uff10", False),
+    # a glob with '!' is a glob, not a pipeline
+    ("seq/[!x]*.jpg", False), ("run!1/*.jpg", False),
 ])
 def test_what_names_a_live_source(text, expected):
     assert live.is_live(text) is expected
@@ -33,16 +37,76 @@ def test_a_path_that_exists_is_never_live(tmp_path, monkeypatch):
     assert not live.is_live("clip.mp4") and not live.is_live("rtsp:")
 
 
-@pytest.mark.parametrize("make, kind", [(lambda p: p.mkdir(), "folder"), (lambda p: p.touch(), "file")])
+@pytest.mark.parametrize("make, kind", [(lambda p: p.mkdir(), "folder"), (lambda p: p.touch(), "file"),
+                                        (lambda p: p.symlink_to("/nonexistent/flight.mp4"), "link")])
 def test_a_camera_index_that_is_also_a_path_is_refused_naming_both(tmp_path, monkeypatch, make, kind):
-    """'0' with a folder or file named 0 here could mean camera 0 or that path: refused in one line that
-    says how to name each; './0' is the path."""
+    """'0' with a folder, file or (dangling) link named 0 here could mean camera 0 or that path: refused in one
+    line that says how to name each; './0' is the path."""
     monkeypatch.chdir(tmp_path)
     make(tmp_path / "0")
     with pytest.raises(live.LiveError, match=rf"names both camera 0 and the {kind} 0 here: write \./0") as info:
         live.is_live("0")
     assert "\n" not in str(info.value)
     assert not live.is_live("./0") and live.is_live("1")
+
+
+def test_a_stream_url_that_is_also_a_path_is_refused_naming_both(tmp_path, monkeypatch):
+    """'rtsp://h/cam' is also the path rtsp:/h/cam (POSIX folds the two slashes): with that folder here,
+    refused like a camera index that is a path; another URL of the same host is still a stream."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "rtsp:" / "h" / "cam").mkdir(parents=True)
+    with pytest.raises(live.LiveError, match=r"names both the rtsp stream rtsp://h/cam and the folder rtsp:/h/cam"):
+        live.is_live("rtsp://h/cam")
+    assert live.is_live("rtsp://h/other")
+
+
+def test_an_empty_source_is_refused():
+    """'' (an unset "$VIDEO") would otherwise read the current folder's images."""
+    for text in ("", "  "):
+        with pytest.raises(live.LiveError, match="SOURCE is empty"):
+            live.is_live(text)
+
+
+@pytest.mark.parametrize("text, says", [
+    ("rtp://127.0.0.1:5000", r"no such file or folder, and rtp:// is not a stream scheme track opens \(rtsp://"),
+    ("rstp://h/cam", r"rstp:// is not a stream scheme"),
+    ("rtsp:/h/cam", r"no such file or folder, and not a rtsp stream: a stream URL is rtsp://host/"),
+    ("clip.mp4", r"^clip.mp4: no such file or folder$"),
+])
+def test_a_name_that_looks_like_a_stream_says_why_it_is_neither(tmp_path, monkeypatch, text, says):
+    monkeypatch.chdir(tmp_path)
+    assert live.is_live(text) is False
+    with pytest.raises(UserError, match=says):
+        frames.open_source(text)
+
+
+def test_a_trailing_slash_names_a_folder(tmp_path, monkeypatch):
+    """'0/' on a video file named 0 would read the file: refused (the slash says folder)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "0").write_bytes(b"a video file named 0")      # refused before it is opened
+    with pytest.raises(UserError, match=r"^0/: names a folder \(its trailing slash\), but 0 is not a folder"):
+        frames.open_source("0/")
+
+
+def test_an_upper_case_scheme_is_requested_in_lower_case(monkeypatch):
+    """ffmpeg never requests 'HTTP://...' (a server saw no request): the URL goes out with its scheme in
+    lower case, the rest as written."""
+    opened = []
+
+    class Capture:
+        def __init__(self, target, api):
+            opened.append(target)
+
+        def isOpened(self):
+            return False
+
+        def release(self):
+            pass
+
+    monkeypatch.setattr(cv2, "VideoCapture", Capture)
+    with pytest.raises(live.LiveError, match="cannot open it"):
+        live.open_live("HTTP://127.0.0.1:1/V.avi")
+    assert opened == ["http://127.0.0.1:1/V.avi"]
 
 
 def test_a_camera_that_does_not_exist_is_one_line():
