@@ -420,7 +420,8 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
             raise FrameError(f"no images match {source!r}")
         return _image_source(paths, f"{len(paths)} images matching {source}", accept_damaged)
     if not path.exists():
-        raise FrameError(f"{source}: no such file or folder{_not_a_stream_either(source)}")
+        shown = source if source == source.strip() else repr(source)     # ' 0' must not read as 0
+        raise FrameError(f"{shown}: no such file or folder{_not_a_stream_either(source)}")
     if source.endswith(("/", os.sep)) and not path.is_dir():
         raise FrameError(f"{source}: names a folder (its trailing slash), but {path} is not a folder")
     if not path.is_dir() and not path.is_file():

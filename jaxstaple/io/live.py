@@ -92,8 +92,8 @@ def _stream_scheme(text: str) -> str | None:
 
 def is_live(text: str) -> bool:
     """Whether SOURCE names a live source rather than a file, folder or glob: a camera index, a URL of
-    one of `URL_SCHEMES`, or a GStreamer pipeline ('... ! ...'; a name with '*', '?' or '[' is a glob, so
-    'seq/[!x]*.jpg' is one). A path that exists (a dangling link included) is never live; one whose name is
+    one of `URL_SCHEMES`, or a GStreamer pipeline ('... ! ...'; a name with '*', '?' or '[' and no ' ! ' is a
+    glob, so 'seq/[!x]*.jpg' is one). A path that exists (a dangling link included) is never live; one whose name is
     also a camera index or a stream URL ('0' beside a folder 0, 'rtsp://h/x' beside a folder rtsp:) could mean
     either: LiveError naming both. An empty SOURCE: LiveError."""
     if not text.strip():
@@ -113,7 +113,8 @@ def is_live(text: str) -> bool:
                         f"where nothing is named {first}")
     if index is not None or scheme is not None:
         return True
-    return "!" in text and not any(ch in text for ch in "*?[")
+    # a pipeline's elements are joined by ' ! '; without that, a name with a glob character is a glob
+    return "!" in text and (" ! " in text or not any(ch in text for ch in "*?["))
 
 
 def has_gstreamer() -> bool:

@@ -24,7 +24,7 @@ BOX = np.float32([10, 10, 20, 16])
     # not a camera: whitespace, five digits, other scripts' digits (which \d and int() would take)
     (" 0", False), ("0 ", False), ("00000", False), ("\u0660", False), ("\uff10", False),
     # a glob with '!' is a glob, not a pipeline
-    ("seq/[!x]*.jpg", False), ("run!1/*.jpg", False),
+    ("seq/[!x]*.jpg", False), ("run!1/*.jpg", False), ("videotestsrc ! video/x-raw,width=[320] ! appsink", True),
 ])
 def test_what_names_a_live_source(text, expected):
     assert live.is_live(text) is expected
@@ -71,7 +71,7 @@ def test_an_empty_source_is_refused():
     ("rtp://127.0.0.1:5000", r"no such file or folder, and rtp:// is not a stream scheme track opens \(rtsp://"),
     ("rstp://h/cam", r"rstp:// is not a stream scheme"),
     ("rtsp:/h/cam", r"no such file or folder, and not a rtsp stream: a stream URL is rtsp://host/"),
-    ("clip.mp4", r"^clip.mp4: no such file or folder$"),
+    ("clip.mp4", r"^clip.mp4: no such file or folder$"), (" 0", r"^' 0': no such file or folder$"),
 ])
 def test_a_name_that_looks_like_a_stream_says_why_it_is_neither(tmp_path, monkeypatch, text, says):
     monkeypatch.chdir(tmp_path)
