@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import os
 import weakref
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Literal, cast, overload
@@ -300,7 +301,8 @@ def track_stream(config: StapleConfig | str | None, frames: Frame | Iterable[Fra
 
     `frames`: any iterable of uint8[H, W, 3] RGB frames (a generator, a list, uint8[T, H, W, 3]), a
     `jaxstaple.io.live.Feed`, or a source `jaxstaple track` takes (a camera index '0', a stream URL, a
-    GStreamer pipeline, a video, a folder, a glob; `io.live.open_live`, `io.frames.open_source`). realtime:
+    GStreamer pipeline, a video, a folder, a glob; `io.live.open_live`, `io.frames.open_source`; a
+    pathlib.Path names a file or folder, an int >= 0 a camera). realtime:
     frames are read on a thread that keeps only the newest (the tracker never falls behind; a frame replaced
     while the step was busy counts in `dropped_before`); only for frames that arrive at their own pace: a
     live source by name, a video / folder / glob by name (played at its rate, 30 fps for images), or a Feed
@@ -330,6 +332,16 @@ def _frames_of(frames: object, *, realtime: bool = False, stall_timeout: float |
         except ValueError as exc:
             raise ValueError(f"stall_timeout {exc}") from None
     pace: float | None = None
+    if by_name and isinstance(frames, os.PathLike):     # a pathlib.Path is the file it names
+        frames = os.fspath(frames)
+    if by_name and isinstance(frames, int) and not isinstance(frames, bool) and frames >= 0:
+        frames = str(frames)                           # an int is a camera index, as cv2.VideoCapture(0)
+    if isinstance(frames, (str, bytes, os.PathLike)) and not (by_name and isinstance(frames, str)):
+        if by_name:
+            raise ValueError(f"a source by name is a str (a camera index '0', a stream URL, a video, folder or "
+                             f"glob) or a pathlib.Path, got {describe(frames)}")
+        raise ValueError(f"track takes frames, not a source name ({describe(frames)}): read a video, folder, glob, "
+                         f"camera or stream by name with jaxstaple.track_stream(config, SOURCE, box)")
     if by_name and isinstance(frames, str):
         if is_live(frames):
             frames = open_live(frames)

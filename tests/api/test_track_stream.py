@@ -73,6 +73,22 @@ def test_bad_frames_are_refused_with_tracks_messages(config, seq):
         list(js.track_stream(config, seq.frames, (1, 2, 0, 4)))
 
 
+def test_a_source_name_is_a_str_a_path_or_a_camera_int(tmp_path, config, seq):
+    """track_stream reads a source by name: a pathlib.Path is that path (its message is the str's), an int a
+    camera index; bytes are refused naming what a name is. `track` takes frames only: a name passed to it
+    says to use track_stream (before: 'frame 0 ... got str 'i'', its first character read as a frame)."""
+    missing = tmp_path / "nothing.mp4"
+    with pytest.raises(ValueError, match=r"nothing.mp4: no such file or folder"):
+        next(js.track_stream(config, missing, seq.boxes_xywh[0]))
+    with pytest.raises(ValueError, match=r"^camera 97: cannot open it"):
+        next(js.track_stream(config, 97, seq.boxes_xywh[0]))
+    with pytest.raises(ValueError, match=r"a source by name is a str .* or a pathlib.Path, got bytes"):
+        js.track_stream(config, b"imgs", seq.boxes_xywh[0])
+    for name in ("imgs", missing, b"imgs"):
+        with pytest.raises(ValueError, match=r"track takes frames, not a source name .*jaxstaple.track_stream"):
+            js.track(config, name, seq.boxes_xywh[0])
+
+
 @pytest.mark.parametrize("kind", ["list", "array", "generator"])
 def test_realtime_over_frames_nobody_paces_is_refused(kind, seq, config):
     # hostile 70: realtime=True over a list read all 15 frames at once, kept the last and put frame 0's box on
