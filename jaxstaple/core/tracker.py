@@ -280,7 +280,7 @@ def _bacf_filter(config: Config, geometry: Geometry, state: TrackerState, sizes:
 def _bacf_reliable_support(config: Config, geometry: Geometry, patch_b, grey, fg_hist, bg_hist, target_hw):
     """With `bacf_reliability`: the filter's support for the next frame, f32[TB, TB] of 0 / 1 (CSR-DCF's spatial
     reliability map, thresholded without its graph cut): the cells of the target box (`bacf.support_mask`)
-    whose mean colour likelihood fg / (fg + bg) over the BACF window `patch_b` (uint8[P, P, 3], the training
+    whose mean colour likelihood fg / (fg + bg) over the BACF window `patch_b` (f32[P, P, 3] in 0..255, the training
     window at the tracked centre) reaches bacf_reliability_threshold; the whole box when fewer than
     bacf_reliability_min_fill of its cells do (a target the colour model cannot tell from its surrounding)."""
     cells, cell = geometry.bacf_cells, config.hog_cell_size

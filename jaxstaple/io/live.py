@@ -106,10 +106,11 @@ def is_live(text: str) -> bool:
         path = pathlib.Path(text)
         kind = ("link" if path.is_symlink() else "folder" if path.is_dir() else "file" if path.is_file()
                 else "path")
-        live_kind = f"camera {index}" if index is not None else f"the {scheme} stream {_without_password(text)}"
-        first = text.split("/", 1)[0]
-        raise LiveError(f"{text!r} names both {live_kind} and the {kind} {os.path.normpath(text)} here: write "
-                        f"./{text} for the {kind}; for the {'camera' if index is not None else 'stream'}, run "
+        shown = text if index is not None else _without_password(text)      # a stream's secret stays out
+        live_kind = f"camera {index}" if index is not None else f"the {scheme} stream {shown}"
+        first = shown.split("/", 1)[0]
+        raise LiveError(f"{shown!r} names both {live_kind} and the {kind} {os.path.normpath(shown)} here: write "
+                        f"./{shown} for the {kind}; for the {'camera' if index is not None else 'stream'}, run "
                         f"where nothing is named {first}")
     if index is not None or scheme is not None:
         return True

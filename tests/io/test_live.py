@@ -58,6 +58,10 @@ def test_a_stream_url_that_is_also_a_path_is_refused_naming_both(tmp_path, monke
     with pytest.raises(live.LiveError, match=r"names both the rtsp stream rtsp://h/cam and the folder rtsp:/h/cam"):
         live.is_live("rtsp://h/cam")
     assert live.is_live("rtsp://h/other")
+    (tmp_path / "rtsp:" / "u:secret@h").mkdir()
+    with pytest.raises(live.LiveError, match=r"rtsp://u:\*\*\*@h") as info:       # the password stays out
+        live.is_live("rtsp://u:secret@h")
+    assert "secret" not in str(info.value)
 
 
 def test_an_empty_source_is_refused():
