@@ -114,6 +114,19 @@ def five_lines_each(ctx, result):
     assert len((work / "live.jsonl").read_text().splitlines()) == 5
 
 
+def beside(*names, link=None):
+    """video(), run from {tmp} (the test chdirs there), with folders `names` (a/b/c made as a path) and, if
+    given, a dangling symbolic link named `link`: a source name that is also a path here."""
+    def setup(tmp: pathlib.Path) -> dict:
+        ctx = video(tmp)
+        for name in names:
+            (tmp / name).mkdir(parents=True)
+        if link is not None:
+            (tmp / link).symlink_to(tmp / "gone" / "flight.mp4")
+        return ctx
+    return setup
+
+
 def track(source="{video}", *extra, out="{work}/b.txt"):
     return ["track", source, "--box", BOX, "--out", out, *extra]
 
@@ -127,6 +140,32 @@ CASES = [
     # was: reported as a pipeline only, never as the missing file it may be
     Case("missing-file-with-a-bang", track("nofile!x.avi"),
          says=r"nofile!x\.avi: no such file, and not a GStreamer pipeline here", setup=video, check=nothing_written),
+    # was: an empty SOURCE (an unset "$VIDEO") tracked the current folder's images, exit 0
+    Case("source-empty", track(""), says=r"SOURCE is empty", setup=video, check=nothing_written),
+    # was: the path was read silently where the name is also a camera index or a stream URL
+    Case("camera-index-beside-a-folder", track("0"), says=r"'0' names both camera 0 and the folder 0 here: "
+         r"write \./0", setup=beside("0"), check=nothing_written),
+    Case("camera-index-beside-a-dangling-link", track("1"), says=r"names both camera 1 and the link 1",
+         setup=beside(link="1"), check=nothing_written),
+    Case("stream-url-beside-a-folder", track("rtsp://h/cam"),
+         says=r"names both the rtsp stream rtsp://h/cam and the folder rtsp:/h/cam", setup=beside("rtsp:/h/cam"),
+         check=nothing_written),
+    # was: ' 0' and other scripts' digits opened camera 0
+    Case("camera-index-with-a-space", track(" 0"), says=r"' 0': no such file or folder", setup=video,
+         check=nothing_written),
+    Case("camera-index-in-arabic-digits", track("\u0660"), says=r"no such file or folder", setup=video,
+         check=nothing_written),
+    # was: 'no such file or folder' alone for a scheme track does not open
+    Case("stream-scheme-unknown", track("rtp://127.0.0.1:5000"), says=r"rtp:// is not a stream scheme track opens",
+         setup=video, check=nothing_written),
+    Case("stream-url-with-one-slash", track("rtsp:/h/cam"), says=r"not a rtsp stream: a stream URL is rtsp://",
+         setup=video, check=nothing_written),
+    # was: read as a GStreamer pipeline ('no such file, and not a GStreamer pipeline here')
+    Case("glob-with-a-bang", track("{tmp}/seq/[!x]*.jpg"), says=r"no images match", setup=video,
+         check=nothing_written),
+    # was: the video was tracked although the slash names a folder
+    Case("trailing-slash-on-a-video", track("{video}/"), says=r"names a folder \(its trailing slash\)", setup=video,
+         check=nothing_written),
     # was: 'no such file ()': the name had been read as the URL's host
     Case("file-url-with-two-slashes", track("file://clip.avi"), says=r"three slashes.*read as the URL's host",
          setup=video, check=nothing_written),
@@ -187,5 +226,6 @@ CASES = [
 
 
 @pytest.mark.parametrize("case", CASES, ids=case_ids(CASES))
-def test_hostile_live(case, tmp_path, stub_tracker):
+def test_hostile_live(case, tmp_path, stub_tracker, monkeypatch):
+    monkeypatch.chdir(tmp_path)          # a name like '0' is looked up where the command runs
     run_case(case, tmp_path)
