@@ -30,6 +30,7 @@ import numpy as np
 from . import quiet
 from .errors import UserError
 from .listing import IMAGE_SUFFIXES, list_glob_frames, list_sequence_frames
+from .live import why_not_a_stream
 from .validation import frame_size_problem
 
 __all__ = ["FrameError", "FrameSource", "open_source", "IMAGE_EXTENSIONS", "is_complete_image",
@@ -391,22 +392,6 @@ def _glob_images(pattern: str) -> list[str]:
     return [str(p) for p in list_glob_frames(pattern)]
 
 
-def _not_a_stream_either(source: str) -> str:
-    """What to add to 'no such file' when SOURCE looks like a URL `track` does not open: a scheme it does
-    not know ('rtp://', a mistyped 'rstp://') or a known one with one slash ('rtsp:/host')."""
-    from .live import URL_SCHEMES
-    match = re.match(r"^([A-Za-z][A-Za-z0-9+.-]*):(/+)", source)
-    if not match:
-        return ""
-    scheme, slashes = match.group(1).lower(), match.group(2)
-    known = ", ".join(f"{s}://" for s in URL_SCHEMES)
-    if scheme in URL_SCHEMES and len(slashes) == 1:
-        return f", and not a {scheme} stream: a stream URL is {scheme}://host/..."
-    if scheme not in URL_SCHEMES:
-        return f", and {scheme}:// is not a stream scheme track opens ({known})"
-    return ""
-
-
 def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
     """Open SOURCE: a folder of images (in natural order), a glob pattern, or a video file. A path
     that exists is taken as it is, even with '[', '*' or '?' in its name. Raises FrameError (or a
@@ -421,7 +406,7 @@ def open_source(source: str, *, accept_damaged: bool = False) -> FrameSource:
         return _image_source(paths, f"{len(paths)} images matching {source}", accept_damaged)
     if not path.exists():
         shown = source if source == source.strip() else repr(source)     # ' 0' must not read as 0
-        raise FrameError(f"{shown}: no such file or folder{_not_a_stream_either(source)}")
+        raise FrameError(f"{shown}: no such file or folder{why_not_a_stream(source)}")
     if source.endswith(("/", os.sep)) and not path.is_dir():
         raise FrameError(f"{source}: names a folder (its trailing slash), but {path} is not a folder")
     if not path.is_dir() and not path.is_file():

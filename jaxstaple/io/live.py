@@ -41,7 +41,7 @@ from .validation import check_frame
 
 __all__ = ["LiveError", "is_live", "open_live", "LiveSource", "LiveFrame", "Feed", "StallError", "FrameResult", "follow",
            "has_gstreamer", "latency_summary", "positioned", "DEFAULT_STALL_TIMEOUT", "URL_SCHEMES", "stall_timeout_of",
-           "STALL_TIMEOUT_RULE"]
+           "STALL_TIMEOUT_RULE", "why_not_a_stream"]
 
 DEFAULT_STALL_TIMEOUT = 10.0     # seconds without a frame before a live source counts as stopped
 STALL_TIMEOUT_RULE = "a number of seconds > 0 (0: wait for ever)"
@@ -88,6 +88,21 @@ def _stream_scheme(text: str) -> str | None:
     match = _URL.match(text)
     scheme = match.group(1).lower() if match else None
     return scheme if scheme in URL_SCHEMES else None
+
+
+def why_not_a_stream(text: str) -> str:
+    """What to add to 'no such file' when SOURCE looks like a URL `track` does not open (`io.frames.open_source`
+    asks): a scheme it does not know ('rtp://', a mistyped 'rstp://') or one of `URL_SCHEMES` with one slash
+    ('rtsp:/host'); '' otherwise."""
+    match = re.match(r"^([A-Za-z][A-Za-z0-9+.-]*):(/+)", text)
+    if not match:
+        return ""
+    scheme, slashes = match.group(1).lower(), match.group(2)
+    if scheme not in URL_SCHEMES:
+        return f", and {scheme}:// is not a stream scheme track opens ({', '.join(f'{s}://' for s in URL_SCHEMES)})"
+    if len(slashes) == 1:
+        return f", and not a {scheme} stream: a stream URL is {scheme}://host/..."
+    return ""
 
 
 def is_live(text: str) -> bool:
@@ -230,7 +245,7 @@ def open_live(text: str) -> LiveSource:
                              f"URL, or install an OpenCV built with GStreamer")
         description, target, api = "the GStreamer pipeline", text, cv2.CAP_GSTREAMER
     else:
-        scheme = text.split("://", 1)[0].lower()
+        scheme = _stream_scheme(text) or text.split("://", 1)[0].lower()
         if scheme == "file":
             parts = urllib.parse.urlparse(text)
             if parts.netloc not in ("", "localhost"):
