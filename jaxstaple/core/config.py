@@ -138,6 +138,8 @@ class StapleConfig:
     fixed_area: float = 150.0**2           # area of the normalised background patch, norm pixels^2
     n_bins: int = 32                       # histogram bins per RGB channel (joint n_bins^3 histogram)
     inner_padding: float = 0.2             # fg_area = target_sz - inner_padding * avg_dim
+    search_padding: float = 1.0            # bg_area = target_sz + search_padding * avg_dim (Staple: 1, a window 2x
+                                           # a square target; static: it fixes the geometry's search radius)
     # --- Staple: correlation filter -------------------------------------------------------------
     output_sigma_factor: float = 1.0 / 16
     lambda_: float = 1e-3                  # `lambda` in params.txt (a Python keyword)
@@ -362,6 +364,7 @@ _NUMBER_RANGES = {
     "scale_model_max_area": (0.0, True, 4096.0**2),
     "scale_model_factor": (0.0, True, 16.0),
     "aspect_bucket_ratio": (1.0, True, 16.0),     # neighbouring buckets' h/w ratio (2^(1/4))
+    "search_padding": (0.0, True, 16.0),          # > 0: background around the target to search and to learn from
     "bacf_search_factor": (1.0, True, 16.0),      # window side in target sizes: > 1 leaves background around it
     "bacf_admm_iters": (1, False, 100),           # a fori_loop's count: each step is 2 x C FFTs of T x T
     "bacf_reliability_threshold": (0.0, False, 1.0),   # a likelihood fg / (fg + bg)
@@ -602,6 +605,7 @@ class StaticConfig:
     hog_cell_size: int
     fixed_area: float
     n_bins: int
+    search_padding: float
     scale_adaptation: bool
     hog_scale_cell_size: int
     num_scales: int

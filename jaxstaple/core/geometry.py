@@ -56,7 +56,7 @@ def fixed_geometry(config: StapleConfig | StaticConfig) -> Geometry:
     `scale_model_max_area`, and Staple's search radius for a square target (half the patch side)."""
     cell = config.hog_cell_size
     side = cell * max(2, round_half_up(math.sqrt(config.fixed_area) / cell))
-    norm_target = side / 2.0      # bg = target + avg_dim = 2 x target per axis for a square target
+    norm_target = side / (1.0 + config.search_padding)   # bg = target + padding avg_dim: (1 + padding) x a square target
     radius = int(math.floor((side - norm_target) / 2))
     scell = config.hog_scale_cell_size
     sside = scell * max(2, round_half_up(math.sqrt(config.scale_model_max_area) / scell))
@@ -65,19 +65,23 @@ def fixed_geometry(config: StapleConfig | StaticConfig) -> Geometry:
 
 
 def exact_geometry(config: StapleConfig | StaticConfig, box_xywh, frame_hw) -> Geometry:
-    """Staple's own shapes for this first box on frames of size `frame_hw` (initializeAllAreas.m), with the
-    normalised patch floored to whole cells (Staple's fhog drops the remainder pixels anyway)."""
+    """Staple's own shapes for this first box on frames of size `frame_hw` (initializeAllAreas.m, with its
+    padding of 1 as `search_padding`), the normalised patch floored to whole cells (Staple's fhog drops the
+    remainder pixels anyway)."""
     _, _, w, h = (float(v) for v in box_xywh)
     target = (max(1.0, h), max(1.0, w))
+    pad = config.search_padding
     avg_dim = (target[0] + target[1]) / 2
-    bg = [round_half_up(t + avg_dim) for t in target]
+    bg = [round_half_up(t + pad * avg_dim) for t in target]
     bg = [min(b, int(n) - 1) for b, n in zip(bg, frame_hw)]
     bg = [max(2, b - (b - round_half_up(t)) % 2) for b, t in zip(bg, target)]
     factor = math.sqrt(config.fixed_area / (bg[0] * bg[1]))
     cell = config.hog_cell_size
     norm_bg = [cell * max(2, int(math.floor(round_half_up(b * factor) / cell))) for b in bg]
-    norm_target = [round_half_up(0.75 * norm_bg[0] - 0.25 * norm_bg[1]),
-                   round_half_up(0.75 * norm_bg[1] - 0.25 * norm_bg[0])]
+    # the target inside the normalised patch: bg = (1 + pad/2) t + (pad/2) t_other per axis, inverted (Staple, pad 1:
+    # 0.75 bg - 0.25 bg_other)
+    a, b = (1.0 + pad / 2) / (1.0 + pad), (pad / 2) / (1.0 + pad)
+    norm_target = [round_half_up(a * norm_bg[0] - b * norm_bg[1]), round_half_up(a * norm_bg[1] - b * norm_bg[0])]
     norm_target = [max(1, t) for t in norm_target]
     radius = max(1, min(int(math.floor((b - t) / 2)) for b, t in zip(norm_bg, norm_target)))
     scale_factor = 1.0

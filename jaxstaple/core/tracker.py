@@ -183,12 +183,14 @@ def _params(config: Config, params: TrackerParams | None) -> TrackerParams:
     return config.params()
 
 
-def areas(target_hw, frame_hw, inner_padding: ArrayLike):
-    """Staple's bg_area and fg_area for a target size (initializeAllAreas.m / the scale update).
+def areas(target_hw, frame_hw, inner_padding: ArrayLike, search_padding: float = 1.0):
+    """Staple's bg_area and fg_area for a target size (initializeAllAreas.m / the scale update), the
+    background reaching `search_padding` (static; Staple: 1) times the mean side around the target.
 
     target_hw: f32[2] (integral values); frame_hw: f32[2]. Returns (bg_area f32[2], fg_area f32[2])."""
     avg_dim = jnp.sum(target_hw) / 2
-    bg = _round(target_hw + avg_dim)
+    pad = avg_dim if search_padding == 1.0 else search_padding * avg_dim   # Staple's programs stay op for op
+    bg = _round(target_hw + pad)
     bg = jnp.minimum(bg, frame_hw - 1)
     bg = jnp.maximum(bg - jnp.mod(bg - target_hw, 2), 2.0)
     fg = _round(target_hw - avg_dim * inner_padding)
@@ -202,7 +204,7 @@ def target_sizes(config: Config, geometry: Geometry, base_target_hw, scale_facto
     a frame of frame_hw f32[2], and the factor from frame pixels to the normalised patch."""
     p = _params(config, params)
     target_hw = jnp.maximum(_round(base_target_hw * scale_factor), 1.0)   # a 1-px box stays >= 1 px when shrunk
-    bg_area, fg_area = areas(target_hw, frame_hw, p.inner_padding)
+    bg_area, fg_area = areas(target_hw, frame_hw, p.inner_padding, config.search_padding)
     return TargetSizes(target_hw=target_hw, bg_area=bg_area, fg_area=fg_area,
                        factor_yx=jnp.asarray(geometry.norm_bg_hw, jnp.float32) / bg_area)
 

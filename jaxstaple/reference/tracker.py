@@ -242,14 +242,14 @@ def _round(x):
     return math.floor(x + 0.5)
 
 
-def areas(target_hw, frame_hw, inner_padding: float):
-    """Staple's bg_area and fg_area (initializeAllAreas.m), axis by axis: bg = round(t + avg_dim), at
+def areas(target_hw, frame_hw, inner_padding: float, search_padding: float = 1.0):
+    """Staple's bg_area and fg_area (initializeAllAreas.m), axis by axis: bg = round(t + search_padding avg_dim), at
     most frame - 1, made t's parity (at least 2); fg = round(t - inner_padding avg_dim), made bg's
     parity (at least 1). Returns (float64[2], float64[2])."""
     avg_dim = (float(target_hw[0]) + float(target_hw[1])) / 2.0
     bg, fg = [], []
     for t, n in zip((float(v) for v in target_hw), (float(v) for v in frame_hw)):
-        b = min(_round(t + avg_dim), n - 1)
+        b = min(_round(t + search_padding * avg_dim), n - 1)
         b = max(b - (b - t) % 2, 2.0)
         f = _round(t - avg_dim * inner_padding)
         f = max(f + (b - f) % 2, 1.0)
@@ -351,7 +351,7 @@ def target_sizes(config, geometry, base_target_hw, scale_factor, frame_hw, param
     see the JAX `target_sizes`."""
     config = _config(config, params)
     target_hw = np.array([max(_round(float(v) * float(scale_factor)), 1.0) for v in base_target_hw], np.float64)
-    bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding)
+    bg_area, fg_area = areas(target_hw, frame_hw, config.inner_padding, config.search_padding)
     return TargetSizes(target_hw=target_hw, bg_area=bg_area, fg_area=fg_area,
                        factor_yx=np.asarray(geometry.norm_bg_hw, np.float64) / bg_area)
 
