@@ -37,6 +37,39 @@ def test_same_bucket_same_geometry_and_staple_shapes():
     assert geometry_for(cfg, (5, 5, 30, 61), (120, 160)) == a
 
 
+@pytest.mark.parametrize("make", ["exact", "fixed"])
+def test_search_padding_sets_the_search_radius(make):
+    """search_padding p: bg = t + p * avg_dim around the target, so the normalised target is what is left of the
+    patch, and the search radius (half the patch minus the target) grows with p. The radius is checked against
+    the target measured in the patch (t times the patch's own pixels-per-px factor, 1 px for the rounding of
+    the patch to whole cells), not against the geometry's inverted formula."""
+    box = (0.0, 0.0, 40.0, 30.0)                              # w 40, h 30
+    radii = []
+    for pad in (0.5, 1.0, 2.0, 3.0):
+        cfg = js.configs.staple(search_padding=pad, geometry=make)
+        g = exact_geometry(cfg, box, (10_000, 10_000)) if make == "exact" else geometry_for(cfg)
+        if make == "exact":
+            t = np.array([30.0, 40.0])
+            bg = np.floor(t + pad * t.mean() + 0.5)
+            bg -= (bg - t) % 2
+            norm_t = t * np.asarray(g.norm_bg_hw) / bg
+        else:                                                 # a square target filling 1 / (1 + p) of the side
+            norm_t = np.asarray(g.norm_bg_hw) / (1.0 + pad)
+        radius = (g.norm_delta_hw[0] - 1) // 2
+        assert g.norm_delta_hw[0] == g.norm_delta_hw[1] and g.norm_delta_hw[0] % 2 == 1
+        assert abs(radius - np.min((np.asarray(g.norm_bg_hw) - norm_t) / 2)) <= 1.0, (pad, g, norm_t)
+        radii.append(radius / np.sqrt(np.prod(norm_t)))       # in target sizes
+    assert all(a < b for a, b in zip(radii, radii[1:])), radii
+    # Staple's padding of 1 searches about 0.6 target sizes each way (the patch is 2x the target), 3 about 1.5
+    assert 0.45 < radii[1] < 0.65 and radii[3] > 1.4, radii
+
+
+def test_search_padding_is_checked():
+    with pytest.raises(ValueError, match="search_padding must be > 0"):
+        js.configs.staple(search_padding=0.0)
+    assert js.configs.staple().search_padding == 1.0          # Staple's own background area
+
+
 @pytest.fixture(scope="module")
 def sequences():
     # two boxes in the square bucket, one taller box (h/w 1.25, bucket 1): two buckets, two programs. Buckets

@@ -82,6 +82,7 @@ def _cf_state(rng):
 
 
 _SIZES_CONFIG = configs.staple(fixed_area=64.0**2)   # a 64 x 64 normalised patch
+_PADDED_CONFIG = configs.staple(fixed_area=64.0**2, search_padding=2.0)
 
 
 def _histogram_state(rng):
@@ -272,6 +273,9 @@ CASES = [
     Case("tracker", "areas",  # background clamped by a narrow frame
          lambda r: ((np.array([41.0, 24.0], F32), np.array([60.0, 160.0], F32), 0.2), {}), atol=0,
          static=("inner_padding",), tag="clamped"),
+    Case("tracker", "areas",  # search_padding 2.5: bg = round(t + 2.5 avg_dim) = (98, 92) px, made t's parity
+         lambda r: ((np.array([30.0, 24.0], F32), np.array([120.0, 160.0], F32), 0.2, 2.5), {}), atol=0,
+         static=("inner_padding", "search_padding"), tag="padding"),
     # --- the degenerate-frame test: a bool, exact. The grey-level std is far from the 2.0 floor in
     # every case (float32 vs float64 std differ by ~1e-5 grey levels): ~74 (uniform noise), ~0.3
     # (constant 40 + sensor noise of std 0.5, averaged over 3 channels), 0 (black), 3.5 (a faint texture)
@@ -323,6 +327,9 @@ CASES = [
     Case("tracker", "target_sizes",
          lambda r: ((_SIZES_CONFIG, fixed_geometry(_SIZES_CONFIG), np.array([30.0, 24.0], F32), F32(1.0404),
                      np.array([120.0, 160.0], F32)), {}), atol=1e-6, static=("config", "geometry")),
+    Case("tracker", "target_sizes",   # the config's search_padding reaches the areas
+         lambda r: ((_PADDED_CONFIG, fixed_geometry(_PADDED_CONFIG), np.array([30.0, 24.0], F32), F32(1.0404),
+                     np.array([120.0, 160.0], F32)), {}), atol=1e-6, static=("config", "geometry"), tag="padding"),
     Case("tracker", "update_cf",   # dcf.train + dcf.update: their tolerances
          lambda r: ((configs.staple(), *_cf_state(r), F32(0.1)), {}), atol=1e-5, rtol=1e-5, static=("config",)),
     Case("tracker", "update_histograms",   # bins of k / n blended at lr 0.02: float32 ulp of values <= 0.04
@@ -657,6 +664,24 @@ def test_end_to_end_consistent_learning():
         _compare(got, want, {**_STATE_TOL, "w_pwp": (1e-6, 0)}, f"state after frame {t}")
     off_states, _ = _run_twin(seq, dataclasses.replace(config, consistent_learning=False))
     assert not np.allclose(off_states[-1].cf_den_f, twin_states[-1].cf_den_f, rtol=1e-4)
+
+
+@pytest.mark.e2e
+def test_end_to_end_search_padding():
+    """search_padding 2 (a background area 3x the target) end to end against the twin: the padded areas reach
+    the crops, the histograms' masks and the scale update alike (the tolerances above), and the areas really
+    are the padded ones (bg - t = 2 avg_dim per axis, to Staple's rounding and parity)."""
+    config = dataclasses.replace(E2E_CONFIG, search_padding=2.0)
+    seq = _sequence(3, (26, 28), 10)
+    init, step, _ = _jitted(config)
+    (jax_states, jax_outs), (twin_states, twin_outs) = _run_jax(init, step, seq), _run_twin(seq, config)
+    for t, (got, want) in enumerate(zip(jax_outs, twin_outs), start=1):
+        _compare(got, want, _OUTPUT_TOL, f"frame {t} output")
+    for t, (got, want) in enumerate(zip(jax_states, twin_states)):
+        _compare(got, want, _STATE_TOL, f"state after frame {t}")
+    target = np.asarray(twin_states[0].base_target_hw)
+    bg, _ = rtracker.areas(target, np.array([120.0, 160.0]), config.inner_padding, config.search_padding)
+    assert np.all(np.abs(bg - target - 2.0 * target.mean()) <= 1.5), (bg, target)
 
 
 def test_end_to_end_static_config_and_traced_params():
