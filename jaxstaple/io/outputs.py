@@ -65,7 +65,7 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
-           "refuse_symlink", "refuse_leaving_root", "check_record"]
+           "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -787,6 +787,18 @@ def _same(a: tuple[str, tuple[int, int] | None], b: tuple[str, tuple[int, int] |
 
 def _inside(path: str, folder: str) -> bool:
     return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
+
+
+def check_root_outside(root: tuple[str, StrPath], folders: Iterable[tuple[str, StrPath]], fix: str) -> None:
+    """UserError before anything is written when a dataset root ((what, folder)) is, or lies inside, one of the
+    folders a command writes its files into ((folder, what it writes there)): they would land among the
+    dataset's files (`eval p/opencv_mil --out p`; a root at OUT/plots; a root inside an export's DEST).
+    `fix` ends the message ('choose another --out'). Compared resolved (links followed)."""
+    what, folder = root
+    real = os.path.realpath(folder)
+    for written, purpose in folders:
+        if _inside(real, os.path.realpath(written)):
+            raise UserError(f"{what} {folder} is inside {written}, {purpose}: {fix}")
 
 
 def check_outputs(outputs: Iterable[tuple[str, StrPath]], inputs: Iterable[tuple[str, StrPath]] = (),

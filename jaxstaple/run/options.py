@@ -208,13 +208,11 @@ def check_crop(crop: str) -> str:
 
 def check_root_outside_result_folders(root: pathlib.Path, out: pathlib.Path, names: Iterable[str]) -> None:
     """UserError when the dataset root is (or lies inside) OUT/<name>, a folder the run writes its results
-    into (`eval p/opencv_mil --out p`): the results would land among the dataset's files."""
-    real_root = os.path.realpath(root)
-    for name in names:
-        folder = os.path.realpath(out / name)
-        if real_root == folder or real_root.startswith(folder.rstrip(os.sep) + os.sep):
-            raise UserError(f"the dataset root {root} is inside {out / name}, the folder where this run writes "
-                            f"{name}'s results: choose another --out")
+    into (`eval p/opencv_mil --out p`): the results would land among the dataset's files. (OUT/plots, the
+    report's: `check_report_writable`.)"""
+    outputs.check_root_outside(("the dataset root", root),
+                               [(out / name, f"the folder where this run writes {name}'s results") for name in names],
+                               "choose another --out")
 
 
 def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions,
@@ -231,7 +229,7 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions,
     outputs.check_outputs([("--out", str(out))], roots=[("the dataset root", str(root))])
     if report:
         from ..scoring.report_files import check_report_writable
-        check_report_writable(out)
+        check_report_writable(out, root)
     seqs, load_failures = load_dataset(root, options.format, names=sequences)
     if not seqs and len(load_failures) == 1 and load_failures[0].name == str(root):
         raise UserError(load_failures[0].message)        # the dataset as a whole cannot be read

@@ -343,6 +343,10 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
                         "TrackingNet one (--to trackingnet)")
     summary = ExportSummary(target, str(dest))
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
+    # each target's layout puts its own folders in DEST (<tracker>, <dataset>, results_OPE, ...): a dataset in DEST
+    # could be one of them, so it is refused wherever in DEST it lies
+    outputs.check_root_outside(("the dataset root", root), [(dest, "the folder this export writes into")],
+                               "choose a --dest that does not hold the dataset")
     layout = _Layout(target, dest, options.dataset_name, options.param, guard)
     # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
     # much it reads like an export's (an export is cheap to make again; a user's file is not)

@@ -55,13 +55,17 @@ def _stale_plots(out_dir: pathlib.Path) -> list[pathlib.Path]:
     return sorted(p.relative_to(out_dir) for p in plots.iterdir() if p.is_file() and _REPORT_PLOT.match(p.name))
 
 
-def check_report_writable(out_dir: str | os.PathLike) -> None:
+def check_report_writable(out_dir: str | os.PathLike, root: str | os.PathLike | None = None) -> None:
     """UserError (one line, naming the file) when a report would replace a file of OUT that jaxstaple did
-    not write (a report.md of the user's, say; the rule is `io.outputs.check_replaceable`'s). Eval and
-    sweep call it before they track anything (and so JAXSTAPLE_PLOTS is checked before any work)."""
+    not write (a report.md of the user's, say; the rule is `io.outputs.check_replaceable`'s), or when the
+    dataset root `root` is (or lies inside) OUT/plots, where the plots go. Eval and sweep call it before
+    they track anything (and so JAXSTAPLE_PLOTS is checked before any work)."""
     plots_wanted()
     out_dir = pathlib.Path(out_dir)
     plots = out_dir / PLOTS_DIR
+    if root is not None:
+        outputs.check_root_outside(("the dataset root", root), [(plots, "the folder of the report's plots")],
+                                   "use another --out")
     if (plots.exists() or plots.is_symlink()) and not plots.is_dir():    # before: "plots/x.pdf: File exists", exit 1
         raise UserError(f"report file {plots} is a file, not the folder of the report's plots: move or delete it, "
                         f"or use another --out")

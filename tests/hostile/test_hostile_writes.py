@@ -99,6 +99,31 @@ def kept(*names):
     return check
 
 
+def _dataset_into(tmp: pathlib.Path, where: str) -> pathlib.Path:
+    """`scored`'s dataset moved to tmp/where (its results stay in OUT): the dataset inside an output folder."""
+    target = tmp / where
+    target.parent.mkdir(parents=True, exist_ok=True)
+    os.rename(tmp / "data", target)
+    return target
+
+
+def no_plot_in(name):
+    """A check: no report plot under ctx[name]/plots (the dataset that lies there got nothing)."""
+    def check(ctx, result):
+        plots = pathlib.Path(ctx[name]) / "plots"
+        found = [p for p in plots.rglob("*") if p.suffix in (".png", ".pdf", ".svg")] if plots.is_dir() else []
+        assert not found, found
+    return check
+
+
+def nothing_added(name):
+    """A check: ctx[name] holds only the dataset's own files (sequence folders of frames, groundtruth, meta)."""
+    def check(ctx, result):
+        extra = [p for p in pathlib.Path(ctx[name]).rglob("*.txt") if p.name != "groundtruth.txt"]
+        assert not extra, extra
+    return check
+
+
 def scored_without_s1(ctx, result):
     """A check: the run's report was written, scoring s2 and leaving out s1 (a file of the user's) as incomplete."""
     entry = json.loads((ctx["out"] / "report.json").read_text())["trackers"]["opencv_mil"]
@@ -391,6 +416,19 @@ CASES = [
                                                              "learning_rate_cf=0.01", "--no-progress"],
          says=r"is inside .*staple@learning_rate_cf=0\.01, the folder where this run writes",
          setup=lambda tmp: {**runs()(tmp), "out": write_tree(tmp / "out" / "staple@learning_rate_cf=0.01").parent}),
+    # before: the plots of eval's report (and of `report`) went into the dataset when it lay at OUT/plots, exit 0
+    Case("eval-root-is-the-plots-folder", ["eval", "{out}/plots", "--out", "{out}", "--trackers", "opencv_mil",
+                                           "--no-progress"],
+         says=r"dataset root .*plots is inside .*plots, the folder of the report's plots: use another --out",
+         setup=lambda tmp: {**runs()(tmp), "out": write_tree(tmp / "out" / "plots").parent}, check=no_plot_in("out")),
+    Case("report-root-is-the-plots-folder", ["report", "{out}", "--root", "{out}/plots"],
+         says=r"dataset root .*plots is inside .*plots, the folder of the report's plots",
+         setup=lambda tmp: {**scored()(tmp), "moved": _dataset_into(tmp, "out/plots")}, check=no_plot_in("out")),
+    # before: `export --to trackingnet` wrote DEST/perfect/<seq>.txt into a dataset kept at DEST/perfect, exit 0
+    Case("export-root-inside-dest", ["export", "{out}", "--root", "{dest}/perfect", "--to", "trackingnet", "--dest",
+                                     "{dest}"],
+         says=r"dataset root .*perfect is inside .*dest, the folder this export writes into",
+         setup=lambda tmp: {**scored()(tmp), "moved": _dataset_into(tmp, "dest/perfect")}, check=nothing_added("dest")),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
     Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
