@@ -65,7 +65,7 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
-           "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside"]
+           "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside", "shared_file"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -223,13 +223,32 @@ def refuse_leaving_root(path: StrPath, root: StrPath | None = None, what: str = 
 
 
 def check_record(root: StrPath, what: str = "output", target: StrPath | None = None) -> None:
-    """UserError when the record of output root `root` (root/MANIFEST) is a symbolic link: appending through it
-    would change a file of the user's elsewhere. `target`: the file being recorded (named in the message)."""
+    """UserError when the record of output root `root` (root/MANIFEST) is a symbolic link or a file with more
+    than one name (a hard link: `ln`, or a `cp -al` copy of a results folder): appending to it would change a
+    file of the user's elsewhere, or the other copy's record. `target`: the file being recorded (named in the
+    message)."""
     manifest = pathlib.Path(root) / MANIFEST
+    named = f"{what} {target}: its record" if target is not None else f"the record of {root},"
     if manifest.is_symlink():
-        named = f"{what} {target}: its record" if target is not None else f"the record of {root},"
         raise UserError(f"{named} {manifest} is a symbolic link (to {os.readlink(manifest)}): jaxstaple does not "
                         f"write through links; remove the link")
+    shared = shared_file(manifest)
+    if shared:
+        raise UserError(f"{named} {manifest} {shared}")
+
+
+def shared_file(path: StrPath) -> str | None:
+    """Why jaxstaple must not write in place into the regular file `path` (its record, a lock) when it has more
+    than one name (a hard link: the other names would change with it), with the way out; None when it has one
+    (or does not exist). Files renamed into place (results, reports) are new files and need no such check."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    if not stat.S_ISREG(st.st_mode) or st.st_nlink <= 1:
+        return None
+    return (f"is a hard link ({st.st_nlink} names for one file, e.g. a `cp -al` copy): writing it would change the "
+            f"others too; give it a file of its own (cp {path} {path}.own && mv {path}.own {path})")
 
 
 # manifest path -> (inode, bytes parsed, {relative path: set of sha256})

@@ -55,7 +55,7 @@ from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
 __all__ = ["TARGETS", "ExportOptions", "ExportSummary", "TrackerExport", "export_results", "pack_zip", "pysot_name",
-           "pytracking_name", "toolkit_dataset_name"]
+           "pytracking_name", "toolkit_dataset_name", "top_folders"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
 EXPORT_DIR = "export"
@@ -244,6 +244,20 @@ def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray,
     return written
 
 
+def top_folders(target: str, trackers: Iterable[str], sequences: Iterable[Sequence],
+                dataset_name: str | None = None) -> list[str]:
+    """The folders directly in DEST that `_write_one` writes into for these trackers and sequences (sorted):
+    <tracker> (pytracking, vot, trackingnet), <dataset> (pysot, got10k), results_OPE (uav123-mat),
+    <tracker>_tracking_result (lasot). A dataset root inside one of them is refused before anything is written."""
+    if target in ("pysot", "got10k"):
+        return sorted({toolkit_dataset_name(seq, target, dataset_name) for seq in sequences})
+    if target == "uav123-mat":
+        return ["results_OPE"]
+    if target == "lasot":
+        return sorted(f"{tracker}_tracking_result" for tracker in trackers)
+    return sorted(trackers)
+
+
 def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
     """`--to vot`'s boxes: in VOT's convention (0-based, `sequence.BOX_CONVENTIONS`), the one the VOT
     toolkit reads groundtruth.txt in and jaxstaple-trax works in, whatever the dataset's own: a 1-based
@@ -343,10 +357,10 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
                         "TrackingNet one (--to trackingnet)")
     summary = ExportSummary(target, str(dest))
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
-    # each target's layout puts its own folders in DEST (<tracker>, <dataset>, results_OPE, ...): a dataset in DEST
-    # could be one of them, so it is refused wherever in DEST it lies
-    outputs.check_root_outside(("the dataset root", root), [(dest, "the folder this export writes into")],
-                               "choose a --dest that does not hold the dataset")
+    outputs.check_root_outside(("the dataset root", root),
+                               [(dest / top, "a folder this export writes into")
+                                for top in top_folders(target, trackers, sequences, options.dataset_name)],
+                               "choose another --dest")
     layout = _Layout(target, dest, options.dataset_name, options.param, guard)
     # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
     # much it reads like an export's (an export is cheap to make again; a user's file is not)

@@ -413,6 +413,9 @@ def exclusive_out(out: StrPath) -> Iterator[pathlib.Path]:
                                 f"to finish (a rerun then resumes) or use another --out") from None
         except OSError as exc:
             raise UserError(f"cannot lock {path}: {exc.strerror or exc}") from None
+        shared = outputs.shared_file(path)     # its pid would be written into the other names' file too
+        if shared:
+            raise UserError(f"the lock file {path} {shared}")
         held = os.pread(fd, 4096, 0)
         if held.strip() and not held.strip().isdigit():   # the name is reserved, but this file is not our lock
             raise UserError(f"{path} exists and is not jaxstaple's lock file (it holds more than a process id): "

@@ -260,6 +260,20 @@ def user_file_link(setup, rel, text):
     return make
 
 
+def user_file_hard_link(setup, rel, text):
+    """`setup`, and {tmp}/rel a second name (a hard link) of a file of the user's ({precious}, holding `text`)."""
+    def make(tmp):
+        ctx = setup(tmp)
+        precious = tmp / "elsewhere" / "mine.txt"
+        precious.parent.mkdir(exist_ok=True)
+        precious.write_text(text)
+        (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.link(precious, tmp / rel)
+        ctx.update(precious=precious, text=text)
+        return ctx
+    return make
+
+
 def user_file_kept(ctx, result):
     assert pathlib.Path(ctx["precious"]).read_text() == ctx["text"]
     assert [p.name for p in pathlib.Path(ctx["precious"]).parent.iterdir()] == ["mine.txt"]
@@ -403,6 +417,12 @@ CASES = [
          setup=user_file_link(runs(), ".jaxstaple-written.jsonl", "my notes\n"), check=user_file_kept),
     Case("eval-lock-is-a-link-to-a-users-file", MIL, says=r"jaxstaple-eval\.lock is a symbolic link",
          setup=user_file_link(runs(), "out/.jaxstaple-eval.lock", "1234\n"), check=user_file_kept),
+    # the same as hard links (before: the record line appended to the user's file, the pid written over its digits)
+    Case("record-is-a-hard-link-to-a-users-file", [*TRACK, "--out", "{tmp}/b.txt"],
+         says=r"its record .*\.jaxstaple-written\.jsonl is a hard link \(2 names",
+         setup=user_file_hard_link(runs(), ".jaxstaple-written.jsonl", "my notes\n"), check=user_file_kept),
+    Case("eval-lock-is-a-hard-link-to-a-users-file", MIL, says=r"lock file .*jaxstaple-eval\.lock is a hard link",
+         setup=user_file_hard_link(runs(), "out/.jaxstaple-eval.lock", "1234\n"), check=user_file_kept),
     # was: "no report: .../plots/norm_precision.pdf: File exists", exit 1
     Case("report-plots-folder-is-a-file", REPORT, says=r"plots is a file, not the folder of the report's plots",
          setup=scored(**{"out/plots": USER}), check=kept("plots")),
@@ -427,7 +447,7 @@ CASES = [
     # before: `export --to trackingnet` wrote DEST/perfect/<seq>.txt into a dataset kept at DEST/perfect, exit 0
     Case("export-root-inside-dest", ["export", "{out}", "--root", "{dest}/perfect", "--to", "trackingnet", "--dest",
                                      "{dest}"],
-         says=r"dataset root .*perfect is inside .*dest, the folder this export writes into",
+         says=r"dataset root .*dest/perfect is inside .*dest/perfect, a folder this export writes into",
          setup=lambda tmp: {**scored()(tmp), "moved": _dataset_into(tmp, "dest/perfect")}, check=nothing_added("dest")),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),

@@ -65,6 +65,29 @@ def test_record_survives_a_line_cut_short(tmp_path):
     assert raw[1] == b'{"path": "b.bin", "sha2' and json.loads(raw[2])["path"] == "c.bin"
 
 
+def test_a_hard_linked_copy_is_refused_until_its_record_is_its_own(tmp_path):
+    """A `cp -al` copy of an output folder shares the record's file with the original: writing into the copy
+    is refused (the original's record would list the copy's files), the message's own remedy (cp + mv) gives
+    the copy a record of its own, and then the copy is written while the original's record stays as it was."""
+    original, copy = tmp_path / "a", tmp_path / "b"
+    outputs.write_bytes(original / "r.bin", b"\x00first", kind=None)
+    copy.mkdir()
+    for name in (outputs.MANIFEST, "r.bin"):
+        os.link(original / name, copy / name)                 # what `cp -al a b` makes
+    before = (original / outputs.MANIFEST).read_bytes()
+    with pytest.raises(UserError, match=r"is a hard link \(2 names.*cp .* && mv ") as refused:
+        outputs.write_bytes(copy / "s.bin", b"\x00second", kind=None)
+    assert not (copy / "s.bin").exists() and (original / outputs.MANIFEST).read_bytes() == before
+    record = copy / outputs.MANIFEST
+    assert f"cp {record} {record}.own && mv {record}.own {record}" in str(refused.value)
+    pathlib.Path(f"{record}.own").write_bytes(record.read_bytes())     # the remedy, as the message spells it
+    os.replace(f"{record}.own", record)
+    outputs.write_bytes(copy / "s.bin", b"\x00second", kind=None)
+    outputs.write_bytes(copy / "r.bin", b"\x00rewritten", kind=None)   # the copy's own result: a new file renamed in
+    assert (original / outputs.MANIFEST).read_bytes() == before
+    assert (original / "r.bin").read_bytes() == b"\x00first" and outputs.is_ours(copy / "r.bin")
+
+
 def test_writing_into_records_in_the_root(tmp_path):
     with outputs.writing_into(tmp_path):
         outputs.write_text(tmp_path / "x" / "y" / "r.txt", "1,2,3,4\n")

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import ast
+import os
 import pathlib
+import re
 import zipfile
 
 import cv2
@@ -16,6 +18,7 @@ from _fixtures import SMALL_64 as SMALL  # 16x16 cells: the programs compile in 
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset, withheld_ground_truth
+from jaxstaple.io import outputs
 from jaxstaple.io.errors import UserError
 from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import export, metrics, results
@@ -262,6 +265,29 @@ def test_pysot_names_separator_and_nan(tmp_path):
         want = by[name].to_dataset_convention(written[name])                   # 1-based, as OTB's gt
         np.testing.assert_allclose(traj, want, atol=5e-4)
         assert np.isnan(traj[2]).all()
+
+
+@pytest.mark.parametrize("target", [t for t in export.TARGETS])
+def test_every_file_lies_in_the_top_folders_and_a_dataset_there_is_refused(tmp_path, target):
+    """`top_folders` (what the refusal of a dataset root inside DEST compares against) holds every file each target
+    writes, and no other folder; a dataset moved into one of them is refused before anything is written, naming
+    it, while the same dataset elsewhere under DEST (beside the export's folders) is exported."""
+    by, out, _ = fake_run(make_otb(tmp_path / "OTB"))
+    dest = tmp_path / "dest"
+    export.export_results(out, tmp_path / "OTB", target, export.ExportOptions(dest=dest))
+    tops = export.top_folders(target, ["trk"], by.values())
+    written = {p.relative_to(dest).parts[0] for p in dest.rglob("*") if p.is_file() and p.name != outputs.MANIFEST}
+    assert written == set(tops), (written, tops)
+    inside = dest / tops[0] / "data"
+    os.rename(tmp_path / "OTB", inside)
+    before = sorted(dest.rglob("*"))
+    with pytest.raises(UserError, match=rf"dataset root {re.escape(str(inside))} is inside .*{re.escape(tops[0])}, "
+                                        r"a folder this export writes into"):
+        export.export_results(out, inside, target, export.ExportOptions(dest=dest))
+    assert sorted(dest.rglob("*")) == before
+    beside = dest / "my_data"
+    os.rename(inside, beside)
+    export.export_results(out, beside, target, export.ExportOptions(dest=dest))
 
 
 def test_pytracking_names_tabs_and_zero_rows(tmp_path):
