@@ -53,6 +53,7 @@ import json
 import os
 import pathlib
 import re
+import shlex
 import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -65,7 +66,8 @@ StrPath = str | os.PathLike[str]      # a path as the callers hold it (a str, a 
 __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "record", "check_replaceable", "is_ours",
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
-           "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside", "shared_file"]
+           "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside", "shared_file",
+           "dataset_folders"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -247,8 +249,9 @@ def shared_file(path: StrPath) -> str | None:
         return None
     if not stat.S_ISREG(st.st_mode) or st.st_nlink <= 1:
         return None
+    own, name = shlex.quote(f"{path}.own"), shlex.quote(str(path))
     return (f"is a hard link ({st.st_nlink} names for one file, e.g. a `cp -al` copy): writing it would change the "
-            f"others too; give it a file of its own (cp {path} {path}.own && mv {path}.own {path})")
+            f"others too; give it a file of its own (cp {name} {own} && mv {own} {name})")
 
 
 # manifest path -> (inode, bytes parsed, {relative path: set of sha256})
@@ -814,10 +817,43 @@ def check_root_outside(root: tuple[str, StrPath], folders: Iterable[tuple[str, S
     dataset's files (`eval p/opencv_mil --out p`; a root at OUT/plots; a root inside an export's DEST).
     `fix` ends the message ('choose another --out'). Compared resolved (links followed)."""
     what, folder = root
-    real = os.path.realpath(folder)
+    linked = None
     for written, purpose in folders:
-        if _inside(real, os.path.realpath(written)):
-            raise UserError(f"{what} {folder} is inside {written}, {purpose}: {fix}")
+        target = os.path.realpath(written)
+        linked = dataset_folders(folder) if linked is None else linked
+        for real, link in linked:
+            if _inside(real, target):
+                part = "" if link is None else f" (its folder {link}, a link to {real})"
+                raise UserError(f"{what} {folder}{part} is inside {written}, {purpose}: {fix}")
+
+
+def dataset_folders(root: StrPath) -> list[tuple[str, str | None]]:
+    """The resolved folders a dataset root's files live in, each with the link that leads there (None for the
+    root itself): the root, and every folder a symbolic link one or two levels down leads to (ROOT/<seq> ->
+    elsewhere, ROOT/<seq>/img -> elsewhere: a benchmark assembled from links), so an output under any of them
+    is an output inside the dataset."""
+    real = os.path.realpath(root)
+    found: list[tuple[str, str | None]] = [(real, None)]
+    level = [(real, str(root))]
+    for _ in range(2):
+        below = []
+        for folder, spelled in level:
+            try:
+                entries = list(os.scandir(folder))
+            except OSError:
+                continue
+            for entry in entries:
+                try:
+                    if not entry.is_dir():          # follows links: a linked folder is a folder
+                        continue
+                except OSError:
+                    continue
+                target, name = os.path.realpath(entry.path), os.path.join(spelled, entry.name)
+                if entry.is_symlink() and not any(_inside(target, f) for f, _ in found):
+                    found.append((target, name))
+                below.append((target, name))
+        level = below
+    return found
 
 
 def check_outputs(outputs: Iterable[tuple[str, StrPath]], inputs: Iterable[tuple[str, StrPath]] = (),
@@ -839,10 +875,14 @@ def check_outputs(outputs: Iterable[tuple[str, StrPath]], inputs: Iterable[tuple
             if _same(ident, source_ident):
                 raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
     for what, folder in roots:
-        real = os.path.realpath(folder)
+        linked, lexical = dataset_folders(folder), os.path.abspath(folder)
         for flag, path, ident in outs:
-            if _inside(ident[0], real):
-                raise UserError(f"{flag} {path} is inside {what} {folder}: jaxstaple does not write into a "
+            # resolved (a link to the root, '..'), by its spelling (an output under ROOT/<seq>, a link that leads out
+            # of the root), and under a linked sequence or frame folder
+            hit = next((link for real, link in linked if _inside(ident[0], real)), False)
+            if hit is not False or _inside(os.path.abspath(path), lexical):
+                part = f" (under its folder {hit}, a link)" if hit else ""
+                raise UserError(f"{flag} {path} is inside {what} {folder}{part}: jaxstaple does not write into a "
                                 f"dataset; choose a place outside it")
     for what, folder in frame_folders:
         real = os.path.realpath(folder)

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import os
 import pathlib
 import zipfile
 from collections.abc import Callable, Iterable
@@ -132,7 +133,11 @@ def toolkit_dataset_name(seq: Sequence, target: str, override: str | None = None
     if override:
         return override
     table = _GOT10K_DATASET if target == "got10k" else _PYSOT_DATASET
-    return table.get(seq.dataset, seq.dataset or "unknown")
+    name = table.get(seq.dataset, seq.dataset or "unknown")
+    if not (is_path_component(name) and name.strip() == name):   # a label of '../x' or '/abs' would leave DEST
+        raise UserError(f"sequence {seq.name}'s dataset label {seq.dataset!r} is not a plain folder name (no '/', "
+                        f"'\\' or '..'), and --to {target} names a folder after it: give --dataset-name NAME")
+    return name
 
 
 def _rows(boxes: np.ndarray, sep: str, nan_row: str | None, fmt: str = "%.3f") -> str:
@@ -174,14 +179,22 @@ def _mat_bytes(seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> b
     return buf.getvalue()
 
 
+def _lexically_inside(path: pathlib.Path, folder: pathlib.Path) -> bool:
+    """Whether `path`, spelled out ('..' folded, links not followed), lies strictly inside `folder`."""
+    p, f = os.path.normpath(os.path.abspath(path)), os.path.normpath(os.path.abspath(folder))
+    return p.startswith(f.rstrip(os.sep) + os.sep)
+
+
 class _OutGuard:
     """Refuses (UserError) a file the export would write among OUT's results: directly in OUT, a .txt
     directly in a folder of OUT (that folder would become a tracker the next report ranks), or
     anything inside one of OUT's tracker folders. Paths are compared resolved (symbolic links followed)."""
 
-    def __init__(self, out: pathlib.Path, trackers: Iterable[str]) -> None:
+    def __init__(self, out: pathlib.Path, trackers: Iterable[str], dest: pathlib.Path | None = None) -> None:
         self.out = out.resolve()
         self.trackers = set(list_trackers(out)) | set(trackers)
+        self.dest = dest
+        self.seen: set[str] = set()      # every path this export wrote: a second write of one is a name collision
 
     def inside(self, path: pathlib.Path) -> tuple[str, ...] | None:
         """The parts of `path` below OUT (resolved), or None when it is not inside OUT."""
@@ -191,6 +204,13 @@ class _OutGuard:
             return None
 
     def __call__(self, path: pathlib.Path) -> pathlib.Path:
+        if self.dest is not None and not _lexically_inside(path, self.dest):    # no name of a layout may leave DEST
+            raise UserError(f"export: {path} would be written outside --dest {self.dest}")
+        key = os.path.normpath(os.path.abspath(path))
+        if key in self.seen:    # pytracking's a_time.txt is also a's times; uav123-mat's a_b_mil.mat is (a_b, mil) and (a, b_mil)
+            raise UserError(f"export: {path} would be written twice (two sequences or trackers whose names collide "
+                            f"in this layout); export them in separate runs (--trackers, another --dest)")
+        self.seen.add(key)
         parts = self.inside(path)
         if parts is not None and (len(parts) <= 1 or parts[0] in self.trackers
                                   or (len(parts) == 2 and pathlib.Path(path).suffix == ".txt")):
@@ -341,7 +361,7 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
     out, root = pathlib.Path(out), pathlib.Path(root)
     dest = _check_arguments(out, root, target, options)
     trackers = _export_trackers(out, options.trackers)
-    guard = _OutGuard(out, trackers)
+    guard = _OutGuard(out, trackers, dest)
     inside = guard.inside(dest)
     if inside is not None and (not inside or inside[0] in guard.trackers):
         where = "the results folder itself" if not inside else f"inside the tracker folder {out / inside[0]}"

@@ -316,7 +316,7 @@ def _check_folders(out_dir: pathlib.Path, root: pathlib.Path) -> None:
     if not root.is_dir():
         raise ValueError(f"dataset root {root} does not exist")
     outputs.check_outputs([("the results folder", str(out_dir))], roots=[("the dataset root", str(root))])
-    check_report_writable(out_dir, root)
+    check_report_writable(out_dir, root, elsewhere="use another results folder")
 
 
 def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,

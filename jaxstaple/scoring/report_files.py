@@ -55,26 +55,28 @@ def _stale_plots(out_dir: pathlib.Path) -> list[pathlib.Path]:
     return sorted(p.relative_to(out_dir) for p in plots.iterdir() if p.is_file() and _REPORT_PLOT.match(p.name))
 
 
-def check_report_writable(out_dir: str | os.PathLike, root: str | os.PathLike | None = None) -> None:
+def check_report_writable(out_dir: str | os.PathLike, root: str | os.PathLike | None = None,
+                          elsewhere: str = "use another --out") -> None:
     """UserError (one line, naming the file) when a report would replace a file of OUT that jaxstaple did
     not write (a report.md of the user's, say; the rule is `io.outputs.check_replaceable`'s), or when the
     dataset root `root` is (or lies inside) OUT/plots, where the plots go. Eval and sweep call it before
-    they track anything (and so JAXSTAPLE_PLOTS is checked before any work)."""
+    they track anything (and so JAXSTAPLE_PLOTS is checked before any work); `elsewhere` ends the messages
+    (`jaxstaple report`, which has no --out: 'use another results folder')."""
     plots_wanted()
     out_dir = pathlib.Path(out_dir)
     plots = out_dir / PLOTS_DIR
     if root is not None:
         outputs.check_root_outside(("the dataset root", root), [(plots, "the folder of the report's plots")],
-                                   "use another --out")
+                                   elsewhere)
     if (plots.exists() or plots.is_symlink()) and not plots.is_dir():    # before: "plots/x.pdf: File exists", exit 1
         raise UserError(f"report file {plots} is a file, not the folder of the report's plots: move or delete it, "
-                        f"or use another --out")
+                        f"or {elsewhere}")
     # links that the report would be refused for half way (after the old report went): said before it starts
     outputs.check_record(out_dir, "report file")
     outputs.refuse_leaving_root(plots / "precision.png", out_dir, "report file")
     targets = [out_dir / n for n in (REPORT_JSON, REPORT_MD, REPORT_CSV, REPORT_TEX)]
     for path in targets + [out_dir / p for p in _stale_plots(out_dir)]:
-        outputs.check_replaceable(path, "report file", elsewhere="use another --out")
+        outputs.check_replaceable(path, "report file", elsewhere=elsewhere)
 
 
 def write_report(out_dir: pathlib.Path, report: Report) -> None:

@@ -48,14 +48,17 @@ def with_files(ctx: dict, tmp: pathlib.Path, files: dict) -> dict:
     return ctx
 
 
-def scored(**files):
+def scored(before=None, **files):
     """ROOT (three folder sequences alpha / beta / gamma) and OUT with a 'perfect' result for each; `files`:
-    relative path under tmp -> text (or bytes) written there first, each named in ctx by its stem."""
+    relative path under tmp -> text (or bytes) written there first, each named in ctx by its stem; `before(root)`
+    changes the dataset before it is loaded and scored."""
     def setup(tmp: pathlib.Path) -> dict:
         root, out = tmp / "data", tmp / "out"
         root.mkdir()
         out.mkdir()
         make_dataset(root)
+        if before is not None:
+            before(root)
         seqs, _ = load_dataset(root)
         for s in seqs:
             write_gt_result(out, "perfect", s)
@@ -96,6 +99,34 @@ def kept(*names):
     def check(ctx, result):
         for name in names:
             assert pathlib.Path(ctx[name]).read_bytes() == ctx["before"][name], f"{name} was replaced"
+    return check
+
+
+def _label(root: pathlib.Path, label: str) -> None:
+    """alpha's meta.json dataset label set to `label`."""
+    meta = root / "alpha" / "meta.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "dataset": label}))
+
+
+def _linked_tree(inner: str, store_as: str, out: str):
+    """_hostile's tiny tree with ROOT/<inner> (a sequence or its frame folder) moved to tmp/<store_as> and linked
+    back; OUT at tmp/<out>."""
+    def setup(tmp: pathlib.Path) -> dict:
+        ctx = runs()(tmp)
+        moved = tmp / store_as
+        moved.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(ctx["root"] / inner, moved)
+        (ctx["root"] / inner).symlink_to(moved)
+        return {**ctx, "out": tmp / out, "moved": moved, "store": tmp / "store"}
+    return setup
+
+
+def nothing_written_in(name):
+    """A check: no file of jaxstaple's (a result, a record, a plot) under ctx[name]."""
+    def check(ctx, result):
+        found = [p for p in pathlib.Path(ctx[name]).rglob("*")
+                 if p.suffix in (".txt", ".png", ".json", ".jsonl", ".md") and p.name != "groundtruth.txt"]
+        assert not found, found
     return check
 
 
@@ -449,6 +480,30 @@ CASES = [
                                      "{dest}"],
          says=r"dataset root .*dest/perfect is inside .*dest/perfect, a folder this export writes into",
          setup=lambda tmp: {**scored()(tmp), "moved": _dataset_into(tmp, "dest/perfect")}, check=nothing_added("dest")),
+    # before: --to pysot / got10k made a folder of the meta.json label, which could leave DEST ('../escape'), exit 0
+    Case("export-dataset-label-leaves-dest", [*EXPORT[:5], "pysot", "--dest", "{dest}"],
+         says=r"sequence alpha's dataset label '\.\./escape' is not a plain folder name .*give --dataset-name",
+         setup=scored(before=lambda root: _label(root, "../escape")), check=lambda ctx, r: not (
+             ctx["dest"].parent / "escape").exists() or pytest.fail("escape/ written")),
+    # before: an output under a linked sequence folder (ROOT/s1 -> store/s1) passed the resolved-root check, exit 0
+    Case("eval-out-under-a-linked-sequence", ["eval", "{root}", "--out", "{root}/s1/out", "--trackers", "opencv_mil",
+                                              "--no-progress"],
+         says=r"--out .*s1/out is inside the dataset root", setup=_linked_tree("s1", "store/s1", "out"),
+         check=nothing_written_in("moved")),
+    # before: OUT/plots was s1's frame folder through a link (ROOT/s1/img -> store/frames/plots): plots among frames
+    Case("eval-plots-is-a-linked-frame-folder", ["eval", "{root}", "--out", "{store}/frames", "--trackers", "opencv_mil",
+                                                 "--no-progress"],
+         says=r"dataset root .*data \(its folder .*s1/img, a link to .*plots\) is inside .*plots, the folder of the "
+              r"report's plots",
+         setup=_linked_tree("s1/img", "store/frames/plots", "out"), check=nothing_written_in("moved")),
+    # before: pytracking's a_time.txt held alpha_time's boxes over alpha's times, one of the two lost, exit 0
+    Case("export-names-collide", [*EXPORT[:5], "pytracking", "--dest", "{dest}"],
+         says=r"export: .*alpha_time\.txt would be written twice",
+         setup=scored(before=lambda root: os.rename(root / "gamma", root / "alpha_time"))),
+    # the remedy of a hard-linked record, pasted as it is, works in a folder with a space
+    Case("hard-linked-record-remedy-is-quoted", [*TRACK, "--out", "{tmp}/my dir/b.txt"],
+         says=r"\(cp '.*my dir/\.jaxstaple-written\.jsonl' '.*my dir/\.jaxstaple-written\.jsonl\.own' && mv ",
+         setup=user_file_hard_link(runs(), "my dir/.jaxstaple-written.jsonl", "my notes\n"), check=user_file_kept),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
     Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
