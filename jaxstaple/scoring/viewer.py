@@ -322,15 +322,16 @@ def show(out: StrPath, root: StrPath, seq_name: str, options: ShowOptions | None
         raise UserError(f"--render {target}: use a .mp4/.avi/.mov/.mkv video or a .png/.jpg montage")
     # what show reads may not be written over: the dataset (its root, each frame's folder), the result
     # files drawn, the diagnostics CSV
+    flag = "--render" if options.render else "the montage (default --render)"    # name what the user asked for
     outputs.check_outputs(
-        [("--render", str(target))],
+        [(flag, str(target))],
         inputs=[("a result file drawn", str(result_path(out, n, seq.name))) for n in scene.boxes]
         + ([("the --diagnostics file", str(diagnostics))] if diagnostics else []),
         roots=[("the dataset root", str(root))]
         + [("the frame folder of " + seq.name, d) for d in sorted({str(pathlib.Path(p).parent) for p in seq.frame_paths})])
     shown = str(target)
     with outputs.writing_into(out):            # recorded in OUT's record when it is written under OUT
-        staged = outputs.StagedFile(target, "--render", kind=None, elsewhere="name another --render")
+        staged = outputs.StagedFile(target, flag, kind=None, elsewhere="name another --render")
         try:
             if suffix in VIDEO_SUFFIXES:
                 count = _write_video(staged.temp, scene, fps, shown)
