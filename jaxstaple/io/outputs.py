@@ -811,7 +811,7 @@ def _inside(path: str, folder: str) -> bool:
     return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
 
 
-def check_root_outside(root: tuple[str, StrPath], folders: Iterable[tuple[str, StrPath]], fix: str) -> None:
+def check_root_outside(root: tuple[str, StrPath], folders: Iterable[tuple[StrPath, str]], fix: str) -> None:
     """UserError before anything is written when a dataset root ((what, folder)) is, or lies inside, one of the
     folders a command writes its files into ((folder, what it writes there)): they would land among the
     dataset's files (`eval p/opencv_mil --out p`; a root at OUT/plots; a root inside an export's DEST).
