@@ -339,3 +339,42 @@ def write_video(path: pathlib.Path, frames, fps: float = 30.0) -> pathlib.Path:
         writer.write(np.ascontiguousarray(f[..., ::-1]))
     writer.release()
     return path
+
+
+# ----------------------------------------------------------------------------- the crops' read region
+
+def poisoned_outside(frame: np.ndarray, lo, hi, rng: np.random.Generator) -> np.ndarray:
+    """`frame` with every pixel outside the inclusive box [lo, hi] (y, x) replaced by random values."""
+    out = rng.integers(0, 256, frame.shape, dtype=np.uint8)
+    out[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = frame[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
+    return out
+
+
+def same_leaves(a, b) -> bool:
+    """Whether two pytrees (states, outputs) hold bit-identical arrays, NaNs included."""
+    import jax
+    return all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True)
+               for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def assert_reads_inside_region(config, geometry, init, step, frames: np.ndarray, box) -> list[float]:
+    """init(frame, box) and step(state, frame) (jitted, full frames) give bit-identical states and outputs on
+    every frame when everything outside `crops.init_read_region` / `crops.read_region` is poisoned; returns each
+    step's region as a fraction of the frame."""
+    import jax
+
+    from jaxstaple.core import crops
+    hw = np.asarray(frames.shape[1:3], np.float32)
+    rng = np.random.default_rng(0)
+    lo, hi = (np.asarray(v) for v in crops.init_read_region(config, geometry, box, hw))
+    state = init(frames[0], box)
+    assert same_leaves(init(poisoned_outside(frames[0], lo, hi, rng), box), state)
+    region = jax.jit(lambda s: crops.read_region(config, geometry, s))
+    areas = []
+    for t in range(1, len(frames)):
+        lo, hi = (np.asarray(v) for v in region(state))
+        areas.append(float((hi - lo + 1).prod() / hw.prod()))
+        new = step(state, frames[t])
+        assert same_leaves(step(state, poisoned_outside(frames[t], lo, hi, rng)), new), f"frame {t}"
+        state = new[0]
+    return areas

@@ -14,9 +14,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _fixtures import assert_reads_inside_region
 
 from jaxstaple import configs
-from jaxstaple.core import crops, tracker
+from jaxstaple.core import tracker
 from jaxstaple.core.config import parse_field
 from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.io.synthetic import make_sequence
@@ -158,12 +159,6 @@ def test_vmapped_lanes_equal_single_runs(bacf_tracker):
                                            err_msg=f"frame {t} lane {b}")
 
 
-def _poisoned(frame, lo, hi, rng):
-    out = rng.integers(0, 256, frame.shape, dtype=np.uint8)
-    out[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = frame[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
-    return out
-
-
 @pytest.mark.e2e       # the BACF step's compiles take ~85 s on 2 cores: the e2e tier (pyproject)
 def test_read_region_holds_the_bacf_window(bacf_tracker, fast_sequence):
     """Batch crops cut each lane's frame to `crops.read_region`: with bacf that region must hold the large
@@ -171,22 +166,7 @@ def test_read_region_holds_the_bacf_window(bacf_tracker, fast_sequence):
     outside the region gives bit-identical states and outputs on every frame of the fast sequence, and the
     region is a real part of the frame (not all of it)."""
     geometry, init, step = bacf_tracker
-    frames, box = fast_sequence.frames, fast_sequence.boxes_xywh[0]
-    hw = np.asarray(frames.shape[1:3], np.float32)
-    rng = np.random.default_rng(0)
-    leaves = lambda tree: [np.asarray(x) for x in jax.tree.leaves(tree)]
-    same = lambda a, b: all(np.array_equal(x, y, equal_nan=True) for x, y in zip(leaves(a), leaves(b)))
-    lo, hi = (np.asarray(v) for v in crops.init_read_region(BACF, geometry, box, hw))
-    state = init(frames[0], box)
-    assert same(init(_poisoned(frames[0], lo, hi, rng), box), state)
-    region = jax.jit(lambda s: crops.read_region(BACF, geometry, s))
-    areas = []
-    for t in range(1, len(frames)):
-        lo, hi = (np.asarray(v) for v in region(state))
-        areas.append((hi - lo + 1).prod() / hw.prod())
-        new = step(state, frames[t])
-        assert same(step(state, _poisoned(frames[t], lo, hi, rng)), new), f"frame {t}"
-        state = new[0]
+    areas = assert_reads_inside_region(BACF, geometry, init, step, fast_sequence.frames, fast_sequence.boxes_xywh[0])
     assert min(areas) < 0.8, areas
 
 

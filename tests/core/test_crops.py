@@ -7,6 +7,7 @@ import jax
 import numpy as np
 import pytest
 from _fixtures import SMALL_64_FIXED as SMALL
+from _fixtures import poisoned_outside, same_leaves
 
 import jaxstaple as js
 from jaxstaple import batch
@@ -109,13 +110,6 @@ def test_too_small_a_crop_falls_back_exactly(cases):
     assert sched.stats.fallback_lanes >= sched.stats.fallback_calls
 
 
-def _poisoned(frame, lo, hi, rng):
-    """frame with every pixel outside the inclusive box [lo, hi] replaced by random values."""
-    out = rng.integers(0, 256, frame.shape, dtype=np.uint8)
-    out[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = frame[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
-    return out
-
-
 @pytest.mark.parametrize("preset", ["staple", "ours_occlusion"])
 def test_poisoned_frame_outside_read_region_changes_nothing(preset, occlusion):
     """Every state of a sequence (re-detection frames included for ours): step on the frame and on the frame
@@ -131,9 +125,8 @@ def test_poisoned_frame_outside_read_region_changes_nothing(preset, occlusion):
     hw = np.asarray(frames.shape[1:3], np.float32)
     lo, hi = (np.asarray(v) for v in crops.init_read_region(config, geometry, box, hw))
     state = init(frames[0], hw)
-    leaves = lambda tree: [np.asarray(x) for x in jax.tree.leaves(tree)]
-    same = lambda a, b: all(np.array_equal(x, y, equal_nan=True) for x, y in zip(leaves(a), leaves(b)))
-    assert same(init(_poisoned(frames[0], lo, hi, rng), hw), state)
+    same = same_leaves
+    assert same(init(poisoned_outside(frames[0], lo, hi, rng), hw), state)
     region = jax.jit(lambda s: crops.read_region(config, geometry, s))
     crop_step = jax.jit(lambda s, px, o: tracker.step(config, geometry, s, Crop(px, o), table))
     redetected, areas = 0, []
@@ -141,7 +134,7 @@ def test_poisoned_frame_outside_read_region_changes_nothing(preset, occlusion):
         lo, hi = (np.asarray(v) for v in region(state))
         areas.append((hi - lo + 1).prod() / hw.prod())
         new, out = step(state, frames[t])
-        assert same(step(state, _poisoned(frames[t], lo, hi, rng)), (new, out)), f"frame {t}"
+        assert same(step(state, poisoned_outside(frames[t], lo, hi, rng)), (new, out)), f"frame {t}"
         if t % 4 == 1 or out.redetected:      # the Crop itself (fewer compiles: one crop shape per frame)
             pixels = np.zeros((int(hw[0]), int(hw[1]), 3), np.uint8)      # one static shape, top-left
             pixels[:hi[0] - lo[0] + 1, :hi[1] - lo[1] + 1] = frames[t][lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]

@@ -10,10 +10,10 @@ import functools
 import jax
 import numpy as np
 import pytest
-from _fixtures import SMALL_64_FIXED
+from _fixtures import SMALL_64_FIXED, assert_reads_inside_region
 
 from jaxstaple import configs
-from jaxstaple.core import crops, tracker
+from jaxstaple.core import tracker
 from jaxstaple.core.geometry import fixed_geometry
 from jaxstaple.io.synthetic import make_sequence
 
@@ -69,26 +69,5 @@ def test_read_region_holds_the_padded_window(padded_tracker, fast_sequence):
     The frame poisoned outside the region gives bit-identical states and outputs on every frame, and the
     region is a real part of the frame (not all of it)."""
     geometry, init, step = padded_tracker
-    frames, box = fast_sequence.frames, fast_sequence.boxes_xywh[0]
-    hw = np.asarray(frames.shape[1:3], np.float32)
-    rng = np.random.default_rng(0)
-
-    def poisoned(frame, lo, hi):
-        out = rng.integers(0, 256, frame.shape, dtype=np.uint8)
-        out[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = frame[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
-        return out
-
-    leaves = lambda tree: [np.asarray(x) for x in jax.tree.leaves(tree)]
-    same = lambda a, b: all(np.array_equal(x, y, equal_nan=True) for x, y in zip(leaves(a), leaves(b)))
-    lo, hi = (np.asarray(v) for v in crops.init_read_region(PADDED, geometry, box, hw))
-    state = init(frames[0], box)
-    assert same(init(poisoned(frames[0], lo, hi), box), state)
-    region = jax.jit(lambda s: crops.read_region(PADDED, geometry, s))
-    areas = []
-    for t in range(1, len(frames)):
-        lo, hi = (np.asarray(v) for v in region(state))
-        areas.append((hi - lo + 1).prod() / hw.prod())
-        new = step(state, frames[t])
-        assert same(step(state, poisoned(frames[t], lo, hi)), new), f"frame {t}"
-        state = new[0]
+    areas = assert_reads_inside_region(PADDED, geometry, init, step, fast_sequence.frames, fast_sequence.boxes_xywh[0])
     assert min(areas) < 0.8, areas

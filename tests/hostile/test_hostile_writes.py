@@ -277,29 +277,19 @@ def linked_folder_kept(ctx, result):
     assert sorted(p.name for p in pathlib.Path(ctx["linked"]).iterdir()) == ctx["inside"]
 
 
-def user_file_link(setup, rel, text):
-    """`setup`, and {tmp}/rel a symbolic link to a file of the user's ({precious}, holding `text`)."""
+def user_file_link(setup, rel, text, hard=False):
+    """`setup`, and {tmp}/rel a symbolic link (`hard`: a second name, a hard link) to a file of the user's
+    ({precious}, holding `text`)."""
     def make(tmp):
         ctx = setup(tmp)
         precious = tmp / "elsewhere" / "mine.txt"
         precious.parent.mkdir(exist_ok=True)
         precious.write_text(text)
         (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp / rel).symlink_to(precious)
-        ctx.update(precious=precious, text=text)
-        return ctx
-    return make
-
-
-def user_file_hard_link(setup, rel, text):
-    """`setup`, and {tmp}/rel a second name (a hard link) of a file of the user's ({precious}, holding `text`)."""
-    def make(tmp):
-        ctx = setup(tmp)
-        precious = tmp / "elsewhere" / "mine.txt"
-        precious.parent.mkdir(exist_ok=True)
-        precious.write_text(text)
-        (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-        os.link(precious, tmp / rel)
+        if hard:
+            os.link(precious, tmp / rel)
+        else:
+            (tmp / rel).symlink_to(precious)
         ctx.update(precious=precious, text=text)
         return ctx
     return make
@@ -451,9 +441,9 @@ CASES = [
     # the same as hard links (before: the record line appended to the user's file, the pid written over its digits)
     Case("record-is-a-hard-link-to-a-users-file", [*TRACK, "--out", "{tmp}/b.txt"],
          says=r"its record .*\.jaxstaple-written\.jsonl is a hard link \(2 names",
-         setup=user_file_hard_link(runs(), ".jaxstaple-written.jsonl", "my notes\n"), check=user_file_kept),
+         setup=user_file_link(runs(), ".jaxstaple-written.jsonl", "my notes\n", hard=True), check=user_file_kept),
     Case("eval-lock-is-a-hard-link-to-a-users-file", MIL, says=r"lock file .*jaxstaple-eval\.lock is a hard link",
-         setup=user_file_hard_link(runs(), "out/.jaxstaple-eval.lock", "1234\n"), check=user_file_kept),
+         setup=user_file_link(runs(), "out/.jaxstaple-eval.lock", "1234\n", hard=True), check=user_file_kept),
     # was: "no report: .../plots/norm_precision.pdf: File exists", exit 1
     Case("report-plots-folder-is-a-file", REPORT, says=r"plots is a file, not the folder of the report's plots",
          setup=scored(**{"out/plots": USER}), check=kept("plots")),
@@ -503,7 +493,7 @@ CASES = [
     # the remedy of a hard-linked record, pasted as it is, works in a folder with a space
     Case("hard-linked-record-remedy-is-quoted", [*TRACK, "--out", "{tmp}/my dir/b.txt"],
          says=r"\(cp '.*my dir/\.jaxstaple-written\.jsonl' '.*my dir/\.jaxstaple-written\.jsonl\.own' && mv ",
-         setup=user_file_hard_link(runs(), "my dir/.jaxstaple-written.jsonl", "my notes\n"), check=user_file_kept),
+         setup=user_file_link(runs(), "my dir/.jaxstaple-written.jsonl", "my notes\n", hard=True), check=user_file_kept),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
     Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
