@@ -67,7 +67,7 @@ __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "rec
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
            "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside", "shared_file",
-           "dataset_folders"]
+           "dataset_folders", "check_write"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -573,6 +573,18 @@ def _fsync_folder(folder: pathlib.Path) -> None:
 
 # ----------------------------------------------------------------------------- writers
 
+def check_write(path: StrPath, what: str = "output", *, root: StrPath | None = None, kind: str | None = "auto",
+                elsewhere: str | None = None) -> pathlib.Path:
+    """What `write_bytes` refuses before it writes, with nothing written and no folder made: a path that leaves
+    its root through a link, a file it may not replace (`check_replaceable`), a record that is a link or a hard
+    link (`check_record`). For writers that check every file of a set before writing the first (`export`)."""
+    path = pathlib.Path(path)
+    refuse_leaving_root(path, root, what)
+    check_replaceable(path, what, kind=kind, elsewhere=elsewhere)
+    check_record(_root_for(path, root), what, path)
+    return path
+
+
 def write_bytes(path: StrPath, data: bytes, what: str = "output", *, root: StrPath | None = None, kind: str | None = "auto",
                 elsewhere: str | None = None) -> pathlib.Path:
     """Write `data` to `path` under the guard: `check_replaceable`, a staging file in the same folder,
@@ -585,6 +597,7 @@ def write_bytes(path: StrPath, data: bytes, what: str = "output", *, root: StrPa
     except OSError as exc:
         raise _named(exc, path) from None
     check_replaceable(path, what, kind=kind, elsewhere=elsewhere)
+    check_record(_root_for(path, root), what, path)
     fd, temp = _mkstemp(path, what)
     try:
         with os.fdopen(fd, "wb") as f:

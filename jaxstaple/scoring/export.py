@@ -99,6 +99,14 @@ class _Layout(NamedTuple):
     dataset_name: str | None
     param: str
     guard: Guard
+    dry: bool = False       # check every path as the write would (`outputs.check_write`), write nothing
+
+    def put(self, path: pathlib.Path, data: str | bytes) -> pathlib.Path:
+        """Write `data` (text as UTF-8) at `path` after the guard, or with `dry` only check that it could be."""
+        path = self.guard(path)
+        if self.dry:
+            return outputs.check_write(path)
+        return atomic_write_text(path, data) if isinstance(data, str) else atomic_write_bytes(path, data)
 
 
 def _is_otb(seq: Sequence) -> bool:
@@ -222,11 +230,11 @@ class _OutGuard:
 def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> list[pathlib.Path]:
     """Write one sequence's result in `layout.target`'s layout; returns the files written. Every path
     passes `layout.guard` before it is written (raising refuses it)."""
-    target, dest, dataset_name, param, guard = layout
+    target, dest, dataset_name, param = layout.target, layout.dest, layout.dataset_name, layout.param
     written = []
 
-    def put(path: pathlib.Path, text: str) -> None:
-        written.append(atomic_write_text(guard(path), text))
+    def put(path: pathlib.Path, data: str | bytes) -> None:
+        written.append(layout.put(path, data))
 
     if target == "pysot":
         put(dest / toolkit_dataset_name(seq, target, dataset_name) / tracker / f"{pysot_name(seq)}.txt",
@@ -245,16 +253,15 @@ def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray,
             if times is not None:
                 put(folder / f"{seq.name}_time.txt", _times_text(times))
         elif seq.dataset.upper().startswith("VOT"):
-            written += _write_vot(dest / dataset / tracker, seq, native, times, guard)
+            written += _write_vot(dest / dataset / tracker, seq, native, times, layout.put)
         else:
             put(dest / dataset / tracker / f"{seq.name}.txt", _rows(native, ",", None))
             if times is not None:
                 put(dest / dataset / tracker / "times" / f"{seq.name}_time.txt", _times_text(times))
     elif target == "uav123-mat":
-        written.append(atomic_write_bytes(guard(dest / "results_OPE" / f"{seq.name}_{tracker}.mat"),
-                                          _mat_bytes(seq, native, times)))
+        put(dest / "results_OPE" / f"{seq.name}_{tracker}.mat", _mat_bytes(seq, native, times))
     elif target == "vot":
-        written += _write_vot(dest / tracker, seq, vot_boxes(seq, native), times, guard)
+        written += _write_vot(dest / tracker, seq, vot_boxes(seq, native), times, layout.put)
     elif target == "lasot":
         put(dest / f"{tracker}_tracking_result" / f"{seq.name}.txt", _rows(native, ",", "0,0,0,0"))
     elif target == "trackingnet":
@@ -298,17 +305,16 @@ def vot_note(sequences: Iterable[Sequence]) -> str | None:
 
 
 def _write_vot(tracker_dir: pathlib.Path, seq: Sequence, native: np.ndarray, times: np.ndarray | None,
-               guard: Guard | None = None) -> list[pathlib.Path]:
+               put: Callable[[pathlib.Path, str], pathlib.Path] = atomic_write_text) -> list[pathlib.Path]:
     """The VOT toolkit's unsupervised (one-pass) trajectory: '1' on the initial frame, then boxes;
-    '0' (unknown) where there is no box."""
-    guard = guard or (lambda path: path)
+    '0' (unknown) where there is no box. `put(path, text)` writes a file (an export's `_Layout.put`)."""
     folder = tracker_dir / "unsupervised" / seq.name
     lines = ["1"] + ["0" if np.isnan(r).any() else ",".join("%.4f" % v for v in r) for r in native[1:]]
-    written = [atomic_write_text(guard(folder / f"{seq.name}_001.txt"), "\n".join(lines) + "\n")]
+    written = [put(folder / f"{seq.name}_001.txt", "\n".join(lines) + "\n")]
     if times is not None:
         text = _times_text(times, "%.6f")
-        written.append(atomic_write_text(guard(folder / f"{seq.name}_time.txt"), text))
-        written.append(atomic_write_text(guard(folder / f"{seq.name}_001_time.value"), text))
+        written.append(put(folder / f"{seq.name}_time.txt", text))
+        written.append(put(folder / f"{seq.name}_001_time.value", text))
     return written
 
 
@@ -375,23 +381,27 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
     if options.zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
-    summary = ExportSummary(target, str(dest))
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
     outputs.check_root_outside(("the dataset root", root),
                                [(dest / top, "a folder this export writes into")
                                 for top in top_folders(target, trackers, sequences, options.dataset_name)],
                                "choose another --dest")
-    layout = _Layout(target, dest, options.dataset_name, options.param, guard)
-    # one record of what this export wrote (DEST's); a file the record does not name is never replaced, however
-    # much it reads like an export's (an export is cheap to make again; a user's file is not)
-    with outputs.writing_into(dest), outputs.record_only():
-        for tracker in trackers:
-            written: list[pathlib.Path] = []
-            entry = _export_tracker(out, tracker, sequences, layout, summary, written)
-            if options.zip and entry.exported:
-                summary.zips += _pack_server_zips(layout, tracker, got10k_seqs, written)
-    if not any(e.exported for e in summary.trackers.values()):
-        raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
+    # twice: first every file checked as its write would check it (a user's file in the way, a name collision, a
+    # linked record: refused before the first file is written), then written. One record of what this export wrote
+    # (DEST's); a file the record does not name is never replaced, however much it reads like an export's (an
+    # export is cheap to make again; a user's file is not)
+    for dry in (True, False):
+        summary = ExportSummary(target, str(dest))
+        layout = _Layout(target, dest, options.dataset_name, options.param, guard if not dry else
+                         _OutGuard(out, trackers, dest), dry)
+        with outputs.writing_into(dest), outputs.record_only():
+            for tracker in trackers:
+                written: list[pathlib.Path] = []
+                entry = _export_tracker(out, tracker, sequences, layout, summary, written)
+                if options.zip and entry.exported:
+                    summary.zips += _pack_server_zips(layout, tracker, got10k_seqs, written)
+        if not any(e.exported for e in summary.trackers.values()):
+            raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
     note = vot_note(sequences) if target == "vot" else None
     if note:
         summary.notes = [note]
@@ -466,17 +476,20 @@ def _pack_server_zips(layout: _Layout, tracker: str, got10k_seqs: list[Sequence]
     """The server zips of one exported tracker: TrackingNet's DEST/<tracker>.zip, or GOT-10k's
     DEST/<dataset>/<tracker>.zip per toolkit dataset folder, each holding exactly the files of
     `written` (this export's) under its folder. Returns their paths."""
-    target, dest, dataset_name, _, guard = layout
+    target, dest, dataset_name, guard = layout.target, layout.dest, layout.dataset_name, layout.guard
 
     def mine(folder: pathlib.Path) -> list[pathlib.Path]:
         return [p for p in map(pathlib.Path, written) if folder in p.parents]
 
+    def pack(folder: pathlib.Path, zip_path: pathlib.Path, files: list[pathlib.Path]) -> str:
+        return str(layout.put(zip_path, b"") if layout.dry else pack_zip(folder, guard(zip_path), files))
+
     if target == "trackingnet":
-        return [str(pack_zip(dest / tracker, guard(dest / f"{tracker}.zip"), mine(dest / tracker)))]
+        return [pack(dest / tracker, dest / f"{tracker}.zip", mine(dest / tracker))]
     zips = []
     for dataset in sorted({toolkit_dataset_name(s, target, dataset_name) for s in got10k_seqs}):
         tdir = dest / dataset / tracker
         files = mine(tdir)
-        if tdir.is_dir() and files:
-            zips.append(str(pack_zip(tdir, guard(dest / dataset / f"{tracker}.zip"), files)))
+        if files and (layout.dry or tdir.is_dir()):
+            zips.append(pack(tdir, dest / dataset / f"{tracker}.zip", files))
     return zips

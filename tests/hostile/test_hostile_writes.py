@@ -130,6 +130,30 @@ def nothing_written_in(name):
     return check
 
 
+def _exported_then_changed(zip_of_mine=False):
+    """`scored`, exported once (--to trackingnet into {dest}); then alpha's result in OUT moved by 1 px (a
+    re-export would rewrite alpha.txt), and gamma.txt in DEST edited by the user or (`zip_of_mine`) a zip of the
+    user's where --zip packs one. ctx['exported']: DEST's files after the first export, by relative path."""
+    def setup(tmp):
+        ctx = then(scored(), *EXPORT)(tmp)
+        dest = ctx["dest"]
+        ctx["exported"] = {p.relative_to(dest).as_posix(): p.read_bytes() for p in dest.rglob("*") if p.is_file()}
+        seq = {s.name: s for s in load_dataset(ctx["root"])[0]}["alpha"]
+        results.write_result(ctx["out"], "perfect", seq, seq.gt_xywh + [1, 0, 0, 0], np.full(seq.num_frames, 0.01))
+        mine = (dest / "perfect.zip", b"my own zip") if zip_of_mine else (dest / "perfect" / "gamma.txt", USER.encode())
+        mine[0].write_bytes(mine[1])
+        ctx["exported"][mine[0].relative_to(dest).as_posix()] = mine[1]
+        return ctx
+    return setup
+
+
+def dest_as_exported(ctx, result):
+    """A check: DEST holds exactly what it held before the refused export (nothing rewritten, nothing added)."""
+    dest = ctx["dest"]
+    now = {p.relative_to(dest).as_posix(): p.read_bytes() for p in dest.rglob("*") if p.is_file()}
+    assert now == ctx["exported"], sorted(set(now.items()) ^ set(ctx["exported"].items()))
+
+
 def _dataset_into(tmp: pathlib.Path, where: str) -> pathlib.Path:
     """`scored`'s dataset moved to tmp/where (its results stay in OUT): the dataset inside an output folder."""
     target = tmp / where
@@ -494,6 +518,12 @@ CASES = [
     Case("hard-linked-record-remedy-is-quoted", [*TRACK, "--out", "{tmp}/my dir/b.txt"],
          says=r"\(cp '.*my dir/\.jaxstaple-written\.jsonl' '.*my dir/\.jaxstaple-written\.jsonl\.own' && mv ",
          setup=user_file_link(runs(), "my dir/.jaxstaple-written.jsonl", "my notes\n", hard=True), check=user_file_kept),
+    # before: alpha.txt and beta.txt were rewritten, then gamma.txt (the user's) refused, exit 2: a mixed DEST
+    Case("export-refused-half-way-writes-nothing", EXPORT, says=r"gamma\.txt was changed since jaxstaple wrote it",
+         setup=_exported_then_changed(), check=dest_as_exported),
+    # before: the results were written, then the user's zip refused
+    Case("export-zip-over-users-zip-writes-nothing", [*EXPORT, "--zip"], says=r"perfect\.zip exists and was not written",
+         setup=_exported_then_changed(zip_of_mine=True), check=dest_as_exported),
     Case("demo-boxes-is-a-link", ["demo", "--out", "{tmp}/d", "--frames", "2"], says=r"boxes\.txt is a symbolic link",
          setup=link_at(runs(), "d/boxes.txt"), check=link_kept),
     Case("report-md-is-a-link", REPORT, says=r"report\.md is a symbolic link", setup=link_at(scored(), "out/report.md"),
