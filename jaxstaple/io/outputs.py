@@ -67,7 +67,7 @@ __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "rec
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
            "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside", "shared_file",
-           "dataset_folders", "check_write"]
+           "dataset_folders", "check_write", "check_sequences_clear"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -251,7 +251,7 @@ def shared_file(path: StrPath) -> str | None:
         return None
     own, name = shlex.quote(f"{path}.own"), shlex.quote(str(path))
     return (f"is a hard link ({st.st_nlink} names for one file, e.g. a `cp -al` copy): writing it would change the "
-            f"others too; give it a file of its own (cp {name} {own} && mv {own} {name})")
+            f"others too; give it a file of its own (cp -- {name} {own} && mv -- {own} {name})")
 
 
 # manifest path -> (inode, bytes parsed, {relative path: set of sha256})
@@ -847,7 +847,7 @@ def dataset_folders(root: StrPath) -> list[tuple[str, str | None]]:
     is an output inside the dataset."""
     real = os.path.realpath(root)
     found: list[tuple[str, str | None]] = [(real, None)]
-    level = [(real, str(root))]
+    seen, level = {real}, [(real, str(root))]
     for _ in range(2):
         below = []
         for folder, spelled in level:
@@ -862,11 +862,35 @@ def dataset_folders(root: StrPath) -> list[tuple[str, str | None]]:
                 except OSError:
                     continue
                 target, name = os.path.realpath(entry.path), os.path.join(spelled, entry.name)
-                if entry.is_symlink() and not any(_inside(target, f) for f, _ in found):
+                if entry.is_symlink() and target not in seen:      # linear in the links (thousands of sequences)
+                    seen.add(target)
                     found.append((target, name))
                 below.append((target, name))
         level = below
     return found
+
+
+def check_sequences_clear(sequences: Iterable, outputs: Iterable[tuple[str, StrPath]] = (),
+                          folders: Iterable[tuple[StrPath, str]] = (), fix: str = "choose a place outside it") -> None:
+    """After a dataset is loaded, before anything is written: UserError when an output ((flag, path)) lies in the
+    folder a loaded sequence reads its frames from, or such a folder lies inside a folder the command writes into
+    ((folder, what it writes there)). Exact for any depth of links (LaSOT's ROOT/<class>/<seq>/img, TrackingNet's,
+    UAV123's), where `dataset_folders` looks two levels down only."""
+    frames: dict[str, str] = {}
+    for seq in sequences:
+        for path in seq.frame_paths:
+            frames.setdefault(os.path.realpath(os.path.dirname(path)), seq.name)
+    for flag, path in outputs:
+        real = os.path.realpath(path)
+        for folder, name in frames.items():
+            if _inside(real, folder):
+                raise UserError(f"{flag} {path} is inside the frame folder of sequence {name} ({folder}): jaxstaple "
+                                f"does not write into a dataset; choose a place outside it")
+    for written, purpose in folders:
+        target = os.path.realpath(written)
+        for folder, name in frames.items():
+            if _inside(folder, target):
+                raise UserError(f"the frames of sequence {name} ({folder}) lie inside {written}, {purpose}: {fix}")
 
 
 def check_outputs(outputs: Iterable[tuple[str, StrPath]], inputs: Iterable[tuple[str, StrPath]] = (),

@@ -141,7 +141,8 @@ def evaluate(root: StrPath, trackers: Iterable[str] | str = ("staple",), out: St
     check_root(root)
     specs = _resolve_trackers(_tracker_names(trackers), options.config_overrides)
     check_root_outside_result_folders(root, out, [s.name for s in specs])
-    seqs, load_failures = load_selected(root, out, options, report=options.report)
+    seqs, load_failures = load_selected(root, out, options, report=options.report,
+                                        result_names=[s.name for s in specs])
     with results.exclusive_out(out):
         return _evaluate_loaded((root, out), specs, seqs, load_failures, options)
 

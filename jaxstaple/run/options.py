@@ -217,10 +217,11 @@ def check_root_outside_result_folders(root: pathlib.Path, out: pathlib.Path, nam
 
 def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions,
                   check: Callable[[list[Sequence]], None] | None = None, *,
-                  report: bool = True) -> tuple[list, list]:
+                  report: bool = True, result_names: Iterable[str] = ()) -> tuple[list, list]:
     """(seqs, load_failures) of `load_dataset` in `options.format` for `options.sequences` (None: all),
     after checking that OUT is not a file, does not lie inside ROOT and, with `report`, holds no report.*
-    of the user's that the run's report would replace (`io.outputs`); UserError when the dataset as a
+    of the user's that the run's report would replace (`io.outputs`), and, once loaded, that no sequence's frames
+    lie in OUT/<name> (`result_names`) or OUT/plots; UserError when the dataset as a
     whole cannot be read, or OUT cannot be written. check(seqs), when given, runs before OUT is created
     (a refusal then leaves no trace)."""
     sequences = None if options.sequences is None else list(options.sequences)
@@ -237,6 +238,10 @@ def load_selected(root: pathlib.Path, out: pathlib.Path, options: RunOptions,
         # a selection of nothing is a typo, not a run with every sequence failed
         raise UserError(f"--sequences selects nothing: {load_failures[0].message}"
                          + (f" (and {len(load_failures) - 1} more)" if len(load_failures) > 1 else ""))
+    from ..scoring.report_files import PLOTS_DIR
+    outputs.check_sequences_clear(
+        seqs, [("--out", out)], [(out / name, f"the folder where this run writes {name}'s results") for name in result_names]
+        + ([(out / PLOTS_DIR, "the folder of the report's plots")] if report else []), "choose another --out")
     if check is not None:
         check(seqs)
     writable_folder(out, "--out")      # before the first frame is tracked, not after the first sequence

@@ -315,7 +315,8 @@ def sweep(root: StrPath, tracker: str = "ours", settings: dict | Iterable[str] |
     check_root_outside_result_folders(root, out, [p.name for p in points])
     plan_line = []
     seqs, load_failures = load_selected(root, out, options,
-                                        check=lambda seqs: plan_line.append(_plan(tracker, points, seqs, yes)))
+                                        check=lambda seqs: plan_line.append(_plan(tracker, points, seqs, yes)),
+                                        result_names=[p.name for p in points])
     # the plan line once nothing can refuse the run any more (OUT held, its manifest written): a refusal
     # is the one line a failing command prints
     said = (lambda: on_plan(plan_line[0])) if on_plan is not None else None

@@ -217,7 +217,8 @@ class _OutGuard:
         key = os.path.normpath(os.path.abspath(path))
         if key in self.seen:    # pytracking's a_time.txt is also a's times; uav123-mat's a_b_mil.mat is (a_b, mil) and (a, b_mil)
             raise UserError(f"export: {path} would be written twice (two sequences or trackers whose names collide "
-                            f"in this layout); export them in separate runs (--trackers, another --dest)")
+                            f"in this layout): rename one of them, or export the trackers apart (--trackers, another "
+                            f"--dest)")
         self.seen.add(key)
         parts = self.inside(path)
         if parts is not None and (len(parts) <= 1 or parts[0] in self.trackers
@@ -386,6 +387,10 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
                                [(dest / top, "a folder this export writes into")
                                 for top in top_folders(target, trackers, sequences, options.dataset_name)],
                                "choose another --dest")
+    outputs.check_sequences_clear(sequences, [("--dest", dest)],
+                                  [(dest / top, "a folder this export writes into")
+                                   for top in top_folders(target, trackers, sequences, options.dataset_name)],
+                                  "choose another --dest")
     # twice: first every file checked as its write would check it (a user's file in the way, a name collision, a
     # linked record: refused before the first file is written), then written. One record of what this export wrote
     # (DEST's); a file the record does not name is never replaced, however much it reads like an export's (an

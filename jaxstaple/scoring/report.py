@@ -51,7 +51,7 @@ from .report_data import (
     Thresholds,
     TrackerReport,
 )
-from .report_files import check_report_writable, write_report
+from .report_files import PLOTS_DIR, check_report_writable, write_report
 from .results import (
     AmbiguousResultFile,
     IncompleteResult,
@@ -338,6 +338,8 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     _check_folders(out_dir, root)
     sequences, failures, withheld, scored = _load_scored(root, options)
+    outputs.check_sequences_clear(sequences, [("the results folder", out_dir)],
+                                  [(out_dir / PLOTS_DIR, "the folder of the report's plots")], "use another results folder")
     names = _tracker_names(out_dir, options.trackers)
     dataset = _dataset_info(root, options.format, sequences, failures, withheld, scored)
     external = external_folders(options.include)

@@ -21,6 +21,7 @@ from _hostile import BOX, Case, all_of, case_ids, eval_, run_case, stdout_says, 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
 from jaxstaple.io import outputs
+from jaxstaple.io.synthetic import make_sequence
 from jaxstaple.scoring import results
 
 USER = "my own notes, not a result\n"
@@ -119,6 +120,26 @@ def _linked_tree(inner: str, store_as: str, out: str):
         (ctx["root"] / inner).symlink_to(moved)
         return {**ctx, "out": tmp / out, "moved": moved, "store": tmp / "store"}
     return setup
+
+
+def _lasot_linked_frames(tmp: pathlib.Path) -> dict:
+    """A LaSOT tree of two airplane sequences (5 frames each) whose airplane-1/img (three levels below the root)
+    is a link to tmp/store/frames/plots; OUT {out} = tmp/store/frames, so OUT/plots is that frame folder."""
+    root, frames = tmp / "data", tmp / "store" / "frames" / "plots"
+    for k, name in enumerate(("airplane-1", "airplane-2")):
+        seq = root / "airplane" / name
+        img = frames if k == 0 else seq / "img"
+        img.mkdir(parents=True)
+        synthetic = make_sequence(5, (64, 80), (16, 20), seed=k)
+        for t, frame in enumerate(synthetic.frames):
+            cv2.imwrite(str(img / f"{t + 1:08d}.jpg"), frame[..., ::-1])
+        seq.mkdir(parents=True, exist_ok=True)
+        (seq / "groundtruth.txt").write_text("".join("%d,%d,%d,%d\n" % tuple(np.round(b) + [1, 1, 0, 0])
+                                                     for b in synthetic.boxes_xywh))
+        for extra in ("full_occlusion.txt", "out_of_view.txt"):
+            (seq / extra).write_text(",".join("0" * 5) + "\n")
+    (root / "airplane" / "airplane-1" / "img").symlink_to(frames)
+    return {"root": root, "out": tmp / "store" / "frames", "moved": frames}
 
 
 def nothing_written_in(name):
@@ -510,13 +531,19 @@ CASES = [
          says=r"dataset root .*data \(its folder .*s1/img, a link to .*plots\) is inside .*plots, the folder of the "
               r"report's plots",
          setup=_linked_tree("s1/img", "store/frames/plots", "out"), check=nothing_written_in("moved")),
+    # before: a link three levels down (LaSOT's ROOT/<class>/<seq>/img) was past the two-level scan: the report's
+    # plots were written among airplane-1's frames, exit 0
+    Case("eval-plots-is-a-frame-folder-three-levels-down", ["eval", "{root}", "--out", "{out}", "--trackers",
+                                                            "opencv_mil", "--no-progress"],
+         says=r"the frames of sequence airplane-1 .* lie inside .*plots, the folder of the report's plots",
+         setup=_lasot_linked_frames, check=nothing_written_in("moved")),
     # before: pytracking's a_time.txt held alpha_time's boxes over alpha's times, one of the two lost, exit 0
     Case("export-names-collide", [*EXPORT[:5], "pytracking", "--dest", "{dest}"],
          says=r"export: .*alpha_time\.txt would be written twice",
          setup=scored(before=lambda root: os.rename(root / "gamma", root / "alpha_time"))),
     # the remedy of a hard-linked record, pasted as it is, works in a folder with a space
     Case("hard-linked-record-remedy-is-quoted", [*TRACK, "--out", "{tmp}/my dir/b.txt"],
-         says=r"\(cp '.*my dir/\.jaxstaple-written\.jsonl' '.*my dir/\.jaxstaple-written\.jsonl\.own' && mv ",
+         says=r"\(cp -- '.*my dir/\.jaxstaple-written\.jsonl' '.*my dir/\.jaxstaple-written\.jsonl\.own' && mv -- ",
          setup=user_file_link(runs(), "my dir/.jaxstaple-written.jsonl", "my notes\n", hard=True), check=user_file_kept),
     # before: alpha.txt and beta.txt were rewritten, then gamma.txt (the user's) refused, exit 2: a mixed DEST
     Case("export-refused-half-way-writes-nothing", EXPORT, says=r"gamma\.txt was changed since jaxstaple wrote it",

@@ -79,7 +79,7 @@ def test_a_hard_linked_copy_is_refused_until_its_record_is_its_own(tmp_path):
         outputs.write_bytes(copy / "s.bin", b"\x00second", kind=None)
     assert not (copy / "s.bin").exists() and (original / outputs.MANIFEST).read_bytes() == before
     record = copy / outputs.MANIFEST
-    assert f"cp {record} {record}.own && mv {record}.own {record}" in str(refused.value)
+    assert f"cp -- {record} {record}.own && mv -- {record}.own {record}" in str(refused.value)
     pathlib.Path(f"{record}.own").write_bytes(record.read_bytes())     # the remedy, as the message spells it
     os.replace(f"{record}.own", record)
     outputs.write_bytes(copy / "s.bin", b"\x00second", kind=None)
