@@ -67,7 +67,8 @@ __all__ = ["MANIFEST", "StagedFile", "write_bytes", "write_text", "remove", "rec
            "adoptable", "kind_for", "writing_into", "check_outputs", "check_video", "check_image", "staging_suffix",
            "writable_folder", "check_output_file", "file_mode", "dangling_link", "LiveFile", "LIVE_JSONL_KEYS", "LIVE_MARK",
            "refuse_symlink", "refuse_leaving_root", "check_record", "check_root_outside", "shared_file",
-           "dataset_folders", "check_write", "check_sequences_clear"]
+           "dataset_folders", "check_write", "check_sequences_clear",
+           "lexically_inside"]
 
 MANIFEST = ".jaxstaple-written.jsonl"
 STAGING_PREFIX = ".js-"
@@ -597,7 +598,6 @@ def write_bytes(path: StrPath, data: bytes, what: str = "output", *, root: StrPa
     except OSError as exc:
         raise _named(exc, path) from None
     check_replaceable(path, what, kind=kind, elsewhere=elsewhere)
-    check_record(_root_for(path, root), what, path)
     fd, temp = _mkstemp(path, what)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -824,16 +824,20 @@ def _inside(path: str, folder: str) -> bool:
     return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
 
 
+def lexically_inside(path: StrPath, folder: StrPath) -> bool:
+    """Whether `path`, spelled out ('..' folded, links not followed), is `folder` or lies inside it."""
+    return _inside(os.path.abspath(path), os.path.abspath(folder))
+
+
 def check_root_outside(root: tuple[str, StrPath], folders: Iterable[tuple[StrPath, str]], fix: str) -> None:
     """UserError before anything is written when a dataset root ((what, folder)) is, or lies inside, one of the
     folders a command writes its files into ((folder, what it writes there)): they would land among the
     dataset's files (`eval p/opencv_mil --out p`; a root at OUT/plots; a root inside an export's DEST).
     `fix` ends the message ('choose another --out'). Compared resolved (links followed)."""
     what, folder = root
-    linked = None
+    linked = dataset_folders(folder)
     for written, purpose in folders:
         target = os.path.realpath(written)
-        linked = dataset_folders(folder) if linked is None else linked
         for real, link in linked:
             if _inside(real, target):
                 part = "" if link is None else f" (its folder {link}, a link to {real})"
@@ -912,12 +916,12 @@ def check_outputs(outputs: Iterable[tuple[str, StrPath]], inputs: Iterable[tuple
             if _same(ident, source_ident):
                 raise UserError(f"{flag} {path} is {what} ({source}): writing it would overwrite an input")
     for what, folder in roots:
-        linked, lexical = dataset_folders(folder), os.path.abspath(folder)
+        linked = dataset_folders(folder)
         for flag, path, ident in outs:
             # resolved (a link to the root, '..'), by its spelling (an output under ROOT/<seq>, a link that leads out
             # of the root), and under a linked sequence or frame folder
             hit = next((link for real, link in linked if _inside(ident[0], real)), False)
-            if hit is not False or _inside(os.path.abspath(path), lexical):
+            if hit is not False or lexically_inside(path, folder):
                 part = f" (under its folder {hit}, a link)" if hit else ""
                 raise UserError(f"{flag} {path} is inside {what} {folder}{part}: jaxstaple does not write into a "
                                 f"dataset; choose a place outside it")

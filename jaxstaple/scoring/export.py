@@ -187,12 +187,6 @@ def _mat_bytes(seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> b
     return buf.getvalue()
 
 
-def _lexically_inside(path: pathlib.Path, folder: pathlib.Path) -> bool:
-    """Whether `path`, spelled out ('..' folded, links not followed), lies strictly inside `folder`."""
-    p, f = os.path.normpath(os.path.abspath(path)), os.path.normpath(os.path.abspath(folder))
-    return p.startswith(f.rstrip(os.sep) + os.sep)
-
-
 class _OutGuard:
     """Refuses (UserError) a file the export would write among OUT's results: directly in OUT, a .txt
     directly in a folder of OUT (that folder would become a tracker the next report ranks), or
@@ -212,7 +206,8 @@ class _OutGuard:
             return None
 
     def __call__(self, path: pathlib.Path) -> pathlib.Path:
-        if self.dest is not None and not _lexically_inside(path, self.dest):    # no name of a layout may leave DEST
+        if self.dest is not None and (not outputs.lexically_inside(path, self.dest)     # no name of a layout may
+                                      or outputs.lexically_inside(self.dest, path)):    # leave DEST (nor be DEST)
             raise UserError(f"export: {path} would be written outside --dest {self.dest}")
         key = os.path.normpath(os.path.abspath(path))
         if key in self.seen:    # pytracking's a_time.txt is also a's times; uav123-mat's a_b_mil.mat is (a_b, mil) and (a, b_mil)
@@ -383,14 +378,10 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
     outputs.check_outputs([("--dest", str(dest))], roots=[("the dataset root", str(root))])
-    outputs.check_root_outside(("the dataset root", root),
-                               [(dest / top, "a folder this export writes into")
-                                for top in top_folders(target, trackers, sequences, options.dataset_name)],
-                               "choose another --dest")
-    outputs.check_sequences_clear(sequences, [("--dest", dest)],
-                                  [(dest / top, "a folder this export writes into")
-                                   for top in top_folders(target, trackers, sequences, options.dataset_name)],
-                                  "choose another --dest")
+    written_into = [(dest / top, "a folder this export writes into")
+                    for top in top_folders(target, trackers, sequences, options.dataset_name)]
+    outputs.check_root_outside(("the dataset root", root), written_into, "choose another --dest")
+    outputs.check_sequences_clear(sequences, [("--dest", dest)], written_into, "choose another --dest")
     # twice: first every file checked as its write would check it (a user's file in the way, a name collision, a
     # linked record: refused before the first file is written), then written. One record of what this export wrote
     # (DEST's); a file the record does not name is never replaced, however much it reads like an export's (an
