@@ -5,7 +5,7 @@
     <root>/<seq>/meta.json            optional: {"dataset": ..., "official_attributes": ..., "derived": {...}}
 
 Convention: meta.json's "dataset" decides, by the one table the loaders use too
-(`sequence.BOX_CONVENTIONS`): OTB*, UAV* (UAV123, UAV123_10fps, UAV20L, UAVDT, ...), DTB*, LaSOT*
+(`sequence.BOX_CONVENTIONS`): OTB* (and TB-100 / TB-50), UAV* (UAV123, UAV123_10fps, UAV20L, UAVDT, ...), DTB*, LaSOT*
 and VisDrone* mean 1-based MATLAB pixels (x, y minus 1 on the way in), so a folder tree and the
 dataset's own loader read the same files alike; VOT, GOT-10k, TrackingNet and any label the table
 does not know mean 0-based (the shared data's VOT boxes are min/max of the polygon, no offset).

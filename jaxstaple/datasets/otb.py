@@ -89,13 +89,20 @@ class _VideoFolders(DatasetFormat):
 
     def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         names: list[str] = []
+        origin: dict[str, str] = {}     # name -> what gave it (a folder, or a folder's k-th ground truth)
         # every folder with img/ is listed; one without ground truth then fails to load, by name
         for d in sorted((d for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=lambda d: d.name.lower()):
             files = _gt_files(d)
             if len(files) <= 1 or not self.split_targets:
-                names.append(d.name)
+                given = {d.name: f"the folder {d}"}
             else:
-                names.extend(d.name if k is None else f"{d.name}.{k}" for k, _ in files)
+                given = {d.name if k is None else f"{d.name}.{k}": f"{path}" for k, path in files}
+            for name, what in given.items():
+                if name in origin:      # a folder 'Jogging.1' beside Jogging/'s second target: never load one twice
+                    raise DatasetError(f"two sequences named {name!r}: {origin[name]} and {what}; rename the "
+                                       f"folder (a sequence's results file is named after it)")
+                origin[name] = what
+                names.append(name)
         if not names:
             raise DatasetError(f"no <seq>/img/ folders under {root}")
         return names

@@ -5,6 +5,7 @@ input into a `Failure` (naming the file) and keeps loading the other sequences.
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import os
 import pathlib
@@ -198,9 +199,14 @@ def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iter
         return [], [Failure(str(root), f"{fmt.name}: {_message(exc)}")]
     requested = None if names is None else [str(n) for n in names]
     try:
-        # names become result file names: one that is not a plain path component stops everything
+        # names become result file names: one that is not a plain path component, or one given twice
+        # (two sequences would share one results file), stops everything
         for n in available:
             check_sequence_name(n, f"{root} ({fmt.name})")
+        twice = sorted(n for n, count in collections.Counter(available).items() if count > 1)
+        if twice:
+            raise DatasetError(f"{root} ({fmt.name}): two sequences named {twice[0]!r}; rename one (a sequence's "
+                               f"results file is named after it)")
         for n in requested or ():
             check_sequence_name(n, "requested sequence")
     except DatasetError as exc:

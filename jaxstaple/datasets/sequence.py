@@ -25,6 +25,8 @@ __all__ = [
     "from_dataset_convention",
     "check_sequence_name",
     "BOX_CONVENTIONS",
+    "benchmark_of",
+    "label_key",
     "dataset_is_one_based",
     "known_convention",
 ]
@@ -112,34 +114,50 @@ class Failure:
         return f"{self.name}: {self.message}"
 
 
-# The one table from a dataset label to its box convention (True: 1-based MATLAB pixels, x and y minus 1
-# on the way in), read by every loader (`DatasetFormat.one_based`) and by a folder tree's meta.json
-# alike. A label matches an entry when, lower-cased and without anything but letters and digits, it
-# starts with the entry's key ('UAV123_10fps' -> 'uav12310fps' -> uav; 'GOT-10k' -> got10k).
-BOX_CONVENTIONS: tuple[tuple[str, bool, str], ...] = (
-    ("otb", True, "OTB100 / OTB2015 / OTB2013 / OTB50 (the OTB MATLAB toolkit)"),
-    ("uav", True, "UAV123, UAV123_10fps, UAV20L, UAVDT, UAVTrack112, UAVDark135 (MATLAB toolkits)"),
-    ("dtb", True, "DTB70 (the OTB-derived MATLAB toolkit)"),
-    ("lasot", True, "LaSOT, LaSOT_ext (the OTB-derived MATLAB toolkit)"),
-    ("visdrone", True, "VisDrone-SOT (the OTB-derived MATLAB toolkit)"),
-    ("vot", False, "VOT (the VOT toolkit and TraX: 0-based)"),
-    ("got10k", False, "GOT-10k (got10k's Python toolkit, no offset)"),
-    ("trackingnet", False, "TrackingNet (its Python toolkit, no offset)"),
+# The one table from a dataset label to its benchmark and box convention (True: 1-based MATLAB pixels,
+# x and y minus 1 on the way in), read by every loader (`DatasetFormat.one_based`), by a folder tree's
+# meta.json, and by the scoring rules and exports that depend on the benchmark (`benchmark_of`) alike. A
+# label matches an entry when, lower-cased and without anything but letters and digits (`label_key`), it
+# starts with the entry's key ('UAV123_10fps' -> 'uav12310fps' -> uav; 'GOT-10k', 'GOT10k' and 'got-10k'
+# -> got10k; 'LaSOT_ext' -> lasot; 'TB-100' -> tb100: OTB-2015's name in Wu et al. TPAMI 2015).
+BOX_CONVENTIONS: tuple[tuple[str, bool, str, str], ...] = (
+    ("otb", True, "OTB", "OTB100 / OTB2015 / OTB2013 / OTB50 (the OTB MATLAB toolkit)"),
+    ("tb100", True, "OTB", "TB-100 (OTB-2015 as Wu et al. TPAMI 2015 name it)"),
+    ("tb50", True, "OTB", "TB-50 (its 50-sequence half)"),
+    ("uav", True, "UAV", "UAV123, UAV123_10fps, UAV20L, UAVDT, UAVTrack112, UAVDark135 (MATLAB toolkits)"),
+    ("dtb", True, "DTB70", "DTB70 (the OTB-derived MATLAB toolkit)"),
+    ("lasot", True, "LaSOT", "LaSOT, LaSOT_ext (the OTB-derived MATLAB toolkit)"),
+    ("visdrone", True, "VisDrone", "VisDrone-SOT (the OTB-derived MATLAB toolkit)"),
+    ("vot", False, "VOT", "VOT (the VOT toolkit and TraX: 0-based)"),
+    ("got10k", False, "GOT-10k", "GOT-10k (got10k's Python toolkit, no offset)"),
+    ("trackingnet", False, "TrackingNet", "TrackingNet (its Python toolkit, no offset)"),
 )
 
 
-def _label_key(label: object) -> str:
+def label_key(label: object) -> str:
+    """A dataset label lower-cased, without anything but letters and digits ('GOT-10k' -> 'got10k')."""
     return re.sub(r"[^a-z0-9]", "", str(label).lower())
+
+
+def _entry(label: object) -> tuple[str, bool, str, str] | None:
+    key = label_key(label)
+    return next((entry for entry in BOX_CONVENTIONS if key.startswith(entry[0])), None)
 
 
 def known_convention(label: object) -> bool | None:
     """The box convention `BOX_CONVENTIONS` gives a dataset label (True: 1-based), None for a label it
     does not know."""
-    key = _label_key(label)
-    for prefix, one_based, _ in BOX_CONVENTIONS:
-        if key.startswith(prefix):
-            return one_based
-    return None
+    entry = _entry(label)
+    return None if entry is None else entry[1]
+
+
+def benchmark_of(label: object) -> str | None:
+    """The benchmark a dataset label names ('OTB', 'UAV', 'DTB70', 'LaSOT', 'VisDrone', 'VOT', 'GOT-10k',
+    'TrackingNet'; `BOX_CONVENTIONS`), None for a label the table does not know. Every rule that depends
+    on the benchmark (GOT-10k's first frame, LaSOT's absent frames under pysot, an export's layout) asks
+    this, so a label is read the same way for its boxes and for its scores."""
+    entry = _entry(label)
+    return None if entry is None else entry[2]
 
 
 def dataset_is_one_based(label: object) -> bool:

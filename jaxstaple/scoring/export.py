@@ -11,7 +11,7 @@ only; in the dataset's own box convention) and written under DEST (default OUT/e
 | target | layout under DEST | names | separator | a frame without a box (NaN row) |
 |---|---|---|---|---|
 | pysot | `<DATASET>/<tracker>/<seq>.txt` | OTB `Jogging.1` -> `Jogging-1`, `Human4` -> `Human4-2` | `,` | `nan,nan,nan,nan` (pysot parses it with float(); IoU NaN > t is false: a miss) |
-| pytracking | `<tracker>/<param>/<seq>.txt`, `<seq>_time.txt` | OTB `Jogging_1`, `Human4_2`; UAV123 family `uav_<seq>` | tab | `0 0 0 0` (pytracking raises on NaN; it replaces a zero-size box by the previous one) |
+| pytracking | `<tracker>/<param>/<seq>.txt`, `<seq>_time.txt`; OTB Tiger1 without its first 5 rows (pytracking's `initOmit`, a note says so) | OTB `Jogging_1`, `Human4_2`; UAV123 family `uav_<seq>` | tab | `0 0 0 0` (pytracking raises on NaN; it replaces a zero-size box by the previous one) |
 | got10k | `<DATASET>/<tracker>/<seq>.txt`, `times/<seq>_time.txt`; GOT-10k: `GOT-10k/<tracker>/<seq>/<seq>_001.txt`, `<seq>_time.txt`; VOT: `<DATASET>/<tracker>/unsupervised/<seq>/<seq>_001.txt` | got-10k's (jaxstaple's own) | `,` | `nan` rows (OTB/UAV123/DTB70 experiments), `0,0,0,0` for GOT-10k (a NaN would make the AO NaN) |
 | uav123-mat | `results_OPE/<seq>_<tracker>.mat` (`results{1}`: res, type 'rect', fps, len, annoBegin, startFrame) | as loaded | - | NaN (the MATLAB toolkit puts the previous box there) |
 | vot | `<tracker>/unsupervised/<seq>/<seq>_001.txt` (line 1: `1`, the initialisation), `<seq>_time.txt`, `<seq>_001_time.value`; boxes 0-based (VOT's convention, `vot_boxes`) | as loaded | `,` | `0` (the VOT toolkit's special code for an unknown region) |
@@ -48,7 +48,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..datasets import load_dataset
-from ..datasets.sequence import Sequence, dataset_is_one_based, from_dataset_convention, is_path_component, to_dataset_convention
+from ..datasets.sequence import (
+    Sequence,
+    benchmark_of,
+    dataset_is_one_based,
+    from_dataset_convention,
+    is_path_component,
+    label_key,
+    to_dataset_convention,
+)
 from ..io import outputs
 from ..io.errors import UserError
 from ..io.outputs import StrPath
@@ -56,7 +64,7 @@ from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
 __all__ = ["TARGETS", "ExportOptions", "ExportSummary", "TrackerExport", "export_results", "pack_zip", "pysot_name",
-           "pytracking_name", "toolkit_dataset_name", "top_folders"]
+           "pytracking_name", "pytracking_omitted", "toolkit_dataset_name", "top_folders"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
 EXPORT_DIR = "export"
@@ -110,7 +118,7 @@ class _Layout(NamedTuple):
 
 
 def _is_otb(seq: Sequence) -> bool:
-    return seq.dataset.upper().startswith(("OTB", "TB"))
+    return benchmark_of(seq.dataset) == "OTB"
 
 
 def pysot_name(seq: Sequence) -> str:
@@ -123,6 +131,17 @@ def pysot_name(seq: Sequence) -> str:
     return seq.name
 
 
+# pytracking's OTB sequences that start after the annotation's first frame (its otbdataset.py `initOmit`):
+# it builds Tiger1 from frame 6 and ground-truth row 5 on and cuts a longer result file to that length,
+# so an export of all 354 rows would be scored 5 frames out of step. The export leaves those rows out.
+PYTRACKING_INIT_OMIT = {"Tiger1": 5}
+
+
+def pytracking_omitted(seq: Sequence) -> int:
+    """How many leading rows pytracking leaves out of this sequence (OTB's Tiger1: 5; else 0)."""
+    return PYTRACKING_INIT_OMIT.get(seq.name, 0) if _is_otb(seq) else 0
+
+
 def pytracking_name(seq: Sequence) -> str:
     """pytracking's name of a sequence: OTB `Jogging_1`, `Human4_2`; the UAV123 family `uav_<name>`
     (its uavdataset.py); others unchanged."""
@@ -130,7 +149,7 @@ def pytracking_name(seq: Sequence) -> str:
         if seq.name == "Human4":
             return "Human4_2"
         return seq.name.replace(".", "_")
-    if seq.dataset.upper().startswith(("UAV123", "UAV20L")):
+    if label_key(seq.dataset).startswith(("uav123", "uav20l")):
         return f"uav_{seq.name}"
     return seq.name
 
@@ -142,6 +161,8 @@ def toolkit_dataset_name(seq: Sequence, target: str, override: str | None = None
         return override
     table = _GOT10K_DATASET if target == "got10k" else _PYSOT_DATASET
     name = table.get(seq.dataset, seq.dataset or "unknown")
+    if target == "got10k" and benchmark_of(seq.dataset) == "GOT-10k":
+        name = "GOT-10k"        # another spelling of the label ('GOT10k'): the toolkit's results/GOT-10k/
     if not (is_path_component(name) and name.strip() == name):   # a label of '../x' or '/abs' would leave DEST
         raise UserError(f"sequence {seq.name}'s dataset label {seq.dataset!r} is not a plain folder name (no '/', "
                         f"'\\' or '..'), and --to {target} names a folder after it: give --dataset-name NAME")
@@ -237,18 +258,18 @@ def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray,
             _rows(native, ",", None))
     elif target == "pytracking":
         folder = dest / tracker / param
-        name = pytracking_name(seq)
-        put(folder / f"{name}.txt", _rows(native, "\t", "0\t0\t0\t0"))
+        name, omit = pytracking_name(seq), pytracking_omitted(seq)
+        put(folder / f"{name}.txt", _rows(native[omit:], "\t", "0\t0\t0\t0"))
         if times is not None:
-            put(folder / f"{name}_time.txt", _times_text(times, "%f"))
+            put(folder / f"{name}_time.txt", _times_text(times[omit:], "%f"))
     elif target == "got10k":
         dataset = toolkit_dataset_name(seq, target, dataset_name)
-        if seq.dataset == "GOT-10k":
+        if benchmark_of(seq.dataset) == "GOT-10k":
             folder = dest / dataset / tracker / seq.name
             put(folder / f"{seq.name}_001.txt", _rows(native, ",", "0,0,0,0"))
             if times is not None:
                 put(folder / f"{seq.name}_time.txt", _times_text(times))
-        elif seq.dataset.upper().startswith("VOT"):
+        elif benchmark_of(seq.dataset) == "VOT":
             written += _write_vot(dest / dataset / tracker, seq, native, times, layout.put)
         else:
             put(dest / dataset / tracker / f"{seq.name}.txt", _rows(native, ",", None))
@@ -287,6 +308,16 @@ def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
     dataset's boxes (OTB, UAV123, ...) are shifted by -1 in x and y (left 1-based, a workspace
     built from the export would start the tracker 1 px off). `vot_note` says so in the export's output."""
     return to_dataset_convention(from_dataset_convention(native, seq.one_based), dataset_is_one_based("VOT"))
+
+
+def pytracking_note(sequences: Iterable[Sequence]) -> str | None:
+    """The export's note for `--to pytracking` when a sequence's leading rows were left out, else None."""
+    cut = [s for s in sequences if pytracking_omitted(s)]
+    if not cut:
+        return None
+    which = ", ".join(f"{s.name}'s first {pytracking_omitted(s)}" for s in cut)
+    return (f"pytracking leaves out {which} annotated frames (its initOmit): the export leaves their rows out too, "
+            f"so every row meets its frame (pytracking's own run would have started the tracker after them)")
 
 
 def vot_note(sequences: Iterable[Sequence]) -> str | None:
@@ -373,7 +404,7 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
     if not sequences:
         why = failures[0].message if failures else "no sequences found"
         raise UserError(f"no sequence could be loaded from {root}: {why}")
-    got10k_seqs = [s for s in sequences if s.dataset == "GOT-10k"]
+    got10k_seqs = [s for s in sequences if benchmark_of(s.dataset) == "GOT-10k"]
     if options.zip and not (target == "trackingnet" or (target == "got10k" and got10k_seqs)):
         raise UserError("--zip packs the GOT-10k server zip (--to got10k on GOT-10k sequences) or the "
                         "TrackingNet one (--to trackingnet)")
@@ -398,7 +429,7 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
                     summary.zips += _pack_server_zips(layout, tracker, got10k_seqs, written)
         if not any(e.exported for e in summary.trackers.values()):
             raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
-    note = vot_note(sequences) if target == "vot" else None
+    note = vot_note(sequences) if target == "vot" else pytracking_note(sequences) if target == "pytracking" else None
     if note:
         summary.notes = [note]
     return summary

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..datasets.sequence import benchmark_of
 from ..io.errors import UserError
 from . import metrics
 
@@ -149,8 +150,9 @@ def _counted(values: np.ndarray, thresholds: Iterable[float], op: np.ufunc, n: f
 def _pysot_sequence(pred: np.ndarray, seq: Sequence) -> metrics.SequenceScore:
     gt, pr = _native(seq, seq.gt_xywh), _native(seq, pred)
     n = float(gt.shape[0])
-    if seq.dataset == "LaSOT":
-        # pysot keeps only the present frames of LaSOT but divides by the full length
+    if benchmark_of(seq.dataset) == "LaSOT":
+        # pysot keeps only the present frames of LaSOT (and of LaSOT_ext, read by the same loader) but
+        # divides by the full length
         keep = ~np.isnan(gt).any(axis=1)
         gt, pr = gt[keep], pr[keep]
     with np.errstate(invalid="ignore"):
@@ -243,7 +245,7 @@ def score_sequence(pred_xywh: ArrayLike, seq: Sequence, protocol: str = DEFAULT_
     pred, _ = metrics._pair(pred_xywh, seq.gt_xywh)
     if protocol == "jaxstaple":
         # GOT-10k's toolkit leaves the initial frame out of AO / SR; the OTB family counts it
-        return metrics.evaluate_sequence(pred, seq.gt_xywh, seq.name, exclude_first_frame=seq.dataset == "GOT-10k")
+        return metrics.evaluate_sequence(pred, seq.gt_xywh, seq.name, exclude_first_frame=benchmark_of(seq.dataset) == "GOT-10k")
     if protocol == "pysot":
         return _pysot_sequence(pred, seq)
     if protocol == "otb":

@@ -113,8 +113,11 @@ def format_table(report: Report) -> str:
 
 def format_benchmark_table(report: Report) -> str:
     """The other benchmarks' headline numbers, same row order as `format_table`: normalized precision
-    at 0.2 and its AUC (LaSOT / TrackingNet), AO, SR@0.5, SR@0.75 (GOT-10k; means over sequences)."""
-    lines = ["| Tracker | Norm. precision@0.2 | Norm. precision AUC | AO | SR@0.5 | SR@0.75 |",
+    at 0.2 and its AUC (LaSOT / TrackingNet), AO, SR@0.5, SR@0.75 (GOT-10k; means over sequences, as every
+    number of the default protocol: the headers say so, since GOT-10k's own AO pools the frames, which
+    `--protocol got10k` reports and can rank trackers the other way)."""
+    lines = ["| Tracker | Norm. precision@0.2 | Norm. precision AUC | AO (seq. mean) | SR@0.5 (seq. mean) "
+             "| SR@0.75 (seq. mean) |",
              "|---|---:|---:|---:|---:|---:|"]
     for name, t in ranked(report) + _unranked(report):
         lines.append(f"| {_label(name, t)} | " + " | ".join(_fmt(getattr(t, k)) for k in _BENCHMARK_FIELDS) + " |")
@@ -208,7 +211,8 @@ def _latex_benchmarks(report: Report) -> list[str]:
     """The default protocol's other headline numbers as a second tabular (report.md's benchmark table:
     normalized precision at 0.2 and its AUC, AO, SR@0.5, SR@0.75, means over sequences), same row order."""
     lines = ["", "% other benchmarks' numbers (means over sequences)", r"\begin{tabular}{lrrrrr}", r"\toprule",
-             r"Tracker & Norm. precision@0.2 & Norm. precision AUC & AO & SR@0.5 & SR@0.75 \\", r"\midrule"]
+             r"Tracker & Norm. precision@0.2 & Norm. precision AUC & AO (seq. mean) & SR@0.5 (seq. mean) & "
+             r"SR@0.75 (seq. mean) \\", r"\midrule"]
     for name, t in ranked(report) + _unranked(report):
         cells = ["--" if getattr(t, k) is None else f"{getattr(t, k):.3f}" for k in _BENCHMARK_FIELDS]
         lines.append(f"{_tex_label(name, t)} & " + " & ".join(cells) + r" \\")

@@ -21,6 +21,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..datasets.sequence import benchmark_of
 from ..io import outputs
 from ..io.errors import UserError
 from .plots import PlotStyle, norm_precision_plot, plots_wanted, precision_plot, success_plot
@@ -139,21 +140,24 @@ def _arr(curve: list) -> np.ndarray:
 
 def _plots(folder: pathlib.Path, report: Report) -> None:
     """The report's plots: the ranked trackers (incomplete ones only when asked for, then marked); per
-    attribute, the trackers that have it. GOT-10k ranks by AO: its success legends show AO (the got10k
-    protocol's pooled one), not the 21-threshold AUC."""
+    attribute, the trackers that have it. GOT-10k ranks by AO: on a GOT-10k tree (any protocol) and under
+    --protocol got10k the success legends show GOT-10k's AO, pooled over every valid frame as the got10k
+    toolkit computes it (`ao_pooled`; the mean over sequences can rank trackers the other way), not the
+    21-threshold AUC."""
     trackers = dict(ranked(report))
     highlight = report.highlight if report.highlight in trackers else None
     style = PlotStyle(dataset=report.dataset.name or None, highlight=highlight,
                       marked=tuple(n for n, t in trackers.items() if not t.complete))
     precision_plot(folder / "precision.png", [(n, _arr(t.precision_curve)) for n, t in trackers.items()], style=style)
-    use_ao = (report.protocol is not None and report.protocol.name == "got10k") or report.dataset.name == "GOT-10k"
-    suffix = ", legend: AO" if use_ao else ""
+    use_ao = ((report.protocol is not None and report.protocol.name == "got10k")
+              or benchmark_of(report.dataset.name) == "GOT-10k")
+    suffix = ", legend: AO (pooled)" if use_ao else ""
 
     def ao(entries: Mapping[str, ScoreSummary]) -> dict[str, float] | None:
-        return {n: np.nan if s.ao is None else s.ao for n, s in entries.items()} if use_ao else None
+        return {n: np.nan if s.ao_pooled is None else s.ao_pooled for n, s in entries.items()} if use_ao else None
 
     success_plot(folder / "success.png", [(n, _arr(t.success_curve)) for n, t in trackers.items()],
-                 **({"title": "Success plots of OPE - legend: AO"} if use_ao else {}), scores=ao(trackers), style=style)
+                 **({"title": "Success plots of OPE - legend: AO (pooled)"} if use_ao else {}), scores=ao(trackers), style=style)
     norm = [(n, _arr(t.norm_precision_curve)) for n, t in trackers.items() if t.norm_precision_curve]
     if norm:
         norm_precision_plot(folder / "norm_precision.png", norm, style=style)

@@ -501,7 +501,7 @@ def read_external_boxes(path_folder: StrPath, seq: Sequence, *, one_based: bool 
 
 def external_folders(include: Mapping[str, Any] | Iterable[str] | str | None) -> dict[str, pathlib.Path]:
     """`--include` values ('NAME=PATH', or a {name: path} dict) -> {name: folder}; ValueError (one line)
-    for a malformed value or a missing folder."""
+    for a malformed value, a missing folder or a NAME given twice."""
     if not include:
         return {}
     items = list(include.items()) if isinstance(include, dict) else []
@@ -511,9 +511,12 @@ def external_folders(include: Mapping[str, Any] | Iterable[str] | str | None) ->
             if not sep or not name.strip() or not path.strip():
                 raise ValueError(f"--include takes NAME=PATH (a tracker name and a folder of <seq>.txt), got {value!r}")
             items.append((name.strip(), path.strip()))
-    out = {}
+    out: dict[str, pathlib.Path] = {}
     for name, path in items:
         result_path(".", name, "x")        # a plain name, as for any tracker
+        if name in out:                    # never the last one silently: which folder is NAME?
+            raise ValueError(f"--include {name}= is given twice ({out[name]} and {path}); give each folder "
+                             f"its own name")
         folder = pathlib.Path(path)
         if not folder.is_dir():
             raise ValueError(f"--include {name}={path}: no such folder")

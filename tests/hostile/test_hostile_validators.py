@@ -471,7 +471,7 @@ def test_shared_data_labels_keep_their_convention():
     """The labels of ../shared/data's meta.json files read as before (valid inputs unchanged)."""
     expected = {"DTB70": True, "OTB100": True, "UAV123_10fps": True, "VOT": False, "VOT2015": False, "unknown": False}
     assert {label: dataset_is_one_based(label) for label in expected} == expected
-    assert all(isinstance(one_based, bool) and prefix for prefix, one_based, _ in BOX_CONVENTIONS)
+    assert all(isinstance(one_based, bool) and prefix and benchmark for prefix, one_based, benchmark, _ in BOX_CONVENTIONS)
 
 
 # ----------------------------------------------------------------------------- --include (scoring/results.py)

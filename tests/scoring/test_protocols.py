@@ -296,7 +296,7 @@ def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
     tex = (out / "report.tex").read_text()
     assert "AO (pooled) & SR@0.5 (pooled) & SR@0.75 (pooled)" in tex and rf"\textbf{{{t.ao:.3f}}}" in tex
     title, scores = seen["success.png"]
-    assert "legend: AO" in title and scores == {"trk": t.ao}
+    assert "legend: AO (pooled)" in title and scores == {"trk": t.ao}
     rep = build_report(out, root, ReportOptions(protocol="pysot"))
     tex = (out / "report.tex").read_text()
     assert "Norm. precision@0.2" in tex and f"{rep.trackers['trk'].norm_precision:.3f}" in tex
@@ -319,8 +319,11 @@ def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkey
         results.write_result(tmp_path / "out", "trk", s, preds[s.name], times[s.name])
     t = build_report(tmp_path / "out", tmp_path / "GOT-10k" / "val").trackers["trk"]
     title, scores = seen["success.png"]
-    # GOT-10k ranks by AO: the legend shows it (here the default protocol's mean over sequences)
-    assert title.endswith("legend: AO") and scores == {"trk": t.ao} and t.ao != t.auc
+    # GOT-10k ranks by AO: the legend shows GOT-10k's own, pooled over frames, whatever the protocol (the
+    # default protocol's mean over sequences is the table's "AO (seq. mean)" column; where the two differ:
+    # tests/hostile/test_hostile_scores.py)
+    assert title.endswith("legend: AO (pooled)") and scores == {"trk": t.ao_pooled} and t.ao_pooled != t.auc
+    assert "| AO (seq. mean) |" in (tmp_path / "out" / "report.md").read_text()
 
 
 def test_report_tex_per_attribute_table(tmp_path):

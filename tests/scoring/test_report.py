@@ -71,7 +71,7 @@ def test_latex_booktabs_table(built):
     # the default protocol's tex shows what report.md shows (normalized precision, AO, SR and
     # the per-attribute table), not only the first table
     noisy = report.trackers["noisy"]
-    assert "Norm. precision@0.2 & Norm. precision AUC & AO & SR@0.5 & SR@0.75" in tex
+    assert "Norm. precision@0.2 & Norm. precision AUC & AO (seq. mean) & SR@0.5 (seq. mean) & SR@0.75 (seq. mean)" in tex
     assert (f"noisy & {noisy.norm_precision:.3f} & {noisy.norm_precision_auc:.3f} & {noisy.ao:.3f} & "
             f"{noisy.sr50:.3f} & {noisy.sr75:.3f} \\\\") in tex
     fm = noisy.attributes["FM"]

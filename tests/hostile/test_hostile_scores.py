@@ -1,0 +1,162 @@
+"""Hostile inputs that gave a wrong score with exit 0 (a fresh helper's scoring round): each row builds
+the smallest tree that showed it, and checks the number jaxstaple gives against one worked out here
+from the benchmark's own rule, or the one-line refusal where the input could mean two things.
+
+- GOT-10k's AO pools the frames: on a GOT-10k tree the success legend shows that AO, and the default
+  protocol's table says its AO is a mean over sequences (the two order these trackers differently).
+- pytracking builds OTB's Tiger1 from frame 6 (its `initOmit`) and cuts a longer result to that length:
+  the export leaves the first 5 rows out, so row k meets frame k + 5.
+- A folder named `Jogging.1` beside Jogging/'s groundtruth_rect.1.txt: two sequences, one name.
+- `--include X=A --include X=B`: which folder is X?
+- LaSOT_ext is scored by pysot's LaSOT rule, like LaSOT.
+- A dataset label is read one way for boxes and scores ('GOT10k' as GOT-10k, 'TB-100' as OTB: 1-based).
+"""
+from __future__ import annotations
+
+import pathlib
+
+import cv2
+import numpy as np
+import pytest
+from _fixtures import NAN, write_gt_tree, write_native_results
+
+from jaxstaple import cli
+from jaxstaple.datasets import load_dataset
+from jaxstaple.scoring import report_files, results
+from jaxstaple.scoring.export import export_results
+from jaxstaple.scoring.report import ReportOptions, build_report
+
+
+@pytest.fixture(autouse=True)
+def _opencv_plots(monkeypatch):
+    monkeypatch.setenv("JAXSTAPLE_PLOTS", "opencv")
+
+
+def _iou(a, b) -> float:
+    """IoU of two (x, y, w, h) boxes, continuous (the default protocol's)."""
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    inter = max(0.0, x1 - x0) * max(0.0, y1 - y0)
+    return inter / (a[2] * a[3] + b[2] * b[3] - inter)
+
+
+def _shifted(gt, dx):
+    return [[x + dx, y, w, h] for x, y, w, h in gt]
+
+
+def test_got10k_legend_pools_the_frames_and_the_table_says_seq_mean(tmp_path, monkeypatch):
+    # A is exact on the 4-frame clip and 8 px off on the 21-frame one, B the reverse: the mean over
+    # sequences favours A, GOT-10k's pooled AO (frame 0 left out) favours B
+    short = [[10, 10, 10, 10]] * 4
+    long = [[20, 10, 10, 10]] * 21
+    root = write_gt_tree(tmp_path / "data", {"s": short, "l": long}, label="GOT-10k")
+    write_native_results(tmp_path / "out", root, {"s": short, "l": _shifted(long, 8)}, tracker="A")
+    write_native_results(tmp_path / "out", root, {"s": _shifted(short, 8), "l": long}, tracker="B")
+    off = _iou([0, 0, 10, 10], [8, 0, 10, 10])                      # 2 / 18
+    pooled = {"A": (3 * 1.0 + 20 * off) / 23, "B": (3 * off + 20 * 1.0) / 23}
+    mean = {"A": (1.0 + off) / 2, "B": (off + 1.0) / 2}
+    assert pooled["B"] > pooled["A"] and mean["A"] == mean["B"]     # the case means what it says
+    seen = {}
+    real = report_files.success_plot
+
+    def spy(path, curves, *args, **kw):
+        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
+        return real(path, curves, *args, **kw)
+
+    monkeypatch.setattr(report_files, "success_plot", spy)
+    rep = build_report(tmp_path / "out", root)
+    title, scores = seen["success.png"]
+    # the report keeps 6 decimals (5e-7 of rounding), far below the 0.66 between the two
+    assert title.endswith("legend: AO (pooled)")
+    assert scores == pytest.approx(pooled, abs=1e-6)
+    assert rep.trackers["A"].ao == pytest.approx(mean["A"], abs=1e-6)      # the table's mean over sequences
+    assert "| AO (seq. mean) | SR@0.5 (seq. mean) | SR@0.75 (seq. mean) |" in (tmp_path / "out" / "report.md").read_text()
+
+
+def _otb_sequence(root: pathlib.Path, name: str, gt: np.ndarray, gt_file: str = "groundtruth_rect.txt") -> None:
+    img = root / name / "img"
+    img.mkdir(parents=True, exist_ok=True)
+    for t in range(len(gt)):
+        cv2.imwrite(str(img / f"{t + 1:04d}.jpg"), np.full((60, 80, 3), 30 + t, np.uint8))
+    (root / name / gt_file).write_text("".join(",".join(f"{v:g}" for v in row) + "\n" for row in gt))
+
+
+def test_pytracking_export_of_tiger1_starts_where_pytracking_does(tmp_path, capsys):
+    root = tmp_path / "OTB"
+    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(30)], np.float64)      # 1-based, moving 2 px a frame
+    _otb_sequence(root, "Tiger1", gt)
+    _otb_sequence(root, "Tiger2", gt)
+    seqs, fails = load_dataset(root)
+    assert not fails and sorted(s.name for s in seqs) == ["Tiger1", "Tiger2"]
+    for s in seqs:
+        results.write_result(tmp_path / "out", "trk", s, s.gt_xywh, np.full(30, 0.01))
+    assert cli.main(["export", str(tmp_path / "out"), "--to", "pytracking", "--root", str(root)]) == 0
+    assert "initOmit" in capsys.readouterr().err
+    folder = tmp_path / "out" / "export" / "pytracking" / "trk" / "default"
+    # pytracking: frames start+5 .. end and ground_truth_rect[5:]; its row k is frame k + 5 (1-based boxes)
+    np.testing.assert_allclose(np.loadtxt(folder / "Tiger1.txt", delimiter="\t"), gt[5:], atol=1e-3)
+    assert len((folder / "Tiger1_time.txt").read_text().split()) == 25
+    np.testing.assert_allclose(np.loadtxt(folder / "Tiger2.txt", delimiter="\t"), gt, atol=1e-3)   # no omit there
+
+
+def test_a_folder_named_like_another_folders_target_is_refused(tmp_path):
+    root = tmp_path / "OTB"
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    _otb_sequence(root, "Jogging", gt, "groundtruth_rect.1.txt")
+    _otb_sequence(root, "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    _otb_sequence(root, "Jogging.1", gt + 40)
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and len(fails) == 1
+    msg = fails[0].message
+    assert "two sequences named 'Jogging.1'" in msg and "groundtruth_rect.1.txt" in msg and "Jogging.1" in msg
+
+
+def test_include_with_one_name_twice_is_refused(tmp_path, capsys):
+    root = write_gt_tree(tmp_path / "data", {"a": [[5, 5, 10, 10]] * 4})
+    write_native_results(tmp_path / "out", root, {"a": [[5, 5, 10, 10]] * 4})
+    for name in ("pubA", "pubB"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "a.txt").write_text("5,5,10,10\n" * 4)
+    argv = ["report", str(tmp_path / "out"), "--root", str(root),
+            "--include", f"X={tmp_path / 'pubA'}", "--include", f"X={tmp_path / 'pubB'}"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--include X= is given twice" in err[0] and "pubA" in err[0] and "pubB" in err[0]
+
+
+@pytest.mark.parametrize("label", ["LaSOT", "LaSOT_ext"])
+def test_pysot_scores_lasot_ext_absent_frames_as_lasot(tmp_path, label):
+    # 10 frames, 2 absent (NaN ground truth), the result exact elsewhere: pysot's LaSOT rule keeps the 8
+    # present frames but divides by all 10, so precision@20 is 8 / 10 for both labels
+    gt = [[10 + t, 10, 12, 12] for t in range(10)]
+    gt[3] = gt[4] = NAN
+    root = write_gt_tree(tmp_path / "data", {"a": gt}, label=label)
+    pred = [[10 + t, 10, 12, 12] for t in range(10)]
+    write_native_results(tmp_path / "out", root, {"a": pred})
+    t = build_report(tmp_path / "out", root, ReportOptions(protocol="pysot")).trackers["trk"]
+    assert t.precision_20 == pytest.approx(0.8, abs=1e-12)
+
+
+def test_a_label_is_read_one_way_for_boxes_and_scores(tmp_path):
+    # GOT-10k spellings leave frame 0 out of AO; TB-100 is OTB-2015 (1-based boxes)
+    from jaxstaple.datasets.sequence import benchmark_of, known_convention
+    for label in ("GOT-10k", "GOT10k", "got-10k"):
+        assert benchmark_of(label) == "GOT-10k" and known_convention(label) is False
+    for label in ("TB-100", "TB100", "TB-50", "OTB100"):
+        assert benchmark_of(label) == "OTB" and known_convention(label) is True
+    assert benchmark_of("LaSOT_ext") == "LaSOT" and benchmark_of("my clips") is None
+    gt = [[10, 10, 10, 10]] * 5
+    pred = [[10, 10, 10, 10]] + [[15, 10, 10, 10]] * 4           # frame 0 right, the rest IoU 5 / 15
+    ao = {}
+    for label in ("GOT-10k", "GOT10k", "got-10k"):
+        root = write_gt_tree(tmp_path / label / "data", {"a": gt}, label=label)
+        write_native_results(tmp_path / label / "out", root, {"a": pred})
+        ao[label] = build_report(tmp_path / label / "out", root).trackers["trk"].ao
+    # frames 1-4 only: 4 x (5 / 15) / 4 (frame 0 in: 3 / 5 x ... = 0.47); 1e-6: the report's 6 decimals
+    assert ao == pytest.approx({k: 1 / 3 for k in ao}, abs=1e-6)
+    root = write_gt_tree(tmp_path / "tb" / "data", {"a": gt}, label="TB-100")
+    seqs, _ = load_dataset(root)
+    np.testing.assert_array_equal(seqs[0].gt_xywh[0], [9, 9, 10, 10])     # 1-based on the way in
+    # and the got10k export writes 'GOT10k' sequences in GOT-10k's layout, under the toolkit's folder name
+    export_results(tmp_path / "GOT10k" / "out", tmp_path / "GOT10k" / "data", "got10k")
+    assert (tmp_path / "GOT10k" / "out" / "export" / "got10k" / "GOT-10k" / "trk" / "a" / "a_001.txt").is_file()
