@@ -243,7 +243,11 @@ def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
         # differently from a gt row: '10,,20,30,40' is not 4 values, '51,5;47,0' not comma-free numbers
         tokens, _ = split_row(line, path, i + 1)
         if len(tokens) != width:
-            raise ValueError(f"{path}: line {i + 1} has {len(tokens)} values, expected {width}")
+            # a VOT toolkit trajectory marks frames with one code (1: initialised, 2: failure, 0: skipped)
+            vot = len(tokens) == 1 and tokens[0].strip() in ("0", "1", "2") and width == 4
+            hint = (" (a VOT-toolkit trajectory's frame code 0 / 1 / 2, not a box: give x,y,w,h rows, one per frame)"
+                    if vot else "")
+            raise ValueError(f"{path}: line {i + 1} has {len(tokens)} values, expected {width}{hint}")
         if not all(is_number(t) for t in tokens):
             raise ValueError(f"{path}: line {i + 1}: cannot parse {line.strip()[:60]!r}")
         out[i] = [float(t) for t in tokens]

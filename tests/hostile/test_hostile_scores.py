@@ -10,6 +10,7 @@ from the benchmark's own rule, or the one-line refusal where the input could mea
 - `--include X=A --include X=B`: which folder is X?
 - LaSOT_ext is scored by pysot's LaSOT rule, like LaSOT.
 - A dataset label is read one way for boxes and scores ('GOT10k' as GOT-10k, 'TB-100' as OTB: 1-based).
+- A VOT toolkit trajectory (frame codes) given as results is named as one.
 """
 from __future__ import annotations
 
@@ -160,3 +161,15 @@ def test_a_label_is_read_one_way_for_boxes_and_scores(tmp_path):
     # and the got10k export writes 'GOT10k' sequences in GOT-10k's layout, under the toolkit's folder name
     export_results(tmp_path / "GOT10k" / "out", tmp_path / "GOT10k" / "data", "got10k")
     assert (tmp_path / "GOT10k" / "out" / "export" / "got10k" / "GOT-10k" / "trk" / "a" / "a_001.txt").is_file()
+
+
+def test_a_vot_trajectory_given_to_include_is_named_as_one(tmp_path, capsys):
+    # before: "line 1 has 1 values, expected 4" without saying what the file is
+    root = write_gt_tree(tmp_path / "data", {"a": [[5, 5, 10, 10]] * 3})
+    write_native_results(tmp_path / "out", root, {"a": [[5, 5, 10, 10]] * 3})
+    (tmp_path / "vot").mkdir()
+    (tmp_path / "vot" / "a.txt").write_text("1\n5,5,10,10\n0\n")
+    argv = ["report", str(tmp_path / "out"), "--root", str(root), "--include", f"V={tmp_path / 'vot'}"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a.txt: line 1 has 1 values" in err[0] and "VOT-toolkit trajectory" in err[0]
