@@ -54,12 +54,16 @@ _TARGET = re.compile(r"^(.+)\.(\d+)$")
 
 def _gt_files(folder: pathlib.Path) -> list[tuple[int | None, pathlib.Path]]:
     """(target index or None, path) of the non-empty ground-truth files of a video folder."""
-    out = []
-    for p in folder.iterdir():
+    out: dict[int | None, pathlib.Path] = {}
+    for p in sorted(folder.iterdir()):
         m = _GT_FILE.match(p.name)
         if m and p.is_file() and p.stat().st_size > 0 and read_text(p).strip():
-            out.append((None if m.group(1) is None else int(m.group(1)), p))
-    return sorted(out, key=lambda t: (-1 if t[0] is None else t[0]))
+            k = None if m.group(1) is None else int(m.group(1))
+            if k in out:        # groundtruth_rect.01.txt beside groundtruth_rect.1.txt: which is target 1?
+                raise DatasetError(f"{out[k]} and {p} are both the ground truth of target {k} of {folder.name}; "
+                                   f"keep one")
+            out[k] = p
+    return sorted(out.items(), key=lambda t: (-1 if t[0] is None else t[0]))
 
 
 def _is_video(folder: pathlib.Path) -> bool:
@@ -119,10 +123,11 @@ class _VideoFolders(DatasetFormat):
             return folder, plain[0] if plain else files[0][1]
         m = _TARGET.match(name)
         if m and (root / m.group(1)).is_dir():
-            path = root / m.group(1) / f"groundtruth_rect.{m.group(2)}.txt"
-            if not path.is_file():
-                raise DatasetError(f"missing ground truth {path}")
-            return root / m.group(1), path
+            # the file of that target number as listed (groundtruth_rect.2.txt, or a .02 spelling of it)
+            found = [p for k, p in _gt_files(root / m.group(1)) if k == int(m.group(2))]
+            if not found:
+                raise DatasetError(f"missing ground truth {root / m.group(1) / f'groundtruth_rect.{m.group(2)}.txt'}")
+            return root / m.group(1), found[0]
         raise DatasetError(f"missing sequence folder {folder}")
 
     def _attributes(self, root: pathlib.Path, folder: pathlib.Path, name: str) -> tuple[str, ...]:

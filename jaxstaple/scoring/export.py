@@ -160,7 +160,8 @@ def toolkit_dataset_name(seq: Sequence, target: str, override: str | None = None
     if override:
         return override
     table = _GOT10K_DATASET if target == "got10k" else _PYSOT_DATASET
-    name = table.get(seq.dataset, seq.dataset or "unknown")
+    # TB-100 is OTB-2015's other name (`BOX_CONVENTIONS`): the toolkits' folder for OTB100
+    name = table.get("OTB100" if label_key(seq.dataset).startswith("tb100") else seq.dataset, seq.dataset or "unknown")
     if target == "got10k" and benchmark_of(seq.dataset) == "GOT-10k":
         name = "GOT-10k"        # another spelling of the label ('GOT10k'): the toolkit's results/GOT-10k/
     if not (is_path_component(name) and name.strip() == name):   # a label of '../x' or '/abs' would leave DEST
@@ -259,6 +260,9 @@ def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray,
     elif target == "pytracking":
         folder = dest / tracker / param
         name, omit = pytracking_name(seq), pytracking_omitted(seq)
+        if omit and len(native) <= omit:
+            raise UserError(f"--to pytracking: {seq.name} has {len(native)} rows, and pytracking leaves out its first "
+                            f"{omit} (OTB's {seq.name} starts on frame {omit + 1} there): nothing would be left")
         put(folder / f"{name}.txt", _rows(native[omit:], "\t", "0\t0\t0\t0"))
         if times is not None:
             put(folder / f"{name}_time.txt", _times_text(times[omit:], "%f"))

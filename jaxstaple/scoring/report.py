@@ -56,6 +56,7 @@ from .results import (
     AmbiguousResultFile,
     IncompleteResult,
     MalformedResult,
+    check_external_names,
     external_folders,
     list_trackers,
     read_damaged,
@@ -346,6 +347,8 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     for name in external:
         if name in names:
             raise ValueError(f"--include {name}=...: OUT already has a tracker called {name!r}")
+    if external:
+        check_external_names(s.name for s in scored)
     ctx = _Scoring(out_dir, scored, {s.name: s.attributes for s in sequences}, protocol, options.run_end)
     entries = {t: _tracker_report(ctx, t, external.get(t)) for t in [*names, *external]}
     empty = [t for t, v in entries.items() if v is None]

@@ -140,17 +140,21 @@ def _arr(curve: list) -> np.ndarray:
 
 def _plots(folder: pathlib.Path, report: Report) -> None:
     """The report's plots: the ranked trackers (incomplete ones only when asked for, then marked); per
-    attribute, the trackers that have it. GOT-10k ranks by AO: on a GOT-10k tree (any protocol) and under
-    --protocol got10k the success legends show GOT-10k's AO, pooled over every valid frame as the got10k
-    toolkit computes it (`ao_pooled`; the mean over sequences can rank trackers the other way), not the
-    21-threshold AUC."""
+    attribute, the trackers that have it. GOT-10k ranks by AO: under --protocol got10k, and on a GOT-10k
+    tree under the default protocol, the success legends show GOT-10k's AO, pooled over every valid frame as
+    the got10k toolkit computes it (`ao_pooled`; the mean over sequences can rank trackers the other way),
+    not the 21-threshold AUC; under pysot and otb (no AO) they show those protocols' AUC."""
     trackers = dict(ranked(report))
     highlight = report.highlight if report.highlight in trackers else None
     style = PlotStyle(dataset=report.dataset.name or None, highlight=highlight,
                       marked=tuple(n for n, t in trackers.items() if not t.complete))
     precision_plot(folder / "precision.png", [(n, _arr(t.precision_curve)) for n, t in trackers.items()], style=style)
+    # every sequence GOT-10k's, by the label table (its spellings count alike); pysot and otb define no AO
+    labels = report.dataset.labels          # the loaded sequences' labels ('unknown' not counted)
+    got10k_tree = (sum(labels.values()) == len(report.dataset.sequences) > 0
+                   and all(benchmark_of(k) == "GOT-10k" for k in labels))
     use_ao = ((report.protocol is not None and report.protocol.name == "got10k")
-              or benchmark_of(report.dataset.name) == "GOT-10k")
+              or (report.protocol is None and got10k_tree))
     suffix = ", legend: AO (pooled)" if use_ao else ""
 
     def ao(entries: Mapping[str, ScoreSummary]) -> dict[str, float] | None:

@@ -43,6 +43,7 @@ from ..io.outputs import StrPath, file_mode
 __all__ = [
     "result_path",
     "external_folders",
+    "check_external_names",
     "times_path",
     "atomic_write_text",
     "atomic_write_bytes",
@@ -233,6 +234,20 @@ class AmbiguousResultFile(UserError):
     Bag.txt): which one is meant cannot be told, so the whole command refuses (never one taken silently)."""
 
 
+def _foreign_row_hint(tokens: list[str]) -> str:
+    """What a row of another format looks like, for the refusal of a row that is not 4 values: a VOT toolkit
+    trajectory's frame code (1: initialised, 2: failure, 0: skipped), or VOT's 8-value polygon."""
+    try:
+        values = [float(t) for t in tokens]
+    except ValueError:
+        return ""
+    if len(values) == 1 and values[0] in (0.0, 1.0, 2.0):
+        return " (a VOT-toolkit trajectory's frame code 0 / 1 / 2, not a box: give x,y,w,h rows, one per frame)"
+    if len(values) == 8:
+        return " (a polygon x1,y1,...,x4,y4, as VOT writes: give its x,y,w,h bounding box, one row per frame)"
+    return ""
+
+
 def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
     lines = read_text(path).splitlines()
     while lines and not lines[-1].strip():
@@ -243,10 +258,7 @@ def _read_table(path: pathlib.Path, width: int) -> np.ndarray:
         # differently from a gt row: '10,,20,30,40' is not 4 values, '51,5;47,0' not comma-free numbers
         tokens, _ = split_row(line, path, i + 1)
         if len(tokens) != width:
-            # a VOT toolkit trajectory marks frames with one code (1: initialised, 2: failure, 0: skipped)
-            vot = len(tokens) == 1 and tokens[0].strip() in ("0", "1", "2") and width == 4
-            hint = (" (a VOT-toolkit trajectory's frame code 0 / 1 / 2, not a box: give x,y,w,h rows, one per frame)"
-                    if vot else "")
+            hint = _foreign_row_hint(tokens) if width == 4 else ""
             raise ValueError(f"{path}: line {i + 1} has {len(tokens)} values, expected {width}{hint}")
         if not all(is_number(t) for t in tokens):
             raise ValueError(f"{path}: line {i + 1}: cannot parse {line.strip()[:60]!r}")
@@ -446,6 +458,19 @@ def _external_key(name: str) -> str:
     (pytracking's UAV123 names) do not matter: Jogging-1, Jogging_1, jogging.1 and uav_bike1 / bike1 match."""
     key = re.sub(r"[-_.\s]+", "_", str(name).strip().lower())
     return key[4:] if key.startswith("uav_") and len(key) > 4 else key
+
+
+def check_external_names(seq_names: Iterable[str]) -> None:
+    """Refuse (AmbiguousResultFile, one line) sequences that `_external_key` cannot tell apart (Jogging.1 and a
+    folder named Jogging_1): another tracker's file for one of them would be scored for both."""
+    first: dict[str, str] = {}
+    for name in seq_names:
+        key = _external_key(name)
+        if key in first and first[key] != name:
+            raise AmbiguousResultFile(f"--include: sequences {first[key]!r} and {name!r} are one name to its "
+                                      f"spelling-insensitive match (case, '-', '_', '.' do not count), so one "
+                                      f"published file would be scored for both: rename one")
+        first.setdefault(key, name)
 
 
 def external_result_file(folder: StrPath, seq_name: str) -> pathlib.Path:

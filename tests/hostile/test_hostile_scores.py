@@ -11,6 +11,12 @@ from the benchmark's own rule, or the one-line refusal where the input could mea
 - LaSOT_ext is scored by pysot's LaSOT rule, like LaSOT.
 - A dataset label is read one way for boxes and scores ('GOT10k' as GOT-10k, 'TB-100' as OTB: 1-based).
 - A VOT toolkit trajectory (frame codes) given as results is named as one.
+
+A second fresh round, on those fixes: the AO legend only where the protocol defines AO (pysot and otb show
+their AUC) and decided by every sequence's label through the table (two spellings of GOT-10k in one tree);
+two sequences that --include's spelling-insensitive match cannot tell apart; OTB ground truth numbered two
+ways (.01 beside .1), and a padded number found; a Tiger1 too short for pytracking's omit; TB-100's export
+folder; a polygon given as results.
 """
 from __future__ import annotations
 
@@ -173,3 +179,102 @@ def test_a_vot_trajectory_given_to_include_is_named_as_one(tmp_path, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "a.txt: line 1 has 1 values" in err[0] and "VOT-toolkit trajectory" in err[0]
+
+
+# ----------------------------------------------------------------------------- a second fresh round on the fixes
+
+def _legend(monkeypatch, out, root, **options):
+    """(title, scores) of success.png in the report of OUT on ROOT (the plot function spied on)."""
+    seen = {}
+    real = report_files.success_plot
+
+    def spy(path, curves, *args, **kw):
+        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
+        return real(path, curves, *args, **kw)
+
+    monkeypatch.setattr(report_files, "success_plot", spy)
+    rep = build_report(out, root, ReportOptions(**options))
+    return rep, seen["success.png"]
+
+
+@pytest.mark.parametrize("protocol", ["pysot", "otb"])
+def test_got10k_tree_under_a_protocol_without_ao_shows_its_auc(tmp_path, monkeypatch, protocol):
+    # before: every legend "[nan]" under a title claiming AO: pysot and otb define no AO
+    gt = [[10, 10, 10, 10]] * 6
+    root = write_gt_tree(tmp_path / "data", {"a": gt}, label="GOT-10k")
+    write_native_results(tmp_path / "out", root, {"a": _shifted(gt, 3)})
+    rep, (title, scores) = _legend(monkeypatch, tmp_path / "out", root, protocol=protocol)
+    assert title is None and scores is None and rep.trackers["trk"].auc > 0      # the AUC legend
+
+
+def test_got10k_tree_with_two_spellings_of_its_label_is_one_got10k_tree(tmp_path, monkeypatch):
+    # before: labels 'GOT-10k' and 'GOT10k' gave AUC legends (the literal label decided), AO everywhere else
+    gt = [[10, 10, 10, 10]] * 6
+    root = write_gt_tree(tmp_path / "data", {"a": gt}, label="GOT-10k")
+    write_gt_tree(root, {"b": gt}, label="GOT10k")
+    write_native_results(tmp_path / "out", root, {"a": _shifted(gt, 3), "b": gt})
+    rep, (title, scores) = _legend(monkeypatch, tmp_path / "out", root)
+    assert title.endswith("legend: AO (pooled)") and scores == {"trk": rep.trackers["trk"].ao_pooled}
+
+
+def test_include_cannot_tell_two_sequences_apart_is_refused(tmp_path, capsys):
+    # OTB's Jogging.1 beside a folder named Jogging_1: --include's match ignores '.', '_', so before one
+    # published Jogging_1.txt was scored for both and the tracker ranked as complete
+    root = tmp_path / "OTB"
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    _otb_sequence(root, "Jogging", gt, "groundtruth_rect.1.txt")
+    _otb_sequence(root, "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    _otb_sequence(root, "Jogging_1", gt + 40)
+    seqs, fails = load_dataset(root)
+    assert not fails and sorted(s.name for s in seqs) == ["Jogging.1", "Jogging.2", "Jogging_1"]
+    for s in seqs:
+        results.write_result(tmp_path / "out", "trk", s, s.gt_xywh, np.full(5, 0.01))
+    (tmp_path / "pub").mkdir()
+    (tmp_path / "pub" / "Jogging_1.txt").write_text("51,51,12,14\n" * 5)
+    argv = ["report", str(tmp_path / "out"), "--root", str(root), "--include", f"pub={tmp_path / 'pub'}"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'Jogging.1' and 'Jogging_1'" in err[0]
+
+
+def test_otb_ground_truth_numbered_two_ways_is_refused_and_a_padded_number_is_found(tmp_path):
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    # groundtruth_rect.01.txt beside .1.txt: before, one of the two silently never loaded
+    _otb_sequence(tmp_path / "A", "Jogging", gt, "groundtruth_rect.1.txt")
+    _otb_sequence(tmp_path / "A", "Jogging", gt + 20, "groundtruth_rect.01.txt")
+    _otb_sequence(tmp_path / "A", "Jogging", gt + 40, "groundtruth_rect.2.txt")
+    seqs, fails = load_dataset(tmp_path / "A")
+    assert seqs == [] and "both the ground truth of target 1" in fails[0].message
+    # only .01 and .2: before, Jogging.1 failed naming a groundtruth_rect.1.txt nobody wrote
+    _otb_sequence(tmp_path / "B", "Jogging", gt + 20, "groundtruth_rect.01.txt")
+    _otb_sequence(tmp_path / "B", "Jogging", gt + 40, "groundtruth_rect.2.txt")
+    seqs, fails = load_dataset(tmp_path / "B")
+    assert not fails and [s.name for s in seqs] == ["Jogging.1", "Jogging.2"]
+    np.testing.assert_array_equal(seqs[0].gt_xywh[0], gt[0] + 20 - [1, 1, 0, 0])     # .01's boxes, 1-based
+
+
+def test_pytracking_export_of_a_tiger1_too_short_for_its_omit_is_refused(tmp_path, capsys):
+    root = tmp_path / "OTB"
+    _otb_sequence(root, "Tiger1", np.array([[5, 10, 12, 14]] * 4, np.float64))
+    seqs, _ = load_dataset(root)
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(4, 0.01))
+    assert cli.main(["export", str(tmp_path / "out"), "--to", "pytracking", "--root", str(root)]) == 2
+    assert "Tiger1 has 4 rows" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "export" / "pytracking" / "trk").exists()     # before: an empty box file
+
+
+@pytest.mark.parametrize("target, folder", [("pysot", "OTB100"), ("got10k", "OTB2015")])
+def test_tb100_exports_into_the_otb100_folder(tmp_path, target, folder):
+    root = write_gt_tree(tmp_path / "data", {"a": [[5, 5, 10, 10]] * 3}, label="TB-100")
+    write_native_results(tmp_path / "out", root, {"a": [[5, 5, 10, 10]] * 3})
+    export_results(tmp_path / "out", root, target)
+    assert (tmp_path / "out" / "export" / target / folder / "trk" / "a.txt").is_file()
+
+
+def test_a_polygon_given_as_results_is_named_as_one(tmp_path, capsys):
+    root = write_gt_tree(tmp_path / "data", {"a": [[5, 5, 10, 10]] * 2})
+    write_native_results(tmp_path / "out", root, {"a": [[5, 5, 10, 10]] * 2})
+    (tmp_path / "poly").mkdir()
+    (tmp_path / "poly" / "a.txt").write_text("5,5,15,5,15,15,5,15\n" * 2)
+    assert cli.main(["report", str(tmp_path / "out"), "--root", str(root), "--include", f"P={tmp_path / 'poly'}"]) == 2
+    assert "a polygon x1,y1,...,x4,y4" in capsys.readouterr().err
