@@ -63,6 +63,10 @@ def _gt_files(folder: pathlib.Path) -> list[tuple[int | None, pathlib.Path]]:
                 raise DatasetError(f"{out[k]} and {p} are both the ground truth of target {k} of {folder.name}; "
                                    f"keep one")
             out[k] = p
+    if None in out and len(out) > 1:    # one target, or several? (a copy of target 1 would be scored twice)
+        numbered = ", ".join(p.name for k, p in sorted(out.items(), key=lambda t: t[0] or 0) if k is not None)
+        raise DatasetError(f"{folder} holds groundtruth_rect.txt and {numbered}: one target or several? keep "
+                           f"the plain file (one target) or the numbered ones")
     return sorted(out.items(), key=lambda t: (-1 if t[0] is None else t[0]))
 
 
@@ -114,7 +118,7 @@ class _VideoFolders(DatasetFormat):
     def _locate(self, root: pathlib.Path, name: str) -> tuple[pathlib.Path, pathlib.Path]:
         """(video folder, ground-truth file) of a sequence name."""
         folder = root / name
-        if folder.is_dir():
+        if folder.is_dir() and (folder / "img").is_dir():     # a video folder (a stray Jogging.2/ is not one)
             files = _gt_files(folder)
             if not files:
                 raise DatasetError(f"missing ground truth {folder / 'groundtruth_rect.txt'} "

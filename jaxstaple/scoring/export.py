@@ -70,10 +70,13 @@ TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "track
 EXPORT_DIR = "export"
 
 # what each toolkit calls the dataset folder of its results (got10k: ExperimentOTB(version=2015) -> OTB2015)
-_GOT10K_DATASET = {"OTB100": "OTB2015", "OTB2015": "OTB2015", "OTB2013": "OTB2013", "UAV123": "UAV123",
-                   "UAV20L": "UAV20L", "DTB70": "DTB70", "GOT-10k": "GOT-10k", "LaSOT": "LaSOT"}
-_PYSOT_DATASET = {"OTB100": "OTB100", "OTB2015": "OTB100", "UAV123": "UAV123", "UAV20L": "UAV20L",
-                  "LaSOT": "LaSOT", "DTB70": "DTB70"}
+# the toolkits' dataset folders, by `label_key` of the label (so 'OTB-2015', 'otb100' and 'TB-100' alike);
+# got10k names an OTB experiment 'OTB' + its version (2013, 2015, 'tb50', 'tb100'); pysot knows OTB100 only
+_GOT10K_DATASET = {"otb100": "OTB2015", "otb2015": "OTB2015", "tb100": "OTB2015", "otb2013": "OTB2013",
+                   "tb50": "OTBtb50", "otb50": "OTBtb50", "uav123": "UAV123", "uav20l": "UAV20L", "dtb70": "DTB70",
+                   "got10k": "GOT-10k", "lasot": "LaSOT"}
+_PYSOT_DATASET = {"otb100": "OTB100", "otb2015": "OTB100", "tb100": "OTB100", "uav123": "UAV123", "uav20l": "UAV20L",
+                  "lasot": "LaSOT", "dtb70": "DTB70"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,8 +163,7 @@ def toolkit_dataset_name(seq: Sequence, target: str, override: str | None = None
     if override:
         return override
     table = _GOT10K_DATASET if target == "got10k" else _PYSOT_DATASET
-    # TB-100 is OTB-2015's other name (`BOX_CONVENTIONS`): the toolkits' folder for OTB100
-    name = table.get("OTB100" if label_key(seq.dataset).startswith("tb100") else seq.dataset, seq.dataset or "unknown")
+    name = table.get(label_key(seq.dataset), seq.dataset or "unknown")
     if target == "got10k" and benchmark_of(seq.dataset) == "GOT-10k":
         name = "GOT-10k"        # another spelling of the label ('GOT10k'): the toolkit's results/GOT-10k/
     if not (is_path_component(name) and name.strip() == name):   # a label of '../x' or '/abs' would leave DEST

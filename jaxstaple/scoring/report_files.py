@@ -140,10 +140,11 @@ def _arr(curve: list) -> np.ndarray:
 
 def _plots(folder: pathlib.Path, report: Report) -> None:
     """The report's plots: the ranked trackers (incomplete ones only when asked for, then marked); per
-    attribute, the trackers that have it. GOT-10k ranks by AO: under --protocol got10k, and on a GOT-10k
-    tree under the default protocol, the success legends show GOT-10k's AO, pooled over every valid frame as
-    the got10k toolkit computes it (`ao_pooled`; the mean over sequences can rank trackers the other way),
-    not the 21-threshold AUC; under pysot and otb (no AO) they show those protocols' AUC."""
+    attribute, the trackers that have it. GOT-10k ranks by AO: under --protocol got10k the success legends
+    show GOT-10k's AO, pooled over every valid frame as the got10k toolkit computes it, beside its pooled
+    curves; on a GOT-10k tree under the default protocol, whose curves and numbers are means over sequences,
+    the AO's mean over sequences, and the title says so ("AO (seq. mean)": the pooled AO can rank trackers the
+    other way); under pysot and otb (no AO) the legends show those protocols' AUC."""
     trackers = dict(ranked(report))
     highlight = report.highlight if report.highlight in trackers else None
     style = PlotStyle(dataset=report.dataset.name or None, highlight=highlight,
@@ -153,15 +154,16 @@ def _plots(folder: pathlib.Path, report: Report) -> None:
     labels = report.dataset.labels          # the loaded sequences' labels ('unknown' not counted)
     got10k_tree = (sum(labels.values()) == len(report.dataset.sequences) > 0
                    and all(benchmark_of(k) == "GOT-10k" for k in labels))
-    use_ao = ((report.protocol is not None and report.protocol.name == "got10k")
-              or (report.protocol is None and got10k_tree))
-    suffix = ", legend: AO (pooled)" if use_ao else ""
+    pooled = report.protocol is not None and report.protocol.name == "got10k"      # `ao` is then the pooled AO
+    use_ao = pooled or (report.protocol is None and got10k_tree)
+    legend = f"legend: AO ({'pooled' if pooled else 'seq. mean'})"
+    suffix = f", {legend}" if use_ao else ""
 
     def ao(entries: Mapping[str, ScoreSummary]) -> dict[str, float] | None:
-        return {n: np.nan if s.ao_pooled is None else s.ao_pooled for n, s in entries.items()} if use_ao else None
+        return {n: np.nan if s.ao is None else s.ao for n, s in entries.items()} if use_ao else None
 
     success_plot(folder / "success.png", [(n, _arr(t.success_curve)) for n, t in trackers.items()],
-                 **({"title": "Success plots of OPE - legend: AO (pooled)"} if use_ao else {}), scores=ao(trackers), style=style)
+                 **({"title": f"Success plots of OPE - {legend}"} if use_ao else {}), scores=ao(trackers), style=style)
     norm = [(n, _arr(t.norm_precision_curve)) for n, t in trackers.items() if t.norm_precision_curve]
     if norm:
         norm_precision_plot(folder / "norm_precision.png", norm, style=style)

@@ -461,16 +461,20 @@ def _external_key(name: str) -> str:
 
 
 def check_external_names(seq_names: Iterable[str]) -> None:
-    """Refuse (AmbiguousResultFile, one line) sequences that `_external_key` cannot tell apart (Jogging.1 and a
-    folder named Jogging_1): another tracker's file for one of them would be scored for both."""
+    """Refuse (AmbiguousResultFile, one line) sequences that `_external_key` and its aliases cannot tell apart
+    (Jogging.1 and a folder named Jogging_1; Human4 and Human4_2): another tracker's file for one of them would
+    be scored for both."""
     first: dict[str, str] = {}
     for name in seq_names:
         key = _external_key(name)
-        if key in first and first[key] != name:
-            raise AmbiguousResultFile(f"--include: sequences {first[key]!r} and {name!r} are one name to its "
-                                      f"spelling-insensitive match (case, '-', '_', '.' do not count), so one "
-                                      f"published file would be scored for both: rename one")
-        first.setdefault(key, name)
+        # a sequence answers to its key and its aliases (Human4 to pysot's Human4-2): any shared one is doubt
+        for k in (key, *_EXTERNAL_ALIASES.get(key, ())):
+            if k in first and first[k] != name:
+                raise AmbiguousResultFile(f"--include: sequences {first[k]!r} and {name!r} are one name to its "
+                                          f"spelling-insensitive match (case, '-', '_', '.' do not count; Human4 "
+                                          f"is also Human4-2), so one published file would be scored for both: "
+                                          f"rename one")
+            first.setdefault(k, name)
 
 
 def external_result_file(folder: StrPath, seq_name: str) -> pathlib.Path:

@@ -2,8 +2,8 @@
 the smallest tree that showed it, and checks the number jaxstaple gives against one worked out here
 from the benchmark's own rule, or the one-line refusal where the input could mean two things.
 
-- GOT-10k's AO pools the frames: on a GOT-10k tree the success legend shows that AO, and the default
-  protocol's table says its AO is a mean over sequences (the two order these trackers differently).
+- GOT-10k's AO pools the frames, the default protocol's is a mean over sequences (the two order these trackers
+  differently): a GOT-10k tree's success legend and table say which one they show.
 - pytracking builds OTB's Tiger1 from frame 6 (its `initOmit`) and cuts a longer result to that length:
   the export leaves the first 5 rows out, so row k meets frame k + 5.
 - A folder named `Jogging.1` beside Jogging/'s groundtruth_rect.1.txt: two sequences, one name.
@@ -14,6 +14,9 @@ from the benchmark's own rule, or the one-line refusal where the input could mea
 
 A second fresh round, on those fixes: the AO legend only where the protocol defines AO (pysot and otb show
 their AUC) and decided by every sequence's label through the table (two spellings of GOT-10k in one tree);
+a third: the legend's AO is the one its curves show (the mean over sequences under the default protocol);
+Human4 beside Human4_2 for --include; a plain ground truth beside numbered ones; a stray folder named like a
+target; TB-50's and other OTB spellings' export folders;
 two sequences that --include's spelling-insensitive match cannot tell apart; OTB ground truth numbered two
 ways (.01 beside .1), and a padded number found; a Tiger1 too short for pytracking's omit; TB-100's export
 folder; a polygon given as results.
@@ -51,9 +54,10 @@ def _shifted(gt, dx):
     return [[x + dx, y, w, h] for x, y, w, h in gt]
 
 
-def test_got10k_legend_pools_the_frames_and_the_table_says_seq_mean(tmp_path, monkeypatch):
-    # A is exact on the 4-frame clip and 8 px off on the 21-frame one, B the reverse: the mean over
-    # sequences favours A, GOT-10k's pooled AO (frame 0 left out) favours B
+def test_got10k_legend_says_which_ao_it_shows(tmp_path, monkeypatch):
+    # A is exact on the 4-frame clip and 8 px off on the 21-frame one, B the reverse: their means over
+    # sequences tie, GOT-10k's pooled AO (frame 0 left out) puts B far ahead. Before: the default protocol's
+    # legend showed the mean under the title "legend: AO", read as GOT-10k's.
     short = [[10, 10, 10, 10]] * 4
     long = [[20, 10, 10, 10]] * 21
     root = write_gt_tree(tmp_path / "data", {"s": short, "l": long}, label="GOT-10k")
@@ -62,22 +66,13 @@ def test_got10k_legend_pools_the_frames_and_the_table_says_seq_mean(tmp_path, mo
     off = _iou([0, 0, 10, 10], [8, 0, 10, 10])                      # 2 / 18
     pooled = {"A": (3 * 1.0 + 20 * off) / 23, "B": (3 * off + 20 * 1.0) / 23}
     mean = {"A": (1.0 + off) / 2, "B": (off + 1.0) / 2}
-    assert pooled["B"] > pooled["A"] and mean["A"] == mean["B"]     # the case means what it says
-    seen = {}
-    real = report_files.success_plot
-
-    def spy(path, curves, *args, **kw):
-        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
-        return real(path, curves, *args, **kw)
-
-    monkeypatch.setattr(report_files, "success_plot", spy)
-    rep = build_report(tmp_path / "out", root)
-    title, scores = seen["success.png"]
-    # the report keeps 6 decimals (5e-7 of rounding), far below the 0.66 between the two
-    assert title.endswith("legend: AO (pooled)")
-    assert scores == pytest.approx(pooled, abs=1e-6)
-    assert rep.trackers["A"].ao == pytest.approx(mean["A"], abs=1e-6)      # the table's mean over sequences
+    assert pooled["B"] > pooled["A"] + 0.5 and mean["A"] == mean["B"]     # the case means what it says
+    # the report keeps 6 decimals (5e-7 of rounding), far below the 0.66 between the pooled two
+    _, (title, scores) = _legend(monkeypatch, tmp_path / "out", root)
+    assert title.endswith("legend: AO (seq. mean)") and scores == pytest.approx(mean, abs=1e-6)
     assert "| AO (seq. mean) | SR@0.5 (seq. mean) | SR@0.75 (seq. mean) |" in (tmp_path / "out" / "report.md").read_text()
+    _, (title, scores) = _legend(monkeypatch, tmp_path / "out", root, protocol="got10k")
+    assert title.endswith("legend: AO (pooled)") and scores == pytest.approx(pooled, abs=1e-6)
 
 
 def _otb_sequence(root: pathlib.Path, name: str, gt: np.ndarray, gt_file: str = "groundtruth_rect.txt") -> None:
@@ -214,7 +209,7 @@ def test_got10k_tree_with_two_spellings_of_its_label_is_one_got10k_tree(tmp_path
     write_gt_tree(root, {"b": gt}, label="GOT10k")
     write_native_results(tmp_path / "out", root, {"a": _shifted(gt, 3), "b": gt})
     rep, (title, scores) = _legend(monkeypatch, tmp_path / "out", root)
-    assert title.endswith("legend: AO (pooled)") and scores == {"trk": rep.trackers["trk"].ao_pooled}
+    assert title.endswith("legend: AO (seq. mean)") and scores == {"trk": rep.trackers["trk"].ao}
 
 
 def test_include_cannot_tell_two_sequences_apart_is_refused(tmp_path, capsys):
@@ -278,3 +273,44 @@ def test_a_polygon_given_as_results_is_named_as_one(tmp_path, capsys):
     (tmp_path / "poly" / "a.txt").write_text("5,5,15,5,15,15,5,15\n" * 2)
     assert cli.main(["report", str(tmp_path / "out"), "--root", str(root), "--include", f"P={tmp_path / 'poly'}"]) == 2
     assert "a polygon x1,y1,...,x4,y4" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- a third round
+
+def test_include_refuses_human4_beside_human4_2(tmp_path, capsys):
+    # pysot's Human4-2.txt is Human4's file (the alias): before, with a folder tree of Human4 and Human4_2,
+    # that one file was scored for both
+    root = write_gt_tree(tmp_path / "data", {"Human4": [[5, 5, 10, 10]] * 3, "Human4_2": [[9, 9, 10, 10]] * 3})
+    write_native_results(tmp_path / "out", root, {"Human4": [[5, 5, 10, 10]] * 3, "Human4_2": [[9, 9, 10, 10]] * 3})
+    (tmp_path / "pub").mkdir()
+    (tmp_path / "pub" / "Human4-2.txt").write_text("9,9,10,10\n" * 3)
+    assert cli.main(["report", str(tmp_path / "out"), "--root", str(root), "--include", f"p={tmp_path / 'pub'}"]) == 2
+    assert "'Human4' and 'Human4_2'" in capsys.readouterr().err
+
+
+def test_otb_plain_ground_truth_beside_numbered_ones_is_refused(tmp_path):
+    # before: Human4, Human4.1 and Human4.2, a copy of target 1 scored twice
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    for name in ("groundtruth_rect.txt", "groundtruth_rect.1.txt", "groundtruth_rect.2.txt"):
+        _otb_sequence(tmp_path / "OTB", "Human4", gt, name)
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert seqs == [] and "one target or several" in fails[0].message
+
+
+def test_a_stray_folder_named_like_a_target_does_not_hide_it(tmp_path):
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    _otb_sequence(tmp_path / "OTB", "Jogging", gt, "groundtruth_rect.1.txt")
+    _otb_sequence(tmp_path / "OTB", "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    (tmp_path / "OTB" / "Jogging.2").mkdir()            # no img/: not a sequence
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert not fails and [s.name for s in seqs] == ["Jogging.1", "Jogging.2"]    # before: Jogging.2 failed
+    np.testing.assert_array_equal(seqs[1].gt_xywh[0], gt[0] + 20 - [1, 1, 0, 0])
+
+
+@pytest.mark.parametrize("label, target, folder", [("TB-50", "got10k", "OTBtb50"), ("OTB-2015", "got10k", "OTB2015"),
+                                                   ("OTB-2015", "pysot", "OTB100"), ("otb100", "pysot", "OTB100")])
+def test_otb_spellings_export_into_the_toolkits_folders(tmp_path, label, target, folder):
+    root = write_gt_tree(tmp_path / "data", {"a": [[5, 5, 10, 10]] * 3}, label=label)
+    write_native_results(tmp_path / "out", root, {"a": [[5, 5, 10, 10]] * 3})
+    export_results(tmp_path / "out", root, target)
+    assert (tmp_path / "out" / "export" / target / folder / "trk" / "a.txt").is_file()

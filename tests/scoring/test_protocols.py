@@ -319,10 +319,10 @@ def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkey
         results.write_result(tmp_path / "out", "trk", s, preds[s.name], times[s.name])
     t = build_report(tmp_path / "out", tmp_path / "GOT-10k" / "val").trackers["trk"]
     title, scores = seen["success.png"]
-    # GOT-10k ranks by AO: the legend shows GOT-10k's own, pooled over frames, whatever the protocol (the
-    # default protocol's mean over sequences is the table's "AO (seq. mean)" column; where the two differ:
+    # GOT-10k ranks by AO: the legend shows it, the default protocol's mean over sequences as its curves and
+    # table do, and says so (the pooled AO under --protocol got10k; where the two differ:
     # tests/hostile/test_hostile_scores.py)
-    assert title.endswith("legend: AO (pooled)") and scores == {"trk": t.ao_pooled} and t.ao_pooled != t.auc
+    assert title.endswith("legend: AO (seq. mean)") and scores == {"trk": t.ao} and t.ao != t.auc
     assert "| AO (seq. mean) |" in (tmp_path / "out" / "report.md").read_text()
 
 
