@@ -233,6 +233,21 @@ def write_gt_tree(root: pathlib.Path, seqs: dict[str, list], label: str = "UAV12
     return root
 
 
+def spy_success_plots(monkeypatch) -> dict[str, tuple]:
+    """{plot file name: (title, scores)} of every success plot a report draws from now on (report_files'
+    success_plot spied on with monkeypatch; the plot is still drawn)."""
+    from jaxstaple.scoring import report_files
+    seen: dict[str, tuple] = {}
+    real = report_files.success_plot
+
+    def spy(path, curves, *args, **kw):
+        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
+        return real(path, curves, *args, **kw)
+
+    monkeypatch.setattr(report_files, "success_plot", spy)
+    return seen
+
+
 def write_native_results(out: pathlib.Path, root: pathlib.Path, preds_native: dict[str, list], tracker: str = "trk",
                          seconds: dict[str, np.ndarray] | None = None) -> dict[str, Sequence]:
     """Result files of `preds_native` (boxes in the dataset's convention), as `eval` writes them;

@@ -14,12 +14,11 @@ from the benchmark's own rule, or the one-line refusal where the input could mea
 
 A second fresh round, on those fixes: the AO legend only where the protocol defines AO (pysot and otb show
 their AUC) and decided by every sequence's label through the table (two spellings of GOT-10k in one tree);
-a third: the legend's AO is the one its curves show (the mean over sequences under the default protocol);
-Human4 beside Human4_2 for --include; a plain ground truth beside numbered ones; a stray folder named like a
-target; TB-50's and other OTB spellings' export folders;
 two sequences that --include's spelling-insensitive match cannot tell apart; OTB ground truth numbered two
 ways (.01 beside .1), and a padded number found; a Tiger1 too short for pytracking's omit; TB-100's export
-folder; a polygon given as results.
+folder; a polygon given as results. A third: the legend's AO is the one its curves show (the mean over
+sequences under the default protocol); Human4 beside Human4_2 for --include; a plain ground truth beside
+numbered ones; a stray folder named like a target; TB-50's and other OTB spellings' export folders.
 """
 from __future__ import annotations
 
@@ -28,11 +27,11 @@ import pathlib
 import cv2
 import numpy as np
 import pytest
-from _fixtures import NAN, write_gt_tree, write_native_results
+from _fixtures import NAN, spy_success_plots, write_gt_tree, write_native_results
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
-from jaxstaple.scoring import report_files, results
+from jaxstaple.scoring import results
 from jaxstaple.scoring.export import export_results
 from jaxstaple.scoring.report import ReportOptions, build_report
 
@@ -101,12 +100,19 @@ def test_pytracking_export_of_tiger1_starts_where_pytracking_does(tmp_path, caps
     np.testing.assert_allclose(np.loadtxt(folder / "Tiger2.txt", delimiter="\t"), gt, atol=1e-3)   # no omit there
 
 
-def test_a_folder_named_like_another_folders_target_is_refused(tmp_path):
-    root = tmp_path / "OTB"
+def _jogging(root: pathlib.Path, beside: str | None = None) -> np.ndarray:
+    """OTB's Jogging (targets 1 and 2: boxes gt and gt + 20) under root, and a folder `beside` (gt + 40)."""
     gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
     _otb_sequence(root, "Jogging", gt, "groundtruth_rect.1.txt")
     _otb_sequence(root, "Jogging", gt + 20, "groundtruth_rect.2.txt")
-    _otb_sequence(root, "Jogging.1", gt + 40)
+    if beside:
+        _otb_sequence(root, beside, gt + 40)
+    return gt
+
+
+def test_a_folder_named_like_another_folders_target_is_refused(tmp_path):
+    root = tmp_path / "OTB"
+    _jogging(root, "Jogging.1")
     seqs, fails = load_dataset(root)
     assert seqs == [] and len(fails) == 1
     msg = fails[0].message
@@ -179,15 +185,8 @@ def test_a_vot_trajectory_given_to_include_is_named_as_one(tmp_path, capsys):
 # ----------------------------------------------------------------------------- a second fresh round on the fixes
 
 def _legend(monkeypatch, out, root, **options):
-    """(title, scores) of success.png in the report of OUT on ROOT (the plot function spied on)."""
-    seen = {}
-    real = report_files.success_plot
-
-    def spy(path, curves, *args, **kw):
-        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
-        return real(path, curves, *args, **kw)
-
-    monkeypatch.setattr(report_files, "success_plot", spy)
+    """(report, (title, scores) of its success.png) of OUT on ROOT."""
+    seen = spy_success_plots(monkeypatch)
     rep = build_report(out, root, ReportOptions(**options))
     return rep, seen["success.png"]
 
@@ -216,10 +215,7 @@ def test_include_cannot_tell_two_sequences_apart_is_refused(tmp_path, capsys):
     # OTB's Jogging.1 beside a folder named Jogging_1: --include's match ignores '.', '_', so before one
     # published Jogging_1.txt was scored for both and the tracker ranked as complete
     root = tmp_path / "OTB"
-    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
-    _otb_sequence(root, "Jogging", gt, "groundtruth_rect.1.txt")
-    _otb_sequence(root, "Jogging", gt + 20, "groundtruth_rect.2.txt")
-    _otb_sequence(root, "Jogging_1", gt + 40)
+    _jogging(root, "Jogging_1")
     seqs, fails = load_dataset(root)
     assert not fails and sorted(s.name for s in seqs) == ["Jogging.1", "Jogging.2", "Jogging_1"]
     for s in seqs:
@@ -298,9 +294,7 @@ def test_otb_plain_ground_truth_beside_numbered_ones_is_refused(tmp_path):
 
 
 def test_a_stray_folder_named_like_a_target_does_not_hide_it(tmp_path):
-    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
-    _otb_sequence(tmp_path / "OTB", "Jogging", gt, "groundtruth_rect.1.txt")
-    _otb_sequence(tmp_path / "OTB", "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    gt = _jogging(tmp_path / "OTB")
     (tmp_path / "OTB" / "Jogging.2").mkdir()            # no img/: not a sequence
     seqs, fails = load_dataset(tmp_path / "OTB")
     assert not fails and [s.name for s in seqs] == ["Jogging.1", "Jogging.2"]    # before: Jogging.2 failed

@@ -9,7 +9,7 @@ import pathlib
 import cv2
 import numpy as np
 import pytest
-from _fixtures import GT_TREE_FRAME_WH, HAND_GT, HAND_PRED, write_gt_tree, write_native_results
+from _fixtures import GT_TREE_FRAME_WH, HAND_GT, HAND_PRED, spy_success_plots, write_gt_tree, write_native_results
 
 from jaxstaple import cli
 from jaxstaple.datasets import load_dataset
@@ -277,15 +277,7 @@ def test_got10k_protocol_equals_the_toolkit(tmp_path):
 
 def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
     root, out, _ = random_tree
-    seen = {}
-    import jaxstaple.scoring.report_files as report_mod
-    real = report_mod.success_plot
-
-    def spy(path, curves, *args, **kw):
-        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
-        return real(path, curves, *args, **kw)
-
-    monkeypatch.setattr(report_mod, "success_plot", spy)
+    seen = spy_success_plots(monkeypatch)
     rep = build_report(out, root, ReportOptions(protocol="got10k"))
     t = rep.trackers["trk"]
     assert t.ao == t.ao_pooled and t.ao != pytest.approx(
@@ -304,15 +296,7 @@ def test_report_outputs_show_the_protocol(random_tree, monkeypatch):
 
 
 def test_got10k_tree_legend_shows_ao_under_the_default_protocol(tmp_path, monkeypatch):
-    import jaxstaple.scoring.report_files as report_mod
-    seen = {}
-    real = report_mod.success_plot
-
-    def spy(path, curves, *args, **kw):
-        seen[pathlib.Path(path).name] = (kw.get("title"), kw.get("scores"))
-        return real(path, curves, *args, **kw)
-
-    monkeypatch.setattr(report_mod, "success_plot", spy)
+    seen = spy_success_plots(monkeypatch)
     preds, times = _got10k_tree(tmp_path / "GOT-10k", np.random.default_rng(4))
     seqs, _ = load_dataset(tmp_path / "GOT-10k" / "val")
     for s in seqs:
