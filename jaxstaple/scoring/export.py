@@ -39,6 +39,7 @@ import dataclasses
 import io
 import os
 import pathlib
+import re
 import zipfile
 from collections.abc import Callable, Iterable
 from collections.abc import Sequence as Seq
@@ -130,7 +131,7 @@ def pysot_name(seq: Sequence) -> str:
     if _is_otb(seq):
         if seq.name == "Human4":
             return "Human4-2"
-        return seq.name.replace(".", "-")
+        return re.sub(r"[._](\d+)$", r"-\1", seq.name)       # Jogging.1, or a folder split as Jogging_1
     return seq.name
 
 
@@ -141,8 +142,10 @@ PYTRACKING_INIT_OMIT = {"Tiger1": 5}
 
 
 def pytracking_omitted(seq: Sequence) -> int:
-    """How many leading rows pytracking leaves out of this sequence (OTB's Tiger1: 5; else 0)."""
-    return PYTRACKING_INIT_OMIT.get(seq.name, 0) if _is_otb(seq) else 0
+    """How many leading rows pytracking leaves out of this sequence: OTB's Tiger1 the rows of its frames
+    numbered 1-5 (all 5 for the download's 0001.jpg on; none for a copy that already starts on frame 6); else 0."""
+    omit = PYTRACKING_INIT_OMIT.get(seq.name, 0) if _is_otb(seq) else 0
+    return max(0, min(omit, omit + 1 - _first_frame(seq))) if omit else 0
 
 
 def pytracking_name(seq: Sequence) -> str:
@@ -151,7 +154,7 @@ def pytracking_name(seq: Sequence) -> str:
     if _is_otb(seq):
         if seq.name == "Human4":
             return "Human4_2"
-        return seq.name.replace(".", "_")
+        return re.sub(r"[.-](\d+)$", r"_\1", seq.name)       # Jogging.1, or a folder split as Jogging-1
     if label_key(seq.dataset).startswith(("uav123", "uav20l")):
         return f"uav_{seq.name}"
     return seq.name

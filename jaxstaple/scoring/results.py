@@ -527,8 +527,12 @@ def read_external_boxes(path_folder: StrPath, seq: Sequence, *, one_based: bool 
     path = external_result_file(path_folder, seq.name)
     boxes = _read_table(path, 4)        # a DatasetError (unreadable, not UTF-8) is a ValueError too
     if boxes.shape[0] != seq.num_frames:
+        from .export import pytracking_omitted  # (export reads this module: imported here, not at the top)
+        omit = pytracking_omitted(seq)
+        hint = (f"; pytracking's own {seq.name} starts {omit} frames later (its initOmit): put {omit} NaN rows "
+                f"in front, scored as misses" if omit and boxes.shape[0] == seq.num_frames - omit else "")
         raise ValueError(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame of "
-                         f"{seq.name})")
+                         f"{seq.name}{hint})")
     return from_dataset_convention(boxes, seq.one_based if one_based is None else bool(one_based))
 
 

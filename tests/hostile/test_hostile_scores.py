@@ -18,7 +18,9 @@ two sequences that --include's spelling-insensitive match cannot tell apart; OTB
 ways (.01 beside .1), and a padded number found; a Tiger1 too short for pytracking's omit; TB-100's export
 folder; a polygon given as results. A third: the legend's AO is the one its curves show (the mean over
 sequences under the default protocol); Human4 beside Human4_2 for --include; a plain ground truth beside
-numbered ones; a stray folder named like a target; TB-50's and other OTB spellings' export folders.
+numbered ones; a stray folder named like a target; TB-50's and other OTB spellings' export folders. A fourth:
+a Tiger1 copy already starting on frame 6; pytracking's own Tiger1 given to --include; OTB targets already
+split into folders, exported under each toolkit's spelling.
 """
 from __future__ import annotations
 
@@ -308,3 +310,48 @@ def test_otb_spellings_export_into_the_toolkits_folders(tmp_path, label, target,
     write_native_results(tmp_path / "out", root, {"a": [[5, 5, 10, 10]] * 3})
     export_results(tmp_path / "out", root, target)
     assert (tmp_path / "out" / "export" / target / folder / "trk" / "a.txt").is_file()
+
+
+# ----------------------------------------------------------------------------- a fourth round
+
+def test_pytracking_export_of_a_tiger1_already_starting_on_frame_6_is_not_cut_again(tmp_path):
+    # before: the 5 rows were cut by name, so a copy that already starts on frame 6 lost 5 more
+    root = tmp_path / "OTB"
+    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(12)], np.float64)
+    _otb_sequence(root, "Tiger1", gt)
+    img = root / "Tiger1" / "img"
+    for t in reversed(range(12)):                          # frames 0006.jpg .. 0017.jpg
+        (img / f"{t + 1:04d}.jpg").rename(img / f"{t + 6:04d}.jpg")
+    seqs, fails = load_dataset(root)
+    assert not fails and seqs[0].num_frames == 12
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(12, 0.01))
+    export_results(tmp_path / "out", root, "pytracking")
+    rows = np.loadtxt(tmp_path / "out" / "export" / "pytracking" / "trk" / "default" / "Tiger1.txt", delimiter="\t")
+    np.testing.assert_allclose(rows, gt, atol=1e-3)         # row k is frame k + 6, as pytracking reads it
+
+
+def test_include_of_pytrackings_own_tiger1_says_why_it_is_short(tmp_path, capsys):
+    root = tmp_path / "OTB"
+    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(12)], np.float64)
+    _otb_sequence(root, "Tiger1", gt)
+    seqs, _ = load_dataset(root)
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(12, 0.01))
+    (tmp_path / "pt").mkdir()
+    np.savetxt(tmp_path / "pt" / "Tiger1.txt", gt[5:], delimiter="\t", fmt="%d")     # pytracking's 7 rows
+    assert cli.main(["report", str(tmp_path / "out"), "--root", str(root), "--include", f"pt={tmp_path / 'pt'}"]) == 2
+    err = capsys.readouterr().err
+    assert "7 lines, expected 12" in err and "initOmit" in err and "5 NaN rows in front" in err
+
+
+@pytest.mark.parametrize("folder, pysot, pytracking", [("Human4-2", "Human4-2", "Human4_2"),
+                                                       ("Jogging_1", "Jogging-1", "Jogging_1")])
+def test_otb_targets_split_into_folders_export_under_the_toolkits_names(tmp_path, folder, pysot, pytracking):
+    # before: a folder already split as Human4-2 went to pytracking as Human4-2.txt ("Result not found" there)
+    root = tmp_path / "OTB"
+    _otb_sequence(root, folder, np.array([[10, 10, 12, 14]] * 4, np.float64))
+    seqs, _ = load_dataset(root)
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(4, 0.01))
+    export_results(tmp_path / "out", root, "pysot")
+    export_results(tmp_path / "out", root, "pytracking")
+    assert (tmp_path / "out" / "export" / "pysot" / "OTB100" / "trk" / f"{pysot}.txt").is_file()
+    assert (tmp_path / "out" / "export" / "pytracking" / "trk" / "default" / f"{pytracking}.txt").is_file()
