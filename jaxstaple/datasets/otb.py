@@ -63,11 +63,22 @@ def _gt_files(folder: pathlib.Path) -> list[tuple[int | None, pathlib.Path]]:
                 raise DatasetError(f"{out[k]} and {p} are both the ground truth of target {k} of {folder.name}; "
                                    f"keep one")
             out[k] = p
-    if None in out and len(out) > 1:    # one target, or several? (a copy of target 1 would be scored twice)
-        numbered = ", ".join(p.name for k, p in sorted(out.items(), key=lambda t: t[0] or 0) if k is not None)
-        raise DatasetError(f"{folder} holds groundtruth_rect.txt and {numbered}: one target or several? keep "
-                           f"the plain file (one target) or the numbered ones")
+    if None in out and 1 in out:        # is the plain file target 1, or a copy of it (scored twice)?
+        raise DatasetError(f"{folder} holds {out[None].name} beside {out[1].name}: remove the plain file if it is a "
+                           f"copy of target 1, or rename it groundtruth_rect.<k>.txt after its target")
     return sorted(out.items(), key=lambda t: (-1 if t[0] is None else t[0]))
+
+
+_SPLIT = re.compile(r"^(.+)[-_](\d+)$")
+
+
+def _split_copy(folder: pathlib.Path, files: list[tuple[int | None, pathlib.Path]]) -> pathlib.Path | None:
+    """The one ground-truth file of a target split into a folder of its own by copying the video (pysot-toolkit's
+    Jogging-1/ and Jogging-2/, each holding both numbered files): groundtruth_rect.<k>.txt of a folder named
+    <video>-<k> or <video>_<k>; None for any other folder."""
+    m = _SPLIT.match(folder.name)
+    numbered = {k: p for k, p in files if k is not None}
+    return numbered.get(int(m.group(2))) if m and len(files) > 1 else None
 
 
 def _is_video(folder: pathlib.Path) -> bool:
@@ -100,8 +111,12 @@ class _VideoFolders(DatasetFormat):
         origin: dict[str, str] = {}     # name -> what gave it (a folder, or a folder's k-th ground truth)
         # every folder with img/ is listed; one without ground truth then fails to load, by name
         for d in sorted((d for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=lambda d: d.name.lower()):
-            files = _gt_files(d)
-            if len(files) <= 1 or not self.split_targets:
+            try:
+                files = _gt_files(d)
+            except DatasetError:        # listed by its name: loading it fails with the reason, the others load
+                files = []
+            copy = _split_copy(d, files) if self.split_targets else None
+            if len(files) <= 1 or not self.split_targets or copy is not None:
                 given = {d.name: f"the folder {d}"}
             else:
                 given = {d.name if k is None else f"{d.name}.{k}": f"{path}" for k, path in files}
@@ -123,6 +138,9 @@ class _VideoFolders(DatasetFormat):
             if not files:
                 raise DatasetError(f"missing ground truth {folder / 'groundtruth_rect.txt'} "
                                    f"(no non-empty groundtruth_rect*.txt in {folder})")
+            copy = _split_copy(folder, files) if self.split_targets else None
+            if copy is not None:
+                return folder, copy
             plain = [p for k, p in files if k is None]
             return folder, plain[0] if plain else files[0][1]
         m = _TARGET.match(name)

@@ -10,7 +10,7 @@ only; in the dataset's own box convention) and written under DEST (default OUT/e
 
 | target | layout under DEST | names | separator | a frame without a box (NaN row) |
 |---|---|---|---|---|
-| pysot | `<DATASET>/<tracker>/<seq>.txt` | OTB `Jogging.1` -> `Jogging-1`, `Human4` -> `Human4-2` | `,` | `nan,nan,nan,nan` (pysot parses it with float(); IoU NaN > t is false: a miss) |
+| pysot | `<DATASET>/<tracker>/<seq>.txt`; OTB Tiger1 without its first 5 rows (its `initOmit`) | OTB `Jogging.1` -> `Jogging-1`, `Human4` -> `Human4-2` | `,` | `nan,nan,nan,nan` (pysot parses it with float(); IoU NaN > t is false: a miss) |
 | pytracking | `<tracker>/<param>/<seq>.txt`, `<seq>_time.txt`; OTB Tiger1 without its first 5 rows (pytracking's `initOmit`, a note says so) | OTB `Jogging_1`, `Human4_2`; UAV123 family `uav_<seq>` | tab | `0 0 0 0` (pytracking raises on NaN; it replaces a zero-size box by the previous one) |
 | got10k | `<DATASET>/<tracker>/<seq>.txt`, `times/<seq>_time.txt`; GOT-10k: `GOT-10k/<tracker>/<seq>/<seq>_001.txt`, `<seq>_time.txt`; VOT: `<DATASET>/<tracker>/unsupervised/<seq>/<seq>_001.txt` | got-10k's (jaxstaple's own) | `,` | `nan` rows (OTB/UAV123/DTB70 experiments), `0,0,0,0` for GOT-10k (a NaN would make the AO NaN) |
 | uav123-mat | `results_OPE/<seq>_<tracker>.mat` (`results{1}`: res, type 'rect', fps, len, annoBegin, startFrame) | as loaded | - | NaN (the MATLAB toolkit puts the previous box there) |
@@ -65,7 +65,7 @@ from ..io.staging import dangling_link
 from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
 
 __all__ = ["TARGETS", "ExportOptions", "ExportSummary", "TrackerExport", "export_results", "pack_zip", "pysot_name",
-           "pytracking_name", "pytracking_omitted", "toolkit_dataset_name", "top_folders"]
+           "pytracking_name", "got10k_name", "init_omitted", "toolkit_dataset_name", "top_folders"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
 EXPORT_DIR = "export"
@@ -135,17 +135,35 @@ def pysot_name(seq: Sequence) -> str:
     return seq.name
 
 
-# pytracking's OTB sequences that start after the annotation's first frame (its otbdataset.py `initOmit`):
-# it builds Tiger1 from frame 6 and ground-truth row 5 on and cuts a longer result file to that length,
-# so an export of all 354 rows would be scored 5 frames out of step. The export leaves those rows out.
-PYTRACKING_INIT_OMIT = {"Tiger1": 5}
+# OTB sequences that pysot-toolkit and pytracking start after the annotation's first frame (the OTB toolkit's
+# `initOmit`: pysot's OTB100.json holds Tiger1's 349 frames from frame 6, pytracking's otbdataset.py builds it
+# from frame 6 and ground-truth row 5 on; both compare row k with frame k + 6): an export of all 354 rows would
+# be scored 5 frames out of step. Those exports leave the rows of frames 1-5 out.
+INIT_OMIT = {"Tiger1": 5}
 
 
-def pytracking_omitted(seq: Sequence) -> int:
-    """How many leading rows pytracking leaves out of this sequence: OTB's Tiger1 the rows of its frames
-    numbered 1-5 (all 5 for the download's 0001.jpg on; none for a copy that already starts on frame 6); else 0."""
-    omit = PYTRACKING_INIT_OMIT.get(seq.name, 0) if _is_otb(seq) else 0
-    return max(0, min(omit, omit + 1 - _first_frame(seq))) if omit else 0
+def init_omitted(seq: Sequence) -> int:
+    """How many leading rows pysot and pytracking leave out of this sequence: OTB's Tiger1 the rows of its frames
+    numbered 1-5 (all 5 for the download's 0001.jpg on; none for a copy that already starts on frame 6); else 0.
+    A copy starting after frame 6 cannot be lined up with their frames: UserError."""
+    omit = INIT_OMIT.get(seq.name, 0) if _is_otb(seq) else 0
+    if not omit:
+        return 0
+    first = _first_frame(seq)
+    if first > omit + 1:
+        raise UserError(f"{seq.name} starts on frame {first}, and pysot / pytracking score it from frame {omit + 1} "
+                        f"on: its rows cannot be lined up with theirs")
+    return omit + 1 - first
+
+
+def got10k_name(seq: Sequence) -> str:
+    """got10k's name of an OTB target split into a folder of its own (pysot's Jogging-1, pytracking's Jogging_1
+    -> Jogging.1; Human4-2 -> Human4, the only annotated target); others unchanged."""
+    if _is_otb(seq):
+        if seq.name in ("Human4-2", "Human4_2"):
+            return "Human4"
+        return re.sub(r"[-_](\d+)$", r".\1", seq.name)
+    return seq.name
 
 
 def pytracking_name(seq: Sequence) -> str:
@@ -260,15 +278,13 @@ def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray,
         written.append(layout.put(path, data))
 
     if target == "pysot":
+        omit = init_omitted(seq)
         put(dest / toolkit_dataset_name(seq, target, dataset_name) / tracker / f"{pysot_name(seq)}.txt",
-            _rows(native, ",", None))
+            _rows(_rows_left(seq, native, omit, target), ",", None))
     elif target == "pytracking":
         folder = dest / tracker / param
-        name, omit = pytracking_name(seq), pytracking_omitted(seq)
-        if omit and len(native) <= omit:
-            raise UserError(f"--to pytracking: {seq.name} has {len(native)} rows, and pytracking leaves out its first "
-                            f"{omit} (OTB's {seq.name} starts on frame {omit + 1} there): nothing would be left")
-        put(folder / f"{name}.txt", _rows(native[omit:], "\t", "0\t0\t0\t0"))
+        name, omit = pytracking_name(seq), init_omitted(seq)
+        put(folder / f"{name}.txt", _rows(_rows_left(seq, native, omit, target), "\t", "0\t0\t0\t0"))
         if times is not None:
             put(folder / f"{name}_time.txt", _times_text(times[omit:], "%f"))
     elif target == "got10k":
@@ -281,9 +297,10 @@ def _write_one(layout: _Layout, tracker: str, seq: Sequence, native: np.ndarray,
         elif benchmark_of(seq.dataset) == "VOT":
             written += _write_vot(dest / dataset / tracker, seq, native, times, layout.put)
         else:
-            put(dest / dataset / tracker / f"{seq.name}.txt", _rows(native, ",", None))
+            name = got10k_name(seq)
+            put(dest / dataset / tracker / f"{name}.txt", _rows(native, ",", None))
             if times is not None:
-                put(dest / dataset / tracker / "times" / f"{seq.name}_time.txt", _times_text(times))
+                put(dest / dataset / tracker / "times" / f"{name}_time.txt", _times_text(times))
     elif target == "uav123-mat":
         put(dest / "results_OPE" / f"{seq.name}_{tracker}.mat", _mat_bytes(seq, native, times))
     elif target == "vot":
@@ -319,14 +336,22 @@ def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
     return to_dataset_convention(from_dataset_convention(native, seq.one_based), dataset_is_one_based("VOT"))
 
 
-def pytracking_note(sequences: Iterable[Sequence]) -> str | None:
-    """The export's note for `--to pytracking` when a sequence's leading rows were left out, else None."""
-    cut = [s for s in sequences if pytracking_omitted(s)]
+def _rows_left(seq: Sequence, native: np.ndarray, omit: int, target: str) -> np.ndarray:
+    """The rows an export of `target` writes: all but the `omit` leading ones (`init_omitted`)."""
+    if omit and len(native) <= omit:
+        raise UserError(f"--to {target}: {seq.name} has {len(native)} rows, and {target} leaves out its first "
+                        f"{omit} (OTB's {seq.name} starts on frame 6 there): nothing would be left")
+    return native[omit:]
+
+
+def omit_note(sequences: Iterable[Sequence], target: str) -> str | None:
+    """The export's note for `--to pysot|pytracking` when a sequence's leading rows were left out, else None."""
+    cut = [s for s in sequences if init_omitted(s)]
     if not cut:
         return None
-    which = ", ".join(f"{s.name}'s first {pytracking_omitted(s)}" for s in cut)
-    return (f"pytracking leaves out {which} annotated frames (its initOmit): the export leaves their rows out too, "
-            f"so every row meets its frame (pytracking's own run would have started the tracker after them)")
+    which = ", ".join(f"{s.name}'s first {init_omitted(s)}" for s in cut)
+    return (f"{target} leaves out {which} annotated frames (the OTB toolkit's initOmit): the export leaves their rows "
+            f"out too, so every row meets its frame ({target}'s own run would have started the tracker after them)")
 
 
 def vot_note(sequences: Iterable[Sequence]) -> str | None:
@@ -438,7 +463,7 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
                     summary.zips += _pack_server_zips(layout, tracker, got10k_seqs, written)
         if not any(e.exported for e in summary.trackers.values()):
             raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
-    note = vot_note(sequences) if target == "vot" else pytracking_note(sequences) if target == "pytracking" else None
+    note = vot_note(sequences) if target == "vot" else omit_note(sequences, target) if target in ("pysot", "pytracking") else None
     if note:
         summary.notes = [note]
     return summary

@@ -527,10 +527,14 @@ def read_external_boxes(path_folder: StrPath, seq: Sequence, *, one_based: bool 
     path = external_result_file(path_folder, seq.name)
     boxes = _read_table(path, 4)        # a DatasetError (unreadable, not UTF-8) is a ValueError too
     if boxes.shape[0] != seq.num_frames:
-        from .export import pytracking_omitted  # (export reads this module: imported here, not at the top)
-        omit = pytracking_omitted(seq)
-        hint = (f"; pytracking's own {seq.name} starts {omit} frames later (its initOmit): put {omit} NaN rows "
-                f"in front, scored as misses" if omit and boxes.shape[0] == seq.num_frames - omit else "")
+        from .export import init_omitted  # (export reads this module: imported here, not at the top)
+        try:
+            omit = init_omitted(seq)
+        except UserError:               # a copy starting after the toolkits' first frame: no hint to give
+            omit = 0
+        hint = (f"; pysot's and pytracking's {seq.name} start {omit} frames later (the OTB toolkit's initOmit): put "
+                f"{omit} NaN rows in front, scored as misses" if omit and boxes.shape[0] == seq.num_frames - omit
+                else "")
         raise ValueError(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame of "
                          f"{seq.name}{hint})")
     return from_dataset_convention(boxes, seq.one_based if one_based is None else bool(one_based))

@@ -25,6 +25,7 @@ split into folders, exported under each toolkit's spelling.
 from __future__ import annotations
 
 import pathlib
+import shutil
 
 import cv2
 import numpy as np
@@ -286,13 +287,25 @@ def test_include_refuses_human4_beside_human4_2(tmp_path, capsys):
     assert "'Human4' and 'Human4_2'" in capsys.readouterr().err
 
 
-def test_otb_plain_ground_truth_beside_numbered_ones_is_refused(tmp_path):
+def test_otb_plain_ground_truth_beside_target_1_fails_that_sequence_alone(tmp_path):
     # before: Human4, Human4.1 and Human4.2, a copy of target 1 scored twice
     gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
     for name in ("groundtruth_rect.txt", "groundtruth_rect.1.txt", "groundtruth_rect.2.txt"):
         _otb_sequence(tmp_path / "OTB", "Human4", gt, name)
+    _otb_sequence(tmp_path / "OTB", "Car4", gt)
     seqs, fails = load_dataset(tmp_path / "OTB")
-    assert seqs == [] and "one target or several" in fails[0].message
+    assert [s.name for s in seqs] == ["Car4"] and [f.name for f in fails] == ["Human4"]      # the others load
+    assert "groundtruth_rect.txt beside groundtruth_rect.1.txt" in fails[0].message
+
+
+def test_otb_plain_ground_truth_beside_target_2_is_targets_1_and_2(tmp_path):
+    # a fork of the OTB download script writes target 1 as the plain file: it loaded before the refusal
+    # above was first written too widely (a fifth round found it), and loads again
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    _otb_sequence(tmp_path / "OTB", "Jogging", gt, "groundtruth_rect.txt")
+    _otb_sequence(tmp_path / "OTB", "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert not fails and [s.name for s in seqs] == ["Jogging", "Jogging.2"]
 
 
 def test_a_stray_folder_named_like_a_target_does_not_hide_it(tmp_path):
@@ -355,3 +368,48 @@ def test_otb_targets_split_into_folders_export_under_the_toolkits_names(tmp_path
     export_results(tmp_path / "out", root, "pytracking")
     assert (tmp_path / "out" / "export" / "pysot" / "OTB100" / "trk" / f"{pysot}.txt").is_file()
     assert (tmp_path / "out" / "export" / "pytracking" / "trk" / "default" / f"{pytracking}.txt").is_file()
+
+
+# ----------------------------------------------------------------------------- a fifth round
+
+def test_a_pysot_style_copy_per_target_is_one_sequence_each(tmp_path):
+    # pysot-toolkit's README copies Jogging into Jogging-1/ and Jogging-2/, each keeping both numbered files:
+    # before, each copy was split again (Jogging-1.1, Jogging-1.2, ...: targets counted twice)
+    gt = _jogging(tmp_path / "OTB")
+    for k in (1, 2):
+        shutil.copytree(tmp_path / "OTB" / "Jogging", tmp_path / "OTB" / f"Jogging-{k}")
+    shutil.rmtree(tmp_path / "OTB" / "Jogging")
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert not fails and [s.name for s in seqs] == ["Jogging-1", "Jogging-2"]
+    np.testing.assert_array_equal(seqs[1].gt_xywh[0], gt[0] + 20 - [1, 1, 0, 0])     # Jogging-2: target 2
+    for s in seqs:
+        results.write_result(tmp_path / "out", "trk", s, s.gt_xywh, np.full(5, 0.01))
+    export_results(tmp_path / "out", tmp_path / "OTB", "got10k")           # got10k's names: Jogging.1, Jogging.2
+    assert sorted(p.name for p in (tmp_path / "out" / "export" / "got10k" / "OTB2015" / "trk").glob("*.txt")) == [
+        "Jogging.1.txt", "Jogging.2.txt"]
+
+
+def test_pysot_export_of_tiger1_starts_where_pysot_does(tmp_path, capsys):
+    # pysot's OTB100.json holds Tiger1's 349 frames from frame 6: before, all 354 rows were written
+    root = tmp_path / "OTB"
+    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(12)], np.float64)
+    _otb_sequence(root, "Tiger1", gt)
+    seqs, _ = load_dataset(root)
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(12, 0.01))
+    assert cli.main(["export", str(tmp_path / "out"), "--to", "pysot", "--root", str(root)]) == 0
+    assert "initOmit" in capsys.readouterr().err
+    rows = np.loadtxt(tmp_path / "out" / "export" / "pysot" / "OTB100" / "trk" / "Tiger1.txt", delimiter=",")
+    np.testing.assert_allclose(rows, gt[5:], atol=1e-3)
+
+
+def test_a_tiger1_copy_starting_after_frame_6_cannot_be_lined_up(tmp_path, capsys):
+    # before: exported whole to pytracking, every row one frame early there
+    root = tmp_path / "OTB"
+    _otb_sequence(root, "Tiger1", np.array([[5, 10, 12, 14]] * 8, np.float64))
+    img = root / "Tiger1" / "img"
+    for t in reversed(range(8)):                           # frames 0007.jpg ..
+        (img / f"{t + 1:04d}.jpg").rename(img / f"{t + 7:04d}.jpg")
+    seqs, _ = load_dataset(root)
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(8, 0.01))
+    assert cli.main(["export", str(tmp_path / "out"), "--to", "pytracking", "--root", str(root)]) == 2
+    assert "starts on frame 7" in capsys.readouterr().err
