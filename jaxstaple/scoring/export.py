@@ -62,10 +62,19 @@ from ..io import outputs
 from ..io.errors import UserError
 from ..io.outputs import StrPath
 from ..io.staging import dangling_link
-from .results import IncompleteResult, atomic_write_bytes, atomic_write_text, list_trackers, read_result, result_path
+from .results import (
+    IncompleteResult,
+    atomic_write_bytes,
+    atomic_write_text,
+    first_frame_number,
+    init_omitted,
+    list_trackers,
+    read_result,
+    result_path,
+)
 
 __all__ = ["TARGETS", "ExportOptions", "ExportSummary", "TrackerExport", "export_results", "pack_zip", "pysot_name",
-           "pytracking_name", "got10k_name", "init_omitted", "toolkit_dataset_name", "top_folders"]
+           "pytracking_name", "got10k_name", "toolkit_dataset_name", "top_folders"]
 
 TARGETS = ("pysot", "pytracking", "got10k", "uav123-mat", "vot", "lasot", "trackingnet")
 EXPORT_DIR = "export"
@@ -135,27 +144,6 @@ def pysot_name(seq: Sequence) -> str:
     return seq.name
 
 
-# OTB sequences that pysot-toolkit and pytracking start after the annotation's first frame (the OTB toolkit's
-# `initOmit`: pysot's OTB100.json holds Tiger1's 349 frames from frame 6, pytracking's otbdataset.py builds it
-# from frame 6 and ground-truth row 5 on; both compare row k with frame k + 6): an export of all 354 rows would
-# be scored 5 frames out of step. Those exports leave the rows of frames 1-5 out.
-INIT_OMIT = {"Tiger1": 5}
-
-
-def init_omitted(seq: Sequence) -> int:
-    """How many leading rows pysot and pytracking leave out of this sequence: OTB's Tiger1 the rows of its frames
-    numbered 1-5 (all 5 for the download's 0001.jpg on; none for a copy that already starts on frame 6); else 0.
-    A copy starting after frame 6 cannot be lined up with their frames: UserError."""
-    omit = INIT_OMIT.get(seq.name, 0) if _is_otb(seq) else 0
-    if not omit:
-        return 0
-    first = _first_frame(seq)
-    if first > omit + 1:
-        raise UserError(f"{seq.name} starts on frame {first}, and pysot / pytracking score it from frame {omit + 1} "
-                        f"on: its rows cannot be lined up with theirs")
-    return omit + 1 - first
-
-
 def got10k_name(seq: Sequence) -> str:
     """got10k's name of an OTB target split into a folder of its own (pysot's Jogging-1, pytracking's Jogging_1
     -> Jogging.1; Human4-2 -> Human4, the only annotated target); others unchanged."""
@@ -207,12 +195,6 @@ def _times_text(times: ArrayLike, fmt: str = "%.8f") -> str:
     return "".join(fmt % t + "\n" for t in np.asarray(times, dtype=np.float64))
 
 
-def _first_frame(seq: Sequence) -> int:
-    from ..datasets._io import frame_number
-    n = frame_number(pathlib.Path(seq.frame_paths[0])) if seq.frame_paths else None
-    return int(n) if n is not None else 1
-
-
 def _mat_bytes(seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> bytes:
     """A MATLAB v5 file holding `results`, a 1x1 cell with the OTB / UAV123 toolkit's result struct."""
     import scipy.io
@@ -222,7 +204,7 @@ def _mat_bytes(seq: Sequence, native: np.ndarray, times: np.ndarray | None) -> b
     # the UAV123 toolkit's own result files carry annoBegin = startFrame (its ground truth of a
     # sub-sequence starts at the sub-sequence's first frame); code slicing with startFrame - annoBegin + 1
     # must start at row 1
-    start = float(_first_frame(seq))
+    start = float(first_frame_number(seq))
     struct = {"res": np.asarray(native, dtype=np.float64), "type": "rect", "fps": fps,
               "len": float(seq.num_frames), "annoBegin": start, "startFrame": start}
     cell = np.empty((1, 1), dtype=object)

@@ -34,8 +34,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..datasets._io import is_number, read_text, split_row
-from ..datasets.sequence import Sequence, from_dataset_convention, is_path_component, to_dataset_convention
+from ..datasets._io import frame_number, is_number, read_text, split_row
+from ..datasets.sequence import (
+    Sequence,
+    benchmark_of,
+    from_dataset_convention,
+    is_path_component,
+    to_dataset_convention,
+)
 from ..io import outputs
 from ..io.errors import UserError
 from ..io.outputs import StrPath, file_mode
@@ -44,6 +50,9 @@ __all__ = [
     "result_path",
     "external_folders",
     "check_external_names",
+    "first_frame_number",
+    "init_omitted",
+    "INIT_OMIT",
     "times_path",
     "atomic_write_text",
     "atomic_write_bytes",
@@ -477,6 +486,34 @@ def check_external_names(seq_names: Iterable[str]) -> None:
             first.setdefault(k, name)
 
 
+def first_frame_number(seq: Sequence) -> int:
+    """The number in the file name of a sequence's first frame (0001.jpg -> 1, David's 0300.jpg -> 300); 1
+    when it has none."""
+    n = frame_number(pathlib.Path(seq.frame_paths[0])) if seq.frame_paths else None
+    return int(n) if n is not None else 1
+
+
+# OTB sequences that pysot-toolkit and pytracking start after the annotation's first frame (the OTB toolkit's
+# `initOmit`: pysot's OTB100.json holds Tiger1's 349 frames from frame 6, pytracking's otbdataset.py builds it
+# from frame 6 and ground-truth row 5 on; both compare row k with frame k + 6): an export of all 354 rows would
+# be scored 5 frames out of step. Those exports leave the rows of frames 1-5 out.
+INIT_OMIT = {"Tiger1": 5}
+
+
+def init_omitted(seq: Sequence) -> int:
+    """How many leading rows pysot and pytracking leave out of this sequence: OTB's Tiger1 the rows of its frames
+    numbered 1-5 (all 5 for the download's 0001.jpg on; none for a copy that already starts on frame 6); else 0.
+    A copy starting after frame 6 cannot be lined up with their frames: UserError."""
+    omit = INIT_OMIT.get(seq.name, 0) if benchmark_of(seq.dataset) == "OTB" else 0
+    if not omit:
+        return 0
+    first = first_frame_number(seq)
+    if first > omit + 1:
+        raise UserError(f"{seq.name} starts on frame {first}, and pysot / pytracking score it from frame {omit + 1} "
+                        f"on: its rows cannot be lined up with theirs")
+    return omit + 1 - first
+
+
 def external_result_file(folder: StrPath, seq_name: str) -> pathlib.Path:
     """The result file of `seq_name` in a folder of another tracker's raw results.
 
@@ -527,7 +564,6 @@ def read_external_boxes(path_folder: StrPath, seq: Sequence, *, one_based: bool 
     path = external_result_file(path_folder, seq.name)
     boxes = _read_table(path, 4)        # a DatasetError (unreadable, not UTF-8) is a ValueError too
     if boxes.shape[0] != seq.num_frames:
-        from .export import init_omitted  # (export reads this module: imported here, not at the top)
         try:
             omit = init_omitted(seq)
         except UserError:               # a copy starting after the toolkits' first frame: no hint to give
