@@ -69,16 +69,25 @@ def _gt_files(folder: pathlib.Path) -> list[tuple[int | None, pathlib.Path]]:
     return sorted(out.items(), key=lambda t: (-1 if t[0] is None else t[0]))
 
 
-_SPLIT = re.compile(r"^(.+)[-_](\d+)$")
+# OTB100's videos with several annotated targets; pysot-toolkit's README copies each per target (Jogging-1/,
+# Jogging-2/, Skating2-1/, Skating2-2/; Human4-2/), every copy keeping all the numbered files
+OTB_MULTI_TARGET = ("Jogging", "Skating2", "Human4")
+_SPLIT = re.compile(rf"^({'|'.join(OTB_MULTI_TARGET)})[-_](\d+)$")
+
+
+def split_copy_of(name: str) -> tuple[str, int] | None:
+    """(video, target) of a folder named as a copy of one target of an OTB multi-target video ('Jogging-1',
+    'Skating2_2'), else None (a user's own 'car_1' is a video of its own)."""
+    m = _SPLIT.match(name)
+    return (m.group(1), int(m.group(2))) if m else None
 
 
 def _split_copy(folder: pathlib.Path, files: list[tuple[int | None, pathlib.Path]]) -> pathlib.Path | None:
-    """The one ground-truth file of a target split into a folder of its own by copying the video (pysot-toolkit's
-    Jogging-1/ and Jogging-2/, each holding both numbered files): groundtruth_rect.<k>.txt of a folder named
-    <video>-<k> or <video>_<k>; None for any other folder."""
-    m = _SPLIT.match(folder.name)
+    """The one ground-truth file of such a copy holding both numbered files (groundtruth_rect.<k>.txt of
+    Jogging-<k>/), None for any other folder (one with a plain ground truth too is not a copy)."""
+    split = split_copy_of(folder.name)
     numbered = {k: p for k, p in files if k is not None}
-    return numbered.get(int(m.group(2))) if m and len(files) > 1 else None
+    return numbered.get(split[1]) if split and len(files) > 1 and len(numbered) == len(files) else None
 
 
 def _is_video(folder: pathlib.Path) -> bool:
@@ -120,6 +129,12 @@ class _VideoFolders(DatasetFormat):
                 given = {d.name: f"the folder {d}"}
             else:
                 given = {d.name if k is None else f"{d.name}.{k}": f"{path}" for k, path in files}
+            # a copy per target beside the video it was copied from (Jogging-1/ beside Jogging/): one target twice
+            split = split_copy_of(d.name) if self.split_targets else None
+            video = root / split[0] if split else None
+            if split and video is not None and video.is_dir() and (video / "img").is_dir():
+                raise DatasetError(f"{d} is a copy of {split[0]}'s target {split[1]}, and {video} is there too: it "
+                                   f"would be scored twice; keep the video or its copies")
             for name, what in given.items():
                 if name in origin:      # a folder 'Jogging.1' beside Jogging/'s second target: never load one twice
                     raise DatasetError(f"two sequences named {name!r}: {origin[name]} and {what}; rename the "

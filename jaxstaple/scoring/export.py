@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..datasets import load_dataset
+from ..datasets.otb import split_copy_of
 from ..datasets.sequence import (
     Sequence,
     benchmark_of,
@@ -134,13 +135,23 @@ def _is_otb(seq: Sequence) -> bool:
     return benchmark_of(seq.dataset) == "OTB"
 
 
+def _otb_target_name(name: str, sep: str) -> str:
+    """An OTB target's name with the toolkit's separator: `<video>.<k>` (jaxstaple's) and the copies of a
+    multi-target video's targets (Jogging-1, Skating2_2: `otb.split_copy_of`) as `<video><sep><k>`; a user's own
+    video named car_1 stays car_1."""
+    split = split_copy_of(name)
+    if split:
+        return f"{split[0]}{sep}{split[1]}"
+    return re.sub(r"\.(\d+)$", rf"{sep}\1", name)
+
+
 def pysot_name(seq: Sequence) -> str:
     """pysot-toolkit's name of a sequence: OTB targets `Jogging-1`, `Skating2-2`, and `Human4-2`
     (the second target of Human4, the only annotated one); others unchanged."""
     if _is_otb(seq):
         if seq.name == "Human4":
             return "Human4-2"
-        return re.sub(r"[._](\d+)$", r"-\1", seq.name)       # Jogging.1, or a folder split as Jogging_1
+        return _otb_target_name(seq.name, "-")           # Jogging.1, or a copy split as Jogging_1
     return seq.name
 
 
@@ -150,7 +161,7 @@ def got10k_name(seq: Sequence) -> str:
     if _is_otb(seq):
         if seq.name in ("Human4-2", "Human4_2"):
             return "Human4"
-        return re.sub(r"[-_](\d+)$", r".\1", seq.name)
+        return _otb_target_name(seq.name, ".")
     return seq.name
 
 
@@ -160,7 +171,7 @@ def pytracking_name(seq: Sequence) -> str:
     if _is_otb(seq):
         if seq.name == "Human4":
             return "Human4_2"
-        return re.sub(r"[.-](\d+)$", r"_\1", seq.name)       # Jogging.1, or a folder split as Jogging-1
+        return _otb_target_name(seq.name, "_")           # Jogging.1, or a copy split as Jogging-1
     if label_key(seq.dataset).startswith(("uav123", "uav20l")):
         return f"uav_{seq.name}"
     return seq.name
@@ -331,9 +342,10 @@ def omit_note(sequences: Iterable[Sequence], target: str) -> str | None:
     cut = [s for s in sequences if init_omitted(s)]
     if not cut:
         return None
-    which = ", ".join(f"{s.name}'s first {init_omitted(s)}" for s in cut)
-    return (f"{target} leaves out {which} annotated frames (the OTB toolkit's initOmit): the export leaves their rows "
-            f"out too, so every row meets its frame ({target}'s own run would have started the tracker after them)")
+    which = ", ".join(f"{s.name}'s first {init_omitted(s)} annotated frame{'s' if init_omitted(s) > 1 else ''}"
+                      for s in cut)
+    return (f"{target} leaves out {which} (the OTB toolkit's initOmit): the export leaves their rows out too, so "
+            f"every row meets its frame ({target}'s own run would have started the tracker after them)")
 
 
 def vot_note(sequences: Iterable[Sequence]) -> str | None:

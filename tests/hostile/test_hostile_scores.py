@@ -215,12 +215,13 @@ def test_got10k_tree_with_two_spellings_of_its_label_is_one_got10k_tree(tmp_path
 
 
 def test_include_cannot_tell_two_sequences_apart_is_refused(tmp_path, capsys):
-    # OTB's Jogging.1 beside a folder named Jogging_1: --include's match ignores '.', '_', so before one
+    # OTB's Jogging.1 beside a video of the user's named JOGGING-1 (not a copy of Jogging's target: those are
+    # refused when loading, beside the video): --include's match ignores case, '.', '-', so before one
     # published Jogging_1.txt was scored for both and the tracker ranked as complete
     root = tmp_path / "OTB"
-    _jogging(root, "Jogging_1")
+    _jogging(root, "JOGGING-1")
     seqs, fails = load_dataset(root)
-    assert not fails and sorted(s.name for s in seqs) == ["Jogging.1", "Jogging.2", "Jogging_1"]
+    assert not fails and sorted(s.name for s in seqs) == ["JOGGING-1", "Jogging.1", "Jogging.2"]
     for s in seqs:
         results.write_result(tmp_path / "out", "trk", s, s.gt_xywh, np.full(5, 0.01))
     (tmp_path / "pub").mkdir()
@@ -228,7 +229,7 @@ def test_include_cannot_tell_two_sequences_apart_is_refused(tmp_path, capsys):
     argv = ["report", str(tmp_path / "out"), "--root", str(root), "--include", f"pub={tmp_path / 'pub'}"]
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "'Jogging.1' and 'Jogging_1'" in err[0]
+    assert len(err) == 1 and "'Jogging.1' and 'JOGGING-1'" in err[0]
 
 
 def test_otb_ground_truth_numbered_two_ways_is_refused_and_a_padded_number_is_found(tmp_path):
@@ -413,3 +414,29 @@ def test_a_tiger1_copy_starting_after_frame_6_cannot_be_lined_up(tmp_path, capsy
     results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(8, 0.01))
     assert cli.main(["export", str(tmp_path / "out"), "--to", "pytracking", "--root", str(root)]) == 2
     assert "starts on frame 7" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- a sixth round
+
+def test_a_users_video_named_like_a_copy_keeps_all_its_targets(tmp_path):
+    # before (the fifth round's rule, too wide): car_1/ with .1 and .2 loaded target 1 only
+    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
+    _otb_sequence(tmp_path / "OTB", "car_1", gt, "groundtruth_rect.1.txt")
+    _otb_sequence(tmp_path / "OTB", "car_1", gt + 20, "groundtruth_rect.2.txt")
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert not fails and [s.name for s in seqs] == ["car_1.1", "car_1.2"]
+    for s in seqs:
+        results.write_result(tmp_path / "out", "trk", s, s.gt_xywh, np.full(5, 0.01))
+    export_results(tmp_path / "out", tmp_path / "OTB", "pysot")
+    assert sorted(p.name for p in (tmp_path / "out" / "export" / "pysot" / "OTB100" / "trk").glob("*.txt")) == [
+        "car_1-1.txt", "car_1-2.txt"]                      # its own name kept, the target as pysot writes it
+
+
+@pytest.mark.parametrize("copy", ["Jogging-1", "Human4-2"])
+def test_copies_beside_the_video_they_were_copied_from_are_refused(tmp_path, copy):
+    # before: Jogging/ beside Jogging-1/ and Jogging-2/ gave four sequences, each target scored twice
+    _jogging(tmp_path / "OTB")
+    _otb_sequence(tmp_path / "OTB", "Human4", np.array([[10, 10, 12, 14]] * 5, np.float64), "groundtruth_rect.2.txt")
+    shutil.copytree(tmp_path / "OTB" / copy.split("-")[0], tmp_path / "OTB" / copy)
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert seqs == [] and "would be scored twice" in fails[0].message and copy in fails[0].message
