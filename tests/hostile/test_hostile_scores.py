@@ -103,11 +103,13 @@ def test_pytracking_export_of_tiger1_starts_where_pytracking_does(tmp_path, caps
     np.testing.assert_allclose(np.loadtxt(folder / "Tiger2.txt", delimiter="\t"), gt, atol=1e-3)   # no omit there
 
 
-def _jogging(root: pathlib.Path, beside: str | None = None) -> np.ndarray:
-    """OTB's Jogging (targets 1 and 2: boxes gt and gt + 20) under root, and a folder `beside` (gt + 40)."""
+def _jogging(root: pathlib.Path, beside: str | None = None, video: str = "Jogging",
+             first: str = "groundtruth_rect.1.txt") -> np.ndarray:
+    """A two-target OTB video (default Jogging: `first` holds target 1, boxes gt; groundtruth_rect.2.txt target 2,
+    gt + 20) under root, and a folder `beside` (gt + 40)."""
     gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
-    _otb_sequence(root, "Jogging", gt, "groundtruth_rect.1.txt")
-    _otb_sequence(root, "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    _otb_sequence(root, video, gt, first)
+    _otb_sequence(root, video, gt + 20, "groundtruth_rect.2.txt")
     if beside:
         _otb_sequence(root, beside, gt + 40)
     return gt
@@ -302,9 +304,7 @@ def test_otb_plain_ground_truth_beside_target_1_fails_that_sequence_alone(tmp_pa
 def test_otb_plain_ground_truth_beside_target_2_is_targets_1_and_2(tmp_path):
     # a fork of the OTB download script writes target 1 as the plain file: it loaded before the refusal
     # above was first written too widely (a fifth round found it), and loads again
-    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
-    _otb_sequence(tmp_path / "OTB", "Jogging", gt, "groundtruth_rect.txt")
-    _otb_sequence(tmp_path / "OTB", "Jogging", gt + 20, "groundtruth_rect.2.txt")
+    _jogging(tmp_path / "OTB", first="groundtruth_rect.txt")
     seqs, fails = load_dataset(tmp_path / "OTB")
     assert not fails and [s.name for s in seqs] == ["Jogging", "Jogging.2"]
 
@@ -328,28 +328,32 @@ def test_otb_spellings_export_into_the_toolkits_folders(tmp_path, label, target,
 
 # ----------------------------------------------------------------------------- a fourth round
 
-def test_pytracking_export_of_a_tiger1_already_starting_on_frame_6_is_not_cut_again(tmp_path):
-    # before: the 5 rows were cut by name, so a copy that already starts on frame 6 lost 5 more
+def _tiger1_result(tmp_path: pathlib.Path, frames: int = 12, first_frame: int = 1) -> tuple[pathlib.Path, np.ndarray]:
+    """OTB ROOT holding Tiger1 (1-based boxes moving 2 px a frame; frame files numbered from `first_frame`) and
+    OUT/trk's exact result of it; returns (ROOT, its ground truth)."""
     root = tmp_path / "OTB"
-    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(12)], np.float64)
+    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(frames)], np.float64)
     _otb_sequence(root, "Tiger1", gt)
     img = root / "Tiger1" / "img"
-    for t in reversed(range(12)):                          # frames 0006.jpg .. 0017.jpg
-        (img / f"{t + 1:04d}.jpg").rename(img / f"{t + 6:04d}.jpg")
+    for t in reversed(range(frames)):
+        (img / f"{t + 1:04d}.jpg").rename(img / f"{t + first_frame:04d}.jpg")
     seqs, fails = load_dataset(root)
-    assert not fails and seqs[0].num_frames == 12
-    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(12, 0.01))
+    assert not fails and seqs[0].num_frames == frames
+    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(frames, 0.01))
+    return root, gt
+
+
+
+def test_pytracking_export_of_a_tiger1_already_starting_on_frame_6_is_not_cut_again(tmp_path):
+    # before: the 5 rows were cut by name, so a copy that already starts on frame 6 lost 5 more
+    root, gt = _tiger1_result(tmp_path, first_frame=6)       # frames 0006.jpg .. 0017.jpg
     export_results(tmp_path / "out", root, "pytracking")
     rows = np.loadtxt(tmp_path / "out" / "export" / "pytracking" / "trk" / "default" / "Tiger1.txt", delimiter="\t")
     np.testing.assert_allclose(rows, gt, atol=1e-3)         # row k is frame k + 6, as pytracking reads it
 
 
 def test_include_of_pytrackings_own_tiger1_says_why_it_is_short(tmp_path, capsys):
-    root = tmp_path / "OTB"
-    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(12)], np.float64)
-    _otb_sequence(root, "Tiger1", gt)
-    seqs, _ = load_dataset(root)
-    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(12, 0.01))
+    root, gt = _tiger1_result(tmp_path)
     (tmp_path / "pt").mkdir()
     np.savetxt(tmp_path / "pt" / "Tiger1.txt", gt[5:], delimiter="\t", fmt="%d")     # pytracking's 7 rows
     assert cli.main(["report", str(tmp_path / "out"), "--root", str(root), "--include", f"pt={tmp_path / 'pt'}"]) == 2
@@ -392,11 +396,7 @@ def test_a_pysot_style_copy_per_target_is_one_sequence_each(tmp_path):
 
 def test_pysot_export_of_tiger1_starts_where_pysot_does(tmp_path, capsys):
     # pysot's OTB100.json holds Tiger1's 349 frames from frame 6: before, all 354 rows were written
-    root = tmp_path / "OTB"
-    gt = np.array([[5 + 2 * t, 10, 12, 14] for t in range(12)], np.float64)
-    _otb_sequence(root, "Tiger1", gt)
-    seqs, _ = load_dataset(root)
-    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(12, 0.01))
+    root, gt = _tiger1_result(tmp_path)
     assert cli.main(["export", str(tmp_path / "out"), "--to", "pysot", "--root", str(root)]) == 0
     assert "initOmit" in capsys.readouterr().err
     rows = np.loadtxt(tmp_path / "out" / "export" / "pysot" / "OTB100" / "trk" / "Tiger1.txt", delimiter=",")
@@ -405,13 +405,7 @@ def test_pysot_export_of_tiger1_starts_where_pysot_does(tmp_path, capsys):
 
 def test_a_tiger1_copy_starting_after_frame_6_cannot_be_lined_up(tmp_path, capsys):
     # before: exported whole to pytracking, every row one frame early there
-    root = tmp_path / "OTB"
-    _otb_sequence(root, "Tiger1", np.array([[5, 10, 12, 14]] * 8, np.float64))
-    img = root / "Tiger1" / "img"
-    for t in reversed(range(8)):                           # frames 0007.jpg ..
-        (img / f"{t + 1:04d}.jpg").rename(img / f"{t + 7:04d}.jpg")
-    seqs, _ = load_dataset(root)
-    results.write_result(tmp_path / "out", "trk", seqs[0], seqs[0].gt_xywh, np.full(8, 0.01))
+    root, _ = _tiger1_result(tmp_path, frames=8, first_frame=7)     # frames 0007.jpg ..
     assert cli.main(["export", str(tmp_path / "out"), "--to", "pytracking", "--root", str(root)]) == 2
     assert "starts on frame 7" in capsys.readouterr().err
 
@@ -420,9 +414,7 @@ def test_a_tiger1_copy_starting_after_frame_6_cannot_be_lined_up(tmp_path, capsy
 
 def test_a_users_video_named_like_a_copy_keeps_all_its_targets(tmp_path):
     # before (the fifth round's rule, too wide): car_1/ with .1 and .2 loaded target 1 only
-    gt = np.array([[10, 10, 12, 14]] * 5, np.float64)
-    _otb_sequence(tmp_path / "OTB", "car_1", gt, "groundtruth_rect.1.txt")
-    _otb_sequence(tmp_path / "OTB", "car_1", gt + 20, "groundtruth_rect.2.txt")
+    _jogging(tmp_path / "OTB", video="car_1")
     seqs, fails = load_dataset(tmp_path / "OTB")
     assert not fails and [s.name for s in seqs] == ["car_1.1", "car_1.2"]
     for s in seqs:
