@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import pathlib
 import re
+import warnings
 
 from ..io.listing import list_frames
 from ._io import (
@@ -133,8 +134,10 @@ class _VideoFolders(DatasetFormat):
             split = split_copy_of(d.name) if self.split_targets else None
             video = root / split[0] if split else None
             if split and video is not None and video.is_dir() and (video / "img").is_dir():
-                raise DatasetError(f"{d} is a copy of {split[0]}'s target {split[1]}, and {video} is there too: it "
-                                   f"would be scored twice; keep the video or its copies")
+                # pysot-toolkit's README copies the video and keeps it: the target is read from the video alone
+                warnings.warn(f"{d} is a copy of {split[0]}'s target {split[1]} (pysot-toolkit's layout), which "
+                              f"{video} holds too: the copy is not loaded, so the target is scored once", stacklevel=2)
+                continue
             for name, what in given.items():
                 if name in origin:      # a folder 'Jogging.1' beside Jogging/'s second target: never load one twice
                     raise DatasetError(f"two sequences named {name!r}: {origin[name]} and {what}; rename the "

@@ -425,10 +425,12 @@ def test_a_users_video_named_like_a_copy_keeps_all_its_targets(tmp_path):
 
 
 @pytest.mark.parametrize("copy", ["Jogging-1", "Human4-2"])
-def test_copies_beside_the_video_they_were_copied_from_are_refused(tmp_path, copy):
-    # before: Jogging/ beside Jogging-1/ and Jogging-2/ gave four sequences, each target scored twice
+def test_copies_beside_the_video_they_were_copied_from_are_read_once(tmp_path, copy):
+    # pysot-toolkit's README copies Jogging to Jogging-1/ and Jogging-2/ and keeps Jogging/: before, the copies
+    # were loaded beside the video's own targets, each target scored twice. Now the copies are left out, saying so.
     _jogging(tmp_path / "OTB")
     _otb_sequence(tmp_path / "OTB", "Human4", np.array([[10, 10, 12, 14]] * 5, np.float64), "groundtruth_rect.2.txt")
     shutil.copytree(tmp_path / "OTB" / copy.split("-")[0], tmp_path / "OTB" / copy)
-    seqs, fails = load_dataset(tmp_path / "OTB")
-    assert seqs == [] and "would be scored twice" in fails[0].message and copy in fails[0].message
+    with pytest.warns(UserWarning, match=f"{copy} is a copy of .* the target is scored once"):
+        seqs, fails = load_dataset(tmp_path / "OTB")
+    assert not fails and [s.name for s in seqs] == ["Human4", "Jogging.1", "Jogging.2"]
