@@ -119,6 +119,7 @@ class _VideoFolders(DatasetFormat):
     def list_sequences(self, root: pathlib.Path, options: LoadOptions) -> list[str]:
         names: list[str] = []
         origin: dict[str, str] = {}     # name -> what gave it (a folder, or a folder's k-th ground truth)
+        copies: dict[tuple[str, int], pathlib.Path] = {}    # (video, target) -> its copy (split_copy_of)
         # every folder with img/ is listed; one without ground truth then fails to load, by name
         for d in sorted((d for d in root.iterdir() if d.is_dir() and (d / "img").is_dir()), key=lambda d: d.name.lower()):
             try:
@@ -138,6 +139,11 @@ class _VideoFolders(DatasetFormat):
                 warnings.warn(f"{d} is a copy of {split[0]}'s target {split[1]} (pysot-toolkit's layout), which "
                               f"{video} holds too: the copy is not loaded, so the target is scored once", stacklevel=2)
                 continue
+            if split and split in copies:       # Jogging-1/ and Jogging_1/: two copies of one target
+                raise DatasetError(f"{copies[split]} and {d} are both copies of {split[0]}'s target {split[1]}: it "
+                                   f"would be scored twice; keep one")
+            if split:
+                copies[split] = d
             for name, what in given.items():
                 if name in origin:      # a folder 'Jogging.1' beside Jogging/'s second target: never load one twice
                     raise DatasetError(f"two sequences named {name!r}: {origin[name]} and {what}; rename the "

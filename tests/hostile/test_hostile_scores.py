@@ -434,3 +434,13 @@ def test_copies_beside_the_video_they_were_copied_from_are_read_once(tmp_path, c
     with pytest.warns(UserWarning, match=f"{copy} is a copy of .* the target is scored once"):
         seqs, fails = load_dataset(tmp_path / "OTB")
     assert not fails and [s.name for s in seqs] == ["Human4", "Jogging.1", "Jogging.2"]
+
+
+def test_two_copies_of_one_target_are_refused(tmp_path):
+    # a last check: Jogging-1/ and Jogging_1/ without Jogging/ loaded both, target 1 scored twice
+    _jogging(tmp_path / "OTB")
+    for copy in ("Jogging-1", "Jogging_1"):
+        shutil.copytree(tmp_path / "OTB" / "Jogging", tmp_path / "OTB" / copy)
+    shutil.rmtree(tmp_path / "OTB" / "Jogging")
+    seqs, fails = load_dataset(tmp_path / "OTB")
+    assert seqs == [] and "are both copies of Jogging's target 1" in fails[0].message
