@@ -83,10 +83,10 @@ def split_copy_of(name: str) -> tuple[str, int] | None:
     return (m.group(1), int(m.group(2))) if m else None
 
 
-def _split_copy(folder: pathlib.Path, files: list[tuple[int | None, pathlib.Path]]) -> pathlib.Path | None:
-    """The one ground-truth file of such a copy holding both numbered files (groundtruth_rect.<k>.txt of
-    Jogging-<k>/), None for any other folder (one with a plain ground truth too is not a copy)."""
-    split = split_copy_of(folder.name)
+def _split_copy(split: tuple[str, int] | None, files: list[tuple[int | None, pathlib.Path]]) -> pathlib.Path | None:
+    """The one ground-truth file of a copy (`split_copy_of` of its folder) holding both numbered files
+    (groundtruth_rect.<k>.txt of Jogging-<k>/), None for any other folder (one with a plain ground truth too is
+    not a copy)."""
     numbered = {k: p for k, p in files if k is not None}
     return numbered.get(split[1]) if split and len(files) > 1 and len(numbered) == len(files) else None
 
@@ -126,23 +126,22 @@ class _VideoFolders(DatasetFormat):
                 files = _gt_files(d)
             except DatasetError:        # listed by its name: loading it fails with the reason, the others load
                 files = []
-            copy = _split_copy(d, files) if self.split_targets else None
-            if len(files) <= 1 or not self.split_targets or copy is not None:
+            split = split_copy_of(d.name) if self.split_targets else None
+            if len(files) <= 1 or not self.split_targets or _split_copy(split, files) is not None:
                 given = {d.name: f"the folder {d}"}
             else:
                 given = {d.name if k is None else f"{d.name}.{k}": f"{path}" for k, path in files}
-            # a copy per target beside the video it was copied from (Jogging-1/ beside Jogging/): one target twice
-            split = split_copy_of(d.name) if self.split_targets else None
-            video = root / split[0] if split else None
-            if split and video is not None and video.is_dir() and (video / "img").is_dir():
-                # pysot-toolkit's README copies the video and keeps it: the target is read from the video alone
-                warnings.warn(f"{d} is a copy of {split[0]}'s target {split[1]} (pysot-toolkit's layout), which "
-                              f"{video} holds too: the copy is not loaded, so the target is scored once", stacklevel=2)
-                continue
-            if split and split in copies:       # Jogging-1/ and Jogging_1/: two copies of one target
-                raise DatasetError(f"{copies[split]} and {d} are both copies of {split[0]}'s target {split[1]}: it "
-                                   f"would be scored twice; keep one")
             if split:
+                video = root / split[0]
+                if (video / "img").is_dir():
+                    # pysot-toolkit's README copies the video and keeps it: the target is read from the video alone
+                    warnings.warn(f"{d} is a copy of {split[0]}'s target {split[1]} (pysot-toolkit's layout), which "
+                                  f"{video} holds too: the copy is not loaded, so the target is scored once",
+                                  stacklevel=2)
+                    continue
+                if split in copies:         # Jogging-1/ and Jogging_1/: two copies of one target
+                    raise DatasetError(f"{copies[split]} and {d} are both copies of {split[0]}'s target {split[1]}: "
+                                       f"it would be scored twice; keep one")
                 copies[split] = d
             for name, what in given.items():
                 if name in origin:      # a folder 'Jogging.1' beside Jogging/'s second target: never load one twice
@@ -162,7 +161,7 @@ class _VideoFolders(DatasetFormat):
             if not files:
                 raise DatasetError(f"missing ground truth {folder / 'groundtruth_rect.txt'} "
                                    f"(no non-empty groundtruth_rect*.txt in {folder})")
-            copy = _split_copy(folder, files) if self.split_targets else None
+            copy = _split_copy(split_copy_of(name) if self.split_targets else None, files)
             if copy is not None:
                 return folder, copy
             plain = [p for k, p in files if k is None]
