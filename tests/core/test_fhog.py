@@ -226,15 +226,22 @@ def test_vmap_equals_loop(jitted, jitted_batch):
 
 def test_jit_equals_eager(jitted):
     img = _image((32, 40, 3), seed=9)
-    eager = np.asarray(fhog_jax(jnp.asarray(img)))
+    with jax.disable_jit():   # fhog is jitted itself: op by op only with jit off
+        eager = np.asarray(fhog_jax(jnp.asarray(img)))
     # op-by-op dispatch vs fused XLA loops: rounding only
     np.testing.assert_allclose(np.asarray(jitted[(4, 9)](img)), eager, rtol=0, atol=1e-6)
 
 
 def test_no_retrace_for_same_shape():
-    traced = jax.jit(chex.assert_max_traces(fhog_jax, n=1))
+    traced = jax.jit(chex.assert_max_traces(fhog_jax.__wrapped__, n=1))
     for seed in range(3):
         traced(jnp.asarray(_image((16, 24), seed=seed)))
+    # fhog is jitted itself (one trace per shape, shared by a step's call sites): its own cache grows by at
+    # most one program for three images of one shape (another test may have compiled that shape first)
+    before = fhog_jax._cache_size()
+    for seed in range(3):
+        fhog_jax(jnp.asarray(_image((16, 28), seed=seed)))
+    assert fhog_jax._cache_size() - before <= 1
 
 
 @pytest.mark.parametrize("shape, axis", [((148, 148), 0), ((148, 148), 1), ((37, 37), 0), ((16, 5), 0),

@@ -162,6 +162,11 @@ def _materialised(x):
     return x / (x == x).astype(x.dtype)
 
 
+# Jitted (inlined by XLA into whatever program calls it, so the result is the same program): a tracker step
+# calls fhog 6-8 times, mostly on patches of one shape, and a jitted function's trace and lowering are
+# cached per shape, so each shape is traced and lowered once per process instead of at every call site
+# (ours' step at 64^2: trace 0.90 -> 0.65 s, lower 0.70 -> 0.56 s; docs/results.md "Test suite").
+@functools.partial(jax.jit, static_argnames=("cell_size", "num_orients"))
 def fhog(image, cell_size: int = 4, num_orients: int = 9, clip: float = 0.2):
     """FHOG features of one image (Dollar's ``fhog``; see the module docstring).
 
