@@ -571,6 +571,30 @@ def normalise_attribute(code: str) -> str:
     return re.sub(r"\(.*?\)", "", str(code)).strip()
 
 
+def _attribute_key(code: str) -> str:
+    """What tells two attribute codes apart for a reader and for a file name: 'SV', 'sv' and 'S-V' are one key,
+    as are 'FOC/OV' and 'FOC_OV' (whose plots' file names are the same)."""
+    return re.sub(r"[^0-9a-z]+", "_", code.casefold()).strip("_")
+
+
+def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | None:
+    """One line when two codes of one dataset ({sequence: codes}) differ only in case or punctuation ('SV' and
+    'sv', 'FOC/OV' and 'FOC_OV'): one attribute or two? Scored as written, they would be two rows whose plots
+    share a file name. None when every code has its own key."""
+    seen: dict[str, dict[str, list[str]]] = {}
+    for name, codes in attributes.items():
+        for code in codes:
+            seen.setdefault(_attribute_key(code), {}).setdefault(code, []).append(name)
+    for spellings in seen.values():
+        if len(spellings) > 1:
+            (a, in_a), (b, in_b) = sorted(spellings.items(), key=lambda kv: (-len(kv[1]), kv[0]))[:2]
+            where = ", ".join(in_b[:3]) + (", ..." if len(in_b) > 3 else "")
+            return (f"attribute codes {a!r} ({len(in_a)} sequence{'s' if len(in_a) > 1 else ''}) and {b!r} "
+                    f"({len(in_b)}: {where}) differ only in case or punctuation: one attribute or two? Spell them "
+                    f"alike, or apart")
+    return None
+
+
 def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tuple[str, ...]:
     """Attributes of one sequence from a file holding either codes ('SV, FM') or a 0/1 vector.
 

@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Iterable
 
 from ..io.errors import describe_os_error
-from ._io import read_attribute_table, read_ranges
+from ._io import attribute_spelling_problem, read_attribute_table, read_ranges
 from .sequence import DatasetError, Failure, Sequence, check_sequence_name, dataset_is_one_based
 
 __all__ = [
@@ -223,6 +223,9 @@ def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iter
         if n in overrides:
             seq = dataclasses.replace(seq, attributes=overrides[n])
         sequences.append(seq)
+    spelling = attribute_spelling_problem({s.name: s.attributes for s in sequences})
+    if spelling:        # before any tracking or scoring: per-attribute rows would split one attribute in two
+        return [], [Failure(str(root), f"{root} ({fmt.name}): {spelling}")]
     return sequences, failures
 
 

@@ -26,6 +26,7 @@ import dataclasses
 import math
 import os
 import pathlib
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NamedTuple
 
@@ -63,6 +64,7 @@ from .results import (
     read_external_boxes,
     read_result,
     result_path,
+    unmatched_result_files,
 )
 
 __all__ = ["ReportOptions", "build_report", "report_or_error", "WithheldGroundTruth"]
@@ -116,6 +118,7 @@ class _Scoring(NamedTuple):
     attributes: dict[str, tuple[str, ...]]
     protocol: str
     run_end: bool
+    notes: list[str]        # warnings of the scoring, given once the report is sure to be built
 
 
 def _num(x: Any, digits: int = SCORE_DIGITS) -> float | None:
@@ -224,6 +227,49 @@ def _damaged(out_dir: pathlib.Path, tracker: str, seq_name: str) -> DamagedRecor
                                                              for f in record["frames"] if isinstance(f, dict)])
 
 
+def _first_box_shift(boxes: np.ndarray, seq: DatasetSequence) -> tuple[float, float] | None:
+    """(dx, dy) when a result's first box is the ground truth's first box moved by one pixel along both axes the
+    same way, its size the same (to 1e-3 px): what a 1-based result read as 0-based gives (or the reverse),
+    since trackers start from the given box. None otherwise."""
+    if boxes.shape[0] == 0 or seq.gt_xywh.shape[0] == 0:
+        return None
+    d = np.asarray(boxes[0], np.float64) - np.asarray(seq.gt_xywh[0], np.float64)
+    if not np.all(np.isfinite(d)) or np.any(np.abs(d[2:]) > 1e-3):
+        return None
+    if np.all(np.abs(np.abs(d[:2]) - 1.0) <= 1e-3) and d[0] * d[1] > 0:
+        return float(np.round(d[0])), float(np.round(d[1]))
+    return None
+
+
+def _shifted_first_boxes_note(tracker: str, shifted: dict[str, tuple[float, float]], num_scored: int,
+                              seqs: Mapping[str, DatasetSequence]) -> str | None:
+    """The warning when results start one pixel off the ground truth's first box (`_first_box_shift`): the
+    scores are computed as asked, but the file may be in the other box convention. None when none does."""
+    if not shifted:
+        return None
+    names = sorted(shifted, key=str.lower)
+    dx, dy = shifted[names[0]]
+    convention = "1-based" if seqs[names[0]].one_based else "0-based"
+    listed = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+    return (f"{tracker}: in {len(names)} of {num_scored} sequences ({listed}) the first box is the ground truth's "
+            f"first box moved by ({dx:+g}, {dy:+g}) px: a result in the other box convention (1-based against "
+            f"0-based)? It was read as {convention}, the dataset's; scored as read")
+
+
+def _unmatched_files_note(out_dir: pathlib.Path, tracker: str, folder: pathlib.Path | None,
+                          known: list[str]) -> str | None:
+    """The warning naming the result files of a tracker (OUT/<tracker>/, or its --include folder) that belong
+    to no sequence of the dataset (`known`: the loaded, withheld and failed ones) and so are left out of the
+    report: a sequence missing from ROOT, or a file named after another spelling. None when there is none."""
+    where = folder if folder is not None else out_dir / tracker
+    unmatched = unmatched_result_files(where, known, external=folder is not None)
+    if not unmatched:
+        return None
+    listed = ", ".join(unmatched[:4]) + (", ..." if len(unmatched) > 4 else "")
+    return (f"{tracker}: {len(unmatched)} result file{'s' if len(unmatched) > 1 else ''} in {where} "
+            f"name{'' if len(unmatched) > 1 else 's'} no sequence of the dataset ({listed}): not scored")
+
+
 def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) -> TrackerReport | None:
     """The summary of `tracker` over the sequences it has a complete result for, its FPS (frames /
     seconds summed over the timed ones), per sequence and per attribute scores, the missing and
@@ -237,6 +283,7 @@ def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) ->
     damaged: dict[str, DamagedRecord] = {}
     frames_timed, seconds = 0, 0.0
     all_times: list[np.ndarray | None] = []
+    shifted: dict[str, tuple[float, float]] = {}
     for seq in ctx.scored:
         status, boxes, times, error = _read_result(ctx, tracker, seq, folder)
         if status != "ok":
@@ -244,6 +291,9 @@ def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) ->
             if error is not None and folder is not None:
                 errors[seq.name] = error
             continue
+        shift = _first_box_shift(boxes, seq)
+        if shift is not None:
+            shifted[seq.name] = shift
         score = _protocols.score_sequence(boxes, seq, ctx.protocol)
         scores.append(score)
         all_times.append(times)
@@ -260,6 +310,9 @@ def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) ->
             damaged[seq.name] = record
     if not scores:
         return None
+    note = _shifted_first_boxes_note(tracker, shifted, len(scores), {s.name: s for s in ctx.scored})
+    if note:
+        ctx.notes.append(note)
     fps = frames_timed / seconds if seconds > 0 else None
     if ctx.protocol == "got10k":
         fps = _protocols.got10k_speed(all_times)        # got10k's own figure: mean(1/t) over the frames
@@ -349,7 +402,7 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
             raise ValueError(f"--include {name}=...: OUT already has a tracker called {name!r}")
     if external:
         check_external_names(s.name for s in scored)
-    ctx = _Scoring(out_dir, scored, {s.name: s.attributes for s in sequences}, protocol, options.run_end)
+    ctx = _Scoring(out_dir, scored, {s.name: s.attributes for s in sequences}, protocol, options.run_end, [])
     entries = {t: _tracker_report(ctx, t, external.get(t)) for t in [*names, *external]}
     empty = [t for t, v in entries.items() if v is None]
     unscored = {t: _why_unscored(ctx, t, external.get(t)) for t in empty}
@@ -361,12 +414,18 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     trackers, coverage = _coverage({t: v for t, v in entries.items() if v is not None})
     if options.highlight is not None and options.highlight not in trackers:
         raise ValueError(f"--highlight: unknown tracker {options.highlight!r} (trackers: {', '.join(sorted(trackers))})")
+    # warnings only for a report that is built (an error stays one line), and only for trackers it scores
+    # (an unscored one is listed with its reason)
+    known = [s.name for s in sequences] + [f.name for f in failures]
+    ctx.notes.extend(n for t in trackers if (n := _unmatched_files_note(out_dir, t, external.get(t), known)))
     report = Report(dataset=dataset, thresholds=_thresholds(), trackers=trackers,
                     protocol=None if protocol == _protocols.DEFAULT_PROTOCOL else _protocols.PROTOCOLS[protocol],
                     skipped_trackers=empty, unscored=unscored or None, coverage=coverage,
                     include_incomplete=bool(options.include_incomplete), highlight=options.highlight,
                     comparisons=_comparisons(trackers, pairs, empty))
     write_report(out_dir, report)
+    for note in ctx.notes:
+        warnings.warn(note, stacklevel=2)
     return report
 
 

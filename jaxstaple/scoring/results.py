@@ -486,6 +486,20 @@ def check_external_names(seq_names: Iterable[str]) -> None:
             first.setdefault(k, name)
 
 
+def unmatched_result_files(folder: StrPath, seq_names: Iterable[str], *, external: bool = False) -> list[str]:
+    """The *.txt files of a tracker's folder that are the result of none of `seq_names`, sorted: jaxstaple's
+    results are <seq>.txt exactly; another tracker's (`external`, an --include folder) match in the
+    spelling-insensitive form of `external_result_file` (Jogging_1.txt is Jogging.1's, Human4-2.txt Human4's)."""
+    names = set(seq_names)
+    keys = {_external_key(n) for n in names}
+    keys |= {a for k in list(keys) for a in _EXTERNAL_ALIASES.get(k, ())}
+
+    def belongs(stem: str) -> bool:
+        return _external_key(stem) in keys if external else stem in names
+    return sorted((p.name for p in pathlib.Path(folder).glob("*.txt") if p.is_file() and not belongs(p.stem)),
+                  key=str.lower)
+
+
 def first_frame_number(seq: Sequence) -> int:
     """The number in the file name of a sequence's first frame (0001.jpg -> 1, David's 0300.jpg -> 300); 1
     when it has none."""

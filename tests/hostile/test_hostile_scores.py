@@ -20,7 +20,9 @@ folder; a polygon given as results. A third: the legend's AO is the one its curv
 sequences under the default protocol); Human4 beside Human4_2 for --include; a plain ground truth beside
 numbered ones; a stray folder named like a target; TB-50's and other OTB spellings' export folders. A fourth:
 a Tiger1 copy already starting on frame 6; pytracking's own Tiger1 given to --include; OTB targets already
-split into folders, exported under each toolkit's spelling.
+split into folders, exported under each toolkit's spelling. An eighth, on the first round's quiet leftovers:
+attribute codes spelled two ways ('SV' and 'sv'; 'FOC/OV' and 'FOC_OV', whose plots shared one file); results
+one pixel off the first box (the other box convention); result files of sequences the dataset does not have.
 """
 from __future__ import annotations
 
@@ -444,3 +446,74 @@ def test_two_copies_of_one_target_are_refused(tmp_path):
     shutil.rmtree(tmp_path / "OTB" / "Jogging")
     seqs, fails = load_dataset(tmp_path / "OTB")
     assert seqs == [] and "are both copies of Jogging's target 1" in fails[0].message
+
+
+# ----------------------------------------------------------------------------- an eighth look: the quiet leftovers
+
+@pytest.mark.parametrize("a, b", [("SV", "sv"), ("FOC/OV", "FOC_OV")])
+def test_attribute_codes_spelled_two_ways_are_refused(tmp_path, capsys, a, b):
+    # before: two per-attribute rows (and for FOC/OV, FOC_OV one plot file written twice, the second over the first)
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt, "z": gt}, attributes={"x": [a, "OCC"], "y": [a], "z": [b]})
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and f"{a!r} (2 sequences) and {b!r} (1: z) differ only in case or punctuation" in fails[0].message
+    (tmp_path / "out" / "trk").mkdir(parents=True)
+    (tmp_path / "out" / "trk" / "x.txt").write_text("5,5,10,10\n" * 3)
+    assert cli.main(["report", str(tmp_path / "out"), "--root", str(root)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "one attribute or two?" in err[0]
+
+
+def test_attribute_codes_spelled_alike_are_one_attribute(tmp_path):
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": ["SV", "OCC"], "y": ["SV"]})
+    write_native_results(tmp_path / "out", root, {"x": gt, "y": gt})
+    rep = build_report(tmp_path / "out", root)
+    assert sorted(rep.trackers["trk"].attributes) == ["OCC", "SV"] and rep.trackers["trk"].attributes["SV"].num_sequences == 2
+
+
+def test_include_results_one_pixel_off_the_first_box_are_named(tmp_path, capsys):
+    # published 0-based results beside a 1-based (UAV123) tree: every box 1 px up and left, scored as read, and
+    # before without a word (precision stays 1 at 20 px; AUC drops)
+    gt = {"a": [[5, 5, 10, 10], [7, 5, 10, 10], [9, 6, 10, 10]], "b": [[20, 8, 12, 9]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt, label="UAV123")
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "pub").mkdir()
+    for name, rows in gt.items():
+        (tmp_path / "pub" / f"{name}.txt").write_text("".join(f"{x - 1},{y - 1},{w},{h}\n" for x, y, w, h in rows))
+    argv = ["report", str(tmp_path / "out"), "--root", str(root), "--include", f"P={tmp_path / 'pub'}"]
+    assert cli.main(argv) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(err) == 1 and "P: in 2 of 2 sequences (a, b) the first box is the ground truth's first box moved by " \
+                             "(-1, -1) px" in err[0] and "read as 1-based" in err[0]
+    # the tracker's own results (the first box as given) draw no such line
+    assert "trk:" not in err[0]
+
+
+def test_a_first_box_off_along_one_axis_only_is_not_a_convention(tmp_path):
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, {"a": [[6, 5, 10, 10]] * 3})
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        build_report(tmp_path / "out", root)
+
+
+def test_result_files_of_sequences_the_dataset_lacks_are_named(tmp_path, capsys):
+    # before: S1.txt beside s1.txt and a result of a sequence missing from ROOT were left out in silence
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"s1": gt, "s2": gt})
+    write_native_results(tmp_path / "out", root, {"s1": gt, "s2": gt})
+    for stray in ("S1.txt", "gone.txt"):
+        (tmp_path / "out" / "trk" / stray).write_text("5,5,10,10\n" * 3)
+    (tmp_path / "pub").mkdir()
+    for name in ("S1.txt", "s2.txt", "other.txt"):     # S1.txt is s1's in another tracker's folder (any case)
+        (tmp_path / "pub" / name).write_text("5,5,10,10\n" * 3)
+    argv = ["report", str(tmp_path / "out"), "--root", str(root), "--include", f"P={tmp_path / 'pub'}"]
+    assert cli.main(argv) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert any("trk: 2 result files in" in e and "name no sequence of the dataset (gone.txt, S1.txt): not scored" in e
+               for e in err), err
+    assert any("P: 1 result file in" in e and "names no sequence of the dataset (other.txt)" in e for e in err), err
+    assert len(err) == 2
