@@ -572,26 +572,32 @@ def normalise_attribute(code: str) -> str:
 
 
 def _attribute_key(code: str) -> str:
-    """What tells two attribute codes apart for a reader and for a file name: 'SV', 'sv' and 'S-V' are one key,
-    as are 'FOC/OV' and 'FOC_OV' (whose plots' file names are the same)."""
-    return re.sub(r"[^0-9a-z]+", "_", code.casefold()).strip("_")
+    """What tells two attribute codes apart for a reader and for a file name: letters and digits, any case.
+    'SV', 'sv', 'S-V' and 'S.V.' are one key, as are 'FOC/OV', 'FOC_OV' and 'FOCOV' (whose plots' file names,
+    letters and digits joined by '_', would meet on a case-insensitive file system or be equal)."""
+    return re.sub(r"[^0-9a-z]+", "", code.casefold())
 
 
 def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | None:
-    """One line when two codes of one dataset ({sequence: codes}) differ only in case or punctuation ('SV' and
-    'sv', 'FOC/OV' and 'FOC_OV'): one attribute or two? Scored as written, they would be two rows whose plots
-    share a file name. None when every code has its own key."""
+    """One line when a dataset's codes ({sequence: codes}) cannot be told apart: two that differ only in case or
+    punctuation ('SV' and 'sv', 'FOC/OV' and 'FOC_OV': one attribute or two? Scored as written they would be two
+    rows whose plots share a file name), or a code without a letter or digit ('?': no file name of its own).
+    None when every code has a key of its own."""
     seen: dict[str, dict[str, list[str]]] = {}
     for name, codes in attributes.items():
         for code in codes:
             seen.setdefault(_attribute_key(code), {}).setdefault(code, []).append(name)
+
+    def where(names: list[str]) -> str:
+        return f"{len(names)}: {', '.join(names[:3])}{', ...' if len(names) > 3 else ''}"
+    if "" in seen:
+        code, names = next(iter(seen[""].items()))
+        return f"attribute code {code!r} ({where(names)}) has no letter or digit: name it, or leave it out"
     for spellings in seen.values():
         if len(spellings) > 1:
             (a, in_a), (b, in_b) = sorted(spellings.items(), key=lambda kv: (-len(kv[1]), kv[0]))[:2]
-            where = ", ".join(in_b[:3]) + (", ..." if len(in_b) > 3 else "")
-            return (f"attribute codes {a!r} ({len(in_a)} sequence{'s' if len(in_a) > 1 else ''}) and {b!r} "
-                    f"({len(in_b)}: {where}) differ only in case or punctuation: one attribute or two? Spell them "
-                    f"alike, or apart")
+            return (f"attribute codes {a!r} ({where(in_a)}) and {b!r} ({where(in_b)}) differ only in case or "
+                    f"punctuation: one attribute or two? Spell them alike, or apart")
     return None
 
 
@@ -630,4 +636,5 @@ def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
         if odd:
             raise DatasetError(f"{path}: entry {name!r}: attributes are codes such as \"SV\" (strings), got "
                                f"{odd[0]!r} (a 0/1 vector belongs in an attribute file with a known order)")
-    return {str(k): tuple(normalise_attribute(a) for a in v) for k, v in data.items()}
+    # blank codes ('', '(none)') are no attribute, as in attribute files
+    return {str(k): tuple(dict.fromkeys(c for c in (normalise_attribute(a) for a in v) if c)) for k, v in data.items()}

@@ -225,7 +225,12 @@ def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iter
         sequences.append(seq)
     spelling = attribute_spelling_problem({s.name: s.attributes for s in sequences})
     if spelling:        # before any tracking or scoring: per-attribute rows would split one attribute in two
-        return [], [Failure(str(root), f"{root} ({fmt.name}): {spelling}")]
+        return [], [Failure(str(root), f"{fmt.name} attributes: {spelling}")]
+    stray = sorted((k for k in overrides if k not in set(available)), key=str.lower)
+    if stray:           # an entry that overrides nothing: a sequence misspelt (the table's keys are exact names)
+        warnings.warn(f"{root / ATTRIBUTE_TABLE}: {len(stray)} entr{'ies' if len(stray) > 1 else 'y'} "
+                      f"name{'' if len(stray) > 1 else 's'} no sequence of the dataset ({', '.join(stray[:4])}"
+                      f"{', ...' if len(stray) > 4 else ''}): not used", stacklevel=2)
     return sequences, failures
 
 

@@ -80,7 +80,8 @@ class VOTFormat(DatasetFormat):
         for tag in sorted(list(folder.glob("*.tag")) + list(folder.glob("*.label"))):
             # one 0/1 per frame (the toolkit pads a short file with 0: a cut file is refused here instead)
             if read_frame_labels(tag, len(boxes), FRAME_LABELS[".tag"], empty_means=0).any():
-                attributes.append(tag.stem)
+                attributes.append(tag.stem)     # occlusion.tag beside occlusion.label: one attribute
+        attributes = list(dict.fromkeys(attributes))
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames),
                         from_dataset_convention(boxes, one_based), tuple(attributes), one_based, self.dataset)

@@ -270,6 +270,8 @@ def format_markdown(report: Report) -> str:
     if ds.load_failures:
         parts += ["Sequences that could not be loaded:", ""]
         parts += [f"- {md_escape(f.name)}: {md_escape(f.message)}" for f in ds.load_failures] + [""]
+    if report.warnings:
+        parts += ["Warnings:", ""] + [f"- {md_escape(w)}" for w in report.warnings] + [""]
     for name in sorted(report.trackers):
         t = report.trackers[name]
         if t.missing or t.incomplete:

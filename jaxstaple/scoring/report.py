@@ -216,7 +216,10 @@ def _why_unscored(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) -> s
         status, _, _, error = _read_result(ctx, tracker, seq, folder)
         if status == "incomplete":
             return error or f"the result for {seq.name} is incomplete"
-    return f"{where} holds no result file for any of the {len(ctx.scored)} sequences"
+    stray = unmatched_result_files(where, [s.name for s in ctx.scored], external=folder is not None)
+    named = (f" ({', '.join(stray[:3])}{', ...' if len(stray) > 3 else ''} name{'' if len(stray) > 1 else 's'} none "
+             f"of them)" if stray else "")
+    return f"{where} holds no result file for any of the {len(ctx.scored)} sequences{named}"
 
 
 def _damaged(out_dir: pathlib.Path, tracker: str, seq_name: str) -> DamagedRecord | None:
@@ -244,23 +247,26 @@ def _first_box_shift(boxes: np.ndarray, seq: DatasetSequence) -> tuple[float, fl
 def _shifted_first_boxes_note(tracker: str, shifted: dict[str, tuple[float, float]], num_scored: int,
                               seqs: Mapping[str, DatasetSequence]) -> str | None:
     """The warning when results start one pixel off the ground truth's first box (`_first_box_shift`): the
-    scores are computed as asked, but the file may be in the other box convention. None when none does."""
+    scores are computed as asked, but the file may be in the other box convention. Sequences are grouped by
+    the move and the convention they were read in (a mixed tree holds both). None when none starts so."""
     if not shifted:
         return None
-    names = sorted(shifted, key=str.lower)
-    dx, dy = shifted[names[0]]
-    convention = "1-based" if seqs[names[0]].one_based else "0-based"
-    listed = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
-    return (f"{tracker}: in {len(names)} of {num_scored} sequences ({listed}) the first box is the ground truth's "
-            f"first box moved by ({dx:+g}, {dy:+g}) px: a result in the other box convention (1-based against "
-            f"0-based)? It was read as {convention}, the dataset's; scored as read")
+    groups: dict[tuple[float, float, str], list[str]] = {}
+    for name in sorted(shifted, key=str.lower):
+        dx, dy = shifted[name]
+        groups.setdefault((dx, dy, "1-based" if seqs[name].one_based else "0-based"), []).append(name)
+    parts = [f"({dx:+g}, {dy:+g}) px in {', '.join(names[:3])}{', ...' if len(names) > 3 else ''} (read as "
+             f"{convention})" for (dx, dy, convention), names in groups.items()]
+    return (f"{tracker}: in {len(shifted)} of {num_scored} sequences the first box is the ground truth's first box "
+            f"moved by one pixel: {'; '.join(parts)}; results in the other box convention (1-based against "
+            f"0-based)? Scored as read, in each sequence's own convention")
 
 
 def _unmatched_files_note(out_dir: pathlib.Path, tracker: str, folder: pathlib.Path | None,
                           known: list[str]) -> str | None:
     """The warning naming the result files of a tracker (OUT/<tracker>/, or its --include folder) that belong
     to no sequence of the dataset (`known`: the loaded, withheld and failed ones) and so are left out of the
-    report: a sequence missing from ROOT, or a file named after another spelling. None when there is none."""
+    report: a sequence missing from ROOT, a name spelled another way, a '.TXT' (never read). None when none."""
     where = folder if folder is not None else out_dir / tracker
     unmatched = unmatched_result_files(where, known, external=folder is not None)
     if not unmatched:
@@ -268,6 +274,16 @@ def _unmatched_files_note(out_dir: pathlib.Path, tracker: str, folder: pathlib.P
     listed = ", ".join(unmatched[:4]) + (", ..." if len(unmatched) > 4 else "")
     return (f"{tracker}: {len(unmatched)} result file{'s' if len(unmatched) > 1 else ''} in {where} "
             f"name{'' if len(unmatched) > 1 else 's'} no sequence of the dataset ({listed}): not scored")
+
+
+def _unreadable_files_note(tracker: str, errors: Mapping[str, str]) -> str | None:
+    """The warning when an --include folder's result files could not be read (those sequences are incomplete:
+    the tracker is then not ranked, and report.json lists each reason). None when every file read."""
+    if not errors:
+        return None
+    first = sorted(errors, key=str.lower)[0]
+    return (f"{tracker}: {len(errors)} result file{'s' if len(errors) > 1 else ''} could not be read, so "
+            f"{'those sequences are' if len(errors) > 1 else 'that sequence is'} incomplete; {first}: {errors[first]}")
 
 
 def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) -> TrackerReport | None:
@@ -310,9 +326,10 @@ def _tracker_report(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) ->
             damaged[seq.name] = record
     if not scores:
         return None
-    note = _shifted_first_boxes_note(tracker, shifted, len(scores), {s.name: s for s in ctx.scored})
-    if note:
-        ctx.notes.append(note)
+    for note in (_shifted_first_boxes_note(tracker, shifted, len(scores), {s.name: s for s in ctx.scored}),
+                 _unreadable_files_note(tracker, errors)):
+        if note:
+            ctx.notes.append(note)
     fps = frames_timed / seconds if seconds > 0 else None
     if ctx.protocol == "got10k":
         fps = _protocols.got10k_speed(all_times)        # got10k's own figure: mean(1/t) over the frames
@@ -391,7 +408,8 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     protocol = _protocols.check_protocol(options.protocol)
     out_dir, root = pathlib.Path(out_dir), pathlib.Path(root)
     _check_folders(out_dir, root)
-    sequences, failures, withheld, scored = _load_scored(root, options)
+    with warnings.catch_warnings(record=True) as loading:     # given after the report is written (errors: one line)
+        sequences, failures, withheld, scored = _load_scored(root, options)
     outputs.check_sequences_clear(sequences, [("the results folder", out_dir)],
                                   [(out_dir / PLOTS_DIR, "the folder of the report's plots")], "use another results folder")
     names = _tracker_names(out_dir, options.trackers)
@@ -422,8 +440,12 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
                     protocol=None if protocol == _protocols.DEFAULT_PROTOCOL else _protocols.PROTOCOLS[protocol],
                     skipped_trackers=empty, unscored=unscored or None, coverage=coverage,
                     include_incomplete=bool(options.include_incomplete), highlight=options.highlight,
-                    comparisons=_comparisons(trackers, pairs, empty))
+                    comparisons=_comparisons(trackers, pairs, empty),
+                    warnings=[" ".join(str(w.message).split()) for w in loading] + ctx.notes or None)
     write_report(out_dir, report)
+    if not options.run_end:             # a run's own load already gave its load warnings
+        for w in loading:
+            warnings.warn(w.message if isinstance(w.message, Warning) else str(w.message), w.category, stacklevel=2)
     for note in ctx.notes:
         warnings.warn(note, stacklevel=2)
     return report
@@ -448,7 +470,9 @@ def _load_scored(root: pathlib.Path, options: ReportOptions) -> tuple[list, list
     dataset at `root`. Raises ValueError (one line) when no sequence loads or every one is withheld."""
     sequences, failures = load_dataset(root, options.format, ranges=options.ranges, one_based=options.one_based)
     if not sequences:
-        why = failures[0] if failures else "no sequences found"
+        # a failure of the whole dataset is named after ROOT: say ROOT once
+        why = ((failures[0].message if failures[0].name == str(root) else str(failures[0])) if failures
+               else "no sequences found")
         raise ValueError(f"no sequence could be loaded from {root}: {why}")
     # a test split publishes only the first box: its sequences are scored by the benchmark's server
     withheld = [s.name for s in sequences if withheld_ground_truth(s)]

@@ -195,6 +195,7 @@ class Report:
     include_incomplete: bool
     highlight: str | None
     comparisons: list[ReportComparison]
+    warnings: list[str] | None = _omitted_when_none()   # what the report's one-line warnings said, in order
 
     def to_dict(self) -> dict:
         """report.json's content: the same keys in the same order as the fields."""

@@ -487,17 +487,26 @@ def check_external_names(seq_names: Iterable[str]) -> None:
 
 
 def unmatched_result_files(folder: StrPath, seq_names: Iterable[str], *, external: bool = False) -> list[str]:
-    """The *.txt files of a tracker's folder that are the result of none of `seq_names`, sorted: jaxstaple's
+    """The result-like files of a tracker's folder that are the result of none of `seq_names`, sorted: jaxstaple's
     results are <seq>.txt exactly; another tracker's (`external`, an --include folder) match in the
-    spelling-insensitive form of `external_result_file` (Jogging_1.txt is Jogging.1's, Human4-2.txt Human4's)."""
+    spelling-insensitive form of `external_result_file` (Jogging_1.txt is Jogging.1's, Human4-2.txt Human4's),
+    and its <seq>_time.txt (pytracking's times) belong to <seq>. A name's OTB targets (Jogging.1 for a video
+    Jogging that failed to load) belong to it. A '.TXT' or '.Txt' file is never read: always listed. Hidden
+    files (a staging file, macOS's ._a.txt) are not results: never listed."""
     names = set(seq_names)
     keys = {_external_key(n) for n in names}
     keys |= {a for k in list(keys) for a in _EXTERNAL_ALIASES.get(k, ())}
 
     def belongs(stem: str) -> bool:
-        return _external_key(stem) in keys if external else stem in names
-    return sorted((p.name for p in pathlib.Path(folder).glob("*.txt") if p.is_file() and not belongs(p.stem)),
-                  key=str.lower)
+        base = re.sub(r"\.\d+$", "", stem)            # an OTB target's name: its video's
+        if not external:
+            return stem in names or base in names
+        if stem.lower().endswith("_time"):
+            stem = stem[:-len("_time")]
+        return _external_key(stem) in keys or _external_key(re.sub(r"\.\d+$", "", stem)) in keys
+    folder = pathlib.Path(folder)
+    found = [p for p in folder.iterdir() if p.suffix.lower() == ".txt" and not p.name.startswith(".") and p.is_file()]
+    return sorted((p.name for p in found if p.suffix != ".txt" or not belongs(p.stem)), key=str.lower)
 
 
 def first_frame_number(seq: Sequence) -> int:
@@ -610,6 +619,7 @@ def external_folders(include: Mapping[str, Any] | Iterable[str] | str | None) ->
                              f"its own name")
         folder = pathlib.Path(path)
         if not folder.is_dir():
-            raise ValueError(f"--include {name}={path}: no such folder")
+            what = "is a file, not a folder of <seq>.txt" if folder.exists() else "no such folder"
+            raise ValueError(f"--include {name}={path}: {what}")
         out[name] = folder
     return out

@@ -22,7 +22,11 @@ numbered ones; a stray folder named like a target; TB-50's and other OTB spellin
 a Tiger1 copy already starting on frame 6; pytracking's own Tiger1 given to --include; OTB targets already
 split into folders, exported under each toolkit's spelling. An eighth, on the first round's quiet leftovers:
 attribute codes spelled two ways ('SV' and 'sv'; 'FOC/OV' and 'FOC_OV', whose plots shared one file); results
-one pixel off the first box (the other box convention); result files of sequences the dataset does not have.
+one pixel off the first box (the other box convention); result files of sequences the dataset does not have. A
+ninth, fresh, on those: punctuation inside a code ('S-V'), a code without a letter ('?'), blank codes and stray
+entries of attributes.json, one warning for moves and conventions that differ by sequence, pytracking's times,
+a failed OTB video's targets, hidden and '.TXT' files, unreadable --include files, load warnings before an
+error, a warning kept in report.json.
 """
 from __future__ import annotations
 
@@ -450,13 +454,13 @@ def test_two_copies_of_one_target_are_refused(tmp_path):
 
 # ----------------------------------------------------------------------------- an eighth look: the quiet leftovers
 
-@pytest.mark.parametrize("a, b", [("SV", "sv"), ("FOC/OV", "FOC_OV")])
+@pytest.mark.parametrize("a, b", [("SV", "sv"), ("FOC/OV", "FOC_OV"), ("SV", "S-V"), ("FOC/OV", "FOCOV")])
 def test_attribute_codes_spelled_two_ways_are_refused(tmp_path, capsys, a, b):
     # before: two per-attribute rows (and for FOC/OV, FOC_OV one plot file written twice, the second over the first)
     gt = [[5, 5, 10, 10]] * 3
     root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt, "z": gt}, attributes={"x": [a, "OCC"], "y": [a], "z": [b]})
     seqs, fails = load_dataset(root)
-    assert seqs == [] and f"{a!r} (2 sequences) and {b!r} (1: z) differ only in case or punctuation" in fails[0].message
+    assert seqs == [] and f"{a!r} (2: x, y) and {b!r} (1: z) differ only in case or punctuation" in fails[0].message
     (tmp_path / "out" / "trk").mkdir(parents=True)
     (tmp_path / "out" / "trk" / "x.txt").write_text("5,5,10,10\n" * 3)
     assert cli.main(["report", str(tmp_path / "out"), "--root", str(root)]) == 2
@@ -484,8 +488,8 @@ def test_include_results_one_pixel_off_the_first_box_are_named(tmp_path, capsys)
     argv = ["report", str(tmp_path / "out"), "--root", str(root), "--include", f"P={tmp_path / 'pub'}"]
     assert cli.main(argv) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
-    assert len(err) == 1 and "P: in 2 of 2 sequences (a, b) the first box is the ground truth's first box moved by " \
-                             "(-1, -1) px" in err[0] and "read as 1-based" in err[0]
+    assert len(err) == 1 and "P: in 2 of 2 sequences the first box is the ground truth's first box moved by one " \
+                             "pixel: (-1, -1) px in a, b (read as 1-based)" in err[0]
     # the tracker's own results (the first box as given) draw no such line
     assert "trk:" not in err[0]
 
@@ -517,3 +521,128 @@ def test_result_files_of_sequences_the_dataset_lacks_are_named(tmp_path, capsys)
                for e in err), err
     assert any("P: 1 result file in" in e and "names no sequence of the dataset (other.txt)" in e for e in err), err
     assert len(err) == 2
+
+
+# ----------------------------------------------------------------------------- a ninth, fresh round on the eighth
+
+def _report_warnings(capsys, argv) -> tuple[int, list[str]]:
+    code = cli.main(argv)
+    return code, [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+
+
+def test_an_attribute_code_without_a_letter_or_digit_is_refused(tmp_path, capsys):
+    # before: '?' beside 'attr' gave two rows whose plots were both attr_attr_*.png (the second over the first)
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": ["attr"], "y": ["?"]})
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and "attribute code '?' (1: y) has no letter or digit" in fails[0].message
+    (tmp_path / "out" / "trk").mkdir(parents=True)
+    (tmp_path / "out" / "trk" / "x.txt").write_text("5,5,10,10\n" * 3)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root)])
+    assert code == 2 and len(err) == 1 and err[0].count(str(root)) == 1, err   # ROOT named once (before: three times)
+
+
+def test_attribute_table_blank_codes_and_stray_entries(tmp_path):
+    # before: "(none)" and "  " became an attribute named '' (its own row and plots); entries A and zzz, which name
+    # no sequence, changed nothing without a word
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"a": gt, "b": gt})
+    (root / "attributes.json").write_text('{"a": ["SV", "(none)", "  "], "A": ["FM"], "zzz": ["OCC"]}')
+    with pytest.warns(UserWarning, match=r"attributes.json: 2 entries name no sequence of the dataset \(A, zzz\)"):
+        seqs, fails = load_dataset(root)
+    assert not fails and {s.name: s.attributes for s in seqs} == {"a": ("SV",), "b": ()}
+
+
+def test_one_pixel_warning_names_each_move_and_convention(tmp_path, capsys):
+    # before: one direction and one convention for every sequence listed ("(a, b) moved by (+1, +1), read as 1-based")
+    gt = {"a": [[5, 5, 10, 10]] * 3, "b": [[20, 8, 12, 9]] * 3, "c": [[30, 8, 12, 9]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt, label="UAV123")
+    (root / "c" / "meta.json").write_text('{"dataset": "VOT2018"}')        # a mixed tree: c is 0-based
+    (tmp_path / "pub").mkdir()
+    moves = {"a": 1, "b": -1, "c": -1}
+    for name, rows in gt.items():
+        d = moves[name]
+        (tmp_path / "pub" / f"{name}.txt").write_text("".join(f"{x + d},{y + d},{w},{h}\n" for x, y, w, h in rows))
+    write_native_results(tmp_path / "out", root, gt)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root),
+                                          "--include", f"P={tmp_path / 'pub'}"])
+    assert code == 0 and len(err) == 1, err
+    for part in ("(+1, +1) px in a (read as 1-based)", "(-1, -1) px in b (read as 1-based)",
+                 "(-1, -1) px in c (read as 0-based)"):
+        assert part in err[0], err
+
+
+def test_files_that_belong_to_a_sequence_are_not_called_strays(tmp_path, capsys):
+    # before: pytracking's a_time.txt, a failed Jogging's Jogging.1.txt / .2.txt and hidden files were named as
+    # results of no sequence, while a b.TXT (never read) was not named
+    root = tmp_path / "OTB"
+    gt = _jogging(root, beside="Car")
+    (root / "Jogging" / "groundtruth_rect.txt").write_text("10,10,12,14\n" * 5)      # plain beside .1: Jogging fails
+    out = tmp_path / "out" / "trk"
+    out.mkdir(parents=True)
+    for name, boxes in (("Car", gt + 40), ("Jogging.1", gt), ("Jogging.2", gt + 20)):
+        (out / f"{name}.txt").write_text("".join(",".join(f"{v:g}" for v in r) + "\n" for r in boxes))
+    (out / ".js-staging-1.txt").write_text("1,2,3,4\n")
+    (out / "._Car.txt").write_text("junk")
+    (tmp_path / "pub").mkdir()
+    (tmp_path / "pub" / "car.txt").write_text("".join(",".join(f"{v:g}" for v in r) + "\n" for r in gt + 40))
+    (tmp_path / "pub" / "car_time.txt").write_text("0.01\n" * 5)
+    (tmp_path / "pub" / "Jogging.TXT").write_text("10,10,12,14\n" * 5)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root),
+                                          "--include", f"P={tmp_path / 'pub'}"])
+    warned = [e for e in err if "warning" in e and "name" in e and "no sequence" in e]
+    assert code == 1 and len(warned) == 1, err            # exit 1: Jogging did not load
+    assert "P: 1 result file in" in warned[0] and "(Jogging.TXT)" in warned[0], err
+
+
+def test_an_unreadable_include_file_is_said_on_the_console(tmp_path, capsys):
+    # before: the tracker dropped out of the ranking (incomplete) with exit 0; the reason was only in report.json
+    gt = {"a": [[5, 5, 10, 10]] * 3, "b": [[20, 8, 12, 9]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "pub").mkdir()
+    (tmp_path / "pub" / "a.txt").write_text("5,5,10,10\n" * 3)
+    (tmp_path / "pub" / "b.txt").write_text("20,8,12,9\n20,8,twelve,9\n20,8,12,9\n")
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root),
+                                          "--include", f"P={tmp_path / 'pub'}"])
+    assert code == 0 and len(err) == 1 and "P: 1 result file could not be read" in err[0] and "b.txt" in err[0], err
+
+
+def test_report_json_keeps_the_warnings(tmp_path):
+    # before: a second build_report in one process printed nothing (Python shows a warning once per place) and
+    # report.json / report.md kept none of it
+    import json
+    gt = {"s1": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "out" / "trk" / "gone.txt").write_text("5,5,10,10\n" * 3)
+    for _ in range(2):
+        rep = build_report(tmp_path / "out", root)
+        assert rep.warnings and "name" in rep.warnings[0] and "(gone.txt)" in rep.warnings[0]
+        assert json.loads((tmp_path / "out" / "report.json").read_text())["warnings"] == rep.warnings
+        assert "(gone.txt)" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_small_messages(tmp_path, capsys):
+    # --include of a file said "no such folder"; an unscored tracker holding A.txt for sequence a was said to hold
+    # no result file; a VOT occlusion.tag beside occlusion.label listed occlusion twice
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "f.txt").write_text("x")
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root),
+                                          "--include", f"P={tmp_path / 'f.txt'}"])
+    assert code == 2 and "is a file, not a folder" in err[0]
+    (tmp_path / "out" / "odd").mkdir()
+    (tmp_path / "out" / "odd" / "A.txt").write_text("5,5,10,10\n" * 3)
+    rep = build_report(tmp_path / "out", root)
+    assert "holds no result file for any of the 1 sequences (A.txt names none of them)" in rep.unscored["odd"]
+    vot = tmp_path / "vot" / "seq"
+    (vot / "color").mkdir(parents=True)
+    for t in range(3):
+        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
+    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    for ext in (".tag", ".label"):
+        (vot / f"occlusion{ext}").write_text("0\n1\n0\n")
+    seqs, fails = load_dataset(tmp_path / "vot", "vot")
+    assert not fails and seqs[0].attributes == ("occlusion",)

@@ -412,17 +412,22 @@ def test_dtb70_detection_says_which_and_why(tmp_path):
 
 def test_dtb70_detection_note_is_one_line_on_the_cli(tmp_path):
     # before (e4c19d0): the CLI printed the note in Python's warning format, two lines ("registry.py:257:
-    # UserWarning: ..." and the source line), breaking the one-line rule
+    # UserWarning: ..." and the source line), breaking the one-line rule. A report gives its load warnings once it
+    # is written, so a refusal stays one line (before, the note came first and the error was the second line).
     import subprocess
     import sys
     ctx = otb_tree("1,0,0,0,0,0,0,0,0,0,0", digits=5)(tmp_path)
     (tmp_path / "empty_out").mkdir()
-    done = subprocess.run([sys.executable, "-m", "jaxstaple.cli", "report", str(tmp_path / "empty_out"),
-                           "--root", str(ctx["root"])], capture_output=True, text=True, timeout=120)
+    argv = [sys.executable, "-m", "jaxstaple.cli", "report", str(tmp_path / "empty_out"), "--root", str(ctx["root"])]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     lines = done.stderr.splitlines()
-    assert done.returncode == 2 and len(lines) == 2, done.stderr
+    assert done.returncode == 2 and len(lines) == 1 and lines[0].startswith("jaxstaple: error: no results"), done.stderr
+    (tmp_path / "empty_out" / "trk").mkdir()
+    (tmp_path / "empty_out" / "trk" / "Basketball.txt").write_text(rows(6))
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    lines = done.stderr.splitlines()
+    assert done.returncode == 0 and len(lines) == 1, done.stderr
     assert lines[0].startswith("jaxstaple: warning: ") and "read as DTB70" in lines[0], done.stderr
-    assert lines[1].startswith("jaxstaple: error: no results"), done.stderr
 
 
 def test_otb_tree_detects_without_a_note(tmp_path):
