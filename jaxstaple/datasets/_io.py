@@ -9,6 +9,7 @@ import json
 import math
 import pathlib
 import re
+import unicodedata
 from collections.abc import Hashable, Iterable
 from typing import Any
 
@@ -571,18 +572,29 @@ def normalise_attribute(code: str) -> str:
     return re.sub(r"\(.*?\)", "", str(code)).strip()
 
 
+# the longest file-name-safe form of a code: its plots are attr_<stem>_precision.png (a file name is at most 255
+# bytes); the longest codes of the benchmarks are ~20 characters ('Aspect Ratio Change', 'camera_motion')
+MAX_ATTRIBUTE_STEM_BYTES = 200
+
+
+def attribute_file_stem(code: str) -> str:
+    """File-name-safe form of an attribute code: its letters and digits (any script, NFKC-normalised) with each
+    run of anything else one '_' ('FOC/OV' -> 'FOC_OV', 'Größe' stays). '' for a code without any."""
+    return re.sub(r"[\W_]+", "_", unicodedata.normalize("NFKC", code)).strip("_")
+
+
 def _attribute_key(code: str) -> str:
-    """What tells two attribute codes apart for a reader and for a file name: letters and digits, any case.
-    'SV', 'sv', 'S-V' and 'S.V.' are one key, as are 'FOC/OV', 'FOC_OV' and 'FOCOV' (whose plots' file names,
-    letters and digits joined by '_', would meet on a case-insensitive file system or be equal)."""
-    return re.sub(r"[^0-9a-z]+", "", code.casefold())
+    """What tells two attribute codes apart: their file stem's letters and digits, case folded. 'SV', 'sv', 'S-V'
+    and 'S.V.' are one key, as are 'FOC/OV', 'FOC_OV' and 'FOCOV'; 'CAFÉ' and 'CAF' are two. Codes with one key
+    would be one plot file (or two that a case-insensitive file system takes for one)."""
+    return attribute_file_stem(code).replace("_", "").casefold()
 
 
 def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | None:
     """One line when a dataset's codes ({sequence: codes}) cannot be told apart: two that differ only in case or
     punctuation ('SV' and 'sv', 'FOC/OV' and 'FOC_OV': one attribute or two? Scored as written they would be two
-    rows whose plots share a file name), or a code without a letter or digit ('?': no file name of its own).
-    None when every code has a key of its own."""
+    rows whose plots share a file name), a code without a letter or digit ('?': no file name of its own), or one
+    too long for a file name. None when every code has a key of its own."""
     seen: dict[str, dict[str, list[str]]] = {}
     for name, codes in attributes.items():
         for code in codes:
@@ -594,6 +606,10 @@ def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | 
         code, names = next(iter(seen[""].items()))
         return f"attribute code {code!r} ({where(names)}) has no letter or digit: name it, or leave it out"
     for spellings in seen.values():
+        code, names = next(iter(spellings.items()))
+        if len(attribute_file_stem(code).encode("utf-8", "surrogateescape")) > MAX_ATTRIBUTE_STEM_BYTES:
+            return (f"attribute code {code[:40]!r}... ({where(names)}) is {len(code)} characters, too long for its "
+                    f"plots' file names: shorten it")
         if len(spellings) > 1:
             (a, in_a), (b, in_b) = sorted(spellings.items(), key=lambda kv: (-len(kv[1]), kv[0]))[:2]
             return (f"attribute codes {a!r} ({where(in_a)}) and {b!r} ({where(in_b)}) differ only in case or "
@@ -629,8 +645,12 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
 def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
     """attributes.json: {sequence: ["SV", "FM", ...]} (an override for any format)."""
     data = read_json(path, "attribute table")
-    if not isinstance(data, dict) or not all(isinstance(v, (list, tuple)) for v in data.values()):
+    if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a JSON object {{sequence: [attribute, ...]}}")
+    for name, codes in data.items():
+        if not isinstance(codes, (list, tuple)):
+            raise DatasetError(f"{path}: entry {name!r}: a list of codes such as [\"SV\", \"FM\"], got "
+                               f"{type(codes).__name__} {codes!r:.40}")
     for name, codes in data.items():
         odd = [c for c in codes if not isinstance(c, str)]
         if odd:

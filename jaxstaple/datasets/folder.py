@@ -87,7 +87,7 @@ def _meta_attributes(meta: dict[str, Any]) -> tuple[str, ...]:
         codes = official.split("(", 1)[0]
         return tuple(dict.fromkeys(c.strip() for c in codes.split(",") if c.strip()))
     if isinstance(official, (list, tuple)):
-        return tuple(dict.fromkeys(normalise_attribute(c) for c in official if str(c).strip()))
+        return tuple(dict.fromkeys(c for c in (normalise_attribute(c) for c in official) if c))   # '(none)': none
     derived = meta.get("derived") or {}
     tags = derived.get("derived_tags") or ()
     return tuple(dict.fromkeys(normalise_attribute(t) for t in tags if normalise_attribute(t)))

@@ -212,7 +212,10 @@ def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iter
     except DatasetError as exc:
         return [], [Failure(str(root), str(exc))]
     wanted, failures = _wanted(root, fmt, available, requested)
-    overrides = _attribute_overrides(root, failures)
+    try:
+        overrides = _attribute_overrides(root)
+    except DatasetError as exc:     # the user's table cannot be applied: not the files' attributes in silence
+        return [], [Failure(str(root), str(exc))]
     sequences: list[Sequence] = []
     for n in wanted:
         try:
@@ -290,13 +293,10 @@ def _wanted(root: pathlib.Path, fmt: DatasetFormat, available: list[str],
     return [n for n in wanted if n in available], failures
 
 
-def _attribute_overrides(root: pathlib.Path, failures: list[Failure]) -> dict[str, tuple[str, ...]]:
-    """ROOT/attributes table's per-sequence attributes ({} without one); a bad table is one more Failure."""
+def _attribute_overrides(root: pathlib.Path) -> dict[str, tuple[str, ...]]:
+    """ROOT/attributes table's per-sequence attributes ({} without one); DatasetError naming the table when it
+    cannot be read."""
     table = root / ATTRIBUTE_TABLE
     if not table.is_file():
         return {}
-    try:
-        return read_attribute_table(table)
-    except DatasetError as exc:
-        failures.append(Failure(str(table), str(exc)))
-        return {}
+    return read_attribute_table(table)

@@ -57,7 +57,12 @@ _SUBSEQ = re.compile(r"^(.+)_(\d+)$")
 def attribute_order(att_dir: pathlib.Path, default: tuple[str, ...]) -> tuple[str, ...]:
     names_file = att_dir / ATTRIBUTE_NAMES_FILE
     if names_file.is_file():
-        return tuple(t.strip() for t in re.split(r"[,\s]+", read_text(names_file)) if t.strip())
+        order = tuple(t.strip() for t in re.split(r"[,\s]+", read_text(names_file)) if t.strip())
+        twice = sorted({t for t in order if order.count(t) > 1})
+        if twice:       # two flag positions would mean one attribute
+            raise DatasetError(f"{names_file}: attribute {twice[0]!r} is listed {order.count(twice[0])} times; each "
+                               f"position of the 0/1 vectors names one attribute")
+        return order
     return default
 
 

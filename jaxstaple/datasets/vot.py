@@ -77,7 +77,8 @@ class VOTFormat(DatasetFormat):
                                fewer=f"{gt_path}: fewer frames than boxes ({len(list_frames(frame_dir))} images, "
                                      f"{len(boxes)} boxes)", layout="the vot format")
         attributes = []
-        for tag in sorted(list(folder.glob("*.tag")) + list(folder.glob("*.label"))):
+        tags = [t for t in list(folder.glob("*.tag")) + list(folder.glob("*.label")) if not t.name.startswith(".")]
+        for tag in sorted(tags):        # hidden files (macOS's ._occlusion.tag) are no tags
             # one 0/1 per frame (the toolkit pads a short file with 0: a cut file is refused here instead)
             if read_frame_labels(tag, len(boxes), FRAME_LABELS[".tag"], empty_means=0).any():
                 attributes.append(tag.stem)     # occlusion.tag beside occlusion.label: one attribute

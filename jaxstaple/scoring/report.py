@@ -64,6 +64,7 @@ from .results import (
     read_external_boxes,
     read_result,
     result_path,
+    shown_name,
     unmatched_result_files,
 )
 
@@ -211,14 +212,18 @@ def _read_at_run_end(out_dir: pathlib.Path, tracker: str, seq: DatasetSequence) 
 
 def _why_unscored(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) -> str:
     """Why `tracker` has no complete result: the first incomplete file's problem, or that none exists."""
-    where = folder if folder is not None else ctx.out_dir / tracker
+    folder_read = folder if folder is not None else ctx.out_dir / tracker
+    where = shown_name(str(folder_read))
     for seq in ctx.scored:
         status, _, _, error = _read_result(ctx, tracker, seq, folder)
         if status == "incomplete":
             return error or f"the result for {seq.name} is incomplete"
-    stray = unmatched_result_files(where, [s.name for s in ctx.scored], external=folder is not None)
-    named = (f" ({', '.join(stray[:3])}{', ...' if len(stray) > 3 else ''} name{'' if len(stray) > 1 else 's'} none "
-             f"of them)" if stray else "")
+    stray = unmatched_result_files(folder_read, [s.name for s in ctx.scored], external=folder is not None)
+    listed = f"{', '.join(stray[:3])}{', ...' if len(stray) > 3 else ''}"
+    if stray and all(not n.endswith(".txt") for n in stray):
+        return (f"{where} holds no result file for any of the {len(ctx.scored)} sequences: only '.txt' files are "
+                f"read ({listed})")
+    named = f" ({listed} name{'' if len(stray) > 1 else 's'} none of them)" if stray else ""
     return f"{where} holds no result file for any of the {len(ctx.scored)} sequences{named}"
 
 
@@ -263,17 +268,18 @@ def _shifted_first_boxes_note(tracker: str, shifted: dict[str, tuple[float, floa
 
 
 def _unmatched_files_note(out_dir: pathlib.Path, tracker: str, folder: pathlib.Path | None,
-                          known: list[str]) -> str | None:
+                          known: list[str], failed: list[str]) -> str | None:
     """The warning naming the result files of a tracker (OUT/<tracker>/, or its --include folder) that belong
     to no sequence of the dataset (`known`: the loaded, withheld and failed ones) and so are left out of the
     report: a sequence missing from ROOT, a name spelled another way, a '.TXT' (never read). None when none."""
     where = folder if folder is not None else out_dir / tracker
-    unmatched = unmatched_result_files(where, known, external=folder is not None)
+    unmatched = unmatched_result_files(where, known, external=folder is not None, failed=failed)
     if not unmatched:
         return None
     listed = ", ".join(unmatched[:4]) + (", ..." if len(unmatched) > 4 else "")
-    return (f"{tracker}: {len(unmatched)} result file{'s' if len(unmatched) > 1 else ''} in {where} "
-            f"name{'' if len(unmatched) > 1 else 's'} no sequence of the dataset ({listed}): not scored")
+    upper = " (only '.txt' files are read)" if any(not n.endswith(".txt") for n in unmatched) else ""
+    return (f"{tracker}: {len(unmatched)} result file{'s' if len(unmatched) > 1 else ''} in {shown_name(str(where))} "
+            f"name{'' if len(unmatched) > 1 else 's'} no sequence of the dataset ({listed}): not scored{upper}")
 
 
 def _unreadable_files_note(tracker: str, errors: Mapping[str, str]) -> str | None:
@@ -282,7 +288,8 @@ def _unreadable_files_note(tracker: str, errors: Mapping[str, str]) -> str | Non
     if not errors:
         return None
     first = sorted(errors, key=str.lower)[0]
-    return (f"{tracker}: {len(errors)} result file{'s' if len(errors) > 1 else ''} could not be read, so "
+    return (f"{tracker}: {len(errors)} result file{'s' if len(errors) > 1 else ''} could not be scored (unreadable, "
+            f"or not one row per frame), so "
             f"{'those sequences are' if len(errors) > 1 else 'that sequence is'} incomplete; {first}: {errors[first]}")
 
 
@@ -435,13 +442,15 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     # warnings only for a report that is built (an error stays one line), and only for trackers it scores
     # (an unscored one is listed with its reason)
     known = [s.name for s in sequences] + [f.name for f in failures]
-    ctx.notes.extend(n for t in trackers if (n := _unmatched_files_note(out_dir, t, external.get(t), known)))
+    failed = [f.name for f in failures]
+    ctx.notes.extend(n for t in trackers if (n := _unmatched_files_note(out_dir, t, external.get(t), known, failed)))
     report = Report(dataset=dataset, thresholds=_thresholds(), trackers=trackers,
                     protocol=None if protocol == _protocols.DEFAULT_PROTOCOL else _protocols.PROTOCOLS[protocol],
                     skipped_trackers=empty, unscored=unscored or None, coverage=coverage,
                     include_incomplete=bool(options.include_incomplete), highlight=options.highlight,
                     comparisons=_comparisons(trackers, pairs, empty),
-                    warnings=[" ".join(str(w.message).split()) for w in loading] + ctx.notes or None)
+                    warnings=[shown_name(" ".join(str(w).split())) for w in [*(w.message for w in loading), *ctx.notes]]
+                    or None)
     write_report(out_dir, report)
     if not options.run_end:             # a run's own load already gave its load warnings
         for w in loading:

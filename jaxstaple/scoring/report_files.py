@@ -21,6 +21,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..datasets._io import attribute_file_stem as _stem
 from ..datasets.sequence import benchmark_of
 from ..io import outputs
 from ..io.errors import UserError
@@ -44,8 +45,9 @@ _REPORT_PLOT = re.compile(r"^(precision|success|norm_precision|attr_.+_(precisio
 
 
 def attribute_file_stem(attribute: str) -> str:
-    """File-name-safe form of an attribute code ('FOC/OV' -> 'FOC_OV')."""
-    return re.sub(r"[^A-Za-z0-9]+", "_", attribute).strip("_") or "attr"
+    """File-name-safe form of an attribute code ('FOC/OV' -> 'FOC_OV'; `datasets._io.attribute_file_stem`, whose
+    codes the dataset's load made sure are told apart by it); 'attr' for none."""
+    return _stem(attribute) or "attr"
 
 
 def _stale_plots(out_dir: pathlib.Path) -> list[pathlib.Path]:

@@ -399,8 +399,14 @@ def list_trackers(out: StrPath) -> list[str]:
     if (out / "plots").is_dir() and any(_reads_as_boxes(p) for p in (out / "plots").glob("*.txt")):
         raise UserError(f"{out / 'plots'} holds result files (*.txt), but plots/ is the report's own folder: a "
                         f"tracker cannot be named 'plots'; rename that folder")
-    return sorted(d.name for d in out.iterdir()
-                  if d.is_dir() and not d.name.startswith(".") and d.name != "plots" and any(d.glob("*.txt")))
+    folders = sorted(d for d in out.iterdir() if d.is_dir() and not d.name.startswith(".") and d.name != "plots"
+                     and any(p.suffix.lower() == ".txt" for p in d.iterdir()))   # a.TXT too: said, never dropped
+    for d in folders:
+        try:                               # report.json and report.md name trackers: a name they can hold
+            d.name.encode("utf-8")
+        except UnicodeEncodeError:
+            raise UserError(f"tracker folder {shown_name(str(d))} has a name that is not UTF-8 text; rename it") from None
+    return [d.name for d in folders]
 
 
 LOCK_FILE = ".jaxstaple-eval.lock"
@@ -486,27 +492,40 @@ def check_external_names(seq_names: Iterable[str]) -> None:
             first.setdefault(k, name)
 
 
-def unmatched_result_files(folder: StrPath, seq_names: Iterable[str], *, external: bool = False) -> list[str]:
-    """The result-like files of a tracker's folder that are the result of none of `seq_names`, sorted: jaxstaple's
-    results are <seq>.txt exactly; another tracker's (`external`, an --include folder) match in the
-    spelling-insensitive form of `external_result_file` (Jogging_1.txt is Jogging.1's, Human4-2.txt Human4's),
-    and its <seq>_time.txt (pytracking's times) belong to <seq>. A name's OTB targets (Jogging.1 for a video
-    Jogging that failed to load) belong to it. A '.TXT' or '.Txt' file is never read: always listed. Hidden
-    files (a staging file, macOS's ._a.txt) are not results: never listed."""
-    names = set(seq_names)
-    keys = {_external_key(n) for n in names}
-    keys |= {a for k in list(keys) for a in _EXTERNAL_ALIASES.get(k, ())}
+def shown_name(name: str) -> str:
+    """A file name as a message and report.md can hold it: bytes that are not UTF-8 (surrogate escapes of a
+    Linux file name) and control characters (a newline) written as escapes, as repr() writes them."""
+    name = name.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    return "".join(repr(c)[1:-1] if not c.isprintable() else c for c in name)
+
+
+def unmatched_result_files(folder: StrPath, seq_names: Iterable[str], *, external: bool = False,
+                           failed: Iterable[str] = ()) -> list[str]:
+    """The result-like files of a tracker's folder that are the result of none of `seq_names`, sorted (names as
+    `shown_name` writes them): jaxstaple's results are <seq>.txt exactly; another tracker's (`external`, an
+    --include folder) match in the spelling-insensitive form of `external_result_file` (Jogging_1.txt is
+    Jogging.1's, Human4-2.txt Human4's), and its <seq>_time.txt (pytracking's times) belong to <seq>. A video
+    that failed to load (`failed`) owns its OTB targets' results (Jogging.1.txt). A '.TXT' or '.Txt' file is
+    never read: always listed. Hidden files (a staging file, macOS's ._a.txt) are not results: never listed."""
+    names = set(seq_names) | set(failed)
+    videos = set(failed)
+
+    def key_set(values: Iterable[str]) -> set[str]:
+        keys = {_external_key(n) for n in values}
+        return keys | {a for k in list(keys) for a in _EXTERNAL_ALIASES.get(k, ())}
+    keys, video_keys = key_set(names), key_set(videos)
 
     def belongs(stem: str) -> bool:
-        base = re.sub(r"\.\d+$", "", stem)            # an OTB target's name: its video's
+        target_of = re.sub(r"\.\d+$", "", stem)             # Jogging.1 -> Jogging: only a failed video's
         if not external:
-            return stem in names or base in names
+            return stem in names or (target_of != stem and target_of in videos)
         if stem.lower().endswith("_time"):
             stem = stem[:-len("_time")]
-        return _external_key(stem) in keys or _external_key(re.sub(r"\.\d+$", "", stem)) in keys
-    folder = pathlib.Path(folder)
-    found = [p for p in folder.iterdir() if p.suffix.lower() == ".txt" and not p.name.startswith(".") and p.is_file()]
-    return sorted((p.name for p in found if p.suffix != ".txt" or not belongs(p.stem)), key=str.lower)
+        target_of = re.sub(r"[-_.]\d+$", "", stem)
+        return _external_key(stem) in keys or (target_of != stem and _external_key(target_of) in video_keys)
+    found = [p for p in pathlib.Path(folder).iterdir()
+             if p.suffix.lower() == ".txt" and not p.name.startswith(".") and p.is_file()]
+    return sorted((shown_name(p.name) for p in found if p.suffix != ".txt" or not belongs(p.stem)), key=str.lower)
 
 
 def first_frame_number(seq: Sequence) -> int:
@@ -594,7 +613,8 @@ def read_external_boxes(path_folder: StrPath, seq: Sequence, *, one_based: bool 
         hint = (f"; pysot's and pytracking's {seq.name} start {omit} frames later (the OTB toolkit's initOmit): put "
                 f"{omit} NaN rows in front, scored as misses" if omit and boxes.shape[0] == seq.num_frames - omit
                 else "")
-        raise ValueError(f"{path}: {boxes.shape[0]} lines, expected {seq.num_frames} (one per frame of "
+        lines = f"{boxes.shape[0]} line{'' if boxes.shape[0] == 1 else 's'}"
+        raise ValueError(f"{path}: {lines}, expected {seq.num_frames} (one per frame of "
                          f"{seq.name}{hint})")
     return from_dataset_convention(boxes, seq.one_based if one_based is None else bool(one_based))
 

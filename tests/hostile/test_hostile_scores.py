@@ -26,7 +26,9 @@ one pixel off the first box (the other box convention); result files of sequence
 ninth, fresh, on those: punctuation inside a code ('S-V'), a code without a letter ('?'), blank codes and stray
 entries of attributes.json, one warning for moves and conventions that differ by sequence, pytracking's times,
 a failed OTB video's targets, hidden and '.TXT' files, unreadable --include files, load warnings before an
-error, a warning kept in report.json.
+error, a warning kept in report.json. A tenth, fresh: a file name that is not UTF-8, attribute codes in other
+scripts (their plots' file names), very long codes, a tracker folder of '.TXT' files, '(none)' in a meta.json
+list, a bad attributes.json, a stray <seq>.1.txt, an attribute order listing a code twice, a hidden VOT tag.
 """
 from __future__ import annotations
 
@@ -605,7 +607,7 @@ def test_an_unreadable_include_file_is_said_on_the_console(tmp_path, capsys):
     (tmp_path / "pub" / "b.txt").write_text("20,8,12,9\n20,8,twelve,9\n20,8,12,9\n")
     code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root),
                                           "--include", f"P={tmp_path / 'pub'}"])
-    assert code == 0 and len(err) == 1 and "P: 1 result file could not be read" in err[0] and "b.txt" in err[0], err
+    assert code == 0 and len(err) == 1 and "P: 1 result file could not be scored" in err[0] and "b.txt" in err[0], err
 
 
 def test_report_json_keeps_the_warnings(tmp_path):
@@ -644,5 +646,121 @@ def test_small_messages(tmp_path, capsys):
     (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
     for ext in (".tag", ".label"):
         (vot / f"occlusion{ext}").write_text("0\n1\n0\n")
+    seqs, fails = load_dataset(tmp_path / "vot", "vot")
+    assert not fails and seqs[0].attributes == ("occlusion",)
+
+
+# ----------------------------------------------------------------------------- a tenth, fresh round on the ninth
+
+def test_a_file_name_that_is_not_utf8_does_not_stop_the_report(tmp_path, capsys):
+    # before: "'utf-8' codec can't encode character '\\udcff'", exit 2, nothing written (the stray warning in report.md)
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    odd = (tmp_path / "out" / "trk").as_posix().encode() + b"/bad\xff\nname.txt"
+    with open(odd, "w") as f:
+        f.write("5,5,10,10\n" * 3)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root)])
+    assert code == 0 and len(err) == 1 and "(bad\\xff\\nname.txt)" in err[0], err
+    md = (tmp_path / "out" / "report.md").read_text()          # Markdown escapes the backslashes again
+    assert "bad" in md and "xff" in md and "nname.txt" in md
+    os_folder = (tmp_path / "out").as_posix().encode() + b"/caf\xe9"
+    import os
+    os.mkdir(os_folder)
+    with open(os_folder + b"/a.txt", "w") as f:
+        f.write("5,5,10,10\n" * 3)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root)])
+    assert code == 2 and len(err) == 1 and "caf\\xe9 has a name that is not UTF-8 text" in err[0], err
+
+
+@pytest.mark.parametrize("a, b", [("ßV", "V"), ("\u212aV", "KV"), ("CAFE", "CAFE\u0301")])
+def test_codes_in_other_scripts_have_plot_files_of_their_own(tmp_path, a, b):
+    # before: ßV and V (the Kelvin sign's KV and KV; a decomposed CAFÉ and CAFE) passed the check but shared one plot
+    # file, one attribute's plots lost; now codes are told apart as their plots' file names are
+    from jaxstaple.scoring.report_files import attribute_file_stem
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": [a], "y": [b]})
+    seqs, fails = load_dataset(root)
+    if attribute_file_stem(a).casefold() == attribute_file_stem(b).casefold():
+        assert seqs == [] and "differ only in case or punctuation" in fails[0].message
+    else:
+        assert not fails
+        write_native_results(tmp_path / "out", root, {"x": gt, "y": gt})
+        build_report(tmp_path / "out", root)
+        plots = sorted(p.name for p in (tmp_path / "out" / "plots").glob("attr_*_success.png"))
+        assert len(plots) == 2, plots
+
+
+@pytest.mark.parametrize("a, b", [("遮挡", "光照"), ("ÖV", "ÜV"), ("CAFÉ", "CAF"), ("Σ", "Δ")])
+def test_codes_in_other_scripts_are_not_refused(tmp_path, a, b):
+    # before: 遮挡 and Σ were refused as having no letter or digit, ÖV / ÜV and CAFÉ / CAF as one code
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": [a], "y": [b]})
+    seqs, fails = load_dataset(root)
+    assert not fails and {s.name: s.attributes for s in seqs} == {"x": (a,), "y": (b,)}
+    write_native_results(tmp_path / "out", root, {"x": gt, "y": gt})
+    rep = build_report(tmp_path / "out", root)
+    assert sorted(rep.trackers["trk"].attributes) == sorted([a, b])
+    assert len(list((tmp_path / "out" / "plots").glob("attr_*_success.png"))) == 2
+
+
+def test_a_code_too_long_for_a_file_name_is_refused_before_any_work(tmp_path):
+    # before: refused only when the plots were written ("File name too long"): eval tracked everything first
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt}, attributes={"x": ["A" * 240]})
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and "is 240 characters, too long for its plots' file names" in fails[0].message
+
+
+def test_a_tracker_folder_of_upper_case_txt_files_is_said(tmp_path):
+    # before: OUT/upper/ holding only a.TXT was left out of the report without a word
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "out" / "upper").mkdir()
+    (tmp_path / "out" / "upper" / "a.TXT").write_text("5,5,10,10\n" * 3)
+    rep = build_report(tmp_path / "out", root)
+    assert "only '.txt' files are read (a.TXT)" in rep.unscored["upper"]
+
+
+def test_none_in_a_meta_list_and_a_bad_attribute_table(tmp_path):
+    # before: ["SV", "(none)"] refused the dataset over a code '' nobody wrote; a bad attributes.json was "1 not
+    # loaded" while every sequence was scored with the files' attributes instead
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt}, attributes={"x": ["SV"]})
+    (root / "x" / "meta.json").write_text('{"dataset": "UAV123", "official_attributes": ["SV", "(none)"]}')
+    seqs, fails = load_dataset(root)
+    assert not fails and seqs[0].attributes == ("SV",)
+    (root / "attributes.json").write_text('{"x": "FM"}')
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and "entry 'x': a list of codes such as" in fails[0].message
+
+
+def test_a_stray_target_result_of_a_loaded_sequence_is_named(tmp_path, capsys):
+    # before: a.1.txt beside a.txt was never named (the exemption for a failed OTB video's targets held for all)
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "out" / "trk" / "a.1.txt").write_text("5,5,10,10\n" * 3)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root)])
+    assert code == 0 and len(err) == 1 and "(a.1.txt)" in err[0], err
+
+
+def test_attribute_order_listing_a_code_twice_and_a_hidden_vot_tag(tmp_path):
+    # before: attribute_names.txt with SV twice made two flag positions mean SV; macOS's ._occlusion.tag failed its
+    # VOT sequence with a parse error
+    from jaxstaple.datasets.uav123 import attribute_order
+    att = tmp_path / "att"
+    att.mkdir()
+    (att / "attribute_names.txt").write_text("SV\nFM\nSV\n")
+    with pytest.raises(Exception, match="attribute 'SV' is listed 2 times"):
+        attribute_order(att, ("SV", "FM"))
+    vot = tmp_path / "vot" / "seq"
+    (vot / "color").mkdir(parents=True)
+    for t in range(3):
+        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
+    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    (vot / "occlusion.tag").write_text("0\n1\n0\n")
+    (vot / "._occlusion.tag").write_bytes(b"\x00\x05\x16\x07 Mac OS X")
     seqs, fails = load_dataset(tmp_path / "vot", "vot")
     assert not fails and seqs[0].attributes == ("occlusion",)

@@ -377,8 +377,10 @@ def test_attribute_table_of_numbers_is_refused(tmp_path):
     ctx = folder_tree()(tmp_path)
     (ctx["root"] / "attributes.json").write_text('{"seq": [1, 0, 1]}')
     seqs, fails = load_dataset(ctx["root"])
-    assert [f.name for f in fails] == [str(ctx["root"] / "attributes.json")]
-    assert "attributes are codes such as" in fails[0].message and seqs[0].attributes == ()
+    # the user's table cannot be applied: the dataset is refused, naming the table (before a later round: every
+    # sequence scored with the files' attributes, the table listed as "1 not loaded")
+    assert seqs == [] and [f.name for f in fails] == [str(ctx["root"])]
+    assert "attributes.json" in fails[0].message and "attributes are codes such as" in fails[0].message
     (ctx["root"] / "attributes.json").write_text('{"seq": ["SV", "FM"]}')
     seqs, fails = load_dataset(ctx["root"])
     assert not fails and seqs[0].attributes == ("SV", "FM")
@@ -646,9 +648,9 @@ def test_json_files_of_a_dataset_refuse_a_key_twice(tmp_path):
     (ctx["root"] / "seq" / "meta.json").write_text('{"dataset": "VOT", "derived": {"derived_tags": ["FM"]}}')
     (ctx["root"] / "attributes.json").write_text('{"seq": ["SV"], "seq": ["FM"]}')
     seqs, fails = load_dataset(ctx["root"])
-    assert [f.name for f in fails] == [str(ctx["root"] / "attributes.json")]
-    assert "key 'seq' is given twice in one object (both on line 1)" in fails[0].message
-    assert seqs[0].attributes == ("FM",)          # the derived tags: the table is not applied
+    assert seqs == [] and [f.name for f in fails] == [str(ctx["root"])]      # refused: the table cannot be applied
+    assert "attributes.json" in fails[0].message and "key 'seq' is given twice in one object (both on line 1)" in \
+        fails[0].message
     # the same key in two different objects is no duplicate
     (ctx["root"] / "seq" / "meta.json").write_text('{"dataset": "VOT", "derived": {"dataset": "x", "derived_tags": []}}')
     (ctx["root"] / "attributes.json").unlink()

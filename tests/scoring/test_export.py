@@ -464,7 +464,7 @@ def test_read_external_boxes_naming_separators_and_convention(tmp_path):
     with pytest.raises(ValueError, match=r"Basketball.txt: line 2 has 3 values"):
         results.read_external_boxes(ext, by["Basketball"])
     (ext / "Basketball.txt").write_text("1,2,3,4\n")
-    with pytest.raises(ValueError, match=r"Basketball.txt: 1 lines, expected 5"):
+    with pytest.raises(ValueError, match=r"Basketball.txt: 1 line, expected 5"):
         results.read_external_boxes(ext, by["Basketball"])
     (ext / "Basketball.txt").write_text("1,2,3,4\n" * 4 + "1,x,3,4\n")
     with pytest.raises(ValueError, match=r"Basketball.txt: line 5: cannot parse"):
