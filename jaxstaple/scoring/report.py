@@ -444,20 +444,25 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     known = [s.name for s in sequences] + [f.name for f in failures]
     failed = [f.name for f in failures]
     ctx.notes.extend(n for t in trackers if (n := _unmatched_files_note(out_dir, t, external.get(t), known, failed)))
+    said = [shown_name(" ".join(str(m).split())) for m in [*(w.message for w in loading), *ctx.notes]]
     report = Report(dataset=dataset, thresholds=_thresholds(), trackers=trackers,
                     protocol=None if protocol == _protocols.DEFAULT_PROTOCOL else _protocols.PROTOCOLS[protocol],
                     skipped_trackers=empty, unscored=unscored or None, coverage=coverage,
                     include_incomplete=bool(options.include_incomplete), highlight=options.highlight,
                     comparisons=_comparisons(trackers, pairs, empty),
-                    warnings=[shown_name(" ".join(str(w).split())) for w in [*(w.message for w in loading), *ctx.notes]]
-                    or None)
+                    warnings=said or None)
     write_report(out_dir, report)
-    if not options.run_end:             # a run's own load already gave its load warnings
-        for w in loading:
-            warnings.warn(w.message if isinstance(w.message, Warning) else str(w.message), w.category, stacklevel=2)
-    for note in ctx.notes:
-        warnings.warn(note, stacklevel=2)
+    _give_warnings(loading if not options.run_end else [], ctx.notes)   # a run's own load gave its load warnings
     return report
+
+
+def _give_warnings(loading: list[warnings.WarningMessage], notes: list[str]) -> None:
+    """The report's warnings, once it is written: the dataset's load warnings as they were raised, then the
+    scoring's notes (each one line on the CLI)."""
+    for w in loading:
+        warnings.warn(w.message if isinstance(w.message, Warning) else str(w.message), w.category, stacklevel=3)
+    for note in notes:
+        warnings.warn(note, stacklevel=3)
 
 
 def report_or_error(out_dir: str | os.PathLike, root: str | os.PathLike,
