@@ -568,8 +568,9 @@ def read_frame_labels(path: pathlib.Path, count: int, kind: FrameLabel = FLAG, *
 # --------------------------------------------------------------------------- attributes
 
 def normalise_attribute(code: str) -> str:
-    """Strip explanations in parentheses and whitespace: 'FOC/OV(NaN rows)' -> 'FOC/OV'."""
-    return re.sub(r"\(.*?\)", "", str(code)).strip()
+    """Strip explanations in parentheses and whitespace, runs of inner spaces one space, Unicode NFC (macOS writes
+    file names decomposed): 'FOC/OV(NaN rows)' -> 'FOC/OV', 'Scale  Variation' -> 'Scale Variation'."""
+    return unicodedata.normalize("NFC", " ".join(re.sub(r"\(.*?\)", "", str(code)).split()))
 
 
 # the longest file-name-safe form of a code: its plots are attr_<stem>_precision.png (a file name is at most 255
@@ -578,9 +579,12 @@ MAX_ATTRIBUTE_STEM_BYTES = 200
 
 
 def attribute_file_stem(code: str) -> str:
-    """File-name-safe form of an attribute code: its letters and digits (any script, NFKC-normalised) with each
-    run of anything else one '_' ('FOC/OV' -> 'FOC_OV', 'Größe' stays). '' for a code without any."""
-    return re.sub(r"[\W_]+", "_", unicodedata.normalize("NFKC", code)).strip("_")
+    """File-name-safe form of an attribute code: its letters, marks (a vowel sign, niqqud) and digits in any
+    script, NFKC-normalised, with each run of anything else one '_' ('FOC/OV' -> 'FOC_OV', 'Größe' and 'की'
+    stay). '' for a code without a letter or digit."""
+    kept = "".join(c if unicodedata.category(c)[0] in "LMN" else "_" for c in unicodedata.normalize("NFKC", code))
+    stem = re.sub(r"_+", "_", kept).strip("_")
+    return stem if any(unicodedata.category(c)[0] in "LN" for c in stem) else ""
 
 
 def _attribute_key(code: str) -> str:
@@ -607,9 +611,14 @@ def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | 
         return f"attribute code {code!r} ({where(names)}) has no letter or digit: name it, or leave it out"
     for spellings in seen.values():
         code, names = next(iter(spellings.items()))
-        if len(attribute_file_stem(code).encode("utf-8", "surrogateescape")) > MAX_ATTRIBUTE_STEM_BYTES:
-            return (f"attribute code {code[:40]!r}... ({where(names)}) is {len(code)} characters, too long for its "
-                    f"plots' file names: shorten it")
+        try:                            # report.json holds the code; a tag file's name may not be UTF-8
+            code.encode("utf-8")
+        except UnicodeEncodeError:
+            return f"attribute code {code!r} ({where(names)}) is not UTF-8 text: rename it"
+        size = len(attribute_file_stem(code).encode("utf-8"))
+        if size > MAX_ATTRIBUTE_STEM_BYTES:
+            return (f"attribute code {code[:40]!r}... ({where(names)}) would name its plots' files with {size} "
+                    f"bytes, over {MAX_ATTRIBUTE_STEM_BYTES}: shorten it")
         if len(spellings) > 1:
             (a, in_a), (b, in_b) = sorted(spellings.items(), key=lambda kv: (-len(kv[1]), kv[0]))[:2]
             return (f"attribute codes {a!r} ({where(in_a)}) and {b!r} ({where(in_b)}) differ only in case or "
@@ -627,19 +636,26 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
     tokens = [t for t in _SEPARATORS.split(text.strip()) if t]
     if not tokens:
         return ()
-    if all(re.fullmatch(r"[-+]?\d+(\.0*)?", t) for t in tokens):
-        flags = [float(t) for t in tokens]
-        if order is None:
-            raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
-        if len(flags) != len(order):
-            raise DatasetError(f"{path}: {len(flags)} attribute flags, expected {len(order)} ({', '.join(order)})")
-        bad = [k for k, flag in enumerate(flags) if flag not in (0.0, 1.0)]
-        if bad:
-            k = bad[0]
-            raise DatasetError(f"{path}: attribute flag {k + 1} ({order[k]}) is {tokens[k]}; a 0/1 attribute "
-                               f"vector holds only 0 and 1 ({len(bad)} such flag{'s' if len(bad) > 1 else ''})")
-        return tuple(name for name, flag in zip(order, flags) if flag == 1.0)
-    return tuple(dict.fromkeys(normalise_attribute(t) for t in tokens if normalise_attribute(t)))
+    if not all(re.fullmatch(r"[-+]?\d+(\.0*)?", t) for t in tokens):
+        # codes: separated by commas, semicolons or lines, so 'Scale Variation, Fast Motion' is two; on one
+        # line without them, 'SV FM' could be two codes or one name: refused
+        parts = [normalise_attribute(t) for t in re.split(r"[,;\r\n]+", text)]
+        parts = [t for t in parts if t]
+        if len(parts) == 1 and " " in parts[0]:
+            raise DatasetError(f"{path}: {parts[0]!r}: one attribute with spaces in its name, or several codes? "
+                               f"Separate codes with commas or lines")
+        return tuple(dict.fromkeys(parts))
+    flags = [float(t) for t in tokens]
+    if order is None:
+        raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
+    if len(flags) != len(order):
+        raise DatasetError(f"{path}: {len(flags)} attribute flags, expected {len(order)} ({', '.join(order)})")
+    bad = [k for k, flag in enumerate(flags) if flag not in (0.0, 1.0)]
+    if bad:
+        k = bad[0]
+        raise DatasetError(f"{path}: attribute flag {k + 1} ({order[k]}) is {tokens[k]}; a 0/1 attribute "
+                           f"vector holds only 0 and 1 ({len(bad)} such flag{'s' if len(bad) > 1 else ''})")
+    return tuple(name for name, flag in zip(order, flags) if flag == 1.0)
 
 
 def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:

@@ -85,7 +85,7 @@ def _meta_attributes(meta: dict[str, Any]) -> tuple[str, ...]:
     official = meta.get("official_attributes")
     if isinstance(official, str) and official.strip():
         codes = official.split("(", 1)[0]
-        return tuple(dict.fromkeys(c.strip() for c in codes.split(",") if c.strip()))
+        return tuple(dict.fromkeys(c for c in (normalise_attribute(c) for c in codes.split(",")) if c))
     if isinstance(official, (list, tuple)):
         return tuple(dict.fromkeys(c for c in (normalise_attribute(c) for c in official) if c))   # '(none)': none
     derived = meta.get("derived") or {}

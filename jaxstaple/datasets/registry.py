@@ -232,7 +232,8 @@ def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iter
     stray = sorted((k for k in overrides if k not in set(available)), key=str.lower)
     if stray:           # an entry that overrides nothing: a sequence misspelt (the table's keys are exact names)
         warnings.warn(f"{root / ATTRIBUTE_TABLE}: {len(stray)} entr{'ies' if len(stray) > 1 else 'y'} "
-                      f"name{'' if len(stray) > 1 else 's'} no sequence of the dataset ({', '.join(stray[:4])}"
+                      f"name{'' if len(stray) > 1 else 's'} no sequence of the dataset "
+                      f"({', '.join(map(repr, stray[:4]))}"
                       f"{', ...' if len(stray) > 4 else ''}): not used", stacklevel=2)
     return sequences, failures
 
@@ -298,5 +299,11 @@ def _attribute_overrides(root: pathlib.Path) -> dict[str, tuple[str, ...]]:
     cannot be read."""
     table = root / ATTRIBUTE_TABLE
     if not table.is_file():
+        if table.exists() or table.is_symlink():    # a folder, a dangling link: the user's table, unreadable
+            raise DatasetError(f"{table} is not a readable file (a folder or a broken link?)")
+        like = sorted(p.name for p in root.iterdir() if p.name.lower() == ATTRIBUTE_TABLE.lower())
+        if like:
+            raise DatasetError(f"{root / like[0]}: the attribute table is read as {ATTRIBUTE_TABLE} (lower case); "
+                               f"rename it")
         return {}
     return read_attribute_table(table)

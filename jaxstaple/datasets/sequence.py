@@ -47,7 +47,12 @@ def check_sequence_name(name: object, where: str) -> str:
     bad = not is_path_component(text.strip()) or any(ord(c) < 32 for c in text) or text != text.strip()
     if bad:
         raise DatasetError(f"{where}: {text!r} is not a usable sequence name (a plain folder name is "
-                           f"needed: no path separators, '..', leading or trailing spaces)")
+                           f"needed: no path separators, '..', control characters, leading or trailing spaces)")
+    try:                # results, report.json and the exports' JSON hold it as text
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise DatasetError(f"{where}: {text!r} is not a usable sequence name: it is not UTF-8 text; rename the "
+                           f"folder") from None
     return text
 
 

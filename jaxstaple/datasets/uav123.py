@@ -38,6 +38,7 @@ from ..io.listing import list_frames
 from ._io import (
     discover_range_files,
     frame_number,
+    normalise_attribute,
     read_attribute_file,
     read_boxes_xywh,
     read_text,
@@ -57,7 +58,9 @@ _SUBSEQ = re.compile(r"^(.+)_(\d+)$")
 def attribute_order(att_dir: pathlib.Path, default: tuple[str, ...]) -> tuple[str, ...]:
     names_file = att_dir / ATTRIBUTE_NAMES_FILE
     if names_file.is_file():
-        order = tuple(t.strip() for t in re.split(r"[,\s]+", read_text(names_file)) if t.strip())
+        # one code per line (or comma separated): 'Scale Variation' is one code
+        lines = re.split(r"[,;\r\n]+", read_text(names_file))
+        order = tuple(c for c in (normalise_attribute(t) for t in lines) if c)
         twice = sorted({t for t in order if order.count(t) > 1})
         if twice:       # two flag positions would mean one attribute
             raise DatasetError(f"{names_file}: attribute {twice[0]!r} is listed {order.count(twice[0])} times; each "

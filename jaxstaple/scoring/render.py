@@ -124,6 +124,10 @@ def format_benchmark_table(report: Report) -> str:
     return "\n".join(lines)
 
 
+# report.csv's summary row per tracker, in its `sequence` column: no sequence may carry that name
+CSV_SUMMARY_ROW = "OVERALL"
+
+
 def format_csv(report: Report) -> str:
     """report.csv: one row per tracker and sequence, then an OVERALL row per tracker."""
     head = ["tracker", "sequence", "complete", "num_frames", "num_valid", "precision_20", "auc", "fps",
@@ -143,7 +147,7 @@ def format_csv(report: Report) -> str:
                                               r.auc, r.fps, *(getattr(r, k) for k in _BENCHMARK_FIELDS))])
         frames = sum(r.num_frames for r in t.sequences.values())
         valid = sum(r.num_valid for r in t.sequences.values())
-        rows.writerow([cell(v) for v in (name, "OVERALL", int(t.complete), frames, valid, t.precision_20, t.auc,
+        rows.writerow([cell(v) for v in (name, CSV_SUMMARY_ROW, int(t.complete), frames, valid, t.precision_20, t.auc,
                                           t.fps, *(getattr(t, k) for k in _BENCHMARK_FIELDS))])
     return buf.getvalue()
 
@@ -231,7 +235,7 @@ def _latex_attributes(report: Report) -> list[str]:
         return []
     fields, caption = _pair_fields(report)
     lines = ["", f"% per attribute: {caption} (sequences)", r"\begin{tabular}{l" + "r" * len(trackers) + "}",
-             r"\toprule", "Attribute & " + " & ".join(_tex(_label(n, report.trackers[n])) for n in trackers)
+             r"\toprule", "Attribute & " + " & ".join(_tex_label(n, report.trackers[n]) for n in trackers)
              + r" \\", r"\midrule"]
     for a in attrs:
         cells = []

@@ -39,6 +39,7 @@ from ..io.errors import UserError
 from . import compare as _compare
 from . import metrics
 from . import protocols as _protocols
+from .render import CSV_SUMMARY_ROW
 from .report_data import (
     Coverage,
     DamagedFrame,
@@ -60,6 +61,7 @@ from .results import (
     check_external_names,
     external_folders,
     list_trackers,
+    nested_result_folders,
     read_damaged,
     read_external_boxes,
     read_result,
@@ -393,6 +395,11 @@ def _check_folders(out_dir: pathlib.Path, root: pathlib.Path) -> None:
         raise ValueError(f"results folder {why}" if why else f"results folder {out_dir} does not exist")
     if not root.is_dir():
         raise ValueError(f"dataset root {root} does not exist")
+    try:                # report.json and report.md name it
+        str(root).encode("utf-8")
+    except UnicodeEncodeError:
+        raise ValueError(f"dataset root {shown_name(str(root))}: its path is not UTF-8 text, which report.json holds; "
+                         f"rename it or link to it from a UTF-8 path") from None
     outputs.check_outputs([("the results folder", str(out_dir))], roots=[("the dataset root", str(root))])
     check_report_writable(out_dir, root, elsewhere="use another results folder")
 
@@ -417,6 +424,9 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     _check_folders(out_dir, root)
     with warnings.catch_warnings(record=True) as loading:     # given after the report is written (errors: one line)
         sequences, failures, withheld, scored = _load_scored(root, options)
+    if any(s.name == CSV_SUMMARY_ROW for s in sequences):
+        raise ValueError(f"{root}: a sequence is named {CSV_SUMMARY_ROW}, the name of report.csv's summary rows (a "
+                         f"reader could take one for the other); rename it")
     outputs.check_sequences_clear(sequences, [("the results folder", out_dir)],
                                   [(out_dir / PLOTS_DIR, "the folder of the report's plots")], "use another results folder")
     names = _tracker_names(out_dir, options.trackers)
@@ -444,6 +454,12 @@ def build_report(out_dir: str | os.PathLike, root: str | os.PathLike,
     known = [s.name for s in sequences] + [f.name for f in failures]
     failed = [f.name for f in failures]
     ctx.notes.extend(n for t in trackers if (n := _unmatched_files_note(out_dir, t, external.get(t), known, failed)))
+    nested = nested_result_folders(out_dir)
+    if nested:
+        ctx.notes.append(f"{len(nested)} folder{'s' if len(nested) > 1 else ''} of {shown_name(str(out_dir))} "
+                         f"hold{'' if len(nested) > 1 else 's'} no result file of {'their' if len(nested) > 1 else 'its'} "
+                         f"own, only in a sub-folder ({', '.join(list(nested.values())[:3])}): not scored; give such "
+                         f"a folder with --include NAME=PATH")
     said = [shown_name(" ".join(str(m).split())) for m in [*(w.message for w in loading), *ctx.notes]]
     report = Report(dataset=dataset, thresholds=_thresholds(), trackers=trackers,
                     protocol=None if protocol == _protocols.DEFAULT_PROTOCOL else _protocols.PROTOCOLS[protocol],

@@ -409,6 +409,23 @@ def list_trackers(out: StrPath) -> list[str]:
     return [d.name for d in folders]
 
 
+def nested_result_folders(out: StrPath) -> dict[str, str]:
+    """{folder: where its .txt files lie} for the folders of OUT that are no tracker (no .txt of their own) but
+    hold .txt files one level down, other than times/ (a pytracking layout OUT/<name>/default/*.txt): the report
+    leaves them out, and says so. OUT's own folders (plots/, export/, hidden ones) are not counted."""
+    out = pathlib.Path(out)
+    found: dict[str, str] = {}
+    for d in sorted(out.iterdir()) if out.is_dir() else []:
+        if not d.is_dir() or d.name.startswith(".") or d.name in ("plots", "export") or \
+                any(p.suffix.lower() == ".txt" for p in d.iterdir()):
+            continue
+        subs = [sub for sub in sorted(d.iterdir()) if sub.is_dir() and sub.name != TIMES_DIR
+                and any(p.suffix.lower() == ".txt" for p in sub.iterdir())]
+        if subs:
+            found[shown_name(d.name)] = shown_name(f"{d.name}/{subs[0].name}/")
+    return found
+
+
 LOCK_FILE = ".jaxstaple-eval.lock"
 
 
@@ -634,6 +651,10 @@ def external_folders(include: Mapping[str, Any] | Iterable[str] | str | None) ->
     out: dict[str, pathlib.Path] = {}
     for name, path in items:
         result_path(".", name, "x")        # a plain name, as for any tracker
+        try:                               # report.json names it
+            name.encode("utf-8")
+        except UnicodeEncodeError:
+            raise ValueError(f"--include {shown_name(name)}=...: the name is not UTF-8 text") from None
         if name in out:                    # never the last one silently: which folder is NAME?
             raise ValueError(f"--include {name}= is given twice ({out[name]} and {path}); give each folder "
                              f"its own name")

@@ -28,12 +28,16 @@ entries of attributes.json, one warning for moves and conventions that differ by
 a failed OTB video's targets, hidden and '.TXT' files, unreadable --include files, load warnings before an
 error, a warning kept in report.json. A tenth, fresh: a file name that is not UTF-8, attribute codes in other
 scripts (their plots' file names), very long codes, a tracker folder of '.TXT' files, '(none)' in a meta.json
-list, a bad attributes.json, a stray <seq>.1.txt, an attribute order listing a code twice, a hidden VOT tag.
+list, a bad attributes.json, a stray <seq>.1.txt, an attribute order listing a code twice, a hidden VOT tag. An
+eleventh, fresh: names that are not UTF-8 elsewhere (a sequence, ROOT, a tag, an --include name), multi-word codes in
+attribute files, an attributes.json that is a broken link or spelt in capitals, combining marks and NFD names, a
+sequence named OVERALL, report.tex's per-attribute header, a pytracking layout inside OUT.
 """
 from __future__ import annotations
 
 import pathlib
 import shutil
+import unicodedata
 
 import cv2
 import numpy as np
@@ -550,7 +554,7 @@ def test_attribute_table_blank_codes_and_stray_entries(tmp_path):
     gt = [[5, 5, 10, 10]] * 3
     root = write_gt_tree(tmp_path / "data", {"a": gt, "b": gt})
     (root / "attributes.json").write_text('{"a": ["SV", "(none)", "  "], "A": ["FM"], "zzz": ["OCC"]}')
-    with pytest.warns(UserWarning, match=r"attributes.json: 2 entries name no sequence of the dataset \(A, zzz\)"):
+    with pytest.warns(UserWarning, match=r"attributes.json: 2 entries name no sequence of the dataset \('A', 'zzz'\)"):
         seqs, fails = load_dataset(root)
     assert not fails and {s.name: s.attributes for s in seqs} == {"a": ("SV",), "b": ()}
 
@@ -681,7 +685,9 @@ def test_codes_in_other_scripts_have_plot_files_of_their_own(tmp_path, a, b):
     gt = [[5, 5, 10, 10]] * 3
     root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": [a], "y": [b]})
     seqs, fails = load_dataset(root)
-    if attribute_file_stem(a).casefold() == attribute_file_stem(b).casefold():
+    if unicodedata.normalize("NFC", a) == unicodedata.normalize("NFC", b):     # the Kelvin sign is K: one code
+        assert not fails and seqs[0].attributes == seqs[1].attributes
+    elif attribute_file_stem(a).casefold() == attribute_file_stem(b).casefold():
         assert seqs == [] and "differ only in case or punctuation" in fails[0].message
     else:
         assert not fails
@@ -709,7 +715,7 @@ def test_a_code_too_long_for_a_file_name_is_refused_before_any_work(tmp_path):
     gt = [[5, 5, 10, 10]] * 3
     root = write_gt_tree(tmp_path / "data", {"x": gt}, attributes={"x": ["A" * 240]})
     seqs, fails = load_dataset(root)
-    assert seqs == [] and "is 240 characters, too long for its plots' file names" in fails[0].message
+    assert seqs == [] and "would name its plots' files with 240 bytes, over 200" in fails[0].message
 
 
 def test_a_tracker_folder_of_upper_case_txt_files_is_said(tmp_path):
@@ -764,3 +770,118 @@ def test_attribute_order_listing_a_code_twice_and_a_hidden_vot_tag(tmp_path):
     (vot / "._occlusion.tag").write_bytes(b"\x00\x05\x16\x07 Mac OS X")
     seqs, fails = load_dataset(tmp_path / "vot", "vot")
     assert not fails and seqs[0].attributes == ("occlusion",)
+
+
+# ----------------------------------------------------------------------------- an eleventh, fresh round on the tenth
+
+def _odd(path: pathlib.Path, suffix: bytes) -> bytes:
+    return path.as_posix().encode() + suffix
+
+
+def test_names_that_are_not_utf8_are_refused_in_one_line_before_scoring(tmp_path, capsys):
+    # before: "'utf-8' codec can't encode character '\\udcff'", naming no path, after all the scoring
+    import os
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    shutil.copytree(root / "a", os.fsdecode(_odd(root, b"/seq\xff")))
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and "is not UTF-8 text" in fails[0].message
+    shutil.rmtree(os.fsdecode(_odd(root, b"/seq\xff")))
+    odd_root = os.fsdecode(_odd(tmp_path, b"/root\xff"))
+    shutil.copytree(root, odd_root)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", odd_root])
+    assert code == 2 and len(err) == 1 and "root\\xff: its path is not UTF-8 text" in err[0], err
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root), "--include",
+                                          os.fsdecode(b"t\xff=") + str(tmp_path / "out" / "trk")])
+    assert code == 2 and len(err) == 1 and "the name is not UTF-8 text" in err[0], err
+    vot = tmp_path / "vot" / "seq"
+    (vot / "color").mkdir(parents=True)
+    for t in range(3):
+        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
+    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    with open(_odd(vot, b"/occ\xfflusion.tag"), "w") as f:
+        f.write("0\n1\n0\n")
+    seqs, fails = load_dataset(tmp_path / "vot", "vot")
+    assert seqs == [] and "is not UTF-8 text" in fails[0].message
+
+
+def test_attribute_files_keep_multi_word_codes(tmp_path):
+    # before: "Scale Variation, Fast Motion" became four attributes (Scale, Variation, Fast, Motion)
+    from jaxstaple.datasets._io import read_attribute_file
+    from jaxstaple.datasets.uav123 import attribute_order
+    f = tmp_path / "att.txt"
+    f.write_text("Scale Variation, Fast Motion\n")
+    assert read_attribute_file(f, None) == ("Scale Variation", "Fast Motion")
+    f.write_text("Scale Variation\nFast  Motion\n")
+    assert read_attribute_file(f, None) == ("Scale Variation", "Fast Motion")
+    f.write_text("SV FM\n")                        # two codes, or one name? refused
+    with pytest.raises(Exception, match="one attribute with spaces in its name, or several codes"):
+        read_attribute_file(f, None)
+    (tmp_path / "attribute_names.txt").write_text("Scale Variation\nFast Motion\n")   # one code per line
+    assert attribute_order(tmp_path, ()) == ("Scale Variation", "Fast Motion")
+
+
+@pytest.mark.parametrize("how", ["broken-link", "folder", "capitals"])
+def test_an_attribute_table_that_cannot_be_read_is_not_ignored(tmp_path, how):
+    # before: a broken link, a folder or Attributes.json was ignored in silence
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt})
+    if how == "broken-link":
+        (root / "attributes.json").symlink_to(tmp_path / "nowhere.json")
+    elif how == "folder":
+        (root / "attributes.json").mkdir()
+    else:
+        (root / "Attributes.json").write_text('{"x": ["SV"]}')
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and ("not a readable file" in fails[0].message or "(lower case)" in fails[0].message)
+
+
+@pytest.mark.parametrize("a, b", [("कि", "का"), ("שָׁ", "שׁ")])
+def test_codes_told_apart_by_their_vowel_signs(tmp_path, a, b):
+    # before: vowel signs and niqqud counted as punctuation: two codes refused as one
+    from jaxstaple.scoring.report_files import attribute_file_stem
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": [a], "y": [b]})
+    seqs, fails = load_dataset(root)
+    assert not fails and attribute_file_stem(a) != attribute_file_stem(b)
+    assert attribute_file_stem("ที") == "ที"          # Thai: the vowel stays in the file name
+
+
+def test_an_nfd_code_is_the_nfc_code(tmp_path):
+    # before: éclairage in NFC and in NFD (macOS's file names) were refused as two spellings that print alike
+    gt = [[5, 5, 10, 10]] * 3
+    nfc, nfd = unicodedata.normalize("NFC", "éclairage"), unicodedata.normalize("NFD", "éclairage")
+    root = write_gt_tree(tmp_path / "data", {"x": gt, "y": gt}, attributes={"x": [nfc], "y": [nfd]})
+    seqs, fails = load_dataset(root)
+    assert not fails and seqs[0].attributes == seqs[1].attributes == (nfc,)
+
+
+def test_a_sequence_named_overall_is_refused(tmp_path, capsys):
+    # before: report.csv held two rows trk,OVERALL (the sequence's and the summary), a reader could take either
+    gt = {"OVERALL": [[5, 5, 10, 10]] * 3, "b": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root)])
+    assert code == 2 and len(err) == 1 and "a sequence is named OVERALL" in err[0], err
+
+
+def test_latex_per_attribute_header_escapes_names_for_latex(tmp_path):
+    # before: the header carried Markdown escapes (a backslash before the bar) and an incomplete tracker's 'B*'
+    gt = {"x": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt, attributes={"x": ["SV"]})
+    write_native_results(tmp_path / "out", root, gt, tracker="v1|v2")
+    tex = (build_report(tmp_path / "out", root) and (tmp_path / "out" / "report.tex").read_text())
+    header = next(line for line in tex.splitlines() if line.startswith("Attribute & "))
+    assert header == r"Attribute & v1\textbar{}v2 \\", header      # before: v1\textbackslash{}\textbar{}v2
+
+
+def test_a_pytracking_layout_inside_out_is_said(tmp_path):
+    # before: OUT/pytrk/default/*.txt was left out of the report without a word
+    gt = {"a": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (tmp_path / "out" / "pytrk" / "default").mkdir(parents=True)
+    (tmp_path / "out" / "pytrk" / "default" / "a.txt").write_text("5,5,10,10\n" * 3)
+    rep = build_report(tmp_path / "out", root)
+    assert any("pytrk/default/" in w and "--include NAME=PATH" in w for w in rep.warnings or []), rep.warnings
