@@ -156,7 +156,8 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0.
+    """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0, or 1 when a
+    sequence of the dataset could not be loaded (listed; not exported).
     Raises UserError with a one-line message on bad input."""
     from ..scoring.export import ExportOptions, export_results
     summary = export_results(args.out, args.root, args.to, ExportOptions(
@@ -173,4 +174,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     for z in summary.zips:
         print(f"packed {z}")
     print(f"wrote {summary.files} files for {summary.target} under {summary.dest}")
-    return 0
+    if summary.failures:        # as `report`: a sequence that did not load is not in the export, and the exit says so
+        print(f"{len(summary.failures)} not loaded (not exported):")
+        for line in summary.failures:
+            print(f"  {line}")
+    return 1 if summary.failures else 0

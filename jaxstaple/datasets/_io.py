@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..io.errors import shown_name
 from ..io.listing import check_frame_numbers, frame_number, select_frames  # noqa: F401 (the loaders' names)
 from .sequence import DatasetError, check_sequence_name
 
@@ -614,7 +615,7 @@ def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | 
         try:                            # report.json holds the code; a tag file's name may not be UTF-8
             code.encode("utf-8")
         except UnicodeEncodeError:
-            return f"attribute code {code!r} ({where(names)}) is not UTF-8 text: rename it"
+            return f"attribute code '{shown_name(code)}' ({where(names)}) is not UTF-8 text: rename it"
         size = len(attribute_file_stem(code).encode("utf-8"))
         if size > MAX_ATTRIBUTE_STEM_BYTES:
             return (f"attribute code {code[:40]!r}... ({where(names)}) would name its plots' files with {size} "
@@ -626,36 +627,84 @@ def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | 
     return None
 
 
+def split_attribute_codes(text: str, where: str) -> tuple[str, ...]:
+    """Codes of a text that lists them (an attribute file, attribute_names.txt, meta.json's string): explanations in
+    parentheses dropped first (a comma inside one separates nothing; an unclosed one ends the list), then split on
+    commas, semicolons and lines, so 'Scale Variation, Fast Motion' is two codes; '#' lines are comments. A part
+    of short capitalised words, 'SV FM', could be two codes or one name: DatasetError naming `where`."""
+    body = re.sub(r"\(.*?\)", "", text, flags=re.S).split("(", 1)[0]
+    lines = [line for line in body.splitlines() if not line.lstrip().startswith("#")]
+    parts = [normalise_attribute(t.strip().strip("\"'")) for t in re.split(r"[,;\r\n]+", "\n".join(lines))]
+    parts = [t for t in parts if t]
+    for part in parts:
+        if " " in part and all(re.fullmatch(r"[A-Z0-9]{1,5}", w) for w in part.split()):
+            raise DatasetError(f"{where}: {part!r}: several codes, or one attribute named so? Separate codes with "
+                               f"commas or lines")
+    return tuple(parts)       # in order, a code listed twice kept twice (an attribute order must not hold one)
+
+
+ATTRIBUTE_NAMES_FILE = "attribute_names.txt"
+
+
+def attribute_order(att_dir: pathlib.Path, default: tuple[str, ...]) -> tuple[str, ...]:
+    """The order of a dataset's 0/1 attribute vectors: att_dir/attribute_names.txt (one code per line, or comma
+    separated) when present, else `default`. DatasetError for a code listed twice (two flag positions would mean
+    one attribute)."""
+    names_file = att_dir / ATTRIBUTE_NAMES_FILE
+    if not names_file.is_file():
+        return default
+    order = split_attribute_codes(read_text(names_file), str(names_file))
+    twice = sorted({t for t in order if order.count(t) > 1})
+    if twice:
+        raise DatasetError(f"{names_file}: attribute {twice[0]!r} is listed {order.count(twice[0])} times; each "
+                           f"position of the 0/1 vectors names one attribute")
+    return order
+
+
+def _is_flag_like(token: str) -> bool:
+    """A token that only a 0/1 vector holds: a number (nan and 1e0 too) or true / false. No code is one."""
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return token.lower() in ("true", "false")
+
+
 def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tuple[str, ...]:
-    """Attributes of one sequence from a file holding either codes ('SV, FM') or a 0/1 vector.
+    """Attributes of one sequence from a file holding either codes ('SV, FM'; `split_attribute_codes`) or a 0/1
+    vector.
 
     A 0/1 vector is mapped to names by `order` (the dataset's documented attribute order); its length
-    must equal len(order) and every flag must be 0 or 1 ('2', '-1' are errors naming the flag).
+    must equal len(order) and every flag must be 0 or 1 ('2', '-1', '0.5', 'nan' are errors naming the flag).
+    A file mixing numbers and words (a header above a vector, a letter O among the flags) is an error.
     """
     text = read_text(path, "attribute file")
-    tokens = [t for t in _SEPARATORS.split(text.strip()) if t]
+    tokens = [t for t in _SEPARATORS.split(re.sub(r"\(.*?\)", "", text, flags=re.S).strip()) if t]
     if not tokens:
         return ()
-    if not all(re.fullmatch(r"[-+]?\d+(\.0*)?", t) for t in tokens):
-        # codes: separated by commas, semicolons or lines, so 'Scale Variation, Fast Motion' is two; on one
-        # line without them, 'SV FM' could be two codes or one name: refused
-        parts = [normalise_attribute(t) for t in re.split(r"[,;\r\n]+", text)]
-        parts = [t for t in parts if t]
-        if len(parts) == 1 and " " in parts[0]:
-            raise DatasetError(f"{path}: {parts[0]!r}: one attribute with spaces in its name, or several codes? "
-                               f"Separate codes with commas or lines")
-        return tuple(dict.fromkeys(parts))
-    flags = [float(t) for t in tokens]
+    flag_like = [_is_flag_like(t) for t in tokens]
+    if not any(flag_like):
+        return tuple(dict.fromkeys(split_attribute_codes(text, str(path))))
+    if not all(flag_like):
+        word = tokens[flag_like.index(False)]
+        raise DatasetError(f"{path}: numbers and words mixed ({word!r} beside the flags): a 0/1 attribute vector "
+                           f"holds only 0 and 1, a list of codes no numbers")
     if order is None:
         raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
-    if len(flags) != len(order):
-        raise DatasetError(f"{path}: {len(flags)} attribute flags, expected {len(order)} ({', '.join(order)})")
-    bad = [k for k, flag in enumerate(flags) if flag not in (0.0, 1.0)]
+    if len(tokens) != len(order):
+        raise DatasetError(f"{path}: {len(tokens)} attribute flags, expected {len(order)} ({', '.join(order)})")
+    def flag(t: str) -> float | None:           # 0.0 or 1.0, else None (2, -1, 0.5, nan, true)
+        try:
+            value = float(t)
+        except ValueError:
+            return None
+        return value if value in (0.0, 1.0) else None
+    bad = [k for k, t in enumerate(tokens) if flag(t) is None]
     if bad:
         k = bad[0]
         raise DatasetError(f"{path}: attribute flag {k + 1} ({order[k]}) is {tokens[k]}; a 0/1 attribute "
                            f"vector holds only 0 and 1 ({len(bad)} such flag{'s' if len(bad) > 1 else ''})")
-    return tuple(name for name, flag in zip(order, flags) if flag == 1.0)
+    return tuple(name for name, t in zip(order, tokens) if flag(t) == 1.0)
 
 
 def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
@@ -672,5 +721,10 @@ def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
         if odd:
             raise DatasetError(f"{path}: entry {name!r}: attributes are codes such as \"SV\" (strings), got "
                                f"{odd[0]!r} (a 0/1 vector belongs in an attribute file with a known order)")
+    for name, codes in data.items():
+        joined = [c for c in codes if re.search(r"[,;\n]", re.sub(r"\(.*?\)", "", c))]
+        if joined:
+            raise DatasetError(f"{path}: entry {name!r}: {joined[0]!r} holds a separator: one code or several? Give "
+                               f"each code as its own list item")
     # blank codes ('', '(none)') are no attribute, as in attribute files
     return {str(k): tuple(dict.fromkeys(c for c in (normalise_attribute(a) for a in v) if c)) for k, v in data.items()}

@@ -36,7 +36,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..io.listing import has_frames, list_frames
-from ._io import normalise_attribute, pair_in_order, range_entry, read_boxes_xywh, read_json
+from ._io import normalise_attribute, pair_in_order, range_entry, read_boxes_xywh, read_json, split_attribute_codes
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, dataset_is_one_based, from_dataset_convention  # noqa: F401 (dataset_is_one_based: its old home)
 
@@ -83,9 +83,8 @@ def read_meta(path: pathlib.Path) -> dict[str, Any]:
 
 def _meta_attributes(meta: dict[str, Any]) -> tuple[str, ...]:
     official = meta.get("official_attributes")
-    if isinstance(official, str) and official.strip():
-        codes = official.split("(", 1)[0]
-        return tuple(dict.fromkeys(c for c in (normalise_attribute(c) for c in codes.split(",")) if c))
+    if isinstance(official, str) and official.strip():       # as an attribute file's list: 'SV; FM' is two
+        return tuple(dict.fromkeys(split_attribute_codes(official, "meta.json official_attributes")))
     if isinstance(official, (list, tuple)):
         return tuple(dict.fromkeys(c for c in (normalise_attribute(c) for c in official) if c))   # '(none)': none
     derived = meta.get("derived") or {}

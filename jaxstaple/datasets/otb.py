@@ -32,6 +32,7 @@ import warnings
 
 from ..io.listing import list_frames
 from ._io import (
+    attribute_order,
     discover_range_files,
     frame_number,
     read_attribute_file,
@@ -178,8 +179,8 @@ class _VideoFolders(DatasetFormat):
     def _attributes(self, root: pathlib.Path, folder: pathlib.Path, name: str) -> tuple[str, ...]:
         for att in (root / "anno" / "att" / f"{name}.txt", root / "att" / f"{name}.txt",
                     root / "anno" / "att" / f"{folder.name}.txt", folder / "attributes.txt"):
-            if att.is_file():
-                return read_attribute_file(att, self.attribute_order)
+            if att.is_file():       # an attribute_names.txt beside the files gives their vectors' order
+                return read_attribute_file(att, attribute_order(att.parent, self.attribute_order))
         return ()
 
     def _start(self, root: pathlib.Path, name: str, folder: pathlib.Path, frames: list[pathlib.Path], count: int,

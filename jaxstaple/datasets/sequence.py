@@ -15,7 +15,7 @@ import re
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..io.errors import DatasetError, UserError  # noqa: F401 (DatasetError: the datasets' error, defined with the others)
+from ..io.errors import DatasetError, UserError, shown_name  # noqa: F401 (DatasetError: the datasets' error, defined with the others)
 
 __all__ = [
     "Sequence",
@@ -51,8 +51,8 @@ def check_sequence_name(name: object, where: str) -> str:
     try:                # results, report.json and the exports' JSON hold it as text
         text.encode("utf-8")
     except UnicodeEncodeError:
-        raise DatasetError(f"{where}: {text!r} is not a usable sequence name: it is not UTF-8 text; rename the "
-                           f"folder") from None
+        raise DatasetError(f"{where}: '{shown_name(text)}' is not a usable sequence name: it is not UTF-8 text; "
+                           f"rename the folder") from None
     return text
 
 

@@ -36,9 +36,9 @@ import re
 
 from ..io.listing import list_frames
 from ._io import (
+    attribute_order,
     discover_range_files,
     frame_number,
-    normalise_attribute,
     read_attribute_file,
     read_boxes_xywh,
     read_text,
@@ -51,22 +51,7 @@ from .sequence import DatasetError, Sequence, from_dataset_convention
 # Order of a 0/1 attribute vector: the UAV123 attribute table (Mueller et al. 2016). Not checked against
 # the official att files here; anno/<VER>/att/attribute_names.txt (one code per line) overrides it.
 UAV123_ATTRIBUTES = ("SV", "ARC", "LR", "FM", "FOC", "POC", "OV", "BC", "IV", "VC", "CM", "SOB")
-ATTRIBUTE_NAMES_FILE = "attribute_names.txt"
 _SUBSEQ = re.compile(r"^(.+)_(\d+)$")
-
-
-def attribute_order(att_dir: pathlib.Path, default: tuple[str, ...]) -> tuple[str, ...]:
-    names_file = att_dir / ATTRIBUTE_NAMES_FILE
-    if names_file.is_file():
-        # one code per line (or comma separated): 'Scale Variation' is one code
-        lines = re.split(r"[,;\r\n]+", read_text(names_file))
-        order = tuple(c for c in (normalise_attribute(t) for t in lines) if c)
-        twice = sorted({t for t in order if order.count(t) > 1})
-        if twice:       # two flag positions would mean one attribute
-            raise DatasetError(f"{names_file}: attribute {twice[0]!r} is listed {order.count(twice[0])} times; each "
-                               f"position of the 0/1 vectors names one attribute")
-        return order
-    return default
 
 
 def _count_rows(path: pathlib.Path) -> int:

@@ -18,10 +18,9 @@ from __future__ import annotations
 import pathlib
 
 from ..io.listing import has_frames, list_frames
-from ._io import check_frame_numbers, read_attribute_file, read_boxes_xywh
+from ._io import attribute_order, check_frame_numbers, read_attribute_file, read_boxes_xywh
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
-from .uav123 import attribute_order
 
 UAVDT_ATTRIBUTES = ("BC", "CR", "OR", "SO", "IV", "OB", "SV", "LO")
 FRAMES_DIR = "UAV-benchmark-S"

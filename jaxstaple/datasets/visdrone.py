@@ -18,10 +18,10 @@ import re
 
 from ..io.listing import list_frames
 from ._benchmarks import pair_frames
-from ._io import read_attribute_file, read_boxes_xywh
+from ._io import attribute_order, read_attribute_file, read_boxes_xywh
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, from_dataset_convention
-from .uav123 import _is_flag_vector, attribute_order
+from .uav123 import _is_flag_vector
 
 FRAMES, ANNO, ATTR = "sequences", "annotations", "attributes"
 

@@ -76,3 +76,10 @@ def one_line_warnings(fresh_line: Callable[[], str] = lambda: "") -> None:
               file=sys.stderr if file is None else file, flush=True)
     show._jaxstaple_one_line = True     # type: ignore[attr-defined]  # marks the hook (installed once)
     warnings.showwarning = show
+
+
+def shown_name(name: str) -> str:
+    """A file name as a message and report.md can hold it: bytes that are not UTF-8 (surrogate escapes of a
+    Linux file name) and control characters (a newline) written as escapes, as repr() writes them."""
+    name = name.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    return "".join(repr(c)[1:-1] if not c.isprintable() else c for c in name)

@@ -410,6 +410,7 @@ class ExportSummary:
     zips: list[str] = dataclasses.field(default_factory=list)
     no_times: list[str] = dataclasses.field(default_factory=list)
     notes: list[str] = dataclasses.field(default_factory=list)
+    failures: list[str] = dataclasses.field(default_factory=list)   # 'name: why' of the sequences that did not load
 
 
 def export_results(out: StrPath, root: StrPath, target: str, options: ExportOptions | None = None) -> ExportSummary:
@@ -460,6 +461,7 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
     note = vot_note(sequences) if target == "vot" else omit_note(sequences, target) if target in ("pysot", "pytracking") else None
     if note:
         summary.notes = [note]
+    summary.failures = [str(f) for f in failures]    # not exported: a server submission would lack them
     return summary
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
 from ..datasets.sequence import Sequence as DatasetSequence
 from ..io import outputs
-from ..io.errors import UserError
+from ..io.errors import UserError, shown_name
 from . import compare as _compare
 from . import metrics
 from . import protocols as _protocols
@@ -66,7 +66,6 @@ from .results import (
     read_external_boxes,
     read_result,
     result_path,
-    shown_name,
     unmatched_result_files,
 )
 

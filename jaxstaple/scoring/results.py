@@ -43,7 +43,7 @@ from ..datasets.sequence import (
     to_dataset_convention,
 )
 from ..io import outputs
-from ..io.errors import UserError
+from ..io.errors import UserError, shown_name
 from ..io.outputs import StrPath, file_mode
 
 __all__ = [
@@ -507,13 +507,6 @@ def check_external_names(seq_names: Iterable[str]) -> None:
                                           f"is also Human4-2), so one published file would be scored for both: "
                                           f"rename one")
             first.setdefault(k, name)
-
-
-def shown_name(name: str) -> str:
-    """A file name as a message and report.md can hold it: bytes that are not UTF-8 (surrogate escapes of a
-    Linux file name) and control characters (a newline) written as escapes, as repr() writes them."""
-    name = name.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-    return "".join(repr(c)[1:-1] if not c.isprintable() else c for c in name)
 
 
 def unmatched_result_files(folder: StrPath, seq_names: Iterable[str], *, external: bool = False,

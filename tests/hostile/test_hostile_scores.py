@@ -31,7 +31,9 @@ scripts (their plots' file names), very long codes, a tracker folder of '.TXT' f
 list, a bad attributes.json, a stray <seq>.1.txt, an attribute order listing a code twice, a hidden VOT tag. An
 eleventh, fresh: names that are not UTF-8 elsewhere (a sequence, ROOT, a tag, an --include name), multi-word codes in
 attribute files, an attributes.json that is a broken link or spelt in capitals, combining marks and NFD names, a
-sequence named OVERALL, report.tex's per-attribute header, a pytracking layout inside OUT.
+sequence named OVERALL, report.tex's per-attribute header, a pytracking layout inside OUT. A twelfth, fresh:
+a 0/1 vector with one odd flag, several lines of short codes, export leaving out what did not load, meta.json's
+semicolons, attribute_names.txt in OTB and DTB70 trees, commas inside explanations, quoted codes.
 """
 from __future__ import annotations
 
@@ -755,7 +757,7 @@ def test_a_stray_target_result_of_a_loaded_sequence_is_named(tmp_path, capsys):
 def test_attribute_order_listing_a_code_twice_and_a_hidden_vot_tag(tmp_path):
     # before: attribute_names.txt with SV twice made two flag positions mean SV; macOS's ._occlusion.tag failed its
     # VOT sequence with a parse error
-    from jaxstaple.datasets.uav123 import attribute_order
+    from jaxstaple.datasets._io import attribute_order
     att = tmp_path / "att"
     att.mkdir()
     (att / "attribute_names.txt").write_text("SV\nFM\nSV\n")
@@ -809,14 +811,14 @@ def test_names_that_are_not_utf8_are_refused_in_one_line_before_scoring(tmp_path
 def test_attribute_files_keep_multi_word_codes(tmp_path):
     # before: "Scale Variation, Fast Motion" became four attributes (Scale, Variation, Fast, Motion)
     from jaxstaple.datasets._io import read_attribute_file
-    from jaxstaple.datasets.uav123 import attribute_order
+    from jaxstaple.datasets._io import attribute_order
     f = tmp_path / "att.txt"
     f.write_text("Scale Variation, Fast Motion\n")
     assert read_attribute_file(f, None) == ("Scale Variation", "Fast Motion")
     f.write_text("Scale Variation\nFast  Motion\n")
     assert read_attribute_file(f, None) == ("Scale Variation", "Fast Motion")
     f.write_text("SV FM\n")                        # two codes, or one name? refused
-    with pytest.raises(Exception, match="one attribute with spaces in its name, or several codes"):
+    with pytest.raises(Exception, match="several codes, or one attribute named so"):
         read_attribute_file(f, None)
     (tmp_path / "attribute_names.txt").write_text("Scale Variation\nFast Motion\n")   # one code per line
     assert attribute_order(tmp_path, ()) == ("Scale Variation", "Fast Motion")
@@ -885,3 +887,71 @@ def test_a_pytracking_layout_inside_out_is_said(tmp_path):
     (tmp_path / "out" / "pytrk" / "default" / "a.txt").write_text("5,5,10,10\n" * 3)
     rep = build_report(tmp_path / "out", root)
     assert any("pytrk/default/" in w and "--include NAME=PATH" in w for w in rep.warnings or []), rep.warnings
+
+
+# ----------------------------------------------------------------------------- a twelfth, fresh round on the eleventh
+
+@pytest.mark.parametrize("flags", ["1,0,0.5,0,0,0,0,0,0,0,0", "1,0,nan,0,0,0,0,0,0,0,0", "1,0,O,0,0,0,0,0,0,0,0",
+                                   "IV SV OCC\n1,0,0,0,0,0,0,0,0,0,0", "true,false,0,0,0,0,0,0,0,0,0"])
+def test_a_vector_with_an_odd_flag_is_refused_not_read_as_codes(tmp_path, flags):
+    # before: the file went to the code reader, the report scored rows named '1', '0', '0.5', exit 0
+    from jaxstaple.datasets._io import read_attribute_file
+    f = tmp_path / "Basketball.txt"
+    f.write_text(flags)
+    with pytest.raises(Exception, match="attribute flag|numbers and words mixed"):
+        read_attribute_file(f, ("IV", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OPR", "OV", "BC", "LR"))
+    f.write_text("1, 0,1.0,0,0,0,0,0,0,0,-0\r\n")   # what is a 0/1 vector stays one
+    assert read_attribute_file(f, ("IV", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OPR", "OV", "BC", "LR")) == ("IV", "OCC")
+
+
+def test_several_lines_of_short_codes_are_refused_and_names_are_one_code(tmp_path):
+    # before: 'SV FM' / 'OCC IV' on two lines were two multi-word codes; 'Scale Variation' alone was refused
+    from jaxstaple.datasets._io import read_attribute_file
+    f = tmp_path / "a.txt"
+    f.write_text("SV FM\nOCC IV\n")
+    with pytest.raises(Exception, match="several codes, or one attribute named so"):
+        read_attribute_file(f, None)
+    f.write_text("Scale Variation\n")
+    assert read_attribute_file(f, None) == ("Scale Variation",)
+    f.write_text('Scale Variation (size changes, e.g. 2x), "FM"\n# a comment\n')
+    assert read_attribute_file(f, None) == ("Scale Variation", "FM")
+
+
+def test_export_says_which_sequences_did_not_load(tmp_path, capsys):
+    # before: a complete result of a sequence that failed to load was left out of the export, exit 0
+    gt = {"a": [[5, 5, 10, 10]] * 3, "b": [[5, 5, 10, 10]] * 3}
+    root = write_gt_tree(tmp_path / "data", gt)
+    write_native_results(tmp_path / "out", root, gt)
+    (root / "b" / "groundtruth.txt").write_text("5,5,10\n" * 3)
+    assert cli.main(["export", str(tmp_path / "out"), "--to", "pysot", "--root", str(root)]) == 1
+    out = capsys.readouterr().out
+    assert "1 not loaded (not exported):" in out and "b:" in out
+
+
+def test_meta_string_codes_split_as_attribute_files_do(tmp_path):
+    # before: "SV; FM" was one code 'SV; FM' (the sequence out of the SV and FM rows); ["SV, FM"] in attributes.json too
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt})
+    (root / "x" / "meta.json").write_text('{"dataset": "UAV123", "official_attributes": "SV; FM (fast motion)"}')
+    seqs, fails = load_dataset(root)
+    assert not fails and seqs[0].attributes == ("SV", "FM")
+    (root / "attributes.json").write_text('{"x": ["SV, FM"]}')
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and "'SV, FM' holds a separator: one code or several?" in fails[0].message
+
+
+@pytest.mark.parametrize("fmt, digits", [("otb", 4), ("dtb70", 5)])
+def test_attribute_names_txt_orders_otb_and_dtb70_vectors(tmp_path, fmt, digits):
+    # before: OTB and DTB70 trees ignored anno/att/attribute_names.txt (UAV123's read it)
+    root = tmp_path / "tree"
+    img = root / "Basketball" / "img"
+    img.mkdir(parents=True)
+    for t in range(3):
+        cv2.imwrite(str(img / f"{t + 1:0{digits}d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
+    (root / "Basketball" / "groundtruth_rect.txt").write_text("5,5,10,10\n" * 3)
+    att = root / "anno" / "att"
+    att.mkdir(parents=True)
+    (att / "Basketball.txt").write_text("1,0,0,0,0,0,0,0,0,0,1")
+    (att / "attribute_names.txt").write_text("\n".join(f"A{k}" for k in range(1, 12)))
+    seqs, fails = load_dataset(root, fmt)
+    assert not fails and seqs[0].attributes == ("A1", "A11")
