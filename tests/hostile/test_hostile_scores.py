@@ -810,8 +810,7 @@ def test_names_that_are_not_utf8_are_refused_in_one_line_before_scoring(tmp_path
 
 def test_attribute_files_keep_multi_word_codes(tmp_path):
     # before: "Scale Variation, Fast Motion" became four attributes (Scale, Variation, Fast, Motion)
-    from jaxstaple.datasets._io import read_attribute_file
-    from jaxstaple.datasets._io import attribute_order
+    from jaxstaple.datasets._io import attribute_order, read_attribute_file
     f = tmp_path / "att.txt"
     f.write_text("Scale Variation, Fast Motion\n")
     assert read_attribute_file(f, None) == ("Scale Variation", "Fast Motion")
