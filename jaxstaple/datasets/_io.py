@@ -627,20 +627,44 @@ def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | 
     return None
 
 
+# what separates codes in a text that lists them: commas (also full-width and ideographic), semicolons, lines
+_CODE_SEPARATORS = re.compile(r"[,;\r\n，、；]+")
+# a code holding one of these is another syntax (SV=1, ["OCC", "IV"], {SV}), not a code
+_NOT_IN_CODES = re.compile(r"[=\[\]{}\"'`<>|]")
+
+
+def check_attribute_code(code: str, where: str) -> str:
+    """`code` (already `normalise_attribute`d) when it reads as one attribute code, else DatasetError naming
+    `where`: a separator inside it (one code or several?), short capitalised words ('SV FM': two codes or one
+    name?), another syntax's characters ('SV=1', '["OCC"'), or a number (a 0/1 flag belongs in a vector)."""
+    if _CODE_SEPARATORS.search(code):
+        raise DatasetError(f"{where}: {code!r} holds a separator: one code or several? Give each code on its own")
+    if " " in code and all(re.fullmatch(r"[A-Z0-9]{1,5}", w) for w in code.split()):
+        raise DatasetError(f"{where}: {code!r}: several codes, or one attribute named so? Separate codes with "
+                           f"commas or lines")
+    if _NOT_IN_CODES.search(code):
+        raise DatasetError(f"{where}: {code!r} is not a plain code (SV=1, [\"SV\"] and the like are another "
+                           f"syntax): list the codes an attribute file holds, comma separated")
+    if _is_flag_like(code):
+        raise DatasetError(f"{where}: {code!r} is a number, not a code (a 0/1 vector belongs in an attribute file "
+                           f"whose order is known)")
+    return code
+
+
 def split_attribute_codes(text: str, where: str) -> tuple[str, ...]:
-    """Codes of a text that lists them (an attribute file, attribute_names.txt, meta.json's string): explanations in
-    parentheses dropped first (a comma inside one separates nothing; an unclosed one ends the list), then split on
-    commas, semicolons and lines, so 'Scale Variation, Fast Motion' is two codes; '#' lines are comments. A part
-    of short capitalised words, 'SV FM', could be two codes or one name: DatasetError naming `where`."""
-    body = re.sub(r"\(.*?\)", "", text, flags=re.S).split("(", 1)[0]
-    lines = [line for line in body.splitlines() if not line.lstrip().startswith("#")]
-    parts = [normalise_attribute(t.strip().strip("\"'")) for t in re.split(r"[,;\r\n]+", "\n".join(lines))]
-    parts = [t for t in parts if t]
-    for part in parts:
-        if " " in part and all(re.fullmatch(r"[A-Z0-9]{1,5}", w) for w in part.split()):
-            raise DatasetError(f"{where}: {part!r}: several codes, or one attribute named so? Separate codes with "
-                               f"commas or lines")
-    return tuple(parts)       # in order, a code listed twice kept twice (an attribute order must not hold one)
+    """Codes of a text that lists them (an attribute file, attribute_names.txt, meta.json's string), each checked
+    by `check_attribute_code`: comment lines ('#', '%') and inline comments dropped, explanations in parentheses
+    dropped (a comma inside one separates nothing; an unclosed one ends the list), then split on commas,
+    semicolons and lines, so 'Scale Variation, Fast Motion' is two codes. In order; a code listed twice is kept
+    twice (an attribute order must not hold one)."""
+    body = _without_comments(re.sub(r"\(.*?\)", "", text, flags=re.S).split("(", 1)[0])
+    parts = [normalise_attribute(t) for t in _CODE_SEPARATORS.split(body)]
+    return tuple(check_attribute_code(t, where) for t in parts if t)
+
+
+def _without_comments(text: str) -> str:
+    """`text` without '#' / '%' comments (MATLAB's and the shell's), whole lines or line ends."""
+    return "\n".join(re.split(r"[#%]", line, maxsplit=1)[0] for line in text.splitlines())
 
 
 ATTRIBUTE_NAMES_FILE = "attribute_names.txt"
@@ -662,12 +686,9 @@ def attribute_order(att_dir: pathlib.Path, default: tuple[str, ...]) -> tuple[st
 
 
 def _is_flag_like(token: str) -> bool:
-    """A token that only a 0/1 vector holds: a number (nan and 1e0 too) or true / false. No code is one."""
-    try:
-        float(token)
-        return True
-    except ValueError:
-        return token.lower() in ("true", "false")
+    """A token that only a 0/1 vector holds: an ASCII number (0.5 and 1e0 too) or true / false. No code is one."""
+    return bool(re.fullmatch(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?", token, re.ASCII)) or \
+        token.lower() in ("true", "false")
 
 
 def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tuple[str, ...]:
@@ -679,7 +700,7 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
     A file mixing numbers and words (a header above a vector, a letter O among the flags) is an error.
     """
     text = read_text(path, "attribute file")
-    tokens = [t for t in _SEPARATORS.split(re.sub(r"\(.*?\)", "", text, flags=re.S).strip()) if t]
+    tokens = [t for t in _SEPARATORS.split(_without_comments(re.sub(r"\(.*?\)", "", text, flags=re.S)).strip()) if t]
     if not tokens:
         return ()
     flag_like = [_is_flag_like(t) for t in tokens]
@@ -693,11 +714,8 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
         raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
     if len(tokens) != len(order):
         raise DatasetError(f"{path}: {len(tokens)} attribute flags, expected {len(order)} ({', '.join(order)})")
-    def flag(t: str) -> float | None:           # 0.0 or 1.0, else None (2, -1, 0.5, nan, true)
-        try:
-            value = float(t)
-        except ValueError:
-            return None
+    def flag(t: str) -> float | None:           # 0.0 or 1.0, else None (2, -1, 0.5, true)
+        value = float(t) if _is_flag_like(t) and t.lower() not in ("true", "false") else None
         return value if value in (0.0, 1.0) else None
     bad = [k for k, t in enumerate(tokens) if flag(t) is None]
     if bad:
@@ -721,10 +739,12 @@ def read_attribute_table(path: pathlib.Path) -> dict[str, tuple[str, ...]]:
         if odd:
             raise DatasetError(f"{path}: entry {name!r}: attributes are codes such as \"SV\" (strings), got "
                                f"{odd[0]!r} (a 0/1 vector belongs in an attribute file with a known order)")
-    for name, codes in data.items():
-        joined = [c for c in codes if re.search(r"[,;\n]", re.sub(r"\(.*?\)", "", c))]
-        if joined:
-            raise DatasetError(f"{path}: entry {name!r}: {joined[0]!r} holds a separator: one code or several? Give "
-                               f"each code as its own list item")
-    # blank codes ('', '(none)') are no attribute, as in attribute files
-    return {str(k): tuple(dict.fromkeys(c for c in (normalise_attribute(a) for a in v) if c)) for k, v in data.items()}
+    # blank codes ('', '(none)') are no attribute, as in attribute files; every other item one code
+    return {str(k): attribute_list(v, f"{path}: entry {k!r}") for k, v in data.items()}
+
+
+def attribute_list(items: Iterable[str], where: str) -> tuple[str, ...]:
+    """The codes of a JSON list of them (attributes.json's entries, meta.json's lists), each item one code
+    (`check_attribute_code`), blank ones ('', '(none)') dropped, each once."""
+    codes = (normalise_attribute(a) for a in items)
+    return tuple(dict.fromkeys(check_attribute_code(c, where) for c in codes if c))

@@ -36,7 +36,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..io.listing import has_frames, list_frames
-from ._io import normalise_attribute, pair_in_order, range_entry, read_boxes_xywh, read_json, split_attribute_codes
+from ._io import attribute_list, pair_in_order, range_entry, read_boxes_xywh, read_json, split_attribute_codes
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, dataset_is_one_based, from_dataset_convention  # noqa: F401 (dataset_is_one_based: its old home)
 
@@ -86,10 +86,9 @@ def _meta_attributes(meta: dict[str, Any]) -> tuple[str, ...]:
     if isinstance(official, str) and official.strip():       # as an attribute file's list: 'SV; FM' is two
         return tuple(dict.fromkeys(split_attribute_codes(official, "meta.json official_attributes")))
     if isinstance(official, (list, tuple)):
-        return tuple(dict.fromkeys(c for c in (normalise_attribute(c) for c in official) if c))   # '(none)': none
+        return attribute_list(official, "meta.json official_attributes")
     derived = meta.get("derived") or {}
-    tags = derived.get("derived_tags") or ()
-    return tuple(dict.fromkeys(normalise_attribute(t) for t in tags if normalise_attribute(t)))
+    return attribute_list(derived.get("derived_tags") or (), "meta.json derived_tags")
 
 
 def _loose_frames(folder: pathlib.Path) -> int:

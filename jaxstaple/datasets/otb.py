@@ -17,7 +17,7 @@ number in their file names. Videos whose ground truth is shorter than the folder
 Freeman4, Diving) use the first T frames from the start. For a known start frame (not a table), a
 folder holding exactly T frames is paired as it is (a copy that kept only the annotated frames).
 
-Attribute vectors: OTB order IV, SV, OCC, DEF, MB, FM, IPR, OPR, OV, BC, LR (the OTB toolkit's);
+Attribute vectors: OTB order IV, OPR, SV, OCC, DEF, MB, FM, IPR, OV, BC, LR (the OTB toolkit's perfPlot.m);
 DTB70 order SV, ARV, OCC, DEF, FCM, IPR, OPR, OV, BC, SOA, MB (the DTB70 paper's; it matches the
 official att file of Gull2 in ../shared/data). Auto-detection tells the two apart by the frame names
 alone (most videos with 5-digit names: DTB70); it says so in a note whenever it picks DTB70, since
@@ -47,7 +47,9 @@ from .sequence import DatasetError, Sequence, from_dataset_convention
 # First annotated frame of OTB100 videos whose ground truth does not start at frame 1 (OTB toolkit
 # configSeqs100; David is also handled this way by got-10k).
 OTB_START_FRAMES = {"David": 300, "BlurCar1": 247, "BlurCar3": 3, "BlurCar4": 18}
-OTB_ATTRIBUTES = ("IV", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OPR", "OV", "BC", "LR")
+# the columns of the OTB toolkit's anno/att/<seq>.txt, in its perfPlot.m's attName order (with this order the
+# toolkit's files give the official lists, e.g. DragonBaby's SV OCC MB FM IPR OPR OV in ../shared/data)
+OTB_ATTRIBUTES = ("IV", "OPR", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OV", "BC", "LR")
 DTB70_ATTRIBUTES = ("SV", "ARV", "OCC", "DEF", "FCM", "IPR", "OPR", "OV", "BC", "SOA", "MB")
 
 _GT_FILE = re.compile(r"^groundtruth_rect(?:\.(\d+))?\.txt$")
@@ -177,8 +179,10 @@ class _VideoFolders(DatasetFormat):
         raise DatasetError(f"missing sequence folder {folder}")
 
     def _attributes(self, root: pathlib.Path, folder: pathlib.Path, name: str) -> tuple[str, ...]:
-        for att in (root / "anno" / "att" / f"{name}.txt", root / "att" / f"{name}.txt",
-                    root / "anno" / "att" / f"{folder.name}.txt", folder / "attributes.txt"):
+        # a target of a two-target video: the toolkit's anno/att/Skating2-1.txt (also .1 / _1) before the video's
+        spellings = dict.fromkeys([name, name.replace(".", "-"), name.replace(".", "_"), folder.name])
+        for att in [*(root / "anno" / "att" / f"{n}.txt" for n in spellings), root / "att" / f"{name}.txt",
+                    folder / "attributes.txt"]:
             if att.is_file():       # an attribute_names.txt beside the files gives their vectors' order
                 return read_attribute_file(att, attribute_order(att.parent, self.attribute_order))
         return ()

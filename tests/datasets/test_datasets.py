@@ -364,7 +364,8 @@ def make_otb(root):
     write_frames(root / "Odd" / "img", numbered(1, 8, 4))
     write_boxes(root / "Odd" / "groundtruth_rect.txt", boxes(3))
     (root / "anno" / "att").mkdir(parents=True)
-    (root / "anno" / "att" / "Couple.txt").write_text("0 1 0 1 0 1 0 1 0 1 0\n")
+    # Couple's vector in the OTB toolkit's columns (IV OPR SV OCC DEF MB FM IPR OV BC LR, perfPlot.m's attName)
+    (root / "anno" / "att" / "Couple.txt").write_text("0 1 1 0 1 0 1 0 0 1 0\n")
 
 
 def test_otb_layout(tmp_path):
@@ -376,7 +377,8 @@ def test_otb_layout(tmp_path):
     assert sorted(by) == ["Couple", "David", "Football1", "Human4", "Jogging.1", "Jogging.2", "Odd"]
     couple = by["Couple"]
     np.testing.assert_array_equal(couple.gt_xywh, [[50, 46, 25, 62], [46, 41, 24, 62], [33, 35, 24, 65]])
-    assert couple.attributes == ("SV", "DEF", "FM", "OPR", "BC") and couple.dataset == "OTB100"
+    # the official list (jwlim/tracker_benchmark_doc: SV, DEF, FM, OPR, BC), in the toolkit's column order
+    assert couple.attributes == ("OPR", "SV", "DEF", "FM", "BC") and couple.dataset == "OTB100"
     assert frame_names(by["David"]) == numbered(300, 303, 4)
     assert frame_names(by["Football1"]) == numbered(1, 3, 4)
     assert frame_names(by["Jogging.1"]) == frame_names(by["Jogging.2"]) == numbered(1, 3, 4)

@@ -33,7 +33,9 @@ eleventh, fresh: names that are not UTF-8 elsewhere (a sequence, ROOT, a tag, an
 attribute files, an attributes.json that is a broken link or spelt in capitals, combining marks and NFD names, a
 sequence named OVERALL, report.tex's per-attribute header, a pytracking layout inside OUT. A twelfth, fresh:
 a 0/1 vector with one odd flag, several lines of short codes, export leaving out what did not load, meta.json's
-semicolons, attribute_names.txt in OTB and DTB70 trees, commas inside explanations, quoted codes.
+semicolons, attribute_names.txt in OTB and DTB70 trees, commas inside explanations, quoted codes. A thirteenth,
+fresh: OTB's column order (the toolkit's perfPlot.m), its att files of two-target videos, other syntaxes read as
+codes, numbers as codes, list items checked alike, flags only ASCII numbers, inline comments.
 """
 from __future__ import annotations
 
@@ -912,7 +914,7 @@ def test_several_lines_of_short_codes_are_refused_and_names_are_one_code(tmp_pat
         read_attribute_file(f, None)
     f.write_text("Scale Variation\n")
     assert read_attribute_file(f, None) == ("Scale Variation",)
-    f.write_text('Scale Variation (size changes, e.g. 2x), "FM"\n# a comment\n')
+    f.write_text('Scale Variation (size changes, e.g. 2x), FM  % MATLAB comment\n# a comment\n')
     assert read_attribute_file(f, None) == ("Scale Variation", "FM")
 
 
@@ -954,3 +956,78 @@ def test_attribute_names_txt_orders_otb_and_dtb70_vectors(tmp_path, fmt, digits)
     (att / "attribute_names.txt").write_text("\n".join(f"A{k}" for k in range(1, 12)))
     seqs, fails = load_dataset(root, fmt)
     assert not fails and seqs[0].attributes == ("A1", "A11")
+
+
+# ----------------------------------------------------------------------------- a thirteenth, fresh round on the twelfth
+
+def test_otb_vectors_in_the_toolkits_columns(tmp_path):
+    # before: OTB vectors were read as IV SV OCC DEF MB FM IPR OPR OV BC LR; the toolkit's perfPlot.m reads its
+    # anno/att columns as IV OPR SV OCC DEF MB FM IPR OV BC LR, which gives the official lists (DragonBaby: SV OCC MB
+    # FM IPR OPR OV, as ../shared/data's meta.json says; the old order gained DEF and lost MB)
+    root = tmp_path / "OTB"
+    _otb_sequence(root, "DragonBaby", np.array([[10, 10, 12, 14]] * 3, np.float64))
+    (root / "anno" / "att").mkdir(parents=True)
+    (root / "anno" / "att" / "DragonBaby.txt").write_text("0,1,1,1,0,1,1,1,1,0,0\n")
+    seqs, fails = load_dataset(root, "otb")
+    assert not fails and set(seqs[0].attributes) == {"SV", "OCC", "MB", "FM", "IPR", "OPR", "OV"}
+
+
+def test_a_two_target_videos_att_files_as_the_toolkit_names_them(tmp_path):
+    # before: anno/att/Jogging-1.txt (the toolkit's name) was never read for the target Jogging.1
+    root = tmp_path / "OTB"
+    _jogging(root)
+    (root / "anno" / "att").mkdir(parents=True)
+    (root / "anno" / "att" / "Jogging-1.txt").write_text("0,0,0,1,0,0,0,0,0,0,0\n")
+    (root / "anno" / "att" / "Jogging-2.txt").write_text("0,0,0,1,1,0,0,0,0,0,0\n")
+    by = {s.name: s.attributes for s in load_dataset(root, "otb")[0]}
+    assert by == {"Jogging.1": ("OCC",), "Jogging.2": ("OCC", "DEF")}
+
+
+@pytest.mark.parametrize("text", ["SV=1, FM=0", '["OCC", "IV"]', "{SV, FM}", "SV，FM FS"])
+def test_other_syntaxes_are_not_read_as_codes(tmp_path, text):
+    # before: 'SV=1' and 'FM=0' became attributes (a sequence without fast motion got an FM-like row), '["OCC"' and
+    # 'IV"]' too; a full-width comma separated nothing
+    from jaxstaple.datasets._io import read_attribute_file
+    f = tmp_path / "a.txt"
+    f.write_text(text)
+    with pytest.raises(Exception, match="not a plain code|several codes, or one attribute"):
+        read_attribute_file(f, None)
+    f.write_text("SV，FM、OCC")                  # full-width and ideographic commas separate
+    assert read_attribute_file(f, None) == ("SV", "FM", "OCC")
+
+
+def test_numbers_and_joined_codes_in_json_lists_are_refused(tmp_path):
+    # before: meta.json "1,0,1,..." gave codes '1' and '0'; ["SV, FM"] in a meta.json list was one code while
+    # attributes.json refused it; ["SV FM"] in a list was one code
+    gt = [[5, 5, 10, 10]] * 3
+    root = write_gt_tree(tmp_path / "data", {"x": gt})
+    for meta, says in (('"official_attributes": "1,0,1,0"', "is a number, not a code"),
+                       ('"official_attributes": ["SV, FM"]', "holds a separator"),
+                       ('"derived": {"derived_tags": ["SV FM"]}', "several codes, or one attribute")):
+        (root / "x" / "meta.json").write_text('{"dataset": "UAV123", ' + meta + "}")
+        seqs, fails = load_dataset(root)
+        assert seqs == [] and says in fails[0].message, (meta, fails)
+    (root / "x" / "meta.json").write_text('{"dataset": "UAV123"}')
+    (root / "attributes.json").write_text('{"x": ["1", "0"]}')
+    seqs, fails = load_dataset(root)
+    assert seqs == [] and "is a number, not a code" in fails[0].message
+
+
+@pytest.mark.parametrize("flag", ["0_1", "\u0661"])
+def test_flags_are_ascii_numbers(tmp_path, flag):
+    # before: float() read '0_1' and Arabic-Indic '١' as 1
+    from jaxstaple.datasets._io import read_attribute_file
+    f = tmp_path / "a.txt"
+    f.write_text(f"1,0,{flag},0,0,0,0,0,0,0,0")
+    with pytest.raises(Exception, match="numbers and words mixed"):
+        read_attribute_file(f, ("IV", "OPR", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OV", "BC", "LR"))
+
+
+def test_comments_in_attribute_files(tmp_path):
+    # before: 'SV # scale changes' was the code 'SV # scale changes'; a '#' header above a vector was refused
+    from jaxstaple.datasets._io import read_attribute_file
+    f = tmp_path / "a.txt"
+    f.write_text("SV # scale changes\nFM\n")
+    assert read_attribute_file(f, None) == ("SV", "FM")
+    f.write_text("# IV OPR SV OCC DEF MB FM IPR OV BC LR\n1,0,1,0,0,0,0,0,0,0,0\n")
+    assert read_attribute_file(f, ("IV", "OPR", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OV", "BC", "LR")) == ("IV", "SV")

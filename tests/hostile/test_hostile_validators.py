@@ -227,7 +227,7 @@ LABELS = [
     Case("lasot-occlusion-long", REPORT, 2, r"full_occlusion\.txt: 6 per-frame values, expected 5",
          lasot_tree(occlusion="0,0,0,0,0,1")),
     # before (e4c19d0): taken as written (flags > 0 set: IV and OCC; -1 ignored)
-    Case("otb-attribute-vector-out-of-domain", REPORT_FMT, 2, r"Basketball\.txt: attribute flag 3 \(OCC\) is 2; a 0/1 "
+    Case("otb-attribute-vector-out-of-domain", REPORT_FMT, 2, r"Basketball\.txt: attribute flag 3 \(SV\) is 2; a 0/1 "
          r"attribute vector holds only 0 and 1 \(2 such flags\)", otb_tree("1,0,2,0,0,0,0,0,0,0,-1")),
     Case("uavdt-attribute-vector-out-of-domain", REPORT, 2, r"attribute flag 1 \(BC\) is 3",
          uavdt_tree("3,0,0,0,0,0,0,0")),
@@ -395,7 +395,7 @@ def test_vot_list_with_a_name_twice_loads_it_once(tmp_path):
 def test_otb_attribute_vector_of_zeros_and_ones_still_loads(tmp_path):
     ctx = otb_tree("1,0,1,0,0,0,0,0,0,0,1")(tmp_path)
     seqs, fails = load_dataset(ctx["root"], "otb")
-    assert not fails and seqs[0].attributes == ("IV", "OCC", "LR")
+    assert not fails and seqs[0].attributes == ("IV", "SV", "LR")       # the toolkit's columns: IV OPR SV ...
 
 
 def test_dtb70_detection_says_which_and_why(tmp_path):
