@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..io.errors import shown_name
+from ..io.errors import first_few, is_utf8_text, shown_name
 from ..io.listing import check_frame_numbers, frame_number, select_frames  # noqa: F401 (the loaders' names)
 from .sequence import DatasetError, check_sequence_name
 
@@ -606,15 +606,13 @@ def attribute_spelling_problem(attributes: dict[str, tuple[str, ...]]) -> str | 
             seen.setdefault(_attribute_key(code), {}).setdefault(code, []).append(name)
 
     def where(names: list[str]) -> str:
-        return f"{len(names)}: {', '.join(names[:3])}{', ...' if len(names) > 3 else ''}"
+        return f"{len(names)}: {first_few(names)}"
     if "" in seen:
         code, names = next(iter(seen[""].items()))
         return f"attribute code {code!r} ({where(names)}) has no letter or digit: name it, or leave it out"
     for spellings in seen.values():
         code, names = next(iter(spellings.items()))
-        try:                            # report.json holds the code; a tag file's name may not be UTF-8
-            code.encode("utf-8")
-        except UnicodeEncodeError:
+        if not is_utf8_text(code):      # report.json holds the code; a tag file's name may not be UTF-8
             return f"attribute code '{shown_name(code)}' ({where(names)}) is not UTF-8 text: rename it"
         size = len(attribute_file_stem(code).encode("utf-8"))
         if size > MAX_ATTRIBUTE_STEM_BYTES:
@@ -657,14 +655,15 @@ def split_attribute_codes(text: str, where: str) -> tuple[str, ...]:
     dropped (a comma inside one separates nothing; an unclosed one ends the list), then split on commas,
     semicolons and lines, so 'Scale Variation, Fast Motion' is two codes. In order; a code listed twice is kept
     twice (an attribute order must not hold one)."""
-    body = _without_comments(re.sub(r"\(.*?\)", "", text, flags=re.S).split("(", 1)[0])
-    parts = [normalise_attribute(t) for t in _CODE_SEPARATORS.split(body)]
+    parts = [normalise_attribute(t) for t in _CODE_SEPARATORS.split(_without_notes(text))]
     return tuple(check_attribute_code(t, where) for t in parts if t)
 
 
-def _without_comments(text: str) -> str:
-    """`text` without '#' / '%' comments (MATLAB's and the shell's), whole lines or line ends."""
-    return "\n".join(re.split(r"[#%]", line, maxsplit=1)[0] for line in text.splitlines())
+def _without_notes(text: str) -> str:
+    """What an attribute file lists, without its notes: explanations in parentheses (an unclosed one ends the
+    text), then '#' / '%' comments (the shell's and MATLAB's), whole lines or line ends."""
+    body = re.sub(r"\(.*?\)", "", text, flags=re.S).split("(", 1)[0]
+    return "\n".join(re.split(r"[#%]", line, maxsplit=1)[0] for line in body.splitlines())
 
 
 ATTRIBUTE_NAMES_FILE = "attribute_names.txt"
@@ -700,7 +699,7 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
     A file mixing numbers and words (a header above a vector, a letter O among the flags) is an error.
     """
     text = read_text(path, "attribute file")
-    tokens = [t for t in _SEPARATORS.split(_without_comments(re.sub(r"\(.*?\)", "", text, flags=re.S)).strip()) if t]
+    tokens = [t for t in _SEPARATORS.split(_without_notes(text).strip()) if t]
     if not tokens:
         return ()
     flag_like = [_is_flag_like(t) for t in tokens]
@@ -714,8 +713,8 @@ def read_attribute_file(path: pathlib.Path, order: tuple[str, ...] | None) -> tu
         raise DatasetError(f"{path}: 0/1 attribute vector but no attribute order is known for this format")
     if len(tokens) != len(order):
         raise DatasetError(f"{path}: {len(tokens)} attribute flags, expected {len(order)} ({', '.join(order)})")
-    def flag(t: str) -> float | None:           # 0.0 or 1.0, else None (2, -1, 0.5, true)
-        value = float(t) if _is_flag_like(t) and t.lower() not in ("true", "false") else None
+    def flag(t: str) -> float | None:           # 0.0 or 1.0, else None (2, -1, 0.5, true): every token is flag-like
+        value = None if t.lower() in ("true", "false") else float(t)
         return value if value in (0.0, 1.0) else None
     bad = [k for k, t in enumerate(tokens) if flag(t) is None]
     if bad:

@@ -12,7 +12,7 @@ import pathlib
 import warnings
 from collections.abc import Iterable
 
-from ..io.errors import describe_os_error
+from ..io.errors import describe_os_error, first_few
 from ._io import attribute_spelling_problem, read_attribute_table, read_ranges
 from .sequence import DatasetError, Failure, Sequence, check_sequence_name, dataset_is_one_based
 
@@ -229,12 +229,12 @@ def load_dataset(root: str | os.PathLike[str], format: str = "auto", names: Iter
     spelling = attribute_spelling_problem({s.name: s.attributes for s in sequences})
     if spelling:        # before any tracking or scoring: per-attribute rows would split one attribute in two
         return [], [Failure(str(root), f"{fmt.name} attributes: {spelling}")]
-    stray = sorted((k for k in overrides if k not in set(available)), key=str.lower)
+    listed = set(available)
+    stray = sorted((k for k in overrides if k not in listed), key=str.lower)
     if stray:           # an entry that overrides nothing: a sequence misspelt (the table's keys are exact names)
         warnings.warn(f"{root / ATTRIBUTE_TABLE}: {len(stray)} entr{'ies' if len(stray) > 1 else 'y'} "
                       f"name{'' if len(stray) > 1 else 's'} no sequence of the dataset "
-                      f"({', '.join(map(repr, stray[:4]))}"
-                      f"{', ...' if len(stray) > 4 else ''}): not used", stacklevel=2)
+                      f"({first_few([repr(k) for k in stray], 4)}): not used", stacklevel=2)
     return sequences, failures
 
 

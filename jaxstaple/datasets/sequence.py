@@ -15,7 +15,7 @@ import re
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..io.errors import DatasetError, UserError, shown_name  # noqa: F401 (DatasetError: the datasets' error, defined with the others)
+from ..io.errors import DatasetError, UserError, is_utf8_text, shown_name  # noqa: F401 (DatasetError: the datasets' error, defined with the others)
 
 __all__ = [
     "Sequence",
@@ -48,11 +48,9 @@ def check_sequence_name(name: object, where: str) -> str:
     if bad:
         raise DatasetError(f"{where}: {text!r} is not a usable sequence name (a plain folder name is "
                            f"needed: no path separators, '..', control characters, leading or trailing spaces)")
-    try:                # results, report.json and the exports' JSON hold it as text
-        text.encode("utf-8")
-    except UnicodeEncodeError:
+    if not is_utf8_text(text):      # results, report.json and the exports' JSON hold it as text
         raise DatasetError(f"{where}: '{shown_name(text)}' is not a usable sequence name: it is not UTF-8 text; "
-                           f"rename the folder") from None
+                           f"rename the folder")
     return text
 
 

@@ -83,3 +83,18 @@ def shown_name(name: str) -> str:
     Linux file name) and control characters (a newline) written as escapes, as repr() writes them."""
     name = name.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
     return "".join(repr(c)[1:-1] if not c.isprintable() else c for c in name)
+
+
+def is_utf8_text(text: str) -> bool:
+    """Whether `text` can be written as UTF-8 (a Linux file name that is not holds surrogate escapes): what
+    report.json, report.md and OpenCV's writers need of a name or a path."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def first_few(names: list[str], n: int = 3) -> str:
+    """The first `n` of `names` for a one-line message, ', ...' after them when there are more."""
+    return ", ".join(names[:n]) + (", ..." if len(names) > n else "")

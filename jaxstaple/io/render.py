@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .errors import UserError, shown_name
+from .errors import UserError, is_utf8_text, shown_name
 
 __all__ = ["draw_box", "draw_gt_box", "draw_label", "draw_legend", "legend_size", "line_width",
            "text_scale", "montage", "Renderer", "TRACKER_RGB", "GT_RGB"]
@@ -182,10 +182,8 @@ class Renderer:
         self._video = self.path.suffix.lower() in VIDEO_SUFFIXES
         if not self._video and self.path.suffix.lower() not in IMAGE_SUFFIXES:
             raise UserError(f"--render {self.shown}: use a .mp4/.avi video or a .png/.jpg picture")
-        try:        # OpenCV's writers take the path as UTF-8 text (one that is not crashed cv2.imwrite)
-            str(self.path).encode("utf-8")
-        except UnicodeEncodeError:
-            raise UserError(f"--render {shown_name(self.shown)}: the path is not UTF-8 text; write it elsewhere") from None
+        if not is_utf8_text(str(self.path)):   # OpenCV's writers take the path as UTF-8 (one that is not crashed imwrite)
+            raise UserError(f"--render {shown_name(self.shown)}: the path is not UTF-8 text; write it elsewhere")
         self.labels = (str(labels[0]), str(labels[1]))
         self.legend = bool(legend)
         self._writer: cv2.VideoWriter | None = None

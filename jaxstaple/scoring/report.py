@@ -35,7 +35,7 @@ import numpy as np
 from ..datasets import detect_format, load_dataset, withheld_ground_truth
 from ..datasets.sequence import Sequence as DatasetSequence
 from ..io import outputs
-from ..io.errors import UserError, shown_name
+from ..io.errors import UserError, first_few, is_utf8_text, shown_name
 from . import compare as _compare
 from . import metrics
 from . import protocols as _protocols
@@ -220,7 +220,7 @@ def _why_unscored(ctx: _Scoring, tracker: str, folder: pathlib.Path | None) -> s
         if status == "incomplete":
             return error or f"the result for {seq.name} is incomplete"
     stray = unmatched_result_files(folder_read, [s.name for s in ctx.scored], external=folder is not None)
-    listed = f"{', '.join(stray[:3])}{', ...' if len(stray) > 3 else ''}"
+    listed = first_few(stray)
     if stray and all(not n.endswith(".txt") for n in stray):
         return (f"{where} holds no result file for any of the {len(ctx.scored)} sequences: only '.txt' files are "
                 f"read ({listed})")
@@ -261,7 +261,7 @@ def _shifted_first_boxes_note(tracker: str, shifted: dict[str, tuple[float, floa
     for name in sorted(shifted, key=str.lower):
         dx, dy = shifted[name]
         groups.setdefault((dx, dy, "1-based" if seqs[name].one_based else "0-based"), []).append(name)
-    parts = [f"({dx:+g}, {dy:+g}) px in {', '.join(names[:3])}{', ...' if len(names) > 3 else ''} (read as "
+    parts = [f"({dx:+g}, {dy:+g}) px in {first_few(names)} (read as "
              f"{convention})" for (dx, dy, convention), names in groups.items()]
     return (f"{tracker}: in {len(shifted)} of {num_scored} sequences the first box is the ground truth's first box "
             f"moved by one pixel: {'; '.join(parts)}; results in the other box convention (1-based against "
@@ -277,7 +277,7 @@ def _unmatched_files_note(out_dir: pathlib.Path, tracker: str, folder: pathlib.P
     unmatched = unmatched_result_files(where, known, external=folder is not None, failed=failed)
     if not unmatched:
         return None
-    listed = ", ".join(unmatched[:4]) + (", ..." if len(unmatched) > 4 else "")
+    listed = first_few(unmatched, 4)
     upper = " (only '.txt' files are read)" if any(not n.endswith(".txt") for n in unmatched) else ""
     return (f"{tracker}: {len(unmatched)} result file{'s' if len(unmatched) > 1 else ''} in {shown_name(str(where))} "
             f"name{'' if len(unmatched) > 1 else 's'} no sequence of the dataset ({listed}): not scored{upper}")
@@ -394,11 +394,9 @@ def _check_folders(out_dir: pathlib.Path, root: pathlib.Path) -> None:
         raise ValueError(f"results folder {why}" if why else f"results folder {out_dir} does not exist")
     if not root.is_dir():
         raise ValueError(f"dataset root {root} does not exist")
-    try:                # report.json and report.md name it
-        str(root).encode("utf-8")
-    except UnicodeEncodeError:
+    if not is_utf8_text(str(root)):     # report.json and report.md name it
         raise ValueError(f"dataset root {shown_name(str(root))}: its path is not UTF-8 text, which report.json holds; "
-                         f"rename it or link to it from a UTF-8 path") from None
+                         f"rename it or link to it from a UTF-8 path")
     outputs.check_outputs([("the results folder", str(out_dir))], roots=[("the dataset root", str(root))])
     check_report_writable(out_dir, root, elsewhere="use another results folder")
 

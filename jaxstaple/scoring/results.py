@@ -43,7 +43,7 @@ from ..datasets.sequence import (
     to_dataset_convention,
 )
 from ..io import outputs
-from ..io.errors import UserError, shown_name
+from ..io.errors import UserError, is_utf8_text, shown_name
 from ..io.outputs import StrPath, file_mode
 
 __all__ = [
@@ -401,11 +401,9 @@ def list_trackers(out: StrPath) -> list[str]:
                         f"tracker cannot be named 'plots'; rename that folder")
     folders = sorted(d for d in out.iterdir() if d.is_dir() and not d.name.startswith(".") and d.name != "plots"
                      and any(p.suffix.lower() == ".txt" for p in d.iterdir()))   # a.TXT too: said, never dropped
-    for d in folders:
-        try:                               # report.json and report.md name trackers: a name they can hold
-            d.name.encode("utf-8")
-        except UnicodeEncodeError:
-            raise UserError(f"tracker folder {shown_name(str(d))} has a name that is not UTF-8 text; rename it") from None
+    for d in folders:                      # report.json and report.md name trackers: a name they can hold
+        if not is_utf8_text(d.name):
+            raise UserError(f"tracker folder {shown_name(str(d))} has a name that is not UTF-8 text; rename it")
     return [d.name for d in folders]
 
 
@@ -644,10 +642,8 @@ def external_folders(include: Mapping[str, Any] | Iterable[str] | str | None) ->
     out: dict[str, pathlib.Path] = {}
     for name, path in items:
         result_path(".", name, "x")        # a plain name, as for any tracker
-        try:                               # report.json names it
-            name.encode("utf-8")
-        except UnicodeEncodeError:
-            raise ValueError(f"--include {shown_name(name)}=...: the name is not UTF-8 text") from None
+        if not is_utf8_text(name):         # report.json names it
+            raise ValueError(f"--include {shown_name(name)}=...: the name is not UTF-8 text")
         if name in out:                    # never the last one silently: which folder is NAME?
             raise ValueError(f"--include {name}= is given twice ({out[name]} and {path}); give each folder "
                              f"its own name")
