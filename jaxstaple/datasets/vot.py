@@ -18,7 +18,16 @@ from __future__ import annotations
 import pathlib
 
 from ..io.listing import has_frames, list_frames
-from ._io import FRAME_LABELS, normalise_attribute, pair_in_order, range_entry, read_boxes_xywh, read_frame_labels, read_text
+from ._io import (
+    FRAME_LABELS,
+    check_attribute_code,
+    normalise_attribute,
+    pair_in_order,
+    range_entry,
+    read_boxes_xywh,
+    read_frame_labels,
+    read_text,
+)
 from .registry import DatasetFormat, LoadOptions, register_format
 from .sequence import DatasetError, Sequence, check_sequence_name, from_dataset_convention
 
@@ -81,7 +90,8 @@ class VOTFormat(DatasetFormat):
         for tag in sorted(tags):        # hidden files (macOS's ._occlusion.tag) are no tags
             # one 0/1 per frame (the toolkit pads a short file with 0: a cut file is refused here instead)
             if read_frame_labels(tag, len(boxes), FRAME_LABELS[".tag"], empty_means=0).any():
-                attributes.append(normalise_attribute(tag.stem))   # occlusion.tag beside .label: one attribute
+                # the one check every code passes (a tag 'SV=1.tag' is no code); .tag beside .label: one attribute
+                attributes.append(check_attribute_code(normalise_attribute(tag.stem), str(tag)))
         attributes = list(dict.fromkeys(attributes))
         one_based = self.convention(options)
         return Sequence(name, tuple(str(p) for p in frames),

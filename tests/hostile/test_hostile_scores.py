@@ -1031,3 +1031,15 @@ def test_comments_in_attribute_files(tmp_path):
     assert read_attribute_file(f, None) == ("SV", "FM")
     f.write_text("# IV OPR SV OCC DEF MB FM IPR OV BC LR\n1,0,1,0,0,0,0,0,0,0,0\n")
     assert read_attribute_file(f, ("IV", "OPR", "SV", "OCC", "DEF", "MB", "FM", "IPR", "OV", "BC", "LR")) == ("IV", "SV")
+
+
+def test_vot_tags_pass_the_check_every_code_passes(tmp_path):
+    # a review after the thirteenth round: VOT tag names were the one source of codes not checked as codes
+    vot = tmp_path / "vot" / "seq"
+    (vot / "color").mkdir(parents=True)
+    for t in range(3):
+        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
+    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    (vot / "SV=1.tag").write_text("0\n1\n0\n")
+    seqs, fails = load_dataset(tmp_path / "vot", "vot")
+    assert seqs == [] and "'SV=1' is not a plain code" in fails[0].message
