@@ -6,15 +6,17 @@ folder of conftest.py, on sys.path.
 
 Small tracker configs (config overrides, 16x16 cells or fewer, so each compiles in seconds). Each distinct
 dict is a distinct compiled program; a module keeps the one it was written with, so a program that one
-module compiles is read back by the others that use the same dict (the session's JAX cache) and a
-module that needs a program of its own (compile counts) keeps one no other module compiles:
+module compiles is read back by the others that use the same dict (the session's JAX cache). A module that
+counts traces starts from zero (`batch.forget_programs()`) and one that counts compilations counts programs
+read back too, so neither needs a program no other module compiles:
   SMALL_64                      default geometry, 64x64 area       (api, tracker, occlusion crossing, export,
                                                                      evaluation, reliability)
   SMALL_64_FIXED                the fixed 64x64 patch               (crops, ray engine)
   SMALL_64_BUCKETED             bucketed geometry                   (geometry)
   SMALL_64_CELLS6_FIXED         6-cell template, fixed patch        (redetect: one program for both boxes;
                                                                      degenerate frames, on redetect's frames)
-  SMALL_48_FIXED_BINS8          48x48 fixed patch, 8 histogram bins (sweep, hostile runs)
+  SMALL_48_FIXED_BINS8          48x48 fixed patch, 8 histogram bins (sweep, tail, lane cost, scheduler,
+                                                                     hostile runs)
   SMALL_48_FIXED_SCALES5_CELLS4 48x48 fixed, 5 scales, 4 cells      (color names)
   SMALL_32_FIXED                32x32 fixed patch                   (fuzz of the API)
 

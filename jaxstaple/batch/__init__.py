@@ -9,6 +9,7 @@ import importlib
 _HOMES = {
     "BATCH_AXIS": "program", "LaneInputs": "program", "advance_fn": "program", "default_key": "program",
     "empty_state": "program", "lane_params": "program", "num_traces": "program",
+    "forget_programs": "program",
     "FrameFeed": "feeds", "CanvasFeed": "feeds", "CropFeed": "feeds",
     "GeometryScheduler": "scheduler", "Job": "scheduler", "LaneResult": "scheduler", "LaneScheduler": "scheduler",
     "tail_widths": "scheduler", "track_batch": "scheduler", "crop_class": "scheduler",

@@ -40,8 +40,8 @@ from ..core.config import StapleConfig, StaticConfig, TrackerParams
 from ..core.crops import Crop, read_region
 from ..core.geometry import Geometry
 
-__all__ = ["LaneInputs", "advance_fn", "empty_state", "default_key", "num_traces", "lane_params", "default_params",
-           "color_table", "static_config", "lane_sharding", "BATCH_AXIS", "Config"]
+__all__ = ["LaneInputs", "advance_fn", "empty_state", "default_key", "num_traces", "forget_programs", "lane_params",
+           "default_params", "color_table", "static_config", "lane_sharding", "BATCH_AXIS", "Config"]
 
 BATCH_AXIS = "batch"
 
@@ -78,6 +78,14 @@ def num_traces(config: Config, geometry: Geometry, canvas_hw, batch_size: int, s
     """How many times the `advance` program for these static arguments has been traced (= compiled).
     Configs that differ only in numbers (the same `config.static()`) share the count and the program."""
     return _TRACES[_static_key(static_config(config), geometry, canvas_hw, batch_size, shard, crop_hw)]
+
+
+def forget_programs() -> None:
+    """Drop every lane program of this process and its trace count: the next `advance_fn` traces anew (with
+    JAX's persistent compilation cache on, its backend compile is read back). For code that counts traces
+    from zero (tests) and for a long-lived process that wants the programs' memory back."""
+    _program.cache_clear()
+    _TRACES.clear()
 
 
 def _hw(hw):

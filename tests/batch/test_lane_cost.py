@@ -142,11 +142,11 @@ def test_batched_scale_update_equals_each_lane_alone(monkeypatch, config, zoomin
     assert np.abs(steps).max() >= 2, steps     # changes that extract new sizes (a 1-step change needs none)
     if not reuse:
         monkeypatch.setattr(T, "_NEW_SCALE_SAMPLES", 0)
-        program._program.cache_clear()           # a new program traced with the patched count
+        program.forget_programs()           # a new program traced with the patched count
     try:
         got = _batched(config, zooming, batch_size=3)
     finally:
-        program._program.cache_clear()           # no later test gets the patched program
+        program.forget_programs()           # no later test gets the patched program
     for i, (boxes, _) in enumerate(alone):
         # exact: the batched finish takes the same samples; vmap has given the single-sequence program's
         # bits on these sequences (tests/batch/test_scheduler.py allows 1e-3 px for float reordering in

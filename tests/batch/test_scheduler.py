@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _fixtures import SMALL_48_FIXED_BINS8
 
 import jaxstaple as js
 from jaxstaple import batch
@@ -35,9 +36,10 @@ BOX_ATOL = 1e-3
 
 
 def small_config():
-    # 16x16 cells: fast compiles. n_bins=16 makes it a config no other test module compiles, so the
-    # compilation counts below do not depend on which tests ran before in the same session
-    return dataclasses.replace(js.configs.staple(), fixed_area=64.0**2, n_bins=16, geometry="fixed")
+    # 12x12 cells: fast compiles. The config of tests/batch/test_lane_cost.py and test_tail.py, whose
+    # single-sequence programs on these two frame sizes test_boxes_equal_tracking_alone reads back from the
+    # session's JAX cache; the counts below count programs made, compiled or read back (CompileCounter)
+    return js.configs.staple(**SMALL_48_FIXED_BINS8)
 
 
 def make_cases(cases=CASES):
@@ -51,23 +53,29 @@ def jobs_of(seqs, names=None):
 
 
 class CompileCounter:
-    """Counts XLA backend compilations (jax.monitoring) while active."""
+    """Counts the programs XLA makes while active (jax.monitoring): backend compilations and programs read
+    back from the session's persistent compilation cache alike, so a count does not depend on whether
+    another test compiled the same program first."""
 
-    EVENT = "/jax/core/compile/backend_compile_duration"
+    COMPILED, READ_BACK = "/jax/core/compile/backend_compile_duration", "/jax/compilation_cache/cache_hits"
 
     def __init__(self):
         self.count = 0
 
-    def __call__(self, event, duration, **kwargs):
-        if event == self.EVENT:
-            self.count += 1
+    def _compiled(self, event, duration, **kwargs):
+        self.count += event == self.COMPILED
+
+    def _read_back(self, event, **kwargs):
+        self.count += event == self.READ_BACK
 
     def __enter__(self):
-        jax.monitoring.register_event_duration_secs_listener(self)
+        jax.monitoring.register_event_duration_secs_listener(self._compiled)
+        jax.monitoring.register_event_listener(self._read_back)
         return self
 
     def __exit__(self, *exc):
-        jax.monitoring.unregister_event_duration_listener(self)
+        jax.monitoring.unregister_event_duration_listener(self._compiled)
+        jax.monitoring.unregister_event_listener(self._read_back)
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +93,8 @@ def sharded_run(tmp_path_factory):
     """The sharded run, started first in a subprocess (2 host devices) so it compiles while this
     process compiles the unsharded program; test_sharded_equals_unsharded collects it."""
     out = tmp_path_factory.mktemp("sharded") / "boxes.npz"
-    script = SHARDED_SCRIPT.format(tests=str(pathlib.Path(__file__).parent), out=str(out))
+    here = pathlib.Path(__file__).parent
+    script = SHARDED_SCRIPT.format(tests=str(here), fixtures=str(here.parent), out=str(out))
     # the session's own XLA flags (tests/conftest.py) kept, the device count added
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()
     env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
@@ -99,6 +108,7 @@ def sharded_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def first_run(config, seqs, sharded_run):
+    batch.forget_programs()       # trace counts from zero, whatever this process traced before
     scheduler = batch.LaneScheduler(config, batch_size=B, canvas_hw=CANVAS)
     with CompileCounter() as compiles:
         results = list(scheduler.run(jobs_of(seqs)))
@@ -340,7 +350,7 @@ def test_exact_geometry_needs_one_geometry():
 SHARDED_SCRIPT = textwrap.dedent("""
     import json, sys
     import jax, numpy as np
-    sys.path.insert(0, {tests!r})
+    sys.path[:0] = [{tests!r}, {fixtures!r}]
     from test_scheduler import B, CANVAS, jobs_of, make_cases, small_config
     from jaxstaple import batch
     assert len(jax.local_devices()) == 2, jax.local_devices()

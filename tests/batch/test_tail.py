@@ -3,10 +3,9 @@ smaller compiled batch, so the last sequences do not pay for idle lanes; boxes s
 each sequence alone."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
+from _fixtures import SMALL_48_FIXED_BINS8
 
 import jaxstaple as js
 from jaxstaple import batch
@@ -24,8 +23,9 @@ BOX_ATOL = 1e-3
 
 
 def small_config():
-    # n_bins=12: programs no other module compiles, so the trace counts below do not depend on test order
-    return dataclasses.replace(js.configs.staple(), fixed_area=48.0**2, n_bins=12, geometry="fixed")
+    # tests/run/test_sweep.py's config, canvas and B: its whole-frame programs (B = 4 and the tail widths 2, 1)
+    # are these, compiled once in the session (the JAX cache reads them back in the other module)
+    return js.configs.staple(**SMALL_48_FIXED_BINS8)
 
 
 def jobs(seqs):
@@ -41,6 +41,7 @@ def seqs():
 @pytest.fixture(scope="module")
 def runs(seqs):
     """The same jobs with tail shrinking (the default) and without; {tail: (scheduler, results)}."""
+    batch.forget_programs()       # trace counts from zero, whatever this process traced before
     out = {}
     for tail in ("auto", ()):
         sched = batch.LaneScheduler(small_config(), batch_size=B, canvas_hw=CANVAS, tail=tail)

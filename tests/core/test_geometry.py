@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from _fixtures import EVAL_BATCH_SIZE
 from _fixtures import SMALL_64_BUCKETED as SMALL
 
 import jaxstaple as js
@@ -73,8 +74,9 @@ def test_search_padding_is_checked():
 @pytest.fixture(scope="module")
 def sequences():
     # two boxes in the square bucket, one taller box (h/w 1.25, bucket 1): two buckets, two programs. Buckets
-    # 0 and 1 on 96 x 128 frames: the one-lane programs of tests/scoring/test_export.py's eval and the
-    # tracker tests' bucket-1 programs (tests/api, tests/core/test_tracker.py), read back from the JAX cache
+    # 0 and 1 on 96 x 128 frames in EVAL_BATCH_SIZE lanes: the lane programs of the eval tests
+    # (tests/run/test_evaluation.py, tests/scoring/test_export.py) and the tracker tests' bucket-1 programs
+    # (tests/api, tests/core/test_tracker.py), read back from the JAX cache
     return [make_sequence(10, (96, 128), (20, 20), seed=31, speed=1.5),
             make_sequence(8, (96, 128), (18, 19), seed=32, speed=1.0),
             make_sequence(9, (96, 128), (20, 16), seed=33, speed=1.5)]
@@ -82,12 +84,13 @@ def sequences():
 
 def test_scheduler_runs_one_program_per_bucket_and_matches_track(sequences):
     cfg = js.configs.staple(**SMALL)
-    sch = batch.GeometryScheduler(cfg, batch_size=1, canvas_hw=(96, 128))
+    sch = batch.GeometryScheduler(cfg, batch_size=EVAL_BATCH_SIZE, canvas_hw=(96, 128))
     jobs = [batch.Job(f"s{i}", iter(s.frames), (96, 128), s.boxes_xywh[0], len(s.frames))
             for i, s in enumerate(sequences)]
     results = {r.job.name: r for r in sch.run(jobs)}
     assert sorted({aspect_bucket(cfg, s.boxes_xywh[0]) for s in sequences}) == [0, 1]
     assert sch.num_programs == 2
+    assert sch.stats.calls < sum(len(s.frames) for s in sequences)     # the two square boxes shared calls
     for i, s in enumerate(sequences):
         assert results[f"s{i}"].error is None
         alone = js.track(cfg, s.frames, s.boxes_xywh[0])

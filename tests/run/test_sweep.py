@@ -18,7 +18,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from _fixtures import SMALL_48_FIXED_BINS8 as SMALL  # a program no other test module compiles
+from _fixtures import SMALL_48_FIXED_BINS8 as SMALL  # whole-frame programs shared with tests/batch/test_tail.py
 
 from jaxstaple import batch, cli
 from jaxstaple.io.errors import UserError
@@ -107,6 +107,7 @@ def tree(tmp_path_factory):
 def swept(tree, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     err = io.StringIO()
+    batch.forget_programs()       # trace counts from zero, whatever this process traced before
     with contextlib.redirect_stderr(err):
         # whole frames (crop="full"): the trace counts below are those of the canvas program and its tail
         # widths, all warmed up front; the default crops are checked against these files in
