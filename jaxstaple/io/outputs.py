@@ -20,7 +20,7 @@ Four rules, for `track`, `show`, `demo`, `eval` / `report`, `export` and `sweep`
        table in the formats jaxstaple writes (1-4 numbers of 3-8 decimals a line, ',' or tab; not under a
        ground-truth / label / list file's name), a diagnostics CSV ('frame,...'
        header), report.md starting with '# Tracking report (OPE)', report.json / sweep.json / a
-       damaged-frame record with their keys, report.csv with its header, report.tex starting with
+       result folder's config.json / a damaged-frame record with their keys, report.csv with its header, report.tex starting with
        '\\begin{tabular}', a report plot (by its name under OUT/plots/). A picture or video that
        is not in the record (a --render of an older version included) is never adopted.
    Anything else is a UserError naming the file and how to proceed (move or delete it, or another
@@ -373,6 +373,8 @@ def kind_for(path: StrPath) -> str | None:
         return name.replace(".", "-")
     if name == "sweep.json":
         return "sweep-json"
+    if name == "config.json":
+        return "config-json"
     if path.parent.name == "plots" and _REPORT_PLOT.fullmatch(name):
         return "plot"
     if path.parent.name == "damaged" and path.suffix == ".json":
@@ -451,9 +453,10 @@ def adoptable(path: StrPath, kind: str | None) -> bool:
     before the record existed): 'table' (a result, times, track's boxes, an export's rows, in the formats
     it writes: `_TABLE_LINE`; never under a dataset annotation's name), 'diagnostics' ('frame,<field>,...'
     then numbers), 'report-md' / 'report-json' / 'report-csv' /
-    'report-tex', 'sweep-json', 'damaged-json', 'live-jsonl' (every line one of `track --jsonl`'s: only
-    with the record's LIVE_MARK for its path, `LiveFile`), 'plot' (`kind_for` gives it to a report plot's name under
-    plots/ only: a PNG of the plots' canvas size, a PDF / SVG by matplotlib); None: never."""
+    'report-tex', 'sweep-json', 'config-json' (a result folder's config record), 'damaged-json', 'live-jsonl'
+    (every line one of `track --jsonl`'s: only with the record's LIVE_MARK for its path, `LiveFile`), 'plot'
+    (`kind_for` gives it to a report plot's name under plots/ only: a PNG of the plots' canvas size, a PDF / SVG
+    by matplotlib); None: never."""
     path = pathlib.Path(path)
     if kind is None:
         return False
@@ -463,6 +466,8 @@ def adoptable(path: StrPath, kind: str | None) -> bool:
         return _json_with(path, "trackers", "dataset")
     if kind == "sweep-json":
         return _json_with(path, "tracker", "settings")
+    if kind == "config-json":
+        return _json_with(path, "tracker", "config", "color_names")
     if kind == "damaged-json":
         return _json_with(path, "sequence", "frames")
     if kind == "live-jsonl":

@@ -55,6 +55,7 @@ from ..io.interrupts import check as check_interrupt
 from ..io.progress import SequenceProgress
 from ..scoring import results
 from ..scoring.report import ReportOptions, report_or_error
+from . import provenance
 from .baselines import BASELINE_PREFIX, OpenCVEngine, resolve_baseline
 from .engines import engine_for
 from .options import RunOptions, check_root, check_root_outside_result_folders, default_batch_size, load_selected, parse_procs
@@ -166,8 +167,14 @@ def _evaluate_loaded(where: tuple, specs: list[_TrackerSpec], seqs: list, load_f
     the sequences whose result it lacks, on one decoding pool, then the report. Returns `evaluate`'s
     summary."""
     root, out = where
+    # one folder, one configuration, one dataset: refused before anything is tracked (run.provenance)
+    records = {spec.name: provenance.record_of(spec.name, spec.config) for spec in specs}
+    notes = provenance.check_resumable(pathlib.Path(out), records, seqs)
+    provenance.write_configs(pathlib.Path(out), records)
     summary = RunSummary(str(root), str(out), options.format, list(load_failures),
                          [f"{f.name}: {f.message}" for f in load_failures])
+    for note in notes:
+        _note(options.progress, note)
     for f in load_failures:
         _note(options.progress, f"error: {f.name}: {f.message}")
     sizes: dict | None = None

@@ -61,6 +61,8 @@ import time
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
+import numpy as np
+
 from ..io.errors import UserError, one_line
 from ..io.frames import FrameReader, canvas_for, first_frame_sizes, read_ahead_depth
 from ..io.interrupts import check as check_interrupt
@@ -68,6 +70,7 @@ from ..io.progress import SequenceProgress
 from ..io.shared_frames import SharedFrames
 from ..scoring import results
 from ..scoring.report import ReportOptions, report_or_error
+from . import provenance
 from .engines import LocalEngine, engine_for
 from .options import RunOptions, check_root, check_root_outside_result_folders, load_selected
 from .summary import RunSummary, SettingRun, SweepRun
@@ -208,8 +211,11 @@ def parse_settings(items: dict | Iterable[str]) -> dict:
         values = [_parse_value(name, t) for t in texts if t.strip()]
         if not values:
             raise UserError(f"--set {name}: no values")
-        if len(set(values)) != len(values):
-            raise UserError(f"--set {name}: a value is repeated ({', '.join(_format(v) for v in values)})")
+        # as traced: two numbers one float32 (0.1 and 0.1000000001) track the same boxes in two folders
+        as_traced = np.float32 if _field_kind(name) == "f32" else int
+        if len({as_traced(v) for v in values}) != len(values):
+            raise UserError(f"--set {name}: a value is repeated ({', '.join(_format(v) for v in values)}"
+                            f"{'' if len(set(values)) != len(values) else ': equal as float32, as the tracker reads them'})")
         settings[name] = values
     return settings
 
@@ -336,9 +342,27 @@ def _plan(tracker: str, points: list[Setting], seqs: list, yes: bool) -> str:
 
 
 def _write_manifest(out: pathlib.Path, tracker: str, points: list[Setting]) -> None:
-    manifest = {"tracker": tracker, "fields": list(points[0].values) if points else [],
-                "settings": [{"name": p.name, "values": p.values} for p in points]}
+    """OUT/sweep.json: every setting folder of OUT with its values, the earlier sweeps' into the same OUT
+    first (each folder is in OUT and in its report, so the manifest keeps them), then this sweep's."""
+    mine = [{"name": p.name, "values": p.values} for p in points]
+    earlier = [s for s in _earlier_settings(out, tracker) if s["name"] not in {p.name for p in points}]
+    fields = list(dict.fromkeys([f for s in earlier for f in s["values"]] + (list(points[0].values) if points else [])))
+    manifest = {"tracker": tracker, "fields": fields, "settings": earlier + mine}
     results.atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1) + "\n")
+
+
+def _earlier_settings(out: pathlib.Path, tracker: str) -> list[dict]:
+    """The settings an earlier sweep.json of `tracker` in OUT lists whose folder is still there ([] without
+    one; the manifest names one tracker, so another tracker's sweep starts its own)."""
+    try:
+        earlier = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+        if earlier.get("tracker") != tracker:
+            return []
+        earlier = earlier.get("settings", [])
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        return []
+    return [s for s in earlier if isinstance(s, dict) and isinstance(s.get("name"), str)
+            and isinstance(s.get("values"), dict) and (out / s["name"]).is_dir()]
 
 
 def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, options: RunOptions,
@@ -348,7 +372,11 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
     each result written as it ends, then the report. Returns the summary `sweep` documents."""
     root, out = where
     seqs, load_failures = loaded
+    # one folder, one configuration, one dataset: refused before anything is written (run.provenance)
+    records = {p.name: provenance.record_of(p.name, p.config) for p in points}
+    notes = provenance.check_resumable(out, records, seqs)
     _write_manifest(out, tracker, points)
+    provenance.write_configs(out, records)
     if on_plan is not None:
         on_plan()
     grid_run = SweepRun(tracker, [SettingRun(p.name, p.values) for p in points])
@@ -357,6 +385,8 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
     todo = _todo(out, points, seqs, grid_run)
     bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=options.progress)
     tally = _Tally(summary, grid_run, points, bar)
+    for note in notes:
+        bar.note(note)
     for f in load_failures:
         bar.note(f"error: {f.name}: {f.message}")
     t0 = time.perf_counter()

@@ -32,7 +32,7 @@ from jaxstaple.datasets import load_dataset
 from jaxstaple.io.errors import UserError, WorkerError
 from jaxstaple.io.outputs import MANIFEST, write_text
 from jaxstaple.io.synthetic import make_sequence
-from jaxstaple.run import baselines, procs
+from jaxstaple.run import baselines, procs, provenance
 from jaxstaple.run import evaluation as runner
 from jaxstaple.run import sweep as sw
 from jaxstaple.run.options import RunOptions
@@ -575,3 +575,96 @@ def test_state_of_another_numbers_only_is_accepted(staple_state):
 def test_track_batch_says_what_is_empty(sequences, words):
     with pytest.raises(ValueError, match=words):
         track_batch(configs.staple(**SMALL), sequences, batch_size=1)
+
+
+
+# ----------------------------------------------------------------------------- a twentieth look: what made a result
+# (a fresh round on long jobs: a resumed run skipped results of another configuration or of other data as done)
+
+def _moved_first_box(ctx):
+    """s1's first frame re-annotated 30 px to the right, the sequence as long as before."""
+    gt = ctx["root"] / "s1" / "groundtruth.txt"
+    rows = gt.read_text().splitlines()
+    x, y, w, h = (float(v) for v in rows[0].split(","))
+    gt.write_text("\n".join([f"{x + 30:.2f},{y:.2f},{w:.2f},{h:.2f}", *rows[1:]]) + "\n")
+
+
+def test_resume_refuses_results_of_a_reannotated_first_box(tmp_path):
+    """Before: 'already complete', the old result scored against the new ground truth, exit 0."""
+    ctx, _ = run_case(Case("first run", eval_(), code=0, setup=tree()), tmp_path)
+    before = (ctx["out"] / "opencv_mil" / "s1.txt").read_bytes()
+    _moved_first_box(ctx)
+    argv = [a.format(**{k: str(v) for k, v in ctx.items()}) for a in eval_()]
+    run_case(Case("rerun", argv, says=r"s1\.txt does not start at the first ground-truth box.*move it away"), tmp_path)
+    assert (ctx["out"] / "opencv_mil" / "s1.txt").read_bytes() == before         # nothing tracked, nothing replaced
+
+
+def _done_staple_folder(tmp_path, **overrides):
+    """The tree and an OUT whose staple/ holds complete results (as eval writes them) and the config record
+    of staple with `overrides`: a run before this one, with other numbers."""
+    root = write_tree(tmp_path / "data")
+    out = tmp_path / "out"
+    seqs, _ = load_dataset(root)
+    config = configs.staple(**overrides)
+    for seq in seqs:
+        boxes = np.repeat(np.asarray(seq.init_box_xywh, np.float64)[None], seq.num_frames, 0)
+        results.write_result(out, "staple", seq, boxes, np.full(seq.num_frames, 0.01))
+    provenance.write_config(out, "staple", provenance.record_of("staple", config))
+    return root, out
+
+
+def test_resume_refuses_a_folder_of_another_configuration(tmp_path):
+    """Before: the default run skipped the results tracked with learning_rate_cf 0.5 as done, and one 'staple'
+    row mixed two configurations, nothing in OUT saying which."""
+    root, out = _done_staple_folder(tmp_path, learning_rate_cf=0.5)
+    with pytest.raises(UserError, match=r"another configuration \(learning_rate_cf: 0\.5 there, 0\.01 now\)"):
+        runner.evaluate(root, ("staple",), out, RunOptions(progress=False, report=False))
+    # the same numbers resume (nothing to track: no compile), and the record names every field
+    summary = runner.evaluate(root, ("staple",), out, RunOptions(progress=False, report=False,
+                                                                 config_overrides={"learning_rate_cf": 0.5}))
+    assert summary.trackers["staple"].skipped == ["s1", "s2"]
+    import json
+    record = json.loads((out / "staple" / provenance.RECORD).read_text())
+    assert record["config"]["learning_rate_cf"] == 0.5 and record["color_names"] == "unused"
+
+
+def test_sweep_refuses_a_setting_folder_of_other_overrides(tmp_path):
+    """A sweep's folder names carry the swept values only: a setting folder tracked with other overrides."""
+    root, out = _done_staple_folder(tmp_path, learning_rate_cf=0.02, n_bins=16)
+    (out / "staple").rename(out / "staple@learning_rate_cf=0.02")
+    with pytest.raises(UserError, match=r"another configuration \(n_bins: 16 there, 32 now\)"):
+        sw.sweep(root, "staple", {"learning_rate_cf": [0.02]}, out, RunOptions(progress=False, report=False))
+
+
+def test_an_older_folder_without_a_record_gets_one_with_a_note(tmp_path, capsys):
+    root, out = _done_staple_folder(tmp_path)
+    (out / "staple" / provenance.RECORD).unlink()
+    runner.evaluate(root, ("staple",), out, RunOptions(report=False))
+    assert "without a config.json" in capsys.readouterr().err
+    assert (out / "staple" / provenance.RECORD).is_file()
+
+
+def test_sweep_values_equal_as_float32_are_one_setting():
+    """Before: two folders (0.1 and 0.1000000001) of the same boxes, ranked as two settings."""
+    with pytest.raises(UserError, match=r"a value is repeated \(0\.1, 0\.1000000001: equal as float32"):
+        sw.parse_settings(["learning_rate_cf=0.1,0.1000000001"])
+    assert sw.parse_settings(["template_interval=16777216,16777217"])       # int32 counts compare as ints
+
+
+def test_sweep_json_keeps_the_settings_of_an_earlier_sweep(tmp_path):
+    """Before: a second sweep into OUT rewrote sweep.json with its own settings only, while OUT and its report
+    held the first sweep's folders too."""
+    import json
+    out = tmp_path / "out"
+    first = sw.grid("staple", {"learning_rate_cf": [0.01, 0.02]})
+    second = sw.grid("staple", {"learning_rate_cf": [0.03]})
+    for p in first + second:
+        (out / p.name).mkdir(parents=True)
+    sw._write_manifest(out, "staple", first)
+    sw._write_manifest(out, "staple", second)
+    manifest = json.loads((out / sw.MANIFEST).read_text())
+    assert [s["name"] for s in manifest["settings"]] == [p.name for p in first + second]
+    assert manifest["fields"] == ["learning_rate_cf"]
+    (out / first[0].name).rmdir()                       # a folder moved away leaves the manifest with it
+    sw._write_manifest(out, "staple", second)
+    assert [s["name"] for s in json.loads((out / sw.MANIFEST).read_text())["settings"]] == [first[1].name, second[0].name]

@@ -352,7 +352,9 @@ def older_tree(tmp: pathlib.Path) -> dict:
     seq = {s.name: s for s in load_dataset(ctx["root"])[0]}["s1"]
     folder = ctx["out"] / "opencv_mil"
     (folder / "times").mkdir(parents=True)
-    (folder / "s1.txt").write_text("".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b + [1, 1, 0, 0]) for b in seq.gt_xywh))
+    # in the dataset's convention, as eval writes it (a result that does not start at the first box is refused)
+    shift = [1, 1, 0, 0] if seq.one_based else [0, 0, 0, 0]
+    (folder / "s1.txt").write_text("".join("%.3f,%.3f,%.3f,%.3f\n" % tuple(b + shift) for b in seq.gt_xywh))
     (folder / "times" / "s1_time.txt").write_text("0.010000\n" * seq.num_frames)
     (ctx["out"] / "report.md").write_text("# Tracking report (OPE)\n\nold\n")
     assert not (ctx["out"] / outputs.MANIFEST).exists()
