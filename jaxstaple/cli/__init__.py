@@ -15,7 +15,7 @@ import os
 import sys
 
 from ..io.errors import UserError, one_line, one_line_warnings
-from ..io.interrupts import sigterm_as_interrupt
+from ..io.interrupts import held, sigterm_as_interrupt
 from ..run.compilation_cache import enable_compilation_cache
 from ..run.track import EXIT_INTERRUPTED, EXIT_STDOUT_CLOSED, EXIT_TERMINATED, interrupt_code
 from .commands import cmd_export, cmd_show, cmd_sweep, interrupted_words
@@ -78,7 +78,8 @@ def _main(argv: list[str] | None, stdout_closed: bool = False) -> int:
         print(f"{prog}: error: --jsonl -: stdout is closed (the program was started with >&-): name a file for "
               f"--jsonl, or give it a stdout", file=sys.stderr)
         return 2
-    enable_compilation_cache(cache_note)
+    with held():      # imports jax: a signal raised inside jaxlib's native imports aborted the process
+        enable_compilation_cache(cache_note)
     one_line_warnings(fresh_line)
     stdout = sys.stdout
     sys.stdout = PipeSafeStdout(stdout)

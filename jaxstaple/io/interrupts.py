@@ -18,7 +18,7 @@ import sys
 import types
 from collections.abc import Iterator
 
-__all__ = ["Terminated", "sigterm_as_interrupt", "check"]
+__all__ = ["Terminated", "sigterm_as_interrupt", "check", "held"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -80,3 +80,30 @@ def sigterm_as_interrupt() -> Iterator[None]:
             signal.signal(signal.SIGINT, previous_int)
         sys.unraisablehook = previous_hook
         _pending = _pending_ctrl_c = False
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """While the block runs, Ctrl-C and SIGTERM are only recorded; after it, the first one that arrived is
+    raised (KeyboardInterrupt, `Terminated`). For blocks an exception must not land in: a raise inside a
+    native module's import (jaxlib's) aborted the process or crashed it (measured: SIGABRT, SIGSEGV, or a
+    half-imported jax and exit 1 for a Ctrl-C in the first half second of `jaxstaple eval`). Off the main
+    thread nothing changes."""
+    arrived: list[int] = []
+
+    def record(signum: int, frame: types.FrameType | None) -> None:
+        arrived.append(signum)
+    try:
+        # a signal the process ignores (SIG_IGN: a shell's background job) stays ignored
+        previous = {sig: signal.signal(sig, record) for sig in (signal.SIGINT, signal.SIGTERM)
+                    if signal.getsignal(sig) is not signal.SIG_IGN}
+    except ValueError:        # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if arrived:
+        raise Terminated() if arrived[0] == signal.SIGTERM else KeyboardInterrupt()

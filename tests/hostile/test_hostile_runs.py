@@ -668,3 +668,21 @@ def test_sweep_json_keeps_the_settings_of_an_earlier_sweep(tmp_path):
     (out / first[0].name).rmdir()                       # a folder moved away leaves the manifest with it
     sw._write_manifest(out, "staple", second)
     assert [s["name"] for s in json.loads((out / sw.MANIFEST).read_text())["settings"]] == [first[1].name, second[0].name]
+
+
+def test_a_signal_during_the_commands_imports_waits_for_them():
+    """Before: Ctrl-C in the first half second of `jaxstaple eval` raised inside the imports (a traceback, exit
+    -2), or inside jaxlib's native import (SIGABRT, SIGSEGV, a half-imported jax and exit 1). Now the program's
+    imports and JAX's run with both signals held, raised once the block is done."""
+    from jaxstaple.io.interrupts import Terminated, held
+    for sig, raised in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, Terminated)):
+        reached = []
+        with pytest.raises(raised):
+            with held():
+                os.kill(os.getpid(), sig)
+                time.sleep(0.05)                    # the handler has run: only recorded
+                reached.append(True)
+        assert reached == [True] and signal.getsignal(signal.SIGTERM) is not None
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler        # handlers given back
+    from jaxstaple import entry
+    assert "jaxstaple.entry:main" in (pathlib.Path(entry.__file__).parents[1] / "pyproject.toml").read_text()

@@ -48,7 +48,7 @@ def layer_of(module: str) -> str:
     head = parts[0]
     if head == "batch":
         return "batch.program" if parts[1:2] == ["program"] else "batch"
-    return {"configs": "presets"}.get(head, head)
+    return {"configs": "presets", "entry": "cli"}.get(head, head)      # jaxstaple.entry: the program of cli
 
 
 def _modules(package_dir: pathlib.Path) -> dict[str, tuple[pathlib.Path, bool]]:
