@@ -157,7 +157,8 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """The `export` subcommand's body (argparse namespace from `add_export_parser`); returns 0, or 1 when a
-    sequence of the dataset could not be loaded (listed; not exported).
+    sequence of the dataset could not be loaded (listed; not exported) or a server zip was not packed because
+    it would lack sequences (`ExportSummary.unpacked`, said on stderr).
     Raises UserError with a one-line message on bad input."""
     from ..scoring.export import ExportOptions, export_results
     summary = export_results(args.out, args.root, args.to, ExportOptions(
@@ -178,4 +179,4 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(f"{len(summary.failures)} not loaded (not exported):")
         for line in summary.failures:
             print(f"  {line}")
-    return 1 if summary.failures else 0
+    return 1 if summary.failures or summary.unpacked else 0

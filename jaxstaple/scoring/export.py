@@ -25,7 +25,13 @@ whatever the dataset, so a 1-based dataset's boxes are shifted by -1 px and the 
 `--zip` (got10k on GOT-10k sequences, trackingnet) also packs the
 server zip: `GOT-10k/<tracker>.zip` holding `<seq>/<seq>_001.txt` and `<seq>_time.txt`, and
 `<tracker>.zip` holding `<seq>.txt`, both with the sequence entries at the top of the archive; a zip
-holds exactly the files this export wrote (not what an earlier export left in DEST).
+holds exactly the files this export wrote (not what an earlier export left in DEST), and is packed only
+whole: a tracker without a complete result for a sequence (or a sequence that did not load) gets no zip, a
+`note:` saying which, and the CLI exits 1 (a server scores a submission whole; the folder export is written,
+a local toolkit can score it). An export into a DEST that holds an earlier one is refused (one line, nothing
+written) when a tracker folder of this layout holds result files this export does not write (an earlier
+export's sequences that this one lacks: a toolkit reading the folder would score two runs as one tracker);
+files it writes again are replaced as before (`_refuse_strays`).
 Every file is written through the write guard (`io.outputs`, via `results.atomic_write_text` /
 `atomic_write_bytes`): atomically, recorded in DEST's record, and never over a file jaxstaple did not
 write (a file of the user's that carries an export's name is refused, naming it). DEST may not be inside
@@ -60,7 +66,7 @@ from ..datasets.sequence import (
     to_dataset_convention,
 )
 from ..io import outputs
-from ..io.errors import UserError
+from ..io.errors import UserError, first_few
 from ..io.outputs import StrPath
 from ..io.staging import dangling_link
 from .results import (
@@ -321,6 +327,88 @@ def top_folders(target: str, trackers: Iterable[str], sequences: Iterable[Sequen
     return sorted(trackers)
 
 
+def _tracker_folders(layout: _Layout, trackers: Iterable[str], sequences: Iterable[Sequence]) -> list[tuple[str, pathlib.Path]]:
+    """(tracker, folder) for every folder `_write_one` keeps a tracker's results in for these sequences, whether or
+    not this export writes a file there: DEST/<dataset>/<tracker> (pysot, got10k), DEST/<tracker>/<param>
+    (pytracking), DEST/results_OPE (uav123-mat: shared, a tracker's files told by their name),
+    DEST/<tracker>_tracking_result (lasot), DEST/<tracker> (vot, trackingnet)."""
+    target, dest = layout.target, layout.dest
+    trackers, sequences = list(trackers), list(sequences)
+    if target in ("pysot", "got10k"):
+        return [(t, dest / ds / t) for ds in top_folders(target, trackers, sequences, layout.dataset_name)
+                for t in trackers]
+    if target == "pytracking":
+        return [(t, dest / t / layout.param) for t in trackers]
+    if target == "uav123-mat":
+        return [(t, dest / "results_OPE") for t in trackers]
+    if target == "lasot":
+        return [(t, dest / f"{t}_tracking_result") for t in trackers]
+    return [(t, dest / t) for t in trackers]
+
+
+def _is_result_file(target: str, tracker: str, parts: tuple[str, ...]) -> bool:
+    """Whether a file at `parts` (its path below a folder of `_tracker_folders`) has the place and suffix `target`'s
+    layout gives a sequence's result or times file (what a toolkit reading the folder takes for one)."""
+    name = parts[-1]
+    # uav123-mat: <seq>_<tracker>.mat in a folder every tracker shares; a_b_mil.mat counts as mil's (seq a_b) as well
+    # as b_mil's (seq a): the name cannot tell them apart, nor can the toolkit; an export of both writes it
+    if target == "uav123-mat":
+        return len(parts) == 1 and name.endswith(f"_{tracker}.mat")
+    vot = len(parts) == 3 and parts[0] == "unsupervised" and name.endswith((".txt", ".value"))
+    if target == "vot":
+        return vot
+    if target == "got10k":         # <seq>.txt, times/<seq>_time.txt; GOT-10k <seq>/<seq>_001.txt; VOT unsupervised/...
+        return (len(parts) <= 2 and name.endswith(".txt")) or vot
+    return len(parts) == 1 and name.endswith(".txt")
+
+
+def _strays(target: str, tracker: str, folder: pathlib.Path, written: set[str]) -> list[str]:
+    """The result files of `target`'s layout under `folder` (paths relative to it, sorted) that are not among
+    `written` (`_OutGuard.seen` keys). What is no result file of the layout is left out (a note, a zip, a
+    `.DS_Store`, a subfolder the layout keeps no results in): no toolkit scores it, and the user may keep notes
+    there. Hidden names are not left out as such: a sequence named `.alpha` (which loads and exports) has
+    `.alpha.txt`; only a killed write's staging file (`.js-...`, `outputs.STAGING_PREFIX`) is never a result."""
+    top = os.path.abspath(folder)
+    found = []
+    for here, dirs, files in os.walk(top):           # links to folders are not followed
+        rel = os.path.relpath(here, top)
+        parts = () if rel == os.curdir else pathlib.Path(rel).parts
+        if len(parts) >= 2:                          # results lie 3 levels down at most (VOT's unsupervised/<seq>/)
+            dirs[:] = []
+        for name in files:
+            if not name.startswith(outputs.STAGING_PREFIX) and _is_result_file(target, tracker, (*parts, name)) \
+                    and os.path.normpath(os.path.join(here, name)) not in written:
+                found.append("/".join((*parts, name)))
+    return sorted(found)
+
+
+def _refuse_strays(layout: _Layout, trackers: Iterable[str], sequences: Iterable[Sequence], written: set[str]) -> None:
+    """UserError (one line, before anything is written) when a folder of `_tracker_folders` holds result files of
+    the layout that this export (`written`) does not write.
+
+    An earlier export of more sequences (or of another run) left them, and a toolkit pointed at the folder would
+    score them with this export's as one tracker, silently. Refused rather than the folder replaced: the files may
+    be the user's (a result of another tool put there, a run that is gone), and no command deletes a user's files;
+    the two readings (a stale export, or results meant to be scored together) are the user's to tell apart. Files
+    this export writes again (same names) are replaced as before; other trackers' folders are left (toolkits compare
+    trackers side by side), and so is an earlier server zip beside the folders (packed on request, not read by a
+    toolkit; an export without --zip over one is no mix of two runs in a folder)."""
+    by_folder: dict[pathlib.Path, set[str]] = {}        # uav123-mat's trackers share one folder
+    for tracker, folder in _tracker_folders(layout, trackers, sequences):
+        strays = _strays(layout.target, tracker, folder, written)
+        if strays:
+            by_folder.setdefault(folder, set()).update(strays)
+    if not by_folder:
+        return
+    folder, found = next(iter(by_folder.items()))
+    strays = sorted(found)
+    more = f" (and {len(by_folder) - 1} more tracker folders hold some)" if len(by_folder) > 1 else ""
+    raise UserError(f"export: {folder} holds {len(strays)} result file{'s' if len(strays) != 1 else ''} this export "
+                    f"does not write ({first_few(strays)}){more}, an earlier export's or another run's: a "
+                    f"toolkit reading the folder would score them with this export's as one tracker; remove them "
+                    f"or use another --dest")
+
+
 def vot_boxes(seq: Sequence, native: np.ndarray) -> np.ndarray:
     """`--to vot`'s boxes: in VOT's convention (0-based, `sequence.BOX_CONVENTIONS`), the one the VOT
     toolkit reads groundtruth.txt in and jaxstaple-trax works in, whatever the dataset's own: a 1-based
@@ -401,7 +489,8 @@ class TrackerExport:
 class ExportSummary:
     """What `export_results` wrote: the target, DEST, the number of files, each tracker's
     `TrackerExport`, the server zips packed, the results without a times file ('tracker/sequence') and
-    notes for the user (the VOT layout's)."""
+    notes for the user (the VOT layout's, and why a server zip was not packed), and the server zips not packed
+    (`unpacked`: a sequence lacked; the CLI exits 1, as for `failures`)."""
 
     target: str
     dest: str
@@ -411,13 +500,15 @@ class ExportSummary:
     no_times: list[str] = dataclasses.field(default_factory=list)
     notes: list[str] = dataclasses.field(default_factory=list)
     failures: list[str] = dataclasses.field(default_factory=list)   # 'name: why' of the sequences that did not load
+    unpacked: list[str] = dataclasses.field(default_factory=list)
 
 
 def export_results(out: StrPath, root: StrPath, target: str, options: ExportOptions | None = None) -> ExportSummary:
     """Write the complete results of OUT in `target`'s layout (module docstring) under DEST; returns the
     `ExportSummary`. Raises UserError (one line) for an unknown
     target, a missing OUT or ROOT, a dataset that does not load, an unknown tracker, nothing
-    complete to export, and --zip for a target without a server zip.
+    complete to export, --zip for a target without a server zip, and result files in DEST's tracker folders
+    that this export does not write (`_refuse_strays`).
     """
     options = options if options is not None else ExportOptions()
     out, root = pathlib.Path(out), pathlib.Path(root)
@@ -446,21 +537,25 @@ def export_results(out: StrPath, root: StrPath, target: str, options: ExportOpti
     # linked record: refused before the first file is written), then written. One record of what this export wrote
     # (DEST's); a file the record does not name is never replaced, however much it reads like an export's (an
     # export is cheap to make again; a user's file is not)
+    failed = [f.name for f in failures]
     for dry in (True, False):
         summary = ExportSummary(target, str(dest))
-        layout = _Layout(target, dest, options.dataset_name, options.param, guard if not dry else
-                         _OutGuard(out, trackers, dest), dry)
+        check = guard if not dry else _OutGuard(out, trackers, dest)
+        layout = _Layout(target, dest, options.dataset_name, options.param, check, dry)
         with outputs.writing_into(dest), outputs.record_only():
             for tracker in trackers:
                 written: list[pathlib.Path] = []
                 entry = _export_tracker(out, tracker, sequences, layout, summary, written)
-                if options.zip and entry.exported:
-                    summary.zips += _pack_server_zips(layout, tracker, got10k_seqs, written)
+                if options.zip:
+                    summary.zips += _pack_server_zips(layout, tracker, sequences if target == "trackingnet" else
+                                                      got10k_seqs, entry, failed, written, summary)
         if not any(e.exported for e in summary.trackers.values()):
             raise UserError(f"no complete results in {out} for the {len(sequences)} sequences of {root}")
+        if dry:        # every path of the export is known now, and nothing is written yet
+            _refuse_strays(layout, trackers, sequences, check.seen)
     note = vot_note(sequences) if target == "vot" else omit_note(sequences, target) if target in ("pysot", "pytracking") else None
     if note:
-        summary.notes = [note]
+        summary.notes.insert(0, note)
     summary.failures = [str(f) for f in failures]    # not exported: a server submission would lack them
     return summary
 
@@ -528,25 +623,41 @@ def _export_tracker(out: pathlib.Path, tracker: str, sequences: list[Sequence], 
     return entry
 
 
-def _pack_server_zips(layout: _Layout, tracker: str, got10k_seqs: list[Sequence],
-                      written: list[pathlib.Path]) -> list[str]:
+def _pack_server_zips(layout: _Layout, tracker: str, zip_seqs: list[Sequence], entry: TrackerExport,
+                      failed: list[str], written: list[pathlib.Path], summary: ExportSummary) -> list[str]:
     """The server zips of one exported tracker: TrackingNet's DEST/<tracker>.zip, or GOT-10k's
     DEST/<dataset>/<tracker>.zip per toolkit dataset folder, each holding exactly the files of
-    `written` (this export's) under its folder. Returns their paths."""
+    `written` (this export's) under its folder. Returns their paths. A zip that would lack one of `zip_seqs`
+    (no complete result in `entry`) or of `failed` (did not load) is not packed: a server scores a submission
+    whole, so a partial one is no submission; its path goes to `summary.unpacked`, the line saying which to
+    `summary.notes`."""
     target, dest, dataset_name, guard = layout.target, layout.dest, layout.dataset_name, layout.guard
 
     def mine(folder: pathlib.Path) -> list[pathlib.Path]:
         return [p for p in map(pathlib.Path, written) if folder in p.parents]
 
-    def pack(folder: pathlib.Path, zip_path: pathlib.Path, files: list[pathlib.Path]) -> str:
-        return str(layout.put(zip_path, b"") if layout.dry else pack_zip(folder, guard(zip_path), files))
+    def pack(folder: pathlib.Path, zip_path: pathlib.Path, seqs: list[Sequence]) -> list[str]:
+        missing = [s.name for s in seqs if s.name in entry.missing]
+        if missing or failed:
+            summary.unpacked.append(str(zip_path))
+            summary.notes.append(_unpacked_note(tracker, zip_path, len(seqs) + len(failed), missing, failed))
+            return []
+        return [str(layout.put(zip_path, b"") if layout.dry else pack_zip(folder, guard(zip_path), mine(folder)))]
 
     if target == "trackingnet":
-        return [pack(dest / tracker, dest / f"{tracker}.zip", mine(dest / tracker))]
+        return pack(dest / tracker, dest / f"{tracker}.zip", zip_seqs)
     zips = []
-    for dataset in sorted({toolkit_dataset_name(s, target, dataset_name) for s in got10k_seqs}):
-        tdir = dest / dataset / tracker
-        files = mine(tdir)
-        if files and (layout.dry or tdir.is_dir()):
-            zips.append(pack(tdir, dest / dataset / f"{tracker}.zip", files))
+    for dataset in sorted({toolkit_dataset_name(s, target, dataset_name) for s in zip_seqs}):
+        seqs = [s for s in zip_seqs if toolkit_dataset_name(s, target, dataset_name) == dataset]
+        zips += pack(dest / dataset / tracker, dest / dataset / f"{tracker}.zip", seqs)
     return zips
+
+
+def _unpacked_note(tracker: str, zip_path: pathlib.Path, total: int, missing: list[str], failed: list[str]) -> str:
+    """The one line of a server zip not packed: how many and which sequences it would lack, and why."""
+    why = ("have no complete result" if not failed else "did not load" if not missing
+           else "have no complete result or did not load")
+    earlier = f"; the {zip_path.name} there is an earlier export's" if os.path.lexists(zip_path) else ""
+    return (f"no server zip for {tracker} ({zip_path} not packed): {len(missing) + len(failed)} of {total} sequences "
+            f"{why} ({first_few(missing + failed)}), and a server scores a submission whole{earlier}; export again "
+            f"once every sequence has a complete result")

@@ -6,12 +6,15 @@
                                                            (+ .pdf and .svg with matplotlib)
     (none with JAXSTAPLE_PLOTS=none: `scoring.plots`)
 
-Everything is written into a hidden stage OUT/.report.*/ first and renamed into place only when all
-of it is there (the old files put back if a rename fails), through the write guard (`io.outputs`):
-never over a file jaxstaple did not write (`check_report_writable`).
+Everything is written into a hidden stage OUT/.report.<pid>.*/ first and renamed into place only when all
+of it is there (the old files put back if the swap stops half way: an error, Ctrl-C, SIGTERM; after a kill,
+by the next report into OUT), through the write guard (`io.outputs`): never over a file jaxstaple did not
+write (`check_report_writable`).
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import pathlib
 import re
@@ -42,6 +45,12 @@ PLOTS_DIR = "plots"
 # the plots a report writes (PNG, and PDF / SVG with matplotlib): an older report's that the new one does
 # not rewrite (an attribute gone) are replaced by nothing, so plots/ always shows one report
 _REPORT_PLOT = re.compile(r"^(precision|success|norm_precision|attr_.+_(precision|success))\.(png|pdf|svg)$")
+
+# a report's stage, OUT/.report.<pid>.<random>/: the id of the process writing it tells a running report's
+# stage from one a killed report left (`_put_back_killed`); OUT's old files wait in its .old/ during the swap
+_STAGE = ".report."
+_STAGE_NAME = re.compile(r"\.report\.(\d+)\.\w+")
+_OLD = ".old"
 
 
 def attribute_file_stem(attribute: str) -> str:
@@ -86,12 +95,14 @@ def write_report(out_dir: pathlib.Path, report: Report) -> None:
     """report.json, .md, .csv, .tex and the plots, under OUT, replaced all or nothing (the module
     docstring). A full disk leaves the previous report whole; the error names the file meant. Nothing
     is written when a file the report replaces is not jaxstaple's (`check_report_writable`)."""
+    _put_back_killed(out_dir)       # first: the files it puts back are the old report, checked next
     check_report_writable(out_dir)
     draw = plots_wanted()
     try:
-        stage = pathlib.Path(tempfile.mkdtemp(prefix=".report.", dir=out_dir))
+        stage = pathlib.Path(tempfile.mkdtemp(prefix=f"{_STAGE}{os.getpid()}.", dir=out_dir))
     except OSError as exc:
         raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / REPORT_JSON)) from None
+    swapped = False
     try:
         try:
             with outputs.writing_into(stage):     # the stage's own record, left behind with the stage
@@ -106,34 +117,122 @@ def write_report(out_dir: pathlib.Path, report: Report) -> None:
             meant = out_dir / os.path.relpath(name, stage) if name.startswith(str(stage)) else name or None
             raise OSError(exc.errno, exc.strerror or str(exc), None if meant is None else str(meant)) from None
         _swap_in(stage, out_dir)
+        swapped = True
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        # an undo that failed part way (a rename refused) leaves old files in .old/: the stage stays, and the
+        # next report puts them back (`_put_back_killed`, once this process has ended)
+        if swapped or not any(p.is_file() for p in (stage / _OLD).rglob("*")):
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 def _swap_in(stage: pathlib.Path, out_dir: pathlib.Path) -> None:
     """Rename every file under `stage` to the same place under OUT; OUT's old files (and the old
-    report plots not rewritten) go to stage/.old/ first and are restored if any rename fails."""
+    report plots not rewritten) go to stage/.old/ first. Whatever stops it half way (a full disk, a
+    refused record, Ctrl-C, SIGTERM: any exception) finds the renames undone (`_undo`), and goes on."""
     new = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and p.name != outputs.MANIFEST)
     stale = _stale_plots(out_dir)
-    old = stage / ".old"
-    moved_out, moved_in, current = [], [], pathlib.Path(REPORT_JSON)
+    old = stage / _OLD
+    old.mkdir()         # before any rename: a stage with .old/ is one whose swap began (`_put_back`)
+    moved_out: list[pathlib.Path] = []
+    moved_in: list[pathlib.Path] = []
+    current = pathlib.Path(REPORT_JSON)
     try:
+        # each rename is listed before it is done: an interrupt as it returns must not leave it out of the undo
         for current in sorted(set(new) | set(stale)):
             if (out_dir / current).is_file():
                 (old / current).parent.mkdir(parents=True, exist_ok=True)
-                os.replace(out_dir / current, old / current)
                 moved_out.append(current)
+                os.replace(out_dir / current, old / current)
         for current in new:
             (out_dir / current).parent.mkdir(parents=True, exist_ok=True)
             outputs.record(out_dir / current, stage / current, root=out_dir, what="report file")
-            os.replace(stage / current, out_dir / current)
             moved_in.append(current)
-    except OSError as exc:
-        for rel in moved_in:
-            os.replace(out_dir / rel, stage / rel)
-        for rel in moved_out:
-            os.replace(old / rel, out_dir / rel)
-        raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / current)) from None
+            os.replace(stage / current, out_dir / current)
+    except BaseException as exc:
+        _undo([(out_dir / r, stage / r) for r in reversed(moved_in)] + [(old / r, out_dir / r) for r in reversed(moved_out)])
+        if isinstance(exc, OSError):        # name OUT's file
+            raise OSError(exc.errno, exc.strerror or str(exc), str(out_dir / current)) from None
+        raise
+
+
+def _undo(renames: list[tuple[pathlib.Path, pathlib.Path]]) -> None:
+    """Rename each (src, dst) in turn where src is there and dst is not (one listed but not done, or done
+    before an interrupt came back in here, is skipped). A further Ctrl-C or SIGTERM while this runs would leave
+    OUT with part of each report (the stage removed after), so it does not stop the undo: it starts again
+    from the rename it was on, until all are done (a handful of renames; the first interrupt is the one raised)."""
+    done = 0
+    while done < len(renames):
+        try:
+            for src, dst in renames[done:]:
+                if os.path.lexists(src) and not os.path.lexists(dst):
+                    os.replace(src, dst)
+                done += 1
+        except KeyboardInterrupt:
+            continue
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` may still run, as far as this machine tells (a report into OUT from another machine
+    is not seen; two reports into one OUT at once are not kept apart anyway); True where it cannot be told."""
+    if os.name != "posix" or pid == os.getpid():
+        return True         # os.kill(pid, 0) on Windows sends Ctrl-C; an earlier stage of this process: not killed
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:         # EPERM: another user's process
+        return True
+    return True
+
+
+def _put_back_killed(out_dir: pathlib.Path) -> None:
+    """The stages in OUT of reports that ended without removing theirs (SIGKILL, a crash), each taken in turn
+    (renamed to this process's id: another report takes it for a running one), undone (`_put_back`) and removed.
+    A stage whose process runs is left alone; so is one without a process id (an older jaxstaple's: whether
+    it runs cannot be told), and one a refused rename could not put back (the next report tries again)."""
+    for stage in sorted(out_dir.glob(_STAGE + "*")):
+        match = _STAGE_NAME.fullmatch(stage.name)
+        if match is None or not stage.is_dir() or _alive(int(match[1])):
+            continue
+        taken = stage.with_name(f"{_STAGE}{os.getpid()}.{stage.name.rsplit('.', 1)[1]}")
+        try:
+            os.rename(stage, taken)         # one report alone takes it (another one's rename then fails)
+            _put_back(taken, out_dir)
+        except OSError:
+            continue
+        shutil.rmtree(taken, ignore_errors=True)
+
+
+def _put_back(stage: pathlib.Path, out_dir: pathlib.Path) -> None:
+    """Undo the swap of a killed report's `stage`: its new files that went into OUT back to the stage, then
+    OUT's old ones from .old/ to OUT (where OUT has no file of that name). Nothing is moved when its swap had
+    not begun (no .old/) or had ended (every new file in OUT: that report is whole), or when OUT has since
+    been written over (a new file's place holds other bytes): OUT's report is left as it is."""
+    old = stage / _OLD
+    left = [p for p in stage.rglob("*") if p.is_file() and old not in p.parents and p.name != outputs.MANIFEST]
+    if not old.is_dir() or not left:
+        return
+    staged: dict[str, set[str]] = {}        # the stage's record: {path: sha256} of every new file
+    try:
+        lines = (stage / outputs.MANIFEST).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        lines = []
+    for line in lines:
+        try:
+            entry = json.loads(line)
+            staged.setdefault(str(entry["path"]), set()).add(str(entry["sha256"]))
+        except (ValueError, KeyError, TypeError):
+            continue
+    went_in = [r for r in staged if not (stage / r).is_file() and (out_dir / r).is_file()]
+    if any(hashlib.sha256((out_dir / r).read_bytes()).hexdigest() not in staged[r] for r in went_in):
+        return
+    for r in went_in:
+        os.replace(out_dir / r, stage / r)
+    for p in sorted(old.rglob("*")):
+        rel = p.relative_to(old)
+        if p.is_file() and not os.path.lexists(out_dir / rel):
+            (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(p, out_dir / rel)
 
 
 def _arr(curve: list) -> np.ndarray:

@@ -292,17 +292,23 @@ CASES = [
     Case("export-unknown-tracker", export("trackingnet", "--trackers", "ghost"), says=r"ghost does not exist",
          setup=with_tree(), check=unchanged),
     # --- case 4: the server zip holds exactly this export's files
-    Case("export-zip-stale-file", export("trackingnet", "--dest", "{tmp}/exp", "--zip"), code=0,
+    # a result file an export would leave beside its own in a tracker folder (a toolkit would score both) is
+    # refused since the twentieth look (before: exit 0, the zip right but the folder mixed)
+    Case("export-zip-stale-file", export("trackingnet", "--dest", "{tmp}/exp", "--zip"),
+         says=r"holds 1 result file this export does not write \(old_run\.txt\)",
          setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=stale_file),
-         check=zip_holds("alpha.txt", "beta.txt", "gamma.txt")),
-    Case("export-zip-after-larger-root", export("trackingnet", "--dest", "{tmp}/exp", "--zip"), code=0,
+         check=lambda ctx, r: (ctx["tmp"] / "exp" / "perfect" / "old_run.txt").read_text() == "1,2,3,4\n"
+         and not (ctx["tmp"] / "exp" / "perfect" / "alpha.txt").exists()),
+    Case("export-zip-after-larger-root", export("trackingnet", "--dest", "{tmp}/exp", "--zip"),
+         says=r"holds 1 result file this export does not write \(gamma\.txt\)",
          setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=earlier_export),
-         check=zip_holds("alpha.txt", "beta.txt")),
+         check=lambda ctx, r: (ctx["tmp"] / "exp" / "perfect" / "gamma.txt").is_file()),
     Case("export-zip-dot-named-sequence", export("trackingnet", "--dest", "{tmp}/exp", "--zip"), code=0,
          setup=with_tree(rename={"alpha": ".alpha"}), check=zip_holds(".alpha.txt", "beta.txt", "gamma.txt")),
-    Case("export-got10k-zip-stale-sequence", export("got10k", "--dest", "{tmp}/exp", "--zip"), code=0,
+    Case("export-got10k-zip-stale-sequence", export("got10k", "--dest", "{tmp}/exp", "--zip"),
+         says=r"holds 1 result file this export does not write \(old/old_001\.txt\)",
          setup=with_file("perfect/alpha.txt", rows(ALPHA, "1,1,5,5"), then=got10k_alpha),
-         check=zip_holds("alpha/alpha_001.txt", "alpha/alpha_time.txt", zip_rel="exp/GOT-10k/perfect.zip")),
+         check=lambda ctx, r: not (ctx["tmp"] / "exp" / "GOT-10k" / "perfect.zip").exists()),
     Case("export-no-complete-results", export("trackingnet", "--dest", "{tmp}/exp", "--trackers", "perfect"),
          says=r"no complete results", setup=with_file("perfect/alpha.txt", "1,2,3,4\n", then=lambda tmp, ctx: [
              (ctx["out"] / "perfect" / f"{s}.txt").write_text("1,2,3,4\n") for s in ("beta", "gamma")] and None),
@@ -740,3 +746,236 @@ def test_a_reader_that_goes_away_does_not_cut_the_report_short(tmp_path):
     stderr = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 0 and stderr == "", stderr
     assert json.loads((ctx["out"] / "report.json").read_text())["trackers"]["perfect"]["num_sequences"] == 3
+
+
+# ----------------------------------------------------------------------------- a twentieth look: an interrupted swap
+# before (the hostile round's F3): `_swap_in` undid its renames only on OSError, so Ctrl-C or SIGTERM during the
+# swap left OUT with part of each report and `write_report`'s cleanup deleted the old one's files (hidden in the
+# stage's .old/); a SIGKILL left them there for good, and no later report looked
+
+_SWAP_OLD_FILES = 13            # the base's old report: 4 texts and 9 plots, all moved out (2 of them stale LR plots)
+_SWAP_MOVES = 2 * 13            # then the new report's 4 texts and 9 plots (2 SV plots the old one lacks) moved in
+
+
+def _swap_move(src, dst) -> bool:
+    """Whether an os.replace is one of the swap's: between the stage and OUT (not a write inside the stage)."""
+    return (".report." in str(src)) != (".report." in str(dst))
+
+
+@pytest.fixture(scope="module")
+def swap_base(tmp_path_factory):
+    """OUT holding a complete report of 'perfect' drawn with ROOT's alpha set aside (plots of FM, FOC/OV, LR), and
+    ROOT with alpha back and gamma set aside, 'other' added: the next report changes every text and plot, draws
+    SV plots the old one lacks and leaves its LR plots stale. (the tree, the old report's files)."""
+    tmp = tmp_path_factory.mktemp("swap")
+    ctx = tree(tmp, trackers=("perfect",))
+    root, away = ctx["root"], tmp / "away"
+    away.mkdir()
+    os.rename(root / "alpha", away / "alpha")
+    assert _main(["report", ctx["out"], "--root", root])[0] == 0
+    os.rename(away / "alpha", root / "alpha")
+    os.rename(root / "gamma", away / "gamma")
+    for name in ("alpha", "beta"):
+        write_gt_result(ctx["out"], "other", ctx["seqs"][name])
+    old = _report_state(ctx["out"])
+    check = tmp_path_factory.mktemp("swap_new") / "t"
+    shutil.copytree(tmp, check, symlinks=True)
+    assert _main(["report", check / "out", "--root", check / "data"])[0] == 0
+    new = _report_state(check / "out")
+    assert len(old) == len(new) == _SWAP_OLD_FILES and not set(old.items()) & set(new.items())
+    return tmp, old
+
+
+def _swap_copy(swap_base, tmp_path) -> tuple[pathlib.Path, pathlib.Path]:
+    """(OUT, ROOT) of a fresh copy of the swap base."""
+    shutil.copytree(swap_base[0], tmp_path / "t", symlinks=True)
+    return tmp_path / "t" / "out", tmp_path / "t" / "data"
+
+
+def _new_report_here(swap_base, tmp_path) -> dict:
+    """The files of the new report written uninterrupted into a fresh copy at `_swap_copy`'s place (its texts
+    name the paths), which replaces what the test left there."""
+    shutil.rmtree(tmp_path / "t")
+    out, root = _swap_copy(swap_base, tmp_path)
+    assert _main(["report", out, "--root", root])[0] == 0
+    return _report_state(out)
+
+
+def _interrupt_swap_at(monkeypatch, at: set, exc, when: str) -> dict:
+    """os.replace raises `exc` on the swap's renames numbered `at` (1-based), `when` 'before' the rename is done
+    or 'after' it (the signal landing as the rename returns)."""
+    real, count = os.replace, {"n": 0, "raised": 0}
+
+    def replace(src, dst):
+        swap = _swap_move(src, dst)
+        count["n"] += swap
+        hit = swap and count["n"] in at
+        if hit and when == "before":
+            count["raised"] += 1
+            raise exc
+        real(src, dst)
+        if hit:
+            count["raised"] += 1
+            raise exc
+
+    monkeypatch.setattr(report_files.os, "replace", replace)
+    return count
+
+
+def _assert_old_report(out: pathlib.Path, old: dict) -> None:
+    assert _report_state(out) == old          # byte for byte, no file more or less
+    assert not list(out.glob(".report.*"))
+
+
+@pytest.mark.parametrize("when", ["before", "after"])
+@pytest.mark.parametrize("k", [1, 2, 7, _SWAP_OLD_FILES, _SWAP_OLD_FILES + 1, 20, _SWAP_MOVES])
+def test_ctrl_c_during_the_swap_keeps_the_old_report(swap_base, tmp_path, monkeypatch, k, when):
+    """Ctrl-C on the swap's k-th rename (moving the old files out, then the new ones in): exit 130 with one
+    line, and OUT holds the old report exactly."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    count = _interrupt_swap_at(monkeypatch, {k}, KeyboardInterrupt(), when)
+    code, _, stderr = _main(["report", out, "--root", root])
+    assert count["raised"] == 1 and code == 130, (count, code, stderr)
+    assert stderr.strip().splitlines()[-1] == "jaxstaple: interrupted", stderr
+    _assert_old_report(out, swap_base[1])
+
+
+@pytest.mark.parametrize("k,when", [(3, "after"), (_SWAP_OLD_FILES + 1, "before"), (22, "after")])
+def test_sigterm_during_the_swap_keeps_the_old_report(swap_base, tmp_path, monkeypatch, k, when):
+    """SIGTERM (`Terminated`) on the k-th rename: exit 143, the old report whole."""
+    from jaxstaple.io.interrupts import Terminated
+    out, root = _swap_copy(swap_base, tmp_path)
+    count = _interrupt_swap_at(monkeypatch, {k}, Terminated(), when)
+    code, _, stderr = _main(["report", out, "--root", root])
+    assert count["raised"] == 1 and code == 143, (count, code, stderr)
+    _assert_old_report(out, swap_base[1])
+
+
+@pytest.mark.parametrize("k,when", [(5, "before"), (_SWAP_MOVES - 1, "after")])
+def test_any_exception_during_the_swap_keeps_the_old_report_and_goes_on_unchanged(swap_base, tmp_path, monkeypatch,
+                                                                                  k, when):
+    """Not only interrupts: a SystemExit(143) on the k-th rename goes on as it was, the old report whole."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    count = _interrupt_swap_at(monkeypatch, {k}, SystemExit(143), when)
+    with pytest.raises(SystemExit) as info:
+        _main(["report", out, "--root", root])
+    assert info.value.code == 143 and count["raised"] == 1
+    _assert_old_report(out, swap_base[1])
+
+
+def test_a_record_that_fails_during_the_swap_keeps_the_old_report(swap_base, tmp_path, monkeypatch):
+    """A UserError (the record of OUT unwritable) while the new files go in: exit 2, one line, the old report."""
+    from jaxstaple.io import outputs
+    out, root = _swap_copy(swap_base, tmp_path)
+    real, seen = outputs.record, []
+
+    def record(target, source, **kw):
+        seen.append(target)
+        if len(seen) == 4:
+            raise cli.UserError(f"report file {target}: cannot record it")
+        return real(target, source, **kw)
+
+    monkeypatch.setattr(outputs, "record", record)
+    code, _, stderr = _main(["report", out, "--root", root])
+    assert code == 2 and len(seen) == 4 and "cannot record it" in stderr, stderr
+    _assert_old_report(out, swap_base[1])
+
+
+@pytest.mark.parametrize("when", ["before", "after"])
+@pytest.mark.parametrize("k", [6, _SWAP_OLD_FILES + 3])
+def test_more_interrupts_during_the_undo_do_not_stop_it(swap_base, tmp_path, monkeypatch, k, when):
+    """Ctrl-C on the k-th rename, and again on each of the first two renames that put things back: the undo
+    goes on to the end, the first interrupt is what the command ends with (exit 130)."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    count = _interrupt_swap_at(monkeypatch, {k, k + 1, k + 2}, KeyboardInterrupt(), when)
+    code, _, stderr = _main(["report", out, "--root", root])
+    assert count["raised"] == 3 and code == 130, (count, code, stderr)
+    _assert_old_report(out, swap_base[1])
+
+
+# a `jaxstaple report` SIGKILL-ed (by itself) on the swap's k-th rename, 'before' or 'after' it is done
+_KILLED_REPORT = """
+import os, signal, sys
+from jaxstaple import cli
+k, when, out, root = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+real, n = os.replace, [0]
+def replace(src, dst):
+    swap = ('.report.' in str(src)) != ('.report.' in str(dst))
+    n[0] += swap
+    if swap and n[0] == k and when == 'before':
+        os.kill(os.getpid(), signal.SIGKILL)
+    real(src, dst)
+    if swap and n[0] == k:
+        os.kill(os.getpid(), signal.SIGKILL)
+os.replace = replace
+cli.main(['report', out, '--root', root])
+"""
+
+
+def _kill_report_at(out: pathlib.Path, root: pathlib.Path, k: int, when: str) -> pathlib.Path:
+    """Run the report in a process SIGKILL-ed on the swap's k-th rename; the stage it leaves in OUT."""
+    import signal
+    import subprocess
+    import sys
+    env = {**os.environ, "JAXSTAPLE_PLOTS": "opencv"}
+    proc = subprocess.run([sys.executable, "-c", _KILLED_REPORT, str(k), when, str(out), str(root)], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    stages = list(out.glob(".report.*"))
+    assert len(stages) == 1 and (stages[0] / ".old").is_dir(), stages
+    return stages[0]
+
+
+def _failing_report(monkeypatch, out: pathlib.Path, root: pathlib.Path) -> None:
+    """A report that a full disk stops at its first staged file (after any clean-up of OUT before it)."""
+    _disk_full_after(monkeypatch, 0)
+    code, _, stderr = _main(["report", out, "--root", root])
+    monkeypatch.undo()
+    monkeypatch.setenv("JAXSTAPLE_PLOTS", "opencv")
+    assert code == 2 and "No space left on device" in stderr, stderr
+
+
+@pytest.mark.parametrize("k,when", [(7, "before"), (_SWAP_OLD_FILES, "after"), (20, "before")])
+def test_the_next_report_puts_back_what_a_killed_swap_hid(swap_base, tmp_path, monkeypatch, k, when):
+    """SIGKILL during the swap (old files moved out, some new ones perhaps in): the next report into OUT first
+    puts the old report back from the killed one's stage and removes that stage; a full disk then stops it,
+    and OUT holds the old report exactly. A report after that writes the new one."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    _kill_report_at(out, root, k, when)
+    assert _report_state(out) != swap_base[1]
+    _failing_report(monkeypatch, out, root)
+    _assert_old_report(out, swap_base[1])
+    assert _main(["report", out, "--root", root])[0] == 0
+    assert not list(out.glob(".report.*"))
+    assert _report_state(out) == _new_report_here(swap_base, tmp_path)
+
+
+def test_a_swap_killed_after_its_last_rename_leaves_the_new_report(swap_base, tmp_path, monkeypatch):
+    """SIGKILL just after the swap's last rename (before the stage was removed): OUT holds the complete new
+    report; the next report removes the stage and its copy of the old files, and keeps that report."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    _kill_report_at(out, root, _SWAP_MOVES, "after")
+    _failing_report(monkeypatch, out, root)
+    assert not list(out.glob(".report.*"))
+    assert _report_state(out) == _new_report_here(swap_base, tmp_path)
+
+
+def test_the_stage_of_a_running_report_is_left_alone(swap_base, tmp_path, monkeypatch):
+    """A stage in OUT whose process still runs (the killed stage handed to a live process's id) is not touched
+    by another report; once that process has ended, the next report puts its old files back."""
+    import subprocess
+    import sys
+    out, root = _swap_copy(swap_base, tmp_path)
+    stage = _kill_report_at(out, root, 20, "before")
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(300)"])
+    try:
+        running = stage.with_name(f".report.{live.pid}.{stage.name.rsplit('.', 1)[-1]}")
+        os.rename(stage, running)
+        kept, hidden = snapshot(running), _report_state(out)
+        _failing_report(monkeypatch, out, root)
+        assert snapshot(running) == kept and _report_state(out) == hidden
+    finally:
+        live.kill()
+        live.wait()
+    _failing_report(monkeypatch, out, root)
+    _assert_old_report(out, swap_base[1])

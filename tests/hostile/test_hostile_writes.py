@@ -793,3 +793,115 @@ def test_report_over_a_report_the_user_edited(tmp_path, name, edit):
     case = Case(f"report-over-an-edited-{name}", REPORT, says=re.escape(name) + r" was changed since jaxstaple wrote it")
     _run(case, tmp_path, ctx)
     assert target.read_text() == edited
+
+
+# ----------------------------------------------------------------------------- an export over an earlier one, and
+# a server zip that lacks sequences (a hostile round's F4 and F5)
+
+def _export_argv(target, *extra):
+    return ["export", "{out}", "--root", "{root}", "--to", target, "--dest", "{dest}", *extra]
+
+
+def _exported_then_dropped(target, *extra, seq="gamma", before=None):
+    """`scored(before)`, exported once (--to target into {dest}); then `seq`'s result removed from OUT, so the next
+    export writes the other two only. ctx['exported']: DEST's files after the first export, by relative path."""
+    def setup(tmp):
+        ctx = then(scored(before), *_export_argv(target, *extra))(tmp)
+        dest = ctx["dest"]
+        ctx["exported"] = {p.relative_to(dest).as_posix(): p.read_bytes() for p in dest.rglob("*") if p.is_file()}
+        for path in (ctx["out"] / "perfect" / f"{seq}.txt", ctx["out"] / "perfect" / "times" / f"{seq}_time.txt"):
+            path.unlink()
+        return ctx
+    return setup
+
+
+def _dropped(tmp):
+    """`scored` without gamma's result in OUT (nothing exported yet)."""
+    ctx = scored()(tmp)
+    (ctx["out"] / "perfect" / "gamma.txt").unlink()
+    return ctx
+
+
+def _got10k_test_split(tmp: pathlib.Path) -> dict:
+    """A GOT-10k test split of three 4-frame sequences ({root}; first box only) and OUT {out} with a result for the
+    first two; {dest} the export's folder."""
+    root = tmp / "test"
+    rng = np.random.default_rng(0)
+    names = [f"GOT-10k_Test_{k:06d}" for k in (1, 2, 3)]
+    for name in names:
+        (root / name).mkdir(parents=True)
+        for i in range(1, 5):
+            cv2.imwrite(str(root / name / f"{i:08d}.jpg"), rng.integers(0, 255, (64, 80, 3), dtype=np.uint8))
+        (root / name / "groundtruth.txt").write_text("10,10,20,16\n")
+    (root / "list.txt").write_text("\n".join(names) + "\n")
+    seqs = {s.name: s for s in load_dataset(root)[0]}
+    for name in names[:2]:
+        write_gt_result(tmp / "out", "perfect", seqs[name])
+    return {"root": root, "out": tmp / "out", "dest": tmp / "dest"}
+
+
+def _gamma_unreadable(root: pathlib.Path) -> None:
+    (root / "gamma" / "groundtruth.txt").write_text("not,a,box\n")
+
+
+# the folder each layout keeps the stray in (gamma's), and the stray files this export would have left beside its own
+_EARLIER_EXPORT_STRAYS = {
+    "pysot": (r"dest/VOT/perfect", r"1 result file", r"gamma\.txt"),
+    "pytracking": (r"dest/perfect/default", r"2 result files", r"gamma\.txt, gamma_time\.txt"),
+    "got10k": (r"dest/VOT/perfect", r"3 result files", r"unsupervised/gamma/gamma_001\.txt, "
+               r"unsupervised/gamma/gamma_001_time\.value, unsupervised/gamma/gamma_time\.txt"),
+    "uav123-mat": (r"dest/results_OPE", r"1 result file", r"gamma_perfect\.mat"),
+    "vot": (r"dest/perfect", r"3 result files", r"unsupervised/gamma/gamma_001\.txt, "
+            r"unsupervised/gamma/gamma_001_time\.value, unsupervised/gamma/gamma_time\.txt"),
+    "lasot": (r"dest/perfect_tracking_result", r"1 result file", r"gamma\.txt"),
+    "trackingnet": (r"dest/perfect", r"1 result file", r"gamma\.txt"),
+}
+
+EXPORT_OVER_AN_EXPORT = [
+    # before: exit 0, the first export's gamma files left beside the second's alpha and beta (a toolkit pointed at
+    # DEST scored two runs as one tracker); the pysot row is the hostile round's r14 (VOT/perfect/gamma.txt kept
+    # although this export writes nothing into VOT/perfect: the tracker folder of a sequence it reads)
+    *[Case(f"export-{target}-over-an-earlier-export-with-more-sequences", _export_argv(target),
+           says=rf"{folder} holds {count} this export does not write \({files}\).*remove them or use another --dest",
+           setup=_exported_then_dropped(target), check=dest_as_exported)
+      for target, (folder, count, files) in _EARLIER_EXPORT_STRAYS.items()],
+    # before: exit 0, DEST/perfect/gamma.txt kept beside a zip of alpha and beta
+    Case("export-trackingnet-zip-over-an-earlier-export-with-more-sequences", _export_argv("trackingnet", "--zip"),
+         says=r"dest/perfect holds 1 result file this export does not write \(gamma\.txt\).*remove them or use "
+              r"another --dest",
+         setup=_exported_then_dropped("trackingnet", "--zip"), check=dest_as_exported),
+    # the rule's edges (passed before too): files that are no result of the layout (a note, a .DS_Store, a
+    # subfolder's file), a killed write's staging file and another tracker's folder are not the export's business
+    Case("export-beside-notes-staging-files-and-another-trackers-files", EXPORT, code=0,
+         setup=then(scored(**{"dest/perfect/.DS_Store": b"\0\0", "dest/perfect/notes.md": USER,
+                              "dest/perfect/old/alpha.txt": USER, "dest/perfect/.js-a1b2c3d4.txt": "1.000\n",
+                              "dest/other/zeta.txt": USER}), *EXPORT),
+         check=kept("_DS_Store", "notes", "alpha", "_js-a1b2c3d4", "zeta")),
+    # a hidden name is a result like any other when the layout gives it one (a sequence named .beta has .beta.txt)
+    Case("export-over-an-earlier-export-of-a-dot-named-sequence", EXPORT,
+         says=r"dest/perfect holds 1 result file this export does not write \(\.beta\.txt\)",
+         setup=_exported_then_dropped("trackingnet", seq=".beta", before=lambda root: os.rename(root / "beta",
+                                                                                                root / ".beta")),
+         check=dest_as_exported),
+    # before (the hostile round's r13): "packed .../GOT-10k/perfect.zip" of 2 of the 3 sequences, exit 0, and only a
+    # note on stdout; a server scores a submission whole
+    Case("export-got10k-zip-lacking-a-sequence", _export_argv("got10k", "--zip"), code=1,
+         says=r"no server zip for perfect .*GOT-10k/perfect\.zip not packed\): 1 of 3 sequences have no complete "
+              r"result \(GOT-10k_Test_000003\)",
+         setup=_got10k_test_split, check=all_of(
+             absent("dest/GOT-10k/perfect.zip"),
+             exists("dest/GOT-10k/perfect/GOT-10k_Test_000001/GOT-10k_Test_000001_001.txt"))),
+    # before: "packed .../perfect.zip" of alpha and beta, exit 0
+    Case("export-trackingnet-zip-lacking-a-sequence", _export_argv("trackingnet", "--zip"), code=1,
+         says=r"no server zip for perfect .*perfect\.zip not packed\): 1 of 3 sequences have no complete result "
+              r"\(gamma\)", setup=_dropped, check=all_of(absent("dest/perfect.zip"), exists("dest/perfect/alpha.txt"))),
+    # before: exit 1 (gamma listed as not loaded), and the zip packed without gamma, nothing on stderr
+    Case("export-trackingnet-zip-with-a-sequence-that-did-not-load", _export_argv("trackingnet", "--zip"), code=1,
+         says=r"no server zip for perfect .*: 1 of 3 sequences did not load \(gamma\)",
+         setup=scored(before=_gamma_unreadable), check=all_of(absent("dest/perfect.zip"), stdout_says(r"1 not loaded"))),
+]
+
+
+@pytest.mark.parametrize("case", EXPORT_OVER_AN_EXPORT, ids=case_ids(EXPORT_OVER_AN_EXPORT))
+def test_export_over_an_export_and_incomplete_zips(case, tmp_path):
+    run_case(case, tmp_path)
