@@ -126,7 +126,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     procs = grid.stats.procs
     workers = "Ray workers" if grid.stats.engine == "ray" else "worker processes"
     each = f" in each of {procs} {workers}" if procs > 1 else ""
-    print(f"{grid.tracker}: {len(grid.settings)} settings, {grid.frames} frames tracked{fps}; "
+    print(f"{grid.tracker}: {len(grid.settings)} setting{'' if len(grid.settings) == 1 else 's'}, {grid.frames} "
+          f"frames tracked{fps}; "
           f"{grid.programs} compiled program(s), traced {grid.traces} time(s){each}"
           + (f" (+ {grid.compile_s:.1f} s compiling)" if grid.compile_s > 1.0 else ""))
     for s in grid.settings:
@@ -166,7 +167,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         param=args.param))
     for name, entry in summary.trackers.items():
         note = f", {len(entry.missing)} without a complete result" if entry.missing else ""
-        print(f"{name}: {len(entry.exported)} sequences{note}")
+        print(f"{name}: {len(entry.exported)} sequence{'' if len(entry.exported) == 1 else 's'}{note}")
     if summary.no_times:
         print(f"note: {len(summary.no_times)} results have no times file (no time file written for them)",
               file=sys.stderr)

@@ -675,6 +675,9 @@ def test_a_signal_during_the_commands_imports_waits_for_them():
     -2), or inside jaxlib's native import (SIGABRT, SIGSEGV, a half-imported jax and exit 1). Now the program's
     imports and JAX's run with both signals held, raised once the block is done."""
     from jaxstaple.io.interrupts import Terminated, held
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # a pytest-xdist worker may ignore SIGINT (SIG_IGN: held leaves an ignored signal ignored): the test's own
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     for sig, raised in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, Terminated)):
         reached = []
         with pytest.raises(raised):
@@ -682,7 +685,9 @@ def test_a_signal_during_the_commands_imports_waits_for_them():
                 os.kill(os.getpid(), sig)
                 time.sleep(0.05)                    # the handler has run: only recorded
                 reached.append(True)
-        assert reached == [True] and signal.getsignal(signal.SIGTERM) is not None
+        assert reached == [True]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler        # handlers given back
+    assert signal.getsignal(signal.SIGTERM) is before[signal.SIGTERM]
+    signal.signal(signal.SIGINT, before[signal.SIGINT])
     from jaxstaple import entry
     assert "jaxstaple.entry:main" in (pathlib.Path(entry.__file__).parents[1] / "pyproject.toml").read_text()
