@@ -169,8 +169,8 @@ def _evaluate_loaded(where: tuple, specs: list[_TrackerSpec], seqs: list, load_f
     root, out = where
     # one folder, one configuration, one dataset: refused before anything is tracked (run.provenance)
     records = {spec.name: provenance.record_of(spec.name, spec.config) for spec in specs}
-    notes = provenance.check_resumable(pathlib.Path(out), records, seqs)
-    provenance.write_configs(pathlib.Path(out), records)
+    notes, to_write = provenance.check_resumable(pathlib.Path(out), records, seqs)
+    provenance.write_configs(pathlib.Path(out), to_write)
     summary = RunSummary(str(root), str(out), options.format, list(load_failures),
                          [f"{f.name}: {f.message}" for f in load_failures])
     for note in notes:

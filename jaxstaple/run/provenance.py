@@ -92,19 +92,24 @@ def _differences(was: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return found
 
 
+def _holds_results(folder: pathlib.Path) -> bool:
+    return any(p.is_file() for p in folder.glob("*.txt"))
+
+
 def check_config(out: pathlib.Path, folder: str, record: dict[str, Any]) -> str | None:
-    """UserError when OUT/<folder>/config.json records another configuration; None when it records this
-    one; when there is none, a note for a folder that already holds results ('' for one without: a new
-    folder, whose record `write_config` writes)."""
+    """UserError when OUT/<folder>/config.json records another configuration and the folder holds results;
+    None when the record is this run's; otherwise '' (the record is to be written: a new folder, or one whose
+    results are all gone) or, for a folder of results without a record, a note saying this run's is taken."""
     path = out / folder / RECORD
     if path.is_file() or path.is_symlink():
-        was = _read(path)
-        differ = _differences(was, record)
-        if differ:
+        differ = _differences(_read(path), record)
+        if not differ:
+            return None
+        if _holds_results(out / folder):
             raise UserError(f"{out / folder} holds results of another configuration ({first_few(differ, 2)}): "
                             f"use another --out, or move {out / folder} away to track it again")
-        return None
-    if any(p.suffix == ".txt" for p in (out / folder).glob("*.txt")):
+        return ""
+    if _holds_results(out / folder):
         return (f"note: {out / folder} has results without a {RECORD} (an older jaxstaple): recorded this run's "
                 "configuration for them")
     return ""
@@ -133,13 +138,16 @@ def _box(box: np.ndarray) -> str:
     return ",".join(f"{v:g}" for v in np.round(box, 3))
 
 
-def check_resumable(out: pathlib.Path, folders: dict[str, dict[str, Any]], seqs: list[Sequence]) -> list[str]:
+def check_resumable(out: pathlib.Path, folders: dict[str, dict[str, Any]],
+                    seqs: list[Sequence]) -> tuple[list[str], dict[str, dict[str, Any]]]:
     """Both checks for each result folder (folders: {folder: its record}), before a run writes anything:
-    UserError naming the first folder of another configuration or the first results of other data; returns
-    the notes to show. The records are written by `write_configs` once nothing can refuse the run."""
-    notes = []
+    UserError naming the first folder of another configuration or the first results of other data. Returns
+    the notes to show and the records to write (`write_configs`, once nothing can refuse the run)."""
+    notes, to_write = [], {}
     for folder, record in folders.items():
         note = check_config(out, folder, record)
+        if note is not None:
+            to_write[folder] = record
         if note:
             notes.append(note)
         stale = stale_results(out, folder, seqs)
@@ -150,11 +158,10 @@ def check_resumable(out: pathlib.Path, folders: dict[str, dict[str, Any]], seqs:
                             f"ground-truth box ({name}: {_box(was)} there, {_box(gt)} in the ground truth, 0-based): "
                             f"tracked on other data; move {'them' if many else 'it'} away (or use another --out) "
                             "to track again")
-    return notes
+    return notes, to_write
 
 
-def write_configs(out: pathlib.Path, folders: dict[str, dict[str, Any]]) -> None:
-    """The config record of every folder that has none (`check_resumable` has passed)."""
-    for folder, record in folders.items():
-        if not (out / folder / RECORD).is_file():
-            write_config(out, folder, record)
+def write_configs(out: pathlib.Path, to_write: dict[str, dict[str, Any]]) -> None:
+    """The config records `check_resumable` returned (folders without this run's)."""
+    for folder, record in to_write.items():
+        write_config(out, folder, record)

@@ -374,9 +374,9 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
     seqs, load_failures = loaded
     # one folder, one configuration, one dataset: refused before anything is written (run.provenance)
     records = {p.name: provenance.record_of(p.name, p.config) for p in points}
-    notes = provenance.check_resumable(out, records, seqs)
+    notes, to_write = provenance.check_resumable(out, records, seqs)
     _write_manifest(out, tracker, points)
-    provenance.write_configs(out, records)
+    provenance.write_configs(out, to_write)
     if on_plan is not None:
         on_plan()
     grid_run = SweepRun(tracker, [SettingRun(p.name, p.values) for p in points])

@@ -691,3 +691,19 @@ def test_a_signal_during_the_commands_imports_waits_for_them():
     signal.signal(signal.SIGINT, before[signal.SIGINT])
     from jaxstaple import entry
     assert "jaxstaple.entry:main" in (pathlib.Path(entry.__file__).parents[1] / "pyproject.toml").read_text()
+
+
+def test_a_record_of_a_folder_whose_results_are_gone_is_replaced(tmp_path):
+    """A folder whose results were all moved away (or never written: every sequence failed) holds no run to mix
+    with: the new configuration is taken, not refused."""
+    import json
+    root, out = _done_staple_folder(tmp_path, learning_rate_cf=0.5)
+    for p in (out / "staple").glob("*.txt"):
+        p.unlink()
+    seqs, _ = load_dataset(root)
+    notes, to_write = provenance.check_resumable(out, {"staple": provenance.record_of("staple", configs.staple())}, seqs)
+    assert notes == [] and list(to_write) == ["staple"]
+    provenance.write_configs(out, to_write)
+    assert json.loads((out / "staple" / provenance.RECORD).read_text())["config"]["learning_rate_cf"] == 0.01
+    # and a record equal to this run's is not written again
+    assert provenance.check_resumable(out, {"staple": provenance.record_of("staple", configs.staple())}, seqs)[1] == {}
