@@ -226,19 +226,30 @@ def test_killed_worker_stops_the_run_and_keeps_finished(tmp_path, jax_cache):
 def test_worker_failing_outside_a_sequence_stops_the_run(tree, tmp_path, jax_cache):
     out = tmp_path / "out"
     out.mkdir()
-    (out / "staple").write_text("in the way")   # the workers cannot create OUT/staple/: they fail
-    # a write error is the user's (exit 2, the message one process gives), not a dead worker
+    (out / "staple").write_text("in the way")   # OUT/staple/ cannot be made
+    # the user's error (exit 2), said before any worker starts (run.provenance: the folder's config record is
+    # written first), not a dead worker; one process gives the same words
     with pytest.raises(UserError) as info:
         evaluate(tree, out, procs=2, progress=False, report=False)
     message = str(info.value)
     assert not isinstance(info.value, WorkerError)
-    assert "\n" not in message and "staple" in message
-    with pytest.raises(OSError) as alone:                     # one process: the same failure, the same words
+    assert "\n" not in message and "staple is not a folder" in message
+    with pytest.raises(UserError) as alone:
         evaluate(tree, tmp_path / "out", procs=1, progress=False, report=False)
+    assert one_line(alone.value) == message
+    # the workers' own write error (OUT/staple/times/ cannot be made): the user's too, the words of one process
+    out2 = tmp_path / "out2"
+    (out2 / "staple").mkdir(parents=True)
+    (out2 / "staple" / "times").write_text("in the way")
+    with pytest.raises(UserError) as info:
+        evaluate(tree, out2, procs=2, progress=False, report=False)
+    assert not isinstance(info.value, WorkerError) and "\n" not in str(info.value) and "times" in str(info.value)
+    with pytest.raises(OSError) as alone:
+        evaluate(tree, out2, procs=1, progress=False, report=False)
     # the same words; which sequence's file is named depends on which of the two workers failed first
     def any_sequence(text):
-        return re.sub(r"staple/[^/:]+\.txt", "staple/SEQ.txt", text)
-    assert any_sequence(one_line(alone.value)) == any_sequence(message)
+        return re.sub(r"staple/times/[^/:]+_time\.txt", "staple/times/SEQ_time.txt", text)
+    assert any_sequence(one_line(alone.value)) == any_sequence(str(info.value))
     assert multiprocessing.active_children() == []
 
 
