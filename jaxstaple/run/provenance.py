@@ -145,7 +145,8 @@ def check_resumable(out: pathlib.Path, folders: dict[str, dict[str, Any]],
     the notes to show and the records to write (`write_configs`, once nothing can refuse the run)."""
     notes, to_write = [], {}
     for folder, record in folders.items():
-        if (out / folder).is_symlink() or ((out / folder).exists() and not (out / folder).is_dir()):
+        # (a link is the write guard's to judge, with its own words: `io.outputs`)
+        if not (out / folder).is_symlink() and (out / folder).exists() and not (out / folder).is_dir():
             raise UserError(f"{out / folder} is not a folder, and the results of {folder} go there: move it away "
                             "or use another --out")
         note = check_config(out, folder, record)
