@@ -173,8 +173,8 @@ def _evaluate_loaded(where: tuple, specs: list[_TrackerSpec], seqs: list, load_f
     provenance.write_configs(pathlib.Path(out), to_write)
     summary = RunSummary(str(root), str(out), options.format, list(load_failures),
                          [f"{f.name}: {f.message}" for f in load_failures])
-    for note in notes:
-        _note(options.progress, note)
+    for note in notes:      # shown with --no-progress too: results of an unknown configuration were taken
+        _note(True, note)
     for f in load_failures:
         _note(options.progress, f"error: {f.name}: {f.message}")
     sizes: dict | None = None

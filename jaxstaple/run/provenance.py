@@ -2,21 +2,23 @@
 
 Two checks, made by `eval` and `sweep` before anything is tracked (a refusal is one line and leaves OUT as it was):
 
-- **The configuration** (`check_config`): OUT/<folder>/config.json (`RECORD`) records the tracker's whole
-  config (every field of its StapleConfig, overrides and swept values included), the Color Names table it
-  tracks with (a digest of the table's values: the same table from another path is the same; 'fallback' is
+- **The configuration** (`check_config`): OUT/<folder>/config.json (`RECORD`) records the tracker (its name)
+  and its whole config (every field of its StapleConfig, overrides and swept values included), the Color Names
+  table it tracks with (a digest of the table's values: the same table from another path is the same; 'fallback' is
   jaxstaple's own approximation) and the jaxstaple version (not compared). A run into a folder whose record
   differs is refused, naming the fields that differ. A folder without one (results of an older jaxstaple) gets
   this run's record, with a note saying so.
 - **The data** (`stale_results`): a complete result whose first row is not the sequence's first ground-truth
-  box (the box every run starts from) was tracked on other data (a re-annotated first frame, frames extracted
-  again at another resolution) and is not skipped as done: the run is refused, naming it.
+  box (the box every run starts from) was tracked on other data (a re-annotated first frame, frames and ground
+  truth extracted again at another resolution) and is not skipped as done: the run is refused, naming it.
+  Frames replaced under the same ground truth are not seen (nothing records the frames).
 """
 from __future__ import annotations
 
 import dataclasses
 import hashlib
 import json
+import os
 import pathlib
 from collections.abc import Iterable
 from typing import Any
@@ -57,8 +59,10 @@ def record_of(tracker: str, config: StapleConfig | None) -> dict[str, Any]:
         version = metadata.version("jaxstaple")
     except metadata.PackageNotFoundError:      # run from a source tree that was never installed
         version = "unknown"
-    if config is None:
-        return {"tracker": tracker, "config": None, "color_names": "unused", "jaxstaple": version}
+    if config is None:      # an OpenCV baseline: its name is its configuration (OpenCV's version recorded, not compared)
+        import cv2
+        return {"tracker": tracker, "config": None, "color_names": "unused", "jaxstaple": version,
+                "opencv": cv2.__version__}
     fields = {k: v for k, v in dataclasses.asdict(config).items() if k != _WHERE_THE_TABLE_IS}
     # through JSON and back: tuples read back as lists, so a record compares equal to the config it came from
     return {"tracker": tracker, "config": json.loads(json.dumps(fields)), "color_names": _table_of(config),
@@ -79,6 +83,8 @@ def _read(path: pathlib.Path) -> dict[str, Any]:
 def _differences(was: dict[str, Any], now: dict[str, Any]) -> list[str]:
     """'field: A there, B now' for each compared entry that differs."""
     found = []
+    if was.get("tracker") != now["tracker"]:        # a folder copied or renamed from another tracker's
+        found.append(f"tracker: {json.dumps(was.get('tracker'))} there, {json.dumps(now['tracker'])} now")
     if was.get("color_names") != now["color_names"]:
         found.append(f"Color Names table: {was.get('color_names')} there, {now['color_names']} now")
     a, b = was.get("config"), now["config"]
@@ -101,7 +107,7 @@ def check_config(out: pathlib.Path, folder: str, record: dict[str, Any]) -> str 
     None when the record is this run's; otherwise '' (the record is to be written: a new folder, or one whose
     results are all gone) or, for a folder of results without a record, a note saying this run's is taken."""
     path = out / folder / RECORD
-    if path.is_file() or path.is_symlink():
+    if os.path.lexists(path):           # a folder or a link there is read, and refused, like a bad file
         differ = _differences(_read(path), record)
         if not differ:
             return None

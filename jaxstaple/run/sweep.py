@@ -57,6 +57,7 @@ import dataclasses
 import itertools
 import json
 import pathlib
+import sys
 import time
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
@@ -385,8 +386,8 @@ def _run(where: tuple, tracker: str, points: list[Setting], loaded: tuple, optio
     todo = _todo(out, points, seqs, grid_run)
     bar = SequenceProgress(f"sweep {tracker} ({len(points)} settings)", len(todo), enabled=options.progress)
     tally = _Tally(summary, grid_run, points, bar)
-    for note in notes:
-        bar.note(note)
+    for note in notes:      # shown with --no-progress too: results of an unknown configuration were taken
+        sys.stderr.write(note + "\n")
     for f in load_failures:
         bar.note(f"error: {f.name}: {f.message}")
     t0 = time.perf_counter()

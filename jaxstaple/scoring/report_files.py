@@ -28,6 +28,7 @@ from ..datasets._io import attribute_file_stem as _stem
 from ..datasets.sequence import benchmark_of
 from ..io import outputs
 from ..io.errors import UserError
+from ..io.interrupts import check as check_interrupt
 from .plots import PlotStyle, norm_precision_plot, plots_wanted, precision_plot, success_plot
 from .render import format_csv, format_json, format_latex, format_markdown, ranked
 from .report_data import Report, ScoreSummary
@@ -113,9 +114,18 @@ def write_report(out_dir: pathlib.Path, report: Report) -> None:
                 if draw:        # without plots, those of an older report go (plots/ shows one report)
                     _plots(stage / PLOTS_DIR, report)
         except OSError as exc:          # name OUT's file, not the staged one
+            check_interrupt()
             name = str(exc.filename or "")
             meant = out_dir / os.path.relpath(name, stage) if name.startswith(str(stage)) else name or None
             raise OSError(exc.errno, exc.strerror or str(exc), None if meant is None else str(meant)) from None
+        except Exception:
+            # a Ctrl-C that landed inside matplotlib came out as its error ('Invalid affine transformation
+            # matrix'): an interrupt recorded meanwhile is what stopped the report
+            check_interrupt()
+            raise
+        # a Ctrl-C or SIGTERM swallowed while the report was drawn (a GC callback took its exception) stops it
+        # here, before anything of OUT's is replaced (measured: 3 of 24 Ctrl-C's lost, the old report replaced)
+        check_interrupt()
         _swap_in(stage, out_dir)
         swapped = True
     finally:

@@ -637,9 +637,11 @@ def test_sweep_refuses_a_setting_folder_of_other_overrides(tmp_path):
 
 
 def test_an_older_folder_without_a_record_gets_one_with_a_note(tmp_path, capsys):
+    """The note even without progress (before, from a fresh round: --no-progress hid it, and results of an
+    unknown configuration were taken as this run's without a word)."""
     root, out = _done_staple_folder(tmp_path)
     (out / "staple" / provenance.RECORD).unlink()
-    runner.evaluate(root, ("staple",), out, RunOptions(report=False))
+    runner.evaluate(root, ("staple",), out, RunOptions(report=False, progress=False))
     assert "without a config.json" in capsys.readouterr().err
     assert (out / "staple" / provenance.RECORD).is_file()
 
@@ -707,3 +709,21 @@ def test_a_record_of_a_folder_whose_results_are_gone_is_replaced(tmp_path):
     assert json.loads((out / "staple" / provenance.RECORD).read_text())["config"]["learning_rate_cf"] == 0.01
     # and a record equal to this run's is not written again
     assert provenance.check_resumable(out, {"staple": provenance.record_of("staple", configs.staple())}, seqs)[1] == {}
+
+
+def test_a_folder_recorded_as_another_trackers_is_refused(tmp_path):
+    """Before (a fresh round): every OpenCV baseline records no config, so a folder copied from opencv_csrt to
+    opencv_mil resumed as done; the record's tracker is compared now."""
+    root, out = _done_staple_folder(tmp_path)
+    (out / "staple").rename(out / "opencv_mil")
+    provenance.write_config(out, "opencv_mil", provenance.record_of("opencv_csrt", None))
+    with pytest.raises(UserError, match=r'another configuration \(tracker: "opencv_csrt" there, "opencv_mil" now'):
+        runner.evaluate(root, ("opencv_mil",), out, RunOptions(progress=False, report=False))
+
+
+def test_a_record_that_is_a_folder_says_what_to_do(tmp_path):
+    root, out = _done_staple_folder(tmp_path)
+    (out / "staple" / provenance.RECORD).unlink()
+    (out / "staple" / provenance.RECORD).mkdir()
+    with pytest.raises(UserError, match=r"config\.json: not a config record jaxstaple wrote .*move it away"):
+        runner.evaluate(root, ("staple",), out, RunOptions(progress=False, report=False))

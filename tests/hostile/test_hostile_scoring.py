@@ -979,3 +979,40 @@ def test_the_stage_of_a_running_report_is_left_alone(swap_base, tmp_path, monkey
         live.wait()
     _failing_report(monkeypatch, out, root)
     _assert_old_report(out, swap_base[1])
+
+
+# ----------------------------------------------------------------------------- a twenty-first look: a Ctrl-C lost
+# (a fresh round on the swap: 3 of 24 Ctrl-C's during `report` were lost, exit 0, the old report replaced)
+
+def _interrupt_while_rendering(monkeypatch, then=None):
+    """The Ctrl-C handler runs while the report is rendered but its KeyboardInterrupt is lost (taken by a GC
+    callback, as `io.interrupts` describes): only the pending flag stays; `then` raises afterwards."""
+    from jaxstaple.io import interrupts
+    from jaxstaple.scoring import report_files
+    original = report_files.format_latex
+
+    def format_latex(report):
+        text = original(report)
+        interrupts._pending_ctrl_c = True
+        if then is not None:
+            raise then
+        return text
+    monkeypatch.setattr(report_files, "format_latex", format_latex)
+
+
+def test_a_ctrl_c_lost_while_the_report_is_drawn_stops_it_before_the_swap(swap_base, tmp_path, monkeypatch):
+    """Before: exit 0 and the new report in place of the old one the user meant to keep."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    _interrupt_while_rendering(monkeypatch)
+    code, _, stderr = _main(["report", out, "--root", root])
+    assert code == 130 and stderr.strip().splitlines()[-1] == "jaxstaple: interrupted", (code, stderr)
+    _assert_old_report(out, swap_base[1])
+
+
+def test_an_error_a_ctrl_c_caused_inside_a_library_is_the_interrupt(swap_base, tmp_path, monkeypatch):
+    """Before: exit 2, 'jaxstaple: error: Invalid affine transformation matrix' (matplotlib's, for a Ctrl-C)."""
+    out, root = _swap_copy(swap_base, tmp_path)
+    _interrupt_while_rendering(monkeypatch, then=ValueError("Invalid affine transformation matrix"))
+    code, _, stderr = _main(["report", out, "--root", root])
+    assert code == 130 and "affine" not in stderr, (code, stderr)
+    _assert_old_report(out, swap_base[1])
