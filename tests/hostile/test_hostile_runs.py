@@ -631,7 +631,9 @@ def test_resume_refuses_a_folder_of_another_configuration(tmp_path):
 def test_sweep_refuses_a_setting_folder_of_other_overrides(tmp_path):
     """A sweep's folder names carry the swept values only: a setting folder tracked with other overrides."""
     root, out = _done_staple_folder(tmp_path, learning_rate_cf=0.02, n_bins=16)
-    (out / "staple").rename(out / "staple@learning_rate_cf=0.02")
+    name = "staple@learning_rate_cf=0.02"
+    (out / "staple").rename(out / name)
+    provenance.write_config(out, name, provenance.record_of(name, configs.staple(learning_rate_cf=0.02, n_bins=16)))
     with pytest.raises(UserError, match=r"another configuration \(n_bins: 16 there, 32 now\)"):
         sw.sweep(root, "staple", {"learning_rate_cf": [0.02]}, out, RunOptions(progress=False, report=False))
 
