@@ -132,9 +132,13 @@ def stale_results(out: pathlib.Path, folder: str, seqs: Iterable[Sequence]) -> l
     under OUT/<folder> does not start at the sequence's first ground-truth box (tracked on other data)."""
     stale = []
     for seq in seqs:
-        if not results.is_done(out, folder, seq, accept_damaged=True):
+        try:            # what `results.is_done` reads (damaged-frame records aside), read once
+            result = results.read_result(out, folder, seq)
+        except (OSError, ValueError):
             continue
-        first, gt = results.read_result(out, folder, seq).boxes[0], np.asarray(seq.init_box_xywh, np.float64)
+        if not result.written_by_eval:
+            continue
+        first, gt = result.boxes[0], np.asarray(seq.init_box_xywh, np.float64)
         if not np.allclose(first, gt, rtol=0, atol=_FIRST_BOX_ATOL):
             stale.append((seq.name, first, gt))
     return stale

@@ -633,6 +633,15 @@ def test_report_json_keeps_the_warnings(tmp_path):
         assert "(gone.txt)" in (tmp_path / "out" / "report.md").read_text()
 
 
+def _vot_sequence(folder):
+    """A 3-frame VOT sequence (40x40 frames, one box) at `folder`, without tags; returns the folder."""
+    (folder / "color").mkdir(parents=True)
+    for t in range(3):
+        cv2.imwrite(str(folder / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
+    (folder / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    return folder
+
+
 def test_small_messages(tmp_path, capsys):
     # --include of a file said "no such folder"; an unscored tracker holding A.txt for sequence a was said to hold
     # no result file; a VOT occlusion.tag beside occlusion.label listed occlusion twice
@@ -647,11 +656,7 @@ def test_small_messages(tmp_path, capsys):
     (tmp_path / "out" / "odd" / "A.txt").write_text("5,5,10,10\n" * 3)
     rep = build_report(tmp_path / "out", root)
     assert "holds no result file for any of the 1 sequences (A.txt names none of them)" in rep.unscored["odd"]
-    vot = tmp_path / "vot" / "seq"
-    (vot / "color").mkdir(parents=True)
-    for t in range(3):
-        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
-    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    vot = _vot_sequence(tmp_path / "vot" / "seq")
     for ext in (".tag", ".label"):
         (vot / f"occlusion{ext}").write_text("0\n1\n0\n")
     seqs, fails = load_dataset(tmp_path / "vot", "vot")
@@ -765,11 +770,7 @@ def test_attribute_order_listing_a_code_twice_and_a_hidden_vot_tag(tmp_path):
     (att / "attribute_names.txt").write_text("SV\nFM\nSV\n")
     with pytest.raises(Exception, match="attribute 'SV' is listed 2 times"):
         attribute_order(att, ("SV", "FM"))
-    vot = tmp_path / "vot" / "seq"
-    (vot / "color").mkdir(parents=True)
-    for t in range(3):
-        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
-    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    vot = _vot_sequence(tmp_path / "vot" / "seq")
     (vot / "occlusion.tag").write_text("0\n1\n0\n")
     (vot / "._occlusion.tag").write_bytes(b"\x00\x05\x16\x07 Mac OS X")
     seqs, fails = load_dataset(tmp_path / "vot", "vot")
@@ -799,11 +800,7 @@ def test_names_that_are_not_utf8_are_refused_in_one_line_before_scoring(tmp_path
     code, err = _report_warnings(capsys, ["report", str(tmp_path / "out"), "--root", str(root), "--include",
                                           os.fsdecode(b"t\xff=") + str(tmp_path / "out" / "trk")])
     assert code == 2 and len(err) == 1 and "the name is not UTF-8 text" in err[0], err
-    vot = tmp_path / "vot" / "seq"
-    (vot / "color").mkdir(parents=True)
-    for t in range(3):
-        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
-    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    vot = _vot_sequence(tmp_path / "vot" / "seq")
     with open(_odd(vot, b"/occ\xfflusion.tag"), "w") as f:
         f.write("0\n1\n0\n")
     seqs, fails = load_dataset(tmp_path / "vot", "vot")
@@ -1035,11 +1032,7 @@ def test_comments_in_attribute_files(tmp_path):
 
 def test_vot_tags_pass_the_check_every_code_passes(tmp_path):
     # a review after the thirteenth round: VOT tag names were the one source of codes not checked as codes
-    vot = tmp_path / "vot" / "seq"
-    (vot / "color").mkdir(parents=True)
-    for t in range(3):
-        cv2.imwrite(str(vot / "color" / f"{t + 1:08d}.jpg"), np.full((40, 40, 3), 50, np.uint8))
-    (vot / "groundtruth.txt").write_text("5,5,10,10\n" * 3)
+    vot = _vot_sequence(tmp_path / "vot" / "seq")
     (vot / "SV=1.tag").write_text("0\n1\n0\n")
     seqs, fails = load_dataset(tmp_path / "vot", "vot")
     assert seqs == [] and "'SV=1' is not a plain code" in fails[0].message
